@@ -1,0 +1,31 @@
+"""Validation of arrays at the public boundary, done once."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+
+def check_array(value, name: str, last: tuple[int, ...] | None = None) -> np.ndarray:
+    """Return ``value`` as a finite float64 array whose trailing shape is ``last``.
+
+    Raises
+    ------
+    InputError
+        If it cannot be converted, has the wrong trailing shape, or holds
+        NaN or infinity.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(name, value, "expected an array of numbers") from err
+    if last is not None:
+        k = len(last)
+        if arr.ndim < k or arr.shape[arr.ndim - k :] != tuple(last):
+            want = "(..., " + ", ".join(str(d) for d in last) + ")"
+            raise InputError(name, f"array of shape {arr.shape}", f"expected shape {want}")
+    if not np.all(np.isfinite(arr)):
+        bad = arr[~np.isfinite(arr)].ravel()[0]
+        raise InputError(name, float(bad), "every value must be finite")
+    return arr
