@@ -62,7 +62,7 @@ class UnreachableError(VGTError, ValueError):
     Parameters
     ----------
     module : int
-        Index of the module in the chain (0-based), or 0 for a lone module.
+        Index of the module in the chain (0-based; the message counts from 1).
     point : array_like, shape (3,)
         The requested top centre in the module's local frame.
     reason : str
@@ -73,7 +73,9 @@ class UnreachableError(VGTError, ValueError):
         self.module = int(module)
         self.point = point
         self.reason = reason
-        super().__init__(f"module {self.module}: top centre {_fmt(point)} is not reachable: {reason}")
+        super().__init__(
+            f"module {self.module + 1}: top centre {_fmt(point)} is not reachable: {reason}"
+        )
 
 
 class AssemblyError(VGTError, ValueError):
@@ -82,7 +84,7 @@ class AssemblyError(VGTError, ValueError):
     Parameters
     ----------
     module : int
-        Index of the module in the chain (0-based).
+        Index of the module in the chain (0-based; the message counts from 1).
     lengths : array_like, shape (3,)
         The actuator lengths ``(l1, l2, l3)``.
     reason : str
@@ -93,7 +95,9 @@ class AssemblyError(VGTError, ValueError):
         self.module = int(module)
         self.lengths = lengths
         self.reason = reason
-        super().__init__(f"module {self.module}: actuator lengths {_fmt(lengths)} cannot be assembled: {reason}")
+        super().__init__(
+            f"module {self.module + 1}: actuator lengths {_fmt(lengths)} cannot be assembled: {reason}"
+        )
 
 
 class PlanningError(VGTError):

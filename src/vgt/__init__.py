@@ -1,0 +1,53 @@
+"""vgt: kinematics and motion planning of variable-geometry-truss manipulators.
+
+The public API::
+
+    import vgt
+    scene = vgt.paper_example()
+    kin = vgt.fk(scene, actuators)     # .nodes (n, 3), .rotations (n, 3, 3), .tip
+    act = vgt.ik(scene, nodes)         # (n, 3)
+    res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
+"""
+
+from __future__ import annotations
+
+from .api import fk, ik, plan
+from .chain import ChainPose
+from .errors import (
+    AssemblyError,
+    GeometryError,
+    InputError,
+    PlanningError,
+    SceneError,
+    UnreachableError,
+    VGTError,
+)
+from .geometry import ModuleGeometry
+from .obstacles import Box, Capsule, Sphere
+from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
+
+__all__ = [
+    "AssemblyError",
+    "Box",
+    "Capsule",
+    "ChainPose",
+    "GeometryError",
+    "InputError",
+    "ModuleGeometry",
+    "MotionLimits",
+    "PaperModel",
+    "PlannerOptions",
+    "PlanningError",
+    "Scene",
+    "SceneError",
+    "Sphere",
+    "UnreachableError",
+    "VGTError",
+    "fk",
+    "ik",
+    "load_scene",
+    "paper_example",
+    "plan",
+]
+
+__version__ = "0.1.0"

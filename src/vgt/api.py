@@ -1,0 +1,78 @@
+"""Scene-level entry points: ``fk``, ``ik`` and ``plan``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._checks import check_array
+from .chain import ChainPose, chain_fk, chain_ik
+from .errors import InputError
+from .scene import Scene
+
+__all__ = ["fk", "ik", "plan"]
+
+
+def _check_n(scene: Scene, arr: np.ndarray, name: str) -> None:
+    if arr.ndim < 2 or arr.shape[-2] != scene.n_modules:
+        raise InputError(
+            name, f"array of shape {arr.shape}", f"expected shape (..., {scene.n_modules}, 3)"
+        )
+
+
+def fk(scene: Scene, actuators) -> ChainPose:
+    """Forward kinematics of the scene's chain.
+
+    Parameters
+    ----------
+    scene : Scene
+    actuators : array, shape (..., n, 3)
+        Actuator lengths ``(l1, l2, l3)`` per module.
+
+    Returns
+    -------
+    ChainPose
+        ``.nodes`` (..., n, 3), ``.rotations`` (..., n, 3, 3), ``.tip`` (..., 3).
+    """
+    act = check_array(actuators, "actuators", (3,))
+    _check_n(scene, act, "actuators")
+    return chain_fk(scene.module, act)
+
+
+def ik(scene: Scene, nodes) -> np.ndarray:
+    """Inverse kinematics of the scene's chain from node positions.
+
+    Parameters
+    ----------
+    scene : Scene
+    nodes : array, shape (..., n, 3)
+        World positions of the top centres ``O_1 .. O_n``.
+
+    Returns
+    -------
+    actuators : array, shape (..., n, 3)
+    """
+    arr = check_array(nodes, "nodes", (3,))
+    _check_n(scene, arr, "nodes")
+    return chain_ik(scene.module, arr)
+
+
+def plan(scene: Scene, target, method: str = "default", **options):
+    """Plan a configuration whose tip reaches ``target``.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array_like, shape (3,)
+    method : {"default", "paper"}
+        ``"paper"``: the paper's problem (17) solved by its Algorithm 1;
+        ``"default"``: the physically valid planner.
+    **options
+        Passed to the planner.
+
+    Returns
+    -------
+    PlanResult
+    """
+    from .planning.api import plan as _plan
+
+    return _plan(scene, target, method=method, **options)
