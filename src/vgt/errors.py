@@ -96,7 +96,8 @@ class AssemblyError(VGTError, ValueError):
         self.lengths = lengths
         self.reason = reason
         super().__init__(
-            f"module {self.module + 1}: actuator lengths {_fmt(lengths)} cannot be assembled: {reason}"
+            f"module {self.module + 1}: actuator lengths {_fmt(lengths)} "
+            f"cannot be assembled: {reason}"
         )
 
 
