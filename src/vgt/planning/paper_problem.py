@@ -1,0 +1,456 @@
+r"""The paper's point-to-point planning problem (its eq. 17), built and inspectable.
+
+The chain of ``n`` modules is modelled as ``n`` rods between node positions
+``O_0 = 0, O_1, ..., O_n``; the variable is ``X = (O_1, ..., O_n)`` in
+:math:`R^{3n}` (node ``i`` occupies ``X[3(i-1):3i]``). With rod vectors
+:math:`D_i = O_i - O_{i-1}` and rod lengths :math:`ls_i = |D_i|`:
+
+.. math::
+
+    \min_X \; f(X) = |S_t - O_n|^2 + \sum_i k_i\, ls_i^2
+
+    \text{s.t.}\quad g(X) \ge 0, \qquad g = \begin{cases}
+        ls_{\max}^2 - ls_n^2 & \text{(row 0)} \\
+        ls_1^2 - ls_{\min}^2 & \text{(row 1)} \\
+        ls_{i+1}^2 - ls_i^2,\; i = 1..n-1 & \text{(rows 2..n)} \\
+        |O_i - O_b|^2 - l_b^2,\; i = 1..n & \text{(one block of n rows per sphere)}
+    \end{cases}
+
+so ``m = n + 1 + n * n_spheres`` constraints (``2n + 1`` for the paper's one
+sphere). Every function here is a quadratic in ``X``: the Hessians of ``f``
+and of every ``g_j`` are constant, ``2 (M kron I_3)`` for an ``n x n`` matrix
+``M`` built from the difference matrix ``A`` (``D = A O``). The Lagrangian is
+``L = f - lam^T g``, so its Hessian is
+
+.. math::
+
+    W = 2\,\big(e_n e_n^T + A^T \operatorname{diag}(k - C^T \lambda_{rod}) A
+        - \operatorname{diag}(\textstyle\sum_b \lambda_{b})\big) \otimes I_3
+
+with ``C`` the ``(n+1, n)`` matrix of the rod rows' coefficients on ``ls_i^2``.
+
+The problem is not convex (the ``ls_min``, ordering and obstacle constraints
+bound non-convex regions): solvers find local optima. With no active obstacle
+the global optimum is explicit, see :meth:`PaperProblem.closed_form_optimum`.
+
+Units: lengths in the caller's unit (the paper uses mm); ``f`` and ``g`` are
+in that unit squared, so the multipliers and all Hessians are dimensionless.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from scipy.optimize import nnls
+
+from .._checks import check_array
+from ..errors import InputError, PlanningError
+
+__all__ = ["PaperProblem"]
+
+#: Table 1 of the paper (lengths in mm), used by :meth:`PaperProblem.paper_example`.
+PAPER_PARAMETERS: dict[str, Any] = {
+    "n_modules": 3,
+    "rod_min": 740.0,
+    "rod_max": 850.0,
+    "weights": 0.01,
+    "spheres": [((400.0, 400.0, 400.0), 300.0)],
+    "x0": (800.0, 0.0, 0.0, 1600.0, 0.0, 0.0, 2400.0, 0.0, 0.0),
+    "lambda0": 0.003,
+}
+
+
+def _positive_float(value: Any, name: str, allow_zero: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(name, value, "expected a real number")
+    v = float(value)
+    if not np.isfinite(v):
+        raise InputError(name, value, "must be finite")
+    if v < 0 or (v == 0 and not allow_zero):
+        raise InputError(name, value, "must be >= 0" if allow_zero else "must be > 0")
+    return v
+
+
+def _exact_shape(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    arr = check_array(value, name)
+    if arr.shape != shape:
+        raise InputError(name, f"array of shape {arr.shape}", f"expected shape {shape}")
+    return arr.copy()
+
+
+def _scalar_or_vector(value: Any, name: str, size: int) -> np.ndarray:
+    arr = check_array(value, name)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    elif arr.shape != (size,):
+        raise InputError(
+            name, f"array of shape {arr.shape}", f"expected a scalar or shape ({size},)"
+        )
+    if np.any(arr < 0):
+        raise InputError(name, float(arr.min()), "every value must be >= 0")
+    return arr.copy()
+
+
+class PaperProblem:
+    """Problem (17) of the paper in node-position space, with its derivatives.
+
+    Parameters
+    ----------
+    target : array_like, shape (3,)
+        The target point ``S_t`` for the last node ``O_n`` (length unit, e.g. mm).
+    n_modules : int
+        Number of modules (rods) ``n >= 1``.
+    rod_min, rod_max : float
+        Bounds ``0 < ls_min < ls_max`` on the rod lengths (length unit).
+    weights : float or array_like, shape (n,)
+        Weights ``k_i >= 0`` of the rod-length terms (dimensionless).
+    spheres : iterable of (center, radius), optional
+        Spherical obstacles, each a centre, shape (3,), and a radius > 0; an
+        object with ``center`` and ``radius`` attributes (e.g.
+        :class:`vgt.obstacles.Sphere`) is accepted too. Only the nodes are kept
+        out of them. Default: none.
+    x0 : array_like, shape (3n,) or (n, 3), optional
+        Starting point for a solver. Default: the straight chain along ``x``,
+        ``O_i = (i (ls_min + ls_max) / 2, 0, 0)``. The paper's example passes
+        its own ``X_0 = (800 i, 0, 0)``.
+    lambda0 : float or array_like, shape (m,), optional
+        Starting multiplier estimates (>= 0, dimensionless). Default 0.
+
+    Raises
+    ------
+    InputError
+        If an argument has a wrong shape, a non-finite value, or is out of
+        range (``n < 1``, ``rod_min <= 0``, ``rod_min >= rod_max``, a radius
+        <= 0, a negative weight or multiplier).
+    """
+
+    def __init__(
+        self,
+        target: Any,
+        n_modules: int,
+        rod_min: float,
+        rod_max: float,
+        weights: Any = 0.01,
+        spheres: Iterable[Any] = (),
+        x0: Any = None,
+        lambda0: Any = 0.0,
+    ):
+        self.target = _exact_shape(target, "target", (3,))
+        if isinstance(n_modules, bool) or not isinstance(n_modules, numbers.Integral):
+            raise InputError("n_modules", n_modules, "expected an integer")
+        if n_modules < 1:
+            raise InputError("n_modules", n_modules, "must be >= 1")
+        self.n = int(n_modules)
+        self.rod_min = _positive_float(rod_min, "rod_min")
+        self.rod_max = _positive_float(rod_max, "rod_max")
+        if not self.rod_min < self.rod_max:
+            raise InputError("rod_max", rod_max, f"must be > rod_min = {self.rod_min}")
+        self.weights = _scalar_or_vector(weights, "weights", self.n)
+
+        centers, radii = [], []
+        for b, sphere in enumerate(spheres):
+            if hasattr(sphere, "center") and hasattr(sphere, "radius"):
+                center, radius = sphere.center, sphere.radius
+            else:
+                try:
+                    center, radius = sphere
+                except (TypeError, ValueError) as err:
+                    raise InputError(f"spheres[{b}]", sphere, "expected (center, radius)") from err
+            centers.append(_exact_shape(center, f"spheres[{b}].center", (3,)))
+            radii.append(_positive_float(radius, f"spheres[{b}].radius"))
+        self.sphere_centers = np.reshape(np.array(centers, dtype=float), (len(centers), 3))
+        self.sphere_radii = np.array(radii, dtype=float)
+
+        # Constant structure: difference matrix A (D = A O) and the rod rows'
+        # coefficients C on ls^2 (g_rod = C ls^2 + c0).
+        n = self.n
+        self._A = np.eye(n) - np.eye(n, k=-1)
+        C = np.zeros((n + 1, n))
+        C[0, n - 1] = -1.0
+        C[1, 0] = 1.0
+        i = np.arange(n - 1)
+        C[2 + i, i + 1] = 1.0
+        C[2 + i, i] = -1.0
+        self._C = C
+        self._c0 = np.zeros(n + 1)
+        self._c0[0] = self.rod_max**2
+        self._c0[1] = -(self.rod_min**2)
+        self._en = np.zeros(n)
+        self._en[-1] = 1.0
+        self.x0, self.lambda0 = self.start(x0, lambda0)
+
+    def start(self, x0: Any = None, lambda0: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Validate a start: ``x0``, shape (3n,) or (n, 3), and ``lambda0``, scalar or (m,).
+
+        ``x0=None`` gives the straight chain ``O_i = (i (ls_min + ls_max) / 2, 0, 0)``.
+
+        Returns
+        -------
+        x0 : ndarray, shape (3n,)
+        lambda0 : ndarray, shape (m,)
+
+        Raises
+        ------
+        InputError
+            On a wrong shape, a non-finite value or a negative multiplier.
+        """
+        if x0 is None:
+            step = 0.5 * (self.rod_min + self.rod_max)
+            nodes = np.zeros((self.n, 3))
+            nodes[:, 0] = step * np.arange(1, self.n + 1)
+            x0 = nodes.ravel()
+        else:
+            arr = check_array(x0, "x0")
+            if arr.shape not in ((3 * self.n,), (self.n, 3)):
+                raise InputError(
+                    "x0",
+                    f"array of shape {arr.shape}",
+                    f"expected shape ({3 * self.n},) or ({self.n}, 3)",
+                )
+            x0 = arr.ravel().copy()
+        return x0, _scalar_or_vector(lambda0, "lambda0", self.m)
+
+    # ------------------------------------------------------------------ sizes
+    @classmethod
+    def paper_example(cls, target: Any, **overrides: Any) -> PaperProblem:
+        """Build the paper's Table 1 problem (n = 3, mm) for ``target``, shape (3,).
+
+        Keyword arguments override the constructor's arguments (e.g. ``spheres``).
+        """
+        params = {**PAPER_PARAMETERS, **overrides}
+        return cls(target, **params)
+
+    @property
+    def n_spheres(self) -> int:
+        """Number of spherical obstacles."""
+        return len(self.sphere_radii)
+
+    @property
+    def m(self) -> int:
+        """Number of constraints, ``n + 1 + n * n_spheres``."""
+        return self.n + 1 + self.n * self.n_spheres
+
+    @property
+    def constraint_names(self) -> list[str]:
+        """One label per constraint row, in order (node and rod numbers 1-based)."""
+        n = self.n
+        names = [f"rod_max[{n}]", "rod_min[1]"]
+        names += [f"order[{i},{i + 1}]" for i in range(1, n)]
+        names += [f"sphere{b}[node {i}]" for b in range(self.n_spheres) for i in range(1, n + 1)]
+        return names
+
+    def nodes(self, X: Any) -> np.ndarray:
+        """Node positions ``O_1..O_n``, shape (n, 3), of ``X``, shape (3n,)."""
+        X = np.asarray(X, dtype=float)
+        if X.shape != (3 * self.n,):
+            raise InputError("X", f"array of shape {X.shape}", f"expected shape ({3 * self.n},)")
+        return X.reshape(self.n, 3)
+
+    def _rods(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
+        nodes = self.nodes(X)
+        D = np.diff(np.vstack([np.zeros((1, 3)), nodes]), axis=0)
+        return nodes, D
+
+    # -------------------------------------------------------------- objective
+    def objective(self, X: Any) -> float:
+        """Objective ``f(X) = |S_t - O_n|^2 + sum_i k_i ls_i^2`` (length unit squared)."""
+        nodes, D = self._rods(X)
+        r = self.target - nodes[-1]
+        return float(r @ r + self.weights @ np.einsum("ij,ij->i", D, D))
+
+    def gradient(self, X: Any) -> np.ndarray:
+        """Gradient of ``f``, shape (3n,): ``2 k_j D_j - 2 k_{j+1} D_{j+1} (+ 2 (O_n - S_t))``."""
+        nodes, D = self._rods(X)
+        G = 2.0 * self.weights[:, None] * D
+        grad = G.copy()
+        grad[:-1] -= G[1:]
+        grad[-1] += 2.0 * (nodes[-1] - self.target)
+        return grad.ravel()
+
+    def _kron3(self, M: np.ndarray) -> np.ndarray:
+        return np.kron(M, np.eye(3))
+
+    def hessian(self, X: Any = None) -> np.ndarray:
+        """Hessian of ``f``, shape (3n, 3n), constant: ``2 (e_n e_n^T + A^T K A) kron I_3``."""
+        A = self._A
+        M = np.outer(self._en, self._en) + A.T @ (self.weights[:, None] * A)
+        return 2.0 * self._kron3(M)
+
+    # ------------------------------------------------------------ constraints
+    def constraints(self, X: Any) -> np.ndarray:
+        """Constraint values ``g(X)``, shape (m,), feasible where all are >= 0."""
+        nodes, D = self._rods(X)
+        ls2 = np.einsum("ij,ij->i", D, D)
+        g_rod = self._C @ ls2 + self._c0
+        E = nodes[None, :, :] - self.sphere_centers[:, None, :]
+        g_obs = np.einsum("bij,bij->bi", E, E) - self.sphere_radii[:, None] ** 2
+        return np.concatenate([g_rod, g_obs.ravel()])
+
+    def jacobian(self, X: Any) -> np.ndarray:
+        """Constraint Jacobian ``H = dg/dX``, shape (m, 3n)."""
+        nodes, D = self._rods(X)
+        n = self.n
+        idx = np.arange(n)
+        J_ls2 = np.zeros((n, n, 3))
+        J_ls2[idx, idx] = 2.0 * D
+        J_ls2[idx[1:], idx[:-1]] = -2.0 * D[1:]
+        J_rod = self._C @ J_ls2.reshape(n, 3 * n)
+        E = nodes[None, :, :] - self.sphere_centers[:, None, :]
+        J_obs = np.zeros((self.n_spheres, n, n, 3))
+        J_obs[:, idx, idx] = 2.0 * E
+        return np.vstack([J_rod, J_obs.reshape(self.n_spheres * n, 3 * n)])
+
+    def constraint_hessians(self, X: Any = None) -> np.ndarray:
+        """Hessians of every ``g_j``, shape (m, 3n, 3n), constant in ``X``."""
+        n, A = self.n, self._A
+        rod_basis = np.einsum("ia,ib->iab", A, A)  # Hess(ls_i^2) / 2 = a_i a_i^T
+        Q_rod = np.einsum("ji,iab->jab", self._C, rod_basis)
+        Q_obs = np.zeros((self.n_spheres, n, n, n))
+        idx = np.arange(n)
+        Q_obs[:, idx, idx, idx] = 1.0
+        Q = np.concatenate([Q_rod, Q_obs.reshape(-1, n, n)])
+        eye = np.eye(3)
+        return 2.0 * (Q[:, :, None, :, None] * eye[None, None, :, None, :]).reshape(
+            self.m, 3 * n, 3 * n
+        )
+
+    def _check_lam(self, lam: Any) -> np.ndarray:
+        lam = np.asarray(lam, dtype=float)
+        if lam.shape != (self.m,):
+            raise InputError("lam", f"array of shape {lam.shape}", f"expected shape ({self.m},)")
+        return lam
+
+    def lagrangian_gradient(self, X: Any, lam: Any) -> np.ndarray:
+        """Gradient of ``L = f - lam^T g`` in ``X``, shape (3n,)."""
+        lam = self._check_lam(lam)
+        return self.gradient(X) - self.jacobian(X).T @ lam
+
+    def lagrangian_hessian(self, X: Any, lam: Any) -> np.ndarray:
+        """Hessian ``W = Hess f - sum_j lam_j Hess g_j``, shape (3n, 3n) (eq. 26).
+
+        All functions are quadratic, so ``W`` depends on ``lam`` only; ``X`` is
+        accepted for the usual signature.
+        """
+        lam = self._check_lam(lam)
+        n, A = self.n, self._A
+        w = self.weights - self._C.T @ lam[: n + 1]
+        mu = lam[n + 1 :].reshape(self.n_spheres, n).sum(axis=0)
+        M = np.outer(self._en, self._en) + A.T @ (w[:, None] * A) - np.diag(mu)
+        return 2.0 * self._kron3(M)
+
+    # ----------------------------------------------------------- optimality
+    def max_violation(self, X: Any) -> float:
+        """Largest constraint violation ``max_j max(0, -g_j(X))`` (length unit squared)."""
+        return float(max(0.0, -np.min(self.constraints(X))))
+
+    def kkt_components(self, X: Any, lam: Any) -> dict[str, float]:
+        """Return the parts of the KKT residual at ``(X, lam)``, all absolute (unscaled).
+
+        Returns
+        -------
+        dict
+            ``stationarity = ||grad f - H^T lam||_inf`` (length unit),
+            ``complementarity = max_j |lam_j g_j|`` (length unit squared),
+            ``dual_infeasibility = max(0, -min_j lam_j)``,
+            ``primal_infeasibility = max(0, -min_j g_j)`` (length unit squared).
+        """
+        lam = self._check_lam(lam)
+        g = self.constraints(X)
+        return {
+            "stationarity": float(np.max(np.abs(self.lagrangian_gradient(X, lam)))),
+            "complementarity": float(np.max(np.abs(lam * g))),
+            "dual_infeasibility": float(max(0.0, -np.min(lam))),
+            "primal_infeasibility": float(max(0.0, -np.min(g))),
+        }
+
+    def kkt_residual(self, X: Any, lam: Any) -> float:
+        """KKT residual: the largest of the four :meth:`kkt_components`.
+
+        Zero exactly at a KKT point of problem (17) with multipliers ``lam``.
+        The parts carry different units (see :meth:`kkt_components`); the
+        residual is not scaled, so compare it with tolerances in those units.
+        """
+        return max(self.kkt_components(X, lam).values())
+
+    def least_squares_multipliers(self, X: Any, active_tol: float | None = None) -> np.ndarray:
+        """Multipliers ``lam >= 0``, shape (m,), best fitting stationarity at ``X``.
+
+        Solves ``min ||grad f - H_A^T lam_A||_2`` over ``lam_A >= 0`` for the
+        constraints with ``|g_j| <= active_tol`` (default ``1e-9 rod_max^2``)
+        by non-negative least squares; the others get 0. Use it to check that
+        a point that did not come with multipliers is a KKT point.
+        """
+        tol = 1e-9 * self.rod_max**2 if active_tol is None else float(active_tol)
+        g = self.constraints(X)
+        active = np.abs(g) <= tol
+        lam = np.zeros(self.m)
+        if np.any(active):
+            lam[active], _ = nnls(self.jacobian(X)[active].T, self.gradient(X))
+        return lam
+
+    def closed_form_optimum(self) -> np.ndarray:
+        r"""Global optimum of problem (17) without the obstacle rows, shape (3n,).
+
+        Every rod points along ``u = S_t/|S_t|``, ``O_i = (ls_1 + ... + ls_i) u``.
+        The lengths minimise ``(|S_t| - sum ls)^2 + sum k_i ls_i^2`` subject to
+        ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``. With ``t = |S_t| - sum ls``
+        (the reach deficit) this is, for fixed ``t``, a weighted isotonic
+        regression of ``t / k_i`` with weights ``k_i``, clipped to the bounds;
+        pooling adjacent violators gives ``ls_i(t) = clip(c_i t, ls_min, ls_max)``
+        with ``c_i = |B| / sum_{j in B} k_j`` over the block ``B`` holding ``i``
+        (independent of ``t``), and ``t`` solves the piecewise-linear, strictly
+        increasing ``t + sum_i ls_i(t) = |S_t|`` exactly. For equal weights
+        ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)`` (MODEL.md section 4).
+
+        It is the global optimum when ``t >= 0``, since then no chain with the
+        same lengths gets closer to ``S_t``. Whether it clears the spheres is
+        not checked: test ``max_violation`` of the result.
+
+        Raises
+        ------
+        PlanningError
+            If a weight is 0 or ``|S_t| < n ls_min`` (then the chain can fold
+            onto the target and the optimum is not unique).
+        """
+        k, n = self.weights, self.n
+        dist = float(np.linalg.norm(self.target))
+        if np.any(k <= 0):
+            raise PlanningError("closed form needs every weight k_i > 0", problem=self)
+        if dist < n * self.rod_min:
+            raise PlanningError(
+                f"closed form needs |S_t| = {dist:.6g} >= n * rod_min = {n * self.rod_min:.6g}",
+                problem=self,
+            )
+        # Pool adjacent violators on y_i = 1/k_i (weights k_i): keep block means nondecreasing.
+        blocks: list[list[float]] = []  # [sum of k, count]
+        for ki in k:
+            blocks.append([float(ki), 1.0])
+            while len(blocks) > 1 and blocks[-2][1] / blocks[-2][0] > blocks[-1][1] / blocks[-1][0]:
+                ks, cnt = blocks.pop()
+                blocks[-1][0] += ks
+                blocks[-1][1] += cnt
+        c = np.concatenate([np.full(int(cnt), cnt / ks) for ks, cnt in blocks])
+
+        def lengths(t: np.ndarray) -> np.ndarray:
+            return np.clip(np.multiply.outer(t, c), self.rod_min, self.rod_max)
+
+        breaks = np.unique(np.concatenate([[0.0], self.rod_min / c, self.rod_max / c]))
+        phi = breaks + lengths(breaks).sum(axis=-1)
+        j = int(np.searchsorted(phi, dist, side="right")) - 1
+        if j == len(breaks) - 1:  # every rod at ls_max
+            t = dist - n * self.rod_max
+        else:
+            t = breaks[j] + (dist - phi[j]) * (breaks[j + 1] - breaks[j]) / (phi[j + 1] - phi[j])
+        ls = lengths(np.asarray(t))
+        u = self.target / dist
+        return (np.cumsum(ls)[:, None] * u[None, :]).ravel()
+
+    def __repr__(self) -> str:
+        return (
+            f"PaperProblem(target={self.target.tolist()}, n_modules={self.n}, "
+            f"rod_min={self.rod_min}, rod_max={self.rod_max}, "
+            f"n_spheres={self.n_spheres}, m={self.m})"
+        )

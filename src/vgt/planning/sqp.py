@@ -1,0 +1,353 @@
+r"""The paper's SQP method (its Algorithm 1) for :class:`~vgt.planning.PaperProblem`.
+
+An SQP method in the style of Han (1977) with an l1 exact penalty. At
+iterate ``X_k`` with multiplier estimates ``lambda_k``:
+
+1. ``W_k = Hess f - sum_j lambda_kj Hess g_j`` (the Lagrangian Hessian).
+   quadprog needs it positive definite, and the paper's Theorem 2 does not
+   ensure that once obstacle or ``ls_min`` multipliers are positive. The
+   safeguard (counted in ``diagnostics``): if ``lambda_min(W_k) <
+   hessian_floor``, with ``W_k = V diag(ev) V^T``, use
+
+   - ``"abs_eig"`` (default): ``V diag(max(|ev|, hessian_floor)) V^T``, the
+     absolute-value eigenvalue modification (Greenstadt; Gill, Murray and
+     Wright, *Practical Optimization*, sec. 4.4.2); or
+   - ``"shift"``: ``W_k + (hessian_floor - lambda_min) I``.
+
+   The uniform shift keeps the curvature of the other directions but, with
+   a large negative eigenvalue, flattens them all towards ``hessian_floor``;
+   from starts far from the target (e.g. a target behind the straight start)
+   it then takes huge QP steps cut to tiny ``alpha`` and stalls, which is why
+   ``"abs_eig"`` is the default. The largest change of an eigenvalue is kept as
+   ``max_hessian_shift``.
+2. QP subproblem ``min 1/2 d^T W_k d + grad f^T d`` s.t. ``g + H d >= 0``,
+   solved through :mod:`qpsolvers`: step ``d_k``, multipliers ``lambda*_k``.
+3. Stop when ``||d_k||_1 <= eps1`` and ``sum_j max(0, -g_j) <= eps2``.
+4. Penalty: ``tau = ||lambda_k||_inf``; keep ``sigma_k = sigma_{k-1}`` if
+   ``1/sigma_{k-1} >= tau + delta``, else ``sigma_k = 1/(tau + 2 delta)``.
+5. Armijo line search on the merit ``P(X) = f + (1/sigma) sum_j max(0, -g_j)``:
+   the first ``alpha = rho^m`` with
+   ``P(X_k + alpha d_k) - P(X_k) <= eta alpha P'(X_k; d_k)``, where
+   ``P'(X; d) = grad f.d + (1/sigma) sum_j c_j`` and
+   ``c_j = -grad g_j.d`` if ``g_j < 0``, ``max(0, -grad g_j.d)`` if ``g_j = 0``,
+   ``0`` if ``g_j > 0`` (the exact directional derivative of the l1 term).
+   Then ``X_{k+1} = X_k + alpha d_k`` and
+   ``lambda_{k+1} = lambda_k + alpha (lambda*_k - lambda_k)``.
+
+Near a solution with active curved constraints (the ordering rows with zero
+multipliers, in the paper's own example) the full step can raise the l1
+penalty by ``O(|d|^2)`` more than it lowers ``f`` -- the Maratos effect -- so
+Armijo keeps cutting ``alpha`` to 1/2 and convergence is only linear. The
+option ``second_order_correction=True`` (not in the paper; off by default)
+applies the standard remedy (Fletcher; Nocedal & Wright, sec. 18.3): when the
+full step fails, solve the QP again with ``g(X_k)`` replaced by
+``g(X_k + d_k) - H d_k`` and accept ``X_k + p`` if
+``P(X_k + p) - P(X_k) <= eta P'(X_k; d_k)``; else backtrack along ``d_k``.
+
+One more departure, needed only if it happens: the rule of step 4 uses the current
+estimates ``lambda_k``, while descent of ``P`` along ``d_k`` is guaranteed by
+``1/sigma >= ||lambda*_k||_inf``. If ``P'(X_k; d_k) >= 0`` the rule is applied
+again with ``tau = max(||lambda_k||, ||lambda*_k||)`` (counted as
+``penalty_fallbacks``).
+
+Units: for the paper's problem in mm, ``||d||_1`` is in mm (``eps1 = 1e-4``
+mm) and the constraint violation in mm^2 (``eps2 = 1e-5`` mm^2, i.e. a rod
+length off by about ``1e-8`` mm); both are reachable in double precision
+because the iteration converges fast near a solution, so the paper's
+defaults are kept. ``W`` and the multipliers are dimensionless.
+"""
+
+from __future__ import annotations
+
+import numbers
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+import qpsolvers
+
+from ..errors import InputError
+from .paper_problem import PaperProblem
+from .result import FEASIBILITY_TOL, PlanResult
+
+__all__ = ["solve_paper_sqp"]
+
+
+def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_low=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+        raise InputError(name, value, "expected a finite real number")
+    ok_low = value >= low if closed_low else value > low
+    if not (ok_low and value < high):
+        lo = "[" if closed_low else "("
+        raise InputError(name, value, f"must lie in {lo}{low}, {high})")
+    return float(value)
+
+
+def _merit(problem: PaperProblem, X: np.ndarray, inv_sigma: float) -> float:
+    g = problem.constraints(X)
+    return problem.objective(X) + inv_sigma * float(np.sum(np.maximum(0.0, -g)))
+
+
+def _merit_derivative(gf: np.ndarray, g: np.ndarray, J: np.ndarray, d: np.ndarray, inv_sigma):
+    """Directional derivative ``P'(X; d)`` of the l1 merit function."""
+    slope = J @ d
+    c = np.where(g < 0, -slope, np.where(g == 0, np.maximum(0.0, -slope), 0.0))
+    return float(gf @ d + inv_sigma * np.sum(c))
+
+
+def _solve_qp(W, q, G, h, solver, qp_options):
+    """Return ``(d, lam, error_message)`` of the QP; ``d`` is None on failure."""
+    qp = qpsolvers.Problem(P=W, q=q, G=G, h=h)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sol = qpsolvers.solve_problem(qp, solver=solver, **qp_options)
+    except (qpsolvers.QPError, ValueError) as err:
+        return None, None, f"{type(err).__name__}: {err}"
+    if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
+        return (
+            None,
+            None,
+            f"{solver} found no solution (the linearised constraints may be infeasible)",
+        )
+    return np.asarray(sol.x, float), np.asarray(sol.z, float), ""
+
+
+def _safeguard(W: np.ndarray, floor: float, how: str) -> tuple[np.ndarray, float]:
+    """Return ``W`` made positive definite (eigenvalues >= ``floor``) and ``||change||_2``."""
+    ev, V = np.linalg.eigh(W)
+    if ev[0] >= floor:
+        return W, 0.0
+    if how == "shift":
+        new = ev + (floor - ev[0])
+    else:  # "abs_eig"
+        new = np.maximum(np.abs(ev), floor)
+    W_pd = (V * new) @ V.T
+    return 0.5 * (W_pd + W_pd.T), float(np.max(new - ev))
+
+
+def _second_order_correction(problem, X, d, W, gf, J, solver, qp_options):
+    """Corrected step ``p`` of the QP with constraints ``g(X + d) + H (p - d) >= 0``."""
+    h = problem.constraints(X + d) - J @ d
+    p, _, _ = _solve_qp(W, gf, -J, h, solver, qp_options)
+    return p
+
+
+def solve_paper_sqp(
+    problem: PaperProblem,
+    *,
+    eta: float = 0.1,
+    rho: float = 0.5,
+    sigma0: float = 0.8,
+    eps1: float = 1e-4,
+    eps2: float = 1e-5,
+    delta: float = 0.05,
+    max_iter: int = 100,
+    max_backtracks: int = 60,
+    hessian_floor: float = 1e-3,
+    hessian_safeguard: str = "abs_eig",
+    qp_solver: str = "quadprog",
+    qp_options: dict[str, Any] | None = None,
+    x0: Any = None,
+    lambda0: Any = None,
+    second_order_correction: bool = False,
+    record_history: bool = True,
+) -> PlanResult:
+    """Solve ``problem`` with the paper's Algorithm 1 (see the module docstring).
+
+    Parameters
+    ----------
+    problem : PaperProblem
+        The problem; its ``x0`` and ``lambda0`` are the start unless given here.
+    eta : float
+        Armijo constant in (0, 1/2).
+    rho : float
+        Backtracking factor in (0, 1).
+    sigma0 : float
+        Initial penalty parameter (> 0); the penalty weight is ``1/sigma``.
+    eps1 : float
+        Stop when ``||d||_1 <= eps1`` (length unit) ...
+    eps2 : float
+        ... and ``sum_j max(0, -g_j) <= eps2`` (length unit squared).
+    delta : float
+        Margin (> 0) of the penalty update.
+    max_iter : int
+        Largest number of iterations (accepted steps), >= 1.
+    max_backtracks : int
+        Largest ``m`` in ``alpha = rho^m`` before the line search fails.
+    hessian_floor : float
+        Smallest eigenvalue (dimensionless, > 0) allowed in the QP's ``W``.
+    hessian_safeguard : {"abs_eig", "shift"}
+        How a ``W`` with an eigenvalue below ``hessian_floor`` is made positive
+        definite (see the module docstring).
+    qp_solver : str
+        A name in ``qpsolvers.available_solvers`` (``"quadprog"`` by default).
+    qp_options : dict, optional
+        Keyword arguments passed to the QP solver.
+    x0 : array_like, shape (3n,), optional
+        Start, instead of ``problem.x0``.
+    lambda0 : float or array_like, shape (m,), optional
+        Initial multipliers (>= 0), instead of ``problem.lambda0``.
+    second_order_correction : bool
+        Not in the paper (default False): when the full step fails the Armijo
+        test, first try a second-order correction (see the module docstring).
+    record_history : bool
+        Keep per-iteration records in ``result.history``.
+
+    Returns
+    -------
+    PlanResult
+        ``status`` is ``"converged"`` (stopping test met), ``"iteration_limit"``,
+        ``"qp_failure"`` (a QP subproblem had no solution; ``X`` is the last
+        iterate) or ``"line_search_failure"``. The paper's stopping test bounds
+        the *sum* of violations by ``eps2``, while ``success`` needs the largest
+        one <= ``FEASIBILITY_TOL`` (1e-6); with the paper's ``eps2 = 1e-5`` a
+        converged result can still have ``success`` False (its message says so).
+        ``multipliers`` are the last QP's ``lambda*``; ``kkt_residual`` is
+        :meth:`PaperProblem.kkt_residual` there.
+        ``diagnostics`` holds ``hessian_shifts`` (iterations that needed the
+        safeguard), ``max_hessian_shift``, ``penalty_updates``,
+        ``penalty_fallbacks``, ``backtracks``, ``corrections`` (accepted
+        second-order corrections), ``qp_solves`` and ``sigma``.
+
+    Raises
+    ------
+    InputError
+        If an option is out of range or the QP solver is not available.
+    """
+    if not isinstance(problem, PaperProblem):
+        raise InputError("problem", type(problem).__name__, "expected a PaperProblem")
+    eta = _option(eta, "eta", 0.0, 0.5)
+    rho = _option(rho, "rho", 0.0, 1.0)
+    sigma = _option(sigma0, "sigma0", 0.0)
+    eps1 = _option(eps1, "eps1", 0.0, closed_low=True)
+    eps2 = _option(eps2, "eps2", 0.0, closed_low=True)
+    delta = _option(delta, "delta", 0.0)
+    hessian_floor = _option(hessian_floor, "hessian_floor", 0.0)
+    if hessian_safeguard not in ("abs_eig", "shift"):
+        raise InputError("hessian_safeguard", hessian_safeguard, 'expected "abs_eig" or "shift"')
+    for name, val in (("max_iter", max_iter), ("max_backtracks", max_backtracks)):
+        if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
+            raise InputError(name, val, "expected an integer >= 1")
+    if qp_solver not in qpsolvers.available_solvers:
+        raise InputError("qp_solver", qp_solver, f"expected one of {qpsolvers.available_solvers}")
+    qp_options = dict(qp_options or {})
+
+    X, lam = problem.start(
+        problem.x0 if x0 is None else x0, problem.lambda0 if lambda0 is None else lambda0
+    )
+
+    diag = {
+        "hessian_shifts": 0,
+        "max_hessian_shift": 0.0,
+        "penalty_updates": 0,
+        "penalty_fallbacks": 0,
+        "backtracks": 0,
+        "qp_solves": 0,
+        "corrections": 0,
+    }
+    hist: dict[str, list[Any]] = {
+        k: [] for k in ("objective", "merit", "violation", "step_norm", "alpha", "sigma", "shift")
+    }
+    lam_qp = lam.copy()
+    status, message = "iteration_limit", None
+    t0 = time.perf_counter()
+    k = 0
+    while True:
+        f, gf = problem.objective(X), problem.gradient(X)
+        g, J = problem.constraints(X), problem.jacobian(X)
+        W = problem.lagrangian_hessian(X, lam)
+        W, shift = _safeguard(W, hessian_floor, hessian_safeguard)
+        if shift > 0:
+            diag["hessian_shifts"] += 1
+            diag["max_hessian_shift"] = max(diag["max_hessian_shift"], shift)
+
+        d, lam_star, err = _solve_qp(W, gf, -J, g, qp_solver, qp_options)
+        diag["qp_solves"] += 1
+        if d is None:
+            status, message = "qp_failure", f"QP subproblem at iteration {k} failed: {err}"
+            break
+        lam_qp = lam_star
+        viol = float(np.sum(np.maximum(0.0, -g)))
+        step_norm = float(np.sum(np.abs(d)))
+        if record_history:
+            for key, v in (("objective", f), ("violation", viol), ("step_norm", step_norm)):
+                hist[key].append(v)
+            hist["shift"].append(shift)
+        if step_norm <= eps1 and viol <= eps2:
+            status = "converged"
+            break
+        if k >= max_iter:
+            break
+
+        tau = float(np.max(np.abs(lam), initial=0.0))
+        if 1.0 / sigma < tau + delta:
+            sigma = 1.0 / (tau + 2.0 * delta)
+            diag["penalty_updates"] += 1
+        slope = _merit_derivative(gf, g, J, d, 1.0 / sigma)
+        if slope >= 0:
+            tau = max(tau, float(np.max(np.abs(lam_star), initial=0.0)))
+            if 1.0 / sigma < tau + delta:
+                sigma = 1.0 / (tau + 2.0 * delta)
+                diag["penalty_fallbacks"] += 1
+            slope = _merit_derivative(gf, g, J, d, 1.0 / sigma)
+
+        P0 = f + viol / sigma
+        alpha, accepted, step = 1.0, False, d
+        if slope < 0:
+            for m in range(max_backtracks + 1):
+                if _merit(problem, X + alpha * d, 1.0 / sigma) - P0 <= eta * alpha * slope:
+                    accepted, step = True, alpha * d
+                    break
+                if m == 0 and second_order_correction:
+                    p = _second_order_correction(problem, X, d, W, gf, J, qp_solver, qp_options)
+                    diag["qp_solves"] += 1
+                    if p is not None and _merit(problem, X + p, 1.0 / sigma) - P0 <= eta * slope:
+                        accepted, step = True, p
+                        diag["corrections"] += 1
+                        break
+                alpha *= rho
+                diag["backtracks"] += 1
+        if record_history:
+            hist["merit"].append(P0)
+            hist["sigma"].append(sigma)
+            hist["alpha"].append(alpha if accepted else 0.0)
+        if not accepted:
+            status = "line_search_failure"
+            message = (
+                f"At iteration {k} no step along d (||d||_1 = {step_norm:.3g}, "
+                f"P'(X; d) = {slope:.3g}) decreased the merit function."
+            )
+            break
+        X = X + step
+        lam = lam + alpha * (lam_star - lam)
+        k += 1
+    solve_time = time.perf_counter() - t0
+
+    diag["sigma"] = sigma
+    result = PlanResult(
+        status=status,
+        message=message or "",
+        X=X,
+        target=problem.target.copy(),
+        method="paper_sqp",
+        multipliers=lam_qp,
+        objective=problem.objective(X),
+        kkt_residual=problem.kkt_residual(X, lam_qp),
+        max_violation=problem.max_violation(X),
+        iterations=k,
+        solve_time=solve_time,
+        diagnostics=diag,
+        history=hist if record_history else {},
+    )
+    if status == "converged":
+        result.message = (
+            f"Converged in {k} iterations: ||d||_1 <= {eps1:g} and total violation <= {eps2:g}."
+        )
+        if not result.success:
+            result.message += (
+                f" But the largest violation {result.max_violation:.3g} exceeds "
+                f"FEASIBILITY_TOL = {FEASIBILITY_TOL:g}, so success is False; use a smaller eps2."
+            )
+    return result
