@@ -1,0 +1,135 @@
+"""``vgt.plan``: build the problem for a scene and a target, solve it, check the answer.
+
+For ``method="paper"`` the scene's rod model becomes problem (17)
+(:class:`PaperProblem`), solved by the paper's Algorithm 1
+(:func:`solve_paper_sqp`, or ``solver="fast"`` for the structured solver);
+the planned nodes then go through the chain's inverse kinematics and every
+actuator is checked against its stroke. A plan whose nodes no module reaches,
+or whose actuators leave the stroke, is returned with status
+``"unreachable"`` or ``"stroke_violation"``, never as a success.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._checks import check_array
+from ..chain import chain_ik
+from ..errors import InputError, UnreachableError
+from ..obstacles import Sphere
+from ..scene import Scene
+from .paper_problem import PaperProblem
+from .result import PlanResult
+
+__all__ = ["METHODS", "attach_actuators", "paper_problem", "plan"]
+
+METHODS = ("default", "paper")
+STROKE_TOL = 1e-9  # actuator lengths are exact to ~1e-12; allow rounding only
+
+
+def check_target(target) -> np.ndarray:
+    """Return ``target`` as a finite float array of shape (3,)."""
+    arr = check_array(target, "target")
+    if arr.shape != (3,):
+        raise InputError("target", f"array of shape {arr.shape}", "expected 3 numbers")
+    return arr
+
+
+def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
+    """Problem (17) for ``scene`` and ``target``, built and not yet solved.
+
+    Raises
+    ------
+    InputError
+        If the scene has a capsule or box: the paper's model knows spheres only.
+    """
+    for k, ob in enumerate(scene.obstacles):
+        if not isinstance(ob, Sphere):
+            raise InputError(
+                f"obstacles[{k}]",
+                ob.kind,
+                'the paper\'s model (method "paper") handles spheres only',
+            )
+    params: dict[str, Any] = {
+        "target": check_target(target),
+        "n_modules": scene.n_modules,
+        "rod_min": scene.paper.rod_min,
+        "rod_max": scene.paper.rod_max,
+        "weights": scene.paper.weights,
+        "spheres": scene.spheres,
+    }
+    params.update(overrides)
+    return PaperProblem(**params)
+
+
+def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
+    """Fill ``result.actuators`` from the chain's inverse kinematics and check the stroke.
+
+    Downgrades a converged result to ``"unreachable"`` (a module cannot reach
+    its planned node) or ``"stroke_violation"`` (an actuator outside
+    ``[actuator_min, actuator_max]``), with a message naming the module and
+    actuator; records ``stroke_margin`` (smallest distance to a stroke end,
+    negative outside) in ``result.diagnostics``.
+    """
+    geom = scene.module
+    try:
+        act = chain_ik(geom, result.nodes)
+    except UnreachableError as err:
+        if result.status == "converged":
+            result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
+        return result
+    result.actuators = act
+    margin = np.minimum(act - geom.actuator_min, geom.actuator_max - act)
+    result.diagnostics["stroke_margin"] = float(margin.min())
+    worst = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    if margin[worst] < -STROKE_TOL and result.status == "converged":
+        i, k = int(worst[0]), int(worst[1])
+        result.set_status(
+            "stroke_violation",
+            f"Module {i + 1} actuator l{k + 1} = {act[worst]:.6g} is outside the stroke "
+            f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-margin[worst]:.3g}.",
+        )
+    return result
+
+
+def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanResult:
+    """Plan a final configuration whose tip reaches ``target`` (see :func:`vgt.plan`).
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array_like, shape (3,)
+    method : {"default", "paper"}
+    **options
+        For ``"paper"``: ``solver`` (``"sqp"``, the paper's Algorithm 1, or
+        ``"fast"``), ``x0``, ``lambda0`` and the solver's own options. For
+        ``"default"``: the physically valid planner's options.
+
+    Raises
+    ------
+    InputError
+        For an unknown method, a bad target, or options the method rejects.
+    """
+    if method not in METHODS:
+        raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
+    target = check_target(target)
+    if method == "default":
+        from .physical import plan_default
+
+        return plan_default(scene, target, **options)
+    solver = options.pop("solver", "sqp")
+    build = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
+    problem = paper_problem(scene, target, **build)
+    if solver == "sqp":
+        from .sqp import solve_paper_sqp
+
+        result = solve_paper_sqp(problem, **options)
+    elif solver == "fast":
+        from .fast import solve_paper_fast
+
+        result = solve_paper_fast(problem, **options)
+    else:
+        raise InputError("solver", solver, 'expected "sqp" or "fast"')
+    return attach_actuators(result, scene)
