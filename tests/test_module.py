@@ -6,8 +6,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vgt
-from truss_oracle import solve_truss_chain
 from vgt import module as mod
+
+from truss_oracle import solve_truss_chain
 
 
 def test_model_check_values(geom):

@@ -88,7 +88,8 @@ class Box:
             raise InputError("rotation", f"array of shape {rot.shape}", "expected a 3x3 matrix")
         if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
             raise InputError("rotation", rot.tolist(), "expected a proper rotation matrix")
-        rot = rot.copy()
+        u, _, vt = np.linalg.svd(rot)  # nearest rotation: exact orthonormality for distances
+        rot = u @ vt
         rot.setflags(write=False)
         object.__setattr__(self, "rotation", rot)
 
