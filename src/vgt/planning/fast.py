@@ -1,0 +1,389 @@
+r"""A structured solver for the paper's problem (17): closed form first, then a banded IPM.
+
+:func:`solve_paper_fast` returns the same local optimum as Algorithm 1
+(:func:`~vgt.planning.solve_paper_sqp`) much faster, and only with a verified
+KKT certificate.
+
+1. **Closed form.** Without an active obstacle the global optimum is explicit
+   (:meth:`PaperProblem.closed_form_optimum`: all rods along ``u = S_t/|S_t|``,
+   lengths ``ls_i``). Its multipliers are explicit too. With rod forces
+   ``r = S_t - O_n`` stationarity reads, rod by rod,
+   ``(k_i - c_i) D_i = r`` where ``c = C^T lambda_rod`` is the multipliers'
+   weight on ``ls_i^2``, so ``c_i = k_i - r.D_i / |D_i|^2``; ``C^T`` is a
+   difference operator whose null space is the all-ones vector, so
+   ``nu_i = mu - (c_1 + ... + c_i)`` for the ordering rows, ``mu`` for
+   ``g_2`` and ``mu - sum c`` for ``g_1``, with the smallest ``mu >= 0``
+   that makes them all non-negative. This handles the degenerate ordering
+   block analytically (with equal rods every ordering row is active, with a
+   multiplier that is zero unless a bound is active). The point is returned
+   only if the full certificate (below) holds, obstacles included.
+2. **Local solve** otherwise: a primal-dual interior-point method whose
+   Newton matrix is banded with half-bandwidth 8 (module
+   :mod:`vgt.planning.fast_ipm`), so an iteration costs O(n), from several
+   starts: the closed-form chain bent around every violated sphere on four
+   sides, plus the caller's warm start. The best certified KKT point wins.
+
+**Certificate.** With ``L0 = rod_max`` (the problem's scale), a point is
+certified when ``stationarity <= kkt_tol L0``, ``complementarity <=
+kkt_tol L0^2``, ``dual_infeasibility <= kkt_tol`` (the parts of
+:meth:`PaperProblem.kkt_components`) and ``max_violation <=
+FEASIBILITY_TOL``. ``kkt_residual`` in the result is exactly
+:meth:`PaperProblem.kkt_residual` (unscaled), computed here in O(n) without
+the dense Jacobian. Status ``"converged"`` only when the certificate holds;
+otherwise the best point found is returned with ``"infeasible"`` (a
+violated constraint) or ``"iteration_limit"``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError, PlanningError
+from .fast_ipm import BandedPaperModel, interior_point
+from .paper_problem import PaperProblem
+from .result import FEASIBILITY_TOL, PlanResult
+
+__all__ = ["kkt_parts", "solve_paper_fast"]
+
+
+# ------------------------------------------------------------------ certificate
+def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str, float]:
+    """O(n) twin of :meth:`PaperProblem.kkt_components` (same definitions, same units).
+
+    Parameters
+    ----------
+    problem : PaperProblem
+    X : ndarray, shape (3n,)
+        Node positions (length unit).
+    lam : ndarray, shape (m,)
+        Multipliers of ``g >= 0`` (dimensionless), in the problem's row order.
+
+    Returns
+    -------
+    dict
+        ``stationarity`` (length unit), ``complementarity`` and
+        ``primal_infeasibility`` (length unit squared), ``dual_infeasibility``.
+    """
+    return _certificate(problem, X.reshape(problem.n, 3), lam)[0]
+
+
+def _certificate(problem, x, lam):
+    """KKT parts and objective at nodes ``x``, shape (n, 3), with few numpy calls."""
+    n = problem.n
+    D = x.copy()
+    D[1:] -= x[:-1]
+    ls2 = (D * D).sum(axis=1)
+    g = np.empty(problem.m)
+    g[0] = problem.rod_max**2 - ls2[-1]
+    g[1] = ls2[0] - problem.rod_min**2
+    g[2 : n + 1] = np.diff(ls2)
+    # c = C^T lam_rod = -diff of (lam_g2, nu_1..nu_{n-1}, lam_g1)
+    nu = np.concatenate((lam[1:2], lam[2 : n + 1], lam[0:1]))
+    G = (2.0 * (problem.weights + np.diff(nu)))[:, None] * D
+    st = G
+    st[:-1] -= G[1:]
+    r = problem.target - x[-1]
+    st[-1] -= 2.0 * r
+    if problem.n_spheres:
+        E = x[None, :, :] - problem.sphere_centers[:, None, :]
+        lb = lam[n + 1 :].reshape(-1, n)
+        g[n + 1 :] = ((E * E).sum(axis=2) - (problem.sphere_radii**2)[:, None]).ravel()
+        st -= 2.0 * (lb[:, :, None] * E).sum(axis=0)
+    gmin, lmin = g.min(), lam.min()
+    parts = {
+        "stationarity": float(np.abs(st).max()),
+        "complementarity": float(np.abs(lam * g).max()),
+        "dual_infeasibility": float(-lmin) if lmin < 0 else 0.0,
+        "primal_infeasibility": float(-gmin) if gmin < 0 else 0.0,
+    }
+    f = float(r @ r + problem.weights @ ls2)
+    return parts, f
+
+
+def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
+    L0 = problem.rod_max
+    return (
+        parts["stationarity"] <= kkt_tol * L0
+        and parts["complementarity"] <= kkt_tol * L0 * L0
+        and parts["dual_infeasibility"] <= kkt_tol
+        and parts["primal_infeasibility"] <= FEASIBILITY_TOL
+    )
+
+
+def rod_multipliers(
+    weights: np.ndarray, D: np.ndarray, force: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Explicit multipliers of the ``n + 1`` rod rows when every rod is parallel to its force.
+
+    Parameters
+    ----------
+    weights : ndarray, shape (n,)
+    D : ndarray, shape (..., n, 3)
+        Rod vectors (length unit).
+    force : ndarray, shape (..., n, 3) or (..., 1, 3)
+        The force on each rod, ``S_t - O_n`` plus the obstacle terms (length unit).
+
+    Returns
+    -------
+    lam_rod : ndarray, shape (..., n + 1)
+        ``(g_1, g_2, ordering 1..n-1)`` multipliers, all >= 0 (dimensionless).
+    c : ndarray, shape (..., n)
+        ``C^T lam_rod``, the weight on each ``ls_i^2``.
+    """
+    c = weights - np.sum(force * D, axis=-1) / np.sum(D * D, axis=-1)
+    cum = np.cumsum(c, axis=-1)
+    mu = np.maximum(0.0, np.max(cum, axis=-1))
+    lam = np.empty(c.shape[:-1] + (c.shape[-1] + 1,))
+    lam[..., 0] = mu - cum[..., -1]
+    lam[..., 1] = mu
+    lam[..., 2:] = mu[..., None] - cum[..., :-1]
+    return lam, c
+
+
+def _equal_weights(problem: PaperProblem) -> bool:
+    k = problem.weights
+    return bool(k[0] > 0 and np.all(k == k[0]))
+
+
+def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | None:
+    """The closed-form optimum without obstacles and its multipliers, or None.
+
+    Returns
+    -------
+    X : ndarray, shape (3n,)
+    lam : ndarray, shape (m,)
+        Obstacle multipliers are 0. None when the closed form does not apply
+        (a zero weight or ``|S_t| < n rod_min``).
+    """
+    n = problem.n
+    S = problem.target
+    dist = math.sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2])
+    k = problem.weights
+    k0 = float(k[0])
+    lam = np.zeros(problem.m)
+    if k0 > 0 and (n == 1 or not np.any(k != k0)):
+        if dist < n * problem.rod_min or dist == 0.0:
+            return None
+        L = min(max(dist / (n + k0), problem.rod_min), problem.rod_max)
+        u = S / dist
+        i = np.arange(1.0, n + 1.0)
+        x = np.multiply.outer(L * i, u)
+        # every rod has c_i = k - t / L with t = |S_t| - n L: ordering multipliers linear in i
+        c = k0 - (dist - n * L) / L
+        mu = n * c if c > 0 else 0.0
+        lam[0] = mu - n * c
+        lam[1] = mu
+        lam[2 : n + 1] = mu - c * i[:-1]
+        return x.ravel(), lam
+    try:
+        X = problem.closed_form_optimum()
+    except PlanningError:
+        return None
+    x = X.reshape(n, 3)
+    D = x.copy()
+    D[1:] -= x[:-1]
+    lam[: n + 1], _ = rod_multipliers(k, D, (S - x[-1])[None, :])
+    return X, lam
+
+
+# -------------------------------------------------------------------- starts
+def bent_starts(problem: PaperProblem, x: np.ndarray, sides: int = 4) -> list[np.ndarray]:
+    """Chains ``x``, shape (n, 3), bent around each sphere a node violates.
+
+    For a violated sphere the node ``j`` deepest inside it is moved to 5% past
+    the sphere's surface along ``sides`` directions perpendicular to the chain
+    (the first straight away from the centre, the others turned about the
+    chain axis by multiples of ``2 pi / sides``); the other nodes follow a
+    tent profile (0 at the base and at the tip, 1 at node ``j``).
+
+    Returns
+    -------
+    list of ndarray, shape (n, 3)
+    """
+    n = problem.n
+    starts = []
+    tip = x[-1]
+    axis = tip / max(np.linalg.norm(tip), 1e-300)
+    idx = np.arange(1, n + 1, dtype=float)
+    for c, r in zip(problem.sphere_centers, problem.sphere_radii, strict=True):
+        d = np.linalg.norm(x - c, axis=1)
+        if np.all(d >= r):
+            continue
+        j = int(np.argmin(d - r))
+        e = c - x[j]
+        e = e - (e @ axis) * axis
+        if np.linalg.norm(e) < 1e-9 * r:
+            e = np.cross(axis, [0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0.0, 0.0])
+        e1 = -e / np.linalg.norm(e)
+        e2 = np.cross(axis, e1)
+        if j + 1 < n:
+            tent = np.where(idx <= j + 1, idx / (j + 1), (n - idx) / (n - j - 1))
+        else:
+            tent = idx / n
+        for q in range(sides):
+            ang = 2.0 * math.pi * q / sides
+            v = math.cos(ang) * e1 + math.sin(ang) * e2
+            # smallest h >= 0 with |x_j + h v - c| = 1.05 r
+            w = x[j] - c
+            bq = w @ v
+            h = -bq + math.sqrt(max(bq * bq - (w @ w - (1.05 * r) ** 2), 0.0))
+            starts.append(x + h * tent[:, None] * v)
+    return starts
+
+
+def _check_options(kkt_tol, max_iter, sides):
+    if isinstance(kkt_tol, bool) or not isinstance(kkt_tol, numbers.Real) or not kkt_tol > 0:
+        raise InputError("kkt_tol", kkt_tol, "expected a real number > 0")
+    for name, val in (("max_iter", max_iter), ("sides", sides)):
+        if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
+            raise InputError(name, val, "expected an integer >= 1")
+
+
+def solve_paper_fast(
+    problem: PaperProblem,
+    *,
+    kkt_tol: float = 1e-9,
+    max_iter: int = 80,
+    sides: int = 4,
+    x0: Any = None,
+    use_closed_form: bool = True,
+) -> PlanResult:
+    """Solve problem (17) exploiting its structure (see the module docstring).
+
+    Parameters
+    ----------
+    problem : PaperProblem
+        The problem. Its own ``x0`` is used as one more start only if the
+        structured starts fail.
+    kkt_tol : float
+        Relative tolerance of the certificate (see the module docstring).
+    max_iter : int
+        Iteration limit of each interior-point run.
+    sides : int
+        Number of bending directions per violated sphere.
+    x0 : array_like, shape (3n,) or (n, 3), optional
+        A warm start (e.g. the plan of a nearby target), tried first.
+    use_closed_form : bool
+        Try the closed form first (default True).
+
+    Returns
+    -------
+    PlanResult
+        ``method="paper_fast"``; ``status`` ``"converged"`` only with a
+        certificate; ``multipliers`` shape (m,); ``kkt_residual`` and
+        ``max_violation`` as :meth:`PaperProblem.kkt_residual` and
+        :meth:`PaperProblem.max_violation` define them; ``iterations`` the
+        interior-point iterations of all starts; ``diagnostics`` has
+        ``path`` (``"closed_form"`` or ``"interior_point"``), ``starts``,
+        ``certified_starts``, ``regularised`` (iterations with an inertia
+        correction) and ``kkt_components``.
+
+    Raises
+    ------
+    InputError
+        If ``problem`` is not a :class:`PaperProblem` or an option is out of range.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(problem, PaperProblem):
+        raise InputError("problem", type(problem).__name__, "expected a PaperProblem")
+    _check_options(kkt_tol, max_iter, sides)
+    if use_closed_form:
+        cf = closed_form_point(problem)
+        if cf is not None:
+            X, lam = cf
+            parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
+            if _certified(problem, parts, kkt_tol):
+                return _result(
+                    problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
+                )
+    else:
+        cf = None
+    return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
+
+
+def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
+    n = problem.n
+    model = BandedPaperModel(
+        n,
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.target,
+        problem.sphere_centers,
+        problem.sphere_radii,
+    )
+    L0 = model.L0
+    starts: list[np.ndarray] = []
+    if x0 is not None:
+        starts.append(problem.start(x0)[0].reshape(n, 3))
+    base = cf[0].reshape(n, 3) if cf is not None else problem.x0.reshape(n, 3)
+    bends = bent_starts(problem, base, sides)
+    starts += bends if bends else [base]
+    if cf is None or not bends:
+        starts.append(problem.x0.reshape(n, 3))
+    best = None
+    total_it = 0
+    n_cert = 0
+    n_reg = 0
+    tried = 0
+    for st in starts:
+        tried += 1
+        out = interior_point(model, st / L0, max_iter=max_iter)
+        total_it += out.iterations
+        n_reg += out.regularised
+        X = (out.x * L0).ravel()
+        lam = out.z
+        parts, f = _certificate(problem, out.x * L0, lam)
+        ok = _certified(problem, parts, kkt_tol)
+        n_cert += ok
+        key = (not ok, parts["primal_infeasibility"] > FEASIBILITY_TOL, f)
+        if best is None or key < best[0]:
+            best = (key, X, lam, parts, f)
+    _, X, lam, parts, f = best
+    if _certified(problem, parts, kkt_tol):
+        status = "converged"
+    elif parts["primal_infeasibility"] > FEASIBILITY_TOL:
+        status = "infeasible"
+    else:
+        status = "iteration_limit"
+    return _result(
+        problem, status, X, lam, parts, f, total_it, t0, "interior_point", tried, n_cert, n_reg
+    )
+
+
+def _result(problem, status, X, lam, parts, f, iters, t0, path, starts, n_cert, n_reg):
+    nodes = X.reshape(problem.n, 3)
+    if status == "converged":
+        message = f"KKT certificate verified ({path}, {starts} start(s))."
+    else:
+        message = (
+            f"No start gave a verified KKT point ({path}, {starts} start(s)); "
+            "the best point found is returned."
+        )
+    return PlanResult(
+        status=status,
+        message=message,
+        X=X,
+        target=problem.target.copy(),
+        method="paper_fast",
+        nodes=nodes,
+        tip=nodes[-1],
+        multipliers=lam,
+        objective=f,
+        kkt_residual=max(parts.values()),
+        max_violation=parts["primal_infeasibility"],
+        iterations=iters,
+        solve_time=time.perf_counter() - t0,
+        diagnostics={
+            "path": path,
+            "starts": starts,
+            "certified_starts": int(n_cert),
+            "regularised": int(n_reg),
+            "kkt_components": parts,
+        },
+    )
