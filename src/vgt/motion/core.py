@@ -1,0 +1,396 @@
+"""Point-to-point motion: a certified path, timed by Ruckig, sampled into a table."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._checks import check_array
+from ..chain import chain_fk
+from ..errors import InputError, PlanningError
+from ..scene import MotionLimits, Scene
+from .clearance import SegmentCertificate, clearance, margin, stroke_margin
+from .path import PathResult, find_path
+from .timing import StraightMove, time_optimal_duration
+
+__all__ = ["Motion", "csv_columns", "move", "plan_motion"]
+
+
+def csv_columns(n_modules: int) -> list[str]:
+    """Column names of the motion table (INTERFACE.md).
+
+    ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
+    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
+    """
+    cols = ["t"]
+    cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
+    cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
+    return [*cols, "clearance"]
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A timed, sampled motion of the arm.
+
+    Attributes
+    ----------
+    t : array, shape (k,)
+        Sample times (s), from 0 to ``duration`` inclusive.
+    actuators : array, shape (k, n, 3)
+        Actuator lengths at the samples (length unit).
+    velocities, accelerations : array, shape (k, n, 3)
+        Actuator rates from Ruckig (length unit per s, per s^2).
+    nodes : array, shape (k, n, 3)
+        World positions of the top centres ``O_1 .. O_n``.
+    clearance : array, shape (k,)
+        Smallest member-surface-to-obstacle distance (``inf`` without obstacles).
+    waypoints : array, shape (K + 2, n, 3)
+        Start, intermediate waypoints, goal; the arm stops at every waypoint.
+    moves : list of StraightMove
+        The Ruckig trajectory of each edge.
+    certificates : list of SegmentCertificate
+        The continuous clearance check of each edge.
+    limits : MotionLimits
+    rate_hz : float
+        Sampling rate.
+    method : str
+        ``"straight"`` or ``"waypoints"``.
+    message : str
+        How the path was found.
+    """
+
+    t: np.ndarray
+    actuators: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    nodes: np.ndarray
+    clearance: np.ndarray
+    waypoints: np.ndarray
+    moves: list[StraightMove] = field(repr=False)
+    certificates: list[SegmentCertificate] = field(repr=False)
+    limits: MotionLimits = field(default_factory=MotionLimits)
+    rate_hz: float = 50.0
+    method: str = "straight"
+    message: str = ""
+    required_clearance: float = 0.0
+
+    # -------------------------------------------------------------- derived numbers
+
+    @property
+    def duration(self) -> float:
+        """Total duration (s)."""
+        return float(sum(m.duration for m in self.moves))
+
+    @property
+    def start(self) -> np.ndarray:
+        """Start actuator lengths, shape (n, 3)."""
+        return self.waypoints[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Goal actuator lengths, shape (n, 3)."""
+        return self.waypoints[-1]
+
+    @property
+    def tip(self) -> np.ndarray:
+        """Tip positions at the samples, shape (k, 3)."""
+        return self.nodes[:, -1, :]
+
+    @property
+    def time_optimal_bound(self) -> float:
+        """Lower bound on the duration of any motion from start to goal (s).
+
+        The 1-DOF time-optimal rest-to-rest duration of the actuator with the
+        longest move ``max |goal - start|`` under the same limits.
+        """
+        lim = self.limits
+        dist = float(np.abs(self.goal - self.start).max())
+        return time_optimal_duration(dist, lim.max_velocity, lim.max_acceleration, lim.max_jerk)
+
+    @property
+    def optimality_ratio(self) -> float:
+        """``duration / time_optimal_bound`` (1 is time-optimal; 1.0 for a zero move)."""
+        bound = self.time_optimal_bound
+        return self.duration / bound if bound > 0 else 1.0
+
+    @property
+    def certified(self) -> bool:
+        """Every edge passed the continuous clearance check."""
+        return all(c.certified for c in self.certificates)
+
+    @property
+    def min_certified_margin(self) -> float:
+        """Smallest certified lower bound of the margin over the whole path (length unit)."""
+        return min(c.min_lower_bound for c in self.certificates)
+
+    def segment_start_times(self) -> np.ndarray:
+        """Start time of each edge (s), shape (K + 1,)."""
+        return np.concatenate([[0.0], np.cumsum([m.duration for m in self.moves])[:-1]])
+
+    # -------------------------------------------------------------- evaluation
+
+    def at(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Actuator positions, velocities and accelerations at arbitrary times.
+
+        Parameters
+        ----------
+        times : array, shape (k,)
+            Seconds; clipped to ``[0, duration]``.
+
+        Returns
+        -------
+        pos, vel, acc : arrays, shape (k, n, 3)
+        """
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        starts = self.segment_start_times()
+        idx = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(self.moves) - 1)
+        shape = (times.size, *self.start.shape)
+        pos, vel, acc = np.empty(shape), np.empty(shape), np.empty(shape)
+        for i, mv in enumerate(self.moves):
+            sel = idx == i
+            if sel.any():
+                pos[sel], vel[sel], acc[sel] = mv.at(times[sel] - starts[i])
+        return pos, vel, acc
+
+    # -------------------------------------------------------------- output
+
+    def columns(self) -> list[str]:
+        """Column names of :meth:`table` (see :func:`csv_columns`)."""
+        return csv_columns(self.actuators.shape[1])
+
+    def table(self) -> np.ndarray:
+        """The sampled motion as one row per sample, shape (k, 1 + 6n + 1)."""
+        k = self.t.size
+        return np.column_stack(
+            [self.t, self.actuators.reshape(k, -1), self.nodes.reshape(k, -1), self.clearance]
+        )
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(self.columns())
+            for row in self.table():
+                w.writerow([repr(float(x)) if math.isfinite(x) else "inf" for x in row])
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary and samples (non-finite clearance as ``null``)."""
+
+        def clean(a):
+            return [None if not math.isfinite(x) else float(x) for x in np.ravel(a)]
+
+        return {
+            "columns": self.columns(),
+            "rows": [clean(r) for r in self.table()],
+            "duration_s": self.duration,
+            "rate_hz": self.rate_hz,
+            "time_optimal_bound_s": self.time_optimal_bound,
+            "method": self.method,
+            "message": self.message,
+            "limits": {
+                "max_velocity": self.limits.max_velocity,
+                "max_acceleration": self.limits.max_acceleration,
+                "max_jerk": self.limits.max_jerk,
+            },
+            "waypoints": self.waypoints.tolist(),
+            "segment_durations_s": [m.duration for m in self.moves],
+            "required_clearance": self.required_clearance,
+            "min_clearance": clean([self.clearance.min()])[0],
+            "continuous_check": {
+                "certified": self.certified,
+                "min_certified_margin": clean([self.min_certified_margin])[0],
+                "intervals": [c.intervals for c in self.certificates],
+                "safety_factor": self.certificates[0].safety if self.certificates else None,
+            },
+        }
+
+    def write_json(self, path: str | Path) -> None:
+        """Write :meth:`to_dict` as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+    def write(self, path: str | Path) -> None:
+        """Write CSV or JSON, chosen by the suffix (``.csv`` or ``.json``)."""
+        suffix = Path(path).suffix.lower()
+        if suffix == ".csv":
+            self.write_csv(path)
+        elif suffix == ".json":
+            self.write_json(path)
+        else:
+            raise InputError("out", str(path), "expected a .csv or .json file name")
+
+
+def _check_config(scene: Scene, q, name: str) -> np.ndarray:
+    arr = check_array(q, name, (3,))
+    if arr.shape != (scene.n_modules, 3):
+        raise InputError(name, f"array of shape {arr.shape}", f"expected ({scene.n_modules}, 3)")
+    if stroke_margin(scene, arr) < 0:
+        lo, hi = scene.module.stroke
+        raise InputError(name, arr.tolist(), f"actuator outside the stroke [{lo:g}, {hi:g}]")
+    return arr
+
+
+def plan_motion(
+    scene: Scene,
+    start,
+    goal,
+    *,
+    rate_hz: float = 50.0,
+    limits: MotionLimits | None = None,
+    progress: bool = False,
+    **path_options,
+) -> Motion:
+    """Plan a clear, jerk-limited motion from ``start`` to ``goal`` and sample it.
+
+    1. Path: the straight move in actuator space if it passes the continuous
+       clearance check (:func:`~vgt.motion.clearance.certify_segment`), else a
+       detour over a few waypoints (:func:`~vgt.motion.path.find_path`).
+    2. Timing: each edge is one rest-to-rest, phase-synchronised Ruckig
+       trajectory (straight in actuator space; stops at waypoints).
+    3. Samples every ``1 / rate_hz`` s and at the end: actuators, node
+       positions (forward kinematics) and the smallest clearance.
+
+    Parameters
+    ----------
+    scene : Scene
+        Arm, obstacles, ``planner.clearance``, ``planner.member_radius`` and
+        ``motion`` limits.
+    start, goal : array, shape (n, 3)
+        Actuator lengths (length unit), within the stroke.
+    rate_hz : float
+        Sampling rate of the table (Hz).
+    limits : MotionLimits, optional
+        Overrides ``scene.motion``.
+    progress : bool
+        Show a tqdm progress bar (if tqdm is installed) when the work takes
+        more than a second.
+    **path_options
+        Passed to :func:`~vgt.motion.path.find_path`.
+
+    Returns
+    -------
+    Motion
+
+    Raises
+    ------
+    InputError
+        For a start or goal of the wrong shape or outside the stroke, or a
+        non-positive rate.
+    PlanningError
+        If start or goal is not clear, or no path passing the continuous check
+        was found (``err.result`` is the :class:`PathResult`).
+    """
+    start = _check_config(scene, start, "start")
+    goal = _check_config(scene, goal, "goal")
+    rate = float(rate_hz)
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
+    lim = scene.motion if limits is None else limits
+    bar = _progress(progress)
+    for name, q in (("start", start), ("goal", goal)):
+        m = float(margin(scene, q))
+        if m < 0:
+            raise PlanningError(
+                f"the {name} configuration is not clear: clearance "
+                f"{m + scene.planner.clearance:.6g} < required {scene.planner.clearance:.6g}"
+            )
+    bar.set_description("path")
+    path: PathResult = find_path(scene, start, goal, **path_options)
+    bar.update(1)
+    if not path.success:
+        raise PlanningError(path.message, result=path)
+    bar.set_description("timing")
+    moves = [StraightMove(a, b, lim) for a, b in itertools.pairwise(path.waypoints)]
+    bar.update(1)
+    total = sum(mv.duration for mv in moves)
+    t = np.arange(0.0, total, 1.0 / rate)
+    if t.size == 0 or t[-1] < total:
+        t = np.append(t, total)
+    bar.set_description("samples")
+    motion = Motion(
+        t=t,
+        actuators=np.empty(0),
+        velocities=np.empty(0),
+        accelerations=np.empty(0),
+        nodes=np.empty(0),
+        clearance=np.empty(0),
+        waypoints=path.waypoints,
+        moves=moves,
+        certificates=path.certificates,
+        limits=lim,
+        rate_hz=rate,
+        method=path.method,
+        message=path.message,
+        required_clearance=scene.planner.clearance,
+    )
+    pos, vel, acc = motion.at(t)
+    pos[0], pos[-1] = start, goal  # exact ends (Ruckig's are equal to rounding)
+    nodes = chain_fk(scene.module, pos).nodes
+    clear = np.asarray(clearance(scene, pos), dtype=float)
+    bar.update(1)
+    bar.close()
+    for name, value in (
+        ("actuators", pos),
+        ("velocities", vel),
+        ("accelerations", acc),
+        ("nodes", nodes),
+        ("clearance", clear),
+    ):
+        object.__setattr__(motion, name, value)
+    return motion
+
+
+class _NoBar:
+    def set_description(self, _):
+        pass
+
+    def update(self, _):
+        pass
+
+    def close(self):
+        pass
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return _NoBar()
+    return tqdm(total=3, delay=1.0, leave=False)
+
+
+def move(
+    scene: Scene, target, *, rate_hz: float = 50.0, plan_options: dict | None = None, **options
+):
+    """Plan a goal configuration for ``target`` with the default planner, then the motion.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array_like, shape (3,)
+        Tip target (world frame, length unit).
+    rate_hz : float
+        Sampling rate (Hz).
+    plan_options : dict, optional
+        Passed to :func:`vgt.plan`.
+    **options
+        Passed to :func:`plan_motion`.
+
+    Returns
+    -------
+    (PlanResult, Motion or None)
+        The motion is None when the planner did not succeed.
+    """
+    from .. import plan
+
+    res = plan(scene, target, method="default", **(plan_options or {}))
+    if not res.success:
+        return res, None
+    return res, plan_motion(scene, scene.start_actuators, res.actuators, rate_hz=rate_hz, **options)

@@ -1,0 +1,205 @@
+r"""A clear path in actuator space: the straight move, or a detour over a few waypoints.
+
+The path is a polyline ``start, w_1, ..., w_K, goal`` in actuator space
+(``3n`` lengths). The straight move (``K = 0``) is tried first. If its
+continuous check fails, waypoints are found by trajectory optimisation
+(scipy's SLSQP): in stroke-normalised coordinates ``z = (q - q_mid) / (q_half)``,
+
+.. math::
+    \min_{w_1..w_K} \sum_{i=0}^{K} \|z_{i+1} - z_i\|_8^2
+    \quad \text{s.t.} \quad m_o(q(\text{sample}_j)) \ge b \;\; \forall j, o,
+    \qquad |z| \le 1 - \epsilon,
+
+with ``m_o`` the margin to obstacle ``o`` (:mod:`vgt.motion.clearance`) at
+``samples`` points along each edge and ``b`` a small buffer so that the
+continuous check, which is stricter than the samples, can succeed. Each edge's
+duration is set by its largest actuator move (the max-norm); the 8-norm is a
+smooth stand-in for it, and squaring spreads the waypoints evenly, so that the
+fixed cost of stopping at each waypoint is shared. The problem is not convex:
+SLSQP finds a local optimum, so it is started from the straight line and from seeded random perturbations of
+it, for ``K = 1, 2, 3``, and the first solution whose every edge passes the
+continuous check is kept. None found is reported, not hidden.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+
+from ..scene import Scene
+from .clearance import SegmentCertificate, certify_segment, clearance
+
+__all__ = ["PathResult", "find_path"]
+
+_P = 8  # edge length in the p-norm: close to the max-norm that sets each edge's duration
+
+
+@dataclass(frozen=True)
+class PathResult:
+    """A polyline in actuator space and its continuous clearance certificates.
+
+    Attributes
+    ----------
+    waypoints : array, shape (K + 2, n, 3)
+        ``start``, the intermediate waypoints, ``goal`` (length unit).
+    certificates : list of SegmentCertificate, length K + 1
+        Continuous check of each edge.
+    success : bool
+        Every edge certified.
+    method : str
+        ``"straight"`` or ``"waypoints"``.
+    message : str
+        What was tried and what was found.
+    attempts : int
+        SLSQP runs made (0 for the straight move).
+    """
+
+    waypoints: np.ndarray
+    certificates: list[SegmentCertificate]
+    success: bool
+    method: str
+    message: str
+    attempts: int = 0
+    history: list[str] = field(default_factory=list)
+
+
+def _certify_all(scene: Scene, waypoints: np.ndarray, **opts) -> list[SegmentCertificate]:
+    certs = []
+    for a, b in itertools.pairwise(waypoints):
+        cert = certify_segment(scene, a, b, **opts)
+        certs.append(cert)
+        if not cert.certified:
+            break
+    return certs
+
+
+def find_path(
+    scene: Scene,
+    start,
+    goal,
+    *,
+    max_waypoints: int = 3,
+    restarts: int = 6,
+    samples: int = 16,
+    buffer: float | None = None,
+    seed: int = 0,
+    certify_options: dict | None = None,
+    maxiter: int = 100,
+) -> PathResult:
+    """Find a path from ``start`` to ``goal`` whose every configuration is clear.
+
+    Parameters
+    ----------
+    scene : Scene
+    start, goal : array, shape (n, 3)
+        Actuator lengths (length unit); both must be clear and within stroke.
+    max_waypoints : int
+        Largest number ``K`` of intermediate waypoints tried.
+    restarts : int
+        Random starting points per ``K`` besides the straight line.
+    samples : int
+        Margin samples per edge in the optimisation's constraints.
+    buffer : float, optional
+        Margin required at those samples (length unit); default
+        ``0.01 * batten``, capped at half the start and goal margins.
+    seed : int
+        Seed of the random perturbations.
+    certify_options : dict, optional
+        Passed to :func:`~vgt.motion.clearance.certify_segment`.
+    maxiter : int
+        SLSQP iteration limit.
+
+    Returns
+    -------
+    PathResult
+    """
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    opts = certify_options or {}
+    straight = np.stack([start, goal])
+    certs = _certify_all(scene, straight, **opts)
+    if certs[-1].certified:
+        return PathResult(straight, certs, True, "straight", "the straight move is clear")
+    history = [f"straight move: {certs[-1].reason}"]
+
+    geom = scene.module
+    lo, hi = geom.stroke
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    z0, z1 = (start - mid) / half, (goal - mid) / half
+    shape = start.shape
+    dim = start.size
+    k_obs = len(scene.obstacles)
+    m_ends = float(min(clearance(scene, start), clearance(scene, goal))) - scene.planner.clearance
+    b = 0.01 * geom.batten if buffer is None else float(buffer)
+    b = min(b, 0.5 * m_ends)
+    rng = np.random.default_rng(seed)
+    attempts = 0
+    eps = 1e-3
+
+    for k in range(1, max_waypoints + 1):
+        ts = np.arange(1, samples + 1) / (samples + 1)
+
+        def polyline(x, k=k):
+            return np.concatenate([z0[None], x.reshape(k, *shape), z1[None]])
+
+        def objective(x, k=k):
+            d = np.diff(polyline(x, k), axis=0).reshape(k + 1, -1)
+            n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
+            return float((n * n).sum())
+
+        def objective_grad(x, k=k):
+            d = np.diff(polyline(x, k), axis=0).reshape(k + 1, -1)
+            n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
+            safe = np.where(n > 0, n, 1.0)[:, None]
+            gd = 2.0 * safe ** (2 - _P) * np.abs(d) ** (_P - 1) * np.sign(d)  # d f / d d_i
+            return (gd[:-1] - gd[1:]).ravel()
+
+        def constraint(x, k=k, ts=ts):
+            p = polyline(x, k)
+            # samples on every edge, plus the waypoints themselves
+            pts = p[:-1, None] + ts[None, :, None, None] * np.diff(p, axis=0)[:, None]
+            pts = np.concatenate([pts.reshape(-1, *shape), p[1:-1]])
+            q = mid + half * pts
+            try:
+                m = clearance(scene, q, per_obstacle=True) - scene.planner.clearance
+            except ValueError:  # not assembled: strongly infeasible
+                return np.full(k_obs * len(q), -1e3)
+            return (m - b).ravel()
+
+        base = z0 + (np.arange(1, k + 1) / (k + 1))[:, None, None] * (z1 - z0)
+        guesses = [base]
+        for _ in range(restarts):
+            guesses.append(np.clip(base + rng.normal(0.0, 0.4, base.shape), -0.9, 0.9))
+        for guess in guesses:
+            attempts += 1
+            res = scipy.optimize.minimize(
+                objective,
+                guess.ravel(),
+                jac=objective_grad,
+                method="SLSQP",
+                bounds=[(-1 + eps, 1 - eps)] * (k * dim),
+                constraints=[{"type": "ineq", "fun": constraint}],
+                options={"maxiter": maxiter, "ftol": 1e-9},
+            )
+            x = np.clip(res.x, -1 + eps, 1 - eps)
+            if constraint(x).min() < -1e-9 * max(1.0, b):
+                history.append(f"K={k}: SLSQP {res.message} (infeasible)")
+                continue
+            wp = mid + half * polyline(x, k)
+            wp[0], wp[-1] = start, goal  # exact ends
+            certs = _certify_all(scene, wp, **opts)
+            if all(c.certified for c in certs) and len(certs) == k + 1:
+                msg = (
+                    f"the straight move collides; a detour over {k} waypoint(s) "
+                    f"passes the continuous check (SLSQP run {attempts})"
+                )
+                return PathResult(wp, certs, True, "waypoints", msg, attempts, history)
+            history.append(f"K={k}: edge {len(certs) - 1} {certs[-1].reason}")
+    msg = (
+        f"no clear path found: the straight move collides and {attempts} SLSQP runs "
+        f"over 1..{max_waypoints} waypoints gave no path passing the continuous check"
+    )
+    return PathResult(straight, certs, False, "none", msg, attempts, history)
