@@ -16,9 +16,9 @@ continuous check, which is stricter than the samples, can succeed. Each edge's
 duration is set by its largest actuator move (the max-norm); the 8-norm is a
 smooth stand-in for it, and squaring spreads the waypoints evenly, so that the
 fixed cost of stopping at each waypoint is shared. The problem is not convex:
-SLSQP finds a local optimum, so it is started from the straight line and from seeded random perturbations of
-it, for ``K = 1, 2, 3``, and the first solution whose every edge passes the
-continuous check is kept. None found is reported, not hidden.
+SLSQP finds a local optimum, so it is started from the straight line and from
+seeded random perturbations of it, for ``K = 1, 2, 3``, and the first solution
+whose every edge passes the continuous check is kept. None found is reported, not hidden.
 """
 
 from __future__ import annotations
