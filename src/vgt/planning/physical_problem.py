@@ -1,0 +1,264 @@
+r"""The physically valid planning problem, in actuator space, built and inspectable.
+
+Decision variable: the ``3n`` actuator lengths ``x`` (module 1 first). Every
+``x`` in the stroke box ``[actuator_min, actuator_max]^{3n}`` is an assembled
+truss (forward kinematics on the assembly branch), so the stroke is a pair of
+simple bounds and reachability of each module is never a constraint. With
+``tip(x)`` the tip ``O_n``, ``n_t(x)`` the end-plate normal (``R_n n0``) and
+``d_{b,e}(x)`` the signed distance of member ``e`` (a segment) to obstacle
+``b``, the problem is
+
+.. math::
+
+    \min_x\; f(x) \quad\text{s.t.}\quad tip(x) = S_t,\quad
+    d_{b,e}(x) - \rho \ge c,\quad n_t(x) \cdot n^* \ge \cos\alpha,\quad
+    l_{\min} \le x \le l_{\max}
+
+with ``rho`` the member radius, ``c`` the clearance, ``n^*`` the optional
+normal goal and ``alpha`` its tolerance. The secondary objective ``f`` is the
+least actuator motion ``1/2 sum ((x - x_0)/w)^2`` (``w`` the stroke width) or
+the paper's ``sum_i k_i |O_i - O_{i-1}|^2 / L^2`` (plus :data:`PAPER_TIE_BREAK`
+times the motion term), plus ``normal_weight (1 -
+n_t . n^*)`` for a weighted normal goal. The *reach* problem replaces the tip
+equality by the objective ``1/2 |tip(x) - S_t|^2 / L^2`` (plus a small
+multiple of ``f`` to pick one optimum): its optimum is the closest reachable
+point.
+
+Scaling. The solver sees ``y = (x - l_min) / w`` in ``[0, 1]`` and every
+length constraint divided by ``L`` (the batten length), so all rows are of
+order one. Evaluations are cached by ``x``: a solver that asks for the value
+and the Jacobian at one point pays one forward kinematics and one distance
+evaluation. Face angles of the last evaluation warm-start the next one.
+
+The base battens never move; they are left out of the rows the solver sees
+(they are still checked by the planner's verification).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..chain import chain_fk
+from ..distance import distances
+from ..jacobians import member_point_index, truss_point_jacobians
+from ..scene import Scene
+from ..truss import _member_table
+
+__all__ = ["PAPER_TIE_BREAK", "Evaluation", "PhysicalProblem"]
+
+#: Weight of the motion term added to the paper's objective: its minimisers are not
+#: isolated (rod lengths do not see how a module bends), which stalls SLSQP; this
+#: small term picks the one nearest the start.
+PAPER_TIE_BREAK = 1e-3
+
+
+@dataclass
+class Evaluation:
+    """Everything the solver needs at one configuration ``x`` (length units).
+
+    Attributes
+    ----------
+    x : array, shape (3n,)
+    tip : array, shape (3,)
+    tip_jacobian : array, shape (3, 3n)
+    normal : array, shape (3,)
+        End-plate normal ``R_n n0``.
+    normal_jacobian : array, shape (3, 3n)
+    clearance : array, shape (k, m_free)
+        ``d_{b,e} - member_radius`` of every obstacle and moving member.
+    clearance_jacobian : array, shape (k, m_free, 3n)
+    tops : array, shape (n, 3)
+        Rod vectors ``O_i - O_{i-1}`` in world frame.
+    top_jacobian : array, shape (n, 3, 3n)
+    angles : array, shape (n, 3)
+    """
+
+    x: np.ndarray
+    tip: np.ndarray
+    tip_jacobian: np.ndarray
+    normal: np.ndarray
+    normal_jacobian: np.ndarray
+    clearance: np.ndarray
+    clearance_jacobian: np.ndarray
+    tops: np.ndarray
+    top_jacobian: np.ndarray
+    angles: np.ndarray
+
+
+@dataclass
+class PhysicalProblem:
+    """The default planner's problem for one scene and target.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array, shape (3,)
+        Requested tip position ``S_t`` (world frame, scene length unit).
+    start : array, shape (n, 3), optional
+        Reference configuration of the "motion" objective; default
+        ``scene.start_actuators``.
+    margin : float
+        Extra clearance the solver is asked for (length unit), so that a
+        solution meeting its constraints to the solver's tolerance still meets
+        ``clearance`` exactly.
+    """
+
+    scene: Scene
+    target: np.ndarray
+    start: np.ndarray | None = None
+    margin: float = 0.0
+    n_evaluations: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        sc = self.scene
+        g = sc.module
+        self.target = np.asarray(self.target, dtype=float)
+        self.start = sc.start_actuators if self.start is None else np.asarray(self.start, float)
+        self.n = sc.n_modules
+        self.lower = np.full(3 * self.n, g.actuator_min)
+        self.upper = np.full(3 * self.n, g.actuator_max)
+        self.width = g.actuator_max - g.actuator_min
+        self.length = g.batten
+        opts = sc.planner
+        self.required = opts.clearance + self.margin
+        self.objective_kind = opts.objective
+        self.weights = np.asarray(sc.paper.weights, dtype=float)
+        self.normal_goal = None if opts.normal is None else np.asarray(opts.normal, float)
+        self.normal_weight = float(opts.normal_weight) if self.normal_goal is not None else 0.0
+        self.normal_hard = self.normal_goal is not None and self.normal_weight == 0.0
+        self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
+        with_offset = g.joint_offset > 0
+        table = _member_table(self.n, with_offset)
+        moving = np.array([row[1] >= 0 for row in table])
+        self.member_index = member_point_index(self.n, with_offset)[moving]
+        self.obstacles = tuple(sc.obstacles)
+        self._cache: Evaluation | None = None
+        self._angles = None
+
+    # ------------------------------------------------------------------ scaling
+
+    def to_y(self, x: np.ndarray) -> np.ndarray:
+        """Scaled variables ``(x - l_min) / w``, shape (3n,)."""
+        return (np.ravel(x) - self.lower) / self.width
+
+    def to_x(self, y: np.ndarray) -> np.ndarray:
+        """Actuator lengths from scaled variables, clipped to the stroke, shape (3n,)."""
+        return np.clip(self.lower + self.width * np.asarray(y, dtype=float), self.lower, self.upper)
+
+    # ------------------------------------------------------------------ evaluation
+
+    def evaluate(self, x: np.ndarray) -> Evaluation:
+        """Evaluate kinematics, distances and all Jacobians at ``x`` (cached)."""
+        x = np.asarray(x, dtype=float).ravel()
+        if self._cache is not None and np.array_equal(self._cache.x, x):
+            return self._cache
+        self.n_evaluations += 1
+        geom = self.scene.module
+        act = x.reshape(self.n, 3)
+        pose = chain_fk(geom, act, initial=self._angles)
+        tp = truss_point_jacobians(geom, act, pose)
+        nodes = pose.nodes
+        normal = pose.rotations[-1][:, 0]
+        om = tp.omega[-1]  # (3, 3n)
+        normal_jac = np.cross(om, normal[:, None], axisa=0, axisb=0, axisc=0)
+        prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
+        tops = nodes - np.concatenate([np.zeros((1, 3)), nodes[:-1]])
+        top_jac = tp.node_jacobian - prev_jac
+        if self.obstacles:
+            ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+            d, ga, gb = distances(self.obstacles, tp.points[ia], tp.points[ib])
+            clear = d - self.scene.planner.member_radius
+            cjac = np.einsum("kec,ecx->kex", ga, tp.jacobian[ia]) + np.einsum(
+                "kec,ecx->kex", gb, tp.jacobian[ib]
+            )
+        else:
+            clear = np.zeros((0, len(self.member_index)))
+            cjac = np.zeros((0, len(self.member_index), 3 * self.n))
+        ev = Evaluation(
+            x.copy(),
+            nodes[-1].copy(),
+            tp.node_jacobian[-1],
+            normal,
+            normal_jac,
+            clear,
+            cjac,
+            tops,
+            top_jac,
+            pose.angles,
+        )
+        self._cache = ev
+        self._angles = pose.angles
+        return ev
+
+    # ------------------------------------------------------------------ objectives (of y)
+
+    def secondary(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """Secondary objective ``f`` and its gradient w.r.t. ``x`` (dimensionless)."""
+        ev = self.evaluate(x)
+        dx = (ev.x - self.start.ravel()) / self.width
+        f = 0.5 * float(dx @ dx)
+        grad = dx / self.width
+        if self.objective_kind == "paper":
+            k = self.weights[:, None]
+            f_p = float(np.sum(k * ev.tops**2)) / self.length**2
+            g_p = 2.0 * np.einsum("ic,icx->x", k * ev.tops, ev.top_jacobian) / self.length**2
+            f, grad = f_p + PAPER_TIE_BREAK * f, g_p + PAPER_TIE_BREAK * grad
+        if self.normal_weight > 0:
+            f += self.normal_weight * (1.0 - float(ev.normal @ self.normal_goal))
+            grad = grad - self.normal_weight * (self.normal_goal @ ev.normal_jacobian)
+        return f, grad
+
+    def reach(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """``1/2 |tip - S_t|^2 / L^2`` and its gradient w.r.t. ``x``."""
+        ev = self.evaluate(x)
+        r = (ev.tip - self.target) / self.length
+        return 0.5 * float(r @ r), (r @ ev.tip_jacobian) / self.length
+
+    def scaled(self, which: str, regularisation: float = 0.0):
+        """Objective of ``y`` for the solver: ``"secondary"`` or ``"reach"``."""
+
+        def fun(y):
+            x = self.to_x(y)
+            if which == "reach":
+                f, g = self.reach(x)
+                if regularisation:
+                    f2, g2 = self.secondary(x)
+                    f, g = f + regularisation * f2, g + regularisation * g2
+            else:
+                f, g = self.secondary(x)
+            return f, g * self.width
+
+        return fun
+
+    # ------------------------------------------------------------------ constraints (of y)
+
+    def tip_constraint(self, y) -> np.ndarray:
+        """``(tip - S_t) / L``, shape (3,)."""
+        return (self.evaluate(self.to_x(y)).tip - self.target) / self.length
+
+    def tip_constraint_jac(self, y) -> np.ndarray:
+        """Jacobian of :meth:`tip_constraint` w.r.t. ``y``, shape (3, 3n)."""
+        return self.evaluate(self.to_x(y)).tip_jacobian * (self.width / self.length)
+
+    def inequality(self, y) -> np.ndarray:
+        """Clearance rows ``(d - rho - c - margin) / L`` then the hard normal row, ``>= 0``."""
+        ev = self.evaluate(self.to_x(y))
+        rows = [((ev.clearance - self.required) / self.length).ravel()]
+        if self.normal_hard:
+            rows.append(np.array([ev.normal @ self.normal_goal - self.normal_cos]))
+        return np.concatenate(rows)
+
+    def inequality_jac(self, y) -> np.ndarray:
+        """Jacobian of :meth:`inequality` w.r.t. ``y``, shape (rows, 3n)."""
+        ev = self.evaluate(self.to_x(y))
+        rows = [ev.clearance_jacobian.reshape(-1, 3 * self.n) * (self.width / self.length)]
+        if self.normal_hard:
+            rows.append((self.normal_goal @ ev.normal_jacobian)[None, :] * self.width)
+        return np.concatenate(rows, axis=0)
+
+    @property
+    def n_inequalities(self) -> int:
+        """Number of inequality rows the solver sees."""
+        return len(self.obstacles) * len(self.member_index) + int(self.normal_hard)

@@ -1,0 +1,192 @@
+"""Independent check of physical plans, and seeded random scenes with a known way around.
+
+Imported by the tests of the default planner; not a test file.
+
+The check uses none of the planner's geometry: the planned actuator lengths go
+through :func:`truss_oracle.solve_truss_chain` (a truss solved from member
+lengths alone), and every member of *that* truss is measured against every
+obstacle by a brute-force search written here: the signed distance of a point
+to a sphere, capsule or box is a few lines; along a segment it is a convex
+function of the parameter (the shapes are convex), so the smallest of a dense
+sampling, polished by bounded scalar minimisation (scipy) in the bracket of
+the best sample, is its minimum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+import vgt
+from vgt.distance import distances
+from vgt.scene import PaperModel, PlannerOptions, Scene
+from vgt.truss import truss_members
+
+from truss_oracle import solve_truss_chain
+
+SAMPLES = 257
+
+
+def point_sdf(obstacle, p: np.ndarray) -> np.ndarray:
+    """Signed distance of points ``p`` (..., 3) to an obstacle, written independently."""
+    if obstacle.kind == "sphere":
+        return np.linalg.norm(p - obstacle.center, axis=-1) - obstacle.radius
+    if obstacle.kind == "capsule":
+        a, b = obstacle.a, obstacle.b
+        ab = b - a
+        t = np.clip(((p - a) @ ab) / (ab @ ab), 0.0, 1.0)
+        return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1) - obstacle.radius
+    q = (p - obstacle.center) @ obstacle.rotation  # box frame
+    d = np.abs(q) - obstacle.half_extents
+    outside = np.linalg.norm(np.maximum(d, 0.0), axis=-1)
+    return outside + np.minimum(d.max(axis=-1), 0.0)
+
+
+def segment_sdf_bruteforce(obstacle, seg: np.ndarray) -> np.ndarray:
+    """Smallest signed distance along each segment ``seg`` (m, 2, 3): sampling + polish."""
+    t = np.linspace(0.0, 1.0, SAMPLES)
+    pts = seg[:, None, 0, :] + t[None, :, None] * (seg[:, None, 1, :] - seg[:, None, 0, :])
+    vals = point_sdf(obstacle, pts)  # (m, SAMPLES)
+    best = vals.min(axis=1)
+    k = vals.argmin(axis=1)
+    step = 1.0 / (SAMPLES - 1)
+    for e in range(len(seg)):
+        lo, hi = max(0.0, t[k[e]] - step), min(1.0, t[k[e]] + step)
+        a, b = seg[e, 0], seg[e, 1]
+        res = minimize_scalar(
+            lambda s, a=a, b=b: float(point_sdf(obstacle, a + s * (b - a))),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-12},
+        )
+        best[e] = min(best[e], float(res.fun))
+    return best
+
+
+@dataclass
+class OracleCheck:
+    tip_error: float
+    min_clearance: float  # over members and obstacles, minus member radius
+    stroke_margin: float
+    n_members: int
+    residual: float
+
+    def passes(self, scene: Scene, tol: float = 1e-6) -> bool:
+        return (
+            self.tip_error <= tol
+            and self.min_clearance >= scene.planner.clearance - tol
+            and self.stroke_margin >= -tol
+        )
+
+
+def independent_check(scene: Scene, target, actuators) -> OracleCheck:
+    """Tip error, member clearance and stroke margin from the truss oracle alone."""
+    g = scene.module
+    act = np.asarray(actuators, dtype=float)
+    sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act)
+    segs = sol.members().segments
+    clear = np.inf
+    for ob in scene.obstacles:
+        clear = min(
+            clear, float(segment_sdf_bruteforce(ob, segs).min()) - scene.planner.member_radius
+        )
+    margin = float(np.minimum(act - g.actuator_min, g.actuator_max - act).min())
+    tip_err = float(np.linalg.norm(sol.nodes[-1] - np.asarray(target, dtype=float)))
+    return OracleCheck(tip_err, clear, margin, len(segs), sol.residual)
+
+
+# ----------------------------------------------------------------------------- random scenes
+
+
+def _random_rotation(rng) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q
+
+
+def _clear_of(obstacle, segs, need) -> bool:
+    d, _, _ = distances([obstacle], segs[:, 0], segs[:, 1])
+    return float(d.min()) >= need
+
+
+@dataclass
+class RandomCase:
+    scene: Scene
+    target: np.ndarray
+    witness: np.ndarray  # a feasible configuration (n, 3) hidden from the planner
+    start_collides: bool
+
+
+def random_case(rng, n_modules=None) -> RandomCase:
+    """A seeded random scene with a reachable target and 1..5 obstacles across the path.
+
+    The target is the tip of a random in-stroke configuration (the witness);
+    each obstacle (sphere, capsule or box, at random) is centred near the
+    straight line from the base to the target, where a straight arm would be,
+    and shrunk until it clears the witness's truss by the required clearance
+    plus 2 units, so every scene has at least one valid plan.
+    """
+    base = vgt.paper_example().module
+    n = int(rng.integers(3, 9)) if n_modules is None else n_modules
+    lo, hi = base.actuator_min, base.actuator_max
+    w = hi - lo
+    witness = rng.uniform(lo + 0.05 * w, hi - 0.05 * w, (n, 3))
+    clearance = float(rng.choice([0.0, 5.0, 20.0]))
+    radius = float(rng.uniform(0.0, 15.0))
+    pose = vgt.chain.chain_fk(base, witness)
+    target = pose.tip.copy()
+    segs = truss_members(base, pose=pose).segments
+    need = clearance + radius + 2.0
+    k = int(rng.integers(1, 6))
+    obstacles = []
+    tries = 0
+    while len(obstacles) < k and tries < 60:
+        tries += 1
+        s = rng.uniform(0.2, 0.85)
+        centre = s * target + rng.normal(scale=80.0, size=3)
+        kind = rng.choice(["sphere", "capsule", "box"])
+        size = rng.uniform(60.0, 260.0)
+        for _ in range(12):
+            if kind == "sphere":
+                ob = vgt.Sphere(centre, size)
+            elif kind == "capsule":
+                axis = rng.normal(size=3)
+                axis *= rng.uniform(0.5, 2.0) * size / np.linalg.norm(axis)
+                ob = vgt.Capsule(centre - axis, centre + axis, 0.4 * size)
+            else:
+                ob = vgt.Box(centre, size * rng.uniform(0.3, 1.0, 3), _random_rotation(rng))
+            if _clear_of(ob, segs, need):
+                break
+            size *= 0.75
+        else:
+            continue
+        if size >= 20.0:
+            obstacles.append(ob)
+    normal = None
+    objective = "motion"
+    u = rng.uniform()
+    if u < 0.15:
+        normal = pose.rotations[-1][:, 0]
+    elif u < 0.3:
+        objective = "paper"
+    planner = PlannerOptions(
+        clearance=clearance,
+        member_radius=radius,
+        normal=normal,
+        normal_tolerance_deg=5.0,
+        objective=objective,
+    )
+    scene = Scene(
+        base,
+        n,
+        paper=PaperModel(weights=np.float64(0.01)),
+        planner=planner,
+        obstacles=tuple(obstacles),
+    )
+    start_segs = truss_members(base, scene.start_actuators).segments
+    start_collides = any(not _clear_of(ob, start_segs, clearance + radius) for ob in obstacles)
+    return RandomCase(scene, target, witness, start_collides)
