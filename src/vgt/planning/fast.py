@@ -138,7 +138,7 @@ def rod_multipliers(
     c = weights - np.sum(force * D, axis=-1) / np.sum(D * D, axis=-1)
     cum = np.cumsum(c, axis=-1)
     mu = np.maximum(0.0, np.max(cum, axis=-1))
-    lam = np.empty(c.shape[:-1] + (c.shape[-1] + 1,))
+    lam = np.empty((*c.shape[:-1], c.shape[-1] + 1))
     lam[..., 0] = mu - cum[..., -1]
     lam[..., 1] = mu
     lam[..., 2:] = mu[..., None] - cum[..., :-1]
@@ -157,8 +157,10 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     -------
     X : ndarray, shape (3n,)
     lam : ndarray, shape (m,)
-        Obstacle multipliers are 0. None when the closed form does not apply
-        (a zero weight or ``|S_t| < n rod_min``).
+        Obstacle multipliers are 0. With equal weights and ``|S_t| < n
+        rod_min`` a folded chain that reaches ``S_t`` (see
+        :func:`_folded_point`). None when no closed form applies (a zero
+        weight, ``S_t = 0``, or unequal weights with ``|S_t| < n rod_min``).
     """
     n = problem.n
     S = problem.target
@@ -167,8 +169,10 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     k0 = float(k[0])
     lam = np.zeros(problem.m)
     if k0 > 0 and (n == 1 or not np.any(k != k0)):
-        if dist < n * problem.rod_min or dist == 0.0:
+        if dist == 0.0:
             return None
+        if n > 1 and dist < n * problem.rod_min:
+            return _folded_point(problem, S, dist, k0, lam)
         L = min(max(dist / (n + k0), problem.rod_min), problem.rod_max)
         u = S / dist
         i = np.arange(1.0, n + 1.0)
@@ -189,6 +193,38 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     D[1:] -= x[:-1]
     lam[: n + 1], _ = rod_multipliers(k, D, (S - x[-1])[None, :])
     return X, lam
+
+
+def fold_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors, shape (..., 3) each, completing unit ``u``, shape (..., 3), to a frame."""
+    helper = np.where(np.abs(u[..., 2:3]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    v1 = np.cross(u, helper)
+    v1 /= np.linalg.norm(v1, axis=-1, keepdims=True)
+    return v1, np.cross(u, v1)
+
+
+def _folded_point(problem, S, dist, k0, lam):
+    r"""Equal weights, ``|S_t| < n ls_min``, ``n >= 2``: a folded chain reaching ``S_t``.
+
+    ``f >= k n ls_min^2`` for every feasible chain, with equality iff every rod
+    has length ``ls_min`` and ``O_n = S_t``. One such chain (the optimum is
+    not unique): rods ``D_i = a u + h (cos(2 pi i/n) v_1 + sin(2 pi i/n) v_2)``
+    with ``a = |S_t|/n``, ``h = sqrt(ls_min^2 - a^2)`` (a helix whose
+    perpendicular parts sum to zero). Multipliers: ``c_i = k``, so
+    ``lambda_{g2} = n k``, ``nu_i = (n - i) k``, ``lambda_{g1} = 0``.
+    """
+    n = problem.n
+    u = S / dist
+    a = dist / n
+    h = math.sqrt(max(problem.rod_min**2 - a * a, 0.0))
+    v1, v2 = fold_basis(u)
+    ang = 2.0 * math.pi * np.arange(1, n + 1) / n
+    D = a * u + h * (np.cos(ang)[:, None] * v1 + np.sin(ang)[:, None] * v2)
+    x = np.cumsum(D, axis=0)
+    x[-1] = S  # exact in exact arithmetic; remove the round-off
+    lam[1] = n * k0
+    lam[2 : n + 1] = k0 * (n - np.arange(1, n))
+    return x.ravel(), lam
 
 
 # -------------------------------------------------------------------- starts

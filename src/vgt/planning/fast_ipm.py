@@ -251,6 +251,15 @@ class IPMOutcome:
     regularised: int
 
 
+def _direction(model, F, D, E, s, z, sig, rd, rp, rc):
+    """Newton direction ``(dx, ds, dz)`` of the condensed system for the target ``rc``."""
+    rhs = -rd - model.jac_t_dot(D, E, sig * rp - rc / s)
+    dx = model.solve(F, rhs)
+    dz = -sig * (model.jac_dot(D, E, dx) + rp) + rc / s
+    ds = (rc - s * dz) / z
+    return dx, ds, dz
+
+
 def _step_to_boundary(v, dv, tau):
     neg = dv < 0
     if not np.any(neg):
@@ -295,7 +304,7 @@ def interior_point(
     n_reg = 0
     converged = False
     it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007
+    for it in range(1, max_iter + 1):
         rd = model.lagrangian_gradient(x, z, D, E)
         rp = g - s
         mu = float(s @ z) / m
@@ -310,20 +319,12 @@ def interior_point(
         if delta > 0:
             n_reg += 1
 
-        def direction(rc, rd=rd, rp=rp, sig=sig, F=F):
-            rhs = -rd - model.jac_t_dot(D, E, sig * rp - rc / s)
-            dx = model.solve(F, rhs)
-            Jdx = model.jac_dot(D, E, dx)
-            dz = -sig * (Jdx + rp) + rc / s
-            ds = (rc - s * dz) / z
-            return dx, ds, dz
-
         # Predictor (affine scaling), then corrector with Mehrotra's centring.
-        dx, ds, dz = direction(-s * z)
+        dx, ds, dz = _direction(model, F, D, E, s, z, sig, rd, rp, -s * z)
         ap, ad = _step_to_boundary(s, ds, 1.0), _step_to_boundary(z, dz, 1.0)
         mu_aff = float((s + ap * ds) @ (z + ad * dz)) / m
         cen = min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0
-        dx, ds, dz = direction(cen * mu - s * z - ds * dz)
+        dx, ds, dz = _direction(model, F, D, E, s, z, sig, rd, rp, cen * mu - s * z - ds * dz)
         tau = min(max(0.99, 1.0 - 10.0 * mu), 1.0 - 1e-9)
         ap, ad = _step_to_boundary(s, ds, tau), _step_to_boundary(z, dz, tau)
         x = x + ap * dx
