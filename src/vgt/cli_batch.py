@@ -1,0 +1,98 @@
+"""``vgt plan --targets FILE.csv``: many targets in one call, with a progress bar."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+
+EXIT_OK, EXIT_GOAL_NOT_MET = 0, 1
+
+
+def read_targets(path: str) -> np.ndarray:
+    """Targets (k, 3) from a CSV of ``x,y,z`` rows; a non-numeric first row is a header."""
+    from .cli import _UsageError
+
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except OSError as err:
+        raise _UsageError(f"--targets: cannot read {path} ({err.strerror})") from err
+    out = []
+    for line, row in enumerate(rows, start=1):
+        try:
+            vals = [float(c) for c in row]
+        except ValueError as err:
+            if line == 1:
+                continue  # header
+            raise _UsageError(f"--targets: line {line} is not three numbers: {row}") from err
+        if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+            raise _UsageError(f"--targets: line {line} must hold three finite numbers, got {row}")
+        out.append(vals)
+    if not out:
+        raise _UsageError(f"--targets: no targets in {path}")
+    return np.array(out)
+
+
+def plan_targets_file(scene, args) -> int:
+    """Plan every target of ``args.targets``; print a CSV table or one JSON object."""
+    targets = read_targets(args.targets)
+    bar = _bar(len(targets), disable=len(targets) < 100)
+    if args.method == "paper":
+        from .planning.api import paper_problem
+        from .planning.batch import plan_paper_batch
+
+        paper_problem(scene, targets[0])  # checks the scene suits the paper's model
+        res = plan_paper_batch(
+            targets,
+            scene.n_modules,
+            scene.paper.rod_min,
+            scene.paper.rod_max,
+            scene.paper.weights,
+            scene.spheres,
+            progress=lambda done, total: bar.update(done - bar.n),
+        )
+        status, tips = [str(s) for s in res.status], res.tip
+    else:
+        from .api import plan
+
+        status, tip_list = [], []
+        for t in targets:
+            r = plan(scene, t, method=args.method)
+            status.append(r.status)
+            tip_list.append(r.tip)
+            bar.update(1)
+        tips = np.array(tip_list)
+    bar.close()
+    ok = [s == "converged" for s in status]
+    if args.json:
+        print(
+            json.dumps(
+                {"targets": targets.tolist(), "status": status, "tip": tips.tolist(), "success": ok}
+            )
+        )
+    else:
+        print("x,y,z,status,tip_x,tip_y,tip_z")
+        for t, s, p in zip(targets, status, tips, strict=True):
+            print(",".join([*(f"{v:.6g}" for v in t), s, *(f"{v:.6f}" for v in p)]))
+    return EXIT_OK if all(ok) else EXIT_GOAL_NOT_MET
+
+
+def _bar(total: int, disable: bool):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # progress bar is optional
+        return _NoBar()
+    return tqdm(total=total, disable=disable, desc="planning", unit="target")
+
+
+class _NoBar:
+    n = 0
+
+    def update(self, k):
+        self.n += k
+
+    def close(self):
+        pass

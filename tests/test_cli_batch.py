@@ -1,0 +1,21 @@
+import json
+
+import numpy as np
+
+from vgt import paper_data as pd
+from vgt.cli import main
+
+
+def test_plan_targets_file_matches_single_plans(tmp_path, capsys):
+    path = tmp_path / "t.csv"
+    np.savetxt(path, pd.PAPER_TARGETS[1:4], delimiter=",", header="x,y,z", comments="")
+    assert main(["plan", "--targets", str(path), "--method", "paper", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(out["tip"], pd.PAPER_OUTPUTS[1:4], atol=0.01)
+
+
+def test_bad_targets_file(tmp_path, capsys):
+    path = tmp_path / "t.csv"
+    path.write_text("x,y,z\n1,2,3\n1,2\n")
+    assert main(["plan", "--targets", str(path), "--method", "paper"]) == 2
+    assert "line 3" in capsys.readouterr().err
