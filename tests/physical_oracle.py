@@ -44,15 +44,23 @@ def point_sdf(obstacle, p: np.ndarray) -> np.ndarray:
     return outside + np.minimum(d.max(axis=-1), 0.0)
 
 
-def segment_sdf_bruteforce(obstacle, seg: np.ndarray) -> np.ndarray:
-    """Smallest signed distance along each segment ``seg`` (m, 2, 3): sampling + polish."""
+def segment_sdf_bruteforce(obstacle, seg: np.ndarray, floor: float = np.inf) -> np.ndarray:
+    """Smallest signed distance along each segment ``seg`` (m, 2, 3): sampling + polish.
+
+    The signed distance is 1-Lipschitz, so between samples ``h`` apart it is
+    at least the smaller sample minus ``h / 2``; a segment whose bound clears
+    ``floor`` keeps its sampled minimum (an upper bound within ``h / 2`` of
+    the true one), every other one is polished by bounded scalar
+    minimisation in the bracket of its best sample (the function is convex).
+    """
     t = np.linspace(0.0, 1.0, SAMPLES)
     pts = seg[:, None, 0, :] + t[None, :, None] * (seg[:, None, 1, :] - seg[:, None, 0, :])
     vals = point_sdf(obstacle, pts)  # (m, SAMPLES)
     best = vals.min(axis=1)
     k = vals.argmin(axis=1)
     step = 1.0 / (SAMPLES - 1)
-    for e in range(len(seg)):
+    half = 0.5 * step * np.linalg.norm(seg[:, 1] - seg[:, 0], axis=-1)
+    for e in np.flatnonzero(best - half <= floor):
         lo, hi = max(0.0, t[k[e]] - step), min(1.0, t[k[e]] + step)
         a, b = seg[e, 0], seg[e, 1]
         res = minimize_scalar(
@@ -87,11 +95,11 @@ def independent_check(scene: Scene, target, actuators) -> OracleCheck:
     act = np.asarray(actuators, dtype=float)
     sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act)
     segs = sol.members().segments
+    rad = scene.planner.member_radius
+    floor = scene.planner.clearance + rad + 1e-3  # below it, distances are polished
     clear = np.inf
     for ob in scene.obstacles:
-        clear = min(
-            clear, float(segment_sdf_bruteforce(ob, segs).min()) - scene.planner.member_radius
-        )
+        clear = min(clear, float(segment_sdf_bruteforce(ob, segs, floor).min()) - rad)
     margin = float(np.minimum(act - g.actuator_min, g.actuator_max - act).min())
     tip_err = float(np.linalg.norm(sol.nodes[-1] - np.asarray(target, dtype=float)))
     return OracleCheck(tip_err, clear, margin, len(segs), sol.residual)

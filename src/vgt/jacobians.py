@@ -40,7 +40,7 @@ from .errors import InputError
 from .geometry import N0, ModuleGeometry
 from .truss import _member_table
 
-__all__ = ["TrussPoints", "member_point_index", "truss_point_jacobians"]
+__all__ = ["TrussPoints", "cross_rows", "member_point_index", "truss_point_jacobians"]
 
 
 @dataclass(frozen=True)
@@ -97,10 +97,28 @@ def member_point_index(n: int, with_offset: bool) -> np.ndarray:
     return np.array([[flat(r[3]), flat(r[4])] for r in rows], dtype=int)
 
 
-def _local_joint_derivatives(geom: ModuleGeometry, act: np.ndarray, theta: np.ndarray):
-    """Local ``dG/dl`` and ``dH/dl`` of every module, each (n, 3 nodes, 3 coords, 3 actuators)."""
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product along axis -2 (vectors as columns), broadcasting; cheaper than np.cross."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-2)
+
+
+def _local_derivatives(geom: ModuleGeometry, act: np.ndarray, theta: np.ndarray):
+    """Local derivatives of every module w.r.t. its own three actuators.
+
+    Returns
+    -------
+    dg, dh : array, shape (n, 3 nodes, 3 coords, 3 actuators)
+        ``dG_m/dl_k`` and ``dH_m/dl_k`` (local frame).
+    dtop : array, shape (n, 3, 3)
+        ``dOt/dl_k`` (column k), as :func:`vgt.module.jacobian`'s ``j_pos``:
+        ``2 (dd) U + (2 d + s) dU`` with ``dd = dG_1 . U + G_1 . dU``.
+    omega : array, shape (n, 3, 3)
+        Angular velocity of the top frame, ``2 U x dU`` (``j_rot``).
+    """
     g = mod.middle_nodes(geom, theta)
-    u, w, _ = mod._plane(g)
+    u, w, d = mod._plane(g)
     fth = mod.closure_jacobian(geom, theta)
     fl = -8.0 * act[..., None, :] * np.eye(3)
     dth = -np.linalg.solve(fth, fl)  # (n, m, k): dtheta_m / dl_k
@@ -109,13 +127,15 @@ def _local_joint_derivatives(geom: ModuleGeometry, act: np.ndarray, theta: np.nd
     dg = dg_dth[..., :, :, None] * dth[..., :, None, :]  # (n, m, coord, k)
     e21 = (g[:, 1] - g[:, 0])[:, :, None]  # (n, 3, 1)
     e31 = (g[:, 2] - g[:, 0])[:, :, None]
-    d21 = dg[:, 1] - dg[:, 0]  # (n, 3, k)
-    d31 = dg[:, 2] - dg[:, 0]
-    dw = np.cross(d21, e31, axis=1) + np.cross(e21, d31, axis=1)
+    dw = cross_rows(dg[:, 1] - dg[:, 0], e31) + cross_rows(e21, dg[:, 2] - dg[:, 0])
     wn = np.linalg.norm(w, axis=-1)[:, None, None]
-    du = (dw - u[:, :, None] * np.einsum("ni,nik->nk", u, dw)[:, None, :]) / wn
+    uc = u[:, :, None]
+    du = (dw - uc * np.einsum("ni,nik->nk", u, dw)[:, None, :]) / wn  # (n, 3, k)
     dh = dg + geom.joint_offset * du[:, None, :, :]
-    return dg, dh
+    dd = np.einsum("nik,ni->nk", dg[:, 0], u) + np.einsum("ni,nik->nk", g[:, 0], du)
+    dtop = 2.0 * uc * dd[:, None, :] + (2.0 * d + geom.joint_offset)[:, None, None] * du
+    omega = 2.0 * cross_rows(uc, du)
+    return dg, dh, dtop, omega
 
 
 def truss_point_jacobians(
@@ -157,15 +177,14 @@ def truss_point_jacobians(
     level = np.concatenate(
         [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
     )
-    j_pos, j_rot = mod.jacobian(geom, act, theta)
-    w_pos = parent @ j_pos  # (n, 3, 3): column k of module j
-    w_rot = parent @ j_rot
+    dg, dh, j_pos, j_rot = _local_derivatives(geom, act, theta)
+    w_pos = np.einsum("tij,tjk->tik", parent, j_pos)  # (n, 3, 3): column k of module j
+    w_rot = np.einsum("tij,tjk->tik", parent, j_rot)
     lever = points[:, None, :] - nodes[None, :, :]  # (P, n, 3)
-    rigid = w_pos[None] + np.cross(w_rot[None], lever[:, :, :, None], axisa=-2, axisb=-2, axisc=-2)
+    rigid = w_pos[None] + cross_rows(w_rot[None], lever[:, :, :, None])
     rigid *= (np.arange(n)[None, :] < level[:, None])[:, :, None, None]
     jac = np.moveaxis(rigid, 1, 2).reshape(len(points), 3, 3 * n)
 
-    dg, dh = _local_joint_derivatives(geom, act, theta)
     wg = np.einsum("tij,tmjk->tmik", parent, dg)  # (n, 3 nodes, 3, 3)
     wh = np.einsum("tij,tmjk->tmik", parent, dh)
     base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
@@ -175,9 +194,7 @@ def truss_point_jacobians(
         jac[base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[i]
 
     lever_n = nodes[:, None, :] - nodes[None, :, :]  # (n_i, n_j, 3)
-    rig_n = w_pos[None] + np.cross(
-        w_rot[None], lever_n[:, :, :, None], axisa=-2, axisb=-2, axisc=-2
-    )
+    rig_n = w_pos[None] + cross_rows(w_rot[None], lever_n[:, :, :, None])
     rig_n *= (np.arange(n)[None, :] <= np.arange(n)[:, None])[:, :, None, None]
     node_jac = np.moveaxis(rig_n, 1, 2).reshape(n, 3, 3 * n)
     omega = np.moveaxis(

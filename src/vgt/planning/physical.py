@@ -43,11 +43,19 @@ from .._checks import check_array
 from ..errors import AssemblyError, InputError
 from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
-from .physical_check import CHECK_TOL, PhysicalCheck, check_configuration
+from .physical_check import PhysicalCheck, check_configuration
 from .physical_problem import PhysicalProblem
 from .result import PlanResult
 
 __all__ = ["DEFAULT_OPTIONS", "PhysicalPlanResult", "plan_default"]
+
+#: SLSQP iterations allowed to each intermediate step of a homotopy (small steps
+#: converge in a few tens; a step that does not is abandoned early).
+HOMOTOPY_MAX_ITER = 60
+
+#: A failed exact attempt whose worst violation is below this (times the batten
+#: length) is reported with its own status rather than as "unreachable".
+NEAR_MISS = 1e-3
 
 #: Options of :func:`plan_default` and their defaults.
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -335,13 +343,14 @@ def _run(scene, target, problem, opts, rng, reach_tol, attempts, reaches, finish
             return finish(a, "converged", "")
     # 4. homotopy on the target, from the start tip (unless the starts agree)
     steps = opts["homotopy_steps"]
+    step_opts = {**opts, "max_iter": min(opts["max_iter"], HOMOTOPY_MAX_ITER)}
     if steps and not out_of_time() and not _agree_unreachable(reaches, reach_tol):
         tip0 = problem.evaluate(problem.start.ravel()).tip
         x = problem.start.ravel()
         for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)[1:], start=1):
             goal = tip0 + s * (target - tip0)
             a = _attempt(
-                problem, scene, goal, x, "exact", opts, f"target homotopy step {k}/{steps}", goal
+                problem, scene, goal, x, "exact", step_opts, f"target homotopy {k}/{steps}", goal
             )
             if not a.ok:
                 break
@@ -373,6 +382,7 @@ def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
     """
     full = problem.obstacles
     steps = opts["homotopy_steps"]
+    step_opts = {**opts, "max_iter": min(opts["max_iter"], HOMOTOPY_MAX_ITER)}
     x = np.asarray(x0, dtype=float)
     try:
         for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)):
@@ -382,7 +392,7 @@ def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
             if last:
                 break
             try:
-                x_new, _ = _slsqp(problem, x, "exact", opts)
+                x_new, _ = _slsqp(problem, x, "exact", step_opts)
             except AssemblyError:
                 return None
             ev = problem.evaluate(x_new)
@@ -431,41 +441,53 @@ def _agree_unreachable(reaches: list[_Attempt], reach_tol: float, count: int = 3
 
 
 def _failure(scene, target, problem, attempts, reaches, finish) -> PhysicalPlanResult:
-    """Pick the most informative failed attempt and say why it failed."""
+    """Pick the most informative failed attempt and say why it failed.
+
+    An exact attempt that ends within :data:`NEAR_MISS` (times the batten) of
+    meeting every constraint is reported with its own status; otherwise, if
+    some reach solve ended feasible, the closest one is reported
+    ``"unreachable"`` with its remaining distance.
+    """
+    evaluated = [a for a in attempts if a.check is not None]
+    near = min(evaluated, key=lambda a: a.violation, default=None)
     feasible_reach = [r for r in reaches if r.check is not None and not r.check.violations]
     closest = min(feasible_reach, key=lambda r: r.check.tip_error, default=None)
-    if (
-        closest is not None
-        and closest.check.tip_error > CHECK_TOL
-        and not any(a.check is not None and a.check.tip_error <= CHECK_TOL for a in attempts)
-    ):
+    if closest is not None and (near is None or near.violation > NEAR_MISS * problem.length):
         tip = ", ".join(f"{v:.6g}" for v in closest.check.tip)
+        extra = ""
+        if near is not None:
+            what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+            extra = f" The best configuration on the target ({near.strategy}) has {what}."
         return finish(
             closest,
             "unreachable",
             f"The target is not reachable within the stroke and clearance: the closest "
             f"reachable tip found ({tip}) is {closest.check.tip_error:.6g} from it "
-            f"(best of {len(reaches)} starts; a local search, not a proof).",
+            f"(best of {len(reaches)} starts; a local search, not a proof).{extra}",
         )
-    best = min(attempts + reaches, key=lambda a: a.violation)
-    if best.check is None:
+    if near is None:  # no exact attempt: the reach solves themselves were infeasible
+        near = min(
+            (r for r in reaches if r.check is not None), key=lambda r: r.violation, default=None
+        )
+    if near is None:
+        best = (attempts + reaches)[0]
         return finish(
             best, "infeasible", f"No configuration could be evaluated: {best.solver_message}"
         )
-    what = "; ".join(f"{name} violated by {v:.3g}" for name, v in best.check.violations)
-    if best.solver_status == 9:
+    what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+    if near.solver_status == 9:
         status = "iteration_limit"
-    elif any(name.startswith("stroke") for name, _ in best.check.violations):
+    elif any(name.startswith("stroke") for name, _ in near.check.violations):
         status = "stroke_violation"
-    elif all(name == "tip" for name, _ in best.check.violations):
+    elif all(name == "tip" for name, _ in near.check.violations):
         status = "unreachable"
     else:
         status = "infeasible"
     return finish(
-        best,
+        near,
         status,
         f"No configuration met every constraint ({len(attempts) + len(reaches)} solves); "
-        f"the best ({best.strategy}) has {what}.",
+        f"the best ({near.strategy}) has {what}.",
     )
 
 

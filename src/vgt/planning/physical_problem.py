@@ -42,7 +42,7 @@ import numpy as np
 
 from ..chain import chain_fk
 from ..distance import distances
-from ..jacobians import member_point_index, truss_point_jacobians
+from ..jacobians import cross_rows, member_point_index, truss_point_jacobians
 from ..scene import Scene
 from ..truss import _member_table
 
@@ -162,7 +162,7 @@ class PhysicalProblem:
         nodes = pose.nodes
         normal = pose.rotations[-1][:, 0]
         om = tp.omega[-1]  # (3, 3n)
-        normal_jac = np.cross(om, normal[:, None], axisa=0, axisb=0, axisc=0)
+        normal_jac = cross_rows(om, normal[:, None])
         prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
         tops = nodes - np.concatenate([np.zeros((1, 3)), nodes[:-1]])
         top_jac = tp.node_jacobian - prev_jac

@@ -1,0 +1,299 @@
+"""The default planner: Jacobians, statuses, the paper's ten targets, and the gap it closes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import vgt
+from physical_oracle import independent_check, segment_sdf_bruteforce
+from vgt import module as mod
+from vgt.chain import chain_ik
+from vgt.errors import InputError
+from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
+from vgt.planning.physical import plan_default
+from vgt.planning.physical_problem import PhysicalProblem
+from vgt.scene import PaperModel, PlannerOptions, Scene
+from vgt.truss import truss_members
+
+from truss_oracle import solve_truss_chain
+
+PAPER_TARGETS = [
+    (2300, -150, -150),
+    (2350, -126, -126),
+    (2450, -115, -105),
+    (2500, -85, -100),
+    (2380, 50, -120),
+    (2480, 150, 0),
+    (2560, 0, 0),
+    (2240, 20, -20),
+    (2433, -128, 59),
+    (2356, -23, 123),
+]
+
+
+def _random_actuators(geom, rng, n):
+    return rng.uniform(geom.actuator_min, geom.actuator_max, (n, 3))
+
+
+def _fd(fun, x, h=1e-5):
+    cols = []
+    for c in range(x.size):
+        e = np.zeros_like(x)
+        e[c] = h
+        cols.append((np.asarray(fun(x + e)) - np.asarray(fun(x - e))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+# ----------------------------------------------------------------------------- Jacobians
+
+
+@pytest.mark.parametrize("n", [1, 3, 6])
+def test_joint_jacobians_match_finite_differences(geom, rng, n):
+    act = _random_actuators(geom, rng, n)
+    tp = truss_point_jacobians(geom, act)
+    fd = _fd(lambda x: truss_point_jacobians(geom, x.reshape(n, 3)).points, act.ravel())
+    scale = np.abs(tp.jacobian).max()
+    assert np.abs(fd - tp.jacobian).max() <= 1e-7 * scale
+    fd_nodes = _fd(lambda x: vgt.chain.chain_fk(geom, x.reshape(n, 3)).nodes, act.ravel())
+    assert np.abs(fd_nodes - tp.node_jacobian).max() <= 1e-7 * scale
+
+
+def test_joint_points_are_the_member_end_points(geom, rng):
+    act = _random_actuators(geom, rng, 4)
+    tp = truss_point_jacobians(geom, act)
+    segs = truss_members(geom, act).segments
+    assert np.array_equal(tp.points[member_point_index(4, True)], segs)
+
+
+def test_local_derivatives_agree_with_module_jacobian(geom, rng):
+    act = _random_actuators(geom, rng, 5)
+    theta = mod.forward(geom, act).angles
+    _, _, dtop, omega = _local_derivatives(geom, act, theta)
+    j_pos, j_rot = mod.jacobian(geom, act, theta)
+    assert np.allclose(dtop, j_pos, atol=1e-10 * np.abs(j_pos).max())
+    assert np.allclose(omega, j_rot, atol=1e-12)
+
+
+def _mixed_scene(n=4, **planner):
+    base = vgt.paper_example().module
+    obstacles = (
+        vgt.Sphere([900.0, 250.0, 300.0], 150.0),
+        vgt.Capsule([1500.0, -400.0, 100.0], [1600.0, 400.0, -200.0], 90.0),
+        vgt.Box([2200.0, 300.0, -300.0], [100.0, 150.0, 80.0], _rotation_about_z(0.4)),
+    )
+    return Scene(
+        base,
+        n,
+        paper=PaperModel(weights=np.float64(0.01)),
+        planner=PlannerOptions(**planner),
+        obstacles=obstacles,
+    )
+
+
+def _rotation_about_z(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("objective", ["motion", "paper"])
+def test_problem_gradients_match_finite_differences(rng, objective):
+    scene = _mixed_scene(
+        clearance=5.0,
+        member_radius=3.0,
+        normal=np.array([0.9, 0.3, 0.1]) / np.linalg.norm([0.9, 0.3, 0.1]),
+        normal_weight=0.5,
+        objective=objective,
+    )
+    prob = PhysicalProblem(scene, np.array([2500.0, 100.0, 0.0]))
+    y = rng.uniform(0.1, 0.9, 12)
+    for fun in (prob.scaled("secondary"), prob.scaled("reach", 1e-3)):
+        g = fun(y)[1]
+        fd = _fd(lambda v, fun=fun: fun(v)[0], y, h=1e-6)
+        assert np.abs(fd - g).max() <= 1e-6 * max(1.0, np.abs(g).max())
+    jac = prob.inequality_jac(y)
+    fd = _fd(prob.inequality, y, h=1e-6)
+    assert np.abs(fd - jac).max() <= 1e-5 * np.abs(jac).max()
+    assert np.abs(_fd(prob.tip_constraint, y, h=1e-6) - prob.tip_constraint_jac(y)).max() < 1e-6
+
+
+# ----------------------------------------------------------------------------- statuses
+
+
+def test_mixed_obstacles_plan_passes_the_independent_check():
+    scene = _mixed_scene(clearance=20.0, member_radius=10.0)
+    witness = np.array([[640, 530, 530], [630, 530, 540], [640, 520, 530], [540, 570, 570.0]])
+    target = vgt.fk(scene, witness).tip
+    assert independent_check(scene, target, witness).passes(scene)  # a way exists
+    res = vgt.plan(scene, target)
+    assert res.success, res.message
+    chk = independent_check(scene, target, res.actuators)
+    assert chk.passes(scene), chk
+    assert res.tip_error <= 1e-6 and res.min_clearance >= 20.0 - 1e-6
+    assert res.obstacle_clearance.shape == (3,)
+    assert res.member_clearance.shape == (21 * 4 + 3,)
+    assert len(res.member_labels) == 21 * 4 + 3
+    assert res.actuator_margin.shape == (4, 3)
+    assert res.stroke_margin == pytest.approx(res.actuator_margin.min())
+    assert res.min_clearance == pytest.approx(res.obstacle_clearance.min())
+
+
+def test_unreachable_target_reports_the_remaining_distance(scene):
+    res = plan_default(scene, (3000.0, 0.0, 0.0))
+    assert res.status == "unreachable" and not res.success
+    # the longest straight chain is 3 * 850 = 2550 long, so at least 450 remain
+    assert res.tip_error >= 450.0 - 1e-6
+    assert f"{res.tip_error:.6g}" in res.message
+    assert np.linalg.norm(res.tip - (3000.0, 0.0, 0.0)) == pytest.approx(res.tip_error)
+    assert res.stroke_margin >= 0.0 and res.min_clearance >= 0.0
+
+
+def test_blocked_base_is_infeasible_and_says_which_member(scene):
+    blocked = dataclasses.replace(scene, obstacles=(vgt.Sphere([0.0, 0.0, 0.0], 200.0),))
+    res = plan_default(blocked, (2433.0, -85.0, 100.0), n_starts=2, homotopy_steps=1)
+    assert res.status == "infeasible" and not res.success
+    assert "obstacle 0" in res.message and "violated by" in res.message
+
+
+def test_success_needs_the_from_scratch_check(scene):
+    # a negative margin lets the solver stop 5 inside the required clearance;
+    # the final check must catch it, whatever the solver says
+    target = (2350.0, -126.0, -126.0)
+    res = plan_default(scene, target, margin=-5.0, n_starts=2, homotopy_steps=0)
+    assert not res.success
+    assert res.status == "infeasible"
+    assert "clearance" in res.message
+    assert res.min_clearance < -1.0
+
+
+def test_unknown_option_is_rejected(scene):
+    with pytest.raises(InputError, match="tolerance"):
+        plan_default(scene, (2433.0, -85.0, 100.0), tolerance=1e-3)
+
+
+def test_json_has_clearance_and_stroke_margin(scene):
+    res = vgt.plan(scene, (2433.0, -85.0, 100.0))
+    out = json.loads(json.dumps(res.to_json_dict()))
+    assert out["success"] is True
+    assert out["min_clearance"] == pytest.approx(res.min_clearance)
+    assert out["stroke_margin"] == pytest.approx(res.stroke_margin)
+    assert np.array(out["actuators"]).shape == (3, 3)
+
+
+# ----------------------------------------------------------------------------- goals
+
+
+def _goal_scene(rng, **planner):
+    scene = _mixed_scene(**planner)
+    act = rng.uniform(520.0, 640.0, (4, 3))
+    pose = vgt.fk(scene, act)
+    return scene, pose.tip, pose.rotations[-1][:, 0]
+
+
+def test_hard_normal_goal_is_met(rng):
+    scene, target, _ = _goal_scene(rng)
+    goal = np.array([0.8, 0.5, -0.33])
+    goal /= np.linalg.norm(goal)
+    free = vgt.plan(scene, target)
+    hard = dataclasses.replace(
+        scene,
+        planner=dataclasses.replace(scene.planner, normal=goal, normal_tolerance_deg=10.0),
+    )
+    res = vgt.plan(hard, target)
+    assert res.success, res.message
+    sol = solve_truss_chain(475.0, 475.0, 82.0, res.actuators)
+    angle = np.degrees(np.arccos(np.clip(sol.rotations[-1][:, 0] @ goal, -1, 1)))
+    assert angle <= 10.0 + 1e-6
+    assert free.success and free.normal_error_deg is not None
+    assert angle < np.degrees(np.arccos(free.nodes[-1] @ goal / np.linalg.norm(free.nodes[-1])))
+
+
+def test_weighted_normal_goal_turns_the_end_plate(rng):
+    scene, target, _ = _goal_scene(rng)
+    goal = np.array([0.8, 0.5, -0.33])
+    goal /= np.linalg.norm(goal)
+    angles = []
+    for weight in (1e-6, 10.0):
+        sc = dataclasses.replace(
+            scene, planner=dataclasses.replace(scene.planner, normal=goal, normal_weight=weight)
+        )
+        res = vgt.plan(sc, target)
+        assert res.success, res.message
+        angles.append(res.normal_error_deg)
+    assert angles[1] < angles[0] - 1.0
+
+
+def test_paper_objective_gives_shorter_rods(rng):
+    scene, target, _ = _goal_scene(rng)
+    rods = {}
+    for objective in ("motion", "paper"):
+        sc = dataclasses.replace(
+            scene, planner=dataclasses.replace(scene.planner, objective=objective)
+        )
+        res = vgt.plan(sc, target)
+        assert res.success, res.message
+        prev = np.vstack([np.zeros(3), res.nodes[:-1]])
+        rods[objective] = float(np.sum(np.linalg.norm(res.nodes - prev, axis=1) ** 2))
+    assert rods["paper"] < rods["motion"]
+
+
+# ----------------------------------------------------------------------------- the paper's ten
+
+
+def _oracle_clearance(scene, actuators):
+    """Smallest member-to-sphere clearance of the oracle truss, or None if it cannot be built."""
+    g = scene.module
+    sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, actuators)
+    segs = sol.members().segments
+    return min(float(segment_sdf_bruteforce(ob, segs).min()) for ob in scene.obstacles)
+
+
+@pytest.mark.parametrize("target", PAPER_TARGETS)
+def test_paper_targets_default_plans_are_physical(scene, target):
+    res = vgt.plan(scene, target)
+    assert res.status in ("converged", "unreachable"), res.message
+    if res.success:
+        chk = independent_check(scene, target, res.actuators)
+        assert chk.passes(scene), chk
+    else:
+        assert res.tip_error > 1e-6 and f"{res.tip_error:.6g}" in res.message
+        assert res.min_clearance >= -1e-6 and res.stroke_margin >= -1e-6
+
+
+def test_paper_targets_success_count(scene):
+    ok = [vgt.plan(scene, t).success for t in PAPER_TARGETS]
+    # targets 7 (2560, 0, 0) and 8 (2240, 20, -20) need the straight arm, which
+    # crosses the sphere: beyond the paper's own model, they are out of reach
+    assert ok == [True] * 6 + [False, False] + [True] * 2
+
+
+def test_paper_model_crosses_the_obstacle_ours_does_not(scene):
+    """The case that shows the difference (target 2 of the paper's Table 2)."""
+    target = (2350.0, -126.0, -126.0)
+    paper = vgt.plan(scene, target, method="paper")
+    # the paper's plan is a success in its own model: nodes clear, rods within limits
+    assert paper.success
+    nodes_clear = np.linalg.norm(paper.nodes - scene.obstacles[0].center, axis=1) - 300.0
+    assert nodes_clear.min() > 0.0
+    # but its truss (actuators from the explicit chain ik) goes through the sphere
+    act = chain_ik(scene.module, paper.nodes)
+    assert _oracle_clearance(scene, act) < -10.0
+    ours = vgt.plan(scene, target)
+    assert ours.success
+    assert np.linalg.norm(ours.tip - target) <= 1e-6
+    assert independent_check(scene, target, ours.actuators).passes(scene)
+
+
+def test_paper_model_leaves_the_stroke_ours_does_not(scene):
+    target = (2300.0, -150.0, -150.0)  # target 1
+    paper = vgt.plan(scene, target, method="paper")
+    assert paper.status == "stroke_violation"
+    act = chain_ik(scene.module, paper.nodes)
+    g = scene.module
+    assert act.min() < g.actuator_min - 1.0 or act.max() > g.actuator_max + 1.0
+    ours = vgt.plan(scene, target)
+    assert ours.success and ours.stroke_margin >= 0.0
+    assert independent_check(scene, target, ours.actuators).passes(scene)
