@@ -1,0 +1,88 @@
+"""The default planner against the paper's rod model on its ten targets, and timings.
+
+Run ``python benchmarks/bench_physical.py``. For each target of the paper's
+Table 2 (scene ``vgt.paper_example()``: stroke 493.02..665.21 derived from the
+rod limits 740..850, sphere (400, 400, 400) r 300) it prints
+
+- the paper's model (``method="paper"``): its tip's distance to the target,
+  its actuators from the explicit chain ik and their worst excess over the
+  stroke, the nodes' clearance (what the model constrains) and the smallest
+  member clearance of the actual truss (what it does not);
+- the default planner: status, tip error, stroke margin, member clearance,
+  time per plan.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+import vgt
+from vgt.chain import chain_ik
+from vgt.distance import distances
+from vgt.errors import UnreachableError
+from vgt.truss import truss_members
+
+TARGETS = [
+    (2300, -150, -150),
+    (2350, -126, -126),
+    (2450, -115, -105),
+    (2500, -85, -100),
+    (2380, 50, -120),
+    (2480, 150, 0),
+    (2560, 0, 0),
+    (2240, 20, -20),
+    (2433, -128, 59),
+    (2356, -23, 123),
+]
+
+
+def member_clearance(scene, actuators) -> float:
+    seg = truss_members(scene.module, actuators).segments
+    return float(distances(scene.obstacles, seg[:, 0], seg[:, 1])[0].min())
+
+
+def main() -> int:
+    scene = vgt.paper_example()
+    g = scene.module
+    sphere = scene.obstacles[0]
+    print(f"stroke [{g.actuator_min:.4f}, {g.actuator_max:.4f}], sphere {sphere.center}", end="")
+    print(f" r {sphere.radius}")
+    head = (
+        f"{'#':>2} {'paper: reach':>12} {'stroke exc':>10} {'node clr':>8} {'member clr':>10} | "
+        f"{'ours: status':>12} {'tip err':>8} {'reach gap':>9} {'stroke mgn':>10} "
+        f"{'member clr':>10} {'ms':>5}"
+    )
+    print(head)
+    print("-" * len(head))
+    times = []
+    for j, t in enumerate(TARGETS, start=1):
+        target = np.array(t, dtype=float)
+        p = vgt.plan(scene, target, method="paper")
+        reach = np.linalg.norm(p.tip - target)
+        node_clr = float((np.linalg.norm(p.nodes - sphere.center, axis=1) - sphere.radius).min())
+        try:
+            act = chain_ik(g, p.nodes)
+            exc = float(max(g.actuator_min - act.min(), act.max() - g.actuator_max))
+            mem = f"{member_clearance(scene, act):10.2f}"
+            exc_s = f"{exc:10.2f}"
+        except UnreachableError:
+            mem, exc_s = f"{'no ik':>10}", f"{'no ik':>10}"
+        t0 = time.perf_counter()
+        d = vgt.plan(scene, target)
+        dt = time.perf_counter() - t0
+        times.append(dt)
+        gap = d.tip_error if not d.success else 0.0
+        print(
+            f"{j:>2} {reach:12.2f} {exc_s} {node_clr:8.2f} {mem} | {d.status:>12} "
+            f"{d.tip_error:8.1e} {gap:9.2f} {d.stroke_margin:10.2f} {d.min_clearance:10.4f} "
+            f"{dt * 1e3:5.0f}"
+        )
+    print(f"default planner: mean {np.mean(times) * 1e3:.0f} ms per plan over the ten targets")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
