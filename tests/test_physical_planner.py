@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import vgt
-from physical_oracle import independent_check, segment_sdf_bruteforce
 from vgt import module as mod
 from vgt.chain import chain_ik
 from vgt.errors import InputError
@@ -19,6 +18,7 @@ from vgt.planning.physical_problem import PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
+from physical_oracle import independent_check, segment_sdf_bruteforce
 from truss_oracle import solve_truss_chain
 
 PAPER_TARGETS = [

@@ -16,9 +16,10 @@ import time
 import numpy as np
 import pytest
 
-from physical_oracle import independent_check, random_case
 from vgt.planning.physical import plan_default
 from vgt.planning.result import STATUS_MESSAGES
+
+from physical_oracle import independent_check, random_case
 
 
 def _run(n_scenes: int, seed: int):
