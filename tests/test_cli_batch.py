@@ -19,3 +19,11 @@ def test_bad_targets_file(tmp_path, capsys):
     path.write_text("x,y,z\n1,2,3\n1,2\n")
     assert main(["plan", "--targets", str(path), "--method", "paper"]) == 2
     assert "line 3" in capsys.readouterr().err
+
+
+def test_batch_applies_the_stroke_verdict(tmp_path, capsys):
+    path = tmp_path / "t.csv"
+    np.savetxt(path, pd.PAPER_TARGETS[[0, 1, 7]], delimiter=",")
+    assert main(["plan", "--targets", str(path), "--method", "paper", "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == ["stroke_violation", "converged", "stroke_violation"]

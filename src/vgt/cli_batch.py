@@ -54,7 +54,15 @@ def plan_targets_file(scene, args) -> int:
             scene.spheres,
             progress=lambda done, total: bar.update(done - bar.n),
         )
-        status, tips = [str(s) for s in res.status], res.tip
+        from .planning.api import actuator_verdicts
+
+        _, _, verdict = actuator_verdicts(scene, res.nodes)
+        # a converged plan whose real actuators fail is not a success (as for single plans)
+        status = [
+            str(v) if s == "converged" and v != "ok" else str(s)
+            for s, v in zip(res.status, verdict, strict=True)
+        ]
+        tips = res.tip
     else:
         from .api import plan
 

@@ -23,7 +23,7 @@ from ..scene import Scene
 from .paper_problem import PaperProblem
 from .result import PlanResult
 
-__all__ = ["METHODS", "attach_actuators", "paper_problem", "plan"]
+__all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
 
 METHODS = ("default", "paper")
 STROKE_TOL = 1e-9  # actuator lengths are exact to ~1e-12; allow rounding only
@@ -92,6 +92,37 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
             f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-margin[worst]:.3g}.",
         )
     return result
+
+
+def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised inverse kinematics and stroke check of many planned chains.
+
+    Parameters
+    ----------
+    scene : Scene
+    nodes : array, shape (k, n, 3)
+
+    Returns
+    -------
+    actuators : array, shape (k, n, 3)
+        NaN for a chain some module cannot reach.
+    margin : array, shape (k,)
+        Smallest distance of an actuator to a stroke end (negative outside).
+    verdict : array of str, shape (k,)
+        ``"ok"``, ``"unreachable"`` or ``"stroke_violation"``.
+    """
+    from ..chain import local_tops
+    from ..module import actuator_lengths, inverse_angles, middle_nodes
+
+    geom = scene.module
+    theta, code = inverse_angles(geom, local_tops(np.asarray(nodes, dtype=float)))
+    act = actuator_lengths(middle_nodes(geom, theta))
+    margin = np.min(np.minimum(act - geom.actuator_min, geom.actuator_max - act), axis=(-2, -1))
+    reach = ~np.any(code != 0, axis=-1)
+    verdict = np.where(
+        ~reach, "unreachable", np.where(margin < -STROKE_TOL, "stroke_violation", "ok")
+    )
+    return act, np.where(reach, margin, np.nan), verdict
 
 
 def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanResult:
