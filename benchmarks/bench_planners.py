@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
+import sys
 import time
 import warnings
 
@@ -125,6 +127,16 @@ def casadi_solver(p, plugin):
         sol = S(x0=x0, lbg=0, ubg=np.inf)
         return np.asarray(sol["x"]).ravel(), bool(S.stats()["success"])
 
+    # one untimed warm-up solve with stdout silenced (qpOASES prints its banner there)
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            solve()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
     return solve
 
 
@@ -231,7 +243,7 @@ def main(argv=None):
     one = [PaperProblem.paper_example(t) for t in targets[:200]]
     t_loop, _ = timed(lambda: [solve_paper_fast(p) for p in one], 3)
 
-    print("\nMedian time per plan, ms (min-max over the case's problems); ratio = peer / fast")
+    print("\nMedian time per plan, ms; (ratio) = peer time / fast time")
     header = f"{'case':28s}" + "".join(f"{k:>22s}" for k in names)
     print(header)
     print("-" * len(header))
@@ -243,7 +255,9 @@ def main(argv=None):
             if v is None or v == "skipped":
                 line += f"{'-':>22s}"
                 continue
-            cell = fmt_ms(v[0]) + ("" if k == "fast" else f" ({v[0] / fast_t:.0f}x)")
+            ratio = v[0] / fast_t
+            rtxt = f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.2g}x"
+            cell = fmt_ms(v[0]) + ("" if k == "fast" else f" ({rtxt})")
             if not v[3]:
                 cell += " INFEAS"
             elif v[5] > 1e-6:
