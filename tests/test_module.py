@@ -161,3 +161,13 @@ def test_module_jacobian_matches_finite_differences(geom, rng):
 def test_stroke_violations(geom):
     mask = mod.stroke_violations(geom, [[480, 500, 700], [500, 500, 500]])
     assert mask.tolist() == [[True, False, True], [False, False, False]]
+
+
+def test_scalar_and_batch_forward_agree(geom, rng):
+    lengths = rng.uniform(400, 750, (200, 3))
+    batch = mod.forward(geom, lengths)
+    for k in (0, 57, 199):
+        one = mod.forward(geom, lengths[k])
+        np.testing.assert_allclose(one.top, batch.top[k], atol=1e-9)
+        np.testing.assert_allclose(one.rotation, batch.rotation[k], atol=1e-12)
+        assert one.residual <= 1e-12

@@ -92,10 +92,17 @@ def actuator_lengths(middle: np.ndarray) -> np.ndarray:
 
 def _plane(middle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit normal ``U``, unnormalised normal ``w`` and distance ``d`` of the middle plane."""
-    w = np.cross(middle[..., 1, :] - middle[..., 0, :], middle[..., 2, :] - middle[..., 0, :])
+    w = _cross(middle[..., 1, :] - middle[..., 0, :], middle[..., 2, :] - middle[..., 0, :])
     u = w / np.linalg.norm(w, axis=-1, keepdims=True)
     d = np.einsum("...i,...i->...", middle[..., 0, :], u)
     return u, w, d
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (``np.cross`` costs ~30 us per call on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def reflection_rotation(u: np.ndarray) -> np.ndarray:
@@ -415,6 +422,17 @@ def forward(geom: ModuleGeometry, lengths, initial=None, *, module: int = 0) -> 
         For the first lengths of the batch that cannot be assembled.
     """
     lengths = check_array(lengths, "lengths", (3,))
+    if lengths.ndim == 1:  # one module: scalar fast path, same equations
+        one = lengths.tolist()
+        if min(one) > 0 and 2 * max(one) < sum(one):
+            theta = _forward_one(geom, one, initial)
+            if theta is not None:
+                pose = pose_from_angles(geom, theta)
+                got = _lengths_one(geom, np.cos(theta).tolist(), np.sin(theta).tolist())
+                res = max(abs(g - lk) / lk for g, lk in zip(got, one, strict=True))
+                return ModulePose(
+                    pose.top, pose.rotation, theta, pose.middle, pose.normal, np.float64(res)
+                )
     _check_assemblable(lengths, module)
     theta, ok = forward_angles(geom, lengths, initial)
     if not np.all(ok):
@@ -754,3 +772,49 @@ def _lengths_one(geom: ModuleGeometry, cos, sin) -> list[float]:
 
 
 _INWARD_YZ = ((1.0, 0.0), (-0.5, math.sqrt(3.0) / 2), (-0.5, -math.sqrt(3.0) / 2))
+
+
+def _forward_one(geom: ModuleGeometry, lengths: list[float], initial=None):
+    """Scalar Newton for one module's assembly-branch angles, or None to use the batch path.
+
+    Same equations and cyclic step as :func:`_newton`; returns None where it
+    does not converge on the branch (``theta > 90 deg``), so the batch path
+    with its backtracking and continuation decides those cases.
+    """
+    n, r, l0, l = geom.N, geom.r, geom.batten, geom.longeron
+    a, b, e = 4 * n * n, -8 * n * n, -12 * n * r
+    consts = [8 * l * l - l0 * l0 - 4 * lk * lk for lk in lengths]
+    scale = [4 * lk * lk for lk in lengths]
+    if initial is None:
+        mean = sum(lengths) / 3.0
+        disc = r * r - (8 * l * l - l0 * l0 - 4 * mean * mean - 8 * n * n) / 12.0
+        cos0 = (r - math.sqrt(disc)) / n if disc >= 0 else 2.0
+        if not -1.0 <= cos0 <= 1.0:
+            return None
+        theta = [math.acos(cos0)] * 3  # symmetric_angle, scalar
+    else:
+        theta = [float(v) for v in np.asarray(initial, dtype=float).reshape(3)]
+    for _ in range(30):
+        c = [math.cos(t) for t in theta]
+        s = [math.sin(t) for t in theta]
+        res, da, db = [], [], []
+        for k in range(3):
+            j = (k + 1) % 3
+            res.append(a * c[k] * c[j] + b * s[k] * s[j] + e * (c[k] + c[j]) + consts[k])
+            da.append(-a * s[k] * c[j] + b * c[k] * s[j] - e * s[k])
+            db.append(-a * c[k] * s[j] + b * s[k] * c[j] - e * s[j])
+        if max(abs(res[k]) / scale[k] for k in range(3)) <= 0.25 * _REL_TOL:
+            break
+        det = da[0] * da[1] * da[2] + db[0] * db[1] * db[2]
+        if det == 0:
+            return None
+        r0, r1, r2 = -res[0], -res[1], -res[2]
+        x0 = (r0 * da[1] * da[2] - db[0] * r1 * da[2] + db[0] * db[1] * r2) / det
+        x1 = (r1 * da[2] * da[0] - db[1] * r2 * da[0] + db[1] * db[2] * r0) / det
+        x2 = (r2 * da[0] * da[1] - db[2] * r0 * da[1] + db[2] * db[0] * r1) / det
+        theta = [theta[0] + x0, theta[1] + x1, theta[2] + x2]
+    else:
+        return None
+    if not all(0.5 * math.pi < t < math.pi for t in theta):
+        return None
+    return np.array(theta)
