@@ -85,7 +85,7 @@ def test_paper_targets_agree_with_algorithm1(target):
 def test_obstacle_cases_reach_best_known_and_agree_with_algorithm1(center, radius, target, best):
     p = PaperProblem.paper_example(target, spheres=[(center, radius)])
     r, ref = solve_paper_fast(p), sqp(p)
-    assert r.diagnostics["path"] == "interior_point"
+    assert r.diagnostics["path"] == "single_contact"
     assert_certified(p, r)
     assert r.objective == pytest.approx(best, abs=1e-3)
     assert r.objective == pytest.approx(ref.objective, rel=1e-8)
@@ -147,7 +147,7 @@ def test_infeasible_closed_form_is_not_returned():
     X_cf, _ = closed_form_point(p)
     assert p.max_violation(X_cf) > 1.0  # the closed form goes through the sphere
     r = solve_paper_fast(p)
-    assert r.diagnostics["path"] == "interior_point"
+    assert r.diagnostics["path"] == "single_contact"
     assert not np.allclose(r.X, X_cf)
     assert p.max_violation(r.X) <= 1e-6
 
@@ -225,3 +225,16 @@ def test_bad_options_raise():
         solve_paper_fast(p, no_such_option=1)
     with pytest.raises(InputError):
         solve_paper_fast("not a problem")
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_single_contact_closed_form_equals_the_interior_point_optimum(seed):
+    """Guards the single-contact closed forms (free and pooled rods) against the banded IPM."""
+    rng = np.random.default_rng(500 + seed)
+    p = random_obstacle_problem(rng, int(rng.integers(3, 9)))
+    fast, ipm = solve_paper_fast(p), solve_paper_fast(p, use_closed_form=False)
+    assert ipm.diagnostics["path"] == "interior_point"
+    assert_certified(p, fast)
+    assert fast.objective <= ipm.objective * (1 + 1e-9)
+    if fast.diagnostics["path"] == "single_contact":
+        np.testing.assert_allclose(fast.nodes, ipm.nodes, atol=1e-4)

@@ -92,13 +92,13 @@ def actuator_lengths(middle: np.ndarray) -> np.ndarray:
 
 def _plane(middle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit normal ``U``, unnormalised normal ``w`` and distance ``d`` of the middle plane."""
-    w = _cross(middle[..., 1, :] - middle[..., 0, :], middle[..., 2, :] - middle[..., 0, :])
+    w = cross3(middle[..., 1, :] - middle[..., 0, :], middle[..., 2, :] - middle[..., 0, :])
     u = w / np.linalg.norm(w, axis=-1, keepdims=True)
     d = np.einsum("...i,...i->...", middle[..., 0, :], u)
     return u, w, d
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product over the last axis (``np.cross`` costs ~30 us per call on small arrays)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]

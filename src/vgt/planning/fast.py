@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, PlanningError
+from ..module import cross3
 from .fast_ipm import BandedPaperModel, interior_point
 from .paper_problem import PaperProblem
 from .result import FEASIBILITY_TOL, PlanResult
@@ -103,6 +104,15 @@ def _certificate(problem, x, lam):
     }
     f = float(r @ r + problem.weights @ ls2)
     return parts, f
+
+
+def _node_inside_sphere(problem: PaperProblem, X: np.ndarray) -> bool:
+    """Whether a node of ``X`` (3n,) lies strictly inside a sphere (a cheap pre-check)."""
+    if not problem.n_spheres:
+        return False
+    x = X.reshape(problem.n, 3)
+    d2 = ((x[None, :, :] - problem.sphere_centers[:, None, :]) ** 2).sum(axis=2)
+    return bool(np.any(d2 < (problem.sphere_radii**2)[:, None] - FEASIBILITY_TOL))
 
 
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
@@ -227,6 +237,159 @@ def _folded_point(problem, S, dist, k0, lam):
     return x.ravel(), lam
 
 
+# ------------------------------------------------------------- single contact
+def single_contact_points(problem: PaperProblem) -> list[tuple[np.ndarray, np.ndarray]]:
+    r"""Closed-form optima with one node resting on one sphere (equal weights ``k``).
+
+    Fix the contact node ``O_j = P``. The ``j`` rods before it are then
+    optimally equal and collinear (``k sum ls^2 >= k |P|^2 / j``), and the
+    ``m = n - j`` rods after it point at ``S_t`` with equal length
+    ``b = |S_t - P| / (m + k)``, leaving ``k |S_t - P|^2 / (m + k)``. So,
+    while no rod bound or ordering row binds, the reduced objective is the
+    isotropic quadratic ``k |P|^2 / j + k |S_t - P|^2 / (m + k)``, whose
+    minimiser over the sphere's surface is the point nearest to its free
+    minimiser ``Q = j S_t / (n + k)``, the straight optimum's node ``j``:
+    ``P = c + R (Q - c) / |Q - c|``. The sphere's multiplier follows from
+    stationarity at ``O_j``; every other multiplier is zero.
+
+    One candidate per (sphere, node inside it) pair of the straight optimum;
+    a candidate is kept when its rods satisfy ``rod_min <= a <= b <= rod_max``
+    (``a = |P| / j``). The caller certifies each with the full KKT test,
+    which also rejects candidates where another node enters a sphere.
+
+    Returns
+    -------
+    list of (X (3n,), lam (m,))
+    """
+    n, S = problem.n, problem.target
+    k = float(problem.weights[0])
+    dist = math.sqrt(float(S @ S))
+    if not _equal_weights(problem) or dist == 0.0:
+        return []
+    L = dist / (n + k)
+    if not problem.rod_min < L < problem.rod_max:
+        return []  # a rod bound binds already in the straight optimum
+    straight = np.multiply.outer(np.arange(1.0, n + 1.0) * L, S / dist)
+    out = []
+    for s_idx, (c, R) in enumerate(zip(problem.sphere_centers, problem.sphere_radii, strict=True)):
+        inside = np.flatnonzero(((straight - c) ** 2).sum(axis=1) < R * R)
+        for j0 in inside:
+            j = int(j0) + 1
+            q = straight[j0] - c
+            qn = math.sqrt(float(q @ q))
+            if qn < 1e-12 * R:
+                continue  # Q at the centre: every side is equal; leave it to the local solver
+            P = c + (R / qn) * q
+            a = math.sqrt(float(P @ P)) / j
+            m = n - j
+            x = np.empty((n, 3))
+            x[:j] = np.multiply.outer(np.arange(1.0, j + 1.0) / j, P)
+            grad = 2.0 * k * a * (P / (a * j))  # d/dO_j of k ls_j^2
+            if m:
+                e = S - P
+                d = math.sqrt(float(e @ e))
+                b = d / (m + k)
+                if b < a:  # the ordering row between the groups binds: pooled rods
+                    pooled = _pooled_contact(problem, P, c, R, j, k)
+                    if pooled is not None:
+                        out.append(pooled)
+                    continue
+                if not (problem.rod_min <= a <= b <= problem.rod_max):
+                    continue
+                ub = e / d
+                x[j:] = P + np.multiply.outer(np.arange(1.0, m + 1.0) * b, ub)
+                grad = grad - 2.0 * k * b * ub  # d/dO_j of k ls_{j+1}^2
+            else:
+                if not (problem.rod_min <= a <= problem.rod_max):
+                    continue
+                x[-1] = P
+                grad = grad - 2.0 * (S - P)
+            lam = np.zeros(problem.m)
+            # stationarity at O_j: grad f = mu * 2 (P - c)
+            lam[n + 1 + s_idx * n + j - 1] = float(grad @ (P - c)) / (2.0 * R * R)
+            out.append((x.ravel(), lam))
+    return out
+
+
+def _pooled_contact(problem, P0, c, R, j, k, iters=30):
+    r"""Single contact at node ``j`` when every rod has the same length ``a = |P| / j``.
+
+    The reduced objective is ``F(P) = k n a^2 + (|S_t - P| - m a)^2`` on the
+    sphere ``|P - c| = R``; Newton on its Lagrange system (4 unknowns, solved
+    with ``numpy.linalg.solve``) from the nearest point ``P0``. Multipliers:
+    the sphere's from the rods before the contact being parallel to their
+    force, the rod rows' from :func:`rod_multipliers`.
+    """
+    n, S = problem.n, problem.target
+    m = n - j
+    eye = np.eye(3)
+    P = P0.copy()
+    w = P - c
+    nu = 0.0
+    for it in range(iters):
+        pn = math.sqrt(float(P @ P))
+        e = S - P
+        d = math.sqrt(float(e @ e))
+        ph, eh = P / pn, e / d
+        a = pn / j
+        t = d - m * a
+        ga = ph / j
+        gd = -eh
+        grad = 2.0 * k * n * a * ga + 2.0 * t * (gd - m * ga)
+        if it == 0:
+            nu = float(grad @ w) / (2.0 * R * R)
+        haa = (eye - ph[:, None] * ph) / (j * pn)
+        hdd = (eye - eh[:, None] * eh) / d
+        v = gd - m * ga
+        hess = (
+            2.0 * k * n * (ga[:, None] * ga + a * haa)
+            + 2.0 * v[:, None] * v
+            + 2.0 * t * (hdd - m * haa)
+        )
+        res = np.concatenate([grad - 2.0 * nu * w, [w @ w - R * R]])
+        jac = np.zeros((4, 4))
+        jac[:3, :3] = hess - 2.0 * nu * eye
+        jac[:3, 3] = -2.0 * w
+        jac[3, :3] = 2.0 * w
+        try:
+            step = np.linalg.solve(jac, -res)
+        except np.linalg.LinAlgError:
+            return None
+        P = P + step[:3]
+        nu += float(step[3])
+        w = P - c
+        if np.abs(step[:3]).max() <= 1e-13 * pn:  # quadratic convergence: one step past this
+            break
+    else:
+        return None
+    e = S - P
+    d = math.sqrt(float(e @ e))
+    eh = e / d
+    a = math.sqrt(float(P @ P)) / j
+    if not (problem.rod_min <= a <= problem.rod_max) or d < m * a:
+        return None
+    # second order: a minimum, not a saddle, of F on the sphere (tangent-plane Hessian > 0)
+    tangent = np.linalg.svd(w[None, :])[2][1:]  # (2, 3), orthonormal to w
+    if np.linalg.eigvalsh(tangent @ (hess - 2.0 * nu * eye) @ tangent.T)[0] <= 0:
+        return None
+    x = np.empty((n, 3))
+    x[:j] = np.multiply.outer(np.arange(1.0, j + 1.0) / j, P)
+    x[j:] = P + np.multiply.outer(np.arange(1.0, m + 1.0) * a, eh)
+    r = S - x[-1]
+    ph = P / (a * j)
+    wx, rx = cross3(w, ph), cross3(r, ph)
+    mu = -float(rx @ wx) / float(wx @ wx)  # rods before the contact parallel to their force
+    force = np.repeat(r[None, :], n, axis=0)
+    force[:j] += mu * w
+    D = x.copy()
+    D[1:] -= x[:-1]
+    lam = np.zeros(problem.m)
+    lam[: n + 1], _ = rod_multipliers(problem.weights, D, force)
+    s_idx = int(np.flatnonzero((problem.sphere_centers == c).all(axis=1))[0])
+    lam[n + 1 + s_idx * n + j - 1] = mu
+    return x.ravel(), lam
+
+
 # -------------------------------------------------------------------- starts
 def bent_starts(problem: PaperProblem, x: np.ndarray, sides: int = 4) -> list[np.ndarray]:
     """Chains ``x``, shape (n, 3), bent around each sphere a node violates.
@@ -330,13 +493,21 @@ def solve_paper_fast(
     _check_options(kkt_tol, max_iter, sides)
     if use_closed_form:
         cf = closed_form_point(problem)
-        if cf is not None:
+        if cf is not None and not _node_inside_sphere(problem, cf[0]):
             X, lam = cf
             parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
             if _certified(problem, parts, kkt_tol):
                 return _result(
                     problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
                 )
+        best = None
+        for X, lam in single_contact_points(problem):
+            parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
+            if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
+                best = (X, lam, parts, f)
+        if best is not None:
+            X, lam, parts, f = best
+            return _result(problem, "converged", X, lam, parts, f, 0, t0, "single_contact", 1, 1, 0)
     else:
         cf = None
     return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
