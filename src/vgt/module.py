@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from ._checks import check_array
 from .errors import AssemblyError, UnreachableError
@@ -628,6 +627,8 @@ def _pencil_roots(mats: np.ndarray) -> np.ndarray:
     for p in range(deg):
         big_a[size - 6 :, 6 * p : 6 * (p + 1)] = -mats[p]
     big_b[size - 6 :, size - 6 :] = mats[deg]
+    import scipy.linalg  # only forward_all needs it; keeps `import vgt` light
+
     vals = scipy.linalg.eigvals(big_a, big_b)
     finite = np.isfinite(vals)
     vals = vals[finite]
