@@ -27,3 +27,18 @@ def test_batch_applies_the_stroke_verdict(tmp_path, capsys):
     assert main(["plan", "--targets", str(path), "--method", "paper", "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["status"] == ["stroke_violation", "converged", "stroke_violation"]
+
+
+def test_default_method_batch_over_processes_equals_single_plans(tmp_path, capsys):
+    import vgt
+
+    scene = vgt.paper_example()
+    targets = [[2433.0, -85.0, 100.0], [2350.0, -126.0, -126.0], [2560.0, 0.0, 0.0]]
+    path = tmp_path / "t.csv"
+    np.savetxt(path, targets, delimiter=",")
+    code = main(["plan", "--targets", str(path), "--workers", "2", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    single = [vgt.plan(scene, t) for t in targets]
+    assert out["status"] == [r.status for r in single]
+    np.testing.assert_allclose(out["tip"], [r.tip for r in single], atol=1e-9)
+    assert code == (0 if all(r.success for r in single) else 1)

@@ -64,15 +64,17 @@ def plan_targets_file(scene, args) -> int:
         ]
         tips = res.tip
     else:
-        from .api import plan
+        from .planning.many import plan_many
 
-        status, tip_list = [], []
-        for t in targets:
-            r = plan(scene, t, method=args.method)
-            status.append(r.status)
-            tip_list.append(r.tip)
-            bar.update(1)
-        tips = np.array(tip_list)
+        results = plan_many(
+            scene,
+            targets,
+            method=args.method,
+            workers=args.workers,
+            progress=lambda done, total: bar.update(done - bar.n),
+        )
+        status = [r.status for r in results]
+        tips = np.array([r.tip for r in results])
     bar.close()
     ok = [s == "converged" for s in status]
     if args.json:

@@ -16,6 +16,13 @@ def add_commands(sub, common) -> None:
     p.add_argument("--targets", metavar="FILE.csv", help="batch: one target x,y,z per line")
     p.add_argument("--method", default="default", help="paper | default (default: default)")
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer of the plan")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="processes for --targets (default: cores)",
+    )
     common(p)
     p.set_defaults(func=cmd_plan)
 
@@ -53,6 +60,8 @@ def cmd_plan(args) -> int:
 
     if args.method not in METHODS:
         raise _bad(f"--method: unknown method {args.method!r} (expected {' or '.join(METHODS)})")
+    if args.workers is not None and args.workers < 1:
+        raise _bad(f"--workers: expected an integer >= 1, got {args.workers}")
     if (args.target is None) == (args.targets is None):
         raise _bad("plan: give exactly one of --target X Y Z or --targets FILE.csv")
     scene = _scene(args)
