@@ -244,7 +244,7 @@ def main(argv=None):
     t_loop, _ = timed(lambda: [solve_paper_fast(p) for p in one], 3)
 
     print("\nMedian time per plan, ms; (ratio) = peer time / fast time")
-    header = f"{'case':28s}" + "".join(f"{k:>22s}" for k in names)
+    header = f"{'case':28s}" + "".join(f"{k:>26s}" for k in names)
     print(header)
     print("-" * len(header))
     for case, rows in results:
@@ -253,7 +253,7 @@ def main(argv=None):
         for k in names:
             v = rows[k]
             if v is None or v == "skipped":
-                line += f"{'-':>22s}"
+                line += f"{'-':>26s}"
                 continue
             ratio = v[0] / fast_t
             rtxt = f"{ratio:.0f}x" if ratio >= 10 else f"{ratio:.2g}x"
@@ -264,7 +264,7 @@ def main(argv=None):
                 cell += f" +{100 * v[5]:.2g}%"
             if not v[4]:
                 cell += "*"
-            line += f"{cell:>22s}"
+            line += f"{cell:>26s}"
         print(line)
     print(
         "  +x% = objective worse than the best known by x%; INFEAS = max violation > 1e-6 mm^2;\n"
@@ -282,14 +282,17 @@ def main(argv=None):
             if "_obj_" + k in rows:
                 print(f"  {k:12s} {[round(f, 3) for f in rows['_obj_' + k]]}")
 
-    print("\nfast solver, interior-point path: iterations and time per iteration vs n")
+    print(
+        "\nfast solver's banded interior-point path alone (closed forms disabled, "
+        "use_closed_form=False):\niterations and time per iteration vs n"
+    )
     print(
         f"{'n':>6s} {'starts':>7s} {'iters/start':>12s} {'ms/iter':>9s} "
         f"{'us/iter/n':>10s} {'ms/plan':>9s}"
     )
     for n in (10, 30, 100, 300, 1000):
         p = scaling_problem(n)
-        t, r = timed(lambda p=p: solve_paper_fast(p), 3 if n < 1000 else 2)
+        t, r = timed(lambda p=p: solve_paper_fast(p, use_closed_form=False), 3 if n < 1000 else 2)
         it, st = r.iterations, r.diagnostics["starts"]
         print(
             f"{n:6d} {st:7d} {it / st:12.1f} {t / it * 1e3:9.3f} {t / it / n * 1e6:10.2f} "

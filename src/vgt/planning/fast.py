@@ -106,15 +106,6 @@ def _certificate(problem, x, lam):
     return parts, f
 
 
-def _node_inside_sphere(problem: PaperProblem, X: np.ndarray) -> bool:
-    """Whether a node of ``X`` (3n,) lies strictly inside a sphere (a cheap pre-check)."""
-    if not problem.n_spheres:
-        return False
-    x = X.reshape(problem.n, 3)
-    d2 = ((x[None, :, :] - problem.sphere_centers[:, None, :]) ** 2).sum(axis=2)
-    return bool(np.any(d2 < (problem.sphere_radii**2)[:, None] - FEASIBILITY_TOL))
-
-
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
     L0 = problem.rod_max
     return (
@@ -493,7 +484,7 @@ def solve_paper_fast(
     _check_options(kkt_tol, max_iter, sides)
     if use_closed_form:
         cf = closed_form_point(problem)
-        if cf is not None and not _node_inside_sphere(problem, cf[0]):
+        if cf is not None:
             X, lam = cf
             parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
             if _certified(problem, parts, kkt_tol):
