@@ -72,3 +72,11 @@ def test_problem_is_inspectable_before_solving(scene):
     prob = paper_problem(scene, (2400, 0, 0))
     assert prob.m == 2 * 3 + 1
     assert prob.constraints(prob.x0).shape == (7,)
+
+
+def test_rods_at_their_bound_are_a_success(scene):
+    """Regression: rods at rod_max put actuators at actuator_min up to rounding (was a
+    spurious stroke_violation at 6e-9), and eps2 is tight enough for success."""
+    res = vgt.plan(scene, (9000.0, 0.0, 0.0), method="paper")
+    assert res.success, res.message
+    np.testing.assert_allclose(res.actuators, scene.module.actuator_min, atol=1e-6)

@@ -124,6 +124,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except VGTError as err:
         print(f"vgt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # e.g. `vgt ... | head`: stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except KeyboardInterrupt:
         print("vgt: interrupted", file=sys.stderr)
         return 130

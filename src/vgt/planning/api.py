@@ -21,12 +21,12 @@ from ..errors import InputError, UnreachableError
 from ..obstacles import Sphere
 from ..scene import Scene
 from .paper_problem import PaperProblem
-from .result import PlanResult
+from .result import FEASIBILITY_TOL, PlanResult
 
 __all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
 
 METHODS = ("default", "paper")
-STROKE_TOL = 1e-9  # actuator lengths are exact to ~1e-12; allow rounding only
+STROKE_TOL = 1e-6  # as FEASIBILITY_TOL: rods at their bound leave actuators ~1e-9 past the stroke
 
 
 def check_target(target) -> np.ndarray:
@@ -74,6 +74,12 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     negative outside) in ``result.diagnostics``.
     """
     geom = scene.module
+    if result.status == "converged" and not result.max_violation <= FEASIBILITY_TOL:
+        result.set_status(
+            "infeasible",
+            f"The solver stopped with a constraint violated by {result.max_violation:.3g} "
+            f"(> {FEASIBILITY_TOL:g}). {result.message}",
+        )
     try:
         act = chain_ik(geom, result.nodes)
     except UnreachableError as err:
@@ -156,6 +162,10 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
     if solver == "sqp":
         from .sqp import solve_paper_sqp
 
+        # The paper's eps2 = 1e-5 bounds the *sum* of violations, looser than the
+        # success test (largest violation <= FEASIBILITY_TOL); tighten it so that a
+        # converged plan is a feasible one. solve_paper_sqp keeps the paper's default.
+        options.setdefault("eps2", 0.1 * FEASIBILITY_TOL)
         result = solve_paper_sqp(problem, **options)
     elif solver == "fast":
         from .fast import solve_paper_fast
