@@ -13,7 +13,6 @@ model-building time is not counted, only their solve.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import sys
@@ -23,46 +22,19 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
+from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning import PaperProblem, solve_paper_sqp
 from vgt.planning.batch import plan_paper_batch
 from vgt.planning.fast import solve_paper_fast
+from vgt.reference_problems import OBSTACLE_CASES, paper_x0, scaling_problem
 
 try:
     import casadi as ca
 except ImportError:  # optional peer
     ca = None
 
-PAPER_TARGETS = [
-    (2300, -150, -150),
-    (2350, -126, -126),
-    (2450, -115, -105),
-    (2500, -85, -100),
-    (2380, 50, -120),
-    (2480, 150, 0),
-    (2560, 0, 0),
-    (2240, 20, -20),
-    (2433, -128, 59),
-    (2356, -23, 123),
-]
-OBSTACLE_CASES = [
-    ((1600, 30, 0), 150, (2400, 0, 0), 19349.119),
-    ((1600, 30, 0), 150, (2300, 100, -50), 17675.285),
-    ((800, 50, 50), 300, (2400, 0, 0), 19923.390),
-]
+PAPER_TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
 FEAS_TOL = 1e-6  # mm^2
-
-
-def paper_x0(n):
-    return np.column_stack([800.0 * np.arange(1, n + 1), np.zeros(n), np.zeros(n)]).ravel()
-
-
-def scaling_problem(n):
-    """Target (800n, 40n, -24n); sphere r=200, 60 off node ceil(n/2) of the straight optimum."""
-    S = np.array([800.0 * n, 40.0 * n, -24.0 * n])
-    straight = PaperProblem(S, n, 740.0, 850.0, 0.01).closed_form_optimum().reshape(n, 3)
-    e = np.array([0.0, 1.0, 0.0]) - S * S[1] / (S @ S)
-    center = straight[math.ceil(n / 2) - 1] + 60.0 * e / np.linalg.norm(e)
-    return PaperProblem(S, n, 740.0, 850.0, 0.01, spheres=[(center, 200.0)], x0=paper_x0(n))
 
 
 # ------------------------------------------------------------------- planners
@@ -283,8 +255,8 @@ def main(argv=None):
                 print(f"  {k:12s} {[round(f, 3) for f in rows['_obj_' + k]]}")
 
     print(
-        "\nfast solver's banded interior-point path alone (closed forms disabled, "
-        "use_closed_form=False):\niterations and time per iteration vs n"
+        "\nfast solver's banded interior-point path alone (single-contact closed forms off, "
+        "use_single_contact=False):\niterations and time per iteration vs n"
     )
     print(
         f"{'n':>6s} {'starts':>7s} {'iters/start':>12s} {'ms/iter':>9s} "
@@ -292,7 +264,9 @@ def main(argv=None):
     )
     for n in (10, 30, 100, 300, 1000):
         p = scaling_problem(n)
-        t, r = timed(lambda p=p: solve_paper_fast(p, use_closed_form=False), 3 if n < 1000 else 2)
+        t, r = timed(
+            lambda p=p: solve_paper_fast(p, use_single_contact=False), 3 if n < 1000 else 2
+        )
         it, st = r.iterations, r.diagnostics["starts"]
         print(
             f"{n:6d} {st:7d} {it / st:12.1f} {t / it * 1e3:9.3f} {t / it / n * 1e6:10.2f} "

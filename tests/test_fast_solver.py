@@ -4,35 +4,20 @@ References: Algorithm 1 (solve_paper_sqp), PaperProblem's own KKT residual,
 and, independently, scipy SLSQP from several starts.
 """
 
-import math
 import warnings
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
+from vgt import paper_data as pd
 from vgt.errors import InputError
 from vgt.planning import PaperProblem, solve_paper_sqp
 from vgt.planning.batch import plan_paper_batch
 from vgt.planning.fast import closed_form_point, kkt_parts, solve_paper_fast
+from vgt.reference_problems import OBSTACLE_CASES, scaling_problem
 
-PAPER_TARGETS = [
-    (2300, -150, -150),
-    (2350, -126, -126),
-    (2450, -115, -105),
-    (2500, -85, -100),
-    (2380, 50, -120),
-    (2480, 150, 0),
-    (2560, 0, 0),
-    (2240, 20, -20),
-    (2433, -128, 59),
-    (2356, -23, 123),
-]
-OBSTACLE_CASES = [
-    ((1600, 30, 0), 150, (2400, 0, 0), 19349.119),
-    ((1600, 30, 0), 150, (2300, 100, -50), 17675.285),
-    ((800, 50, 50), 300, (2400, 0, 0), 19923.390),
-]
+PAPER_TARGETS = [tuple(t) for t in pd.PAPER_TARGETS]
 NODE_ATOL = 1e-6 * 850.0  # 1e-6 of the rod scale, in mm
 
 
@@ -175,17 +160,24 @@ def test_kkt_parts_equals_problem_kkt_components():
 
 
 def test_scaling_case_iterations_do_not_grow_with_n():
+    """The banded IPM alone (closed forms off): iterations per start flat in n."""
     its = []
     for n in (10, 40, 160):
-        S = np.array([800.0 * n, 40.0 * n, -24.0 * n])
-        straight = PaperProblem(S, n, 740, 850, 0.01).closed_form_optimum().reshape(n, 3)
-        e = np.array([0.0, 1.0, 0.0]) - S * S[1] / (S @ S)
-        c = straight[math.ceil(n / 2) - 1] + 60.0 * e / np.linalg.norm(e)
-        p = PaperProblem(S, n, 740, 850, 0.01, spheres=[(c, 200.0)])
-        r = solve_paper_fast(p)
+        p = scaling_problem(n)
+        r = solve_paper_fast(p, use_single_contact=False)
+        assert r.diagnostics["path"] == "interior_point"
         assert_certified(p, r)
         its.append(r.iterations / r.diagnostics["starts"])
-    assert max(its) <= 2.0 * min(its)
+    assert min(its) >= 5 and max(its) <= 2.0 * min(its)
+
+
+def test_scaling_case_single_contact_matches_the_ipm():
+    for n in (10, 40, 160):
+        p = scaling_problem(n)
+        fast, ipm = solve_paper_fast(p), solve_paper_fast(p, use_single_contact=False)
+        assert fast.diagnostics["path"] == "single_contact"
+        assert_certified(p, fast)
+        assert fast.objective == pytest.approx(ipm.objective, rel=1e-9)
 
 
 def test_batch_equals_per_target_solves():
@@ -232,7 +224,7 @@ def test_single_contact_closed_form_equals_the_interior_point_optimum(seed):
     """Guards the single-contact closed forms (free and pooled rods) against the banded IPM."""
     rng = np.random.default_rng(500 + seed)
     p = random_obstacle_problem(rng, int(rng.integers(3, 9)))
-    fast, ipm = solve_paper_fast(p), solve_paper_fast(p, use_closed_form=False)
+    fast, ipm = solve_paper_fast(p), solve_paper_fast(p, use_single_contact=False)
     assert ipm.diagnostics["path"] == "interior_point"
     assert_certified(p, fast)
     assert fast.objective <= ipm.objective * (1 + 1e-9)

@@ -442,6 +442,7 @@ def solve_paper_fast(
     sides: int = 4,
     x0: Any = None,
     use_closed_form: bool = True,
+    use_single_contact: bool = True,
 ) -> PlanResult:
     """Solve problem (17) exploiting its structure (see the module docstring).
 
@@ -459,7 +460,10 @@ def solve_paper_fast(
     x0 : array_like, shape (3n,) or (n, 3), optional
         A warm start (e.g. the plan of a nearby target), tried first.
     use_closed_form : bool
-        Try the closed form first (default True).
+        Try the closed form first, and start the local solver from it (default True).
+    use_single_contact : bool
+        With ``use_closed_form``, also try the single-contact closed forms
+        (:func:`single_contact_points`) before the local solver (default True).
 
     Returns
     -------
@@ -492,7 +496,7 @@ def solve_paper_fast(
                     problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
                 )
         best = None
-        for X, lam in single_contact_points(problem):
+        for X, lam in single_contact_points(problem) if use_single_contact else ():
             parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
             if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
                 best = (X, lam, parts, f)
