@@ -137,15 +137,16 @@ class DevTools:
 
     def pump(self, seconds: float) -> None:
         """Keep collecting events for ``seconds``."""
+        import websocket  # websocket-client
+
         end = time.monotonic() + seconds
         self.ws.settimeout(0.1)
         try:
             while time.monotonic() < end:
                 try:
                     self.events.append(json.loads(self.ws.recv()))
-                except Exception as err:  # websocket timeout: nothing arrived
-                    if "timed out" not in str(err).lower():
-                        raise
+                except websocket.WebSocketTimeoutException:
+                    pass  # nothing arrived within 0.1 s; keep pumping
         finally:
             self.ws.settimeout(30)
 
