@@ -14,7 +14,7 @@ from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
 from vgt.planning.physical import plan_default
-from vgt.planning.physical_problem import PhysicalProblem
+from vgt.planning.physical_problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
@@ -120,7 +120,73 @@ def test_problem_gradients_match_finite_differences(rng, objective):
     assert np.abs(_fd(prob.tip_constraint, y, h=1e-6) - prob.tip_constraint_jac(y)).max() < 1e-6
 
 
-# ----------------------------------------------------------------------------- statuses
+# ----------------------------------------------------------------------------- KKT residual
+
+
+def _kkt_by_finite_differences(problem, x, multipliers):
+    """KKT residual of the scaled exact problem with every derivative by central differences."""
+    y = np.clip(problem.to_y(x), 0.0, 1.0)
+    fun = problem.solver_objective("exact")
+    grad = _fd(lambda v: fun(v)[0], y, h=1e-6)
+    jeq = _fd(problem.tip_constraint, y, h=1e-6)
+    jin = _fd(problem.inequality, y, h=1e-6)
+    lam_eq, lam_in = multipliers[:3], multipliers[3:]
+    r = grad - jeq.T @ lam_eq - jin.T @ lam_in
+    lo, hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
+    r = np.where(lo, np.minimum(r, 0.0), r)
+    r = np.where(hi, np.maximum(r, 0.0), r)
+    c = problem.inequality(y)
+    return max(
+        float(np.abs(r).max()),
+        float(np.abs(problem.tip_constraint(y)).max()),
+        float(np.maximum(-c, 0.0).max()),
+        float(np.maximum(-lam_in, 0.0).max()),
+        float(np.abs(lam_in * c).max()),
+    )
+
+
+def _problem_of(scene, target):
+    g = scene.module
+    prob = PhysicalProblem(scene, np.asarray(target, float), margin=1e-6 * g.batten)
+    prob.start = np.clip(prob.start, g.actuator_min, g.actuator_max)
+    return prob
+
+
+@pytest.mark.parametrize("target", [(2300.0, -150.0, -150.0), (2433.0, -85.0, 100.0)])
+def test_kkt_residual_matches_a_finite_difference_recomputation(scene, target):
+    # (2300, -150, -150) ends with an actuator on its bound and a member on the sphere,
+    # (2433, -85, 100) with a member on the sphere only: both multiplier kinds are used
+    res = plan_default(scene, target)
+    assert res.success
+    assert res.diagnostics["phase"] == "exact"
+    lam = res.multipliers
+    assert lam.shape == (3 + res.diagnostics["n_constraints"] - 3,)
+    assert np.max(lam[3:]) > 0.1  # a clearance row is active with a real multiplier
+    assert 0.0 < res.kkt_residual <= 1e-5
+    prob = _problem_of(scene, target)
+    fd = _kkt_by_finite_differences(prob, res.actuators.ravel(), lam)
+    assert fd <= 1e-5
+    assert abs(fd - res.kkt_residual) <= 1e-6  # finite-difference error of the gradients
+    kkt = prob.kkt(res.actuators.ravel(), lam[:3], lam[3:])
+    assert kkt.residual == pytest.approx(res.kkt_residual, rel=1e-4)  # FK rounding
+    if target[1] == -150.0:
+        assert np.any(kkt.bound_multipliers != 0.0)
+
+
+def test_kkt_residual_detects_a_point_that_is_not_optimal(scene):
+    target = (2433.0, -85.0, 100.0)
+    res = plan_default(scene, target)
+    prob = _problem_of(scene, target)
+    x, lam = res.actuators.ravel(), res.multipliers
+    assert prob.kkt(x, lam[:3], lam[3:]).residual <= 1e-5
+    # wrong-signed multipliers break stationarity and dual feasibility
+    flipped = prob.kkt(x, -lam[:3], -lam[3:])
+    assert flipped.stationarity > 1e-2 and flipped.dual > 0.1
+    # a feasible move along the tip's null space, away from the optimum
+    jac = prob.evaluate(x).tip_jacobian
+    step = np.linalg.svd(jac)[2][-1]
+    moved = prob.kkt(x + 2.0 * step, lam[:3], lam[3:])
+    assert moved.stationarity > 1e-3
 
 
 def test_mixed_obstacles_plan_passes_the_independent_check():

@@ -44,7 +44,7 @@ from ..errors import AssemblyError, InputError
 from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
 from .physical_check import PhysicalCheck, check_configuration
-from .physical_problem import PhysicalProblem
+from .physical_problem import KKTResidual, PhysicalProblem
 from .result import PlanResult
 
 __all__ = ["DEFAULT_OPTIONS", "PhysicalPlanResult", "plan_default"]
@@ -94,6 +94,18 @@ class PhysicalPlanResult(PlanResult):
         Per actuator, its margin to the stroke (negative outside).
     normal_error_deg : float
         Angle between the end-plate normal and its goal, degrees (NaN without one).
+
+    Notes
+    -----
+    ``kkt_residual`` is :meth:`PhysicalProblem.kkt` of the reported
+    configuration for the solve that produced it (``diagnostics["phase"]``:
+    ``"exact"`` for a plan on the target, ``"reach"`` for the closest
+    reachable point), in the problem's scaled units, with SLSQP's multipliers
+    (``multipliers``: the three tip rows, then one per member x obstacle pair,
+    then the hard normal row) and the bound multipliers recovered from the
+    sign of the reduced gradient; ``diagnostics["kkt"]`` has its parts. It
+    certifies a local optimum of the secondary objective to that residual,
+    not a global one.
     """
 
     tip_error: float = float("nan")
@@ -141,6 +153,9 @@ class _Attempt:
     solver_message: str
     iterations: int
     objective: float
+    phase: str = "exact"
+    multipliers: np.ndarray | None = None
+    kkt: KKTResidual | None = None
 
     @property
     def ok(self) -> bool:
@@ -170,7 +185,11 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
 
 
 def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
-    """One SLSQP solve from ``x0``; ``phase`` is ``"exact"`` or ``"reach"``."""
+    """One SLSQP solve from ``x0``; ``phase`` is ``"exact"`` or ``"reach"``.
+
+    Returns the end point (tip-polished for ``"exact"``), scipy's result and
+    the KKT residual of the end point (:meth:`PhysicalProblem.kkt`).
+    """
     saved = problem.target
     if target is not None:
         problem.target = np.asarray(target, dtype=float)
@@ -183,11 +202,8 @@ def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
             cons.append(
                 {"type": "eq", "fun": problem.tip_constraint, "jac": problem.tip_constraint_jac}
             )
-            fun = problem.scaled("secondary")
-        else:
-            fun = problem.scaled("reach", regularisation=1e-6)
         res = minimize(
-            fun,
+            problem.solver_objective(phase),
             np.clip(problem.to_y(x0), 0.0, 1.0),
             jac=True,
             method="SLSQP",
@@ -198,7 +214,12 @@ def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
         x = problem.to_x(res.x)
         if phase == "exact":
             x = _polish_tip(problem, x)
-        return x, res
+        mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
+        n_eq = 3 if phase == "exact" else 0
+        kkt = None
+        if mult.size == n_eq + problem.n_inequalities:
+            kkt = problem.kkt(x, mult[:n_eq], mult[n_eq:], phase)
+        return x, res, kkt
     finally:
         problem.target = saved
 
@@ -227,9 +248,11 @@ def _polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.n
 
 def _attempt(problem, scene, target, x0, phase, opts, strategy, target_override=None):
     try:
-        x, res = _slsqp(problem, x0, phase, opts, target_override)
+        x, res, kkt = _slsqp(problem, x0, phase, opts, target_override)
     except AssemblyError as err:  # a stroke whose box holds unassemblable lengths
-        return _Attempt(strategy, np.asarray(x0, float).ravel(), None, -1, str(err), 0, np.nan)
+        return _Attempt(
+            strategy, np.asarray(x0, float).ravel(), None, -1, str(err), 0, np.nan, phase
+        )
     try:
         chk = check_configuration(scene, target, x, check_tip=(phase == "exact"))
     except AssemblyError as err:
@@ -238,7 +261,8 @@ def _attempt(problem, scene, target, x0, phase, opts, strategy, target_override=
     else:
         msg = str(res.message)
     f = problem.secondary(x)[0] if phase == "exact" else float(res.fun)
-    return _Attempt(strategy, x, chk, int(res.status), msg, int(res.nit), f)
+    mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
+    return _Attempt(strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt)
 
 
 def _starts(problem: PhysicalProblem, opts, rng):
@@ -392,7 +416,7 @@ def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
             if last:
                 break
             try:
-                x_new, _ = _slsqp(problem, x, "exact", step_opts)
+                x_new, _, _ = _slsqp(problem, x, "exact", step_opts)
             except AssemblyError:
                 return None
             ev = problem.evaluate(x_new)
@@ -510,7 +534,10 @@ def _result(scene, target, problem, best, status, message, attempts, reaches, t0
         "n_solves": len(attempts) + len(reaches),
         "evaluations": problem.n_evaluations,
         "n_constraints": problem.n_inequalities + 3,
+        "phase": best.phase,
+        "kkt": None if best.kkt is None else best.kkt.as_dict(),
     }
+    kkt_residual = np.nan if best.kkt is None else best.kkt.residual
     if chk is None:
         nodes = np.full((scene.n_modules, 3), np.nan)
         return PhysicalPlanResult(
@@ -534,6 +561,8 @@ def _result(scene, target, problem, best, status, message, attempts, reaches, t0
         nodes=chk.nodes,
         tip=chk.tip,
         objective=float(best.objective),
+        multipliers=best.multipliers,
+        kkt_residual=kkt_residual,
         max_violation=max(chk.max_violation, best.violation),
         iterations=sum(a.iterations for a in attempts + reaches),
         solve_time=time.perf_counter() - t0,

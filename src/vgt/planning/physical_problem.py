@@ -32,6 +32,21 @@ evaluation. Face angles of the last evaluation warm-start the next one.
 
 The base battens never move; they are left out of the rows the solver sees
 (they are still checked by the planner's verification).
+
+KKT residual. :meth:`PhysicalProblem.kkt` measures a point and multipliers
+against the first-order conditions of the problem *as the solver sees it*
+(variables ``y``, rows divided by ``L``), with the Lagrangian
+``f(y) - lambda_eq^T c_eq(y) - lambda_in^T c_in(y) - mu_lo^T y + mu_up^T (y - 1)``
+(SLSQP's sign convention, ``c_in >= 0``, ``lambda_in >= 0``). SLSQP does not
+return the multipliers of the bounds; they are recovered from the sign of the
+reduced gradient ``r = grad f - J_eq^T lambda_eq - J_in^T lambda_in`` at the
+variables on a bound (``y_i <= BOUND_ACTIVE_TOL`` or ``y_i >= 1 -
+BOUND_ACTIVE_TOL``): ``mu_lo_i = max(r_i, 0)`` at a lower bound, ``mu_up_i =
+max(-r_i, 0)`` at an upper one, zero elsewhere. The residual is the largest of
+the stationarity ``|r - mu_lo + mu_up|_inf`` (objective units per unit of
+``y``), the primal violation (rows in units of ``L``), the dual violation
+``max(0, -lambda_in)`` and the complementarity ``max |lambda_in c_in|``,
+``max mu_lo y``, ``max mu_up (1 - y)``.
 """
 
 from __future__ import annotations
@@ -46,12 +61,62 @@ from ..jacobians import cross_rows, member_point_index, truss_point_jacobians
 from ..scene import Scene
 from ..truss import _member_table
 
-__all__ = ["PAPER_TIE_BREAK", "Evaluation", "PhysicalProblem"]
+__all__ = ["BOUND_ACTIVE_TOL", "PAPER_TIE_BREAK", "Evaluation", "KKTResidual", "PhysicalProblem"]
 
 #: Weight of the motion term added to the paper's objective: its minimisers are not
 #: isolated (rod lengths do not see how a module bends), which stalls SLSQP; this
 #: small term picks the one nearest the start.
 PAPER_TIE_BREAK = 1e-3
+
+#: Distance (in scaled units ``y``) below which a variable counts as on its bound
+#: for the KKT residual. The solver clips its iterates into the box, so a variable
+#: pressed against its bound sits on it exactly.
+BOUND_ACTIVE_TOL = 1e-9
+
+#: Weight of the secondary objective in the reach problem (picks one of its optima).
+REACH_REGULARISATION = 1e-6
+
+
+@dataclass(frozen=True)
+class KKTResidual:
+    """First-order optimality of a point of the scaled problem (module docstring).
+
+    Attributes
+    ----------
+    stationarity : float
+        ``|grad_y L|_inf`` with the bound multipliers recovered from the sign
+        of the reduced gradient at active bounds.
+    primal : float
+        Largest violation of the tip equality and the inequality rows (units of ``L``).
+    dual : float
+        Largest ``max(0, -lambda_in)``.
+    complementarity : float
+        Largest ``|lambda_in c_in|``, ``mu_lo y`` or ``mu_up (1 - y)``.
+    bound_multipliers : array, shape (3n,)
+        ``mu_lo - mu_up``: positive at an active lower bound, negative at an
+        active upper one.
+    """
+
+    stationarity: float
+    primal: float
+    dual: float
+    complementarity: float
+    bound_multipliers: np.ndarray
+
+    @property
+    def residual(self) -> float:
+        """The largest of the four measures."""
+        return max(self.stationarity, self.primal, self.dual, self.complementarity)
+
+    def as_dict(self) -> dict[str, float]:
+        """The four measures and their maximum, as plain floats."""
+        return {
+            "stationarity": self.stationarity,
+            "primal": self.primal,
+            "dual": self.dual,
+            "complementarity": self.complementarity,
+            "residual": self.residual,
+        }
 
 
 @dataclass
@@ -232,6 +297,14 @@ class PhysicalProblem:
 
         return fun
 
+    def solver_objective(self, phase: str):
+        """Objective of ``y`` the solver minimises in ``phase`` (``"exact"`` or ``"reach"``)."""
+        if phase == "exact":
+            return self.scaled("secondary")
+        if phase == "reach":
+            return self.scaled("reach", regularisation=REACH_REGULARISATION)
+        raise ValueError(f"unknown phase {phase!r}")
+
     # ------------------------------------------------------------------ constraints (of y)
 
     def tip_constraint(self, y) -> np.ndarray:
@@ -262,3 +335,54 @@ class PhysicalProblem:
     def n_inequalities(self) -> int:
         """Number of inequality rows the solver sees."""
         return len(self.obstacles) * len(self.member_index) + int(self.normal_hard)
+
+    # ------------------------------------------------------------------ optimality
+
+    def kkt(
+        self,
+        x: np.ndarray,
+        eq_multipliers: np.ndarray | None,
+        ineq_multipliers: np.ndarray | None,
+        phase: str = "exact",
+    ) -> KKTResidual:
+        """KKT residual of the scaled problem at ``x`` with the given multipliers.
+
+        Parameters
+        ----------
+        x : array, shape (3n,)
+            Actuator lengths (length unit); measured at ``y = to_y(x)``.
+        eq_multipliers : array, shape (3,) or None
+            Multipliers of the tip rows (``phase="exact"``; ignored for ``"reach"``).
+        ineq_multipliers : array, shape (n_inequalities,) or None
+            Multipliers of every inequality row (zero for rows the solver did
+            not see); None means all zero.
+        phase : str
+            ``"exact"`` (secondary objective, tip equality) or ``"reach"``
+            (reach objective, no equality).
+
+        Returns
+        -------
+        KKTResidual
+        """
+        y = np.clip(self.to_y(x), 0.0, 1.0)
+        grad = self.solver_objective(phase)(y)[1]
+        r = grad.copy()
+        primal = 0.0
+        if phase == "exact":
+            lam_eq = np.zeros(3) if eq_multipliers is None else np.asarray(eq_multipliers, float)
+            r -= self.tip_constraint_jac(y).T @ lam_eq
+            primal = float(np.abs(self.tip_constraint(y)).max())
+        m = self.n_inequalities
+        lam = np.zeros(m) if ineq_multipliers is None else np.asarray(ineq_multipliers, float)
+        dual = comp = 0.0
+        if m:
+            c = self.inequality(y)
+            r -= self.inequality_jac(y).T @ lam
+            primal = max(primal, float(np.maximum(-c, 0.0).max()))
+            dual = float(np.maximum(-lam, 0.0).max())
+            comp = float(np.abs(lam * c).max())
+        at_lo, at_hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
+        mu = np.where(at_lo, np.maximum(r, 0.0), 0.0) - np.where(at_hi, np.maximum(-r, 0.0), 0.0)
+        stat = float(np.abs(r - mu).max())
+        comp = max(comp, float(np.max(np.maximum(mu, 0.0) * y + np.maximum(-mu, 0.0) * (1 - y))))
+        return KKTResidual(stat, primal, dual, comp, mu)
