@@ -55,6 +55,7 @@ def write(tmp_path, text):
         (["--target", "inf", "0", "0"], None, "finite"),
         (["--target", "1", "2"], None, "expected 3"),
         (["--target", "1", "2", "3", "--method", "nope"], None, "unknown method"),
+        (["--target", "1e200", "0", "0"], None, "too far away"),
         (
             ["--target", "2400", "0", "0"],
             GOOD + '[[obstacles]]\ntype = "sphere"\ncenter = [0, 0, 0]\nradius = -5.0\n',
@@ -95,3 +96,11 @@ def test_reproduce_writes_figures(tmp_path, capsys):
     assert "0.5464 %" in out and "8.1527 mm" in out and "233 ms" in out
     for name in ("figure6_x.png", "figure7_y.png", "figure8_z.png", "errors.png", "arm_3d.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_reproduce_into_an_unusable_folder_is_bad_input(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["reproduce", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot use" in err and err.count("\n") == 1

@@ -118,10 +118,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args))
-    except _UsageError as err:
-        print(f"vgt: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except VGTError as err:
+    except (_UsageError, VGTError) as err:
         print(f"vgt: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:  # e.g. `vgt ... | head`: stop quietly
@@ -129,6 +126,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK
+    except OSError as err:  # an output path that cannot be written, a file that cannot be read
+        where = f" {err.filename}" if err.filename else ""
+        print(f"vgt: error: cannot use{where}: {err.strerror or err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("vgt: interrupted", file=sys.stderr)
         return 130

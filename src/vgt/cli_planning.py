@@ -105,8 +105,11 @@ def _vec(v) -> str:
 
 def cmd_reproduce(args) -> int:
     """Run the paper's ten targets, print Table 2 side by side, write the figures."""
+    from pathlib import Path
+
     from .reproduce import format_report, reproduce_paper
 
+    Path(args.out).mkdir(parents=True, exist_ok=True)  # fail on a bad folder before the work
     rep = reproduce_paper()
     print(format_report(rep))
     try:

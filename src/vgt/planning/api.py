@@ -34,6 +34,8 @@ def check_target(target) -> np.ndarray:
     arr = check_array(target, "target")
     if arr.shape != (3,):
         raise InputError("target", f"array of shape {arr.shape}", "expected 3 numbers")
+    if np.abs(arr).max() > 1e150:  # its squared distance would overflow double precision
+        raise InputError("target", arr.tolist(), "is too far away to compute with (|x| > 1e150)")
     return arr
 
 
