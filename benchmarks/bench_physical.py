@@ -10,12 +10,22 @@ rod limits 740..850, sphere (400, 400, 400) r 300) it prints
   member clearance of the actual truss (what it does not);
 - the default planner: status, tip error, stroke margin, member clearance,
   time per plan.
+
+``python benchmarks/bench_physical.py --random 200`` also times the default
+planner on the seeded random scenes of ``tests/test_physical_random_scenes.py``
+(seed 2024; mixed shapes, and the same count with spheres only, where the rod
+warm start applies) and on targets moved out of reach (1.6 times the random
+targets), printing the success rate, statuses, the KKT residuals of the
+successes and the median, p90 and max time per plan.
 """
 
 from __future__ import annotations
 
+import argparse
+import collections
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -44,7 +54,46 @@ def member_clearance(scene, actuators) -> float:
     return float(distances(scene.obstacles, seg[:, 0], seg[:, 1])[0].min())
 
 
-def main() -> int:
+def _stats(ms) -> str:
+    ms = np.asarray(ms)
+    return (
+        f"median {np.median(ms):6.1f} ms, p90 {np.percentile(ms, 90):6.1f} ms, "
+        f"max {ms.max():6.0f} ms"
+    )
+
+
+def random_scenes(n: int) -> None:
+    """Time the default planner on the seeded random scenes and on unreachable targets."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    from physical_oracle import independent_check, random_case
+
+    for label, kinds in (("mixed", ("sphere", "capsule", "box")), ("spheres", ("sphere",))):
+        rng = np.random.default_rng(2024)
+        cases = [random_case(rng, kinds=kinds) for _ in range(n)]
+        for what, scale in (("feasible", 1.0), ("out of reach", 1.6)):
+            times, kkt, statuses, bad = [], [], collections.Counter(), 0
+            for c in cases[: n if scale == 1.0 else max(1, n // 10)]:
+                target = scale * c.target
+                res = vgt.plan(c.scene, target)
+                times.append(1e3 * res.solve_time)
+                statuses[res.status] += 1
+                if res.success:
+                    kkt.append(res.kkt_residual)
+                    bad += not independent_check(c.scene, target, res.actuators).passes(c.scene)
+            rate = statuses["converged"] / len(times)
+            line = f"{label:8s} {what:12s} {len(times):4d} plans: {_stats(times)}; "
+            line += f"success {rate:.1%} {dict(statuses)}"
+            if kkt:
+                line += (
+                    f"; oracle failures {bad}; KKT median {np.median(kkt):.1e} max {max(kkt):.1e}"
+                )
+            print(line)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--random", type=int, default=0, help="also time N random scenes")
+    args = parser.parse_args(argv)
     scene = vgt.paper_example()
     g = scene.module
     sphere = scene.obstacles[0]
@@ -80,7 +129,9 @@ def main() -> int:
             f"{d.tip_error:8.1e} {gap:9.2f} {d.stroke_margin:10.2f} {d.min_clearance:10.4f} "
             f"{dt * 1e3:5.0f}"
         )
-    print(f"default planner: mean {np.mean(times) * 1e3:.0f} ms per plan over the ten targets")
+    print(f"default planner on the ten targets: {_stats(1e3 * np.array(times))}")
+    if args.random:
+        random_scenes(args.random)
     return 0
 
 

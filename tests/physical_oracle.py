@@ -129,14 +129,15 @@ class RandomCase:
     start_collides: bool
 
 
-def random_case(rng, n_modules=None) -> RandomCase:
+def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> RandomCase:
     """A seeded random scene with a reachable target and 1..5 obstacles across the path.
 
     The target is the tip of a random in-stroke configuration (the witness);
     each obstacle (sphere, capsule or box, at random) is centred near the
     straight line from the base to the target, where a straight arm would be,
     and shrunk until it clears the witness's truss by the required clearance
-    plus 2 units, so every scene has at least one valid plan.
+    plus 2 units, so every scene has at least one valid plan. ``kinds``
+    restricts the shapes drawn (the default draws all three).
     """
     base = vgt.paper_example().module
     n = int(rng.integers(3, 9)) if n_modules is None else n_modules
@@ -156,7 +157,7 @@ def random_case(rng, n_modules=None) -> RandomCase:
         tries += 1
         s = rng.uniform(0.2, 0.85)
         centre = s * target + rng.normal(scale=80.0, size=3)
-        kind = rng.choice(["sphere", "capsule", "box"])
+        kind = rng.choice(list(kinds))
         size = rng.uniform(60.0, 260.0)
         for _ in range(12):
             if kind == "sphere":

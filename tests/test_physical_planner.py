@@ -363,3 +363,67 @@ def test_paper_model_leaves_the_stroke_ours_does_not(scene):
     ours = vgt.plan(scene, target)
     assert ours.success and ours.stroke_margin >= 0.0
     assert independent_check(scene, target, ours.actuators).passes(scene)
+
+
+# ----------------------------------------------------------------------------- speed-ups
+
+
+def test_rod_warm_start_plans_the_paper_target_and_passes_the_oracle(scene):
+    target = (2433.0, -85.0, 100.0)
+    res = plan_default(scene, target)
+    assert res.success and res.diagnostics["strategy"] == "exact from rod warm start"
+    assert independent_check(scene, target, res.actuators).passes(scene)
+    cold = plan_default(scene, target, warm_start=False)
+    assert cold.success and "warm" not in cold.diagnostics["strategy"]
+    # both are local optima of the same problem; the warm one is no worse here
+    assert res.objective <= cold.objective * (1 + 1e-6)
+
+
+def test_rod_warm_start_is_skipped_for_non_sphere_obstacles():
+    scene = _mixed_scene(clearance=20.0, member_radius=10.0)
+    witness = np.array([[640, 530, 530], [630, 530, 540], [640, 520, 530], [540, 570, 570.0]])
+    res = plan_default(scene, vgt.fk(scene, witness).tip)
+    assert res.success
+    assert not any("warm" in a for a in res.diagnostics["attempts"])
+
+
+def test_screened_solve_re_adds_violated_pairs_and_passes_the_oracle(scene):
+    # screen=0: the exact solve after the reach (tip on the target) sees only
+    # the pairs already closer than the required clearance; the reach ended
+    # pressed against the sphere with a margin, so it sees none, the solve
+    # pushes a member into the sphere, and the from-scratch re-check of every
+    # pair must catch that and add it back
+    target = (2350.0, -126.0, -126.0)
+    res = plan_default(scene, target, screen=0.0, warm_start=False)
+    assert res.success, res.message
+    assert res.diagnostics["screen_rounds"] >= 1
+    assert independent_check(scene, target, res.actuators).passes(scene)
+    assert res.kkt_residual <= 1e-5
+    assert res.multipliers.shape == (3 + 21 * 3,)
+    full = plan_default(scene, target, warm_start=False)
+    assert res.objective == pytest.approx(full.objective, rel=1e-6)
+
+
+def test_screen_option_is_validated(scene):
+    with pytest.raises(InputError, match="screen"):
+        plan_default(scene, (2433.0, -85.0, 100.0), screen=-1.0)
+    with pytest.raises(InputError, match="warm_start"):
+        plan_default(scene, (2433.0, -85.0, 100.0), warm_start=1)
+
+
+def test_screening_keeps_every_pair_within_the_distance(rng):
+    scene = _mixed_scene(clearance=5.0, member_radius=3.0)
+    prob = PhysicalProblem(scene, np.array([2500.0, 100.0, 0.0]))
+    x = rng.uniform(scene.module.actuator_min, scene.module.actuator_max, 12)
+    full = prob.all_clearances(x)
+    kept = prob.screen(x, 200.0)
+    assert kept == int(np.count_nonzero(full - prob.required < 200.0)) < full.size
+    y = prob.to_y(x)
+    rows = prob.inequality(y)
+    assert np.allclose(rows, ((full - prob.required) / prob.length)[prob.pairs])
+    jac = prob.inequality_jac(y)
+    assert jac.shape == (kept, 12)
+    fd = _fd(prob.inequality, y, h=1e-6)
+    assert np.abs(fd - jac).max() <= 1e-5 * np.abs(jac).max()
+    prob.screen(x, np.inf)
+    assert prob.pairs is None and prob.n_inequalities == full.size

@@ -40,7 +40,13 @@ from .errors import InputError
 from .geometry import N0, ModuleGeometry
 from .truss import _member_table
 
-__all__ = ["TrussPoints", "cross_rows", "member_point_index", "truss_point_jacobians"]
+__all__ = [
+    "TrussPoints",
+    "cross_rows",
+    "joint_points",
+    "member_point_index",
+    "truss_point_jacobians",
+]
 
 
 @dataclass(frozen=True)
@@ -138,6 +144,38 @@ def _local_derivatives(geom: ModuleGeometry, act: np.ndarray, theta: np.ndarray)
     return dg, dh, dtop, omega
 
 
+def _joints(geom: ModuleGeometry, pose: ChainPose):
+    """World joints (order of the module docstring) and the pieces the Jacobians reuse."""
+    nodes, rots, theta = pose.nodes, pose.rotations, pose.angles
+    frames = np.concatenate([np.eye(3)[None], rots], axis=0)  # R_0 .. R_n
+    origins = np.concatenate([np.zeros((1, 3)), nodes], axis=0)  # O_0 .. O_n
+    parent, base = frames[:-1], origins[:-1]
+    verts = origins[:, None, :] + np.einsum("tij,aj->tai", frames, geom.vertices)
+    g_loc = mod.middle_nodes(geom, theta)
+    u_loc, _, _ = mod._plane(g_loc)
+    g_w = base[:, None, :] + np.einsum("tij,taj->tai", parent, g_loc)
+    h_w = g_w + geom.joint_offset * np.einsum("tij,tj->ti", parent, u_loc)[:, None, :]
+    points = np.concatenate([verts.reshape(-1, 3), g_w.reshape(-1, 3), h_w.reshape(-1, 3)])
+    return points, parent
+
+
+def joint_points(geom: ModuleGeometry, pose: ChainPose) -> np.ndarray:
+    """Every joint of a configuration, without Jacobians.
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    pose : ChainPose
+        ``chain_fk`` of one configuration (no batch axis).
+
+    Returns
+    -------
+    points : array, shape (9 n + 3, 3)
+        Same order as :attr:`TrussPoints.points`.
+    """
+    return _joints(geom, pose)[0]
+
+
 def truss_point_jacobians(
     geom: ModuleGeometry, actuators, pose: ChainPose | None = None
 ) -> TrussPoints:
@@ -161,17 +199,8 @@ def truss_point_jacobians(
     if pose is None:
         pose = chain_fk(geom, act)
     n = act.shape[0]
-    nodes, rots, theta = pose.nodes, pose.rotations, pose.angles
-    frames = np.concatenate([np.eye(3)[None], rots], axis=0)  # R_0 .. R_n
-    origins = np.concatenate([np.zeros((1, 3)), nodes], axis=0)  # O_0 .. O_n
-    parent, base = frames[:-1], origins[:-1]
-
-    verts = origins[:, None, :] + np.einsum("tij,aj->tai", frames, geom.vertices)
-    g_loc = mod.middle_nodes(geom, theta)
-    u_loc, _, _ = mod._plane(g_loc)
-    g_w = base[:, None, :] + np.einsum("tij,taj->tai", parent, g_loc)
-    h_w = g_w + geom.joint_offset * np.einsum("tij,tj->ti", parent, u_loc)[:, None, :]
-    points = np.concatenate([verts.reshape(-1, 3), g_w.reshape(-1, 3), h_w.reshape(-1, 3)])
+    nodes, theta = pose.nodes, pose.angles
+    points, parent = _joints(geom, pose)
 
     # level of a point: the modules j < level carry it rigidly
     level = np.concatenate(

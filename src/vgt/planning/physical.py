@@ -8,14 +8,27 @@ solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
 
 Strategy (each step only if the previous ones found no verified plan):
 
-1. ``exact`` from the start configuration: minimise the secondary objective
-   subject to ``tip = S_t`` and the rest.
-2. ``reach`` then ``exact`` from several starts (the start, the mid-stroke
-   configuration, seeded random configurations in the stroke): first minimise
-   ``|tip - S_t|^2`` subject to everything but the tip, which is feasible from
-   anywhere in the stroke; if that reaches the target, solve ``exact`` from it.
-3. A homotopy on the target: ``exact`` solves for targets moved in steps from
-   the start tip to ``S_t``, each from the previous answer.
+0. Rod warm start (every obstacle a sphere, option ``warm_start``): the
+   paper's rod problem (17) for the scene's stroke, spheres grown by the
+   clearance and member radius, solved by the structured solver
+   (:func:`~vgt.planning.fast.solve_paper_fast`, about 1 ms) and mapped by the
+   explicit chain ik into the stroke. If its tip is on the target, ``exact``
+   from it (at most :data:`HOMOTOPY_MAX_ITER` iterations); else ``reach`` then
+   ``exact`` from it. Measured on the paper's ten targets it halves the
+   median time per plan.
+1. ``reach`` then ``exact`` from the start configuration: first minimise
+   ``|tip - S_t|^2`` subject to everything but the tip, which is feasible
+   from anywhere in the stroke; if that reaches the target, minimise the
+   secondary objective subject to ``tip = S_t`` and the rest from there.
+2. A homotopy on the obstacles' size from the start: a ``reach`` solve with
+   no obstacles (a target out of reach even without them ends it at once),
+   then ``exact`` solves with the obstacles grown in steps.
+3. ``reach`` then ``exact`` from the other starts (mid-stroke, seeded random
+   configurations in the stroke), until three feasible reach solves that are
+   not pressed against an obstacle agree the target is out of reach.
+4. A homotopy on the target: ``reach`` solves for goals moved in steps from
+   the start tip to ``S_t``, each from the previous answer (a goal out of reach
+   ends it), then ``exact`` on ``S_t``.
 
 After each solve a few Gauss-Newton steps on the tip (minimum-norm in the
 scaled actuators, within the stroke) push its error to rounding level, and the
@@ -39,10 +52,14 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
+from .. import module as mod
 from .._checks import check_array
-from ..errors import AssemblyError, InputError
+from ..chain import chain_ik
+from ..errors import AssemblyError, InputError, VGTError
 from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
+from .fast import solve_paper_fast
+from .paper_problem import PaperProblem
 from .physical_check import PhysicalCheck, check_configuration
 from .physical_problem import KKTResidual, PhysicalProblem
 from .result import PlanResult
@@ -57,6 +74,18 @@ HOMOTOPY_MAX_ITER = 60
 #: length) is reported with its own status rather than as "unreachable".
 NEAR_MISS = 1e-3
 
+#: Rod weight of the warm start's problem (17): small, so that its tip lands on
+#: the target when the rod model can reach it.
+WARM_WEIGHT = 1e-4
+
+#: A warm start whose tip is within this (times the batten) of the target is
+#: solved ``exact`` directly; otherwise a reach solve starts from it.
+WARM_TIP_GAP = 1e-3
+
+#: Re-solves allowed when a screened-out member x obstacle pair ends violated,
+#: before the solve is repeated with every pair.
+SCREEN_ROUNDS = 3
+
 #: Options of :func:`plan_default` and their defaults.
 DEFAULT_OPTIONS: dict[str, Any] = {
     "max_iter": 200,
@@ -68,6 +97,8 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "reach_tol": None,
     "start": None,
     "time_limit": 30.0,
+    "screen": float("inf"),
+    "warm_start": True,
 }
 
 
@@ -156,6 +187,7 @@ class _Attempt:
     phase: str = "exact"
     multipliers: np.ndarray | None = None
     kkt: KKTResidual | None = None
+    screen_rounds: int = 0
 
     @property
     def ok(self) -> bool:
@@ -181,47 +213,97 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
             raise InputError(key, v, "expected an integer >= 0")
     if opts["max_iter"] < 1:
         raise InputError("max_iter", opts["max_iter"], "must be >= 1")
+    if not isinstance(opts["warm_start"], bool):
+        raise InputError("warm_start", opts["warm_start"], "expected True or False")
+    screen = opts["screen"]
+    if isinstance(screen, bool) or not isinstance(screen, int | float) or not screen >= 0:
+        raise InputError("screen", screen, "expected a number >= 0 (inf: no screening)")
     return opts
 
 
-def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
-    """One SLSQP solve from ``x0``; ``phase`` is ``"exact"`` or ``"reach"``.
+def _slsqp_once(problem: PhysicalProblem, x0, phase: str, opts):
+    """One scipy SLSQP run on the rows the problem currently sees."""
+    cons = []
+    if problem.n_inequalities:
+        cons.append({"type": "ineq", "fun": problem.inequality, "jac": problem.inequality_jac})
+    if phase == "exact":
+        cons.append(
+            {"type": "eq", "fun": problem.tip_constraint, "jac": problem.tip_constraint_jac}
+        )
+    return minimize(
+        problem.solver_objective(phase),
+        np.clip(problem.to_y(x0), 0.0, 1.0),
+        jac=True,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * (3 * problem.n),
+        constraints=cons,
+        options={"maxiter": opts["max_iter"], "ftol": opts["ftol"]},
+    )
 
-    Returns the end point (tip-polished for ``"exact"``), scipy's result and
-    the KKT residual of the end point (:meth:`PhysicalProblem.kkt`).
+
+def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
+    """SLSQP from ``x0`` with an active-set screen of the clearance rows.
+
+    ``phase`` is ``"exact"`` or ``"reach"``. Only the member x obstacle pairs
+    closer to contact at ``x0`` than ``screen * L + |tip(x0) - S_t|`` (a bound
+    on how far the solve moves the truss, plus a margin) are given to SLSQP;
+    at the end every pair is re-evaluated and, if a screened-out pair is
+    violated, it joins the set (with every pair now within the screen
+    distance) and the solve resumes from there, at most
+    :data:`SCREEN_ROUNDS` times before the screen is dropped.
+
+    Returns
+    -------
+    x : array, shape (3n,)
+        End point (tip-polished for ``"exact"``).
+    res : OptimizeResult
+        scipy's result of the last run (``nit`` summed over the runs);
+        ``multipliers`` scattered to one per pair (:meth:`PhysicalProblem.full_multipliers`).
+    kkt : KKTResidual or None
+        Of the end point for the whole problem (every pair).
     """
     saved = problem.target
     if target is not None:
         problem.target = np.asarray(target, dtype=float)
     try:
-        n3 = 3 * problem.n
-        cons = []
-        if problem.n_inequalities:
-            cons.append({"type": "ineq", "fun": problem.inequality, "jac": problem.inequality_jac})
-        if phase == "exact":
-            cons.append(
-                {"type": "eq", "fun": problem.tip_constraint, "jac": problem.tip_constraint_jac}
-            )
-        res = minimize(
-            problem.solver_objective(phase),
-            np.clip(problem.to_y(x0), 0.0, 1.0),
-            jac=True,
-            method="SLSQP",
-            bounds=[(0.0, 1.0)] * n3,
-            constraints=cons,
-            options={"maxiter": opts["max_iter"], "ftol": opts["ftol"]},
-        )
-        x = problem.to_x(res.x)
+        x = np.asarray(x0, dtype=float).ravel()
+        distance = np.inf
+        if np.isfinite(opts["screen"]) and problem.obstacles:
+            move = float(np.linalg.norm(problem.evaluate(x).tip - problem.target))
+            distance = opts["screen"] * problem.length + move
+            problem.screen(x, distance)
+        nit, rounds = 0, 0
+        while True:
+            res = _slsqp_once(problem, x, phase, opts)
+            nit += int(res.nit)
+            x = problem.to_x(res.x)
+            if problem.pairs is None:
+                break
+            viol, short = problem.screened_out_violation(x)
+            if viol == 0.0:
+                break
+            rounds += 1
+            if rounds >= SCREEN_ROUNDS:
+                problem.screen(x, np.inf)
+            else:
+                keep = problem.pairs | short
+                problem.screen(x, distance)
+                problem.pairs |= keep
         if phase == "exact":
             x = _polish_tip(problem, x)
+        res.nit = nit
+        res.screen_rounds = rounds
         mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
         n_eq = 3 if phase == "exact" else 0
         kkt = None
         if mult.size == n_eq + problem.n_inequalities:
             kkt = problem.kkt(x, mult[:n_eq], mult[n_eq:], phase)
+            res.multipliers = np.concatenate([mult[:n_eq], problem.full_multipliers(mult[n_eq:])])
         return x, res, kkt
     finally:
         problem.target = saved
+        if problem.pairs is not None:
+            problem.screen(x0, np.inf)
 
 
 def _polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
@@ -262,7 +344,10 @@ def _attempt(problem, scene, target, x0, phase, opts, strategy, target_override=
         msg = str(res.message)
     f = problem.secondary(x)[0] if phase == "exact" else float(res.fun)
     mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
-    return _Attempt(strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt)
+    rounds = int(getattr(res, "screen_rounds", 0))
+    return _Attempt(
+        strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds
+    )
 
 
 def _starts(problem: PhysicalProblem, opts, rng):
@@ -291,7 +376,13 @@ def plan_default(scene: Scene, target, **options) -> PhysicalPlanResult:
         ``1e-6 * batten``), ``ftol`` (1e-10, SLSQP), ``reach_tol`` (tip
         distance below which a reach solve counts as reaching, default
         ``1e-4 * batten``), ``start`` (actuators (n, 3), overrides the
-        scene's), ``time_limit`` (30 s: no new strategy starts after it).
+        scene's), ``time_limit`` (30 s: no new strategy starts after it),
+        ``screen`` (``inf``: SLSQP sees every member x obstacle pair; a
+        number ``s`` gives it only the pairs closer to contact than ``s *
+        batten`` plus the tip's distance to its goal, re-checking every pair
+        after the solve -- see :func:`_slsqp`; it saves little at these
+        sizes, so it is off by default), ``warm_start`` (True: first try the
+        rod-model warm start when every obstacle is a sphere).
         Unknown options raise :class:`~vgt.errors.InputError`.
 
     Returns
@@ -347,6 +438,19 @@ def _run(scene, target, problem, opts, rng, reach_tol, attempts, reaches, finish
                 return a
         return None
 
+    # 0. the paper's rod problem, solved by the structured solver, mapped by the chain ik
+    if opts["warm_start"] and (x0 := _rod_warm_start(scene, target)) is not None:
+        tip_gap = float(np.linalg.norm(problem.evaluate(x0).tip - target))
+        if tip_gap <= WARM_TIP_GAP * problem.length:
+            step_opts = {**opts, "max_iter": min(opts["max_iter"], HOMOTOPY_MAX_ITER)}
+            a = _attempt(
+                problem, scene, target, x0, "exact", step_opts, "exact from rod warm start"
+            )
+            attempts.append(a)
+            if a.ok:
+                return finish(a, "converged", "")
+        elif (a := reach_then_exact("rod warm start", x0)) is not None:
+            return finish(a, "converged", "")
     starts = _starts(problem, opts, rng)
     # 1. reach, then exact, from the start
     name, x0 = next(starts)
@@ -374,10 +478,10 @@ def _run(scene, target, problem, opts, rng, reach_tol, attempts, reaches, finish
         for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)[1:], start=1):
             goal = tip0 + s * (target - tip0)
             a = _attempt(
-                problem, scene, goal, x, "exact", step_opts, f"target homotopy {k}/{steps}", goal
+                problem, scene, goal, x, "reach", step_opts, f"target homotopy {k}/{steps}", goal
             )
-            if not a.ok:
-                break
+            if a.check is None or a.check.violations or a.check.tip_error > reach_tol:
+                break  # this step's goal is out of reach from the previous one
             x = a.x
         else:
             a = _attempt(problem, scene, target, x, "exact", opts, "exact after target homotopy")
@@ -385,6 +489,41 @@ def _run(scene, target, problem, opts, rng, reach_tol, attempts, reaches, finish
             if a.ok:
                 return finish(a, "converged", "")
     return _failure(scene, target, problem, attempts, reaches, finish)
+
+
+def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
+    """Actuators of the rod model's optimum, or None (a non-sphere obstacle, no ik).
+
+    The paper's problem (17) for the scene's stroke (rod limits of the
+    straight module at the stroke's ends), spheres grown by the required
+    clearance plus the member radius, and a tiny rod weight
+    :data:`WARM_WEIGHT` so its tip lands on the target when it can, is solved
+    by :func:`~vgt.planning.fast.solve_paper_fast`; its nodes go through the
+    explicit chain ik and are clipped into the stroke. Only the nodes are
+    kept clear there, so the result is a start, not a plan.
+    """
+    if not all(isinstance(ob, Sphere) for ob in scene.obstacles):
+        return None
+    g = scene.module
+    grow = scene.planner.clearance + scene.planner.member_radius
+    rod_lo = float(mod.forward(g, np.full(3, g.actuator_max)).top[0])
+    rod_hi = float(mod.forward(g, np.full(3, g.actuator_min)).top[0])
+    try:
+        rods = PaperProblem(
+            target,
+            scene.n_modules,
+            rod_lo,
+            rod_hi,
+            weights=WARM_WEIGHT,
+            spheres=[(ob.center, ob.radius + grow) for ob in scene.obstacles],
+        )
+        res = solve_paper_fast(rods)
+        act = chain_ik(g, res.nodes)
+    except (VGTError, np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(act)):
+        return None
+    return np.clip(act, g.actuator_min, g.actuator_max).ravel()
 
 
 def _scaled_obstacle(ob, s: float):
@@ -415,8 +554,8 @@ def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
             last = k == steps
             if last:
                 break
-            try:
-                x_new, _, _ = _slsqp(problem, x, "exact", step_opts)
+            try:  # without obstacles a reach solve says fast whether the target is reachable
+                x_new, _, _ = _slsqp(problem, x, "exact" if k else "reach", step_opts)
             except AssemblyError:
                 return None
             ev = problem.evaluate(x_new)
@@ -535,6 +674,7 @@ def _result(scene, target, problem, best, status, message, attempts, reaches, t0
         "evaluations": problem.n_evaluations,
         "n_constraints": problem.n_inequalities + 3,
         "phase": best.phase,
+        "screen_rounds": sum(a.screen_rounds for a in attempts + reaches),
         "kkt": None if best.kkt is None else best.kkt.as_dict(),
     }
     kkt_residual = np.nan if best.kkt is None else best.kkt.residual

@@ -57,7 +57,7 @@ import numpy as np
 
 from ..chain import chain_fk
 from ..distance import distances
-from ..jacobians import cross_rows, member_point_index, truss_point_jacobians
+from ..jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
 from ..scene import Scene
 from ..truss import _member_table
 
@@ -131,9 +131,11 @@ class Evaluation:
     normal : array, shape (3,)
         End-plate normal ``R_n n0``.
     normal_jacobian : array, shape (3, 3n)
-    clearance : array, shape (k, m_free)
-        ``d_{b,e} - member_radius`` of every obstacle and moving member.
-    clearance_jacobian : array, shape (k, m_free, 3n)
+    clearance : array, shape (r,)
+        ``d_{b,e} - member_radius`` of the ``r`` screened-in pairs (every
+        obstacle x moving member pair, obstacle-major, unless
+        :attr:`PhysicalProblem.pairs` screens some out).
+    clearance_jacobian : array, shape (r, 3n)
     tops : array, shape (n, 3)
         Rod vectors ``O_i - O_{i-1}`` in world frame.
     top_jacobian : array, shape (n, 3, 3n)
@@ -199,6 +201,7 @@ class PhysicalProblem:
         moving = np.array([row[1] >= 0 for row in table])
         self.member_index = member_point_index(self.n, with_offset)[moving]
         self.obstacles = tuple(sc.obstacles)
+        self.pairs: np.ndarray | None = None
         self._cache: Evaluation | None = None
         self._angles = None
 
@@ -231,16 +234,32 @@ class PhysicalProblem:
         prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
         tops = nodes - np.concatenate([np.zeros((1, 3)), nodes[:-1]])
         top_jac = tp.node_jacobian - prev_jac
-        if self.obstacles:
-            ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+        ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+        rho = self.scene.planner.member_radius
+        if not self.obstacles:
+            clear = np.zeros(0)
+            cjac = np.zeros((0, 3 * self.n))
+        elif self.pairs is None:
             d, ga, gb = distances(self.obstacles, tp.points[ia], tp.points[ib])
-            clear = d - self.scene.planner.member_radius
-            cjac = np.einsum("kec,ecx->kex", ga, tp.jacobian[ia]) + np.einsum(
-                "kec,ecx->kex", gb, tp.jacobian[ib]
-            )
+            clear = (d - rho).ravel()
+            cjac = (
+                np.einsum("kec,ecx->kex", ga, tp.jacobian[ia])
+                + np.einsum("kec,ecx->kex", gb, tp.jacobian[ib])
+            ).reshape(-1, 3 * self.n)
         else:
-            clear = np.zeros((0, len(self.member_index)))
-            cjac = np.zeros((0, len(self.member_index), 3 * self.n))
+            parts, jparts = [], []
+            for b, ob in enumerate(self.obstacles):
+                sel = np.flatnonzero(self.pairs[b])
+                if not sel.size:
+                    continue
+                d, ga, gb = distances((ob,), tp.points[ia[sel]], tp.points[ib[sel]])
+                parts.append(d[0] - rho)
+                jparts.append(
+                    np.einsum("ec,ecx->ex", ga[0], tp.jacobian[ia[sel]])
+                    + np.einsum("ec,ecx->ex", gb[0], tp.jacobian[ib[sel]])
+                )
+            clear = np.concatenate(parts) if parts else np.zeros(0)
+            cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
         ev = Evaluation(
             x.copy(),
             nodes[-1].copy(),
@@ -318,7 +337,7 @@ class PhysicalProblem:
     def inequality(self, y) -> np.ndarray:
         """Clearance rows ``(d - rho - c - margin) / L`` then the hard normal row, ``>= 0``."""
         ev = self.evaluate(self.to_x(y))
-        rows = [((ev.clearance - self.required) / self.length).ravel()]
+        rows = [(ev.clearance - self.required) / self.length]
         if self.normal_hard:
             rows.append(np.array([ev.normal @ self.normal_goal - self.normal_cos]))
         return np.concatenate(rows)
@@ -326,15 +345,87 @@ class PhysicalProblem:
     def inequality_jac(self, y) -> np.ndarray:
         """Jacobian of :meth:`inequality` w.r.t. ``y``, shape (rows, 3n)."""
         ev = self.evaluate(self.to_x(y))
-        rows = [ev.clearance_jacobian.reshape(-1, 3 * self.n) * (self.width / self.length)]
+        rows = [ev.clearance_jacobian * (self.width / self.length)]
         if self.normal_hard:
             rows.append((self.normal_goal @ ev.normal_jacobian)[None, :] * self.width)
         return np.concatenate(rows, axis=0)
 
     @property
     def n_inequalities(self) -> int:
-        """Number of inequality rows the solver sees."""
-        return len(self.obstacles) * len(self.member_index) + int(self.normal_hard)
+        """Number of inequality rows the solver sees (screened-in pairs, then the normal)."""
+        n_pairs = (
+            len(self.obstacles) * len(self.member_index)
+            if self.pairs is None
+            else int(np.count_nonzero(self.pairs))
+        )
+        return n_pairs + int(self.normal_hard)
+
+    # ------------------------------------------------------------------ screening
+
+    def all_clearances(self, x: np.ndarray) -> np.ndarray:
+        """``d_{b,e} - member_radius`` of every obstacle x moving member pair, shape (k, m_free).
+
+        Values only (no Jacobian, nothing cached); the forward kinematics is
+        warm-started from the last evaluation.
+        """
+        x = np.asarray(x, dtype=float).ravel()
+        if not self.obstacles:
+            return np.zeros((0, len(self.member_index)))
+        pose = chain_fk(self.scene.module, x.reshape(self.n, 3), initial=self._angles)
+        pts = joint_points(self.scene.module, pose)
+        ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+        d, _, _ = distances(self.obstacles, pts[ia], pts[ib])
+        return d - self.scene.planner.member_radius
+
+    def screen(self, x: np.ndarray, distance: float) -> int:
+        """Keep the pairs within ``distance`` of contact at ``x`` in ``pairs``; return their count.
+
+        A pair is kept when ``clearance - required < distance`` (length unit).
+        ``distance = inf`` keeps every pair (``pairs = None``).
+        """
+        self._cache = None
+        if not np.isfinite(distance) or not self.obstacles:
+            self.pairs = None
+        else:
+            self.pairs = self.all_clearances(x) - self.required < distance
+        return self.n_inequalities - int(self.normal_hard)
+
+    def screened_out_violation(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """Largest violation (length unit) of the pairs screened out, and the violated ones.
+
+        Returns
+        -------
+        violation : float
+            ``max(0, required - clearance)`` over the pairs the solver did not
+            see (0 when none are screened out).
+        violated : array of bool, shape (k, m_free)
+            The screened-out pairs with ``clearance < required``.
+        """
+        if self.pairs is None or not self.obstacles:
+            return 0.0, np.zeros((len(self.obstacles), len(self.member_index)), bool)
+        c = self.all_clearances(x)
+        short = (c < self.required) & ~self.pairs
+        if not short.any():
+            return 0.0, short
+        return float((self.required - c[short]).max()), short
+
+    def full_multipliers(self, ineq_multipliers: np.ndarray) -> np.ndarray:
+        """Scatter multipliers of the rows the solver saw into one per pair (then the normal).
+
+        Returns
+        -------
+        array, shape (k * m_free + normal,)
+            Zero for the screened-out pairs.
+        """
+        lam = np.asarray(ineq_multipliers, dtype=float)
+        if self.pairs is None:
+            return lam.copy()
+        out = np.zeros(self.pairs.size + int(self.normal_hard))
+        n_seen = int(np.count_nonzero(self.pairs))
+        out[: self.pairs.size][self.pairs.ravel()] = lam[:n_seen]
+        if self.normal_hard:
+            out[-1] = lam[-1]
+        return out
 
     # ------------------------------------------------------------------ optimality
 
@@ -354,8 +445,9 @@ class PhysicalProblem:
         eq_multipliers : array, shape (3,) or None
             Multipliers of the tip rows (``phase="exact"``; ignored for ``"reach"``).
         ineq_multipliers : array, shape (n_inequalities,) or None
-            Multipliers of every inequality row (zero for rows the solver did
-            not see); None means all zero.
+            Multipliers of the inequality rows the solver sees; None means all
+            zero. Pairs screened out (:meth:`screen`) have zero multipliers
+            and enter through their primal violation only.
         phase : str
             ``"exact"`` (secondary objective, tip equality) or ``"reach"``
             (reach objective, no equality).
@@ -381,6 +473,8 @@ class PhysicalProblem:
             primal = max(primal, float(np.maximum(-c, 0.0).max()))
             dual = float(np.maximum(-lam, 0.0).max())
             comp = float(np.abs(lam * c).max())
+        if self.pairs is not None:  # the pairs the solver did not see have zero multipliers
+            primal = max(primal, self.screened_out_violation(self.to_x(y))[0] / self.length)
         at_lo, at_hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
         mu = np.where(at_lo, np.maximum(r, 0.0), 0.0) - np.where(at_hi, np.maximum(-r, 0.0), 0.0)
         stat = float(np.abs(r - mu).max())
