@@ -74,18 +74,24 @@ def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str
 
 
 def _certificate(problem, x, lam):
-    """KKT parts and objective at nodes ``x``, shape (n, 3), with few numpy calls."""
+    """KKT parts and objective at nodes ``x``, shape (n, 3), with few numpy calls.
+
+    (Slicing instead of ``np.diff`` and ``einsum`` instead of ``sum``: at n = 3
+    numpy's per-call overhead is the whole cost of the closed-form path.)
+    """
     n = problem.n
     D = x.copy()
     D[1:] -= x[:-1]
-    ls2 = (D * D).sum(axis=1)
+    ls2 = np.einsum("ij,ij->i", D, D)
     g = np.empty(problem.m)
     g[0] = problem.rod_max**2 - ls2[-1]
     g[1] = ls2[0] - problem.rod_min**2
-    g[2 : n + 1] = np.diff(ls2)
+    g[2 : n + 1] = ls2[1:] - ls2[:-1]
     # c = C^T lam_rod = -diff of (lam_g2, nu_1..nu_{n-1}, lam_g1)
-    nu = np.concatenate((lam[1:2], lam[2 : n + 1], lam[0:1]))
-    G = (2.0 * (problem.weights + np.diff(nu)))[:, None] * D
+    dnu = np.empty(n)
+    dnu[:-1] = lam[2 : n + 1] - lam[1:n]
+    dnu[-1] = lam[0] - lam[n]
+    G = (2.0 * (problem.weights + dnu))[:, None] * D
     st = G
     st[:-1] -= G[1:]
     r = problem.target - x[-1]
@@ -93,8 +99,8 @@ def _certificate(problem, x, lam):
     if problem.n_spheres:
         E = x[None, :, :] - problem.sphere_centers[:, None, :]
         lb = lam[n + 1 :].reshape(-1, n)
-        g[n + 1 :] = ((E * E).sum(axis=2) - (problem.sphere_radii**2)[:, None]).ravel()
-        st -= 2.0 * (lb[:, :, None] * E).sum(axis=0)
+        g[n + 1 :] = (np.einsum("bij,bij->bi", E, E) - (problem.sphere_radii**2)[:, None]).ravel()
+        st -= 2.0 * np.einsum("bi,bij->ij", lb, E)
     gmin, lmin = g.min(), lam.min()
     parts = {
         "stationarity": float(np.abs(st).max()),
@@ -104,6 +110,98 @@ def _certificate(problem, x, lam):
     }
     f = float(r @ r + problem.weights @ ls2)
     return parts, f
+
+
+_SMALL = 48  # n * (1 + spheres) up to which the closed-form path runs in plain Python
+
+
+def _closed_form_small(problem: PaperProblem):
+    """Plain-Python :func:`closed_form_point` for the common case, or None.
+
+    Equal weights, ``|S_t| >= n rod_min``: at n = 3 numpy's per-call overhead is
+    most of the cost of the closed-form path, so small problems skip numpy
+    (tests check both paths agree).
+    """
+    n = problem.n
+    k = problem.weights.tolist()
+    k0 = k[0]
+    sx, sy, sz = problem.target.tolist()
+    dist = math.sqrt(sx * sx + sy * sy + sz * sz)
+    if (
+        not k0 > 0
+        or any(v != k0 for v in k)
+        or dist == 0.0
+        or (n > 1 and dist < n * problem.rod_min)
+    ):
+        return None
+    L = min(max(dist / (n + k0), problem.rod_min), problem.rod_max)
+    ux, uy, uz = sx / dist, sy / dist, sz / dist
+    x = [(L * i * ux, L * i * uy, L * i * uz) for i in range(1, n + 1)]
+    c = k0 - (dist - n * L) / L
+    mu = n * c if c > 0 else 0.0
+    lam = [0.0] * problem.m
+    lam[0] = mu - n * c
+    lam[1] = mu
+    for i in range(1, n):
+        lam[1 + i] = mu - c * i
+    return x, lam
+
+
+def _certificate_small(problem: PaperProblem, x, lam):
+    """Plain-Python :func:`_certificate` for nodes ``x`` (list of n 3-tuples), ``lam`` (list)."""
+    n = problem.n
+    w = problem.weights.tolist()
+    D, ls2 = [], []
+    px = py = pz = 0.0
+    for xi, yi, zi in x:
+        dx, dy, dz = xi - px, yi - py, zi - pz
+        D.append((dx, dy, dz))
+        ls2.append(dx * dx + dy * dy + dz * dz)
+        px, py, pz = xi, yi, zi
+    g = [problem.rod_max**2 - ls2[-1], ls2[0] - problem.rod_min**2]
+    g += [ls2[i + 1] - ls2[i] for i in range(n - 1)]
+    dnu = [lam[2 + i] - lam[1 + i] for i in range(n - 1)] + [lam[0] - lam[n]]
+    G = [tuple(2.0 * (w[i] + dnu[i]) * d for d in D[i]) for i in range(n)]
+    st = [list(G[i]) for i in range(n)]
+    for i in range(n - 1):
+        for a in range(3):
+            st[i][a] -= G[i + 1][a]
+    r = [t - v for t, v in zip(problem.target.tolist(), x[-1], strict=True)]
+    for a in range(3):
+        st[-1][a] -= 2.0 * r[a]
+    row = n + 1
+    for (cx, cy, cz), rad in zip(
+        problem.sphere_centers.tolist(), problem.sphere_radii.tolist(), strict=True
+    ):
+        for i, (xi, yi, zi) in enumerate(x):
+            ex, ey, ez = xi - cx, yi - cy, zi - cz
+            g.append(ex * ex + ey * ey + ez * ez - rad * rad)
+            mult = 2.0 * lam[row]
+            st[i][0] -= mult * ex
+            st[i][1] -= mult * ey
+            st[i][2] -= mult * ez
+            row += 1
+    gmin, lmin = min(g), min(lam)
+    parts = {
+        "stationarity": max(abs(v) for si in st for v in si),
+        "complementarity": max(abs(a * b) for a, b in zip(lam, g, strict=True)),
+        "dual_infeasibility": -lmin if lmin < 0 else 0.0,
+        "primal_infeasibility": -gmin if gmin < 0 else 0.0,
+    }
+    f = (
+        r[0] * r[0]
+        + r[1] * r[1]
+        + r[2] * r[2]
+        + sum(wi * li for wi, li in zip(w, ls2, strict=True))
+    )
+    return parts, f
+
+
+def _any_certificate(problem: PaperProblem, X: np.ndarray, lam: np.ndarray):
+    """:func:`_certificate_small` for small problems, else :func:`_certificate`."""
+    if problem.n * (1 + problem.n_spheres) <= _SMALL:
+        return _certificate_small(problem, X.reshape(problem.n, 3).tolist(), lam.tolist())
+    return _certificate(problem, X.reshape(problem.n, 3), lam)
 
 
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
@@ -427,6 +525,9 @@ def bent_starts(problem: PaperProblem, x: np.ndarray, sides: int = 4) -> list[np
 
 
 def _check_options(kkt_tol, max_iter, sides):
+    if type(kkt_tol) is float and type(max_iter) is int and type(sides) is int:  # fast path
+        if kkt_tol > 0 and max_iter >= 1 and sides >= 1:
+            return
     if isinstance(kkt_tol, bool) or not isinstance(kkt_tol, numbers.Real) or not kkt_tol > 0:
         raise InputError("kkt_tol", kkt_tol, "expected a real number > 0")
     for name, val in (("max_iter", max_iter), ("sides", sides)):
@@ -486,9 +587,20 @@ def solve_paper_fast(
     if not isinstance(problem, PaperProblem):
         raise InputError("problem", type(problem).__name__, "expected a PaperProblem")
     _check_options(kkt_tol, max_iter, sides)
+    small = None
+    if use_closed_form and problem.n * (1 + problem.n_spheres) <= _SMALL:
+        small = _closed_form_small(problem)
+        if small is not None:
+            parts, f = _certificate_small(problem, *small)
+            X, lam = np.array(small[0]).ravel(), np.array(small[1])
+            if _certified(problem, parts, kkt_tol):
+                return _result(
+                    problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
+                )
+            small = (X, lam)  # not certified (an obstacle in the way): the base for what follows
     if use_closed_form:
-        cf = closed_form_point(problem)
-        if cf is not None:
+        cf = small if small is not None else closed_form_point(problem)
+        if cf is not None and small is None:
             X, lam = cf
             parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
             if _certified(problem, parts, kkt_tol):
@@ -497,7 +609,7 @@ def solve_paper_fast(
                 )
         best = None
         for X, lam in single_contact_points(problem) if use_single_contact else ():
-            parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
+            parts, f = _any_certificate(problem, X, lam)
             if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
                 best = (X, lam, parts, f)
         if best is not None:
