@@ -17,7 +17,13 @@ KKT certificate.
    block analytically (with equal rods every ordering row is active, with a
    multiplier that is zero unless a bound is active). The point is returned
    only if the full certificate (below) holds, obstacles included.
-2. **Local solve** otherwise: a primal-dual interior-point method whose
+2. **One node on one sphere** (equal weights): with the contact node fixed,
+   the rods before it are equal and collinear and those after it point at
+   the target, so the rest is a problem in the contact point alone, solved
+   in closed form on the sphere (free rods) or by Newton on a 4-unknown
+   Lagrange system (pooled rods); see :func:`single_contact_points`. Each
+   candidate is certified by the full test below; the best certified one wins.
+3. **Local solve** otherwise: a primal-dual interior-point method whose
    Newton matrix is banded with half-bandwidth 8 (module
    :mod:`vgt.planning.fast_ipm`), so an iteration costs O(n), from several
    starts: the closed-form chain bent around every violated sphere on four
