@@ -33,20 +33,10 @@ import vgt
 from vgt.chain import chain_ik
 from vgt.distance import distances
 from vgt.errors import UnreachableError
+from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.truss import truss_members
 
-TARGETS = [
-    (2300, -150, -150),
-    (2350, -126, -126),
-    (2450, -115, -105),
-    (2500, -85, -100),
-    (2380, 50, -120),
-    (2480, 150, 0),
-    (2560, 0, 0),
-    (2240, 20, -20),
-    (2433, -128, 59),
-    (2356, -23, 123),
-]
+TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
 
 
 def member_clearance(scene, actuators) -> float:

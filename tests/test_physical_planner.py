@@ -13,6 +13,7 @@ from vgt import module as mod
 from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
+from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning.physical import plan_default
 from vgt.planning.physical_problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
@@ -21,18 +22,7 @@ from vgt.truss import truss_members
 from physical_oracle import independent_check, segment_sdf_bruteforce
 from truss_oracle import solve_truss_chain
 
-PAPER_TARGETS = [
-    (2300, -150, -150),
-    (2350, -126, -126),
-    (2450, -115, -105),
-    (2500, -85, -100),
-    (2380, 50, -120),
-    (2480, 150, 0),
-    (2560, 0, 0),
-    (2240, 20, -20),
-    (2433, -128, 59),
-    (2356, -23, 123),
-]
+PAPER_TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
 
 
 def _random_actuators(geom, rng, n):
