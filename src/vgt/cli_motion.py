@@ -15,6 +15,9 @@ def add_commands(sub, common) -> None:
     p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="sampling rate (Hz)")
     p.add_argument("--out", metavar="FILE", help="write the samples (.csv or .json)")
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer playing the motion")
+    p.add_argument(
+        "--plots", metavar="DIR", help="write PNGs: the goal configuration and the motion over time"
+    )
     common(p)
     p.set_defaults(func=cmd_move)
 
@@ -47,6 +50,8 @@ def cmd_move(args) -> int:
         from .viz.viewer import write_viewer_html
 
         write_viewer_html(args.html, scene, motion, target=result.target)
+    if args.plots:
+        _write_plots(args.plots, scene, motion, result.target)
     summary = {
         **result.to_json_dict(),
         "duration_s": motion.duration,
@@ -57,6 +62,24 @@ def cmd_move(args) -> int:
     }
     _report(args, summary)
     return EXIT_OK if result.success and motion.certified else EXIT_GOAL_NOT_MET
+
+
+def _write_plots(folder: str, scene, motion, target) -> None:
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .viz.plots import plot_motion_summary, save_snapshot
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    save_snapshot(out / "goal.png", scene, motion.goal, target=target, tip_path=motion.tip)
+    axes = plot_motion_summary(motion)
+    axes[0].figure.savefig(out / "motion.png", dpi=110)
+    plt.close(axes[0].figure)
 
 
 def _report(args, summary: dict) -> None:

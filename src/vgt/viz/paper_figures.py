@@ -1,4 +1,4 @@
-"""Figures of ``vgt reproduce``: the paper's Figures 6-8, the error figures, a 3D arm.
+"""Figures of ``vgt reproduce``: the paper's Figures 6-8, the error figure, a 3D arm.
 
 Needs matplotlib (the ``plot`` extra); imported only by the command that draws.
 """
@@ -9,17 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..obstacles import Box, Capsule, Sphere
-from ..truss import truss_members
+from .plots import plot_configuration
 
-__all__ = ["draw_arm_3d", "write_paper_figures"]
-
-KIND_COLOURS = {
-    "batten": "#1f77b4",
-    "longeron": "#7f7f7f",
-    "actuator": "#d62728",
-    "offset": "#2ca02c",
-}
+__all__ = ["write_paper_figures"]
 
 
 def _pyplot():
@@ -97,7 +89,7 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
     if res.actuators is not None:
         fig = plt.figure(figsize=(8, 6))
         ax = fig.add_subplot(projection="3d")
-        draw_arm_3d(rep.scene, res.actuators, target=rep.targets[j], ax=ax)
+        plot_configuration(rep.scene, res.actuators, target=rep.targets[j], ax=ax)
         ax.set_title(
             f"Planned arm for target {j + 1}, S_t = {tuple(int(v) for v in rep.targets[j])}"
         )
@@ -106,73 +98,3 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
         plt.close(fig)
         written.append(path)
     return written
-
-
-def draw_arm_3d(scene, actuators, target=None, ax=None):
-    """Draw every truss member, the obstacles and the target on a 3D axis.
-
-    Parameters
-    ----------
-    scene : vgt.Scene
-    actuators : array, shape (n, 3)
-    target : array, shape (3,), optional
-    ax : matplotlib 3D axis, optional
-
-    Returns
-    -------
-    ax
-    """
-    if ax is None:
-        plt = _pyplot()
-        ax = plt.figure().add_subplot(projection="3d")
-    members = truss_members(scene.module, np.asarray(actuators, dtype=float))
-    for kind, colour in KIND_COLOURS.items():
-        first = True
-        for seg in members.segments[members.kind == kind]:
-            ax.plot(
-                *seg.T,
-                color=colour,
-                lw=1.6 if kind == "actuator" else 1.0,
-                label=kind if first else None,
-            )
-            first = False
-    for ob in scene.obstacles:
-        _draw_obstacle(ax, ob)
-    if target is not None:
-        ax.scatter(
-            *np.asarray(target), color="gold", edgecolor="k", s=80, marker="*", label="target"
-        )
-    pts = members.segments.reshape(-1, 3)
-    _equal_axes(ax, pts)
-    ax.set_xlabel("x (mm)")
-    ax.set_ylabel("y (mm)")
-    ax.set_zlabel("z (mm)")
-    ax.legend(loc="upper left", fontsize=8)
-    return ax
-
-
-def _draw_obstacle(ax, ob) -> None:
-    u, v = np.mgrid[0 : 2 * np.pi : 24j, 0 : np.pi : 12j]
-    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
-    if isinstance(ob, Sphere):
-        xyz = ob.center[:, None, None] + ob.radius * sphere
-        ax.plot_surface(*xyz, color="tab:purple", alpha=0.25, linewidth=0)
-    elif isinstance(ob, Capsule):
-        for end in (ob.a, ob.b):
-            xyz = end[:, None, None] + ob.radius * sphere
-            ax.plot_surface(*xyz, color="tab:purple", alpha=0.2, linewidth=0)
-        ax.plot(*np.stack([ob.a, ob.b]).T, color="tab:purple", lw=4, alpha=0.5)
-    elif isinstance(ob, Box):
-        corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
-        world = ob.center + (corners * ob.half_extents) @ ob.rotation.T
-        for a in range(8):
-            for b in range(a + 1, 8):
-                if np.sum(corners[a] != corners[b]) == 1:
-                    ax.plot(*world[[a, b]].T, color="tab:purple", lw=1.5)
-
-
-def _equal_axes(ax, pts: np.ndarray) -> None:
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre, strict=True):
-        setter(c - half, c + half)
