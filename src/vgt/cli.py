@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from .errors import VGTError
 
 EXIT_OK, EXIT_GOAL_NOT_MET, EXIT_BAD_INPUT = 0, 1, 2
+_EXTRAS = {"matplotlib": "plot", "ruckig": "motion", "tqdm": "progress"}
 
 
 class _UsageError(Exception):
@@ -120,6 +121,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (_UsageError, VGTError) as err:
         print(f"vgt: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ModuleNotFoundError as err:  # an optional extra that is not installed
+        extra = _EXTRAS.get((err.name or "").split(".")[0])
+        hint = f" (pip install 'vgt[{extra}]')" if extra else ""
+        print(f"vgt: error: this command needs the package {err.name!r}{hint}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:  # e.g. `vgt ... | head`: stop quietly
         import os
