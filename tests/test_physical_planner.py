@@ -417,3 +417,15 @@ def test_screening_keeps_every_pair_within_the_distance(rng):
     assert np.abs(fd - jac).max() <= 1e-5 * np.abs(jac).max()
     prob.screen(x, np.inf)
     assert prob.pairs is None and prob.n_inequalities == full.size
+
+
+def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
+    from vgt.planning.physical import target_blocked
+
+    # sphere of radius 300: its centre is 300 deep, more than the end plate's circumradius 274
+    res = vgt.plan(scene, (400.0, 400.0, 400.0))
+    assert res.status == "unreachable" and not res.success
+    assert "proved" in res.message
+    assert res.tip_error > 1000.0
+    # 100 deep is less than the circumradius: a small obstacle between the battens is possible
+    assert target_blocked(scene, np.array([400.0, 400.0, 600.0])) is None

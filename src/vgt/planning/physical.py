@@ -426,6 +426,24 @@ def _run(scene, target, problem, opts, rng, reach_tol, attempts, reaches, finish
     def out_of_time() -> bool:
         return time.perf_counter() - t0 > opts["time_limit"]
 
+    proof = target_blocked(scene, target)
+    if proof is not None:  # no configuration can put the end plate there: only find the closest
+        for name, x0 in _starts(problem, opts, rng):
+            reaches.append(
+                _attempt(problem, scene, target, x0, "reach", opts, f"reach from {name}")
+            )
+        ok = [r for r in reaches if r.check is not None and not r.check.violations]
+        if ok:
+            best = min(ok, key=lambda r: r.check.tip_error)
+            tip = ", ".join(f"{v:.6g}" for v in best.check.tip)
+            return finish(
+                best,
+                "unreachable",
+                f"The target is not reachable: {proof} The closest reachable tip found "
+                f"({tip}) is {best.check.tip_error:.6g} from it (best of {len(reaches)} starts).",
+            )
+        return _failure(scene, target, problem, attempts, reaches, finish)
+
     def reach_then_exact(name, x0) -> _Attempt | None:
         r = _attempt(problem, scene, target, x0, "reach", opts, f"reach from {name}")
         reaches.append(r)
@@ -601,6 +619,30 @@ def _agree_unreachable(reaches: list[_Attempt], reach_tol: float, count: int = 3
     if len(dist) < count or dist[0] <= reach_tol:
         return False
     return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
+
+
+def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
+    """Why no configuration can have its tip at ``target``, or None if none is proved.
+
+    The tip is the centre of the end plate, whose battens lie within the
+    circumradius ``l0 / sqrt(3)`` of it. Signed distances are 1-Lipschitz, so if
+    an obstacle's signed distance at the target is below
+    ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
+    batten is closer than the required clearance: the goal is infeasible.
+    """
+    from ..distance import point_distance
+
+    reach = scene.module.batten / np.sqrt(3.0)
+    need = scene.planner.clearance + scene.planner.member_radius
+    for k, ob in enumerate(scene.obstacles):
+        depth = float(point_distance(ob, target)[0])
+        if depth < need - reach:
+            return (
+                f"it lies {-depth:.6g} inside obstacle {k} ({ob.kind}), deeper than the end "
+                f"plate's circumradius {reach:.6g} less the clearance and member radius "
+                f"{need:g}, so an end-plate batten would be inside it (proved, not searched)."
+            )
+    return None
 
 
 def _failure(scene, target, problem, attempts, reaches, finish) -> PhysicalPlanResult:
