@@ -8,6 +8,10 @@ solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
 
 Strategy (each step only if the previous ones found no verified plan):
 
+- First, :func:`target_blocked`: a target deeper inside an obstacle than the
+  end plate's circumradius (less clearance and member radius) is proved
+  unreachable; then only ``reach`` solves look for the closest tip.
+
 0. Rod warm start (every obstacle a sphere, option ``warm_start``): the
    paper's rod problem (17) for the scene's stroke, spheres grown by the
    clearance and member radius, solved by the structured solver
