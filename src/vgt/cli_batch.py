@@ -39,7 +39,9 @@ def read_targets(path: str) -> np.ndarray:
 def plan_targets_file(scene, args) -> int:
     """Plan every target of ``args.targets``; print a CSV table or one JSON object."""
     targets = read_targets(args.targets)
-    bar = _bar(len(targets), disable=len(targets) < 100)
+    from ._progress import progress_bar
+
+    bar = progress_bar(len(targets), desc="planning", unit="target")
     if args.method == "paper":
         from .planning.api import paper_problem
         from .planning.batch import plan_paper_batch
@@ -88,21 +90,3 @@ def plan_targets_file(scene, args) -> int:
         for t, s, p in zip(targets, status, tips, strict=True):
             print(",".join([*(f"{v:.6g}" for v in t), s, *(f"{v:.6f}" for v in p)]))
     return EXIT_OK if all(ok) else EXIT_GOAL_NOT_MET
-
-
-def _bar(total: int, disable: bool):
-    try:
-        from tqdm import tqdm
-    except ImportError:  # progress bar is optional
-        return _NoBar()
-    return tqdm(total=total, disable=disable, desc="planning", unit="target")
-
-
-class _NoBar:
-    n = 0
-
-    def update(self, k):
-        self.n += k
-
-    def close(self):
-        pass

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .._checks import check_array
+from .._progress import progress_bar
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
@@ -291,7 +292,7 @@ def plan_motion(
     if not (math.isfinite(rate) and rate > 0):
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
-    bar = _progress(progress)
+    bar = progress_bar(3, progress)
     for name, q in (("start", start), ("goal", goal)):
         m = float(margin(scene, q))
         if m < 0:
@@ -343,27 +344,6 @@ def plan_motion(
     ):
         object.__setattr__(motion, name, value)
     return motion
-
-
-class _NoBar:
-    def set_description(self, _):
-        pass
-
-    def update(self, _):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(enabled: bool):
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=3, delay=1.0, leave=False)
 
 
 def move(
