@@ -91,11 +91,9 @@ def _perp_basis(t: np.ndarray, rng) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _random_rotation(rng) -> np.ndarray:
-    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
-    q = q * np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] = -q[:, 0]
-    return q
+    from physical_oracle import random_rotation  # tests/ is on sys.path (main, conftest)
+
+    return random_rotation(rng)
 
 
 def bent_witness(rng, n: int, pattern: str | None = None):

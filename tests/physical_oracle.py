@@ -108,7 +108,8 @@ def independent_check(scene: Scene, target, actuators) -> OracleCheck:
 # ----------------------------------------------------------------------------- random scenes
 
 
-def _random_rotation(rng) -> np.ndarray:
+def random_rotation(rng) -> np.ndarray:
+    """A uniformly random proper rotation (3, 3) from ``rng``; shared with the benchmarks."""
     q, r = np.linalg.qr(rng.normal(size=(3, 3)))
     q = q * np.sign(np.diag(r))
     if np.linalg.det(q) < 0:
@@ -167,7 +168,7 @@ def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> Rand
                 axis *= rng.uniform(0.5, 2.0) * size / np.linalg.norm(axis)
                 ob = vgt.Capsule(centre - axis, centre + axis, 0.4 * size)
             else:
-                ob = vgt.Box(centre, size * rng.uniform(0.3, 1.0, 3), _random_rotation(rng))
+                ob = vgt.Box(centre, size * rng.uniform(0.3, 1.0, 3), random_rotation(rng))
             if _clear_of(ob, segs, need):
                 break
             size *= 0.75

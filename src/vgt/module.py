@@ -35,6 +35,7 @@ __all__ = [
     "inverse_angles",
     "jacobian",
     "pose_from_angles",
+    "stroke_margin",
     "stroke_violations",
 ]
 
@@ -717,6 +718,12 @@ def jacobian(geom: ModuleGeometry, lengths, theta=None) -> tuple[np.ndarray, np.
     dtheta = -np.linalg.solve(fth, fl)
     dpos, domega = _pose_derivatives(geom, theta)
     return dpos @ dtheta, domega @ dtheta
+
+
+def stroke_margin(geom: ModuleGeometry, lengths) -> np.ndarray:
+    """Distance of each actuator to the nearer end of its stroke, (..., 3); negative outside."""
+    lengths = np.asarray(lengths, dtype=float)
+    return np.minimum(lengths - geom.actuator_min, geom.actuator_max - lengths)
 
 
 def stroke_violations(geom: ModuleGeometry, lengths, tol: float = 0.0) -> np.ndarray:

@@ -44,6 +44,7 @@ import numpy as np
 
 from ..chain import chain_fk
 from ..distance import distances
+from ..module import stroke_margin as module_stroke_margin
 from ..scene import Scene
 from ..truss import truss_members
 
@@ -105,9 +106,7 @@ def margin(scene: Scene, actuators) -> np.ndarray:
 
 def stroke_margin(scene: Scene, actuators) -> np.ndarray:
     """Smallest distance of any actuator to either end of its stroke, shape (...)."""
-    act = np.asarray(actuators, dtype=float)
-    lo, hi = scene.module.stroke
-    return np.minimum(act - lo, hi - act).min(axis=(-2, -1))
+    return module_stroke_margin(scene.module, actuators).min(axis=(-2, -1))
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ import numpy as np
 from .._checks import check_array
 from ..chain import chain_ik
 from ..errors import InputError, UnreachableError
+from ..module import stroke_margin
 from ..obstacles import Sphere
 from ..scene import Scene
 from .paper_problem import PaperProblem
@@ -89,7 +90,7 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
             result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
         return result
     result.actuators = act
-    margin = np.minimum(act - geom.actuator_min, geom.actuator_max - act)
+    margin = stroke_margin(geom, act)
     result.diagnostics["stroke_margin"] = float(margin.min())
     worst = np.unravel_index(int(np.argmin(margin)), margin.shape)
     if margin[worst] < -STROKE_TOL and result.status == "converged":
@@ -125,7 +126,7 @@ def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.n
     geom = scene.module
     theta, code = inverse_angles(geom, local_tops(np.asarray(nodes, dtype=float)))
     act = actuator_lengths(middle_nodes(geom, theta))
-    margin = np.min(np.minimum(act - geom.actuator_min, geom.actuator_max - act), axis=(-2, -1))
+    margin = np.min(stroke_margin(geom, act), axis=(-2, -1))
     reach = ~np.any(code != 0, axis=-1)
     verdict = np.where(
         ~reach, "unreachable", np.where(margin < -STROKE_TOL, "stroke_violation", "ok")

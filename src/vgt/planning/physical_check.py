@@ -16,6 +16,7 @@ import numpy as np
 from ..chain import chain_fk
 from ..distance import distances
 from ..errors import AssemblyError
+from ..module import stroke_margin
 from ..scene import Scene
 from ..truss import truss_members
 
@@ -127,7 +128,7 @@ def check_configuration(
         per_member = np.full(seg.shape[0], np.inf)
         per_obstacle = np.zeros(0)
     min_clear = float(per_member.min()) if per_member.size else np.inf
-    margin = np.minimum(act - geom.actuator_min, geom.actuator_max - act)
+    margin = stroke_margin(geom, act)
     tip = pose.tip
     tip_err = float(np.linalg.norm(tip - target))
     normal = pose.rotations[-1][:, 0]

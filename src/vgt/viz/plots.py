@@ -127,34 +127,32 @@ def plot_configuration(scene: Scene, actuators=None, *, target=None, tip_path=No
     return ax
 
 
-def plot_actuators(motion, ax=None):
-    """Actuator lengths over time (length unit vs s); returns ``ax``."""
-    ax = _axes(ax)
-    n = motion.actuators.shape[1]
+def _per_actuator(ax, t, values, ylabel):
+    """One line per actuator ``l<module>_<k>`` of ``values`` (k, n, 3) against ``t``."""
+    n = values.shape[1]
     for i in range(n):
         for k in range(3):
-            ax.plot(motion.t, motion.actuators[:, i, k], label=f"l{i + 1}_{k + 1}")
+            ax.plot(t, values[:, i, k], label=f"l{i + 1}_{k + 1}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.legend(ncol=n, fontsize=7)
+    return ax
+
+
+def plot_actuators(motion, ax=None):
+    """Actuator lengths over time (length unit vs s); returns ``ax``."""
+    ax = _per_actuator(_axes(ax), motion.t, motion.actuators, "actuator length")
     for t0 in motion.segment_start_times()[1:]:
         ax.axvline(t0, color="0.6", ls=":", lw=1)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("actuator length")
-    ax.legend(ncol=n, fontsize=7)
     return ax
 
 
 def plot_velocities(motion, ax=None):
     """Actuator velocities over time with the limit dashed; returns ``ax``."""
-    ax = _axes(ax)
-    n = motion.velocities.shape[1]
-    for i in range(n):
-        for k in range(3):
-            ax.plot(motion.t, motion.velocities[:, i, k], label=f"l{i + 1}_{k + 1}")
+    ax = _per_actuator(_axes(ax), motion.t, motion.velocities, "actuator velocity (per s)")
     v = motion.limits.max_velocity
     ax.axhline(v, color="k", ls="--", lw=1)
     ax.axhline(-v, color="k", ls="--", lw=1)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("actuator velocity (per s)")
-    ax.legend(ncol=n, fontsize=7)
     return ax
 
 
