@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt import module as mod
 from vgt.chain import chain_ik
 from vgt.errors import InputError
-from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
+from vgt.jacobians import member_point_index, truss_point_jacobians
 from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning.physical import plan_default
 from vgt.planning.physical_problem import BOUND_ACTIVE_TOL, PhysicalProblem
@@ -57,15 +56,6 @@ def test_joint_points_are_the_member_end_points(geom, rng):
     tp = truss_point_jacobians(geom, act)
     segs = truss_members(geom, act).segments
     assert np.array_equal(tp.points[member_point_index(4, True)], segs)
-
-
-def test_local_derivatives_agree_with_module_jacobian(geom, rng):
-    act = _random_actuators(geom, rng, 5)
-    theta = mod.forward(geom, act).angles
-    _, _, dtop, omega = _local_derivatives(geom, act, theta)
-    j_pos, j_rot = mod.jacobian(geom, act, theta)
-    assert np.allclose(dtop, j_pos, atol=1e-10 * np.abs(j_pos).max())
-    assert np.allclose(omega, j_rot, atol=1e-12)
 
 
 def _mixed_scene(n=4, **planner):

@@ -1,7 +1,7 @@
 r"""A chain of ``n`` identical modules: frames, forward and inverse kinematics, Jacobian.
 
 Module ``i`` sits on the top frame of module ``i - 1``; the world frame is
-module 1's local frame (MODEL.md section 2):
+module 1's local frame (``docs/conventions.md``):
 
 .. math::
     O_i = O_{i-1} + R_{i-1} Ot_i, \qquad R_i = R_{i-1} Q_i,
@@ -198,7 +198,7 @@ def chain_jacobian(geom: ModuleGeometry, actuators, pose: ChainPose | None = Non
     w_rot = parent @ j_rot
     lever = pose.tip[..., None, :] - pose.nodes  # (..., n, 3): tip relative to each node
     # a rotation omega of module i's top frame moves the tip by omega x (tip - O_i)
-    cross = np.cross(w_rot, lever[..., :, :, None], axisa=-2, axisb=-2, axisc=-2)
+    cross = mod.cross3(w_rot, lever[..., :, :, None], axis=-2)
     jac = np.empty((*batch, 6, 3 * n))
     jac[..., :3, :] = np.moveaxis(w_pos + cross, -3, -2).reshape(*batch, 3, 3 * n)
     jac[..., 3:, :] = np.moveaxis(w_rot, -3, -2).reshape(*batch, 3, 3 * n)

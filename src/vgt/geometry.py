@@ -1,6 +1,6 @@
 """Parameters of one double-octahedral module, validated once, and derived constants.
 
-Conventions (see the README and MODEL.md): the module's local frame has its
+Conventions (``docs/conventions.md``): the module's local frame has its
 origin at the centre ``O0`` of the bottom triangle and its ``x`` axis along the
 bottom normal ``n0`` pointing into the module; the bottom triangle lies in the
 plane ``x = 0``. Side ``i`` has midpoint ``M_i``; vertex ``V_i = -2 M_i`` is

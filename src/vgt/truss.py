@@ -1,14 +1,20 @@
-"""End points of every member of a chain configuration, for drawing and collision.
+"""Every joint and member of a chain configuration: the one joint/member table.
 
-Per module ``i`` (world frame), with bottom vertices ``V_a``, middle nodes
-``G_j`` (bottom-half joints), offset joints ``G'_j = G_j + s U`` and top
-vertices ``T_a = O_i + R_i V_a^local``:
+The joints of a chain configuration (world frame) are, in this order,
+
+- the vertices ``T_{t,a} = O_t + R_t V_a`` of triangles ``t = 0..n`` (triangle 0
+  is the base, triangle ``t`` the top of module ``t``), ``3 (n + 1)`` points;
+- the middle nodes ``G_{i,j} = O_{i-1} + R_{i-1} G_j(theta_i)`` of module ``i``
+  (bottom-half joints), ``3 n`` points;
+- the top-half joints ``H_{i,j} = G_{i,j} + s R_{i-1} U_i``, ``3 n`` points.
+
+Every member joins two of them. Per module ``i``:
 
 - 6 bottom longerons ``G_j - V_a`` (``a`` the two ends of side ``j``),
 - 3 actuators ``G_1-G_2``, ``G_2-G_3``, ``G_3-G_1`` (in the bottom half of the
   joint; with ``s > 0`` the joint is a short link, listed next),
-- 3 offset links ``G_j - G'_j`` (length ``s``; omitted when ``s = 0``),
-- 6 top longerons ``G'_j - T_a``,
+- 3 offset links ``G_j - H_j`` (length ``s``; omitted when ``s = 0``),
+- 6 top longerons ``H_j - T_a``,
 - 3 top battens (the top triangle; module ``i``'s top is module ``i+1``'s bottom).
 
 The base triangle's 3 battens come first, once for the chain.
@@ -17,6 +23,7 @@ The base triangle's 3 battens come first, once for the chain.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -24,13 +31,174 @@ from . import module as mod
 from .chain import ChainPose, chain_fk
 from .geometry import ModuleGeometry
 
-__all__ = ["MEMBER_KINDS", "Members", "truss_members"]
+__all__ = [
+    "MEMBER_KINDS",
+    "MemberTable",
+    "Members",
+    "joint_count",
+    "member_table",
+    "truss_members",
+    "world_joints",
+]
 
 MEMBER_KINDS = ("batten", "longeron", "actuator", "offset")
 
 # side j joins the two vertices other than j (vertex j is opposite side j)
 _SIDE_ENDS = np.array([[1, 2], [2, 0], [0, 1]])
 _BATTENS = _SIDE_ENDS  # batten j is side j
+
+
+@dataclass(frozen=True, eq=False)
+class MemberTable:
+    """Which joints every member of an ``n``-module chain joins, and what it is.
+
+    Built once per ``(n, with_offset)`` by :func:`member_table` (the same
+    object is returned for the same key; its arrays are read-only).
+
+    Attributes
+    ----------
+    n : int
+        Number of modules.
+    with_offset : bool
+        Whether the offset links ``G_j - H_j`` are members (``joint_offset > 0``).
+    kind : array of str, shape (m,)
+        One of :data:`MEMBER_KINDS`.
+    module : array of int, shape (m,)
+        Module index (0-based) of each member; the base battens are module -1.
+    label : tuple of str, length m
+        Human-readable names, e.g. ``"m2 actuator l3"``.
+    ends : array of int, shape (m, 2)
+        Indices of both end joints into the joints of :func:`world_joints`
+        (shape ``(9 n + 3, 3)``, order of the module docstring).
+    """
+
+    n: int
+    with_offset: bool
+    kind: np.ndarray
+    module: np.ndarray
+    label: tuple[str, ...]
+    ends: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.label)
+
+
+def joint_count(n: int) -> int:
+    """Number of joints ``9 n + 3`` of an ``n``-module chain."""
+    return 9 * n + 3
+
+
+def _vertex(t: int, a: int) -> int:
+    """Joint index of vertex ``a`` of triangle ``t`` (0 = base, ``t`` = top of module ``t``)."""
+    return 3 * t + a
+
+
+def _middle(n: int, i: int, j: int, top_half: bool) -> int:
+    """Joint index of middle node ``j`` of module ``i`` (``H`` if ``top_half``, else ``G``)."""
+    return 3 * (n + 1) + (3 * n if top_half else 0) + 3 * i + j
+
+
+def _module_rows(n: int, i: int, with_offset: bool) -> list[tuple[str, int, str, int, int]]:
+    """Rows ``(kind, module, label, end, end)`` of module ``i``, in member order."""
+    m = f"m{i + 1}"
+    rows = []
+    for j in range(3):
+        for a in _SIDE_ENDS[j]:
+            name = f"{m} bottom longeron G{j + 1}-V{a + 1}"
+            rows.append(("longeron", i, name, _middle(n, i, j, False), _vertex(i, a)))
+    for k, (p, q) in enumerate(mod.PAIRS):
+        rows.append(
+            (
+                "actuator",
+                i,
+                f"{m} actuator l{k + 1}",
+                _middle(n, i, p, False),
+                _middle(n, i, q, False),
+            )
+        )
+    if with_offset:
+        for j in range(3):
+            name = f"{m} offset link G{j + 1}"
+            rows.append(("offset", i, name, _middle(n, i, j, False), _middle(n, i, j, True)))
+    for j in range(3):
+        for a in _SIDE_ENDS[j]:
+            name = f"{m} top longeron G{j + 1}'-T{a + 1}"
+            rows.append(("longeron", i, name, _middle(n, i, j, True), _vertex(i + 1, a)))
+    for j in range(3):
+        b0, b1 = _BATTENS[j]
+        rows.append(
+            ("batten", i, f"{m} top batten {j + 1}", _vertex(i + 1, b0), _vertex(i + 1, b1))
+        )
+    return rows
+
+
+@lru_cache(maxsize=64)
+def member_table(n: int, with_offset: bool) -> MemberTable:
+    """The member table of an ``n``-module chain (cached, read-only).
+
+    Parameters
+    ----------
+    n : int
+        Number of modules, ``>= 1``.
+    with_offset : bool
+        Whether the offset links are members (``joint_offset > 0``).
+
+    Returns
+    -------
+    MemberTable
+        ``m = 3 + n (18 + 3 with_offset)`` members.
+    """
+    rows = [
+        (
+            "batten",
+            -1,
+            f"base batten {j + 1}",
+            _vertex(0, _BATTENS[j][0]),
+            _vertex(0, _BATTENS[j][1]),
+        )
+        for j in range(3)
+    ]
+    for i in range(n):
+        rows.extend(_module_rows(n, i, bool(with_offset)))
+    kind = np.array([row[0] for row in rows])
+    module = np.array([row[1] for row in rows])
+    ends = np.array([[row[3], row[4]] for row in rows], dtype=int)
+    for arr in (kind, module, ends):
+        arr.setflags(write=False)
+    return MemberTable(n, bool(with_offset), kind, module, tuple(row[2] for row in rows), ends)
+
+
+def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.ndarray]:
+    """Every joint of configurations in the world frame.
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    pose : ChainPose
+        Forward kinematics, batch axis ``...`` allowed.
+
+    Returns
+    -------
+    points : array, shape (..., 9 n + 3, 3)
+        The joints, in the order of the module docstring.
+    parent : array, shape (..., n, 3, 3)
+        ``R_0 .. R_{n-1}``: the bottom frame of each module.
+    """
+    nodes, rots = pose.nodes, pose.rotations
+    batch = nodes.shape[:-2]
+    eye = np.broadcast_to(np.eye(3), (*batch, 1, 3, 3))
+    frames = np.concatenate([eye, rots], axis=-3)  # R_0 .. R_n
+    origins = np.concatenate([np.zeros((*batch, 1, 3)), nodes], axis=-2)  # O_0 .. O_n
+    parent, base = frames[..., :-1, :, :], origins[..., :-1, :]
+    verts = origins[..., :, None, :] + np.einsum("...ij,aj->...ai", frames, geom.vertices)
+    g_loc = mod.middle_nodes(geom, pose.angles)  # (..., n, 3, 3)
+    u_loc, _, _ = mod.middle_plane(g_loc)
+    g_w = base[..., :, None, :] + np.einsum("...ij,...aj->...ai", parent, g_loc)
+    u_w = np.einsum("...ij,...j->...i", parent, u_loc)
+    h_w = g_w + geom.joint_offset * u_w[..., :, None, :]
+    flat = (*batch, -1, 3)
+    points = np.concatenate([verts.reshape(flat), g_w.reshape(flat), h_w.reshape(flat)], axis=-2)
+    return points, parent
 
 
 @dataclass(frozen=True)
@@ -55,61 +223,6 @@ class Members:
     label: list[str]
 
 
-def _member_table(n: int, with_offset: bool):
-    """Index table of (kind, module, label, end-point selectors), shared by every batch."""
-    rows = []
-    for j in range(3):
-        rows.append(
-            (
-                "batten",
-                -1,
-                f"base batten {j + 1}",
-                ("V", -1, _BATTENS[j][0]),
-                ("V", -1, _BATTENS[j][1]),
-            )
-        )
-    for i in range(n):
-        m = f"m{i + 1}"
-        for j in range(3):
-            for a in _SIDE_ENDS[j]:
-                rows.append(
-                    (
-                        "longeron",
-                        i,
-                        f"{m} bottom longeron G{j + 1}-V{a + 1}",
-                        ("G", i, j),
-                        ("V", i - 1, a),
-                    )
-                )
-        for k, (p, q) in enumerate(mod.PAIRS):
-            rows.append(("actuator", i, f"{m} actuator l{k + 1}", ("G", i, p), ("G", i, q)))
-        if with_offset:
-            for j in range(3):
-                rows.append(("offset", i, f"{m} offset link G{j + 1}", ("G", i, j), ("H", i, j)))
-        for j in range(3):
-            for a in _SIDE_ENDS[j]:
-                rows.append(
-                    (
-                        "longeron",
-                        i,
-                        f"{m} top longeron G{j + 1}'-T{a + 1}",
-                        ("H", i, j),
-                        ("V", i, a),
-                    )
-                )
-        for j in range(3):
-            rows.append(
-                (
-                    "batten",
-                    i,
-                    f"{m} top batten {j + 1}",
-                    ("V", i, _BATTENS[j][0]),
-                    ("V", i, _BATTENS[j][1]),
-                )
-            )
-    return rows
-
-
 def truss_members(geom: ModuleGeometry, actuators=None, pose: ChainPose | None = None) -> Members:
     """Every member of a configuration as a world-frame segment.
 
@@ -124,33 +237,11 @@ def truss_members(geom: ModuleGeometry, actuators=None, pose: ChainPose | None =
     Returns
     -------
     Members
+        In the order of :func:`member_table`.
     """
     if pose is None:
         pose = chain_fk(geom, actuators)
-    nodes, rots = pose.nodes, pose.rotations
-    n = nodes.shape[-2]
-    batch = nodes.shape[:-2]
-    eye = np.broadcast_to(np.eye(3), (*batch, 1, 3, 3))
-    frames = np.concatenate([eye, rots], axis=-3)  # R_0 .. R_n
-    origins = np.concatenate([np.zeros((*batch, 1, 3)), nodes], axis=-2)  # O_0 .. O_n
-    # vertices of triangles 0..n in the world: O_i + R_i V_a
-    verts = origins[..., :, None, :] + np.einsum("...ij,aj->...ai", frames, geom.vertices)
-    g_local = mod.middle_nodes(geom, pose.angles)  # (..., n, 3, 3)
-    parent, base = frames[..., :-1, :, :], origins[..., :-1, :]
-    g_world = base[..., :, None, :] + np.einsum("...ij,...aj->...ai", parent, g_local)
-    u_local, _, _ = mod._plane(g_local)
-    u_world = np.einsum("...ij,...j->...i", parent, u_local)
-    h_world = g_world + geom.joint_offset * u_world[..., :, None, :]
-    table = _member_table(n, geom.joint_offset > 0)
-    points = {"V": verts, "G": g_world, "H": h_world}
-
-    def gather(sel):
-        key, i, j = sel
-        idx = i + 1 if key == "V" else i
-        return points[key][..., idx, j, :]
-
-    ends = [np.stack([gather(row[3]), gather(row[4])], axis=-2) for row in table]
-    segments = np.stack(ends, axis=-3)
-    kind = np.array([row[0] for row in table])
-    module = np.array([row[1] for row in table])
-    return Members(segments, kind, module, [row[2] for row in table])
+    table = member_table(pose.nodes.shape[-2], geom.joint_offset > 0)
+    points, _ = world_joints(geom, pose)
+    segments = points[..., table.ends, :]
+    return Members(segments, table.kind.copy(), table.module.copy(), list(table.label))

@@ -59,7 +59,7 @@ from ..chain import chain_fk
 from ..distance import distances
 from ..jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
 from ..scene import Scene
-from ..truss import _member_table
+from ..truss import member_table
 
 __all__ = ["BOUND_ACTIVE_TOL", "PAPER_TIE_BREAK", "Evaluation", "KKTResidual", "PhysicalProblem"]
 
@@ -197,8 +197,7 @@ class PhysicalProblem:
         self.normal_hard = self.normal_goal is not None and self.normal_weight == 0.0
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         with_offset = g.joint_offset > 0
-        table = _member_table(self.n, with_offset)
-        moving = np.array([row[1] >= 0 for row in table])
+        moving = member_table(self.n, with_offset).module >= 0
         self.member_index = member_point_index(self.n, with_offset)[moving]
         self.obstacles = tuple(sc.obstacles)
         self.pairs: np.ndarray | None = None
