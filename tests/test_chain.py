@@ -121,3 +121,26 @@ def test_scene_api_checks_module_count(scene):
         vgt.fk(scene, np.full((2, 3), 500.0))
     kin = vgt.fk(scene, np.full((3, 3), 500.0))
     np.testing.assert_allclose(vgt.ik(scene, kin.nodes), 500.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("offset", [82.0, 0.0])
+def test_member_table_ends_are_the_member_lengths(offset):
+    from vgt.truss import MEMBER_KINDS, member_table, world_joints
+
+    geom = vgt.ModuleGeometry(475.0, 475.0, offset, 400.0, 700.0)
+    act = np.array([[500.0, 560.0, 620.0], [610.0, 540.0, 580.0], [520.0, 520.0, 650.0]])
+    table = member_table(3, offset > 0)
+    assert table is member_table(3, offset > 0)
+    assert len(table) == 3 + 3 * (18 + (3 if offset > 0 else 0))
+    assert set(table.kind) <= set(MEMBER_KINDS)
+    points, _ = world_joints(geom, chain_fk(geom, act))
+    assert points.shape == (9 * 3 + 3, 3)
+    seg = points[table.ends]
+    length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=-1)
+    want = {"batten": 475.0, "longeron": 475.0, "offset": offset}
+    for e, kind in enumerate(table.kind):
+        if kind == "actuator":
+            module, k = table.module[e], int(table.label[e][-1]) - 1
+            assert length[e] == pytest.approx(act[module, k], rel=1e-10)
+        else:
+            assert length[e] == pytest.approx(want[kind], rel=1e-10), table.label[e]

@@ -1,4 +1,4 @@
-"""One module: MODEL.md check values, inverse/forward round trips, assembly modes, Jacobian."""
+"""One module: reference values, inverse/forward round trips, assembly modes, Jacobian."""
 
 import numpy as np
 import pytest
@@ -12,7 +12,7 @@ from truss_oracle import solve_truss_chain
 
 
 def test_model_check_values(geom):
-    # MODEL.md section 1
+    # check values of docs/conventions.md (module geometry)
     np.testing.assert_allclose(mod.forward(geom, [475, 475, 475]).top, [857.6718, 0, 0], atol=1e-4)
     assert np.linalg.norm(mod.forward(geom, [493.02] * 3).top) == pytest.approx(850, abs=0.01)
     assert np.linalg.norm(mod.forward(geom, [665.21] * 3).top) == pytest.approx(740, abs=0.01)
@@ -171,3 +171,39 @@ def test_scalar_and_batch_forward_agree(geom, rng):
         np.testing.assert_allclose(one.top, batch.top[k], atol=1e-9)
         np.testing.assert_allclose(one.rotation, batch.rotation[k], atol=1e-12)
         assert one.residual <= 1e-12
+
+
+def test_pose_derivatives_match_finite_differences(geom, rng):
+    lengths = rng.uniform(geom.actuator_min, geom.actuator_max, (4, 3))
+    theta = mod.forward(geom, lengths).angles
+    der = mod.pose_derivatives(geom, lengths, theta)
+    h = 1e-4
+    for k in range(3):
+        dl = np.zeros(3)
+        dl[k] = h
+        p, m = mod.forward(geom, lengths + dl), mod.forward(geom, lengths - dl)
+        fd = {
+            "angles": (p.angles - m.angles) / (2 * h),
+            "middle": (p.middle - m.middle) / (2 * h),
+            "normal": (p.normal - m.normal) / (2 * h),
+            "top": (p.top - m.top) / (2 * h),
+        }
+        h_plus = p.middle + geom.joint_offset * p.normal[:, None, :]
+        h_minus = m.middle + geom.joint_offset * m.normal[:, None, :]
+        fd["offset"] = (h_plus - h_minus) / (2 * h)
+        for name, want in fd.items():
+            got = getattr(der, name)[..., k]
+            np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-7, err_msg=name)
+        for b in range(len(lengths)):
+            rate = _rot_log_rate(
+                p.rotation[b], m.rotation[b], mod.forward(geom, lengths[b]).rotation, h
+            )
+            np.testing.assert_allclose(der.omega[b, :, k], rate, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize("axis", [-1, -2])
+def test_cross3_is_the_cross_product(rng, axis):
+    a, b = rng.normal(size=(2, 5, 3, 4))
+    if axis == -1:
+        a, b = a[..., :3], b[..., 1:]
+    np.testing.assert_allclose(mod.cross3(a, b, axis=axis), np.cross(a, b, axis=axis), atol=1e-15)

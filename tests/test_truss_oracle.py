@@ -1,4 +1,4 @@
-"""The truss oracle itself, validated against MODEL.md's check values and its own equations."""
+"""The truss oracle itself, checked against reference values and its own equations."""
 
 from __future__ import annotations
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import InputError
 
 
-def check_array(value, name: str, last: tuple[int, ...] | None = None) -> np.ndarray:
+def check_array(value: ArrayLike, name: str, last: tuple[int, ...] | None = None) -> np.ndarray:
     """Return ``value`` as a finite float64 array whose trailing shape is ``last``.
 
     Raises

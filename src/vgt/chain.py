@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import module as mod
 from ._checks import check_array
@@ -56,7 +57,7 @@ class ChainPose:
         return self.nodes[..., -1, :]
 
 
-def _check_chain_array(value, name: str) -> np.ndarray:
+def _check_chain_array(value: ArrayLike, name: str) -> np.ndarray:
     arr = check_array(value, name, (3,))
     if arr.ndim < 2 or arr.shape[-2] < 1:
         raise InputError(
@@ -65,7 +66,9 @@ def _check_chain_array(value, name: str) -> np.ndarray:
     return arr
 
 
-def chain_fk(geom: ModuleGeometry, actuators, initial=None) -> ChainPose:
+def chain_fk(
+    geom: ModuleGeometry, actuators: ArrayLike, initial: ArrayLike | None = None
+) -> ChainPose:
     """Node positions and world rotations from actuator lengths.
 
     Parameters
@@ -140,7 +143,7 @@ def local_tops(nodes: np.ndarray) -> np.ndarray:
     return np.einsum("...ji,...j->...i", prev_rot, nodes - prev)
 
 
-def chain_ik(geom: ModuleGeometry, nodes) -> np.ndarray:
+def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
     """Actuator lengths from node positions, explicit (full rotation carried).
 
     Parameters
@@ -170,7 +173,9 @@ def chain_ik(geom: ModuleGeometry, nodes) -> np.ndarray:
     return mod.actuator_lengths(mod.middle_nodes(geom, theta))
 
 
-def chain_jacobian(geom: ModuleGeometry, actuators, pose: ChainPose | None = None) -> np.ndarray:
+def chain_jacobian(
+    geom: ModuleGeometry, actuators: ArrayLike, pose: ChainPose | None = None
+) -> np.ndarray:
     """Jacobian of the tip pose w.r.t. all ``3n`` actuator lengths.
 
     Parameters

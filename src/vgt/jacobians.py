@@ -30,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import check_array
 from .chain import ChainPose, chain_fk
@@ -116,7 +117,7 @@ def joint_points(geom: ModuleGeometry, pose: ChainPose) -> np.ndarray:
 
 
 def truss_point_jacobians(
-    geom: ModuleGeometry, actuators, pose: ChainPose | None = None
+    geom: ModuleGeometry, actuators: ArrayLike, pose: ChainPose | None = None
 ) -> TrussPoints:
     """Every joint of the truss and its analytic Jacobian w.r.t. the actuators.
 

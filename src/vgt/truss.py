@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import module as mod
 from .chain import ChainPose, chain_fk
@@ -223,7 +224,9 @@ class Members:
     label: list[str]
 
 
-def truss_members(geom: ModuleGeometry, actuators=None, pose: ChainPose | None = None) -> Members:
+def truss_members(
+    geom: ModuleGeometry, actuators: ArrayLike | None = None, pose: ChainPose | None = None
+) -> Members:
     """Every member of a configuration as a world-frame segment.
 
     Parameters

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import check_array
 from ..geometry import ModuleGeometry
@@ -52,7 +53,7 @@ class AssemblyModes:
 
 
 def forward_all(
-    geom: ModuleGeometry, lengths, *, module: int = 0, physical_only: bool = True
+    geom: ModuleGeometry, lengths: ArrayLike, *, module: int = 0, physical_only: bool = True
 ) -> AssemblyModes:
     """Every assembly mode of one module for actuator lengths ``(l1, l2, l3)``.
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import check_array
 from ..geometry import N0, ModuleGeometry
@@ -59,7 +60,7 @@ class PoseDerivatives:
     omega: np.ndarray
 
 
-def pose_derivatives(geom: ModuleGeometry, lengths, theta) -> PoseDerivatives:
+def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike) -> PoseDerivatives:
     """Analytic derivatives of the pose of modules at face angles ``theta``.
 
     Parameters
@@ -97,7 +98,9 @@ def pose_derivatives(geom: ModuleGeometry, lengths, theta) -> PoseDerivatives:
     return PoseDerivatives(dth, dg, dh, du, dtop, omega)
 
 
-def jacobian(geom: ModuleGeometry, lengths, theta=None) -> tuple[np.ndarray, np.ndarray]:
+def jacobian(
+    geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Analytic Jacobian of the top pose w.r.t. the three actuator lengths.
 
     Parameters

@@ -12,6 +12,7 @@ Each ``F_k`` depends on two angles only, so ``dF/dtheta`` is cyclic bidiagonal.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import AssemblyError
 from ..geometry import ModuleGeometry
@@ -38,7 +39,9 @@ def closure(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray) -> np.
     return closure_cs(geom, np.cos(theta), np.sin(theta), lengths)
 
 
-def closure_cs(geom: ModuleGeometry, c: np.ndarray, s: np.ndarray, lengths) -> np.ndarray:
+def closure_cs(
+    geom: ModuleGeometry, c: np.ndarray, s: np.ndarray, lengths: ArrayLike
+) -> np.ndarray:
     """:func:`closure` from the cosines ``c`` and sines ``s`` of the angles, each (..., 3)."""
     n, r, l0, l = geom.N, geom.r, geom.batten, geom.longeron
     cj, sj = c[..., NEXT], s[..., NEXT]
@@ -101,7 +104,7 @@ def lengths_from_cs(geom: ModuleGeometry, cos: np.ndarray, sin: np.ndarray) -> n
     return np.sqrt(sq)
 
 
-def symmetric_angle(geom: ModuleGeometry, length) -> np.ndarray:
+def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
     """Face angle (rad) of the symmetric module whose three actuators equal ``length``.
 
     Solves ``12 N^2 c^2 - 24 N r c + (K - 8 N^2) = 0`` with

@@ -8,6 +8,7 @@ the straight line in actuator space from the straight module.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import check_array
 from ..errors import AssemblyError
@@ -87,7 +88,9 @@ def _on_branch(theta: np.ndarray, lo: float = 0.5 * np.pi) -> np.ndarray:
     return np.all((theta > lo) & (theta < np.pi), axis=-1)
 
 
-def forward_angles(geom: ModuleGeometry, lengths, initial=None) -> tuple[np.ndarray, np.ndarray]:
+def forward_angles(
+    geom: ModuleGeometry, lengths: ArrayLike, initial: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Face angles of the assembly branch for actuator lengths, without raising.
 
     Newton from ``initial`` (or from the symmetric module with the mean
@@ -133,7 +136,9 @@ def _continuation(
     return theta, ok
 
 
-def forward(geom: ModuleGeometry, lengths, initial=None, *, module: int = 0) -> ModulePose:
+def forward(
+    geom: ModuleGeometry, lengths: ArrayLike, initial: ArrayLike | None = None, *, module: int = 0
+) -> ModulePose:
     """Top pose for actuator lengths, on the assembly branch, to full double precision.
 
     Parameters

@@ -8,6 +8,7 @@ solves one equation ``A_i cos(theta_i) + B sin(theta_i) = C_i`` in closed form.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._checks import check_array
 from ..errors import UnreachableError
@@ -48,7 +49,7 @@ def _inverse_cs(geom: ModuleGeometry, top: np.ndarray) -> tuple[np.ndarray, np.n
     return cos, sin, code
 
 
-def inverse_angles(geom: ModuleGeometry, top) -> tuple[np.ndarray, np.ndarray]:
+def inverse_angles(geom: ModuleGeometry, top: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Face angles of the assembly branch for top centres, without raising.
 
     Parameters
@@ -78,7 +79,7 @@ def unreachable_reason(code: int) -> str:
     return f"side {side} has no real root (middle node G{side} cannot reach the middle plane)"
 
 
-def inverse(geom: ModuleGeometry, top, *, module: int = 0) -> np.ndarray:
+def inverse(geom: ModuleGeometry, top: ArrayLike, *, module: int = 0) -> np.ndarray:
     """Actuator lengths that put the top centre at ``top``, closed form.
 
     Parameters

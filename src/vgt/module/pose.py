@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..geometry import N0, ModuleGeometry
 
@@ -130,7 +131,7 @@ def reflection_rotation(u: np.ndarray) -> np.ndarray:
     return house @ _MIRROR
 
 
-def pose_from_angles(geom: ModuleGeometry, theta) -> ModulePose:
+def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
     """Pose of the top for face angles ``theta`` (..., 3) in radians (residual 0)."""
     theta = np.asarray(theta, dtype=float)
     g = middle_nodes(geom, theta)
@@ -146,13 +147,13 @@ def length_residual(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray
     return np.max(np.abs(got - lengths) / lengths, axis=-1)
 
 
-def stroke_margin(geom: ModuleGeometry, lengths) -> np.ndarray:
+def stroke_margin(geom: ModuleGeometry, lengths: ArrayLike) -> np.ndarray:
     """Distance of each actuator to the nearer end of its stroke, (..., 3); negative outside."""
     lengths = np.asarray(lengths, dtype=float)
     return np.minimum(lengths - geom.actuator_min, geom.actuator_max - lengths)
 
 
-def stroke_violations(geom: ModuleGeometry, lengths, tol: float = 0.0) -> np.ndarray:
+def stroke_violations(geom: ModuleGeometry, lengths: ArrayLike, tol: float = 0.0) -> np.ndarray:
     """Mask of actuators outside ``[actuator_min - tol, actuator_max + tol]``, shape (..., 3)."""
     lengths = np.asarray(lengths, dtype=float)
     return (lengths < geom.actuator_min - tol) | (lengths > geom.actuator_max + tol)

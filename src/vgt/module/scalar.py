@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..geometry import ModuleGeometry
 from .equations import REL_TOL
@@ -79,7 +80,9 @@ def lengths_one(geom: ModuleGeometry, cos: list[float], sin: list[float]) -> lis
     return out
 
 
-def forward_one(geom: ModuleGeometry, lengths: list[float], initial=None) -> np.ndarray | None:
+def forward_one(
+    geom: ModuleGeometry, lengths: list[float], initial: ArrayLike | None = None
+) -> np.ndarray | None:
     """Scalar Newton for one module's assembly-branch angles, or None to use the batch path.
 
     Same equations and cyclic step as :func:`vgt.module.forward_kinematics.newton`.
