@@ -27,8 +27,6 @@ from .geometry import ModuleGeometry
 
 __all__ = ["ChainPose", "chain_fk", "chain_ik", "chain_jacobian", "rotations_from_nodes"]
 
-_MIRROR = np.diag([-1.0, 1.0, 1.0])
-
 
 @dataclass(frozen=True)
 class ChainPose:
@@ -127,7 +125,7 @@ def rotations_from_nodes(nodes: np.ndarray) -> np.ndarray:
     rots = np.empty((*nodes.shape[:-1], 3, 3))
     rot = np.broadcast_to(np.eye(3), (*nodes.shape[:-2], 3, 3))
     for i in range(n):
-        rot = house[..., i, :, :] @ rot @ _MIRROR
+        rot = house[..., i, :, :] @ rot @ mod.MIRROR
         rots[..., i, :, :] = rot
     return rots
 

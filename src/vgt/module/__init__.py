@@ -26,6 +26,7 @@ from .equations import closure, closure_jacobian, symmetric_angle
 from .forward_kinematics import forward, forward_angles
 from .inverse_kinematics import inverse, inverse_angles, unreachable_reason
 from .pose import (
+    MIRROR,
     PAIRS,
     ModulePose,
     actuator_lengths,
@@ -39,6 +40,7 @@ from .pose import (
 )
 
 __all__ = [
+    "MIRROR",
     "PAIRS",
     "AssemblyModes",
     "ModulePose",

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 from ..geometry import N0, ModuleGeometry
 
 __all__ = [
+    "MIRROR",
     "NEXT",
     "PAIRS",
     "ModulePose",
@@ -35,7 +36,8 @@ PAIRS = np.array([[0, 1], [1, 2], [2, 0]])
 """Actuator ``k`` joins middle nodes ``PAIRS[k]`` (0-based: ``l1 = |G2 - G1|``, ...), (3, 2)."""
 NEXT = PAIRS[:, 1]
 """Second node of each actuator, ``(1, 2, 0)``: equation ``k`` couples angles ``k, NEXT[k]``."""
-_MIRROR = np.diag([-1.0, 1.0, 1.0])
+MIRROR = np.diag([-1.0, 1.0, 1.0])
+"""``diag(-1, 1, 1)``: the top frame is the bottom frame mirrored, then reflected in the plane."""
 
 
 @dataclass(frozen=True)
@@ -128,7 +130,7 @@ def middle_plane(middle: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
 def reflection_rotation(u: np.ndarray) -> np.ndarray:
     """``Q = (I - 2 u u^T) diag(-1, 1, 1)`` for unit vectors ``u`` (..., 3) -> (..., 3, 3)."""
     house = np.eye(3) - 2.0 * u[..., :, None] * u[..., None, :]
-    return house @ _MIRROR
+    return house @ MIRROR
 
 
 def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
