@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 
 from . import module as mod
 from .chain import ChainPose, chain_fk
+from .errors import InputError
 from .geometry import ModuleGeometry
 
 __all__ = [
@@ -243,6 +244,8 @@ def truss_members(
         In the order of :func:`member_table`.
     """
     if pose is None:
+        if actuators is None:
+            raise InputError("actuators", None, "needed unless pose is given")
         pose = chain_fk(geom, actuators)
     table = member_table(pose.nodes.shape[-2], geom.joint_offset > 0)
     points, _ = world_joints(geom, pose)

@@ -40,7 +40,7 @@ def closure(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray) -> np.
 
 
 def closure_cs(
-    geom: ModuleGeometry, c: np.ndarray, s: np.ndarray, lengths: ArrayLike
+    geom: ModuleGeometry, c: np.ndarray, s: np.ndarray, lengths: np.ndarray
 ) -> np.ndarray:
     """:func:`closure` from the cosines ``c`` and sines ``s`` of the angles, each (..., 3)."""
     n, r, l0, l = geom.N, geom.r, geom.batten, geom.longeron

@@ -103,7 +103,7 @@ def inverse(geom: ModuleGeometry, top: ArrayLike, *, module: int = 0) -> np.ndar
     top = check_array(top, "top", (3,))
     if top.ndim == 1:
         cos1, sin1, code1 = inverse_one(geom, *top.tolist())
-        if code1:
+        if code1 or cos1 is None or sin1 is None:
             raise UnreachableError(module, top, unreachable_reason(code1))
         return np.array(lengths_one(geom, cos1, sin1))
     cos, sin, code = _inverse_cs(geom, top)

@@ -10,6 +10,7 @@ The middle-plane normal ``U`` and distance ``d = G_1 . U`` give the top centre
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -56,7 +57,7 @@ class ModulePose:
         Middle nodes ``G_i`` (row ``i``), bottom-half joints.
     normal : array, shape (..., 3)
         Middle-plane unit normal ``U``.
-    residual : array, shape (...)
+    residual : array, shape (...), or float64 for one module
         Largest relative actuator-length error ``| |G_i - G_j| - l_k | / l_k``.
     """
 
@@ -65,7 +66,7 @@ class ModulePose:
     angles: np.ndarray
     middle: np.ndarray
     normal: np.ndarray
-    residual: np.ndarray
+    residual: np.ndarray | np.float64
 
 
 def cross3(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -85,9 +86,15 @@ def cross3(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     array
         ``a x b``, the broadcast shape of ``a`` and ``b``.
     """
-    tail = (slice(None),) * (-1 - axis)
-    a0, a1, a2 = (a[(Ellipsis, i, *tail)] for i in range(3))
-    b0, b1, b2 = (b[(Ellipsis, i, *tail)] for i in range(3))
+    if axis == -1:  # written out: the single-module fast paths call this
+        a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+        b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    else:
+        keys: list[tuple[Any, ...]] = [
+            (Ellipsis, i) + (slice(None),) * (-1 - axis) for i in range(3)
+        ]
+        a0, a1, a2 = (a[key] for key in keys)
+        b0, b1, b2 = (b[key] for key in keys)
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
 
 
