@@ -1,7 +1,10 @@
 """Per-call and batch timings of one module's inverse and forward kinematics.
 
 Run: ``python benchmarks/bench_kinematics.py``. Prints a table; the peer for
-``forward`` is scipy's generic root finder on the same closure equations.
+``forward`` is scipy's generic root finder on the same closure equations, and
+the peer for ``forward_all(..., physical_only=False)`` (every real assembly
+mode) is scipy's ``root`` from a 6 x 6 x 6 grid of starts over the torus of
+face angles, with the number of distinct modes each finds.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import timeit
 
 import numpy as np
-from scipy.optimize import fsolve
+from scipy.optimize import fsolve, root
 
 import vgt
 from vgt import module as mod
@@ -17,6 +20,38 @@ from vgt import module as mod
 
 def best_time(fn, number: int, repeat: int = 5) -> float:
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number
+
+
+def multistart_modes(geom, lengths, k: int = 6) -> int:
+    """Distinct real solutions of the closure equations found by scipy from a k^3 grid."""
+    grid = np.linspace(-np.pi + 0.1, np.pi - 0.1, k)
+    starts = np.stack(np.meshgrid(grid, grid, grid), -1).reshape(-1, 3)
+    scale = 4 * geom.longeron**2
+    found: list[np.ndarray] = []
+    for s in starts:
+        th = root(lambda t: mod.closure(geom, t, lengths) / scale, s, tol=1e-13).x
+        th = np.angle(np.exp(1j * th))
+        if np.abs(mod.closure(geom, th, lengths)).max() / scale > 1e-10:
+            continue
+        if not any(np.abs(np.angle(np.exp(1j * (th - f)))).max() < 1e-6 for f in found):
+            found.append(th)
+    return len(found)
+
+
+def modes_rows(geom) -> None:
+    """Timing of every real assembly mode against the multistart peer."""
+    lengths = np.array([560.0, 600.0, 620.0])
+    ours = best_time(lambda: mod.forward_all(geom, lengths, physical_only=False), 20)
+    physical = best_time(lambda: mod.forward_all(geom, lengths), 20)
+    peer = best_time(lambda: multistart_modes(geom, lengths), 1, repeat=2)
+    n_ours = len(mod.forward_all(geom, lengths, physical_only=False).angles)
+    print(f"\nevery real assembly mode at {tuple(lengths.tolist())}:")
+    print(f"{'forward_all, physical modes only':40s} {physical * 1e6:12.1f} us")
+    print(f"{'forward_all, every real mode':40s} {ours * 1e6:12.1f} us   {n_ours} modes")
+    print(
+        f"{'scipy root, 216 starts (peer)':40s} {peer * 1e6:12.1f} us   "
+        f"{multistart_modes(geom, lengths)} modes   ({peer / ours:.0f}x slower)"
+    )
 
 
 def main() -> None:
@@ -42,6 +77,7 @@ def main() -> None:
         print(f"{name:40s} {t * 1e6:12.1f} us {count / t:14,.0f}")
     ratio = rows[2][1] / rows[1][1]
     print(f"\nforward one call vs scipy fsolve: {ratio:.1f}x faster")
+    modes_rows(geom)
 
 
 if __name__ == "__main__":
