@@ -150,10 +150,7 @@ def truss_point_jacobians(
     dg, dh, j_pos, j_rot = der.middle, der.offset, der.top, der.omega
     w_pos = np.einsum("tij,tjk->tik", parent, j_pos)  # (n, 3, 3): column k of module j
     w_rot = np.einsum("tij,tjk->tik", parent, j_rot)
-    lever = points[:, None, :] - nodes[None, :, :]  # (P, n, 3)
-    rigid = w_pos[None] + cross_rows(w_rot[None], lever[:, :, :, None])
-    rigid *= (np.arange(n)[None, :] < level[:, None])[:, :, None, None]
-    jac = np.moveaxis(rigid, 1, 2).reshape(len(points), 3, 3 * n)
+    jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < level[:, None])
 
     wg = np.einsum("tij,tmjk->tmik", parent, dg)  # (n, 3 nodes, 3, 3)
     wh = np.einsum("tij,tmjk->tmik", parent, dh)
@@ -163,11 +160,34 @@ def truss_point_jacobians(
         jac[base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[i]
         jac[base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[i]
 
-    lever_n = nodes[:, None, :] - nodes[None, :, :]  # (n_i, n_j, 3)
-    rig_n = w_pos[None] + cross_rows(w_rot[None], lever_n[:, :, :, None])
-    rig_n *= (np.arange(n)[None, :] <= np.arange(n)[:, None])[:, :, None, None]
-    node_jac = np.moveaxis(rig_n, 1, 2).reshape(n, 3, 3 * n)
-    omega = np.moveaxis(
-        w_rot[None] * (np.arange(n)[None, :] <= np.arange(n)[:, None])[:, :, None, None], 1, 2
-    ).reshape(n, 3, 3 * n)
+    upto = np.arange(n)[None, :] <= np.arange(n)[:, None]  # node i moves with modules j <= i
+    node_jac = _carried(w_pos, w_rot, nodes, nodes, upto)
+    omega = np.moveaxis(w_rot[None] * upto[:, :, None, None], 1, 2).reshape(n, 3, 3 * n)
     return TrussPoints(points, jac, node_jac, omega, pose)
+
+
+def _carried(
+    w_pos: np.ndarray, w_rot: np.ndarray, points: np.ndarray, nodes: np.ndarray, mask: np.ndarray
+) -> np.ndarray:
+    """Jacobian of points carried rigidly by the module frames, ``v_j + omega_j x (p - O_j)``.
+
+    Parameters
+    ----------
+    w_pos, w_rot : array, shape (n, 3, 3)
+        World velocity of ``O_j`` and angular velocity of frame ``j`` per unit
+        rate of its actuator ``k`` (column k).
+    points : array, shape (P, 3)
+    nodes : array, shape (n, 3)
+        ``O_1 .. O_n``.
+    mask : array of bool, shape (P, n)
+        Whether point ``p`` is carried by module ``j``.
+
+    Returns
+    -------
+    array, shape (P, 3, 3 n)
+        Column ``3 j + k``: actuator ``k`` of module ``j``.
+    """
+    lever = points[:, None, :] - nodes[None, :, :]  # (P, n, 3)
+    rigid = w_pos[None] + cross_rows(w_rot[None], lever[:, :, :, None])
+    rigid *= mask[:, :, None, None]
+    return np.moveaxis(rigid, 1, 2).reshape(len(points), 3, 3 * len(nodes))
