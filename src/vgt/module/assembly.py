@@ -73,7 +73,12 @@ def forward_all(
     Returns
     -------
     AssemblyModes
-        Sorted by ``theta``.
+        Sorted by ``theta``. Generic lengths have finitely many modes (e.g.
+        8 at (560, 600, 620) and 4 at (650, 520, 600) for the
+        paper's module). Where the solution set is a curve (an actuator equal
+        to the batten lets a node fold into the base plane) the eliminant
+        vanishes and a sample of it, found by multi-start Newton, is returned.
+        A node exactly at ``theta = pi`` (``t = inf``) is not parametrised.
 
     Raises
     ------
