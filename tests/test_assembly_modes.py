@@ -110,3 +110,15 @@ def test_mirror_images_are_modes_too():
     modes = mod.forward_all(geom, (560, 600, 620), physical_only=False)
     for th in modes.angles:
         assert np.abs(np.angle(np.exp(1j * (modes.angles + th)))).max(axis=1).min() < 1e-7
+
+
+def test_every_mode_at_random_stroke_points():
+    geom = _paper_geometry()
+    rng = np.random.default_rng(11)
+    for lengths in rng.uniform(500.0, 660.0, (3, 3)):
+        oracle = _root_search(lengths, k=8)
+        modes = mod.forward_all(geom, lengths, physical_only=False)
+        assert len(modes.angles) == len(oracle), lengths
+        for th in oracle:
+            gap = np.abs(np.angle(np.exp(1j * (modes.angles - th)))).max(axis=1)
+            assert gap.min() < 1e-7, (lengths, np.degrees(th))
