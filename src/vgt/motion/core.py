@@ -6,7 +6,7 @@ import csv
 import itertools
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,16 @@ from .clearance import SegmentCertificate, clearance, margin, stroke_margin
 from .path import PathResult, find_path
 from .timing import StraightMove, time_optimal_duration
 
-__all__ = ["Motion", "csv_columns", "move", "plan_motion"]
+__all__ = ["MOTION_STATUS_MESSAGES", "Motion", "csv_columns", "move", "plan_motion"]
+
+#: Every status a :class:`Motion` can have, with its default message.
+MOTION_STATUS_MESSAGES: dict[str, str] = {
+    "ok": "Every edge of the path passed the continuous clearance check.",
+    "goal_not_planned": "The planner found no goal configuration for the target.",
+    "start_not_clear": "The start configuration is not clear of the obstacles.",
+    "goal_not_clear": "The goal configuration is not clear of the obstacles.",
+    "no_clear_path": "No path passing the continuous clearance check was found.",
+}
 
 
 def csv_columns(n_modules: int) -> list[str]:
@@ -63,7 +72,16 @@ class Motion:
     method : str
         ``"straight"`` or ``"waypoints"``.
     message : str
-        How the path was found.
+        How the path was found, or why no motion was made.
+    required_clearance : float
+        ``planner.clearance`` of the scene (length unit).
+    success : bool
+        A motion was made and every edge passed the continuous check.
+    status : str
+        One of :data:`MOTION_STATUS_MESSAGES`' keys (``"ok"`` for a success).
+
+    A failed motion (``success`` False) has no samples (``t`` of length 0)
+    and its ``waypoints`` are only the start and the goal asked for.
     """
 
     t: np.ndarray
@@ -80,6 +98,48 @@ class Motion:
     method: str = "straight"
     message: str = ""
     required_clearance: float = 0.0
+    success: bool = True
+    status: str = "ok"
+
+    @classmethod
+    def failure(
+        cls, scene: Scene, start, goal, status: str, message: str, certificates=()
+    ) -> Motion:
+        """A motion that was not made: ``success`` False, ``status`` and ``message`` say why.
+
+        Parameters
+        ----------
+        scene : Scene
+        start, goal : array, shape (n, 3)
+            The start and goal actuator lengths that were asked for.
+        status : str
+            A key of :data:`MOTION_STATUS_MESSAGES` other than ``"ok"``.
+        message : str
+            What failed, with the numbers.
+        certificates : sequence of SegmentCertificate
+            The continuous checks made before giving up (may be empty).
+        """
+        if status not in MOTION_STATUS_MESSAGES or status == "ok":
+            raise InputError("status", status, "expected a failure status of a motion")
+        n = scene.n_modules
+        empty = np.empty((0, n, 3))
+        return cls(
+            t=np.empty(0),
+            actuators=empty,
+            velocities=empty,
+            accelerations=empty,
+            nodes=empty,
+            clearance=np.empty(0),
+            waypoints=np.stack([np.asarray(start, float), np.asarray(goal, float)]),
+            moves=[],
+            certificates=list(certificates),
+            limits=scene.motion,
+            method="none",
+            message=message,
+            required_clearance=scene.planner.clearance,
+            success=False,
+            status=status,
+        )
 
     # -------------------------------------------------------------- derived numbers
 
@@ -123,12 +183,12 @@ class Motion:
     @property
     def certified(self) -> bool:
         """Every edge passed the continuous clearance check."""
-        return all(c.certified for c in self.certificates)
+        return self.success and all(c.certified for c in self.certificates)
 
     @property
     def min_certified_margin(self) -> float:
         """Smallest certified lower bound of the margin over the whole path (length unit)."""
-        return min(c.min_lower_bound for c in self.certificates)
+        return min((c.min_lower_bound for c in self.certificates), default=math.nan)
 
     def segment_start_times(self) -> np.ndarray:
         """Start time of each edge (s), shape (K + 1,)."""
@@ -202,7 +262,9 @@ class Motion:
             "waypoints": self.waypoints.tolist(),
             "segment_durations_s": [m.duration for m in self.moves],
             "required_clearance": self.required_clearance,
-            "min_clearance": clean([self.clearance.min()])[0],
+            "success": self.success,
+            "status": self.status,
+            "min_clearance": clean([self.clearance.min()])[0] if self.clearance.size else None,
             "continuous_check": {
                 "certified": self.certified,
                 "min_certified_margin": clean([self.min_certified_margin])[0],
@@ -244,6 +306,7 @@ def plan_motion(
     rate_hz: float = 50.0,
     limits: MotionLimits | None = None,
     progress: bool = False,
+    raise_on_failure: bool = True,
     **path_options,
 ) -> Motion:
     """Plan a clear, jerk-limited motion from ``start`` to ``goal`` and sample it.
@@ -270,6 +333,10 @@ def plan_motion(
     progress : bool
         Show a tqdm progress bar (if tqdm is installed) when the work takes
         more than a second.
+    raise_on_failure : bool
+        True: a motion that cannot be made raises :class:`PlanningError`.
+        False: it is returned as a :class:`Motion` with ``success`` False and a
+        ``status`` from :data:`MOTION_STATUS_MESSAGES`.
     **path_options
         Passed to :func:`~vgt.motion.path.find_path`.
 
@@ -283,8 +350,9 @@ def plan_motion(
         For a start or goal of the wrong shape or outside the stroke, or a
         non-positive rate.
     PlanningError
-        If start or goal is not clear, or no path passing the continuous check
-        was found (``err.result`` is the :class:`PathResult`).
+        With ``raise_on_failure``, if start or goal is not clear, or no path
+        passing the continuous check was found (``err.result`` is the failed
+        :class:`Motion`).
     """
     start = _check_config(scene, start, "start")
     goal = _check_config(scene, goal, "goal")
@@ -293,18 +361,48 @@ def plan_motion(
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
     bar = progress_bar(3, progress)
+    try:
+        motion = _plan_and_sample(scene, start, goal, rate, lim, bar, path_options)
+    finally:
+        bar.close()
+    if raise_on_failure and not motion.success:
+        raise PlanningError(motion.message, result=motion)
+    return motion
+
+
+def _unclear_end(scene: Scene, start: np.ndarray, goal: np.ndarray) -> Motion | None:
+    """A failed motion if the start or the goal is not clear, else None."""
     for name, q in (("start", start), ("goal", goal)):
         m = float(margin(scene, q))
         if m < 0:
-            raise PlanningError(
+            msg = (
                 f"the {name} configuration is not clear: clearance "
                 f"{m + scene.planner.clearance:.6g} < required {scene.planner.clearance:.6g}"
             )
+            return Motion.failure(scene, start, goal, f"{name}_not_clear", msg)
+    return None
+
+
+def _plan_and_sample(
+    scene: Scene,
+    start: np.ndarray,
+    goal: np.ndarray,
+    rate: float,
+    lim: MotionLimits,
+    bar,
+    path_options: dict,
+) -> Motion:
+    """Path, timing and samples of :func:`plan_motion` (checked inputs; a failure is a result)."""
+    failed = _unclear_end(scene, start, goal)
+    if failed is not None:
+        return failed
     bar.set_description("path")
     path: PathResult = find_path(scene, start, goal, **path_options)
     bar.update(1)
     if not path.success:
-        raise PlanningError(path.message, result=path)
+        return Motion.failure(
+            scene, start, goal, "no_clear_path", path.message, certificates=path.certificates
+        )
     bar.set_description("timing")
     moves = [StraightMove(a, b, lim) for a, b in itertools.pairwise(path.waypoints)]
     bar.update(1)
@@ -331,25 +429,24 @@ def plan_motion(
     )
     pos, vel, acc = motion.at(t)
     pos[0], pos[-1] = start, goal  # exact ends (Ruckig's are equal to rounding)
-    nodes = chain_fk(scene.module, pos).nodes
-    clear = np.asarray(clearance(scene, pos), dtype=float)
+    samples = {
+        "actuators": pos,
+        "velocities": vel,
+        "accelerations": acc,
+        "nodes": chain_fk(scene.module, pos).nodes,
+        "clearance": np.asarray(clearance(scene, pos), dtype=float),
+    }
     bar.update(1)
-    bar.close()
-    for name, value in (
-        ("actuators", pos),
-        ("velocities", vel),
-        ("accelerations", acc),
-        ("nodes", nodes),
-        ("clearance", clear),
-    ):
-        object.__setattr__(motion, name, value)
-    return motion
+    return replace(motion, **samples)
 
 
 def move(
     scene: Scene, target, *, rate_hz: float = 50.0, plan_options: dict | None = None, **options
 ):
     """Plan a goal configuration for ``target`` with the default planner, then the motion.
+
+    The motion starts where the plan started: ``plan_options["start"]`` if
+    given, else the scene's start (``scene.start_actuators``).
 
     Parameters
     ----------
@@ -365,12 +462,19 @@ def move(
 
     Returns
     -------
-    (PlanResult, Motion or None)
-        The motion is None when the planner did not succeed.
+    (PlanResult, Motion)
+        A failure is a result: if the planner did not succeed, the motion has
+        status ``"goal_not_planned"``; if no clear motion to the planned goal
+        exists, the motion's ``status`` says why (``success`` False in both).
     """
     from .. import plan
 
-    res = plan(scene, target, method="default", **(plan_options or {}))
+    plan_options = dict(plan_options or {})
+    start = scene.start_actuators if plan_options.get("start") is None else plan_options["start"]
+    start = _check_config(scene, start, "plan_options.start")
+    res = plan(scene, target, method="default", **plan_options)
     if not res.success:
-        return res, None
-    return res, plan_motion(scene, scene.start_actuators, res.actuators, rate_hz=rate_hz, **options)
+        msg = f"no goal configuration: {res.status}: {res.message}"
+        return res, Motion.failure(scene, start, start, "goal_not_planned", msg)
+    options.setdefault("raise_on_failure", False)
+    return res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)

@@ -10,6 +10,7 @@
 
 from .batch import BatchResult, plan_paper_batch
 from .fast import solve_paper_fast
+from .many import plan_many
 from .paper_problem import PaperProblem
 from .physical import PhysicalPlanResult, plan_default
 from .result import FEASIBILITY_TOL, STATUS_MESSAGES, PlanResult
@@ -23,6 +24,7 @@ __all__ = [
     "PhysicalPlanResult",
     "PlanResult",
     "plan_default",
+    "plan_many",
     "plan_paper_batch",
     "solve_paper_fast",
     "solve_paper_sqp",

@@ -1,0 +1,41 @@
+"""``vgt fk``: forward kinematics, actuator lengths -> node positions."""
+
+from __future__ import annotations
+
+import argparse
+
+from .common import (
+    EXIT_OK,
+    add_scene_options,
+    emit,
+    finite_float,
+    fmt_rows,
+    load_scene_arg,
+    triples,
+)
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    """Register ``fk`` on the sub-parsers ``sub``."""
+    p = sub.add_parser("fk", help="forward kinematics: actuator lengths -> nodes")
+    p.add_argument("--lengths", type=finite_float, nargs="+", required=True, metavar="L")
+    add_scene_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Forward kinematics of a chain of the scene's module type (any number of modules)."""
+    from ..chain import chain_fk
+
+    lengths = triples(args.lengths, "--lengths")
+    pose = chain_fk(load_scene_arg(args).module, lengths)
+    out = {
+        "nodes": pose.nodes.tolist(),
+        "rotations": pose.rotations.tolist(),
+        "tip": pose.tip.tolist(),
+    }
+    text = "nodes (x y z):\n" + fmt_rows(pose.nodes) + "\ntip: " + fmt_rows([pose.tip])
+    emit(out, args.json, text)
+    return EXIT_OK
