@@ -12,11 +12,12 @@ Needs the optional extra ``motion`` (Ruckig).
 from __future__ import annotations
 
 from .clearance import SegmentCertificate, certify_segment, clearance, margin, stroke_margin
-from .core import Motion, csv_columns, move, plan_motion
+from .core import MOTION_STATUS_MESSAGES, Motion, csv_columns, move, plan_motion
 from .path import PathResult, find_path
 from .timing import StraightMove, time_optimal_duration
 
 __all__ = [
+    "MOTION_STATUS_MESSAGES",
     "Motion",
     "PathResult",
     "SegmentCertificate",
