@@ -227,9 +227,9 @@ class Motion:
 
     def table(self) -> np.ndarray:
         """The sampled motion as one row per sample, shape (k, 1 + 6n + 1)."""
-        k = self.t.size
+        k, n = self.t.size, self.waypoints.shape[1]
         return np.column_stack(
-            [self.t, self.actuators.reshape(k, -1), self.nodes.reshape(k, -1), self.clearance]
+            [self.t, self.actuators.reshape(k, 3 * n), self.nodes.reshape(k, 3 * n), self.clearance]
         )
 
     def write_csv(self, path: str | Path) -> None:
