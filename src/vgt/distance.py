@@ -39,7 +39,6 @@ import numpy as np
 
 from ._checks import check_array
 from .errors import InputError
-from .obstacles import Box, Capsule, Sphere
 
 __all__ = ["distances", "point_distance", "segment_distance"]
 
@@ -75,7 +74,7 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
     """
     p = check_array(points, "points", (3,))
     shape = p.shape[:-1]
-    impl = _impl(obstacle, _POINT)
+    impl = _kernel(obstacle, "point_kernel")
     dist, grad = impl(obstacle, np.ascontiguousarray(p.reshape(-1, 3).T))
     return dist.reshape(shape), grad.T.reshape(*shape, 3)
 
@@ -110,7 +109,7 @@ def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray
         broadcast, or ``obstacle`` is not a known shape.
     """
     A, B, shape = _check_segments(a, b)
-    dist, g, t = _impl(obstacle, _SEGMENT)(obstacle, A, B)
+    dist, g, t = _kernel(obstacle, "segment_kernel")(obstacle, A, B)
     ga, gb = (1.0 - t) * g, t * g
     return dist.reshape(shape), ga.T.reshape(*shape, 3), gb.T.reshape(*shape, 3)
 
@@ -139,7 +138,7 @@ def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.nda
     """
     A, B, shape = _check_segments(a, b)
     obstacles = list(obstacles)
-    impls = [_impl(ob, _SEGMENT) for ob in obstacles]
+    impls = [_kernel(ob, "segment_kernel") for ob in obstacles]
     k, m = len(obstacles), A.shape[1]
     dist = np.empty((k, m))
     ga = np.empty((k, 3, m))
@@ -174,14 +173,12 @@ def _check_segments(a, b):
     return A, B, shape
 
 
-def _impl(obstacle, table):
-    impl = table.get(type(obstacle))
-    if impl is None:
-        for cls, fn in table.items():
-            if isinstance(obstacle, cls):
-                return fn
+def _kernel(obstacle, name: str):
+    """The shape's own closed form (``point_kernel`` or ``segment_kernel``, see vgt.obstacles)."""
+    kernel = getattr(type(obstacle), name, None)
+    if kernel is None:
         raise InputError("obstacle", type(obstacle).__name__, "expected a Sphere, Capsule or Box")
-    return impl
+    return kernel
 
 
 def _dot(x, y):
@@ -211,12 +208,14 @@ def _perpendicular(u):
     return _unit_or(np.cross(u, e, axis=0), lambda: _EX)[0]
 
 
-def _sphere_point(sph: Sphere, P):
+def sphere_point(sph, P):
+    """Sphere kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
     g, n = _unit_or(P - sph.center[:, None], lambda: _EX)
     return n - sph.radius, g
 
 
-def _sphere_segment(sph: Sphere, A, B):
+def sphere_segment(sph, A, B):
+    """Sphere kernel: segments ``A``-``B`` (3, m) -> distance, gradient, parameter ``t*``."""
     u = B - A
     c = sph.center[:, None]
     uu = _dot(u, u)
@@ -227,7 +226,8 @@ def _sphere_segment(sph: Sphere, A, B):
     return n - sph.radius, g, t
 
 
-def _capsule_point(cap: Capsule, P):
+def capsule_point(cap, P):
+    """Capsule kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
     u = (cap.b - cap.a)[:, None]
     uu = float(_dot(u, u)[0])
     w = P - cap.a[:, None]
@@ -236,7 +236,8 @@ def _capsule_point(cap: Capsule, P):
     return n - cap.radius, g
 
 
-def _capsule_segment(cap: Capsule, A, B):
+def capsule_segment(cap, A, B):
+    """Capsule kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
     # closest points of x(s) = A + s d1 and y(t) = cap.a + t d2, s, t in [0, 1]
     d1 = B - A
     d2 = (cap.b - cap.a)[:, None]
@@ -282,7 +283,8 @@ def _capsule_segment(cap: Capsule, A, B):
     return n - cap.radius, g, s
 
 
-def _box_point(box: Box, P):
+def box_point(box, P):
+    """Box kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
     R, h = box.rotation, box.half_extents
     q = R.T @ (P - box.center[:, None])
     d = np.abs(q) - h[:, None]
@@ -300,7 +302,8 @@ def _box_point(box: Box, P):
     return dist, R @ g
 
 
-def _box_segment(box: Box, A, B):
+def box_segment(box, A, B):
+    """Box kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
     # in the box frame, x_k(t) = q_k + t v_k; candidate arrays are (p, m)
     R, h = box.rotation, box.half_extents
     q = R.T @ (A - box.center[:, None])  # (3, m)
@@ -398,7 +401,3 @@ def _box_segment(box: Box, A, B):
         dist[sub] = gmin
         grad[:, sub] = gsub
     return dist, R @ grad, t
-
-
-_POINT = {Sphere: _sphere_point, Capsule: _capsule_point, Box: _box_point}
-_SEGMENT = {Sphere: _sphere_segment, Capsule: _capsule_segment, Box: _box_segment}

@@ -10,15 +10,16 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ._values import ValueObject
 from .errors import GeometryError, InputError, SceneError
 from .geometry import ModuleGeometry
-from .obstacles import Box, Capsule, Obstacle, Sphere
+from .obstacles import Obstacle, Sphere, obstacle_from_dict
 
 __all__ = [
     "MotionLimits",
@@ -28,6 +29,7 @@ __all__ = [
     "load_scene",
     "paper_example",
     "scene_from_dict",
+    "scene_to_dict",
 ]
 
 PAPER_BATTEN = 475.0
@@ -38,25 +40,27 @@ PAPER_ROD_MAX = 850.0
 PAPER_WEIGHT = 0.01
 
 
-@dataclass(frozen=True)
-class PaperModel:
+@dataclass(frozen=True, eq=False)
+class PaperModel(ValueObject):
     """The paper's rod model (method ``"paper"``).
 
     Attributes
     ----------
     rod_min, rod_max : float
         Bounds on the rod length ``|O_i - O_{i-1}|`` (``lsmin``, ``lsmax``).
-    weights : array, shape (n,)
-        ``k_i`` of the objective ``|S_t - O_n|^2 + sum_i k_i ls_i^2``.
+    weights : float or array, shape (n,)
+        ``k_i`` of the objective ``|S_t - O_n|^2 + sum_i k_i ls_i^2``; one
+        number is the weight of every module (a :class:`Scene` stores the
+        array of its ``n`` modules).
     """
 
     rod_min: float = PAPER_ROD_MIN
     rod_max: float = PAPER_ROD_MAX
-    weights: np.ndarray = field(default_factory=lambda: np.full(3, PAPER_WEIGHT))
+    weights: np.ndarray | float = PAPER_WEIGHT
 
 
-@dataclass(frozen=True)
-class PlannerOptions:
+@dataclass(frozen=True, eq=False)
+class PlannerOptions(ValueObject):
     """Options of the default (physically valid) planner.
 
     Attributes
@@ -86,8 +90,8 @@ class PlannerOptions:
     objective: str = "motion"
 
 
-@dataclass(frozen=True)
-class MotionLimits:
+@dataclass(frozen=True, eq=False)
+class MotionLimits(ValueObject):
     """Per-actuator limits for motion over time (length unit per s, s^2, s^3)."""
 
     max_velocity: float = 20.0
@@ -142,10 +146,38 @@ class Scene:
         mid = 0.5 * (self.module.actuator_min + self.module.actuator_max)
         return np.full((self.n_modules, 3), mid)
 
+    def to_dict(self) -> dict[str, Any]:
+        """The scene as a dictionary shaped like the TOML file (see :func:`scene_to_dict`)."""
+        return scene_to_dict(self)
+
     @property
     def spheres(self) -> list[Sphere]:
         """The spherical obstacles."""
-        return [ob for ob in self.obstacles if isinstance(ob, Sphere)]
+        return [s for s in (ob.as_sphere() for ob in self.obstacles) if s is not None]
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene-file form of ``scene``: plain numbers and lists, every section present.
+
+    ``scene_from_dict(scene_to_dict(scene)) == scene``.
+    """
+    planner: dict[str, Any] = {}
+    for f in fields(scene.planner):
+        value = getattr(scene.planner, f.name)
+        if value is not None:
+            planner[f.name] = np.asarray(value).tolist() if f.name in ("start", "normal") else value
+    return {
+        "module": {key: float(getattr(scene.module, attr)) for key, attr in _MODULE_KEYS.items()},
+        "chain": {"modules": int(scene.n_modules)},
+        "paper": {
+            "rod_min": float(scene.paper.rod_min),
+            "rod_max": float(scene.paper.rod_max),
+            "weights": np.asarray(scene.paper.weights, dtype=float).tolist(),
+        },
+        "planner": planner,
+        "motion": {f.name: float(getattr(scene.motion, f.name)) for f in fields(scene.motion)},
+        "obstacles": [ob.to_dict() for ob in scene.obstacles],
+    }
 
 
 def paper_stroke(
@@ -184,11 +216,6 @@ _MODULE_KEYS = {
     "joint_offset": "joint_offset",
     "actuator_min": "actuator_min",
     "actuator_max": "actuator_max",
-}
-_OBSTACLE_KEYS = {
-    "sphere": ({"center", "radius"}, set()),
-    "capsule": ({"a", "b", "radius"}, set()),
-    "box": ({"center", "half_extents"}, {"rotation"}),
 }
 
 
@@ -356,36 +383,27 @@ def _matrix(value, key, shape) -> np.ndarray:
 
 
 def _obstacle(table, prefix) -> Obstacle:
+    """One ``[[obstacles]]`` table: numbers checked here, the shape by its own class."""
     if not isinstance(table, Mapping):
         raise SceneError(prefix, table, "expected a table")
-    kind = _require(table, "type", prefix + ".")
-    if kind not in _OBSTACLE_KEYS:
-        raise SceneError(f"{prefix}.type", kind, 'expected "sphere", "capsule" or "box"')
-    required, optional = _OBSTACLE_KEYS[kind]
-    _unknown(table, required | optional | {"type"}, prefix + ".")
-    for key in required:
-        _require(table, key, prefix + ".")
-    vec = {
-        k: _matrix(table[k], f"{prefix}.{k}", (3,))
-        for k in ("center", "a", "b", "half_extents")
-        if k in table
+    values = {
+        key: value if key == "type" else _numbers(value, f"{prefix}.{key}")
+        for key, value in table.items()
     }
     try:
-        if kind == "sphere":
-            return Sphere(
-                vec["center"], _number(table["radius"], f"{prefix}.radius", positive=True)
-            )
-        if kind == "capsule":
-            return Capsule(
-                vec["a"], vec["b"], _number(table["radius"], f"{prefix}.radius", positive=True)
-            )
-        rot = (
-            _matrix(table["rotation"], f"{prefix}.rotation", (3, 3))
-            if "rotation" in table
-            else None
-        )
-        return Box(vec["center"], vec["half_extents"], rot)
+        return obstacle_from_dict(values)
     except InputError as err:
         if isinstance(err, SceneError):
             raise
         raise SceneError(f"{prefix}.{err.name}", err.value, err.reason) from err
+
+
+def _numbers(value, key):
+    """A finite number, or an array of finite numbers, from a scene value."""
+    if isinstance(value, list):
+        try:
+            shape = np.shape(value)
+        except ValueError as err:  # ragged nested lists
+            raise SceneError(key, value, "expected numbers in rows of equal length") from err
+        return _matrix(value, key, shape)
+    return _number(value, key)

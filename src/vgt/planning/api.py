@@ -19,7 +19,6 @@ from .._checks import check_array
 from ..chain import chain_ik
 from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
-from ..obstacles import Sphere
 from ..scene import Scene
 from .paper_problem import PaperProblem
 from .result import FEASIBILITY_TOL, PlanResult
@@ -49,7 +48,7 @@ def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
         If the scene has a capsule or box: the paper's model knows spheres only.
     """
     for k, ob in enumerate(scene.obstacles):
-        if not isinstance(ob, Sphere):
+        if ob.as_sphere() is None:
             raise InputError(
                 f"obstacles[{k}]",
                 ob.kind,

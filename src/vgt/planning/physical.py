@@ -60,7 +60,6 @@ from .. import module as mod
 from .._checks import check_array
 from ..chain import chain_ik
 from ..errors import AssemblyError, InputError, VGTError
-from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
 from .fast import solve_paper_fast
 from .paper_problem import PaperProblem
@@ -524,7 +523,7 @@ def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     explicit chain ik and are clipped into the stroke. Only the nodes are
     kept clear there, so the result is a start, not a plan.
     """
-    if not all(isinstance(ob, Sphere) for ob in scene.obstacles):
+    if any(ob.as_sphere() is None for ob in scene.obstacles):
         return None
     g = scene.module
     grow = scene.planner.clearance + scene.planner.member_radius
@@ -548,16 +547,6 @@ def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     return np.clip(act, g.actuator_min, g.actuator_max).ravel()
 
 
-def _scaled_obstacle(ob, s: float):
-    """The obstacle shrunk about its centre by the factor ``s`` in (0, 1]."""
-    if isinstance(ob, Sphere):
-        return Sphere(ob.center, s * ob.radius)
-    if isinstance(ob, Capsule):
-        c, h = 0.5 * (ob.a + ob.b), 0.5 * (ob.b - ob.a)
-        return Capsule(c - s * h, c + s * h, s * ob.radius)
-    return Box(ob.center, s * ob.half_extents, ob.rotation)
-
-
 def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
     """Homotopy on the obstacles' size: exact solves with every obstacle grown in steps.
 
@@ -571,7 +560,7 @@ def _grow_obstacles(problem, scene, target, x0, opts) -> _Attempt | None:
     x = np.asarray(x0, dtype=float)
     try:
         for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)):
-            problem.obstacles = tuple(_scaled_obstacle(ob, s) for ob in full) if s > 0 else ()
+            problem.obstacles = tuple(ob.scaled(s) for ob in full) if s > 0 else ()
             problem._cache = None
             last = k == steps
             if last:

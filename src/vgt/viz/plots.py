@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..chain import chain_fk
-from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
 from ..truss import MEMBER_KINDS, truss_members
 from .viewer import KIND_COLORS
@@ -33,42 +32,9 @@ def _axes(ax, projection=None):
     return fig.add_subplot(projection=projection)
 
 
-def _sphere_mesh(center, radius, n=24):
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2))
-    return (
-        center[0] + radius * np.cos(u) * np.sin(v),
-        center[1] + radius * np.sin(u) * np.sin(v),
-        center[2] + radius * np.cos(v),
-    )
-
-
 def _draw_obstacle(ax, ob, color="#c0392b", alpha=0.25):
-    if isinstance(ob, Sphere):
-        ax.plot_surface(*_sphere_mesh(ob.center, ob.radius), color=color, alpha=alpha, lw=0)
-    elif isinstance(ob, Capsule):
-        for c in (ob.a, ob.b):
-            ax.plot_surface(*_sphere_mesh(c, ob.radius, 16), color=color, alpha=alpha, lw=0)
-        axis = ob.b - ob.a
-        u = axis / (np.linalg.norm(axis) or 1.0)
-        e1 = np.cross(u, [1.0, 0, 0] if abs(u[0]) < 0.9 else [0, 1.0, 0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(u, e1)
-        th, s = np.meshgrid(np.linspace(0, 2 * np.pi, 24), [0.0, 1.0])
-        pts = (
-            ob.a[:, None, None]
-            + axis[:, None, None] * s
-            + ob.radius * (e1[:, None, None] * np.cos(th) + e2[:, None, None] * np.sin(th))
-        )
-        ax.plot_surface(*pts, color=color, alpha=alpha, lw=0)
-    elif isinstance(ob, Box):
-        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
-        corners = ob.center + (signs * ob.half_extents) @ np.asarray(ob.rotation).T
-        faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
-        poly = Poly3DCollection([corners[f] for f in faces], facecolor=color, alpha=alpha)
-        poly.set_edgecolor(color)
-        ax.add_collection3d(poly)
+    for grid in ob.surface_grids():
+        ax.plot_surface(*grid, color=color, alpha=alpha, lw=0)
 
 
 def _equal_aspect(ax, points):
@@ -118,7 +84,7 @@ def plot_configuration(scene: Scene, actuators=None, *, target=None, tip_path=No
         ax.scatter(*t, color="#8e44ad", marker="x", s=60, label="target")
         pts.append(t[None])
     for ob in scene.obstacles:
-        pts.append(np.vstack([ob.a, ob.b]) if isinstance(ob, Capsule) else ob.center[None])
+        pts.append(ob.bounds())
     _equal_aspect(ax, np.vstack(pts))
     ax.set_xlabel("x")
     ax.set_ylabel("y")
