@@ -124,72 +124,20 @@ def find_path(
     if certs[-1].certified:
         return PathResult(straight, certs, True, "straight", "the straight move is clear")
     history = [f"straight move: {certs[-1].reason}"]
-
-    geom = scene.module
-    lo, hi = geom.stroke
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    z0, z1 = (start - mid) / half, (goal - mid) / half
-    shape = start.shape
-    dim = start.size
-    k_obs = len(scene.obstacles)
-    m_ends = float(min(clearance(scene, start), clearance(scene, goal))) - scene.planner.clearance
-    b = 0.01 * geom.batten if buffer is None else float(buffer)
-    b = min(b, 0.5 * m_ends)
+    detour = _Detour(scene, start, goal, samples, buffer)
     rng = np.random.default_rng(seed)
     attempts = 0
-    eps = 1e-3
-
     for k in range(1, max_waypoints + 1):
-        ts = np.arange(1, samples + 1) / (samples + 1)
-
-        def polyline(x, k=k):
-            return np.concatenate([z0[None], x.reshape(k, *shape), z1[None]])
-
-        def objective(x, k=k):
-            d = np.diff(polyline(x, k), axis=0).reshape(k + 1, -1)
-            n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
-            return float((n * n).sum())
-
-        def objective_grad(x, k=k):
-            d = np.diff(polyline(x, k), axis=0).reshape(k + 1, -1)
-            n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
-            safe = np.where(n > 0, n, 1.0)[:, None]
-            gd = 2.0 * safe ** (2 - _P) * np.abs(d) ** (_P - 1) * np.sign(d)  # d f / d d_i
-            return (gd[:-1] - gd[1:]).ravel()
-
-        def constraint(x, k=k, ts=ts):
-            p = polyline(x, k)
-            # samples on every edge, plus the waypoints themselves
-            pts = p[:-1, None] + ts[None, :, None, None] * np.diff(p, axis=0)[:, None]
-            pts = np.concatenate([pts.reshape(-1, *shape), p[1:-1]])
-            q = mid + half * pts
-            try:
-                m = clearance(scene, q, per_obstacle=True) - scene.planner.clearance
-            except ValueError:  # not assembled: strongly infeasible
-                return np.full(k_obs * len(q), -1e3)
-            return (m - b).ravel()
-
-        base = z0 + (np.arange(1, k + 1) / (k + 1))[:, None, None] * (z1 - z0)
+        base = detour.z0 + (np.arange(1, k + 1) / (k + 1))[:, None, None] * (detour.z1 - detour.z0)
         guesses = [base]
         for _ in range(restarts):
             guesses.append(np.clip(base + rng.normal(0.0, 0.4, base.shape), -0.9, 0.9))
         for guess in guesses:
             attempts += 1
-            res = scipy.optimize.minimize(
-                objective,
-                guess.ravel(),
-                jac=objective_grad,
-                method="SLSQP",
-                bounds=[(-1 + eps, 1 - eps)] * (k * dim),
-                constraints=[{"type": "ineq", "fun": constraint}],
-                options={"maxiter": maxiter, "ftol": 1e-9},
-            )
-            x = np.clip(res.x, -1 + eps, 1 - eps)
-            if constraint(x).min() < -1e-9 * max(1.0, b):
-                history.append(f"K={k}: SLSQP {res.message} (infeasible)")
+            wp, note = detour.solve(k, guess, maxiter)
+            if wp is None:
+                history.append(f"K={k}: SLSQP {note} (infeasible)")
                 continue
-            wp = mid + half * polyline(x, k)
-            wp[0], wp[-1] = start, goal  # exact ends
             certs = _certify_all(scene, wp, **opts)
             if all(c.certified for c in certs) and len(certs) == k + 1:
                 msg = (
@@ -203,3 +151,74 @@ def find_path(
         f"over 1..{max_waypoints} waypoints gave no path passing the continuous check"
     )
     return PathResult(straight, certs, False, "none", msg, attempts, history)
+
+
+class _Detour:
+    """The waypoint problem of :func:`find_path` in stroke-normalised coordinates ``z``."""
+
+    eps = 1e-3  # waypoints stay this far (normalised) inside the stroke
+
+    def __init__(self, scene: Scene, start, goal, samples: int, buffer: float | None):
+        geom = scene.module
+        lo, hi = geom.stroke
+        self.scene = scene
+        self.start, self.goal = start, goal
+        self.mid, self.half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        self.z0, self.z1 = (start - self.mid) / self.half, (goal - self.mid) / self.half
+        self.shape = start.shape
+        self.ts = np.arange(1, samples + 1) / (samples + 1)
+        need = scene.planner.clearance
+        m_ends = float(min(clearance(scene, start), clearance(scene, goal))) - need
+        b = 0.01 * geom.batten if buffer is None else float(buffer)
+        self.b = min(b, 0.5 * m_ends)
+
+    def polyline(self, x, k):
+        """``z0``, the ``k`` waypoints of ``x``, ``z1``: shape (k + 2, n, 3)."""
+        return np.concatenate([self.z0[None], x.reshape(k, *self.shape), self.z1[None]])
+
+    def objective(self, x, k):
+        """Sum over edges of the squared 8-norm of the edge."""
+        d = np.diff(self.polyline(x, k), axis=0).reshape(k + 1, -1)
+        n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
+        return float((n * n).sum())
+
+    def objective_grad(self, x, k):
+        """Gradient of :meth:`objective` with respect to ``x``."""
+        d = np.diff(self.polyline(x, k), axis=0).reshape(k + 1, -1)
+        n = (np.abs(d) ** _P).sum(axis=1) ** (1 / _P)
+        safe = np.where(n > 0, n, 1.0)[:, None]
+        gd = 2.0 * safe ** (2 - _P) * np.abs(d) ** (_P - 1) * np.sign(d)  # d f / d d_i
+        return (gd[:-1] - gd[1:]).ravel()
+
+    def constraint(self, x, k):
+        """Margins less the buffer at the edge samples and the waypoints (>= 0 is clear)."""
+        p = self.polyline(x, k)
+        # samples on every edge, plus the waypoints themselves
+        pts = p[:-1, None] + self.ts[None, :, None, None] * np.diff(p, axis=0)[:, None]
+        pts = np.concatenate([pts.reshape(-1, *self.shape), p[1:-1]])
+        q = self.mid + self.half * pts
+        try:
+            m = clearance(self.scene, q, per_obstacle=True) - self.scene.planner.clearance
+        except ValueError:  # not assembled: strongly infeasible
+            return np.full(len(self.scene.obstacles) * len(q), -1e3)
+        return (m - self.b).ravel()
+
+    def solve(self, k: int, guess: np.ndarray, maxiter: int):
+        """SLSQP from ``guess``: (waypoints (k + 2, n, 3), message), or (None, message)."""
+        eps = self.eps
+        res = scipy.optimize.minimize(
+            self.objective,
+            guess.ravel(),
+            args=(k,),
+            jac=self.objective_grad,
+            method="SLSQP",
+            bounds=[(-1 + eps, 1 - eps)] * (k * self.start.size),
+            constraints=[{"type": "ineq", "fun": self.constraint, "args": (k,)}],
+            options={"maxiter": maxiter, "ftol": 1e-9},
+        )
+        x = np.clip(res.x, -1 + eps, 1 - eps)
+        if self.constraint(x, k).min() < -1e-9 * max(1.0, self.b):
+            return None, res.message
+        wp = self.mid + self.half * self.polyline(x, k)
+        wp[0], wp[-1] = self.start, self.goal  # exact ends
+        return wp, res.message
