@@ -29,3 +29,20 @@ def check_array(value, name: str, last: tuple[int, ...] | None = None) -> np.nda
         bad = arr[~np.isfinite(arr)].ravel()[0]
         raise InputError(name, float(bad), "every value must be finite")
     return arr
+
+
+def check_number(value, name: str) -> float:
+    """Return ``value`` as a finite float.
+
+    Raises
+    ------
+    InputError
+        If it is not a number, or is NaN or infinite.
+    """
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as err:
+        raise InputError(name, value, "expected a number") from err
+    if not np.isfinite(v):
+        raise InputError(name, value, "must be finite")
+    return v

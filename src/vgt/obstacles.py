@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from . import distance as _distance
-from ._checks import check_array
+from ._checks import check_array, check_number
 from ._values import ValueObject, hashable
 from .errors import InputError
 
@@ -42,23 +42,13 @@ def _vec3(value, name: str) -> np.ndarray:
     return arr
 
 
-def _positive(value, name: str, allow_zero: bool = False) -> float:
+def _positive(value, name: str) -> float:
     try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise InputError(name, value, "expected a number") from err
-    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        v = check_number(value, name)
+    except InputError as err:
+        raise InputError(name, value, "must be a finite number > 0") from err
+    if v <= 0:
         raise InputError(name, value, "must be a finite number > 0")
-    return v
-
-
-def _finite(value, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as err:
-        raise InputError(name, value, "expected a number") from err
-    if not np.isfinite(v):
-        raise InputError(name, value, "must be finite")
     return v
 
 
@@ -122,7 +112,7 @@ class Obstacle(ValueObject, abc.ABC):
         return None
 
     def _grown_radius(self, delta: float) -> float:
-        r = self.radius + _finite(delta, "delta")  # type: ignore[attr-defined]
+        r = self.radius + check_number(delta, "delta")  # type: ignore[attr-defined]
         if r <= 0:
             raise InputError(
                 "delta", delta, f"would make the {self.kind}'s radius {r:g} <= 0 (it vanishes)"
@@ -137,7 +127,7 @@ def _sphere_grid(center: np.ndarray, radius: float, n: int) -> np.ndarray:
 
 
 def _check_factor(factor) -> float:
-    f = _finite(factor, "factor")
+    f = check_number(factor, "factor")
     if f <= 0:
         raise InputError("factor", factor, "must be > 0")
     return f
@@ -287,7 +277,7 @@ class Box(Obstacle):
         ``>= -delta``; growing gives the smallest box that holds every point
         within ``delta`` (the exact set has rounded edges: this one is larger).
         """
-        half = self.half_extents + _finite(delta, "delta")
+        half = self.half_extents + check_number(delta, "delta")
         if np.any(half <= 0):
             raise InputError(
                 "delta", delta, f"would make the box's half extents {half.tolist()} <= 0"

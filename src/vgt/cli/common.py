@@ -18,6 +18,7 @@ __all__ = [
     "EXIT_OK",
     "Parser",
     "UsageError",
+    "add_numbers_command",
     "add_scene_options",
     "emit",
     "exit_code",
@@ -79,6 +80,14 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
         "--config", metavar="FILE", help="scene file (TOML); default: the paper's example"
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+def add_numbers_command(sub, name: str, help: str, option: str, metavar: str, run) -> None:
+    """Register command ``name`` taking ``option`` N1 N2 ... (finite numbers) and the scene."""
+    p = sub.add_parser(name, help=help)
+    p.add_argument(option, type=finite_float, nargs="+", required=True, metavar=metavar)
+    add_scene_options(p)
+    p.set_defaults(func=run)
 
 
 def load_scene_arg(args: argparse.Namespace):

@@ -4,25 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from .common import (
-    EXIT_OK,
-    add_scene_options,
-    emit,
-    finite_float,
-    fmt_rows,
-    load_scene_arg,
-    triples,
-)
+from .common import EXIT_OK, add_numbers_command, emit, fmt_rows, load_scene_arg, triples
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
     """Register ``fk`` on the sub-parsers ``sub``."""
-    p = sub.add_parser("fk", help="forward kinematics: actuator lengths -> nodes")
-    p.add_argument("--lengths", type=finite_float, nargs="+", required=True, metavar="L")
-    add_scene_options(p)
-    p.set_defaults(func=run)
+    add_numbers_command(
+        sub, "fk", "forward kinematics: actuator lengths -> nodes", "--lengths", "L", run
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,25 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from .common import (
-    EXIT_OK,
-    add_scene_options,
-    emit,
-    finite_float,
-    fmt_rows,
-    load_scene_arg,
-    triples,
-)
+from .common import EXIT_OK, add_numbers_command, emit, fmt_rows, load_scene_arg, triples
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
     """Register ``ik`` on the sub-parsers ``sub``."""
-    p = sub.add_parser("ik", help="inverse kinematics: nodes -> actuator lengths")
-    p.add_argument("--nodes", type=finite_float, nargs="+", required=True, metavar="X")
-    add_scene_options(p)
-    p.set_defaults(func=run)
+    add_numbers_command(
+        sub, "ik", "inverse kinematics: nodes -> actuator lengths", "--nodes", "X", run
+    )
 
 
 def run(args: argparse.Namespace) -> int:
