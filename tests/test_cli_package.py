@@ -142,3 +142,21 @@ def test_no_import_cycle_in_the_cli_package():
     assert {"fk", "ik", "plan", "reproduce", "move"} <= modules
     # and the old flat files are gone
     assert not list((SRC / "vgt").glob("cli*.py"))
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--target", "2433", "-85", "100", "--method", "paper"],
+        ["--target", "2300", "-150", "-150", "--method", "paper"],
+        ["--target", "2300", "-150", "-150", "--method", "paper", "--solver", "fast"],
+        ["--target", "9000", "0", "0"],
+        ["--target", "2433", "-85", "100"],
+    ],
+)
+def test_plan_statuses_are_documented_and_match_the_exit_code(capsys, argv):
+    code = main(["plan", *argv, "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] in STATUS_MESSAGES
+    assert code == (EXIT_OK if out["success"] else EXIT_GOAL_NOT_MET)
+    assert out["success"] == (out["status"] == "converged")
