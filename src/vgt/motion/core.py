@@ -429,15 +429,17 @@ def _plan_and_sample(
     )
     pos, vel, acc = motion.at(t)
     pos[0], pos[-1] = start, goal  # exact ends (Ruckig's are equal to rounding)
-    samples = {
-        "actuators": pos,
-        "velocities": vel,
-        "accelerations": acc,
-        "nodes": chain_fk(scene.module, pos).nodes,
-        "clearance": np.asarray(clearance(scene, pos), dtype=float),
-    }
+    nodes = chain_fk(scene.module, pos).nodes
+    clear = np.asarray(clearance(scene, pos), dtype=float)
     bar.update(1)
-    return replace(motion, **samples)
+    return replace(
+        motion,
+        actuators=pos,
+        velocities=vel,
+        accelerations=acc,
+        nodes=nodes,
+        clearance=clear,
+    )
 
 
 def move(
