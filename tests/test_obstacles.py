@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 import vgt
 from vgt.errors import InputError
 from vgt.obstacles import OBSTACLE_TYPES, obstacle_from_dict
-from vgt.scene import scene_from_dict, scene_to_dict
 
 from physical_oracle import point_sdf, random_rotation
 
@@ -35,32 +32,6 @@ def test_value_equality_and_hashing(ob):
     assert len({ob, twin}) == 1
     assert ob != ob.grown(1.0) and ob != "sphere"
     assert {ob: 1}[twin] == 1
-
-
-def test_scenes_compare_and_hash_by_value():
-    a, b = vgt.paper_example(), vgt.paper_example()
-    assert a == b and hash(a) == hash(b)
-    moved = replace(a, obstacles=(vgt.Sphere([400.0, 400.0, 401.0], 300.0),))
-    assert moved != a
-    start = replace(a.planner, start=a.start_actuators)
-    assert replace(a, planner=start) == replace(
-        b, planner=replace(b.planner, start=b.start_actuators)
-    )
-    assert replace(a, planner=start) != a
-
-
-def test_scene_with_more_modules_than_the_paper_builds():
-    # the default weight (0.01) is one number for every module, whatever their count
-    scene = vgt.Scene(vgt.paper_example().module, 5)
-    np.testing.assert_array_equal(scene.paper.weights, np.full(5, 0.01))
-    assert scene.start_actuators.shape == (5, 3)
-
-
-@pytest.mark.parametrize("path", ["examples/obstacles.toml", "examples/paper.toml"])
-def test_scene_dict_round_trip(path):
-    scene = vgt.load_scene(path)
-    again = scene_from_dict(scene_to_dict(scene))
-    assert again == scene and again.to_dict() == scene.to_dict()
 
 
 @pytest.mark.parametrize("ob", shapes(), ids=lambda o: o.kind)

@@ -1,10 +1,11 @@
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import vgt
-from vgt.scene import scene_from_dict
+from vgt.scene import scene_from_dict, scene_to_dict
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 
@@ -99,3 +100,29 @@ def test_bad_toml_file(tmp_path):
         vgt.load_scene(p)
     with pytest.raises(vgt.SceneError, match="cannot read"):
         vgt.load_scene(tmp_path / "missing.toml")
+
+
+def test_scenes_compare_and_hash_by_value():
+    a, b = vgt.paper_example(), vgt.paper_example()
+    assert a == b and hash(a) == hash(b)
+    moved = replace(a, obstacles=(vgt.Sphere([400.0, 400.0, 401.0], 300.0),))
+    assert moved != a
+    start = replace(a.planner, start=a.start_actuators)
+    assert replace(a, planner=start) == replace(
+        b, planner=replace(b.planner, start=b.start_actuators)
+    )
+    assert replace(a, planner=start) != a
+
+
+def test_scene_with_more_modules_than_the_paper_builds():
+    # the default weight (0.01) is one number for every module, whatever their count
+    scene = vgt.Scene(vgt.paper_example().module, 5)
+    np.testing.assert_array_equal(scene.paper.weights, np.full(5, 0.01))
+    assert scene.start_actuators.shape == (5, 3)
+
+
+@pytest.mark.parametrize("path", [EXAMPLES / "obstacles.toml", EXAMPLES / "paper.toml"])
+def test_scene_dict_round_trip(path):
+    scene = vgt.load_scene(path)
+    again = scene_from_dict(scene_to_dict(scene))
+    assert again == scene and again.to_dict() == scene.to_dict()
