@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import vgt
 from vgt.errors import InputError
@@ -125,3 +127,29 @@ def test_registry_and_bad_tables():
     box = obstacle_from_dict({"type": "box", "center": [0, 0, 0], "half_extents": [1, 2, 3]})
     np.testing.assert_array_equal(box.rotation, np.eye(3))
     assert box.to_dict()["rotation"] == np.eye(3).tolist()
+
+
+_coord = st.floats(-1e4, 1e4, allow_nan=False)
+_size = st.floats(1e-3, 1e3, allow_nan=False)
+_vec = st.lists(_coord, min_size=3, max_size=3)
+
+
+@st.composite
+def obstacles(draw):
+    kind = draw(st.sampled_from(["sphere", "capsule", "box"]))
+    if kind == "sphere":
+        return vgt.Sphere(draw(_vec), draw(_size))
+    if kind == "capsule":
+        return vgt.Capsule(draw(_vec), draw(_vec), draw(_size))
+    seed = draw(st.integers(0, 2**32 - 1))
+    half = draw(st.lists(_size, min_size=3, max_size=3))
+    return vgt.Box(draw(_vec), half, random_rotation(np.random.default_rng(seed)))
+
+
+@given(obstacles())
+@settings(max_examples=200, deadline=None)
+def test_dict_round_trip_is_equal_and_hashes_equal(ob):
+    twin = obstacle_from_dict(ob.to_dict())
+    assert twin == ob and hash(twin) == hash(ob)
+    lo, hi = ob.bounds()
+    assert np.all(lo < hi)
