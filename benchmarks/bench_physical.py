@@ -33,7 +33,7 @@ import vgt
 from vgt.chain import chain_ik
 from vgt.distance import distances
 from vgt.errors import UnreachableError
-from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.truss import truss_members
 
 TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]

@@ -22,11 +22,11 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning import PaperProblem, solve_paper_sqp
-from vgt.planning.batch import plan_paper_batch
-from vgt.planning.fast import solve_paper_fast
-from vgt.reference_problems import OBSTACLE_CASES, paper_x0, scaling_problem
+from vgt.planning import plan_paper_batch
+from vgt.planning.paper.fast import solve_paper_fast
+from vgt.planning.paper.data import OBSTACLE_CASES, paper_x0, scaling_problem
 
 try:
     import casadi as ca

@@ -2,7 +2,7 @@ import json
 
 import numpy as np
 
-from vgt import paper_data as pd
+from vgt.planning.paper import data as pd
 from vgt.cli import main
 
 

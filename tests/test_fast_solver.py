@@ -1,4 +1,4 @@
-"""Tests of the structured solver (planning.fast, planning.fast_ipm) and batch planning.
+"""Tests of the structured solver (planning.paper.fast, planning.paper.ipm) and batch planning.
 
 References: Algorithm 1 (solve_paper_sqp), PaperProblem's own KKT residual,
 and, independently, scipy SLSQP from several starts.
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from vgt import paper_data as pd
+from vgt.planning.paper import data as pd
 from vgt.errors import InputError
 from vgt.planning import PaperProblem, solve_paper_sqp
-from vgt.planning.batch import plan_paper_batch
-from vgt.planning.fast import closed_form_point, kkt_parts, solve_paper_fast
-from vgt.reference_problems import OBSTACLE_CASES, scaling_problem
+from vgt.planning import plan_paper_batch
+from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
+from vgt.planning.paper.data import OBSTACLE_CASES, scaling_problem
 
 PAPER_TARGETS = [tuple(t) for t in pd.PAPER_TARGETS]
 NODE_ATOL = 1e-6 * 850.0  # 1e-6 of the rod scale, in mm
@@ -233,7 +233,7 @@ def test_single_contact_closed_form_equals_the_interior_point_optimum(seed):
 
 
 def test_plain_python_certificate_equals_the_vectorised_one():
-    from vgt.planning.fast import _certificate, _certificate_small
+    from vgt.planning.paper.fast import _certificate, _certificate_small
 
     rng = np.random.default_rng(11)
     for _ in range(20):

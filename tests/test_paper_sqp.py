@@ -13,7 +13,7 @@ from scipy.optimize import minimize
 
 from vgt.errors import InputError
 from vgt.planning import PaperProblem, PlanResult, solve_paper_sqp
-from vgt.planning.sqp import _merit, _merit_derivative
+from vgt.planning.paper.sqp import _merit, _merit_derivative
 
 # Table 2: target S_t -> the paper's printed O_3 (mm).
 TABLE2 = [

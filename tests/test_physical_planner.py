@@ -13,9 +13,9 @@ from vgt import module as mod
 from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
-from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
-from vgt.planning.physical import plan_default
-from vgt.planning.physical_problem import BOUND_ACTIVE_TOL, PhysicalProblem
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
+from vgt.planning import plan_default
+from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
@@ -420,7 +420,7 @@ def test_screening_keeps_every_pair_within_the_distance(rng):
 
 
 def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
-    from vgt.planning.physical import target_blocked
+    from vgt.planning.physical.planner import target_blocked
 
     # sphere of radius 300: its centre is 300 deep, more than the end plate's circumradius 274
     res = vgt.plan(scene, (400.0, 400.0, 400.0))

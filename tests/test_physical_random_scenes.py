@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from vgt.planning.physical import plan_default
+from vgt.planning import plan_default
 from vgt.planning.result import STATUS_MESSAGES
 
 from physical_oracle import independent_check, random_case

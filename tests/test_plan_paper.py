@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt import paper_data as pd
+from vgt.planning.paper import data as pd
 from vgt.planning.api import paper_problem
 from vgt.reproduce import reproduce_paper
 

@@ -44,7 +44,7 @@ def plan_targets_file(scene, args) -> int:
     bar = progress_bar(len(targets), desc="planning", unit="target")
     if args.method == "paper":
         from .planning.api import paper_problem
-        from .planning.batch import plan_paper_batch
+        from .planning import plan_paper_batch
 
         paper_problem(scene, targets[0])  # checks the scene suits the paper's model
         res = plan_paper_batch(
@@ -66,7 +66,7 @@ def plan_targets_file(scene, args) -> int:
         ]
         tips = res.tip
     else:
-        from .planning.many import plan_many
+        from .planning import plan_many
 
         results = plan_many(
             scene,

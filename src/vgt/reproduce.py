@@ -11,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper_data as pd
+from .planning import PlanResult, solve_paper_sqp
 from .planning.api import attach_actuators, paper_problem
-from .planning.result import PlanResult
-from .planning.sqp import solve_paper_sqp
+from .planning.paper import data as pd
 from .scene import Scene, paper_example
 
 __all__ = ["PaperReproduction", "format_report", "reproduce_paper"]

@@ -1,29 +1,87 @@
 """Planning of a final configuration: problems (built, inspectable) and their solvers.
 
-- :class:`PaperProblem` -- the paper's problem (17) in node-position space;
-- :func:`solve_paper_sqp` -- the paper's SQP method (Algorithm 1) for it;
-- :func:`solve_paper_fast` -- the structured solver for the same problem;
-- :func:`plan_paper_batch` -- many targets of problem (17) in one call;
-- :func:`plan_default` -- the physically valid planner (real stroke, whole truss clear);
-- :class:`PlanResult` -- what every planner returns.
+Laid out by method:
+
+- :mod:`vgt.planning.paper` -- the paper's method: problem (17)
+  (:class:`PaperProblem`), its Algorithm 1 (:func:`solve_paper_sqp`), the
+  structured solver (:func:`solve_paper_fast`), many targets at once
+  (:func:`plan_paper_batch`), and the paper's data;
+- :mod:`vgt.planning.physical` -- the physically valid planner
+  (:func:`plan_physical`, :class:`PhysicalPlanner`: real stroke, whole truss
+  clear);
+- shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the ``plan()``
+  dispatch (:mod:`vgt.planning.api`) and :func:`plan_many`.
+
+The names are loaded on first use (PEP 562), so ``import vgt.planning`` loads
+no solver stack (scipy, qpsolvers) until one is needed.
 """
 
-from .batch import BatchResult, plan_paper_batch
-from .fast import solve_paper_fast
-from .paper_problem import PaperProblem
-from .physical import PhysicalPlanResult, plan_default
-from .result import FEASIBILITY_TOL, STATUS_MESSAGES, PlanResult
-from .sqp import solve_paper_sqp
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+#: Public name -> the module (relative to this package) that defines it.
+_EXPORTS: dict[str, str] = {
+    "FEASIBILITY_TOL": ".result",
+    "STATUS_MESSAGES": ".result",
+    "TERMINATIONS": ".result",
+    "VERDICTS": ".result",
+    "PlanResult": ".result",
+    "plan": ".api",
+    "plan_many": ".many",
+    "BatchResult": ".paper.batch",
+    "plan_paper_batch": ".paper.batch",
+    "solve_paper_fast": ".paper.fast",
+    "PaperProblem": ".paper.problem",
+    "solve_paper_sqp": ".paper.sqp",
+    "PhysicalPlanResult": ".physical.result",
+    "PhysicalPlanner": ".physical.planner",
+    "plan_physical": ".physical.planner",
+    "plan_default": ".physical.planner",
+}
 
 __all__ = [
     "FEASIBILITY_TOL",
     "STATUS_MESSAGES",
+    "TERMINATIONS",
+    "VERDICTS",
     "BatchResult",
     "PaperProblem",
     "PhysicalPlanResult",
+    "PhysicalPlanner",
     "PlanResult",
+    "plan",
     "plan_default",
+    "plan_many",
     "plan_paper_batch",
+    "plan_physical",
     "solve_paper_fast",
     "solve_paper_sqp",
 ]
+
+if TYPE_CHECKING:
+    from .api import plan
+    from .many import plan_many
+    from .paper.batch import BatchResult, plan_paper_batch
+    from .paper.fast import solve_paper_fast
+    from .paper.problem import PaperProblem
+    from .paper.sqp import solve_paper_sqp
+    from .physical.planner import PhysicalPlanner, plan_default, plan_physical
+    from .physical.result import PhysicalPlanResult
+    from .result import FEASIBILITY_TOL, STATUS_MESSAGES, TERMINATIONS, VERDICTS, PlanResult
+
+
+def __getattr__(name: str) -> Any:
+    """Import the module defining ``name`` on first access (PEP 562)."""
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

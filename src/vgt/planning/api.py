@@ -21,7 +21,7 @@ from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..obstacles import Sphere
 from ..scene import Scene
-from .paper_problem import PaperProblem
+from .paper.problem import PaperProblem
 from .result import FEASIBILITY_TOL, PlanResult
 
 __all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
@@ -73,8 +73,10 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     Downgrades a converged result to ``"unreachable"`` (a module cannot reach
     its planned node) or ``"stroke_violation"`` (an actuator outside
     ``[actuator_min, actuator_max]``), with a message naming the module and
-    actuator; records ``stroke_margin`` (smallest distance to a stroke end,
-    negative outside) in ``result.diagnostics``.
+    actuator; sets ``result.verdict`` (``"ok"``, ``"unreachable"`` or
+    ``"stroke_violation"``) whatever the status; records ``stroke_margin``
+    (smallest distance to a stroke end, negative outside) in
+    ``result.diagnostics``.
     """
     geom = scene.module
     if result.status == "converged" and not result.max_violation <= FEASIBILITY_TOL:
@@ -86,6 +88,7 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     try:
         act = chain_ik(geom, result.nodes)
     except UnreachableError as err:
+        result.verdict = "unreachable"
         if result.status == "converged":
             result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
         return result
@@ -93,6 +96,7 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     margin = stroke_margin(geom, act)
     result.diagnostics["stroke_margin"] = float(margin.min())
     worst = np.unravel_index(int(np.argmin(margin)), margin.shape)
+    result.verdict = "stroke_violation" if margin[worst] < -STROKE_TOL else "ok"
     if margin[worst] < -STROKE_TOL and result.status == "converged":
         i, k = int(worst[0]), int(worst[1])
         result.set_status(
@@ -156,14 +160,14 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
     target = check_target(target)
     if method == "default":
-        from .physical import plan_default
+        from .physical.planner import plan_physical
 
-        return plan_default(scene, target, **options)
+        return plan_physical(scene, target, **options)
     solver = options.pop("solver", "sqp")
     build = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
     problem = paper_problem(scene, target, **build)
     if solver == "sqp":
-        from .sqp import solve_paper_sqp
+        from .paper.sqp import solve_paper_sqp
 
         # The paper's eps2 = 1e-5 bounds the *sum* of violations, looser than the
         # success test (largest violation <= FEASIBILITY_TOL); tighten it so that a
@@ -171,7 +175,7 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         options.setdefault("eps2", 0.1 * FEASIBILITY_TOL)
         result = solve_paper_sqp(problem, **options)
     elif solver == "fast":
-        from .fast import solve_paper_fast
+        from .paper.fast import solve_paper_fast
 
         result = solve_paper_fast(problem, **options)
     else:

@@ -9,6 +9,15 @@ and downgrade ``status`` (to ``"stroke_violation"`` or ``"unreachable"``).
 
 ``success`` is derived, never stored: it is true only when
 ``status == "converged"`` and ``max_violation <= FEASIBILITY_TOL``.
+
+``status`` is the public one-word summary. Two fields keep its parts apart,
+so that no caller has to take the status string apart:
+
+- ``termination`` -- how the solver stopped, one of :data:`TERMINATIONS`
+  (what the solver says, before any check of the answer);
+- ``verdict`` -- what the physical check of the answer says, one of
+  :data:`VERDICTS`, or None when no physical check ran (e.g. a bare
+  :func:`~vgt.planning.solve_paper_sqp`).
 """
 
 from __future__ import annotations
@@ -20,7 +29,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FEASIBILITY_TOL", "STATUS_MESSAGES", "PlanResult"]
+__all__ = ["FEASIBILITY_TOL", "STATUS_MESSAGES", "TERMINATIONS", "VERDICTS", "PlanResult"]
 
 #: Largest constraint violation (in the problem's constraint units) of a successful plan.
 FEASIBILITY_TOL = 1e-6
@@ -34,6 +43,25 @@ STATUS_MESSAGES: dict[str, str] = {
     "infeasible": "The solver ended at a point that violates the constraints.",
     "stroke_violation": "The plan needs actuator lengths outside their stroke.",
     "unreachable": "A module cannot reach the planned node position.",
+}
+
+
+#: How a solver can stop (``PlanResult.termination``), with its meaning.
+TERMINATIONS: dict[str, str] = {
+    "converged": "The solver's stopping test was met.",
+    "iteration_limit": "The iteration limit was reached.",
+    "qp_failure": "A QP subproblem had no solution.",
+    "line_search_failure": "The line search found no step that decreases the merit function.",
+    "solver_failure": "The solver stopped short of its stopping test (its message says why).",
+    "not_solved": "No solve ran: the answer was proved (e.g. a target beyond the maximum reach).",
+}
+
+#: What the physical check of a plan can say (``PlanResult.verdict``), with its meaning.
+VERDICTS: dict[str, str] = {
+    "ok": "Every physical constraint holds.",
+    "stroke_violation": "An actuator length is outside its stroke.",
+    "unreachable": "The tip cannot be put on the target (or a module cannot reach its node).",
+    "infeasible": "A clearance, stroke or normal constraint is violated.",
 }
 
 
@@ -88,6 +116,13 @@ class PlanResult:
     actuators : ndarray, shape (n, 3) or None
         Actuator lengths of each module, filled by code that runs inverse
         kinematics on the plan.
+    termination : str or None
+        How the solver stopped, a key of :data:`TERMINATIONS`. Default: the
+        initial ``status`` when it is one of them, else ``"solver_failure"``.
+        Later status changes (:meth:`set_status`) do not touch it.
+    verdict : str or None
+        The physical check's verdict, a key of :data:`VERDICTS`, or None when
+        no physical check ran.
     """
 
     status: str
@@ -106,9 +141,19 @@ class PlanResult:
     diagnostics: dict[str, Any] = field(default_factory=dict)
     history: dict[str, list[Any]] = field(default_factory=dict)
     actuators: np.ndarray | None = None
+    termination: str | None = None
+    verdict: str | None = None
 
     def __post_init__(self) -> None:
         self.set_status(self.status, self.message or None)
+        if self.termination is None:
+            self.termination = self.status if self.status in TERMINATIONS else "solver_failure"
+        if self.termination not in TERMINATIONS:
+            raise InputError(
+                "termination", self.termination, f"expected one of {sorted(TERMINATIONS)}"
+            )
+        if self.verdict is not None and self.verdict not in VERDICTS:
+            raise InputError("verdict", self.verdict, f"expected one of {sorted(VERDICTS)}")
         self.X = np.asarray(self.X, dtype=float)
         self.target = np.asarray(self.target, dtype=float)
         if self.nodes is None:
@@ -145,7 +190,8 @@ class PlanResult:
 
         Keys: ``status, success, message, target, tip, nodes, actuators,
         objective, iterations, max_violation, solve_time_s, kkt_residual,
-        method, multipliers, diagnostics``. Non-finite floats stay as floats
+        method, multipliers, diagnostics``, and ``termination`` and ``verdict``
+        (None when no physical check ran). Non-finite floats stay as floats
         (``json.dumps`` writes them as ``NaN``/``Infinity``).
         """
         return _jsonable(
@@ -165,6 +211,8 @@ class PlanResult:
                 "method": self.method,
                 "multipliers": self.multipliers,
                 "diagnostics": self.diagnostics,
+                "termination": self.termination,
+                "verdict": self.verdict,
             }
         )
 

@@ -25,7 +25,7 @@ KKT certificate.
    candidate is certified by the full test below; the best certified one wins.
 3. **Local solve** otherwise: a primal-dual interior-point method whose
    Newton matrix is banded with half-bandwidth 8 (module
-   :mod:`vgt.planning.fast_ipm`), so an iteration costs O(n), from several
+   :mod:`vgt.planning.paper.ipm`), so an iteration costs O(n), from several
    starts: the closed-form chain bent around every violated sphere on four
    sides, plus the caller's warm start. The best certified KKT point wins.
 
@@ -49,11 +49,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, PlanningError
-from ..module import cross3
-from .fast_ipm import BandedPaperModel, interior_point
-from .paper_problem import PaperProblem
-from .result import FEASIBILITY_TOL, PlanResult
+from ...errors import InputError, PlanningError
+from ...module import cross3
+from ..result import FEASIBILITY_TOL, PlanResult
+from .ipm import BandedPaperModel, interior_point
+from .problem import PaperProblem
 
 __all__ = ["kkt_parts", "solve_paper_fast"]
 

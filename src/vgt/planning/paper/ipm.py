@@ -1,6 +1,6 @@
 r"""A primal-dual interior-point method for problem (17) with an O(n) Newton solve.
 
-Used by :func:`vgt.planning.fast.solve_paper_fast` for the cases the closed
+Used by :func:`vgt.planning.paper.fast.solve_paper_fast` for the cases the closed
 form does not settle (an active obstacle). Everything here works in *scaled*
 units: lengths divided by ``L0 = rod_max`` so that ``f``, ``g`` and the
 multipliers are of order one (the multipliers of problem (17) are

@@ -67,9 +67,9 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
-from ..errors import InputError
-from .paper_problem import PaperProblem
-from .result import FEASIBILITY_TOL, PlanResult
+from ...errors import InputError
+from ..result import FEASIBILITY_TOL, PlanResult
+from .problem import PaperProblem
 
 __all__ = ["solve_paper_sqp"]
 

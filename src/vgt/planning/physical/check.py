@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..chain import chain_fk
-from ..distance import distances
-from ..errors import AssemblyError
-from ..module import stroke_margin
-from ..scene import Scene
-from ..truss import truss_members
+from ...chain import chain_fk
+from ...distance import distances
+from ...errors import AssemblyError
+from ...module import stroke_margin
+from ...scene import Scene
+from ...truss import truss_members
 
 __all__ = ["CHECK_TOL", "PhysicalCheck", "check_configuration"]
 

@@ -2,7 +2,7 @@ r"""Plan many targets of the paper's problem (17) in one call.
 
 :func:`plan_paper_batch` solves problem (17) for ``k`` targets that share
 everything else (``n``, rod bounds, weights, spheres). The closed-form path
-of :func:`~vgt.planning.fast.solve_paper_fast` is evaluated for all targets
+of :func:`~vgt.planning.paper.fast.solve_paper_fast` is evaluated for all targets
 at once in numpy -- nodes, explicit multipliers and the full KKT
 certificate, shape ``(k, ...)`` -- and only the targets it does not certify
 (an obstacle in the way, ``|S_t| < n rod_min``) go through the per-target
@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_array
-from ..errors import InputError
+from ..._checks import check_array
+from ...errors import InputError
+from ..result import FEASIBILITY_TOL
 from .fast import fold_basis, solve_paper_fast
-from .paper_problem import PaperProblem
-from .result import FEASIBILITY_TOL
+from .problem import PaperProblem
 
 __all__ = ["BatchResult", "plan_paper_batch"]
 

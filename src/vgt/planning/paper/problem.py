@@ -46,21 +46,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import nnls
 
-from .._checks import check_array
-from ..errors import InputError, PlanningError
+from ..._checks import check_array
+from ...errors import InputError, PlanningError
+from .data import PAPER_PARAMETERS, PAPER_WEIGHT
 
 __all__ = ["PaperProblem"]
-
-#: Table 1 of the paper (lengths in mm), used by :meth:`PaperProblem.paper_example`.
-PAPER_PARAMETERS: dict[str, Any] = {
-    "n_modules": 3,
-    "rod_min": 740.0,
-    "rod_max": 850.0,
-    "weights": 0.01,
-    "spheres": [((400.0, 400.0, 400.0), 300.0)],
-    "x0": (800.0, 0.0, 0.0, 1600.0, 0.0, 0.0, 2400.0, 0.0, 0.0),
-    "lambda0": 0.003,
-}
 
 
 def _positive_float(value: Any, name: str, allow_zero: bool = False) -> float:
@@ -133,7 +123,7 @@ class PaperProblem:
         n_modules: int,
         rod_min: float,
         rod_max: float,
-        weights: Any = 0.01,
+        weights: Any = PAPER_WEIGHT,
         spheres: Iterable[Any] = (),
         x0: Any = None,
         lambda0: Any = 0.0,

@@ -55,11 +55,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..chain import chain_fk
-from ..distance import distances
-from ..jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
-from ..scene import Scene
-from ..truss import _member_table
+from ...chain import chain_fk
+from ...distance import distances
+from ...jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
+from ...scene import Scene
+from ...truss import _member_table
 
 __all__ = ["BOUND_ACTIVE_TOL", "PAPER_TIE_BREAK", "Evaluation", "KKTResidual", "PhysicalProblem"]
 
@@ -206,6 +206,18 @@ class PhysicalProblem:
         self._angles = None
 
     # ------------------------------------------------------------------ scaling
+
+    def set_obstacles(self, obstacles) -> None:
+        """Replace the obstacles the problem sees (e.g. scaled copies in a homotopy).
+
+        Drops the cached evaluation, which was computed for the old ones.
+
+        Parameters
+        ----------
+        obstacles : sequence of obstacles
+        """
+        self.obstacles = tuple(obstacles)
+        self._cache = None
 
     def to_y(self, x: np.ndarray) -> np.ndarray:
         """Scaled variables ``(x - l_min) / w``, shape (3n,)."""

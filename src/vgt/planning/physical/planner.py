@@ -1,0 +1,828 @@
+"""The default planner: physically valid final configurations (``vgt.plan(..., "default")``).
+
+The problem (:class:`~vgt.planning.physical.problem.PhysicalProblem`) is posed
+in actuator space, so every iterate is an assembled truss and the stroke is a
+pair of simple bounds; the tip equality, the clearance of every member to
+every obstacle and the optional hard end-plate normal goal are constraints,
+solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
+
+Strategy (each step only if the previous ones found no verified plan):
+
+- First, :func:`target_blocked`: a target deeper inside an obstacle than the
+  end plate's circumradius (less clearance and member radius) is proved
+  unreachable; then only ``reach`` solves look for the closest tip.
+
+0. Rod warm start (every obstacle a sphere, option ``warm_start``): the
+   paper's rod problem (17) for the scene's stroke, spheres grown by the
+   clearance and member radius, solved by the structured solver
+   (:func:`~vgt.planning.paper.fast.solve_paper_fast`, about 1 ms) and mapped by the
+   explicit chain ik into the stroke. If its tip is on the target, ``exact``
+   from it (at most :data:`HOMOTOPY_MAX_ITER` iterations); else ``reach`` then
+   ``exact`` from it. Measured on the paper's ten targets it halves the
+   median time per plan.
+1. ``reach`` then ``exact`` from the start configuration: first minimise
+   ``|tip - S_t|^2`` subject to everything but the tip, which is feasible
+   from anywhere in the stroke; if that reaches the target, minimise the
+   secondary objective subject to ``tip = S_t`` and the rest from there.
+2. A homotopy on the obstacles' size from the start: a ``reach`` solve with
+   no obstacles (a target out of reach even without them ends it at once),
+   then ``exact`` solves with the obstacles grown in steps.
+3. ``reach`` then ``exact`` from the other starts (mid-stroke, seeded random
+   configurations in the stroke), until three feasible reach solves that are
+   not pressed against an obstacle agree the target is out of reach.
+4. A homotopy on the target: ``reach`` solves for goals moved in steps from
+   the start tip to ``S_t``, each from the previous answer (a goal out of reach
+   ends it), then ``exact`` on ``S_t``.
+
+After each solve a few Gauss-Newton steps on the tip (minimum-norm in the
+scaled actuators, within the stroke) push its error to rounding level, and the
+configuration is re-checked from scratch
+(:func:`~vgt.planning.physical.check.check_configuration`). Only a configuration
+that passes every check to 1e-6 is reported ``"converged"``. Otherwise: if no
+start got the tip within ``reach_tol`` of the target the closest reachable
+point is returned with status ``"unreachable"``; else the attempt with the
+smallest violation is returned with ``"infeasible"``, ``"stroke_violation"``
+or ``"iteration_limit"``, the message naming the failed constraint and by how
+much.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ... import module as mod
+from ..._checks import check_array
+from ...chain import chain_ik
+from ...errors import AssemblyError, InputError, VGTError
+from ...obstacles import Box, Capsule, Sphere
+from ...scene import Scene
+from ..paper.fast import solve_paper_fast
+from ..paper.problem import PaperProblem
+from ..result import VERDICTS
+from .check import PhysicalCheck, check_configuration
+from .problem import KKTResidual, PhysicalProblem
+from .result import PhysicalPlanResult
+
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "PhysicalPlanResult",
+    "PhysicalPlanner",
+    "plan_default",
+    "plan_physical",
+]
+
+#: SLSQP iterations allowed to each intermediate step of a homotopy (small steps
+#: converge in a few tens; a step that does not is abandoned early).
+HOMOTOPY_MAX_ITER = 60
+
+#: A failed exact attempt whose worst violation is below this (times the batten
+#: length) is reported with its own status rather than as "unreachable".
+NEAR_MISS = 1e-3
+
+#: Rod weight of the warm start's problem (17): small, so that its tip lands on
+#: the target when the rod model can reach it.
+WARM_WEIGHT = 1e-4
+
+#: A warm start whose tip is within this (times the batten) of the target is
+#: solved ``exact`` directly; otherwise a reach solve starts from it.
+WARM_TIP_GAP = 1e-3
+
+#: Re-solves allowed when a screened-out member x obstacle pair ends violated,
+#: before the solve is repeated with every pair.
+SCREEN_ROUNDS = 3
+
+#: Options of :func:`plan_default` and their defaults.
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "max_iter": 200,
+    "n_starts": 6,
+    "seed": 0,
+    "homotopy_steps": 5,
+    "margin": None,
+    "ftol": 1e-10,
+    "reach_tol": None,
+    "start": None,
+    "time_limit": 30.0,
+    "screen": float("inf"),
+    "warm_start": True,
+}
+
+
+@dataclass
+class _Attempt:
+    """One solve: where it ended and what the check says."""
+
+    strategy: str
+    x: np.ndarray
+    check: PhysicalCheck | None
+    solver_status: int
+    solver_message: str
+    iterations: int
+    objective: float
+    phase: str = "exact"
+    multipliers: np.ndarray | None = None
+    kkt: KKTResidual | None = None
+    screen_rounds: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.check is not None and not self.check.violations
+
+    @property
+    def violation(self) -> float:
+        if self.check is None:
+            return np.inf
+        return max((v for _, v in self.check.violations), default=0.0)
+
+
+def _check_options(options: dict[str, Any]) -> dict[str, Any]:
+    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
+    if unknown:
+        raise InputError(
+            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(DEFAULT_OPTIONS)})"
+        )
+    opts = {**DEFAULT_OPTIONS, **options}
+    for key in ("max_iter", "n_starts", "homotopy_steps"):
+        v = opts[key]
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
+            raise InputError(key, v, "expected an integer >= 0")
+    if opts["max_iter"] < 1:
+        raise InputError("max_iter", opts["max_iter"], "must be >= 1")
+    if not isinstance(opts["warm_start"], bool):
+        raise InputError("warm_start", opts["warm_start"], "expected True or False")
+    screen = opts["screen"]
+    if isinstance(screen, bool) or not isinstance(screen, int | float) or not screen >= 0:
+        raise InputError("screen", screen, "expected a number >= 0 (inf: no screening)")
+    return opts
+
+
+def _slsqp_once(problem: PhysicalProblem, x0, phase: str, opts):
+    """One scipy SLSQP run on the rows the problem currently sees."""
+    cons = []
+    if problem.n_inequalities:
+        cons.append({"type": "ineq", "fun": problem.inequality, "jac": problem.inequality_jac})
+    if phase == "exact":
+        cons.append(
+            {"type": "eq", "fun": problem.tip_constraint, "jac": problem.tip_constraint_jac}
+        )
+    return minimize(
+        problem.solver_objective(phase),
+        np.clip(problem.to_y(x0), 0.0, 1.0),
+        jac=True,
+        method="SLSQP",
+        bounds=[(0.0, 1.0)] * (3 * problem.n),
+        constraints=cons,
+        options={"maxiter": opts["max_iter"], "ftol": opts["ftol"]},
+    )
+
+
+def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
+    """SLSQP from ``x0`` with an active-set screen of the clearance rows.
+
+    ``phase`` is ``"exact"`` or ``"reach"``. Only the member x obstacle pairs
+    closer to contact at ``x0`` than ``screen * L + |tip(x0) - S_t|`` (a bound
+    on how far the solve moves the truss, plus a margin) are given to SLSQP;
+    at the end every pair is re-evaluated and, if a screened-out pair is
+    violated, it joins the set (with every pair now within the screen
+    distance) and the solve resumes from there, at most
+    :data:`SCREEN_ROUNDS` times before the screen is dropped.
+
+    Returns
+    -------
+    x : array, shape (3n,)
+        End point (tip-polished for ``"exact"``).
+    res : OptimizeResult
+        scipy's result of the last run (``nit`` summed over the runs);
+        ``multipliers`` scattered to one per pair (:meth:`PhysicalProblem.full_multipliers`).
+    kkt : KKTResidual or None
+        Of the end point for the whole problem (every pair).
+    """
+    saved = problem.target
+    if target is not None:
+        problem.target = np.asarray(target, dtype=float)
+    try:
+        x = np.asarray(x0, dtype=float).ravel()
+        distance = np.inf
+        if np.isfinite(opts["screen"]) and problem.obstacles:
+            move = float(np.linalg.norm(problem.evaluate(x).tip - problem.target))
+            distance = opts["screen"] * problem.length + move
+            problem.screen(x, distance)
+        nit, rounds = 0, 0
+        while True:
+            res = _slsqp_once(problem, x, phase, opts)
+            nit += int(res.nit)
+            x = problem.to_x(res.x)
+            if problem.pairs is None:
+                break
+            viol, short = problem.screened_out_violation(x)
+            if viol == 0.0:
+                break
+            rounds += 1
+            if rounds >= SCREEN_ROUNDS:
+                problem.screen(x, np.inf)
+            else:
+                keep = problem.pairs | short
+                problem.screen(x, distance)
+                problem.pairs |= keep
+        if phase == "exact":
+            x = _polish_tip(problem, x)
+        res.nit = nit
+        res.screen_rounds = rounds
+        mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
+        n_eq = 3 if phase == "exact" else 0
+        kkt = None
+        if mult.size == n_eq + problem.n_inequalities:
+            kkt = problem.kkt(x, mult[:n_eq], mult[n_eq:], phase)
+            res.multipliers = np.concatenate([mult[:n_eq], problem.full_multipliers(mult[n_eq:])])
+        return x, res, kkt
+    finally:
+        problem.target = saved
+        if problem.pairs is not None:
+            problem.screen(x0, np.inf)
+
+
+def _polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
+    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke."""
+    tol = 1e-11 * problem.length
+    for _ in range(iters):
+        ev = problem.evaluate(x)
+        r = problem.target - ev.tip
+        if float(np.linalg.norm(r)) <= tol:
+            break
+        free = ~(
+            ((x <= problem.lower) & (ev.tip_jacobian.T @ r < 0))
+            | ((x >= problem.upper) & (ev.tip_jacobian.T @ r > 0))
+        )
+        jac = ev.tip_jacobian[:, free] * problem.width
+        dy = np.linalg.lstsq(jac, r, rcond=None)[0]
+        step = np.zeros_like(x)
+        step[free] = problem.width * dy
+        if float(np.abs(step).max()) > 0.05 * problem.width:  # far from the target: not a polish
+            break
+        x = np.clip(x + step, problem.lower, problem.upper)
+    return x
+
+
+def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
+    """Actuators of the rod model's optimum, or None (a non-sphere obstacle, no ik).
+
+    The paper's problem (17) for the scene's stroke (rod limits of the
+    straight module at the stroke's ends), spheres grown by the required
+    clearance plus the member radius, and a tiny rod weight
+    :data:`WARM_WEIGHT` so its tip lands on the target when it can, is solved
+    by :func:`~vgt.planning.paper.fast.solve_paper_fast`; its nodes go through the
+    explicit chain ik and are clipped into the stroke. Only the nodes are
+    kept clear there, so the result is a start, not a plan.
+    """
+    if not all(isinstance(ob, Sphere) for ob in scene.obstacles):
+        return None
+    g = scene.module
+    grow = scene.planner.clearance + scene.planner.member_radius
+    rod_lo = float(mod.forward(g, np.full(3, g.actuator_max)).top[0])
+    rod_hi = float(mod.forward(g, np.full(3, g.actuator_min)).top[0])
+    try:
+        rods = PaperProblem(
+            target,
+            scene.n_modules,
+            rod_lo,
+            rod_hi,
+            weights=WARM_WEIGHT,
+            spheres=[(ob.center, ob.radius + grow) for ob in scene.obstacles],
+        )
+        res = solve_paper_fast(rods)
+        act = chain_ik(g, res.nodes)
+    except (VGTError, np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(act)):
+        return None
+    return np.clip(act, g.actuator_min, g.actuator_max).ravel()
+
+
+def _scaled_obstacle(ob, s: float):
+    """The obstacle shrunk about its centre by the factor ``s`` in (0, 1]."""
+    if isinstance(ob, Sphere):
+        return Sphere(ob.center, s * ob.radius)
+    if isinstance(ob, Capsule):
+        c, h = 0.5 * (ob.a + ob.b), 0.5 * (ob.b - ob.a)
+        return Capsule(c - s * h, c + s * h, s * ob.radius)
+    return Box(ob.center, s * ob.half_extents, ob.rotation)
+
+
+@contextlib.contextmanager
+def _single_blas_thread():
+    """Limit BLAS to one thread (if threadpoolctl is installed).
+
+    The solve is a long chain of tiny dense operations; a multithreaded BLAS
+    only adds synchronisation to each (10x slower on a busy 2-core machine).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional
+        yield
+        return
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+def _agree_unreachable(reaches: list[_Attempt], reach_tol: float, count: int = 3) -> bool:
+    """True when ``count`` feasible reach solves ended equally far (> ``reach_tol``) away.
+
+    Only solves whose end has every member clear of the obstacles by more than
+    ``reach_tol`` count: an answer pressed against an obstacle may be a local
+    optimum that a way around it beats.
+    """
+    dist = sorted(
+        r.check.tip_error
+        for r in reaches
+        if r.check is not None
+        and not r.check.violations
+        and not (r.check.min_clearance <= r.check.required_clearance + reach_tol)
+    )
+    if len(dist) < count or dist[0] <= reach_tol:
+        return False
+    return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
+
+
+def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
+    """Why no configuration can have its tip at ``target``, or None if none is proved.
+
+    The tip is the centre of the end plate, whose battens lie within the
+    circumradius ``l0 / sqrt(3)`` of it. Signed distances are 1-Lipschitz, so if
+    an obstacle's signed distance at the target is below
+    ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
+    batten is closer than the required clearance: the goal is infeasible.
+    """
+    from ...distance import point_distance
+
+    reach = scene.module.batten / np.sqrt(3.0)
+    need = scene.planner.clearance + scene.planner.member_radius
+    for k, ob in enumerate(scene.obstacles):
+        depth = float(point_distance(ob, target)[0])
+        if depth < need - reach:
+            return (
+                f"it lies {-depth:.6g} inside obstacle {k} ({ob.kind}), deeper than the end "
+                f"plate's circumradius {reach:.6g} less the clearance and member radius "
+                f"{need:g}, so an end-plate batten would be inside it (proved, not searched)."
+            )
+    return None
+
+
+def max_reach(scene: Scene) -> float:
+    """A proved upper bound on ``|tip - base centre|`` over every configuration (length unit).
+
+    Per module, top vertex ``T_a`` is joined to bottom vertex ``V_a`` through
+    a top longeron, an offset link and a bottom longeron (``T_a - G'_j - G_j -
+    V_a``, side ``j`` ending at ``a``), so ``|T_a - V_a| <= 2 longeron +
+    joint_offset`` whatever the actuators; the top centre moves from the
+    bottom centre by the mean of ``T_a - V_a``, at most that much. Summed
+    over the ``n`` modules (triangle inequality), it bounds the tip for any
+    actuator lengths, inside or outside the stroke.
+    """
+    g = scene.module
+    return float(scene.n_modules * (2.0 * g.longeron + g.joint_offset))
+
+
+def reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
+    """Why ``target`` is beyond the arm's maximum reach (:func:`max_reach`), or None."""
+    g = scene.module
+    bound = max_reach(scene)
+    dist = float(np.linalg.norm(target))
+    if dist <= bound:
+        return None
+    return (
+        f"|target| = {dist:.6g} exceeds the maximum reach {bound:.6g} = {scene.n_modules} "
+        f"modules x (2 longerons {g.longeron:g} + joint offset {g.joint_offset:g}), "
+        "a bound proved by the triangle inequality along the members (no search)."
+    )
+
+
+def _termination(best: _Attempt) -> str:
+    """``PlanResult.termination`` of the SLSQP run behind ``best``."""
+    if best.strategy == "maximum-reach bound":
+        return "not_solved"
+    return {0: "converged", 9: "iteration_limit"}.get(best.solver_status, "solver_failure")
+
+
+def _verdict(status: str, chk: PhysicalCheck | None) -> str:
+    """``PlanResult.verdict``: what the from-scratch check says about the reported point."""
+    if status == "converged":
+        return "ok"
+    if status in VERDICTS:
+        return status
+    names = [name for name, _ in chk.violations] if chk is not None else []
+    if any(name.startswith("stroke") for name in names):
+        return "stroke_violation"
+    if names and all(name == "tip" for name in names):
+        return "unreachable"
+    return "infeasible"
+
+
+def _distinct_starts(problem: PhysicalProblem, opts, rng):
+    """The starts of strategies 1 and 3: the start, mid-stroke (unless the same), random."""
+    n3 = 3 * problem.n
+    start = problem.start.ravel()
+    yield "start", start
+    mid = 0.5 * (problem.lower + problem.upper)
+    if not np.allclose(mid, start, rtol=0.0, atol=1e-9 * problem.width):
+        yield "mid-stroke", mid
+    for _ in range(max(0, opts["n_starts"] - 2)):
+        yield "random", problem.lower + problem.width * rng.uniform(0.05, 0.95, n3)
+
+
+class PhysicalPlanner:
+    """The default planner for one scene and target, one method per strategy.
+
+    Build it and call :meth:`plan`; the strategies of the module docstring are
+    :meth:`rod_warm_start`, :meth:`from_start`, :meth:`grow_obstacles`,
+    :meth:`other_starts` and :meth:`target_homotopy`, tried in that order
+    until one gives a configuration that passes the from-scratch check.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array_like, shape (3,)
+        Requested tip position, world frame (scene length unit).
+    **options
+        As for :func:`plan_physical`.
+
+    Raises
+    ------
+    InputError
+        On an unknown option, a bad option value, target or start.
+    """
+
+    def __init__(self, scene: Scene, target, **options: Any):
+        self.t0 = time.perf_counter()
+        self.opts = _check_options(options)
+        target = check_array(target, "target", (3,))
+        if target.shape != (3,):
+            raise InputError("target", f"array of shape {target.shape}", "expected shape (3,)")
+        self.scene, self.target = scene, target
+        geom = scene.module
+        start = self.opts["start"]
+        if start is not None:
+            start = check_array(start, "start", (3,))
+            if start.shape != (scene.n_modules, 3):
+                raise InputError("start", f"array of shape {start.shape}", "expected shape (n, 3)")
+        opts = self.opts
+        margin = 1e-6 * geom.batten if opts["margin"] is None else float(opts["margin"])
+        self.reach_tol = (
+            1e-4 * geom.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
+        )
+        self.problem = PhysicalProblem(scene, target, start=start, margin=margin)
+        self.problem.start = np.clip(self.problem.start, geom.actuator_min, geom.actuator_max)
+        self.rng = np.random.default_rng(opts["seed"])
+        self.attempts: list[_Attempt] = []
+        self.reaches: list[_Attempt] = []
+        self.step_opts = {**opts, "max_iter": min(opts["max_iter"], HOMOTOPY_MAX_ITER)}
+
+    # ---------------------------------------------------------------- driver
+    def plan(self) -> PhysicalPlanResult:
+        """Run the strategies in order; return the first verified plan or the best failure."""
+        with _single_blas_thread():
+            refusal = reach_refusal(self.scene, self.target)
+            if refusal is not None:
+                return self.refuse(refusal)
+            proof = target_blocked(self.scene, self.target)
+            if proof is not None:
+                return self.closest_to_blocked(proof)
+            starts = _distinct_starts(self.problem, self.opts, self.rng)
+            for strategy in (
+                self.rod_warm_start,
+                lambda: self.from_start(starts),
+                self.grow_obstacles,
+                lambda: self.other_starts(starts),
+                self.target_homotopy,
+            ):
+                found = strategy()
+                if found is not None:
+                    return self.finish(found, "converged", "")
+            return self.failure()
+
+    def out_of_time(self) -> bool:
+        """True once the ``time_limit`` option has passed: no new strategy starts."""
+        return time.perf_counter() - self.t0 > self.opts["time_limit"]
+
+    def unreachable_agreed(self) -> bool:
+        """True when three feasible reach solves agree the target is out of reach."""
+        return _agree_unreachable(self.reaches, self.reach_tol)
+
+    # ------------------------------------------------------------ one solve
+    def attempt(self, x0, phase, strategy, opts=None, goal=None) -> _Attempt:
+        """One solve from ``x0`` (``phase`` ``"reach"`` or ``"exact"``), checked from scratch.
+
+        ``goal`` replaces the target during the solve (target homotopy).
+        """
+        opts = self.opts if opts is None else opts
+        problem, scene = self.problem, self.scene
+        target = self.target if goal is None else goal
+        try:
+            x, res, kkt = _slsqp(problem, x0, phase, opts, goal)
+        except AssemblyError as err:  # a stroke whose box holds unassemblable lengths
+            return _Attempt(
+                strategy, np.asarray(x0, float).ravel(), None, -1, str(err), 0, np.nan, phase
+            )
+        try:
+            chk = check_configuration(scene, target, x, check_tip=(phase == "exact"))
+        except AssemblyError as err:
+            chk = None
+            msg = str(err)
+        else:
+            msg = str(res.message)
+        f = problem.secondary(x)[0] if phase == "exact" else float(res.fun)
+        mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
+        rounds = int(getattr(res, "screen_rounds", 0))
+        return _Attempt(
+            strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds
+        )
+
+    def reach_then_exact(self, name: str, x0) -> _Attempt | None:
+        """``reach`` from ``x0``; if it gets to the target, ``exact`` from there."""
+        r = self.attempt(x0, "reach", f"reach from {name}")
+        self.reaches.append(r)
+        if r.check is not None and not r.check.violations and r.check.tip_error <= self.reach_tol:
+            a = self.attempt(r.x, "exact", f"exact after reach from {name}")
+            self.attempts.append(a)
+            if a.ok:
+                return a
+        return None
+
+    # ------------------------------------------------------------ strategies
+    def rod_warm_start(self) -> _Attempt | None:
+        """Strategy 0: the paper's rod problem, solved by the structured solver, mapped by ik."""
+        if not self.opts["warm_start"]:
+            return None
+        x0 = _rod_warm_start(self.scene, self.target)
+        if x0 is None:
+            return None
+        tip_gap = float(np.linalg.norm(self.problem.evaluate(x0).tip - self.target))
+        if tip_gap > WARM_TIP_GAP * self.problem.length:
+            return self.reach_then_exact("rod warm start", x0)
+        a = self.attempt(x0, "exact", "exact from rod warm start", self.step_opts)
+        self.attempts.append(a)
+        return a if a.ok else None
+
+    def from_start(self, starts) -> _Attempt | None:
+        """Strategy 1: ``reach`` then ``exact`` from the first start."""
+        name, x0 = next(starts)
+        return self.reach_then_exact(name, x0)
+
+    def grow_obstacles(self) -> _Attempt | None:
+        """Strategy 2: homotopy on the obstacles' size, from the start.
+
+        The first solve has no obstacles (a ``reach`` solve: a target out of
+        reach even without them ends it at once); each next one is ``exact``
+        from the previous answer with every obstacle scaled about its centre,
+        so the truss is pushed around them the way their gradients point.
+        """
+        problem, target = self.problem, self.target
+        if not (self.opts["homotopy_steps"] and self.scene.obstacles) or self.out_of_time():
+            return None
+        full = problem.obstacles
+        steps = self.opts["homotopy_steps"]
+        x = problem.start.ravel()
+        try:
+            for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)[:-1]):
+                problem.set_obstacles(
+                    tuple(_scaled_obstacle(ob, s) for ob in full) if s > 0 else ()
+                )
+                try:
+                    x_new, _, _ = _slsqp(problem, x, "exact" if k else "reach", self.step_opts)
+                except AssemblyError:
+                    return None
+                ev = problem.evaluate(x_new)
+                if float(np.linalg.norm(ev.tip - target)) > 1e-3 * problem.length:
+                    return None
+                x = x_new
+        finally:
+            problem.set_obstacles(full)
+        a = self.attempt(x, "exact", f"obstacle homotopy ({steps} steps)")
+        self.attempts.append(a)
+        return a if a.ok else None
+
+    def other_starts(self, starts) -> _Attempt | None:
+        """Strategy 3: ``reach`` then ``exact`` from the other starts, until three agree."""
+        for name, x0 in starts:
+            if self.out_of_time() or self.unreachable_agreed():
+                break
+            if (a := self.reach_then_exact(name, x0)) is not None:
+                return a
+        return None
+
+    def target_homotopy(self) -> _Attempt | None:
+        """Strategy 4: ``reach`` solves for goals moved in steps from the start tip to ``S_t``."""
+        steps, problem = self.opts["homotopy_steps"], self.problem
+        if not steps or self.out_of_time() or self.unreachable_agreed():
+            return None
+        tip0 = problem.evaluate(problem.start.ravel()).tip
+        x = problem.start.ravel()
+        for k, s in enumerate(np.linspace(0.0, 1.0, steps + 1)[1:], start=1):
+            goal = tip0 + s * (self.target - tip0)
+            a = self.attempt(x, "reach", f"target homotopy {k}/{steps}", self.step_opts, goal)
+            if a.check is None or a.check.violations or a.check.tip_error > self.reach_tol:
+                return None  # this step's goal is out of reach from the previous one
+            x = a.x
+        a = self.attempt(x, "exact", "exact after target homotopy")
+        self.attempts.append(a)
+        return a if a.ok else None
+
+    # --------------------------------------------------------------- verdicts
+    def refuse(self, reason: str) -> PhysicalPlanResult:
+        """Refuse a target beyond :func:`max_reach`: the start configuration, ``"unreachable"``."""
+        x = self.problem.start.ravel()
+        try:
+            chk = check_configuration(self.scene, self.target, x, check_tip=False)
+        except AssemblyError as err:
+            chk, msg = None, str(err)
+        else:
+            msg = "not solved: the target is beyond the maximum reach"
+        best = _Attempt("maximum-reach bound", x, chk, 0, msg, 0, np.nan, "reach")
+        return self.finish(best, "unreachable", f"The target is not reachable: {reason}")
+
+    def closest_to_blocked(self, proof: str) -> PhysicalPlanResult:
+        """A target proved blocked by :func:`target_blocked`: only look for the closest tip."""
+        for name, x0 in _distinct_starts(self.problem, self.opts, self.rng):
+            self.reaches.append(self.attempt(x0, "reach", f"reach from {name}"))
+        ok = [r for r in self.reaches if r.check is not None and not r.check.violations]
+        if not ok:
+            return self.failure()
+        best = min(ok, key=lambda r: r.check.tip_error)
+        tip = ", ".join(f"{v:.6g}" for v in best.check.tip)
+        return self.finish(
+            best,
+            "unreachable",
+            f"The target is not reachable: {proof} The closest reachable tip found "
+            f"({tip}) is {best.check.tip_error:.6g} from it (best of {len(self.reaches)} starts).",
+        )
+
+    def failure(self) -> PhysicalPlanResult:
+        """Pick the most informative failed attempt and say why it failed.
+
+        An exact attempt that ends within :data:`NEAR_MISS` (times the batten) of
+        meeting every constraint is reported with its own status; otherwise, if
+        some reach solve ended feasible, the closest one is reported
+        ``"unreachable"`` with its remaining distance.
+        """
+        problem, attempts, reaches, finish = self.problem, self.attempts, self.reaches, self.finish
+        evaluated = [a for a in attempts if a.check is not None]
+        near = min(evaluated, key=lambda a: a.violation, default=None)
+        feasible_reach = [r for r in reaches if r.check is not None and not r.check.violations]
+        closest = min(feasible_reach, key=lambda r: r.check.tip_error, default=None)
+        if closest is not None and (near is None or near.violation > NEAR_MISS * problem.length):
+            tip = ", ".join(f"{v:.6g}" for v in closest.check.tip)
+            extra = ""
+            if near is not None:
+                what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+                extra = f" The best configuration on the target ({near.strategy}) has {what}."
+            return finish(
+                closest,
+                "unreachable",
+                f"The target is not reachable within the stroke and clearance: the closest "
+                f"reachable tip found ({tip}) is {closest.check.tip_error:.6g} from it "
+                f"(best of {len(reaches)} starts; a local search, not a proof).{extra}",
+            )
+        if near is None:  # no exact attempt: the reach solves themselves were infeasible
+            near = min(
+                (r for r in reaches if r.check is not None), key=lambda r: r.violation, default=None
+            )
+        if near is None:
+            best = (attempts + reaches)[0]
+            return finish(
+                best, "infeasible", f"No configuration could be evaluated: {best.solver_message}"
+            )
+        what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+        if near.solver_status == 9:
+            status = "iteration_limit"
+        elif any(name.startswith("stroke") for name, _ in near.check.violations):
+            status = "stroke_violation"
+        elif all(name == "tip" for name, _ in near.check.violations):
+            status = "unreachable"
+        else:
+            status = "infeasible"
+        return finish(
+            near,
+            status,
+            f"No configuration met every constraint ({len(attempts) + len(reaches)} solves); "
+            f"the best ({near.strategy}) has {what}.",
+        )
+
+    def finish(self, best: _Attempt, status: str, message: str) -> PhysicalPlanResult:
+        """The result for the attempt ``best`` with ``status`` and ``message``."""
+        scene, target, problem = self.scene, self.target, self.problem
+        attempts, reaches, t0 = self.attempts, self.reaches, self.t0
+        chk = best.check
+        x = best.x.reshape(scene.n_modules, 3)
+        if status == "converged":
+            message = (
+                f"Tip within {chk.tip_error:.2g} of the target; every member at least "
+                f"{chk.min_clearance:.6g} from the obstacles "
+                f"(required {chk.required_clearance:g}); "
+                f"stroke margin {chk.stroke_margin:.6g}."
+            )
+            if best.solver_status != 0:
+                message += (
+                    f" The secondary objective is not certified optimal ({best.solver_message})."
+                )
+        diagnostics = {
+            "strategy": best.strategy,
+            "solver_status": best.solver_status,
+            "solver_message": best.solver_message,
+            "attempts": [a.strategy for a in attempts + reaches],
+            "n_solves": len(attempts) + len(reaches),
+            "evaluations": problem.n_evaluations,
+            "n_constraints": problem.n_inequalities + 3,
+            "phase": best.phase,
+            "screen_rounds": sum(a.screen_rounds for a in attempts + reaches),
+            "kkt": None if best.kkt is None else best.kkt.as_dict(),
+        }
+        kkt_residual = np.nan if best.kkt is None else best.kkt.residual
+        facts = {"termination": _termination(best), "verdict": _verdict(status, chk)}
+        if chk is None:
+            nodes = np.full((scene.n_modules, 3), np.nan)
+            return PhysicalPlanResult(
+                status,
+                nodes.ravel(),
+                target,
+                "default",
+                message,
+                actuators=x,
+                iterations=sum(a.iterations for a in attempts + reaches),
+                solve_time=time.perf_counter() - t0,
+                diagnostics=diagnostics,
+                max_violation=np.inf,
+                **facts,
+            )
+        return PhysicalPlanResult(
+            status,
+            chk.nodes.ravel(),
+            target,
+            "default",
+            message,
+            nodes=chk.nodes,
+            tip=chk.tip,
+            objective=float(best.objective),
+            multipliers=best.multipliers,
+            kkt_residual=kkt_residual,
+            max_violation=max(chk.max_violation, best.violation),
+            iterations=sum(a.iterations for a in attempts + reaches),
+            solve_time=time.perf_counter() - t0,
+            diagnostics=diagnostics,
+            actuators=x,
+            **facts,
+            tip_error=chk.tip_error,
+            min_clearance=chk.min_clearance,
+            stroke_margin=chk.stroke_margin,
+            obstacle_clearance=chk.obstacle_clearance,
+            member_clearance=chk.member_clearance,
+            member_labels=chk.member_labels,
+            actuator_margin=chk.actuator_margin,
+            normal_error_deg=chk.normal_error_deg,
+        )
+
+
+def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
+    """Plan a physically valid configuration whose tip reaches ``target``.
+
+    Parameters
+    ----------
+    scene : Scene
+        The arm, its stroke, obstacles and ``[planner]`` options (clearance,
+        member radius, start, normal goal, objective).
+    target : array_like, shape (3,)
+        Requested tip position, world frame (scene length unit).
+    **options
+        ``max_iter`` (200, SLSQP iterations per solve), ``n_starts`` (6:
+        the start, mid-stroke, then seeded random ones), ``seed`` (0),
+        ``homotopy_steps`` (5; 0 disables the target homotopy), ``margin``
+        (extra clearance asked of the solver, length unit; default
+        ``1e-6 * batten``), ``ftol`` (1e-10, SLSQP), ``reach_tol`` (tip
+        distance below which a reach solve counts as reaching, default
+        ``1e-4 * batten``), ``start`` (actuators (n, 3), overrides the
+        scene's), ``time_limit`` (30 s: no new strategy starts after it),
+        ``screen`` (``inf``: SLSQP sees every member x obstacle pair; a
+        number ``s`` gives it only the pairs closer to contact than ``s *
+        batten`` plus the tip's distance to its goal, re-checking every pair
+        after the solve -- see :func:`_slsqp`; it saves little at these
+        sizes, so it is off by default), ``warm_start`` (True: first try the
+        rod-model warm start when every obstacle is a sphere).
+        Unknown options raise :class:`~vgt.errors.InputError`.
+
+    Returns
+    -------
+    PhysicalPlanResult
+        ``actuators`` (n, 3), ``nodes`` (n, 3), ``tip`` (3,), the per-member,
+        per-obstacle and per-actuator margins, ``min_clearance``,
+        ``stroke_margin``; ``success`` only when the configuration passed the
+        from-scratch check. ``diagnostics`` holds the strategy that worked, the
+        attempts, the evaluations and the solver's message.
+    """
+    return PhysicalPlanner(scene, target, **options).plan()
+
+
+#: The old name of :func:`plan_physical`, kept as an alias.
+plan_default = plan_physical

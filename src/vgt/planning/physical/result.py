@@ -1,0 +1,83 @@
+"""The result of the physically valid planner: a :class:`PlanResult` with the physical facts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..result import PlanResult
+
+__all__ = ["PhysicalPlanResult"]
+
+
+@dataclass(repr=False)
+class PhysicalPlanResult(PlanResult):
+    """A :class:`PlanResult` with the physical facts of the default planner.
+
+    Attributes
+    ----------
+    tip_error : float
+        ``|tip - target|`` (length unit), from forward kinematics of ``actuators``.
+    min_clearance : float
+        Smallest ``distance - member_radius`` over every member and obstacle
+        (``inf`` without obstacles).
+    stroke_margin : float
+        Smallest ``min(l - actuator_min, actuator_max - l)`` over the actuators.
+    obstacle_clearance : ndarray, shape (k,)
+        Per obstacle, its smallest clearance to any member.
+    member_clearance : ndarray, shape (m,)
+        Per member (order of :func:`vgt.truss.truss_members`), its smallest
+        clearance to any obstacle.
+    member_labels : list of str, length m
+    actuator_margin : ndarray, shape (n, 3)
+        Per actuator, its margin to the stroke (negative outside).
+    normal_error_deg : float
+        Angle between the end-plate normal and its goal, degrees (NaN without one).
+
+    Notes
+    -----
+    ``kkt_residual`` is :meth:`PhysicalProblem.kkt` of the reported
+    configuration for the solve that produced it (``diagnostics["phase"]``:
+    ``"exact"`` for a plan on the target, ``"reach"`` for the closest
+    reachable point), in the problem's scaled units, with SLSQP's multipliers
+    (``multipliers``: the three tip rows, then one per member x obstacle pair,
+    then the hard normal row) and the bound multipliers recovered from the
+    sign of the reduced gradient; ``diagnostics["kkt"]`` has its parts. It
+    certifies a local optimum of the secondary objective to that residual,
+    not a global one.
+    """
+
+    tip_error: float = float("nan")
+    min_clearance: float = float("inf")
+    stroke_margin: float = float("nan")
+    obstacle_clearance: np.ndarray | None = None
+    member_clearance: np.ndarray | None = None
+    member_labels: list[str] = field(default_factory=list)
+    actuator_margin: np.ndarray | None = None
+    normal_error_deg: float = float("nan")
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """JSON-ready dict: :meth:`PlanResult.to_json_dict` plus the physical facts.
+
+        Adds ``min_clearance`` (None without obstacles), ``stroke_margin``,
+        ``tip_error``, ``obstacle_clearance``, ``actuator_margin`` and
+        ``normal_error_deg`` (None without a goal).
+        """
+        out = super().to_json_dict()
+        out["min_clearance"] = (
+            float(self.min_clearance) if np.isfinite(self.min_clearance) else None
+        )
+        out["stroke_margin"] = float(self.stroke_margin)
+        out["tip_error"] = float(self.tip_error)
+        out["obstacle_clearance"] = (
+            None if self.obstacle_clearance is None else self.obstacle_clearance.tolist()
+        )
+        out["actuator_margin"] = (
+            None if self.actuator_margin is None else self.actuator_margin.tolist()
+        )
+        out["normal_error_deg"] = (
+            float(self.normal_error_deg) if np.isfinite(self.normal_error_deg) else None
+        )
+        return out
