@@ -21,7 +21,8 @@ import numpy as np
 from ..._checks import check_array
 from ...errors import InputError
 from ..result import FEASIBILITY_TOL
-from .fast import fold_basis, solve_paper_fast
+from .closed_form import equal_weight_chains
+from .fast import solve_paper_fast
 from .problem import PaperProblem
 
 __all__ = ["BatchResult", "plan_paper_batch"]
@@ -85,35 +86,7 @@ def _batch_closed_form(targets, n, rod_min, rod_max, k0, centers, radii, kkt_tol
     K = len(targets)
     nb = len(radii)
     m = n + 1 + n * nb
-    dist = np.sqrt(np.einsum("ij,ij->i", targets, targets))
-    applies = dist > 0
-    safe = np.where(applies, dist, 1.0)
-    L = np.clip(dist / (n + k0), rod_min, rod_max)
-    u = targets / safe[:, None]
-    i = np.arange(1.0, n + 1.0)
-    x = (L[:, None] * i)[:, :, None] * u[:, None, :]
-    c = k0 - (dist - n * L) / L
-    mu = np.where(c > 0, n * c, 0.0)
-    lam = np.zeros((K, m))
-    lam[:, 0] = mu - n * c
-    lam[:, 1] = mu
-    lam[:, 2 : n + 1] = mu[:, None] - c[:, None] * i[:-1]
-    fold = applies & (dist < n * rod_min) if n > 1 else np.zeros(K, dtype=bool)
-    if fold.any():  # the folded chains of fast._folded_point
-        uf, a = u[fold], dist[fold] / n
-        h = np.sqrt(np.maximum(rod_min**2 - a * a, 0.0))
-        v1, v2 = fold_basis(uf)
-        ang = 2.0 * np.pi * i / n
-        Df = a[:, None, None] * uf[:, None, :] + h[:, None, None] * (
-            np.cos(ang)[None, :, None] * v1[:, None, :]
-            + np.sin(ang)[None, :, None] * v2[:, None, :]
-        )
-        xf = np.cumsum(Df, axis=1)
-        xf[:, -1] = targets[fold]
-        x[fold] = xf
-        lam[fold, 0] = 0.0
-        lam[fold, 1] = n * k0
-        lam[fold, 2 : n + 1] = k0 * (n - i[:-1])
+    applies, x, lam = equal_weight_chains(targets, n, rod_min, rod_max, k0, m)
     # Certificate, exactly as PaperProblem.kkt_components defines it.
     D = x.copy()
     D[:, 1:] -= x[:, :-1]

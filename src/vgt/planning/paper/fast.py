@@ -52,6 +52,7 @@ import numpy as np
 from ...errors import InputError, PlanningError
 from ...module import cross3
 from ..result import FEASIBILITY_TOL, PlanResult
+from .closed_form import equal_weight_chains, equal_weight_length
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
 
@@ -140,10 +141,9 @@ def _closed_form_small(problem: PaperProblem):
         or (n > 1 and dist < n * problem.rod_min)
     ):
         return None
-    L = min(max(dist / (n + k0), problem.rod_min), problem.rod_max)
+    L, c = (float(v) for v in equal_weight_length(dist, n, problem.rod_min, problem.rod_max, k0))
     ux, uy, uz = sx / dist, sy / dist, sz / dist
     x = [(L * i * ux, L * i * uy, L * i * uz) for i in range(1, n + 1)]
-    c = k0 - (dist - n * L) / L
     mu = n * c if c > 0 else 0.0
     lam = [0.0] * problem.m
     lam[0] = mu - n * c
@@ -264,31 +264,17 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     lam : ndarray, shape (m,)
         Obstacle multipliers are 0. With equal weights and ``|S_t| < n
         rod_min`` a folded chain that reaches ``S_t`` (see
-        :func:`_folded_point`). None when no closed form applies (a zero
-        weight, ``S_t = 0``, or unequal weights with ``|S_t| < n rod_min``).
+        :func:`~vgt.planning.paper.closed_form.folded_chains`). None when no
+        closed form applies (a zero weight, ``S_t = 0``, or unequal weights
+        with ``|S_t| < n rod_min``).
     """
-    n = problem.n
-    S = problem.target
-    dist = math.sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2])
-    k = problem.weights
-    k0 = float(k[0])
+    n, S, k = problem.n, problem.target, problem.weights
     lam = np.zeros(problem.m)
-    if k0 > 0 and (n == 1 or not np.any(k != k0)):
-        if dist == 0.0:
-            return None
-        if n > 1 and dist < n * problem.rod_min:
-            return _folded_point(problem, S, dist, k0, lam)
-        L = min(max(dist / (n + k0), problem.rod_min), problem.rod_max)
-        u = S / dist
-        i = np.arange(1.0, n + 1.0)
-        x = np.multiply.outer(L * i, u)
-        # every rod has c_i = k - t / L with t = |S_t| - n L: ordering multipliers linear in i
-        c = k0 - (dist - n * L) / L
-        mu = n * c if c > 0 else 0.0
-        lam[0] = mu - n * c
-        lam[1] = mu
-        lam[2 : n + 1] = mu - c * i[:-1]
-        return x.ravel(), lam
+    if k[0] > 0 and (n == 1 or not np.any(k != k[0])):
+        applies, x, lam = equal_weight_chains(
+            S[None, :], n, problem.rod_min, problem.rod_max, float(k[0]), problem.m
+        )
+        return (x[0].ravel(), lam[0]) if applies[0] else None
     try:
         X = problem.closed_form_optimum()
     except PlanningError:
@@ -298,38 +284,6 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     D[1:] -= x[:-1]
     lam[: n + 1], _ = rod_multipliers(k, D, (S - x[-1])[None, :])
     return X, lam
-
-
-def fold_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors, shape (..., 3) each, completing unit ``u``, shape (..., 3), to a frame."""
-    helper = np.where(np.abs(u[..., 2:3]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
-    v1 = np.cross(u, helper)
-    v1 /= np.linalg.norm(v1, axis=-1, keepdims=True)
-    return v1, np.cross(u, v1)
-
-
-def _folded_point(problem, S, dist, k0, lam):
-    r"""Equal weights, ``|S_t| < n ls_min``, ``n >= 2``: a folded chain reaching ``S_t``.
-
-    ``f >= k n ls_min^2`` for every feasible chain, with equality iff every rod
-    has length ``ls_min`` and ``O_n = S_t``. One such chain (the optimum is
-    not unique): rods ``D_i = a u + h (cos(2 pi i/n) v_1 + sin(2 pi i/n) v_2)``
-    with ``a = |S_t|/n``, ``h = sqrt(ls_min^2 - a^2)`` (a helix whose
-    perpendicular parts sum to zero). Multipliers: ``c_i = k``, so
-    ``lambda_{g2} = n k``, ``nu_i = (n - i) k``, ``lambda_{g1} = 0``.
-    """
-    n = problem.n
-    u = S / dist
-    a = dist / n
-    h = math.sqrt(max(problem.rod_min**2 - a * a, 0.0))
-    v1, v2 = fold_basis(u)
-    ang = 2.0 * math.pi * np.arange(1, n + 1) / n
-    D = a * u + h * (np.cos(ang)[:, None] * v1 + np.sin(ang)[:, None] * v2)
-    x = np.cumsum(D, axis=0)
-    x[-1] = S  # exact in exact arithmetic; remove the round-off
-    lam[1] = n * k0
-    lam[2 : n + 1] = k0 * (n - np.arange(1, n))
-    return x.ravel(), lam
 
 
 # ------------------------------------------------------------- single contact

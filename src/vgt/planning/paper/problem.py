@@ -48,6 +48,7 @@ from scipy.optimize import nnls
 
 from ..._checks import check_array
 from ...errors import InputError, PlanningError
+from .closed_form import rod_lengths
 from .data import PAPER_PARAMETERS, PAPER_WEIGHT
 
 __all__ = ["PaperProblem"]
@@ -386,14 +387,9 @@ class PaperProblem:
 
         Every rod points along ``u = S_t/|S_t|``, ``O_i = (ls_1 + ... + ls_i) u``.
         The lengths minimise ``(|S_t| - sum ls)^2 + sum k_i ls_i^2`` subject to
-        ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``. With ``t = |S_t| - sum ls``
-        (the reach deficit) this is, for fixed ``t``, a weighted isotonic
-        regression of ``t / k_i`` with weights ``k_i``, clipped to the bounds;
-        pooling adjacent violators gives ``ls_i(t) = clip(c_i t, ls_min, ls_max)``
-        with ``c_i = |B| / sum_{j in B} k_j`` over the block ``B`` holding ``i``
-        (independent of ``t``), and ``t`` solves the piecewise-linear, strictly
-        increasing ``t + sum_i ls_i(t) = |S_t|`` exactly. For equal weights
-        ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)`` (MODEL.md section 4).
+        ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``, solved exactly by
+        :func:`~vgt.planning.paper.closed_form.rod_lengths`. For equal weights
+        ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)``.
 
         It is the global optimum when ``t >= 0``, since then no chain with the
         same lengths gets closer to ``S_t``. Whether it clears the spheres is
@@ -414,27 +410,7 @@ class PaperProblem:
                 f"closed form needs |S_t| = {dist:.6g} >= n * rod_min = {n * self.rod_min:.6g}",
                 problem=self,
             )
-        # Pool adjacent violators on y_i = 1/k_i (weights k_i): keep block means nondecreasing.
-        blocks: list[list[float]] = []  # [sum of k, count]
-        for ki in k:
-            blocks.append([float(ki), 1.0])
-            while len(blocks) > 1 and blocks[-2][1] / blocks[-2][0] > blocks[-1][1] / blocks[-1][0]:
-                ks, cnt = blocks.pop()
-                blocks[-1][0] += ks
-                blocks[-1][1] += cnt
-        c = np.concatenate([np.full(int(cnt), cnt / ks) for ks, cnt in blocks])
-
-        def lengths(t: np.ndarray) -> np.ndarray:
-            return np.clip(np.multiply.outer(t, c), self.rod_min, self.rod_max)
-
-        breaks = np.unique(np.concatenate([[0.0], self.rod_min / c, self.rod_max / c]))
-        phi = breaks + lengths(breaks).sum(axis=-1)
-        j = int(np.searchsorted(phi, dist, side="right")) - 1
-        if j == len(breaks) - 1:  # every rod at ls_max
-            t = dist - n * self.rod_max
-        else:
-            t = breaks[j] + (dist - phi[j]) * (breaks[j + 1] - breaks[j]) / (phi[j + 1] - phi[j])
-        ls = lengths(np.asarray(t))
+        ls = rod_lengths(dist, k, self.rod_min, self.rod_max)
         u = self.target / dist
         return (np.cumsum(ls)[:, None] * u[None, :]).ravel()
 
