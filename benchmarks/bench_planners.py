@@ -22,11 +22,11 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
-from vgt.planning import PaperProblem, solve_paper_sqp
-from vgt.planning import plan_paper_batch
-from vgt.planning.paper.fast import solve_paper_fast
+import vgt
+from vgt.planning import PaperProblem, plan_paper_batch, solve_paper_sqp
 from vgt.planning.paper.data import OBSTACLE_CASES, paper_x0, scaling_problem
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
+from vgt.planning.paper.fast import solve_paper_fast
 
 try:
     import casadi as ca
@@ -210,8 +210,8 @@ def main(argv=None):
     K = 10_000
     # the paper's range of targets: x in [2200, 2600], y and z in [-150, 150] (mm)
     targets = rng.uniform([2200.0, -150.0, -150.0], [2600.0, 150.0, 150.0], (K, 3))
-    sph = [((400.0, 400.0, 400.0), 300.0)]
-    tb, batch = timed(lambda: plan_paper_batch(targets, 3, 740.0, 850.0, 0.01, sph), 5)
+    scene = vgt.paper_example()  # the paper's sphere (400, 400, 400), radius 300
+    tb, batch = timed(lambda: plan_paper_batch(scene, targets), 5)
     one = [PaperProblem.paper_example(t) for t in targets[:200]]
     t_loop, _ = timed(lambda: [solve_paper_fast(p) for p in one], 3)
 

@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 
-from vgt.planning.paper import data as pd
 from vgt.cli import main
+from vgt.planning.paper import data as pd
 
 
 def test_plan_targets_file_matches_single_plans(tmp_path, capsys):

@@ -5,17 +5,19 @@ and, independently, scipy SLSQP from several starts.
 """
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from vgt.planning.paper import data as pd
+import vgt
 from vgt.errors import InputError
-from vgt.planning import PaperProblem, solve_paper_sqp
-from vgt.planning import plan_paper_batch
-from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
+from vgt.obstacles import Sphere
+from vgt.planning import PaperProblem, plan_paper_batch, solve_paper_sqp
+from vgt.planning.paper import data as pd
 from vgt.planning.paper.data import OBSTACLE_CASES, scaling_problem
+from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
 
 PAPER_TARGETS = [tuple(t) for t in pd.PAPER_TARGETS]
 NODE_ATOL = 1e-6 * 850.0  # 1e-6 of the rod scale, in mm
@@ -188,7 +190,8 @@ def test_batch_equals_per_target_solves():
     spheres = [((1600, 30, 0), 150)]
     targets[:3] = [(2400, 0, 0), (2300, 100, -50), (1000, 0, 0)]
     seen = []
-    b = plan_paper_batch(targets, 3, 740, 850, 0.01, spheres, progress=lambda d, t: seen.append(d))
+    scene = replace(vgt.paper_example(), obstacles=(Sphere(np.array([1600.0, 30, 0]), 150.0),))
+    b = plan_paper_batch(scene, targets, progress=lambda d, t: seen.append(d))
     assert len(b) == 40 and b.nodes.shape == (40, 3, 3) and b.multipliers.shape == (40, 7)
     assert seen[-1] == 40 and seen == sorted(seen)
     assert not b.closed_form[:2].all()
@@ -204,7 +207,7 @@ def test_batch_equals_per_target_solves():
 
 def test_batch_rejects_bad_targets():
     with pytest.raises(InputError):
-        plan_paper_batch(np.zeros((4, 2)))
+        plan_paper_batch(vgt.paper_example(), np.zeros((4, 2)))
 
 
 def test_bad_options_raise():

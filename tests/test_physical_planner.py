@@ -13,8 +13,8 @@ from vgt import module as mod
 from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import _local_derivatives, member_point_index, truss_point_jacobians
-from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning import plan_default
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members

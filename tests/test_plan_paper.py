@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt.planning.paper import data as pd
 from vgt.planning.api import paper_problem
+from vgt.planning.paper import data as pd
 from vgt.reproduce import reproduce_paper
 
 

@@ -43,17 +43,13 @@ def plan_targets_file(scene, args) -> int:
 
     bar = progress_bar(len(targets), desc="planning", unit="target")
     if args.method == "paper":
-        from .planning.api import paper_problem
         from .planning import plan_paper_batch
+        from .planning.api import paper_problem
 
         paper_problem(scene, targets[0])  # checks the scene suits the paper's model
         res = plan_paper_batch(
+            scene,
             targets,
-            scene.n_modules,
-            scene.paper.rod_min,
-            scene.paper.rod_max,
-            scene.paper.weights,
-            scene.spheres,
             progress=lambda done, total: bar.update(done - bar.n),
         )
         from .planning.api import actuator_verdicts

@@ -32,6 +32,7 @@ _EXPORTS: dict[str, str] = {
     "plan_many": ".many",
     "BatchResult": ".paper.batch",
     "plan_paper_batch": ".paper.batch",
+    "solve_paper_batch": ".paper.batch",
     "solve_paper_fast": ".paper.fast",
     "PaperProblem": ".paper.problem",
     "solve_paper_sqp": ".paper.sqp",
@@ -56,6 +57,7 @@ __all__ = [
     "plan_many",
     "plan_paper_batch",
     "plan_physical",
+    "solve_paper_batch",
     "solve_paper_fast",
     "solve_paper_sqp",
 ]
@@ -63,7 +65,7 @@ __all__ = [
 if TYPE_CHECKING:
     from .api import plan
     from .many import plan_many
-    from .paper.batch import BatchResult, plan_paper_batch
+    from .paper.batch import BatchResult, plan_paper_batch, solve_paper_batch
     from .paper.fast import solve_paper_fast
     from .paper.problem import PaperProblem
     from .paper.sqp import solve_paper_sqp

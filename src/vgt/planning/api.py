@@ -21,6 +21,7 @@ from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..obstacles import Sphere
 from ..scene import Scene
+from ._options import check_keyword_options
 from .paper.problem import PaperProblem
 from .result import FEASIBILITY_TOL, PlanResult
 
@@ -169,6 +170,8 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
     if solver == "sqp":
         from .paper.sqp import solve_paper_sqp
 
+        check_keyword_options(solve_paper_sqp, options, 'method "paper" (solver "sqp")')
+
         # The paper's eps2 = 1e-5 bounds the *sum* of violations, looser than the
         # success test (largest violation <= FEASIBILITY_TOL); tighten it so that a
         # converged plan is a feasible one. solve_paper_sqp keeps the paper's default.
@@ -176,6 +179,8 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         result = solve_paper_sqp(problem, **options)
     elif solver == "fast":
         from .paper.fast import solve_paper_fast
+
+        check_keyword_options(solve_paper_fast, options, 'method "paper" (solver "fast")')
 
         result = solve_paper_fast(problem, **options)
     else:

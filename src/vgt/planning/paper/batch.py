@@ -1,6 +1,7 @@
 r"""Plan many targets of the paper's problem (17) in one call.
 
-:func:`plan_paper_batch` solves problem (17) for ``k`` targets that share
+:func:`plan_paper_batch` (a scene's problem) and :func:`solve_paper_batch` (a
+:class:`PaperProblem`'s data) solve problem (17) for ``k`` targets that share
 everything else (``n``, rod bounds, weights, spheres). The closed-form path
 of :func:`~vgt.planning.paper.fast.solve_paper_fast` is evaluated for all targets
 at once in numpy -- nodes, explicit multipliers and the full KKT
@@ -12,7 +13,7 @@ solver. Each target's answer is the one :func:`solve_paper_fast` gives.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,12 +21,14 @@ import numpy as np
 
 from ..._checks import check_array
 from ...errors import InputError
+from ...scene import Scene
+from .._options import check_keyword_options
 from ..result import FEASIBILITY_TOL
 from .closed_form import equal_weight_chains
 from .fast import solve_paper_fast
 from .problem import PaperProblem
 
-__all__ = ["BatchResult", "plan_paper_batch"]
+__all__ = ["BatchResult", "plan_paper_batch", "solve_paper_batch"]
 
 
 @dataclass
@@ -124,36 +127,26 @@ def _batch_closed_form(targets, n, rod_min, rod_max, k0, centers, radii, kkt_tol
 
 
 def plan_paper_batch(
+    scene: Scene,
     targets: Any,
-    n_modules: int = 3,
-    rod_min: float = 740.0,
-    rod_max: float = 850.0,
-    weights: Any = 0.01,
-    spheres: Iterable[Any] = (),
     *,
     progress: Callable[[int, int], None] | None = None,
     **options: Any,
 ) -> BatchResult:
-    """Solve problem (17) for many targets that share the other data.
+    """Solve problem (17) of ``scene`` for many targets (:func:`solve_paper_batch`).
 
     Parameters
     ----------
+    scene : Scene
+        Its rod model (``scene.paper``: rod bounds, weights), number of modules
+        and spherical obstacles make the problem.
     targets : array_like, shape (k, 3)
-        Targets ``S_t`` (length unit, e.g. mm).
-    n_modules : int
-        Number of modules ``n``.
-    rod_min, rod_max : float
-        Rod-length bounds (length unit). Defaults: the paper's 740 and 850.
-    weights : float or array_like, shape (n,)
-        Weights ``k_i`` (dimensionless). Default: the paper's 0.01.
-    spheres : iterable of (center, radius), optional
-        Spherical obstacles, as for :class:`PaperProblem`.
+        Targets ``S_t`` (scene length unit).
     progress : callable, optional
-        Called as ``progress(done, total)`` after the vectorised pass and
-        after every target solved on its own (e.g. to drive a progress bar).
+        Called as ``progress(done, total)`` (see :func:`solve_paper_batch`).
     **options
-        Passed to :func:`solve_paper_fast` (e.g. ``kkt_tol``, ``max_iter``,
-        ``sides``); unknown names raise ``TypeError`` there.
+        Options of :func:`~vgt.planning.solve_paper_fast` (``kkt_tol``,
+        ``max_iter``, ``sides``, ...).
 
     Returns
     -------
@@ -162,66 +155,128 @@ def plan_paper_batch(
     Raises
     ------
     InputError
-        On bad targets or problem data (checked once, by :class:`PaperProblem`).
+        On bad targets, a scene with a capsule or box (the paper's model knows
+        spheres only) or an unknown option.
     """
-    t0 = time.perf_counter()
+    from ..api import paper_problem
+
+    targets = _check_targets(targets)
+    template = paper_problem(scene, targets[0] if len(targets) else np.ones(3))
+    return solve_paper_batch(template, targets, progress=progress, **options)
+
+
+def _check_targets(targets: Any) -> np.ndarray:
     targets = check_array(targets, "targets")
     if targets.ndim != 2 or targets.shape[1] != 3:
         raise InputError("targets", f"array of shape {targets.shape}", "expected shape (k, 3)")
-    K = len(targets)
-    spheres = list(spheres)
-    template = PaperProblem(
-        targets[0] if K else np.ones(3), n_modules, rod_min, rod_max, weights, spheres
-    )
-    n, m = template.n, template.m
-    kkt_tol = float(options.get("kkt_tol", 1e-9))
-    status = np.full(K, "converged", dtype=object)
-    x = np.zeros((K, n, 3))
-    lam = np.zeros((K, m))
-    objective = np.zeros(K)
-    kkt = np.zeros(K)
-    viol = np.zeros(K)
-    done = np.zeros(K, dtype=bool)
-    k = template.weights
+    return targets
+
+
+def solve_paper_batch(
+    problem: PaperProblem,
+    targets: Any,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    **options: Any,
+) -> BatchResult:
+    """Solve ``problem`` (its data, not its target) for each of many targets.
+
+    Parameters
+    ----------
+    problem : PaperProblem
+        The shared data: ``n``, rod bounds, weights, spheres; its own target
+        and start are not used.
+    targets : array_like, shape (k, 3)
+        Targets ``S_t`` (length unit, e.g. mm).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after the vectorised pass and
+        after every target solved on its own (e.g. to drive a progress bar).
+    **options
+        Passed to :func:`solve_paper_fast` (e.g. ``kkt_tol``, ``max_iter``,
+        ``sides``).
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    InputError
+        On bad targets or an unknown option.
+    """
+    t0 = time.perf_counter()
+    targets = _check_targets(targets)
+    check_keyword_options(solve_paper_fast, options, "the batch solver")
+    K, n, m = len(targets), problem.n, problem.m
+    out = _BatchArrays.empty(K, n, m)
+    k = problem.weights
     if K and k[0] > 0 and np.all(k == k[0]) and options.get("use_closed_form", True):
         ok, xc, lc, parts, fc = _batch_closed_form(
             targets,
             n,
-            template.rod_min,
-            template.rod_max,
+            problem.rod_min,
+            problem.rod_max,
             float(k[0]),
-            template.sphere_centers,
-            template.sphere_radii,
-            kkt_tol,
+            problem.sphere_centers,
+            problem.sphere_radii,
+            float(options.get("kkt_tol", 1e-9)),
         )
-        x[ok], lam[ok], objective[ok] = xc[ok], lc[ok], fc[ok]
-        kkt[ok] = np.maximum.reduce([parts[p][ok] for p in parts])
-        viol[ok] = parts["primal_infeasibility"][ok]
-        done = ok
-    n_done = int(done.sum())
+        out.x[ok], out.lam[ok], out.objective[ok] = xc[ok], lc[ok], fc[ok]
+        out.kkt[ok] = np.maximum.reduce([parts[p][ok] for p in parts])
+        out.viol[ok] = parts["primal_infeasibility"][ok]
+        out.done = ok
+    n_done = int(out.done.sum())
     if progress is not None:
         progress(n_done, K)
-    for i in np.flatnonzero(~done):
-        prob = PaperProblem(targets[i], n, template.rod_min, template.rod_max, k, spheres)
-        res = solve_paper_fast(prob, **options)
-        status[i] = res.status
-        x[i] = res.nodes
-        lam[i] = res.multipliers
-        objective[i] = res.objective
-        kkt[i] = res.kkt_residual
-        viol[i] = res.max_violation
+    spheres = list(zip(problem.sphere_centers, problem.sphere_radii, strict=True))
+    for i in np.flatnonzero(~out.done):
+        prob = PaperProblem(targets[i], n, problem.rod_min, problem.rod_max, k, spheres)
+        out.store(i, solve_paper_fast(prob, **options))
         n_done += 1
         if progress is not None:
             progress(n_done, K)
     return BatchResult(
         targets=targets,
-        status=status.astype(str),
-        nodes=x,
-        tip=x[:, -1].copy() if K else np.zeros((0, 3)),
-        objective=objective,
-        kkt_residual=kkt,
-        max_violation=viol,
-        multipliers=lam,
-        closed_form=done,
+        status=out.status.astype(str),
+        nodes=out.x,
+        tip=out.x[:, -1].copy() if K else np.zeros((0, 3)),
+        objective=out.objective,
+        kkt_residual=out.kkt,
+        max_violation=out.viol,
+        multipliers=out.lam,
+        closed_form=out.done,
         solve_time=time.perf_counter() - t0,
     )
+
+
+@dataclass
+class _BatchArrays:
+    """The per-target arrays a batch fills."""
+
+    status: np.ndarray
+    x: np.ndarray
+    lam: np.ndarray
+    objective: np.ndarray
+    kkt: np.ndarray
+    viol: np.ndarray
+    done: np.ndarray
+
+    @classmethod
+    def empty(cls, K: int, n: int, m: int) -> _BatchArrays:
+        return cls(
+            np.full(K, "converged", dtype=object),
+            np.zeros((K, n, 3)),
+            np.zeros((K, m)),
+            np.zeros(K),
+            np.zeros(K),
+            np.zeros(K),
+            np.zeros(K, dtype=bool),
+        )
+
+    def store(self, i: int, res: Any) -> None:
+        self.status[i] = res.status
+        self.x[i] = res.nodes
+        self.lam[i] = res.multipliers
+        self.objective[i] = res.objective
+        self.kkt[i] = res.kkt_residual
+        self.viol[i] = res.max_violation

@@ -339,7 +339,7 @@ def single_contact_points(problem: PaperProblem) -> list[tuple[np.ndarray, np.nd
                 d = math.sqrt(float(e @ e))
                 b = d / (m + k)
                 if b < a:  # the ordering row between the groups binds: pooled rods
-                    pooled = _pooled_contact(problem, P, c, R, j, k)
+                    pooled = _pooled_contact(problem, P, s_idx, j, k)
                     if pooled is not None:
                         out.append(pooled)
                     continue
@@ -360,16 +360,17 @@ def single_contact_points(problem: PaperProblem) -> list[tuple[np.ndarray, np.nd
     return out
 
 
-def _pooled_contact(problem, P0, c, R, j, k, iters=30):
+def _pooled_contact(problem, P0, s_idx, j, k, iters=30):
     r"""Single contact at node ``j`` when every rod has the same length ``a = |P| / j``.
 
     The reduced objective is ``F(P) = k n a^2 + (|S_t - P| - m a)^2`` on the
-    sphere ``|P - c| = R``; Newton on its Lagrange system (4 unknowns, solved
+    sphere number ``s_idx``, ``|P - c| = R``; Newton on its Lagrange system (4 unknowns, solved
     with ``numpy.linalg.solve``) from the nearest point ``P0``. Multipliers:
     the sphere's from the rods before the contact being parallel to their
     force, the rod rows' from :func:`rod_multipliers`.
     """
     n, S = problem.n, problem.target
+    c, R = problem.sphere_centers[s_idx], float(problem.sphere_radii[s_idx])
     m = n - j
     eye = np.eye(3)
     P = P0.copy()
@@ -434,7 +435,6 @@ def _pooled_contact(problem, P0, c, R, j, k, iters=30):
     D[1:] -= x[:-1]
     lam = np.zeros(problem.m)
     lam[: n + 1], _ = rod_multipliers(problem.weights, D, force)
-    s_idx = int(np.flatnonzero((problem.sphere_centers == c).all(axis=1))[0])
     lam[n + 1 + s_idx * n + j - 1] = mu
     return x.ravel(), lam
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ... import module as mod
 from ...chain import chain_fk
 from ...distance import distances
 from ...errors import AssemblyError
@@ -113,8 +114,12 @@ def check_configuration(
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
     target = np.asarray(target, dtype=float)
     pose = chain_fk(geom, act)
-    if not np.all(pose.residual <= 1e-9):
-        raise AssemblyError(0, act[0], "forward kinematics did not close")
+    if not np.all(pose.residual <= 1e-9):  # name the module that did not close
+        per_module = np.asarray(mod.forward(geom, act).residual, dtype=float).reshape(-1)
+        i = int(np.argmax(per_module))
+        raise AssemblyError(
+            i, act[i], f"forward kinematics did not close (residual {per_module[i]:.3g})"
+        )
     members = truss_members(geom, pose=pose)
     opts = scene.planner
     seg = members.segments
