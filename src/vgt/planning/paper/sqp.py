@@ -62,6 +62,7 @@ from __future__ import annotations
 import numbers
 import time
 import warnings
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -216,134 +217,286 @@ def solve_paper_sqp(
     InputError
         If an option is out of range or the QP solver is not available.
     """
+    opts = _Options.checked(
+        eta=eta,
+        rho=rho,
+        sigma0=sigma0,
+        eps1=eps1,
+        eps2=eps2,
+        delta=delta,
+        max_iter=max_iter,
+        max_backtracks=max_backtracks,
+        hessian_floor=hessian_floor,
+        hessian_safeguard=hessian_safeguard,
+        qp_solver=qp_solver,
+        qp_options=qp_options,
+        second_order_correction=second_order_correction,
+        record_history=record_history,
+    )
     if not isinstance(problem, PaperProblem):
         raise InputError("problem", type(problem).__name__, "expected a PaperProblem")
-    eta = _option(eta, "eta", 0.0, 0.5)
-    rho = _option(rho, "rho", 0.0, 1.0)
-    sigma = _option(sigma0, "sigma0", 0.0)
-    eps1 = _option(eps1, "eps1", 0.0, closed_low=True)
-    eps2 = _option(eps2, "eps2", 0.0, closed_low=True)
-    delta = _option(delta, "delta", 0.0)
-    hessian_floor = _option(hessian_floor, "hessian_floor", 0.0)
-    if hessian_safeguard not in ("abs_eig", "shift"):
-        raise InputError("hessian_safeguard", hessian_safeguard, 'expected "abs_eig" or "shift"')
-    for name, val in (("max_iter", max_iter), ("max_backtracks", max_backtracks)):
-        if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
-            raise InputError(name, val, "expected an integer >= 1")
-    if qp_solver not in qpsolvers.available_solvers:
-        raise InputError("qp_solver", qp_solver, f"expected one of {qpsolvers.available_solvers}")
-    qp_options = dict(qp_options or {})
-
     X, lam = problem.start(
         problem.x0 if x0 is None else x0, problem.lambda0 if lambda0 is None else lambda0
     )
-
-    diag = {
-        "hessian_shifts": 0,
-        "max_hessian_shift": 0.0,
-        "penalty_updates": 0,
-        "penalty_fallbacks": 0,
-        "backtracks": 0,
-        "qp_solves": 0,
-        "corrections": 0,
-    }
-    hist: dict[str, list[Any]] = {
-        k: [] for k in ("objective", "merit", "violation", "step_norm", "alpha", "sigma", "shift")
-    }
-    lam_qp = lam.copy()
-    status, message = "iteration_limit", None
+    run = _Run(X=X, lam=lam, lam_qp=lam.copy(), sigma=opts.sigma0)
     t0 = time.perf_counter()
-    k = 0
-    while True:
-        f, gf = problem.objective(X), problem.gradient(X)
-        g, J = problem.constraints(X), problem.jacobian(X)
-        W = problem.lagrangian_hessian(X, lam)
-        W, shift = _safeguard(W, hessian_floor, hessian_safeguard)
-        if shift > 0:
-            diag["hessian_shifts"] += 1
-            diag["max_hessian_shift"] = max(diag["max_hessian_shift"], shift)
+    while _iterate(problem, run, opts):
+        pass
+    return _result(problem, run, opts, time.perf_counter() - t0)
 
-        d, lam_star, err = _solve_qp(W, gf, -J, g, qp_solver, qp_options)
-        diag["qp_solves"] += 1
-        if d is None:
-            status, message = "qp_failure", f"QP subproblem at iteration {k} failed: {err}"
-            break
-        lam_qp = lam_star
-        viol = float(np.sum(np.maximum(0.0, -g)))
-        step_norm = float(np.sum(np.abs(d)))
-        if record_history:
-            for key, v in (("objective", f), ("violation", viol), ("step_norm", step_norm)):
-                hist[key].append(v)
-            hist["shift"].append(shift)
-        if step_norm <= eps1 and viol <= eps2:
-            status = "converged"
-            break
-        if k >= max_iter:
-            break
 
-        tau = float(np.max(np.abs(lam), initial=0.0))
-        if 1.0 / sigma < tau + delta:
-            sigma = 1.0 / (tau + 2.0 * delta)
-            diag["penalty_updates"] += 1
-        slope = _merit_derivative(gf, g, J, d, 1.0 / sigma)
-        if slope >= 0:
-            tau = max(tau, float(np.max(np.abs(lam_star), initial=0.0)))
-            if 1.0 / sigma < tau + delta:
-                sigma = 1.0 / (tau + 2.0 * delta)
-                diag["penalty_fallbacks"] += 1
-            slope = _merit_derivative(gf, g, J, d, 1.0 / sigma)
+@dataclass(frozen=True)
+class _Options:
+    """The validated options of :func:`solve_paper_sqp`."""
 
-        P0 = f + viol / sigma
-        alpha, accepted, step = 1.0, False, d
-        if slope < 0:
-            for m in range(max_backtracks + 1):
-                if _merit(problem, X + alpha * d, 1.0 / sigma) - P0 <= eta * alpha * slope:
-                    accepted, step = True, alpha * d
-                    break
-                if m == 0 and second_order_correction:
-                    p = _second_order_correction(problem, X, d, W, gf, J, qp_solver, qp_options)
-                    diag["qp_solves"] += 1
-                    if p is not None and _merit(problem, X + p, 1.0 / sigma) - P0 <= eta * slope:
-                        accepted, step = True, p
-                        diag["corrections"] += 1
-                        break
-                alpha *= rho
-                diag["backtracks"] += 1
-        if record_history:
-            hist["merit"].append(P0)
-            hist["sigma"].append(sigma)
-            hist["alpha"].append(alpha if accepted else 0.0)
-        if not accepted:
-            status = "line_search_failure"
-            message = (
-                f"At iteration {k} no step along d (||d||_1 = {step_norm:.3g}, "
-                f"P'(X; d) = {slope:.3g}) decreased the merit function."
+    eta: float
+    rho: float
+    sigma0: float
+    eps1: float
+    eps2: float
+    delta: float
+    max_iter: int
+    max_backtracks: int
+    hessian_floor: float
+    hessian_safeguard: str
+    qp_solver: str
+    qp_options: dict[str, Any]
+    second_order_correction: bool
+    record_history: bool
+
+    @classmethod
+    def checked(cls, **kw: Any) -> _Options:
+        """Validate every option; raise InputError naming the first bad one."""
+        for name, low, high, closed in (
+            ("eta", 0.0, 0.5, False),
+            ("rho", 0.0, 1.0, False),
+            ("sigma0", 0.0, np.inf, False),
+            ("eps1", 0.0, np.inf, True),
+            ("eps2", 0.0, np.inf, True),
+            ("delta", 0.0, np.inf, False),
+            ("hessian_floor", 0.0, np.inf, False),
+        ):
+            kw[name] = _option(kw[name], name, low, high, closed_low=closed)
+        if kw["hessian_safeguard"] not in ("abs_eig", "shift"):
+            raise InputError(
+                "hessian_safeguard", kw["hessian_safeguard"], 'expected "abs_eig" or "shift"'
             )
-            break
-        X = X + step
-        lam = lam + alpha * (lam_star - lam)
-        k += 1
-    solve_time = time.perf_counter() - t0
+        for name in ("max_iter", "max_backtracks"):
+            val = kw[name]
+            if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
+                raise InputError(name, val, "expected an integer >= 1")
+        if kw["qp_solver"] not in qpsolvers.available_solvers:
+            raise InputError(
+                "qp_solver", kw["qp_solver"], f"expected one of {qpsolvers.available_solvers}"
+            )
+        kw["qp_options"] = dict(kw["qp_options"] or {})
+        return cls(**kw)
 
-    diag["sigma"] = sigma
+
+@dataclass
+class _Run:
+    """The state of one run of Algorithm 1."""
+
+    X: np.ndarray
+    lam: np.ndarray
+    lam_qp: np.ndarray
+    sigma: float
+    k: int = 0
+    status: str = "iteration_limit"
+    message: str = ""
+    diag: dict[str, Any] = field(
+        default_factory=lambda: {
+            "hessian_shifts": 0,
+            "max_hessian_shift": 0.0,
+            "penalty_updates": 0,
+            "penalty_fallbacks": 0,
+            "backtracks": 0,
+            "qp_solves": 0,
+            "corrections": 0,
+            "elastic_steps": 0,
+        }
+    )
+    hist: dict[str, list[Any]] = field(
+        default_factory=lambda: {
+            k: []
+            for k in ("objective", "merit", "violation", "step_norm", "alpha", "sigma", "shift")
+        }
+    )
+
+    def stop(self, status: str, message: str = "") -> bool:
+        """Record why the run ends; return False (for :func:`_iterate`)."""
+        self.status, self.message = status, message
+        return False
+
+
+def _iterate(problem: PaperProblem, run: _Run, opts: _Options) -> bool:
+    """One iteration of Algorithm 1 (steps 1-5); False once the run has ended."""
+    X = run.X
+    f, gf = problem.objective(X), problem.gradient(X)
+    g, J = problem.constraints(X), problem.jacobian(X)
+    W, shift = _safeguard(
+        problem.lagrangian_hessian(X, run.lam), opts.hessian_floor, opts.hessian_safeguard
+    )
+    if shift > 0:
+        run.diag["hessian_shifts"] += 1
+        run.diag["max_hessian_shift"] = max(run.diag["max_hessian_shift"], shift)
+    d, lam_star, err = _qp_step(run, opts, W, gf, g, J)
+    if d is None:
+        return run.stop("qp_failure", f"QP subproblem at iteration {run.k} failed: {err}")
+    run.lam_qp = lam_star
+    viol = float(np.sum(np.maximum(0.0, -g)))
+    step_norm = float(np.sum(np.abs(d)))
+    if opts.record_history:
+        for key, v in (("objective", f), ("violation", viol), ("step_norm", step_norm)):
+            run.hist[key].append(v)
+        run.hist["shift"].append(shift)
+    if step_norm <= opts.eps1 and viol <= opts.eps2:
+        return run.stop("converged")
+    if run.k >= opts.max_iter:
+        return run.stop("iteration_limit")
+    slope = _penalty_and_slope(run, opts, lam_star, gf, g, J, d)
+    P0 = f + viol / run.sigma
+    alpha, step = _line_search(problem, run, opts, d, W, gf, J, P0, slope)
+    if opts.record_history:
+        run.hist["merit"].append(P0)
+        run.hist["sigma"].append(run.sigma)
+        run.hist["alpha"].append(alpha if step is not None else 0.0)
+    if step is None:
+        return run.stop(
+            "line_search_failure",
+            f"At iteration {run.k} no step along d (||d||_1 = {step_norm:.3g}, "
+            f"P'(X; d) = {slope:.3g}) decreased the merit function.",
+        )
+    run.X = X + step
+    run.lam = run.lam + alpha * (lam_star - run.lam)
+    run.k += 1
+    return True
+
+
+def _update_penalty(run: _Run, opts: _Options, tau: float, counter: str) -> None:
+    """Step 4: keep ``sigma`` if ``1/sigma >= tau + delta``, else ``1/(tau + 2 delta)``."""
+    if 1.0 / run.sigma < tau + opts.delta:
+        run.sigma = 1.0 / (tau + 2.0 * opts.delta)
+        run.diag[counter] += 1
+
+
+def _penalty_and_slope(run, opts, lam_star, gf, g, J, d) -> float:
+    """Step 4 and the merit's slope ``P'(X; d)``, with the fallback rule if it is >= 0."""
+    tau = float(np.max(np.abs(run.lam), initial=0.0))
+    _update_penalty(run, opts, tau, "penalty_updates")
+    slope = _merit_derivative(gf, g, J, d, 1.0 / run.sigma)
+    if slope >= 0:
+        tau = max(tau, float(np.max(np.abs(lam_star), initial=0.0)))
+        _update_penalty(run, opts, tau, "penalty_fallbacks")
+        slope = _merit_derivative(gf, g, J, d, 1.0 / run.sigma)
+    return slope
+
+
+def _line_search(problem, run, opts, d, W, gf, J, P0, slope):
+    """Step 5: Armijo backtracking on the l1 merit; ``(alpha, step)``, ``step`` None on failure."""
+    alpha = 1.0
+    if not slope < 0:
+        return alpha, None
+    inv_sigma = 1.0 / run.sigma
+    for m in range(opts.max_backtracks + 1):
+        if _merit(problem, run.X + alpha * d, inv_sigma) - P0 <= opts.eta * alpha * slope:
+            return alpha, alpha * d
+        if m == 0 and opts.second_order_correction:
+            p = _second_order_correction(
+                problem, run.X, d, W, gf, J, opts.qp_solver, opts.qp_options
+            )
+            run.diag["qp_solves"] += 1
+            if p is not None and _merit(problem, run.X + p, inv_sigma) - P0 <= opts.eta * slope:
+                run.diag["corrections"] += 1
+                return alpha, p
+        alpha *= opts.rho
+        run.diag["backtracks"] += 1
+    return alpha, None
+
+
+def _qp_step(run: _Run, opts: _Options, W, gf, g, J):
+    """Step 2: the QP subproblem; if it is infeasible, Han's elastic subproblem instead.
+
+    Returns ``(d, lam_star, error_message)``; ``d`` is None only if both fail.
+    """
+    d, lam_star, err = _solve_qp(W, gf, -J, g, opts.qp_solver, opts.qp_options)
+    run.diag["qp_solves"] += 1
+    if d is not None:
+        return d, lam_star, ""
+    # The elastic weight is the penalty weight of the merit: step 4's rule, applied now.
+    _update_penalty(run, opts, float(np.max(np.abs(run.lam), initial=0.0)), "penalty_updates")
+    d, lam_star, err_e = _solve_elastic_qp(W, gf, g, J, 1.0 / run.sigma, opts)
+    run.diag["qp_solves"] += 1
+    if d is None:
+        return None, None, f"{err}; the elastic subproblem: {err_e}"
+    run.diag["elastic_steps"] += 1
+    return d, lam_star, ""
+
+
+def _solve_elastic_qp(W, gf, g, J, weight: float, opts: _Options):
+    r"""Han's elastic subproblem: slack ``t >= 0`` on every violated linearisation.
+
+    ``min 1/2 d^T W d + grad f^T d + weight * sum_{j in V} t_j`` s.t.
+    ``g_j + H_j d + t_j >= 0`` (``j in V = {j : g_j < 0}``), ``g_j + H_j d >= 0``
+    (the others), ``t >= 0``. ``d = 0``, ``t = -g_V`` is feasible, so it
+    always has a solution; with ``weight`` the merit's penalty weight ``1/sigma``
+    its step is a descent direction of the l1 merit (Han 1977; Fletcher,
+    *Practical Methods of Optimization*, sec. 12.4). The slacks get the
+    curvature ``hessian_floor`` (the QP solver needs a positive definite
+    matrix), which the slack's linear weight dominates for any real violation.
+
+    Used to step out of a degenerate linearisation: a violated row whose
+    gradient vanishes (a node at a sphere's centre: ``0 >= r^2``). If the
+    elastic solution still needs slack on a row whose gradient does not
+    vanish, the linearised constraints contradict each other wherever the
+    step goes, and the step is refused (``d`` None), as the plain QP's.
+    """
+    viol = np.flatnonzero(g < 0)
+    nx, nv = len(gf), len(viol)
+    P = np.zeros((nx + nv, nx + nv))
+    P[:nx, :nx] = W
+    P[nx:, nx:] = opts.hessian_floor * np.eye(nv)
+    q = np.concatenate([gf, np.full(nv, weight)])
+    G = np.zeros((len(g) + nv, nx + nv))
+    G[: len(g), :nx] = -J
+    G[viol, nx + np.arange(nv)] = -1.0
+    G[len(g) :, nx:] = -np.eye(nv)
+    h = np.concatenate([g, np.zeros(nv)])
+    z, mult, err = _solve_qp(P, q, G, h, opts.qp_solver, opts.qp_options)
+    if z is None:
+        return None, None, err
+    slack = z[nx:]
+    live = np.abs(J[viol]).max(axis=1, initial=0.0) > 0  # rows whose linearisation can move
+    tol = 1e-9 * max(1.0, float(np.max(np.abs(g))))
+    if np.any(live & (slack > tol)):
+        j = int(viol[np.flatnonzero(live & (slack > tol))[0]])
+        return None, None, f"row {j} needs slack {slack[viol == j][0]:.3g} even there"
+    return z[:nx], mult[: len(g)], ""
+
+
+def _result(problem: PaperProblem, run: _Run, opts: _Options, solve_time: float) -> PlanResult:
+    """The :class:`PlanResult` of a finished run."""
+    run.diag["sigma"] = run.sigma
+    X, k = run.X, run.k
     result = PlanResult(
-        status=status,
-        message=message or "",
+        status=run.status,
+        message=run.message,
         X=X,
         target=problem.target.copy(),
         method="paper_sqp",
-        multipliers=lam_qp,
+        multipliers=run.lam_qp,
         objective=problem.objective(X),
-        kkt_residual=problem.kkt_residual(X, lam_qp),
+        kkt_residual=problem.kkt_residual(X, run.lam_qp),
         max_violation=problem.max_violation(X),
         iterations=k,
         solve_time=solve_time,
-        diagnostics=diag,
-        history=hist if record_history else {},
+        diagnostics=run.diag,
+        history=run.hist if opts.record_history else {},
     )
-    if status == "converged":
+    if run.status == "converged":
         result.message = (
-            f"Converged in {k} iterations: ||d||_1 <= {eps1:g} and total violation <= {eps2:g}."
+            f"Converged in {k} iterations: ||d||_1 <= {opts.eps1:g} and total violation "
+            f"<= {opts.eps2:g}."
         )
         if not result.success:
             result.message += (
