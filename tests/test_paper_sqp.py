@@ -286,3 +286,43 @@ def test_plan_result_status_success_and_json():
     assert r.nodes.shape == (2, 3) and not r.success
     r.max_violation = 0.0
     assert r.success
+
+
+def _slsqp_objectives(p, starts):
+    """scipy SLSQP on the same problem (17) from each start: feasible end objectives."""
+    out = []
+    cons = {"type": "ineq", "fun": p.constraints, "jac": p.jacobian}
+    for x0 in starts:
+        s = minimize(
+            p.objective,
+            x0,
+            jac=p.gradient,
+            constraints=[cons],
+            method="SLSQP",
+            options={"maxiter": 500, "ftol": 1e-14},
+        )
+        if p.max_violation(s.x) <= 1e-6:
+            out.append(p.objective(s.x))
+    return out
+
+
+def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():
+    # Node 1 of the paper's X_0 = (800, 0, 0) is the sphere's centre: the
+    # linearised sphere row reads 0 >= r^2, so the plain QP is infeasible.
+    p = PaperProblem.paper_example((2300.0, 100.0, 100.0), spheres=[((800.0, 0, 0), 120.0)])
+    res = solve_paper_sqp(p)
+    assert res.success, res.message
+    assert res.diagnostics["elastic_steps"] >= 1
+    assert res.objective == pytest.approx(17697.12, abs=0.01)
+    rng = np.random.default_rng(5)
+    starts = [p.closed_form_optimum() + rng.normal(scale=60.0, size=9) for _ in range(6)]
+    starts.append(p.x0 + np.array([0, 130.0, 0, 0, 0, 0, 0, 0, 0]))
+    found = _slsqp_objectives(p, starts)
+    assert len(found) >= 3  # the reference found feasible optima
+    assert res.objective <= min(found) * (1 + 1e-7)
+
+
+@pytest.mark.parametrize("target", TARGETS)
+def test_elastic_subproblem_unused_on_the_paper_targets(target):
+    res = solve_paper_sqp(PaperProblem.paper_example(target))
+    assert res.diagnostics["elastic_steps"] == 0
