@@ -1,6 +1,6 @@
 """The default planner on harder seeded scenes than the random ones of the tests.
 
-Run ``python benchmarks/bench_hard_scenes.py [--n 20] [--seed 7] [--families a,b,c,d]``.
+Run ``python -m benchmarks.bench_hard_scenes [--n 20] [--seed 7] [--families a,b,c,d]``.
 
 Every feasible scene is built from a hidden *witness*: a bent configuration
 in the stroke (5% inset) whose tip is the target, made by the explicit chain
@@ -43,10 +43,8 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -91,7 +89,7 @@ def _perp_basis(t: np.ndarray, rng) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _random_rotation(rng) -> np.ndarray:
-    from physical_oracle import random_rotation  # tests/ is on sys.path (main, conftest)
+    from tests.support.physical_oracle import random_rotation
 
     return random_rotation(rng)
 
@@ -378,7 +376,7 @@ def make_cases(family: str, n: int, seed: int) -> list[HardCase]:
 
 def witness_ok(case: HardCase) -> bool:
     """The hidden witness passes the independent check (the scene is feasible)."""
-    from physical_oracle import independent_check
+    from tests.support.physical_oracle import independent_check
 
     chk = independent_check(case.scene, case.target, case.witness)
     return chk.passes(case.scene)
@@ -406,7 +404,7 @@ class FamilyRun:
 
 def run_family(family: str, n: int, seed: int, verbose: bool = False) -> FamilyRun:
     """Plan every case of a family with ``vgt.plan`` and check the successes."""
-    from physical_oracle import independent_check
+    from tests.support.physical_oracle import independent_check
 
     cases = make_cases(family, n, seed)
     statuses: collections.Counter = collections.Counter()
@@ -458,7 +456,6 @@ def main(argv=None) -> int:
     ap.add_argument("--verbose", action="store_true", help="one line per plan")
     ap.add_argument("--check-witness", action="store_true", help="oracle-check every witness")
     args = ap.parse_args(argv)
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
     fams = [f for f in args.families.replace(",", "") if f in FAMILIES]
     if args.check_witness:
         for f in fams:

@@ -1,6 +1,6 @@
 """Per-call and batch timings of one module's inverse and forward kinematics.
 
-Run: ``python benchmarks/bench_kinematics.py``. Prints a table; the peer for
+Run: ``python -m benchmarks.bench_kinematics``. Prints a table; the peer for
 ``forward`` is scipy's generic root finder on the same closure equations.
 """
 

@@ -1,6 +1,6 @@
 """The default planner against the paper's rod model on its ten targets, and timings.
 
-Run ``python benchmarks/bench_physical.py``. For each target of the paper's
+Run ``python -m benchmarks.bench_physical``. For each target of the paper's
 Table 2 (scene ``vgt.paper_example()``: stroke 493.02..665.21 derived from the
 rod limits 740..850, sphere (400, 400, 400) r 300) it prints
 
@@ -11,7 +11,7 @@ rod limits 740..850, sphere (400, 400, 400) r 300) it prints
 - the default planner: status, tip error, stroke margin, member clearance,
   time per plan.
 
-``python benchmarks/bench_physical.py --random 200`` also times the default
+``python -m benchmarks.bench_physical --random 200`` also times the default
 planner on the seeded random scenes of ``tests/test_physical_random_scenes.py``
 (seed 2024; mixed shapes, and the same count with spheres only, where the rod
 warm start applies) and on targets moved out of reach (1.6 times the random
@@ -25,7 +25,6 @@ import argparse
 import collections
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -54,8 +53,7 @@ def _stats(ms) -> str:
 
 def random_scenes(n: int) -> None:
     """Time the default planner on the seeded random scenes and on unreachable targets."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-    from physical_oracle import independent_check, random_case
+    from tests.support.physical_oracle import independent_check, random_case
 
     for label, kinds in (("mixed", ("sphere", "capsule", "box")), ("spheres", ("sphere",))):
         rng = np.random.default_rng(2024)

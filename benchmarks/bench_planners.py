@@ -1,6 +1,6 @@
 """Timings of our planners for problem (17) against generic NLP solvers, in one process.
 
-Run: ``python benchmarks/bench_planners.py [--quick]``. Every planner starts from
+Run: ``python -m benchmarks.bench_planners [--quick]``. Every planner starts from
 the same point, the paper's ``X_0`` generalised (``O_i = (800 i, 0, 0)``, all
 multipliers 0.003 for Algorithm 1), and every answer is checked with
 :class:`vgt.planning.PaperProblem` (largest violation, objective). Peers:

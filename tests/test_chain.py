@@ -10,7 +10,7 @@ import vgt
 from vgt.chain import chain_fk, chain_ik, chain_jacobian
 from vgt.truss import truss_members
 
-from truss_oracle import solve_truss_chain
+from tests.support.truss_oracle import solve_truss_chain
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 7, 10])

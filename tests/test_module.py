@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import vgt
 from vgt import module as mod
 
-from truss_oracle import solve_truss_chain
+from tests.support.truss_oracle import solve_truss_chain
 
 
 def test_model_check_values(geom):

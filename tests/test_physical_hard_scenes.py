@@ -11,9 +11,6 @@ not luck.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 
 N = 8
@@ -21,8 +18,7 @@ SEED = 3
 
 
 def _bench():
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
-    import bench_hard_scenes
+    from benchmarks import bench_hard_scenes
 
     return bench_hard_scenes
 

@@ -19,8 +19,8 @@ from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
-from physical_oracle import independent_check, segment_sdf_bruteforce
-from truss_oracle import solve_truss_chain
+from tests.support.physical_oracle import independent_check, segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
 
 PAPER_TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
 

@@ -19,7 +19,7 @@ import pytest
 from vgt.planning import plan_default
 from vgt.planning.result import STATUS_MESSAGES
 
-from physical_oracle import independent_check, random_case
+from tests.support.physical_oracle import independent_check, random_case
 
 
 def _run(n_scenes: int, seed: int):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from truss_oracle import local_vertices, solve_truss_chain
+from tests.support.truss_oracle import local_vertices, solve_truss_chain
 
 L0 = L = 475.0
 S = 82.0

@@ -1,6 +1,6 @@
 """Independent check of physical plans, and seeded random scenes with a known way around.
 
-Imported by the tests of the default planner; not a test file.
+Imported by the tests of the default planner and the benchmarks; not a test file.
 
 The check uses none of the planner's geometry: the planned actuator lengths go
 through :func:`truss_oracle.solve_truss_chain` (a truss solved from member
@@ -9,7 +9,10 @@ obstacle by a brute-force search written here: the signed distance of a point
 to a sphere, capsule or box is a few lines; along a segment it is a convex
 function of the parameter (the shapes are convex), so the smallest of a dense
 sampling, polished by bounded scalar minimisation (scipy) in the bracket of
-the best sample, is its minimum.
+the best sample, is its minimum. The hard end-plate normal goal is judged
+on the oracle truss too: the normal of its last top triangle, turned away
+from that module's middle joints. The random scenes' witnesses are cleared
+with the same brute-force distances, not the library's.
 """
 
 from __future__ import annotations
@@ -20,11 +23,9 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 import vgt
-from vgt.distance import distances
 from vgt.scene import PaperModel, PlannerOptions, Scene
-from vgt.truss import truss_members
 
-from truss_oracle import solve_truss_chain
+from tests.support.truss_oracle import solve_truss_chain
 
 SAMPLES = 257
 
@@ -80,13 +81,31 @@ class OracleCheck:
     stroke_margin: float
     n_members: int
     residual: float
+    normal: np.ndarray  # end-plate normal of the oracle truss
+    normal_error_deg: float  # angle to the scene's normal goal (NaN without one)
 
     def passes(self, scene: Scene, tol: float = 1e-6) -> bool:
+        """Tip, clearance, stroke and, when the goal is hard, the end-plate normal."""
+        opts = scene.planner
+        normal_ok = True
+        if opts.normal is not None and opts.normal_weight == 0.0:
+            goal = np.asarray(opts.normal, dtype=float)
+            cosang = float(self.normal @ goal / np.linalg.norm(goal))
+            normal_ok = cosang >= np.cos(np.radians(opts.normal_tolerance_deg)) - tol
         return (
             self.tip_error <= tol
-            and self.min_clearance >= scene.planner.clearance - tol
+            and self.min_clearance >= opts.clearance - tol
             and self.stroke_margin >= -tol
+            and normal_ok
         )
+
+
+def end_plate_normal(sol) -> np.ndarray:
+    """Unit normal (3,) of the oracle's last top triangle, away from its middle joints."""
+    T = sol.top[-1]
+    nvec = np.cross(T[1] - T[0], T[2] - T[0])
+    nvec /= np.linalg.norm(nvec)
+    return nvec if nvec @ (T.mean(axis=0) - sol.middle[-1].mean(axis=0)) > 0 else -nvec
 
 
 def independent_check(scene: Scene, target, actuators) -> OracleCheck:
@@ -102,7 +121,13 @@ def independent_check(scene: Scene, target, actuators) -> OracleCheck:
         clear = min(clear, float(segment_sdf_bruteforce(ob, segs, floor).min()) - rad)
     margin = float(np.minimum(act - g.actuator_min, g.actuator_max - act).min())
     tip_err = float(np.linalg.norm(sol.nodes[-1] - np.asarray(target, dtype=float)))
-    return OracleCheck(tip_err, clear, margin, len(segs), sol.residual)
+    normal = end_plate_normal(sol)
+    nerr = np.nan
+    if scene.planner.normal is not None:
+        goal = np.asarray(scene.planner.normal, dtype=float)
+        cosang = float(np.clip(normal @ goal / np.linalg.norm(goal), -1.0, 1.0))
+        nerr = float(np.degrees(np.arccos(cosang)))
+    return OracleCheck(tip_err, clear, margin, len(segs), sol.residual, normal, nerr)
 
 
 # ----------------------------------------------------------------------------- random scenes
@@ -118,8 +143,13 @@ def random_rotation(rng) -> np.ndarray:
 
 
 def _clear_of(obstacle, segs, need) -> bool:
-    d, _, _ = distances([obstacle], segs[:, 0], segs[:, 1])
-    return float(d.min()) >= need
+    """Every segment (m, 2, 3) at least ``need`` from ``obstacle`` (brute force, no vgt code)."""
+    return float(segment_sdf_bruteforce(obstacle, segs, floor=need + 1e-3).min()) >= need
+
+
+def _oracle_segments(geom, actuators) -> np.ndarray:
+    sol = solve_truss_chain(geom.batten, geom.longeron, geom.joint_offset, actuators)
+    return sol.members().segments
 
 
 @dataclass
@@ -149,7 +179,7 @@ def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> Rand
     radius = float(rng.uniform(0.0, 15.0))
     pose = vgt.chain.chain_fk(base, witness)
     target = pose.tip.copy()
-    segs = truss_members(base, pose=pose).segments
+    segs = _oracle_segments(base, witness)
     need = clearance + radius + 2.0
     k = int(rng.integers(1, 6))
     obstacles = []
@@ -197,6 +227,6 @@ def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> Rand
         planner=planner,
         obstacles=tuple(obstacles),
     )
-    start_segs = truss_members(base, scene.start_actuators).segments
+    start_segs = _oracle_segments(base, scene.start_actuators)
     start_collides = any(not _clear_of(ob, start_segs, clearance + radius) for ob in obstacles)
     return RandomCase(scene, target, witness, start_collides)
