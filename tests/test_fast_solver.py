@@ -55,6 +55,8 @@ def slsqp_best(p, starts):
             )
         if p.max_violation(s.x) <= 1e-6:
             best = min(best, p.objective(s.x))
+    if not np.isfinite(best):  # a reference that found nothing must not pass a comparison
+        raise AssertionError(f"scipy SLSQP found no feasible point from {len(starts)} starts")
     return best
 
 
