@@ -4,12 +4,10 @@ References: Algorithm 1 (solve_paper_sqp), PaperProblem's own KKT residual,
 and, independently, scipy SLSQP from several starts.
 """
 
-import warnings
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
 
 import vgt
 from vgt.errors import InputError
@@ -18,6 +16,8 @@ from vgt.planning import PaperProblem, plan_paper_batch, solve_paper_sqp
 from vgt.planning.paper import data as pd
 from vgt.planning.paper.data import OBSTACLE_CASES, scaling_problem
 from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
+
+from tests.support.paper_oracle import slsqp_best
 
 PAPER_TARGETS = [tuple(t) for t in pd.PAPER_TARGETS]
 NODE_ATOL = 1e-6 * 850.0  # 1e-6 of the rod scale, in mm
@@ -37,27 +37,6 @@ def assert_certified(p, r):
     assert comp["complementarity"] <= 1e-6 * p.rod_max**2
     assert comp["dual_infeasibility"] == 0.0
     assert p.max_violation(r.X) <= 1e-6
-
-
-def slsqp_best(p, starts):
-    best = np.inf
-    cons = {"type": "ineq", "fun": p.constraints, "jac": p.jacobian}
-    for x0 in starts:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            s = minimize(
-                p.objective,
-                x0,
-                jac=p.gradient,
-                constraints=[cons],
-                method="SLSQP",
-                options={"maxiter": 500, "ftol": 1e-14},
-            )
-        if p.max_violation(s.x) <= 1e-6:
-            best = min(best, p.objective(s.x))
-    if not np.isfinite(best):  # a reference that found nothing must not pass a comparison
-        raise AssertionError(f"scipy SLSQP found no feasible point from {len(starts)} starts")
-    return best
 
 
 @pytest.mark.parametrize("target", PAPER_TARGETS)

@@ -15,6 +15,8 @@ from vgt.errors import InputError
 from vgt.planning import PaperProblem, PlanResult, solve_paper_sqp
 from vgt.planning.paper.sqp import _merit, _merit_derivative
 
+from tests.support.paper_oracle import slsqp_objectives
+
 # Table 2: target S_t -> the paper's printed O_3 (mm).
 TABLE2 = [
     ((2300, -150, -150), (2292.36, -149.50, -149.50)),
@@ -288,24 +290,6 @@ def test_plan_result_status_success_and_json():
     assert r.success
 
 
-def _slsqp_objectives(p, starts):
-    """scipy SLSQP on the same problem (17) from each start: feasible end objectives."""
-    out = []
-    cons = {"type": "ineq", "fun": p.constraints, "jac": p.jacobian}
-    for x0 in starts:
-        s = minimize(
-            p.objective,
-            x0,
-            jac=p.gradient,
-            constraints=[cons],
-            method="SLSQP",
-            options={"maxiter": 500, "ftol": 1e-14},
-        )
-        if p.max_violation(s.x) <= 1e-6:
-            out.append(p.objective(s.x))
-    return out
-
-
 def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():
     # Node 1 of the paper's X_0 = (800, 0, 0) is the sphere's centre: the
     # linearised sphere row reads 0 >= r^2, so the plain QP is infeasible.
@@ -317,7 +301,7 @@ def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():
     rng = np.random.default_rng(5)
     starts = [p.closed_form_optimum() + rng.normal(scale=60.0, size=9) for _ in range(6)]
     starts.append(p.x0 + np.array([0, 130.0, 0, 0, 0, 0, 0, 0, 0]))
-    found = _slsqp_objectives(p, starts)
+    found = slsqp_objectives(p, starts)
     assert len(found) >= 3  # the reference found feasible optima
     assert res.objective <= min(found) * (1 + 1e-7)
 

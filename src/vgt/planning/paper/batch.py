@@ -133,30 +133,13 @@ def plan_paper_batch(
     progress: Callable[[int, int], None] | None = None,
     **options: Any,
 ) -> BatchResult:
-    """Solve problem (17) of ``scene`` for many targets (:func:`solve_paper_batch`).
+    """Solve problem (17) of ``scene`` for many targets ``(k, 3)``: :func:`solve_paper_batch`.
 
-    Parameters
-    ----------
-    scene : Scene
-        Its rod model (``scene.paper``: rod bounds, weights), number of modules
-        and spherical obstacles make the problem.
-    targets : array_like, shape (k, 3)
-        Targets ``S_t`` (scene length unit).
-    progress : callable, optional
-        Called as ``progress(done, total)`` (see :func:`solve_paper_batch`).
-    **options
-        Options of :func:`~vgt.planning.solve_paper_fast` (``kkt_tol``,
-        ``max_iter``, ``sides``, ...).
-
-    Returns
-    -------
-    BatchResult
-
-    Raises
-    ------
-    InputError
-        On bad targets, a scene with a capsule or box (the paper's model knows
-        spheres only) or an unknown option.
+    The problem's data are the scene's rod model (``scene.paper``), number of
+    modules and spheres; ``targets``, ``progress`` and ``options`` are as for
+    :func:`solve_paper_batch`. Raises :class:`~vgt.errors.InputError` as it
+    does, and for a scene with a capsule or box (the paper's model knows
+    spheres only).
     """
     from ..api import paper_problem
 
