@@ -35,7 +35,7 @@ Families:
 For each family the table gives the count, success rate (for ``d``: the share
 answered unreachable/infeasible), the status counts, the median and p90 time
 per plan, and how many successes pass the independent truss-oracle check of
-``tests/physical_oracle.py`` (a truss solved from member lengths alone,
+``tests/support/physical_oracle.py`` (a truss solved from member lengths alone,
 brute-force distances).
 """
 

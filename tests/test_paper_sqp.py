@@ -1,7 +1,7 @@
 """Tests of the paper's SQP (Algorithm 1) and of PlanResult.
 
 Reference data: the paper's Table 2 and its (2433, -85, 100) example
-(MODEL.md section 4), and obstacle-active cases whose best known objectives
+(docs/conventions.md, problem (17)), and obstacle-active cases whose best known objectives
 come from our speed issue.
 """
 
@@ -42,7 +42,7 @@ OBSTACLE_CASES = [
 
 
 def error_measures(O3, S):
-    """Er and Ea of MODEL.md section 4 over rows of tips O3 and targets S."""
+    """Er and Ea of docs/conventions.md (problem (17)) over rows of tips O3 and targets S."""
     rel = [
         np.sqrt(np.sum(((o[s != 0] - s[s != 0]) / s[s != 0]) ** 2))
         for o, s in zip(O3, S, strict=True)
@@ -97,7 +97,7 @@ def test_maratos_effect_slows_faithful_algorithm_on_target_1(table2_runs):
 def test_error_measures_of_table2(table2_runs):
     closed = np.array([p.closed_form_optimum()[6:] for p, _, _ in table2_runs])
     er_c, ea_c = error_measures(closed, TARGETS)
-    assert round(er_c * 100, 4) == 0.5464  # % (MODEL.md rounds it to 0.546 %)
+    assert round(er_c * 100, 4) == 0.5464  # % (the paper rounds it to 0.546 %)
     assert round(ea_c, 4) == 8.1527
     for k in (1, 2):
         tips = np.array([run[k].tip for run in table2_runs])

@@ -17,8 +17,8 @@ def rep():
 def test_table2_reproduced(rep):
     np.testing.assert_allclose(rep.ours, pd.PAPER_OUTPUTS, atol=0.01)
     np.testing.assert_allclose(rep.ours, rep.closed_form, atol=1e-6)
-    assert round(100 * rep.er, 4) == 0.5464  # MODEL.md: 0.546 %
-    assert round(rep.ea, 4) == 8.1527  # MODEL.md: 8.1527
+    assert round(100 * rep.er, 4) == 0.5464  # printed as 0.546 %
+    assert round(rep.ea, 4) == 8.1527  # the closed form gives 8.1527 too
     assert f"{100 * rep.er:.2f}" == "0.55" and abs(rep.ea - pd.PAPER_EA) < 2e-3
 
 

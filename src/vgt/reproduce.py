@@ -2,7 +2,7 @@
 
 :func:`reproduce_paper` runs the paper's Algorithm 1 from its start on its ten
 targets and returns the rows; :func:`format_report` prints Table 2 side by
-side with ours and the closed-form optimum of MODEL.md section 4.
+side with ours and the closed-form optimum of docs/conventions.md (problem (17)).
 """
 
 from __future__ import annotations

@@ -72,7 +72,7 @@ class TrussSolution:
     """A chain of modules solved from member lengths.
 
     All arrays are in the world frame (module 1's local frame). Vertex and node
-    index ``a`` follows the labels of MODEL.md (vertex ``a`` opposite side ``a``).
+    index ``a`` follows the labels of docs/conventions.md (vertex ``a`` opposite side ``a``).
 
     Attributes
     ----------

@@ -107,7 +107,7 @@ PAPER_MEAN_TIME_S = 0.233  # Matlab 2013b, Core2 Duo 2.93 GHz
 
 
 def relative_and_absolute_error(outputs, targets) -> tuple[float, float]:
-    """``Er`` and ``Ea`` of MODEL.md section 4 over rows of ``outputs`` and ``targets`` (k, 3).
+    """The paper's errors ``Er`` and ``Ea`` over rows of ``outputs`` and ``targets`` (k, 3).
 
     ``Er = mean_j sqrt(sum over axes with S != 0 of ((O - S) / S)^2)``,
     ``Ea = mean_j |O - S|``.
