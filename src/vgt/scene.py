@@ -19,6 +19,7 @@ import numpy as np
 from .errors import GeometryError, InputError, SceneError
 from .geometry import ModuleGeometry
 from .obstacles import Box, Capsule, Obstacle, Sphere
+from .planning.paper.data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT
 
 __all__ = [
     "MotionLimits",
@@ -33,9 +34,6 @@ __all__ = [
 PAPER_BATTEN = 475.0
 PAPER_LONGERON = 475.0
 PAPER_OFFSET = 82.0
-PAPER_ROD_MIN = 740.0
-PAPER_ROD_MAX = 850.0
-PAPER_WEIGHT = 0.01
 
 
 @dataclass(frozen=True)
