@@ -44,7 +44,16 @@ full step fails, solve the QP again with ``g(X_k)`` replaced by
 ``g(X_k + d_k) - H d_k`` and accept ``X_k + p`` if
 ``P(X_k + p) - P(X_k) <= eta P'(X_k; d_k)``; else backtrack along ``d_k``.
 
-One more departure, needed only if it happens: the rule of step 4 uses the current
+When the QP of step 2 is infeasible (e.g. a node at a sphere's centre, where
+the linearised row reads ``0 >= r^2``), Han's elastic subproblem is solved
+instead: slack ``t_j >= 0`` on every violated linearisation, weighted by the
+merit's ``1/sigma``, so it always has a solution and its step descends the l1
+merit. It is used only then (counted as ``elastic_steps``), so every
+iteration with a feasible QP is the paper's; if the elastic solution still
+needs slack on a row whose gradient does not vanish, the linearisations
+contradict each other and the run stops with ``"qp_failure"`` as before.
+
+Another departure, needed only if it happens: the rule of step 4 uses the current
 estimates ``lambda_k``, while descent of ``P`` along ``d_k`` is guaranteed by
 ``1/sigma >= ||lambda*_k||_inf``. If ``P'(X_k; d_k) >= 0`` the rule is applied
 again with ``tau = max(||lambda_k||, ||lambda*_k||)`` (counted as
@@ -210,7 +219,8 @@ def solve_paper_sqp(
         ``diagnostics`` holds ``hessian_shifts`` (iterations that needed the
         safeguard), ``max_hessian_shift``, ``penalty_updates``,
         ``penalty_fallbacks``, ``backtracks``, ``corrections`` (accepted
-        second-order corrections), ``qp_solves`` and ``sigma``.
+        second-order corrections), ``elastic_steps`` (steps from the elastic
+        subproblem), ``qp_solves`` and ``sigma``.
 
     Raises
     ------
