@@ -21,6 +21,7 @@ __all__ = [
     "fold_basis",
     "folded_chains",
     "rod_lengths",
+    "straight_multipliers",
 ]
 
 
@@ -71,6 +72,19 @@ def equal_weight_length(dist, n: int, rod_min: float, rod_max: float, k0: float)
     return L, k0 - (dist - n * L) / L
 
 
+def straight_multipliers(c, n: int) -> np.ndarray:
+    """Rod-row multipliers, shape (..., n + 1), of the straight equal-weight chain.
+
+    Rows ``rod_max[n]``, ``rod_min[1]``, then ``order[i, i+1]``: with the rod
+    force factor ``c`` of :func:`equal_weight_length` (float or shape (K,)),
+    ``mu = n c`` if ``c > 0`` else 0 and the rows are ``mu - n c``, ``mu`` and
+    ``mu - c i``.
+    """
+    c = np.asarray(c, dtype=float)[..., None]
+    mu = np.where(c > 0, n * c, 0.0)
+    return np.concatenate([mu - n * c, mu, mu - c * np.arange(1.0, n)], axis=-1)
+
+
 def equal_weight_chains(
     targets: np.ndarray, n: int, rod_min: float, rod_max: float, k0: float, m: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -102,11 +116,8 @@ def equal_weight_chains(
     L, c = equal_weight_length(dist, n, rod_min, rod_max, k0)
     i = np.arange(1.0, n + 1.0)
     x = (L[:, None] * i)[:, :, None] * u[:, None, :]
-    mu = np.where(c > 0, n * c, 0.0)
     lam = np.zeros((K, m))
-    lam[:, 0] = mu - n * c
-    lam[:, 1] = mu
-    lam[:, 2 : n + 1] = mu[:, None] - c[:, None] * i[:-1]
+    lam[:, : n + 1] = straight_multipliers(c, n)
     fold = applies & (dist < n * rod_min) if n > 1 else np.zeros(K, dtype=bool)
     if fold.any():
         x[fold], lam[fold, : n + 1] = folded_chains(targets[fold], n, rod_min, k0)

@@ -52,7 +52,7 @@ import numpy as np
 from ...errors import InputError, PlanningError
 from ...module import cross3
 from ..result import FEASIBILITY_TOL, PlanResult
-from .closed_form import equal_weight_chains, equal_weight_length
+from .closed_form import equal_weight_chains, equal_weight_length, straight_multipliers
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
 
@@ -144,12 +144,7 @@ def _closed_form_small(problem: PaperProblem):
     L, c = (float(v) for v in equal_weight_length(dist, n, problem.rod_min, problem.rod_max, k0))
     ux, uy, uz = sx / dist, sy / dist, sz / dist
     x = [(L * i * ux, L * i * uy, L * i * uz) for i in range(1, n + 1)]
-    mu = n * c if c > 0 else 0.0
-    lam = [0.0] * problem.m
-    lam[0] = mu - n * c
-    lam[1] = mu
-    for i in range(1, n):
-        lam[1 + i] = mu - c * i
+    lam = straight_multipliers(c, n).tolist() + [0.0] * (problem.m - n - 1)
     return x, lam
 
 
