@@ -4,6 +4,8 @@ import pytest
 
 from vgt.cli import main
 
+from tests.support.numerics import PLAN_JSON_KEYS
+
 GOOD = """
 [module]
 batten = 475.0
@@ -19,19 +21,7 @@ modules = 3
 def test_plan_paper_json(capsys):
     assert main(["plan", "--target", "2433", "-85", "100", "--method", "paper", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in (
-        "status",
-        "success",
-        "message",
-        "target",
-        "tip",
-        "nodes",
-        "actuators",
-        "objective",
-        "iterations",
-        "max_violation",
-        "solve_time_s",
-    ):
+    for key in PLAN_JSON_KEYS:
         assert key in out
     assert out["success"] is True and len(out["actuators"]) == 3
 

@@ -8,6 +8,8 @@ from vgt.errors import InputError, PlanningError
 from vgt.obstacles import Sphere
 from vgt.planning import PaperProblem
 
+from tests.support.numerics import central_diff
+
 PAPER_TARGET = (2300.0, -150.0, -150.0)
 
 
@@ -34,15 +36,6 @@ def loop_constraints(p, X):
         g += [np.sum((O[i] - c) ** 2) - r**2 for i in range(1, p.n + 1)]
     f = np.sum((p.target - O[-1]) ** 2) + sum(k * l**2 for k, l in zip(p.weights, ls, strict=True))
     return f, np.array(g)
-
-
-def central_diff(fun, X, h):
-    cols = []
-    for j in range(X.size):
-        e = np.zeros_like(X)
-        e[j] = h
-        cols.append((np.asarray(fun(X + e)) - np.asarray(fun(X - e))) / (2 * h))
-    return np.stack(cols, axis=-1)
 
 
 def assert_rel_close(a, b, rel=1e-6):

@@ -15,6 +15,7 @@ from vgt.errors import InputError
 from vgt.planning import PaperProblem, PlanResult, solve_paper_sqp
 from vgt.planning.paper.sqp import _merit, _merit_derivative
 
+from tests.support.numerics import PLAN_JSON_KEYS
 from tests.support.paper_oracle import slsqp_objectives
 
 # Table 2: target S_t -> the paper's printed O_3 (mm).
@@ -263,19 +264,7 @@ def test_plan_result_status_success_and_json():
     data = res.to_json_dict()
     text = json.dumps(data)
     assert json.loads(text)["status"] == "converged"
-    for key in (
-        "status",
-        "success",
-        "message",
-        "target",
-        "tip",
-        "nodes",
-        "actuators",
-        "objective",
-        "iterations",
-        "max_violation",
-        "solve_time_s",
-    ):
+    for key in PLAN_JSON_KEYS:
         assert key in data
     assert data["actuators"] is None and len(data["nodes"]) == 3
     res.set_status("stroke_violation")

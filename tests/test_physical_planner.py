@@ -19,6 +19,7 @@ from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
+from tests.support.numerics import central_diff
 from tests.support.physical_oracle import independent_check, segment_sdf_bruteforce
 from tests.support.truss_oracle import solve_truss_chain
 
@@ -30,12 +31,7 @@ def _random_actuators(geom, rng, n):
 
 
 def _fd(fun, x, h=1e-5):
-    cols = []
-    for c in range(x.size):
-        e = np.zeros_like(x)
-        e[c] = h
-        cols.append((np.asarray(fun(x + e)) - np.asarray(fun(x - e))) / (2 * h))
-    return np.stack(cols, axis=-1)
+    return central_diff(fun, x, h)
 
 
 # ----------------------------------------------------------------------------- Jacobians
