@@ -8,7 +8,9 @@ solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
 
 Strategy (each step only if the previous ones found no verified plan):
 
-- First, :func:`target_blocked`: a target deeper inside an obstacle than the
+- First, :func:`reach_refusal`: a target farther from the base than the
+  proved maximum reach (:func:`max_reach`) is refused at once, no solve run.
+- Then :func:`target_blocked`: a target deeper inside an obstacle than the
   end plate's circumradius (less clearance and member radius) is proved
   unreachable; then only ``reach`` solves look for the closest tip.
 
@@ -27,9 +29,10 @@ Strategy (each step only if the previous ones found no verified plan):
 2. A homotopy on the obstacles' size from the start: a ``reach`` solve with
    no obstacles (a target out of reach even without them ends it at once),
    then ``exact`` solves with the obstacles grown in steps.
-3. ``reach`` then ``exact`` from the other starts (mid-stroke, seeded random
-   configurations in the stroke), until three feasible reach solves that are
-   not pressed against an obstacle agree the target is out of reach.
+3. ``reach`` then ``exact`` from the other starts (mid-stroke, unless that is
+   the start itself, then seeded random configurations in the stroke), until
+   three feasible reach solves that are not pressed against an obstacle agree
+   the target is out of reach: three distinct starts.
 4. A homotopy on the target: ``reach`` solves for goals moved in steps from
    the start tip to ``S_t``, each from the previous answer (a goal out of reach
    ends it), then ``exact`` on ``S_t``.
@@ -797,7 +800,8 @@ def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
         Requested tip position, world frame (scene length unit).
     **options
         ``max_iter`` (200, SLSQP iterations per solve), ``n_starts`` (6:
-        the start, mid-stroke, then seeded random ones), ``seed`` (0),
+        the start, mid-stroke (dropped when it is the start: the scene has no
+        ``[planner] start``), then ``n_starts - 2`` seeded random ones), ``seed`` (0),
         ``homotopy_steps`` (5; 0 disables the target homotopy), ``margin``
         (extra clearance asked of the solver, length unit; default
         ``1e-6 * batten``), ``ftol`` (1e-10, SLSQP), ``reach_tol`` (tip
