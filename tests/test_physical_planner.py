@@ -416,7 +416,7 @@ def test_screening_keeps_every_pair_within_the_distance(rng):
 
 
 def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
-    from vgt.planning.physical.planner import target_blocked
+    from vgt.planning.physical.bounds import target_blocked
 
     # sphere of radius 300: its centre is 300 deep, more than the end plate's circumradius 274
     res = vgt.plan(scene, (400.0, 400.0, 400.0))

@@ -28,8 +28,8 @@ from vgt.planning import (
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
+from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
-from vgt.planning.physical.planner import max_reach
 
 
 @pytest.fixture(scope="module")

@@ -51,13 +51,11 @@ much.
 
 from __future__ import annotations
 
-import contextlib
 import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize
 
 from ... import module as mod
 from ..._checks import check_array
@@ -68,9 +66,11 @@ from ...scene import Scene
 from ..paper.fast import solve_paper_fast
 from ..paper.problem import PaperProblem
 from ..result import VERDICTS
+from .bounds import reach_refusal, target_blocked
 from .check import PhysicalCheck, check_configuration
 from .problem import KKTResidual, PhysicalProblem
 from .result import PhysicalPlanResult
+from .solve import single_blas_thread, slsqp_solve
 
 __all__ = [
     "DEFAULT_OPTIONS",
@@ -95,10 +95,6 @@ WARM_WEIGHT = 1e-4
 #: A warm start whose tip is within this (times the batten) of the target is
 #: solved ``exact`` directly; otherwise a reach solve starts from it.
 WARM_TIP_GAP = 1e-3
-
-#: Re-solves allowed when a screened-out member x obstacle pair ends violated,
-#: before the solve is repeated with every pair.
-SCREEN_ROUNDS = 3
 
 #: Options of :func:`plan_default` and their defaults.
 DEFAULT_OPTIONS: dict[str, Any] = {
@@ -164,113 +160,6 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     return opts
 
 
-def _slsqp_once(problem: PhysicalProblem, x0, phase: str, opts):
-    """One scipy SLSQP run on the rows the problem currently sees."""
-    cons = []
-    if problem.n_inequalities:
-        cons.append({"type": "ineq", "fun": problem.inequality, "jac": problem.inequality_jac})
-    if phase == "exact":
-        cons.append(
-            {"type": "eq", "fun": problem.tip_constraint, "jac": problem.tip_constraint_jac}
-        )
-    return minimize(
-        problem.solver_objective(phase),
-        np.clip(problem.to_y(x0), 0.0, 1.0),
-        jac=True,
-        method="SLSQP",
-        bounds=[(0.0, 1.0)] * (3 * problem.n),
-        constraints=cons,
-        options={"maxiter": opts["max_iter"], "ftol": opts["ftol"]},
-    )
-
-
-def _slsqp(problem: PhysicalProblem, x0, phase: str, opts, target=None):
-    """SLSQP from ``x0`` with an active-set screen of the clearance rows.
-
-    ``phase`` is ``"exact"`` or ``"reach"``. Only the member x obstacle pairs
-    closer to contact at ``x0`` than ``screen * L + |tip(x0) - S_t|`` (a bound
-    on how far the solve moves the truss, plus a margin) are given to SLSQP;
-    at the end every pair is re-evaluated and, if a screened-out pair is
-    violated, it joins the set (with every pair now within the screen
-    distance) and the solve resumes from there, at most
-    :data:`SCREEN_ROUNDS` times before the screen is dropped.
-
-    Returns
-    -------
-    x : array, shape (3n,)
-        End point (tip-polished for ``"exact"``).
-    res : OptimizeResult
-        scipy's result of the last run (``nit`` summed over the runs);
-        ``multipliers`` scattered to one per pair (:meth:`PhysicalProblem.full_multipliers`).
-    kkt : KKTResidual or None
-        Of the end point for the whole problem (every pair).
-    """
-    saved = problem.target
-    if target is not None:
-        problem.target = np.asarray(target, dtype=float)
-    try:
-        x = np.asarray(x0, dtype=float).ravel()
-        distance = np.inf
-        if np.isfinite(opts["screen"]) and problem.obstacles:
-            move = float(np.linalg.norm(problem.evaluate(x).tip - problem.target))
-            distance = opts["screen"] * problem.length + move
-            problem.screen(x, distance)
-        nit, rounds = 0, 0
-        while True:
-            res = _slsqp_once(problem, x, phase, opts)
-            nit += int(res.nit)
-            x = problem.to_x(res.x)
-            if problem.pairs is None:
-                break
-            viol, short = problem.screened_out_violation(x)
-            if viol == 0.0:
-                break
-            rounds += 1
-            if rounds >= SCREEN_ROUNDS:
-                problem.screen(x, np.inf)
-            else:
-                keep = problem.pairs | short
-                problem.screen(x, distance)
-                problem.pairs |= keep
-        if phase == "exact":
-            x = _polish_tip(problem, x)
-        res.nit = nit
-        res.screen_rounds = rounds
-        mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
-        n_eq = 3 if phase == "exact" else 0
-        kkt = None
-        if mult.size == n_eq + problem.n_inequalities:
-            kkt = problem.kkt(x, mult[:n_eq], mult[n_eq:], phase)
-            res.multipliers = np.concatenate([mult[:n_eq], problem.full_multipliers(mult[n_eq:])])
-        return x, res, kkt
-    finally:
-        problem.target = saved
-        if problem.pairs is not None:
-            problem.screen(x0, np.inf)
-
-
-def _polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
-    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke."""
-    tol = 1e-11 * problem.length
-    for _ in range(iters):
-        ev = problem.evaluate(x)
-        r = problem.target - ev.tip
-        if float(np.linalg.norm(r)) <= tol:
-            break
-        free = ~(
-            ((x <= problem.lower) & (ev.tip_jacobian.T @ r < 0))
-            | ((x >= problem.upper) & (ev.tip_jacobian.T @ r > 0))
-        )
-        jac = ev.tip_jacobian[:, free] * problem.width
-        dy = np.linalg.lstsq(jac, r, rcond=None)[0]
-        step = np.zeros_like(x)
-        step[free] = problem.width * dy
-        if float(np.abs(step).max()) > 0.05 * problem.width:  # far from the target: not a polish
-            break
-        x = np.clip(x + step, problem.lower, problem.upper)
-    return x
-
-
 def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     """Actuators of the rod model's optimum, or None (a non-sphere obstacle, no ik).
 
@@ -316,22 +205,6 @@ def _scaled_obstacle(ob, s: float):
     return Box(ob.center, s * ob.half_extents, ob.rotation)
 
 
-@contextlib.contextmanager
-def _single_blas_thread():
-    """Limit BLAS to one thread (if threadpoolctl is installed).
-
-    The solve is a long chain of tiny dense operations; a multithreaded BLAS
-    only adds synchronisation to each (10x slower on a busy 2-core machine).
-    """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # optional
-        yield
-        return
-    with threadpool_limits(limits=1, user_api="blas"):
-        yield
-
-
 def _agree_unreachable(reaches: list[_Attempt], reach_tol: float, count: int = 3) -> bool:
     """True when ``count`` feasible reach solves ended equally far (> ``reach_tol``) away.
 
@@ -349,59 +222,6 @@ def _agree_unreachable(reaches: list[_Attempt], reach_tol: float, count: int = 3
     if len(dist) < count or dist[0] <= reach_tol:
         return False
     return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
-
-
-def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
-    """Why no configuration can have its tip at ``target``, or None if none is proved.
-
-    The tip is the centre of the end plate, whose battens lie within the
-    circumradius ``l0 / sqrt(3)`` of it. Signed distances are 1-Lipschitz, so if
-    an obstacle's signed distance at the target is below
-    ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
-    batten is closer than the required clearance: the goal is infeasible.
-    """
-    from ...distance import point_distance
-
-    reach = scene.module.batten / np.sqrt(3.0)
-    need = scene.planner.clearance + scene.planner.member_radius
-    for k, ob in enumerate(scene.obstacles):
-        depth = float(point_distance(ob, target)[0])
-        if depth < need - reach:
-            return (
-                f"it lies {-depth:.6g} inside obstacle {k} ({ob.kind}), deeper than the end "
-                f"plate's circumradius {reach:.6g} less the clearance and member radius "
-                f"{need:g}, so an end-plate batten would be inside it (proved, not searched)."
-            )
-    return None
-
-
-def max_reach(scene: Scene) -> float:
-    """A proved upper bound on ``|tip - base centre|`` over every configuration (length unit).
-
-    Per module, top vertex ``T_a`` is joined to bottom vertex ``V_a`` through
-    a top longeron, an offset link and a bottom longeron (``T_a - G'_j - G_j -
-    V_a``, side ``j`` ending at ``a``), so ``|T_a - V_a| <= 2 longeron +
-    joint_offset`` whatever the actuators; the top centre moves from the
-    bottom centre by the mean of ``T_a - V_a``, at most that much. Summed
-    over the ``n`` modules (triangle inequality), it bounds the tip for any
-    actuator lengths, inside or outside the stroke.
-    """
-    g = scene.module
-    return float(scene.n_modules * (2.0 * g.longeron + g.joint_offset))
-
-
-def reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
-    """Why ``target`` is beyond the arm's maximum reach (:func:`max_reach`), or None."""
-    g = scene.module
-    bound = max_reach(scene)
-    dist = float(np.linalg.norm(target))
-    if dist <= bound:
-        return None
-    return (
-        f"|target| = {dist:.6g} exceeds the maximum reach {bound:.6g} = {scene.n_modules} "
-        f"modules x (2 longerons {g.longeron:g} + joint offset {g.joint_offset:g}), "
-        "a bound proved by the triangle inequality along the members (no search)."
-    )
 
 
 def _termination(best: _Attempt) -> str:
@@ -487,7 +307,7 @@ class PhysicalPlanner:
     # ---------------------------------------------------------------- driver
     def plan(self) -> PhysicalPlanResult:
         """Run the strategies in order; return the first verified plan or the best failure."""
-        with _single_blas_thread():
+        with single_blas_thread():
             refusal = reach_refusal(self.scene, self.target)
             if refusal is not None:
                 return self.refuse(refusal)
@@ -525,7 +345,7 @@ class PhysicalPlanner:
         problem, scene = self.problem, self.scene
         target = self.target if goal is None else goal
         try:
-            x, res, kkt = _slsqp(problem, x0, phase, opts, goal)
+            x, res, kkt = slsqp_solve(problem, x0, phase, opts, goal)
         except AssemblyError as err:  # a stroke whose box holds unassemblable lengths
             return _Attempt(
                 strategy, np.asarray(x0, float).ravel(), None, -1, str(err), 0, np.nan, phase
@@ -595,7 +415,7 @@ class PhysicalPlanner:
                     tuple(_scaled_obstacle(ob, s) for ob in full) if s > 0 else ()
                 )
                 try:
-                    x_new, _, _ = _slsqp(problem, x, "exact" if k else "reach", self.step_opts)
+                    x_new, _, _ = slsqp_solve(problem, x, "exact" if k else "reach", self.step_opts)
                 except AssemblyError:
                     return None
                 ev = problem.evaluate(x_new)
@@ -811,9 +631,10 @@ def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
         ``screen`` (``inf``: SLSQP sees every member x obstacle pair; a
         number ``s`` gives it only the pairs closer to contact than ``s *
         batten`` plus the tip's distance to its goal, re-checking every pair
-        after the solve -- see :func:`_slsqp`; it saves little at these
-        sizes, so it is off by default), ``warm_start`` (True: first try the
-        rod-model warm start when every obstacle is a sphere).
+        after the solve -- see :func:`~vgt.planning.physical.solve.slsqp_solve`;
+        it saves little at these sizes, so it is off by default),
+        ``warm_start`` (True: first try the rod-model warm start when every
+        obstacle is a sphere).
         Unknown options raise :class:`~vgt.errors.InputError`.
 
     Returns

@@ -1,0 +1,68 @@
+"""Proofs that a target cannot be reached, found without a search.
+
+- :func:`max_reach` / :func:`reach_refusal`: a target beyond the sum over the
+  modules of the largest possible top-centre displacement;
+- :func:`target_blocked`: a target so deep inside an obstacle that an
+  end-plate batten would be inside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...scene import Scene
+
+__all__ = ["max_reach", "reach_refusal", "target_blocked"]
+
+
+def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
+    """Why no configuration can have its tip at ``target``, or None if none is proved.
+
+    The tip is the centre of the end plate, whose battens lie within the
+    circumradius ``l0 / sqrt(3)`` of it. Signed distances are 1-Lipschitz, so if
+    an obstacle's signed distance at the target is below
+    ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
+    batten is closer than the required clearance: the goal is infeasible.
+    """
+    from ...distance import point_distance
+
+    reach = scene.module.batten / np.sqrt(3.0)
+    need = scene.planner.clearance + scene.planner.member_radius
+    for k, ob in enumerate(scene.obstacles):
+        depth = float(point_distance(ob, target)[0])
+        if depth < need - reach:
+            return (
+                f"it lies {-depth:.6g} inside obstacle {k} ({ob.kind}), deeper than the end "
+                f"plate's circumradius {reach:.6g} less the clearance and member radius "
+                f"{need:g}, so an end-plate batten would be inside it (proved, not searched)."
+            )
+    return None
+
+
+def max_reach(scene: Scene) -> float:
+    """A proved upper bound on ``|tip - base centre|`` over every configuration (length unit).
+
+    Per module, top vertex ``T_a`` is joined to bottom vertex ``V_a`` through
+    a top longeron, an offset link and a bottom longeron (``T_a - G'_j - G_j -
+    V_a``, side ``j`` ending at ``a``), so ``|T_a - V_a| <= 2 longeron +
+    joint_offset`` whatever the actuators; the top centre moves from the
+    bottom centre by the mean of ``T_a - V_a``, at most that much. Summed
+    over the ``n`` modules (triangle inequality), it bounds the tip for any
+    actuator lengths, inside or outside the stroke.
+    """
+    g = scene.module
+    return float(scene.n_modules * (2.0 * g.longeron + g.joint_offset))
+
+
+def reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
+    """Why ``target`` is beyond the arm's maximum reach (:func:`max_reach`), or None."""
+    g = scene.module
+    bound = max_reach(scene)
+    dist = float(np.linalg.norm(target))
+    if dist <= bound:
+        return None
+    return (
+        f"|target| = {dist:.6g} exceeds the maximum reach {bound:.6g} = {scene.n_modules} "
+        f"modules x (2 longerons {g.longeron:g} + joint offset {g.joint_offset:g}), "
+        "a bound proved by the triangle inequality along the members (no search)."
+    )
