@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt import paper_data as pd
 from vgt.cli import main
 from vgt.cli.common import EXIT_BAD_INPUT, EXIT_GOAL_NOT_MET, EXIT_OK
 from vgt.motion import MOTION_STATUS_MESSAGES
 from vgt.planning import STATUS_MESSAGES
+from vgt.planning.paper import data as pd
 
 SRC = Path(__file__).parent.parent / "src"
 CLI = SRC / "vgt" / "cli"

@@ -1,21 +1,23 @@
-"""Tests of the structured solver (planning.fast, planning.fast_ipm) and batch planning.
+"""Tests of the structured solver (planning.paper.fast, planning.paper.ipm) and batch planning.
 
 References: Algorithm 1 (solve_paper_sqp), PaperProblem's own KKT residual,
 and, independently, scipy SLSQP from several starts.
 """
 
-import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
 
-from vgt import paper_data as pd
+import vgt
 from vgt.errors import InputError
-from vgt.planning import PaperProblem, solve_paper_sqp
-from vgt.planning.batch import plan_paper_batch
-from vgt.planning.fast import closed_form_point, kkt_parts, solve_paper_fast
-from vgt.reference_problems import OBSTACLE_CASES, scaling_problem
+from vgt.obstacles import Sphere
+from vgt.planning import PaperProblem, plan_paper_batch, solve_paper_sqp
+from vgt.planning.paper import data as pd
+from vgt.planning.paper.data import OBSTACLE_CASES, scaling_problem
+from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
+
+from tests.support.paper_oracle import slsqp_best
 
 PAPER_TARGETS = [tuple(t) for t in pd.PAPER_TARGETS]
 NODE_ATOL = 1e-6 * 850.0  # 1e-6 of the rod scale, in mm
@@ -35,25 +37,6 @@ def assert_certified(p, r):
     assert comp["complementarity"] <= 1e-6 * p.rod_max**2
     assert comp["dual_infeasibility"] == 0.0
     assert p.max_violation(r.X) <= 1e-6
-
-
-def slsqp_best(p, starts):
-    best = np.inf
-    cons = {"type": "ineq", "fun": p.constraints, "jac": p.jacobian}
-    for x0 in starts:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            s = minimize(
-                p.objective,
-                x0,
-                jac=p.gradient,
-                constraints=[cons],
-                method="SLSQP",
-                options={"maxiter": 500, "ftol": 1e-14},
-            )
-        if p.max_violation(s.x) <= 1e-6:
-            best = min(best, p.objective(s.x))
-    return best
 
 
 @pytest.mark.parametrize("target", PAPER_TARGETS)
@@ -188,7 +171,8 @@ def test_batch_equals_per_target_solves():
     spheres = [((1600, 30, 0), 150)]
     targets[:3] = [(2400, 0, 0), (2300, 100, -50), (1000, 0, 0)]
     seen = []
-    b = plan_paper_batch(targets, 3, 740, 850, 0.01, spheres, progress=lambda d, t: seen.append(d))
+    scene = replace(vgt.paper_example(), obstacles=(Sphere(np.array([1600.0, 30, 0]), 150.0),))
+    b = plan_paper_batch(scene, targets, progress=lambda d, t: seen.append(d))
     assert len(b) == 40 and b.nodes.shape == (40, 3, 3) and b.multipliers.shape == (40, 7)
     assert seen[-1] == 40 and seen == sorted(seen)
     assert not b.closed_form[:2].all()
@@ -204,7 +188,7 @@ def test_batch_equals_per_target_solves():
 
 def test_batch_rejects_bad_targets():
     with pytest.raises(InputError):
-        plan_paper_batch(np.zeros((4, 2)))
+        plan_paper_batch(vgt.paper_example(), np.zeros((4, 2)))
 
 
 def test_bad_options_raise():
@@ -233,7 +217,7 @@ def test_single_contact_closed_form_equals_the_interior_point_optimum(seed):
 
 
 def test_plain_python_certificate_equals_the_vectorised_one():
-    from vgt.planning.fast import _certificate, _certificate_small
+    from vgt.planning.paper.fast import _certificate, _certificate_small
 
     rng = np.random.default_rng(11)
     for _ in range(20):

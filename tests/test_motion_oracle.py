@@ -14,18 +14,18 @@ import numpy as np
 import pytest
 
 import vgt
-from test_motion import (  # noqa: F401 (fixtures)
+from vgt.errors import PlanningError
+from vgt.motion import MOTION_STATUS_MESSAGES, Motion, move, plan_motion
+
+from tests.support.physical_oracle import segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
+from tests.test_motion import (  # noqa: F401 (fixtures)
     ALL,
     box_motion,
     detour_motion,
     detour_scene,
     paper_motion,
 )
-from vgt.errors import PlanningError
-from vgt.motion import MOTION_STATUS_MESSAGES, Motion, move, plan_motion
-
-from physical_oracle import segment_sdf_bruteforce
-from truss_oracle import solve_truss_chain
 
 N_JUDGED = 24  # evenly spread samples per motion, plus the ones nearest an obstacle
 

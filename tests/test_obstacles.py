@@ -11,7 +11,7 @@ import vgt
 from vgt.errors import InputError
 from vgt.obstacles import OBSTACLE_TYPES, obstacle_from_dict
 
-from physical_oracle import point_sdf, random_rotation
+from tests.support.physical_oracle import point_sdf, random_rotation
 
 
 def shapes():

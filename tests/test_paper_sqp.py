@@ -1,7 +1,7 @@
 """Tests of the paper's SQP (Algorithm 1) and of PlanResult.
 
 Reference data: the paper's Table 2 and its (2433, -85, 100) example
-(MODEL.md section 4), and obstacle-active cases whose best known objectives
+(docs/conventions.md, problem (17)), and obstacle-active cases whose best known objectives
 come from our speed issue.
 """
 
@@ -13,7 +13,10 @@ from scipy.optimize import minimize
 
 from vgt.errors import InputError
 from vgt.planning import PaperProblem, PlanResult, solve_paper_sqp
-from vgt.planning.sqp import _merit, _merit_derivative
+from vgt.planning.paper.sqp import _merit, _merit_derivative
+
+from tests.support.numerics import PLAN_JSON_KEYS
+from tests.support.paper_oracle import slsqp_objectives
 
 # Table 2: target S_t -> the paper's printed O_3 (mm).
 TABLE2 = [
@@ -40,7 +43,7 @@ OBSTACLE_CASES = [
 
 
 def error_measures(O3, S):
-    """Er and Ea of MODEL.md section 4 over rows of tips O3 and targets S."""
+    """Er and Ea of docs/conventions.md (problem (17)) over rows of tips O3 and targets S."""
     rel = [
         np.sqrt(np.sum(((o[s != 0] - s[s != 0]) / s[s != 0]) ** 2))
         for o, s in zip(O3, S, strict=True)
@@ -95,7 +98,7 @@ def test_maratos_effect_slows_faithful_algorithm_on_target_1(table2_runs):
 def test_error_measures_of_table2(table2_runs):
     closed = np.array([p.closed_form_optimum()[6:] for p, _, _ in table2_runs])
     er_c, ea_c = error_measures(closed, TARGETS)
-    assert round(er_c * 100, 4) == 0.5464  # % (MODEL.md rounds it to 0.546 %)
+    assert round(er_c * 100, 4) == 0.5464  # % (the paper rounds it to 0.546 %)
     assert round(ea_c, 4) == 8.1527
     for k in (1, 2):
         tips = np.array([run[k].tip for run in table2_runs])
@@ -261,19 +264,7 @@ def test_plan_result_status_success_and_json():
     data = res.to_json_dict()
     text = json.dumps(data)
     assert json.loads(text)["status"] == "converged"
-    for key in (
-        "status",
-        "success",
-        "message",
-        "target",
-        "tip",
-        "nodes",
-        "actuators",
-        "objective",
-        "iterations",
-        "max_violation",
-        "solve_time_s",
-    ):
+    for key in PLAN_JSON_KEYS:
         assert key in data
     assert data["actuators"] is None and len(data["nodes"]) == 3
     res.set_status("stroke_violation")
@@ -286,3 +277,25 @@ def test_plan_result_status_success_and_json():
     assert r.nodes.shape == (2, 3) and not r.success
     r.max_violation = 0.0
     assert r.success
+
+
+def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():
+    # Node 1 of the paper's X_0 = (800, 0, 0) is the sphere's centre: the
+    # linearised sphere row reads 0 >= r^2, so the plain QP is infeasible.
+    p = PaperProblem.paper_example((2300.0, 100.0, 100.0), spheres=[((800.0, 0, 0), 120.0)])
+    res = solve_paper_sqp(p)
+    assert res.success, res.message
+    assert res.diagnostics["elastic_steps"] >= 1
+    assert res.objective == pytest.approx(17697.12, abs=0.01)
+    rng = np.random.default_rng(5)
+    starts = [p.closed_form_optimum() + rng.normal(scale=60.0, size=9) for _ in range(6)]
+    starts.append(p.x0 + np.array([0, 130.0, 0, 0, 0, 0, 0, 0, 0]))
+    found = slsqp_objectives(p, starts)
+    assert len(found) >= 3  # the reference found feasible optima
+    assert res.objective <= min(found) * (1 + 1e-7)
+
+
+@pytest.mark.parametrize("target", TARGETS)
+def test_elastic_subproblem_unused_on_the_paper_targets(target):
+    res = solve_paper_sqp(PaperProblem.paper_example(target))
+    assert res.diagnostics["elastic_steps"] == 0

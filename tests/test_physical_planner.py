@@ -12,14 +12,15 @@ import vgt
 from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import member_point_index, truss_point_jacobians
-from vgt.paper_data import PAPER_TARGETS as PAPER_TARGET_ARRAY
-from vgt.planning.physical import plan_default
-from vgt.planning.physical_problem import BOUND_ACTIVE_TOL, PhysicalProblem
+from vgt.planning import plan_default
+from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
+from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
 from vgt.truss import truss_members
 
-from physical_oracle import independent_check, segment_sdf_bruteforce
-from truss_oracle import solve_truss_chain
+from tests.support.numerics import central_diff
+from tests.support.physical_oracle import independent_check, segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
 
 PAPER_TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
 
@@ -29,12 +30,7 @@ def _random_actuators(geom, rng, n):
 
 
 def _fd(fun, x, h=1e-5):
-    cols = []
-    for c in range(x.size):
-        e = np.zeros_like(x)
-        e[c] = h
-        cols.append((np.asarray(fun(x + e)) - np.asarray(fun(x - e))) / (2 * h))
-    return np.stack(cols, axis=-1)
+    return central_diff(fun, x, h)
 
 
 # ----------------------------------------------------------------------------- Jacobians
@@ -410,7 +406,7 @@ def test_screening_keeps_every_pair_within_the_distance(rng):
 
 
 def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
-    from vgt.planning.physical import target_blocked
+    from vgt.planning.physical.bounds import target_blocked
 
     # sphere of radius 300: its centre is 300 deep, more than the end plate's circumradius 274
     res = vgt.plan(scene, (400.0, 400.0, 400.0))

@@ -2,7 +2,7 @@
 
 :func:`reproduce_paper` runs the paper's Algorithm 1 from its start on its ten
 targets and returns the rows; :func:`format_report` prints Table 2 side by
-side with ours and the closed-form optimum of MODEL.md section 4.
+side with ours and the closed-form optimum of docs/conventions.md (problem (17)).
 """
 
 from __future__ import annotations
@@ -11,10 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import paper_data as pd
+from .planning import PlanResult, solve_paper_sqp
 from .planning.api import attach_actuators, paper_problem
-from .planning.result import PlanResult
-from .planning.sqp import solve_paper_sqp
+from .planning.paper import data as pd
 from .scene import Scene, paper_example
 
 __all__ = ["PaperReproduction", "format_report", "reproduce_paper"]

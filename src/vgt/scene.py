@@ -20,6 +20,7 @@ from ._values import ValueObject
 from .errors import GeometryError, InputError, SceneError
 from .geometry import ModuleGeometry
 from .obstacles import Obstacle, Sphere, obstacle_from_dict
+from .planning.paper.data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT
 
 __all__ = [
     "MotionLimits",
@@ -35,9 +36,6 @@ __all__ = [
 PAPER_BATTEN = 475.0
 PAPER_LONGERON = 475.0
 PAPER_OFFSET = 82.0
-PAPER_ROD_MIN = 740.0
-PAPER_ROD_MAX = 850.0
-PAPER_WEIGHT = 0.01
 
 
 @dataclass(frozen=True, eq=False)

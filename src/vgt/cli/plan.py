@@ -145,15 +145,7 @@ def _paper_batch(scene, targets: np.ndarray, progress) -> tuple[list[str], np.nd
     from ..planning.api import actuator_verdicts, paper_problem
 
     paper_problem(scene, targets[0])  # checks the scene suits the paper's model
-    res = plan_paper_batch(
-        targets,
-        scene.n_modules,
-        scene.paper.rod_min,
-        scene.paper.rod_max,
-        scene.paper.weights,
-        scene.spheres,
-        progress=progress,
-    )
+    res = plan_paper_batch(scene, targets, progress=progress)
     _, _, verdict = actuator_verdicts(scene, res.nodes)
     # a converged plan whose real actuators fail is not a success (as for single plans)
     status = [

@@ -46,21 +46,12 @@ from typing import Any
 import numpy as np
 from scipy.optimize import nnls
 
-from .._checks import check_array
-from ..errors import InputError, PlanningError
+from ..._checks import check_array
+from ...errors import InputError, PlanningError
+from .closed_form import rod_lengths
+from .data import PAPER_PARAMETERS, PAPER_WEIGHT
 
 __all__ = ["PaperProblem"]
-
-#: Table 1 of the paper (lengths in mm), used by :meth:`PaperProblem.paper_example`.
-PAPER_PARAMETERS: dict[str, Any] = {
-    "n_modules": 3,
-    "rod_min": 740.0,
-    "rod_max": 850.0,
-    "weights": 0.01,
-    "spheres": [((400.0, 400.0, 400.0), 300.0)],
-    "x0": (800.0, 0.0, 0.0, 1600.0, 0.0, 0.0, 2400.0, 0.0, 0.0),
-    "lambda0": 0.003,
-}
 
 
 def _positive_float(value: Any, name: str, allow_zero: bool = False) -> float:
@@ -133,7 +124,7 @@ class PaperProblem:
         n_modules: int,
         rod_min: float,
         rod_max: float,
-        weights: Any = 0.01,
+        weights: Any = PAPER_WEIGHT,
         spheres: Iterable[Any] = (),
         x0: Any = None,
         lambda0: Any = 0.0,
@@ -396,14 +387,9 @@ class PaperProblem:
 
         Every rod points along ``u = S_t/|S_t|``, ``O_i = (ls_1 + ... + ls_i) u``.
         The lengths minimise ``(|S_t| - sum ls)^2 + sum k_i ls_i^2`` subject to
-        ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``. With ``t = |S_t| - sum ls``
-        (the reach deficit) this is, for fixed ``t``, a weighted isotonic
-        regression of ``t / k_i`` with weights ``k_i``, clipped to the bounds;
-        pooling adjacent violators gives ``ls_i(t) = clip(c_i t, ls_min, ls_max)``
-        with ``c_i = |B| / sum_{j in B} k_j`` over the block ``B`` holding ``i``
-        (independent of ``t``), and ``t`` solves the piecewise-linear, strictly
-        increasing ``t + sum_i ls_i(t) = |S_t|`` exactly. For equal weights
-        ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)`` (MODEL.md section 4).
+        ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``, solved exactly by
+        :func:`~vgt.planning.paper.closed_form.rod_lengths`. For equal weights
+        ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)``.
 
         It is the global optimum when ``t >= 0``, since then no chain with the
         same lengths gets closer to ``S_t``. Whether it clears the spheres is
@@ -424,27 +410,7 @@ class PaperProblem:
                 f"closed form needs |S_t| = {dist:.6g} >= n * rod_min = {n * self.rod_min:.6g}",
                 problem=self,
             )
-        # Pool adjacent violators on y_i = 1/k_i (weights k_i): keep block means nondecreasing.
-        blocks: list[list[float]] = []  # [sum of k, count]
-        for ki in k:
-            blocks.append([float(ki), 1.0])
-            while len(blocks) > 1 and blocks[-2][1] / blocks[-2][0] > blocks[-1][1] / blocks[-1][0]:
-                ks, cnt = blocks.pop()
-                blocks[-1][0] += ks
-                blocks[-1][1] += cnt
-        c = np.concatenate([np.full(int(cnt), cnt / ks) for ks, cnt in blocks])
-
-        def lengths(t: np.ndarray) -> np.ndarray:
-            return np.clip(np.multiply.outer(t, c), self.rod_min, self.rod_max)
-
-        breaks = np.unique(np.concatenate([[0.0], self.rod_min / c, self.rod_max / c]))
-        phi = breaks + lengths(breaks).sum(axis=-1)
-        j = int(np.searchsorted(phi, dist, side="right")) - 1
-        if j == len(breaks) - 1:  # every rod at ls_max
-            t = dist - n * self.rod_max
-        else:
-            t = breaks[j] + (dist - phi[j]) * (breaks[j + 1] - breaks[j]) / (phi[j + 1] - phi[j])
-        ls = lengths(np.asarray(t))
+        ls = rod_lengths(dist, k, self.rod_min, self.rod_max)
         u = self.target / dist
         return (np.cumsum(ls)[:, None] * u[None, :]).ravel()
 
