@@ -1,6 +1,6 @@
 """Scenes: the arm, its limits, the paper's rod model, the planner's options, obstacles.
 
-A scene is read from TOML (format in the README and INTERFACE.md) or built in
+A scene is read from TOML (format in the README and docs/conventions.md) or built in
 code. Every key is checked once, here; an unknown key, a missing required key
 or a bad value raises :class:`~vgt.errors.SceneError` naming the dotted key.
 """

@@ -33,7 +33,7 @@ MOTION_STATUS_MESSAGES: dict[str, str] = {
 
 
 def csv_columns(n_modules: int) -> list[str]:
-    """Column names of the motion table (INTERFACE.md).
+    """Column names of the motion table (the documented CSV format).
 
     ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
     then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
