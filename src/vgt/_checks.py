@@ -32,18 +32,18 @@ def check_array(value: ArrayLike, name: str, last: tuple[int, ...] | None = None
     return arr
 
 
-def check_number(value, name: str) -> float:
+def check_number(value, name: str, error: type[InputError] = InputError) -> float:
     """Return ``value`` as a finite float.
 
     Raises
     ------
     InputError
-        If it is not a number, or is NaN or infinite.
+        (or the subclass ``error``) if it is not a number, or is NaN or infinite.
     """
     try:
         v = float(value)
     except (TypeError, ValueError) as err:
-        raise InputError(name, value, "expected a number") from err
+        raise error(name, value, "expected a number") from err
     if not np.isfinite(v):
-        raise InputError(name, value, "must be finite")
+        raise error(name, value, "must be finite")
     return v

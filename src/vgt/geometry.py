@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._checks import check_number
 from .errors import GeometryError
 
 __all__ = ["N0", "ModuleGeometry"]
@@ -59,13 +60,7 @@ class ModuleGeometry:
 
     def __post_init__(self) -> None:
         for name in ("batten", "longeron", "joint_offset", "actuator_min", "actuator_max"):
-            raw = getattr(self, name)
-            try:
-                value = float(raw)
-            except (TypeError, ValueError) as err:
-                raise GeometryError(name, raw, "expected a number") from err
-            if not math.isfinite(value):
-                raise GeometryError(name, value, "must be finite")
+            value = check_number(getattr(self, name), name, GeometryError)
             if name == "joint_offset":
                 if value < 0:
                     raise GeometryError(name, value, "must be >= 0")
