@@ -198,3 +198,20 @@ def test_pooled_contact_takes_its_sphere_by_index():
         assert p.kkt_residual(X, lam) < 1e-6 * 850
     res = solve_paper_fast(p)
     assert res.success and res.diagnostics["path"] == "single_contact"
+
+
+def test_paper_problem_template_is_retargeted_not_shared():
+    """The per-scene template gives the same problem as building it afresh, per target."""
+    from vgt.planning.api import _build_paper_problem, paper_problem
+
+    scene = vgt.paper_example()
+    a = paper_problem(scene, (2433.0, -85.0, 100.0))
+    b = paper_problem(scene, (2000.0, 300.0, -50.0))
+    fresh = _build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
+    np.testing.assert_array_equal(a.target, [2433.0, -85.0, 100.0])  # a is not overwritten
+    np.testing.assert_array_equal(b.target, fresh.target)
+    x = fresh.x0 + 1.0
+    assert b.objective(x) == fresh.objective(x)
+    np.testing.assert_array_equal(b.constraints(x), fresh.constraints(x))
+    other = vgt.Scene(scene.module, 4)  # another scene never sees this one's template
+    assert paper_problem(other, (2433.0, -85.0, 100.0)).n == 4

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -26,7 +28,9 @@ def check_array(value: ArrayLike, name: str, last: tuple[int, ...] | None = None
         if arr.ndim < k or arr.shape[arr.ndim - k :] != tuple(last):
             want = "(..., " + ", ".join(str(d) for d in last) + ")"
             raise InputError(name, f"array of shape {arr.shape}", f"expected shape {want}")
-    if not np.all(np.isfinite(arr)):
+    # sum is finite iff every value is (nan and inf propagate; overflow of a
+    # finite sum is caught by the exact test below); cheaper than isfinite + all
+    if arr.size and not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         bad = arr[~np.isfinite(arr)].ravel()[0]
         raise InputError(name, float(bad), "every value must be finite")
     return arr

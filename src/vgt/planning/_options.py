@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable
 from typing import Any
@@ -23,11 +24,20 @@ def check_keyword_options(solver: Callable[..., Any], options: dict[str, Any], w
     where : str
         What the options are for, for the message (e.g. ``'method "paper"'``).
     """
-    params = inspect.signature(solver).parameters.values()
-    known = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    unknown = sorted(set(options) - set(known[1:]))  # the first parameter is the problem
+    if not options:
+        return
+    known = _keyword_names(solver)
+    unknown = sorted(set(options).difference(known))
     if unknown:
         name = unknown[0]
         raise InputError(
-            name, options[name], f"unknown option for {where} (known: {', '.join(known[1:])})"
+            name, options[name], f"unknown option for {where} (known: {', '.join(known)})"
         )
+
+
+@functools.cache
+def _keyword_names(solver: Callable[..., Any]) -> tuple[str, ...]:
+    """The keyword parameters of ``solver`` after its first (the problem), in order."""
+    params = inspect.signature(solver).parameters.values()
+    known = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return tuple(known[1:])

@@ -11,12 +11,13 @@ or whose actuators leave the stroke, is returned with status
 
 from __future__ import annotations
 
+import weakref
 from typing import Any
 
 import numpy as np
 
 from .._checks import check_array
-from ..chain import chain_ik
+from ..chain import SMALL_CHAIN, chain_ik, chain_ik_lists
 from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..scene import Scene
@@ -40,14 +41,35 @@ def check_target(target) -> np.ndarray:
     return arr
 
 
+#: id(scene) -> (weak reference to the scene, its problem (17) for some target).
+_TEMPLATES: dict[int, tuple[weakref.ref, PaperProblem]] = {}
+
+
 def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
     """Problem (17) for ``scene`` and ``target``, built and not yet solved.
+
+    Without ``overrides`` the problem is a re-targeted copy of one built and
+    validated once per scene (scenes are immutable), so planning many targets
+    pays the building once.
 
     Raises
     ------
     InputError
         If the scene has a capsule or box: the paper's model knows spheres only.
     """
+    target = check_target(target)
+    if not overrides:
+        hit = _TEMPLATES.get(id(scene))
+        if hit is not None and hit[0]() is scene:
+            return hit[1].retargeted(target)
+        problem = _build_paper_problem(scene, target)
+        key = id(scene)
+        _TEMPLATES[key] = (weakref.ref(scene, lambda _: _TEMPLATES.pop(key, None)), problem)
+        return problem
+    return _build_paper_problem(scene, target, **overrides)
+
+
+def _build_paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
     for k, ob in enumerate(scene.obstacles):
         if ob.as_sphere() is None:
             raise InputError(
@@ -56,7 +78,7 @@ def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
                 'the paper\'s model (method "paper") handles spheres only',
             )
     params: dict[str, Any] = {
-        "target": check_target(target),
+        "target": target,
         "n_modules": scene.n_modules,
         "rod_min": scene.paper.rod_min,
         "rod_max": scene.paper.rod_max,
@@ -86,25 +108,40 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
             f"(> {FEASIBILITY_TOL:g}). {result.message}",
         )
     try:
-        act = chain_ik(geom, result.nodes)
+        act, (worst_margin, i, k) = _actuators_and_worst_margin(geom, result.nodes)
     except UnreachableError as err:
         result.verdict = "unreachable"
         if result.status == "converged":
             result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
         return result
     result.actuators = act
-    margin = stroke_margin(geom, act)
-    result.diagnostics["stroke_margin"] = float(margin.min())
-    worst = np.unravel_index(int(np.argmin(margin)), margin.shape)
-    result.verdict = "stroke_violation" if margin[worst] < -STROKE_TOL else "ok"
-    if margin[worst] < -STROKE_TOL and result.status == "converged":
-        i, k = int(worst[0]), int(worst[1])
+    result.diagnostics["stroke_margin"] = worst_margin
+    result.verdict = "stroke_violation" if worst_margin < -STROKE_TOL else "ok"
+    if worst_margin < -STROKE_TOL and result.status == "converged":
         result.set_status(
             "stroke_violation",
-            f"Module {i + 1} actuator l{k + 1} = {act[worst]:.6g} is outside the stroke "
-            f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-margin[worst]:.3g}.",
+            f"Module {i + 1} actuator l{k + 1} = {act[i, k]:.6g} is outside the stroke "
+            f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-worst_margin:.3g}.",
         )
     return result
+
+
+def _actuators_and_worst_margin(geom, nodes: np.ndarray):
+    """Chain ik of one chain (n, 3), and its smallest stroke margin with its (module, actuator).
+
+    Plain Python for short chains (numpy's per-call overhead dominates there).
+    """
+    if nodes.shape[0] > SMALL_CHAIN:
+        act = chain_ik(geom, nodes)
+        margin = stroke_margin(geom, act)
+        i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        return act, (float(margin[i, k]), int(i), int(k))
+    rows = chain_ik_lists(geom, nodes.tolist())
+    lo, hi = geom.actuator_min, geom.actuator_max
+    worst = min(
+        (min(v - lo, hi - v), i, k) for i, row in enumerate(rows) for k, v in enumerate(row)
+    )
+    return np.array(rows), worst
 
 
 def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

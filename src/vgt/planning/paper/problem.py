@@ -39,6 +39,7 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 
 from __future__ import annotations
 
+import copy
 import numbers
 from collections.abc import Iterable
 from typing import Any
@@ -172,6 +173,17 @@ class PaperProblem:
         self._en = np.zeros(n)
         self._en[-1] = 1.0
         self.x0, self.lambda0 = self.start(x0, lambda0)
+
+    def retargeted(self, target: np.ndarray) -> PaperProblem:
+        """A copy of the problem with another target (shape (3,), already checked finite).
+
+        Everything else (rods, weights, spheres, starts) is shared with this
+        problem, which is never modified by the solvers: re-targeting costs a
+        shallow copy instead of building and validating the problem again.
+        """
+        other = copy.copy(self)
+        other.target = np.array(target, dtype=float)
+        return other
 
     def start(self, x0: Any = None, lambda0: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Validate a start: ``x0``, shape (3n,) or (n, 3), and ``lambda0``, scalar or (m,).
