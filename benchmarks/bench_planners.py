@@ -144,6 +144,26 @@ def bench_case(name, problems, planners, reps, best=None):
     return rows
 
 
+def user_path(reps):
+    """What a user pays: vgt.plan(method="paper", solver="fast") against the bare solve."""
+    scene = vgt.paper_example()
+    targets = [np.asarray(t, dtype=float) for t in PAPER_TARGETS]
+    problems = [PaperProblem.paper_example(t) for t in targets]
+    k = 200
+
+    def per_call(fn):
+        best = min(timed(lambda: [fn(i % 10) for i in range(k)], 1)[0] for _ in range(reps))
+        return best / k
+
+    t_plan = per_call(lambda i: vgt.plan(scene, targets[i], method="paper", solver="fast"))
+    t_solve = per_call(lambda i: solve_paper_fast(problems[i]))
+    print(
+        f"\nvgt.plan(scene, target, method='paper', solver='fast') on the paper's targets, "
+        f"with the chain ik and stroke verdict: {t_plan * 1e3:.4f} ms per call; the bare "
+        f"solve_paper_fast: {t_solve * 1e3:.4f} ms (overhead {t_plan / t_solve:.2f}x the solve)"
+    )
+
+
 def fmt_ms(t):
     return f"{t * 1e3:.4f}" if t < 1e-3 else (f"{t * 1e3:.2f}" if t < 1 else f"{t * 1e3:.0f}")
 
@@ -248,6 +268,7 @@ def main(argv=None):
         f"closed form certified for {int(batch.closed_form.sum())}); "
         f"a Python loop of solve_paper_fast: {t_loop / len(one) * 1e6:.1f} us per target"
     )
+    user_path(reps_small)
     for case, rows in results[1:2]:
         print(f"\n{case}: objectives per planner (best known {best_obst})")
         for k in names:
