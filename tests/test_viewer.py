@@ -1,47 +1,29 @@
-"""The HTML viewer in a real headless Chromium, driven over the DevTools protocol.
+"""The three.js HTML viewer: its data against independent facts, and the page in headless Chromium.
 
-Skips (with the reason) only when no Chromium binary is installed. Needs the
-``websocket-client`` package (test extra) to speak the protocol.
+The browser tests skip (with the reason) only when Debian's chromium and
+chromium-driver or selenium are missing; ``.ci/run`` installs them.
 """
 
 from __future__ import annotations
 
 import base64
-import json
-import os
-import shutil
-import subprocess
-import tempfile
-import time
-import urllib.request
+import io
+import re
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 import vgt
+from vgt.errors import InputError
 from vgt.motion import plan_motion
 from vgt.viz.viewer import viewer_data, viewer_html, write_viewer_html
 
-ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = next(
-    (
-        p
-        for p in (
-            os.environ.get("VGT_CHROMIUM"),
-            shutil.which("chromium"),
-            shutil.which("chromium-browser"),
-            shutil.which("google-chrome"),
-        )
-        if p
-    ),
-    None,
-)
-needs_chromium = pytest.mark.skipif(
-    CHROMIUM is None,
-    reason="no Chromium binary (apt-get install -y chromium; or set VGT_CHROMIUM)",
-)
+import headless_chromium as hc
+
+needs_browser = pytest.mark.skipif(hc.missing() is not None, reason=str(hc.missing()))
 
 
 def obstacle_scene():
@@ -65,6 +47,27 @@ def scene_motion():
     return scene, motion, vgt.fk(scene, goal).tip
 
 
+def frame_points(data) -> np.ndarray:
+    raw = base64.b64decode(data["points_b64"])
+    return np.frombuffer(raw, dtype="<f4").reshape(len(data["times"]), data["n_points"], 3)
+
+
+def sample_index(motion, data) -> np.ndarray:
+    """The motion sample shown in each frame (times are rounded to 1e-6 s)."""
+    return np.abs(motion.t[None, :] - np.asarray(data["times"])[:, None]).argmin(axis=1)
+
+
+def workspace_grid(scene):
+    """A coarse grid of targets around the arm, statuses from an independent reach bound."""
+    xs = np.linspace(1500.0, 2700.0, 7)
+    yz = np.linspace(-600.0, 600.0, 5)
+    pts = np.array([[x, y, z] for x in xs for y in yz for z in yz])
+    # farther than the fully stretched arm can reach: surely unreachable
+    reach = scene.n_modules * (2 * scene.module.longeron + scene.module.joint_offset)
+    far = np.linalg.norm(pts, axis=1) > 0.8 * reach
+    return pts, np.where(far, "unreachable", "converged")
+
+
 # ------------------------------------------------------------------ static checks
 
 
@@ -72,236 +75,186 @@ def test_html_is_self_contained(scene_motion):
     scene, motion, target = scene_motion
     text = viewer_html(scene, motion, target)
     low = text.lower()
-    assert "http://" not in low and "https://" not in low
+    # the only URL is the XHTML namespace three.js passes to createElementNS (never fetched;
+    # the browser test below checks that no request is made)
+    assert set(re.findall(r"https?://[^\s\"'`)]+", low)) <= {"http://www.w3.org/1999/xhtml"}
     assert "<script src" not in low and '<link rel="stylesheet"' not in low
+    assert "import(" not in low.replace("import()", "")  # no dynamic module load
     assert "__vgt_" not in low  # every placeholder filled
     assert "default-src 'none'" in text  # CSP forbids any fetch
+    assert "VGT_THREE" in text and "three.js authors" in low  # the vendored library, licence kept
 
 
-def test_viewer_data_has_every_member_and_obstacle(scene_motion):
+def test_viewer_data_members_match_the_geometry(scene_motion):
     scene, motion, target = scene_motion
     data = viewer_data(scene, motion, target, max_frames=100)
     m = len(data["kinds"])
-    assert m == 3 + scene.n_modules * 21  # base battens + 21 members per module (s > 0)
-    assert len(data["frames"]) <= 100
-    assert all(len(fr) == m for fr in data["frames"])
+    assert m == len(data["edges"]) == 3 + scene.n_modules * 21  # base + 21 per module (s > 0)
+    assert len(data["times"]) <= 100 and data["mode"] == "move"
+    pts = frame_points(data)
+    e = np.asarray(data["edges"])
+    lengths = np.linalg.norm(pts[:, e[:, 1]] - pts[:, e[:, 0]], axis=-1)  # (F, m)
+    kinds = np.asarray(data["kind_names"])[data["kinds"]]
+    geo = scene.module
+    tol = 2e-3 * geo.longeron  # float32 coordinates
+    assert np.allclose(lengths[:, kinds == "batten"], geo.batten, atol=tol)
+    assert np.allclose(lengths[:, kinds == "longeron"], geo.longeron, atol=tol)
+    assert np.allclose(lengths[:, kinds == "offset"], geo.joint_offset, atol=tol)
+    # actuator members have the commanded lengths of the frame's sample
+    idx = sample_index(motion, data)
+    act = lengths[:, kinds == "actuator"].reshape(len(idx), scene.n_modules, 3)
+    assert np.allclose(np.sort(act, axis=-1), np.sort(motion.actuators[idx], axis=-1), atol=tol)
     assert {o["type"] for o in data["obstacles"]} == {"sphere", "box", "capsule"}
     assert len(data["tip_path"]) == motion.t.size
     assert data["times"][0] == 0 and data["times"][-1] == pytest.approx(motion.duration)
+    assert np.allclose(data["tip"][-1], target, atol=1e-3)
 
 
 def test_single_configuration(tmp_path):
     scene = vgt.paper_example()
     path = write_viewer_html(tmp_path / "one.html", scene, scene.start_actuators)
     data = viewer_data(scene, scene.start_actuators)
-    assert len(data["frames"]) == 1 and not data["autoplay"]
+    assert len(data["times"]) == 1 and not data["autoplay"] and data["mode"] == "plan"
     assert path.read_text().startswith("<!DOCTYPE html>")
 
 
-# ------------------------------------------------------------------ DevTools driver
+def test_track_like_object_draws_its_path(scene_motion):
+    scene, motion, _ = scene_motion
+    line = motion.nodes[::20, -1, :]
+    track = SimpleNamespace(t=motion.t, actuators=motion.actuators, path=line)  # no clearance
+    data = viewer_data(scene, track)
+    assert data["mode"] == "track"
+    assert np.allclose(data["reference_path"], line, atol=1e-3)
+    # clearance computed when the object has none: agrees with the motion's own
+    idx = sample_index(motion, data)
+    assert np.allclose(data["clearance"], motion.clearance[idx], atol=1e-6)
 
 
-class DevTools:
-    """Minimal Chrome DevTools Protocol client over one page's websocket."""
-
-    def __init__(self, ws_url: str):
-        import websocket  # websocket-client
-
-        self.ws = websocket.create_connection(ws_url, timeout=30, suppress_origin=True)
-        self.next_id = 0
-        self.events: list[dict] = []
-
-    def call(self, method: str, **params):
-        self.next_id += 1
-        my_id = self.next_id
-        self.ws.send(json.dumps({"id": my_id, "method": method, "params": params}))
-        while True:
-            msg = json.loads(self.ws.recv())
-            if msg.get("id") == my_id:
-                if "error" in msg:
-                    raise RuntimeError(f"{method}: {msg['error']}")
-                return msg.get("result", {})
-            self.events.append(msg)
-
-    def wait_event(self, method: str, timeout: float = 20.0) -> dict:
-        for ev in self.events:
-            if ev.get("method") == method:
-                return ev
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            msg = json.loads(self.ws.recv())
-            self.events.append(msg)
-            if msg.get("method") == method:
-                return msg
-        raise TimeoutError(method)
-
-    def pump(self, seconds: float) -> None:
-        """Keep collecting events for ``seconds``."""
-        import websocket  # websocket-client
-
-        end = time.monotonic() + seconds
-        self.ws.settimeout(0.1)
-        try:
-            while time.monotonic() < end:
-                try:
-                    self.events.append(json.loads(self.ws.recv()))
-                except websocket.WebSocketTimeoutException:
-                    pass  # nothing arrived within 0.1 s; keep pumping
-        finally:
-            self.ws.settimeout(30)
-
-    def evaluate(self, expr: str):
-        res = self.call("Runtime.evaluate", expression=expr, returnByValue=True, awaitPromise=True)
-        if "exceptionDetails" in res:
-            raise RuntimeError(f"{expr}: {res['exceptionDetails']}")
-        return res["result"].get("value")
-
-    def close(self):
-        self.ws.close()
+def test_workspace_map_counts_statuses(scene_motion):
+    scene = scene_motion[0]
+    pts, status = workspace_grid(scene)
+    data = viewer_data(scene, points=pts, statuses=status)
+    w = data["workspace"]
+    assert data["mode"] == "workspace" and w["n"] == len(pts)
+    counts = dict(zip(w["status_names"], w["counts"], strict=True))
+    assert counts == {s: int((status == s).sum()) for s in set(status)}
+    decoded = np.frombuffer(base64.b64decode(w["points_b64"]), "<f4").reshape(-1, 3)
+    assert np.allclose(decoded, pts)
+    assert viewer_data(scene, points=pts, statuses=status == "converged")["workspace"][
+        "status_names"
+    ] == ["failure", "success"]
 
 
-@pytest.fixture
-def browser():
-    profile = tempfile.mkdtemp(prefix="vgt-chromium-")
-    proc = subprocess.Popen(
-        [
-            CHROMIUM,
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--disable-extensions",
-            "--no-first-run",
-            "--no-default-browser-check",
-            "--hide-scrollbars",
-            "--window-size=1200,800",
-            f"--user-data-dir={profile}",
-            "--remote-debugging-port=0",
-            "about:blank",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        port_file = Path(profile) / "DevToolsActivePort"
-        end = time.monotonic() + 30
-        while not (port_file.exists() and port_file.read_text().strip()):
-            if time.monotonic() > end or proc.poll() is not None:
-                raise RuntimeError("Chromium did not start its DevTools server")
-            time.sleep(0.05)
-        port = int(port_file.read_text().split()[0])
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
-            pages = [t for t in json.load(r) if t["type"] == "page"]
-        dt = DevTools(pages[0]["webSocketDebuggerUrl"])
-        yield dt
-        dt.close()
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        shutil.rmtree(profile, ignore_errors=True)
+@pytest.mark.parametrize(
+    ("kwargs", "word"),
+    [
+        ({"motion": np.ones((2, 3))}, "actuator lengths"),
+        ({"motion": SimpleNamespace(t=[0, 1], actuators=np.ones((3, 3, 3)))}, "shape"),
+        ({"motion": SimpleNamespace(t=[1, 0], actuators=np.ones((2, 3, 3)))}, "non-decreasing"),
+        ({"points": np.zeros((4, 2)), "statuses": ["a"] * 4}, "(N, 3)"),
+        ({"points": np.zeros((4, 3)), "statuses": ["a"] * 3}, "statuses"),
+        ({"points": np.zeros((4, 3))}, "both"),
+        ({"max_frames": 1}, "max_frames"),
+    ],
+)
+def test_bad_input_is_named(kwargs, word):
+    with pytest.raises(InputError, match=re.escape(word)):
+        viewer_data(vgt.paper_example(), **kwargs)
 
 
-_CANVAS_STATS = """(() => {
-  const c = document.getElementById('view');
-  const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-  let fg = 0, colours = new Set();
-  for (let i = 0; i < d.length; i += 4) {
-    if (Math.abs(d[i] - 247) + Math.abs(d[i+1] - 247) + Math.abs(d[i+2] - 245) > 30) fg++;
-    if (i % 64 === 0) colours.add((d[i] << 16) | (d[i+1] << 8) | d[i+2]);
-  }
-  return {w: c.width, h: c.height, fg: fg, total: d.length / 4, colours: colours.size};
-})()"""
+# ------------------------------------------------------------------ headless Chromium
 
-_CANVAS_PIXELS = "document.getElementById('view').toDataURL('image/png')"
+_CANVAS_PNG = "return document.getElementById('view').toDataURL('image/png');"
 
 
-def _pixels(dt: DevTools) -> np.ndarray:
-    import io
-
+def canvas_pixels(driver) -> np.ndarray:
     import matplotlib.image
 
-    url = dt.evaluate(_CANVAS_PIXELS)
+    url = driver.execute_script(_CANVAS_PNG)
     png = base64.b64decode(url.split(",", 1)[1])
-    return matplotlib.image.imread(io.BytesIO(png), format="png")
+    return matplotlib.image.imread(io.BytesIO(png), format="png")[..., :3]
 
 
-@needs_chromium
+def open_page(driver, page: Path) -> None:
+    url = page.resolve().as_uri()
+    driver.get(url)
+    assert driver.execute_script("return typeof window.vgtViewer") == "object"
+    assert not hc.console_errors(driver)
+    sent = hc.requests(driver)
+    assert (url, url) in sent
+    # the page asked for nothing but itself; nothing at all went to the network
+    mine = [u for u, doc in sent if doc == url and u != url and not u.startswith("data:")]
+    assert not mine, mine
+    network = [u for u, _ in sent if u.split(":", 1)[0] in ("http", "https", "ws", "wss")]
+    assert not network, network
+
+
+def assert_not_blank(img: np.ndarray) -> None:
+    h, w = img.shape[:2]
+    assert h > 100 and w > 100
+    background = np.abs(img - img[2, 2]).sum(axis=-1) > 0.1
+    assert background.mean() > 0.02, background.mean()  # drawn pixels, not background only
+    colours = np.unique((img[::4, ::4] * 31).round().reshape(-1, 3), axis=0)
+    assert len(colours) > 20, len(colours)  # shading: many tones, not flat fills
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with hc.chromium(1000, 700) as driver:
+        yield driver
+
+
+@needs_browser
 def test_viewer_in_headless_chromium(browser, scene_motion, tmp_path):
     scene, motion, target = scene_motion
-    page = write_viewer_html(tmp_path / "viewer.html", scene, motion, target)
-    url = page.resolve().as_uri()
-    dt = browser
-    for domain in ("Runtime", "Log", "Network", "Page"):
-        dt.call(f"{domain}.enable")
-    dt.call("Page.navigate", url=url)
-    dt.wait_event("Page.loadEventFired")
-    dt.pump(0.5)
+    driver = browser
+    open_page(driver, write_viewer_html(tmp_path / "move.html", scene, motion, target))
+    view = "window.vgtViewer"
+    assert driver.execute_script(f"return {view}.frames") > 10
+    assert driver.execute_script(f"return {view}.obstacles") == 3
+    assert driver.execute_script(f"return {view}.mode") == "move"
 
-    # no console error, no exception
-    errors = [
-        ev
-        for ev in dt.events
-        if ev.get("method") == "Runtime.exceptionThrown"
-        or (
-            ev.get("method") == "Runtime.consoleAPICalled"
-            and ev["params"]["type"] in ("error", "assert")
-        )
-        or (ev.get("method") == "Log.entryAdded" and ev["params"]["entry"]["level"] == "error")
-    ]
-    assert not errors, errors
-
-    # no request but the page itself (data: URLs never touch the network)
-    requests = [
-        ev["params"]["request"]["url"]
-        for ev in dt.events
-        if ev.get("method") == "Network.requestWillBeSent"
-    ]
-    assert url in requests
-    others = [u for u in requests if u != url and not u.startswith("data:")]
-    assert not others, others
-
-    assert dt.evaluate("typeof window.vgtViewer") == "object"
-    assert dt.evaluate("window.vgtViewer.frames") > 10
-
-    # first frame: not blank
-    dt.evaluate("window.vgtViewer.pause(); window.vgtViewer.setTime(0); 0")
-    stats = dt.evaluate(_CANVAS_STATS)
-    assert stats["w"] > 100 and stats["h"] > 100
-    assert stats["fg"] > 0.01 * stats["total"], stats  # drawn pixels, not background only
-    assert stats["colours"] > 5, stats
-    first = _pixels(dt)
+    # first frame: not blank, shaded
+    driver.execute_script(f"{view}.pause(); {view}.setTime(0);")
+    first = canvas_pixels(driver)
+    assert_not_blank(first)
 
     # play: time advances by itself and a later frame differs from the first
-    dt.evaluate("window.vgtViewer.play(); 0")
-    dt.pump(1.5)
-    t_played = dt.evaluate("window.vgtViewer.time")
-    assert t_played > 0.5, t_played
-    later = _pixels(dt)
-    changed = np.abs(later[..., :3] - first[..., :3]).sum(axis=-1) > 0.1
-    assert changed.mean() > 0.001, changed.mean()
+    driver.execute_script(f"{view}.play();")
+    driver.execute_script("return new Promise(r => setTimeout(r, 1200));")
+    assert driver.execute_script(f"return {view}.time") > 0.5
+    later = canvas_pixels(driver)
+    changed = np.abs(later - first).sum(axis=-1) > 0.1
+    assert changed.mean() > 0.002, changed.mean()
 
-    # the slider drives the time
-    dt.evaluate(
-        "(() => { const s = document.getElementById('slider'); window.vgtViewer.pause();"
-        " s.value = '500'; s.dispatchEvent(new Event('input')); return 0; })()"
+    # the slider drives the time, and the label shows time and clearance
+    driver.execute_script(
+        f"const s = document.getElementById('slider'); {view}.pause();"
+        " s.value = '500'; s.dispatchEvent(new Event('input'));"
     )
-    assert dt.evaluate("window.vgtViewer.time") == pytest.approx(0.5 * motion.duration, rel=1e-3)
+    t_half = driver.execute_script(f"return {view}.time")
+    assert t_half == pytest.approx(0.5 * motion.duration, rel=1e-3)
+    assert f"{t_half:.2f} s" in driver.find_element("id", "time").text
+    assert "clearance" in driver.find_element("id", "info").text
+    assert not hc.console_errors(driver)
 
-    # screenshot of the middle of the motion for the README
-    shot = dt.call("Page.captureScreenshot", format="png")
-    png = base64.b64decode(shot["data"])
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    docs = ROOT / "docs"
-    docs.mkdir(exist_ok=True)
-    (docs / "viewer.png").write_bytes(png)
-    dt.pump(0.2)
-    late_errors = [ev for ev in dt.events if ev.get("method") == "Runtime.exceptionThrown"]
-    assert not late_errors, late_errors
+
+@needs_browser
+def test_track_and_workspace_pages_render(browser, scene_motion, tmp_path):
+    scene, motion, _ = scene_motion
+    driver = browser
+    track = SimpleNamespace(t=motion.t, actuators=motion.actuators, path=motion.nodes[::20, -1])
+    open_page(driver, write_viewer_html(tmp_path / "track.html", scene, track))
+    assert driver.execute_script("return window.vgtViewer.mode") == "track"
+    assert "path to follow" in driver.find_element("id", "legend").text
+
+    pts, status = workspace_grid(scene)
+    open_page(driver, write_viewer_html(tmp_path / "map.html", scene, points=pts, statuses=status))
+    driver.execute_script("window.vgtViewer.draw();")
+    assert_not_blank(canvas_pixels(driver))
+    legend = driver.find_element("id", "legend").text
+    assert f"unreachable {(status == 'unreachable').sum()}" in legend
+    assert not hc.console_errors(driver)
 
 
 # ------------------------------------------------------------------ matplotlib

@@ -1,198 +1,245 @@
-// vgt viewer: a small hand-written canvas renderer (perspective, painter's sort).
-// Data comes from the JSON block #vgt-data written by vgt.viz.viewer; nothing is
-// loaded from the network. Drag to orbit, wheel to zoom, double-click to reset.
+// vgt viewer: draws the data block #vgt-data (written by vgt.viz.viewer) with three.js
+// (vendored as the global VGT_THREE, see vendor/README.md). Nothing is loaded from the
+// network. Left drag orbits, right drag (or shift + drag) pans, the wheel zooms,
+// double-click resets the view; Play and the slider drive the time.
 (function () {
   "use strict";
+  const T = window.VGT_THREE;
   const data = JSON.parse(document.getElementById("vgt-data").textContent);
-  const canvas = document.getElementById("view");
-  const ctx = canvas.getContext("2d");
-  const slider = document.getElementById("slider");
-  const button = document.getElementById("play");
-  const label = document.getElementById("time");
-  const info = document.getElementById("info");
+  const $ = (id) => document.getElementById(id);
+  const wrap = $("wrap"), slider = $("slider"), button = $("play"), label = $("time"), info = $("info");
 
-  const KIND_COLORS = data.kind_colors;
-  const frames = data.frames;          // F x m x 6 (x0 y0 z0 x1 y1 z1)
-  const times = data.times;            // F
-  const duration = times[times.length - 1];
-  const kinds = data.kinds;            // m indices into data.kind_names
-  const nFrames = frames.length;
+  // ------------------------------------------------------------ decoded arrays
+  function f32(b64) {
+    const bin = atob(b64), bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    return new Float32Array(bytes.buffer);
+  }
+  function u8(b64) {
+    const bin = atob(b64), bytes = new Uint8Array(bin.length);
+    for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+    return bytes;
+  }
+  const times = data.times;                 // F
+  const nFrames = times.length;
+  const nPoints = data.n_points;            // truss nodes per frame
+  const framePts = f32(data.points_b64);    // F * nPoints * 3
+  const edges = data.edges;                 // m x 2 point indices
+  const kinds = data.kinds;                 // m indices into kind_names
+  const duration = times[nFrames - 1];
+  const scale = data.scale;
+
+  // ------------------------------------------------------------ renderer, scene, camera
+  let renderer;
+  try {
+    renderer = new T.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+  } catch (err) {
+    wrap.innerHTML = '<p class="nogl">This viewer needs WebGL, which this browser does not provide.</p>';
+    return;
+  }
+  renderer.setPixelRatio(window.devicePixelRatio || 1);
+  renderer.outputColorSpace = T.SRGBColorSpace;
+  renderer.setClearColor(0xf4f5f7, 1);
+  renderer.domElement.id = "view";
+  wrap.appendChild(renderer.domElement);
+
+  const scene = new T.Scene();
+  const camera = new T.PerspectiveCamera(35, 1, scale * 1e-3, scale * 50);
+  camera.up.set(0, 0, 1);  // the world z axis points up on screen
+  scene.add(camera);
+  scene.add(new T.HemisphereLight(0xffffff, 0x8d8d8d, 1.6));
+  const key = new T.DirectionalLight(0xffffff, 2.2);
+  key.position.set(0.4, 0.6, 1);   // in camera space: from above, right, behind the viewer
+  camera.add(key);
+  camera.add(key.target);
+
+  const center = new T.Vector3(...data.center);
+  const controls = new T.OrbitControls(camera, renderer.domElement);
+  controls.enableDamping = false;
+  controls.screenSpacePanning = true;
+  function resetCamera() {
+    const dir = new T.Vector3(0.55, -1.35, 0.75).normalize();
+    camera.position.copy(center).addScaledVector(dir, scale * 1.55);
+    controls.target.copy(center);
+    controls.update();
+  }
+
+  // ------------------------------------------------------------ static things
+  const unitZ = new T.Vector3(0, 1, 0);  // three's cylinders and capsules run along y
+  const tmpM = new T.Matrix4(), tmpQ = new T.Quaternion(), tmpA = new T.Vector3(),
+    tmpB = new T.Vector3(), tmpD = new T.Vector3(), tmpS = new T.Vector3();
+
+  const obstacleMat = new T.MeshStandardMaterial({
+    color: 0xc0392b, roughness: 0.55, metalness: 0.0, transparent: true, opacity: 0.72,
+    depthWrite: false,
+  });
+  const obstacles = new T.Group();
+  for (const ob of data.obstacles) {
+    let mesh;
+    if (ob.type === "sphere") {
+      mesh = new T.Mesh(new T.SphereGeometry(ob.radius, 48, 32), obstacleMat);
+      mesh.position.set(...ob.center);
+    } else if (ob.type === "capsule") {
+      tmpA.set(...ob.a); tmpB.set(...ob.b);
+      tmpD.subVectors(tmpB, tmpA);
+      const len = tmpD.length();
+      mesh = new T.Mesh(new T.CapsuleGeometry(ob.radius, len, 12, 32), obstacleMat);
+      mesh.position.addVectors(tmpA, tmpB).multiplyScalar(0.5);
+      if (len > 0) mesh.quaternion.setFromUnitVectors(unitZ, tmpD.normalize());
+    } else if (ob.type === "box") {
+      const h = ob.half_extents, R = ob.rotation;
+      mesh = new T.Mesh(new T.BoxGeometry(2 * h[0], 2 * h[1], 2 * h[2]), obstacleMat);
+      tmpM.set(R[0][0], R[0][1], R[0][2], ob.center[0],
+               R[1][0], R[1][1], R[1][2], ob.center[1],
+               R[2][0], R[2][1], R[2][2], ob.center[2],
+               0, 0, 0, 1);
+      mesh.matrixAutoUpdate = false;
+      mesh.matrix.copy(tmpM);
+    } else {
+      continue;
+    }
+    mesh.renderOrder = 2;
+    obstacles.add(mesh);
+  }
+  scene.add(obstacles);
+
+  function polyline(pts, color, dashed) {
+    const g = new T.BufferGeometry();
+    g.setAttribute("position", new T.Float32BufferAttribute(pts.flat(), 3));
+    const mat = dashed
+      ? new T.LineDashedMaterial({ color, dashSize: scale * 0.02, gapSize: scale * 0.012 })
+      : new T.LineBasicMaterial({ color });
+    const line = new T.Line(g, mat);
+    if (dashed) line.computeLineDistances();
+    scene.add(line);
+    return line;
+  }
+  if (data.reference_path && data.reference_path.length > 1) polyline(data.reference_path, 0x6c3483, true);
+  if (data.tip_path.length > 1) polyline(data.tip_path, 0x0e8a74, false);
+
+  if (data.target) {
+    const m = new T.Mesh(new T.SphereGeometry(scale * 0.008, 20, 14),
+      new T.MeshStandardMaterial({ color: 0x8e44ad, roughness: 0.4 }));
+    m.position.set(...data.target);
+    scene.add(m);
+    const s = scale * 0.03, t = data.target;
+    const g = new T.BufferGeometry();
+    g.setAttribute("position", new T.Float32BufferAttribute([
+      t[0] - s, t[1], t[2], t[0] + s, t[1], t[2], t[0], t[1] - s, t[2], t[0], t[1] + s, t[2],
+      t[0], t[1], t[2] - s, t[0], t[1], t[2] + s], 3));
+    scene.add(new T.LineSegments(g, new T.LineBasicMaterial({ color: 0x8e44ad })));
+  }
+
+  // workspace map: one shaded dot per target, coloured by status
+  if (data.workspace) {
+    const w = data.workspace;
+    const pos = f32(w.points_b64), st = u8(w.status_b64);
+    const dot = new T.SphereGeometry(w.dot_radius, 10, 8);
+    const mat = new T.MeshStandardMaterial({ roughness: 0.6 });
+    const dots = new T.InstancedMesh(dot, mat, st.length);
+    const col = new T.Color();
+    for (let i = 0; i < st.length; i++) {
+      tmpM.makeTranslation(pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]);
+      dots.setMatrixAt(i, tmpM);
+      dots.setColorAt(i, col.set(w.status_colors[st[i]]));
+    }
+    scene.add(dots);
+  }
+
+  // ground grid in the plane z = lowest point, and the world axes at the origin
+  const grid = new T.GridHelper(scale * 2, 20, 0xb8bcc4, 0xdadde2);
+  grid.rotation.x = Math.PI / 2;
+  grid.position.set(center.x, center.y, data.floor);
+  scene.add(grid);
+  const axes = new T.AxesHelper(scale * 0.12);
+  scene.add(axes);
+
+  // ------------------------------------------------------------ the truss: one instance per member
+  const radius = data.member_radius;
+  const memberGeo = new T.CylinderGeometry(1, 1, 1, 14, 1, false);
+  const memberMat = new T.MeshStandardMaterial({ roughness: 0.45, metalness: 0.15 });
+  const members = new T.InstancedMesh(memberGeo, memberMat, edges.length);
+  members.instanceMatrix.setUsage(T.DynamicDrawUsage);
+  const col = new T.Color();
+  for (let k = 0; k < edges.length; k++) members.setColorAt(k, col.set(data.kind_colors[kinds[k]]));
+  scene.add(members);
+  const jointGeo = new T.SphereGeometry(1, 14, 10);
+  const joints = new T.InstancedMesh(jointGeo,
+    new T.MeshStandardMaterial({ color: 0x4d5656, roughness: 0.5 }), nPoints);
+  joints.instanceMatrix.setUsage(T.DynamicDrawUsage);
+  scene.add(joints);
+
+  function placeTruss(f) {
+    const off = f * nPoints * 3;
+    for (let k = 0; k < edges.length; k++) {
+      const i = off + 3 * edges[k][0], j = off + 3 * edges[k][1];
+      tmpA.set(framePts[i], framePts[i + 1], framePts[i + 2]);
+      tmpB.set(framePts[j], framePts[j + 1], framePts[j + 2]);
+      tmpD.subVectors(tmpB, tmpA);
+      const len = tmpD.length();
+      const r = radius * (kinds[k] === data.actuator_kind ? 1.45 : 1);
+      tmpQ.setFromUnitVectors(unitZ, len > 0 ? tmpD.divideScalar(len) : unitZ);
+      tmpS.set(r, Math.max(len, 1e-9), r);
+      tmpM.compose(tmpA.add(tmpB).multiplyScalar(0.5), tmpQ, tmpS);
+      members.setMatrixAt(k, tmpM);
+    }
+    members.instanceMatrix.needsUpdate = true;
+    members.computeBoundingSphere();
+    tmpQ.identity();
+    tmpS.setScalar(radius * 1.7);
+    for (let p = 0; p < nPoints; p++) {
+      const i = off + 3 * p;
+      tmpA.set(framePts[i], framePts[i + 1], framePts[i + 2]);
+      joints.setMatrixAt(p, tmpM.compose(tmpA, tmpQ, tmpS));
+    }
+    joints.instanceMatrix.needsUpdate = true;
+    joints.computeBoundingSphere();
+  }
 
   // ------------------------------------------------------------ legend
-  const legend = document.getElementById("legend");
-  const rows = data.kind_names.map(
-    (k, i) => `<div><span style="background:${KIND_COLORS[i]}"></span>${k}</div>`);
-  if (data.obstacles.length) rows.push('<div><span style="background:#c0392b"></span>obstacle</div>');
-  if (data.target) rows.push('<div><span style="background:#8e44ad"></span>target</div>');
-  if (data.tip_path.length > 1) rows.push('<div><span style="background:#16a085"></span>tip path</div>');
-  legend.innerHTML = rows.join("");
+  const swatch = (c, name, extra) =>
+    `<div><span class="sw" style="background:${c}"></span>${name}${extra ? ` <em>${extra}</em>` : ""}</div>`;
+  const rows = data.kind_names.map((k, i) => swatch(data.kind_colors[i], k));
+  if (data.obstacles.length) rows.push(swatch("#c0392b", "obstacle"));
+  if (data.target) rows.push(swatch("#8e44ad", "target"));
+  if (data.tip_path.length > 1) rows.push(swatch("#0e8a74", "tip path"));
+  if (data.reference_path && data.reference_path.length > 1) rows.push(swatch("#6c3483", "path to follow (dashed)"));
+  if (data.workspace) {
+    const w = data.workspace;
+    w.status_names.forEach((s, i) => rows.push(swatch(w.status_colors[i], s, w.counts[i])));
+  }
+  $("legend").innerHTML = `<div class="mode">${data.mode}</div>` + rows.join("");
 
-  // ------------------------------------------------------------ vector helpers
-  const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-  const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
-  const mul = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
-  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-  const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-  const norm = (a) => Math.sqrt(dot(a, a));
-  const unit = (a) => mul(a, 1 / (norm(a) || 1));
-  const perp = (u) => unit(cross(u, Math.abs(u[0]) < 0.9 ? [1, 0, 0] : [0, 1, 0]));
-
-  // ------------------------------------------------------------ static geometry (world)
-  const OB_LINE = "rgba(192,57,43,0.55)";
-  const OB_FILL = "rgba(192,57,43,0.10)";
-  const statics = [];  // {kind: "line"|"poly"|"disc", ...}
-  function ring(c, e1, e2, r, n, from, to) {
-    const pts = [];
-    for (let i = 0; i <= n; i++) {
-      const a = from + (to - from) * i / n;
-      pts.push(add(c, add(mul(e1, r * Math.cos(a)), mul(e2, r * Math.sin(a)))));
-    }
-    return pts;
-  }
-  function polyline(pts, color, width) {
-    for (let i = 0; i + 1 < pts.length; i++) statics.push({ kind: "line", a: pts[i], b: pts[i + 1], color, width });
-  }
-  for (const ob of data.obstacles) {
-    if (ob.type === "sphere") {
-      const c = ob.center, r = ob.radius;
-      statics.push({ kind: "disc", c, r, fill: OB_FILL });
-      for (let k = 1; k < 6; k++) {
-        const lat = -Math.PI / 2 + Math.PI * k / 6;
-        polyline(ring(add(c, [0, 0, r * Math.sin(lat)]), [1, 0, 0], [0, 1, 0], r * Math.cos(lat), 36, 0, 2 * Math.PI), OB_LINE, 1);
-      }
-      for (let k = 0; k < 6; k++) {
-        const lon = Math.PI * k / 6;
-        polyline(ring(c, [Math.cos(lon), Math.sin(lon), 0], [0, 0, 1], r, 36, 0, 2 * Math.PI), OB_LINE, 1);
-      }
-    } else if (ob.type === "capsule") {
-      const a = ob.a, b = ob.b, r = ob.radius;
-      const axis = sub(b, a), len = norm(axis);
-      const u = len > 0 ? mul(axis, 1 / len) : [0, 0, 1];
-      const e1 = perp(u), e2 = cross(u, e1);
-      statics.push({ kind: "disc", c: a, r, fill: OB_FILL });
-      statics.push({ kind: "disc", c: b, r, fill: OB_FILL });
-      for (let k = 0; k <= 4; k++) polyline(ring(add(a, mul(axis, k / 4)), e1, e2, r, 36, 0, 2 * Math.PI), OB_LINE, 1);
-      for (let k = 0; k < 8; k++) {
-        const ang = Math.PI * k / 4;
-        const d = add(mul(e1, Math.cos(ang)), mul(e2, Math.sin(ang)));
-        polyline([add(a, mul(d, r)), add(b, mul(d, r))], OB_LINE, 1);
-        polyline(ring(b, d, u, r, 12, 0, Math.PI / 2), OB_LINE, 1);
-        polyline(ring(a, d, mul(u, -1), r, 12, 0, Math.PI / 2), OB_LINE, 1);
-      }
-    } else if (ob.type === "box") {
-      const R = ob.rotation, h = ob.half_extents, c = ob.center;
-      const corner = (sx, sy, sz) => {
-        const l = [sx * h[0], sy * h[1], sz * h[2]];
-        return add(c, [dot(R[0], l), dot(R[1], l), dot(R[2], l)]);
-      };
-      const P = [];
-      for (const sx of [-1, 1]) for (const sy of [-1, 1]) for (const sz of [-1, 1]) P.push(corner(sx, sy, sz));
-      const faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]];
-      for (const f of faces) {
-        statics.push({ kind: "poly", pts: f.map((i) => P[i]), fill: OB_FILL });
-        polyline([...f.map((i) => P[i]), P[f[0]]], OB_LINE, 1);
-      }
-    }
-  }
-  if (data.tip_path.length > 1) polyline(data.tip_path, "#16a085", 2);
-  if (data.target) {
-    const t = data.target, s = data.scale * 0.03;
-    polyline([add(t, [-s, 0, 0]), add(t, [s, 0, 0])], "#8e44ad", 2.5);
-    polyline([add(t, [0, -s, 0]), add(t, [0, s, 0])], "#8e44ad", 2.5);
-    polyline([add(t, [0, 0, -s]), add(t, [0, 0, s])], "#8e44ad", 2.5);
-    statics.push({ kind: "dot", c: t, r: 5, fill: "#8e44ad" });
-  }
-  const axLen = data.scale * 0.12;
-  polyline([[0, 0, 0], [axLen, 0, 0]], "#e74c3c", 2);
-  polyline([[0, 0, 0], [0, axLen, 0]], "#27ae60", 2);
-  polyline([[0, 0, 0], [0, 0, axLen]], "#2980b9", 2);
-
-  // ------------------------------------------------------------ camera
-  const cam = { yaw: 0, pitch: 0, dist: 1, center: data.center };
-  function resetCamera() {
-    cam.yaw = -1.1; cam.pitch = 0.45; cam.dist = data.scale * 1.35; cam.center = data.center.slice();
-  }
-  resetCamera();
-  let W = 1, H = 1, focal = 1;
-  let basis = null;
-  function updateBasis() {
-    const cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch);
-    const back = [cp * Math.cos(cam.yaw), cp * Math.sin(cam.yaw), sp];
-    const eye = add(cam.center, mul(back, cam.dist));
-    const fwd = mul(back, -1);
-    const right = unit(cross(fwd, [0, 0, 1]));
-    const up = cross(right, fwd);
-    basis = { eye, fwd, right, up };
-  }
-  function project(p) {
-    const r = sub(p, basis.eye);
-    const z = Math.max(dot(r, basis.fwd), 1e-6 * cam.dist);
-    return [W / 2 + focal * dot(r, basis.right) / z, H / 2 - focal * dot(r, basis.up) / z, z];
-  }
-
-  // ------------------------------------------------------------ drawing
-  let current = 0;   // time (s)
-  let playing = false;
-  let drawCount = 0;
+  // ------------------------------------------------------------ time and drawing
+  let current = 0, playing = false, drawCount = 0, shown = -1, dirty = true;
   function frameIndex(t) {
     let lo = 0, hi = nFrames - 1;
     while (lo < hi) { const mid = (lo + hi + 1) >> 1; if (times[mid] <= t) lo = mid; else hi = mid - 1; }
     return lo;
   }
-  function resize() {
-    const dpr = window.devicePixelRatio || 1;
-    const rect = canvas.getBoundingClientRect();
-    W = Math.max(1, rect.width); H = Math.max(1, rect.height);
-    canvas.width = Math.round(W * dpr); canvas.height = Math.round(H * dpr);
-    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    focal = 0.9 * Math.min(W, H);
-  }
-  function draw() {
-    updateBasis();
-    ctx.fillStyle = "#f7f7f5";
-    ctx.fillRect(0, 0, W, H);
-    const items = [];
-    for (const s of statics) {
-      if (s.kind === "line") {
-        const a = project(s.a), b = project(s.b);
-        items.push({ z: 0.5 * (a[2] + b[2]), a, b, color: s.color, width: s.width, kind: "line" });
-      } else if (s.kind === "poly") {
-        const pts = s.pts.map(project);
-        items.push({ z: pts.reduce((acc, p) => acc + p[2], 0) / pts.length, pts, fill: s.fill, kind: "poly" });
-      } else {
-        const c = project(s.c);
-        const r = s.kind === "disc" ? focal * s.r / c[2] : s.r;
-        items.push({ z: c[2] + (s.kind === "disc" ? s.r : 0), c, r, fill: s.fill, kind: "disc" });
-      }
-    }
-    const i = frameIndex(current);
-    const fr = frames[i];
-    for (let k = 0; k < fr.length; k++) {
-      const m = fr[k];
-      const a = project([m[0], m[1], m[2]]), b = project([m[3], m[4], m[5]]);
-      items.push({ z: 0.5 * (a[2] + b[2]), a, b, color: KIND_COLORS[kinds[k]], width: kinds[k] === 2 ? 3 : 2, kind: "line" });
-    }
-    items.sort((p, q) => q.z - p.z);
-    ctx.lineCap = "round";
-    for (const it of items) {
-      if (it.kind === "line") {
-        ctx.strokeStyle = it.color; ctx.lineWidth = it.width;
-        ctx.beginPath(); ctx.moveTo(it.a[0], it.a[1]); ctx.lineTo(it.b[0], it.b[1]); ctx.stroke();
-      } else if (it.kind === "poly") {
-        ctx.fillStyle = it.fill; ctx.beginPath();
-        it.pts.forEach((p, j) => (j ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1])));
-        ctx.closePath(); ctx.fill();
-      } else {
-        ctx.fillStyle = it.fill; ctx.beginPath(); ctx.arc(it.c[0], it.c[1], Math.max(it.r, 0.5), 0, 2 * Math.PI); ctx.fill();
-      }
-    }
+  function showFrame(i) {
+    if (i !== shown) { placeTruss(i); shown = i; }
     slider.value = String(duration > 0 ? Math.round(1000 * current / duration) : 0);
     label.textContent = `t = ${current.toFixed(2)} s / ${duration.toFixed(2)} s`;
-    const c = data.clearance[i];
-    const tip = data.tip[i];
-    info.textContent = `frame ${i + 1}/${nFrames}\ntip (${tip.map((v) => v.toFixed(1)).join(", ")})` +
-      (c === null ? "" : `\nclearance ${c.toFixed(2)}`);
+    const c = data.clearance[i], tip = data.tip[i];
+    let text = `frame ${i + 1}/${nFrames}\ntip (${tip.map((v) => v.toFixed(1)).join(", ")})`;
+    if (c !== null) text += `\nclearance ${c.toFixed(2)}`;
+    if (data.workspace) text += `\n${data.workspace.n} targets`;
+    info.textContent = text;
+    info.classList.toggle("bad", c !== null && c < data.required_clearance);
+  }
+  function resize() {
+    const w = Math.max(1, wrap.clientWidth), h = Math.max(1, wrap.clientHeight);
+    renderer.setSize(w, h, true);
+    camera.aspect = w / h;
+    camera.updateProjectionMatrix();
+    dirty = true;
+  }
+  function draw() {
+    showFrame(frameIndex(current));
+    renderer.render(scene, camera);
     drawCount++;
+    dirty = false;
   }
 
   // ------------------------------------------------------------ playback
@@ -202,42 +249,35 @@
       if (last !== null) current += (now - last) / 1000;
       last = now;
       if (current >= duration) { current = duration; setPlaying(false); }
-      draw();
+      dirty = true;
     }
+    if (dirty) draw();
     requestAnimationFrame(tick);
   }
   function setPlaying(on) {
     if (on && current >= duration) current = 0;
-    playing = on && duration > 0; last = null;
+    playing = on && duration > 0;
+    last = null;
     button.textContent = playing ? "Pause" : "Play";
+    button.disabled = duration <= 0;
   }
   function setTime(t) { current = Math.min(Math.max(t, 0), duration); draw(); }
-  button.addEventListener("click", () => { setPlaying(!playing); draw(); });
+  button.addEventListener("click", () => { setPlaying(!playing); dirty = true; });
   slider.addEventListener("input", () => { setPlaying(false); setTime(duration * Number(slider.value) / 1000); });
-
-  // ------------------------------------------------------------ orbit and zoom
-  let drag = null;
-  canvas.addEventListener("pointerdown", (e) => { drag = [e.clientX, e.clientY]; canvas.setPointerCapture(e.pointerId); canvas.style.cursor = "grabbing"; });
-  canvas.addEventListener("pointermove", (e) => {
-    if (!drag) return;
-    cam.yaw -= 0.008 * (e.clientX - drag[0]);
-    cam.pitch = Math.max(-1.5, Math.min(1.5, cam.pitch + 0.008 * (e.clientY - drag[1])));
-    drag = [e.clientX, e.clientY];
-    draw();
-  });
-  const endDrag = () => { drag = null; canvas.style.cursor = "grab"; };
-  canvas.addEventListener("pointerup", endDrag);
-  canvas.addEventListener("pointercancel", endDrag);
-  canvas.addEventListener("wheel", (e) => { e.preventDefault(); cam.dist *= Math.exp(0.001 * e.deltaY); draw(); }, { passive: false });
-  canvas.addEventListener("dblclick", () => { resetCamera(); draw(); });
-  window.addEventListener("resize", () => { resize(); draw(); });
+  controls.addEventListener("change", () => { dirty = true; });
+  renderer.domElement.addEventListener("dblclick", () => { resetCamera(); dirty = true; });
+  window.addEventListener("resize", resize);
 
   window.vgtViewer = {
-    setTime, play: () => setPlaying(true), pause: () => setPlaying(false),
+    setTime, draw, play: () => setPlaying(true), pause: () => setPlaying(false),
     get time() { return current; }, get playing() { return playing; },
-    get draws() { return drawCount; }, duration, frames: nFrames,
+    get draws() { return drawCount; }, duration, frames: nFrames, mode: data.mode,
+    members: edges.length, obstacles: obstacles.children.length,
+    get triangles() { return renderer.info.render.triangles; },
   };
   resize();
+  resetCamera();
+  setPlaying(false);
   draw();
   requestAnimationFrame(tick);
   if (data.autoplay && duration > 0) setPlaying(true);
