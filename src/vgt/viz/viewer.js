@@ -59,7 +59,7 @@
   controls.screenSpacePanning = true;
   function resetCamera() {
     const dir = new T.Vector3(0.55, -1.35, 0.75).normalize();
-    camera.position.copy(center).addScaledVector(dir, scale * 1.55);
+    camera.position.copy(center).addScaledVector(dir, scale * 1.7);
     controls.target.copy(center);
     controls.update();
   }
@@ -67,7 +67,7 @@
   // ------------------------------------------------------------ static things
   const unitZ = new T.Vector3(0, 1, 0);  // three's cylinders and capsules run along y
   const tmpM = new T.Matrix4(), tmpQ = new T.Quaternion(), tmpA = new T.Vector3(),
-    tmpB = new T.Vector3(), tmpD = new T.Vector3(), tmpS = new T.Vector3();
+    tmpB = new T.Vector3(), tmpC = new T.Vector3(), tmpD = new T.Vector3(), tmpS = new T.Vector3();
 
   const obstacleMat = new T.MeshStandardMaterial({
     color: 0xc0392b, roughness: 0.55, metalness: 0.0, transparent: true, opacity: 0.72,
@@ -103,19 +103,37 @@
   }
   scene.add(obstacles);
 
-  function polyline(pts, color, dashed) {
-    const g = new T.BufferGeometry();
-    g.setAttribute("position", new T.Float32BufferAttribute(pts.flat(), 3));
-    const mat = dashed
-      ? new T.LineDashedMaterial({ color, dashSize: scale * 0.02, gapSize: scale * 0.012 })
-      : new T.LineBasicMaterial({ color });
-    const line = new T.Line(g, mat);
-    if (dashed) line.computeLineDistances();
-    scene.add(line);
-    return line;
+  // a polyline as shaded tubes (WebGL lines are one pixel wide); dashed: every other piece
+  const tubeGeo = new T.CylinderGeometry(1, 1, 1, 10, 1, false);
+  function setSegment(mesh, k, a, b, r) {
+    tmpD.subVectors(b, a);
+    const len = tmpD.length();
+    tmpQ.setFromUnitVectors(unitZ, len > 0 ? tmpD.divideScalar(len) : unitZ);
+    tmpS.set(r, Math.max(len, 1e-9), r);
+    mesh.setMatrixAt(k, tmpM.compose(tmpC.addVectors(a, b).multiplyScalar(0.5), tmpQ, tmpS));
   }
-  if (data.reference_path && data.reference_path.length > 1) polyline(data.reference_path, 0x6c3483, true);
-  if (data.tip_path.length > 1) polyline(data.tip_path, 0x0e8a74, false);
+  function tube(pts, color, r, dash) {
+    const pieces = [];
+    let count = 0;
+    for (let i = 0; i + 1 < pts.length; i++) {
+      const a = new T.Vector3(...pts[i]), b = new T.Vector3(...pts[i + 1]);
+      const n = dash ? Math.max(1, Math.round(a.distanceTo(b) / dash)) : 1;
+      for (let k = 0; k < n; k++, count++) {
+        if (!dash || count % 2 === 0) pieces.push([a.clone().lerp(b, k / n), a.clone().lerp(b, (k + 1) / n)]);
+      }
+    }
+    const mesh = new T.InstancedMesh(tubeGeo, new T.MeshStandardMaterial({ color, roughness: 0.5 }),
+      Math.max(pieces.length, 1));
+    mesh.count = pieces.length;
+    pieces.forEach(([a, b], k) => setSegment(mesh, k, a, b, r));
+    mesh.computeBoundingSphere();
+    scene.add(mesh);
+    return mesh;
+  }
+  const pathRadius = 0.6 * data.member_radius;
+  if (data.reference_path && data.reference_path.length > 1)
+    tube(data.reference_path, 0x6c3483, pathRadius, scale * 0.015);
+  if (data.tip_path.length > 1) tube(data.tip_path, 0x0e8a74, pathRadius, 0);
 
   if (data.target) {
     const m = new T.Mesh(new T.SphereGeometry(scale * 0.008, 20, 14),
@@ -134,7 +152,7 @@
   if (data.workspace) {
     const w = data.workspace;
     const pos = f32(w.points_b64), st = u8(w.status_b64);
-    const dot = new T.SphereGeometry(w.dot_radius, 10, 8);
+    const dot = new T.SphereGeometry(w.dot_radius > 0 ? w.dot_radius : scale * 0.008, 10, 8);
     const mat = new T.MeshStandardMaterial({ roughness: 0.6 });
     const dots = new T.InstancedMesh(dot, mat, st.length);
     const col = new T.Color();
@@ -175,13 +193,7 @@
       const i = off + 3 * edges[k][0], j = off + 3 * edges[k][1];
       tmpA.set(framePts[i], framePts[i + 1], framePts[i + 2]);
       tmpB.set(framePts[j], framePts[j + 1], framePts[j + 2]);
-      tmpD.subVectors(tmpB, tmpA);
-      const len = tmpD.length();
-      const r = radius * (kinds[k] === data.actuator_kind ? 1.45 : 1);
-      tmpQ.setFromUnitVectors(unitZ, len > 0 ? tmpD.divideScalar(len) : unitZ);
-      tmpS.set(r, Math.max(len, 1e-9), r);
-      tmpM.compose(tmpA.add(tmpB).multiplyScalar(0.5), tmpQ, tmpS);
-      members.setMatrixAt(k, tmpM);
+      setSegment(members, k, tmpA, tmpB, radius * (kinds[k] === data.actuator_kind ? 1.45 : 1));
     }
     members.instanceMatrix.needsUpdate = true;
     members.computeBoundingSphere();

@@ -219,8 +219,11 @@ def _status_block(points: ArrayLike, statuses: ArrayLike) -> dict[str, Any]:
         raise InputError("statuses", len(names), "at most 255 distinct statuses can be drawn")
     fallback = iter(_FALLBACK * (1 + len(names) // len(_FALLBACK)))
     colors = [STATUS_COLORS.get(s) or next(fallback) for s in names]
-    span = np.ptp(pts, axis=0) if len(pts) else np.zeros(3)
-    spacing = float(np.cbrt(np.prod(np.maximum(span, 1e-9)) / max(len(pts), 1)))
+    from scipy.spatial import cKDTree
+
+    spacing = 0.0
+    if len(pts) > 1:  # median distance to the nearest other point
+        spacing = float(np.median(cKDTree(pts).query(pts, k=2)[0][:, 1]))
     return {
         "n": len(pts),
         "points_b64": _b64(pts, "<f4"),
@@ -228,7 +231,7 @@ def _status_block(points: ArrayLike, statuses: ArrayLike) -> dict[str, Any]:
         "status_names": names.tolist(),
         "status_colors": colors,
         "counts": counts.tolist(),
-        "dot_radius": 0.18 * spacing,
+        "dot_radius": 0.2 * spacing,
     }
 
 
