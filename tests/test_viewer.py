@@ -155,6 +155,8 @@ def test_workspace_map_counts_statuses(scene_motion):
         ({"points": np.zeros((4, 3)), "statuses": ["a"] * 3}, "statuses"),
         ({"points": np.zeros((4, 3))}, "both"),
         ({"max_frames": 1}, "max_frames"),
+        ({"path": np.zeros((4, 2))}, "(p, 3) or (p, 6)"),
+        ({"path": [[0, 0, np.nan], [1, 1, 1]]}, "finite"),
     ],
 )
 def test_bad_input_is_named(kwargs, word):

@@ -130,7 +130,7 @@
     scene.add(mesh);
     return mesh;
   }
-  const pathRadius = 0.6 * data.member_radius;
+  const pathRadius = Math.max(0.6 * data.member_radius, 0.0012 * scale);
   if (data.reference_path && data.reference_path.length > 1)
     tube(data.reference_path, 0x6c3483, pathRadius, scale * 0.015);
   if (data.tip_path.length > 1) tube(data.tip_path, 0x0e8a74, pathRadius, 0);

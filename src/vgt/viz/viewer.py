@@ -25,7 +25,6 @@ import base64
 import html
 import json
 import re
-from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any, Protocol
@@ -37,7 +36,7 @@ from ..chain import chain_fk
 from ..errors import InputError
 from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
-from ..truss import MEMBER_KINDS, truss_members
+from ..truss import MEMBER_KINDS, Members, truss_members
 
 __all__ = [
     "KIND_COLORS",
@@ -179,7 +178,9 @@ def _tip_trace(scene: Scene, motion: Any, act: NDArray[np.float64]) -> NDArray[n
     return np.asarray(chain_fk(scene.module, act).tip)
 
 
-def _clearances(scene: Scene, motion: Any, idx: NDArray[np.intp], act: NDArray[np.float64]):
+def _clearances(
+    scene: Scene, motion: Any, idx: NDArray[np.intp], act: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Clearance at the shown frames (F,), from the motion when it has it."""
     given = getattr(motion, "clearance", None)
     if given is not None and np.size(given) == len(act):
@@ -189,7 +190,9 @@ def _clearances(scene: Scene, motion: Any, idx: NDArray[np.intp], act: NDArray[n
     return np.atleast_1d(clearance(scene, act[idx]))
 
 
-def _truss_points(scene: Scene, act: NDArray[np.float64]):
+def _truss_points(
+    scene: Scene, act: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.intp], Members]:
     """Distinct member end points per frame (F, p, 3) and each member's ends (m, 2)."""
     mem = truss_members(scene.module, pose=chain_fk(scene.module, act))
     seg = np.asarray(mem.segments, dtype=float)  # (F, m, 2, 3)
@@ -235,6 +238,18 @@ def _status_block(points: ArrayLike, statuses: ArrayLike) -> dict[str, Any]:
     }
 
 
+def _reference_path(path: ArrayLike) -> NDArray[np.float64]:
+    """The polyline (p, 3) of a path given as (p, 3) or (p, 6) (with normals)."""
+    arr = np.asarray(path, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] not in (3, 6) or len(arr) < 2:
+        raise InputError(
+            "path", f"shape {arr.shape}", "a path needs shape (p, 3) or (p, 6), p >= 2"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InputError("path", "non-finite values", "path vertices must be finite")
+    return arr[:, :3]
+
+
 def _mode(workspace: bool, track: bool, samples: int) -> str:
     if workspace:
         return "workspace"
@@ -251,7 +266,7 @@ def viewer_data(
     max_frames: int = 600,
     path: ArrayLike | None = None,
     points: ArrayLike | None = None,
-    statuses: Sequence[str] | ArrayLike | None = None,
+    statuses: ArrayLike | None = None,
 ) -> dict[str, Any]:
     """The data block of the viewer (JSON-ready).
 
@@ -302,8 +317,10 @@ def viewer_data(
     pts, edges, mem = _truss_points(scene, act[idx])
     if path is None:
         path = getattr(motion, "path", None)
-    ref = None if path is None else np.asarray(path, dtype=float).reshape(len(path), -1)[:, :3]
-    work = None if points is None else _status_block(points, statuses)
+    ref = None if path is None else _reference_path(path)
+    work = None
+    if points is not None and statuses is not None:
+        work = _status_block(points, statuses)
 
     extent = [pts.reshape(-1, 3), tip_trace]
     extent += [_obstacle_extent(ob) for ob in scene.obstacles]
@@ -338,7 +355,8 @@ def viewer_data(
         "obstacles": [obstacle_dict(ob) for ob in scene.obstacles],
         "target": None if target is None else np.asarray(target, dtype=float).tolist(),
         "workspace": work,
-        "member_radius": radius if radius > 0 else 0.0045 * scale,
+        # drawn radius: the scene's member radius, else thin against the module and the view
+        "member_radius": radius if radius > 0 else min(0.0045 * scale, 0.022 * scene.module.batten),
         "center": (0.5 * (lo + hi)).tolist(),
         "floor": float(lo[2]),
         "scale": scale,
