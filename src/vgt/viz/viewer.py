@@ -34,7 +34,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..chain import chain_fk
 from ..errors import InputError
-from ..obstacles import Box, Capsule, Sphere
 from ..scene import Scene
 from ..truss import MEMBER_KINDS, Members, truss_members
 
@@ -94,48 +93,15 @@ class Playable(Protocol):
     actuators: Any
 
 
-def obstacle_dict(ob: Sphere | Capsule | Box) -> dict[str, Any]:
-    """One obstacle in the scene-file form (``type`` and its keys), JSON-ready.
-
-    Parameters
-    ----------
-    ob : Sphere, Capsule or Box
-
-    Returns
-    -------
-    dict
-        ``{"type": "sphere", "center", "radius"}``, ``{"type": "capsule", "a",
-        "b", "radius"}`` or ``{"type": "box", "center", "half_extents",
-        "rotation"}`` (rotation: box frame to world, 3 x 3, row-major).
-    """
-    if isinstance(ob, Sphere):
-        return {"type": "sphere", "center": ob.center.tolist(), "radius": float(ob.radius)}
-    if isinstance(ob, Capsule):
-        return {
-            "type": "capsule",
-            "a": ob.a.tolist(),
-            "b": ob.b.tolist(),
-            "radius": float(ob.radius),
-        }
-    if isinstance(ob, Box):
-        return {
-            "type": "box",
-            "center": ob.center.tolist(),
-            "half_extents": ob.half_extents.tolist(),
-            "rotation": np.asarray(ob.rotation, dtype=float).tolist(),
-        }
-    raise InputError("obstacle", ob, "the viewer draws spheres, capsules and boxes")
+_DRAWN_KINDS = ("sphere", "capsule", "box")
 
 
-def _obstacle_extent(ob: Sphere | Capsule | Box) -> NDArray[np.float64]:
-    """Points (q, 3) spanning the obstacle's bounding box."""
-    if isinstance(ob, Sphere):
-        return ob.center + ob.radius * np.vstack([np.eye(3), -np.eye(3)])
-    if isinstance(ob, Capsule):
-        e = ob.radius * np.vstack([np.eye(3), -np.eye(3)])
-        return np.vstack([ob.a + e, ob.b + e])
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-    return ob.center + (signs * ob.half_extents) @ np.asarray(ob.rotation, dtype=float).T
+def _obstacle_tables(scene: Scene) -> list[dict[str, Any]]:
+    """Every obstacle in its scene-file form (``Obstacle.to_dict``), checked drawable."""
+    for ob in scene.obstacles:
+        if ob.kind not in _DRAWN_KINDS:
+            raise InputError("obstacle", ob, f"the viewer draws {', '.join(_DRAWN_KINDS)}")
+    return [ob.to_dict() for ob in scene.obstacles]
 
 
 def _b64(a: ArrayLike, dtype: str) -> str:
@@ -323,7 +289,7 @@ def viewer_data(
         work = _status_block(points, statuses)
 
     extent = [pts.reshape(-1, 3), tip_trace]
-    extent += [_obstacle_extent(ob) for ob in scene.obstacles]
+    extent += [ob.bounds() for ob in scene.obstacles]
     if target is not None:
         extent.append(np.asarray(target, dtype=float).reshape(1, 3))
     if ref is not None:
@@ -352,7 +318,7 @@ def viewer_data(
         "required_clearance": float(scene.planner.clearance),
         "tip_path": np.round(tip_trace, 3).tolist(),
         "reference_path": None if ref is None else np.round(ref, 3).tolist(),
-        "obstacles": [obstacle_dict(ob) for ob in scene.obstacles],
+        "obstacles": _obstacle_tables(scene),
         "target": None if target is None else np.asarray(target, dtype=float).tolist(),
         "workspace": work,
         # drawn radius: the scene's member radius, else thin against the module and the view
