@@ -32,7 +32,7 @@
   // ------------------------------------------------------------ renderer, scene, camera
   let renderer;
   try {
-    renderer = new T.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+    renderer = new T.WebGLRenderer({ canvas: $("view"), antialias: true, preserveDrawingBuffer: true });
   } catch (err) {
     wrap.innerHTML = '<p class="nogl">This viewer needs WebGL, which this browser does not provide.</p>';
     return;
@@ -40,8 +40,6 @@
   renderer.setPixelRatio(window.devicePixelRatio || 1);
   renderer.outputColorSpace = T.SRGBColorSpace;
   renderer.setClearColor(0xf4f5f7, 1);
-  renderer.domElement.id = "view";
-  wrap.appendChild(renderer.domElement);
 
   const scene = new T.Scene();
   const camera = new T.PerspectiveCamera(35, 1, scale * 1e-3, scale * 50);
