@@ -242,6 +242,42 @@ def test_viewer_in_headless_chromium(browser, scene_motion, tmp_path):
 
 
 @needs_browser
+def test_orbit_pan_and_zoom_move_the_camera(browser, scene_motion, tmp_path):
+    from selenium.webdriver import ActionChains, Keys
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+
+    scene, motion, target = scene_motion
+    driver = browser
+    open_page(driver, write_viewer_html(tmp_path / "move.html", scene, motion, target))
+    driver.execute_script("window.vgtViewer.pause(); window.vgtViewer.setTime(0);")
+    canvas = driver.find_element("id", "view")
+
+    def camera():
+        cam = driver.execute_script("return window.vgtViewer.camera")
+        pos, aim = np.array(cam["position"]), np.array(cam["target"])
+        return pos, aim, np.linalg.norm(pos - aim)
+
+    pos0, aim0, dist0 = camera()
+    before = canvas_pixels(driver)
+    ActionChains(driver).click_and_hold(canvas).move_by_offset(150, 40).release().perform()
+    pos1, aim1, dist1 = camera()
+    assert np.linalg.norm(pos1 - pos0) > 0.05 * dist0  # orbit: the eye moved ...
+    assert np.allclose(aim1, aim0) and dist1 == pytest.approx(dist0, rel=1e-6)  # ... about the aim
+    driver.execute_script("window.vgtViewer.draw();")
+    assert (np.abs(canvas_pixels(driver) - before).sum(axis=-1) > 0.1).mean() > 0.01
+
+    ActionChains(driver).scroll_from_origin(ScrollOrigin.from_element(canvas), 0, -400).perform()
+    _, aim2, dist2 = camera()
+    assert dist2 < 0.95 * dist1 and np.allclose(aim2, aim1)  # zoom in: closer, same aim
+
+    pan = ActionChains(driver).key_down(Keys.SHIFT).click_and_hold(canvas)
+    pan.move_by_offset(-120, 60).release().key_up(Keys.SHIFT).perform()  # shift + drag: pan
+    _, aim3, dist3 = camera()
+    assert np.linalg.norm(aim3 - aim2) > 0.02 * dist2 and dist3 == pytest.approx(dist2, rel=1e-6)
+    assert not hc.console_errors(driver)
+
+
+@needs_browser
 def test_track_and_workspace_pages_render(browser, scene_motion, tmp_path):
     scene, motion, _ = scene_motion
     driver = browser

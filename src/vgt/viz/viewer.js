@@ -284,6 +284,7 @@
     get draws() { return drawCount; }, duration, frames: nFrames, mode: data.mode,
     members: edges.length, obstacles: obstacles.children.length,
     get triangles() { return renderer.info.render.triangles; },
+    get camera() { return { position: camera.position.toArray(), target: controls.target.toArray() }; },
   };
   resize();
   resetCamera();
