@@ -269,7 +269,7 @@
     playing = on && duration > 0;
     last = null;
     button.textContent = playing ? "Pause" : "Play";
-    button.disabled = duration <= 0;
+    button.disabled = slider.disabled = duration <= 0;
   }
   function setTime(t) { current = Math.min(Math.max(t, 0), duration); draw(); }
   button.addEventListener("click", () => { setPlaying(!playing); dirty = true; });
