@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import io
+import json
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -108,6 +109,15 @@ def test_viewer_data_members_match_the_geometry(scene_motion):
     assert len(data["tip_path"]) == motion.t.size
     assert data["times"][0] == 0 and data["times"][-1] == pytest.approx(motion.duration)
     assert np.allclose(data["tip"][-1], target, atol=1e-3)
+
+
+def test_markup_in_data_cannot_break_the_page(scene_motion):
+    scene = scene_motion[0]
+    nasty = "</script><!--<script>"
+    text = viewer_html(scene, points=[[0.0, 0, 0], [1, 1, 1]], statuses=[nasty] * 2)
+    assert nasty not in text
+    block = text.split('<script id="vgt-data" type="application/json">', 1)[1].split("</script>")[0]
+    assert json.loads(block)["workspace"]["status_names"] == [nasty]
 
 
 def test_single_configuration(tmp_path):

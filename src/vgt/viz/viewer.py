@@ -357,7 +357,8 @@ def viewer_html(
         "__VGT_THREE_VERSION__": THREE_VERSION,
         "__VGT_THREE__": (pkg / "vendor" / "three.min.js").read_text(encoding="utf-8"),
         "__VGT_SCRIPT__": (pkg / "viewer.js").read_text(encoding="utf-8"),
-        "__VGT_DATA__": data.replace("</", "<\\/"),  # never close the script element early
+        # "<" only occurs inside JSON strings: escaped, it can never end the script element
+        "__VGT_DATA__": data.replace("<", "\\u003c"),
     }
     template = (pkg / "viewer.html").read_text(encoding="utf-8")
     # one pass over the template: inserted text is never scanned for placeholders
