@@ -56,6 +56,16 @@ def viewer(tmp: Path) -> None:
     shoot(page, DOCS / "viewer.png", at=0.8)
 
 
+def plan(tmp: Path) -> None:
+    """The default planner's configuration for the README's target, every member clear."""
+    scene = vgt.load_scene(SCENE)
+    res = vgt.plan(scene, TARGET)
+    if not res.success:
+        raise RuntimeError(f"the example plan failed: {res.message}")
+    page = write_viewer_html(tmp / "plan.html", scene, res.actuators, target=TARGET, title="plan")
+    shoot(page, DOCS / "viewer_plan.png")
+
+
 def workspace(tmp: Path) -> None:
     """A slice of the reachable set: a grid of targets planned one by one."""
     scene = vgt.load_scene(SCENE)
@@ -67,7 +77,7 @@ def workspace(tmp: Path) -> None:
     shoot(page, DOCS / "viewer_workspace.png")
 
 
-PICTURES = {"viewer": viewer, "workspace": workspace}
+PICTURES = {"viewer": viewer, "plan": plan, "workspace": workspace}
 
 if __name__ == "__main__":
     reason = hc.missing()
