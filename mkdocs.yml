@@ -38,6 +38,7 @@ nav:
       - vgt.module: api/vgt.module.md
       - vgt.chain: api/vgt.chain.md
       - vgt.truss: api/vgt.truss.md
+      - vgt.jacobians: api/vgt.jacobians.md
       - vgt.distance: api/vgt.distance.md
       - vgt.planning: api/vgt.planning.md
       - vgt.motion: api/vgt.motion.md

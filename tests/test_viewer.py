@@ -22,7 +22,7 @@ from vgt.errors import InputError
 from vgt.motion import plan_motion
 from vgt.viz.viewer import viewer_data, viewer_html, write_viewer_html
 
-import headless_chromium as hc
+from tests.support import headless_chromium as hc
 
 needs_browser = pytest.mark.skipif(hc.missing() is not None, reason=str(hc.missing()))
 

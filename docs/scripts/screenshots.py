@@ -4,7 +4,7 @@
     PYTHONPATH=src python docs/scripts/screenshots.py viewer     # only docs/viewer.png
 
 Needs Debian's chromium and chromium-driver and selenium (the ``test`` extra);
-the browser is driven by ``tests/headless_chromium.py``. The pages are written
+the browser is driven by ``tests/support/headless_chromium.py``. The pages are written
 to a temporary folder; only the PNG files land in ``docs/``.
 """
 
@@ -18,13 +18,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT))  # the repository root: tests.support
 
 import vgt  # noqa: E402
 from vgt.motion import plan_motion  # noqa: E402
 from vgt.viz import write_viewer_html  # noqa: E402
 
-import headless_chromium as hc  # noqa: E402
+from tests.support import headless_chromium as hc  # noqa: E402
 
 DOCS = ROOT / "docs"
 SCENE = ROOT / "examples" / "obstacles.toml"

@@ -35,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..chain import chain_fk
 from ..errors import InputError
 from ..scene import Scene
-from ..truss import MEMBER_KINDS, Members, truss_members
+from ..truss import MEMBER_KINDS, MemberTable, member_table, world_joints
 
 __all__ = [
     "KIND_COLORS",
@@ -158,17 +158,12 @@ def _clearances(
 
 def _truss_points(
     scene: Scene, act: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.intp], Members]:
-    """Distinct member end points per frame (F, p, 3) and each member's ends (m, 2)."""
-    mem = truss_members(scene.module, pose=chain_fk(scene.module, act))
-    seg = np.asarray(mem.segments, dtype=float)  # (F, m, 2, 3)
-    f, m = seg.shape[:2]
-    ends = seg.reshape(f, 2 * m, 3).transpose(1, 0, 2).reshape(2 * m, 3 * f)
-    uniq, first, inverse = np.unique(
-        np.round(ends, 6), axis=0, return_index=True, return_inverse=True
+) -> tuple[NDArray[np.float64], MemberTable]:
+    """Every truss joint per frame (F, 9n + 3, 3) and the member table (ends index them)."""
+    points, _ = world_joints(scene.module, chain_fk(scene.module, act))
+    return np.asarray(points, dtype=float), member_table(
+        scene.n_modules, scene.module.joint_offset > 0
     )
-    points = ends[first].reshape(len(uniq), f, 3).transpose(1, 0, 2)
-    return points, inverse.reshape(m, 2), mem
 
 
 def _status_block(points: ArrayLike, statuses: ArrayLike) -> dict[str, Any]:
@@ -280,7 +275,7 @@ def viewer_data(
     if t.size > max_frames:
         idx = np.unique(np.linspace(0, t.size - 1, int(max_frames)).round().astype(int))
     clear = _clearances(scene, motion, idx, act)
-    pts, edges, mem = _truss_points(scene, act[idx])
+    pts, table = _truss_points(scene, act[idx])
     if path is None:
         path = getattr(motion, "path", None)
     ref = None if path is None else _reference_path(path)
@@ -307,9 +302,9 @@ def viewer_data(
         "kind_names": kinds,
         "kind_colors": [KIND_COLORS[k] for k in kinds],
         "actuator_kind": kinds.index("actuator"),
-        "kinds": [kinds.index(k) for k in mem.kind],
-        "labels": list(mem.label),
-        "edges": edges.tolist(),
+        "kinds": [kinds.index(k) for k in table.kind],
+        "labels": list(table.label),
+        "edges": np.asarray(table.ends).tolist(),
         "n_points": int(pts.shape[1]),
         "points_b64": _b64(pts, "<f4"),
         "times": np.round(t[idx], 6).tolist(),
