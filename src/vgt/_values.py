@@ -37,7 +37,7 @@ class ValueObject:
         """Same class and every field equal (arrays: same shape and values)."""
         if type(other) is not type(self):
             return NotImplemented
-        return self._key() == other._key()  # type: ignore[attr-defined]
+        return self._key() == other._key()
 
     def __hash__(self) -> int:
         """Hash of the class and the field values (consistent with ``==``)."""

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import check_array
 from .chain import ChainPose, chain_fk, chain_ik
 from .errors import InputError
 from .scene import Scene
+
+if TYPE_CHECKING:
+    from .planning.result import PlanResult
 
 __all__ = ["fk", "ik", "plan"]
 
@@ -19,7 +25,7 @@ def _check_n(scene: Scene, arr: np.ndarray, name: str) -> None:
         )
 
 
-def fk(scene: Scene, actuators) -> ChainPose:
+def fk(scene: Scene, actuators: ArrayLike) -> ChainPose:
     """Forward kinematics of the scene's chain.
 
     Parameters
@@ -38,7 +44,7 @@ def fk(scene: Scene, actuators) -> ChainPose:
     return chain_fk(scene.module, act)
 
 
-def ik(scene: Scene, nodes) -> np.ndarray:
+def ik(scene: Scene, nodes: ArrayLike) -> np.ndarray:
     """Inverse kinematics of the scene's chain from node positions.
 
     Parameters
@@ -56,7 +62,7 @@ def ik(scene: Scene, nodes) -> np.ndarray:
     return chain_ik(scene.module, arr)
 
 
-def plan(scene: Scene, target, method: str = "default", **options):
+def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: Any) -> PlanResult:
     """Plan a configuration whose tip reaches ``target``.
 
     Parameters

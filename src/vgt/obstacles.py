@@ -21,6 +21,7 @@ from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import distance as _distance
 from ._checks import check_array, check_number
@@ -33,7 +34,7 @@ __all__ = ["OBSTACLE_TYPES", "Box", "Capsule", "Obstacle", "Sphere", "obstacle_f
 OBSTACLE_TYPES: dict[str, type[Obstacle]] = {}
 
 
-def _vec3(value, name: str) -> np.ndarray:
+def _vec3(value: Any, name: str) -> np.ndarray:
     arr = check_array(value, name, (3,))
     if arr.shape != (3,):
         raise InputError(name, f"array of shape {arr.shape}", "expected 3 numbers")
@@ -42,7 +43,7 @@ def _vec3(value, name: str) -> np.ndarray:
     return arr
 
 
-def _positive(value, name: str) -> float:
+def _positive(value: Any, name: str) -> float:
     try:
         v = check_number(value, name)
     except InputError as err:
@@ -69,11 +70,13 @@ class Obstacle(ValueObject, abc.ABC):
     #: Kernel ``f(shape, A, B (3, m)) -> (dist (m,), grad (3, m), t (m,))``.
     segment_kernel: ClassVar[Callable]
 
-    def point_distance(self, points) -> tuple[np.ndarray, np.ndarray]:
+    def point_distance(self, points: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance from ``points`` (..., 3) and its gradient (see :mod:`vgt.distance`)."""
         return _distance.point_distance(self, points)
 
-    def segment_distance(self, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def segment_distance(
+        self, a: ArrayLike, b: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Signed distance of segments ``a``-``b`` (..., 3) and its end-point gradients."""
         return _distance.segment_distance(self, a, b)
 
@@ -126,7 +129,7 @@ def _sphere_grid(center: np.ndarray, radius: float, n: int) -> np.ndarray:
     return center[:, None, None] + radius * unit
 
 
-def _check_factor(factor) -> float:
+def _check_factor(factor: Any) -> float:
     f = check_number(factor, "factor")
     if f <= 0:
         raise InputError("factor", factor, "must be > 0")

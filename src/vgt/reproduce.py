@@ -56,10 +56,10 @@ def reproduce_paper(repeats: int = 3) -> PaperReproduction:
     results, times, closed = [], [], []
     for target in pd.PAPER_TARGETS:
         problem = paper_problem(scene, target, x0=pd.PAPER_X0, lambda0=pd.PAPER_LAMBDA0)
-        best = None
-        for _ in range(max(1, repeats)):
-            res = solve_paper_sqp(problem, second_order_correction=True)
-            best = res if best is None or res.solve_time < best.solve_time else best
+        runs = [
+            solve_paper_sqp(problem, second_order_correction=True) for _ in range(max(1, repeats))
+        ]
+        best = min(runs, key=lambda r: r.solve_time)
         results.append(attach_actuators(best, scene))
         times.append(best.solve_time)
         closed.append(problem.closed_form_optimum().reshape(-1, 3)[-1])

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -180,7 +180,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
 
 def paper_stroke(
     batten: float, longeron: float, joint_offset: float, rod_min: float, rod_max: float
-):
+) -> tuple[float, float]:
     """Actuator stroke of a straight module whose rod length spans ``[rod_min, rod_max]``.
 
     Equal actuators ``L`` give a straight module; the longest rod needs the
@@ -256,7 +256,7 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     return Scene(geom, n, paper, planner, motion, obs)
 
 
-def _section(data, name, required=False) -> Mapping[str, Any]:
+def _section(data: Mapping[str, Any], name: str, required: bool = False) -> Mapping[str, Any]:
     if name not in data:
         if required:
             raise SceneError(name, None, f"the [{name}] section is required")
@@ -267,7 +267,7 @@ def _section(data, name, required=False) -> Mapping[str, Any]:
     return sec
 
 
-def _unknown(table, allowed, prefix) -> None:
+def _unknown(table: Mapping[str, Any], allowed: Iterable[str], prefix: str) -> None:
     for key in table:
         if key not in allowed:
             raise SceneError(
@@ -275,13 +275,13 @@ def _unknown(table, allowed, prefix) -> None:
             )
 
 
-def _require(table, key, prefix):
+def _require(table: Mapping[str, Any], key: str, prefix: str) -> Any:
     if key not in table:
         raise SceneError(f"{prefix}{key}", None, "missing required key")
     return table[key]
 
 
-def _number(value, key, *, positive=False, nonneg=False) -> float:
+def _number(value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise SceneError(key, value, "expected a number")
     v = float(value)
@@ -294,7 +294,7 @@ def _number(value, key, *, positive=False, nonneg=False) -> float:
     return v
 
 
-def _module(sec) -> ModuleGeometry:
+def _module(sec: Mapping[str, Any]) -> ModuleGeometry:
     _unknown(sec, set(_MODULE_KEYS), "module.")
     values = {
         attr: _number(_require(sec, key, "module."), f"module.{key}")
@@ -306,7 +306,7 @@ def _module(sec) -> ModuleGeometry:
         raise SceneError(f"module.{err.name}", err.value, err.reason) from err
 
 
-def _paper(sec, n) -> PaperModel:
+def _paper(sec: Mapping[str, Any], n: int) -> PaperModel:
     _unknown(sec, {"rod_min", "rod_max", "weights"}, "paper.")
     rod_min = _number(sec.get("rod_min", PAPER_ROD_MIN), "paper.rod_min", positive=True)
     rod_max = _number(sec.get("rod_max", PAPER_ROD_MAX), "paper.rod_max", positive=True)
@@ -322,7 +322,7 @@ def _paper(sec, n) -> PaperModel:
     return PaperModel(rod_min, rod_max, weights)
 
 
-def _planner(sec, n) -> PlannerOptions:
+def _planner(sec: Mapping[str, Any], n: int) -> PlannerOptions:
     allowed = {
         "clearance",
         "member_radius",
@@ -360,7 +360,7 @@ def _planner(sec, n) -> PlannerOptions:
     return PlannerOptions(**opts)
 
 
-def _motion(sec) -> MotionLimits:
+def _motion(sec: Mapping[str, Any]) -> MotionLimits:
     keys = ("max_velocity", "max_acceleration", "max_jerk")
     _unknown(sec, set(keys), "motion.")
     return MotionLimits(
@@ -368,7 +368,7 @@ def _motion(sec) -> MotionLimits:
     )
 
 
-def _matrix(value, key, shape) -> np.ndarray:
+def _matrix(value: Any, key: str, shape: tuple[int, ...]) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -380,7 +380,7 @@ def _matrix(value, key, shape) -> np.ndarray:
     return arr
 
 
-def _obstacle(table, prefix) -> Obstacle:
+def _obstacle(table: Mapping[str, Any], prefix: str) -> Obstacle:
     """One ``[[obstacles]]`` table: numbers checked here, the shape by its own class."""
     if not isinstance(table, Mapping):
         raise SceneError(prefix, table, "expected a table")
@@ -396,7 +396,7 @@ def _obstacle(table, prefix) -> Obstacle:
         raise SceneError(f"{prefix}.{err.name}", err.value, err.reason) from err
 
 
-def _numbers(value, key):
+def _numbers(value: Any, key: str) -> float | np.ndarray:
     """A finite number, or an array of finite numbers, from a scene value."""
     if isinstance(value, list):
         try:

@@ -45,7 +45,7 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     """An argument parser whose errors raise :class:`UsageError` (no usage dump, no exit)."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str):
         """Raise :class:`UsageError` with argparse's one-line ``message``."""
         raise UsageError(message)
 

@@ -152,13 +152,15 @@ def _in_first(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array([q, 0.0, p]), np.array([0.0, r]), np.array([s, 0.0, q])
 
 
-def _resultant_t1(a0, b0, g0, a2, b2, g2) -> np.ndarray:
+def _resultant_t1(
+    a0: np.ndarray, b0: np.ndarray, g0: np.ndarray, a2: np.ndarray, b2: np.ndarray, g2: np.ndarray
+) -> np.ndarray:
     """Resultant of ``a0 x^2 + b0 x + g0`` (polys in t2) and ``a2 x^2 + b2 x + g2`` (in t3)."""
 
-    def outer(p, q):  # p(t2) * q(t3) as a 2-D coefficient array
+    def outer(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p(t2) * q(t3) as 2-D coefficients
         return np.outer(p, q)
 
-    def pad(m):
+    def pad(m: np.ndarray) -> np.ndarray:
         out = np.zeros((5, 5))
         out[: m.shape[0], : m.shape[1]] = m
         return out

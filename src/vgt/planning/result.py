@@ -130,8 +130,9 @@ class PlanResult:
     target: np.ndarray
     method: str
     message: str = ""
-    nodes: np.ndarray | None = None
-    tip: np.ndarray | None = None
+    # None (the default) is filled by __post_init__: never None after construction
+    nodes: np.ndarray = None  # type: ignore[assignment]
+    tip: np.ndarray = None  # type: ignore[assignment]
     multipliers: np.ndarray | None = None
     objective: float = float("nan")
     kkt_residual: float = float("nan")

@@ -214,7 +214,7 @@ def solve_paper_batch(
     spheres = list(zip(problem.sphere_centers, problem.sphere_radii, strict=True))
     for i in np.flatnonzero(~out.done):
         prob = PaperProblem(targets[i], n, problem.rod_min, problem.rod_max, k, spheres)
-        out.store(i, solve_paper_fast(prob, **options))
+        out.store(int(i), solve_paper_fast(prob, **options))
         n_done += 1
         if progress is not None:
             progress(n_done, K)

@@ -483,7 +483,7 @@ def _check_options(kkt_tol, max_iter, sides):
     if type(kkt_tol) is float and type(max_iter) is int and type(sides) is int:  # fast path
         if kkt_tol > 0 and max_iter >= 1 and sides >= 1:
             return
-    if isinstance(kkt_tol, bool) or not isinstance(kkt_tol, numbers.Real) or not kkt_tol > 0:
+    if isinstance(kkt_tol, bool) or not isinstance(kkt_tol, numbers.Real) or not float(kkt_tol) > 0:
         raise InputError("kkt_tol", kkt_tol, "expected a real number > 0")
     for name, val in (("max_iter", max_iter), ("sides", sides)):
         if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
@@ -613,6 +613,8 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
         key = (not ok, parts["primal_infeasibility"] > FEASIBILITY_TOL, f)
         if best is None or key < best[0]:
             best = (key, X, lam, parts, f)
+    if best is None:  # no start at all
+        raise PlanningError("the interior-point method was given no start")
     _, X, lam, parts, f = best
     if _certified(problem, parts, kkt_tol):
         status = "converged"

@@ -71,8 +71,7 @@ class BandedPaperModel:
     def _band_index(self):
         """Flat indices of the lower band storage (9, 3n) for the block arrays."""
         n, N = self.n, 3 * self.n
-        a, b = np.meshgrid(np.arange(3), np.arange(3), indexing="ij")
-        a, b = a.ravel(), b.ravel()
+        a, b = (m.ravel() for m in np.meshgrid(np.arange(3), np.arange(3), indexing="ij"))
         low = a >= b
         self._sel0 = np.flatnonzero(low)
         p = np.arange(n)[:, None]

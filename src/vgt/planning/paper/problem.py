@@ -119,6 +119,20 @@ class PaperProblem:
         <= 0, a negative weight or multiplier).
     """
 
+    target: np.ndarray
+    n: int
+    rod_min: float
+    rod_max: float
+    weights: np.ndarray
+    sphere_centers: np.ndarray
+    sphere_radii: np.ndarray
+    x0: np.ndarray
+    lambda0: np.ndarray
+    _A: np.ndarray
+    _C: np.ndarray
+    _c0: np.ndarray
+    _en: np.ndarray
+
     def __init__(
         self,
         target: Any,
@@ -129,7 +143,7 @@ class PaperProblem:
         spheres: Iterable[Any] = (),
         x0: Any = None,
         lambda0: Any = 0.0,
-    ):
+    ) -> None:
         self.target = _exact_shape(target, "target", (3,))
         if isinstance(n_modules, bool) or not isinstance(n_modules, numbers.Integral):
             raise InputError("n_modules", n_modules, "expected an integer")

@@ -85,13 +85,18 @@ __all__ = ["solve_paper_sqp"]
 
 
 def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_low=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not np.isfinite(float(value))
+    ):
         raise InputError(name, value, "expected a finite real number")
-    ok_low = value >= low if closed_low else value > low
-    if not (ok_low and value < high):
+    v = float(value)
+    ok_low = v >= low if closed_low else v > low
+    if not (ok_low and v < high):
         lo = "[" if closed_low else "("
         raise InputError(name, value, f"must lie in {lo}{low}, {high})")
-    return float(value)
+    return v
 
 
 def _merit(problem: PaperProblem, X: np.ndarray, inv_sigma: float) -> float:

@@ -141,7 +141,7 @@ def check_configuration(
     if check_tip and tip_err > tol:
         violations.append(("tip", tip_err))
     if float(margin.min()) < -tol:
-        i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        i, k = (int(v) for v in np.unravel_index(int(np.argmin(margin)), margin.shape))
         violations.append((f"stroke of m{i + 1} actuator l{k + 1}", float(-margin.min())))
     if scene.obstacles and min_clear < opts.clearance - tol:
         b, e = np.unravel_index(int(np.argmin(clear)), clear.shape)

@@ -60,7 +60,7 @@ import numpy as np
 from ... import module as mod
 from ..._checks import check_array
 from ...chain import chain_ik
-from ...errors import AssemblyError, InputError, VGTError
+from ...errors import AssemblyError, InputError, PlanningError, VGTError
 from ...scene import Scene
 from ..paper.fast import solve_paper_fast
 from ..paper.problem import PaperProblem
@@ -132,6 +132,13 @@ class _Attempt:
         return self.check is not None and not self.check.violations
 
     @property
+    def checked(self) -> PhysicalCheck:
+        """The check of an attempt known to have been evaluated."""
+        if self.check is None:
+            raise PlanningError(f"the {self.strategy} attempt was never evaluated")
+        return self.check
+
+    @property
     def violation(self) -> float:
         if self.check is None:
             return np.inf
@@ -170,7 +177,8 @@ def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     explicit chain ik and are clipped into the stroke. Only the nodes are
     kept clear there, so the result is a start, not a plan.
     """
-    if any(ob.as_sphere() is None for ob in scene.obstacles):
+    spheres = [s for ob in scene.obstacles if (s := ob.as_sphere()) is not None]
+    if len(spheres) < len(scene.obstacles):
         return None
     g = scene.module
     grow = scene.planner.clearance + scene.planner.member_radius
@@ -183,7 +191,7 @@ def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
             rod_lo,
             rod_hi,
             weights=WARM_WEIGHT,
-            spheres=[(ob.center, ob.radius + grow) for ob in scene.obstacles],
+            spheres=[(s.center, s.radius + grow) for s in spheres],
         )
         res = solve_paper_fast(rods)
         act = chain_ik(g, res.nodes)
@@ -461,13 +469,14 @@ class PhysicalPlanner:
         ok = [r for r in self.reaches if r.check is not None and not r.check.violations]
         if not ok:
             return self.failure()
-        best = min(ok, key=lambda r: r.check.tip_error)
-        tip = ", ".join(f"{v:.6g}" for v in best.check.tip)
+        best = min(ok, key=lambda r: r.checked.tip_error)
+        done = best.checked
+        tip = ", ".join(f"{v:.6g}" for v in done.tip)
         return self.finish(
             best,
             "unreachable",
             f"The target is not reachable: {proof} The closest reachable tip found "
-            f"({tip}) is {best.check.tip_error:.6g} from it (best of {len(self.reaches)} starts).",
+            f"({tip}) is {done.tip_error:.6g} from it (best of {len(self.reaches)} starts).",
         )
 
     def failure(self) -> PhysicalPlanResult:
@@ -482,18 +491,20 @@ class PhysicalPlanner:
         evaluated = [a for a in attempts if a.check is not None]
         near = min(evaluated, key=lambda a: a.violation, default=None)
         feasible_reach = [r for r in reaches if r.check is not None and not r.check.violations]
-        closest = min(feasible_reach, key=lambda r: r.check.tip_error, default=None)
+        closest = min(feasible_reach, key=lambda r: r.checked.tip_error, default=None)
         if closest is not None and (near is None or near.violation > NEAR_MISS * problem.length):
-            tip = ", ".join(f"{v:.6g}" for v in closest.check.tip)
+            tip = ", ".join(f"{v:.6g}" for v in closest.checked.tip)
             extra = ""
             if near is not None:
-                what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+                what = "; ".join(
+                    f"{name} violated by {v:.3g}" for name, v in near.checked.violations
+                )
                 extra = f" The best configuration on the target ({near.strategy}) has {what}."
             return finish(
                 closest,
                 "unreachable",
                 f"The target is not reachable within the stroke and clearance: the closest "
-                f"reachable tip found ({tip}) is {closest.check.tip_error:.6g} from it "
+                f"reachable tip found ({tip}) is {closest.checked.tip_error:.6g} from it "
                 f"(best of {len(reaches)} starts; a local search, not a proof).{extra}",
             )
         if near is None:  # no exact attempt: the reach solves themselves were infeasible
@@ -505,12 +516,12 @@ class PhysicalPlanner:
             return finish(
                 best, "infeasible", f"No configuration could be evaluated: {best.solver_message}"
             )
-        what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.check.violations)
+        what = "; ".join(f"{name} violated by {v:.3g}" for name, v in near.checked.violations)
         if near.solver_status == 9:
             status = "iteration_limit"
-        elif any(name.startswith("stroke") for name, _ in near.check.violations):
+        elif any(name.startswith("stroke") for name, _ in near.checked.violations):
             status = "stroke_violation"
-        elif all(name == "tip" for name, _ in near.check.violations):
+        elif all(name == "tip" for name, _ in near.checked.violations):
             status = "unreachable"
         else:
             status = "infeasible"
@@ -528,11 +539,12 @@ class PhysicalPlanner:
         chk = best.check
         x = best.x.reshape(scene.n_modules, 3)
         if status == "converged":
+            done = best.checked
             message = (
-                f"Tip within {chk.tip_error:.2g} of the target; every member at least "
-                f"{chk.min_clearance:.6g} from the obstacles "
-                f"(required {chk.required_clearance:g}); "
-                f"stroke margin {chk.stroke_margin:.6g}."
+                f"Tip within {done.tip_error:.2g} of the target; every member at least "
+                f"{done.min_clearance:.6g} from the obstacles "
+                f"(required {done.required_clearance:g}); "
+                f"stroke margin {done.stroke_margin:.6g}."
             )
             if best.solver_status != 0:
                 message += (
@@ -551,7 +563,10 @@ class PhysicalPlanner:
             "kkt": None if best.kkt is None else best.kkt.as_dict(),
         }
         kkt_residual = np.nan if best.kkt is None else best.kkt.residual
-        facts = {"termination": _termination(best), "verdict": _verdict(status, chk)}
+        facts: dict[str, Any] = {
+            "termination": _termination(best),
+            "verdict": _verdict(status, chk),
+        }
         if chk is None:
             nodes = np.full((scene.n_modules, 3), np.nan)
             return PhysicalPlanResult(

@@ -174,7 +174,8 @@ class PhysicalProblem:
 
     scene: Scene
     target: np.ndarray
-    start: np.ndarray | None = None
+    # None (the default) is filled by __post_init__ with the scene's start
+    start: np.ndarray = None  # type: ignore[assignment]
     margin: float = 0.0
     n_evaluations: int = field(default=0, init=False)
 
@@ -202,7 +203,7 @@ class PhysicalProblem:
         self.obstacles = tuple(sc.obstacles)
         self.pairs: np.ndarray | None = None
         self._cache: Evaluation | None = None
-        self._angles = None
+        self._angles: np.ndarray | None = None
 
     # ------------------------------------------------------------------ scaling
 
