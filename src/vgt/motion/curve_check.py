@@ -1,0 +1,119 @@
+r"""Continuous clearance check along a curved path in actuator space.
+
+The same certificate as :func:`vgt.motion.clearance.certify_segment`, for a
+path ``q(s)``, ``s`` in ``[0, L]``, that is not a straight line (a spline).
+The margin ``m(q(s))`` changes no faster than the fastest member end point:
+with ``L_i = safety * max(v(s_i), v(s_{i+1}))`` and ``v(s) = max |dP/ds|`` over
+the member end points ``P``,
+
+.. math::
+    m(q(s)) \ge \tfrac12 \left(m(s_i) + m(s_{i+1}) - L_i (s_{i+1} - s_i)\right)
+    \quad \text{on } [s_i, s_{i+1}].
+
+``dP/ds`` is a central difference along the curve (actuator step about
+``1e-3`` length units). Intervals whose bound is negative, or whose end speeds
+differ by more than ``speed_ratio``, are bisected, exactly as for a straight
+move (the module docstring of :mod:`vgt.motion.clearance` states the
+assumption behind the bound). The stroke is checked separately and exactly on
+the spline (:meth:`vgt.motion.smooth.ActuatorSpline.stroke_extremes`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..scene import Scene
+from .clearance import SegmentCertificate, _distance_table, _segments
+
+__all__ = ["certify_curve"]
+
+_FD_STEP = 1e-3  # actuator-space step (length unit) of the end-point speed differences
+
+
+def _evaluate(scene: Scene, curve: Callable, s: np.ndarray, h: float, s_end: float):
+    """Margin and largest member end-point speed ``|dP/ds|`` at parameters ``s`` (k,)."""
+    lo = np.clip(s - h, 0.0, s_end)
+    hi = np.clip(s + h, 0.0, s_end)
+    seg = _segments(scene, curve(np.concatenate([s, hi, lo])))
+    k = s.size
+    m = _distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
+    width = np.where(hi - lo > 0, hi - lo, 1.0)[:, None, None, None]
+    vel = (seg[k : 2 * k] - seg[2 * k :]) / width
+    speed = np.sqrt((vel * vel).sum(axis=-1)).max(axis=(-2, -1))
+    return m, speed
+
+
+def certify_curve(
+    scene: Scene,
+    curve: Callable[[np.ndarray], np.ndarray],
+    s_end: float,
+    *,
+    rate: float,
+    safety: float = 1.5,
+    speed_ratio: float = 1.25,
+    initial: int = 32,
+    min_step: float = 1e-7,
+    max_evaluations: int = 200_000,
+) -> SegmentCertificate:
+    """Check continuously that every configuration ``curve(s)``, ``0 <= s <= s_end``, is clear.
+
+    Parameters
+    ----------
+    scene : Scene
+    curve : callable
+        ``curve(s)`` for ``s`` of shape (k,) returns actuator lengths, shape (k, n, 3).
+    s_end : float
+        End of the parameter interval.
+    rate : float
+        An upper bound of ``max |dq/ds|`` (actuator length per unit ``s``),
+        used to size the difference step.
+    safety, speed_ratio, initial, min_step, max_evaluations
+        As :func:`vgt.motion.clearance.certify_segment` (``min_step`` relative to ``s_end``).
+
+    Returns
+    -------
+    SegmentCertificate
+        Breakpoints ``s`` in the curve's own parameter; ``reason`` is
+        ``"certified"``, ``"collision"``, ``"undecided"`` or ``"assembly"``.
+    """
+    empty = np.empty(0)
+    s = np.linspace(0.0, s_end, initial + 1)
+    h = _FD_STEP / rate if rate > 0 else 0.0
+    if not scene.obstacles:
+        inf = np.full(s.size, np.inf)
+        return SegmentCertificate(True, "certified", s, inf, inf[:-1], 0 * inf, safety, s.size)
+    try:
+        m, v = _evaluate(scene, curve, s, h, s_end)
+    except ValueError:  # AssemblyError is a ValueError
+        return SegmentCertificate(False, "assembly", empty, empty, empty, empty, safety, 0)
+    evals, reason = s.size, "certified"
+    while True:
+        ds = np.diff(s)
+        big = np.maximum(v[:-1], v[1:])
+        lb = 0.5 * (m[:-1] + m[1:] - safety * big * ds)
+        uneven = big > speed_ratio * np.minimum(v[:-1], v[1:]) + 1e-12
+        split = ((lb < 0) | uneven) & (ds > min_step * s_end)
+        if np.any(m < 0):
+            reason = "collision"
+            break
+        if not split.any():
+            reason = "undecided" if np.any(lb < 0) else "certified"
+            break
+        if evals > max_evaluations:
+            reason = "undecided"
+            break
+        mid = 0.5 * (s[:-1] + s[1:])[split]
+        try:
+            m_new, v_new = _evaluate(scene, curve, mid, h, s_end)
+        except ValueError:
+            reason = "assembly"
+            break
+        evals += mid.size
+        order = np.argsort(np.concatenate([s, mid]), kind="stable")
+        s = np.concatenate([s, mid])[order]
+        m = np.concatenate([m, m_new])[order]
+        v = np.concatenate([v, v_new])[order]
+    lb = 0.5 * (m[:-1] + m[1:] - safety * np.maximum(v[:-1], v[1:]) * np.diff(s))
+    return SegmentCertificate(reason == "certified", reason, s, m, lb, v, safety, evals)

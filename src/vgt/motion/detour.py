@@ -1,0 +1,233 @@
+r"""Detour waypoints for a motion that does not stop: exact Jacobians, max-norm length.
+
+A motion that never stops cruises along its path, so its duration is about
+the path's length in the max-norm of actuator space divided by the velocity
+limit. The waypoints ``w_1..w_K`` (in stroke-normalised coordinates ``z``)
+therefore minimise that length, written with epigraph variables ``r_i`` so the
+problem is smooth:
+
+.. math::
+    \min_{z, r} \sum_{i=0}^{K} r_i + \mu \sum_i \|z_{i+1} - z_i\|_2^2
+    \quad \text{s.t.} \quad -r_i \le (z_{i+1} - z_i)_j \le r_i,\;
+    m_o(q(\text{sample})) \ge b,\; |z| \le 1 - \epsilon,
+
+``m_o`` the per-obstacle margin at ``samples`` points on every edge and at the
+waypoints, with its exact gradient (:mod:`vgt.motion.margin_jacobian`); the
+small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
+line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
+whose edges pass the continuous check is a candidate, and the shortest wins.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from ..scene import Scene
+from .clearance import certify_segment, clearance
+from .margin_jacobian import margins_and_gradients
+from .path import PathResult
+
+__all__ = ["find_detour"]
+
+_MU = 1e-3
+
+
+@dataclass
+class _Problem:
+    """The optimisation for ``k`` waypoints, in normalised coordinates."""
+
+    scene: Scene
+    z0: np.ndarray
+    z1: np.ndarray
+    k: int
+    samples: int
+    buffer: float
+    mid: float
+    half: float
+
+    @property
+    def dim(self) -> int:
+        return self.z0.size
+
+    def split(self, x):
+        z = x[: self.k * self.dim].reshape(self.k, *self.z0.shape)
+        return np.concatenate([self.z0[None], z, self.z1[None]]), x[self.k * self.dim :]
+
+    def objective(self, x):
+        p, r = self.split(x)
+        d = np.diff(p, axis=0).reshape(self.k + 1, -1)
+        return float(r.sum() + _MU * (d * d).sum())
+
+    def objective_grad(self, x):
+        p, _ = self.split(x)
+        d = np.diff(p, axis=0).reshape(self.k + 1, -1)
+        gz = 2 * _MU * (d[:-1] - d[1:])
+        return np.concatenate([gz.ravel(), np.ones(self.k + 1)])
+
+    def linear(self):
+        """``A x >= 0`` rows for ``r_i -+ (z_{i+1} - z_i)_j``."""
+        k, dim = self.k, self.dim
+        diff = np.zeros(((k + 1) * dim, k * dim))
+        for i in range(k + 1):
+            rows = slice(i * dim, (i + 1) * dim)
+            if i < k:
+                diff[rows, i * dim : (i + 1) * dim] += np.eye(dim)
+            if i > 0:
+                diff[rows, (i - 1) * dim : i * dim] -= np.eye(dim)
+        rsel = np.kron(np.eye(k + 1), np.ones((dim, 1)))
+        return np.block([[-diff, rsel], [diff, rsel]])
+
+    def linear_offset(self):
+        """Constant part of the linear rows: the fixed ends enter edges 0 and K."""
+        k, dim = self.k, self.dim
+        off = np.zeros((k + 1) * dim)
+        off[:dim] -= -self.z0.ravel()  # edge 0: z_1 - z0
+        off[k * dim :] += -self.z1.ravel()  # edge K: z1 - z_K
+        return np.concatenate([off, -off])
+
+    def margins(self, x, with_grad: bool):
+        p, _ = self.split(x)
+        ts = np.arange(1, self.samples + 1) / (self.samples + 1)
+        # samples on every edge (weights on the edge's two ends), plus the waypoints
+        ends = [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
+        z = np.stack([(1 - t) * p[i] + t * p[i + 1] for i, t in ends])
+        q = self.mid + self.half * z
+        if not with_grad:
+            return margins_and_gradients_value(self.scene, q) - self.buffer, None
+        m, g = margins_and_gradients(self.scene, q)
+        jac = np.zeros((len(ends), m.shape[1], self.k * self.dim + self.k + 1))
+        for row, (i, t) in enumerate(ends):
+            for node, w in ((i, 1 - t), (i + 1, t)):
+                if 1 <= node <= self.k and w != 0:
+                    cols = slice((node - 1) * self.dim, node * self.dim)
+                    jac[row, :, cols] += w * self.half * g[row]
+        return (m - self.buffer).ravel(), jac.reshape(-1, jac.shape[-1])
+
+
+def margins_and_gradients_value(scene: Scene, q: np.ndarray) -> np.ndarray:
+    """Per-obstacle margins only, shape (k, n_obstacles)."""
+    return (clearance(scene, q, per_obstacle=True) - scene.planner.clearance).T
+
+
+def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
+    """One SLSQP run; returns the waypoints (normalised) or None if infeasible."""
+    eps = 1e-3
+    d0 = np.diff(np.concatenate([prob.z0[None], guess, prob.z1[None]]), axis=0)
+    r0 = np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)
+    x0 = np.concatenate([guess.ravel(), r0])
+    a, off = prob.linear(), prob.linear_offset()
+    cache = {}
+
+    def cons(x):
+        return prob.margins(x, False)[0]
+
+    def cons_jac(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = prob.margins(x, True)[1]
+        return cache[key]
+
+    bounds = [(-1 + eps, 1 - eps)] * (prob.k * prob.dim) + [(0.0, 2.0)] * (prob.k + 1)
+    try:
+        res = scipy.optimize.minimize(
+            prob.objective, x0, jac=prob.objective_grad, method="SLSQP", bounds=bounds,
+            constraints=[
+                {"type": "ineq", "fun": lambda x: a @ x + off, "jac": lambda x: a},
+                {"type": "ineq", "fun": cons, "jac": cons_jac},
+            ],
+            options={"maxiter": maxiter, "ftol": 1e-9},
+        )  # fmt: skip
+    except ValueError:  # a trial point that does not assemble
+        return None, "assembly"
+    x = np.clip(res.x, [b[0] for b in bounds], [b[1] for b in bounds])
+    if cons(x).min() < -1e-9:
+        return None, f"SLSQP {res.message} (infeasible)"
+    return prob.split(x)[0], None
+
+
+def find_detour(
+    scene: Scene,
+    start,
+    goal,
+    *,
+    max_waypoints: int = 3,
+    restarts: int = 4,
+    samples: int = 12,
+    seed: int = 0,
+    maxiter: int = 100,
+    score=None,
+) -> PathResult:
+    """A certified polyline ``start -> goal`` of least max-norm length (local optimum).
+
+    Parameters
+    ----------
+    scene : Scene
+    start, goal : array, shape (n, 3)
+        Clear, in-stroke actuator lengths (length unit).
+    max_waypoints : int
+        Largest number of intermediate waypoints.
+    restarts : int
+        Seeded perturbations of the straight line per waypoint count.
+    samples : int
+        Margin samples per edge in the constraints.
+    seed : int
+    maxiter : int
+        SLSQP iteration limit.
+    score : callable, optional
+        ``score(waypoints) -> float`` ranks the certified candidates (smaller
+        is better; ``inf`` rejects one); default their max-norm length.
+
+    Returns
+    -------
+    PathResult
+        ``method`` is ``"straight"`` or ``"waypoints"`` on success.
+    """
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    cert = certify_segment(scene, start, goal)
+    straight = np.stack([start, goal])
+    if cert.certified:
+        return PathResult(straight, [cert], True, "straight", "the straight move is clear")
+    lo, hi = scene.module.stroke
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    m_ends = float(min(clearance(scene, start), clearance(scene, goal))) - scene.planner.clearance
+    buffer = min(0.01 * scene.module.batten, 0.5 * m_ends)
+    rng = np.random.default_rng(seed)
+    history, best, attempts = [f"straight move: {cert.reason}"], None, 0
+    for k in range(1, max_waypoints + 1):
+        prob = _Problem(scene, (start - mid) / half, (goal - mid) / half, k, samples, buffer,
+                        mid, half)  # fmt: skip
+        base = prob.z0 + (np.arange(1, k + 1) / (k + 1))[:, None, None] * (prob.z1 - prob.z0)
+        guesses = [base] + [
+            np.clip(base + rng.normal(0.0, 0.3, base.shape), -0.9, 0.9) for _ in range(restarts)
+        ]
+        for guess in guesses:
+            attempts += 1
+            z, why = _solve(prob, guess, maxiter)
+            if z is None:
+                history.append(f"K={k}: {why}")
+                continue
+            wp = mid + half * z
+            wp[0], wp[-1] = start, goal
+            certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
+            if not all(c.certified for c in certs):
+                history.append(f"K={k}: an edge is not certified")
+                continue
+            length = float(np.abs(np.diff(wp, axis=0)).reshape(k + 1, -1).max(axis=1).sum())
+            length = length if score is None else float(score(wp))
+            if best is None or length < best[0]:
+                best = (length, wp, certs, k)
+            break
+    if best is None or not np.isfinite(best[0]):
+        msg = f"no clear detour found: {attempts} SLSQP runs over 1..{max_waypoints} waypoints"
+        return PathResult(straight, [cert], False, "none", msg, attempts, history)
+    length, wp, certs, k = best
+    msg = (
+        f"the straight move collides; a detour over {k} waypoint(s) (score {length:.4g}) "
+        f"passes the continuous check ({attempts} SLSQP runs)"
+    )
+    return PathResult(wp, certs, True, "waypoints", msg, attempts, history)

@@ -1,0 +1,65 @@
+r"""Per-obstacle margins of configurations and their exact gradients w.r.t. the actuators.
+
+For configuration ``q`` and obstacle ``o`` the margin is
+``m_o(q) = min_e d_o(e(q)) - r - c`` over the members ``e``. Its gradient is
+that of the closest member ``e*``: with ``a, b`` its end points, the segment
+distance gradients ``g_a, g_b`` (:func:`vgt.distance.distances`) and the
+analytic joint Jacobians ``J_a, J_b`` (:func:`vgt.jacobians.truss_point_jacobians`),
+
+.. math::
+    \nabla_q m_o = J_a^T g_a + J_b^T g_b,
+
+exact wherever the closest member is unique (a one-sided derivative where two tie).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..distance import distances
+from ..jacobians import member_point_index, truss_point_jacobians
+from ..scene import Scene
+
+__all__ = ["margins_and_gradients"]
+
+
+def margins_and_gradients(scene: Scene, configs) -> tuple[np.ndarray, np.ndarray]:
+    """Margins to every obstacle and their gradients at several configurations.
+
+    Parameters
+    ----------
+    scene : Scene
+        Needs at least one obstacle.
+    configs : array, shape (k, n, 3)
+        Actuator lengths (length unit).
+
+    Returns
+    -------
+    margin : array, shape (k, n_obstacles)
+        ``m_o(q)`` (length unit).
+    gradient : array, shape (k, n_obstacles, 3 n)
+        ``d m_o / d q`` (dimensionless), columns in actuator order ``l1_1, l1_2, ...``.
+
+    Raises
+    ------
+    AssemblyError
+        A configuration that does not assemble.
+    """
+    q = np.asarray(configs, dtype=float)
+    geom = scene.module
+    idx = member_point_index(q.shape[1], geom.joint_offset > 0)
+    k, n_obs = len(q), len(scene.obstacles)
+    out_m = np.empty((k, n_obs))
+    out_g = np.empty((k, n_obs, q[0].size))
+    for i, qi in enumerate(q):
+        tp = truss_point_jacobians(geom, qi)
+        a, b = tp.points[idx[:, 0]], tp.points[idx[:, 1]]
+        d, ga, gb = distances(scene.obstacles, a, b)  # (o, m), (o, m, 3)
+        e = np.argmin(d, axis=1)
+        rows = np.arange(n_obs)
+        out_m[i] = d[rows, e] - scene.planner.member_radius - scene.planner.clearance
+        ja, jb = tp.jacobian[idx[e, 0]], tp.jacobian[idx[e, 1]]  # (o, 3, 3n)
+        out_g[i] = np.einsum("oc,ocj->oj", ga[rows, e], ja) + np.einsum(
+            "oc,ocj->oj", gb[rows, e], jb
+        )
+    return out_m, out_g

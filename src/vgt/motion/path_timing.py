@@ -1,0 +1,222 @@
+r"""Time-optimal timing along a fixed path, with bounded jerk.
+
+Given a path ``q(s)`` (C2, bounded third derivative), the timing ``s(t)`` is
+built in two steps.
+
+1. **TOPP-RA** (the ``toppra`` package, reachability analysis with its
+   Seidel LP solver) finds the time-optimal ``s(t)`` under the per-actuator
+   velocity and acceleration limits, with rest at both ends. Its path
+   acceleration ``s''`` is piecewise constant, so its jerk is unbounded.
+2. **Bounded-jerk smoothing.** The path velocity is replaced by its moving
+   average over a window ``tau``:
+
+   .. math::
+       \dot s_\tau(t) = \frac1\tau \int_{t-\tau}^{t} \dot s(u)\,du, \qquad
+       \dddot s_\tau(t) = \frac{\ddot s(t) - \ddot s(t - \tau)}{\tau},
+
+   so the path jerk is at most ``(max s'' - min s'') / tau``; the motion ends
+   ``tau`` later and is still at rest with zero acceleration at both ends. On
+   a straight move with equal limits, a window ``tau = a / j`` turns the
+   time-optimal trapezoid into the time-optimal jerk-limited S-curve exactly
+   (duration ``d / v + v / a + a / j``), which is why this smoothing is used:
+   it costs nothing there, and on a curved path it costs about ``tau``.
+
+The averaging can move the actuator rates ``q' s' ``, ``q'' s'^2 + q' s''``
+and ``q''' s'^3 + 3 q'' s' s'' + q' s'''`` a little above the limits where the
+path bends, so the result is checked on a dense time grid (at least 4000
+samples, step at most 1 ms) and, while any rate exceeds ``target`` times its
+limit, TOPP-RA's velocity and acceleration limits are scaled down and ``tau``
+is widened by the measured excess. What is returned has passed that check.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PPoly
+
+from ..errors import PlanningError
+
+__all__ = ["PathTiming", "time_path"]
+
+PathFn = Callable[[np.ndarray, int], np.ndarray]  # (s (k,), order) -> (k, d)
+
+
+@dataclass(frozen=True)
+class PathTiming:
+    """A timing ``s(t)``, ``0 <= t <= duration``, of a path of length ``length``.
+
+    Attributes
+    ----------
+    duration : float
+        Seconds (TOPP-RA's duration plus ``tau``).
+    tau : float
+        Width of the moving average (s).
+    length : float
+        Path length ``s`` at the end.
+    toppra_duration : float
+        Duration of the TOPP-RA profile before smoothing (s).
+    scale : tuple of float
+        Factors applied to the velocity and acceleration limits given to TOPP-RA.
+    peak_ratio : tuple of float
+        Largest velocity, acceleration and jerk over their limits on the check grid.
+    """
+
+    duration: float
+    tau: float
+    length: float
+    toppra_duration: float
+    scale: tuple[float, float]
+    peak_ratio: tuple[float, float, float]
+    _sd: PPoly
+    _s: PPoly
+    _ss: PPoly
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``s``, ``s'``, ``s''``, ``s'''`` at times ``t`` (clipped to ``[0, T]``), each (k,)."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        tau = self.tau
+        s = (self._ss(t) - self._ss(t - tau)) / tau
+        sd = (self._s(t) - self._s(t - tau)) / tau
+        sdd = (self._sd(t) - self._sd(t - tau)) / tau
+        acc = self._sd.derivative()
+        sddd = (acc(t) - acc(t - tau)) / tau
+        s = np.clip(s, 0.0, self.length)
+        s[t >= self.duration] = self.length
+        return s, sd, sdd, sddd
+
+
+def _toppra_profile(path: PathFn, length: float, vmax, amax, grid: np.ndarray):
+    """TOPP-RA's time-optimal path velocities ``s'`` at ``grid``, rest to rest."""
+    import toppra  # optional extra "motion"
+    import toppra.algorithm
+    import toppra.constraint
+
+    class _Path(toppra.interpolator.AbstractGeometricPath):
+        def __call__(self, uu, order=0):  # unit parameter u = s / length: better conditioned
+            return path(length * np.atleast_1d(uu), order) * length**order
+
+        @property
+        def dof(self):
+            return len(vmax)
+
+        @property
+        def path_interval(self):
+            return np.array([0.0, 1.0])
+
+    cons = [
+        toppra.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])),
+        toppra.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax])),
+    ]
+    inst = toppra.algorithm.TOPPRA(
+        cons, _Path(), gridpoints=grid / length, parametrizer="ParametrizeConstAccel"
+    )
+    inst.compute_parameterization(0.0, 0.0)
+    sd = inst.problem_data.sd_vec
+    sd = None if sd is None else sd * length
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise PlanningError("TOPP-RA found no parameterisation of the path within the limits")
+    return np.maximum(sd, 0.0)
+
+
+def _build(grid: np.ndarray, sd: np.ndarray, tau: float) -> tuple[PPoly, float]:
+    """Raw ``s'(t)`` as a piecewise-linear PPoly on ``[-tau, T + tau]`` (zero outside [0, T])."""
+    ds = np.diff(grid)
+    dt = 2.0 * ds / np.maximum(sd[:-1] + sd[1:], 1e-300)
+    t = np.concatenate([[0.0], np.cumsum(dt)])
+    total = float(t[-1])
+    slope = np.diff(sd) / dt
+    x = np.concatenate([[-tau], t, [total + tau]])
+    c = np.zeros((2, x.size - 1))
+    c[0, 1:-1], c[1, 1:-1] = slope, sd[:-1]
+    return PPoly(c, x), total
+
+
+def _peaks(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> tuple[float, float, float]:
+    """Largest ``|rate| / limit`` of velocity, acceleration and jerk on a dense time grid."""
+    n = max(4000, int(np.ceil(timing.duration / 1e-3)))
+    t = np.linspace(0.0, timing.duration, n + 1)
+    s, sd, sdd, sddd = timing.at(t)
+    q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
+    sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
+    vel = q1 * sd
+    acc = q2 * sd**2 + q1 * sdd
+    jerk = q3 * sd**3 + 3.0 * q2 * sd * sdd + q1 * sddd
+    return (
+        float((np.abs(vel) / vmax).max()),
+        float((np.abs(acc) / amax).max()),
+        float((np.abs(jerk) / jmax).max()),
+    )
+
+
+def time_path(
+    path: PathFn,
+    length: float,
+    vmax,
+    amax,
+    jmax,
+    *,
+    knots=None,
+    grid_points: int = 400,
+    target: float = 0.999,
+    max_rounds: int = 16,
+) -> PathTiming:
+    """Time-optimal (TOPP-RA) timing of a path, smoothed to bounded jerk and checked.
+
+    Parameters
+    ----------
+    path : callable
+        ``path(s, order)`` for ``s`` of shape (k,) returns the coordinates
+        (``order`` 0) or their ``order``-th ``s``-derivative, shape (k, d), for
+        ``order`` up to 3.
+    length : float
+        Path parameter at the end (> 0).
+    vmax, amax, jmax : array, shape (d,)
+        Limits per coordinate (per s, s^2, s^3); ``inf`` for none.
+    knots : array, optional
+        Parameters where the path's third derivative jumps; added to the grid.
+    grid_points : int
+        TOPP-RA grid size.
+    target : float
+        Fraction of each limit the checked rates must stay below.
+    max_rounds : int
+        Limit of scale-and-widen rounds.
+
+    Returns
+    -------
+    PathTiming
+
+    Raises
+    ------
+    PlanningError
+        When TOPP-RA fails or no round passes the check.
+    """
+    vmax, amax, jmax = (np.broadcast_to(np.asarray(x, float), (path(np.zeros(1), 0).shape[1],))
+                        for x in (vmax, amax, jmax))  # fmt: skip
+    grid = np.linspace(0.0, length, grid_points + 1)
+    if knots is not None:
+        grid = np.unique(np.concatenate([grid, np.clip(knots, 0.0, length)]))
+    finite = np.isfinite(amax) & np.isfinite(jmax)
+    tau = float((amax[finite] / jmax[finite]).max()) if finite.any() else 1e-3
+    scale_v = scale_a = 1.0
+    for _ in range(max_rounds):
+        sd = _toppra_profile(path, length, scale_v * vmax, scale_a * amax, grid)
+        sd_poly, total = _build(grid, sd, tau)
+        s_poly = sd_poly.antiderivative()
+        timing = PathTiming(
+            total + tau, tau, length, total, (scale_v, scale_a), (0.0, 0.0, 0.0),
+            sd_poly, s_poly, s_poly.antiderivative(),
+        )  # fmt: skip
+        rv, ra, rj = _peaks(path, timing, vmax, amax, jmax)
+        object.__setattr__(timing, "peak_ratio", (rv, ra, rj))
+        if max(rv, ra, rj) <= target:
+            return timing
+        scale_v *= min(1.0, target / rv)
+        scale_a *= min(1.0, target / ra)
+        tau *= max(1.0, rj / target)
+    raise PlanningError(
+        f"no smooth timing within the limits after {max_rounds} rounds "
+        f"(peak velocity, acceleration, jerk ratios {rv:.3g}, {ra:.3g}, {rj:.3g})"
+    )

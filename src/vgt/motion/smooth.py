@@ -1,0 +1,231 @@
+"""Smooth point-to-point motion: a C2 path through the detour, timed time-optimally along it.
+
+1. **Path.** The straight move if it passes the continuous check, else a detour
+   polyline (waypoint optimisation, :func:`~vgt.motion.detour.find_detour`; if
+   that fails, RRT-Connect, :func:`~vgt.motion.sampling.sample_path`).
+2. **C2 curve.** A cubic spline through the polyline's vertices
+   (:class:`~vgt.motion.spline.ActuatorSpline`). It is accepted when its exact
+   stroke extremes are inside the stroke and it passes the continuous
+   clearance check (:func:`~vgt.motion.curve_check.certify_curve`); otherwise
+   every edge of the polyline is split at its midpoint, which pulls the spline
+   towards the certified polyline, and the test is repeated.
+3. **Timing.** TOPP-RA along the curve, smoothed to bounded jerk and checked on
+   a dense grid (:func:`~vgt.motion.path_timing.time_path`). The arm never
+   stops between start and goal.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..chain import chain_fk
+from ..errors import PlanningError
+from ..scene import MotionLimits, Scene
+from .clearance import clearance, margin
+from .core import _check_config
+from .detour import find_detour
+from .path import PathResult
+from .path_timing import PathTiming, time_path
+from .spline import ActuatorSpline
+from .timing import time_optimal_duration
+from .trajectory import Trajectory
+
+__all__ = ["fit_clear_spline", "sample_timed_spline", "smooth_motion"]
+
+
+def _densify(waypoints: np.ndarray) -> np.ndarray:
+    """Insert the midpoint of every edge of a polyline."""
+    mids = 0.5 * (waypoints[:-1] + waypoints[1:])
+    out = np.empty((2 * len(waypoints) - 1, *waypoints.shape[1:]))
+    out[0::2], out[1::2] = waypoints, mids
+    return out
+
+
+def fit_clear_spline(scene: Scene, waypoints, *, refinements: int = 5, **certify_options):
+    """A C2 spline through a certified polyline that is itself within stroke and clear.
+
+    Parameters
+    ----------
+    scene : Scene
+    waypoints : array, shape (K + 2, n, 3)
+        A polyline in actuator space whose edges are certified clear.
+    refinements : int
+        Times the polyline may be densified (edge midpoints) before giving up.
+    **certify_options
+        Passed to :func:`~vgt.motion.curve_check.certify_curve`.
+
+    Returns
+    -------
+    (ActuatorSpline or None, SegmentCertificate or None, list of str)
+        The spline and its certificate, or None and the reasons of each try.
+    """
+    wp = np.asarray(waypoints, dtype=float)
+    history = []
+    for _ in range(refinements + 1):
+        spline = ActuatorSpline(wp)
+        sm = spline.stroke_margin(scene)
+        if sm < 0:
+            history.append(f"{len(wp)} vertices: spline leaves the stroke by {-sm:.3g}")
+        else:
+            cert = spline.certify(scene, **certify_options)
+            if cert.certified:
+                return spline, cert, history
+            history.append(f"{len(wp)} vertices: spline {cert.reason}")
+        wp = _densify(wp)
+    return None, None, history
+
+
+def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming, rate_hz: float):
+    """Samples every ``1 / rate_hz`` s and at the end, and the continuous evaluator.
+
+    Returns
+    -------
+    t : array, shape (m,)
+    rates : tuple of four arrays, shape (m, n, 3)
+        Positions, velocities, accelerations, jerks.
+    nodes : array, shape (m, n, 3)
+    clear : array, shape (m,)
+    evaluator : callable
+        ``times -> (pos, vel, acc, jerk)``.
+    """
+
+    def evaluator(times):
+        s, sd, sdd, sddd = timing.at(times)
+        q1, q2, q3 = spline(s, 1), spline(s, 2), spline(s, 3)
+        sd, sdd, sddd = (x[:, None, None] for x in (sd, sdd, sddd))
+        vel = q1 * sd
+        acc = q2 * sd**2 + q1 * sdd
+        jerk = q3 * sd**3 + 3.0 * q2 * sd * sdd + q1 * sddd
+        return spline(s), vel, acc, jerk
+
+    t = np.arange(0.0, timing.duration, 1.0 / rate_hz)
+    if t.size == 0 or t[-1] < timing.duration:
+        t = np.append(t, timing.duration)
+    rates = evaluator(t)
+    rates[0][0], rates[0][-1] = spline.configs[0], spline.configs[-1]  # exact ends
+    nodes = chain_fk(scene.module, rates[0]).nodes
+    clear = np.asarray(clearance(scene, rates[0]), dtype=float)
+    return t, rates, nodes, clear, evaluator
+
+
+def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
+    d = spline.dof
+    return time_path(
+        spline.flat, spline.length, np.full(d, lim.max_velocity),
+        np.full(d, lim.max_acceleration), np.full(d, lim.max_jerk), knots=spline.knots,
+    )  # fmt: skip
+
+
+def _detour(scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict):
+    """The certified polyline whose smooth timing is shortest; RRT-Connect if none is found."""
+
+    def score(wp):
+        spline, _, _ = fit_clear_spline(scene, wp)
+        if spline is None:
+            return math.inf
+        try:
+            return _time_spline(spline, lim).duration
+        except PlanningError:
+            return math.inf
+
+    path = find_detour(scene, start, goal, score=score, **options)
+    if path.success or not sampling:
+        return path
+    from .sampling import sample_path
+
+    return sample_path(scene, start, goal)
+
+
+def smooth_motion(
+    scene: Scene,
+    start,
+    goal,
+    *,
+    rate_hz: float = 50.0,
+    limits: MotionLimits | None = None,
+    sampling: bool = True,
+    path: PathResult | None = None,
+    **path_options,
+) -> Trajectory:
+    """Plan a clear motion from ``start`` to ``goal`` that never stops on the way.
+
+    Parameters
+    ----------
+    scene : Scene
+    start, goal : array, shape (n, 3)
+        Actuator lengths (length unit), within the stroke and clear.
+    rate_hz : float
+        Sampling rate (Hz).
+    limits : MotionLimits, optional
+        Overrides ``scene.motion``.
+    sampling : bool
+        Fall back to RRT-Connect (needs ``ompl``) when the waypoint optimisation fails.
+    path : PathResult, optional
+        A certified polyline to smooth instead of searching one.
+    **path_options
+        Passed to :func:`~vgt.motion.detour.find_detour`.
+
+    Returns
+    -------
+    Trajectory
+        ``method="smooth"``; ``info`` has the path method, the certificate,
+        the TOPP-RA and smoothing numbers and the planning time.
+
+    Raises
+    ------
+    InputError
+        Start or goal of the wrong shape or outside the stroke, or a bad rate.
+    PlanningError
+        Start or goal not clear, no certified path, or no timing within the limits.
+    """
+    t0 = time.perf_counter()
+    start, goal = _check_config(scene, start, "start"), _check_config(scene, goal, "goal")
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        from ..errors import InputError
+
+        raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
+    lim = scene.motion if limits is None else limits
+    for name, q in (("start", start), ("goal", goal)):
+        if float(margin(scene, q)) < 0:
+            raise PlanningError(f"the {name} configuration is not clear")
+    bound = time_optimal_duration(
+        float(np.abs(goal - start).max()), lim.max_velocity, lim.max_acceleration, lim.max_jerk
+    )
+    if np.array_equal(start, goal):
+        z = np.zeros((1, *start.shape))
+        nodes = chain_fk(scene.module, start[None]).nodes
+        c = np.asarray(clearance(scene, start[None]), dtype=float)
+        return Trajectory(True, "success", "start equals goal", np.zeros(1), start[None], z, z, z,
+                          nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0)  # fmt: skip
+    if path is None:
+        path = _detour(scene, start, goal, lim, sampling, path_options)
+    if not path.success:
+        raise PlanningError(path.message, result=path)
+    spline, cert, history = fit_clear_spline(scene, path.waypoints)
+    if spline is None:
+        raise PlanningError("no C2 curve near the detour passes the checks: " + "; ".join(history))
+    timing = _time_spline(spline, lim)
+    t, rates, nodes, clear, evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
+    info = {
+        "path_method": path.method,
+        "waypoints": path.waypoints.tolist(),
+        "spline_vertices": len(spline.configs),
+        "continuous_check": {
+            "certified": cert.certified,
+            "min_certified_margin": cert.min_lower_bound,
+            "intervals": cert.intervals,
+            "safety_factor": cert.safety,
+        },
+        "stroke_margin": spline.stroke_margin(scene),
+        "toppra_duration_s": timing.toppra_duration,
+        "jerk_window_s": timing.tau,
+        "peak_ratio": list(timing.peak_ratio),
+        "planning_time_s": time.perf_counter() - t0,
+        "history": [*path.history, *history],
+    }
+    msg = f"{path.message}; a C2 curve through it, TOPP-RA timed with bounded jerk, no stop"
+    return Trajectory(True, "success", msg, t, *rates, nodes, clear, lim, float(rate_hz), "smooth",
+                      time_optimal_bound=bound, info=info, evaluator=evaluator)  # fmt: skip

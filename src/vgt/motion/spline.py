@@ -1,0 +1,99 @@
+"""A C2 path in actuator space: a cubic spline through configurations.
+
+``q(s)`` interpolates the configurations ``q_0 .. q_K`` at their cumulative
+chord lengths ``s_i`` (Euclidean, in actuator space), with natural end
+conditions (``q''(0) = q''(L) = 0``). It is twice continuously differentiable
+and its third derivative is bounded (constant on each piece), so a path
+velocity profile with bounded jerk gives actuator jerk that is bounded.
+
+Because every piece is a cubic, the extremes of each actuator over the whole
+path are found exactly (the roots of ``q'``), so the stroke is checked
+exactly, not on samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import CubicSpline, PPoly
+
+from ..scene import Scene
+from .clearance import SegmentCertificate
+from .curve_check import certify_curve
+
+__all__ = ["ActuatorSpline"]
+
+
+class ActuatorSpline:
+    """C2 cubic spline through configurations, parameterised by chord length.
+
+    Parameters
+    ----------
+    configs : array, shape (K + 1, n, 3)
+        Configurations to pass through, in order (length unit); consecutive
+        ones must differ.
+
+    Attributes
+    ----------
+    configs : array, shape (K + 1, n, 3)
+    knots : array, shape (K + 1,)
+        Chord-length parameters ``s_i`` of the configurations (length unit).
+    length : float
+        ``s_K``.
+    """
+
+    def __init__(self, configs):
+        q = np.asarray(configs, dtype=float)
+        self.configs = q
+        self.shape = q.shape[1:]
+        flat = q.reshape(len(q), -1)
+        chord = np.linalg.norm(np.diff(flat, axis=0), axis=1)
+        if np.any(chord <= 0):
+            raise ValueError("consecutive configurations of a spline must differ")
+        self.knots = np.concatenate([[0.0], np.cumsum(chord)])
+        self.length = float(self.knots[-1])
+        self._spline = CubicSpline(self.knots, flat, bc_type="natural")
+        self._derivs = [self._spline.derivative(k) for k in (1, 2, 3)]
+
+    @property
+    def dof(self) -> int:
+        """Number of actuators ``3 n``."""
+        return int(np.prod(self.shape))
+
+    def __call__(self, s, order: int = 0) -> np.ndarray:
+        """Actuator lengths (``order`` 0) or their ``order``-th derivative, shape (k, n, 3)."""
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, self.length)
+        fun = self._spline if order == 0 else self._derivs[order - 1]
+        return fun(s).reshape(s.size, *self.shape)
+
+    def flat(self, s, order: int = 0) -> np.ndarray:
+        """As :meth:`__call__`, flattened to shape (k, 3n)."""
+        return self(s, order).reshape(np.size(s), -1)
+
+    def extremes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact smallest and largest length of every actuator over the path, each (n, 3)."""
+        lo = self.configs.min(axis=0).ravel()
+        hi = self.configs.max(axis=0).ravel()
+        sp = self._spline
+        for k in range(self.dof):
+            roots = PPoly(sp.c[:, :, k], sp.x).derivative().roots(extrapolate=False)
+            roots = roots[np.isfinite(roots)]
+            if roots.size:
+                vals = sp(roots)[:, k]
+                lo[k] = min(lo[k], vals.min())
+                hi[k] = max(hi[k], vals.max())
+        return lo.reshape(self.shape), hi.reshape(self.shape)
+
+    def stroke_margin(self, scene: Scene) -> float:
+        """Exact smallest distance of any actuator to either end of its stroke on the path."""
+        lo, hi = self.extremes()
+        a, b = scene.module.stroke
+        return float(min((lo - a).min(), (b - hi).min()))
+
+    def max_rate(self) -> float:
+        """Largest ``|dq/ds|`` of any actuator (dense samples plus 10 %), for a difference step."""
+        s = np.linspace(0.0, self.length, 64 * len(self.knots))
+        return 1.1 * float(np.abs(self.flat(s, 1)).max())
+
+    def certify(self, scene: Scene, **options) -> SegmentCertificate:
+        """Continuous clearance check of the whole path (:func:`certify_curve`)."""
+        return certify_curve(scene, self, self.length, rate=self.max_rate(), **options)

@@ -1,0 +1,168 @@
+"""The result of a smooth move or a tracked tip path: a sampled, timed trajectory."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..scene import MotionLimits
+from .core import csv_columns
+
+__all__ = ["Trajectory"]
+
+Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def _clean(a) -> list:
+    return [None if not math.isfinite(x) else float(x) for x in np.ravel(a)]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A timed, sampled trajectory of the arm (a smooth move or a tracked tip path).
+
+    Attributes
+    ----------
+    success : bool
+        Every requirement held (limits, stroke, clearance, and for a track the
+        tolerance along the whole path).
+    status : str
+        ``"success"`` or a short reason (``"unreachable"``, ``"collision"``, ...).
+    message : str
+        A sentence: what was done or where and why it failed.
+    t : array, shape (m,)
+        Sample times (s), from 0.
+    actuators, velocities, accelerations, jerks : array, shape (m, n, 3)
+        Actuator lengths and their time derivatives at the samples.
+    nodes : array, shape (m, n, 3)
+        World positions of the top centres ``O_1 .. O_n``.
+    clearance : array, shape (m,)
+        Smallest member-surface-to-obstacle distance (``inf`` without obstacles).
+    limits : MotionLimits
+    rate_hz : float
+    method : str
+        How it was made (``"smooth"``, ``"track"``, ...).
+    path : array, shape (k, 3) or None
+        The tip polyline followed (tracks), for viewers.
+    tip_error : array, shape (m,) or None
+        Distance of the tip to ``path`` at the samples.
+    time_optimal_bound : float
+        Lower bound on the duration (s) the result is compared with (moves);
+        ``nan`` when there is none.
+    info : dict
+        Extra JSON-ready facts (certificates, failure arc length, timings).
+    """
+
+    success: bool
+    status: str
+    message: str
+    t: np.ndarray
+    actuators: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    jerks: np.ndarray
+    nodes: np.ndarray
+    clearance: np.ndarray
+    limits: MotionLimits = field(default_factory=MotionLimits)
+    rate_hz: float = 50.0
+    method: str = "smooth"
+    path: np.ndarray | None = None
+    tip_error: np.ndarray | None = None
+    time_optimal_bound: float = math.nan
+    info: dict = field(default_factory=dict)
+    evaluator: Evaluator | None = field(default=None, repr=False)
+
+    @property
+    def duration(self) -> float:
+        """Duration (s); 0 for an empty trajectory."""
+        return float(self.t[-1]) if self.t.size else 0.0
+
+    @property
+    def tip(self) -> np.ndarray:
+        """Tip positions at the samples, shape (m, 3)."""
+        return self.nodes[:, -1, :]
+
+    @property
+    def optimality_ratio(self) -> float:
+        """``duration / time_optimal_bound`` (``nan`` without a bound)."""
+        b = self.time_optimal_bound
+        return self.duration / b if b > 0 else math.nan
+
+    def at(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Actuator positions, velocities, accelerations, jerks at arbitrary times, each (k, n, 3).
+
+        Times are clipped to ``[0, duration]``. Only for trajectories that
+        carry their continuous form (``evaluator``).
+        """
+        if self.evaluator is None:
+            raise InputError("times", "a trajectory", "this trajectory has no continuous form")
+        return self.evaluator(np.atleast_1d(np.asarray(times, dtype=float)))
+
+    def columns(self) -> list[str]:
+        """Move's columns (:func:`~vgt.motion.core.csv_columns`), then ``tip_error`` for tracks."""
+        cols = csv_columns(self.actuators.shape[1]) if self.actuators.ndim == 3 else ["t"]
+        return [*cols, "tip_error"] if self.tip_error is not None else cols
+
+    def table(self) -> np.ndarray:
+        """One row per sample, shape (m, len(columns()))."""
+        m = self.t.size
+        parts = [self.t, self.actuators.reshape(m, -1), self.nodes.reshape(m, -1), self.clearance]
+        if self.tip_error is not None:
+            parts.append(self.tip_error)
+        return np.column_stack(parts)
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(self.columns())
+            for row in self.table():
+                w.writerow([repr(float(x)) if math.isfinite(x) else "inf" for x in row])
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary and samples (non-finite numbers as ``null``)."""
+        lim = self.limits
+        out = {
+            "success": self.success,
+            "status": self.status,
+            "message": self.message,
+            "method": self.method,
+            "columns": self.columns(),
+            "rows": [_clean(r) for r in self.table()],
+            "duration_s": self.duration,
+            "rate_hz": self.rate_hz,
+            "time_optimal_bound_s": _clean([self.time_optimal_bound])[0],
+            "limits": {
+                "max_velocity": lim.max_velocity,
+                "max_acceleration": lim.max_acceleration,
+                "max_jerk": lim.max_jerk,
+            },
+            "min_clearance": _clean([self.clearance.min()])[0] if self.t.size else None,
+        }
+        if self.path is not None:
+            out["path"] = np.asarray(self.path).tolist()
+        if self.tip_error is not None and self.t.size:
+            out["max_tip_error"] = float(self.tip_error.max())
+        out.update(self.info)
+        return out
+
+    def write_json(self, path: str | Path) -> None:
+        """Write :meth:`to_dict` as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+    def write(self, path: str | Path) -> None:
+        """Write CSV or JSON, chosen by the suffix (``.csv`` or ``.json``)."""
+        suffix = Path(path).suffix.lower()
+        if suffix == ".csv":
+            self.write_csv(path)
+        elif suffix == ".json":
+            self.write_json(path)
+        else:
+            raise InputError("out", str(path), "expected a .csv or .json file name")

@@ -1,0 +1,184 @@
+"""Smooth detours: C2 path, TOPP-RA timing with bounded jerk, no stop, judged independently.
+
+Every sample is judged by the truss oracle (members from lengths alone) and
+the oracle's own distance code; the rates by finite differences of positions
+sampled from the trajectory; the duration against the closed-form bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.motion import margin
+from vgt.motion.clearance import certify_segment
+from vgt.motion.margin_jacobian import margins_and_gradients
+from vgt.motion.path_timing import time_path
+from vgt.motion.smooth import smooth_motion
+from vgt.motion.spline import ActuatorSpline
+from vgt.motion.timing import time_optimal_duration
+
+from physical_oracle import segment_sdf_bruteforce
+from truss_oracle import solve_truss_chain
+
+REL = 1e-6
+GOAL = np.array([[520.0, 640, 640], [520, 640, 640], [579.1, 579.1, 579.1]])
+
+
+def bump(scene, s):
+    """A known clear family: the straight move plus a bend of module 1 (witness detour)."""
+    start = scene.start_actuators
+    s = np.asarray(s, float)[:, None, None]
+    w = np.zeros_like(start)
+    w[0] = [40.0, -20.0, -20.0]
+    return start + s * (GOAL - start) + np.sin(np.pi * s) * w
+
+
+def detour_scene():
+    """A sphere that clips the straight move (mid-stroke start -> GOAL) near its middle."""
+    sc0 = vgt.paper_example()
+    start = sc0.start_actuators
+    mid_tip = vgt.fk(sc0, 0.5 * (start + GOAL)).tip
+    sphere = vgt.Sphere(mid_tip + np.array([100.0, 0, 0]), 60.0)
+    planner = replace(sc0.planner, clearance=5.0, member_radius=10.0)
+    return replace(sc0, obstacles=(sphere,), planner=planner)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return detour_scene()
+
+
+@pytest.fixture(scope="module")
+def traj(scene):
+    return smooth_motion(scene, scene.start_actuators, GOAL, rate_hz=50)
+
+
+def oracle_clearance(scene, act):
+    g = scene.module
+    segs = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members().segments
+    rad = scene.planner.member_radius
+    floor = scene.planner.clearance + rad + 1.0
+    return min(float(segment_sdf_bruteforce(ob, segs, floor).min()) for ob in scene.obstacles) - rad
+
+
+def test_scene_is_a_detour_with_a_known_clear_witness(scene):
+    start = scene.start_actuators
+    s = np.linspace(0, 1, 201)
+    line = start + s[:, None, None] * (GOAL - start)
+    assert margin(scene, line).min() < 0  # the straight move collides
+    assert not certify_segment(scene, start, GOAL).certified
+    witness = bump(scene, s)  # ... and a clear detour exists (judged by the oracle)
+    assert min(oracle_clearance(scene, q) for q in witness[::10]) > scene.planner.clearance
+
+
+def test_no_interior_stop_and_near_the_bound(traj):
+    assert traj.success and traj.method == "smooth"
+    t = np.linspace(0, traj.duration, 4001)[1:-1]
+    pos, _, _, _ = traj.at(t)
+    fd = np.diff(pos.reshape(len(t), -1), axis=0) / np.diff(t)[:, None]
+    speed = np.abs(fd).max(axis=1)
+    interior = (t[1:] > 0.05 * traj.duration) & (t[1:] < 0.95 * traj.duration)
+    assert speed[interior].min() > 1.0  # length unit / s: it never stops on the way
+    lim = traj.limits
+    dist = float(np.abs(GOAL - traj.actuators[0]).max())
+    bound = time_optimal_duration(dist, lim.max_velocity, lim.max_acceleration, lim.max_jerk)
+    assert traj.time_optimal_bound == pytest.approx(bound)
+    assert traj.duration <= 1.15 * bound, traj.duration / bound
+
+
+def test_limits_held_by_finite_differences(traj):
+    lim = traj.limits
+    for dt, k, limit in ((1e-3, 1, lim.max_velocity), (2e-3, 2, lim.max_acceleration),
+                         (5e-3, 3, lim.max_jerk)):  # fmt: skip
+        t = np.arange(0.0, traj.duration, dt)
+        pos, _, _, _ = traj.at(t)
+        rate = np.diff(pos.reshape(len(t), -1), k, axis=0) / dt**k
+        assert np.abs(rate).max() <= limit * (1 + REL), (k, np.abs(rate).max())
+    # the table's own samples: finite differences agree with the reported velocities
+    d = np.diff(traj.actuators[:-1], axis=0) / np.diff(traj.t[:-1])[:, None, None]
+    mid = 0.5 * (traj.velocities[:-2] + traj.velocities[1:-1])
+    assert np.abs(d - mid).max() < 0.02 * lim.max_velocity
+
+
+def test_ends_stroke_and_clearance_of_every_sample_by_the_oracle(scene, traj):
+    assert np.array_equal(traj.actuators[0], scene.start_actuators)
+    assert np.array_equal(traj.actuators[-1], GOAL)
+    assert np.abs(traj.velocities[[0, -1]]).max() < 1e-9
+    lo, hi = scene.module.stroke
+    assert traj.actuators.min() >= lo and traj.actuators.max() <= hi
+    for q in traj.actuators:
+        assert oracle_clearance(scene, q) >= scene.planner.clearance - 1e-9
+
+
+def test_clearance_between_samples(scene, traj):
+    """Dense evaluation between the table's samples stays above the certified margin."""
+    t = np.linspace(0, traj.duration, 3001)
+    pos, _, _, _ = traj.at(t)
+    assert margin(scene, pos).min() >= 0
+    assert traj.info["continuous_check"]["certified"]
+    assert traj.info["continuous_check"]["min_certified_margin"] >= 0
+
+
+def test_straight_line_timing_equals_the_jerk_limited_optimum():
+    """A moving average of width a/j turns TOPP-RA's trapezoid into the optimal S-curve."""
+    a, b = np.zeros(4), np.array([10.0, 61.0, -30.0, 5.0])
+    length = float(np.linalg.norm(b - a))
+    u = (b - a) / length
+
+    def path(s, order):
+        s = np.atleast_1d(s)
+        if order == 0:
+            return a + s[:, None] * u
+        return np.tile(u, (s.size, 1)) if order == 1 else np.zeros((s.size, 4))
+
+    timing = time_path(path, length, 20.0, 40.0, 200.0)
+    bound = time_optimal_duration(61.0, 20.0, 40.0, 200.0)
+    assert bound <= timing.duration <= bound * 1.002
+    assert max(timing.peak_ratio) <= 1.0
+
+
+def test_spline_extremes_are_exact(rng):
+    configs = 580 + rng.normal(0, 30, (6, 2, 3))
+    sp = ActuatorSpline(configs)
+    lo, hi = sp.extremes()
+    s = np.linspace(0, sp.length, 200_001)
+    dense = sp(s)
+    assert np.allclose(lo, dense.min(axis=0), atol=1e-6)
+    assert np.allclose(hi, dense.max(axis=0), atol=1e-6)
+    assert np.allclose(sp(sp.knots), configs)
+
+
+def test_margin_gradients_match_finite_differences(scene, rng):
+    for _ in range(3):
+        q = bump(scene, [rng.uniform(0.2, 0.8)])[0] + rng.normal(0, 3, (3, 3))
+        _, g = margins_and_gradients(scene, q[None])
+        h, fd = 1e-5, np.zeros(9)
+        for j in range(9):
+            e = np.zeros(9)
+            e[j] = h
+            up = margin(scene, (q.ravel() + e).reshape(3, 3))
+            dn = margin(scene, (q.ravel() - e).reshape(3, 3))
+            fd[j] = (up - dn) / (2 * h)
+        assert np.allclose(g[0, 0], fd, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
+def test_rrt_connect_fallback_is_certified_and_smoothed(scene):
+    pytest.importorskip("ompl")
+    from vgt.motion.sampling import sample_path
+
+    path = sample_path(scene, scene.start_actuators, GOAL, time_limit=5.0)
+    assert path.success and path.method == "rrt_connect"
+    for a, b in zip(path.waypoints[:-1], path.waypoints[1:], strict=True):
+        s = np.linspace(0, 1, 41)
+        assert margin(scene, a + s[:, None, None] * (b - a)).min() >= 0
+    traj = smooth_motion(scene, scene.start_actuators, GOAL, path=path, rate_hz=20)
+    assert traj.success and traj.info["path_method"] == "rrt_connect"
+    t = np.arange(0.0, traj.duration, 1e-3)
+    pos, _, _, _ = traj.at(t)
+    vel = np.diff(pos.reshape(len(t), -1), axis=0) / 1e-3
+    assert np.abs(vel).max() <= traj.limits.max_velocity * (1 + REL)
+    assert margin(scene, pos[::10]).min() >= 0
