@@ -83,7 +83,9 @@ def certify_curve(
     h = _FD_STEP / rate if rate > 0 else 0.0
     if not scene.obstacles:
         inf = np.full(s.size, np.inf)
-        return SegmentCertificate(True, "certified", s, inf, inf[:-1], 0 * inf, safety, s.size)
+        return SegmentCertificate(
+            True, "certified", s, inf, inf[:-1], np.zeros(s.size), safety, s.size
+        )
     try:
         m, v = _evaluate(scene, curve, s, h, s_end)
     except ValueError:  # AssemblyError is a ValueError

@@ -25,8 +25,12 @@ The averaging can move the actuator rates ``q' s' ``, ``q'' s'^2 + q' s''``
 and ``q''' s'^3 + 3 q'' s' s'' + q' s'''`` a little above the limits where the
 path bends, so the result is checked on a dense time grid (at least 4000
 samples, step at most 1 ms) and, while any rate exceeds ``target`` times its
-limit, TOPP-RA's velocity and acceleration limits are scaled down and ``tau``
-is widened by the measured excess. What is returned has passed that check.
+limit, the limits given to TOPP-RA are lowered and ``tau`` is widened by the
+measured excess. The velocity limit is lowered *locally*, on the stretch of
+path that each offending sample's window covers, so one sharp bend slows the
+arm there and nowhere else; where the jerk comes from the path's bends
+(``q''' s'^3 + 3 q'' s' s''``, which no window reduces) it is lowered by the
+cube root of the excess. What is returned has passed that check.
 """
 
 from __future__ import annotations
@@ -88,8 +92,12 @@ class PathTiming:
         return s, sd, sdd, sddd
 
 
-def _toppra_profile(path: PathFn, length: float, vmax, amax, grid: np.ndarray):
-    """TOPP-RA's time-optimal path velocities ``s'`` at ``grid``, rest to rest."""
+def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
+    """TOPP-RA's time-optimal path velocities ``s'`` at ``grid``, rest to rest.
+
+    ``vlim`` (grid size, d) are velocity limits varying along the path
+    (interpolated between grid points), ``amax`` (d,) the acceleration limits.
+    """
     import toppra  # optional extra "motion"
     import toppra.algorithm
     import toppra.constraint
@@ -100,18 +108,24 @@ def _toppra_profile(path: PathFn, length: float, vmax, amax, grid: np.ndarray):
 
         @property
         def dof(self):
-            return len(vmax)
+            return vlim.shape[1]
 
         @property
         def path_interval(self):
             return np.array([0.0, 1.0])
 
+    unit = grid / length
+
+    def vel(u):
+        v = np.array([np.interp(u, unit, vlim[:, k]) for k in range(vlim.shape[1])])
+        return np.column_stack([-v, v])
+
     cons = [
-        toppra.constraint.JointVelocityConstraint(np.column_stack([-vmax, vmax])),
+        toppra.constraint.JointVelocityConstraintVarying(vel),
         toppra.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax])),
     ]
     inst = toppra.algorithm.TOPPRA(
-        cons, _Path(), gridpoints=grid / length, parametrizer="ParametrizeConstAccel"
+        cons, _Path(), gridpoints=unit, parametrizer="ParametrizeConstAccel"
     )
     inst.compute_parameterization(0.0, 0.0)
     sd = inst.problem_data.sd_vec
@@ -134,21 +148,57 @@ def _build(grid: np.ndarray, sd: np.ndarray, tau: float) -> tuple[PPoly, float]:
     return PPoly(c, x), total
 
 
-def _peaks(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> tuple[float, float, float]:
-    """Largest ``|rate| / limit`` of velocity, acceleration and jerk on a dense time grid."""
+def _timing(grid, sd, tau, length, scale=(1.0, 1.0), peaks=(0.0, 0.0, 0.0)) -> PathTiming:
+    sd_poly, total = _build(grid, sd, tau)
+    s_poly = sd_poly.antiderivative()
+    return PathTiming(
+        total + tau, tau, length, total, scale, peaks, sd_poly, s_poly, s_poly.antiderivative()
+    )
+
+
+def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
+    """Per-sample ``|rate| / limit`` on a dense time grid (>= 4000 samples, <= 1 ms apart).
+
+    Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
+    ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
+    which a wider window does not reduce; ``lo`` and ``hi``, the path
+    parameters ``tau`` before and after each sample, the stretch on which a
+    change of the velocity limit acts on that sample.
+    """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
     s, sd, sdd, sddd = timing.at(t)
     q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
     sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-    vel = q1 * sd
-    acc = q2 * sd**2 + q1 * sdd
-    jerk = q3 * sd**3 + 3.0 * q2 * sd * sdd + q1 * sddd
-    return (
-        float((np.abs(vel) / vmax).max()),
-        float((np.abs(acc) / amax).max()),
-        float((np.abs(jerk) / jmax).max()),
-    )
+    bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
+    return {
+        "v": (np.abs(q1 * sd) / vmax).max(axis=1),
+        "a": (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1),
+        "j": (np.abs(bends + q1 * sddd) / jmax).max(axis=1),
+        "bends": (np.abs(bends) / jmax).max(axis=1),
+        "lo": timing.at(t - timing.tau)[0],
+        "hi": timing.at(t + timing.tau)[0],
+    }
+
+
+def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float) -> None:
+    """Lower the velocity limit's factor near every sample that needs it (in place).
+
+    A sample whose velocity is over ``target`` needs ``target / ratio``; one
+    whose bends' jerk is over half of ``target`` needs the cube root of
+    ``0.5 target / ratio`` (that jerk grows as ``s'^3``). The factor applies
+    to the grid points in the sample's ``[lo, hi]``.
+    """
+    need = np.ones_like(r["v"])
+    over = r["v"] > target
+    need[over] = target / r["v"][over]
+    bent = (r["j"] > target) & (r["bends"] > 0.5 * target)
+    need[bent] = np.minimum(need[bent], (0.5 * target / r["bends"][bent]) ** (1.0 / 3.0))
+    old = scale.copy()
+    for i in np.flatnonzero(need < 1.0):
+        a, b = np.searchsorted(grid, [r["lo"][i], r["hi"][i]])
+        sl = slice(max(a - 1, 0), min(b + 1, grid.size))
+        scale[sl] = np.minimum(scale[sl], need[i] * old[sl])
 
 
 def time_path(
@@ -182,7 +232,7 @@ def time_path(
     target : float
         Fraction of each limit the checked rates must stay below.
     max_rounds : int
-        Limit of scale-and-widen rounds.
+        Limit of check-and-adjust rounds.
 
     Returns
     -------
@@ -193,30 +243,27 @@ def time_path(
     PlanningError
         When TOPP-RA fails or no round passes the check.
     """
-    vmax, amax, jmax = (np.broadcast_to(np.asarray(x, float), (path(np.zeros(1), 0).shape[1],))
-                        for x in (vmax, amax, jmax))  # fmt: skip
+    d = path(np.zeros(1), 0).shape[1]
+    vmax, amax, jmax = (np.broadcast_to(np.asarray(x, float), (d,)) for x in (vmax, amax, jmax))
     grid = np.linspace(0.0, length, grid_points + 1)
     if knots is not None:
         grid = np.unique(np.concatenate([grid, np.clip(knots, 0.0, length)]))
     finite = np.isfinite(amax) & np.isfinite(jmax)
     tau = float((amax[finite] / jmax[finite]).max()) if finite.any() else 1e-3
-    scale_v = scale_a = 1.0
+    vscale, scale_a = np.ones(grid.size), 1.0
     for _ in range(max_rounds):
-        sd = _toppra_profile(path, length, scale_v * vmax, scale_a * amax, grid)
-        sd_poly, total = _build(grid, sd, tau)
-        s_poly = sd_poly.antiderivative()
-        timing = PathTiming(
-            total + tau, tau, length, total, (scale_v, scale_a), (0.0, 0.0, 0.0),
-            sd_poly, s_poly, s_poly.antiderivative(),
-        )  # fmt: skip
-        rv, ra, rj = _peaks(path, timing, vmax, amax, jmax)
-        object.__setattr__(timing, "peak_ratio", (rv, ra, rj))
-        if max(rv, ra, rj) <= target:
-            return timing
-        scale_v *= min(1.0, target / rv)
-        scale_a *= min(1.0, target / ra)
-        tau *= max(1.0, rj / target)
+        sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
+        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax)
+        peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
+        if max(peaks) <= target:
+            return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
+        _lower_locally(vscale, grid, r, target)
+        scale_a *= min(1.0, target / peaks[1])
+        over = r["j"] > target  # the window's own jerk, at least j - bends: widen it
+        if over.any():
+            room = target - np.minimum(r["bends"][over], 0.5 * target)
+            tau *= max(1.0, float(((r["j"][over] - r["bends"][over]) / room).max()))
     raise PlanningError(
-        f"no smooth timing within the limits after {max_rounds} rounds "
-        f"(peak velocity, acceleration, jerk ratios {rv:.3g}, {ra:.3g}, {rj:.3g})"
+        f"no smooth timing within the limits after {max_rounds} rounds (peak velocity, "
+        f"acceleration, jerk ratios {peaks[0]:.3g}, {peaks[1]:.3g}, {peaks[2]:.3g})"
     )

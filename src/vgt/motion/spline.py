@@ -69,25 +69,45 @@ class ActuatorSpline:
         """As :meth:`__call__`, flattened to shape (k, 3n)."""
         return self(s, order).reshape(np.size(s), -1)
 
-    def extremes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Exact smallest and largest length of every actuator over the path, each (n, 3)."""
-        lo = self.configs.min(axis=0).ravel()
-        hi = self.configs.max(axis=0).ravel()
+    def piece_extremes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact smallest and largest length of every actuator on every piece.
+
+        Returns
+        -------
+        lo, hi : arrays, shape (K, 3n)
+            Over ``[s_i, s_{i+1}]``: the end values and the values at the
+            roots of ``q'`` inside (each piece is a cubic).
+        """
+        flat = self.configs.reshape(len(self.configs), -1)
+        lo = np.minimum(flat[:-1], flat[1:])
+        hi = np.maximum(flat[:-1], flat[1:])
         sp = self._spline
         for k in range(self.dof):
             roots = PPoly(sp.c[:, :, k], sp.x).derivative().roots(extrapolate=False)
             roots = roots[np.isfinite(roots)]
             if roots.size:
+                piece = np.clip(
+                    np.searchsorted(self.knots, roots, side="right") - 1, 0, len(lo) - 1
+                )
                 vals = sp(roots)[:, k]
-                lo[k] = min(lo[k], vals.min())
-                hi[k] = max(hi[k], vals.max())
-        return lo.reshape(self.shape), hi.reshape(self.shape)
+                np.minimum.at(lo[:, k], piece, vals)
+                np.maximum.at(hi[:, k], piece, vals)
+        return lo, hi
+
+    def extremes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact smallest and largest length of every actuator over the path, each (n, 3)."""
+        lo, hi = self.piece_extremes()
+        return lo.min(axis=0).reshape(self.shape), hi.max(axis=0).reshape(self.shape)
+
+    def piece_stroke_margin(self, scene: Scene) -> np.ndarray:
+        """Exact smallest distance to either stroke end on each piece, shape (K,)."""
+        lo, hi = self.piece_extremes()
+        a, b = scene.module.stroke
+        return np.minimum((lo - a).min(axis=1), (b - hi).min(axis=1))
 
     def stroke_margin(self, scene: Scene) -> float:
         """Exact smallest distance of any actuator to either end of its stroke on the path."""
-        lo, hi = self.extremes()
-        a, b = scene.module.stroke
-        return float(min((lo - a).min(), (b - hi).min()))
+        return float(self.piece_stroke_margin(scene).min())
 
     def max_rate(self) -> float:
         """Largest ``|dq/ds|`` of any actuator (dense samples plus 10 %), for a difference step."""

@@ -1,0 +1,421 @@
+r"""Tip-path tracking: the tip along a polyline, the rest of the truss clear.
+
+``track(scene, path)`` works in three stages.
+
+1. **Geometry: differential IK along the arc length.** From a configuration
+   whose tip is on the first vertex, the arc length ``sigma`` advances in
+   steps of at most ``step`` (every vertex is a step end). At each step the
+   target is the path point at the new ``sigma`` (and its normal), and QP
+   steps (:func:`~vgt.motion.diff_ik.ik_step`: tip task, stroke and step
+   bounds, velocity dampers on the member-obstacle margins, mid-stroke, least
+   motion and clearance as secondary goals) are repeated from there until the
+   tip is within ``tolerance / 20`` of it. Each step aims at the path itself,
+   not at the previous tip plus a displacement, so errors are re-projected
+   onto the path and never accumulate.
+2. **A C2 curve through the IK configurations**
+   (:class:`~vgt.motion.spline.ActuatorSpline`); its tip is checked between
+   the knots, and where it strays more than ``tolerance / 2`` from the path
+   the interval gets another IK configuration, until every check passes. The
+   curve's stroke is checked exactly and its clearance continuously
+   (:func:`~vgt.motion.curve_check.certify_curve`).
+3. **Timing** along the curve (:func:`~vgt.motion.path_timing.time_path`):
+   time-optimal within the actuator velocity, acceleration and jerk limits,
+   and, with ``speed``, a bound on the tip's speed along the path.
+
+Failures are results: a step that does not converge (the target is out of
+reach, an actuator is at its stroke end, or an obstacle's damper holds the
+arm back), or a curve that cannot be certified, ends the trajectory at the
+last good arc length; ``success`` is then False and ``info["failure"]`` says
+where and why, and the trajectory holds the part that worked.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ..chain import chain_fk
+from ..errors import InputError, PlanningError
+from ..scene import MotionLimits, Scene
+from .clearance import margin
+from .diff_ik import StepWeights, ik_step
+from .path_timing import PathTiming, time_path
+from .smooth import sample_timed_spline, smooth_motion
+from .spline import ActuatorSpline
+from .tip_path import TipPath
+from .trajectory import Trajectory
+
+__all__ = ["TrackOptions", "track"]
+
+REASONS = {
+    "stroke": "an actuator is at the end of its stroke (the path leaves the reach)",
+    "obstacle": "an obstacle blocks the arm (the clearance dampers hold it back)",
+    "step": "the step does not converge (the path is too sharp for the arm here)",
+    "": "the tip does not converge to the path",
+    "collision": "the curve between IK configurations is not clear",
+    "tolerance": "the curve between IK configurations strays beyond the tolerance",
+    "timing": "no timing of the curve within the limits was found",
+}
+
+
+@dataclass(frozen=True)
+class TrackOptions:
+    """Options of :func:`track`.
+
+    Attributes
+    ----------
+    tolerance : float
+        Largest allowed distance of the tip from the path (length unit).
+    speed : float or None
+        Tip speed bound along the path (length unit per s); None: as fast as
+        the actuator limits allow.
+    step : float or None
+        Largest arc-length step of the IK march; default ``0.05 * batten``.
+    max_step : float or None
+        Bound on every actuator change per QP step; default ``0.02 * stroke``.
+    corrections : int
+        QP steps allowed per arc-length step.
+    refinements : int
+        Rounds of adding IK configurations where the curve strays.
+    solver : str
+        ``qpsolvers`` solver.
+    weights : StepWeights
+    """
+
+    tolerance: float = 0.1
+    speed: float | None = None
+    step: float | None = None
+    max_step: float | None = None
+    corrections: int = 12
+    refinements: int = 6
+    solver: str = "quadprog"
+    weights: StepWeights = field(default_factory=StepWeights)
+
+
+@dataclass
+class _March:
+    sigma: list
+    configs: list
+    failure: dict | None = None
+
+
+def _converge(scene, tp: TipPath, q, sigma, opts: TrackOptions, max_dq) -> tuple:
+    """QP steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
+    target = tp.point(sigma)[0]
+    normal = None if tp.normals is None else tp.normal(sigma)[0]
+    active = ""
+    for it in range(opts.corrections):
+        st = ik_step(scene, q, target, normal, max_step=max_dq, weights=opts.weights,
+                     solver=opts.solver, secondary=it == 0)  # fmt: skip
+        err = np.linalg.norm(st.tip - target)
+        n_err = 0.0 if normal is None else np.linalg.norm(st.normal - normal)
+        if err <= opts.tolerance / 20 and n_err <= 1e-3:
+            return (q, None) if st.margin >= 0 else (q, "collision")
+        active = "obstacle" if "obstacle" in (active, st.active) else st.active
+        q = q + st.dq
+    return q, active
+
+
+def _march(scene, tp: TipPath, q0, opts: TrackOptions, step, max_dq) -> _March:
+    """Differential IK along the arc length, vertex ends included."""
+    pieces = np.maximum(1, np.ceil(np.diff(tp.arc) / step)).astype(int)
+    ends = zip(tp.arc[:-1], tp.arc[1:], pieces, strict=True)
+    grid = np.concatenate(
+        [np.linspace(a, b, k, endpoint=False) for a, b, k in ends] + [tp.arc[-1:]]
+    )
+    out = _March([], [])
+    q = q0
+    for sigma in grid:
+        try:
+            q_new, why = _converge(scene, tp, q, sigma, opts, max_dq)
+        except (PlanningError, ValueError) as err:  # QP infeasible, or not assembled
+            q_new, why = q, f"step QP failed: {err}"
+        if why is not None:
+            out.failure = {"arc_length": float(sigma), "reason": why}
+            return out
+        q = q_new
+        out.sigma.append(float(sigma))
+        out.configs.append(q.copy())
+    return out
+
+
+def _bad_pieces(scene, tp: TipPath, spline: ActuatorSpline, tol: float) -> dict:
+    """Pieces of the curve that fail a check: ``{piece index: reason}``."""
+    bad = {}
+    frac = np.array([0.25, 0.5, 0.75])
+    s = (spline.knots[:-1, None] + frac * np.diff(spline.knots)[:, None]).ravel()
+    dist, _ = tp.closest(chain_fk(scene.module, spline(s)).nodes[:, -1])
+    for i in np.flatnonzero(dist.reshape(-1, frac.size).max(axis=1) > tol / 2):
+        bad[int(i)] = "tolerance"
+    for i in np.flatnonzero(spline.piece_stroke_margin(scene) < 0):
+        bad.setdefault(int(i), "stroke")
+    if bad:
+        return bad
+    cert = spline.certify(scene)
+    if not cert.certified:
+        where = cert.s[:-1][(cert.lower_bound < 0) | (cert.sample_margin[:-1] < 0)]
+        where = where if where.size else cert.s[:1]
+        pieces = np.searchsorted(spline.knots, where, side="right") - 1
+        for i in np.unique(np.clip(pieces, 0, len(spline.knots) - 2)):
+            bad[int(i)] = "collision"
+    return bad
+
+
+def _refine(scene, tp: TipPath, march: _March, opts: TrackOptions, max_dq):
+    """A curve through the IK configurations, with more of them where a piece fails.
+
+    Returns (spline or None, arc lengths of its knots, failure or None); on a
+    failure the curve is the longest prefix that passes every check.
+    """
+    sig, qs = np.array(march.sigma), np.array(march.configs)
+    bad: dict = {}
+    for _ in range(opts.refinements + 1):
+        spline = ActuatorSpline(qs)
+        bad = _bad_pieces(scene, tp, spline, opts.tolerance)
+        if not bad:
+            return spline, sig, None
+        new_sig, new_q = [], []
+        for i in sorted(bad):
+            mid = 0.5 * (sig[i] + sig[i + 1])
+            guess = spline(0.5 * (spline.knots[i] + spline.knots[i + 1]))[0]
+            q_mid, why = _converge(scene, tp, guess, mid, opts, max_dq)
+            if why is not None:
+                bad = {i: why}
+                break
+            new_sig.append(mid)
+            new_q.append(q_mid)
+        else:
+            order = np.argsort(np.concatenate([sig, new_sig]), kind="stable")
+            sig = np.concatenate([sig, new_sig])[order]
+            qs = np.concatenate([qs, np.array(new_q)])[order]
+            continue
+        break
+    first = min(bad)
+    failure = {"arc_length": float(sig[first]), "reason": bad[first]}
+    keep = first + 1
+    while keep >= 2:  # the longest prefix whose curve passes every check
+        spline = ActuatorSpline(qs[:keep])
+        if not _bad_pieces(scene, tp, spline, opts.tolerance):
+            return spline, sig[:keep], failure
+        keep -= 1
+    return None, sig[:1], failure
+
+
+def _time(scene, spline: ActuatorSpline, lim: MotionLimits, speed) -> PathTiming:
+    """Time-optimal bounded-jerk timing; with ``speed``, the tip's arc length is a coordinate.
+
+    The tip's own arc length along the curve, ``a(s)``, is measured on 32
+    samples per piece (chords, a lower bound that is exact to second order)
+    and interpolated monotonically (PCHIP); its velocity limit is ``speed``.
+    """
+    d = spline.dof
+    v, a, j = (np.full(d, x) for x in (lim.max_velocity, lim.max_acceleration, lim.max_jerk))
+    if speed is None:
+        return time_path(spline.flat, spline.length, v, a, j, knots=spline.knots)
+    ends = zip(spline.knots[:-1], spline.knots[1:], strict=True)
+    s = np.unique(np.concatenate([np.linspace(k0, k1, 33) for k0, k1 in ends]))
+    tips = chain_fk(scene.module, spline(s)).nodes[:, -1]
+    arc = PchipInterpolator(
+        s, np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tips, axis=0), axis=1))])
+    )
+    derivs = [arc, *(arc.derivative(k) for k in (1, 2, 3))]
+
+    def path(x, order):
+        return np.column_stack([spline.flat(x, order), derivs[order](x)])
+
+    v, a, j = np.append(v, speed), np.append(a, np.inf), np.append(j, np.inf)
+    return time_path(path, spline.length, v, a, j, knots=spline.knots)
+
+
+def _approach(scene: Scene, q0: np.ndarray, tp: TipPath, opts: TrackOptions, rate_hz: float):
+    """A clear smooth move from ``q0`` to a configuration on the first vertex.
+
+    Returns (Trajectory or None, start configuration of the march, failure or None).
+    """
+    from dataclasses import replace
+
+    from .. import plan
+
+    tip0 = chain_fk(scene.module, q0).nodes[-1]
+    n0 = None if tp.normals is None else tp.normals[0]
+    on_it = np.linalg.norm(tip0 - tp.vertices[0]) <= opts.tolerance / 20
+    if on_it and (
+        n0 is None or np.linalg.norm(chain_fk(scene.module, q0).rotations[-1][:, 0] - n0) <= 1e-3
+    ):
+        return None, q0, None
+    sc = scene if n0 is None else replace(scene, planner=replace(scene.planner, normal=n0))
+    res = plan(sc, tp.vertices[0], method="default")
+    if not res.success:
+        why = f"the first vertex is not reachable clear of the obstacles ({res.status})"
+        return None, q0, {"arc_length": 0.0, "reason": why}
+    try:
+        move = smooth_motion(scene, q0, res.actuators, rate_hz=rate_hz)
+    except PlanningError as err:
+        return None, q0, {"arc_length": 0.0, "reason": f"no clear move to the first vertex: {err}"}
+    return move, np.asarray(res.actuators, dtype=float), None
+
+
+def _geometry(scene, tp: TipPath, q_start, opts: TrackOptions):
+    """March and refine: (certified spline or None, arc lengths of its knots, failure)."""
+    step = opts.step or 0.05 * scene.module.batten
+    lo, hi = scene.module.stroke
+    max_dq = opts.max_step or 0.02 * (hi - lo)
+    march = _march(scene, tp, q_start, opts, step, max_dq)
+    if len(march.configs) < 2:
+        return None, np.array(march.sigma[:1] or [0.0]), march.failure
+    spline, sig, failure = _refine(scene, tp, march, opts, max_dq)
+    return spline, sig, march.failure or failure
+
+
+def _join(first: Trajectory | None, spline, timing, scene, rate_hz):
+    """One evaluator over [0, T]: the approach move (if any), then the tracked curve."""
+    t_a = 0.0 if first is None else first.duration
+    _, _, _, _, ev_track = sample_timed_spline(scene, spline, timing, rate_hz)
+
+    def evaluator(times):
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        out = [np.empty((times.size, *spline.shape)) for _ in range(4)]
+        late = times >= t_a
+        for part, sel, shift in ((ev_track, late, t_a), (first and first.evaluator, ~late, 0.0)):
+            if part is not None and sel.any():
+                for o, val in zip(out, part(times[sel] - shift), strict=True):
+                    o[sel] = val
+        return tuple(out)
+
+    return evaluator, t_a + timing.duration, t_a
+
+
+def track(
+    scene: Scene,
+    path,
+    *,
+    tolerance: float = 0.1,
+    speed: float | None = None,
+    rate_hz: float = 50.0,
+    limits: MotionLimits | None = None,
+    options: TrackOptions | None = None,
+) -> Trajectory:
+    """Move the tip along a polyline, the arm clear of every obstacle, within the limits.
+
+    Parameters
+    ----------
+    scene : Scene
+        Arm, obstacles, ``planner.start`` (where the trajectory starts),
+        ``planner.clearance`` and ``member_radius``, ``motion`` limits.
+    path : array, shape (k, 3) or (k, 6)
+        Polyline vertices (world frame, length unit), optionally with an
+        end-plate normal per vertex.
+    tolerance : float
+        Largest distance of the tip from the path (length unit).
+    speed : float, optional
+        Tip speed along the path (length unit per s); default as fast as the limits allow.
+    rate_hz : float
+        Sampling rate of the table (Hz).
+    limits : MotionLimits, optional
+        Overrides ``scene.motion``.
+    options : TrackOptions, optional
+        Further options (its ``tolerance`` and ``speed`` are replaced by the arguments).
+
+    Returns
+    -------
+    Trajectory
+        ``method="track"``, ``path`` and ``tip_error`` set. When the tip
+        was not on the first vertex, the samples start with a clear move to
+        it (``info["track_start_s"]`` is when the tracking begins). On a
+        failure ``success`` is False, ``status`` says why, and ``info["failure"]``
+        holds ``arc_length`` and ``reason``; the samples are the part that worked.
+
+    Raises
+    ------
+    InputError
+        A malformed path, a non-positive tolerance, speed or rate.
+    """
+    from dataclasses import replace
+
+    t0 = time.perf_counter()
+    tp = TipPath(path)
+    for name, val in (("tolerance", tolerance), ("rate_hz", rate_hz), ("speed", speed)):
+        if val is not None and not (math.isfinite(val) and val > 0):
+            raise InputError(name, val, "must be a finite number > 0")
+    opts = replace(options or TrackOptions(), tolerance=float(tolerance), speed=speed)
+    lim = scene.motion if limits is None else limits
+    q0 = scene.start_actuators
+    approach, q_start, failure = _approach(scene, q0, tp, opts, rate_hz)
+    spline, sig = None, np.zeros(1)
+    if failure is None:
+        spline, sig, failure = _geometry(scene, tp, q_start, opts)
+    return _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0)
+
+
+def _status(failure: dict | None) -> tuple[str, str]:
+    """Short status and the reason sentence of a failure."""
+    if failure is None:
+        return "success", ""
+    why = failure["reason"]
+    status = {
+        "obstacle": "blocked",
+        "collision": "blocked",
+        "tolerance": "tolerance",
+        "timing": "limits",
+    }.get(why, "unreachable")
+    return status, REASONS.get(why, why)
+
+
+def _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0) -> Trajectory:
+    """Time, sample and judge the trajectory; the part that worked on a failure."""
+    timing = None
+    if spline is not None:
+        try:
+            timing = _time(scene, spline, lim, opts.speed)
+        except PlanningError as err:
+            failure, spline = {"arc_length": 0.0, "reason": "timing", "detail": str(err)}, None
+    if spline is None and approach is None:
+        q = scene.start_actuators[None]
+        z = np.zeros_like(q)
+        t, rates, evaluator, t_a = np.zeros(1), (q, z, z, z), None, 0.0
+    elif spline is None:
+        t, t_a, evaluator = approach.t, approach.duration, approach.evaluator
+        rates = (approach.actuators, approach.velocities, approach.accelerations, approach.jerks)
+    else:
+        evaluator, total, t_a = _join(approach, spline, timing, scene, rate_hz)
+        t = np.arange(0.0, total, 1.0 / rate_hz)
+        t = np.append(t, total) if t.size == 0 or t[-1] < total else t
+        rates = evaluator(t)
+        rates[0][-1] = spline.configs[-1]
+        rates[0][0] = scene.start_actuators
+    nodes = chain_fk(scene.module, rates[0]).nodes
+    from .clearance import clearance
+
+    clear = np.asarray(clearance(scene, rates[0]), dtype=float)
+    tip_err, _ = tp.closest(nodes[:, -1])
+    if failure is None:  # judge the tracked part densely, not only at the table's samples
+        dense = np.linspace(t_a, t[-1], max(2000, 8 * len(sig)))
+        worst, _ = tp.closest(chain_fk(scene.module, evaluator(dense)[0]).nodes[:, -1])
+        if worst.max() > opts.tolerance:
+            failure = {"arc_length": float(sig[-1]), "reason": "tolerance"}
+    status, why = _status(failure)
+    done = float(sig[-1]) if spline is not None else 0.0
+    if failure is None:
+        msg = f"the tip follows the path ({tp.length:.6g} long) within {opts.tolerance:g}"
+    else:
+        msg = (f"the path fails at arc length {failure['arc_length']:.6g} of {tp.length:.6g}: "
+               f"{why}; the trajectory covers the first {done:.6g}")  # fmt: skip
+    info = {
+        "track_start_s": t_a,
+        "arc_length_done": done,
+        "path_length": tp.length,
+        "tolerance": opts.tolerance,
+        "ik_configurations": 0 if spline is None else len(spline.configs),
+        "planning_time_s": time.perf_counter() - t0,
+    }
+    if failure is not None:
+        info["failure"] = dict(failure, why=why)
+    if margin(scene, rates[0]).min() < 0 and failure is None:
+        status, msg = "blocked", "a sample is not clear"
+    return Trajectory(failure is None and status == "success", status, msg, t, *rates, nodes,
+                      clear, lim, float(rate_hz), "track", tp.vertices.copy(), tip_err,
+                      info=info, evaluator=evaluator)  # fmt: skip
