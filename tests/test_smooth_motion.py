@@ -20,6 +20,7 @@ from vgt.motion.path_timing import time_path
 from vgt.motion.smooth import smooth_motion
 from vgt.motion.spline import ActuatorSpline
 from vgt.motion.timing import time_optimal_duration
+from vgt.truss import truss_members
 
 from physical_oracle import segment_sdf_bruteforce
 from truss_oracle import solve_truss_chain
@@ -182,3 +183,25 @@ def test_rrt_connect_fallback_is_certified_and_smoothed(scene):
     vel = np.diff(pos.reshape(len(t), -1), axis=0) / 1e-3
     assert np.abs(vel).max() <= traj.limits.max_velocity * (1 + REL)
     assert margin(scene, pos[::10]).min() >= 0
+
+
+def test_move_with_smooth_timing(scene):
+    res, traj = vgt.motion.move(scene, vgt.fk(scene, GOAL).tip, timing="smooth", rate_hz=20)
+    assert res.success and traj.success and traj.status == "ok" and traj.method == "smooth"
+    np.testing.assert_array_equal(traj.actuators[0], scene.start_actuators)
+    np.testing.assert_allclose(traj.actuators[-1], res.actuators, atol=1e-9)
+    assert traj.certified and traj.duration <= 1.15 * traj.time_optimal_bound
+    with pytest.raises(vgt.InputError, match="timing"):
+        vgt.motion.move(scene, vgt.fk(scene, GOAL).tip, timing="fast")
+
+
+def test_failures_are_results_with_a_status(scene):
+    bad = GOAL  # a small sphere on the middle of one of its top members
+    member = truss_members(scene.module, bad).segments[-1]
+    sc = replace(scene, obstacles=(vgt.Sphere(member.mean(axis=0), 20.0),))
+    assert margin(sc, bad) < 0 <= margin(sc, sc.start_actuators)
+    traj = smooth_motion(sc, sc.start_actuators, bad, raise_on_failure=False)
+    assert not traj.success and traj.status == "goal_not_clear" and traj.t.size == 0
+    with pytest.raises(vgt.PlanningError) as err:
+        smooth_motion(sc, sc.start_actuators, bad)
+    assert err.value.result.status == "goal_not_clear"

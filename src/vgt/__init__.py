@@ -7,11 +7,12 @@ The public API::
     kin = vgt.fk(scene, actuators)     # .nodes (n, 3), .rotations (n, 3, 3), .tip
     act = vgt.ik(scene, nodes)         # (n, 3)
     res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
+    traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
 """
 
 from __future__ import annotations
 
-from .api import fk, ik, plan
+from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
     AssemblyError,
@@ -48,6 +49,7 @@ __all__ = [
     "load_scene",
     "paper_example",
     "plan",
+    "track",
 ]
 
 __version__ = "0.1.0"

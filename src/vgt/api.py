@@ -82,3 +82,28 @@ def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: An
     from .planning.api import plan as _plan
 
     return _plan(scene, target, method=method, **options)
+
+
+def track(scene: Scene, path, **options):
+    """Move the tip along a polyline, the arm clear of the obstacles, within the limits.
+
+    Parameters
+    ----------
+    scene : Scene
+        The trajectory starts at ``scene.start_actuators`` (``[planner] start``).
+    path : array_like, shape (k, 3) or (k, 6)
+        Polyline vertices (world frame), optionally with an end-plate normal per vertex.
+    **options
+        ``tolerance`` (default 0.1), ``speed``, ``rate_hz``, ``limits``,
+        ``options``: see :func:`vgt.motion.track.track`.
+
+    Returns
+    -------
+    Trajectory
+        ``success``, ``status``, ``message``, ``t`` (m,), ``actuators`` (m, n, 3),
+        ``tip`` (m, 3), ``tip_error`` (m,), ``write_csv``/``write_json``; on a
+        failure ``info["failure"]`` has the arc length and the reason.
+    """
+    from .motion.track import track as _track
+
+    return _track(scene, path, **options)

@@ -29,6 +29,13 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--rate", type=finite_float, default=50.0, metavar="HZ", help="sampling rate (Hz)"
     )
+    p.add_argument(
+        "--timing",
+        choices=("smooth", "stops"),
+        default="smooth",
+        help="smooth: a C2 path timed with TOPP-RA and bounded jerk, no stop (default); "
+        "stops: Ruckig per edge, at rest at every waypoint",
+    )
     p.add_argument("--out", metavar="FILE", help="write the samples (.csv or .json)")
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer playing the motion")
     p.add_argument(
@@ -47,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     if args.out and not args.out.endswith((".csv", ".json")):
         raise UsageError(f"--out: expected a .csv or .json file, got {args.out}")
     scene = load_scene_arg(args)
-    result, motion = move(scene, args.target, rate_hz=args.rate, progress=not args.json)
+    result, motion = move(
+        scene, args.target, rate_hz=args.rate, timing=args.timing, progress=not args.json
+    )
     if motion.success:
         if args.out:
             motion.write(args.out)

@@ -1,12 +1,16 @@
-"""Motion over time: a continuously certified clear path, timed with Ruckig, sampled.
+"""Motion over time: continuously certified clear paths, timed, sampled.
 
 ::
 
-    from vgt.motion import plan_motion
-    motion = plan_motion(scene, start, goal, rate_hz=50)   # start, goal: (n, 3)
-    motion.write_csv("motion.csv"); motion.write_json("motion.json")
+    from vgt.motion import plan_motion, smooth_motion, track
+    motion = plan_motion(scene, start, goal, rate_hz=50)   # start, goal: (n, 3); stops at waypoints
+    smooth = smooth_motion(scene, start, goal)             # C2 curve, TOPP-RA + bounded jerk, no stop
+    traj = track(scene, path)                              # the tip along a polyline (k, 3) or (k, 6)
+    traj.write_csv("track.csv"); motion.write_json("motion.json")
 
-Needs the optional extra ``motion`` (Ruckig).
+Needs the optional extra ``motion`` (Ruckig; TOPP-RA and OMPL for the smooth
+motion, its sampling fallback and tracking). The smooth and tracking modules
+are imported when first used.
 """
 
 from __future__ import annotations
@@ -16,19 +20,46 @@ from .core import MOTION_STATUS_MESSAGES, Motion, csv_columns, move, plan_motion
 from .path import PathResult, find_path
 from .timing import StraightMove, time_optimal_duration
 
+_LAZY = {
+    "smooth_motion": "smooth",
+    "track": "track",
+    "TrackOptions": "track",
+    "Trajectory": "trajectory",
+    "find_detour": "detour",
+    "sample_path": "sampling",
+    "StepWeights": "diff_ik",
+}
+
+
+def __getattr__(name: str):
+    """Import the trajectory modules (TOPP-RA, OMPL, qpsolvers users) on first use."""
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "MOTION_STATUS_MESSAGES",
     "Motion",
     "PathResult",
     "SegmentCertificate",
+    "StepWeights",
     "StraightMove",
+    "TrackOptions",
+    "Trajectory",
     "certify_segment",
     "clearance",
     "csv_columns",
+    "find_detour",
     "find_path",
     "margin",
     "move",
     "plan_motion",
+    "sample_path",
+    "smooth_motion",
     "stroke_margin",
     "time_optimal_duration",
+    "track",
 ]

@@ -29,6 +29,7 @@ MOTION_STATUS_MESSAGES: dict[str, str] = {
     "start_not_clear": "The start configuration is not clear of the obstacles.",
     "goal_not_clear": "The goal configuration is not clear of the obstacles.",
     "no_clear_path": "No path passing the continuous clearance check was found.",
+    "no_timing": "No timing of the smooth path within the limits was found.",
 }
 
 
@@ -443,7 +444,13 @@ def _plan_and_sample(
 
 
 def move(
-    scene: Scene, target, *, rate_hz: float = 50.0, plan_options: dict | None = None, **options
+    scene: Scene,
+    target,
+    *,
+    rate_hz: float = 50.0,
+    plan_options: dict | None = None,
+    timing: str = "stops",
+    **options,
 ):
     """Plan a goal configuration for ``target`` with the default planner, then the motion.
 
@@ -459,18 +466,26 @@ def move(
         Sampling rate (Hz).
     plan_options : dict, optional
         Passed to :func:`vgt.plan`.
+    timing : {"stops", "smooth"}
+        ``"stops"``: :func:`plan_motion` (Ruckig per edge, rest at every
+        waypoint). ``"smooth"``: :func:`~vgt.motion.smooth.smooth_motion` (a
+        C2 curve timed along it with TOPP-RA and bounded jerk, no stop).
     **options
-        Passed to :func:`plan_motion`.
+        Passed to :func:`plan_motion` or :func:`~vgt.motion.smooth.smooth_motion`.
 
     Returns
     -------
-    (PlanResult, Motion)
-        A failure is a result: if the planner did not succeed, the motion has
-        status ``"goal_not_planned"``; if no clear motion to the planned goal
-        exists, the motion's ``status`` says why (``success`` False in both).
+    (PlanResult, Motion or Trajectory)
+        A :class:`Motion` for ``"stops"`` and for a goal that was not
+        planned, a :class:`~vgt.motion.trajectory.Trajectory` for a smooth
+        motion. A failure is a result: if the planner did not succeed, the
+        motion has status ``"goal_not_planned"``; if no clear motion to the
+        planned goal exists, its ``status`` says why (``success`` False in both).
     """
     from .. import plan
 
+    if timing not in ("stops", "smooth"):
+        raise InputError("timing", timing, 'expected "stops" or "smooth"')
     plan_options = dict(plan_options or {})
     start = scene.start_actuators if plan_options.get("start") is None else plan_options["start"]
     start = _check_config(scene, start, "plan_options.start")
@@ -479,4 +494,9 @@ def move(
         msg = f"no goal configuration: {res.status}: {res.message}"
         return res, Motion.failure(scene, start, start, "goal_not_planned", msg)
     options.setdefault("raise_on_failure", False)
+    if timing == "smooth":
+        from .smooth import smooth_motion
+
+        options.pop("progress", None)
+        return res, smooth_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
     return res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)

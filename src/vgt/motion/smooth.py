@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ..chain import chain_fk
-from ..errors import PlanningError
+from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import clearance, margin
 from .core import _check_config
@@ -148,6 +148,7 @@ def smooth_motion(
     limits: MotionLimits | None = None,
     sampling: bool = True,
     path: PathResult | None = None,
+    raise_on_failure: bool = True,
     **path_options,
 ) -> Trajectory:
     """Plan a clear motion from ``start`` to ``goal`` that never stops on the way.
@@ -165,32 +166,69 @@ def smooth_motion(
         Fall back to RRT-Connect (needs ``ompl``) when the waypoint optimisation fails.
     path : PathResult, optional
         A certified polyline to smooth instead of searching one.
+    raise_on_failure : bool
+        True: a motion that cannot be made raises :class:`PlanningError`
+        (``err.result`` is the failed trajectory). False: it is returned,
+        ``success`` False, ``status`` one of ``start_not_clear``,
+        ``goal_not_clear``, ``no_clear_path``, ``no_timing``.
     **path_options
         Passed to :func:`~vgt.motion.detour.find_detour`.
 
     Returns
     -------
     Trajectory
-        ``method="smooth"``; ``info`` has the path method, the certificate,
-        the TOPP-RA and smoothing numbers and the planning time.
+        ``method="smooth"``, ``status`` ``"ok"`` on success (the statuses of
+        :data:`~vgt.motion.core.MOTION_STATUS_MESSAGES`); ``info`` has the path
+        method, the certificate, the TOPP-RA and smoothing numbers and the
+        planning time.
 
     Raises
     ------
     InputError
         Start or goal of the wrong shape or outside the stroke, or a bad rate.
     PlanningError
-        Start or goal not clear, no certified path, or no timing within the limits.
+        With ``raise_on_failure``: start or goal not clear, no certified path,
+        or no timing within the limits.
     """
     t0 = time.perf_counter()
     start, goal = _check_config(scene, start, "start"), _check_config(scene, goal, "goal")
     if not (math.isfinite(rate_hz) and rate_hz > 0):
-        from ..errors import InputError
-
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
+    try:
+        return _smooth(scene, start, goal, float(rate_hz), lim, sampling, path, path_options, t0)
+    except _Failed as err:
+        failed = _failure(scene, start, goal, lim, float(rate_hz), err.status, str(err))
+        if raise_on_failure:
+            raise PlanningError(str(err), result=failed) from None
+        return failed
+
+
+class _Failed(Exception):
+    """A smooth motion that cannot be made, with its status."""
+
+    def __init__(self, status: str, message: str):
+        super().__init__(message)
+        self.status = status
+
+
+def _failure(scene, start, goal, lim, rate_hz, status, message) -> Trajectory:
+    """A trajectory with no samples, ``success`` False."""
+    empty = np.empty((0, *start.shape))
+    return Trajectory(False, status, message, np.empty(0), empty, empty, empty, empty, empty,
+                      np.empty(0), lim, rate_hz, "smooth",
+                      required_clearance=scene.planner.clearance,
+                      info={"waypoints": [start.tolist(), goal.tolist()]})  # fmt: skip
+
+
+def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) -> Trajectory:
+    """Path, curve, timing and samples of :func:`smooth_motion` (raises :class:`_Failed`)."""
     for name, q in (("start", start), ("goal", goal)):
-        if float(margin(scene, q)) < 0:
-            raise PlanningError(f"the {name} configuration is not clear")
+        m = float(margin(scene, q))
+        if m < 0:
+            raise _Failed(f"{name}_not_clear", f"the {name} configuration is not clear: "
+                          f"clearance {m + scene.planner.clearance:.6g} < required "
+                          f"{scene.planner.clearance:.6g}")  # fmt: skip
     bound = time_optimal_duration(
         float(np.abs(goal - start).max()), lim.max_velocity, lim.max_acceleration, lim.max_jerk
     )
@@ -198,16 +236,21 @@ def smooth_motion(
         z = np.zeros((1, *start.shape))
         nodes = chain_fk(scene.module, start[None]).nodes
         c = np.asarray(clearance(scene, start[None]), dtype=float)
-        return Trajectory(True, "success", "start equals goal", np.zeros(1), start[None], z, z, z,
-                          nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0)  # fmt: skip
+        return Trajectory(True, "ok", "start equals goal", np.zeros(1), start[None], z, z, z,
+                          nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0,
+                          required_clearance=scene.planner.clearance)  # fmt: skip
     if path is None:
         path = _detour(scene, start, goal, lim, sampling, path_options)
     if not path.success:
-        raise PlanningError(path.message, result=path)
+        raise _Failed("no_clear_path", path.message)
     spline, cert, history = fit_clear_spline(scene, path.waypoints)
     if spline is None:
-        raise PlanningError("no C2 curve near the detour passes the checks: " + "; ".join(history))
-    timing = _time_spline(spline, lim)
+        why = "no C2 curve near the detour passes the checks: " + "; ".join(history)
+        raise _Failed("no_clear_path", why)
+    try:
+        timing = _time_spline(spline, lim)
+    except PlanningError as err:
+        raise _Failed("no_timing", str(err)) from None
     t, rates, nodes, clear, evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
     info = {
         "path_method": path.method,
@@ -227,5 +270,17 @@ def smooth_motion(
         "history": [*path.history, *history],
     }
     msg = f"{path.message}; a C2 curve through it, TOPP-RA timed with bounded jerk, no stop"
-    return Trajectory(True, "success", msg, t, *rates, nodes, clear, lim, float(rate_hz), "smooth",
-                      time_optimal_bound=bound, info=info, evaluator=evaluator)  # fmt: skip
+    dense = np.linspace(0.0, timing.duration, 4001)
+    s_dense = timing.at(dense)[0]
+    k_way = np.searchsorted(spline.knots, _waypoint_knots(spline, path.waypoints))
+    marks = np.interp(spline.knots[k_way], s_dense, dense)
+    return Trajectory(True, "ok", msg, t, *rates, nodes, clear, lim, float(rate_hz), "smooth",
+                      time_optimal_bound=bound, required_clearance=scene.planner.clearance,
+                      marks=marks[:-1], info=info, evaluator=evaluator)  # fmt: skip
+
+
+def _waypoint_knots(spline: ActuatorSpline, waypoints: np.ndarray) -> np.ndarray:
+    """Knot parameters of the spline's configurations that are the polyline's vertices."""
+    flat = spline.configs.reshape(len(spline.configs), -1)
+    idx = [int(np.argmin(np.abs(flat - w.ravel()).max(axis=1))) for w in waypoints]
+    return spline.knots[idx]

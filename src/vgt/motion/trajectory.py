@@ -56,6 +56,11 @@ class Trajectory:
     time_optimal_bound : float
         Lower bound on the duration (s) the result is compared with (moves);
         ``nan`` when there is none.
+    required_clearance : float
+        ``planner.clearance`` of the scene (length unit).
+    marks : array, shape (p,)
+        Times (s) worth marking on plots: the start and, for a smooth move,
+        the times the curve passes the detour's waypoints.
     info : dict
         Extra JSON-ready facts (certificates, failure arc length, timings).
     """
@@ -76,6 +81,8 @@ class Trajectory:
     path: np.ndarray | None = None
     tip_error: np.ndarray | None = None
     time_optimal_bound: float = math.nan
+    required_clearance: float = 0.0
+    marks: np.ndarray = field(default_factory=lambda: np.zeros(1))
     info: dict = field(default_factory=dict)
     evaluator: Evaluator | None = field(default=None, repr=False)
 
@@ -88,6 +95,25 @@ class Trajectory:
     def tip(self) -> np.ndarray:
         """Tip positions at the samples, shape (m, 3)."""
         return self.nodes[:, -1, :]
+
+    @property
+    def start(self) -> np.ndarray:
+        """First actuator lengths, shape (n, 3)."""
+        return self.actuators[0]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Last actuator lengths, shape (n, 3)."""
+        return self.actuators[-1]
+
+    @property
+    def certified(self) -> bool:
+        """A success whose curve passed the continuous clearance check."""
+        return bool(self.success and self.info.get("continuous_check", {}).get("certified", True))
+
+    def segment_start_times(self) -> np.ndarray:
+        """:attr:`marks` (the plotting helpers draw them as the moves' edges)."""
+        return np.asarray(self.marks, dtype=float)
 
     @property
     def optimality_ratio(self) -> float:
@@ -145,6 +171,7 @@ class Trajectory:
                 "max_jerk": lim.max_jerk,
             },
             "min_clearance": _clean([self.clearance.min()])[0] if self.t.size else None,
+            "required_clearance": self.required_clearance,
         }
         if self.path is not None:
             out["path"] = np.asarray(self.path).tolist()
