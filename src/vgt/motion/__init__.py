@@ -3,9 +3,9 @@
 ::
 
     from vgt.motion import plan_motion, smooth_motion, track
-    motion = plan_motion(scene, start, goal, rate_hz=50)   # start, goal: (n, 3); stops at waypoints
-    smooth = smooth_motion(scene, start, goal)             # C2 curve, TOPP-RA + bounded jerk, no stop
-    traj = track(scene, path)                              # the tip along a polyline (k, 3) or (k, 6)
+    motion = plan_motion(scene, start, goal, rate_hz=50)  # start, goal (n, 3); stops at waypoints
+    smooth = smooth_motion(scene, start, goal)  # C2 curve, TOPP-RA and bounded jerk, no stop
+    traj = track(scene, path)  # the tip along a polyline (k, 3) or (k, 6)
     traj.write_csv("track.csv"); motion.write_json("motion.json")
 
 Needs the optional extra ``motion`` (Ruckig; TOPP-RA and OMPL for the smooth
