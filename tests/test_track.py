@@ -21,7 +21,7 @@ import pytest
 import vgt
 from test_smooth_motion import bump, detour_scene
 from vgt.errors import InputError
-from vgt.motion.track import track
+from vgt.motion.tracking import track
 
 from physical_oracle import segment_sdf_bruteforce
 from truss_oracle import solve_truss_chain

@@ -95,7 +95,7 @@ def track(scene: Scene, path, **options):
         Polyline vertices (world frame), optionally with an end-plate normal per vertex.
     **options
         ``tolerance`` (default 0.1), ``speed``, ``rate_hz``, ``limits``,
-        ``options``: see :func:`vgt.motion.track.track`.
+        ``options``: see :func:`vgt.motion.tracking.track`.
 
     Returns
     -------
@@ -104,6 +104,6 @@ def track(scene: Scene, path, **options):
         ``tip`` (m, 3), ``tip_error`` (m,), ``write_csv``/``write_json``; on a
         failure ``info["failure"]`` has the arc length and the reason.
     """
-    from .motion.track import track as _track
+    from .motion.tracking import track as _track
 
     return _track(scene, path, **options)

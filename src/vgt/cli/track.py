@@ -91,7 +91,7 @@ def read_path(filename: str) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     """Track the path; write CSV/JSON and the viewer; print the summary."""
-    from ..motion.track import track
+    from ..motion.tracking import track
 
     for name, value in (("--rate", args.rate), ("--tolerance", args.tolerance)):
         if not value > 0:

@@ -22,8 +22,8 @@ from .timing import StraightMove, time_optimal_duration
 
 _LAZY = {
     "smooth_motion": "smooth",
-    "track": "track",
-    "TrackOptions": "track",
+    "track": "tracking",
+    "TrackOptions": "tracking",
     "Trajectory": "trajectory",
     "find_detour": "detour",
     "sample_path": "sampling",
