@@ -133,6 +133,29 @@ def tracking(sizes) -> None:
         print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s}")
 
 
+def qp_solvers(sizes) -> None:
+    """Time of one differential-IK step per qpsolvers backend, and its agreement with quadprog."""
+    from vgt.motion.diff_ik import ik_step
+
+    solvers = ("quadprog", "piqp", "proxqp", "clarabel", "osqp")
+    print("\nDifferential-IK step QP (one step, 5 mm tip move): ms per step (max |dq - quadprog|)")
+    print(f"{'n':>4s} " + " ".join(f"{x:>20s}" for x in solvers))
+    for n in sizes:
+        scene = chain_scene(n)
+        q = curve_family(n, [0.5])[0]
+        target = vgt.fk(scene, q).tip + np.array([4.0, 3.0, 0.0])
+        ref = ik_step(scene, q, target, max_step=3.0).dq
+        cells = []
+        for solver in solvers:
+            ik_step(scene, q, target, max_step=3.0, solver=solver)
+            t0 = time.perf_counter()
+            for _ in range(20):
+                dq = ik_step(scene, q, target, max_step=3.0, solver=solver).dq
+            ms = (time.perf_counter() - t0) / 20 * 1e3
+            cells.append(f"{ms:8.2f} ({np.abs(dq - ref).max():8.1e})")
+        print(f"{n:4d} " + " ".join(f"{c:>20s}" for c in cells))
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -140,6 +163,7 @@ def main(argv=None) -> None:
     names = list(OFFSETS)[:2] if args.quick else list(OFFSETS)
     detours(names)
     tracking((3, 10) if args.quick else (3, 10, 30))
+    qp_solvers((3, 10) if args.quick else (3, 10, 30))
 
 
 if __name__ == "__main__":
