@@ -74,6 +74,7 @@ def detours(names) -> None:
         + " | ".join(f"{p:>19s}" for p in ("stops", "smooth", "ompl"))
     )
     print(f"{'':14s} {'':>8s} | " + " | ".join(f"{'ratio':>8s} {'plan s':>10s}" for _ in range(3)))
+    notes = []
     for name in names:
         scene = detour_scene(*OFFSETS[name])
         start = scene.start_actuators
@@ -86,13 +87,16 @@ def detours(names) -> None:
             path = sample_path(scene, start, GOAL, time_limit=10.0)
             return smooth_motion(scene, start, GOAL, path=path)
 
-        rrt, t_rrt, _ = _timed(ompl)
+        rrt, t_rrt, why = _timed(ompl)
         bound = (smooth or rrt).time_optimal_bound if (smooth or rrt) else float("nan")
         cells = []
         for res, t in ((stops, t_stops), (smooth, t_smooth), (rrt, t_rrt)):
             ratio = f"{res.duration / bound:8.3f}" if res is not None else f"{'failed':>8s}"
             cells.append(f"{ratio} {t:10.2f}")
         print(f"{name:14s} {bound:8.3f} | " + " | ".join(cells))
+        if rrt is None:
+            notes.append(f"  {name}, ompl: {why[:150]}")
+    print("\n".join(notes))
 
 
 def curve_family(n: int, u, seed: int = 7):

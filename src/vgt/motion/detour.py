@@ -15,7 +15,9 @@ problem is smooth:
 waypoints, with its exact gradient (:mod:`vgt.motion.margin_jacobian`); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
 line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
-whose edges pass the continuous check is a candidate, and the shortest wins.
+whose edges pass the continuous check is a candidate, and the shortest wins
+(the search stops at the first ``K`` whose candidate is no better than the
+previous one).
 """
 
 from __future__ import annotations
@@ -219,8 +221,13 @@ def find_detour(
                 continue
             length = float(np.abs(np.diff(wp, axis=0)).reshape(k + 1, -1).max(axis=1).sum())
             length = length if score is None else float(score(wp))
-            if best is None or length < best[0]:
+            improved = best is None or length < best[0]
+            if improved:
                 best = (length, wp, certs, k)
+            break
+        else:
+            continue
+        if not improved:  # one more waypoint did not help: more will not either (usually)
             break
     if best is None or not np.isfinite(best[0]):
         msg = f"no clear detour found: {attempts} SLSQP runs over 1..{max_waypoints} waypoints"

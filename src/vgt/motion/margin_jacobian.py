@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..chain import ChainPose, chain_fk
 from ..distance import distances
 from ..jacobians import member_point_index, truss_point_jacobians
 from ..scene import Scene
@@ -51,8 +52,10 @@ def margins_and_gradients(scene: Scene, configs) -> tuple[np.ndarray, np.ndarray
     k, n_obs = len(q), len(scene.obstacles)
     out_m = np.empty((k, n_obs))
     out_g = np.empty((k, n_obs, q[0].size))
+    poses = chain_fk(geom, q)  # one batched forward kinematics for all configurations
     for i, qi in enumerate(q):
-        tp = truss_point_jacobians(geom, qi)
+        pose = ChainPose(poses.nodes[i], poses.rotations[i], poses.angles[i], poses.residual[i])
+        tp = truss_point_jacobians(geom, qi, pose)
         a, b = tp.points[idx[:, 0]], tp.points[idx[:, 1]]
         d, ga, gb = distances(scene.obstacles, a, b)  # (o, m), (o, m, 3)
         e = np.argmin(d, axis=1)

@@ -1,8 +1,12 @@
 """Smooth point-to-point motion: a C2 path through the detour, timed time-optimally along it.
 
-1. **Path.** The straight move if it passes the continuous check, else a detour
-   polyline (waypoint optimisation, :func:`~vgt.motion.detour.find_detour`; if
-   that fails, RRT-Connect, :func:`~vgt.motion.sampling.sample_path`).
+1. **Path.** The straight move if it passes the continuous check, else the
+   detour polyline whose smooth timing (steps 2 and 3) is shortest among the
+   waypoint optimisation's (:func:`~vgt.motion.detour.find_detour`, exact
+   Jacobians) and the stop-at-waypoint planner's
+   (:func:`~vgt.motion.path.find_path`; asked only when the first's is over
+   1.15 times the bound); if neither finds one, RRT-Connect
+   (:func:`~vgt.motion.sampling.sample_path`).
 2. **C2 curve.** A cubic spline through the polyline's vertices
    (:class:`~vgt.motion.spline.ActuatorSpline`). It is accepted when its exact
    stroke extremes are inside the stroke and it passes the continuous
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,7 +32,7 @@ from ..scene import MotionLimits, Scene
 from .clearance import clearance, margin
 from .core import _check_config
 from .detour import find_detour
-from .path import PathResult
+from .path import PathResult, find_path
 from .path_timing import PathTiming, time_path
 from .spline import ActuatorSpline
 from .timing import time_optimal_duration
@@ -119,24 +124,52 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
     )  # fmt: skip
 
 
-def _detour(scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict):
-    """The certified polyline whose smooth timing is shortest; RRT-Connect if none is found."""
+def _fit_and_time(scene: Scene, waypoints, lim: MotionLimits):
+    """(spline, certificate, history, timing or None) of a certified polyline."""
+    spline, cert, history = fit_clear_spline(scene, waypoints)
+    if spline is None:
+        return None, None, history, None
+    try:
+        return spline, cert, history, _time_spline(spline, lim)
+    except PlanningError as err:
+        return spline, cert, [*history, str(err)], None
 
-    def score(wp):
-        spline, _, _ = fit_clear_spline(scene, wp)
-        if spline is None:
-            return math.inf
-        try:
-            return _time_spline(spline, lim).duration
-        except PlanningError:
-            return math.inf
 
-    path = find_detour(scene, start, goal, score=score, **options)
-    if path.success or not sampling:
-        return path
-    from .sampling import sample_path
+def _detour(scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict, bound):
+    """The certified polyline whose smooth timing is shortest, and its fitted curve.
 
-    return sample_path(scene, start, goal)
+    Candidates: the exact-Jacobian waypoint optimisation (its own candidates
+    ranked by smooth duration), the stop-at-waypoint planner's detour
+    (:func:`~vgt.motion.path.find_path`), and, when neither finds one and
+    ``sampling`` is on, RRT-Connect. The second is only tried when the first
+    takes more than 1.15 times ``bound`` (s). Returns ``(PathResult, fitted or None)``.
+    """
+    fitted: dict = {}
+    good_enough = 1.15 * bound
+
+    def score(wp) -> float:
+        key = np.asarray(wp).tobytes()
+        if key not in fitted:
+            fitted[key] = _fit_and_time(scene, wp, lim)
+        timing = fitted[key][3]
+        return math.inf if timing is None else timing.duration
+
+    exact = find_detour(scene, start, goal, score=score, **options)
+    if exact.method == "straight":
+        return exact, None
+    found = [exact] if exact.success else []
+    if not found or score(exact.waypoints) > good_enough:
+        found += [p for p in (find_path(scene, start, goal),) if p.success]
+    if not found and sampling:
+        from .sampling import sample_path
+
+        found = [p for p in (sample_path(scene, start, goal),) if p.success]
+    if not found:
+        return exact, None
+    best = min(found, key=lambda p: score(p.waypoints))
+    tried = ", ".join(f"{p.method} {score(p.waypoints):.4g} s" for p in found)
+    best = replace(best, history=[*exact.history, f"smooth durations: {tried}"])
+    return best, fitted.get(best.waypoints.tobytes())
 
 
 def smooth_motion(
@@ -239,18 +272,17 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
         return Trajectory(True, "ok", "start equals goal", np.zeros(1), start[None], z, z, z,
                           nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0,
                           required_clearance=scene.planner.clearance)  # fmt: skip
+    fitted = None
     if path is None:
-        path = _detour(scene, start, goal, lim, sampling, path_options)
+        path, fitted = _detour(scene, start, goal, lim, sampling, path_options, bound)
     if not path.success:
         raise _Failed("no_clear_path", path.message)
-    spline, cert, history = fit_clear_spline(scene, path.waypoints)
+    spline, cert, history, timing = fitted or _fit_and_time(scene, path.waypoints, lim)
     if spline is None:
         why = "no C2 curve near the detour passes the checks: " + "; ".join(history)
         raise _Failed("no_clear_path", why)
-    try:
-        timing = _time_spline(spline, lim)
-    except PlanningError as err:
-        raise _Failed("no_timing", str(err)) from None
+    if timing is None:
+        raise _Failed("no_timing", history[-1])
     t, rates, nodes, clear, evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
     info = {
         "path_method": path.method,
