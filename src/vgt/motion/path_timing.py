@@ -184,14 +184,14 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
 def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float) -> None:
     """Lower the velocity limit's factor near every sample that needs it (in place).
 
-    A sample whose velocity is over ``target`` needs ``target / ratio``; one
+    A sample whose velocity is over ``target`` needs ``0.998 target / ratio``; one
     whose bends' jerk is over half of ``target`` needs the cube root of
     ``0.5 target / ratio`` (that jerk grows as ``s'^3``). The factor applies
     to the grid points in the sample's ``[lo, hi]``.
     """
     need = np.ones_like(r["v"])
     over = r["v"] > target
-    need[over] = target / r["v"][over]
+    need[over] = 0.998 * target / r["v"][over]  # aim a little below: the averaging moves it
     bent = (r["j"] > target) & (r["bends"] > 0.5 * target)
     need[bent] = np.minimum(need[bent], (0.5 * target / r["bends"][bent]) ** (1.0 / 3.0))
     old = scale.copy()
@@ -211,7 +211,7 @@ def time_path(
     knots=None,
     grid_points: int = 400,
     target: float = 0.999,
-    max_rounds: int = 16,
+    max_rounds: int = 24,
 ) -> PathTiming:
     """Time-optimal (TOPP-RA) timing of a path, smoothed to bounded jerk and checked.
 
@@ -258,7 +258,7 @@ def time_path(
         if max(peaks) <= target:
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
         _lower_locally(vscale, grid, r, target)
-        scale_a *= min(1.0, target / peaks[1])
+        scale_a *= min(1.0, 0.998 * target / peaks[1])
         over = r["j"] > target  # the window's own jerk, at least j - bends: widen it
         if over.any():
             room = target - np.minimum(r["bends"][over], 0.5 * target)

@@ -41,7 +41,7 @@ from scipy.interpolate import PchipInterpolator
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import margin
+from .clearance import clearance, margin
 from .diff_ik import StepWeights, ik_step
 from .path_timing import PathTiming, time_path
 from .smooth import sample_timed_spline, smooth_motion
@@ -388,8 +388,6 @@ def _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0) -
         rates[0][-1] = spline.configs[-1]
         rates[0][0] = scene.start_actuators
     nodes = chain_fk(scene.module, rates[0]).nodes
-    from .clearance import clearance
-
     clear = np.asarray(clearance(scene, rates[0]), dtype=float)
     tip_err, _ = tp.closest(nodes[:, -1])
     if failure is None:  # judge the tracked part densely, not only at the table's samples
@@ -414,8 +412,9 @@ def _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0) -
     }
     if failure is not None:
         info["failure"] = dict(failure, why=why)
-    if margin(scene, rates[0]).min() < 0 and failure is None:
-        status, msg = "blocked", "a sample is not clear"
+    if margin(scene, rates[0]).min() < 0 and failure is None:  # a last guard, never expected
+        status, msg = "blocked", "a sample of the trajectory is not clear"
     return Trajectory(failure is None and status == "success", status, msg, t, *rates, nodes,
                       clear, lim, float(rate_hz), "track", tp.vertices.copy(), tip_err,
-                      info=info, evaluator=evaluator)  # fmt: skip
+                      required_clearance=scene.planner.clearance, info=info,
+                      evaluator=evaluator)  # fmt: skip
