@@ -181,17 +181,17 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
     }
 
 
-def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float) -> None:
+def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, aim: float) -> None:
     """Lower the velocity limit's factor near every sample that needs it (in place).
 
-    A sample whose velocity is over ``target`` needs ``0.998 target / ratio``; one
+    A sample whose velocity is over ``target`` needs ``aim target / ratio``; one
     whose bends' jerk is over half of ``target`` needs the cube root of
     ``0.5 target / ratio`` (that jerk grows as ``s'^3``). The factor applies
     to the grid points in the sample's ``[lo, hi]``.
     """
     need = np.ones_like(r["v"])
     over = r["v"] > target
-    need[over] = 0.998 * target / r["v"][over]  # aim a little below: the averaging moves it
+    need[over] = aim * target / r["v"][over]
     bent = (r["j"] > target) & (r["bends"] > 0.5 * target)
     need[bent] = np.minimum(need[bent], (0.5 * target / r["bends"][bent]) ** (1.0 / 3.0))
     old = scale.copy()
@@ -251,14 +251,15 @@ def time_path(
     finite = np.isfinite(amax) & np.isfinite(jmax)
     tau = float((amax[finite] / jmax[finite]).max()) if finite.any() else 1e-3
     vscale, scale_a = np.ones(grid.size), 1.0
-    for _ in range(max_rounds):
+    for round_ in range(max_rounds):
+        aim = 1.0 if round_ == 0 else 0.998  # later: a little below, the averaging moves it
         sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
         r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax)
         peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
         if max(peaks) <= target:
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
-        _lower_locally(vscale, grid, r, target)
-        scale_a *= min(1.0, 0.998 * target / peaks[1])
+        _lower_locally(vscale, grid, r, target, aim)
+        scale_a *= min(1.0, aim * target / peaks[1])
         over = r["j"] > target  # the window's own jerk, at least j - bends: widen it
         if over.any():
             room = target - np.minimum(r["bends"][over], 0.5 * target)
