@@ -1,7 +1,7 @@
 """Detours and tip-path tracking: duration against the bound, planning time, tip deviation.
 
-Run ``python benchmarks/bench_motion.py`` (``--quick``: fewer detour scenes,
-tracking for 3 and 10 modules only). Needs the ``motion`` extra.
+Run ``python -m benchmarks.bench_motion`` from the repository root (``--quick``: fewer
+detour scenes, tracking for 3 and 10 modules only). Needs the ``motion`` extra.
 
 *Detours.* Each scene puts one sphere on the straight move from mid-stroke to
 a bent goal of the paper's arm (clearance 5, member radius 10). Three planners,
@@ -28,10 +28,7 @@ trajectory's duration.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 
@@ -41,21 +38,14 @@ from vgt.motion import plan_motion, smooth_motion, track
 from vgt.motion.sampling import sample_path
 from vgt.motion.tip_path import TipPath
 
-GOAL = np.array([[520.0, 640, 640], [520, 640, 640], [579.1, 579.1, 579.1]])
+from tests.support.motion_scenes import GOAL, detour_scene
+
 OFFSETS = {
     "near miss +x": ((100.0, 0, 0), 60.0),
     "side -y": ((0.0, -120, 0), 60.0),
     "side +y": ((0.0, 120, 0), 60.0),
     "above +z": ((0.0, 0, 120), 60.0),
 }
-
-
-def detour_scene(offset, radius):
-    sc0 = vgt.paper_example()
-    mid_tip = vgt.fk(sc0, 0.5 * (sc0.start_actuators + GOAL)).tip
-    sphere = vgt.Sphere(mid_tip + np.asarray(offset), radius)
-    planner = replace(sc0.planner, clearance=5.0, member_radius=10.0)
-    return replace(sc0, obstacles=(sphere,), planner=planner)
 
 
 def _timed(fun):
@@ -171,5 +161,4 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "src"))
     main()

@@ -7,8 +7,9 @@ from dataclasses import replace
 import numpy as np
 
 import vgt
-from test_smooth_motion import bump
 from vgt.cli import main
+
+from tests.support.motion_scenes import bump
 
 FREE = "examples/obstacles.toml"
 

@@ -22,30 +22,11 @@ from vgt.motion.spline import ActuatorSpline
 from vgt.motion.timing import time_optimal_duration
 from vgt.truss import truss_members
 
-from physical_oracle import segment_sdf_bruteforce
-from truss_oracle import solve_truss_chain
+from tests.support.motion_scenes import GOAL, bump, detour_scene
+from tests.support.physical_oracle import segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
 
 REL = 1e-6
-GOAL = np.array([[520.0, 640, 640], [520, 640, 640], [579.1, 579.1, 579.1]])
-
-
-def bump(scene, s):
-    """A known clear family: the straight move plus a bend of module 1 (witness detour)."""
-    start = scene.start_actuators
-    s = np.asarray(s, float)[:, None, None]
-    w = np.zeros_like(start)
-    w[0] = [40.0, -20.0, -20.0]
-    return start + s * (GOAL - start) + np.sin(np.pi * s) * w
-
-
-def detour_scene():
-    """A sphere that clips the straight move (mid-stroke start -> GOAL) near its middle."""
-    sc0 = vgt.paper_example()
-    start = sc0.start_actuators
-    mid_tip = vgt.fk(sc0, 0.5 * (start + GOAL)).tip
-    sphere = vgt.Sphere(mid_tip + np.array([100.0, 0, 0]), 60.0)
-    planner = replace(sc0.planner, clearance=5.0, member_radius=10.0)
-    return replace(sc0, obstacles=(sphere,), planner=planner)
 
 
 @pytest.fixture(scope="module")

@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 import vgt
-from test_smooth_motion import bump, detour_scene
 from vgt.errors import InputError
 from vgt.motion.tracking import track
 
-from physical_oracle import segment_sdf_bruteforce
-from truss_oracle import solve_truss_chain
+from tests.support.motion_scenes import bump, detour_scene
+from tests.support.physical_oracle import segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
 
 REL = 1e-6
 
