@@ -247,3 +247,21 @@ def test_bad_paths(free_scene):
         track(free_scene, [[0, 0, 0], [1, 0, 0]], tolerance=0)
     with pytest.raises(InputError, match="finite"):
         track(free_scene, [[0, 0, np.nan], [1, 0, 0]])
+
+
+def test_sharp_corner_is_turned_at_rest(free_scene):
+    tip0 = vgt.fk(free_scene, free_scene.start_actuators).tip
+    corner = tip0 + np.array([0.0, 150.0, 0.0])
+    path = np.array([tip0, corner, corner + np.array([0.0, 0.0, 150.0])])  # a right angle
+    traj = track(free_scene, path, rate_hz=10)
+    assert traj.success, traj.message
+    assert traj.info["corner_stops"] == 1
+    judge(free_scene, traj, path, 0.1, every=2)
+    check_limits(traj)
+    # at rest with the tip on the corner, moving on both legs
+    (t_stop,) = traj.info["corner_stop_times_s"]
+    t0 = traj.info["track_start_s"]
+    pos, vel, _, _ = traj.at([t_stop, 0.5 * (t0 + t_stop), 0.5 * (t_stop + traj.duration)])
+    assert np.linalg.norm(vgt.fk(free_scene, pos[0]).tip - corner) <= 0.1
+    assert np.abs(vel[0]).max() < 1e-9
+    assert np.abs(vel[1]).max() > 1.0 and np.abs(vel[2]).max() > 1.0

@@ -31,6 +31,7 @@ where and why, and the trajectory holds the part that worked.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -81,6 +82,10 @@ class TrackOptions:
         QP steps allowed per arc-length step.
     refinements : int
         Rounds of adding IK configurations where the curve strays.
+    corner_deg : float
+        The arm stops at every vertex where the path turns by more than this
+        (degrees): a C2 curve cannot turn a sharp corner within a small
+        tolerance; between such corners it never stops.
     solver : str
         ``qpsolvers`` solver.
     weights : StepWeights
@@ -92,6 +97,7 @@ class TrackOptions:
     max_step: float | None = None
     corrections: int = 12
     refinements: int = 6
+    corner_deg: float = 10.0
     solver: str = "quadprog"
     weights: StepWeights = field(default_factory=StepWeights)
 
@@ -165,13 +171,12 @@ def _bad_pieces(scene, tp: TipPath, spline: ActuatorSpline, tol: float) -> dict:
     return bad
 
 
-def _refine(scene, tp: TipPath, march: _March, opts: TrackOptions, max_dq):
-    """A curve through the IK configurations, with more of them where a piece fails.
+def _refine(scene, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOptions, max_dq):
+    """A curve through IK configurations ``qs`` at arc lengths ``sig``, refined where it fails.
 
     Returns (spline or None, arc lengths of its knots, failure or None); on a
     failure the curve is the longest prefix that passes every check.
     """
-    sig, qs = np.array(march.sigma), np.array(march.configs)
     bad: dict = {}
     for _ in range(opts.refinements + 1):
         spline = ActuatorSpline(qs)
@@ -259,34 +264,67 @@ def _approach(scene: Scene, q0: np.ndarray, tp: TipPath, opts: TrackOptions, rat
     return move, np.asarray(res.actuators, dtype=float), None
 
 
+def _corners(tp: TipPath, sig: np.ndarray, corner_deg: float) -> list[int]:
+    """Indices into ``sig`` of the interior vertices turning by more than ``corner_deg``."""
+    u = np.diff(tp.vertices, axis=0) / np.diff(tp.arc)[:, None]
+    turn = np.degrees(np.arccos(np.clip((u[:-1] * u[1:]).sum(axis=1), -1.0, 1.0)))
+    out = []
+    for v in np.flatnonzero(turn > corner_deg) + 1:
+        hit = np.flatnonzero(np.isclose(sig, tp.arc[v], rtol=0.0, atol=1e-9 * tp.length))
+        if hit.size and 0 < hit[0] < len(sig) - 1:
+            out.append(int(hit[0]))
+    return out
+
+
 def _geometry(scene, tp: TipPath, q_start, opts: TrackOptions):
-    """March and refine: (certified spline or None, arc lengths of its knots, failure)."""
+    """March, split at sharp corners, refine each piece: ([(spline, knot arcs)], failure)."""
     step = opts.step or 0.05 * scene.module.batten
     lo, hi = scene.module.stroke
     max_dq = opts.max_step or 0.02 * (hi - lo)
     march = _march(scene, tp, q_start, opts, step, max_dq)
-    if len(march.configs) < 2:
-        return None, np.array(march.sigma[:1] or [0.0]), march.failure
-    spline, sig, failure = _refine(scene, tp, march, opts, max_dq)
-    return spline, sig, march.failure or failure
+    sig, qs = np.array(march.sigma), np.array(march.configs)
+    if len(qs) < 2:
+        return [], march.failure
+    ends = [0, *_corners(tp, sig, opts.corner_deg), len(sig) - 1]
+    pieces = []
+    for a, b in itertools.pairwise(ends):
+        spline, knots, failure = _refine(scene, tp, sig[a : b + 1], qs[a : b + 1], opts, max_dq)
+        if spline is not None:
+            pieces.append((spline, knots))
+        if failure is not None:
+            return pieces, failure
+    return pieces, march.failure
 
 
-def _join(first: Trajectory | None, spline, timing, scene, rate_hz):
-    """One evaluator over [0, T]: the approach move (if any), then the tracked curve."""
-    t_a = 0.0 if first is None else first.duration
-    _, _, _, _, ev_track = sample_timed_spline(scene, spline, timing, rate_hz)
+def _join(first: Trajectory | None, parts: list, rate_hz: float):
+    """One evaluator over [0, T]: the approach move (if any), then each timed piece in turn.
+
+    ``parts`` holds ``(spline, timing, evaluator)``; every piece starts and
+    ends at rest, so the joined motion is as smooth as its pieces.
+    """
+    segments, t = [], 0.0
+    if first is not None:
+        segments.append((0.0, first.duration, first.evaluator))
+        t = first.duration
+    t_a = t
+    for _, timing, ev in parts:
+        segments.append((t, timing.duration, ev))
+        t += timing.duration
+    shape = parts[0][0].shape
 
     def evaluator(times):
         times = np.atleast_1d(np.asarray(times, dtype=float))
-        out = [np.empty((times.size, *spline.shape)) for _ in range(4)]
-        late = times >= t_a
-        for part, sel, shift in ((ev_track, late, t_a), (first and first.evaluator, ~late, 0.0)):
-            if part is not None and sel.any():
-                for o, val in zip(out, part(times[sel] - shift), strict=True):
+        out = [np.empty((times.size, *shape)) for _ in range(4)]
+        which = np.searchsorted([s[0] for s in segments], times, side="right") - 1
+        which = np.clip(which, 0, len(segments) - 1)
+        for k, (t0, _, ev) in enumerate(segments):
+            sel = which == k
+            if sel.any():
+                for o, val in zip(out, ev(times[sel] - t0), strict=True):
                     o[sel] = val
         return tuple(out)
 
-    return evaluator, t_a + timing.duration, t_a
+    return evaluator, t, t_a
 
 
 def track(
@@ -345,10 +383,10 @@ def track(
     lim = scene.motion if limits is None else limits
     q0 = scene.start_actuators
     approach, q_start, failure = _approach(scene, q0, tp, opts, rate_hz)
-    spline, sig = None, np.zeros(1)
+    pieces: list = []
     if failure is None:
-        spline, sig, failure = _geometry(scene, tp, q_start, opts)
-    return _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0)
+        pieces, failure = _geometry(scene, tp, q_start, opts)
+    return _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0)
 
 
 def _status(failure: dict | None) -> tuple[str, str]:
@@ -365,38 +403,49 @@ def _status(failure: dict | None) -> tuple[str, str]:
     return status, REASONS.get(why, why)
 
 
-def _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0) -> Trajectory:
-    """Time, sample and judge the trajectory; the part that worked on a failure."""
-    timing = None
-    if spline is not None:
+def _timed_pieces(scene, pieces, lim, opts, rate_hz):
+    """(spline, timing, evaluator) of each piece; stops at the first that cannot be timed."""
+    parts = []
+    for spline, knots in pieces:
         try:
             timing = _time(scene, spline, lim, opts.speed)
         except PlanningError as err:
-            failure, spline = {"arc_length": 0.0, "reason": "timing", "detail": str(err)}, None
-    if spline is None and approach is None:
+            fail = {"arc_length": float(knots[0]), "reason": "timing", "detail": str(err)}
+            return parts, fail
+        parts.append((spline, timing, sample_timed_spline(scene, spline, timing, rate_hz)[4]))
+    return parts, None
+
+
+def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Trajectory:
+    """Time, sample and judge the trajectory; the part that worked on a failure."""
+    parts, fail_t = _timed_pieces(scene, pieces, lim, opts, rate_hz)
+    failure = failure or fail_t
+    knots = [k for _, k in pieces[: len(parts)]]
+    if not parts and approach is None:
         q = scene.start_actuators[None]
         z = np.zeros_like(q)
         t, rates, evaluator, t_a = np.zeros(1), (q, z, z, z), None, 0.0
-    elif spline is None:
+    elif not parts:
         t, t_a, evaluator = approach.t, approach.duration, approach.evaluator
         rates = (approach.actuators, approach.velocities, approach.accelerations, approach.jerks)
     else:
-        evaluator, total, t_a = _join(approach, spline, timing, scene, rate_hz)
+        evaluator, total, t_a = _join(approach, parts, rate_hz)
         t = np.arange(0.0, total, 1.0 / rate_hz)
         t = np.append(t, total) if t.size == 0 or t[-1] < total else t
         rates = evaluator(t)
-        rates[0][-1] = spline.configs[-1]
+        rates[0][-1] = parts[-1][0].configs[-1]
         rates[0][0] = scene.start_actuators
     nodes = chain_fk(scene.module, rates[0]).nodes
     clear = np.asarray(clearance(scene, rates[0]), dtype=float)
     tip_err, _ = tp.closest(nodes[:, -1])
+    n_knots = sum(len(k) for k in knots)
     if failure is None:  # judge the tracked part densely, not only at the table's samples
-        dense = np.linspace(t_a, t[-1], max(2000, 8 * len(sig)))
+        dense = np.linspace(t_a, t[-1], max(2000, 8 * n_knots))
         worst, _ = tp.closest(chain_fk(scene.module, evaluator(dense)[0]).nodes[:, -1])
         if worst.max() > opts.tolerance:
-            failure = {"arc_length": float(sig[-1]), "reason": "tolerance"}
+            failure = {"arc_length": float(knots[-1][-1]), "reason": "tolerance"}
     status, why = _status(failure)
-    done = float(sig[-1]) if spline is not None else 0.0
+    done = float(knots[-1][-1]) if knots else 0.0
     if failure is None:
         msg = f"the tip follows the path ({tp.length:.6g} long) within {opts.tolerance:g}"
     else:
@@ -407,7 +456,9 @@ def _result(scene, tp, approach, spline, sig, failure, lim, opts, rate_hz, t0) -
         "arc_length_done": done,
         "path_length": tp.length,
         "tolerance": opts.tolerance,
-        "ik_configurations": 0 if spline is None else len(spline.configs),
+        "corner_stops": max(len(parts) - 1, 0),
+        "corner_stop_times_s": list(t_a + np.cumsum([p[1].duration for p in parts])[:-1]),
+        "ik_configurations": n_knots,
         "planning_time_s": time.perf_counter() - t0,
     }
     if failure is not None:
