@@ -12,7 +12,8 @@ problem is smooth:
     m_o(q(\text{sample})) \ge b,\; |z| \le 1 - \epsilon,
 
 ``m_o`` the per-obstacle margin at ``samples`` points on every edge and at the
-waypoints, with its exact gradient (:mod:`vgt.motion.margin_jacobian`); the
+waypoints, with its exact gradient (:mod:`vgt.motion.margin_jacobian`) at the
+samples within ``screen`` of binding (constant rows elsewhere); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
 line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
 whose edges pass the continuous check is a candidate, and the shortest wins
@@ -50,6 +51,7 @@ class _Problem:
     buffer: float
     mid: float
     half: float
+    screen: float = np.inf
 
     @property
     def dim(self) -> int:
@@ -100,7 +102,11 @@ class _Problem:
         q = self.mid + self.half * z
         if not with_grad:
             return margins_and_gradients_value(self.scene, q) - self.buffer, None
-        m, g = margins_and_gradients(self.scene, q)
+        m = margins_and_gradients_value(self.scene, q)
+        g = np.zeros((*m.shape, q[0].size))
+        near = np.flatnonzero(m.min(axis=1) < self.screen)  # far samples: constant rows
+        if near.size:
+            m[near], g[near] = margins_and_gradients(self.scene, q[near])
         jac = np.zeros((len(ends), m.shape[1], self.k * self.dim + self.k + 1))
         for row, (i, t) in enumerate(ends):
             for node, w in ((i, 1 - t), (i + 1, t)):
@@ -163,6 +169,7 @@ def find_detour(
     seed: int = 0,
     maxiter: int = 100,
     score=None,
+    screen: float = 0.3,
 ) -> PathResult:
     """A certified polyline ``start -> goal`` of least max-norm length (local optimum).
 
@@ -180,6 +187,11 @@ def find_detour(
     seed : int
     maxiter : int
         SLSQP iteration limit.
+    screen : float
+        Samples whose margins all exceed ``screen * batten`` get constant
+        (zero-gradient) constraint rows: far from binding, they cost a
+        Jacobian each and do not shape the step; their values stay exact, so
+        a step that brings one near is caught at the next iterate.
     score : callable, optional
         ``score(waypoints) -> float`` ranks the certified candidates (smaller
         is better; ``inf`` rejects one); default their max-norm length.
@@ -202,7 +214,7 @@ def find_detour(
     history, best, attempts = [f"straight move: {cert.reason}"], None, 0
     for k in range(1, max_waypoints + 1):
         prob = _Problem(scene, (start - mid) / half, (goal - mid) / half, k, samples, buffer,
-                        mid, half)  # fmt: skip
+                        mid, half, screen * scene.module.batten)  # fmt: skip
         base = prob.z0 + (np.arange(1, k + 1) / (k + 1))[:, None, None] * (prob.z1 - prob.z0)
         guesses = [base] + [
             np.clip(base + rng.normal(0.0, 0.3, base.shape), -0.9, 0.9) for _ in range(restarts)
