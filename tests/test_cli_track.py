@@ -5,6 +5,7 @@ import json
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 import vgt
 from vgt.cli import main
@@ -74,3 +75,18 @@ def test_bad_path_files_exit_2_on_one_line(tmp_path, capsys):
         assert err.count("\n") == 1 and "Traceback" not in err
     assert main(["track", "--path", cases[0], "--tolerance", "0"]) == 2
     assert main(["track", "--path", cases[0], "--speed", "nan"]) == 2
+
+
+def test_move_timings_smooth_and_stops(capsys):
+    argv = ["move", "--target", "3096", "-628", "-624", "--config", FREE, "--rate", "10", "--json"]
+    out = {}
+    for timing in ("smooth", "stops"):
+        assert main([*argv, "--timing", timing]) == 0
+        out[timing] = json.loads(capsys.readouterr().out)
+    for summary in out.values():
+        assert summary["success"] and summary["certified"]
+        assert summary["duration_s"] >= summary["time_optimal_bound_s"] * (1 - 1e-9)
+    # a straight move here: Ruckig is exactly optimal, the smooth timing within 0.2 %
+    assert out["stops"]["duration_s"] == pytest.approx(out["stops"]["time_optimal_bound_s"])
+    assert out["smooth"]["duration_s"] <= 1.002 * out["smooth"]["time_optimal_bound_s"]
+    assert main([*argv, "--timing", "fast"]) == 2
