@@ -1,4 +1,4 @@
-"""Scene-level entry points: ``fk``, ``ik`` and ``plan``."""
+"""Scene-level entry points: ``fk``, ``ik``, ``plan`` and ``track``."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ from .errors import InputError
 from .scene import Scene
 
 if TYPE_CHECKING:
+    from .motion.trajectory import Trajectory
     from .planning.result import PlanResult
 
-__all__ = ["fk", "ik", "plan"]
+__all__ = ["fk", "ik", "plan", "track"]
 
 
 def _check_n(scene: Scene, arr: np.ndarray, name: str) -> None:
@@ -84,7 +85,7 @@ def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: An
     return _plan(scene, target, method=method, **options)
 
 
-def track(scene: Scene, path, **options):
+def track(scene: Scene, path: ArrayLike, **options: Any) -> Trajectory:
     """Move the tip along a polyline, the arm clear of the obstacles, within the limits.
 
     Parameters

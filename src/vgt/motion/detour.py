@@ -128,7 +128,7 @@ def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
     r0 = np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)
     x0 = np.concatenate([guess.ravel(), r0])
     a, off = prob.linear(), prob.linear_offset()
-    cache = {}
+    cache: dict[bytes, np.ndarray] = {}
 
     def cons(x):
         return prob.margins(x, False)[0]

@@ -306,9 +306,11 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
     s_dense = timing.at(dense)[0]
     k_way = np.searchsorted(spline.knots, _waypoint_knots(spline, path.waypoints))
     marks = np.interp(spline.knots[k_way], s_dense, dense)
-    return Trajectory(True, "ok", msg, t, *rates, nodes, clear, lim, float(rate_hz), "smooth",
-                      time_optimal_bound=bound, required_clearance=scene.planner.clearance,
-                      marks=marks[:-1], info=info, evaluator=evaluator)  # fmt: skip
+    pos, vel, acc, jerk = rates
+    return Trajectory(True, "ok", msg, t, pos, vel, acc, jerk, nodes, clear, lim, float(rate_hz),
+                      "smooth", time_optimal_bound=bound,
+                      required_clearance=scene.planner.clearance, marks=marks[:-1], info=info,
+                      evaluator=evaluator)  # fmt: skip
 
 
 def _waypoint_knots(spline: ActuatorSpline, waypoints: np.ndarray) -> np.ndarray:

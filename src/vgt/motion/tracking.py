@@ -48,7 +48,7 @@ from .path_timing import PathTiming, time_path
 from .smooth import sample_timed_spline, smooth_motion
 from .spline import ActuatorSpline
 from .tip_path import TipPath
-from .trajectory import Trajectory
+from .trajectory import Evaluator, Trajectory
 
 __all__ = ["TrackOptions", "track"]
 
@@ -112,7 +112,8 @@ class _March:
 def _converge(scene, tp: TipPath, q, sigma, opts: TrackOptions, max_dq) -> tuple:
     """QP steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
     target = tp.point(sigma)[0]
-    normal = None if tp.normals is None else tp.normal(sigma)[0]
+    normals = tp.normal(sigma)
+    normal = None if normals is None else normals[0]
     active = ""
     for it in range(opts.corrections):
         st = ik_step(scene, q, target, normal, max_step=max_dq, weights=opts.weights,
@@ -302,8 +303,9 @@ def _join(first: Trajectory | None, parts: list, rate_hz: float):
     ``parts`` holds ``(spline, timing, evaluator)``; every piece starts and
     ends at rest, so the joined motion is as smooth as its pieces.
     """
-    segments, t = [], 0.0
-    if first is not None:
+    segments: list[tuple[float, float, Evaluator]] = []
+    t = 0.0
+    if first is not None and first.evaluator is not None:
         segments.append((0.0, first.duration, first.evaluator))
         t = first.duration
     t_a = t
@@ -405,7 +407,7 @@ def _status(failure: dict | None) -> tuple[str, str]:
 
 def _timed_pieces(scene, pieces, lim, opts, rate_hz):
     """(spline, timing, evaluator) of each piece; stops at the first that cannot be timed."""
-    parts = []
+    parts: list[tuple[ActuatorSpline, PathTiming, Evaluator]] = []
     for spline, knots in pieces:
         try:
             timing = _time(scene, spline, lim, opts.speed)
@@ -439,7 +441,7 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
     clear = np.asarray(clearance(scene, rates[0]), dtype=float)
     tip_err, _ = tp.closest(nodes[:, -1])
     n_knots = sum(len(k) for k in knots)
-    if failure is None:  # judge the tracked part densely, not only at the table's samples
+    if failure is None and evaluator is not None:  # judge the tracked part densely
         dense = np.linspace(t_a, t[-1], max(2000, 8 * n_knots))
         worst, _ = tp.closest(chain_fk(scene.module, evaluator(dense)[0]).nodes[:, -1])
         if worst.max() > opts.tolerance:

@@ -86,11 +86,17 @@ class Playable(Protocol):
     A :class:`vgt.motion.Motion` is one; so is a tracking result. Optional
     attributes the viewer uses when present: ``clearance`` (k,), ``tip`` (k, 3)
     or ``nodes`` (k, n, 3) for the tip path, and ``path`` (p, 3) or (p, 6), the
-    polyline the tip should follow.
+    polyline the tip should follow. Read-only attributes are enough (frozen
+    dataclasses such as :class:`vgt.motion.Motion` and the tracking result).
     """
 
-    t: Any
-    actuators: Any
+    @property
+    def t(self) -> Any:
+        """Sample times (s), shape (k,)."""
+
+    @property
+    def actuators(self) -> Any:
+        """Actuator lengths, shape (k, n, 3)."""
 
 
 _DRAWN_KINDS = ("sphere", "capsule", "box")
