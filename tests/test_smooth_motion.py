@@ -186,3 +186,20 @@ def test_failures_are_results_with_a_status(scene):
     with pytest.raises(vgt.PlanningError) as err:
         smooth_motion(sc, sc.start_actuators, bad)
     assert err.value.result.status == "goal_not_clear"
+
+
+def test_curve_certificate_bound_holds_on_dense_samples(scene, traj):
+    """Inside every certified interval of the curve, 12 samples stay above its lower bound."""
+    from vgt.motion.curve_check import _evaluate
+    from vgt.motion.smooth import fit_clear_spline
+
+    spline, cert, _ = fit_clear_spline(scene, np.array(traj.info["waypoints"]))
+    assert cert.certified and len(spline.configs) == traj.info["spline_vertices"]
+    s0, s1 = cert.s[:-1], cert.s[1:]
+    frac = np.linspace(0, 1, 14)[1:-1]
+    s = (s0[:, None] + frac[None, :] * (s1 - s0)[:, None]).ravel()
+    h = 1e-3 / spline.max_rate()
+    m_dense, v_dense = _evaluate(scene, spline, s, h, spline.length)
+    assert np.all(m_dense >= np.repeat(cert.lower_bound, frac.size) - 1e-9)
+    v_end = np.repeat(np.maximum(cert.speed[:-1], cert.speed[1:]), frac.size)
+    assert (v_dense / v_end).max() < cert.safety  # the assumption behind the bound
