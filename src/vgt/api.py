@@ -1,4 +1,4 @@
-"""Scene-level entry points: ``fk``, ``ik`` and ``plan``."""
+"""Scene-level entry points: ``fk``, ``ik``, ``plan`` and ``track``."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ from .errors import InputError
 from .scene import Scene
 
 if TYPE_CHECKING:
+    from .motion.trajectory import Trajectory
     from .planning.result import PlanResult
 
-__all__ = ["fk", "ik", "plan"]
+__all__ = ["fk", "ik", "plan", "track"]
 
 
 def _check_n(scene: Scene, arr: np.ndarray, name: str) -> None:
@@ -82,3 +83,28 @@ def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: An
     from .planning.api import plan as _plan
 
     return _plan(scene, target, method=method, **options)
+
+
+def track(scene: Scene, path: ArrayLike, **options: Any) -> Trajectory:
+    """Move the tip along a polyline, the arm clear of the obstacles, within the limits.
+
+    Parameters
+    ----------
+    scene : Scene
+        The trajectory starts at ``scene.start_actuators`` (``[planner] start``).
+    path : array_like, shape (k, 3) or (k, 6)
+        Polyline vertices (world frame), optionally with an end-plate normal per vertex.
+    **options
+        ``tolerance`` (default 0.1), ``speed``, ``rate_hz``, ``limits``,
+        ``options``: see :func:`vgt.motion.tracking.track`.
+
+    Returns
+    -------
+    Trajectory
+        ``success``, ``status``, ``message``, ``t`` (m,), ``actuators`` (m, n, 3),
+        ``tip`` (m, 3), ``tip_error`` (m,), ``write_csv``/``write_json``; on a
+        failure ``info["failure"]`` has the arc length and the reason.
+    """
+    from .motion.tracking import track as _track
+
+    return _track(scene, path, **options)
