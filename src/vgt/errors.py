@@ -15,6 +15,7 @@ __all__ = [
     "GeometryError",
     "InputError",
     "PlanningError",
+    "RunMismatchError",
     "SceneError",
     "UnreachableError",
     "VGTError",
@@ -54,6 +55,31 @@ class SceneError(InputError):
 
     ``name`` is the dotted key, e.g. ``"obstacles[1].radius"``.
     """
+
+
+class RunMismatchError(InputError):
+    """An output folder holds an earlier run that this one may not be mixed with.
+
+    Parameters
+    ----------
+    folder : str
+        The output folder.
+    differences : list of str
+        What differs from the folder's run (e.g. ``"scene"``, ``"method"``), or
+        ``["no resume"]`` when the folder holds a run and resuming was not asked.
+    """
+
+    def __init__(self, folder: str, differences: list[str]):
+        self.folder = str(folder)
+        self.differences = list(differences)
+        if self.differences == ["no resume"]:
+            reason = "holds an earlier run; resume it (resume=True, --resume) or use another folder"
+        else:
+            reason = (
+                f"holds a run with another {', '.join(self.differences)}; it is not mixed "
+                "with this one: use another folder"
+            )
+        super().__init__("out", self.folder, reason)
 
 
 class UnreachableError(VGTError, ValueError):

@@ -1,0 +1,316 @@
+"""``vgt.workspace``: the reachable map of a scene over a box, planned on Dask."""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ..scene import Scene
+from .engine import EngineStats, dask_client, run_batches
+from .store import RunStore, canonical
+from .targets import TargetSet, make_targets
+from .tasks import METHODS, plan_range
+from .volume import VolumeEstimate, grid_volume, sample_volume
+
+__all__ = ["WorkspaceResult", "workspace"]
+
+
+@dataclass
+class WorkspaceResult:
+    """A workspace map.
+
+    Attributes
+    ----------
+    table : pyarrow.Table
+        One row per target, sorted by ``target_index``: ``x, y, z, status,
+        success, reached, tip_error, min_clearance, stroke_margin, tip_x,
+        tip_y, tip_z, solve_time, l<module>_<k>`` (see
+        :mod:`vgt.workspace.tasks`).
+    targets : TargetSet
+    method : str
+    counts : dict of str to int
+        Targets per status.
+    volume : VolumeEstimate
+        Volume of the reached targets' region, with its interval.
+    resumed : int
+        Targets taken from an earlier, interrupted run in the folder.
+    cluster : dict
+        The Dask cluster it ran on (kind, scheduler, workers, threads, dask).
+    stats : EngineStats
+        Tasks, batch size, planning and wall time of this run.
+    folder : Path or None
+        Where it was written (None for an in-memory map).
+    files : dict of str to Path
+        ``points``, ``summary``, ``manifest``, the slice pictures, ``reachable``.
+    """
+
+    table: Any
+    targets: TargetSet
+    method: str
+    counts: dict[str, int]
+    volume: VolumeEstimate
+    resumed: int
+    cluster: dict[str, Any]
+    stats: EngineStats
+    folder: Path | None = None
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def n_targets(self) -> int:
+        """Number of targets."""
+        return self.table.num_rows
+
+    @property
+    def n_success(self) -> int:
+        """Targets whose plan succeeded."""
+        return int(self.column("success").sum())
+
+    @property
+    def n_reached(self) -> int:
+        """Targets reached: success and tip within ``tip_tol``."""
+        return int(self.column("reached").sum())
+
+    def column(self, name: str) -> np.ndarray:
+        """One column of :attr:`table` as a numpy array, shape (n_targets,)."""
+        return self.table.column(name).to_numpy(zero_copy_only=False)
+
+    @property
+    def points(self) -> np.ndarray:
+        """Targets, shape (n_targets, 3)."""
+        return np.column_stack([self.column(c) for c in "xyz"])
+
+    def summary(self) -> dict[str, Any]:
+        """What ``DIR/summary.json`` holds (JSON-ready)."""
+        return {
+            "n_targets": self.n_targets,
+            "n_success": self.n_success,
+            "n_reached": self.n_reached,
+            "counts": self.counts,
+            "volume": self.volume.to_dict(),
+            "cluster": self.cluster,
+            "resumed": self.resumed,
+            "method": self.method,
+            "targets": self.targets.to_dict(),
+            "run": self.stats.to_dict(),
+            "files": {k: str(v) for k, v in self.files.items()},
+        }
+
+
+def _check(scene: Scene, method: str, tip_tol) -> float:
+    if not isinstance(scene, Scene):
+        raise InputError("scene", type(scene).__name__, "expected a vgt.Scene")
+    if method not in METHODS:
+        raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
+    if method == "paper":
+        from ..planning.api import paper_problem
+
+        paper_problem(scene, np.ones(3))  # the paper's model: spheres only
+    tol = 1e-3 * scene.module.batten if tip_tol is None else tip_tol
+    if isinstance(tol, bool) or not isinstance(tol, int | float) or not tol >= 0:
+        raise InputError("tip_tol", tip_tol, "expected a number >= 0 (length unit)")
+    return float(tol)
+
+
+def workspace(
+    scene: Scene,
+    box,
+    step=None,
+    *,
+    samples: int | None = None,
+    seed: int = 0,
+    method: str = "default",
+    out=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    confirm: bool = False,
+    tip_tol: float | None = None,
+    batch_size: int | None = None,
+    options: dict[str, Any] | None = None,
+    progress: bool = True,
+    pictures: bool = True,
+    client=None,
+) -> WorkspaceResult:
+    """Plan every target of a grid or of uniform samples in ``box``; map what is reached.
+
+    Parameters
+    ----------
+    scene : Scene
+    box : array_like, 6 numbers
+        ``(x0, y0, z0, x1, y1, z1)`` (length unit).
+    step : float or 3 floats, optional
+        Grid step (the targets are cell centres; see :mod:`vgt.workspace.targets`).
+    samples : int, optional
+        Number of uniform samples instead of a grid; ``seed`` seeds them.
+    seed : int
+    method : {"default", "paper"}
+        ``"default"``: the physically valid planner per target; ``"paper"``:
+        problem (17) through its vectorised batch solver, with the actuator
+        checks :func:`vgt.plan` applies.
+    out : path, optional
+        Output folder: ``points.parquet``, ``summary.json``, ``manifest.json``,
+        ``parts/``, slice pictures and ``reachable.json``. None: in memory only.
+    workers : int, optional
+        Worker processes of the embedded local cluster (default 2).
+    scheduler : str, optional
+        Address of an existing Dask scheduler to run on instead.
+    resume : bool
+        Continue the folder's interrupted run: finished targets are not planned again.
+    confirm : bool
+        Allow more than :data:`~vgt.workspace.targets.MAX_UNCONFIRMED` targets.
+    tip_tol : float, optional
+        Largest tip error of a reached target (default ``1e-3 * batten``).
+    batch_size : int, optional
+        Targets per task; default: measured (overhead under 10 % of planning).
+    options : dict, optional
+        Planner options (:func:`vgt.plan`'s for "default"; the batch
+        solver's for "paper").
+    progress : bool
+        Show a progress bar.
+    pictures : bool
+        Write the slice pictures (needs matplotlib).
+    client : distributed.Client, optional
+        Use this client (``workers`` and ``scheduler`` are then ignored).
+
+    Returns
+    -------
+    WorkspaceResult
+
+    Raises
+    ------
+    InputError
+        Bad box, step, samples, method, options, workers or scheduler.
+    RunMismatchError
+        ``out`` holds a run of another scene or options, or a run and no ``resume``.
+    """
+    tol = _check(scene, method, tip_tol)
+    targets = make_targets(box, step, samples, seed, confirm)
+    opts = dict(options or {})
+    if batch_size is not None and (
+        isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1
+    ):
+        raise InputError("batch_size", batch_size, "expected an integer >= 1")
+    plan_range(scene, targets, 0, 1, method, opts, tol)  # bad options fail here, not on a worker
+    request = {
+        "scene": canonical(scene),
+        "method": method,
+        "options": canonical(opts),
+        "targets": canonical(targets.to_dict()),
+        "tip_tol": canonical(tol),
+    }
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="vgt-workspace-") as tmp:
+            res = _run(
+                scene,
+                targets,
+                method,
+                opts,
+                tol,
+                RunStore(tmp, request),
+                False,
+                workers,
+                scheduler,
+                batch_size,
+                progress,
+                client,
+            )
+            res.table = res.table.combine_chunks()
+            return res
+    store = RunStore(out, request)
+    res = _run(
+        scene,
+        targets,
+        method,
+        opts,
+        tol,
+        store,
+        resume,
+        workers,
+        scheduler,
+        batch_size,
+        progress,
+        client,
+    )
+    _write(res, store, scene, pictures)
+    return res
+
+
+def _run(
+    scene, targets, method, opts, tol, store, resume, workers, scheduler, batch, progress, client
+) -> WorkspaceResult:
+    store.open(resume)
+    pending = ~store.done(targets.n)
+    resumed = targets.n - int(pending.sum())
+    stats = EngineStats()
+    if pending.any():
+        if client is not None:
+            from .engine import _describe
+
+            stats.cluster = _describe(client, "given")
+            run_batches(
+                client,
+                scene,
+                targets,
+                pending,
+                store,
+                method,
+                opts,
+                tol,
+                batch=batch,
+                progress=progress,
+                stats=stats,
+            )
+        else:
+            with dask_client(workers, scheduler) as (cl, info):
+                stats.cluster = info
+                run_batches(
+                    cl,
+                    scene,
+                    targets,
+                    pending,
+                    store,
+                    method,
+                    opts,
+                    tol,
+                    batch=batch,
+                    progress=progress,
+                    stats=stats,
+                )
+    table = store.read_all()
+    status = table.column("status").to_numpy(zero_copy_only=False)
+    names, counts = np.unique(status, return_counts=True)
+    reached = table.column("reached").to_numpy(zero_copy_only=False)
+    if targets.kind == "grid":
+        volume = grid_volume(
+            reached.reshape(targets.shape), targets.cell_volume, targets.box_volume
+        )
+    else:
+        volume = sample_volume(int(reached.sum()), targets.n, targets.box_volume)
+    return WorkspaceResult(
+        table=table,
+        targets=targets,
+        method=method,
+        counts={str(k): int(v) for k, v in zip(names, counts, strict=True)},
+        volume=volume,
+        resumed=resumed,
+        cluster=stats.cluster,
+        stats=stats,
+        folder=store.folder,
+    )
+
+
+def _write(res: WorkspaceResult, store: RunStore, scene: Scene, pictures: bool) -> None:
+    res.files["manifest"] = store.manifest_path
+    res.files["points"] = store.write_table(res.table)
+    from .pictures import reachable_data, write_slices
+
+    res.files["reachable"] = store.write_json("reachable.json", reachable_data(res))
+    if pictures:
+        res.files.update(write_slices(res, store.folder))
+    res.files["summary"] = store.folder / "summary.json"
+    store.write_json("summary.json", res.summary())

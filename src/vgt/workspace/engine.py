@@ -1,0 +1,292 @@
+"""Running a map's batches on Dask (distributed): the cluster, batch sizing, the results.
+
+- :func:`dask_client` opens an embedded ``LocalCluster`` of ``workers``
+  single-threaded worker processes on 127.0.0.1 (dashboard off, quiet logs),
+  or connects to the existing scheduler at ``scheduler``.
+- :func:`run_batches` scatters the scene to every worker once
+  (``broadcast=True``), runs a pilot batch per worker, sizes the remaining
+  batches from the measured planning time per target and the measured
+  per-task overhead (:func:`batch_size`), submits them with ``retries`` and
+  writes each finished batch to the run folder as it completes (in
+  completion order, under a tqdm bar). A worker that dies mid-task loses
+  nothing: the scheduler runs its tasks again elsewhere.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._progress import progress_bar
+from ..errors import InputError
+from ..scene import Scene
+from .store import RunStore
+from .targets import TargetSet
+from .tasks import plan_range
+
+__all__ = ["RETRIES", "TASK_SECONDS", "EngineStats", "batch_size", "dask_client", "run_batches"]
+
+#: Times a failed task is retried (an exception in it; a dead worker's tasks are
+#: rescheduled by the scheduler itself, up to ``distributed.scheduler.allowed-failures``).
+RETRIES = 3
+
+#: Aim for tasks of about this many seconds once the overhead bound is met: long
+#: enough to amortise, short enough that a kill loses little and a bar moves.
+TASK_SECONDS = 5.0
+
+#: Largest per-task overhead, as a fraction of the task's planning time.
+OVERHEAD_FRACTION = 0.10
+
+#: Targets per pilot task (one per worker) by method.
+PILOT = {"default": 2, "paper": 2048}
+
+
+@dataclass
+class EngineStats:
+    """What a run of :func:`run_batches` measured.
+
+    Attributes
+    ----------
+    n_planned : int
+        Targets planned in this run.
+    n_tasks : int
+        Tasks (batches) run.
+    batch_size : int
+        Targets per task after the pilot.
+    plan_seconds : float
+        Sum over tasks of the workers' planning time (s).
+    wall_seconds : float
+        Wall-clock time of the run (s).
+    task_overhead : float
+        Measured cost of an empty task (s), per worker slot.
+    """
+
+    n_planned: int = 0
+    n_tasks: int = 0
+    batch_size: int = 0
+    plan_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    task_overhead: float = float("nan")
+    cluster: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of the fields."""
+        return {
+            "n_planned": self.n_planned,
+            "n_tasks": self.n_tasks,
+            "batch_size": self.batch_size,
+            "plan_seconds": self.plan_seconds,
+            "wall_seconds": self.wall_seconds,
+            "task_overhead_s": self.task_overhead,
+        }
+
+
+@contextlib.contextmanager
+def dask_client(
+    workers: int | None = None, scheduler: str | None = None, timeout: float = 10.0
+) -> Iterator[tuple[Any, dict[str, Any]]]:
+    """A Dask client and a description of its cluster, closed on exit.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Worker processes of the embedded LocalCluster (default: 2, or the
+        cores if fewer). Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of an existing scheduler, e.g. ``"tcp://10.0.0.5:8786"``.
+    timeout : float
+        Seconds to wait for the scheduler (s).
+
+    Raises
+    ------
+    InputError
+        A bad ``workers`` count, or a scheduler that cannot be reached.
+    """
+    from distributed import Client
+
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise InputError("scheduler", scheduler, "expected an address like tcp://HOST:PORT")
+        try:
+            client = Client(scheduler, timeout=timeout)
+        except (OSError, ValueError, TypeError) as err:  # TimeoutError is an OSError
+            raise InputError("scheduler", scheduler, f"cannot connect ({err})") from err
+        try:
+            yield client, _describe(client, "external")
+        finally:
+            client.close()
+        return
+    n = _workers(workers)
+    from distributed import LocalCluster
+
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    try:
+        with Client(cluster) as client:
+            yield client, _describe(client, "local")
+    finally:
+        cluster.close()
+
+
+def _workers(workers) -> int:
+    import os
+
+    if workers is None:
+        return max(1, min(2, os.cpu_count() or 1))
+    if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
+        raise InputError("workers", workers, "expected an integer >= 1")
+    return int(workers)
+
+
+def _describe(client, kind: str) -> dict[str, Any]:
+    import distributed
+
+    info = client.scheduler_info()
+    ws = info.get("workers", {})
+    return {
+        "kind": kind,
+        "scheduler": info.get("address", ""),
+        "workers": len(ws),
+        "threads": int(sum(w.get("nthreads", 0) for w in ws.values())),
+        "dask": distributed.__version__,
+    }
+
+
+def _noop(scene: Scene) -> int:
+    return scene.n_modules
+
+
+def measure_task_overhead(client, scene_future, slots: int, repeats: int = 4) -> float:
+    """Seconds of cluster time an empty task costs, per worker slot (median of rounds)."""
+    from distributed import wait
+
+    rounds = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        futs = [client.submit(_noop, scene_future, pure=False) for _ in range(2 * slots)]
+        wait(futs)
+        rounds.append((time.perf_counter() - t0) / 2.0)
+    return float(np.median(rounds))
+
+
+def batch_size(per_target: float, overhead: float, remaining: int, slots: int) -> int:
+    """Targets per task.
+
+    At least ``overhead / (OVERHEAD_FRACTION * per_target)`` (overhead at most
+    10 % of the planning time); within that, about :data:`TASK_SECONDS` of
+    planning per task, but no more than a quarter of each slot's share of the
+    ``remaining`` targets, so that the work stays balanced.
+    """
+    per_target = max(per_target, 1e-9)
+    least = math.ceil(overhead / (OVERHEAD_FRACTION * per_target))
+    wanted = min(math.ceil(TASK_SECONDS / per_target), math.ceil(remaining / (4 * slots)))
+    return int(max(1, least, wanted))
+
+
+def _ranges(pending: np.ndarray, size: int, limit: int | None = None) -> list[tuple[int, int]]:
+    """Contiguous runs of pending targets cut into ranges of at most ``size``."""
+    idx = np.flatnonzero(pending)
+    if idx.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(idx) != 1) + 1
+    out = []
+    for run in np.split(idx, cuts):
+        a, b = int(run[0]), int(run[-1]) + 1
+        for s in range(a, b, size):
+            out.append((s, min(b, s + size)))
+            if limit is not None and len(out) >= limit:
+                return out
+    return out
+
+
+def run_batches(
+    client,
+    scene: Scene,
+    targets: TargetSet,
+    pending: np.ndarray,
+    store: RunStore,
+    method: str,
+    options: dict[str, Any],
+    tip_tol: float,
+    *,
+    batch: int | None = None,
+    progress: bool = True,
+    stats: EngineStats | None = None,
+) -> EngineStats:
+    """Plan every pending target on the cluster, writing each batch as it finishes.
+
+    Parameters
+    ----------
+    client : distributed.Client
+    scene : Scene
+    targets : TargetSet
+    pending : array of bool, shape (n,)
+        Targets still to plan (True); updated in place as batches finish.
+    store : RunStore
+    method, options, tip_tol
+        As for :func:`vgt.workspace.tasks.plan_range`.
+    batch : int, optional
+        Fixed targets per task (skips the pilot and the sizing).
+    progress : bool
+        Show a tqdm bar (after 1 s).
+    stats : EngineStats, optional
+        Filled and returned.
+    """
+    stats = stats or EngineStats()
+    t0 = time.perf_counter()
+    slots = max(1, sum(client.nthreads().values()))
+    scene_f = client.scatter(scene, broadcast=True, hash=False)
+    bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")
+
+    def run(ranges):
+        from distributed import as_completed
+
+        futs = {}
+        for a, b in ranges:
+            f = client.submit(
+                plan_range,
+                scene_f,
+                targets,
+                a,
+                b,
+                method,
+                options,
+                tip_tol,
+                retries=RETRIES,
+                pure=False,
+            )
+            futs[f] = (a, b)
+        for fut, (cols, secs) in as_completed(list(futs), with_results=True):
+            a, b = futs.pop(fut)
+            store.write_part(a, b, cols)
+            pending[a:b] = False
+            stats.n_planned += b - a
+            stats.n_tasks += 1
+            stats.plan_seconds += secs
+            bar.update(b - a)
+
+    try:
+        if batch is None:
+            stats.task_overhead = measure_task_overhead(client, scene_f, slots)
+            run(_ranges(pending, PILOT[method], limit=slots))
+            per_target = stats.plan_seconds / max(stats.n_planned, 1)
+            batch = batch_size(per_target, stats.task_overhead, int(pending.sum()), slots)
+        stats.batch_size = int(batch)
+        run(_ranges(pending, int(batch)))
+    finally:
+        bar.close()
+    stats.wall_seconds += time.perf_counter() - t0
+    return stats

@@ -1,0 +1,134 @@
+"""Pictures of a map: slices coloured by status and by clearance; the data of the 3D view.
+
+matplotlib is imported inside the functions (extra ``plot``). Each slice is
+the grid layer through the middle of an axis (for a grid), or the samples
+within a tenth of the box of the mid-plane (for samples).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MAX_VIEW_POINTS", "STATUS_COLORS", "plot_slice", "reachable_data", "write_slices"]
+
+#: Most targets written for the 3D view (a bigger map is decimated).
+MAX_VIEW_POINTS = 200_000
+
+#: Colour of each plan status in the pictures.
+STATUS_COLORS = {
+    "converged": "#2e9e4f",
+    "unreachable": "#bdc3c7",
+    "stroke_violation": "#e67e22",
+    "infeasible": "#c0392b",
+    "iteration_limit": "#8e44ad",
+    "qp_failure": "#34495e",
+    "line_search_failure": "#7f8c8d",
+}
+
+
+def _slab(res, axis: int) -> np.ndarray:
+    """Bool mask of the targets in the slice through the middle of ``axis``."""
+    pts = res.points
+    lo, hi = res.targets.lower[axis], res.targets.upper[axis]
+    if res.targets.kind == "grid":
+        layers = np.unique(pts[:, axis])
+        mid = layers[len(layers) // 2]
+        return pts[:, axis] == mid
+    mid = 0.5 * (lo + hi)
+    return np.abs(pts[:, axis] - mid) <= 0.05 * (hi - lo)
+
+
+def plot_slice(res, axis: int = 2, axes=None):
+    """Draw the slice normal to ``axis`` (0, 1, 2 = x, y, z): status left, clearance right.
+
+    Parameters
+    ----------
+    res : WorkspaceResult
+    axis : int
+    axes : pair of matplotlib Axes, optional
+
+    Returns
+    -------
+    pair of matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    mask = _slab(res, axis)
+    u, v = [a for a in range(3) if a != axis]
+    pts = res.points[mask]
+    status = res.column("status")[mask]
+    size = max(2.0, min(60.0, 12000.0 / max(len(pts), 1)))
+    ax = axes[0]
+    for name in sorted(set(status.tolist())):
+        sel = status == name
+        ax.scatter(
+            pts[sel, u],
+            pts[sel, v],
+            s=size,
+            marker="s",
+            color=STATUS_COLORS.get(name, "k"),
+            label=f"{name} ({int(sel.sum())})",
+        )
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("status")
+    clear = res.column("min_clearance")[mask]
+    reached = res.column("reached")[mask]
+    ax = axes[1]
+    ax.scatter(pts[~reached, u], pts[~reached, v], s=size, marker="s", color="#eeeeee")
+    shown = reached & np.isfinite(clear)
+    if shown.any():
+        sc = ax.scatter(
+            pts[shown, u], pts[shown, v], s=size, marker="s", c=clear[shown], cmap="viridis"
+        )
+        plt.colorbar(sc, ax=ax, label="min clearance of a reached target")
+    elif reached.any():
+        ax.scatter(pts[reached, u], pts[reached, v], s=size, marker="s", color="#2e9e4f")
+    ax.set_title("clearance (no obstacles: reached in green)" if not shown.any() else "clearance")
+    names = "xyz"
+    where = pts[0, axis] if len(pts) else float("nan")
+    for a in axes:
+        a.set_xlabel(names[u])
+        a.set_ylabel(names[v])
+        a.set_aspect("equal", adjustable="datalim")
+        a.figure.suptitle(f"{res.method} map, slice {names[axis]} = {where:.6g}")
+    return axes
+
+
+def write_slices(res, folder) -> dict[str, Path]:
+    """Write ``slice_x.png``, ``slice_y.png`` and ``slice_z.png``; return their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    out = {}
+    for axis, name in enumerate("xyz"):
+        axes = plot_slice(res, axis)
+        path = Path(folder) / f"slice_{name}.png"
+        axes[0].figure.savefig(path, dpi=90)
+        plt.close(axes[0].figure)
+        out[f"slice_{name}"] = path
+    return out
+
+
+def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
+    """The map as points and statuses (JSON-ready), for a 3D view of the reachable set.
+
+    A map of more than ``max_points`` targets is evenly decimated (``"every"``
+    says how: 1 is every target).
+    """
+    n = res.n_targets
+    idx = np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
+    clear = res.column("min_clearance")[idx]
+    return {
+        "points": res.points[idx].tolist(),
+        "status": res.column("status")[idx].tolist(),
+        "reached": res.column("reached")[idx].tolist(),
+        "min_clearance": [float(c) if np.isfinite(c) else None for c in clear],
+        "every": n / len(idx),
+    }

@@ -1,0 +1,181 @@
+"""One task of a map: plan a contiguous range of targets, return its table.
+
+This is the function the Dask workers run. It takes the scene (scattered
+once to every worker), the :class:`~vgt.workspace.targets.TargetSet` and an
+index range, so a task ships a few numbers, not coordinates.
+
+Columns of a batch (one row per target): ``target_index, x, y, z, status,
+success, reached, tip_error, min_clearance, stroke_margin, tip_x, tip_y,
+tip_z, solve_time`` and the actuator lengths ``l<module>_<k>`` (NaN where the
+plan has none). ``success`` is the planner's verdict, exactly what
+:func:`vgt.plan` says for that target; ``reached`` is ``success`` and the tip
+within ``tip_tol`` of the target (the paper's rod model trades reach for
+short rods, so its successful plans may stop short of the target).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..scene import Scene
+from .targets import TargetSet
+
+__all__ = ["METHODS", "column_names", "plan_range"]
+
+METHODS = ("default", "paper")
+
+
+def column_names(n_modules: int) -> list[str]:
+    """Every column of a batch table, in order."""
+    base = [
+        "target_index",
+        "x",
+        "y",
+        "z",
+        "status",
+        "success",
+        "reached",
+        "tip_error",
+        "min_clearance",
+        "stroke_margin",
+        "tip_x",
+        "tip_y",
+        "tip_z",
+        "solve_time",
+    ]
+    return base + [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
+
+
+def _paper_batch(scene: Scene, targets: np.ndarray, options: dict[str, Any]):
+    """The one call of the paper's vectorised batch solver."""
+    from ..planning import plan_paper_batch
+
+    return plan_paper_batch(
+        targets,
+        scene.n_modules,
+        scene.paper.rod_min,
+        scene.paper.rod_max,
+        scene.paper.weights,
+        scene.spheres,
+        **options,
+    )
+
+
+def _plan_paper(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
+    """Problem (17) for every target, then the checks :func:`vgt.plan` applies to one plan."""
+    from ..planning import FEASIBILITY_TOL
+    from ..planning.api import actuator_verdicts
+
+    res = _paper_batch(scene, targets, options)
+    act, margin, verdict = actuator_verdicts(scene, res.nodes)
+    status = res.status.astype(object)
+    conv = status == "converged"
+    status[conv & ~(res.max_violation <= FEASIBILITY_TOL)] = "infeasible"
+    conv = status == "converged"
+    status[conv & (verdict != "ok")] = verdict[conv & (verdict != "ok")]
+    k = len(targets)
+    return {
+        "status": status.astype(str),
+        "tip": res.tip,
+        "actuators": act,
+        "min_clearance": _node_clearance(scene, res.nodes),
+        "stroke_margin": margin,
+        "solve_time": np.full(k, res.solve_time / max(k, 1)),
+    }
+
+
+def _node_clearance(scene: Scene, nodes: np.ndarray) -> np.ndarray:
+    """Smallest distance of a node to a sphere's surface (the paper's model keeps nodes out)."""
+    if not scene.spheres:
+        return np.full(len(nodes), np.inf)
+    d = [np.linalg.norm(nodes - s.center, axis=-1).min(axis=-1) - s.radius for s in scene.spheres]
+    return np.min(d, axis=0)
+
+
+def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
+    """The default planner, target after target (each a nonlinear program)."""
+    from ..api import plan
+
+    k, n = len(targets), scene.n_modules
+    out = {
+        "status": np.empty(k, dtype=object),
+        "tip": np.full((k, 3), np.nan),
+        "actuators": np.full((k, n, 3), np.nan),
+        "min_clearance": np.full(k, np.nan),
+        "stroke_margin": np.full(k, np.nan),
+        "solve_time": np.zeros(k),
+    }
+    for j, t in enumerate(targets):
+        r = plan(scene, t, method="default", **options)
+        out["status"][j] = r.status
+        out["tip"][j] = r.tip
+        if r.actuators is not None:
+            out["actuators"][j] = r.actuators
+        out["min_clearance"][j] = r.min_clearance
+        out["stroke_margin"][j] = r.stroke_margin
+        out["solve_time"][j] = r.solve_time
+    out["status"] = out["status"].astype(str)
+    return out
+
+
+def plan_range(
+    scene: Scene,
+    targets: TargetSet,
+    start: int,
+    stop: int,
+    method: str,
+    options: dict[str, Any],
+    tip_tol: float,
+) -> tuple[dict[str, np.ndarray], float]:
+    """Plan targets ``start .. stop - 1`` of ``targets``.
+
+    Parameters
+    ----------
+    scene : Scene
+    targets : TargetSet
+    start, stop : int
+        The index range.
+    method : {"default", "paper"}
+    options : dict
+        Planner options (as for :func:`vgt.plan`, or the paper's batch solver).
+    tip_tol : float
+        Largest tip error of a reached target (length unit).
+
+    Returns
+    -------
+    columns : dict of str to ndarray, each shape (stop - start,)
+        The batch table (:func:`column_names`).
+    seconds : float
+        Wall-clock time of the planning in this task.
+    """
+    t0 = time.perf_counter()
+    pts = targets.coords(start, stop)
+    if method == "paper":
+        res = _plan_paper(scene, pts, options)
+    else:
+        res = _plan_default(scene, pts, options)
+    success = res["status"] == "converged"
+    tip_error = np.linalg.norm(res["tip"] - pts, axis=1)
+    cols: dict[str, np.ndarray] = {
+        "target_index": np.arange(start, stop, dtype=np.int64),
+        "x": pts[:, 0],
+        "y": pts[:, 1],
+        "z": pts[:, 2],
+        "status": res["status"],
+        "success": success,
+        "reached": success & (tip_error <= tip_tol),
+        "tip_error": tip_error,
+        "min_clearance": np.asarray(res["min_clearance"], dtype=float),
+        "stroke_margin": np.asarray(res["stroke_margin"], dtype=float),
+        "tip_x": res["tip"][:, 0],
+        "tip_y": res["tip"][:, 1],
+        "tip_z": res["tip"][:, 2],
+        "solve_time": res["solve_time"],
+    }
+    act = res["actuators"].reshape(len(pts), -1)
+    for c, name in enumerate(column_names(scene.n_modules)[14:]):
+        cols[name] = act[:, c]
+    return cols, time.perf_counter() - t0
