@@ -12,16 +12,21 @@ they are imported when a map runs.
 from __future__ import annotations
 
 from .api import WorkspaceResult, workspace
+from .sweep import PARAMETERS, SweepResult, design_scene, sweep
 from .targets import MAX_UNCONFIRMED, TargetSet, make_targets
 from .volume import VolumeEstimate, grid_volume, sample_volume
 
 __all__ = [
     "MAX_UNCONFIRMED",
+    "PARAMETERS",
+    "SweepResult",
     "TargetSet",
     "VolumeEstimate",
     "WorkspaceResult",
+    "design_scene",
     "grid_volume",
     "make_targets",
     "sample_volume",
+    "sweep",
     "workspace",
 ]

@@ -19,7 +19,8 @@ MAX_VIEW_POINTS = 200_000
 
 #: Colour of each plan status in the pictures.
 STATUS_COLORS = {
-    "converged": "#2e9e4f",
+    "reached": "#2e9e4f",
+    "converged, tip short": "#f1c40f",
     "unreachable": "#bdc3c7",
     "stroke_violation": "#e67e22",
     "infeasible": "#c0392b",
@@ -61,23 +62,25 @@ def plot_slice(res, axis: int = 2, axes=None):
     mask = _slab(res, axis)
     u, v = [a for a in range(3) if a != axis]
     pts = res.points[mask]
-    status = res.column("status")[mask]
+    reached = res.column("reached")[mask]
+    label = np.where(reached, "reached", res.column("status")[mask]).astype(object)
+    label[(label == "converged")] = "converged, tip short"  # the paper's k trades reach
     size = max(2.0, min(60.0, 12000.0 / max(len(pts), 1)))
     ax = axes[0]
-    for name in sorted(set(status.tolist())):
-        sel = status == name
+    for name in sorted(set(label.tolist())):
+        sel = label == name
+        color = STATUS_COLORS.get(name, "#1f5fa8")
         ax.scatter(
             pts[sel, u],
             pts[sel, v],
             s=size,
             marker="s",
-            color=STATUS_COLORS.get(name, "k"),
+            color=color,
             label=f"{name} ({int(sel.sum())})",
         )
     ax.legend(fontsize=7, loc="best")
     ax.set_title("status")
     clear = res.column("min_clearance")[mask]
-    reached = res.column("reached")[mask]
     ax = axes[1]
     ax.scatter(pts[~reached, u], pts[~reached, v], s=size, marker="s", color="#eeeeee")
     shown = reached & np.isfinite(clear)
@@ -90,12 +93,16 @@ def plot_slice(res, axis: int = 2, axes=None):
         ax.scatter(pts[reached, u], pts[reached, v], s=size, marker="s", color="#2e9e4f")
     ax.set_title("clearance (no obstacles: reached in green)" if not shown.any() else "clearance")
     names = "xyz"
-    where = pts[0, axis] if len(pts) else float("nan")
+    lo, hi = res.targets.lower[axis], res.targets.upper[axis]
+    if res.targets.kind == "grid":
+        where = f"{names[axis]} = {pts[0, axis]:.6g}" if len(pts) else "empty"
+    else:
+        where = f"|{names[axis]} - {0.5 * (lo + hi):.6g}| <= {0.05 * (hi - lo):.6g}"
     for a in axes:
         a.set_xlabel(names[u])
         a.set_ylabel(names[v])
         a.set_aspect("equal", adjustable="datalim")
-        a.figure.suptitle(f"{res.method} map, slice {names[axis]} = {where:.6g}")
+    axes[0].figure.suptitle(f"{res.method} map, slice {where}")
     return axes
 
 
