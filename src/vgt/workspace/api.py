@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -135,6 +136,7 @@ def workspace(
     progress: bool = True,
     pictures: bool = True,
     client=None,
+    connect_timeout: float = 10.0,
 ) -> WorkspaceResult:
     """Plan every target of a grid or of uniform samples in ``box``; map what is reached.
 
@@ -176,6 +178,8 @@ def workspace(
         Write the slice pictures (needs matplotlib).
     client : distributed.Client, optional
         Use this client (``workers`` and ``scheduler`` are then ignored).
+    connect_timeout : float
+        Seconds to wait for ``scheduler`` (s).
 
     Returns
     -------
@@ -203,84 +207,72 @@ def workspace(
         "targets": canonical(targets.to_dict()),
         "tip_tol": canonical(tol),
     }
+    job = _Job(scene, targets, method, opts, tol, batch_size, progress)
+    connect = {
+        "client": client,
+        "workers": workers,
+        "scheduler": scheduler,
+        "timeout": connect_timeout,
+    }
     if out is None:
         with tempfile.TemporaryDirectory(prefix="vgt-workspace-") as tmp:
-            res = _run(
-                scene,
-                targets,
-                method,
-                opts,
-                tol,
-                RunStore(tmp, request),
-                False,
-                workers,
-                scheduler,
-                batch_size,
-                progress,
-                client,
-            )
-            res.table = res.table.combine_chunks()
+            res = _run(job, RunStore(tmp, request), False, connect)
+            res.table = res.table.combine_chunks()  # read before the folder goes
+            res.folder = None
             return res
     store = RunStore(out, request)
-    res = _run(
-        scene,
-        targets,
-        method,
-        opts,
-        tol,
-        store,
-        resume,
-        workers,
-        scheduler,
-        batch_size,
-        progress,
-        client,
-    )
-    _write(res, store, scene, pictures)
+    res = _run(job, store, resume, connect)
+    _write(res, store, pictures)
     return res
 
 
-def _run(
-    scene, targets, method, opts, tol, store, resume, workers, scheduler, batch, progress, client
-) -> WorkspaceResult:
+@dataclass
+class _Job:
+    """What to plan: the scene, the targets, the method and its options."""
+
+    scene: Scene
+    targets: TargetSet
+    method: str
+    options: dict[str, Any]
+    tip_tol: float
+    batch: int | None
+    progress: bool
+
+
+@contextlib.contextmanager
+def _cluster(client, workers, scheduler, timeout):
+    """The given client, or one :func:`dask_client` opens (and closes)."""
+    if client is not None:
+        from .engine import describe_cluster
+
+        yield client, describe_cluster(client, "given")
+        return
+    with dask_client(workers, scheduler, timeout) as pair:
+        yield pair
+
+
+def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> WorkspaceResult:
+    targets = job.targets
     store.open(resume)
     pending = ~store.done(targets.n)
     resumed = targets.n - int(pending.sum())
     stats = EngineStats()
     if pending.any():
-        if client is not None:
-            from .engine import _describe
-
-            stats.cluster = _describe(client, "given")
+        with _cluster(**connect) as (cl, info):
+            stats.cluster = info
             run_batches(
-                client,
-                scene,
+                cl,
+                job.scene,
                 targets,
                 pending,
                 store,
-                method,
-                opts,
-                tol,
-                batch=batch,
-                progress=progress,
+                job.method,
+                job.options,
+                job.tip_tol,
+                batch=job.batch,
+                progress=job.progress,
                 stats=stats,
             )
-        else:
-            with dask_client(workers, scheduler) as (cl, info):
-                stats.cluster = info
-                run_batches(
-                    cl,
-                    scene,
-                    targets,
-                    pending,
-                    store,
-                    method,
-                    opts,
-                    tol,
-                    batch=batch,
-                    progress=progress,
-                    stats=stats,
-                )
     table = store.read_all()
     status = table.column("status").to_numpy(zero_copy_only=False)
     names, counts = np.unique(status, return_counts=True)
@@ -294,7 +286,7 @@ def _run(
     return WorkspaceResult(
         table=table,
         targets=targets,
-        method=method,
+        method=job.method,
         counts={str(k): int(v) for k, v in zip(names, counts, strict=True)},
         volume=volume,
         resumed=resumed,
@@ -304,7 +296,7 @@ def _run(
     )
 
 
-def _write(res: WorkspaceResult, store: RunStore, scene: Scene, pictures: bool) -> None:
+def _write(res: WorkspaceResult, store: RunStore, pictures: bool) -> None:
     res.files["manifest"] = store.manifest_path
     res.files["points"] = store.write_table(res.table)
     from .pictures import reachable_data, write_slices

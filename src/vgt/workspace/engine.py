@@ -31,7 +31,15 @@ from .store import RunStore
 from .targets import TargetSet
 from .tasks import plan_range
 
-__all__ = ["RETRIES", "TASK_SECONDS", "EngineStats", "batch_size", "dask_client", "run_batches"]
+__all__ = [
+    "RETRIES",
+    "TASK_SECONDS",
+    "EngineStats",
+    "batch_size",
+    "dask_client",
+    "describe_cluster",
+    "run_batches",
+]
 
 #: Times a failed task is retried (an exception in it; a dead worker's tasks are
 #: rescheduled by the scheduler itself, up to ``distributed.scheduler.allowed-failures``).
@@ -119,7 +127,7 @@ def dask_client(
         except (OSError, ValueError, TypeError) as err:  # TimeoutError is an OSError
             raise InputError("scheduler", scheduler, f"cannot connect ({err})") from err
         try:
-            yield client, _describe(client, "external")
+            yield client, describe_cluster(client, "external")
         finally:
             client.close()
         return
@@ -136,7 +144,7 @@ def dask_client(
     )
     try:
         with Client(cluster) as client:
-            yield client, _describe(client, "local")
+            yield client, describe_cluster(client, "local")
     finally:
         cluster.close()
 
@@ -151,7 +159,8 @@ def _workers(workers) -> int:
     return int(workers)
 
 
-def _describe(client, kind: str) -> dict[str, Any]:
+def describe_cluster(client, kind: str) -> dict[str, Any]:
+    """Kind, scheduler address, workers, threads and Dask version of ``client``'s cluster."""
     import distributed
 
     info = client.scheduler_info()
