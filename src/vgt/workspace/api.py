@@ -111,7 +111,7 @@ def _check(scene: Scene, method: str, tip_tol) -> float:
         from ..planning.api import paper_problem
 
         paper_problem(scene, np.ones(3))  # the paper's model: spheres only
-    tol = 1e-3 * scene.module.batten if tip_tol is None else tip_tol
+    tol = 1e-6 * scene.module.batten if tip_tol is None else tip_tol
     if isinstance(tol, bool) or not isinstance(tol, int | float) or not tol >= 0:
         raise InputError("tip_tol", tip_tol, "expected a number >= 0 (length unit)")
     return float(tol)
@@ -166,7 +166,7 @@ def workspace(
     confirm : bool
         Allow more than :data:`~vgt.workspace.targets.MAX_UNCONFIRMED` targets.
     tip_tol : float, optional
-        Largest tip error of a reached target (default ``1e-3 * batten``).
+        Largest tip error of a reached target (default ``1e-6 * batten``).
     batch_size : int, optional
         Targets per task; default: measured (overhead under 10 % of planning).
     options : dict, optional

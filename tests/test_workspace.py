@@ -1,0 +1,296 @@
+"""Workspace maps on a real local Dask cluster (2 worker processes, started here).
+
+The rod scene ``ROD`` has a closed-form reachable set. With weights ``k -> 0``
+problem (17)'s optimum puts the tip on the target whenever rods can reach it;
+the constraints say every rod length is in ``[740, 850]`` (``lsmin <= ls_1 <=
+... <= ls_n <= lsmax``), and as the tip is the sum of the rod vectors, which
+may be taken in any order, the tips of 3 rods fill the ball of radius
+``3 * 850 = 2550`` (``740 < 2 * 850``: the centre too). In ``CAP_BOX`` every
+target has ``|S| >= 2500 > 3 * 740``; the cap ``{|S| <= 2550, x >= 2500}`` has
+base radius ``sqrt(2550^2 - 2500^2) = 502.5 < 510``, so it lies in the box,
+and its volume is ``pi h^2 (3 R - h) / 3`` with ``R = 2550, h = 50``. The
+module's stroke [300, 800] is wide enough for every such plan's actuators.
+"""
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import vgt
+from vgt.errors import InputError, RunMismatchError
+from vgt.geometry import ModuleGeometry
+from vgt.scene import PaperModel, Scene
+from vgt.workspace import sweep, workspace
+
+from physical_oracle import independent_check
+from truss_oracle import solve_truss_chain
+
+ROD = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
+CAP_BOX = (2500.0, -510.0, -510.0, 2600.0, 510.0, 510.0)
+R, H = 2550.0, 50.0
+CAP_VOLUME = np.pi * H**2 * (3 * R - H) / 3
+SRC = str(Path(vgt.__file__).parents[1])
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import Client, LocalCluster
+
+    cl = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.ERROR,
+    )
+    client = Client(cl)
+    yield cl, client
+    client.close()
+    cl.close()
+
+
+def addr(cluster):
+    return cluster[0].scheduler_address
+
+
+def in_ball(res):
+    tol = 1e-6 * ROD.module.batten  # the default tip tolerance of a reached target
+    return np.linalg.norm(res.points, axis=1) <= R + tol
+
+
+def test_paper_map_agrees_with_single_plans_and_passes_the_truss_oracle(cluster, tmp_path):
+    scene = vgt.paper_example()
+    box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
+    res = workspace(scene, box, samples=60, method="paper", out=tmp_path, scheduler=addr(cluster))
+    assert res.n_targets == 60 and len(set(res.column("status"))) >= 2
+    g = scene.module
+    for row in res.table.to_pylist():
+        t = [row["x"], row["y"], row["z"]]
+        one = vgt.plan(scene, t, method="paper", solver="fast")
+        assert row["status"] == one.status and row["success"] == one.success
+        np.testing.assert_allclose([row["tip_x"], row["tip_y"], row["tip_z"]], one.tip, atol=1e-8)
+        if row["success"]:
+            act = np.array([[row[f"l{i}_{k}"] for k in (1, 2, 3)] for i in (1, 2, 3)])
+            sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act)
+            assert np.linalg.norm(sol.nodes[-1] - one.tip) < 1e-6
+            assert np.all(act >= g.actuator_min - 1e-6) and np.all(act <= g.actuator_max + 1e-6)
+            ob = scene.obstacles[0]
+            assert np.linalg.norm(sol.nodes - ob.center, axis=1).min() >= ob.radius - 1e-6
+    # the folder holds what the command's contract says
+    cols = pq.read_table(tmp_path / "points.parquet").column_names
+    for c in ("x", "y", "z", "status", "success", "tip_error", "min_clearance", "stroke_margin"):
+        assert c in cols
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["n_targets"] == 60 and summary["resumed"] == 0
+    assert summary["n_success"] == res.n_success == summary["counts"].get("converged", 0)
+    assert sum(summary["counts"].values()) == 60
+    assert summary["cluster"]["workers"] == 2 and summary["volume"]["method"] == "binomial"
+    assert {"slice_x.png", "slice_y.png", "slice_z.png"} <= {p.name for p in tmp_path.iterdir()}
+
+
+def test_default_map_agrees_with_single_plans_and_its_successes_pass_the_oracle(cluster):
+    scene = vgt.paper_example()
+    box = (2350.0, -130.0, -20.0, 2470.0, -70.0, 100.0)
+    res = workspace(scene, box, step=60.0, scheduler=addr(cluster), batch_size=1)
+    assert res.n_targets == 4
+    assert res.n_success >= 1
+    for row in res.table.to_pylist():
+        t = np.array([row["x"], row["y"], row["z"]])
+        one = vgt.plan(scene, t)
+        assert row["status"] == one.status and row["success"] == one.success
+        np.testing.assert_allclose([row["tip_x"], row["tip_y"], row["tip_z"]], one.tip, atol=1e-6)
+        if row["success"]:
+            act = np.array([[row[f"l{i}_{k}"] for k in (1, 2, 3)] for i in (1, 2, 3)])
+            assert independent_check(scene, t, act).passes(scene)
+            assert row["min_clearance"] == pytest.approx(one.min_clearance)
+
+
+def test_a_point_beyond_any_reach_is_never_reached(cluster):
+    scene = vgt.paper_example()
+    g = scene.module
+    # |O_i - O_{i-1}| = 2 d + s with d = G_1 . U <= |G_1| <= r + N: no tip beyond this
+    reach = scene.n_modules * (2 * (g.r + g.N) + g.joint_offset)
+    far = (reach + 50, -40.0, -40.0, reach + 150, 40.0, 40.0)
+    res = workspace(scene, far, samples=2, scheduler=addr(cluster), batch_size=1)
+    assert res.n_reached == 0 and not res.column("success").any()
+    rods = workspace(
+        ROD,
+        (2560.0, -300, -300, 2800, 300, 300),
+        samples=3000,
+        method="paper",
+        scheduler=addr(cluster),
+    )
+    assert rods.n_reached == 0 and rods.volume.value == 0.0
+
+
+def test_volume_converges_on_the_closed_form_cap(cluster):
+    widths = []
+    for n in (1000, 4000, 16000):
+        res = workspace(ROD, CAP_BOX, samples=n, seed=3, method="paper", scheduler=addr(cluster))
+        np.testing.assert_array_equal(res.column("reached"), in_ball(res))
+        v = res.volume
+        assert v.low <= CAP_VOLUME <= v.high
+        widths.append(v.high - v.low)
+    assert widths[1] < 0.6 * widths[0] and widths[2] < 0.6 * widths[1]
+    grid_err = []
+    for h in (34.0, 17.0):
+        res = workspace(ROD, CAP_BOX, step=h, method="paper", scheduler=addr(cluster))
+        np.testing.assert_array_equal(res.column("reached"), in_ball(res))
+        assert res.volume.low <= CAP_VOLUME <= res.volume.high
+        grid_err.append(res.volume.high - res.volume.low)
+    assert grid_err[1] < 0.7 * grid_err[0]
+
+
+RUN = textwrap.dedent(
+    """
+    import sys
+    sys.path.insert(0, {src!r})
+    from vgt.geometry import ModuleGeometry
+    from vgt.scene import PaperModel, Scene
+    from vgt.workspace import workspace
+    scene = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
+    workspace(scene, {box!r}, samples={n}, method="paper", out={out!r}, scheduler={addr!r},
+              batch_size={batch}, progress=False, pictures=False)
+    """
+)
+
+
+def parts(folder):
+    return sorted((folder / "parts").glob("part-*.parquet"))
+
+
+def test_a_killed_run_resumes_without_replanning_finished_targets(cluster, tmp_path):
+    n = 200_000
+    script = RUN.format(
+        src=SRC, box=CAP_BOX, n=n, out=str(tmp_path), addr=addr(cluster), batch=2000
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(parts(tmp_path)) < 3 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run ended before it could be killed"
+    before = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in parts(tmp_path)}
+    done = sum(int(p.name[18:30]) - int(p.name[5:17]) for p in parts(tmp_path))
+    assert 0 < done < n and not (tmp_path / "summary.json").exists()
+    common = dict(samples=n, method="paper", out=tmp_path, scheduler=addr(cluster))
+    with pytest.raises(RunMismatchError, match="resume"):
+        workspace(ROD, CAP_BOX, **common, pictures=False)
+    with pytest.raises(RunMismatchError) as err:
+        workspace(ROD, CAP_BOX, **dict(common, samples=n - 1), resume=True)
+    assert err.value.differences == ["targets"]
+    res = workspace(ROD, CAP_BOX, **common, resume=True, pictures=False)
+    assert res.resumed == done and res.stats.n_planned == n - done
+    for p in parts(tmp_path):  # finished parts untouched, new ones disjoint from them
+        if p.name in before:
+            assert (p.stat().st_ino, p.stat().st_mtime_ns) == before[p.name]
+    idx = res.column("target_index")
+    np.testing.assert_array_equal(idx, np.arange(n))
+    np.testing.assert_array_equal(res.column("reached"), in_ball(res))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["resumed"] == done and summary["n_targets"] == n
+
+
+def test_a_worker_killed_mid_run_loses_nothing(cluster, tmp_path):
+    _, client = cluster
+    pids = list(client.run(os.getpid).values())
+    killed = []
+
+    def kill_one():
+        deadline = time.monotonic() + 60
+        while not parts(tmp_path) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        os.kill(pids[0], signal.SIGKILL)
+        killed.append(time.monotonic())
+
+    n = 200_000
+    t = threading.Thread(target=kill_one)
+    t.start()
+    res = workspace(
+        ROD,
+        CAP_BOX,
+        samples=n,
+        method="paper",
+        out=tmp_path,
+        scheduler=addr(cluster),
+        batch_size=2000,
+        pictures=False,
+    )
+    returned = time.monotonic()
+    t.join()
+    assert killed and killed[0] < returned and res.stats.n_tasks == n // 2000
+    np.testing.assert_array_equal(res.column("target_index"), np.arange(n))
+    np.testing.assert_array_equal(res.column("reached"), in_ball(res))
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts it for the next tests
+    assert pids[0] not in client.run(os.getpid).values()
+
+
+def test_bad_input_is_a_clear_error(cluster):
+    scene = vgt.paper_example()
+    box = (2300.0, 0.0, 0.0, 2400.0, 10.0, 10.0)
+    with pytest.raises(InputError, match="scheduler") as err:
+        workspace(scene, box, samples=1, scheduler="tcp://127.0.0.1:9", connect_timeout=2.0)
+    assert err.value.value == "tcp://127.0.0.1:9"
+    with pytest.raises(InputError, match="workers"):
+        workspace(scene, box, samples=1, workers=0)
+    with pytest.raises(InputError, match="empty"):
+        workspace(scene, (0, 0, 0, 0, 1, 1), step=0.1)
+    with pytest.raises(InputError, match="step"):
+        workspace(scene, box, step=0.0)
+    with pytest.raises(InputError, match="confirm"):
+        workspace(scene, (0, 0, 0, 1e4, 1e4, 1e4), step=1.0)
+    with pytest.raises(InputError, match="method"):
+        workspace(scene, box, samples=1, method="magic")
+    boxed = Scene(scene.module, 3, obstacles=(vgt.Box([0, 0, 0], [1, 1, 1]),))
+    with pytest.raises(InputError, match="spheres only"):
+        workspace(boxed, box, samples=1, method="paper")
+    with pytest.raises(InputError, match="unknown option"):
+        workspace(scene, box, samples=1, options={"max_iters": 3})
+
+
+def test_sweep_maps_every_design(cluster, tmp_path):
+    paper_stroke = (
+        vgt.paper_example().module.actuator_min,
+        vgt.paper_example().module.actuator_max,
+    )
+    res = sweep(
+        ROD,
+        {"modules": [2, 3], "stroke": [(300.0, 800.0), paper_stroke]},
+        CAP_BOX,
+        samples=3000,
+        method="paper",
+        out=tmp_path,
+        scheduler=addr(cluster),
+    )
+    rows = {(r["modules"], r["actuator_min"]): r for r in res.rows}
+    assert len(rows) == 4
+    for lo in (300.0, paper_stroke[0]):
+        assert rows[(2, lo)]["volume"] == 0.0  # 2 * 850 < 2500: nothing in the box
+    wide = rows[(3, 300.0)]
+    assert wide["volume_low"] <= CAP_VOLUME <= wide["volume_high"]
+    narrow = rows[(3, paper_stroke[0])]
+    assert narrow["n_reached"] < wide["n_reached"]  # the real stroke cuts the rod ball
+    assert narrow["stroke_margin_min"] >= -1e-6
+    table = pq.read_table(tmp_path / "sweep.parquet").to_pylist()
+    assert [r["volume"] for r in table] == [r["volume"] for r in res.rows]
+    for name in ("sweep_volume.png", "sweep_clearance.png", "sweep_stroke_margin.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    with pytest.raises(InputError, match="unknown parameter"):
+        sweep(ROD, {"colour": [1]}, CAP_BOX, samples=10)
+    with pytest.raises(InputError, match="not a valid module"):
+        sweep(ROD, {"longeron": [100.0]}, CAP_BOX, samples=10)
