@@ -147,7 +147,7 @@ def test_run_folder_refuses_another_run_and_a_run_without_resume(tmp_path):
 def test_parts_written_are_found_again_and_partial_writes_ignored(tmp_path):
     store = RunStore(tmp_path, {"x": 1})
     store.open(resume=False)
-    store.write_part(2, 5, {"target_index": np.arange(2, 5), "v": np.ones(3)})
+    store.write_part(2, 5, b"PAR1 whatever the worker encoded")
     (store.parts / ".tmp-part-000000000005-000000000009.parquet").write_bytes(b"half")
     store.open(resume=True)
     np.testing.assert_array_equal(store.done(10), [0, 0, 1, 1, 1, 0, 0, 0, 0, 0])

@@ -274,8 +274,10 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
                 stats=stats,
             )
     table = store.read_all()
-    status = table.column("status").to_numpy(zero_copy_only=False)
-    names, counts = np.unique(status, return_counts=True)
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    tally = pc.value_counts(table.column("status").cast(pa.string())).to_pylist()
     reached = table.column("reached").to_numpy(zero_copy_only=False)
     if targets.kind == "grid":
         volume = grid_volume(
@@ -287,7 +289,7 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
         table=table,
         targets=targets,
         method=job.method,
-        counts={str(k): int(v) for k, v in zip(names, counts, strict=True)},
+        counts={t["values"]: int(t["counts"]) for t in sorted(tally, key=lambda t: t["values"])},
         volume=volume,
         resumed=resumed,
         cluster=stats.cluster,
@@ -301,7 +303,7 @@ def _write(res: WorkspaceResult, store: RunStore, pictures: bool) -> None:
     res.files["points"] = store.write_table(res.table)
     from .pictures import reachable_data, write_slices
 
-    res.files["reachable"] = store.write_json("reachable.json", reachable_data(res))
+    res.files["reachable"] = store.write_json("reachable.json", reachable_data(res), compact=True)
     if pictures:
         res.files.update(write_slices(res, store.folder))
     res.files["summary"] = store.folder / "summary.json"

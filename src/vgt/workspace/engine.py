@@ -29,7 +29,7 @@ from ..errors import InputError
 from ..scene import Scene
 from .store import RunStore
 from .targets import TargetSet
-from .tasks import plan_range
+from .tasks import plan_part
 
 __all__ = [
     "RETRIES",
@@ -178,6 +178,15 @@ def _noop(scene: Scene) -> int:
     return scene.n_modules
 
 
+def _warm_up() -> bool:
+    """Import the planners on a worker, so the first task's time is planning only."""
+    from ..api import plan
+    from ..planning import plan_default, plan_paper_batch
+    from ..planning.api import actuator_verdicts
+
+    return all(f is not None for f in (plan, plan_default, plan_paper_batch, actuator_verdicts))
+
+
 def measure_task_overhead(client, scene_future, slots: int, repeats: int = 4) -> float:
     """Seconds of cluster time an empty task costs, per worker slot (median of rounds)."""
     from distributed import wait
@@ -257,6 +266,7 @@ def run_batches(
     stats = stats or EngineStats()
     t0 = time.perf_counter()
     slots = max(1, sum(client.nthreads().values()))
+    client.run(_warm_up)
     scene_f = client.scatter(scene, broadcast=True, hash=False)
     bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")
 
@@ -266,7 +276,7 @@ def run_batches(
         futs = {}
         for a, b in ranges:
             f = client.submit(
-                plan_range,
+                plan_part,
                 scene_f,
                 targets,
                 a,
@@ -278,9 +288,9 @@ def run_batches(
                 pure=False,
             )
             futs[f] = (a, b)
-        for fut, (cols, secs) in as_completed(list(futs), with_results=True):
+        for fut, (data, secs) in as_completed(list(futs), with_results=True):
             a, b = futs.pop(fut)
-            store.write_part(a, b, cols)
+            store.write_part(a, b, data)
             pending[a:b] = False
             stats.n_planned += b - a
             stats.n_tasks += 1

@@ -132,10 +132,13 @@ def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
     n = res.n_targets
     idx = np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
     clear = res.column("min_clearance")[idx]
+    clear_list = clear.tolist()
+    for i in np.flatnonzero(~np.isfinite(clear)):  # JSON has no inf or NaN
+        clear_list[i] = None
     return {
         "points": res.points[idx].tolist(),
         "status": res.column("status")[idx].tolist(),
         "reached": res.column("reached")[idx].tolist(),
-        "min_clearance": [float(c) if np.isfinite(c) else None for c in clear],
+        "min_clearance": clear_list,
         "every": n / len(idx),
     }

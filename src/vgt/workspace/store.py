@@ -117,14 +117,11 @@ class RunStore:
                 mask[int(m.group(1)) : int(m.group(2))] = True
         return mask
 
-    def write_part(self, start: int, stop: int, columns: dict[str, np.ndarray]) -> Path:
-        """Write one finished batch (atomically); return its path."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
+    def write_part(self, start: int, stop: int, data: bytes) -> Path:
+        """Write one finished batch, Parquet bytes (atomically); return its path."""
         final = self.parts / f"part-{start:012d}-{stop:012d}.parquet"
         tmp = self.parts / f".tmp-{final.name}"
-        pq.write_table(pa.table(columns), tmp)
+        tmp.write_bytes(data)
         os.replace(tmp, final)
         return final
 
@@ -147,13 +144,14 @@ class RunStore:
         os.replace(tmp, path)
         return path
 
-    def write_json(self, name: str, data: dict[str, Any]) -> Path:
-        """Write ``DIR/name`` as JSON (atomically)."""
-        return self._write_json(self.folder / name, data)
+    def write_json(self, name: str, data: dict[str, Any], compact: bool = False) -> Path:
+        """Write ``DIR/name`` as JSON (atomically); ``compact``: no indentation."""
+        return self._write_json(self.folder / name, data, compact)
 
     @staticmethod
-    def _write_json(path: Path, data: dict[str, Any]) -> Path:
+    def _write_json(path: Path, data: dict[str, Any], compact: bool = False) -> Path:
         tmp = path.with_name(f".tmp-{path.name}")
-        tmp.write_text(json.dumps(data, indent=2, sort_keys=True), encoding="utf-8")
+        text = json.dumps(data, separators=(",", ":")) if compact else json.dumps(data, indent=1)
+        tmp.write_text(text, encoding="utf-8")
         os.replace(tmp, path)
         return path

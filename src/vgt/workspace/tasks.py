@@ -23,7 +23,7 @@ import numpy as np
 from ..scene import Scene
 from .targets import TargetSet
 
-__all__ = ["METHODS", "column_names", "plan_range"]
+__all__ = ["METHODS", "column_names", "encode_part", "plan_part", "plan_range"]
 
 METHODS = ("default", "paper")
 
@@ -179,3 +179,36 @@ def plan_range(
     for c, name in enumerate(column_names(scene.n_modules)[14:]):
         cols[name] = act[:, c]
     return cols, time.perf_counter() - t0
+
+
+def encode_part(columns: dict[str, np.ndarray]) -> bytes:
+    """The batch table as Parquet bytes; ``status`` dictionary-encoded with every status.
+
+    Encoding happens on the worker, so the client only writes bytes to disk.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from ..planning import STATUS_MESSAGES
+
+    names = sorted(STATUS_MESSAGES)
+    codes = np.searchsorted(names, columns["status"]).astype(np.int8)
+    cols = dict(columns)
+    cols["status"] = pa.DictionaryArray.from_arrays(pa.array(codes), pa.array(names))
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(cols), sink)
+    return sink.getvalue().to_pybytes()
+
+
+def plan_part(
+    scene: Scene,
+    targets: TargetSet,
+    start: int,
+    stop: int,
+    method: str,
+    options: dict[str, Any],
+    tip_tol: float,
+) -> tuple[bytes, float]:
+    """:func:`plan_range`, returned as Parquet bytes (:func:`encode_part`) and the planning time."""
+    cols, seconds = plan_range(scene, targets, start, stop, method, options, tip_tol)
+    return encode_part(cols), seconds

@@ -1,0 +1,129 @@
+"""Workspace maps on Dask: targets per second against workers, per-task overhead, scaling.
+
+Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets).
+For each method, on the same targets:
+
+- ``loop``: the planner called in this process, one target after another
+  (``vgt.plan`` for "default"; one call of the paper's batch solver plus the
+  actuator checks, i.e. :func:`vgt.workspace.tasks.plan_range` on the whole
+  range, for "paper");
+- ``workers=1`` and ``workers=2``: :func:`vgt.workspace` on an embedded
+  LocalCluster (cluster start-up timed apart), batch size chosen by the engine.
+
+The per-task overhead is ``(workers * wall - loop time) / tasks``: what a task
+costs beyond the planning it does, and its share of the planning time. The
+estimate for a 10-million-target map uses the measured per-target cost of the
+1-worker run and the measured 2-worker efficiency, on machines like this one
+(``os.cpu_count()`` cores each), plus the measured cluster start-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+
+import vgt
+from vgt.geometry import ModuleGeometry
+from vgt.scene import PaperModel, Scene
+from vgt.workspace import workspace
+from vgt.workspace.engine import dask_client
+from vgt.workspace.targets import make_targets
+from vgt.workspace.tasks import plan_range
+
+BIG = 10_000_000
+
+
+def loop_time(scene, targets, method) -> float:
+    t0 = time.perf_counter()
+    if method == "default":
+        for t in targets.coords(0, len(targets)):
+            vgt.plan(scene, t)
+    else:
+        plan_range(scene, targets, 0, len(targets), "paper", {}, 1e-6 * scene.module.batten)
+    return time.perf_counter() - t0
+
+
+def on_cluster(scene, box, n, method, workers) -> dict:
+    t0 = time.perf_counter()
+    with dask_client(workers) as (client, _):
+        client.wait_for_workers(workers)
+        startup = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            res = workspace(
+                scene,
+                box,
+                samples=n,
+                method=method,
+                out=tmp,
+                client=client,
+                progress=False,
+                pictures=False,
+            )
+    st = res.stats
+    return {
+        "startup": startup,
+        "wall": st.wall_seconds,
+        "tasks": st.n_tasks,
+        "batch": st.batch_size,
+        "plan": st.plan_seconds,
+        "empty_task": st.task_overhead,
+        "reached": res.n_reached,
+    }
+
+
+def bench(label, scene, box, n, method) -> dict:
+    targets = make_targets(box, samples=n)
+    loop = loop_time(scene, targets, method)
+    runs = {w: on_cluster(scene, box, n, method, w) for w in (1, 2)}
+    print(f"\n{label}: {n} targets, method {method!r}")
+    print(f"  loop in this process       {loop:9.3f} s   {n / loop:12.1f} targets/s")
+    for w, r in runs.items():
+        over = (w * r["wall"] - loop) / r["tasks"]
+        share = (w * r["wall"] - loop) / loop
+        print(
+            f"  workers={w}: {r['tasks']:4d} tasks of {r['batch']:7d}  {r['wall']:9.3f} s   "
+            f"{n / r['wall']:12.1f} targets/s   overhead {1e3 * over:8.2f} ms/task "
+            f"({100 * share:+5.1f} % of loop time; empty task {1e3 * r['empty_task']:.1f} ms); "
+            f"cluster start {r['startup']:.1f} s"
+        )
+    return {"loop": loop, "runs": runs, "n": n}
+
+
+def estimate(label, res) -> None:
+    n, r1, r2 = res["n"], res["runs"][1], res["runs"][2]
+    per_target = r1["wall"] / n  # one worker process, overhead included
+    eff = (r1["wall"] / r2["wall"]) / 2  # measured parallel efficiency of 2 workers
+    cores = os.cpu_count() or 1
+    startup = max(r1["startup"], r2["startup"])
+    print(
+        f"\n{label}: 10 million targets, estimated from {1e3 * per_target:.4f} ms/target on "
+        f"one worker and {100 * eff:.0f} % efficiency at 2 workers ({cores} cores/machine)"
+    )
+    print(f"  {'machines':>8}  {'workers':>7}  {'time':>12}")
+    for m in (1, 10, 100):
+        w = m * cores
+        t = BIG * per_target / (w * min(1.0, eff)) + startup
+        print(f"  {m:8d}  {w:7d}  {t / 3600:9.2f} h  ({t:,.0f} s)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    scene = vgt.paper_example()
+    n_default = 8 if args.quick else 24
+    box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
+    d = bench("default planner, paper scene", scene, box, n_default, "default")
+    rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
+    n_paper = 100_000 if args.quick else 400_000
+    p = bench(
+        "paper batch solver, rod scene", rod, (2500, -510, -510, 2600, 510, 510), n_paper, "paper"
+    )
+    estimate("default planner", d)
+    estimate("paper batch solver", p)
+
+
+if __name__ == "__main__":
+    main()
