@@ -64,7 +64,8 @@ def on_cluster(scene, box, n, method, workers) -> dict:
     st = res.stats
     return {
         "startup": startup,
-        "wall": st.wall_seconds,
+        "wall": st.wall_seconds - st.setup_seconds,
+        "setup": st.setup_seconds,
         "tasks": st.n_tasks,
         "batch": st.batch_size,
         "plan": st.plan_seconds,
@@ -80,12 +81,15 @@ def bench(label, scene, box, n, method) -> dict:
     print(f"\n{label}: {n} targets, method {method!r}")
     print(f"  loop in this process       {loop:9.3f} s   {n / loop:12.1f} targets/s")
     for w, r in runs.items():
-        over = (w * r["wall"] - loop) / r["tasks"]
-        share = (w * r["wall"] - loop) / loop
+        # cluster time not spent planning, per task: dispatch, transfer, encoding, writing
+        over = (w * r["wall"] - r["plan"]) / r["tasks"]
         print(
             f"  workers={w}: {r['tasks']:4d} tasks of {r['batch']:7d}  {r['wall']:9.3f} s   "
-            f"{n / r['wall']:12.1f} targets/s   overhead {1e3 * over:8.2f} ms/task "
-            f"({100 * share:+5.1f} % of loop time; empty task {1e3 * r['empty_task']:.1f} ms); "
+            f"{n / r['wall']:12.1f} targets/s   speed-up vs loop {loop / r['wall']:5.2f}x\n"
+            f"      planning in tasks {r['plan']:8.3f} s (loop {loop:.3f} s); overhead "
+            f"{1e3 * over:8.2f} ms/task = {100 * over * r['tasks'] / r['plan']:5.1f} % of the "
+            f"planning time (vs loop: {100 * (w * r['wall'] - loop) / loop:+6.1f} %); "
+            f"empty task {1e3 * r['empty_task']:.1f} ms; run setup {r['setup']:.2f} s, "
             f"cluster start {r['startup']:.1f} s"
         )
     return {"loop": loop, "runs": runs, "n": n}
@@ -96,7 +100,7 @@ def estimate(label, res) -> None:
     per_target = r1["wall"] / n  # one worker process, overhead included
     eff = (r1["wall"] / r2["wall"]) / 2  # measured parallel efficiency of 2 workers
     cores = os.cpu_count() or 1
-    startup = max(r1["startup"], r2["startup"])
+    startup = max(r1["startup"] + r1["setup"], r2["startup"] + r2["setup"])
     print(
         f"\n{label}: 10 million targets, estimated from {1e3 * per_target:.4f} ms/target on "
         f"one worker and {100 * eff:.0f} % efficiency at 2 workers ({cores} cores/machine)"

@@ -74,6 +74,8 @@ class EngineStats:
         Wall-clock time of the run (s).
     task_overhead : float
         Measured cost of an empty task (s), per worker slot.
+    setup_seconds : float
+        Wall-clock time before the first task: warm-up, scatter, overhead probe (s).
     """
 
     n_planned: int = 0
@@ -82,6 +84,7 @@ class EngineStats:
     plan_seconds: float = 0.0
     wall_seconds: float = 0.0
     task_overhead: float = float("nan")
+    setup_seconds: float = 0.0
     cluster: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -93,6 +96,7 @@ class EngineStats:
             "plan_seconds": self.plan_seconds,
             "wall_seconds": self.wall_seconds,
             "task_overhead_s": self.task_overhead,
+            "setup_seconds": self.setup_seconds,
         }
 
 
@@ -300,6 +304,8 @@ def run_batches(
     try:
         if batch is None:
             stats.task_overhead = measure_task_overhead(client, scene_f, slots)
+        stats.setup_seconds += time.perf_counter() - t0
+        if batch is None:
             run(_ranges(pending, PILOT[method], limit=slots))
             per_target = stats.plan_seconds / max(stats.n_planned, 1)
             batch = batch_size(per_target, stats.task_overhead, int(pending.sum()), slots)

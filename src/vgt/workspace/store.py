@@ -140,7 +140,7 @@ class RunStore:
 
         path = self.folder / name
         tmp = self.folder / f".tmp-{name}"
-        pq.write_table(table, tmp)
+        pq.write_table(table, tmp, use_dictionary=["status"])
         os.replace(tmp, path)
         return path
 

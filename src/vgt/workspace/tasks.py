@@ -196,7 +196,8 @@ def encode_part(columns: dict[str, np.ndarray]) -> bytes:
     cols = dict(columns)
     cols["status"] = pa.DictionaryArray.from_arrays(pa.array(codes), pa.array(names))
     sink = pa.BufferOutputStream()
-    pq.write_table(pa.table(cols), sink)
+    # dictionary-encoding the float columns (pyarrow's default) costs 5x the time, for nothing
+    pq.write_table(pa.table(cols), sink, use_dictionary=["status"])
     return sink.getvalue().to_pybytes()
 
 
