@@ -32,6 +32,7 @@ from vgt.errors import InputError, RunMismatchError
 from vgt.geometry import ModuleGeometry
 from vgt.scene import PaperModel, Scene
 from vgt.workspace import sweep, workspace
+from vgt.workspace.many import plan_many
 
 from physical_oracle import independent_check
 from truss_oracle import solve_truss_chain
@@ -294,3 +295,33 @@ def test_sweep_maps_every_design(cluster, tmp_path):
         sweep(ROD, {"colour": [1]}, CAP_BOX, samples=10)
     with pytest.raises(InputError, match="not a valid module"):
         sweep(ROD, {"longeron": [100.0]}, CAP_BOX, samples=10)
+
+
+def test_plan_many_runs_on_the_engine_and_matches_single_plans(cluster):
+    scene = vgt.paper_example()
+    rng = np.random.default_rng(4)
+    targets = np.array([2400.0, -80.0, 90.0]) + rng.uniform(-300, 300, (7, 3))
+    seen = []
+    res = plan_many(
+        scene,
+        targets,
+        "paper",
+        scheduler=addr(cluster),
+        solver="fast",
+        progress=lambda d, t: seen.append((d, t)),
+    )
+    assert seen[-1] == (7, 7) and len(res) == 7
+    for t, r in zip(targets, res, strict=True):
+        one = vgt.plan(scene, t, method="paper", solver="fast")
+        assert r.status == one.status
+        np.testing.assert_allclose(r.target, t)
+        np.testing.assert_allclose(r.tip, one.tip, atol=1e-9)
+    d = plan_many(scene, targets[:3], scheduler=addr(cluster), batch=1)
+    local = plan_many(scene, targets[:3], workers=1)
+    assert [r.status for r in d] == [r.status for r in local]
+    for a, b in zip(d, local, strict=True):
+        np.testing.assert_allclose(a.tip, b.tip, atol=1e-9)
+    with pytest.raises(InputError, match="workers"):
+        plan_many(scene, targets, workers=0)
+    with pytest.raises(InputError, match="targets"):
+        plan_many(scene, [1.0, 2.0, 3.0])

@@ -38,7 +38,9 @@ __all__ = [
     "batch_size",
     "dask_client",
     "describe_cluster",
+    "measure_task_overhead",
     "run_batches",
+    "warm_up",
 ]
 
 #: Times a failed task is retried (an exception in it; a dead worker's tasks are
@@ -182,7 +184,7 @@ def _noop(scene: Scene) -> int:
     return scene.n_modules
 
 
-def _warm_up() -> bool:
+def warm_up() -> bool:
     """Import the planners on a worker, so the first task's time is planning only."""
     from ..api import plan
     from ..planning import plan_default, plan_paper_batch
@@ -270,7 +272,7 @@ def run_batches(
     stats = stats or EngineStats()
     t0 = time.perf_counter()
     slots = max(1, sum(client.nthreads().values()))
-    client.run(_warm_up)
+    client.run(warm_up)
     scene_f = client.scatter(scene, broadcast=True, hash=False)
     bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")
 
