@@ -158,6 +158,7 @@ def sweep(
     out=None,
     workers: int | None = None,
     scheduler: str | None = None,
+    connect_timeout: float = 10.0,
     pictures: bool = True,
     **map_options: Any,
 ) -> SweepResult:
@@ -174,7 +175,7 @@ def sweep(
         ``method``, ``resume``, ``tip_tol``, ``options``, ... in ``map_options``).
     out : path, optional
         Sweep folder; None: in memory only.
-    workers, scheduler
+    workers, scheduler, connect_timeout
         The Dask cluster, opened once for every design.
     pictures : bool
         Write the sweep plots and each map's slices.
@@ -192,7 +193,7 @@ def sweep(
     scenes = [design_scene(scene, d) for d in designs]  # every design checked before any map
     folder = None if out is None else Path(out)
     maps = []
-    with dask_client(workers, scheduler) as (client, _):
+    with dask_client(workers, scheduler, connect_timeout) as (client, _):
         for i, sc in enumerate(scenes):
             sub = None if folder is None else folder / f"design-{i:03d}"
             maps.append(
