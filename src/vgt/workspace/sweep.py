@@ -69,7 +69,7 @@ def _values(name: str, values) -> list:
     vals = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
     if not vals:
         raise InputError(f"parameters.{name}", values, "expected at least one value")
-    out = []
+    out: list[Any] = []
     for v in vals:
         if name == "modules":
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
@@ -116,7 +116,7 @@ def design_scene(scene: Scene, design: dict[str, Any]) -> Scene:
             raise InputError("parameters.modules", n, "the scene's paper weights differ per module")
         if planner.start is not None:
             raise InputError("parameters.modules", n, "the scene's planner.start has n rows")
-        paper = replace(paper, weights=np.float64(w[0]))
+        paper = replace(paper, weights=np.full(n, w[0]))
     return replace(scene, module=geom, n_modules=n, paper=paper, planner=planner)
 
 

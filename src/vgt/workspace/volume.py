@@ -101,7 +101,7 @@ def grid_volume(reached: np.ndarray, cell_volume: float, box_volume: float) -> V
     for axis in range(3):
         for shift in (1, -1):
             nb = np.roll(r, shift, axis=axis)
-            edge = [slice(None)] * 3
+            edge: list[slice | int] = [slice(None)] * 3
             edge[axis] = 0 if shift == 1 else -1
             nb[tuple(edge)] = r[tuple(edge)]  # no neighbour beyond the box: no difference
             other_near |= nb != r
