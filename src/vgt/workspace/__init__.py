@@ -1,9 +1,11 @@
 """Workspace maps and design sweeps, planned on Dask.
 
-- :func:`workspace` -- plan every target of a grid or of uniform samples in a
+- ``vgt.workspace(scene, box, ...)`` (this package is callable: it is
+  :func:`workspace`) -- plan every target of a grid or of uniform samples in a
   box; the per-target table (Parquet), counts per status, the reachable volume
   with its interval, slice pictures;
-- :func:`sweep` -- the same map for every design of a parameter grid.
+- :func:`sweep` -- the same map for every design of a parameter grid;
+- :func:`plan_many` -- a list of targets on the same engine, results in order.
 
 Importing this package imports neither Dask nor pyarrow (extra ``workspace``);
 they are imported when a map runs.
@@ -11,7 +13,11 @@ they are imported when a map runs.
 
 from __future__ import annotations
 
+import sys
+import types
+
 from .api import WorkspaceResult, workspace
+from .many import plan_many
 from .sweep import PARAMETERS, SweepResult, design_scene, sweep
 from .targets import MAX_UNCONFIRMED, TargetSet, make_targets
 from .volume import VolumeEstimate, grid_volume, sample_volume
@@ -26,7 +32,18 @@ __all__ = [
     "design_scene",
     "grid_volume",
     "make_targets",
+    "plan_many",
     "sample_volume",
     "sweep",
     "workspace",
 ]
+
+
+class _CallablePackage(types.ModuleType):
+    """The package, callable as :func:`workspace` (``vgt.workspace(scene, box, ...)``)."""
+
+    def __call__(self, *args, **kwargs) -> WorkspaceResult:
+        return workspace(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallablePackage
