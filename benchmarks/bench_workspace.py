@@ -45,23 +45,29 @@ def loop_time(scene, targets, method) -> float:
     return time.perf_counter() - t0
 
 
-def on_cluster(scene, box, n, method, workers) -> dict:
+def on_cluster(scene, box, n, method, workers, repeat) -> dict:
     t0 = time.perf_counter()
     with dask_client(workers) as (client, _):
         client.wait_for_workers(workers)
         startup = time.perf_counter() - t0
-        with tempfile.TemporaryDirectory() as tmp:
-            res = workspace(
-                scene,
-                box,
-                samples=n,
-                method=method,
-                out=tmp,
-                client=client,
-                progress=False,
-                pictures=False,
-            )
-    st = res.stats
+        runs = []
+        # a first small map warms the workers up (imports, caches); then the best of `repeat`
+        for k, size in enumerate([max(2, n // 20)] + [n] * repeat):
+            with tempfile.TemporaryDirectory() as tmp:
+                res = workspace(
+                    scene,
+                    box,
+                    samples=size,
+                    seed=k,
+                    method=method,
+                    out=tmp,
+                    client=client,
+                    progress=False,
+                    pictures=False,
+                )
+            if k:
+                runs.append(res.stats)
+    st = min(runs, key=lambda s: s.wall_seconds - s.setup_seconds)
     return {
         "startup": startup,
         "wall": st.wall_seconds - st.setup_seconds,
@@ -70,14 +76,13 @@ def on_cluster(scene, box, n, method, workers) -> dict:
         "batch": st.batch_size,
         "plan": st.plan_seconds,
         "empty_task": st.task_overhead,
-        "reached": res.n_reached,
     }
 
 
-def bench(label, scene, box, n, method) -> dict:
-    targets = make_targets(box, samples=n)
-    loop = loop_time(scene, targets, method)
-    runs = {w: on_cluster(scene, box, n, method, w) for w in (1, 2)}
+def bench(label, scene, box, n, method, repeat) -> dict:
+    targets = make_targets(box, samples=n, seed=1)
+    loop = min(loop_time(scene, targets, method) for _ in range(repeat))
+    runs = {w: on_cluster(scene, box, n, method, w, repeat) for w in (1, 2)}
     print(f"\n{label}: {n} targets, method {method!r}")
     print(f"  loop in this process       {loop:9.3f} s   {n / loop:12.1f} targets/s")
     for w, r in runs.items():
@@ -115,15 +120,21 @@ def estimate(label, res) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeat", type=int, default=2, help="best of this many timed runs")
     args = ap.parse_args()
     scene = vgt.paper_example()
     n_default = 8 if args.quick else 24
     box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
-    d = bench("default planner, paper scene", scene, box, n_default, "default")
+    d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
     rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
     n_paper = 100_000 if args.quick else 400_000
     p = bench(
-        "paper batch solver, rod scene", rod, (2500, -510, -510, 2600, 510, 510), n_paper, "paper"
+        "paper batch solver, rod scene",
+        rod,
+        (2500, -510, -510, 2600, 510, 510),
+        n_paper,
+        "paper",
+        args.repeat,
     )
     estimate("default planner", d)
     estimate("paper batch solver", p)

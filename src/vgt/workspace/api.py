@@ -256,7 +256,7 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
     store.open(resume)
     pending = ~store.done(targets.n)
     resumed = targets.n - int(pending.sum())
-    stats = EngineStats()
+    stats = EngineStats(cluster={"kind": "none", "workers": 0})  # nothing left to plan
     if pending.any():
         with _cluster(**connect) as (cl, info):
             stats.cluster = info
