@@ -51,14 +51,15 @@ def on_cluster(scene, box, n, method, workers, repeat) -> dict:
         client.wait_for_workers(workers)
         startup = time.perf_counter() - t0
         runs = []
-        # a first small map warms the workers up (imports, caches); then the best of `repeat`
+        # a small map (seed 0) warms the workers up (imports, caches); then the best of
+        # `repeat` runs on the benchmark's targets (seed 1, those of the loop)
         for k, size in enumerate([max(2, n // 20)] + [n] * repeat):
             with tempfile.TemporaryDirectory() as tmp:
                 res = workspace(
                     scene,
                     box,
                     samples=size,
-                    seed=k,
+                    seed=min(k, 1),
                     method=method,
                     out=tmp,
                     client=client,

@@ -121,7 +121,7 @@ def test_batch_size_keeps_the_overhead_under_a_tenth():
 def test_ranges_cover_exactly_the_pending_targets():
     pending = np.zeros(30, bool)
     pending[[0, 1, 2, 5, 6, 7, 8, 9, 29]] = True
-    r = _ranges(pending, 3)
+    r = list(_ranges(pending, 3))
     assert r == [(0, 3), (5, 8), (8, 10), (29, 30)]
 
 

@@ -6,15 +6,17 @@
 - :func:`run_batches` scatters the scene to every worker once
   (``broadcast=True``), runs a pilot batch per worker, sizes the remaining
   batches from the measured planning time per target and the measured
-  per-task overhead (:func:`batch_size`), submits them with ``retries`` and
-  writes each finished batch to the run folder as it completes (in
-  completion order, under a tqdm bar). A worker that dies mid-task loses
-  nothing: the scheduler runs its tasks again elsewhere.
+  per-task overhead (:func:`batch_size`), keeps :data:`IN_FLIGHT` tasks per
+  worker submitted (with ``retries``) and writes each finished batch to the
+  run folder as it completes (in completion order, under a tqdm bar). A
+  worker that dies mid-task loses nothing: the scheduler runs its tasks again
+  elsewhere.
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import logging
 import math
 import time
@@ -53,6 +55,10 @@ TASK_SECONDS = 5.0
 
 #: Largest per-task overhead, as a fraction of the task's planning time.
 OVERHEAD_FRACTION = 0.10
+
+#: Tasks kept in flight per worker slot (more are submitted as these finish, so a
+#: map of millions of targets never floods the scheduler).
+IN_FLIGHT = 4
 
 #: Targets per pilot task (one per worker) by method.
 PILOT = {"default": 2, "paper": 2048}
@@ -220,20 +226,22 @@ def batch_size(per_target: float, overhead: float, remaining: int, slots: int) -
     return int(max(1, least, wanted))
 
 
-def _ranges(pending: np.ndarray, size: int, limit: int | None = None) -> list[tuple[int, int]]:
-    """Contiguous runs of pending targets cut into ranges of at most ``size``."""
-    idx = np.flatnonzero(pending)
+def _ranges(pending: np.ndarray, size: int) -> Iterator[tuple[int, int]]:
+    """Contiguous runs of pending targets cut into ranges of at most ``size``.
+
+    The pending targets are read now, not as the ranges are consumed.
+    """
+    return _cut(np.flatnonzero(pending), size)
+
+
+def _cut(idx: np.ndarray, size: int) -> Iterator[tuple[int, int]]:
     if idx.size == 0:
-        return []
+        return
     cuts = np.flatnonzero(np.diff(idx) != 1) + 1
-    out = []
     for run in np.split(idx, cuts):
         a, b = int(run[0]), int(run[-1]) + 1
         for s in range(a, b, size):
-            out.append((s, min(b, s + size)))
-            if limit is not None and len(out) >= limit:
-                return out
-    return out
+            yield s, min(b, s + size)
 
 
 def run_batches(
@@ -276,26 +284,35 @@ def run_batches(
     scene_f = client.scatter(scene, broadcast=True, hash=False)
     bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")
 
-    def run(ranges):
+    def run(ranges: Iterator[tuple[int, int]]) -> None:
         from distributed import as_completed
 
-        futs = {}
-        for a, b in ranges:
-            f = client.submit(
-                plan_part,
-                scene_f,
-                targets,
-                a,
-                b,
-                method,
-                options,
-                tip_tol,
-                retries=RETRIES,
-                pure=False,
-            )
-            futs[f] = (a, b)
-        for fut, (data, secs) in as_completed(list(futs), with_results=True):
+        futs: dict[Any, tuple[int, int]] = {}
+        done = as_completed(with_results=True)
+
+        def submit_next() -> None:
+            r = next(ranges, None)
+            if r is not None:
+                f = client.submit(
+                    plan_part,
+                    scene_f,
+                    targets,
+                    r[0],
+                    r[1],
+                    method,
+                    options,
+                    tip_tol,
+                    retries=RETRIES,
+                    pure=False,
+                )
+                futs[f] = r
+                done.add(f)
+
+        for _ in range(IN_FLIGHT * slots):
+            submit_next()
+        for fut, (data, secs) in done:
             a, b = futs.pop(fut)
+            submit_next()  # keep the workers fed before writing this one
             store.write_part(a, b, data)
             pending[a:b] = False
             stats.n_planned += b - a
@@ -308,7 +325,7 @@ def run_batches(
             stats.task_overhead = measure_task_overhead(client, scene_f, slots)
         stats.setup_seconds += time.perf_counter() - t0
         if batch is None:
-            run(_ranges(pending, PILOT[method], limit=slots))
+            run(itertools.islice(_ranges(pending, PILOT[method]), slots))
             per_target = stats.plan_seconds / max(stats.n_planned, 1)
             batch = batch_size(per_target, stats.task_overhead, int(pending.sum()), slots)
         stats.batch_size = int(batch)
