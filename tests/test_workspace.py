@@ -54,7 +54,7 @@ def cluster():
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
-        silence_logs=logging.ERROR,
+        silence_logs=logging.CRITICAL,
     )
     client = Client(cl)
     yield cl, client

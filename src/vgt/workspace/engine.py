@@ -1,7 +1,7 @@
 """Running a map's batches on Dask (distributed): the cluster, batch sizing, the results.
 
 - :func:`dask_client` opens an embedded ``LocalCluster`` of ``workers``
-  single-threaded worker processes on 127.0.0.1 (dashboard off, quiet logs),
+  single-threaded worker processes on 127.0.0.1 (dashboard off, only critical logs),
   or connects to the existing scheduler at ``scheduler``.
 - :func:`run_batches` scatters the scene to every worker once
   (``broadcast=True``), runs a pilot batch per worker, sizes the remaining
@@ -152,7 +152,7 @@ def dask_client(
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
-        silence_logs=logging.ERROR,
+        silence_logs=logging.CRITICAL,
     )
     try:
         with Client(cluster) as client:
