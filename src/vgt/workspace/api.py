@@ -158,7 +158,7 @@ def workspace(
         Output folder: ``points.parquet``, ``summary.json``, ``manifest.json``,
         ``parts/``, slice pictures and ``reachable.json``. None: in memory only.
     workers : int, optional
-        Worker processes of the embedded local cluster (default 2).
+        Worker processes of the embedded local cluster (default: one per core).
     scheduler : str, optional
         Address of an existing Dask scheduler to run on instead.
     resume : bool

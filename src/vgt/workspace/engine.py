@@ -117,8 +117,8 @@ def dask_client(
     Parameters
     ----------
     workers : int, optional
-        Worker processes of the embedded LocalCluster (default: 2, or the
-        cores if fewer). Ignored with ``scheduler``.
+        Worker processes of the embedded LocalCluster (default: one per core);
+        ignored with ``scheduler``.
     scheduler : str, optional
         Address of an existing scheduler, e.g. ``"tcp://10.0.0.5:8786"``.
     timeout : float
@@ -165,7 +165,7 @@ def _workers(workers) -> int:
     import os
 
     if workers is None:
-        return max(1, min(2, os.cpu_count() or 1))
+        return os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int | np.integer) or workers < 1:
         raise InputError("workers", workers, "expected an integer >= 1")
     return int(workers)

@@ -52,7 +52,7 @@ def plan_many(
     targets : array_like, shape (k, 3)
     method : {"default", "paper"}
     workers : int, optional
-        Worker processes of the embedded Dask cluster (default 2); 1 plans in
+        Worker processes of the embedded Dask cluster (default: one per core); 1 plans in
         this process.
     scheduler : str, optional
         Address of an existing Dask scheduler to run on instead.
