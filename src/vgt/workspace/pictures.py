@@ -80,18 +80,13 @@ def plot_slice(res, axis: int = 2, axes=None):
         )
     ax.legend(fontsize=7, loc="best")
     ax.set_title("status")
-    clear = res.column("min_clearance")[mask]
-    ax = axes[1]
-    ax.scatter(pts[~reached, u], pts[~reached, v], s=size, marker="s", color="#eeeeee")
-    shown = reached & np.isfinite(clear)
-    if shown.any():
-        sc = ax.scatter(
-            pts[shown, u], pts[shown, v], s=size, marker="s", c=clear[shown], cmap="viridis"
-        )
-        plt.colorbar(sc, ax=ax, label="min clearance of a reached target")
-    elif reached.any():
-        ax.scatter(pts[reached, u], pts[reached, v], s=size, marker="s", color="#2e9e4f")
-    ax.set_title("clearance (no obstacles: reached in green)" if not shown.any() else "clearance")
+    _clearance_panel(
+        axes[1],
+        pts[:, [u, v]],
+        res.column("success")[mask],
+        res.column("min_clearance")[mask],
+        size,
+    )
     names = "xyz"
     lo, hi = res.targets.lower[axis], res.targets.upper[axis]
     if res.targets.kind == "grid":
@@ -104,6 +99,25 @@ def plot_slice(res, axis: int = 2, axes=None):
         a.set_aspect("equal", adjustable="datalim")
     axes[0].figure.suptitle(f"{res.method} map, slice {where}")
     return axes
+
+
+def _clearance_panel(ax, uv: np.ndarray, success: np.ndarray, clear: np.ndarray, size: float):
+    """Successful plans coloured by their clearance; the other targets in light grey."""
+    import matplotlib.pyplot as plt
+
+    ax.scatter(uv[~success, 0], uv[~success, 1], s=size, marker="s", color="#eeeeee")
+    shown = success & np.isfinite(clear)
+    if shown.any():
+        sc = ax.scatter(
+            uv[shown, 0], uv[shown, 1], s=size, marker="s", c=clear[shown], cmap="viridis"
+        )
+        plt.colorbar(sc, ax=ax, label="min clearance of the plan")
+        ax.set_title("clearance of successful plans")
+    elif success.any():
+        ax.scatter(uv[success, 0], uv[success, 1], s=size, marker="s", color="#2e9e4f")
+        ax.set_title("successful plans (no obstacle: clearance unbounded)")
+    else:
+        ax.set_title("clearance (no successful plan in this slice)")
 
 
 def write_slices(res, folder) -> dict[str, Path]:
