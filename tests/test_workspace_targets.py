@@ -1,9 +1,12 @@
 """Targets, volume estimates and the run folder of workspace maps (no cluster needed)."""
 
+import itertools
 import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import binomtest
 
 import vgt
@@ -152,3 +155,33 @@ def test_parts_written_are_found_again_and_partial_writes_ignored(tmp_path):
     store.open(resume=True)
     np.testing.assert_array_equal(store.done(10), [0, 0, 1, 1, 1, 0, 0, 0, 0, 0])
     assert not list(store.parts.glob(".tmp-*"))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n=st.integers(1, 3 * BLOCK),
+    cuts=st.lists(st.floats(0, 1), min_size=1, max_size=4),
+    seed=st.integers(0, 2**32),
+)
+def test_samples_sliced_anywhere_are_the_same_targets(n, cuts, seed):
+    t = make_targets(BOX, samples=n, seed=seed)
+    edges = sorted({0, n, *(int(c * n) for c in cuts)})
+    whole = t.coords(0, n)
+    parts = np.concatenate([t.coords(a, b) for a, b in itertools.pairwise(edges)])
+    np.testing.assert_array_equal(parts, whole)
+
+
+def test_a_scene_read_again_is_the_same_run_and_a_changed_one_is_not():
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "paper.toml"
+    req = {"method": "default", "targets": {"n": 1}}
+
+    def run_hash(scene):
+        return RunStore(".", {**req, "scene": canonical(scene)}).hash
+
+    first = vgt.load_scene(path)
+    assert run_hash(first) == run_hash(vgt.load_scene(path))
+    assert run_hash(first) != run_hash(vgt.Scene(first.module, 4, obstacles=first.obstacles))
+    nudged = first.module.with_stroke(first.module.actuator_min, first.module.actuator_max + 1e-9)
+    assert run_hash(first) != run_hash(vgt.Scene(nudged, 3, obstacles=first.obstacles))
