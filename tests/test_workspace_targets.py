@@ -182,6 +182,7 @@ def test_a_scene_read_again_is_the_same_run_and_a_changed_one_is_not():
 
     first = vgt.load_scene(path)
     assert run_hash(first) == run_hash(vgt.load_scene(path))
-    assert run_hash(first) != run_hash(vgt.Scene(first.module, 4, obstacles=first.obstacles))
+    four = vgt.Scene(first.module, 4, vgt.PaperModel(weights=0.01), obstacles=first.obstacles)
+    assert run_hash(first) != run_hash(four)
     nudged = first.module.with_stroke(first.module.actuator_min, first.module.actuator_max + 1e-9)
     assert run_hash(first) != run_hash(vgt.Scene(nudged, 3, obstacles=first.obstacles))
