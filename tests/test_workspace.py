@@ -34,8 +34,8 @@ from vgt.scene import PaperModel, Scene
 from vgt.workspace import sweep, workspace
 from vgt.workspace.many import plan_many
 
-from physical_oracle import independent_check
-from truss_oracle import solve_truss_chain
+from tests.support.physical_oracle import independent_check
+from tests.support.truss_oracle import solve_truss_chain
 
 ROD = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
 CAP_BOX = (2500.0, -510.0, -510.0, 2600.0, 510.0, 510.0)

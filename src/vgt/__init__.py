@@ -7,10 +7,13 @@ The public API::
     kin = vgt.fk(scene, actuators)     # .nodes (n, 3), .rotations (n, 3, 3), .tip
     act = vgt.ik(scene, nodes)         # (n, 3)
     res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
+    ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
+    sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
 """
 
 from __future__ import annotations
 
+from . import workspace  # a callable package: vgt.workspace(scene, box, ...)
 from .api import fk, ik, plan
 from .chain import ChainPose
 from .errors import (
@@ -18,6 +21,7 @@ from .errors import (
     GeometryError,
     InputError,
     PlanningError,
+    RunMismatchError,
     SceneError,
     UnreachableError,
     VGTError,
@@ -25,6 +29,7 @@ from .errors import (
 from .geometry import ModuleGeometry
 from .obstacles import Box, Capsule, Sphere
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
+from .workspace import sweep
 
 __all__ = [
     "AssemblyError",
@@ -38,6 +43,7 @@ __all__ = [
     "PaperModel",
     "PlannerOptions",
     "PlanningError",
+    "RunMismatchError",
     "Scene",
     "SceneError",
     "Sphere",
@@ -48,6 +54,8 @@ __all__ = [
     "load_scene",
     "paper_example",
     "plan",
+    "sweep",
+    "workspace",
 ]
 
 __version__ = "0.1.0"

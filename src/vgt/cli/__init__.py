@@ -1,7 +1,7 @@
-"""Command line: ``vgt reproduce | plan | move | fk | ik`` and ``vgt --version``.
+"""Command line: ``vgt reproduce | plan | move | workspace | sweep | fk | ik``, ``vgt --version``.
 
 ``main(argv=None) -> int``. Each command lives in its own module (``fk``,
-``ik``, ``plan``, ``reproduce``, ``move``) with ``add_parser(sub)`` and
+``ik``, ``plan``, ``reproduce``, ``move``, ``workspace``, ``sweep``) with ``add_parser(sub)`` and
 ``run(args)``; the shared parts are in :mod:`vgt.cli.common`. Heavy imports
 happen inside the commands. Exit codes: 0 success; 1 solved but the goal was
 not met; 2 bad input (one line on stderr, no traceback).
@@ -14,13 +14,20 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import VGTError
-from . import fk, ik, move, plan, reproduce
+from . import fk, ik, move, plan, reproduce, sweep, workspace
 from .common import EXIT_BAD_INPUT, EXIT_GOAL_NOT_MET, EXIT_OK, Parser, UsageError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_OK", "build_parser", "main"]
 
-_COMMANDS = (reproduce, plan, move, fk, ik)
-_EXTRAS = {"matplotlib": "plot", "ruckig": "motion", "tqdm": "progress"}
+_COMMANDS = (reproduce, plan, move, workspace, sweep, fk, ik)
+_EXTRAS = {
+    "matplotlib": "plot",
+    "ruckig": "motion",
+    "tqdm": "progress",
+    "dask": "workspace",
+    "distributed": "workspace",
+    "pyarrow": "workspace",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:

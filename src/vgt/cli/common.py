@@ -18,6 +18,7 @@ __all__ = [
     "EXIT_OK",
     "Parser",
     "UsageError",
+    "add_map_options",
     "add_numbers_command",
     "add_scene_options",
     "emit",
@@ -26,6 +27,7 @@ __all__ = [
     "fmt_rows",
     "fmt_vec",
     "load_scene_arg",
+    "map_arguments",
     "print_json",
     "triples",
 ]
@@ -123,3 +125,79 @@ def fmt_rows(rows, width: int = 12) -> str:
 def fmt_vec(v) -> str:
     """A vector as ``(x, y, z)`` with four decimals."""
     return "(" + ", ".join(f"{x:.4f}" for x in v) + ")"
+
+
+# ----------------------------------------------------------------- workspace maps
+
+
+def add_map_options(p: argparse.ArgumentParser) -> None:
+    """The options a map and a sweep share: box, targets, method, cluster, resume."""
+    p.add_argument(
+        "--box",
+        type=finite_float,
+        nargs=6,
+        required=True,
+        metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"),
+    )
+    p.add_argument(
+        "--step",
+        type=finite_float,
+        nargs="+",
+        metavar="H",
+        help="grid step (one number, or one per axis); targets are cell centres",
+    )
+    p.add_argument("--samples", type=int, metavar="N", help="N uniform samples instead of a grid")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the samples")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--method", default="default", choices=("default", "paper"))
+    p.add_argument(
+        "--workers", type=int, metavar="N", help="local cluster processes (default: one per core)"
+    )
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on this existing Dask scheduler")
+    p.add_argument(
+        "--timeout",
+        type=finite_float,
+        default=10.0,
+        metavar="S",
+        help="seconds to wait for --scheduler (default 10)",
+    )
+    p.add_argument("--resume", action="store_true", help="continue the folder's interrupted run")
+    p.add_argument("--yes", action="store_true", help="allow more than a million targets")
+    p.add_argument(
+        "--batch-size", type=int, metavar="N", help="targets per task (default: measured)"
+    )
+    p.add_argument(
+        "--tip-tol",
+        type=finite_float,
+        metavar="T",
+        help="largest tip error of a reached target (default 1e-6 * batten)",
+    )
+    p.add_argument("--no-pictures", action="store_true", help="skip the PNG pictures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def map_arguments(args: argparse.Namespace) -> dict:
+    """Keyword arguments of :func:`vgt.workspace.workspace` from the shared options."""
+    if (args.step is None) == (args.samples is None):
+        raise UsageError("give exactly one of --step H or --samples N")
+    if args.step is not None and len(args.step) not in (1, 3):
+        raise UsageError(f"--step: expected 1 or 3 numbers, got {len(args.step)}")
+    if args.timeout <= 0:
+        raise UsageError(f"--timeout: must be > 0, got {args.timeout}")
+    return {
+        "box": args.box,
+        "step": None if args.step is None else (args.step[0] if len(args.step) == 1 else args.step),
+        "samples": args.samples,
+        "seed": args.seed,
+        "method": args.method,
+        "out": args.out,
+        "workers": args.workers,
+        "scheduler": args.scheduler,
+        "connect_timeout": args.timeout,
+        "resume": args.resume,
+        "confirm": args.yes,
+        "batch_size": args.batch_size,
+        "tip_tol": args.tip_tol,
+        "pictures": not args.no_pictures,
+        "progress": not args.quiet,
+    }

@@ -201,7 +201,7 @@ def workspace(
         raise InputError("batch_size", batch_size, "expected an integer >= 1")
     plan_range(scene, targets, 0, 1, method, opts, tol)  # bad options fail here, not on a worker
     request = {
-        "scene": canonical(scene),
+        "scene": canonical(scene.to_dict()),  # the scene-file form: stable, readable
         "method": method,
         "options": canonical(opts),
         "targets": canonical(targets.to_dict()),

@@ -53,15 +53,7 @@ def _paper_batch(scene: Scene, targets: np.ndarray, options: dict[str, Any]):
     """The one call of the paper's vectorised batch solver."""
     from ..planning import plan_paper_batch
 
-    return plan_paper_batch(
-        targets,
-        scene.n_modules,
-        scene.paper.rod_min,
-        scene.paper.rod_max,
-        scene.paper.weights,
-        scene.spheres,
-        **options,
-    )
+    return plan_paper_batch(scene, targets, **options)
 
 
 def _plan_paper(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
