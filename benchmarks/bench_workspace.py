@@ -76,6 +76,7 @@ def on_cluster(scene, box, n, method, workers, repeat) -> dict:
         "tasks": st.n_tasks,
         "batch": st.batch_size,
         "plan": st.plan_seconds,
+        "encode": st.encode_seconds,
         "empty_task": st.task_overhead,
     }
 
@@ -85,19 +86,64 @@ def bench(label, scene, box, n, method, repeat) -> dict:
     loop = min(loop_time(scene, targets, method) for _ in range(repeat))
     runs = {w: on_cluster(scene, box, n, method, w, repeat) for w in (1, 2)}
     print(f"\n{label}: {n} targets, method {method!r}")
-    print(f"  loop in this process       {loop:9.3f} s   {n / loop:12.1f} targets/s")
-    for w, r in runs.items():
-        # cluster time not spent planning, per task: dispatch, transfer, encoding, writing
-        over = (w * r["wall"] - r["plan"]) / r["tasks"]
-        print(
-            f"  workers={w}: {r['tasks']:4d} tasks of {r['batch']:7d}  {r['wall']:9.3f} s   "
-            f"{n / r['wall']:12.1f} targets/s   speed-up vs loop {loop / r['wall']:5.2f}x\n"
-            f"      planning in tasks {r['plan']:8.3f} s (loop {loop:.3f} s); overhead "
-            f"{1e3 * over:8.2f} ms/task = {100 * over * r['tasks'] / r['plan']:5.1f} % of the "
-            f"planning time (vs loop: {100 * (w * r['wall'] - loop) / loop:+6.1f} %); "
-            f"empty task {1e3 * r['empty_task']:.1f} ms; run setup {r['setup']:.2f} s, "
-            f"cluster start {r['startup']:.1f} s"
+    print(f"  loop in this process: {loop:.3f} s, {n / loop:.1f} targets/s")
+    head = (
+        "workers",
+        "tasks",
+        "batch",
+        "wall s",
+        "targets/s",
+        "vs loop",
+        "plan s",
+        "encode",
+        "other",
+        "overhead",
+        "empty task",
+        "setup s",
+    )
+    print("  " + "".join(f"{h:>11}" for h in head))
+    print(
+        "  "
+        + "".join(
+            f"{u:>11}"
+            for u in (
+                "",
+                "",
+                "",
+                "",
+                "",
+                "",
+                "in tasks",
+                "ms/task",
+                "ms/task",
+                "% of plan",
+                "ms",
+                "",
+            )
         )
+    )
+    for w, r in runs.items():
+        idle = w * r["wall"] - r["plan"]  # worker time not spent planning
+        other = (idle - r["encode"]) / r["tasks"]  # dispatch, transfer, waiting
+        row = (
+            w,
+            r["tasks"],
+            r["batch"],
+            f"{r['wall']:.3f}",
+            f"{n / r['wall']:.1f}",
+            f"{loop / r['wall']:.2f}x",
+            f"{r['plan']:.3f}",
+            f"{1e3 * r['encode'] / r['tasks']:.1f}",
+            f"{1e3 * other:.1f}",
+            f"{100 * idle / r['plan']:.1f}",
+            f"{1e3 * r['empty_task']:.1f}",
+            f"{r['setup']:.2f}",
+        )
+        print("  " + "".join(f"{v:>11}" for v in row))
+    starts = ", ".join(f"{r['startup']:.1f} s" for r in runs.values())
+    print(
+        f"  (cluster start-up {starts}; encode: Parquet on the worker; other: dispatch, transfer)"
+    )
     return {"loop": loop, "runs": runs, "n": n}
 
 

@@ -78,6 +78,8 @@ class EngineStats:
         Targets per task after the pilot.
     plan_seconds : float
         Sum over tasks of the workers' planning time (s).
+    encode_seconds : float
+        Sum over tasks of the workers' time encoding their batch as Parquet (s).
     wall_seconds : float
         Wall-clock time of the run (s).
     task_overhead : float
@@ -90,6 +92,7 @@ class EngineStats:
     n_tasks: int = 0
     batch_size: int = 0
     plan_seconds: float = 0.0
+    encode_seconds: float = 0.0
     wall_seconds: float = 0.0
     task_overhead: float = float("nan")
     setup_seconds: float = 0.0
@@ -102,6 +105,7 @@ class EngineStats:
             "n_tasks": self.n_tasks,
             "batch_size": self.batch_size,
             "plan_seconds": self.plan_seconds,
+            "encode_seconds": self.encode_seconds,
             "wall_seconds": self.wall_seconds,
             "task_overhead_s": self.task_overhead,
             "setup_seconds": self.setup_seconds,
@@ -310,7 +314,7 @@ def run_batches(
 
         for _ in range(IN_FLIGHT * slots):
             submit_next()
-        for fut, (data, secs) in done:
+        for fut, (data, secs, enc) in done:
             a, b = futs.pop(fut)
             submit_next()  # keep the workers fed before writing this one
             store.write_part(a, b, data)
@@ -318,6 +322,7 @@ def run_batches(
             stats.n_planned += b - a
             stats.n_tasks += 1
             stats.plan_seconds += secs
+            stats.encode_seconds += enc
             bar.update(b - a)
 
     try:

@@ -201,7 +201,9 @@ def plan_part(
     method: str,
     options: dict[str, Any],
     tip_tol: float,
-) -> tuple[bytes, float]:
-    """:func:`plan_range`, returned as Parquet bytes (:func:`encode_part`) and the planning time."""
+) -> tuple[bytes, float, float]:
+    """:func:`plan_range` as Parquet bytes (:func:`encode_part`), planning and encoding time (s)."""
     cols, seconds = plan_range(scene, targets, start, stop, method, options, tip_tol)
-    return encode_part(cols), seconds
+    t0 = time.perf_counter()
+    data = encode_part(cols)
+    return data, seconds, time.perf_counter() - t0
