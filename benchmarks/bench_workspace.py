@@ -170,7 +170,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2, help="best of this many timed runs")
     args = ap.parse_args()
     scene = vgt.paper_example()
-    n_default = 8 if args.quick else 24
+    n_default = 8 if args.quick else 48
     box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
     d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
     rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
