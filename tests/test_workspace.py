@@ -98,7 +98,8 @@ def test_paper_map_agrees_with_single_plans_and_passes_the_truss_oracle(cluster,
     assert summary["n_success"] == res.n_success == summary["counts"].get("converged", 0)
     assert sum(summary["counts"].values()) == 60
     assert summary["cluster"]["workers"] == 2 and summary["volume"]["method"] == "binomial"
-    assert {"slice_x.png", "slice_y.png", "slice_z.png"} <= {p.name for p in tmp_path.iterdir()}
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"slice_x.png", "slice_y.png", "slice_z.png", "reachable_3d.png"} <= names
 
 
 def test_default_map_agrees_with_single_plans_and_its_successes_pass_the_oracle(cluster):

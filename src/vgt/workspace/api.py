@@ -47,7 +47,8 @@ class WorkspaceResult:
     folder : Path or None
         Where it was written (None for an in-memory map).
     files : dict of str to Path
-        ``points``, ``summary``, ``manifest``, the slice pictures, ``reachable``.
+        ``points``, ``summary``, ``manifest``, the slice pictures, ``reachable``,
+        ``reachable_3d``.
     """
 
     table: Any
@@ -156,7 +157,8 @@ def workspace(
         checks :func:`vgt.plan` applies.
     out : path, optional
         Output folder: ``points.parquet``, ``summary.json``, ``manifest.json``,
-        ``parts/``, slice pictures and ``reachable.json``. None: in memory only.
+        ``parts/``, slice pictures, ``reachable_3d.png`` and ``reachable.json``. None:
+        in memory only.
     workers : int, optional
         Worker processes of the embedded local cluster (default: one per core).
     scheduler : str, optional
@@ -175,7 +177,7 @@ def workspace(
     progress : bool
         Show a progress bar.
     pictures : bool
-        Write the slice pictures (needs matplotlib).
+        Write the slice and 3D pictures (needs matplotlib).
     client : distributed.Client, optional
         Use this client (``workers`` and ``scheduler`` are then ignored).
     connect_timeout : float
@@ -222,7 +224,7 @@ def workspace(
             return res
     store = RunStore(out, request)
     res = _run(job, store, resume, connect)
-    _write(res, store, pictures)
+    _write(res, store, scene, pictures)
     return res
 
 
@@ -298,13 +300,14 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
     )
 
 
-def _write(res: WorkspaceResult, store: RunStore, pictures: bool) -> None:
+def _write(res: WorkspaceResult, store: RunStore, scene: Scene, pictures: bool) -> None:
     res.files["manifest"] = store.manifest_path
     res.files["points"] = store.write_table(res.table)
-    from .pictures import reachable_data, write_slices
+    from .pictures import reachable_data, write_reachable_3d, write_slices
 
     res.files["reachable"] = store.write_json("reachable.json", reachable_data(res), compact=True)
     if pictures:
         res.files.update(write_slices(res, store.folder))
+        res.files["reachable_3d"] = write_reachable_3d(res, scene, store.folder)
     res.files["summary"] = store.folder / "summary.json"
     store.write_json("summary.json", res.summary())

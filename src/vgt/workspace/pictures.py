@@ -1,4 +1,4 @@
-"""Pictures of a map: slices coloured by status and by clearance; the data of the 3D view.
+"""Pictures of a map: slices coloured by status and by clearance, the reached set in 3D.
 
 matplotlib is imported inside the functions (extra ``plot``). Each slice is
 the grid layer through the middle of an axis (for a grid), or the samples
@@ -12,7 +12,15 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MAX_VIEW_POINTS", "STATUS_COLORS", "plot_slice", "reachable_data", "write_slices"]
+__all__ = [
+    "MAX_VIEW_POINTS",
+    "STATUS_COLORS",
+    "plot_reachable_3d",
+    "plot_slice",
+    "reachable_data",
+    "write_reachable_3d",
+    "write_slices",
+]
 
 #: Most targets written for the 3D view (a bigger map is decimated).
 MAX_VIEW_POINTS = 200_000
@@ -135,6 +143,51 @@ def write_slices(res, folder) -> dict[str, Path]:
         plt.close(axes[0].figure)
         out[f"slice_{name}"] = path
     return out
+
+
+def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
+    """The arm at its start, the obstacles, and the reached targets (by clearance) in 3D.
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.Axes3D
+    """
+    from ..viz.plots import plot_configuration
+
+    ax = plot_configuration(scene, ax=ax)
+    reached = np.flatnonzero(res.column("reached"))
+    if reached.size:
+        pick = reached[
+            np.unique(
+                np.linspace(0, reached.size - 1, min(reached.size, max_points))
+                .round()
+                .astype(np.int64)
+            )
+        ]
+        pts = res.points[pick]
+        clear = res.column("min_clearance")[pick]
+        finite = np.isfinite(clear)
+        if finite.any():
+            sc = ax.scatter(*pts[finite].T, c=clear[finite], s=2, cmap="viridis", alpha=0.5)
+            ax.figure.colorbar(sc, ax=ax, shrink=0.6, label="min clearance")
+        if (~finite).any():
+            ax.scatter(*pts[~finite].T, s=2, color="#2e9e4f", alpha=0.5, label="reached")
+    ax.set_title(f"reached targets: {int(reached.size)} of {res.n_targets} ({res.method} method)")
+    return ax
+
+
+def write_reachable_3d(res, scene, folder) -> Path:
+    """Write ``reachable_3d.png`` (:func:`plot_reachable_3d`); return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ax = plot_reachable_3d(res, scene)
+    path = Path(folder) / "reachable_3d.png"
+    ax.figure.savefig(path, dpi=90)
+    plt.close(ax.figure)
+    return path
 
 
 def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
