@@ -100,6 +100,11 @@ def test_paper_map_agrees_with_single_plans_and_passes_the_truss_oracle(cluster,
     assert summary["cluster"]["workers"] == 2 and summary["volume"]["method"] == "binomial"
     names = {p.name for p in tmp_path.iterdir()}
     assert {"slice_x.png", "slice_y.png", "slice_z.png", "reachable_3d.png"} <= names
+    page = (tmp_path / "reachable.html").read_text()
+    short = res.column("success") & ~res.column("reached")  # the paper's k: tip short
+    shown = {*res.column("status")[~short], *(["converged, tip short"] if short.any() else [])}
+    for status in shown:  # the viewer's legend names every status of the map
+        assert f'"{status}"' in page
 
 
 def test_default_map_agrees_with_single_plans_and_its_successes_pass_the_oracle(cluster):

@@ -48,7 +48,7 @@ class WorkspaceResult:
         Where it was written (None for an in-memory map).
     files : dict of str to Path
         ``points``, ``summary``, ``manifest``, the slice pictures, ``reachable``,
-        ``reachable_3d``.
+        ``reachable_3d``, ``viewer``.
     """
 
     table: Any
@@ -157,8 +157,8 @@ def workspace(
         checks :func:`vgt.plan` applies.
     out : path, optional
         Output folder: ``points.parquet``, ``summary.json``, ``manifest.json``,
-        ``parts/``, slice pictures, ``reachable_3d.png`` and ``reachable.json``. None:
-        in memory only.
+        ``parts/``, slice pictures, ``reachable_3d.png``, ``reachable.html`` (the 3D
+        viewer) and ``reachable.json``. None: in memory only.
     workers : int, optional
         Worker processes of the embedded local cluster (default: one per core).
     scheduler : str, optional
@@ -177,7 +177,7 @@ def workspace(
     progress : bool
         Show a progress bar.
     pictures : bool
-        Write the slice and 3D pictures (needs matplotlib).
+        Write the slice and 3D pictures (needs matplotlib) and the viewer page.
     client : distributed.Client, optional
         Use this client (``workers`` and ``scheduler`` are then ignored).
     connect_timeout : float
@@ -303,11 +303,12 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
 def _write(res: WorkspaceResult, store: RunStore, scene: Scene, pictures: bool) -> None:
     res.files["manifest"] = store.manifest_path
     res.files["points"] = store.write_table(res.table)
-    from .pictures import reachable_data, write_reachable_3d, write_slices
+    from .pictures import reachable_data, write_reachable_3d, write_reachable_html, write_slices
 
     res.files["reachable"] = store.write_json("reachable.json", reachable_data(res), compact=True)
     if pictures:
         res.files.update(write_slices(res, store.folder))
         res.files["reachable_3d"] = write_reachable_3d(res, scene, store.folder)
+        res.files["viewer"] = write_reachable_html(res, scene, store.folder)
     res.files["summary"] = store.folder / "summary.json"
     store.write_json("summary.json", res.summary())

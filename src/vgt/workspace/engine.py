@@ -197,10 +197,10 @@ def _noop(scene: Scene) -> int:
 def warm_up() -> bool:
     """Import the planners on a worker, so the first task's time is planning only."""
     from ..api import plan
-    from ..planning import plan_default, plan_paper_batch
+    from ..planning import plan_paper_batch, plan_physical
     from ..planning.api import actuator_verdicts
 
-    return all(f is not None for f in (plan, plan_default, plan_paper_batch, actuator_verdicts))
+    return all(f is not None for f in (plan, plan_physical, plan_paper_batch, actuator_verdicts))
 
 
 def measure_task_overhead(client, scene_future, slots: int, repeats: int = 4) -> float:

@@ -1,4 +1,4 @@
-"""Pictures of a map: slices coloured by status and by clearance, the reached set in 3D.
+"""Pictures of a map: slices by status and clearance, the reached set in 3D, the 3D viewer.
 
 matplotlib is imported inside the functions (extra ``plot``). Each slice is
 the grid layer through the middle of an axis (for a grid), or the samples
@@ -18,7 +18,9 @@ __all__ = [
     "plot_reachable_3d",
     "plot_slice",
     "reachable_data",
+    "view_labels",
     "write_reachable_3d",
+    "write_reachable_html",
     "write_slices",
 ]
 
@@ -190,6 +192,35 @@ def write_reachable_3d(res, scene, folder) -> Path:
     return path
 
 
+def _view_index(n: int, max_points: int) -> np.ndarray:
+    """At most ``max_points`` evenly spread indices of ``n`` targets."""
+    return np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
+
+
+def view_labels(res) -> np.ndarray:
+    """Status per target for the 3D view: ``"converged, tip short"`` for a plan not reached."""
+    status = res.column("status").astype(object)
+    status[(status == "converged") & ~res.column("reached")] = "converged, tip short"
+    return status.astype(str)
+
+
+def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) -> Path:
+    """Write ``reachable.html``: the map's targets by status in the 3D viewer, with the arm.
+
+    A map of more than ``max_points`` targets is evenly decimated.
+    """
+    from ..viz import write_viewer_html
+
+    idx = _view_index(res.n_targets, max_points)
+    return write_viewer_html(
+        Path(folder) / "reachable.html",
+        scene,
+        points=res.points[idx],
+        statuses=view_labels(res)[idx],
+        title=f"vgt workspace map ({res.method} method, {res.n_reached} reached)",
+    )
+
+
 def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
     """The map as points and statuses (JSON-ready), for a 3D view of the reachable set.
 
@@ -197,7 +228,7 @@ def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
     says how: 1 is every target).
     """
     n = res.n_targets
-    idx = np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
+    idx = _view_index(n, max_points)
     clear = res.column("min_clearance")[idx]
     clear_list = clear.tolist()
     for i in np.flatnonzero(~np.isfinite(clear)):  # JSON has no inf or NaN

@@ -88,8 +88,12 @@ def _node_clearance(scene: Scene, nodes: np.ndarray) -> np.ndarray:
 
 
 def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
-    """The default planner, target after target (each a nonlinear program)."""
-    from ..api import plan
+    """The default planner, target after target (each a nonlinear program).
+
+    It is the function :func:`vgt.plan` calls for ``method="default"``, called
+    with the same arguments, so each row is what ``vgt.plan`` returns.
+    """
+    from ..planning import plan_physical
 
     k, n = len(targets), scene.n_modules
     out = {
@@ -101,7 +105,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "solve_time": np.zeros(k),
     }
     for j, t in enumerate(targets):
-        r = plan(scene, t, method="default", **options)
+        r = plan_physical(scene, t, **options)
         out["status"][j] = r.status
         out["tip"][j] = r.tip
         if r.actuators is not None:
