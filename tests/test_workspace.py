@@ -103,6 +103,7 @@ def test_paper_map_agrees_with_single_plans_and_passes_the_truss_oracle(cluster,
     page = (tmp_path / "reachable.html").read_text()
     short = res.column("success") & ~res.column("reached")  # the paper's k: tip short
     shown = {*res.column("status")[~short], *(["converged, tip short"] if short.any() else [])}
+    shown.discard("unreachable")  # left out of the page: they would hide the reachable set
     for status in shown:  # the viewer's legend names every status of the map
         assert f'"{status}"' in page
 

@@ -205,19 +205,27 @@ def view_labels(res) -> np.ndarray:
 
 
 def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) -> Path:
-    """Write ``reachable.html``: the map's targets by status in the 3D viewer, with the arm.
+    """Write ``reachable.html``: the 3D viewer with the arm and the map's targets by status.
 
-    A map of more than ``max_points`` targets is evenly decimated.
+    The targets proved or found ``"unreachable"`` are left out (they would hide
+    the reachable set; the title gives their count), unless every target is;
+    a map of more than ``max_points`` targets is evenly decimated.
     """
     from ..viz import write_viewer_html
 
-    idx = _view_index(res.n_targets, max_points)
+    labels = view_labels(res)
+    keep = np.flatnonzero(labels != "unreachable")
+    if keep.size == 0:
+        keep = np.arange(res.n_targets)
+    keep = keep[_view_index(keep.size, max_points)]
+    hidden = int((labels == "unreachable").sum()) if keep.size < res.n_targets else 0
     return write_viewer_html(
         Path(folder) / "reachable.html",
         scene,
-        points=res.points[idx],
-        statuses=view_labels(res)[idx],
-        title=f"vgt workspace map ({res.method} method, {res.n_reached} reached)",
+        points=res.points[keep],
+        statuses=labels[keep],
+        title=f"vgt workspace map ({res.method} method): {res.n_reached} reached, "
+        f"{hidden} unreachable not drawn",
     )
 
 
