@@ -8,10 +8,13 @@ The public API::
     act = vgt.ik(scene, nodes)         # (n, 3)
     res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
     traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
+    ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
+    sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
 """
 
 from __future__ import annotations
 
+from . import workspace  # a callable package: vgt.workspace(scene, box, ...)
 from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
@@ -19,6 +22,7 @@ from .errors import (
     GeometryError,
     InputError,
     PlanningError,
+    RunMismatchError,
     SceneError,
     UnreachableError,
     VGTError,
@@ -26,6 +30,7 @@ from .errors import (
 from .geometry import ModuleGeometry
 from .obstacles import Box, Capsule, Sphere
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
+from .workspace import sweep
 
 __all__ = [
     "AssemblyError",
@@ -39,6 +44,7 @@ __all__ = [
     "PaperModel",
     "PlannerOptions",
     "PlanningError",
+    "RunMismatchError",
     "Scene",
     "SceneError",
     "Sphere",
@@ -49,7 +55,9 @@ __all__ = [
     "load_scene",
     "paper_example",
     "plan",
+    "sweep",
     "track",
+    "workspace",
 ]
 
 __version__ = "0.1.0"

@@ -1,0 +1,250 @@
+"""Pictures of a map: slices by status and clearance, the reached set in 3D, the 3D viewer.
+
+matplotlib is imported inside the functions (extra ``plot``). Each slice is
+the grid layer through the middle of an axis (for a grid), or the samples
+within a tenth of the box of the mid-plane (for samples).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "MAX_VIEW_POINTS",
+    "STATUS_COLORS",
+    "plot_reachable_3d",
+    "plot_slice",
+    "reachable_data",
+    "view_labels",
+    "write_reachable_3d",
+    "write_reachable_html",
+    "write_slices",
+]
+
+#: Most targets written for the 3D view (a bigger map is decimated).
+MAX_VIEW_POINTS = 200_000
+
+#: Colour of each plan status in the pictures.
+STATUS_COLORS = {
+    "reached": "#2e9e4f",
+    "converged, tip short": "#f1c40f",
+    "unreachable": "#bdc3c7",
+    "stroke_violation": "#e67e22",
+    "infeasible": "#c0392b",
+    "iteration_limit": "#8e44ad",
+    "qp_failure": "#34495e",
+    "line_search_failure": "#7f8c8d",
+}
+
+
+def _slab(res, axis: int) -> np.ndarray:
+    """Bool mask of the targets in the slice through the middle of ``axis``."""
+    pts = res.points
+    lo, hi = res.targets.lower[axis], res.targets.upper[axis]
+    if res.targets.kind == "grid":
+        layers = np.unique(pts[:, axis])
+        mid = layers[len(layers) // 2]
+        return pts[:, axis] == mid
+    mid = 0.5 * (lo + hi)
+    return np.abs(pts[:, axis] - mid) <= 0.05 * (hi - lo)
+
+
+def plot_slice(res, axis: int = 2, axes=None):
+    """Draw the slice normal to ``axis`` (0, 1, 2 = x, y, z): status left, clearance right.
+
+    Parameters
+    ----------
+    res : WorkspaceResult
+    axis : int
+    axes : pair of matplotlib Axes, optional
+
+    Returns
+    -------
+    pair of matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    mask = _slab(res, axis)
+    u, v = [a for a in range(3) if a != axis]
+    pts = res.points[mask]
+    reached = res.column("reached")[mask]
+    label = np.where(reached, "reached", res.column("status")[mask]).astype(object)
+    label[(label == "converged")] = "converged, tip short"  # the paper's k trades reach
+    size = max(2.0, min(60.0, 12000.0 / max(len(pts), 1)))
+    ax = axes[0]
+    for name in sorted(set(label.tolist())):
+        sel = label == name
+        color = STATUS_COLORS.get(name, "#1f5fa8")
+        ax.scatter(
+            pts[sel, u],
+            pts[sel, v],
+            s=size,
+            marker="s",
+            color=color,
+            label=f"{name} ({int(sel.sum())})",
+        )
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title("status")
+    _clearance_panel(
+        axes[1],
+        pts[:, [u, v]],
+        res.column("success")[mask],
+        res.column("min_clearance")[mask],
+        size,
+    )
+    names = "xyz"
+    lo, hi = res.targets.lower[axis], res.targets.upper[axis]
+    if res.targets.kind == "grid":
+        where = f"{names[axis]} = {pts[0, axis]:.6g}" if len(pts) else "empty"
+    else:
+        where = f"|{names[axis]} - {0.5 * (lo + hi):.6g}| <= {0.05 * (hi - lo):.6g}"
+    for a in axes:
+        a.set_xlabel(names[u])
+        a.set_ylabel(names[v])
+        a.set_aspect("equal", adjustable="datalim")
+    axes[0].figure.suptitle(f"{res.method} map, slice {where}")
+    return axes
+
+
+def _clearance_panel(ax, uv: np.ndarray, success: np.ndarray, clear: np.ndarray, size: float):
+    """Successful plans coloured by their clearance; the other targets in light grey."""
+    import matplotlib.pyplot as plt
+
+    ax.scatter(uv[~success, 0], uv[~success, 1], s=size, marker="s", color="#eeeeee")
+    shown = success & np.isfinite(clear)
+    if shown.any():
+        sc = ax.scatter(
+            uv[shown, 0], uv[shown, 1], s=size, marker="s", c=clear[shown], cmap="viridis"
+        )
+        plt.colorbar(sc, ax=ax, label="min clearance of the plan")
+        ax.set_title("clearance of successful plans")
+    elif success.any():
+        ax.scatter(uv[success, 0], uv[success, 1], s=size, marker="s", color="#2e9e4f")
+        ax.set_title("successful plans (no obstacle: clearance unbounded)")
+    else:
+        ax.set_title("clearance (no successful plan in this slice)")
+
+
+def write_slices(res, folder) -> dict[str, Path]:
+    """Write ``slice_x.png``, ``slice_y.png`` and ``slice_z.png``; return their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    out = {}
+    for axis, name in enumerate("xyz"):
+        axes = plot_slice(res, axis)
+        path = Path(folder) / f"slice_{name}.png"
+        axes[0].figure.savefig(path, dpi=90)
+        plt.close(axes[0].figure)
+        out[f"slice_{name}"] = path
+    return out
+
+
+def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
+    """The arm at its start, the obstacles, and the reached targets (by clearance) in 3D.
+
+    Returns
+    -------
+    mpl_toolkits.mplot3d.Axes3D
+    """
+    from ..viz.plots import plot_configuration
+
+    ax = plot_configuration(scene, ax=ax)
+    reached = np.flatnonzero(res.column("reached"))
+    if reached.size:
+        pick = reached[
+            np.unique(
+                np.linspace(0, reached.size - 1, min(reached.size, max_points))
+                .round()
+                .astype(np.int64)
+            )
+        ]
+        pts = res.points[pick]
+        clear = res.column("min_clearance")[pick]
+        finite = np.isfinite(clear)
+        if finite.any():
+            sc = ax.scatter(*pts[finite].T, c=clear[finite], s=2, cmap="viridis", alpha=0.5)
+            ax.figure.colorbar(sc, ax=ax, shrink=0.6, label="min clearance")
+        if (~finite).any():
+            ax.scatter(*pts[~finite].T, s=2, color="#2e9e4f", alpha=0.5, label="reached")
+    ax.set_title(f"reached targets: {int(reached.size)} of {res.n_targets} ({res.method} method)")
+    return ax
+
+
+def write_reachable_3d(res, scene, folder) -> Path:
+    """Write ``reachable_3d.png`` (:func:`plot_reachable_3d`); return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ax = plot_reachable_3d(res, scene)
+    path = Path(folder) / "reachable_3d.png"
+    ax.figure.savefig(path, dpi=90)
+    plt.close(ax.figure)
+    return path
+
+
+def _view_index(n: int, max_points: int) -> np.ndarray:
+    """At most ``max_points`` evenly spread indices of ``n`` targets."""
+    return np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
+
+
+def view_labels(res) -> np.ndarray:
+    """Status per target for the 3D view: ``"converged, tip short"`` for a plan not reached."""
+    status = res.column("status").astype(object)
+    status[(status == "converged") & ~res.column("reached")] = "converged, tip short"
+    return status.astype(str)
+
+
+def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) -> Path:
+    """Write ``reachable.html``: the 3D viewer with the arm and the map's targets by status.
+
+    The targets proved or found ``"unreachable"`` are left out (they would hide
+    the reachable set; the title gives their count), unless every target is;
+    a map of more than ``max_points`` targets is evenly decimated.
+    """
+    from ..viz import write_viewer_html
+
+    labels = view_labels(res)
+    keep = np.flatnonzero(labels != "unreachable")
+    if keep.size == 0:
+        keep = np.arange(res.n_targets)
+    keep = keep[_view_index(keep.size, max_points)]
+    hidden = int((labels == "unreachable").sum()) if keep.size < res.n_targets else 0
+    return write_viewer_html(
+        Path(folder) / "reachable.html",
+        scene,
+        points=res.points[keep],
+        statuses=labels[keep],
+        title=f"vgt workspace map ({res.method} method): {res.n_reached} reached, "
+        f"{hidden} unreachable not drawn",
+    )
+
+
+def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
+    """The map as points and statuses (JSON-ready), for a 3D view of the reachable set.
+
+    A map of more than ``max_points`` targets is evenly decimated (``"every"``
+    says how: 1 is every target).
+    """
+    n = res.n_targets
+    idx = _view_index(n, max_points)
+    clear = res.column("min_clearance")[idx]
+    clear_list = clear.tolist()
+    for i in np.flatnonzero(~np.isfinite(clear)):  # JSON has no inf or NaN
+        clear_list[i] = None
+    return {
+        "points": res.points[idx].tolist(),
+        "status": res.column("status")[idx].tolist(),
+        "reached": res.column("reached")[idx].tolist(),
+        "min_clearance": clear_list,
+        "every": n / len(idx),
+    }
