@@ -1,4 +1,4 @@
-"""Command line: ``vgt reproduce | plan | move | track | workspace | sweep | fk | ik`` and ``vgt --version``.
+"""Command line: ``vgt reproduce | plan | move | track | workspace | sweep | fk | ik``.
 
 ``main(argv=None) -> int``. Each command lives in its own module (``fk``, ``ik``,
 ``plan``, ``reproduce``, ``move``, ``track``, ``workspace``, ``sweep``) with ``add_parser(sub)``
