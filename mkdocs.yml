@@ -43,7 +43,7 @@ nav:
       - vgt.planning: api/vgt.planning.md
       - vgt.motion: api/vgt.motion.md
       - vgt.viz: api/vgt.viz.md
-      - vgt.workspace: api/vgt.workspace.md
+      - vgt.maps: api/vgt.maps.md
       - vgt.errors: api/vgt.errors.md
   - Benchmarks: benchmarks.md
 

@@ -5,7 +5,7 @@ For each method, on the same targets:
 
 - ``loop``: the planner called in this process, one target after another
   (``vgt.plan`` for "default"; one call of the paper's batch solver plus the
-  actuator checks, i.e. :func:`vgt.workspace.tasks.plan_range` on the whole
+  actuator checks, i.e. :func:`vgt.maps.tasks.plan_range` on the whole
   range, for "paper");
 - ``workers=1`` and ``workers=2``: :func:`vgt.workspace` on an embedded
   LocalCluster (cluster start-up timed apart), batch size chosen by the engine.
@@ -26,11 +26,11 @@ import time
 
 import vgt
 from vgt.geometry import ModuleGeometry
+from vgt.maps import workspace
+from vgt.maps.engine import dask_client
+from vgt.maps.targets import make_targets
+from vgt.maps.tasks import plan_range
 from vgt.scene import PaperModel, Scene
-from vgt.workspace import workspace
-from vgt.workspace.engine import dask_client
-from vgt.workspace.targets import make_targets
-from vgt.workspace.tasks import plan_range
 
 BIG = 10_000_000
 

@@ -30,9 +30,9 @@ import pytest
 import vgt
 from vgt.errors import InputError, RunMismatchError
 from vgt.geometry import ModuleGeometry
+from vgt.maps import sweep, workspace
+from vgt.maps.many import plan_many
 from vgt.scene import PaperModel, Scene
-from vgt.workspace import sweep, workspace
-from vgt.workspace.many import plan_many
 
 from tests.support.physical_oracle import independent_check
 from tests.support.truss_oracle import solve_truss_chain
@@ -167,7 +167,7 @@ RUN = textwrap.dedent(
     sys.path.insert(0, {src!r})
     from vgt.geometry import ModuleGeometry
     from vgt.scene import PaperModel, Scene
-    from vgt.workspace import workspace
+    from vgt.maps import workspace
     scene = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
     workspace(scene, {box!r}, samples={n}, method="paper", out={out!r}, scheduler={addr!r},
               batch_size={batch}, progress=False, pictures=False)

@@ -11,10 +11,10 @@ from scipy.stats import binomtest
 
 import vgt
 from vgt.errors import InputError, RunMismatchError
-from vgt.workspace import MAX_UNCONFIRMED, grid_volume, make_targets, sample_volume
-from vgt.workspace.engine import _ranges, batch_size
-from vgt.workspace.store import RunStore, canonical
-from vgt.workspace.targets import BLOCK
+from vgt.maps import MAX_UNCONFIRMED, grid_volume, make_targets, sample_volume
+from vgt.maps.engine import _ranges, batch_size
+from vgt.maps.store import RunStore, canonical
+from vgt.maps.targets import BLOCK
 
 BOX = (0.0, -1.0, 2.0, 4.0, 1.0, 3.0)
 

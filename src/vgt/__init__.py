@@ -14,7 +14,6 @@ The public API::
 
 from __future__ import annotations
 
-from . import workspace  # a callable package: vgt.workspace(scene, box, ...)
 from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
@@ -28,9 +27,9 @@ from .errors import (
     VGTError,
 )
 from .geometry import ModuleGeometry
+from .maps import sweep, workspace
 from .obstacles import Box, Capsule, Sphere
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
-from .workspace import sweep
 
 __all__ = [
     "AssemblyError",

@@ -177,7 +177,7 @@ def add_map_options(p: argparse.ArgumentParser) -> None:
 
 
 def map_arguments(args: argparse.Namespace) -> dict:
-    """Keyword arguments of :func:`vgt.workspace.workspace` from the shared options."""
+    """Keyword arguments of :func:`vgt.maps.workspace` from the shared options."""
     if (args.step is None) == (args.samples is None):
         raise UsageError("give exactly one of --step H or --samples N")
     if args.step is not None and len(args.step) not in (1, 3):

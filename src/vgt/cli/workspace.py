@@ -2,7 +2,7 @@
 
 Writes ``DIR/points.parquet`` (one row per target), ``DIR/summary.json``,
 ``DIR/slice_{x,y,z}.png``, ``DIR/reachable.json`` and the run's
-``manifest.json`` and ``parts/`` (see :mod:`vgt.workspace`). Exit 0 when the
+``manifest.json`` and ``parts/`` (see :mod:`vgt.maps`). Exit 0 when the
 map is complete, whatever it reached; 2 for bad input.
 """
 
@@ -49,7 +49,7 @@ def _text(summary: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Map the workspace and print its summary."""
-    from ..workspace import workspace
+    from ..maps import workspace
 
     kwargs = map_arguments(args)
     res = workspace(load_scene_arg(args), **kwargs)

@@ -1,7 +1,7 @@
 """``plan_many``: many targets with any planner, on the workspace engine (Dask).
 
 Kept here under its name and signature; the work is done by
-:func:`vgt.workspace.many.plan_many` (the scene scattered once to every
+:func:`vgt.maps.many.plan_many` (the scene scattered once to every
 worker, batches sized from a measured pilot, retried tasks). ``workers=1``
 plans in this process.
 """
@@ -47,6 +47,6 @@ def plan_many(
     -------
     list of PlanResult
     """
-    from ..workspace.many import plan_many as _plan_many
+    from ..maps.many import plan_many as _plan_many
 
     return _plan_many(scene, targets, method, workers=workers, progress=progress, **options)

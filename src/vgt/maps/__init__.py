@@ -1,10 +1,9 @@
 """Workspace maps and design sweeps, planned on Dask.
 
-- ``vgt.workspace(scene, box, ...)`` (this package is callable: it is
-  :func:`workspace`) -- plan every target of a grid or of uniform samples in a
-  box; the per-target table (Parquet), counts per status, the reachable volume
-  with its interval, slice pictures;
-- :func:`sweep` -- the same map for every design of a parameter grid;
+- :func:`workspace` (``vgt.workspace(scene, box, ...)``) -- plan every target
+  of a grid or of uniform samples in a box; the per-target table (Parquet),
+  counts per status, the reachable volume with its interval, slice pictures;
+- :func:`sweep` (``vgt.sweep``) -- the same map for every design of a parameter grid;
 - :func:`plan_many` -- a list of targets on the same engine, results in order.
 
 Importing this package imports neither Dask nor pyarrow (extra ``workspace``);
@@ -12,9 +11,6 @@ they are imported when a map runs.
 """
 
 from __future__ import annotations
-
-import sys
-import types
 
 from .api import WorkspaceResult, workspace
 from .many import plan_many
@@ -37,13 +33,3 @@ __all__ = [
     "sweep",
     "workspace",
 ]
-
-
-class _CallablePackage(types.ModuleType):
-    """The package, callable as :func:`workspace` (``vgt.workspace(scene, box, ...)``)."""
-
-    def __call__(self, *args, **kwargs) -> WorkspaceResult:
-        return workspace(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallablePackage

@@ -31,7 +31,7 @@ class WorkspaceResult:
         One row per target, sorted by ``target_index``: ``x, y, z, status,
         success, reached, tip_error, min_clearance, stroke_margin, tip_x,
         tip_y, tip_z, solve_time, l<module>_<k>`` (see
-        :mod:`vgt.workspace.tasks`).
+        :mod:`vgt.maps.tasks`).
     targets : TargetSet
     method : str
     counts : dict of str to int
@@ -147,7 +147,7 @@ def workspace(
     box : array_like, 6 numbers
         ``(x0, y0, z0, x1, y1, z1)`` (length unit).
     step : float or 3 floats, optional
-        Grid step (the targets are cell centres; see :mod:`vgt.workspace.targets`).
+        Grid step (the targets are cell centres; see :mod:`vgt.maps.targets`).
     samples : int, optional
         Number of uniform samples instead of a grid; ``seed`` seeds them.
     seed : int
@@ -166,7 +166,7 @@ def workspace(
     resume : bool
         Continue the folder's interrupted run: finished targets are not planned again.
     confirm : bool
-        Allow more than :data:`~vgt.workspace.targets.MAX_UNCONFIRMED` targets.
+        Allow more than :data:`~vgt.maps.targets.MAX_UNCONFIRMED` targets.
     tip_tol : float, optional
         Largest tip error of a reached target (default ``1e-6 * batten``).
     batch_size : int, optional

@@ -273,7 +273,7 @@ def run_batches(
         Targets still to plan (True); updated in place as batches finish.
     store : RunStore
     method, options, tip_tol
-        As for :func:`vgt.workspace.tasks.plan_range`.
+        As for :func:`vgt.maps.tasks.plan_range`.
     batch : int, optional
         Fixed targets per task (skips the pilot and the sizing).
     progress : bool

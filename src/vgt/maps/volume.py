@@ -41,7 +41,7 @@ class VolumeEstimate:
         The interval.
     method : str
         ``"binomial"`` (Clopper-Pearson interval at ``confidence``) or
-        ``"grid"`` (the cell-count bound of :mod:`vgt.workspace.volume`).
+        ``"grid"`` (the cell-count bound of :mod:`vgt.maps.volume`).
     confidence : float or None
         Coverage of the binomial interval; None for the grid bound.
     box_volume : float

@@ -1,7 +1,7 @@
 """One task of a map: plan a contiguous range of targets, return its table.
 
 This is the function the Dask workers run. It takes the scene (scattered
-once to every worker), the :class:`~vgt.workspace.targets.TargetSet` and an
+once to every worker), the :class:`~vgt.maps.targets.TargetSet` and an
 index range, so a task ships a few numbers, not coordinates.
 
 Columns of a batch (one row per target): ``target_index, x, y, z, status,

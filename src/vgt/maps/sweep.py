@@ -171,7 +171,7 @@ def sweep(
     parameters : dict
         ``{name: [values]}`` for names in :data:`PARAMETERS`.
     box, step
-        As for :func:`vgt.workspace.workspace` (and ``samples``, ``seed``,
+        As for :func:`vgt.maps.workspace` (and ``samples``, ``seed``,
         ``method``, ``resume``, ``tip_tol``, ``options``, ... in ``map_options``).
     out : path, optional
         Sweep folder; None: in memory only.
