@@ -1,0 +1,490 @@
+r"""The chain's structure for the structured physical planner: O(n) values and derivatives.
+
+At one configuration ``x`` (the ``3n`` actuator lengths) a :class:`ChainModel`
+gives what an SQP iteration needs, each in O(n) (plus O(n) per member x
+obstacle pair that survives the screen):
+
+- the tip ``O_n`` and the end-plate normal ``n_t = R_n n0`` with their
+  Jacobians, from the world-frame module rates ``v_j`` (translation of frame
+  ``j`` per unit actuator rate) and ``omega_j`` (its rotation):
+  ``d tip / d l_j = v_j + omega_j x (tip - O_j)``, ``d n_t / d l_j = omega_j x n_t``;
+- the exact second derivatives of both contracted with a weight vector
+  ``mu`` (the Hessian of ``mu . tip`` or ``mu . n_t``). For modules
+  ``i < j`` the whole chain after frame ``i`` turns rigidly, so
+  ``d^2 tip / dl_i dl_j = omega_i x (d tip / dl_j)`` (the Jacobi identity
+  folds the three terms into one); the blocks of one module need the
+  module's own second derivatives, taken by central differences of its
+  analytic Jacobian (:func:`vgt.module.jacobian`);
+- the clearance ``d_{b,e} - rho`` of the member x obstacle pairs that a
+  bounding-sphere screen cannot rule out, with their Jacobian rows: a pair
+  whose member's bounding sphere (centre the midpoint, radius half the
+  length) is farther from the obstacle than ``required + slack`` is dropped,
+  which is exact (signed distances are 1-Lipschitz) and costs one point
+  distance per member and obstacle; a first screen of whole modules
+  (bounding spheres of their joints) against the obstacles' bounding spheres
+  skips even that for far modules.
+
+The paper's rod objective ``sum k_i |O_i - O_{i-1}|^2`` is intrinsic to each
+module (a rigid motion keeps the chord's length), so its gradient and
+Hessian are block diagonal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import module as mod
+from ..chain import chain_fk
+from ..distance import distances, point_distance
+from ..jacobians import _joints, _local_derivatives, cross_rows, member_point_index
+from ..obstacles import Box, Capsule, Sphere
+from ..scene import Scene
+from ..truss import _member_table
+
+__all__ = ["ChainModel", "ChainPoint", "obstacle_bounding_spheres"]
+
+#: Relative step of the central differences of a module's Jacobian (times the stroke width).
+FD_STEP = 1e-5
+
+
+def obstacle_bounding_spheres(obstacles) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (k, 3) and radius (k,) of a sphere holding each obstacle."""
+    centres, radii = [], []
+    for ob in obstacles:
+        if isinstance(ob, Sphere):
+            centres.append(ob.center)
+            radii.append(ob.radius)
+        elif isinstance(ob, Capsule):
+            centres.append(0.5 * (ob.a + ob.b))
+            radii.append(0.5 * float(np.linalg.norm(ob.b - ob.a)) + ob.radius)
+        elif isinstance(ob, Box):
+            centres.append(ob.center)
+            radii.append(float(np.linalg.norm(ob.half_extents)))
+        else:  # a shape without a bound: never screened out
+            centres.append(np.zeros(3))
+            radii.append(np.inf)
+    return np.array(centres).reshape(-1, 3), np.array(radii, dtype=float)
+
+
+@dataclass
+class ChainPoint:
+    """Values and first derivatives at one configuration (length units, actuators ``x``).
+
+    Attributes
+    ----------
+    x : array, shape (3n,)
+    nodes : array, shape (n, 3)
+    tip : array, shape (3,)
+    tip_jacobian : array, shape (3, 3n)
+    normal : array, shape (3,)
+    normal_jacobian : array, shape (3, 3n)
+    omega : array, shape (3, 3n)
+        World angular velocity of frame ``j`` per unit rate of its actuators (column ``3j+k``).
+    pairs : array of int, shape (r, 2)
+        ``(obstacle, member)`` of the screened-in pairs (member index into the moving members).
+    clearance : array, shape (r,)
+        ``d - member_radius`` of those pairs.
+    clearance_jacobian : array, shape (r, 3n)
+    chords : array, shape (n, 3)
+        Each module's top centre in its own base frame (``Ot_i``).
+    chord_jacobian : array, shape (n, 3, 3)
+        ``d Ot_i / d l_i`` (column k: actuator k), local frame.
+    """
+
+    x: np.ndarray
+    nodes: np.ndarray
+    tip: np.ndarray
+    tip_jacobian: np.ndarray
+    normal: np.ndarray
+    normal_jacobian: np.ndarray
+    omega: np.ndarray
+    pairs: np.ndarray
+    clearance: np.ndarray
+    clearance_jacobian: np.ndarray
+    chords: np.ndarray
+    chord_jacobian: np.ndarray
+    angles: np.ndarray
+    parent: np.ndarray
+    local_omega: np.ndarray
+    pose: object = None
+    points: np.ndarray | None = None
+    pair_ga: np.ndarray | None = None
+    pair_gb: np.ndarray | None = None
+    dg: np.ndarray | None = None
+    dh: np.ndarray | None = None
+    d2g: np.ndarray | None = None
+    d2h: np.ndarray | None = None
+
+
+def _segment_hessian(kmat, t: float, s: np.ndarray, grad: np.ndarray) -> np.ndarray:
+    """Hessian (6, 6) w.r.t. the end points of ``min_t phi(a + t (b - a))``.
+
+    ``kmat`` is the Hessian of ``phi`` at the minimiser, ``t`` its parameter,
+    ``s = b - a``, ``grad`` the gradient of ``phi`` there. At an end point
+    ``t`` stays put; inside, its variation subtracts ``F_zt F_zt^T / F_tt``.
+    """
+    w = np.hstack([(1 - t) * np.eye(3), t * np.eye(3)])
+    h6 = w.T @ kmat @ w
+    ftt = float(s @ kmat @ s)
+    if 0.0 < t < 1.0 and ftt > 1e-12 * max(1.0, float(s @ s)) * np.abs(kmat).max():
+        fzt = np.concatenate([-grad, grad]) + w.T @ (kmat @ s)
+        h6 = h6 - np.outer(fzt, fzt) / ftt
+    return h6
+
+
+class ChainModel:
+    """O(n) evaluation of a scene's chain at a configuration (module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+    obstacles : sequence, optional
+        Obstacles to measure (default the scene's).
+    """
+
+    def __init__(self, scene: Scene, obstacles=None) -> None:
+        self.scene = scene
+        self.geom = scene.module
+        self.n = scene.n_modules
+        self.rho = scene.planner.member_radius
+        self.obstacles = tuple(scene.obstacles if obstacles is None else obstacles)
+        self.ob_centre, self.ob_radius = obstacle_bounding_spheres(self.obstacles)
+        with_offset = self.geom.joint_offset > 0
+        table = _member_table(self.n, with_offset)
+        moving = np.array([row[1] >= 0 for row in table])
+        self.member_index = member_point_index(self.n, with_offset)[moving]
+        self.member_module = np.array([row[1] for row in table])[moving]
+        self.n_members = len(self.member_index)
+        n = self.n
+        # level: modules j < level carry the point rigidly; local: module whose
+        # own actuators move it through its face angles (-1: none)
+        self.level = np.concatenate(
+            [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+        )
+        self.local = np.concatenate(
+            [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+        )
+        self.n_evaluations = 0
+        self._angles: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ evaluation
+
+    def evaluate(self, x: np.ndarray, required: float, slack: float) -> ChainPoint:
+        """Everything at ``x``; pairs within ``required + slack`` of contact are measured.
+
+        Raises
+        ------
+        AssemblyError
+            If the actuators cannot be assembled.
+        """
+        self.n_evaluations += 1
+        g, n = self.geom, self.n
+        x = np.asarray(x, dtype=float).ravel()
+        act = x.reshape(n, 3)
+        pose = chain_fk(g, act, initial=self._angles)
+        self._angles = pose.angles
+        nodes, rots = pose.nodes, pose.rotations
+        parent = np.concatenate([np.eye(3)[None], rots[:-1]], axis=0)
+        dg, dh, dtop, om_loc = _local_derivatives(g, act, pose.angles)
+        w_pos = parent @ dtop  # (n, 3, 3): column k of module j
+        w_rot = parent @ om_loc
+        tip = nodes[-1]
+        lever = tip - nodes  # (n, 3)
+        jt = w_pos + cross_rows(w_rot, lever[:, :, None])
+        tip_jac = np.moveaxis(jt, 0, 1).reshape(3, 3 * n)
+        omega = np.moveaxis(w_rot, 0, 1).reshape(3, 3 * n)
+        normal = rots[-1][:, 0]
+        normal_jac = cross_rows(omega, normal[:, None])
+        chords = np.einsum("nji,nj->ni", parent, nodes - np.vstack([np.zeros(3), nodes[:-1]]))
+        pairs, clear, cjac, points, pga, pgb = self._clearance(
+            pose, parent, w_pos, w_rot, dg, dh, required + self.rho + slack
+        )
+        return ChainPoint(
+            x.copy(),
+            nodes,
+            tip.copy(),
+            tip_jac,
+            normal,
+            normal_jac,
+            omega,
+            pairs,
+            clear - self.rho,
+            cjac,
+            chords,
+            dtop,
+            pose.angles,
+            parent,
+            om_loc,
+            pose,
+            points,
+            pga,
+            pgb,
+            dg,
+            dh,
+        )
+
+    def _clearance(self, pose, parent, w_pos, w_rot, dg, dh, within: float):
+        """Screen, then measure the surviving pairs exactly, with Jacobian rows."""
+        n3 = 3 * self.n
+        if not self.obstacles:
+            z = np.zeros((0, 3))
+            return np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), None, z, z
+        points, _ = _joints(self.geom, pose)
+        z = np.zeros((0, 3))
+        empty = (np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), points, z, z)
+        ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+        a, b = points[ia], points[ib]
+        mid = 0.5 * (a + b)
+        half = 0.5 * np.linalg.norm(b - a, axis=1)
+        # modules: bounding sphere of their members, against the obstacles' spheres
+        mm = self.member_module
+        m_centre = 0.5 * (np.vstack([np.zeros(3), pose.nodes[:-1]]) + pose.nodes)
+        m_rad = np.zeros(self.n)
+        np.maximum.at(m_rad, mm, np.linalg.norm(mid - m_centre[mm], axis=1) + half)
+        gap = (
+            np.linalg.norm(self.ob_centre[:, None, :] - m_centre[None], axis=2)
+            - self.ob_radius[:, None]
+            - m_rad[None]
+        )
+        near = gap < within  # (k, n)
+        sel_pairs, sel_d, sel_ga, sel_gb = [], [], [], []
+        for k in np.flatnonzero(near.any(axis=1)):
+            cand = np.flatnonzero(near[k][mm])
+            ob = self.obstacles[k]
+            lower = point_distance(ob, mid[cand])[0] - half[cand]
+            cand = cand[lower < within]
+            if not cand.size:
+                continue
+            d, ga, gb = distances((ob,), a[cand], b[cand])
+            keep = d[0] < within
+            cand = cand[keep]
+            sel_pairs.append(np.column_stack([np.full(cand.size, k), cand]))
+            sel_d.append(d[0][keep])
+            sel_ga.append(ga[0][keep])
+            sel_gb.append(gb[0][keep])
+        if not sel_pairs:
+            return empty
+        pairs = np.concatenate(sel_pairs)
+        d = np.concatenate(sel_d)
+        ga, gb = np.concatenate(sel_ga), np.concatenate(sel_gb)
+        e = pairs[:, 1]
+        jac = self._point_rows(points, ia[e], ga, pose, parent, w_pos, w_rot, dg, dh)
+        jac += self._point_rows(points, ib[e], gb, pose, parent, w_pos, w_rot, dg, dh)
+        return pairs, d, jac, points, ga, gb
+
+    def _point_rows(self, points, idx, grad, pose, parent, w_pos, w_rot, dg, dh) -> np.ndarray:
+        """``grad_r . d p_r / d x`` for the joints ``idx`` (r,) with weights ``grad`` (r, 3)."""
+        n = self.n
+        p = points[idx]  # (r, 3)
+        lever = p[:, None, :] - pose.nodes[None, :, :]  # (r, n, 3)
+        # grad . (v + w x lever) = grad . v + w . (lever x grad)
+        lxg = np.cross(lever, grad[:, None, :])  # (r, n, 3)
+        rows = np.einsum("rc,jck->rjk", grad, w_pos) + np.einsum("rjc,jck->rjk", lxg, w_rot)
+        rows *= (np.arange(n)[None, :] < self.level[idx][:, None])[:, :, None]
+        loc = self.local[idx]
+        has = loc >= 0
+        if has.any():
+            r_has = np.flatnonzero(has)
+            i = loc[r_has]
+            wl = self._local_world(idx[r_has], i, parent, dg, dh)
+            rows[r_has, i] += np.einsum("rc,rck->rk", grad[r_has], wl)
+        return rows.reshape(len(idx), 3 * n)
+
+    def _local_world(self, idx, module, parent, dg, dh) -> np.ndarray:
+        """World derivative (r, 3, 3) of middle joints ``idx`` w.r.t. their module's actuators."""
+        n = self.n
+        base = 3 * (n + 1)
+        j_node = (idx - base) % (3 * n) % 3
+        is_h = idx >= base + 3 * n
+        dloc = np.where(is_h[:, None, None], dh[module, j_node], dg[module, j_node])
+        return np.einsum("rij,rjk->rik", parent[module], dloc)
+
+    def point_jacobians(self, pt: ChainPoint, idx: np.ndarray) -> np.ndarray:
+        """Full Jacobians (r, 3, 3n) of the joints ``idx`` (r,) at ``pt``."""
+        n = self.n
+        pose = pt.pose
+        points = pt.points
+        lever = points[idx][:, None, :] - pose.nodes[None, :, :]  # (r, n, 3)
+        w_pos = pt.parent @ pt.chord_jacobian
+        w_rot = pt.parent @ pt.local_omega
+        rigid = w_pos[None] + cross_rows(w_rot[None], lever[:, :, :, None])  # (r, n, 3, 3)
+        rigid *= (np.arange(n)[None, :] < self.level[idx][:, None])[:, :, None, None]
+        jac = np.moveaxis(rigid, 1, 2).reshape(len(idx), 3, 3 * n)
+        loc = self.local[idx]
+        for r in np.flatnonzero(loc >= 0):
+            i = int(loc[r])
+            wl = self._local_world(idx[r : r + 1], np.array([i]), pt.parent, pt.dg, pt.dh)
+            jac[r, :, 3 * i : 3 * i + 3] += wl[0]
+        return jac
+
+    # ------------------------------------------------------------------ second derivatives
+
+    def local_second(self, pt: ChainPoint) -> tuple[np.ndarray, np.ndarray]:
+        """``d^2 Ot_i / dl_a dl_b`` and ``d omega^loc_b / dl_a`` of every module (local frames).
+
+        Central differences of the analytic module Jacobian, step
+        :data:`FD_STEP` times the stroke width.
+
+        Returns
+        -------
+        d2top, domega : array, shape (n, a, 3, b)
+        """
+        g, n = self.geom, self.n
+        h = FD_STEP * (g.actuator_max - g.actuator_min)
+        act = pt.x.reshape(n, 3)
+        steps = h * np.eye(3)
+        lengths = np.concatenate([act[None] + steps[:, None], act[None] - steps[:, None]])
+        init = np.broadcast_to(pt.angles, lengths.shape)
+        theta = mod.forward(g, lengths, initial=init).angles
+        dg, dh, jp, jr = _local_derivatives(
+            g, lengths.reshape(-1, 3), theta.reshape(-1, 3)
+        )  # (6 n, ...)
+        d2top = np.moveaxis(((jp[: 3 * n] - jp[3 * n :]) / (2 * h)).reshape(3, n, 3, 3), 0, 1)
+        domega = np.moveaxis(((jr[: 3 * n] - jr[3 * n :]) / (2 * h)).reshape(3, n, 3, 3), 0, 1)
+        # middle joints: (n, a, node, coord, b)
+        pt.d2g = np.moveaxis(((dg[: 3 * n] - dg[3 * n :]) / (2 * h)).reshape(3, n, 3, 3, 3), 0, 1)
+        pt.d2h = np.moveaxis(((dh[: 3 * n] - dh[3 * n :]) / (2 * h)).reshape(3, n, 3, 3, 3), 0, 1)
+        return d2top, domega
+
+    def weighted_hessian(
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=()
+    ) -> np.ndarray:
+        """Hessian w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum mu_r . p_r``, (3n, 3n).
+
+        ``extra`` is a sequence of ``(jacobian (3, 3n), point (3,), level, mu (3,))``
+        for joints ``p_r`` carried by the modules below ``level``; their own
+        module's second derivatives (middle joints) are left out.
+
+        With ``F`` each weighted function and ``J_F`` its Jacobian, the
+        blocks ``i < j`` are ``omega_i . (J_F,j x mu_F)`` summed over ``F``,
+        and the blocks of one module ``j`` (below each point's level) are
+        ``mu . [R d2Ot + (R d omega_b/dl_a) x l + omega_b x (omega_a x l)]``,
+        ``l = p - O_j`` (the direction ``n_t`` for the normal, without the
+        ``d2Ot`` term), aggregated per module.
+        """
+        n = self.n
+        d2top, domega = self.local_second(pt) if second is None else second
+        terms = []  # (jac, lever (n, 3), mask (n,), mu, is_point)
+        everyone = np.ones(n, dtype=bool)
+        if np.any(mu_tip):
+            terms.append((pt.tip_jacobian, pt.tip - pt.nodes, everyone, mu_tip, True))
+        if np.any(mu_normal):
+            lever = np.broadcast_to(pt.normal, (n, 3))
+            terms.append((pt.normal_jacobian, lever, everyone, mu_normal, False))
+        for jac, point, level, mu in extra:
+            terms.append((jac, point - pt.nodes, np.arange(n) < level, mu, True))
+        hess = np.zeros((3 * n, 3 * n))
+        if not terms:
+            return hess
+        c = np.zeros((3, 3 * n))
+        m_d2 = np.zeros((n, 3))
+        q = np.zeros((n, 3))
+        mm = np.zeros((n, 3, 3))
+        for jac, lever, mask, mu, is_point in terms:
+            c += np.cross(jac.T, mu).T
+            mk = mask[:, None]
+            if is_point:
+                m_d2 += mk * mu
+            q += mk * np.cross(lever, mu)
+            mm += mask[:, None, None] * (mu[None, :, None] * lever[:, None, :])
+        full = pt.omega.T @ c  # row (i, a), column (j, b)
+        blk = np.repeat(np.arange(n), 3)
+        upper = np.where(blk[:, None] < blk[None, :], full, 0.0)
+        hess = upper + upper.T
+        w_d2 = np.einsum("nij,najb->naib", pt.parent, d2top)  # (n, a, 3, b)
+        w_dom = np.einsum("nij,najb->naib", pt.parent, domega)
+        om = np.moveaxis(pt.omega.reshape(3, n, 3), 1, 0)  # (n, 3, k)
+        s_tr = np.einsum("nii->n", mm)
+        blocks = (
+            np.einsum("naib,ni->nab", w_d2, m_d2)
+            + np.einsum("naib,ni->nab", w_dom, q)
+            + np.einsum("nia,nij,njb->nab", om, mm, om)
+            - s_tr[:, None, None] * np.einsum("nia,nib->nab", om, om)
+        )
+        for i in range(n):
+            sl = slice(3 * i, 3 * i + 3)
+            hess[sl, sl] += blocks[i]
+        return 0.5 * (hess + hess.T)
+
+    def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):
+        """Curvature of ``sum_e w_e d_e`` over the measured pairs, as Hessian parts.
+
+        Returns
+        -------
+        extra : list
+            Chain terms for :meth:`weighted_hessian` (both end points of each
+            pair with ``w_e`` times their distance gradient).
+        world : array, shape (3n, 3n)
+            ``sum_e w_e J_c^T K_e J_c``: ``K_e`` the Hessian of the obstacle's
+            point distance at the closest point ``c = a + t (b - a)`` (central
+            differences of its gradient), ``J_c`` that point's Jacobian with
+            ``t`` held fixed.
+        """
+        n3 = 3 * self.n
+        world = np.zeros((n3, n3))
+        sel = np.flatnonzero(weights != 0)
+        extra = []
+        if not sel.size:
+            return extra, world
+        e = pt.pairs[sel, 1]
+        ia, ib = self.member_index[e, 0], self.member_index[e, 1]
+        ja = self.point_jacobians(pt, ia)
+        jb = self.point_jacobians(pt, ib)
+        ga, gb = pt.pair_ga[sel], pt.pair_gb[sel]
+        na, nb = np.linalg.norm(ga, axis=1), np.linalg.norm(gb, axis=1)
+        t = np.where(na + nb > 0, nb / np.where(na + nb > 0, na + nb, 1.0), 0.5)
+        a, b = pt.points[ia], pt.points[ib]
+        c = a + t[:, None] * (b - a)
+        h = 1e-4 * self.geom.batten
+        if pt.d2g is None:
+            self.local_second(pt)
+        for r, k in enumerate(pt.pairs[sel, 0]):
+            w = float(weights[sel[r]])
+            extra.append((ja[r], a[r], self.level[ia[r]], w * ga[r]))
+            extra.append((jb[r], b[r], self.level[ib[r]], w * gb[r]))
+            for idx, gr in ((ia[r], ga[r]), (ib[r], gb[r])):
+                self._own_block(world, pt, idx, w * gr)
+            probe = c[r] + h * np.concatenate([np.eye(3), -np.eye(3)])
+            grad = point_distance(self.obstacles[k], probe)[1]
+            kmat = (grad[:3] - grad[3:]).T / (2 * h)
+            kmat = 0.5 * (kmat + kmat.T)
+            h6 = _segment_hessian(kmat, t[r], b[r] - a[r], ga[r] + gb[r])
+            jz = np.vstack([ja[r], jb[r]])
+            world += w * (jz.T @ h6 @ jz)
+        return extra, world
+
+    def _own_block(self, hess, pt: ChainPoint, idx: int, mu: np.ndarray) -> None:
+        """Add ``mu . d^2 p / dl_m^2`` of a middle joint w.r.t. its own module ``m``."""
+        m = int(self.local[idx])
+        if m < 0:
+            return
+        n = self.n
+        node = (idx - 3 * (n + 1)) % (3 * n) % 3
+        d2 = pt.d2h if idx >= 3 * (n + 1) + 3 * n else pt.d2g
+        loc = d2[m, :, node]  # (a, coord, b)
+        blk = np.einsum("c,cd,adb->ab", mu, pt.parent[m], loc)
+        sl = slice(3 * m, 3 * m + 3)
+        hess[sl, sl] += 0.5 * (blk + blk.T)
+
+    def chord_terms(self, pt: ChainPoint, weights: np.ndarray, second=None):
+        """``sum_i k_i |Ot_i|^2``, its gradient (3n,) and Hessian (3n, 3n), block diagonal.
+
+        The Hessian is None unless ``second`` (:meth:`local_second`) is given.
+        """
+        n = self.n
+        k = np.asarray(weights, dtype=float) * np.ones(n)
+        val = float(np.sum(k * np.sum(pt.chords**2, axis=1)))
+        grad = (2.0 * k[:, None] * np.einsum("nc,nck->nk", pt.chords, pt.chord_jacobian)).ravel()
+        if second is None:
+            return val, grad, None
+        d2top = second[0]
+        hess = np.zeros((3 * n, 3 * n))
+        gn = np.einsum("nca,ncb->nab", pt.chord_jacobian, pt.chord_jacobian)
+        curv = np.einsum("nc,nacb->nab", pt.chords, d2top)
+        blocks = 2.0 * k[:, None, None] * (gn + curv)
+        for i in range(n):
+            s = slice(3 * i, 3 * i + 3)
+            hess[s, s] = 0.5 * (blocks[i] + blocks[i].T)
+        return val, grad, hess

@@ -1,0 +1,372 @@
+"""The structured physical planner: the default planner's problem, solved using the chain.
+
+Same problem, statuses, messages and guarantees as
+:func:`~vgt.planning.physical.plan_default` (today's SLSQP planner, kept as
+the reference), solved by :func:`~vgt.planning.structured_sqp.sqp_solve`:
+exact tip and normal Hessians, O(n) derivatives from the chain's structure,
+bounding-sphere screening of the member x obstacle pairs, a convex QP per
+iteration.
+
+Strategy:
+
+1. Proofs first. A target deeper inside an obstacle than the end plate
+   allows (:func:`~vgt.planning.physical.target_blocked`) or enclosed by
+   obstacles the truss cannot pass
+   (:func:`~vgt.planning.physical_proofs.enclosure_proof`) is refused as
+   ``"unreachable"``, the message saying which proof; one ``reach`` solve
+   then finds the closest reachable tip to report.
+2. From each start (the rod warm start when every obstacle is a sphere,
+   the start configuration, mid-stroke, seeded random ones): ``reach``
+   (tip to the target, everything else a constraint) until the tip is within
+   ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
+   Gauss-Newton polish of the tip, and the from-scratch check
+   (:func:`~vgt.planning.physical_check.check_configuration`). The first
+   configuration that passes it is the plan.
+3. Three feasible reach solves, not pressed against an obstacle, that end
+   equally far from the target say ``"unreachable"`` (a local search, not a
+   proof; the message says so).
+4. Otherwise (option ``reference``, on by default) the reference planner
+   runs with its own strategies, and its answer is returned (checked the same
+   way); ``diagnostics["planner"]`` says which planner answered.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from .._checks import check_array
+from ..errors import AssemblyError, InputError
+from ..scene import Scene
+from .physical import (
+    PhysicalPlanResult,
+    _rod_warm_start,
+    _single_blas_thread,
+    plan_default,
+    target_blocked,
+)
+from .physical_check import PhysicalCheck, check_configuration
+from .physical_proofs import enclosure_proof
+from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
+
+__all__ = ["FAST_OPTIONS", "plan_physical_fast"]
+
+#: Options of :func:`plan_physical_fast` and their defaults.
+FAST_OPTIONS: dict[str, Any] = {
+    "max_iter": 40,
+    "n_starts": 4,
+    "seed": 0,
+    "margin": None,
+    "reach_tol": None,
+    "start": None,
+    "time_limit": 30.0,
+    "warm_start": True,
+    "kkt_tol": 1e-7,
+    "screen_slack": 0.5,
+    "reference": True,
+}
+
+
+def _check_options(options: dict[str, Any]) -> dict[str, Any]:
+    unknown = sorted(set(options) - set(FAST_OPTIONS))
+    if unknown:
+        raise InputError(
+            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(FAST_OPTIONS)})"
+        )
+    opts = {**FAST_OPTIONS, **options}
+    for key in ("max_iter", "n_starts"):
+        v = opts[key]
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+            raise InputError(key, v, "expected an integer >= 1")
+    for key in ("warm_start", "reference"):
+        if not isinstance(opts[key], bool):
+            raise InputError(key, opts[key], "expected True or False")
+    for key in ("kkt_tol", "screen_slack", "time_limit"):
+        v = opts[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
+            raise InputError(key, v, "expected a number >= 0")
+    return opts
+
+
+def plan_physical_fast(scene: Scene, target, **options) -> PhysicalPlanResult:
+    """Plan a physically valid configuration whose tip reaches ``target``.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array_like, shape (3,)
+        Requested tip position, world frame (scene length unit).
+    **options
+        ``max_iter`` (40 SQP iterations per solve), ``n_starts`` (4),
+        ``seed`` (0), ``margin`` (extra clearance asked of the solver,
+        default ``1e-6 * batten``), ``reach_tol`` (default ``1e-4 *
+        batten``), ``start`` (actuators (n, 3)), ``time_limit`` (30 s),
+        ``warm_start`` (True: rod warm start for sphere scenes), ``kkt_tol``
+        (1e-7, scaled units), ``screen_slack`` (0.5: pairs farther than
+        ``required + screen_slack * batten`` from contact are not measured by
+        the solver; the final check measures all), ``reference`` (True: fall
+        back to the SLSQP planner when this one finds no plan and no proof).
+
+    Returns
+    -------
+    PhysicalPlanResult
+        As :func:`~vgt.planning.physical.plan_default`; ``diagnostics`` adds
+        ``"planner"`` (``"structured"`` or ``"reference"``).
+    """
+    t0 = time.perf_counter()
+    opts = _check_options(options)
+    target = check_array(target, "target", (3,))
+    if target.shape != (3,):
+        raise InputError("target", f"array of shape {target.shape}", "expected shape (3,)")
+    g = scene.module
+    start = scene.start_actuators if opts["start"] is None else opts["start"]
+    start = check_array(start, "start", (3,))
+    if start.shape != (scene.n_modules, 3):
+        raise InputError("start", f"array of shape {start.shape}", "expected shape (n, 3)")
+    start = np.clip(start, g.actuator_min, g.actuator_max)
+    margin = 1e-6 * g.batten if opts["margin"] is None else float(opts["margin"])
+    reach_tol = 1e-4 * g.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
+    prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
+    with _single_blas_thread():
+        res = _run(scene, target, prob, opts, reach_tol, t0)
+    if res is None:
+        rest = {"seed": opts["seed"], "start": opts["start"], "margin": opts["margin"]}
+        rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
+        res = plan_default(scene, target, **{k: v for k, v in rest.items() if v is not None})
+        res.diagnostics["planner"] = "reference"
+        res.solve_time = time.perf_counter() - t0
+    return res
+
+
+class _Run:
+    """Book-keeping of one plan: attempts, reach ends, timing."""
+
+    def __init__(self, scene, target, prob, opts, reach_tol, t0) -> None:
+        self.scene, self.target, self.prob, self.opts = scene, target, prob, opts
+        self.reach_tol, self.t0 = reach_tol, t0
+        self.reaches: list[tuple[str, SQPResult, PhysicalCheck | None]] = []
+        self.attempts: list[str] = []
+        self.iterations = 0
+
+    def reach(self, name: str, x0) -> tuple[SQPResult, PhysicalCheck | None] | None:
+        try:
+            r = sqp_solve(
+                self.prob, x0, "reach", max_iter=self.opts["max_iter"], tip_tol=self.reach_tol
+            )
+        except AssemblyError:
+            return None
+        self.iterations += r.iterations
+        self.attempts.append(f"reach from {name}")
+        try:
+            chk = check_configuration(self.scene, self.target, r.x, check_tip=False)
+        except AssemblyError:
+            chk = None
+        self.reaches.append((name, r, chk))
+        return r, chk
+
+    def exact(self, name: str, x0) -> tuple[SQPResult, PhysicalCheck] | None:
+        try:
+            e = sqp_solve(
+                self.prob, x0, "exact", max_iter=self.opts["max_iter"], kkt_tol=self.opts["kkt_tol"]
+            )
+            x = _polish_tip(self.prob, e.x)
+            chk = check_configuration(self.scene, self.target, x)
+        except AssemblyError:
+            return None
+        self.iterations += e.iterations
+        self.attempts.append(f"exact after reach from {name}")
+        e.x = x
+        return e, chk
+
+
+def _starts(prob: StructuredProblem, scene, target, opts):
+    if opts["warm_start"] and (x0 := _rod_warm_start(scene, target)) is not None:
+        yield "rod warm start", x0
+    yield "start", prob.start
+    yield "mid-stroke", 0.5 * (prob.lower + prob.upper)
+    rng = np.random.default_rng(opts["seed"])
+    for _ in range(max(0, opts["n_starts"] - 2)):
+        yield "random", prob.lower + prob.width * rng.uniform(0.05, 0.95, 3 * prob.n)
+
+
+def _run(scene, target, prob, opts, reach_tol, t0) -> PhysicalPlanResult | None:
+    """Proofs, then the starts of the module docstring; None hands over to the reference."""
+    run = _Run(scene, target, prob, opts, reach_tol, t0)
+    proof = target_blocked(scene, target) or enclosure_proof(scene, target)
+    if proof is not None:
+        run.reach("start", prob.start)
+        return _proved(run, proof)
+    for name, x0 in _starts(prob, scene, target, opts):
+        if time.perf_counter() - t0 > opts["time_limit"]:
+            break
+        got = run.reach(name, x0)
+        if got is None:
+            continue
+        r, chk = got
+        if chk is None or chk.violations or chk.tip_error > reach_tol:
+            if _agree_unreachable(run.reaches, reach_tol):
+                return _unreachable(run)
+            continue
+        done = run.exact(name, r.x)
+        if done is not None and not done[1].violations:
+            return _result(run, done[0], done[1], "converged", "", "exact", name)
+    if opts["reference"]:
+        return None
+    if run.reaches:
+        return _unreachable(run, searched=True)
+    raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
+    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke."""
+    tol = 1e-11 * prob.length
+    for _ in range(iters):
+        pt = prob.model.evaluate(x, -np.inf, -np.inf)
+        r = prob.target - pt.tip
+        if float(np.linalg.norm(r)) <= tol:
+            break
+        jt = pt.tip_jacobian
+        free = ~(((x <= prob.lower) & (jt.T @ r < 0)) | ((x >= prob.upper) & (jt.T @ r > 0)))
+        dy = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
+        step = np.zeros_like(x)
+        step[free] = prob.width * dy
+        if float(np.abs(step).max()) > 0.05 * prob.width:
+            break
+        x = np.clip(x + step, prob.lower, prob.upper)
+    return x
+
+
+def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
+    """Three feasible reach ends, not pressed against an obstacle, equally far away."""
+    dist = sorted(
+        chk.tip_error
+        for _, _, chk in reaches
+        if chk is not None
+        and not chk.violations
+        and not (chk.min_clearance <= chk.required_clearance + reach_tol)
+    )
+    if len(dist) < count or dist[0] <= reach_tol:
+        return False
+    return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
+
+
+def _closest(run: _Run):
+    ok = [(name, r, c) for name, r, c in run.reaches if c is not None and not c.violations]
+    return min(ok, key=lambda t: t[2].tip_error, default=None)
+
+
+def _proved(run: _Run, proof: str) -> PhysicalPlanResult | None:
+    best = _closest(run)
+    if best is None:
+        if not run.reaches:
+            return None
+        name, r, chk = run.reaches[-1]
+        msg = f"The target is not reachable: {proof} No feasible closest point was found."
+        return _result(run, r, chk, "unreachable", msg, "reach", name)
+    name, r, chk = best
+    tip = ", ".join(f"{v:.6g}" for v in chk.tip)
+    msg = (
+        f"The target is not reachable: {proof} The closest reachable tip found ({tip}) "
+        f"is {chk.tip_error:.6g} from it (best of {len(run.reaches)} starts)."
+    )
+    return _result(run, r, chk, "unreachable", msg, "reach", name)
+
+
+def _unreachable(run: _Run, searched: bool = False) -> PhysicalPlanResult:
+    name, r, chk = _closest(run) or run.reaches[-1]
+    tip = ", ".join(f"{v:.6g}" for v in chk.tip) if chk is not None else "none"
+    err = chk.tip_error if chk is not None else float("nan")
+    msg = (
+        f"The target is not reachable within the stroke and clearance: the closest reachable "
+        f"tip found ({tip}) is {err:.6g} from it (best of {len(run.reaches)} starts; a local "
+        f"search, not a proof)."
+    )
+    status = "unreachable" if chk is not None and not chk.violations else "infeasible"
+    if status == "infeasible" and chk is not None:
+        what = "; ".join(f"{n} violated by {v:.3g}" for n, v in chk.violations)
+        msg = f"No configuration met every constraint; the best ({name}) has {what}."
+    return _result(run, r, chk, status, msg, "reach", name)
+
+
+def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
+    """Tip rows, then one per obstacle x moving member pair (zero if unmeasured), then normal."""
+    prob = run.prob
+    k, m = len(run.scene.obstacles), prob.model.n_members
+    out = np.zeros((3 if phase == "exact" else 0) + k * m + int(prob.normal_hard))
+    n_eq = 3 if phase == "exact" else 0
+    if n_eq and r.lam_eq.size == 3:
+        out[:3] = r.lam_eq
+    pairs = r.point.pairs
+    if r.lam_in.size == len(pairs) + int(prob.normal_hard) and len(pairs):
+        out[n_eq + pairs[:, 0] * m + pairs[:, 1]] = r.lam_in[: len(pairs)]
+    if prob.normal_hard and r.lam_in.size:
+        out[-1] = r.lam_in[-1]
+    return out
+
+
+def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> PhysicalPlanResult:
+    scene, prob = run.scene, run.prob
+    if status == "converged":
+        message = (
+            f"Tip within {chk.tip_error:.2g} of the target; every member at least "
+            f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
+            f"stroke margin {chk.stroke_margin:.6g}."
+        )
+        if not r.converged:
+            message += f" The secondary objective is not certified optimal ({r.message})."
+    strategy = f"{phase} from {name}" if phase == "reach" else f"exact after reach from {name}"
+    diagnostics = {
+        "planner": "structured",
+        "strategy": strategy,
+        "solver_status": 0 if r.converged else 1,
+        "solver_message": r.message,
+        "attempts": list(run.attempts),
+        "n_solves": len(run.attempts),
+        "evaluations": prob.model.n_evaluations,
+        "n_constraints": len(run.scene.obstacles) * prob.model.n_members + 3,
+        "phase": phase,
+        "screen_rounds": 0,
+        "kkt": None if r.kkt is None else r.kkt.as_dict(),
+    }
+    x = r.x.reshape(scene.n_modules, 3)
+    fields = {
+        "actuators": x,
+        "iterations": run.iterations,
+        "diagnostics": diagnostics,
+        "multipliers": _multipliers(run, r, phase),
+        "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
+        "objective": float(prob.objective(r.point, phase, run.target, False)[0]),
+    }
+    if chk is None:
+        return PhysicalPlanResult(
+            status,
+            np.full(3 * scene.n_modules, np.nan),
+            run.target,
+            "default",
+            message,
+            max_violation=np.inf,
+            solve_time=time.perf_counter() - run.t0,
+            **fields,
+        )
+    return PhysicalPlanResult(
+        status,
+        chk.nodes.ravel(),
+        run.target,
+        "default",
+        message,
+        nodes=chk.nodes,
+        tip=chk.tip,
+        max_violation=chk.max_violation,
+        solve_time=time.perf_counter() - run.t0,
+        tip_error=chk.tip_error,
+        min_clearance=chk.min_clearance,
+        stroke_margin=chk.stroke_margin,
+        obstacle_clearance=chk.obstacle_clearance,
+        member_clearance=chk.member_clearance,
+        member_labels=chk.member_labels,
+        actuator_margin=chk.actuator_margin,
+        normal_error_deg=chk.normal_error_deg,
+        **fields,
+    )

@@ -1,0 +1,441 @@
+r"""An SQP for the physical problem with exact tip and normal Hessians (one solve).
+
+Variables: the scaled actuators ``y = (x - l_min) / w`` in ``[0, 1]^{3n}``;
+rows in units of the batten ``L`` (as :class:`PhysicalProblem` scales them,
+so the multipliers and the KKT residual mean the same). Each iteration:
+
+1. evaluate the chain (:class:`~vgt.planning.chain_model.ChainModel`): tip,
+   normal, and the member x obstacle pairs a bounding-sphere screen keeps;
+2. the Hessian of the Lagrangian, exact in the tip and normal terms
+   (``"exact"``: ``-lambda_eq . tip''``; ``"reach"``: Gauss-Newton
+   ``J^T J`` plus the residual times ``tip''``), the objective's own exact
+   Hessian (identity for the motion term, block diagonal for the rod
+   term); the clearance rows' curvature is left out. It is shifted by a
+   multiple of the identity until a Cholesky factorisation succeeds;
+3. a convex QP (:mod:`qpsolvers`: quadprog for small problems, PIQP
+   otherwise) with the linearised tip equality, clearance rows made elastic
+   by one slack variable (so the QP is always feasible), and the stroke
+   intersected with a trust box;
+4. an l1 merit line search, with a second-order correction of the tip
+   (minimum-norm) before backtracking.
+
+It stops when the KKT residual of the current point with the QP's
+multipliers (same measure as :meth:`PhysicalProblem.kkt`) is below the
+tolerance, or, in ``"reach"``, when the tip is on the goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import qpsolvers
+
+from ..errors import AssemblyError
+from .chain_model import ChainModel, ChainPoint
+from .physical_problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
+
+__all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
+
+#: Penalty per unit of the elastic slack of the clearance rows.
+ELASTIC_PENALTY = 1e6
+
+#: Trust box on the step, in scaled actuators (largest, and first of an exact solve).
+TRUST = 0.3
+EXACT_TRUST = 0.05
+
+#: Iterations without merit progress (at a feasible point) after which a solve stops.
+STALL = 4
+
+#: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
+SMALL_QP = 48
+
+
+class StructuredProblem:
+    """The physical problem of one scene and target, in the SQP's terms.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array, shape (3,)
+    start : array, shape (n, 3)
+        Reference configuration of the motion objective (inside the stroke).
+    margin : float
+        Extra clearance asked of the solver (length unit).
+    slack : float
+        Pairs farther than ``required + slack`` from contact are not measured (length unit).
+    """
+
+    def __init__(self, scene, target, start, margin: float, slack: float) -> None:
+        g = scene.module
+        self.scene = scene
+        self.target = np.asarray(target, dtype=float)
+        self.n = scene.n_modules
+        self.start = np.asarray(start, dtype=float).ravel()
+        self.lower = np.full(3 * self.n, g.actuator_min)
+        self.upper = np.full(3 * self.n, g.actuator_max)
+        self.width = g.actuator_max - g.actuator_min
+        self.length = g.batten
+        opts = scene.planner
+        self.required = opts.clearance + margin
+        self.slack = slack
+        self.objective_kind = opts.objective
+        self.weights = np.asarray(scene.paper.weights, dtype=float)
+        self.normal_goal = None if opts.normal is None else np.asarray(opts.normal, float)
+        self.normal_weight = float(opts.normal_weight) if self.normal_goal is not None else 0.0
+        self.normal_hard = self.normal_goal is not None and self.normal_weight == 0.0
+        self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
+        self.model = ChainModel(scene)
+
+    def to_y(self, x):
+        """Scaled variables ``(x - l_min) / w``, shape (3n,)."""
+        return (np.ravel(x) - self.lower) / self.width
+
+    def to_x(self, y):
+        """Actuator lengths from scaled variables, clipped to the stroke, shape (3n,)."""
+        return np.clip(self.lower + self.width * np.asarray(y, float), self.lower, self.upper)
+
+    def evaluate(self, x) -> ChainPoint:
+        """The chain at ``x`` with the pairs within ``required + slack`` measured."""
+        return self.model.evaluate(x, self.required, self.slack)
+
+    # ------------------------------------------------------------------ pieces (scaled)
+
+    def secondary(self, pt: ChainPoint, hessian: bool, second=None):
+        """Secondary objective, gradient and Hessian w.r.t. ``y`` (Hessian None if not asked)."""
+        w = self.width
+        dx = (pt.x - self.start) / w
+        f = 0.5 * float(dx @ dx)
+        g = dx.copy()  # d/dy of 1/2 |dy|^2
+        h = np.eye(3 * self.n) if hessian else None
+        mu_n = np.zeros(3)
+        if self.objective_kind == "paper":
+            if hessian and second is None:
+                second = self.model.local_second(pt)
+            val, gx, hx = self.model.chord_terms(pt, self.weights, second)
+            lsq = self.length**2
+            f = val / lsq + PAPER_TIE_BREAK * f
+            g = gx * w / lsq + PAPER_TIE_BREAK * g
+            if hessian:
+                h = hx * w * w / lsq + PAPER_TIE_BREAK * h
+        if self.normal_weight > 0:
+            f += self.normal_weight * (1.0 - float(pt.normal @ self.normal_goal))
+            g = g - self.normal_weight * (self.normal_goal @ pt.normal_jacobian) * w
+            mu_n = -self.normal_weight * self.normal_goal
+        return f, g, h, mu_n
+
+    def objective(self, pt: ChainPoint, phase: str, goal, hessian: bool, second=None):
+        """``f(y)``, gradient, Hessian (no constraint terms), tip weight, normal weight."""
+        f, g, h, mu_n = self.secondary(pt, hessian, second)
+        mu_t = np.zeros(3)
+        if phase == "reach":
+            w, L = self.width, self.length
+            r = (pt.tip - goal) / L
+            jt = pt.tip_jacobian * (w / L)
+            f = 0.5 * float(r @ r) + REACH_REGULARISATION * f
+            g = jt.T @ r + REACH_REGULARISATION * g
+            if hessian:
+                h = jt.T @ jt + REACH_REGULARISATION * h
+            mu_t = r / L
+            mu_n = REACH_REGULARISATION * mu_n
+        return f, g, h, mu_t, mu_n
+
+    def constraints(self, pt: ChainPoint, phase: str, goal):
+        """``c_eq`` (3 or 0,), ``J_eq``, ``c_in`` (>= 0), ``J_in`` (scaled)."""
+        w, L = self.width, self.length
+        if phase == "exact":
+            c_eq = (pt.tip - goal) / L
+            j_eq = pt.tip_jacobian * (w / L)
+        else:
+            c_eq, j_eq = np.zeros(0), np.zeros((0, 3 * self.n))
+        c_in = (pt.clearance - self.required) / L
+        j_in = pt.clearance_jacobian * (w / L)
+        if self.normal_hard:
+            c_in = np.append(c_in, pt.normal @ self.normal_goal - self.normal_cos)
+            j_in = np.vstack([j_in, (self.normal_goal @ pt.normal_jacobian) * w])
+        return c_eq, j_eq, c_in, j_in
+
+    def kkt(self, pt: ChainPoint, phase: str, goal, lam_eq, lam_in) -> KKTResidual:
+        """KKT residual as :meth:`PhysicalProblem.kkt` (unmeasured pairs: zero multipliers)."""
+        y = np.clip(self.to_y(pt.x), 0.0, 1.0)
+        _, g, _, _, _ = self.objective(pt, phase, goal, hessian=False)
+        c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
+        r = g - j_eq.T @ lam_eq - j_in.T @ lam_in
+        primal = float(np.abs(c_eq).max()) if c_eq.size else 0.0
+        dual = comp = 0.0
+        if c_in.size:
+            primal = max(primal, float(np.maximum(-c_in, 0.0).max()))
+            dual = float(np.maximum(-lam_in, 0.0).max())
+            comp = float(np.abs(lam_in * c_in).max())
+        at_lo, at_hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
+        mu = np.where(at_lo, np.maximum(r, 0.0), 0.0) - np.where(at_hi, np.maximum(-r, 0.0), 0.0)
+        stat = float(np.abs(r - mu).max())
+        comp = max(comp, float(np.max(np.maximum(mu, 0.0) * y + np.maximum(-mu, 0.0) * (1 - y))))
+        return KKTResidual(stat, primal, dual, comp, mu)
+
+    def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
+        """l1 merit ``f + nu * violation`` and the violation."""
+        f = self.objective(pt, phase, goal, hessian=False)[0]
+        c_eq, _, c_in, _ = self.constraints(pt, phase, goal)
+        viol = float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
+        return f + nu * viol, viol
+
+
+@dataclass
+class SQPResult:
+    """Where one SQP run ended.
+
+    Attributes
+    ----------
+    x : array, shape (3n,)
+    point : ChainPoint
+        The evaluation at ``x``.
+    lam_eq, lam_in : arrays
+        Multipliers of the tip rows and of the measured inequality rows
+        (``point.pairs`` order, then the hard normal row), SLSQP's sign convention.
+    kkt : KKTResidual or None
+    converged : bool
+    iterations : int
+    message : str
+    """
+
+    x: np.ndarray
+    point: ChainPoint
+    lam_eq: np.ndarray
+    lam_in: np.ndarray
+    kkt: KKTResidual | None
+    converged: bool
+    iterations: int
+    message: str
+
+
+def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """A positive definite QP Hessian from the Lagrangian's ``h``.
+
+    First ``h + rho A^T A`` with ``A`` the tip rows and the active
+    inequality rows (``rho`` in 0, 1, 10, ... times the scale): on the
+    equality rows this leaves the QP's solution unchanged, and it makes the
+    Hessian positive definite when its reduced part is (Finsler's lemma).
+    Only if that fails, ``+ tau I``.
+    """
+    scale = max(1.0, float(np.abs(np.diag(h)).max()))
+    ata = rows.T @ rows if len(rows) else None
+    base = h
+    for k in range(7 if ata is not None else 1):
+        cand = base if k == 0 else h + (10.0 ** (k - 1)) * scale * ata
+        try:
+            np.linalg.cholesky(cand)
+            return cand
+        except np.linalg.LinAlgError:
+            continue
+    base = cand
+    eye = np.eye(len(h))
+    tau = 1e-8 * scale
+    for _ in range(20):
+        try:
+            np.linalg.cholesky(base + tau * eye)
+            return base + tau * eye
+        except np.linalg.LinAlgError:
+            tau *= 10.0
+    return base + tau * eye
+
+
+def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
+    """The QP step: ``d`` (3n,), eq multipliers, ineq multipliers (SLSQP sign), or None.
+
+    Elastic (always feasible): the tip rows get slacks ``p, q >= 0``
+    (``J_eq d + p - q = -c_eq``) and the inequality rows one shared slack
+    ``s >= 0`` (``J_in d + s >= -c_in``), each at :data:`ELASTIC_PENALTY` per
+    unit, so the multipliers are at most that.
+    """
+    nv, m_eq, m_in = len(g), len(c_eq), len(c_in)
+    ns = (1 if m_in else 0) + 2 * m_eq
+    P = np.zeros((nv + ns, nv + ns))
+    P[:nv, :nv] = h
+    P[nv:, nv:] = np.eye(ns) * 1e-6 * max(1.0, float(np.abs(np.diag(h)).max()))
+    q = np.concatenate([g, np.full(ns, ELASTIC_PENALTY)])
+    G = hv = A = b = None
+    if m_in:
+        G = np.zeros((m_in, nv + ns))
+        G[:, :nv] = -j_in
+        G[:, nv] = -1.0
+        hv = c_in
+    if m_eq:
+        k = nv + (1 if m_in else 0)
+        A = np.zeros((m_eq, nv + ns))
+        A[:, :nv] = j_eq
+        A[:, k : k + m_eq] = np.eye(m_eq)
+        A[:, k + m_eq : k + 2 * m_eq] = -np.eye(m_eq)
+        b = -c_eq
+    lb = np.concatenate([lo, np.zeros(ns)])
+    ub = np.concatenate([hi, np.full(ns, 1e6)])
+    solver = "quadprog" if nv <= SMALL_QP else "piqp"
+    prob = qpsolvers.Problem(P, q, G, hv, A, b, lb, ub)
+    try:
+        sol = qpsolvers.solve_problem(prob, solver=solver)
+    except Exception:  # a solver's own failure (singular KKT, ...) is a failed step
+        return None
+    if sol.x is None or not np.all(np.isfinite(sol.x)):
+        return None
+    d = sol.x[:nv]
+    lam_eq = -np.asarray(sol.y, float) if m_eq else np.zeros(0)
+    lam_in = np.asarray(sol.z, float) if m_in else np.zeros(0)
+    return d, lam_eq, lam_in
+
+
+def sqp_solve(
+    prob: StructuredProblem,
+    x0: np.ndarray,
+    phase: str,
+    goal=None,
+    max_iter: int = 80,
+    kkt_tol: float = 1e-9,
+    tip_tol: float = 0.0,
+) -> SQPResult:
+    """Run the SQP of the module docstring from ``x0`` (``phase`` "exact" or "reach").
+
+    ``tip_tol`` (length unit): a reach run stops as soon as its tip is that
+    close to ``goal`` with every row met.
+    """
+    goal = prob.target if goal is None else np.asarray(goal, float)
+    prob.kkt_tol = kkt_tol
+    x = prob.to_x(prob.to_y(x0))
+    pt = prob.evaluate(x)
+    n_eq = 3 if phase == "exact" else 0
+    lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
+    nu, message, kkt = 1.0, "iteration limit", None
+    lam_keys = np.zeros(0, dtype=int)
+    radius = TRUST if phase == "reach" else EXACT_TRUST
+    history: list[float] = []
+    if n_eq:  # first-order estimate of the tip multipliers: least squares on stationarity
+        _, g0, _, _, _ = prob.objective(pt, phase, goal, hessian=False)
+        j0 = prob.constraints(pt, phase, goal)[1]
+        lam_eq = np.linalg.lstsq(j0.T, g0, rcond=None)[0]
+    for it in range(max_iter):
+        y = prob.to_y(pt.x)
+        second = prob.model.local_second(pt) if phase == "exact" else _no_second(pt, prob.n)
+        _, g, h, mu_t, mu_n = prob.objective(pt, phase, goal, True, second)
+        c_eq, j_eq, c_in, j_in = prob.constraints(pt, phase, goal)
+        if phase == "reach" and tip_tol > 0:
+            if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(c_in < 0):
+                lam_in = np.zeros(len(c_in))
+                kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
+                return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
+        if n_eq:
+            mu_t = mu_t - lam_eq / prob.length
+        if prob.normal_hard and len(lam_in) == len(c_in) and len(c_in):
+            mu_n = mu_n - lam_in[-1] * prob.normal_goal
+        w2 = prob.width**2
+        weights = _pair_weights(prob, pt, lam_keys, lam_in) / prob.length
+        extra, world = prob.model.clearance_terms(pt, weights)
+        hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * w2
+        active = [j_eq, j_in[: len(pt.pairs)][weights < 0]]
+        if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
+            active.append(j_in[-1:])
+        hess = _convexify(h + hc, np.vstack(active))
+        step = _trust_step(prob, pt, y, phase, goal, hess, g, (j_eq, c_eq, j_in, c_in), radius, nu)
+        if isinstance(step, str):
+            message = step
+            break
+        new, lam_eq, lam_in, nu, radius, done = step
+        lam_keys = _keys(prob, pt)
+        if done is not None:
+            return SQPResult(pt.x, pt, lam_eq, lam_in, done, True, it, "KKT residual met")
+        kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
+        history.append(prob.merit(new, phase, goal, nu)[0])
+        if len(history) > STALL and kkt.primal <= 1e-9:
+            if history[-STALL - 1] - history[-1] <= 1e-9 * max(1.0, abs(history[-1])):
+                message = f"stalled: merit unchanged over {STALL} iterations, feasible"
+                pt = new
+                break
+        pt = new
+    lam_in = lam_in if len(lam_in) == len(pt.clearance) + prob.normal_hard else np.zeros(0)
+    return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, False, it + 1, message)
+
+
+def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
+    """QP step in a trust box, line search; the box shrinks until a step is accepted.
+
+    Returns ``(new point, lam_eq, lam_in, nu, next radius, kkt or None)`` (a
+    KKT residual when the current point already meets the tolerance) or a
+    failure message.
+    """
+    j_eq, c_eq, j_in, c_in = rows
+    while radius >= 1e-9:
+        lo = np.maximum(-y, -radius)
+        hi = np.minimum(1.0 - y, radius)
+        step = _qp(hess, g, j_eq, c_eq, j_in, c_in, lo, hi)
+        if step is None:
+            radius *= 0.25
+            continue
+        d, lam_eq, lam_in = step
+        kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
+        if kkt.residual <= prob.kkt_tol:
+            return pt, lam_eq, lam_in, nu, radius, kkt
+        size = float(np.abs(d).max())
+        if size <= 1e-14:
+            return "step vanished"
+        nu = max(nu, 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max()))
+        phi0, viol0 = prob.merit(pt, phase, goal, nu)
+        slope = float(g @ d) - nu * viol0
+        found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope)
+        if found is None:
+            radius = 0.25 * min(radius, size)
+            continue
+        new, alpha = found
+        radius = min(TRUST, 2.0 * radius) if alpha == 1.0 else max(alpha * size, 1e-6)
+        return new, lam_eq, lam_in, nu, radius, None
+    return "no acceptable step in the trust box"
+
+
+def _no_second(pt: ChainPoint, n: int):
+    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian."""
+    pt.d2g = pt.d2h = np.zeros((n, 3, 3, 3, 3))
+    z = np.zeros((n, 3, 3, 3))
+    return z, z
+
+
+def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
+    return pt.pairs[:, 0] * prob.model.n_members + pt.pairs[:, 1]
+
+
+def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) -> np.ndarray:
+    """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs)."""
+    out = np.zeros(len(pt.pairs))
+    lam = lam_in[: len(keys)]
+    if not keys.size or not np.any(lam):
+        return out
+    now = _keys(prob, pt)
+    _, i_now, i_old = np.intersect1d(now, keys, return_indices=True)
+    out[i_now] = -lam[i_old]
+    return out
+
+
+def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
+    """Armijo on the l1 merit: full step, second-order tip correction, then halving."""
+    alpha = 1.0
+    for k in range(4):
+        try:
+            trial = prob.evaluate(prob.to_x(y + alpha * d))
+        except AssemblyError:
+            alpha *= 0.5
+            continue
+        phi, _ = prob.merit(trial, phase, goal, nu)
+        if phi <= phi0 + 1e-4 * alpha * min(slope, 0.0) or (
+            slope >= 0 and phi < phi0 - 1e-14 * abs(phi0)
+        ):
+            return trial, alpha
+        if k == 0 and phase == "exact":  # second-order correction of the tip equality
+            jac = trial.tip_jacobian * (prob.width / prob.length)
+            c = (trial.tip - goal) / prob.length
+            corr = -np.linalg.lstsq(jac, c, rcond=None)[0]
+            try:
+                soc = prob.evaluate(prob.to_x(y + d + corr))
+            except AssemblyError:
+                soc = None
+            if soc is not None:
+                phi_s, _ = prob.merit(soc, phase, goal, nu)
+                if phi_s <= phi0 + 1e-4 * min(slope, 0.0):
+                    return soc, 1.0
+        alpha *= 0.5
+    return None
