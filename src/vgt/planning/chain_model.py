@@ -349,13 +349,14 @@ class ChainModel:
         return d2top, domega
 
     def weighted_hessian(
-        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=()
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=None
     ) -> np.ndarray:
         """Hessian w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum mu_r . p_r``, (3n, 3n).
 
-        ``extra`` is a sequence of ``(jacobian (3, 3n), point (3,), level, mu (3,))``
-        for joints ``p_r`` carried by the modules below ``level``; their own
-        module's second derivatives (middle joints) are left out.
+        ``extra`` is None or ``(jacobians (R, 3, 3n), points (R, 3), levels
+        (R,), mu (R, 3))`` for joints ``p_r`` carried by the modules below
+        their level; their own module's second derivatives (middle joints)
+        are added by :meth:`clearance_terms`, not here.
 
         With ``F`` each weighted function and ``J_F`` its Jacobian, the
         blocks ``i < j`` are ``omega_i . (J_F,j x mu_F)`` summed over ``F``,
@@ -373,15 +374,21 @@ class ChainModel:
         if np.any(mu_normal):
             lever = np.broadcast_to(pt.normal, (n, 3))
             terms.append((pt.normal_jacobian, lever, everyone, mu_normal, False))
-        for jac, point, level, mu in extra:
-            terms.append((jac, point - pt.nodes, np.arange(n) < level, mu, True))
         hess = np.zeros((3 * n, 3 * n))
-        if not terms:
+        if not terms and extra is None:
             return hess
         c = np.zeros((3, 3 * n))
         m_d2 = np.zeros((n, 3))
         q = np.zeros((n, 3))
         mm = np.zeros((n, 3, 3))
+        if extra is not None:
+            jac, point, level, mu = extra  # (R, 3, 3n), (R, 3), (R,), (R, 3)
+            c += np.cross(np.swapaxes(jac, 1, 2), mu[:, None, :]).sum(axis=0).T
+            mask = (np.arange(n)[None, :] < level[:, None]).astype(float)  # (R, n)
+            lever = point[:, None, :] - pt.nodes[None]  # (R, n, 3)
+            m_d2 += mask.T @ mu
+            q += np.einsum("rn,rnc->nc", mask, np.cross(lever, mu[:, None, :]))
+            mm += np.einsum("rn,ri,rnj->nij", mask, mu, lever)
         for jac, lever, mask, mu, is_point in terms:
             c += np.cross(jac.T, mu).T
             mk = mask[:, None]
@@ -413,9 +420,10 @@ class ChainModel:
 
         Returns
         -------
-        extra : list
-            Chain terms for :meth:`weighted_hessian` (both end points of each
-            pair with ``w_e`` times their distance gradient).
+        extra : tuple or None
+            Chain terms for :meth:`weighted_hessian`: both end points of each
+            pair (Jacobians, points, levels) with ``w_e`` times their
+            distance gradient.
         world : array, shape (3n, 3n)
             ``sum_e w_e J_c^T K_e J_c``: ``K_e`` the Hessian of the obstacle's
             point distance at the closest point ``c = a + t (b - a)`` (central
@@ -424,14 +432,15 @@ class ChainModel:
         """
         n3 = 3 * self.n
         world = np.zeros((n3, n3))
-        sel = np.flatnonzero(weights != 0)
-        extra = []
+        scale = float(np.abs(weights).max(initial=0.0))
+        sel = np.flatnonzero(np.abs(weights) > 1e-9 * scale) if scale > 0 else np.zeros(0, int)
         if not sel.size:
-            return extra, world
+            return None, world
         e = pt.pairs[sel, 1]
         ia, ib = self.member_index[e, 0], self.member_index[e, 1]
-        ja = self.point_jacobians(pt, ia)
-        jb = self.point_jacobians(pt, ib)
+        idx = np.concatenate([ia, ib])
+        jab = self.point_jacobians(pt, idx)
+        ja, jb = jab[: sel.size], jab[sel.size :]
         ga, gb = pt.pair_ga[sel], pt.pair_gb[sel]
         na, nb = np.linalg.norm(ga, axis=1), np.linalg.norm(gb, axis=1)
         t = np.where(na + nb > 0, nb / np.where(na + nb > 0, na + nb, 1.0), 0.5)
@@ -440,19 +449,25 @@ class ChainModel:
         h = 1e-4 * self.geom.batten
         if pt.d2g is None:
             self.local_second(pt)
-        for r, k in enumerate(pt.pairs[sel, 0]):
-            w = float(weights[sel[r]])
-            extra.append((ja[r], a[r], self.level[ia[r]], w * ga[r]))
-            extra.append((jb[r], b[r], self.level[ib[r]], w * gb[r]))
-            for idx, gr in ((ia[r], ga[r]), (ib[r], gb[r])):
-                self._own_block(world, pt, idx, w * gr)
-            probe = c[r] + h * np.concatenate([np.eye(3), -np.eye(3)])
-            grad = point_distance(self.obstacles[k], probe)[1]
-            kmat = (grad[:3] - grad[3:]).T / (2 * h)
-            kmat = 0.5 * (kmat + kmat.T)
-            h6 = _segment_hessian(kmat, t[r], b[r] - a[r], ga[r] + gb[r])
-            jz = np.vstack([ja[r], jb[r]])
-            world += w * (jz.T @ h6 @ jz)
+        w = weights[sel]
+        mus = np.concatenate([w[:, None] * ga, w[:, None] * gb])
+        extra = (jab, pt.points[idx], self.level[idx], mus)
+        for r in range(len(idx)):
+            self._own_block(world, pt, int(idx[r]), mus[r])
+        kmat = np.empty((sel.size, 3, 3))
+        steps = h * np.concatenate([np.eye(3), -np.eye(3)])
+        obs_of = pt.pairs[sel, 0]
+        for k in np.unique(obs_of):
+            rows = np.flatnonzero(obs_of == k)
+            probe = c[rows][:, None, :] + steps[None]  # (r, 6, 3)
+            grad = point_distance(self.obstacles[k], probe.reshape(-1, 3))[1].reshape(-1, 6, 3)
+            km = np.swapaxes(grad[:, :3] - grad[:, 3:], 1, 2) / (2 * h)
+            kmat[rows] = 0.5 * (km + np.swapaxes(km, 1, 2))
+        h6 = np.stack(
+            [_segment_hessian(kmat[r], t[r], b[r] - a[r], ga[r] + gb[r]) for r in range(sel.size)]
+        )
+        jz = np.concatenate([ja, jb], axis=1)  # (r, 6, 3n)
+        world += np.einsum("rik,rij,rjl->kl", jz, w[:, None, None] * h6, jz, optimize=True)
         return extra, world
 
     def _own_block(self, hess, pt: ChainPoint, idx: int, mu: np.ndarray) -> None:

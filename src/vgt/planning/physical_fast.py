@@ -33,6 +33,7 @@ Strategy:
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -47,7 +48,7 @@ from .physical import (
     plan_default,
     target_blocked,
 )
-from .physical_check import PhysicalCheck, check_configuration
+from .physical_check import CHECK_TOL, PhysicalCheck, check_configuration
 from .physical_proofs import enclosure_proof
 from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
 
@@ -66,7 +67,15 @@ FAST_OPTIONS: dict[str, Any] = {
     "kkt_tol": 1e-7,
     "screen_slack": 0.5,
     "reference": True,
+    "solver": "auto",
 }
+
+#: Chains of at least this many modules go to the structured SQP under ``solver="auto"``;
+#: shorter ones to the SLSQP planner, faster there on this machine
+#: (``benchmarks/bench_physical_speed.py``: 0.4-0.9x at 3-6 modules, 1.7x at 10, 1.9x at 20).
+AUTO_STRUCTURED_FROM = 7
+
+SOLVERS = ("auto", "structured", "slsqp")
 
 
 def _check_options(options: dict[str, Any]) -> dict[str, Any]:
@@ -83,6 +92,8 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     for key in ("warm_start", "reference"):
         if not isinstance(opts[key], bool):
             raise InputError(key, opts[key], "expected True or False")
+    if opts["solver"] not in SOLVERS:
+        raise InputError("solver", opts["solver"], f"expected one of {', '.join(SOLVERS)}")
     for key in ("kkt_tol", "screen_slack", "time_limit"):
         v = opts[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
@@ -107,13 +118,17 @@ def plan_physical_fast(scene: Scene, target, **options) -> PhysicalPlanResult:
         (1e-7, scaled units), ``screen_slack`` (0.5: pairs farther than
         ``required + screen_slack * batten`` from contact are not measured by
         the solver; the final check measures all), ``reference`` (True: fall
-        back to the SLSQP planner when this one finds no plan and no proof).
+        back to the SLSQP planner when this one finds no plan and no proof),
+        ``solver`` (``"auto"``: the structured SQP from
+        :data:`AUTO_STRUCTURED_FROM` modules on, the SLSQP planner below;
+        ``"structured"``; ``"slsqp"``: today's planner after the proofs).
 
     Returns
     -------
     PhysicalPlanResult
         As :func:`~vgt.planning.physical.plan_default`; ``diagnostics`` adds
-        ``"planner"`` (``"structured"`` or ``"reference"``).
+        ``"planner"`` (``"structured"`` or ``"slsqp"``) and, for SLSQP,
+        ``"fallback"`` (True when the structured search had found nothing).
     """
     t0 = time.perf_counter()
     opts = _check_options(options)
@@ -129,13 +144,17 @@ def plan_physical_fast(scene: Scene, target, **options) -> PhysicalPlanResult:
     margin = 1e-6 * g.batten if opts["margin"] is None else float(opts["margin"])
     reach_tol = 1e-4 * g.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
     prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
+    solver = opts["solver"]
+    if solver == "auto":
+        solver = "structured" if scene.n_modules >= AUTO_STRUCTURED_FROM else "slsqp"
     with _single_blas_thread():
-        res = _run(scene, target, prob, opts, reach_tol, t0)
+        res = _run(scene, target, prob, opts, reach_tol, t0, solver == "structured")
     if res is None:
         rest = {"seed": opts["seed"], "start": opts["start"], "margin": opts["margin"]}
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
         res = plan_default(scene, target, **{k: v for k, v in rest.items() if v is not None})
-        res.diagnostics["planner"] = "reference"
+        res.diagnostics["planner"] = "slsqp"
+        res.diagnostics["fallback"] = solver == "structured"
         res.solve_time = time.perf_counter() - t0
     return res
 
@@ -146,7 +165,7 @@ class _Run:
     def __init__(self, scene, target, prob, opts, reach_tol, t0) -> None:
         self.scene, self.target, self.prob, self.opts = scene, target, prob, opts
         self.reach_tol, self.t0 = reach_tol, t0
-        self.reaches: list[tuple[str, SQPResult, PhysicalCheck | None]] = []
+        self.reaches: list[tuple[str, SQPResult, _ReachEnd]] = []
         self.attempts: list[str] = []
         self.iterations = 0
 
@@ -159,10 +178,7 @@ class _Run:
             return None
         self.iterations += r.iterations
         self.attempts.append(f"reach from {name}")
-        try:
-            chk = check_configuration(self.scene, self.target, r.x, check_tip=False)
-        except AssemblyError:
-            chk = None
+        chk = _reach_summary(self.prob, r, self.target)
         self.reaches.append((name, r, chk))
         return r, chk
 
@@ -181,6 +197,35 @@ class _Run:
         return e, chk
 
 
+@dataclass
+class _ReachEnd:
+    """Where a reach solve ended, from its own evaluation.
+
+    The pairs it did not measure are farther than the screen distance, so
+    clear. Attributes as the :class:`PhysicalCheck` fields of the same names.
+    """
+
+    tip: np.ndarray
+    tip_error: float
+    min_clearance: float
+    required_clearance: float
+    violations: list
+
+
+def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
+    pt = r.point
+    opts = prob.scene.planner
+    clear = float(pt.clearance.min()) if pt.clearance.size else np.inf
+    violations = []
+    if clear < opts.clearance - CHECK_TOL:
+        violations.append(("clearance", opts.clearance - clear))
+    cos = float(pt.normal @ prob.normal_goal) if prob.normal_hard else 1.0
+    if cos < prob.normal_cos - CHECK_TOL:
+        violations.append(("end-plate normal", prob.normal_cos - cos))
+    err = float(np.linalg.norm(pt.tip - target))
+    return _ReachEnd(pt.tip, err, clear, float(opts.clearance), violations)
+
+
 def _starts(prob: StructuredProblem, scene, target, opts):
     if opts["warm_start"] and (x0 := _rod_warm_start(scene, target)) is not None:
         yield "rod warm start", x0
@@ -191,13 +236,15 @@ def _starts(prob: StructuredProblem, scene, target, opts):
         yield "random", prob.lower + prob.width * rng.uniform(0.05, 0.95, 3 * prob.n)
 
 
-def _run(scene, target, prob, opts, reach_tol, t0) -> PhysicalPlanResult | None:
-    """Proofs, then the starts of the module docstring; None hands over to the reference."""
+def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanResult | None:
+    """Proofs, then the starts of the module docstring; None hands over to SLSQP."""
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     proof = target_blocked(scene, target) or enclosure_proof(scene, target)
     if proof is not None:
         run.reach("start", prob.start)
         return _proved(run, proof)
+    if not structured:
+        return None
     for name, x0 in _starts(prob, scene, target, opts):
         if time.perf_counter() - t0 > opts["time_limit"]:
             break
@@ -308,6 +355,11 @@ def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
 
 def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> PhysicalPlanResult:
     scene, prob = run.scene, run.prob
+    if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
+        try:
+            chk = check_configuration(scene, run.target, r.x, check_tip=False)
+        except AssemblyError:
+            chk = None
     if status == "converged":
         message = (
             f"Tip within {chk.tip_error:.2g} of the target; every member at least "

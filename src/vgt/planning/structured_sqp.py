@@ -44,11 +44,17 @@ ELASTIC_PENALTY = 1e6
 TRUST = 0.3
 EXACT_TRUST = 0.05
 
+#: Tip distance (in battens) beyond which the reach phase drops the residual's curvature.
+GN_ONLY_BEYOND = 0.1
+
+#: Module second derivatives are reused while no actuator moved more than this (stroke units).
+SECOND_REUSE = 0.02
+
 #: Iterations without merit progress (at a feasible point) after which a solve stops.
 STALL = 4
 
 #: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
-SMALL_QP = 48
+SMALL_QP = 45
 
 
 class StructuredProblem:
@@ -136,7 +142,9 @@ class StructuredProblem:
             g = jt.T @ r + REACH_REGULARISATION * g
             if hessian:
                 h = jt.T @ jt + REACH_REGULARISATION * h
-            mu_t = r / L
+            # far from the goal the residual's curvature makes the Hessian indefinite
+            # and the shifted model takes tiny steps: plain Gauss-Newton there
+            mu_t = r / L if float(r @ r) <= GN_ONLY_BEYOND**2 else np.zeros(3)
             mu_n = REACH_REGULARISATION * mu_n
         return f, g, h, mu_t, mu_n
 
@@ -307,13 +315,21 @@ def sqp_solve(
     lam_keys = np.zeros(0, dtype=int)
     radius = TRUST if phase == "reach" else EXACT_TRUST
     history: list[float] = []
+    cached = None  # (x, module second derivatives) of the last finite-difference pass
     if n_eq:  # first-order estimate of the tip multipliers: least squares on stationarity
         _, g0, _, _, _ = prob.objective(pt, phase, goal, hessian=False)
         j0 = prob.constraints(pt, phase, goal)[1]
         lam_eq = np.linalg.lstsq(j0.T, g0, rcond=None)[0]
     for it in range(max_iter):
         y = prob.to_y(pt.x)
-        second = prob.model.local_second(pt) if phase == "exact" else _no_second(pt, prob.n)
+        if phase != "exact":
+            second = _no_second(pt, prob.n)
+        elif cached is None or np.abs(pt.x - cached[0]).max() > SECOND_REUSE * prob.width:
+            second = prob.model.local_second(pt)
+            cached = (pt.x.copy(), second, pt.d2g, pt.d2h)
+        else:
+            second = cached[1]
+            pt.d2g, pt.d2h = cached[2], cached[3]
         _, g, h, mu_t, mu_n = prob.objective(pt, phase, goal, True, second)
         c_eq, j_eq, c_in, j_in = prob.constraints(pt, phase, goal)
         if phase == "reach" and tip_tol > 0:
@@ -337,12 +353,11 @@ def sqp_solve(
         if isinstance(step, str):
             message = step
             break
-        new, lam_eq, lam_in, nu, radius, done = step
+        new, lam_eq, lam_in, nu, radius, kkt, phi = step
         lam_keys = _keys(prob, pt)
-        if done is not None:
-            return SQPResult(pt.x, pt, lam_eq, lam_in, done, True, it, "KKT residual met")
-        kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
-        history.append(prob.merit(new, phase, goal, nu)[0])
+        if phi is None:
+            return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "KKT residual met")
+        history.append(phi)
         if len(history) > STALL and kkt.primal <= 1e-9:
             if history[-STALL - 1] - history[-1] <= 1e-9 * max(1.0, abs(history[-1])):
                 message = f"stalled: merit unchanged over {STALL} iterations, feasible"
@@ -356,9 +371,10 @@ def sqp_solve(
 def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
     """QP step in a trust box, line search; the box shrinks until a step is accepted.
 
-    Returns ``(new point, lam_eq, lam_in, nu, next radius, kkt or None)`` (a
-    KKT residual when the current point already meets the tolerance) or a
-    failure message.
+    Returns ``(new point, lam_eq, lam_in, nu, next radius, kkt, merit)``
+    (the KKT residual of the current point with the QP's multipliers; merit
+    None when that residual already meets the tolerance and the point is
+    kept) or a failure message.
     """
     j_eq, c_eq, j_in, c_in = rows
     while radius >= 1e-9:
@@ -371,7 +387,7 @@ def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
         d, lam_eq, lam_in = step
         kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
-            return pt, lam_eq, lam_in, nu, radius, kkt
+            return pt, lam_eq, lam_in, nu, radius, kkt, None
         size = float(np.abs(d).max())
         if size <= 1e-14:
             return "step vanished"
@@ -382,9 +398,9 @@ def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
         if found is None:
             radius = 0.25 * min(radius, size)
             continue
-        new, alpha = found
+        new, alpha, phi = found
         radius = min(TRUST, 2.0 * radius) if alpha == 1.0 else max(alpha * size, 1e-6)
-        return new, lam_eq, lam_in, nu, radius, None
+        return new, lam_eq, lam_in, nu, radius, kkt, phi
     return "no acceptable step in the trust box"
 
 
@@ -424,7 +440,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
         if phi <= phi0 + 1e-4 * alpha * min(slope, 0.0) or (
             slope >= 0 and phi < phi0 - 1e-14 * abs(phi0)
         ):
-            return trial, alpha
+            return trial, alpha, phi
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
             jac = trial.tip_jacobian * (prob.width / prob.length)
             c = (trial.tip - goal) / prob.length
@@ -436,6 +452,6 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
             if soc is not None:
                 phi_s, _ = prob.merit(soc, phase, goal, nu)
                 if phi_s <= phi0 + 1e-4 * min(slope, 0.0):
-                    return soc, 1.0
+                    return soc, 1.0, phi_s
         alpha *= 0.5
     return None

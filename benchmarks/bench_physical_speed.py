@@ -1,0 +1,295 @@
+"""The structured physical planner against today's SLSQP planner and IPOPT, in one process.
+
+Run ``python benchmarks/bench_physical_speed.py [--quick]``. Planners:
+
+``auto``
+    :func:`vgt.planning.physical_fast.plan_physical_fast` with its defaults:
+    the proofs, then the structured SQP from ``AUTO_STRUCTURED_FROM`` modules
+    on (the SLSQP planner below that).
+``structured``
+    The same with ``solver="structured"`` at every size (the structured SQP
+    from a few starts, the SLSQP planner as the last resort: its share is the
+    ``fallbk`` column).
+``reference``
+    :func:`vgt.planning.physical.plan_default` (scipy SLSQP, BFGS Hessian,
+    dense QPs, every member x obstacle pair a row).
+``ipopt``
+    A generic NLP on the same formulation: IPOPT through CasADi (``bench``
+    extra), the objective, tip equality and every clearance row of
+    :class:`~vgt.planning.physical_problem.PhysicalProblem` as callbacks with
+    their analytic Jacobians, limited-memory Hessian, one solve from the
+    start configuration (no strategies); success as for the planners, from the
+    from-scratch check. Model building is timed.
+
+Cases (seeded witness scenes built as in ``tests/test_physical_random_scenes.py``:
+a hidden in-stroke configuration whose truss every obstacle clears, so a
+valid plan exists):
+
+- ``3-6 mixed``: 3-6 modules, 1-3 obstacles of mixed shapes;
+- ``n=N 3 spheres`` for N in 5, 10, 20, 40, 80;
+- ``caged``: the target inside a closed box of six slabs (family d of
+  ``bench_hard_scenes.py``); success there means refused, never converged;
+- ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a).
+
+Columns: success share, median and p90 time per plan (ms), median SQP
+iterations, median time per iteration (ms), the structured planner's share of
+plans answered by its SLSQP fallback, and ``ratio`` = that planner's median
+/ the default (``auto``) median. Every success of every planner is re-checked by the truss
+oracle (``tests/physical_oracle.py``); ``false`` counts successes that fail it
+(and, for ``caged``, any success at all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from vgt.planning.physical import plan_default
+from vgt.planning.physical_check import check_configuration
+from vgt.planning.physical_fast import AUTO_STRUCTURED_FROM, plan_physical_fast
+from vgt.planning.physical_problem import PhysicalProblem
+
+from physical_oracle import independent_check, random_case
+
+
+def mixed_cases(count: int, seed: int = 2024):
+    """3-6 modules, 1-3 mixed obstacles."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        c = random_case(rng, n_modules=int(rng.integers(3, 7)))
+        if 1 <= len(c.scene.obstacles) <= 3:
+            out.append((c.scene, c.target, False))
+    return out
+
+
+def sphere_cases(n: int, count: int, seed: int = 7):
+    """``n`` modules, exactly 3 spheres."""
+    rng = np.random.default_rng([seed, n])
+    out = []
+    while len(out) < count:
+        c = random_case(rng, n_modules=n, kinds=("sphere",))
+        if len(c.scene.obstacles) == 3:
+            out.append((c.scene, c.target, False))
+    return out
+
+
+def hard_cases(family: str, count: int, kind: str | None = None, seed: int = 7):
+    """Cases of ``bench_hard_scenes.py`` (``kind`` filters the sub-kind)."""
+    from bench_hard_scenes import make_cases
+
+    cases = make_cases(family, 4 * count if kind else count, seed)
+    picked = [c for c in cases if kind is None or c.kind == kind][:count]
+    return [(c.scene, c.target, c.witness is None) for c in picked]
+
+
+# ----------------------------------------------------------------------------- IPOPT
+
+
+def _callbacks():
+    import casadi as ca
+
+    class Jac(ca.Callback):
+        def __init__(self, name, fun, nx, m, opts):
+            ca.Callback.__init__(self)
+            self.fun, self.nx, self.m = fun, nx, m
+            self.construct(name, opts)
+
+        def get_n_in(self):
+            return 2
+
+        def get_n_out(self):
+            return 1
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(self.nx, 1) if i == 0 else ca.Sparsity(self.m, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(self.m, self.nx)
+
+        def eval(self, arg):
+            return [np.asarray(self.fun(np.asarray(arg[0]).ravel())).reshape(self.m, self.nx)]
+
+    class Fun(ca.Callback):
+        def __init__(self, name, fun, jac, nx, m):
+            ca.Callback.__init__(self)
+            self.fun, self.jac, self.nx, self.m = fun, jac, nx, m
+            self.construct(name, {})
+
+        def get_n_in(self):
+            return 1
+
+        def get_n_out(self):
+            return 1
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(self.nx, 1)
+
+        def get_sparsity_out(self, i):
+            return ca.Sparsity.dense(self.m, 1)
+
+        def eval(self, arg):
+            return [np.asarray(self.fun(np.asarray(arg[0]).ravel())).reshape(self.m, 1)]
+
+        def has_jacobian(self):
+            return True
+
+        def get_jacobian(self, name, inames, onames, opts):
+            self._jac = Jac(name, self.jac, self.nx, self.m, opts)
+            return self._jac
+
+    return ca, Fun
+
+
+def plan_ipopt(scene, target):
+    """One IPOPT solve of the exact problem from the start; (success, iterations, seconds)."""
+    t0 = time.perf_counter()
+    ca, Fun = _callbacks()
+    g = scene.module
+    prob = PhysicalProblem(scene, target, margin=1e-6 * g.batten)
+    prob.start = np.clip(prob.start, g.actuator_min, g.actuator_max)
+    nx = 3 * scene.n_modules
+    obj = prob.solver_objective("exact")
+    m_in = prob.n_inequalities
+
+    def cons(y):
+        return np.concatenate([prob.tip_constraint(y), prob.inequality(y)])
+
+    def cons_jac(y):
+        return np.vstack([prob.tip_constraint_jac(y), prob.inequality_jac(y)])
+
+    f = Fun("f", lambda y: [obj(y)[0]], lambda y: obj(y)[1][None, :], nx, 1)
+    c = Fun("c", cons, cons_jac, nx, 3 + m_in)
+    x = ca.MX.sym("y", nx)
+    solver = ca.nlpsol(
+        "s",
+        "ipopt",
+        {"x": x, "f": f(x), "g": c(x)},
+        {
+            "ipopt.print_level": 0,
+            "print_time": 0,
+            "ipopt.sb": "yes",
+            "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.max_iter": 300,
+            "ipopt.tol": 1e-8,
+        },
+    )
+    y0 = np.clip(prob.to_y(prob.start), 0.0, 1.0)
+    sol = solver(
+        x0=y0,
+        lbx=np.zeros(nx),
+        ubx=np.ones(nx),
+        lbg=np.zeros(3 + m_in),
+        ubg=np.concatenate([np.zeros(3), np.full(m_in, np.inf)]),
+    )
+    xs = prob.to_x(np.asarray(sol["x"]).ravel())
+    dt = time.perf_counter() - t0
+    iters = int(solver.stats().get("iter_count", 0))
+    try:
+        ok = not check_configuration(scene, target, xs).violations
+    except Exception:  # an unassemblable end point is a failure
+        ok = False
+    return ok, iters, dt, xs.reshape(scene.n_modules, 3)
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+def run(planner: str, cases) -> dict:
+    """Plan every case; times (ms), iterations, successes, oracle failures, fallbacks."""
+    times, iters, ok, false, fallback = [], [], 0, 0, 0
+    for scene, target, impossible in cases:
+        if planner == "ipopt":
+            success, it, dt, x = plan_ipopt(scene, target)
+        else:
+            t0 = time.perf_counter()
+            if planner == "reference":
+                res = plan_default(scene, target)
+            else:
+                res = plan_physical_fast(scene, target, solver=planner)
+            dt = time.perf_counter() - t0
+            success, it, x = res.success, res.iterations, res.actuators
+            fallback += bool(res.diagnostics.get("fallback"))
+        times.append(1e3 * dt)
+        iters.append(max(it, 1))
+        if impossible:
+            ok += not success
+            false += success
+        elif success:
+            ok += 1
+            false += not independent_check(scene, target, x).passes(scene)
+    t = np.array(times)
+    it = np.array(iters, dtype=float)
+    return {
+        "count": len(cases),
+        "rate": ok / max(1, len(cases)),
+        "median": float(np.median(t)),
+        "p90": float(np.percentile(t, 90)),
+        "iters": float(np.median(it)),
+        "per_iter": float(np.median(t / it)),
+        "false": false,
+        "fallback": fallback,
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer cases, no n=80 reference")
+    ap.add_argument("--no-ipopt", action="store_true")
+    args = ap.parse_args(argv)
+    q = args.quick
+    try:
+        import casadi  # noqa: F401
+
+        have_ipopt = not args.no_ipopt
+    except ImportError:
+        have_ipopt = False
+        print("casadi not installed (pip install vgt[bench]): IPOPT column skipped")
+    groups = [("3-6 mixed", mixed_cases(10 if q else 30), True)]
+    for n, k in ((5, 10), (10, 8), (20, 6), (40, 4), (80, 2)):
+        groups.append((f"n={n} 3 spheres", sphere_cases(n, max(2, k // 2) if q else k), n <= 40))
+    groups.append(("caged", hard_cases("d", 3 if q else 6, "caged"), True))
+    groups.append(("narrow", hard_cases("a", 10 if q else 30), True))
+    # warm-up (imports, first QP solver loads) outside the timings
+    scene, target, _ = groups[0][1][0]
+    plan_physical_fast(scene, target)
+    plan_default(scene, target)
+    head = (
+        f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
+        f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'ratio':>7s}"
+    )
+    print(head)
+    print("-" * len(head))
+    for label, cases, with_ref in groups:
+        planners = ["auto"]
+        if not label.startswith("n=") or int(label.split()[0][2:]) < AUTO_STRUCTURED_FROM:
+            planners.append("structured")
+        if with_ref or not q:
+            planners.append("reference")
+        if have_ipopt and label.startswith("n="):
+            planners.append("ipopt")
+        rows = {p: run(p, cases) for p in planners}
+        base = rows["auto"]["median"]
+        for p, r in rows.items():
+            ratio = "" if p == "auto" else f"{r['median'] / base:6.1f}x"
+            print(
+                f"{label:18s} {p:10s} {r['count']:3d} {r['rate']:8.1%} {r['median']:9.1f} "
+                f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
+                f"{r['fallback'] if p in ('auto', 'structured') else '':>6} {ratio:>7s}"
+            )
+    print(
+        "times in ms per plan; ratio = this planner's median / auto median; "
+        "false = successes failing the truss oracle (caged: any success)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

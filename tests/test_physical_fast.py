@@ -1,0 +1,235 @@
+"""The structured physical planner: its derivatives, its proofs, its plans.
+
+Derivatives are compared with finite differences and with the independent
+joint Jacobians of :func:`vgt.jacobians.truss_point_jacobians` (through
+:class:`PhysicalProblem`); every success is judged by the truss oracle; the
+enclosure proof must refuse a caged target and never fire where a witness
+configuration exists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.errors import InputError
+from vgt.paper_data import PAPER_TARGETS
+from vgt.planning.chain_model import ChainModel
+from vgt.planning.physical_fast import plan_physical_fast
+from vgt.planning.physical_problem import PhysicalProblem
+from vgt.planning.physical_proofs import _flood, enclosure_proof
+from vgt.planning.result import STATUS_MESSAGES
+from vgt.scene import PaperModel, PlannerOptions, Scene
+
+from physical_oracle import independent_check, random_case, random_rotation
+
+H = 1e-4  # finite-difference step (mm of actuator)
+
+
+def _config(seed: int, n: int = 4, kinds=("sphere", "capsule", "box")):
+    rng = np.random.default_rng(seed)
+    case = random_case(rng, n_modules=n, kinds=kinds)
+    g = case.scene.module
+    x = rng.uniform(g.actuator_min + 20, g.actuator_max - 20, 3 * n)
+    return case, ChainModel(case.scene), x, rng
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_first_derivatives_match_the_problem_built_on_truss_jacobians(seed):
+    case, model, x, _ = _config(seed)
+    pt = model.evaluate(x, 0.0, 1e12)  # every pair measured
+    ev = PhysicalProblem(case.scene, case.target).evaluate(x)
+    assert np.allclose(pt.tip, ev.tip, atol=1e-9)
+    assert np.allclose(pt.tip_jacobian, ev.tip_jacobian, atol=1e-9)
+    assert np.allclose(pt.normal_jacobian, ev.normal_jacobian, atol=1e-12)
+    k = len(case.scene.obstacles)
+    full = ev.clearance.reshape(k, -1)
+    fjac = ev.clearance_jacobian.reshape(k, full.shape[1], -1)
+    assert len(pt.pairs) == full.size
+    sel = (pt.pairs[:, 0], pt.pairs[:, 1])
+    assert np.allclose(pt.clearance, full[sel], atol=1e-9)
+    assert np.allclose(pt.clearance_jacobian, fjac[sel], atol=1e-9)
+
+
+def test_screen_keeps_every_pair_within_the_distance():
+    case, model, x, _ = _config(4, n=6)
+    prob = PhysicalProblem(case.scene, case.target)
+    every = prob.all_clearances(x)  # (k, m)
+    for within in (0.0, 30.0, 200.0):
+        pt = model.evaluate(x, 0.0, within)
+        kept = set(map(tuple, pt.pairs.tolist()))
+        need = set(map(tuple, np.argwhere(every < within).tolist()))
+        assert need <= kept
+        assert all(every[b, e] < within for b, e in kept)
+
+
+def _fd_hessian(grad, x):
+    out = np.zeros((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = H
+        out[:, i] = (grad(x + e) - grad(x - e)) / (2 * H)
+    return 0.5 * (out + out.T)
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_tip_and_normal_hessian_match_finite_differences(seed):
+    _, model, x, rng = _config(seed)
+    mu, mun = rng.normal(size=3), rng.normal(size=3)
+    pt = model.evaluate(x, 0.0, -np.inf)
+    hess = model.weighted_hessian(pt, mu, mun)
+
+    def grad(z):
+        q = model.evaluate(z, 0.0, -np.inf)
+        return mu @ q.tip_jacobian + mun @ q.normal_jacobian
+
+    ref = _fd_hessian(grad, x)
+    assert np.abs(hess - ref).max() <= 1e-6 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_clearance_hessian_matches_finite_differences(seed):
+    _, model, x, rng = _config(seed)
+    pt = model.evaluate(x, 0.0, 1e12)
+    w = np.zeros(len(pt.pairs))
+    pick = rng.choice(len(pt.pairs), 6, replace=False)
+    w[pick] = rng.normal(size=6)
+    extra, world = model.clearance_terms(pt, w)
+    hess = model.weighted_hessian(pt, np.zeros(3), np.zeros(3), extra=extra) + world
+    keys = pt.pairs[:, 0] * model.n_members + pt.pairs[:, 1]
+
+    def grad(z):
+        q = model.evaluate(z, 0.0, 1e12)
+        pos = np.searchsorted(q.pairs[:, 0] * model.n_members + q.pairs[:, 1], keys)
+        return w @ q.clearance_jacobian[pos]
+
+    ref = _fd_hessian(grad, x)
+    assert np.abs(hess - ref).max() <= 1e-5 * np.abs(ref).max()
+
+
+def test_rod_objective_hessian_matches_finite_differences():
+    case, model, x, _ = _config(9)
+    k = np.linspace(0.5, 2.0, case.scene.n_modules)
+    pt = model.evaluate(x, 0.0, -np.inf)
+    _, _, hess = model.chord_terms(pt, k, model.local_second(pt))
+    ref = _fd_hessian(lambda z: model.chord_terms(model.evaluate(z, 0.0, -np.inf), k)[1], x)
+    assert np.abs(hess - ref).max() <= 1e-6 * np.abs(ref).max()
+
+
+# ----------------------------------------------------------------------------- plans
+
+
+def test_random_scenes_every_success_passes_the_oracle():
+    rng = np.random.default_rng(11)
+    ok = 0
+    for _ in range(12):
+        case = random_case(rng)
+        res = plan_physical_fast(case.scene, case.target, solver="structured")
+        assert res.status in STATUS_MESSAGES
+        if res.success:
+            ok += 1
+            chk = independent_check(case.scene, case.target, res.actuators)
+            assert chk.passes(case.scene), (res.diagnostics, chk)
+        else:
+            assert res.message and res.message != STATUS_MESSAGES[res.status]
+    assert ok >= 11
+
+
+def test_structured_kkt_residual_is_the_problems():
+    rng = np.random.default_rng(3)
+    case = random_case(rng, n_modules=5, kinds=("sphere",))
+    res = plan_physical_fast(case.scene, case.target, solver="structured", reference=False)
+    assert res.success and res.diagnostics["planner"] == "structured"
+    g = case.scene.module
+    prob = PhysicalProblem(case.scene, case.target, margin=1e-6 * g.batten)
+    prob.start = np.clip(prob.start, g.actuator_min, g.actuator_max)
+    lam = res.multipliers
+    assert lam.shape == (3 + prob.n_inequalities,)
+    kkt = prob.kkt(res.actuators.ravel(), lam[:3], lam[3:])
+    assert kkt.residual <= 1e-5
+    assert abs(kkt.residual - res.kkt_residual) <= 1e-6
+
+
+def test_large_chain_plan_passes_the_oracle():
+    rng = np.random.default_rng([7, 20])
+    case = random_case(rng, n_modules=20, kinds=("sphere",))
+    res = plan_physical_fast(case.scene, case.target)
+    assert res.success, res.message
+    assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+
+
+def test_paper_targets_same_verdicts_as_the_reference():
+    scene = vgt.paper_example()
+    ok = [plan_physical_fast(scene, t, solver="structured").success for t in PAPER_TARGETS]
+    assert ok == [True] * 6 + [False, False] + [True] * 2
+
+
+def test_unknown_option_is_rejected():
+    scene = vgt.paper_example()
+    with pytest.raises(InputError, match="bogus"):
+        plan_physical_fast(scene, PAPER_TARGETS[0], bogus=1)
+    with pytest.raises(InputError, match="reference"):
+        plan_physical_fast(scene, PAPER_TARGETS[0], reference="yes")
+    with pytest.raises(InputError, match="solver"):
+        plan_physical_fast(scene, PAPER_TARGETS[0], solver="newton")
+
+
+# ----------------------------------------------------------------------------- proofs
+
+
+def _caged_scene(seed: int, thick: float = 30.0):
+    rng = np.random.default_rng(seed)
+    base = vgt.paper_example().module
+    n = 4
+    act = np.full((n, 3), 0.5 * (base.actuator_min + base.actuator_max))
+    target = vgt.chain.chain_fk(base, act).tip
+    rot = random_rotation(rng)
+    inner = 450.0
+    walls = []
+    for axis in range(3):
+        for side in (1.0, -1.0):
+            half = np.full(3, inner + 2 * thick)
+            half[axis] = thick
+            offset = np.zeros(3)
+            offset[axis] = side * (inner + thick)
+            walls.append(vgt.Box(target + rot @ offset, half, rot))
+    planner = PlannerOptions(clearance=5.0, member_radius=5.0)
+    scene = Scene(base, n, paper=PaperModel(weights=np.float64(0.01)), planner=planner)
+    return Scene(base, n, paper=scene.paper, planner=planner, obstacles=tuple(walls)), target
+
+
+def test_caged_target_is_refused_by_proof():
+    scene, target = _caged_scene(1)
+    assert enclosure_proof(scene, target) is not None
+    res = plan_physical_fast(scene, target)
+    assert not res.success and res.status == "unreachable"
+    assert "enclosed" in res.message and "proved" in res.message
+
+
+def test_open_cage_is_not_a_proof():
+    scene, target = _caged_scene(2)
+    open_top = Scene(
+        scene.module,
+        scene.n_modules,
+        paper=scene.paper,
+        planner=scene.planner,
+        obstacles=scene.obstacles[1:],  # one wall removed
+    )
+    assert enclosure_proof(open_top, target) is None
+    # the flood fill itself (past the ray test) finds the way out too
+    need = open_top.planner.clearance + open_top.planner.member_radius
+    plate = open_top.module.batten / np.sqrt(3.0)
+    obs = open_top.obstacles
+    near = np.arange(len(obs))
+    assert _flood(open_top, target, near, list(obs), obs[0].rotation, need, plate) is None
+    walls = list(scene.obstacles)
+    assert _flood(scene, target, np.arange(6), walls, obs[0].rotation, need, plate) is not None
+
+
+def test_enclosure_proof_never_fires_where_a_witness_exists():
+    rng = np.random.default_rng(2024)
+    for _ in range(40):
+        case = random_case(rng)
+        assert independent_check(case.scene, case.target, case.witness).passes(case.scene)
+        assert enclosure_proof(case.scene, case.target) is None
