@@ -179,6 +179,7 @@ def plan_ipopt(scene, target):
             "ipopt.hessian_approximation": "limited-memory",
             "ipopt.max_iter": 300,
             "ipopt.tol": 1e-8,
+            "ipopt.max_cpu_time": 60.0,
         },
     )
     y0 = np.clip(prob.to_y(prob.start), 0.0, 1.0)

@@ -41,17 +41,24 @@ __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
 ELASTIC_PENALTY = 1e6
 
 #: Trust box on the step, in scaled actuators (largest, and first of an exact solve).
-TRUST = 0.3
+TRUST = 0.6
 EXACT_TRUST = 0.05
 
 #: Tip distance (in battens) beyond which the reach phase drops the residual's curvature.
 GN_ONLY_BEYOND = 0.1
 
+#: Constraint violation (units of the batten, summed) a step may always reach.
+VIOLATION_FLOOR = 1e-4
+
 #: Module second derivatives are reused while no actuator moved more than this (stroke units).
 SECOND_REUSE = 0.02
 
-#: Iterations without merit progress (at a feasible point) after which a solve stops.
-STALL = 4
+#: Iterations without halving the best feasible iterate's KKT residual after which a
+#: solve stops (and returns that iterate).
+STALL = 6
+
+#: Largest scaled violation of a feasible iterate.
+FEASIBLE = 1e-9
 
 #: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
 SMALL_QP = 45
@@ -260,7 +267,7 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
     ns = (1 if m_in else 0) + 2 * m_eq
     P = np.zeros((nv + ns, nv + ns))
     P[:nv, :nv] = h
-    P[nv:, nv:] = np.eye(ns) * 1e-6 * max(1.0, float(np.abs(np.diag(h)).max()))
+    P[nv:, nv:] = np.eye(ns)
     q = np.concatenate([g, np.full(ns, ELASTIC_PENALTY)])
     G = hv = A = b = None
     if m_in:
@@ -314,7 +321,7 @@ def sqp_solve(
     nu, message, kkt = 1.0, "iteration limit", None
     lam_keys = np.zeros(0, dtype=int)
     radius = TRUST if phase == "reach" else EXACT_TRUST
-    history: list[float] = []
+    best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
     cached = None  # (x, module second derivatives) of the last finite-difference pass
     if n_eq:  # first-order estimate of the tip multipliers: least squares on stationarity
         _, g0, _, _, _ = prob.objective(pt, phase, goal, hessian=False)
@@ -338,7 +345,14 @@ def sqp_solve(
                 kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
         if n_eq:
-            mu_t = mu_t - lam_eq / prob.length
+            # a QP multiplier far above the least-squares estimate at this point comes
+            # from a long step through a near-singular tip Jacobian: its curvature term
+            # would feed back into larger multipliers, so the estimate is used instead
+            lam_ls = np.linalg.lstsq(j_eq.T, g, rcond=None)[0]
+            lam_h = lam_eq
+            if float(np.abs(lam_eq).max()) > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
+                lam_h = lam_ls
+            mu_t = mu_t - lam_h / prob.length
         if prob.normal_hard and len(lam_in) == len(c_in) and len(c_in):
             mu_n = mu_n - lam_in[-1] * prob.normal_goal
         w2 = prob.width**2
@@ -357,13 +371,16 @@ def sqp_solve(
         lam_keys = _keys(prob, pt)
         if phi is None:
             return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "KKT residual met")
-        history.append(phi)
-        if len(history) > STALL and kkt.primal <= 1e-9:
-            if history[-STALL - 1] - history[-1] <= 1e-9 * max(1.0, abs(history[-1])):
-                message = f"stalled: merit unchanged over {STALL} iterations, feasible"
-                pt = new
+        if kkt.primal <= FEASIBLE and (best is None or kkt.residual < 0.5 * best[0].residual):
+            best, since = (kkt, pt, lam_eq, lam_in), 0
+        elif best is not None:
+            since += 1
+            if since >= STALL:
+                message = f"stalled: no better certificate in {STALL} iterations"
                 break
         pt = new
+    if best is not None:  # the feasible point with the best certificate
+        kkt, pt, lam_eq, lam_in = best
     lam_in = lam_in if len(lam_in) == len(pt.clearance) + prob.normal_hard else np.zeros(0)
     return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, False, it + 1, message)
 
@@ -391,10 +408,12 @@ def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
         size = float(np.abs(d).max())
         if size <= 1e-14:
             return "step vanished"
-        nu = max(nu, 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max()))
+        # the current multipliers set the penalty (not the largest ever seen: one bad early
+        # estimate would make the merit reject every later step for its second-order error)
+        nu = 1e-3 + 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max())
         phi0, viol0 = prob.merit(pt, phase, goal, nu)
         slope = float(g @ d) - nu * viol0
-        found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope)
+        found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
             radius = 0.25 * min(radius, size)
             continue
@@ -427,7 +446,7 @@ def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) ->
     return out
 
 
-def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
+def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     """Armijo on the l1 merit: full step, second-order tip correction, then halving."""
     alpha = 1.0
     for k in range(4):
@@ -436,9 +455,13 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
         except AssemblyError:
             alpha *= 0.5
             continue
-        phi, _ = prob.merit(trial, phase, goal, nu)
-        if phi <= phi0 + 1e-4 * alpha * min(slope, 0.0) or (
-            slope >= 0 and phi < phi0 - 1e-14 * abs(phi0)
+        phi, viol = prob.merit(trial, phase, goal, nu)
+        # a step that multiplies the violation far beyond its linear model is too long,
+        # whatever a small penalty says (keeps exact solves on the tip equality)
+        grows = viol > max(2.0 * viol0, VIOLATION_FLOOR)
+        if not grows and (
+            phi <= phi0 + 1e-4 * alpha * min(slope, 0.0)
+            or (slope >= 0 and phi < phi0 - 1e-14 * abs(phi0))
         ):
             return trial, alpha, phi
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
@@ -450,8 +473,10 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope):
             except AssemblyError:
                 soc = None
             if soc is not None:
-                phi_s, _ = prob.merit(soc, phase, goal, nu)
-                if phi_s <= phi0 + 1e-4 * min(slope, 0.0):
+                phi_s, viol_s = prob.merit(soc, phase, goal, nu)
+                if viol_s <= max(2.0 * viol0, VIOLATION_FLOOR) and phi_s <= phi0 + 1e-4 * min(
+                    slope, 0.0
+                ):
                     return soc, 1.0, phi_s
         alpha *= 0.5
     return None
