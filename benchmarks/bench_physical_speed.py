@@ -203,41 +203,54 @@ def plan_ipopt(scene, target):
 # ----------------------------------------------------------------------------- runs
 
 
-def run(planner: str, cases) -> dict:
-    """Plan every case; times (ms), iterations, successes, oracle failures, fallbacks."""
-    times, iters, ok, false, fallback = [], [], 0, 0, 0
+def _plan_once(planner: str, scene, target):
+    """(success, iterations, seconds, actuators, fell back) of one plan."""
+    if planner == "ipopt":
+        success, it, dt, x = plan_ipopt(scene, target)
+        return success, it, dt, x, False
+    t0 = time.perf_counter()
+    if planner == "reference":
+        res = plan_default(scene, target)
+    else:
+        res = plan_physical_fast(scene, target, solver=planner)
+    dt = time.perf_counter() - t0
+    return res.success, res.iterations, dt, res.actuators, bool(res.diagnostics.get("fallback"))
+
+
+def run(planners: list[str], cases) -> dict[str, dict]:
+    """Plan every case with every planner, interleaved (one case, then every planner).
+
+    Interleaving puts every planner under the same machine load, so the
+    ratios hold even when other jobs share the cores.
+    """
+    rec = {p: {"t": [], "it": [], "ok": 0, "false": 0, "fallback": 0} for p in planners}
     for scene, target, impossible in cases:
-        if planner == "ipopt":
-            success, it, dt, x = plan_ipopt(scene, target)
-        else:
-            t0 = time.perf_counter()
-            if planner == "reference":
-                res = plan_default(scene, target)
-            else:
-                res = plan_physical_fast(scene, target, solver=planner)
-            dt = time.perf_counter() - t0
-            success, it, x = res.success, res.iterations, res.actuators
-            fallback += bool(res.diagnostics.get("fallback"))
-        times.append(1e3 * dt)
-        iters.append(max(it, 1))
-        if impossible:
-            ok += not success
-            false += success
-        elif success:
-            ok += 1
-            false += not independent_check(scene, target, x).passes(scene)
-    t = np.array(times)
-    it = np.array(iters, dtype=float)
-    return {
-        "count": len(cases),
-        "rate": ok / max(1, len(cases)),
-        "median": float(np.median(t)),
-        "p90": float(np.percentile(t, 90)),
-        "iters": float(np.median(it)),
-        "per_iter": float(np.median(t / it)),
-        "false": false,
-        "fallback": fallback,
-    }
+        for p in planners:
+            success, it, dt, x, fell = _plan_once(p, scene, target)
+            r = rec[p]
+            r["t"].append(1e3 * dt)
+            r["it"].append(max(it, 1))
+            r["fallback"] += fell
+            if impossible:
+                r["ok"] += not success
+                r["false"] += success
+            elif success:
+                r["ok"] += 1
+                r["false"] += not independent_check(scene, target, x).passes(scene)
+    out = {}
+    for p, r in rec.items():
+        t, it = np.array(r["t"]), np.array(r["it"], dtype=float)
+        out[p] = {
+            "count": len(cases),
+            "rate": r["ok"] / max(1, len(cases)),
+            "median": float(np.median(t)),
+            "p90": float(np.percentile(t, 90)),
+            "iters": float(np.median(it)),
+            "per_iter": float(np.median(t / it)),
+            "false": r["false"],
+            "fallback": r["fallback"],
+        }
+    return out
 
 
 def main(argv=None) -> int:
@@ -276,7 +289,7 @@ def main(argv=None) -> int:
             planners.append("reference")
         if have_ipopt and label.startswith("n="):
             planners.append("ipopt")
-        rows = {p: run(p, cases) for p in planners}
+        rows = run(planners, cases)
         base = rows["auto"]["median"]
         for p, r in rows.items():
             ratio = "" if p == "auto" else f"{r['median'] / base:6.1f}x"

@@ -202,6 +202,12 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         return plan_physical(scene, target, **options)
     solver = options.pop("solver", "sqp")
     build = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
+    if solver == "fast" and not build:  # the quick path: cached problem, plain-Python ik
+        from .paper.fast import solve_paper_fast
+        from .paper_quick import attach_actuators_quick, paper_problem_for
+
+        result = solve_paper_fast(paper_problem_for(scene, target), **options)
+        return attach_actuators_quick(result, scene)
     problem = paper_problem(scene, target, **build)
     if solver == "sqp":
         from .paper.sqp import solve_paper_sqp
