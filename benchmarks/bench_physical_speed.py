@@ -1,11 +1,11 @@
 """The structured physical planner against today's SLSQP planner and IPOPT, in one process.
 
-Run ``python benchmarks/bench_physical_speed.py [--quick]``. Planners:
+Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository root. Planners:
 
 ``auto``
-    :func:`vgt.planning.physical_fast.plan_physical_fast` with its defaults:
-    the proofs, then the structured SQP from ``AUTO_STRUCTURED_FROM`` modules
-    on (the SLSQP planner below that).
+    :func:`vgt.planning.physical.structured.plan_structured` (what
+    ``vgt.plan`` runs) with its defaults: the proofs, then the structured
+    SQP from ``AUTO_STRUCTURED_FROM`` modules on (the SLSQP planner below).
 ``structured``
     The same with ``solver="structured"`` at every size (the structured SQP
     from a few starts, the SLSQP planner as the last resort: its share is the
@@ -35,28 +35,23 @@ Columns: success share, median and p90 time per plan (ms), median SQP
 iterations, median time per iteration (ms), the structured planner's share of
 plans answered by its SLSQP fallback, and ``ratio`` = that planner's median
 / the default (``auto``) median. Every success of every planner is re-checked by the truss
-oracle (``tests/physical_oracle.py``); ``false`` counts successes that fail it
+oracle (``tests/support/physical_oracle.py``); ``false`` counts successes that fail it
 (and, for ``caged``, any success at all).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from vgt.planning.physical.check import check_configuration
+from vgt.planning.physical.planner import plan_physical
+from vgt.planning.physical.problem import PhysicalProblem
+from vgt.planning.physical.structured import AUTO_STRUCTURED_FROM, plan_structured
 
-from vgt.planning.physical import plan_default
-from vgt.planning.physical_check import check_configuration
-from vgt.planning.physical_fast import AUTO_STRUCTURED_FROM, plan_physical_fast
-from vgt.planning.physical_problem import PhysicalProblem
-
-from physical_oracle import independent_check, random_case
+from tests.support.physical_oracle import independent_check, random_case
 
 
 def mixed_cases(count: int, seed: int = 2024):
@@ -83,7 +78,7 @@ def sphere_cases(n: int, count: int, seed: int = 7):
 
 def hard_cases(family: str, count: int, kind: str | None = None, seed: int = 7):
     """Cases of ``bench_hard_scenes.py`` (``kind`` filters the sub-kind)."""
-    from bench_hard_scenes import make_cases
+    from benchmarks.bench_hard_scenes import make_cases
 
     cases = make_cases(family, 4 * count if kind else count, seed)
     picked = [c for c in cases if kind is None or c.kind == kind][:count]
@@ -210,9 +205,9 @@ def _plan_once(planner: str, scene, target):
         return success, it, dt, x, False
     t0 = time.perf_counter()
     if planner == "reference":
-        res = plan_default(scene, target)
+        res = plan_physical(scene, target)
     else:
-        res = plan_physical_fast(scene, target, solver=planner)
+        res = plan_structured(scene, target, solver=planner)
     dt = time.perf_counter() - t0
     return res.success, res.iterations, dt, res.actuators, bool(res.diagnostics.get("fallback"))
 
@@ -273,8 +268,8 @@ def main(argv=None) -> int:
     groups.append(("narrow", hard_cases("a", 10 if q else 30), True))
     # warm-up (imports, first QP solver loads) outside the timings
     scene, target, _ = groups[0][1][0]
-    plan_physical_fast(scene, target)
-    plan_default(scene, target)
+    plan_structured(scene, target)
+    plan_physical(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
         f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'ratio':>7s}"

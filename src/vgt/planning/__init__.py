@@ -40,6 +40,7 @@ _EXPORTS: dict[str, str] = {
     "PhysicalPlanner": ".physical.planner",
     "plan_physical": ".physical.planner",
     "plan_default": ".physical.planner",
+    "plan_structured": ".physical.structured",
 }
 
 __all__ = [
@@ -57,6 +58,7 @@ __all__ = [
     "plan_many",
     "plan_paper_batch",
     "plan_physical",
+    "plan_structured",
     "solve_paper_batch",
     "solve_paper_fast",
     "solve_paper_sqp",
@@ -71,6 +73,7 @@ if TYPE_CHECKING:
     from .paper.sqp import solve_paper_sqp
     from .physical.planner import PhysicalPlanner, plan_default, plan_physical
     from .physical.result import PhysicalPlanResult
+    from .physical.structured import plan_structured
     from .result import FEASIBILITY_TOL, STATUS_MESSAGES, TERMINATIONS, VERDICTS, PlanResult
 
 

@@ -186,7 +186,11 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
     **options
         For ``"paper"``: ``solver`` (``"sqp"``, the paper's Algorithm 1, or
         ``"fast"``), ``x0``, ``lambda0`` and the solver's own options. For
-        ``"default"``: the physically valid planner's options.
+        ``"default"``: the physically valid planner's options
+        (:func:`~vgt.planning.physical.structured.plan_structured`; its
+        ``solver="slsqp"`` runs the SLSQP planner
+        :func:`~vgt.planning.physical.planner.plan_physical`, whose own
+        options it also takes).
 
     Raises
     ------
@@ -197,17 +201,16 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
     target = check_target(target)
     if method == "default":
-        from .physical.planner import plan_physical
+        from .physical.structured import plan_structured
 
-        return plan_physical(scene, target, **options)
+        return plan_structured(scene, target, **options)
     solver = options.pop("solver", "sqp")
     build = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
-    if solver == "fast" and not build:  # the quick path: cached problem, plain-Python ik
+    if solver == "fast" and not build and not options:  # quick: cached problem, Python ik
         from .paper.fast import solve_paper_fast
-        from .paper_quick import attach_actuators_quick, paper_problem_for
+        from .paper.quick import attach_actuators_quick, paper_problem_for
 
-        result = solve_paper_fast(paper_problem_for(scene, target), **options)
-        return attach_actuators_quick(result, scene)
+        return attach_actuators_quick(solve_paper_fast(paper_problem_for(scene, target)), scene)
     problem = paper_problem(scene, target, **build)
     if solver == "sqp":
         from .paper.sqp import solve_paper_sqp

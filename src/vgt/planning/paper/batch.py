@@ -12,6 +12,7 @@ solver. Each target's answer is the one :func:`solve_paper_fast` gives.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -211,9 +212,13 @@ def solve_paper_batch(
     n_done = int(out.done.sum())
     if progress is not None:
         progress(n_done, K)
-    spheres = list(zip(problem.sphere_centers, problem.sphere_radii, strict=True))
+    # the shared data is validated once: each target gets a shallow copy with its
+    # own target and the default start (the solver never writes the problem)
+    template = copy.copy(problem)
+    template.x0, template.lambda0 = template.start()
     for i in np.flatnonzero(~out.done):
-        prob = PaperProblem(targets[i], n, problem.rod_min, problem.rod_max, k, spheres)
+        prob = copy.copy(template)
+        prob.target = targets[i].copy()
         out.store(int(i), solve_paper_fast(prob, **options))
         n_done += 1
         if progress is not None:

@@ -35,13 +35,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import module as mod
-from ..chain import chain_fk
-from ..distance import distances, point_distance
-from ..jacobians import _joints, _local_derivatives, cross_rows, member_point_index
-from ..obstacles import Box, Capsule, Sphere
-from ..scene import Scene
-from ..truss import _member_table
+from ... import module as mod
+from ...chain import chain_fk
+from ...distance import distances, point_distance
+from ...jacobians import cross_rows
+from ...module import pose_derivatives
+from ...obstacles import Box, Capsule, Sphere
+from ...scene import Scene
+from ...truss import member_table, world_joints
 
 __all__ = ["ChainModel", "ChainPoint", "obstacle_bounding_spheres"]
 
@@ -152,10 +153,10 @@ class ChainModel:
         self.obstacles = tuple(scene.obstacles if obstacles is None else obstacles)
         self.ob_centre, self.ob_radius = obstacle_bounding_spheres(self.obstacles)
         with_offset = self.geom.joint_offset > 0
-        table = _member_table(self.n, with_offset)
-        moving = np.array([row[1] >= 0 for row in table])
-        self.member_index = member_point_index(self.n, with_offset)[moving]
-        self.member_module = np.array([row[1] for row in table])[moving]
+        table = member_table(self.n, with_offset)
+        moving = table.module >= 0
+        self.member_index = np.asarray(table.ends)[moving]
+        self.member_module = np.asarray(table.module)[moving]
         self.n_members = len(self.member_index)
         n = self.n
         # level: modules j < level carry the point rigidly; local: module whose
@@ -187,7 +188,8 @@ class ChainModel:
         self._angles = pose.angles
         nodes, rots = pose.nodes, pose.rotations
         parent = np.concatenate([np.eye(3)[None], rots[:-1]], axis=0)
-        dg, dh, dtop, om_loc = _local_derivatives(g, act, pose.angles)
+        der = pose_derivatives(g, act, pose.angles)
+        dg, dh, dtop, om_loc = der.middle, der.offset, der.top, der.omega
         w_pos = parent @ dtop  # (n, 3, 3): column k of module j
         w_rot = parent @ om_loc
         tip = nodes[-1]
@@ -231,7 +233,7 @@ class ChainModel:
         if not self.obstacles:
             z = np.zeros((0, 3))
             return np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), None, z, z
-        points, _ = _joints(self.geom, pose)
+        points, _ = world_joints(self.geom, pose)
         z = np.zeros((0, 3))
         empty = (np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), points, z, z)
         ia, ib = self.member_index[:, 0], self.member_index[:, 1]
@@ -338,9 +340,8 @@ class ChainModel:
         lengths = np.concatenate([act[None] + steps[:, None], act[None] - steps[:, None]])
         init = np.broadcast_to(pt.angles, lengths.shape)
         theta = mod.forward(g, lengths, initial=init).angles
-        dg, dh, jp, jr = _local_derivatives(
-            g, lengths.reshape(-1, 3), theta.reshape(-1, 3)
-        )  # (6 n, ...)
+        der = pose_derivatives(g, lengths.reshape(-1, 3), theta.reshape(-1, 3))  # (6 n, ...)
+        dg, dh, jp, jr = der.middle, der.offset, der.top, der.omega
         d2top = np.moveaxis(((jp[: 3 * n] - jp[3 * n :]) / (2 * h)).reshape(3, n, 3, 3), 0, 1)
         domega = np.moveaxis(((jr[: 3 * n] - jr[3 * n :]) / (2 * h)).reshape(3, n, 3, 3), 0, 1)
         # middle joints: (n, a, node, coord, b)

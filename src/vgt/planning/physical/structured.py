@@ -38,24 +38,21 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_array
-from ..errors import AssemblyError, InputError
-from ..scene import Scene
-from .physical import (
-    PhysicalPlanResult,
-    _rod_warm_start,
-    _single_blas_thread,
-    plan_default,
-    target_blocked,
-)
-from .physical_check import CHECK_TOL, PhysicalCheck, check_configuration
-from .physical_proofs import enclosure_proof
+from ..._checks import check_array
+from ...errors import AssemblyError, InputError
+from ...scene import Scene
+from .bounds import reach_refusal, target_blocked
+from .check import CHECK_TOL, PhysicalCheck, check_configuration
+from .enclosure import enclosure_proof
+from .planner import DEFAULT_OPTIONS, _rod_warm_start, _verdict, plan_physical
+from .result import PhysicalPlanResult
+from .solve import single_blas_thread
 from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
 
-__all__ = ["FAST_OPTIONS", "plan_physical_fast"]
+__all__ = ["AUTO_STRUCTURED_FROM", "SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
 
-#: Options of :func:`plan_physical_fast` and their defaults.
-FAST_OPTIONS: dict[str, Any] = {
+#: Options of :func:`plan_structured` and their defaults.
+STRUCTURED_OPTIONS: dict[str, Any] = {
     "max_iter": 40,
     "n_starts": 4,
     "seed": 0,
@@ -79,12 +76,21 @@ SOLVERS = ("auto", "structured", "slsqp")
 
 
 def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(set(options) - set(FAST_OPTIONS))
+    known = list(STRUCTURED_OPTIONS) + [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
+    unknown = sorted(set(options) - set(known))
     if unknown:
         raise InputError(
-            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(FAST_OPTIONS)})"
+            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(known)})"
         )
-    opts = {**FAST_OPTIONS, **options}
+    slsqp_only = sorted(set(options) - set(STRUCTURED_OPTIONS))
+    if slsqp_only and options.get("solver") == "structured":
+        raise InputError(
+            slsqp_only[0], options[slsqp_only[0]], 'is an option of solver "slsqp" only'
+        )
+    opts = {**STRUCTURED_OPTIONS, **{k: v for k, v in options.items() if k in STRUCTURED_OPTIONS}}
+    opts["slsqp"] = {k: options[k] for k in options if k in DEFAULT_OPTIONS}
+    if slsqp_only:
+        opts["solver"] = "slsqp"
     for key in ("max_iter", "n_starts"):
         v = opts[key]
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
@@ -101,7 +107,7 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     return opts
 
 
-def plan_physical_fast(scene: Scene, target, **options) -> PhysicalPlanResult:
+def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     """Plan a physically valid configuration whose tip reaches ``target``.
 
     Parameters
@@ -147,12 +153,12 @@ def plan_physical_fast(scene: Scene, target, **options) -> PhysicalPlanResult:
     solver = opts["solver"]
     if solver == "auto":
         solver = "structured" if scene.n_modules >= AUTO_STRUCTURED_FROM else "slsqp"
-    with _single_blas_thread():
+    with single_blas_thread():
         res = _run(scene, target, prob, opts, reach_tol, t0, solver == "structured")
     if res is None:
-        rest = {"seed": opts["seed"], "start": opts["start"], "margin": opts["margin"]}
+        rest = dict(opts["slsqp"])
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
-        res = plan_default(scene, target, **{k: v for k, v in rest.items() if v is not None})
+        res = plan_physical(scene, target, **rest)
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = solver == "structured"
         res.solve_time = time.perf_counter() - t0
@@ -239,6 +245,8 @@ def _starts(prob: StructuredProblem, scene, target, opts):
 def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanResult | None:
     """Proofs, then the starts of the module docstring; None hands over to SLSQP."""
     run = _Run(scene, target, prob, opts, reach_tol, t0)
+    if reach_refusal(scene, target) is not None:
+        return None  # the SLSQP planner's refusal: no solve, same result
     proof = target_blocked(scene, target) or enclosure_proof(scene, target)
     if proof is not None:
         run.reach("start", prob.start)
@@ -353,6 +361,15 @@ def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
     return out
 
 
+def _termination(r: SQPResult) -> str:
+    """``PlanResult.termination`` of the structured SQP run behind a result."""
+    if r.converged:
+        return "converged"
+    if r.message == "iteration limit":
+        return "iteration_limit"
+    return "solver_failure"
+
+
 def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> PhysicalPlanResult:
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
@@ -390,6 +407,8 @@ def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> Physi
         "multipliers": _multipliers(run, r, phase),
         "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
         "objective": float(prob.objective(r.point, phase, run.target, False)[0]),
+        "termination": _termination(r),
+        "verdict": _verdict(status, chk),
     }
     if chk is None:
         return PhysicalPlanResult(

@@ -29,9 +29,9 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from ..distance import distances, point_distance
-from ..obstacles import Box, Capsule, Sphere
-from ..scene import Scene
+from ...distance import distances, point_distance
+from ...obstacles import Box, Capsule, Sphere
+from ...scene import Scene
 from .chain_model import obstacle_bounding_spheres
 
 __all__ = ["enclosure_proof"]

@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 import qpsolvers
 
-from ..errors import AssemblyError
+from ...errors import AssemblyError
 from .chain_model import ChainModel, ChainPoint
-from .physical_problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
+from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
 

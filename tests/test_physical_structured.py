@@ -14,15 +14,15 @@ import pytest
 
 import vgt
 from vgt.errors import InputError
-from vgt.paper_data import PAPER_TARGETS
-from vgt.planning.chain_model import ChainModel
-from vgt.planning.physical_fast import plan_physical_fast
-from vgt.planning.physical_problem import PhysicalProblem
-from vgt.planning.physical_proofs import _flood, enclosure_proof
+from vgt.planning.paper.data import PAPER_TARGETS
+from vgt.planning.physical.chain_model import ChainModel
+from vgt.planning.physical.enclosure import _flood, enclosure_proof
+from vgt.planning.physical.problem import PhysicalProblem
+from vgt.planning.physical.structured import plan_structured
 from vgt.planning.result import STATUS_MESSAGES
 from vgt.scene import PaperModel, PlannerOptions, Scene
 
-from physical_oracle import independent_check, random_case, random_rotation
+from tests.support.physical_oracle import independent_check, random_case, random_rotation
 
 H = 1e-4  # finite-difference step (mm of actuator)
 
@@ -125,7 +125,7 @@ def test_random_scenes_every_success_passes_the_oracle():
     ok = 0
     for _ in range(12):
         case = random_case(rng)
-        res = plan_physical_fast(case.scene, case.target, solver="structured")
+        res = plan_structured(case.scene, case.target, solver="structured")
         assert res.status in STATUS_MESSAGES
         if res.success:
             ok += 1
@@ -139,7 +139,7 @@ def test_random_scenes_every_success_passes_the_oracle():
 def test_structured_kkt_residual_is_the_problems():
     rng = np.random.default_rng(3)
     case = random_case(rng, n_modules=5, kinds=("sphere",))
-    res = plan_physical_fast(case.scene, case.target, solver="structured", reference=False)
+    res = plan_structured(case.scene, case.target, solver="structured", reference=False)
     assert res.success and res.diagnostics["planner"] == "structured"
     g = case.scene.module
     prob = PhysicalProblem(case.scene, case.target, margin=1e-6 * g.batten)
@@ -154,25 +154,25 @@ def test_structured_kkt_residual_is_the_problems():
 def test_large_chain_plan_passes_the_oracle():
     rng = np.random.default_rng([7, 20])
     case = random_case(rng, n_modules=20, kinds=("sphere",))
-    res = plan_physical_fast(case.scene, case.target)
+    res = plan_structured(case.scene, case.target)
     assert res.success, res.message
     assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
 
 
 def test_paper_targets_same_verdicts_as_the_reference():
     scene = vgt.paper_example()
-    ok = [plan_physical_fast(scene, t, solver="structured").success for t in PAPER_TARGETS]
+    ok = [plan_structured(scene, t, solver="structured").success for t in PAPER_TARGETS]
     assert ok == [True] * 6 + [False, False] + [True] * 2
 
 
 def test_unknown_option_is_rejected():
     scene = vgt.paper_example()
     with pytest.raises(InputError, match="bogus"):
-        plan_physical_fast(scene, PAPER_TARGETS[0], bogus=1)
+        plan_structured(scene, PAPER_TARGETS[0], bogus=1)
     with pytest.raises(InputError, match="reference"):
-        plan_physical_fast(scene, PAPER_TARGETS[0], reference="yes")
+        plan_structured(scene, PAPER_TARGETS[0], reference="yes")
     with pytest.raises(InputError, match="solver"):
-        plan_physical_fast(scene, PAPER_TARGETS[0], solver="newton")
+        plan_structured(scene, PAPER_TARGETS[0], solver="newton")
 
 
 # ----------------------------------------------------------------------------- proofs
@@ -202,7 +202,7 @@ def _caged_scene(seed: int, thick: float = 30.0):
 def test_caged_target_is_refused_by_proof():
     scene, target = _caged_scene(1)
     assert enclosure_proof(scene, target) is not None
-    res = plan_physical_fast(scene, target)
+    res = plan_structured(scene, target)
     assert not res.success and res.status == "unreachable"
     assert "enclosed" in res.message and "proved" in res.message
 

@@ -24,11 +24,11 @@ import weakref
 
 import numpy as np
 
-from ..module import PAIRS
-from ..scene import Scene
-from .api import STROKE_TOL, attach_actuators, paper_problem
-from .paper_problem import PaperProblem
-from .result import FEASIBILITY_TOL, PlanResult
+from ...module import PAIRS
+from ...scene import Scene
+from ..api import STROKE_TOL, attach_actuators, paper_problem
+from ..result import FEASIBILITY_TOL, PlanResult
+from .problem import PaperProblem
 
 __all__ = ["QUICK_MAX_MODULES", "attach_actuators_quick", "chain_ik_quick", "paper_problem_for"]
 
