@@ -74,6 +74,12 @@ AUTO_STRUCTURED_FROM = 7
 
 SOLVERS = ("auto", "structured", "slsqp")
 
+#: Solver message of a result proved without a solve.
+NOT_SOLVED = "not solved: the target is proved unreachable"
+
+#: SQP iterations of the closest-tip search after a proof of unreachability.
+PROVED_REACH_ITER = 8
+
 
 def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     known = list(STRUCTURED_OPTIONS) + [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
@@ -175,11 +181,11 @@ class _Run:
         self.attempts: list[str] = []
         self.iterations = 0
 
-    def reach(self, name: str, x0) -> tuple[SQPResult, PhysicalCheck | None] | None:
+    def reach(self, name: str, x0, max_iter: int | None = None):
+        """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
+        iters = self.opts["max_iter"] if max_iter is None else max_iter
         try:
-            r = sqp_solve(
-                self.prob, x0, "reach", max_iter=self.opts["max_iter"], tip_tol=self.reach_tol
-            )
+            r = sqp_solve(self.prob, x0, "reach", max_iter=iters, tip_tol=self.reach_tol)
         except AssemblyError:
             return None
         self.iterations += r.iterations
@@ -247,10 +253,14 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     if reach_refusal(scene, target) is not None:
         return None  # the SLSQP planner's refusal: no solve, same result
-    proof = target_blocked(scene, target) or enclosure_proof(scene, target)
+    proof = target_blocked(scene, target)
     if proof is not None:
-        run.reach("start", prob.start)
+        # proved: the closest tip is only reported, so its search is kept short
+        run.reach("start", prob.start, max_iter=PROVED_REACH_ITER)
         return _proved(run, proof)
+    proof = enclosure_proof(scene, target)
+    if proof is not None:  # nothing near the target is reachable: no search at all
+        return _refused(run, proof)
     if not structured:
         return None
     for name, x0 in _starts(prob, scene, target, opts):
@@ -329,6 +339,17 @@ def _proved(run: _Run, proof: str) -> PhysicalPlanResult | None:
     return _result(run, r, chk, "unreachable", msg, "reach", name)
 
 
+def _refused(run: _Run, proof: str) -> PhysicalPlanResult:
+    """The start configuration, ``"unreachable"`` by proof, no solve run."""
+    x = run.prob.start.ravel()
+    pt = run.prob.evaluate(x)
+    r = SQPResult(x, pt, np.zeros(0), np.zeros(0), None, False, 0, NOT_SOLVED)
+    msg = f"The target is not reachable: {proof}"
+    return _result(
+        run, r, _reach_summary(run.prob, r, run.target), "unreachable", msg, "reach", "start"
+    )
+
+
 def _unreachable(run: _Run, searched: bool = False) -> PhysicalPlanResult:
     name, r, chk = _closest(run) or run.reaches[-1]
     tip = ", ".join(f"{v:.6g}" for v in chk.tip) if chk is not None else "none"
@@ -363,6 +384,8 @@ def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
 
 def _termination(r: SQPResult) -> str:
     """``PlanResult.termination`` of the structured SQP run behind a result."""
+    if r.message == NOT_SOLVED:
+        return "not_solved"
     if r.converged:
         return "converged"
     if r.message == "iteration limit":
