@@ -233,3 +233,30 @@ def test_enclosure_proof_never_fires_where_a_witness_exists():
         case = random_case(rng)
         assert independent_check(case.scene, case.target, case.witness).passes(case.scene)
         assert enclosure_proof(case.scene, case.target) is None
+
+
+# ----------------------------------------------------------------------------- dispatch
+
+
+def test_vgt_plan_runs_the_structured_planner_on_long_chains():
+    rng = np.random.default_rng([7, 10])
+    case = random_case(rng, n_modules=10, kinds=("sphere",))
+    res = vgt.plan(case.scene, case.target)
+    assert res.diagnostics["planner"] == "structured" or res.diagnostics["fallback"]
+    if res.success:
+        assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+
+
+def test_slsqp_solver_is_the_reference_planner():
+    from vgt.planning.physical.planner import plan_physical
+
+    scene = vgt.paper_example()
+    target = PAPER_TARGETS[1]
+    ref = plan_physical(scene, target)
+    via = vgt.plan(scene, target, solver="slsqp")
+    assert via.status == ref.status and via.diagnostics["planner"] == "slsqp"
+    assert np.array_equal(via.actuators, ref.actuators)
+    # an option only the SLSQP planner knows selects it; with the structured one it is an error
+    assert vgt.plan(scene, target, ftol=1e-10).diagnostics["planner"] == "slsqp"
+    with pytest.raises(InputError, match="ftol"):
+        vgt.plan(scene, target, solver="structured", ftol=1e-10)
