@@ -252,6 +252,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases, no n=80 reference")
     ap.add_argument("--no-ipopt", action="store_true")
+    ap.add_argument("--only", default="", help="run the groups whose label starts with this")
     args = ap.parse_args(argv)
     q = args.quick
     try:
@@ -261,14 +262,15 @@ def main(argv=None) -> int:
     except ImportError:
         have_ipopt = False
         print("casadi not installed (pip install vgt[bench]): IPOPT column skipped")
-    groups = [("3-6 mixed", mixed_cases(10 if q else 30), True)]
+    groups = [("3-6 mixed", lambda: mixed_cases(10 if q else 30), True)]
     for n, k in ((5, 10), (10, 8), (20, 6), (40, 4), (80, 2)):
-        groups.append((f"n={n} 3 spheres", sphere_cases(n, max(2, k // 2) if q else k), n <= 40))
-    groups.append(("caged", hard_cases("d", 3 if q else 6, "caged"), True))
-    groups.append(("narrow", hard_cases("a", 10 if q else 30), True))
+        count = max(2, k // 2) if q else k
+        groups.append((f"n={n} 3 spheres", lambda n=n, c=count: sphere_cases(n, c), n <= 40))
+    groups.append(("caged", lambda: hard_cases("d", 3 if q else 6, "caged"), True))
+    groups.append(("narrow", lambda: hard_cases("a", 10 if q else 30), True))
     # warm-up (imports, first QP solver loads) outside the timings
-    scene, target, _ = groups[0][1][0]
-    plan_structured(scene, target)
+    scene, target, _ = mixed_cases(1)[0]
+    plan_structured(scene, target, solver="structured")
     plan_physical(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
@@ -276,7 +278,10 @@ def main(argv=None) -> int:
     )
     print(head)
     print("-" * len(head))
-    for label, cases, with_ref in groups:
+    for label, make, with_ref in groups:
+        if not label.startswith(args.only):
+            continue
+        cases = make()
         planners = ["auto"]
         if not label.startswith("n=") or int(label.split()[0][2:]) < AUTO_STRUCTURED_FROM:
             planners.append("structured")

@@ -67,10 +67,12 @@ STRUCTURED_OPTIONS: dict[str, Any] = {
     "solver": "auto",
 }
 
-#: Chains of at least this many modules go to the structured SQP under ``solver="auto"``;
-#: shorter ones to the SLSQP planner, faster there on this machine
-#: (``benchmarks/bench_physical_speed.py``: 0.4-0.9x at 3-6 modules, 1.7x at 10, 1.9x at 20).
-AUTO_STRUCTURED_FROM = 7
+#: Chains of at least this many modules go to the structured SQP under ``solver="auto"``,
+#: shorter ones to the SLSQP planner. Measured on this machine
+#: (``benchmarks/bench_physical_speed.py``, interleaved, median per plan): SLSQP is
+#: faster at 3-6 modules (1.7-3.3x) and at 10 (1.8x), the structured SQP at 20 (3.1x)
+#: and beyond.
+AUTO_STRUCTURED_FROM = 14
 
 SOLVERS = ("auto", "structured", "slsqp")
 
