@@ -16,10 +16,10 @@ Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository 
 ``ipopt``
     A generic NLP on the same formulation: IPOPT through CasADi (``bench``
     extra), the objective, tip equality and every clearance row of
-    :class:`~vgt.planning.physical_problem.PhysicalProblem` as callbacks with
+    :class:`~vgt.planning.physical.problem.PhysicalProblem` as callbacks with
     their analytic Jacobians, limited-memory Hessian, one solve from the
-    start configuration (no strategies); success as for the planners, from the
-    from-scratch check. Model building is timed.
+    start configuration (no strategies, 30 s cap, n <= 40); success as for
+    the planners, from the from-scratch check. Model building is timed.
 
 Cases (seeded witness scenes built as in ``tests/test_physical_random_scenes.py``:
 a hidden in-stroke configuration whose truss every obstacle clears, so a
@@ -174,7 +174,8 @@ def plan_ipopt(scene, target):
             "ipopt.hessian_approximation": "limited-memory",
             "ipopt.max_iter": 300,
             "ipopt.tol": 1e-8,
-            "ipopt.max_cpu_time": 60.0,
+            "ipopt.max_cpu_time": 30.0,
+            "ipopt.max_wall_time": 30.0,
         },
     )
     y0 = np.clip(prob.to_y(prob.start), 0.0, 1.0)
@@ -248,6 +249,43 @@ def run(planners: list[str], cases) -> dict[str, dict]:
     return out
 
 
+def paper_path(repeats: int = 2000) -> str:
+    """Per call of ``vgt.plan(method="paper", solver="fast")`` on the paper's ten targets.
+
+    Against the same solve with the problem built and the ik done by numpy
+    (``paper_problem`` + ``attach_actuators``), and the bare solve.
+    """
+    import vgt
+    from vgt.planning.api import attach_actuators, paper_problem
+    from vgt.planning.paper.data import PAPER_TARGETS
+    from vgt.planning.paper.fast import solve_paper_fast
+
+    scene = vgt.paper_example()
+    targets = [np.asarray(t, dtype=float) for t in PAPER_TARGETS]
+    problems = [paper_problem(scene, t) for t in targets]
+
+    def per_call(fn) -> float:
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(repeats // len(targets)):
+            fn()
+        return 1e6 * (time.perf_counter() - t0) / (repeats // len(targets) * len(targets))
+
+    quick = per_call(lambda: [vgt.plan(scene, t, method="paper", solver="fast") for t in targets])
+
+    def numpy_path_once():
+        for t in targets:
+            attach_actuators(solve_paper_fast(paper_problem(scene, t)), scene)
+
+    numpy_path = per_call(numpy_path_once)
+    bare = per_call(lambda: [solve_paper_fast(p) for p in problems])
+    return (
+        f"paper path, 10 targets: vgt.plan(method='paper', solver='fast') {quick:.1f} us per call "
+        f"(with ik and stroke verdict); numpy problem build + ik {numpy_path:.1f} us "
+        f"({numpy_path / quick:.1f}x); bare solve_paper_fast {bare:.1f} us"
+    )
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases, no n=80 reference")
@@ -287,7 +325,7 @@ def main(argv=None) -> int:
             planners.append("structured")
         if with_ref or not q:
             planners.append("reference")
-        if have_ipopt and label.startswith("n="):
+        if have_ipopt and label.startswith("n=") and int(label.split()[0][2:]) <= 40:
             planners.append("ipopt")
         rows = run(planners, cases)
         base = rows["auto"]["median"]
@@ -298,6 +336,8 @@ def main(argv=None) -> int:
                 f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
                 f"{r['fallback'] if p in ('auto', 'structured') else '':>6} {ratio:>7s}"
             )
+    if "paper".startswith(args.only) or not args.only:
+        print(paper_path())
     print(
         "times in ms per plan; ratio = this planner's median / auto median; "
         "false = successes failing the truss oracle (caged: any success)"
