@@ -1,33 +1,38 @@
-"""The structured physical planner: the default planner's problem, solved using the chain.
+"""What ``vgt.plan(scene, target)`` runs: proofs, then the structured SQP or SLSQP.
 
 Same problem, statuses, messages and guarantees as
-:func:`~vgt.planning.physical.plan_default` (today's SLSQP planner, kept as
-the reference), solved by :func:`~vgt.planning.structured_sqp.sqp_solve`:
-exact tip and normal Hessians, O(n) derivatives from the chain's structure,
-bounding-sphere screening of the member x obstacle pairs, a convex QP per
-iteration.
+:func:`~vgt.planning.physical.planner.plan_physical` (today's SLSQP planner,
+kept as the reference and as ``solver="slsqp"``). The structured solver is
+:func:`~vgt.planning.physical.structured_sqp.sqp_solve`: exact tip, normal and
+clearance Hessians, O(n) derivatives from the chain's structure
+(:mod:`~vgt.planning.physical.chain_model`), bounding-sphere screening of the
+member x obstacle pairs, one convex QP per iteration.
 
 Strategy:
 
-1. Proofs first. A target deeper inside an obstacle than the end plate
-   allows (:func:`~vgt.planning.physical.target_blocked`) or enclosed by
-   obstacles the truss cannot pass
-   (:func:`~vgt.planning.physical_proofs.enclosure_proof`) is refused as
-   ``"unreachable"``, the message saying which proof; one ``reach`` solve
-   then finds the closest reachable tip to report.
-2. From each start (the rod warm start when every obstacle is a sphere,
+1. Proofs first, the message saying which: a target beyond the maximum reach
+   (:func:`~vgt.planning.physical.bounds.reach_refusal`, answered as the SLSQP
+   planner answers it, no solve); deeper inside an obstacle than the end
+   plate allows (:func:`~vgt.planning.physical.bounds.target_blocked`: a short
+   ``reach`` solve then finds the closest tip to report); enclosed by obstacles
+   the truss cannot pass (:func:`~vgt.planning.physical.enclosure.enclosure_proof`:
+   the start configuration is reported, no solve). All ``"unreachable"``.
+2. ``solver="auto"`` (default): chains shorter than :data:`AUTO_STRUCTURED_FROM`
+   modules go to the SLSQP planner (faster there, measured), longer ones to 3.
+3. From each start (the rod warm start when every obstacle is a sphere,
    the start configuration, mid-stroke, seeded random ones): ``reach``
    (tip to the target, everything else a constraint) until the tip is within
    ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
    Gauss-Newton polish of the tip, and the from-scratch check
-   (:func:`~vgt.planning.physical_check.check_configuration`). The first
+   (:func:`~vgt.planning.physical.check.check_configuration`). The first
    configuration that passes it is the plan.
-3. Three feasible reach solves, not pressed against an obstacle, that end
+4. Three feasible reach solves, not pressed against an obstacle, that end
    equally far from the target say ``"unreachable"`` (a local search, not a
    proof; the message says so).
-4. Otherwise (option ``reference``, on by default) the reference planner
-   runs with its own strategies, and its answer is returned (checked the same
-   way); ``diagnostics["planner"]`` says which planner answered.
+5. Otherwise (option ``reference``, on by default) the SLSQP planner runs with
+   its own strategies, and its answer is returned (checked the same way);
+   ``diagnostics["planner"]`` says which planner answered and
+   ``diagnostics["fallback"]`` whether this was a fallback.
 """
 
 from __future__ import annotations
