@@ -211,10 +211,12 @@ def solve_paper_batch(
     n_done = int(out.done.sum())
     if progress is not None:
         progress(n_done, K)
-    spheres = list(zip(problem.sphere_centers, problem.sphere_radii, strict=True))
+    # the shared data is validated once: each target gets a re-targeted copy with
+    # the default start (the solver never writes the problem)
+    template = problem.retargeted(problem.target)
+    template.x0, template.lambda0 = template.start()
     for i in np.flatnonzero(~out.done):
-        prob = PaperProblem(targets[i], n, problem.rod_min, problem.rod_max, k, spheres)
-        out.store(int(i), solve_paper_fast(prob, **options))
+        out.store(int(i), solve_paper_fast(template.retargeted(targets[i]), **options))
         n_done += 1
         if progress is not None:
             progress(n_done, K)
