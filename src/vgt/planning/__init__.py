@@ -29,7 +29,7 @@ _EXPORTS: dict[str, str] = {
     "VERDICTS": ".result",
     "PlanResult": ".result",
     "plan": ".api",
-    "plan_many": ".many",
+    "plan_many": "..maps.many",  # the Dask engine of vgt.maps, under its old name
     "BatchResult": ".paper.batch",
     "plan_paper_batch": ".paper.batch",
     "solve_paper_batch": ".paper.batch",
@@ -65,8 +65,8 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
+    from ..maps.many import plan_many
     from .api import plan
-    from .many import plan_many
     from .paper.batch import BatchResult, plan_paper_batch, solve_paper_batch
     from .paper.fast import solve_paper_fast
     from .paper.problem import PaperProblem
