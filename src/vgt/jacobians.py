@@ -50,7 +50,10 @@ __all__ = [
 
 @dataclass(frozen=True)
 class TrussPoints:
-    """Joints of a configuration and their Jacobians.
+    """Joints of a configuration (or a batch ``...`` of them) and their Jacobians.
+
+    The shapes are those of one configuration; a batch has its leading axes
+    ``...`` in front of each.
 
     Attributes
     ----------
@@ -124,21 +127,24 @@ def truss_point_jacobians(
     Parameters
     ----------
     geom : ModuleGeometry
-    actuators : array, shape (n, 3)
-        Actuator lengths of one configuration (no batch axis).
+    actuators : array, shape (..., n, 3)
+        Actuator lengths of one configuration, or of a batch of them (leading
+        axes ``...``); each configuration's result is the one it gets alone.
     pose : ChainPose, optional
-        ``chain_fk(geom, actuators)`` if already computed.
+        ``chain_fk(geom, actuators)`` if already computed (same batch axes).
 
     Returns
     -------
     TrussPoints
+        Every array with the leading batch axes ``...`` in front of the shapes
+        given there.
     """
     act = check_array(actuators, "actuators", (3,))
-    if act.ndim != 2:
-        raise InputError("actuators", f"array of shape {act.shape}", "expected shape (n, 3)")
+    if act.ndim < 2:
+        raise InputError("actuators", f"array of shape {act.shape}", "expected shape (..., n, 3)")
     if pose is None:
         pose = chain_fk(geom, act)
-    n = act.shape[0]
+    n = act.shape[-2]
     nodes, theta = pose.nodes, pose.angles
     points, parent = world_joints(geom, pose)
 
@@ -148,21 +154,22 @@ def truss_point_jacobians(
     )
     der = pose_derivatives(geom, act, theta)
     dg, dh, j_pos, j_rot = der.middle, der.offset, der.top, der.omega
-    w_pos = np.einsum("tij,tjk->tik", parent, j_pos)  # (n, 3, 3): column k of module j
-    w_rot = np.einsum("tij,tjk->tik", parent, j_rot)
+    w_pos = np.einsum("...tij,...tjk->...tik", parent, j_pos)  # (..., n, 3, 3): column k
+    w_rot = np.einsum("...tij,...tjk->...tik", parent, j_rot)
     jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < level[:, None])
 
-    wg = np.einsum("tij,tmjk->tmik", parent, dg)  # (n, 3 nodes, 3, 3)
-    wh = np.einsum("tij,tmjk->tmik", parent, dh)
+    wg = np.einsum("...tij,...tmjk->...tmik", parent, dg)  # (..., n, 3 nodes, 3, 3)
+    wh = np.einsum("...tij,...tmjk->...tmik", parent, dh)
     base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
     for i in range(n):
         cols = slice(3 * i, 3 * i + 3)
-        jac[base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[i]
-        jac[base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[i]
+        jac[..., base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[..., i, :, :, :]
+        jac[..., base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[..., i, :, :, :]
 
     upto = np.arange(n)[None, :] <= np.arange(n)[:, None]  # node i moves with modules j <= i
     node_jac = _carried(w_pos, w_rot, nodes, nodes, upto)
-    omega = np.moveaxis(w_rot[None] * upto[:, :, None, None], 1, 2).reshape(n, 3, 3 * n)
+    omega = np.moveaxis(w_rot[..., None, :, :, :] * upto[:, :, None, None], -3, -2)
+    omega = omega.reshape(*omega.shape[:-2], 3 * n)
     return TrussPoints(points, jac, node_jac, omega, pose)
 
 
@@ -173,21 +180,22 @@ def _carried(
 
     Parameters
     ----------
-    w_pos, w_rot : array, shape (n, 3, 3)
+    w_pos, w_rot : array, shape (..., n, 3, 3)
         World velocity of ``O_j`` and angular velocity of frame ``j`` per unit
         rate of its actuator ``k`` (column k).
-    points : array, shape (P, 3)
-    nodes : array, shape (n, 3)
+    points : array, shape (..., P, 3)
+    nodes : array, shape (..., n, 3)
         ``O_1 .. O_n``.
     mask : array of bool, shape (P, n)
         Whether point ``p`` is carried by module ``j``.
 
     Returns
     -------
-    array, shape (P, 3, 3 n)
+    array, shape (..., P, 3, 3 n)
         Column ``3 j + k``: actuator ``k`` of module ``j``.
     """
-    lever = points[:, None, :] - nodes[None, :, :]  # (P, n, 3)
-    rigid = w_pos[None] + cross_rows(w_rot[None], lever[:, :, :, None])
+    lever = points[..., :, None, :] - nodes[..., None, :, :]  # (..., P, n, 3)
+    rigid = w_pos[..., None, :, :, :] + cross_rows(w_rot[..., None, :, :, :], lever[..., None])
     rigid *= mask[:, :, None, None]
-    return np.moveaxis(rigid, 1, 2).reshape(len(points), 3, 3 * len(nodes))
+    rigid = np.moveaxis(rigid, -3, -2)  # (..., P, 3, n, 3)
+    return rigid.reshape(*rigid.shape[:-2], 3 * nodes.shape[-2])

@@ -23,6 +23,8 @@ from ..scene import Scene
 
 __all__ = ["margins_and_gradients"]
 
+_BATCH_ELEMENTS = 2_000_000  # floats of joint Jacobians held at once
+
 
 def margins_and_gradients(scene: Scene, configs) -> tuple[np.ndarray, np.ndarray]:
     """Margins to every obstacle and their gradients at several configurations.
@@ -48,21 +50,27 @@ def margins_and_gradients(scene: Scene, configs) -> tuple[np.ndarray, np.ndarray
     """
     q = np.asarray(configs, dtype=float)
     geom = scene.module
-    idx = member_point_index(q.shape[1], geom.joint_offset > 0)
+    n = q.shape[1]
+    idx = member_point_index(n, geom.joint_offset > 0)
     k, n_obs = len(q), len(scene.obstacles)
     out_m = np.empty((k, n_obs))
     out_g = np.empty((k, n_obs, q[0].size))
     poses = chain_fk(geom, q)  # one batched forward kinematics for all configurations
-    for i, qi in enumerate(q):
-        pose = ChainPose(poses.nodes[i], poses.rotations[i], poses.angles[i], poses.residual[i])
-        tp = truss_point_jacobians(geom, qi, pose)
-        a, b = tp.points[idx[:, 0]], tp.points[idx[:, 1]]
-        d, ga, gb = distances(scene.obstacles, a, b)  # (o, m), (o, m, 3)
-        e = np.argmin(d, axis=1)
-        rows = np.arange(n_obs)
-        out_m[i] = d[rows, e] - scene.planner.member_radius - scene.planner.clearance
-        ja, jb = tp.jacobian[idx[e, 0]], tp.jacobian[idx[e, 1]]  # (o, 3, 3n)
-        out_g[i] = np.einsum("oc,ocj->oj", ga[rows, e], ja) + np.einsum(
-            "oc,ocj->oj", gb[rows, e], jb
+    chunk = max(1, _BATCH_ELEMENTS // (9 * n * (9 * n + 3)))  # bounds the Jacobians' memory
+    rows = np.arange(n_obs)[:, None]
+    r = scene.planner.member_radius + scene.planner.clearance
+    for lo in range(0, k, chunk):
+        sl = slice(lo, min(lo + chunk, k))
+        pose = ChainPose(poses.nodes[sl], poses.rotations[sl], poses.angles[sl], poses.residual[sl])
+        tp = truss_point_jacobians(geom, q[sl], pose)  # batched: (c, P, 3, 3n)
+        a, b = tp.points[:, idx[:, 0]], tp.points[:, idx[:, 1]]  # (c, m, 3)
+        d, ga, gb = distances(scene.obstacles, a, b)  # (o, c, m), (o, c, m, 3)
+        e = np.argmin(d, axis=2)  # closest member per obstacle and configuration, (o, c)
+        cfg = np.arange(sl.stop - sl.start)[None, :]
+        out_m[sl] = (d[rows, cfg, e] - r).T
+        ja, jb = tp.jacobian[cfg, idx[e, 0]], tp.jacobian[cfg, idx[e, 1]]  # (o, c, 3, 3n)
+        grad = np.einsum("ocx,ocxj->ocj", ga[rows, cfg, e], ja) + np.einsum(
+            "ocx,ocxj->ocj", gb[rows, cfg, e], jb
         )
+        out_g[sl] = grad.transpose(1, 0, 2)
     return out_m, out_g

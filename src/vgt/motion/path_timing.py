@@ -115,8 +115,12 @@ def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
             return np.array([0.0, 1.0])
 
     unit = grid / length
+    bounds = np.stack([-vlim, vlim], axis=-1)  # (grid size, d, 2)
 
     def vel(u):
+        j = int(np.searchsorted(unit, u))
+        if j < unit.size and unit[j] == u:  # toppra asks at the grid points: np.interp's value
+            return bounds[j]
         v = np.array([np.interp(u, unit, vlim[:, k]) for k in range(vlim.shape[1])])
         return np.column_stack([-v, v])
 
