@@ -40,8 +40,10 @@ from .module import cross3, pose_derivatives
 from .truss import member_table, world_joints
 
 __all__ = [
+    "JointJacobians",
     "TrussPoints",
     "cross_rows",
+    "joint_jacobians",
     "joint_points",
     "member_point_index",
     "truss_point_jacobians",
@@ -145,21 +147,9 @@ def truss_point_jacobians(
     if pose is None:
         pose = chain_fk(geom, act)
     n = act.shape[-2]
-    nodes, theta = pose.nodes, pose.angles
-    points, parent = world_joints(geom, pose)
-
-    # level of a point: the modules j < level carry it rigidly
-    level = np.concatenate(
-        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    der = pose_derivatives(geom, act, theta)
-    dg, dh, j_pos, j_rot = der.middle, der.offset, der.top, der.omega
-    w_pos = np.einsum("...tij,...tjk->...tik", parent, j_pos)  # (..., n, 3, 3): column k
-    w_rot = np.einsum("...tij,...tjk->...tik", parent, j_rot)
-    jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < level[:, None])
-
-    wg = np.einsum("...tij,...tmjk->...tmik", parent, dg)  # (..., n, 3 nodes, 3, 3)
-    wh = np.einsum("...tij,...tmjk->...tmik", parent, dh)
+    nodes = pose.nodes
+    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose)
+    jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < _levels(n)[:, None])
     base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
     for i in range(n):
         cols = slice(3 * i, 3 * i + 3)
@@ -171,6 +161,102 @@ def truss_point_jacobians(
     omega = np.moveaxis(w_rot[..., None, :, :, :] * upto[:, :, None, None], -3, -2)
     omega = omega.reshape(*omega.shape[:-2], 3 * n)
     return TrussPoints(points, jac, node_jac, omega, pose)
+
+
+def _levels(n: int) -> np.ndarray:
+    """Level of every joint (the modules ``j < level`` carry it rigidly), shape (9 n + 3,)."""
+    return np.concatenate(
+        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    )
+
+
+def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose):
+    """Joints, and the world rates of every module's frame and of its own joints.
+
+    Returns ``points`` (..., P, 3); ``w_pos``, ``w_rot`` (..., n, 3, 3), the
+    velocity of ``O_j`` and the angular velocity of frame ``j`` per unit rate
+    of actuator ``k`` (column k); ``wg``, ``wh`` (..., n, 3, 3, 3), the world
+    derivatives of module ``j``'s middle and top-half joints (node, coordinate, k).
+    """
+    points, parent = world_joints(geom, pose)
+    der = pose_derivatives(geom, act, pose.angles)
+    w_pos = np.einsum("...tij,...tjk->...tik", parent, der.top)
+    w_rot = np.einsum("...tij,...tjk->...tik", parent, der.omega)
+    wg = np.einsum("...tij,...tmjk->...tmik", parent, der.middle)
+    wh = np.einsum("...tij,...tmjk->...tmik", parent, der.offset)
+    return points, w_pos, w_rot, wg, wh
+
+
+@dataclass(frozen=True)
+class JointJacobians:
+    """Every joint of one configuration, the Jacobians of some of them, and the tip's.
+
+    Attributes
+    ----------
+    points : array, shape (P, 3)
+        Every joint, as :attr:`TrussPoints.points`.
+    joints : array of int, shape (J,)
+        The joints whose Jacobians were asked for (indices into ``points``).
+    jacobian : array, shape (J, 3, 3n)
+        Their rows of :attr:`TrussPoints.jacobian`.
+    tip_jacobian : array, shape (3, 3n)
+        ``d O_n / d actuators``, the last row of :attr:`TrussPoints.node_jacobian`.
+    tip_omega : array, shape (3, 3n)
+        The last row of :attr:`TrussPoints.omega`.
+    pose : ChainPose
+    """
+
+    points: np.ndarray
+    joints: np.ndarray
+    jacobian: np.ndarray
+    tip_jacobian: np.ndarray
+    tip_omega: np.ndarray
+    pose: ChainPose
+
+
+def joint_jacobians(
+    geom: ModuleGeometry, actuators: ArrayLike, joints: ArrayLike, pose: ChainPose | None = None
+) -> JointJacobians:
+    """The Jacobians of some joints and of the tip, without the others'.
+
+    Each row equals the matching row of :func:`truss_point_jacobians` (same
+    operations, bit for bit), at a cost linear in ``n`` plus the rows asked for
+    instead of quadratic in ``n``.
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    actuators : array, shape (n, 3)
+        One configuration.
+    joints : array of int, shape (J,)
+        Indices into the joints (:attr:`TrussPoints.points`).
+    pose : ChainPose, optional
+        ``chain_fk(geom, actuators)`` if already computed.
+
+    Returns
+    -------
+    JointJacobians
+    """
+    act = check_array(actuators, "actuators", (3,))
+    if act.ndim != 2:
+        raise InputError("actuators", f"array of shape {act.shape}", "expected shape (n, 3)")
+    if pose is None:
+        pose = chain_fk(geom, act)
+    n = act.shape[0]
+    rows = np.asarray(joints, dtype=int).reshape(-1)
+    if rows.size and (rows.min() < 0 or rows.max() >= 9 * n + 3):
+        raise InputError("joints", rows.tolist(), f"indices must be in 0..{9 * n + 2}")
+    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose)
+    mask = np.arange(n)[None, :] < _levels(n)[rows, None]
+    jac = _carried(w_pos, w_rot, points[rows], pose.nodes, mask)
+    for base, own in ((3 * (n + 1), wg), (3 * (n + 1) + 3 * n, wh)):
+        for r in np.flatnonzero((rows >= base) & (rows < base + 3 * n)):
+            i, m = divmod(int(rows[r]) - base, 3)
+            jac[r, :, 3 * i : 3 * i + 3] += own[i, m]
+    last = np.ones((1, n), dtype=bool)  # the tip moves with every module
+    tip_jac = _carried(w_pos, w_rot, pose.nodes[-1:], pose.nodes, last)[0]
+    tip_omega = np.moveaxis(w_rot[None] * last[:, :, None, None], -3, -2).reshape(3, 3 * n)
+    return JointJacobians(points, rows, jac, tip_jac, tip_omega, pose)
 
 
 def _carried(

@@ -18,7 +18,9 @@ subject to the stroke ``lo <= q + dq <= hi``, a step bound ``|dq| <= r``
 ``m_e`` that pair's margin and ``g_e`` its exact gradient: to first order a
 margin shrinks by at most the fraction ``gamma`` per step, so it never
 reaches zero. ``J_p`` (tip) and ``J_n = -[n]_\times \Omega_n`` (normal) are the
-analytic Jacobians (:func:`vgt.jacobians.truss_point_jacobians`). The
+analytic Jacobians (:func:`vgt.jacobians.joint_jacobians`: the tip's and
+those of the near members' ends only, the rows of
+:func:`vgt.jacobians.truss_point_jacobians`). The
 secondary terms are the redundancy's goals: mid-stroke (``w_m``), least
 motion (``w_r``) and clearance: a push along the unit gradients ``\hat g_e``
 of the margins within ``influence``, weighted by ``phi_e = 1 - m_e /
@@ -33,9 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..chain import chain_fk
 from ..distance import distances
 from ..errors import PlanningError
-from ..jacobians import member_point_index, truss_point_jacobians
+from ..jacobians import joint_jacobians, joint_points, member_point_index
 from ..scene import Scene
 
 __all__ = ["IKStep", "StepWeights", "ik_step"]
@@ -80,24 +83,55 @@ class IKStep:
     active: str
 
 
-def _dampers(scene: Scene, tp, weights: StepWeights):
-    """Margins and gradients of the member-obstacle pairs within the influence distance."""
-    dim = tp.jacobian.shape[-1]
-    if not scene.obstacles:
-        return np.empty(0), np.empty((0, dim)), np.inf
-    n = dim // 3
-    idx = member_point_index(n, scene.module.joint_offset > 0)
-    a, b = tp.points[idx[:, 0]], tp.points[idx[:, 1]]
-    d, ga, gb = distances(scene.obstacles, a, b)  # (o, m), (o, m, 3)
-    m = d - scene.planner.member_radius - scene.planner.clearance
-    near = np.argwhere(m < weights.influence * scene.module.batten)
-    if near.size == 0:
-        return np.empty(0), np.empty((0, dim)), float(m.min())
-    o, e = near[:, 0], near[:, 1]
-    grad = np.einsum("kc,kcj->kj", ga[o, e], tp.jacobian[idx[e, 0]]) + np.einsum(
-        "kc,kcj->kj", gb[o, e], tp.jacobian[idx[e, 1]]
+@dataclass(frozen=True)
+class _Linearisation:
+    """What a step needs of configuration ``q``: the tip, its Jacobians, the near pairs."""
+
+    jp: np.ndarray  # (3, 3n) tip Jacobian
+    omega: np.ndarray  # (3, 3n) tip frame's angular rate
+    tip: np.ndarray
+    nrm: np.ndarray
+    m_e: np.ndarray  # margins of the pairs within the influence distance
+    g_e: np.ndarray  # their exact gradients, (pairs, 3n)
+    m_min: float
+
+
+_CACHE: dict = {}  # the last linearisation: consecutive steps often start where one ended
+
+
+def _linearise(scene: Scene, q: np.ndarray, weights: StepWeights) -> _Linearisation:
+    """Tip, Jacobians and dampers at ``q`` (the last one is reused for the same inputs)."""
+    key = (q.tobytes(), q.shape, weights)
+    hit = _CACHE.get("last")
+    if hit is not None and hit[0] is scene and hit[1] == key:
+        return hit[2]
+    geom = scene.module
+    pose = chain_fk(geom, q)
+    m_e, m_min, joints = np.empty(0), np.inf, np.empty(0, dtype=int)
+    if scene.obstacles:
+        idx = member_point_index(q.shape[0], geom.joint_offset > 0)
+        points = joint_points(geom, pose)
+        d, ga, gb = distances(scene.obstacles, points[idx[:, 0]], points[idx[:, 1]])
+        m = d - scene.planner.member_radius - scene.planner.clearance  # (o, m)
+        near = np.argwhere(m < weights.influence * geom.batten)
+        m_min = float(m.min())
+        o, e = near[:, 0], near[:, 1]
+        joints = np.unique(idx[e])
+    jj = joint_jacobians(geom, q, joints, pose)
+    g_e = np.empty((0, q.size))
+    if joints.size:
+        row = {int(j): r for r, j in enumerate(jj.joints)}
+        ra = np.array([row[int(j)] for j in idx[e, 0]])
+        rb = np.array([row[int(j)] for j in idx[e, 1]])
+        g_e = np.einsum("kc,kcj->kj", ga[o, e], jj.jacobian[ra]) + np.einsum(
+            "kc,kcj->kj", gb[o, e], jj.jacobian[rb]
+        )
+        m_e = m[o, e]
+    out = _Linearisation(
+        jj.tip_jacobian, jj.tip_omega, pose.nodes[-1], pose.rotations[-1][:, 0], m_e, g_e, m_min
     )
-    return m[o, e], grad, float(m.min())
+    _CACHE["last"] = (scene, key, out)
+    return out
 
 
 def ik_step(
@@ -143,11 +177,10 @@ def ik_step(
     import qpsolvers
 
     w = weights or StepWeights()
-    tp = truss_point_jacobians(scene.module, q)
+    q = np.asarray(q, dtype=float)
+    lin_q = _linearise(scene, q, w)
     dim = q.size
-    jp = tp.node_jacobian[-1]
-    tip = tp.pose.nodes[-1]
-    nrm = tp.pose.rotations[-1][:, 0]
+    jp, tip, nrm = lin_q.jp, lin_q.tip, lin_q.nrm
     lo, hi = scene.module.stroke
     mid = 0.5 * (lo + hi)
     qf = q.ravel()
@@ -157,10 +190,10 @@ def ik_step(
     lin = -jp.T @ ep - w_mid * w.mid_gain * (mid - qf)
     if normal is not None:
         skew = np.array([[0, -nrm[2], nrm[1]], [nrm[2], 0, -nrm[0]], [-nrm[1], nrm[0], 0]])
-        jn = -skew @ tp.omega[-1]
+        jn = -skew @ lin_q.omega
         hess += w.normal * jn.T @ jn
         lin -= w.normal * jn.T @ (normal - nrm)
-    m_e, g_e, m_min = _dampers(scene, tp, w)
+    m_e, g_e, m_min = lin_q.m_e, lin_q.g_e, lin_q.m_min
     if (
         m_e.size and secondary
     ):  # null-space push away from the near obstacles, at most ~clearance * max_step
