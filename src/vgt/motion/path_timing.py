@@ -47,6 +47,8 @@ __all__ = ["PathTiming", "time_path"]
 
 PathFn = Callable[[np.ndarray, int], np.ndarray]  # (s (k,), order) -> (k, d)
 
+_CHUNK = 4096  # samples per block of the dense rate check
+
 
 @dataclass(frozen=True)
 class PathTiming:
@@ -82,14 +84,24 @@ class PathTiming:
         """``s``, ``s'``, ``s''``, ``s'''`` at times ``t`` (clipped to ``[0, T]``), each (k,)."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         tau = self.tau
-        s = (self._ss(t) - self._ss(t - tau)) / tau
+        s = self._position(t)
         sd = (self._s(t) - self._s(t - tau)) / tau
         sdd = (self._sd(t) - self._sd(t - tau)) / tau
         acc = self._sd.derivative()
         sddd = (acc(t) - acc(t - tau)) / tau
+        return s, sd, sdd, sddd
+
+    def position(self, t) -> np.ndarray:
+        """``s`` alone at times ``t`` (clipped to ``[0, T]``), shape (k,): as :meth:`at`."""
+        return self._position(
+            np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        )
+
+    def _position(self, t: np.ndarray) -> np.ndarray:
+        s = (self._ss(t) - self._ss(t - self.tau)) / self.tau
         s = np.clip(s, 0.0, self.length)
         s[t >= self.duration] = self.length
-        return s, sd, sdd, sddd
+        return s
 
 
 def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
@@ -171,18 +183,20 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
     """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
-    s, sd, sdd, sddd = timing.at(t)
-    q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
-    sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-    bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
-    return {
-        "v": (np.abs(q1 * sd) / vmax).max(axis=1),
-        "a": (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1),
-        "j": (np.abs(bends + q1 * sddd) / jmax).max(axis=1),
-        "bends": (np.abs(bends) / jmax).max(axis=1),
-        "lo": timing.at(t - timing.tau)[0],
-        "hi": timing.at(t + timing.tau)[0],
-    }
+    out = {key: np.empty(t.size) for key in ("v", "a", "j", "bends")}
+    for lo in range(0, t.size, _CHUNK):  # chunks of samples: the (k, d) temporaries stay small
+        sl = slice(lo, lo + _CHUNK)
+        s, sd, sdd, sddd = timing.at(t[sl])
+        q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
+        sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
+        bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
+        out["v"][sl] = (np.abs(q1 * sd) / vmax).max(axis=1)
+        out["a"][sl] = (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1)
+        out["j"][sl] = (np.abs(bends + q1 * sddd) / jmax).max(axis=1)
+        out["bends"][sl] = (np.abs(bends) / jmax).max(axis=1)
+    out["lo"] = timing.position(t - timing.tau)
+    out["hi"] = timing.position(t + timing.tau)
+    return out
 
 
 def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, aim: float) -> None:
