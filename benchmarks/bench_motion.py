@@ -129,6 +129,7 @@ def tracking(sizes) -> None:
 
 def qp_solvers(sizes) -> None:
     """Time of one differential-IK step per qpsolvers backend, and its agreement with quadprog."""
+    from vgt.motion import diff_ik
     from vgt.motion.diff_ik import ik_step
 
     solvers = ("quadprog", "piqp", "proxqp", "clarabel", "osqp")
@@ -142,10 +143,13 @@ def qp_solvers(sizes) -> None:
         cells = []
         for solver in solvers:
             ik_step(scene, q, target, max_step=3.0, solver=solver)
-            t0 = time.perf_counter()
+            elapsed = 0.0
             for _ in range(20):
+                diff_ik._CACHE.clear()  # time the Jacobians too, not the reused linearisation
+                t0 = time.perf_counter()
                 dq = ik_step(scene, q, target, max_step=3.0, solver=solver).dq
-            ms = (time.perf_counter() - t0) / 20 * 1e3
+                elapsed += time.perf_counter() - t0
+            ms = elapsed / 20 * 1e3
             cells.append(f"{ms:8.2f} ({np.abs(dq - ref).max():8.1e})")
         print(f"{n:4d} " + " ".join(f"{c:>20s}" for c in cells))
 

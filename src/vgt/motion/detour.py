@@ -24,7 +24,7 @@ previous one).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
@@ -52,6 +52,7 @@ class _Problem:
     mid: float
     half: float
     screen: float = np.inf
+    _last: tuple = field(default=(b"", None), repr=False)  # (x bytes, margins there)
 
     @property
     def dim(self) -> int:
@@ -100,9 +101,12 @@ class _Problem:
         ends = [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
         z = np.stack([(1 - t) * p[i] + t * p[i + 1] for i, t in ends])
         q = self.mid + self.half * z
+        key = x.tobytes()
+        if self._last[0] != key:  # SLSQP asks for the values and the Jacobian at one point
+            self._last = (key, margins_and_gradients_value(self.scene, q))
+        m = self._last[1].copy()
         if not with_grad:
-            return margins_and_gradients_value(self.scene, q) - self.buffer, None
-        m = margins_and_gradients_value(self.scene, q)
+            return m - self.buffer, None
         g = np.zeros((*m.shape, q[0].size))
         near = np.flatnonzero(m.min(axis=1) < self.screen)  # far samples: constant rows
         if near.size:
