@@ -212,11 +212,17 @@ def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, 
     need[over] = aim * target / r["v"][over]
     bent = (r["j"] > target) & (r["bends"] > 0.5 * target)
     need[bent] = np.minimum(need[bent], (0.5 * target / r["bends"][bent]) ** (1.0 / 3.0))
-    old = scale.copy()
-    for i in np.flatnonzero(need < 1.0):
-        a, b = np.searchsorted(grid, [r["lo"][i], r["hi"][i]])
-        sl = slice(max(a - 1, 0), min(b + 1, grid.size))
-        scale[sl] = np.minimum(scale[sl], need[i] * old[sl])
+    idx = np.flatnonzero(need < 1.0)
+    if idx.size == 0:
+        return
+    first = np.maximum(np.searchsorted(grid, r["lo"][idx]) - 1, 0)
+    stop = np.minimum(np.searchsorted(grid, r["hi"][idx]) + 1, grid.size)
+    count = np.maximum(stop - first, 0)
+    owner = np.repeat(np.arange(idx.size), count)  # sample of each covered grid entry
+    at = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+    least = np.ones_like(scale)  # smallest need over the samples covering each grid point
+    np.minimum.at(least, at, need[idx][owner])
+    np.minimum(scale, least * scale, out=scale)  # x -> c x is monotone: min of products
 
 
 def time_path(
