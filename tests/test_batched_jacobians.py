@@ -9,11 +9,14 @@ import pytest
 
 import vgt
 from vgt.chain import chain_fk
-from vgt.jacobians import truss_point_jacobians
+from vgt.errors import InputError
+from vgt.jacobians import joint_jacobians, truss_point_jacobians
 from vgt.motion import margin_jacobian
+from vgt.motion.diff_ik import ik_step
 from vgt.motion.margin_jacobian import margins_and_gradients
 from vgt.truss import world_joints
 
+from tests.support.motion_scenes import detour_scene
 from tests.support.numerics import central_diff
 from tests.support.physical_oracle import _oracle_segments, segment_sdf_bruteforce
 
@@ -81,3 +84,30 @@ def test_batched_margins_match_the_truss_oracle(rng, monkeypatch):
     monkeypatch.setattr(margin_jacobian, "_BATCH_ELEMENTS", 1)  # one configuration per chunk
     m1, g1 = margins_and_gradients(scene, q)
     assert np.array_equal(m1, m) and np.array_equal(g1, g)
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_joint_jacobians_are_rows_of_the_full_ones(geom, rng, n):
+    q = _configs(geom, rng, (), n)
+    full = truss_point_jacobians(geom, q)
+    joints = rng.choice(9 * n + 3, size=min(7, 9 * n + 3), replace=False)
+    some = joint_jacobians(geom, q, joints)
+    assert np.array_equal(some.points, full.points)
+    assert np.array_equal(some.jacobian, full.jacobian[joints])
+    assert np.array_equal(some.tip_jacobian, full.node_jacobian[-1])
+    assert np.array_equal(some.tip_omega, full.omega[-1])
+    fd = central_diff(lambda x: _joints(geom, x.reshape(n, 3))[joints], q.ravel(), 1e-5)
+    assert np.abs(fd - some.jacobian).max() <= 1e-7 * np.abs(full.jacobian).max()
+    with pytest.raises(InputError, match="joints"):
+        joint_jacobians(geom, q, [9 * n + 3])
+
+
+def test_ik_step_linearisation_is_not_reused_across_scenes():
+    near = detour_scene()
+    free = replace(near, obstacles=())
+    q = near.start_actuators
+    target = vgt.fk(free, q).tip + np.array([3.0, 0.0, 0.0])
+    a = ik_step(near, q, target, max_step=3.0)
+    b = ik_step(free, q, target, max_step=3.0)
+    assert np.isfinite(a.margin) and b.margin == np.inf
+    assert np.allclose(vgt.fk(free, q + b.dq).tip, target, atol=0.05)
