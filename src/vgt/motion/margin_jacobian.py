@@ -10,6 +10,9 @@ analytic joint Jacobians ``J_a, J_b`` (:func:`vgt.jacobians.truss_point_jacobian
     \nabla_q m_o = J_a^T g_a + J_b^T g_b,
 
 exact wherever the closest member is unique (a one-sided derivative where two tie).
+The configurations are evaluated in batches (one call of the batched
+:func:`~vgt.jacobians.truss_point_jacobians` and of the distances per batch),
+each with the numbers it gets alone.
 """
 
 from __future__ import annotations
