@@ -47,6 +47,8 @@ __all__ = ["PathTiming", "time_path"]
 
 PathFn = Callable[[np.ndarray, int], np.ndarray]  # (s (k,), order) -> (k, d)
 
+_CHUNK = 4096  # samples per block of the dense rate check
+
 
 @dataclass(frozen=True)
 class PathTiming:
@@ -82,14 +84,24 @@ class PathTiming:
         """``s``, ``s'``, ``s''``, ``s'''`` at times ``t`` (clipped to ``[0, T]``), each (k,)."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         tau = self.tau
-        s = (self._ss(t) - self._ss(t - tau)) / tau
+        s = self._position(t)
         sd = (self._s(t) - self._s(t - tau)) / tau
         sdd = (self._sd(t) - self._sd(t - tau)) / tau
         acc = self._sd.derivative()
         sddd = (acc(t) - acc(t - tau)) / tau
+        return s, sd, sdd, sddd
+
+    def position(self, t) -> np.ndarray:
+        """``s`` alone at times ``t`` (clipped to ``[0, T]``), shape (k,): as :meth:`at`."""
+        return self._position(
+            np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        )
+
+    def _position(self, t: np.ndarray) -> np.ndarray:
+        s = (self._ss(t) - self._ss(t - self.tau)) / self.tau
         s = np.clip(s, 0.0, self.length)
         s[t >= self.duration] = self.length
-        return s, sd, sdd, sddd
+        return s
 
 
 def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
@@ -115,8 +127,12 @@ def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
             return np.array([0.0, 1.0])
 
     unit = grid / length
+    bounds = np.stack([-vlim, vlim], axis=-1)  # (grid size, d, 2)
 
     def vel(u):
+        j = int(np.searchsorted(unit, u))
+        if j < unit.size and unit[j] == u:  # toppra asks at the grid points: np.interp's value
+            return bounds[j]
         v = np.array([np.interp(u, unit, vlim[:, k]) for k in range(vlim.shape[1])])
         return np.column_stack([-v, v])
 
@@ -167,18 +183,20 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
     """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
-    s, sd, sdd, sddd = timing.at(t)
-    q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
-    sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-    bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
-    return {
-        "v": (np.abs(q1 * sd) / vmax).max(axis=1),
-        "a": (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1),
-        "j": (np.abs(bends + q1 * sddd) / jmax).max(axis=1),
-        "bends": (np.abs(bends) / jmax).max(axis=1),
-        "lo": timing.at(t - timing.tau)[0],
-        "hi": timing.at(t + timing.tau)[0],
-    }
+    out = {key: np.empty(t.size) for key in ("v", "a", "j", "bends")}
+    for lo in range(0, t.size, _CHUNK):  # chunks of samples: the (k, d) temporaries stay small
+        sl = slice(lo, lo + _CHUNK)
+        s, sd, sdd, sddd = timing.at(t[sl])
+        q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
+        sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
+        bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
+        out["v"][sl] = (np.abs(q1 * sd) / vmax).max(axis=1)
+        out["a"][sl] = (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1)
+        out["j"][sl] = (np.abs(bends + q1 * sddd) / jmax).max(axis=1)
+        out["bends"][sl] = (np.abs(bends) / jmax).max(axis=1)
+    out["lo"] = timing.position(t - timing.tau)
+    out["hi"] = timing.position(t + timing.tau)
+    return out
 
 
 def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, aim: float) -> None:
@@ -194,11 +212,17 @@ def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, 
     need[over] = aim * target / r["v"][over]
     bent = (r["j"] > target) & (r["bends"] > 0.5 * target)
     need[bent] = np.minimum(need[bent], (0.5 * target / r["bends"][bent]) ** (1.0 / 3.0))
-    old = scale.copy()
-    for i in np.flatnonzero(need < 1.0):
-        a, b = np.searchsorted(grid, [r["lo"][i], r["hi"][i]])
-        sl = slice(max(a - 1, 0), min(b + 1, grid.size))
-        scale[sl] = np.minimum(scale[sl], need[i] * old[sl])
+    idx = np.flatnonzero(need < 1.0)
+    if idx.size == 0:
+        return
+    first = np.maximum(np.searchsorted(grid, r["lo"][idx]) - 1, 0)
+    stop = np.minimum(np.searchsorted(grid, r["hi"][idx]) + 1, grid.size)
+    count = np.maximum(stop - first, 0)
+    owner = np.repeat(np.arange(idx.size), count)  # sample of each covered grid entry
+    at = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
+    least = np.ones_like(scale)  # smallest need over the samples covering each grid point
+    np.minimum.at(least, at, need[idx][owner])
+    np.minimum(scale, least * scale, out=scale)  # x -> c x is monotone: min of products
 
 
 def time_path(
