@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import csv
 import itertools
-import json
 import math
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +15,7 @@ from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import SegmentCertificate, clearance, margin, stroke_margin
 from .path import PathResult, find_path
+from .sample_files import SampleFiles
 from .timing import StraightMove, time_optimal_duration
 
 __all__ = ["MOTION_STATUS_MESSAGES", "Motion", "csv_columns", "move", "plan_motion"]
@@ -46,7 +44,7 @@ def csv_columns(n_modules: int) -> list[str]:
 
 
 @dataclass(frozen=True)
-class Motion:
+class Motion(SampleFiles):
     """A timed, sampled motion of the arm.
 
     Attributes
@@ -233,14 +231,6 @@ class Motion:
             [self.t, self.actuators.reshape(k, 3 * n), self.nodes.reshape(k, 3 * n), self.clearance]
         )
 
-    def write_csv(self, path: str | Path) -> None:
-        """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns())
-            for row in self.table():
-                w.writerow([repr(float(x)) if math.isfinite(x) else "inf" for x in row])
-
     def to_dict(self) -> dict:
         """JSON-ready summary and samples (non-finite clearance as ``null``)."""
 
@@ -273,20 +263,6 @@ class Motion:
                 "safety_factor": self.certificates[0].safety if self.certificates else None,
             },
         }
-
-    def write_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
-
-    def write(self, path: str | Path) -> None:
-        """Write CSV or JSON, chosen by the suffix (``.csv`` or ``.json``)."""
-        suffix = Path(path).suffix.lower()
-        if suffix == ".csv":
-            self.write_csv(path)
-        elif suffix == ".json":
-            self.write_json(path)
-        else:
-            raise InputError("out", str(path), "expected a .csv or .json file name")
 
 
 def _check_config(scene: Scene, q, name: str) -> np.ndarray:

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..scene import MotionLimits
 from .core import csv_columns
+from .sample_files import SampleFiles
 
 __all__ = ["Trajectory"]
 
@@ -25,7 +23,7 @@ def _clean(a) -> list:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(SampleFiles):
     """A timed, sampled trajectory of the arm (a smooth move or a tracked tip path).
 
     Attributes
@@ -144,14 +142,6 @@ class Trajectory:
             parts.append(self.tip_error)
         return np.column_stack(parts)
 
-    def write_csv(self, path: str | Path) -> None:
-        """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.columns())
-            for row in self.table():
-                w.writerow([repr(float(x)) if math.isfinite(x) else "inf" for x in row])
-
     def to_dict(self) -> dict:
         """JSON-ready summary and samples (non-finite numbers as ``null``)."""
         lim = self.limits
@@ -179,17 +169,3 @@ class Trajectory:
             out["max_tip_error"] = float(self.tip_error.max())
         out.update(self.info)
         return out
-
-    def write_json(self, path: str | Path) -> None:
-        """Write :meth:`to_dict` as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
-
-    def write(self, path: str | Path) -> None:
-        """Write CSV or JSON, chosen by the suffix (``.csv`` or ``.json``)."""
-        suffix = Path(path).suffix.lower()
-        if suffix == ".csv":
-            self.write_csv(path)
-        elif suffix == ".json":
-            self.write_json(path)
-        else:
-            raise InputError("out", str(path), "expected a .csv or .json file name")

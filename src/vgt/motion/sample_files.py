@@ -1,0 +1,57 @@
+"""Writing a sampled motion to CSV or JSON: one mixin for every sampled result.
+
+A class that has ``columns()`` (the header), ``table()`` (rows of floats) and
+``to_dict()`` (the JSON form) gets :meth:`SampleFiles.write_csv`,
+:meth:`SampleFiles.write_json` and :meth:`SampleFiles.write` (by suffix).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+
+__all__ = ["SampleFiles"]
+
+
+class SampleFiles(ABC):
+    """Mixin: the CSV and JSON files of a sampled motion (:class:`Motion`, :class:`Trajectory`)."""
+
+    @abstractmethod
+    def columns(self) -> list[str]:
+        """Column names of :meth:`table`."""
+
+    @abstractmethod
+    def table(self) -> Any:
+        """Rows of floats, shape (m, len(columns()))."""
+
+    @abstractmethod
+    def to_dict(self) -> dict:
+        """The JSON form."""
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(self.columns())
+            for row in self.table():
+                w.writerow([repr(float(x)) if math.isfinite(x) else "inf" for x in row])
+
+    def write_json(self, path: str | Path) -> None:
+        """Write :meth:`to_dict` as JSON."""
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+    def write(self, path: str | Path) -> None:
+        """Write CSV or JSON, chosen by the suffix (``.csv`` or ``.json``)."""
+        suffix = Path(path).suffix.lower()
+        if suffix == ".csv":
+            self.write_csv(path)
+        elif suffix == ".json":
+            self.write_json(path)
+        else:
+            raise InputError("out", str(path), "expected a .csv or .json file name")
