@@ -18,7 +18,7 @@ from vgt.truss import world_joints
 
 from tests.support.motion_scenes import detour_scene
 from tests.support.numerics import central_diff
-from tests.support.physical_oracle import _oracle_segments, segment_sdf_bruteforce
+from tests.support.physical_oracle import oracle_segments, segment_sdf_bruteforce
 
 FIELDS = ("points", "jacobian", "node_jacobian", "omega")
 
@@ -66,7 +66,7 @@ def _mixed_scene():
 
 
 def _oracle_margins(scene, q):
-    segs = _oracle_segments(scene.module, q)
+    segs = oracle_segments(scene.module, q)
     r = scene.planner.member_radius + scene.planner.clearance
     return np.array([segment_sdf_bruteforce(ob, segs).min() - r for ob in scene.obstacles])
 

@@ -147,7 +147,8 @@ def _clear_of(obstacle, segs, need) -> bool:
     return float(segment_sdf_bruteforce(obstacle, segs, floor=need + 1e-3).min()) >= need
 
 
-def _oracle_segments(geom, actuators) -> np.ndarray:
+def oracle_segments(geom, actuators) -> np.ndarray:
+    """Member end points (m, 2, 3) of the oracle truss solved from the member lengths alone."""
     sol = solve_truss_chain(geom.batten, geom.longeron, geom.joint_offset, actuators)
     return sol.members().segments
 
@@ -179,7 +180,7 @@ def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> Rand
     radius = float(rng.uniform(0.0, 15.0))
     pose = vgt.chain.chain_fk(base, witness)
     target = pose.tip.copy()
-    segs = _oracle_segments(base, witness)
+    segs = oracle_segments(base, witness)
     need = clearance + radius + 2.0
     k = int(rng.integers(1, 6))
     obstacles = []
@@ -227,6 +228,6 @@ def random_case(rng, n_modules=None, kinds=("sphere", "capsule", "box")) -> Rand
         planner=planner,
         obstacles=tuple(obstacles),
     )
-    start_segs = _oracle_segments(base, scene.start_actuators)
+    start_segs = oracle_segments(base, scene.start_actuators)
     start_collides = any(not _clear_of(ob, start_segs, clearance + radius) for ob in obstacles)
     return RandomCase(scene, target, witness, start_collides)

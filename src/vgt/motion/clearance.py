@@ -38,6 +38,7 @@ exactly when it holds at both ends.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,12 +60,12 @@ __all__ = [
 _FD_STEP = 1e-3  # actuator-space step (length unit) of the end-point speed differences
 
 
-def _segments(scene: Scene, actuators: np.ndarray) -> np.ndarray:
+def member_segments(scene: Scene, actuators: np.ndarray) -> np.ndarray:
     """Member end points, shape (..., m, 2, 3)."""
     return truss_members(scene.module, pose=chain_fk(scene.module, actuators)).segments
 
 
-def _distance_table(scene: Scene, segments: np.ndarray) -> np.ndarray:
+def distance_table(scene: Scene, segments: np.ndarray) -> np.ndarray:
     """Signed distance of every member surface to every obstacle, shape (k, ..., m)."""
     d, _, _ = distances(scene.obstacles, segments[..., 0, :], segments[..., 1, :])
     return d - scene.planner.member_radius
@@ -91,7 +92,7 @@ def clearance(scene: Scene, actuators, *, per_obstacle: bool = False) -> np.ndar
     if not scene.obstacles:
         shape = act.shape[:-2]
         return np.full((0, *shape) if per_obstacle else shape, np.inf)
-    d = _distance_table(scene, _segments(scene, act)).min(axis=-1)
+    d = distance_table(scene, member_segments(scene, act)).min(axis=-1)
     return d if per_obstacle else d.min(axis=0)
 
 
@@ -162,10 +163,10 @@ def _evaluate(scene: Scene, qa: np.ndarray, dq: np.ndarray, s: np.ndarray):
     h = _FD_STEP / norm if norm > 0 else 0.0
     ss = np.concatenate([s, s + h, s - h])
     q = qa + ss[:, None, None] * dq
-    seg = _segments(scene, q)
+    seg = member_segments(scene, q)
     k = s.size
     if scene.obstacles:
-        m = _distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
+        m = distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
     else:
         m = np.full(k, np.inf)
     if h > 0:
@@ -225,6 +226,45 @@ def certify_segment(
         return SegmentCertificate(
             True, "certified", s, m, np.full(s.size - 1, np.inf), v, safety, evals
         )
+    return refine_certificate(
+        lambda pts: _evaluate(scene, qa, dq, pts),
+        s,
+        m,
+        v,
+        evals,
+        safety=safety,
+        speed_ratio=speed_ratio,
+        min_step=min_step,
+        max_evaluations=max_evaluations,
+    )
+
+
+def refine_certificate(
+    evaluate: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    s: np.ndarray,
+    m: np.ndarray,
+    v: np.ndarray,
+    evals: int,
+    *,
+    safety: float,
+    speed_ratio: float,
+    min_step: float,
+    max_evaluations: int,
+) -> SegmentCertificate:
+    """Subdivide the breakpoints ``s`` until every interval is certified clear, or give up.
+
+    The interval between breakpoints with margins ``m`` and speeds ``v`` is
+    clear when ``(m_a + m_b - safety max(v_a, v_b) ds) / 2 >= 0``; an interval
+    that is not, or whose end speeds differ by more than ``speed_ratio``, is
+    halved (``evaluate(mid) -> (margin, speed)``) while it is longer than
+    ``min_step`` and fewer than ``max_evaluations`` configurations were used.
+
+    Returns
+    -------
+    SegmentCertificate
+        ``reason``: ``"certified"``, ``"collision"`` (a sample inside),
+        ``"undecided"`` or ``"assembly"`` (``evaluate`` raised a ValueError).
+    """
     reason = "certified"
     while True:
         ds = np.diff(s)
@@ -244,8 +284,8 @@ def certify_segment(
             break
         mid = 0.5 * (s[:-1] + s[1:])[split]
         try:
-            m_new, v_new = _evaluate(scene, qa, dq, mid)
-        except ValueError:
+            m_new, v_new = evaluate(mid)
+        except ValueError:  # AssemblyError is a ValueError
             reason = "assembly"
             break
         evals += mid.size

@@ -265,7 +265,8 @@ class Motion(SampleFiles):
         }
 
 
-def _check_config(scene: Scene, q, name: str) -> np.ndarray:
+def check_actuators(scene: Scene, q, name: str) -> np.ndarray:
+    """``q`` as actuator lengths (n, 3) of the scene's chain, inside the stroke, or InputError."""
     arr = check_array(q, name, (3,))
     if arr.shape != (scene.n_modules, 3):
         raise InputError(name, f"array of shape {arr.shape}", f"expected ({scene.n_modules}, 3)")
@@ -331,8 +332,8 @@ def plan_motion(
         passing the continuous check was found (``err.result`` is the failed
         :class:`Motion`).
     """
-    start = _check_config(scene, start, "start")
-    goal = _check_config(scene, goal, "goal")
+    start = check_actuators(scene, start, "start")
+    goal = check_actuators(scene, goal, "goal")
     rate = float(rate_hz)
     if not (math.isfinite(rate) and rate > 0):
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
@@ -464,7 +465,7 @@ def move(
         raise InputError("timing", timing, 'expected "stops" or "smooth"')
     plan_options = dict(plan_options or {})
     start = scene.start_actuators if plan_options.get("start") is None else plan_options["start"]
-    start = _check_config(scene, start, "plan_options.start")
+    start = check_actuators(scene, start, "plan_options.start")
     res = plan(scene, target, method="default", **plan_options)
     if not res.success:
         msg = f"no goal configuration: {res.status}: {res.message}"

@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..scene import Scene
-from .clearance import SegmentCertificate, _distance_table, _segments
+from .clearance import SegmentCertificate, distance_table, member_segments, refine_certificate
 
 __all__ = ["certify_curve"]
 
@@ -36,9 +36,9 @@ def _evaluate(scene: Scene, curve: Callable, s: np.ndarray, h: float, s_end: flo
     """Margin and largest member end-point speed ``|dP/ds|`` at parameters ``s`` (k,)."""
     lo = np.clip(s - h, 0.0, s_end)
     hi = np.clip(s + h, 0.0, s_end)
-    seg = _segments(scene, curve(np.concatenate([s, hi, lo])))
+    seg = member_segments(scene, curve(np.concatenate([s, hi, lo])))
     k = s.size
-    m = _distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
+    m = distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
     width = np.where(hi - lo > 0, hi - lo, 1.0)[:, None, None, None]
     vel = (seg[k : 2 * k] - seg[2 * k :]) / width
     speed = np.sqrt((vel * vel).sum(axis=-1)).max(axis=(-2, -1))
@@ -90,32 +90,14 @@ def certify_curve(
         m, v = _evaluate(scene, curve, s, h, s_end)
     except ValueError:  # AssemblyError is a ValueError
         return SegmentCertificate(False, "assembly", empty, empty, empty, empty, safety, 0)
-    evals, reason = s.size, "certified"
-    while True:
-        ds = np.diff(s)
-        big = np.maximum(v[:-1], v[1:])
-        lb = 0.5 * (m[:-1] + m[1:] - safety * big * ds)
-        uneven = big > speed_ratio * np.minimum(v[:-1], v[1:]) + 1e-12
-        split = ((lb < 0) | uneven) & (ds > min_step * s_end)
-        if np.any(m < 0):
-            reason = "collision"
-            break
-        if not split.any():
-            reason = "undecided" if np.any(lb < 0) else "certified"
-            break
-        if evals > max_evaluations:
-            reason = "undecided"
-            break
-        mid = 0.5 * (s[:-1] + s[1:])[split]
-        try:
-            m_new, v_new = _evaluate(scene, curve, mid, h, s_end)
-        except ValueError:
-            reason = "assembly"
-            break
-        evals += mid.size
-        order = np.argsort(np.concatenate([s, mid]), kind="stable")
-        s = np.concatenate([s, mid])[order]
-        m = np.concatenate([m, m_new])[order]
-        v = np.concatenate([v, v_new])[order]
-    lb = 0.5 * (m[:-1] + m[1:] - safety * np.maximum(v[:-1], v[1:]) * np.diff(s))
-    return SegmentCertificate(reason == "certified", reason, s, m, lb, v, safety, evals)
+    return refine_certificate(
+        lambda pts: _evaluate(scene, curve, pts, h, s_end),
+        s,
+        m,
+        v,
+        s.size,
+        safety=safety,
+        speed_ratio=speed_ratio,
+        min_step=min_step * s_end,
+        max_evaluations=max_evaluations,
+    )

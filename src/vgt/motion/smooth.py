@@ -30,7 +30,7 @@ from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import clearance, margin
-from .core import _check_config
+from .core import check_actuators
 from .detour import find_detour
 from .path import PathResult, find_path
 from .path_timing import PathTiming, time_path
@@ -224,7 +224,7 @@ def smooth_motion(
         or no timing within the limits.
     """
     t0 = time.perf_counter()
-    start, goal = _check_config(scene, start, "start"), _check_config(scene, goal, "goal")
+    start, goal = check_actuators(scene, start, "start"), check_actuators(scene, goal, "goal")
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
