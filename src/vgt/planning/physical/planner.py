@@ -33,7 +33,13 @@ Strategy (each step only if the previous ones found no verified plan):
    the start itself, then seeded random configurations in the stroke), until
    three feasible reach solves that are not pressed against an obstacle agree
    the target is out of reach: three distinct starts.
-4. A homotopy on the target: ``reach`` solves for goals moved in steps from
+4. ``reach`` then ``exact`` from the chain laid along a free path
+   (:func:`~vgt.planning.physical.passage.threaded_start`, option
+   ``free_path``): the cheapest path of free grid cells from the base to the
+   target, kept to the middle of the passages, the modules laid along it. A
+   member crossing a thin wall has the same clearance wherever it crosses,
+   so no solver started across a wall finds the hole; this start threads it.
+5. A homotopy on the target: ``reach`` solves for goals moved in steps from
    the start tip to ``S_t``, each from the previous answer (a goal out of reach
    ends it), then ``exact`` on ``S_t``.
 
@@ -67,6 +73,7 @@ from ..paper.problem import PaperProblem
 from ..result import VERDICTS
 from .bounds import reach_refusal, target_blocked
 from .check import PhysicalCheck, check_configuration
+from .passage import threaded_start
 from .problem import KKTResidual, PhysicalProblem
 from .result import PhysicalPlanResult
 from .solve import single_blas_thread, slsqp_solve
@@ -108,6 +115,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "time_limit": 30.0,
     "screen": float("inf"),
     "warm_start": True,
+    "free_path": True,
 }
 
 
@@ -158,8 +166,9 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
             raise InputError(key, v, "expected an integer >= 0")
     if opts["max_iter"] < 1:
         raise InputError("max_iter", opts["max_iter"], "must be >= 1")
-    if not isinstance(opts["warm_start"], bool):
-        raise InputError("warm_start", opts["warm_start"], "expected True or False")
+    for key in ("warm_start", "free_path"):
+        if not isinstance(opts[key], bool):
+            raise InputError(key, opts[key], "expected True or False")
     screen = opts["screen"]
     if isinstance(screen, bool) or not isinstance(screen, int | float) or not screen >= 0:
         raise InputError("screen", screen, "expected a number >= 0 (inf: no screening)")
@@ -259,8 +268,8 @@ class PhysicalPlanner:
 
     Build it and call :meth:`plan`; the strategies of the module docstring are
     :meth:`rod_warm_start`, :meth:`from_start`, :meth:`grow_obstacles`,
-    :meth:`other_starts` and :meth:`target_homotopy`, tried in that order
-    until one gives a configuration that passes the from-scratch check.
+    :meth:`other_starts`, :meth:`free_path_start` and :meth:`target_homotopy`,
+    tried in that order until one gives a configuration that passes the from-scratch check.
 
     Parameters
     ----------
@@ -317,6 +326,7 @@ class PhysicalPlanner:
                 lambda: self.from_start(starts),
                 self.grow_obstacles,
                 lambda: self.other_starts(starts),
+                self.free_path_start,
                 self.target_homotopy,
             ):
                 found = strategy()
@@ -432,8 +442,25 @@ class PhysicalPlanner:
                 return a
         return None
 
+    def free_path_start(self) -> _Attempt | None:
+        """Strategy 4: ``reach`` then ``exact`` from the chain laid along a free path.
+
+        :func:`~vgt.planning.physical.passage.threaded_start`: the cheapest
+        path of free grid cells from the base to the target, the chain laid
+        along it, so that a start threads a passage (a window, a slit) the
+        other starts cross a wall beside.
+        """
+        if not (self.opts["free_path"] and self.scene.obstacles) or self.out_of_time():
+            return None
+        if self.unreachable_agreed():
+            return None
+        x0 = threaded_start(self.scene, self.target)
+        if x0 is None:
+            return None
+        return self.reach_then_exact("free path", x0.ravel())
+
     def target_homotopy(self) -> _Attempt | None:
-        """Strategy 4: ``reach`` solves for goals moved in steps from the start tip to ``S_t``."""
+        """Strategy 5: ``reach`` solves for goals moved in steps from the start tip to ``S_t``."""
         steps, problem = self.opts["homotopy_steps"], self.problem
         if not steps or self.out_of_time() or self.unreachable_agreed():
             return None
@@ -636,7 +663,8 @@ def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
         after the solve -- see :func:`~vgt.planning.physical.solve.slsqp_solve`;
         it saves little at these sizes, so it is off by default),
         ``warm_start`` (True: first try the rod-model warm start when every
-        obstacle is a sphere).
+        obstacle is a sphere), ``free_path`` (True: the free-path start of
+        strategy 4).
         Unknown options raise :class:`~vgt.errors.InputError`.
 
     Returns
