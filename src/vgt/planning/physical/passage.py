@@ -17,8 +17,9 @@ stuck there. This start is built from the free space instead:
 3. The chain laid along the path module by module: each module aims its top
    centre at the first path point one chord farther on (the chord being the
    remaining path length shared over the remaining modules, within the
-   module's range), bent back towards its own axis until the explicit ik puts
-   its lengths in the stroke.
+   middle 60 % of the straight module's range), bent back towards its own
+   axis and mid-stroke chord until the explicit ik puts its lengths in the
+   stroke.
 
 The result is only a start: ``reach`` then ``exact`` solve from it and the
 from-scratch check judges the answer, as for every other start.
@@ -59,8 +60,12 @@ def _grid(scene: Scene, target: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]
     return cells, shape, h
 
 
-def free_path(scene: Scene, target) -> np.ndarray | None:
+def free_path(scene: Scene, target, via=None) -> np.ndarray | None:
     """Points (k, 3) of a free path from the base's centre to ``target``, or None.
+
+    ``via`` (3,), optional: a first point after the base's centre, the
+    search starting from it (the top centre of a straight first module, so
+    that the path leaves the base along its axis).
 
     None when the target is too close to the base for a grid, or no path of
     free cells joins them (module docstring, steps 1-2).
@@ -89,7 +94,8 @@ def free_path(scene: Scene, target) -> np.ndarray | None:
     m = cells.shape[0]
     graph = coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), (m, m))
     ends = []
-    for p in (np.zeros(3), target):
+    first = np.zeros(3) if via is None else np.asarray(via, dtype=float)
+    for p in (first, target):
         k = int(np.argmin(np.where(free, np.linalg.norm(cells - p, axis=1), np.inf)))
         if not free[k]:
             return None
@@ -100,13 +106,17 @@ def free_path(scene: Scene, target) -> np.ndarray | None:
     path = [ends[1]]
     while path[-1] != ends[0]:
         path.append(int(pred[path[-1]]))
-    return np.vstack([np.zeros(3), cells[path[::-1]], target])
+    return np.vstack([np.zeros(3), first, cells[path[::-1]], target])
 
 
-def _module_lengths(scene: Scene, d: np.ndarray) -> np.ndarray:
-    """Lengths (3,) in the stroke putting the top centre near local ``d``, bent back to the axis."""
+def _module_lengths(scene: Scene, d: np.ndarray, mid: float) -> np.ndarray:
+    """Lengths (3,) in the stroke putting the top centre near local ``d``.
+
+    Each failed try bends ``d`` back towards the module's axis and its length
+    towards ``mid`` (the straight mid-stroke chord); the last resort is the
+    straight mid-stroke module.
+    """
     g = scene.module
-    chord = float(np.linalg.norm(d))
     axis = np.array([1.0, 0.0, 0.0])
     for _ in range(30):
         try:
@@ -119,25 +129,27 @@ def _module_lengths(scene: Scene, d: np.ndarray) -> np.ndarray:
             and np.all(lengths <= g.actuator_max)
         ):
             return lengths
-        d = 0.85 * d + 0.15 * chord * axis
+        chord = 0.85 * float(np.linalg.norm(d)) + 0.15 * mid
+        d = 0.85 * d / np.linalg.norm(d) + 0.15 * axis
         d *= chord / np.linalg.norm(d)
     return np.full(3, 0.5 * (g.actuator_min + g.actuator_max))
 
 
 def threaded_start(scene: Scene, target) -> np.ndarray | None:
     """Actuators (n, 3) in the stroke laying the chain along :func:`free_path`, or None."""
-    pts = free_path(scene, target)
+    g, n = scene.module, scene.n_modules
+    mid_node = chain_fk(g, np.full((1, 3), 0.5 * (g.actuator_min + g.actuator_max))).nodes[0]
+    pts = free_path(scene, target, via=mid_node)
     if pts is None:
         return None
-    g, n = scene.module, scene.n_modules
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     fine = np.linspace(0.0, s[-1], 50 * n)
     curve = np.column_stack([np.interp(fine, s, pts[:, i]) for i in range(3)])
-    chords = [
-        float(np.linalg.norm(chain_fk(g, np.full((1, 3), a)).nodes[0]))
-        for a in (g.actuator_min, g.actuator_max)
-    ]
+    lo_a, hi_a = g.actuator_min, g.actuator_max
+    chords = [float(np.linalg.norm(chain_fk(g, np.full((1, 3), a)).nodes[0])) for a in (lo_a, hi_a)]
     lo, hi = min(chords), max(chords)
+    mid = float(np.linalg.norm(chain_fk(g, np.full((1, 3), 0.5 * (lo_a + hi_a))).nodes[0]))
+    lo, hi = lo + 0.2 * (hi - lo), hi - 0.2 * (hi - lo)  # a bent module's chord is shorter
     pos, rot, j = np.zeros(3), np.eye(3), 0
     out = []
     for k in range(n):
@@ -147,7 +159,7 @@ def threaded_start(scene: Scene, target) -> np.ndarray | None:
         d = rot.T @ (curve[j] - pos)
         if float(np.linalg.norm(d)) < 1e-9 * chord:
             d = np.array([1.0, 0.0, 0.0])
-        lengths = _module_lengths(scene, chord * d / np.linalg.norm(d))
+        lengths = _module_lengths(scene, chord * d / np.linalg.norm(d), mid)
         pose = chain_fk(g, lengths[None, :])
         pos = pos + rot @ pose.nodes[0]
         rot = rot @ pose.rotations[0]
