@@ -119,6 +119,7 @@ class ChainPoint:
     dh: Any = None
     d2g: Any = None
     d2h: Any = None
+    complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
 
 
 def _segment_hessian(kmat, t: float, s: np.ndarray, grad: np.ndarray) -> np.ndarray:
@@ -174,8 +175,15 @@ class ChainModel:
 
     # ------------------------------------------------------------------ evaluation
 
-    def evaluate(self, x: np.ndarray, required: float, slack: float) -> ChainPoint:
+    def evaluate(
+        self, x: np.ndarray, required: float, slack: float, derivatives: bool = True
+    ) -> ChainPoint:
         """Everything at ``x``; pairs within ``required + slack`` of contact are measured.
+
+        With ``derivatives=False`` only the values (tip, normal, chords, the
+        measured pairs and their clearances) are computed and every Jacobian
+        is zero until :meth:`complete` fills them in (a line search's trial
+        points need only the merit).
 
         Raises
         ------
@@ -190,54 +198,70 @@ class ChainModel:
         self._angles = pose.angles
         nodes, rots = pose.nodes, pose.rotations
         parent = np.concatenate([np.eye(3)[None], rots[:-1]], axis=0)
-        der = pose_derivatives(g, act, pose.angles)
-        dg, dh, dtop, om_loc = der.middle, der.offset, der.top, der.omega
-        w_pos = parent @ dtop  # (n, 3, 3): column k of module j
-        w_rot = parent @ om_loc
         tip = nodes[-1]
-        lever = tip - nodes  # (n, 3)
-        jt = w_pos + cross_rows(w_rot, lever[:, :, None])
-        tip_jac = np.moveaxis(jt, 0, 1).reshape(3, 3 * n)
-        omega = np.moveaxis(w_rot, 0, 1).reshape(3, 3 * n)
         normal = rots[-1][:, 0]
-        normal_jac = cross_rows(omega, normal[:, None])
         chords = np.einsum("nji,nj->ni", parent, nodes - np.vstack([np.zeros(3), nodes[:-1]]))
-        pairs, clear, cjac, points, pga, pgb = self._clearance(
-            pose, parent, w_pos, w_rot, dg, dh, required + self.rho + slack
-        )
-        return ChainPoint(
+        pairs, clear, points, pga, pgb = self._clearance(pose, required + self.rho + slack)
+        n3 = 3 * n
+        z3 = np.zeros((3, n3))
+        pt = ChainPoint(
             x.copy(),
             nodes,
             tip.copy(),
-            tip_jac,
+            z3,
             normal,
-            normal_jac,
-            omega,
+            z3.copy(),
+            z3.copy(),
             pairs,
             clear - self.rho,
-            cjac,
+            np.zeros((len(pairs), n3)),
             chords,
-            dtop,
+            np.zeros((n, 3, 3)),
             pose.angles,
             parent,
-            om_loc,
+            np.zeros((n, 3, 3)),
             pose,
             points,
             pga,
             pgb,
-            dg,
-            dh,
         )
+        pt.complete = False
+        return self.complete(pt) if derivatives else pt
 
-    def _clearance(self, pose, parent, w_pos, w_rot, dg, dh, within: float):
-        """Screen, then measure the surviving pairs exactly, with Jacobian rows."""
-        n3 = 3 * self.n
+    def complete(self, pt: ChainPoint) -> ChainPoint:
+        """Fill in the Jacobians of a point evaluated without them (no-op if already there)."""
+        if pt.complete:
+            return pt
+        g, n = self.geom, self.n
+        pose, parent = pt.pose, pt.parent
+        der = pose_derivatives(g, pt.x.reshape(n, 3), pose.angles)
+        dg, dh, dtop, om_loc = der.middle, der.offset, der.top, der.omega
+        w_pos = parent @ dtop  # (n, 3, 3): column k of module j
+        w_rot = parent @ om_loc
+        lever = pt.tip - pose.nodes  # (n, 3)
+        jt = w_pos + cross_rows(w_rot, lever[:, :, None])
+        pt.tip_jacobian = np.moveaxis(jt, 0, 1).reshape(3, 3 * n)
+        pt.omega = np.moveaxis(w_rot, 0, 1).reshape(3, 3 * n)
+        pt.normal_jacobian = cross_rows(pt.omega, pt.normal[:, None])
+        if len(pt.pairs):
+            ia, ib = self.member_index[:, 0], self.member_index[:, 1]
+            e = pt.pairs[:, 1]
+            args = (pose, parent, w_pos, w_rot, dg, dh)
+            jac = self._point_rows(pt.points, ia[e], pt.pair_ga, *args)
+            jac += self._point_rows(pt.points, ib[e], pt.pair_gb, *args)
+            pt.clearance_jacobian = jac
+        pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh = dtop, om_loc, dg, dh
+        pt.complete = True
+        return pt
+
+    def _clearance(self, pose, within: float):
+        """Screen, then measure the surviving pairs exactly (distances and gradients)."""
         if not self.obstacles:
             z = np.zeros((0, 3))
-            return np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), None, z, z
+            return np.zeros((0, 2), int), np.zeros(0), None, z, z
         points, _ = world_joints(self.geom, pose)
         z = np.zeros((0, 3))
-        empty = (np.zeros((0, 2), int), np.zeros(0), np.zeros((0, n3)), points, z, z)
+        empty = (np.zeros((0, 2), int), np.zeros(0), points, z, z)
         ia, ib = self.member_index[:, 0], self.member_index[:, 1]
         a, b = points[ia], points[ib]
         mid = 0.5 * (a + b)
@@ -273,10 +297,7 @@ class ChainModel:
         pairs = np.concatenate(sel_pairs)
         d = np.concatenate(sel_d)
         ga, gb = np.concatenate(sel_ga), np.concatenate(sel_gb)
-        e = pairs[:, 1]
-        jac = self._point_rows(points, ia[e], ga, pose, parent, w_pos, w_rot, dg, dh)
-        jac += self._point_rows(points, ib[e], gb, pose, parent, w_pos, w_rot, dg, dh)
-        return pairs, d, jac, points, ga, gb
+        return pairs, d, points, ga, gb
 
     def _point_rows(self, points, idx, grad, pose, parent, w_pos, w_rot, dg, dh) -> np.ndarray:
         """``grad_r . d p_r / d x`` for the joints ``idx`` (r,) with weights ``grad`` (r, 3)."""

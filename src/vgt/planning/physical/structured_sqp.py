@@ -110,9 +110,12 @@ class StructuredProblem:
         """Actuator lengths from scaled variables, clipped to the stroke, shape (3n,)."""
         return np.clip(self.lower + self.width * np.asarray(y, float), self.lower, self.upper)
 
-    def evaluate(self, x) -> ChainPoint:
-        """The chain at ``x`` with the pairs within ``required + slack`` measured."""
-        return self.model.evaluate(x, self.required, self.slack)
+    def evaluate(self, x, derivatives: bool = True) -> ChainPoint:
+        """The chain at ``x`` with the pairs within ``required + slack`` measured.
+
+        ``derivatives=False``: values only (:meth:`ChainModel.evaluate`), for the merit.
+        """
+        return self.model.evaluate(x, self.required, self.slack, derivatives)
 
     # ------------------------------------------------------------------ pieces (scaled)
 
@@ -449,11 +452,15 @@ def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) ->
 
 
 def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
-    """Armijo on the l1 merit: full step, second-order tip correction, then halving."""
+    """Armijo on the l1 merit: full step, second-order tip correction, then halving.
+
+    Trial points are evaluated without derivatives (the merit needs values
+    only); the accepted one is completed.
+    """
     alpha = 1.0
     for k in range(4):
         try:
-            trial = prob.evaluate(prob.to_x(y + alpha * d))
+            trial = prob.evaluate(prob.to_x(y + alpha * d), derivatives=False)
         except AssemblyError:
             alpha *= 0.5
             continue
@@ -465,13 +472,13 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
             phi <= phi0 + 1e-4 * alpha * min(slope, 0.0)
             or (slope >= 0 and phi < phi0 - 1e-14 * abs(phi0))
         ):
-            return trial, alpha, phi
+            return prob.model.complete(trial), alpha, phi
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
-            jac = trial.tip_jacobian * (prob.width / prob.length)
+            jac = prob.model.complete(trial).tip_jacobian * (prob.width / prob.length)
             c = (trial.tip - goal) / prob.length
             corr = -np.linalg.lstsq(jac, c, rcond=None)[0]
             try:
-                soc = prob.evaluate(prob.to_x(y + d + corr))
+                soc = prob.evaluate(prob.to_x(y + d + corr), derivatives=False)
             except AssemblyError:
                 soc = None
             if soc is not None:
@@ -479,6 +486,6 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
                 if viol_s <= max(2.0 * viol0, VIOLATION_FLOOR) and phi_s <= phi0 + 1e-4 * min(
                     slope, 0.0
                 ):
-                    return soc, 1.0, phi_s
+                    return prob.model.complete(soc), 1.0, phi_s
         alpha *= 0.5
     return None
