@@ -61,6 +61,9 @@ STALL = 6
 #: Largest scaled violation of a feasible iterate.
 FEASIBLE = 1e-9
 
+#: Trial step lengths of one line search (1, 1/2, ...) before the trust box shrinks.
+LINE_SEARCH_TRIALS = 2
+
 #: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
 SMALL_QP = 45
 
@@ -458,7 +461,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     only); the accepted one is completed.
     """
     alpha = 1.0
-    for k in range(4):
+    for k in range(LINE_SEARCH_TRIALS):
         try:
             trial = prob.evaluate(prob.to_x(y + alpha * d), derivatives=False)
         except AssemblyError:
