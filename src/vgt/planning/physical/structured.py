@@ -76,8 +76,8 @@ STRUCTURED_OPTIONS: dict[str, Any] = {
 #: shorter ones to the SLSQP planner. Measured on this machine
 #: (``benchmarks/bench_physical_speed.py`` and the same scenes at n = 8, 10, 12, one
 #: process, median per plan, with two line-search trials below PIQP's size): SLSQP is
-#: faster at 3-6 modules (1.2x) and at n = 5 (1.8x), even at 8 (1.03x), split at 10
-#: (0.93x and 1.4x in two runs; the structured SQP's p90 3x lower), the structured SQP
+#: faster at 3-6 modules (1.2-1.5x) and at n = 5 (1.8-2.4x), even at 8 (1.03x), split at 10
+#: (0.93x, 1.4x and 1.2x in three runs; the structured SQP's p90 3x lower), the structured SQP
 #: faster at 12 (0.58x), 20 (2.7x) and beyond.
 AUTO_STRUCTURED_FROM = 12
 
