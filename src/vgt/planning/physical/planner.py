@@ -75,7 +75,7 @@ from .bounds import reach_refusal, target_blocked
 from .check import PhysicalCheck, check_configuration
 from .passage import threaded_start
 from .problem import KKTResidual, PhysicalProblem
-from .result import PhysicalPlanResult
+from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread, slsqp_solve
 
 __all__ = [
@@ -175,7 +175,7 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     return opts
 
 
-def _rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
+def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     """Actuators of the rod model's optimum, or None (a non-sphere obstacle, no ik).
 
     The paper's problem (17) for the scene's stroke (rod limits of the
@@ -237,7 +237,7 @@ def _termination(best: _Attempt) -> str:
     return {0: "converged", 9: "iteration_limit"}.get(best.solver_status, "solver_failure")
 
 
-def _verdict(status: str, chk: PhysicalCheck | None) -> str:
+def check_verdict(status: str, chk: PhysicalCheck | None) -> str:
     """``PlanResult.verdict``: what the from-scratch check says about the reported point."""
     if status == "converged":
         return "ok"
@@ -387,7 +387,7 @@ class PhysicalPlanner:
         """Strategy 0: the paper's rod problem, solved by the structured solver, mapped by ik."""
         if not self.opts["warm_start"]:
             return None
-        x0 = _rod_warm_start(self.scene, self.target)
+        x0 = rod_warm_start(self.scene, self.target)
         if x0 is None:
             return None
         tip_gap = float(np.linalg.norm(self.problem.evaluate(x0).tip - self.target))
@@ -592,48 +592,28 @@ class PhysicalPlanner:
         kkt_residual = np.nan if best.kkt is None else best.kkt.residual
         facts: dict[str, Any] = {
             "termination": _termination(best),
-            "verdict": _verdict(status, chk),
+            "verdict": check_verdict(status, chk),
+        }
+        common = {
+            "actuators": x,
+            "iterations": sum(a.iterations for a in attempts + reaches),
+            "solve_time": time.perf_counter() - t0,
+            "diagnostics": diagnostics,
+            **facts,
         }
         if chk is None:
-            nodes = np.full((scene.n_modules, 3), np.nan)
-            return PhysicalPlanResult(
-                status,
-                nodes.ravel(),
-                target,
-                "default",
-                message,
-                actuators=x,
-                iterations=sum(a.iterations for a in attempts + reaches),
-                solve_time=time.perf_counter() - t0,
-                diagnostics=diagnostics,
-                max_violation=np.inf,
-                **facts,
-            )
-        return PhysicalPlanResult(
+            return result_from_check(status, target, message, None, scene.n_modules, **common)
+        return result_from_check(
             status,
-            chk.nodes.ravel(),
             target,
-            "default",
             message,
-            nodes=chk.nodes,
-            tip=chk.tip,
+            chk,
+            scene.n_modules,
+            max_violation=max(chk.max_violation, best.violation),
             objective=float(best.objective),
             multipliers=best.multipliers,
             kkt_residual=kkt_residual,
-            max_violation=max(chk.max_violation, best.violation),
-            iterations=sum(a.iterations for a in attempts + reaches),
-            solve_time=time.perf_counter() - t0,
-            diagnostics=diagnostics,
-            actuators=x,
-            **facts,
-            tip_error=chk.tip_error,
-            min_clearance=chk.min_clearance,
-            stroke_margin=chk.stroke_margin,
-            obstacle_clearance=chk.obstacle_clearance,
-            member_clearance=chk.member_clearance,
-            member_labels=chk.member_labels,
-            actuator_margin=chk.actuator_margin,
-            normal_error_deg=chk.normal_error_deg,
+            **common,
         )
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..result import PlanResult
 
-__all__ = ["PhysicalPlanResult"]
+__all__ = ["PhysicalPlanResult", "result_from_check"]
 
 
 @dataclass(repr=False)
@@ -81,3 +81,56 @@ class PhysicalPlanResult(PlanResult):
             float(self.normal_error_deg) if np.isfinite(self.normal_error_deg) else None
         )
         return out
+
+
+def result_from_check(
+    status: str,
+    target: np.ndarray,
+    message: str,
+    chk: Any,
+    n_modules: int,
+    *,
+    max_violation: float | None = None,
+    **fields: Any,
+) -> PhysicalPlanResult:
+    """The result of a physical planner's answer, as the from-scratch check ``chk`` judged it.
+
+    Parameters
+    ----------
+    status, message : str
+    target : array, shape (3,)
+    chk : PhysicalCheck or None
+        The check of the reported configuration; None when there is none to
+        report (the nodes are then NaN and ``max_violation`` infinite).
+    n_modules : int
+    max_violation : float, optional
+        Overrides the check's own largest violation (e.g. the larger of it and
+        the solver's).
+    **fields
+        Further :class:`PhysicalPlanResult` fields (actuators, iterations,
+        diagnostics, termination, verdict, ...).
+    """
+    if chk is None:
+        nan = np.full(3 * n_modules, np.nan)
+        return PhysicalPlanResult(
+            status, nan, target, "default", message, max_violation=np.inf, **fields
+        )
+    return PhysicalPlanResult(
+        status,
+        chk.nodes.ravel(),
+        target,
+        "default",
+        message,
+        nodes=chk.nodes,
+        tip=chk.tip,
+        max_violation=chk.max_violation if max_violation is None else max_violation,
+        tip_error=chk.tip_error,
+        min_clearance=chk.min_clearance,
+        stroke_margin=chk.stroke_margin,
+        obstacle_clearance=chk.obstacle_clearance,
+        member_clearance=chk.member_clearance,
+        member_labels=chk.member_labels,
+        actuator_margin=chk.actuator_margin,
+        normal_error_deg=chk.normal_error_deg,
+        **fields,
+    )

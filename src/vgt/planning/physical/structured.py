@@ -49,8 +49,8 @@ from ...scene import Scene
 from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .enclosure import enclosure_proof
-from .planner import DEFAULT_OPTIONS, _rod_warm_start, _verdict, plan_physical
-from .result import PhysicalPlanResult
+from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
+from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
 from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
 
@@ -248,7 +248,7 @@ def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
 
 
 def _starts(prob: StructuredProblem, scene, target, opts):
-    if opts["warm_start"] and (x0 := _rod_warm_start(scene, target)) is not None:
+    if opts["warm_start"] and (x0 := rod_warm_start(scene, target)) is not None:
         yield "rod warm start", x0
     yield "start", prob.start
     yield "mid-stroke", 0.5 * (prob.lower + prob.upper)
@@ -440,36 +440,7 @@ def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> Physi
         "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
         "objective": float(prob.objective(r.point, phase, run.target, False)[0]),
         "termination": _termination(r),
-        "verdict": _verdict(status, chk),
+        "verdict": check_verdict(status, chk),
     }
-    if chk is None:
-        return PhysicalPlanResult(
-            status,
-            np.full(3 * scene.n_modules, np.nan),
-            run.target,
-            "default",
-            message,
-            max_violation=np.inf,
-            solve_time=time.perf_counter() - run.t0,
-            **fields,
-        )
-    return PhysicalPlanResult(
-        status,
-        chk.nodes.ravel(),
-        run.target,
-        "default",
-        message,
-        nodes=chk.nodes,
-        tip=chk.tip,
-        max_violation=chk.max_violation,
-        solve_time=time.perf_counter() - run.t0,
-        tip_error=chk.tip_error,
-        min_clearance=chk.min_clearance,
-        stroke_margin=chk.stroke_margin,
-        obstacle_clearance=chk.obstacle_clearance,
-        member_clearance=chk.member_clearance,
-        member_labels=chk.member_labels,
-        actuator_margin=chk.actuator_margin,
-        normal_error_deg=chk.normal_error_deg,
-        **fields,
-    )
+    fields["solve_time"] = time.perf_counter() - run.t0
+    return result_from_check(status, run.target, message, chk, scene.n_modules, **fields)
