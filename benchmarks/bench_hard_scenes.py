@@ -354,14 +354,9 @@ def unreachable(rng) -> HardCase:
     rot = _random_rotation(rng)
     inner = rng.uniform(350.0, 600.0)
     thick = rng.uniform(20.0, 50.0)
-    walls = []
-    for axis in range(3):
-        for side in (1.0, -1.0):
-            half = np.full(3, inner + 2 * thick)
-            half[axis] = thick
-            offset = np.zeros(3)
-            offset[axis] = side * (inner + thick)
-            walls.append(vgt.Box(target + rot @ offset, half, rot))
+    from tests.support.physical_oracle import cage_walls
+
+    walls = cage_walls(target, inner, thick, rot)
     return _case("d", kind, g, n, planner, walls, target, None)
 
 

@@ -22,7 +22,12 @@ from vgt.planning.physical.structured import plan_structured
 from vgt.planning.result import STATUS_MESSAGES
 from vgt.scene import PaperModel, PlannerOptions, Scene
 
-from tests.support.physical_oracle import independent_check, random_case, random_rotation
+from tests.support.physical_oracle import (
+    cage_walls,
+    independent_check,
+    random_case,
+    random_rotation,
+)
 
 H = 1e-4  # finite-difference step (mm of actuator)
 
@@ -185,15 +190,7 @@ def _caged_scene(seed: int, thick: float = 30.0):
     act = np.full((n, 3), 0.5 * (base.actuator_min + base.actuator_max))
     target = vgt.chain.chain_fk(base, act).tip
     rot = random_rotation(rng)
-    inner = 450.0
-    walls = []
-    for axis in range(3):
-        for side in (1.0, -1.0):
-            half = np.full(3, inner + 2 * thick)
-            half[axis] = thick
-            offset = np.zeros(3)
-            offset[axis] = side * (inner + thick)
-            walls.append(vgt.Box(target + rot @ offset, half, rot))
+    walls = cage_walls(target, 450.0, thick, rot)
     planner = PlannerOptions(clearance=5.0, member_radius=5.0)
     scene = Scene(base, n, paper=PaperModel(weights=np.float64(0.01)), planner=planner)
     return Scene(base, n, paper=scene.paper, planner=planner, obstacles=tuple(walls)), target

@@ -133,6 +133,25 @@ def independent_check(scene: Scene, target, actuators) -> OracleCheck:
 # ----------------------------------------------------------------------------- random scenes
 
 
+def cage_walls(center, inner: float, thick: float, rot) -> list:
+    """Six boxes (thickness ``2 thick``) closing a cube of half side ``inner`` about ``center``.
+
+    The cube's frame is ``rot`` (3, 3); the walls overlap at the edges, so the
+    inside is enclosed. Shared with the benchmarks.
+    """
+    import vgt
+
+    walls = []
+    for axis in range(3):
+        for side in (1.0, -1.0):
+            half = np.full(3, inner + 2 * thick)
+            half[axis] = thick
+            offset = np.zeros(3)
+            offset[axis] = side * (inner + thick)
+            walls.append(vgt.Box(np.asarray(center) + rot @ offset, half, rot))
+    return walls
+
+
 def random_rotation(rng) -> np.ndarray:
     """A uniformly random proper rotation (3, 3) from ``rng``; shared with the benchmarks."""
     q, r = np.linalg.qr(rng.normal(size=(3, 3)))
