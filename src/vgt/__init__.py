@@ -14,6 +14,9 @@ The public API::
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
@@ -27,8 +30,11 @@ from .errors import (
     VGTError,
 )
 from .geometry import ModuleGeometry
-from .maps import sweep, workspace
 from .obstacles import Box, Capsule, Sphere
+
+if TYPE_CHECKING:  # imported on first use, see __getattr__
+    from .maps.api import workspace
+    from .maps.sweep import sweep
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
 
 __all__ = [
@@ -60,3 +66,15 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    """``vgt.workspace`` and ``vgt.sweep``, imported on first use (PEP 562).
+
+    The map engine's module tree (run store, Dask glue) stays out of ``import vgt``.
+    """
+    if name in ("sweep", "workspace"):
+        value = getattr(importlib.import_module(".maps", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
