@@ -16,6 +16,7 @@ import vgt
 from vgt.errors import InputError
 from vgt.planning.paper.data import PAPER_TARGETS
 from vgt.planning.physical.chain_model import ChainModel
+from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.enclosure import _flood, enclosure_proof
 from vgt.planning.physical.problem import PhysicalProblem
 from vgt.planning.physical.structured import plan_structured
@@ -32,17 +33,21 @@ from tests.support.physical_oracle import (
 H = 1e-4  # finite-difference step (mm of actuator)
 
 
-def _config(seed: int, n: int = 4, kinds=("sphere", "capsule", "box")):
+MODELS = pytest.mark.parametrize("model_cls", [ChainModel, CompiledChainModel])
+
+
+def _config(seed: int, n: int = 4, kinds=("sphere", "capsule", "box"), model_cls=ChainModel):
     rng = np.random.default_rng(seed)
     case = random_case(rng, n_modules=n, kinds=kinds)
     g = case.scene.module
     x = rng.uniform(g.actuator_min + 20, g.actuator_max - 20, 3 * n)
-    return case, ChainModel(case.scene), x, rng
+    return case, model_cls(case.scene), x, rng
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
-def test_first_derivatives_match_the_problem_built_on_truss_jacobians(seed):
-    case, model, x, _ = _config(seed)
+@MODELS
+def test_first_derivatives_match_the_problem_built_on_truss_jacobians(seed, model_cls):
+    case, model, x, _ = _config(seed, model_cls=model_cls)
     pt = model.evaluate(x, 0.0, 1e12)  # every pair measured
     ev = PhysicalProblem(case.scene, case.target).evaluate(x)
     assert np.allclose(pt.tip, ev.tip, atol=1e-9)
@@ -57,8 +62,9 @@ def test_first_derivatives_match_the_problem_built_on_truss_jacobians(seed):
     assert np.allclose(pt.clearance_jacobian, fjac[sel], atol=1e-9)
 
 
-def test_screen_keeps_every_pair_within_the_distance():
-    case, model, x, _ = _config(4, n=6)
+@MODELS
+def test_screen_keeps_every_pair_within_the_distance(model_cls):
+    case, model, x, _ = _config(4, n=6, model_cls=model_cls)
     prob = PhysicalProblem(case.scene, case.target)
     every = prob.all_clearances(x)  # (k, m)
     for within in (0.0, 30.0, 200.0):
@@ -79,8 +85,9 @@ def _fd_hessian(grad, x):
 
 
 @pytest.mark.parametrize("seed", [5, 6])
-def test_tip_and_normal_hessian_match_finite_differences(seed):
-    _, model, x, rng = _config(seed)
+@MODELS
+def test_tip_and_normal_hessian_match_finite_differences(seed, model_cls):
+    _, model, x, rng = _config(seed, model_cls=model_cls)
     mu, mun = rng.normal(size=3), rng.normal(size=3)
     pt = model.evaluate(x, 0.0, -np.inf)
     hess = model.weighted_hessian(pt, mu, mun)
@@ -94,8 +101,9 @@ def test_tip_and_normal_hessian_match_finite_differences(seed):
 
 
 @pytest.mark.parametrize("seed", [7, 8])
-def test_clearance_hessian_matches_finite_differences(seed):
-    _, model, x, rng = _config(seed)
+@MODELS
+def test_clearance_hessian_matches_finite_differences(seed, model_cls):
+    _, model, x, rng = _config(seed, model_cls=model_cls)
     pt = model.evaluate(x, 0.0, 1e12)
     w = np.zeros(len(pt.pairs))
     pick = rng.choice(len(pt.pairs), 6, replace=False)
@@ -113,8 +121,9 @@ def test_clearance_hessian_matches_finite_differences(seed):
     assert np.abs(hess - ref).max() <= 1e-5 * np.abs(ref).max()
 
 
-def test_rod_objective_hessian_matches_finite_differences():
-    case, model, x, _ = _config(9)
+@MODELS
+def test_rod_objective_hessian_matches_finite_differences(model_cls):
+    case, model, x, _ = _config(9, model_cls=model_cls)
     k = np.linspace(0.5, 2.0, case.scene.n_modules)
     pt = model.evaluate(x, 0.0, -np.inf)
     _, _, hess = model.chord_terms(pt, k, model.local_second(pt))

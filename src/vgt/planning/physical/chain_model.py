@@ -119,6 +119,8 @@ class ChainPoint:
     dh: Any = None
     d2g: Any = None
     d2h: Any = None
+    w_pos: Any = None  # world rates of the module frames (compiled model only)
+    w_rot: Any = None
     complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
 
 

@@ -33,7 +33,8 @@ import numpy as np
 import qpsolvers
 
 from ...errors import AssemblyError
-from .chain_model import ChainModel, ChainPoint
+from .chain_model import ChainPoint
+from .compiled_model import chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -107,7 +108,7 @@ class StructuredProblem:
         self.normal_hard = self.normal_goal is not None and self.normal_weight == 0.0
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         self.kkt_tol = 0.0  # set by each run
-        self.model = ChainModel(scene)
+        self.model = chain_model(scene)
 
     def to_y(self, x):
         """Scaled variables ``(x - l_min) / w``, shape (3n,)."""

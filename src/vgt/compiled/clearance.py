@@ -1,0 +1,234 @@
+r"""Compiled member x obstacle clearances: the screen, and the curvature of weighted clearances.
+
+The numpy reference is ``ChainModel._clearance`` and ``ChainModel.clearance_terms``
+(:mod:`vgt.planning.physical.chain_model`, whose docstring states why the
+screen is exact). Obstacles are packed by :func:`vgt.compiled.distance.pack_obstacles`
+(``kinds`` (k,), ``params`` (k, P)); members are the moving ones
+(``member_index`` (m, 2) joint indices, ``member_module`` (m,)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._numba import jit
+from .chain_terms import point_jacobians
+from .distance import point_distance_core, segment_distance_core
+
+__all__ = ["clearance_world", "screen_pairs"]
+
+
+@jit
+def _module_spheres(points, member_index, member_module, nodes):
+    """Bounding sphere of each module's members: centres (n, 3), radii (n,)."""
+    n = nodes.shape[0]
+    centre = np.zeros((n, 3))
+    for j in range(n):
+        for i in range(3):
+            below = nodes[j - 1, i] if j > 0 else 0.0
+            centre[j, i] = 0.5 * (below + nodes[j, i])
+    radius = np.zeros(n)
+    for e in range(member_index.shape[0]):
+        a, b = member_index[e, 0], member_index[e, 1]
+        j = member_module[e]
+        half = 0.0
+        off = 0.0
+        for i in range(3):
+            half += (points[b, i] - points[a, i]) ** 2
+            off += (0.5 * (points[a, i] + points[b, i]) - centre[j, i]) ** 2
+        r = np.sqrt(off) + 0.5 * np.sqrt(half)
+        if r > radius[j]:
+            radius[j] = r
+    return centre, radius
+
+
+@jit
+def screen_pairs(
+    points, member_index, member_module, nodes, kinds, params, ob_centre, ob_radius, within
+):
+    """The member x obstacle pairs closer than ``within``, measured exactly.
+
+    First whole modules (bounding spheres) against the obstacles' bounding
+    spheres, then each member's bounding sphere against the obstacle (a
+    lower bound of the segment's distance), then the exact segment distance.
+
+    Returns
+    -------
+    pairs : int64 (r, 2)
+        ``(obstacle, member)``, by obstacle then member.
+    dist : (r,)
+        Signed distance of each pair's segment to the obstacle surface.
+    ga, gb : (r, 3)
+        Its gradient w.r.t. the segment's two end points.
+    """
+    k_count = kinds.shape[0]
+    m_count = member_index.shape[0]
+    cap = k_count * m_count
+    pairs = np.zeros((cap, 2), dtype=np.int64)
+    dist = np.zeros(cap)
+    ga = np.zeros((cap, 3))
+    gb = np.zeros((cap, 3))
+    if k_count == 0:
+        return pairs, dist, ga, gb
+    m_centre, m_rad = _module_spheres(points, member_index, member_module, nodes)
+    n = nodes.shape[0]
+    near = np.zeros(n, dtype=np.bool_)
+    mid = np.zeros(3)
+    g = np.zeros(3)
+    g_a = np.zeros(3)
+    g_b = np.zeros(3)
+    r = 0
+    for k in range(k_count):
+        any_near = False
+        for j in range(n):
+            s = 0.0
+            for i in range(3):
+                s += (ob_centre[k, i] - m_centre[j, i]) ** 2
+            near[j] = np.sqrt(s) - ob_radius[k] - m_rad[j] < within
+            any_near = any_near or near[j]
+        if not any_near:
+            continue
+        for e in range(m_count):
+            if not near[member_module[e]]:
+                continue
+            a, b = member_index[e, 0], member_index[e, 1]
+            half = 0.0
+            for i in range(3):
+                mid[i] = 0.5 * (points[a, i] + points[b, i])
+                half += (points[b, i] - points[a, i]) ** 2
+            lower = point_distance_core(kinds[k], params[k], mid, g) - 0.5 * np.sqrt(half)
+            if not lower < within:
+                continue
+            d = segment_distance_core(kinds[k], params[k], points[a], points[b], g_a, g_b)
+            if not d < within:
+                continue
+            pairs[r, 0] = k
+            pairs[r, 1] = e
+            dist[r] = d
+            ga[r] = g_a
+            gb[r] = g_b
+            r += 1
+    return pairs[:r], dist[:r], ga[:r], gb[:r]
+
+
+@jit
+def _distance_curvature(kind, params, c, h, out):
+    """Symmetrised central-difference Hessian (3, 3) of the point distance at ``c``."""
+    probe = np.zeros(3)
+    gp = np.zeros(3)
+    gm = np.zeros(3)
+    for i in range(3):
+        for m in range(3):
+            probe[m] = c[m]
+        probe[i] = c[i] + h
+        point_distance_core(kind, params, probe, gp)
+        probe[i] = c[i] - h
+        point_distance_core(kind, params, probe, gm)
+        for m in range(3):
+            out[m, i] = (gp[m] - gm[m]) / (2.0 * h)
+    for i in range(3):
+        for m in range(i + 1, 3):
+            v = 0.5 * (out[i, m] + out[m, i])
+            out[i, m] = v
+            out[m, i] = v
+
+
+@jit
+def _segment_hessian(kmat, t, s, grad):
+    """Hessian (6, 6) w.r.t. the end points of ``min_t phi(a + t (b - a))``.
+
+    The numpy twin is ``chain_model._segment_hessian``.
+    """
+    wts = np.zeros((3, 6))
+    for i in range(3):
+        wts[i, i] = 1.0 - t
+        wts[i, 3 + i] = t
+    h6 = wts.T @ kmat @ wts
+    ks = kmat @ s
+    ftt = 0.0
+    ss = 0.0
+    kmax = 0.0
+    for i in range(3):
+        ftt += s[i] * ks[i]
+        ss += s[i] * s[i]
+        for m in range(3):
+            kmax = max(kmax, abs(kmat[i, m]))
+    if 0.0 < t < 1.0 and ftt > 1e-12 * max(1.0, ss) * kmax:
+        fzt = wts.T @ ks
+        for i in range(3):
+            fzt[i] -= grad[i]
+            fzt[3 + i] += grad[i]
+        for i in range(6):
+            for m in range(6):
+                h6[i, m] -= fzt[i] * fzt[m] / ftt
+    return h6
+
+
+@jit
+def _own_block(hess, idx, mu, n, parent, d2g, d2h, local):
+    """Add ``mu . d^2 p / dl_m^2`` of middle joint ``idx`` w.r.t. its own module ``m``."""
+    m = local[idx]
+    if m < 0:
+        return
+    base = 3 * (n + 1)
+    node = (idx - base) % (3 * n) % 3
+    is_h = idx >= base + 3 * n
+    blk = np.zeros((3, 3))
+    for a in range(3):
+        for b in range(3):
+            v = 0.0
+            for c in range(3):
+                for d in range(3):
+                    sec = d2h[m, a, node, d, b] if is_h else d2g[m, a, node, d, b]
+                    v += mu[c] * parent[m, c, d] * sec
+            blk[a, b] = v
+    for a in range(3):
+        for b in range(3):
+            hess[3 * m + a, 3 * m + b] += 0.5 * (blk[a, b] + blk[b, a])
+
+
+@jit
+def clearance_world(
+    points, ia, ib, obs, ga, gb, w, kinds, params, h, nodes, parent, w_pos, w_rot, dg, dh,
+    d2g, d2h, level, local,
+):  # fmt: skip
+    """World part of the curvature of ``sum_e w_e d_e`` over the pairs ``e`` (3n, 3n).
+
+    ``sum_e w_e J_c^T K_e J_c`` through the segment Hessian (closest point
+    ``c = a + t (b - a)``, ``K_e`` the point distance's Hessian there by
+    central differences of step ``h``), plus each end point's own-module
+    second derivatives weighted by ``w_e g``. Also returns the end points'
+    Jacobians (2r, 3, 3n) (pairs' ``a`` ends first), which the chain part of
+    the curvature (:func:`~vgt.compiled.chain_terms.weighted_hessian`) needs.
+    """
+    n = nodes.shape[0]
+    r = ia.shape[0]
+    idx = np.concatenate((ia, ib))
+    jab = point_jacobians(points, idx, nodes, parent, w_pos, w_rot, dg, dh, level, local)
+    world = np.zeros((3 * n, 3 * n))
+    mu = np.zeros(3)
+    for q in range(2 * r):
+        e = q % r
+        grad = ga[e] if q < r else gb[e]
+        for i in range(3):
+            mu[i] = w[e] * grad[i]
+        _own_block(world, idx[q], mu, n, parent, d2g, d2h, local)
+    kmat = np.zeros((3, 3))
+    c = np.zeros(3)
+    s = np.zeros(3)
+    grad = np.zeros(3)
+    jz = np.zeros((6, 3 * n))
+    for e in range(r):
+        na = np.sqrt(ga[e, 0] ** 2 + ga[e, 1] ** 2 + ga[e, 2] ** 2)
+        nb = np.sqrt(gb[e, 0] ** 2 + gb[e, 1] ** 2 + gb[e, 2] ** 2)
+        t = nb / (na + nb) if na + nb > 0 else 0.5
+        for i in range(3):
+            s[i] = points[ib[e], i] - points[ia[e], i]
+            c[i] = points[ia[e], i] + t * s[i]
+            grad[i] = ga[e, i] + gb[e, i]
+        _distance_curvature(kinds[obs[e]], params[obs[e]], c, h, kmat)
+        h6 = _segment_hessian(kmat, t, s, grad)
+        jz[:3] = jab[e]
+        jz[3:] = jab[r + e]
+        world += w[e] * (jz.T @ (h6 @ jz))
+    return world, jab
