@@ -214,19 +214,3 @@ def test_single_contact_closed_form_equals_the_interior_point_optimum(seed):
     assert fast.objective <= ipm.objective * (1 + 1e-9)
     if fast.diagnostics["path"] == "single_contact":
         np.testing.assert_allclose(fast.nodes, ipm.nodes, atol=1e-4)
-
-
-def test_plain_python_certificate_equals_the_vectorised_one():
-    from vgt.planning.paper.fast import _certificate, _certificate_small
-
-    rng = np.random.default_rng(11)
-    for _ in range(20):
-        n, nb = int(rng.integers(1, 6)), int(rng.integers(0, 3))
-        spheres = [(rng.normal(scale=900, size=3), rng.uniform(50, 400)) for _ in range(nb)]
-        p = PaperProblem(rng.uniform(500, 3000, 3), n, 740, 850, rng.uniform(0.001, 0.1), spheres)
-        x = rng.normal(scale=800.0, size=(n, 3))
-        lam = rng.uniform(-0.1, 1.0, p.m)
-        small, big = _certificate_small(p, x.tolist(), lam.tolist()), _certificate(p, x, lam)
-        for key, val in big[0].items():
-            assert small[0][key] == pytest.approx(val, rel=1e-12, abs=1e-9)
-        assert small[1] == pytest.approx(big[1], rel=1e-12)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -80,9 +82,19 @@ def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: An
     -------
     PlanResult
     """
-    from .planning.api import plan as _plan
+    return _planning_api().plan(scene, target, method=method, **options)
 
-    return _plan(scene, target, method=method, **options)
+
+@functools.cache
+def _planning_api() -> ModuleType:
+    """The module :mod:`vgt.planning.api`, imported on first use and cached.
+
+    It loads scipy, which ``import vgt`` does not; the cache spares each plan an
+    ``import`` statement (about 2 us).
+    """
+    from .planning import api
+
+    return api
 
 
 def track(scene: Scene, path: ArrayLike, **options: Any) -> Trajectory:

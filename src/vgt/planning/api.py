@@ -11,15 +11,17 @@ or whose actuators leave the stroke, is returned with status
 
 from __future__ import annotations
 
+import functools
 import weakref
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from .._checks import check_array
-from ..chain import SMALL_CHAIN, chain_ik, chain_ik_lists
 from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
+from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
 from ._options import check_keyword_options
 from .paper.problem import PaperProblem
@@ -31,8 +33,15 @@ METHODS = ("default", "paper")
 STROKE_TOL = 1e-6  # as FEASIBILITY_TOL: rods at their bound leave actuators ~1e-9 past the stroke
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def check_target(target) -> np.ndarray:
     """Return ``target`` as a finite float array of shape (3,)."""
+    if type(target) is np.ndarray and target.dtype is _FLOAT64 and target.shape == (3,):
+        a, b, c = target.tolist()  # the common case, without check_array's numpy calls
+        if abs(a) <= 1e150 and abs(b) <= 1e150 and abs(c) <= 1e150:  # False for NaN
+            return target
     arr = check_array(target, "target")
     if arr.shape != (3,):
         raise InputError("target", f"array of shape {arr.shape}", "expected 3 numbers")
@@ -129,19 +138,47 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
 def _actuators_and_worst_margin(geom, nodes: np.ndarray):
     """Chain ik of one chain (n, 3), and its smallest stroke margin with its (module, actuator).
 
-    Plain Python for short chains (numpy's per-call overhead dominates there).
+    One call of the kernel :func:`vgt.compiled.paper.chain_ik_stroke` (numpy's
+    per-call overhead would dominate for a few modules).
+
+    Raises
+    ------
+    UnreachableError
+        Naming the first module whose top centre is not reachable.
     """
-    if nodes.shape[0] > SMALL_CHAIN:
-        act = chain_ik(geom, nodes)
-        margin = stroke_margin(geom, act)
-        i, k = np.unravel_index(int(np.argmin(margin)), margin.shape)
-        return act, (float(margin[i, k]), int(i), int(k))
-    rows = chain_ik_lists(geom, nodes.tolist())
-    lo, hi = geom.actuator_min, geom.actuator_max
-    worst = min(
-        (min(v - lo, hi - v), i, k) for i, row in enumerate(rows) for k, v in enumerate(row)
+    act = np.empty((nodes.shape[0], 3))
+    code, module, tx, ty, tz, worst, i, k = _paper_kernels().chain_ik_stroke(
+        np.ascontiguousarray(nodes, dtype=float),
+        geom.N,
+        geom.r,
+        geom.joint_offset,
+        geom.batten,
+        geom.actuator_min,
+        geom.actuator_max,
+        act,
     )
-    return np.array(rows), worst
+    if code:
+        raise UnreachableError(module, np.array([tx, ty, tz]), unreachable_reason(code))
+    return act, (worst, i, k)
+
+
+@functools.cache
+def _paper_kernels() -> ModuleType:
+    """:mod:`vgt.compiled.paper`, imported on first use (it loads numba) and cached.
+
+    The cache spares each plan an ``import`` statement (about 2 us).
+    """
+    from ..compiled import paper
+
+    return paper
+
+
+@functools.cache
+def _fast_solver() -> ModuleType:
+    """:mod:`vgt.planning.paper.fast`, imported on first use and cached (numba too)."""
+    from .paper import fast
+
+    return fast
 
 
 def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -218,10 +255,8 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         options.setdefault("eps2", 0.1 * FEASIBILITY_TOL)
         result = solve_paper_sqp(problem, **options)
     elif solver == "fast":
-        from .paper.fast import solve_paper_fast
-
+        solve_paper_fast = _fast_solver().solve_paper_fast
         check_keyword_options(solve_paper_fast, options, 'method "paper" (solver "fast")')
-
         result = solve_paper_fast(problem, **options)
     else:
         raise InputError("solver", solver, 'expected "sqp" or "fast"')

@@ -65,6 +65,16 @@ VERDICTS: dict[str, str] = {
 }
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _float_array(value: Any) -> np.ndarray:
+    """``np.asarray(value, dtype=float)``, without a numpy call for a float64 ndarray."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64:
+        return value
+    return np.asarray(value, dtype=float)
+
+
 def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
@@ -155,18 +165,18 @@ class PlanResult:
             )
         if self.verdict is not None and self.verdict not in VERDICTS:
             raise InputError("verdict", self.verdict, f"expected one of {sorted(VERDICTS)}")
-        self.X = np.asarray(self.X, dtype=float)
-        self.target = np.asarray(self.target, dtype=float)
+        self.X = _float_array(self.X)
+        self.target = _float_array(self.target)
         if self.nodes is None:
             if self.X.ndim != 1 or self.X.size % 3:
                 raise InputError("X", f"array of shape {self.X.shape}", "expected shape (3n,)")
             self.nodes = self.X.reshape(-1, 3)
-        self.nodes = np.asarray(self.nodes, dtype=float)
+        self.nodes = _float_array(self.nodes)
         if self.tip is None:
             self.tip = self.nodes[-1]
-        self.tip = np.asarray(self.tip, dtype=float)
+        self.tip = _float_array(self.tip)
         if self.multipliers is not None:
-            self.multipliers = np.asarray(self.multipliers, dtype=float)
+            self.multipliers = _float_array(self.multipliers)
 
     def set_status(self, status: str, message: str | None = None) -> None:
         """Set ``status`` (a key of :data:`STATUS_MESSAGES`) and its message.

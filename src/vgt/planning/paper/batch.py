@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..._checks import check_array
+from ...compiled.paper import batch_closed_form_certificate
 from ...errors import InputError
 from ...scene import Scene
 from .._options import check_keyword_options
@@ -82,6 +83,9 @@ class BatchResult:
 def _batch_closed_form(targets, n, rod_min, rod_max, k0, centers, radii, kkt_tol):
     """Vectorised closed form for equal weights ``k0``: nodes, multipliers, certificate.
 
+    The numpy reference of the kernel the batch solver uses
+    (:func:`vgt.compiled.paper.batch_closed_form_certificate`); the tests compare them.
+
     Returns ``(ok, x, lam, parts)`` with ``ok`` shape (k,), ``x`` (k, n, 3),
     ``lam`` (k, m) and ``parts`` a dict of (k,) arrays like
     :meth:`PaperProblem.kkt_components`.
@@ -143,9 +147,10 @@ def plan_paper_batch(
     """
     from ..api import paper_problem
 
+    t0 = time.perf_counter()
     targets = _check_targets(targets)
     template = paper_problem(scene, targets[0] if len(targets) else np.ones(3))
-    return solve_paper_batch(template, targets, progress=progress, **options)
+    return _solve_checked(template, targets, progress, options, t0)
 
 
 def _check_targets(targets: Any) -> np.ndarray:
@@ -188,41 +193,38 @@ def solve_paper_batch(
         On bad targets or an unknown option.
     """
     t0 = time.perf_counter()
-    targets = _check_targets(targets)
+    return _solve_checked(problem, _check_targets(targets), progress, options, t0)
+
+
+def _solve_checked(
+    problem: PaperProblem,
+    targets: np.ndarray,
+    progress: Callable[[int, int], None] | None,
+    options: dict[str, Any],
+    t0: float,
+) -> BatchResult:
+    """:func:`solve_paper_batch` for ``targets`` already checked, shape (k, 3)."""
     check_keyword_options(solve_paper_fast, options, "the batch solver")
     K, n, m = len(targets), problem.n, problem.m
     out = _BatchArrays.empty(K, n, m)
-    k = problem.weights
-    if K and k[0] > 0 and np.all(k == k[0]) and options.get("use_closed_form", True):
-        ok, xc, lc, parts, fc = _batch_closed_form(
-            targets,
-            n,
-            problem.rod_min,
-            problem.rod_max,
-            float(k[0]),
-            problem.sphere_centers,
-            problem.sphere_radii,
-            float(options.get("kkt_tol", 1e-9)),
-        )
-        out.x[ok], out.lam[ok], out.objective[ok] = xc[ok], lc[ok], fc[ok]
-        out.kkt[ok] = np.maximum.reduce([parts[p][ok] for p in parts])
-        out.viol[ok] = parts["primal_infeasibility"][ok]
-        out.done = ok
+    if K and options.get("use_closed_form", True):
+        _kernel_closed_form(problem, targets, float(options.get("kkt_tol", 1e-9)), out)
     n_done = int(out.done.sum())
     if progress is not None:
         progress(n_done, K)
-    # the shared data is validated once: each target gets a re-targeted copy with
-    # the default start (the solver never writes the problem)
-    template = problem.retargeted(problem.target)
-    template.x0, template.lambda0 = template.start()
-    for i in np.flatnonzero(~out.done):
-        out.store(int(i), solve_paper_fast(template.retargeted(targets[i]), **options))
-        n_done += 1
-        if progress is not None:
-            progress(n_done, K)
+    if n_done < K:
+        # the shared data is validated once: each target gets a re-targeted copy
+        # with the default start (the solver never writes the problem)
+        template = problem.retargeted(problem.target)
+        template.x0, template.lambda0 = template.start()
+        for i in np.flatnonzero(~out.done):
+            out.store(int(i), solve_paper_fast(template.retargeted(targets[i]), **options))
+            n_done += 1
+            if progress is not None:
+                progress(n_done, K)
     return BatchResult(
         targets=targets,
-        status=out.status.astype(str),
+        status=out.statuses(),
         nodes=out.x,
         tip=out.x[:, -1].copy() if K else np.zeros((0, 3)),
         objective=out.objective,
@@ -234,11 +236,38 @@ def solve_paper_batch(
     )
 
 
+def _kernel_closed_form(
+    problem: PaperProblem, targets: np.ndarray, kkt_tol: float, out: _BatchArrays
+) -> None:
+    """Fill ``out`` where the closed form is certified, in one kernel call.
+
+    :func:`vgt.compiled.paper.batch_closed_form_certificate` runs, target by
+    target, the closed form and certificate of :func:`solve_paper_fast`, so
+    these rows are exactly what it returns; :func:`_batch_closed_form` is its
+    vectorised numpy reference. Rows not certified are solved afterwards.
+    """
+    out.done = batch_closed_form_certificate(
+        np.ascontiguousarray(targets),
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.sphere_centers,
+        problem.sphere_radii,
+        kkt_tol,
+        FEASIBILITY_TOL,
+        out.x,
+        out.lam,
+        out.objective,
+        out.kkt,
+        out.viol,
+    )
+
+
 @dataclass
 class _BatchArrays:
     """The per-target arrays a batch fills."""
 
-    status: np.ndarray
+    status: np.ndarray | None
     x: np.ndarray
     lam: np.ndarray
     objective: np.ndarray
@@ -246,10 +275,21 @@ class _BatchArrays:
     viol: np.ndarray
     done: np.ndarray
 
+    def statuses(self) -> np.ndarray:
+        """The status of every target, a str array, shape (k,).
+
+        Without a store every target is a certified closed form: ``"converged"``,
+        made without the object array (its ``astype(str)`` costs 0.1 us a target).
+        """
+        if self.status is None and len(self.done):
+            return np.full(len(self.done), "converged")  # dtype <U9, as astype(str) gives
+        status = np.full(0, "", dtype=object) if self.status is None else self.status
+        return status.astype(str)
+
     @classmethod
     def empty(cls, K: int, n: int, m: int) -> _BatchArrays:
         return cls(
-            np.full(K, "converged", dtype=object),
+            None,  # made by the first store (most batches are all closed form)
             np.zeros((K, n, 3)),
             np.zeros((K, m)),
             np.zeros(K),
@@ -259,6 +299,8 @@ class _BatchArrays:
         )
 
     def store(self, i: int, res: Any) -> None:
+        if self.status is None:
+            self.status = np.full(len(self.done), "converged", dtype=object)
         self.status[i] = res.status
         self.x[i] = res.nodes
         self.lam[i] = res.multipliers

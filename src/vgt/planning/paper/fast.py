@@ -49,10 +49,11 @@ from typing import Any
 
 import numpy as np
 
+from ...compiled.paper import closed_form_certificate, kkt_certificate
 from ...errors import InputError, PlanningError
 from ...module import cross3
 from ..result import FEASIBILITY_TOL, PlanResult
-from .closed_form import equal_weight_chains, equal_weight_length, straight_multipliers
+from .closed_form import equal_weight_chains
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
 
@@ -62,6 +63,8 @@ __all__ = ["kkt_parts", "solve_paper_fast"]
 # ------------------------------------------------------------------ certificate
 def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str, float]:
     """O(n) twin of :meth:`PaperProblem.kkt_components` (same definitions, same units).
+
+    Computed by the compiled kernel :func:`vgt.compiled.paper.kkt_certificate`.
 
     Parameters
     ----------
@@ -76,15 +79,46 @@ def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str
     dict
         ``stationarity`` (length unit), ``complementarity`` and
         ``primal_infeasibility`` (length unit squared), ``dual_infeasibility``.
+
+    Raises
+    ------
+    InputError
+        If ``lam`` has the wrong shape (ValueError if ``X`` has not ``3n`` values).
     """
-    return _certificate(problem, X.reshape(problem.n, 3), lam)[0]
+    x = np.ascontiguousarray(np.asarray(X, dtype=float).reshape(problem.n, 3))
+    lam = np.ascontiguousarray(problem._check_lam(lam))  # the kernel does not check bounds
+    return _kernel_certificate(problem, x, lam)[0]
+
+
+def _kernel_certificate(problem: PaperProblem, x: np.ndarray, lam: np.ndarray):
+    """KKT parts (dict) and objective at nodes ``x`` (n, 3) with ``lam`` (m,), both contiguous."""
+    st, comp, dual, primal, f = kkt_certificate(
+        x,
+        lam,
+        problem.target,
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.sphere_centers,
+        problem.sphere_radii,
+    )
+    return _parts(st, comp, dual, primal), f
+
+
+def _parts(st: float, comp: float, dual: float, primal: float) -> dict[str, float]:
+    return {
+        "stationarity": st,
+        "complementarity": comp,
+        "dual_infeasibility": dual,
+        "primal_infeasibility": primal,
+    }
 
 
 def _certificate(problem, x, lam):
-    """KKT parts and objective at nodes ``x``, shape (n, 3), with few numpy calls.
+    """Numpy reference of :func:`vgt.compiled.paper.kkt_certificate`: KKT parts and objective.
 
-    (Slicing instead of ``np.diff`` and ``einsum`` instead of ``sum``: at n = 3
-    numpy's per-call overhead is the whole cost of the closed-form path.)
+    ``x`` nodes, shape (n, 3), ``lam`` shape (m,). The tests compare the
+    kernel with it; the solver uses the kernel.
     """
     n = problem.n
     D = x.copy()
@@ -117,92 +151,6 @@ def _certificate(problem, x, lam):
     }
     f = float(r @ r + problem.weights @ ls2)
     return parts, f
-
-
-_SMALL = 48  # n * (1 + spheres) up to which the closed-form path runs in plain Python
-
-
-def _closed_form_small(problem: PaperProblem):
-    """Plain-Python :func:`closed_form_point` for the common case, or None.
-
-    Equal weights, ``|S_t| >= n rod_min``: at n = 3 numpy's per-call overhead is
-    most of the cost of the closed-form path, so small problems skip numpy
-    (tests check both paths agree).
-    """
-    n = problem.n
-    k = problem.weights.tolist()
-    k0 = k[0]
-    sx, sy, sz = problem.target.tolist()
-    dist = math.sqrt(sx * sx + sy * sy + sz * sz)
-    if (
-        not k0 > 0
-        or any(v != k0 for v in k)
-        or dist == 0.0
-        or (n > 1 and dist < n * problem.rod_min)
-    ):
-        return None
-    L, c = (float(v) for v in equal_weight_length(dist, n, problem.rod_min, problem.rod_max, k0))
-    ux, uy, uz = sx / dist, sy / dist, sz / dist
-    x = [(L * i * ux, L * i * uy, L * i * uz) for i in range(1, n + 1)]
-    lam = straight_multipliers(c, n).tolist() + [0.0] * (problem.m - n - 1)
-    return x, lam
-
-
-def _certificate_small(problem: PaperProblem, x, lam):
-    """Plain-Python :func:`_certificate` for nodes ``x`` (list of n 3-tuples), ``lam`` (list)."""
-    n = problem.n
-    w = problem.weights.tolist()
-    D, ls2 = [], []
-    px = py = pz = 0.0
-    for xi, yi, zi in x:
-        dx, dy, dz = xi - px, yi - py, zi - pz
-        D.append((dx, dy, dz))
-        ls2.append(dx * dx + dy * dy + dz * dz)
-        px, py, pz = xi, yi, zi
-    g = [problem.rod_max**2 - ls2[-1], ls2[0] - problem.rod_min**2]
-    g += [ls2[i + 1] - ls2[i] for i in range(n - 1)]
-    dnu = [lam[2 + i] - lam[1 + i] for i in range(n - 1)] + [lam[0] - lam[n]]
-    G = [tuple(2.0 * (w[i] + dnu[i]) * d for d in D[i]) for i in range(n)]
-    st = [list(G[i]) for i in range(n)]
-    for i in range(n - 1):
-        for a in range(3):
-            st[i][a] -= G[i + 1][a]
-    r = [t - v for t, v in zip(problem.target.tolist(), x[-1], strict=True)]
-    for a in range(3):
-        st[-1][a] -= 2.0 * r[a]
-    row = n + 1
-    for (cx, cy, cz), rad in zip(
-        problem.sphere_centers.tolist(), problem.sphere_radii.tolist(), strict=True
-    ):
-        for i, (xi, yi, zi) in enumerate(x):
-            ex, ey, ez = xi - cx, yi - cy, zi - cz
-            g.append(ex * ex + ey * ey + ez * ez - rad * rad)
-            mult = 2.0 * lam[row]
-            st[i][0] -= mult * ex
-            st[i][1] -= mult * ey
-            st[i][2] -= mult * ez
-            row += 1
-    gmin, lmin = min(g), min(lam)
-    parts = {
-        "stationarity": max(abs(v) for si in st for v in si),
-        "complementarity": max(abs(a * b) for a, b in zip(lam, g, strict=True)),
-        "dual_infeasibility": -lmin if lmin < 0 else 0.0,
-        "primal_infeasibility": -gmin if gmin < 0 else 0.0,
-    }
-    f = (
-        r[0] * r[0]
-        + r[1] * r[1]
-        + r[2] * r[2]
-        + sum(wi * li for wi, li in zip(w, ls2, strict=True))
-    )
-    return parts, f
-
-
-def _any_certificate(problem: PaperProblem, X: np.ndarray, lam: np.ndarray):
-    """:func:`_certificate_small` for small problems, else :func:`_certificate`."""
-    if problem.n * (1 + problem.n_spheres) <= _SMALL:
-        return _certificate_small(problem, X.reshape(problem.n, 3).tolist(), lam.tolist())
-    return _certificate(problem, X.reshape(problem.n, 3), lam)
 
 
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
@@ -542,37 +490,63 @@ def solve_paper_fast(
     if not isinstance(problem, PaperProblem):
         raise InputError("problem", type(problem).__name__, "expected a PaperProblem")
     _check_options(kkt_tol, max_iter, sides)
-    small = None
-    if use_closed_form and problem.n * (1 + problem.n_spheres) <= _SMALL:
-        small = _closed_form_small(problem)
-        if small is not None:
-            parts, f = _certificate_small(problem, *small)
-            X, lam = np.array(small[0]).ravel(), np.array(small[1])
-            if _certified(problem, parts, kkt_tol):
-                return _result(
-                    problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
-                )
-            small = (X, lam)  # not certified (an obstacle in the way): the base for what follows
+    cf = None
     if use_closed_form:
-        cf = small if small is not None else closed_form_point(problem)
-        if cf is not None and small is None:
-            X, lam = cf
-            parts, f = _certificate(problem, X.reshape(problem.n, 3), lam)
+        closed = _certified_closed_form(problem)
+        if closed is not None:
+            X, lam, parts, f = closed
             if _certified(problem, parts, kkt_tol):
                 return _result(
                     problem, "converged", X, lam, parts, f, 0, t0, "closed_form", 1, 1, 0
                 )
-        best = None
-        for X, lam in single_contact_points(problem) if use_single_contact else ():
-            parts, f = _any_certificate(problem, X, lam)
-            if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
-                best = (X, lam, parts, f)
+            cf = (X, lam)  # not certified (an obstacle in the way): the base for what follows
+        best = _best_single_contact(problem, kkt_tol) if use_single_contact else None
         if best is not None:
             X, lam, parts, f = best
             return _result(problem, "converged", X, lam, parts, f, 0, t0, "single_contact", 1, 1, 0)
-    else:
-        cf = None
     return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
+
+
+def _certified_closed_form(problem: PaperProblem):
+    """:func:`closed_form_point` with its KKT parts and objective: ``(X, lam, parts, f)`` or None.
+
+    The common case (equal weights, ``|S_t| >= n rod_min``) is one kernel call
+    (:func:`vgt.compiled.paper.closed_form_certificate`); the others (unequal
+    weights, a folded chain) take :func:`closed_form_point` and the certificate kernel.
+    """
+    x = np.empty((problem.n, 3))
+    lam = np.empty(problem.m)
+    applies, st, comp, dual, primal, f = closed_form_certificate(
+        problem.target,
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.sphere_centers,
+        problem.sphere_radii,
+        x,
+        lam,
+    )
+    if applies:
+        return x.reshape(-1), lam, _parts(st, comp, dual, primal), f
+    cf = closed_form_point(problem)
+    if cf is None:
+        return None
+    X, lam = cf
+    parts, f = _kernel_certificate(problem, X.reshape(problem.n, 3), lam)
+    return X, lam, parts, f
+
+
+def _best_single_contact(problem: PaperProblem, kkt_tol: float):
+    """The certified :func:`single_contact_points` candidate of least objective, or None.
+
+    Returns ``(X, lam, parts, f)``; ties keep the first candidate.
+    """
+    best = None
+    for X, lam in single_contact_points(problem):
+        parts, f = _kernel_certificate(problem, X.reshape(problem.n, 3), lam)
+        if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
+            best = (X, lam, parts, f)
+    return best
 
 
 def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
@@ -605,9 +579,10 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
         out = interior_point(model, st / L0, max_iter=max_iter)
         total_it += out.iterations
         n_reg += out.regularised
-        X = (out.x * L0).ravel()
-        lam = out.z
-        parts, f = _certificate(problem, out.x * L0, lam)
+        x = np.ascontiguousarray(out.x * L0)
+        X = x.ravel()
+        lam = np.ascontiguousarray(out.z, dtype=float)
+        parts, f = _kernel_certificate(problem, x, lam)
         ok = _certified(problem, parts, kkt_tol)
         n_cert += ok
         key = (not ok, parts["primal_infeasibility"] > FEASIBILITY_TOL, f)

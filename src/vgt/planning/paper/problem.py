@@ -39,7 +39,6 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 
 from __future__ import annotations
 
-import copy
 import numbers
 from collections.abc import Iterable
 from typing import Any
@@ -195,7 +194,8 @@ class PaperProblem:
         problem, which is never modified by the solvers: re-targeting costs a
         shallow copy instead of building and validating the problem again.
         """
-        other = copy.copy(self)
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)  # copy.copy, without its generic protocol's cost
         other.target = np.array(target, dtype=float)
         return other
 
