@@ -254,11 +254,13 @@ def paper_path(repeats: int = 2000) -> str:
 
     Against the same solve with the problem built from scratch and the ik done
     by the batched numpy functions (``chain_ik`` on a batch of one), and the
-    bare solve.
+    bare solve; and per target of ``plan_paper_batch`` on the ten targets
+    (all closed form: one kernel call, no per-target solve).
     """
     import vgt
     from vgt.chain import chain_ik
     from vgt.module import stroke_margin
+    from vgt.planning import plan_paper_batch
     from vgt.planning.api import _build_paper_problem, paper_problem
     from vgt.planning.paper.data import PAPER_TARGETS
     from vgt.planning.paper.fast import solve_paper_fast
@@ -283,10 +285,13 @@ def paper_path(repeats: int = 2000) -> str:
 
     numpy_path = per_call(numpy_path_once)
     bare = per_call(lambda: [solve_paper_fast(p) for p in problems])
+    stacked = np.array(targets)
+    batch = per_call(lambda: plan_paper_batch(scene, stacked))
     return (
         f"paper path, 10 targets: vgt.plan(method='paper', solver='fast') {cheap:.1f} us per call "
         f"(with ik and stroke verdict); problem built afresh + numpy ik {numpy_path:.1f} us "
-        f"({numpy_path / cheap:.1f}x); bare solve_paper_fast {bare:.1f} us ({cheap / bare:.2f}x)"
+        f"({numpy_path / cheap:.1f}x); bare solve_paper_fast {bare:.1f} us ({cheap / bare:.2f}x); "
+        f"plan_paper_batch {batch:.1f} us per target"
     )
 
 

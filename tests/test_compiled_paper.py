@@ -3,7 +3,9 @@
 References (independent implementations): PaperProblem.kkt_components (dense
 Jacobian) and the vectorised certificate of planning.paper.fast; the closed
 forms of planning.paper.closed_form; the batched numpy chain_ik and
-stroke_margin. Random, seeded inputs, with the edge cases each kernel branches on.
+stroke_margin; the single-contact closed forms (free and pooled rods) of
+planning.paper.fast. Random, seeded inputs, with the edge cases each kernel
+branches on.
 """
 
 import numpy as np
@@ -11,11 +13,15 @@ import pytest
 
 from vgt.chain import chain_fk, chain_ik, local_tops
 from vgt.compiled.paper import (
+    _solve4,
+    _tangent_min_eig,
     batch_closed_form_certificate,
+    best_single_contact,
     chain_ik_stroke,
     closed_form_certificate,
     equal_weight_closed_form,
     kkt_certificate,
+    single_contact_candidates,
 )
 from vgt.errors import UnreachableError
 from vgt.module import inverse_angles, stroke_margin
@@ -23,7 +29,7 @@ from vgt.planning import PaperProblem
 from vgt.planning.api import _actuators_and_worst_margin
 from vgt.planning.paper.batch import _batch_closed_form
 from vgt.planning.paper.closed_form import equal_weight_chains
-from vgt.planning.paper.fast import _certificate
+from vgt.planning.paper.fast import _certificate, _certified, single_contact_points
 from vgt.planning.result import FEASIBILITY_TOL
 
 PARTS = ("stationarity", "complementarity", "dual_infeasibility", "primal_infeasibility")
@@ -223,3 +229,87 @@ def test_ik_stroke_kernel_names_the_first_unreachable_module(geom):
         with pytest.raises(UnreachableError) as err:
             _actuators_and_worst_margin(geom, nodes)
         assert err.value.module == module
+
+
+def random_contact_problem(rng, n):
+    """Straight optima blocked by one or two spheres near a node (free and pooled contacts)."""
+    direction = np.array([1.0, *rng.uniform(-0.08, 0.08, 2)])
+    target = rng.uniform(760, 840) * (n + 0.01) * direction / np.linalg.norm(direction)
+    straight = PaperProblem(target, n, 740, 850, 0.01).closed_form_optimum().reshape(n, 3)
+    spheres = []
+    for _ in range(int(rng.integers(1, 3))):
+        offset = rng.normal(size=3)
+        offset -= (offset @ direction) * direction / (direction @ direction)
+        center = straight[int(rng.integers(0, n))] + rng.uniform(0, 150) * offset / np.linalg.norm(
+            offset
+        )
+        spheres.append((center, rng.uniform(100, 300)))
+    return PaperProblem(target, n, 740, 850, rng.choice([0.01, 0.05]), spheres)
+
+
+def test_contact_candidate_kernel_equals_single_contact_points():
+    rng = np.random.default_rng(17)
+    seen = 0
+    for _ in range(300):
+        p = random_contact_problem(rng, int(rng.integers(1, 10)))
+        ref = single_contact_points(p)
+        xs, lams = np.empty((p.n_spheres * p.n, p.n, 3)), np.empty((p.n_spheres * p.n, p.m))
+        count = single_contact_candidates(
+            p.target, p.weights, p.rod_min, p.rod_max, p.sphere_centers, p.sphere_radii, xs, lams
+        )
+        assert count == len(ref)
+        seen += count
+        for q, (X, lam) in enumerate(ref):
+            np.testing.assert_allclose(xs[q].ravel(), X, rtol=1e-12, atol=1e-12 * 850 * p.n)
+            np.testing.assert_allclose(lams[q], lam, rtol=1e-9, atol=1e-12)
+    assert seen > 200
+
+
+def test_best_contact_kernel_picks_the_certified_least_objective_candidate():
+    rng = np.random.default_rng(18)
+    found_any = 0
+    for _ in range(200):
+        p = random_contact_problem(rng, int(rng.integers(1, 10)))
+        ref = None
+        for X, lam in single_contact_points(p):  # numpy candidates, numpy certificate
+            parts, f = _certificate(p, X.reshape(p.n, 3), lam)
+            if _certified(p, parts, 1e-9) and (ref is None or f < ref[2]):
+                ref = (X, lam, f)
+        x, lam = np.empty((p.n, 3)), np.empty(p.m)
+        found, *_, f = best_single_contact(
+            p.target,
+            p.weights,
+            p.rod_min,
+            p.rod_max,
+            p.sphere_centers,
+            p.sphere_radii,
+            1e-9,
+            FEASIBILITY_TOL,
+            x,
+            lam,
+        )
+        assert found == (ref is not None)
+        if found:
+            found_any += 1
+            np.testing.assert_allclose(x.ravel(), ref[0], rtol=1e-12, atol=1e-12 * 850 * p.n)
+            assert f == pytest.approx(ref[2], rel=1e-12)
+    assert found_any > 100
+
+
+def test_small_linear_algebra_kernels_equal_numpy():
+    rng = np.random.default_rng(19)
+    for _ in range(200):
+        A = rng.normal(size=(4, 4))
+        A[3, 3] = 0.0  # as the Lagrange system's
+        rhs = rng.normal(size=4)
+        y = rhs.copy()
+        assert _solve4(A.copy(), y)
+        np.testing.assert_allclose(y, np.linalg.solve(A, rhs), rtol=1e-9, atol=1e-12)
+        H = rng.normal(size=(3, 3))
+        H = H + H.T
+        w = rng.normal(size=3) if rng.random() < 0.8 else np.array([0.1, -0.2, 5.0])
+        tangent = np.linalg.svd(w[None, :])[2][1:]
+        ref = np.linalg.eigvalsh(tangent @ H @ tangent.T)[0]
+        assert _tangent_min_eig(H, *w) == pytest.approx(ref, rel=1e-12, abs=1e-12 * np.abs(H).max())
+    singular = np.ones((4, 4))
+    assert not _solve4(singular, np.ones(4))

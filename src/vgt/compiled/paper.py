@@ -97,8 +97,8 @@ def kkt_certificate(x, lam, target, weights, rod_min, rod_max, centers, radii):
             comp = max(comp, abs(lam[row] * g))
             mult = 2.0 * lam[row]
             sx, sy, sz = sx - mult * ex, sy - mult * ey, sz - mult * ez
-        stat = max(stat, abs(sx), abs(sy), abs(sz))
-    lmin = lam.min()
+        stat = max(max(max(stat, abs(sx)), abs(sy)), abs(sz))
+    lmin = _smallest(lam)
     dual = -lmin if lmin < 0 else 0.0
     primal = -gmin if gmin < 0 else 0.0
     f = rx * rx + ry * ry + rz * rz + wls2
@@ -129,6 +129,29 @@ def _rod_force(x, lam, weights, i):
     return s * dx, s * dy, s * dz, dx * dx + dy * dy + dz * dz
 
 
+@jit
+def _smallest(v):
+    """``v.min()`` of a non-empty float64 (k,) (a loop: the array method triples compile time)."""
+    out = v[0]
+    for i in range(1, v.shape[0]):
+        out = min(out, v[i])
+    return out
+
+
+@jit
+def _fill(v, start, value):
+    """``v[start:] = value`` for a float64 (k,) (a loop, as :func:`_smallest`)."""
+    for i in range(start, v.shape[0]):
+        v[i] = value
+
+
+@jit
+def _copy(src, dst):
+    """``dst[:] = src`` for float64 (k,) arrays of one size (a loop, as :func:`_smallest`)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
 # ------------------------------------------------------------------ closed form
 @jit
 def equal_weight_closed_form(target, weights, rod_min, rod_max, x, lam):
@@ -153,7 +176,7 @@ def equal_weight_closed_form(target, weights, rod_min, rod_max, x, lam):
     dist = math.sqrt(sx * sx + sy * sy + sz * sz)
     if not dist > 0:
         return False
-    lam[n + 1 :] = 0.0
+    _fill(lam, n + 1, 0.0)
     if n > 1 and dist < n * rod_min:
         _folded_chain(target, dist, rod_min, k0, x, lam)
         return True
@@ -260,16 +283,384 @@ def batch_closed_form_certificate(
         )
         if not applies:
             continue
-        ok[q] = (
-            st <= kkt_tol * rod_max
-            and comp <= kkt_tol * rod_max * rod_max
-            and dual <= kkt_tol
-            and primal <= feas_tol
-        )
+        ok[q] = _is_certified(st, comp, dual, primal, kkt_tol, rod_max, feas_tol)
         f[q] = fq
         kkt[q] = max(max(max(st, comp), dual), primal)
         viol[q] = primal
     return ok
+
+
+@jit
+def _is_certified(st, comp, dual, primal, kkt_tol, rod_max, feas_tol):
+    """The certificate test of :func:`~vgt.planning.paper.fast.solve_paper_fast`."""
+    return (
+        st <= kkt_tol * rod_max
+        and comp <= kkt_tol * rod_max * rod_max
+        and dual <= kkt_tol
+        and primal <= feas_tol
+    )
+
+
+# ------------------------------------------------------------- single contact
+@jit
+def single_contact_candidates(target, weights, rod_min, rod_max, centers, radii, xs, lams):
+    """Every candidate of :func:`~vgt.planning.paper.fast.single_contact_points`, in its order.
+
+    Parameters
+    ----------
+    target, weights, rod_min, rod_max, centers, radii
+        As for :func:`kkt_certificate` (equal weights, else there is no candidate).
+    xs : float64 (nb n, n, 3)
+        Output: the candidates' nodes, ``xs[:count]``.
+    lams : float64 (nb n, m)
+        Output: their multipliers.
+
+    Returns
+    -------
+    count : int
+        One candidate at most per (sphere, straight-optimum node inside it).
+    """
+    n = xs.shape[1]
+    L = _straight_length(target, weights, rod_min, rod_max)
+    count = 0
+    for b in range(radii.shape[0] if L > 0 else 0):
+        for j0 in range(n):
+            if _candidate(
+                target,
+                weights[0],
+                L,
+                rod_min,
+                rod_max,
+                centers,
+                radii,
+                b,
+                j0,
+                xs[count],
+                lams[count],
+            ):
+                count += 1
+    return count
+
+
+@jit
+def _straight_length(target, weights, rod_min, rod_max):
+    """Rod length ``|S_t| / (n + k)`` of the straight optimum, or 0 if there is no candidate.
+
+    There is none for unequal weights, ``S_t = 0``, or a rod bound active in
+    the straight optimum.
+    """
+    n = weights.shape[0]
+    k = weights[0]
+    if not k > 0:
+        return 0.0
+    for i in range(1, n):
+        if weights[i] != k:
+            return 0.0
+    dist = math.sqrt(target[0] * target[0] + target[1] * target[1] + target[2] * target[2])
+    if dist == 0.0:
+        return 0.0
+    L = dist / (n + k)
+    return L if rod_min < L < rod_max else 0.0
+
+
+@jit
+def _candidate(target, k, L, rod_min, rod_max, centers, radii, b, j0, x, lam):
+    """The candidate with node ``j0`` (0-based) on sphere ``b``; writes ``x``, ``lam``.
+
+    Returns whether it exists: that node of the straight optimum (rods of
+    length ``L``) inside the sphere, and :func:`_contact_candidate` accepting it.
+    """
+    dist = math.sqrt(target[0] * target[0] + target[1] * target[1] + target[2] * target[2])
+    s = (j0 + 1.0) * L
+    qx = s * (target[0] / dist) - centers[b, 0]
+    qy = s * (target[1] / dist) - centers[b, 1]
+    qz = s * (target[2] / dist) - centers[b, 2]
+    if not qx * qx + qy * qy + qz * qz < radii[b] * radii[b]:
+        return False
+    return _contact_candidate(
+        target, k, rod_min, rod_max, centers, radii, b, j0 + 1, qx, qy, qz, x, lam
+    )
+
+
+@jit
+def _contact_candidate(target, k, rod_min, rod_max, centers, radii, b, j, qx, qy, qz, x, lam):
+    """Node ``j`` (1-based) on sphere ``b`` nearest to ``Q = c + q``; writes ``x``, ``lam``.
+
+    Free rods in closed form, pooled rods by :func:`_pooled_contact`. Returns
+    whether the candidate exists (its rods within the bounds, Newton converged).
+    """
+    n = x.shape[0]
+    cx, cy, cz, R = centers[b, 0], centers[b, 1], centers[b, 2], radii[b]
+    qn = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if qn < 1e-12 * R:
+        return False  # Q at the centre: every side is equal; left to the local solver
+    scale = R / qn
+    px, py, pz = cx + scale * qx, cy + scale * qy, cz + scale * qz
+    a = math.sqrt(px * px + py * py + pz * pz) / j
+    m = n - j
+    ex, ey, ez = target[0] - px, target[1] - py, target[2] - pz
+    d = math.sqrt(ex * ex + ey * ey + ez * ez)
+    bl = d / (m + k)
+    if m and bl < a:  # the ordering row between the groups binds: pooled rods
+        return _pooled_contact(
+            target, k, rod_min, rod_max, centers, radii, b, j, px, py, pz, x, lam
+        )
+    if not (rod_min <= a <= rod_max and (m == 0 or a <= bl <= rod_max)):
+        return False  # (a >= rod_min > 0 from here on)
+    for i in range(j):
+        t = (i + 1.0) / j
+        x[i, 0], x[i, 1], x[i, 2] = t * px, t * py, t * pz
+    s = 2.0 * k * a  # d/dO_j of k ls_j^2
+    gx, gy, gz = s * (px / (a * j)), s * (py / (a * j)), s * (pz / (a * j))
+    if m:
+        ex, ey, ez = ex / d, ey / d, ez / d
+        for i in range(m):
+            t = (i + 1.0) * bl
+            x[j + i, 0], x[j + i, 1], x[j + i, 2] = px + t * ex, py + t * ey, pz + t * ez
+        s = 2.0 * k * bl  # d/dO_j of k ls_{j+1}^2
+        gx, gy, gz = gx - s * ex, gy - s * ey, gz - s * ez
+    else:
+        x[n - 1, 0], x[n - 1, 1], x[n - 1, 2] = px, py, pz
+        gx, gy, gz = gx - 2.0 * ex, gy - 2.0 * ey, gz - 2.0 * ez
+    _fill(lam, 0, 0.0)
+    # stationarity at O_j: grad f = mu * 2 (P - c)
+    mu = gx * (px - cx) + gy * (py - cy) + gz * (pz - cz)
+    lam[n + 1 + b * n + j - 1] = mu / (2.0 * R * R)
+    return True
+
+
+@jit
+def _pooled_contact(target, k, rod_min, rod_max, centers, radii, b, j, px, py, pz, x, lam):
+    """:func:`~vgt.planning.paper.fast._pooled_contact`: every rod of length ``a = |P| / j``.
+
+    Newton on the Lagrange system of ``F(P) = k n a^2 + (|S_t - P| - m a)^2``
+    on sphere ``b`` from ``P``; writes ``x``, ``lam`` and returns True for a
+    converged minimum (tangent-plane Hessian > 0) whose rods are within the
+    bounds. Where numpy would divide by zero (``P`` at the base or at the
+    target, rods parallel to the contact normal) there is no candidate.
+    """
+    n = x.shape[0]
+    cx, cy, cz, R = centers[b, 0], centers[b, 1], centers[b, 2], radii[b]
+    grad, hess = np.empty(3), np.empty((3, 3))
+    jac, step = np.empty((4, 4)), np.empty(4)
+    nu = 0.0
+    for it in range(31):
+        if it == 30:
+            return False  # no convergence
+        if not _pooled_derivatives(target, px, py, pz, k, n, j, grad, hess):
+            return False
+        wx, wy, wz = px - cx, py - cy, pz - cz
+        if it == 0:
+            nu = (grad[0] * wx + grad[1] * wy + grad[2] * wz) / (2.0 * R * R)
+        _lagrange_system(grad, hess, nu, wx, wy, wz, R, jac, step)
+        if not _solve4(jac, step):
+            return False
+        pn = math.sqrt(px * px + py * py + pz * pz)
+        px, py, pz, nu = px + step[0], py + step[1], pz + step[2], nu + step[3]
+        if max(max(abs(step[0]), abs(step[1])), abs(step[2])) <= 1e-13 * pn:
+            break  # quadratic convergence: one step past this
+    wx, wy, wz = px - cx, py - cy, pz - cz
+    ex, ey, ez = target[0] - px, target[1] - py, target[2] - pz
+    d = math.sqrt(ex * ex + ey * ey + ez * ez)
+    a = math.sqrt(px * px + py * py + pz * pz) / j
+    if not (rod_min <= a <= rod_max) or d < (n - j) * a:
+        return False
+    for r in range(3):  # the Lagrangian's Hessian, at the last Newton point
+        hess[r, r] -= 2.0 * nu
+    if not _tangent_min_eig(hess, wx, wy, wz) > 0:
+        return False  # a saddle of F on the sphere, not a minimum
+    _pooled_chain(px, py, pz, a, j, ex / d, ey / d, ez / d, x)
+    _fill(lam, 0, 0.0)
+    return _pooled_multipliers(target, x, px, py, pz, wx, wy, wz, a, j, k, b, lam)
+
+
+@jit
+def _pooled_derivatives(target, px, py, pz, k, n, j, grad, hess):
+    """Gradient and Hessian of the pooled ``F(P)`` into ``grad`` (3,), ``hess`` (3, 3).
+
+    Returns False (nothing written) for ``P`` at the base or at the target.
+    """
+    m = n - j
+    pn = math.sqrt(px * px + py * py + pz * pz)
+    ex, ey, ez = target[0] - px, target[1] - py, target[2] - pz
+    d = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if pn == 0.0 or d == 0.0:
+        return False
+    ph = (px / pn, py / pn, pz / pn)
+    eh = (ex / d, ey / d, ez / d)
+    a = pn / j
+    t = d - m * a
+    ga = (ph[0] / j, ph[1] / j, ph[2] / j)
+    v = (-eh[0] - m * ga[0], -eh[1] - m * ga[1], -eh[2] - m * ga[2])
+    for r in range(3):
+        grad[r] = 2.0 * k * n * a * ga[r] + 2.0 * t * v[r]
+        for q in range(3):
+            eye = 1.0 if r == q else 0.0
+            haa = (eye - ph[r] * ph[q]) / (j * pn)
+            hdd = (eye - eh[r] * eh[q]) / d
+            hess[r, q] = (
+                2.0 * k * n * (ga[r] * ga[q] + a * haa)
+                + 2.0 * v[r] * v[q]
+                + 2.0 * t * (hdd - m * haa)
+            )
+    return True
+
+
+@jit
+def _lagrange_system(grad, hess, nu, wx, wy, wz, R, jac, rhs):
+    """Newton system of ``grad F = 2 nu w``, ``|w|^2 = R^2`` (``w = P - c``): ``jac``, ``rhs``."""
+    w = (wx, wy, wz)
+    for r in range(3):
+        for q in range(3):
+            jac[r, q] = hess[r, q] - (2.0 * nu if r == q else 0.0)
+        jac[r, 3] = -2.0 * w[r]
+        jac[3, r] = 2.0 * w[r]
+        rhs[r] = -(grad[r] - 2.0 * nu * w[r])
+    jac[3, 3] = 0.0
+    rhs[3] = -(wx * wx + wy * wy + wz * wz - R * R)
+
+
+@jit
+def _solve4(A, rhs):
+    """Solve ``A y = rhs`` in place (``rhs`` becomes ``y``): Gaussian elimination, partial pivoting.
+
+    ``A`` (4, 4) is overwritten. Returns False for an exactly singular ``A``
+    (a zero pivot, as LAPACK's ``gesv`` reports it).
+    """
+    N = A.shape[0]
+    for col in range(N):
+        piv = col
+        for r in range(col + 1, N):
+            if abs(A[r, col]) > abs(A[piv, col]):
+                piv = r
+        if A[piv, col] == 0.0:
+            return False
+        if piv != col:
+            for q in range(N):
+                A[col, q], A[piv, q] = A[piv, q], A[col, q]
+            rhs[col], rhs[piv] = rhs[piv], rhs[col]
+        for r in range(col + 1, N):
+            f = A[r, col] / A[col, col]
+            for q in range(col, N):
+                A[r, q] -= f * A[col, q]
+            rhs[r] -= f * rhs[col]
+    for r in range(N - 1, -1, -1):
+        acc = rhs[r]
+        for q in range(r + 1, N):
+            acc -= A[r, q] * rhs[q]
+        rhs[r] = acc / A[r, r]
+    return True
+
+
+@jit
+def _tangent_min_eig(H, wx, wy, wz):
+    """Smallest eigenvalue of symmetric ``H`` (3, 3) on the plane normal to ``w`` (NaN if w = 0)."""
+    wn = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if wn == 0.0:
+        return np.nan
+    ux, uy, uz = wx / wn, wy / wn, wz / wn
+    if abs(uz) < 0.9:  # t1 = u x e_z
+        ax, ay, az = uy, -ux, 0.0
+    else:  # t1 = u x e_x
+        ax, ay, az = 0.0, uz, -uy
+    an = math.sqrt(ax * ax + ay * ay + az * az)
+    t1 = (ax / an, ay / an, az / an)
+    t2 = (uy * t1[2] - uz * t1[1], uz * t1[0] - ux * t1[2], ux * t1[1] - uy * t1[0])
+    m00 = m11 = m01 = 0.0
+    for r in range(3):
+        for q in range(3):
+            m00 += t1[r] * H[r, q] * t1[q]
+            m11 += t2[r] * H[r, q] * t2[q]
+            m01 += t1[r] * H[r, q] * t2[q]
+    half = 0.5 * (m00 - m11)
+    return 0.5 * (m00 + m11) - math.sqrt(half * half + m01 * m01)
+
+
+@jit
+def _pooled_chain(px, py, pz, a, j, ux, uy, uz, x):
+    """Nodes of the pooled contact: ``j`` rods to ``P``, then rods of length ``a`` along ``u``."""
+    n = x.shape[0]
+    for i in range(j):
+        t = (i + 1.0) / j
+        x[i, 0], x[i, 1], x[i, 2] = t * px, t * py, t * pz
+    for i in range(n - j):
+        t = (i + 1.0) * a
+        x[j + i, 0], x[j + i, 1], x[j + i, 2] = px + t * ux, py + t * uy, pz + t * uz
+
+
+@jit
+def _pooled_multipliers(target, x, px, py, pz, wx, wy, wz, a, j, k, b, lam):
+    """Multipliers of the pooled contact into ``lam`` (rod rows and sphere ``b``'s row).
+
+    The sphere's ``mu`` makes the rods before the contact parallel to their
+    force; the rod rows follow as in :func:`~vgt.planning.paper.fast.rod_multipliers`.
+    Returns False (no candidate) when ``w = P - c`` is parallel to ``P``.
+    """
+    n = x.shape[0]
+    rx, ry, rz = target[0] - x[n - 1, 0], target[1] - x[n - 1, 1], target[2] - x[n - 1, 2]
+    hx, hy, hz = px / (a * j), py / (a * j), pz / (a * j)
+    cwx, cwy, cwz = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx  # w x ph
+    crx, cry, crz = ry * hz - rz * hy, rz * hx - rx * hz, rx * hy - ry * hx  # r x ph
+    ww = cwx * cwx + cwy * cwy + cwz * cwz
+    if ww == 0.0:
+        return False
+    mu = -(crx * cwx + cry * cwy + crz * cwz) / ww
+    cums = np.empty(n)
+    cum = 0.0
+    top = 0.0
+    for i in range(n):
+        dx, dy, dz = x[i, 0], x[i, 1], x[i, 2]
+        if i > 0:
+            dx, dy, dz = dx - x[i - 1, 0], dy - x[i - 1, 1], dz - x[i - 1, 2]
+        fx, fy, fz = (rx + mu * wx, ry + mu * wy, rz + mu * wz) if i < j else (rx, ry, rz)
+        cum += k - (fx * dx + fy * dy + fz * dz) / (dx * dx + dy * dy + dz * dz)
+        cums[i] = cum
+        top = max(top, cum)
+    lam[0] = top - cums[n - 1]
+    lam[1] = top
+    for i in range(n - 1):
+        lam[2 + i] = top - cums[i]
+    lam[n + 1 + b * n + j - 1] = mu
+    return True
+
+
+@jit
+def best_single_contact(
+    target, weights, rod_min, rod_max, centers, radii, kkt_tol, feas_tol, x_best, lam_best
+):
+    """The certified :func:`single_contact_candidates` candidate of least objective.
+
+    Writes it to ``x_best`` (float64 (n, 3)) and ``lam_best`` (float64 (m,));
+    ties keep the first candidate.
+
+    Returns
+    -------
+    (found, stationarity, complementarity, dual_infeasibility, primal_infeasibility, objective)
+        The certificate of the best candidate (NaN when none is certified).
+    """
+    n = x_best.shape[0]
+    x, lam = np.empty((n, 3)), np.empty(lam_best.shape[0])
+    L = _straight_length(target, weights, rod_min, rod_max)
+    found = False
+    best = (np.nan, np.nan, np.nan, np.nan, np.nan)
+    for b in range(radii.shape[0] if L > 0 else 0):
+        for j0 in range(n):
+            if not _candidate(
+                target, weights[0], L, rod_min, rod_max, centers, radii, b, j0, x, lam
+            ):
+                continue
+            st, comp, dual, primal, f = kkt_certificate(
+                x, lam, target, weights, rod_min, rod_max, centers, radii
+            )
+            if _is_certified(st, comp, dual, primal, kkt_tol, rod_max, feas_tol) and (
+                not found or f < best[4]
+            ):
+                found = True
+                best = (st, comp, dual, primal, f)
+                for i in range(n):
+                    x_best[i, 0], x_best[i, 1], x_best[i, 2] = x[i, 0], x[i, 1], x[i, 2]
+                _copy(lam, lam_best)
+    return found, best[0], best[1], best[2], best[3], best[4]
 
 
 # ------------------------------------------------------------- ik and stroke

@@ -66,7 +66,11 @@ def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
     InputError
         If the scene has a capsule or box: the paper's model knows spheres only.
     """
-    target = check_target(target)
+    return _scene_problem(scene, check_target(target), overrides)
+
+
+def _scene_problem(scene: Scene, target: np.ndarray, overrides: dict[str, Any]) -> PaperProblem:
+    """:func:`paper_problem` for a target already checked."""
     if not overrides:
         hit = _TEMPLATES.get(id(scene))
         if hit is not None and hit[0]() is scene:
@@ -242,8 +246,8 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
 
         return plan_structured(scene, target, **options)
     solver = options.pop("solver", "sqp")
-    build = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
-    problem = paper_problem(scene, target, **build)
+    build: dict[str, Any] = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
+    problem = _scene_problem(scene, target, build)
     if solver == "sqp":
         from .paper.sqp import solve_paper_sqp
 

@@ -209,7 +209,7 @@ def _solve_checked(
     out = _BatchArrays.empty(K, n, m)
     if K and options.get("use_closed_form", True):
         _kernel_closed_form(problem, targets, float(options.get("kkt_tol", 1e-9)), out)
-    n_done = int(out.done.sum())
+    n_done = int(np.count_nonzero(out.done))
     if progress is not None:
         progress(n_done, K)
     if n_done < K:

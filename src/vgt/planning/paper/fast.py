@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from ...compiled.paper import closed_form_certificate, kkt_certificate
+from ...compiled.paper import best_single_contact, closed_form_certificate, kkt_certificate
 from ...errors import InputError, PlanningError
 from ...module import cross3
 from ..result import FEASIBILITY_TOL, PlanResult
@@ -539,14 +539,25 @@ def _certified_closed_form(problem: PaperProblem):
 def _best_single_contact(problem: PaperProblem, kkt_tol: float):
     """The certified :func:`single_contact_points` candidate of least objective, or None.
 
-    Returns ``(X, lam, parts, f)``; ties keep the first candidate.
+    Returns ``(X, lam, parts, f)``; ties keep the first candidate. One call of
+    the kernel :func:`vgt.compiled.paper.best_single_contact` (candidates and
+    their certificates).
     """
-    best = None
-    for X, lam in single_contact_points(problem):
-        parts, f = _kernel_certificate(problem, X.reshape(problem.n, 3), lam)
-        if _certified(problem, parts, kkt_tol) and (best is None or f < best[3]):
-            best = (X, lam, parts, f)
-    return best
+    x = np.empty((problem.n, 3))
+    lam = np.empty(problem.m)
+    found, st, comp, dual, primal, f = best_single_contact(
+        problem.target,
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.sphere_centers,
+        problem.sphere_radii,
+        kkt_tol,
+        FEASIBILITY_TOL,
+        x,
+        lam,
+    )
+    return (x.reshape(-1), lam, _parts(st, comp, dual, primal), f) if found else None
 
 
 def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):

@@ -39,6 +39,7 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Iterable
 from typing import Any
@@ -73,6 +74,8 @@ def _exact_shape(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _scalar_or_vector(value: Any, name: str, size: int) -> np.ndarray:
+    if type(value) is float and 0.0 <= value < math.inf:  # the common case, without check_array
+        return np.full(size, value)
     arr = check_array(value, name)
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
