@@ -313,3 +313,47 @@ def test_small_linear_algebra_kernels_equal_numpy():
         assert _tangent_min_eig(H, *w) == pytest.approx(ref, rel=1e-12, abs=1e-12 * np.abs(H).max())
     singular = np.ones((4, 4))
     assert not _solve4(singular, np.ones(4))
+
+
+def numpy_best_contact(p):
+    best = None
+    with np.errstate(all="ignore"):
+        for X, lam in single_contact_points(p):
+            parts, f = _certificate(p, X.reshape(p.n, 3), lam)
+            if _certified(p, parts, 1e-9) and (best is None or f < best[1]):
+                best = (X, f)
+    return best
+
+
+@pytest.mark.parametrize("case", ["base in sphere", "target on sphere", "sphere at target"])
+def test_contact_kernel_on_degenerate_geometry_matches_numpy(case):
+    """Where numpy divides by zero (and rejects the candidate) the kernel returns no candidate."""
+    rng = np.random.default_rng(20)
+    for _ in range(40):
+        n, R = int(rng.integers(1, 6)), rng.uniform(100, 900)
+        target = rng.normal(size=3) * rng.choice([300.0, 2400.0])
+        center = {
+            "base in sphere": np.array([R, 0.0, 0.0]),
+            "target on sphere": target + R * np.array([1.0, 0.0, 0.0]),
+            "sphere at target": target,
+        }[case]
+        p = PaperProblem(target, n, 740, 850, 0.01, [(center, R)])
+        ref = numpy_best_contact(p)
+        x, lam = np.empty((n, 3)), np.empty(p.m)
+        found, *_ = best_single_contact(
+            p.target, p.weights, 740.0, 850.0, p.sphere_centers, p.sphere_radii, 1e-9, 1e-6, x, lam
+        )
+        assert found == (ref is not None)
+        if found:
+            np.testing.assert_allclose(x.ravel(), ref[0], rtol=1e-12, atol=1e-9)
+
+
+def test_ik_kernel_on_zero_length_modules_matches_numpy(geom):
+    nodes = chain_fk(geom, np.full((4, 3), 560.0)).nodes.copy()
+    for j in range(4):
+        bad = nodes.copy()
+        bad[j] = bad[j - 1] if j else 0.0  # module j has zero length
+        _, codes = inverse_angles(geom, local_tops(bad[None])[0])
+        _, (code, module, *_) = kernel_ik(geom, bad)
+        first = int(np.flatnonzero(codes)[0])
+        assert (code, module) == (codes[first], first)

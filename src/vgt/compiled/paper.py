@@ -5,8 +5,8 @@ operations; as numpy or plain Python it costs tens of microseconds of
 interpreter overhead. These kernels do the arithmetic of one plan in one
 compiled call each:
 
-- :func:`closed_form_certificate` -- the equal-weight straight optimum of
-  problem (17) with its explicit multipliers
+- :func:`closed_form_certificate` -- the equal-weight optimum of problem
+  (17) without obstacles (straight or folded) with its explicit multipliers
   (:func:`~vgt.planning.paper.closed_form.equal_weight_chains`) and its KKT
   certificate, in one call;
 - :func:`batch_closed_form_certificate` -- the same for many targets, for
@@ -14,6 +14,10 @@ compiled call each:
 - :func:`kkt_certificate` -- the KKT parts and objective of any point
   (:func:`~vgt.planning.paper.fast.kkt_parts`,
   :meth:`~vgt.planning.PaperProblem.kkt_components`);
+- :func:`best_single_contact` -- the single-contact closed forms (one node on
+  one sphere, free rods or Newton for pooled rods) and the certified best of
+  them (:func:`~vgt.planning.paper.fast.single_contact_points`);
+  :func:`single_contact_candidates` lists every candidate;
 - :func:`chain_ik_stroke` -- the chain's inverse kinematics from node
   positions and the smallest stroke margin (:func:`vgt.chain.chain_ik`,
   :func:`vgt.module.stroke_margin`).
@@ -25,6 +29,8 @@ kernel with them on many seeded random inputs.
 
 Shapes: ``n`` nodes, ``nb`` spheres, ``m = n + 1 + n nb`` constraint rows in
 :class:`~vgt.planning.PaperProblem`'s order. Lengths in the problem's unit.
+No kernel raises: where numpy would divide by zero a kernel reports "no
+candidate" or "unreachable" through its return value.
 """
 
 from __future__ import annotations
@@ -37,10 +43,12 @@ from ._numba import jit
 
 __all__ = [
     "batch_closed_form_certificate",
+    "best_single_contact",
     "chain_ik_stroke",
     "closed_form_certificate",
     "equal_weight_closed_form",
     "kkt_certificate",
+    "single_contact_candidates",
 ]
 
 _SQRT3_2 = math.sqrt(3.0) / 2

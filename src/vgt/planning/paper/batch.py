@@ -149,8 +149,9 @@ def plan_paper_batch(
 
     t0 = time.perf_counter()
     targets = _check_targets(targets)
+    # the scene's problem has the default start already (built without overrides)
     template = paper_problem(scene, targets[0] if len(targets) else np.ones(3))
-    return _solve_checked(template, targets, progress, options, t0)
+    return _solve_checked(template, targets, progress, options, t0, default_start=True)
 
 
 def _check_targets(targets: Any) -> np.ndarray:
@@ -193,7 +194,7 @@ def solve_paper_batch(
         On bad targets or an unknown option.
     """
     t0 = time.perf_counter()
-    return _solve_checked(problem, _check_targets(targets), progress, options, t0)
+    return _solve_checked(problem, _check_targets(targets), progress, options, t0, False)
 
 
 def _solve_checked(
@@ -202,8 +203,12 @@ def _solve_checked(
     progress: Callable[[int, int], None] | None,
     options: dict[str, Any],
     t0: float,
+    default_start: bool,
 ) -> BatchResult:
-    """:func:`solve_paper_batch` for ``targets`` already checked, shape (k, 3)."""
+    """:func:`solve_paper_batch` for ``targets`` already checked, shape (k, 3).
+
+    ``default_start`` says that ``problem`` has the default start already.
+    """
     check_keyword_options(solve_paper_fast, options, "the batch solver")
     K, n, m = len(targets), problem.n, problem.m
     out = _BatchArrays.empty(K, n, m)
@@ -215,8 +220,10 @@ def _solve_checked(
     if n_done < K:
         # the shared data is validated once: each target gets a re-targeted copy
         # with the default start (the solver never writes the problem)
-        template = problem.retargeted(problem.target)
-        template.x0, template.lambda0 = template.start()
+        template = problem
+        if not default_start:
+            template = problem.retargeted(problem.target)
+            template.x0, template.lambda0 = template.start()
         for i in np.flatnonzero(~out.done):
             out.store(int(i), solve_paper_fast(template.retargeted(targets[i]), **options))
             n_done += 1

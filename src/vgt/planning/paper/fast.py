@@ -38,6 +38,13 @@ FEASIBILITY_TOL``. ``kkt_residual`` in the result is exactly
 the dense Jacobian. Status ``"converged"`` only when the certificate holds;
 otherwise the best point found is returned with ``"infeasible"`` (a
 violated constraint) or ``"iteration_limit"``.
+
+**Compiled.** Steps 1 (equal weights) and 2 and every certificate run as
+numba kernels (:mod:`vgt.compiled.paper`: one call each, as numpy's
+per-call overhead was their whole cost at n = 3). The numpy functions here
+(:func:`closed_form_point`, :func:`single_contact_points`, ``_certificate``)
+are their reference, compared with them in the tests; :func:`closed_form_point`
+still serves unequal weights.
 """
 
 from __future__ import annotations
