@@ -39,7 +39,7 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 
 from __future__ import annotations
 
-import copy
+import math
 import numbers
 from collections.abc import Iterable
 from typing import Any
@@ -74,6 +74,8 @@ def _exact_shape(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _scalar_or_vector(value: Any, name: str, size: int) -> np.ndarray:
+    if type(value) is float and 0.0 <= value < math.inf:  # the common case, without check_array
+        return np.full(size, value)
     arr = check_array(value, name)
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
@@ -195,7 +197,8 @@ class PaperProblem:
         problem, which is never modified by the solvers: re-targeting costs a
         shallow copy instead of building and validating the problem again.
         """
-        other = copy.copy(self)
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)  # copy.copy, without its generic protocol's cost
         other.target = np.array(target, dtype=float)
         return other
 
