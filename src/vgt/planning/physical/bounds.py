@@ -23,12 +23,25 @@ def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
     an obstacle's signed distance at the target is below
     ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
     batten is closer than the required clearance: the goal is infeasible.
+
+    An obstacle lies inside its bounding sphere, so its signed distance is at
+    least the sphere's: obstacles whose sphere is clearly farther than the
+    bound are not measured.
     """
     from ...distance import point_distance
+    from .chain_model import obstacle_bounding_spheres
 
     reach = scene.module.batten / np.sqrt(3.0)
     need = scene.planner.clearance + scene.planner.member_radius
-    for k, ob in enumerate(scene.obstacles):
+    if not scene.obstacles:
+        return None
+    target = np.asarray(target, dtype=float)
+    centre, radius = obstacle_bounding_spheres(scene.obstacles)
+    sphere_gap = np.linalg.norm(centre - target, axis=1) - radius  # -inf: unbounded shape
+    # a margin far above rounding keeps the screen from deciding a borderline case
+    margin = 1e-9 * (scene.module.batten + float(np.abs(target).max()))
+    for k in (int(i) for i in np.flatnonzero(~(sphere_gap >= need - reach + margin))):
+        ob = scene.obstacles[k]
         depth = float(point_distance(ob, target)[0])
         if depth < need - reach:
             return (

@@ -57,6 +57,7 @@ much.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -67,6 +68,7 @@ from ... import module as mod
 from ..._checks import check_array
 from ...chain import chain_ik
 from ...errors import AssemblyError, InputError, PlanningError, VGTError
+from ...geometry import ModuleGeometry
 from ...scene import Scene
 from ..paper.fast import solve_paper_fast
 from ..paper.problem import PaperProblem
@@ -175,6 +177,18 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     return opts
 
 
+@functools.lru_cache(maxsize=64)
+def _rod_limits(g: ModuleGeometry) -> tuple[float, float]:
+    """Rod length range ``(lo, hi)`` of the straight module at the stroke's ends (length unit).
+
+    A function of the (immutable, hashable) geometry only, so it is computed
+    once per geometry, not once per plan.
+    """
+    rod_lo = float(mod.forward(g, np.full(3, g.actuator_max)).top[0])
+    rod_hi = float(mod.forward(g, np.full(3, g.actuator_min)).top[0])
+    return rod_lo, rod_hi
+
+
 def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     """Actuators of the rod model's optimum, or None (a non-sphere obstacle, no ik).
 
@@ -191,8 +205,7 @@ def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
         return None
     g = scene.module
     grow = scene.planner.clearance + scene.planner.member_radius
-    rod_lo = float(mod.forward(g, np.full(3, g.actuator_max)).top[0])
-    rod_hi = float(mod.forward(g, np.full(3, g.actuator_min)).top[0])
+    rod_lo, rod_hi = _rod_limits(g)
     try:
         rods = PaperProblem(
             target,

@@ -9,6 +9,7 @@ the stroke. :func:`single_blas_thread` keeps BLAS to one thread around them.
 from __future__ import annotations
 
 import contextlib
+import functools
 
 import numpy as np
 from scipy.optimize import minimize
@@ -129,6 +130,22 @@ def polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.nd
     return x
 
 
+@functools.cache
+def _blas_controller():
+    """The loaded BLAS libraries as threadpoolctl sees them (None without threadpoolctl).
+
+    Built once: scanning the process's libraries costs about a millisecond,
+    as much as a small plan. numpy's and scipy's BLAS are loaded by the time
+    of the first call (this module imports scipy.optimize); a BLAS loaded
+    later would not be limited.
+    """
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # optional
+        return None
+    return ThreadpoolController()
+
+
 @contextlib.contextmanager
 def single_blas_thread():
     """Limit BLAS to one thread (if threadpoolctl is installed).
@@ -136,10 +153,9 @@ def single_blas_thread():
     The solve is a long chain of tiny dense operations; a multithreaded BLAS
     only adds synchronisation to each (10x slower on a busy 2-core machine).
     """
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # optional
+    controller = _blas_controller()
+    if controller is None:
         yield
         return
-    with threadpool_limits(limits=1, user_api="blas"):
+    with controller.limit(limits=1, user_api="blas"):
         yield

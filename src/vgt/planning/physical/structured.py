@@ -438,7 +438,7 @@ def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> Physi
         "diagnostics": diagnostics,
         "multipliers": _multipliers(run, r, phase),
         "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
-        "objective": float(prob.objective(r.point, phase, run.target, False)[0]),
+        "objective": float(prob.objective_value(r.point, phase, run.target)),
         "termination": _termination(r),
         "verdict": check_verdict(status, chk),
     }

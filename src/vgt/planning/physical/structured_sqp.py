@@ -12,10 +12,10 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    Hessian (identity for the motion term, block diagonal for the rod
    term); the clearance rows' curvature is left out. It is shifted by a
    multiple of the identity until a Cholesky factorisation succeeds;
-3. a convex QP (:mod:`qpsolvers`: quadprog for small problems, PIQP
-   otherwise) with the linearised tip equality, clearance rows made elastic
-   by one slack variable (so the QP is always feasible), and the stroke
-   intersected with a trust box;
+3. a convex QP (quadprog for small problems, PIQP's dense solver
+   otherwise, both called directly) with the linearised tip equality,
+   clearance rows made elastic by one slack variable (so the QP is always
+   feasible), and the stroke intersected with a trust box;
 4. an l1 merit line search, with a second-order correction of the tip
    (minimum-norm) before backtracking.
 
@@ -26,11 +26,14 @@ tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import qpsolvers
+import piqp
+import quadprog
+from scipy.linalg import lapack
 
 from ...errors import AssemblyError
 from .chain_model import ChainModel, ChainPoint
@@ -108,6 +111,9 @@ class StructuredProblem:
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         self.kkt_tol = 0.0  # set by each run
         self.model = ChainModel(scene)
+        # the motion term's Hessian, shared (read-only: only ever an operand)
+        self.identity = np.eye(3 * self.n)
+        self.identity.flags.writeable = False
 
     def to_y(self, x):
         """Scaled variables ``(x - l_min) / w``, shape (3n,)."""
@@ -115,7 +121,8 @@ class StructuredProblem:
 
     def to_x(self, y):
         """Actuator lengths from scaled variables, clipped to the stroke, shape (3n,)."""
-        return np.clip(self.lower + self.width * np.asarray(y, float), self.lower, self.upper)
+        x = self.lower + self.width * np.asarray(y, float)
+        return np.minimum(np.maximum(x, self.lower, out=x), self.upper, out=x)
 
     def evaluate(self, x, derivatives: bool = True) -> ChainPoint:
         """The chain at ``x`` with the pairs within ``required + slack`` measured.
@@ -132,7 +139,7 @@ class StructuredProblem:
         dx = (pt.x - self.start) / w
         f = 0.5 * float(dx @ dx)
         g: Any = dx.copy()  # d/dy of 1/2 |dy|^2
-        h: Any = np.eye(3 * self.n) if hessian else None
+        h: Any = self.identity if hessian else None
         mu_n: Any = np.zeros(3)
         if self.objective_kind == "paper":
             if hessian and second is None:
@@ -167,45 +174,153 @@ class StructuredProblem:
             mu_n = REACH_REGULARISATION * mu_n
         return f, g, h, mu_t, mu_n
 
+    def objective_value(self, pt: ChainPoint, phase: str, goal) -> float:
+        """``f(y)`` alone, as :meth:`objective` computes it (no Jacobian needed)."""
+        dx = (pt.x - self.start) / self.width
+        f = 0.5 * float(dx @ dx)
+        if self.objective_kind == "paper":
+            val = self.model.chord_terms(pt, self.weights)[0]
+            f = val / self.length**2 + PAPER_TIE_BREAK * f
+        if self.normal_goal is not None and self.normal_weight > 0:
+            f += self.normal_weight * (1.0 - float(pt.normal @ self.normal_goal))
+        if phase == "reach":
+            r = (pt.tip - goal) / self.length
+            f = 0.5 * float(r @ r) + REACH_REGULARISATION * f
+        return f
+
+    def constraint_values(self, pt: ChainPoint, phase: str, goal):
+        """``c_eq`` (3 or 0,) and ``c_in`` (>= 0), scaled."""
+        L = self.length
+        c_eq = (pt.tip - goal) / L if phase == "exact" else np.zeros(0)
+        c_in = (pt.clearance - self.required) / L
+        if self.normal_hard:
+            c_in = np.append(c_in, pt.normal @ self.normal_goal - self.normal_cos)
+        return c_eq, c_in
+
     def constraints(self, pt: ChainPoint, phase: str, goal):
         """``c_eq`` (3 or 0,), ``J_eq``, ``c_in`` (>= 0), ``J_in`` (scaled)."""
         w, L = self.width, self.length
+        c_eq, c_in = self.constraint_values(pt, phase, goal)
         if phase == "exact":
-            c_eq = (pt.tip - goal) / L
             j_eq = pt.tip_jacobian * (w / L)
         else:
-            c_eq, j_eq = np.zeros(0), np.zeros((0, 3 * self.n))
-        c_in = (pt.clearance - self.required) / L
+            j_eq = np.zeros((0, 3 * self.n))
         j_in = pt.clearance_jacobian * (w / L)
         if self.normal_hard:
-            c_in = np.append(c_in, pt.normal @ self.normal_goal - self.normal_cos)
             j_in = np.vstack([j_in, (self.normal_goal @ pt.normal_jacobian) * w])
         return c_eq, j_eq, c_in, j_in
 
     def kkt(self, pt: ChainPoint, phase: str, goal, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` (unmeasured pairs: zero multipliers)."""
-        y = np.clip(self.to_y(pt.x), 0.0, 1.0)
-        _, g, _, _, _ = self.objective(pt, phase, goal, hessian=False)
+        return self.linearise(pt, phase, goal).kkt(lam_eq, lam_in)
+
+    def linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
+        """Objective, its gradient, the rows and their Jacobians at ``pt`` (scaled).
+
+        With ``second`` (module second derivatives, or zeros) the objective's
+        Hessian and the tip and normal weights of the Lagrangian's Hessian too.
+        """
+        hessian = second is not None
+        f, g, h, mu_t, mu_n = self.objective(pt, phase, goal, hessian, second)
         c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
-        r = g - j_eq.T @ lam_eq - j_in.T @ lam_in
-        primal = float(np.abs(c_eq).max()) if c_eq.size else 0.0
-        dual = comp = 0.0
-        if c_in.size:
-            primal = max(primal, float(np.maximum(-c_in, 0.0).max()))
-            dual = float(np.maximum(-lam_in, 0.0).max())
-            comp = float(np.abs(lam_in * c_in).max())
-        at_lo, at_hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
-        mu = np.where(at_lo, np.maximum(r, 0.0), 0.0) - np.where(at_hi, np.maximum(-r, 0.0), 0.0)
-        stat = float(np.abs(r - mu).max())
-        comp = max(comp, float(np.max(np.maximum(mu, 0.0) * y + np.maximum(-mu, 0.0) * (1 - y))))
-        return KKTResidual(stat, primal, dual, comp, mu)
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), h, mu_t, mu_n)
 
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
-        """l1 merit ``f + nu * violation`` and the violation."""
-        f = self.objective(pt, phase, goal, hessian=False)[0]
-        c_eq, _, c_in, _ = self.constraints(pt, phase, goal)
+        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed)."""
+        f = self.objective_value(pt, phase, goal)
+        c_eq, c_in = self.constraint_values(pt, phase, goal)
         viol = float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
         return f + nu * viol, viol
+
+
+@dataclass
+class Linearisation:
+    """The SQP's view of one point (scaled units, :meth:`StructuredProblem.linearise`).
+
+    Attributes
+    ----------
+    f : float
+    g : array, shape (3n,)
+    c_eq, j_eq : arrays, shapes (3 or 0,), (3 or 0, 3n)
+    c_in, j_in : arrays, shapes (r,), (r, 3n)
+        Rows ``>= 0`` (measured pairs, then the hard normal row).
+    y : array, shape (3n,)
+        Scaled actuators.
+    h : array, shape (3n, 3n), or None
+        Hessian of the objective (no constraint terms).
+    mu_t, mu_n : arrays, shape (3,), or None
+        Tip and normal weights of the objective's own curvature (see ``objective``).
+    """
+
+    f: float
+    g: np.ndarray
+    c_eq: np.ndarray
+    j_eq: np.ndarray
+    c_in: np.ndarray
+    j_in: np.ndarray
+    y: np.ndarray
+    h: Any = None
+    mu_t: Any = None
+    mu_n: Any = None
+
+    @property
+    def violation(self) -> float:
+        """Summed violation of the rows (the l1 merit's penalty term)."""
+        return float(np.abs(self.c_eq).sum()) + float(np.maximum(-self.c_in, 0.0).sum())
+
+    def kkt(self, lam_eq, lam_in) -> KKTResidual:
+        """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
+
+        The bound terms are evaluated at the active bounds only: elsewhere
+        they are exact zeros, so the result is the same to the last bit.
+        """
+        r = self.g - self.j_eq.T @ lam_eq - self.j_in.T @ lam_in
+        primal, dual, comp = self.primal, 0.0, 0.0
+        if self.c_in.size:  # max(0, -min) is max(max(-c, 0)), exactly
+            dual = _max0(-float(lam_in.min()))
+            comp = float(np.abs(lam_in * self.c_in).max())
+        y, lo, hi = self.bounds
+        mu = np.zeros_like(r)
+        if lo is None:  # no active bound: no bound multiplier
+            return KKTResidual(float(np.abs(r).max()), primal, dual, comp, mu)
+        terms = []  # mu_lo y at the lower bounds, -mu_up (1 - y) at the upper ones
+        if lo.size:
+            at = np.maximum(r[lo], 0.0)
+            mu[lo] = at
+            terms.append(at * y[lo])
+        if hi.size:
+            at = np.maximum(-r[hi], 0.0)
+            mu[hi] = 0.0 - at
+            terms.append(at * (1 - y[hi]))
+        stat = float(np.abs(r - mu).max())
+        comp = max(comp, float(np.max(np.concatenate(terms))))
+        return KKTResidual(stat, primal, dual, comp, mu)
+
+    @functools.cached_property
+    def primal(self) -> float:
+        """Largest violation of the rows (the KKT residual's primal part)."""
+        primal = float(np.abs(self.c_eq).max()) if self.c_eq.size else 0.0
+        if self.c_in.size:
+            primal = max(primal, _max0(-float(self.c_in.min())))
+        return primal
+
+    @functools.cached_property
+    def bounds(self):
+        """``y`` clipped into ``[0, 1]``, the indices of its active lower and upper bounds.
+
+        Both index arrays None when no bound is active.
+        """
+        y = np.clip(self.y, 0.0, 1.0)
+        lo = np.flatnonzero(y <= BOUND_ACTIVE_TOL)
+        hi = np.flatnonzero(y >= 1.0 - BOUND_ACTIVE_TOL)
+        if not (lo.size or hi.size):
+            return y, None, None
+        return y, lo, hi
+
+
+def _max0(v: float) -> float:
+    """``np.maximum(v, 0.0)`` for a float, NaN and signed zeros included, without numpy's cost."""
+    return v if (v > 0.0 or v != v) else 0.0
 
 
 @dataclass
@@ -236,6 +351,16 @@ class SQPResult:
     message: str
 
 
+def _positive_definite(m: np.ndarray) -> bool:
+    """Whether a Cholesky factorisation of ``m`` (its lower triangle) succeeds.
+
+    LAPACK's ``potrf`` called directly, as :func:`numpy.linalg.cholesky`
+    calls it, without that function's wrapper and exception costs (the
+    factor itself is not needed).
+    """
+    return int(lapack.dpotrf(m, lower=1, clean=0)[1]) == 0
+
+
 def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """A positive definite QP Hessian from the Lagrangian's ``h``.
 
@@ -246,25 +371,26 @@ def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     Only if that fails, ``+ tau I``.
     """
     scale = max(1.0, float(np.abs(np.diag(h)).max()))
-    ata: Any = rows.T @ rows if len(rows) else None
-    base = h
-    for k in range(7 if ata is not None else 1):
-        cand = base if k == 0 else h + (10.0 ** (k - 1)) * scale * ata
-        try:
-            np.linalg.cholesky(cand)
-            return cand
-        except np.linalg.LinAlgError:
-            continue
-    base = cand
-    eye = np.eye(len(h))
+    if _positive_definite(h):
+        return h
+    cand = h
+    if len(rows):
+        ata = rows.T @ rows
+        for k in range(1, 7):
+            cand = h + (10.0 ** (k - 1)) * scale * ata
+            if _positive_definite(cand):
+                return cand
     tau = 1e-8 * scale
+    shifted = cand.copy()
+    diag = np.einsum("ii->i", shifted)  # a view: the diagonal of ``shifted``
+    base_diag = diag.copy()
     for _ in range(20):
-        try:
-            np.linalg.cholesky(base + tau * eye)
-            return base + tau * eye
-        except np.linalg.LinAlgError:
-            tau *= 10.0
-    return base + tau * eye
+        diag[:] = base_diag + tau
+        if _positive_definite(shifted):
+            return shifted
+        tau *= 10.0
+    diag[:] = base_diag + tau
+    return shifted
 
 
 def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
@@ -273,41 +399,112 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
     Elastic (always feasible): the tip rows get slacks ``p, q >= 0``
     (``J_eq d + p - q = -c_eq``) and the inequality rows one shared slack
     ``s >= 0`` (``J_in d + s >= -c_in``), each at :data:`ELASTIC_PENALTY` per
-    unit, so the multipliers are at most that.
+    unit, so the multipliers are at most that. Variables ``(d, s, p, q)``;
+    up to :data:`SMALL_QP` of ``d`` quadprog solves it, above PIQP (dense).
     """
-    nv, m_eq, m_in = len(g), len(c_eq), len(c_in)
-    ns = (1 if m_in else 0) + 2 * m_eq
-    P = np.zeros((nv + ns, nv + ns))
+    nv = len(g)
+    small = nv <= SMALL_QP
+    tpl = _elastic_template(nv, len(c_eq), len(c_in), small)
+    P = tpl.P.copy()
     P[:nv, :nv] = h
-    P[nv:, nv:] = np.eye(ns)
-    q = np.concatenate([g, np.full(ns, ELASTIC_PENALTY)])
-    G = hv = A = b = None
-    if m_in:
-        G = np.zeros((m_in, nv + ns))
-        G[:, :nv] = -j_in
-        G[:, nv] = -1.0
-        hv = c_in
-    if m_eq:
-        k = nv + (1 if m_in else 0)
-        A = np.zeros((m_eq, nv + ns))
-        A[:, :nv] = j_eq
-        A[:, k : k + m_eq] = np.eye(m_eq)
-        A[:, k + m_eq : k + 2 * m_eq] = -np.eye(m_eq)
-        b = -c_eq
-    lb = np.concatenate([lo, np.zeros(ns)])
-    ub = np.concatenate([hi, np.full(ns, 1e6)])
-    solver = "quadprog" if nv <= SMALL_QP else "piqp"
-    prob = qpsolvers.Problem(P, q, G, hv, A, b, lb, ub)
+    q, lb, ub = tpl.q.copy(), tpl.lb.copy(), tpl.ub.copy()
+    q[:nv], lb[:nv], ub[:nv] = g, lo, hi
+    solve = _quadprog_step if small else _piqp_step
     try:
-        sol = qpsolvers.solve_problem(prob, solver=solver)
-    except Exception:  # a solver's own failure (singular KKT, ...) is a failed step
+        got = solve(tpl, P, q, lb, ub, (j_eq, c_eq, j_in, c_in))
+    except Exception:  # a solver's own failure (singular KKT, infeasible, ...) is a failed step
         return None
-    if sol.x is None or not np.all(np.isfinite(sol.x)):
+    if not np.all(np.isfinite(got[0])):
         return None
-    d = sol.x[:nv]
-    lam_eq = -np.asarray(sol.y, float) if m_eq else np.zeros(0)
-    lam_in = np.asarray(sol.z, float) if m_in else np.zeros(0)
-    return d, lam_eq, lam_in
+    x, lam_eq, lam_in = got
+    return x[:nv], lam_eq, lam_in
+
+
+@dataclass(frozen=True)
+class _ElasticTemplate:
+    """The constant entries of the elastic QP of :func:`_qp` for one size (read-only arrays).
+
+    ``P`` (nt, nt): the slacks' unit curvature; ``q``, ``lb``, ``ub`` (nt,):
+    their penalty and bounds; ``rows``: quadprog's ``C^T`` (tip rows, clearance
+    rows, lower then upper variable bounds) or PIQP's ``A`` and ``G``, with
+    the slack and bound entries filled and the ``d`` columns of the tip and
+    clearance rows left zero.
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    rows: tuple
+
+
+@functools.lru_cache(maxsize=32)
+def _elastic_template(nv: int, m_eq: int, m_in: int, for_quadprog: bool) -> _ElasticTemplate:
+    """The :class:`_ElasticTemplate` of ``nv`` step variables, ``m_eq`` tip and ``m_in`` other rows.
+
+    Cached: a solve's QPs mostly repeat the sizes of the previous ones.
+    """
+    ns = (1 if m_in else 0) + 2 * m_eq
+    nt = nv + ns
+    k = nv + (1 if m_in else 0)  # first tip slack
+    P = np.zeros((nt, nt))
+    P[nv:, nv:] = np.eye(ns)
+    q = np.concatenate([np.zeros(nv), np.full(ns, ELASTIC_PENALTY)])
+    lb = np.zeros(nt)
+    ub = np.full(nt, 1e6)
+    eq = np.zeros((m_eq, nt))  # J_eq d + p - q = -c_eq
+    eq[:, k : k + m_eq] = np.eye(m_eq)
+    eq[:, k + m_eq : k + 2 * m_eq] = -np.eye(m_eq)
+    ineq = np.zeros((m_in, nt))  # -(J_in d + s) <= c_in
+    ineq[:, nv : nv + 1] = -1.0
+    if for_quadprog:  # C^T x >= b: the negated rows, then the variable bounds
+        rows: tuple = (np.concatenate([-eq, -ineq, np.eye(nt), -np.eye(nt)]),)
+    else:
+        rows = (eq, ineq)
+    for a in (P, q, lb, ub, *rows):
+        a.flags.writeable = False
+    return _ElasticTemplate(P, q, lb, ub, rows)
+
+
+def _quadprog_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+    """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by quadprog (Goldfarb-Idnani).
+
+    quadprog takes ``C^T x >= b`` with the equalities first; the rows are
+    those qpsolvers builds for it (tip rows, clearance rows, lower then
+    upper variable bounds, in that order), so the active-set path is the same.
+    Raises ValueError when quadprog finds no solution.
+    """
+    j_eq, c_eq, j_in, c_in = lin_rows
+    nv, m_eq = j_eq.shape[1], len(c_eq)
+    m = m_eq + len(c_in)
+    ct = tpl.rows[0].copy()
+    ct[:m_eq, :nv] = -j_eq
+    ct[m_eq:m, :nv] = j_in
+    cb = np.concatenate([c_eq, -c_in, lb, -ub])
+    x, _, _, _, y, _ = quadprog.solve_qp(P, -q, ct.T, cb, m_eq)
+    return x, -y[:m_eq], y[m_eq:m]
+
+
+def _piqp_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+    """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by PIQP's dense solver.
+
+    The same call and defaults as qpsolvers' PIQP interface for dense
+    matrices. Like it, the iterate is returned whatever PIQP's status (the
+    elastic QP is always feasible; the caller rejects non-finite steps).
+    """
+    j_eq, c_eq, j_in, c_in = lin_rows
+    nv = j_eq.shape[1]
+    A, G = tpl.rows[0].copy(), tpl.rows[1].copy()
+    A[:, :nv] = j_eq
+    G[:, :nv] = -j_in
+    solver = piqp.DenseSolver()
+    solver.settings.verbose = False
+    solver.setup(P, q, A, -c_eq, G, None, c_in, lb, ub)
+    solver.solve()
+    res = solver.result
+    lam_eq = -np.array(res.y, dtype=float) if len(c_eq) else np.zeros(0)
+    lam_in = np.array(res.z_u, dtype=float) if len(c_in) else np.zeros(0)
+    return np.array(res.x, dtype=float), lam_eq, lam_in
 
 
 def sqp_solve(
@@ -335,47 +532,18 @@ def sqp_solve(
     radius = TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
     cached = None  # (x, module second derivatives) of the last finite-difference pass
-    if n_eq:  # first-order estimate of the tip multipliers: least squares on stationarity
-        _, g0, _, _, _ = prob.objective(pt, phase, goal, hessian=False)
-        j0 = prob.constraints(pt, phase, goal)[1]
-        lam_eq = np.linalg.lstsq(j0.T, g0, rcond=None)[0]
     for it in range(max_iter):
-        y = prob.to_y(pt.x)
-        if phase != "exact":
-            second = _no_second(pt, prob.n)
-        elif cached is None or np.abs(pt.x - cached[0]).max() > SECOND_REUSE * prob.width:
-            second = prob.model.local_second(pt)
-            cached = (pt.x.copy(), second, pt.d2g, pt.d2h)
-        else:
-            second = cached[1]
-            pt.d2g, pt.d2h = cached[2], cached[3]
-        _, g, h, mu_t, mu_n = prob.objective(pt, phase, goal, True, second)
-        c_eq, j_eq, c_in, j_in = prob.constraints(pt, phase, goal)
+        second, cached = _module_second(prob, pt, phase, cached)
+        lin = prob.linearise(pt, phase, goal, second)
+        if it == 0 and n_eq:  # first-order estimate of the tip multipliers: least squares
+            lam_eq = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
         if phase == "reach" and tip_tol > 0:
-            if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(c_in < 0):
-                lam_in = np.zeros(len(c_in))
-                kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
+            if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
+                lam_in = np.zeros(len(lin.c_in))
+                kkt = lin.kkt(lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
-        if n_eq:
-            # a QP multiplier far above the least-squares estimate at this point comes
-            # from a long step through a near-singular tip Jacobian: its curvature term
-            # would feed back into larger multipliers, so the estimate is used instead
-            lam_ls = np.linalg.lstsq(j_eq.T, g, rcond=None)[0]
-            lam_h = lam_eq
-            if float(np.abs(lam_eq).max()) > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
-                lam_h = lam_ls
-            mu_t = mu_t - lam_h / prob.length
-        if prob.normal_hard and len(lam_in) == len(c_in) and len(c_in):
-            mu_n = mu_n - lam_in[-1] * prob.normal_goal
-        w2 = prob.width**2
-        weights = _pair_weights(prob, pt, lam_keys, lam_in) / prob.length
-        extra, world = prob.model.clearance_terms(pt, weights)
-        hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * w2
-        active = [j_eq, j_in[: len(pt.pairs)][weights < 0]]
-        if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
-            active.append(j_in[-1:])
-        hess = _convexify(h + hc, np.vstack(active))
-        step = _trust_step(prob, pt, y, phase, goal, hess, g, (j_eq, c_eq, j_in, c_in), radius, nu)
+        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_keys, lam_in))
+        step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
         if isinstance(step, str):
             message = step
             break
@@ -397,7 +565,53 @@ def sqp_solve(
     return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, False, it + 1, message)
 
 
-def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
+def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
+    """Module second derivatives at ``pt`` and the updated cache ``(x, second, d2g, d2h)``.
+
+    ``reach``: zeros (its Hessian is Gauss-Newton-like). ``exact``: finite
+    differences, reused while no actuator moved more than :data:`SECOND_REUSE`.
+    """
+    if phase != "exact":
+        return _no_second(pt, prob.n), cached
+    if cached is None or np.abs(pt.x - cached[0]).max() > SECOND_REUSE * prob.width:
+        second = prob.model.local_second(pt)
+        return second, (pt.x.copy(), second, pt.d2g, pt.d2h)
+    pt.d2g, pt.d2h = cached[2], cached[3]
+    return cached[1], cached
+
+
+def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last):
+    """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
+
+    ``last`` is ``(pair keys, inequality multipliers)`` of the previous QP,
+    whose clearance multipliers weight the pairs' curvature.
+    """
+    lam_keys, lam_in = last
+    mu_t, mu_n = lin.mu_t, lin.mu_n
+    if len(lam_eq):
+        # a QP multiplier far above the least-squares estimate at this point comes
+        # from a long step through a near-singular tip Jacobian: its curvature term
+        # would feed back into larger multipliers, so the estimate is used instead
+        # (never below 10: the estimate is only needed above)
+        lam_h = lam_eq
+        top = float(np.abs(lam_eq).max())
+        if top > 10.0:
+            lam_ls = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
+            if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
+                lam_h = lam_ls
+        mu_t = mu_t - lam_h / prob.length
+    if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
+        mu_n = mu_n - lam_in[-1] * prob.normal_goal
+    weights = _pair_weights(prob, pt, lam_keys, lam_in) / prob.length
+    extra, world = prob.model.clearance_terms(pt, weights)
+    hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
+    active = [lin.j_eq, lin.j_in[: len(pt.pairs)][weights < 0]]
+    if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
+        active.append(lin.j_in[-1:])
+    return _convexify(lin.h + hc, np.vstack(active))
+
+
+def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     """QP step in a trust box, line search; the box shrinks until a step is accepted.
 
     Returns ``(new point, lam_eq, lam_in, nu, next radius, kkt, merit)``
@@ -405,16 +619,17 @@ def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
     None when that residual already meets the tolerance and the point is
     kept) or a failure message.
     """
-    j_eq, c_eq, j_in, c_in = rows
+    y, g = lin.y, lin.g
+    viol0 = lin.violation
     while radius >= 1e-9:
         lo = np.maximum(-y, -radius)
         hi = np.minimum(1.0 - y, radius)
-        step = _qp(hess, g, j_eq, c_eq, j_in, c_in, lo, hi)
+        step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, lo, hi)
         if step is None:
             radius *= 0.25
             continue
         d, lam_eq, lam_in = step
-        kkt = prob.kkt(pt, phase, goal, lam_eq, lam_in)
+        kkt = lin.kkt(lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
         size = float(np.abs(d).max())
@@ -423,7 +638,7 @@ def _trust_step(prob, pt, y, phase, goal, hess, g, rows, radius, nu):
         # the current multipliers set the penalty (not the largest ever seen: one bad early
         # estimate would make the merit reject every later step for its second-order error)
         nu = 1e-3 + 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max())
-        phi0, viol0 = prob.merit(pt, phase, goal, nu)
+        phi0 = lin.f + nu * viol0
         slope = float(g @ d) - nu * viol0
         found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
@@ -447,14 +662,19 @@ def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
 
 
 def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) -> np.ndarray:
-    """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs)."""
+    """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs).
+
+    ``keys`` (unique, any order) name the pairs of ``lam_in``'s first rows.
+    """
     out = np.zeros(len(pt.pairs))
     lam = lam_in[: len(keys)]
     if not keys.size or not np.any(lam):
         return out
     now = _keys(prob, pt)
-    _, i_now, i_old = np.intersect1d(now, keys, return_indices=True)
-    out[i_now] = -lam[i_old]
+    order = np.argsort(keys)
+    at = order[np.minimum(np.searchsorted(keys, now, sorter=order), len(keys) - 1)]
+    same = keys[at] == now
+    out[same] = -lam[at[same]]
     return out
 
 

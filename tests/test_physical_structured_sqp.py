@@ -1,0 +1,189 @@
+"""Pieces of the structured SQP against independent references.
+
+The elastic QP step, solved by calling quadprog and PIQP directly, is
+compared with the same QP written out here from its docstring and solved
+through qpsolvers; the convexified Hessian with the documented sequence of
+candidates, judged by numpy's Cholesky; the blocked-target proof, which
+screens obstacles by bounding spheres, with every obstacle measured by the
+test oracle's own signed distances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from vgt.planning.physical.bounds import target_blocked
+from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _convexify, _qp
+from vgt.scene import PlannerOptions, Scene
+
+from tests.support.physical_oracle import point_sdf, random_rotation
+
+
+def _random_qp(rng, nv: int, m_eq: int, m_in: int):
+    """A positive definite ``h`` and random rows; trust box of radius 0.05-0.6 in [0, 1]."""
+    a = rng.normal(size=(nv, nv))
+    h = a @ a.T / nv + rng.uniform(0.01, 1.0) * np.eye(nv)
+    g = rng.normal(scale=rng.choice([0.01, 1.0, 100.0]), size=nv)
+    j_eq = rng.normal(size=(m_eq, nv))
+    c_eq = rng.normal(scale=0.1, size=m_eq)
+    j_in = rng.normal(size=(m_in, nv))
+    c_in = rng.normal(scale=0.2, size=m_in)  # some rows violated: the slack is needed
+    y = rng.uniform(0.0, 1.0, nv)
+    y[rng.uniform(size=nv) < 0.2] = 0.0  # some variables on a bound
+    radius = rng.uniform(0.05, 0.6)
+    return h, g, j_eq, c_eq, j_in, c_in, np.maximum(-y, -radius), np.minimum(1.0 - y, radius)
+
+
+def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
+    """The elastic QP of ``_qp``'s docstring, built here and solved through qpsolvers.
+
+    Variables ``(d, s, p, q)``: ``J_in d + s >= -c_in``, ``J_eq d + p - q = -c_eq``,
+    ``s, p, q >= 0`` at ``ELASTIC_PENALTY`` per unit and unit curvature.
+    """
+    nv, m_eq, m_in = len(g), len(c_eq), len(c_in)
+    ns = (1 if m_in else 0) + 2 * m_eq
+    nt = nv + ns
+    P = np.zeros((nt, nt))
+    P[:nv, :nv] = h
+    P[nv:, nv:] = np.eye(ns)
+    q = np.concatenate([g, ELASTIC_PENALTY * np.ones(ns)])
+    G = hv = A = b = None
+    if m_in:
+        G = np.hstack([-j_in, -np.ones((m_in, 1)), np.zeros((m_in, 2 * m_eq))])
+        hv = c_in
+    if m_eq:
+        A = np.hstack([j_eq, np.zeros((m_eq, nt - nv - 2 * m_eq)), np.eye(m_eq), -np.eye(m_eq)])
+        b = -c_eq
+    lb = np.concatenate([lo, np.zeros(ns)])
+    ub = np.concatenate([hi, 1e6 * np.ones(ns)])
+    solver = "quadprog" if nv <= SMALL_QP else "piqp"
+    sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, hv, A, b, lb, ub), solver=solver)
+    lam_eq = -sol.y if m_eq else np.zeros(0)
+    lam_in = sol.z if m_in else np.zeros(0)
+    return sol.x[:nv], lam_eq, lam_in
+
+
+@pytest.mark.parametrize(
+    "nv, m_eq, m_in",
+    [(9, 3, 0), (15, 3, 12), (15, 0, 30), (15, 0, 0), (45, 3, 40), (60, 3, 35), (60, 0, 7)],
+)
+def test_direct_qp_step_is_the_qpsolvers_step(nv, m_eq, m_in):
+    rng = np.random.default_rng([nv, m_eq, m_in])
+    for _ in range(8):
+        args = _random_qp(rng, nv, m_eq, m_in)
+        got = _qp(*args)
+        ref = _qpsolvers_step(*args)
+        assert got is not None
+        for a, b in zip(got, ref, strict=True):
+            assert a.shape == b.shape
+            np.testing.assert_allclose(
+                a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max(initial=0.0))
+            )
+
+
+def _candidates(h, rows):
+    """The documented sequence: ``h``, then ``h + 10^k scale A^T A`` (k = 0..5)."""
+    scale = max(1.0, float(np.abs(np.diag(h)).max()))
+    out = [h]
+    if len(rows):
+        out += [h + (10.0**k) * scale * (rows.T @ rows) for k in range(6)]
+    return out, scale
+
+
+def _factorises(m) -> bool:
+    try:
+        np.linalg.cholesky(m)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _indefinite(rng, n: int, rows: np.ndarray) -> np.ndarray:
+    """A symmetric matrix: random, or positive definite off the rows' span and not along it."""
+    a = rng.normal(size=(n, n))
+    if len(rows) and rng.uniform() < 0.6:  # Finsler's case: some rho A^T A fixes it
+        pd = a @ a.T / n + 0.1 * np.eye(n)
+        return pd - 10.0 ** rng.uniform(-1.0, 2.0) * (rows.T @ rows)
+    shift = rng.choice([-3.0, -0.3, 0.0, 0.5]) * n
+    return 0.5 * (a + a.T) * rng.choice([1e-3, 1.0, 1e3]) + shift * np.eye(n)
+
+
+@pytest.mark.parametrize("n_rows", [0, 3, 8])
+def test_convexify_returns_the_first_candidate_that_factorises(n_rows):
+    rng = np.random.default_rng(n_rows)
+    n = 15
+    firsts = set()
+    for _ in range(60):
+        rows = rng.normal(size=(n_rows, n)) * 10.0 ** rng.uniform(-3.0, 0.0)
+        h = _indefinite(rng, n, rows)
+        out = _convexify(h, rows)
+        assert _factorises(out)
+        cands, scale = _candidates(h, rows)
+        ok = [k for k, c in enumerate(cands) if _factorises(c)]
+        firsts.add(ok[0] if ok else None)
+        if ok:  # no identity shift: exactly the first candidate that factorises
+            np.testing.assert_array_equal(out, cands[ok[0]])
+            continue
+        # otherwise the last candidate plus tau I, tau = 1e-8 scale 10^j, the first that works
+        diff = out - cands[-1]
+        tau = float(np.mean(np.diag(diff)))
+        np.testing.assert_allclose(diff, tau * np.eye(n), atol=1e-12 * max(1.0, tau))
+        j = round(np.log10(tau / (1e-8 * scale)))
+        assert np.isclose(tau, 1e-8 * scale * 10.0**j)
+        if j > 0:
+            assert not _factorises(cands[-1] + 0.1 * tau * np.eye(n))
+    # every branch taken: h itself, (with rows) several rho, and the identity shift
+    assert {0, None} <= firsts and (not n_rows or len(firsts) >= 4)
+
+
+def _blocked_by_every_obstacle(scene, target):
+    """Index of the first obstacle deeper at ``target`` than the end plate allows, or None."""
+    reach = scene.module.batten / np.sqrt(3.0)
+    need = scene.planner.clearance + scene.planner.member_radius
+    for k, ob in enumerate(scene.obstacles):
+        if float(point_sdf(ob, target)) < need - reach:
+            return k
+    return None
+
+
+def _big_obstacle_scene(rng):
+    """Three to six large random obstacles (several battens across) and random clearances."""
+    import vgt
+
+    base = vgt.paper_example().module
+    obstacles = []
+    for _ in range(int(rng.integers(3, 7))):
+        centre = rng.normal(scale=800.0, size=3)
+        size = rng.uniform(150.0, 700.0)
+        kind = rng.choice(["sphere", "capsule", "box"])
+        if kind == "sphere":
+            obstacles.append(vgt.Sphere(centre, size))
+        elif kind == "capsule":
+            axis = rng.normal(size=3) * size / np.sqrt(3.0)
+            obstacles.append(vgt.Capsule(centre - axis, centre + axis, size))
+        else:
+            obstacles.append(vgt.Box(centre, size * rng.uniform(0.4, 1.0, 3), random_rotation(rng)))
+    planner = PlannerOptions(
+        clearance=float(rng.uniform(0.0, 30.0)), member_radius=float(rng.uniform(0.0, 15.0))
+    )
+    return Scene(base, 5, planner=planner, obstacles=tuple(obstacles))
+
+
+def test_blocked_target_screen_agrees_with_every_obstacle_measured():
+    rng = np.random.default_rng(11)
+    counts = {"blocked": 0, "free": 0}
+    for _ in range(30):
+        scene = _big_obstacle_scene(rng)
+        for ob in scene.obstacles:
+            centre = ob.center if hasattr(ob, "center") else 0.5 * (ob.a + ob.b)
+            for spread in (0.0, 100.0, 300.0, 1000.0):
+                target = centre + rng.normal(scale=spread, size=3)
+                want = _blocked_by_every_obstacle(scene, target)
+                got = target_blocked(scene, target)
+                assert (got is None) == (want is None)
+                if want is not None:
+                    assert f"inside obstacle {want} " in got
+                counts["free" if want is None else "blocked"] += 1
+    assert min(counts.values()) > 50  # both answers exercised
