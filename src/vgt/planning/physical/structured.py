@@ -86,6 +86,9 @@ SOLVERS = ("auto", "structured", "slsqp")
 #: Solver message of a result proved without a solve.
 NOT_SOLVED = "not solved: the target is proved unreachable"
 
+#: Obstacle sizes (fractions of the scene's) of the homotopy start's reach solves.
+HOMOTOPY_SCALES = (0.0, 0.25, 0.5, 0.75)
+
 #: SQP iterations of the closest-tip search after a proof of unreachability.
 PROVED_REACH_ITER = 8
 
@@ -275,22 +278,57 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
     for name, x0 in _starts(prob, scene, target, opts):
         if time.perf_counter() - t0 > opts["time_limit"]:
             break
-        got = run.reach(name, x0)
-        if got is None:
-            continue
-        r, chk = got
-        if chk is None or chk.violations or chk.tip_error > reach_tol:
-            if _agree_unreachable(run.reaches, reach_tol):
-                return _unreachable(run)
-            continue
-        done = run.exact(name, r.x)
-        if done is not None and not done[1].violations:
-            return _result(run, done[0], done[1], "converged", "", "exact", name)
+        got = _attempt(run, name, x0)
+        if got is not None:
+            return got
+    if scene.obstacles and time.perf_counter() - t0 <= opts["time_limit"]:
+        got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
+        if got is not None:
+            return got
     if opts["reference"]:
         return None
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
+    """``reach`` from ``x0``, then ``exact``: the plan, a verdict of unreachable, or None."""
+    if x0 is None:
+        return None
+    got = run.reach(name, x0)
+    if got is None:
+        return None
+    r, chk = got
+    if chk is None or chk.violations or chk.tip_error > run.reach_tol:
+        return _unreachable(run) if _agree_unreachable(run.reaches, run.reach_tol) else None
+    done = run.exact(name, r.x)
+    if done is not None and not done[1].violations:
+        return _result(run, done[0], done[1], "converged", "", "exact", name)
+    return None
+
+
+def _homotopy_start(run: _Run) -> np.ndarray | None:
+    """The obstacles grown from nothing (:data:`HOMOTOPY_SCALES`), a reach solve at each size.
+
+    Each solve starts where the smaller obstacles' solve ended, so the truss
+    is pushed around them as they grow instead of starting inside one, where
+    a clearance has no useful gradient. Returns the last end point (a start
+    for the full problem), or None if a configuration could not be assembled.
+    """
+    prob, x = run.prob, run.prob.start
+    for scale in HOMOTOPY_SCALES:
+        obs = tuple(ob.scaled(scale) for ob in run.scene.obstacles) if scale > 0 else ()
+        try:
+            r = sqp_solve(
+                prob.with_obstacles(obs), x, "reach",
+                max_iter=run.opts["max_iter"], tip_tol=run.reach_tol,
+            )  # fmt: skip
+        except AssemblyError:
+            return None
+        run.iterations += r.iterations
+        x = r.x
+    return x
 
 
 def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:

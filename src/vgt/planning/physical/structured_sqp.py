@@ -26,6 +26,7 @@ tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass
 from typing import Any
@@ -115,6 +116,12 @@ class StructuredProblem:
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
+
+    def with_obstacles(self, obstacles) -> StructuredProblem:
+        """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
+        other = copy.copy(self)
+        other.model = chain_model(self.scene, obstacles)
+        return other
 
     def to_y(self, x):
         """Scaled variables ``(x - l_min) / w``, shape (3n,)."""
@@ -268,6 +275,13 @@ class Linearisation:
     def violation(self) -> float:
         """Summed violation of the rows (the l1 merit's penalty term)."""
         return float(np.abs(self.c_eq).sum()) + float(np.maximum(-self.c_in, 0.0).sum())
+
+    def linear_violation(self, d: np.ndarray) -> float:
+        """:attr:`violation` of the rows linearised at this point, after the step ``d``."""
+        out = float(np.abs(self.c_eq + self.j_eq @ d).sum()) if self.c_eq.size else 0.0
+        if self.c_in.size:
+            out += float(np.maximum(-(self.c_in + self.j_in @ d), 0.0).sum())
+        return out
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
@@ -640,7 +654,9 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
         # estimate would make the merit reject every later step for its second-order error)
         nu = 1e-3 + 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max())
         phi0 = lin.f + nu * viol0
-        slope = float(g @ d) - nu * viol0
+        # the merit's directional derivative: what the linearised rows still violate after
+        # the step (the elastic slack) is not a predicted decrease
+        slope = float(g @ d) - nu * (viol0 - lin.linear_violation(d))
         found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
             radius = 0.25 * min(radius, size)
