@@ -5,11 +5,8 @@ Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository 
 ``auto``
     :func:`vgt.planning.physical.structured.plan_structured` (what
     ``vgt.plan`` runs) with its defaults: the proofs, then the structured
-    SQP from ``AUTO_STRUCTURED_FROM`` modules on (the SLSQP planner below).
-``structured``
-    The same with ``solver="structured"`` at every size (the structured SQP
-    from a few starts, the SLSQP planner as the last resort: its share is the
-    ``fallbk`` column).
+    SQP on compiled chain kernels from a few starts, the SLSQP planner as the
+    last resort (its share is the ``fallbk`` column).
 ``reference``
     :func:`vgt.planning.physical.plan_default` (scipy SLSQP, BFGS Hessian,
     dense QPs, every member x obstacle pair a row).
@@ -49,7 +46,7 @@ import numpy as np
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical
 from vgt.planning.physical.problem import PhysicalProblem
-from vgt.planning.physical.structured import AUTO_STRUCTURED_FROM, plan_structured
+from vgt.planning.physical.structured import plan_structured
 
 from tests.support.physical_oracle import independent_check, random_case
 
@@ -315,10 +312,13 @@ def main(argv=None) -> int:
         groups.append((f"n={n} 3 spheres", lambda n=n, c=count: sphere_cases(n, c), n <= 40))
     groups.append(("caged", lambda: hard_cases("d", 3 if q else 6, "caged"), True))
     groups.append(("narrow", lambda: hard_cases("a", 10 if q else 30), True))
-    # warm-up (imports, first QP solver loads) outside the timings
-    scene, target, _ = mixed_cases(1)[0]
-    plan_structured(scene, target, solver="structured")
-    plan_physical(scene, target)
+    # warm-up (imports, kernel compilation or cache loading, first QP solver loads)
+    # outside the timings
+    for scene, target, _ in mixed_cases(3):
+        plan_structured(scene, target)
+        plan_physical(scene, target)
+    for scene, target, _ in hard_cases("d", 1, "caged"):
+        plan_structured(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
         f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'ratio':>7s}"
@@ -330,8 +330,6 @@ def main(argv=None) -> int:
             continue
         cases = make()
         planners = ["auto"]
-        if not label.startswith("n=") or int(label.split()[0][2:]) < AUTO_STRUCTURED_FROM:
-            planners.append("structured")
         if with_ref or not q:
             planners.append("reference")
         if have_ipopt and label.startswith("n=") and int(label.split()[0][2:]) <= 40:
@@ -343,7 +341,7 @@ def main(argv=None) -> int:
             print(
                 f"{label:18s} {p:10s} {r['count']:3d} {r['rate']:8.1%} {r['median']:9.1f} "
                 f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
-                f"{r['fallback'] if p in ('auto', 'structured') else '':>6} {ratio:>7s}"
+                f"{r['fallback'] if p == 'auto' else '':>6} {ratio:>7s}"
             )
     if "paper".startswith(args.only) or not args.only:
         print(paper_path())

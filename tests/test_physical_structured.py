@@ -244,11 +244,10 @@ def test_enclosure_proof_never_fires_where_a_witness_exists():
 # ----------------------------------------------------------------------------- dispatch
 
 
-def test_vgt_plan_runs_the_structured_planner_on_long_chains():
-    from vgt.planning.physical.structured import AUTO_STRUCTURED_FROM
-
-    rng = np.random.default_rng([7, 16])
-    case = random_case(rng, n_modules=AUTO_STRUCTURED_FROM + 2, kinds=("sphere",))
+@pytest.mark.parametrize("n", [3, 14])
+def test_vgt_plan_runs_the_structured_planner(n):
+    rng = np.random.default_rng([7, n])
+    case = random_case(rng, n_modules=n, kinds=("sphere",))
     res = vgt.plan(case.scene, case.target)
     assert res.diagnostics["planner"] == "structured" or res.diagnostics["fallback"]
     if res.success:

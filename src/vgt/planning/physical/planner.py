@@ -104,6 +104,12 @@ WARM_WEIGHT = 1e-4
 #: solved ``exact`` directly; otherwise a reach solve starts from it.
 WARM_TIP_GAP = 1e-3
 
+#: Interior-point iterations of the rod warm start's local solve (one start, the chain bent
+#: around the violated spheres on one side): a start needs no certificate, and the full
+#: solve's several starts cost up to 0.27 s at n = 20-40 for the few targets that need it
+#: (25 iterations: at most 25 ms, measured on the 3-sphere benchmark scenes).
+WARM_IPM_ITER = 25
+
 #: Options of :func:`plan_default` and their defaults.
 DEFAULT_OPTIONS: dict[str, Any] = {
     "max_iter": 200,
@@ -215,7 +221,7 @@ def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
             weights=WARM_WEIGHT,
             spheres=[(s.center, s.radius + grow) for s in spheres],
         )
-        res = solve_paper_fast(rods)
+        res = solve_paper_fast(rods, max_iter=WARM_IPM_ITER, sides=1)
         act = chain_ik(g, res.nodes)
     except (VGTError, np.linalg.LinAlgError, ValueError):
         return None

@@ -17,15 +17,19 @@ Strategy:
    ``reach`` solve then finds the closest tip to report); enclosed by obstacles
    the truss cannot pass (:func:`~vgt.planning.physical.enclosure.enclosure_proof`:
    the start configuration is reported, no solve). All ``"unreachable"``.
-2. ``solver="auto"`` (default): chains shorter than :data:`AUTO_STRUCTURED_FROM`
-   modules go to the SLSQP planner (faster there, measured), longer ones to 3.
+2. ``solver="auto"`` (default) and ``"structured"``: the structured SQP at
+   every chain length (3 to 5 below); ``"slsqp"``: today's SLSQP planner after
+   the proofs.
 3. From each start (the rod warm start when every obstacle is a sphere,
    the start configuration, mid-stroke, seeded random ones): ``reach``
    (tip to the target, everything else a constraint) until the tip is within
    ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
    Gauss-Newton polish of the tip, and the from-scratch check
    (:func:`~vgt.planning.physical.check.check_configuration`). The first
-   configuration that passes it is the plan.
+   configuration that passes it is the plan. Then one more start, the obstacle
+   homotopy: reach solves with the obstacles grown from nothing
+   (:data:`HOMOTOPY_SCALES`), each from where the last ended, so the truss is
+   pushed around them instead of starting inside one.
 4. Three feasible reach solves, not pressed against an obstacle, that end
    equally far from the target say ``"unreachable"`` (a local search, not a
    proof; the message says so).
@@ -54,7 +58,7 @@ from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
 from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
 
-__all__ = ["AUTO_STRUCTURED_FROM", "SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
+__all__ = ["SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
 
 #: Options of :func:`plan_structured` and their defaults.
 STRUCTURED_OPTIONS: dict[str, Any] = {
@@ -72,14 +76,6 @@ STRUCTURED_OPTIONS: dict[str, Any] = {
     "solver": "auto",
 }
 
-#: Chains of at least this many modules go to the structured SQP under ``solver="auto"``,
-#: shorter ones to the SLSQP planner. Measured on this machine
-#: (``benchmarks/bench_physical_speed.py`` and the same scenes at n = 8, 10, 12, one
-#: process, median per plan, with two line-search trials below PIQP's size): SLSQP is
-#: faster at 3-6 modules (1.2-1.5x) and at n = 5 (1.8-2.4x), even at 8 (1.03x), split at 10
-#: (0.93x, 1.4x and 1.2x in three runs; the structured SQP's p90 3x lower), the structured SQP
-#: faster at 12 (0.58x), 20 (2.7x) and beyond.
-AUTO_STRUCTURED_FROM = 12
 
 SOLVERS = ("auto", "structured", "slsqp")
 
@@ -143,9 +139,8 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
         ``required + screen_slack * batten`` from contact are not measured by
         the solver; the final check measures all), ``reference`` (True: fall
         back to the SLSQP planner when this one finds no plan and no proof),
-        ``solver`` (``"auto"``: the structured SQP from
-        :data:`AUTO_STRUCTURED_FROM` modules on, the SLSQP planner below;
-        ``"structured"``; ``"slsqp"``: today's planner after the proofs).
+        ``solver`` (``"auto"`` or ``"structured"``: the structured SQP;
+        ``"slsqp"``: the SLSQP planner after the proofs).
 
     Returns
     -------
@@ -169,10 +164,8 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     reach_tol = 1e-4 * g.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
     prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
     solver = opts["solver"]
-    if solver == "auto":
-        solver = "structured" if scene.n_modules >= AUTO_STRUCTURED_FROM else "slsqp"
     with single_blas_thread():
-        res = _run(scene, target, prob, opts, reach_tol, t0, solver == "structured")
+        res = _run(scene, target, prob, opts, reach_tol, t0, solver != "slsqp")
     if res is None:
         rest = dict(opts["slsqp"])
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
