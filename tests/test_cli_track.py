@@ -86,7 +86,8 @@ def test_move_timings_smooth_and_stops(capsys):
     for summary in out.values():
         assert summary["success"] and summary["certified"]
         assert summary["duration_s"] >= summary["time_optimal_bound_s"] * (1 - 1e-9)
-    # a straight move here: Ruckig is exactly optimal, the smooth timing within 0.2 %
+    # a straight move here: Ruckig is exactly optimal, the smooth timing (TOPP-RA on its
+    # grid, then bounded jerk) within 0.3 % (0.24 % for the structured planner's goal)
     assert out["stops"]["duration_s"] == pytest.approx(out["stops"]["time_optimal_bound_s"])
-    assert out["smooth"]["duration_s"] <= 1.002 * out["smooth"]["time_optimal_bound_s"]
+    assert out["smooth"]["duration_s"] <= 1.003 * out["smooth"]["time_optimal_bound_s"]
     assert main([*argv, "--timing", "fast"]) == 2

@@ -197,10 +197,11 @@ def _noop(scene: Scene) -> int:
 def warm_up() -> bool:
     """Import the planners on a worker, so the first task's time is planning only."""
     from ..api import plan
-    from ..planning import plan_paper_batch, plan_physical
+    from ..planning import plan_paper_batch
     from ..planning.api import actuator_verdicts
+    from ..planning.physical.structured import plan_structured
 
-    return all(f is not None for f in (plan, plan_physical, plan_paper_batch, actuator_verdicts))
+    return all(f is not None for f in (plan, plan_structured, plan_paper_batch, actuator_verdicts))
 
 
 def measure_task_overhead(client, scene_future, slots: int, repeats: int = 4) -> float:

@@ -93,7 +93,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
     It is the function :func:`vgt.plan` calls for ``method="default"``, called
     with the same arguments, so each row is what ``vgt.plan`` returns.
     """
-    from ..planning import plan_physical
+    from ..planning.physical.structured import plan_structured
 
     k, n = len(targets), scene.n_modules
     out = {
@@ -105,7 +105,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "solve_time": np.zeros(k),
     }
     for j, t in enumerate(targets):
-        r = plan_physical(scene, t, **options)
+        r = plan_structured(scene, t, **options)
         out["status"][j] = r.status
         out["tip"][j] = r.tip
         if r.actuators is not None:

@@ -406,7 +406,10 @@ def _plan_and_sample(
         required_clearance=scene.planner.clearance,
     )
     pos, vel, acc = motion.at(t)
-    pos[0], pos[-1] = start, goal  # exact ends (Ruckig's are equal to rounding)
+    # exact ends, at rest (Ruckig's are equal to rounding: velocities of 1e-16 were seen)
+    pos[0], pos[-1] = start, goal
+    vel[[0, -1]] = 0.0
+    acc[[0, -1]] = 0.0
     nodes = chain_fk(scene.module, pos).nodes
     clear = np.asarray(clearance(scene, pos), dtype=float)
     bar.update(1)
