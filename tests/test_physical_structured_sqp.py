@@ -36,8 +36,10 @@ def _random_qp(rng, nv: int, m_eq: int, m_in: int):
     return h, g, j_eq, c_eq, j_in, c_in, np.maximum(-y, -radius), np.minimum(1.0 - y, radius)
 
 
-def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
+def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, lo, hi, solver=None):
     """The elastic QP of ``_qp``'s docstring, built here and solved through qpsolvers.
+
+    ``solver`` defaults to the one ``_qp`` documents for the size.
 
     Variables ``(d, s, p, q)``: ``J_in d + s >= -c_in``, ``J_eq d + p - q = -c_eq``,
     ``s, p, q >= 0`` at ``ELASTIC_PENALTY`` per unit and unit curvature.
@@ -58,7 +60,8 @@ def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
         b = -c_eq
     lb = np.concatenate([lo, np.zeros(ns)])
     ub = np.concatenate([hi, 1e6 * np.ones(ns)])
-    solver = "quadprog" if nv <= SMALL_QP else "piqp"
+    if solver is None:
+        solver = "quadprog" if nv <= SMALL_QP else "piqp"
     sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, hv, A, b, lb, ub), solver=solver)
     lam_eq = -sol.y if m_eq else np.zeros(0)
     lam_in = sol.z if m_in else np.zeros(0)
@@ -187,3 +190,40 @@ def test_blocked_target_screen_agrees_with_every_obstacle_measured():
                     assert f"inside obstacle {want} " in got
                 counts["free" if want is None else "blocked"] += 1
     assert min(counts.values()) > 50  # both answers exercised
+
+
+def test_qp_step_falls_back_to_piqp_when_quadprog_raises(monkeypatch):
+    import quadprog
+
+    def refuse(*_args):
+        raise ValueError("constraints are inconsistent, no solution")
+
+    rng = np.random.default_rng(5)
+    for nv, m_eq, m_in in [(15, 3, 12), (30, 0, 9), (SMALL_QP, 3, 4)]:
+        args = _random_qp(rng, nv, m_eq, m_in)
+        with monkeypatch.context() as m:
+            m.setattr(quadprog, "solve_qp", refuse)
+            got = _qp(*args)
+        assert got is not None
+        ref = _qpsolvers_step(*args, solver="piqp")
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(
+                a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max(initial=0.0))
+            )
+
+
+def test_qp_step_is_none_when_piqp_does_not_report_solved(monkeypatch):
+    import piqp
+
+    class CappedSolver(piqp.DenseSolver):
+        """PIQP allowed one interior-point iteration: it stops with MAX_ITER_REACHED."""
+
+        def solve(self):
+            self.settings.max_iter = 1
+            return super().solve()
+
+    rng = np.random.default_rng(6)
+    args = _random_qp(rng, SMALL_QP + 5, 3, 20)
+    assert _qp(*args) is not None
+    monkeypatch.setattr(piqp, "DenseSolver", CappedSolver)
+    assert _qp(*args) is None

@@ -67,14 +67,20 @@ STALL = 6
 FEASIBLE = 1e-9
 
 #: Trial step lengths of one line search (1, 1/2, ...) before the trust box shrinks and
-#: the QP is solved again: 2 while the QP is small (quadprog, cheaper than the chain
-#: evaluations that backtracking costs), 4 above :data:`SMALL_QP` variables (PIQP, where a
-#: QP costs more than an evaluation). Measured per plan: n = 5 and 10 1.4x faster with 2
-#: than with 4, n = 40 and 80 1.6x and 1.2x slower.
+#: the QP is solved again: 2 up to :data:`LONG_LINE_SEARCH_ABOVE` variables (a QP there
+#: costs less than the chain evaluations that backtracking costs), 4 above (a QP costs
+#: more than an evaluation). Measured per plan: n = 5 and 10 1.4x faster with 2 than
+#: with 4, n = 40 and 80 1.6x and 1.2x slower.
 LINE_SEARCH_TRIALS = (2, 4)
 
-#: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
-SMALL_QP = 45
+#: Step variables above which a line search tries :data:`LINE_SEARCH_TRIALS`\ ``[1]`` steps.
+LONG_LINE_SEARCH_ABOVE = 45
+
+#: Up to this many step variables the QP goes to quadprog (PIQP when quadprog raises),
+#: above to PIQP's dense solver. Measured per QP on the QPs of ``sphere_cases`` plans
+#: (median, quadprog vs PIQP): 30 variables 0.10 vs 0.29 ms, 60 0.43 vs 0.70 ms (quadprog
+#: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
+SMALL_QP = 75
 
 
 class StructuredProblem:
@@ -415,24 +421,33 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
     (``J_eq d + p - q = -c_eq``) and the inequality rows one shared slack
     ``s >= 0`` (``J_in d + s >= -c_in``), each at :data:`ELASTIC_PENALTY` per
     unit, so the multipliers are at most that. Variables ``(d, s, p, q)``;
-    up to :data:`SMALL_QP` of ``d`` quadprog solves it, above PIQP (dense).
+    up to :data:`SMALL_QP` of ``d`` quadprog solves it (PIQP if quadprog
+    raises), above PIQP (dense). None when no solver returns a finite solution.
     """
     nv = len(g)
-    small = nv <= SMALL_QP
-    tpl = _elastic_template(nv, len(c_eq), len(c_in), small)
+    solvers = (True, False) if nv <= SMALL_QP else (False,)
+    for for_quadprog in solvers:
+        got = _solve_elastic(for_quadprog, h, g, (j_eq, c_eq, j_in, c_in), lo, hi)
+        if got is not None and np.all(np.isfinite(got[0])):
+            x, lam_eq, lam_in = got
+            return x[:nv], lam_eq, lam_in
+    return None
+
+
+def _solve_elastic(for_quadprog: bool, h, g, lin_rows, lo, hi):
+    """``(x, lam_eq, lam_in)`` of the elastic QP by quadprog or PIQP, or None if it failed."""
+    c_eq, c_in = lin_rows[1], lin_rows[3]
+    nv = len(g)
+    tpl = _elastic_template(nv, len(c_eq), len(c_in), for_quadprog)
     P = tpl.P.copy()
     P[:nv, :nv] = h
     q, lb, ub = tpl.q.copy(), tpl.lb.copy(), tpl.ub.copy()
     q[:nv], lb[:nv], ub[:nv] = g, lo, hi
-    solve = _quadprog_step if small else _piqp_step
+    solve = _quadprog_step if for_quadprog else _piqp_step
     try:
-        got = solve(tpl, P, q, lb, ub, (j_eq, c_eq, j_in, c_in))
-    except Exception:  # a solver's own failure (singular KKT, infeasible, ...) is a failed step
+        return solve(tpl, P, q, lb, ub, lin_rows)
+    except Exception:  # a solver's own failure (quadprog: "constraints are inconsistent", ...)
         return None
-    if not np.all(np.isfinite(got[0])):
-        return None
-    x, lam_eq, lam_in = got
-    return x[:nv], lam_eq, lam_in
 
 
 @dataclass(frozen=True)
@@ -504,8 +519,8 @@ def _piqp_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by PIQP's dense solver.
 
     The same call and defaults as qpsolvers' PIQP interface for dense
-    matrices. Like it, the iterate is returned whatever PIQP's status (the
-    elastic QP is always feasible; the caller rejects non-finite steps).
+    matrices. None unless PIQP reports the QP solved (the elastic QP is
+    always feasible: any other status is a numerical failure, a failed step).
     """
     j_eq, c_eq, j_in, c_in = lin_rows
     nv = j_eq.shape[1]
@@ -515,7 +530,8 @@ def _piqp_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
     solver = piqp.DenseSolver()
     solver.settings.verbose = False
     solver.setup(P, q, A, -c_eq, G, None, c_in, lb, ub)
-    solver.solve()
+    if solver.solve() != piqp.PIQP_SOLVED:
+        return None
     res = solver.result
     lam_eq = -np.array(res.y, dtype=float) if len(c_eq) else np.zeros(0)
     lam_in = np.array(res.z_u, dtype=float) if len(c_in) else np.zeros(0)
@@ -702,7 +718,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     only); the accepted one is completed.
     """
     alpha = 1.0
-    for k in range(LINE_SEARCH_TRIALS[len(d) > SMALL_QP]):
+    for k in range(LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]):
         try:
             trial = prob.evaluate(prob.to_x(y + alpha * d), derivatives=False)
         except AssemblyError:
