@@ -126,13 +126,15 @@ def test_convexify_returns_the_first_candidate_that_factorises(n_rows):
         cands, scale = _candidates(h, rows)
         ok = [k for k, c in enumerate(cands) if _factorises(c)]
         firsts.add(ok[0] if ok else None)
-        if ok:  # no identity shift: exactly the first candidate that factorises
-            np.testing.assert_array_equal(out, cands[ok[0]])
+        if ok:  # no identity shift: the first candidate that factorises (to rounding)
+            want = cands[ok[0]]
+            np.testing.assert_allclose(out, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
             continue
         # otherwise the last candidate plus tau I, tau = 1e-8 scale 10^j, the first that works
         diff = out - cands[-1]
         tau = float(np.mean(np.diag(diff)))
-        np.testing.assert_allclose(diff, tau * np.eye(n), atol=1e-12 * max(1.0, tau))
+        size = max(1.0, tau, float(np.abs(cands[-1]).max()))
+        np.testing.assert_allclose(diff, tau * np.eye(n), atol=1e-13 * size)
         j = round(np.log10(tau / (1e-8 * scale)))
         assert np.isclose(tau, 1e-8 * scale * 10.0**j)
         if j > 0:

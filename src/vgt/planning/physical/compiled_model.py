@@ -14,8 +14,6 @@ has a kernel.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from ...chain import ChainPose, chain_fk
@@ -176,44 +174,29 @@ class CompiledChainModel(ChainModel):
     ) -> np.ndarray:
         """As :meth:`ChainModel.weighted_hessian`."""
         n = self.n
-        jacs: list[np.ndarray] = []
-        pts: list[np.ndarray] = []
-        is_dir: list[Any] = []
-        levels: list[Any] = []
-        mus: list[np.ndarray] = []
-        if np.any(mu_tip):
-            jacs.append(pt.tip_jacobian[None])
-            pts.append(pt.tip[None])
-            is_dir.append([False])
-            levels.append([n])
-            mus.append(np.asarray(mu_tip, float)[None])
-        if np.any(mu_normal):
-            jacs.append(pt.normal_jacobian[None])
-            pts.append(pt.normal[None])
-            is_dir.append([True])
-            levels.append([n])
-            mus.append(np.asarray(mu_normal, float)[None])
-        if extra is not None:
-            jac, point, level, mu = extra
-            jacs.append(jac)
-            pts.append(point)
-            is_dir.append(np.zeros(len(point), dtype=bool))
-            levels.append(level)
-            mus.append(mu)
-        if not jacs:
+        with_tip, with_normal = bool(np.any(mu_tip)), bool(np.any(mu_normal))
+        m_extra = 0 if extra is None else len(extra[1])
+        count = with_tip + with_normal + m_extra
+        if not count:
             return np.zeros((3 * n, 3 * n))
+        jacs = np.empty((count, 3, 3 * n))
+        pts = np.empty((count, 3))
+        is_dir = np.zeros(count, dtype=np.bool_)
+        levels = np.full(count, n, dtype=np.int64)
+        mus = np.empty((count, 3))
+        t = 0
+        if with_tip:
+            jacs[t], pts[t], mus[t] = pt.tip_jacobian, pt.tip, mu_tip
+            t += 1
+        if with_normal:
+            jacs[t], pts[t], mus[t] = pt.normal_jacobian, pt.normal, mu_normal
+            is_dir[t] = True
+            t += 1
+        if extra is not None:
+            jacs[t:], pts[t:], levels[t:], mus[t:] = extra
         d2top, domega = self.local_second(pt) if second is None else second
         return weighted_hessian(
-            pt.omega,
-            pt.nodes,
-            pt.parent,
-            d2top,
-            domega,
-            np.ascontiguousarray(np.concatenate(jacs)),
-            np.ascontiguousarray(np.concatenate(pts)),
-            np.concatenate(is_dir).astype(np.bool_),
-            np.concatenate(levels).astype(np.int64),
-            np.ascontiguousarray(np.concatenate(mus)),
+            pt.omega, pt.nodes, pt.parent, d2top, domega, jacs, pts, is_dir, levels, mus
         )
 
     def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):

@@ -36,6 +36,7 @@ import piqp
 import quadprog
 from scipy.linalg import lapack
 
+from ...compiled import sqp_terms
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
 from .compiled_model import chain_model
@@ -82,6 +83,11 @@ LONG_LINE_SEARCH_ABOVE = 45
 #: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
 SMALL_QP = 75
 
+#: Up to this many variables the QP Hessian is convexified by the kernel (measured per
+#: call, kernel vs LAPACK and numpy: 18 variables 6-17 vs 16-127 us, 60 43-83 vs 38-213 us,
+#: 120 267-385 vs 96-526 us).
+COMPILED_CONVEXIFY = 60
+
 
 class StructuredProblem:
     """The physical problem of one scene and target, in the SQP's terms.
@@ -122,6 +128,19 @@ class StructuredProblem:
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
+        # the constants of the compiled terms (vgt.compiled.sqp_terms)
+        self._k = np.ascontiguousarray(self.weights * np.ones(self.n))
+        self._ng = np.zeros(3) if self.normal_goal is None else self.normal_goal.copy()
+        self._opts = np.array([self.objective_kind == "paper", self.normal_weight, PAPER_TIE_BREAK])
+        self._no_d2top = np.zeros((self.n, 3, 3, 3))
+        self._set_scales()
+
+    def _set_scales(self) -> None:
+        """The scalars of the compiled terms, in :func:`sqp_terms.linearisation`'s order."""
+        self._scales = np.array(
+            [self.width, self.length, self.required, self.normal_cos, PAPER_TIE_BREAK,
+             REACH_REGULARISATION, GN_ONLY_BEYOND]
+        )  # fmt: skip
 
     def with_obstacles(self, obstacles) -> StructuredProblem:
         """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
@@ -233,14 +252,41 @@ class StructuredProblem:
 
         With ``second`` (module second derivatives, or zeros) the objective's
         Hessian and the tip and normal weights of the Lagrangian's Hessian too.
+        One kernel call (:func:`vgt.compiled.sqp_terms.linearisation`); the
+        numpy reference is :meth:`reference_linearise`.
         """
+        hessian = second is not None
+        d2top = second[0] if hessian else self._no_d2top
+        got = sqp_terms.linearisation(
+            pt.x, self.lower, self.start, self._scales, pt.chords, pt.chord_jacobian, d2top,
+            self._k, self._opts, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
+            self._ng, goal, pt.clearance, pt.clearance_jacobian, hessian, phase == "exact",
+            self.normal_hard,
+        )  # fmt: skip
+        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n = got
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, h if hessian else None, mu_t, mu_n)
+
+    def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
+        """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
         hessian = second is not None
         f, g, h, mu_t, mu_n = self.objective(pt, phase, goal, hessian, second)
         c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
         return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), h, mu_t, mu_n)
 
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
-        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed)."""
+        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
+
+        One kernel call (:func:`vgt.compiled.sqp_terms.merit_terms`); the numpy
+        reference is :meth:`reference_merit`.
+        """
+        f, viol = sqp_terms.merit_terms(
+            pt.x, self.start, self._scales, pt.chords, self._k, self._opts, pt.tip, pt.normal,
+            self._ng, goal, pt.clearance, phase == "exact", self.normal_hard,
+        )  # fmt: skip
+        return f + nu * viol, viol
+
+    def reference_merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
+        """:meth:`merit` by :meth:`objective_value` and :meth:`constraint_values` (numpy)."""
         f = self.objective_value(pt, phase, goal)
         c_eq, c_in = self.constraint_values(pt, phase, goal)
         viol = float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
@@ -284,13 +330,22 @@ class Linearisation:
 
     def linear_violation(self, d: np.ndarray) -> float:
         """:attr:`violation` of the rows linearised at this point, after the step ``d``."""
-        out = float(np.abs(self.c_eq + self.j_eq @ d).sum()) if self.c_eq.size else 0.0
-        if self.c_in.size:
-            out += float(np.maximum(-(self.c_in + self.j_in @ d), 0.0).sum())
-        return out
+        return sqp_terms.linear_violation(self.c_eq, self.j_eq, self.c_in, self.j_in, d)
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
+
+        One kernel call (:func:`vgt.compiled.sqp_terms.kkt_residual`); the
+        numpy reference is :meth:`reference_kkt`.
+        """
+        stat, primal, dual, comp, mu = sqp_terms.kkt_residual(
+            self.g, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
+            BOUND_ACTIVE_TOL,
+        )  # fmt: skip
+        return KKTResidual(stat, primal, dual, comp, mu)
+
+    def reference_kkt(self, lam_eq, lam_in) -> KKTResidual:
+        """:meth:`kkt` in numpy (the compiled one's test oracle).
 
         The bound terms are evaluated at the active bounds only: elsewhere
         they are exact zeros, so the result is the same to the last bit.
@@ -383,6 +438,21 @@ def _positive_definite(m: np.ndarray) -> bool:
 
 
 def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """:func:`_reference_convexify`, in one kernel call up to :data:`COMPILED_CONVEXIFY` variables.
+
+    The Cholesky test of the kernel (:func:`sqp_terms.convexify`) is its own
+    loop (LAPACK's criterion: a pivot that is not positive fails), without
+    LAPACK's blocking: above that size LAPACK's factorisation costs less than
+    the Python around it.
+    """
+    if len(h) > COMPILED_CONVEXIFY:
+        return _reference_convexify(h, rows)
+    return sqp_terms.convexify(
+        np.ascontiguousarray(h, dtype=float), np.ascontiguousarray(rows, dtype=float)
+    )
+
+
+def _reference_convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """A positive definite QP Hessian from the Lagrangian's ``h``.
 
     First ``h + rho A^T A`` with ``A`` the tip rows and the active
@@ -559,7 +629,7 @@ def sqp_solve(
     n_eq = 3 if phase == "exact" else 0
     lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
     nu, message, kkt = 1.0, "iteration limit", None
-    lam_keys = np.zeros(0, dtype=int)
+    lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
     radius = TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
     cached = None  # (x, module second derivatives) of the last finite-difference pass
@@ -567,19 +637,19 @@ def sqp_solve(
         second, cached = _module_second(prob, pt, phase, cached)
         lin = prob.linearise(pt, phase, goal, second)
         if it == 0 and n_eq:  # first-order estimate of the tip multipliers: least squares
-            lam_eq = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
+            lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
         if phase == "reach" and tip_tol > 0:
             if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
                 lam_in = np.zeros(len(lin.c_in))
                 kkt = lin.kkt(lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
-        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_keys, lam_in))
+        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_pairs, lam_in))
         step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
         if isinstance(step, str):
             message = step
             break
         new, lam_eq, lam_in, nu, radius, kkt, phi = step
-        lam_keys = _keys(prob, pt)
+        lam_pairs = pt.pairs
         if phi is None:
             return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "KKT residual met")
         if kkt.primal <= FEASIBLE and (best is None or kkt.residual < 0.5 * best[0].residual):
@@ -614,10 +684,10 @@ def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
 def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last):
     """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
 
-    ``last`` is ``(pair keys, inequality multipliers)`` of the previous QP,
+    ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
     whose clearance multipliers weight the pairs' curvature.
     """
-    lam_keys, lam_in = last
+    lam_pairs, lam_in = last
     mu_t, mu_n = lin.mu_t, lin.mu_n
     if len(lam_eq):
         # a QP multiplier far above the least-squares estimate at this point comes
@@ -627,13 +697,13 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
         lam_h = lam_eq
         top = float(np.abs(lam_eq).max())
         if top > 10.0:
-            lam_ls = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
+            lam_ls = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
             if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
                 lam_h = lam_ls
         mu_t = mu_t - lam_h / prob.length
     if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
         mu_n = mu_n - lam_in[-1] * prob.normal_goal
-    weights = _pair_weights(prob, pt, lam_keys, lam_in) / prob.length
+    weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
     extra, world = prob.model.clearance_terms(pt, weights)
     hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
     active = [lin.j_eq, lin.j_in[: len(pt.pairs)][weights < 0]]
@@ -694,10 +764,11 @@ def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
     return pt.pairs[:, 0] * prob.model.n_members + pt.pairs[:, 1]
 
 
-def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) -> np.ndarray:
+def _reference_pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray):
     """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs).
 
-    ``keys`` (unique, any order) name the pairs of ``lam_in``'s first rows.
+    ``keys`` (unique, any order; :func:`_keys`) name the pairs of ``lam_in``'s
+    first rows. The numpy reference of :func:`sqp_terms.pair_weights`.
     """
     out = np.zeros(len(pt.pairs))
     lam = lam_in[: len(keys)]
@@ -736,7 +807,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
             jac = prob.model.complete(trial).tip_jacobian * (prob.width / prob.length)
             c = (trial.tip - goal) / prob.length
-            corr = -np.linalg.lstsq(jac, c, rcond=None)[0]
+            corr = -sqp_terms.min_norm_lstsq(jac, c)
             try:
                 soc = prob.evaluate(prob.to_x(y + d + corr), derivatives=False)
             except AssemblyError:

@@ -1,0 +1,382 @@
+r"""Compiled pieces of one iteration of the structured SQP (scaled units).
+
+The numpy reference is :class:`vgt.planning.physical.structured_sqp.StructuredProblem`
+(``objective``, ``constraints``, ``objective_value``, ``constraint_values``)
+and :meth:`~vgt.planning.physical.structured_sqp.Linearisation.reference_kkt`;
+the formulas and their units are documented there. Here each is one kernel
+call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
+
+- :func:`linearisation`: objective value, gradient and (optionally) Hessian,
+  the tip rows, the inequality rows and their scaled Jacobians;
+- :func:`merit_terms`: the objective value and the summed row violation of a
+  trial point (values only);
+- :func:`kkt_residual`: the KKT residual with given multipliers;
+- :func:`linear_violation`: the violation of the linearised rows after a step;
+- :func:`convexify`: the QP Hessian made positive definite (candidates
+  ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test;
+- :func:`pair_weights`: the previous QP's multipliers matched to the pairs
+  measured now; :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel.
+
+Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
+member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._numba import jit
+
+__all__ = [
+    "convexify",
+    "kkt_residual",
+    "linear_violation",
+    "linearisation",
+    "merit_terms",
+    "min_norm_lstsq",
+    "pair_weights",
+]
+
+
+@jit
+def _chord_value(chords, k):
+    """``sum_i k_i |Ot_i|^2`` (length^2)."""
+    val = 0.0
+    for i in range(chords.shape[0]):
+        val += k[i] * (chords[i, 0] ** 2 + chords[i, 1] ** 2 + chords[i, 2] ** 2)
+    return val
+
+
+@jit
+def _secondary(x, start, width, length, chords, chord_jac, d2top, k, opts, normal, normal_jac, ng,
+               g, h, mu_n, hessian):  # fmt: skip
+    """Secondary objective: value returned, gradient into ``g``, Hessian into ``h``, ``mu_n``.
+
+    ``opts``: (paper, normal weight, tie break). ``h`` is zeroed by the caller.
+    """
+    paper, nw, tie = opts[0] > 0.5, opts[1], opts[2]
+    nv = x.shape[0]
+    f = 0.0
+    for c in range(nv):
+        dx = (x[c] - start[c]) / width
+        f += dx * dx
+        g[c] = dx
+    f *= 0.5
+    if hessian:
+        for c in range(nv):
+            h[c, c] = 1.0
+    if paper:
+        lsq = length * length
+        f = _chord_value(chords, k) / lsq + tie * f
+        for i in range(chords.shape[0]):
+            for a in range(3):
+                s = 0.0
+                for m in range(3):
+                    s += chords[i, m] * chord_jac[i, m, a]
+                g[3 * i + a] = 2.0 * k[i] * s * width / lsq + tie * g[3 * i + a]
+        if hessian:
+            _chord_hessian(chords, chord_jac, d2top, k, width * width / lsq, tie, h)
+    if nw > 0.0:
+        f += nw * (1.0 - (normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]))
+        for c in range(nv):
+            s = ng[0] * normal_jac[0, c] + ng[1] * normal_jac[1, c] + ng[2] * normal_jac[2, c]
+            g[c] = g[c] - nw * s * width
+        for i in range(3):
+            mu_n[i] = -nw * ng[i]
+    return f
+
+
+@jit
+def _chord_hessian(chords, chord_jac, d2top, k, factor, tie, h):
+    """``h = factor * (block-diagonal chord Hessian) + tie * h`` on the diagonal blocks."""
+    blk = np.empty((3, 3))
+    for i in range(chords.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for c in range(3):
+                    s += chord_jac[i, c, a] * chord_jac[i, c, b] + chords[i, c] * d2top[i, a, c, b]
+                blk[a, b] = 2.0 * k[i] * s
+        for a in range(3):
+            for b in range(3):
+                v = 0.5 * (blk[a, b] + blk[b, a])
+                r, c = 3 * i + a, 3 * i + b
+                h[r, c] = v * factor + tie * h[r, c]
+
+
+@jit
+def _reach_objective(f, tip, tip_jac, goal, width, length, reg, gn_beyond, g, h, mu_t, mu_n,
+                     hessian):  # fmt: skip
+    """The reach phase's ``1/2 |r|^2 + reg * f``: value returned, ``g``, ``h``, ``mu_*`` updated."""
+    nv = g.shape[0]
+    r = np.empty(3)
+    for i in range(3):
+        r[i] = (tip[i] - goal[i]) / length
+    rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    sc = width / length
+    for c in range(nv):
+        s = 0.0
+        for i in range(3):
+            s += tip_jac[i, c] * sc * r[i]
+        g[c] = s + reg * g[c]
+    if hessian:
+        for a in range(nv):
+            for b in range(nv):
+                s = 0.0
+                for i in range(3):
+                    s += (tip_jac[i, a] * sc) * (tip_jac[i, b] * sc)
+                h[a, b] = s + reg * h[a, b]
+    for i in range(3):
+        mu_t[i] = r[i] / length if rr <= gn_beyond * gn_beyond else 0.0
+        mu_n[i] = reg * mu_n[i]
+    return 0.5 * rr + reg * f
+
+
+@jit
+def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, tip, tip_jac,
+                  normal, normal_jac, ng, goal, clearance, clear_jac, hessian, exact,
+                  hard):  # fmt: skip
+    """Objective, gradient, Hessian, tip and inequality rows at one point (scaled units).
+
+    ``scales``: (width, batten L, required clearance, normal cos, tie break,
+    reach regularisation, Gauss-Newton-only distance); ``opts``: (paper,
+    normal weight, tie break). ``hessian`` False: ``h`` is (0, 0).
+
+    Returns ``f, g (nv,), h (nv, nv), c_eq (3 or 0,), j_eq (3 or 0, nv),
+    c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,)``.
+    """
+    width, length, required, cos = scales[0], scales[1], scales[2], scales[3]
+    nv = x.shape[0]
+    g = np.empty(nv)
+    h = np.zeros((nv, nv)) if hessian else np.zeros((0, 0))
+    mu_t = np.zeros(3)
+    mu_n = np.zeros(3)
+    f = _secondary(x, start, width, length, chords, chord_jac, d2top, k, opts, normal,
+                   normal_jac, ng, g, h, mu_n, hessian)  # fmt: skip
+    if not exact:
+        f = _reach_objective(f, tip, tip_jac, goal, width, length, scales[5], scales[6],
+                             g, h, mu_t, mu_n, hessian)  # fmt: skip
+    m_eq = 3 if exact else 0
+    c_eq = np.empty(m_eq)
+    j_eq = np.empty((m_eq, nv))
+    sc = width / length
+    for i in range(m_eq):
+        c_eq[i] = (tip[i] - goal[i]) / length
+        for c in range(nv):
+            j_eq[i, c] = tip_jac[i, c] * sc
+    r = clearance.shape[0]
+    m_in = r + (1 if hard else 0)
+    c_in = np.empty(m_in)
+    j_in = np.empty((m_in, nv))
+    for e in range(r):
+        c_in[e] = (clearance[e] - required) / length
+        for c in range(nv):
+            j_in[e, c] = clear_jac[e, c] * sc
+    if hard:
+        c_in[r] = (normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]) - cos
+        for c in range(nv):
+            s = ng[0] * normal_jac[0, c] + ng[1] * normal_jac[1, c] + ng[2] * normal_jac[2, c]
+            j_in[r, c] = s * width
+    y = np.empty(nv)
+    for c in range(nv):
+        y[c] = (x[c] - lower[c]) / width
+    return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n
+
+
+@jit
+def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, clearance, exact, hard):
+    """``(f, violation)`` of a trial point: the objective value and the summed row violation.
+
+    Arguments as :func:`linearisation` (values only).
+    """
+    width, length, required, cos = scales[0], scales[1], scales[2], scales[3]
+    paper, nw, tie = opts[0] > 0.5, opts[1], opts[2]
+    f = 0.0
+    for c in range(x.shape[0]):
+        dx = (x[c] - start[c]) / width
+        f += dx * dx
+    f *= 0.5
+    if paper:
+        f = _chord_value(chords, k) / (length * length) + tie * f
+    dot = normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]
+    if nw > 0.0:
+        f += nw * (1.0 - dot)
+    viol = 0.0
+    rr = 0.0
+    for i in range(3):
+        ri = (tip[i] - goal[i]) / length
+        rr += ri * ri
+        if exact:
+            viol += abs(ri)
+    if not exact:
+        f = 0.5 * rr + scales[5] * f
+    for e in range(clearance.shape[0]):
+        viol += max(-((clearance[e] - required) / length), 0.0)
+    if hard:
+        viol += max(-(dot - cos), 0.0)
+    return f, viol
+
+
+@jit
+def _amax_abs(a):
+    """``max |a|`` with NaN propagated (as numpy's), 0 for an empty array."""
+    out = 0.0
+    for v in a:
+        if v != v:
+            return v
+        out = max(out, abs(v))
+    return out
+
+
+@jit
+def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
+    """``(stationarity, primal, dual, complementarity, bound multipliers (nv,))``.
+
+    The bound multipliers are recovered at the active bounds of ``clip(y, 0, 1)``
+    (within ``tol``) from the sign of the reduced gradient ``g - J^T lambda``.
+    """
+    nv = g.shape[0]
+    r = g.copy()
+    for i in range(j_eq.shape[0]):
+        for c in range(nv):
+            r[c] -= j_eq[i, c] * lam_eq[i]
+    rin = np.zeros(nv)
+    for e in range(j_in.shape[0]):
+        for c in range(nv):
+            rin[c] += j_in[e, c] * lam_in[e]
+    for c in range(nv):
+        r[c] -= rin[c]
+    primal = _amax_abs(c_eq)
+    dual = 0.0
+    comp = 0.0
+    if c_in.shape[0]:
+        lo_c, lo_l = c_in[0], lam_in[0]
+        for e in range(c_in.shape[0]):
+            lo_c = min(lo_c, c_in[e])
+            lo_l = min(lo_l, lam_in[e])
+            comp = max(comp, abs(lam_in[e] * c_in[e]))
+        primal = max(primal, max(-lo_c, 0.0))
+        dual = max(-lo_l, 0.0)
+    mu = np.zeros(nv)
+    stat = 0.0
+    for c in range(nv):
+        yc = min(max(y[c], 0.0), 1.0)
+        if yc >= 1.0 - tol:
+            at = max(-r[c], 0.0)
+            mu[c] = 0.0 - at
+            comp = max(comp, at * (1.0 - yc))
+        elif yc <= tol:
+            at = max(r[c], 0.0)
+            mu[c] = at
+            comp = max(comp, at * yc)
+        stat = max(stat, abs(r[c] - mu[c]))
+    return stat, primal, dual, comp, mu
+
+
+@jit
+def linear_violation(c_eq, j_eq, c_in, j_in, d):
+    """``sum |c_eq + J_eq d| + sum max(-(c_in + J_in d), 0)``."""
+    out = 0.0
+    for i in range(c_eq.shape[0]):
+        s = c_eq[i]
+        for c in range(d.shape[0]):
+            s += j_eq[i, c] * d[c]
+        out += abs(s)
+    for e in range(c_in.shape[0]):
+        s = c_in[e]
+        for c in range(d.shape[0]):
+            s += j_in[e, c] * d[c]
+        out += max(-s, 0.0)
+    return out
+
+
+@jit
+def _factorises(m, work):
+    """Whether the Cholesky factorisation of ``m``'s lower triangle succeeds (LAPACK's test).
+
+    A pivot that is not positive (or NaN) fails, as in ``dpotrf``. ``work`` (nv, nv) scratch.
+    """
+    nv = m.shape[0]
+    for j in range(nv):
+        s = m[j, j]
+        for q in range(j):
+            s -= work[j, q] * work[j, q]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        work[j, j] = d
+        for i in range(j + 1, nv):
+            t = m[i, j]
+            for q in range(j):
+                t -= work[i, q] * work[j, q]
+            work[i, j] = t / d
+    return True
+
+
+@jit
+def convexify(h, rows):
+    """A positive definite QP Hessian from ``h`` (nv, nv) and the rows ``A`` (m, nv).
+
+    The first of ``h``, ``h + 10^(k-1) s A^T A`` (k = 1..6, ``s = max(1, max |diag h|)``)
+    that factorises; else the last of those plus ``tau I``, ``tau = 1e-8 s 10^j``
+    (j = 0..19, the first that factorises, or j = 20).
+    """
+    nv = h.shape[0]
+    work = np.empty((nv, nv))
+    scale = 1.0
+    for c in range(nv):
+        scale = max(scale, abs(h[c, c]))
+    if _factorises(h, work):
+        return h.copy()
+    cand = h.copy()
+    if rows.shape[0]:
+        ata = rows.T @ rows
+        for k in range(1, 7):
+            f = (10.0 ** (k - 1)) * scale
+            for a in range(nv):
+                for b in range(nv):
+                    cand[a, b] = h[a, b] + f * ata[a, b]
+            if _factorises(cand, work):
+                return cand
+    base = np.empty(nv)
+    for c in range(nv):
+        base[c] = cand[c, c]
+    tau = 1e-8 * scale
+    for _ in range(20):
+        for c in range(nv):
+            cand[c, c] = base[c] + tau
+        if _factorises(cand, work):
+            return cand
+        tau *= 10.0
+    for c in range(nv):
+        cand[c, c] = base[c] + tau
+    return cand
+
+
+@jit
+def pair_weights(prev_pairs, lam_in, pairs):
+    """``-lambda`` of the previous QP's row for each pair of ``pairs`` (r, 2), zero if new.
+
+    ``prev_pairs`` (p, 2) are the ``(obstacle, member)`` pairs of ``lam_in``'s first
+    ``p`` rows (unique).
+    """
+    r = pairs.shape[0]
+    out = np.zeros(r)
+    m = min(prev_pairs.shape[0], lam_in.shape[0])
+    for e in range(r):
+        for q in range(m):
+            if prev_pairs[q, 0] == pairs[e, 0] and prev_pairs[q, 1] == pairs[e, 1]:
+                out[e] = -lam_in[q]
+                break
+    return out
+
+
+@jit
+def min_norm_lstsq(a, b):
+    """Minimum-norm least-squares solution of ``a z = b`` (LAPACK ``gelsd``, numpy's cutoff).
+
+    Singular values below ``eps * max(a.shape)`` times the largest are dropped,
+    as :func:`numpy.linalg.lstsq` with ``rcond=None``.
+    """
+    rcond = np.finfo(np.float64).eps * max(a.shape[0], a.shape[1])
+    return np.linalg.lstsq(a, b, rcond=rcond)[0]

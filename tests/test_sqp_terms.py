@@ -1,0 +1,165 @@
+"""The compiled SQP terms (vgt.compiled.sqp_terms) against the structured SQP's numpy reference.
+
+Each kernel is compared on random, seeded configurations of random scenes
+(motion and rod objectives, no normal, a soft and a hard normal goal, both
+phases, with and without Hessian, on and off the actuator bounds) with the
+numpy methods of :class:`StructuredProblem` and :class:`Linearisation` it
+replaces.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+
+from vgt.compiled import sqp_terms
+from vgt.planning.physical.structured_sqp import (
+    StructuredProblem,
+    _keys,
+    _no_second,
+    _reference_convexify,
+    _reference_pair_weights,
+)
+
+from tests.support.physical_oracle import random_case
+
+VALUE = 1e-12  # relative tolerance of values
+DERIV = 1e-9  # relative tolerance of derivatives
+
+NORMALS = {
+    "none": {},
+    "soft": {"normal": np.array([0.3, 0.2, 0.93]), "normal_weight": 0.7},
+    "hard": {"normal": np.array([0.0, 0.1, 0.995]), "normal_tolerance_deg": 20.0},
+}
+
+
+def _problem(seed: int, objective: str, normal: str):
+    """A random scene's problem with the given objective and normal goal, and an rng."""
+    rng = np.random.default_rng(seed)
+    case = random_case(rng, n_modules=int(rng.integers(3, 8)))
+    opts = dataclasses.replace(case.scene.planner, objective=objective, **NORMALS[normal])
+    scene = dataclasses.replace(case.scene, planner=opts)
+    g = scene.module
+    start = rng.uniform(g.actuator_min, g.actuator_max, 3 * scene.n_modules)
+    margin = float(rng.choice([0.0, 1e-3]))
+    prob = StructuredProblem(scene, case.target, start, margin, 0.5 * g.batten)
+    return prob, rng
+
+
+def _point(prob: StructuredProblem, rng):
+    """A random in-stroke configuration (some actuators on or near a bound), evaluated."""
+    y = rng.uniform(0.02, 0.98, 3 * prob.n)
+    y[rng.uniform(size=y.size) < 0.2] = rng.choice([0.0, 1.0, 1e-12, 1.0 - 1e-12])
+    return prob.evaluate(prob.to_x(y))
+
+
+def _close(got, want, rtol):
+    if want is None:
+        assert got is None
+        return
+    want = np.asarray(want, dtype=float)
+    got = np.asarray(got, dtype=float)
+    assert got.shape == want.shape
+    scale = max(1.0, float(np.abs(want).max(initial=0.0)))
+    np.testing.assert_allclose(got, want, rtol=rtol, atol=rtol * scale)
+
+
+CASES = [(s, o, nrm) for s in range(4) for o in ("motion", "paper") for nrm in NORMALS]
+
+
+@pytest.mark.parametrize("seed, objective, normal", CASES)
+def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
+    prob, rng = _problem(seed, objective, normal)
+    for _ in range(4):
+        pt = _point(prob, rng)
+        goal = prob.target + rng.normal(scale=rng.choice([1.0, 300.0]), size=3)
+        for phase in ("exact", "reach"):
+            second = prob.model.local_second(pt) if phase == "exact" else _no_second(pt, prob.n)
+            for sec in (second, None):
+                got = prob.linearise(pt, phase, goal, sec)
+                want = prob.reference_linearise(pt, phase, goal, sec)
+                _close(got.f, want.f, VALUE)
+                for name in ("c_eq", "c_in", "y"):
+                    _close(getattr(got, name), getattr(want, name), VALUE)
+                for name in ("g", "j_eq", "j_in", "h", "mu_t", "mu_n"):
+                    _close(getattr(got, name), getattr(want, name), DERIV)
+                d = rng.normal(scale=0.1, size=3 * prob.n)
+                ref = float(np.abs(want.c_eq + want.j_eq @ d).sum())
+                ref += float(np.maximum(-(want.c_in + want.j_in @ d), 0.0).sum())
+                _close(got.linear_violation(d), ref, VALUE)
+            nu = float(rng.uniform(0.0, 1e3))
+            got_m = prob.merit(pt, phase, goal, nu)
+            want_m = prob.reference_merit(pt, phase, goal, nu)
+            for a, b in zip(got_m, want_m, strict=True):
+                _close(a, b, VALUE)
+
+
+@pytest.mark.parametrize("seed, normal", [(s, nrm) for s in range(4) for nrm in ("none", "hard")])
+def test_kkt_residual_is_the_numpy_one(seed, normal):
+    prob, rng = _problem(seed, "motion", normal)
+    seen_bounds = 0
+    for _ in range(6):
+        pt = _point(prob, rng)
+        for phase in ("exact", "reach"):
+            lin = prob.linearise(pt, phase, prob.target)
+            m_eq, m_in = len(lin.c_eq), len(lin.c_in)
+            for scale in (0.0, 1e-3, 1.0, 1e6):
+                lam_eq = rng.normal(scale=scale, size=m_eq)
+                lam_in = rng.normal(scale=scale, size=m_in)  # some negative: a dual residual
+                got = lin.kkt(lam_eq, lam_in)
+                want = lin.reference_kkt(lam_eq, lam_in)
+                for name in ("stationarity", "primal", "dual", "complementarity"):
+                    _close(getattr(got, name), getattr(want, name), VALUE)
+                _close(got.bound_multipliers, want.bound_multipliers, VALUE)
+                seen_bounds += bool(np.any(want.bound_multipliers))
+    assert seen_bounds > 10  # the bound branches were taken
+
+
+@pytest.mark.parametrize("nv", [3, 12, 30, 60])
+def test_convexify_is_the_numpy_one(nv):
+    rng = np.random.default_rng(nv)
+    for _ in range(30):
+        rows = rng.normal(size=(int(rng.integers(0, 5)), nv)) * 10.0 ** rng.uniform(-3.0, 0.0)
+        a = rng.normal(size=(nv, nv))
+        h = 0.5 * (a + a.T) * rng.choice([1e-3, 1.0, 1e3]) + rng.choice([-3.0, 0.0, 0.5]) * np.eye(
+            nv
+        )
+        if len(rows) and rng.uniform() < 0.5:  # positive definite off the rows' span only
+            h = a @ a.T / nv + 0.1 * np.eye(nv) - 10.0 ** rng.uniform(-1.0, 2.0) * (rows.T @ rows)
+        got = sqp_terms.convexify(h, np.ascontiguousarray(rows))
+        want = _reference_convexify(h, rows)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+
+
+def test_pair_weights_are_the_numpy_ones():
+    prob, rng = _problem(7, "motion", "none")
+    pts = [_point(prob, rng) for _ in range(12)]
+    assert sum(len(p.pairs) for p in pts) > 20
+    for prev, now in itertools.pairwise(pts):
+        for lam in (np.zeros(len(prev.pairs)), rng.normal(size=len(prev.pairs) + 1)):
+            got = sqp_terms.pair_weights(prev.pairs, lam, now.pairs)
+            want = _reference_pair_weights(prob, now, _keys(prob, prev), lam)
+            np.testing.assert_array_equal(got, want)
+    # a pair seen before keeps its multiplier whatever the order of the rows
+    rev = pts[3].pairs[::-1].copy()
+    lam = rng.normal(size=len(rev))
+    got = sqp_terms.pair_weights(rev, lam, pts[3].pairs)
+    np.testing.assert_array_equal(got, -lam[::-1])
+
+
+@pytest.mark.parametrize("shape", [(18, 3), (3, 18), (60, 3), (3, 3)])
+def test_min_norm_lstsq_is_numpys(shape):
+    rng = np.random.default_rng(shape)
+    for k in range(20):
+        a = rng.normal(size=shape)
+        if k % 4 == 0:  # rank deficient: the minimum-norm solution
+            a[:, -1] = a[:, 0]
+        b = rng.normal(size=shape[0])
+        want = np.linalg.lstsq(a, b, rcond=None)[0]
+        for arg in (a, np.asfortranarray(a)):
+            np.testing.assert_allclose(
+                sqp_terms.min_norm_lstsq(arg, b), want, rtol=1e-10, atol=1e-12
+            )
