@@ -87,6 +87,31 @@ def test_second_derivatives_and_curvature_terms_match(seed, n):
         assert np.abs(np.asarray(a) - np.asarray(b)).max() <= 1e-6 * max(1.0, np.abs(b).max())
 
 
+@pytest.mark.parametrize("seed,n", [(6, 2), (7, 5), (8, 12)])
+def test_fused_lagrangian_curvature_is_the_sum_of_its_parts(seed, n):
+    _, fast, ref, x, rng = _pair(seed, n)
+    pf, pr = fast.evaluate(x, 0.0, 1e12), ref.evaluate(x, 0.0, 1e12)
+    sf, sr = fast.local_second(pf), ref.local_second(pr)
+    zero = np.zeros(3)
+    for trial in range(6):
+        w = np.zeros(len(pf.pairs))
+        if trial % 3:  # some pairs weighted (one tiny: below the selection's cutoff)
+            pick = rng.choice(len(pf.pairs), min(8, len(pf.pairs)), replace=False)
+            w[pick] = rng.normal(size=pick.size)
+            w[pick[0]] *= 1e-12
+        mu = rng.normal(size=3) if trial % 2 else zero
+        mun = rng.normal(size=3) if trial > 2 else zero
+        got = fast.lagrangian_curvature(pf, mu, mun, sf, w)
+        ef, wf = fast.clearance_terms(pf, w)
+        parts = fast.weighted_hessian(pf, mu, mun, sf, ef) + wf
+        er, wr = ref.clearance_terms(pr, w)
+        numpy_ref = ref.weighted_hessian(pr, mu, mun, sr, er) + wr
+        scale = max(1e-300, np.abs(numpy_ref).max())
+        assert np.abs(got - parts).max() <= 1e-12 * max(scale, np.abs(parts).max())
+        assert np.abs(got - numpy_ref).max() <= 1e-6 * scale
+        assert np.any(got) == (np.any(w) or np.any(mu) or np.any(mun))
+
+
 def test_a_configuration_newton_cannot_reach_is_left_to_the_numpy_path():
     case, fast, ref, _, _ = _pair(9, 4)
     g = case.scene.module

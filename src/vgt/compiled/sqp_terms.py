@@ -15,7 +15,10 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
 - :func:`convexify`: the QP Hessian made positive definite (candidates
   ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test;
 - :func:`pair_weights`: the previous QP's multipliers matched to the pairs
-  measured now; :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel.
+  measured now; :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
+- :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and quadprog;
+- :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
+  (tip, normal and weighted clearance pairs) in one call.
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row).
@@ -26,10 +29,14 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import jit
+from .chain_terms import weighted_hessian
+from .clearance import clearance_world
 
 __all__ = [
     "convexify",
+    "elastic_qp",
     "kkt_residual",
+    "lagrangian_curvature",
     "linear_violation",
     "linearisation",
     "merit_terms",
@@ -380,3 +387,148 @@ def min_norm_lstsq(a, b):
     """
     rcond = np.finfo(np.float64).eps * max(a.shape[0], a.shape[1])
     return np.linalg.lstsq(a, b, rcond=rcond)[0]
+
+
+@jit
+def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, for_quadprog):
+    """The elastic QP of the structured SQP's step in the solvers' forms.
+
+    Variables ``(d (nv,), s (1 if m_in else 0), p (m_eq,), q (m_eq,))``:
+    minimise ``1/2 d^T h d + g^T d + 1/2 |(s, p, q)|^2 + penalty * sum (s, p, q)``
+    with ``J_eq d + p - q = -c_eq``, ``J_in d + s >= -c_in``, ``lo <= d <= hi``,
+    ``0 <= s, p, q <= 1e6``.
+
+    Returns ``P (nt, nt), q, lb, ub (nt,), A (m_eq, nt), G (m_in, nt)`` (PIQP's
+    ``A x = -c_eq``, ``G x <= c_in``) and, with ``for_quadprog``, quadprog's
+    ``C^T`` (m_eq + m_in + 2 nt, nt) and ``b``: the negated ``A`` and ``G``
+    rows, then the lower and upper variable bounds (``C^T x >= b``); else
+    those two are empty.
+    """
+    nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
+    ns = (1 if m_in else 0) + 2 * m_eq
+    nt = nv + ns
+    k = nv + (1 if m_in else 0)  # first tip slack
+    P = np.zeros((nt, nt))
+    q = np.zeros(nt)
+    lb = np.zeros(nt)
+    ub = np.full(nt, 1e6)
+    for a in range(nv):
+        for b in range(nv):
+            P[a, b] = h[a, b]
+        q[a], lb[a], ub[a] = g[a], lo[a], hi[a]
+    for a in range(nv, nt):
+        P[a, a] = 1.0
+        q[a] = penalty
+    A = np.zeros((m_eq, nt))
+    for i in range(m_eq):
+        for c in range(nv):
+            A[i, c] = j_eq[i, c]
+        A[i, k + i] = 1.0
+        A[i, k + m_eq + i] = -1.0
+    G = np.zeros((m_in, nt))
+    for e in range(m_in):
+        for c in range(nv):
+            G[e, c] = -j_in[e, c]
+        G[e, nv] = -1.0
+    rows = m_eq + m_in + 2 * nt if for_quadprog else 0
+    ct = np.zeros((rows, nt))
+    cb = np.zeros(rows)
+    if for_quadprog:
+        for i in range(m_eq):
+            ct[i] = -A[i]
+            cb[i] = c_eq[i]
+        for e in range(m_in):
+            ct[m_eq + e] = -G[e]
+            cb[m_eq + e] = -c_in[e]
+        base = m_eq + m_in
+        for a in range(nt):
+            ct[base + a, a] = 1.0
+            cb[base + a] = lb[a]
+            ct[base + nt + a, a] = -1.0
+            cb[base + nt + a] = -ub[a]
+    return P, q, lb, ub, A, G, ct, cb
+
+
+@jit
+def _selected_pairs(weights):
+    """Indices of the pairs whose weight counts: ``|w| > 1e-9 max |w|`` (none if all zero)."""
+    scale = 0.0
+    for v in weights:
+        scale = max(scale, abs(v))
+    sel = np.empty(weights.shape[0], dtype=np.int64)
+    r = 0
+    if scale > 0:
+        for e in range(weights.shape[0]):
+            if abs(weights[e]) > 1e-9 * scale:
+                sel[r] = e
+                r += 1
+    return sel[:r]
+
+
+@jit
+def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, pair_gb, kinds,
+                         params, fd_step, tip, tip_jac, normal, normal_jac, omega, nodes, parent,
+                         w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
+                         domega):  # fmt: skip
+    """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_t . tip + mu_n . n_t + sum_e w_e d_e``.
+
+    The chain part (:func:`~vgt.compiled.chain_terms.weighted_hessian` with the
+    tip, the normal and both end points of each weighted pair) plus the world
+    part of the pairs (:func:`~vgt.compiled.clearance.clearance_world`), as
+    ``CompiledChainModel.weighted_hessian(pt, mu_t, mu_n, second, extra) + world``
+    with ``extra, world = CompiledChainModel.clearance_terms(pt, weights)``.
+    ``pairs`` (r, 2) are ``(obstacle, member)``, ``members`` (M, 2) the
+    members' joint indices; the rest are the point's arrays.
+    """
+    n = nodes.shape[0]
+    n3 = 3 * n
+    sel = _selected_pairs(weights)
+    r = sel.shape[0]
+    with_tip = mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0
+    with_normal = mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0
+    count = int(with_tip) + int(with_normal) + 2 * r
+    if count == 0:
+        return np.zeros((n3, n3))
+    ia = np.empty(r, dtype=np.int64)
+    ib = np.empty(r, dtype=np.int64)
+    obs = np.empty(r, dtype=np.int64)
+    ga = np.empty((r, 3))
+    gb = np.empty((r, 3))
+    w = np.empty(r)
+    for q in range(r):
+        e = sel[q]
+        ia[q] = members[pairs[e, 1], 0]
+        ib[q] = members[pairs[e, 1], 1]
+        obs[q] = pairs[e, 0]
+        ga[q] = pair_ga[e]
+        gb[q] = pair_gb[e]
+        w[q] = weights[e]
+    jacs = np.empty((count, 3, n3))
+    pts = np.empty((count, 3))
+    is_dir = np.zeros(count, dtype=np.bool_)
+    levels = np.full(count, n, dtype=np.int64)
+    mus = np.empty((count, 3))
+    t = 0
+    if with_tip:
+        jacs[t], pts[t], mus[t] = tip_jac, tip, mu_t
+        t += 1
+    if with_normal:
+        jacs[t], pts[t], mus[t] = normal_jac, normal, mu_n
+        is_dir[t] = True
+        t += 1
+    if r:
+        world, jab = clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, fd_step, nodes,
+                                     parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
+                                     local)  # fmt: skip
+    else:
+        world, jab = np.zeros((n3, n3)), np.zeros((0, 3, n3))
+    for q in range(2 * r):
+        e = q % r
+        idx = ia[e] if q < r else ib[e]
+        jacs[t + q] = jab[q]
+        pts[t + q] = points[idx]
+        levels[t + q] = level[idx]
+        for i in range(3):
+            mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
+    hess = weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus)
+    return hess + world

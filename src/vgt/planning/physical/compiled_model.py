@@ -28,6 +28,7 @@ from ...compiled.chain_terms import (
 from ...compiled.clearance import clearance_world, screen_pairs
 from ...compiled.distance import pack_obstacles
 from ...compiled.kinematics import chain_derivatives, chain_second, chain_state
+from ...compiled.sqp_terms import lagrangian_curvature
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint
@@ -222,3 +223,23 @@ class CompiledChainModel(ChainModel):
         idx = np.concatenate([ia, ib])
         mus = np.concatenate([w[:, None] * ga, w[:, None] * gb])
         return (jab, pt.points[idx], self._level[idx], mus), world
+
+    def lagrangian_curvature(
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
+    ) -> np.ndarray:
+        """``weighted_hessian(pt, mu_tip, mu_normal, second, extra) + world`` in one kernel call.
+
+        ``extra, world = clearance_terms(pt, weights)``: the Hessian (3n, 3n)
+        w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
+        """
+        if pt.d2g is None:
+            self.local_second(pt)
+        d2top, domega = second
+        return lagrangian_curvature(
+            np.asarray(mu_tip, float), np.asarray(mu_normal, float),
+            np.ascontiguousarray(weights, dtype=float), pt.pairs, self._members, pt.points,
+            pt.pair_ga, pt.pair_gb, self._kinds, self._params, 1e-4 * self.geom.batten, pt.tip,
+            pt.tip_jacobian, pt.normal, pt.normal_jacobian, pt.omega, pt.nodes, pt.parent,
+            pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h, self._level, self._local, d2top,
+            domega,
+        )  # fmt: skip

@@ -39,7 +39,7 @@ from scipy.linalg import lapack
 from ...compiled import sqp_terms
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
-from .compiled_model import chain_model
+from .compiled_model import CompiledChainModel, chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -506,97 +506,41 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
 
 def _solve_elastic(for_quadprog: bool, h, g, lin_rows, lo, hi):
     """``(x, lam_eq, lam_in)`` of the elastic QP by quadprog or PIQP, or None if it failed."""
-    c_eq, c_in = lin_rows[1], lin_rows[3]
-    nv = len(g)
-    tpl = _elastic_template(nv, len(c_eq), len(c_in), for_quadprog)
-    P = tpl.P.copy()
-    P[:nv, :nv] = h
-    q, lb, ub = tpl.q.copy(), tpl.lb.copy(), tpl.ub.copy()
-    q[:nv], lb[:nv], ub[:nv] = g, lo, hi
+    j_eq, c_eq, j_in, c_in = lin_rows
+    qp = sqp_terms.elastic_qp(
+        np.ascontiguousarray(h), g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, for_quadprog
+    )
     solve = _quadprog_step if for_quadprog else _piqp_step
     try:
-        return solve(tpl, P, q, lb, ub, lin_rows)
+        return solve(qp, c_eq, c_in)
     except Exception:  # a solver's own failure (quadprog: "constraints are inconsistent", ...)
         return None
 
 
-@dataclass(frozen=True)
-class _ElasticTemplate:
-    """The constant entries of the elastic QP of :func:`_qp` for one size (read-only arrays).
-
-    ``P`` (nt, nt): the slacks' unit curvature; ``q``, ``lb``, ``ub`` (nt,):
-    their penalty and bounds; ``rows``: quadprog's ``C^T`` (tip rows, clearance
-    rows, lower then upper variable bounds) or PIQP's ``A`` and ``G``, with
-    the slack and bound entries filled and the ``d`` columns of the tip and
-    clearance rows left zero.
-    """
-
-    P: np.ndarray
-    q: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
-    rows: tuple
-
-
-@functools.lru_cache(maxsize=32)
-def _elastic_template(nv: int, m_eq: int, m_in: int, for_quadprog: bool) -> _ElasticTemplate:
-    """The :class:`_ElasticTemplate` of ``nv`` step variables, ``m_eq`` tip and ``m_in`` other rows.
-
-    Cached: a solve's QPs mostly repeat the sizes of the previous ones.
-    """
-    ns = (1 if m_in else 0) + 2 * m_eq
-    nt = nv + ns
-    k = nv + (1 if m_in else 0)  # first tip slack
-    P = np.zeros((nt, nt))
-    P[nv:, nv:] = np.eye(ns)
-    q = np.concatenate([np.zeros(nv), np.full(ns, ELASTIC_PENALTY)])
-    lb = np.zeros(nt)
-    ub = np.full(nt, 1e6)
-    eq = np.zeros((m_eq, nt))  # J_eq d + p - q = -c_eq
-    eq[:, k : k + m_eq] = np.eye(m_eq)
-    eq[:, k + m_eq : k + 2 * m_eq] = -np.eye(m_eq)
-    ineq = np.zeros((m_in, nt))  # -(J_in d + s) <= c_in
-    ineq[:, nv : nv + 1] = -1.0
-    if for_quadprog:  # C^T x >= b: the negated rows, then the variable bounds
-        rows: tuple = (np.concatenate([-eq, -ineq, np.eye(nt), -np.eye(nt)]),)
-    else:
-        rows = (eq, ineq)
-    for a in (P, q, lb, ub, *rows):
-        a.flags.writeable = False
-    return _ElasticTemplate(P, q, lb, ub, rows)
-
-
-def _quadprog_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+def _quadprog_step(qp, c_eq, c_in):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by quadprog (Goldfarb-Idnani).
 
-    quadprog takes ``C^T x >= b`` with the equalities first; the rows are
-    those qpsolvers builds for it (tip rows, clearance rows, lower then
-    upper variable bounds, in that order), so the active-set path is the same.
-    Raises ValueError when quadprog finds no solution.
+    ``qp`` is :func:`sqp_terms.elastic_qp`'s tuple. quadprog takes
+    ``C^T x >= b`` with the equalities first; the rows are those qpsolvers
+    builds for it (tip rows, clearance rows, lower then upper variable
+    bounds, in that order), so the active-set path is the same. Raises
+    ValueError when quadprog finds no solution.
     """
-    j_eq, c_eq, j_in, c_in = lin_rows
-    nv, m_eq = j_eq.shape[1], len(c_eq)
-    m = m_eq + len(c_in)
-    ct = tpl.rows[0].copy()
-    ct[:m_eq, :nv] = -j_eq
-    ct[m_eq:m, :nv] = j_in
-    cb = np.concatenate([c_eq, -c_in, lb, -ub])
+    P, q, ct, cb = qp[0], qp[1], qp[6], qp[7]
+    m_eq = len(c_eq)
     x, _, _, _, y, _ = quadprog.solve_qp(P, -q, ct.T, cb, m_eq)
-    return x, -y[:m_eq], y[m_eq:m]
+    return x, -y[:m_eq], y[m_eq : m_eq + len(c_in)]
 
 
-def _piqp_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+def _piqp_step(qp, c_eq, c_in):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by PIQP's dense solver.
 
-    The same call and defaults as qpsolvers' PIQP interface for dense
-    matrices. None unless PIQP reports the QP solved (the elastic QP is
-    always feasible: any other status is a numerical failure, a failed step).
+    ``qp`` is :func:`sqp_terms.elastic_qp`'s tuple. The same call and
+    defaults as qpsolvers' PIQP interface for dense matrices. None unless
+    PIQP reports the QP solved (the elastic QP is always feasible: any other
+    status is a numerical failure, a failed step).
     """
-    j_eq, c_eq, j_in, c_in = lin_rows
-    nv = j_eq.shape[1]
-    A, G = tpl.rows[0].copy(), tpl.rows[1].copy()
-    A[:, :nv] = j_eq
-    G[:, :nv] = -j_in
+    P, q, lb, ub, A, G = qp[:6]
     solver = piqp.DenseSolver()
     solver.settings.verbose = False
     solver.setup(P, q, A, -c_eq, G, None, c_in, lb, ub)
@@ -704,8 +648,11 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
         mu_n = mu_n - lam_in[-1] * prob.normal_goal
     weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
-    extra, world = prob.model.clearance_terms(pt, weights)
-    hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
+    if isinstance(prob.model, CompiledChainModel):
+        hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
+    else:
+        extra, world = prob.model.clearance_terms(pt, weights)
+        hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
     active = [lin.j_eq, lin.j_in[: len(pt.pairs)][weights < 0]]
     if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
         active.append(lin.j_in[-1:])
