@@ -163,3 +163,35 @@ def test_min_norm_lstsq_is_numpys(shape):
             np.testing.assert_allclose(
                 sqp_terms.min_norm_lstsq(arg, b), want, rtol=1e-10, atol=1e-12
             )
+
+
+@pytest.mark.parametrize("m_eq, m_in", [(0, 0), (3, 0), (0, 7), (3, 12)])
+def test_step_bookkeeping_is_the_numpy_formulas(m_eq, m_in):
+    rng = np.random.default_rng([m_eq, m_in])
+    nv = 15
+    for _ in range(20):
+        y = rng.uniform(-0.1, 1.1, nv)
+        radius = float(rng.choice([1e-6, 0.05, 0.6]))
+        lo, hi = sqp_terms.trust_box(y, radius)
+        np.testing.assert_array_equal(lo, np.maximum(-y, -radius))
+        np.testing.assert_array_equal(hi, np.minimum(1.0 - y, radius))
+        g, d = rng.normal(size=nv), rng.normal(scale=0.1, size=nv)
+        lam_eq, lam_in = rng.normal(size=m_eq), rng.normal(size=m_in)
+        c_eq, j_eq = rng.normal(size=m_eq), rng.normal(size=(m_eq, nv))
+        c_in, j_in = rng.normal(size=m_in), rng.normal(size=(m_in, nv))
+        size, lam, gd, viol = sqp_terms.step_summary(g, d, lam_eq, lam_in, c_eq, j_eq, c_in, j_in)
+        assert size == np.abs(d).max()
+        assert lam == np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max()
+        _close(gd, g @ d, VALUE)
+        want = np.abs(c_eq + j_eq @ d).sum() + np.maximum(-(c_in + j_in @ d), 0.0).sum()
+        _close(viol, want, VALUE)
+        weights = rng.normal(size=max(0, m_in - 1))
+        with_normal = bool(m_in and rng.uniform() < 0.5)
+        rows = sqp_terms.active_rows(j_eq, j_in, weights, with_normal)
+        want_rows = [j_eq, j_in[: len(weights)][weights < 0]]
+        if with_normal:
+            want_rows.append(j_in[-1:])
+        np.testing.assert_array_equal(rows, np.vstack(want_rows))
+    nan_first, nan_last = np.array([np.nan, 1.0]), np.array([2.0, np.nan])
+    for a, b in ((nan_first, np.ones(1)), (np.ones(1), nan_last)):  # a NaN wins, as in numpy
+        assert np.isnan(sqp_terms.step_summary(g, d, a, b, c_eq, j_eq, c_in, j_in)[1])

@@ -18,7 +18,9 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   measured now; :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
 - :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and quadprog;
 - :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
-  (tip, normal and weighted clearance pairs) in one call.
+  (tip, normal and weighted clearance pairs) in one call;
+- :func:`trust_box`, :func:`step_summary`, :func:`active_rows`: the small
+  vector bookkeeping around one QP step.
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row).
@@ -33,6 +35,7 @@ from .chain_terms import weighted_hessian
 from .clearance import clearance_world
 
 __all__ = [
+    "active_rows",
     "convexify",
     "elastic_qp",
     "kkt_residual",
@@ -42,6 +45,8 @@ __all__ = [
     "merit_terms",
     "min_norm_lstsq",
     "pair_weights",
+    "step_summary",
+    "trust_box",
 ]
 
 
@@ -532,3 +537,54 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
             mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
     hess = weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus)
     return hess + world
+
+
+@jit
+def trust_box(y, radius):
+    """Bounds ``lo = max(-y, -radius)``, ``hi = min(1 - y, radius)`` (nv,) of the step."""
+    nv = y.shape[0]
+    lo = np.empty(nv)
+    hi = np.empty(nv)
+    for c in range(nv):
+        lo[c] = max(-y[c], -radius)
+        hi[c] = min(1.0 - y[c], radius)
+    return lo, hi
+
+
+@jit
+def step_summary(g, d, lam_eq, lam_in, c_eq, j_eq, c_in, j_in):
+    """``(max |d|, max |lambda| (0 if none), g . d, linearised violation after d)``."""
+    a, b = _amax_abs(lam_eq), _amax_abs(lam_in)
+    lam = a if (a != a or a >= b) else b  # a NaN wins, as in numpy's max
+    if b != b:
+        lam = b
+    gd = 0.0
+    for c in range(d.shape[0]):
+        gd += g[c] * d[c]
+    return _amax_abs(d), lam, gd, linear_violation(c_eq, j_eq, c_in, j_in, d)
+
+
+@jit
+def active_rows(j_eq, j_in, weights, with_normal):
+    """The rows (m, nv) of the convexification: tip rows, pairs of negative weight, normal.
+
+    ``weights`` (r,) are the pairs' (``j_in``'s first ``r`` rows); ``with_normal``:
+    ``j_in``'s last row too.
+    """
+    r = weights.shape[0]
+    take = np.zeros(j_in.shape[0], dtype=np.bool_)
+    for e in range(r):
+        take[e] = weights[e] < 0.0
+    if with_normal:
+        take[j_in.shape[0] - 1] = True
+    m = j_eq.shape[0] + int(take.sum())
+    rows = np.empty((m, j_eq.shape[1]))
+    q = 0
+    for i in range(j_eq.shape[0]):
+        rows[q] = j_eq[i]
+        q += 1
+    for e in range(j_in.shape[0]):
+        if take[e]:
+            rows[q] = j_in[e]
+            q += 1
+    return rows

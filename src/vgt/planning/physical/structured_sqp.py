@@ -653,10 +653,8 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     else:
         extra, world = prob.model.clearance_terms(pt, weights)
         hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
-    active = [lin.j_eq, lin.j_in[: len(pt.pairs)][weights < 0]]
-    if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
-        active.append(lin.j_in[-1:])
-    return _convexify(lin.h + hc, np.vstack(active))
+    with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
+    return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
 
 
 def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
@@ -670,8 +668,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     y, g = lin.y, lin.g
     viol0 = lin.violation
     while radius >= 1e-9:
-        lo = np.maximum(-y, -radius)
-        hi = np.minimum(1.0 - y, radius)
+        lo, hi = sqp_terms.trust_box(y, radius)
         step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, lo, hi)
         if step is None:
             radius *= 0.25
@@ -680,16 +677,18 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
         kkt = lin.kkt(lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
-        size = float(np.abs(d).max())
+        size, lam_max, gd, lin_viol = sqp_terms.step_summary(
+            g, d, lam_eq, lam_in, lin.c_eq, lin.j_eq, lin.c_in, lin.j_in
+        )
         if size <= 1e-14:
             return "step vanished"
         # the current multipliers set the penalty (not the largest ever seen: one bad early
         # estimate would make the merit reject every later step for its second-order error)
-        nu = 1e-3 + 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max())
+        nu = 1e-3 + 1.1 * lam_max
         phi0 = lin.f + nu * viol0
         # the merit's directional derivative: what the linearised rows still violate after
         # the step (the elastic slack) is not a predicted decrease
-        slope = float(g @ d) - nu * (viol0 - lin.linear_violation(d))
+        slope = gd - nu * (viol0 - lin_viol)
         found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
             radius = 0.25 * min(radius, size)
@@ -701,10 +700,19 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
 
 
 def _no_second(pt: ChainPoint, n: int):
-    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian."""
-    pt.d2g = pt.d2h = np.zeros((n, 3, 3, 3, 3))
-    z = np.zeros((n, 3, 3, 3))
+    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian.
+
+    The zeros are shared by every point of a chain of ``n`` modules (only ever read).
+    """
+    joint, z = _zeros_of(n)
+    pt.d2g = pt.d2h = joint
     return z, z
+
+
+@functools.lru_cache(maxsize=8)
+def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zero joint (n, 3, 3, 3, 3) and module (n, 3, 3, 3) second derivatives."""
+    return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
 
 
 def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
