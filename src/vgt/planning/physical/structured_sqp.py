@@ -22,6 +22,12 @@ so the multipliers and the KKT residual mean the same). Each iteration:
 It stops when the KKT residual of the current point with the QP's
 multipliers (same measure as :meth:`PhysicalProblem.kkt`) is below the
 tolerance, or, in ``"reach"``, when the tip is on the goal.
+
+The terms of an iteration (linearisation, merit, KKT residual, the elastic
+QP's matrices, the convexification, the chain curvature) are numba kernels of
+:mod:`vgt.compiled.sqp_terms`, one call each; the numpy methods named
+``reference_*`` (and :meth:`StructuredProblem.objective` and
+:meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
 """
 
 from __future__ import annotations
