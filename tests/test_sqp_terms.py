@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from vgt.compiled import sqp_terms
+from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.structured_sqp import (
     StructuredProblem,
     _keys,
@@ -95,6 +96,20 @@ def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
             want_m = prob.reference_merit(pt, phase, goal, nu)
             for a, b in zip(got_m, want_m, strict=True):
                 _close(a, b, VALUE)
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_linearisation_of_the_numpy_models_points(seed):
+    """The numpy chain model's arrays (some of them strided views) give the same terms."""
+    prob, rng = _problem(seed, "paper", "hard")
+    prob.model = ChainModel(prob.scene)
+    for _ in range(3):
+        pt = _point(prob, rng)
+        second = prob.model.local_second(pt)
+        got = prob.linearise(pt, "exact", prob.target, second)
+        want = prob.reference_linearise(pt, "exact", prob.target, second)
+        for name in ("f", "c_in", "y", "g", "j_eq", "j_in", "h"):
+            _close(getattr(got, name), getattr(want, name), DERIV)
 
 
 @pytest.mark.parametrize("seed, normal", [(s, nrm) for s in range(4) for nrm in ("none", "hard")])
