@@ -22,6 +22,12 @@ so the multipliers and the KKT residual mean the same). Each iteration:
 It stops when the KKT residual of the current point with the QP's
 multipliers (same measure as :meth:`PhysicalProblem.kkt`) is below the
 tolerance, or, in ``"reach"``, when the tip is on the goal.
+
+The terms of an iteration (linearisation, merit, KKT residual, the elastic
+QP's matrices, the convexification, the chain curvature) are numba kernels of
+:mod:`vgt.compiled.sqp_terms`, one call each; the numpy methods named
+``reference_*`` (and :meth:`StructuredProblem.objective` and
+:meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
 """
 
 from __future__ import annotations
@@ -36,9 +42,10 @@ import piqp
 import quadprog
 from scipy.linalg import lapack
 
+from ...compiled import sqp_terms
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
-from .compiled_model import chain_model
+from .compiled_model import CompiledChainModel, chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -67,14 +74,25 @@ STALL = 6
 FEASIBLE = 1e-9
 
 #: Trial step lengths of one line search (1, 1/2, ...) before the trust box shrinks and
-#: the QP is solved again: 2 while the QP is small (quadprog, cheaper than the chain
-#: evaluations that backtracking costs), 4 above :data:`SMALL_QP` variables (PIQP, where a
-#: QP costs more than an evaluation). Measured per plan: n = 5 and 10 1.4x faster with 2
-#: than with 4, n = 40 and 80 1.6x and 1.2x slower.
+#: the QP is solved again: 2 up to :data:`LONG_LINE_SEARCH_ABOVE` variables (a QP there
+#: costs less than the chain evaluations that backtracking costs), 4 above (a QP costs
+#: more than an evaluation). Measured per plan: n = 5 and 10 1.4x faster with 2 than
+#: with 4, n = 40 and 80 1.6x and 1.2x slower.
 LINE_SEARCH_TRIALS = (2, 4)
 
-#: Below this many variables the QP goes to quadprog (dense, fastest there), else PIQP.
-SMALL_QP = 45
+#: Step variables above which a line search tries :data:`LINE_SEARCH_TRIALS`\ ``[1]`` steps.
+LONG_LINE_SEARCH_ABOVE = 45
+
+#: Up to this many step variables the QP goes to quadprog (PIQP when quadprog raises),
+#: above to PIQP's dense solver. Measured per QP on the QPs of ``sphere_cases`` plans
+#: (median, quadprog vs PIQP): 30 variables 0.10 vs 0.29 ms, 60 0.43 vs 0.70 ms (quadprog
+#: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
+SMALL_QP = 75
+
+#: Up to this many variables the QP Hessian is convexified by the kernel (measured per
+#: call, kernel vs LAPACK and numpy: 18 variables 6-17 vs 16-127 us, 60 43-83 vs 38-213 us,
+#: 120 267-385 vs 96-526 us).
+COMPILED_CONVEXIFY = 60
 
 
 class StructuredProblem:
@@ -116,6 +134,19 @@ class StructuredProblem:
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
+        # the constants of the compiled terms (vgt.compiled.sqp_terms)
+        self._k = np.ascontiguousarray(self.weights * np.ones(self.n))
+        self._ng = np.zeros(3) if self.normal_goal is None else self.normal_goal.copy()
+        self._opts = np.array([self.objective_kind == "paper", self.normal_weight, PAPER_TIE_BREAK])
+        self._no_d2top = np.zeros((self.n, 3, 3, 3))
+        self._set_scales()
+
+    def _set_scales(self) -> None:
+        """The scalars of the compiled terms, in :func:`sqp_terms.linearisation`'s order."""
+        self._scales = np.array(
+            [self.width, self.length, self.required, self.normal_cos, PAPER_TIE_BREAK,
+             REACH_REGULARISATION, GN_ONLY_BEYOND]
+        )  # fmt: skip
 
     def with_obstacles(self, obstacles) -> StructuredProblem:
         """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
@@ -227,14 +258,41 @@ class StructuredProblem:
 
         With ``second`` (module second derivatives, or zeros) the objective's
         Hessian and the tip and normal weights of the Lagrangian's Hessian too.
+        One kernel call (:func:`vgt.compiled.sqp_terms.linearisation`); the
+        numpy reference is :meth:`reference_linearise`.
         """
+        hessian = second is not None
+        d2top = second[0] if hessian else self._no_d2top
+        got = sqp_terms.linearisation(
+            pt.x, self.lower, self.start, self._scales, pt.chords, pt.chord_jacobian, d2top,
+            self._k, self._opts, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
+            self._ng, goal, pt.clearance, pt.clearance_jacobian, hessian, phase == "exact",
+            self.normal_hard,
+        )  # fmt: skip
+        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n = got
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, h if hessian else None, mu_t, mu_n)
+
+    def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
+        """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
         hessian = second is not None
         f, g, h, mu_t, mu_n = self.objective(pt, phase, goal, hessian, second)
         c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
         return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), h, mu_t, mu_n)
 
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
-        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed)."""
+        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
+
+        One kernel call (:func:`vgt.compiled.sqp_terms.merit_terms`); the numpy
+        reference is :meth:`reference_merit`.
+        """
+        f, viol = sqp_terms.merit_terms(
+            pt.x, self.start, self._scales, pt.chords, self._k, self._opts, pt.tip, pt.normal,
+            self._ng, goal, pt.clearance, phase == "exact", self.normal_hard,
+        )  # fmt: skip
+        return f + nu * viol, viol
+
+    def reference_merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
+        """:meth:`merit` by :meth:`objective_value` and :meth:`constraint_values` (numpy)."""
         f = self.objective_value(pt, phase, goal)
         c_eq, c_in = self.constraint_values(pt, phase, goal)
         viol = float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
@@ -278,13 +336,22 @@ class Linearisation:
 
     def linear_violation(self, d: np.ndarray) -> float:
         """:attr:`violation` of the rows linearised at this point, after the step ``d``."""
-        out = float(np.abs(self.c_eq + self.j_eq @ d).sum()) if self.c_eq.size else 0.0
-        if self.c_in.size:
-            out += float(np.maximum(-(self.c_in + self.j_in @ d), 0.0).sum())
-        return out
+        return sqp_terms.linear_violation(self.c_eq, self.j_eq, self.c_in, self.j_in, d)
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
+
+        One kernel call (:func:`vgt.compiled.sqp_terms.kkt_residual`); the
+        numpy reference is :meth:`reference_kkt`.
+        """
+        stat, primal, dual, comp, mu = sqp_terms.kkt_residual(
+            self.g, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
+            BOUND_ACTIVE_TOL,
+        )  # fmt: skip
+        return KKTResidual(stat, primal, dual, comp, mu)
+
+    def reference_kkt(self, lam_eq, lam_in) -> KKTResidual:
+        """:meth:`kkt` in numpy (the compiled one's test oracle).
 
         The bound terms are evaluated at the active bounds only: elsewhere
         they are exact zeros, so the result is the same to the last bit.
@@ -377,6 +444,21 @@ def _positive_definite(m: np.ndarray) -> bool:
 
 
 def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """:func:`_reference_convexify`, in one kernel call up to :data:`COMPILED_CONVEXIFY` variables.
+
+    The Cholesky test of the kernel (:func:`sqp_terms.convexify`) is its own
+    loop (LAPACK's criterion: a pivot that is not positive fails), without
+    LAPACK's blocking: above that size LAPACK's factorisation costs less than
+    the Python around it.
+    """
+    if len(h) > COMPILED_CONVEXIFY:
+        return _reference_convexify(h, rows)
+    return sqp_terms.convexify(
+        np.ascontiguousarray(h, dtype=float), np.ascontiguousarray(rows, dtype=float)
+    )
+
+
+def _reference_convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """A positive definite QP Hessian from the Lagrangian's ``h``.
 
     First ``h + rho A^T A`` with ``A`` the tip rows and the active
@@ -415,107 +497,61 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
     (``J_eq d + p - q = -c_eq``) and the inequality rows one shared slack
     ``s >= 0`` (``J_in d + s >= -c_in``), each at :data:`ELASTIC_PENALTY` per
     unit, so the multipliers are at most that. Variables ``(d, s, p, q)``;
-    up to :data:`SMALL_QP` of ``d`` quadprog solves it, above PIQP (dense).
+    up to :data:`SMALL_QP` of ``d`` quadprog solves it (PIQP if quadprog
+    raises), above PIQP (dense). None when no solver returns a finite solution.
     """
     nv = len(g)
-    small = nv <= SMALL_QP
-    tpl = _elastic_template(nv, len(c_eq), len(c_in), small)
-    P = tpl.P.copy()
-    P[:nv, :nv] = h
-    q, lb, ub = tpl.q.copy(), tpl.lb.copy(), tpl.ub.copy()
-    q[:nv], lb[:nv], ub[:nv] = g, lo, hi
-    solve = _quadprog_step if small else _piqp_step
+    solvers = (True, False) if nv <= SMALL_QP else (False,)
+    for for_quadprog in solvers:
+        got = _solve_elastic(for_quadprog, h, g, (j_eq, c_eq, j_in, c_in), lo, hi)
+        if got is not None and np.all(np.isfinite(got[0])):
+            x, lam_eq, lam_in = got
+            return x[:nv], lam_eq, lam_in
+    return None
+
+
+def _solve_elastic(for_quadprog: bool, h, g, lin_rows, lo, hi):
+    """``(x, lam_eq, lam_in)`` of the elastic QP by quadprog or PIQP, or None if it failed."""
+    j_eq, c_eq, j_in, c_in = lin_rows
+    qp = sqp_terms.elastic_qp(
+        np.ascontiguousarray(h), g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, for_quadprog
+    )
+    solve = _quadprog_step if for_quadprog else _piqp_step
     try:
-        got = solve(tpl, P, q, lb, ub, (j_eq, c_eq, j_in, c_in))
-    except Exception:  # a solver's own failure (singular KKT, infeasible, ...) is a failed step
+        return solve(qp, c_eq, c_in)
+    except Exception:  # a solver's own failure (quadprog: "constraints are inconsistent", ...)
         return None
-    if not np.all(np.isfinite(got[0])):
-        return None
-    x, lam_eq, lam_in = got
-    return x[:nv], lam_eq, lam_in
 
 
-@dataclass(frozen=True)
-class _ElasticTemplate:
-    """The constant entries of the elastic QP of :func:`_qp` for one size (read-only arrays).
-
-    ``P`` (nt, nt): the slacks' unit curvature; ``q``, ``lb``, ``ub`` (nt,):
-    their penalty and bounds; ``rows``: quadprog's ``C^T`` (tip rows, clearance
-    rows, lower then upper variable bounds) or PIQP's ``A`` and ``G``, with
-    the slack and bound entries filled and the ``d`` columns of the tip and
-    clearance rows left zero.
-    """
-
-    P: np.ndarray
-    q: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
-    rows: tuple
-
-
-@functools.lru_cache(maxsize=32)
-def _elastic_template(nv: int, m_eq: int, m_in: int, for_quadprog: bool) -> _ElasticTemplate:
-    """The :class:`_ElasticTemplate` of ``nv`` step variables, ``m_eq`` tip and ``m_in`` other rows.
-
-    Cached: a solve's QPs mostly repeat the sizes of the previous ones.
-    """
-    ns = (1 if m_in else 0) + 2 * m_eq
-    nt = nv + ns
-    k = nv + (1 if m_in else 0)  # first tip slack
-    P = np.zeros((nt, nt))
-    P[nv:, nv:] = np.eye(ns)
-    q = np.concatenate([np.zeros(nv), np.full(ns, ELASTIC_PENALTY)])
-    lb = np.zeros(nt)
-    ub = np.full(nt, 1e6)
-    eq = np.zeros((m_eq, nt))  # J_eq d + p - q = -c_eq
-    eq[:, k : k + m_eq] = np.eye(m_eq)
-    eq[:, k + m_eq : k + 2 * m_eq] = -np.eye(m_eq)
-    ineq = np.zeros((m_in, nt))  # -(J_in d + s) <= c_in
-    ineq[:, nv : nv + 1] = -1.0
-    if for_quadprog:  # C^T x >= b: the negated rows, then the variable bounds
-        rows: tuple = (np.concatenate([-eq, -ineq, np.eye(nt), -np.eye(nt)]),)
-    else:
-        rows = (eq, ineq)
-    for a in (P, q, lb, ub, *rows):
-        a.flags.writeable = False
-    return _ElasticTemplate(P, q, lb, ub, rows)
-
-
-def _quadprog_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+def _quadprog_step(qp, c_eq, c_in):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by quadprog (Goldfarb-Idnani).
 
-    quadprog takes ``C^T x >= b`` with the equalities first; the rows are
-    those qpsolvers builds for it (tip rows, clearance rows, lower then
-    upper variable bounds, in that order), so the active-set path is the same.
-    Raises ValueError when quadprog finds no solution.
+    ``qp`` is :func:`sqp_terms.elastic_qp`'s tuple. quadprog takes
+    ``C^T x >= b`` with the equalities first; the rows are those qpsolvers
+    builds for it (tip rows, clearance rows, lower then upper variable
+    bounds, in that order), so the active-set path is the same. Raises
+    ValueError when quadprog finds no solution.
     """
-    j_eq, c_eq, j_in, c_in = lin_rows
-    nv, m_eq = j_eq.shape[1], len(c_eq)
-    m = m_eq + len(c_in)
-    ct = tpl.rows[0].copy()
-    ct[:m_eq, :nv] = -j_eq
-    ct[m_eq:m, :nv] = j_in
-    cb = np.concatenate([c_eq, -c_in, lb, -ub])
+    P, q, ct, cb = qp[0], qp[1], qp[6], qp[7]
+    m_eq = len(c_eq)
     x, _, _, _, y, _ = quadprog.solve_qp(P, -q, ct.T, cb, m_eq)
-    return x, -y[:m_eq], y[m_eq:m]
+    return x, -y[:m_eq], y[m_eq : m_eq + len(c_in)]
 
 
-def _piqp_step(tpl: _ElasticTemplate, P, q, lb, ub, lin_rows):
+def _piqp_step(qp, c_eq, c_in):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by PIQP's dense solver.
 
-    The same call and defaults as qpsolvers' PIQP interface for dense
-    matrices. Like it, the iterate is returned whatever PIQP's status (the
-    elastic QP is always feasible; the caller rejects non-finite steps).
+    ``qp`` is :func:`sqp_terms.elastic_qp`'s tuple. The same call and
+    defaults as qpsolvers' PIQP interface for dense matrices. None unless
+    PIQP reports the QP solved (the elastic QP is always feasible: any other
+    status is a numerical failure, a failed step).
     """
-    j_eq, c_eq, j_in, c_in = lin_rows
-    nv = j_eq.shape[1]
-    A, G = tpl.rows[0].copy(), tpl.rows[1].copy()
-    A[:, :nv] = j_eq
-    G[:, :nv] = -j_in
+    P, q, lb, ub, A, G = qp[:6]
     solver = piqp.DenseSolver()
     solver.settings.verbose = False
     solver.setup(P, q, A, -c_eq, G, None, c_in, lb, ub)
-    solver.solve()
+    if solver.solve() != piqp.PIQP_SOLVED:
+        return None
     res = solver.result
     lam_eq = -np.array(res.y, dtype=float) if len(c_eq) else np.zeros(0)
     lam_in = np.array(res.z_u, dtype=float) if len(c_in) else np.zeros(0)
@@ -543,7 +579,7 @@ def sqp_solve(
     n_eq = 3 if phase == "exact" else 0
     lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
     nu, message, kkt = 1.0, "iteration limit", None
-    lam_keys = np.zeros(0, dtype=int)
+    lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
     radius = TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
     cached = None  # (x, module second derivatives) of the last finite-difference pass
@@ -551,19 +587,19 @@ def sqp_solve(
         second, cached = _module_second(prob, pt, phase, cached)
         lin = prob.linearise(pt, phase, goal, second)
         if it == 0 and n_eq:  # first-order estimate of the tip multipliers: least squares
-            lam_eq = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
+            lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
         if phase == "reach" and tip_tol > 0:
             if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
                 lam_in = np.zeros(len(lin.c_in))
                 kkt = lin.kkt(lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
-        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_keys, lam_in))
+        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_pairs, lam_in))
         step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
         if isinstance(step, str):
             message = step
             break
         new, lam_eq, lam_in, nu, radius, kkt, phi = step
-        lam_keys = _keys(prob, pt)
+        lam_pairs = pt.pairs
         if phi is None:
             return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "KKT residual met")
         if kkt.primal <= FEASIBLE and (best is None or kkt.residual < 0.5 * best[0].residual):
@@ -598,10 +634,10 @@ def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
 def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last):
     """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
 
-    ``last`` is ``(pair keys, inequality multipliers)`` of the previous QP,
+    ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
     whose clearance multipliers weight the pairs' curvature.
     """
-    lam_keys, lam_in = last
+    lam_pairs, lam_in = last
     mu_t, mu_n = lin.mu_t, lin.mu_n
     if len(lam_eq):
         # a QP multiplier far above the least-squares estimate at this point comes
@@ -611,19 +647,20 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
         lam_h = lam_eq
         top = float(np.abs(lam_eq).max())
         if top > 10.0:
-            lam_ls = np.linalg.lstsq(lin.j_eq.T, lin.g, rcond=None)[0]
+            lam_ls = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
             if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
                 lam_h = lam_ls
         mu_t = mu_t - lam_h / prob.length
     if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
         mu_n = mu_n - lam_in[-1] * prob.normal_goal
-    weights = _pair_weights(prob, pt, lam_keys, lam_in) / prob.length
-    extra, world = prob.model.clearance_terms(pt, weights)
-    hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
-    active = [lin.j_eq, lin.j_in[: len(pt.pairs)][weights < 0]]
-    if prob.normal_hard and len(lam_in) and lam_in[-1] > 0:
-        active.append(lin.j_in[-1:])
-    return _convexify(lin.h + hc, np.vstack(active))
+    weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
+    if isinstance(prob.model, CompiledChainModel):
+        hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
+    else:
+        extra, world = prob.model.clearance_terms(pt, weights)
+        hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
+    with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
+    return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
 
 
 def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
@@ -637,8 +674,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     y, g = lin.y, lin.g
     viol0 = lin.violation
     while radius >= 1e-9:
-        lo = np.maximum(-y, -radius)
-        hi = np.minimum(1.0 - y, radius)
+        lo, hi = sqp_terms.trust_box(y, radius)
         step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, lo, hi)
         if step is None:
             radius *= 0.25
@@ -647,16 +683,18 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
         kkt = lin.kkt(lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
-        size = float(np.abs(d).max())
+        size, lam_max, gd, lin_viol = sqp_terms.step_summary(
+            g, d, lam_eq, lam_in, lin.c_eq, lin.j_eq, lin.c_in, lin.j_in
+        )
         if size <= 1e-14:
             return "step vanished"
         # the current multipliers set the penalty (not the largest ever seen: one bad early
         # estimate would make the merit reject every later step for its second-order error)
-        nu = 1e-3 + 1.1 * float(np.abs(np.concatenate([lam_eq, lam_in, [0.0]])).max())
+        nu = 1e-3 + 1.1 * lam_max
         phi0 = lin.f + nu * viol0
         # the merit's directional derivative: what the linearised rows still violate after
         # the step (the elastic slack) is not a predicted decrease
-        slope = float(g @ d) - nu * (viol0 - lin.linear_violation(d))
+        slope = gd - nu * (viol0 - lin_viol)
         found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
             radius = 0.25 * min(radius, size)
@@ -668,20 +706,30 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
 
 
 def _no_second(pt: ChainPoint, n: int):
-    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian."""
-    pt.d2g = pt.d2h = np.zeros((n, 3, 3, 3, 3))
-    z = np.zeros((n, 3, 3, 3))
+    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian.
+
+    The zeros are shared by every point of a chain of ``n`` modules (only ever read).
+    """
+    joint, z = _zeros_of(n)
+    pt.d2g = pt.d2h = joint
     return z, z
+
+
+@functools.lru_cache(maxsize=8)
+def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zero joint (n, 3, 3, 3, 3) and module (n, 3, 3, 3) second derivatives."""
+    return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
 
 
 def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
     return pt.pairs[:, 0] * prob.model.n_members + pt.pairs[:, 1]
 
 
-def _pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray) -> np.ndarray:
+def _reference_pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray):
     """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs).
 
-    ``keys`` (unique, any order) name the pairs of ``lam_in``'s first rows.
+    ``keys`` (unique, any order; :func:`_keys`) name the pairs of ``lam_in``'s
+    first rows. The numpy reference of :func:`sqp_terms.pair_weights`.
     """
     out = np.zeros(len(pt.pairs))
     lam = lam_in[: len(keys)]
@@ -702,7 +750,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     only); the accepted one is completed.
     """
     alpha = 1.0
-    for k in range(LINE_SEARCH_TRIALS[len(d) > SMALL_QP]):
+    for k in range(LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]):
         try:
             trial = prob.evaluate(prob.to_x(y + alpha * d), derivatives=False)
         except AssemblyError:
@@ -720,7 +768,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
             jac = prob.model.complete(trial).tip_jacobian * (prob.width / prob.length)
             c = (trial.tip - goal) / prob.length
-            corr = -np.linalg.lstsq(jac, c, rcond=None)[0]
+            corr = -sqp_terms.min_norm_lstsq(jac, c)
             try:
                 soc = prob.evaluate(prob.to_x(y + d + corr), derivatives=False)
             except AssemblyError:
