@@ -24,6 +24,7 @@ __all__ = [
     "pair_rows",
     "point_jacobians",
     "tip_normal_jacobians",
+    "tip_normal_terms",
     "weighted_hessian",
 ]
 
@@ -209,6 +210,33 @@ def _term_sums(omega, nodes, jacs, pts, is_dir, levels, mus):
                 for k in range(3):
                     mm[j, i, k] += uv[i] * lv[k]
     return c, m_d2, q, mm
+
+
+@jit
+def tip_normal_terms(count, n, tip, tip_jac, mu_t, normal, normal_jac, mu_n):
+    """Term arrays of :func:`weighted_hessian` for ``count`` terms, the first rows filled.
+
+    The tip (if ``mu_t`` is not zero), then the normal (if ``mu_n`` is not
+    zero) are written; the caller fills the rest from the returned index ``t``.
+
+    Returns
+    -------
+    jacs (count, 3, 3n), pts (count, 3), is_dir (count,), levels (count,), mus (count, 3), t
+    """
+    jacs = np.empty((count, 3, 3 * n))
+    pts = np.empty((count, 3))
+    is_dir = np.zeros(count, dtype=np.bool_)
+    levels = np.full(count, n, dtype=np.int64)
+    mus = np.empty((count, 3))
+    t = 0
+    if mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0:
+        jacs[t], pts[t], mus[t] = tip_jac, tip, mu_t
+        t += 1
+    if mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0:
+        jacs[t], pts[t], mus[t] = normal_jac, normal, mu_n
+        is_dir[t] = True
+        t += 1
+    return jacs, pts, is_dir, levels, mus, t
 
 
 @jit

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import jit
-from .chain_terms import weighted_hessian
+from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
 
 __all__ = [
@@ -508,19 +508,9 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
         ga[q] = pair_ga[e]
         gb[q] = pair_gb[e]
         w[q] = weights[e]
-    jacs = np.empty((count, 3, n3))
-    pts = np.empty((count, 3))
-    is_dir = np.zeros(count, dtype=np.bool_)
-    levels = np.full(count, n, dtype=np.int64)
-    mus = np.empty((count, 3))
-    t = 0
-    if with_tip:
-        jacs[t], pts[t], mus[t] = tip_jac, tip, mu_t
-        t += 1
-    if with_normal:
-        jacs[t], pts[t], mus[t] = normal_jac, normal, mu_n
-        is_dir[t] = True
-        t += 1
+    jacs, pts, is_dir, levels, mus, t = tip_normal_terms(
+        count, n, tip, tip_jac, mu_t, normal, normal_jac, mu_n
+    )
     if r:
         world, jab = clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, fd_step, nodes,
                                      parent, w_pos, w_rot, dg, dh, d2g, d2h, level,

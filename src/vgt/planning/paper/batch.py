@@ -26,7 +26,7 @@ from ...scene import Scene
 from .._options import check_keyword_options
 from ..result import FEASIBILITY_TOL
 from .closed_form import equal_weight_chains
-from .fast import solve_paper_fast
+from .fast import model_arrays, solve_paper_fast
 from .problem import PaperProblem
 
 __all__ = ["BatchResult", "plan_paper_batch", "solve_paper_batch"]
@@ -255,11 +255,7 @@ def _kernel_closed_form(
     """
     out.done = batch_closed_form_certificate(
         np.ascontiguousarray(targets),
-        problem.weights,
-        problem.rod_min,
-        problem.rod_max,
-        problem.sphere_centers,
-        problem.sphere_radii,
+        *model_arrays(problem),
         kkt_tol,
         FEASIBILITY_TOL,
         out.x,

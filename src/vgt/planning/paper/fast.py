@@ -64,7 +64,7 @@ from .closed_form import equal_weight_chains
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
 
-__all__ = ["kkt_parts", "solve_paper_fast"]
+__all__ = ["kkt_parts", "model_arrays", "solve_paper_fast"]
 
 
 # ------------------------------------------------------------------ certificate
@@ -103,11 +103,7 @@ def _kernel_certificate(problem: PaperProblem, x: np.ndarray, lam: np.ndarray):
         x,
         lam,
         problem.target,
-        problem.weights,
-        problem.rod_min,
-        problem.rod_max,
-        problem.sphere_centers,
-        problem.sphere_radii,
+        *model_arrays(problem),
     )
     return _parts(st, comp, dual, primal), f
 
@@ -514,6 +510,17 @@ def solve_paper_fast(
     return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
 
 
+def model_arrays(problem: PaperProblem) -> tuple:
+    """``(weights, rod_min, rod_max, sphere_centers, sphere_radii)``: the kernels' view of (17)."""
+    return (
+        problem.weights,
+        problem.rod_min,
+        problem.rod_max,
+        problem.sphere_centers,
+        problem.sphere_radii,
+    )
+
+
 def _certified_closed_form(problem: PaperProblem):
     """:func:`closed_form_point` with its KKT parts and objective: ``(X, lam, parts, f)`` or None.
 
@@ -525,11 +532,7 @@ def _certified_closed_form(problem: PaperProblem):
     lam = np.empty(problem.m)
     applies, st, comp, dual, primal, f = closed_form_certificate(
         problem.target,
-        problem.weights,
-        problem.rod_min,
-        problem.rod_max,
-        problem.sphere_centers,
-        problem.sphere_radii,
+        *model_arrays(problem),
         x,
         lam,
     )
@@ -554,11 +557,7 @@ def _best_single_contact(problem: PaperProblem, kkt_tol: float):
     lam = np.empty(problem.m)
     found, st, comp, dual, primal, f = best_single_contact(
         problem.target,
-        problem.weights,
-        problem.rod_min,
-        problem.rod_max,
-        problem.sphere_centers,
-        problem.sphere_radii,
+        *model_arrays(problem),
         kkt_tol,
         FEASIBILITY_TOL,
         x,

@@ -23,6 +23,7 @@ from ...compiled.chain_terms import (
     pair_rows,
     point_jacobians,
     tip_normal_jacobians,
+    tip_normal_terms,
     weighted_hessian,
 )
 from ...compiled.clearance import clearance_world, screen_pairs
@@ -180,19 +181,10 @@ class CompiledChainModel(ChainModel):
         count = with_tip + with_normal + m_extra
         if not count:
             return np.zeros((3 * n, 3 * n))
-        jacs = np.empty((count, 3, 3 * n))
-        pts = np.empty((count, 3))
-        is_dir = np.zeros(count, dtype=np.bool_)
-        levels = np.full(count, n, dtype=np.int64)
-        mus = np.empty((count, 3))
-        t = 0
-        if with_tip:
-            jacs[t], pts[t], mus[t] = pt.tip_jacobian, pt.tip, mu_tip
-            t += 1
-        if with_normal:
-            jacs[t], pts[t], mus[t] = pt.normal_jacobian, pt.normal, mu_normal
-            is_dir[t] = True
-            t += 1
+        jacs, pts, is_dir, levels, mus, t = tip_normal_terms(
+            count, n, pt.tip, pt.tip_jacobian, np.asarray(mu_tip, float),
+            pt.normal, pt.normal_jacobian, np.asarray(mu_normal, float),
+        )  # fmt: skip
         if extra is not None:
             jacs[t:], pts[t:], levels[t:], mus[t:] = extra
         d2top, domega = self.local_second(pt) if second is None else second
