@@ -1,7 +1,9 @@
 """Seeded random scenes (3-8 modules, 1-5 mixed obstacles across the straight path).
 
 Every scene has a known valid plan (its target is the tip of a hidden witness
-configuration that every obstacle clears), so every failure is the planner's.
+configuration that every obstacle clears), so every failure is the planner's:
+the one ``vgt.plan(scene, target)`` runs (the structured SQP, with the SLSQP
+planner as its fallback).
 Every result that says success must pass the independent truss-oracle check;
 every failure must say why. The default suite runs 30 scenes; the test marked
 ``slow`` runs the 200 the issue asks for (about a minute on 2 cores) and
@@ -16,7 +18,7 @@ import time
 import numpy as np
 import pytest
 
-from vgt.planning import plan_default
+import vgt
 from vgt.planning.result import STATUS_MESSAGES
 
 from tests.support.physical_oracle import independent_check, random_case
@@ -28,7 +30,7 @@ def _run(n_scenes: int, seed: int):
     times, failures, oracle_failures = [], [], []
     for i in range(n_scenes):
         case = random_case(rng)
-        res = plan_default(case.scene, case.target)
+        res = vgt.plan(case.scene, case.target)
         times.append(res.solve_time)
         statuses[res.status] += 1
         assert res.status in STATUS_MESSAGES

@@ -11,7 +11,6 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
 - :func:`merit_terms`: the objective value and the summed row violation of a
   trial point (values only);
 - :func:`kkt_residual`: the KKT residual with given multipliers;
-- :func:`linear_violation`: the violation of the linearised rows after a step;
 - :func:`convexify`: the QP Hessian made positive definite (candidates
   ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test;
 - :func:`pair_weights`: the previous QP's multipliers matched to the pairs
@@ -40,7 +39,6 @@ __all__ = [
     "elastic_qp",
     "kkt_residual",
     "lagrangian_curvature",
-    "linear_violation",
     "linearisation",
     "merit_terms",
     "min_norm_lstsq",
@@ -286,23 +284,6 @@ def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
 
 
 @jit
-def linear_violation(c_eq, j_eq, c_in, j_in, d):
-    """``sum |c_eq + J_eq d| + sum max(-(c_in + J_in d), 0)``."""
-    out = 0.0
-    for i in range(c_eq.shape[0]):
-        s = c_eq[i]
-        for c in range(d.shape[0]):
-            s += j_eq[i, c] * d[c]
-        out += abs(s)
-    for e in range(c_in.shape[0]):
-        s = c_in[e]
-        for c in range(d.shape[0]):
-            s += j_in[e, c] * d[c]
-        out += max(-s, 0.0)
-    return out
-
-
-@jit
 def _factorises(m, work):
     """Whether the Cholesky factorisation of ``m``'s lower triangle succeeds (LAPACK's test).
 
@@ -542,8 +523,8 @@ def trust_box(y, radius):
 
 
 @jit
-def step_summary(g, d, lam_eq, lam_in, c_eq, j_eq, c_in, j_in):
-    """``(max |d|, max |lambda| (0 if none), g . d, linearised violation after d)``."""
+def step_summary(g, d, lam_eq, lam_in):
+    """``(max |d|, max |lambda| (0 if none), g . d)``."""
     a, b = _amax_abs(lam_eq), _amax_abs(lam_in)
     lam = a if (a != a or a >= b) else b  # a NaN wins, as in numpy's max
     if b != b:
@@ -551,7 +532,7 @@ def step_summary(g, d, lam_eq, lam_in, c_eq, j_eq, c_in, j_in):
     gd = 0.0
     for c in range(d.shape[0]):
         gd += g[c] * d[c]
-    return _amax_abs(d), lam, gd, linear_violation(c_eq, j_eq, c_in, j_in, d)
+    return _amax_abs(d), lam, gd
 
 
 @jit

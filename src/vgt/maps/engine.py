@@ -40,6 +40,7 @@ __all__ = [
     "batch_size",
     "dask_client",
     "describe_cluster",
+    "load_kernels",
     "measure_task_overhead",
     "run_batches",
     "warm_up",
@@ -194,8 +195,21 @@ def _noop(scene: Scene) -> int:
     return scene.n_modules
 
 
+def load_kernels() -> float:
+    """Compile, or load from the disk cache, the planners' kernels here; seconds taken."""
+    from ..compiled.warm import warm_up as compiled_warm_up
+
+    return compiled_warm_up()
+
+
 def warm_up() -> bool:
-    """Import the planners on a worker, so the first task's time is planning only."""
+    """Import the planners and load their kernels on a worker: the first task only plans.
+
+    Run :func:`vgt.compiled.warm.warm_up` in the client first, so that the
+    kernels are in numba's disk cache and the workers load them instead of
+    each compiling them at once.
+    """
+    load_kernels()
     from ..api import plan
     from ..planning import plan_paper_batch
     from ..planning.api import actuator_verdicts
@@ -285,6 +299,7 @@ def run_batches(
     stats = stats or EngineStats()
     t0 = time.perf_counter()
     slots = max(1, sum(client.nthreads().values()))
+    load_kernels()  # compiled once here, then loaded by every worker from the disk cache
     client.run(warm_up)
     scene_f = client.scatter(scene, broadcast=True, hash=False)
     bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")

@@ -19,7 +19,15 @@ import numpy as np
 from .._checks import check_array
 from ..errors import InputError
 from ..scene import Scene
-from .engine import PILOT, RETRIES, batch_size, dask_client, measure_task_overhead, warm_up
+from .engine import (
+    PILOT,
+    RETRIES,
+    batch_size,
+    dask_client,
+    load_kernels,
+    measure_task_overhead,
+    warm_up,
+)
 
 __all__ = ["plan_many"]
 
@@ -94,6 +102,7 @@ def _run(client, scene, arr, method, options, results, progress, batch) -> None:
     from distributed import as_completed
 
     slots = max(1, sum(client.nthreads().values()))
+    load_kernels()  # compiled once here, then loaded by every worker from the disk cache
     client.run(warm_up)
     scene_f = client.scatter(scene, broadcast=True, hash=False)
     done = [0]

@@ -334,10 +334,6 @@ class Linearisation:
         """Summed violation of the rows (the l1 merit's penalty term)."""
         return float(np.abs(self.c_eq).sum()) + float(np.maximum(-self.c_in, 0.0).sum())
 
-    def linear_violation(self, d: np.ndarray) -> float:
-        """:attr:`violation` of the rows linearised at this point, after the step ``d``."""
-        return sqp_terms.linear_violation(self.c_eq, self.j_eq, self.c_in, self.j_in, d)
-
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
 
@@ -683,9 +679,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
         kkt = lin.kkt(lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
-        size, lam_max, gd, _ = sqp_terms.step_summary(
-            g, d, lam_eq, lam_in, lin.c_eq, lin.j_eq, lin.c_in, lin.j_in
-        )
+        size, lam_max, gd = sqp_terms.step_summary(g, d, lam_eq, lam_in)
         if size <= 1e-14:
             return "step vanished"
         # the current multipliers set the penalty (not the largest ever seen: one bad early

@@ -1,0 +1,40 @@
+"""Compile (or load from numba's disk cache) the kernels the planners use, up front."""
+
+from __future__ import annotations
+
+import time
+
+__all__ = ["warm_up"]
+
+
+def warm_up() -> float:
+    """One small physical plan and one paper plan, so the planners' kernels are compiled.
+
+    The first call on a machine compiles the kernels and writes numba's disk
+    cache (about a minute on 2 cores); later calls, in any process, load them
+    from it (well under a second). Processes started afterwards (map workers)
+    then load instead of each compiling on its own.
+
+    Returns
+    -------
+    float
+        Seconds taken.
+    """
+    import numpy as np
+
+    from ..api import plan
+    from ..obstacles import Box, Capsule, Sphere
+    from ..scene import Scene, paper_example
+
+    t0 = time.perf_counter()
+    paper = paper_example()
+    # a sphere on the straight path (contact: every term of the SQP), the other shapes near it
+    obstacles = (
+        Sphere(np.array([800.0, 0.0, 0.0]), 120.0),
+        Capsule(np.array([1200.0, 400.0, -300.0]), np.array([1200.0, 400.0, 300.0]), 40.0),
+        Box(np.array([1600.0, -450.0, 0.0]), np.array([60.0, 60.0, 60.0])),
+    )
+    scene = Scene(paper.module, paper.n_modules, obstacles=obstacles)
+    plan(scene, np.array([2300.0, 100.0, 100.0]))
+    plan(paper, np.array([2433.0, -85.0, 100.0]), method="paper", solver="fast")
+    return time.perf_counter() - t0
