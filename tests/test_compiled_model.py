@@ -136,3 +136,25 @@ def test_the_compiled_model_is_chosen_for_kernel_shapes_only():
 
     scene = Scene(case.scene.module, case.scene.n_modules, obstacles=(Blob([900, 0, 0], 50),))
     assert type(chain_model(scene)) is ChainModel
+
+
+def test_a_plan_on_the_numpy_model_equals_the_plan_on_the_compiled_one():
+    import vgt
+
+    class Blob(Sphere):  # same distances, through the numpy model
+        @staticmethod
+        def point_kernel(shape, p):
+            return sphere_point(shape, p)
+
+        @staticmethod
+        def segment_kernel(shape, a, b):
+            return sphere_segment(shape, a, b)
+
+    paper = vgt.paper_example()
+    centre, target = np.array([800.0, 0.0, 0.0]), np.array([2300.0, 100.0, 100.0])
+    plans = []
+    for shape in (Blob, Sphere):
+        scene = Scene(paper.module, paper.n_modules, obstacles=(shape(centre, 120.0),))
+        plans.append(vgt.plan(scene, target))
+    assert all(p.success and p.diagnostics["planner"] == "structured" for p in plans)
+    assert np.abs(plans[0].actuators - plans[1].actuators).max() < 1e-8

@@ -284,25 +284,12 @@ def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
 
 
 @jit
-def _factorises(m, work):
-    """Whether the Cholesky factorisation of ``m``'s lower triangle succeeds (LAPACK's test).
-
-    A pivot that is not positive (or NaN) fails, as in ``dpotrf``. ``work`` (nv, nv) scratch.
-    """
-    nv = m.shape[0]
-    for j in range(nv):
-        s = m[j, j]
-        for q in range(j):
-            s -= work[j, q] * work[j, q]
-        if not s > 0.0:
-            return False
-        d = np.sqrt(s)
-        work[j, j] = d
-        for i in range(j + 1, nv):
-            t = m[i, j]
-            for q in range(j):
-                t -= work[i, q] * work[j, q]
-            work[i, j] = t / d
+def _factorises(m):
+    """Whether LAPACK's Cholesky factorisation (``potrf``, lower triangle) of ``m`` succeeds."""
+    try:
+        np.linalg.cholesky(m)
+    except Exception:  # numba's LinAlgError: not positive definite
+        return False
     return True
 
 
@@ -315,11 +302,10 @@ def convexify(h, rows):
     (j = 0..19, the first that factorises, or j = 20).
     """
     nv = h.shape[0]
-    work = np.empty((nv, nv))
     scale = 1.0
     for c in range(nv):
         scale = max(scale, abs(h[c, c]))
-    if _factorises(h, work):
+    if _factorises(h):
         return h.copy()
     cand = h.copy()
     if rows.shape[0]:
@@ -329,7 +315,7 @@ def convexify(h, rows):
             for a in range(nv):
                 for b in range(nv):
                     cand[a, b] = h[a, b] + f * ata[a, b]
-            if _factorises(cand, work):
+            if _factorises(cand):
                 return cand
     base = np.empty(nv)
     for c in range(nv):
@@ -338,7 +324,7 @@ def convexify(h, rows):
     for _ in range(20):
         for c in range(nv):
             cand[c, c] = base[c] + tau
-        if _factorises(cand, work):
+        if _factorises(cand):
             return cand
         tau *= 10.0
     for c in range(nv):

@@ -496,6 +496,17 @@ class ChainModel:
         world += np.einsum("rik,rij,rjl->kl", jz, w[:, None, None] * h6, jz, optimize=True)
         return extra, world
 
+    def lagrangian_curvature(
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
+    ) -> np.ndarray:
+        """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
+
+        :meth:`weighted_hessian` with the chain terms of :meth:`clearance_terms`,
+        plus its world part (``weights`` (r,) over the measured pairs).
+        """
+        extra, world = self.clearance_terms(pt, weights)
+        return self.weighted_hessian(pt, mu_tip, mu_normal, second, extra) + world
+
     def _own_block(self, hess, pt: ChainPoint, idx: int, mu: np.ndarray) -> None:
         """Add ``mu . d^2 p / dl_m^2`` of a middle joint w.r.t. its own module ``m``."""
         m = int(self.local[idx])

@@ -219,11 +219,7 @@ class CompiledChainModel(ChainModel):
     def lagrangian_curvature(
         self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
     ) -> np.ndarray:
-        """``weighted_hessian(pt, mu_tip, mu_normal, second, extra) + world`` in one kernel call.
-
-        ``extra, world = clearance_terms(pt, weights)``: the Hessian (3n, 3n)
-        w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
-        """
+        """As :meth:`ChainModel.lagrangian_curvature`, in one kernel call."""
         if pt.d2g is None:
             self.local_second(pt)
         d2top, domega = second

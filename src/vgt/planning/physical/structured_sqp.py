@@ -45,7 +45,7 @@ from scipy.linalg import lapack
 from ...compiled import sqp_terms
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
-from .compiled_model import CompiledChainModel, chain_model
+from .compiled_model import chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -650,11 +650,7 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
         mu_n = mu_n - lam_in[-1] * prob.normal_goal
     weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
-    if isinstance(prob.model, CompiledChainModel):
-        hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
-    else:
-        extra, world = prob.model.clearance_terms(pt, weights)
-        hc = (prob.model.weighted_hessian(pt, mu_t, mu_n, second, extra) + world) * prob.width**2
+    hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
     with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
     return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
 
