@@ -267,3 +267,39 @@ def test_slsqp_solver_is_the_reference_planner():
     assert vgt.plan(scene, target, ftol=1e-10).diagnostics["planner"] == "slsqp"
     with pytest.raises(InputError, match="ftol"):
         vgt.plan(scene, target, solver="structured", ftol=1e-10)
+
+
+# ----------------------------------------------------------------------------- strategy
+
+
+def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum():
+    from vgt.planning.physical.planner import plan_physical
+
+    rng = np.random.default_rng(5)
+    for n in (3, 5):
+        case = random_case(rng, n_modules=n, kinds=("sphere",))
+        bare = Scene(case.scene.module, n)  # no obstacles, no end-plate normal goal
+        res = vgt.plan(bare, case.target)
+        assert res.success and res.diagnostics["strategy"] == "exact from start"
+        assert res.diagnostics["attempts"] == ["exact from start"]
+        assert independent_check(bare, case.target, res.actuators).passes(bare)
+        ref = plan_physical(bare, case.target)  # scipy SLSQP on the same problem
+        assert ref.success and res.objective <= ref.objective * (1 + 1e-6) + 1e-12
+
+
+def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves():
+    # the 8th 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
+    # the start puts the tip on the target with a member inside the sphere and gives up
+    rng = np.random.default_rng(2024)
+    cases = []
+    while len(cases) < 8:
+        c = random_case(rng, n_modules=int(rng.integers(3, 7)))
+        if 1 <= len(c.scene.obstacles) <= 3:
+            cases.append(c)
+    case = cases[7]
+    res = vgt.plan(case.scene, case.target)
+    assert res.success, res.message
+    attempts = res.diagnostics["attempts"]
+    assert attempts[0] == "exact from start" and len(attempts) > 2
+    assert res.diagnostics["strategy"].startswith("exact after reach from")
+    assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)

@@ -20,7 +20,14 @@ Strategy:
 2. ``solver="auto"`` (default) and ``"structured"``: the structured SQP at
    every chain length (3 to 5 below); ``"slsqp"``: today's SLSQP planner after
    the proofs.
-3. From each start (the rod warm start when every obstacle is a sphere,
+3. First ``exact`` (secondary objective, tip equality) straight from the
+   start configuration, the objective's own centre: most targets need nothing
+   else, in about half the iterations of a reach solve followed by an exact
+   one, and often at a better local optimum (reach's end is not chosen for the
+   secondary objective). It gives up as soon as its trust box must shrink below
+   :data:`DIRECT_MIN_RADIUS` (the tip equality and a clearance at odds: the
+   chain on the wrong side of an obstacle). Then, from each start (the rod
+   warm start when every obstacle is a sphere,
    the start configuration, mid-stroke, seeded random ones): ``reach``
    (tip to the target, everything else a constraint) until the tip is within
    ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
@@ -84,6 +91,11 @@ NOT_SOLVED = "not solved: the target is proved unreachable"
 
 #: Obstacle sizes (fractions of the scene's) of the homotopy start's reach solves.
 HOMOTOPY_SCALES = (0.0, 0.25, 0.5, 0.75)
+
+#: Smallest trust box (scaled units) of the exact solve from the start: a
+#: smaller one means the tip equality and the clearances are locally at odds
+#: (the chain on the wrong side of an obstacle), which the reach solves resolve.
+DIRECT_MIN_RADIUS = 1e-4
 
 #: SQP iterations of the closest-tip search after a proof of unreachability.
 PROVED_REACH_ITER = 8
@@ -199,17 +211,25 @@ class _Run:
         self.reaches.append((name, r, chk))
         return r, chk
 
-    def exact(self, name: str, x0) -> tuple[SQPResult, PhysicalCheck] | None:
+    def exact(
+        self, name: str, x0, after_reach: bool = True
+    ) -> tuple[SQPResult, PhysicalCheck] | None:
+        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable."""
         try:
             e = sqp_solve(
-                self.prob, x0, "exact", max_iter=self.opts["max_iter"], kkt_tol=self.opts["kkt_tol"]
+                self.prob,
+                x0,
+                "exact",
+                max_iter=self.opts["max_iter"],
+                kkt_tol=self.opts["kkt_tol"],
+                min_radius=1e-9 if after_reach else DIRECT_MIN_RADIUS,
             )
             x = _polish_tip(self.prob, e.x)
             chk = check_configuration(self.scene, self.target, x)
         except AssemblyError:
             return None
         self.iterations += e.iterations
-        self.attempts.append(f"exact after reach from {name}")
+        self.attempts.append(_exact_label(name, after_reach))
         e.x = x
         return e, chk
 
@@ -268,6 +288,9 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
         return _refused(run, proof)
     if not structured:
         return None
+    done = run.exact("start", prob.start, after_reach=False)
+    if done is not None and not done[1].violations:
+        return _result(run, done[0], done[1], "converged", "", "exact", "start", after_reach=False)
     for name, x0 in _starts(prob, scene, target, opts):
         if time.perf_counter() - t0 > opts["time_limit"]:
             break
@@ -322,6 +345,11 @@ def _homotopy_start(run: _Run) -> np.ndarray | None:
         run.iterations += r.iterations
         x = r.x
     return x
+
+
+def _exact_label(name: str, after_reach: bool) -> str:
+    """The attempt's and strategy's name of an exact solve from start ``name``."""
+    return f"exact after reach from {name}" if after_reach else f"exact from {name}"
 
 
 def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
@@ -433,7 +461,9 @@ def _termination(r: SQPResult) -> str:
     return "solver_failure"
 
 
-def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> PhysicalPlanResult:
+def _result(
+    run: _Run, r: SQPResult, chk, status, message, phase, name, after_reach: bool = True
+) -> PhysicalPlanResult:
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
         try:
@@ -448,7 +478,7 @@ def _result(run: _Run, r: SQPResult, chk, status, message, phase, name) -> Physi
         )
         if not r.converged:
             message += f" The secondary objective is not certified optimal ({r.message})."
-    strategy = f"{phase} from {name}" if phase == "reach" else f"exact after reach from {name}"
+    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after_reach)
     diagnostics = {
         "planner": "structured",
         "strategy": strategy,

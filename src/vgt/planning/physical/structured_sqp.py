@@ -562,11 +562,13 @@ def sqp_solve(
     max_iter: int = 80,
     kkt_tol: float = 1e-9,
     tip_tol: float = 0.0,
+    min_radius: float = 1e-9,
 ) -> SQPResult:
     """Run the SQP of the module docstring from ``x0`` (``phase`` "exact" or "reach").
 
     ``tip_tol`` (length unit): a reach run stops as soon as its tip is that
-    close to ``goal`` with every row met.
+    close to ``goal`` with every row met. ``min_radius`` (scaled units): the
+    run fails once the trust box must shrink below it to accept a step.
     """
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
@@ -590,7 +592,7 @@ def sqp_solve(
                 kkt = lin.kkt(lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
         hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_pairs, lam_in))
-        step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
+        step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu, min_radius)
         if isinstance(step, str):
             message = step
             break
@@ -655,7 +657,7 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
 
 
-def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
+def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu, min_radius):
     """QP step in a trust box, line search; the box shrinks until a step is accepted.
 
     Returns ``(new point, lam_eq, lam_in, nu, next radius, kkt, merit)``
@@ -665,7 +667,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     """
     y, g = lin.y, lin.g
     viol0 = lin.violation
-    while radius >= 1e-9:
+    while radius >= min_radius:
         lo, hi = sqp_terms.trust_box(y, radius)
         step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, lo, hi)
         if step is None:
