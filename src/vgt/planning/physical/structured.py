@@ -97,6 +97,12 @@ HOMOTOPY_SCALES = (0.0, 0.25, 0.5, 0.75)
 #: (the chain on the wrong side of an obstacle), which the reach solves resolve.
 DIRECT_MIN_RADIUS = 1e-4
 
+#: Iterations of the exact solve from the start (at most ``max_iter``). Where
+#: it needs more it creeps along the tip equality (a near-singular tip
+#: Jacobian), and its best feasible iterate is kept as the plan, reported as
+#: not certified optimal, as after any exact solve that hits its limit.
+DIRECT_MAX_ITER = 20
+
 #: SQP iterations of the closest-tip search after a proof of unreachability.
 PROVED_REACH_ITER = 8
 
@@ -197,6 +203,7 @@ class _Run:
         self.reaches: list[tuple[str, SQPResult, _ReachEnd]] = []
         self.attempts: list[str] = []
         self.iterations = 0
+        self.direct_iter = min(opts["max_iter"], DIRECT_MAX_ITER)
 
     def reach(self, name: str, x0, max_iter: int | None = None):
         """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
@@ -220,7 +227,7 @@ class _Run:
                 self.prob,
                 x0,
                 "exact",
-                max_iter=self.opts["max_iter"],
+                max_iter=self.opts["max_iter"] if after_reach else self.direct_iter,
                 kkt_tol=self.opts["kkt_tol"],
                 min_radius=1e-9 if after_reach else DIRECT_MIN_RADIUS,
             )
