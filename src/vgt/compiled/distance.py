@@ -22,7 +22,8 @@ Three levels of entry point:
 
 - :func:`segment_distance_core` and :func:`point_distance_core`: one segment
   or point, outputs written into caller-owned (3,) arrays; jitted, for other
-  numba kernels;
+  numba kernels; :func:`segment_distance_value`, the distance alone of a
+  segment given as two 3-tuples (no arrays, so cheaper in a tight loop);
 - :func:`segment_distances_into` and :func:`point_distances_into`: a batch of
   (m, 3) rows into preallocated outputs; jitted;
 - :func:`segment_distances` and :func:`point_distances`: the same from
@@ -57,6 +58,7 @@ __all__ = [
     "point_distances",
     "point_distances_into",
     "segment_distance_core",
+    "segment_distance_value",
     "segment_distances",
     "segment_distances_into",
 ]
@@ -76,25 +78,38 @@ _EX = (1.0, 0.0, 0.0)
 # ------------------------------------------------------------------------ obstacle codes
 
 
-def _sphere_params(ob) -> np.ndarray:
-    return np.concatenate([ob.center, [ob.radius]])
+# parameters as lists of floats: one array built per call is cheaper than concatenating
+def _sphere_params(ob) -> list[float]:
+    return [*ob.center.tolist(), float(ob.radius)]
 
 
-def _capsule_params(ob) -> np.ndarray:
-    return np.concatenate([ob.a, ob.b, [ob.radius]])
+def _capsule_params(ob) -> list[float]:
+    return [*ob.a.tolist(), *ob.b.tolist(), float(ob.radius)]
 
 
-def _box_params(ob) -> np.ndarray:
-    return np.concatenate([ob.center, ob.half_extents, np.asarray(ob.rotation).ravel()])
+def _box_params(ob) -> list[float]:
+    rotation = np.asarray(ob.rotation, dtype=np.float64).ravel().tolist()
+    return [*ob.center.tolist(), *ob.half_extents.tolist(), *rotation]
 
 
 # keyed by the numpy kernels a shape class uses, so that a class gets a compiled
 # kernel only if its numpy behaviour is exactly the one compiled here
-_CODES: dict[tuple[Any, Any], tuple[int, Callable[[Any], np.ndarray]]] = {
+_CODES: dict[tuple[Any, Any], tuple[int, Callable[[Any], list[float]]]] = {
     (_reference.sphere_point, _reference.sphere_segment): (SPHERE, _sphere_params),
     (_reference.capsule_point, _reference.capsule_segment): (CAPSULE, _capsule_params),
     (_reference.box_point, _reference.box_segment): (BOX, _box_params),
 }
+
+
+def _code_values(ob: object) -> tuple[int, list[float]] | None:
+    """The kind and parameters (a list) of an obstacle, or None (see :func:`obstacle_code`)."""
+    cls = type(ob)
+    key = (getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None))
+    entry = _CODES.get(key)
+    if entry is None:
+        return None
+    kind, pack = entry
+    return kind, pack(ob)
 
 
 def obstacle_code(ob: object) -> tuple[int, np.ndarray] | None:
@@ -115,13 +130,10 @@ def obstacle_code(ob: object) -> tuple[int, np.ndarray] | None:
         module docstring). None for a shape without a kernel (use
         :mod:`vgt.distance` for it).
     """
-    cls = type(ob)
-    key = (getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None))
-    entry = _CODES.get(key)
-    if entry is None:
+    code = _code_values(ob)
+    if code is None:
         return None
-    kind, pack = entry
-    return kind, np.ascontiguousarray(pack(ob), dtype=np.float64)
+    return code[0], np.array(code[1], dtype=np.float64)
 
 
 def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray] | None:
@@ -133,16 +145,15 @@ def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray]
         ``kinds`` int64 (k,); ``params`` float64 (k, :data:`PARAM_SIZE`), row
         ``j`` the parameters of ``obstacles[j]`` zero-padded.
     """
-    obstacles = list(obstacles)
-    kinds = np.empty(len(obstacles), dtype=np.int64)
-    params = np.zeros((len(obstacles), PARAM_SIZE))
-    for j, ob in enumerate(obstacles):
-        code = obstacle_code(ob)
+    kinds, rows = [], []
+    for ob in obstacles:
+        code = _code_values(ob)
         if code is None:
             return None
-        kinds[j] = code[0]
-        params[j, : code[1].size] = code[1]
-    return kinds, params
+        kinds.append(code[0])
+        rows.append(code[1] + [0.0] * (PARAM_SIZE - len(code[1])))
+    params = np.array(rows, dtype=np.float64).reshape(len(rows), PARAM_SIZE)
+    return np.array(kinds, dtype=np.int64), params
 
 
 # ------------------------------------------------------------- 3-vectors as float tuples
@@ -539,6 +550,24 @@ def segment_distance_core(kind, params, a, b, ga_out, gb_out):
         ga_out[i] = (1.0 - t) * g[i]
         gb_out[i] = t * g[i]
     return d
+
+
+@jit
+def segment_distance_value(kind, params, a, b):
+    """Signed distance of one segment to one obstacle, without gradients.
+
+    The distance of :func:`segment_distance_core` (the same computation), for
+    end points ``a``, ``b`` given as 3-tuples of floats (world frame): no
+    array views or output arrays, which cost more than a sphere's distance
+    in a loop over many pairs. NaN for an unknown ``kind``.
+    """
+    if kind == SPHERE:
+        return _sphere_segment(params, a, b)[0]
+    if kind == CAPSULE:
+        return _capsule_segment(params, a, b)[0]
+    if kind == BOX:
+        return _box_segment(params, a, b)[0]
+    return np.nan
 
 
 @jit
