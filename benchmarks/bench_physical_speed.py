@@ -29,8 +29,9 @@ valid plan exists):
 - ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a).
 
 Columns: success share, median and p90 time per plan (ms), median SQP
-iterations, median time per iteration (ms), the structured planner's share of
-plans answered by its SLSQP fallback, and ``ratio`` = that planner's median
+iterations, median time per iteration (ms), the number of the structured planner's
+plans answered by its SLSQP fallback (``fallbk``) and by the exact solve from
+the start configuration alone (``direct``), and ``ratio`` = that planner's median
 / the default (``auto``) median. Every success of every planner is re-checked by the truss
 oracle (``tests/support/physical_oracle.py``); ``false`` counts successes that fail it
 (and, for ``caged``, any success at all).
@@ -197,17 +198,19 @@ def plan_ipopt(scene, target):
 
 
 def _plan_once(planner: str, scene, target):
-    """(success, iterations, seconds, actuators, fell back) of one plan."""
+    """(success, iterations, seconds, actuators, fell back, answered by the direct solve)."""
     if planner == "ipopt":
         success, it, dt, x = plan_ipopt(scene, target)
-        return success, it, dt, x, False
+        return success, it, dt, x, False, False
     t0 = time.perf_counter()
     if planner == "reference":
         res = plan_physical(scene, target)
     else:
         res = plan_structured(scene, target, solver=planner)
     dt = time.perf_counter() - t0
-    return res.success, res.iterations, dt, res.actuators, bool(res.diagnostics.get("fallback"))
+    direct = res.diagnostics.get("strategy") == "exact from start"
+    fell = bool(res.diagnostics.get("fallback"))
+    return res.success, res.iterations, dt, res.actuators, fell, direct
 
 
 def run(planners: list[str], cases) -> dict[str, dict]:
@@ -216,14 +219,17 @@ def run(planners: list[str], cases) -> dict[str, dict]:
     Interleaving puts every planner under the same machine load, so the
     ratios hold even when other jobs share the cores.
     """
-    rec = {p: {"t": [], "it": [], "ok": 0, "false": 0, "fallback": 0} for p in planners}
+    rec = {
+        p: {"t": [], "it": [], "ok": 0, "false": 0, "fallback": 0, "direct": 0} for p in planners
+    }
     for scene, target, impossible in cases:
         for p in planners:
-            success, it, dt, x, fell = _plan_once(p, scene, target)
+            success, it, dt, x, fell, direct = _plan_once(p, scene, target)
             r = rec[p]
             r["t"].append(1e3 * dt)
             r["it"].append(max(it, 1))
             r["fallback"] += fell
+            r["direct"] += direct
             if impossible:
                 r["ok"] += not success
                 r["false"] += success
@@ -242,6 +248,7 @@ def run(planners: list[str], cases) -> dict[str, dict]:
             "per_iter": float(np.median(t / it)),
             "false": r["false"],
             "fallback": r["fallback"],
+            "direct": r["direct"],
         }
     return out
 
@@ -321,7 +328,7 @@ def main(argv=None) -> int:
         plan_structured(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
-        f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'ratio':>7s}"
+        f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'direct':>6s} {'ratio':>7s}"
     )
     print(head)
     print("-" * len(head))
@@ -341,7 +348,8 @@ def main(argv=None) -> int:
             print(
                 f"{label:18s} {p:10s} {r['count']:3d} {r['rate']:8.1%} {r['median']:9.1f} "
                 f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
-                f"{r['fallback'] if p == 'auto' else '':>6} {ratio:>7s}"
+                f"{r['fallback'] if p == 'auto' else '':>6} "
+                f"{r['direct'] if p == 'auto' else '':>6} {ratio:>7s}"
             )
     if "paper".startswith(args.only) or not args.only:
         print(paper_path())
