@@ -231,7 +231,7 @@ class _Run:
                 kkt_tol=self.opts["kkt_tol"],
                 min_radius=1e-9 if after_reach else DIRECT_MIN_RADIUS,
             )
-            x = _polish_tip(self.prob, e.x)
+            x = _polish_tip(self.prob, e.x, at=e.point)
             chk = check_configuration(self.scene, self.target, x)
         except AssemblyError:
             return None
@@ -359,11 +359,16 @@ def _exact_label(name: str, after_reach: bool) -> str:
     return f"exact after reach from {name}" if after_reach else f"exact from {name}"
 
 
-def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
-    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke."""
+def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None) -> np.ndarray:
+    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
+
+    ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
+    the first step instead of evaluating ``x`` again.
+    """
     tol = 1e-11 * prob.length
-    for _ in range(iters):
-        pt = prob.model.evaluate(x, -np.inf, -np.inf)
+    for k in range(iters):
+        pt = at if k == 0 and at is not None else prob.model.evaluate(x, -np.inf, -np.inf)
+        pt = prob.model.complete(pt)
         r = prob.target - pt.tip
         if float(np.linalg.norm(r)) <= tol:
             break
