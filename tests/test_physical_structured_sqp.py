@@ -22,7 +22,7 @@ from tests.support.physical_oracle import point_sdf, random_rotation
 
 
 def _random_qp(rng, nv: int, m_eq: int, m_in: int):
-    """A positive definite ``h`` and random rows; trust box of radius 0.05-0.6 in [0, 1]."""
+    """A positive definite ``h`` and random rows; scaled actuators ``y`` and a trust radius."""
     a = rng.normal(size=(nv, nv))
     h = a @ a.T / nv + rng.uniform(0.01, 1.0) * np.eye(nv)
     g = rng.normal(scale=rng.choice([0.01, 1.0, 100.0]), size=nv)
@@ -33,17 +33,19 @@ def _random_qp(rng, nv: int, m_eq: int, m_in: int):
     y = rng.uniform(0.0, 1.0, nv)
     y[rng.uniform(size=nv) < 0.2] = 0.0  # some variables on a bound
     radius = rng.uniform(0.05, 0.6)
-    return h, g, j_eq, c_eq, j_in, c_in, np.maximum(-y, -radius), np.minimum(1.0 - y, radius)
+    return h, g, j_eq, c_eq, j_in, c_in, y, radius
 
 
-def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, lo, hi, solver=None):
+def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, solver=None):
     """The elastic QP of ``_qp``'s docstring, built here and solved through qpsolvers.
 
     ``solver`` defaults to the one ``_qp`` documents for the size.
 
     Variables ``(d, s, p, q)``: ``J_in d + s >= -c_in``, ``J_eq d + p - q = -c_eq``,
-    ``s, p, q >= 0`` at ``ELASTIC_PENALTY`` per unit and unit curvature.
+    ``s, p, q >= 0`` at ``ELASTIC_PENALTY`` per unit and unit curvature, ``d``
+    in the trust box ``[max(-y, -radius), min(1 - y, radius)]``.
     """
+    lo, hi = np.maximum(-y, -radius), np.minimum(1.0 - y, radius)
     nv, m_eq, m_in = len(g), len(c_eq), len(c_in)
     ns = (1 if m_in else 0) + 2 * m_eq
     nt = nv + ns

@@ -20,26 +20,42 @@ __all__ = ["clearance_world", "screen_pairs"]
 
 @jit
 def _module_spheres(points, member_index, member_module, nodes):
-    """Bounding sphere of each module's members: centres (n, 3), radii (n,)."""
+    """Bounding sphere of each module's members: centres (n, 3), radii (n,).
+
+    The centre is the midpoint of the module's base and top centres, the
+    radius the distance to the farthest end of its members (a segment lies in
+    every ball that holds its ends).
+    """
     n = nodes.shape[0]
     centre = np.zeros((n, 3))
     for j in range(n):
         for i in range(3):
             below = nodes[j - 1, i] if j > 0 else 0.0
             centre[j, i] = 0.5 * (below + nodes[j, i])
-    radius = np.zeros(n)
+    far = np.zeros(n)  # squared
     for e in range(member_index.shape[0]):
-        a, b = member_index[e, 0], member_index[e, 1]
         j = member_module[e]
-        half = 0.0
-        off = 0.0
+        for end in range(2):
+            p = member_index[e, end]
+            s = 0.0
+            for i in range(3):
+                s += (points[p, i] - centre[j, i]) ** 2
+            if s > far[j]:
+                far[j] = s
+    return centre, np.sqrt(far)
+
+
+@jit
+def _near_modules(k, ob_centre, ob_radius, m_centre, m_rad, within, near):
+    """Modules whose bounding sphere comes within ``within`` of obstacle ``k``'s; any of them."""
+    any_near = False
+    for j in range(m_centre.shape[0]):
+        s = 0.0
         for i in range(3):
-            half += (points[b, i] - points[a, i]) ** 2
-            off += (0.5 * (points[a, i] + points[b, i]) - centre[j, i]) ** 2
-        r = np.sqrt(off) + 0.5 * np.sqrt(half)
-        if r > radius[j]:
-            radius[j] = r
-    return centre, radius
+            s += (ob_centre[k, i] - m_centre[j, i]) ** 2
+        near[j] = np.sqrt(s) - ob_radius[k] - m_rad[j] < within
+        any_near = any_near or near[j]
+    return any_near
 
 
 @jit
@@ -48,9 +64,12 @@ def screen_pairs(
 ):
     """The member x obstacle pairs closer than ``within``, measured exactly.
 
-    First whole modules (bounding spheres) against the obstacles' bounding
-    spheres, then each member's bounding sphere against the obstacle (a
-    lower bound of the segment's distance), then the exact segment distance.
+    Three screens, each a lower bound of a pair's distance, so only pairs
+    that cannot come closer than ``within`` are dropped: whole modules
+    (bounding spheres) against the obstacles' bounding spheres; then each
+    member ``a``-``b`` by ``(d(a) + d(b) - |b - a|) / 2``, ``d`` the point
+    distance of its ends (the signed distance is 1-Lipschitz; each joint is
+    measured once per obstacle); then the exact segment distance.
 
     Returns
     -------
@@ -64,40 +83,34 @@ def screen_pairs(
     k_count = kinds.shape[0]
     m_count = member_index.shape[0]
     cap = k_count * m_count
-    pairs = np.zeros((cap, 2), dtype=np.int64)
-    dist = np.zeros(cap)
-    ga = np.zeros((cap, 3))
-    gb = np.zeros((cap, 3))
+    pairs = np.empty((cap, 2), dtype=np.int64)
+    dist = np.empty(cap)
+    ga = np.empty((cap, 3))
+    gb = np.empty((cap, 3))
     if k_count == 0:
         return pairs, dist, ga, gb
     m_centre, m_rad = _module_spheres(points, member_index, member_module, nodes)
-    n = nodes.shape[0]
-    near = np.zeros(n, dtype=np.bool_)
-    mid = np.zeros(3)
+    near = np.zeros(nodes.shape[0], dtype=np.bool_)
+    joint_d = np.empty(points.shape[0])
     g = np.zeros(3)
     g_a = np.zeros(3)
     g_b = np.zeros(3)
     r = 0
     for k in range(k_count):
-        any_near = False
-        for j in range(n):
-            s = 0.0
-            for i in range(3):
-                s += (ob_centre[k, i] - m_centre[j, i]) ** 2
-            near[j] = np.sqrt(s) - ob_radius[k] - m_rad[j] < within
-            any_near = any_near or near[j]
-        if not any_near:
+        if not _near_modules(k, ob_centre, ob_radius, m_centre, m_rad, within, near):
             continue
+        joint_d[:] = np.nan  # not measured yet
         for e in range(m_count):
             if not near[member_module[e]]:
                 continue
             a, b = member_index[e, 0], member_index[e, 1]
-            half = 0.0
+            for p in (a, b):
+                if joint_d[p] != joint_d[p]:
+                    joint_d[p] = point_distance_core(kinds[k], params[k], points[p], g)
+            length = 0.0
             for i in range(3):
-                mid[i] = 0.5 * (points[a, i] + points[b, i])
-                half += (points[b, i] - points[a, i]) ** 2
-            lower = point_distance_core(kinds[k], params[k], mid, g) - 0.5 * np.sqrt(half)
-            if not lower < within:
+                length += (points[b, i] - points[a, i]) ** 2
+            if not 0.5 * (joint_d[a] + joint_d[b] - np.sqrt(length)) < within:
                 continue
             d = segment_distance_core(kinds[k], params[k], points[a], points[b], g_a, g_b)
             if not d < within:

@@ -19,7 +19,16 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
 - :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
   (tip, normal and weighted clearance pairs) in one call;
 - :func:`trust_box`, :func:`step_summary`, :func:`active_rows`: the small
-  vector bookkeeping around one QP step.
+  vector bookkeeping around one QP step;
+- fused, one call per step of an iteration on the compiled chain model
+  (its tuples of arrays: :mod:`vgt.compiled.chain_point`):
+  :func:`iteration_terms` (second derivatives, :func:`linearisation` and
+  :func:`qp_hessian`: the multipliers' weights, the curvature, the active
+  rows and the convexification), :func:`quadprog_qp` (the elastic QP in the
+  trust box in quadprog's form), :func:`step_terms` (KKT residual and step
+  summary), :func:`trial_point` (a line-search trial's actuators, chain
+  values and merit terms), :func:`tip_correction` (the second-order
+  correction's step).
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row).
@@ -30,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import jit
+from .chain_point import point_rates, point_second, point_values, tip_jacobian
 from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
 
@@ -37,13 +47,20 @@ __all__ = [
     "active_rows",
     "convexify",
     "elastic_qp",
+    "iteration_terms",
     "kkt_residual",
     "lagrangian_curvature",
+    "line_search",
     "linearisation",
     "merit_terms",
     "min_norm_lstsq",
     "pair_weights",
+    "qp_hessian",
+    "quadprog_qp",
     "step_summary",
+    "step_terms",
+    "tip_correction",
+    "trial_point",
     "trust_box",
 ]
 
@@ -153,7 +170,8 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     normal weight, tie break). ``hessian`` False: ``h`` is (0, 0).
 
     Returns ``f, g (nv,), h (nv, nv), c_eq (3 or 0,), j_eq (3 or 0, nv),
-    c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,)``.
+    c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,), violation``
+    (``sum |c_eq| + sum max(-c_in, 0)``).
     """
     width, length, required, cos = scales[0], scales[1], scales[2], scales[3]
     nv = x.shape[0]
@@ -190,7 +208,78 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     y = np.empty(nv)
     for c in range(nv):
         y[c] = (x[c] - lower[c]) / width
-    return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n
+    return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, _violation(c_eq, c_in)
+
+
+@jit
+def _block_sum(a, lo, count):
+    """The sum of ``a[lo : lo + count]`` (``count <= 128``) as numpy adds: 8 partial sums."""
+    if count < 8:
+        res = 0.0
+        for i in range(count):
+            res += a[lo + i]
+        return res
+    r = a[lo : lo + 8].copy()
+    i = 8
+    while i < count - count % 8:
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for q in range(i, count):
+        res += a[lo + q]
+    return res
+
+
+@jit
+def _numpy_sum(a):
+    """``a.sum()`` of a 1-D float64 array in numpy's order, so with numpy's rounding.
+
+    numpy sums pairwise: blocks of up to 128 by :func:`_block_sum`, longer
+    runs split in two (the first part a multiple of 8) and the halves'
+    sums added. The recursion is an explicit stack here (numba's disk cache
+    cannot hold a recursive function).
+    """
+    if a.shape[0] <= 128:
+        return _block_sum(a, 0, a.shape[0])
+    f_lo = np.zeros(64, dtype=np.int64)  # frames: start, count, stage, the left half's sum
+    f_count = np.zeros(64, dtype=np.int64)
+    f_stage = np.zeros(64, dtype=np.int64)
+    f_left = np.zeros(64)
+    sp, ret = 0, 0.0
+    f_count[0] = a.shape[0]
+    while sp >= 0:
+        lo, count = f_lo[sp], f_count[sp]
+        if count <= 128:
+            ret = _block_sum(a, lo, count)
+            sp -= 1
+            continue
+        half = count // 2
+        half -= half % 8
+        stage = f_stage[sp]
+        f_stage[sp] += 1
+        if stage == 2:  # both halves summed
+            ret = f_left[sp] + ret
+            sp -= 1
+            continue
+        if stage == 1:  # the left half's sum is in ret
+            f_left[sp] = ret
+        sp += 1
+        f_lo[sp] = lo + (half if stage == 1 else 0)
+        f_count[sp] = count - half if stage == 1 else half
+        f_stage[sp] = 0
+    return ret
+
+
+@jit
+def _violation(c_eq, c_in):
+    """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
+    a = np.abs(c_eq)
+    b = np.empty(c_in.shape[0])
+    for e in range(c_in.shape[0]):
+        v = -c_in[e]
+        b[e] = v if (v > 0.0 or v != v) else 0.0
+    return _numpy_sum(a) + _numpy_sum(b)
 
 
 @jit
@@ -225,6 +314,150 @@ def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, cleara
     if hard:
         viol += max(-(dot - cos), 0.0)
     return f, viol
+
+
+@jit
+def trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho, merit):
+    """A line-search trial in one call: its actuators, its values, its merit terms.
+
+    ``x = clip(lower + width (y + alpha d [+ corr]), lower, upper)`` (``corr``
+    (nv,) or empty; ``bounds = (lower, upper, width)``), then
+    :func:`~vgt.compiled.chain_point.point_values` at ``x`` (arguments
+    ``theta0`` .. ``rho``), then :func:`merit_terms` of that point, whose
+    other arguments are ``merit = (start, scales, k, opts, ng, goal, exact, hard)``.
+
+    Returns ``ok, residual, values`` as :func:`~vgt.compiled.chain_point.point_values`,
+    then ``f`` and the violation (NaN when not ``ok``).
+    """
+    lower, upper, width = bounds
+    nv = y.shape[0]
+    x = np.empty(nv)
+    for c in range(nv):
+        yc = y[c] + alpha * d[c]
+        if corr.shape[0]:
+            yc = yc + corr[c]
+        x[c] = min(max(lower[c] + width * yc, lower[c]), upper[c])
+    ok, residual, values = point_values(x, theta0, symmetric, model, within, rho)
+    f, viol = np.nan, np.nan
+    if ok:
+        f, viol = _values_merit(values, merit)
+    return ok, residual, values, f, viol
+
+
+@jit
+def _values_merit(values, merit):
+    """:func:`merit_terms` of a values tuple, ``merit`` the rest of its arguments."""
+    x, _, _, _, _, chords, tip, normal, _, clearance, _, _ = values
+    start, scales, k, opts, ng, goal, exact, hard = merit
+    return merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, clearance, exact,
+                       hard)  # fmt: skip
+
+
+@jit
+def tip_correction(values, model, goal, width, length):
+    """The minimum-norm step (nv,) that zeroes the linearised tip error at a point.
+
+    ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
+    the tip Jacobian of :func:`~vgt.compiled.chain_point.tip_jacobian`: the
+    line search's second-order correction.
+    """
+    tip = values[6]
+    jac = tip_jacobian(values, model)
+    sc = width / length
+    for i in range(3):
+        for c in range(jac.shape[1]):
+            jac[i, c] = jac[i, c] * sc
+    res = np.empty(3)
+    for i in range(3):
+        res[i] = (tip[i] - goal[i]) / length
+    return -min_norm_lstsq(jac, res)
+
+
+#: :func:`line_search` outcomes.
+SEARCH_FAILED = 0  # no trial accepted
+SEARCH_ACCEPTED = 1
+SEARCH_FALLBACK = 2  # a trial's Newton failed: the numpy forward kinematics must decide
+
+
+@jit
+def _py_max(a, b):
+    """Python's ``max(a, b)`` for floats (``a`` unless ``b > a``; NaN as Python treats it)."""
+    return b if b > a else a
+
+
+@jit
+def _py_min(a, b):
+    """Python's ``min(a, b)`` for floats (``a`` unless ``b < a``)."""
+    return b if b < a else a
+
+
+@jit
+def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, merit):
+    """The structured SQP's line search on the compiled chain model, in one call.
+
+    ``structured_sqp._stepwise_line_search`` (the reference, documented
+    there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
+    trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
+    second-order correction of the tip (:func:`tip_correction`); the accepted
+    point's rates (:func:`~vgt.compiled.chain_point.point_rates`).
+
+    ``search = (nu, phi0, slope, viol0, trials, floor)``: the penalty, the
+    current merit, its predicted slope, the current violation, the number of
+    trials and the violation every step may reach. ``bounds``, ``theta0``,
+    ``symmetric``, ``model``, ``within``, ``rho``, ``merit`` as :func:`trial_point`
+    (each trial's Newton starts from the previous trial's angles, as the
+    model's evaluations do).
+
+    Returns ``(outcome, alpha, phi, values, rates, theta, evaluations)``:
+    :data:`SEARCH_ACCEPTED` with the step length, the merit and the accepted
+    point's values and rates tuples; :data:`SEARCH_FAILED`; or
+    :data:`SEARCH_FALLBACK` when a trial's Newton failed (the caller
+    repeats the search through the numpy fallback). ``theta`` are the angles of
+    the last trial evaluated (the model's next Newton start), ``evaluations``
+    the number of trials evaluated.
+    """
+    nu, phi0, slope, viol0, trials, floor = search
+    exact = merit[6]
+    cap = _py_max(2.0 * viol0, floor)
+    no_corr = np.zeros(0)
+    alpha = 1.0
+    count = 0
+    for k in range(trials):
+        ok, _, values, f, viol = trial_point(y, d, alpha, no_corr, bounds, theta0, symmetric,
+                                             model, within, rho, merit)  # fmt: skip
+        if not ok:
+            return SEARCH_FALLBACK, alpha, np.nan, values, _no_rates(values), theta0, count
+        count += 1
+        theta0, symmetric = values[1], False
+        phi = f + nu * viol
+        if not viol > cap and (
+            phi <= phi0 + 1e-4 * alpha * _py_min(slope, 0.0)
+            or (slope >= 0 and phi < phi0 - 1e-14 * abs(phi0))
+        ):
+            return SEARCH_ACCEPTED, alpha, phi, values, point_rates(values, model), theta0, count
+        if k == 0 and exact:
+            corr = tip_correction(values, model, merit[5], bounds[2], merit[1][1])
+            ok, _, soc, f_s, viol_s = trial_point(y, d, 1.0, corr, bounds, theta0, symmetric,
+                                                  model, within, rho, merit)  # fmt: skip
+            if not ok:
+                return SEARCH_FALLBACK, alpha, np.nan, soc, _no_rates(soc), theta0, count
+            count += 1
+            theta0 = soc[1]
+            phi_s = f_s + nu * viol_s
+            if viol_s <= cap and phi_s <= phi0 + 1e-4 * _py_min(slope, 0.0):
+                return SEARCH_ACCEPTED, 1.0, phi_s, soc, point_rates(soc, model), theta0, count
+        alpha *= 0.5
+    return SEARCH_FAILED, alpha, np.nan, values, _no_rates(values), theta0, count
+
+
+@jit
+def _no_rates(values):
+    """An empty rates tuple of the right types (:func:`line_search` without an accepted point)."""
+    n = values[2].shape[0]
+    z = np.zeros((0, 3, 3))
+    zz = np.zeros((0, 3, 3, 3))
+    e = np.zeros((3, 3 * n))
+    return z, z, zz, zz, z, z, e, e, e, np.zeros((0, 3 * n))
 
 
 @jit
@@ -494,6 +727,168 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
             mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
     hess = weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus)
     return hess + world
+
+
+@jit
+def _tip_weights(mu_t, lam_eq, j_eq, g, length):
+    """``mu_t - lambda_h / L``: the tip rows' weight in the Lagrangian's Hessian.
+
+    ``lambda_h`` is the QP's ``lam_eq``, or the least-squares estimate when
+    ``lam_eq`` exceeds 10 and ten times that estimate (a long step through a
+    near-singular tip Jacobian: see ``structured_sqp._stepwise_lagrangian_hessian``).
+    """
+    out = mu_t.copy()
+    if lam_eq.shape[0] == 0:
+        return out
+    lam_h = lam_eq
+    top = _amax_abs(lam_eq)
+    if top > 10.0:
+        lam_ls = min_norm_lstsq(j_eq.T, g)
+        est = _amax_abs(lam_ls)
+        if top > 10.0 * (est if est > 1.0 else 1.0):  # Python's max(1.0, est)
+            lam_h = lam_ls
+    for i in range(3):
+        out[i] = mu_t[i] - lam_h[i] / length
+    return out
+
+
+@jit
+def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
+               ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
+               tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
+               d2h, level, local, d2top, domega):  # fmt: skip
+    """The QP's Hessian (nv, nv) of the structured SQP in one call.
+
+    ``h + width^2 * lagrangian_curvature(...)`` made positive definite
+    (:func:`convexify`), with the weights of ``_stepwise_lagrangian_hessian``
+    (``vgt.planning.physical.structured_sqp``, the reference): the tip rows
+    ``mu_t - lambda_h / L`` (:func:`_tip_weights`), the hard normal row
+    ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has the current row
+    count), the pairs ``-lambda / L`` of the previous QP (:func:`pair_weights`).
+
+    ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's :func:`linearisation`;
+    ``lam_eq``, ``prev_pairs`` (p, 2) and ``lam_in`` the previous QP's
+    multipliers and the pairs of its first rows; ``pairs`` .. ``domega`` the
+    point's arrays, as :func:`lagrangian_curvature` takes them.
+
+    Returns ``(hessian, rows, convexified)``: above ``max_convexify``
+    variables the Hessian is not convexified here (``convexified`` False)
+    and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
+    """
+    m_in = j_in.shape[0]
+    tip_w = _tip_weights(mu_t, lam_eq, j_eq, g, length)
+    normal_w = mu_n.copy()
+    if hard and lam_in.shape[0] == m_in and m_in:
+        for i in range(3):
+            normal_w[i] = mu_n[i] - lam_in[m_in - 1] * ng[i]
+    weights = pair_weights(prev_pairs, lam_in, pairs)
+    for e in range(weights.shape[0]):
+        weights[e] = weights[e] / length
+    hc = lagrangian_curvature(tip_w, normal_w, weights, pairs, members, points, pair_ga, pair_gb,
+                              kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
+                              nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
+                              domega)  # fmt: skip
+    nv = h.shape[0]
+    hess = np.empty((nv, nv))
+    for a in range(nv):
+        for b in range(nv):
+            hess[a, b] = h[a, b] + hc[a, b] * width_sq
+    with_normal = hard and lam_in.shape[0] > 0 and lam_in[lam_in.shape[0] - 1] > 0.0
+    rows = active_rows(j_eq, j_in, weights, with_normal)
+    if nv > max_convexify:
+        return hess, rows, False
+    return convexify(hess, rows), rows, True
+
+
+@jit
+def quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
+    """The elastic QP of :func:`elastic_qp` in the trust box as quadprog's ``G, a, C, b``.
+
+    The box is :func:`trust_box` ``(y, radius)``. quadprog minimises
+    ``1/2 x^T G x - a^T x`` with ``C^T x >= b`` (the equalities first):
+    ``G = P``, ``a = -q``, ``C`` the transpose of :func:`elastic_qp`'s ``C^T``
+    (a Fortran-ordered view).
+    """
+    lo, hi = trust_box(y, radius)
+    P, q, _, _, _, _, ct, cb = elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, True)
+    return P, -q, ct.T, cb
+
+
+@jit
+def _moved(x, x_ref):
+    """``max |x - x_ref|``, NaN propagated (as numpy's ``np.abs(x - x_ref).max()``)."""
+    out = 0.0
+    for c in range(x.shape[0]):
+        v = abs(x[c] - x_ref[c])
+        if v != v:
+            return v
+        out = max(out, v)
+    return out
+
+
+@jit
+def iteration_terms(values, rates, second, refresh_tol, model, problem, goal, lam_eq, prev_pairs,
+                    lam_in, first, exact, hard):  # fmt: skip
+    """One SQP iteration's terms before its QP, on the compiled chain model, in one call.
+
+    In order, as ``structured_sqp._iteration`` takes them step by step (the reference):
+
+    1. the modules' exact second derivatives (:func:`~vgt.compiled.chain_point.point_second`),
+       unless ``second = (x_ref, d2top, domega, d2g, d2h)`` holds them for
+       actuators ``x_ref`` no farther than ``refresh_tol`` (max norm) from
+       this point's, or the phase is not ``exact`` (``second`` then holds
+       zeros); an empty ``x_ref`` is no cache;
+    2. :func:`linearisation` with the objective's Hessian;
+    3. in the first iteration of an exact phase, the tip multipliers' least-squares
+       estimate ``lstsq(J_eq^T, g)`` replaces ``lam_eq``;
+    4. :func:`qp_hessian`.
+
+    ``values``, ``rates``, ``model`` are the point's and its model's tuples
+    (:mod:`vgt.compiled.chain_point`); ``problem = (lower, start, scales, k,
+    opts, ng, width_sq, max_convexify)`` the constants of :func:`linearisation`
+    and :func:`qp_hessian`; ``lam_eq``, ``prev_pairs``, ``lam_in`` the previous
+    QP's multipliers.
+
+    Returns ``lin = (f, g, c_eq, j_eq, c_in, j_in, y, violation)``, then
+    ``hessian, rows, convexified`` (:func:`qp_hessian`), ``lam_eq``, the
+    second derivatives used ``(x_ref, d2top, domega, d2g, d2h)`` and whether
+    they were computed here.
+    """
+    x, theta, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
+    dtop, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, clear_jac = rates
+    p, members, _, kinds, params, _, _, level, local, fd_step = model
+    lower, start, scales, k, opts, ng, width_sq, max_convexify = problem
+    x_ref, d2top, domega, d2g, d2h = second
+    refreshed = exact and (x_ref.shape[0] == 0 or _moved(x, x_ref) > refresh_tol)
+    if refreshed:
+        d2top, domega, d2g, d2h = point_second(p, x, theta)
+        x_ref = x.copy()
+    f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = linearisation(
+        x, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
+        ng, goal, clearance, clear_jac, True, exact, hard,
+    )  # fmt: skip
+    if first and exact:
+        lam_eq = min_norm_lstsq(j_eq.T, g)
+    hess, rows, convexified = qp_hessian(
+        h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq, hard, ng,
+        max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
+        normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
+        d2top, domega,
+    )  # fmt: skip
+    lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
+    return lin, hess, rows, convexified, lam_eq, (x_ref, d2top, domega, d2g, d2h), refreshed
+
+
+@jit
+def step_terms(g, d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
+    """:func:`kkt_residual` with the QP's multipliers, then :func:`step_summary` of its step ``d``.
+
+    Returns ``stationarity, primal, dual, complementarity, bound multipliers
+    (nv,), max |d|, max |lambda|, g . d``.
+    """
+    stat, primal, dual, comp, mu = kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol)
+    size, lam_max, gd = step_summary(g, d, lam_eq, lam_in)
+    return stat, primal, dual, comp, mu, size, lam_max, gd
 
 
 @jit

@@ -35,6 +35,31 @@ def warm_up() -> float:
         Box(np.array([1600.0, -450.0, 0.0]), np.array([60.0, 60.0, 60.0])),
     )
     scene = Scene(paper.module, paper.n_modules, obstacles=obstacles)
-    plan(scene, np.array([2300.0, 100.0, 100.0]))
+    target = np.array([2300.0, 100.0, 100.0])
+    plan(scene, target)
     plan(paper, np.array([2433.0, -85.0, 100.0]), method="paper", solver="fast")
+    _compile_fallbacks(scene, target)
     return time.perf_counter() - t0
+
+
+def _compile_fallbacks(scene, target) -> None:
+    """The kernels a plan calls only off its fast path, called once on ``scene``.
+
+    Where a trial's Newton misses the assembly branch, the structured SQP's
+    line search runs step by step (:func:`~vgt.compiled.sqp_terms.trial_point`,
+    :func:`~vgt.compiled.sqp_terms.tip_correction`) and the numpy forward
+    kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
+    """
+    import numpy as np
+
+    from ..planning.physical.compiled_model import CompiledChainModel
+    from ..planning.physical.structured_sqp import StructuredProblem
+
+    g = scene.module
+    start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max).ravel()
+    prob = StructuredProblem(scene, target, start, 0.0, 0.5 * g.batten)
+    y = prob.to_y(prob.evaluate(start).x)
+    trial, _, _ = prob.trial(y, np.full_like(y, 1e-3), 1.0, np.zeros(0), "exact", prob.target)
+    prob.tip_correction(trial, prob.target)
+    if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
+        prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)

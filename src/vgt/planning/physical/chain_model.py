@@ -122,6 +122,9 @@ class ChainPoint:
     w_pos: Any = None  # world rates of the module frames (compiled model only)
     w_rot: Any = None
     complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
+    # the compiled model's kernel tuples of the arrays above (vgt.compiled.chain_point)
+    kernel_values: Any = None
+    kernel_rates: Any = None
 
 
 def _segment_hessian(kmat, t: float, s: np.ndarray, grad: np.ndarray) -> np.ndarray:
@@ -174,6 +177,9 @@ class ChainModel:
         )
         self.n_evaluations = 0
         self._angles: np.ndarray | None = None
+        #: The model tuple of the compiled kernels (:mod:`vgt.compiled.chain_point`), None
+        #: for this numpy model: the SQP then takes its step-by-step path.
+        self.kernel_model: tuple | None = None
 
     # ------------------------------------------------------------------ evaluation
 

@@ -16,20 +16,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...chain import ChainPose, chain_fk
+from ...chain import chain_fk
+from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
 from ...compiled.chain_terms import (
-    frame_rates,
     joint_levels,
-    pair_rows,
     point_jacobians,
-    tip_normal_jacobians,
     tip_normal_terms,
     weighted_hessian,
 )
-from ...compiled.clearance import clearance_world, screen_pairs
+from ...compiled.clearance import clearance_world
 from ...compiled.distance import pack_obstacles
-from ...compiled.kinematics import chain_derivatives, chain_second, chain_state
-from ...compiled.sqp_terms import lagrangian_curvature
+from ...compiled.kinematics import geometry_params
+from ...compiled.sqp_terms import (
+    SEARCH_FAILED,
+    SEARCH_FALLBACK,
+    lagrangian_curvature,
+    merit_terms,
+    trial_point,
+)
+from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint
@@ -59,96 +64,134 @@ class CompiledChainModel(ChainModel):
         self._members = np.ascontiguousarray(self.member_index, dtype=np.int64)
         self._member_module = np.ascontiguousarray(self.member_module, dtype=np.int64)
         self._level, self._local = joint_levels(self.n)
+        self._p = geometry_params(self.geom).packed
+        self.kernel_model = (
+            self._p, self._members, self._member_module, self._kinds, self._params,
+            self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,
+        )  # fmt: skip
+        # shared read-only zeros: the Jacobians of a values-only point
+        n3 = 3 * self.n
+        self._zero_rows = _read_only(np.zeros((max(3, len(self._kinds) * self.n_members), n3)))
+        self._zero_blocks = _read_only(np.zeros((self.n, 3, 3)))
 
     # ------------------------------------------------------------------ evaluation
 
     def evaluate(
         self, x: np.ndarray, required: float, slack: float, derivatives: bool = True
     ) -> ChainPoint:
-        """As :meth:`ChainModel.evaluate`."""
+        """As :meth:`ChainModel.evaluate`: one kernel call (two with ``derivatives``)."""
         self.n_evaluations += 1
-        g, n = self.geom, self.n
         x = np.array(x, dtype=float).ravel()
-        act = x.reshape(n, 3)
-        state = chain_state(g, act, self._angles)
-        if state is None:  # Newton failed: the numpy path decides (continuation, or the error)
-            pose = chain_fk(g, act, initial=self._angles)
-            points, parent = world_joints(g, pose)
-        else:
-            points, parent = state.points, state.parent
-            pose = ChainPose(state.nodes, state.rotations, state.theta, np.asarray(state.residual))
-        nodes, rots, theta = pose.nodes, pose.rotations, pose.angles
-        self._angles = theta
-        chords = np.empty((n, 3))
-        chords[0] = nodes[0]
-        chords[1:] = np.einsum("nji,nj->ni", parent[1:], nodes[1:] - nodes[:-1])
         within = required + self.rho + slack
-        pairs, dist, ga, gb = screen_pairs(
-            points,
-            self._members,
-            self._member_module,
-            nodes,
-            self._kinds,
-            self._params,
-            self._ob_centre,
-            self._ob_radius,
-            within,
-        )
-        n3 = 3 * n
-        z3 = np.zeros((3, n3))
-        pt = ChainPoint(
-            x,
-            nodes,
-            nodes[-1].copy(),
-            z3,
-            rots[-1][:, 0].copy(),
-            z3,
-            z3,
-            pairs,
-            dist - self.rho,
-            np.zeros((len(pairs), n3)),
-            chords,
-            np.zeros((n, 3, 3)),
-            theta,
-            parent,
-            np.zeros((n, 3, 3)),
-            pose,
-            points,
-            ga,
-            gb,
-        )
-        pt.complete = False
+        theta0, symmetric = self._newton_start(x)
+        ok, _, values = point_values(x, theta0, symmetric, self.kernel_model, within, self.rho)
+        pt = self._values_point(ok, values, within)
         return self.complete(pt) if derivatives else pt
 
+    def evaluate_trial(
+        self, y: np.ndarray, step: tuple, bounds: tuple, required: float, slack: float,
+        merit: tuple,
+    ) -> tuple[ChainPoint, float, float]:  # fmt: skip
+        """A line-search trial: its values-only point, objective and violation, in one kernel call.
+
+        :func:`~vgt.compiled.sqp_terms.trial_point` at ``y + alpha d [+ corr]``
+        (``step = (d, alpha, corr)``) mapped by ``bounds = (lower, upper,
+        width)``, with the merit constants ``merit`` of that kernel; ``required``
+        and ``slack`` as :meth:`evaluate`. The reference is
+        ``StructuredProblem.trial`` on the numpy model (:meth:`evaluate`, then
+        the merit). Raises AssemblyError where the chain does not assemble.
+        """
+        self.n_evaluations += 1
+        within = required + self.rho + slack
+        theta0, symmetric = self._newton_start(y)
+        ok, _, values, f, viol = trial_point(
+            y, *step, bounds, theta0, symmetric, self.kernel_model, within, self.rho, merit
+        )
+        pt = self._values_point(ok, values, within)
+        if ok:
+            return pt, f, viol
+        return pt, *_merit(pt, merit)
+
+    def line_search(
+        self, y: np.ndarray, d: np.ndarray, search: tuple, bounds: tuple, required: float,
+        slack: float, merit: tuple,
+    ) -> tuple[ChainPoint, float, float] | bool | None:  # fmt: skip
+        """The SQP's line search in one kernel call (``vgt.compiled.sqp_terms.line_search``).
+
+        ``search``, ``bounds`` and ``merit`` as that kernel takes them,
+        ``required`` and ``slack`` as :meth:`evaluate`. Returns the accepted
+        ``(point, alpha, merit)`` (the point complete), None if no trial was
+        accepted, or False when a trial's Newton failed: the caller then runs
+        the search step by step (the numpy fallback decides that trial).
+        """
+        within = required + self.rho + slack
+        theta0, symmetric = self._newton_start(y)
+        got = kernel_line_search(
+            y, d, search, bounds, theta0, symmetric, self.kernel_model, within, self.rho, merit
+        )
+        outcome, alpha, phi, values, rates, theta, count = got
+        if outcome == SEARCH_FALLBACK:
+            return False
+        self.n_evaluations += count
+        self._angles = theta
+        if outcome == SEARCH_FAILED:
+            return None
+        pt = self._values_point(True, values, within)
+        _set_rates(pt, rates)
+        return pt, alpha, phi
+
+    def _newton_start(self, like: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Newton's start angles (the last point's) and whether to start symmetric instead."""
+        if self._angles is None:  # any (n, 3) array: the kernel ignores it
+            return like.reshape(self.n, 3), True
+        return self._angles, False
+
+    def _values_point(self, ok: bool, values: tuple, within: float) -> ChainPoint:
+        """The values-only point of a values tuple (:mod:`vgt.compiled.chain_point`).
+
+        Where the kernel's Newton failed (not ``ok``), the numpy forward
+        kinematics decides (continuation, or the :class:`~vgt.errors.AssemblyError`).
+        """
+        if not ok:
+            return self._numpy_values_point(values[0], within)
+        x, theta, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
+        self._angles = theta
+        z3, zb = self._zero_rows[:3], self._zero_blocks
+        return ChainPoint(
+            x, nodes, tip, z3, normal, z3, z3, pairs, clearance, self._zero_rows[: len(pairs)],
+            chords, zb, theta, parent, zb, None, points, ga, gb, complete=False,
+            kernel_values=values,
+        )  # fmt: skip
+
+    def evaluate_numpy_pose(self, x: np.ndarray, required: float, slack: float) -> ChainPoint:
+        """:meth:`evaluate` without derivatives, the pose solved by the numpy forward kinematics.
+
+        The path a configuration takes when the kernel's Newton misses the
+        assembly branch (continuation, or the :class:`~vgt.errors.AssemblyError`).
+        """
+        self.n_evaluations += 1
+        x = np.array(x, dtype=float).ravel()
+        return self._numpy_values_point(x, required + self.rho + slack)
+
+    def _numpy_values_point(self, x: np.ndarray, within: float) -> ChainPoint:
+        """:meth:`_values_point` with the numpy forward kinematics (raises AssemblyError)."""
+        g, n = self.geom, self.n
+        pose = chain_fk(g, x.reshape(n, 3), initial=self._angles)
+        points, parent = world_joints(g, pose)
+        c = np.ascontiguousarray
+        values = pose_values(
+            x, c(pose.angles), c(pose.nodes), c(pose.rotations), c(parent), c(points),
+            self.kernel_model, within, self.rho,
+        )  # fmt: skip
+        pt = self._values_point(True, values, within)
+        pt.pose = pose
+        return pt
+
     def complete(self, pt: ChainPoint) -> ChainPoint:
-        """As :meth:`ChainModel.complete`."""
+        """As :meth:`ChainModel.complete`, in one kernel call (:func:`point_rates`)."""
         if pt.complete:
             return pt
-        dtop, om_loc, dg, dh = chain_derivatives(self.geom, pt.x.reshape(self.n, 3), pt.angles)
-        w_pos, w_rot = frame_rates(pt.parent, dtop, om_loc)
-        pt.tip_jacobian, pt.omega, pt.normal_jacobian = tip_normal_jacobians(
-            w_pos, w_rot, pt.nodes, pt.tip, pt.normal
-        )
-        if len(pt.pairs):
-            e = pt.pairs[:, 1]
-            pt.clearance_jacobian = pair_rows(
-                pt.points,
-                self._members[e, 0],
-                pt.pair_ga,
-                self._members[e, 1],
-                pt.pair_gb,
-                pt.nodes,
-                pt.parent,
-                w_pos,
-                w_rot,
-                dg,
-                dh,
-                self._level,
-                self._local,
-            )
-        pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh = dtop, om_loc, dg, dh
-        pt.w_pos, pt.w_rot = w_pos, w_rot
-        pt.complete = True
+        _set_rates(pt, point_rates(pt.kernel_values, self.kernel_model))
         return pt
 
     def point_jacobians(self, pt: ChainPoint, idx: np.ndarray) -> np.ndarray:
@@ -166,9 +209,7 @@ class CompiledChainModel(ChainModel):
 
         They agree to the central differences' own error (about 1e-10 relative).
         """
-        got = chain_second(self.geom, pt.x.reshape(self.n, 3), pt.angles)
-        assert got is not None  # the exact derivatives always exist
-        d2top, domega, pt.d2g, pt.d2h = got
+        d2top, domega, pt.d2g, pt.d2h = point_second(self._p, pt.x, pt.angles)
         return d2top, domega
 
     def weighted_hessian(
@@ -220,14 +261,41 @@ class CompiledChainModel(ChainModel):
         self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
     ) -> np.ndarray:
         """As :meth:`ChainModel.lagrangian_curvature`, in one kernel call."""
-        if pt.d2g is None:
-            self.local_second(pt)
-        d2top, domega = second
         return lagrangian_curvature(
             np.asarray(mu_tip, float), np.asarray(mu_normal, float),
-            np.ascontiguousarray(weights, dtype=float), pt.pairs, self._members, pt.points,
-            pt.pair_ga, pt.pair_gb, self._kinds, self._params, 1e-4 * self.geom.batten, pt.tip,
-            pt.tip_jacobian, pt.normal, pt.normal_jacobian, pt.omega, pt.nodes, pt.parent,
-            pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h, self._level, self._local, d2top,
-            domega,
+            np.ascontiguousarray(weights, dtype=float), *self._curvature_arrays(pt, second),
         )  # fmt: skip
+
+    def _curvature_arrays(self, pt: ChainPoint, second) -> tuple:
+        """The arguments of :func:`~vgt.compiled.sqp_terms.lagrangian_curvature` after its weights.
+
+        ``second`` is ``(d2top, domega)`` of :meth:`local_second` (whose ``d2g``,
+        ``d2h`` the point holds, or are taken now).
+        """
+        if pt.d2g is None:
+            self.local_second(pt)
+        return (
+            pt.pairs, self._members, pt.points, pt.pair_ga, pt.pair_gb, self._kinds, self._params,
+            1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
+            pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h,
+            self._level, self._local, second[0], second[1],
+        )  # fmt: skip
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _merit(pt: ChainPoint, merit: tuple) -> tuple[float, float]:
+    """``(f, violation)`` of a point by ``vgt.compiled.sqp_terms.merit_terms`` (``merit``)."""
+    start, scales, k, opts, ng, goal, exact, hard = merit
+    return merit_terms(pt.x, start, scales, pt.chords, k, opts, pt.tip, pt.normal, ng, goal,
+                       pt.clearance, exact, hard)  # fmt: skip
+
+
+def _set_rates(pt: ChainPoint, rates: tuple) -> None:
+    """Fill in a point's Jacobians from its rates tuple (:mod:`vgt.compiled.chain_point`)."""
+    (pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh, pt.w_pos, pt.w_rot, pt.tip_jacobian,
+     pt.omega, pt.normal_jacobian, pt.clearance_jacobian) = rates  # fmt: skip
+    pt.kernel_rates, pt.complete = rates, True

@@ -35,7 +35,7 @@ from __future__ import annotations
 import copy
 import functools
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import piqp
@@ -45,7 +45,7 @@ from scipy.linalg import lapack
 from ...compiled import sqp_terms
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
-from .compiled_model import chain_model
+from .compiled_model import CompiledChainModel, chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -142,11 +142,17 @@ class StructuredProblem:
         self._set_scales()
 
     def _set_scales(self) -> None:
-        """The scalars of the compiled terms, in :func:`sqp_terms.linearisation`'s order."""
+        """The scalars of the compiled terms, in :func:`sqp_terms.linearisation`'s order.
+
+        Also the constants of :func:`sqp_terms.iteration_terms` (``problem``).
+        """
         self._scales = np.array(
             [self.width, self.length, self.required, self.normal_cos, PAPER_TIE_BREAK,
              REACH_REGULARISATION, GN_ONLY_BEYOND]
         )  # fmt: skip
+        self._kernel_problem = (self.lower, self.start, self._scales, self._k, self._opts,
+                                self._ng, self.width**2, COMPILED_CONVEXIFY)  # fmt: skip
+        self.bounds = (self.lower, self.upper, self.width)
 
     def with_obstacles(self, obstacles) -> StructuredProblem:
         """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
@@ -269,15 +275,17 @@ class StructuredProblem:
             self._ng, goal, pt.clearance, pt.clearance_jacobian, hessian, phase == "exact",
             self.normal_hard,
         )  # fmt: skip
-        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n = got
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, h if hessian else None, mu_t, mu_n)
+        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = got
+        h = h if hessian else None
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, h, mu_t, mu_n)
 
     def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
         """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
         hessian = second is not None
         f, g, h, mu_t, mu_n = self.objective(pt, phase, goal, hessian, second)
         c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), h, mu_t, mu_n)
+        viol = reference_violation(c_eq, c_in)
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), viol, h, mu_t, mu_n)
 
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
         """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
@@ -285,18 +293,66 @@ class StructuredProblem:
         One kernel call (:func:`vgt.compiled.sqp_terms.merit_terms`); the numpy
         reference is :meth:`reference_merit`.
         """
-        f, viol = sqp_terms.merit_terms(
+        f, viol = self.merit_terms(pt, phase, goal)
+        return f + nu * viol, viol
+
+    def merit_terms(self, pt: ChainPoint, phase: str, goal) -> tuple[float, float]:
+        """``(f, violation)`` of :meth:`merit` (one kernel call, :func:`sqp_terms.merit_terms`)."""
+        return sqp_terms.merit_terms(
             pt.x, self.start, self._scales, pt.chords, self._k, self._opts, pt.tip, pt.normal,
             self._ng, goal, pt.clearance, phase == "exact", self.normal_hard,
         )  # fmt: skip
-        return f + nu * viol, viol
 
     def reference_merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
         """:meth:`merit` by :meth:`objective_value` and :meth:`constraint_values` (numpy)."""
         f = self.objective_value(pt, phase, goal)
-        c_eq, c_in = self.constraint_values(pt, phase, goal)
-        viol = float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
+        viol = reference_violation(*self.constraint_values(pt, phase, goal))
         return f + nu * viol, viol
+
+    def trial(self, y, d, alpha: float, corr, phase: str, goal) -> tuple[ChainPoint, float, float]:
+        """A line-search trial at ``to_x(y + alpha d [+ corr])``: point (values only), f, violation.
+
+        As :meth:`evaluate` without derivatives and :meth:`merit`; on the
+        compiled model one kernel call
+        (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.evaluate_trial`).
+        ``corr`` (3n,) or empty. Raises AssemblyError where the chain does not assemble.
+        """
+        if self.model.kernel_model is None:
+            step = y + alpha * d
+            pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
+            return pt, *self.merit_terms(pt, phase, goal)
+        return cast(CompiledChainModel, self.model).evaluate_trial(
+            y, (d, alpha, corr), self.bounds, self.required, self.slack,
+            self.merit_constants(phase, goal),
+        )  # fmt: skip
+
+    def merit_constants(self, phase: str, goal) -> tuple:
+        """The constants of :func:`sqp_terms.merit_terms` after the point's arrays, in its order.
+
+        ``(start, scales, k, opts, normal goal, goal, exact, hard)``, as the
+        fused kernels (:func:`sqp_terms.trial_point`, :func:`sqp_terms.line_search`) take them.
+        """
+        return (self.start, self._scales, self._k, self._opts, self._ng, goal, phase == "exact",
+                self.normal_hard)  # fmt: skip
+
+    def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
+        """The minimum-norm scaled step (3n,) that zeroes the linearised tip error at ``pt``.
+
+        ``-lstsq(J_tip w / L, (tip - goal) / L)``; on the compiled model one
+        kernel call (:func:`vgt.compiled.sqp_terms.tip_correction`, which does
+        not complete ``pt``).
+        """
+        if self.model.kernel_model is None:
+            jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
+            return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
+        return sqp_terms.tip_correction(
+            pt.kernel_values, self.model.kernel_model, goal, self.width, self.length
+        )
+
+
+def reference_violation(c_eq: np.ndarray, c_in: np.ndarray) -> float:
+    """Summed violation ``sum |c_eq| + sum max(-c_in, 0)`` of the rows (the l1 merit's penalty)."""
+    return float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
 
 
 @dataclass
@@ -312,6 +368,8 @@ class Linearisation:
         Rows ``>= 0`` (measured pairs, then the hard normal row).
     y : array, shape (3n,)
         Scaled actuators.
+    violation : float
+        Summed violation of the rows (the l1 merit's penalty term, :func:`reference_violation`).
     h : array, shape (3n, 3n), or None
         Hessian of the objective (no constraint terms).
     mu_t, mu_n : arrays, shape (3,), or None
@@ -325,14 +383,10 @@ class Linearisation:
     c_in: np.ndarray
     j_in: np.ndarray
     y: np.ndarray
+    violation: float
     h: Any = None
     mu_t: Any = None
     mu_n: Any = None
-
-    @property
-    def violation(self) -> float:
-        """Summed violation of the rows (the l1 merit's penalty term)."""
-        return float(np.abs(self.c_eq).sum()) + float(np.maximum(-self.c_in, 0.0).sum())
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
@@ -345,6 +399,17 @@ class Linearisation:
             BOUND_ACTIVE_TOL,
         )  # fmt: skip
         return KKTResidual(stat, primal, dual, comp, mu)
+
+    def step(self, d, lam_eq, lam_in) -> tuple[KKTResidual, float, float, float]:
+        """:meth:`kkt` with a QP's multipliers and its step's ``(max |d|, max |lambda|, g . d)``.
+
+        One kernel call (:func:`vgt.compiled.sqp_terms.step_terms`).
+        """
+        stat, primal, dual, comp, mu, size, lam_max, gd = sqp_terms.step_terms(
+            self.g, d, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
+            BOUND_ACTIVE_TOL,
+        )  # fmt: skip
+        return KKTResidual(stat, primal, dual, comp, mu), size, lam_max, gd
 
     def reference_kkt(self, lam_eq, lam_in) -> KKTResidual:
         """:meth:`kkt` in numpy (the compiled one's test oracle).
@@ -486,52 +551,55 @@ def _reference_convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return shifted
 
 
-def _qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi):
+def _qp(h, g, j_eq, c_eq, j_in, c_in, y, radius: float):
     """The QP step: ``d`` (3n,), eq multipliers, ineq multipliers (SLSQP sign), or None.
 
     Elastic (always feasible): the tip rows get slacks ``p, q >= 0``
     (``J_eq d + p - q = -c_eq``) and the inequality rows one shared slack
     ``s >= 0`` (``J_in d + s >= -c_in``), each at :data:`ELASTIC_PENALTY` per
     unit, so the multipliers are at most that. Variables ``(d, s, p, q)``;
-    up to :data:`SMALL_QP` of ``d`` quadprog solves it (PIQP if quadprog
-    raises), above PIQP (dense). None when no solver returns a finite solution.
+    the step stays in the trust box ``max(-y, -radius) <= d <= min(1 - y,
+    radius)`` (:func:`sqp_terms.trust_box`). Up to :data:`SMALL_QP` of ``d``
+    quadprog solves it (PIQP if quadprog raises), above PIQP (dense). None
+    when no solver returns a finite solution.
     """
     nv = len(g)
     solvers = (True, False) if nv <= SMALL_QP else (False,)
     for for_quadprog in solvers:
-        got = _solve_elastic(for_quadprog, h, g, (j_eq, c_eq, j_in, c_in), lo, hi)
-        if got is not None and np.all(np.isfinite(got[0])):
+        got = _solve_elastic(for_quadprog, h, g, (j_eq, c_eq, j_in, c_in), y, radius)
+        if got is not None and np.isfinite(got[0]).all():
             x, lam_eq, lam_in = got
             return x[:nv], lam_eq, lam_in
     return None
 
 
-def _solve_elastic(for_quadprog: bool, h, g, lin_rows, lo, hi):
+def _solve_elastic(for_quadprog: bool, h, g, lin_rows, y, radius: float):
     """``(x, lam_eq, lam_in)`` of the elastic QP by quadprog or PIQP, or None if it failed."""
     j_eq, c_eq, j_in, c_in = lin_rows
-    qp = sqp_terms.elastic_qp(
-        np.ascontiguousarray(h), g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, for_quadprog
-    )
-    solve = _quadprog_step if for_quadprog else _piqp_step
+    h = np.ascontiguousarray(h)
     try:
-        return solve(qp, c_eq, c_in)
+        if for_quadprog:
+            qp = sqp_terms.quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
+            return _quadprog_step(qp, len(c_eq), len(c_in))
+        lo, hi = sqp_terms.trust_box(y, radius)
+        qp = sqp_terms.elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, False)
+        return _piqp_step(qp, c_eq, c_in)
     except Exception:  # a solver's own failure (quadprog: "constraints are inconsistent", ...)
         return None
 
 
-def _quadprog_step(qp, c_eq, c_in):
+def _quadprog_step(qp, m_eq: int, m_in: int):
     """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by quadprog (Goldfarb-Idnani).
 
-    ``qp`` is :func:`sqp_terms.elastic_qp`'s tuple. quadprog takes
+    ``qp`` is :func:`sqp_terms.quadprog_qp`'s ``(G, a, C, b)``, ``m_eq`` and
+    ``m_in`` the numbers of tip and inequality rows. quadprog takes
     ``C^T x >= b`` with the equalities first; the rows are those qpsolvers
     builds for it (tip rows, clearance rows, lower then upper variable
     bounds, in that order), so the active-set path is the same. Raises
     ValueError when quadprog finds no solution.
     """
-    P, q, ct, cb = qp[0], qp[1], qp[6], qp[7]
-    m_eq = len(c_eq)
-    x, _, _, _, y, _ = quadprog.solve_qp(P, -q, ct.T, cb, m_eq)
-    return x, -y[:m_eq], y[m_eq : m_eq + len(c_in)]
+    x, _, _, _, y, _ = quadprog.solve_qp(*qp, m_eq)
+    return x, -y[:m_eq], y[m_eq : m_eq + m_in]
 
 
 def _piqp_step(qp, c_eq, c_in):
@@ -578,18 +646,16 @@ def sqp_solve(
     lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
     radius = TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
-    cached = None  # (x, module second derivatives) of the last finite-difference pass
+    cached = None  # the module second derivatives of the last pass that took them
     for it in range(max_iter):
-        second, cached = _module_second(prob, pt, phase, cached)
-        lin = prob.linearise(pt, phase, goal, second)
-        if it == 0 and n_eq:  # first-order estimate of the tip multipliers: least squares
-            lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
+        lin, hess, lam_eq, cached = _iteration(
+            prob, pt, phase, goal, cached, lam_eq, (lam_pairs, lam_in), it == 0
+        )
         if phase == "reach" and tip_tol > 0:
             if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
                 lam_in = np.zeros(len(lin.c_in))
                 kkt = lin.kkt(lam_eq, lam_in)
                 return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
-        hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, (lam_pairs, lam_in))
         step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
         if isinstance(step, str):
             message = step
@@ -612,6 +678,46 @@ def sqp_solve(
     return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, False, it + 1, message)
 
 
+def _iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq, last,
+               first: bool):  # fmt: skip
+    """The terms of one iteration before its QP: ``(lin, QP Hessian, lam_eq, cache)``.
+
+    The module second derivatives (:func:`_module_second`, whose cache
+    ``cached`` is passed on), the linearisation, in the first iteration of
+    an exact phase the least-squares tip multipliers (replacing ``lam_eq``),
+    and the QP's Hessian (:func:`_lagrangian_hessian`, with ``last`` the
+    previous QP's pairs and inequality multipliers). On the compiled model
+    one kernel call (:func:`_fused_iteration`).
+    """
+    if pt.kernel_rates is not None:
+        return _fused_iteration(prob, pt, phase, goal, cached, lam_eq, last, first)
+    second, cached = _module_second(prob, pt, phase, cached)
+    lin = prob.linearise(pt, phase, goal, second)
+    if first and phase == "exact":  # first-order estimate of the tip multipliers: least squares
+        lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
+    return lin, _lagrangian_hessian(prob, pt, lin, second, lam_eq, last), lam_eq, cached
+
+
+def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq,
+                     last, first: bool):  # fmt: skip
+    """:func:`_iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
+
+    The cache is that kernel's ``(x_ref, d2top, domega, d2g, d2h)`` (or None).
+    """
+    exact = phase == "exact"
+    second = cached if exact and cached is not None else _no_second_terms(prob.n)
+    got = sqp_terms.iteration_terms(
+        pt.kernel_values, pt.kernel_rates, second, SECOND_REUSE * prob.width,
+        prob.model.kernel_model, prob._kernel_problem, goal, lam_eq, last[0], last[1], first,
+        exact, prob.normal_hard,
+    )  # fmt: skip
+    lin_terms, hess, rows, convexified, lam_eq, second, refreshed = got
+    pt.d2g, pt.d2h = second[3], second[4]
+    if not convexified:
+        hess = _reference_convexify(hess, rows)
+    return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
+
+
 def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
     """Module second derivatives at ``pt`` and the updated cache ``(x, second, d2g, d2h)``.
 
@@ -631,7 +737,9 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
 
     ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
-    whose clearance multipliers weight the pairs' curvature.
+    whose clearance multipliers weight the pairs' curvature. Term by term
+    (the model's curvature, then the SQP's kernels): the reference of
+    :func:`sqp_terms.qp_hessian`.
     """
     lam_pairs, lam_in = last
     mu_t, mu_n = lin.mu_t, lin.mu_n
@@ -666,16 +774,14 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     y, g = lin.y, lin.g
     viol0 = lin.violation
     while radius >= 1e-9:
-        lo, hi = sqp_terms.trust_box(y, radius)
-        step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, lo, hi)
+        step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, y, radius)
         if step is None:
             radius *= 0.25
             continue
         d, lam_eq, lam_in = step
-        kkt = lin.kkt(lam_eq, lam_in)
+        kkt, size, lam_max, gd = lin.step(d, lam_eq, lam_in)
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
-        size, lam_max, gd = sqp_terms.step_summary(g, d, lam_eq, lam_in)
         if size <= 1e-14:
             return "step vanished"
         # the current multipliers set the penalty (not the largest ever seen: one bad early
@@ -695,6 +801,13 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
         radius = min(TRUST, 2.0 * radius) if alpha == 1.0 else max(alpha * size, 1e-6)
         return new, lam_eq, lam_in, nu, radius, kkt, phi
     return "no acceptable step in the trust box"
+
+
+@functools.lru_cache(maxsize=8)
+def _no_second_terms(n: int) -> tuple:
+    """:func:`_no_second`'s zeros as :func:`sqp_terms.iteration_terms` takes them (no cache)."""
+    joint, z = _zeros_of(n)
+    return np.zeros(0), z, z, joint, joint
 
 
 def _no_second(pt: ChainPoint, n: int):
@@ -735,7 +848,30 @@ def _reference_pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.n
     return out
 
 
+#: ``corr`` of a line-search trial without the second-order correction.
+_NO_CORRECTION = np.zeros(0)
+
+
 def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
+    """Armijo on the l1 merit: ``(accepted point, alpha, merit)`` or None.
+
+    On the compiled model one kernel call
+    (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.line_search`),
+    unless a trial needs the numpy forward kinematics; else, and as its
+    reference, :func:`_stepwise_line_search`.
+    """
+    if prob.model.kernel_model is not None:
+        trials = LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]
+        search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR)
+        found = prob.model.line_search(
+            y, d, search, prob.bounds, prob.required, prob.slack, prob.merit_constants(phase, goal)
+        )
+        if found is not False:
+            return found
+    return _stepwise_line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
+
+
+def _stepwise_line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     """Armijo on the l1 merit: full step, second-order tip correction, then halving.
 
     Trial points are evaluated without derivatives (the merit needs values
@@ -744,11 +880,11 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     alpha = 1.0
     for k in range(LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]):
         try:
-            trial = prob.evaluate(prob.to_x(y + alpha * d), derivatives=False)
+            trial, f, viol = prob.trial(y, d, alpha, _NO_CORRECTION, phase, goal)
         except AssemblyError:
             alpha *= 0.5
             continue
-        phi, viol = prob.merit(trial, phase, goal, nu)
+        phi = f + nu * viol
         # a step that multiplies the violation far beyond its linear model is too long,
         # whatever a small penalty says (keeps exact solves on the tip equality)
         grows = viol > max(2.0 * viol0, VIOLATION_FLOOR)
@@ -758,15 +894,13 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
         ):
             return prob.model.complete(trial), alpha, phi
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
-            jac = prob.model.complete(trial).tip_jacobian * (prob.width / prob.length)
-            c = (trial.tip - goal) / prob.length
-            corr = -sqp_terms.min_norm_lstsq(jac, c)
+            corr = prob.tip_correction(trial, goal)
             try:
-                soc = prob.evaluate(prob.to_x(y + d + corr), derivatives=False)
+                soc, f_s, viol_s = prob.trial(y, d, 1.0, corr, phase, goal)
             except AssemblyError:
                 soc = None
             if soc is not None:
-                phi_s, viol_s = prob.merit(soc, phase, goal, nu)
+                phi_s = f_s + nu * viol_s
                 if viol_s <= max(2.0 * viol0, VIOLATION_FLOOR) and phi_s <= phi0 + 1e-4 * min(
                     slope, 0.0
                 ):
