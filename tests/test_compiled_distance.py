@@ -31,6 +31,7 @@ from vgt.compiled.distance import (
     obstacle_code,
     pack_obstacles,
     point_distance_core,
+    point_distance_value,
     point_distances,
     segment_distance_core,
     segment_distances,
@@ -411,6 +412,17 @@ def _scene_point_distances(kinds, params, p):
         for i in range(m):
             d[j, i] = point_distance_core(kinds[j], params[j], p[i], g[j, i])
     return d, g
+
+
+@pytest.mark.parametrize("name", IDS)
+def test_point_distance_value_is_the_cores_distance(name):
+    """The screens' value-only kernel: the same distance as the core, to the last bit."""
+    kind, params = obstacle_code(SHAPES[name])
+    rng = np.random.default_rng(501 + IDS.index(name))
+    g = np.zeros(3)
+    for p in random_points(SHAPES[name], rng, 2000):
+        assert point_distance_value(kind, params, p) == point_distance_core(kind, params, p, g)
+    assert np.isnan(point_distance_value(99, params, np.zeros(3)))
 
 
 def test_cores_called_from_a_numba_kernel_match_numpy_distances():

@@ -14,7 +14,8 @@ reference is :class:`~vgt.planning.physical.chain_model.ChainModel`):
   (:mod:`.chain_terms`): what ``ChainModel.complete`` adds;
   :func:`tip_jacobian` is its tip row alone;
 - :func:`point_second`: the modules' exact second derivatives
-  (``CompiledChainModel.local_second``).
+  (``CompiledChainModel.local_second``); :func:`packed_second` the same in
+  one array (the structured SQP's cache of them, read by :func:`second_views`).
 
 The kernels only chain the cores of those modules, in the order the
 separate calls took, so they compute the same numbers.
@@ -54,11 +55,14 @@ from .kinematics import _chain_derivatives_core, _chain_second_core, _chain_stat
 __all__ = [
     "MODEL",
     "RATES",
+    "SECOND_SIZE",
     "VALUES",
+    "packed_second",
     "point_rates",
     "point_second",
     "point_values",
     "pose_values",
+    "second_views",
     "tip_jacobian",
 ]
 
@@ -195,6 +199,39 @@ def tip_jacobian(values, model):
     _chain_derivatives_core(p, x.reshape(n, 3), theta, dtop, om_loc, dg, dh)
     w_pos, w_rot = frame_rates(parent, dtop, om_loc)
     return tip_normal_jacobians(w_pos, w_rot, nodes, tip, normal)[0]
+
+
+@jit
+def second_views(cache, n):
+    """``(x_ref (3n,), d2top, domega (n, 3, 3, 3), d2g, d2h (n, 3, 3, 3, 3))``: views of a cache.
+
+    The cache is one float64 array of :data:`SECOND_SIZE` ``* n`` entries
+    (:func:`packed_second`), the actuators the second derivatives were taken
+    at, then the four arrays of :func:`point_second`.
+    """
+    o1, o2, o3 = 3 * n, 30 * n, 57 * n
+    o4 = o3 + 81 * n
+    x_ref = cache[:o1]
+    d2top = cache[o1:o2].reshape((n, 3, 3, 3))
+    domega = cache[o2:o3].reshape((n, 3, 3, 3))
+    d2g = cache[o3:o4].reshape((n, 3, 3, 3, 3))
+    d2h = cache[o4 : o4 + 81 * n].reshape((n, 3, 3, 3, 3))
+    return x_ref, d2top, domega, d2g, d2h
+
+
+#: Entries per module of a second-derivative cache (:func:`second_views`).
+SECOND_SIZE = 219
+
+
+@jit
+def packed_second(p, x, theta):
+    """:func:`point_second` at ``x`` as a cache (:func:`second_views`), ``x`` included."""
+    n = theta.shape[0]
+    cache = np.empty(SECOND_SIZE * n)
+    x_ref, d2top, domega, d2g, d2h = second_views(cache, n)
+    x_ref[:] = x
+    _chain_second_core(p, x.reshape(n, 3), theta, d2top, domega, d2g, d2h)
+    return cache
 
 
 @jit

@@ -13,7 +13,7 @@ import numpy as np
 
 from ._numba import jit
 from .chain_terms import point_jacobians
-from .distance import point_distance_core, segment_distance_core
+from .distance import point_distance_core, point_distance_value, segment_distance_core
 
 __all__ = ["clearance_world", "screen_pairs"]
 
@@ -92,7 +92,6 @@ def screen_pairs(
     m_centre, m_rad = _module_spheres(points, member_index, member_module, nodes)
     near = np.zeros(nodes.shape[0], dtype=np.bool_)
     joint_d = np.empty(points.shape[0])
-    g = np.zeros(3)
     g_a = np.zeros(3)
     g_b = np.zeros(3)
     r = 0
@@ -106,7 +105,7 @@ def screen_pairs(
             a, b = member_index[e, 0], member_index[e, 1]
             for p in (a, b):
                 if joint_d[p] != joint_d[p]:
-                    joint_d[p] = point_distance_core(kinds[k], params[k], points[p], g)
+                    joint_d[p] = point_distance_value(kinds[k], params[k], points[p])
             length = 0.0
             for i in range(3):
                 length += (points[b, i] - points[a, i]) ** 2

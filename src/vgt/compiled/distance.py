@@ -54,6 +54,7 @@ __all__ = [
     "obstacle_code",
     "pack_obstacles",
     "point_distance_core",
+    "point_distance_value",
     "point_distances",
     "point_distances_into",
     "segment_distance_core",
@@ -571,6 +572,31 @@ def point_distance_core(kind, params, p, g_out):
     for i in range(3):
         g_out[i] = g[i]
     return d
+
+
+@jit
+def point_distance_value(kind, params, p):
+    """:func:`point_distance_core`'s distance alone (the same operations), without the gradient.
+
+    For screens that only compare distances; NaN for an unknown ``kind``.
+    """
+    if kind == SPHERE:
+        v = (p[0] - params[0], p[1] - params[1], p[2] - params[2])
+        return math.sqrt(_dot(v, v)) - params[3]
+    if kind == CAPSULE:
+        ca = (params[0], params[1], params[2])
+        u = (params[3] - params[0], params[4] - params[1], params[5] - params[2])
+        uu = _dot(u, u)
+        w = _sub(p, ca)
+        t = _clip01(_dot(w, u) / (uu if uu > 0 else 1.0))
+        e = (w[0] - t * u[0], w[1] - t * u[1], w[2] - t * u[2])
+        return math.sqrt(_dot(e, e)) - params[6]
+    if kind == BOX:
+        q = _to_box(params, (p[0] - params[0], p[1] - params[1], p[2] - params[2]))
+        d = (abs(q[0]) - params[3], abs(q[1]) - params[4], abs(q[2]) - params[5])
+        o = (max(d[0], 0.0), max(d[1], 0.0), max(d[2], 0.0))
+        return math.sqrt(_dot(o, o)) + min(max(d[0], d[1], d[2]), 0.0)
+    return np.nan
 
 
 @jit

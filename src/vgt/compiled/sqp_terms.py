@@ -22,7 +22,7 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   vector bookkeeping around one QP step;
 - fused, one call per step of an iteration on the compiled chain model
   (its tuples of arrays: :mod:`vgt.compiled.chain_point`):
-  :func:`iteration_terms` (second derivatives, :func:`linearisation` and
+  :func:`iteration_terms` (rates, second derivatives, :func:`linearisation` and
   :func:`qp_hessian`: the multipliers' weights, the curvature, the active
   rows and the convexification), :func:`quadprog_qp` (the elastic QP in the
   trust box in quadprog's form), :func:`step_terms` (KKT residual and step
@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import jit
-from .chain_point import point_rates, point_second, point_values, tip_jacobian
+from .chain_point import packed_second, point_rates, point_values, second_views, tip_jacobian
 from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
 
@@ -398,8 +398,8 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     ``structured_sqp._stepwise_line_search`` (the reference, documented
     there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
     trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
-    second-order correction of the tip (:func:`tip_correction`); the accepted
-    point's rates (:func:`~vgt.compiled.chain_point.point_rates`).
+    second-order correction of the tip (:func:`tip_correction`). The accepted
+    point is not completed (:func:`iteration_terms` takes its rates).
 
     ``search = (nu, phi0, slope, viol0, trials, floor)``: the penalty, the
     current merit, its predicted slope, the current violation, the number of
@@ -408,9 +408,9 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     (each trial's Newton starts from the previous trial's angles, as the
     model's evaluations do).
 
-    Returns ``(outcome, alpha, phi, values, rates, theta, evaluations)``:
+    Returns ``(outcome, alpha, phi, values, theta, evaluations)``:
     :data:`SEARCH_ACCEPTED` with the step length, the merit and the accepted
-    point's values and rates tuples; :data:`SEARCH_FAILED`; or
+    point's values tuple; :data:`SEARCH_FAILED`; or
     :data:`SEARCH_FALLBACK` when a trial's Newton failed (the caller
     repeats the search through the numpy fallback). ``theta`` are the angles of
     the last trial evaluated (the model's next Newton start), ``evaluations``
@@ -426,7 +426,7 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
         ok, _, values, f, viol = trial_point(y, d, alpha, no_corr, bounds, theta0, symmetric,
                                              model, within, rho, merit)  # fmt: skip
         if not ok:
-            return SEARCH_FALLBACK, alpha, np.nan, values, _no_rates(values), theta0, count
+            return SEARCH_FALLBACK, alpha, np.nan, values, theta0, count
         count += 1
         theta0, symmetric = values[1], False
         phi = f + nu * viol
@@ -434,30 +434,20 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
             phi <= phi0 + 1e-4 * alpha * _py_min(slope, 0.0)
             or (slope >= 0 and phi < phi0 - 1e-14 * abs(phi0))
         ):
-            return SEARCH_ACCEPTED, alpha, phi, values, point_rates(values, model), theta0, count
+            return SEARCH_ACCEPTED, alpha, phi, values, theta0, count
         if k == 0 and exact:
             corr = tip_correction(values, model, merit[5], bounds[2], merit[1][1])
             ok, _, soc, f_s, viol_s = trial_point(y, d, 1.0, corr, bounds, theta0, symmetric,
                                                   model, within, rho, merit)  # fmt: skip
             if not ok:
-                return SEARCH_FALLBACK, alpha, np.nan, soc, _no_rates(soc), theta0, count
+                return SEARCH_FALLBACK, alpha, np.nan, soc, theta0, count
             count += 1
             theta0 = soc[1]
             phi_s = f_s + nu * viol_s
             if viol_s <= cap and phi_s <= phi0 + 1e-4 * _py_min(slope, 0.0):
-                return SEARCH_ACCEPTED, 1.0, phi_s, soc, point_rates(soc, model), theta0, count
+                return SEARCH_ACCEPTED, 1.0, phi_s, soc, theta0, count
         alpha *= 0.5
-    return SEARCH_FAILED, alpha, np.nan, values, _no_rates(values), theta0, count
-
-
-@jit
-def _no_rates(values):
-    """An empty rates tuple of the right types (:func:`line_search` without an accepted point)."""
-    n = values[2].shape[0]
-    z = np.zeros((0, 3, 3))
-    zz = np.zeros((0, 3, 3, 3))
-    e = np.zeros((3, 3 * n))
-    return z, z, zz, zz, z, z, e, e, e, np.zeros((0, 3 * n))
+    return SEARCH_FAILED, alpha, np.nan, values, theta0, count
 
 
 @jit
@@ -827,23 +817,24 @@ def _moved(x, x_ref):
 
 
 @jit
-def iteration_terms(values, rates, second, refresh_tol, model, problem, goal, lam_eq, prev_pairs,
-                    lam_in, first, exact, hard):  # fmt: skip
+def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, prev_pairs, lam_in,
+                    first, exact, hard):  # fmt: skip
     """One SQP iteration's terms before its QP, on the compiled chain model, in one call.
 
     In order, as ``structured_sqp._iteration`` takes them step by step (the reference):
 
-    1. the modules' exact second derivatives (:func:`~vgt.compiled.chain_point.point_second`),
-       unless ``second = (x_ref, d2top, domega, d2g, d2h)`` holds them for
-       actuators ``x_ref`` no farther than ``refresh_tol`` (max norm) from
-       this point's, or the phase is not ``exact`` (``second`` then holds
-       zeros); an empty ``x_ref`` is no cache;
-    2. :func:`linearisation` with the objective's Hessian;
-    3. in the first iteration of an exact phase, the tip multipliers' least-squares
+    1. the point's rates (:func:`~vgt.compiled.chain_point.point_rates`);
+    2. the modules' exact second derivatives, unless the ``cache``
+       (:func:`~vgt.compiled.chain_point.second_views`) holds them for
+       actuators no farther than ``refresh_tol`` (max norm) from this
+       point's, or the phase is not ``exact`` (the cache then holds zeros);
+       an empty cache is none;
+    3. :func:`linearisation` with the objective's Hessian;
+    4. in the first iteration of an exact phase, the tip multipliers' least-squares
        estimate ``lstsq(J_eq^T, g)`` replaces ``lam_eq``;
-    4. :func:`qp_hessian`.
+    5. :func:`qp_hessian`.
 
-    ``values``, ``rates``, ``model`` are the point's and its model's tuples
+    ``values`` and ``model`` are the point's and its model's tuples
     (:mod:`vgt.compiled.chain_point`); ``problem = (lower, start, scales, k,
     opts, ng, width_sq, max_convexify)`` the constants of :func:`linearisation`
     and :func:`qp_hessian`; ``lam_eq``, ``prev_pairs``, ``lam_in`` the previous
@@ -851,18 +842,20 @@ def iteration_terms(values, rates, second, refresh_tol, model, problem, goal, la
 
     Returns ``lin = (f, g, c_eq, j_eq, c_in, j_in, y, violation)``, then
     ``hessian, rows, convexified`` (:func:`qp_hessian`), ``lam_eq``, the
-    second derivatives used ``(x_ref, d2top, domega, d2g, d2h)`` and whether
-    they were computed here.
+    cache of the second derivatives used and whether it is new.
     """
     x, theta, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
+    rates = point_rates(values, model)
     dtop, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, clear_jac = rates
     p, members, _, kinds, params, _, _, level, local, fd_step = model
     lower, start, scales, k, opts, ng, width_sq, max_convexify = problem
-    x_ref, d2top, domega, d2g, d2h = second
-    refreshed = exact and (x_ref.shape[0] == 0 or _moved(x, x_ref) > refresh_tol)
+    n = nodes.shape[0]
+    refreshed = exact and (
+        cache.shape[0] == 0 or _moved(x, second_views(cache, n)[0]) > refresh_tol
+    )
     if refreshed:
-        d2top, domega, d2g, d2h = point_second(p, x, theta)
-        x_ref = x.copy()
+        cache = packed_second(p, x, theta)
+    _, d2top, domega, d2g, d2h = second_views(cache, n)
     f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = linearisation(
         x, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
         ng, goal, clearance, clear_jac, True, exact, hard,
@@ -876,7 +869,7 @@ def iteration_terms(values, rates, second, refresh_tol, model, problem, goal, la
         d2top, domega,
     )  # fmt: skip
     lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
-    return lin, hess, rows, convexified, lam_eq, (x_ref, d2top, domega, d2g, d2h), refreshed
+    return lin, hess, rows, convexified, lam_eq, cache, refreshed
 
 
 @jit

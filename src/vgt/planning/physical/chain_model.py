@@ -122,9 +122,8 @@ class ChainPoint:
     w_pos: Any = None  # world rates of the module frames (compiled model only)
     w_rot: Any = None
     complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
-    # the compiled model's kernel tuples of the arrays above (vgt.compiled.chain_point)
+    # the compiled model's values tuple of the arrays above (vgt.compiled.chain_point)
     kernel_values: Any = None
-    kernel_rates: Any = None
 
 
 def _segment_hessian(kmat, t: float, s: np.ndarray, grad: np.ndarray) -> np.ndarray:

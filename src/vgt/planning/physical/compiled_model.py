@@ -120,25 +120,23 @@ class CompiledChainModel(ChainModel):
 
         ``search``, ``bounds`` and ``merit`` as that kernel takes them,
         ``required`` and ``slack`` as :meth:`evaluate`. Returns the accepted
-        ``(point, alpha, merit)`` (the point complete), None if no trial was
-        accepted, or False when a trial's Newton failed: the caller then runs
-        the search step by step (the numpy fallback decides that trial).
+        ``(point, alpha, merit)`` (a values-only point, as :meth:`evaluate`
+        without derivatives), None if no trial was accepted, or False when a
+        trial's Newton failed: the caller then runs the search step by step
+        (the numpy fallback decides that trial).
         """
         within = required + self.rho + slack
         theta0, symmetric = self._newton_start(y)
-        got = kernel_line_search(
+        outcome, alpha, phi, values, theta, count = kernel_line_search(
             y, d, search, bounds, theta0, symmetric, self.kernel_model, within, self.rho, merit
         )
-        outcome, alpha, phi, values, rates, theta, count = got
         if outcome == SEARCH_FALLBACK:
             return False
         self.n_evaluations += count
         self._angles = theta
         if outcome == SEARCH_FAILED:
             return None
-        pt = self._values_point(True, values, within)
-        _set_rates(pt, rates)
-        return pt, alpha, phi
+        return self._values_point(True, values, within), alpha, phi
 
     def _newton_start(self, like: np.ndarray) -> tuple[np.ndarray, bool]:
         """Newton's start angles (the last point's) and whether to start symmetric instead."""
@@ -191,7 +189,11 @@ class CompiledChainModel(ChainModel):
         """As :meth:`ChainModel.complete`, in one kernel call (:func:`point_rates`)."""
         if pt.complete:
             return pt
-        _set_rates(pt, point_rates(pt.kernel_values, self.kernel_model))
+        (pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh, pt.w_pos, pt.w_rot, pt.tip_jacobian,
+         pt.omega, pt.normal_jacobian, pt.clearance_jacobian) = point_rates(
+            pt.kernel_values, self.kernel_model
+        )  # fmt: skip
+        pt.complete = True
         return pt
 
     def point_jacobians(self, pt: ChainPoint, idx: np.ndarray) -> np.ndarray:
@@ -292,10 +294,3 @@ def _merit(pt: ChainPoint, merit: tuple) -> tuple[float, float]:
     start, scales, k, opts, ng, goal, exact, hard = merit
     return merit_terms(pt.x, start, scales, pt.chords, k, opts, pt.tip, pt.normal, ng, goal,
                        pt.clearance, exact, hard)  # fmt: skip
-
-
-def _set_rates(pt: ChainPoint, rates: tuple) -> None:
-    """Fill in a point's Jacobians from its rates tuple (:mod:`vgt.compiled.chain_point`)."""
-    (pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh, pt.w_pos, pt.w_rot, pt.tip_jacobian,
-     pt.omega, pt.normal_jacobian, pt.clearance_jacobian) = rates  # fmt: skip
-    pt.kernel_rates, pt.complete = rates, True

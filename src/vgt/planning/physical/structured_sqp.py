@@ -43,6 +43,7 @@ import quadprog
 from scipy.linalg import lapack
 
 from ...compiled import sqp_terms
+from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
@@ -131,6 +132,10 @@ class StructuredProblem:
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         self.kkt_tol = 0.0  # set by each run
         self.model = chain_model(scene)
+        #: Whether :func:`sqp_solve` takes the fused kernels of the compiled model (one call
+        #: per step of an iteration); False: the step-by-step path (the numpy model's, and
+        #: the fused kernels' reference).
+        self.fused = self.model.kernel_model is not None
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
@@ -158,6 +163,7 @@ class StructuredProblem:
         """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
         other = copy.copy(self)
         other.model = chain_model(self.scene, obstacles)
+        other.fused = self.fused and other.model.kernel_model is not None
         return other
 
     def to_y(self, x):
@@ -317,7 +323,7 @@ class StructuredProblem:
         (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.evaluate_trial`).
         ``corr`` (3n,) or empty. Raises AssemblyError where the chain does not assemble.
         """
-        if self.model.kernel_model is None:
+        if not self.fused:
             step = y + alpha * d
             pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
             return pt, *self.merit_terms(pt, phase, goal)
@@ -342,7 +348,7 @@ class StructuredProblem:
         kernel call (:func:`vgt.compiled.sqp_terms.tip_correction`, which does
         not complete ``pt``).
         """
-        if self.model.kernel_model is None:
+        if not self.fused:
             jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
             return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
         return sqp_terms.tip_correction(
@@ -639,13 +645,14 @@ def sqp_solve(
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
     x = prob.to_x(prob.to_y(x0))
-    pt = prob.evaluate(x)
+    pt = prob.evaluate(x, derivatives=not prob.fused)  # fused: the rates are taken in-kernel
     n_eq = 3 if phase == "exact" else 0
     lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
     nu, message, kkt = 1.0, "iteration limit", None
     lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
     radius = TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
+    complete = prob.model.complete  # iterates may hold values only: results get their Jacobians
     cached = None  # the module second derivatives of the last pass that took them
     for it in range(max_iter):
         lin, hess, lam_eq, cached = _iteration(
@@ -655,7 +662,9 @@ def sqp_solve(
             if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
                 lam_in = np.zeros(len(lin.c_in))
                 kkt = lin.kkt(lam_eq, lam_in)
-                return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "tip on the goal")
+                return SQPResult(
+                    pt.x, complete(pt), lam_eq, lam_in, kkt, True, it, "tip on the goal"
+                )
         step = _trust_step(prob, pt, lin, phase, goal, hess, radius, nu)
         if isinstance(step, str):
             message = step
@@ -663,7 +672,7 @@ def sqp_solve(
         new, lam_eq, lam_in, nu, radius, kkt, phi = step
         lam_pairs = pt.pairs
         if phi is None:
-            return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, True, it, "KKT residual met")
+            return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, True, it, "KKT residual met")
         if kkt.primal <= FEASIBLE and (best is None or kkt.residual < 0.5 * best[0].residual):
             best, since = (kkt, pt, lam_eq, lam_in), 0
         elif best is not None:
@@ -675,7 +684,7 @@ def sqp_solve(
     if best is not None:  # the feasible point with the best certificate
         kkt, pt, lam_eq, lam_in = best
     lam_in = lam_in if len(lam_in) == len(pt.clearance) + prob.normal_hard else np.zeros(0)
-    return SQPResult(pt.x, pt, lam_eq, lam_in, kkt, False, it + 1, message)
+    return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, False, it + 1, message)
 
 
 def _iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq, last,
@@ -689,7 +698,7 @@ def _iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached
     previous QP's pairs and inequality multipliers). On the compiled model
     one kernel call (:func:`_fused_iteration`).
     """
-    if pt.kernel_rates is not None:
+    if prob.fused:
         return _fused_iteration(prob, pt, phase, goal, cached, lam_eq, last, first)
     second, cached = _module_second(prob, pt, phase, cached)
     lin = prob.linearise(pt, phase, goal, second)
@@ -702,17 +711,18 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
                      last, first: bool):  # fmt: skip
     """:func:`_iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
 
-    The cache is that kernel's ``(x_ref, d2top, domega, d2g, d2h)`` (or None).
+    The cache is that kernel's (:func:`vgt.compiled.chain_point.second_views`), or None.
     """
     exact = phase == "exact"
-    second = cached if exact and cached is not None else _no_second_terms(prob.n)
+    if exact:
+        second = _NO_CACHE if cached is None else cached
+    else:
+        second = _no_second_cache(prob.n)
     got = sqp_terms.iteration_terms(
-        pt.kernel_values, pt.kernel_rates, second, SECOND_REUSE * prob.width,
-        prob.model.kernel_model, prob._kernel_problem, goal, lam_eq, last[0], last[1], first,
-        exact, prob.normal_hard,
+        pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
+        prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
     )  # fmt: skip
     lin_terms, hess, rows, convexified, lam_eq, second, refreshed = got
-    pt.d2g, pt.d2h = second[3], second[4]
     if not convexified:
         hess = _reference_convexify(hess, rows)
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
@@ -803,11 +813,14 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu):
     return "no acceptable step in the trust box"
 
 
+#: An empty second-derivative cache of :func:`sqp_terms.iteration_terms`.
+_NO_CACHE = np.zeros(0)
+
+
 @functools.lru_cache(maxsize=8)
-def _no_second_terms(n: int) -> tuple:
-    """:func:`_no_second`'s zeros as :func:`sqp_terms.iteration_terms` takes them (no cache)."""
-    joint, z = _zeros_of(n)
-    return np.zeros(0), z, z, joint, joint
+def _no_second_cache(n: int) -> np.ndarray:
+    """:func:`_no_second`'s zeros as a cache of :func:`sqp_terms.iteration_terms`."""
+    return np.zeros(SECOND_SIZE * n)
 
 
 def _no_second(pt: ChainPoint, n: int):
@@ -860,7 +873,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     unless a trial needs the numpy forward kinematics; else, and as its
     reference, :func:`_stepwise_line_search`.
     """
-    if prob.model.kernel_model is not None:
+    if prob.fused:
         trials = LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]
         search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR)
         found = prob.model.line_search(
