@@ -249,3 +249,36 @@ def test_problem_copies_keep_their_path():
     assert not prob.with_obstacles(scene.obstacles[:1]).fused
     assert _problem(scene, target).with_obstacles(scene.obstacles[:1]).fused
     assert copy.copy(prob).fused is False
+
+
+def test_a_trial_newton_cannot_reach_goes_through_the_numpy_forward_kinematics():
+    """A line search whose trial's Newton fails is run step by step, as on the numpy model."""
+    scene, target, rng = _scene(90, n=4)
+    fused, stepwise = _problem(scene, target), _problem(scene, target, fused=False)
+    pt = _random_point(fused, rng)
+    lin = fused.linearise(pt, "exact", target)
+    d = rng.normal(scale=0.05, size=len(lin.y))
+    phi0 = lin.f + 10.0 * lin.violation
+    bad = np.full((fused.n, 3), 3.1)  # a Newton start off the assembly branch's basin
+    fused.model._angles, stepwise.model._angles = bad.copy(), bad.copy()
+    search = (10.0, phi0, -1.0, lin.violation, 2, sqp.VIOLATION_FLOOR)
+    merit = fused.merit_constants("exact", target)
+    model = fused.model
+    assert (
+        model.line_search(lin.y, d, search, fused.bounds, fused.required, fused.slack, merit)
+        is False
+    )
+    np.testing.assert_array_equal(model._angles, bad)  # the kernel left the model as it was
+    fused.model._angles = bad.copy()
+    args = (pt, lin.y, d, "exact", target, 10.0, phi0, -1.0, lin.violation)
+    got, want = sqp._line_search(fused, *args), sqp._stepwise_line_search(stepwise, *args)
+    assert (got is None) == (want is None)
+    if got is not None:
+        np.testing.assert_array_equal(got[0].x, want[0].x)
+        assert got[1:] == want[1:]
+    fused.model._angles, stepwise.model._angles = bad.copy(), bad.copy()
+    a, fa, va = fused.trial(lin.y, d, 1.0, np.zeros(0), "exact", target)
+    b, fb, vb = stepwise.trial(lin.y, d, 1.0, np.zeros(0), "exact", target)
+    assert a.pose is not None  # solved by the numpy forward kinematics
+    np.testing.assert_array_equal(a.pairs, b.pairs)
+    np.testing.assert_allclose([fa, va], [fb, vb], rtol=1e-12, atol=1e-12)

@@ -26,9 +26,14 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   :func:`qp_hessian`: the multipliers' weights, the curvature, the active
   rows and the convexification), :func:`quadprog_qp` (the elastic QP in the
   trust box in quadprog's form), :func:`step_terms` (KKT residual and step
-  summary), :func:`trial_point` (a line-search trial's actuators, chain
-  values and merit terms), :func:`tip_correction` (the second-order
-  correction's step).
+  summary), :func:`line_search` (its trials: :func:`trial_point`, a
+  trial's actuators, chain values and merit terms, and :func:`tip_correction`,
+  the second-order correction's step). Their reference is the structured
+  SQP's step-by-step path (``structured_sqp._iteration``,
+  ``_stepwise_line_search``), which calls the kernels above one at a time.
+
+Sums that the numpy reference takes with :func:`numpy.sum` are taken here in
+numpy's pairwise order (:func:`_numpy_sum`), so that both round alike.
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row).

@@ -93,6 +93,15 @@ class ChainPoint:
         Each module's top centre in its own base frame (``Ot_i``).
     chord_jacobian : array, shape (n, 3, 3)
         ``d Ot_i / d l_i`` (column k: actuator k), local frame.
+    complete : bool
+        False for a values-only point: its Jacobians are zeros (on the
+        compiled model shared read-only ones) until :meth:`ChainModel.complete`.
+    pose : ChainPose or None
+        The forward kinematics (the compiled model keeps it only where the
+        numpy fallback solved the pose).
+    kernel_values : tuple or None
+        The compiled model's values tuple of these arrays
+        (:mod:`vgt.compiled.chain_point`); None on the numpy model.
     """
 
     x: np.ndarray
@@ -122,7 +131,6 @@ class ChainPoint:
     w_pos: Any = None  # world rates of the module frames (compiled model only)
     w_rot: Any = None
     complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
-    # the compiled model's values tuple of the arrays above (vgt.compiled.chain_point)
     kernel_values: Any = None
 
 

@@ -8,6 +8,12 @@ two on random configurations) and the fallback: a configuration whose modules do
 not converge by Newton from the previous angles is evaluated by the numpy code
 (continuation, or the :class:`~vgt.errors.AssemblyError` naming the module).
 
+A point of this model carries its arrays also as the kernels' values tuple
+(``ChainPoint.kernel_values``, :mod:`vgt.compiled.chain_point`), and the model
+its constants as the model tuple (:attr:`ChainModel.kernel_model`): the structured
+SQP's fused kernels take those, and :meth:`CompiledChainModel.evaluate_trial`
+and :meth:`CompiledChainModel.line_search` run a line search's trials in one call.
+
 :func:`chain_model` picks the compiled model when every obstacle of the scene
 has a kernel.
 """

@@ -28,6 +28,14 @@ QP's matrices, the convexification, the chain curvature) are numba kernels of
 :mod:`vgt.compiled.sqp_terms`, one call each; the numpy methods named
 ``reference_*`` (and :meth:`StructuredProblem.objective` and
 :meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
+
+On the compiled chain model (:attr:`StructuredProblem.fused`) an iteration
+is four kernel calls besides the QP solver's: :func:`sqp_terms.iteration_terms`
+(the point's rates, the module second derivatives, the linearisation, the
+QP Hessian), :func:`sqp_terms.quadprog_qp`, :func:`sqp_terms.step_terms`
+(KKT residual, step summary) and :func:`sqp_terms.line_search` (trials,
+second-order correction). The step-by-step path below (the numpy model's)
+is their reference: both give the same iterates to the last bit.
 """
 
 from __future__ import annotations
