@@ -93,6 +93,15 @@ class ChainPoint:
         Each module's top centre in its own base frame (``Ot_i``).
     chord_jacobian : array, shape (n, 3, 3)
         ``d Ot_i / d l_i`` (column k: actuator k), local frame.
+    complete : bool
+        False for a values-only point: its Jacobians are zeros (on the
+        compiled model shared read-only ones) until :meth:`ChainModel.complete`.
+    pose : ChainPose or None
+        The forward kinematics (the compiled model keeps it only where the
+        numpy fallback solved the pose).
+    kernel_values : tuple or None
+        The compiled model's values tuple of these arrays
+        (:mod:`vgt.compiled.chain_point`); None on the numpy model.
     """
 
     x: np.ndarray
@@ -122,6 +131,7 @@ class ChainPoint:
     w_pos: Any = None  # world rates of the module frames (compiled model only)
     w_rot: Any = None
     complete: bool = True  # False: values only, Jacobians zero (ChainModel.complete)
+    kernel_values: Any = None
 
 
 def _segment_hessian(kmat, t: float, s: np.ndarray, grad: np.ndarray) -> np.ndarray:
@@ -174,6 +184,9 @@ class ChainModel:
         )
         self.n_evaluations = 0
         self._angles: np.ndarray | None = None
+        #: The model tuple of the compiled kernels (:mod:`vgt.compiled.chain_point`), None
+        #: for this numpy model: the SQP then takes its step-by-step path.
+        self.kernel_model: tuple | None = None
 
     # ------------------------------------------------------------------ evaluation
 
