@@ -288,18 +288,19 @@ def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum(
 
 
 def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves():
-    # the 8th 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
-    # the start puts the tip on the target with a member inside the sphere and gives up
+    # the 2nd 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
+    # the start ends with the tip on the target and a member inside an obstacle, and
+    # gives up; so do the reach solves from the other starts: the obstacle homotopy plans it
     rng = np.random.default_rng(2024)
     cases = []
-    while len(cases) < 8:
+    while len(cases) < 2:
         c = random_case(rng, n_modules=int(rng.integers(3, 7)))
         if 1 <= len(c.scene.obstacles) <= 3:
             cases.append(c)
-    case = cases[7]
+    case = cases[1]
     res = vgt.plan(case.scene, case.target)
     assert res.success, res.message
     attempts = res.diagnostics["attempts"]
     assert attempts[0] == "exact from start" and len(attempts) > 2
-    assert res.diagnostics["strategy"].startswith("exact after reach from")
+    assert res.diagnostics["strategy"] == "exact after reach from obstacle homotopy"
     assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)

@@ -63,7 +63,7 @@ from .enclosure import enclosure_proof
 from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
-from .structured_sqp import SQPResult, StructuredProblem, sqp_solve
+from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
 
 __all__ = ["SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
 
@@ -230,6 +230,7 @@ class _Run:
                 max_iter=self.opts["max_iter"] if after_reach else self.direct_iter,
                 kkt_tol=self.opts["kkt_tol"],
                 min_radius=1e-9 if after_reach else DIRECT_MIN_RADIUS,
+                trust=None if after_reach else _direct_trust(self.prob.n),
             )
             x = _polish_tip(self.prob, e.x, at=e.point)
             chk = check_configuration(self.scene, self.target, x)
@@ -352,6 +353,19 @@ def _homotopy_start(run: _Run) -> np.ndarray | None:
         run.iterations += r.iterations
         x = r.x
     return x
+
+
+def _direct_trust(n: int) -> float:
+    """First trust box (scaled actuators) of the exact solve from the start, for ``n`` modules.
+
+    The tip moves about ``n`` times as far as one module for the same box, so
+    the box shrinks as ``1/n``: 0.2 up to 5 modules, 0.05 from 20 on (the
+    exact solve's box after a reach solve). Measured on the benchmark's
+    scenes: from 7 to 6 median iterations on 3-6 modules with mixed
+    obstacles, from 16 to 6 on 5 modules with 3 spheres; a box of 0.2 at 20
+    modules took twice the iterations of 0.05.
+    """
+    return float(np.clip(1.0 / n, EXACT_TRUST, 0.2))
 
 
 def _exact_label(name: str, after_reach: bool) -> str:

@@ -645,12 +645,15 @@ def sqp_solve(
     kkt_tol: float = 1e-9,
     tip_tol: float = 0.0,
     min_radius: float = 1e-9,
+    trust: float | None = None,
 ) -> SQPResult:
     """Run the SQP of the module docstring from ``x0`` (``phase`` "exact" or "reach").
 
     ``tip_tol`` (length unit): a reach run stops as soon as its tip is that
     close to ``goal`` with every row met. ``min_radius`` (scaled units): the
     run fails once the trust box must shrink below it to accept a step.
+    ``trust``: the first trust box (scaled units; default :data:`TRUST` for
+    reach, :data:`EXACT_TRUST` for exact).
     """
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
@@ -660,7 +663,7 @@ def sqp_solve(
     lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
     nu, message, kkt = 1.0, "iteration limit", None
     lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
-    radius = TRUST if phase == "reach" else EXACT_TRUST
+    radius = trust if trust is not None else TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
     complete = prob.model.complete  # iterates may hold values only: results get their Jacobians
     cached = None  # the module second derivatives of the last pass that took them
