@@ -18,6 +18,8 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,
         "tip_correction": sqp_terms.tip_correction,
+        "trust_box": sqp_terms.trust_box,  # the long chains' QP, for PIQP
+        "elastic_qp": sqp_terms.elastic_qp,
     }
     missing = [name for name, k in kernels.items() if not k.signatures]
     assert not missing, missing

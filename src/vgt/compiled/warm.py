@@ -11,8 +11,8 @@ def warm_up() -> float:
     """One small physical plan and one paper plan, so the planners' kernels are compiled.
 
     The first call on a machine compiles the kernels and writes numba's disk
-    cache (about a minute on 2 cores); later calls, in any process, load them
-    from it (well under a second). Processes started afterwards (map workers)
+    cache (about two minutes on 2 cores); later calls, in any process, load
+    them from it (one or two seconds). Processes started afterwards (map workers)
     then load instead of each compiling on its own.
 
     Returns
@@ -49,11 +49,14 @@ def _compile_fallbacks(scene, target) -> None:
     line search runs step by step (:func:`~vgt.compiled.sqp_terms.trial_point`,
     :func:`~vgt.compiled.sqp_terms.tip_correction`) and the numpy forward
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
+    Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
+    (:func:`~vgt.compiled.sqp_terms.trust_box`,
+    :func:`~vgt.compiled.sqp_terms.elastic_qp`).
     """
     import numpy as np
 
     from ..planning.physical.compiled_model import CompiledChainModel
-    from ..planning.physical.structured_sqp import StructuredProblem
+    from ..planning.physical.structured_sqp import StructuredProblem, _solve_elastic
 
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max).ravel()
@@ -61,5 +64,8 @@ def _compile_fallbacks(scene, target) -> None:
     y = prob.to_y(prob.evaluate(start).x)
     trial, _, _ = prob.trial(y, np.full_like(y, 1e-3), 1.0, np.zeros(0), "exact", prob.target)
     prob.tip_correction(trial, prob.target)
+    nv = len(y)  # the long-chain QP, on a small problem: one tip row, one clearance row
+    rows = (np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1))
+    _solve_elastic(False, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)
