@@ -121,18 +121,24 @@ def test_a_configuration_newton_cannot_reach_is_left_to_the_numpy_path():
     assert np.allclose(pf.tip, pr.tip, atol=1e-9)
 
 
+class Blob(Sphere):
+    """A sphere whose distances are its own functions (the same numbers), which no kernel mirrors.
+
+    Scenes of it take the numpy chain model.
+    """
+
+    @staticmethod
+    def point_kernel(shape, p):
+        return sphere_point(shape, p)
+
+    @staticmethod
+    def segment_kernel(shape, a, b):
+        return sphere_segment(shape, a, b)
+
+
 def test_the_compiled_model_is_chosen_for_kernel_shapes_only():
     case, *_ = _pair(10, 3)
     assert isinstance(chain_model(case.scene), CompiledChainModel)
-
-    class Blob(Sphere):  # a shape with distances of its own, which no kernel mirrors
-        @staticmethod
-        def point_kernel(shape, p):
-            return sphere_point(shape, p)
-
-        @staticmethod
-        def segment_kernel(shape, a, b):
-            return sphere_segment(shape, a, b)
 
     scene = Scene(case.scene.module, case.scene.n_modules, obstacles=(Blob([900, 0, 0], 50),))
     assert type(chain_model(scene)) is ChainModel
@@ -140,15 +146,6 @@ def test_the_compiled_model_is_chosen_for_kernel_shapes_only():
 
 def test_a_plan_on_the_numpy_model_equals_the_plan_on_the_compiled_one():
     import vgt
-
-    class Blob(Sphere):  # same distances, through the numpy model
-        @staticmethod
-        def point_kernel(shape, p):
-            return sphere_point(shape, p)
-
-        @staticmethod
-        def segment_kernel(shape, a, b):
-            return sphere_segment(shape, a, b)
 
     paper = vgt.paper_example()
     centre, target = np.array([800.0, 0.0, 0.0]), np.array([2300.0, 100.0, 100.0])
