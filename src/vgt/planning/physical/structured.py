@@ -24,9 +24,11 @@ Strategy:
    start configuration, the objective's own centre: most targets need nothing
    else, in about half the iterations of a reach solve followed by an exact
    one, and often at a better local optimum (reach's end is not chosen for the
-   secondary objective). It gives up as soon as its trust box must shrink below
-   :data:`DIRECT_MIN_RADIUS` (the tip equality and a clearance at odds: the
-   chain on the wrong side of an obstacle). Then, from each start (the rod
+   secondary objective). Its first trust box scales as ``1/n``; it gives up as
+   soon as the box must shrink below :data:`DIRECT_MIN_RADIUS` (the tip
+   equality and a clearance at odds: the chain on the wrong side of an
+   obstacle), and stops after :data:`DIRECT_MAX_ITER` iterations with its best
+   feasible iterate. Then, from each start (the rod
    warm start when every obstacle is a sphere,
    the start configuration, mid-stroke, seeded random ones): ``reach``
    (tip to the target, everything else a constraint) until the tip is within
