@@ -205,7 +205,6 @@ class _Run:
         self.reaches: list[tuple[str, SQPResult, _ReachEnd]] = []
         self.attempts: list[str] = []
         self.iterations = 0
-        self.direct_iter = min(opts["max_iter"], DIRECT_MAX_ITER)
 
     def reach(self, name: str, x0, max_iter: int | None = None):
         """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
@@ -224,15 +223,13 @@ class _Run:
         self, name: str, x0, after_reach: bool = True
     ) -> tuple[SQPResult, PhysicalCheck] | None:
         """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable."""
+        iters, direct = self.opts["max_iter"], {}
+        if not after_reach:  # the solve from the start: shorter, gives up sooner, box by n
+            iters = min(iters, DIRECT_MAX_ITER)
+            direct = {"min_radius": DIRECT_MIN_RADIUS, "trust": _direct_trust(self.prob.n)}
         try:
             e = sqp_solve(
-                self.prob,
-                x0,
-                "exact",
-                max_iter=self.opts["max_iter"] if after_reach else self.direct_iter,
-                kkt_tol=self.opts["kkt_tol"],
-                min_radius=1e-9 if after_reach else DIRECT_MIN_RADIUS,
-                trust=None if after_reach else _direct_trust(self.prob.n),
+                self.prob, x0, "exact", max_iter=iters, kkt_tol=self.opts["kkt_tol"], **direct
             )
             x = _polish_tip(self.prob, e.x, at=e.point)
             chk = check_configuration(self.scene, self.target, x)
