@@ -31,6 +31,7 @@ Hessian are block diagonal.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,7 +46,7 @@ from ...obstacles import Box, Capsule, Sphere
 from ...scene import Scene
 from ...truss import member_table, world_joints
 
-__all__ = ["ChainModel", "ChainPoint", "obstacle_bounding_spheres"]
+__all__ = ["ChainModel", "ChainPoint", "chain_structure", "obstacle_bounding_spheres"]
 
 #: Relative step of the central differences of a module's Jacobian (times the stroke width).
 FD_STEP = 1e-5
@@ -68,6 +69,31 @@ def obstacle_bounding_spheres(obstacles) -> tuple[np.ndarray, np.ndarray]:
             centres.append(np.zeros(3))
             radii.append(np.inf)
     return np.array(centres).reshape(-1, 3), np.array(radii, dtype=float)
+
+
+@functools.lru_cache(maxsize=64)
+def chain_structure(n: int, with_offset: bool) -> tuple[np.ndarray, ...]:
+    """The index arrays of an ``n``-module chain, shared by its models (never written).
+
+    Returns ``(member_index (m, 2), member_module (m,), level (9n+3,), local
+    (9n+3,))``, all int64 and C-contiguous: the moving members' joint indices
+    and modules (:func:`vgt.truss.member_table`), and per joint ``level``
+    (modules ``j < level`` carry the joint rigidly) and ``local`` (the module
+    whose own actuators move it through its face angles, -1: none). Cached:
+    the same for every scene of that length, and a model is built per plan.
+    """
+    table = member_table(n, with_offset)
+    moving = table.module >= 0
+    c = np.ascontiguousarray
+    member_index = c(np.asarray(table.ends)[moving], dtype=np.int64)
+    member_module = c(np.asarray(table.module)[moving], dtype=np.int64)
+    level = np.concatenate(
+        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    )
+    local = np.concatenate(
+        [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    )
+    return member_index, member_module, level.astype(np.int64), local.astype(np.int64)
 
 
 @dataclass
@@ -167,21 +193,9 @@ class ChainModel:
         self.rho = scene.planner.member_radius
         self.obstacles = tuple(scene.obstacles if obstacles is None else obstacles)
         self.ob_centre, self.ob_radius = obstacle_bounding_spheres(self.obstacles)
-        with_offset = self.geom.joint_offset > 0
-        table = member_table(self.n, with_offset)
-        moving = table.module >= 0
-        self.member_index = np.asarray(table.ends)[moving]
-        self.member_module = np.asarray(table.module)[moving]
+        structure = chain_structure(self.n, bool(self.geom.joint_offset > 0))
+        self.member_index, self.member_module, self.level, self.local = structure
         self.n_members = len(self.member_index)
-        n = self.n
-        # level: modules j < level carry the point rigidly; local: module whose
-        # own actuators move it through its face angles (-1: none)
-        self.level = np.concatenate(
-            [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-        )
-        self.local = np.concatenate(
-            [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-        )
         self.n_evaluations = 0
         self._angles: np.ndarray | None = None
         #: The model tuple of the compiled kernels (:mod:`vgt.compiled.chain_point`), None

@@ -25,7 +25,6 @@ import numpy as np
 from ...chain import chain_fk
 from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
 from ...compiled.chain_terms import (
-    joint_levels,
     point_jacobians,
     tip_normal_terms,
     weighted_hessian,
@@ -51,25 +50,27 @@ __all__ = ["CompiledChainModel", "chain_model"]
 def chain_model(scene: Scene, obstacles=None) -> ChainModel:
     """The compiled model when every obstacle has a kernel, else the numpy one."""
     obs = tuple(scene.obstacles if obstacles is None else obstacles)
-    if pack_obstacles(obs) is None:
+    packed = pack_obstacles(obs)
+    if packed is None:
         return ChainModel(scene, obs)
-    return CompiledChainModel(scene, obs)
+    return CompiledChainModel(scene, obs, packed)
 
 
 class CompiledChainModel(ChainModel):
     """:class:`ChainModel` on the kernels of :mod:`vgt.compiled` (module docstring)."""
 
-    def __init__(self, scene: Scene, obstacles=None) -> None:
+    def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
+        """``packed``: :func:`~vgt.compiled.distance.pack_obstacles` of the obstacles, if known."""
         super().__init__(scene, obstacles)
-        packed = pack_obstacles(self.obstacles)
+        packed = pack_obstacles(self.obstacles) if packed is None else packed
         if packed is None:
             raise ValueError("an obstacle of this scene has no compiled distance")
         self._kinds, self._params = packed
         self._ob_centre = np.ascontiguousarray(self.ob_centre, dtype=float)
         self._ob_radius = np.ascontiguousarray(self.ob_radius, dtype=float)
-        self._members = np.ascontiguousarray(self.member_index, dtype=np.int64)
-        self._member_module = np.ascontiguousarray(self.member_module, dtype=np.int64)
-        self._level, self._local = joint_levels(self.n)
+        # int64, contiguous, shared by every model of this length (chain_structure)
+        self._members, self._member_module = self.member_index, self.member_module
+        self._level, self._local = self.level, self.local
         self._p = geometry_params(self.geom).packed
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,

@@ -376,24 +376,40 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
     """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
 
     ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
-    the first step instead of evaluating ``x`` again.
+    the first step instead of evaluating ``x`` again. The later points are
+    evaluated without derivatives (a step takes the tip Jacobian in-kernel).
     """
     tol = 1e-11 * prob.length
-    for k in range(iters):
-        pt = at if k == 0 and at is not None else prob.model.evaluate(x, -np.inf, -np.inf)
-        pt = prob.model.complete(pt)
+    pt = at
+    for _ in range(iters):
+        if pt is None:
+            pt = prob.model.evaluate(x, -np.inf, -np.inf, derivatives=False)
         r = prob.target - pt.tip
         if float(np.linalg.norm(r)) <= tol:
             break
-        jt = pt.tip_jacobian
-        free = ~(((x <= prob.lower) & (jt.T @ r < 0)) | ((x >= prob.upper) & (jt.T @ r > 0)))
-        dy = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
-        step = np.zeros_like(x)
-        step[free] = prob.width * dy
+        step = prob.width * _tip_step(prob, pt, x, r)
         if float(np.abs(step).max()) > 0.05 * prob.width:
             break
         x = np.clip(x + step, prob.lower, prob.upper)
+        pt = None
     return x
+
+
+def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The minimum-norm scaled step (3n,) on the tip error ``r = S_t - tip``, in the stroke.
+
+    Actuators at a bound that the step would push out are held. With none
+    at a bound: :meth:`StructuredProblem.tip_correction` (one kernel call on
+    the compiled model, the same least squares).
+    """
+    if bool(np.all((x > prob.lower) & (x < prob.upper))):
+        return prob.tip_correction(pt, prob.target)
+    jt = prob.model.complete(pt).tip_jacobian
+    g = jt.T @ r
+    free = ~(((x <= prob.lower) & (g < 0)) | ((x >= prob.upper) & (g > 0)))
+    dy = np.zeros_like(x)
+    dy[free] = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
+    return dy
 
 
 def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
