@@ -415,3 +415,22 @@ def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
     assert res.tip_error > 1000.0
     # 100 deep is less than the circumradius: a small obstacle between the battens is possible
     assert target_blocked(scene, np.array([400.0, 400.0, 600.0])) is None
+
+
+def test_single_blas_thread_limits_blas_and_restores_it():
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from vgt.planning.physical.solve import single_blas_thread
+
+    def counts():
+        info = threadpoolctl.threadpool_info()
+        return [i["num_threads"] for i in info if i["user_api"] == "blas"]
+
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        before = counts()
+        assert before and all(c == 2 for c in before)
+        with single_blas_thread():
+            assert all(c == 1 for c in counts())
+        assert counts() == before
+        with pytest.raises(KeyError), single_blas_thread():
+            raise KeyError("inside")
+        assert counts() == before

@@ -241,6 +241,28 @@ def test_enclosure_proof_never_fires_where_a_witness_exists():
         assert enclosure_proof(case.scene, case.target) is None
 
 
+def test_enclosure_ray_distances_compiled_agree_with_numpy():
+    # the ray test's compiled distances against vgt.distance, on random scenes' obstacles
+    from vgt.distance import distances
+    from vgt.planning.physical.enclosure import _RAYS, _ray_distances
+
+    rng = np.random.default_rng(7)
+    count = 0
+    for _ in range(60):
+        case = random_case(rng)
+        obs = list(case.scene.obstacles)
+        if not obs:
+            continue
+        target = case.target + rng.normal(scale=100.0, size=3)
+        far = target + rng.uniform(200.0, 3000.0) * _RAYS
+        want = distances(obs, np.broadcast_to(target, far.shape), far)[0]
+        got = _ray_distances(obs, target, far)
+        assert got.shape == want.shape == (len(obs), len(_RAYS))
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9 * np.abs(want).max())
+        count += 1
+    assert count > 30
+
+
 # ----------------------------------------------------------------------------- dispatch
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...compiled.distance import pack_obstacles, point_distance_value
 from ...scene import Scene
 
 __all__ = ["max_reach", "reach_refusal", "target_blocked"]
@@ -24,32 +25,48 @@ def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
     ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
     batten is closer than the required clearance: the goal is infeasible.
 
-    An obstacle lies inside its bounding sphere, so its signed distance is at
+    The distances are the compiled ones when every obstacle has a kernel
+    (:func:`vgt.compiled.distance.point_distance_value`, one call each); else
+    an obstacle lies inside its bounding sphere, so its signed distance is at
     least the sphere's: obstacles whose sphere is clearly farther than the
     bound are not measured.
     """
-    from ...distance import point_distance
-    from .chain_model import obstacle_bounding_spheres
-
     reach = scene.module.batten / np.sqrt(3.0)
     need = scene.planner.clearance + scene.planner.member_radius
     if not scene.obstacles:
         return None
     target = np.asarray(target, dtype=float)
-    centre, radius = obstacle_bounding_spheres(scene.obstacles)
-    sphere_gap = np.linalg.norm(centre - target, axis=1) - radius  # -inf: unbounded shape
-    # a margin far above rounding keeps the screen from deciding a borderline case
-    margin = 1e-9 * (scene.module.batten + float(np.abs(target).max()))
-    for k in (int(i) for i in np.flatnonzero(~(sphere_gap >= need - reach + margin))):
-        ob = scene.obstacles[k]
-        depth = float(point_distance(ob, target)[0])
+    for k, depth in _depths(scene, target, need - reach):
         if depth < need - reach:
+            ob = scene.obstacles[k]
             return (
                 f"it lies {-depth:.6g} inside obstacle {k} ({ob.kind}), deeper than the end "
                 f"plate's circumradius {reach:.6g} less the clearance and member radius "
                 f"{need:g}, so an end-plate batten would be inside it (proved, not searched)."
             )
     return None
+
+
+def _depths(scene: Scene, target: np.ndarray, bound: float):
+    """``(k, signed distance of obstacle k at target)`` for the obstacles that need measuring.
+
+    In index order: every obstacle when all have a compiled distance, else those
+    that their bounding sphere does not prove farther than ``bound``.
+    """
+    packed = pack_obstacles(scene.obstacles)
+    if packed is not None:
+        for k, (kind, params) in enumerate(zip(*packed, strict=True)):
+            yield k, float(point_distance_value(int(kind), params, target))
+        return
+    from ...distance import point_distance
+    from .chain_model import obstacle_bounding_spheres
+
+    centre, radius = obstacle_bounding_spheres(scene.obstacles)
+    sphere_gap = np.linalg.norm(centre - target, axis=1) - radius  # -inf: unbounded shape
+    # a margin far above rounding keeps the screen from deciding a borderline case
+    margin = 1e-9 * (scene.module.batten + float(np.abs(target).max()))
+    for k in (int(i) for i in np.flatnonzero(~(sphere_gap >= bound + margin))):
+        yield k, float(point_distance(scene.obstacles[k], target)[0])
 
 
 def max_reach(scene: Scene) -> float:

@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from ...compiled.distance import pack_obstacles, segment_distances
 from ...distance import distances, point_distance
 from ...obstacles import Box, Capsule, Sphere
 from ...scene import Scene
@@ -89,7 +90,7 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
         return None
     near_obs = [obs[i] for i in near]
     far_end = target + (reach + float(np.max(np.abs(centre - target)))) * _RAYS
-    d, _, _ = distances(near_obs, np.broadcast_to(target, far_end.shape), far_end)
+    d = _ray_distances(near_obs, target, far_end)
     if np.any(np.all(d >= need, axis=0)):
         return None  # a straight ray to far away is free
     boxes = [ob for ob in near_obs if isinstance(ob, Box)]
@@ -99,6 +100,23 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
         else np.eye(3)
     )
     return _flood(scene, target, near, near_obs, frame, need, plate)
+
+
+def _ray_distances(near_obs, target: np.ndarray, far_end: np.ndarray) -> np.ndarray:
+    """Signed distances (k, r) of the segments ``target``-``far_end[i]`` to the obstacles.
+
+    The compiled distances (:func:`vgt.compiled.distance.segment_distances`)
+    when every obstacle has a kernel, else :func:`vgt.distance.distances`.
+    """
+    packed = pack_obstacles(near_obs)
+    if packed is None:
+        return distances(near_obs, np.broadcast_to(target, far_end.shape), far_end)[0]
+    kinds, params = packed
+    start = np.ascontiguousarray(np.broadcast_to(target, far_end.shape))
+    end = np.ascontiguousarray(far_end)
+    return np.array(
+        [segment_distances(int(k), p, start, end)[0] for k, p in zip(kinds, params, strict=True)]
+    ).reshape(len(near_obs), len(far_end))
 
 
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:

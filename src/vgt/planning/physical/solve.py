@@ -146,16 +146,33 @@ def _blas_controller():
     return ThreadpoolController()
 
 
+@functools.cache
+def _blas_libraries() -> tuple:
+    """The controllers (threadpoolctl's) of the loaded BLAS libraries; empty without it."""
+    controller = _blas_controller()
+    if controller is None:
+        return ()
+    return tuple(controller.select(user_api="blas").lib_controllers)
+
+
 @contextlib.contextmanager
 def single_blas_thread():
     """Limit BLAS to one thread (if threadpoolctl is installed).
 
     The solve is a long chain of tiny dense operations; a multithreaded BLAS
     only adds synchronisation to each (10x slower on a busy 2-core machine).
+    What ``threadpoolctl``'s ``limit(limits=1, user_api="blas")`` does, on the
+    libraries found once (:func:`_blas_libraries`): a third of its cost per
+    call, which a small plan's few milliseconds notice.
     """
-    controller = _blas_controller()
-    if controller is None:
+    libs = _blas_libraries()
+    before = [lib.num_threads for lib in libs]
+    try:
+        for lib, count in zip(libs, before, strict=True):
+            if count != 1:
+                lib.set_num_threads(1)
         yield
-        return
-    with controller.limit(limits=1, user_api="blas"):
-        yield
+    finally:
+        for lib, count in zip(libs, before, strict=True):
+            if count != 1:
+                lib.set_num_threads(count)

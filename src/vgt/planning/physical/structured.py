@@ -110,9 +110,10 @@ PROVED_REACH_ITER = 8
 
 
 def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    known = list(STRUCTURED_OPTIONS) + [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
-    unknown = sorted(set(options) - set(known))
+    unknown = sorted(k for k in options if k not in STRUCTURED_OPTIONS and k not in DEFAULT_OPTIONS)
     if unknown:
+        slsqp = [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
+        known = list(STRUCTURED_OPTIONS) + slsqp
         raise InputError(
             unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(known)})"
         )
@@ -540,7 +541,7 @@ def _result(
         "diagnostics": diagnostics,
         "multipliers": _multipliers(run, r, phase),
         "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
-        "objective": float(prob.objective_value(r.point, phase, run.target)),
+        "objective": float(prob.merit_terms(r.point, phase, run.target)[0]),
         "termination": _termination(r),
         "verdict": check_verdict(status, chk),
     }
