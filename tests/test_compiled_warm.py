@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from vgt.compiled import chain_point, sqp_terms
+from vgt.compiled import chain_point, polish, sqp_terms
 from vgt.compiled.warm import warm_up
 
 
@@ -20,6 +20,7 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
         "tip_correction": sqp_terms.tip_correction,
         "trust_box": sqp_terms.trust_box,  # the long chains' QP, for PIQP
         "elastic_qp": sqp_terms.elastic_qp,
+        "polish_tip": polish.polish_tip,  # after an exact solve
     }
     missing = [name for name, k in kernels.items() if not k.signatures]
     assert not missing, missing

@@ -32,6 +32,8 @@ from ...compiled.chain_terms import (
 from ...compiled.clearance import clearance_world
 from ...compiled.distance import pack_obstacles
 from ...compiled.kinematics import geometry_params
+from ...compiled.polish import POLISH_NEWTON_FAILED
+from ...compiled.polish import polish_tip as kernel_polish_tip
 from ...compiled.sqp_terms import (
     SEARCH_FAILED,
     SEARCH_FALLBACK,
@@ -144,6 +146,27 @@ class CompiledChainModel(ChainModel):
         if outcome == SEARCH_FAILED:
             return None
         return self._values_point(True, values, within), alpha, phi
+
+    def polish_tip(
+        self, pt: ChainPoint, target: np.ndarray, bounds: tuple, tol: float, iters: int
+    ) -> tuple[np.ndarray, int, bool]:
+        """Gauss-Newton on ``tip(x) = target`` from ``pt`` in one kernel call.
+
+        :func:`vgt.compiled.polish.polish_tip` with ``bounds = (lower, upper,
+        width, length)``; the evaluations are counted and their angles kept as
+        :meth:`evaluate` keeps them. Returns ``(x, steps taken, newton failed)``:
+        where the kernel's Newton failed at ``x`` the caller goes on from there
+        (:meth:`evaluate` then takes the numpy forward kinematics).
+        """
+        theta0, symmetric = self._newton_start(pt.x)
+        outcome, x, steps, evaluations, theta = kernel_polish_tip(
+            pt.kernel_values, self.kernel_model, target, bounds, tol, iters, theta0, symmetric,
+            self.rho,
+        )  # fmt: skip
+        self.n_evaluations += evaluations
+        if evaluations:
+            self._angles = theta
+        return x, steps, outcome == POLISH_NEWTON_FAILED
 
     def _newton_start(self, like: np.ndarray) -> tuple[np.ndarray, bool]:
         """Newton's start angles (the last point's) and whether to start symmetric instead."""

@@ -52,15 +52,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from ..._checks import check_array
+from ...compiled.polish import POLISH_STEP_LIMIT
 from ...errors import AssemblyError, InputError
 from ...scene import Scene
 from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
+from .compiled_model import CompiledChainModel
 from .enclosure import enclosure_proof
 from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
@@ -104,6 +106,9 @@ DIRECT_MIN_RADIUS = 1e-4
 #: Jacobian), and its best feasible iterate is kept as the plan, reported as
 #: not certified optimal, as after any exact solve that hits its limit.
 DIRECT_MAX_ITER = 20
+
+#: Tip error (battens) at which the tip polish after an exact solve stops.
+POLISH_TOL = 1e-11
 
 #: SQP iterations of the closest-tip search after a proof of unreachability.
 PROVED_REACH_ITER = 8
@@ -377,10 +382,28 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
     """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
 
     ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
-    the first step instead of evaluating ``x`` again. The later points are
-    evaluated without derivatives (a step takes the tip Jacobian in-kernel).
+    the first step instead of evaluating ``x`` again. On the compiled model
+    one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
+    to :func:`_reference_polish_tip` where its Newton fails;
+    :func:`_reference_polish_tip` is also its reference.
     """
-    tol = 1e-11 * prob.length
+    if at is None or at.kernel_values is None or prob.model.kernel_model is None:
+        return _reference_polish_tip(prob, x, iters, at)
+    bounds = (prob.lower, prob.upper, prob.width, prob.length)
+    model = cast(CompiledChainModel, prob.model)
+    x, steps, failed = model.polish_tip(at, prob.target, bounds, POLISH_TOL * prob.length, iters)
+    return _reference_polish_tip(prob, x, iters - steps) if failed else x
+
+
+def _reference_polish_tip(
+    prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None
+) -> np.ndarray:
+    """:func:`_polish_tip` step by step (numpy, and the kernels one at a time).
+
+    The later points are evaluated without derivatives (a step takes the tip
+    Jacobian itself).
+    """
+    tol = POLISH_TOL * prob.length
     pt = at
     for _ in range(iters):
         if pt is None:
@@ -389,7 +412,7 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
         if float(np.linalg.norm(r)) <= tol:
             break
         step = prob.width * _tip_step(prob, pt, x, r)
-        if float(np.abs(step).max()) > 0.05 * prob.width:
+        if float(np.abs(step).max()) > POLISH_STEP_LIMIT * prob.width:
             break
         x = np.clip(x + step, prob.lower, prob.upper)
         pt = None
