@@ -51,11 +51,16 @@ def _compile_fallbacks(scene, target) -> None:
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
     (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`).
+    :func:`~vgt.compiled.sqp_terms.elastic_qp`). The enclosure proof's ray
+    test, where two obstacles are near the target, takes segment distances
+    (:func:`~vgt.compiled.distance.segment_distances`); the tip polish, where
+    an actuator is on a bound, its held-actuator step (part of
+    :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     """
     import numpy as np
 
     from ..planning.physical.compiled_model import CompiledChainModel
+    from ..planning.physical.enclosure import _RAYS, _ray_distances
     from ..planning.physical.structured_sqp import StructuredProblem, _solve_elastic
 
     g = scene.module
@@ -67,5 +72,6 @@ def _compile_fallbacks(scene, target) -> None:
     nv = len(y)  # the long-chain QP, on a small problem: one tip row, one clearance row
     rows = (np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1))
     _solve_elastic(False, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
+    _ray_distances(scene.obstacles, target, target + g.batten * _RAYS)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)
