@@ -84,10 +84,10 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
     target = np.asarray(target, dtype=float)
     centre, radius = obstacle_bounding_spheres(obs)
     gap = np.linalg.norm(centre - target, axis=1) - radius
-    reach = float(np.max(radius[np.isfinite(radius)], initial=0.0)) * 2.0 + plate + need
     near = np.flatnonzero(gap < plate + max(need, 0.0) + scene.module.batten)
     if near.size < 2:
         return None
+    reach = float(np.max(radius[np.isfinite(radius)], initial=0.0)) * 2.0 + plate + need
     near_obs = [obs[i] for i in near]
     far_end = target + (reach + float(np.max(np.abs(centre - target)))) * _RAYS
     d = _ray_distances(near_obs, target, far_end)

@@ -370,7 +370,7 @@ def _direct_trust(n: int) -> float:
     obstacles, from 16 to 6 on 5 modules with 3 spheres; a box of 0.2 at 20
     modules took twice the iterations of 0.05.
     """
-    return float(np.clip(1.0 / n, EXACT_TRUST, 0.2))
+    return min(max(1.0 / n, EXACT_TRUST), 0.2)
 
 
 def _exact_label(name: str, after_reach: bool) -> str:
