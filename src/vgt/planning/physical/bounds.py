@@ -16,7 +16,7 @@ from ...scene import Scene
 __all__ = ["max_reach", "reach_refusal", "target_blocked"]
 
 
-def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
+def target_blocked(scene: Scene, target: np.ndarray, packed=None) -> str | None:
     """Why no configuration can have its tip at ``target``, or None if none is proved.
 
     The tip is the centre of the end plate, whose battens lie within the
@@ -29,14 +29,15 @@ def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
     (:func:`vgt.compiled.distance.point_distance_value`, one call each); else
     an obstacle lies inside its bounding sphere, so its signed distance is at
     least the sphere's: obstacles whose sphere is clearly farther than the
-    bound are not measured.
+    bound are not measured. ``packed``: the obstacles as
+    :func:`~vgt.compiled.distance.pack_obstacles` packs them, if known.
     """
     reach = scene.module.batten / np.sqrt(3.0)
     need = scene.planner.clearance + scene.planner.member_radius
     if not scene.obstacles:
         return None
     target = np.asarray(target, dtype=float)
-    for k, depth in _depths(scene, target, need - reach):
+    for k, depth in _depths(scene, target, need - reach, packed):
         if depth < need - reach:
             ob = scene.obstacles[k]
             return (
@@ -47,13 +48,13 @@ def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
     return None
 
 
-def _depths(scene: Scene, target: np.ndarray, bound: float):
+def _depths(scene: Scene, target: np.ndarray, bound: float, packed=None):
     """``(k, signed distance of obstacle k at target)`` for the obstacles that need measuring.
 
     In index order: every obstacle when all have a compiled distance, else those
     that their bounding sphere does not prove farther than ``bound``.
     """
-    packed = pack_obstacles(scene.obstacles)
+    packed = pack_obstacles(scene.obstacles) if packed is None else packed
     if packed is not None:
         for k, (kind, params) in enumerate(zip(*packed, strict=True)):
             yield k, float(point_distance_value(int(kind), params, target))

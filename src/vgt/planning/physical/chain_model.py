@@ -197,6 +197,9 @@ class ChainModel:
         self.member_index, self.member_module, self.level, self.local = structure
         self.n_members = len(self.member_index)
         self.n_evaluations = 0
+        #: The obstacles as :func:`vgt.compiled.distance.pack_obstacles` packs them (the
+        #: compiled model), None for this numpy model.
+        self.packed_obstacles: tuple[np.ndarray, np.ndarray] | None = None
         self._angles: np.ndarray | None = None
         #: The model tuple of the compiled kernels (:mod:`vgt.compiled.chain_point`), None
         #: for this numpy model: the SQP then takes its step-by-step path.

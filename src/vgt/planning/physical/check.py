@@ -99,7 +99,13 @@ class PhysicalCheck:
 
 
 def check_configuration(
-    scene: Scene, target, actuators, *, check_tip: bool = True, tol: float = CHECK_TOL
+    scene: Scene,
+    target,
+    actuators,
+    *,
+    check_tip: bool = True,
+    tol: float = CHECK_TOL,
+    packed: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> PhysicalCheck:
     """Check a configuration against the default planner's constraints, from scratch.
 
@@ -118,6 +124,9 @@ def check_configuration(
         Count a tip error above ``tol`` as a violation.
     tol : float
         Tolerance of every check.
+    packed : (kinds, params), optional
+        :func:`~vgt.compiled.distance.pack_obstacles` of ``scene.obstacles``,
+        if the caller has it (packed here otherwise).
 
     Returns
     -------
@@ -130,8 +139,9 @@ def check_configuration(
     """
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
     goal = np.asarray(target, dtype=float)
-    packed = pack_obstacles(scene.obstacles) if goal.shape == (3,) else None
-    if packed is not None:
+    if packed is None and goal.shape == (3,):
+        packed = pack_obstacles(scene.obstacles)
+    if packed is not None and goal.shape == (3,):
         state = check_state(scene.module, act, *packed, scene.planner.member_radius, goal)
         if state is not None:
             labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label

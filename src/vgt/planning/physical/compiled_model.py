@@ -68,6 +68,7 @@ class CompiledChainModel(ChainModel):
         if packed is None:
             raise ValueError("an obstacle of this scene has no compiled distance")
         self._kinds, self._params = packed
+        self.packed_obstacles = packed
         self._ob_centre = np.ascontiguousarray(self.ob_centre, dtype=float)
         self._ob_radius = np.ascontiguousarray(self.ob_radius, dtype=float)
         # int64, contiguous, shared by every model of this length (chain_structure)

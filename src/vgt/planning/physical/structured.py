@@ -238,7 +238,9 @@ class _Run:
                 self.prob, x0, "exact", max_iter=iters, kkt_tol=self.opts["kkt_tol"], **direct
             )
             x = _polish_tip(self.prob, e.x, at=e.point)
-            chk = check_configuration(self.scene, self.target, x)
+            chk = check_configuration(
+                self.scene, self.target, x, packed=self.prob.model.packed_obstacles
+            )
         except AssemblyError:
             return None
         self.iterations += e.iterations
@@ -291,7 +293,7 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     if reach_refusal(scene, target) is not None:
         return None  # the SLSQP planner's refusal: no solve, same result
-    proof = target_blocked(scene, target)
+    proof = target_blocked(scene, target, prob.model.packed_obstacles)
     if proof is not None:
         # proved: the closest tip is only reported, so its search is kept short
         run.reach("start", prob.start, max_iter=PROVED_REACH_ITER)
@@ -532,7 +534,8 @@ def _result(
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
         try:
-            chk = check_configuration(scene, run.target, r.x, check_tip=False)
+            packed = prob.model.packed_obstacles
+            chk = check_configuration(scene, run.target, r.x, check_tip=False, packed=packed)
         except AssemblyError:
             chk = None
     if status == "converged":
