@@ -52,15 +52,17 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from ..._checks import check_array
+from ...compiled.polish import POLISH_STEP_LIMIT
 from ...errors import AssemblyError, InputError
 from ...scene import Scene
 from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
+from .compiled_model import CompiledChainModel
 from .enclosure import enclosure_proof
 from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
@@ -105,14 +107,18 @@ DIRECT_MIN_RADIUS = 1e-4
 #: not certified optimal, as after any exact solve that hits its limit.
 DIRECT_MAX_ITER = 20
 
+#: Tip error (battens) at which the tip polish after an exact solve stops.
+POLISH_TOL = 1e-11
+
 #: SQP iterations of the closest-tip search after a proof of unreachability.
 PROVED_REACH_ITER = 8
 
 
 def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    known = list(STRUCTURED_OPTIONS) + [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
-    unknown = sorted(set(options) - set(known))
+    unknown = sorted(k for k in options if k not in STRUCTURED_OPTIONS and k not in DEFAULT_OPTIONS)
     if unknown:
+        slsqp = [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
+        known = list(STRUCTURED_OPTIONS) + slsqp
         raise InputError(
             unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(known)})"
         )
@@ -232,7 +238,9 @@ class _Run:
                 self.prob, x0, "exact", max_iter=iters, kkt_tol=self.opts["kkt_tol"], **direct
             )
             x = _polish_tip(self.prob, e.x, at=e.point)
-            chk = check_configuration(self.scene, self.target, x)
+            chk = check_configuration(
+                self.scene, self.target, x, packed=self.prob.model.packed_obstacles
+            )
         except AssemblyError:
             return None
         self.iterations += e.iterations
@@ -285,7 +293,7 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     if reach_refusal(scene, target) is not None:
         return None  # the SLSQP planner's refusal: no solve, same result
-    proof = target_blocked(scene, target)
+    proof = target_blocked(scene, target, prob.model.packed_obstacles)
     if proof is not None:
         # proved: the closest tip is only reported, so its search is kept short
         run.reach("start", prob.start, max_iter=PROVED_REACH_ITER)
@@ -364,7 +372,7 @@ def _direct_trust(n: int) -> float:
     obstacles, from 16 to 6 on 5 modules with 3 spheres; a box of 0.2 at 20
     modules took twice the iterations of 0.05.
     """
-    return float(np.clip(1.0 / n, EXACT_TRUST, 0.2))
+    return min(max(1.0 / n, EXACT_TRUST), 0.2)
 
 
 def _exact_label(name: str, after_reach: bool) -> str:
@@ -376,24 +384,58 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
     """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
 
     ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
-    the first step instead of evaluating ``x`` again.
+    the first step instead of evaluating ``x`` again. On the compiled model
+    one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
+    to :func:`_reference_polish_tip` where its Newton fails;
+    :func:`_reference_polish_tip` is also its reference.
     """
-    tol = 1e-11 * prob.length
-    for k in range(iters):
-        pt = at if k == 0 and at is not None else prob.model.evaluate(x, -np.inf, -np.inf)
-        pt = prob.model.complete(pt)
+    if at is None or at.kernel_values is None or prob.model.kernel_model is None:
+        return _reference_polish_tip(prob, x, iters, at)
+    bounds = (prob.lower, prob.upper, prob.width, prob.length)
+    model = cast(CompiledChainModel, prob.model)
+    x, steps, failed = model.polish_tip(at, prob.target, bounds, POLISH_TOL * prob.length, iters)
+    return _reference_polish_tip(prob, x, iters - steps) if failed else x
+
+
+def _reference_polish_tip(
+    prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None
+) -> np.ndarray:
+    """:func:`_polish_tip` step by step (numpy, and the kernels one at a time).
+
+    The later points are evaluated without derivatives (a step takes the tip
+    Jacobian itself).
+    """
+    tol = POLISH_TOL * prob.length
+    pt = at
+    for _ in range(iters):
+        if pt is None:
+            pt = prob.model.evaluate(x, -np.inf, -np.inf, derivatives=False)
         r = prob.target - pt.tip
         if float(np.linalg.norm(r)) <= tol:
             break
-        jt = pt.tip_jacobian
-        free = ~(((x <= prob.lower) & (jt.T @ r < 0)) | ((x >= prob.upper) & (jt.T @ r > 0)))
-        dy = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
-        step = np.zeros_like(x)
-        step[free] = prob.width * dy
-        if float(np.abs(step).max()) > 0.05 * prob.width:
+        step = prob.width * _tip_step(prob, pt, x, r)
+        if float(np.abs(step).max()) > POLISH_STEP_LIMIT * prob.width:
             break
         x = np.clip(x + step, prob.lower, prob.upper)
+        pt = None
     return x
+
+
+def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The minimum-norm scaled step (3n,) on the tip error ``r = S_t - tip``, in the stroke.
+
+    Actuators at a bound that the step would push out are held. With none
+    at a bound: :meth:`StructuredProblem.tip_correction` (one kernel call on
+    the compiled model, the same least squares).
+    """
+    if bool(np.all((x > prob.lower) & (x < prob.upper))):
+        return prob.tip_correction(pt, prob.target)
+    jt = prob.model.complete(pt).tip_jacobian
+    g = jt.T @ r
+    free = ~(((x <= prob.lower) & (g < 0)) | ((x >= prob.upper) & (g > 0)))
+    dy = np.zeros_like(x)
+    dy[free] = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
+    return dy
 
 
 def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
@@ -492,7 +534,8 @@ def _result(
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
         try:
-            chk = check_configuration(scene, run.target, r.x, check_tip=False)
+            packed = prob.model.packed_obstacles
+            chk = check_configuration(scene, run.target, r.x, check_tip=False, packed=packed)
         except AssemblyError:
             chk = None
     if status == "converged":
@@ -524,7 +567,7 @@ def _result(
         "diagnostics": diagnostics,
         "multipliers": _multipliers(run, r, phase),
         "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
-        "objective": float(prob.objective_value(r.point, phase, run.target)),
+        "objective": float(prob.merit_terms(r.point, phase, run.target)[0]),
         "termination": _termination(r),
         "verdict": check_verdict(status, chk),
     }
