@@ -13,7 +13,8 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
         "point_rates": chain_point.point_rates,
         "pose_values": chain_point.pose_values,
         "iteration_terms": sqp_terms.iteration_terms,
-        "quadprog_qp": sqp_terms.quadprog_qp,
+        "quadprog_step": sqp_terms.quadprog_step,
+        "quadprog_qp": sqp_terms.quadprog_qp,  # where quadprog fails in quadprog_step
         "step_terms": sqp_terms.step_terms,
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,

@@ -26,7 +26,8 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   :func:`qp_hessian`: the multipliers' weights, the curvature, the active
   rows and the convexification), :func:`quadprog_qp` (the elastic QP in the
   trust box in quadprog's form), :func:`step_terms` (KKT residual and step
-  summary), :func:`line_search` (its trials: :func:`trial_point`, a
+  summary), :func:`quadprog_step` (those two around quadprog's own routine,
+  :mod:`vgt.compiled.quadprog_call`), :func:`line_search` (its trials: :func:`trial_point`, a
   trial's actuators, chain values and merit terms, and :func:`tip_correction`,
   the second-order correction's step). Their reference is the structured
   SQP's step-by-step path (``structured_sqp._iteration``,
@@ -47,6 +48,7 @@ from ._numba import jit
 from .chain_point import packed_second, point_rates, point_values, second_views, tip_jacobian
 from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
+from .quadprog_call import solve_qp
 
 __all__ = [
     "active_rows",
@@ -807,6 +809,36 @@ def quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
     lo, hi = trust_box(y, radius)
     P, q, _, _, _, _, ct, cb = elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, True)
     return P, -q, ct.T, cb
+
+
+@jit
+def quadprog_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
+    """The QP step by quadprog's routine: :func:`quadprog_qp`, the solve, :func:`step_terms`.
+
+    The solve is :func:`vgt.compiled.quadprog_call.solve_qp` (quadprog's
+    ``solve_qp`` without its Python wrapper; only where
+    :data:`vgt.compiled.quadprog_call.AVAILABLE`), ``tol`` the bound tolerance
+    of :func:`kkt_residual`. The step is the solution's first ``nv`` entries,
+    the multipliers ``-lagrangian`` of the tip rows and ``lagrangian`` of the
+    inequality rows (as ``structured_sqp._quadprog_step``).
+
+    Returns ``(solved, d (nv,), lam_eq, lam_in)`` and :func:`step_terms`'s
+    eight results for them; not ``solved`` (the rest then empty or zero)
+    where quadprog failed or its solution is not finite.
+    """
+    nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
+    G, a, c, b = quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty)
+    status, x, lagr = solve_qp(G, a, c.T, b, m_eq)
+    if status != 0 or not np.isfinite(x).all():
+        empty = np.zeros(0)
+        return False, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, empty, 0.0, 0.0, 0.0
+    d = x[:nv]
+    lam_eq = -lagr[:m_eq]
+    lam_in = lagr[m_eq : m_eq + m_in]
+    stat, primal, dual, comp, mu, size, lam_max, gd = step_terms(
+        g, d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol
+    )
+    return True, d, lam_eq, lam_in, stat, primal, dual, comp, mu, size, lam_max, gd
 
 
 @jit

@@ -51,8 +51,12 @@ def _compile_fallbacks(scene, target) -> None:
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
     (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`). The enclosure proof's ray
-    test, where two obstacles are near the target, takes segment distances
+    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where quadprog fails in
+    :func:`~vgt.compiled.sqp_terms.quadprog_step`, the QP is assembled for
+    quadprog's Python call (:func:`~vgt.compiled.sqp_terms.quadprog_qp`) and
+    the step's terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
+    The enclosure proof's ray test, where two obstacles are near the target,
+    takes segment distances
     (:func:`~vgt.compiled.distance.segment_distances`); the tip polish, where
     an actuator is on a bound, its held-actuator step (part of
     :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
@@ -62,6 +66,7 @@ def _compile_fallbacks(scene, target) -> None:
     from ..planning.physical.compiled_model import CompiledChainModel
     from ..planning.physical.enclosure import _RAYS, _ray_distances
     from ..planning.physical.structured_sqp import StructuredProblem, _solve_elastic
+    from . import sqp_terms
 
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max).ravel()
@@ -72,6 +77,12 @@ def _compile_fallbacks(scene, target) -> None:
     nv = len(y)  # the long-chain QP, on a small problem: one tip row, one clearance row
     rows = (np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1))
     _solve_elastic(False, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
+    got = _solve_elastic(True, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
+    if got is not None:
+        x, lam_eq, lam_in = got
+        j_eq, c_eq, j_in, c_in = rows
+        d, y_mid = x[:nv], np.full(nv, 0.5)
+        sqp_terms.step_terms(np.ones(nv), d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y_mid, 0.0)
     _ray_distances(scene.obstacles, target, target + g.batten * _RAYS)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)

@@ -30,12 +30,15 @@ QP's matrices, the convexification, the chain curvature) are numba kernels of
 :meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
 
 On the compiled chain model (:attr:`StructuredProblem.fused`) an iteration
-is four kernel calls besides the QP solver's: :func:`sqp_terms.iteration_terms`
-(the point's rates, the module second derivatives, the linearisation, the
-QP Hessian), :func:`sqp_terms.quadprog_qp`, :func:`sqp_terms.step_terms`
-(KKT residual, step summary) and :func:`sqp_terms.line_search` (trials,
-second-order correction). The step-by-step path below (the numpy model's)
-is their reference: both give the same iterates to the last bit.
+is three kernel calls: :func:`sqp_terms.iteration_terms` (the point's rates,
+the module second derivatives, the linearisation, the QP Hessian),
+:func:`sqp_terms.quadprog_step` (the QP in quadprog's form, quadprog's own
+routine, KKT residual, step summary; where quadprog fails, or above
+:data:`SMALL_QP` variables, :func:`sqp_terms.quadprog_qp` or PIQP's matrices,
+the solver's Python call and :func:`sqp_terms.step_terms`) and
+:func:`sqp_terms.line_search` (trials, second-order correction). The
+step-by-step path below (the numpy model's) is their reference: both give
+the same iterates to the last bit.
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from scipy.linalg import lapack
 
 from ...compiled import sqp_terms
 from ...compiled.chain_point import SECOND_SIZE
+from ...compiled.quadprog_call import AVAILABLE as _QUADPROG_IN_KERNEL
 from ...errors import AssemblyError
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
@@ -786,6 +790,36 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
 
 
+def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
+    """The QP step (:func:`_qp`) and its :meth:`Linearisation.step` terms, or None.
+
+    Returns ``(d, lam_eq, lam_in, kkt, max |d|, max |lambda|, g . d)``. On
+    the compiled model, up to :data:`SMALL_QP` variables, one kernel call
+    (:func:`sqp_terms.quadprog_step`, quadprog's routine without its Python
+    wrapper: the same step to the last bit); where quadprog fails there, and
+    elsewhere, :func:`_qp` then :meth:`Linearisation.step`.
+    """
+    rows = (lin.j_eq, lin.c_eq, lin.j_in, lin.c_in)
+    if prob.fused and _QUADPROG_IN_KERNEL and len(lin.g) <= SMALL_QP:
+        got = sqp_terms.quadprog_step(
+            np.ascontiguousarray(hess),
+            lin.g,
+            *rows,
+            lin.y,
+            radius,
+            ELASTIC_PENALTY,
+            BOUND_ACTIVE_TOL,
+        )
+        solved, d, lam_eq, lam_in, stat, primal, dual, comp, mu, size, lam_max, gd = got
+        if solved:
+            return d, lam_eq, lam_in, KKTResidual(stat, primal, dual, comp, mu), size, lam_max, gd
+    step = _qp(hess, lin.g, *rows, lin.y, radius)
+    if step is None:
+        return None
+    d, lam_eq, lam_in = step
+    return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
+
+
 def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu, min_radius):
     """QP step in a trust box, line search; the box shrinks until a step is accepted.
 
@@ -794,15 +828,14 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu, min
     None when that residual already meets the tolerance and the point is
     kept) or a failure message.
     """
-    y, g = lin.y, lin.g
+    y = lin.y
     viol0 = lin.violation
     while radius >= min_radius:
-        step = _qp(hess, g, lin.j_eq, lin.c_eq, lin.j_in, lin.c_in, y, radius)
+        step = _qp_step(prob, lin, hess, radius)
         if step is None:
             radius *= 0.25
             continue
-        d, lam_eq, lam_in = step
-        kkt, size, lam_max, gd = lin.step(d, lam_eq, lam_in)
+        d, lam_eq, lam_in, kkt, size, lam_max, gd = step
         if kkt.residual <= prob.kkt_tol:
             return pt, lam_eq, lam_in, nu, radius, kkt, None
         if size <= 1e-14:
