@@ -36,7 +36,7 @@ fused SQP kernels of :mod:`.sqp_terms`), in this order:
   geometry (:func:`~vgt.compiled.kinematics.geometry_params`), the moving
   members, the packed obstacles (:func:`~vgt.compiled.distance.pack_obstacles`)
   and their bounding spheres, the joints' levels
-  (:func:`~vgt.compiled.chain_terms.joint_levels`), the central-difference
+  (:func:`~vgt.planning.physical.chain_model.chain_structure`), the central-difference
   step of the obstacles' distance curvature (length).
 
 Shapes: ``n`` modules, ``J = 9 n + 3`` joints, ``m`` moving members, ``k``

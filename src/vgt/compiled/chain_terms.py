@@ -20,24 +20,12 @@ from ._numba import jit
 
 __all__ = [
     "frame_rates",
-    "joint_levels",
     "pair_rows",
     "point_jacobians",
     "tip_normal_jacobians",
     "tip_normal_terms",
     "weighted_hessian",
 ]
-
-
-def joint_levels(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``level`` and ``local`` (each int64, (9 n + 3,)) of every joint (module docstring)."""
-    level = np.concatenate(
-        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    local = np.concatenate(
-        [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    return level.astype(np.int64), local.astype(np.int64)
 
 
 @jit
