@@ -19,9 +19,11 @@ import numpy as np
 from ._numba import jit
 
 __all__ = [
+    "diagonal_block",
     "frame_rates",
     "pair_rows",
     "point_jacobians",
+    "term_sums",
     "tip_normal_jacobians",
     "tip_normal_terms",
     "weighted_hessian",
@@ -165,7 +167,7 @@ def point_jacobians(points, idx, nodes, parent, w_pos, w_rot, dg, dh, level, loc
 
 
 @jit
-def _term_sums(omega, nodes, jacs, pts, is_dir, levels, mus):
+def term_sums(omega, nodes, jacs, pts, is_dir, levels, mus):
     """``c`` (3, 3n) and the per-module sums ``m_d2``, ``q`` (n, 3) and ``mm`` (n, 3, 3)."""
     n = nodes.shape[0]
     c = np.zeros((3, 3 * n))
@@ -228,6 +230,30 @@ def tip_normal_terms(count, n, tip, tip_jac, mu_t, normal, normal_jac, mu_n):
 
 
 @jit
+def diagonal_block(j, omega, parent, d2top, domega, m_d2, q, mm, out):
+    """Module ``j``'s own block (3, 3) of :func:`weighted_hessian`, into ``out`` (not symmetrised).
+
+    ``m_d2``, ``q``, ``mm`` are :func:`term_sums`' per-module sums.
+    """
+    tr = mm[j, 0, 0] + mm[j, 1, 1] + mm[j, 2, 2]
+    for a in range(3):
+        for b in range(3):
+            v = 0.0
+            for i in range(3):
+                wd2 = 0.0
+                wdo = 0.0
+                for m in range(3):
+                    wd2 += parent[j, i, m] * d2top[j, a, m, b]
+                    wdo += parent[j, i, m] * domega[j, a, m, b]
+                v += wd2 * m_d2[j, i] + wdo * q[j, i]
+                oa = omega[i, 3 * j + a]
+                v -= tr * oa * omega[i, 3 * j + b]
+                for k in range(3):
+                    v += oa * mm[j, i, k] * omega[k, 3 * j + b]
+            out[a, b] = v
+
+
+@jit
 def weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus):
     """Hessian (3n, 3n) of ``sum_t mu_t . F_t`` over weighted terms ``F_t``.
 
@@ -239,7 +265,7 @@ def weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, lev
     point's own-module second derivatives (middle joints) are not included.
     """
     n = nodes.shape[0]
-    c, m_d2, q, mm = _term_sums(omega, nodes, jacs, pts, is_dir, levels, mus)
+    c, m_d2, q, mm = term_sums(omega, nodes, jacs, pts, is_dir, levels, mus)
     n3 = 3 * n
     hess = np.zeros((n3, n3))
     for r in range(n3):
@@ -247,23 +273,12 @@ def weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, lev
             v = omega[0, r] * c[0, s] + omega[1, r] * c[1, s] + omega[2, r] * c[2, s]
             hess[r, s] = v
             hess[s, r] = v
+    blk = np.empty((3, 3))
     for j in range(n):
-        tr = mm[j, 0, 0] + mm[j, 1, 1] + mm[j, 2, 2]
+        diagonal_block(j, omega, parent, d2top, domega, m_d2, q, mm, blk)
         for a in range(3):
             for b in range(3):
-                v = 0.0
-                for i in range(3):
-                    wd2 = 0.0
-                    wdo = 0.0
-                    for m in range(3):
-                        wd2 += parent[j, i, m] * d2top[j, a, m, b]
-                        wdo += parent[j, i, m] * domega[j, a, m, b]
-                    v += wd2 * m_d2[j, i] + wdo * q[j, i]
-                    oa = omega[i, 3 * j + a]
-                    v -= tr * oa * omega[i, 3 * j + b]
-                    for k in range(3):
-                        v += oa * mm[j, i, k] * omega[k, 3 * j + b]
-                hess[3 * j + a, 3 * j + b] += v
+                hess[3 * j + a, 3 * j + b] += blk[a, b]
     for r in range(n3):
         for s in range(r + 1, n3):
             v = 0.5 * (hess[r, s] + hess[s, r])

@@ -15,7 +15,7 @@ from ._numba import jit
 from .chain_terms import point_jacobians
 from .distance import point_distance_core, point_distance_value, segment_distance_core
 
-__all__ = ["clearance_world", "screen_pairs"]
+__all__ = ["clearance_world", "own_block", "pair_hessian", "screen_pairs"]
 
 
 @jit
@@ -177,15 +177,41 @@ def _segment_hessian(kmat, t, s, grad):
 
 
 @jit
-def _own_block(hess, idx, mu, n, parent, d2g, d2h, local):
-    """Add ``mu . d^2 p / dl_m^2`` of middle joint ``idx`` w.r.t. its own module ``m``."""
+def pair_hessian(a, b, ga, gb, kind, params, h):
+    """Hessian (6, 6) of a member's distance w.r.t. its end points ``a``, ``b`` (3,) each.
+
+    ``ga``, ``gb`` are the distance's gradients at the ends; the closest point
+    ``c = a + t (b - a)`` takes ``t`` from their norms, the point distance's
+    Hessian there central differences of step ``h`` (:func:`_segment_hessian`).
+    """
+    na = np.sqrt(ga[0] ** 2 + ga[1] ** 2 + ga[2] ** 2)
+    nb = np.sqrt(gb[0] ** 2 + gb[1] ** 2 + gb[2] ** 2)
+    t = nb / (na + nb) if na + nb > 0 else 0.5
+    s = np.empty(3)
+    c = np.empty(3)
+    grad = np.empty(3)
+    for i in range(3):
+        s[i] = b[i] - a[i]
+        c[i] = a[i] + t * s[i]
+        grad[i] = ga[i] + gb[i]
+    kmat = np.zeros((3, 3))
+    _distance_curvature(kind, params, c, h, kmat)
+    return _segment_hessian(kmat, t, s, grad)
+
+
+@jit
+def own_block(idx, mu, n, parent, d2g, d2h, local, blk):
+    """``mu . d^2 p / dl_m^2`` (3, 3, symmetrised) of joint ``idx`` into ``blk``; returns ``m``.
+
+    ``m`` is the joint's own module (-1, ``blk`` untouched: a frame vertex has none).
+    """
     m = local[idx]
     if m < 0:
-        return
+        return m
     base = 3 * (n + 1)
     node = (idx - base) % (3 * n) % 3
     is_h = idx >= base + 3 * n
-    blk = np.zeros((3, 3))
+    raw = np.zeros((3, 3))
     for a in range(3):
         for b in range(3):
             v = 0.0
@@ -193,10 +219,23 @@ def _own_block(hess, idx, mu, n, parent, d2g, d2h, local):
                 for d in range(3):
                     sec = d2h[m, a, node, d, b] if is_h else d2g[m, a, node, d, b]
                     v += mu[c] * parent[m, c, d] * sec
-            blk[a, b] = v
+            raw[a, b] = v
     for a in range(3):
         for b in range(3):
-            hess[3 * m + a, 3 * m + b] += 0.5 * (blk[a, b] + blk[b, a])
+            blk[a, b] = 0.5 * (raw[a, b] + raw[b, a])
+    return m
+
+
+@jit
+def _own_block(hess, idx, mu, n, parent, d2g, d2h, local):
+    """Add :func:`own_block` of joint ``idx`` to its module's block of ``hess`` (3n, 3n)."""
+    blk = np.empty((3, 3))
+    m = own_block(idx, mu, n, parent, d2g, d2h, local, blk)
+    if m < 0:
+        return
+    for a in range(3):
+        for b in range(3):
+            hess[3 * m + a, 3 * m + b] += blk[a, b]
 
 
 @jit
@@ -225,21 +264,10 @@ def clearance_world(
         for i in range(3):
             mu[i] = w[e] * grad[i]
         _own_block(world, idx[q], mu, n, parent, d2g, d2h, local)
-    kmat = np.zeros((3, 3))
-    c = np.zeros(3)
-    s = np.zeros(3)
-    grad = np.zeros(3)
     jz = np.zeros((6, 3 * n))
     for e in range(r):
-        na = np.sqrt(ga[e, 0] ** 2 + ga[e, 1] ** 2 + ga[e, 2] ** 2)
-        nb = np.sqrt(gb[e, 0] ** 2 + gb[e, 1] ** 2 + gb[e, 2] ** 2)
-        t = nb / (na + nb) if na + nb > 0 else 0.5
-        for i in range(3):
-            s[i] = points[ib[e], i] - points[ia[e], i]
-            c[i] = points[ia[e], i] + t * s[i]
-            grad[i] = ga[e, i] + gb[e, i]
-        _distance_curvature(kinds[obs[e]], params[obs[e]], c, h, kmat)
-        h6 = _segment_hessian(kmat, t, s, grad)
+        h6 = pair_hessian(points[ia[e]], points[ib[e]], ga[e], gb[e], kinds[obs[e]], params[obs[e]],
+                          h)  # fmt: skip
         jz[:3] = jab[e]
         jz[3:] = jab[r + e]
         world += w[e] * (jz.T @ (h6 @ jz))

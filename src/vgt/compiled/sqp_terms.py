@@ -54,6 +54,7 @@ __all__ = [
     "active_rows",
     "convexify",
     "elastic_qp",
+    "iteration_point",
     "iteration_terms",
     "kkt_residual",
     "lagrangian_curvature",
@@ -668,6 +669,51 @@ def _selected_pairs(weights):
 
 
 @jit
+def weighted_pairs(sel, weights, pairs, members, pair_ga, pair_gb):
+    """The pairs ``sel`` (r,) of :func:`_selected_pairs`: ``ia, ib, obs, ga, gb, w``.
+
+    The members' end joints ``ia, ib`` and the obstacles ``obs`` (r,) int64,
+    the end gradients ``ga, gb`` (r, 3) and the weights ``w`` (r,).
+    """
+    r = sel.shape[0]
+    ia = np.empty(r, dtype=np.int64)
+    ib = np.empty(r, dtype=np.int64)
+    obs = np.empty(r, dtype=np.int64)
+    ga = np.empty((r, 3))
+    gb = np.empty((r, 3))
+    w = np.empty(r)
+    for q in range(r):
+        e = sel[q]
+        ia[q] = members[pairs[e, 1], 0]
+        ib[q] = members[pairs[e, 1], 1]
+        obs[q] = pairs[e, 0]
+        ga[q] = pair_ga[e]
+        gb[q] = pair_gb[e]
+        w[q] = weights[e]
+    return ia, ib, obs, ga, gb, w
+
+
+@jit
+def fill_pair_terms(jacs, pts, levels, mus, t, jab, points, ia, ib, ga, gb, w, level):
+    """Rows ``t ..`` of the term arrays of :func:`~vgt.compiled.chain_terms.weighted_hessian`.
+
+    One row per end of each pair.
+
+    ``jab`` (2r, 3, 3n) are the end points' Jacobians, ``a`` ends first; an
+    end's weight is ``w_e`` times its distance gradient.
+    """
+    r = ia.shape[0]
+    for q in range(2 * r):
+        e = q % r
+        idx = ia[e] if q < r else ib[e]
+        jacs[t + q] = jab[q]
+        pts[t + q] = points[idx]
+        levels[t + q] = level[idx]
+        for i in range(3):
+            mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
+
+
+@jit
 def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, pair_gb, kinds,
                          params, fd_step, tip, tip_jac, normal, normal_jac, omega, nodes, parent,
                          w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
@@ -691,20 +737,7 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
     count = int(with_tip) + int(with_normal) + 2 * r
     if count == 0:
         return np.zeros((n3, n3))
-    ia = np.empty(r, dtype=np.int64)
-    ib = np.empty(r, dtype=np.int64)
-    obs = np.empty(r, dtype=np.int64)
-    ga = np.empty((r, 3))
-    gb = np.empty((r, 3))
-    w = np.empty(r)
-    for q in range(r):
-        e = sel[q]
-        ia[q] = members[pairs[e, 1], 0]
-        ib[q] = members[pairs[e, 1], 1]
-        obs[q] = pairs[e, 0]
-        ga[q] = pair_ga[e]
-        gb[q] = pair_gb[e]
-        w[q] = weights[e]
+    ia, ib, obs, ga, gb, w = weighted_pairs(sel, weights, pairs, members, pair_ga, pair_gb)
     jacs, pts, is_dir, levels, mus, t = tip_normal_terms(
         count, n, tip, tip_jac, mu_t, normal, normal_jac, mu_n
     )
@@ -714,14 +747,7 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
                                      local)  # fmt: skip
     else:
         world, jab = np.zeros((n3, n3)), np.zeros((0, 3, n3))
-    for q in range(2 * r):
-        e = q % r
-        idx = ia[e] if q < r else ib[e]
-        jacs[t + q] = jab[q]
-        pts[t + q] = points[idx]
-        levels[t + q] = level[idx]
-        for i in range(3):
-            mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
+    fill_pair_terms(jacs, pts, levels, mus, t, jab, points, ia, ib, ga, gb, w, level)
     hess = weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus)
     return hess + world
 
@@ -750,6 +776,27 @@ def _tip_weights(mu_t, lam_eq, j_eq, g, length):
 
 
 @jit
+def hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs, length, hard,
+                    ng):  # fmt: skip
+    """The Lagrangian's weights in :func:`qp_hessian`: ``tip_w, normal_w`` (3,), pairs' (r,).
+
+    The tip rows ``mu_t - lambda_h / L`` (:func:`_tip_weights`), the hard
+    normal row ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has the
+    current row count), the pairs ``-lambda / L`` of the previous QP (:func:`pair_weights`).
+    """
+    m_in = j_in.shape[0]
+    tip_w = _tip_weights(mu_t, lam_eq, j_eq, g, length)
+    normal_w = mu_n.copy()
+    if hard and lam_in.shape[0] == m_in and m_in:
+        for i in range(3):
+            normal_w[i] = mu_n[i] - lam_in[m_in - 1] * ng[i]
+    weights = pair_weights(prev_pairs, lam_in, pairs)
+    for e in range(weights.shape[0]):
+        weights[e] = weights[e] / length
+    return tip_w, normal_w, weights
+
+
+@jit
 def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
                ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
                tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
@@ -772,15 +819,9 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
     variables the Hessian is not convexified here (``convexified`` False)
     and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
     """
-    m_in = j_in.shape[0]
-    tip_w = _tip_weights(mu_t, lam_eq, j_eq, g, length)
-    normal_w = mu_n.copy()
-    if hard and lam_in.shape[0] == m_in and m_in:
-        for i in range(3):
-            normal_w[i] = mu_n[i] - lam_in[m_in - 1] * ng[i]
-    weights = pair_weights(prev_pairs, lam_in, pairs)
-    for e in range(weights.shape[0]):
-        weights[e] = weights[e] / length
+    tip_w, normal_w, weights = hessian_weights(
+        g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs, length, hard, ng
+    )
     hc = lagrangian_curvature(tip_w, normal_w, weights, pairs, members, points, pair_ga, pair_gb,
                               kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
                               nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
@@ -854,6 +895,35 @@ def _moved(x, x_ref):
 
 
 @jit
+def iteration_point(values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard):
+    """Steps 1-4 of :func:`iteration_terms`: the linearisation and what its Hessian needs.
+
+    Returns ``lin`` (as :func:`iteration_terms`), ``lam_eq``, the cache and
+    whether it is new, and ``(h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)``.
+    """
+    x, theta, nodes, _, _, chords, tip, normal, _, clearance, _, _ = values
+    rates = point_rates(values, model)
+    dtop, _, _, _, _, _, tip_jac, _, normal_jac, clear_jac = rates
+    p = model[0]
+    lower, start, scales, k, opts, ng, _, _ = problem
+    n = nodes.shape[0]
+    refreshed = exact and (
+        cache.shape[0] == 0 or _moved(x, second_views(cache, n)[0]) > refresh_tol
+    )
+    if refreshed:
+        cache = packed_second(p, x, theta)
+    _, d2top, domega, d2g, d2h = second_views(cache, n)
+    f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = linearisation(
+        x, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
+        ng, goal, clearance, clear_jac, True, exact, hard,
+    )  # fmt: skip
+    if first and exact:
+        lam_eq = min_norm_lstsq(j_eq.T, g)
+    lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
+    return lin, lam_eq, cache, refreshed, (h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)
+
+
+@jit
 def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, prev_pairs, lam_in,
                     first, exact, hard):  # fmt: skip
     """One SQP iteration's terms before its QP, on the compiled chain model, in one call.
@@ -881,31 +951,21 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
     ``hessian, rows, convexified`` (:func:`qp_hessian`), ``lam_eq``, the
     cache of the second derivatives used and whether it is new.
     """
-    x, theta, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
-    rates = point_rates(values, model)
-    dtop, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, clear_jac = rates
-    p, members, _, kinds, params, _, _, level, local, fd_step = model
-    lower, start, scales, k, opts, ng, width_sq, max_convexify = problem
-    n = nodes.shape[0]
-    refreshed = exact and (
-        cache.shape[0] == 0 or _moved(x, second_views(cache, n)[0]) > refresh_tol
+    lin, lam_eq, cache, refreshed, point = iteration_point(
+        values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
     )
-    if refreshed:
-        cache = packed_second(p, x, theta)
-    _, d2top, domega, d2g, d2h = second_views(cache, n)
-    f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = linearisation(
-        x, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
-        ng, goal, clearance, clear_jac, True, exact, hard,
-    )  # fmt: skip
-    if first and exact:
-        lam_eq = min_norm_lstsq(j_eq.T, g)
+    h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point
+    g, j_eq, j_in = lin[1], lin[3], lin[5]
+    _, _, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
+    _, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, _ = rates
+    _, members, _, kinds, params, _, _, level, local, fd_step = model
+    scales, ng, width_sq, max_convexify = problem[2], problem[5], problem[6], problem[7]
     hess, rows, convexified = qp_hessian(
         h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq, hard, ng,
         max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
         normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
         d2top, domega,
     )  # fmt: skip
-    lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
     return lin, hess, rows, convexified, lam_eq, cache, refreshed
 
 
