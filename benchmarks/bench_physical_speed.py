@@ -10,6 +10,10 @@ Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository 
 ``reference``
     :func:`vgt.planning.physical.plan_default` (scipy SLSQP, BFGS Hessian,
     dense QPs, every member x obstacle pair a row).
+``condensed``
+    ``auto`` with the condensed (dense) QP on every chain length, for chains
+    of ``structured_sqp.LIFTED_MIN_MODULES`` modules or more (there ``auto``
+    solves the lifted QP with HPIPM, where it is installed).
 ``ipopt``
     A generic NLP on the same formulation: IPOPT through CasADi (``bench``
     extra), the objective, tip equality and every clearance row of
@@ -23,7 +27,7 @@ a hidden in-stroke configuration whose truss every obstacle clears, so a
 valid plan exists):
 
 - ``3-6 mixed``: 3-6 modules, 1-3 obstacles of mixed shapes;
-- ``n=N 3 spheres`` for N in 5, 10, 20, 40, 80;
+- ``n=N 3 spheres`` for N in 5, 10, 20, 40, 80, 160 (no SLSQP reference at 160);
 - ``caged``: the target inside a closed box of six slabs (family d of
   ``bench_hard_scenes.py``); success there means refused, never converged;
 - ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a).
@@ -44,6 +48,7 @@ import time
 
 import numpy as np
 
+from vgt.planning.physical import lifted_qp, structured_sqp
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical
 from vgt.planning.physical.problem import PhysicalProblem
@@ -205,6 +210,13 @@ def _plan_once(planner: str, scene, target):
     t0 = time.perf_counter()
     if planner == "reference":
         res = plan_physical(scene, target)
+    elif planner == "condensed":
+        lifted_from = structured_sqp.LIFTED_MIN_MODULES
+        structured_sqp.LIFTED_MIN_MODULES = 10**9
+        try:
+            res = plan_structured(scene, target)
+        finally:
+            structured_sqp.LIFTED_MIN_MODULES = lifted_from
     else:
         res = plan_structured(scene, target, solver=planner)
     dt = time.perf_counter() - t0
@@ -314,7 +326,9 @@ def main(argv=None) -> int:
         have_ipopt = False
         print("casadi not installed (pip install vgt[bench]): IPOPT column skipped")
     groups = [("3-6 mixed", lambda: mixed_cases(10 if q else 30), True)]
-    for n, k in ((5, 10), (10, 8), (20, 6), (40, 4), (80, 2)):
+    for n, k in ((5, 10), (10, 8), (20, 6), (40, 4), (80, 2), (160, 2)):
+        if q and n > 80:
+            continue
         count = max(2, k // 2) if q else k
         groups.append((f"n={n} 3 spheres", lambda n=n, c=count: sphere_cases(n, c), n <= 40))
     groups.append(("caged", lambda: hard_cases("d", 3 if q else 6, "caged"), True))
@@ -337,9 +351,12 @@ def main(argv=None) -> int:
             continue
         cases = make()
         planners = ["auto"]
-        if with_ref or not q:
+        n_mod = int(label.split()[0][2:]) if label.startswith("n=") else 0
+        if with_ref or (not q and n_mod <= 80):
             planners.append("reference")
-        if have_ipopt and label.startswith("n=") and int(label.split()[0][2:]) <= 40:
+        if n_mod >= structured_sqp.LIFTED_MIN_MODULES and lifted_qp.AVAILABLE:
+            planners.append("condensed")
+        if have_ipopt and 0 < n_mod <= 40:
             planners.append("ipopt")
         rows = run(planners, cases)
         base = rows["auto"]["median"]

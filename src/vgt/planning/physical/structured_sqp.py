@@ -39,6 +39,14 @@ the solver's Python call and :func:`sqp_terms.step_terms`) and
 :func:`sqp_terms.line_search` (trials, second-order correction). The
 step-by-step path below (the numpy model's) is their reference: both give
 the same iterates to the last bit.
+
+On chains of :data:`LIFTED_MIN_MODULES` modules or more, where HPIPM is
+installed (CasADi's wheel ships it), the QP is the lifted one of
+:mod:`.lifted_qp` instead: the same QP over the actuator steps and the
+module frames' motions, solved by a Riccati recursion in time linear in the
+chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
+:func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`); a QP that
+HPIPM does not solve is solved condensed.
 """
 
 from __future__ import annotations
@@ -53,10 +61,11 @@ import piqp
 import quadprog
 from scipy.linalg import lapack
 
-from ...compiled import sqp_terms
+from ...compiled import lifted, sqp_terms
 from ...compiled.chain_point import SECOND_SIZE
 from ...compiled.quadprog_call import AVAILABLE as _QUADPROG_IN_KERNEL
 from ...errors import AssemblyError
+from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
@@ -101,6 +110,13 @@ LONG_LINE_SEARCH_ABOVE = 45
 #: (median, quadprog vs PIQP): 30 variables 0.10 vs 0.29 ms, 60 0.43 vs 0.70 ms (quadprog
 #: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
 SMALL_QP = 75
+
+#: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: HPIPM's
+#: Riccati recursion, time linear in ``n``) instead of the dense one (cubic), where HPIPM
+#: is available. Measured per plan, same process, lifted vs dense (median): 40 modules
+#: 29.1 vs 31.9 ms (2 of 8 scenes slower), 80: 74.5 vs 104 ms (every scene faster), 160:
+#: 182 vs 449 ms.
+LIFTED_MIN_MODULES = 60
 
 #: Up to this many variables the QP Hessian is convexified by the kernel (measured per
 #: call, kernel vs LAPACK and numpy: 18 variables 6-17 vs 16-127 us, 60 43-83 vs 38-213 us,
@@ -148,6 +164,13 @@ class StructuredProblem:
         #: per step of an iteration); False: the step-by-step path (the numpy model's, and
         #: the fused kernels' reference).
         self.fused = self.model.kernel_model is not None
+        #: Whether the fused path's QP is the lifted one (:mod:`.lifted_qp`): chains of at
+        #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model, HPIPM available.
+        self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES and lifted_qp.AVAILABLE
+        #: How many of the lifted QPs were solved condensed instead (HPIPM declined them).
+        self.lifted_fallbacks = 0
+        #: The lifted QP's first slack cost per unit (:func:`lifted_qp.next_start`).
+        self.lifted_start = lifted_qp.FIRST_PENALTY
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
@@ -735,6 +758,8 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
         second = _NO_CACHE if cached is None else cached
     else:
         second = _no_second_cache(prob.n)
+    if prob.lifted:
+        return _lifted_iteration(prob, pt, goal, second, cached, lam_eq, last, first, exact)
     got = sqp_terms.iteration_terms(
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
         prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
@@ -743,6 +768,23 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
     if not convexified:
         hess = _reference_convexify(hess, rows)
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
+
+
+def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cached, lam_eq, last,
+                      first: bool, exact: bool):  # fmt: skip
+    """:func:`_fused_iteration` with the lifted QP's Hessian (:class:`lifted_qp.LiftedHessian`)."""
+    args = (
+        pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
+        prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
+    )  # fmt: skip
+    lin_terms, coo, diag, rows, lam_eq_new, second, refreshed = lifted.lifted_iteration_terms(*args)
+
+    def dense() -> np.ndarray:
+        _, hess, hrows, convexified = sqp_terms.iteration_terms(*args)[:4]
+        return hess if convexified else _reference_convexify(hess, hrows)
+
+    hess = lifted_qp.convexified(coo, diag, rows, prob.n, dense)
+    return Linearisation(*lin_terms), hess, lam_eq_new, second if refreshed else cached
 
 
 def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
@@ -797,8 +839,21 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
     the compiled model, up to :data:`SMALL_QP` variables, one kernel call
     (:func:`sqp_terms.quadprog_step`, quadprog's routine without its Python
     wrapper: the same step to the last bit); where quadprog fails there, and
-    elsewhere, :func:`_qp` then :meth:`Linearisation.step`.
+    elsewhere, :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
+    (:class:`lifted_qp.LiftedHessian`, long chains) goes to HPIPM; where
+    :func:`lifted_qp.solve_elastic` declines the QP, the condensed QP is
+    solved instead.
     """
+    if isinstance(hess, lifted_qp.LiftedHessian):
+        lo, hi = sqp_terms.trust_box(lin.y, radius)
+        got = lifted_qp.solve_elastic(hess, lin.g, lin.c_eq, lin.c_in, lo, hi, ELASTIC_PENALTY,
+                                      prob.lifted_start)  # fmt: skip
+        if got is not None:
+            d, lam_eq, lam_in, _ = got
+            prob.lifted_start = lifted_qp.next_start(lam_eq, lam_in)
+            return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
+        prob.lifted_fallbacks += 1
+        hess = hess.condensed()
     rows = (lin.j_eq, lin.c_eq, lin.j_in, lin.c_in)
     if prob.fused and _QUADPROG_IN_KERNEL and len(lin.g) <= SMALL_QP:
         got = sqp_terms.quadprog_step(
