@@ -48,6 +48,7 @@ import time
 
 import numpy as np
 
+from vgt.compiled.warm import warm_up
 from vgt.planning.physical import lifted_qp, structured_sqp
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical
@@ -334,7 +335,8 @@ def main(argv=None) -> int:
     groups.append(("caged", lambda: hard_cases("d", 3 if q else 6, "caged"), True))
     groups.append(("narrow", lambda: hard_cases("a", 10 if q else 30), True))
     # warm-up (imports, kernel compilation or cache loading, first QP solver loads)
-    # outside the timings
+    # outside the timings; warm_up also compiles the long chains' lifted QP path
+    warm_up()
     for scene, target, _ in mixed_cases(3):
         plan_structured(scene, target)
         plan_physical(scene, target)
