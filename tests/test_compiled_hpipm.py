@@ -157,7 +157,15 @@ def test_random_ocp_matches_the_full_qp(seed):
 
 
 def _lifted_qp_of(case: int, phase: str, radius: float):
-    """A convexified lifted QP of a real plan, and the same QP condensed (``z = T d``)."""
+    """A convexified lifted QP of a real plan in a trust box of ``radius``, and it condensed."""
+    hess, h_cond, rows, y = _lifted_terms(case, phase)
+    lo, hi = sqp_terms.trust_box(y, radius)
+    return hess, h_cond, rows, lo, hi
+
+
+@functools.lru_cache(maxsize=16)
+def _lifted_terms(case: int, phase: str):
+    """The lifted QP's terms at a point of a real plan, the condensed Hessian (``z = T d``)."""
     scene, target, _ = ([*sphere_cases(6, 2), *mixed_cases(4)])[case]
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max)
@@ -189,9 +197,8 @@ def _lifted_qp_of(case: int, phase: str, radius: float):
     T[d_idx, np.arange(3 * n)] = 1.0
     T[s_idx] = -np.linalg.solve(a_eq[: 6 * n][:, s_idx], a_eq[: 6 * n][:, d_idx])
     h_cond = T.T @ P @ T
-    lo, hi = sqp_terms.trust_box(lin[6], radius)  # lin: f, g, c_eq, j_eq, c_in, j_in, y, ...
-    g_vec, j_eq, c_eq, j_in, c_in = lin[1], lin[3], lin[2], lin[5], lin[4]
-    return hess, 0.5 * (h_cond + h_cond.T), (g_vec, j_eq, c_eq, j_in, c_in), lo, hi
+    g_vec, j_eq, c_eq, j_in, c_in = lin[1], lin[3], lin[2], lin[5], lin[4]  # lin: f, g, c_eq, ...
+    return hess, 0.5 * (h_cond + h_cond.T), (g_vec, j_eq, c_eq, j_in, c_in), lin[6]
 
 
 @pytest.mark.parametrize("radius", [1.0, 0.02])
@@ -200,8 +207,9 @@ def _lifted_qp_of(case: int, phase: str, radius: float):
 def test_lifted_qp_by_hpipm_solves_the_condensed_qp(case, phase, radius):
     hess, h_cond, (g, j_eq, c_eq, j_in, c_in), lo, hi = _lifted_qp_of(case, phase, radius)
     got = lifted_qp.solve_elastic(hess, g, c_eq, c_in, lo, hi, Q.ELASTIC_PENALTY, 1e2)
-    if got is None:  # declined: the planner solves the condensed QP instead (2 of these 24)
-        return
+    # (the planner would solve a declined QP condensed; with lifted_qp's tolerances none of
+    # these 24 is declined, with tighter ones, 1e-12 and 1e-9, two were)
+    assert got is not None
     d = got[0]
     qp = sqp_terms.elastic_qp(h_cond, g, j_eq, c_eq, j_in, c_in, lo, hi, Q.ELASTIC_PENALTY, False)
     ref = Q._piqp_step(qp, c_eq, c_in)
