@@ -167,8 +167,6 @@ class StructuredProblem:
         #: Whether the fused path's QP is the lifted one (:mod:`.lifted_qp`): chains of at
         #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model, HPIPM available.
         self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES and lifted_qp.AVAILABLE
-        #: How many of the lifted QPs were solved condensed instead (HPIPM declined them).
-        self.lifted_fallbacks = 0
         #: The lifted QP's first slack cost per unit (:func:`lifted_qp.next_start`).
         self.lifted_start = lifted_qp.FIRST_PENALTY
         # the motion term's Hessian, shared (read-only: only ever an operand)
@@ -852,7 +850,6 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
             d, lam_eq, lam_in, _ = got
             prob.lifted_start = lifted_qp.next_start(lam_eq, lam_in)
             return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
-        prob.lifted_fallbacks += 1
         hess = hess.condensed()
     rows = (lin.j_eq, lin.c_eq, lin.j_in, lin.c_in)
     if prob.fused and _QUADPROG_IN_KERNEL and len(lin.g) <= SMALL_QP:
