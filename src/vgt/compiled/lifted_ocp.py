@@ -29,7 +29,7 @@ import numpy as np
 from ._numba import jit
 from .hpipm_call import block_offsets
 
-__all__ = ["T_MAX", "ocp_qp", "ocp_solution"]
+__all__ = ["T_MAX", "ocp_qp", "ocp_solution", "set_slack_costs"]
 
 #: Upper bound of the inequality rows' shared slack (as the condensed elastic QP's).
 T_MAX = 1e6
@@ -181,6 +181,16 @@ def ocp_qp(ab, eq, ineq, n, g, c_eq, c_in, lo, hi, pen_eq, pen_in):
         xbox,
         soft,
     ), row_of
+
+
+@jit
+def set_slack_costs(args, pen_eq, pen_in):
+    """Set the slacks' costs per unit of :func:`ocp_qp`'s ``args`` in place (tip, clearance)."""
+    dims, lin, soft = args[0], args[4], args[11]
+    if dims[0, 0]:  # stage 0's state is the clearance rows' shared slack alone
+        lin[0] = pen_in
+    soft[1, :] = pen_eq
+    soft[2, :] = pen_eq
 
 
 @jit

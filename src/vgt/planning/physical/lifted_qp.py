@@ -167,9 +167,10 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     """
     n, m_eq, m_in = hess.n, len(c_eq), len(c_in)
     cost = min(max(start, FIRST_PENALTY), penalty)
+    args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, cost,
+                                     cost)  # fmt: skip
     while True:
-        args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi,
-                                         cost, cost)  # fmt: skip
+        lifted_ocp.set_slack_costs(args, cost, cost)  # the QP assembled once, only its costs change
         tol = np.array((TOL * cost, TOL, TOL, TOL * cost))
         status, _, res, x, u, lam_lg, lam_ug = hpipm_call.solve_ocp(*args, ITER_MAX, tol)
         size = np.inf
