@@ -139,12 +139,13 @@ def _full_qp_by_piqp(stages, lo: float, hi: float, slack_cost: float):
     return np.asarray(solver.result.x)[:nw], start
 
 
+@pytest.mark.parametrize("blocks", [0, 2, 3])  # 0: as it is; else condensed to that many stages
 @pytest.mark.parametrize("seed", range(4))
-def test_random_ocp_matches_the_full_qp(seed):
+def test_random_ocp_matches_the_full_qp(seed, blocks):
     rng = np.random.default_rng(seed)
     stages = _random_ocp(rng, horizon=6)
     args = _pack(stages, -0.5, 0.5, 50.0)
-    status, _, res, x, u, _, _ = hpipm_call.solve_ocp(*args, 100, np.full(4, 1e-10))
+    status, _, res, x, u, _, _ = hpipm_call.solve_ocp(*args, 100, np.full(4, 1e-10), blocks)
     assert np.all(res <= 1e-10)
     assert status == 0
     w_ref, _ = _full_qp_by_piqp(stages, -0.5, 0.5, 50.0)
@@ -164,8 +165,8 @@ def _lifted_qp_of(case: int, phase: str, radius: float):
 
 
 @functools.lru_cache(maxsize=16)
-def _lifted_terms(case: int, phase: str):
-    """The lifted QP's terms at a point of a real plan, the condensed Hessian (``z = T d``)."""
+def _raw_terms(case: int, phase: str):
+    """The lifted QP's raw terms (``lifted_iteration_terms``) at a point of a real plan, ``n``."""
     scene, target, _ = ([*sphere_cases(6, 2), *mixed_cases(4)])[case]
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max)
@@ -178,16 +179,24 @@ def _lifted_terms(case: int, phase: str):
     args = (pt.kernel_values, cache, 0.02 * prob.width, prob.model.kernel_model,
             prob._kernel_problem, prob.target, np.zeros(3 if exact else 0), pt.pairs, lam_in,
             True, exact, prob.normal_hard)  # fmt: skip
-    lin, coo, diag, rows, _, _, _ = lifted.lifted_iteration_terms(*args)
-    hess = lifted_qp.convexified(coo, diag, rows, prob.n, lambda: np.zeros(0))
-    n, nz = prob.n, 9 * prob.n
-    ab, u = hess.ab, hess.ab.shape[0] - 1
-    P = np.zeros((nz, nz))
+    return lifted.lifted_iteration_terms(*args), prob.n
+
+
+def _dense(ab: np.ndarray) -> np.ndarray:
+    """The symmetric matrix of LAPACK's upper banded storage ``ab``."""
+    nz, u = ab.shape[1], ab.shape[0] - 1
+    out = np.zeros((nz, nz))
     for j in range(nz):
         for r in range(u + 1):
             if j + r - u >= 0:
-                P[j + r - u, j] = P[j, j + r - u] = ab[r, j]
-    ptr, cols, vals = hess.eq
+                out[j + r - u, j] = out[j, j + r - u] = ab[r, j]
+    return out
+
+
+def _reduction(eq, n: int) -> np.ndarray:
+    """``T`` (9n, 3n): the lifted variables on the linking rows' null space from ``d``."""
+    ptr, cols, vals = eq
+    nz = 9 * n
     a_eq = np.zeros((len(ptr) - 1, nz))
     for i in range(len(ptr) - 1):
         np.add.at(a_eq[i], cols[ptr[i] : ptr[i + 1]], vals[ptr[i] : ptr[i + 1]])
@@ -196,25 +205,73 @@ def _lifted_terms(case: int, phase: str):
     T = np.zeros((nz, 3 * n))
     T[d_idx, np.arange(3 * n)] = 1.0
     T[s_idx] = -np.linalg.solve(a_eq[: 6 * n][:, s_idx], a_eq[: 6 * n][:, d_idx])
-    h_cond = T.T @ P @ T
+    return T
+
+
+@functools.lru_cache(maxsize=16)
+def _lifted_terms(case: int, phase: str):
+    """The lifted QP's terms at a point of a real plan, the condensed Hessian (``z = T d``)."""
+    (lin, coo, diag, rows, _, _, _), n = _raw_terms(case, phase)
+    hess = lifted_qp.convexified(coo, diag, rows, n, lambda: np.zeros(0))
+    T = _reduction(hess.eq, n)
+    h_cond = T.T @ _dense(hess.ab) @ T
     g_vec, j_eq, c_eq, j_in, c_in = lin[1], lin[3], lin[2], lin[5], lin[4]  # lin: f, g, c_eq, ...
     return hess, 0.5 * (h_cond + h_cond.T), (g_vec, j_eq, c_eq, j_in, c_in), lin[6]
+
+
+@pytest.mark.parametrize("case", range(6))
+@pytest.mark.parametrize("phase", ["exact", "reach"])
+def test_convexification_takes_the_first_candidate_definite_on_the_linking_rows(case, phase):
+    # oracle: each candidate written out dense and reduced to the linking rows' null space
+    # (z = T d), its definiteness by eigenvalues; the candidates' order is the condensed
+    # convexification's (structured_sqp._reference_convexify)
+    (_, coo, diag, rows, _, _, _), n = _raw_terms(case, phase)
+    hess = lifted_qp.convexified(coo, diag, rows, n, lambda: np.zeros(0))
+    eq, _, convex = rows
+    nz, scale = 9 * n, max(1.0, float(np.abs(diag).max()))
+    none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
+    plain = _dense(lifted.banded_matrix(nz, coo, convex, 0.0, 0.0, eq, 0, 0.0))
+    gram = _dense(lifted.banded_matrix(nz, none, convex, 1.0, 0.0, eq, 0, 0.0))
+    shift_d = np.zeros(nz)
+    shift_d[lifted.reduce_index(n)] = 1.0
+    T = _reduction(eq, n)
+    shifts = lifted_qp.candidates(scale, len(convex[0]) > 1)
+
+    def definite(i: int) -> bool:
+        f, tau = shifts[i]
+        m = T.T @ (plain + f * gram + tau * np.diag(shift_d)) @ T
+        return bool(np.linalg.eigvalsh(0.5 * (m + m.T)).min() > 0.0)
+
+    # (measured on these 12: the smallest eigenvalue of the chosen one 4e-10 to 0.8 of the
+    # scale, of the one before -1e-4 to -6)
+    expected = next((i for i in range(len(shifts)) if definite(i)), len(shifts) - 1)
+    assert hess.shift == shifts[expected]
+    f, tau = hess.shift
+    assert np.allclose(_dense(hess.ab), plain + f * gram + tau * np.diag(shift_d))
+
+
+@pytest.mark.parametrize("count", [1, 2, 5, 28])
+def test_first_true_finds_the_first_of_a_monotone_test(count):
+    for first in range(count + 1):  # first == count: no i passes
+        calls: list[int] = []
+
+        def test(i: int, first: int = first, calls: list[int] = calls) -> bool:
+            calls.append(i)
+            return i >= first
+
+        assert lifted_qp.first_true(test, count) == min(first, count - 1)
+        assert len(calls) <= 3 + int(np.ceil(np.log2(count)))
 
 
 @pytest.mark.parametrize("radius", [1.0, 0.02])
 @pytest.mark.parametrize("case", range(6))
 @pytest.mark.parametrize("phase", ["exact", "reach"])
-def test_lifted_qp_by_hpipm_solves_the_condensed_qp(case, phase, radius):
+def test_lifted_qp_by_hpipm_solves_the_condensed_qp(case, phase, radius, monkeypatch):
     hess, h_cond, (g, j_eq, c_eq, j_in, c_in), lo, hi = _lifted_qp_of(case, phase, radius)
-    got = lifted_qp.solve_elastic(hess, g, c_eq, c_in, lo, hi, Q.ELASTIC_PENALTY, 1e2)
-    # (the planner would solve a declined QP condensed; with lifted_qp's tolerances none of
-    # these 24 is declined, with tighter ones, 1e-12 and 1e-9, two were)
-    assert got is not None
-    d = got[0]
     qp = sqp_terms.elastic_qp(h_cond, g, j_eq, c_eq, j_in, c_in, lo, hi, Q.ELASTIC_PENALTY, False)
     ref = Q._piqp_step(qp, c_eq, c_in)
     assert ref is not None
-    d_ref = ref[0][: len(d)]
+    d_ref = ref[0][: 3 * hess.n]
 
     def elastic_objective(step):
         """The elastic QP's objective at its best slacks for ``step`` (their cost included)."""
@@ -222,13 +279,25 @@ def test_lifted_qp_by_hpipm_solves_the_condensed_qp(case, phase, radius):
         gap = max(0.0, float(-(c_in + j_in @ step).min())) if len(c_in) else 0.0
         return 0.5 * step @ h_cond @ step + g @ step + Q.ELASTIC_PENALTY * (tip + gap)
 
-    # a convex QP: a feasible step whose objective is no worse than the reference's is optimal
-    # (comparing steps would fail where the Hessian is nearly singular and both are optimal);
-    # both interior point solvers stop at their tolerances, so "no worse" is up to 1e-6 of
-    # the objective (measured: at most 4e-7, on an elastic step whose slacks cost 1e6 a unit)
-    assert np.all(d >= lo - 1e-9) and np.all(d <= hi + 1e-9)
     scale = max(1.0, abs(elastic_objective(d_ref)))
-    assert elastic_objective(d) <= elastic_objective(d_ref) + 1e-6 * scale
+    # each of solve_elastic's attempts alone (HPIPM on the QP condensed to stages of
+    # MODULES_PER_STAGE modules, on it stage by module, and that with the objective per unit
+    # of the slacks' cost), then all of them in order, as the planner calls it
+    for attempts in [*((a,) for a in lifted_qp.ATTEMPTS), lifted_qp.ATTEMPTS]:
+        monkeypatch.setattr(lifted_qp, "ATTEMPTS", attempts)
+        got = lifted_qp.solve_elastic(hess, g, c_eq, c_in, lo, hi, Q.ELASTIC_PENALTY, 1e2)
+        # (the planner would solve a declined QP condensed; none of these 24 is declined by
+        # any attempt; with tighter tolerances, 1e-12 and 1e-9, two were)
+        assert got is not None, attempts
+        d = got[0]
+        # a convex QP: a feasible step whose objective is no worse than the reference's is
+        # optimal (comparing steps would fail where the Hessian is nearly singular and both
+        # are optimal); both interior point solvers stop at their tolerances, so "no worse" is
+        # up to 1e-5 of the objective (or of 1 below it). Measured, the worst of the 24:
+        # stage by module 9.5e-7, condensed 2.2e-6 (a tip residual of 2e-12 m at 1e6 a
+        # unit), scaled 3.0e-6
+        assert np.all(d >= lo - 1e-9) and np.all(d <= hi + 1e-9)
+        assert elastic_objective(d) <= elastic_objective(d_ref) + 1e-5 * scale, attempts
 
 
 def test_row_order_maps_back_to_the_qp_rows():

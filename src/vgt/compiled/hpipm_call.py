@@ -17,6 +17,10 @@ that call them cache on disk. :data:`AVAILABLE` is False unless the
 installed CasADi is a release whose HPIPM was checked against the
 signatures declared here; callers then use another solver.
 
+HPIPM's partial condensing (``d_part_cond_qp``) can first merge runs of
+consecutive stages into one, eliminating the states inside them; fewer,
+larger stages cost less per interior-point iteration where stages are small.
+
 Data layout of :func:`solve_ocp`: the dimensions are int64 arrays of length
 ``N + 1``; every per-stage block sits in one flat float array, stage after
 stage, matrices column-major (HPIPM's order), at the offsets
@@ -82,6 +86,16 @@ _SIGNATURES: dict[str, Any] = {
     "d_ocp_qp_ipm_get_max_res_eq": _none(_ptr, _ptr),
     "d_ocp_qp_ipm_get_max_res_ineq": _none(_ptr, _ptr),
     "d_ocp_qp_ipm_get_max_res_comp": _none(_ptr, _ptr),
+    "d_part_cond_qp_compute_block_size": _none(_int, _int, _ptr),
+    "d_part_cond_qp_compute_dim": _none(_ptr, _ptr, _ptr),
+    "d_part_cond_qp_arg_memsize": _i64(_int),
+    "d_part_cond_qp_arg_create": _none(_int, _ptr, _ptr),
+    "d_part_cond_qp_arg_set_default": _none(_ptr),
+    "d_part_cond_qp_arg_set_ric_alg": _none(_int, _ptr),
+    "d_part_cond_qp_ws_memsize": _i64(_ptr, _ptr, _ptr, _ptr),
+    "d_part_cond_qp_ws_create": _none(_ptr, _ptr, _ptr, _ptr, _ptr, _ptr),
+    "d_part_cond_qp_cond": _none(_ptr, _ptr, _ptr, _ptr),
+    "d_part_cond_qp_expand_sol": _none(_ptr, _ptr, _ptr, _ptr, _ptr),
 }
 _DIM_FIELDS = ("nx", "nu", "nbx", "nbu", "ng", "ns")
 for _f in _DIM_FIELDS:
@@ -164,6 +178,19 @@ _set_idxs, _set_zl, _set_zu = (_fn["d_ocp_qp_set_idxs"], _fn["d_ocp_qp_set_zl"],
 _set_Zl, _set_Zu = _fn["d_ocp_qp_set_Zl"], _fn["d_ocp_qp_set_Zu"]
 _get_x, _get_u = _fn["d_ocp_qp_sol_get_x"], _fn["d_ocp_qp_sol_get_u"]
 _get_lam_lg, _get_lam_ug = _fn["d_ocp_qp_sol_get_lam_lg"], _fn["d_ocp_qp_sol_get_lam_ug"]
+_pc_block_size, _pc_dim = (_fn["d_part_cond_qp_compute_block_size"],
+                           _fn["d_part_cond_qp_compute_dim"])  # fmt: skip
+_pc_arg_memsize, _pc_arg_create = (_fn["d_part_cond_qp_arg_memsize"],
+                                   _fn["d_part_cond_qp_arg_create"])  # fmt: skip
+_pc_arg_default, _pc_arg_ric_alg = (_fn["d_part_cond_qp_arg_set_default"],
+                                    _fn["d_part_cond_qp_arg_set_ric_alg"])  # fmt: skip
+_pc_ws_memsize, _pc_ws_create = _fn["d_part_cond_qp_ws_memsize"], _fn["d_part_cond_qp_ws_create"]
+_pc_cond, _pc_expand = _fn["d_part_cond_qp_cond"], _fn["d_part_cond_qp_expand_sol"]
+
+#: Bytes reserved for HPIPM's ``struct d_part_cond_qp_arg`` and ``struct d_part_cond_qp_ws``
+#: (a pointer and one or two integers each: 24 and 16 bytes on 64-bit Linux; they have no
+#: ``strsize`` routine).
+_PART_COND_STRUCT = 64
 
 
 @jit
@@ -190,15 +217,93 @@ def block_offsets(nx, nu, nbx, ng, ns):
 
 @jit
 def _buffer(size):
-    """A zeroed byte buffer of ``size`` bytes, 64-byte aligned at its address ``+ off``."""
+    """A zeroed byte buffer of ``size`` bytes (at least one) at a 64-byte aligned address.
+
+    A view into a larger array; HPIPM keeps raw pointers into it, so the
+    caller keeps the view alive (reads it) until HPIPM is done with it.
+    """
     raw = np.zeros(size + 128, dtype=np.uint8)
     off = (-raw.ctypes.data) % 64
-    return raw, off
+    return raw[off : off + max(1, size)]
+
+
+@jit
+def _ipm(dim, qp, sol, iter_max, tol):
+    """HPIPM's interior point (mode ROBUST, classical Riccati) on ``qp`` into ``sol``.
+
+    ``dim``, ``qp``, ``sol`` HPIPM's structures (:func:`_buffer` views).
+    Returns ``(status, iterations, residuals (4,))`` as :func:`solve_ocp`.
+    """
+    arg = _buffer(_arg_strsize())
+    arg_mem = _buffer(_arg_memsize(dim.ctypes))
+    _arg_create(dim.ctypes, arg.ctypes, arg_mem.ctypes)
+    _arg_default(ROBUST, arg.ctypes)
+    setting = np.zeros(1, dtype=np.int32)
+    _arg_ric_alg(setting.ctypes, arg.ctypes)  # 0: classical Riccati
+    setting[0] = iter_max
+    _arg_iter_max(setting.ctypes, arg.ctypes)
+    tols = tol.astype(np.float64)
+    _tol_stat(tols[0:].ctypes, arg.ctypes)
+    _tol_eq(tols[1:].ctypes, arg.ctypes)
+    _tol_ineq(tols[2:].ctypes, arg.ctypes)
+    _tol_comp(tols[3:].ctypes, arg.ctypes)
+    ws = _buffer(_ws_strsize())
+    ws_mem = _buffer(_ws_memsize(dim.ctypes, arg.ctypes))
+    _ws_create(dim.ctypes, arg.ctypes, ws.ctypes, ws_mem.ctypes)
+    _ipm_solve(qp.ctypes, sol.ctypes, arg.ctypes, ws.ctypes)
+    info = np.zeros(2, dtype=np.int32)
+    _get_status(ws.ctypes, info[0:].ctypes)
+    _get_iter(ws.ctypes, info[1:].ctypes)
+    res = np.zeros(4)
+    _res_stat(ws.ctypes, res[0:].ctypes)
+    _res_eq(ws.ctypes, res[1:].ctypes)
+    _res_ineq(ws.ctypes, res[2:].ctypes)
+    _res_comp(ws.ctypes, res[3:].ctypes)
+    keep = arg[0] + arg_mem[0] + ws[0] + ws_mem[0]  # alive until HPIPM is done with them
+    return int(info[0]) + 0 * int(keep), int(info[1]), res
+
+
+@jit
+def _condensed_ipm(dim, qp, sol, horizon, blocks, iter_max, tol):
+    """:func:`_ipm` after HPIPM's partial condensing of ``qp`` into ``blocks`` stages.
+
+    The condensed QP eliminates the states inside each block of consecutive
+    stages (HPIPM's ``d_part_cond_qp``, classical Riccati-like condensing:
+    no stage Hessian need be definite); its solution is expanded into
+    ``sol``, multipliers included. Fewer, larger stages cost less per
+    interior-point iteration where the stages are small.
+    """
+    size = np.zeros(blocks + 1, dtype=np.int32)
+    _pc_block_size(horizon, blocks, size.ctypes)
+    dim2 = _buffer(_dim_strsize())
+    dim2_mem = _buffer(_dim_memsize(blocks))
+    _dim_create(blocks, dim2.ctypes, dim2_mem.ctypes)
+    _pc_dim(dim.ctypes, size.ctypes, dim2.ctypes)
+    arg = _buffer(_PART_COND_STRUCT)
+    arg_mem = _buffer(_pc_arg_memsize(blocks))
+    _pc_arg_create(blocks, arg.ctypes, arg_mem.ctypes)
+    _pc_arg_default(arg.ctypes)
+    _pc_arg_ric_alg(0, arg.ctypes)
+    ws = _buffer(_PART_COND_STRUCT)
+    ws_mem = _buffer(_pc_ws_memsize(dim.ctypes, size.ctypes, dim2.ctypes, arg.ctypes))
+    _pc_ws_create(dim.ctypes, size.ctypes, dim2.ctypes, arg.ctypes, ws.ctypes, ws_mem.ctypes)
+    qp2 = _buffer(_qp_strsize())
+    qp2_mem = _buffer(_qp_memsize(dim2.ctypes))
+    _qp_create(dim2.ctypes, qp2.ctypes, qp2_mem.ctypes)
+    sol2 = _buffer(_sol_strsize())
+    sol2_mem = _buffer(_sol_memsize(dim2.ctypes))
+    _sol_create(dim2.ctypes, sol2.ctypes, sol2_mem.ctypes)
+    _pc_cond(qp.ctypes, qp2.ctypes, arg.ctypes, ws.ctypes)
+    status, iters, res = _ipm(dim2, qp2, sol2, iter_max, tol)
+    _pc_expand(qp.ctypes, sol2.ctypes, sol.ctypes, arg.ctypes, ws.ctypes)
+    keep = dim2[0] + dim2_mem[0] + arg[0] + arg_mem[0] + ws[0] + ws_mem[0] + size[0]
+    keep += qp2[0] + qp2_mem[0] + sol2[0] + sol2_mem[0]
+    return status + 0 * int(keep), iters, res
 
 
 @jit
 def solve_ocp(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask, box_u, xbox, soft,
-              iter_max, tol):  # fmt: skip
+              iter_max, tol, blocks):  # fmt: skip
     """Solve an optimal-control QP with HPIPM (mode ROBUST, classical Riccati).
 
     ``dims`` (6, N + 1) int64: ``nx, nu, nbx, nbu, ng, ns`` per stage
@@ -213,82 +318,57 @@ def solve_ocp(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask, bo
     unit of the lower and upper slack; no quadratic slack cost). ``iter_max``
     HPIPM's iteration cap, ``tol`` (4,) its exit tolerances on the
     stationarity, equality, inequality and complementarity residuals.
+    ``blocks``: with ``0 < blocks < N``, the QP is first condensed into that
+    many stages (:func:`_condensed_ipm`), else solved as it is.
 
     Returns ``(status, iterations, residuals, x, u, lam_lg, lam_ug)``: HPIPM's
     status (0 solved, 1 iteration cap, 2 minimum step, 3 NaN), the largest
-    residuals (4,) of its last iterate (as ``tol``), and the solution stage
-    after stage in flat arrays (``x`` total nx, ``u`` total nu, the general
-    rows' lower and upper multipliers, total ng).
+    residuals (4,) of its last iterate (as ``tol``; of the condensed QP when
+    condensed), and the solution stage after stage in flat arrays (``x``
+    total nx, ``u`` total nu, the general rows' lower and upper multipliers,
+    total ng).
     """
     nx, nu, nbx, nbu, ng, ns = dims[0], dims[1], dims[2], dims[3], dims[4], dims[5]
     n_stages = nx.shape[0]
     horizon = n_stages - 1
     off = block_offsets(nx, nu, nbx, ng, ns)
-    dim_raw, dim_off = _buffer(_dim_strsize())
-    dim_mem, dim_mem_off = _buffer(_dim_memsize(horizon))
-    dim = dim_raw[dim_off:].ctypes
-    _dim_create(horizon, dim, dim_mem[dim_mem_off:].ctypes)
+    dim = _buffer(_dim_strsize())
+    dim_mem = _buffer(_dim_memsize(horizon))
+    _dim_create(horizon, dim.ctypes, dim_mem.ctypes)
     for k in range(n_stages):
-        _set_nx(k, nx[k], dim)
-        _set_nu(k, nu[k], dim)
-        _set_nbx(k, nbx[k], dim)
-        _set_nbu(k, nbu[k], dim)
-        _set_ng(k, ng[k], dim)
-        _set_ns(k, ns[k], dim)
-    qp_raw, qp_off = _buffer(_qp_strsize())
-    qp_mem, qp_mem_off = _buffer(_qp_memsize(dim))
-    qp = qp_raw[qp_off:].ctypes
-    _qp_create(dim, qp, qp_mem[qp_mem_off:].ctypes)
-    _fill_qp(qp, nx, nu, nbx, nbu, ng, ns, off, dyn, vec_b, cost, lin, rows, row_lo, row_hi,
-             row_hi_mask, box_u, xbox, soft)  # fmt: skip
-    sol_raw, sol_off = _buffer(_sol_strsize())
-    sol_mem, sol_mem_off = _buffer(_sol_memsize(dim))
-    sol = sol_raw[sol_off:].ctypes
-    _sol_create(dim, sol, sol_mem[sol_mem_off:].ctypes)
-    arg_raw, arg_off = _buffer(_arg_strsize())
-    arg_mem, arg_mem_off = _buffer(_arg_memsize(dim))
-    arg = arg_raw[arg_off:].ctypes
-    _arg_create(dim, arg, arg_mem[arg_mem_off:].ctypes)
-    _arg_default(ROBUST, arg)
-    setting = np.zeros(1, dtype=np.int32)
-    _arg_ric_alg(setting.ctypes, arg)  # 0: classical Riccati
-    setting[0] = iter_max
-    _arg_iter_max(setting.ctypes, arg)
-    tols = tol.astype(np.float64)
-    _tol_stat(tols[0:].ctypes, arg)
-    _tol_eq(tols[1:].ctypes, arg)
-    _tol_ineq(tols[2:].ctypes, arg)
-    _tol_comp(tols[3:].ctypes, arg)
-    ws_raw, ws_off = _buffer(_ws_strsize())
-    ws_mem, ws_mem_off = _buffer(_ws_memsize(dim, arg))
-    ws = ws_raw[ws_off:].ctypes
-    _ws_create(dim, arg, ws, ws_mem[ws_mem_off:].ctypes)
-    _ipm_solve(qp, sol, arg, ws)
-    info = np.zeros(2, dtype=np.int32)
-    _get_status(ws, info[0:].ctypes)
-    _get_iter(ws, info[1:].ctypes)
-    res = np.zeros(4)
-    _res_stat(ws, res[0:].ctypes)
-    _res_eq(ws, res[1:].ctypes)
-    _res_ineq(ws, res[2:].ctypes)
-    _res_comp(ws, res[3:].ctypes)
+        _set_nx(k, nx[k], dim.ctypes)
+        _set_nu(k, nu[k], dim.ctypes)
+        _set_nbx(k, nbx[k], dim.ctypes)
+        _set_nbu(k, nbu[k], dim.ctypes)
+        _set_ng(k, ng[k], dim.ctypes)
+        _set_ns(k, ns[k], dim.ctypes)
+    qp = _buffer(_qp_strsize())
+    qp_mem = _buffer(_qp_memsize(dim.ctypes))
+    _qp_create(dim.ctypes, qp.ctypes, qp_mem.ctypes)
+    _fill_qp(qp.ctypes, nx, nu, nbx, nbu, ng, ns, off, dyn, vec_b, cost, lin, rows, row_lo,
+             row_hi, row_hi_mask, box_u, xbox, soft)  # fmt: skip
+    sol = _buffer(_sol_strsize())
+    sol_mem = _buffer(_sol_memsize(dim.ctypes))
+    _sol_create(dim.ctypes, sol.ctypes, sol_mem.ctypes)
+    if 0 < blocks < horizon:
+        status, iters, res = _condensed_ipm(dim, qp, sol, horizon, blocks, iter_max, tol)
+    else:
+        status, iters, res = _ipm(dim, qp, sol, iter_max, tol)
     x = np.zeros(nx.sum())
     u = np.zeros(nu.sum())
     lam_lg = np.zeros(ng.sum())
     lam_ug = np.zeros(ng.sum())
     ix = iu = ig = 0
     for k in range(n_stages):
-        _get_x(k, sol, x[ix:].ctypes)
-        _get_u(k, sol, u[iu:].ctypes)
-        _get_lam_lg(k, sol, lam_lg[ig:].ctypes)
-        _get_lam_ug(k, sol, lam_ug[ig:].ctypes)
+        _get_x(k, sol.ctypes, x[ix:].ctypes)
+        _get_u(k, sol.ctypes, u[iu:].ctypes)
+        _get_lam_lg(k, sol.ctypes, lam_lg[ig:].ctypes)
+        _get_lam_ug(k, sol.ctypes, lam_ug[ig:].ctypes)
         ix += nx[k]
         iu += nu[k]
         ig += ng[k]
-    # keep the buffers alive until HPIPM is done with them
-    keep = dim_raw[0] + dim_mem[0] + qp_raw[0] + qp_mem[0] + sol_raw[0] + sol_mem[0]
-    keep += arg_raw[0] + arg_mem[0] + ws_raw[0] + ws_mem[0]
-    return int(info[0]) + 0 * int(keep), int(info[1]), res, x, u, lam_lg, lam_ug
+    keep = dim[0] + dim_mem[0] + qp[0] + qp_mem[0] + sol[0] + sol_mem[0]
+    return status + 0 * int(keep), iters, res, x, u, lam_lg, lam_ug
 
 
 @jit

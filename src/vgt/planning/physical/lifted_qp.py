@@ -15,11 +15,15 @@ This module convexifies the lifted Hessian as
 sequence of ``f R^T R`` and ``tau I`` candidates; each tested by LAPACK's
 banded Cholesky factorisation of the Hessian plus a penalty on the linking
 rows, positive definite for some penalty exactly when the reduced Hessian
-is: Finsler's lemma) and solves the elastic QP, raising the slacks' cost
-per unit from a small one until the multipliers are clearly below it (then
-the elastic QP's solution is that of the highest cost, the exact-penalty
-property): HPIPM's interior point needs many more iterations, or fails, with
-the planner's 1e6 per unit from the start.
+is: Finsler's lemma; the first definite one found by bisection) and solves
+the elastic QP, raising the slacks' cost per unit from a small one until the
+multipliers are clearly below it (then the elastic QP's solution is that of
+the highest cost, the exact-penalty property): HPIPM's interior point needs
+many more iterations, or fails, with the planner's 1e6 per unit from the
+start. HPIPM first solves the QP partially condensed (stages of
+:data:`MODULES_PER_STAGE` modules: cheaper per iteration), and where that
+fails, stage by module, then with the objective per unit of the slacks' cost
+(:data:`ATTEMPTS`).
 """
 
 from __future__ import annotations
@@ -34,10 +38,14 @@ from scipy.linalg import lapack
 from ...compiled import hpipm_call, lifted, lifted_ocp
 
 __all__ = [
+    "ATTEMPTS",
     "AVAILABLE",
-    "LINKING_WEIGHTS",
+    "LINKING_WEIGHT",
+    "MODULES_PER_STAGE",
     "LiftedHessian",
+    "candidates",
     "convexified",
+    "first_true",
     "next_start",
     "solve_elastic",
 ]
@@ -45,11 +53,13 @@ __all__ = [
 #: Whether the lifted QP can be solved here (:data:`vgt.compiled.hpipm_call.AVAILABLE`).
 AVAILABLE = hpipm_call.AVAILABLE
 
-#: Weights of the linking rows' ``A^T A`` in units of the Hessian's scale, tried in order
-#: for each convexification candidate in the positive-definiteness test (the QP itself
-#: does not carry them: on its feasible set they vanish). Small weights catch a clearly
-#: definite reduced Hessian, large ones one that is barely definite.
-LINKING_WEIGHTS = (0.1, 10.0, 1000.0)
+#: Weight of the linking rows' ``A^T A`` in units of the Hessian's scale in the
+#: positive-definiteness test (the QP itself does not carry it: on its feasible set it
+#: vanishes). Definiteness for some weight is monotone in the weight (each larger one adds
+#: ``A^T A``, positive semidefinite), so one large weight decides it; its roundoff, about
+#: 1e-13 of the scale on the reduced Hessian's pivots, is far below the smallest shift
+#: tried (1e-8 of the scale).
+LINKING_WEIGHT = 1000.0
 
 
 @dataclass
@@ -58,7 +68,8 @@ class LiftedHessian:
 
     ``ab`` the Hessian in LAPACK's upper banded storage (without the linking
     rows' penalty of the definiteness test), ``eq``, ``ineq`` the CSR row
-    sets of :func:`vgt.compiled.lifted.lifted_qp_terms`, ``n`` modules.
+    sets of :func:`vgt.compiled.lifted.lifted_qp_terms`, ``n`` modules,
+    ``shift`` the chosen candidate ``(f, tau)`` of :func:`convexified`.
     ``dense`` computes the condensed QP's convexified Hessian (3n, 3n) at the
     same point, for a QP that HPIPM does not solve; it runs once.
     """
@@ -67,6 +78,7 @@ class LiftedHessian:
     eq: tuple
     ineq: tuple
     n: int
+    shift: tuple[float, float]
     dense: Callable[[], np.ndarray] = field(repr=False)
     _dense: np.ndarray | None = field(default=None, repr=False)
 
@@ -82,18 +94,43 @@ def _factorises(ab: np.ndarray) -> bool:
     return int(lapack.dpbtrf(ab, lower=0)[1]) == 0
 
 
-def _candidates(scale: float, with_rows: bool):
-    """``(f, tau)`` of ``structured_sqp._reference_convexify``'s candidates, in its order."""
-    yield 0.0, 0.0
+def candidates(scale: float, with_rows: bool) -> list[tuple[float, float]]:
+    """``(f, tau)`` of ``structured_sqp._reference_convexify``'s candidates, in its order.
+
+    ``P``, then ``P + f R^T R`` for ``f = 10^(k-1) scale`` (k = 1..6, only
+    ``with_rows``), then the last of those ``+ tau I_d`` for ``tau = 10^j
+    1e-8 scale`` (j = 0..20). Each adds a positive semidefinite term to the
+    one before, so once one is positive definite (on the linking rows' null
+    space) every later one is.
+    """
+    out = [(0.0, 0.0)]
     f = 0.0
     if with_rows:
         for k in range(1, 7):
             f = (10.0 ** (k - 1)) * scale
-            yield f, 0.0
-    tau = 1e-8 * scale
-    for _ in range(21):
-        yield f, tau
-        tau *= 10.0
+            out.append((f, 0.0))
+    out.extend((f, 1e-8 * scale * 10.0**j) for j in range(21))
+    return out
+
+
+def first_true(test: Callable[[int], bool], count: int) -> int:
+    """The first ``i < count`` with ``test(i)``, ``test`` monotone in ``i``; else ``count - 1``.
+
+    ``test(0)`` first (the common case), then ``test(count - 1)``, then
+    bisection: about ``2 + log2(count)`` tests.
+    """
+    if test(0):
+        return 0
+    if not test(count - 1):
+        return count - 1
+    lo, hi = 0, count - 1  # test(lo) false, test(hi) true
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if test(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 def convexified(
@@ -101,12 +138,12 @@ def convexified(
 ) -> LiftedHessian:
     """The lifted Hessian made positive definite, as the condensed one would be.
 
-    The candidates of ``structured_sqp._reference_convexify``: ``P``, ``P +
-    10^(k-1) s R^T R`` (k = 1..6, ``R`` the convexification rows, ``s = max(1,
-    max |diag|)`` from the condensed diagonal ``diag``), then the last of those
-    ``+ tau I_d``; the first for which ``+ rho A^T A`` (``A`` the linking rows,
-    ``rho`` in :data:`LINKING_WEIGHTS` times ``s``) factorises, else the last.
-    ``dense`` as :attr:`LiftedHessian.dense`.
+    The first of :func:`candidates` (``R`` the convexification rows, ``scale
+    = max(1, max |diag|)`` from the condensed diagonal ``diag``) for which
+    ``+ rho A^T A`` (``A`` the linking rows, ``rho`` :data:`LINKING_WEIGHT`
+    times the scale) factorises, else the last; found by bisection, as the
+    candidates' definiteness is monotone (:func:`first_true`). ``dense`` as
+    :attr:`LiftedHessian.dense`.
     """
     eq, ineq, convex = rows
     nz = 9 * n
@@ -114,16 +151,20 @@ def convexified(
     none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
     plain = lifted.banded_matrix(nz, coo, convex, 0.0, 0.0, eq, 0, 0.0)
     links = lifted.banded_matrix(nz, none, convex, 0.0, 0.0, eq, 6 * n, 1.0)
+    links *= LINKING_WEIGHT * scale
     with_rows = len(convex[0]) > 1
     gram = lifted.banded_matrix(nz, none, convex, 1.0, 0.0, eq, 0, 0.0) if with_rows else None
     d_idx = lifted.reduce_index(n)
-    chosen = plain
-    for f, tau in _candidates(scale, with_rows):
-        chosen = plain + f * gram if f else plain.copy()
-        chosen[-1, d_idx] += tau
-        if any(_factorises(chosen + (w * scale) * links) for w in LINKING_WEIGHTS):
-            break
-    return LiftedHessian(chosen, eq, ineq, n, dense)
+    shifts = candidates(scale, with_rows)
+
+    def candidate(i: int) -> np.ndarray:
+        f, tau = shifts[i]
+        m = plain + f * gram if f and gram is not None else plain.copy()
+        m[-1, d_idx] += tau
+        return m
+
+    chosen = first_true(lambda i: _factorises(candidate(i) + links), len(shifts))
+    return LiftedHessian(candidate(chosen), eq, ineq, n, shifts[chosen], dense)
 
 
 #: The slacks' smallest cost per unit tried first, and the factor between tries.
@@ -136,11 +177,21 @@ ITER_MAX = 100
 #: the slacks' cost (absolute ones cannot be met with multipliers of the elastic penalty's
 #: size, 1e6), and on the rows' residuals; and the residuals up to which a solve that
 #: stopped at HPIPM's minimum step is still accepted. Measured on 24 QPs of 6-module plans
-#: against PIQP on the condensed QP: the objective at most 9.5e-7 (relative) worse, 6 of them
-#: above 1e-9, none declined; with 1e-12 and 1e-9, at most 4e-7, one above 1e-9, 2 declined,
-#: but on 80-module plans 1.3-2x slower (more HPIPM iterations, and one plan took 92 SQP
-#: iterations instead of 20).
-TOL, ACCEPT = 1e-10, 1e-8
+#: against PIQP on the condensed QP: the objective at most 9.5e-7 (relative) worse, none
+#: declined (the same with ACCEPT 1e-8). On 80-module plans, ACCEPT 1e-8 declined 10 of 52
+#: QPs (exact-phase elastic steps, the tip slacks active at 1e6 a unit, the stationarity
+#: residual 2e-8 to 5e-7 per unit), each then solved condensed (23 ms each, 40 % of the
+#: plans' time); 1e-6 declined 1 of 56, with the same objectives (one hard plan's capped
+#: solve ended at 1.985 instead of 2.010). With 1e-12 and 1e-9 for TOL, 2 of the 24 were
+#: declined and 80-module plans were 1.3-2x slower.
+TOL, ACCEPT = 1e-10, 1e-6
+
+#: Modules per stage of the QP that HPIPM solves (its partial condensing,
+#: :func:`vgt.compiled.hpipm_call.solve_ocp`'s ``blocks``): fewer, larger stages cost less per
+#: interior-point iteration. Measured per HPIPM solve, 1 / 2 / 3 / 4 modules a stage: at
+#: n = 40, 1.61 / 1.27 / 1.12 / 1.01 ms; at n = 80, 3.34 / 2.39 / 2.11 / 2.16 ms; at n = 160,
+#: 6.71 ms / - / - / 4.49 ms (8 a stage: 4.24 ms, but 11 instead of 1 minimum-step exits).
+MODULES_PER_STAGE = 4
 
 
 def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
@@ -162,19 +213,49 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     active: a solve at a lower cost is accepted when its multipliers (the
     largest tip multiplier, the sum of the clearance multipliers) are at most
     half of it, so that its slacks are zero and it solves the QP at
-    ``penalty`` too. ``cost`` is the accepted solve's. None when HPIPM fails
-    at ``penalty`` (a solve is accepted as :func:`_accepted` says).
+    ``penalty`` too. ``cost`` is the accepted solve's. HPIPM solves the QP
+    condensed to stages of :data:`MODULES_PER_STAGE` modules, and where that
+    fails at ``penalty`` (a solve is accepted as :func:`_accepted` says),
+    stage by module; None when that fails too.
     """
-    n, m_eq, m_in = hess.n, len(c_eq), len(c_in)
+    n = hess.n
+    args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, 1.0,
+                                     1.0)  # fmt: skip
+    stages = -(-n // MODULES_PER_STAGE)
+    for condensed, scaled in ATTEMPTS:
+        blocks = stages if condensed and stages < n else 0
+        got = _cost_ladder(args, row_of, n, len(c_eq), len(c_in), penalty, start, blocks, scaled)
+        if got is not None:
+            return got
+    return None
+
+
+#: :func:`solve_elastic`'s attempts in order, each ``(condensed, scaled)``: HPIPM on the QP
+#: condensed to stages of :data:`MODULES_PER_STAGE` modules or stage by module, and with the
+#: objective as it is or per unit of the slacks' cost (HPIPM's absolute regularisation and
+#: starting point then fit multipliers of that cost). Measured on 40-, 80- and 160-module
+#: plans (8, 4, 2 scenes, 240 / 57 / 23 QPs): the first two attempts failed on 0 / 0 / 2
+#: QPs (each then solved condensed, 25-50 ms at 160 modules), the third solves those two.
+#: The scaled attempts first (condensed, then not) take 11 instead of 18 interior-point
+#: iterations per solve, but failed on 0 / 5 / 2, and the plans were no faster overall.
+ATTEMPTS = ((True, False), (False, False), (False, True))
+
+
+def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, start: float,
+                 blocks: int, scaled: bool):  # fmt: skip
+    """:func:`solve_elastic`'s solves of the assembled QP ``args`` at rising slack costs."""
     cost = min(max(start, FIRST_PENALTY), penalty)
-    args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, cost,
-                                     cost)  # fmt: skip
+    base_cost, base_lin = args[3], args[4]
     while True:
-        lifted_ocp.set_slack_costs(args, cost, cost)  # the QP assembled once, only its costs change
-        tol = np.array((TOL * cost, TOL, TOL, TOL * cost))
-        status, _, res, x, u, lam_lg, lam_ug = hpipm_call.solve_ocp(*args, ITER_MAX, tol)
+        unit = 1.0 / cost if scaled else 1.0  # scaled: the objective per unit of the slack cost
+        if scaled:
+            args = (*args[:3], base_cost * unit, base_lin * unit, *args[5:])
+        lifted_ocp.set_slack_costs(args, cost * unit, cost * unit)
+        tol = np.array((TOL * cost * unit, TOL, TOL, TOL * cost * unit))
+        status, _, res, x, u, lam_lg, lam_ug = hpipm_call.solve_ocp(*args, ITER_MAX, tol, blocks)
         size = np.inf
-        if _accepted(status, res, cost):
+        if _accepted(status, res, cost * unit):
+            lam_lg, lam_ug = lam_lg / unit, lam_ug / unit  # the multipliers per unit of the QP's
             d, lam_eq, lam_in, _ = lifted_ocp.ocp_solution(n, 1 if m_in else 0, row_of, m_eq,
                                                            m_in, x, u, lam_lg, lam_ug)  # fmt: skip
             if np.isfinite(d).all():

@@ -113,10 +113,11 @@ SMALL_QP = 75
 
 #: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: HPIPM's
 #: Riccati recursion, time linear in ``n``) instead of the dense one (cubic), where HPIPM
-#: is available. Measured per plan, same process, lifted vs dense (median): 40 modules
-#: 29.1 vs 31.9 ms (2 of 8 scenes slower), 80: 74.5 vs 104 ms (every scene faster), 160:
-#: 182 vs 449 ms.
-LIFTED_MIN_MODULES = 60
+#: is available. Measured per plan, same process, lifted vs dense (median of 8 scenes,
+#: ms per iteration in brackets): 20 modules 20.4 vs 11.7 ms (1.84 vs 1.02), 30: 18.0 vs
+#: 15.7 ms (2.18 vs 2.06), 40: 21.6 vs 41.4 ms (2.54 vs 3.63); 80 (4 scenes): 49.6 vs
+#: 102 ms (4.8 vs 11.3), 160 (2): 136 vs 497 ms (13.0 vs 36.7).
+LIFTED_MIN_MODULES = 40
 
 #: Up to this many variables the QP Hessian is convexified by the kernel (measured per
 #: call, kernel vs LAPACK and numpy: 18 variables 6-17 vs 16-127 us, 60 43-83 vs 38-213 us,
