@@ -194,6 +194,17 @@ TOL, ACCEPT = 1e-10, 1e-6
 MODULES_PER_STAGE = 4
 
 
+#: :func:`solve_elastic`'s attempts in order, each ``(condensed, scaled)``: HPIPM on the QP
+#: condensed to stages of :data:`MODULES_PER_STAGE` modules or stage by module, and with the
+#: objective as it is or per unit of the slacks' cost (HPIPM's absolute regularisation and
+#: starting point then fit multipliers of that cost). Measured on 40-, 80- and 160-module
+#: plans (8, 4, 2 scenes, 240 / 57 / 23 QPs): the first two attempts failed on 0 / 0 / 2
+#: QPs (each then solved condensed, 25-50 ms at 160 modules), the third solves those two.
+#: The scaled attempts first (condensed, then not) take 11 instead of 18 interior-point
+#: iterations per solve, but failed on 0 / 5 / 2, and the plans were no faster overall.
+ATTEMPTS = ((True, False), (False, False), (False, True))
+
+
 def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
     """Whether an HPIPM solve counts: status 0, or its minimum step within :data:`ACCEPT`."""
     if status == 0:
@@ -213,10 +224,12 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     active: a solve at a lower cost is accepted when its multipliers (the
     largest tip multiplier, the sum of the clearance multipliers) are at most
     half of it, so that its slacks are zero and it solves the QP at
-    ``penalty`` too. ``cost`` is the accepted solve's. HPIPM solves the QP
-    condensed to stages of :data:`MODULES_PER_STAGE` modules, and where that
-    fails at ``penalty`` (a solve is accepted as :func:`_accepted` says),
-    stage by module; None when that fails too.
+    ``penalty`` too. ``cost`` is the accepted solve's. The attempts of
+    :data:`ATTEMPTS` in order (the QP condensed to stages of
+    :data:`MODULES_PER_STAGE` modules, stage by module, then with its
+    objective per unit of the slacks' cost), each up that ladder, until one
+    is accepted at ``penalty`` or below (as :func:`_accepted` says); None
+    when every one fails.
     """
     n = hess.n
     args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, 1.0,
@@ -228,17 +241,6 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
         if got is not None:
             return got
     return None
-
-
-#: :func:`solve_elastic`'s attempts in order, each ``(condensed, scaled)``: HPIPM on the QP
-#: condensed to stages of :data:`MODULES_PER_STAGE` modules or stage by module, and with the
-#: objective as it is or per unit of the slacks' cost (HPIPM's absolute regularisation and
-#: starting point then fit multipliers of that cost). Measured on 40-, 80- and 160-module
-#: plans (8, 4, 2 scenes, 240 / 57 / 23 QPs): the first two attempts failed on 0 / 0 / 2
-#: QPs (each then solved condensed, 25-50 ms at 160 modules), the third solves those two.
-#: The scaled attempts first (condensed, then not) take 11 instead of 18 interior-point
-#: iterations per solve, but failed on 0 / 5 / 2, and the plans were no faster overall.
-ATTEMPTS = ((True, False), (False, False), (False, True))
 
 
 def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, start: float,
@@ -255,7 +257,7 @@ def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, sta
         status, _, res, x, u, lam_lg, lam_ug = hpipm_call.solve_ocp(*args, ITER_MAX, tol, blocks)
         size = np.inf
         if _accepted(status, res, cost * unit):
-            lam_lg, lam_ug = lam_lg / unit, lam_ug / unit  # the multipliers per unit of the QP's
+            lam_lg, lam_ug = lam_lg / unit, lam_ug / unit  # back to the QP's own scale
             d, lam_eq, lam_in, _ = lifted_ocp.ocp_solution(n, 1 if m_in else 0, row_of, m_eq,
                                                            m_in, x, u, lam_lg, lam_ug)  # fmt: skip
             if np.isfinite(d).all():
