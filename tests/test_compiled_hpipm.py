@@ -31,10 +31,10 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-@functools.lru_cache(maxsize=1)
-def _long_chain_cases():
-    """Four seeded 80-module scenes (built once: their witness search is slow)."""
-    return sphere_cases(80, 4)
+@functools.lru_cache(maxsize=2)
+def _long_chain_cases(n: int, count: int):
+    """``count`` seeded ``n``-module scenes (built once: their witness search is slow)."""
+    return sphere_cases(n, count)
 
 
 def _random_ocp(rng, horizon: int):
@@ -311,9 +311,13 @@ def test_row_order_maps_back_to_the_qp_rows():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", [0, 3])
-def test_long_chain_plans_by_hpipm_match_the_condensed_planner(case, monkeypatch):
-    scene, target, _ = _long_chain_cases()[case]
+@pytest.mark.parametrize(("n", "count", "case"), [(40, 2, 1), (80, 4, 0), (80, 4, 3)])
+def test_long_chain_plans_by_hpipm_match_the_condensed_planner(n, count, case, monkeypatch):
+    # 40 modules: the shortest chains that take the lifted QP (its case 0 ends at the direct
+    # solve's cap of 20 iterations both ways, feasible but not converged: KKT residuals 0.19
+    # and 214, objectives 0.8 % apart; case 3, planned through the reach solves, agrees
+    # too, 154 and 151 iterations, but its scenes take 13 s more to build)
+    scene, target, _ = _long_chain_cases(n, count)[case]
     assert scene.n_modules >= Q.LIFTED_MIN_MODULES
     lifted_res = plan_structured(scene, target)
     monkeypatch.setattr(Q, "LIFTED_MIN_MODULES", 10**9)
@@ -324,7 +328,7 @@ def test_long_chain_plans_by_hpipm_match_the_condensed_planner(case, monkeypatch
 
 
 def test_without_hpipm_long_chains_take_the_condensed_qp(monkeypatch):
-    scene, target, _ = _long_chain_cases()[0]
+    scene, target, _ = _long_chain_cases(80, 4)[0]
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max)
     assert Q.StructuredProblem(scene, target, start, 1e-6 * g.batten, 0.5 * g.batten).lifted
