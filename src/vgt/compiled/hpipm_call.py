@@ -45,7 +45,9 @@ __all__ = ["AVAILABLE", "block_offsets", "solve_ocp"]
 
 #: CasADi releases whose bundled HPIPM was checked to export the routines below
 #: with these signatures (the per-stage setters ``void f(int stage, T *value,
-#: struct d_ocp_qp *qp)``, sizes returned as ``size_t``).
+#: struct d_ocp_qp *qp)``, sizes returned as ``size_t``; ``d_part_cond_qp_expand_sol``
+#: in its five-argument form, HPIPM's since April 2025: the 3.8.2 binary's reads no
+#: sixth argument register).
 VERIFIED_CASADI = ("3.8.2",)
 
 #: HPIPM's ``enum hpipm_mode`` value of ROBUST (SPEED_ABS, SPEED, BALANCE, ROBUST are 0-3):
