@@ -230,6 +230,24 @@ def _buffer(size):
 
 
 @jit
+def _new_qp(dim):
+    """An HPIPM ``d_ocp_qp`` on ``dim``: ``(struct, memory)``, both kept alive by the caller."""
+    qp = _buffer(_qp_strsize())
+    qp_mem = _buffer(_qp_memsize(dim.ctypes))
+    _qp_create(dim.ctypes, qp.ctypes, qp_mem.ctypes)
+    return qp, qp_mem
+
+
+@jit
+def _new_sol(dim):
+    """An HPIPM ``d_ocp_qp_sol`` on ``dim``: ``(struct, memory)``, as :func:`_new_qp`."""
+    sol = _buffer(_sol_strsize())
+    sol_mem = _buffer(_sol_memsize(dim.ctypes))
+    _sol_create(dim.ctypes, sol.ctypes, sol_mem.ctypes)
+    return sol, sol_mem
+
+
+@jit
 def _ipm(dim, qp, sol, iter_max, tol):
     """HPIPM's interior point (mode ROBUST, classical Riccati) on ``qp`` into ``sol``.
 
@@ -289,12 +307,8 @@ def _condensed_ipm(dim, qp, sol, horizon, blocks, iter_max, tol):
     ws = _buffer(_PART_COND_STRUCT)
     ws_mem = _buffer(_pc_ws_memsize(dim.ctypes, size.ctypes, dim2.ctypes, arg.ctypes))
     _pc_ws_create(dim.ctypes, size.ctypes, dim2.ctypes, arg.ctypes, ws.ctypes, ws_mem.ctypes)
-    qp2 = _buffer(_qp_strsize())
-    qp2_mem = _buffer(_qp_memsize(dim2.ctypes))
-    _qp_create(dim2.ctypes, qp2.ctypes, qp2_mem.ctypes)
-    sol2 = _buffer(_sol_strsize())
-    sol2_mem = _buffer(_sol_memsize(dim2.ctypes))
-    _sol_create(dim2.ctypes, sol2.ctypes, sol2_mem.ctypes)
+    qp2, qp2_mem = _new_qp(dim2)
+    sol2, sol2_mem = _new_sol(dim2)
     _pc_cond(qp.ctypes, qp2.ctypes, arg.ctypes, ws.ctypes)
     status, iters, res = _ipm(dim2, qp2, sol2, iter_max, tol)
     _pc_expand(qp.ctypes, sol2.ctypes, sol.ctypes, arg.ctypes, ws.ctypes)
@@ -344,14 +358,10 @@ def solve_ocp(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask, bo
         _set_nbu(k, nbu[k], dim.ctypes)
         _set_ng(k, ng[k], dim.ctypes)
         _set_ns(k, ns[k], dim.ctypes)
-    qp = _buffer(_qp_strsize())
-    qp_mem = _buffer(_qp_memsize(dim.ctypes))
-    _qp_create(dim.ctypes, qp.ctypes, qp_mem.ctypes)
+    qp, qp_mem = _new_qp(dim)
     _fill_qp(qp.ctypes, nx, nu, nbx, nbu, ng, ns, off, dyn, vec_b, cost, lin, rows, row_lo,
              row_hi, row_hi_mask, box_u, xbox, soft)  # fmt: skip
-    sol = _buffer(_sol_strsize())
-    sol_mem = _buffer(_sol_memsize(dim.ctypes))
-    _sol_create(dim.ctypes, sol.ctypes, sol_mem.ctypes)
+    sol, sol_mem = _new_sol(dim)
     if 0 < blocks < horizon:
         status, iters, res = _condensed_ipm(dim, qp, sol, horizon, blocks, iter_max, tol)
     else:
