@@ -184,9 +184,10 @@ def make_targets(
             raise InputError("step", h.tolist(), "must be > 0")
         span = upper - lower
         # cells per axis; a ratio rounding error of 1e-9 does not add a sliver cell
-        shape = tuple(
-            max(1, math.ceil(min(s / d, 1e30) - 1e-9)) for s, d in zip(span, h, strict=True)
+        nx, ny, nz = (
+            max(1, math.ceil(float(min(s / d, 1e30)) - 1e-9)) for s, d in zip(span, h, strict=True)
         )
+        shape = (nx, ny, nz)
         n = math.prod(shape)
         _count(n, "step", h.tolist(), confirm)
         return TargetSet("grid", tuple(lower.tolist()), tuple(upper.tolist()), shape, n)
