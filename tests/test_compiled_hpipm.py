@@ -293,11 +293,14 @@ def test_lifted_qp_by_hpipm_solves_the_condensed_qp(case, phase, radius, monkeyp
         # a convex QP: a feasible step whose objective is no worse than the reference's is
         # optimal (comparing steps would fail where the Hessian is nearly singular and both
         # are optimal); both interior point solvers stop at their tolerances, so "no worse" is
-        # up to 1e-5 of the objective (or of 1 below it). Measured, the worst of the 24:
-        # stage by module 9.5e-7, condensed 2.2e-6 (a tip residual of 2e-12 m at 1e6 a
-        # unit), scaled 3.0e-6
+        # up to 1e-5 of the objective (or of 1 below it), plus the cost of 1e-8 of slack
+        # (scaled units: 5e-6 mm on a 475 mm batten), which HPIPM's tolerances per unit of
+        # the slacks' cost allow. Measured, the worst of the 24: 2.6e-7 or less of the
+        # objective but on one (exact phase, case 3, box 1.0: an active slack's cost of 226),
+        # 6.9e-6 stage by module, 1.2e-5 condensed, 2.0e-5 scaled (4.5e-3, 4.5e-9 of slack)
         assert np.all(d >= lo - 1e-9) and np.all(d <= hi + 1e-9)
-        assert elastic_objective(d) <= elastic_objective(d_ref) + 1e-5 * scale, attempts
+        allowed = 1e-5 * scale + 1e-8 * Q.ELASTIC_PENALTY
+        assert elastic_objective(d) <= elastic_objective(d_ref) + allowed, attempts
 
 
 def test_row_order_maps_back_to_the_qp_rows():

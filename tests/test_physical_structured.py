@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt.errors import InputError
+from vgt.errors import AssemblyError, InputError
 from vgt.planning.paper.data import PAPER_TARGETS
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
@@ -276,6 +276,25 @@ def test_vgt_plan_runs_the_structured_planner(n):
         assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
 
 
+@pytest.mark.parametrize("solver", ["auto", "structured"])
+def test_slsqp_answering_after_the_structured_search_is_a_fallback(solver, monkeypatch):
+    from vgt.planning.physical import structured
+
+    def unassemblable(prob, x0, *_args, **_kwargs):
+        raise AssemblyError(0, x0, "refused by the test")
+
+    scene = vgt.paper_example()
+    target = PAPER_TARGETS[1]
+    assert vgt.plan(scene, target, solver=solver).diagnostics["planner"] == "structured"
+    monkeypatch.setattr(structured, "sqp_solve", unassemblable)  # every start fails
+    res = vgt.plan(scene, target, solver=solver)
+    assert res.diagnostics["planner"] == "slsqp" and res.diagnostics["fallback"] is True
+    # chosen, not fallen back to: solver "slsqp", or a target beyond the reach (SLSQP's refusal)
+    assert vgt.plan(scene, target, solver="slsqp").diagnostics["fallback"] is False
+    far = vgt.plan(scene, np.array([1e5, 0.0, 0.0]), solver=solver)
+    assert far.status == "unreachable" and far.diagnostics["fallback"] is False
+
+
 def test_slsqp_solver_is_the_reference_planner():
     from vgt.planning.physical.planner import plan_physical
 
@@ -309,17 +328,37 @@ def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum(
         assert ref.success and res.objective <= ref.objective * (1 + 1e-6) + 1e-12
 
 
+def _benchmark_mixed_cases(count: int):
+    """The first ``count`` 3-6 module scenes of the speed benchmark (seed 2024)."""
+    rng = np.random.default_rng(2024)
+    cases = []
+    while len(cases) < count:
+        c = random_case(rng, n_modules=int(rng.integers(3, 7)))
+        if 1 <= len(c.scene.obstacles) <= 3:
+            cases.append(c)
+    return cases
+
+
+def test_an_active_elastic_slack_does_not_stall_the_exact_solve_from_the_start():
+    # scenes 0, 6 and 8 of the benchmark's first nine: the first QPs of the exact solve from
+    # the start leave the clearance slack active, at 1e6 a unit. When those multipliers
+    # weighted the rows' curvature, the next QP Hessians' eigenvalues reached 1e14, the
+    # steps 1e-8, and the solve gave up after 4-5 iterations ("no acceptable step"); the
+    # reach solves then planned them in 13-27 iterations. Scene 1 is the next test's.
+    for k, case in enumerate(_benchmark_mixed_cases(9)):
+        if k == 1:
+            continue
+        res = vgt.plan(case.scene, case.target)
+        assert res.success, (k, res.message)
+        assert res.diagnostics["attempts"] == ["exact from start"], (k, res.diagnostics)
+        assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+
+
 def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves():
     # the 2nd 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
     # the start ends with the tip on the target and a member inside an obstacle, and
     # gives up; so do the reach solves from the other starts: the obstacle homotopy plans it
-    rng = np.random.default_rng(2024)
-    cases = []
-    while len(cases) < 2:
-        c = random_case(rng, n_modules=int(rng.integers(3, 7)))
-        if 1 <= len(c.scene.obstacles) <= 3:
-            cases.append(c)
-    case = cases[1]
+    case = _benchmark_mixed_cases(2)[1]
     res = vgt.plan(case.scene, case.target)
     assert res.success, res.message
     attempts = res.diagnostics["attempts"]

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
+from vgt.compiled import sqp_terms
 from vgt.planning.physical import bounds
 from vgt.planning.physical.bounds import target_blocked
 from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _convexify, _qp
@@ -37,10 +38,11 @@ def _random_qp(rng, nv: int, m_eq: int, m_in: int):
     return h, g, j_eq, c_eq, j_in, c_in, y, radius
 
 
-def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, solver=None):
+def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, solver=None, whole=False):
     """The elastic QP of ``_qp``'s docstring, built here and solved through qpsolvers.
 
-    ``solver`` defaults to the one ``_qp`` documents for the size.
+    ``solver`` defaults to the one ``_qp`` documents for the size; ``whole``:
+    the solution with its slacks ``(d, s, p, q)``, not only ``d``.
 
     Variables ``(d, s, p, q)``: ``J_in d + s >= -c_in``, ``J_eq d + p - q = -c_eq``,
     ``s, p, q >= 0`` at ``ELASTIC_PENALTY`` per unit and unit curvature, ``d``
@@ -68,7 +70,7 @@ def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, solver=None):
     sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, hv, A, b, lb, ub), solver=solver)
     lam_eq = -sol.y if m_eq else np.zeros(0)
     lam_in = sol.z if m_in else np.zeros(0)
-    return sol.x[:nv], lam_eq, lam_in
+    return (sol.x if whole else sol.x[:nv]), lam_eq, lam_in
 
 
 @pytest.mark.parametrize(
@@ -87,6 +89,59 @@ def test_direct_qp_step_is_the_qpsolvers_step(nv, m_eq, m_in):
             np.testing.assert_allclose(
                 a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max(initial=0.0))
             )
+
+
+def test_inequality_multipliers_sum_past_elastic_active_only_with_the_slack_active():
+    # what sqp_terms.ELASTIC_ACTIVE relies on, from the QP solved through qpsolvers: the
+    # shared slack's optimality makes the inequality multipliers sum to ELASTIC_PENALTY + s
+    # where the slack s is positive, and to at most ELASTIC_PENALTY where it is zero
+    rng = np.random.default_rng(41)
+    seen = {"active": 0, "inactive": 0}
+    for _ in range(40):
+        nv, m_in = int(rng.integers(6, 19)), int(rng.integers(1, 12))
+        h, g, j_eq, c_eq, j_in, c_in, y, radius = _random_qp(rng, nv, 3, m_in)
+        c_in = c_in * rng.choice([0.01, 1.0, 10.0])  # from easily met to far out of the box
+        x, _, lam_in = _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, "piqp", True)
+        slack, total = x[nv], float(lam_in.sum())
+        if slack > 1e-7:
+            seen["active"] += 1
+            assert total >= sqp_terms.ELASTIC_ACTIVE
+            assert total == pytest.approx(ELASTIC_PENALTY + slack, rel=1e-6)
+        elif slack < 1e-12:
+            seen["inactive"] += 1
+            assert total <= ELASTIC_PENALTY * (1 + 1e-6)
+    assert min(seen.values()) >= 5  # both cases exercised
+
+
+@pytest.mark.parametrize("hard", [False, True])
+def test_hessian_weights_leave_out_the_rows_of_an_active_slack(hard):
+    # below ELASTIC_ACTIVE the pairs weigh -lambda / L and the hard normal row mu_n -
+    # lambda n_goal; from it on, neither (the tip rows' weights are the same either way)
+    rng = np.random.default_rng(3)
+    nv, r, length = 12, 5, 475.0
+    pairs = np.column_stack([rng.integers(0, 3, r), rng.permutation(40)[:r]])
+    j_in = rng.normal(size=(r + hard, nv))
+    g, j_eq = rng.normal(size=nv), rng.normal(size=(3, nv))
+    mu_t, mu_n, ng = rng.normal(size=3), rng.normal(size=3), np.array([0.0, 0.6, 0.8])
+    lam_eq = rng.normal(size=3)
+    for total in (0.5 * sqp_terms.ELASTIC_ACTIVE, sqp_terms.ELASTIC_ACTIVE, ELASTIC_PENALTY):
+        lam_in = rng.uniform(0.0, 1.0, r + hard)
+        lam_in *= total / lam_in.sum()
+        lam_in[-1] += total - lam_in.sum()  # summed exactly to the total
+        tip_w, normal_w, weights = sqp_terms.hessian_weights(
+            g, j_eq, j_in, mu_t, mu_n, lam_eq, pairs, lam_in, pairs, length, hard, ng
+        )
+        ref_tip = sqp_terms.hessian_weights(
+            g, j_eq, j_in, mu_t, mu_n, lam_eq, pairs, np.zeros(r + hard), pairs, length, hard, ng
+        )[0]
+        np.testing.assert_array_equal(tip_w, ref_tip)
+        if total >= sqp_terms.ELASTIC_ACTIVE:
+            np.testing.assert_array_equal(weights, np.zeros(r))
+            np.testing.assert_array_equal(normal_w, mu_n)
+        else:
+            np.testing.assert_allclose(weights, -lam_in[:r] / length, rtol=1e-15)
+            want_n = mu_n - lam_in[-1] * ng if hard else mu_n
+            np.testing.assert_allclose(normal_w, want_n, rtol=1e-15)
 
 
 def _candidates(h, rows):

@@ -14,7 +14,9 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
 - :func:`convexify`: the QP Hessian made positive definite (candidates
   ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test;
 - :func:`pair_weights`: the previous QP's multipliers matched to the pairs
-  measured now; :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
+  measured now; :func:`elastic_active`: whether those multipliers are the
+  elastic slack's cost rather than the rows' own (:data:`ELASTIC_ACTIVE`);
+  :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
 - :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and quadprog;
 - :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
   (tip, normal and weighted clearance pairs) in one call;
@@ -51,8 +53,11 @@ from .clearance import clearance_world
 from .quadprog_call import solve_qp
 
 __all__ = [
+    "ELASTIC_ACTIVE",
+    "ELASTIC_PENALTY",
     "active_rows",
     "convexify",
+    "elastic_active",
     "elastic_qp",
     "iteration_point",
     "iteration_terms",
@@ -71,6 +76,20 @@ __all__ = [
     "trial_point",
     "trust_box",
 ]
+
+#: Cost per unit of each elastic slack of the SQP's QP (the tip rows' and the inequality
+#: rows' shared one): the QP's multipliers are at most about this.
+ELASTIC_PENALTY = 1e6
+
+#: Sum of a QP's inequality multipliers from which its shared slack counts as active. The
+#: slack's optimality makes the sum ``ELASTIC_PENALTY + s`` when the slack ``s`` is
+#: positive, and at most ``ELASTIC_PENALTY`` when it is zero; the rows' own multipliers
+#: are far smaller (scaled units: 1e-3 to 1e2 at the solutions of the benchmark scenes).
+#: An active slack's multipliers measure its cost, not the rows: weighting the rows'
+#: curvature by them made the QP Hessian's eigenvalues 1e4 to 1e14 and its steps
+#: vanish (1e-8), so that 29 % of the exact solves from the start on 3-6 module mixed
+#: scenes failed; their curvature is then left out (:func:`hessian_weights`).
+ELASTIC_ACTIVE = 0.1 * ELASTIC_PENALTY
 
 
 @jit
@@ -582,6 +601,15 @@ def pair_weights(prev_pairs, lam_in, pairs):
 
 
 @jit
+def elastic_active(lam_in):
+    """Whether the inequality multipliers ``lam_in`` (m,) sum to :data:`ELASTIC_ACTIVE` or more."""
+    total = 0.0
+    for v in lam_in:
+        total += v
+    return total >= ELASTIC_ACTIVE
+
+
+@jit
 def min_norm_lstsq(a, b):
     """Minimum-norm least-squares solution of ``a z = b`` (LAPACK ``gelsd``, numpy's cutoff).
 
@@ -782,11 +810,15 @@ def hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs
 
     The tip rows ``mu_t - lambda_h / L`` (:func:`_tip_weights`), the hard
     normal row ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has the
-    current row count), the pairs ``-lambda / L`` of the previous QP (:func:`pair_weights`).
+    current row count), the pairs ``-lambda / L`` of the previous QP
+    (:func:`pair_weights`); neither the normal row's nor the pairs' multipliers
+    where the previous QP's inequality slack was active (:func:`elastic_active`).
     """
     m_in = j_in.shape[0]
     tip_w = _tip_weights(mu_t, lam_eq, j_eq, g, length)
     normal_w = mu_n.copy()
+    if elastic_active(lam_in):
+        return tip_w, normal_w, np.zeros(pairs.shape[0])
     if hard and lam_in.shape[0] == m_in and m_in:
         for i in range(3):
             normal_w[i] = mu_n[i] - lam_in[m_in - 1] * ng[i]

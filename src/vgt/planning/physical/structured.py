@@ -189,15 +189,15 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     margin = 1e-6 * g.batten if opts["margin"] is None else float(opts["margin"])
     reach_tol = 1e-4 * g.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
     prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
-    solver = opts["solver"]
+    run = _Run(scene, target, prob, opts, reach_tol, t0)
     with single_blas_thread():
-        res = _run(scene, target, prob, opts, reach_tol, t0, solver != "slsqp")
+        res = _run(run, opts["solver"] != "slsqp")
     if res is None:
         rest = dict(opts["slsqp"])
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
         res = plan_physical(scene, target, **rest)
         res.diagnostics["planner"] = "slsqp"
-        res.diagnostics["fallback"] = solver == "structured"
+        res.diagnostics["fallback"] = run.searched
         res.solve_time = time.perf_counter() - t0
     return res
 
@@ -211,6 +211,8 @@ class _Run:
         self.reaches: list[tuple[str, SQPResult, _ReachEnd]] = []
         self.attempts: list[str] = []
         self.iterations = 0
+        #: Whether the structured search ran (after the proofs): SLSQP then answers as a fallback.
+        self.searched = False
 
     def reach(self, name: str, x0, max_iter: int | None = None):
         """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
@@ -288,9 +290,9 @@ def _starts(prob: StructuredProblem, scene, target, opts):
         yield "random", prob.lower + prob.width * rng.uniform(0.05, 0.95, 3 * prob.n)
 
 
-def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanResult | None:
+def _run(run: _Run, structured: bool) -> PhysicalPlanResult | None:
     """Proofs, then the starts of the module docstring; None hands over to SLSQP."""
-    run = _Run(scene, target, prob, opts, reach_tol, t0)
+    scene, target, prob, opts, t0 = run.scene, run.target, run.prob, run.opts, run.t0
     if reach_refusal(scene, target) is not None:
         return None  # the SLSQP planner's refusal: no solve, same result
     proof = target_blocked(scene, target, prob.model.packed_obstacles)
@@ -303,6 +305,7 @@ def _run(scene, target, prob, opts, reach_tol, t0, structured) -> PhysicalPlanRe
         return _refused(run, proof)
     if not structured:
         return None
+    run.searched = True
     done = run.exact("start", prob.start, after_reach=False)
     if done is not None and not done[1].violations:
         return _result(run, done[0], done[1], "converged", "", "exact", "start", after_reach=False)

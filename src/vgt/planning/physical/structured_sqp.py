@@ -72,8 +72,8 @@ from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KK
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
 
-#: Penalty per unit of the elastic slack of the clearance rows.
-ELASTIC_PENALTY = 1e6
+#: Cost per unit of each elastic slack (:data:`vgt.compiled.sqp_terms.ELASTIC_PENALTY`).
+ELASTIC_PENALTY = sqp_terms.ELASTIC_PENALTY
 
 #: Trust box on the step, in scaled actuators (largest, and first of an exact solve).
 TRUST = 0.6
@@ -823,9 +823,13 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
             if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
                 lam_h = lam_ls
         mu_t = mu_t - lam_h / prob.length
-    if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in):
+    # an active slack's multipliers are its cost, not the rows' (sqp_terms.ELASTIC_ACTIVE)
+    elastic = float(np.sum(lam_in)) >= sqp_terms.ELASTIC_ACTIVE
+    if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in) and not elastic:
         mu_n = mu_n - lam_in[-1] * prob.normal_goal
     weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
+    if elastic:
+        weights = np.zeros(len(pt.pairs))
     hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
     with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
     return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
