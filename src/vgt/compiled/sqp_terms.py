@@ -84,7 +84,9 @@ ELASTIC_PENALTY = 1e6
 #: Sum of a QP's inequality multipliers from which its shared slack counts as active. The
 #: slack's optimality makes the sum ``ELASTIC_PENALTY + s`` when the slack ``s`` is
 #: positive, and at most ``ELASTIC_PENALTY`` when it is zero; the rows' own multipliers
-#: are far smaller (scaled units: 1e-3 to 1e2 at the solutions of the benchmark scenes).
+#: are far smaller (scaled units: summed, at most 12 and in the median 3e-3 at the 199
+#: converged solves of 198 benchmark scenes, 3-10 module mixed and sphere ones and narrow
+#: passages).
 #: An active slack's multipliers measure its cost, not the rows: weighting the rows'
 #: curvature by them made the QP Hessian's eigenvalues 1e4 to 1e14 and its steps
 #: vanish (1e-8), so that 29 % of the exact solves from the start on 3-6 module mixed
