@@ -354,6 +354,32 @@ def test_an_active_elastic_slack_does_not_stall_the_exact_solve_from_the_start()
         assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
 
 
+def test_a_member_through_a_slab_does_not_hide_the_other_violated_rows():
+    # narrow passages 19, 20 and 27 of the benchmark (bench_hard_scenes family a, seed 7):
+    # at the start a member crosses a thin wall slab through its mid-plane, where its
+    # signed distance is flat (Jacobian row zero). Sharing the one elastic slack, that row
+    # set the slack's floor, the other violated rows cost the QP nothing, and every solve
+    # gave up: the SLSQP fallback planned them (0.07-1.6 s). The QP now takes such a row
+    # as met (sqp_terms.qp_row_values), and the exact solve from the start plans them.
+    from vgt.planning.physical.structured_sqp import StructuredProblem
+
+    from benchmarks.bench_hard_scenes import make_cases
+
+    cases = make_cases("a", 28, 7)
+    for k in (19, 20, 27):
+        case = cases[k]
+        g = case.scene.module
+        start = np.clip(case.scene.start_actuators, g.actuator_min, g.actuator_max)
+        prob = StructuredProblem(case.scene, case.target, start, 1e-6 * g.batten, 0.5 * g.batten)
+        pt = prob.evaluate(prob.start)
+        flat = ~np.any(pt.clearance_jacobian != 0.0, axis=1) & (pt.clearance < prob.required)
+        assert flat.any(), k  # the unchangeable row is there
+        res = vgt.plan(case.scene, case.target)
+        assert res.success and res.diagnostics["planner"] == "structured", (k, res.diagnostics)
+        assert res.diagnostics["attempts"] == ["exact from start"], (k, res.diagnostics)
+        assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+
+
 def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves():
     # the 2nd 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
     # the start ends with the tip on the target and a member inside an obstacle, and

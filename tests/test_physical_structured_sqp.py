@@ -113,6 +113,21 @@ def test_inequality_multipliers_sum_past_elastic_active_only_with_the_slack_acti
     assert min(seen.values()) >= 5  # both cases exercised
 
 
+def test_qp_row_values_meet_the_violated_rows_the_step_cannot_change():
+    rng = np.random.default_rng(8)
+    for m in (0, 1, 6, 20):
+        j_in = rng.normal(size=(m, 12))
+        j_in[rng.uniform(size=m) < 0.4] = 0.0  # rows that do not depend on the step
+        j_in[rng.uniform(size=m) < 0.2, 3] = 0.0  # one zero entry is not a zero row
+        c_in = rng.normal(size=m)
+        c_in[:2] = [0.0, -0.0][: min(2, m)]  # on the bound: not violated
+        before = c_in.copy()
+        got = sqp_terms.qp_row_values(j_in, c_in)
+        unchangeable = (c_in < 0) & np.all(j_in == 0.0, axis=1)
+        np.testing.assert_array_equal(got, np.where(unchangeable, 1.0, c_in))
+        np.testing.assert_array_equal(c_in, before)  # a copy
+
+
 @pytest.mark.parametrize("hard", [False, True])
 def test_hessian_weights_leave_out_the_rows_of_an_active_slack(hard):
     # below ELASTIC_ACTIVE the pairs weigh -lambda / L and the hard normal row mu_n -

@@ -18,6 +18,7 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   elastic slack's cost rather than the rows' own (:data:`ELASTIC_ACTIVE`);
   :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
 - :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and quadprog;
+  :func:`qp_row_values`: the inequality rows' values as the QP takes them;
 - :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
   (tip, normal and weighted clearance pairs) in one call;
 - :func:`trust_box`, :func:`step_summary`, :func:`active_rows`: the small
@@ -69,6 +70,7 @@ __all__ = [
     "min_norm_lstsq",
     "pair_weights",
     "qp_hessian",
+    "qp_row_values",
     "quadprog_qp",
     "step_summary",
     "step_terms",
@@ -872,6 +874,36 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
     return convexify(hess, rows), rows, True
 
 
+#: The value a violated inequality row that the step cannot change (its Jacobian row all
+#: zero) takes in the QP: met, so inactive (:func:`qp_row_values`).
+UNCHANGEABLE_ROW = 1.0
+
+
+@jit
+def qp_row_values(j_in, c_in):
+    """``c_in`` (m,) as the QP takes it: a violated row whose ``j_in`` row is zero is met.
+
+    Such a row (a member through a thin slab's mid-plane, where the signed
+    distance is flat) does not depend on the step, and, sharing the one
+    elastic slack with every other row, it would set that slack's floor:
+    the rows violated by less would then cost the QP nothing, and the SQP
+    could not move them. It takes the value :data:`UNCHANGEABLE_ROW` instead
+    (the KKT residual and the merit keep its own value). A copy; ``c_in``
+    itself is not changed.
+    """
+    out = c_in.copy()
+    for e in range(c_in.shape[0]):
+        if c_in[e] < 0.0:
+            flat = True
+            for c in range(j_in.shape[1]):
+                if j_in[e, c] != 0.0:
+                    flat = False
+                    break
+            if flat:
+                out[e] = UNCHANGEABLE_ROW
+    return out
+
+
 @jit
 def quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
     """The elastic QP of :func:`elastic_qp` in the trust box as quadprog's ``G, a, C, b``.
@@ -890,6 +922,8 @@ def quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
 def quadprog_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     """The QP step by quadprog's routine: :func:`quadprog_qp`, the solve, :func:`step_terms`.
 
+    The QP takes the rows' values :func:`qp_row_values`, the KKT residual their own.
+
     The solve is :func:`vgt.compiled.quadprog_call.solve_qp` (quadprog's
     ``solve_qp`` without its Python wrapper; only where
     :data:`vgt.compiled.quadprog_call.AVAILABLE`), ``tol`` the bound tolerance
@@ -902,7 +936,7 @@ def quadprog_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     where quadprog failed or its solution is not finite.
     """
     nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
-    G, a, c, b = quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty)
+    G, a, c, b = quadprog_qp(h, g, j_eq, c_eq, j_in, qp_row_values(j_in, c_in), y, radius, penalty)
     status, x, lagr = solve_qp(G, a, c.T, b, m_eq)
     if status != 0 or not np.isfinite(x).all():
         empty = np.zeros(0)

@@ -845,11 +845,14 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
     elsewhere, :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
     (:class:`lifted_qp.LiftedHessian`, long chains) goes to HPIPM; where
     :func:`lifted_qp.solve_elastic` declines the QP, the condensed QP is
-    solved instead.
+    solved instead. Every QP takes the rows' values of
+    :func:`sqp_terms.qp_row_values` (a violated row the step cannot change is
+    met); the KKT residual their own.
     """
     if isinstance(hess, lifted_qp.LiftedHessian):
         lo, hi = sqp_terms.trust_box(lin.y, radius)
-        got = lifted_qp.solve_elastic(hess, lin.g, lin.c_eq, lin.c_in, lo, hi, ELASTIC_PENALTY,
+        c_in = sqp_terms.qp_row_values(lin.j_in, lin.c_in)  # rows the step cannot change: met
+        got = lifted_qp.solve_elastic(hess, lin.g, lin.c_eq, c_in, lo, hi, ELASTIC_PENALTY,
                                       prob.lifted_start)  # fmt: skip
         if got is not None:
             d, lam_eq, lam_in, _ = got
@@ -870,7 +873,8 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
         solved, d, lam_eq, lam_in, stat, primal, dual, comp, mu, size, lam_max, gd = got
         if solved:
             return d, lam_eq, lam_in, KKTResidual(stat, primal, dual, comp, mu), size, lam_max, gd
-    step = _qp(hess, lin.g, *rows, lin.y, radius)
+    c_in = sqp_terms.qp_row_values(lin.j_in, lin.c_in)
+    step = _qp(hess, lin.g, lin.j_eq, lin.c_eq, lin.j_in, c_in, lin.y, radius)
     if step is None:
         return None
     d, lam_eq, lam_in = step
