@@ -10,12 +10,18 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    (``"exact"``: ``-lambda_eq . tip''``; ``"reach"``: Gauss-Newton
    ``J^T J`` plus the residual times ``tip''``), the objective's own exact
    Hessian (identity for the motion term, block diagonal for the rod
-   term); the clearance rows' curvature is left out. It is shifted by a
-   multiple of the identity until a Cholesky factorisation succeeds;
+   term), and the clearance pairs' curvature weighted by the previous QP's
+   multipliers (none where that QP's elastic slack was active: those
+   multipliers are the slack's cost, :data:`vgt.compiled.sqp_terms.ELASTIC_ACTIVE`).
+   It is made positive definite (:func:`sqp_terms.convexify`: along the
+   active rows, then by a multiple of the identity) until a Cholesky
+   factorisation succeeds;
 3. a convex QP (quadprog for small problems, PIQP's dense solver
    otherwise, both called directly) with the linearised tip equality,
    clearance rows made elastic by one slack variable (so the QP is always
-   feasible), and the stroke intersected with a trust box;
+   feasible; a violated row that the step cannot change, its Jacobian row
+   zero, is taken as met: :func:`sqp_terms.qp_row_values`), and the stroke
+   intersected with a trust box;
 4. an l1 merit line search, with a second-order correction of the tip
    (minimum-norm) before backtracking.
 
