@@ -328,30 +328,21 @@ def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum(
         assert ref.success and res.objective <= ref.objective * (1 + 1e-6) + 1e-12
 
 
-def _benchmark_mixed_cases(count: int):
-    """The first ``count`` 3-6 module scenes of the speed benchmark (seed 2024)."""
-    rng = np.random.default_rng(2024)
-    cases = []
-    while len(cases) < count:
-        c = random_case(rng, n_modules=int(rng.integers(3, 7)))
-        if 1 <= len(c.scene.obstacles) <= 3:
-            cases.append(c)
-    return cases
-
-
 def test_an_active_elastic_slack_does_not_stall_the_exact_solve_from_the_start():
     # scenes 0, 6 and 8 of the benchmark's first nine: the first QPs of the exact solve from
     # the start leave the clearance slack active, at 1e6 a unit. When those multipliers
     # weighted the rows' curvature, the next QP Hessians' eigenvalues reached 1e14, the
     # steps 1e-8, and the solve gave up after 4-5 iterations ("no acceptable step"); the
     # reach solves then planned them in 13-27 iterations. Scene 1 is the next test's.
-    for k, case in enumerate(_benchmark_mixed_cases(9)):
+    from benchmarks.bench_physical_speed import mixed_cases
+
+    for k, (scene, target, _) in enumerate(mixed_cases(9)):
         if k == 1:
             continue
-        res = vgt.plan(case.scene, case.target)
+        res = vgt.plan(scene, target)
         assert res.success, (k, res.message)
         assert res.diagnostics["attempts"] == ["exact from start"], (k, res.diagnostics)
-        assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+        assert independent_check(scene, target, res.actuators).passes(scene)
 
 
 def test_a_member_through_a_slab_does_not_hide_the_other_violated_rows():
@@ -384,10 +375,12 @@ def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves
     # the 2nd 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
     # the start ends with the tip on the target and a member inside an obstacle, and
     # gives up; so do the reach solves from the other starts: the obstacle homotopy plans it
-    case = _benchmark_mixed_cases(2)[1]
-    res = vgt.plan(case.scene, case.target)
+    from benchmarks.bench_physical_speed import mixed_cases
+
+    scene, target, _ = mixed_cases(2)[1]
+    res = vgt.plan(scene, target)
     assert res.success, res.message
     attempts = res.diagnostics["attempts"]
     assert attempts[0] == "exact from start" and len(attempts) > 2
     assert res.diagnostics["strategy"] == "exact after reach from obstacle homotopy"
-    assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+    assert independent_check(scene, target, res.actuators).passes(scene)
