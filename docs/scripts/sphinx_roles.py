@@ -5,36 +5,56 @@ relative names such as ``:meth:`PaperProblem.kkt_residual```). mkdocstrings rend
 Markdown, so this rewrites each role, once the package is loaded, into a
 cross-reference ``[`name`][full.path]`` when the name resolves to a public object
 of the package, and into plain code ``` `name` ``` otherwise (a private helper, an
-outside library). Referenced from ``mkdocs.yml``.
+outside library). A role that names nothing, neither in the package nor in an outside
+library, is a stale reference: it is logged as a warning, so the strict build fails.
+Referenced from ``mkdocs.yml``.
 """
 
 from __future__ import annotations
 
+import builtins
+import importlib.util
 import re
 from typing import Any
 
 import griffe
 
+_logger = griffe.get_logger("sphinx_roles")
+
 _ROLE = re.compile(r":(?:func|class|meth|data|attr|mod|exc|obj):`(~?)([\w.]+)`")
 
 
-def _resolve(obj: griffe.Object, name: str, pkg: griffe.Module) -> str | None:
-    """The full path of ``name`` seen from ``obj``, or None."""
+def _resolve(obj: griffe.Object, name: str, pkg: griffe.Module) -> tuple[bool, str | None]:
+    """Whether ``name`` seen from ``obj`` names an object of the package, and its public path.
+
+    The path is None for a private object (documented nowhere). A leading dot makes the
+    name relative to the enclosing modules only (``.lifted`` seen from a module of
+    ``vgt.compiled`` is ``vgt.compiled.lifted``).
+    """
     scopes = []
     scope: griffe.Object | None = obj
     while scope is not None:
         scopes.append(scope.path)
         scope = scope.parent
-    for base in ["", *scopes]:
-        path = f"{base}.{name}" if base else name
+    relative = name.startswith(".")
+    for base in scopes if relative else ["", *scopes]:
+        path = f"{base}{name}" if relative else f"{base}.{name}" if base else name
         try:
             target = pkg.modules_collection.get_member(path)
         except (KeyError, ValueError, AttributeError, griffe.AliasResolutionError):
             continue
         if any(part.startswith("_") for part in target.path.split(".")):
-            return None  # private: documented nowhere
-        return path
-    return None
+            return True, None
+        return True, path
+    return False, None
+
+
+def _outside(name: str) -> bool:
+    """Whether ``name`` is a builtin or belongs to an installed module other than ``vgt``."""
+    root = name.split(".", 1)[0]
+    if not root or root == "vgt":
+        return False
+    return hasattr(builtins, root) or importlib.util.find_spec(root) is not None
 
 
 class SphinxRoles(griffe.Extension):
@@ -51,12 +71,16 @@ class SphinxRoles(griffe.Extension):
         if obj.docstring is not None:
             obj.docstring.value = _ROLE.sub(lambda m: self._link(obj, pkg, m), obj.docstring.value)
         for member in obj.members.values():
-            if not member.is_alias:
+            if isinstance(member, griffe.Object):  # not an alias
                 self._walk(member, pkg, seen)
 
     @staticmethod
     def _link(obj: griffe.Object, pkg: griffe.Module, m: re.Match[str]) -> str:
         short, name = m.group(1), m.group(2)
         shown = name.rsplit(".", 1)[-1] if short else name
-        path = _resolve(obj, name, pkg)
+        found, path = _resolve(obj, name, pkg)
+        if not found and not _outside(name):
+            line = obj.docstring.lineno if obj.docstring is not None else obj.lineno
+            where = f"{obj.relative_filepath}:{line}"
+            _logger.warning(f"{where}: {m.group(0)} names nothing ({obj.path})")
         return f"[`{shown}`][{path}]" if path else f"`{shown}`"
