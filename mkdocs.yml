@@ -71,8 +71,7 @@ plugins:
               - docs/scripts/sphinx_roles.py:SphinxRoles
             docstring_style: numpy
             show_source: false
-            show_root_heading: false
-            show_root_toc_entry: false
+            show_root_heading: true
             members_order: source
             show_signature_annotations: true
             separate_signature: true
