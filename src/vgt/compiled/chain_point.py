@@ -1,8 +1,8 @@
 r"""The compiled chain model's passes over one configuration: values, rates, second derivatives.
 
 Each is one kernel call of
-:class:`~vgt.planning.physical.compiled_model.CompiledChainModel` (whose numpy
-reference is :class:`~vgt.planning.physical.chain_model.ChainModel`):
+``vgt.planning.physical.compiled_model.CompiledChainModel`` (whose numpy
+reference is ``vgt.planning.physical.chain_model.ChainModel``):
 
 - :func:`point_values`: forward kinematics and every joint
   (:mod:`.kinematics`), the modules' chords, and the member x obstacle
@@ -36,7 +36,7 @@ fused SQP kernels of :mod:`.sqp_terms`), in this order:
   geometry (:func:`~vgt.compiled.kinematics.geometry_params`), the moving
   members, the packed obstacles (:func:`~vgt.compiled.distance.pack_obstacles`)
   and their bounding spheres, the joints' levels
-  (:func:`~vgt.planning.physical.chain_model.chain_structure`), the central-difference
+  (``vgt.planning.physical.chain_model.chain_structure``), the central-difference
   step of the obstacles' distance curvature (length).
 
 Shapes: ``n`` modules, ``J = 9 n + 3`` joints, ``m`` moving members, ``k``
@@ -94,9 +94,12 @@ def pose_values(x, theta, nodes, rots, parent, points, model, within, rho):
     rho : float
         Member radius, subtracted from the distances.
 
-    The chords are ``Ot_i`` in each module's base frame, the tip ``O_n``, the
-    normal ``R_n e_x``; the pairs ``(obstacle, member)`` with their distance
-    minus ``rho`` and its gradient w.r.t. the member's end points.
+    Returns
+    -------
+    tuple
+        The values tuple. The chords are ``Ot_i`` in each module's base frame, the tip
+        ``O_n``, the normal ``R_n e_x``; the pairs ``(obstacle, member)`` with their
+        distance minus ``rho`` and its gradient w.r.t. the member's end points.
     """
     _, members, member_module, kinds, params, ob_centre, ob_radius, _, _, _ = model
     n = nodes.shape[0]

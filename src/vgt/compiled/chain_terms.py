@@ -1,6 +1,6 @@
 r"""Compiled chain terms of the structured planner: Jacobian rows and weighted Hessians.
 
-The numpy reference is :class:`vgt.planning.physical.chain_model.ChainModel`
+The numpy reference is ``vgt.planning.physical.chain_model.ChainModel``
 (its docstring derives every formula). Joint indices follow
 :func:`vgt.truss.world_joints`: ``3 (n + 1)`` frame vertices, then the ``3 n``
 middle joints ``G``, then the ``3 n`` top-half joints ``H``. Each joint has a

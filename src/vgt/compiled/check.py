@@ -1,7 +1,7 @@
 """Compiled from-scratch check of one configuration: kinematics, clearances, stroke, tip.
 
 The numba counterpart of the numpy path of
-:func:`vgt.planning.physical.check.check_configuration`, in one kernel call:
+``vgt.planning.physical.check.check_configuration``, in one kernel call:
 forward kinematics from the cold start of :func:`vgt.chain.chain_fk` (each
 module's Newton from the symmetric module of its mean length, nothing carried
 over from a solver), every member of :func:`vgt.truss.member_table` as a

@@ -1,7 +1,7 @@
 r"""Compiled member x obstacle clearances: the screen, and the curvature of weighted clearances.
 
 The numpy reference is ``ChainModel._clearance`` and ``ChainModel.clearance_terms``
-(:mod:`vgt.planning.physical.chain_model`, whose docstring states why the
+(``vgt.planning.physical.chain_model``, whose docstring states why the
 screen is exact). Obstacles are packed by :func:`vgt.compiled.distance.pack_obstacles`
 (``kinds`` (k,), ``params`` (k, P)); members are the moving ones
 (``member_index`` (m, 2) joint indices, ``member_module`` (m,)).

@@ -6,18 +6,18 @@ The numba counterparts, for one configuration ``(n, 3)`` at a time, of
   :func:`vgt.truss.world_joints` (:func:`chain_state`);
 - :func:`vgt.module.pose_derivatives` of every module (:func:`chain_derivatives`);
 - the module second derivatives of
-  :meth:`vgt.planning.physical.chain_model.ChainModel.local_second`
+  ``vgt.planning.physical.chain_model.ChainModel.local_second``
   (:func:`chain_second`: exact, or by the same central differences).
 
 Forward kinematics is the Newton iteration of
-:func:`vgt.module.forward_kinematics.newton` (cyclic bidiagonal step,
+``vgt.module.forward_kinematics.newton`` (cyclic bidiagonal step,
 backtracking, same tolerances) for each module from its start angles. Where it
 does not reach the assembly branch, or the lengths cannot be assembled,
 :func:`chain_state` returns None and the caller falls back to the numpy
 :func:`~vgt.chain.chain_fk` (continuation, or :class:`~vgt.errors.AssemblyError`).
 
 The exact second derivatives differentiate the first-order formulas of
-:mod:`vgt.module.derivatives` once more (``,a`` is ``d / dl_a``, the
+``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
 module's own actuator ``a``; ``c_m, s_m`` the cosine and sine of ``theta_m``):
 
 - ``J theta_{,ab} = -(d^2F/dtheta^2)[theta_{,a}, theta_{,b}] + 8 delta_{ka} delta_{kb}``
@@ -246,7 +246,7 @@ def _newton_step(p, t0, t1, t2, l0, l1, l2):
 def _module_newton_core(p, lengths, theta):
     """Newton from ``theta`` (3,), in place: True if converged on the assembly branch.
 
-    The algorithm of :func:`vgt.module.forward_kinematics.newton` for one
+    The algorithm of ``vgt.module.forward_kinematics.newton`` for one
     module (40 steps, 12 halvings, stop at ``REL_TOL / 4``, success at
     ``4 REL_TOL``), then the branch check ``pi/2 < theta_i < pi``. A singular
     step fails at once (numpy carries NaN to the same verdict).
@@ -916,7 +916,7 @@ def chain_second(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Every module's second pose derivatives w.r.t. its actuators, local frames, compiled.
 
-    The quantities of :meth:`~vgt.planning.physical.chain_model.ChainModel.local_second`
+    The quantities of ``vgt.planning.physical.chain_model.ChainModel.local_second``
     (its return values and the ``d2g``, ``d2h`` it stores), in its axis layout.
 
     Parameters

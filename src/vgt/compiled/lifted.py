@@ -1,6 +1,6 @@
 r"""The structured SQP's QP lifted to the module frames: banded, solved in O(n).
 
-The condensed QP of :mod:`vgt.planning.physical.structured_sqp` has the step
+The condensed QP of ``vgt.planning.physical.structured_sqp`` has the step
 ``d`` (3n,) of the scaled actuators as its only variables; its Hessian and
 rows are dense (every clearance and the tip depend on every module below
 them), so a QP solver's factorisation costs O(n^3). Here the same QP gets,

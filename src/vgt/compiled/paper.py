@@ -7,23 +7,23 @@ compiled call each:
 
 - :func:`closed_form_certificate` -- the equal-weight optimum of problem
   (17) without obstacles (straight or folded) with its explicit multipliers
-  (:func:`~vgt.planning.paper.closed_form.equal_weight_chains`) and its KKT
+  (``vgt.planning.paper.closed_form.equal_weight_chains``) and its KKT
   certificate, in one call;
 - :func:`batch_closed_form_certificate` -- the same for many targets, for
   :func:`~vgt.planning.paper.batch.solve_paper_batch`;
 - :func:`kkt_certificate` -- the KKT parts and objective of any point
-  (:func:`~vgt.planning.paper.fast.kkt_parts`,
+  (``vgt.planning.paper.fast.kkt_parts``,
   :meth:`~vgt.planning.PaperProblem.kkt_components`);
 - :func:`best_single_contact` -- the single-contact closed forms (one node on
   one sphere, free rods or Newton for pooled rods) and the certified best of
-  them (:func:`~vgt.planning.paper.fast.single_contact_points`);
+  them (``vgt.planning.paper.fast.single_contact_points``);
   :func:`single_contact_candidates` lists every candidate;
 - :func:`chain_ik_stroke` -- the chain's inverse kinematics from node
   positions and the smallest stroke margin (:func:`vgt.chain.chain_ik`,
   :func:`vgt.module.stroke_margin`).
 
 They live together because they serve one path (the structured paper solver
-and the verdict :func:`~vgt.planning.api.attach_actuators` puts on its plan).
+and the verdict ``vgt.planning.api.attach_actuators`` puts on its plan).
 The numpy functions named above stay the reference; the tests compare every
 kernel with them on many seeded random inputs.
 
@@ -165,7 +165,7 @@ def _copy(src, dst):
 def equal_weight_closed_form(target, weights, rod_min, rod_max, x, lam):
     """The equal-weight optimum of problem (17) without obstacles, written in place.
 
-    :func:`~vgt.planning.paper.closed_form.equal_weight_chains` for one target:
+    ``vgt.planning.paper.closed_form.equal_weight_chains`` for one target:
     applies when every weight equals ``k > 0`` and ``S_t != 0``. Then ``x``
     (float64 (n, 3)) gets the straight chain ``O_i = i L u``, ``L =
     clip(|S_t| / (n + k), rod_min, rod_max)``, or where ``|S_t| < n rod_min``
@@ -312,7 +312,7 @@ def _is_certified(st, comp, dual, primal, kkt_tol, rod_max, feas_tol):
 # ------------------------------------------------------------- single contact
 @jit
 def single_contact_candidates(target, weights, rod_min, rod_max, centers, radii, xs, lams):
-    """Every candidate of :func:`~vgt.planning.paper.fast.single_contact_points`, in its order.
+    """Every candidate of ``vgt.planning.paper.fast.single_contact_points``, in its order.
 
     Parameters
     ----------

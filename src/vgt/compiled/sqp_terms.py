@@ -1,10 +1,10 @@
 r"""Compiled pieces of one iteration of the structured SQP (scaled units).
 
-The numpy reference is :class:`vgt.planning.physical.structured_sqp.StructuredProblem`
+The numpy reference is ``vgt.planning.physical.structured_sqp.StructuredProblem``
 (``objective``, ``constraints``, ``objective_value``, ``constraint_values``)
-and :meth:`~vgt.planning.physical.structured_sqp.Linearisation.reference_kkt`;
+and ``vgt.planning.physical.structured_sqp.Linearisation.reference_kkt``;
 the formulas and their units are documented there. Here each is one kernel
-call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
+call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
 
 - :func:`linearisation`: objective value, gradient and (optionally) Hessian,
   the tip rows, the inequality rows and their scaled Jacobians;
