@@ -3,7 +3,7 @@
 The same engine as the maps: the scene is scattered to every worker once,
 targets go in batches sized from a measured pilot (overhead under 10 % of
 planning), tasks are retried, a dead worker's tasks run again elsewhere.
-Unlike a map, nothing is written to disk and every :class:`PlanResult` comes
+Unlike a map, nothing is written to disk and every :class:`~vgt.planning.PlanResult` comes
 back whole. ``workers=1`` (without a scheduler) plans in this process: there
 is nothing to set up for a few targets.
 """

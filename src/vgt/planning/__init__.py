@@ -2,15 +2,15 @@
 
 Laid out by method:
 
-- :mod:`vgt.planning.paper` -- the paper's method: problem (17)
+- ``vgt.planning.paper`` -- the paper's method: problem (17)
   (:class:`PaperProblem`), its Algorithm 1 (:func:`solve_paper_sqp`), the
   structured solver (:func:`solve_paper_fast`), many targets at once
   (:func:`plan_paper_batch`), and the paper's data;
-- :mod:`vgt.planning.physical` -- the physically valid planner
+- ``vgt.planning.physical`` -- the physically valid planner
   (:func:`plan_physical`, :class:`PhysicalPlanner`: real stroke, whole truss
   clear);
-- shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the ``plan()``
-  dispatch (:mod:`vgt.planning.api`) and :func:`plan_many`.
+- shared: :class:`PlanResult` (``vgt.planning.result``), the ``plan()``
+  dispatch (``vgt.planning.api``) and :func:`plan_many`.
 
 The names are loaded on first use (PEP 562), so ``import vgt.planning`` loads
 no solver stack (scipy, qpsolvers) until one is needed.

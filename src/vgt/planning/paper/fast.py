@@ -21,7 +21,7 @@ KKT certificate.
    the rods before it are equal and collinear and those after it point at
    the target, so the rest is a problem in the contact point alone, solved
    in closed form on the sphere (free rods) or by Newton on a 4-unknown
-   Lagrange system (pooled rods); see :func:`single_contact_points`. Each
+   Lagrange system (pooled rods); see ``single_contact_points``. Each
    candidate is certified by the full test below; the best certified one wins.
 3. **Local solve** otherwise: a primal-dual interior-point method whose
    Newton matrix is banded with half-bandwidth 8 (module
@@ -42,7 +42,7 @@ violated constraint) or ``"iteration_limit"``.
 **Compiled.** Steps 1 (equal weights) and 2 and every certificate run as
 numba kernels (:mod:`vgt.compiled.paper`: one call each, as numpy's
 per-call overhead was their whole cost at n = 3). The numpy functions here
-(:func:`closed_form_point`, :func:`single_contact_points`, ``_certificate``)
+(:func:`closed_form_point`, ``single_contact_points``, ``_certificate``)
 are their reference, compared with them in the tests; :func:`closed_form_point`
 still serves unequal weights.
 """
@@ -470,7 +470,7 @@ def solve_paper_fast(
         Try the closed form first, and start the local solver from it (default True).
     use_single_contact : bool
         With ``use_closed_form``, also try the single-contact closed forms
-        (:func:`single_contact_points`) before the local solver (default True).
+        (``single_contact_points``) before the local solver (default True).
 
     Returns
     -------
@@ -547,7 +547,7 @@ def _certified_closed_form(problem: PaperProblem):
 
 
 def _best_single_contact(problem: PaperProblem, kkt_tol: float):
-    """The certified :func:`single_contact_points` candidate of least objective, or None.
+    """The certified ``single_contact_points`` candidate of least objective, or None.
 
     Returns ``(X, lam, parts, f)``; ties keep the first candidate. One call of
     the kernel :func:`vgt.compiled.paper.best_single_contact` (candidates and

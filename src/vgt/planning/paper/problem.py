@@ -417,7 +417,7 @@ class PaperProblem:
         Every rod points along ``u = S_t/|S_t|``, ``O_i = (ls_1 + ... + ls_i) u``.
         The lengths minimise ``(|S_t| - sum ls)^2 + sum k_i ls_i^2`` subject to
         ``ls_min <= ls_1 <= ... <= ls_n <= ls_max``, solved exactly by
-        :func:`~vgt.planning.paper.closed_form.rod_lengths`. For equal weights
+        ``vgt.planning.paper.closed_form.rod_lengths``. For equal weights
         ``ls_i = clip(|S_t| / (n + k), ls_min, ls_max)``.
 
         It is the global optimum when ``t >= 0``, since then no chain with the

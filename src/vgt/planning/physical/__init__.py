@@ -1,6 +1,6 @@
 """The physically valid planner: real stroke, every member clear of every obstacle.
 
-- :mod:`.problem` -- :class:`PhysicalProblem`, posed in actuator space;
+- :mod:`.problem` -- :class:`~.problem.PhysicalProblem`, posed in actuator space;
 - :mod:`.planner` -- :class:`PhysicalPlanner` (one method per strategy) and
   :func:`plan_physical` (alias ``plan_default``);
 - :mod:`.structured` -- :func:`plan_structured`, what ``vgt.plan(scene, target)``

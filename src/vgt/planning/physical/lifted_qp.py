@@ -206,7 +206,7 @@ ATTEMPTS = ((True, False), (False, False), (False, True))
 
 
 def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
-    """Whether an HPIPM solve counts: status 0, or its minimum step within :data:`ACCEPT`."""
+    """Whether an HPIPM solve counts: status 0, or its minimum step within ``ACCEPT``."""
     if status == 0:
         return True
     limit = np.array((ACCEPT * cost, ACCEPT, ACCEPT, ACCEPT * cost))
@@ -220,7 +220,7 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     The same QP (``lo <= d <= hi``, the tip rows with slacks, the clearance
     rows with one shared slack, each slack at ``penalty`` per unit), lifted
     and solved by HPIPM with the slacks' cost raised from ``start`` by
-    :data:`PENALTY_STEP`, or straight to ``penalty`` once the slacks are
+    ``PENALTY_STEP``, or straight to ``penalty`` once the slacks are
     active: a solve at a lower cost is accepted when its multipliers (the
     largest tip multiplier, the sum of the clearance multipliers) are at most
     half of it, so that its slacks are zero and it solves the QP at

@@ -9,8 +9,8 @@ solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
 Strategy (each step only if the previous ones found no verified plan):
 
 - First, :func:`reach_refusal`: a target farther from the base than the
-  proved maximum reach (:func:`max_reach`) is refused at once, no solve run.
-- Then :func:`target_blocked`: a target deeper inside an obstacle than the
+  proved maximum reach (:func:`~.bounds.max_reach`) is refused at once, no solve run.
+- Then ``target_blocked``: a target deeper inside an obstacle than the
   end plate's circumradius (less clearance and member radius) is proved
   unreachable; then only ``reach`` solves look for the closest tip.
 
@@ -34,7 +34,7 @@ Strategy (each step only if the previous ones found no verified plan):
    three feasible reach solves that are not pressed against an obstacle agree
    the target is out of reach: three distinct starts.
 4. ``reach`` then ``exact`` from the chain laid along a free path
-   (:func:`~vgt.planning.physical.passage.threaded_start`, option
+   (``vgt.planning.physical.passage.threaded_start``, option
    ``free_path``): the cheapest path of free grid cells from the base to the
    target, kept to the middle of the passages, the modules laid along it. A
    member crossing a thin wall has the same clearance wherever it crosses,
@@ -464,7 +464,7 @@ class PhysicalPlanner:
     def free_path_start(self) -> _Attempt | None:
         """Strategy 4: ``reach`` then ``exact`` from the chain laid along a free path.
 
-        :func:`~vgt.planning.physical.passage.threaded_start`: the cheapest
+        ``vgt.planning.physical.passage.threaded_start``: the cheapest
         path of free grid cells from the base to the target, the chain laid
         along it, so that a start threads a passage (a window, a slit) the
         other starts cross a wall beside.
@@ -497,7 +497,7 @@ class PhysicalPlanner:
 
     # --------------------------------------------------------------- verdicts
     def refuse(self, reason: str) -> PhysicalPlanResult:
-        """Refuse a target beyond :func:`max_reach`: the start configuration, ``"unreachable"``."""
+        """Refuse a target beyond ``max_reach``: the start configuration, ``"unreachable"``."""
         x = self.problem.start.ravel()
         try:
             chk = check_configuration(self.scene, self.target, x, check_tip=False)
@@ -509,7 +509,7 @@ class PhysicalPlanner:
         return self.finish(best, "unreachable", f"The target is not reachable: {reason}")
 
     def closest_to_blocked(self, proof: str) -> PhysicalPlanResult:
-        """A target proved blocked by :func:`target_blocked`: only look for the closest tip."""
+        """A target proved blocked by ``target_blocked``: only look for the closest tip."""
         for name, x0 in _distinct_starts(self.problem, self.opts, self.rng):
             self.reaches.append(self.attempt(x0, "reach", f"reach from {name}"))
         ok = [r for r in self.reaches if r.check is not None and not r.check.violations]
@@ -528,7 +528,7 @@ class PhysicalPlanner:
     def failure(self) -> PhysicalPlanResult:
         """Pick the most informative failed attempt and say why it failed.
 
-        An exact attempt that ends within :data:`NEAR_MISS` (times the batten) of
+        An exact attempt that ends within ``NEAR_MISS`` (times the batten) of
         meeting every constraint is reported with its own status; otherwise, if
         some reach solve ended feasible, the closest one is reported
         ``"unreachable"`` with its remaining distance.
@@ -659,7 +659,7 @@ def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
         ``screen`` (``inf``: SLSQP sees every member x obstacle pair; a
         number ``s`` gives it only the pairs closer to contact than ``s *
         batten`` plus the tip's distance to its goal, re-checking every pair
-        after the solve -- see :func:`~vgt.planning.physical.solve.slsqp_solve`;
+        after the solve -- see ``vgt.planning.physical.solve.slsqp_solve``;
         it saves little at these sizes, so it is off by default),
         ``warm_start`` (True: first try the rod-model warm start when every
         obstacle is a sphere), ``free_path`` (True: the free-path start of

@@ -134,7 +134,7 @@ class Evaluation:
     clearance : array, shape (r,)
         ``d_{b,e} - member_radius`` of the ``r`` screened-in pairs (every
         obstacle x moving member pair, obstacle-major, unless
-        :attr:`PhysicalProblem.pairs` screens some out).
+        ``PhysicalProblem.pairs`` screens some out).
     clearance_jacobian : array, shape (r, 3n)
     tops : array, shape (n, 3)
         Rod vectors ``O_i - O_{i-1}`` in world frame.

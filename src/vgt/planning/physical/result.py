@@ -38,7 +38,7 @@ class PhysicalPlanResult(PlanResult):
 
     Notes
     -----
-    ``kkt_residual`` is :meth:`PhysicalProblem.kkt` of the reported
+    ``kkt_residual`` is ``vgt.planning.physical.problem.PhysicalProblem.kkt`` of the reported
     configuration for the solve that produced it (``diagnostics["phase"]``:
     ``"exact"`` for a plan on the target, ``"reach"`` for the closest
     reachable point), in the problem's scaled units, with SLSQP's multipliers

@@ -171,7 +171,7 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     Returns
     -------
     PhysicalPlanResult
-        As :func:`~vgt.planning.physical.plan_default`; ``diagnostics`` adds
+        As :func:`~vgt.planning.plan_default`; ``diagnostics`` adds
         ``"planner"`` (``"structured"`` or ``"slsqp"``) and, for SLSQP,
         ``"fallback"`` (True when the structured search had found nothing).
     """
@@ -386,7 +386,7 @@ def _exact_label(name: str, after_reach: bool) -> str:
 def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None) -> np.ndarray:
     """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
 
-    ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
+    ``at``: the solver's evaluation at ``x`` (a :class:`~.chain_model.ChainPoint`), used for
     the first step instead of evaluating ``x`` again. On the compiled model
     one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
     to :func:`_reference_polish_tip` where its Newton fails;

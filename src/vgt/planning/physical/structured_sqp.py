@@ -1,10 +1,10 @@
 r"""An SQP for the physical problem with exact tip and normal Hessians (one solve).
 
 Variables: the scaled actuators ``y = (x - l_min) / w`` in ``[0, 1]^{3n}``;
-rows in units of the batten ``L`` (as :class:`PhysicalProblem` scales them,
+rows in units of the batten ``L`` (as :class:`~.problem.PhysicalProblem` scales them,
 so the multipliers and the KKT residual mean the same). Each iteration:
 
-1. evaluate the chain (:class:`~vgt.planning.chain_model.ChainModel`): tip,
+1. evaluate the chain (:class:`~.chain_model.ChainModel`): tip,
    normal, and the member x obstacle pairs a bounding-sphere screen keeps;
 2. the Hessian of the Lagrangian, exact in the tip and normal terms
    (``"exact"``: ``-lambda_eq . tip''``; ``"reach"``: Gauss-Newton
@@ -26,7 +26,7 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    (minimum-norm) before backtracking.
 
 It stops when the KKT residual of the current point with the QP's
-multipliers (same measure as :meth:`PhysicalProblem.kkt`) is below the
+multipliers (same measure as :meth:`~.problem.PhysicalProblem.kkt`) is below the
 tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 The terms of an iteration (linearisation, merit, KKT residual, the elastic
@@ -218,7 +218,7 @@ class StructuredProblem:
     def evaluate(self, x, derivatives: bool = True) -> ChainPoint:
         """The chain at ``x`` with the pairs within ``required + slack`` measured.
 
-        ``derivatives=False``: values only (:meth:`ChainModel.evaluate`), for the merit.
+        ``derivatives=False``: values only (``ChainModel.evaluate``), for the merit.
         """
         return self.model.evaluate(x, self.required, self.slack, derivatives)
 
@@ -302,7 +302,7 @@ class StructuredProblem:
         return c_eq, j_eq, c_in, j_in
 
     def kkt(self, pt: ChainPoint, phase: str, goal, lam_eq, lam_in) -> KKTResidual:
-        """KKT residual as :meth:`PhysicalProblem.kkt` (unmeasured pairs: zero multipliers)."""
+        """KKT residual as ``PhysicalProblem.kkt`` (unmeasured pairs: zero multipliers)."""
         return self.linearise(pt, phase, goal).kkt(lam_eq, lam_in)
 
     def linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
@@ -435,7 +435,7 @@ class Linearisation:
     mu_n: Any = None
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
-        """KKT residual as :meth:`PhysicalProblem.kkt` with these multipliers.
+        """KKT residual as :meth:`~.problem.PhysicalProblem.kkt` with these multipliers.
 
         One kernel call (:func:`vgt.compiled.sqp_terms.kkt_residual`); the
         numpy reference is :meth:`reference_kkt`.
