@@ -182,7 +182,7 @@ def chain_ik_lists(geom: ModuleGeometry, nodes: list[list[float]]) -> list[list[
     """Plain-Python :func:`chain_ik` of one chain: nodes (n lists of 3) -> lengths (n lists of 3).
 
     The same formulas as the batch path (the Householder recursion for the
-    frames, :func:`vgt.module.scalar.inverse_one` per module) without numpy's
+    frames, ``vgt.module.scalar.inverse_one`` per module) without numpy's
     per-call overhead, which dominates for a few modules; tests check both
     paths agree. Raises :class:`UnreachableError` naming the first module
     whose top centre is not reachable.

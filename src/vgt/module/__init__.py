@@ -3,19 +3,19 @@ r"""One double-octahedral module: pose, inverse, forward, every assembly mode, J
 All functions take a :class:`~vgt.geometry.ModuleGeometry` and arrays with a
 leading batch axis ``...``; nothing loops in Python over the batch (the
 unbatched calls of :func:`inverse` and :func:`forward` take plain-Python fast
-paths, :mod:`vgt.module.scalar`). Conventions: ``docs/conventions.md``.
+paths, ``vgt.module.scalar``). Conventions: ``docs/conventions.md``.
 
 Submodules, one job each:
 
-- :mod:`~vgt.module.pose`: the pose from face angles (middle nodes, middle
+- ``vgt.module.pose``: the pose from face angles (middle nodes, middle
   plane, the mirror), actuator lengths, stroke checks;
-- :mod:`~vgt.module.equations`: the closure equations and their derivatives;
-- :mod:`~vgt.module.inverse_kinematics`: closed-form inverse, unreachable reasons;
-- :mod:`~vgt.module.forward_kinematics`: Newton on the closure equations,
+- ``vgt.module.equations``: the closure equations and their derivatives;
+- ``vgt.module.inverse_kinematics``: closed-form inverse, unreachable reasons;
+- ``vgt.module.forward_kinematics``: Newton on the closure equations,
   branch continuation;
-- :mod:`~vgt.module.assembly`: every assembly mode (half-angle elimination);
-- :mod:`~vgt.module.derivatives`: the pose derivatives (the one derivative core);
-- :mod:`~vgt.module.scalar`: plain-Python versions for one module.
+- ``vgt.module.assembly``: every assembly mode (half-angle elimination);
+- ``vgt.module.derivatives``: the pose derivatives (the one derivative core);
+- ``vgt.module.scalar``: plain-Python versions for one module.
 """
 
 from __future__ import annotations

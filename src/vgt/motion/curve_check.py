@@ -15,7 +15,7 @@ the member end points ``P``,
 differ by more than ``speed_ratio``, are bisected, exactly as for a straight
 move (the module docstring of :mod:`vgt.motion.clearance` states the
 assumption behind the bound). The stroke is checked separately and exactly on
-the spline (:meth:`vgt.motion.smooth.ActuatorSpline.stroke_extremes`).
+the spline (:meth:`vgt.motion.spline.ActuatorSpline.stroke_margin`).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ problem is smooth:
     m_o(q(\text{sample})) \ge b,\; |z| \le 1 - \epsilon,
 
 ``m_o`` the per-obstacle margin at ``samples`` points on every edge and at the
-waypoints, with its exact gradient (:mod:`vgt.motion.margin_jacobian`) at the
+waypoints, with its exact gradient (``vgt.motion.margin_jacobian``) at the
 samples within ``screen`` of binding (constant rows elsewhere); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
 line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution

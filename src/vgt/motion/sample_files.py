@@ -20,7 +20,7 @@ __all__ = ["SampleFiles"]
 
 
 class SampleFiles(ABC):
-    """Mixin: the CSV and JSON files of a sampled motion (:class:`Motion`, :class:`Trajectory`)."""
+    """Mixin: the CSV and JSON files of a sampled motion (:class:`Motion`, ``Trajectory``)."""
 
     @abstractmethod
     def columns(self) -> list[str]:

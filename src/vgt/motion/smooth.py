@@ -8,13 +8,13 @@
    1.15 times the bound); if neither finds one, RRT-Connect
    (:func:`~vgt.motion.sampling.sample_path`).
 2. **C2 curve.** A cubic spline through the polyline's vertices
-   (:class:`~vgt.motion.spline.ActuatorSpline`). It is accepted when its exact
+   (``vgt.motion.spline.ActuatorSpline``). It is accepted when its exact
    stroke extremes are inside the stroke and it passes the continuous
-   clearance check (:func:`~vgt.motion.curve_check.certify_curve`); otherwise
+   clearance check (``vgt.motion.curve_check.certify_curve``); otherwise
    every edge of the polyline is split at its midpoint, which pulls the spline
    towards the certified polyline, and the test is repeated.
 3. **Timing.** TOPP-RA along the curve, smoothed to bounded jerk and checked on
-   a dense grid (:func:`~vgt.motion.path_timing.time_path`). The arm never
+   a dense grid (``vgt.motion.path_timing.time_path``). The arm never
    stops between start and goal.
 """
 
@@ -60,7 +60,7 @@ def fit_clear_spline(scene: Scene, waypoints, *, refinements: int = 5, **certify
     refinements : int
         Times the polyline may be densified (edge midpoints) before giving up.
     **certify_options
-        Passed to :func:`~vgt.motion.curve_check.certify_curve`.
+        Passed to ``vgt.motion.curve_check.certify_curve``.
 
     Returns
     -------

@@ -13,12 +13,12 @@ r"""Tip-path tracking: the tip along a polyline, the rest of the truss clear.
    not at the previous tip plus a displacement, so errors are re-projected
    onto the path and never accumulate.
 2. **A C2 curve through the IK configurations**
-   (:class:`~vgt.motion.spline.ActuatorSpline`); its tip is checked between
+   (``vgt.motion.spline.ActuatorSpline``); its tip is checked between
    the knots, and where it strays more than ``tolerance / 2`` from the path
    the interval gets another IK configuration, until every check passes. The
    curve's stroke is checked exactly and its clearance continuously
-   (:func:`~vgt.motion.curve_check.certify_curve`).
-3. **Timing** along the curve (:func:`~vgt.motion.path_timing.time_path`):
+   (``vgt.motion.curve_check.certify_curve``).
+3. **Timing** along the curve (``vgt.motion.path_timing.time_path``):
    time-optimal within the actuator velocity, acceleration and jerk limits,
    and, with ``speed``, a bound on the tip's speed along the path.
 
