@@ -790,7 +790,7 @@ def _tip_weights(mu_t, lam_eq, j_eq, g, length):
 
     ``lambda_h`` is the QP's ``lam_eq``, or the least-squares estimate when
     ``lam_eq`` exceeds 10 and ten times that estimate (a long step through a
-    near-singular tip Jacobian: see ``structured_sqp._stepwise_lagrangian_hessian``).
+    near-singular tip Jacobian: see ``structured_sqp._lagrangian_hessian``).
     """
     out = mu_t.copy()
     if lam_eq.shape[0] == 0:
@@ -840,7 +840,7 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
     """The QP's Hessian (nv, nv) of the structured SQP in one call.
 
     ``h + width^2 * lagrangian_curvature(...)`` made positive definite
-    (:func:`convexify`), with the weights of ``_stepwise_lagrangian_hessian``
+    (:func:`convexify`), with the weights of ``_lagrangian_hessian``
     (``vgt.planning.physical.structured_sqp``, the reference): the tip rows
     ``mu_t - lambda_h / L`` (:func:`_tip_weights`), the hard normal row
     ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has the current row
