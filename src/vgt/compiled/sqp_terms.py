@@ -1,10 +1,10 @@
 r"""Compiled pieces of one iteration of the structured SQP (scaled units).
 
-The numpy reference is :class:`vgt.planning.physical.structured_sqp.StructuredProblem`
+The numpy reference is ``vgt.planning.physical.structured_sqp.StructuredProblem``
 (``objective``, ``constraints``, ``objective_value``, ``constraint_values``)
-and :meth:`~vgt.planning.physical.structured_sqp.Linearisation.reference_kkt`;
+and ``vgt.planning.physical.structured_sqp.Linearisation.reference_kkt``;
 the formulas and their units are documented there. Here each is one kernel
-call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
+call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
 
 - :func:`linearisation`: objective value, gradient and (optionally) Hessian,
   the tip rows, the inequality rows and their scaled Jacobians;
@@ -790,7 +790,7 @@ def _tip_weights(mu_t, lam_eq, j_eq, g, length):
 
     ``lambda_h`` is the QP's ``lam_eq``, or the least-squares estimate when
     ``lam_eq`` exceeds 10 and ten times that estimate (a long step through a
-    near-singular tip Jacobian: see ``structured_sqp._stepwise_lagrangian_hessian``).
+    near-singular tip Jacobian: see ``structured_sqp._lagrangian_hessian``).
     """
     out = mu_t.copy()
     if lam_eq.shape[0] == 0:
@@ -840,7 +840,7 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
     """The QP's Hessian (nv, nv) of the structured SQP in one call.
 
     ``h + width^2 * lagrangian_curvature(...)`` made positive definite
-    (:func:`convexify`), with the weights of ``_stepwise_lagrangian_hessian``
+    (:func:`convexify`), with the weights of ``_lagrangian_hessian``
     (``vgt.planning.physical.structured_sqp``, the reference): the tip rows
     ``mu_t - lambda_h / L`` (:func:`_tip_weights`), the hard normal row
     ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has the current row
