@@ -146,19 +146,16 @@ def test_member_table_ends_are_the_member_lengths(offset):
             assert length[e] == pytest.approx(want[kind], rel=1e-10), table.label[e]
 
 
-def test_small_chain_ik_in_plain_python_matches_the_batch_path(geom):
-    from vgt.chain import SMALL_CHAIN, chain_ik_lists
-
+def test_one_chain_ik_matches_the_batch_path(geom):
     G = geom
     rng = np.random.default_rng(11)
-    for n in range(1, SMALL_CHAIN + 1):
+    for n in range(1, 9):
         act = rng.uniform(G.actuator_min, G.actuator_max, (4, n, 3))
         nodes = chain_fk(G, act).nodes
-        batch = chain_ik(G, nodes)  # batched: the numpy path
+        batch = chain_ik(G, nodes)
+        np.testing.assert_allclose(batch, act, rtol=0, atol=1e-8)
         for k in range(4):
-            one = np.array(chain_ik_lists(G, nodes[k].tolist()))
-            np.testing.assert_allclose(one, batch[k], rtol=0, atol=1e-9)
-            np.testing.assert_allclose(chain_ik(G, nodes[k]), act[k], rtol=0, atol=1e-8)
+            np.testing.assert_allclose(chain_ik(G, nodes[k]), batch[k], rtol=0, atol=1e-9)
 
 
 def test_small_chain_ik_names_the_unreachable_module(geom):

@@ -56,7 +56,7 @@ def test_inverse_forward_round_trip_batch(geom, rng):
     np.testing.assert_allclose(mod.inverse(geom, tops), lengths, rtol=0, atol=1e-8)
 
 
-def test_scalar_and_batch_inverse_agree(geom, rng):
+def test_one_module_and_batch_inverse_agree(geom, rng):
     tops = mod.forward(geom, rng.uniform(500, 650, (30, 3))).top
     batch = mod.inverse(geom, tops)
     one = np.array([mod.inverse(geom, t) for t in tops])
@@ -163,7 +163,7 @@ def test_stroke_violations(geom):
     assert mask.tolist() == [[True, False, True], [False, False, False]]
 
 
-def test_scalar_and_batch_forward_agree(geom, rng):
+def test_one_module_and_batch_forward_agree(geom, rng):
     lengths = rng.uniform(400, 750, (200, 3))
     batch = mod.forward(geom, lengths)
     for k in (0, 57, 199):

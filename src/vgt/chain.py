@@ -15,7 +15,6 @@ Arrays carry a leading batch axis ``...``; the loop runs over modules only.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,8 +160,6 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
         Naming the first module whose top centre is not reachable, and why.
     """
     nodes = _check_chain_array(nodes, "nodes")
-    if nodes.ndim == 2 and nodes.shape[0] <= SMALL_CHAIN:
-        return np.array(chain_ik_lists(geom, nodes.tolist()))
     tops = local_tops(nodes)
     theta, code = mod.inverse_angles(geom, tops)
     if np.any(code):
@@ -172,52 +169,6 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
         point = tops.reshape(-1, *tops.shape[-2:])[row, module]
         raise UnreachableError(module, point, mod.unreachable_reason(int(flat[row, module])))
     return mod.actuator_lengths(mod.middle_nodes(geom, theta))
-
-
-SMALL_CHAIN = 8
-"""Up to this many modules an unbatched :func:`chain_ik` runs in plain Python."""
-
-
-def chain_ik_lists(geom: ModuleGeometry, nodes: list[list[float]]) -> list[list[float]]:
-    """Plain-Python :func:`chain_ik` of one chain: nodes (n lists of 3) -> lengths (n lists of 3).
-
-    The same formulas as the batch path (the Householder recursion for the
-    frames, ``vgt.module.scalar.inverse_one`` per module) without numpy's
-    per-call overhead, which dominates for a few modules; tests check both
-    paths agree. Raises :class:`UnreachableError` naming the first module
-    whose top centre is not reachable.
-    """
-    from .module.inverse_kinematics import unreachable_reason
-    from .module.scalar import inverse_one, lengths_one
-
-    # rows of R (top frame -> world) as tuples; R_0 = I
-    r0, r1, r2 = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
-    px = py = pz = 0.0
-    out = []
-    for i, (x, y, z) in enumerate(nodes):
-        dx, dy, dz = x - px, y - py, z - pz
-        # local top = R_{i-1}^T d
-        tx = r0[0] * dx + r1[0] * dy + r2[0] * dz
-        ty = r0[1] * dx + r1[1] * dy + r2[1] * dz
-        tz = r0[2] * dx + r1[2] * dy + r2[2] * dz
-        cos, sin, code = inverse_one(geom, tx, ty, tz)
-        if code or cos is None or sin is None:
-            raise UnreachableError(i, np.array([tx, ty, tz]), unreachable_reason(code))
-        out.append(lengths_one(geom, cos, sin))
-        if i == len(nodes) - 1:
-            break
-        norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-        ux, uy, uz = dx / norm, dy / norm, dz / norm
-        # R_i = (I - 2 u u^T) R_{i-1} diag(-1, 1, 1): with c = u^T R_{i-1}, row a is
-        # (2 u_a c_0 - R[a, 0], R[a, 1] - 2 u_a c_1, R[a, 2] - 2 u_a c_2)
-        c0 = 2.0 * (ux * r0[0] + uy * r1[0] + uz * r2[0])
-        c1 = 2.0 * (ux * r0[1] + uy * r1[1] + uz * r2[1])
-        c2 = 2.0 * (ux * r0[2] + uy * r1[2] + uz * r2[2])
-        r0 = (ux * c0 - r0[0], r0[1] - ux * c1, r0[2] - ux * c2)
-        r1 = (uy * c0 - r1[0], r1[1] - uy * c1, r1[2] - uy * c2)
-        r2 = (uz * c0 - r2[0], r2[1] - uz * c1, r2[2] - uz * c2)
-        px, py, pz = x, y, z
-    return out
 
 
 def chain_jacobian(

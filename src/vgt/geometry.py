@@ -16,6 +16,7 @@ import numpy as np
 
 from ._checks import check_number
 from .errors import GeometryError
+from .kernels import kinematics as _k
 
 __all__ = ["N0", "ModuleGeometry"]
 
@@ -39,6 +40,17 @@ class ModuleGeometry:
     actuator_min, actuator_max : float
         Stroke of every actuator, ``0 < actuator_min < actuator_max``.
 
+    Attributes
+    ----------
+    r, N : float
+        Inradius ``l0 / (2 sqrt 3)`` of the batten triangle and radius
+        ``sqrt(l^2 - l0^2 / 4)`` of the middle nodes' circles.
+    midpoints, inward, vertices : array, shape (3, 3)
+        ``M_i``, ``e_i`` and ``V_i`` (row ``i``), read-only.
+    packed : array, shape (vgt.kernels.kinematics.PARAM_SIZE,)
+        Every constant the compiled kernels read, at the offsets ``P_*`` of
+        ``vgt.kernels.kinematics`` (read-only).
+
     Raises
     ------
     GeometryError
@@ -57,6 +69,7 @@ class ModuleGeometry:
     midpoints: np.ndarray = field(init=False, repr=False, compare=False)
     inward: np.ndarray = field(init=False, repr=False, compare=False)
     vertices: np.ndarray = field(init=False, repr=False, compare=False)
+    packed: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("batten", "longeron", "joint_offset", "actuator_min", "actuator_max"):
@@ -91,6 +104,15 @@ class ModuleGeometry:
         object.__setattr__(self, "midpoints", mid)
         object.__setattr__(self, "inward", inward)
         object.__setattr__(self, "vertices", verts)
+        packed = np.empty(_k.PARAM_SIZE)
+        packed[_k.P_N], packed[_k.P_R] = self.N, r
+        packed[_k.P_BATTEN], packed[_k.P_LONGERON] = l0, l
+        packed[_k.P_OFFSET] = self.joint_offset
+        packed[_k.P_MID : _k.P_MID + 9] = mid.ravel()
+        packed[_k.P_INWARD : _k.P_INWARD + 9] = inward.ravel()
+        packed[_k.P_VERT : _k.P_VERT + 9] = verts.ravel()
+        packed.setflags(write=False)
+        object.__setattr__(self, "packed", packed)
 
     @property
     def stroke(self) -> tuple[float, float]:

@@ -674,7 +674,7 @@ def best_single_contact(
 # ------------------------------------------------------------- ik and stroke
 @jit
 def _module_lengths(N, r, joint_offset, batten, tx, ty, tz, act, i):
-    """One module's inverse kinematics (:func:`vgt.module.scalar.inverse_one`, lengths_one).
+    """One module's inverse kinematics (the numba copy of ``vgt.kernels.kinematics.inverse``).
 
     Writes ``act[i]`` and returns the reachability code (0 reachable, 1 behind
     the base, ``2 + side`` for a side with no root), as :func:`vgt.module.inverse_angles`.
@@ -725,7 +725,7 @@ def _module_lengths(N, r, joint_offset, batten, tx, ty, tz, act, i):
 def chain_ik_stroke(nodes, N, r, joint_offset, batten, act_min, act_max, act):
     """Actuator lengths of a chain from its nodes, and its smallest stroke margin.
 
-    The Householder recursion of :func:`vgt.chain.chain_ik_lists` for the
+    The Householder recursion of :func:`vgt.chain.chain_ik` for the
     frames, :func:`_module_lengths` per module.
 
     Parameters

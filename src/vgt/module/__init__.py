@@ -1,9 +1,11 @@
 r"""One double-octahedral module: pose, inverse, forward, every assembly mode, Jacobian.
 
 All functions take a :class:`~vgt.geometry.ModuleGeometry` and arrays with a
-leading batch axis ``...``; nothing loops in Python over the batch (the
-unbatched calls of :func:`inverse` and :func:`forward` take plain-Python fast
-paths, ``vgt.module.scalar``). Conventions: ``docs/conventions.md``.
+leading batch axis ``...``; nothing loops in Python over the batch. The pose,
+inverse, forward and derivatives are thin validated wrappers of the compiled
+kernels of :mod:`vgt.kernels` (the one source of those formulas), which loop
+over the batch in C: the same call is the fast path for one module.
+Conventions: ``docs/conventions.md``.
 
 Submodules, one job each:
 
@@ -14,8 +16,7 @@ Submodules, one job each:
 - ``vgt.module.forward_kinematics``: Newton on the closure equations,
   branch continuation;
 - ``vgt.module.assembly``: every assembly mode (half-angle elimination);
-- ``vgt.module.derivatives``: the pose derivatives (the one derivative core);
-- ``vgt.module.scalar``: plain-Python versions for one module.
+- ``vgt.module.derivatives``: the pose derivatives (the one derivative core).
 """
 
 from __future__ import annotations

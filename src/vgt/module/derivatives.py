@@ -11,6 +11,8 @@ truss joint in :mod:`vgt.jacobians`, hence the physical planner) is built from
 - ``dOt/dl = 2 (dd) U + (2 d + s) dU`` with ``dd = dG_1 . U + G_1 . dU``;
 - the top frame turns at ``omega = 2 U x dU`` per unit actuator rate;
 - the top-half joints ``H_m = G_m + s U`` move by ``dG_m + s dU``.
+
+Computed by the compiled kernel ``vgt.kernels.kinematics.derivatives``, over the batch.
 """
 
 from __future__ import annotations
@@ -21,10 +23,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import check_array
-from ..geometry import N0, ModuleGeometry
-from .equations import closure_jacobian
+from ..geometry import ModuleGeometry
+from ..kernels import kinematics as _k
 from .forward_kinematics import forward
-from .pose import cross3, middle_nodes, middle_plane
 
 __all__ = ["PoseDerivatives", "jacobian", "pose_derivatives"]
 
@@ -74,28 +75,26 @@ def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike)
     Returns
     -------
     PoseDerivatives
+        NaN for a module whose closure Jacobian or middle plane is degenerate.
     """
-    lengths = np.asarray(lengths, dtype=float)
-    theta = np.asarray(theta, dtype=float)
-    g = middle_nodes(geom, theta)
-    u, w, d = middle_plane(g)
-    fl = -8.0 * lengths[..., None, :] * np.eye(3)
-    dth = -np.linalg.solve(closure_jacobian(geom, theta), fl)  # (..., m, k)
-    c, s = np.cos(theta), np.sin(theta)
-    dg_dth = geom.N * (-s[..., None] * geom.inward + c[..., None] * N0)  # (..., m, 3)
-    dg = dg_dth[..., :, :, None] * dth[..., :, None, :]  # (..., m, coord, k)
-    e21 = (g[..., 1, :] - g[..., 0, :])[..., None]  # (..., 3, 1)
-    e31 = (g[..., 2, :] - g[..., 0, :])[..., None]
-    dg0 = dg[..., 0, :, :]
-    dw = cross3(dg[..., 1, :, :] - dg0, e31, axis=-2) + cross3(e21, dg[..., 2, :, :] - dg0, axis=-2)
-    wn = np.linalg.norm(w, axis=-1)[..., None, None]
-    uc = u[..., :, None]
-    du = (dw - uc * np.einsum("...i,...ik->...k", u, dw)[..., None, :]) / wn  # (..., 3, k)
-    dh = dg + geom.joint_offset * du[..., None, :, :]
-    dd = np.einsum("...ik,...i->...k", dg0, u) + np.einsum("...i,...ik->...k", g[..., 0, :], du)
-    dtop = 2.0 * uc * dd[..., None, :] + (2.0 * d + geom.joint_offset)[..., None, None] * du
-    omega = 2.0 * cross3(uc, du, axis=-2)
-    return PoseDerivatives(dth, dg, dh, du, dtop, omega)
+    lengths = np.asarray(lengths, dtype=np.float64)
+    theta = np.asarray(theta, dtype=np.float64)
+    batch = np.broadcast_shapes(lengths.shape, theta.shape)[:-1]
+    lens = np.ascontiguousarray(np.broadcast_to(lengths, (*batch, 3))).reshape(-1, 3)
+    angles = np.ascontiguousarray(np.broadcast_to(theta, (*batch, 3))).reshape(-1, 3)
+    b = lens.shape[0]
+    dth, du, dtop, omega = (np.empty((b, 3, 3)) for _ in range(4))
+    dg, dh = np.empty((b, 3, 3, 3)), np.empty((b, 3, 3, 3))
+    _k.derivatives(geom.packed, lens, angles, dth, dg, dh, du, dtop, omega)
+    m2, m3 = (*batch, 3, 3), (*batch, 3, 3, 3)
+    return PoseDerivatives(
+        dth.reshape(m2),
+        dg.reshape(m3),
+        dh.reshape(m3),
+        du.reshape(m2),
+        dtop.reshape(m2),
+        omega.reshape(m2),
+    )
 
 
 def jacobian(

@@ -7,6 +7,9 @@ which gives, with ``c = cos(theta)``, ``s = sin(theta)``,
     F_k = 4N^2 c_i c_j - 8N^2 s_i s_j - 12 N r (c_i + c_j) + (8l^2 - l_0^2 - 4 l_k^2) = 0.
 
 Each ``F_k`` depends on two angles only, so ``dF/dtheta`` is cyclic bidiagonal.
+These numpy forms serve the public :func:`closure`, :func:`closure_jacobian` and
+:func:`symmetric_angle` and the elimination of :mod:`vgt.module.assembly`; the
+solvers (forward, inverse, derivatives) are the compiled kernels of ``vgt.kernels``.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from ..errors import AssemblyError
 from ..geometry import ModuleGeometry
+from ..kernels.kinematics import REL_TOL
 from .pose import NEXT
 
 __all__ = [
@@ -25,13 +29,8 @@ __all__ = [
     "closure_cs",
     "closure_jacobian",
     "closure_partials",
-    "cyclic_solve",
-    "lengths_from_cs",
     "symmetric_angle",
 ]
-
-REL_TOL = 1e-12
-"""Relative actuator-length residual the forward solvers reach."""
 
 
 def closure(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
@@ -71,37 +70,6 @@ def closure_jacobian(geom: ModuleGeometry, theta: np.ndarray) -> np.ndarray:
     jac[..., k, k] = d_i
     jac[..., k, NEXT] = d_j
     return jac
-
-
-def cyclic_solve(a: np.ndarray, b: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve ``a_k x_k + b_k x_{k+1} = rhs_k`` (k mod 3), each array (..., 3).
-
-    The closure Jacobian couples each angle only to the next one, so the
-    system is cyclic bidiagonal with determinant ``a0 a1 a2 + b0 b1 b2``;
-    its solution is written out (Cramer's rule on that sparsity).
-    """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    r0, r1, r2 = rhs[..., 0], rhs[..., 1], rhs[..., 2]
-    det = a0 * a1 * a2 + b0 * b1 * b2
-    x0 = r0 * a1 * a2 - b0 * r1 * a2 + b0 * b1 * r2
-    x1 = r1 * a2 * a0 - b1 * r2 * a0 + b1 * b2 * r0
-    x2 = r2 * a0 * a1 - b2 * r0 * a1 + b2 * b0 * r1
-    return np.stack([x0, x1, x2], axis=-1) / det[..., None]
-
-
-def lengths_from_cs(geom: ModuleGeometry, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
-    """Actuator lengths (..., 3) from face-angle cosines and sines, each (..., 3).
-
-    ``l_k^2 = l0^2/4 + 2N^2 + N^2 c_i c_j - 2 N^2 s_i s_j - 3 N r (c_i + c_j)``.
-    """
-    ci, cj = cos, cos[..., NEXT]
-    si, sj = sin, sin[..., NEXT]
-    n2 = geom.N * geom.N
-    sq = (
-        geom.batten**2 / 4 + 2 * n2 + n2 * (ci * cj - 2 * si * sj) - 3 * geom.N * geom.r * (ci + cj)
-    )
-    return np.sqrt(sq)
 
 
 def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:

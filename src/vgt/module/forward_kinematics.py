@@ -1,8 +1,10 @@
 """Forward kinematics of one module on the assembly branch.
 
-Newton on the closure equations (cyclic bidiagonal step, backtracking), from
-the symmetric module or a given start; where that fails, continuation along
-the straight line in actuator space from the straight module.
+The compiled kernel ``vgt.kernels.kinematics.forward`` solves each module
+of the batch: Newton on the closure equations (cyclic bidiagonal step,
+backtracking) from the symmetric module or a given start; where that does not
+end on the branch, continuation along the straight line in actuator space from
+the straight module. This module validates the input, calls it and raises.
 """
 
 from __future__ import annotations
@@ -11,26 +13,24 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._checks import check_array
-from ..errors import AssemblyError
+from ..errors import AssemblyError, InputError
 from ..geometry import ModuleGeometry
-from .equations import (
-    REL_TOL,
-    check_assemblable,
-    closure_cs,
-    closure_partials,
-    cyclic_solve,
-    symmetric_angle,
-)
-from .pose import ModulePose, length_residual, pose_from_angles
-from .scalar import forward_one, lengths_one
+from ..kernels import kinematics as _k
+from .pose import ModulePose
 
 __all__ = ["forward", "forward_angles", "newton"]
+
+_REASONS = {
+    _k.FORWARD_NOT_POSITIVE: "every actuator length must be > 0",
+    _k.FORWARD_TRIANGLE: "they violate the triangle inequality",
+    _k.FORWARD_NO_BRANCH: "the closure equations have no solution on the assembly branch",
+}
 
 
 def newton(
     geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray, iters: int = 40
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Newton on the closure equations, vectorised, with backtracking where a step fails.
+    """Newton on the closure equations from any start (any assembly mode), with backtracking.
 
     Parameters
     ----------
@@ -49,43 +49,52 @@ def newton(
     ok : array of bool, shape (b,)
         Entries whose relative residual ``|F_k| / (4 l_k^2)`` reached the tolerance.
     """
-    theta = np.array(theta, dtype=float)
-    scale = 4.0 * lengths * lengths
-    c, s = np.cos(theta), np.sin(theta)
-    res = closure_cs(geom, c, s, lengths)
-    norm = np.max(np.abs(res) / scale, axis=-1)
-    for _ in range(iters):
-        todo = ~(norm <= 0.25 * REL_TOL)  # NaN stays to do
-        if not todo.any():
-            break
-        idx = None if todo.all() else np.flatnonzero(todo)
-        th, cc, ss, rs, nm, ln, sc = (
-            (theta, c, s, res, norm, lengths, scale)
-            if idx is None
-            else (theta[idx], c[idx], s[idx], res[idx], norm[idx], lengths[idx], scale[idx])
-        )
-        with np.errstate(all="ignore"):
-            step = cyclic_solve(*closure_partials(geom, cc, ss), -rs)
-        alpha = np.ones(th.shape[0])
-        for _ in range(12):
-            trial = th + alpha[:, None] * step
-            ct, st = np.cos(trial), np.sin(trial)
-            rt = closure_cs(geom, ct, st, ln)
-            nt = np.max(np.abs(rt) / sc, axis=-1)
-            worse = ~(nt < nm) & (nm > 1e-14)
-            if not worse.any():
-                break
-            alpha = np.where(worse, 0.5 * alpha, alpha)
-        if idx is None:
-            theta, c, s, res, norm = trial, ct, st, rt, nt
-        else:
-            theta[idx], c[idx], s[idx], res[idx], norm[idx] = trial, ct, st, rt, nt
-    ok = np.isfinite(norm) & (norm <= 4 * REL_TOL)
-    return theta, ok
+    lengths = np.ascontiguousarray(lengths, dtype=np.float64).reshape(-1, 3)
+    out = np.array(theta, dtype=np.float64, order="C").reshape(-1, 3)
+    if out.shape != lengths.shape:
+        raise InputError("theta", f"array of shape {out.shape}", f"expected {lengths.shape}")
+    ok = np.empty(out.shape[0], dtype=np.uint8)
+    _k.newton(geom.packed, lengths, out, int(iters), ok)
+    return out, ok.view(bool)
 
 
-def _on_branch(theta: np.ndarray, lo: float = 0.5 * np.pi) -> np.ndarray:
-    return np.all((theta > lo) & (theta < np.pi), axis=-1)
+def _solve(
+    geom: ModuleGeometry, lengths: np.ndarray, initial: ArrayLike | None
+) -> tuple[int, np.ndarray, tuple[np.ndarray, ...]]:
+    """Run the kernel on ``lengths`` (..., 3): ``(first bad row, status, outputs)``.
+
+    The outputs ``theta, top, rotation, middle, normal, residual`` have the
+    batch shape of ``lengths``.
+    """
+    batch = lengths.shape[:-1]
+    flat = np.ascontiguousarray(lengths).reshape(-1, 3)
+    b = flat.shape[0]
+    if initial is None:
+        start = flat
+    else:
+        try:
+            start = np.broadcast_to(np.asarray(initial, dtype=np.float64), lengths.shape)
+        except ValueError as err:
+            raise InputError(
+                "initial", f"array of shape {np.shape(initial)}", f"expected {lengths.shape}"
+            ) from err
+        start = np.ascontiguousarray(start).reshape(-1, 3)
+    theta, top, normal = np.empty((b, 3)), np.empty((b, 3)), np.empty((b, 3))
+    rot, middle = np.empty((b, 3, 3)), np.empty((b, 3, 3))
+    residual = np.empty(b)
+    status = np.empty(b, dtype=np.uint8)
+    first = _k.forward(
+        geom.packed, flat, start, initial is None, theta, top, rot, middle, normal, residual, status
+    )
+    outs = (
+        theta.reshape(*batch, 3),
+        top.reshape(*batch, 3),
+        rot.reshape(*batch, 3, 3),
+        middle.reshape(*batch, 3, 3),
+        normal.reshape(*batch, 3),
+        residual.reshape(batch),
+    )
+    return first, status.reshape(batch), outs
 
 
 def forward_angles(
@@ -97,43 +106,25 @@ def forward_angles(
     length); where that fails, continuation along the straight line in
     actuator space from equal lengths.
 
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    lengths : array, shape (..., 3)
+        Actuator lengths ``(l1, l2, l3)``.
+    initial : array, shape (..., 3), optional
+        Face angles (rad) to start Newton from.
+
     Returns
     -------
     theta : array, shape (..., 3)
-        Face angles (rad); NaN where no assembly-branch solution was found.
+        Face angles (rad); NaN where no assembly-branch solution was found
+        (also for non-positive lengths and lengths that break the triangle
+        inequality).
     ok : array of bool, shape (...)
     """
-    lengths = np.asarray(lengths, dtype=float)
-    batch = lengths.shape[:-1]
-    flat = lengths.reshape(-1, 3)
-    if initial is None:
-        start = np.repeat(symmetric_angle(geom, flat.mean(axis=-1))[:, None], 3, axis=1)
-    else:
-        start = np.broadcast_to(np.asarray(initial, dtype=float), lengths.shape).reshape(-1, 3)
-    start = np.where(np.isfinite(start), start, np.arccos(-1.0 / 3.0))
-    theta, ok = newton(geom, start, flat)
-    # Within the stroke every face angle exceeds 90 deg; far outside it the
-    # branch may cross 90 deg, so an answer off that range is re-derived by
-    # continuation, which follows the branch itself.
-    ok &= _on_branch(theta)
-    if not np.all(ok):
-        bad = np.flatnonzero(~ok)
-        theta[bad], ok[bad] = _continuation(geom, flat[bad])
-    theta[~ok] = np.nan
-    return theta.reshape(*batch, 3), ok.reshape(batch)
-
-
-def _continuation(
-    geom: ModuleGeometry, lengths: np.ndarray, steps: int = 16
-) -> tuple[np.ndarray, np.ndarray]:
-    """Follow the assembly branch from the straight module (all actuators ``l0``)."""
-    base = np.full_like(lengths, geom.batten)
-    theta = np.repeat(symmetric_angle(geom, base[:, 0])[:, None], 3, axis=1)
-    ok = np.ones(lengths.shape[0], dtype=bool)
-    for t in np.linspace(0.0, 1.0, steps + 1)[1:]:
-        theta, ok_t = newton(geom, theta, base + t * (lengths - base), iters=30)
-        ok &= ok_t & _on_branch(theta, 0.0)
-    return theta, ok
+    lengths = np.asarray(lengths, dtype=np.float64)
+    _, status, outs = _solve(geom, lengths, initial)
+    return outs[0], status == _k.FORWARD_OK
 
 
 def forward(
@@ -159,29 +150,15 @@ def forward(
     Raises
     ------
     AssemblyError
-        For the first lengths of the batch that cannot be assembled.
+        For the first lengths of the batch that cannot be assembled: first a
+        non-positive length, else the triangle inequality, else no solution.
     """
     lengths = check_array(lengths, "lengths", (3,))
-    if lengths.ndim == 1:  # one module: scalar fast path, same equations
-        one = lengths.tolist()
-        if min(one) > 0 and 2 * max(one) < sum(one):
-            theta = forward_one(geom, one, initial)
-            if theta is not None:
-                pose = pose_from_angles(geom, theta)
-                got = lengths_one(geom, np.cos(theta).tolist(), np.sin(theta).tolist())
-                res = max(abs(g - lk) / lk for g, lk in zip(got, one, strict=True))
-                return ModulePose(
-                    pose.top, pose.rotation, theta, pose.middle, pose.normal, np.float64(res)
-                )
-    check_assemblable(lengths, module)
-    theta, ok = forward_angles(geom, lengths, initial)
-    if not np.all(ok):
-        idx = np.unravel_index(int(np.argmax(~ok)), ok.shape)
-        raise AssemblyError(
-            module,
-            lengths[idx],
-            "the closure equations have no solution on the assembly branch",
-        )
-    pose = pose_from_angles(geom, theta)
-    res = length_residual(geom, theta, lengths)
-    return ModulePose(pose.top, pose.rotation, theta, pose.middle, pose.normal, res)
+    first, status, (theta, top, rot, middle, normal, residual) = _solve(geom, lengths, initial)
+    if first >= 0:
+        flat = status.reshape(-1)
+        worst = next(code for code in sorted(_REASONS) if np.any(flat == code))
+        idx = np.unravel_index(int(np.argmax(flat == worst)), status.shape)
+        raise AssemblyError(module, lengths[idx], _REASONS[worst])
+    res = residual if residual.ndim else np.float64(residual)
+    return ModulePose(top, rot, theta, middle, normal, res)

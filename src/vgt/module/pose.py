@@ -4,7 +4,10 @@ Middle node ``G_i`` turns about side ``i`` on a circle of radius
 ``N = sqrt(l^2 - l0^2/4)``: ``G_i(theta_i) = M_i + N (cos(theta_i) e_i + sin(theta_i) n0)``.
 The middle-plane normal ``U`` and distance ``d = G_1 . U`` give the top centre
 ``Ot = (2d + s) U`` and the top-frame rotation ``Q = (I - 2 U U^T) diag(-1, 1, 1)``
-(the top is the mirror image of the bottom in the middle plane).
+(the top is the mirror image of the bottom in the middle plane). The pose from
+face angles is computed by the compiled kernel ``vgt.kernels.kinematics.pose``;
+:func:`middle_plane`, :func:`reflection_rotation` and :func:`cross3` are the
+numpy helpers for given nodes and normals.
 """
 
 from __future__ import annotations
@@ -15,7 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..geometry import N0, ModuleGeometry
+from ..geometry import ModuleGeometry
+from ..kernels import kinematics as _k
 
 __all__ = [
     "MIRROR",
@@ -98,11 +102,9 @@ def cross3(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=axis)
 
 
-def middle_nodes(geom: ModuleGeometry, theta: np.ndarray) -> np.ndarray:
+def middle_nodes(geom: ModuleGeometry, theta: ArrayLike) -> np.ndarray:
     """Middle nodes ``G_i`` for face angles ``theta`` (..., 3) in rad -> (..., 3, 3)."""
-    c = np.cos(theta)[..., None]
-    s = np.sin(theta)[..., None]
-    return geom.midpoints + geom.N * (c * geom.inward + s * N0)
+    return pose_from_angles(geom, theta).middle
 
 
 def actuator_lengths(middle: np.ndarray) -> np.ndarray:
@@ -141,19 +143,36 @@ def reflection_rotation(u: np.ndarray) -> np.ndarray:
 
 
 def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
-    """Pose of the top for face angles ``theta`` (..., 3) in radians (residual 0)."""
-    theta = np.asarray(theta, dtype=float)
-    g = middle_nodes(geom, theta)
-    u, _, d = middle_plane(g)
-    top = (2.0 * d + geom.joint_offset)[..., None] * u
-    zero = np.zeros(theta.shape[:-1])
-    return ModulePose(top, reflection_rotation(u), theta, g, u, zero)
+    """Pose of the top for face angles ``theta`` (..., 3) in radians (residual 0).
+
+    A degenerate middle plane (the three middle nodes on a line) gives a NaN frame.
+    """
+    theta = np.asarray(theta, dtype=np.float64)
+    batch = theta.shape[:-1]
+    flat = np.ascontiguousarray(theta).reshape(-1, 3)
+    b = flat.shape[0]
+    top, normal = np.empty((b, 3)), np.empty((b, 3))
+    rot, middle = np.empty((b, 3, 3)), np.empty((b, 3, 3))
+    _k.pose(geom.packed, flat, top, rot, middle, normal)
+    return ModulePose(
+        top.reshape(*batch, 3),
+        rot.reshape(*batch, 3, 3),
+        theta,
+        middle.reshape(*batch, 3, 3),
+        normal.reshape(*batch, 3),
+        np.zeros(batch),
+    )
 
 
-def length_residual(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+def length_residual(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.ndarray:
     """Largest relative actuator-length error of face angles ``theta`` (..., 3), shape (...)."""
-    got = actuator_lengths(middle_nodes(geom, theta))
-    return np.max(np.abs(got - lengths) / lengths, axis=-1)
+    theta = np.asarray(theta, dtype=np.float64)
+    batch = theta.shape[:-1]
+    flat = np.ascontiguousarray(theta).reshape(-1, 3)
+    lens = np.ascontiguousarray(np.broadcast_to(lengths, theta.shape), dtype=np.float64)
+    out = np.empty(flat.shape[0])
+    _k.length_residual(geom.packed, flat, lens.reshape(-1, 3), out)
+    return out.reshape(batch)
 
 
 def stroke_margin(geom: ModuleGeometry, lengths: ArrayLike) -> np.ndarray:

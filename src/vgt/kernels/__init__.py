@@ -1,0 +1,20 @@
+"""Compiled kernels: the one source of the model's formulas (Cython, built ahead of use).
+
+The bottom layer of the package, below the core (``vgt.geometry``,
+``vgt.module``, ``vgt.chain``, ``vgt.truss``, which wrap it): nothing here
+imports anything from ``vgt``. Each kernel is a pure function on C-contiguous
+float64 arrays and the packed geometry vector ``p``
+(:attr:`vgt.geometry.ModuleGeometry.packed`, layout ``P_*`` of
+``vgt.kernels.kinematics``); it loops over the batch axis in C, writes into
+arrays its caller allocated, and reports bad configurations with status codes,
+never exceptions (the wrappers raise the library's typed errors).
+
+The extension modules are compiled when the package is installed
+(``pip install .``, ``pip install -e .``, or ``python setup.py build_ext
+--inplace`` in a checkout): a C compiler and the Python headers are needed.
+
+Modules:
+
+- ``vgt.kernels.kinematics``: one module's forward kinematics (Newton,
+  continuation), closed-form inverse, pose and pose derivatives, over a batch.
+"""

@@ -1,0 +1,683 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+r"""Kinematics of one module and of a chain, compiled ahead of use: the one source.
+
+Pure functions on float64 arrays and the packed geometry vector ``p``
+(``PARAM_SIZE`` floats at the offsets ``P_*``; built by
+:class:`vgt.geometry.ModuleGeometry` as ``geom.packed``). Every batch function
+loops over its leading axis ``b`` here, in C, and writes into arrays the
+caller allocated (C-contiguous float64; status arrays uint8 or int64). No
+function raises for a bad configuration: each returns a status (per row, and
+the index of the first bad row or -1); only mismatched array shapes raise
+``ValueError``. Conventions: ``docs/conventions.md``.
+
+Formulas (``c = cos theta``, ``s = sin theta``; actuator ``k`` joins
+``G_k`` and ``G_{k+1}``, indices mod 3):
+
+- closure ``F_k = 4N^2 c_k c_{k+1} - 8N^2 s_k s_{k+1} - 12 N r (c_k + c_{k+1})
+  + (8 l^2 - l0^2 - 4 l_k^2)``, cyclic bidiagonal ``dF/dtheta``;
+- middle nodes ``G_m = M_m + N (c_m e_m + s_m n0)``, middle plane
+  ``U = w / |w|``, ``w = (G_2 - G_1) x (G_3 - G_1)``, ``d = G_1 . U``;
+- top ``Ot = (2d + s) U``, ``Q = (I - 2 U U^T) diag(-1, 1, 1)``;
+- inverse: ``A_m cos + B sin = C_m`` with ``A_m = N U.e_m``, ``B = N U.n0``,
+  ``C_m = (|Ot| - s)/2 + (r/N) A_m``, the root with the larger angle in
+  ``(0, pi)``; ``l_k^2 = l0^2/4 + 2N^2 + N^2 (c_k c_j - 2 s_k s_j) - 3 N r (c_k + c_j)``;
+- derivatives: ``dtheta/dl = (dF/dtheta)^{-1} diag(8 l)``,
+  ``dG_m = N (-s_m e_m + c_m n0) dtheta_m``, ``dU = (I - U U^T) dw / |w|``,
+  ``dOt = 2 (dG_1.U + G_1.dU) U + (2d + s) dU``, ``omega = 2 U x dU``,
+  ``dH_m = dG_m + s dU``.
+"""
+
+from libc.math cimport NAN, acos, atan2, cos, fabs, isfinite, sin, sqrt
+from libc.stdint cimport int64_t
+
+cdef enum:
+    I_N = 0
+    I_R = 1
+    I_BATTEN = 2
+    I_LONGERON = 3
+    I_OFFSET = 4
+    I_MID = 5
+    I_INWARD = 14
+    I_VERT = 23
+    I_SIZE = 32
+
+# the layout of ``p``, for Python ((3, 3) blocks row-major, row = side i)
+P_N = I_N  #: ``N = sqrt(l^2 - l0^2 / 4)``, radius of the middle nodes' circles
+P_R = I_R  #: ``r = l0 / (2 sqrt 3)``, inradius of the batten triangle
+P_BATTEN = I_BATTEN  #: ``l0``
+P_LONGERON = I_LONGERON  #: ``l``
+P_OFFSET = I_OFFSET  #: ``s``, the joint offset
+P_MID = I_MID  #: midpoints ``M_i`` (3, 3)
+P_INWARD = I_INWARD  #: inward side directions ``e_i`` (3, 3)
+P_VERT = I_VERT  #: vertices ``V_a`` (3, 3)
+PARAM_SIZE = I_SIZE
+
+cdef double _REL_TOL = 1e-12
+REL_TOL = _REL_TOL  #: relative actuator-length residual the forward solvers reach
+cdef double PI = 3.141592653589793
+cdef double HALF_PI = 0.5 * 3.141592653589793
+cdef double SYM_FALLBACK = acos(-1.0 / 3.0)
+
+# row status of forward
+FORWARD_OK = 0
+FORWARD_NOT_POSITIVE = 1  #: an actuator length is <= 0
+FORWARD_TRIANGLE = 2  #: the lengths break the strict triangle inequality
+FORWARD_NO_BRANCH = 3  #: no solution on the assembly branch was found
+# row status of inverse: 0 reachable, 1 behind the base, 2 + i side i has no root
+
+
+# ---------------------------------------------------------------- checks of the arguments
+cdef int _check(str name, Py_ssize_t got, Py_ssize_t want) except -1:
+    if got != want:
+        raise ValueError(f"{name}: expected {want} rows, got {got}")
+    return 0
+
+
+cdef int _check_p(const double[::1] p) except -1:
+    if p.shape[0] != I_SIZE:
+        raise ValueError(f"p: expected {I_SIZE} values, got {p.shape[0]}")
+    return 0
+
+
+# ---------------------------------------------------------------- closure equations
+cdef inline double _max3(double a, double b, double c) noexcept nogil:
+    if a != a or b != b or c != c:
+        return NAN
+    cdef double m = c if c > b else b
+    return m if m > a else a
+
+
+cdef inline double _closure(const double* p, double c, double s, double cj, double sj,
+                            double length) noexcept nogil:
+    cdef double n = p[I_N], r = p[I_R], l0 = p[I_BATTEN], l = p[I_LONGERON]
+    return (4 * n * n * (c * cj - 2 * s * sj) - 12 * n * r * (c + cj)
+            + (8 * l * l - l0 * l0 - 4 * length * length))
+
+
+cdef inline void _closure_partials(const double* p, double c, double s, double cj, double sj,
+                                   double* d_i, double* d_j) noexcept nogil:
+    cdef double n = p[I_N], r = p[I_R]
+    d_i[0] = -4 * n * n * s * cj - 8 * n * n * c * sj + 12 * n * r * s
+    d_j[0] = -4 * n * n * c * sj - 8 * n * n * s * cj + 12 * n * r * sj
+
+
+cdef inline bint _cyclic_solve(double a0, double a1, double a2, double b0, double b1, double b2,
+                               double r0, double r1, double r2, double* x) noexcept nogil:
+    """``a_k x_k + b_k x_{k+1} = r_k`` (k mod 3) by Cramer's rule; False if singular."""
+    cdef double det = a0 * a1 * a2 + b0 * b1 * b2
+    if det == 0.0:
+        x[0] = NAN; x[1] = NAN; x[2] = NAN
+        return False
+    cdef double x0 = r0 * a1 * a2 - b0 * r1 * a2 + b0 * b1 * r2
+    cdef double x1 = r1 * a2 * a0 - b1 * r2 * a0 + b1 * b2 * r0
+    cdef double x2 = r2 * a0 * a1 - b2 * r0 * a1 + b2 * b0 * r1
+    x[0] = x0 / det; x[1] = x1 / det; x[2] = x2 / det
+    return True
+
+
+cdef inline double _closure_norm(const double* p, double t0, double t1, double t2,
+                                 const double* lengths) noexcept nogil:
+    """``max_k |F_k| / (4 l_k^2)``."""
+    cdef double c0 = cos(t0), c1 = cos(t1), c2 = cos(t2)
+    cdef double s0 = sin(t0), s1 = sin(t1), s2 = sin(t2)
+    cdef double l0 = lengths[0], l1 = lengths[1], l2 = lengths[2]
+    cdef double f0 = _closure(p, c0, s0, c1, s1, l0)
+    cdef double f1 = _closure(p, c1, s1, c2, s2, l1)
+    cdef double f2 = _closure(p, c2, s2, c0, s0, l2)
+    return _max3(fabs(f0) / (4.0 * l0 * l0), fabs(f1) / (4.0 * l1 * l1),
+                 fabs(f2) / (4.0 * l2 * l2))
+
+
+cdef inline bint _newton_step(const double* p, double t0, double t1, double t2,
+                              const double* lengths, double* x) noexcept nogil:
+    cdef double c0 = cos(t0), c1 = cos(t1), c2 = cos(t2)
+    cdef double s0 = sin(t0), s1 = sin(t1), s2 = sin(t2)
+    cdef double a0, b0, a1, b1, a2, b2
+    _closure_partials(p, c0, s0, c1, s1, &a0, &b0)
+    _closure_partials(p, c1, s1, c2, s2, &a1, &b1)
+    _closure_partials(p, c2, s2, c0, s0, &a2, &b2)
+    cdef double f0 = _closure(p, c0, s0, c1, s1, lengths[0])
+    cdef double f1 = _closure(p, c1, s1, c2, s2, lengths[1])
+    cdef double f2 = _closure(p, c2, s2, c0, s0, lengths[2])
+    return _cyclic_solve(a0, a1, a2, b0, b1, b2, -f0, -f1, -f2, x)
+
+
+# ---------------------------------------------------------------- forward kinematics
+cdef bint _newton(const double* p, const double* lengths, double* theta, int iters) noexcept nogil:
+    """Newton from ``theta`` (3,), in place, with backtracking: True if converged.
+
+    At most ``iters`` steps, each halved up to 11 times until the residual
+    norm drops; stops at ``REL_TOL / 4``, succeeds at ``4 REL_TOL``. A singular
+    step fails at once (theta NaN).
+    """
+    cdef double t0 = theta[0], t1 = theta[1], t2 = theta[2]
+    cdef double norm = _closure_norm(p, t0, t1, t2, lengths)
+    cdef double x[3]
+    cdef double alpha, n0 = t0, n1 = t1, n2 = t2, trial = norm
+    cdef int it, h
+    for it in range(iters):
+        if norm <= 0.25 * _REL_TOL:
+            break
+        if not _newton_step(p, t0, t1, t2, lengths, x):
+            theta[0] = NAN; theta[1] = NAN; theta[2] = NAN
+            return False
+        alpha = 1.0
+        for h in range(12):
+            n0 = t0 + alpha * x[0]; n1 = t1 + alpha * x[1]; n2 = t2 + alpha * x[2]
+            trial = _closure_norm(p, n0, n1, n2, lengths)
+            if (trial < norm) or not (norm > 1e-14):
+                break
+            alpha = 0.5 * alpha
+        t0 = n0; t1 = n1; t2 = n2; norm = trial
+    theta[0] = t0; theta[1] = t1; theta[2] = t2
+    return isfinite(norm) and norm <= 4 * _REL_TOL
+
+
+cdef inline bint _on_branch(const double* theta, double lo) noexcept nogil:
+    return (lo < theta[0] < PI) and (lo < theta[1] < PI) and (lo < theta[2] < PI)
+
+
+cdef inline int _assembly_status(const double* lengths) noexcept nogil:
+    cdef double total = lengths[0] + lengths[1] + lengths[2]
+    cdef int k
+    for k in range(3):
+        if not lengths[k] > 0:
+            return 1
+    for k in range(3):
+        if 2 * lengths[k] >= total:
+            return 2
+    return 0
+
+
+cdef inline double _symmetric_angle(const double* p, double length) noexcept nogil:
+    """Face angle of the symmetric module with every actuator ``length``; NaN if none."""
+    cdef double n = p[I_N], r = p[I_R], l0 = p[I_BATTEN], l = p[I_LONGERON]
+    cdef double k = 8 * l * l - l0 * l0 - 4 * length * length
+    cdef double disc = r * r - (k - 8 * n * n) / 12.0
+    if not disc >= 0:
+        return NAN
+    cdef double c = (r - sqrt(disc)) / n
+    if not -1.0 <= c <= 1.0:
+        return NAN
+    return acos(c)
+
+
+cdef inline void _start_angles(const double* p, const double* lengths, const double* theta0,
+                               bint symmetric, double* theta) noexcept nogil:
+    """``theta0``, or the symmetric module of the mean length; non-finite -> arccos(-1/3)."""
+    cdef double t
+    cdef int k
+    if symmetric:
+        t = _symmetric_angle(p, (lengths[0] + lengths[1] + lengths[2]) / 3)
+        if not isfinite(t):
+            t = SYM_FALLBACK
+        theta[0] = t; theta[1] = t; theta[2] = t
+        return
+    for k in range(3):
+        theta[k] = theta0[k] if isfinite(theta0[k]) else SYM_FALLBACK
+
+
+cdef bint _continuation(const double* p, const double* lengths, double* theta) noexcept nogil:
+    """Follow the assembly branch from the straight module along the line in actuator space.
+
+    From all actuators ``l0`` to ``lengths`` in 16 equal steps, Newton (30
+    steps) at each, every angle kept in ``(0, pi)``.
+    """
+    cdef double base = p[I_BATTEN]
+    cdef double target[3]
+    cdef double t = _symmetric_angle(p, base)
+    cdef int step, k
+    theta[0] = t; theta[1] = t; theta[2] = t
+    for step in range(1, 17):
+        t = step / 16.0
+        for k in range(3):
+            target[k] = base + t * (lengths[k] - base)
+        if not (_newton(p, target, theta, 30) and _on_branch(theta, 0.0)):
+            return False
+    return True
+
+
+cdef int _forward_angles(const double* p, const double* lengths, const double* theta0,
+                         bint symmetric, double* theta) noexcept nogil:
+    """Assembly-branch face angles into ``theta``; a ``FORWARD_*`` status (NaN unless 0)."""
+    cdef int status = _assembly_status(lengths)
+    if status == 0:
+        _start_angles(p, lengths, theta0, symmetric, theta)
+        # within the stroke every face angle exceeds 90 deg; far outside it the
+        # branch may cross 90 deg, so an answer off that range is re-derived by
+        # continuation, which follows the branch itself
+        if _newton(p, lengths, theta, 40) and _on_branch(theta, HALF_PI):
+            return 0
+        if _continuation(p, lengths, theta):
+            return 0
+        status = 3
+    theta[0] = NAN; theta[1] = NAN; theta[2] = NAN
+    return status
+
+
+# ---------------------------------------------------------------- pose from face angles
+cdef inline void _trig(const double* theta, double* cs) noexcept nogil:
+    cdef int m
+    for m in range(3):
+        cs[m] = cos(theta[m]); cs[3 + m] = sin(theta[m])
+
+
+cdef inline void _middle_nodes(const double* p, const double* cs, double* g) noexcept nogil:
+    cdef double nn = p[I_N], c, s, n0
+    cdef int m, q
+    for m in range(3):
+        c = cs[m]; s = cs[3 + m]
+        for q in range(3):
+            n0 = 1.0 if q == 0 else 0.0
+            g[3 * m + q] = p[I_MID + 3 * m + q] + nn * (c * p[I_INWARD + 3 * m + q] + s * n0)
+
+
+cdef inline double _middle_plane(const double* g, double* u, double* d) noexcept nogil:
+    """Unit normal ``U`` and ``d = G_1 . U`` of the plane through ``g``; returns ``|w|``."""
+    cdef double ax = g[3] - g[0], ay = g[4] - g[1], az = g[5] - g[2]
+    cdef double bx = g[6] - g[0], by = g[7] - g[1], bz = g[8] - g[2]
+    cdef double wx = ay * bz - az * by, wy = az * bx - ax * bz, wz = ax * by - ay * bx
+    cdef double wn = sqrt(wx * wx + wy * wy + wz * wz)
+    if not wn > 0:
+        u[0] = NAN; u[1] = NAN; u[2] = NAN; d[0] = NAN
+        return wn
+    u[0] = wx / wn; u[1] = wy / wn; u[2] = wz / wn
+    d[0] = g[0] * u[0] + g[1] * u[1] + g[2] * u[2]
+    return wn
+
+
+cdef inline double _length_residual(const double* g, const double* lengths) noexcept nogil:
+    """Largest ``| |G_{k+1} - G_k| - l_k | / l_k``."""
+    cdef double worst = 0.0, dx, dy, dz, err
+    cdef int k, j
+    for k in range(3):
+        j = (k + 1) % 3
+        dx = g[3 * j] - g[3 * k]; dy = g[3 * j + 1] - g[3 * k + 1]; dz = g[3 * j + 2] - g[3 * k + 2]
+        err = fabs(sqrt(dx * dx + dy * dy + dz * dz) - lengths[k]) / lengths[k]
+        worst = _max3(worst, err, err)
+    return worst
+
+
+cdef inline void _top_frame(const double* p, const double* u, double d, double* top,
+                            double* rot) noexcept nogil:
+    """``Ot = (2d + s) U`` and ``Q = (I - 2 U U^T) diag(-1, 1, 1)`` (row-major)."""
+    cdef double lift = 2.0 * d + p[I_OFFSET], h
+    cdef int a, b
+    for a in range(3):
+        top[a] = lift * u[a]
+        for b in range(3):
+            h = (1.0 if a == b else 0.0) - 2.0 * u[a] * u[b]
+            rot[3 * a + b] = -h if b == 0 else h
+
+
+cdef bint _pose(const double* p, const double* theta, double* top, double* rot, double* g,
+                double* u) noexcept nogil:
+    """Pose of the top from face angles; False (NaN frame) if the middle plane is degenerate."""
+    cdef double cs[6]
+    cdef double d
+    _trig(theta, cs)
+    _middle_nodes(p, cs, g)
+    cdef double wn = _middle_plane(g, u, &d)
+    _top_frame(p, u, d, top, rot)
+    return wn > 0
+
+
+# ---------------------------------------------------------------- inverse kinematics
+cdef int _inverse_cs(const double* p, const double* top, double* cs) noexcept nogil:
+    """Cosines ``cs[0:3]`` and sines ``cs[3:6]`` of the assembly branch, and a reachability code.
+
+    Code 0 reachable; 1 behind the base (``U . n0 <= 0``); ``2 + i`` side ``i``
+    has no real root in ``(0, pi)``.
+    """
+    cdef double x = top[0], y = top[1], z = top[2]
+    cdef double rho = sqrt(x * x + y * y + z * z)
+    cdef double n = p[I_N], r = p[I_R]
+    cdef double ux, uy, uz, a, b, c, r2, w, cp, sp, cm, sm, half_d
+    cdef int i
+    if not rho > 0:
+        return 1
+    ux = x / rho; uy = y / rho; uz = z / rho
+    if not ux > 0:
+        return 1
+    half_d = 0.5 * (rho - p[I_OFFSET])
+    b = n * ux
+    for i in range(3):
+        a = n * (ux * p[I_INWARD + 3 * i] + uy * p[I_INWARD + 3 * i + 1]
+                 + uz * p[I_INWARD + 3 * i + 2])
+        c = half_d + (r / n) * a
+        r2 = a * a + b * b
+        w = sqrt(r2 - c * c)  # NaN: no real root, and both tests below fail
+        cp = (a * c - b * w) / r2; sp = (b * c + a * w) / r2
+        cm = (a * c + b * w) / r2; sm = (b * c - a * w) / r2
+        if sp > 0 and not (sm > 0 and cm < cp):
+            cs[i] = cp; cs[3 + i] = sp
+        elif sm > 0:
+            cs[i] = cm; cs[3 + i] = sm
+        else:
+            return 2 + i
+    return 0
+
+
+cdef inline void _lengths_from_cs(const double* p, const double* cs, double* lengths) noexcept nogil:
+    cdef double n = p[I_N], r = p[I_R], l0 = p[I_BATTEN]
+    cdef double n2 = n * n, ci, cj, si, sj
+    cdef int i, j
+    for i in range(3):
+        j = (i + 1) % 3
+        ci = cs[i]; cj = cs[j]; si = cs[3 + i]; sj = cs[3 + j]
+        lengths[i] = sqrt(l0 * l0 / 4 + 2 * n2 + n2 * (ci * cj - 2 * si * sj)
+                          - 3 * n * r * (ci + cj))
+
+
+# ---------------------------------------------------------------- pose derivatives
+cdef inline void _cross3(const double* x, const double* y, double* o) noexcept nogil:
+    o[0] = x[1] * y[2] - x[2] * y[1]
+    o[1] = x[2] * y[0] - x[0] * y[2]
+    o[2] = x[0] * y[1] - x[1] * y[0]
+
+
+cdef bint _module_derivatives(const double* p, const double* lengths, const double* theta,
+                              double* dth, double* du, double* dtop, double* omega, double* dg,
+                              double* dh) noexcept nogil:
+    """First derivatives of one module's pose w.r.t. its actuators (last index: actuator k).
+
+    ``dth`` (m, k), ``du``, ``dtop``, ``omega`` (coord, k), ``dg``, ``dh``
+    (node, coord, k). False if the closure Jacobian or the middle plane is
+    degenerate (outputs partial).
+    """
+    cdef double s = p[I_OFFSET]
+    cdef double cs[6]
+    cdef double g[9]
+    cdef double u[3]
+    cdef double dw[9]
+    cdef double part[6]
+    cdef double x[3]
+    cdef double y[3]
+    cdef double r1[3]
+    cdef double r2[3]
+    cdef double e21[3]
+    cdef double e31[3]
+    cdef double duk[3]
+    cdef double om[3]
+    cdef double d, wn, rhs, nn, n0, tangent, along, acc
+    cdef int k, j, m, q, c
+    _trig(theta, cs)
+    _middle_nodes(p, cs, g)
+    wn = _middle_plane(g, u, &d)
+    for k in range(3):
+        j = (k + 1) % 3
+        _closure_partials(p, cs[k], cs[3 + k], cs[j], cs[3 + j], &part[k], &part[3 + k])
+    if not wn > 0:
+        return False
+    for k in range(3):  # dF/dtheta . dtheta/dl_k = -dF/dl_k = 8 l_k e_k
+        rhs = 8.0 * lengths[k]
+        if not _cyclic_solve(part[0], part[1], part[2], part[3], part[4], part[5],
+                             rhs if k == 0 else 0.0, rhs if k == 1 else 0.0,
+                             rhs if k == 2 else 0.0, x):
+            return False
+        dth[k] = x[0]; dth[3 + k] = x[1]; dth[6 + k] = x[2]
+    nn = p[I_N]
+    for m in range(3):
+        for q in range(3):
+            n0 = 1.0 if q == 0 else 0.0
+            tangent = nn * (-cs[3 + m] * p[I_INWARD + 3 * m + q] + cs[m] * n0)
+            for k in range(3):
+                dg[9 * m + 3 * q + k] = tangent * dth[3 * m + k]
+    for c in range(3):
+        e21[c] = g[3 + c] - g[c]; e31[c] = g[6 + c] - g[c]
+    for k in range(3):
+        for c in range(3):
+            r1[c] = dg[9 + 3 * c + k] - dg[3 * c + k]
+            r2[c] = dg[18 + 3 * c + k] - dg[3 * c + k]
+        _cross3(r1, e31, x)
+        _cross3(e21, r2, y)
+        for c in range(3):
+            dw[3 * c + k] = x[c] + y[c]
+        along = u[0] * dw[k] + u[1] * dw[3 + k] + u[2] * dw[6 + k]
+        for c in range(3):
+            du[3 * c + k] = (dw[3 * c + k] - u[c] * along) / wn
+    for k in range(3):
+        acc = 0.0  # dd = dG_1 . U + G_1 . dU
+        for c in range(3):
+            acc += dg[3 * c + k] * u[c]
+        for c in range(3):
+            acc += g[c] * du[3 * c + k]
+        for c in range(3):
+            dtop[3 * c + k] = 2.0 * u[c] * acc + (2.0 * d + s) * du[3 * c + k]
+        duk[0] = du[k]; duk[1] = du[3 + k]; duk[2] = du[6 + k]
+        _cross3(u, duk, om)
+        for c in range(3):
+            omega[3 * c + k] = 2.0 * om[c]
+            for m in range(3):
+                dh[9 * m + 3 * c + k] = dg[9 * m + 3 * c + k] + s * du[3 * c + k]
+    return True
+
+
+cdef inline void _fill_nan(double* x, int count) noexcept nogil:
+    cdef int k
+    for k in range(count):
+        x[k] = NAN
+
+
+# ---------------------------------------------------------------- one module, batched
+def newton(const double[::1] p, const double[:, ::1] lengths, double[:, ::1] theta, int iters,
+           unsigned char[::1] ok):
+    """Newton on the closure equations from ``theta``, in place, for every row (any mode).
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    lengths : array, shape (b, 3)
+        Actuator lengths.
+    theta : array, shape (b, 3)
+        Start face angles (rad); overwritten by the last iterate.
+    iters : int
+        Most Newton steps.
+    ok : array of uint8, shape (b,)
+        Output: 1 where the relative residual reached ``4 REL_TOL``.
+
+    Returns
+    -------
+    int
+        How many rows converged.
+    """
+    cdef Py_ssize_t b = lengths.shape[0], i
+    cdef int count = 0
+    _check_p(p); _check("theta", theta.shape[0], b); _check("ok", ok.shape[0], b)
+    with nogil:
+        for i in range(b):
+            ok[i] = _newton(&p[0], &lengths[i, 0], &theta[i, 0], iters)
+            count += ok[i]
+    return count
+
+
+def forward(const double[::1] p, const double[:, ::1] lengths, const double[:, ::1] initial,
+            bint symmetric, double[:, ::1] theta, double[:, ::1] top, double[:, :, ::1] rot,
+            double[:, :, ::1] middle, double[:, ::1] normal, double[::1] residual,
+            unsigned char[::1] status):
+    """Forward kinematics of modules on the assembly branch, with their poses.
+
+    Newton (40 steps, backtracking) from ``initial`` or the symmetric module
+    of the mean length; where it does not end on the branch (every angle in
+    ``(pi/2, pi)``), continuation from the straight module.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    lengths : array, shape (b, 3)
+        Actuator lengths ``(l1, l2, l3)``.
+    initial : array, shape (b, 3)
+        Start angles (rad; non-finite entries start at ``arccos(-1/3)``);
+        not read if ``symmetric`` (any (b, 3) array, e.g. ``lengths``).
+    symmetric : bool
+        Start from the symmetric module of each row's mean length.
+    theta, top : array, shape (b, 3)
+        Outputs: face angles (rad), top centre ``Ot``.
+    rot, middle : array, shape (b, 3, 3)
+        Outputs: ``Q`` (top frame to bottom frame), middle nodes ``G_i`` (row ``i``).
+    normal : array, shape (b, 3)
+        Output: middle-plane normal ``U``.
+    residual : array, shape (b,)
+        Output: largest relative actuator-length error.
+    status : array of uint8, shape (b,)
+        Output: ``FORWARD_*`` per row; every output of a row is NaN unless 0.
+
+    Returns
+    -------
+    int
+        Index of the first row whose status is not 0, or -1.
+    """
+    cdef Py_ssize_t b = lengths.shape[0], i, first = -1
+    cdef int st
+    _check_p(p)
+    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]), ("top", top.shape[0]), ("rot", rot.shape[0]),
+                      ("middle", middle.shape[0]), ("normal", normal.shape[0]),
+                      ("residual", residual.shape[0]), ("status", status.shape[0])):
+        _check(name, got, b)
+    with nogil:
+        for i in range(b):
+            st = _forward_angles(&p[0], &lengths[i, 0], &initial[i, 0], symmetric,
+                                 &theta[i, 0])
+            if st == 0 and not _pose(&p[0], &theta[i, 0], &top[i, 0], &rot[i, 0, 0],
+                                     &middle[i, 0, 0], &normal[i, 0]):
+                st = 3
+            if st == 0:
+                residual[i] = _length_residual(&middle[i, 0, 0], &lengths[i, 0])
+            else:
+                _fill_nan(&theta[i, 0], 3); _fill_nan(&top[i, 0], 3)
+                _fill_nan(&rot[i, 0, 0], 9); _fill_nan(&middle[i, 0, 0], 9)
+                _fill_nan(&normal[i, 0], 3); residual[i] = NAN
+                if first < 0:
+                    first = i
+            status[i] = st
+    return first
+
+
+def pose(const double[::1] p, const double[:, ::1] theta, double[:, ::1] top,
+         double[:, :, ::1] rot, double[:, :, ::1] middle, double[:, ::1] normal):
+    """Pose of the top for face angles (rad), every row.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    theta : array, shape (b, 3)
+    top, normal : array, shape (b, 3)
+        Outputs ``Ot`` and ``U``.
+    rot, middle : array, shape (b, 3, 3)
+        Outputs ``Q`` and the middle nodes (row ``i``: ``G_i``).
+
+    Returns
+    -------
+    int
+        Index of the first row whose middle plane is degenerate (NaN frame), or -1.
+    """
+    cdef Py_ssize_t b = theta.shape[0], i, first = -1
+    _check_p(p)
+    _check("top", top.shape[0], b); _check("rot", rot.shape[0], b)
+    _check("middle", middle.shape[0], b); _check("normal", normal.shape[0], b)
+    with nogil:
+        for i in range(b):
+            if not _pose(&p[0], &theta[i, 0], &top[i, 0], &rot[i, 0, 0], &middle[i, 0, 0],
+                         &normal[i, 0]) and first < 0:
+                first = i
+    return first
+
+
+def length_residual(const double[::1] p, const double[:, ::1] theta,
+                    const double[:, ::1] lengths, double[::1] out):
+    """Largest relative actuator-length error of face angles ``theta`` (b, 3) into ``out`` (b,)."""
+    cdef Py_ssize_t b = theta.shape[0], i
+    cdef double cs[6]
+    cdef double g[9]
+    _check_p(p); _check("lengths", lengths.shape[0], b); _check("out", out.shape[0], b)
+    with nogil:
+        for i in range(b):
+            _trig(&theta[i, 0], cs)
+            _middle_nodes(&p[0], cs, g)
+            out[i] = _length_residual(g, &lengths[i, 0])
+
+
+def inverse(const double[::1] p, const double[:, ::1] top, double[:, ::1] lengths,
+            double[:, ::1] theta, int64_t[::1] code):
+    """Closed-form inverse kinematics of modules on the assembly branch.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    top : array, shape (b, 3)
+        Top centres ``Ot`` in each module's local frame.
+    lengths, theta : array, shape (b, 3)
+        Outputs: actuator lengths ``(l1, l2, l3)`` and face angles (rad), NaN
+        where unreachable.
+    code : array of int64, shape (b,)
+        Output: 0 reachable; 1 behind the base (``U . n0 <= 0``); ``2 + i``
+        side ``i`` (0-based) has no real root in ``(0, pi)``.
+
+    Returns
+    -------
+    int
+        Index of the first unreachable row, or -1.
+    """
+    cdef Py_ssize_t b = top.shape[0], i, first = -1
+    cdef double cs[6]
+    cdef int c, m
+    _check_p(p); _check("lengths", lengths.shape[0], b)
+    _check("theta", theta.shape[0], b); _check("code", code.shape[0], b)
+    with nogil:
+        for i in range(b):
+            c = _inverse_cs(&p[0], &top[i, 0], cs)
+            code[i] = c
+            if c == 0:
+                _lengths_from_cs(&p[0], cs, &lengths[i, 0])
+                for m in range(3):
+                    theta[i, m] = atan2(cs[3 + m], cs[m])
+            else:
+                _fill_nan(&lengths[i, 0], 3); _fill_nan(&theta[i, 0], 3)
+                if first < 0:
+                    first = i
+    return first
+
+
+def derivatives(const double[::1] p, const double[:, ::1] lengths, const double[:, ::1] theta,
+                double[:, :, ::1] angles, double[:, :, :, ::1] middle,
+                double[:, :, :, ::1] offset, double[:, :, ::1] normal, double[:, :, ::1] top,
+                double[:, :, ::1] omega):
+    """Analytic derivatives of modules' poses w.r.t. their actuators (local frames).
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    lengths, theta : array, shape (b, 3)
+        Actuator lengths and the matching face angles (rad).
+    angles : array, shape (b, 3, 3)
+        Output ``dtheta_m / dl_k`` (m, k), rad per length.
+    middle, offset : array, shape (b, 3, 3, 3)
+        Outputs ``dG_m / dl_k`` and ``dH_m / dl_k`` (node, coord, k).
+    normal, top, omega : array, shape (b, 3, 3)
+        Outputs ``dU / dl_k``, ``dOt / dl_k`` and the top frame's angular
+        velocity per unit rate of actuator k (coord, k).
+
+    Returns
+    -------
+    int
+        Index of the first row whose closure Jacobian or middle plane is
+        degenerate (all its outputs NaN), or -1.
+    """
+    cdef Py_ssize_t b = lengths.shape[0], i, first = -1
+    _check_p(p)
+    for name, got in (("theta", theta.shape[0]), ("angles", angles.shape[0]),
+                      ("middle", middle.shape[0]), ("offset", offset.shape[0]),
+                      ("normal", normal.shape[0]), ("top", top.shape[0]),
+                      ("omega", omega.shape[0])):
+        _check(name, got, b)
+    with nogil:
+        for i in range(b):
+            if not _module_derivatives(&p[0], &lengths[i, 0], &theta[i, 0], &angles[i, 0, 0],
+                                       &normal[i, 0, 0], &top[i, 0, 0], &omega[i, 0, 0],
+                                       &middle[i, 0, 0, 0], &offset[i, 0, 0, 0]):
+                _fill_nan(&angles[i, 0, 0], 9); _fill_nan(&normal[i, 0, 0], 9)
+                _fill_nan(&top[i, 0, 0], 9); _fill_nan(&omega[i, 0, 0], 9)
+                _fill_nan(&middle[i, 0, 0, 0], 27); _fill_nan(&offset[i, 0, 0, 0], 27)
+                if first < 0:
+                    first = i
+    return first
