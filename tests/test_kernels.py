@@ -19,7 +19,9 @@ import pytest
 import vgt
 from vgt import module as mod
 from vgt.kernels import kinematics as k
+from vgt.truss import world_joints
 
+from tests.support import chain_oracle
 from tests.support import module_oracle as oracle
 from tests.support.numerics import central_diff
 
@@ -264,3 +266,105 @@ def test_numba_kernels_agree_with_the_compiled_ones(g):
         der = mod.pose_derivatives(g, act, theta)
         for a, b in ((dtop, der.top), (omega, der.omega), (dg, der.middle), (dh, der.offset)):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(b)))
+
+
+# ----------------------------------------------------------------------------- chains
+
+
+def _chains(rng, shape, n):
+    return _lengths(rng, int(np.prod(shape)) * n).reshape(*shape, n, 3)
+
+
+@pytest.mark.parametrize(("shape", "n"), [((), 1), ((), 5), ((7,), 3), ((2, 3), 12)])
+def test_chain_fk_matches_the_chain_oracle(g, shape, n):
+    rng = np.random.default_rng(20 + n)
+    act = _chains(rng, shape, n)
+    pose = vgt.chain.chain_fk(g, act)
+    nodes, rots, theta, residual, ok = chain_oracle.chain_fk(g, act)
+    assert ok.all()
+    np.testing.assert_allclose(pose.angles, theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(pose.nodes, nodes, rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(pose.rotations, rots, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(pose.residual, residual, rtol=0, atol=1e-15)
+    assert np.shape(pose.residual) == shape
+    # from given angles too
+    again = vgt.chain.chain_fk(g, act + 0.5, initial=pose.angles)
+    want = chain_oracle.chain_fk(g, act + 0.5, pose.angles)
+    np.testing.assert_allclose(again.nodes, want[0], rtol=1e-10, atol=1e-8)
+
+
+def test_chain_fk_names_the_first_bad_module_across_the_batch(g):
+    act = np.full((3, 4, 3), 560.0)
+    act[2, 1] = [100.0, 100.0, 250.0]  # triangle inequality, module 2 of chain 3
+    act[0, 3] = [0.0, 500.0, 500.0]  # non-positive, module 4 of chain 1
+    with pytest.raises(vgt.AssemblyError, match="must be > 0") as err:
+        vgt.chain.chain_fk(g, act)
+    assert err.value.module == 1  # the first module bad in any chain
+    np.testing.assert_array_equal(err.value.lengths, [0.0, 500.0, 500.0])
+
+
+@pytest.mark.parametrize(("shape", "n"), [((), 1), ((), 6), ((5,), 4), ((2, 2), 9)])
+def test_chain_ik_and_frames_match_the_chain_oracle(g, shape, n):
+    rng = np.random.default_rng(30 + n)
+    act = _chains(rng, shape, n)
+    nodes = vgt.chain.chain_fk(g, act).nodes
+    got = vgt.chain.chain_ik(g, nodes)
+    want, code = chain_oracle.chain_ik(g, nodes)
+    assert not code.any()
+    np.testing.assert_allclose(got, want, rtol=1e-10)
+    np.testing.assert_allclose(got, act, rtol=1e-10)
+    np.testing.assert_allclose(
+        vgt.chain.rotations_from_nodes(nodes), chain_oracle.rotations_from_nodes(nodes), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        vgt.chain.local_tops(nodes), chain_oracle.local_tops(nodes), rtol=1e-12, atol=1e-9
+    )
+
+
+def test_chain_ik_names_the_first_unreachable_module_across_the_batch(g):
+    nodes = np.array(vgt.chain.chain_fk(g, np.full((3, 4, 3), 560.0)).nodes)
+    nodes[2, 2] = nodes[2, 1] - (nodes[2, 2] - nodes[2, 1])  # folded back: module 3, chain 3
+    with pytest.raises(vgt.UnreachableError, match="behind the base") as err:
+        vgt.chain.chain_ik(g, nodes)
+    assert err.value.module == 2
+    np.testing.assert_allclose(err.value.point, chain_oracle.local_tops(nodes)[2, 2], atol=1e-9)
+
+
+@pytest.mark.parametrize(("shape", "n"), [((), 1), ((), 5), ((3,), 7)])
+def test_chain_jacobian_matches_the_chain_oracle(g, shape, n):
+    rng = np.random.default_rng(40 + n)
+    act = _chains(rng, shape, n)
+    pose = vgt.chain.chain_fk(g, act)
+    got = vgt.chain.chain_jacobian(g, act, pose)
+    want = chain_oracle.chain_jacobian(g, act, pose.nodes, pose.rotations, pose.angles)
+    assert got.shape == (*shape, 6, 3 * n)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * np.max(np.abs(want)))
+
+
+@pytest.mark.parametrize(("shape", "n"), [((), 1), ((), 4), ((2, 3), 6)])
+def test_world_joints_match_the_chain_oracle(g, shape, n):
+    rng = np.random.default_rng(50 + n)
+    pose = vgt.chain.chain_fk(g, _chains(rng, shape, n))
+    points, parent = world_joints(g, pose)
+    want_points, want_parent = chain_oracle.world_joints(g, pose.nodes, pose.rotations, pose.angles)
+    assert points.shape == (*shape, 9 * n + 3, 3)
+    np.testing.assert_allclose(points, want_points, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(parent, want_parent, rtol=0, atol=1e-15)
+
+
+def test_numba_chain_state_agrees_with_the_compiled_chain(g):
+    """The numba ``chain_state`` (being retired) against chain_fk + world_joints."""
+    from vgt.compiled.kinematics import chain_state
+
+    rng = np.random.default_rng(60)
+    for n in (1, 4, 25):
+        act = _lengths(rng, n, 0.0, 0.0)  # in the stroke: no continuation (numba has none)
+        state = chain_state(g, act)
+        assert state is not None
+        pose = vgt.chain.chain_fk(g, act)
+        points, parent = world_joints(g, pose)
+        np.testing.assert_allclose(state.theta, pose.angles, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(state.nodes, pose.nodes, rtol=1e-13, atol=1e-10)
+        np.testing.assert_allclose(state.rotations, pose.rotations, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(state.points, points, rtol=1e-13, atol=1e-10)
+        np.testing.assert_allclose(state.parent, parent, rtol=0, atol=1e-13)

@@ -10,7 +10,10 @@ and from node positions alone, with ``u_i = (O_i - O_{i-1}) / |O_i - O_{i-1}|``,
 ``R_i = (I - 2 u_i u_i^T) R_{i-1} diag(-1, 1, 1)``: the full rotation (twist
 included) is carried, so inverse kinematics from nodes is explicit.
 
-Arrays carry a leading batch axis ``...``; the loop runs over modules only.
+Arrays carry a leading batch axis ``...``. Every function here validates its
+input and calls one compiled kernel of ``vgt.kernels.kinematics`` (``chain_fk``,
+``chain_frames``, ``inverse``, ``chain_jacobian``), which loops over the batch
+and the modules in C.
 """
 
 from __future__ import annotations
@@ -22,8 +25,10 @@ from numpy.typing import ArrayLike
 
 from . import module as mod
 from ._checks import check_array
-from .errors import AssemblyError, InputError, UnreachableError
+from .errors import InputError, UnreachableError
 from .geometry import ModuleGeometry
+from .kernels import kinematics as _k
+from .module.forward_kinematics import assembly_error
 
 __all__ = ["ChainPose", "chain_fk", "chain_ik", "chain_jacobian", "rotations_from_nodes"]
 
@@ -83,30 +88,48 @@ def chain_fk(
         Naming the first module whose lengths cannot be assembled.
     """
     act = _check_chain_array(actuators, "actuators")
-    n = act.shape[-2]
-    batch = act.shape[:-2]
-    try:
-        pose = mod.forward(geom, act, initial)
-    except AssemblyError as err:
-        module = _first_bad_module(geom, act)
-        raise AssemblyError(module, err.lengths, err.reason) from err
-    nodes = np.empty((*batch, n, 3))
-    rots = np.empty((*batch, n, 3, 3))
-    pos = np.zeros((*batch, 3))
-    rot = np.broadcast_to(np.eye(3), (*batch, 3, 3))
-    for i in range(n):
-        pos = pos + np.einsum("...ij,...j->...i", rot, pose.top[..., i, :])
-        rot = rot @ pose.rotation[..., i, :, :]
-        nodes[..., i, :] = pos
-        rots[..., i, :, :] = rot
-    return ChainPose(nodes, rots, pose.angles, np.max(pose.residual, axis=-1))
+    batch, n = act.shape[:-2], act.shape[-2]
+    flat = _flat_chains(act)
+    if initial is None:
+        start = flat
+    else:
+        try:
+            start = _flat_chains(np.broadcast_to(np.asarray(initial, dtype=np.float64), act.shape))
+        except ValueError as err:
+            raise InputError(
+                "initial", f"array of shape {np.shape(initial)}", f"expected {act.shape}"
+            ) from err
+    b = flat.shape[0]
+    theta, nodes = np.empty((b, n, 3)), np.empty((b, n, 3))
+    rots, residual = np.empty((b, n, 3, 3)), np.empty(b)
+    status = np.empty((b, n), dtype=np.uint8)
+    first = _k.chain_fk(
+        geom.packed, flat, start, initial is None, theta, nodes, rots, residual, status
+    )
+    if first >= 0:
+        module = int(np.argmax(np.any(status != 0, axis=0)))
+        raise assembly_error(status, flat, module)
+    return ChainPose(
+        nodes.reshape(act.shape),
+        rots.reshape(*batch, n, 3, 3),
+        theta.reshape(act.shape),
+        residual.reshape(batch)[()],
+    )
 
 
-def _first_bad_module(geom: ModuleGeometry, act: np.ndarray) -> int:
-    _, ok = mod.forward_angles(geom, np.where(act > 0, act, 1.0))
-    bad = ~ok | np.any(act <= 0, axis=-1)
-    per_module = np.any(bad.reshape(-1, act.shape[-2]), axis=0)
-    return int(np.argmax(per_module))
+def _flat_chains(arr: np.ndarray) -> np.ndarray:
+    """``arr`` (..., n, 3) as a C-contiguous float64 (b, n, 3)."""
+    b = int(np.prod(arr.shape[:-2], dtype=np.int64))
+    return np.ascontiguousarray(arr, dtype=np.float64).reshape(b, arr.shape[-2], 3)
+
+
+def _frames(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Local top centres (..., n, 3) and world rotations (..., n, 3, 3) from nodes."""
+    flat = _flat_chains(nodes)
+    b, n = flat.shape[:2]
+    tops, rots = np.empty((b, n, 3)), np.empty((b, n, 3, 3))
+    _k.chain_frames(flat, tops, rots)
+    return tops.reshape(nodes.shape), rots.reshape(*nodes.shape, 3)
 
 
 def rotations_from_nodes(nodes: np.ndarray) -> np.ndarray:
@@ -115,30 +138,12 @@ def rotations_from_nodes(nodes: np.ndarray) -> np.ndarray:
     Uses ``R_i = (I - 2 u_i u_i^T) R_{i-1} diag(-1, 1, 1)``; a repeated node
     (zero-length module) gives NaN.
     """
-    nodes = np.asarray(nodes, dtype=float)
-    n = nodes.shape[-2]
-    prev = np.concatenate([np.zeros_like(nodes[..., :1, :]), nodes[..., :-1, :]], axis=-2)
-    seg = nodes - prev
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = seg / np.linalg.norm(seg, axis=-1, keepdims=True)
-    house = np.eye(3) - 2.0 * u[..., :, None] * u[..., None, :]
-    rots = np.empty((*nodes.shape[:-1], 3, 3))
-    rot = np.broadcast_to(np.eye(3), (*nodes.shape[:-2], 3, 3))
-    for i in range(n):
-        rot = house[..., i, :, :] @ rot @ mod.MIRROR
-        rots[..., i, :, :] = rot
-    return rots
+    return _frames(np.asarray(nodes, dtype=np.float64))[1]
 
 
 def local_tops(nodes: np.ndarray) -> np.ndarray:
     """Each module's top centre in its own local frame, (..., n, 3), NaN-safe."""
-    nodes = np.asarray(nodes, dtype=float)
-    rots = rotations_from_nodes(nodes)
-    prev = np.concatenate([np.zeros_like(nodes[..., :1, :]), nodes[..., :-1, :]], axis=-2)
-    prev_rot = np.concatenate(
-        [np.broadcast_to(np.eye(3), (*nodes.shape[:-2], 1, 3, 3)), rots[..., :-1, :, :]], axis=-3
-    )
-    return np.einsum("...ji,...j->...i", prev_rot, nodes - prev)
+    return _frames(np.asarray(nodes, dtype=np.float64))[0]
 
 
 def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
@@ -160,15 +165,18 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
         Naming the first module whose top centre is not reachable, and why.
     """
     nodes = _check_chain_array(nodes, "nodes")
-    tops = local_tops(nodes)
-    theta, code = mod.inverse_angles(geom, tops)
-    if np.any(code):
-        flat = code.reshape(-1, code.shape[-1])
-        module = int(np.argmax(np.any(flat != 0, axis=0)))
-        row = int(np.argmax(flat[:, module] != 0))
-        point = tops.reshape(-1, *tops.shape[-2:])[row, module]
-        raise UnreachableError(module, point, mod.unreachable_reason(int(flat[row, module])))
-    return mod.actuator_lengths(mod.middle_nodes(geom, theta))
+    n = nodes.shape[-2]
+    tops, _ = _frames(nodes)
+    flat = tops.reshape(-1, 3)
+    lengths, theta = np.empty(flat.shape), np.empty(flat.shape)
+    code = np.empty(flat.shape[0], dtype=np.int64)
+    if _k.inverse(geom.packed, flat, lengths, theta, code) >= 0:
+        per_chain = code.reshape(-1, n)
+        module = int(np.argmax(np.any(per_chain != 0, axis=0)))
+        row = int(np.argmax(per_chain[:, module] != 0))
+        point = tops.reshape(-1, n, 3)[row, module]
+        raise UnreachableError(module, point, mod.unreachable_reason(int(per_chain[row, module])))
+    return lengths.reshape(nodes.shape)
 
 
 def chain_jacobian(
@@ -192,17 +200,17 @@ def chain_jacobian(
     act = _check_chain_array(actuators, "actuators")
     if pose is None:
         pose = chain_fk(geom, act)
-    n = act.shape[-2]
-    j_pos, j_rot = mod.jacobian(geom, act, pose.angles)  # local frames, (..., n, 3, 3)
-    batch = act.shape[:-2]
-    eye = np.broadcast_to(np.eye(3), (*batch, 1, 3, 3))
-    parent = np.concatenate([eye, pose.rotations[..., :-1, :, :]], axis=-3)
-    w_pos = parent @ j_pos  # world frame
-    w_rot = parent @ j_rot
-    lever = pose.tip[..., None, :] - pose.nodes  # (..., n, 3): tip relative to each node
-    # a rotation omega of module i's top frame moves the tip by omega x (tip - O_i)
-    cross = mod.cross3(w_rot, lever[..., :, :, None], axis=-2)
-    jac = np.empty((*batch, 6, 3 * n))
-    jac[..., :3, :] = np.moveaxis(w_pos + cross, -3, -2).reshape(*batch, 3, 3 * n)
-    jac[..., 3:, :] = np.moveaxis(w_rot, -3, -2).reshape(*batch, 3, 3 * n)
-    return jac
+    batch, n = pose.angles.shape[:-2], act.shape[-2]
+    shape = (*batch, n, 3)
+    flat = _flat_chains(np.broadcast_to(act, shape))
+    b = flat.shape[0]
+    jac = np.empty((b, 6, 3 * n))
+    _k.chain_jacobian(
+        geom.packed,
+        flat,
+        _flat_chains(pose.angles),
+        _flat_chains(pose.nodes),
+        np.ascontiguousarray(pose.rotations, dtype=np.float64).reshape(b, n, 3, 3),
+        jac,
+    )
+    return jac.reshape(*batch, 6, 3 * n)

@@ -32,6 +32,7 @@ from . import module as mod
 from .chain import ChainPose, chain_fk
 from .errors import InputError
 from .geometry import ModuleGeometry
+from .kernels import kinematics as _k
 
 __all__ = [
     "MEMBER_KINDS",
@@ -182,25 +183,27 @@ def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.
     Returns
     -------
     points : array, shape (..., 9 n + 3, 3)
-        The joints, in the order of the module docstring.
+        The joints, in the order of the module docstring (the compiled kernel
+        ``vgt.kernels.kinematics.chain_joints``).
     parent : array, shape (..., n, 3, 3)
         ``R_0 .. R_{n-1}``: the bottom frame of each module.
     """
-    nodes, rots = pose.nodes, pose.rotations
-    batch = nodes.shape[:-2]
-    eye = np.broadcast_to(np.eye(3), (*batch, 1, 3, 3))
-    frames = np.concatenate([eye, rots], axis=-3)  # R_0 .. R_n
-    origins = np.concatenate([np.zeros((*batch, 1, 3)), nodes], axis=-2)  # O_0 .. O_n
-    parent, base = frames[..., :-1, :, :], origins[..., :-1, :]
-    verts = origins[..., :, None, :] + np.einsum("...ij,aj->...ai", frames, geom.vertices)
-    g_loc = mod.middle_nodes(geom, pose.angles)  # (..., n, 3, 3)
-    u_loc, _, _ = mod.middle_plane(g_loc)
-    g_w = base[..., :, None, :] + np.einsum("...ij,...aj->...ai", parent, g_loc)
-    u_w = np.einsum("...ij,...j->...i", parent, u_loc)
-    h_w = g_w + geom.joint_offset * u_w[..., :, None, :]
-    flat = (*batch, -1, 3)
-    points = np.concatenate([verts.reshape(flat), g_w.reshape(flat), h_w.reshape(flat)], axis=-2)
-    return points, parent
+    batch, n = pose.nodes.shape[:-2], pose.nodes.shape[-2]
+    b = int(np.prod(batch, dtype=np.int64))
+
+    def flat(arr: np.ndarray, *tail: int) -> np.ndarray:
+        return np.ascontiguousarray(arr, dtype=np.float64).reshape(b, n, *tail)
+
+    points, parent = np.empty((b, joint_count(n), 3)), np.empty((b, n, 3, 3))
+    _k.chain_joints(
+        geom.packed,
+        flat(pose.angles, 3),
+        flat(pose.nodes, 3),
+        flat(pose.rotations, 3, 3),
+        points,
+        parent,
+    )
+    return points.reshape(*batch, joint_count(n), 3), parent.reshape(*batch, n, 3, 3)
 
 
 @dataclass(frozen=True)

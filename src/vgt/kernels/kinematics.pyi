@@ -58,3 +58,31 @@ def derivatives(
     top: np.ndarray,
     omega: np.ndarray,
 ) -> int: ...
+def chain_fk(
+    p: np.ndarray,
+    act: np.ndarray,
+    initial: np.ndarray,
+    symmetric: bool,
+    theta: np.ndarray,
+    nodes: np.ndarray,
+    rots: np.ndarray,
+    residual: np.ndarray,
+    status: np.ndarray,
+) -> int: ...
+def chain_frames(nodes: np.ndarray, tops: np.ndarray, rots: np.ndarray) -> None: ...
+def chain_joints(
+    p: np.ndarray,
+    theta: np.ndarray,
+    nodes: np.ndarray,
+    rots: np.ndarray,
+    points: np.ndarray,
+    parent: np.ndarray,
+) -> None: ...
+def chain_jacobian(
+    p: np.ndarray,
+    act: np.ndarray,
+    theta: np.ndarray,
+    nodes: np.ndarray,
+    rots: np.ndarray,
+    jac: np.ndarray,
+) -> int: ...

@@ -681,3 +681,293 @@ def derivatives(const double[::1] p, const double[:, ::1] lengths, const double[
                 if first < 0:
                     first = i
     return first
+
+
+# ---------------------------------------------------------------- chains, batched
+cdef inline void _compose(const double* base, const double* parent, const double* top,
+                          const double* q, double* node, double* rot) noexcept nogil:
+    """``O_i = O_{i-1} + R_{i-1} Ot`` and ``R_i = R_{i-1} Q`` (row-major 3 x 3)."""
+    cdef int a, b, c
+    cdef double acc
+    for a in range(3):
+        acc = base[a]
+        for c in range(3):
+            acc += parent[3 * a + c] * top[c]
+        node[a] = acc
+        for b in range(3):
+            acc = 0.0
+            for c in range(3):
+                acc += parent[3 * a + c] * q[3 * c + b]
+            rot[3 * a + b] = acc
+
+
+cdef double IDENTITY[9]
+IDENTITY[:] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+cdef double ORIGIN[3]
+ORIGIN[:] = [0.0, 0.0, 0.0]
+
+
+def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :, ::1] initial,
+             bint symmetric, double[:, :, ::1] theta, double[:, :, ::1] nodes,
+             double[:, :, :, ::1] rots, double[::1] residual, unsigned char[:, ::1] status):
+    """Forward kinematics of chains: each module on the assembly branch, then the frames.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    act : array, shape (b, n, 3)
+        Actuator lengths of each module, module 1 first.
+    initial : array, shape (b, n, 3)
+        Newton start angles (rad), not read if ``symmetric`` (pass ``act``).
+    symmetric : bool
+        Start each module from the symmetric module of its mean length.
+    theta, nodes : array, shape (b, n, 3)
+        Outputs: face angles (rad) and world top centres ``O_1 .. O_n``.
+    rots : array, shape (b, n, 3, 3)
+        Output: world rotations ``R_1 .. R_n``.
+    residual : array, shape (b,)
+        Output: largest relative actuator-length error over the modules.
+    status : array of uint8, shape (b, n)
+        Output: the ``FORWARD_*`` status of every module; a chain with a bad
+        module has NaN outputs.
+
+    Returns
+    -------
+    int
+        Flat index ``chain * n + module`` of the first bad module, or -1.
+    """
+    cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, i, first = -1
+    cdef double top[3]
+    cdef double q[9]
+    cdef double g[9]
+    cdef double u[3]
+    cdef double res, err
+    cdef int st
+    cdef bint bad
+    _check_p(p)
+    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
+                      ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
+                      ("residual", residual.shape[0]), ("status", status.shape[0])):
+        _check(name, got, b)
+    for name, got in (("initial", initial.shape[1]), ("theta", theta.shape[1]),
+                      ("nodes", nodes.shape[1]), ("rots", rots.shape[1]),
+                      ("status", status.shape[1])):
+        _check(name + " (modules)", got, n)
+    with nogil:
+        for c in range(b):
+            res = 0.0
+            bad = False
+            for i in range(n):
+                st = _forward_angles(&p[0], &act[c, i, 0], &initial[c, i, 0], symmetric,
+                                     &theta[c, i, 0])
+                if st == 0 and not _pose(&p[0], &theta[c, i, 0], top, q, g, u):
+                    st = 3
+                status[c, i] = st
+                if st != 0:
+                    bad = True
+                    if first < 0:
+                        first = c * n + i
+                    continue
+                err = _length_residual(g, &act[c, i, 0])
+                res = _max3(res, err, err)
+                if i == 0:
+                    _compose(ORIGIN, IDENTITY, top, q, &nodes[c, 0, 0], &rots[c, 0, 0, 0])
+                else:
+                    _compose(&nodes[c, i - 1, 0], &rots[c, i - 1, 0, 0], top, q,
+                             &nodes[c, i, 0], &rots[c, i, 0, 0])
+            if bad:
+                _fill_nan(&theta[c, 0, 0], 3 * n); _fill_nan(&nodes[c, 0, 0], 3 * n)
+                _fill_nan(&rots[c, 0, 0, 0], 9 * n); res = NAN
+            residual[c] = res
+    return first
+
+
+def chain_frames(const double[:, :, ::1] nodes, double[:, :, ::1] tops, double[:, :, :, ::1] rots):
+    """Each module's top centre in its local frame, and the world rotations, from node positions.
+
+    ``R_i = (I - 2 u_i u_i^T) R_{i-1} diag(-1, 1, 1)`` with ``u_i`` the unit
+    vector from ``O_{i-1}`` to ``O_i`` (the full rotation, twist included);
+    ``Ot_i = R_{i-1}^T (O_i - O_{i-1})``. A repeated node gives NaN from there on.
+
+    Parameters
+    ----------
+    nodes : array, shape (b, n, 3)
+        World positions ``O_1 .. O_n``.
+    tops : array, shape (b, n, 3)
+        Output: local top centres.
+    rots : array, shape (b, n, 3, 3)
+        Output: world rotations ``R_1 .. R_n``.
+    """
+    cdef Py_ssize_t b = nodes.shape[0], n = nodes.shape[1], c, i
+    cdef double d[3]
+    cdef double w[3]
+    cdef const double* prev
+    cdef const double* base
+    cdef double norm, dot
+    cdef int a, k
+    _check("tops", tops.shape[0], b); _check("rots", rots.shape[0], b)
+    _check("tops (modules)", tops.shape[1], n); _check("rots (modules)", rots.shape[1], n)
+    with nogil:
+        for c in range(b):
+            for i in range(n):
+                if i == 0:
+                    prev = &IDENTITY[0]
+                else:
+                    prev = &rots[c, i - 1, 0, 0]
+                if i == 0:
+                    base = &ORIGIN[0]
+                else:
+                    base = &nodes[c, i - 1, 0]
+                for a in range(3):
+                    d[a] = nodes[c, i, a] - base[a]
+                for a in range(3):  # R_{i-1}^T d
+                    tops[c, i, a] = prev[a] * d[0] + prev[3 + a] * d[1] + prev[6 + a] * d[2]
+                norm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                for a in range(3):
+                    d[a] = d[a] / norm  # NaN for a repeated node, as numpy
+                for k in range(3):  # w_k = u . R_{i-1}[:, k]
+                    w[k] = d[0] * prev[k] + d[1] * prev[3 + k] + d[2] * prev[6 + k]
+                for a in range(3):
+                    for k in range(3):
+                        dot = prev[3 * a + k] - 2.0 * d[a] * w[k]
+                        rots[c, i, a, k] = -dot if k == 0 else dot
+
+
+def chain_joints(const double[::1] p, const double[:, :, ::1] theta,
+                 const double[:, :, ::1] nodes, const double[:, :, :, ::1] rots,
+                 double[:, :, ::1] points, double[:, :, :, ::1] parent):
+    """Every joint of chain configurations in the world frame.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    theta, nodes : array, shape (b, n, 3)
+        Face angles (rad) and world top centres ``O_1 .. O_n``.
+    rots : array, shape (b, n, 3, 3)
+        World rotations ``R_1 .. R_n``.
+    points : array, shape (b, 9 n + 3, 3)
+        Output: the vertices ``O_t + R_t V_a`` of triangles ``t = 0 .. n``,
+        the middle nodes ``G_{i,j} = O_{i-1} + R_{i-1} G_j``, and the top-half
+        joints ``H_{i,j} = G_{i,j} + s R_{i-1} U_i``, in that order.
+    parent : array, shape (b, n, 3, 3)
+        Output: ``R_0 = I .. R_{n-1}``, the bottom frame of each module.
+    """
+    cdef Py_ssize_t b = theta.shape[0], n = theta.shape[1], c, i, t
+    cdef double top[3]
+    cdef double q[9]
+    cdef double g[9]
+    cdef double u[3]
+    cdef double s = p[I_OFFSET], acc, uw
+    cdef const double* rot
+    cdef const double* base
+    cdef int a, m, k
+    _check_p(p)
+    for name, got in (("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
+                      ("points", points.shape[0]), ("parent", parent.shape[0])):
+        _check(name, got, b)
+    for name, got in (("nodes", nodes.shape[1]), ("rots", rots.shape[1]),
+                      ("points", points.shape[1]), ("parent", parent.shape[1])):
+        _check(name + " (second axis)", got, 9 * n + 3 if name == "points" else n)
+    with nogil:
+        for c in range(b):
+            for t in range(n + 1):
+                if t == 0:
+                    rot = &IDENTITY[0]
+                else:
+                    rot = &rots[c, t - 1, 0, 0]
+                if t == 0:
+                    base = &ORIGIN[0]
+                else:
+                    base = &nodes[c, t - 1, 0]
+                for m in range(3):
+                    for a in range(3):
+                        acc = base[a]
+                        for k in range(3):
+                            acc += rot[3 * a + k] * p[I_VERT + 3 * m + k]
+                        points[c, 3 * t + m, a] = acc
+                if t == n:
+                    break
+                for a in range(9):
+                    parent[c, t, a // 3, a % 3] = rot[a]
+                _pose(&p[0], &theta[c, t, 0], top, q, g, u)
+                for a in range(3):
+                    uw = rot[3 * a] * u[0] + rot[3 * a + 1] * u[1] + rot[3 * a + 2] * u[2]
+                    for m in range(3):
+                        acc = base[a]
+                        for k in range(3):
+                            acc += rot[3 * a + k] * g[3 * m + k]
+                        points[c, 3 * (n + 1) + 3 * t + m, a] = acc
+                        points[c, 3 * (n + 1) + 3 * n + 3 * t + m, a] = acc + s * uw
+
+
+def chain_jacobian(const double[::1] p, const double[:, :, ::1] act,
+                   const double[:, :, ::1] theta, const double[:, :, ::1] nodes,
+                   const double[:, :, :, ::1] rots, double[:, :, ::1] jac):
+    """Jacobians of the tip pose w.r.t. every actuator, world frame.
+
+    A rotation ``omega`` of module ``i``'s top frame moves the tip by
+    ``omega x (O_n - O_i)``.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    act, theta, nodes : array, shape (b, n, 3)
+        Actuator lengths, the matching face angles (rad), world top centres.
+    rots : array, shape (b, n, 3, 3)
+        World rotations ``R_1 .. R_n``.
+    jac : array, shape (b, 6, 3 n)
+        Output: rows 0-2 the tip velocity, rows 3-5 the tip angular velocity;
+        column ``3 i + k`` is actuator ``k`` of module ``i``.
+
+    Returns
+    -------
+    int
+        Index of the first chain with a degenerate module (NaN columns), or -1.
+    """
+    cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, i, first = -1
+    cdef double dth[9]
+    cdef double du[9]
+    cdef double dtop[9]
+    cdef double omega[9]
+    cdef double dg[27]
+    cdef double dh[27]
+    cdef double lever[3]
+    cdef double wp[3]
+    cdef double wr[3]
+    cdef const double* par
+    cdef int a, k, m
+    _check_p(p)
+    for name, got in (("theta", theta.shape[0]), ("nodes", nodes.shape[0]),
+                      ("rots", rots.shape[0]), ("jac", jac.shape[0])):
+        _check(name, got, b)
+    for name, got in (("theta", theta.shape[1]), ("nodes", nodes.shape[1]),
+                      ("rots", rots.shape[1])):
+        _check(name + " (modules)", got, n)
+    _check("jac (rows)", jac.shape[1], 6); _check("jac (columns)", jac.shape[2], 3 * n)
+    with nogil:
+        for c in range(b):
+            for i in range(n):
+                if i == 0:
+                    par = &IDENTITY[0]
+                else:
+                    par = &rots[c, i - 1, 0, 0]
+                if not _module_derivatives(&p[0], &act[c, i, 0], &theta[c, i, 0], dth, du,
+                                           dtop, omega, dg, dh):
+                    _fill_nan(dtop, 9); _fill_nan(omega, 9)
+                    if first < 0:
+                        first = c
+                for a in range(3):
+                    lever[a] = nodes[c, n - 1, a] - nodes[c, i, a]
+                for k in range(3):
+                    for a in range(3):
+                        wp[a] = 0.0; wr[a] = 0.0
+                        for m in range(3):
+                            wp[a] += par[3 * a + m] * dtop[3 * m + k]
+                            wr[a] += par[3 * a + m] * omega[3 * m + k]
+                    jac[c, 0, 3 * i + k] = wp[0] + wr[1] * lever[2] - wr[2] * lever[1]
+                    jac[c, 1, 3 * i + k] = wp[1] + wr[2] * lever[0] - wr[0] * lever[2]
+                    jac[c, 2, 3 * i + k] = wp[2] + wr[0] * lever[1] - wr[1] * lever[0]
+                    jac[c, 3, 3 * i + k] = wr[0]
+                    jac[c, 4, 3 * i + k] = wr[1]
+                    jac[c, 5, 3 * i + k] = wr[2]
+    return first

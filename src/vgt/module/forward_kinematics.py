@@ -18,13 +18,37 @@ from ..geometry import ModuleGeometry
 from ..kernels import kinematics as _k
 from .pose import ModulePose
 
-__all__ = ["forward", "forward_angles", "newton"]
+__all__ = ["assembly_error", "forward", "forward_angles", "newton"]
 
 _REASONS = {
     _k.FORWARD_NOT_POSITIVE: "every actuator length must be > 0",
     _k.FORWARD_TRIANGLE: "they violate the triangle inequality",
     _k.FORWARD_NO_BRANCH: "the closure equations have no solution on the assembly branch",
 }
+
+
+def assembly_error(status: np.ndarray, lengths: np.ndarray, module: int) -> AssemblyError:
+    """The error for a batch with a bad row, as :func:`forward` raises it.
+
+    Parameters
+    ----------
+    status : array of uint8, shape (...)
+        The kernel's ``FORWARD_*`` status of each row, at least one not 0.
+    lengths : array, shape (..., 3)
+        The actuator lengths of those rows.
+    module : int
+        Index the error names.
+
+    Returns
+    -------
+    AssemblyError
+        For the first row with a non-positive length, else the first that
+        breaks the triangle inequality, else the first with no solution.
+    """
+    flat = status.reshape(-1)
+    worst = next(code for code in sorted(_REASONS) if np.any(flat == code))
+    row = int(np.argmax(flat == worst))
+    return AssemblyError(module, lengths.reshape(-1, 3)[row], _REASONS[worst])
 
 
 def newton(
@@ -156,9 +180,6 @@ def forward(
     lengths = check_array(lengths, "lengths", (3,))
     first, status, (theta, top, rot, middle, normal, residual) = _solve(geom, lengths, initial)
     if first >= 0:
-        flat = status.reshape(-1)
-        worst = next(code for code in sorted(_REASONS) if np.any(flat == code))
-        idx = np.unravel_index(int(np.argmax(flat == worst)), status.shape)
-        raise AssemblyError(module, lengths[idx], _REASONS[worst])
+        raise assembly_error(status, lengths, module)
     res = residual if residual.ndim else np.float64(residual)
     return ModulePose(top, rot, theta, middle, normal, res)
