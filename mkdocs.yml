@@ -34,6 +34,7 @@ nav:
       - vgt: api/vgt.md
       - vgt.scene: api/vgt.scene.md
       - vgt.obstacles: api/vgt.obstacles.md
+      - vgt.kernels: api/vgt.kernels.md
       - vgt.geometry: api/vgt.geometry.md
       - vgt.module: api/vgt.module.md
       - vgt.chain: api/vgt.chain.md

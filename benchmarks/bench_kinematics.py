@@ -1,14 +1,20 @@
-"""Per-call and batch timings of one module's inverse and forward kinematics.
+"""Per-call and batch timings of one module's and a chain's kinematics, and the start-up time.
 
 Run: ``python -m benchmarks.bench_kinematics``. Prints a table; the peer for
 ``forward`` is scipy's generic root finder on the same closure equations, and
 the peer for ``forward_all(..., physical_only=False)`` (every real assembly
 mode) is scipy's ``root`` from a 6 x 6 x 6 grid of starts over the torus of
-face angles, with the number of distinct modes each finds.
+face angles, with the number of distinct modes each finds. The start-up row
+is the wall time of a fresh ``python -c "import vgt; vgt.fk(...)"`` (best of
+5). To compare two versions of the package, run it with each on
+``PYTHONPATH`` (e.g. ``PYTHONPATH=/path/to/other/src``), alternately.
 """
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
 import timeit
 
 import numpy as np
@@ -54,6 +60,39 @@ def modes_rows(geom) -> None:
     )
 
 
+STARTUP = "import vgt; vgt.fk(vgt.paper_example(), [[550.0] * 3] * 3)"
+
+
+def startup_time(repeat: int = 5) -> float:
+    """Best wall time (s) of a fresh interpreter importing vgt and running one chain fk."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", STARTUP], check=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def chain_rows(geom, rng) -> list[tuple[str, float, int]]:
+    """Chain fk / ik / Jacobian of 3 modules, one call and a batch of 10,000 chains."""
+    from vgt.chain import chain_fk, chain_ik, chain_jacobian
+
+    act = rng.uniform(geom.actuator_min, geom.actuator_max, (10_000, 3, 3))
+    nodes = chain_fk(geom, act).nodes
+    one_act, one_nodes = act[0], nodes[0]
+    return [
+        ("chain fk, 3 modules, one call", best_time(lambda: chain_fk(geom, one_act), 500), 1),
+        ("chain ik, 3 modules, one call", best_time(lambda: chain_ik(geom, one_nodes), 500), 1),
+        (
+            "chain Jacobian, 3 modules, one call",
+            best_time(lambda: chain_jacobian(geom, one_act), 500),
+            1,
+        ),
+        ("chain fk, batch of 10,000 x 3", best_time(lambda: chain_fk(geom, act), 3), 10_000),
+        ("chain ik, batch of 10,000 x 3", best_time(lambda: chain_ik(geom, nodes), 3), 10_000),
+    ]
+
+
 def main() -> None:
     geom = vgt.paper_example().module
     rng = np.random.default_rng(7)
@@ -71,12 +110,14 @@ def main() -> None:
         ("forward, scipy fsolve peer, one call", best_time(scipy_forward, 200), 1),
         ("inverse, batch of 100,000", best_time(lambda: mod.inverse(geom, tops), 3), batch),
         ("forward, batch of 100,000", best_time(lambda: mod.forward(geom, lengths), 3), batch),
+        *chain_rows(geom, rng),
     ]
     print(f"{'case':40s} {'time per call':>15s} {'modules/s':>14s}")
     for name, t, count in rows:
         print(f"{name:40s} {t * 1e6:12.1f} us {count / t:14,.0f}")
     ratio = rows[2][1] / rows[1][1]
     print(f"\nforward one call vs scipy fsolve: {ratio:.1f}x faster")
+    print(f"start-up, {STARTUP!r}: {startup_time():.3f} s")
     modes_rows(geom)
 
 

@@ -1,14 +1,17 @@
-"""Compiled kernels (numba) of the hot paths of the physical planner.
+"""Compiled kernels (numba) of the hot paths of the physical planner: being retired.
 
-The numpy functions of :mod:`vgt.module`, :mod:`vgt.chain`, :mod:`vgt.truss`
-and :mod:`vgt.distance` stay the library's reference implementation: they are
-batched, documented and used everywhere else. The kernels here compute the
-same quantities for one configuration at a time, in loops that numba compiles
-to machine code, because an SQP iteration of the physical planner evaluates
-one configuration many times and numpy's per-call overhead, not arithmetic,
-was its cost. Every kernel is tested against its numpy counterpart.
+The one compiled source of the model is now :mod:`vgt.kernels` (Cython,
+compiled when the package is installed), which :mod:`vgt.module`,
+:mod:`vgt.chain` and :mod:`vgt.truss` wrap. The numba kernels here are copies
+of its kinematics (``kinematics``, ``chain_point``) that the numba SQP
+kernels (``sqp_terms``, ``paper``, ...) still call from inside numba; they
+are being ported to ``vgt.kernels`` slice by slice and removed. Until then
+each is tested against the compiled kernels and the numpy oracles in
+``tests/support``.
 
-Importing this package imports numba (about 0.5 s); nothing in ``import vgt``
-does. Kernels are compiled on first use and cached on disk (``cache=True``),
-so the compile cost is paid once per machine.
+They compute, for one configuration at a time, in loops that numba compiles
+to machine code, what an SQP iteration of the physical planner evaluates many
+times. Importing this package imports numba (about 0.5 s); nothing in
+``import vgt`` does. Kernels are compiled on first use and cached on disk
+(``cache=True``), so the compile cost is paid once per machine.
 """

@@ -49,7 +49,18 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..geometry import ModuleGeometry
-from ..module.equations import REL_TOL
+from ..kernels.kinematics import (
+    P_BATTEN,
+    P_INWARD,
+    P_LONGERON,
+    P_MID,
+    P_N,
+    P_OFFSET,
+    P_R,
+    P_VERT,
+    PARAM_SIZE,
+    REL_TOL,
+)
 from ._numba import jit
 
 __all__ = [
@@ -70,16 +81,8 @@ __all__ = [
     "geometry_params",
 ]
 
-# layout of the packed geometry vector (float64); (3, 3) blocks row-major, row = side i
-P_N = 0  #: ``N = sqrt(l^2 - l0^2 / 4)``, radius of the middle nodes' circles
-P_R = 1  #: ``r = l0 / (2 sqrt 3)``, inradius of the batten triangle
-P_BATTEN = 2  #: ``l0``
-P_LONGERON = 3  #: ``l``
-P_OFFSET = 4  #: ``s``, the joint offset
-P_MID = 5  #: midpoints ``M_i`` (3, 3)
-P_INWARD = 14  #: inward side directions ``e_i`` (3, 3)
-P_VERT = 23  #: vertices ``V_a`` (3, 3)
-PARAM_SIZE = 32
+# layout of the packed geometry vector: defined once, by the compiled kernels
+# (``vgt.kernels.kinematics``), which read the same vector (``ModuleGeometry.packed``)
 
 _SYMMETRIC_FALLBACK = math.acos(-1.0 / 3.0)  # start where the symmetric angle is undefined
 
@@ -113,14 +116,8 @@ def geometry_params(geom: ModuleGeometry) -> GeometryParams:
     mid = np.ascontiguousarray(geom.midpoints, dtype=float)
     inward = np.ascontiguousarray(geom.inward, dtype=float)
     verts = np.ascontiguousarray(geom.vertices, dtype=float)
-    packed = np.empty(PARAM_SIZE)
-    packed[P_N], packed[P_R] = geom.N, geom.r
-    packed[P_BATTEN], packed[P_LONGERON] = geom.batten, geom.longeron
-    packed[P_OFFSET] = geom.joint_offset
-    packed[P_MID : P_MID + 9] = mid.ravel()
-    packed[P_INWARD : P_INWARD + 9] = inward.ravel()
-    packed[P_VERT : P_VERT + 9] = verts.ravel()
-    for arr in (packed, mid, inward, verts):
+    packed = geom.packed  # read-only
+    for arr in (mid, inward, verts):
         arr.setflags(write=False)
     return GeometryParams(
         packed,
