@@ -368,3 +368,34 @@ def test_numba_chain_state_agrees_with_the_compiled_chain(g):
         np.testing.assert_allclose(state.rotations, pose.rotations, rtol=0, atol=1e-13)
         np.testing.assert_allclose(state.points, points, rtol=1e-13, atol=1e-10)
         np.testing.assert_allclose(state.parent, parent, rtol=0, atol=1e-13)
+
+
+# ----------------------------------------------------------------------------- closure equations
+
+
+def test_closure_equations_match_the_oracle_and_differences(g):
+    rng = np.random.default_rng(70)
+    theta = rng.uniform(-np.pi, np.pi, (200, 3))
+    lengths = _lengths(rng, 200)
+    want = oracle.closure_cs(g, np.cos(theta), np.sin(theta), lengths)
+    np.testing.assert_allclose(mod.closure(g, theta, lengths), want, rtol=1e-12, atol=1e-6)
+    # broadcasting one length triple over many angles
+    np.testing.assert_allclose(
+        mod.closure(g, theta, lengths[0]),
+        oracle.closure_cs(g, np.cos(theta), np.sin(theta), lengths[0]),
+        rtol=1e-12,
+        atol=1e-6,
+    )
+    jac = mod.closure_jacobian(g, theta)
+    np.testing.assert_allclose(jac, oracle.closure_jacobian(g, theta), rtol=1e-12, atol=1e-6)
+    for row in range(3):
+        fd = central_diff(lambda t, r=row: mod.closure(g, t, lengths[r]), theta[row], 1e-6)
+        np.testing.assert_allclose(jac[row], fd, rtol=1e-7, atol=1e-3)
+    sym = mod.symmetric_angle(g, lengths.reshape(20, 10, 3))
+    assert sym.shape == (20, 10, 3)
+    np.testing.assert_allclose(
+        sym, oracle.symmetric_angle(g, lengths.reshape(20, 10, 3)), atol=1e-14
+    )
+    assert np.isnan(mod.symmetric_angle(g, 5000.0))
+    straight = mod.symmetric_angle(g, 475.0)
+    assert straight == pytest.approx(np.arccos(-1 / 3), abs=1e-12)  # l = l0: 109.47 deg

@@ -971,3 +971,57 @@ def chain_jacobian(const double[::1] p, const double[:, :, ::1] act,
                     jac[c, 4, 3 * i + k] = wr[1]
                     jac[c, 5, 3 * i + k] = wr[2]
     return first
+
+
+# ---------------------------------------------------------------- the closure equations, batched
+def closure(const double[::1] p, const double[:, ::1] theta, const double[:, ::1] lengths,
+            double[:, ::1] out):
+    """Closure residuals ``F_k`` (length units squared) of face angles ``theta`` (b, 3), rad.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    theta, lengths : array, shape (b, 3)
+    out : array, shape (b, 3)
+        Output ``F_k`` (column ``k``: actuator ``k``, coupling angles ``k`` and ``k + 1``).
+    """
+    cdef Py_ssize_t b = theta.shape[0], i
+    cdef double cs[6]
+    cdef int k, j
+    _check_p(p); _check("lengths", lengths.shape[0], b); _check("out", out.shape[0], b)
+    with nogil:
+        for i in range(b):
+            _trig(&theta[i, 0], cs)
+            for k in range(3):
+                j = (k + 1) % 3
+                out[i, k] = _closure(&p[0], cs[k], cs[3 + k], cs[j], cs[3 + j], lengths[i, k])
+
+
+def closure_jacobian(const double[::1] p, const double[:, ::1] theta, double[:, :, ::1] out):
+    """``dF_k / dtheta_m`` (b, 3, 3) of face angles ``theta`` (b, 3): cyclic bidiagonal."""
+    cdef Py_ssize_t b = theta.shape[0], i
+    cdef double cs[6]
+    cdef int k, j, m
+    _check_p(p); _check("out", out.shape[0], b)
+    with nogil:
+        for i in range(b):
+            _trig(&theta[i, 0], cs)
+            for k in range(3):
+                j = (k + 1) % 3
+                for m in range(3):
+                    out[i, k, m] = 0.0
+                _closure_partials(&p[0], cs[k], cs[3 + k], cs[j], cs[3 + j], &out[i, k, k],
+                                  &out[i, k, j])
+
+
+def symmetric_angle(const double[::1] p, const double[::1] length, double[::1] out):
+    """Face angle (rad) of the symmetric module with every actuator ``length`` (b,); NaN if none.
+
+    Solves ``12 N^2 c^2 - 24 N r c + (K - 8 N^2) = 0``, ``K = 8 l^2 - l0^2 - 4 length^2``,
+    on the branch ``theta > 90 deg``.
+    """
+    cdef Py_ssize_t b = length.shape[0], i
+    _check_p(p); _check("out", out.shape[0], b)
+    with nogil:
+        for i in range(b):
+            out[i] = _symmetric_angle(&p[0], length[i])

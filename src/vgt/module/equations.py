@@ -7,9 +7,10 @@ which gives, with ``c = cos(theta)``, ``s = sin(theta)``,
     F_k = 4N^2 c_i c_j - 8N^2 s_i s_j - 12 N r (c_i + c_j) + (8l^2 - l_0^2 - 4 l_k^2) = 0.
 
 Each ``F_k`` depends on two angles only, so ``dF/dtheta`` is cyclic bidiagonal.
-These numpy forms serve the public :func:`closure`, :func:`closure_jacobian` and
-:func:`symmetric_angle` and the elimination of :mod:`vgt.module.assembly`; the
-solvers (forward, inverse, derivatives) are the compiled kernels of ``vgt.kernels``.
+:func:`closure`, :func:`closure_jacobian` and :func:`symmetric_angle` are
+wrappers of the compiled kernels of :mod:`vgt.kernels` (``closure``,
+``closure_jacobian``, ``symmetric_angle`` of ``vgt.kernels.kinematics``), which
+also solve them (forward, inverse, derivatives).
 """
 
 from __future__ import annotations
@@ -19,57 +20,43 @@ from numpy.typing import ArrayLike
 
 from ..errors import AssemblyError
 from ..geometry import ModuleGeometry
+from ..kernels import kinematics as _k
 from ..kernels.kinematics import REL_TOL
-from .pose import NEXT
 
 __all__ = [
     "REL_TOL",
     "check_assemblable",
     "closure",
-    "closure_cs",
     "closure_jacobian",
-    "closure_partials",
     "symmetric_angle",
 ]
 
 
-def closure(geom: ModuleGeometry, theta: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Closure residuals ``F_k`` (..., 3), length units squared, for angles (..., 3) in rad."""
-    return closure_cs(geom, np.cos(theta), np.sin(theta), lengths)
+def _rows(arr: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
+    """``arr`` broadcast to ``shape`` (..., 3), as a C-contiguous float64 (b, 3)."""
+    out = np.broadcast_to(np.asarray(arr, dtype=np.float64), shape)
+    return np.ascontiguousarray(out).reshape(-1, 3)
 
 
-def closure_cs(
-    geom: ModuleGeometry, c: np.ndarray, s: np.ndarray, lengths: np.ndarray
-) -> np.ndarray:
-    """:func:`closure` from the cosines ``c`` and sines ``s`` of the angles, each (..., 3)."""
-    n, r, l0, l = geom.N, geom.r, geom.batten, geom.longeron
-    cj, sj = c[..., NEXT], s[..., NEXT]
-    return (
-        4 * n * n * (c * cj - 2 * s * sj)
-        - 12 * n * r * (c + cj)
-        + (8 * l * l - l0 * l0 - 4 * lengths * lengths)
-    )
+def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.ndarray:
+    """Closure residuals ``F_k`` (..., 3), length units squared, for angles (..., 3) in rad.
+
+    ``theta`` and ``lengths`` broadcast against each other.
+    """
+    shape = np.broadcast_shapes(np.shape(theta), np.shape(lengths))
+    th, lens = _rows(theta, shape), _rows(lengths, shape)
+    out = np.empty(th.shape)
+    _k.closure(geom.packed, th, lens, out)
+    return out.reshape(shape)
 
 
-def closure_partials(
-    geom: ModuleGeometry, c: np.ndarray, s: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """``dF_k/dtheta_k`` and ``dF_k/dtheta_{k+1}``, each (..., 3): the only non-zeros."""
-    n, r = geom.N, geom.r
-    cj, sj = c[..., NEXT], s[..., NEXT]
-    d_i = -4 * n * n * s * cj - 8 * n * n * c * sj + 12 * n * r * s
-    d_j = -4 * n * n * c * sj - 8 * n * n * s * cj + 12 * n * r * sj
-    return d_i, d_j
-
-
-def closure_jacobian(geom: ModuleGeometry, theta: np.ndarray) -> np.ndarray:
-    """``dF_k / dtheta_m`` (..., 3, 3) for angles (..., 3) in rad."""
-    d_i, d_j = closure_partials(geom, np.cos(theta), np.sin(theta))
-    jac = np.zeros((*theta.shape[:-1], 3, 3))
-    k = np.arange(3)
-    jac[..., k, k] = d_i
-    jac[..., k, NEXT] = d_j
-    return jac
+def closure_jacobian(geom: ModuleGeometry, theta: ArrayLike) -> np.ndarray:
+    """``dF_k / dtheta_m`` (..., 3, 3) for angles (..., 3) in rad (cyclic bidiagonal)."""
+    shape = np.shape(theta)
+    th = _rows(theta, shape)
+    out = np.empty((th.shape[0], 3, 3))
+    _k.closure_jacobian(geom.packed, th, out)
+    return out.reshape(*shape, 3)
 
 
 def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
@@ -79,11 +66,10 @@ def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
     ``K = 8 l^2 - l0^2 - 4 length^2`` on the branch ``theta > 90 deg``; NaN
     where there is none. ``length`` has any shape; the result has the same.
     """
-    n, r = geom.N, geom.r
-    k = 8 * geom.longeron**2 - geom.batten**2 - 4 * np.asarray(length, dtype=float) ** 2
-    with np.errstate(invalid="ignore"):
-        c = (r - np.sqrt(r * r - (k - 8 * n * n) / 12.0)) / n
-        return np.arccos(c)
+    arr = np.asarray(length, dtype=np.float64)
+    out = np.empty(arr.size)
+    _k.symmetric_angle(geom.packed, np.ascontiguousarray(arr).reshape(-1), out)
+    return out.reshape(arr.shape)
 
 
 def check_assemblable(lengths: np.ndarray, module: int) -> None:
