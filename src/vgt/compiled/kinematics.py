@@ -1,6 +1,8 @@
 r"""Compiled kinematics of one chain configuration: frames, joints, pose derivatives.
 
-The numba counterparts, for one configuration ``(n, 3)`` at a time, of
+Numba copies (being retired: the numba SQP kernels still call them from inside
+numba) of the compiled kernels of ``vgt.kernels.kinematics``, for one
+configuration ``(n, 3)`` at a time, of
 
 - :func:`vgt.chain.chain_fk` started from given face angles, followed by
   :func:`vgt.truss.world_joints` (:func:`chain_state`);
@@ -9,12 +11,12 @@ The numba counterparts, for one configuration ``(n, 3)`` at a time, of
   ``vgt.planning.physical.chain_model.ChainModel.local_second``
   (:func:`chain_second`: exact, or by the same central differences).
 
-Forward kinematics is the Newton iteration of
-``vgt.module.forward_kinematics.newton`` (cyclic bidiagonal step,
+Forward kinematics is the Newton iteration of the kernels
+(``vgt.module.forward_kinematics.newton``: cyclic bidiagonal step,
 backtracking, same tolerances) for each module from its start angles. Where it
 does not reach the assembly branch, or the lengths cannot be assembled,
-:func:`chain_state` returns None and the caller falls back to the numpy
-:func:`~vgt.chain.chain_fk` (continuation, or :class:`~vgt.errors.AssemblyError`).
+:func:`chain_state` returns None and the caller falls back to
+:func:`~vgt.chain.chain_fk` (with continuation, or :class:`~vgt.errors.AssemblyError`).
 
 The exact second derivatives differentiate the first-order formulas of
 ``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
@@ -246,7 +248,7 @@ def _module_newton_core(p, lengths, theta):
     The algorithm of ``vgt.module.forward_kinematics.newton`` for one
     module (40 steps, 12 halvings, stop at ``REL_TOL / 4``, success at
     ``4 REL_TOL``), then the branch check ``pi/2 < theta_i < pi``. A singular
-    step fails at once (numpy carries NaN to the same verdict).
+    step fails at once (as the kernels).
     """
     l0, l1, l2 = lengths[0], lengths[1], lengths[2]
     t0, t1, t2 = theta[0], theta[1], theta[2]
@@ -848,7 +850,7 @@ def chain_state(
         Actuator lengths (length units of ``geom``).
     theta0 : array, shape (n, 3), optional
         Face angles (rad) to start each module's Newton from (non-finite entries
-        start at ``arccos(-1/3)``, as numpy); default the symmetric module of
+        start at ``arccos(-1/3)``, as the kernels); default the symmetric module of
         the module's mean length, as :func:`vgt.chain.chain_fk`.
 
     Returns

@@ -15,6 +15,9 @@ The extension modules are compiled when the package is installed
 
 Modules:
 
-- ``vgt.kernels.kinematics``: one module's forward kinematics (Newton,
-  continuation), closed-form inverse, pose and pose derivatives, over a batch.
+- ``vgt.kernels.kinematics``: one module's closure equations, forward
+  kinematics (Newton, continuation), closed-form inverse, pose and pose
+  derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
+  and world joints; each over a batch (wrapped by :mod:`vgt.module`,
+  :mod:`vgt.chain`, :mod:`vgt.truss`).
 """

@@ -1,6 +1,8 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 r"""Kinematics of one module and of a chain, compiled ahead of use: the one source.
 
+Imports nothing from ``vgt`` (the bottom layer, below the core).
+
 Pure functions on float64 arrays and the packed geometry vector ``p``
 (``PARAM_SIZE`` floats at the offsets ``P_*``; built by
 :class:`vgt.geometry.ModuleGeometry` as ``geom.packed``). Every batch function
