@@ -21,3 +21,14 @@ Modules:
   and world joints; each over a batch (wrapped by :mod:`vgt.module`,
   :mod:`vgt.chain`, :mod:`vgt.truss`).
 """
+
+try:
+    from . import kinematics
+except ImportError as err:  # a checkout whose extensions were never built
+    raise ImportError(
+        "vgt.kernels.kinematics is not compiled: install the package (pip install . or "
+        "pip install -e .) or build it in place (python setup.py build_ext --inplace); "
+        "a C compiler and the Python headers are needed"
+    ) from err
+
+__all__ = ["kinematics"]
