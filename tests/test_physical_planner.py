@@ -418,7 +418,8 @@ def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
 
 
 def test_single_blas_thread_limits_blas_and_restores_it():
-    threadpoolctl = pytest.importorskip("threadpoolctl")
+    import threadpoolctl  # a core dependency: never skipped
+
     from vgt.planning.physical.solve import single_blas_thread
 
     def counts():

@@ -149,7 +149,8 @@ def test_margin_gradients_match_finite_differences(scene, rng):
 
 
 def test_rrt_connect_fallback_is_certified_and_smoothed(scene):
-    pytest.importorskip("ompl")
+    import ompl  # noqa: F401  (the test extra has it: a missing OMPL fails, not skips)
+
     from vgt.motion.sampling import sample_path
 
     path = sample_path(scene, scene.start_actuators, GOAL, time_limit=5.0)
