@@ -3,13 +3,14 @@
 Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository root. Planners:
 
 ``auto``
-    :func:`vgt.planning.physical.structured.plan_structured` (what
-    ``vgt.plan`` runs) with its defaults: the proofs, then the structured
+    :func:`vgt.plan` with its defaults: the proofs, then the structured
     SQP on compiled chain kernels from a few starts, the SLSQP planner as the
     last resort (its share is the ``fallbk`` column).
 ``reference``
-    :func:`vgt.planning.physical.plan_default` (scipy SLSQP, BFGS Hessian,
-    dense QPs, every member x obstacle pair a row).
+    The SLSQP planner alone,
+    :class:`vgt.planning.physical.planner.SLSQPPlanner` (what
+    ``vgt.plan(..., solver="slsqp")`` runs after the proofs: scipy SLSQP,
+    BFGS Hessian, dense QPs, every member x obstacle pair a row).
 ``condensed``
     ``auto`` with the condensed (dense) QP on every chain length, for chains
     of ``structured_sqp.LIFTED_MIN_MODULES`` modules or more (there ``auto``
@@ -48,12 +49,13 @@ import time
 
 import numpy as np
 
+import vgt
 from vgt.compiled.warm import warm_up
+from vgt.planning import DefaultOptions
 from vgt.planning.physical import lifted_qp, structured_sqp
 from vgt.planning.physical.check import check_configuration
-from vgt.planning.physical.planner import plan_physical
+from vgt.planning.physical.planner import SLSQPPlanner
 from vgt.planning.physical.problem import PhysicalProblem
-from vgt.planning.physical.structured import plan_structured
 
 from tests.support.physical_oracle import independent_check, random_case
 
@@ -203,6 +205,11 @@ def plan_ipopt(scene, target):
 # ----------------------------------------------------------------------------- runs
 
 
+def _plan_slsqp(scene, target):
+    """The SLSQP planner without the proofs before it (the ``reference`` column)."""
+    return SLSQPPlanner(scene, target, DefaultOptions(solver="slsqp").slsqp).plan()
+
+
 def _plan_once(planner: str, scene, target):
     """(success, iterations, seconds, actuators, fell back, answered by the direct solve)."""
     if planner == "ipopt":
@@ -210,16 +217,16 @@ def _plan_once(planner: str, scene, target):
         return success, it, dt, x, False, False
     t0 = time.perf_counter()
     if planner == "reference":
-        res = plan_physical(scene, target)
+        res = _plan_slsqp(scene, target)
     elif planner == "condensed":
         lifted_from = structured_sqp.LIFTED_MIN_MODULES
         structured_sqp.LIFTED_MIN_MODULES = 10**9
         try:
-            res = plan_structured(scene, target)
+            res = vgt.plan(scene, target)
         finally:
             structured_sqp.LIFTED_MIN_MODULES = lifted_from
     else:
-        res = plan_structured(scene, target, solver=planner)
+        res = vgt.plan(scene, target, solver=planner)
     dt = time.perf_counter() - t0
     direct = res.diagnostics.get("strategy") == "exact from start"
     fell = bool(res.diagnostics.get("fallback"))
@@ -338,10 +345,10 @@ def main(argv=None) -> int:
     # outside the timings; warm_up also compiles the long chains' lifted QP path
     warm_up()
     for scene, target, _ in mixed_cases(3):
-        plan_structured(scene, target)
-        plan_physical(scene, target)
+        vgt.plan(scene, target)
+        _plan_slsqp(scene, target)
     for scene, target, _ in hard_cases("d", 1, "caged"):
-        plan_structured(scene, target)
+        vgt.plan(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
         f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'direct':>6s} {'ratio':>7s}"

@@ -15,10 +15,10 @@ import numpy as np
 import piqp
 import pytest
 
+import vgt
 from vgt.compiled import hpipm_call, lifted, lifted_ocp, sqp_terms
 from vgt.planning.physical import lifted_qp
 from vgt.planning.physical import structured_sqp as Q
-from vgt.planning.physical.structured import plan_structured
 
 from benchmarks.bench_physical_speed import mixed_cases, sphere_cases
 from tests.support.physical_oracle import independent_check
@@ -322,9 +322,9 @@ def test_long_chain_plans_by_hpipm_match_the_condensed_planner(n, count, case, m
     # too, 154 and 151 iterations, but its scenes take 13 s more to build)
     scene, target, _ = _long_chain_cases(n, count)[case]
     assert scene.n_modules >= Q.LIFTED_MIN_MODULES
-    lifted_res = plan_structured(scene, target)
+    lifted_res = vgt.plan(scene, target)
     monkeypatch.setattr(Q, "LIFTED_MIN_MODULES", 10**9)
-    dense_res = plan_structured(scene, target)
+    dense_res = vgt.plan(scene, target)
     assert lifted_res.success and dense_res.success
     assert independent_check(scene, target, lifted_res.actuators).passes(scene)
     assert abs(lifted_res.objective - dense_res.objective) <= 1e-3 * max(1.0, dense_res.objective)

@@ -12,7 +12,6 @@ import vgt
 from vgt.chain import chain_ik
 from vgt.errors import InputError
 from vgt.jacobians import member_point_index, truss_point_jacobians
-from vgt.planning import plan_default
 from vgt.planning.paper.data import PAPER_TARGETS as PAPER_TARGET_ARRAY
 from vgt.planning.physical.problem import BOUND_ACTIVE_TOL, PhysicalProblem
 from vgt.scene import PaperModel, PlannerOptions, Scene
@@ -23,6 +22,11 @@ from tests.support.physical_oracle import independent_check, segment_sdf_brutefo
 from tests.support.truss_oracle import solve_truss_chain
 
 PAPER_TARGETS = [tuple(t) for t in PAPER_TARGET_ARRAY]
+
+
+def plan_slsqp(scene, target, **options):
+    """The SLSQP planner: ``vgt.plan(..., solver="slsqp")``."""
+    return vgt.plan(scene, target, solver="slsqp", **options)
 
 
 def _random_actuators(geom, rng, n):
@@ -132,7 +136,7 @@ def _problem_of(scene, target):
 def test_kkt_residual_matches_a_finite_difference_recomputation(scene, target):
     # (2300, -150, -150) ends with an actuator on its bound and a member on the sphere,
     # (2433, -85, 100) with a member on the sphere only: both multiplier kinds are used
-    res = plan_default(scene, target)
+    res = plan_slsqp(scene, target)
     assert res.success
     assert res.diagnostics["phase"] == "exact"
     lam = res.multipliers
@@ -151,7 +155,7 @@ def test_kkt_residual_matches_a_finite_difference_recomputation(scene, target):
 
 def test_kkt_residual_detects_a_point_that_is_not_optimal(scene):
     target = (2433.0, -85.0, 100.0)
-    res = plan_default(scene, target)
+    res = plan_slsqp(scene, target)
     prob = _problem_of(scene, target)
     x, lam = res.actuators.ravel(), res.multipliers
     assert prob.kkt(x, lam[:3], lam[3:]).residual <= 1e-5
@@ -184,7 +188,7 @@ def test_mixed_obstacles_plan_passes_the_independent_check():
 
 
 def test_unreachable_target_reports_the_remaining_distance(scene):
-    res = plan_default(scene, (3000.0, 0.0, 0.0))
+    res = plan_slsqp(scene, (3000.0, 0.0, 0.0))
     assert res.status == "unreachable" and not res.success
     # the longest straight chain is 3 * 850 = 2550 long, so at least 450 remain
     assert res.tip_error >= 450.0 - 1e-6
@@ -195,7 +199,7 @@ def test_unreachable_target_reports_the_remaining_distance(scene):
 
 def test_blocked_base_is_infeasible_and_says_which_member(scene):
     blocked = dataclasses.replace(scene, obstacles=(vgt.Sphere([0.0, 0.0, 0.0], 200.0),))
-    res = plan_default(blocked, (2433.0, -85.0, 100.0), n_starts=2, homotopy_steps=1)
+    res = plan_slsqp(blocked, (2433.0, -85.0, 100.0), n_starts=2, homotopy_steps=1)
     assert res.status == "infeasible" and not res.success
     assert "obstacle 0" in res.message and "violated by" in res.message
 
@@ -204,7 +208,7 @@ def test_success_needs_the_from_scratch_check(scene):
     # a negative margin lets the solver stop 5 inside the required clearance;
     # the final check must catch it, whatever the solver says
     target = (2350.0, -126.0, -126.0)
-    res = plan_default(scene, target, margin=-5.0, n_starts=2, homotopy_steps=0)
+    res = plan_slsqp(scene, target, margin=-5.0, n_starts=2, homotopy_steps=0)
     assert not res.success
     assert res.status == "infeasible"
     assert "clearance" in res.message
@@ -213,7 +217,18 @@ def test_success_needs_the_from_scratch_check(scene):
 
 def test_unknown_option_is_rejected(scene):
     with pytest.raises(InputError, match="tolerance"):
-        plan_default(scene, (2433.0, -85.0, 100.0), tolerance=1e-3)
+        plan_slsqp(scene, (2433.0, -85.0, 100.0), tolerance=1e-3)
+
+
+@pytest.mark.parametrize("name", ["plan_default", "plan_physical"])
+def test_old_names_warn_and_plan_as_slsqp(scene, name):
+    target = (2433.0, -85.0, 100.0)
+    with pytest.warns(DeprecationWarning, match=name):
+        old = getattr(vgt.planning, name)(scene, target, warm_start=False)
+    new = plan_slsqp(scene, target, warm_start=False)
+    assert old.diagnostics["planner"] == "slsqp" and old.success
+    np.testing.assert_allclose(old.actuators, new.actuators, atol=1e-9)
+    assert old.diagnostics["strategy"] == new.diagnostics["strategy"]
 
 
 def test_json_has_clearance_and_stroke_margin(scene):
@@ -346,10 +361,10 @@ def test_paper_model_leaves_the_stroke_ours_does_not(scene):
 
 def test_rod_warm_start_plans_the_paper_target_and_passes_the_oracle(scene):
     target = (2433.0, -85.0, 100.0)
-    res = plan_default(scene, target)
+    res = plan_slsqp(scene, target)
     assert res.success and res.diagnostics["strategy"] == "exact from rod warm start"
     assert independent_check(scene, target, res.actuators).passes(scene)
-    cold = plan_default(scene, target, warm_start=False)
+    cold = plan_slsqp(scene, target, warm_start=False)
     assert cold.success and "warm" not in cold.diagnostics["strategy"]
     # both are local optima of the same problem; the warm one is no worse here
     assert res.objective <= cold.objective * (1 + 1e-6)
@@ -358,7 +373,7 @@ def test_rod_warm_start_plans_the_paper_target_and_passes_the_oracle(scene):
 def test_rod_warm_start_is_skipped_for_non_sphere_obstacles():
     scene = _mixed_scene(clearance=20.0, member_radius=10.0)
     witness = np.array([[640, 530, 530], [630, 530, 540], [640, 520, 530], [540, 570, 570.0]])
-    res = plan_default(scene, vgt.fk(scene, witness).tip)
+    res = plan_slsqp(scene, vgt.fk(scene, witness).tip)
     assert res.success
     assert not any("warm" in a for a in res.diagnostics["attempts"])
 
@@ -370,21 +385,21 @@ def test_screened_solve_re_adds_violated_pairs_and_passes_the_oracle(scene):
     # pushes a member into the sphere, and the from-scratch re-check of every
     # pair must catch that and add it back
     target = (2350.0, -126.0, -126.0)
-    res = plan_default(scene, target, screen=0.0, warm_start=False)
+    res = plan_slsqp(scene, target, screen=0.0, warm_start=False)
     assert res.success, res.message
     assert res.diagnostics["screen_rounds"] >= 1
     assert independent_check(scene, target, res.actuators).passes(scene)
     assert res.kkt_residual <= 1e-5
     assert res.multipliers.shape == (3 + 21 * 3,)
-    full = plan_default(scene, target, warm_start=False)
+    full = plan_slsqp(scene, target, warm_start=False)
     assert res.objective == pytest.approx(full.objective, rel=1e-6)
 
 
 def test_screen_option_is_validated(scene):
     with pytest.raises(InputError, match="screen"):
-        plan_default(scene, (2433.0, -85.0, 100.0), screen=-1.0)
+        plan_slsqp(scene, (2433.0, -85.0, 100.0), screen=-1.0)
     with pytest.raises(InputError, match="warm_start"):
-        plan_default(scene, (2433.0, -85.0, 100.0), warm_start=1)
+        plan_slsqp(scene, (2433.0, -85.0, 100.0), warm_start=1)
 
 
 def test_screening_keeps_every_pair_within_the_distance(rng):

@@ -14,12 +14,12 @@ import pytest
 
 import vgt
 from vgt.errors import AssemblyError, InputError
+from vgt.planning import DefaultOptions
 from vgt.planning.paper.data import PAPER_TARGETS
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.enclosure import _flood, enclosure_proof
 from vgt.planning.physical.problem import PhysicalProblem
-from vgt.planning.physical.structured import plan_structured
 from vgt.planning.result import STATUS_MESSAGES
 from vgt.scene import PaperModel, PlannerOptions, Scene
 
@@ -139,7 +139,7 @@ def test_random_scenes_every_success_passes_the_oracle():
     ok = 0
     for _ in range(12):
         case = random_case(rng)
-        res = plan_structured(case.scene, case.target, solver="structured")
+        res = vgt.plan(case.scene, case.target, solver="structured")
         assert res.status in STATUS_MESSAGES
         if res.success:
             ok += 1
@@ -153,7 +153,7 @@ def test_random_scenes_every_success_passes_the_oracle():
 def test_structured_kkt_residual_is_the_problems():
     rng = np.random.default_rng(3)
     case = random_case(rng, n_modules=5, kinds=("sphere",))
-    res = plan_structured(case.scene, case.target, solver="structured", reference=False)
+    res = vgt.plan(case.scene, case.target, solver="structured", reference=False)
     assert res.success and res.diagnostics["planner"] == "structured"
     g = case.scene.module
     prob = PhysicalProblem(case.scene, case.target, margin=1e-6 * g.batten)
@@ -168,25 +168,25 @@ def test_structured_kkt_residual_is_the_problems():
 def test_large_chain_plan_passes_the_oracle():
     rng = np.random.default_rng([7, 20])
     case = random_case(rng, n_modules=20, kinds=("sphere",))
-    res = plan_structured(case.scene, case.target)
+    res = vgt.plan(case.scene, case.target)
     assert res.success, res.message
     assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
 
 
 def test_paper_targets_same_verdicts_as_the_reference():
     scene = vgt.paper_example()
-    ok = [plan_structured(scene, t, solver="structured").success for t in PAPER_TARGETS]
+    ok = [vgt.plan(scene, t, solver="structured").success for t in PAPER_TARGETS]
     assert ok == [True] * 6 + [False, False] + [True] * 2
 
 
 def test_unknown_option_is_rejected():
     scene = vgt.paper_example()
     with pytest.raises(InputError, match="bogus"):
-        plan_structured(scene, PAPER_TARGETS[0], bogus=1)
+        vgt.plan(scene, PAPER_TARGETS[0], bogus=1)
     with pytest.raises(InputError, match="reference"):
-        plan_structured(scene, PAPER_TARGETS[0], reference="yes")
+        vgt.plan(scene, PAPER_TARGETS[0], reference="yes")
     with pytest.raises(InputError, match="solver"):
-        plan_structured(scene, PAPER_TARGETS[0], solver="newton")
+        vgt.plan(scene, PAPER_TARGETS[0], solver="newton")
 
 
 # ----------------------------------------------------------------------------- proofs
@@ -208,7 +208,7 @@ def _caged_scene(seed: int, thick: float = 30.0):
 def test_caged_target_is_refused_by_proof():
     scene, target = _caged_scene(1)
     assert enclosure_proof(scene, target) is not None
-    res = plan_structured(scene, target)
+    res = vgt.plan(scene, target)
     assert not res.success and res.status == "unreachable"
     assert "enclosed" in res.message and "proved" in res.message
 
@@ -296,25 +296,29 @@ def test_slsqp_answering_after_the_structured_search_is_a_fallback(solver, monke
 
 
 def test_slsqp_solver_is_the_reference_planner():
-    from vgt.planning.physical.planner import plan_physical
+    from vgt.planning.physical.planner import SLSQPPlanner
 
     scene = vgt.paper_example()
     target = PAPER_TARGETS[1]
-    ref = plan_physical(scene, target)
+    ref = SLSQPPlanner(scene, target, DefaultOptions(solver="slsqp").slsqp).plan()
     via = vgt.plan(scene, target, solver="slsqp")
     assert via.status == ref.status and via.diagnostics["planner"] == "slsqp"
     assert np.array_equal(via.actuators, ref.actuators)
-    # an option only the SLSQP planner knows selects it; with the structured one it is an error
-    assert vgt.plan(scene, target, ftol=1e-10).diagnostics["planner"] == "slsqp"
-    with pytest.raises(InputError, match="ftol"):
-        vgt.plan(scene, target, solver="structured", ftol=1e-10)
+    # an option only the SLSQP planner knows never selects it: with the structured one
+    # (the default) it is an error naming it
+    for solver in ("structured", "auto", None):
+        kw = {} if solver is None else {"solver": solver}
+        with pytest.raises(InputError, match=r"ftol.*slsqp"):
+            vgt.plan(scene, target, ftol=1e-10, **kw)
+    with pytest.raises(InputError, match=r"kkt_tol.*structured"):
+        vgt.plan(scene, target, solver="slsqp", kkt_tol=1e-8)
 
 
 # ----------------------------------------------------------------------------- strategy
 
 
 def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum():
-    from vgt.planning.physical.planner import plan_physical
+    from vgt.planning.physical.planner import SLSQPPlanner
 
     rng = np.random.default_rng(5)
     for n in (3, 5):
@@ -324,7 +328,8 @@ def test_exact_from_the_start_plans_free_space_targets_at_the_reference_optimum(
         assert res.success and res.diagnostics["strategy"] == "exact from start"
         assert res.diagnostics["attempts"] == ["exact from start"]
         assert independent_check(bare, case.target, res.actuators).passes(bare)
-        ref = plan_physical(bare, case.target)  # scipy SLSQP on the same problem
+        # scipy SLSQP on the same problem
+        ref = SLSQPPlanner(bare, case.target, DefaultOptions(solver="slsqp").slsqp).plan()
         assert ref.success and res.objective <= ref.objective * (1 + 1e-6) + 1e-12
 
 

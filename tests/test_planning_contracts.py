@@ -21,16 +21,15 @@ from vgt.errors import AssemblyError, InputError
 from vgt.planning import (
     TERMINATIONS,
     VERDICTS,
-    PhysicalPlanner,
-    plan_default,
+    DefaultOptions,
     plan_paper_batch,
-    plan_physical,
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
 from vgt.planning.physical import check as physical_check
 from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
+from vgt.planning.physical.planner import SLSQPPlanner
 
 
 @pytest.fixture(scope="module")
@@ -38,18 +37,18 @@ def scene():
     return vgt.paper_example()
 
 
-def test_plan_default_is_plan_physical():
-    assert plan_default is plan_physical
+def _slsqp_planner(scene, target):
+    return SLSQPPlanner(scene, target, DefaultOptions(solver="slsqp").slsqp)
 
 
 def test_starts_are_distinct_without_a_scene_start(scene):
     # A target out of reach behind the base: every start is tried, none twice.
-    res = plan_physical(scene, (-600.0, 0.0, 300.0), warm_start=False, homotopy_steps=0)
+    res = vgt.plan(scene, (-600.0, 0.0, 300.0), solver="slsqp", warm_start=False, homotopy_steps=0)
     assert not res.success
     starts = [a for a in res.diagnostics["attempts"] if a.startswith("reach from")]
     assert "reach from start" in starts
     assert "reach from mid-stroke" not in starts  # the scene's start is mid-stroke
-    planner = PhysicalPlanner(scene, (2300.0, 0.0, 0.0))
+    planner = _slsqp_planner(scene, (2300.0, 0.0, 0.0))
     from vgt.planning.physical.planner import _distinct_starts
 
     xs = [x for _, x in _distinct_starts(planner.problem, planner.opts, planner.rng)]
@@ -61,7 +60,7 @@ def test_mid_stroke_start_kept_when_the_scene_start_differs(scene):
     g = scene.module
     start = np.full((3, 3), g.actuator_min + 0.2 * (g.actuator_max - g.actuator_min))
     other = replace(scene, planner=replace(scene.planner, start=start))
-    planner = PhysicalPlanner(other, (2300.0, 0.0, 0.0))
+    planner = _slsqp_planner(other, (2300.0, 0.0, 0.0))
     from vgt.planning.physical.planner import _distinct_starts
 
     names = [name for name, _ in _distinct_starts(planner.problem, planner.opts, planner.rng)]
@@ -131,7 +130,7 @@ def test_target_beyond_maximum_reach_is_refused_at_once(scene):
     assert res.termination == "not_solved" and res.verdict == "unreachable"
     assert elapsed < 5.0  # no search ran (a generous bound on a loaded machine)
     # just inside the bound a search runs (the bound is not a refusal of everything)
-    near = plan_physical(scene, (3000.0, 0.0, 0.0), n_starts=2, homotopy_steps=0)
+    near = vgt.plan(scene, (3000.0, 0.0, 0.0), solver="slsqp", n_starts=2, homotopy_steps=0)
     assert near.diagnostics["n_solves"] > 0 and not near.success
 
 

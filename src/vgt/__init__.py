@@ -6,7 +6,8 @@ The public API::
     scene = vgt.paper_example()
     kin = vgt.fk(scene, actuators)     # .nodes (n, 3), .rotations (n, 3, 3), .tip
     act = vgt.ik(scene, nodes)         # (n, 3)
-    res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
+    res = vgt.plan(scene, target=(2433, -85, 100), method="paper")   # or "default"
+    res = vgt.plan(scene, target, options=vgt.DefaultOptions(solver="slsqp"))
     traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
     ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
     sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
@@ -31,6 +32,7 @@ from .errors import (
 )
 from .geometry import ModuleGeometry
 from .obstacles import Box, Capsule, Sphere
+from .planning.options import DefaultOptions, PaperOptions
 
 if TYPE_CHECKING:  # imported on first use, see __getattr__
     from .maps.api import workspace
@@ -42,11 +44,13 @@ __all__ = [
     "Box",
     "Capsule",
     "ChainPose",
+    "DefaultOptions",
     "GeometryError",
     "InputError",
     "ModuleGeometry",
     "MotionLimits",
     "PaperModel",
+    "PaperOptions",
     "PlannerOptions",
     "PlanningError",
     "RunMismatchError",

@@ -16,6 +16,7 @@ from .scene import Scene
 
 if TYPE_CHECKING:
     from .motion.trajectory import Trajectory
+    from .planning.options import DefaultOptions, PaperOptions
     from .planning.result import PlanResult
 
 __all__ = ["fk", "ik", "plan", "track"]
@@ -65,24 +66,46 @@ def ik(scene: Scene, nodes: ArrayLike) -> np.ndarray:
     return chain_ik(scene.module, arr)
 
 
-def plan(scene: Scene, target: ArrayLike, method: str = "default", **options: Any) -> PlanResult:
-    """Plan a configuration whose tip reaches ``target``.
+def plan(
+    scene: Scene,
+    target: ArrayLike,
+    method: str = "default",
+    options: DefaultOptions | PaperOptions | None = None,
+    **legacy_options: Any,
+) -> PlanResult:
+    """Plan a configuration whose tip reaches ``target``: the one way to plan a scene.
 
     Parameters
     ----------
     scene : Scene
     target : array_like, shape (3,)
+        Requested tip position, world frame (scene length unit).
     method : {"default", "paper"}
-        ``"paper"``: the paper's problem (17) solved by its Algorithm 1;
-        ``"default"``: the physically valid planner.
-    **options
-        Passed to the planner.
+        ``"default"``: the physically valid planner (real stroke, every member
+        clear); ``"paper"``: the paper's problem (17), its rod model.
+    options : DefaultOptions or PaperOptions, optional
+        The method's options (:class:`~vgt.planning.DefaultOptions` for
+        ``"default"``, :class:`~vgt.planning.PaperOptions` for ``"paper"``);
+        default: every field's default.
+    **legacy_options
+        The same fields by keyword, e.g. ``vgt.plan(scene, t, solver="slsqp")``
+        or ``vgt.plan(scene, t, method="paper", solver="fast")``; they
+        override ``options``' fields.
 
     Returns
     -------
     PlanResult
+        ``success`` only for a plan that passed the method's checks;
+        ``status``, ``termination`` and ``verdict`` say what happened
+        (:mod:`vgt.planning.result`).
+
+    Raises
+    ------
+    InputError
+        An unknown method, a bad target, an option the method does not have,
+        an option of the other solver, or a bad value (naming it).
     """
-    return _planning_api().plan(scene, target, method=method, **options)
+    return _planning_api().plan(scene, target, method, options, **legacy_options)
 
 
 @functools.cache

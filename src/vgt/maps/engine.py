@@ -213,9 +213,9 @@ def warm_up() -> bool:
     from ..api import plan
     from ..planning import plan_paper_batch
     from ..planning.api import actuator_verdicts
-    from ..planning.physical.structured import plan_structured
+    from ..planning.physical.structured import solve_default
 
-    return all(f is not None for f in (plan, plan_structured, plan_paper_batch, actuator_verdicts))
+    return all(f is not None for f in (plan, solve_default, plan_paper_batch, actuator_verdicts))
 
 
 def measure_task_overhead(client, scene_future, slots: int, repeats: int = 4) -> float:

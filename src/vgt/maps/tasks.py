@@ -16,7 +16,7 @@ short rods, so its successful plans may stop short of the target).
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -90,10 +90,10 @@ def _node_clearance(scene: Scene, nodes: np.ndarray) -> np.ndarray:
 def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
     """The default planner, target after target (each a nonlinear program).
 
-    It is the function :func:`vgt.plan` calls for ``method="default"``, called
-    with the same arguments, so each row is what ``vgt.plan`` returns.
+    Each row is what :func:`vgt.plan` returns for that target and ``options``.
     """
-    from ..planning.physical.structured import plan_structured
+    from ..planning.api import plan
+    from ..planning.physical.result import PhysicalPlanResult
 
     k, n = len(targets), scene.n_modules
     out = {
@@ -105,7 +105,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "solve_time": np.zeros(k),
     }
     for j, t in enumerate(targets):
-        r = plan_structured(scene, t, **options)
+        r = cast(PhysicalPlanResult, plan(scene, t, "default", **options))
         out["status"][j] = r.status
         out["tip"][j] = r.tip
         if r.actuators is not None:

@@ -7,10 +7,16 @@ Laid out by method:
   structured solver (:func:`solve_paper_fast`), many targets at once
   (:func:`plan_paper_batch`), and the paper's data;
 - :mod:`vgt.planning.physical` -- the physically valid planner
-  (:func:`plan_physical`, :class:`PhysicalPlanner`: real stroke, whole truss
-  clear);
-- shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the ``plan()``
-  dispatch (:mod:`vgt.planning.api`) and :func:`plan_many`.
+  (``method="default"``: real stroke, whole truss clear);
+- shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the options of
+  each method (:class:`DefaultOptions`, :class:`PaperOptions`,
+  :mod:`vgt.planning.options`) and the dispatch behind :func:`vgt.plan`
+  (:mod:`vgt.planning.api`).
+
+:func:`vgt.plan` is the one way to plan a scene; the paper's solvers and its
+batch solver are the lower-level API of ``method="paper"``. The old entry
+points ``plan``, ``plan_structured``, ``plan_physical``, ``plan_default``
+and ``PhysicalPlanner`` are deprecated aliases of :func:`vgt.plan`.
 
 The names are loaded on first use (PEP 562), so ``import vgt.planning`` loads
 no solver stack (scipy, qpsolvers) until one is needed.
@@ -28,8 +34,9 @@ _EXPORTS: dict[str, str] = {
     "TERMINATIONS": ".result",
     "VERDICTS": ".result",
     "PlanResult": ".result",
-    "plan": ".api",
-    "plan_many": "..maps.many",  # the Dask engine of vgt.maps, under its old name
+    "DefaultOptions": ".options",
+    "PaperOptions": ".options",
+    "plan": "._deprecated",
     "BatchResult": ".paper.batch",
     "plan_paper_batch": ".paper.batch",
     "solve_paper_batch": ".paper.batch",
@@ -37,10 +44,10 @@ _EXPORTS: dict[str, str] = {
     "PaperProblem": ".paper.problem",
     "solve_paper_sqp": ".paper.sqp",
     "PhysicalPlanResult": ".physical.result",
-    "PhysicalPlanner": ".physical.planner",
-    "plan_physical": ".physical.planner",
-    "plan_default": ".physical.planner",
-    "plan_structured": ".physical.structured",
+    "PhysicalPlanner": "._deprecated",
+    "plan_physical": "._deprecated",
+    "plan_default": "._deprecated",
+    "plan_structured": "._deprecated",
 }
 
 __all__ = [
@@ -49,31 +56,24 @@ __all__ = [
     "TERMINATIONS",
     "VERDICTS",
     "BatchResult",
+    "DefaultOptions",
+    "PaperOptions",
     "PaperProblem",
     "PhysicalPlanResult",
-    "PhysicalPlanner",
     "PlanResult",
-    "plan",
-    "plan_default",
-    "plan_many",
     "plan_paper_batch",
-    "plan_physical",
-    "plan_structured",
     "solve_paper_batch",
     "solve_paper_fast",
     "solve_paper_sqp",
 ]
 
 if TYPE_CHECKING:
-    from ..maps.many import plan_many
-    from .api import plan
+    from .options import DefaultOptions, PaperOptions
     from .paper.batch import BatchResult, plan_paper_batch, solve_paper_batch
     from .paper.fast import solve_paper_fast
     from .paper.problem import PaperProblem
     from .paper.sqp import solve_paper_sqp
-    from .physical.planner import PhysicalPlanner, plan_default, plan_physical
     from .physical.result import PhysicalPlanResult
-    from .physical.structured import plan_structured
     from .result import FEASIBILITY_TOL, STATUS_MESSAGES, TERMINATIONS, VERDICTS, PlanResult
 
 

@@ -23,7 +23,7 @@ from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
-from ._options import check_keyword_options
+from .options import DefaultOptions, PaperOptions, method_options
 from .paper.problem import PaperProblem
 from .result import FEASIBILITY_TOL, PlanResult
 
@@ -216,7 +216,13 @@ def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.n
     return act, np.where(reach, margin, np.nan), verdict
 
 
-def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanResult:
+def plan(
+    scene: Scene,
+    target,
+    method: str = "default",
+    options: DefaultOptions | PaperOptions | None = None,
+    **legacy_options: Any,
+) -> PlanResult:
     """Plan a final configuration whose tip reaches ``target`` (see :func:`vgt.plan`).
 
     Parameters
@@ -224,44 +230,31 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
     scene : Scene
     target : array_like, shape (3,)
     method : {"default", "paper"}
-    **options
-        For ``"paper"``: ``solver`` (``"sqp"``, the paper's Algorithm 1, or
-        ``"fast"``), ``x0``, ``lambda0`` and the solver's own options. For
-        ``"default"``: the physically valid planner's options
-        (:func:`~vgt.planning.physical.structured.plan_structured`; its
-        ``solver="slsqp"`` runs the SLSQP planner
-        :func:`~vgt.planning.physical.planner.plan_physical`, whose own
-        options it also takes).
+    options : DefaultOptions or PaperOptions, optional
+        The method's options object.
+    **legacy_options
+        Fields of the method's options object, by keyword (they override
+        ``options``' fields).
 
     Raises
     ------
     InputError
-        For an unknown method, a bad target, or options the method rejects.
+        For an unknown method, a bad target, an option the method's options
+        do not have, an option of another solver, or a bad option value.
     """
     if method not in METHODS:
         raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
+    opts = method_options(method, options, legacy_options)
     target = check_target(target)
-    if method == "default":
-        from .physical.structured import plan_structured
+    if isinstance(opts, DefaultOptions):
+        from .physical.structured import solve_default
 
-        return plan_structured(scene, target, **options)
-    solver = options.pop("solver", "sqp")
-    build: dict[str, Any] = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
-    problem = _scene_problem(scene, target, build)
-    if solver == "sqp":
+        return solve_default(scene, target, opts)
+    problem = _scene_problem(scene, target, opts.problem_overrides)
+    if opts.solver == "sqp":
         from .paper.sqp import solve_paper_sqp
 
-        check_keyword_options(solve_paper_sqp, options, 'method "paper" (solver "sqp")')
-
-        # The paper's eps2 = 1e-5 bounds the *sum* of violations, looser than the
-        # success test (largest violation <= FEASIBILITY_TOL); tighten it so that a
-        # converged plan is a feasible one. solve_paper_sqp keeps the paper's default.
-        options.setdefault("eps2", 0.1 * FEASIBILITY_TOL)
-        result = solve_paper_sqp(problem, **options)
-    elif solver == "fast":
-        solve_paper_fast = _fast_solver().solve_paper_fast
-        check_keyword_options(solve_paper_fast, options, 'method "paper" (solver "fast")')
-        result = solve_paper_fast(problem, **options)
+        result = solve_paper_sqp(problem, **opts.solver_kwargs)
     else:
-        raise InputError("solver", solver, 'expected "sqp" or "fast"')
+        result = _fast_solver().solve_paper_fast(problem, **opts.solver_kwargs)
     return attach_actuators(result, scene)

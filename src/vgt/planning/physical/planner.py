@@ -1,4 +1,4 @@
-"""The default planner: physically valid final configurations (``vgt.plan(..., "default")``).
+"""The SLSQP planner: ``vgt.plan(scene, target, solver="slsqp")``, physically valid plans.
 
 The problem (:class:`~vgt.planning.physical.problem.PhysicalProblem`) is posed
 in actuator space, so every iterate is an assembled truss and the stroke is a
@@ -80,13 +80,7 @@ from .problem import KKTResidual, PhysicalProblem
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread, slsqp_solve
 
-__all__ = [
-    "DEFAULT_OPTIONS",
-    "PhysicalPlanResult",
-    "PhysicalPlanner",
-    "plan_default",
-    "plan_physical",
-]
+__all__ = ["PhysicalPlanResult", "SLSQPPlanner"]
 
 #: SLSQP iterations allowed to each intermediate step of a homotopy (small steps
 #: converge in a few tens; a step that does not is abandoned early).
@@ -109,22 +103,6 @@ WARM_TIP_GAP = 1e-3
 #: solve's several starts cost up to 0.27 s at n = 20-40 for the few targets that need it
 #: (25 iterations: at most 25 ms, measured on the 3-sphere benchmark scenes).
 WARM_IPM_ITER = 25
-
-#: Options of :func:`plan_default` and their defaults.
-DEFAULT_OPTIONS: dict[str, Any] = {
-    "max_iter": 200,
-    "n_starts": 6,
-    "seed": 0,
-    "homotopy_steps": 5,
-    "margin": None,
-    "ftol": 1e-10,
-    "reach_tol": None,
-    "start": None,
-    "time_limit": 30.0,
-    "screen": float("inf"),
-    "warm_start": True,
-    "free_path": True,
-}
 
 
 @dataclass
@@ -159,28 +137,6 @@ class _Attempt:
         if self.check is None:
             return np.inf
         return max((v for _, v in self.check.violations), default=0.0)
-
-
-def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(set(options) - set(DEFAULT_OPTIONS))
-    if unknown:
-        raise InputError(
-            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(DEFAULT_OPTIONS)})"
-        )
-    opts = {**DEFAULT_OPTIONS, **options}
-    for key in ("max_iter", "n_starts", "homotopy_steps"):
-        v = opts[key]
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0:
-            raise InputError(key, v, "expected an integer >= 0")
-    if opts["max_iter"] < 1:
-        raise InputError("max_iter", opts["max_iter"], "must be >= 1")
-    for key in ("warm_start", "free_path"):
-        if not isinstance(opts[key], bool):
-            raise InputError(key, opts[key], "expected True or False")
-    screen = opts["screen"]
-    if isinstance(screen, bool) or not isinstance(screen, int | float) or not screen >= 0:
-        raise InputError("screen", screen, "expected a number >= 0 (inf: no screening)")
-    return opts
 
 
 @functools.lru_cache(maxsize=64)
@@ -282,8 +238,11 @@ def _distinct_starts(problem: PhysicalProblem, opts, rng):
         yield "random", problem.lower + problem.width * rng.uniform(0.05, 0.95, n3)
 
 
-class PhysicalPlanner:
-    """The default planner for one scene and target, one method per strategy.
+class SLSQPPlanner:
+    """The SLSQP planner for one scene and target, one method per strategy.
+
+    What ``vgt.plan(scene, target, solver="slsqp")`` runs after the proofs
+    (and ``solver="structured"`` as its last resort).
 
     Build it and call :meth:`plan`; the strategies of the module docstring are
     :meth:`rod_warm_start`, :meth:`from_start`, :meth:`grow_obstacles`,
@@ -295,18 +254,19 @@ class PhysicalPlanner:
     scene : Scene
     target : array_like, shape (3,)
         Requested tip position, world frame (scene length unit).
-    **options
-        As for :func:`plan_physical`.
+    opts : dict
+        The options, validated and with their defaults:
+        :attr:`vgt.planning.DefaultOptions.slsqp`.
 
     Raises
     ------
     InputError
-        On an unknown option, a bad option value, target or start.
+        On a bad target or start.
     """
 
-    def __init__(self, scene: Scene, target, **options: Any):
+    def __init__(self, scene: Scene, target, opts: dict[str, Any]):
         self.t0 = time.perf_counter()
-        self.opts = _check_options(options)
+        self.opts = opts
         target = check_array(target, "target", (3,))
         if target.shape != (3,):
             raise InputError("target", f"array of shape {target.shape}", "expected shape (3,)")
@@ -634,49 +594,3 @@ class PhysicalPlanner:
             kkt_residual=kkt_residual,
             **common,
         )
-
-
-def plan_physical(scene: Scene, target, **options) -> PhysicalPlanResult:
-    """Plan a physically valid configuration whose tip reaches ``target``.
-
-    Parameters
-    ----------
-    scene : Scene
-        The arm, its stroke, obstacles and ``[planner]`` options (clearance,
-        member radius, start, normal goal, objective).
-    target : array_like, shape (3,)
-        Requested tip position, world frame (scene length unit).
-    **options
-        ``max_iter`` (200, SLSQP iterations per solve), ``n_starts`` (6:
-        the start, mid-stroke (dropped when it is the start: the scene has no
-        ``[planner] start``), then ``n_starts - 2`` seeded random ones), ``seed`` (0),
-        ``homotopy_steps`` (5; 0 disables the target homotopy), ``margin``
-        (extra clearance asked of the solver, length unit; default
-        ``1e-6 * batten``), ``ftol`` (1e-10, SLSQP), ``reach_tol`` (tip
-        distance below which a reach solve counts as reaching, default
-        ``1e-4 * batten``), ``start`` (actuators (n, 3), overrides the
-        scene's), ``time_limit`` (30 s: no new strategy starts after it),
-        ``screen`` (``inf``: SLSQP sees every member x obstacle pair; a
-        number ``s`` gives it only the pairs closer to contact than ``s *
-        batten`` plus the tip's distance to its goal, re-checking every pair
-        after the solve -- see :func:`~vgt.planning.physical.solve.slsqp_solve`;
-        it saves little at these sizes, so it is off by default),
-        ``warm_start`` (True: first try the rod-model warm start when every
-        obstacle is a sphere), ``free_path`` (True: the free-path start of
-        strategy 4).
-        Unknown options raise :class:`~vgt.errors.InputError`.
-
-    Returns
-    -------
-    PhysicalPlanResult
-        ``actuators`` (n, 3), ``nodes`` (n, 3), ``tip`` (3,), the per-member,
-        per-obstacle and per-actuator margins, ``min_clearance``,
-        ``stroke_margin``; ``success`` only when the configuration passed the
-        from-scratch check. ``diagnostics`` holds the strategy that worked, the
-        attempts, the evaluations and the solver's message.
-    """
-    return PhysicalPlanner(scene, target, **options).plan()
-
-
-#: The old name of :func:`plan_physical`, kept as an alias.
-plan_default = plan_physical

@@ -1,7 +1,7 @@
 """What ``vgt.plan(scene, target)`` runs: proofs, then the structured SQP or SLSQP.
 
 Same problem, statuses, messages and guarantees as
-:func:`~vgt.planning.physical.planner.plan_physical` (today's SLSQP planner,
+:class:`~vgt.planning.physical.planner.SLSQPPlanner` (the SLSQP planner,
 kept as the reference and as ``solver="slsqp"``). The structured solver is
 :func:`~vgt.planning.physical.structured_sqp.sqp_solve`: exact tip, normal and
 clearance Hessians, O(n) derivatives from the chain's structure
@@ -17,9 +17,8 @@ Strategy:
    ``reach`` solve then finds the closest tip to report); enclosed by obstacles
    the truss cannot pass (:func:`~vgt.planning.physical.enclosure.enclosure_proof`:
    the start configuration is reported, no solve). All ``"unreachable"``.
-2. ``solver="auto"`` (default) and ``"structured"``: the structured SQP at
-   every chain length (3 to 5 below); ``"slsqp"``: today's SLSQP planner after
-   the proofs.
+2. ``solver="structured"`` (default): the structured SQP at every chain
+   length (3 to 5 below); ``"slsqp"``: the SLSQP planner after the proofs.
 3. First ``exact`` (secondary objective, tip equality) straight from the
    start configuration, the objective's own centre: most targets need nothing
    else, in about half the iterations of a reach solve followed by an exact
@@ -60,35 +59,18 @@ from ..._checks import check_array
 from ...compiled.polish import POLISH_STEP_LIMIT
 from ...errors import AssemblyError, InputError
 from ...scene import Scene
+from ..options import DefaultOptions
 from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .compiled_model import CompiledChainModel
 from .enclosure import enclosure_proof
-from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
+from .planner import SLSQPPlanner, check_verdict, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
 
-__all__ = ["SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
+__all__ = ["solve_default"]
 
-#: Options of :func:`plan_structured` and their defaults.
-STRUCTURED_OPTIONS: dict[str, Any] = {
-    "max_iter": 40,
-    "n_starts": 4,
-    "seed": 0,
-    "margin": None,
-    "reach_tol": None,
-    "start": None,
-    "time_limit": 30.0,
-    "warm_start": True,
-    "kkt_tol": 1e-7,
-    "screen_slack": 0.5,
-    "reference": True,
-    "solver": "auto",
-}
-
-
-SOLVERS = ("auto", "structured", "slsqp")
 
 #: Solver message of a result proved without a solve.
 NOT_SOLVED = "not solved: the target is proved unreachable"
@@ -114,69 +96,33 @@ POLISH_TOL = 1e-11
 PROVED_REACH_ITER = 8
 
 
-def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(k for k in options if k not in STRUCTURED_OPTIONS and k not in DEFAULT_OPTIONS)
-    if unknown:
-        slsqp = [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
-        known = list(STRUCTURED_OPTIONS) + slsqp
-        raise InputError(
-            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(known)})"
-        )
-    slsqp_only = sorted(set(options) - set(STRUCTURED_OPTIONS))
-    if slsqp_only and options.get("solver") == "structured":
-        raise InputError(
-            slsqp_only[0], options[slsqp_only[0]], 'is an option of solver "slsqp" only'
-        )
-    opts = {**STRUCTURED_OPTIONS, **{k: v for k, v in options.items() if k in STRUCTURED_OPTIONS}}
-    opts["slsqp"] = {k: options[k] for k in options if k in DEFAULT_OPTIONS}
-    if slsqp_only:
-        opts["solver"] = "slsqp"
-    for key in ("max_iter", "n_starts"):
-        v = opts[key]
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise InputError(key, v, "expected an integer >= 1")
-    for key in ("warm_start", "reference"):
-        if not isinstance(opts[key], bool):
-            raise InputError(key, opts[key], "expected True or False")
-    if opts["solver"] not in SOLVERS:
-        raise InputError("solver", opts["solver"], f"expected one of {', '.join(SOLVERS)}")
-    for key in ("kkt_tol", "screen_slack", "time_limit"):
-        v = opts[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
-            raise InputError(key, v, "expected a number >= 0")
-    return opts
-
-
-def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
+def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlanResult:
     """Plan a physically valid configuration whose tip reaches ``target``.
+
+    What ``vgt.plan(scene, target, method="default")`` runs.
 
     Parameters
     ----------
     scene : Scene
     target : array_like, shape (3,)
         Requested tip position, world frame (scene length unit).
-    **options
-        ``max_iter`` (40 SQP iterations per solve), ``n_starts`` (4),
-        ``seed`` (0), ``margin`` (extra clearance asked of the solver,
-        default ``1e-6 * batten``), ``reach_tol`` (default ``1e-4 *
-        batten``), ``start`` (actuators (n, 3)), ``time_limit`` (30 s),
-        ``warm_start`` (True: rod warm start for sphere scenes), ``kkt_tol``
-        (1e-7, scaled units), ``screen_slack`` (0.5: pairs farther than
-        ``required + screen_slack * batten`` from contact are not measured by
-        the solver; the final check measures all), ``reference`` (True: fall
-        back to the SLSQP planner when this one finds no plan and no proof),
-        ``solver`` (``"auto"`` or ``"structured"``: the structured SQP;
-        ``"slsqp"``: the SLSQP planner after the proofs).
+    options : DefaultOptions
+        Validated options; ``solver`` picks the structured SQP or the SLSQP
+        planner after the proofs.
 
     Returns
     -------
     PhysicalPlanResult
-        As :func:`~vgt.planning.physical.plan_default`; ``diagnostics`` adds
-        ``"planner"`` (``"structured"`` or ``"slsqp"``) and, for SLSQP,
-        ``"fallback"`` (True when the structured search had found nothing).
+        ``actuators`` (n, 3), ``nodes`` (n, 3), ``tip`` (3,), the per-member,
+        per-obstacle and per-actuator margins, ``min_clearance``,
+        ``stroke_margin``; ``success`` only when the configuration passed the
+        from-scratch check. ``diagnostics`` holds the strategy that worked,
+        the attempts, the solver's message, ``"planner"`` (``"structured"``
+        or ``"slsqp"``) and, for SLSQP, ``"fallback"`` (True when the
+        structured search had found nothing).
     """
     t0 = time.perf_counter()
-    opts = _check_options(options)
+    opts = options.structured
     target = check_array(target, "target", (3,))
     if target.shape != (3,):
         raise InputError("target", f"array of shape {target.shape}", "expected shape (3,)")
@@ -191,11 +137,11 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     with single_blas_thread():
-        res = _run(run, opts["solver"] != "slsqp")
+        res = _run(run, options.solver != "slsqp")
     if res is None:
-        rest = dict(opts["slsqp"])
+        rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
-        res = plan_physical(scene, target, **rest)
+        res = SLSQPPlanner(scene, target, rest).plan()
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = run.searched
         res.solve_time = time.perf_counter() - t0
