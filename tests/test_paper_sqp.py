@@ -14,6 +14,7 @@ from scipy.optimize import minimize
 from vgt.errors import InputError
 from vgt.planning import PaperProblem, PlanResult, solve_paper_sqp
 from vgt.planning.paper.sqp import _merit, _merit_derivative
+from vgt.planning.result import Termination
 
 from tests.support.numerics import PLAN_JSON_KEYS
 from tests.support.paper_oracle import slsqp_objectives
@@ -267,16 +268,22 @@ def test_plan_result_status_success_and_json():
     for key in PLAN_JSON_KEYS:
         assert key in data
     assert data["actuators"] is None and len(data["nodes"]) == 3
-    res.set_status("stroke_violation")
+    res.judge("stroke_violation")
+    assert res.status == "stroke_violation" and res.termination == "converged"
     assert not res.success and res.to_json_dict()["success"] is False
-    with pytest.raises(InputError):
-        res.set_status("fine")
+    assert json.loads(json.dumps(res.to_json_dict()))["verdict"] == "stroke_violation"
+    with pytest.raises(InputError, match="verdict"):
+        res.judge("fine")
+    with pytest.raises(InputError, match="termination"):
+        PlanResult(X=np.zeros(6), target=np.zeros(3), method="t", termination="done")
     r = PlanResult(
-        status="converged", X=np.zeros(6), target=np.zeros(3), method="t", max_violation=2e-6
+        X=np.zeros(6), target=np.zeros(3), method="t", termination="converged", max_violation=2e-6
     )
-    assert r.nodes.shape == (2, 3) and not r.success
+    assert r.nodes.shape == (2, 3) and not r.success and r.status == "converged"
     r.max_violation = 0.0
     assert r.success
+    r.termination = Termination.ITERATION_LIMIT  # status is derived, never stored
+    assert r.status == "iteration_limit" and not r.success
 
 
 def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():

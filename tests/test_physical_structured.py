@@ -133,6 +133,9 @@ def test_rod_objective_hessian_matches_finite_differences(model_cls):
 
 # ----------------------------------------------------------------------------- plans
 
+#: The attempts of a plan found by the exact solve from the start (continued once).
+DIRECT = ["exact from start", "exact continued from start"]
+
 
 def test_random_scenes_every_success_passes_the_oracle():
     rng = np.random.default_rng(11)
@@ -346,7 +349,9 @@ def test_an_active_elastic_slack_does_not_stall_the_exact_solve_from_the_start()
             continue
         res = vgt.plan(scene, target)
         assert res.success, (k, res.message)
-        assert res.diagnostics["attempts"] == ["exact from start"], (k, res.diagnostics)
+        # the exact solve from the start, continued from its end where it stopped
+        # unconverged (a converged plan needs its KKT test met)
+        assert res.diagnostics["attempts"] in (DIRECT, DIRECT[:1]), (k, res.diagnostics)
         assert independent_check(scene, target, res.actuators).passes(scene)
 
 
@@ -372,7 +377,9 @@ def test_a_member_through_a_slab_does_not_hide_the_other_violated_rows():
         assert flat.any(), k  # the unchangeable row is there
         res = vgt.plan(case.scene, case.target)
         assert res.success and res.diagnostics["planner"] == "structured", (k, res.diagnostics)
-        assert res.diagnostics["attempts"] == ["exact from start"], (k, res.diagnostics)
+        # the exact solve from the start, continued from its end where it stopped
+        # unconverged (a converged plan needs its KKT test met)
+        assert res.diagnostics["attempts"] in (DIRECT, DIRECT[:1]), (k, res.diagnostics)
         assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
 
 

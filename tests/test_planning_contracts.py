@@ -168,6 +168,27 @@ def test_termination_and_verdict_are_separate_fields(scene):
     bare = vgt.planning.solve_paper_sqp(paper_problem(scene, (2300.0, 0, 0)))
     assert bare.verdict is None and bare.termination == "converged"
     assert set(VERDICTS) <= set(vgt.planning.STATUS_MESSAGES) | {"ok"}
+    assert set(TERMINATIONS) <= set(vgt.planning.STATUS_MESSAGES)
+
+
+def test_converged_means_solver_converged_and_answer_checked_in_both_methods(scene):
+    # the paper method: an iterate stopped by the iteration limit is not judged
+    s = vgt.Scene(scene.module, 3, obstacles=(vgt.Sphere([1600.0, 30.0, 0.0], 150.0),))
+    cut = vgt.plan(s, (2300, 100, -50), method="paper", max_iter=1)
+    assert cut.termination == "iteration_limit" and cut.verdict is None
+    assert cut.status == "iteration_limit" and not cut.success
+    # the default method: a configuration that passes every check, from exact solves
+    # that cannot meet their KKT test (kkt_tol 0, no SLSQP fallback), is not "converged"
+    target = (2433.0, -85.0, 100.0)
+    res = vgt.plan(scene, target, kkt_tol=0.0, reference=False)
+    assert res.verdict == "ok" and res.termination != "converged"
+    assert res.status == res.termination and not res.success
+    assert "not certified optimal" in res.message
+    assert check_configuration(scene, np.asarray(target), res.actuators).violations == []
+    full = vgt.plan(scene, target)
+    assert full.success and full.termination == "converged" and full.verdict == "ok"
+    # with the fallback, SLSQP's converged plan is the answer
+    assert vgt.plan(scene, target, kkt_tol=0.0).diagnostics["planner"] == "slsqp"
 
 
 def test_importing_planning_loads_no_solver_stack():

@@ -25,7 +25,7 @@ from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
 from .options import DefaultOptions, PaperOptions, method_options
 from .paper.problem import PaperProblem
-from .result import FEASIBILITY_TOL, PlanResult
+from .result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 
 __all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
 
@@ -103,39 +103,45 @@ def _build_paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem
 
 
 def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
-    """Fill ``result.actuators`` from the chain's inverse kinematics and check the stroke.
+    """Fill ``result.actuators`` from the chain's inverse kinematics; judge a converged answer.
 
-    Downgrades a converged result to ``"unreachable"`` (a module cannot reach
-    its planned node) or ``"stroke_violation"`` (an actuator outside
-    ``[actuator_min, actuator_max]``), with a message naming the module and
-    actuator; sets ``result.verdict`` (``"ok"``, ``"unreachable"`` or
-    ``"stroke_violation"``) whatever the status; records ``stroke_margin``
-    (smallest distance to a stroke end, negative outside) in
-    ``result.diagnostics``.
+    The check of the paper method, on an answer the solver says converged
+    (a run that did not converge keeps ``verdict`` None: its last iterate is
+    not an answer): ``"infeasible"`` (a constraint of problem (17) violated by
+    more than ``FEASIBILITY_TOL``), ``"unreachable"`` (a module cannot reach
+    its planned node), ``"stroke_violation"`` (an actuator outside
+    ``[actuator_min, actuator_max]``) or ``"ok"``, with a message naming the
+    module and actuator. Records ``stroke_margin`` (smallest distance to a
+    stroke end, negative outside) in ``result.diagnostics`` whenever the
+    nodes are reachable.
     """
     geom = scene.module
-    if result.status == "converged" and not result.max_violation <= FEASIBILITY_TOL:
-        result.set_status(
-            "infeasible",
+    judge = result.termination is Termination.CONVERGED and result.verdict is None
+    if judge and not result.max_violation <= FEASIBILITY_TOL:
+        result.judge(
+            Verdict.INFEASIBLE,
             f"The solver stopped with a constraint violated by {result.max_violation:.3g} "
             f"(> {FEASIBILITY_TOL:g}). {result.message}",
         )
+        judge = False
     try:
         act, (worst_margin, i, k) = _actuators_and_worst_margin(geom, result.nodes)
     except UnreachableError as err:
-        result.verdict = "unreachable"
-        if result.status == "converged":
-            result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
+        if judge:
+            result.judge(Verdict.UNREACHABLE, f"The planned nodes are not reachable: {err}")
         return result
     result.actuators = act
     result.diagnostics["stroke_margin"] = worst_margin
-    result.verdict = "stroke_violation" if worst_margin < -STROKE_TOL else "ok"
-    if worst_margin < -STROKE_TOL and result.status == "converged":
-        result.set_status(
-            "stroke_violation",
+    if not judge:
+        return result
+    if worst_margin < -STROKE_TOL:
+        result.judge(
+            Verdict.STROKE_VIOLATION,
             f"Module {i + 1} actuator l{k + 1} = {act[i, k]:.6g} is outside the stroke "
             f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-worst_margin:.3g}.",
         )
+    else:
+        result.judge(Verdict.OK)
     return result
 
 

@@ -1,27 +1,53 @@
 """The result of a planner: one final configuration and how it was found.
 
-A :class:`PlanResult` is what every planner in :mod:`vgt.planning` returns,
+A :class:`PlanResult` is what :func:`vgt.plan` and the paper's solvers return,
 whatever succeeded or failed (in the spirit of scipy's ``OptimizeResult``):
 the solution ``X`` with its nodes, the multipliers, and the evidence a caller
-needs to trust it, its KKT residual and largest constraint violation. Code
-that post-processes a plan (e.g. inverse kinematics) may fill ``actuators``
-and downgrade ``status`` (to ``"stroke_violation"`` or ``"unreachable"``).
+needs to trust it, its KKT residual and largest constraint violation.
 
-``success`` is derived, never stored: it is true only when
-``status == "converged"`` and ``max_violation <= FEASIBILITY_TOL``.
+Two fields say what happened, and ``status`` is derived from them (a
+property, never stored):
 
-``status`` is the public one-word summary. Two fields keep its parts apart,
-so that no caller has to take the status string apart:
+- ``termination`` (:class:`Termination`) -- how the solver stopped, before
+  any check of its answer;
+- ``verdict`` (:class:`Verdict`) -- what the check of the answer says, or
+  None when no check ran: a bare solve (:func:`~vgt.planning.solve_paper_sqp`),
+  or a ``method="paper"`` run that did not converge (its last iterate is not
+  an answer to check). ``method="default"`` checks every configuration it
+  reports, from scratch.
 
-- ``termination`` -- how the solver stopped, one of :data:`TERMINATIONS`
-  (what the solver says, before any check of the answer);
-- ``verdict`` -- what the physical check of the answer says, one of
-  :data:`VERDICTS`, or None when no physical check ran (e.g. a bare
-  :func:`~vgt.planning.solve_paper_sqp`).
+Both are :class:`enum.StrEnum`, so ``res.termination == "converged"`` holds
+and JSON has plain strings. ``status`` is the verdict when the check failed,
+else the termination:
+
+=======================  ===========================  ====================================
+``status``               from                         meaning
+=======================  ===========================  ====================================
+``converged``            termination, verdict ``ok``  The solver's stopping test was met
+                         (or None)                    and the answer passed the checks.
+``iteration_limit``      termination                  The iteration limit came first.
+``qp_failure``           termination                  A QP subproblem had no solution.
+``line_search_failure``  termination                  No step decreased the merit function.
+``solver_failure``       termination                  The solver stopped short of its
+                                                      stopping test (the message says why).
+``not_solved``           termination                  No solve ran (a proof answered).
+``infeasible``           verdict                      A constraint of the method is violated.
+``stroke_violation``     verdict                      An actuator is outside its stroke.
+``unreachable``          verdict                      The target, or a planned node, cannot
+                                                      be reached.
+=======================  ===========================  ====================================
+
+``converged`` means the same in both methods: the solver converged *and* its
+answer passed the method's checks. A configuration of the default method
+that passes every check but whose solve stopped at its iteration limit is
+``iteration_limit`` (verdict ``ok``: usable, not certified optimal).
+``success`` is true only when ``status == "converged"`` and
+``max_violation <= FEASIBILITY_TOL``.
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,24 +55,55 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FEASIBILITY_TOL", "STATUS_MESSAGES", "TERMINATIONS", "VERDICTS", "PlanResult"]
+__all__ = [
+    "FEASIBILITY_TOL",
+    "STATUS_MESSAGES",
+    "TERMINATIONS",
+    "VERDICTS",
+    "PlanResult",
+    "Termination",
+    "Verdict",
+    "plan_status",
+]
 
 #: Largest constraint violation (in the problem's constraint units) of a successful plan.
 FEASIBILITY_TOL = 1e-6
 
-#: Every status a plan can have, with its default message.
+
+class Termination(enum.StrEnum):
+    """How a solver stopped (``PlanResult.termination``)."""
+
+    CONVERGED = "converged"
+    ITERATION_LIMIT = "iteration_limit"
+    QP_FAILURE = "qp_failure"
+    LINE_SEARCH_FAILURE = "line_search_failure"
+    SOLVER_FAILURE = "solver_failure"
+    NOT_SOLVED = "not_solved"
+
+
+class Verdict(enum.StrEnum):
+    """What the check of a plan's answer says (``PlanResult.verdict``)."""
+
+    OK = "ok"
+    INFEASIBLE = "infeasible"
+    STROKE_VIOLATION = "stroke_violation"
+    UNREACHABLE = "unreachable"
+
+
+#: Every status a plan can have (the module docstring's table), with its default message.
 STATUS_MESSAGES: dict[str, str] = {
-    "converged": "The solver's stopping test was met.",
+    "converged": "The solver's stopping test was met and the answer passed the checks.",
     "iteration_limit": "The iteration limit was reached before the stopping test was met.",
     "qp_failure": "A QP subproblem had no solution (its linearised constraints may be infeasible).",
     "line_search_failure": "The line search found no step that decreases the merit function.",
-    "infeasible": "The solver ended at a point that violates the constraints.",
+    "solver_failure": "The solver stopped short of its stopping test.",
+    "not_solved": "No solve ran.",
+    "infeasible": "The answer violates a constraint of the method.",
     "stroke_violation": "The plan needs actuator lengths outside their stroke.",
-    "unreachable": "A module cannot reach the planned node position.",
+    "unreachable": "The target (or a planned node) cannot be reached.",
 }
 
-
-#: How a solver can stop (``PlanResult.termination``), with its meaning.
+#: The values of :class:`Termination`, with their meaning.
 TERMINATIONS: dict[str, str] = {
     "converged": "The solver's stopping test was met.",
     "iteration_limit": "The iteration limit was reached.",
@@ -56,13 +113,20 @@ TERMINATIONS: dict[str, str] = {
     "not_solved": "No solve ran: the answer was proved (e.g. a target beyond the maximum reach).",
 }
 
-#: What the physical check of a plan can say (``PlanResult.verdict``), with its meaning.
+#: The values of :class:`Verdict`, with their meaning.
 VERDICTS: dict[str, str] = {
-    "ok": "Every physical constraint holds.",
+    "ok": "Every checked constraint holds.",
+    "infeasible": "A clearance, stroke, normal or problem constraint is violated.",
     "stroke_violation": "An actuator length is outside its stroke.",
     "unreachable": "The tip cannot be put on the target (or a module cannot reach its node).",
-    "infeasible": "A clearance, stroke or normal constraint is violated.",
 }
+
+
+def plan_status(termination: Termination, verdict: Verdict | None) -> str:
+    """The one-word status of a plan: a failed verdict, else the termination (module docstring)."""
+    if verdict is not None and verdict is not Verdict.OK:
+        return verdict.value
+    return termination.value
 
 
 _FLOAT64 = np.dtype(np.float64)
@@ -73,6 +137,15 @@ def _float_array(value: Any) -> np.ndarray:
     if type(value) is np.ndarray and value.dtype is _FLOAT64:
         return value
     return np.asarray(value, dtype=float)
+
+
+def _member(enum_type, name: str, value: Any):
+    """``value`` as a member of ``enum_type`` (a member or its value), or InputError naming it."""
+    try:
+        return enum_type(value)
+    except ValueError:
+        known = ", ".join(m.value for m in enum_type)
+        raise InputError(name, value, f"expected one of {known}") from None
 
 
 def _jsonable(value: Any) -> Any:
@@ -93,14 +166,16 @@ class PlanResult:
 
     Attributes
     ----------
-    status : str
-        One of :data:`STATUS_MESSAGES`' keys.
     X : ndarray, shape (3n,)
         The final point in node-position space, ``(O_1, ..., O_n)``.
     target : ndarray, shape (3,)
         The requested tip position ``S_t``.
     method : str
         Name of the planner, e.g. ``"paper_sqp"``.
+    termination : Termination
+        How the solver stopped (a :class:`Termination` or its value).
+    verdict : Verdict or None
+        What the check of the answer says, or None when no check ran.
     message : str
         A sentence saying what happened (default: from :data:`STATUS_MESSAGES`).
     nodes : ndarray, shape (n, 3)
@@ -126,19 +201,18 @@ class PlanResult:
     actuators : ndarray, shape (n, 3) or None
         Actuator lengths of each module, filled by code that runs inverse
         kinematics on the plan.
-    termination : str or None
-        How the solver stopped, a key of :data:`TERMINATIONS`. Default: the
-        initial ``status`` when it is one of them, else ``"solver_failure"``.
-        Later status changes (:meth:`set_status`) do not touch it.
-    verdict : str or None
-        The physical check's verdict, a key of :data:`VERDICTS`, or None when
-        no physical check ran.
+
+    Raises
+    ------
+    InputError
+        A termination or verdict that is not one of the enums' values.
     """
 
-    status: str
     X: np.ndarray
     target: np.ndarray
     method: str
+    termination: Termination
+    verdict: Verdict | None = None
     message: str = ""
     # None (the default) is filled by __post_init__: never None after construction
     nodes: np.ndarray = None  # type: ignore[assignment]
@@ -152,19 +226,13 @@ class PlanResult:
     diagnostics: dict[str, Any] = field(default_factory=dict)
     history: dict[str, list[Any]] = field(default_factory=dict)
     actuators: np.ndarray | None = None
-    termination: str | None = None
-    verdict: str | None = None
 
     def __post_init__(self) -> None:
-        self.set_status(self.status, self.message or None)
-        if self.termination is None:
-            self.termination = self.status if self.status in TERMINATIONS else "solver_failure"
-        if self.termination not in TERMINATIONS:
-            raise InputError(
-                "termination", self.termination, f"expected one of {sorted(TERMINATIONS)}"
-            )
-        if self.verdict is not None and self.verdict not in VERDICTS:
-            raise InputError("verdict", self.verdict, f"expected one of {sorted(VERDICTS)}")
+        self.termination = _member(Termination, "termination", self.termination)
+        if self.verdict is not None:
+            self.verdict = _member(Verdict, "verdict", self.verdict)
+        if not self.message:
+            self.message = STATUS_MESSAGES[self.status]
         self.X = _float_array(self.X)
         self.target = _float_array(self.target)
         if self.nodes is None:
@@ -178,18 +246,22 @@ class PlanResult:
         if self.multipliers is not None:
             self.multipliers = _float_array(self.multipliers)
 
-    def set_status(self, status: str, message: str | None = None) -> None:
-        """Set ``status`` (a key of :data:`STATUS_MESSAGES`) and its message.
+    @property
+    def status(self) -> str:
+        """The one-word summary, from ``termination`` and ``verdict`` (:func:`plan_status`)."""
+        return plan_status(self.termination, self.verdict)
+
+    def judge(self, verdict: Verdict | str, message: str | None = None) -> None:
+        """Record the check of the answer: ``verdict`` and, when given, the ``message``.
 
         Raises
         ------
         InputError
-            If ``status`` is not a known status.
+            If ``verdict`` is not a :class:`Verdict` value.
         """
-        if status not in STATUS_MESSAGES:
-            raise InputError("status", status, f"expected one of {sorted(STATUS_MESSAGES)}")
-        self.status = status
-        self.message = STATUS_MESSAGES[status] if message is None else message
+        self.verdict = _member(Verdict, "verdict", verdict)
+        if message is not None:
+            self.message = message
 
     @property
     def success(self) -> bool:
@@ -222,8 +294,8 @@ class PlanResult:
                 "method": self.method,
                 "multipliers": self.multipliers,
                 "diagnostics": self.diagnostics,
-                "termination": self.termination,
-                "verdict": self.verdict,
+                "termination": self.termination.value,
+                "verdict": None if self.verdict is None else self.verdict.value,
             }
         )
 

@@ -37,7 +37,8 @@ FEASIBILITY_TOL``. ``kkt_residual`` in the result is exactly
 :meth:`PaperProblem.kkt_residual` (unscaled), computed here in O(n) without
 the dense Jacobian. Status ``"converged"`` only when the certificate holds;
 otherwise the best point found is returned with ``"infeasible"`` (a
-violated constraint) or ``"iteration_limit"``.
+violated constraint: termination ``solver_failure``, verdict ``infeasible``)
+or ``"iteration_limit"``.
 
 **Compiled.** Steps 1 (equal weights) and 2 and every certificate run as
 numba kernels (:mod:`vgt.compiled.paper`: one call each, as numpy's
@@ -59,7 +60,7 @@ import numpy as np
 from ...compiled.paper import best_single_contact, closed_form_certificate, kkt_certificate
 from ...errors import InputError, PlanningError
 from ...module import cross3
-from ..result import FEASIBILITY_TOL, PlanResult
+from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 from .closed_form import equal_weight_chains
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
@@ -628,8 +629,10 @@ def _result(problem, status, X, lam, parts, f, iters, t0, path, starts, n_cert, 
             f"No start gave a verified KKT point ({path}, {starts} start(s)); "
             "the best point found is returned."
         )
+    infeasible = status == "infeasible"  # the best point found violates a constraint
     return PlanResult(
-        status=status,
+        termination=Termination.SOLVER_FAILURE if infeasible else Termination(status),
+        verdict=Verdict.INFEASIBLE if infeasible else None,
         message=message,
         X=X,
         target=problem.target.copy(),

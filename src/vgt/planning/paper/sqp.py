@@ -78,7 +78,7 @@ import numpy as np
 import qpsolvers
 
 from ...errors import InputError
-from ..result import FEASIBILITY_TOL, PlanResult
+from ..result import FEASIBILITY_TOL, PlanResult, Termination
 from .problem import PaperProblem
 
 __all__ = ["solve_paper_sqp"]
@@ -494,7 +494,7 @@ def _result(problem: PaperProblem, run: _Run, opts: _Options, solve_time: float)
     run.diag["sigma"] = run.sigma
     X, k = run.X, run.k
     result = PlanResult(
-        status=run.status,
+        termination=Termination(run.status),
         message=run.message,
         X=X,
         target=problem.target.copy(),

@@ -212,6 +212,25 @@ def _termination(best: _Attempt) -> str:
     return {0: "converged", 9: "iteration_limit"}.get(best.solver_status, "solver_failure")
 
 
+def checked_message(chk: PhysicalCheck, unconverged: str | None) -> str:
+    """The message of a configuration that passed the check, its solve converged or not.
+
+    ``unconverged``: the solver's message when its stopping test was not met
+    (the status is then the termination, e.g. ``"iteration_limit"``).
+    """
+    facts = (
+        f"tip within {chk.tip_error:.2g} of the target; every member at least "
+        f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
+        f"stroke margin {chk.stroke_margin:.6g}."
+    )
+    if unconverged is None:
+        return facts[0].upper() + facts[1:]
+    return (
+        f"The solver stopped before its stopping test ({unconverged}): the configuration "
+        f"passes every check ({facts[:-1]}) but is not certified optimal."
+    )
+
+
 def check_verdict(status: str, chk: PhysicalCheck | None) -> str:
     """``PlanResult.verdict``: what the from-scratch check says about the reported point."""
     if status == "converged":
@@ -545,17 +564,8 @@ class SLSQPPlanner:
         chk = best.check
         x = best.x.reshape(scene.n_modules, 3)
         if status == "converged":
-            done = best.checked
-            message = (
-                f"Tip within {done.tip_error:.2g} of the target; every member at least "
-                f"{done.min_clearance:.6g} from the obstacles "
-                f"(required {done.required_clearance:g}); "
-                f"stroke margin {done.stroke_margin:.6g}."
-            )
-            if best.solver_status != 0:
-                message += (
-                    f" The secondary objective is not certified optimal ({best.solver_message})."
-                )
+            unconverged = None if best.solver_status == 0 else best.solver_message
+            message = checked_message(best.checked, unconverged)
         diagnostics = {
             "strategy": best.strategy,
             "solver_status": best.solver_status,
@@ -581,9 +591,8 @@ class SLSQPPlanner:
             **facts,
         }
         if chk is None:
-            return result_from_check(status, target, message, None, scene.n_modules, **common)
+            return result_from_check(target, message, None, scene.n_modules, **common)
         return result_from_check(
-            status,
             target,
             message,
             chk,

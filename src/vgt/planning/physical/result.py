@@ -84,7 +84,6 @@ class PhysicalPlanResult(PlanResult):
 
 
 def result_from_check(
-    status: str,
     target: np.ndarray,
     message: str,
     chk: Any,
@@ -97,8 +96,8 @@ def result_from_check(
 
     Parameters
     ----------
-    status, message : str
     target : array, shape (3,)
+    message : str
     chk : PhysicalCheck or None
         The check of the reported configuration; None when there is none to
         report (the nodes are then NaN and ``max_violation`` infinite).
@@ -107,20 +106,19 @@ def result_from_check(
         Overrides the check's own largest violation (e.g. the larger of it and
         the solver's).
     **fields
-        Further :class:`PhysicalPlanResult` fields (actuators, iterations,
-        diagnostics, termination, verdict, ...).
+        Further :class:`PhysicalPlanResult` fields: ``termination`` and
+        ``verdict`` (required), actuators, iterations, diagnostics, ...
     """
     if chk is None:
         nan = np.full(3 * n_modules, np.nan)
         return PhysicalPlanResult(
-            status, nan, target, "default", message, max_violation=np.inf, **fields
+            nan, target, "default", message=message, max_violation=np.inf, **fields
         )
     return PhysicalPlanResult(
-        status,
         chk.nodes.ravel(),
         target,
         "default",
-        message,
+        message=message,
         nodes=chk.nodes,
         tip=chk.tip,
         max_violation=chk.max_violation if max_violation is None else max_violation,

@@ -34,7 +34,12 @@ Strategy:
    ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
    Gauss-Newton polish of the tip, and the from-scratch check
    (:func:`~vgt.planning.physical.check.check_configuration`). The first
-   configuration that passes it is the plan. Then one more start, the obstacle
+   configuration that passes it, its exact solve converged, is the plan
+   (``"converged"``); one that passes but whose solve did not converge is
+   solved once more from where it ended, and if that does not converge
+   either the search goes on, that configuration kept as the answer
+   (status its termination, e.g. ``"iteration_limit"``, verdict ``"ok"``)
+   should no start give a converged plan. Then one more start, the obstacle
    homotopy: reach solves with the obstacles grown from nothing
    (:data:`HOMOTOPY_SCALES`), each from where the last ended, so the truss is
    pushed around them instead of starting inside one.
@@ -42,7 +47,8 @@ Strategy:
    equally far from the target say ``"unreachable"`` (a local search, not a
    proof; the message says so).
 5. Otherwise (option ``reference``, on by default) the SLSQP planner runs with
-   its own strategies, and its answer is returned (checked the same way);
+   its own strategies, and its answer is returned (checked the same way),
+   unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and
    ``diagnostics["fallback"]`` whether this was a fallback.
 """
@@ -64,7 +70,7 @@ from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .compiled_model import CompiledChainModel
 from .enclosure import enclosure_proof
-from .planner import SLSQPPlanner, check_verdict, rod_warm_start
+from .planner import SLSQPPlanner, check_verdict, checked_message, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
@@ -85,8 +91,8 @@ DIRECT_MIN_RADIUS = 1e-4
 
 #: Iterations of the exact solve from the start (at most ``max_iter``). Where
 #: it needs more it creeps along the tip equality (a near-singular tip
-#: Jacobian), and its best feasible iterate is kept as the plan, reported as
-#: not certified optimal, as after any exact solve that hits its limit.
+#: Jacobian); a best feasible iterate that passes the check is solved on
+#: from there (:func:`_verified`).
 DIRECT_MAX_ITER = 20
 
 #: Tip error (battens) at which the tip polish after an exact solve stops.
@@ -145,7 +151,19 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = run.searched
         res.solve_time = time.perf_counter() - t0
+        if not res.success and run.unconverged is not None:
+            res = _unconverged(run, run.unconverged)
     return res
+
+
+def _unconverged(run: _Run, kept: tuple[SQPResult, PhysicalCheck, str, str]) -> PhysicalPlanResult:
+    """The kept configuration that passed the check but whose solve did not converge.
+
+    Not ``"converged"``: its status is its termination (e.g. ``"iteration_limit"``),
+    its verdict ``"ok"``, its message says it is not certified optimal.
+    """
+    e, chk, name, after = kept
+    return _result(run, e, chk, "converged", "", "exact", name, after)
 
 
 class _Run:
@@ -159,6 +177,9 @@ class _Run:
         self.iterations = 0
         #: Whether the structured search ran (after the proofs): SLSQP then answers as a fallback.
         self.searched = False
+        #: The first checked configuration whose exact solve did not converge, as
+        #: ``(solve, check, start name, after)``: the answer if no solve converges.
+        self.unconverged: tuple[SQPResult, PhysicalCheck, str, str] | None = None
 
     def reach(self, name: str, x0, max_iter: int | None = None):
         """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
@@ -173,12 +194,13 @@ class _Run:
         self.reaches.append((name, r, chk))
         return r, chk
 
-    def exact(
-        self, name: str, x0, after_reach: bool = True
-    ) -> tuple[SQPResult, PhysicalCheck] | None:
-        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable."""
+    def exact(self, name: str, x0, after: str = "reach") -> tuple[SQPResult, PhysicalCheck] | None:
+        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable.
+
+        ``after``: what ran before from start ``name`` (:func:`_exact_label`).
+        """
         iters, direct = self.opts["max_iter"], {}
-        if not after_reach:  # the solve from the start: shorter, gives up sooner, box by n
+        if not after:  # the solve from the start: shorter, gives up sooner, box by n
             iters = min(iters, DIRECT_MAX_ITER)
             direct = {"min_radius": DIRECT_MIN_RADIUS, "trust": _direct_trust(self.prob.n)}
         try:
@@ -192,7 +214,7 @@ class _Run:
         except AssemblyError:
             return None
         self.iterations += e.iterations
-        self.attempts.append(_exact_label(name, after_reach))
+        self.attempts.append(_exact_label(name, after))
         e.x = x
         return e, chk
 
@@ -252,9 +274,9 @@ def _run(run: _Run, structured: bool) -> PhysicalPlanResult | None:
     if not structured:
         return None
     run.searched = True
-    done = run.exact("start", prob.start, after_reach=False)
-    if done is not None and not done[1].violations:
-        return _result(run, done[0], done[1], "converged", "", "exact", "start", after_reach=False)
+    got = _verified(run, run.exact("start", prob.start, after=""), "start", "")
+    if got is not None:
+        return got
     for name, x0 in _starts(prob, scene, target, opts):
         if time.perf_counter() - t0 > opts["time_limit"]:
             break
@@ -266,7 +288,9 @@ def _run(run: _Run, structured: bool) -> PhysicalPlanResult | None:
         if got is not None:
             return got
     if opts["reference"]:
-        return None
+        return None  # SLSQP's answer if it succeeds, else run.unconverged's (solve_default)
+    if run.unconverged is not None:
+        return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
@@ -282,9 +306,28 @@ def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
     r, chk = got
     if chk is None or chk.violations or chk.tip_error > run.reach_tol:
         return _unreachable(run) if _agree_unreachable(run.reaches, run.reach_tol) else None
-    done = run.exact(name, r.x)
-    if done is not None and not done[1].violations:
-        return _result(run, done[0], done[1], "converged", "", "exact", name)
+    return _verified(run, run.exact(name, r.x), name, "reach")
+
+
+def _verified(run: _Run, done, name: str, after: str) -> PhysicalPlanResult | None:
+    """The plan of an exact solve ``done`` that converged and passed the check, or None.
+
+    A checked configuration whose solve did not converge is solved once more
+    from where it ended (``max_iter`` iterations, the exact solve's usual trust
+    box); if that does not converge either, the first such configuration is
+    kept as the answer for when no other start gives a converged plan.
+    """
+    if done is None or done[1].violations:
+        return None
+    if not done[0].converged:
+        more = run.exact(name, done[0].x, after="exact")
+        if more is not None and not more[1].violations:
+            done, after = more, "exact"
+    e, chk = done
+    if e.converged:
+        return _result(run, e, chk, "converged", "", "exact", name, after)
+    if run.unconverged is None:
+        run.unconverged = (e, chk, name, after)
     return None
 
 
@@ -324,9 +367,16 @@ def _direct_trust(n: int) -> float:
     return min(max(1.0 / n, EXACT_TRUST), 0.2)
 
 
-def _exact_label(name: str, after_reach: bool) -> str:
-    """The attempt's and strategy's name of an exact solve from start ``name``."""
-    return f"exact after reach from {name}" if after_reach else f"exact from {name}"
+def _exact_label(name: str, after: str) -> str:
+    """The attempt's and strategy's name of an exact solve from start ``name``.
+
+    ``after``: ``""`` (straight from the start), ``"reach"`` (from a reach
+    solve's end) or ``"exact"`` (continued from an exact solve that did not
+    converge).
+    """
+    if after == "exact":
+        return f"exact continued from {name}"
+    return f"exact after reach from {name}" if after else f"exact from {name}"
 
 
 def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None) -> np.ndarray:
@@ -478,7 +528,7 @@ def _termination(r: SQPResult) -> str:
 
 
 def _result(
-    run: _Run, r: SQPResult, chk, status, message, phase, name, after_reach: bool = True
+    run: _Run, r: SQPResult, chk, status, message, phase, name, after: str = "reach"
 ) -> PhysicalPlanResult:
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
@@ -488,14 +538,8 @@ def _result(
         except AssemblyError:
             chk = None
     if status == "converged":
-        message = (
-            f"Tip within {chk.tip_error:.2g} of the target; every member at least "
-            f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
-            f"stroke margin {chk.stroke_margin:.6g}."
-        )
-        if not r.converged:
-            message += f" The secondary objective is not certified optimal ({r.message})."
-    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after_reach)
+        message = checked_message(chk, None if r.converged else r.message)
+    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after)
     diagnostics = {
         "planner": "structured",
         "strategy": strategy,
@@ -521,4 +565,4 @@ def _result(
         "verdict": check_verdict(status, chk),
     }
     fields["solve_time"] = time.perf_counter() - run.t0
-    return result_from_check(status, run.target, message, chk, scene.n_modules, **fields)
+    return result_from_check(run.target, message, chk, scene.n_modules, **fields)
