@@ -123,17 +123,23 @@ def test_no_clear_path_is_a_result_with_a_status():
 
 def test_move_with_an_unplannable_goal_is_a_result():
     scene = vgt.load_scene("examples/obstacles.toml")
-    res, motion = move(scene, (9000.0, 0.0, 0.0))
-    assert not res.success
+    out = move(scene, (9000.0, 0.0, 0.0))
+    res, motion = out.plan, out.motion
+    assert not res.success and not out.success
     assert isinstance(motion, Motion) and motion.status == "goal_not_planned"
+    assert out.status == "goal_not_planned" and out.message == motion.message
     assert res.status in motion.message
+    with pytest.warns(DeprecationWarning, match="unpacking"):
+        old_plan, old_motion = out  # the old tuple, for scripts that unpack it
+    assert old_plan is res and old_motion is motion
 
 
 def test_move_starts_the_motion_where_the_plan_started():
     scene = vgt.load_scene("examples/obstacles.toml")
     start = np.full((scene.n_modules, 3), 540.0)
-    res, motion = move(scene, (3096.0, -628.0, -624.0), plan_options={"start": start}, rate_hz=10)
-    assert res.success and motion.success
+    out = move(scene, (3096.0, -628.0, -624.0), plan_options={"start": start}, rate_hz=10)
+    res, motion = out.plan, out.motion
+    assert res.success and motion.success and out.success and out.status == "converged"
     np.testing.assert_array_equal(motion.start, start)
     np.testing.assert_array_equal(motion.actuators[0], start)
     np.testing.assert_allclose(motion.actuators[-1], res.actuators, atol=1e-9)

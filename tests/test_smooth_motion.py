@@ -167,8 +167,10 @@ def test_rrt_connect_fallback_is_certified_and_smoothed(scene):
 
 
 def test_move_with_smooth_timing(scene):
-    res, traj = vgt.motion.move(scene, vgt.fk(scene, GOAL).tip, timing="smooth", rate_hz=20)
-    assert res.success and traj.success and traj.status == "ok" and traj.method == "smooth"
+    out = vgt.motion.move(scene, vgt.fk(scene, GOAL).tip, timing="smooth", rate_hz=20)
+    res, traj = out.plan, out.motion
+    assert out.success and res.success and traj.success and traj.status == "ok"
+    assert traj.method == "smooth"
     np.testing.assert_array_equal(traj.actuators[0], scene.start_actuators)
     np.testing.assert_allclose(traj.actuators[-1], res.actuators, atol=1e-9)
     assert traj.certified and traj.duration <= 1.15 * traj.time_optimal_bound

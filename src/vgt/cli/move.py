@@ -19,7 +19,7 @@ from .common import (
     print_json,
 )
 
-__all__ = ["add_parser", "run", "summary"]
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
@@ -54,38 +54,20 @@ def run(args: argparse.Namespace) -> int:
     if args.out and not args.out.endswith((".csv", ".json")):
         raise UsageError(f"--out: expected a .csv or .json file, got {args.out}")
     scene = load_scene_arg(args)
-    result, motion = move(
-        scene, args.target, rate_hz=args.rate, timing=args.timing, progress=not args.json
-    )
+    result = move(scene, args.target, rate_hz=args.rate, timing=args.timing, progress=not args.json)
+    motion = result.motion
     if motion.success:
         if args.out:
             motion.write(args.out)
         if args.html:
             from ..viz.viewer import write_viewer_html
 
-            write_viewer_html(args.html, scene, motion, target=result.target)
+            write_viewer_html(args.html, scene, motion, target=result.plan.target)
         if args.plots:
-            _write_plots(args.plots, scene, motion, result.target)
-    out = summary(result, motion)
+            _write_plots(args.plots, scene, motion, result.plan.target)
+    out = result.to_json_dict()
     _report(args, out)
     return exit_code(out["success"])
-
-
-def summary(result, motion) -> dict:
-    """The JSON summary of a move: the plan's fields, then the motion's."""
-    out = {**result.to_json_dict(), "motion_status": motion.status}
-    if not motion.success:
-        out.update(status=motion.status, success=False, message=motion.message)
-        return out
-    out.update(
-        success=bool(result.success and motion.certified),
-        duration_s=motion.duration,
-        time_optimal_bound_s=motion.time_optimal_bound,
-        samples=len(motion.t),
-        min_clearance_along_motion=float(motion.clearance.min()),
-        certified=motion.certified,
-    )
-    return out
 
 
 def _write_plots(folder: str, scene, motion, target) -> None:

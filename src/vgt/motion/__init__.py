@@ -16,7 +16,7 @@ are imported when first used.
 from __future__ import annotations
 
 from .clearance import SegmentCertificate, certify_segment, clearance, margin, stroke_margin
-from .core import MOTION_STATUS_MESSAGES, Motion, csv_columns, move, plan_motion
+from .core import MOTION_STATUS_MESSAGES, Motion, MoveResult, csv_columns, move, plan_motion
 from .path import PathResult, find_path
 from .timing import StraightMove, time_optimal_duration
 
@@ -43,6 +43,7 @@ def __getattr__(name: str):
 __all__ = [
     "MOTION_STATUS_MESSAGES",
     "Motion",
+    "MoveResult",
     "PathResult",
     "SegmentCertificate",
     "StepWeights",

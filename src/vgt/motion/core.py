@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -18,7 +20,11 @@ from .path import PathResult, find_path
 from .sample_files import SampleFiles
 from .timing import StraightMove, time_optimal_duration
 
-__all__ = ["MOTION_STATUS_MESSAGES", "Motion", "csv_columns", "move", "plan_motion"]
+if TYPE_CHECKING:
+    from ..planning.result import PlanResult
+    from .trajectory import Trajectory
+
+__all__ = ["MOTION_STATUS_MESSAGES", "Motion", "MoveResult", "csv_columns", "move", "plan_motion"]
 
 #: Every status a :class:`Motion` can have, with its default message.
 MOTION_STATUS_MESSAGES: dict[str, str] = {
@@ -423,6 +429,73 @@ def _plan_and_sample(
     )
 
 
+@dataclass(frozen=True)
+class MoveResult:
+    """What :func:`move` returns: the goal's plan and the motion to it, one result.
+
+    Attributes
+    ----------
+    plan : PlanResult
+        The goal configuration planned by :func:`vgt.plan` (default method).
+    motion : Motion or Trajectory
+        A :class:`Motion` for ``timing="stops"`` and for a goal that was not
+        planned; a :class:`~vgt.motion.trajectory.Trajectory` for a smooth
+        motion. ``success`` False with a ``status`` saying why when no motion
+        was made.
+    """
+
+    plan: PlanResult
+    motion: Motion | Trajectory
+
+    @property
+    def success(self) -> bool:
+        """The goal was planned and the motion made, and passed its continuous check."""
+        return bool(self.plan.success and self.motion.success and self.motion.certified)
+
+    @property
+    def status(self) -> str:
+        """The plan's status once the motion is made, else the motion's failure status.
+
+        A key of :data:`vgt.planning.STATUS_MESSAGES` or of :data:`MOTION_STATUS_MESSAGES`.
+        """
+        return self.plan.status if self.motion.success else self.motion.status
+
+    @property
+    def message(self) -> str:
+        """The plan's message once the motion is made, else why no motion was made."""
+        return self.plan.message if self.motion.success else self.motion.message
+
+    def to_json_dict(self) -> dict:
+        """The plan's JSON fields (:meth:`PlanResult.to_json_dict`), then the motion's.
+
+        ``status``, ``success`` and ``message`` are this result's;
+        ``motion_status`` is the motion's; a made motion adds ``duration_s``,
+        ``time_optimal_bound_s``, ``samples``, ``min_clearance_along_motion``
+        and ``certified``.
+        """
+        motion = self.motion
+        out = {**self.plan.to_json_dict(), "motion_status": motion.status}
+        out.update(status=self.status, success=self.success, message=self.message)
+        if motion.success:
+            out.update(
+                duration_s=motion.duration,
+                time_optimal_bound_s=motion.time_optimal_bound,
+                samples=len(motion.t),
+                min_clearance_along_motion=float(motion.clearance.min()),
+                certified=motion.certified,
+            )
+        return out
+
+    def __iter__(self):
+        """Deprecated: ``plan, motion = move(...)``; use ``.plan`` and ``.motion``."""
+        warnings.warn(
+            "unpacking move()'s result is deprecated; use result.plan and result.motion",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return iter((self.plan, self.motion))
+
+
 def move(
     scene: Scene,
     target,
@@ -431,7 +504,7 @@ def move(
     plan_options: dict | None = None,
     timing: str = "stops",
     **options,
-):
+) -> MoveResult:
     """Plan a goal configuration for ``target`` with the default planner, then the motion.
 
     The motion starts where the plan started: ``plan_options["start"]`` if
@@ -455,14 +528,16 @@ def move(
 
     Returns
     -------
-    (PlanResult, Motion or Trajectory)
-        A :class:`Motion` for ``"stops"`` and for a goal that was not
-        planned, a :class:`~vgt.motion.trajectory.Trajectory` for a smooth
-        motion. A failure is a result: if the planner did not succeed, the
-        motion has status ``"goal_not_planned"``; if no clear motion to the
-        planned goal exists, its ``status`` says why (``success`` False in both).
+    MoveResult
+        ``.plan`` (the goal's :class:`~vgt.planning.PlanResult`) and
+        ``.motion`` (a :class:`Motion` for ``"stops"`` and for a goal that was
+        not planned, a :class:`~vgt.motion.trajectory.Trajectory` for a
+        smooth motion), with ``success``, ``status`` and ``message``. A
+        failure is a result: if the planner did not succeed, the motion has
+        status ``"goal_not_planned"``; if no clear motion to the planned goal
+        exists, its ``status`` says why (``success`` False in both).
     """
-    from .. import plan
+    from ..api import plan
 
     if timing not in ("stops", "smooth"):
         raise InputError("timing", timing, 'expected "stops" or "smooth"')
@@ -472,11 +547,13 @@ def move(
     res = plan(scene, target, method="default", **plan_options)
     if not res.success:
         msg = f"no goal configuration: {res.status}: {res.message}"
-        return res, Motion.failure(scene, start, start, "goal_not_planned", msg)
+        return MoveResult(res, Motion.failure(scene, start, start, "goal_not_planned", msg))
     options.setdefault("raise_on_failure", False)
     if timing == "smooth":
         from .smooth import smooth_motion
 
         options.pop("progress", None)
-        return res, smooth_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
-    return res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
+        return MoveResult(
+            res, smooth_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
+        )
+    return MoveResult(res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options))

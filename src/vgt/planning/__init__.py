@@ -34,6 +34,8 @@ _EXPORTS: dict[str, str] = {
     "TERMINATIONS": ".result",
     "VERDICTS": ".result",
     "PlanResult": ".result",
+    "Termination": ".result",
+    "Verdict": ".result",
     "DefaultOptions": ".options",
     "PaperOptions": ".options",
     "plan": "._deprecated",
@@ -61,6 +63,8 @@ __all__ = [
     "PaperProblem",
     "PhysicalPlanResult",
     "PlanResult",
+    "Termination",
+    "Verdict",
     "plan_paper_batch",
     "solve_paper_batch",
     "solve_paper_fast",
@@ -74,7 +78,15 @@ if TYPE_CHECKING:
     from .paper.problem import PaperProblem
     from .paper.sqp import solve_paper_sqp
     from .physical.result import PhysicalPlanResult
-    from .result import FEASIBILITY_TOL, STATUS_MESSAGES, TERMINATIONS, VERDICTS, PlanResult
+    from .result import (
+        FEASIBILITY_TOL,
+        STATUS_MESSAGES,
+        TERMINATIONS,
+        VERDICTS,
+        PlanResult,
+        Termination,
+        Verdict,
+    )
 
 
 def __getattr__(name: str) -> Any:
