@@ -97,7 +97,7 @@ def plan(
     PlanResult
         ``success`` only for a plan that passed the method's checks;
         ``status``, ``termination`` and ``verdict`` say what happened
-        (:mod:`vgt.planning.result`).
+        (``vgt.planning.result``).
 
     Raises
     ------

@@ -439,9 +439,8 @@ class MoveResult:
         The goal configuration planned by :func:`vgt.plan` (default method).
     motion : Motion or Trajectory
         A :class:`Motion` for ``timing="stops"`` and for a goal that was not
-        planned; a :class:`~vgt.motion.trajectory.Trajectory` for a smooth
-        motion. ``success`` False with a ``status`` saying why when no motion
-        was made.
+        planned; a ``Trajectory`` for a smooth motion. ``success`` False
+        with a ``status`` saying why when no motion was made.
     """
 
     plan: PlanResult
@@ -456,7 +455,7 @@ class MoveResult:
     def status(self) -> str:
         """The plan's status once the motion is made, else the motion's failure status.
 
-        A key of :data:`vgt.planning.STATUS_MESSAGES` or of :data:`MOTION_STATUS_MESSAGES`.
+        A key of ``vgt.planning.STATUS_MESSAGES`` or of ``MOTION_STATUS_MESSAGES``.
         """
         return self.plan.status if self.motion.success else self.motion.status
 

@@ -10,8 +10,8 @@ Laid out by method:
   (``method="default"``: real stroke, whole truss clear);
 - shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the options of
   each method (:class:`DefaultOptions`, :class:`PaperOptions`,
-  :mod:`vgt.planning.options`) and the dispatch behind :func:`vgt.plan`
-  (:mod:`vgt.planning.api`).
+  ``vgt.planning.options``) and the dispatch behind :func:`vgt.plan`
+  (``vgt.planning.api``).
 
 :func:`vgt.plan` is the one way to plan a scene; the paper's solvers and its
 batch solver are the lower-level API of ``method="paper"``. The old entry

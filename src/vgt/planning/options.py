@@ -105,9 +105,9 @@ class DefaultOptions(_Options):
     ----------
     solver : {"structured", "slsqp"}
         ``"structured"`` (default): the proofs, then the structured SQP
-        (:mod:`vgt.planning.physical.structured`), with the SLSQP planner as a
+        (``vgt.planning.physical.structured``), with the SLSQP planner as a
         last resort (``reference``). ``"slsqp"``: the proofs, then the SLSQP
-        planner (:mod:`vgt.planning.physical.planner`). ``"auto"``, the old
+        planner (``vgt.planning.physical.planner``). ``"auto"``, the old
         default's name, is accepted and stored as ``"structured"``.
     max_iter : int >= 1, optional
         Iterations per solve (default 40 SQP iterations; SLSQP 200). Also

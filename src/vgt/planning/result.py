@@ -248,7 +248,7 @@ class PlanResult:
 
     @property
     def status(self) -> str:
-        """The one-word summary, from ``termination`` and ``verdict`` (:func:`plan_status`)."""
+        """The one-word summary, from ``termination`` and ``verdict`` (``plan_status``)."""
         return plan_status(self.termination, self.verdict)
 
     def judge(self, verdict: Verdict | str, message: str | None = None) -> None:
