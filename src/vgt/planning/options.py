@@ -229,8 +229,15 @@ class DefaultOptions(_Options):
 
     @cached_property
     def start_array(self) -> np.ndarray | None:
-        """``start`` as an array of shape (n, 3), or None."""
-        return None if self.start is None else np.array(self.start, dtype=float)
+        """``start`` as a read-only array of shape (n, 3), or None.
+
+        Read-only because options objects are cached and shared between plans.
+        """
+        if self.start is None:
+            return None
+        arr = np.array(self.start, dtype=float)
+        arr.setflags(write=False)
+        return arr
 
     @cached_property
     def structured(self) -> dict[str, Any]:
