@@ -23,9 +23,9 @@ from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
-from ._options import check_keyword_options
+from .options import DefaultOptions, PaperOptions, method_options
 from .paper.problem import PaperProblem
-from .result import FEASIBILITY_TOL, PlanResult
+from .result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 
 __all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
 
@@ -103,39 +103,45 @@ def _build_paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem
 
 
 def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
-    """Fill ``result.actuators`` from the chain's inverse kinematics and check the stroke.
+    """Fill ``result.actuators`` from the chain's inverse kinematics; judge a converged answer.
 
-    Downgrades a converged result to ``"unreachable"`` (a module cannot reach
-    its planned node) or ``"stroke_violation"`` (an actuator outside
-    ``[actuator_min, actuator_max]``), with a message naming the module and
-    actuator; sets ``result.verdict`` (``"ok"``, ``"unreachable"`` or
-    ``"stroke_violation"``) whatever the status; records ``stroke_margin``
-    (smallest distance to a stroke end, negative outside) in
-    ``result.diagnostics``.
+    The check of the paper method, on an answer the solver says converged
+    (a run that did not converge keeps ``verdict`` None: its last iterate is
+    not an answer): ``"infeasible"`` (a constraint of problem (17) violated by
+    more than ``FEASIBILITY_TOL``), ``"unreachable"`` (a module cannot reach
+    its planned node), ``"stroke_violation"`` (an actuator outside
+    ``[actuator_min, actuator_max]``) or ``"ok"``, with a message naming the
+    module and actuator. Records ``stroke_margin`` (smallest distance to a
+    stroke end, negative outside) in ``result.diagnostics`` whenever the
+    nodes are reachable.
     """
     geom = scene.module
-    if result.status == "converged" and not result.max_violation <= FEASIBILITY_TOL:
-        result.set_status(
-            "infeasible",
+    judge = result.termination is Termination.CONVERGED and result.verdict is None
+    if judge and not result.max_violation <= FEASIBILITY_TOL:
+        result.judge(
+            Verdict.INFEASIBLE,
             f"The solver stopped with a constraint violated by {result.max_violation:.3g} "
             f"(> {FEASIBILITY_TOL:g}). {result.message}",
         )
+        judge = False
     try:
         act, (worst_margin, i, k) = _actuators_and_worst_margin(geom, result.nodes)
     except UnreachableError as err:
-        result.verdict = "unreachable"
-        if result.status == "converged":
-            result.set_status("unreachable", f"The planned nodes are not reachable: {err}")
+        if judge:
+            result.judge(Verdict.UNREACHABLE, f"The planned nodes are not reachable: {err}")
         return result
     result.actuators = act
     result.diagnostics["stroke_margin"] = worst_margin
-    result.verdict = "stroke_violation" if worst_margin < -STROKE_TOL else "ok"
-    if worst_margin < -STROKE_TOL and result.status == "converged":
-        result.set_status(
-            "stroke_violation",
+    if not judge:
+        return result
+    if worst_margin < -STROKE_TOL:
+        result.judge(
+            Verdict.STROKE_VIOLATION,
             f"Module {i + 1} actuator l{k + 1} = {act[i, k]:.6g} is outside the stroke "
             f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-worst_margin:.3g}.",
         )
+    else:
+        result.judge(Verdict.OK)
     return result
 
 
@@ -216,7 +222,13 @@ def actuator_verdicts(scene: Scene, nodes) -> tuple[np.ndarray, np.ndarray, np.n
     return act, np.where(reach, margin, np.nan), verdict
 
 
-def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanResult:
+def plan(
+    scene: Scene,
+    target,
+    method: str = "default",
+    options: DefaultOptions | PaperOptions | None = None,
+    **legacy_options: Any,
+) -> PlanResult:
     """Plan a final configuration whose tip reaches ``target`` (see :func:`vgt.plan`).
 
     Parameters
@@ -224,44 +236,31 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
     scene : Scene
     target : array_like, shape (3,)
     method : {"default", "paper"}
-    **options
-        For ``"paper"``: ``solver`` (``"sqp"``, the paper's Algorithm 1, or
-        ``"fast"``), ``x0``, ``lambda0`` and the solver's own options. For
-        ``"default"``: the physically valid planner's options
-        (:func:`~vgt.planning.physical.structured.plan_structured`; its
-        ``solver="slsqp"`` runs the SLSQP planner
-        :func:`~vgt.planning.physical.planner.plan_physical`, whose own
-        options it also takes).
+    options : DefaultOptions or PaperOptions, optional
+        The method's options object.
+    **legacy_options
+        Fields of the method's options object, by keyword (they override
+        ``options``' fields).
 
     Raises
     ------
     InputError
-        For an unknown method, a bad target, or options the method rejects.
+        For an unknown method, a bad target, an option the method's options
+        do not have, an option of another solver, or a bad option value.
     """
     if method not in METHODS:
         raise InputError("method", method, f"expected one of {', '.join(METHODS)}")
+    opts = method_options(method, options, legacy_options)
     target = check_target(target)
-    if method == "default":
-        from .physical.structured import plan_structured
+    if isinstance(opts, DefaultOptions):
+        from .physical.structured import solve_default
 
-        return plan_structured(scene, target, **options)
-    solver = options.pop("solver", "sqp")
-    build: dict[str, Any] = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
-    problem = _scene_problem(scene, target, build)
-    if solver == "sqp":
+        return solve_default(scene, target, opts)
+    problem = _scene_problem(scene, target, opts.problem_overrides)
+    if opts.solver == "sqp":
         from .paper.sqp import solve_paper_sqp
 
-        check_keyword_options(solve_paper_sqp, options, 'method "paper" (solver "sqp")')
-
-        # The paper's eps2 = 1e-5 bounds the *sum* of violations, looser than the
-        # success test (largest violation <= FEASIBILITY_TOL); tighten it so that a
-        # converged plan is a feasible one. solve_paper_sqp keeps the paper's default.
-        options.setdefault("eps2", 0.1 * FEASIBILITY_TOL)
-        result = solve_paper_sqp(problem, **options)
-    elif solver == "fast":
-        solve_paper_fast = _fast_solver().solve_paper_fast
-        check_keyword_options(solve_paper_fast, options, 'method "paper" (solver "fast")')
-        result = solve_paper_fast(problem, **options)
+        result = solve_paper_sqp(problem, **opts.solver_kwargs)
     else:
-        raise InputError("solver", solver, 'expected "sqp" or "fast"')
+        result = _fast_solver().solve_paper_fast(problem, **opts.solver_kwargs)
     return attach_actuators(result, scene)

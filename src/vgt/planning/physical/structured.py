@@ -1,7 +1,7 @@
 """What ``vgt.plan(scene, target)`` runs: proofs, then the structured SQP or SLSQP.
 
 Same problem, statuses, messages and guarantees as
-:func:`~vgt.planning.physical.planner.plan_physical` (today's SLSQP planner,
+:class:`~vgt.planning.physical.planner.SLSQPPlanner` (the SLSQP planner,
 kept as the reference and as ``solver="slsqp"``). The structured solver is
 :func:`~vgt.planning.physical.structured_sqp.sqp_solve`: exact tip, normal and
 clearance Hessians, O(n) derivatives from the chain's structure
@@ -17,9 +17,8 @@ Strategy:
    ``reach`` solve then finds the closest tip to report); enclosed by obstacles
    the truss cannot pass (:func:`~vgt.planning.physical.enclosure.enclosure_proof`:
    the start configuration is reported, no solve). All ``"unreachable"``.
-2. ``solver="auto"`` (default) and ``"structured"``: the structured SQP at
-   every chain length (3 to 5 below); ``"slsqp"``: today's SLSQP planner after
-   the proofs.
+2. ``solver="structured"`` (default): the structured SQP at every chain
+   length (3 to 5 below); ``"slsqp"``: the SLSQP planner after the proofs.
 3. First ``exact`` (secondary objective, tip equality) straight from the
    start configuration, the objective's own centre: most targets need nothing
    else, in about half the iterations of a reach solve followed by an exact
@@ -35,7 +34,12 @@ Strategy:
    ``reach_tol``, then ``exact`` (secondary objective, tip equality), a
    Gauss-Newton polish of the tip, and the from-scratch check
    (:func:`~vgt.planning.physical.check.check_configuration`). The first
-   configuration that passes it is the plan. Then one more start, the obstacle
+   configuration that passes it, its exact solve converged, is the plan
+   (``"converged"``); one that passes but whose solve did not converge is
+   solved once more from where it ended, and if that does not converge
+   either the search goes on, that configuration kept as the answer
+   (status its termination, e.g. ``"iteration_limit"``, verdict ``"ok"``)
+   should no start give a converged plan. Then one more start, the obstacle
    homotopy: reach solves with the obstacles grown from nothing
    (:data:`HOMOTOPY_SCALES`), each from where the last ended, so the truss is
    pushed around them instead of starting inside one.
@@ -43,7 +47,8 @@ Strategy:
    equally far from the target say ``"unreachable"`` (a local search, not a
    proof; the message says so).
 5. Otherwise (option ``reference``, on by default) the SLSQP planner runs with
-   its own strategies, and its answer is returned (checked the same way);
+   its own strategies, and its answer is returned (checked the same way),
+   unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and
    ``diagnostics["fallback"]`` whether this was a fallback.
 """
@@ -60,35 +65,18 @@ from ..._checks import check_array
 from ...compiled.polish import POLISH_STEP_LIMIT
 from ...errors import AssemblyError, InputError
 from ...scene import Scene
+from ..options import DefaultOptions
 from .bounds import reach_refusal, target_blocked
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .compiled_model import CompiledChainModel
 from .enclosure import enclosure_proof
-from .planner import DEFAULT_OPTIONS, check_verdict, plan_physical, rod_warm_start
+from .planner import SLSQPPlanner, check_verdict, checked_message, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
 
-__all__ = ["SOLVERS", "STRUCTURED_OPTIONS", "plan_structured"]
+__all__ = ["solve_default"]
 
-#: Options of :func:`plan_structured` and their defaults.
-STRUCTURED_OPTIONS: dict[str, Any] = {
-    "max_iter": 40,
-    "n_starts": 4,
-    "seed": 0,
-    "margin": None,
-    "reach_tol": None,
-    "start": None,
-    "time_limit": 30.0,
-    "warm_start": True,
-    "kkt_tol": 1e-7,
-    "screen_slack": 0.5,
-    "reference": True,
-    "solver": "auto",
-}
-
-
-SOLVERS = ("auto", "structured", "slsqp")
 
 #: Solver message of a result proved without a solve.
 NOT_SOLVED = "not solved: the target is proved unreachable"
@@ -103,8 +91,8 @@ DIRECT_MIN_RADIUS = 1e-4
 
 #: Iterations of the exact solve from the start (at most ``max_iter``). Where
 #: it needs more it creeps along the tip equality (a near-singular tip
-#: Jacobian), and its best feasible iterate is kept as the plan, reported as
-#: not certified optimal, as after any exact solve that hits its limit.
+#: Jacobian); a best feasible iterate that passes the check is solved on
+#: from there (:func:`_verified`).
 DIRECT_MAX_ITER = 20
 
 #: Tip error (battens) at which the tip polish after an exact solve stops.
@@ -114,69 +102,33 @@ POLISH_TOL = 1e-11
 PROVED_REACH_ITER = 8
 
 
-def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    unknown = sorted(k for k in options if k not in STRUCTURED_OPTIONS and k not in DEFAULT_OPTIONS)
-    if unknown:
-        slsqp = [k for k in DEFAULT_OPTIONS if k not in STRUCTURED_OPTIONS]
-        known = list(STRUCTURED_OPTIONS) + slsqp
-        raise InputError(
-            unknown[0], options[unknown[0]], f"unknown option (known: {', '.join(known)})"
-        )
-    slsqp_only = sorted(set(options) - set(STRUCTURED_OPTIONS))
-    if slsqp_only and options.get("solver") == "structured":
-        raise InputError(
-            slsqp_only[0], options[slsqp_only[0]], 'is an option of solver "slsqp" only'
-        )
-    opts = {**STRUCTURED_OPTIONS, **{k: v for k, v in options.items() if k in STRUCTURED_OPTIONS}}
-    opts["slsqp"] = {k: options[k] for k in options if k in DEFAULT_OPTIONS}
-    if slsqp_only:
-        opts["solver"] = "slsqp"
-    for key in ("max_iter", "n_starts"):
-        v = opts[key]
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
-            raise InputError(key, v, "expected an integer >= 1")
-    for key in ("warm_start", "reference"):
-        if not isinstance(opts[key], bool):
-            raise InputError(key, opts[key], "expected True or False")
-    if opts["solver"] not in SOLVERS:
-        raise InputError("solver", opts["solver"], f"expected one of {', '.join(SOLVERS)}")
-    for key in ("kkt_tol", "screen_slack", "time_limit"):
-        v = opts[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
-            raise InputError(key, v, "expected a number >= 0")
-    return opts
-
-
-def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
+def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlanResult:
     """Plan a physically valid configuration whose tip reaches ``target``.
+
+    What ``vgt.plan(scene, target, method="default")`` runs.
 
     Parameters
     ----------
     scene : Scene
     target : array_like, shape (3,)
         Requested tip position, world frame (scene length unit).
-    **options
-        ``max_iter`` (40 SQP iterations per solve), ``n_starts`` (4),
-        ``seed`` (0), ``margin`` (extra clearance asked of the solver,
-        default ``1e-6 * batten``), ``reach_tol`` (default ``1e-4 *
-        batten``), ``start`` (actuators (n, 3)), ``time_limit`` (30 s),
-        ``warm_start`` (True: rod warm start for sphere scenes), ``kkt_tol``
-        (1e-7, scaled units), ``screen_slack`` (0.5: pairs farther than
-        ``required + screen_slack * batten`` from contact are not measured by
-        the solver; the final check measures all), ``reference`` (True: fall
-        back to the SLSQP planner when this one finds no plan and no proof),
-        ``solver`` (``"auto"`` or ``"structured"``: the structured SQP;
-        ``"slsqp"``: the SLSQP planner after the proofs).
+    options : DefaultOptions
+        Validated options; ``solver`` picks the structured SQP or the SLSQP
+        planner after the proofs.
 
     Returns
     -------
     PhysicalPlanResult
-        As :func:`~vgt.planning.plan_default`; ``diagnostics`` adds
-        ``"planner"`` (``"structured"`` or ``"slsqp"``) and, for SLSQP,
-        ``"fallback"`` (True when the structured search had found nothing).
+        ``actuators`` (n, 3), ``nodes`` (n, 3), ``tip`` (3,), the per-member,
+        per-obstacle and per-actuator margins, ``min_clearance``,
+        ``stroke_margin``; ``success`` only when the configuration passed the
+        from-scratch check. ``diagnostics`` holds the strategy that worked,
+        the attempts, the solver's message, ``"planner"`` (``"structured"``
+        or ``"slsqp"``) and, for SLSQP, ``"fallback"`` (True when the
+        structured search had found nothing).
     """
     t0 = time.perf_counter()
-    opts = _check_options(options)
+    opts = options.structured
     target = check_array(target, "target", (3,))
     if target.shape != (3,):
         raise InputError("target", f"array of shape {target.shape}", "expected shape (3,)")
@@ -191,15 +143,27 @@ def plan_structured(scene: Scene, target, **options) -> PhysicalPlanResult:
     prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
     run = _Run(scene, target, prob, opts, reach_tol, t0)
     with single_blas_thread():
-        res = _run(run, opts["solver"] != "slsqp")
+        res = _run(run, options.solver != "slsqp")
     if res is None:
-        rest = dict(opts["slsqp"])
+        rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
-        res = plan_physical(scene, target, **rest)
+        res = SLSQPPlanner(scene, target, rest).plan()
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = run.searched
         res.solve_time = time.perf_counter() - t0
+        if not res.success and run.unconverged is not None:
+            res = _unconverged(run, run.unconverged)
     return res
+
+
+def _unconverged(run: _Run, kept: tuple[SQPResult, PhysicalCheck, str, str]) -> PhysicalPlanResult:
+    """The kept configuration that passed the check but whose solve did not converge.
+
+    Not ``"converged"``: its status is its termination (e.g. ``"iteration_limit"``),
+    its verdict ``"ok"``, its message says it is not certified optimal.
+    """
+    e, chk, name, after = kept
+    return _result(run, e, chk, "converged", "", "exact", name, after)
 
 
 class _Run:
@@ -213,6 +177,9 @@ class _Run:
         self.iterations = 0
         #: Whether the structured search ran (after the proofs): SLSQP then answers as a fallback.
         self.searched = False
+        #: The first checked configuration whose exact solve did not converge, as
+        #: ``(solve, check, start name, after)``: the answer if no solve converges.
+        self.unconverged: tuple[SQPResult, PhysicalCheck, str, str] | None = None
 
     def reach(self, name: str, x0, max_iter: int | None = None):
         """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
@@ -227,12 +194,13 @@ class _Run:
         self.reaches.append((name, r, chk))
         return r, chk
 
-    def exact(
-        self, name: str, x0, after_reach: bool = True
-    ) -> tuple[SQPResult, PhysicalCheck] | None:
-        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable."""
+    def exact(self, name: str, x0, after: str = "reach") -> tuple[SQPResult, PhysicalCheck] | None:
+        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable.
+
+        ``after``: what ran before from start ``name`` (:func:`_exact_label`).
+        """
         iters, direct = self.opts["max_iter"], {}
-        if not after_reach:  # the solve from the start: shorter, gives up sooner, box by n
+        if not after:  # the solve from the start: shorter, gives up sooner, box by n
             iters = min(iters, DIRECT_MAX_ITER)
             direct = {"min_radius": DIRECT_MIN_RADIUS, "trust": _direct_trust(self.prob.n)}
         try:
@@ -246,7 +214,7 @@ class _Run:
         except AssemblyError:
             return None
         self.iterations += e.iterations
-        self.attempts.append(_exact_label(name, after_reach))
+        self.attempts.append(_exact_label(name, after))
         e.x = x
         return e, chk
 
@@ -306,9 +274,9 @@ def _run(run: _Run, structured: bool) -> PhysicalPlanResult | None:
     if not structured:
         return None
     run.searched = True
-    done = run.exact("start", prob.start, after_reach=False)
-    if done is not None and not done[1].violations:
-        return _result(run, done[0], done[1], "converged", "", "exact", "start", after_reach=False)
+    got = _verified(run, run.exact("start", prob.start, after=""), "start", "")
+    if got is not None:
+        return got
     for name, x0 in _starts(prob, scene, target, opts):
         if time.perf_counter() - t0 > opts["time_limit"]:
             break
@@ -320,7 +288,9 @@ def _run(run: _Run, structured: bool) -> PhysicalPlanResult | None:
         if got is not None:
             return got
     if opts["reference"]:
-        return None
+        return None  # SLSQP's answer if it succeeds, else run.unconverged's (solve_default)
+    if run.unconverged is not None:
+        return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
@@ -336,9 +306,28 @@ def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
     r, chk = got
     if chk is None or chk.violations or chk.tip_error > run.reach_tol:
         return _unreachable(run) if _agree_unreachable(run.reaches, run.reach_tol) else None
-    done = run.exact(name, r.x)
-    if done is not None and not done[1].violations:
-        return _result(run, done[0], done[1], "converged", "", "exact", name)
+    return _verified(run, run.exact(name, r.x), name, "reach")
+
+
+def _verified(run: _Run, done, name: str, after: str) -> PhysicalPlanResult | None:
+    """The plan of an exact solve ``done`` that converged and passed the check, or None.
+
+    A checked configuration whose solve did not converge is solved once more
+    from where it ended (``max_iter`` iterations, the exact solve's usual trust
+    box); if that does not converge either, the first such configuration is
+    kept as the answer for when no other start gives a converged plan.
+    """
+    if done is None or done[1].violations:
+        return None
+    if not done[0].converged:
+        more = run.exact(name, done[0].x, after="exact")
+        if more is not None and not more[1].violations:
+            done, after = more, "exact"
+    e, chk = done
+    if e.converged:
+        return _result(run, e, chk, "converged", "", "exact", name, after)
+    if run.unconverged is None:
+        run.unconverged = (e, chk, name, after)
     return None
 
 
@@ -378,9 +367,16 @@ def _direct_trust(n: int) -> float:
     return min(max(1.0 / n, EXACT_TRUST), 0.2)
 
 
-def _exact_label(name: str, after_reach: bool) -> str:
-    """The attempt's and strategy's name of an exact solve from start ``name``."""
-    return f"exact after reach from {name}" if after_reach else f"exact from {name}"
+def _exact_label(name: str, after: str) -> str:
+    """The attempt's and strategy's name of an exact solve from start ``name``.
+
+    ``after``: ``""`` (straight from the start), ``"reach"`` (from a reach
+    solve's end) or ``"exact"`` (continued from an exact solve that did not
+    converge).
+    """
+    if after == "exact":
+        return f"exact continued from {name}"
+    return f"exact after reach from {name}" if after else f"exact from {name}"
 
 
 def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None) -> np.ndarray:
@@ -532,7 +528,7 @@ def _termination(r: SQPResult) -> str:
 
 
 def _result(
-    run: _Run, r: SQPResult, chk, status, message, phase, name, after_reach: bool = True
+    run: _Run, r: SQPResult, chk, status, message, phase, name, after: str = "reach"
 ) -> PhysicalPlanResult:
     scene, prob = run.scene, run.prob
     if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
@@ -542,14 +538,8 @@ def _result(
         except AssemblyError:
             chk = None
     if status == "converged":
-        message = (
-            f"Tip within {chk.tip_error:.2g} of the target; every member at least "
-            f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
-            f"stroke margin {chk.stroke_margin:.6g}."
-        )
-        if not r.converged:
-            message += f" The secondary objective is not certified optimal ({r.message})."
-    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after_reach)
+        message = checked_message(chk, None if r.converged else r.message)
+    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after)
     diagnostics = {
         "planner": "structured",
         "strategy": strategy,
@@ -575,4 +565,4 @@ def _result(
         "verdict": check_verdict(status, chk),
     }
     fields["solve_time"] = time.perf_counter() - run.t0
-    return result_from_check(status, run.target, message, chk, scene.n_modules, **fields)
+    return result_from_check(run.target, message, chk, scene.n_modules, **fields)
