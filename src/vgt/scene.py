@@ -20,7 +20,7 @@ from ._values import ValueObject
 from .errors import GeometryError, InputError, SceneError
 from .geometry import ModuleGeometry
 from .obstacles import Obstacle, Sphere, obstacle_from_dict
-from .planning.paper.data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT
+from .paper_data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT
 
 __all__ = [
     "MotionLimits",

@@ -49,8 +49,8 @@ from scipy.optimize import nnls
 
 from ..._checks import check_array
 from ...errors import InputError, PlanningError
+from ...paper_data import PAPER_PARAMETERS, PAPER_WEIGHT
 from .closed_form import rod_lengths
-from .data import PAPER_PARAMETERS, PAPER_WEIGHT
 
 __all__ = ["PaperProblem"]
 
