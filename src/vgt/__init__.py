@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from ._version import __version__ as __version__
 from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
@@ -64,8 +65,6 @@ __all__ = [
     "track",
     "workspace",
 ]
-
-__version__ = "0.1.0"
 
 
 def __getattr__(name: str) -> Any:

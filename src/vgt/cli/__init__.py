@@ -34,7 +34,7 @@ _EXTRAS = {
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``vgt``."""
-    from .. import __version__
+    from .._version import __version__
 
     parser = Parser(prog="vgt", description="Kinematics and planning of VGT manipulators.")
     parser.add_argument("--version", action="version", version=f"vgt {__version__}")

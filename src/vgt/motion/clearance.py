@@ -43,8 +43,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._checks import check_array
 from ..chain import chain_fk
 from ..distance import distances
+from ..errors import InputError
 from ..module import stroke_margin as module_stroke_margin
 from ..scene import Scene
 from ..truss import truss_members
@@ -108,6 +110,17 @@ def margin(scene: Scene, actuators) -> np.ndarray:
 def stroke_margin(scene: Scene, actuators) -> np.ndarray:
     """Smallest distance of any actuator to either end of its stroke, shape (...)."""
     return module_stroke_margin(scene.module, actuators).min(axis=(-2, -1))
+
+
+def check_actuators(scene: Scene, q, name: str) -> np.ndarray:
+    """``q`` as actuator lengths (n, 3) of the scene's chain, inside the stroke, or InputError."""
+    arr = check_array(q, name, (3,))
+    if arr.shape != (scene.n_modules, 3):
+        raise InputError(name, f"array of shape {arr.shape}", f"expected ({scene.n_modules}, 3)")
+    if stroke_margin(scene, arr) < 0:
+        lo, hi = scene.module.stroke
+        raise InputError(name, arr.tolist(), f"actuator outside the stroke [{lo:g}, {hi:g}]")
+    return arr
 
 
 @dataclass(frozen=True)

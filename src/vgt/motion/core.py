@@ -8,14 +8,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .._checks import check_array
 from .._progress import progress_bar
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import SegmentCertificate, clearance, margin, stroke_margin
+from .clearance import SegmentCertificate, check_actuators, clearance, margin
 from .path import PathResult, find_path
-from .sample_files import SampleFiles
+from .sample_files import SampleFiles, csv_columns
 from .timing import StraightMove, time_optimal_duration
 
 __all__ = ["MOTION_STATUS_MESSAGES", "Motion", "csv_columns", "move", "plan_motion"]
@@ -29,18 +28,6 @@ MOTION_STATUS_MESSAGES: dict[str, str] = {
     "no_clear_path": "No path passing the continuous clearance check was found.",
     "no_timing": "No timing of the smooth path within the limits was found.",
 }
-
-
-def csv_columns(n_modules: int) -> list[str]:
-    """Column names of the motion table (the documented CSV format).
-
-    ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
-    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
-    """
-    cols = ["t"]
-    cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
-    cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
-    return [*cols, "clearance"]
 
 
 @dataclass(frozen=True)
@@ -265,17 +252,6 @@ class Motion(SampleFiles):
         }
 
 
-def check_actuators(scene: Scene, q, name: str) -> np.ndarray:
-    """``q`` as actuator lengths (n, 3) of the scene's chain, inside the stroke, or InputError."""
-    arr = check_array(q, name, (3,))
-    if arr.shape != (scene.n_modules, 3):
-        raise InputError(name, f"array of shape {arr.shape}", f"expected ({scene.n_modules}, 3)")
-    if stroke_margin(scene, arr) < 0:
-        lo, hi = scene.module.stroke
-        raise InputError(name, arr.tolist(), f"actuator outside the stroke [{lo:g}, {hi:g}]")
-    return arr
-
-
 def plan_motion(
     scene: Scene,
     start,
@@ -462,7 +438,7 @@ def move(
         motion has status ``"goal_not_planned"``; if no clear motion to the
         planned goal exists, its ``status`` says why (``success`` False in both).
     """
-    from .. import plan
+    from ..planning import plan
 
     if timing not in ("stops", "smooth"):
         raise InputError("timing", timing, 'expected "stops" or "smooth"')

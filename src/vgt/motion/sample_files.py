@@ -16,7 +16,19 @@ from typing import Any
 
 from ..errors import InputError
 
-__all__ = ["SampleFiles"]
+__all__ = ["SampleFiles", "csv_columns"]
+
+
+def csv_columns(n_modules: int) -> list[str]:
+    """Column names of the motion table (the documented CSV format).
+
+    ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
+    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
+    """
+    cols = ["t"]
+    cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
+    cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
+    return [*cols, "clearance"]
 
 
 class SampleFiles(ABC):

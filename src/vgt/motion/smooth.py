@@ -29,8 +29,7 @@ import numpy as np
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import clearance, margin
-from .core import check_actuators
+from .clearance import check_actuators, clearance, margin
 from .detour import find_detour
 from .path import PathResult, find_path
 from .path_timing import PathTiming, time_path

@@ -244,7 +244,7 @@ def _approach(scene: Scene, q0: np.ndarray, tp: TipPath, opts: TrackOptions, rat
     """
     from dataclasses import replace
 
-    from .. import plan
+    from ..planning import plan
 
     tip0 = chain_fk(scene.module, q0).nodes[-1]
     n0 = None if tp.normals is None else tp.normals[0]

@@ -10,8 +10,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import MotionLimits
-from .core import csv_columns
-from .sample_files import SampleFiles
+from .sample_files import SampleFiles, csv_columns
 
 __all__ = ["Trajectory"]
 

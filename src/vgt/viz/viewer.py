@@ -348,7 +348,7 @@ def viewer_html(
     **options: Any,
 ) -> str:
     """The viewer as one HTML string; see :func:`write_viewer_html`."""
-    from .. import __version__
+    from .._version import __version__
 
     pkg = resources.files("vgt.viz")
     data = json.dumps(viewer_data(scene, motion, target, **options), separators=(",", ":"))
