@@ -48,7 +48,7 @@ import time
 
 import numpy as np
 
-from vgt.compiled.warm import warm_up
+from vgt.planning.warm import warm_up
 from vgt.planning.physical import lifted_qp, structured_sqp
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical

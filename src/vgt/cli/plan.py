@@ -168,7 +168,7 @@ def _run_batch(scene, args: argparse.Namespace) -> int:
     if args.method == "paper" and args.solver is None:
         status, tips = _paper_batch(scene, targets, progress)
     else:
-        from ..planning import plan_many
+        from ..maps.many import plan_many
 
         options = {} if args.solver is None else {"solver": args.solver}
         results = plan_many(

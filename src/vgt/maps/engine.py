@@ -197,21 +197,20 @@ def _noop(scene: Scene) -> int:
 
 def load_kernels() -> float:
     """Compile, or load from the disk cache, the planners' kernels here; seconds taken."""
-    from ..compiled.warm import warm_up as compiled_warm_up
+    from ..planning.warm import warm_up as planners_warm_up
 
-    return compiled_warm_up()
+    return planners_warm_up()
 
 
 def warm_up() -> bool:
     """Import the planners and load their kernels on a worker: the first task only plans.
 
-    Run :func:`vgt.compiled.warm.warm_up` in the client first, so that the
+    Run :func:`vgt.planning.warm.warm_up` in the client first, so that the
     kernels are in numba's disk cache and the workers load them instead of
     each compiling them at once.
     """
     load_kernels()
-    from ..api import plan
-    from ..planning import plan_paper_batch
+    from ..planning import plan, plan_paper_batch
     from ..planning.api import actuator_verdicts
     from ..planning.physical.structured import plan_structured
 

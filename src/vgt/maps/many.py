@@ -34,7 +34,7 @@ __all__ = ["plan_many"]
 
 def _plan_targets(scene: Scene, targets: np.ndarray, method: str, options: dict[str, Any]):
     """Plan each target with :func:`vgt.plan`; return the results and the seconds taken."""
-    from ..api import plan
+    from ..planning import plan
 
     t0 = time.perf_counter()
     out = [plan(scene, t, method=method, **options) for t in targets]

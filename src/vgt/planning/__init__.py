@@ -9,8 +9,11 @@ Laid out by method:
 - :mod:`vgt.planning.physical` -- the physically valid planner
   (:func:`plan_physical`, :class:`PhysicalPlanner`: real stroke, whole truss
   clear);
-- shared: :class:`PlanResult` (:mod:`vgt.planning.result`), the ``plan()``
-  dispatch (:mod:`vgt.planning.api`) and :func:`plan_many`.
+- shared: :class:`PlanResult` (:mod:`vgt.planning.result`) and the ``plan()``
+  dispatch (:mod:`vgt.planning.api`).
+
+Many targets on the Dask engine: :func:`vgt.maps.plan_many` (the maps layer
+sits above planning, so this package does not re-export it).
 
 The names are loaded on first use (PEP 562), so ``import vgt.planning`` loads
 no solver stack (scipy, qpsolvers) until one is needed.
@@ -29,7 +32,6 @@ _EXPORTS: dict[str, str] = {
     "VERDICTS": ".result",
     "PlanResult": ".result",
     "plan": ".api",
-    "plan_many": "..maps.many",  # the Dask engine of vgt.maps, under its old name
     "BatchResult": ".paper.batch",
     "plan_paper_batch": ".paper.batch",
     "solve_paper_batch": ".paper.batch",
@@ -55,7 +57,6 @@ __all__ = [
     "PlanResult",
     "plan",
     "plan_default",
-    "plan_many",
     "plan_paper_batch",
     "plan_physical",
     "plan_structured",
@@ -65,7 +66,6 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from ..maps.many import plan_many
     from .api import plan
     from .paper.batch import BatchResult, plan_paper_batch, solve_paper_batch
     from .paper.fast import solve_paper_fast

@@ -1,9 +1,9 @@
-"""``vgt.compiled.warm.warm_up`` leaves the planners' hot kernels compiled in the process."""
+"""``vgt.planning.warm.warm_up`` leaves the planners' hot kernels compiled in the process."""
 
 from __future__ import annotations
 
-from vgt.compiled import chain_point, distance, polish, sqp_terms
-from vgt.compiled.warm import warm_up
+from vgt.compiled import chain_point, polish, sqp_terms
+from vgt.planning.warm import warm_up
 
 
 def test_warm_up_compiles_the_kernels_of_a_plan():
@@ -22,8 +22,6 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
         "trust_box": sqp_terms.trust_box,  # the long chains' QP, for PIQP
         "elastic_qp": sqp_terms.elastic_qp,
         "polish_tip": polish.polish_tip,  # after an exact solve
-        "point_distance_value": distance.point_distance_value,  # the blocked-target proof
-        "segment_distances_into": distance.segment_distances_into,  # the enclosure's rays
     }
     missing = [name for name, k in kernels.items() if not k.signatures]
     assert not missing, missing

@@ -1,4 +1,10 @@
-"""Compile (or load from numba's disk cache) the kernels the planners use, up front."""
+"""Compile (or load from numba's disk cache) the kernels the planners use, up front.
+
+The top of the planning layer: it plans through :func:`vgt.planning.plan` and
+calls the compiled kernels by their public names, and nothing else in
+:mod:`vgt.planning` imports it. The map engine (:mod:`vgt.maps`) runs it in
+the client and on every worker.
+"""
 
 from __future__ import annotations
 
@@ -22,9 +28,9 @@ def warm_up() -> float:
     """
     import numpy as np
 
-    from ..api import plan
     from ..obstacles import Box, Capsule, Sphere
     from ..scene import Scene, paper_example
+    from .api import plan
 
     t0 = time.perf_counter()
     paper = paper_example()
@@ -55,23 +61,19 @@ def _compile_fallbacks(scene, target) -> None:
     :func:`~vgt.compiled.sqp_terms.quadprog_step`, the QP is assembled for
     quadprog's Python call (:func:`~vgt.compiled.sqp_terms.quadprog_qp`) and
     the step's terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
-    The enclosure proof's ray test, where two obstacles are near the target,
-    takes segment distances
-    (:func:`~vgt.compiled.distance.segment_distances`); the tip polish, where
-    an actuator is on a bound, its held-actuator step (part of
-    :func:`~vgt.compiled.polish.polish_tip`, compiled with it). Chains of
-    :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES` modules
-    or more take the lifted QP (:mod:`vgt.compiled.lifted`,
+    The tip polish, where an actuator is on a bound, takes its held-actuator
+    step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
+    Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
+    modules or more take the lifted QP (:mod:`vgt.compiled.lifted`,
     :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.hpipm_call`) where
     HPIPM is installed: two of its iterations on this short chain.
     """
     import numpy as np
 
-    from ..planning.physical import lifted_qp
-    from ..planning.physical.compiled_model import CompiledChainModel
-    from ..planning.physical.enclosure import _RAYS, _ray_distances
-    from ..planning.physical.structured_sqp import StructuredProblem, _solve_elastic, sqp_solve
-    from . import sqp_terms
+    from ..compiled import sqp_terms
+    from .physical import lifted_qp
+    from .physical.compiled_model import CompiledChainModel
+    from .physical.structured_sqp import StructuredProblem, sqp_solve
 
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max).ravel()
@@ -79,16 +81,17 @@ def _compile_fallbacks(scene, target) -> None:
     y = prob.to_y(prob.evaluate(start).x)
     trial, _, _ = prob.trial(y, np.full_like(y, 1e-3), 1.0, np.zeros(0), "exact", prob.target)
     prob.tip_correction(trial, prob.target)
-    nv = len(y)  # the long-chain QP, on a small problem: one tip row, one clearance row
-    rows = (np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1))
-    _solve_elastic(False, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
-    got = _solve_elastic(True, np.eye(nv), np.ones(nv), rows, np.full(nv, 0.5), 0.1)
-    if got is not None:
-        x, lam_eq, lam_in = got
-        j_eq, c_eq, j_in, c_in = rows
-        d, y_mid = x[:nv], np.full(nv, 0.5)
-        sqp_terms.step_terms(np.ones(nv), d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y_mid, 0.0)
-    _ray_distances(scene.obstacles, target, target + g.batten * _RAYS)
+    # the long-chain QP's and quadprog's assembly, on a small problem: one tip row, one clearance
+    # row (the QP solvers themselves are not compiled code, so they are not called)
+    nv = len(y)
+    h, grad, y_mid, radius = np.eye(nv), np.ones(nv), np.full(nv, 0.5), 0.1
+    penalty = sqp_terms.ELASTIC_PENALTY
+    j_eq, c_eq, j_in, c_in = np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1)
+    lo, hi = sqp_terms.trust_box(y_mid, radius)
+    sqp_terms.elastic_qp(h, grad, j_eq, c_eq, j_in, c_in, lo, hi, penalty, False)
+    sqp_terms.quadprog_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
+    d, lam = np.zeros(nv), np.zeros(1)
+    sqp_terms.step_terms(grad, d, j_eq, lam, j_in, lam, c_eq, c_in, y_mid, 0.0)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)
     if lifted_qp.AVAILABLE and prob.fused:
