@@ -48,12 +48,12 @@ import time
 
 import numpy as np
 
-from vgt.planning.warm import warm_up
 from vgt.planning.physical import lifted_qp, structured_sqp
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical
 from vgt.planning.physical.problem import PhysicalProblem
 from vgt.planning.physical.structured import plan_structured
+from vgt.planning.warm import warm_up
 
 from tests.support.physical_oracle import independent_check, random_case
 
@@ -278,9 +278,9 @@ def paper_path(repeats: int = 2000) -> str:
     from vgt.chain import chain_ik
     from vgt.module import stroke_margin
     from vgt.planning import plan_paper_batch
-    from vgt.planning.api import _build_paper_problem, paper_problem
     from vgt.planning.paper.data import PAPER_TARGETS
     from vgt.planning.paper.fast import solve_paper_fast
+    from vgt.planning.paper.scene_problem import build_paper_problem, paper_problem
 
     scene = vgt.paper_example()
     targets = [np.asarray(t, dtype=float) for t in PAPER_TARGETS]
@@ -297,7 +297,7 @@ def paper_path(repeats: int = 2000) -> str:
 
     def numpy_path_once():
         for t in targets:
-            res = solve_paper_fast(_build_paper_problem(scene, t))
+            res = solve_paper_fast(build_paper_problem(scene, t))
             stroke_margin(scene.module, chain_ik(scene.module, res.nodes[None])).min()
 
     numpy_path = per_call(numpy_path_once)

@@ -14,9 +14,10 @@ import pytest
 import vgt
 from vgt.chain import chain_ik
 from vgt.module import stroke_margin
-from vgt.planning.api import STROKE_TOL, _build_paper_problem
+from vgt.planning.api import STROKE_TOL
 from vgt.planning.paper.data import PAPER_TARGETS
 from vgt.planning.paper.fast import solve_paper_fast
+from vgt.planning.paper.scene_problem import build_paper_problem
 
 
 @pytest.mark.parametrize("target", PAPER_TARGETS)
@@ -24,7 +25,7 @@ def test_cheap_plan_equals_the_numpy_path(target):
     scene = vgt.paper_example()
     g = scene.module
     cheap = vgt.plan(scene, target, method="paper", solver="fast")
-    solved = solve_paper_fast(_build_paper_problem(scene, np.asarray(target, dtype=float)))
+    solved = solve_paper_fast(build_paper_problem(scene, np.asarray(target, dtype=float)))
     np.testing.assert_array_equal(cheap.nodes, solved.nodes)
     act = chain_ik(g, solved.nodes[None])[0]  # batched: the numpy path
     margin = float(stroke_margin(g, act).min())

@@ -206,12 +206,12 @@ def test_pooled_contact_takes_its_sphere_by_index():
 
 def test_paper_problem_template_is_retargeted_not_shared():
     """The per-scene template gives the same problem as building it afresh, per target."""
-    from vgt.planning.api import _build_paper_problem, paper_problem
+    from vgt.planning.paper.scene_problem import build_paper_problem, paper_problem
 
     scene = vgt.paper_example()
     a = paper_problem(scene, (2433.0, -85.0, 100.0))
     b = paper_problem(scene, (2000.0, 300.0, -50.0))
-    fresh = _build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
+    fresh = build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
     np.testing.assert_array_equal(a.target, [2433.0, -85.0, 100.0])  # a is not overwritten
     np.testing.assert_array_equal(b.target, fresh.target)
     x = fresh.x0 + 1.0

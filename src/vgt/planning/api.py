@@ -12,94 +12,23 @@ or whose actuators leave the stroke, is returned with status
 from __future__ import annotations
 
 import functools
-import weakref
 from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-from .._checks import check_array
 from ..errors import InputError, UnreachableError
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
-from ._options import check_keyword_options
-from .paper.problem import PaperProblem
+from ._options import check_keyword_options, check_target
+from .paper.scene_problem import paper_problem, scene_problem
 from .result import FEASIBILITY_TOL, PlanResult
 
 __all__ = ["METHODS", "actuator_verdicts", "attach_actuators", "paper_problem", "plan"]
 
 METHODS = ("default", "paper")
 STROKE_TOL = 1e-6  # as FEASIBILITY_TOL: rods at their bound leave actuators ~1e-9 past the stroke
-
-
-_FLOAT64 = np.dtype(np.float64)
-
-
-def check_target(target) -> np.ndarray:
-    """Return ``target`` as a finite float array of shape (3,)."""
-    if type(target) is np.ndarray and target.dtype is _FLOAT64 and target.shape == (3,):
-        a, b, c = target.tolist()  # the common case, without check_array's numpy calls
-        if abs(a) <= 1e150 and abs(b) <= 1e150 and abs(c) <= 1e150:  # False for NaN
-            return target
-    arr = check_array(target, "target")
-    if arr.shape != (3,):
-        raise InputError("target", f"array of shape {arr.shape}", "expected 3 numbers")
-    if np.abs(arr).max() > 1e150:  # its squared distance would overflow double precision
-        raise InputError("target", arr.tolist(), "is too far away to compute with (|x| > 1e150)")
-    return arr
-
-
-#: id(scene) -> (weak reference to the scene, its problem (17) for some target).
-_TEMPLATES: dict[int, tuple[weakref.ref, PaperProblem]] = {}
-
-
-def paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
-    """Problem (17) for ``scene`` and ``target``, built and not yet solved.
-
-    Without ``overrides`` the problem is a re-targeted copy of one built and
-    validated once per scene (scenes are immutable), so planning many targets
-    pays the building once.
-
-    Raises
-    ------
-    InputError
-        If the scene has a capsule or box: the paper's model knows spheres only.
-    """
-    return _scene_problem(scene, check_target(target), overrides)
-
-
-def _scene_problem(scene: Scene, target: np.ndarray, overrides: dict[str, Any]) -> PaperProblem:
-    """:func:`paper_problem` for a target already checked."""
-    if not overrides:
-        hit = _TEMPLATES.get(id(scene))
-        if hit is not None and hit[0]() is scene:
-            return hit[1].retargeted(target)
-        problem = _build_paper_problem(scene, target)
-        key = id(scene)
-        _TEMPLATES[key] = (weakref.ref(scene, lambda _: _TEMPLATES.pop(key, None)), problem)
-        return problem
-    return _build_paper_problem(scene, target, **overrides)
-
-
-def _build_paper_problem(scene: Scene, target, **overrides: Any) -> PaperProblem:
-    for k, ob in enumerate(scene.obstacles):
-        if ob.as_sphere() is None:
-            raise InputError(
-                f"obstacles[{k}]",
-                ob.kind,
-                'the paper\'s model (method "paper") handles spheres only',
-            )
-    params: dict[str, Any] = {
-        "target": target,
-        "n_modules": scene.n_modules,
-        "rod_min": scene.paper.rod_min,
-        "rod_max": scene.paper.rod_max,
-        "weights": scene.paper.weights,
-        "spheres": scene.spheres,
-    }
-    params.update(overrides)
-    return PaperProblem(**params)
 
 
 def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
@@ -247,7 +176,7 @@ def plan(scene: Scene, target, method: str = "default", **options: Any) -> PlanR
         return plan_structured(scene, target, **options)
     solver = options.pop("solver", "sqp")
     build: dict[str, Any] = {k: options.pop(k) for k in ("x0", "lambda0") if k in options}
-    problem = _scene_problem(scene, target, build)
+    problem = scene_problem(scene, target, build)
     if solver == "sqp":
         from .paper.sqp import solve_paper_sqp
 

@@ -145,7 +145,7 @@ def plan_paper_batch(
     does, and for a scene with a capsule or box (the paper's model knows
     spheres only).
     """
-    from ..api import paper_problem
+    from .scene_problem import paper_problem
 
     t0 = time.perf_counter()
     targets = _check_targets(targets)
