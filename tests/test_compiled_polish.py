@@ -1,6 +1,6 @@
 """The compiled tip polish (:mod:`vgt.compiled.polish`) against the step-by-step one.
 
-The reference is ``structured._reference_polish_tip``: on the numpy
+The reference is ``structured_search._reference_polish_tip``: on the numpy
 :class:`ChainModel` it is numpy throughout (forward kinematics, Jacobian,
 ``numpy.linalg.lstsq``); on the compiled model it calls the chain kernels one
 at a time, and the kernel must then give the same actuators to the last bit.
@@ -17,7 +17,7 @@ import pytest
 
 from vgt.compiled.polish import tip_step
 from vgt.compiled.sqp_terms import tip_correction
-from vgt.planning.physical import structured
+from vgt.planning.physical import structured_search as structured
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import StructuredProblem

@@ -241,28 +241,6 @@ def test_enclosure_proof_never_fires_where_a_witness_exists():
         assert enclosure_proof(case.scene, case.target) is None
 
 
-def test_enclosure_ray_distances_compiled_agree_with_numpy():
-    # the ray test's compiled distances against vgt.distance, on random scenes' obstacles
-    from vgt.distance import distances
-    from vgt.planning.physical.enclosure import _RAYS, _ray_distances
-
-    rng = np.random.default_rng(7)
-    count = 0
-    for _ in range(60):
-        case = random_case(rng)
-        obs = list(case.scene.obstacles)
-        if not obs:
-            continue
-        target = case.target + rng.normal(scale=100.0, size=3)
-        far = target + rng.uniform(200.0, 3000.0) * _RAYS
-        want = distances(obs, np.broadcast_to(target, far.shape), far)[0]
-        got = _ray_distances(obs, target, far)
-        assert got.shape == want.shape == (len(obs), len(_RAYS))
-        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-9 * np.abs(want).max())
-        count += 1
-    assert count > 30
-
-
 # ----------------------------------------------------------------------------- dispatch
 
 
@@ -278,7 +256,7 @@ def test_vgt_plan_runs_the_structured_planner(n):
 
 @pytest.mark.parametrize("solver", ["auto", "structured"])
 def test_slsqp_answering_after_the_structured_search_is_a_fallback(solver, monkeypatch):
-    from vgt.planning.physical import structured
+    from vgt.planning.physical import structured_search
 
     def unassemblable(prob, x0, *_args, **_kwargs):
         raise AssemblyError(0, x0, "refused by the test")
@@ -286,13 +264,14 @@ def test_slsqp_answering_after_the_structured_search_is_a_fallback(solver, monke
     scene = vgt.paper_example()
     target = PAPER_TARGETS[1]
     assert vgt.plan(scene, target, solver=solver).diagnostics["planner"] == "structured"
-    monkeypatch.setattr(structured, "sqp_solve", unassemblable)  # every start fails
+    monkeypatch.setattr(structured_search, "sqp_solve", unassemblable)  # every start fails
     res = vgt.plan(scene, target, solver=solver)
     assert res.diagnostics["planner"] == "slsqp" and res.diagnostics["fallback"] is True
-    # chosen, not fallen back to: solver "slsqp", or a target beyond the reach (SLSQP's refusal)
+    # chosen, not fallen back to: solver "slsqp", or a target beyond the reach (a proof)
     assert vgt.plan(scene, target, solver="slsqp").diagnostics["fallback"] is False
     far = vgt.plan(scene, np.array([1e5, 0.0, 0.0]), solver=solver)
     assert far.status == "unreachable" and far.diagnostics["fallback"] is False
+    assert far.diagnostics["planner"] == "proof"
 
 
 def test_slsqp_solver_is_the_reference_planner():

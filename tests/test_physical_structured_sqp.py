@@ -15,7 +15,6 @@ import pytest
 import qpsolvers
 
 from vgt.compiled import sqp_terms
-from vgt.planning.physical import bounds
 from vgt.planning.physical.bounds import target_blocked
 from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _convexify, _qp
 from vgt.scene import PlannerOptions, Scene
@@ -249,12 +248,9 @@ def _big_obstacle_scene(rng):
     return Scene(base, 5, planner=planner, obstacles=tuple(obstacles))
 
 
-@pytest.mark.parametrize("compiled", [True, False])
-def test_blocked_target_screen_agrees_with_every_obstacle_measured(compiled, monkeypatch):
-    # compiled: every obstacle's distance by its kernel; else the numpy distances of the
-    # obstacles the bounding-sphere screen keeps
-    if not compiled:
-        monkeypatch.setattr(bounds, "pack_obstacles", lambda _obstacles: None)
+def test_blocked_target_screen_agrees_with_every_obstacle_measured():
+    # the numpy distances of the obstacles the bounding-sphere screen keeps, against every
+    # obstacle measured by the oracle's own signed distance
     rng = np.random.default_rng(11)
     counts = {"blocked": 0, "free": 0}
     for _ in range(30):

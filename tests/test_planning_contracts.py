@@ -17,6 +17,7 @@ import pytest
 import vgt
 from vgt import module as mod
 from vgt.chain import chain_fk
+from vgt.compiled import check as compiled_check
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import (
     TERMINATIONS,
@@ -28,7 +29,6 @@ from vgt.planning import (
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
-from vgt.planning.physical import check as physical_check
 from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
 
@@ -81,7 +81,7 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
     monkeypatch.setattr(mod, "forward", forward)
     # the compiled kinematics does not call mod.forward: make it report "did not close"
     # (None), as it does above its residual tolerance, so the numpy path decides
-    monkeypatch.setattr(physical_check, "check_state", lambda *args, **kwargs: None)
+    monkeypatch.setattr(compiled_check, "check_state", lambda *args, **kwargs: None)
     with pytest.raises(AssemblyError) as err:
         check_configuration(scene, (2300.0, 0, 0), scene.start_actuators)
     assert err.value.module == 1 and "module 2" in str(err.value)

@@ -17,11 +17,11 @@ a minimum is the first one in row-major order (the first NaN, if any), as
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._check_state import CheckState
 from ..geometry import ModuleGeometry
 from ..truss import member_table
 from ._numba import jit
@@ -32,54 +32,6 @@ __all__ = ["RESIDUAL_TOL", "CheckState", "check_state"]
 
 #: Largest forward-kinematics residual the compiled check accepts (as the numpy check).
 RESIDUAL_TOL = 1e-9
-
-
-class CheckState(NamedTuple):
-    """Everything the physical check measures at one configuration of ``n`` modules.
-
-    ``m`` members (:func:`vgt.truss.member_table` order), ``k`` obstacles; lengths
-    in the geometry's unit.
-
-    Attributes
-    ----------
-    nodes : array, shape (n, 3)
-        World top centres ``O_1 .. O_n``.
-    normal : array, shape (3,)
-        End-plate normal ``R_n[:, 0]``.
-    tip_error : float
-        ``|O_n - target|``.
-    margin : array, shape (n, 3)
-        ``min(l - actuator_min, actuator_max - l)``.
-    min_margin : float
-        Smallest entry of ``margin``.
-    worst_actuator : int
-        Row-major index of that entry.
-    clearance : array, shape (k, m)
-        Signed distance of member ``e`` to obstacle ``b``, minus the member radius.
-    member_clearance : array, shape (m,)
-        Per member, the smallest over the obstacles (``+inf`` without obstacles).
-    obstacle_clearance : array, shape (k,)
-        Per obstacle, the smallest over the members.
-    min_clearance : float
-        Smallest member clearance (``+inf`` without obstacles or members).
-    worst_pair : int
-        Row-major index into ``clearance`` of that entry (-1 without pairs).
-    residual : float
-        Largest relative actuator-length error of the kinematics.
-    """
-
-    nodes: np.ndarray
-    normal: np.ndarray
-    tip_error: float
-    margin: np.ndarray
-    min_margin: float
-    worst_actuator: int
-    clearance: np.ndarray
-    member_clearance: np.ndarray
-    obstacle_clearance: np.ndarray
-    min_clearance: float
-    worst_pair: int
-    residual: float
 
 
 @jit

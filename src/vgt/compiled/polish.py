@@ -1,7 +1,7 @@
 """The tip polish after an exact solve of the structured planner, in one kernel call.
 
 :func:`polish_tip` runs the Gauss-Newton iterations on ``tip(x) = target``
-of ``vgt.planning.physical.structured._reference_polish_tip`` (its numpy
+of ``vgt.planning.physical.structured_search._reference_polish_tip`` (its numpy
 reference): minimum-norm steps in scaled actuators, the actuators at a bound
 that a step would push out held, each step clipped to the stroke, stopping
 when the tip is within the tolerance or a step is longer than a polish

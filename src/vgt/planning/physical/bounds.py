@@ -4,19 +4,23 @@
   modules of the largest possible top-centre displacement;
 - :func:`target_blocked`: a target so deep inside an obstacle that an
   end-plate batten would be inside it.
+
+Both are numpy only (no compiled code), so a plan they answer is answered
+before numba loads.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ...compiled.distance import pack_obstacles, point_distance_value
+from ...distance import point_distance
 from ...scene import Scene
+from .chain_model import obstacle_bounding_spheres
 
 __all__ = ["max_reach", "reach_refusal", "target_blocked"]
 
 
-def target_blocked(scene: Scene, target: np.ndarray, packed=None) -> str | None:
+def target_blocked(scene: Scene, target: np.ndarray) -> str | None:
     """Why no configuration can have its tip at ``target``, or None if none is proved.
 
     The tip is the centre of the end plate, whose battens lie within the
@@ -25,19 +29,16 @@ def target_blocked(scene: Scene, target: np.ndarray, packed=None) -> str | None:
     ``clearance + member_radius - l0 / sqrt(3)``, every point of every end-plate
     batten is closer than the required clearance: the goal is infeasible.
 
-    The distances are the compiled ones when every obstacle has a kernel
-    (:func:`vgt.compiled.distance.point_distance_value`, one call each); else
-    an obstacle lies inside its bounding sphere, so its signed distance is at
-    least the sphere's: obstacles whose sphere is clearly farther than the
-    bound are not measured. ``packed``: the obstacles as
-    :func:`~vgt.compiled.distance.pack_obstacles` packs them, if known.
+    An obstacle lies inside its bounding sphere, so its signed distance is at
+    least the sphere's: only the obstacles whose sphere is not clearly farther
+    than the bound are measured (:func:`vgt.distance.point_distance`).
     """
     reach = scene.module.batten / np.sqrt(3.0)
     need = scene.planner.clearance + scene.planner.member_radius
     if not scene.obstacles:
         return None
     target = np.asarray(target, dtype=float)
-    for k, depth in _depths(scene, target, need - reach, packed):
+    for k, depth in _depths(scene, target, need - reach):
         if depth < need - reach:
             ob = scene.obstacles[k]
             return (
@@ -48,20 +49,11 @@ def target_blocked(scene: Scene, target: np.ndarray, packed=None) -> str | None:
     return None
 
 
-def _depths(scene: Scene, target: np.ndarray, bound: float, packed=None):
+def _depths(scene: Scene, target: np.ndarray, bound: float):
     """``(k, signed distance of obstacle k at target)`` for the obstacles that need measuring.
 
-    In index order: every obstacle when all have a compiled distance, else those
-    that their bounding sphere does not prove farther than ``bound``.
+    In index order, those that their bounding sphere does not prove farther than ``bound``.
     """
-    packed = pack_obstacles(scene.obstacles) if packed is None else packed
-    if packed is not None:
-        for k, (kind, params) in enumerate(zip(*packed, strict=True)):
-            yield k, float(point_distance_value(int(kind), params, target))
-        return
-    from ...distance import point_distance
-    from .chain_model import obstacle_bounding_spheres
-
     centre, radius = obstacle_bounding_spheres(scene.obstacles)
     sphere_gap = np.linalg.norm(centre - target, axis=1) - radius  # -inf: unbounded shape
     # a margin far above rounding keeps the screen from deciding a borderline case

@@ -18,15 +18,16 @@ measurements into the verdict.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from ... import module as mod
+from ..._check_state import CheckState
 from ...chain import ChainPose, chain_fk
-from ...compiled.check import CheckState, check_state
-from ...compiled.distance import pack_obstacles
 from ...distance import distances
 from ...errors import AssemblyError
 from ...module import stroke_margin
@@ -139,14 +140,28 @@ def check_configuration(
     """
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
     goal = np.asarray(target, dtype=float)
+    check, distance = _compiled()
     if packed is None and goal.shape == (3,):
-        packed = pack_obstacles(scene.obstacles)
+        packed = distance.pack_obstacles(scene.obstacles)
     if packed is not None and goal.shape == (3,):
-        state = check_state(scene.module, act, *packed, scene.planner.member_radius, goal)
+        state = check.check_state(scene.module, act, *packed, scene.planner.member_radius, goal)
         if state is not None:
             labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label
             return _physical_check(scene, act, state, labels, check_tip, tol)
     return check_reference(scene, target, act, check_tip=check_tip, tol=tol)
+
+
+@functools.cache
+def _compiled() -> tuple[ModuleType, ModuleType]:
+    """:mod:`vgt.compiled.check` and :mod:`vgt.compiled.distance` (numba), imported once.
+
+    :func:`check_reference` loads no compiled code, so a target proved
+    unreachable is answered before numba loads; the cache spares each check
+    an ``import`` statement.
+    """
+    from ...compiled import check, distance
+
+    return check, distance
 
 
 def check_reference(

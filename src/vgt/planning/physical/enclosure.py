@@ -22,6 +22,9 @@ Before the grid, two cheap tests end the attempt: fewer than two obstacles
 near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
+
+Numpy only (:mod:`vgt.distance`, no compiled code), so a plan this proof
+answers is answered before numba loads.
 """
 
 from __future__ import annotations
@@ -29,7 +32,6 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from ...compiled.distance import pack_obstacles, segment_distances
 from ...distance import distances, point_distance
 from ...obstacles import Box, Capsule, Sphere
 from ...scene import Scene
@@ -103,20 +105,8 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
 
 
 def _ray_distances(near_obs, target: np.ndarray, far_end: np.ndarray) -> np.ndarray:
-    """Signed distances (k, r) of the segments ``target``-``far_end[i]`` to the obstacles.
-
-    The compiled distances (:func:`vgt.compiled.distance.segment_distances`)
-    when every obstacle has a kernel, else :func:`vgt.distance.distances`.
-    """
-    packed = pack_obstacles(near_obs)
-    if packed is None:
-        return distances(near_obs, np.broadcast_to(target, far_end.shape), far_end)[0]
-    kinds, params = packed
-    start = np.ascontiguousarray(np.broadcast_to(target, far_end.shape))
-    end = np.ascontiguousarray(far_end)
-    return np.array(
-        [segment_distances(int(k), p, start, end)[0] for k, p in zip(kinds, params, strict=True)]
-    ).reshape(len(near_obs), len(far_end))
+    """Signed distances (k, r) of the segments ``target``-``far_end[i]`` to the obstacles."""
+    return distances(near_obs, np.broadcast_to(target, far_end.shape), far_end)[0]
 
 
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:

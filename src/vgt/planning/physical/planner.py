@@ -70,7 +70,6 @@ from ...chain import chain_ik
 from ...errors import AssemblyError, InputError, PlanningError, VGTError
 from ...geometry import ModuleGeometry
 from ...scene import Scene
-from ..paper.fast import solve_paper_fast
 from ..paper.problem import PaperProblem
 from ..result import VERDICTS
 from .bounds import reach_refusal, target_blocked
@@ -206,6 +205,8 @@ def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     explicit chain ik and are clipped into the stroke. Only the nodes are
     kept clear there, so the result is a start, not a plan.
     """
+    from ..paper.fast import solve_paper_fast  # numba: loaded when a plan first needs it
+
     spheres = [s for ob in scene.obstacles if (s := ob.as_sphere()) is not None]
     if len(spheres) < len(scene.obstacles):
         return None

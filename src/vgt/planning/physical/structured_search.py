@@ -1,0 +1,397 @@
+"""The structured planner's search (compiled): its starts, solves, checks and results.
+
+What :func:`~vgt.planning.physical.structured.plan_structured` runs after its
+proofs found nothing (steps 2 to 4 of that module's strategy), imported on
+first use there: it loads the compiled model (numba), which a target proved
+unreachable never needs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+
+from ...compiled.polish import POLISH_STEP_LIMIT
+from ...errors import AssemblyError
+from ...scene import Scene
+from .check import CHECK_TOL, PhysicalCheck, check_configuration
+from .compiled_model import CompiledChainModel
+from .planner import check_verdict, rod_warm_start
+from .result import PhysicalPlanResult, result_from_check
+from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
+
+__all__ = ["search"]
+
+#: Obstacle sizes (fractions of the scene's) of the homotopy start's reach solves.
+HOMOTOPY_SCALES = (0.0, 0.25, 0.5, 0.75)
+
+#: Smallest trust box (scaled units) of the exact solve from the start: a
+#: smaller one means the tip equality and the clearances are locally at odds
+#: (the chain on the wrong side of an obstacle), which the reach solves resolve.
+DIRECT_MIN_RADIUS = 1e-4
+
+#: Iterations of the exact solve from the start (at most ``max_iter``). Where
+#: it needs more it creeps along the tip equality (a near-singular tip
+#: Jacobian), and its best feasible iterate is kept as the plan, reported as
+#: not certified optimal, as after any exact solve that hits its limit.
+DIRECT_MAX_ITER = 20
+
+#: Tip error (battens) at which the tip polish after an exact solve stops.
+POLISH_TOL = 1e-11
+
+
+def search(
+    scene: Scene, target: np.ndarray, start: np.ndarray, opts: dict[str, Any], t0: float
+) -> PhysicalPlanResult | None:
+    """The structured SQP from each start, or None: the SLSQP planner answers then.
+
+    Parameters
+    ----------
+    scene : Scene
+    target : array, shape (3,)
+    start : array, shape (n, 3)
+        The start configuration, inside the stroke.
+    opts : dict
+        :data:`~vgt.planning.physical.structured.STRUCTURED_OPTIONS`, checked.
+    t0 : float
+        ``time.perf_counter()`` when the plan began (``solve_time``, ``time_limit``).
+    """
+    g = scene.module
+    margin = 1e-6 * g.batten if opts["margin"] is None else float(opts["margin"])
+    reach_tol = 1e-4 * g.batten if opts["reach_tol"] is None else float(opts["reach_tol"])
+    prob = StructuredProblem(scene, target, start, margin, opts["screen_slack"] * g.batten)
+    return _run(_Run(scene, target, prob, opts, reach_tol, t0))
+
+
+class _Run:
+    """Book-keeping of one plan: attempts, reach ends, timing."""
+
+    def __init__(self, scene, target, prob, opts, reach_tol, t0) -> None:
+        self.scene, self.target, self.prob, self.opts = scene, target, prob, opts
+        self.reach_tol, self.t0 = reach_tol, t0
+        self.reaches: list[tuple[str, SQPResult, _ReachEnd]] = []
+        self.attempts: list[str] = []
+        self.iterations = 0
+
+    def reach(self, name: str, x0, max_iter: int | None = None):
+        """A reach solve from ``x0``; ``(result, summary)`` or None (unassemblable)."""
+        iters = self.opts["max_iter"] if max_iter is None else max_iter
+        try:
+            r = sqp_solve(self.prob, x0, "reach", max_iter=iters, tip_tol=self.reach_tol)
+        except AssemblyError:
+            return None
+        self.iterations += r.iterations
+        self.attempts.append(f"reach from {name}")
+        chk = _reach_summary(self.prob, r, self.target)
+        self.reaches.append((name, r, chk))
+        return r, chk
+
+    def exact(
+        self, name: str, x0, after_reach: bool = True
+    ) -> tuple[SQPResult, PhysicalCheck] | None:
+        """Exact solve from ``x0``, tip polish, from-scratch check; None if unassemblable."""
+        iters, direct = self.opts["max_iter"], {}
+        if not after_reach:  # the solve from the start: shorter, gives up sooner, box by n
+            iters = min(iters, DIRECT_MAX_ITER)
+            direct = {"min_radius": DIRECT_MIN_RADIUS, "trust": _direct_trust(self.prob.n)}
+        try:
+            e = sqp_solve(
+                self.prob, x0, "exact", max_iter=iters, kkt_tol=self.opts["kkt_tol"], **direct
+            )
+            x = _polish_tip(self.prob, e.x, at=e.point)
+            chk = check_configuration(
+                self.scene, self.target, x, packed=self.prob.model.packed_obstacles
+            )
+        except AssemblyError:
+            return None
+        self.iterations += e.iterations
+        self.attempts.append(_exact_label(name, after_reach))
+        e.x = x
+        return e, chk
+
+
+@dataclass
+class _ReachEnd:
+    """Where a reach solve ended, from its own evaluation.
+
+    The pairs it did not measure are farther than the screen distance, so
+    clear. Attributes as the :class:`PhysicalCheck` fields of the same names.
+    """
+
+    tip: np.ndarray
+    tip_error: float
+    min_clearance: float
+    required_clearance: float
+    violations: list
+
+
+def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
+    pt = r.point
+    opts = prob.scene.planner
+    clear = float(pt.clearance.min()) if pt.clearance.size else np.inf
+    violations = []
+    if clear < opts.clearance - CHECK_TOL:
+        violations.append(("clearance", opts.clearance - clear))
+    cos = float(pt.normal @ prob.normal_goal) if prob.normal_hard else 1.0
+    if cos < prob.normal_cos - CHECK_TOL:
+        violations.append(("end-plate normal", prob.normal_cos - cos))
+    err = float(np.linalg.norm(pt.tip - target))
+    return _ReachEnd(pt.tip, err, clear, float(opts.clearance), violations)
+
+
+def _starts(prob: StructuredProblem, scene, target, opts):
+    if opts["warm_start"] and (x0 := rod_warm_start(scene, target)) is not None:
+        yield "rod warm start", x0
+    yield "start", prob.start
+    yield "mid-stroke", 0.5 * (prob.lower + prob.upper)
+    rng = np.random.default_rng(opts["seed"])
+    for _ in range(max(0, opts["n_starts"] - 2)):
+        yield "random", prob.lower + prob.width * rng.uniform(0.05, 0.95, 3 * prob.n)
+
+
+def _run(run: _Run) -> PhysicalPlanResult | None:
+    """The starts of :mod:`~vgt.planning.physical.structured`'s strategy; None hands over."""
+    scene, target, prob, opts, t0 = run.scene, run.target, run.prob, run.opts, run.t0
+    done = run.exact("start", prob.start, after_reach=False)
+    if done is not None and not done[1].violations:
+        return _result(run, done[0], done[1], "converged", "", "exact", "start", after_reach=False)
+    for name, x0 in _starts(prob, scene, target, opts):
+        if time.perf_counter() - t0 > opts["time_limit"]:
+            break
+        got = _attempt(run, name, x0)
+        if got is not None:
+            return got
+    if scene.obstacles and time.perf_counter() - t0 <= opts["time_limit"]:
+        got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
+        if got is not None:
+            return got
+    if opts["reference"]:
+        return None
+    if run.reaches:
+        return _unreachable(run, searched=True)
+    raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
+    """``reach`` from ``x0``, then ``exact``: the plan, a verdict of unreachable, or None."""
+    if x0 is None:
+        return None
+    got = run.reach(name, x0)
+    if got is None:
+        return None
+    r, chk = got
+    if chk is None or chk.violations or chk.tip_error > run.reach_tol:
+        return _unreachable(run) if _agree_unreachable(run.reaches, run.reach_tol) else None
+    done = run.exact(name, r.x)
+    if done is not None and not done[1].violations:
+        return _result(run, done[0], done[1], "converged", "", "exact", name)
+    return None
+
+
+def _homotopy_start(run: _Run) -> np.ndarray | None:
+    """The obstacles grown from nothing (:data:`HOMOTOPY_SCALES`), a reach solve at each size.
+
+    Each solve starts where the smaller obstacles' solve ended, so the truss
+    is pushed around them as they grow instead of starting inside one, where
+    a clearance has no useful gradient. Returns the last end point (a start
+    for the full problem), or None if a configuration could not be assembled.
+    """
+    prob, x = run.prob, run.prob.start
+    for scale in HOMOTOPY_SCALES:
+        obs = tuple(ob.scaled(scale) for ob in run.scene.obstacles) if scale > 0 else ()
+        try:
+            r = sqp_solve(
+                prob.with_obstacles(obs), x, "reach",
+                max_iter=run.opts["max_iter"], tip_tol=run.reach_tol,
+            )  # fmt: skip
+        except AssemblyError:
+            return None
+        run.iterations += r.iterations
+        x = r.x
+    return x
+
+
+def _direct_trust(n: int) -> float:
+    """First trust box (scaled actuators) of the exact solve from the start, for ``n`` modules.
+
+    The tip moves about ``n`` times as far as one module for the same box, so
+    the box shrinks as ``1/n``: 0.2 up to 5 modules, 0.05 from 20 on (the
+    exact solve's box after a reach solve). Measured on the benchmark's
+    scenes: from 7 to 6 median iterations on 3-6 modules with mixed
+    obstacles, from 16 to 6 on 5 modules with 3 spheres; a box of 0.2 at 20
+    modules took twice the iterations of 0.05.
+    """
+    return min(max(1.0 / n, EXACT_TRUST), 0.2)
+
+
+def _exact_label(name: str, after_reach: bool) -> str:
+    """The attempt's and strategy's name of an exact solve from start ``name``."""
+    return f"exact after reach from {name}" if after_reach else f"exact from {name}"
+
+
+def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None) -> np.ndarray:
+    """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
+
+    ``at``: the solver's evaluation at ``x`` (a :class:`ChainPoint`), used for
+    the first step instead of evaluating ``x`` again. On the compiled model
+    one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
+    to :func:`_reference_polish_tip` where its Newton fails;
+    :func:`_reference_polish_tip` is also its reference.
+    """
+    if at is None or at.kernel_values is None or prob.model.kernel_model is None:
+        return _reference_polish_tip(prob, x, iters, at)
+    bounds = (prob.lower, prob.upper, prob.width, prob.length)
+    model = cast(CompiledChainModel, prob.model)
+    x, steps, failed = model.polish_tip(at, prob.target, bounds, POLISH_TOL * prob.length, iters)
+    return _reference_polish_tip(prob, x, iters - steps) if failed else x
+
+
+def _reference_polish_tip(
+    prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None
+) -> np.ndarray:
+    """:func:`_polish_tip` step by step (numpy, and the kernels one at a time).
+
+    The later points are evaluated without derivatives (a step takes the tip
+    Jacobian itself).
+    """
+    tol = POLISH_TOL * prob.length
+    pt = at
+    for _ in range(iters):
+        if pt is None:
+            pt = prob.model.evaluate(x, -np.inf, -np.inf, derivatives=False)
+        r = prob.target - pt.tip
+        if float(np.linalg.norm(r)) <= tol:
+            break
+        step = prob.width * _tip_step(prob, pt, x, r)
+        if float(np.abs(step).max()) > POLISH_STEP_LIMIT * prob.width:
+            break
+        x = np.clip(x + step, prob.lower, prob.upper)
+        pt = None
+    return x
+
+
+def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The minimum-norm scaled step (3n,) on the tip error ``r = S_t - tip``, in the stroke.
+
+    Actuators at a bound that the step would push out are held. With none
+    at a bound: :meth:`StructuredProblem.tip_correction` (one kernel call on
+    the compiled model, the same least squares).
+    """
+    if bool(np.all((x > prob.lower) & (x < prob.upper))):
+        return prob.tip_correction(pt, prob.target)
+    jt = prob.model.complete(pt).tip_jacobian
+    g = jt.T @ r
+    free = ~(((x <= prob.lower) & (g < 0)) | ((x >= prob.upper) & (g > 0)))
+    dy = np.zeros_like(x)
+    dy[free] = np.linalg.lstsq(jt[:, free] * prob.width, r, rcond=None)[0]
+    return dy
+
+
+def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
+    """Three feasible reach ends, not pressed against an obstacle, equally far away."""
+    dist = sorted(
+        chk.tip_error
+        for _, _, chk in reaches
+        if chk is not None
+        and not chk.violations
+        and not (chk.min_clearance <= chk.required_clearance + reach_tol)
+    )
+    if len(dist) < count or dist[0] <= reach_tol:
+        return False
+    return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
+
+
+def _closest(run: _Run):
+    ok = [(name, r, c) for name, r, c in run.reaches if c is not None and not c.violations]
+    return min(ok, key=lambda t: t[2].tip_error, default=None)
+
+
+def _unreachable(run: _Run, searched: bool = False) -> PhysicalPlanResult:
+    name, r, chk = _closest(run) or run.reaches[-1]
+    tip = ", ".join(f"{v:.6g}" for v in chk.tip) if chk is not None else "none"
+    err = chk.tip_error if chk is not None else float("nan")
+    msg = (
+        f"The target is not reachable within the stroke and clearance: the closest reachable "
+        f"tip found ({tip}) is {err:.6g} from it (best of {len(run.reaches)} starts; a local "
+        f"search, not a proof)."
+    )
+    status = "unreachable" if chk is not None and not chk.violations else "infeasible"
+    if status == "infeasible" and chk is not None:
+        what = "; ".join(f"{n} violated by {v:.3g}" for n, v in chk.violations)
+        msg = f"No configuration met every constraint; the best ({name}) has {what}."
+    return _result(run, r, chk, status, msg, "reach", name)
+
+
+def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
+    """Tip rows, then one per obstacle x moving member pair (zero if unmeasured), then normal."""
+    prob = run.prob
+    k, m = len(run.scene.obstacles), prob.model.n_members
+    out = np.zeros((3 if phase == "exact" else 0) + k * m + int(prob.normal_hard))
+    n_eq = 3 if phase == "exact" else 0
+    if n_eq and r.lam_eq.size == 3:
+        out[:3] = r.lam_eq
+    pairs = r.point.pairs
+    if r.lam_in.size == len(pairs) + int(prob.normal_hard) and len(pairs):
+        out[n_eq + pairs[:, 0] * m + pairs[:, 1]] = r.lam_in[: len(pairs)]
+    if prob.normal_hard and r.lam_in.size:
+        out[-1] = r.lam_in[-1]
+    return out
+
+
+def _termination(r: SQPResult) -> str:
+    """``PlanResult.termination`` of the structured SQP run behind a result."""
+    if r.converged:
+        return "converged"
+    if r.message == "iteration limit":
+        return "iteration_limit"
+    return "solver_failure"
+
+
+def _result(
+    run: _Run, r: SQPResult, chk, status, message, phase, name, after_reach: bool = True
+) -> PhysicalPlanResult:
+    scene, prob = run.scene, run.prob
+    if isinstance(chk, _ReachEnd):  # report the from-scratch check, not the solver's view
+        try:
+            packed = prob.model.packed_obstacles
+            chk = check_configuration(scene, run.target, r.x, check_tip=False, packed=packed)
+        except AssemblyError:
+            chk = None
+    if status == "converged":
+        message = (
+            f"Tip within {chk.tip_error:.2g} of the target; every member at least "
+            f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
+            f"stroke margin {chk.stroke_margin:.6g}."
+        )
+        if not r.converged:
+            message += f" The secondary objective is not certified optimal ({r.message})."
+    strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after_reach)
+    diagnostics = {
+        "planner": "structured",
+        "strategy": strategy,
+        "solver_status": 0 if r.converged else 1,
+        "solver_message": r.message,
+        "attempts": list(run.attempts),
+        "n_solves": len(run.attempts),
+        "evaluations": prob.model.n_evaluations,
+        "n_constraints": len(run.scene.obstacles) * prob.model.n_members + 3,
+        "phase": phase,
+        "screen_rounds": 0,
+        "kkt": None if r.kkt is None else r.kkt.as_dict(),
+    }
+    x = r.x.reshape(scene.n_modules, 3)
+    fields: dict[str, Any] = {
+        "actuators": x,
+        "iterations": run.iterations,
+        "diagnostics": diagnostics,
+        "multipliers": _multipliers(run, r, phase),
+        "kkt_residual": np.nan if r.kkt is None else r.kkt.residual,
+        "objective": float(prob.merit_terms(r.point, phase, run.target)[0]),
+        "termination": _termination(r),
+        "verdict": check_verdict(status, chk),
+    }
+    fields["solve_time"] = time.perf_counter() - run.t0
+    return result_from_check(status, run.target, message, chk, scene.n_modules, **fields)
