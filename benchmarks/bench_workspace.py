@@ -25,8 +25,8 @@ import tempfile
 import time
 
 import vgt
+from vgt import workspace
 from vgt.geometry import ModuleGeometry
-from vgt.maps import workspace
 from vgt.maps.engine import dask_client
 from vgt.maps.targets import make_targets
 from vgt.maps.tasks import plan_range

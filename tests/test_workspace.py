@@ -28,9 +28,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import vgt
+from vgt import sweep, workspace
 from vgt.errors import InputError, RunMismatchError
 from vgt.geometry import ModuleGeometry
-from vgt.maps import sweep, workspace
 from vgt.maps.many import plan_many
 from vgt.scene import PaperModel, Scene
 
@@ -167,7 +167,7 @@ RUN = textwrap.dedent(
     sys.path.insert(0, {src!r})
     from vgt.geometry import ModuleGeometry
     from vgt.scene import PaperModel, Scene
-    from vgt.maps import workspace
+    from vgt import workspace
     scene = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
     workspace(scene, {box!r}, samples={n}, method="paper", out={out!r}, scheduler={addr!r},
               batch_size={batch}, progress=False, pictures=False)

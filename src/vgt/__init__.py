@@ -14,9 +14,6 @@ The public API::
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
-
 from ._version import __version__ as __version__
 from .api import fk, ik, plan, track
 from .chain import ChainPose
@@ -31,11 +28,8 @@ from .errors import (
     VGTError,
 )
 from .geometry import ModuleGeometry
+from .mapping import sweep, workspace
 from .obstacles import Box, Capsule, Sphere
-
-if TYPE_CHECKING:  # imported on first use, see __getattr__
-    from .maps.api import workspace
-    from .maps.sweep import sweep
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
 
 __all__ = [
@@ -65,15 +59,3 @@ __all__ = [
     "track",
     "workspace",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    """``vgt.workspace`` and ``vgt.sweep``, imported on first use (PEP 562).
-
-    The map engine's module tree (run store, Dask glue) stays out of ``import vgt``.
-    """
-    if name in ("sweep", "workspace"):
-        value = getattr(importlib.import_module(".maps", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -61,7 +61,7 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Sweep the designs and print one line per design."""
-    from ..maps import sweep
+    from ..mapping import sweep
 
     params = dict(parse_param(t) for t in args.param)
     kwargs = map_arguments(args)

@@ -49,7 +49,7 @@ def _text(summary: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Map the workspace and print its summary."""
-    from ..maps import workspace
+    from ..mapping import workspace
 
     kwargs = map_arguments(args)
     res = workspace(load_scene_arg(args), **kwargs)

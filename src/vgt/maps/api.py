@@ -1,4 +1,8 @@
-"""``vgt.workspace``: the reachable map of a scene over a box, planned on Dask."""
+"""The reachable map of a scene over a box, planned on Dask (what ``vgt.workspace`` runs).
+
+This module computes and writes the map's data; its pictures are drawn above
+it, by :func:`vgt.workspace` (:func:`vgt.viz.pictures.write_map_pictures`).
+"""
 
 from __future__ import annotations
 
@@ -47,7 +51,8 @@ class WorkspaceResult:
     folder : Path or None
         Where it was written (None for an in-memory map).
     files : dict of str to Path
-        ``points``, ``summary``, ``manifest``, the slice pictures, ``reachable``,
+        ``points``, ``summary``, ``manifest``, ``reachable``; with the pictures
+        of :func:`vgt.workspace`, also ``slice_x``, ``slice_y``, ``slice_z``,
         ``reachable_3d``, ``viewer``.
     """
 
@@ -102,6 +107,19 @@ class WorkspaceResult:
             "files": {k: str(v) for k, v in self.files.items()},
         }
 
+    def write_summary(self) -> Path:
+        """Write ``DIR/summary.json`` (:meth:`summary`), e.g. again after files were added.
+
+        Raises
+        ------
+        InputError
+            For an in-memory map (no ``folder``).
+        """
+        if self.folder is None:
+            raise InputError("folder", None, "an in-memory map has no folder to write to")
+        self.files["summary"] = Path(self.folder) / "summary.json"
+        return RunStore.write_json_file(self.files["summary"], self.summary())
+
 
 def _check(scene: Scene, method: str, tip_tol) -> float:
     if not isinstance(scene, Scene):
@@ -135,7 +153,6 @@ def workspace(
     batch_size: int | None = None,
     options: dict[str, Any] | None = None,
     progress: bool = True,
-    pictures: bool = True,
     client=None,
     connect_timeout: float = 10.0,
 ) -> WorkspaceResult:
@@ -157,8 +174,8 @@ def workspace(
         checks :func:`vgt.plan` applies.
     out : path, optional
         Output folder: ``points.parquet``, ``summary.json``, ``manifest.json``,
-        ``parts/``, slice pictures, ``reachable_3d.png``, ``reachable.html`` (the 3D
-        viewer) and ``reachable.json``. None: in memory only.
+        ``parts/`` and ``reachable.json`` (:func:`vgt.workspace` adds the
+        pictures). None: in memory only.
     workers : int, optional
         Worker processes of the embedded local cluster (default: one per core).
     scheduler : str, optional
@@ -176,8 +193,6 @@ def workspace(
         solver's for "paper").
     progress : bool
         Show a progress bar.
-    pictures : bool
-        Write the slice and 3D pictures (needs matplotlib) and the viewer page.
     client : distributed.Client, optional
         Use this client (``workers`` and ``scheduler`` are then ignored).
     connect_timeout : float
@@ -224,7 +239,7 @@ def workspace(
             return res
     store = RunStore(out, request)
     res = _run(job, store, resume, connect)
-    _write(res, store, scene, pictures)
+    _write(res, store)
     return res
 
 
@@ -300,15 +315,10 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
     )
 
 
-def _write(res: WorkspaceResult, store: RunStore, scene: Scene, pictures: bool) -> None:
+def _write(res: WorkspaceResult, store: RunStore) -> None:
+    from .view_data import reachable_data
+
     res.files["manifest"] = store.manifest_path
     res.files["points"] = store.write_table(res.table)
-    from .pictures import reachable_data, write_reachable_3d, write_reachable_html, write_slices
-
     res.files["reachable"] = store.write_json("reachable.json", reachable_data(res), compact=True)
-    if pictures:
-        res.files.update(write_slices(res, store.folder))
-        res.files["reachable_3d"] = write_reachable_3d(res, scene, store.folder)
-        res.files["viewer"] = write_reachable_html(res, scene, store.folder)
-    res.files["summary"] = store.folder / "summary.json"
-    store.write_json("summary.json", res.summary())
+    res.write_summary()

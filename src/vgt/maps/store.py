@@ -106,7 +106,7 @@ class RunStore:
         for tmp in self.parts.glob(".tmp-*"):  # a part a killed run was writing
             tmp.unlink()
         if not self.manifest_path.exists():
-            self._write_json(self.manifest_path, {"hash": self.hash, "request": self.request})
+            self.write_json_file(self.manifest_path, {"hash": self.hash, "request": self.request})
 
     def done(self, n: int) -> np.ndarray:
         """Bool array (n,): targets held by a finished part."""
@@ -146,10 +146,11 @@ class RunStore:
 
     def write_json(self, name: str, data: dict[str, Any], compact: bool = False) -> Path:
         """Write ``DIR/name`` as JSON (atomically); ``compact``: no indentation."""
-        return self._write_json(self.folder / name, data, compact)
+        return self.write_json_file(self.folder / name, data, compact)
 
     @staticmethod
-    def _write_json(path: Path, data: dict[str, Any], compact: bool = False) -> Path:
+    def write_json_file(path: Path, data: dict[str, Any], compact: bool = False) -> Path:
+        """Write ``data`` to ``path`` as JSON, atomically (a temporary file, then a rename)."""
         tmp = path.with_name(f".tmp-{path.name}")
         text = json.dumps(data, separators=(",", ":")) if compact else json.dumps(data, indent=1)
         tmp.write_text(text, encoding="utf-8")

@@ -9,8 +9,10 @@ Parameters (each a list of values; the designs are their product):
 Everything else comes from the scene (obstacles, planner options, the paper's
 rod model). Design ``i`` is mapped into ``DIR/design-<i>/`` (a resumable map
 of its own); ``DIR/sweep.parquet`` and ``DIR/sweep.csv`` have one row per
-design, and ``sweep_<metric>.png`` plot the reachable volume, the clearance
-and the stroke margin of the reached targets against each parameter.
+design. :func:`vgt.sweep` adds the pictures: ``sweep_<metric>.png``
+(:mod:`vgt.viz.sweep_plots`) plot the reachable volume, the clearance and the
+stroke margin of the reached targets against each parameter, and each design's
+folder gets its map's pictures.
 """
 
 from __future__ import annotations
@@ -159,7 +161,6 @@ def sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     connect_timeout: float = 10.0,
-    pictures: bool = True,
     **map_options: Any,
 ) -> SweepResult:
     """Map the workspace of every design of the ``parameters`` grid over the same targets.
@@ -177,8 +178,6 @@ def sweep(
         Sweep folder; None: in memory only.
     workers, scheduler, connect_timeout
         The Dask cluster, opened once for every design.
-    pictures : bool
-        Write the sweep plots and each map's slices.
 
     Returns
     -------
@@ -196,17 +195,11 @@ def sweep(
     with dask_client(workers, scheduler, connect_timeout) as (client, _):
         for i, sc in enumerate(scenes):
             sub = None if folder is None else folder / f"design-{i:03d}"
-            maps.append(
-                workspace(sc, box, step, out=sub, client=client, pictures=pictures, **map_options)
-            )
+            maps.append(workspace(sc, box, step, out=sub, client=client, **map_options))
     res = SweepResult(designs, [_row(d, m) for d, m in zip(designs, maps, strict=True)], maps)
     if folder is not None:
         res.folder = folder
         res.files.update(_write_table(res.rows, folder))
-        if pictures:
-            from .sweep_plots import write_sweep_plots
-
-            res.files.update(write_sweep_plots(res, folder))
     return res
 
 

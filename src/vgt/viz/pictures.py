@@ -1,5 +1,7 @@
-"""Pictures of a map: slices by status and clearance, the reached set in 3D, the 3D viewer.
+"""Pictures of a workspace map: slices by status and clearance, the reached set in 3D, the viewer.
 
+Drawn from a :class:`~vgt.maps.api.WorkspaceResult` (the maps layer computes,
+this module draws: :func:`vgt.workspace` calls :func:`write_map_pictures`).
 matplotlib is imported inside the functions (extra ``plot``). Each slice is
 the grid layer through the middle of an axis (for a grid), or the samples
 within a tenth of the box of the mid-plane (for samples).
@@ -8,24 +10,20 @@ within a tenth of the box of the mid-plane (for samples).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from ..maps.view_data import MAX_VIEW_POINTS, view_index, view_labels
+
 __all__ = [
-    "MAX_VIEW_POINTS",
     "STATUS_COLORS",
     "plot_reachable_3d",
     "plot_slice",
-    "reachable_data",
-    "view_labels",
+    "write_map_pictures",
     "write_reachable_3d",
     "write_reachable_html",
     "write_slices",
 ]
-
-#: Most targets written for the 3D view (a bigger map is decimated).
-MAX_VIEW_POINTS = 200_000
 
 #: Colour of each plan status in the pictures.
 STATUS_COLORS = {
@@ -154,7 +152,7 @@ def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
     -------
     mpl_toolkits.mplot3d.Axes3D
     """
-    from ..viz.plots import plot_configuration
+    from .plots import plot_configuration
 
     ax = plot_configuration(scene, ax=ax)
     reached = np.flatnonzero(res.column("reached"))
@@ -192,18 +190,6 @@ def write_reachable_3d(res, scene, folder) -> Path:
     return path
 
 
-def _view_index(n: int, max_points: int) -> np.ndarray:
-    """At most ``max_points`` evenly spread indices of ``n`` targets."""
-    return np.unique(np.linspace(0, n - 1, min(n, max_points)).round().astype(np.int64))
-
-
-def view_labels(res) -> np.ndarray:
-    """Status per target for the 3D view: ``"converged, tip short"`` for a plan not reached."""
-    status = res.column("status").astype(object)
-    status[(status == "converged") & ~res.column("reached")] = "converged, tip short"
-    return status.astype(str)
-
-
 def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) -> Path:
     """Write ``reachable.html``: the 3D viewer with the arm and the map's targets by status.
 
@@ -211,13 +197,13 @@ def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) 
     the reachable set; the title gives their count), unless every target is;
     a map of more than ``max_points`` targets is evenly decimated.
     """
-    from ..viz import write_viewer_html
+    from .viewer import write_viewer_html
 
     labels = view_labels(res)
     keep = np.flatnonzero(labels != "unreachable")
     if keep.size == 0:
         keep = np.arange(res.n_targets)
-    keep = keep[_view_index(keep.size, max_points)]
+    keep = keep[view_index(keep.size, max_points)]
     hidden = int((labels == "unreachable").sum()) if keep.size < res.n_targets else 0
     return write_viewer_html(
         Path(folder) / "reachable.html",
@@ -229,22 +215,14 @@ def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) 
     )
 
 
-def reachable_data(res, max_points: int = MAX_VIEW_POINTS) -> dict[str, Any]:
-    """The map as points and statuses (JSON-ready), for a 3D view of the reachable set.
+def write_map_pictures(res, scene, folder) -> dict[str, Path]:
+    """Write every picture of a map into ``folder``; return their paths by name.
 
-    A map of more than ``max_points`` targets is evenly decimated (``"every"``
-    says how: 1 is every target).
+    ``slice_x``, ``slice_y``, ``slice_z`` (:func:`write_slices`), ``reachable_3d``
+    (:func:`write_reachable_3d`) and ``viewer`` (``reachable.html``,
+    :func:`write_reachable_html`).
     """
-    n = res.n_targets
-    idx = _view_index(n, max_points)
-    clear = res.column("min_clearance")[idx]
-    clear_list = clear.tolist()
-    for i in np.flatnonzero(~np.isfinite(clear)):  # JSON has no inf or NaN
-        clear_list[i] = None
-    return {
-        "points": res.points[idx].tolist(),
-        "status": res.column("status")[idx].tolist(),
-        "reached": res.column("reached")[idx].tolist(),
-        "min_clearance": clear_list,
-        "every": n / len(idx),
-    }
+    out = write_slices(res, folder)
+    out["reachable_3d"] = write_reachable_3d(res, scene, folder)
+    out["viewer"] = write_reachable_html(res, scene, folder)
+    return out
