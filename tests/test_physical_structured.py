@@ -241,6 +241,32 @@ def test_enclosure_proof_never_fires_where_a_witness_exists():
         assert enclosure_proof(case.scene, case.target) is None
 
 
+def test_enclosure_free_ray_screen_agrees_with_every_pair_measured():
+    # the ray test's bounding-sphere screen against every (ray, obstacle) distance measured
+    from vgt.distance import distances
+    from vgt.planning.physical.chain_model import obstacle_bounding_spheres
+    from vgt.planning.physical.enclosure import _RAYS, _free_ray
+
+    rng = np.random.default_rng(7)
+    answers = {True: 0, False: 0}
+    for _ in range(80):
+        case = random_case(rng)
+        obs = list(case.scene.obstacles)
+        if not obs:
+            continue
+        centre, radius = obstacle_bounding_spheres(obs)
+        # about the target, or inside an obstacle's bounding sphere (most rays blocked)
+        near = centre[rng.integers(len(obs))] if rng.uniform() < 0.5 else case.target
+        target = near + rng.normal(scale=100.0, size=3)
+        far = target + rng.uniform(200.0, 3000.0) * _RAYS
+        for need in (0.0, 50.0, 400.0, 1500.0):
+            d = distances(obs, np.broadcast_to(target, far.shape), far)[0]
+            want = bool(np.any(np.all(d >= need, axis=0)))
+            assert _free_ray(obs, centre, radius, target, far, need) == want
+            answers[want] += 1
+    assert min(answers.values()) > 20  # both answers exercised
+
+
 # ----------------------------------------------------------------------------- dispatch
 
 

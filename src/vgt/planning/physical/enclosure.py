@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from ...distance import distances, point_distance
+from ...distance import point_distance, segment_distance
 from ...obstacles import Box, Capsule, Sphere
 from ...scene import Scene
 from .chain_model import obstacle_bounding_spheres
@@ -92,8 +92,7 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
     reach = float(np.max(radius[np.isfinite(radius)], initial=0.0)) * 2.0 + plate + need
     near_obs = [obs[i] for i in near]
     far_end = target + (reach + float(np.max(np.abs(centre - target)))) * _RAYS
-    d = _ray_distances(near_obs, target, far_end)
-    if np.any(np.all(d >= need, axis=0)):
+    if _free_ray(near_obs, centre[near], radius[near], target, far_end, need):
         return None  # a straight ray to far away is free
     boxes = [ob for ob in near_obs if isinstance(ob, Box)]
     frame = (
@@ -104,9 +103,29 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
     return _flood(scene, target, near, near_obs, frame, need, plate)
 
 
-def _ray_distances(near_obs, target: np.ndarray, far_end: np.ndarray) -> np.ndarray:
-    """Signed distances (k, r) of the segments ``target``-``far_end[i]`` to the obstacles."""
-    return distances(near_obs, np.broadcast_to(target, far_end.shape), far_end)[0]
+def _free_ray(near_obs, centre, radius, target: np.ndarray, far_end: np.ndarray, need) -> bool:
+    """Whether some segment ``target``-``far_end[i]`` keeps ``need`` from every obstacle.
+
+    An obstacle lies in its bounding sphere (``centre`` (k, 3), ``radius``
+    (k,)), so its signed distance to a segment is at least the sphere's: a
+    segment that clears the sphere by ``need`` clears the obstacle. The exact
+    distance (:func:`vgt.distance.segment_distance`) is measured only for the
+    other (ray, obstacle) pairs, of rays not yet blocked; the answer is the
+    one of measuring every pair.
+    """
+    ray = far_end - target
+    rel = centre - target
+    s = np.clip((rel @ ray.T) / np.einsum("ij,ij->i", ray, ray), 0.0, 1.0)  # (k, r)
+    gap = np.linalg.norm(rel[:, None, :] - s[..., None] * ray, axis=-1) - radius[:, None]
+    free = np.ones(len(far_end), dtype=bool)
+    for b, ob in enumerate(near_obs):
+        rays = np.flatnonzero(free & ~(gap[b] >= need))
+        if rays.size:
+            d = segment_distance(ob, np.broadcast_to(target, (rays.size, 3)), far_end[rays])[0]
+            free[rays[~(d >= need)]] = False
+            if not free.any():
+                return False
+    return bool(free.any())
 
 
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
