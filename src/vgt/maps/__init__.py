@@ -1,10 +1,13 @@
 """Workspace maps and design sweeps, planned on Dask.
 
-- :func:`workspace` (``vgt.workspace(scene, box, ...)``) -- plan every target
-  of a grid or of uniform samples in a box; the per-target table (Parquet),
-  counts per status, the reachable volume with its interval, slice pictures;
-- :func:`sweep` (``vgt.sweep``) -- the same map for every design of a parameter grid;
+- :func:`workspace` -- plan every target of a grid or of uniform samples in a
+  box; the per-target table (Parquet), counts per status, the reachable volume
+  with its interval;
+- :func:`sweep` -- the same map for every design of a parameter grid;
 - :func:`plan_many` -- a list of targets on the same engine, results in order.
+
+The data only: ``vgt.workspace`` and ``vgt.sweep`` (:mod:`vgt.mapping`) run
+these and add the pictures (:mod:`vgt.viz.pictures`, :mod:`vgt.viz.sweep_plots`).
 
 Importing this package imports neither Dask nor pyarrow (extra ``workspace``);
 they are imported when a map runs.
