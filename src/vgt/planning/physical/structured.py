@@ -196,7 +196,7 @@ def _proof(scene: Scene, target: np.ndarray) -> str | None:
     return (
         reach_refusal(scene, target)
         or target_blocked(scene, target)
-        or (enclosure_proof(scene, target))
+        or enclosure_proof(scene, target)
     )
 
 
