@@ -17,6 +17,7 @@ import pytest
 import vgt
 from vgt import module as mod
 from vgt.chain import chain_fk
+from vgt.compiled import check as compiled_check
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import (
     TERMINATIONS,
@@ -26,7 +27,6 @@ from vgt.planning import (
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
-from vgt.planning.physical import check as physical_check
 from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import SLSQPPlanner
@@ -80,7 +80,7 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
     monkeypatch.setattr(mod, "forward", forward)
     # the compiled kinematics does not call mod.forward: make it report "did not close"
     # (None), as it does above its residual tolerance, so the numpy path decides
-    monkeypatch.setattr(physical_check, "check_state", lambda *args, **kwargs: None)
+    monkeypatch.setattr(compiled_check, "check_state", lambda *args, **kwargs: None)
     with pytest.raises(AssemblyError) as err:
         check_configuration(scene, (2300.0, 0, 0), scene.start_actuators)
     assert err.value.module == 1 and "module 2" in str(err.value)
@@ -226,12 +226,12 @@ def test_pooled_contact_takes_its_sphere_by_index():
 
 def test_paper_problem_template_is_retargeted_not_shared():
     """The per-scene template gives the same problem as building it afresh, per target."""
-    from vgt.planning.api import _build_paper_problem, paper_problem
+    from vgt.planning.paper.scene_problem import build_paper_problem, paper_problem
 
     scene = vgt.paper_example()
     a = paper_problem(scene, (2433.0, -85.0, 100.0))
     b = paper_problem(scene, (2000.0, 300.0, -50.0))
-    fresh = _build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
+    fresh = build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
     np.testing.assert_array_equal(a.target, [2433.0, -85.0, 100.0])  # a is not overwritten
     np.testing.assert_array_equal(b.target, fresh.target)
     x = fresh.x0 + 1.0

@@ -197,22 +197,21 @@ def _noop(scene: Scene) -> int:
 
 def load_kernels() -> float:
     """Compile, or load from the disk cache, the planners' kernels here; seconds taken."""
-    from ..compiled.warm import warm_up as compiled_warm_up
+    from ..planning.warm import warm_up as planners_warm_up
 
-    return compiled_warm_up()
+    return planners_warm_up()
 
 
 def warm_up() -> bool:
     """Import the planners and load their kernels on a worker: the first task only plans.
 
-    Run :func:`vgt.compiled.warm.warm_up` in the client first, so that the
+    Run :func:`vgt.planning.warm.warm_up` in the client first, so that the
     kernels are in numba's disk cache and the workers load them instead of
     each compiling them at once.
     """
     load_kernels()
-    from ..api import plan
     from ..planning import plan_paper_batch
-    from ..planning.api import actuator_verdicts
+    from ..planning.api import actuator_verdicts, plan
     from ..planning.physical.structured import solve_default
 
     return all(f is not None for f in (plan, solve_default, plan_paper_batch, actuator_verdicts))

@@ -18,6 +18,9 @@ batch solver are the lower-level API of ``method="paper"``. The old entry
 points ``plan``, ``plan_structured``, ``plan_physical``, ``plan_default``
 and ``PhysicalPlanner`` are deprecated aliases of :func:`vgt.plan`.
 
+Many targets on the Dask engine: :func:`vgt.maps.plan_many` (the maps layer
+sits above planning, so this package does not re-export it).
+
 The names are loaded on first use (PEP 562), so ``import vgt.planning`` loads
 no solver stack (scipy, qpsolvers) until one is needed.
 """

@@ -19,7 +19,7 @@ def _warn(old: str, new: str) -> None:
 
 
 def _plan(scene, target, method: str = "default", **options: Any) -> PlanResult:
-    from ..api import plan as vgt_plan
+    from .api import plan as vgt_plan
 
     return vgt_plan(scene, target, method, **options)
 
