@@ -13,7 +13,7 @@ Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository 
 ``condensed``
     ``auto`` with the condensed (dense) QP on every chain length, for chains
     of ``structured_sqp.LIFTED_MIN_MODULES`` modules or more (there ``auto``
-    solves the lifted QP with HPIPM, where it is installed).
+    solves the lifted QP with the Riccati interior point, ``vgt.compiled.riccati``).
 ``ipopt``
     A generic NLP on the same formulation: IPOPT through CasADi (``bench``
     extra), the objective, tip equality and every clearance row of
@@ -49,7 +49,7 @@ import time
 import numpy as np
 
 from vgt.compiled.warm import warm_up
-from vgt.planning.physical import lifted_qp, structured_sqp
+from vgt.planning.physical import structured_sqp
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import plan_physical
 from vgt.planning.physical.problem import PhysicalProblem
@@ -356,7 +356,7 @@ def main(argv=None) -> int:
         n_mod = int(label.split()[0][2:]) if label.startswith("n=") else 0
         if with_ref or (not q and n_mod <= 80):
             planners.append("reference")
-        if n_mod >= structured_sqp.LIFTED_MIN_MODULES and lifted_qp.AVAILABLE:
+        if n_mod >= structured_sqp.LIFTED_MIN_MODULES:
             planners.append("condensed")
         if have_ipopt and 0 < n_mod <= 40:
             planners.append("ipopt")

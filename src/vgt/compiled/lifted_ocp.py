@@ -1,4 +1,4 @@
-r"""The lifted QP of :mod:`.lifted` as an optimal-control QP, for HPIPM (:mod:`.hpipm_call`).
+r"""The lifted QP of :mod:`.lifted` as an optimal-control QP, for :mod:`.riccati`.
 
 The lifted QP's variables are ``z = (d_0, s_1, d_1, ..., d_{n-1}, s_n)``:
 each module's actuator step ``d_k`` (3) and each boundary's frame motion
@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._numba import jit
-from .hpipm_call import block_offsets
+from .riccati import block_offsets
 
 __all__ = ["T_MAX", "ocp_qp", "ocp_solution", "set_slack_costs"]
 
@@ -104,7 +104,7 @@ def _row_stage(ptr, cols, row):
 
 @jit
 def ocp_qp(ab, eq, ineq, n, g, c_eq, c_in, lo, hi, pen_eq, pen_in):
-    """The lifted elastic QP as :func:`~.hpipm_call.solve_ocp`'s arguments, and the row order.
+    """The lifted elastic QP as :func:`~.riccati.solve_ocp`'s arguments, and the row order.
 
     ``ab`` the convexified lifted Hessian in LAPACK's upper banded storage
     (:func:`.lifted.banded_matrix`, no linking-row penalty), ``eq``,
@@ -113,7 +113,7 @@ def ocp_qp(ab, eq, ineq, n, g, c_eq, c_in, lo, hi, pen_eq, pen_in):
     ``lo, hi`` (3n,) and the slacks' costs per unit. Returns ``(args,
     row_of)``: ``args`` the tuple ``(dims, dyn, vec_b, cost, lin, rows,
     row_lo, row_hi, row_hi_mask, box_u, xbox, soft)``; ``row_of`` (total ng,)
-    the QP row of each general row in HPIPM's order (``i >= 0``: inequality
+    the QP row of each general row in the solver's order (``i >= 0``: inequality
     row ``i``; ``-1 - j``: tip row ``j``).
     """
     m_eq, m_in = c_eq.shape[0], c_in.shape[0]
@@ -270,7 +270,7 @@ def _put_row(csr, row, k, n, a, b, nx, nu, ng, off, pos, slack, rows):
 
 @jit
 def ocp_solution(n, ts, row_of, m_eq, m_in, x, u, lam_lg, lam_ug):
-    """``(d (3n,), lam_eq (m_eq,), lam_in (m_in,), t)`` of a :func:`~.hpipm_call.solve_ocp` result.
+    """``(d (3n,), lam_eq (m_eq,), lam_in (m_in,), t)`` of a :func:`~.riccati.solve_ocp` result.
 
     The multipliers in the condensed QP's signs: ``lam_in`` of ``c_in + J d
     >= 0`` (non-negative), ``lam_eq`` of the tip rows (lower minus upper).

@@ -62,12 +62,11 @@ def _compile_fallbacks(scene, target) -> None:
     :func:`~vgt.compiled.polish.polish_tip`, compiled with it). Chains of
     :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES` modules
     or more take the lifted QP (:mod:`vgt.compiled.lifted`,
-    :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.hpipm_call`) where
-    HPIPM is installed: two of its iterations on this short chain.
+    :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.riccati`): two of its
+    iterations on this short chain.
     """
     import numpy as np
 
-    from ..planning.physical import lifted_qp
     from ..planning.physical.compiled_model import CompiledChainModel
     from ..planning.physical.enclosure import _RAYS, _ray_distances
     from ..planning.physical.structured_sqp import StructuredProblem, _solve_elastic, sqp_solve
@@ -91,6 +90,6 @@ def _compile_fallbacks(scene, target) -> None:
     _ray_distances(scene.obstacles, target, target + g.batten * _RAYS)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)
-    if lifted_qp.AVAILABLE and prob.fused:
+    if prob.fused:
         prob.lifted = True
         sqp_solve(prob, prob.start, "exact", max_iter=2, kkt_tol=1e-7)

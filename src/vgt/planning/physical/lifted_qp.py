@@ -6,9 +6,9 @@ linked stage by stage, every row and curvature term local to one stage. On
 the linking rows' null space it is the condensed QP of
 :mod:`.structured_sqp` exactly, so it has the same solution and
 multipliers. :mod:`vgt.compiled.lifted_ocp` writes it as an optimal-control
-QP and HPIPM (:mod:`vgt.compiled.hpipm_call`) solves that by a Riccati
-recursion, in time linear in the number of modules, where the condensed QP's
-dense Hessian costs cubic time.
+QP and :mod:`vgt.compiled.riccati`'s interior point solves that, each Newton
+system by a Riccati recursion, in time linear in the number of modules, where
+the condensed QP's dense Hessian costs cubic time.
 
 This module convexifies the lifted Hessian as
 ``structured_sqp._reference_convexify`` does the condensed one (the same
@@ -18,12 +18,10 @@ rows, positive definite for some penalty exactly when the reduced Hessian
 is: Finsler's lemma; the first definite one found by bisection) and solves
 the elastic QP, raising the slacks' cost per unit from a small one until the
 multipliers are clearly below it (then the elastic QP's solution is that of
-the highest cost, the exact-penalty property): HPIPM's interior point needs
-many more iterations, or fails, with the planner's 1e6 per unit from the
-start. HPIPM first solves the QP partially condensed (stages of
-:data:`MODULES_PER_STAGE` modules: cheaper per iteration), and where that
-fails, stage by module, then with the objective per unit of the slacks' cost
-(:data:`ATTEMPTS`).
+the highest cost, the exact-penalty property): an interior point needs many
+more iterations, or fails, with the planner's 1e6 per unit from the start.
+Each cost is solved with the objective per unit of the slacks' cost, then,
+where that fails, as it is (:data:`ATTEMPTS`).
 """
 
 from __future__ import annotations
@@ -35,13 +33,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack
 
-from ...compiled import hpipm_call, lifted, lifted_ocp
+from ...compiled import lifted, lifted_ocp, riccati
 
 __all__ = [
     "ATTEMPTS",
-    "AVAILABLE",
     "LINKING_WEIGHT",
-    "MODULES_PER_STAGE",
     "LiftedHessian",
     "candidates",
     "convexified",
@@ -49,9 +45,6 @@ __all__ = [
     "next_start",
     "solve_elastic",
 ]
-
-#: Whether the lifted QP can be solved here (:data:`vgt.compiled.hpipm_call.AVAILABLE`).
-AVAILABLE = hpipm_call.AVAILABLE
 
 #: Weight of the linking rows' ``A^T A`` in units of the Hessian's scale in the
 #: positive-definiteness test (the QP itself does not carry it: on its feasible set it
@@ -71,7 +64,7 @@ class LiftedHessian:
     sets of :func:`vgt.compiled.lifted.lifted_qp_terms`, ``n`` modules,
     ``shift`` the chosen candidate ``(f, tau)`` of :func:`convexified`.
     ``dense`` computes the condensed QP's convexified Hessian (3n, 3n) at the
-    same point, for a QP that HPIPM does not solve; it runs once.
+    same point, for a QP that the Riccati interior point does not solve; it runs once.
     """
 
     ab: np.ndarray
@@ -170,43 +163,30 @@ def convexified(
 #: The slacks' smallest cost per unit tried first, and the factor between tries.
 FIRST_PENALTY, PENALTY_STEP = 1e2, 1e2
 
-#: HPIPM's iteration cap per solve.
-ITER_MAX = 100
+#: The interior point's iteration cap per solve. Measured on the 108 QPs of the benchmark's
+#: 40-, 80- and 160-module plans (4, 2, 2 scenes): the solves that end solved take 5-41
+#: iterations; one capped at 100 was not solved by more either.
+ITER_MAX = 50
 
-#: HPIPM's exit tolerances on the stationarity and complementarity residuals, per unit of
-#: the slacks' cost (absolute ones cannot be met with multipliers of the elastic penalty's
-#: size, 1e6), and on the rows' residuals; and the residuals up to which a solve that
-#: stopped at HPIPM's minimum step is still accepted. Measured on 24 QPs of 6-module plans
-#: against PIQP on the condensed QP: the objective at most 9.5e-7 (relative) worse, none
-#: declined (the same with ACCEPT 1e-8). On 80-module plans, ACCEPT 1e-8 declined 10 of 52
-#: QPs (exact-phase elastic steps, the tip slacks active at 1e6 a unit, the stationarity
-#: residual 2e-8 to 5e-7 per unit), each then solved condensed (23 ms each, 40 % of the
-#: plans' time); 1e-6 declined 1 of 56, with the same objectives (one hard plan's capped
-#: solve ended at 1.985 instead of 2.010). With 1e-12 and 1e-9 for TOL, 2 of the 24 were
-#: declined and 80-module plans were 1.3-2x slower.
+#: The interior point's exit tolerances on the stationarity and complementarity residuals,
+#: per unit of the slacks' cost (absolute ones cannot be met with multipliers of the elastic
+#: penalty's size, 1e6), and on the rows' residuals; and the residuals up to which a solve
+#: that stopped without progress (:func:`vgt.compiled.riccati.solve_ocp`'s status 2: near
+#: the end the barrier's weights cost the factorisation its last digits) is still accepted.
+#: ACCEPT 1e-8 declined 10 of 52 QPs of 80-module plans with the earlier solver (HPIPM), each
+#: then solved condensed at 40 % of the plans' time; 1e-6 declined 1 of 56.
 TOL, ACCEPT = 1e-10, 1e-6
 
-#: Modules per stage of the QP that HPIPM solves (its partial condensing,
-#: :func:`vgt.compiled.hpipm_call.solve_ocp`'s ``blocks``): fewer, larger stages cost less per
-#: interior-point iteration. Measured per HPIPM solve, 1 / 2 / 3 / 4 modules a stage: at
-#: n = 40, 1.61 / 1.27 / 1.12 / 1.01 ms; at n = 80, 3.34 / 2.39 / 2.11 / 2.16 ms; at n = 160,
-#: 6.71 ms / - / - / 4.49 ms (8 a stage: 4.24 ms, but 11 instead of 1 minimum-step exits).
-MODULES_PER_STAGE = 4
-
-
-#: :func:`solve_elastic`'s attempts in order, each ``(condensed, scaled)``: HPIPM on the QP
-#: condensed to stages of :data:`MODULES_PER_STAGE` modules or stage by module, and with the
-#: objective as it is or per unit of the slacks' cost (HPIPM's absolute regularisation and
-#: starting point then fit multipliers of that cost). Measured on 40-, 80- and 160-module
-#: plans (8, 4, 2 scenes, 240 / 57 / 23 QPs): the first two attempts failed on 0 / 0 / 2
-#: QPs (each then solved condensed, 25-50 ms at 160 modules), the third solves those two.
-#: The scaled attempts first (condensed, then not) take 11 instead of 18 interior-point
-#: iterations per solve, but failed on 0 / 5 / 2, and the plans were no faster overall.
-ATTEMPTS = ((True, False), (False, False), (False, True))
+#: :func:`solve_elastic`'s attempts in order: ``True`` the objective per unit of the slacks'
+#: cost (the interior point's starting multipliers, 1, then fit multipliers of that cost),
+#: ``False`` as it is. Measured on the 63 QPs of the benchmark's 40-module plans: scaled
+#: first, 11 iterations per QP (median), 1 declined; unscaled first, 21 iterations and 2
+#: solves per QP (unscaled solves at slack costs of 1e4-1e6 diverge from that start).
+ATTEMPTS = (True, False)
 
 
 def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
-    """Whether an HPIPM solve counts: status 0, or its minimum step within :data:`ACCEPT`."""
+    """Whether a solve counts: status 0, or no further progress within :data:`ACCEPT`."""
     if status == 0:
         return True
     limit = np.array((ACCEPT * cost, ACCEPT, ACCEPT, ACCEPT * cost))
@@ -219,32 +199,30 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
 
     The same QP (``lo <= d <= hi``, the tip rows with slacks, the clearance
     rows with one shared slack, each slack at ``penalty`` per unit), lifted
-    and solved by HPIPM with the slacks' cost raised from ``start`` by
-    :data:`PENALTY_STEP`, or straight to ``penalty`` once the slacks are
-    active: a solve at a lower cost is accepted when its multipliers (the
-    largest tip multiplier, the sum of the clearance multipliers) are at most
-    half of it, so that its slacks are zero and it solves the QP at
-    ``penalty`` too. ``cost`` is the accepted solve's. The attempts of
-    :data:`ATTEMPTS` in order (the QP condensed to stages of
-    :data:`MODULES_PER_STAGE` modules, stage by module, then with its
-    objective per unit of the slacks' cost), each up that ladder, until one
-    is accepted at ``penalty`` or below (as :func:`_accepted` says); None
-    when every one fails.
+    and solved by the Riccati interior point
+    (:func:`vgt.compiled.riccati.solve_ocp`) with the slacks' cost raised
+    from ``start`` by :data:`PENALTY_STEP`, or straight to ``penalty`` once
+    the slacks are active: a solve at a lower cost is accepted when its
+    multipliers (the largest tip multiplier, the sum of the clearance
+    multipliers) are at most half of it, so that its slacks are zero and it
+    solves the QP at ``penalty`` too. ``cost`` is the accepted solve's. The
+    attempts of :data:`ATTEMPTS` in order (the objective per unit of the
+    slacks' cost, then as it is), each up that ladder, until one is accepted
+    at ``penalty`` or below (as :func:`_accepted` says); None when every one
+    fails.
     """
     n = hess.n
     args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, 1.0,
                                      1.0)  # fmt: skip
-    stages = -(-n // MODULES_PER_STAGE)
-    for condensed, scaled in ATTEMPTS:
-        blocks = stages if condensed and stages < n else 0
-        got = _cost_ladder(args, row_of, n, len(c_eq), len(c_in), penalty, start, blocks, scaled)
+    for scaled in ATTEMPTS:
+        got = _cost_ladder(args, row_of, n, len(c_eq), len(c_in), penalty, start, scaled)
         if got is not None:
             return got
     return None
 
 
 def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, start: float,
-                 blocks: int, scaled: bool):  # fmt: skip
+                 scaled: bool):  # fmt: skip
     """:func:`solve_elastic`'s solves of the assembled QP ``args`` at rising slack costs."""
     cost = min(max(start, FIRST_PENALTY), penalty)
     base_cost, base_lin = args[3], args[4]
@@ -254,7 +232,7 @@ def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, sta
             args = (*args[:3], base_cost * unit, base_lin * unit, *args[5:])
         lifted_ocp.set_slack_costs(args, cost * unit, cost * unit)
         tol = np.array((TOL * cost * unit, TOL, TOL, TOL * cost * unit))
-        status, _, res, x, u, lam_lg, lam_ug = hpipm_call.solve_ocp(*args, ITER_MAX, tol, blocks)
+        status, _, res, x, u, lam_lg, lam_ug = riccati.solve_ocp(*args, ITER_MAX, tol)
         size = np.inf
         if _accepted(status, res, cost * unit):
             lam_lg, lam_ug = lam_lg / unit, lam_ug / unit  # back to the QP's own scale

@@ -46,13 +46,13 @@ the solver's Python call and :func:`sqp_terms.step_terms`) and
 step-by-step path below (the numpy model's) is their reference: both give
 the same iterates to the last bit.
 
-On chains of :data:`LIFTED_MIN_MODULES` modules or more, where HPIPM is
-installed (CasADi's wheel ships it), the QP is the lifted one of
-:mod:`.lifted_qp` instead: the same QP over the actuator steps and the
-module frames' motions, solved by a Riccati recursion in time linear in the
-chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
-:func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`); a QP that
-HPIPM does not solve is solved condensed.
+On chains of :data:`LIFTED_MIN_MODULES` modules or more (on the compiled
+model), the QP is the lifted one of :mod:`.lifted_qp` instead: the same QP
+over the actuator steps and the module frames' motions, solved by an
+interior point whose Newton systems a Riccati recursion solves, in time
+linear in the chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
+:func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
+:mod:`vgt.compiled.riccati`); a QP that it does not solve is solved condensed.
 """
 
 from __future__ import annotations
@@ -117,10 +117,11 @@ LONG_LINE_SEARCH_ABOVE = 45
 #: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
 SMALL_QP = 75
 
-#: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: HPIPM's
-#: Riccati recursion, time linear in ``n``) instead of the dense one (cubic), where HPIPM
-#: is available. Measured per plan, same process, lifted vs dense (median of 8 scenes,
-#: ms per iteration in brackets): 20 modules 20.4 vs 11.7 ms (1.84 vs 1.02), 30: 18.0 vs
+#: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: a Riccati
+#: interior point, time linear in ``n``) instead of the dense one (cubic). Measured per
+#: plan, same process, lifted vs dense, with HPIPM as the lifted QP's solver before
+#: :mod:`vgt.compiled.riccati` replaced it (median of 8 scenes, ms per iteration in
+#: brackets): 20 modules 20.4 vs 11.7 ms (1.84 vs 1.02), 30: 18.0 vs
 #: 15.7 ms (2.18 vs 2.06), 40: 21.6 vs 41.4 ms (2.54 vs 3.63); 80 (4 scenes): 49.6 vs
 #: 102 ms (4.8 vs 11.3), 160 (2): 136 vs 497 ms (13.0 vs 36.7).
 LIFTED_MIN_MODULES = 40
@@ -172,8 +173,8 @@ class StructuredProblem:
         #: the fused kernels' reference).
         self.fused = self.model.kernel_model is not None
         #: Whether the fused path's QP is the lifted one (:mod:`.lifted_qp`): chains of at
-        #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model, HPIPM available.
-        self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES and lifted_qp.AVAILABLE
+        #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model.
+        self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES
         #: The lifted QP's first slack cost per unit (:func:`lifted_qp.next_start`).
         self.lifted_start = lifted_qp.FIRST_PENALTY
         # the motion term's Hessian, shared (read-only: only ever an operand)
@@ -849,7 +850,8 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
     (:func:`sqp_terms.quadprog_step`, quadprog's routine without its Python
     wrapper: the same step to the last bit); where quadprog fails there, and
     elsewhere, :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
-    (:class:`lifted_qp.LiftedHessian`, long chains) goes to HPIPM; where
+    (:class:`lifted_qp.LiftedHessian`, long chains) goes to the Riccati
+    interior point; where
     :func:`lifted_qp.solve_elastic` declines the QP, the condensed QP is
     solved instead. Every QP takes the rows' values of
     :func:`sqp_terms.qp_row_values` (a violated row the step cannot change is
