@@ -315,10 +315,11 @@ def test_row_order_maps_back_to_the_qp_rows():
 @pytest.mark.slow
 @pytest.mark.parametrize(("n", "count", "case"), [(40, 2, 1), (80, 4, 0), (80, 4, 3)])
 def test_long_chain_plans_by_riccati_match_the_condensed_planner(n, count, case, monkeypatch):
-    # 40 modules: the shortest chains that take the lifted QP (its case 0 ends at the direct
-    # solve's cap of 20 iterations both ways, feasible but not converged: KKT residuals 0.19
-    # and 214, objectives 0.8 % apart; case 3, planned through the reach solves, agrees
-    # too, 154 and 151 iterations, but its scenes take 13 s more to build)
+    # 40 modules: the shortest chains that take the lifted QP (measured with HPIPM as its
+    # solver: case 0 ends at the direct solve's cap of 20 iterations both ways, feasible but
+    # not converged: KKT residuals 0.19 and 214, objectives 0.8 % apart; case 3, planned
+    # through the reach solves, agrees too, 154 and 151 iterations, but its scenes take 13 s
+    # more to build)
     scene, target, _ = _long_chain_cases(n, count)[case]
     assert scene.n_modules >= Q.LIFTED_MIN_MODULES
     lifted_res = plan_structured(scene, target)
