@@ -143,11 +143,12 @@ def test_random_ocp_matches_the_full_qp(seed, horizon):
     stages = _random_ocp(rng, horizon=horizon)
     args = _pack(stages, -0.5, 0.5, 50.0)
     status, _, res, x, u, _, _ = riccati.solve_ocp(*args, 100, np.full(4, 1e-10))
-    # solved, or stopped where the barrier's weights cost the factorisation its last digits
-    # (measured on these 16: 8 solved, 8 stopped after 15-26 iterations, their largest
-    # residual 2.7 (seed 0, horizon 3: the multipliers') to 3.6e-10; the planner accepts such
-    # a solve only within lifted_qp.ACCEPT); the primal answer is the oracle's either way
+    # solved, or stopped without progress (measured on these 16: 15 solved in 10-23
+    # iterations, one, seed 1 at horizon 10, stopped after 19 with its residuals 9.9e-9 or
+    # less; the planner accepts such a solve only within lifted_qp.ACCEPT); the primal answer
+    # is the oracle's either way
     assert status in (0, 2), (status, res)
+    assert np.all(res <= 1e-8), res
     w_ref, _ = _full_qp_by_piqp(stages, -0.5, 0.5, 50.0)
     ix = np.cumsum([0] + [st["nx"] for st in stages])
     iu = np.cumsum([0] + [st["nu"] for st in stages])
@@ -283,7 +284,7 @@ def test_lifted_qp_by_riccati_solves_the_condensed_qp(case, phase, radius, monke
     # solve_elastic's first attempt alone (the objective per unit of the slacks' cost), then
     # all of them in order, as the planner calls it (the second, the objective as it is,
     # alone declines 4 of these 24, all of the exact phase, and solves the other 20 within
-    # 7.9e-7 of the objective)
+    # 8.7e-7 of the objective)
     for attempts in [(lifted_qp.ATTEMPTS[0],), lifted_qp.ATTEMPTS]:
         monkeypatch.setattr(lifted_qp, "ATTEMPTS", attempts)
         got = lifted_qp.solve_elastic(hess, g, c_eq, c_in, lo, hi, Q.ELASTIC_PENALTY, 1e2)

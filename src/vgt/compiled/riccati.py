@@ -37,10 +37,13 @@ import numpy as np
 
 from ._numba import jit
 
-__all__ = ["STEP_TO_BOUNDARY", "block_offsets", "solve_ocp"]
+__all__ = ["MU_FLOOR", "STEP_TO_BOUNDARY", "block_offsets", "solve_ocp"]
 
 #: Fraction of the largest feasible step taken (the slacks and multipliers stay positive).
 STEP_TO_BOUNDARY = 0.995
+
+#: The corrector's complementarity target is at least this fraction of the tolerance.
+MU_FLOOR = 0.1
 
 
 @jit
@@ -594,10 +597,14 @@ def solve_ocp(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask, bo
                 mu_aff += (sig[k, e] + alpha * dsig[k, e]) * (lam[k, e] + alpha * dlam[k, e])
         mu_aff /= max(1, m_rows)
         centre = (mu_aff / mu_now) ** 3 if mu_now > 0.0 else 0.0
-        # corrector: second-order term and centring, the same factorisation
+        # corrector: second-order term and centring, the same factorisation; the target no
+        # lower than MU_FLOOR of the complementarity tolerance (below it the barrier's
+        # weights only grow, until the factorisation loses its digits, while the
+        # stationarity residual waits at its roundoff)
+        target = max(centre * mu_now, MU_FLOOR * tol[3])
         for k in range(n1):
             for e in range(ng[k]):
-                r_c[k, e] = sig[k, e] * lam[k, e] + dsig[k, e] * dlam[k, e] - centre * mu_now
+                r_c[k, e] = sig[k, e] * lam[k, e] + dsig[k, e] * dlam[k, e] - target
         _direction(nx, nu, ng, a, b, gg, r_d, r_e, r_g, r_c, lam, sig, pi, hw, pm, lm, km, sm,
                    p0, dw, dpi, dsig, dlam)  # fmt: skip
         alpha = STEP_TO_BOUNDARY * min(_max_step(ng, sig, dsig), _max_step(ng, lam, dlam))
