@@ -124,8 +124,8 @@ SMALL_QP = 75
 #: brackets): 20 modules 20.4 vs 11.7 ms (1.84 vs 1.02), 30: 18.0 vs
 #: 15.7 ms (2.18 vs 2.06), 40: 21.6 vs 41.4 ms (2.54 vs 3.63); 80 (4 scenes): 49.6 vs
 #: 102 ms (4.8 vs 11.3), 160 (2): 136 vs 497 ms (13.0 vs 36.7). With the Riccati solver
-#: (benchmark scenes, 4 / 2 / 2): 40 modules 16.7 vs 18.2 ms (1.20 vs 1.53), 80: 19.7 vs
-#: 44.3 ms (2.31 vs 5.20), 160: 51.2 vs 262 ms (4.82 vs 17.0).
+#: (benchmark scenes, 4 / 2 / 2): 40 modules 16.7 vs 18.6 ms (1.19 vs 1.60), 80: 20.0 vs
+#: 47.3 ms (2.34 vs 5.55), 160: 42.5 vs 248 ms (4.23 vs 16.1).
 LIFTED_MIN_MODULES = 40
 
 #: Up to this many variables the QP Hessian is convexified by the kernel (measured per
