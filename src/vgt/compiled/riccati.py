@@ -6,8 +6,9 @@ at stage ``N``), linked by ``x_{k+1} = A_k x_k + B_k u_k`` (``x_0`` free),
 the cost ``1/2 [x; u]^T [[Q, S^T], [S, R]] [x; u] + q^T x + r^T u`` per
 stage, box rows on all of ``u_k`` and on some entries of ``x_k``, general
 rows ``lg <= C_k x_k + D_k u_k (<= ug)`` and, on some general rows of the
-last stage, elastic slacks at a linear cost per unit (the rows then equal
-rows: ``|C x - lg|`` at that cost). The input layout is
+last stage, elastic slacks at a linear cost per unit (such a row is an
+equality ``C x = lg`` whose violation ``|C x - lg|`` costs that much per
+unit). The input layout is
 :func:`block_offsets`'s (as :mod:`.lifted_ocp` writes it).
 
 Method: Mehrotra's predictor-corrector primal-dual interior point on the
@@ -20,13 +21,13 @@ solved by the classical Riccati recursion (backward: ``P_k``, the feedback
 ``K_k``; forward: the step and the dynamics' multipliers), in time linear in
 ``N``. The recursion needs only the reduced Hessian (the QP's Hessian on the
 dynamics' null space, over the controls and ``x_0``) to be positive
-definite, not the stage Hessians (the lifted QP's are not); a stage whose
-reduced control block does not factorise stops the solve (status 3). The
-predictor and the corrector share one factorisation.
+definite, not the stage Hessians (the lifted QP's are not); where a stage's
+reduced control block does not factorise at the start, the solve stops
+(status 3). The predictor and the corrector share one factorisation.
 
-Small dense per-stage blocks (at most 16 x 16 in the planner's use): the
-products are written as loops, which numba compiles without the call
-overhead of BLAS on tiny matrices.
+Small dense per-stage blocks (10 x 10 in the planner's use: 6 frame motions
+and the shared slack, 3 actuators): the products are written as loops, which
+numba compiles without the call overhead of BLAS on tiny matrices.
 """
 
 from __future__ import annotations

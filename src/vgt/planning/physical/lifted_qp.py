@@ -164,8 +164,9 @@ def convexified(
 FIRST_PENALTY, PENALTY_STEP = 1e2, 1e2
 
 #: The interior point's iteration cap per solve. Measured on the 108 QPs of the benchmark's
-#: 40-, 80- and 160-module plans (4, 2, 2 scenes): the solves that end solved take 5-41
-#: iterations; one capped at 100 was not solved by more either.
+#: 40-, 80- and 160-module plans (4, 2, 2 scenes): with a cap of 100, the accepted solves took
+#: 5-58 iterations (median 9), the 3 capped ones were not accepted; with 50, 130 of 134 solves
+#: accepted (5-37 iterations), the same one QP declined.
 ITER_MAX = 50
 
 #: The interior point's exit tolerances on the stationarity and complementarity residuals,
