@@ -65,13 +65,12 @@ def _compile_fallbacks(scene, target) -> None:
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
     modules or more take the lifted QP (:mod:`vgt.compiled.lifted`,
-    :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.hpipm_call`) where
-    HPIPM is installed: two of its iterations on this short chain.
+    :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.riccati`): two of its
+    iterations on this short chain.
     """
     import numpy as np
 
     from ..compiled import sqp_terms
-    from .physical import lifted_qp
     from .physical.compiled_model import CompiledChainModel
     from .physical.structured_sqp import StructuredProblem, sqp_solve
 
@@ -94,6 +93,6 @@ def _compile_fallbacks(scene, target) -> None:
     sqp_terms.step_terms(grad, d, j_eq, lam, j_in, lam, c_eq, c_in, y_mid, 0.0)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
         prob.model.evaluate_numpy_pose(start, prob.required, prob.slack)
-    if lifted_qp.AVAILABLE and prob.fused:
+    if prob.fused:
         prob.lifted = True
         sqp_solve(prob, prob.start, "exact", max_iter=2, kkt_tol=1e-7)
