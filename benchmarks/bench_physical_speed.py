@@ -3,17 +3,18 @@
 Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository root. Planners:
 
 ``auto``
-    :func:`vgt.planning.physical.structured.plan_structured` (what
-    ``vgt.plan`` runs) with its defaults: the proofs, then the structured
+    :func:`vgt.plan` with its defaults: the proofs, then the structured
     SQP on compiled chain kernels from a few starts, the SLSQP planner as the
     last resort (its share is the ``fallbk`` column).
 ``reference``
-    :func:`vgt.planning.physical.plan_default` (scipy SLSQP, BFGS Hessian,
-    dense QPs, every member x obstacle pair a row).
+    The SLSQP planner alone,
+    :class:`vgt.planning.physical.planner.SLSQPPlanner` (what
+    ``vgt.plan(..., solver="slsqp")`` runs after the proofs: scipy SLSQP,
+    BFGS Hessian, dense QPs, every member x obstacle pair a row).
 ``condensed``
     ``auto`` with the condensed (dense) QP on every chain length, for chains
     of ``structured_sqp.LIFTED_MIN_MODULES`` modules or more (there ``auto``
-    solves the lifted QP with HPIPM, where it is installed).
+    solves the lifted QP with the Riccati interior point, ``vgt.compiled.riccati``).
 ``ipopt``
     A generic NLP on the same formulation: IPOPT through CasADi (``bench``
     extra), the objective, tip equality and every clearance row of
@@ -48,12 +49,13 @@ import time
 
 import numpy as np
 
-from vgt.compiled.warm import warm_up
-from vgt.planning.physical import lifted_qp, structured_sqp
+import vgt
+from vgt.planning import DefaultOptions
+from vgt.planning.physical import structured_sqp
 from vgt.planning.physical.check import check_configuration
-from vgt.planning.physical.planner import plan_physical
+from vgt.planning.physical.planner import SLSQPPlanner
 from vgt.planning.physical.problem import PhysicalProblem
-from vgt.planning.physical.structured import plan_structured
+from vgt.planning.warm import warm_up
 
 from tests.support.physical_oracle import independent_check, random_case
 
@@ -203,6 +205,11 @@ def plan_ipopt(scene, target):
 # ----------------------------------------------------------------------------- runs
 
 
+def _plan_slsqp(scene, target):
+    """The SLSQP planner without the proofs before it (the ``reference`` column)."""
+    return SLSQPPlanner(scene, target, DefaultOptions(solver="slsqp").slsqp).plan()
+
+
 def _plan_once(planner: str, scene, target):
     """(success, iterations, seconds, actuators, fell back, answered by the direct solve)."""
     if planner == "ipopt":
@@ -210,16 +217,16 @@ def _plan_once(planner: str, scene, target):
         return success, it, dt, x, False, False
     t0 = time.perf_counter()
     if planner == "reference":
-        res = plan_physical(scene, target)
+        res = _plan_slsqp(scene, target)
     elif planner == "condensed":
         lifted_from = structured_sqp.LIFTED_MIN_MODULES
         structured_sqp.LIFTED_MIN_MODULES = 10**9
         try:
-            res = plan_structured(scene, target)
+            res = vgt.plan(scene, target)
         finally:
             structured_sqp.LIFTED_MIN_MODULES = lifted_from
     else:
-        res = plan_structured(scene, target, solver=planner)
+        res = vgt.plan(scene, target, solver=planner)
     dt = time.perf_counter() - t0
     direct = res.diagnostics.get("strategy") == "exact from start"
     fell = bool(res.diagnostics.get("fallback"))
@@ -278,9 +285,9 @@ def paper_path(repeats: int = 2000) -> str:
     from vgt.chain import chain_ik
     from vgt.module import stroke_margin
     from vgt.planning import plan_paper_batch
-    from vgt.planning.api import _build_paper_problem, paper_problem
     from vgt.planning.paper.data import PAPER_TARGETS
     from vgt.planning.paper.fast import solve_paper_fast
+    from vgt.planning.paper.scene_problem import build_paper_problem, paper_problem
 
     scene = vgt.paper_example()
     targets = [np.asarray(t, dtype=float) for t in PAPER_TARGETS]
@@ -297,7 +304,7 @@ def paper_path(repeats: int = 2000) -> str:
 
     def numpy_path_once():
         for t in targets:
-            res = solve_paper_fast(_build_paper_problem(scene, t))
+            res = solve_paper_fast(build_paper_problem(scene, t))
             stroke_margin(scene.module, chain_ik(scene.module, res.nodes[None])).min()
 
     numpy_path = per_call(numpy_path_once)
@@ -338,10 +345,10 @@ def main(argv=None) -> int:
     # outside the timings; warm_up also compiles the long chains' lifted QP path
     warm_up()
     for scene, target, _ in mixed_cases(3):
-        plan_structured(scene, target)
-        plan_physical(scene, target)
+        vgt.plan(scene, target)
+        _plan_slsqp(scene, target)
     for scene, target, _ in hard_cases("d", 1, "caged"):
-        plan_structured(scene, target)
+        vgt.plan(scene, target)
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
         f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'direct':>6s} {'ratio':>7s}"
@@ -356,7 +363,7 @@ def main(argv=None) -> int:
         n_mod = int(label.split()[0][2:]) if label.startswith("n=") else 0
         if with_ref or (not q and n_mod <= 80):
             planners.append("reference")
-        if n_mod >= structured_sqp.LIFTED_MIN_MODULES and lifted_qp.AVAILABLE:
+        if n_mod >= structured_sqp.LIFTED_MIN_MODULES:
             planners.append("condensed")
         if have_ipopt and 0 < n_mod <= 40:
             planners.append("ipopt")

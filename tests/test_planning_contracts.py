@@ -17,20 +17,19 @@ import pytest
 import vgt
 from vgt import module as mod
 from vgt.chain import chain_fk
+from vgt.compiled import check as compiled_check
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import (
     TERMINATIONS,
     VERDICTS,
-    PhysicalPlanner,
-    plan_default,
+    DefaultOptions,
     plan_paper_batch,
-    plan_physical,
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
-from vgt.planning.physical import check as physical_check
 from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
+from vgt.planning.physical.planner import SLSQPPlanner
 
 
 @pytest.fixture(scope="module")
@@ -38,18 +37,18 @@ def scene():
     return vgt.paper_example()
 
 
-def test_plan_default_is_plan_physical():
-    assert plan_default is plan_physical
+def _slsqp_planner(scene, target):
+    return SLSQPPlanner(scene, target, DefaultOptions(solver="slsqp").slsqp)
 
 
 def test_starts_are_distinct_without_a_scene_start(scene):
     # A target out of reach behind the base: every start is tried, none twice.
-    res = plan_physical(scene, (-600.0, 0.0, 300.0), warm_start=False, homotopy_steps=0)
+    res = vgt.plan(scene, (-600.0, 0.0, 300.0), solver="slsqp", warm_start=False, homotopy_steps=0)
     assert not res.success
     starts = [a for a in res.diagnostics["attempts"] if a.startswith("reach from")]
     assert "reach from start" in starts
     assert "reach from mid-stroke" not in starts  # the scene's start is mid-stroke
-    planner = PhysicalPlanner(scene, (2300.0, 0.0, 0.0))
+    planner = _slsqp_planner(scene, (2300.0, 0.0, 0.0))
     from vgt.planning.physical.planner import _distinct_starts
 
     xs = [x for _, x in _distinct_starts(planner.problem, planner.opts, planner.rng)]
@@ -61,7 +60,7 @@ def test_mid_stroke_start_kept_when_the_scene_start_differs(scene):
     g = scene.module
     start = np.full((3, 3), g.actuator_min + 0.2 * (g.actuator_max - g.actuator_min))
     other = replace(scene, planner=replace(scene.planner, start=start))
-    planner = PhysicalPlanner(other, (2300.0, 0.0, 0.0))
+    planner = _slsqp_planner(other, (2300.0, 0.0, 0.0))
     from vgt.planning.physical.planner import _distinct_starts
 
     names = [name for name, _ in _distinct_starts(planner.problem, planner.opts, planner.rng)]
@@ -81,7 +80,7 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
     monkeypatch.setattr(mod, "forward", forward)
     # the compiled kinematics does not call mod.forward: make it report "did not close"
     # (None), as it does above its residual tolerance, so the numpy path decides
-    monkeypatch.setattr(physical_check, "check_state", lambda *args, **kwargs: None)
+    monkeypatch.setattr(compiled_check, "check_state", lambda *args, **kwargs: None)
     with pytest.raises(AssemblyError) as err:
         check_configuration(scene, (2300.0, 0, 0), scene.start_actuators)
     assert err.value.module == 1 and "module 2" in str(err.value)
@@ -131,7 +130,7 @@ def test_target_beyond_maximum_reach_is_refused_at_once(scene):
     assert res.termination == "not_solved" and res.verdict == "unreachable"
     assert elapsed < 5.0  # no search ran (a generous bound on a loaded machine)
     # just inside the bound a search runs (the bound is not a refusal of everything)
-    near = plan_physical(scene, (3000.0, 0.0, 0.0), n_starts=2, homotopy_steps=0)
+    near = vgt.plan(scene, (3000.0, 0.0, 0.0), solver="slsqp", n_starts=2, homotopy_steps=0)
     assert near.diagnostics["n_solves"] > 0 and not near.success
 
 
@@ -169,6 +168,27 @@ def test_termination_and_verdict_are_separate_fields(scene):
     bare = vgt.planning.solve_paper_sqp(paper_problem(scene, (2300.0, 0, 0)))
     assert bare.verdict is None and bare.termination == "converged"
     assert set(VERDICTS) <= set(vgt.planning.STATUS_MESSAGES) | {"ok"}
+    assert set(TERMINATIONS) <= set(vgt.planning.STATUS_MESSAGES)
+
+
+def test_converged_means_solver_converged_and_answer_checked_in_both_methods(scene):
+    # the paper method: an iterate stopped by the iteration limit is not judged
+    s = vgt.Scene(scene.module, 3, obstacles=(vgt.Sphere([1600.0, 30.0, 0.0], 150.0),))
+    cut = vgt.plan(s, (2300, 100, -50), method="paper", max_iter=1)
+    assert cut.termination == "iteration_limit" and cut.verdict is None
+    assert cut.status == "iteration_limit" and not cut.success
+    # the default method: a configuration that passes every check, from exact solves
+    # that cannot meet their KKT test (kkt_tol 0, no SLSQP fallback), is not "converged"
+    target = (2433.0, -85.0, 100.0)
+    res = vgt.plan(scene, target, kkt_tol=0.0, reference=False)
+    assert res.verdict == "ok" and res.termination != "converged"
+    assert res.status == res.termination and not res.success
+    assert "not certified optimal" in res.message
+    assert check_configuration(scene, np.asarray(target), res.actuators).violations == []
+    full = vgt.plan(scene, target)
+    assert full.success and full.termination == "converged" and full.verdict == "ok"
+    # with the fallback, SLSQP's converged plan is the answer
+    assert vgt.plan(scene, target, kkt_tol=0.0).diagnostics["planner"] == "slsqp"
 
 
 def test_importing_planning_loads_no_solver_stack():
@@ -206,12 +226,12 @@ def test_pooled_contact_takes_its_sphere_by_index():
 
 def test_paper_problem_template_is_retargeted_not_shared():
     """The per-scene template gives the same problem as building it afresh, per target."""
-    from vgt.planning.api import _build_paper_problem, paper_problem
+    from vgt.planning.paper.scene_problem import build_paper_problem, paper_problem
 
     scene = vgt.paper_example()
     a = paper_problem(scene, (2433.0, -85.0, 100.0))
     b = paper_problem(scene, (2000.0, 300.0, -50.0))
-    fresh = _build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
+    fresh = build_paper_problem(scene, np.array([2000.0, 300.0, -50.0]))
     np.testing.assert_array_equal(a.target, [2433.0, -85.0, 100.0])  # a is not overwritten
     np.testing.assert_array_equal(b.target, fresh.target)
     x = fresh.x0 + 1.0

@@ -6,7 +6,8 @@ The public API::
     scene = vgt.paper_example()
     kin = vgt.fk(scene, actuators)     # .nodes (n, 3), .rotations (n, 3, 3), .tip
     act = vgt.ik(scene, nodes)         # (n, 3)
-    res = vgt.plan(scene, target=(2433, -85, 100), method="paper")
+    res = vgt.plan(scene, target=(2433, -85, 100), method="paper")   # or "default"
+    res = vgt.plan(scene, target, options=vgt.DefaultOptions(solver="slsqp"))
     traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
     ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
     sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
@@ -14,9 +15,7 @@ The public API::
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
-
+from ._version import __version__ as __version__
 from .api import fk, ik, plan, track
 from .chain import ChainPose
 from .errors import (
@@ -30,11 +29,9 @@ from .errors import (
     VGTError,
 )
 from .geometry import ModuleGeometry
+from .mapping import sweep, workspace
 from .obstacles import Box, Capsule, Sphere
-
-if TYPE_CHECKING:  # imported on first use, see __getattr__
-    from .maps.api import workspace
-    from .maps.sweep import sweep
+from .planning.options import DefaultOptions, PaperOptions
 from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
 
 __all__ = [
@@ -42,11 +39,13 @@ __all__ = [
     "Box",
     "Capsule",
     "ChainPose",
+    "DefaultOptions",
     "GeometryError",
     "InputError",
     "ModuleGeometry",
     "MotionLimits",
     "PaperModel",
+    "PaperOptions",
     "PlannerOptions",
     "PlanningError",
     "RunMismatchError",
@@ -64,17 +63,3 @@ __all__ = [
     "track",
     "workspace",
 ]
-
-__version__ = "0.1.0"
-
-
-def __getattr__(name: str) -> Any:
-    """``vgt.workspace`` and ``vgt.sweep``, imported on first use (PEP 562).
-
-    The map engine's module tree (run store, Dask glue) stays out of ``import vgt``.
-    """
-    if name in ("sweep", "workspace"):
-        value = getattr(importlib.import_module(".maps", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -4,21 +4,26 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._checks import check_array
 from .._progress import progress_bar
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import SegmentCertificate, clearance, margin, stroke_margin
+from .clearance import SegmentCertificate, check_actuators, clearance, margin
 from .path import PathResult, find_path
-from .sample_files import SampleFiles
+from .sample_files import SampleFiles, csv_columns
 from .timing import StraightMove, time_optimal_duration
 
-__all__ = ["MOTION_STATUS_MESSAGES", "Motion", "csv_columns", "move", "plan_motion"]
+if TYPE_CHECKING:
+    from ..planning.result import PlanResult
+    from .trajectory import Trajectory
+
+__all__ = ["MOTION_STATUS_MESSAGES", "Motion", "MoveResult", "csv_columns", "move", "plan_motion"]
 
 #: Every status a :class:`Motion` can have, with its default message.
 MOTION_STATUS_MESSAGES: dict[str, str] = {
@@ -29,18 +34,6 @@ MOTION_STATUS_MESSAGES: dict[str, str] = {
     "no_clear_path": "No path passing the continuous clearance check was found.",
     "no_timing": "No timing of the smooth path within the limits was found.",
 }
-
-
-def csv_columns(n_modules: int) -> list[str]:
-    """Column names of the motion table (the documented CSV format).
-
-    ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
-    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
-    """
-    cols = ["t"]
-    cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
-    cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
-    return [*cols, "clearance"]
 
 
 @dataclass(frozen=True)
@@ -265,17 +258,6 @@ class Motion(SampleFiles):
         }
 
 
-def check_actuators(scene: Scene, q, name: str) -> np.ndarray:
-    """``q`` as actuator lengths (n, 3) of the scene's chain, inside the stroke, or InputError."""
-    arr = check_array(q, name, (3,))
-    if arr.shape != (scene.n_modules, 3):
-        raise InputError(name, f"array of shape {arr.shape}", f"expected ({scene.n_modules}, 3)")
-    if stroke_margin(scene, arr) < 0:
-        lo, hi = scene.module.stroke
-        raise InputError(name, arr.tolist(), f"actuator outside the stroke [{lo:g}, {hi:g}]")
-    return arr
-
-
 def plan_motion(
     scene: Scene,
     start,
@@ -423,6 +405,72 @@ def _plan_and_sample(
     )
 
 
+@dataclass(frozen=True)
+class MoveResult:
+    """What :func:`move` returns: the goal's plan and the motion to it, one result.
+
+    Attributes
+    ----------
+    plan : PlanResult
+        The goal configuration planned by :func:`vgt.plan` (default method).
+    motion : Motion or Trajectory
+        A :class:`Motion` for ``timing="stops"`` and for a goal that was not
+        planned; a ``Trajectory`` for a smooth motion. ``success`` False
+        with a ``status`` saying why when no motion was made.
+    """
+
+    plan: PlanResult
+    motion: Motion | Trajectory
+
+    @property
+    def success(self) -> bool:
+        """The goal was planned and the motion made, and passed its continuous check."""
+        return bool(self.plan.success and self.motion.success and self.motion.certified)
+
+    @property
+    def status(self) -> str:
+        """The plan's status once the motion is made, else the motion's failure status.
+
+        A key of ``vgt.planning.STATUS_MESSAGES`` or of ``MOTION_STATUS_MESSAGES``.
+        """
+        return self.plan.status if self.motion.success else self.motion.status
+
+    @property
+    def message(self) -> str:
+        """The plan's message once the motion is made, else why no motion was made."""
+        return self.plan.message if self.motion.success else self.motion.message
+
+    def to_json_dict(self) -> dict:
+        """The plan's JSON fields (:meth:`PlanResult.to_json_dict`), then the motion's.
+
+        ``status``, ``success`` and ``message`` are this result's;
+        ``motion_status`` is the motion's; a made motion adds ``duration_s``,
+        ``time_optimal_bound_s``, ``samples``, ``min_clearance_along_motion``
+        and ``certified``.
+        """
+        motion = self.motion
+        out = {**self.plan.to_json_dict(), "motion_status": motion.status}
+        out.update(status=self.status, success=self.success, message=self.message)
+        if motion.success:
+            out.update(
+                duration_s=motion.duration,
+                time_optimal_bound_s=motion.time_optimal_bound,
+                samples=len(motion.t),
+                min_clearance_along_motion=float(motion.clearance.min()),
+                certified=motion.certified,
+            )
+        return out
+
+    def __iter__(self):
+        """Deprecated: ``plan, motion = move(...)``; use ``.plan`` and ``.motion``."""
+        warnings.warn(
+            "unpacking move()'s result is deprecated; use result.plan and result.motion",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return iter((self.plan, self.motion))
+
+
 def move(
     scene: Scene,
     target,
@@ -431,7 +479,7 @@ def move(
     plan_options: dict | None = None,
     timing: str = "stops",
     **options,
-):
+) -> MoveResult:
     """Plan a goal configuration for ``target`` with the default planner, then the motion.
 
     The motion starts where the plan started: ``plan_options["start"]`` if
@@ -455,14 +503,16 @@ def move(
 
     Returns
     -------
-    (PlanResult, Motion or Trajectory)
-        A :class:`Motion` for ``"stops"`` and for a goal that was not
-        planned, a :class:`~vgt.motion.trajectory.Trajectory` for a smooth
-        motion. A failure is a result: if the planner did not succeed, the
-        motion has status ``"goal_not_planned"``; if no clear motion to the
-        planned goal exists, its ``status`` says why (``success`` False in both).
+    MoveResult
+        ``.plan`` (the goal's :class:`~vgt.planning.PlanResult`) and
+        ``.motion`` (a :class:`Motion` for ``"stops"`` and for a goal that was
+        not planned, a :class:`~vgt.motion.trajectory.Trajectory` for a
+        smooth motion), with ``success``, ``status`` and ``message``. A
+        failure is a result: if the planner did not succeed, the motion has
+        status ``"goal_not_planned"``; if no clear motion to the planned goal
+        exists, its ``status`` says why (``success`` False in both).
     """
-    from .. import plan
+    from ..planning.api import plan
 
     if timing not in ("stops", "smooth"):
         raise InputError("timing", timing, 'expected "stops" or "smooth"')
@@ -472,11 +522,13 @@ def move(
     res = plan(scene, target, method="default", **plan_options)
     if not res.success:
         msg = f"no goal configuration: {res.status}: {res.message}"
-        return res, Motion.failure(scene, start, start, "goal_not_planned", msg)
+        return MoveResult(res, Motion.failure(scene, start, start, "goal_not_planned", msg))
     options.setdefault("raise_on_failure", False)
     if timing == "smooth":
         from .smooth import smooth_motion
 
         options.pop("progress", None)
-        return res, smooth_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
-    return res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
+        return MoveResult(
+            res, smooth_motion(scene, start, res.actuators, rate_hz=rate_hz, **options)
+        )
+    return MoveResult(res, plan_motion(scene, start, res.actuators, rate_hz=rate_hz, **options))
