@@ -27,6 +27,7 @@ from vgt.planning import (
     solve_paper_fast,
 )
 from vgt.planning.api import paper_problem
+from vgt.planning.physical import check as physical_check
 from vgt.planning.physical.bounds import max_reach
 from vgt.planning.physical.check import check_configuration
 from vgt.planning.physical.planner import SLSQPPlanner
@@ -78,6 +79,14 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
         return replace(pose, residual=res)
 
     monkeypatch.setattr(mod, "forward", forward)
+    real_fk = physical_check.chain_fk
+
+    def chain_fk_not_closed(geom, act, *args, **kwargs):
+        pose = real_fk(geom, act, *args, **kwargs)
+        return replace(pose, residual=np.full(np.shape(pose.residual), 1e-3))
+
+    # chain_fk calls the kinematics kernel, not mod.forward: make it not close too
+    monkeypatch.setattr(physical_check, "chain_fk", chain_fk_not_closed)
     # the compiled kinematics does not call mod.forward: make it report "did not close"
     # (None), as it does above its residual tolerance, so the numpy path decides
     monkeypatch.setattr(compiled_check, "check_state", lambda *args, **kwargs: None)
