@@ -128,12 +128,18 @@ def tracking(sizes) -> None:
 
 
 def qp_solvers(sizes) -> None:
-    """Time of one differential-IK step per qpsolvers backend, and its agreement with quadprog."""
+    """One differential-IK step's time per qpsolvers backend, and its agreement with the default."""
+    import qpsolvers
+
     from vgt.motion import diff_ik
     from vgt.motion.diff_ik import ik_step
 
-    solvers = ("quadprog", "piqp", "proxqp", "clarabel", "osqp")
-    print("\nDifferential-IK step QP (one step, 5 mm tip move): ms per step (max |dq - quadprog|)")
+    wanted = (diff_ik.DEFAULT_SOLVER, "piqp", "proxqp", "clarabel", "osqp")
+    solvers = [s for s in wanted if s in qpsolvers.available_solvers]
+    print(
+        "\nDifferential-IK step QP (one step, 5 mm tip move): ms per step "
+        f"(max |dq - {diff_ik.DEFAULT_SOLVER}|)"
+    )
     print(f"{'n':>4s} " + " ".join(f"{x:>20s}" for x in solvers))
     for n in sizes:
         scene = chain_scene(n)

@@ -294,7 +294,7 @@ def main(argv=None):
             f"{t * 1e3:9.2f}   objective {r.objective:.2f} ({r.status})"
         )
     print(
-        "\nnotes: Algorithm 1 (dense QP via quadprog, eigen-safeguard) and SLSQP are run at n=100"
+        "\nnotes: Algorithm 1 (dense QP via DAQP, eigen-safeguard) and SLSQP are run at n=100"
         " once and not beyond;\nCasADi sqpmethod + qpOASES at n=100 once (the issue measured 15.6 s"
         " to its iteration limit)."
     )

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from vgt.compiled import chain_point, distance, polish, sqp_terms
+from vgt.compiled import chain_point, distance, dual_qp, polish, sqp_terms
 from vgt.compiled.warm import warm_up
 
 
@@ -13,8 +13,9 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
         "point_rates": chain_point.point_rates,
         "pose_values": chain_point.pose_values,
         "iteration_terms": sqp_terms.iteration_terms,
-        "quadprog_step": sqp_terms.quadprog_step,
-        "quadprog_qp": sqp_terms.quadprog_qp,  # where quadprog fails in quadprog_step
+        "dense_step": sqp_terms.dense_step,
+        "dense_qp": sqp_terms.dense_qp,  # where the dual active-set solve fails in dense_step
+        "solve_qp": dual_qp.solve_qp,  # the same solve, called from Python there
         "step_terms": sqp_terms.step_terms,
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,

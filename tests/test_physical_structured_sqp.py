@@ -1,8 +1,9 @@
 """Pieces of the structured SQP against independent references.
 
-The elastic QP step, solved by calling quadprog and PIQP directly, is
-compared with the same QP written out here from its docstring and solved
-through qpsolvers; the convexified Hessian with the documented sequence of
+The elastic QP step, solved by the dual active-set kernel
+(:mod:`vgt.compiled.dual_qp`) and PIQP called directly, is compared with the
+same QP written out here from its docstring and solved through qpsolvers
+(DAQP, PIQP); the convexified Hessian with the documented sequence of
 candidates, judged by numpy's Cholesky; the blocked-target proof, which
 screens obstacles by bounding spheres, with every obstacle measured by the
 test oracle's own signed distances.
@@ -66,7 +67,7 @@ def _qpsolvers_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, solver=None, whole=
     lb = np.concatenate([lo, np.zeros(ns)])
     ub = np.concatenate([hi, 1e6 * np.ones(ns)])
     if solver is None:
-        solver = "quadprog" if nv <= SMALL_QP else "piqp"
+        solver = "daqp" if nv <= SMALL_QP else "piqp"
     sol = qpsolvers.solve_problem(qpsolvers.Problem(P, q, G, hv, A, b, lb, ub), solver=solver)
     lam_eq = -sol.y if m_eq else np.zeros(0)
     lam_in = sol.z if m_in else np.zeros(0)
@@ -84,10 +85,12 @@ def test_direct_qp_step_is_the_qpsolvers_step(nv, m_eq, m_in):
         got = _qp(*args)
         ref = _qpsolvers_step(*args)
         assert got is not None
+        # two solvers (the kernel, DAQP): both meet the KKT conditions to 1e-10 of the
+        # data's scale (the slacks' cost is 1e6), their steps differ by up to 1.5e-10
         for a, b in zip(got, ref, strict=True):
             assert a.shape == b.shape
             np.testing.assert_allclose(
-                a, b, rtol=1e-12, atol=1e-12 * max(1.0, np.abs(b).max(initial=0.0))
+                a, b, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(b).max(initial=0.0))
             )
 
 
@@ -272,17 +275,17 @@ def test_blocked_target_screen_agrees_with_every_obstacle_measured(compiled, mon
     assert min(counts.values()) > 50  # both answers exercised
 
 
-def test_qp_step_falls_back_to_piqp_when_quadprog_raises(monkeypatch):
-    import quadprog
+def test_qp_step_falls_back_to_piqp_when_the_dual_method_fails(monkeypatch):
+    from vgt.compiled import dual_qp
 
-    def refuse(*_args):
-        raise ValueError("constraints are inconsistent, no solution")
+    def refuse(G, a, ct, b, meq):
+        return dual_qp.INFEASIBLE, np.zeros(len(a)), np.zeros(len(b))
 
     rng = np.random.default_rng(5)
     for nv, m_eq, m_in in [(15, 3, 12), (30, 0, 9), (SMALL_QP, 3, 4)]:
         args = _random_qp(rng, nv, m_eq, m_in)
         with monkeypatch.context() as m:
-            m.setattr(quadprog, "solve_qp", refuse)
+            m.setattr(dual_qp, "solve_qp", refuse)
             got = _qp(*args)
         assert got is not None
         ref = _qpsolvers_step(*args, solver="piqp")

@@ -17,7 +17,8 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   measured now; :func:`elastic_active`: whether those multipliers are the
   elastic slack's cost rather than the rows' own (:data:`ELASTIC_ACTIVE`);
   :func:`min_norm_lstsq`: numpy's ``lstsq`` in a kernel;
-- :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and quadprog;
+- :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and for the
+  dual active-set method (:mod:`vgt.compiled.dual_qp`);
   :func:`qp_row_values`: the inequality rows' values as the QP takes them;
 - :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
   (tip, normal and weighted clearance pairs) in one call;
@@ -27,10 +28,10 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   (its tuples of arrays: :mod:`vgt.compiled.chain_point`):
   :func:`iteration_terms` (rates, second derivatives, :func:`linearisation` and
   :func:`qp_hessian`: the multipliers' weights, the curvature, the active
-  rows and the convexification), :func:`quadprog_qp` (the elastic QP in the
-  trust box in quadprog's form), :func:`step_terms` (KKT residual and step
-  summary), :func:`quadprog_step` (those two around quadprog's own routine,
-  :mod:`vgt.compiled.quadprog_call`), :func:`line_search` (its trials: :func:`trial_point`, a
+  rows and the convexification), :func:`dense_qp` (the elastic QP in the
+  trust box in the dual active-set method's form), :func:`step_terms` (KKT
+  residual and step summary), :func:`dense_step` (those two around
+  :func:`vgt.compiled.dual_qp.solve_qp`), :func:`line_search` (its trials: :func:`trial_point`, a
   trial's actuators, chain values and merit terms, and :func:`tip_correction`,
   the second-order correction's step). Their reference is the structured
   SQP's step-by-step path (``structured_sqp._iteration``,
@@ -51,13 +52,15 @@ from ._numba import jit
 from .chain_point import packed_second, point_rates, point_values, second_views, tip_jacobian
 from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
-from .quadprog_call import solve_qp
+from .dual_qp import solve_qp
 
 __all__ = [
     "ELASTIC_ACTIVE",
     "ELASTIC_PENALTY",
     "active_rows",
     "convexify",
+    "dense_qp",
+    "dense_step",
     "elastic_active",
     "elastic_qp",
     "iteration_point",
@@ -71,7 +74,6 @@ __all__ = [
     "pair_weights",
     "qp_hessian",
     "qp_row_values",
-    "quadprog_qp",
     "step_summary",
     "step_terms",
     "tip_correction",
@@ -625,7 +627,7 @@ def min_norm_lstsq(a, b):
 
 
 @jit
-def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, for_quadprog):
+def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
     """The elastic QP of the structured SQP's step in the solvers' forms.
 
     Variables ``(d (nv,), s (1 if m_in else 0), p (m_eq,), q (m_eq,))``:
@@ -634,10 +636,11 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, for_quadprog):
     ``0 <= s, p, q <= 1e6``.
 
     Returns ``P (nt, nt), q, lb, ub (nt,), A (m_eq, nt), G (m_in, nt)`` (PIQP's
-    ``A x = -c_eq``, ``G x <= c_in``) and, with ``for_quadprog``, quadprog's
-    ``C^T`` (m_eq + m_in + 2 nt, nt) and ``b``: the negated ``A`` and ``G``
-    rows, then the lower and upper variable bounds (``C^T x >= b``); else
-    those two are empty.
+    ``A x = -c_eq``, ``G x <= c_in``) and, with ``with_rows``, every
+    constraint as a row of ``C^T`` (m_eq + m_in + 2 nt, nt) and ``b`` (the form
+    of :func:`vgt.compiled.dual_qp.solve_qp`, ``C^T x >= b``, the equalities
+    first): the negated ``A`` and ``G`` rows, then the lower and upper
+    variable bounds; else those two are empty.
     """
     nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
     ns = (1 if m_in else 0) + 2 * m_eq
@@ -665,10 +668,10 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, for_quadprog):
         for c in range(nv):
             G[e, c] = -j_in[e, c]
         G[e, nv] = -1.0
-    rows = m_eq + m_in + 2 * nt if for_quadprog else 0
+    rows = m_eq + m_in + 2 * nt if with_rows else 0
     ct = np.zeros((rows, nt))
     cb = np.zeros(rows)
-    if for_quadprog:
+    if with_rows:
         for i in range(m_eq):
             ct[i] = -A[i]
             cb[i] = c_eq[i]
@@ -905,39 +908,39 @@ def qp_row_values(j_in, c_in):
 
 
 @jit
-def quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
-    """The elastic QP of :func:`elastic_qp` in the trust box as quadprog's ``G, a, C, b``.
+def dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
+    """The elastic QP of :func:`elastic_qp` in the trust box as ``G, a, C^T, b``.
 
-    The box is :func:`trust_box` ``(y, radius)``. quadprog minimises
-    ``1/2 x^T G x - a^T x`` with ``C^T x >= b`` (the equalities first):
-    ``G = P``, ``a = -q``, ``C`` the transpose of :func:`elastic_qp`'s ``C^T``
-    (a Fortran-ordered view).
+    The box is :func:`trust_box` ``(y, radius)``. The form is that of
+    :func:`vgt.compiled.dual_qp.solve_qp`: minimise ``1/2 x^T G x - a^T x``
+    with ``C^T x >= b`` (the ``m_eq`` tip rows first, as equalities):
+    ``G = P`` (nt, nt), ``a = -q`` (nt,), ``C^T`` (m_eq + m_in + 2 nt, nt)
+    and ``b`` as :func:`elastic_qp` returns them.
     """
     lo, hi = trust_box(y, radius)
     P, q, _, _, _, _, ct, cb = elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, True)
-    return P, -q, ct.T, cb
+    return P, -q, ct, cb
 
 
 @jit
-def quadprog_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
-    """The QP step by quadprog's routine: :func:`quadprog_qp`, the solve, :func:`step_terms`.
+def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
+    """The QP step in one call: :func:`dense_qp`, its solve, :func:`step_terms`.
 
     The QP takes the rows' values :func:`qp_row_values`, the KKT residual their own.
 
-    The solve is :func:`vgt.compiled.quadprog_call.solve_qp` (quadprog's
-    ``solve_qp`` without its Python wrapper; only where
-    :data:`vgt.compiled.quadprog_call.AVAILABLE`), ``tol`` the bound tolerance
-    of :func:`kkt_residual`. The step is the solution's first ``nv`` entries,
-    the multipliers ``-lagrangian`` of the tip rows and ``lagrangian`` of the
-    inequality rows (as ``structured_sqp._quadprog_step``).
+    The solve is :func:`vgt.compiled.dual_qp.solve_qp` (Goldfarb-Idnani),
+    ``tol`` the bound tolerance of :func:`kkt_residual`. The step is the
+    solution's first ``nv`` entries, the multipliers ``-lagrangian`` of the
+    tip rows and ``lagrangian`` of the inequality rows (as
+    ``structured_sqp._dense_step``).
 
     Returns ``(solved, d (nv,), lam_eq, lam_in)`` and :func:`step_terms`'s
     eight results for them; not ``solved`` (the rest then empty or zero)
-    where quadprog failed or its solution is not finite.
+    where the solve failed or its solution is not finite.
     """
     nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
-    G, a, c, b = quadprog_qp(h, g, j_eq, c_eq, j_in, qp_row_values(j_in, c_in), y, radius, penalty)
-    status, x, lagr = solve_qp(G, a, c.T, b, m_eq)
+    G, a, ct, b = dense_qp(h, g, j_eq, c_eq, j_in, qp_row_values(j_in, c_in), y, radius, penalty)
+    status, x, lagr = solve_qp(G, a, ct, b, m_eq)
     if status != 0 or not np.isfinite(x).all():
         empty = np.zeros(0)
         return False, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, empty, 0.0, 0.0, 0.0

@@ -51,10 +51,11 @@ def _compile_fallbacks(scene, target) -> None:
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
     (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where quadprog fails in
-    :func:`~vgt.compiled.sqp_terms.quadprog_step`, the QP is assembled for
-    quadprog's Python call (:func:`~vgt.compiled.sqp_terms.quadprog_qp`) and
-    the step's terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
+    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where the dual active-set
+    solve fails in :func:`~vgt.compiled.sqp_terms.dense_step`, the QP is
+    assembled alone (:func:`~vgt.compiled.sqp_terms.dense_qp`), solved by
+    :func:`~vgt.compiled.dual_qp.solve_qp` called from Python, and the step's
+    terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
     The enclosure proof's ray test, where two obstacles are near the target,
     takes segment distances
     (:func:`~vgt.compiled.distance.segment_distances`); the tip polish, where

@@ -43,6 +43,9 @@ from ..scene import Scene
 
 __all__ = ["IKStep", "StepWeights", "ik_step"]
 
+#: The step QP's solver (a ``qpsolvers`` name): DAQP, a dual active-set method.
+DEFAULT_SOLVER = "daqp"
+
 
 @dataclass(frozen=True)
 class StepWeights:
@@ -142,7 +145,7 @@ def ik_step(
     *,
     max_step: float,
     weights: StepWeights | None = None,
-    solver: str = "quadprog",
+    solver: str = DEFAULT_SOLVER,
     secondary: bool = True,
 ) -> IKStep:
     """Solve one differential-IK step towards ``target`` (see the module docstring).
@@ -160,7 +163,7 @@ def ik_step(
         Bound on every ``|dq_j|`` (length unit).
     weights : StepWeights, optional
     solver : str
-        A ``qpsolvers`` solver name.
+        A ``qpsolvers`` solver name (:data:`DEFAULT_SOLVER` by default).
     secondary : bool
         Include the mid-stroke and clearance goals (corrector steps leave them
         out, so that they converge onto the path).

@@ -43,7 +43,7 @@ from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import clearance, margin
-from .diff_ik import StepWeights, ik_step
+from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
 from .path_timing import PathTiming, time_path
 from .smooth import sample_timed_spline, smooth_motion
 from .spline import ActuatorSpline
@@ -87,7 +87,7 @@ class TrackOptions:
         (degrees): a C2 curve cannot turn a sharp corner within a small
         tolerance; between such corners it never stops.
     solver : str
-        ``qpsolvers`` solver.
+        ``qpsolvers`` solver (``diff_ik.DEFAULT_SOLVER``, DAQP, by default).
     weights : StepWeights
     """
 
@@ -98,7 +98,7 @@ class TrackOptions:
     corrections: int = 12
     refinements: int = 6
     corner_deg: float = 10.0
-    solver: str = "quadprog"
+    solver: str = DEFAULT_SOLVER
     weights: StepWeights = field(default_factory=StepWeights)
 
 

@@ -4,7 +4,7 @@ An SQP method in the style of Han (1977) with an l1 exact penalty. At
 iterate ``X_k`` with multiplier estimates ``lambda_k``:
 
 1. ``W_k = Hess f - sum_j lambda_kj Hess g_j`` (the Lagrangian Hessian).
-   quadprog needs it positive definite, and the paper's Theorem 2 does not
+   The QP solver needs it positive definite, and the paper's Theorem 2 does not
    ensure that once obstacle or ``ls_min`` multipliers are positive. The
    safeguard (counted in ``diagnostics``): if ``lambda_min(W_k) <
    hessian_floor``, with ``W_k = V diag(ev) V^T``, use
@@ -21,7 +21,8 @@ iterate ``X_k`` with multiplier estimates ``lambda_k``:
    ``"abs_eig"`` is the default. The largest change of an eigenvalue is kept as
    ``max_hessian_shift``.
 2. QP subproblem ``min 1/2 d^T W_k d + grad f^T d`` s.t. ``g + H d >= 0``,
-   solved through :mod:`qpsolvers`: step ``d_k``, multipliers ``lambda*_k``.
+   solved through :mod:`qpsolvers` (DAQP's dual active-set method by
+   default, :data:`DEFAULT_QP_SOLVER`): step ``d_k``, multipliers ``lambda*_k``.
 3. Stop when ``||d_k||_1 <= eps1`` and ``sum_j max(0, -g_j) <= eps2``.
 4. Penalty: ``tau = ||lambda_k||_inf``; keep ``sigma_k = sigma_{k-1}`` if
    ``1/sigma_{k-1} >= tau + delta``, else ``sigma_k = 1/(tau + 2 delta)``.
@@ -82,6 +83,9 @@ from ..result import FEASIBILITY_TOL, PlanResult
 from .problem import PaperProblem
 
 __all__ = ["solve_paper_sqp"]
+
+#: The QP solver of Algorithm 1 (a name in ``qpsolvers.available_solvers``).
+DEFAULT_QP_SOLVER = "daqp"
 
 
 def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_low=False) -> float:
@@ -162,7 +166,7 @@ def solve_paper_sqp(
     max_backtracks: int = 60,
     hessian_floor: float = 1e-3,
     hessian_safeguard: str = "abs_eig",
-    qp_solver: str = "quadprog",
+    qp_solver: str = DEFAULT_QP_SOLVER,
     qp_options: dict[str, Any] | None = None,
     x0: Any = None,
     lambda0: Any = None,
@@ -197,7 +201,8 @@ def solve_paper_sqp(
         How a ``W`` with an eigenvalue below ``hessian_floor`` is made positive
         definite (see the module docstring).
     qp_solver : str
-        A name in ``qpsolvers.available_solvers`` (``"quadprog"`` by default).
+        A name in ``qpsolvers.available_solvers`` (:data:`DEFAULT_QP_SOLVER`,
+        ``"daqp"``, by default).
     qp_options : dict, optional
         Keyword arguments passed to the QP solver.
     x0 : array_like, shape (3n,), optional

@@ -16,8 +16,8 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    It is made positive definite (:func:`sqp_terms.convexify`: along the
    active rows, then by a multiple of the identity) until a Cholesky
    factorisation succeeds;
-3. a convex QP (quadprog for small problems, PIQP's dense solver
-   otherwise, both called directly) with the linearised tip equality,
+3. a convex QP (a dual active-set method, :mod:`vgt.compiled.dual_qp`, for
+   small problems, PIQP's dense solver otherwise) with the linearised tip equality,
    clearance rows made elastic by one slack variable (so the QP is always
    feasible; a violated row that the step cannot change, its Jacobian row
    zero, is taken as met: :func:`sqp_terms.qp_row_values`), and the stroke
@@ -38,10 +38,10 @@ QP's matrices, the convexification, the chain curvature) are numba kernels of
 On the compiled chain model (:attr:`StructuredProblem.fused`) an iteration
 is three kernel calls: :func:`sqp_terms.iteration_terms` (the point's rates,
 the module second derivatives, the linearisation, the QP Hessian),
-:func:`sqp_terms.quadprog_step` (the QP in quadprog's form, quadprog's own
-routine, KKT residual, step summary; where quadprog fails, or above
-:data:`SMALL_QP` variables, :func:`sqp_terms.quadprog_qp` or PIQP's matrices,
-the solver's Python call and :func:`sqp_terms.step_terms`) and
+:func:`sqp_terms.dense_step` (the QP, its dual active-set solve, KKT
+residual, step summary; where that solve fails, or above :data:`SMALL_QP`
+variables, :func:`sqp_terms.dense_qp` or PIQP's matrices, the solver's call
+and :func:`sqp_terms.step_terms`) and
 :func:`sqp_terms.line_search` (trials, second-order correction). The
 step-by-step path below (the numpy model's) is their reference: both give
 the same iterates to the last bit.
@@ -64,12 +64,10 @@ from typing import Any, cast
 
 import numpy as np
 import piqp
-import quadprog
 from scipy.linalg import lapack
 
-from ...compiled import lifted, sqp_terms
+from ...compiled import dual_qp, lifted, sqp_terms
 from ...compiled.chain_point import SECOND_SIZE
-from ...compiled.quadprog_call import AVAILABLE as _QUADPROG_IN_KERNEL
 from ...errors import AssemblyError
 from . import lifted_qp
 from .chain_model import ChainPoint
@@ -606,46 +604,49 @@ def _qp(h, g, j_eq, c_eq, j_in, c_in, y, radius: float):
     unit, so the multipliers are at most that. Variables ``(d, s, p, q)``;
     the step stays in the trust box ``max(-y, -radius) <= d <= min(1 - y,
     radius)`` (:func:`sqp_terms.trust_box`). Up to :data:`SMALL_QP` of ``d``
-    quadprog solves it (PIQP if quadprog raises), above PIQP (dense). None
-    when no solver returns a finite solution.
+    the dual active-set method solves it (PIQP where it fails), above PIQP
+    (dense). None when no solver returns a finite solution.
     """
     nv = len(g)
     solvers = (True, False) if nv <= SMALL_QP else (False,)
-    for for_quadprog in solvers:
-        got = _solve_elastic(for_quadprog, h, g, (j_eq, c_eq, j_in, c_in), y, radius)
+    for dense in solvers:
+        got = _solve_elastic(dense, h, g, (j_eq, c_eq, j_in, c_in), y, radius)
         if got is not None and np.isfinite(got[0]).all():
             x, lam_eq, lam_in = got
             return x[:nv], lam_eq, lam_in
     return None
 
 
-def _solve_elastic(for_quadprog: bool, h, g, lin_rows, y, radius: float):
-    """``(x, lam_eq, lam_in)`` of the elastic QP by quadprog or PIQP, or None if it failed."""
+def _solve_elastic(dense: bool, h, g, lin_rows, y, radius: float):
+    """``(x, lam_eq, lam_in)`` of the elastic QP, or None if it failed.
+
+    By the dual active-set method where ``dense``, else by PIQP.
+    """
     j_eq, c_eq, j_in, c_in = lin_rows
     h = np.ascontiguousarray(h)
+    if dense:
+        qp = sqp_terms.dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
+        return _dense_step(qp, len(c_eq), len(c_in))
+    lo, hi = sqp_terms.trust_box(y, radius)
+    qp = sqp_terms.elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, False)
     try:
-        if for_quadprog:
-            qp = sqp_terms.quadprog_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
-            return _quadprog_step(qp, len(c_eq), len(c_in))
-        lo, hi = sqp_terms.trust_box(y, radius)
-        qp = sqp_terms.elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, False)
         return _piqp_step(qp, c_eq, c_in)
-    except Exception:  # a solver's own failure (quadprog: "constraints are inconsistent", ...)
+    except Exception:  # PIQP's own failure (a setup it refuses)
         return None
 
 
-def _quadprog_step(qp, m_eq: int, m_in: int):
-    """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by quadprog (Goldfarb-Idnani).
+def _dense_step(qp, m_eq: int, m_in: int):
+    """``(x, lam_eq, lam_in)`` of the elastic QP of :func:`_qp` by the dual active-set method.
 
-    ``qp`` is :func:`sqp_terms.quadprog_qp`'s ``(G, a, C, b)``, ``m_eq`` and
-    ``m_in`` the numbers of tip and inequality rows. quadprog takes
-    ``C^T x >= b`` with the equalities first; the rows are those qpsolvers
-    builds for it (tip rows, clearance rows, lower then upper variable
-    bounds, in that order), so the active-set path is the same. Raises
-    ValueError when quadprog finds no solution.
+    ``qp`` is :func:`sqp_terms.dense_qp`'s ``(G, a, C^T, b)``, ``m_eq`` and
+    ``m_in`` the numbers of tip and inequality rows (the rows are the tip
+    rows, the clearance rows, then the lower and upper variable bounds).
+    None where :func:`vgt.compiled.dual_qp.solve_qp` finds no solution.
     """
-    x, _, _, _, y, _ = quadprog.solve_qp(*qp, m_eq)
-    return x, -y[:m_eq], y[m_eq : m_eq + m_in]
+    status, x, lagr = dual_qp.solve_qp(*qp, m_eq)
+    if status != dual_qp.SOLVED:
+        return None
+    return x, -lagr[:m_eq], lagr[m_eq : m_eq + m_in]
 
 
 def _piqp_step(qp, c_eq, c_in):
@@ -846,9 +847,9 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
 
     Returns ``(d, lam_eq, lam_in, kkt, max |d|, max |lambda|, g . d)``. On
     the compiled model, up to :data:`SMALL_QP` variables, one kernel call
-    (:func:`sqp_terms.quadprog_step`, quadprog's routine without its Python
-    wrapper: the same step to the last bit); where quadprog fails there, and
-    elsewhere, :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
+    (:func:`sqp_terms.dense_step`: the same step to the last bit as the
+    step-by-step route); where its solve fails there, and elsewhere,
+    :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
     (:class:`lifted_qp.LiftedHessian`, long chains) goes to HPIPM; where
     :func:`lifted_qp.solve_elastic` declines the QP, the condensed QP is
     solved instead. Every QP takes the rows' values of
@@ -866,8 +867,8 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
             return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
         hess = hess.condensed()
     rows = (lin.j_eq, lin.c_eq, lin.j_in, lin.c_in)
-    if prob.fused and _QUADPROG_IN_KERNEL and len(lin.g) <= SMALL_QP:
-        got = sqp_terms.quadprog_step(
+    if prob.fused and len(lin.g) <= SMALL_QP:
+        got = sqp_terms.dense_step(
             np.ascontiguousarray(hess),
             lin.g,
             *rows,
