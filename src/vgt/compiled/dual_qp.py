@@ -1,29 +1,30 @@
-r"""A dense strictly convex QP by the dual active-set method of Goldfarb and Idnani.
+"""A dense strictly convex QP by the dual active-set method of Goldfarb and Idnani.
 
 D. Goldfarb and A. Idnani, *A numerically stable dual method for solving
 strictly convex quadratic programs*, Mathematical Programming 27 (1983) 1-33.
-Written here from the paper's algorithm (its Section 3 and the
-factorisation updates of Section 4), as one kernel that other kernels call.
+Written here from the paper's description of the dual algorithm and of its
+factorisation updates (not from any other implementation), as one kernel
+that other kernels call.
 
-The problem is
-
-.. math::  \min_x \tfrac12 x^T G x - a^T x \quad\text{s.t.}\quad
-           c_i^T x = b_i \ (i < m_{eq}), \qquad c_i^T x \ge b_i \ (i \ge m_{eq}),
-
+The problem is: minimise ``1/2 x^T G x - a^T x`` subject to ``c_i^T x = b_i``
+for the first ``m_eq`` rows and ``c_i^T x >= b_i`` for the others, with
 ``G`` symmetric positive definite. The method starts at the unconstrained
 minimum and adds one violated constraint at a time, each time reaching the
 optimum on the constraints taken so far (dropping those whose multiplier
-would turn negative), so every iterate is dual feasible and the primal
-infeasibility falls. It keeps ``J = L^{-T} Q`` (``G = L L^T``, ``Q``
+would turn negative), so every iterate is dual feasible and the objective
+rises with each constraint taken. It keeps ``J = L^{-T} Q`` (``G = L L^T``, ``Q``
 orthogonal) and the upper triangular ``R`` with ``J^T N = [R; 0]`` for the
 active constraints' normals ``N``; the step directions are ``z = J_2 J_2^T
 n`` (primal) and ``r = R^{-1} J_1^T n`` (dual), and a constraint is added
 or dropped by Givens rotations of ``J``'s columns (and ``R``'s rows).
 
-Equalities are taken first, in order, each approached from its violated
-side, and never dropped. An equality that is a combination of those already
-taken is skipped when it holds, and makes the problem infeasible when it
-does not.
+The inequality added is the most violated one relative to its scale
+(``|b_i| + sum_j |c_ij x_j| + 1``). Equalities are taken first, in order,
+each approached from its violated side, and never dropped. An equality that
+is a combination of those already taken is skipped when it holds, and makes
+the problem infeasible when it does not. At the end the solution and the
+multipliers are recomputed from the final active set (two triangular
+solves), free of the rounding that the many steps added up.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import numpy as np
 
 from ._numba import jit
 
-__all__ = ["INFEASIBLE", "ITERATION_LIMIT", "NOT_CONVEX", "SOLVED", "solve_qp"]
+__all__ = ["INFEASIBLE", "ITERATION_LIMIT", "NOT_CONVEX", "SOLVED", "solve", "solve_qp"]
 
 #: Status of :func:`solve_qp`: solved.
 SOLVED = 0
@@ -173,6 +174,17 @@ def solve_qp(G, a, ct, b, meq):
         inequality rows, zero on the inactive ones.
 
     The inputs are not changed.
+    """
+    return solve(G, a, ct, b, meq)
+
+
+@jit
+def solve(G, a, ct, b, meq):
+    """:func:`solve_qp` for other kernels to call (the same arguments and results).
+
+    Kernels call this one, and Python :func:`solve_qp`: numba (0.68) fails to
+    box the arrays a cached kernel returns to Python when that kernel was
+    first loaded from its disk cache as another kernel's callee.
     """
     n, m = G.shape[0], ct.shape[0]
     x = np.zeros(n)

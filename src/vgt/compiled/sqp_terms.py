@@ -52,7 +52,7 @@ from ._numba import jit
 from .chain_point import packed_second, point_rates, point_values, second_views, tip_jacobian
 from .chain_terms import tip_normal_terms, weighted_hessian
 from .clearance import clearance_world
-from .dual_qp import solve_qp
+from .dual_qp import solve as dual_solve
 
 __all__ = [
     "ELASTIC_ACTIVE",
@@ -940,7 +940,7 @@ def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     """
     nv, m_eq, m_in = g.shape[0], c_eq.shape[0], c_in.shape[0]
     G, a, ct, b = dense_qp(h, g, j_eq, c_eq, j_in, qp_row_values(j_in, c_in), y, radius, penalty)
-    status, x, lagr = solve_qp(G, a, ct, b, m_eq)
+    status, x, lagr = dual_solve(G, a, ct, b, m_eq)
     if status != 0 or not np.isfinite(x).all():
         empty = np.zeros(0)
         return False, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, empty, 0.0, 0.0, 0.0
