@@ -90,14 +90,6 @@ def test_fused_solves_are_the_step_by_step_ones(seed, n, objective, normal):
     assert fused.model.n_evaluations == stepwise.model.n_evaluations
 
 
-#: Seeds whose reach run meets a degenerate QP: seed 15's second QP has 16 of its 24 step
-#: variables on the trust box, and quadprog splits the clearance rows' multipliers
-#: differently for inputs 1e-11 apart, so the next Hessians differ (their smallest
-#: eigenvalues -0.8 and -0.007) and so do the paths (11 and 9 iterations, both on the
-#: goal). Their reach runs are compared by outcome only.
-DEGENERATE_REACH = {15}
-
-
 @pytest.mark.parametrize("seed", range(10, 16))
 def test_fused_solves_follow_the_numpy_model(seed):
     """Same steps as on the numpy model, whose module second derivatives are differences."""
@@ -107,10 +99,6 @@ def test_fused_solves_follow_the_numpy_model(seed):
     for a, b, tol in zip(fast, ref, (1e-5, 1e-3), strict=True):  # exact, reach (less damped)
         assert (a.message, a.converged) == (b.message, b.converged)
         assert a.lam_eq.shape == b.lam_eq.shape
-        if a is fast[1] and seed in DEGENERATE_REACH:
-            for r in (a, b):  # both stopped on the goal
-                assert np.linalg.norm(r.point.tip - target) <= 1e-3 * scene.module.batten
-            continue
         assert a.iterations == b.iterations
         assert np.abs(a.x - b.x).max() <= tol * scene.module.batten
         assert a.lam_in.shape == b.lam_in.shape

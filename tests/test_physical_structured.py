@@ -372,12 +372,14 @@ def test_a_member_through_a_slab_does_not_hide_the_other_violated_rows():
 
 
 def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves():
-    # the 2nd 3-6 module scene of the speed benchmark (seed 2024): the exact solve from
-    # the start ends with the tip on the target and a member inside an obstacle, and
-    # gives up; so do the reach solves from the other starts: the obstacle homotopy plans it
-    from benchmarks.bench_physical_speed import mixed_cases
-
-    scene, target, _ = mixed_cases(2)[1]
+    # the 21st seeded 3-6 module scene below (3 modules, 2 capsules and 2 boxes): the exact
+    # solve from the start gives up, and so do the reach solves from the other starts; the
+    # obstacle homotopy plans it. (The speed benchmark's 2nd mixed scene did this while the
+    # short chains' QP was quadprog's; the exact solve from the start now plans it.)
+    rng = np.random.default_rng(2025)
+    for _ in range(21):
+        case = random_case(rng, n_modules=int(rng.integers(3, 7)))
+    scene, target = case.scene, case.target
     res = vgt.plan(scene, target)
     assert res.success, res.message
     attempts = res.diagnostics["attempts"]

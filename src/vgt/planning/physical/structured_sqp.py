@@ -109,10 +109,12 @@ LINE_SEARCH_TRIALS = (2, 4)
 #: Step variables above which a line search tries :data:`LINE_SEARCH_TRIALS`\ ``[1]`` steps.
 LONG_LINE_SEARCH_ABOVE = 45
 
-#: Up to this many step variables the QP goes to quadprog (PIQP when quadprog raises),
-#: above to PIQP's dense solver. Measured per QP on the QPs of ``sphere_cases`` plans
-#: (median, quadprog vs PIQP): 30 variables 0.10 vs 0.29 ms, 60 0.43 vs 0.70 ms (quadprog
-#: raising on a third of them), 90 1.03 vs 1.05 ms, 120 3.6 vs 1.9 ms.
+#: Up to this many step variables the QP goes to the dual active-set kernel
+#: (:mod:`vgt.compiled.dual_qp`; PIQP where it fails), above to PIQP's dense solver.
+#: Measured per QP on the QPs of ``sphere_cases`` plans (median, the kernel vs PIQP, both
+#: called as ``_solve_elastic`` calls them): 30 variables 0.048 vs 0.16 ms, 60 0.36 vs
+#: 0.38 ms (PIQP failing on 7 of 60), 90 0.38 vs 0.71 ms (17 QPs). (quadprog, before:
+#: 30 0.10 vs 0.29 ms, 60 0.43 vs 0.70, 90 1.03 vs 1.05, 120 3.6 vs 1.9 ms.)
 SMALL_QP = 75
 
 #: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: HPIPM's
