@@ -77,11 +77,12 @@ def _directions(J, R, q, normal, d, z, r):
     ``q`` rows are active; ``J_1, J_2`` are ``J``'s first ``q`` and last ``n - q`` columns.
     """
     n = J.shape[0]
-    for j in range(n):
-        acc = 0.0
-        for row in range(n):
-            acc += J[row, j] * normal[row]
-        d[j] = acc
+    d[:] = 0.0
+    for row in range(n):  # by rows, skipping the normal's zeros (a bound row has one entry)
+        v = normal[row]
+        if v != 0.0:
+            for j in range(n):
+                d[j] += J[row, j] * v
     for row in range(n):
         acc = 0.0
         for j in range(q, n):
