@@ -30,10 +30,11 @@ call on the arrays of a :class:`~vgt.planning.physical.chain_model.ChainPoint`:
   :func:`qp_hessian`: the multipliers' weights, the curvature, the active
   rows and the convexification), :func:`dense_qp` (the elastic QP in the
   trust box in the dual active-set method's form), :func:`step_terms` (KKT
-  residual and step summary), :func:`dense_step` (those two around
-  :func:`vgt.compiled.dual_qp.solve_qp`), :func:`line_search` (its trials: :func:`trial_point`, a
-  trial's actuators, chain values and merit terms, and :func:`tip_correction`,
-  the second-order correction's step). Their reference is the structured
+  residual and step summary), :func:`dense_step` (those two around the
+  dual active-set solve, :func:`vgt.compiled.dual_qp.solve`),
+  :func:`line_search` (its trials: :func:`trial_point`, a trial's actuators,
+  chain values and merit terms, and :func:`tip_correction`, the second-order
+  correction's step). Their reference is the structured
   SQP's step-by-step path (``structured_sqp._iteration``,
   ``_stepwise_line_search``), which calls the kernels above one at a time.
 
@@ -928,9 +929,10 @@ def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
 
     The QP takes the rows' values :func:`qp_row_values`, the KKT residual their own.
 
-    The solve is :func:`vgt.compiled.dual_qp.solve_qp` (Goldfarb-Idnani),
-    ``tol`` the bound tolerance of :func:`kkt_residual`. The step is the
-    solution's first ``nv`` entries, the multipliers ``-lagrangian`` of the
+    The solve is :func:`vgt.compiled.dual_qp.solve` (Goldfarb-Idnani; the
+    kernels' entry of :func:`~vgt.compiled.dual_qp.solve_qp`), ``tol`` the
+    bound tolerance of :func:`kkt_residual`. The step is the solution's
+    first ``nv`` entries, the multipliers ``-lagrangian`` of the
     tip rows and ``lagrangian`` of the inequality rows (as
     ``structured_sqp._dense_step``).
 
