@@ -22,7 +22,7 @@ iterate ``X_k`` with multiplier estimates ``lambda_k``:
    ``max_hessian_shift``.
 2. QP subproblem ``min 1/2 d^T W_k d + grad f^T d`` s.t. ``g + H d >= 0``,
    solved through :mod:`qpsolvers` (DAQP's dual active-set method by
-   default, :data:`DEFAULT_QP_SOLVER`): step ``d_k``, multipliers ``lambda*_k``.
+   default, ``DEFAULT_QP_SOLVER``): step ``d_k``, multipliers ``lambda*_k``.
 3. Stop when ``||d_k||_1 <= eps1`` and ``sum_j max(0, -g_j) <= eps2``.
 4. Penalty: ``tau = ||lambda_k||_inf``; keep ``sigma_k = sigma_{k-1}`` if
    ``1/sigma_{k-1} >= tau + delta``, else ``sigma_k = 1/(tau + 2 delta)``.
@@ -201,7 +201,7 @@ def solve_paper_sqp(
         How a ``W`` with an eigenvalue below ``hessian_floor`` is made positive
         definite (see the module docstring).
     qp_solver : str
-        A name in ``qpsolvers.available_solvers`` (:data:`DEFAULT_QP_SOLVER`,
+        A name in ``qpsolvers.available_solvers`` (``DEFAULT_QP_SOLVER``,
         ``"daqp"``, by default).
     qp_options : dict, optional
         Keyword arguments passed to the QP solver.
