@@ -142,3 +142,19 @@ def test_physical_planner_warns_and_plans_with_slsqp(scene):
     assert res.success and res.diagnostics["planner"] == "slsqp"
     ref = vgt.plan(scene, TARGET, solver="slsqp", warm_start=False)
     np.testing.assert_allclose(res.actuators, ref.actuators, atol=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["sqp", "fast"])
+def test_paper_options_defaults_are_the_solvers_own(solver):
+    # PaperOptions lists each solver's fields with their defaults: they must be the solver's
+    # (eps2 excepted, tightened on purpose), or a plan would silently run with other settings
+    import inspect
+
+    from vgt.planning import PaperOptions, solve_paper_fast, solve_paper_sqp
+
+    fn = {"sqp": solve_paper_sqp, "fast": solve_paper_fast}[solver]
+    params = inspect.signature(fn).parameters
+    for name, default in PaperOptions.ONLY[solver].items():
+        if name == "eps2" or name not in params:
+            continue
+        assert params[name].default == default, name

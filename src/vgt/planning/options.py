@@ -319,7 +319,7 @@ qp_solver, qp_options, second_order_correction, record_history : optional
             "max_backtracks": 60,
             "hessian_floor": 1e-3,
             "hessian_safeguard": "abs_eig",
-            "qp_solver": "quadprog",
+            "qp_solver": "daqp",
             "qp_options": None,
             "second_order_correction": False,
             "record_history": True,

@@ -57,10 +57,11 @@ def _compile_fallbacks(scene, target) -> None:
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
     (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where quadprog fails in
-    :func:`~vgt.compiled.sqp_terms.quadprog_step`, the QP is assembled for
-    quadprog's Python call (:func:`~vgt.compiled.sqp_terms.quadprog_qp`) and
-    the step's terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
+    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where the dual active-set
+    solve fails in :func:`~vgt.compiled.sqp_terms.dense_step`, the QP is
+    assembled alone (:func:`~vgt.compiled.sqp_terms.dense_qp`), solved by
+    :func:`~vgt.compiled.dual_qp.solve_qp` called from Python, and the step's
+    terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
     The tip polish, where an actuator is on a bound, takes its held-actuator
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
@@ -70,7 +71,7 @@ def _compile_fallbacks(scene, target) -> None:
     """
     import numpy as np
 
-    from ..compiled import sqp_terms
+    from ..compiled import dual_qp, sqp_terms
     from .physical.compiled_model import CompiledChainModel
     from .physical.structured_sqp import StructuredProblem, sqp_solve
 
@@ -80,15 +81,16 @@ def _compile_fallbacks(scene, target) -> None:
     y = prob.to_y(prob.evaluate(start).x)
     trial, _, _ = prob.trial(y, np.full_like(y, 1e-3), 1.0, np.zeros(0), "exact", prob.target)
     prob.tip_correction(trial, prob.target)
-    # the long-chain QP's and quadprog's assembly, on a small problem: one tip row, one clearance
-    # row (the QP solvers themselves are not compiled code, so they are not called)
+    # the long-chain QP's assembly and the dense QP's own solve from Python, on a small
+    # problem: one tip row, one clearance row
     nv = len(y)
     h, grad, y_mid, radius = np.eye(nv), np.ones(nv), np.full(nv, 0.5), 0.1
     penalty = sqp_terms.ELASTIC_PENALTY
     j_eq, c_eq, j_in, c_in = np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1)
     lo, hi = sqp_terms.trust_box(y_mid, radius)
     sqp_terms.elastic_qp(h, grad, j_eq, c_eq, j_in, c_in, lo, hi, penalty, False)
-    sqp_terms.quadprog_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
+    qp = sqp_terms.dense_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
+    dual_qp.solve_qp(*qp, len(c_eq))
     d, lam = np.zeros(nv), np.zeros(1)
     sqp_terms.step_terms(grad, d, j_eq, lam, j_in, lam, c_eq, c_in, y_mid, 0.0)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)
