@@ -1,6 +1,8 @@
 r"""Compiled kinematics of one chain configuration: frames, joints, pose derivatives.
 
-The numba counterparts, for one configuration ``(n, 3)`` at a time, of
+Numba copies (being retired: the numba SQP kernels still call them from inside
+numba) of the compiled kernels of ``vgt.kernels.kinematics``, for one
+configuration ``(n, 3)`` at a time, of
 
 - :func:`vgt.chain.chain_fk` started from given face angles, followed by
   :func:`vgt.truss.world_joints` (:func:`chain_state`);
@@ -9,12 +11,12 @@ The numba counterparts, for one configuration ``(n, 3)`` at a time, of
   ``vgt.planning.physical.chain_model.ChainModel.local_second``
   (:func:`chain_second`: exact, or by the same central differences).
 
-Forward kinematics is the Newton iteration of
-``vgt.module.forward_kinematics.newton`` (cyclic bidiagonal step,
+Forward kinematics is the Newton iteration of the kernels
+(``vgt.module.forward_kinematics.newton``: cyclic bidiagonal step,
 backtracking, same tolerances) for each module from its start angles. Where it
 does not reach the assembly branch, or the lengths cannot be assembled,
-:func:`chain_state` returns None and the caller falls back to the numpy
-:func:`~vgt.chain.chain_fk` (continuation, or :class:`~vgt.errors.AssemblyError`).
+:func:`chain_state` returns None and the caller falls back to
+:func:`~vgt.chain.chain_fk` (with continuation, or :class:`~vgt.errors.AssemblyError`).
 
 The exact second derivatives differentiate the first-order formulas of
 ``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
@@ -49,7 +51,18 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..geometry import ModuleGeometry
-from ..module.equations import REL_TOL
+from ..kernels.kinematics import (
+    P_BATTEN,
+    P_INWARD,
+    P_LONGERON,
+    P_MID,
+    P_N,
+    P_OFFSET,
+    P_R,
+    P_VERT,
+    PARAM_SIZE,
+    REL_TOL,
+)
 from ._numba import jit
 
 __all__ = [
@@ -70,16 +83,8 @@ __all__ = [
     "geometry_params",
 ]
 
-# layout of the packed geometry vector (float64); (3, 3) blocks row-major, row = side i
-P_N = 0  #: ``N = sqrt(l^2 - l0^2 / 4)``, radius of the middle nodes' circles
-P_R = 1  #: ``r = l0 / (2 sqrt 3)``, inradius of the batten triangle
-P_BATTEN = 2  #: ``l0``
-P_LONGERON = 3  #: ``l``
-P_OFFSET = 4  #: ``s``, the joint offset
-P_MID = 5  #: midpoints ``M_i`` (3, 3)
-P_INWARD = 14  #: inward side directions ``e_i`` (3, 3)
-P_VERT = 23  #: vertices ``V_a`` (3, 3)
-PARAM_SIZE = 32
+# layout of the packed geometry vector: defined once, by the compiled kernels
+# (``vgt.kernels.kinematics``), which read the same vector (``ModuleGeometry.packed``)
 
 _SYMMETRIC_FALLBACK = math.acos(-1.0 / 3.0)  # start where the symmetric angle is undefined
 
@@ -113,14 +118,8 @@ def geometry_params(geom: ModuleGeometry) -> GeometryParams:
     mid = np.ascontiguousarray(geom.midpoints, dtype=float)
     inward = np.ascontiguousarray(geom.inward, dtype=float)
     verts = np.ascontiguousarray(geom.vertices, dtype=float)
-    packed = np.empty(PARAM_SIZE)
-    packed[P_N], packed[P_R] = geom.N, geom.r
-    packed[P_BATTEN], packed[P_LONGERON] = geom.batten, geom.longeron
-    packed[P_OFFSET] = geom.joint_offset
-    packed[P_MID : P_MID + 9] = mid.ravel()
-    packed[P_INWARD : P_INWARD + 9] = inward.ravel()
-    packed[P_VERT : P_VERT + 9] = verts.ravel()
-    for arr in (packed, mid, inward, verts):
+    packed = geom.packed  # read-only
+    for arr in (mid, inward, verts):
         arr.setflags(write=False)
     return GeometryParams(
         packed,
@@ -249,7 +248,7 @@ def _module_newton_core(p, lengths, theta):
     The algorithm of ``vgt.module.forward_kinematics.newton`` for one
     module (40 steps, 12 halvings, stop at ``REL_TOL / 4``, success at
     ``4 REL_TOL``), then the branch check ``pi/2 < theta_i < pi``. A singular
-    step fails at once (numpy carries NaN to the same verdict).
+    step fails at once (as the kernels).
     """
     l0, l1, l2 = lengths[0], lengths[1], lengths[2]
     t0, t1, t2 = theta[0], theta[1], theta[2]
@@ -851,7 +850,7 @@ def chain_state(
         Actuator lengths (length units of ``geom``).
     theta0 : array, shape (n, 3), optional
         Face angles (rad) to start each module's Newton from (non-finite entries
-        start at ``arccos(-1/3)``, as numpy); default the symmetric module of
+        start at ``arccos(-1/3)``, as the kernels); default the symmetric module of
         the module's mean length, as :func:`vgt.chain.chain_fk`.
 
     Returns
