@@ -1,7 +1,7 @@
 """Dense QP solvers on the QPs that short-chain plans solve: time per QP and accuracy.
 
 Run ``python -m benchmarks.bench_short_qp [--count N]`` from the repository root.
-The QPs are captured from :func:`~vgt.planning.physical.structured.plan_structured`
+The QPs are captured from :func:`vgt.plan`
 on the 3-6 module mixed scenes of :func:`benchmarks.bench_physical_speed.mixed_cases`
 (every call of :func:`vgt.compiled.sqp_terms.dense_step`), then each is solved,
 in the same process, by:
@@ -29,8 +29,8 @@ import time
 
 import numpy as np
 
+import vgt
 from vgt.compiled import dual_qp, sqp_terms
-from vgt.planning.physical.structured import plan_structured
 
 from benchmarks.bench_physical_speed import mixed_cases
 
@@ -47,7 +47,7 @@ def capture(count: int) -> list[dict]:
     sqp_terms.dense_step = recording
     try:
         for scene, target, _ in mixed_cases(count):
-            plan_structured(scene, target)
+            vgt.plan(scene, target)
     finally:
         sqp_terms.dense_step = step
     out = []

@@ -17,8 +17,8 @@ import numpy as np
 import piqp
 import pytest
 
+import vgt
 from vgt.compiled import dual_qp, sqp_terms
-from vgt.planning.physical.structured import plan_structured
 
 from benchmarks.bench_physical_speed import mixed_cases
 
@@ -188,7 +188,7 @@ def test_the_qps_of_short_chain_plans(monkeypatch):
 
     monkeypatch.setattr(sqp_terms, "dense_step", recording)
     for scene, target, _ in mixed_cases(3):
-        plan_structured(scene, target)
+        vgt.plan(scene, target)
     assert len(seen) >= 10
     for h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, _ in seen:
         c_qp = sqp_terms.qp_row_values(j_in, c_in)
