@@ -199,4 +199,10 @@ def test_the_qps_of_short_chain_plans(monkeypatch):
         ref = _daqp(G, a, ct, b, len(c_eq))
         assert ref is not None
         nv = len(g)  # the step; the slacks are of the penalty's size (1e6)
-        np.testing.assert_allclose(x[:nv], ref[0][:nv], rtol=0, atol=1e-6)
+        eig = np.linalg.eigvalsh(G)
+        if eig[0] >= 1e-4 * eig[-1]:  # well conditioned: one clear minimiser
+            np.testing.assert_allclose(x[:nv], ref[0][:nv], rtol=0, atol=1e-6)
+        else:  # a nearly flat direction (seen: eigenvalue 1.6e-7, steps 3e-3 apart, objectives
+            # 1e-12 apart, DAQP's point 2e-9 infeasible): ours at least as good as DAQP's
+            ours, theirs = (0.5 * z @ G @ z - a @ z for z in (x, ref[0]))
+            assert ours <= theirs + 1e-9 * (1.0 + abs(theirs))
