@@ -1,19 +1,17 @@
-"""Compiled distance kernels (vgt.compiled.distance) against the numpy reference (vgt.distance).
+"""The numba distance kernels (vgt.compiled.distance) against the compiled core's (vgt.distance).
 
-The numpy functions are the oracle (they are themselves checked against
-brute-force oracles in test_distance.py). Values must agree to 1e-12 of the
-scene's scale and gradients to 1e-9, on thousands of seeded random segments
-and points of every kind (far, near, crossing, inside, zero-length, short,
-parallel to the axes) and on explicit degenerate cases, where the kernels must
-pick the same element of the generalised gradient as numpy.
+vgt.distance (the Cython kernels of vgt.kernels.distance) is the reference
+here: it is itself checked against brute-force oracles in test_distance.py and
+against the former numpy implementation in test_kernels_distance.py. Values
+must agree to 1e-12 of the scene's scale and gradients to 1e-9, on thousands
+of seeded random segments and points of every kind (far, near, crossing,
+inside, zero-length, short, parallel to the axes) and on explicit degenerate
+cases, where the kernels must pick the same element of the generalised
+gradient as the reference.
 
-Ties: the kernels evaluate ``R^T x`` as a plain sum, numpy through BLAS, so
-for a rotated box the two box-frame coordinates can differ in the last bit.
-Where the reference's choice depends on an exact tie (a box segment with a
-range of closest points, a point on a box's medial surface), that bit can
-flip the choice; there, for the rotated box, only the distances are compared.
-For an axis-aligned box (identity rotation) the box frame is exact and the
-gradients must agree at ties too.
+The two are ports of one closed form in the same order of operations; the
+tolerances allow for the compilers' (numba's LLVM, the C compiler) freedom to
+contract multiply-adds.
 """
 
 from __future__ import annotations
@@ -21,7 +19,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from vgt.compiled.distance import (
     BOX,
@@ -38,84 +35,21 @@ from vgt.compiled.distance import (
 )
 from vgt.distance import distances, point_distance, segment_distance
 from vgt.errors import InputError
-from vgt.obstacles import Box, Capsule, Sphere
+from vgt.obstacles import Box, Sphere
+
+from tests.support.distance_cases import (
+    IDS,
+    SHAPES,
+    centre_and_size,
+    directions,
+    is_rotated,
+    random_points,
+    random_segments,
+    scale_of,
+)
 
 VALUE_TOL = 1e-12  # times the scene scale
 GRAD_TOL = 1e-9
-
-ROT = Rotation.from_euler("zyx", [30.0, -20.0, 65.0], degrees=True).as_matrix()
-
-
-def shapes():
-    return {
-        "sphere": Sphere([100.0, -50.0, 30.0], 120.0),
-        "capsule": Capsule([-80.0, 20.0, 10.0], [150.0, 90.0, -60.0], 45.0),
-        "point_capsule": Capsule([10.0, -20.0, 5.0], [10.0, -20.0, 5.0], 30.0),
-        "box": Box([20.0, 10.0, -30.0], [90.0, 40.0, 150.0], ROT),
-        "aligned_box": Box([5.0, -3.0, 2.0], [40.0, 25.0, 60.0]),
-        "cube": Box([0.0, 0.0, 0.0], [50.0, 50.0, 50.0]),
-    }
-
-
-SHAPES = shapes()
-IDS = list(SHAPES)
-
-
-def centre_and_size(ob):
-    lo, hi = ob.bounds()
-    return 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
-
-
-def scale_of(ob):
-    """The scene scale: the largest coordinate of the obstacle's bounding box."""
-    return float(np.abs(ob.bounds()).max())
-
-
-def directions(rng, n):
-    u = rng.normal(size=(n, 3))
-    return u / np.linalg.norm(u, axis=1, keepdims=True)
-
-
-def random_points(ob, rng, n):
-    """Far, near-surface, inside and exactly central points, mixed."""
-    c, size = centre_and_size(ob)
-    k = n // 5
-    far = c + rng.normal(size=(k, 3)) * 4.0 * size
-    near = c + directions(rng, k) * size * rng.uniform(0.3, 1.6, size=(k, 1))
-    inside = c + rng.uniform(-1.0, 1.0, size=(k, 3)) * size * 0.8
-    grid = c + rng.integers(-2, 3, size=(k, 3)) * 0.5 * size  # on planes of symmetry
-    centre = np.tile(c, (n - 4 * k, 1))
-    return np.concatenate([far, near, inside, grid, centre])
-
-
-def random_segments(ob, rng, n, axis_parallel=True):
-    """Segments of every kind about ``ob``: (a, b), each (n, 3)."""
-    c, size = centre_and_size(ob)
-    k = n // 8
-    parts = []
-    a = c + rng.normal(size=(k, 3)) * 3.0 * size  # far and crossing, long
-    parts.append((a, a + rng.normal(size=(k, 3)) * 2.0 * size))
-    a = c + directions(rng, k) * size * rng.uniform(0.5, 1.5, size=(k, 1))  # near
-    parts.append((a, a + rng.normal(size=(k, 3)) * 0.5 * size))
-    s = rng.normal(size=(k, 3)) * size  # through the centre
-    parts.append((c + s, c - s * rng.uniform(0.2, 2.0, size=(k, 1))))
-    a = c + rng.uniform(-0.7, 0.7, size=(k, 3)) * size  # inside (mostly)
-    parts.append((a, c + rng.uniform(-0.7, 0.7, size=(k, 3)) * size))
-    a = random_points(ob, rng, k)  # zero length
-    parts.append((a, a.copy()))
-    a = c + rng.normal(size=(k, 3)) * size  # very short
-    parts.append((a, a + rng.normal(size=(k, 3)) * 1e-9 * size))
-    a = c + rng.normal(size=(k, 3)) * size  # end point at the centre
-    parts.append((a, np.tile(c, (k, 1))))
-    m = n - 7 * k
-    a = c + rng.normal(size=(m, 3)) * 1.5 * size
-    if axis_parallel:  # along a world axis: parallel to faces of an aligned box
-        step = np.zeros((m, 3))
-        step[np.arange(m), rng.integers(0, 3, m)] = rng.normal(size=m) * 2.0 * size
-        parts.append((a, a + step))
-    else:
-        parts.append((a, a + rng.normal(size=(m, 3)) * size))
-    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def code(ob):
@@ -145,14 +79,10 @@ def assert_points_match(ob, p, grads=True):
     return d, g
 
 
-def is_rotated(ob):
-    return isinstance(ob, Box) and not np.array_equal(ob.rotation, np.eye(3))
-
-
 # ----------------------------------------------------------------------- obstacle codes
 
 
-def test_obstacle_codes_pack_the_fields_the_numpy_kernels_use():
+def test_obstacle_codes_pack_the_fields_the_kernels_use():
     sph, cap, box = SHAPES["sphere"], SHAPES["capsule"], SHAPES["box"]
     kind, par = code(sph)
     assert kind == SPHERE and par.dtype == np.float64 and par.flags.c_contiguous
@@ -201,7 +131,7 @@ def test_pack_obstacles_rows_are_the_zero_padded_codes():
 
 
 @pytest.mark.parametrize("name", IDS)
-def test_segment_distances_match_numpy_on_random_segments(name):
+def test_segment_distances_match_the_reference_on_random_segments(name):
     ob = SHAPES[name]
     rng = np.random.default_rng(101 + IDS.index(name))
     # world-axis-parallel segments tie in a rotated box only by accident, in an
@@ -212,7 +142,7 @@ def test_segment_distances_match_numpy_on_random_segments(name):
 
 
 @pytest.mark.parametrize("name", IDS)
-def test_point_distances_match_numpy_on_random_points(name):
+def test_point_distances_match_the_reference_on_random_points(name):
     ob = SHAPES[name]
     rng = np.random.default_rng(201 + IDS.index(name))
     p = random_points(ob, rng, 4000)
@@ -226,7 +156,7 @@ def test_point_distances_match_numpy_on_random_points(name):
 
 
 @pytest.mark.parametrize("name", IDS)
-def test_point_gradients_at_hessian_probes_match_numpy(name):
+def test_point_gradients_at_hessian_probes_match_the_reference(name):
     # the planner's finite-difference Hessian: gradients at c +- h e_k around
     # the closest points c of segments near the surface
     ob = SHAPES[name]
@@ -425,7 +355,7 @@ def test_point_distance_value_is_the_cores_distance(name):
     assert np.isnan(point_distance_value(99, params, np.zeros(3)))
 
 
-def test_cores_called_from_a_numba_kernel_match_numpy_distances():
+def test_cores_called_from_a_numba_kernel_match_the_reference_distances():
     obs = [SHAPES[n] for n in ("sphere", "capsule", "box", "aligned_box")]
     kinds, params = pack_obstacles(obs)
     rng = np.random.default_rng(77)

@@ -27,23 +27,50 @@ in its own frame: if the segment enters the box the minimum is that of the conve
 piecewise-linear ``max_k (|x_k(t)| - h_k)``, found exactly among the end points
 and the pairwise crossings of its six lines; otherwise it is the square root of
 the minimum of the convex piecewise-quadratic ``sum_k max(|x_k(t)| - h_k, 0)^2``,
-found exactly piece by piece between its breakpoints. No iteration and no
-Python loop over segments.
+found exactly piece by piece between its breakpoints. No iteration.
+
+*Implementation.* The closed forms are compiled once, in
+``vgt.kernels.distance`` (loops over the batch in C); this module validates
+the arguments and packs the obstacles for them: :func:`obstacle_code` and
+:func:`pack_obstacles` give the integer kind and parameter vector the kernels
+(and the numba kernels of :mod:`vgt.compiled`) read. A shape class recognised
+by its kernels (``point_kernel``, ``segment_kernel``, see
+:class:`vgt.obstacles.Obstacle`) takes the compiled path; any other shape with
+such kernels (structure-of-arrays functions) is served by its own.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._checks import check_array
 from .errors import InputError
+from .kernels import distance as _kernels
 
-__all__ = ["distances", "point_distance", "segment_distance"]
+__all__ = [
+    "BOX",
+    "CAPSULE",
+    "PARAM_SIZE",
+    "SPHERE",
+    "distances",
+    "obstacle_code",
+    "pack_obstacles",
+    "point_distance",
+    "segment_distance",
+]
 
-_EX = np.array([[1.0], [0.0], [0.0]])
-_BIG = 1e300
+#: Kind of a sphere (parameters: centre, radius).
+SPHERE: int = _kernels.SPHERE
+#: Kind of a capsule (parameters: a, b, radius).
+CAPSULE: int = _kernels.CAPSULE
+#: Kind of a box (parameters: centre, half extents, row-major rotation).
+BOX: int = _kernels.BOX
+#: Length of a row of :func:`pack_obstacles` (the box's; shorter vectors are zero-padded).
+PARAM_SIZE: int = _kernels.PARAM_SIZE
 
 
 # --------------------------------------------------------------------------- public API
@@ -74,9 +101,14 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
     """
     p = check_array(points, "points", (3,))
     shape = p.shape[:-1]
-    impl = _kernel(obstacle, "point_kernel")
-    dist, grad = impl(obstacle, np.ascontiguousarray(p.reshape(-1, 3).T))
-    return dist.reshape(shape), grad.T.reshape(*shape, 3)
+    rows = np.ascontiguousarray(p.reshape(-1, 3))
+    code = _code_values(obstacle)
+    if code is None:
+        dist, grad = _kernel(obstacle, "point_kernel")(obstacle, np.ascontiguousarray(rows.T))
+        return dist.reshape(shape), grad.T.reshape(*shape, 3)
+    dist, grad = np.empty(rows.shape[0]), np.empty(rows.shape)
+    _kernels.point_distances(code[0], np.array(code[1]), rows, dist, grad)
+    return dist.reshape(shape), grad.reshape(*shape, 3)
 
 
 def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,9 +141,13 @@ def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray
         broadcast, or ``obstacle`` is not a known shape.
     """
     A, B, shape = _check_segments(a, b)
-    dist, g, t = _kernel(obstacle, "segment_kernel")(obstacle, A, B)
-    ga, gb = (1.0 - t) * g, t * g
-    return dist.reshape(shape), ga.T.reshape(*shape, 3), gb.T.reshape(*shape, 3)
+    code = _code_values(obstacle)
+    if code is None:
+        dist, ga, gb = _own_segment_distance(obstacle, A, B)
+    else:
+        dist, ga, gb = np.empty(A.shape[0]), np.empty(A.shape), np.empty(A.shape)
+        _kernels.segment_distances(code[0], np.array(code[1]), A, B, dist, ga, gb)
+    return dist.reshape(shape), ga.reshape(*shape, 3), gb.reshape(*shape, 3)
 
 
 def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -138,28 +174,165 @@ def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.nda
     """
     A, B, shape = _check_segments(a, b)
     obstacles = list(obstacles)
-    impls = [_kernel(ob, "segment_kernel") for ob in obstacles]
-    k, m = len(obstacles), A.shape[1]
-    dist = np.empty((k, m))
-    ga = np.empty((k, 3, m))
-    gb = np.empty((k, 3, m))
-    for j, (ob, impl) in enumerate(zip(obstacles, impls, strict=True)):
-        dist[j], g, t = impl(ob, A, B)
-        np.multiply(1.0 - t, g, out=ga[j])
-        np.multiply(t, g, out=gb[j])
-    ga = ga.transpose(0, 2, 1).reshape(k, *shape, 3)
-    gb = gb.transpose(0, 2, 1).reshape(k, *shape, 3)
-    return dist.reshape(k, *shape), ga, gb
+    k, m = len(obstacles), A.shape[0]
+    dist, ga, gb = np.empty((k, m)), np.empty((k, m, 3)), np.empty((k, m, 3))
+    packed = pack_obstacles(obstacles)
+    if packed is not None:
+        _kernels.packed_segment_distances(*packed, A, B, dist, ga, gb)
+    else:
+        for ob in obstacles:  # every shape checked before any is measured
+            if _code_values(ob) is None:
+                _kernel(ob, "segment_kernel")
+        for j, ob in enumerate(obstacles):
+            code = _code_values(ob)
+            if code is None:
+                dist[j], ga[j], gb[j] = _own_segment_distance(ob, A, B)
+            else:
+                _kernels.segment_distances(code[0], np.array(code[1]), A, B, dist[j], ga[j], gb[j])
+    return dist.reshape(k, *shape), ga.reshape(k, *shape, 3), gb.reshape(k, *shape, 3)
 
 
-# Internals work on "structure of arrays": points as (3, m) arrays, so that every
-# operation runs over long contiguous rows (several times faster in numpy than
-# (m, 3) or (m, p, 3) layouts). Segment routines return (dist, g, t): the
-# distance (m,), the world gradient g (3, m) at the minimising point and its
-# parameter t (m,).
+# ------------------------------------------------------------------------ obstacle codes
 
 
-def _check_segments(a, b):
+def obstacle_code(ob: object) -> tuple[int, np.ndarray] | None:
+    """The kind and packed parameters of an obstacle, or None if it has no compiled kernel.
+
+    Parameters
+    ----------
+    ob : Sphere, Capsule, Box or any other object
+        The shape. It is recognised by the kernels its class uses
+        (``point_kernel``, ``segment_kernel``), not by its name: a subclass
+        with its own kernels has no compiled counterpart.
+
+    Returns
+    -------
+    (kind, params) or None
+        ``kind`` one of :data:`SPHERE`, :data:`CAPSULE`, :data:`BOX`;
+        ``params`` a contiguous float64 vector of length 4, 7 or 15: a
+        sphere's ``[centre (3), radius]``, a capsule's ``[a (3), b (3),
+        radius]``, a box's ``[centre (3), half extents (3), rotation (9)]``
+        (``R``, box frame to world, row-major: ``R[i, j] = params[6 + 3 i +
+        j]``). None for a shape without a compiled kernel.
+    """
+    code = _code_values(ob)
+    if code is None:
+        return None
+    return code[0], np.array(code[1], dtype=np.float64)
+
+
+def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Kinds and parameters of a whole scene's obstacles, or None if any has no compiled kernel.
+
+    Returns
+    -------
+    (kinds, params) or None
+        ``kinds`` int64 (k,); ``params`` float64 (k, :data:`PARAM_SIZE`), row
+        ``j`` the parameters of ``obstacles[j]`` (:func:`obstacle_code`) zero-padded.
+    """
+    kinds, rows = [], []
+    for ob in obstacles:
+        code = _code_values(ob)
+        if code is None:
+            return None
+        kinds.append(code[0])
+        rows.append(code[1] + [0.0] * (PARAM_SIZE - len(code[1])))
+    params = np.array(rows, dtype=np.float64).reshape(len(rows), PARAM_SIZE)
+    return np.array(kinds, dtype=np.int64), params
+
+
+# parameters as lists of floats: one array built per call is cheaper than concatenating
+def _sphere_params(ob) -> list[float]:
+    return [*ob.center.tolist(), float(ob.radius)]
+
+
+def _capsule_params(ob) -> list[float]:
+    return [*ob.a.tolist(), *ob.b.tolist(), float(ob.radius)]
+
+
+def _box_params(ob) -> list[float]:
+    rotation = np.asarray(ob.rotation, dtype=np.float64).ravel().tolist()
+    return [*ob.center.tolist(), *ob.half_extents.tolist(), *rotation]
+
+
+def _code_values(ob: object) -> tuple[int, list[float]] | None:
+    """The kind and parameters (a list) of an obstacle, or None (see :func:`obstacle_code`)."""
+    cls = type(ob)
+    entry = _CODES.get((getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None)))
+    if entry is None:
+        return None
+    kind, pack = entry
+    return kind, pack(ob)
+
+
+# ------------------------------------------------- the shape classes' kernels (3, m) arrays
+# The protocol of vgt.obstacles.Obstacle: ``point_kernel(shape, P (3, m)) -> (dist (m,),
+# grad (3, m))``, ``segment_kernel(shape, A, B (3, m)) -> (dist, grad (3, m), t (m,))``.
+# The built-in shapes' kernels are these, the compiled closed forms; a class with other
+# kernels is measured by its own.
+
+
+def _point_columns(kind: int, params: list[float], P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    rows = np.ascontiguousarray(np.asarray(P, dtype=np.float64).T)
+    dist, grad = np.empty(rows.shape[0]), np.empty(rows.shape)
+    _kernels.point_distances(kind, np.array(params), rows, dist, grad)
+    return dist, grad.T
+
+
+def _segment_columns(
+    kind: int, params: list[float], A: np.ndarray, B: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    a = np.ascontiguousarray(np.asarray(A, dtype=np.float64).T)
+    b = np.ascontiguousarray(np.asarray(B, dtype=np.float64).T)
+    dist, grad, t = np.empty(a.shape[0]), np.empty(a.shape), np.empty(a.shape[0])
+    _kernels.segment_minimisers(kind, np.array(params), a, b, dist, grad, t)
+    return dist, grad.T, t
+
+
+def sphere_point(sph, P):
+    """Sphere kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
+    return _point_columns(SPHERE, _sphere_params(sph), P)
+
+
+def sphere_segment(sph, A, B):
+    """Sphere kernel: segments ``A``-``B`` (3, m) -> distance, gradient, parameter ``t*``."""
+    return _segment_columns(SPHERE, _sphere_params(sph), A, B)
+
+
+def capsule_point(cap, P):
+    """Capsule kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
+    return _point_columns(CAPSULE, _capsule_params(cap), P)
+
+
+def capsule_segment(cap, A, B):
+    """Capsule kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
+    return _segment_columns(CAPSULE, _capsule_params(cap), A, B)
+
+
+def box_point(box, P):
+    """Box kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
+    return _point_columns(BOX, _box_params(box), P)
+
+
+def box_segment(box, A, B):
+    """Box kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
+    return _segment_columns(BOX, _box_params(box), A, B)
+
+
+# keyed by the kernels a shape class uses, so that a class takes the compiled path
+# only if its behaviour is exactly the one compiled
+_CODES: dict[tuple[Any, Any], tuple[int, Callable[[Any], list[float]]]] = {
+    (sphere_point, sphere_segment): (SPHERE, _sphere_params),
+    (capsule_point, capsule_segment): (CAPSULE, _capsule_params),
+    (box_point, box_segment): (BOX, _box_params),
+}
+
+
+# ------------------------------------------------------------------------------ internals
+
+
+def _check_segments(a: ArrayLike, b: ArrayLike) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    """``a``, ``b`` validated and broadcast, as C-contiguous (m, 3) rows, and the batch shape."""
     a = check_array(a, "a", (3,))
     b = check_array(b, "b", (3,))
     try:
@@ -168,236 +341,20 @@ def _check_segments(a, b):
         raise InputError(
             "b", f"array of shape {b.shape}", f"does not broadcast with a of shape {a.shape}"
         ) from err
-    A = np.ascontiguousarray(np.broadcast_to(a, (*shape, 3)).reshape(-1, 3).T)
-    B = np.ascontiguousarray(np.broadcast_to(b, (*shape, 3)).reshape(-1, 3).T)
+    A = np.ascontiguousarray(np.broadcast_to(a, (*shape, 3)).reshape(-1, 3))
+    B = np.ascontiguousarray(np.broadcast_to(b, (*shape, 3)).reshape(-1, 3))
     return A, B, shape
 
 
 def _kernel(obstacle, name: str):
-    """The shape's own closed form (``point_kernel`` or ``segment_kernel``, see vgt.obstacles)."""
+    """The shape's own ``point_kernel`` or ``segment_kernel`` (see vgt.obstacles)."""
     kernel = getattr(type(obstacle), name, None)
     if kernel is None:
         raise InputError("obstacle", type(obstacle).__name__, "expected a Sphere, Capsule or Box")
     return kernel
 
 
-def _dot(x, y):
-    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
-
-
-def _unit_or(vec, fallback):
-    """Return ``vec / |vec|`` column-wise (and ``|vec|``), ``fallback`` where ``vec == 0``.
-
-    ``fallback`` is a callable returning a (3, m) or (3, 1) array, only called
-    when needed.
-    """
-    n = np.sqrt(_dot(vec, vec))
-    bad = n == 0
-    if not bad.any():
-        return vec / n, n
-    out = vec / np.where(bad, 1.0, n)
-    out[:, bad] = np.broadcast_to(fallback(), vec.shape)[:, bad]
-    return out, n
-
-
-def _perpendicular(u):
-    """Return a unit vector perpendicular to each column of ``u`` (``e_x`` for zeros)."""
-    k = np.argmin(np.abs(u), axis=0)
-    e = np.zeros_like(u)
-    e[k, np.arange(u.shape[1])] = 1.0
-    return _unit_or(np.cross(u, e, axis=0), lambda: _EX)[0]
-
-
-def sphere_point(sph, P):
-    """Sphere kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    g, n = _unit_or(P - sph.center[:, None], lambda: _EX)
-    return n - sph.radius, g
-
-
-def sphere_segment(sph, A, B):
-    """Sphere kernel: segments ``A``-``B`` (3, m) -> distance, gradient, parameter ``t*``."""
-    u = B - A
-    c = sph.center[:, None]
-    uu = _dot(u, u)
-    t = _dot(c - A, u) / np.where(uu > 0, uu, 1.0)
-    np.clip(t, 0.0, 1.0, out=t)
-    d = A + t * u - c
-    g, n = _unit_or(d, lambda: _perpendicular(u))  # through the centre: any normal
-    return n - sph.radius, g, t
-
-
-def capsule_point(cap, P):
-    """Capsule kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    u = (cap.b - cap.a)[:, None]
-    uu = float(_dot(u, u)[0])
-    w = P - cap.a[:, None]
-    t = np.clip(_dot(w, u) / (uu if uu > 0 else 1.0), 0.0, 1.0)
-    g, n = _unit_or(w - t * u, lambda: _perpendicular(u))
-    return n - cap.radius, g
-
-
-def capsule_segment(cap, A, B):
-    """Capsule kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
-    # closest points of x(s) = A + s d1 and y(t) = cap.a + t d2, s, t in [0, 1]
-    d1 = B - A
-    d2 = (cap.b - cap.a)[:, None]
-    r = A - cap.a[:, None]
-    aa = _dot(d1, d1)
-    ee = float(_dot(d2, d2)[0])
-    bb = _dot(d1, d2)
-    cc = _dot(d1, r)
-    ff = _dot(r, d2)
-    aa_ = np.where(aa > 0, aa, 1.0)
-    ee_ = ee if ee > 0 else 1.0
-    denom = aa * ee - bb * bb
-    proper = denom > 1e-12 * aa * ee  # neither (nearly) parallel nor degenerate
-    den_ = np.where(proper, denom, 1.0)
-    # candidates: the interior stationary pair, then the four end-point projections
-    zero, one = np.zeros_like(aa), np.ones_like(aa)
-    cands = (
-        ((bb * ff - cc * ee) / den_ * proper, (aa * ff - bb * cc) / den_ * proper),
-        (zero, ff / ee_),
-        (one, (ff + bb) / ee_),
-        (-cc / aa_, zero),
-        ((bb - cc) / aa_, one),
-    )
-    best = None
-    for s_j, t_j in cands:
-        s_j = np.clip(s_j, 0.0, 1.0)
-        t_j = np.clip(t_j, 0.0, 1.0)
-        dd = r + s_j * d1 - t_j * d2
-        q_j = _dot(dd, dd)
-        if best is None:
-            best, s, t = q_j, s_j, t_j
-        else:
-            better = q_j < best
-            best = np.minimum(best, q_j)
-            s = s + better * (s_j - s)
-            t = t + better * (t_j - t)
-    # one alternating-projection sweep: exact 1-D minimisations, never worse
-    t = np.clip((bb * s + ff) / ee_, 0.0, 1.0)
-    s = np.clip((bb * t - cc) / aa_, 0.0, 1.0)
-    d = r + s * d1 - t * d2
-    # on the axis: the common normal, or for parallel segments any perpendicular
-    g, n = _unit_or(d, lambda: _unit_or(np.cross(d1, d2, axis=0), lambda: _perpendicular(d1))[0])
-    return n - cap.radius, g, s
-
-
-def box_point(box, P):
-    """Box kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    R, h = box.rotation, box.half_extents
-    q = R.T @ (P - box.center[:, None])
-    d = np.abs(q) - h[:, None]
-    o = np.maximum(d, 0.0)
-    on = np.sqrt(_dot(o, o))
-    dmax = d.max(axis=0)
-    dist = on + np.minimum(dmax, 0.0)
-    outside = on > 0
-    g = np.copysign(o, q) / np.where(outside, on, 1.0)
-    if not outside.all():
-        cols = np.flatnonzero(~outside)
-        k = np.argmax(d[:, cols], axis=0)
-        g[:, cols] = 0.0
-        g[k, cols] = np.copysign(1.0, q[k, cols])
-    return dist, R @ g
-
-
-def box_segment(box, A, B):
-    """Box kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
-    # in the box frame, x_k(t) = q_k + t v_k; candidate arrays are (p, m)
-    R, h = box.rotation, box.half_extents
-    q = R.T @ (A - box.center[:, None])  # (3, m)
-    v = R.T @ (B - A)
-    m = q.shape[1]
-
-    # -- outside: min over [0, 1] of the convex, C1, piecewise-quadratic
-    #    Q(t) = sum_k max(|x_k(t)| - h_k, 0)^2. Its derivative
-    #    Q'/2 = sum_k v_k copysign(max(|x_k| - h_k, 0), x_k) is monotone and linear
-    #    between the breakpoints |x_k(t)| = h_k, so the root is bracketed by the
-    #    last knot with Q' <= 0 and the first with Q' > 0, and found by one
-    #    (exact) linear interpolation; no sorting needed.
-    knots = np.empty((8, m))  # candidate-major: reductions over axis 0 are fast
-    knots[0] = 0.0
-    knots[1] = 1.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        np.divide(h[:, None] - q, v, out=knots[2:5])
-        np.divide(-h[:, None] - q, v, out=knots[5:8])
-    # clamp to [0, 1]; fmin/fmax map the inf and nan of v_k = 0 to 0 or 1, harmless
-    np.fmax(np.fmin(knots, 1.0, out=knots), 0.0, out=knots)
-    dq = np.zeros((8, m))
-    for k in range(3):
-        xk = knots * v[k]
-        xk += q[k]
-        ok = np.abs(xk)
-        ok -= h[k]
-        np.maximum(ok, 0.0, out=ok)
-        np.copysign(ok, xk, out=ok)
-        ok *= v[k]
-        dq += ok
-    pos = dq > 0
-    # last knot with Q' <= 0 and first with Q' > 0 (knots lie in [0, 1]; Q' is
-    # monotone in t), with Q' there; arithmetic masks instead of np.where
-    tl = (knots - 3.0 * pos).max(axis=0)
-    tr = (knots + 3.0 * ~pos).min(axis=0)
-    dl = (dq - _BIG * pos).max(axis=0)
-    dr = (dq + _BIG * ~pos).min(axis=0)
-    inner = (tl >= 0.0) & (tr <= 1.0)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        t_root = tl - dl * (tr - tl) / (dr - dl)
-    t = np.where(inner, t_root, (tl >= 0.0).astype(float))
-    np.clip(t, 0.0, 1.0, out=t)
-    x = q + t * v
-    o = np.maximum(np.abs(x) - h[:, None], 0.0)
-    dist = np.sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2])
-    grad = np.copysign(o, x) / np.where(dist > 0, dist, 1.0)  # (3, m), box frame
-
-    # -- entering (Q = 0 somewhere): min over [0, 1] of the convex piecewise-linear
-    #    g(t) = max_k |x_k(t)| - h_k. In oriented coordinates w_k + t u_k
-    #    (u_k = |v_k| >= 0) it is the max of six lines, rising (w_k - h_k + t u_k)
-    #    and falling (-w_k - h_k - t u_k). An interior minimiser is a crossing of a
-    #    rising and a falling line (constant lines only cap the value), so the
-    #    candidates are 0, 1, the 3 crossings x_k = 0 and, per pair of axes j < k,
-    #    the 2 rising/falling crossings: 11 in all, evaluated exactly.
-    sub = np.flatnonzero(dist == 0.0)
-    if sub.size:
-        ms = sub.size
-        sgn = np.copysign(1.0, v[:, sub])
-        w = sgn * q[:, sub]
-        u = np.abs(v[:, sub])
-        cand = np.empty((11, ms))
-        cand[0] = 0.0
-        cand[1] = 1.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            np.divide(-w, u, out=cand[2:5])
-            for c, (j, k) in enumerate(((0, 1), (0, 2), (1, 2))):
-                ws, us, dh = w[j] + w[k], u[j] + u[k], h[j] - h[k]
-                np.divide(-(ws + dh), us, out=cand[5 + 2 * c])
-                np.divide(dh - ws, us, out=cand[6 + 2 * c])
-        np.fmax(np.fmin(cand, 1.0, out=cand), 0.0, out=cand)  # inf/nan -> 0 or 1
-        gval = np.abs(cand * u[0] + w[0]) - h[0]
-        for k in (1, 2):
-            np.maximum(gval, np.abs(cand * u[k] + w[k]) - h[k], out=gval)
-        rs = np.arange(ms)
-        kin = np.argmin(gval, axis=0)
-        ts = cand[kin, rs]
-        gmin = gval[kin, rs]
-        # gradient: dual weights on the active lines of steepest descent and
-        # ascent along the segment, making the t-derivative vanish
-        alpha = np.concatenate([w - h[:, None], -w - h[:, None]])  # (6, ms)
-        beta = np.concatenate([u, -u])
-        lines = alpha + beta * ts
-        scale = np.abs(w).max(axis=0) + h.max() + u.max(axis=0)
-        active = lines >= gmin - 1e-12 * scale
-        jmin = np.argmin(np.where(active, beta, np.inf), axis=0)
-        jmax = np.argmax(np.where(active, beta, -np.inf), axis=0)
-        smin, smax = beta[jmin, rs], beta[jmax, rs]
-        spread = np.where(smax > smin, smax - smin, 1.0)
-        wmin = np.where(smin >= 0, 1.0, np.where(smax <= 0, 0.0, smax / spread))
-        lsign = np.concatenate([sgn, -sgn])  # d(line)/dx_k in the box frame
-        gsub = np.zeros((3, ms))
-        gsub[jmin % 3, rs] = wmin * lsign[jmin, rs]
-        gsub[jmax % 3, rs] += (1.0 - wmin) * lsign[jmax, rs]
-        t[sub] = ts
-        dist[sub] = gmin
-        grad[:, sub] = gsub
-    return dist, R @ grad, t
+def _own_segment_distance(obstacle, A: np.ndarray, B: np.ndarray):
+    """A shape's own segment kernel on rows ``A``, ``B`` (m, 3) -> dist, grad_a, grad_b (m, 3)."""
+    dist, g, t = _kernel(obstacle, "segment_kernel")(obstacle, A.T.copy(), B.T.copy())
+    return dist, ((1.0 - t) * g).T, (t * g).T

@@ -3,8 +3,9 @@
 Each shape carries its own behaviour, so no caller switches on its kind:
 
 - ``point_distance(points)`` and ``segment_distance(a, b)``: signed distances
-  and gradients (the closed forms live in :mod:`vgt.distance`, which calls
-  each shape's ``point_kernel`` / ``segment_kernel``);
+  and gradients (:mod:`vgt.distance`; the built-in shapes' ``point_kernel`` /
+  ``segment_kernel`` are its compiled closed forms, a class with kernels of
+  its own is measured by them);
 - ``grown(delta)``: a copy grown by ``delta`` (shrunk for ``delta < 0``);
 - ``scaled(factor)``: a copy scaled about its centre;
 - ``bounds()``: the axis-aligned bounding box, shape (2, 3);

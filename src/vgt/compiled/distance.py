@@ -2,21 +2,20 @@
 
 The same quantities as :mod:`vgt.distance` (its module docstring gives the
 definitions, the gradient conventions and the choices at non-smooth points),
-for one point or segment at a time, in numba. Each kernel mirrors the numpy
-closed form step by step, in the same order of operations, so the two agree
-to rounding, and at the degenerate points (a point at a sphere's centre, a
-segment through it, a zero-length segment, a segment parallel to a box face or
-inside a box) they pick the same element of the generalised gradient.
+for one point or segment at a time, in numba, for the numba kernels that
+measure distances inside their own loops (:mod:`vgt.compiled.clearance`,
+:mod:`vgt.compiled.sqp_terms`, :mod:`vgt.compiled.polish`) until they move to
+the compiled core. Each kernel mirrors the closed form of
+``vgt.kernels.distance`` step by step, in the same order of operations, so
+the two agree to rounding, and at the degenerate points (a point at a sphere's
+centre, a segment through it, a zero-length segment, a segment parallel to a
+box face or inside a box) they pick the same element of the generalised
+gradient.
 
 An obstacle enters the kernels as an integer kind and a float64 parameter
-vector (:func:`obstacle_code`), in the world frame, lengths in the obstacle's
-unit:
-
-- sphere (:data:`SPHERE`): ``[centre (3), radius]``;
-- capsule (:data:`CAPSULE`): ``[a (3), b (3), radius]``;
-- box (:data:`BOX`): ``[centre (3), half extents (3), rotation (9)]``, the
-  rotation matrix ``R`` (box frame to world) in row-major order,
-  ``R[i, j] = params[6 + 3 i + j]``.
+vector, the layout of :func:`vgt.distance.obstacle_code` and
+:func:`vgt.distance.pack_obstacles` (re-exported here with the kinds
+:data:`SPHERE`, :data:`CAPSULE`, :data:`BOX` and :data:`PARAM_SIZE`).
 
 Three levels of entry point:
 
@@ -37,13 +36,11 @@ wrappers reject it.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import distance as _reference
+from ..distance import BOX, CAPSULE, PARAM_SIZE, SPHERE, obstacle_code, pack_obstacles
 from ..errors import InputError
 from ._numba import jit
 
@@ -64,97 +61,7 @@ __all__ = [
     "segment_distances_into",
 ]
 
-#: Kind of a sphere (parameters: centre, radius).
-SPHERE = 0
-#: Kind of a capsule (parameters: a, b, radius).
-CAPSULE = 1
-#: Kind of a box (parameters: centre, half extents, row-major rotation).
-BOX = 2
-#: Length of a row of :func:`pack_obstacles` (the box's; shorter vectors are zero-padded).
-PARAM_SIZE = 15
-
 _EX = (1.0, 0.0, 0.0)
-
-
-# ------------------------------------------------------------------------ obstacle codes
-
-
-# parameters as lists of floats: one array built per call is cheaper than concatenating
-def _sphere_params(ob) -> list[float]:
-    return [*ob.center.tolist(), float(ob.radius)]
-
-
-def _capsule_params(ob) -> list[float]:
-    return [*ob.a.tolist(), *ob.b.tolist(), float(ob.radius)]
-
-
-def _box_params(ob) -> list[float]:
-    rotation = np.asarray(ob.rotation, dtype=np.float64).ravel().tolist()
-    return [*ob.center.tolist(), *ob.half_extents.tolist(), *rotation]
-
-
-# keyed by the numpy kernels a shape class uses, so that a class gets a compiled
-# kernel only if its numpy behaviour is exactly the one compiled here
-_CODES: dict[tuple[Any, Any], tuple[int, Callable[[Any], list[float]]]] = {
-    (_reference.sphere_point, _reference.sphere_segment): (SPHERE, _sphere_params),
-    (_reference.capsule_point, _reference.capsule_segment): (CAPSULE, _capsule_params),
-    (_reference.box_point, _reference.box_segment): (BOX, _box_params),
-}
-
-
-def _code_values(ob: object) -> tuple[int, list[float]] | None:
-    """The kind and parameters (a list) of an obstacle, or None (see :func:`obstacle_code`)."""
-    cls = type(ob)
-    key = (getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None))
-    entry = _CODES.get(key)
-    if entry is None:
-        return None
-    kind, pack = entry
-    return kind, pack(ob)
-
-
-def obstacle_code(ob: object) -> tuple[int, np.ndarray] | None:
-    """The kind and packed parameters of an obstacle, or None if it has no compiled kernel.
-
-    Parameters
-    ----------
-    ob : Sphere, Capsule, Box or any other object
-        The shape. It is recognised by the numpy kernels its class uses
-        (``point_kernel``, ``segment_kernel``), not by its name: a subclass
-        with its own kernels has no compiled counterpart.
-
-    Returns
-    -------
-    (kind, params) or None
-        ``kind`` one of :data:`SPHERE`, :data:`CAPSULE`, :data:`BOX`;
-        ``params`` a contiguous float64 vector of length 4, 7 or 15 (see the
-        module docstring). None for a shape without a kernel (use
-        :mod:`vgt.distance` for it).
-    """
-    code = _code_values(ob)
-    if code is None:
-        return None
-    return code[0], np.array(code[1], dtype=np.float64)
-
-
-def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray] | None:
-    """Kinds and parameters of a whole scene's obstacles, or None if any has no kernel.
-
-    Returns
-    -------
-    (kinds, params) or None
-        ``kinds`` int64 (k,); ``params`` float64 (k, :data:`PARAM_SIZE`), row
-        ``j`` the parameters of ``obstacles[j]`` zero-padded.
-    """
-    kinds, rows = [], []
-    for ob in obstacles:
-        code = _code_values(ob)
-        if code is None:
-            return None
-        kinds.append(code[0])
-        rows.append(code[1] + [0.0] * (PARAM_SIZE - len(code[1])))
-    params = np.array(rows, dtype=np.float64).reshape(len(rows), PARAM_SIZE)
-    return np.array(kinds, dtype=np.int64), params
 
 
 # ------------------------------------------------------------- 3-vectors as float tuples

@@ -19,16 +19,19 @@ Modules:
   kinematics (Newton, continuation), closed-form inverse, pose and pose
   derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
   and world joints; each over a batch (wrapped by :mod:`vgt.module`,
-  :mod:`vgt.chain`, :mod:`vgt.truss`).
+  :mod:`vgt.chain`, :mod:`vgt.truss`);
+- ``vgt.kernels.distance``: signed distances and gradients of points and
+  segments to spheres, capsules and boxes given as packed parameter vectors
+  (wrapped by :mod:`vgt.distance`).
 """
 
 try:
-    from . import kinematics
+    from . import distance, kinematics
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels.kinematics is not compiled: install the package (pip install . or "
-        "pip install -e .) or build it in place (python setup.py build_ext --inplace); "
+        "vgt.kernels (kinematics, distance) is not compiled: install the package (pip install "
+        ". or pip install -e .) or build it in place (python setup.py build_ext --inplace); "
         "a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["kinematics"]
+__all__ = ["distance", "kinematics"]
