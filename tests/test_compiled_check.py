@@ -1,13 +1,14 @@
-"""The compiled physical check against the numpy reference and the independent oracle.
+"""The physical check (one path, on the compiled core) against numpy and independent oracles.
 
-:func:`~vgt.planning.physical.check.check_configuration` runs one kernel
-(:func:`vgt.compiled.check.check_state`) where it can; the reference is
-:func:`~vgt.planning.physical.check.check_reference` (``chain_fk``,
-``truss_members``, ``vgt.distance.distances``). On seeded random scenes of
-mixed obstacles (:func:`tests.support.physical_oracle.random_case`) and
+:func:`~vgt.planning.physical.check.check_configuration` measures through
+the compiled core's kernels (``chain_fk``, ``world_joints``,
+``member_clearances``); the oracle is the former numpy check rebuilt on the
+numpy oracles of tests/support (:mod:`tests.support.check_oracle`: its own
+kinematics, joints and distances). On seeded random scenes of mixed
+obstacles (:func:`tests.support.physical_oracle.random_case`) and
 configurations that hold or break each constraint (tip, stroke, clearance,
-hard end-plate normal), the two must agree on every field; configurations the
-kernel cannot assemble must fall back to the reference, result or error. The
+hard end-plate normal), the two must agree on every field; configurations
+that cannot be assembled must raise the kinematics' own error. The
 clearances, tip, stroke margin and normal are also compared with the
 brute-force truss oracle (:func:`~tests.support.physical_oracle.independent_check`).
 """
@@ -21,12 +22,14 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt.compiled.check import check_state
-from vgt.compiled.distance import pack_obstacles
+from vgt.distance import pack_obstacles
 from vgt.errors import AssemblyError, InputError
-from vgt.planning.physical.check import check_configuration, check_reference
+from vgt.obstacles import Sphere
+from vgt.planning.physical.check import check_configuration, check_state
 from vgt.scene import PlannerOptions, Scene
 
+from tests.support import distance_oracle
+from tests.support.check_oracle import check_reference
 from tests.support.physical_oracle import SAMPLES, independent_check, random_case
 
 N_SCENES = 16
@@ -67,69 +70,90 @@ def _angle_tolerance(deg: float, cos_err: float = 1e-13) -> float:
     return float(np.degrees(min(np.sqrt(2 * cos_err), cos_err / max(np.sin(rad), 1e-300))))
 
 
+# the two kinematics (C, numpy) each stop Newton at a 1e-12 relative length residual
+TOL = 1e-10
+
+
 def _assert_same_check(got, want):
-    """Every field of two PhysicalChecks equal to rounding (labels and violation names exactly)."""
+    """Every field of two PhysicalChecks equal to the solvers' accuracy (names exactly)."""
+    assert want is not None
     scale = max(1.0, float(np.abs(want.nodes).max()))  # the length scale of the configuration
     for name in ARRAYS:
         a, b = getattr(got, name), getattr(want, name)
         assert a.shape == b.shape and a.dtype == b.dtype, name
-        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale, err_msg=name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=TOL * scale, err_msg=name)
     for name in LENGTHS:
         a, b = getattr(got, name), getattr(want, name)
         assert type(a) is type(b), name
-        assert a == b or abs(a - b) <= 1e-12 * scale, (name, a, b)
+        assert a == b or abs(a - b) <= TOL * scale, (name, a, b)
     assert got.member_labels == want.member_labels
     nerr = want.normal_error_deg
     if np.isnan(nerr):
         assert np.isnan(got.normal_error_deg)
     else:
-        assert abs(got.normal_error_deg - nerr) <= 1e-12 + _angle_tolerance(nerr)
+        assert abs(got.normal_error_deg - nerr) <= 1e-9 + _angle_tolerance(nerr, 1e-10)
     assert [v[0] for v in got.violations] == [v[0] for v in want.violations]
     for (name, a), (_, b) in zip(got.violations, want.violations, strict=True):
-        tol = 1e-12 + _angle_tolerance(nerr) if name == "end-plate normal" else 1e-12 * scale
+        tol = 1e-9 + _angle_tolerance(nerr, 1e-10) if name == "end-plate normal" else TOL * scale
         assert type(a) is type(b) and abs(a - b) <= tol, (name, a, b)
 
 
-def _compiled_ran(scene, act, target) -> bool:
-    """Whether check_configuration takes the compiled path on this input."""
-    packed = pack_obstacles(scene.obstacles)
-    radius = scene.planner.member_radius
-    return (
-        packed is not None and check_state(scene.module, act, *packed, radius, target) is not None
-    )
-
-
-def test_compiled_check_equals_reference_on_random_scenes(cases):
+def test_check_equals_the_oracle_on_random_scenes(cases):
     rng = np.random.default_rng(7)
-    seen, compiled, n_rows = collections.Counter(), 0, 0
+    seen = collections.Counter()
     for case in cases:
         for act, target, check_tip in _configurations(case, rng):
-            n_rows += 1
             got = check_configuration(case.scene, target, act, check_tip=check_tip)
             want = check_reference(case.scene, target, act, check_tip=check_tip)
             _assert_same_check(got, want)
-            compiled += _compiled_ran(case.scene, act, target)
             seen.update(v[0].split(" ")[0] for v in want.violations)
             seen["none"] += not want.violations
-    assert compiled == n_rows  # every row ran the kernel, so the comparison is not vacuous
     for kind in ("tip", "stroke", "clearance", "end-plate", "none"):
         assert seen[kind] >= 3, seen
 
 
-def test_compiled_check_equals_reference_without_obstacles(rng):
+def test_check_equals_the_oracle_without_obstacles(rng):
     geom = vgt.paper_example().module
     for n in (1, 3, 7):
         scene = Scene(geom, n, planner=PlannerOptions(normal=np.array([0.0, 0.6, 0.8])))
         act = rng.uniform(geom.actuator_min, geom.actuator_max, (n, 3))
         target = rng.normal(scale=500.0, size=3)
         got = check_configuration(scene, target, act)
-        assert _compiled_ran(scene, act, target)
         assert np.all(got.member_clearance == np.inf) and got.obstacle_clearance.shape == (0,)
+        assert got.min_clearance == np.inf
         _assert_same_check(got, check_reference(scene, target, act))
 
 
-def test_check_falls_back_to_the_reference_where_the_kernel_cannot_assemble(cases):
-    """Far outside the stroke: the numpy continuation assembles, or both raise the same error."""
+class _Blob(Sphere):
+    """A sphere measured by its own kernels (the oracle's): the check's uncompiled distances."""
+
+    point_kernel = staticmethod(distance_oracle.sphere_point)
+    segment_kernel = staticmethod(distance_oracle.sphere_segment)
+
+
+def test_shapes_without_a_compiled_distance_are_checked_by_their_own(cases):
+    case = cases[3]
+    spheres = [ob for ob in case.scene.obstacles if isinstance(ob, Sphere)] or [
+        Sphere(case.target * 0.5, 100.0)
+    ]
+    blobs = [_Blob(ob.center, ob.radius) for ob in spheres]
+    plain = dataclasses.replace(case.scene, obstacles=tuple(spheres))
+    own = dataclasses.replace(case.scene, obstacles=tuple(blobs))
+    assert pack_obstacles(own.obstacles) is None
+    for act in (case.witness, case.scene.start_actuators):
+        want = check_state(plain, case.target, act)
+        got = check_state(own, case.target, act)
+        np.testing.assert_allclose(got.clearance, want.clearance, rtol=0, atol=1e-9)
+        assert got.worst_pair == want.worst_pair and got.min_clearance == pytest.approx(
+            want.min_clearance, abs=1e-9
+        )
+        _assert_same_check(
+            check_configuration(own, case.target, act), check_reference(own, case.target, act)
+        )
+
+
+def test_configurations_far_outside_the_stroke_assemble_or_raise_the_kinematics_error(cases):
+    """Far outside the stroke: both kinematics assemble (and agree), or the check raises."""
     rng = np.random.default_rng(3)
     scene = cases[0].scene
     geom, n = scene.module, scene.n_modules
@@ -137,19 +161,20 @@ def test_check_falls_back_to_the_reference_where_the_kernel_cannot_assemble(case
     for _ in range(30):
         act = rng.uniform(geom.actuator_min, geom.actuator_max, (n, 3))
         act[int(rng.integers(n))] = rng.uniform(0.2, 1.9, 3) * geom.batten
+        want = check_reference(scene, cases[0].target, act)
         try:
-            want = check_reference(scene, cases[0].target, act)
+            vgt.chain.chain_fk(geom, act)
         except AssemblyError as err:
+            assert want is None
             with pytest.raises(AssemblyError) as got:
                 check_configuration(scene, cases[0].target, act)
             assert str(got.value) == str(err) and got.value.module == err.module
             np.testing.assert_array_equal(got.value.lengths, err.lengths)
             outcome["error"] += 1
             continue
-        got = check_configuration(scene, cases[0].target, act)
-        _assert_same_check(got, want)
-        outcome["fallback" if not _compiled_ran(scene, act, cases[0].target) else "kernel"] += 1
-    assert outcome["error"] >= 3 and outcome["fallback"] >= 3, outcome
+        _assert_same_check(check_configuration(scene, cases[0].target, act), want)
+        outcome["assembled"] += 1
+    assert outcome["error"] >= 3 and outcome["assembled"] >= 3, outcome
 
 
 @pytest.mark.parametrize(
@@ -158,17 +183,17 @@ def test_check_falls_back_to_the_reference_where_the_kernel_cannot_assemble(case
         ([100.0, 100.0, 1000.0], AssemblyError),  # breaks the triangle inequality
         ([-5.0, 600.0, 600.0], AssemblyError),
         ([0.0, 600.0, 600.0], AssemblyError),
-        ([np.nan, 600.0, 600.0], InputError),  # the kernel must not run on these
+        ([np.nan, 600.0, 600.0], InputError),  # the kernels must not run on these
         ([np.inf, 600.0, 600.0], InputError),
     ],
 )
-def test_unassemblable_module_raises_the_same_error(cases, bad, error):
+def test_unassemblable_module_raises_the_kinematics_error(cases, bad, error):
     scene = cases[1].scene
     geom, n = scene.module, scene.n_modules
     act = np.full((n, 3), 0.5 * (geom.actuator_min + geom.actuator_max))
     act[n - 1] = bad
     with pytest.raises(error) as want:
-        check_reference(scene, cases[1].target, act)
+        vgt.chain.chain_fk(geom, act)
     with pytest.raises(error) as got:
         check_configuration(scene, cases[1].target, act)
     assert str(got.value) == str(want.value)
@@ -214,13 +239,11 @@ def test_compiled_check_agrees_with_the_independent_oracle(cases):
     assert polished >= 5
 
 
-def test_check_state_rejects_inputs_the_kernel_would_misread(cases):
+def test_check_state_rejects_a_bad_target_and_packing(cases):
     scene, target = cases[0].scene, cases[0].target
     kinds, params = pack_obstacles(scene.obstacles)
     act = scene.start_actuators
-    with pytest.raises(ValueError, match="act"):
-        check_state(scene.module, act.ravel(), kinds, params, 0.0, target)
-    with pytest.raises(ValueError, match="target"):
-        check_state(scene.module, act, kinds, params, 0.0, target[:2])
-    with pytest.raises(ValueError, match="kinds, params"):
-        check_state(scene.module, act, kinds, params[:, :7], 0.0, target)
+    with pytest.raises(InputError, match="target"):
+        check_state(scene, target[:2], act)
+    with pytest.raises(ValueError, match="params"):
+        check_state(scene, target, act, packed=(kinds, params[:, :7].copy()))

@@ -272,3 +272,50 @@ def test_a_shape_with_its_own_kernels_is_measured_by_them():
     np.testing.assert_allclose(pg, qg, rtol=0.0, atol=GRAD_TOL)
     with pytest.raises(InputError, match="obstacle"):
         distance.distances([SHAPES["box"], object()], a, b)
+
+
+# ------------------------------------------------------------ members x obstacles, minima
+
+
+def test_clearance_minima_are_numpys_with_nans_and_empty_sides():
+    rng = np.random.default_rng(1801)
+    for k_obs, m in ((3, 40), (1, 1), (5, 7)):
+        clear = rng.normal(size=(k_obs, m))
+        for nan_at in (None, (k_obs - 1, m // 2)):
+            if nan_at is not None:
+                clear[nan_at] = np.nan
+            per_member, per_obstacle = np.empty(m), np.empty(k_obs)
+            smallest, worst = k.clearance_minima(clear, per_member, per_obstacle)
+            np.testing.assert_array_equal(per_member, clear.min(axis=0))
+            np.testing.assert_array_equal(per_obstacle, clear.min(axis=1))
+            np.testing.assert_array_equal(smallest, clear.min())
+            assert worst == np.argmin(clear)
+    per_member = np.empty(4)
+    assert k.clearance_minima(np.zeros((0, 4)), per_member, np.empty(0)) == (np.inf, -1)
+    assert np.all(per_member == np.inf)
+
+
+def test_member_clearances_are_the_oracles_segment_distances():
+    obs = [SHAPES[name] for name in IDS]
+    rng = np.random.default_rng(1901)
+    points = rng.normal(size=(30, 3)) * 100.0
+    ends = rng.integers(0, 30, size=(50, 2))
+    clear, per_member, per_obstacle, smallest, worst = distance.member_clearances(
+        obs, points, ends, 2.5
+    )
+    d, _, _ = oracle.distances(obs, points[ends[:, 0]], points[ends[:, 1]])
+    want = d - 2.5
+    scale = max(scale_of(ob) for ob in obs)
+    np.testing.assert_allclose(clear, want, rtol=0.0, atol=VALUE_TOL * scale)
+    np.testing.assert_allclose(per_member, want.min(axis=0), rtol=0.0, atol=VALUE_TOL * scale)
+    np.testing.assert_allclose(per_obstacle, want.min(axis=1), rtol=0.0, atol=VALUE_TOL * scale)
+    assert worst == np.argmin(clear) and smallest == clear.min()
+    with pytest.raises(InputError, match="ends"):
+        distance.member_clearances(obs, points, [[0, 30]])
+    with pytest.raises(InputError, match="points"):
+        distance.member_clearances(obs, points[None], ends)
+    with pytest.raises(ValueError, match="ends"):
+        k.member_clearances(
+            points, np.array([[0, 30]]), *distance.pack_obstacles(obs), 0.0,
+            np.empty((6, 1)), np.empty(1), np.empty(6),
+        )  # fmt: skip

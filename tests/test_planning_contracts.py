@@ -17,7 +17,6 @@ import pytest
 import vgt
 from vgt import module as mod
 from vgt.chain import chain_fk
-from vgt.compiled import check as compiled_check
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import (
     TERMINATIONS,
@@ -87,9 +86,6 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
 
     # chain_fk calls the kinematics kernel, not mod.forward: make it not close too
     monkeypatch.setattr(physical_check, "chain_fk", chain_fk_not_closed)
-    # the compiled kinematics does not call mod.forward: make it report "did not close"
-    # (None), as it does above its residual tolerance, so the numpy path decides
-    monkeypatch.setattr(compiled_check, "check_state", lambda *args, **kwargs: None)
     with pytest.raises(AssemblyError) as err:
         check_configuration(scene, (2300.0, 0, 0), scene.start_actuators)
     assert err.value.module == 1 and "module 2" in str(err.value)

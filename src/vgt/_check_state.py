@@ -1,8 +1,7 @@
-"""The record of the physical check's measurements, shared by its compiled and numpy paths.
+"""The record of the physical check's measurements.
 
-:func:`vgt.compiled.check.check_state` (compiled) and
-:func:`vgt.planning.physical.check.check_reference` (numpy) both fill it; it
-lives in the core layer so that the numpy path loads no compiled code.
+:func:`vgt.planning.physical.check.check_state` fills it; it lives in the
+core layer, below the planners, for whatever measures a configuration.
 """
 
 from __future__ import annotations

@@ -57,6 +57,7 @@ __all__ = [
     "PARAM_SIZE",
     "SPHERE",
     "distances",
+    "member_clearances",
     "obstacle_code",
     "pack_obstacles",
     "point_distance",
@@ -190,6 +191,75 @@ def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.nda
             else:
                 _kernels.segment_distances(code[0], np.array(code[1]), A, B, dist[j], ga[j], gb[j])
     return dist.reshape(k, *shape), ga.reshape(k, *shape, 3), gb.reshape(k, *shape, 3)
+
+
+def member_clearances(
+    obstacles: Sequence,
+    points: ArrayLike,
+    ends: ArrayLike,
+    radius: float = 0.0,
+    packed: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    """Clearance of every member (a segment between two joints) to every obstacle, and minima.
+
+    Every pair is measured exactly (:func:`segment_distance`, no screening);
+    in one compiled call when every obstacle has a compiled kernel. Minima
+    follow numpy's: NaN if any entry is, the first index in row-major order.
+
+    Parameters
+    ----------
+    obstacles : sequence of Sphere, Capsule or Box, length k
+    points : array_like, shape (p, 3)
+        The joints, world frame.
+    ends : array_like of int, shape (m, 2)
+        Indices into ``points`` of each member's end points.
+    radius : float
+        Subtracted from every distance (the members' radius).
+    packed : (kinds, params), optional
+        :func:`pack_obstacles` of ``obstacles``, if the caller has it.
+
+    Returns
+    -------
+    clearance : ndarray, shape (k, m)
+        Signed distance of member ``e`` to obstacle ``b``, minus ``radius``.
+    per_member : ndarray, shape (m,)
+        Smallest over the obstacles (``+inf`` without obstacles).
+    per_obstacle : ndarray, shape (k,)
+        Smallest over the members.
+    smallest : float
+        Smallest entry (``+inf`` without pairs).
+    worst_pair : int
+        Row-major index into ``clearance`` of that entry (-1 without pairs).
+
+    Raises
+    ------
+    InputError
+        If ``points`` is not a finite (p, 3) array, ``ends`` not (m, 2)
+        indices into it, or an obstacle is not a known shape.
+    """
+    pts = np.ascontiguousarray(check_array(points, "points", (3,)))
+    if pts.ndim != 2:
+        raise InputError("points", f"array of shape {pts.shape}", "expected shape (p, 3)")
+    idx = np.ascontiguousarray(ends, dtype=np.int64)
+    if idx.ndim != 2 or idx.shape[1] != 2:
+        raise InputError("ends", f"array of shape {idx.shape}", "expected shape (m, 2)")
+    if idx.size and (idx.min() < 0 or idx.max() >= pts.shape[0]):
+        raise InputError("ends", f"indices {idx.min()}..{idx.max()}", f"expected 0..{len(pts) - 1}")
+    obstacles = list(obstacles)
+    k, m = len(obstacles), idx.shape[0]
+    clear, per_member, per_obstacle = np.empty((k, m)), np.empty(m), np.empty(k)
+    if packed is None:
+        packed = pack_obstacles(obstacles)
+    if packed is not None:
+        kinds, params = packed
+        smallest, worst = _kernels.member_clearances(
+            pts, idx, kinds, params, float(radius), clear, per_member, per_obstacle
+        )
+    else:
+        d, _, _ = distances(obstacles, pts[idx[:, 0]], pts[idx[:, 1]])
+        np.subtract(d, float(radius), out=clear)
+        smallest, worst = _kernels.clearance_minima(clear, per_member, per_obstacle)
+    return clear, per_member, per_obstacle, smallest, worst
 
 
 # ------------------------------------------------------------------------ obstacle codes

@@ -40,3 +40,16 @@ def packed_segment_distances(
     grad_a: np.ndarray,
     grad_b: np.ndarray,
 ) -> int: ...
+def clearance_minima(
+    clear: np.ndarray, per_member: np.ndarray, per_obstacle: np.ndarray
+) -> tuple[float, int]: ...
+def member_clearances(
+    points: np.ndarray,
+    ends: np.ndarray,
+    kinds: np.ndarray,
+    params: np.ndarray,
+    radius: float,
+    clear: np.ndarray,
+    per_member: np.ndarray,
+    per_obstacle: np.ndarray,
+) -> tuple[float, int]: ...

@@ -609,3 +609,115 @@ def segment_minimisers(int64_t kind, const double[::1] params, const double[:, :
         for i in range(m):
             dist[i] = _segment(kind, &params[0], &a[i, 0], &b[i, 0], &grad[i, 0], &t[i])
     return STATUS_OK if _known(kind) else STATUS_UNKNOWN_KIND
+
+
+# ------------------------------------------------------------- members x obstacles (the check)
+cdef inline bint _takes_min(double v, double best) noexcept nogil:
+    """Whether ``v`` replaces ``best`` in a running numpy-style minimum (NaN wins, first kept)."""
+    return best == best and (v < best or v != v)
+
+
+cdef (double, Py_ssize_t) _minima(const double[:, ::1] clear, double[::1] per_member,
+                                  double[::1] per_obstacle) noexcept nogil:
+    """Column and row minima of ``clear`` (k, m), and its minimum with the flat index of it."""
+    cdef Py_ssize_t k = clear.shape[0], m = clear.shape[1], b, e, worst = -1
+    cdef double v, best = INFINITY
+    for e in range(m):
+        per_member[e] = INFINITY
+    for b in range(k):
+        per_obstacle[b] = clear[b, 0] if m > 0 else INFINITY
+        for e in range(m):
+            v = clear[b, e]
+            if b == 0 or _takes_min(v, per_member[e]):
+                per_member[e] = v
+            if _takes_min(v, per_obstacle[b]):
+                per_obstacle[b] = v
+            if worst < 0 or _takes_min(v, best):
+                best = v; worst = b * m + e
+    return best, worst
+
+
+cdef int _check_minima(Py_ssize_t k, Py_ssize_t m, double[::1] per_member,
+                       double[::1] per_obstacle) except -1:
+    _check_rows("per_member", per_member.shape[0], m)
+    _check_rows("per_obstacle", per_obstacle.shape[0], k)
+    return 0
+
+
+def clearance_minima(const double[:, ::1] clear, double[::1] per_member,
+                     double[::1] per_obstacle):
+    """Per member, per obstacle and overall minima of a clearance matrix, as numpy's.
+
+    A minimum is NaN if any of its entries is, and the index of the overall
+    minimum is the first one in row-major order (the first NaN, if any), as
+    ``np.min`` and ``np.argmin``.
+
+    Parameters
+    ----------
+    clear : array, shape (k, m)
+        ``clear[b, e]``: clearance of member ``e`` to obstacle ``b``.
+    per_member : array, shape (m,)
+        Output: minimum over the obstacles (``+inf`` for ``k = 0``).
+    per_obstacle : array, shape (k,)
+        Output: minimum over the members (``+inf`` for ``m = 0``).
+
+    Returns
+    -------
+    (float, int)
+        The smallest entry (``+inf`` without entries) and its flat index (-1
+        without entries).
+    """
+    _check_minima(clear.shape[0], clear.shape[1], per_member, per_obstacle)
+    with nogil:
+        best, worst = _minima(clear, per_member, per_obstacle)
+    return best, worst
+
+
+def member_clearances(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                      const int64_t[::1] kinds, const double[:, ::1] params, double radius,
+                      double[:, ::1] clear, double[::1] per_member, double[::1] per_obstacle):
+    """Clearance of every member to every packed obstacle, and its minima.
+
+    ``clear[b, e]`` is the signed distance of the segment
+    ``points[ends[e, 0]]``-``points[ends[e, 1]]`` to obstacle ``b``, minus
+    ``radius``: every pair, no screening. Then :func:`clearance_minima`.
+
+    Parameters
+    ----------
+    points : array, shape (p, 3)
+        The joints, world frame.
+    ends : array of int64, shape (m, 2)
+        Row indices into ``points`` of each member's end points.
+    kinds, params : arrays, shapes (k,) int64 and (k, PARAM_SIZE)
+        The packed obstacles.
+    radius : float
+        Subtracted from every distance (the members' radius).
+    clear : array, shape (k, m)
+        Output: the clearances (NaN for an obstacle of an unknown kind).
+    per_member, per_obstacle : arrays, shapes (m,), (k,)
+        Outputs, as :func:`clearance_minima`.
+
+    Returns
+    -------
+    (float, int)
+        As :func:`clearance_minima`.
+    """
+    cdef Py_ssize_t k = kinds.shape[0], m = ends.shape[0], npt = points.shape[0], b, e
+    cdef double g[3]
+    cdef double t
+    _check_packed(kinds, params)
+    _check_rows("clear", clear.shape[0], k)
+    _check_rows("clear (members)", clear.shape[1], m)
+    _check_minima(k, m, per_member, per_obstacle)
+    if ends.shape[1] != 2:
+        raise ValueError(f"ends: expected 2 columns, got {ends.shape[1]}")
+    for e in range(m):
+        if not (0 <= ends[e, 0] < npt and 0 <= ends[e, 1] < npt):
+            raise ValueError(f"ends: row {e} indexes outside the {npt} points")
+    with nogil:
+        for b in range(k):
+            for e in range(m):
+                clear[b, e] = _segment(kinds[b], &params[b, 0], &points[ends[e, 0], 0],
+                                       &points[ends[e, 1], 0], g, &t) - radius
+        best, worst = _minima(clear, per_member, per_obstacle)
+    return best, worst

@@ -2,42 +2,39 @@
 
 The planner's answer is re-checked here with nothing carried over from the
 solve: forward kinematics of the actuators from the cold start of
-:func:`vgt.chain.chain_fk`, every member (:func:`vgt.truss.truss_members`) and
-the exact segment distance of every member to every obstacle, with no
-screening. A plan is reported ``"converged"`` only if this check passes to
-:data:`CHECK_TOL`.
+:func:`vgt.chain.chain_fk`, every member of :func:`vgt.truss.member_table` as
+a world segment (:func:`vgt.truss.world_joints`) and the exact segment
+distance of every member to every obstacle, with no screening
+(:func:`vgt.distance.member_clearances`). A plan is reported
+``"converged"`` only if this check passes to :data:`CHECK_TOL`.
 
-Two implementations measure the same quantities: the compiled one
-(:func:`vgt.compiled.check.check_state`, one kernel call), used when every
-obstacle has a compiled distance and the kinematics closes, and the numpy
-reference :func:`check_reference` (:func:`~vgt.chain.chain_fk`,
-:func:`vgt.distance.distances`), which serves every other case and raises
-the :class:`~vgt.errors.AssemblyError`. One function turns either's
-measurements into the verdict.
+One path serves the planner's check and the proofs': each step is a kernel
+of the compiled core (``vgt.kernels``, built at install), so a proved answer
+loads no numba.
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
 from ... import module as mod
 from ..._check_state import CheckState
-from ...chain import ChainPose, chain_fk
-from ...distance import distances
-from ...errors import AssemblyError
+from ...chain import chain_fk
+from ...distance import member_clearances
+from ...errors import AssemblyError, InputError
 from ...module import stroke_margin
 from ...scene import Scene
-from ...truss import member_table, truss_members
+from ...truss import member_table, world_joints
 
-__all__ = ["CHECK_TOL", "PhysicalCheck", "check_configuration", "check_reference"]
+__all__ = ["CHECK_TOL", "RESIDUAL_TOL", "PhysicalCheck", "check_configuration", "check_state"]
 
 #: Tolerance (length unit; dimensionless for the normal's cosine) of the final check.
 CHECK_TOL = 1e-6
+#: Largest relative actuator-length residual of the kinematics the check accepts.
+RESIDUAL_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -110,11 +107,7 @@ def check_configuration(
 ) -> PhysicalCheck:
     """Check a configuration against the default planner's constraints, from scratch.
 
-    Runs the compiled check (:func:`vgt.compiled.check.check_state`: one
-    kernel call) when every obstacle has a compiled distance and the
-    kinematics closes from the cold start; otherwise the numpy reference
-    (:func:`check_reference`), which also raises the errors. Both give the
-    same result to rounding.
+    The measurements of :func:`check_state`, turned into the verdict.
 
     Parameters
     ----------
@@ -126,8 +119,8 @@ def check_configuration(
     tol : float
         Tolerance of every check.
     packed : (kinds, params), optional
-        :func:`~vgt.compiled.distance.pack_obstacles` of ``scene.obstacles``,
-        if the caller has it (packed here otherwise).
+        :func:`~vgt.distance.pack_obstacles` of ``scene.obstacles``, if the
+        caller has it (packed here otherwise).
 
     Returns
     -------
@@ -137,89 +130,84 @@ def check_configuration(
     ------
     AssemblyError
         If the actuators cannot be assembled.
+    InputError
+        If ``target`` is not 3 numbers, or the actuators not ``n`` finite rows.
     """
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
-    goal = np.asarray(target, dtype=float)
-    check, distance = _compiled()
-    if packed is None and goal.shape == (3,):
-        packed = distance.pack_obstacles(scene.obstacles)
-    if packed is not None and goal.shape == (3,):
-        state = check.check_state(scene.module, act, *packed, scene.planner.member_radius, goal)
-        if state is not None:
-            labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label
-            return _physical_check(scene, act, state, labels, check_tip, tol)
-    return check_reference(scene, target, act, check_tip=check_tip, tol=tol)
+    state = check_state(scene, target, act, packed=packed)
+    labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label
+    return _physical_check(scene, act, state, labels, check_tip, tol)
 
 
-@functools.cache
-def _compiled() -> tuple[ModuleType, ModuleType]:
-    """:mod:`vgt.compiled.check` and :mod:`vgt.compiled.distance` (numba), imported once.
+def check_state(
+    scene: Scene,
+    target,
+    actuators,
+    *,
+    packed: tuple[np.ndarray, np.ndarray] | None = None,
+) -> CheckState:
+    """The physical check's measurements of one configuration, from a cold start.
 
-    :func:`check_reference` loads no compiled code, so a target proved
-    unreachable is answered before numba loads; the cache spares each check
-    an ``import`` statement.
-    """
-    from ...compiled import check, distance
+    Forward kinematics by :func:`vgt.chain.chain_fk` (each module's Newton
+    from the symmetric module of its mean length, with its continuation),
+    the joints by :func:`vgt.truss.world_joints`, every member x obstacle
+    clearance by :func:`vgt.distance.member_clearances`, the stroke margins
+    by :func:`vgt.module.stroke_margin`.
 
-    return check, distance
+    Parameters
+    ----------
+    scene : Scene
+    target : array, shape (3,)
+        Tip target.
+    actuators : array, shape (n, 3)
+        Actuator lengths (length unit of the scene).
+    packed : (kinds, params), optional
+        As :func:`check_configuration`.
 
+    Returns
+    -------
+    CheckState
 
-def check_reference(
-    scene: Scene, target, actuators, *, check_tip: bool = True, tol: float = CHECK_TOL
-) -> PhysicalCheck:
-    """:func:`check_configuration` in numpy only: the reference of the compiled check.
-
-    Forward kinematics by :func:`vgt.chain.chain_fk` (cold start, with its
-    continuation), members by :func:`vgt.truss.truss_members`, distances by
-    :func:`vgt.distance.distances`. Parameters, result and errors as
-    :func:`check_configuration`; it serves obstacles without a compiled
-    distance, configurations the compiled kinematics does not close, and the tests.
+    Raises
+    ------
+    AssemblyError
+        If a module cannot be assembled, or its kinematics does not close to
+        :data:`RESIDUAL_TOL` (naming the module).
+    InputError
+        As :func:`check_configuration`.
     """
     geom = scene.module
+    goal = np.asarray(target, dtype=float)
+    if goal.shape != (3,):
+        raise InputError("target", f"array of shape {goal.shape}", "expected 3 numbers")
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
-    target = np.asarray(target, dtype=float)
     pose = chain_fk(geom, act)
-    if not np.all(pose.residual <= 1e-9):  # name the module that did not close
+    if not pose.residual <= RESIDUAL_TOL:  # name the module that did not close
         per_module = np.asarray(mod.forward(geom, act).residual, dtype=float).reshape(-1)
         i = int(np.argmax(per_module))
         raise AssemblyError(
             i, act[i], f"forward kinematics did not close (residual {per_module[i]:.3g})"
         )
-    members = truss_members(geom, pose=pose)
-    state = _reference_state(scene, act, target, pose, members.segments)
-    return _physical_check(scene, act, state, members.label, check_tip, tol)
-
-
-def _reference_state(
-    scene: Scene, act: np.ndarray, target: np.ndarray, pose: ChainPose, seg: np.ndarray
-) -> CheckState:
-    """The measurements of :func:`check_reference` (numpy), ``seg`` the members (m, 2, 3)."""
-    if scene.obstacles:
-        d, _, _ = distances(scene.obstacles, seg[:, 0], seg[:, 1])
-        clear = d - scene.planner.member_radius  # (k, m)
-        per_member = clear.min(axis=0)
-        per_obstacle = clear.min(axis=1)
-        worst_pair = int(np.argmin(clear))
-    else:
-        clear = np.zeros((0, seg.shape[0]))
-        per_member = np.full(seg.shape[0], np.inf)
-        per_obstacle = np.zeros(0)
-        worst_pair = -1
-    min_clear = float(per_member.min()) if per_member.size else np.inf
-    margin = stroke_margin(scene.module, act)
+    points, _ = world_joints(geom, pose)
+    ends = member_table(scene.n_modules, geom.joint_offset > 0).ends
+    clear, per_member, per_obstacle, smallest, worst = member_clearances(
+        scene.obstacles, points, ends, scene.planner.member_radius, packed
+    )
+    margin = stroke_margin(geom, act)
+    worst_actuator = int(np.argmin(margin))
     return CheckState(
         pose.nodes,
         pose.rotations[-1][:, 0],
-        float(np.linalg.norm(pose.tip - target)),
+        float(np.linalg.norm(pose.tip - goal)),
         margin,
-        float(margin.min()),
-        int(np.argmin(margin)),
+        float(margin.flat[worst_actuator]),
+        worst_actuator,
         clear,
         per_member,
         per_obstacle,
-        min_clear,
-        worst_pair,
-        float(np.max(pose.residual)),
+        float(smallest),
+        int(worst),
+        float(pose.residual),
     )
 
 

@@ -30,7 +30,6 @@ from ...compiled.chain_terms import (
     weighted_hessian,
 )
 from ...compiled.clearance import clearance_world
-from ...compiled.distance import pack_obstacles
 from ...compiled.kinematics import geometry_params
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
@@ -42,6 +41,7 @@ from ...compiled.sqp_terms import (
     trial_point,
 )
 from ...compiled.sqp_terms import line_search as kernel_line_search
+from ...distance import pack_obstacles
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint
@@ -62,7 +62,7 @@ class CompiledChainModel(ChainModel):
     """:class:`ChainModel` on the kernels of :mod:`vgt.compiled` (module docstring)."""
 
     def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
-        """``packed``: :func:`~vgt.compiled.distance.pack_obstacles` of the obstacles, if known."""
+        """``packed``: :func:`~vgt.distance.pack_obstacles` of the obstacles, if known."""
         super().__init__(scene, obstacles)
         packed = pack_obstacles(self.obstacles) if packed is None else packed
         if packed is None:

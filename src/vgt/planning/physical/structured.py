@@ -16,9 +16,10 @@ Strategy:
    (:func:`~vgt.planning.physical.bounds.target_blocked`); enclosed by
    obstacles the truss cannot pass
    (:func:`~vgt.planning.physical.enclosure.enclosure_proof`). All
-   ``"unreachable"``, the start configuration reported (checked by the numpy
-   :func:`~vgt.planning.physical.check.check_reference`), no solve. The proofs
-   and that check are numpy only: the search below, in
+   ``"unreachable"``, the start configuration reported (checked by
+   :func:`~vgt.planning.physical.check.check_configuration`), no solve. The
+   proofs and that check load no numba (numpy and the compiled core,
+   ``vgt.kernels``): the search below, in
    :mod:`~vgt.planning.physical.structured_search`, is imported after them,
    so a proved answer takes about a millisecond even in a new process, where
    loading the compiled kernels (numba) alone takes 0.2-0.5 s.
@@ -70,7 +71,7 @@ from ...scene import Scene
 from ...truss import member_table
 from ..options import DefaultOptions
 from .bounds import reach_refusal, target_blocked
-from .check import check_reference
+from .check import check_configuration
 from .enclosure import enclosure_proof
 from .planner import SLSQPPlanner
 from .result import PhysicalPlanResult, result_from_check
@@ -157,11 +158,11 @@ def _proved(
 ) -> PhysicalPlanResult:
     """The start configuration, ``"unreachable"`` by ``proof``, no solve run.
 
-    Checked from scratch by the numpy check
-    (:func:`~vgt.planning.physical.check.check_reference`), tip not counted.
+    Checked from scratch
+    (:func:`~vgt.planning.physical.check.check_configuration`), tip not counted.
     """
     try:
-        chk = check_reference(scene, target, start, check_tip=False)
+        chk = check_configuration(scene, target, start, check_tip=False)
     except AssemblyError as err:
         chk, solver_message = None, f"{NOT_SOLVED}; the start does not assemble: {err}"
     else:
