@@ -243,8 +243,6 @@ def member_clearances(
     idx = np.ascontiguousarray(ends, dtype=np.int64)
     if idx.ndim != 2 or idx.shape[1] != 2:
         raise InputError("ends", f"array of shape {idx.shape}", "expected shape (m, 2)")
-    if idx.size and (idx.min() < 0 or idx.max() >= pts.shape[0]):
-        raise InputError("ends", f"indices {idx.min()}..{idx.max()}", f"expected 0..{len(pts) - 1}")
     obstacles = list(obstacles)
     k, m = len(obstacles), idx.shape[0]
     clear, per_member, per_obstacle = np.empty((k, m)), np.empty(m), np.empty(k)
@@ -252,10 +250,17 @@ def member_clearances(
         packed = pack_obstacles(obstacles)
     if packed is not None:
         kinds, params = packed
-        smallest, worst = _kernels.member_clearances(
-            pts, idx, kinds, params, float(radius), clear, per_member, per_obstacle
-        )
+        try:
+            smallest, worst = _kernels.member_clearances(
+                pts, idx, kinds, params, float(radius), clear, per_member, per_obstacle
+            )
+        except ValueError as err:
+            if str(err).startswith("ends"):  # the kernel checks the indices, once
+                raise InputError("ends", f"array of shape {idx.shape}", str(err)) from err
+            raise
     else:
+        if idx.size and (idx.min() < 0 or idx.max() >= pts.shape[0]):
+            raise InputError("ends", f"indices {idx.min()}..{idx.max()}", f"expected < {len(pts)}")
         d, _, _ = distances(obstacles, pts[idx[:, 0]], pts[idx[:, 1]])
         np.subtract(d, float(radius), out=clear)
         smallest, worst = _kernels.clearance_minima(clear, per_member, per_obstacle)
