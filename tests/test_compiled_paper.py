@@ -1,10 +1,10 @@
-"""The kernels of the paper path (vgt.compiled.paper) against the numpy functions they replace.
+"""The kernels of the paper path (vgt.kernels.paper, Cython) against independent references.
 
-References (independent implementations): PaperProblem.kkt_components (dense
-Jacobian) and the vectorised certificate of planning.paper.fast; the closed
-forms of planning.paper.closed_form; the batched numpy chain_ik and
-stroke_margin; the single-contact closed forms (free and pooled rods) of
-planning.paper.fast. Random, seeded inputs, with the edge cases each kernel
+References: PaperProblem.kkt_components (dense Jacobian) and the vectorised
+numpy certificate, closed forms and single-contact closed forms (free rods,
+pooled rods by Newton with numpy.linalg.solve and eigvalsh) of
+tests/support/paper_kernel_oracle.py; the batched chain_ik (vgt.chain) and
+stroke_margin. Random, seeded inputs, with the edge cases each kernel
 branches on.
 """
 
@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 
 from vgt.chain import chain_fk, chain_ik, local_tops
-from vgt.compiled.paper import (
-    _solve4,
-    _tangent_min_eig,
+from vgt.errors import UnreachableError
+from vgt.kernels.paper import (
     batch_closed_form_certificate,
     best_single_contact,
     chain_ik_stroke,
@@ -23,14 +22,18 @@ from vgt.compiled.paper import (
     kkt_certificate,
     single_contact_candidates,
 )
-from vgt.errors import UnreachableError
 from vgt.module import inverse_angles, stroke_margin
 from vgt.planning import PaperProblem
 from vgt.planning.api import _actuators_and_worst_margin
-from vgt.planning.paper.batch import _batch_closed_form
-from vgt.planning.paper.closed_form import equal_weight_chains
-from vgt.planning.paper.fast import _certificate, _certified, single_contact_points
+from vgt.planning.paper.fast import _certified
 from vgt.planning.result import FEASIBILITY_TOL
+
+from tests.support.paper_kernel_oracle import (
+    batch_closed_form,
+    certificate,
+    equal_weight_chains,
+    single_contact_points,
+)
 
 PARTS = ("stationarity", "complementarity", "dual_infeasibility", "primal_infeasibility")
 
@@ -81,7 +84,7 @@ def test_certificate_kernel_equals_numpy_and_dense_references():
             if n > 1:
                 x[1] = x[0]
         ours, f = kernel_parts(p, x, lam)
-        theirs, f_ref = _certificate(p, x.copy(), lam)
+        theirs, f_ref = certificate(p, x.copy(), lam)
         assert_parts_equal(p, x, lam, ours, theirs, f, f_ref)
         dense = p.kkt_components(x.ravel(), lam)
         for key in PARTS:
@@ -134,7 +137,7 @@ def test_closed_form_certificate_is_the_closed_form_and_its_certificate():
             p.target, p.weights, p.rod_min, p.rod_max, p.sphere_centers, p.sphere_radii, x, lam
         )
         assert applies
-        theirs, f_ref = _certificate(p, x.copy(), lam)
+        theirs, f_ref = certificate(p, x.copy(), lam)
         assert_parts_equal(p, x, lam, dict(zip(PARTS, parts, strict=True)), theirs, f, f_ref)
 
 
@@ -146,11 +149,12 @@ def test_batch_closed_form_kernel_equals_the_vectorised_numpy_pass():
         targets = np.array([random_target(rng, n) for _ in range(K)])
         targets[0] = 0.0  # a target at the base: no closed form
         kkt_tol = 1e-9
-        ref_ok, x_ref, lam_ref, parts, f_ref = _batch_closed_form(
+        ref_ok, x_ref, lam_ref, parts, f_ref = batch_closed_form(
             targets, n, 740.0, 850.0, p.weights[0], p.sphere_centers, p.sphere_radii, kkt_tol
         )
         x, lam, values = np.empty((K, n, 3)), np.empty((K, p.m)), np.empty((3, K))
-        ok = batch_closed_form_certificate(
+        ok = np.full(K, 7, dtype=np.uint8)
+        count = batch_closed_form_certificate(
             targets,
             p.weights,
             740.0,
@@ -162,8 +166,11 @@ def test_batch_closed_form_kernel_equals_the_vectorised_numpy_pass():
             x,
             lam,
             *values,
+            ok,
         )
-        np.testing.assert_array_equal(ok, ref_ok)
+        np.testing.assert_array_equal(ok, ref_ok.astype(np.uint8))
+        assert count == ref_ok.sum()
+        ok = ok.astype(bool)
         kkt = np.maximum.reduce([parts[key] for key in PARTS])
         np.testing.assert_allclose(x[ok], x_ref[ok], rtol=1e-12, atol=1e-12 * 850 * n)
         np.testing.assert_allclose(lam[ok], lam_ref[ok], rtol=1e-12, atol=1e-14)
@@ -178,11 +185,8 @@ def test_batch_closed_form_kernel_equals_the_vectorised_numpy_pass():
 def kernel_ik(geom, nodes):
     act = np.full((len(nodes), 3), np.nan)
     out = chain_ik_stroke(
+        geom.packed,
         nodes,
-        geom.N,
-        geom.r,
-        geom.joint_offset,
-        geom.batten,
         geom.actuator_min,
         geom.actuator_max,
         act,
@@ -272,7 +276,7 @@ def test_best_contact_kernel_picks_the_certified_least_objective_candidate():
         p = random_contact_problem(rng, int(rng.integers(1, 10)))
         ref = None
         for X, lam in single_contact_points(p):  # numpy candidates, numpy certificate
-            parts, f = _certificate(p, X.reshape(p.n, 3), lam)
+            parts, f = certificate(p, X.reshape(p.n, 3), lam)
             if _certified(p, parts, 1e-9) and (ref is None or f < ref[2]):
                 ref = (X, lam, f)
         x, lam = np.empty((p.n, 3)), np.empty(p.m)
@@ -296,30 +300,11 @@ def test_best_contact_kernel_picks_the_certified_least_objective_candidate():
     assert found_any > 100
 
 
-def test_small_linear_algebra_kernels_equal_numpy():
-    rng = np.random.default_rng(19)
-    for _ in range(200):
-        A = rng.normal(size=(4, 4))
-        A[3, 3] = 0.0  # as the Lagrange system's
-        rhs = rng.normal(size=4)
-        y = rhs.copy()
-        assert _solve4(A.copy(), y)
-        np.testing.assert_allclose(y, np.linalg.solve(A, rhs), rtol=1e-9, atol=1e-12)
-        H = rng.normal(size=(3, 3))
-        H = H + H.T
-        w = rng.normal(size=3) if rng.random() < 0.8 else np.array([0.1, -0.2, 5.0])
-        tangent = np.linalg.svd(w[None, :])[2][1:]
-        ref = np.linalg.eigvalsh(tangent @ H @ tangent.T)[0]
-        assert _tangent_min_eig(H, *w) == pytest.approx(ref, rel=1e-12, abs=1e-12 * np.abs(H).max())
-    singular = np.ones((4, 4))
-    assert not _solve4(singular, np.ones(4))
-
-
 def numpy_best_contact(p):
     best = None
     with np.errstate(all="ignore"):
         for X, lam in single_contact_points(p):
-            parts, f = _certificate(p, X.reshape(p.n, 3), lam)
+            parts, f = certificate(p, X.reshape(p.n, 3), lam)
             if _certified(p, parts, 1e-9) and (best is None or f < best[1]):
                 best = (X, f)
     return best
@@ -357,3 +342,29 @@ def test_ik_kernel_on_zero_length_modules_matches_numpy(geom):
         _, (code, module, *_) = kernel_ik(geom, bad)
         first = int(np.flatnonzero(codes)[0])
         assert (code, module) == (codes[first], first)
+
+
+def test_kernels_refuse_mismatched_shapes(geom):
+    p = PaperProblem((2400.0, 0.0, 0.0), 3, 740, 850, 0.01, [((1500.0, 0.0, 0.0), 100.0)])
+    args = (p.target, p.weights, p.rod_min, p.rod_max, p.sphere_centers, p.sphere_radii)
+    with pytest.raises(ValueError, match="lam"):
+        kkt_certificate(np.zeros((3, 3)), np.zeros(p.m - 1), *args)
+    with pytest.raises(ValueError, match="x"):
+        closed_form_certificate(*args, np.zeros((2, 3)), np.zeros(p.m))
+    with pytest.raises(ValueError, match="ok"):
+        batch_closed_form_certificate(
+            np.ones((2, 3)),
+            *args[1:],
+            1e-9,
+            1e-6,
+            np.zeros((2, 3, 3)),
+            np.zeros((2, p.m)),
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros(3, dtype=np.uint8),
+        )
+    with pytest.raises(ValueError, match="p"):
+        chain_ik_stroke(np.zeros(5), np.ones((2, 3)), 0.0, 1.0, np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="act"):
+        chain_ik_stroke(geom.packed, np.ones((2, 3)), 0.0, 1.0, np.zeros((3, 3)))

@@ -217,7 +217,8 @@ def test_importing_planning_loads_no_solver_stack():
 
 def test_pooled_contact_takes_its_sphere_by_index():
     from vgt.planning import PaperProblem
-    from vgt.planning.paper.fast import single_contact_points
+
+    from tests.support.paper_kernel_oracle import single_contact_points
 
     c = (1500.0, -100.0, 0.0)
     # Only the larger sphere (index 1) holds node 2 of the straight optimum; the

@@ -4,7 +4,7 @@ The one compiled source of the model is now :mod:`vgt.kernels` (Cython,
 compiled when the package is installed), which :mod:`vgt.module`,
 :mod:`vgt.chain` and :mod:`vgt.truss` wrap. The numba kernels here are copies
 of its kinematics (``kinematics``, ``chain_point``) that the numba SQP
-kernels (``sqp_terms``, ``paper``, ...) still call from inside numba; they
+kernels (``sqp_terms``, ``polish``, ...) still call from inside numba; they
 are being ported to ``vgt.kernels`` slice by slice and removed. Until then
 each is tested against the compiled kernels and the numpy oracles in
 ``tests/support``.

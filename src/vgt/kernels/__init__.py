@@ -20,15 +20,21 @@ Modules:
   derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
   and world joints; each over a batch (wrapped by :mod:`vgt.module`,
   :mod:`vgt.chain`, :mod:`vgt.truss`).
+- ``vgt.kernels.paper``: the paper method's problem (17): KKT certificate,
+  equal-weight closed form (one target and a batch), single-contact closed
+  forms, and the chain's inverse kinematics with its stroke margin (on the
+  cdef core of ``kinematics``, shared through ``kinematics.pxd``) (used by
+  ``vgt.planning.paper.fast``, ``vgt.planning.paper.batch`` and
+  ``vgt.plan``'s verdict).
 """
 
 try:
-    from . import kinematics
+    from . import kinematics, paper
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels.kinematics is not compiled: install the package (pip install . or "
-        "pip install -e .) or build it in place (python setup.py build_ext --inplace); "
+        "vgt.kernels (kinematics, paper) is not compiled: install the package (pip install . "
+        "or pip install -e .) or build it in place (python setup.py build_ext --inplace); "
         "a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["kinematics"]
+__all__ = ["kinematics", "paper"]

@@ -360,7 +360,7 @@ cdef int _inverse_cs(const double* p, const double* top, double* cs) noexcept no
     return 0
 
 
-cdef inline void _lengths_from_cs(const double* p, const double* cs, double* lengths) noexcept nogil:
+cdef void _lengths_from_cs(const double* p, const double* cs, double* lengths) noexcept nogil:
     cdef double n = p[I_N], r = p[I_R], l0 = p[I_BATTEN]
     cdef double n2 = n * n, ci, cj, si, sj
     cdef int i, j
@@ -784,6 +784,31 @@ def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :
     return first
 
 
+cdef void _frame_step(const double* prev, const double* base, const double* node,
+                      double* top, double* rot) noexcept nogil:
+    """One module of :func:`chain_frames`: ``Ot_i`` and ``R_i`` from ``R_{i-1}``, ``O_{i-1}``, ``O_i``.
+
+    ``prev``, ``rot`` row-major (3, 3); ``base``, ``node``, ``top`` (3,).
+    """
+    cdef double d[3]
+    cdef double w[3]
+    cdef double norm, dot
+    cdef int a, k
+    for a in range(3):
+        d[a] = node[a] - base[a]
+    for a in range(3):  # R_{i-1}^T d
+        top[a] = prev[a] * d[0] + prev[3 + a] * d[1] + prev[6 + a] * d[2]
+    norm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    for a in range(3):
+        d[a] = d[a] / norm  # NaN for a repeated node, as numpy
+    for k in range(3):  # w_k = u . R_{i-1}[:, k]
+        w[k] = d[0] * prev[k] + d[1] * prev[3 + k] + d[2] * prev[6 + k]
+    for a in range(3):
+        for k in range(3):
+            dot = prev[3 * a + k] - 2.0 * d[a] * w[k]
+            rot[3 * a + k] = -dot if k == 0 else dot
+
+
 def chain_frames(const double[:, :, ::1] nodes, double[:, :, ::1] tops, double[:, :, :, ::1] rots):
     """Each module's top centre in its local frame, and the world rotations, from node positions.
 
@@ -801,38 +826,17 @@ def chain_frames(const double[:, :, ::1] nodes, double[:, :, ::1] tops, double[:
         Output: world rotations ``R_1 .. R_n``.
     """
     cdef Py_ssize_t b = nodes.shape[0], n = nodes.shape[1], c, i
-    cdef double d[3]
-    cdef double w[3]
-    cdef const double* prev
-    cdef const double* base
-    cdef double norm, dot
-    cdef int a, k
     _check("tops", tops.shape[0], b); _check("rots", rots.shape[0], b)
     _check("tops (modules)", tops.shape[1], n); _check("rots (modules)", rots.shape[1], n)
     with nogil:
         for c in range(b):
             for i in range(n):
                 if i == 0:
-                    prev = &IDENTITY[0]
+                    _frame_step(IDENTITY, ORIGIN, &nodes[c, 0, 0], &tops[c, 0, 0],
+                                &rots[c, 0, 0, 0])
                 else:
-                    prev = &rots[c, i - 1, 0, 0]
-                if i == 0:
-                    base = &ORIGIN[0]
-                else:
-                    base = &nodes[c, i - 1, 0]
-                for a in range(3):
-                    d[a] = nodes[c, i, a] - base[a]
-                for a in range(3):  # R_{i-1}^T d
-                    tops[c, i, a] = prev[a] * d[0] + prev[3 + a] * d[1] + prev[6 + a] * d[2]
-                norm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-                for a in range(3):
-                    d[a] = d[a] / norm  # NaN for a repeated node, as numpy
-                for k in range(3):  # w_k = u . R_{i-1}[:, k]
-                    w[k] = d[0] * prev[k] + d[1] * prev[3 + k] + d[2] * prev[6 + k]
-                for a in range(3):
-                    for k in range(3):
-                        dot = prev[3 * a + k] - 2.0 * d[a] * w[k]
-                        rots[c, i, a, k] = -dot if k == 0 else dot
+                    _frame_step(&rots[c, i - 1, 0, 0], &nodes[c, i - 1, 0], &nodes[c, i, 0],
+                                &tops[c, i, 0], &rots[c, i, 0, 0])
 
 
 def chain_joints(const double[::1] p, const double[:, :, ::1] theta,

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, UnreachableError
+from ..kernels.paper import chain_ik_stroke
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
@@ -78,7 +79,7 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
 def _actuators_and_worst_margin(geom, nodes: np.ndarray):
     """Chain ik of one chain (n, 3), and its smallest stroke margin with its (module, actuator).
 
-    One call of the kernel :func:`vgt.compiled.paper.chain_ik_stroke` (numpy's
+    One call of the kernel ``vgt.kernels.paper.chain_ik_stroke`` (numpy's
     per-call overhead would dominate for a few modules).
 
     Raises
@@ -87,12 +88,9 @@ def _actuators_and_worst_margin(geom, nodes: np.ndarray):
         Naming the first module whose top centre is not reachable.
     """
     act = np.empty((nodes.shape[0], 3))
-    code, module, tx, ty, tz, worst, i, k = _paper_kernels().chain_ik_stroke(
+    code, module, tx, ty, tz, worst, i, k = chain_ik_stroke(
+        geom.packed,
         np.ascontiguousarray(nodes, dtype=float),
-        geom.N,
-        geom.r,
-        geom.joint_offset,
-        geom.batten,
         geom.actuator_min,
         geom.actuator_max,
         act,
@@ -103,19 +101,8 @@ def _actuators_and_worst_margin(geom, nodes: np.ndarray):
 
 
 @functools.cache
-def _paper_kernels() -> ModuleType:
-    """:mod:`vgt.compiled.paper`, imported on first use (it loads numba) and cached.
-
-    The cache spares each plan an ``import`` statement (about 2 us).
-    """
-    from ..compiled import paper
-
-    return paper
-
-
-@functools.cache
 def _fast_solver() -> ModuleType:
-    """:mod:`vgt.planning.paper.fast`, imported on first use and cached (numba too)."""
+    """:mod:`vgt.planning.paper.fast`, imported on first use (it loads scipy) and cached."""
     from .paper import fast
 
     return fast

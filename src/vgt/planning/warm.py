@@ -14,7 +14,10 @@ __all__ = ["warm_up"]
 
 
 def warm_up() -> float:
-    """One small physical plan and one paper plan, so the planners' kernels are compiled.
+    """One small physical plan, so the physical planner's numba kernels are compiled.
+
+    The paper method needs none: its kernels (``vgt.kernels``, Cython) are
+    compiled when the package is installed.
 
     The first call on a machine compiles the kernels and writes numba's disk
     cache (about two minutes on 2 cores); later calls, in any process, load
@@ -43,7 +46,6 @@ def warm_up() -> float:
     scene = Scene(paper.module, paper.n_modules, obstacles=obstacles)
     target = np.array([2300.0, 100.0, 100.0])
     plan(scene, target)
-    plan(paper, np.array([2433.0, -85.0, 100.0]), method="paper", solver="fast")
     _compile_fallbacks(scene, target)
     return time.perf_counter() - t0
 

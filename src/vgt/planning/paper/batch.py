@@ -4,8 +4,9 @@ r"""Plan many targets of the paper's problem (17) in one call.
 :class:`PaperProblem`'s data) solve problem (17) for ``k`` targets that share
 everything else (``n``, rod bounds, weights, spheres). The closed-form path
 of :func:`~vgt.planning.paper.fast.solve_paper_fast` is evaluated for all targets
-at once in numpy -- nodes, explicit multipliers and the full KKT
-certificate, shape ``(k, ...)`` -- and only the targets it does not certify
+in one compiled call (``vgt.kernels.paper.batch_closed_form_certificate``) --
+nodes, explicit multipliers and the full KKT certificate, shape ``(k, ...)``
+-- and only the targets it does not certify
 (an obstacle in the way, ``|S_t| < n rod_min``) go through the per-target
 solver. Each target's answer is the one :func:`solve_paper_fast` gives.
 """
@@ -20,12 +21,11 @@ from typing import Any
 import numpy as np
 
 from ..._checks import check_array
-from ...compiled.paper import batch_closed_form_certificate
 from ...errors import InputError
+from ...kernels.paper import batch_closed_form_certificate
 from ...scene import Scene
 from .._options import check_keyword_options
 from ..result import FEASIBILITY_TOL
-from .closed_form import equal_weight_chains
 from .fast import model_arrays, solve_paper_fast
 from .problem import PaperProblem
 
@@ -78,56 +78,6 @@ class BatchResult:
 
     def __len__(self) -> int:
         return len(self.status)
-
-
-def _batch_closed_form(targets, n, rod_min, rod_max, k0, centers, radii, kkt_tol):
-    """Vectorised closed form for equal weights ``k0``: nodes, multipliers, certificate.
-
-    The numpy reference of the kernel the batch solver uses
-    (:func:`vgt.compiled.paper.batch_closed_form_certificate`); the tests compare them.
-
-    Returns ``(ok, x, lam, parts)`` with ``ok`` shape (k,), ``x`` (k, n, 3),
-    ``lam`` (k, m) and ``parts`` a dict of (k,) arrays like
-    :meth:`PaperProblem.kkt_components`.
-    """
-    K = len(targets)
-    nb = len(radii)
-    m = n + 1 + n * nb
-    applies, x, lam = equal_weight_chains(targets, n, rod_min, rod_max, k0, m)
-    # Certificate, exactly as PaperProblem.kkt_components defines it.
-    D = x.copy()
-    D[:, 1:] -= x[:, :-1]
-    ls2 = np.einsum("kij,kij->ki", D, D)
-    g = np.empty((K, m))
-    g[:, 0] = rod_max**2 - ls2[:, -1]
-    g[:, 1] = ls2[:, 0] - rod_min**2
-    g[:, 2 : n + 1] = np.diff(ls2, axis=1)
-    nu = np.concatenate((lam[:, 1:2], lam[:, 2 : n + 1], lam[:, 0:1]), axis=1)
-    G = (2.0 * (k0 + np.diff(nu, axis=1)))[:, :, None] * D
-    st = G
-    st[:, :-1] -= G[:, 1:]
-    r = targets - x[:, -1]
-    st[:, -1] -= 2.0 * r
-    if nb:
-        E = x[:, None, :, :] - centers[None, :, None, :]
-        g[:, n + 1 :] = (np.einsum("kbij,kbij->kbi", E, E) - radii[None, :, None] ** 2).reshape(
-            K, -1
-        )
-    parts = {
-        "stationarity": np.abs(st).max(axis=(1, 2)),
-        "complementarity": np.abs(lam * g).max(axis=1),
-        "dual_infeasibility": np.maximum(0.0, -lam.min(axis=1)),
-        "primal_infeasibility": np.maximum(0.0, -g.min(axis=1)),
-    }
-    ok = (
-        applies
-        & (parts["stationarity"] <= kkt_tol * rod_max)
-        & (parts["complementarity"] <= kkt_tol * rod_max**2)
-        & (parts["dual_infeasibility"] <= kkt_tol)
-        & (parts["primal_infeasibility"] <= FEASIBILITY_TOL)
-    )
-    objective = np.einsum("ij,ij->i", r, r) + k0 * ls2.sum(axis=1)
-    return ok, x, lam, parts, objective
 
 
 def plan_paper_batch(
@@ -248,12 +198,11 @@ def _kernel_closed_form(
 ) -> None:
     """Fill ``out`` where the closed form is certified, in one kernel call.
 
-    :func:`vgt.compiled.paper.batch_closed_form_certificate` runs, target by
+    ``vgt.kernels.paper.batch_closed_form_certificate`` runs, target by
     target, the closed form and certificate of :func:`solve_paper_fast`, so
-    these rows are exactly what it returns; :func:`_batch_closed_form` is its
-    vectorised numpy reference. Rows not certified are solved afterwards.
+    these rows are exactly what it returns. Rows not certified are solved afterwards.
     """
-    out.done = batch_closed_form_certificate(
+    batch_closed_form_certificate(
         np.ascontiguousarray(targets),
         *model_arrays(problem),
         kkt_tol,
@@ -263,6 +212,7 @@ def _kernel_closed_form(
         out.objective,
         out.kkt,
         out.viol,
+        out.done.view(np.uint8),
     )
 
 

@@ -21,7 +21,7 @@ KKT certificate.
    the rods before it are equal and collinear and those after it point at
    the target, so the rest is a problem in the contact point alone, solved
    in closed form on the sphere (free rods) or by Newton on a 4-unknown
-   Lagrange system (pooled rods); see ``single_contact_points``. Each
+   Lagrange system (pooled rods); see ``vgt.kernels.paper.single_contact_candidates``. Each
    candidate is certified by the full test below; the best certified one wins.
 3. **Local solve** otherwise: a primal-dual interior-point method whose
    Newton matrix is banded with half-bandwidth 8 (module
@@ -41,11 +41,10 @@ violated constraint: termination ``solver_failure``, verdict ``infeasible``)
 or ``"iteration_limit"``.
 
 **Compiled.** Steps 1 (equal weights) and 2 and every certificate run as
-numba kernels (:mod:`vgt.compiled.paper`: one call each, as numpy's
-per-call overhead was their whole cost at n = 3). The numpy functions here
-(:func:`closed_form_point`, ``single_contact_points``, ``_certificate``)
-are their reference, compared with them in the tests; :func:`closed_form_point`
-still serves unequal weights.
+compiled kernels (``vgt.kernels.paper``, Cython: one call each, as numpy's
+per-call overhead was their whole cost at n = 3); their independent numpy
+oracles are in the tests. :func:`closed_form_point` serves unequal weights
+too (``PaperProblem.closed_form_optimum`` and :func:`rod_multipliers`).
 """
 
 from __future__ import annotations
@@ -57,11 +56,14 @@ from typing import Any
 
 import numpy as np
 
-from ...compiled.paper import best_single_contact, closed_form_certificate, kkt_certificate
 from ...errors import InputError, PlanningError
-from ...module import cross3
+from ...kernels.paper import (
+    best_single_contact,
+    closed_form_certificate,
+    equal_weight_closed_form,
+    kkt_certificate,
+)
 from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
-from .closed_form import equal_weight_chains
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem
 
@@ -72,7 +74,7 @@ __all__ = ["kkt_parts", "model_arrays", "solve_paper_fast"]
 def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str, float]:
     """O(n) twin of :meth:`PaperProblem.kkt_components` (same definitions, same units).
 
-    Computed by the compiled kernel :func:`vgt.compiled.paper.kkt_certificate`.
+    Computed by the compiled kernel ``vgt.kernels.paper.kkt_certificate``.
 
     Parameters
     ----------
@@ -118,45 +120,6 @@ def _parts(st: float, comp: float, dual: float, primal: float) -> dict[str, floa
     }
 
 
-def _certificate(problem, x, lam):
-    """Numpy reference of :func:`vgt.compiled.paper.kkt_certificate`: KKT parts and objective.
-
-    ``x`` nodes, shape (n, 3), ``lam`` shape (m,). The tests compare the
-    kernel with it; the solver uses the kernel.
-    """
-    n = problem.n
-    D = x.copy()
-    D[1:] -= x[:-1]
-    ls2 = np.einsum("ij,ij->i", D, D)
-    g = np.empty(problem.m)
-    g[0] = problem.rod_max**2 - ls2[-1]
-    g[1] = ls2[0] - problem.rod_min**2
-    g[2 : n + 1] = ls2[1:] - ls2[:-1]
-    # c = C^T lam_rod = -diff of (lam_g2, nu_1..nu_{n-1}, lam_g1)
-    dnu = np.empty(n)
-    dnu[:-1] = lam[2 : n + 1] - lam[1:n]
-    dnu[-1] = lam[0] - lam[n]
-    G = (2.0 * (problem.weights + dnu))[:, None] * D
-    st = G
-    st[:-1] -= G[1:]
-    r = problem.target - x[-1]
-    st[-1] -= 2.0 * r
-    if problem.n_spheres:
-        E = x[None, :, :] - problem.sphere_centers[:, None, :]
-        lb = lam[n + 1 :].reshape(-1, n)
-        g[n + 1 :] = (np.einsum("bij,bij->bi", E, E) - (problem.sphere_radii**2)[:, None]).ravel()
-        st -= 2.0 * np.einsum("bi,bij->ij", lb, E)
-    gmin, lmin = g.min(), lam.min()
-    parts = {
-        "stationarity": float(np.abs(st).max()),
-        "complementarity": float(np.abs(lam * g).max()),
-        "dual_infeasibility": float(-lmin) if lmin < 0 else 0.0,
-        "primal_infeasibility": float(-gmin) if gmin < 0 else 0.0,
-    }
-    f = float(r @ r + problem.weights @ ls2)
-    return parts, f
-
-
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
     L0 = problem.rod_max
     return (
@@ -197,11 +160,6 @@ def rod_multipliers(
     return lam, c
 
 
-def _equal_weights(problem: PaperProblem) -> bool:
-    k = problem.weights
-    return bool(k[0] > 0 and np.all(k == k[0]))
-
-
 def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | None:
     """The closed-form optimum without obstacles and its multipliers, or None.
 
@@ -211,17 +169,18 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     lam : ndarray, shape (m,)
         Obstacle multipliers are 0. With equal weights and ``|S_t| < n
         rod_min`` a folded chain that reaches ``S_t`` (see
-        :func:`~vgt.planning.paper.closed_form.folded_chains`). None when no
+        ``vgt.kernels.paper.equal_weight_closed_form``). None when no
         closed form applies (a zero weight, ``S_t = 0``, or unequal weights
         with ``|S_t| < n rod_min``).
     """
     n, S, k = problem.n, problem.target, problem.weights
-    lam = np.zeros(problem.m)
     if k[0] > 0 and (n == 1 or not np.any(k != k[0])):
-        applies, x, lam = equal_weight_chains(
-            S[None, :], n, problem.rod_min, problem.rod_max, float(k[0]), problem.m
-        )
-        return (x[0].ravel(), lam[0]) if applies[0] else None
+        x = np.empty((n, 3))
+        lam = np.empty(problem.m)
+        if not equal_weight_closed_form(S, k, problem.rod_min, problem.rod_max, x, lam):
+            return None
+        return x.reshape(-1), lam
+    lam = np.zeros(problem.m)
     try:
         X = problem.closed_form_optimum()
     except PlanningError:
@@ -231,159 +190,6 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     D[1:] -= x[:-1]
     lam[: n + 1], _ = rod_multipliers(k, D, (S - x[-1])[None, :])
     return X, lam
-
-
-# ------------------------------------------------------------- single contact
-def single_contact_points(problem: PaperProblem) -> list[tuple[np.ndarray, np.ndarray]]:
-    r"""Closed-form optima with one node resting on one sphere (equal weights ``k``).
-
-    Fix the contact node ``O_j = P``. The ``j`` rods before it are then
-    optimally equal and collinear (``k sum ls^2 >= k |P|^2 / j``), and the
-    ``m = n - j`` rods after it point at ``S_t`` with equal length
-    ``b = |S_t - P| / (m + k)``, leaving ``k |S_t - P|^2 / (m + k)``. So,
-    while no rod bound or ordering row binds, the reduced objective is the
-    isotropic quadratic ``k |P|^2 / j + k |S_t - P|^2 / (m + k)``, whose
-    minimiser over the sphere's surface is the point nearest to its free
-    minimiser ``Q = j S_t / (n + k)``, the straight optimum's node ``j``:
-    ``P = c + R (Q - c) / |Q - c|``. The sphere's multiplier follows from
-    stationarity at ``O_j``; every other multiplier is zero.
-
-    One candidate per (sphere, node inside it) pair of the straight optimum;
-    a candidate is kept when its rods satisfy ``rod_min <= a <= b <= rod_max``
-    (``a = |P| / j``). The caller certifies each with the full KKT test,
-    which also rejects candidates where another node enters a sphere.
-
-    Returns
-    -------
-    list of (X (3n,), lam (m,))
-    """
-    n, S = problem.n, problem.target
-    k = float(problem.weights[0])
-    dist = math.sqrt(float(S @ S))
-    if not _equal_weights(problem) or dist == 0.0:
-        return []
-    L = dist / (n + k)
-    if not problem.rod_min < L < problem.rod_max:
-        return []  # a rod bound binds already in the straight optimum
-    straight = np.multiply.outer(np.arange(1.0, n + 1.0) * L, S / dist)
-    out = []
-    for s_idx, (c, R) in enumerate(zip(problem.sphere_centers, problem.sphere_radii, strict=True)):
-        inside = np.flatnonzero(((straight - c) ** 2).sum(axis=1) < R * R)
-        for j0 in inside:
-            j = int(j0) + 1
-            q = straight[j0] - c
-            qn = math.sqrt(float(q @ q))
-            if qn < 1e-12 * R:
-                continue  # Q at the centre: every side is equal; leave it to the local solver
-            P = c + (R / qn) * q
-            a = math.sqrt(float(P @ P)) / j
-            m = n - j
-            x = np.empty((n, 3))
-            x[:j] = np.multiply.outer(np.arange(1.0, j + 1.0) / j, P)
-            grad = 2.0 * k * a * (P / (a * j))  # d/dO_j of k ls_j^2
-            if m:
-                e = S - P
-                d = math.sqrt(float(e @ e))
-                b = d / (m + k)
-                if b < a:  # the ordering row between the groups binds: pooled rods
-                    pooled = _pooled_contact(problem, P, s_idx, j, k)
-                    if pooled is not None:
-                        out.append(pooled)
-                    continue
-                if not (problem.rod_min <= a <= b <= problem.rod_max):
-                    continue
-                ub = e / d
-                x[j:] = P + np.multiply.outer(np.arange(1.0, m + 1.0) * b, ub)
-                grad = grad - 2.0 * k * b * ub  # d/dO_j of k ls_{j+1}^2
-            else:
-                if not (problem.rod_min <= a <= problem.rod_max):
-                    continue
-                x[-1] = P
-                grad = grad - 2.0 * (S - P)
-            lam = np.zeros(problem.m)
-            # stationarity at O_j: grad f = mu * 2 (P - c)
-            lam[n + 1 + s_idx * n + j - 1] = float(grad @ (P - c)) / (2.0 * R * R)
-            out.append((x.ravel(), lam))
-    return out
-
-
-def _pooled_contact(problem, P0, s_idx, j, k, iters=30):
-    r"""Single contact at node ``j`` when every rod has the same length ``a = |P| / j``.
-
-    The reduced objective is ``F(P) = k n a^2 + (|S_t - P| - m a)^2`` on the
-    sphere number ``s_idx``, ``|P - c| = R``; Newton on its Lagrange system (4 unknowns, solved
-    with ``numpy.linalg.solve``) from the nearest point ``P0``. Multipliers:
-    the sphere's from the rods before the contact being parallel to their
-    force, the rod rows' from :func:`rod_multipliers`.
-    """
-    n, S = problem.n, problem.target
-    c, R = problem.sphere_centers[s_idx], float(problem.sphere_radii[s_idx])
-    m = n - j
-    eye = np.eye(3)
-    P = P0.copy()
-    w = P - c
-    nu = 0.0
-    for it in range(iters):
-        pn = math.sqrt(float(P @ P))
-        e = S - P
-        d = math.sqrt(float(e @ e))
-        ph, eh = P / pn, e / d
-        a = pn / j
-        t = d - m * a
-        ga = ph / j
-        gd = -eh
-        grad = 2.0 * k * n * a * ga + 2.0 * t * (gd - m * ga)
-        if it == 0:
-            nu = float(grad @ w) / (2.0 * R * R)
-        haa = (eye - ph[:, None] * ph) / (j * pn)
-        hdd = (eye - eh[:, None] * eh) / d
-        v = gd - m * ga
-        hess = (
-            2.0 * k * n * (ga[:, None] * ga + a * haa)
-            + 2.0 * v[:, None] * v
-            + 2.0 * t * (hdd - m * haa)
-        )
-        res = np.concatenate([grad - 2.0 * nu * w, [w @ w - R * R]])
-        jac = np.zeros((4, 4))
-        jac[:3, :3] = hess - 2.0 * nu * eye
-        jac[:3, 3] = -2.0 * w
-        jac[3, :3] = 2.0 * w
-        try:
-            step = np.linalg.solve(jac, -res)
-        except np.linalg.LinAlgError:
-            return None
-        P = P + step[:3]
-        nu += float(step[3])
-        w = P - c
-        if np.abs(step[:3]).max() <= 1e-13 * pn:  # quadratic convergence: one step past this
-            break
-    else:
-        return None
-    e = S - P
-    d = math.sqrt(float(e @ e))
-    eh = e / d
-    a = math.sqrt(float(P @ P)) / j
-    if not (problem.rod_min <= a <= problem.rod_max) or d < m * a:
-        return None
-    # second order: a minimum, not a saddle, of F on the sphere (tangent-plane Hessian > 0)
-    tangent = np.linalg.svd(w[None, :])[2][1:]  # (2, 3), orthonormal to w
-    if np.linalg.eigvalsh(tangent @ (hess - 2.0 * nu * eye) @ tangent.T)[0] <= 0:
-        return None
-    x = np.empty((n, 3))
-    x[:j] = np.multiply.outer(np.arange(1.0, j + 1.0) / j, P)
-    x[j:] = P + np.multiply.outer(np.arange(1.0, m + 1.0) * a, eh)
-    r = S - x[-1]
-    ph = P / (a * j)
-    wx, rx = cross3(w, ph), cross3(r, ph)
-    mu = -float(rx @ wx) / float(wx @ wx)  # rods before the contact parallel to their force
-    force = np.repeat(r[None, :], n, axis=0)
-    force[:j] += mu * w
-    D = x.copy()
-    D[1:] -= x[:-1]
-    lam = np.zeros(problem.m)
-    lam[: n + 1], _ = rod_multipliers(problem.weights, D, force)
-    lam[n + 1 + s_idx * n + j - 1] = mu
-    return x.ravel(), lam
 
 
 # -------------------------------------------------------------------- starts
@@ -471,7 +277,7 @@ def solve_paper_fast(
         Try the closed form first, and start the local solver from it (default True).
     use_single_contact : bool
         With ``use_closed_form``, also try the single-contact closed forms
-        (``single_contact_points``) before the local solver (default True).
+        (``vgt.kernels.paper.best_single_contact``) before the local solver (default True).
 
     Returns
     -------
@@ -511,7 +317,7 @@ def solve_paper_fast(
     return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
 
 
-def model_arrays(problem: PaperProblem) -> tuple:
+def model_arrays(problem: PaperProblem) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
     """``(weights, rod_min, rod_max, sphere_centers, sphere_radii)``: the kernels' view of (17)."""
     return (
         problem.weights,
@@ -525,9 +331,9 @@ def model_arrays(problem: PaperProblem) -> tuple:
 def _certified_closed_form(problem: PaperProblem):
     """:func:`closed_form_point` with its KKT parts and objective: ``(X, lam, parts, f)`` or None.
 
-    The common case (equal weights, ``|S_t| >= n rod_min``) is one kernel call
-    (:func:`vgt.compiled.paper.closed_form_certificate`); the others (unequal
-    weights, a folded chain) take :func:`closed_form_point` and the certificate kernel.
+    Equal weights (straight or folded) are one kernel call
+    (``vgt.kernels.paper.closed_form_certificate``); unequal weights take
+    :func:`closed_form_point` and the certificate kernel.
     """
     x = np.empty((problem.n, 3))
     lam = np.empty(problem.m)
@@ -548,10 +354,10 @@ def _certified_closed_form(problem: PaperProblem):
 
 
 def _best_single_contact(problem: PaperProblem, kkt_tol: float):
-    """The certified ``single_contact_points`` candidate of least objective, or None.
+    """The certified single-contact candidate of least objective, or None.
 
     Returns ``(X, lam, parts, f)``; ties keep the first candidate. One call of
-    the kernel :func:`vgt.compiled.paper.best_single_contact` (candidates and
+    the kernel ``vgt.kernels.paper.best_single_contact`` (candidates and
     their certificates).
     """
     x = np.empty((problem.n, 3))
