@@ -857,8 +857,12 @@ def chain_ik_stroke(const double[::1] p, const double[:, ::1] nodes, double act_
     _check("act (columns)", act.shape[1], 3)
     with nogil:
         for i in range(n):
-            prev = &IDENTITY[0] if i == 0 else &rots[9 * ((i - 1) % 2)]
-            base = &ORIGIN[0] if i == 0 else &nodes[i - 1, 0]
+            if i == 0:
+                prev = &IDENTITY[0]
+                base = &ORIGIN[0]
+            else:
+                prev = &rots[9 * ((i - 1) % 2)]
+                base = &nodes[i - 1, 0]
             rot = &rots[9 * (i % 2)]
             _frame_step(prev, base, &nodes[i, 0], top, rot)
             code = _inverse_cs(&p[0], top, cs)
