@@ -19,19 +19,26 @@ Modules:
   kinematics (Newton, continuation), closed-form inverse, pose and pose
   derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
   and world joints; each over a batch (wrapped by :mod:`vgt.module`,
-  :mod:`vgt.chain`, :mod:`vgt.truss`);
+  :mod:`vgt.chain`, :mod:`vgt.truss`).
+- ``vgt.kernels.paper``: the paper method's problem (17): KKT certificate,
+  equal-weight closed form (one target and a batch), single-contact closed
+  forms, and the chain's inverse kinematics with its stroke margin (on the
+  cdef core of ``kinematics``, shared through ``kinematics.pxd``) (used by
+  ``vgt.planning.paper.fast``, ``vgt.planning.paper.batch`` and
+  ``vgt.plan``'s verdict).
 - ``vgt.kernels.distance``: signed distances and gradients of points and
-  segments to spheres, capsules and boxes given as packed parameter vectors
-  (wrapped by :mod:`vgt.distance`).
+  segments to spheres, capsules and boxes given as packed parameter vectors,
+  and every member x obstacle clearance of a configuration (wrapped by
+  :mod:`vgt.distance`).
 """
 
 try:
-    from . import distance, kinematics
+    from . import distance, kinematics, paper
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, distance) is not compiled: install the package (pip install "
-        ". or pip install -e .) or build it in place (python setup.py build_ext --inplace); "
-        "a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance) is not compiled: install the package (pip "
+        "install . or pip install -e .) or build it in place (python setup.py build_ext "
+        "--inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["distance", "kinematics"]
+__all__ = ["distance", "kinematics", "paper"]
