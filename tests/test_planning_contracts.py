@@ -78,14 +78,8 @@ def test_physical_check_names_the_module_that_did_not_close(scene, monkeypatch):
         return replace(pose, residual=res)
 
     monkeypatch.setattr(mod, "forward", forward)
-    real_fk = physical_check.chain_fk
-
-    def chain_fk_not_closed(geom, act, *args, **kwargs):
-        pose = real_fk(geom, act, *args, **kwargs)
-        return replace(pose, residual=np.full(np.shape(pose.residual), 1e-3))
-
-    # chain_fk calls the kinematics kernel, not mod.forward: make it not close too
-    monkeypatch.setattr(physical_check, "chain_fk", chain_fk_not_closed)
+    # the check's kernel closes every module (residual ~1e-15): a tolerance it cannot meet
+    monkeypatch.setattr(physical_check, "RESIDUAL_TOL", -1.0)
     with pytest.raises(AssemblyError) as err:
         check_configuration(scene, (2300.0, 0, 0), scene.start_actuators)
     assert err.value.module == 1 and "module 2" in str(err.value)

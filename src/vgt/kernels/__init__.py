@@ -29,16 +29,20 @@ Modules:
 - ``vgt.kernels.distance``: signed distances and gradients of points and
   segments to spheres, capsules and boxes given as packed parameter vectors,
   and every member x obstacle clearance of a configuration (wrapped by
-  :mod:`vgt.distance`).
+  :mod:`vgt.distance`);
+- ``vgt.kernels.check``: the physical check's from-scratch measurements of a
+  configuration in one call (the cdef cores of ``kinematics`` and
+  ``distance``, shared through their ``.pxd``) (used by
+  ``vgt.planning.physical.check``).
 """
 
 try:
-    from . import distance, kinematics, paper
+    from . import check, distance, kinematics, paper
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance) is not compiled: install the package (pip "
-        "install . or pip install -e .) or build it in place (python setup.py build_ext "
+        "vgt.kernels (kinematics, paper, distance, check) is not compiled: install the package "
+        "(pip install . or pip install -e .) or build it in place (python setup.py build_ext "
         "--inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["distance", "kinematics", "paper"]
+__all__ = ["check", "distance", "kinematics", "paper"]

@@ -738,14 +738,7 @@ def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :
     int
         Flat index ``chain * n + module`` of the first bad module, or -1.
     """
-    cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, i, first = -1
-    cdef double top[3]
-    cdef double q[9]
-    cdef double g[9]
-    cdef double u[3]
-    cdef double res, err
-    cdef int st
-    cdef bint bad
+    cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, bad, first = -1
     _check_p(p)
     for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
                       ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
@@ -757,30 +750,43 @@ def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :
         _check(name + " (modules)", got, n)
     with nogil:
         for c in range(b):
-            res = 0.0
-            bad = False
-            for i in range(n):
-                st = _forward_angles(&p[0], &act[c, i, 0], &initial[c, i, 0], symmetric,
-                                     &theta[c, i, 0])
-                if st == 0 and not _pose(&p[0], &theta[c, i, 0], top, q, g, u):
-                    st = 3
-                status[c, i] = st
-                if st != 0:
-                    bad = True
-                    if first < 0:
-                        first = c * n + i
-                    continue
-                err = _length_residual(g, &act[c, i, 0])
-                res = _max3(res, err, err)
-                if i == 0:
-                    _compose(ORIGIN, IDENTITY, top, q, &nodes[c, 0, 0], &rots[c, 0, 0, 0])
-                else:
-                    _compose(&nodes[c, i - 1, 0], &rots[c, i - 1, 0, 0], top, q,
-                             &nodes[c, i, 0], &rots[c, i, 0, 0])
-            if bad:
-                _fill_nan(&theta[c, 0, 0], 3 * n); _fill_nan(&nodes[c, 0, 0], 3 * n)
-                _fill_nan(&rots[c, 0, 0, 0], 9 * n); res = NAN
-            residual[c] = res
+            bad = _chain_fk_one(&p[0], &act[c, 0, 0], &initial[c, 0, 0], symmetric, n,
+                                &theta[c, 0, 0], &nodes[c, 0, 0], &rots[c, 0, 0, 0],
+                                &residual[c], &status[c, 0])
+            if bad >= 0 and first < 0:
+                first = c * n + bad
+    return first
+
+
+cdef Py_ssize_t _chain_fk_one(const double* p, const double* act, const double* initial,
+                              bint symmetric, Py_ssize_t n, double* theta, double* nodes,
+                              double* rots, double* residual, unsigned char* status) noexcept nogil:
+    """One chain of :func:`chain_fk` (row-major (n, 3) and (n, 3, 3) blocks); first bad module or -1."""
+    cdef Py_ssize_t i, first = -1
+    cdef double top[3]
+    cdef double q[9]
+    cdef double g[9]
+    cdef double u[3]
+    cdef double res = 0.0, err
+    cdef int st
+    for i in range(n):
+        st = _forward_angles(p, &act[3 * i], &initial[3 * i], symmetric, &theta[3 * i])
+        if st == 0 and not _pose(p, &theta[3 * i], top, q, g, u):
+            st = 3
+        status[i] = st
+        if st != 0:
+            if first < 0:
+                first = i
+            continue
+        err = _length_residual(g, &act[3 * i])
+        res = _max3(res, err, err)
+        if i == 0:
+            _compose(ORIGIN, IDENTITY, top, q, &nodes[0], &rots[0])
+        else:
+            _compose(&nodes[3 * (i - 1)], &rots[9 * (i - 1)], top, q, &nodes[3 * i], &rots[9 * i])
+    if first >= 0:
+        _fill_nan(theta, 3 * n); _fill_nan(nodes, 3 * n); _fill_nan(rots, 9 * n); res = NAN
+    residual[0] = res
     return first
 
 
@@ -858,15 +864,7 @@ def chain_joints(const double[::1] p, const double[:, :, ::1] theta,
     parent : array, shape (b, n, 3, 3)
         Output: ``R_0 = I .. R_{n-1}``, the bottom frame of each module.
     """
-    cdef Py_ssize_t b = theta.shape[0], n = theta.shape[1], c, i, t
-    cdef double top[3]
-    cdef double q[9]
-    cdef double g[9]
-    cdef double u[3]
-    cdef double s = p[I_OFFSET], acc, uw
-    cdef const double* rot
-    cdef const double* base
-    cdef int a, m, k
+    cdef Py_ssize_t b = theta.shape[0], n = theta.shape[1], c
     _check_p(p)
     for name, got in (("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
                       ("points", points.shape[0]), ("parent", parent.shape[0])):
@@ -876,34 +874,51 @@ def chain_joints(const double[::1] p, const double[:, :, ::1] theta,
         _check(name + " (second axis)", got, 9 * n + 3 if name == "points" else n)
     with nogil:
         for c in range(b):
-            for t in range(n + 1):
-                if t == 0:
-                    rot = &IDENTITY[0]
-                else:
-                    rot = &rots[c, t - 1, 0, 0]
-                if t == 0:
-                    base = &ORIGIN[0]
-                else:
-                    base = &nodes[c, t - 1, 0]
-                for m in range(3):
-                    for a in range(3):
-                        acc = base[a]
-                        for k in range(3):
-                            acc += rot[3 * a + k] * p[I_VERT + 3 * m + k]
-                        points[c, 3 * t + m, a] = acc
-                if t == n:
-                    break
-                for a in range(9):
-                    parent[c, t, a // 3, a % 3] = rot[a]
-                _pose(&p[0], &theta[c, t, 0], top, q, g, u)
-                for a in range(3):
-                    uw = rot[3 * a] * u[0] + rot[3 * a + 1] * u[1] + rot[3 * a + 2] * u[2]
-                    for m in range(3):
-                        acc = base[a]
-                        for k in range(3):
-                            acc += rot[3 * a + k] * g[3 * m + k]
-                        points[c, 3 * (n + 1) + 3 * t + m, a] = acc
-                        points[c, 3 * (n + 1) + 3 * n + 3 * t + m, a] = acc + s * uw
+            _chain_joints_one(&p[0], &theta[c, 0, 0], &nodes[c, 0, 0], &rots[c, 0, 0, 0], n,
+                              &points[c, 0, 0], &parent[c, 0, 0, 0])
+
+
+cdef void _chain_joints_one(const double* p, const double* theta, const double* nodes,
+                            const double* rots, Py_ssize_t n, double* points,
+                            double* parent) noexcept nogil:
+    """One chain of :func:`chain_joints` (row-major blocks, ``points`` (9 n + 3, 3))."""
+    cdef Py_ssize_t t
+    cdef double top[3]
+    cdef double q[9]
+    cdef double g[9]
+    cdef double u[3]
+    cdef double s = p[I_OFFSET], acc, uw
+    cdef const double* rot
+    cdef const double* base
+    cdef int a, m, k
+    for t in range(n + 1):
+        if t == 0:
+            rot = &IDENTITY[0]
+        else:
+            rot = &rots[9 * (t - 1)]
+        if t == 0:
+            base = &ORIGIN[0]
+        else:
+            base = &nodes[3 * (t - 1)]
+        for m in range(3):
+            for a in range(3):
+                acc = base[a]
+                for k in range(3):
+                    acc += rot[3 * a + k] * p[I_VERT + 3 * m + k]
+                points[3 * (3 * t + m) + a] = acc
+        if t == n:
+            break
+        for a in range(9):
+            parent[9 * t + a] = rot[a]
+        _pose(p, &theta[3 * t], top, q, g, u)
+        for a in range(3):
+            uw = rot[3 * a] * u[0] + rot[3 * a + 1] * u[1] + rot[3 * a + 2] * u[2]
+            for m in range(3):
+                acc = base[a]
+                for k in range(3):
+                    acc += rot[3 * a + k] * g[3 * m + k]
+                points[3 * (3 * (n + 1) + 3 * t + m) + a] = acc
+                points[3 * (3 * (n + 1) + 3 * n + 3 * t + m) + a] = acc + s * uw
 
 
 def chain_jacobian(const double[::1] p, const double[:, :, ::1] act,

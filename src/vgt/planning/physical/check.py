@@ -1,20 +1,22 @@
 """From-scratch verification of a configuration against every physical constraint.
 
 The planner's answer is re-checked here with nothing carried over from the
-solve: forward kinematics of the actuators from the cold start of
-:func:`vgt.chain.chain_fk`, every member of :func:`vgt.truss.member_table` as
-a world segment (:func:`vgt.truss.world_joints`) and the exact segment
-distance of every member to every obstacle, with no screening
-(:func:`vgt.distance.member_clearances`). A plan is reported
-``"converged"`` only if this check passes to :data:`CHECK_TOL`.
+solve, in one call of the compiled core's kernel ``vgt.kernels.check``:
+forward kinematics of the actuators from the cold start of
+:func:`vgt.chain.chain_fk` (the same cdef code), every member of
+:func:`vgt.truss.member_table` as a world segment, and the exact segment
+distance of every member to every obstacle, with no screening. A plan is
+reported ``"converged"`` only if this check passes to :data:`CHECK_TOL`.
 
-One path serves the planner's check and the proofs': each step is a kernel
-of the compiled core (``vgt.kernels``, built at install), so a proved answer
-loads no numba.
+One path serves the planner's check and the proofs' (the core is built at
+install, so a proved answer loads no numba); obstacles without a compiled
+distance are measured by their own kernels
+(:func:`vgt.distance.member_clearances`) on the kernel's joints.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -23,11 +25,12 @@ import numpy as np
 from ... import module as mod
 from ..._check_state import CheckState
 from ...chain import chain_fk
-from ...distance import member_clearances
+from ...distance import PARAM_SIZE, member_clearances, pack_obstacles
 from ...errors import AssemblyError, InputError
+from ...kernels import check as _kernel
 from ...module import stroke_margin
 from ...scene import Scene
-from ...truss import member_table, world_joints
+from ...truss import member_table
 
 __all__ = ["CHECK_TOL", "RESIDUAL_TOL", "PhysicalCheck", "check_configuration", "check_state"]
 
@@ -148,11 +151,12 @@ def check_state(
 ) -> CheckState:
     """The physical check's measurements of one configuration, from a cold start.
 
-    Forward kinematics by :func:`vgt.chain.chain_fk` (each module's Newton
-    from the symmetric module of its mean length, with its continuation),
-    the joints by :func:`vgt.truss.world_joints`, every member x obstacle
-    clearance by :func:`vgt.distance.member_clearances`, the stroke margins
-    by :func:`vgt.module.stroke_margin`.
+    One call of the compiled kernel: forward kinematics as
+    :func:`vgt.chain.chain_fk` (each module's Newton from the symmetric
+    module of its mean length, with its continuation), the joints as
+    :func:`vgt.truss.world_joints`, every member x obstacle clearance as
+    :func:`vgt.distance.member_clearances`; then the stroke margins
+    (:func:`vgt.module.stroke_margin`) and the tip error.
 
     Parameters
     ----------
@@ -180,25 +184,48 @@ def check_state(
     goal = np.asarray(target, dtype=float)
     if goal.shape != (3,):
         raise InputError("target", f"array of shape {goal.shape}", "expected 3 numbers")
-    act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
-    pose = chain_fk(geom, act)
-    if not pose.residual <= RESIDUAL_TOL:  # name the module that did not close
+    n = scene.n_modules
+    act = np.array(actuators, dtype=float).reshape(n, 3)
+    if not np.isfinite(act).all():
+        chain_fk(geom, act)  # raises the InputError naming the value
+    if packed is None:
+        packed = pack_obstacles(scene.obstacles)
+    kinds, params = _NO_OBSTACLES if packed is None else packed
+    ends = member_table(n, geom.joint_offset > 0).ends
+    k, m = kinds.shape[0], ends.shape[0]
+    theta, nodes, rots, parent = (
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3, 3)),
+    )
+    points, status = np.empty((9 * n + 3, 3)), np.empty(n, dtype=np.uint8)
+    clear, per_member, per_obstacle = np.empty((k, m)), np.empty(m), np.empty(k)
+    radius = scene.planner.member_radius
+    first, residual, smallest, worst = _kernel.check_state(
+        geom.packed, act, ends, kinds, params, radius,
+        theta, nodes, rots, points, parent, status, clear, per_member, per_obstacle,
+    )  # fmt: skip
+    if first >= 0:
+        chain_fk(geom, act)  # the same kinematics: raises its AssemblyError
+        raise AssemblyError(first, act[first], "forward kinematics found no assembly")
+    if not residual <= RESIDUAL_TOL:  # name the module that did not close
         per_module = np.asarray(mod.forward(geom, act).residual, dtype=float).reshape(-1)
         i = int(np.argmax(per_module))
         raise AssemblyError(
             i, act[i], f"forward kinematics did not close (residual {per_module[i]:.3g})"
         )
-    points, _ = world_joints(geom, pose)
-    ends = member_table(scene.n_modules, geom.joint_offset > 0).ends
-    clear, per_member, per_obstacle, smallest, worst = member_clearances(
-        scene.obstacles, points, ends, scene.planner.member_radius, packed
-    )
+    if packed is None:  # shapes with their own distances: measured on the kernel's joints
+        clear, per_member, per_obstacle, smallest, worst = member_clearances(
+            scene.obstacles, points, ends, radius
+        )
     margin = stroke_margin(geom, act)
     worst_actuator = int(np.argmin(margin))
+    tip = nodes[-1]
     return CheckState(
-        pose.nodes,
-        pose.rotations[-1][:, 0],
-        float(np.linalg.norm(pose.tip - goal)),
+        nodes,
+        rots[-1][:, 0].copy(),
+        math.dist(tip.tolist(), goal.tolist()),
         margin,
         float(margin.flat[worst_actuator]),
         worst_actuator,
@@ -207,8 +234,11 @@ def check_state(
         per_obstacle,
         float(smallest),
         int(worst),
-        float(pose.residual),
+        float(residual),
     )
+
+
+_NO_OBSTACLES = (np.zeros(0, dtype=np.int64), np.zeros((0, PARAM_SIZE)))
 
 
 def _physical_check(
