@@ -14,7 +14,7 @@ assembled is reported by its index, never by an exception.
 from libc.math cimport NAN
 from libc.stdint cimport int64_t
 
-from .distance cimport _check_packed, _minima, _segment
+from .distance cimport _check_packed, _minima, _pair_clearances
 from .kinematics cimport _chain_fk_one, _chain_joints_one, _check_p
 
 
@@ -64,9 +64,8 @@ def check_state(const double[::1] p, const double[:, ::1] act, const int64_t[:, 
         smallest clearance (``+inf`` without pairs) and its flat index into
         ``clear`` (-1 without pairs).
     """
-    cdef Py_ssize_t n = act.shape[0], k = kinds.shape[0], m = ends.shape[0], npt, b, e, first
-    cdef double g[3]
-    cdef double t, residual = NAN, best
+    cdef Py_ssize_t n = act.shape[0], k = kinds.shape[0], m = ends.shape[0], npt, e, first
+    cdef double residual = NAN, best
     cdef Py_ssize_t worst = -1
     _check_p(p)
     _check_packed(kinds, params)
@@ -95,9 +94,6 @@ def check_state(const double[::1] p, const double[:, ::1] act, const int64_t[:, 
         else:
             _chain_joints_one(&p[0], &theta[0, 0], &nodes[0, 0], &rots[0, 0, 0], n,
                               &points[0, 0], &parent[0, 0, 0])
-            for b in range(k):
-                for e in range(m):
-                    clear[b, e] = _segment(kinds[b], &params[b, 0], &points[ends[e, 0], 0],
-                                           &points[ends[e, 1], 0], g, &t) - radius
+            _pair_clearances(points, ends, kinds, params, radius, clear)
             best, worst = _minima(clear, per_member, per_obstacle)
     return first, residual, best, worst

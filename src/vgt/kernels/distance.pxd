@@ -1,8 +1,9 @@
 # The cdef core of distance.pyx that other kernels (check.pyx) call: one definition each.
 from libc.stdint cimport int64_t
 
-cdef double _segment(int64_t kind, const double* par, const double* a, const double* b,
-                     double* g, double* t) noexcept nogil
+cdef void _pair_clearances(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                           const int64_t[::1] kinds, const double[:, ::1] params, double radius,
+                           double[:, ::1] clear) noexcept nogil
 cdef (double, Py_ssize_t) _minima(const double[:, ::1] clear, double[::1] per_member,
                                   double[::1] per_obstacle) noexcept nogil
 cdef int _check_packed(const int64_t[::1] kinds, const double[:, ::1] params) except -1

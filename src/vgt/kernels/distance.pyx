@@ -644,6 +644,19 @@ cdef int _check_minima(Py_ssize_t k, Py_ssize_t m, double[::1] per_member,
     return 0
 
 
+cdef void _pair_clearances(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                           const int64_t[::1] kinds, const double[:, ::1] params, double radius,
+                           double[:, ::1] clear) noexcept nogil:
+    """``clear[b, e]``: distance of member ``e`` (rows ``ends[e]`` of ``points``) to ``b``, minus ``radius``."""
+    cdef Py_ssize_t b, e
+    cdef double g[3]
+    cdef double t
+    for b in range(kinds.shape[0]):
+        for e in range(ends.shape[0]):
+            clear[b, e] = _segment(kinds[b], &params[b, 0], &points[ends[e, 0], 0],
+                                   &points[ends[e, 1], 0], g, &t) - radius
+
+
 def clearance_minima(const double[:, ::1] clear, double[::1] per_member,
                      double[::1] per_obstacle):
     """Per member, per obstacle and overall minima of a clearance matrix, as numpy's.
@@ -702,9 +715,7 @@ def member_clearances(const double[:, ::1] points, const int64_t[:, ::1] ends,
     (float, int)
         As :func:`clearance_minima`.
     """
-    cdef Py_ssize_t k = kinds.shape[0], m = ends.shape[0], npt = points.shape[0], b, e
-    cdef double g[3]
-    cdef double t
+    cdef Py_ssize_t k = kinds.shape[0], m = ends.shape[0], npt = points.shape[0], e
     _check_packed(kinds, params)
     _check_rows("clear", clear.shape[0], k)
     _check_rows("clear (members)", clear.shape[1], m)
@@ -715,9 +726,6 @@ def member_clearances(const double[:, ::1] points, const int64_t[:, ::1] ends,
         if not (0 <= ends[e, 0] < npt and 0 <= ends[e, 1] < npt):
             raise ValueError(f"ends: row {e} indexes outside the {npt} points")
     with nogil:
-        for b in range(k):
-            for e in range(m):
-                clear[b, e] = _segment(kinds[b], &params[b, 0], &points[ends[e, 0], 0],
-                                       &points[ends[e, 1], 0], g, &t) - radius
+        _pair_clearances(points, ends, kinds, params, radius, clear)
         best, worst = _minima(clear, per_member, per_obstacle)
     return best, worst
