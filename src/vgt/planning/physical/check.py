@@ -1,43 +1,43 @@
 """From-scratch verification of a configuration against every physical constraint.
 
 The planner's answer is re-checked here with nothing carried over from the
-solve: forward kinematics of the actuators from the cold start of
-:func:`vgt.chain.chain_fk`, every member (:func:`vgt.truss.truss_members`) and
-the exact segment distance of every member to every obstacle, with no
-screening. A plan is reported ``"converged"`` only if this check passes to
-:data:`CHECK_TOL`.
+solve, in one call of the compiled core's kernel ``vgt.kernels.check``:
+forward kinematics of the actuators from the cold start of
+:func:`vgt.chain.chain_fk` (the same cdef code), every member of
+:func:`vgt.truss.member_table` as a world segment, and the exact segment
+distance of every member to every obstacle, with no screening. A plan is
+reported ``"converged"`` only if this check passes to :data:`CHECK_TOL`.
 
-Two implementations measure the same quantities: the compiled one
-(:func:`vgt.compiled.check.check_state`, one kernel call), used when every
-obstacle has a compiled distance and the kinematics closes, and the numpy
-reference :func:`check_reference` (:func:`~vgt.chain.chain_fk`,
-:func:`vgt.distance.distances`), which serves every other case and raises
-the :class:`~vgt.errors.AssemblyError`. One function turns either's
-measurements into the verdict.
+One path serves the planner's check and the proofs' (the core is built at
+install, so a proved answer loads no numba); obstacles without a compiled
+distance are measured by their own kernels
+(:func:`vgt.distance.member_clearances`) on the kernel's joints.
 """
 
 from __future__ import annotations
 
-import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from types import ModuleType
 
 import numpy as np
 
 from ... import module as mod
 from ..._check_state import CheckState
-from ...chain import ChainPose, chain_fk
-from ...distance import distances
-from ...errors import AssemblyError
+from ...chain import chain_fk
+from ...distance import PARAM_SIZE, member_clearances, pack_obstacles
+from ...errors import AssemblyError, InputError
+from ...kernels import check as _kernel
 from ...module import stroke_margin
 from ...scene import Scene
-from ...truss import member_table, truss_members
+from ...truss import member_table
 
-__all__ = ["CHECK_TOL", "PhysicalCheck", "check_configuration", "check_reference"]
+__all__ = ["CHECK_TOL", "RESIDUAL_TOL", "PhysicalCheck", "check_configuration", "check_state"]
 
 #: Tolerance (length unit; dimensionless for the normal's cosine) of the final check.
 CHECK_TOL = 1e-6
+#: Largest relative actuator-length residual of the kinematics the check accepts.
+RESIDUAL_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -110,11 +110,7 @@ def check_configuration(
 ) -> PhysicalCheck:
     """Check a configuration against the default planner's constraints, from scratch.
 
-    Runs the compiled check (:func:`vgt.compiled.check.check_state`: one
-    kernel call) when every obstacle has a compiled distance and the
-    kinematics closes from the cold start; otherwise the numpy reference
-    (:func:`check_reference`), which also raises the errors. Both give the
-    same result to rounding.
+    The measurements of :func:`check_state`, turned into the verdict.
 
     Parameters
     ----------
@@ -126,8 +122,8 @@ def check_configuration(
     tol : float
         Tolerance of every check.
     packed : (kinds, params), optional
-        :func:`~vgt.compiled.distance.pack_obstacles` of ``scene.obstacles``,
-        if the caller has it (packed here otherwise).
+        :func:`~vgt.distance.pack_obstacles` of ``scene.obstacles``, if the
+        caller has it (packed here otherwise).
 
     Returns
     -------
@@ -137,90 +133,112 @@ def check_configuration(
     ------
     AssemblyError
         If the actuators cannot be assembled.
+    InputError
+        If ``target`` is not 3 numbers, or the actuators not ``n`` finite rows.
     """
     act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
-    goal = np.asarray(target, dtype=float)
-    check, distance = _compiled()
-    if packed is None and goal.shape == (3,):
-        packed = distance.pack_obstacles(scene.obstacles)
-    if packed is not None and goal.shape == (3,):
-        state = check.check_state(scene.module, act, *packed, scene.planner.member_radius, goal)
-        if state is not None:
-            labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label
-            return _physical_check(scene, act, state, labels, check_tip, tol)
-    return check_reference(scene, target, act, check_tip=check_tip, tol=tol)
+    state = check_state(scene, target, act, packed=packed)
+    labels = member_table(scene.n_modules, scene.module.joint_offset > 0).label
+    return _physical_check(scene, act, state, labels, check_tip, tol)
 
 
-@functools.cache
-def _compiled() -> tuple[ModuleType, ModuleType]:
-    """:mod:`vgt.compiled.check` and :mod:`vgt.compiled.distance` (numba), imported once.
+def check_state(
+    scene: Scene,
+    target,
+    actuators,
+    *,
+    packed: tuple[np.ndarray, np.ndarray] | None = None,
+) -> CheckState:
+    """The physical check's measurements of one configuration, from a cold start.
 
-    :func:`check_reference` loads no compiled code, so a target proved
-    unreachable is answered before numba loads; the cache spares each check
-    an ``import`` statement.
-    """
-    from ...compiled import check, distance
+    One call of the compiled kernel: forward kinematics as
+    :func:`vgt.chain.chain_fk` (each module's Newton from the symmetric
+    module of its mean length, with its continuation), the joints as
+    :func:`vgt.truss.world_joints`, every member x obstacle clearance as
+    :func:`vgt.distance.member_clearances`; then the stroke margins
+    (:func:`vgt.module.stroke_margin`) and the tip error.
 
-    return check, distance
+    Parameters
+    ----------
+    scene : Scene
+    target : array, shape (3,)
+        Tip target.
+    actuators : array, shape (n, 3)
+        Actuator lengths (length unit of the scene).
+    packed : (kinds, params), optional
+        As :func:`check_configuration`.
 
+    Returns
+    -------
+    CheckState
 
-def check_reference(
-    scene: Scene, target, actuators, *, check_tip: bool = True, tol: float = CHECK_TOL
-) -> PhysicalCheck:
-    """:func:`check_configuration` in numpy only: the reference of the compiled check.
-
-    Forward kinematics by :func:`vgt.chain.chain_fk` (cold start, with its
-    continuation), members by :func:`vgt.truss.truss_members`, distances by
-    :func:`vgt.distance.distances`. Parameters, result and errors as
-    :func:`check_configuration`; it serves obstacles without a compiled
-    distance, configurations the compiled kinematics does not close, and the tests.
+    Raises
+    ------
+    AssemblyError
+        If a module cannot be assembled, or its kinematics does not close to
+        :data:`RESIDUAL_TOL` (naming the module).
+    InputError
+        As :func:`check_configuration`.
     """
     geom = scene.module
-    act = np.asarray(actuators, dtype=float).reshape(scene.n_modules, 3)
-    target = np.asarray(target, dtype=float)
-    pose = chain_fk(geom, act)
-    if not np.all(pose.residual <= 1e-9):  # name the module that did not close
+    goal = np.asarray(target, dtype=float)
+    if goal.shape != (3,):
+        raise InputError("target", f"array of shape {goal.shape}", "expected 3 numbers")
+    n = scene.n_modules
+    act = np.array(actuators, dtype=float).reshape(n, 3)
+    if not np.isfinite(act).all():
+        chain_fk(geom, act)  # raises the InputError naming the value
+    if packed is None:
+        packed = pack_obstacles(scene.obstacles)
+    kinds, params = _NO_OBSTACLES if packed is None else packed
+    ends = member_table(n, geom.joint_offset > 0).ends
+    k, m = kinds.shape[0], ends.shape[0]
+    theta, nodes, rots, parent = (
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3, 3)),
+    )
+    points, status = np.empty((9 * n + 3, 3)), np.empty(n, dtype=np.uint8)
+    clear, per_member, per_obstacle = np.empty((k, m)), np.empty(m), np.empty(k)
+    radius = scene.planner.member_radius
+    first, residual, smallest, worst = _kernel.check_state(
+        geom.packed, act, ends, kinds, params, radius,
+        theta, nodes, rots, points, parent, status, clear, per_member, per_obstacle,
+    )  # fmt: skip
+    if first >= 0:
+        chain_fk(geom, act)  # the same kinematics: raises its AssemblyError
+        raise AssemblyError(first, act[first], "forward kinematics found no assembly")
+    if not residual <= RESIDUAL_TOL:  # name the module that did not close
         per_module = np.asarray(mod.forward(geom, act).residual, dtype=float).reshape(-1)
         i = int(np.argmax(per_module))
         raise AssemblyError(
             i, act[i], f"forward kinematics did not close (residual {per_module[i]:.3g})"
         )
-    members = truss_members(geom, pose=pose)
-    state = _reference_state(scene, act, target, pose, members.segments)
-    return _physical_check(scene, act, state, members.label, check_tip, tol)
-
-
-def _reference_state(
-    scene: Scene, act: np.ndarray, target: np.ndarray, pose: ChainPose, seg: np.ndarray
-) -> CheckState:
-    """The measurements of :func:`check_reference` (numpy), ``seg`` the members (m, 2, 3)."""
-    if scene.obstacles:
-        d, _, _ = distances(scene.obstacles, seg[:, 0], seg[:, 1])
-        clear = d - scene.planner.member_radius  # (k, m)
-        per_member = clear.min(axis=0)
-        per_obstacle = clear.min(axis=1)
-        worst_pair = int(np.argmin(clear))
-    else:
-        clear = np.zeros((0, seg.shape[0]))
-        per_member = np.full(seg.shape[0], np.inf)
-        per_obstacle = np.zeros(0)
-        worst_pair = -1
-    min_clear = float(per_member.min()) if per_member.size else np.inf
-    margin = stroke_margin(scene.module, act)
+    if packed is None:  # shapes with their own distances: measured on the kernel's joints
+        clear, per_member, per_obstacle, smallest, worst = member_clearances(
+            scene.obstacles, points, ends, radius
+        )
+    margin = stroke_margin(geom, act)
+    worst_actuator = int(np.argmin(margin))
+    tip = nodes[-1]
     return CheckState(
-        pose.nodes,
-        pose.rotations[-1][:, 0],
-        float(np.linalg.norm(pose.tip - target)),
+        nodes,
+        rots[-1][:, 0].copy(),
+        math.dist(tip.tolist(), goal.tolist()),
         margin,
-        float(margin.min()),
-        int(np.argmin(margin)),
+        float(margin.flat[worst_actuator]),
+        worst_actuator,
         clear,
         per_member,
         per_obstacle,
-        min_clear,
-        worst_pair,
-        float(np.max(pose.residual)),
+        float(smallest),
+        int(worst),
+        float(residual),
     )
+
+
+_NO_OBSTACLES = (np.zeros(0, dtype=np.int64), np.zeros((0, PARAM_SIZE)))
 
 
 def _physical_check(
