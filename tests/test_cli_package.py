@@ -31,7 +31,8 @@ def test_version(capsys):
 
 
 def test_python_dash_m_vgt():
-    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    # the package the tests import (installed or editable: its extensions are built there)
+    env = {**os.environ, "PYTHONPATH": str(Path(vgt.__file__).parents[1])}
     run = subprocess.run(
         [sys.executable, "-m", "vgt", "--version"], capture_output=True, text=True, env=env
     )
