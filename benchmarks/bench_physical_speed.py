@@ -14,7 +14,7 @@ Run ``python -m benchmarks.bench_physical_speed [--quick]`` from the repository 
 ``condensed``
     ``auto`` with the condensed (dense) QP on every chain length, for chains
     of ``structured_sqp.LIFTED_MIN_MODULES`` modules or more (there ``auto``
-    solves the lifted QP with the Riccati interior point, ``vgt.compiled.riccati``).
+    solves the lifted QP with the Riccati interior point, ``vgt.kernels.riccati``).
 ``ipopt``
     A generic NLP on the same formulation: IPOPT through CasADi (``bench``
     extra), the objective, tip equality and every clearance row of

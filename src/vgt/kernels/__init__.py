@@ -33,16 +33,20 @@ Modules:
 - ``vgt.kernels.check``: the physical check's from-scratch measurements of a
   configuration in one call (the cdef cores of ``kinematics`` and
   ``distance``, shared through their ``.pxd``) (used by
-  ``vgt.planning.physical.check``).
+  ``vgt.planning.physical.check``);
+- ``vgt.kernels.riccati``: the long chains' QP: the lifted QP written as an
+  optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
+  its Mehrotra interior point whose Newton systems a Riccati recursion solves
+  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``).
 """
 
 try:
-    from . import check, distance, kinematics, paper
+    from . import check, distance, kinematics, paper, riccati
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check) is not compiled: install the package "
-        "(pip install . or pip install -e .) or build it in place (python setup.py build_ext "
-        "--inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance, check, riccati) is not compiled: install the "
+        "package (pip install . or pip install -e .) or build it in place (python setup.py "
+        "build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper"]
+__all__ = ["check", "distance", "kinematics", "paper", "riccati"]

@@ -67,8 +67,8 @@ def _compile_fallbacks(scene, target) -> None:
     The tip polish, where an actuator is on a bound, takes its held-actuator
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
-    modules or more take the lifted QP (:mod:`vgt.compiled.lifted`,
-    :mod:`vgt.compiled.lifted_ocp`, :mod:`vgt.compiled.riccati`): two of its
+    modules or more take the lifted QP (:mod:`vgt.compiled.lifted`, numba,
+    then :mod:`vgt.kernels.riccati`, Cython, compiled at install): two of its
     iterations on this short chain.
     """
     import numpy as np

@@ -5,8 +5,8 @@ plus each module boundary's first-order frame motion ``s_k`` as variables,
 linked stage by stage, every row and curvature term local to one stage. On
 the linking rows' null space it is the condensed QP of
 :mod:`.structured_sqp` exactly, so it has the same solution and
-multipliers. :mod:`vgt.compiled.lifted_ocp` writes it as an optimal-control
-QP and :mod:`vgt.compiled.riccati`'s interior point solves that, each Newton
+multipliers. :mod:`vgt.kernels.riccati` writes it as an optimal-control
+QP and its interior point solves that, each Newton
 system by a Riccati recursion, in time linear in the number of modules, where
 the condensed QP's dense Hessian costs cubic time.
 
@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack
 
-from ...compiled import lifted, lifted_ocp, riccati
+from ...compiled import lifted
+from ...kernels import riccati
 
 __all__ = [
     "ATTEMPTS",
@@ -172,7 +173,7 @@ ITER_MAX = 50
 #: The interior point's exit tolerances on the stationarity and complementarity residuals,
 #: per unit of the slacks' cost (absolute ones cannot be met with multipliers of the elastic
 #: penalty's size, 1e6), and on the rows' residuals; and the residuals up to which a solve
-#: that stopped without progress (:func:`vgt.compiled.riccati.solve_ocp`'s status 2: near
+#: that stopped without progress (:func:`vgt.kernels.riccati.solve_ocp`'s status 2: near
 #: the end the barrier's weights cost the factorisation its last digits) is still accepted.
 #: ACCEPT 1e-8 declined 10 of 52 QPs of 80-module plans with the earlier solver (HPIPM), each
 #: then solved condensed at 40 % of the plans' time; 1e-6 declined 1 of 56.
@@ -201,7 +202,7 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     The same QP (``lo <= d <= hi``, the tip rows with slacks, the clearance
     rows with one shared slack, each slack at ``penalty`` per unit), lifted
     and solved by the Riccati interior point
-    (:func:`vgt.compiled.riccati.solve_ocp`) with the slacks' cost raised
+    (:func:`vgt.kernels.riccati.solve_ocp`) with the slacks' cost raised
     from ``start`` by ``PENALTY_STEP``, or straight to ``penalty`` once
     the slacks are active: a solve at a lower cost is accepted when its
     multipliers (the largest tip multiplier, the sum of the clearance
@@ -213,7 +214,7 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     fails.
     """
     n = hess.n
-    args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, 1.0,
+    args, row_of = riccati.ocp_qp(hess.ab, hess.eq, hess.ineq, n, g, c_eq, c_in, lo, hi, 1.0,
                                      1.0)  # fmt: skip
     for scaled in ATTEMPTS:
         got = _cost_ladder(args, row_of, n, len(c_eq), len(c_in), penalty, start, scaled)
@@ -222,8 +223,8 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     return None
 
 
-def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, start: float,
-                 scaled: bool):  # fmt: skip
+def _cost_ladder(args: riccati.OcpArgs, row_of: np.ndarray, n: int, m_eq: int, m_in: int,
+                 penalty: float, start: float, scaled: bool):  # fmt: skip
     """:func:`solve_elastic`'s solves of the assembled QP ``args`` at rising slack costs."""
     cost = min(max(start, FIRST_PENALTY), penalty)
     base_cost, base_lin = args[3], args[4]
@@ -231,14 +232,14 @@ def _cost_ladder(args, row_of, n: int, m_eq: int, m_in: int, penalty: float, sta
         unit = 1.0 / cost if scaled else 1.0  # scaled: the objective per unit of the slack cost
         if scaled:
             args = (*args[:3], base_cost * unit, base_lin * unit, *args[5:])
-        lifted_ocp.set_slack_costs(args, cost * unit, cost * unit)
+        riccati.set_slack_costs(args, cost * unit, cost * unit)
         tol = np.array((TOL * cost * unit, TOL, TOL, TOL * cost * unit))
         status, _, res, x, u, lam_lg, lam_ug = riccati.solve_ocp(*args, ITER_MAX, tol)
         size = np.inf
         if _accepted(status, res, cost * unit):
             lam_lg, lam_ug = lam_lg / unit, lam_ug / unit  # back to the QP's own scale
-            d, lam_eq, lam_in, _ = lifted_ocp.ocp_solution(n, 1 if m_in else 0, row_of, m_eq,
-                                                           m_in, x, u, lam_lg, lam_ug)  # fmt: skip
+            d, lam_eq, lam_in, _ = riccati.ocp_solution(n, 1 if m_in else 0, row_of, m_eq,
+                                                        m_in, x, u, lam_lg, lam_ug)  # fmt: skip
             if np.isfinite(d).all():
                 size = max(float(np.abs(lam_eq).max()) if m_eq else 0.0, float(lam_in.sum()))
                 if cost >= penalty or size <= 0.5 * cost:

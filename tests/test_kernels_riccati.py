@@ -1,4 +1,4 @@
-"""The Riccati interior point (vgt.compiled.riccati) and the lifted QP written for it (lifted_ocp).
+"""The Riccati interior point (vgt.kernels.riccati) and the lifted QP it writes (ocp_qp).
 
 Oracles: PIQP's dense solver on the same QP written out in full (the random
 optimal-control QPs), and on the condensed QP of the structured SQP (the
@@ -15,7 +15,8 @@ import piqp
 import pytest
 
 import vgt
-from vgt.compiled import lifted, lifted_ocp, riccati, sqp_terms
+from vgt.compiled import lifted, sqp_terms
+from vgt.kernels import riccati
 from vgt.planning.physical import lifted_qp
 from vgt.planning.physical import structured_sqp as Q
 from vgt.scene import Scene
@@ -304,8 +305,8 @@ def test_lifted_qp_by_riccati_solves_the_condensed_qp(case, phase, radius, monke
 
 def test_row_order_maps_back_to_the_qp_rows():
     hess, _, (g, _, c_eq, _, c_in), lo, hi = _lifted_qp_of(3, "exact", 1.0)
-    args, row_of = lifted_ocp.ocp_qp(hess.ab, hess.eq, hess.ineq, hess.n, g, c_eq, c_in, lo, hi,
-                                     1e2, 1e2)  # fmt: skip
+    args, row_of = riccati.ocp_qp(hess.ab, hess.eq, hess.ineq, hess.n, g, c_eq, c_in, lo, hi,
+                                  1e2, 1e2)  # fmt: skip
     assert sorted(row_of.tolist()) == sorted(
         [*range(len(c_in)), *(-1 - j for j in range(len(c_eq)))]
     )
