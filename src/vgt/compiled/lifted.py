@@ -27,7 +27,7 @@ no ``theta theta`` block); its convexification is tested on ``P + rho A^T A``
 with ``A`` the linking rows (zero on the feasible set; positive definite for
 ``rho`` large enough when the reduced Hessian is, by Finsler's lemma), whose
 bandwidth is :data:`BANDWIDTH`: a banded Cholesky factorisation (LAPACK
-``pbtrf``) tests it in O(n). :mod:`vgt.kernels.riccati` writes the QP as an optimal-control QP
+``pbtrf``) tests it in O(n). ``vgt.kernels.riccati`` writes the QP as an optimal-control QP
 and solves it.
 
 Units as the condensed QP: ``d`` in stroke units, ``s`` in the geometry's

@@ -13,21 +13,6 @@ STATUS_ITERATION_CAP: int
 STATUS_NO_PROGRESS: int
 STATUS_FAILED: int
 
-OcpArgs = tuple[
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-    np.ndarray,
-]
-
 def block_offsets(
     nx: np.ndarray, nu: np.ndarray, nbx: np.ndarray, ng: np.ndarray, ns: np.ndarray
 ) -> np.ndarray: ...
@@ -59,8 +44,41 @@ def ocp_qp(
     hi: np.ndarray,
     pen_eq: float,
     pen_in: float,
-) -> tuple[OcpArgs, np.ndarray]: ...
-def set_slack_costs(args: OcpArgs, pen_eq: float, pen_in: float) -> None: ...
+) -> tuple[
+    tuple[
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+    ],
+    np.ndarray,
+]: ...
+def set_slack_costs(
+    args: tuple[
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+        np.ndarray,
+    ],
+    pen_eq: float,
+    pen_in: float,
+) -> None: ...
 def ocp_solution(
     n: int,
     ts: int,

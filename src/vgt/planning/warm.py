@@ -68,7 +68,7 @@ def _compile_fallbacks(scene, target) -> None:
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
     modules or more take the lifted QP (:mod:`vgt.compiled.lifted`, numba,
-    then :mod:`vgt.kernels.riccati`, Cython, compiled at install): two of its
+    then ``vgt.kernels.riccati``, Cython, compiled at install): two of its
     iterations on this short chain.
     """
     import numpy as np

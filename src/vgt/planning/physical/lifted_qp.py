@@ -5,7 +5,7 @@ plus each module boundary's first-order frame motion ``s_k`` as variables,
 linked stage by stage, every row and curvature term local to one stage. On
 the linking rows' null space it is the condensed QP of
 :mod:`.structured_sqp` exactly, so it has the same solution and
-multipliers. :mod:`vgt.kernels.riccati` writes it as an optimal-control
+multipliers. ``vgt.kernels.riccati`` writes it as an optimal-control
 QP and its interior point solves that, each Newton
 system by a Riccati recursion, in time linear in the number of modules, where
 the condensed QP's dense Hessian costs cubic time.
@@ -173,7 +173,7 @@ ITER_MAX = 50
 #: The interior point's exit tolerances on the stationarity and complementarity residuals,
 #: per unit of the slacks' cost (absolute ones cannot be met with multipliers of the elastic
 #: penalty's size, 1e6), and on the rows' residuals; and the residuals up to which a solve
-#: that stopped without progress (:func:`vgt.kernels.riccati.solve_ocp`'s status 2: near
+#: that stopped without progress (``vgt.kernels.riccati.solve_ocp``'s status 2: near
 #: the end the barrier's weights cost the factorisation its last digits) is still accepted.
 #: ACCEPT 1e-8 declined 10 of 52 QPs of 80-module plans with the earlier solver (HPIPM), each
 #: then solved condensed at 40 % of the plans' time; 1e-6 declined 1 of 56.
@@ -195,6 +195,12 @@ def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
     return status == 2 and bool(np.all(res <= limit))
 
 
+# solve_ocp's first 12 arguments, as riccati.ocp_qp returns them
+_OcpArgs = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                 np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                 np.ndarray]  # fmt: skip
+
+
 def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np.ndarray,
                   lo: np.ndarray, hi: np.ndarray, penalty: float, start: float):  # fmt: skip
     """``(d (3n,), lam_eq, lam_in, cost)`` of the elastic QP of ``structured_sqp._qp``, or None.
@@ -202,7 +208,7 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     The same QP (``lo <= d <= hi``, the tip rows with slacks, the clearance
     rows with one shared slack, each slack at ``penalty`` per unit), lifted
     and solved by the Riccati interior point
-    (:func:`vgt.kernels.riccati.solve_ocp`) with the slacks' cost raised
+    (``vgt.kernels.riccati.solve_ocp``) with the slacks' cost raised
     from ``start`` by ``PENALTY_STEP``, or straight to ``penalty`` once
     the slacks are active: a solve at a lower cost is accepted when its
     multipliers (the largest tip multiplier, the sum of the clearance
@@ -223,7 +229,7 @@ def solve_elastic(hess: LiftedHessian, g: np.ndarray, c_eq: np.ndarray, c_in: np
     return None
 
 
-def _cost_ladder(args: riccati.OcpArgs, row_of: np.ndarray, n: int, m_eq: int, m_in: int,
+def _cost_ladder(args: _OcpArgs, row_of: np.ndarray, n: int, m_eq: int, m_in: int,
                  penalty: float, start: float, scaled: bool):  # fmt: skip
     """:func:`solve_elastic`'s solves of the assembled QP ``args`` at rising slack costs."""
     cost = min(max(start, FIRST_PENALTY), penalty)

@@ -52,7 +52,7 @@ over the actuator steps and the module frames' motions, solved by an
 interior point whose Newton systems a Riccati recursion solves, in time
 linear in the chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
-:mod:`vgt.kernels.riccati`); a QP that it does not solve is solved condensed.
+``vgt.kernels.riccati``); a QP that it does not solve is solved condensed.
 """
 
 from __future__ import annotations
@@ -120,7 +120,7 @@ SMALL_QP = 75
 #: Chains of at least this many modules take the lifted QP (:mod:`.lifted_qp`: a Riccati
 #: interior point, time linear in ``n``) instead of the dense one (cubic). Measured per
 #: plan, same process, lifted vs dense, with HPIPM as the lifted QP's solver before the
-#: Riccati interior point (now :mod:`vgt.kernels.riccati`) replaced it (median of 8 scenes,
+#: Riccati interior point (now ``vgt.kernels.riccati``) replaced it (median of 8 scenes,
 #: ms per iteration in brackets): 20 modules 20.4 vs 11.7 ms (1.84 vs 1.02), 30: 18.0 vs
 #: 15.7 ms (2.18 vs 2.06), 40: 21.6 vs 41.4 ms (2.54 vs 3.63); 80 (4 scenes): 49.6 vs
 #: 102 ms (4.8 vs 11.3), 160 (2): 136 vs 497 ms (13.0 vs 36.7). With the Riccati solver
