@@ -189,10 +189,10 @@ ATTEMPTS = (True, False)
 
 def _accepted(status: int, res: np.ndarray, cost: float) -> bool:
     """Whether a solve counts: status 0, or no further progress within ``ACCEPT``."""
-    if status == 0:
+    if status == riccati.STATUS_SOLVED:
         return True
     limit = np.array((ACCEPT * cost, ACCEPT, ACCEPT, ACCEPT * cost))
-    return status == 2 and bool(np.all(res <= limit))
+    return status == riccati.STATUS_NO_PROGRESS and bool(np.all(res <= limit))
 
 
 # solve_ocp's first 12 arguments, as riccati.ocp_qp returns them
