@@ -190,34 +190,9 @@ def solve(G, a, ct, b, meq):
     n, m = G.shape[0], ct.shape[0]
     x = np.zeros(n)
     lagr = np.zeros(m)
-    L = np.zeros((n, n))
-    for j in range(n):  # Cholesky G = L L^T, failing on a non-positive pivot
-        acc = G[j, j]
-        for k in range(j):
-            acc -= L[j, k] * L[j, k]
-        if not acc > 0.0:
-            return NOT_CONVEX, x, lagr
-        L[j, j] = np.sqrt(acc)
-        for i in range(j + 1, n):
-            acc = G[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            L[i, j] = acc / L[j, j]
-    J = np.zeros((n, n))  # J = L^{-T}: upper triangular, column by column of L^{-1}'s rows
-    for col in range(n):
-        J[col, col] = 1.0 / L[col, col]
-        for i in range(col - 1, -1, -1):
-            acc = 0.0
-            for k in range(i + 1, col + 1):
-                acc += L[k, i] * J[k, col]
-            J[i, col] = -acc / L[i, i]
-    w = np.zeros(n)
-    for j in range(n):  # x = J J^T a: the unconstrained minimum G^{-1} a
-        for k in range(j + 1):
-            w[j] += J[k, j] * a[k]
-    for i in range(n):
-        for j in range(i, n):
-            x[i] += J[i, j] * w[j]
+    J = np.zeros((n, n))
+    if not _start(G, a, J, x):
+        return NOT_CONVEX, x, lagr
     R = np.zeros((n, n))
     active = np.empty(n + 1, dtype=np.int64)  # constraint index of each active row
     signs = np.empty(n + 1)  # -1 for an equality taken from its upper side
@@ -229,22 +204,15 @@ def solve(G, a, ct, b, meq):
     taken = np.zeros(m, dtype=np.bool_)
     next_eq = 0
     while True:
-        # choose the constraint to add: the next equality, else the most violated inequality
-        p, sign = -1, 1.0
+        # the constraint to add: the next equality, else the most violated inequality
         if next_eq < meq:
-            p = next_eq
+            p, sign = next_eq, 1.0
             next_eq += 1
             sp, scale = _slack(ct, b, p, x, 1.0)
             if sp > 0.0:
                 sign, sp = -1.0, -sp
         else:
-            worst = 0.0
-            for i in range(meq, m):
-                if taken[i]:
-                    continue
-                si, scale_i = _slack(ct, b, i, x, 1.0)
-                if si < -_FEASIBLE * scale_i and si / scale_i < worst:
-                    worst, p = si / scale_i, i
+            p, sign = _most_violated(ct, b, x, meq, taken), 1.0
             if p < 0:
                 break
             sp, scale = _slack(ct, b, p, x, 1.0)
@@ -303,6 +271,58 @@ def solve(G, a, ct, b, meq):
     for k in range(q):
         lagr[active[k]] = signs[k] * u[k]
     return SOLVED, x, lagr
+
+
+@jit
+def _start(G, a, J, x):
+    """``J = L^{-T}`` (``G = L L^T``) and ``x = G^{-1} a``, in place; False if ``G`` is not PD.
+
+    ``J`` is upper triangular, built column by column of ``L^{-1}``'s rows; ``x``
+    is the unconstrained minimum ``J J^T a``.
+    """
+    n = G.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):  # Cholesky G = L L^T, failing on a non-positive pivot
+        acc = G[j, j]
+        for k in range(j):
+            acc -= L[j, k] * L[j, k]
+        if not acc > 0.0:
+            return False
+        L[j, j] = np.sqrt(acc)
+        for i in range(j + 1, n):
+            acc = G[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    for col in range(n):
+        J[col, col] = 1.0 / L[col, col]
+        for i in range(col - 1, -1, -1):
+            acc = 0.0
+            for k in range(i + 1, col + 1):
+                acc += L[k, i] * J[k, col]
+            J[i, col] = -acc / L[i, i]
+    w = np.zeros(n)
+    for j in range(n):
+        for k in range(j + 1):
+            w[j] += J[k, j] * a[k]
+    for i in range(n):
+        x[i] = 0.0
+        for j in range(i, n):
+            x[i] += J[i, j] * w[j]
+    return True
+
+
+@jit
+def _most_violated(ct, b, x, meq, taken):
+    """The inequality not yet taken that is most violated relative to its scale, or -1."""
+    worst, p = 0.0, -1
+    for i in range(meq, ct.shape[0]):
+        if taken[i]:
+            continue
+        si, scale_i = _slack(ct, b, i, x, 1.0)
+        if si < -_FEASIBLE * scale_i and si / scale_i < worst:
+            worst, p = si / scale_i, i
+    return p
 
 
 @jit
