@@ -9,6 +9,7 @@ The public API::
     res = vgt.plan(scene, target=(2433, -85, 100), method="paper")   # or "default"
     res = vgt.plan(scene, target, options=vgt.DefaultOptions(solver="slsqp"))
     traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
+    st = vgt.statics(scene, actuators, force=(0, 0, -2000))   # loads: forces, compliance
     ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
     sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
 """
@@ -29,10 +30,11 @@ from .errors import (
     VGTError,
 )
 from .geometry import ModuleGeometry
+from .loads import StaticsResult, statics
 from .mapping import sweep, workspace
 from .obstacles import Box, Capsule, Sphere
 from .planning.options import DefaultOptions, PaperOptions
-from .scene import MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
+from .scene import Loads, MotionLimits, PaperModel, PlannerOptions, Scene, load_scene, paper_example
 
 __all__ = [
     "AssemblyError",
@@ -42,6 +44,7 @@ __all__ = [
     "DefaultOptions",
     "GeometryError",
     "InputError",
+    "Loads",
     "ModuleGeometry",
     "MotionLimits",
     "PaperModel",
@@ -52,6 +55,7 @@ __all__ = [
     "Scene",
     "SceneError",
     "Sphere",
+    "StaticsResult",
     "UnreachableError",
     "VGTError",
     "fk",
@@ -59,6 +63,7 @@ __all__ = [
     "load_scene",
     "paper_example",
     "plan",
+    "statics",
     "sweep",
     "track",
     "workspace",

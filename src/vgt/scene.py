@@ -23,6 +23,7 @@ from .obstacles import Obstacle, Sphere, obstacle_from_dict
 from .paper_data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT
 
 __all__ = [
+    "Loads",
     "MotionLimits",
     "PaperModel",
     "PlannerOptions",
@@ -97,6 +98,46 @@ class MotionLimits(ValueObject):
     max_jerk: float = 200.0
 
 
+@dataclass(frozen=True, eq=False)
+class Loads(ValueObject):
+    """A load on the end plate and the actuators' limits under it (``[loads]``).
+
+    The load acts on the end plate, about the tip ``O_n``, in the world frame
+    (:func:`vgt.statics`, ``docs/loads.md``).
+
+    Attributes
+    ----------
+    tip_force : array, shape (3,)
+        Force on the end plate (force unit, e.g. N with mm).
+    tip_moment : array, shape (3,)
+        Moment on the end plate about the tip (force x length).
+    actuator_force_max : float or None
+        Largest ``|axial force|`` of every actuator (force unit); plans keep
+        it. None: no limit.
+    actuator_stiffness : float or None
+        Axial stiffness of every actuator (force per length), for the tip's
+        compliance and deflection. None: the actuators are not springs.
+    """
+
+    tip_force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    tip_moment: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    actuator_force_max: float | None = None
+    actuator_stiffness: float | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("tip_force", "tip_moment"):
+            object.__setattr__(self, key, _matrix(getattr(self, key), f"loads.{key}", (3,)))
+        for key in ("actuator_force_max", "actuator_stiffness"):
+            value = getattr(self, key)
+            if value is not None:
+                object.__setattr__(self, key, _number(value, f"loads.{key}", positive=True))
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """``(tip_force, tip_moment)``, shape (6,)."""
+        return np.concatenate([self.tip_force, self.tip_moment]).astype(float)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A VGT arm of ``n_modules`` identical modules and its world.
@@ -109,6 +150,8 @@ class Scene:
     planner : PlannerOptions
     motion : MotionLimits
     obstacles : tuple of Sphere, Capsule or Box
+    loads : Loads or None
+        The ``[loads]`` section; None when the scene has none.
     """
 
     module: ModuleGeometry
@@ -117,6 +160,7 @@ class Scene:
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     motion: MotionLimits = field(default_factory=MotionLimits)
     obstacles: tuple[Obstacle, ...] = ()
+    loads: Loads | None = None
 
     def __post_init__(self) -> None:
         n = self.n_modules
@@ -157,14 +201,15 @@ class Scene:
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
     """The scene-file form of ``scene``: plain numbers and lists, every section present.
 
-    ``scene_from_dict(scene_to_dict(scene)) == scene``.
+    ``scene_from_dict(scene_to_dict(scene)) == scene``. ``loads`` is present
+    only when the scene has a ``[loads]`` section.
     """
     planner: dict[str, Any] = {}
     for f in fields(scene.planner):
         value = getattr(scene.planner, f.name)
         if value is not None:
             planner[f.name] = np.asarray(value).tolist() if f.name in ("start", "normal") else value
-    return {
+    out: dict[str, Any] = {
         "module": {key: float(getattr(scene.module, attr)) for key, attr in _MODULE_KEYS.items()},
         "chain": {"modules": int(scene.n_modules)},
         "paper": {
@@ -176,6 +221,16 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "motion": {f.name: float(getattr(scene.motion, f.name)) for f in fields(scene.motion)},
         "obstacles": [ob.to_dict() for ob in scene.obstacles],
     }
+    if scene.loads is not None:
+        loads = scene.loads
+        out["loads"] = {
+            "tip_force": np.asarray(loads.tip_force, dtype=float).tolist(),
+            "tip_moment": np.asarray(loads.tip_moment, dtype=float).tolist(),
+        }
+        for key in ("actuator_force_max", "actuator_stiffness"):
+            if getattr(loads, key) is not None:
+                out["loads"][key] = float(getattr(loads, key))
+    return out
 
 
 def paper_stroke(
@@ -207,7 +262,7 @@ def paper_example() -> Scene:
 
 # ----------------------------------------------------------------------------- reading
 
-_SECTIONS = {"module", "chain", "paper", "planner", "motion", "obstacles"}
+_SECTIONS = {"module", "chain", "paper", "planner", "motion", "obstacles", "loads"}
 _MODULE_KEYS = {
     "batten": "batten",
     "longeron": "longeron",
@@ -253,7 +308,8 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     if not isinstance(obstacles, list):
         raise SceneError("obstacles", obstacles, "expected an array of tables [[obstacles]]")
     obs = tuple(_obstacle(o, f"obstacles[{i}]") for i, o in enumerate(obstacles))
-    return Scene(geom, n, paper, planner, motion, obs)
+    loads = _loads(_section(data, "loads")) if "loads" in data else None
+    return Scene(geom, n, paper, planner, motion, obs, loads)
 
 
 def _section(data: Mapping[str, Any], name: str, required: bool = False) -> Mapping[str, Any]:
@@ -366,6 +422,12 @@ def _motion(sec: Mapping[str, Any]) -> MotionLimits:
     return MotionLimits(
         **{k: _number(sec[k], f"motion.{k}", positive=True) for k in keys if k in sec}
     )
+
+
+def _loads(sec: Mapping[str, Any]) -> Loads:
+    keys = ("tip_force", "tip_moment", "actuator_force_max", "actuator_stiffness")
+    _unknown(sec, set(keys), "loads.")
+    return Loads(**{k: sec[k] for k in keys if k in sec})  # each value checked by Loads
 
 
 def _matrix(value: Any, key: str, shape: tuple[int, ...]) -> np.ndarray:

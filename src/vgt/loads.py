@@ -1,0 +1,275 @@
+r"""Loads on the truss: actuator forces, member forces, tip compliance and deflection.
+
+A wrench ``w = (F, M)`` acts on the end plate, ``M`` about the tip ``O_n``,
+both in the world frame (``docs/loads.md``). Every passive member is rigid;
+each actuator is an axial spring of stiffness ``k`` (``[loads]
+actuator_stiffness``). Forces are axial, **tension positive**.
+
+- **Actuator forces** by virtual work: a virtual change ``dl`` of the
+  actuators moves the end plate by the twist ``J dl`` (the chain Jacobian,
+  rows ``v`` then ``omega``); the rigid members do no work and an actuator in
+  tension ``f`` takes ``-f dl``, so ``w . J dl = f . dl`` for every ``dl``:
+
+  .. math::
+      f = J^T w.
+
+- **Member forces** from the equilibrium of the truss's joints, module by
+  module from the tip down. Module ``i``'s own joints are ``G_j``, ``H_j`` and
+  its top vertices ``T_a`` (9 joints, 27 equations); its unknowns are its 18
+  bars (6 bottom longerons, 3 actuators, 6 top longerons, 3 top battens) and
+  the force ``p_j`` of each middle link on its top-half joint ``H_j`` (3 x 3).
+  The link keeps ``H_j = G_j + s U`` (``U`` the middle plane's normal): its
+  axial force is the offset link's member force, its part across ``U`` is
+  carried by the middle joint, and through ``U(G)`` it loads the ``G``'s too.
+  27 unknowns, 27 equations: each module is statically determinate (with
+  ``s = 0`` the link is the coincidence ``H_j = G_j`` and Maxwell's count is
+  ``3 x 6 - 18 = 0`` on the joints ``G_j``, ``T_a``). The loads on the top
+  vertices are the end plate's share of ``w`` (:func:`plate_forces`) for the
+  last module, the pull of module ``i + 1``'s bottom longerons for the others.
+  The base triangle is held at its three joints: its battens carry nothing.
+- **Compliance** ``C = J K^{-1} J^T = J J^T / k`` (6, 6), rows ``v`` then
+  ``omega``, and the **deflection** ``C w`` (6,), the tip's twist when each
+  actuator yields by ``f / k``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._checks import check_array
+from .chain import chain_fk, chain_jacobian
+from .errors import InputError
+from .scene import Scene
+from .truss import member_table, world_joints
+
+__all__ = ["StaticsResult", "plate_forces", "statics"]
+
+
+@dataclass(frozen=True)
+class StaticsResult:
+    """The statics of configurations under one end-plate load (:func:`statics`).
+
+    Shapes are those of one configuration; a batch has its leading axes
+    ``...`` in front of each.
+
+    Attributes
+    ----------
+    actuator_forces : array, shape (n, 3)
+        Axial force of every actuator, tension positive (force unit),
+        ``J^T w``.
+    member_forces : array, shape (m,)
+        Axial force of every member, tension positive, in the order of
+        :func:`vgt.truss.member_table` (the base battens, held at the ground,
+        carry 0). NaN for a configuration whose equilibrium is singular.
+    link_forces : array, shape (n, 3, 3)
+        Force of each middle link (module, joint ``j``) on its top-half joint
+        ``H_j``, world frame: its component along ``-U`` is the offset link's
+        tension; with ``s = 0`` the force passed between the coincident joints.
+    plate_forces : array, shape (3, 3)
+        The load's share on each joint ``T_{n,a}`` of the end plate
+        (:func:`plate_forces`).
+    wrench : array, shape (6,)
+        ``(force, moment)``, world frame, moment about the tip.
+    compliance : array, shape (6, 6) or None
+        ``J K^-1 J^T``, rows and columns ``v`` then ``omega`` (length per force,
+        rad per force-length, ...); None without ``actuator_stiffness``.
+    deflection : array, shape (6,) or None
+        ``compliance @ wrench``: tip displacement, then rotation vector (rad).
+    """
+
+    actuator_forces: np.ndarray
+    member_forces: np.ndarray
+    link_forces: np.ndarray
+    plate_forces: np.ndarray
+    wrench: np.ndarray
+    compliance: np.ndarray | None
+    deflection: np.ndarray | None
+
+
+def _vector(value: ArrayLike | None, default: np.ndarray, name: str) -> np.ndarray:
+    if value is None:
+        return np.asarray(default, dtype=float)
+    arr = check_array(value, name)
+    if arr.shape != (3,):
+        raise InputError(name, f"array of shape {arr.shape}", "expected 3 numbers")
+    return arr
+
+
+def statics(
+    scene: Scene,
+    actuators: ArrayLike,
+    force: ArrayLike | None = None,
+    moment: ArrayLike | None = None,
+) -> StaticsResult:
+    """Actuator and member forces, tip compliance and deflection under an end-plate load.
+
+    Parameters
+    ----------
+    scene : Scene
+        Its ``[loads]`` give the default load and the actuator stiffness.
+    actuators : array, shape (n, 3) or (..., n, 3)
+        Actuator lengths of one configuration, or of a batch of them.
+    force : array, shape (3,), optional
+        Force on the end plate, world frame (force unit); default
+        ``scene.loads.tip_force`` (zero without ``[loads]``).
+    moment : array, shape (3,), optional
+        Moment on the end plate about the tip ``O_n``, world frame (force x
+        length); default ``scene.loads.tip_moment``.
+
+    Returns
+    -------
+    StaticsResult
+        With the batch axes of ``actuators`` in front of every array.
+
+    Raises
+    ------
+    InputError
+        For actuators not of shape ``(..., n, 3)`` or not finite, or a force
+        or moment that is not 3 finite numbers.
+    AssemblyError
+        If a configuration cannot be assembled.
+    """
+    act = check_array(actuators, "actuators", (3,))
+    n = scene.n_modules
+    if act.ndim < 2 or act.shape[-2] != n:
+        raise InputError("actuators", f"array of shape {act.shape}", f"expected (..., {n}, 3)")
+    loads = scene.loads
+    f_ext = _vector(force, np.zeros(3) if loads is None else loads.tip_force, "force")
+    m_ext = _vector(moment, np.zeros(3) if loads is None else loads.tip_moment, "moment")
+    wrench = np.concatenate([f_ext, m_ext])
+    geom = scene.module
+    pose = chain_fk(geom, act)
+    jac = chain_jacobian(geom, act, pose)  # (..., 6, 3n)
+    forces = np.einsum("...ij,i->...j", jac, wrench).reshape(act.shape)
+    points, _ = world_joints(geom, pose)
+    plate = plate_forces(points[..., 3 * n : 3 * n + 3, :], pose.nodes[..., -1, :], f_ext, m_ext)
+    members, links = _member_forces(scene, points, plate)
+    compliance = deflection = None
+    if loads is not None and loads.actuator_stiffness is not None:
+        compliance = np.einsum("...ik,...jk->...ij", jac, jac) / loads.actuator_stiffness
+        deflection = compliance @ wrench
+    return StaticsResult(forces, members, links, plate, wrench, compliance, deflection)
+
+
+def plate_forces(
+    vertices: np.ndarray, centre: np.ndarray, force: np.ndarray, moment: np.ndarray
+) -> np.ndarray:
+    r"""The end plate's load shared by its three joints: the least-norm equivalent forces.
+
+    The joint forces ``f_a`` with ``sum f_a = F`` and ``sum r_a x f_a = M``
+    (``r_a = T_a - O``, ``sum r_a = 0`` for the triangle's centre ``O``) of
+    least ``sum |f_a|^2``:
+
+    .. math::
+        f_a = F / 3 + (S^{-1} M) \times r_a, \qquad
+        S = \sum_a (|r_a|^2 I - r_a r_a^T).
+
+    Parameters
+    ----------
+    vertices : array, shape (..., 3, 3)
+        The plate's joints ``T_a`` (rows), world frame.
+    centre : array, shape (..., 3)
+        Its centre ``O`` (the tip), about which ``moment`` acts.
+    force, moment : array, shape (3,)
+        The wrench on the plate.
+
+    Returns
+    -------
+    array, shape (..., 3, 3)
+        ``f_a`` (rows), world frame.
+    """
+    r = vertices - centre[..., None, :]
+    radii = np.einsum("...ai,...ai->...", r, r)[..., None, None]
+    s = radii * np.eye(3) - np.einsum("...ai,...aj->...ij", r, r)
+    twist = np.linalg.solve(s, np.broadcast_to(moment, s.shape[:-1])[..., None])[..., 0]
+    return force / 3.0 + np.cross(twist[..., None, :], r)
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """``[v]_x`` (..., 3, 3) of vectors (..., 3): ``[v]_x y = v x y``."""
+    out = np.zeros((*v.shape, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _member_forces(
+    scene: Scene, points: np.ndarray, plate: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Member forces (..., m) and link forces (..., n, 3, 3) from the joints' equilibrium."""
+    geom, n = scene.module, scene.n_modules
+    s = geom.joint_offset
+    table = member_table(n, s > 0)
+    batch = points.shape[:-2]
+    pts = points.reshape(-1, *points.shape[-2:])
+    b = pts.shape[0]
+    members = np.zeros((b, len(table)))
+    links = np.empty((b, n, 3, 3))
+    per = 21 if s > 0 else 18
+    g0, h0 = 3 * (n + 1), 3 * (n + 1) + 3 * n
+    load_top = plate.reshape(b, 3, 3)  # external forces on the module's top vertices
+    for i in range(n - 1, -1, -1):
+        rows = np.arange(3 + per * i, 3 + per * (i + 1))
+        bars = rows[table.kind[rows] != "offset"]  # 18 bars
+        # the module's 9 joints in equation order: G_1..3, H_1..3, T_1..3
+        own = np.concatenate([g0 + 3 * i + np.arange(3), h0 + 3 * i + np.arange(3)])
+        own = np.concatenate([own, 3 * (i + 1) + np.arange(3)])
+        local = {int(j): k for k, j in enumerate(own)}
+        a_mat = np.zeros((b, 27, 27))
+        for col, e in enumerate(bars):
+            p, q = table.ends[e]
+            d = pts[:, q] - pts[:, p]
+            d /= np.linalg.norm(d, axis=-1, keepdims=True)
+            if int(p) in local:  # a tension pulls each end towards the other
+                a_mat[:, 3 * local[int(p)] : 3 * local[int(p)] + 3, col] += d
+            if int(q) in local:
+                a_mat[:, 3 * local[int(q)] : 3 * local[int(q)] + 3, col] -= d
+        g = pts[:, own[:3]]
+        nu = np.cross(g[:, 1] - g[:, 0], g[:, 2] - g[:, 0])
+        size = np.linalg.norm(nu, axis=-1)
+        u = nu / size[:, None]
+        across = np.eye(3) - u[:, :, None] * u[:, None, :]  # (I - U U^T)
+        edges = np.stack([g[:, 2] - g[:, 1], g[:, 0] - g[:, 2], g[:, 1] - g[:, 0]], axis=1)
+        for j in range(3):
+            cols = slice(18 + 3 * j, 21 + 3 * j)
+            a_mat[:, 9 + 3 * j : 12 + 3 * j, cols] += np.eye(3)  # p_j on H_j
+            a_mat[:, 3 * j : 3 * j + 3, cols] -= np.eye(3)  # and its reaction on G_j
+            for k in range(3):
+                # through U(G): -s (dU/dG_k)^T p_j = (s / |nu|) [e_k]_x (I - U U^T) p_j
+                a_mat[:, 3 * k : 3 * k + 3, cols] += (s / size)[:, None, None] * (
+                    _skew(edges[:, k]) @ across
+                )
+        rhs = np.zeros((b, 27))
+        rhs[:, 18:27] = -load_top.reshape(b, 9)
+        sol = _solve(a_mat, rhs)
+        members[:, bars] = sol[:, :18]
+        links[:, i] = sol[:, 18:].reshape(b, 3, 3)
+        if s > 0:
+            offsets = rows[table.kind[rows] == "offset"]
+            members[:, offsets] = -np.einsum("bji,bi->bj", links[:, i], u)
+        # the pull of this module's bottom longerons on its bottom vertices T_{i, a}
+        load_top = np.zeros((b, 3, 3))
+        for col, e in enumerate(bars[:6]):
+            p, q = table.ends[e]  # G_j, then the vertex
+            d = pts[:, p] - pts[:, q]
+            d /= np.linalg.norm(d, axis=-1, keepdims=True)
+            load_top[:, int(q) - 3 * i] += sol[:, col, None] * d
+    return members.reshape(*batch, len(table)), links.reshape(*batch, n, 3, 3)
+
+
+def _solve(a_mat: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``a_mat^-1 rhs`` per configuration (b, 27); NaN where ``a_mat`` is singular."""
+    try:
+        return np.linalg.solve(a_mat, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        out = np.full(rhs.shape, np.nan)
+        for k in range(a_mat.shape[0]):
+            try:
+                out[k] = np.linalg.solve(a_mat[k], rhs[k])
+            except np.linalg.LinAlgError:
+                pass
+        return out
