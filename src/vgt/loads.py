@@ -45,7 +45,17 @@ from .errors import InputError
 from .scene import Scene
 from .truss import member_table, world_joints
 
-__all__ = ["StaticsResult", "plate_forces", "statics"]
+__all__ = [
+    "FORCE_TOL",
+    "StaticsResult",
+    "actuator_forces",
+    "force_margin",
+    "plate_forces",
+    "statics",
+]
+
+#: Relative tolerance (times ``actuator_force_max``) of the force limit's check.
+FORCE_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -98,6 +108,20 @@ def _vector(value: ArrayLike | None, default: np.ndarray, name: str) -> np.ndarr
     return arr
 
 
+def _inputs(
+    scene: Scene, actuators: ArrayLike, force: ArrayLike | None, moment: ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The checked actuators (..., n, 3), force (3,) and moment (3,) (the scene's by default)."""
+    act = check_array(actuators, "actuators", (3,))
+    n = scene.n_modules
+    if act.ndim < 2 or act.shape[-2] != n:
+        raise InputError("actuators", f"array of shape {act.shape}", f"expected (..., {n}, 3)")
+    loads = scene.loads
+    f_ext = _vector(force, np.zeros(3) if loads is None else loads.tip_force, "force")
+    m_ext = _vector(moment, np.zeros(3) if loads is None else loads.tip_moment, "moment")
+    return act, f_ext, m_ext
+
+
 def statics(
     scene: Scene,
     actuators: ArrayLike,
@@ -132,18 +156,12 @@ def statics(
     AssemblyError
         If a configuration cannot be assembled.
     """
-    act = check_array(actuators, "actuators", (3,))
-    n = scene.n_modules
-    if act.ndim < 2 or act.shape[-2] != n:
-        raise InputError("actuators", f"array of shape {act.shape}", f"expected (..., {n}, 3)")
-    loads = scene.loads
-    f_ext = _vector(force, np.zeros(3) if loads is None else loads.tip_force, "force")
-    m_ext = _vector(moment, np.zeros(3) if loads is None else loads.tip_moment, "moment")
+    act, f_ext, m_ext = _inputs(scene, actuators, force, moment)
     wrench = np.concatenate([f_ext, m_ext])
-    geom = scene.module
+    geom, n, loads = scene.module, scene.n_modules, scene.loads
     pose = chain_fk(geom, act)
     jac = chain_jacobian(geom, act, pose)  # (..., 6, 3n)
-    forces = np.einsum("...ij,i->...j", jac, wrench).reshape(act.shape)
+    forces = transpose_forces(jac, wrench).reshape(act.shape)
     points, _ = world_joints(geom, pose)
     plate = plate_forces(points[..., 3 * n : 3 * n + 3, :], pose.nodes[..., -1, :], f_ext, m_ext)
     members, links = _member_forces(scene, points, plate)
@@ -152,6 +170,66 @@ def statics(
         compliance = np.einsum("...ik,...jk->...ij", jac, jac) / loads.actuator_stiffness
         deflection = compliance @ wrench
     return StaticsResult(forces, members, links, plate, wrench, compliance, deflection)
+
+
+def transpose_forces(jac: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    """Actuator forces ``J^T w`` (virtual work, tension positive), shape (..., 3n).
+
+    Parameters
+    ----------
+    jac : array, shape (..., 6, 3n)
+        The chain Jacobian, rows ``v`` then ``omega`` (:func:`vgt.chain.chain_jacobian`).
+    wrench : array, shape (6,)
+        ``(force, moment)`` on the end plate, moment about the tip, world frame.
+    """
+    return np.einsum("...ij,i->...j", jac, wrench)
+
+
+def actuator_forces(
+    scene: Scene,
+    actuators: ArrayLike,
+    force: ArrayLike | None = None,
+    moment: ArrayLike | None = None,
+) -> np.ndarray:
+    """The actuator forces of :func:`statics` alone (no member forces, no compliance).
+
+    Parameters
+    ----------
+    scene, actuators, force, moment
+        As :func:`statics`.
+
+    Returns
+    -------
+    array, shape (..., n, 3)
+        ``J^T w``, axial, tension positive (force unit).
+    """
+    act, f_ext, m_ext = _inputs(scene, actuators, force, moment)
+    jac = chain_jacobian(scene.module, act)
+    return transpose_forces(jac, np.concatenate([f_ext, m_ext])).reshape(act.shape)
+
+
+def force_margin(scene: Scene, forces: np.ndarray) -> tuple[float, int]:
+    """The least ``actuator_force_max - |f|`` over the actuators, and which (flat index).
+
+    Parameters
+    ----------
+    scene : Scene
+        With ``[loads] actuator_force_max``.
+    forces : array, shape (n, 3)
+        Actuator forces (:func:`actuator_forces`).
+
+    Returns
+    -------
+    margin : float
+        Negative when an actuator is overloaded (force unit).
+    worst : int
+        ``3 i + k`` of the actuator with the least margin.
+    """
+    if scene.loads is None or scene.loads.actuator_force_max is None:
+        raise InputError("scene", "no [loads] actuator_force_max", "a force limit is needed")
+    margin = scene.loads.actuator_force_max - np.abs(np.asarray(forces, dtype=float)).ravel()
+    worst = int(np.argmin(margin))
+    return float(margin[worst]), worst
 
 
 def plate_forces(

@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, UnreachableError
+from ..errors import AssemblyError, InputError, UnreachableError
 from ..kernels.paper import chain_ik_stroke
+from ..loads import FORCE_TOL, actuator_forces, force_margin
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
 from ..scene import Scene
@@ -41,10 +42,12 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     not an answer): ``"infeasible"`` (a constraint of problem (17) violated by
     more than ``FEASIBILITY_TOL``), ``"unreachable"`` (a module cannot reach
     its planned node), ``"stroke_violation"`` (an actuator outside
-    ``[actuator_min, actuator_max]``) or ``"ok"``, with a message naming the
-    module and actuator. Records ``stroke_margin`` (smallest distance to a
-    stroke end, negative outside) in ``result.diagnostics`` whenever the
-    nodes are reachable.
+    ``[actuator_min, actuator_max]``), ``"force_violation"`` (with ``[loads]
+    actuator_force_max``: an actuator overloaded under the scene's load) or
+    ``"ok"``, with a message naming the module and actuator. With ``[loads]``
+    the actuator forces and the force margin are filled in. Records
+    ``stroke_margin`` (smallest distance to a stroke end, negative outside) in
+    ``result.diagnostics`` whenever the nodes are reachable.
     """
     geom = scene.module
     judge = result.termination is Termination.CONVERGED and result.verdict is None
@@ -65,15 +68,45 @@ def attach_actuators(result: PlanResult, scene: Scene) -> PlanResult:
     result.diagnostics["stroke_margin"] = worst_margin
     if not judge:
         return result
+    overload = _forces(result, scene, act)
     if worst_margin < -STROKE_TOL:
         result.judge(
             Verdict.STROKE_VIOLATION,
             f"Module {i + 1} actuator l{k + 1} = {act[i, k]:.6g} is outside the stroke "
             f"[{geom.actuator_min:.6g}, {geom.actuator_max:.6g}] by {-worst_margin:.3g}.",
         )
+    elif overload is not None:
+        result.judge(Verdict.FORCE_VIOLATION, overload)
     else:
         result.judge(Verdict.OK)
     return result
+
+
+def _forces(result: PlanResult, scene: Scene, act: np.ndarray) -> str | None:
+    """With ``[loads]``: fill the result's actuator forces and force margin.
+
+    Returns the message of an overloaded actuator (beyond
+    :data:`vgt.loads.FORCE_TOL` times ``actuator_force_max``), or None.
+    """
+    loads = scene.loads
+    if loads is None:
+        return None
+    try:
+        forces = actuator_forces(scene, act)
+    except AssemblyError:  # reachable nodes whose lengths leave what can be assembled
+        return None
+    result.actuator_forces = forces
+    if loads.actuator_force_max is None:
+        return None
+    margin, worst = force_margin(scene, forces)
+    result.force_margin = margin
+    if margin >= -FORCE_TOL * loads.actuator_force_max:
+        return None
+    i, k = divmod(worst, 3)
+    return (
+        f"Under the load module {i + 1} actuator l{k + 1} carries {forces[i, k]:.6g} "
+        f"(tension positive), beyond actuator_force_max {loads.actuator_force_max:.6g}."
+    )
 
 
 def _actuators_and_worst_margin(geom, nodes: np.ndarray):

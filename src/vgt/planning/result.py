@@ -33,6 +33,8 @@ else the termination:
 ``not_solved``           termination                  No solve ran (a proof answered).
 ``infeasible``           verdict                      A constraint of the method is violated.
 ``stroke_violation``     verdict                      An actuator is outside its stroke.
+``force_violation``      verdict                      An actuator carries more than
+                                                      ``[loads] actuator_force_max``.
 ``unreachable``          verdict                      The target, or a planned node, cannot
                                                       be reached.
 =======================  ===========================  ====================================
@@ -87,6 +89,7 @@ class Verdict(enum.StrEnum):
     OK = "ok"
     INFEASIBLE = "infeasible"
     STROKE_VIOLATION = "stroke_violation"
+    FORCE_VIOLATION = "force_violation"
     UNREACHABLE = "unreachable"
 
 
@@ -100,6 +103,7 @@ STATUS_MESSAGES: dict[str, str] = {
     "not_solved": "No solve ran.",
     "infeasible": "The answer violates a constraint of the method.",
     "stroke_violation": "The plan needs actuator lengths outside their stroke.",
+    "force_violation": "Under the scene's load an actuator carries more than its force limit.",
     "unreachable": "The target (or a planned node) cannot be reached.",
 }
 
@@ -118,6 +122,7 @@ VERDICTS: dict[str, str] = {
     "ok": "Every checked constraint holds.",
     "infeasible": "A clearance, stroke, normal or problem constraint is violated.",
     "stroke_violation": "An actuator length is outside its stroke.",
+    "force_violation": "An actuator's axial force exceeds [loads] actuator_force_max.",
     "unreachable": "The tip cannot be put on the target (or a module cannot reach its node).",
 }
 
@@ -201,6 +206,12 @@ class PlanResult:
     actuators : ndarray, shape (n, 3) or None
         Actuator lengths of each module, filled by code that runs inverse
         kinematics on the plan.
+    actuator_forces : ndarray, shape (n, 3) or None
+        With ``[loads]`` in the scene: each actuator's axial force under the
+        load at ``actuators``, tension positive (:func:`vgt.statics`).
+    force_margin : float or None
+        With ``[loads] actuator_force_max``: the least ``actuator_force_max -
+        |force|`` (negative when an actuator is overloaded).
 
     Raises
     ------
@@ -226,6 +237,8 @@ class PlanResult:
     diagnostics: dict[str, Any] = field(default_factory=dict)
     history: dict[str, list[Any]] = field(default_factory=dict)
     actuators: np.ndarray | None = None
+    actuator_forces: np.ndarray | None = None
+    force_margin: float | None = None
 
     def __post_init__(self) -> None:
         self.termination = _member(Termination, "termination", self.termination)
@@ -274,9 +287,14 @@ class PlanResult:
         Keys: ``status, success, message, target, tip, nodes, actuators,
         objective, iterations, max_violation, solve_time_s, kkt_residual,
         method, multipliers, diagnostics``, and ``termination`` and ``verdict``
-        (None when no physical check ran). Non-finite floats stay as floats
-        (``json.dumps`` writes them as ``NaN``/``Infinity``).
+        (None when no physical check ran); with ``[loads]`` in the scene also
+        ``actuator_forces`` and ``force_margin`` (None without a force limit).
+        Non-finite floats stay as floats (``json.dumps`` writes them as
+        ``NaN``/``Infinity``).
         """
+        loads = {}
+        if self.actuator_forces is not None:
+            loads = {"actuator_forces": self.actuator_forces, "force_margin": self.force_margin}
         return _jsonable(
             {
                 "status": self.status,
@@ -296,6 +314,7 @@ class PlanResult:
                 "diagnostics": self.diagnostics,
                 "termination": self.termination.value,
                 "verdict": None if self.verdict is None else self.verdict.value,
+                **loads,
             }
         )
 

@@ -6,7 +6,10 @@ forward kinematics of the actuators from the cold start of
 :func:`vgt.chain.chain_fk` (the same cdef code), every member of
 :func:`vgt.truss.member_table` as a world segment, and the exact segment
 distance of every member to every obstacle, with no screening. A plan is
-reported ``"converged"`` only if this check passes to :data:`CHECK_TOL`.
+reported ``"converged"`` only if this check passes to :data:`CHECK_TOL`. With
+``[loads]`` in the scene the actuator forces under the load are computed too
+(:func:`vgt.loads.actuator_forces`, from a cold start), and an actuator over
+``actuator_force_max`` is a violation.
 
 One path serves the planner's check and the proofs' (the core is built at
 install, so a proved answer loads no numba); obstacles without a compiled
@@ -28,6 +31,7 @@ from ...chain import chain_fk
 from ...distance import PARAM_SIZE, member_clearances, pack_obstacles
 from ...errors import AssemblyError, InputError
 from ...kernels import check as _kernel
+from ...loads import FORCE_TOL, actuator_forces, force_margin
 from ...module import stroke_margin
 from ...scene import Scene
 from ...truss import member_table
@@ -69,7 +73,14 @@ class PhysicalCheck:
         Angle to the normal goal in degrees (NaN without a goal).
     violations : list of (str, float)
         Each failed constraint and by how much (length unit; degrees for the
-        normal), empty when every constraint holds to :data:`CHECK_TOL`.
+        normal; force unit for an actuator's force limit), empty when every
+        constraint holds to :data:`CHECK_TOL` (the force limit to
+        :data:`vgt.loads.FORCE_TOL` times ``actuator_force_max``).
+    actuator_forces : array, shape (n, 3) or None
+        With ``[loads]`` in the scene: each actuator's axial force under the
+        load (:func:`vgt.loads.actuator_forces`, ``J^T w``), tension positive.
+    force_margin : float or None
+        With ``[loads] actuator_force_max``: the least ``actuator_force_max - |f|``.
     """
 
     actuators: np.ndarray
@@ -86,6 +97,8 @@ class PhysicalCheck:
     normal: np.ndarray
     normal_error_deg: float
     violations: list[tuple[str, float]]
+    actuator_forces: np.ndarray | None = None
+    force_margin: float | None = None
 
     @property
     def max_violation(self) -> float:
@@ -273,6 +286,15 @@ def _physical_check(
         limit = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         if hard and cosang < limit - tol:
             violations.append(("end-plate normal", nerr - opts.normal_tolerance_deg))
+    forces, margin = None, None
+    loads = scene.loads
+    if loads is not None:
+        forces = actuator_forces(scene, act)
+        if loads.actuator_force_max is not None:
+            margin, worst = force_margin(scene, forces)
+            if margin < -FORCE_TOL * loads.actuator_force_max:
+                i, k = divmod(worst, 3)
+                violations.append((f"force of m{i + 1} actuator l{k + 1}", -margin))
     return PhysicalCheck(
         act.copy(),
         state.nodes,
@@ -288,4 +310,6 @@ def _physical_check(
         state.normal,
         nerr,
         violations,
+        forces,
+        margin,
     )

@@ -3,10 +3,15 @@
 The problem (:class:`~vgt.planning.physical.problem.PhysicalProblem`) is posed
 in actuator space, so every iterate is an assembled truss and the stroke is a
 pair of simple bounds; the tip equality, the clearance of every member to
-every obstacle and the optional hard end-plate normal goal are constraints,
+every obstacle, the optional hard end-plate normal goal and, with ``[loads]
+actuator_force_max``, the force limit of every actuator are constraints,
 solved by scipy's SLSQP with analytic Jacobians (:mod:`vgt.jacobians`).
 
 Strategy (each step only if the previous ones found no verified plan):
+
+- Seeds first, when given (``SLSQPPlanner(..., seeds=...)``): ``exact`` from
+  each, e.g. from the structured plan that overloads an actuator
+  (:func:`~vgt.planning.physical.structured.solve_default`).
 
 - First, :func:`reach_refusal`: a target farther from the base than the
   proved maximum reach (:func:`~.bounds.max_reach`) is refused at once, no solve run.
@@ -222,7 +227,9 @@ def checked_message(chk: PhysicalCheck, unconverged: str | None) -> str:
     facts = (
         f"tip within {chk.tip_error:.2g} of the target; every member at least "
         f"{chk.min_clearance:.6g} from the obstacles (required {chk.required_clearance:g}); "
-        f"stroke margin {chk.stroke_margin:.6g}."
+        f"stroke margin {chk.stroke_margin:.6g}"
+        + ("" if chk.force_margin is None else f"; force margin {chk.force_margin:.6g}")
+        + "."
     )
     if unconverged is None:
         return facts[0].upper() + facts[1:]
@@ -241,6 +248,8 @@ def check_verdict(status: str, chk: PhysicalCheck | None) -> str:
     names = [name for name, _ in chk.violations] if chk is not None else []
     if any(name.startswith("stroke") for name in names):
         return "stroke_violation"
+    if any(name.startswith("force") for name in names):
+        return "force_violation"
     if names and all(name == "tip" for name in names):
         return "unreachable"
     return "infeasible"
@@ -277,6 +286,9 @@ class SLSQPPlanner:
     opts : dict
         The options, validated and with their defaults:
         :attr:`vgt.planning.DefaultOptions.slsqp`.
+    seeds : tuple of (str, array of shape (n, 3))
+        Configurations to solve ``exact`` from before every other strategy
+        (e.g. the structured plan that overloads an actuator), each named.
 
     Raises
     ------
@@ -284,8 +296,15 @@ class SLSQPPlanner:
         On a bad target or start.
     """
 
-    def __init__(self, scene: Scene, target, opts: dict[str, Any]):
+    def __init__(
+        self,
+        scene: Scene,
+        target,
+        opts: dict[str, Any],
+        seeds: tuple[tuple[str, np.ndarray], ...] = (),
+    ):
         self.t0 = time.perf_counter()
+        self.seeds = tuple((name, np.asarray(x, dtype=float).ravel()) for name, x in seeds)
         self.opts = opts
         target = check_array(target, "target", (3,))
         if target.shape != (3,):
@@ -321,6 +340,7 @@ class SLSQPPlanner:
                 return self.closest_to_blocked(proof)
             starts = _distinct_starts(self.problem, self.opts, self.rng)
             for strategy in (
+                self.from_seeds,
                 self.rod_warm_start,
                 lambda: self.from_start(starts),
                 self.grow_obstacles,
@@ -382,6 +402,16 @@ class SLSQPPlanner:
         return None
 
     # ------------------------------------------------------------ strategies
+    def from_seeds(self) -> _Attempt | None:
+        """Strategy 0': ``exact`` from each given seed configuration (option ``seeds``)."""
+        for name, x0 in self.seeds:
+            a = self.attempt(np.clip(x0, self.problem.lower, self.problem.upper), "exact",
+                             f"exact from {name}")  # fmt: skip
+            self.attempts.append(a)
+            if a.ok:
+                return a
+        return None
+
     def rod_warm_start(self) -> _Attempt | None:
         """Strategy 0: the paper's rod problem, solved by the structured solver, mapped by ik."""
         if not self.opts["warm_start"]:
@@ -518,6 +548,7 @@ class SLSQPPlanner:
         near = min(evaluated, key=lambda a: a.violation, default=None)
         feasible_reach = [r for r in reaches if r.check is not None and not r.check.violations]
         closest = min(feasible_reach, key=lambda r: r.checked.tip_error, default=None)
+        limits = "" if problem.force_max is None else " and the actuator force limit"
         if closest is not None and (near is None or near.violation > NEAR_MISS * problem.length):
             tip = ", ".join(f"{v:.6g}" for v in closest.checked.tip)
             extra = ""
@@ -529,9 +560,10 @@ class SLSQPPlanner:
             return finish(
                 closest,
                 "unreachable",
-                f"The target is not reachable within the stroke and clearance: the closest "
-                f"reachable tip found ({tip}) is {closest.checked.tip_error:.6g} from it "
-                f"(best of {len(reaches)} starts; a local search, not a proof).{extra}",
+                f"The target is not reachable within the stroke and clearance{limits}: "
+                f"the closest reachable tip found ({tip}) is "
+                f"{closest.checked.tip_error:.6g} from it (best of {len(reaches)} starts; "
+                f"a local search, not a proof).{extra}",
             )
         if near is None:  # no exact attempt: the reach solves themselves were infeasible
             near = min(
@@ -547,6 +579,8 @@ class SLSQPPlanner:
             status = "iteration_limit"
         elif any(name.startswith("stroke") for name, _ in near.checked.violations):
             status = "stroke_violation"
+        elif any(name.startswith("force") for name, _ in near.checked.violations):
+            status = "force_violation"
         elif all(name == "tip" for name, _ in near.checked.violations):
             status = "unreachable"
         else:

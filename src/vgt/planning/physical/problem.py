@@ -12,10 +12,13 @@ simple bounds and reachability of each module is never a constraint. With
 
     \min_x\; f(x) \quad\text{s.t.}\quad tip(x) = S_t,\quad
     d_{b,e}(x) - \rho \ge c,\quad n_t(x) \cdot n^* \ge \cos\alpha,\quad
-    l_{\min} \le x \le l_{\max}
+    |f_i(x)| \le f_{\max},\quad l_{\min} \le x \le l_{\max}
 
 with ``rho`` the member radius, ``c`` the clearance, ``n^*`` the optional
-normal goal and ``alpha`` its tolerance. The secondary objective ``f`` is the
+normal goal and ``alpha`` its tolerance; ``f(x) = J^T w`` are the actuator
+forces under the scene's ``[loads]`` (rows only with ``actuator_force_max``,
+two per actuator, ``(f_max -+ f_i) / f_max >= 0``, their exact gradients by
+:func:`~vgt.planning.physical.force_rows.force_jacobian`). The secondary objective ``f`` is the
 least actuator motion ``1/2 sum ((x - x_0)/w)^2`` (``w`` the stroke width) or
 the paper's ``sum_i k_i |O_i - O_{i-1}|^2 / L^2`` (plus :data:`PAPER_TIE_BREAK`
 times the motion term), plus ``normal_weight (1 -
@@ -58,8 +61,10 @@ import numpy as np
 from ...chain import chain_fk
 from ...distance import distances
 from ...jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
+from ...loads import transpose_forces
 from ...scene import Scene
 from ...truss import member_table
+from .force_rows import force_jacobian
 
 __all__ = ["BOUND_ACTIVE_TOL", "PAPER_TIE_BREAK", "Evaluation", "KKTResidual", "PhysicalProblem"]
 
@@ -140,6 +145,10 @@ class Evaluation:
         Rod vectors ``O_i - O_{i-1}`` in world frame.
     top_jacobian : array, shape (n, 3, 3n)
     angles : array, shape (n, 3)
+    forces : array, shape (3n,) or None
+        Actuator forces ``J^T w`` under the scene's load (with a force limit only).
+    force_jacobian : array, shape (3n, 3n) or None
+        Their derivatives w.r.t. ``x`` (force per length).
     """
 
     x: np.ndarray
@@ -152,6 +161,8 @@ class Evaluation:
     tops: np.ndarray
     top_jacobian: np.ndarray
     angles: np.ndarray
+    forces: np.ndarray | None = None
+    force_jacobian: np.ndarray | None = None
 
 
 @dataclass
@@ -197,6 +208,10 @@ class PhysicalProblem:
         self.normal_weight = float(opts.normal_weight) if self.normal_goal is not None else 0.0
         self.normal_hard = self.normal_goal is not None and self.normal_weight == 0.0
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
+        loads = sc.loads
+        self.force_max = None if loads is None else loads.actuator_force_max
+        self.wrench = np.zeros(6) if loads is None else loads.wrench
+        self.n_force_rows = 0 if self.force_max is None else 6 * self.n
         with_offset = g.joint_offset > 0
         moving = member_table(self.n, with_offset).module >= 0
         self.member_index = member_point_index(self.n, with_offset)[moving]
@@ -272,6 +287,11 @@ class PhysicalProblem:
                 )
             clear = np.concatenate(parts) if parts else np.zeros(0)
             cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
+        forces = force_jac = None
+        if self.force_max is not None:
+            jac = np.concatenate([tp.node_jacobian[-1], om])
+            forces = transpose_forces(jac, self.wrench)
+            force_jac = force_jacobian(geom, act, pose, jac[:3], om, self.wrench)
         ev = Evaluation(
             x.copy(),
             nodes[-1].copy(),
@@ -283,6 +303,8 @@ class PhysicalProblem:
             tops,
             top_jac,
             pose.angles,
+            forces,
+            force_jac,
         )
         self._cache = ev
         self._angles = pose.angles
@@ -347,11 +369,18 @@ class PhysicalProblem:
         return self.evaluate(self.to_x(y)).tip_jacobian * (self.width / self.length)
 
     def inequality(self, y) -> np.ndarray:
-        """Clearance rows ``(d - rho - c - margin) / L`` then the hard normal row, ``>= 0``."""
+        """Clearance rows ``(d - rho - c - margin) / L``, the hard normal row, the force rows.
+
+        All ``>= 0``; the force rows are ``(f_max - f) / f_max`` then
+        ``(f_max + f) / f_max`` (3n each).
+        """
         ev = self.evaluate(self.to_x(y))
         rows = [(ev.clearance - self.required) / self.length]
         if self.normal_hard:
             rows.append(np.array([ev.normal @ self.normal_goal - self.normal_cos]))
+        if self.force_max is not None and ev.forces is not None:
+            share = ev.forces / self.force_max
+            rows += [1.0 - share, 1.0 + share]
         return np.concatenate(rows)
 
     def inequality_jac(self, y) -> np.ndarray:
@@ -360,17 +389,20 @@ class PhysicalProblem:
         rows = [ev.clearance_jacobian * (self.width / self.length)]
         if self.normal_hard:
             rows.append((self.normal_goal @ ev.normal_jacobian)[None, :] * self.width)
+        if self.force_max is not None and ev.force_jacobian is not None:
+            share = ev.force_jacobian * (self.width / self.force_max)
+            rows += [-share, share]
         return np.concatenate(rows, axis=0)
 
     @property
     def n_inequalities(self) -> int:
-        """Number of inequality rows the solver sees (screened-in pairs, then the normal)."""
+        """Number of inequality rows the solver sees (screened-in pairs, normal, forces)."""
         n_pairs = (
             len(self.obstacles) * len(self.member_index)
             if self.pairs is None
             else int(np.count_nonzero(self.pairs))
         )
-        return n_pairs + int(self.normal_hard)
+        return n_pairs + int(self.normal_hard) + self.n_force_rows
 
     # ------------------------------------------------------------------ screening
 
@@ -400,7 +432,7 @@ class PhysicalProblem:
             self.pairs = None
         else:
             self.pairs = self.all_clearances(x) - self.required < distance
-        return self.n_inequalities - int(self.normal_hard)
+        return self.n_inequalities - int(self.normal_hard) - self.n_force_rows
 
     def screened_out_violation(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """Largest violation (length unit) of the pairs screened out, and the violated ones.
@@ -422,21 +454,22 @@ class PhysicalProblem:
         return float((self.required - c[short]).max()), short
 
     def full_multipliers(self, ineq_multipliers: np.ndarray) -> np.ndarray:
-        """Scatter multipliers of the rows the solver saw into one per pair (then the normal).
+        """Scatter multipliers of the rows the solver saw into one per pair (then the rest).
 
         Returns
         -------
-        array, shape (k * m_free + normal,)
-            Zero for the screened-out pairs.
+        array, shape (k * m_free + normal + force rows,)
+            Zero for the screened-out pairs; the normal's and the force rows'
+            multipliers follow as the solver saw them.
         """
         lam = np.asarray(ineq_multipliers, dtype=float)
         if self.pairs is None:
             return lam.copy()
-        out = np.zeros(self.pairs.size + int(self.normal_hard))
+        rest = int(self.normal_hard) + self.n_force_rows
+        out = np.zeros(self.pairs.size + rest)
         n_seen = int(np.count_nonzero(self.pairs))
         out[: self.pairs.size][self.pairs.ravel()] = lam[:n_seen]
-        if self.normal_hard:
-            out[-1] = lam[-1]
+        out[self.pairs.size :] = lam[n_seen : n_seen + rest]
         return out
 
     # ------------------------------------------------------------------ optimality

@@ -130,5 +130,7 @@ def result_from_check(
         member_labels=chk.member_labels,
         actuator_margin=chk.actuator_margin,
         normal_error_deg=chk.normal_error_deg,
+        actuator_forces=chk.actuator_forces,
+        force_margin=chk.force_margin,
         **fields,
     )

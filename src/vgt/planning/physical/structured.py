@@ -57,11 +57,21 @@ Strategy:
    unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and
    ``diagnostics["fallback"]`` whether this was a fallback.
+6. With ``[loads] actuator_force_max`` in the scene: the structured SQP has
+   no force rows yet, so it plans without the limit and its answer is then
+   checked with it, from scratch. An answer that overloads an actuator is
+   not returned: the SLSQP planner, whose problem has the hard rows
+   ``|f_i| <= actuator_force_max`` with exact gradients
+   (:mod:`~vgt.planning.physical.force_rows`), solves from it first, then
+   from its own starts (whatever ``reference`` says); the result's message
+   begins "The structured plan overloads ..." and
+   ``diagnostics["force_fallback"]`` is True.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -123,22 +133,68 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     if proof is not None:
         return _proved(scene, target, start, proof, t0)
     res, kept = None, None
+    overload: tuple[np.ndarray, str] | None = None
     if options.solver != "slsqp":
         from .structured_search import search  # the compiled model: numba loads here
 
+        # the structured SQP has no force rows (yet): it plans without the limit, and its
+        # answer is judged with it, from scratch, here
         with single_blas_thread():
-            res, kept = search(scene, target, start, opts, t0)
+            res, kept = search(_without_force_limit(scene), target, start, opts, t0)
+        if _force_limited(scene):
+            res, overload = _judge_forces(scene, target, res)
+            kept = _judge_forces(scene, target, kept)[0]
     if res is None:
         rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
-        res = SLSQPPlanner(scene, target, rest).plan()
+        seeds = () if overload is None else (("the overloaded structured plan", overload[0]),)
+        res = SLSQPPlanner(scene, target, rest, seeds=seeds).plan()
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = options.solver != "slsqp"
+        res.diagnostics["force_fallback"] = overload is not None
+        if overload is not None:
+            res.message = (
+                f"The structured plan overloads {overload[1]}, so the SLSQP planner with "
+                f"the force-limit rows answered: {res.message}"
+            )
         res.solve_time = time.perf_counter() - t0
         if not res.success and kept is not None:
             res = kept
             res.solve_time = time.perf_counter() - t0
     return res
+
+
+def _force_limited(scene: Scene) -> bool:
+    return scene.loads is not None and scene.loads.actuator_force_max is not None
+
+
+def _without_force_limit(scene: Scene) -> Scene:
+    """``scene`` without ``[loads] actuator_force_max`` (itself when it has none)."""
+    if not _force_limited(scene):
+        return scene
+    assert scene.loads is not None
+    return replace(scene, loads=replace(scene.loads, actuator_force_max=None))
+
+
+def _judge_forces(
+    scene: Scene, target: np.ndarray, res: PhysicalPlanResult | None
+) -> tuple[PhysicalPlanResult | None, tuple[np.ndarray, str] | None]:
+    """A structured answer judged against the force limit, from scratch.
+
+    Returns ``(res, None)`` with the forces filled in when no actuator is
+    overloaded, ``(None, (actuators, which))`` when one is (``which`` names
+    the worst actuator and its force).
+    """
+    if res is None or res.actuators is None or not np.all(np.isfinite(res.actuators)):
+        return res, None
+    chk = check_configuration(scene, target, res.actuators, check_tip=False)
+    over = [name for name, _ in chk.violations if name.startswith("force")]
+    res.actuator_forces, res.force_margin = chk.actuator_forces, chk.force_margin
+    if not over or chk.actuator_forces is None or scene.loads is None:
+        return res, None
+    worst = float(np.abs(chk.actuator_forces).max())
+    limit = scene.loads.actuator_force_max
+    return None, (res.actuators, f"{over[0][len('force of ') :]} (|f| = {worst:.6g} > {limit:.6g})")
 
 
 def _proof(scene: Scene, target: np.ndarray) -> str | None:

@@ -1,0 +1,99 @@
+r"""The actuator force limit as planner rows: ``|f_i| <= actuator_force_max``, exact gradients.
+
+Under the end-plate wrench ``w = (F, M)`` (about the tip, world frame) the
+actuator forces are ``f = J^T w`` (:func:`vgt.loads.actuator_forces`): for
+actuator ``b`` of module ``j``,
+
+.. math::
+    f_{jb} = F \cdot c_{jb} + M \cdot \omega_{jb}, \qquad
+    c_{jb} = v_{jb} + \omega_{jb} \times (O_n - O_j),
+
+with ``v_{jb}``, ``omega_{jb}`` the world velocity of ``O_j`` and angular
+velocity of frame ``j`` per unit rate of that actuator (so ``c`` is the tip
+Jacobian's column, ``omega`` the tip's angular velocity column). Their
+derivatives w.r.t. actuator ``a`` of module ``i``:
+
+- ``i < j``: everything from frame ``i`` up turns rigidly with
+  ``Omega = omega_{ia}``, so ``d c = Omega x c``, ``d omega = Omega x omega``
+  and ``d f_{jb} = Omega . (c_{jb} x F + omega_{jb} x M)``;
+- ``i > j``: only the tip moves, ``d c_{jb} = omega_{jb} x c_{ia}``, so
+  ``d f_{jb} = c_{ia} . (F x omega_{jb})``;
+- ``i = j``: with ``L = O_n - O_j`` and the module's own second derivatives
+  (local frame, turned by ``R_{j-1}``),
+  ``d c_{jb} = R (d^2 Ot / dl_a dl_b) + (R d omega_b / dl_a) x L
+  + omega_b x (omega_a x L)`` and ``d omega_{jb} = R d omega_b / dl_a``.
+
+The module second derivatives are the chain's exact ones
+(:data:`chain_second`, the one place this package takes them from).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...chain import ChainPose
+from ...compiled.kinematics import chain_second  # moves to vgt.kernels with the port
+from ...geometry import ModuleGeometry
+
+__all__ = ["chain_second", "force_jacobian"]
+
+
+def force_jacobian(
+    geom: ModuleGeometry,
+    actuators: np.ndarray,
+    pose: ChainPose,
+    tip_jacobian: np.ndarray,
+    tip_omega: np.ndarray,
+    wrench: np.ndarray,
+) -> np.ndarray:
+    """``d f / d l`` of the actuator forces ``f = J^T w`` (module docstring).
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    actuators : array, shape (n, 3)
+        One configuration.
+    pose : ChainPose
+        Its forward kinematics (no batch axis).
+    tip_jacobian, tip_omega : array, shape (3, 3n)
+        ``d O_n / d l`` and the tip's angular velocity per unit actuator rate
+        (the chain Jacobian's rows ``v`` and ``omega``).
+    wrench : array, shape (6,)
+        ``(F, M)`` on the end plate, ``M`` about the tip, world frame.
+
+    Returns
+    -------
+    array, shape (3n, 3n)
+        Row ``3 j + b``: the force of actuator ``b`` of module ``j``; column
+        ``3 i + a``: the actuator it is differentiated by (force per length).
+    """
+    n = actuators.shape[0]
+    force, moment = wrench[:3], wrench[3:]
+    second = chain_second(geom, actuators, pose.angles)
+    if second is None:  # only with a finite-difference step, never asked for here
+        raise RuntimeError("chain_second gave no exact second derivatives")
+    d2top, domega = second[0], second[1]  # (n, a, coord, b), local frames
+    col, om = tip_jacobian, tip_omega
+    up = np.cross(col.T, force) + np.cross(om.T, moment)  # (3n, 3): c x F + omega x M
+    down = np.cross(force, om.T)  # (3n, 3): F x omega
+    blk = np.repeat(np.arange(n), 3)
+    lower = up @ om  # [jb, ia] = Omega_ia . (c_jb x F + omega_jb x M)
+    upper = down @ col  # [jb, ia] = c_ia . (F x omega_jb)
+    out = np.where(blk[None, :] < blk[:, None], lower, 0.0)
+    out += np.where(blk[None, :] > blk[:, None], upper, 0.0)
+    parent = np.concatenate([np.eye(3)[None], pose.rotations[:-1]])
+    w_d2 = np.einsum("jik,jakb->jaib", parent, d2top)  # (n, a, coord, b), world
+    w_dom = np.einsum("jik,jakb->jaib", parent, domega)
+    lever = pose.nodes[-1] - pose.nodes  # (n, 3): O_n - O_j
+    for j in range(n):
+        sl = slice(3 * j, 3 * j + 3)
+        o = om[:, sl]  # (3, 3): column a
+        ell = lever[j]
+        # dc_b/dl_a (coord, a, b) and d omega_b / dl_a
+        dom = np.moveaxis(w_dom[j], 0, 1)  # (coord, a, b)
+        dc = np.moveaxis(w_d2[j], 0, 1) + np.cross(dom, ell, axis=0)
+        turn = np.cross(o, ell, axis=0)  # omega_a x L, (coord, a)
+        dc += np.cross(o[:, None, :], turn[:, :, None], axis=0)  # omega_b x (omega_a x L)
+        block = np.einsum("c,cab->ba", force, dc) + np.einsum("c,cab->ba", moment, dom)
+        out[sl, sl] = block
+    return out
