@@ -23,6 +23,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Conventions: conventions.md
+  - Loads: loads.md
   - Tutorials:
       - Reproducing the paper: tutorials/paper.md
       - Physical plans: tutorials/physical.md
@@ -39,6 +40,7 @@ nav:
       - vgt.module: api/vgt.module.md
       - vgt.chain: api/vgt.chain.md
       - vgt.truss: api/vgt.truss.md
+      - vgt.loads: api/vgt.loads.md
       - vgt.jacobians: api/vgt.jacobians.md
       - vgt.distance: api/vgt.distance.md
       - vgt.planning: api/vgt.planning.md
