@@ -209,6 +209,16 @@ def test_batches_are_the_configurations_one_at_a_time(rng):
         np.testing.assert_allclose(st.compliance[b], one.compliance, rtol=1e-12)
 
 
+def test_a_batch_solved_in_chunks_is_the_same(rng, monkeypatch):
+    scene = _scene(82.0, 3)
+    act = _configs(rng, 3, 7)
+    whole = vgt.statics(scene, act)
+    monkeypatch.setattr(vgt.loads, "_CHUNK", 6)  # two configurations per chunk
+    parts = vgt.statics(scene, act)
+    np.testing.assert_array_equal(parts.member_forces, whole.member_forces)
+    np.testing.assert_array_equal(parts.link_forces, whole.link_forces)
+
+
 def test_defaults_come_from_the_scene_and_arguments_override_them(rng):
     scene = _scene(82.0, 2, stiffness=None)
     act = _configs(rng, 2, 1)[0]

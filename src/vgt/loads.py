@@ -35,6 +35,7 @@ actuator_stiffness``). Forces are axial, **tension positive**.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -275,79 +276,134 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class _Structure:
+    """Which joints each module's equilibrium unknowns act on (per ``(n, with_offset)``).
+
+    ``bars`` (n, 18): member indices of each module's bars (no offset links), in
+    member order (the 6 bottom longerons first); ``ends`` (n, 18, 2): their end
+    joints; ``local`` (n, 18, 2): each end's index among the module's own
+    joints (G_1..3, H_1..3, T_1..3), -1 for a bottom vertex; ``offsets`` (n, 3)
+    the offset links' member indices (empty without them); ``middle`` (n, 3) the
+    joints ``G_j``; ``vertex`` (6,) the bottom vertex (0..2) of each bottom longeron.
+    """
+
+    bars: np.ndarray
+    ends: np.ndarray
+    local: np.ndarray
+    offsets: np.ndarray
+    middle: np.ndarray
+    vertex: np.ndarray
+
+
+@lru_cache(maxsize=64)
+def _structure(n: int, with_offset: bool) -> _Structure:
+    table = member_table(n, with_offset)
+    per = 21 if with_offset else 18
+    rows = 3 + per * np.arange(n)[:, None] + np.arange(per)[None, :]
+    is_bar = table.kind[rows[0]] != "offset"  # the same pattern in every module
+    bars, offsets = rows[:, is_bar], rows[:, ~is_bar]
+    ends = table.ends[bars]
+    g0, h0 = 3 * (n + 1), 3 * (n + 1) + 3 * n
+    local = np.full(ends.shape, -1)
+    for i in range(n):
+        own = [g0 + 3 * i + j for j in range(3)] + [h0 + 3 * i + j for j in range(3)]
+        own += [3 * (i + 1) + a for a in range(3)]
+        for k, joint in enumerate(own):
+            local[i][ends[i] == joint] = k
+    middle = g0 + 3 * np.arange(n)[:, None] + np.arange(3)[None, :]
+    vertex = ends[0, :6, 1]  # module 0's bottom vertices are joints 0..2
+    return _Structure(bars, ends, local, offsets, middle, vertex)
+
+
 def _member_forces(
     scene: Scene, points: np.ndarray, plate: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Member forces (..., m) and link forces (..., n, 3, 3) from the joints' equilibrium."""
-    geom, n = scene.module, scene.n_modules
-    s = geom.joint_offset
-    table = member_table(n, s > 0)
+    """Member forces (..., m) and link forces (..., n, 3, 3) from the joints' equilibrium.
+
+    Every module's 27 x 27 equilibrium matrix depends on the geometry alone, so
+    all are built and inverted at once; the loads then pass down the chain,
+    module by module (module docstring).
+    """
+    n = scene.n_modules
     batch = points.shape[:-2]
     pts = points.reshape(-1, *points.shape[-2:])
+    plates = plate.reshape(-1, 3, 3)
+    step = max(1, _CHUNK // n)  # configurations per chunk: bounded memory for long chains
+    parts = [
+        _chunk_forces(scene, pts[k : k + step], plates[k : k + step])
+        for k in range(0, pts.shape[0], step)
+    ]
+    members = np.concatenate([p[0] for p in parts])
+    links = np.concatenate([p[1] for p in parts])
+    return members.reshape(*batch, -1), links.reshape(*batch, n, 3, 3)
+
+
+#: Modules solved at once by :func:`_member_forces` (its matrices take 6 kB each).
+_CHUNK = 2048
+
+
+def _chunk_forces(
+    scene: Scene, pts: np.ndarray, plate: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_member_forces` of configurations (b, J, 3) with plate loads (b, 3, 3)."""
+    geom, n = scene.module, scene.n_modules
+    s = geom.joint_offset
+    st = _structure(n, s > 0)
     b = pts.shape[0]
-    members = np.zeros((b, len(table)))
+    # columns 0..17: the bars; a tension pulls each end towards the other
+    d = pts[:, st.ends[..., 1]] - pts[:, st.ends[..., 0]]  # (b, n, 18, 3)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    a_mat = np.zeros((b, n, 9, 3, 27))
+    mod_i, col = np.nonzero(st.local[..., 0] >= 0)
+    a_mat[:, mod_i, st.local[mod_i, col, 0], :, col] = d[:, mod_i, col].transpose(1, 0, 2)
+    mod_i, col = np.nonzero(st.local[..., 1] >= 0)
+    a_mat[:, mod_i, st.local[mod_i, col, 1], :, col] = -d[:, mod_i, col].transpose(1, 0, 2)
+    # columns 18..26: p_j on H_j, its reaction on G_j, and through U(G) on every G_k
+    g = pts[:, st.middle]  # (b, n, 3, 3)
+    nu = np.cross(g[:, :, 1] - g[:, :, 0], g[:, :, 2] - g[:, :, 0])
+    size = np.linalg.norm(nu, axis=-1)
+    u = nu / size[..., None]
+    across = np.eye(3) - u[..., :, None] * u[..., None, :]  # (I - U U^T)
+    edges = np.stack([g[:, :, 2] - g[:, :, 1], g[:, :, 0] - g[:, :, 2], g[:, :, 1] - g[:, :, 0]])
+    # -s (dU/dG_k)^T p = (s / |nu|) [e_k]_x (I - U U^T) p, the same for every p_j
+    pull = (s / size)[None, ..., None, None] * (_skew(edges) @ across[None])  # (k, b, n, 3, 3)
+    eye = np.eye(3)
+    for j in range(3):
+        cols = slice(18 + 3 * j, 21 + 3 * j)
+        a_mat[:, :, 3 + j, :, cols] += eye
+        a_mat[:, :, j, :, cols] -= eye
+        for k in range(3):
+            a_mat[:, :, k, :, cols] += pull[k]
+    # the columns of A^-1 that meet the top vertices' loads (the only non-zero right-hand side)
+    inverse = _solve(a_mat.reshape(b, n, 27, 27), np.eye(27)[:, 18:])
+    members = np.zeros((b, len(member_table(n, s > 0))))
     links = np.empty((b, n, 3, 3))
-    per = 21 if s > 0 else 18
-    g0, h0 = 3 * (n + 1), 3 * (n + 1) + 3 * n
     load_top = plate.reshape(b, 3, 3)  # external forces on the module's top vertices
     for i in range(n - 1, -1, -1):
-        rows = np.arange(3 + per * i, 3 + per * (i + 1))
-        bars = rows[table.kind[rows] != "offset"]  # 18 bars
-        # the module's 9 joints in equation order: G_1..3, H_1..3, T_1..3
-        own = np.concatenate([g0 + 3 * i + np.arange(3), h0 + 3 * i + np.arange(3)])
-        own = np.concatenate([own, 3 * (i + 1) + np.arange(3)])
-        local = {int(j): k for k, j in enumerate(own)}
-        a_mat = np.zeros((b, 27, 27))
-        for col, e in enumerate(bars):
-            p, q = table.ends[e]
-            d = pts[:, q] - pts[:, p]
-            d /= np.linalg.norm(d, axis=-1, keepdims=True)
-            if int(p) in local:  # a tension pulls each end towards the other
-                a_mat[:, 3 * local[int(p)] : 3 * local[int(p)] + 3, col] += d
-            if int(q) in local:
-                a_mat[:, 3 * local[int(q)] : 3 * local[int(q)] + 3, col] -= d
-        g = pts[:, own[:3]]
-        nu = np.cross(g[:, 1] - g[:, 0], g[:, 2] - g[:, 0])
-        size = np.linalg.norm(nu, axis=-1)
-        u = nu / size[:, None]
-        across = np.eye(3) - u[:, :, None] * u[:, None, :]  # (I - U U^T)
-        edges = np.stack([g[:, 2] - g[:, 1], g[:, 0] - g[:, 2], g[:, 1] - g[:, 0]], axis=1)
-        for j in range(3):
-            cols = slice(18 + 3 * j, 21 + 3 * j)
-            a_mat[:, 9 + 3 * j : 12 + 3 * j, cols] += np.eye(3)  # p_j on H_j
-            a_mat[:, 3 * j : 3 * j + 3, cols] -= np.eye(3)  # and its reaction on G_j
-            for k in range(3):
-                # through U(G): -s (dU/dG_k)^T p_j = (s / |nu|) [e_k]_x (I - U U^T) p_j
-                a_mat[:, 3 * k : 3 * k + 3, cols] += (s / size)[:, None, None] * (
-                    _skew(edges[:, k]) @ across
-                )
-        rhs = np.zeros((b, 27))
-        rhs[:, 18:27] = -load_top.reshape(b, 9)
-        sol = _solve(a_mat, rhs)
-        members[:, bars] = sol[:, :18]
+        sol = -inverse[:, i] @ load_top.reshape(b, 9, 1)
+        sol = sol[..., 0]
+        members[:, st.bars[i]] = sol[:, :18]
         links[:, i] = sol[:, 18:].reshape(b, 3, 3)
         if s > 0:
-            offsets = rows[table.kind[rows] == "offset"]
-            members[:, offsets] = -np.einsum("bji,bi->bj", links[:, i], u)
-        # the pull of this module's bottom longerons on its bottom vertices T_{i, a}
+            members[:, st.offsets[i]] = -np.einsum("bji,bi->bj", links[:, i], u[:, i])
+        # the pull of this module's bottom longerons on its bottom vertices
+        pull_down = -sol[:, :6, None] * d[:, i, :6]  # towards G_j: the bar's end 0
         load_top = np.zeros((b, 3, 3))
-        for col, e in enumerate(bars[:6]):
-            p, q = table.ends[e]  # G_j, then the vertex
-            d = pts[:, p] - pts[:, q]
-            d /= np.linalg.norm(d, axis=-1, keepdims=True)
-            load_top[:, int(q) - 3 * i] += sol[:, col, None] * d
-    return members.reshape(*batch, len(table)), links.reshape(*batch, n, 3, 3)
+        np.add.at(load_top, (slice(None), st.vertex), pull_down)
+    return members, links
 
 
 def _solve(a_mat: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``a_mat^-1 rhs`` per configuration (b, 27); NaN where ``a_mat`` is singular."""
+    """``a_mat^-1 rhs`` for matrices (..., 27, 27), rhs (27, k); NaN where one is singular."""
     try:
-        return np.linalg.solve(a_mat, rhs[..., None])[..., 0]
+        return np.linalg.solve(a_mat, rhs)
     except np.linalg.LinAlgError:
-        out = np.full(rhs.shape, np.nan)
-        for k in range(a_mat.shape[0]):
+        flat = a_mat.reshape(-1, *a_mat.shape[-2:])
+        out = np.full((flat.shape[0], *rhs.shape), np.nan)
+        for k in range(flat.shape[0]):
             try:
-                out[k] = np.linalg.solve(a_mat[k], rhs[k])
+                out[k] = np.linalg.solve(flat[k], rhs)
             except np.linalg.LinAlgError:
                 pass
-        return out
+        return out.reshape(*a_mat.shape[:-2], *rhs.shape)

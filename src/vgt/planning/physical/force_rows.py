@@ -82,18 +82,14 @@ def force_jacobian(
     out = np.where(blk[None, :] < blk[:, None], lower, 0.0)
     out += np.where(blk[None, :] > blk[:, None], upper, 0.0)
     parent = np.concatenate([np.eye(3)[None], pose.rotations[:-1]])
-    w_d2 = np.einsum("jik,jakb->jaib", parent, d2top)  # (n, a, coord, b), world
-    w_dom = np.einsum("jik,jakb->jaib", parent, domega)
-    lever = pose.nodes[-1] - pose.nodes  # (n, 3): O_n - O_j
-    for j in range(n):
-        sl = slice(3 * j, 3 * j + 3)
-        o = om[:, sl]  # (3, 3): column a
-        ell = lever[j]
-        # dc_b/dl_a (coord, a, b) and d omega_b / dl_a
-        dom = np.moveaxis(w_dom[j], 0, 1)  # (coord, a, b)
-        dc = np.moveaxis(w_d2[j], 0, 1) + np.cross(dom, ell, axis=0)
-        turn = np.cross(o, ell, axis=0)  # omega_a x L, (coord, a)
-        dc += np.cross(o[:, None, :], turn[:, :, None], axis=0)  # omega_b x (omega_a x L)
-        block = np.einsum("c,cab->ba", force, dc) + np.einsum("c,cab->ba", moment, dom)
-        out[sl, sl] = block
+    # the blocks of one module, vectors last: (module j, a, b, coord), world frame
+    w_d2 = np.einsum("jik,jakb->jabi", parent, d2top)
+    w_dom = np.einsum("jik,jakb->jabi", parent, domega)  # d omega_b / dl_a
+    ell = (pose.nodes[-1] - pose.nodes)[:, None, None, :]  # L = O_n - O_j
+    own = om.T.reshape(n, 3, 3)  # omega_a of module j, (j, a, coord)
+    turn = np.cross(own, ell[:, 0])  # omega_a x L, (j, a, coord)
+    dc = w_d2 + np.cross(w_dom, ell) + np.cross(own[:, None, :, :], turn[:, :, None, :])
+    blocks = np.einsum("jabi,i->jba", dc, force) + np.einsum("jabi,i->jba", w_dom, moment)
+    idx = np.arange(n)
+    out.reshape(n, 3, n, 3)[idx, :, idx, :] = blocks
     return out
