@@ -285,7 +285,8 @@ class _Structure:
     joints; ``local`` (n, 18, 2): each end's index among the module's own
     joints (G_1..3, H_1..3, T_1..3), -1 for a bottom vertex; ``offsets`` (n, 3)
     the offset links' member indices (empty without them); ``middle`` (n, 3) the
-    joints ``G_j``; ``vertex`` (6,) the bottom vertex (0..2) of each bottom longeron.
+    joints ``G_j``; ``vertex`` (3, 6) whether bottom longeron ``v`` ends at the
+    module's bottom vertex ``a`` (1.0 or 0.0).
     """
 
     bars: np.ndarray
@@ -312,7 +313,8 @@ def _structure(n: int, with_offset: bool) -> _Structure:
         for k, joint in enumerate(own):
             local[i][ends[i] == joint] = k
     middle = g0 + 3 * np.arange(n)[:, None] + np.arange(3)[None, :]
-    vertex = ends[0, :6, 1]  # module 0's bottom vertices are joints 0..2
+    # module 0's bottom vertices are joints 0..2: which bottom longeron ends at which
+    vertex = (ends[0, :6, 1][None, :] == np.arange(3)[:, None]).astype(float)
     return _Structure(bars, ends, local, offsets, middle, vertex)
 
 
@@ -389,8 +391,7 @@ def _chunk_forces(
             members[:, st.offsets[i]] = -np.einsum("bji,bi->bj", links[:, i], u[:, i])
         # the pull of this module's bottom longerons on its bottom vertices
         pull_down = -sol[:, :6, None] * d[:, i, :6]  # towards G_j: the bar's end 0
-        load_top = np.zeros((b, 3, 3))
-        np.add.at(load_top, (slice(None), st.vertex), pull_down)
+        load_top = np.einsum("av,bvc->bac", st.vertex, pull_down)
     return members, links
 
 
