@@ -153,3 +153,18 @@ def test_plan_json_has_the_force_keys(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert np.array(out["actuator_forces"]).shape == (3, 3)
     assert out["force_margin"] == pytest.approx(1e5 - np.abs(out["actuator_forces"]).max())
+
+
+def test_an_overloaded_plan_exits_1_and_says_so(tmp_path, capsys):
+    path = tmp_path / "tight.toml"
+    path.write_text(
+        "[module]\nbatten = 475.0\nlongeron = 475.0\njoint_offset = 82.0\n"
+        "actuator_min = 493.0157\nactuator_max = 665.207\n[chain]\nmodules = 3\n"
+        "[loads]\ntip_force = [0.0, 0.0, -2000.0]\nactuator_force_max = 3000.0\n"
+    )
+    argv = ["plan", "--target", *map(str, TARGET), "--config", str(path), "--method", "paper"]
+    assert main([*argv, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "force_violation" and out["force_margin"] < 0
+    assert main(argv) == 1
+    assert "force margin" in capsys.readouterr().out

@@ -104,6 +104,10 @@ def describe(result) -> str:
     if result.actuators is not None:
         lines.append("actuators  :")
         lines += [f"  module {i + 1}: {fmt_vec(a)}" for i, a in enumerate(result.actuators)]
+    if result.actuator_forces is not None:
+        margin = "" if result.force_margin is None else f" (force margin {result.force_margin:.6g})"
+        lines.append(f"forces     : axial, tension positive{margin}")
+        lines += [f"  module {i + 1}: {fmt_vec(f)}" for i, f in enumerate(result.actuator_forces)]
     return "\n".join(lines)
 
 
