@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike
 from ._checks import check_array
 from .chain import chain_fk, chain_jacobian
 from .errors import InputError
+from .module import cross3
 from .scene import Scene
 from .truss import member_table, world_joints
 
@@ -264,7 +265,7 @@ def plate_forces(
     radii = np.einsum("...ai,...ai->...", r, r)[..., None, None]
     s = radii * np.eye(3) - np.einsum("...ai,...aj->...ij", r, r)
     twist = np.linalg.solve(s, np.broadcast_to(moment, s.shape[:-1])[..., None])[..., 0]
-    return force / 3.0 + np.cross(twist[..., None, :], r)
+    return force / 3.0 + cross3(twist[..., None, :], r)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -363,7 +364,7 @@ def _chunk_forces(
     a_mat[:, mod_i, st.local[mod_i, col, 1], :, col] = -d[:, mod_i, col].transpose(1, 0, 2)
     # columns 18..26: p_j on H_j, its reaction on G_j, and through U(G) on every G_k
     g = pts[:, st.middle]  # (b, n, 3, 3)
-    nu = np.cross(g[:, :, 1] - g[:, :, 0], g[:, :, 2] - g[:, :, 0])
+    nu = cross3(g[:, :, 1] - g[:, :, 0], g[:, :, 2] - g[:, :, 0])
     size = np.linalg.norm(nu, axis=-1)
     u = nu / size[..., None]
     across = np.eye(3) - u[..., :, None] * u[..., None, :]  # (I - U U^T)

@@ -34,6 +34,7 @@ import numpy as np
 from ...chain import ChainPose
 from ...compiled.kinematics import chain_second  # moves to vgt.kernels with the port
 from ...geometry import ModuleGeometry
+from ...module import cross3
 
 __all__ = ["chain_second", "force_jacobian"]
 
@@ -74,8 +75,8 @@ def force_jacobian(
         raise RuntimeError("chain_second gave no exact second derivatives")
     d2top, domega = second[0], second[1]  # (n, a, coord, b), local frames
     col, om = tip_jacobian, tip_omega
-    up = np.cross(col.T, force) + np.cross(om.T, moment)  # (3n, 3): c x F + omega x M
-    down = np.cross(force, om.T)  # (3n, 3): F x omega
+    up = cross3(col.T, force) + cross3(om.T, moment)  # (3n, 3): c x F + omega x M
+    down = cross3(force, om.T)  # (3n, 3): F x omega
     blk = np.repeat(np.arange(n), 3)
     lower = up @ om  # [jb, ia] = Omega_ia . (c_jb x F + omega_jb x M)
     upper = down @ col  # [jb, ia] = c_ia . (F x omega_jb)
@@ -87,8 +88,8 @@ def force_jacobian(
     w_dom = np.einsum("jik,jakb->jabi", parent, domega)  # d omega_b / dl_a
     ell = (pose.nodes[-1] - pose.nodes)[:, None, None, :]  # L = O_n - O_j
     own = om.T.reshape(n, 3, 3)  # omega_a of module j, (j, a, coord)
-    turn = np.cross(own, ell[:, 0])  # omega_a x L, (j, a, coord)
-    dc = w_d2 + np.cross(w_dom, ell) + np.cross(own[:, None, :, :], turn[:, :, None, :])
+    turn = cross3(own, ell[:, 0])  # omega_a x L, (j, a, coord)
+    dc = w_d2 + cross3(w_dom, ell) + cross3(own[:, None, :, :], turn[:, :, None, :])
     blocks = np.einsum("jabi,i->jba", dc, force) + np.einsum("jabi,i->jba", w_dom, moment)
     idx = np.arange(n)
     out.reshape(n, 3, n, 3)[idx, :, idx, :] = blocks

@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...chain import chain_fk
+from ...chain import ChainPose, chain_fk
 from ...distance import distances
 from ...jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
 from ...loads import transpose_forces
@@ -148,7 +148,13 @@ class Evaluation:
     forces : array, shape (3n,) or None
         Actuator forces ``J^T w`` under the scene's load (with a force limit only).
     force_jacobian : array, shape (3n, 3n) or None
-        Their derivatives w.r.t. ``x`` (force per length).
+        Their derivatives w.r.t. ``x`` (force per length), computed when the
+        solver first asks for the rows' Jacobian at this point
+        (:meth:`PhysicalProblem.inequality_jac`).
+    pose : ChainPose or None
+        The forward kinematics, kept for the force Jacobian.
+    chain_jacobian : array, shape (6, 3n) or None
+        The tip's twist per unit actuator rate, likewise.
     """
 
     x: np.ndarray
@@ -163,6 +169,8 @@ class Evaluation:
     angles: np.ndarray
     forces: np.ndarray | None = None
     force_jacobian: np.ndarray | None = None
+    pose: ChainPose | None = None
+    chain_jacobian: np.ndarray | None = None
 
 
 @dataclass
@@ -287,11 +295,10 @@ class PhysicalProblem:
                 )
             clear = np.concatenate(parts) if parts else np.zeros(0)
             cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
-        forces = force_jac = None
+        forces = jac = None
         if self.force_max is not None:
             jac = np.concatenate([tp.node_jacobian[-1], om])
             forces = transpose_forces(jac, self.wrench)
-            force_jac = force_jacobian(geom, act, pose, jac[:3], om, self.wrench)
         ev = Evaluation(
             x.copy(),
             nodes[-1].copy(),
@@ -304,7 +311,9 @@ class PhysicalProblem:
             top_jac,
             pose.angles,
             forces,
-            force_jac,
+            None,
+            pose if jac is not None else None,
+            jac,
         )
         self._cache = ev
         self._angles = pose.angles
@@ -389,7 +398,13 @@ class PhysicalProblem:
         rows = [ev.clearance_jacobian * (self.width / self.length)]
         if self.normal_hard:
             rows.append((self.normal_goal @ ev.normal_jacobian)[None, :] * self.width)
-        if self.force_max is not None and ev.force_jacobian is not None:
+        if self.force_max is not None and ev.chain_jacobian is not None and ev.pose is not None:
+            if ev.force_jacobian is None:
+                jac = ev.chain_jacobian
+                ev.force_jacobian = force_jacobian(
+                    self.scene.module, ev.x.reshape(self.n, 3), ev.pose, jac[:3], jac[3:],
+                    self.wrench,
+                )  # fmt: skip
             share = ev.force_jacobian * (self.width / self.force_max)
             rows += [-share, share]
         return np.concatenate(rows, axis=0)
