@@ -325,7 +325,7 @@ def _member_forces(
     """Member forces (..., m) and link forces (..., n, 3, 3) from the joints' equilibrium.
 
     Every module's 27 x 27 equilibrium matrix depends on the geometry alone, so
-    all are built and inverted at once; the loads then pass down the chain,
+    all are built and solved at once; the loads then pass down the chain,
     module by module (module docstring).
     """
     n = scene.n_modules

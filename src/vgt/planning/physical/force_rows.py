@@ -24,7 +24,7 @@ derivatives w.r.t. actuator ``a`` of module ``i``:
   + omega_b x (omega_a x L)`` and ``d omega_{jb} = R d omega_b / dl_a``.
 
 The module second derivatives are the chain's exact ones
-(:data:`chain_second`, the one place this package takes them from).
+(:func:`module_second`, the one place this package takes them from).
 """
 
 from __future__ import annotations
@@ -32,11 +32,28 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import ChainPose
-from ...compiled.kinematics import chain_second  # moves to vgt.kernels with the port
 from ...geometry import ModuleGeometry
 from ...module import cross3
 
-__all__ = ["chain_second", "force_jacobian"]
+__all__ = ["force_jacobian", "module_second"]
+
+
+def module_second(
+    geom: ModuleGeometry, actuators: np.ndarray, angles: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every module's exact ``d^2 Ot / dl_a dl_b`` and ``d omega_b / dl_a``, (n, a, 3, b) each.
+
+    The one place this package takes the chain's second derivatives from
+    (``vgt.compiled.kinematics.chain_second`` today, ``vgt.kernels`` after the
+    port), imported on first use: a plan without a force limit, or a proved
+    one, loads no numba for it.
+    """
+    from ...compiled.kinematics import chain_second
+
+    second = chain_second(geom, actuators, angles)
+    if second is None:  # only with a finite-difference step, never asked for here
+        raise RuntimeError("chain_second gave no exact second derivatives")
+    return second[0], second[1]
 
 
 def force_jacobian(
@@ -70,10 +87,7 @@ def force_jacobian(
     """
     n = actuators.shape[0]
     force, moment = wrench[:3], wrench[3:]
-    second = chain_second(geom, actuators, pose.angles)
-    if second is None:  # only with a finite-difference step, never asked for here
-        raise RuntimeError("chain_second gave no exact second derivatives")
-    d2top, domega = second[0], second[1]  # (n, a, coord, b), local frames
+    d2top, domega = module_second(geom, actuators, pose.angles)  # local frames
     col, om = tip_jacobian, tip_omega
     up = cross3(col.T, force) + cross3(om.T, moment)  # (3n, 3): c x F + omega x M
     down = cross3(force, om.T)  # (3n, 3): F x omega
