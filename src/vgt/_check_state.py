@@ -45,6 +45,11 @@ class CheckState(NamedTuple):
         Row-major index into ``clearance`` of that entry (-1 without pairs).
     residual : float
         Largest relative actuator-length error of the kinematics.
+    min_self_clearance : float
+        Smallest surface distance between members of modules two or more apart
+        (``+inf`` with fewer than three modules' worth of members).
+    worst_self_pair : (int, int)
+        Its two members (``-1, -1`` without such pairs).
     """
 
     nodes: np.ndarray
@@ -59,3 +64,5 @@ class CheckState(NamedTuple):
     min_clearance: float
     worst_pair: int
     residual: float
+    min_self_clearance: float
+    worst_self_pair: tuple[int, int]

@@ -67,6 +67,10 @@ class PlannerOptions(ValueObject):
         Least distance required from any member's surface to any obstacle.
     member_radius : float
         Every member is a segment of this radius.
+    self_clearance : float or None
+        Least distance required between the surfaces of members of modules two
+        or more apart (the arm against itself); None: the same as ``clearance``
+        (:attr:`required_self_clearance`).
     start : array, shape (n, 3) or None
         Start actuator lengths; None means every actuator at mid-stroke.
     normal : array, shape (3,) or None
@@ -86,6 +90,12 @@ class PlannerOptions(ValueObject):
     normal_tolerance_deg: float = 1.0
     normal_weight: float = 0.0
     objective: str = "motion"
+    self_clearance: float | None = None
+
+    @property
+    def required_self_clearance(self) -> float:
+        """``self_clearance``, or ``clearance`` where it is not given (length unit)."""
+        return float(self.clearance if self.self_clearance is None else self.self_clearance)
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,6 +336,7 @@ def _planner(sec: Mapping[str, Any], n: int) -> PlannerOptions:
     allowed = {
         "clearance",
         "member_radius",
+        "self_clearance",
         "start",
         "normal",
         "normal_tolerance_deg",
@@ -334,7 +345,7 @@ def _planner(sec: Mapping[str, Any], n: int) -> PlannerOptions:
     }
     _unknown(sec, allowed, "planner.")
     opts: dict[str, Any] = {}
-    for key in ("clearance", "member_radius", "normal_weight"):
+    for key in ("clearance", "member_radius", "self_clearance", "normal_weight"):
         if key in sec:
             opts[key] = _number(sec[key], f"planner.{key}", nonneg=True)
     if "normal_tolerance_deg" in sec:

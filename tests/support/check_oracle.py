@@ -4,7 +4,8 @@ The library's former numpy check (``check_reference``), rebuilt on the other
 oracles of tests/support: forward kinematics and joints by
 :mod:`tests.support.chain_oracle` (its own Newton and continuation), member
 segments by :func:`vgt.truss.member_table`'s ends, distances by
-:mod:`tests.support.distance_oracle`, minima and margins by numpy. Only the
+:mod:`tests.support.distance_oracle`, the arm against itself by
+:mod:`tests.support.self_oracle`, minima and margins by numpy. Only the
 verdict (``_physical_check``, the same rule for any measurements) is the
 library's.
 """
@@ -18,7 +19,7 @@ from vgt.planning.physical.check import CHECK_TOL, PhysicalCheck, _physical_chec
 from vgt.scene import Scene
 from vgt.truss import member_table
 
-from . import chain_oracle
+from . import chain_oracle, self_oracle
 from . import distance_oracle as dist_oracle
 
 
@@ -31,7 +32,8 @@ def check_state(scene: Scene, target, actuators) -> CheckState | None:
     if not np.all(ok):
         return None
     points, _ = chain_oracle.world_joints(geom, nodes, rots, angles)
-    ends = member_table(scene.n_modules, geom.joint_offset > 0).ends
+    table = member_table(scene.n_modules, geom.joint_offset > 0)
+    ends = table.ends
     seg = points[ends]
     if scene.obstacles:
         d, _, _ = dist_oracle.distances(scene.obstacles, seg[:, 0], seg[:, 1])
@@ -59,6 +61,7 @@ def check_state(scene: Scene, target, actuators) -> CheckState | None:
         min_clear,
         worst_pair,
         float(np.max(residual)),
+        *self_oracle.self_minimum(points, ends, table.module, scene.planner.member_radius),
     )
 
 

@@ -38,15 +38,19 @@ Modules:
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``).
+- ``vgt.kernels.self_clearance``: the arm against itself: member x member
+  distances between modules two or more apart, with an exact bounding-ball
+  screen (a sort and sweep over the modules), every pair within a threshold
+  and the exact least one (used by ``vgt.planning.physical.check``).
 """
 
 try:
-    from . import check, distance, kinematics, paper, riccati
+    from . import check, distance, kinematics, paper, riccati, self_clearance
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati) is not compiled: install the "
-        "package (pip install . or pip install -e .) or build it in place (python setup.py "
-        "build_ext --inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance, check, riccati, self_clearance) is not "
+        "compiled: install the package (pip install . or pip install -e .) or build it in place "
+        "(python setup.py build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati"]
+__all__ = ["check", "distance", "kinematics", "paper", "riccati", "self_clearance"]

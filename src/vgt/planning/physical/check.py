@@ -28,6 +28,7 @@ from ...chain import chain_fk
 from ...distance import PARAM_SIZE, member_clearances, pack_obstacles
 from ...errors import AssemblyError, InputError
 from ...kernels import check as _kernel
+from ...kernels import self_clearance as _self
 from ...module import stroke_margin
 from ...scene import Scene
 from ...truss import member_table
@@ -63,6 +64,10 @@ class PhysicalCheck:
     min_clearance : float
         Smallest member clearance (``+inf`` without obstacles).
     required_clearance : float
+    min_self_clearance : float
+        Smallest surface distance between members of modules two or more apart
+        (``+inf`` without such pairs; :mod:`vgt.kernels.self_clearance`).
+    required_self_clearance : float
     normal : array, shape (3,)
         End-plate normal ``R_n n0``.
     normal_error_deg : float
@@ -83,6 +88,8 @@ class PhysicalCheck:
     obstacle_clearance: np.ndarray
     min_clearance: float
     required_clearance: float
+    min_self_clearance: float
+    required_self_clearance: float
     normal: np.ndarray
     normal_error_deg: float
     violations: list[tuple[str, float]]
@@ -93,6 +100,7 @@ class PhysicalCheck:
         vals = [
             self.tip_error,
             self.required_clearance - self.min_clearance,
+            self.required_self_clearance - self.min_self_clearance,
             -self.stroke_margin,
             0.0,
         ]
@@ -191,7 +199,8 @@ def check_state(
     if packed is None:
         packed = pack_obstacles(scene.obstacles)
     kinds, params = _NO_OBSTACLES if packed is None else packed
-    ends = member_table(n, geom.joint_offset > 0).ends
+    table = member_table(n, geom.joint_offset > 0)
+    ends = table.ends
     k, m = kinds.shape[0], ends.shape[0]
     theta, nodes, rots, parent = (
         np.empty((n, 3)),
@@ -219,6 +228,7 @@ def check_state(
         clear, per_member, per_obstacle, smallest, worst = member_clearances(
             scene.obstacles, points, ends, radius
         )
+    self_min, self_a, self_b = _self.self_minimum(points, ends, table.module, radius)
     margin = stroke_margin(geom, act)
     worst_actuator = int(np.argmin(margin))
     tip = nodes[-1]
@@ -235,6 +245,8 @@ def check_state(
         float(smallest),
         int(worst),
         float(residual),
+        float(self_min),
+        (int(self_a), int(self_b)),
     )
 
 
@@ -265,6 +277,15 @@ def _physical_check(
                 float(opts.clearance - state.min_clearance),
             )
         )
+    need_self = opts.required_self_clearance
+    if state.min_self_clearance < need_self - tol:
+        a, b = state.worst_self_pair
+        violations.append(
+            (
+                f"self-clearance of {labels[a]} to {labels[b]}",
+                float(need_self - state.min_self_clearance),
+            )
+        )
     nerr = np.nan
     if opts.normal is not None:
         cosang = float(np.clip(state.normal @ np.asarray(opts.normal, float), -1.0, 1.0))
@@ -285,6 +306,8 @@ def _physical_check(
         state.obstacle_clearance,
         state.min_clearance,
         float(opts.clearance),
+        state.min_self_clearance,
+        need_self,
         state.normal,
         nerr,
         violations,

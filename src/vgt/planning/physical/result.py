@@ -23,6 +23,9 @@ class PhysicalPlanResult(PlanResult):
     min_clearance : float
         Smallest ``distance - member_radius`` over every member and obstacle
         (``inf`` without obstacles).
+    min_self_clearance : float
+        Smallest surface distance between members of modules two or more apart
+        (``inf`` without such pairs).
     stroke_margin : float
         Smallest ``min(l - actuator_min, actuator_max - l)`` over the actuators.
     obstacle_clearance : ndarray, shape (k,)
@@ -51,6 +54,7 @@ class PhysicalPlanResult(PlanResult):
 
     tip_error: float = float("nan")
     min_clearance: float = float("inf")
+    min_self_clearance: float = float("inf")
     stroke_margin: float = float("nan")
     obstacle_clearance: np.ndarray | None = None
     member_clearance: np.ndarray | None = None
@@ -61,13 +65,17 @@ class PhysicalPlanResult(PlanResult):
     def to_json_dict(self) -> dict[str, Any]:
         """JSON-ready dict: :meth:`PlanResult.to_json_dict` plus the physical facts.
 
-        Adds ``min_clearance`` (None without obstacles), ``stroke_margin``,
+        Adds ``min_clearance`` (None without obstacles), ``min_self_clearance``
+        (None without members of modules two or more apart), ``stroke_margin``,
         ``tip_error``, ``obstacle_clearance``, ``actuator_margin`` and
         ``normal_error_deg`` (None without a goal).
         """
         out = super().to_json_dict()
         out["min_clearance"] = (
             float(self.min_clearance) if np.isfinite(self.min_clearance) else None
+        )
+        out["min_self_clearance"] = (
+            float(self.min_self_clearance) if np.isfinite(self.min_self_clearance) else None
         )
         out["stroke_margin"] = float(self.stroke_margin)
         out["tip_error"] = float(self.tip_error)
@@ -124,6 +132,7 @@ def result_from_check(
         max_violation=chk.max_violation if max_violation is None else max_violation,
         tip_error=chk.tip_error,
         min_clearance=chk.min_clearance,
+        min_self_clearance=chk.min_self_clearance,
         stroke_margin=chk.stroke_margin,
         obstacle_clearance=chk.obstacle_clearance,
         member_clearance=chk.member_clearance,

@@ -1,0 +1,14 @@
+"""Type stub of the compiled ``vgt.kernels.self_clearance`` (self_clearance.pyx documents it)."""
+
+import numpy as np
+
+def self_pairs(
+    points: np.ndarray,
+    ends: np.ndarray,
+    member_module: np.ndarray,
+    radius: float,
+    within: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+def self_minimum(
+    points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float
+) -> tuple[float, int, int]: ...

@@ -1,0 +1,426 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+r"""The arm against itself: member x member distances between modules two or more apart.
+
+Members are segments of radius ``radius`` between joints (rows of ``ends``
+into ``points``); each belongs to a module (``member_module``: ``-1`` for
+the base battens, ``0 .. n-1`` for module ``1 .. n``, whose top battens it
+owns). Two members are *self pairs* when their modules' indices differ by two
+or more: adjacent modules share a plate, and their members meet at its joints.
+The surface distance of a pair is the distance between the two segments
+minus ``2 radius``.
+
+The screen is exact (distances are 1-Lipschitz): each module's members lie in
+a bounding ball (centre the middle of the box of its joints, radius the
+largest distance to one), each member in the ball of its chord's midpoint and
+half its length. Modules are swept in the order of their balls' lowest ``x``
+(a sort and sweep: near-linear in ``n`` for a chain whose far modules are far
+apart), and member pairs are measured only between modules whose balls come
+within the threshold, and only where the members' own balls do.
+
+Closest points of two segments as in Ericson, *Real-Time Collision Detection*
+(2005), 5.1.9. The gradient of the distance ``d`` with respect to the four end
+points follows from the envelope theorem: with ``u`` the unit vector from
+the closest point on ``b`` to that on ``a`` and ``s, t`` their parameters,
+``dd/da0 = (1 - s) u``, ``dd/da1 = s u``, ``dd/db0 = -(1 - t) u``,
+``dd/db1 = -t u``.
+"""
+
+import numpy as np
+
+from libc.math cimport INFINITY, sqrt
+from libc.stdint cimport int64_t
+from libc.stdlib cimport free, malloc, qsort, realloc
+
+
+cdef inline double _clamp01(double x) noexcept nogil:
+    if x < 0.0:
+        return 0.0
+    if x > 1.0:
+        return 1.0
+    return x
+
+
+cdef double _segments(const double* a0, const double* a1, const double* b0, const double* b1,
+                      double* st, double* u) noexcept nogil:
+    """Distance of segments a0-a1 and b0-b1; ``st`` gets ``(s, t)``, ``u`` the unit direction."""
+    cdef double d1[3]
+    cdef double d2[3]
+    cdef double r[3]
+    cdef double c1[3]
+    cdef double aa = 0.0, ee = 0.0, ff = 0.0, cc = 0.0, bb = 0.0, den, s, t, dist
+    cdef int k
+    for k in range(3):
+        d1[k] = a1[k] - a0[k]
+        d2[k] = b1[k] - b0[k]
+        r[k] = a0[k] - b0[k]
+        aa += d1[k] * d1[k]
+        ee += d2[k] * d2[k]
+        ff += d2[k] * r[k]
+        cc += d1[k] * r[k]
+        bb += d1[k] * d2[k]
+    if aa <= 0.0 and ee <= 0.0:
+        s = 0.0
+        t = 0.0
+    elif aa <= 0.0:
+        s = 0.0
+        t = _clamp01(ff / ee)
+    elif ee <= 0.0:
+        t = 0.0
+        s = _clamp01(-cc / aa)
+    else:
+        den = aa * ee - bb * bb
+        s = _clamp01((bb * ff - cc * ee) / den) if den > 1e-14 * aa * ee else 0.0
+        t = (bb * s + ff) / ee
+        if t < 0.0:
+            t = 0.0
+            s = _clamp01(-cc / aa)
+        elif t > 1.0:
+            t = 1.0
+            s = _clamp01((bb - cc) / aa)
+    dist = 0.0
+    for k in range(3):
+        c1[k] = (a0[k] + s * d1[k]) - (b0[k] + t * d2[k])
+        dist += c1[k] * c1[k]
+    dist = sqrt(dist)
+    st[0] = s
+    st[1] = t
+    if dist > 0.0:
+        for k in range(3):
+            u[k] = c1[k] / dist
+    else:  # touching: the common normal of the two directions (zero if parallel)
+        u[0] = d1[1] * d2[2] - d1[2] * d2[1]
+        u[1] = d1[2] * d2[0] - d1[0] * d2[2]
+        u[2] = d1[0] * d2[1] - d1[1] * d2[0]
+        den = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        for k in range(3):
+            u[k] = u[k] / den if den > 0.0 else 0.0
+    return dist
+
+
+cdef struct Groups:
+    Py_ssize_t count        # modules, base plate included
+    Py_ssize_t* start       # CSR offsets into member (count + 1)
+    Py_ssize_t* member      # members grouped by module
+    int64_t* module         # each group's module index
+    double* ball            # (count, 4): centre, radius
+    double* mball           # (m, 4): each member's centre and half length
+    Py_ssize_t* order       # groups by their ball's lowest x
+
+
+cdef double* _sort_keys = NULL
+
+
+cdef int _by_key(const void* x, const void* y) noexcept nogil:
+    cdef double a = _sort_keys[(<const Py_ssize_t*>x)[0]]
+    cdef double b = _sort_keys[(<const Py_ssize_t*>y)[0]]
+    return -1 if a < b else (1 if a > b else 0)
+
+
+cdef int _check_inputs(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                       const int64_t[::1] member_module) except -1:
+    cdef Py_ssize_t e, npt = points.shape[0]
+    if points.shape[1] != 3:
+        raise ValueError(f"points: expected 3 columns, got {points.shape[1]}")
+    if ends.shape[1] != 2:
+        raise ValueError(f"ends: expected 2 columns, got {ends.shape[1]}")
+    if member_module.shape[0] != ends.shape[0]:
+        raise ValueError(f"member_module: expected {ends.shape[0]} entries, "
+                         f"got {member_module.shape[0]}")
+    for e in range(ends.shape[0]):
+        if not (0 <= ends[e, 0] < npt and 0 <= ends[e, 1] < npt):
+            raise ValueError(f"ends: row {e} indexes outside the {npt} joints")
+        if member_module[e] < -1:
+            raise ValueError(f"member_module: entry {e} is {member_module[e]}, expected >= -1")
+    return 0
+
+
+cdef int _groups(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                 const int64_t[::1] member_module, Groups* g) except -1:
+    """Group the members by module and bound each group and member by a ball."""
+    cdef Py_ssize_t m = ends.shape[0], e, q, j, k, top = 0, slot
+    cdef double lo[3]
+    cdef double hi[3]
+    cdef double c, dx, rad
+    cdef const double* p
+    for e in range(m):
+        if member_module[e] + 2 > top:
+            top = member_module[e] + 2  # slots 0 .. top-1 for modules -1 .. top-2
+    g.count = top
+    g.start = <Py_ssize_t*>malloc((top + 1) * sizeof(Py_ssize_t))
+    g.member = <Py_ssize_t*>malloc((m + 1) * sizeof(Py_ssize_t))
+    g.module = <int64_t*>malloc((top + 1) * sizeof(int64_t))
+    g.ball = <double*>malloc((4 * top + 1) * sizeof(double))
+    g.mball = <double*>malloc((4 * m + 1) * sizeof(double))
+    g.order = <Py_ssize_t*>malloc((top + 1) * sizeof(Py_ssize_t))
+    if (g.start == NULL or g.member == NULL or g.module == NULL or g.ball == NULL
+            or g.mball == NULL or g.order == NULL):
+        raise MemoryError()
+    for slot in range(top + 1):
+        g.start[slot] = 0
+    for e in range(m):
+        g.start[member_module[e] + 2] += 1
+    for slot in range(top):
+        g.start[slot + 1] += g.start[slot]
+    for e in range(m):  # stable: members keep their order within a module
+        slot = member_module[e] + 1
+        g.member[g.start[slot]] = e
+        g.start[slot] += 1
+    for slot in range(top, 0, -1):
+        g.start[slot] = g.start[slot - 1]
+    g.start[0] = 0
+    for e in range(m):
+        rad = 0.0
+        for k in range(3):
+            c = 0.5 * (points[ends[e, 0], k] + points[ends[e, 1], k])
+            g.mball[4 * e + k] = c
+            dx = points[ends[e, 0], k] - c
+            rad += dx * dx
+        g.mball[4 * e + 3] = sqrt(rad)
+    for slot in range(top):
+        g.module[slot] = slot - 1
+        for k in range(3):
+            lo[k] = INFINITY
+            hi[k] = -INFINITY
+        for q in range(g.start[slot], g.start[slot + 1]):
+            e = g.member[q]
+            for j in range(2):
+                p = &points[ends[e, j], 0]
+                for k in range(3):
+                    lo[k] = p[k] if p[k] < lo[k] else lo[k]
+                    hi[k] = p[k] if p[k] > hi[k] else hi[k]
+        rad = 0.0
+        for k in range(3):
+            g.ball[4 * slot + k] = 0.5 * (lo[k] + hi[k]) if lo[k] <= hi[k] else 0.0
+        for q in range(g.start[slot], g.start[slot + 1]):
+            e = g.member[q]
+            for j in range(2):
+                p = &points[ends[e, j], 0]
+                c = 0.0
+                for k in range(3):
+                    dx = p[k] - g.ball[4 * slot + k]
+                    c += dx * dx
+                rad = c if c > rad else rad
+        g.ball[4 * slot + 3] = sqrt(rad)
+    return 0
+
+
+cdef void _free(Groups* g) noexcept:
+    free(g.start)
+    free(g.member)
+    free(g.module)
+    free(g.ball)
+    free(g.mball)
+    free(g.order)
+
+
+cdef void _sort(Groups* g) noexcept:
+    global _sort_keys
+    cdef Py_ssize_t slot
+    cdef double* keys = <double*>malloc((g.count + 1) * sizeof(double))
+    for slot in range(g.count):
+        g.order[slot] = slot
+        keys[slot] = g.ball[4 * slot] - g.ball[4 * slot + 3]
+    _sort_keys = keys
+    qsort(g.order, g.count, sizeof(Py_ssize_t), _by_key)
+    _sort_keys = NULL
+    free(keys)
+
+
+cdef inline double _ball_gap(const double* x, const double* y) noexcept nogil:
+    cdef double d = 0.0, dx
+    cdef int k
+    for k in range(3):
+        dx = x[k] - y[k]
+        d += dx * dx
+    return sqrt(d) - x[3] - y[3]
+
+
+cdef struct Found:
+    Py_ssize_t count
+    Py_ssize_t size
+    int64_t* pair    # (size, 2) members
+    double* value    # (size, 3): surface distance, s, t
+    double* unit     # (size, 3)
+
+
+cdef int _push(Found* f, Py_ssize_t a, Py_ssize_t b, double value, const double* st,
+               const double* u) except -1:
+    cdef Py_ssize_t grow
+    if f.count == f.size:
+        grow = 2 * f.size + 16
+        f.pair = <int64_t*>realloc(f.pair, 2 * grow * sizeof(int64_t))
+        f.value = <double*>realloc(f.value, 3 * grow * sizeof(double))
+        f.unit = <double*>realloc(f.unit, 3 * grow * sizeof(double))
+        if f.pair == NULL or f.value == NULL or f.unit == NULL:
+            raise MemoryError()
+        f.size = grow
+    f.pair[2 * f.count] = a
+    f.pair[2 * f.count + 1] = b
+    f.value[3 * f.count] = value
+    f.value[3 * f.count + 1] = st[0]
+    f.value[3 * f.count + 2] = st[1]
+    f.unit[3 * f.count] = u[0]
+    f.unit[3 * f.count + 1] = u[1]
+    f.unit[3 * f.count + 2] = u[2]
+    f.count += 1
+    return 0
+
+
+cdef double _module_pair(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                         const Groups* g, Py_ssize_t gi, Py_ssize_t gj, double radius,
+                         double within, Found* found, Py_ssize_t* best_pair) except? -2.0:
+    """Measure the member pairs of groups ``gi``, ``gj`` whose balls come within ``within``.
+
+    With ``found`` NULL, ``within`` shrinks to the least surface distance met
+    (returned, with its members in ``best_pair``); otherwise every pair within
+    ``within`` is pushed and ``within`` is returned unchanged.
+    """
+    cdef Py_ssize_t qa, qb, a, b
+    cdef double st[2]
+    cdef double u[3]
+    cdef double v
+    for qa in range(g.start[gi], g.start[gi + 1]):
+        a = g.member[qa]
+        for qb in range(g.start[gj], g.start[gj + 1]):
+            b = g.member[qb]
+            if _ball_gap(&g.mball[4 * a], &g.mball[4 * b]) - 2.0 * radius > within:
+                continue
+            v = _segments(&points[ends[a, 0], 0], &points[ends[a, 1], 0],
+                          &points[ends[b, 0], 0], &points[ends[b, 1], 0], st, u) - 2.0 * radius
+            if found == NULL:
+                if v < within:
+                    within = v
+                    best_pair[0] = a if a < b else b
+                    best_pair[1] = b if a < b else a
+            elif v <= within:
+                if a < b:
+                    _push(found, a, b, v, st, u)
+                else:
+                    st[0], st[1] = st[1], st[0]
+                    u[0], u[1], u[2] = -u[0], -u[1], -u[2]
+                    _push(found, b, a, v, st, u)
+    return within
+
+
+cdef double _sweep(const double[:, ::1] points, const int64_t[:, ::1] ends, Groups* g,
+                   double radius, double within, Found* found,
+                   Py_ssize_t* best_pair) except? -2.0:
+    """Every pair of groups two or more modules apart whose balls come within ``within``."""
+    cdef Py_ssize_t oi, oj, gi, gj
+    cdef double reach
+    for oi in range(g.count):
+        gi = g.order[oi]
+        for oj in range(oi + 1, g.count):
+            gj = g.order[oj]
+            reach = g.ball[4 * gi] + g.ball[4 * gi + 3] + 2.0 * radius + within
+            if g.ball[4 * gj] - g.ball[4 * gj + 3] > reach:
+                break  # the rest start farther along x
+            if abs(g.module[gi] - g.module[gj]) < 2:
+                continue
+            if _ball_gap(&g.ball[4 * gi], &g.ball[4 * gj]) - 2.0 * radius > within:
+                continue
+            within = _module_pair(points, ends, g, gi, gj, radius, within, found, best_pair)
+    return within
+
+
+def self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
+               const int64_t[::1] member_module, double radius, double within):
+    """Every self pair whose surface distance is at most ``within``.
+
+    Parameters
+    ----------
+    points : array, shape (J, 3)
+        World joints.
+    ends : array of int64, shape (m, 2)
+        Each member's end points (rows of ``points``).
+    member_module : array of int64, shape (m,)
+        Each member's module (``-1`` the base battens).
+    radius : float
+        The members' radius (length unit).
+    within : float
+        Largest surface distance reported (length unit).
+
+    Returns
+    -------
+    pairs : array of int64, shape (r, 2)
+        Members ``a < b`` of each pair.
+    distance : array, shape (r,)
+        Surface distance (segment distance minus ``2 radius``).
+    st : array, shape (r, 2)
+        Parameters of the closest points along ``a`` and ``b`` (0 at ``ends[., 0]``).
+    unit : array, shape (r, 3)
+        Unit vector from the closest point on ``b`` to that on ``a``: the
+        distance's gradient with respect to ``a``'s closest point.
+    """
+    cdef Groups g
+    cdef Found f
+    cdef Py_ssize_t best[2]
+    cdef Py_ssize_t r, k
+    _check_inputs(points, ends, member_module)
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    f.count = f.size = 0
+    f.pair = NULL
+    f.value = f.unit = NULL
+    try:
+        _groups(points, ends, member_module, &g)
+        _sort(&g)
+        _sweep(points, ends, &g, radius, within, &f, best)
+        r = f.count
+        pairs, distance = np.empty((r, 2), dtype=np.int64), np.empty(r)
+        st, unit = np.empty((r, 2)), np.empty((r, 3))
+        for k in range(r):
+            pairs[k, 0] = f.pair[2 * k]
+            pairs[k, 1] = f.pair[2 * k + 1]
+            distance[k] = f.value[3 * k]
+            st[k, 0] = f.value[3 * k + 1]
+            st[k, 1] = f.value[3 * k + 2]
+            unit[k, 0] = f.unit[3 * k]
+            unit[k, 1] = f.unit[3 * k + 1]
+            unit[k, 2] = f.unit[3 * k + 2]
+        return pairs, distance, st, unit
+    finally:
+        _free(&g)
+        free(f.pair)
+        free(f.value)
+        free(f.unit)
+
+
+def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                 const int64_t[::1] member_module, double radius):
+    """The least surface distance over every self pair, exactly.
+
+    The threshold starts at the least distance between modules exactly two
+    apart (measured whole) and shrinks as the sweep meets closer pairs: the
+    screen only skips pairs that provably cannot be closer.
+
+    Parameters
+    ----------
+    points, ends, member_module, radius
+        As :func:`self_pairs`.
+
+    Returns
+    -------
+    (float, int, int)
+        The least surface distance (``+inf`` without self pairs) and its
+        members ``a < b`` (``-1, -1`` without self pairs).
+    """
+    cdef Groups g
+    cdef Py_ssize_t best[2]
+    cdef Py_ssize_t slot
+    cdef double within = INFINITY
+    _check_inputs(points, ends, member_module)
+    best[0] = best[1] = -1
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    try:
+        _groups(points, ends, member_module, &g)
+        for slot in range(g.count - 2):  # an upper bound first: modules two apart
+            within = _module_pair(points, ends, &g, slot, slot + 2, radius, within, NULL, best)
+        _sort(&g)
+        within = _sweep(points, ends, &g, radius, within, NULL, best)
+        return within, best[0], best[1]
+    finally:
+        _free(&g)

@@ -1,0 +1,95 @@
+"""The arm against itself in scenes, the check from scratch and plan results.
+
+Judged by the truss oracle's joints (member lengths alone) and the numpy pair
+distances of :mod:`tests.support.self_oracle`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.errors import SceneError
+from vgt.planning.physical.check import check_configuration
+from vgt.scene import scene_from_dict, scene_to_dict
+from vgt.truss import member_table
+
+from tests.support.self_oracle import self_minimum
+from tests.support.truss_oracle import solve_truss_chain
+
+
+def _scene(n: int, **planner) -> vgt.Scene:
+    base = vgt.paper_example()
+    paper = replace(base.paper, weights=float(base.paper.weights[0]))
+    return replace(
+        base, n_modules=n, paper=paper, obstacles=(), planner=replace(base.planner, **planner)
+    )
+
+
+def _curled(scene: vgt.Scene, bend: float) -> np.ndarray:
+    g = scene.module
+    mid, half = 0.5 * (g.actuator_min + g.actuator_max), 0.5 * (g.actuator_max - g.actuator_min)
+    return np.tile([mid + bend * half, mid - bend * half, mid - bend * half], (scene.n_modules, 1))
+
+
+def _oracle_self_minimum(scene: vgt.Scene, act: np.ndarray) -> float:
+    g = scene.module
+    members = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members()
+    seg = members.segments
+    module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+    points = seg.reshape(-1, 3)
+    ends = np.arange(points.shape[0]).reshape(-1, 2)
+    return self_minimum(points, ends, module, scene.planner.member_radius)[0]
+
+
+def test_scene_key_defaults_to_the_clearance():
+    sc = _scene(3, clearance=7.0)
+    assert sc.planner.self_clearance is None and sc.planner.required_self_clearance == 7.0
+    d = scene_to_dict(sc)
+    d["planner"]["self_clearance"] = 2.5
+    sc2 = scene_from_dict(d)
+    assert sc2.planner.required_self_clearance == 2.5
+    assert scene_from_dict(scene_to_dict(sc2)).planner.self_clearance == 2.5
+    d["planner"]["self_clearance"] = -1.0
+    with pytest.raises(SceneError, match=r"planner\.self_clearance"):
+        scene_from_dict(d)
+
+
+@pytest.mark.parametrize("n, bend", [(4, 0.5), (12, 0.9), (16, 0.6)])
+def test_check_measures_the_arm_against_itself(n, bend):
+    sc = _scene(n, member_radius=5.0, clearance=2.0)
+    act = _curled(sc, bend)
+    chk = check_configuration(sc, np.zeros(3), act, check_tip=False)
+    want = _oracle_self_minimum(sc, act)
+    assert chk.min_self_clearance == pytest.approx(want, abs=1e-7)
+    assert chk.required_self_clearance == 2.0
+    assert chk.violations == []
+
+
+def test_a_chain_through_itself_is_a_violation():
+    sc = _scene(16, member_radius=5.0)
+    act = _curled(sc, 0.97)
+    want = _oracle_self_minimum(sc, act)
+    assert want < 0.0  # the witness: modules far apart overlap
+    chk = check_configuration(sc, np.zeros(3), act, check_tip=False)
+    assert chk.min_self_clearance == pytest.approx(want, abs=1e-7)
+    ((what, by),) = chk.violations
+    assert what.startswith("self-clearance of m")
+    assert by == pytest.approx(-want, abs=1e-7)
+    assert chk.max_violation >= -want - 1e-7
+    labels = member_table(16, True).label
+    assert what.split(" of ")[1].split(" to ")[0] in labels
+
+
+def test_plan_json_reports_min_self_clearance():
+    sc = _scene(3)
+    res = vgt.plan(sc, vgt.fk(sc, _curled(sc, 0.3)).tip)
+    assert res.success
+    out = json.loads(json.dumps(res.to_json_dict()))
+    assert out["min_self_clearance"] == pytest.approx(
+        _oracle_self_minimum(sc, res.actuators.reshape(3, 3)), abs=1e-6
+    )
