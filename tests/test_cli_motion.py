@@ -21,8 +21,9 @@ def test_move_writes_table_viewer_and_plots(tmp_path, capsys):
     with open(out, newline="") as fh:
         rows = list(csv.reader(fh))
     header = rows[0]
-    assert header[:4] == ["t", "l1_1", "l1_2", "l1_3"] and header[-1] == "clearance"
-    assert header[13:16] == ["x1", "y1", "z1"] and len(header) == 1 + 12 + 12 + 1
+    assert header[:4] == ["t", "l1_1", "l1_2", "l1_3"]
+    assert header[-2:] == ["clearance", "self_clearance"]
+    assert header[13:16] == ["x1", "y1", "z1"] and len(header) == 1 + 12 + 12 + 2
     table = np.array(rows[1:], dtype=float)
     np.testing.assert_allclose(table[-1, 22:25], [float(v) for v in TARGET], atol=1e-6)
     assert np.all(np.diff(table[:, 0]) > 0)

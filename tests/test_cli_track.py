@@ -47,7 +47,7 @@ def test_track_writes_the_table_and_succeeds(tmp_path, capsys):
     assert summary["max_tip_error"] <= 0.1
     with open(out, newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][0] == "t" and rows[0][-2:] == ["clearance", "tip_error"]
+    assert rows[0][0] == "t" and rows[0][-3:] == ["clearance", "self_clearance", "tip_error"]
     table = np.array(rows[1:], dtype=float)
     assert table[:, -1].max() <= 0.1 and len(table) == summary["samples"]
 

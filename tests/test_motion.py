@@ -258,7 +258,7 @@ def test_no_obstacles_gives_infinite_clearance(tmp_path):
     assert np.all(np.isinf(motion.clearance)) and motion.certified
     motion.write_json(tmp_path / "m.json")
     data = json.loads((tmp_path / "m.json").read_text())
-    assert data["rows"][0][-1] is None
+    assert data["rows"][0][-2] is None  # the clearance column, before self_clearance
 
 
 def test_bad_input():
@@ -287,7 +287,7 @@ def test_zero_move(paper_motion):
 def test_csv_columns_exactly_as_interface():
     assert csv_columns(2) == [
         "t", "l1_1", "l1_2", "l1_3", "l2_1", "l2_2", "l2_3",
-        "x1", "y1", "z1", "x2", "y2", "z2", "clearance",
+        "x1", "y1", "z1", "x2", "y2", "z2", "clearance", "self_clearance",
     ]  # fmt: skip
 
 
@@ -299,7 +299,7 @@ def test_csv_and_json_round_trip(paper_motion, tmp_path):
         rows = list(csv.reader(fh))
     assert rows[0] == csv_columns(3)
     table = np.array(rows[1:], dtype=float)
-    assert table.shape == (motion.t.size, 1 + 9 + 9 + 1)
+    assert table.shape == (motion.t.size, 1 + 9 + 9 + 2)
     assert np.array_equal(table, motion.table())  # repr() round-trips floats exactly
     assert np.array_equal(table[-1, 1:10], motion.goal.ravel())
     data = json.loads((tmp_path / "m.json").read_text())

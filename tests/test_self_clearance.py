@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import vgt
-from vgt.errors import SceneError
+from vgt.errors import PlanningError, SceneError
 from vgt.planning.physical.check import check_configuration
 from vgt.scene import scene_from_dict, scene_to_dict
 from vgt.truss import member_table
@@ -93,3 +93,42 @@ def test_plan_json_reports_min_self_clearance():
     assert out["min_self_clearance"] == pytest.approx(
         _oracle_self_minimum(sc, res.actuators.reshape(3, 3)), abs=1e-6
     )
+
+
+def _oracle_samples(scene: vgt.Scene, actuators: np.ndarray) -> np.ndarray:
+    return np.array([_oracle_self_minimum(scene, q) for q in actuators])
+
+
+def test_a_move_to_a_curled_goal_stays_clear_of_itself():
+    """Sixteen modules curl until the tip nears the base (49 clear); every sample judged."""
+    from vgt.motion import plan_motion
+
+    sc = _scene(16, member_radius=5.0, clearance=2.0)
+    goal = _curled(sc, 0.87)
+    assert 40.0 < _oracle_self_minimum(sc, goal) < 60.0
+    motion = plan_motion(sc, sc.start_actuators, goal, rate_hz=5.0)
+    assert motion.success and motion.certified
+    assert motion.self_clearance.shape == motion.t.shape
+    pick = np.linspace(0, motion.t.size - 1, 5).astype(int)
+    want = _oracle_samples(sc, motion.actuators[pick])
+    np.testing.assert_allclose(motion.self_clearance[pick], want, atol=1e-6)
+    assert (motion.self_clearance >= sc.planner.required_self_clearance - 1e-9).all()
+    # between samples: the certificate's bound holds on a dense check of the move
+    dense = np.linspace(0.8, 1.0, 9)[:, None, None]  # where it comes near itself
+    q = sc.start_actuators + dense * (goal - sc.start_actuators)
+    assert (_oracle_samples(sc, q) >= 2.0 - 1e-9).all()
+    assert motion.to_dict()["min_self_clearance"] == pytest.approx(
+        float(motion.self_clearance.min())
+    )
+
+
+def test_a_goal_through_itself_is_refused_with_the_reason():
+    from vgt.motion import plan_motion
+
+    sc = _scene(16, member_radius=5.0, clearance=2.0)
+    goal = _curled(sc, 0.874)
+    assert _oracle_self_minimum(sc, goal) < 2.0
+    with pytest.raises(PlanningError, match="self-clearance") as err:
+        plan_motion(sc, sc.start_actuators, goal, rate_hz=5.0)
+    motion = err.value.result
+    assert not motion.success and motion.status == "goal_not_clear"

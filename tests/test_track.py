@@ -229,7 +229,7 @@ def test_files(free_track, tmp_path):
         rows = list(csv.reader(fh))
     assert rows[0] == [*vgt.motion.csv_columns(3), "tip_error"]
     table = np.array(rows[1:], dtype=float)
-    assert table.shape == (traj.t.size, 1 + 9 + 9 + 1 + 1)
+    assert table.shape == (traj.t.size, 1 + 9 + 9 + 2 + 1)
     assert np.allclose(table[:, -1], polyline_distance(table[:, 16:19], path)[0], atol=1e-9)
     data = json.loads((tmp_path / "t.json").read_text())
     assert data["success"] is True and data["status"] == "success"

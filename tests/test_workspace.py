@@ -91,7 +91,8 @@ def test_paper_map_agrees_with_single_plans_and_passes_the_truss_oracle(cluster,
             assert np.linalg.norm(sol.nodes - ob.center, axis=1).min() >= ob.radius - 1e-6
     # the folder holds what the command's contract says
     cols = pq.read_table(tmp_path / "points.parquet").column_names
-    for c in ("x", "y", "z", "status", "success", "tip_error", "min_clearance", "stroke_margin"):
+    for c in ("x", "y", "z", "status", "success", "tip_error", "min_clearance", "stroke_margin",
+              "min_self_clearance"):  # fmt: skip
         assert c in cols
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["n_targets"] == 60 and summary["resumed"] == 0

@@ -33,6 +33,7 @@ from .chain import ChainPose, chain_fk
 from .errors import InputError
 from .geometry import ModuleGeometry
 from .kernels import kinematics as _k
+from .kernels import self_clearance as _self
 
 __all__ = [
     "MEMBER_KINDS",
@@ -40,6 +41,8 @@ __all__ = [
     "Members",
     "joint_count",
     "member_table",
+    "members_self_clearance",
+    "self_clearance",
     "truss_members",
     "world_joints",
 ]
@@ -254,3 +257,48 @@ def truss_members(
     points, _ = world_joints(geom, pose)
     segments = points[..., table.ends, :]
     return Members(segments, table.kind.copy(), table.module.copy(), list(table.label))
+
+
+def self_clearance(
+    geom: ModuleGeometry,
+    actuators: ArrayLike | None = None,
+    radius: float = 0.0,
+    pose: ChainPose | None = None,
+) -> np.ndarray:
+    """Least surface distance between members of modules two or more apart: the arm's own.
+
+    Adjacent modules share a plate, and their members meet at its joints, so
+    they are not compared (docs/conventions.md, "The arm against itself").
+    The base battens count as module 0, below module 1.
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    actuators : array, shape (..., n, 3), optional
+        Actuator lengths; needed unless ``pose`` is given.
+    radius : float
+        Every member's radius (length unit); surfaces are ``2 radius`` closer
+        than the members' axes.
+    pose : ChainPose, optional
+        The chain's forward kinematics, if already computed.
+
+    Returns
+    -------
+    array, shape (...)
+        Segment distance minus ``2 radius`` of the closest pair of members
+        (length unit), exact (:mod:`vgt.kernels.self_clearance`); ``inf`` for
+        a single module.
+    """
+    members = truss_members(geom, actuators, pose)
+    return members_self_clearance(members.segments, members.module, radius)
+
+
+def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: float) -> np.ndarray:
+    """:func:`self_clearance` of member segments (..., m, 2, 3) of modules ``module`` (m,)."""
+    seg = np.ascontiguousarray(segments, dtype=float)
+    batch, m = seg.shape[:-3], seg.shape[-3]
+    ends = np.arange(2 * m, dtype=np.int64).reshape(m, 2)
+    mods = np.ascontiguousarray(module, dtype=np.int64)
+    flat = seg.reshape(-1, 2 * m, 3)
+    out = np.array([_self.self_minimum(p, ends, mods, float(radius))[0] for p in flat])
+    return out.reshape(batch)

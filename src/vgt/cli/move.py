@@ -99,6 +99,7 @@ def _report(args: argparse.Namespace, out: dict) -> None:
         "time_optimal_bound_s",
         "samples",
         "min_clearance_along_motion",
+        "min_self_clearance_along_motion",
         "certified",
     ):
         if key in out:

@@ -113,8 +113,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
     else:
-        for key in ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance"):
-            print(f"{key:14s}: {out[key]}")
+        for key in ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance",
+                    "min_self_clearance"):  # fmt: skip
+            print(f"{key:18s}: {out[key]}")
     return exit_code(traj.success)
 
 
@@ -136,6 +137,11 @@ def summary(traj) -> dict:
         else None,
         "min_clearance": float(traj.clearance.min())
         if traj.t.size and np.isfinite(traj.clearance.min())
+        else None,
+        "min_self_clearance": float(np.min(traj.self_clearance))
+        if traj.t.size
+        and traj.self_clearance is not None
+        and np.isfinite(np.min(traj.self_clearance))
         else None,
         "planning_time_s": info.get("planning_time_s"),
     }

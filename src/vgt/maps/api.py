@@ -33,8 +33,8 @@ class WorkspaceResult:
     ----------
     table : pyarrow.Table
         One row per target, sorted by ``target_index``: ``x, y, z, status,
-        success, reached, tip_error, min_clearance, stroke_margin, tip_x,
-        tip_y, tip_z, solve_time, l<module>_<k>`` (see
+        success, reached, tip_error, min_clearance, min_self_clearance,
+        stroke_margin, tip_x, tip_y, tip_z, solve_time, l<module>_<k>`` (see
         :mod:`vgt.maps.tasks`).
     targets : TargetSet
     method : str

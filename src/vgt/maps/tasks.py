@@ -5,9 +5,10 @@ once to every worker), the :class:`~vgt.maps.targets.TargetSet` and an
 index range, so a task ships a few numbers, not coordinates.
 
 Columns of a batch (one row per target): ``target_index, x, y, z, status,
-success, reached, tip_error, min_clearance, stroke_margin, tip_x, tip_y,
-tip_z, solve_time`` and the actuator lengths ``l<module>_<k>`` (NaN where the
-plan has none). ``success`` is the planner's verdict, exactly what
+success, reached, tip_error, min_clearance, min_self_clearance, stroke_margin,
+tip_x, tip_y, tip_z, solve_time`` and the actuator lengths ``l<module>_<k>``
+(NaN where the plan has none; ``min_self_clearance`` is NaN for the paper's
+method, whose rod model has no members). ``success`` is the planner's verdict, exactly what
 :func:`vgt.plan` says for that target; ``reached`` is ``success`` and the tip
 within ``tip_tol`` of the target (the paper's rod model trades reach for
 short rods, so its successful plans may stop short of the target).
@@ -28,9 +29,8 @@ __all__ = ["METHODS", "column_names", "encode_part", "plan_part", "plan_range"]
 METHODS = ("default", "paper")
 
 
-def column_names(n_modules: int) -> list[str]:
-    """Every column of a batch table, in order."""
-    base = [
+#: The batch table's columns before the actuators'.
+BASE_COLUMNS = (
         "target_index",
         "x",
         "y",
@@ -40,13 +40,18 @@ def column_names(n_modules: int) -> list[str]:
         "reached",
         "tip_error",
         "min_clearance",
+        "min_self_clearance",
         "stroke_margin",
         "tip_x",
         "tip_y",
         "tip_z",
         "solve_time",
-    ]
-    return base + [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
+)  # fmt: skip
+
+
+def column_names(n_modules: int) -> list[str]:
+    """Every column of a batch table, in order."""
+    return [*BASE_COLUMNS, *(f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3))]
 
 
 def _paper_batch(scene: Scene, targets: np.ndarray, options: dict[str, Any]):
@@ -74,6 +79,7 @@ def _plan_paper(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> d
         "tip": res.tip,
         "actuators": act,
         "min_clearance": _node_clearance(scene, res.nodes),
+        "min_self_clearance": np.full(k, np.nan),  # the rod model has no members
         "stroke_margin": margin,
         "solve_time": np.full(k, res.solve_time / max(k, 1)),
     }
@@ -101,6 +107,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "tip": np.full((k, 3), np.nan),
         "actuators": np.full((k, n, 3), np.nan),
         "min_clearance": np.full(k, np.nan),
+        "min_self_clearance": np.full(k, np.nan),
         "stroke_margin": np.full(k, np.nan),
         "solve_time": np.zeros(k),
     }
@@ -111,6 +118,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         if r.actuators is not None:
             out["actuators"][j] = r.actuators
         out["min_clearance"][j] = r.min_clearance
+        out["min_self_clearance"][j] = r.min_self_clearance
         out["stroke_margin"][j] = r.stroke_margin
         out["solve_time"][j] = r.solve_time
     out["status"] = out["status"].astype(str)
@@ -165,6 +173,7 @@ def plan_range(
         "reached": success & (tip_error <= tip_tol),
         "tip_error": tip_error,
         "min_clearance": np.asarray(res["min_clearance"], dtype=float),
+        "min_self_clearance": np.asarray(res["min_self_clearance"], dtype=float),
         "stroke_margin": np.asarray(res["stroke_margin"], dtype=float),
         "tip_x": res["tip"][:, 0],
         "tip_y": res["tip"][:, 1],
@@ -172,7 +181,7 @@ def plan_range(
         "solve_time": res["solve_time"],
     }
     act = res["actuators"].reshape(len(pts), -1)
-    for c, name in enumerate(column_names(scene.n_modules)[14:]):
+    for c, name in enumerate(column_names(scene.n_modules)[len(BASE_COLUMNS) :]):
         cols[name] = act[:, c]
     return cols, time.perf_counter() - t0
 

@@ -7,7 +7,14 @@ r"""Clearance of a configuration and its continuous certification along a straig
 
 ``d_o`` the signed segment distance (:func:`vgt.distance.segment_distance`),
 ``r`` the member radius and ``c`` the required clearance (both from
-``scene.planner``). The configuration is clear when ``m(q) >= 0``.
+``scene.planner``). The arm against itself adds the *self margin*
+``m_s(q) = sigma(q) - c_s``: ``sigma`` the least surface distance between
+members of modules two or more apart (:func:`vgt.truss.self_clearance`),
+``c_s`` the required ``planner.required_self_clearance``. A pair's distance
+moves with four member end points, twice as fast as an obstacle's with two, so
+the margin used below is ``min(m(q), m_s(q) / 2)``: it changes no faster than
+the fastest member end point, and the configuration is clear of everything
+when it is ``>= 0``.
 
 *Continuous check of a straight move* ``q(s) = q_a + s (q_b - q_a)``, ``s`` in
 ``[0, 1]``. The signed distance of a segment is 1-Lipschitz in each end point
@@ -49,14 +56,18 @@ from ..distance import distances
 from ..errors import InputError
 from ..module import stroke_margin as module_stroke_margin
 from ..scene import Scene
-from ..truss import truss_members
+from ..truss import member_table, members_self_clearance, truss_members
+from ..truss import self_clearance as truss_self_clearance
 
 __all__ = [
     "SegmentCertificate",
     "certify_segment",
     "clearance",
     "margin",
+    "sample_clearances",
+    "self_clearance",
     "stroke_margin",
+    "unclear",
 ]
 
 _FD_STEP = 1e-3  # actuator-space step (length unit) of the end-point speed differences
@@ -65,6 +76,17 @@ _FD_STEP = 1e-3  # actuator-space step (length unit) of the end-point speed diff
 def member_segments(scene: Scene, actuators: np.ndarray) -> np.ndarray:
     """Member end points, shape (..., m, 2, 3)."""
     return truss_members(scene.module, pose=chain_fk(scene.module, actuators)).segments
+
+
+def segment_margins(scene: Scene, segments: np.ndarray) -> np.ndarray:
+    """:func:`margin` of configurations from their member segments (k, m, 2, 3), shape (k,)."""
+    if scene.obstacles:
+        m = distance_table(scene, segments).min(axis=(0, -1)) - scene.planner.clearance
+    else:
+        m = np.full(segments.shape[0], np.inf)
+    module = member_table(scene.n_modules, scene.module.joint_offset > 0).module
+    own = members_self_clearance(segments, module, scene.planner.member_radius)
+    return _combined(scene, m, own)
 
 
 def distance_table(scene: Scene, segments: np.ndarray) -> np.ndarray:
@@ -98,13 +120,47 @@ def clearance(scene: Scene, actuators, *, per_obstacle: bool = False) -> np.ndar
     return d if per_obstacle else d.min(axis=0)
 
 
+def self_clearance(scene: Scene, actuators) -> np.ndarray:
+    """Least surface distance between members of modules two or more apart, shape (...).
+
+    :func:`vgt.truss.self_clearance` with the scene's member radius (``inf``
+    for a single module).
+    """
+    act = np.asarray(actuators, dtype=float)
+    return truss_self_clearance(scene.module, act, scene.planner.member_radius)
+
+
+def sample_clearances(scene: Scene, actuators) -> tuple[np.ndarray, np.ndarray]:
+    """``(clearance, self_clearance)`` of configurations (..., n, 3), each of shape (...)."""
+    act = np.asarray(actuators, dtype=float)
+    return np.asarray(clearance(scene, act), dtype=float), self_clearance(scene, act)
+
+
+def _combined(scene: Scene, obstacle_margin, self_clear) -> np.ndarray:
+    """``min(m, m_s / 2)`` of the module docstring."""
+    need = scene.planner.required_self_clearance
+    return np.minimum(obstacle_margin, 0.5 * (np.asarray(self_clear) - need))
+
+
+def unclear(scene: Scene, actuators) -> str | None:
+    """Why one configuration (n, 3) is not clear (``"clearance 3.1 < required 5"``), or None."""
+    clear, own = (float(v) for v in sample_clearances(scene, actuators))
+    need, need_self = scene.planner.clearance, scene.planner.required_self_clearance
+    if clear < need:
+        return f"clearance {clear:.6g} < required {need:.6g}"
+    if own < need_self:
+        return f"self-clearance {own:.6g} < required {need_self:.6g} (the arm meets itself)"
+    return None
+
+
 def margin(scene: Scene, actuators) -> np.ndarray:
-    """Clearance minus the required ``scene.planner.clearance``, shape (...).
+    """The clearance margin of the module docstring, ``min(m, m_s / 2)``, shape (...).
 
     ``>= 0`` means the configuration keeps every member far enough from every
-    obstacle.
+    obstacle and from the members of modules two or more apart.
     """
-    return clearance(scene, actuators) - scene.planner.clearance
+    clear, own = sample_clearances(scene, actuators)
+    return _combined(scene, clear - scene.planner.clearance, own)
 
 
 def stroke_margin(scene: Scene, actuators) -> np.ndarray:
@@ -178,10 +234,7 @@ def _evaluate(scene: Scene, qa: np.ndarray, dq: np.ndarray, s: np.ndarray):
     q = qa + ss[:, None, None] * dq
     seg = member_segments(scene, q)
     k = s.size
-    if scene.obstacles:
-        m = distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
-    else:
-        m = np.full(k, np.inf)
+    m = segment_margins(scene, seg[:k])
     if h > 0:
         vel = (seg[k : 2 * k] - seg[2 * k :]) / (2 * h)
         speed = np.sqrt((vel * vel).sum(axis=-1)).max(axis=(-2, -1))
@@ -235,7 +288,7 @@ def certify_segment(
     except ValueError:  # AssemblyError is a ValueError
         return SegmentCertificate(False, "assembly", empty, empty, empty, empty, safety, 0)
     evals = s.size
-    if not scene.obstacles:
+    if not np.isfinite(m).any():  # nothing to come near: no obstacle and a single module
         return SegmentCertificate(
             True, "certified", s, m, np.full(s.size - 1, np.inf), v, safety, evals
         )

@@ -14,7 +14,7 @@ from .._progress import progress_bar
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import SegmentCertificate, check_actuators, clearance, margin
+from .clearance import SegmentCertificate, check_actuators, sample_clearances, unclear
 from .path import PathResult, find_path
 from .sample_files import SampleFiles, csv_columns
 from .timing import StraightMove, time_optimal_duration
@@ -52,6 +52,9 @@ class Motion(SampleFiles):
         World positions of the top centres ``O_1 .. O_n``.
     clearance : array, shape (k,)
         Smallest member-surface-to-obstacle distance (``inf`` without obstacles).
+    self_clearance : array, shape (k,)
+        Smallest surface distance between members of modules two or more apart
+        (:func:`vgt.truss.self_clearance`; ``inf`` for a single module).
     waypoints : array, shape (K + 2, n, 3)
         Start, intermediate waypoints, goal; the arm stops at every waypoint.
     moves : list of StraightMove
@@ -92,6 +95,7 @@ class Motion(SampleFiles):
     required_clearance: float = 0.0
     success: bool = True
     status: str = "ok"
+    self_clearance: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     @classmethod
     def failure(
@@ -218,11 +222,12 @@ class Motion(SampleFiles):
         return csv_columns(self.actuators.shape[1])
 
     def table(self) -> np.ndarray:
-        """The sampled motion as one row per sample, shape (k, 1 + 6n + 1)."""
+        """The sampled motion as one row per sample, shape (k, 1 + 6n + 2)."""
         k, n = self.t.size, self.waypoints.shape[1]
         return np.column_stack(
-            [self.t, self.actuators.reshape(k, 3 * n), self.nodes.reshape(k, 3 * n), self.clearance]
-        )
+            [self.t, self.actuators.reshape(k, 3 * n), self.nodes.reshape(k, 3 * n), self.clearance,
+             self.self_clearance_column(k)]
+        )  # fmt: skip
 
     def to_dict(self) -> dict:
         """JSON-ready summary and samples (non-finite clearance as ``null``)."""
@@ -249,6 +254,9 @@ class Motion(SampleFiles):
             "success": self.success,
             "status": self.status,
             "min_clearance": clean([self.clearance.min()])[0] if self.clearance.size else None,
+            "min_self_clearance": (
+                clean([self.self_clearance.min()])[0] if self.self_clearance.size else None
+            ),
             "continuous_check": {
                 "certified": self.certified,
                 "min_certified_margin": clean([self.min_certified_margin])[0],
@@ -333,12 +341,9 @@ def plan_motion(
 def _unclear_end(scene: Scene, start: np.ndarray, goal: np.ndarray) -> Motion | None:
     """A failed motion if the start or the goal is not clear, else None."""
     for name, q in (("start", start), ("goal", goal)):
-        m = float(margin(scene, q))
-        if m < 0:
-            msg = (
-                f"the {name} configuration is not clear: clearance "
-                f"{m + scene.planner.clearance:.6g} < required {scene.planner.clearance:.6g}"
-            )
+        why = unclear(scene, q)
+        if why is not None:
+            msg = f"the {name} configuration is not clear: {why}"
             return Motion.failure(scene, start, goal, f"{name}_not_clear", msg)
     return None
 
@@ -393,7 +398,7 @@ def _plan_and_sample(
     vel[[0, -1]] = 0.0
     acc[[0, -1]] = 0.0
     nodes = chain_fk(scene.module, pos).nodes
-    clear = np.asarray(clearance(scene, pos), dtype=float)
+    clear, own = sample_clearances(scene, pos)
     bar.update(1)
     return replace(
         motion,
@@ -402,6 +407,7 @@ def _plan_and_sample(
         accelerations=acc,
         nodes=nodes,
         clearance=clear,
+        self_clearance=own,
     )
 
 
@@ -445,8 +451,8 @@ class MoveResult:
 
         ``status``, ``success`` and ``message`` are this result's;
         ``motion_status`` is the motion's; a made motion adds ``duration_s``,
-        ``time_optimal_bound_s``, ``samples``, ``min_clearance_along_motion``
-        and ``certified``.
+        ``time_optimal_bound_s``, ``samples``, ``min_clearance_along_motion``,
+        ``min_self_clearance_along_motion`` and ``certified``.
         """
         motion = self.motion
         out = {**self.plan.to_json_dict(), "motion_status": motion.status}
@@ -457,6 +463,7 @@ class MoveResult:
                 time_optimal_bound_s=motion.time_optimal_bound,
                 samples=len(motion.t),
                 min_clearance_along_motion=float(motion.clearance.min()),
+                min_self_clearance_along_motion=float(np.min(motion.self_clearance)),
                 certified=motion.certified,
             )
         return out

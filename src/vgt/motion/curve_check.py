@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..scene import Scene
-from .clearance import SegmentCertificate, distance_table, member_segments, refine_certificate
+from .clearance import SegmentCertificate, member_segments, refine_certificate, segment_margins
 
 __all__ = ["certify_curve"]
 
@@ -38,7 +38,7 @@ def _evaluate(scene: Scene, curve: Callable, s: np.ndarray, h: float, s_end: flo
     hi = np.clip(s + h, 0.0, s_end)
     seg = member_segments(scene, curve(np.concatenate([s, hi, lo])))
     k = s.size
-    m = distance_table(scene, seg[:k]).min(axis=(0, -1)) - scene.planner.clearance
+    m = segment_margins(scene, seg[:k])
     width = np.where(hi - lo > 0, hi - lo, 1.0)[:, None, None, None]
     vel = (seg[k : 2 * k] - seg[2 * k :]) / width
     speed = np.sqrt((vel * vel).sum(axis=-1)).max(axis=(-2, -1))
@@ -81,7 +81,7 @@ def certify_curve(
     empty = np.empty(0)
     s = np.linspace(0.0, s_end, initial + 1)
     h = _FD_STEP / rate if rate > 0 else 0.0
-    if not scene.obstacles:
+    if not scene.obstacles and scene.n_modules < 2:  # nothing to come near
         inf = np.full(s.size, np.inf)
         return SegmentCertificate(
             True, "certified", s, inf, inf[:-1], np.zeros(s.size), safety, s.size

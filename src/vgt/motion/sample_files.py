@@ -14,6 +14,8 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import InputError
 
 __all__ = ["SampleFiles", "csv_columns"]
@@ -23,12 +25,13 @@ def csv_columns(n_modules: int) -> list[str]:
     """Column names of the motion table (the documented CSV format).
 
     ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
-    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance``.
+    then ``x<i>, y<i>, z<i>`` for every node, then ``clearance`` (to the obstacles)
+    and ``self_clearance`` (between members of modules two or more apart).
     """
     cols = ["t"]
     cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
     cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
-    return [*cols, "clearance"]
+    return [*cols, "clearance", "self_clearance"]
 
 
 class SampleFiles(ABC):
@@ -45,6 +48,11 @@ class SampleFiles(ABC):
     @abstractmethod
     def to_dict(self) -> dict:
         """The JSON form."""
+
+    def self_clearance_column(self, k: int) -> np.ndarray:
+        """The samples' self-clearance (k,); NaN where a motion carries none."""
+        own = getattr(self, "self_clearance", None)
+        return np.full(k, np.nan) if own is None or np.size(own) != k else np.asarray(own)
 
     def write_csv(self, path: str | Path) -> None:
         """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""

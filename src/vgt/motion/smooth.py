@@ -29,7 +29,7 @@ import numpy as np
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import check_actuators, clearance, margin
+from .clearance import check_actuators, sample_clearances, unclear
 from .detour import find_detour
 from .path import PathResult, find_path
 from .path_timing import PathTiming, time_path
@@ -91,7 +91,9 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
     rates : tuple of four arrays, shape (m, n, 3)
         Positions, velocities, accelerations, jerks.
     nodes : array, shape (m, n, 3)
-    clear : array, shape (m,)
+    clear : (array, array), shapes (m,)
+        Obstacle clearance and self-clearance
+        (:func:`~vgt.motion.clearance.sample_clearances`).
     evaluator : callable
         ``times -> (pos, vel, acc, jerk)``.
     """
@@ -111,7 +113,7 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
     rates = evaluator(t)
     rates[0][0], rates[0][-1] = spline.configs[0], spline.configs[-1]  # exact ends
     nodes = chain_fk(scene.module, rates[0]).nodes
-    clear = np.asarray(clearance(scene, rates[0]), dtype=float)
+    clear = sample_clearances(scene, rates[0])
     return t, rates, nodes, clear, evaluator
 
 
@@ -256,21 +258,20 @@ def _failure(scene, start, goal, lim, rate_hz, status, message) -> Trajectory:
 def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) -> Trajectory:
     """Path, curve, timing and samples of :func:`smooth_motion` (raises :class:`_Failed`)."""
     for name, q in (("start", start), ("goal", goal)):
-        m = float(margin(scene, q))
-        if m < 0:
-            raise _Failed(f"{name}_not_clear", f"the {name} configuration is not clear: "
-                          f"clearance {m + scene.planner.clearance:.6g} < required "
-                          f"{scene.planner.clearance:.6g}")  # fmt: skip
+        why = unclear(scene, q)
+        if why is not None:
+            raise _Failed(f"{name}_not_clear", f"the {name} configuration is not clear: {why}")
     bound = time_optimal_duration(
         float(np.abs(goal - start).max()), lim.max_velocity, lim.max_acceleration, lim.max_jerk
     )
     if np.array_equal(start, goal):
         z = np.zeros((1, *start.shape))
         nodes = chain_fk(scene.module, start[None]).nodes
-        c = np.asarray(clearance(scene, start[None]), dtype=float)
+        c, own = sample_clearances(scene, start[None])
         return Trajectory(True, "ok", "start equals goal", np.zeros(1), start[None], z, z, z,
                           nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0,
-                          required_clearance=scene.planner.clearance)  # fmt: skip
+                          required_clearance=scene.planner.clearance,
+                          self_clearance=own)  # fmt: skip
     fitted = None
     if path is None:
         path, fitted = _detour(scene, start, goal, lim, sampling, path_options, bound)
@@ -282,7 +283,7 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
         raise _Failed("no_clear_path", why)
     if timing is None:
         raise _Failed("no_timing", history[-1])
-    t, rates, nodes, clear, evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
+    t, rates, nodes, (clear, own), evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
     info = {
         "path_method": path.method,
         "waypoints": path.waypoints.tolist(),
@@ -309,7 +310,7 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
     return Trajectory(True, "ok", msg, t, pos, vel, acc, jerk, nodes, clear, lim, float(rate_hz),
                       "smooth", time_optimal_bound=bound,
                       required_clearance=scene.planner.clearance, marks=marks[:-1], info=info,
-                      evaluator=evaluator)  # fmt: skip
+                      evaluator=evaluator, self_clearance=own)  # fmt: skip
 
 
 def _waypoint_knots(spline: ActuatorSpline, waypoints: np.ndarray) -> np.ndarray:

@@ -42,7 +42,7 @@ from scipy.interpolate import PchipInterpolator
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
-from .clearance import clearance, margin
+from .clearance import margin, sample_clearances
 from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
 from .path_timing import PathTiming, time_path
 from .smooth import sample_timed_spline, smooth_motion
@@ -438,7 +438,7 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         rates[0][-1] = parts[-1][0].configs[-1]
         rates[0][0] = scene.start_actuators
     nodes = chain_fk(scene.module, rates[0]).nodes
-    clear = np.asarray(clearance(scene, rates[0]), dtype=float)
+    clear, own = sample_clearances(scene, rates[0])
     tip_err, _ = tp.closest(nodes[:, -1])
     n_knots = sum(len(k) for k in knots)
     if failure is None and evaluator is not None:  # judge the tracked part densely
@@ -470,4 +470,4 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
     return Trajectory(failure is None and status == "success", status, msg, t, *rates, nodes,
                       clear, lim, float(rate_hz), "track", tp.vertices.copy(), tip_err,
                       required_clearance=scene.planner.clearance, info=info,
-                      evaluator=evaluator)  # fmt: skip
+                      evaluator=evaluator, self_clearance=own)  # fmt: skip

@@ -60,6 +60,9 @@ class Trajectory(SampleFiles):
         the times the curve passes the detour's waypoints.
     info : dict
         Extra JSON-ready facts (certificates, failure arc length, timings).
+    self_clearance : array, shape (m,) or None
+        Smallest surface distance between members of modules two or more apart
+        at the samples (:func:`vgt.truss.self_clearance`).
     """
 
     success: bool
@@ -82,6 +85,7 @@ class Trajectory(SampleFiles):
     marks: np.ndarray = field(default_factory=lambda: np.zeros(1))
     info: dict = field(default_factory=dict)
     evaluator: Evaluator | None = field(default=None, repr=False)
+    self_clearance: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -137,6 +141,8 @@ class Trajectory(SampleFiles):
         """One row per sample, shape (m, len(columns()))."""
         m = self.t.size
         parts = [self.t, self.actuators.reshape(m, -1), self.nodes.reshape(m, -1), self.clearance]
+        if self.actuators.ndim == 3:
+            parts.append(self.self_clearance_column(m))
         if self.tip_error is not None:
             parts.append(self.tip_error)
         return np.column_stack(parts)
@@ -160,6 +166,11 @@ class Trajectory(SampleFiles):
                 "max_jerk": lim.max_jerk,
             },
             "min_clearance": _clean([self.clearance.min()])[0] if self.t.size else None,
+            "min_self_clearance": (
+                _clean([np.min(self.self_clearance)])[0]
+                if self.self_clearance is not None and np.size(self.self_clearance)
+                else None
+            ),
             "required_clearance": self.required_clearance,
         }
         if self.path is not None:
