@@ -458,12 +458,15 @@ class MoveResult:
         out = {**self.plan.to_json_dict(), "motion_status": motion.status}
         out.update(status=self.status, success=self.success, message=self.message)
         if motion.success:
+            own = motion.self_clearance
             out.update(
                 duration_s=motion.duration,
                 time_optimal_bound_s=motion.time_optimal_bound,
                 samples=len(motion.t),
                 min_clearance_along_motion=float(motion.clearance.min()),
-                min_self_clearance_along_motion=float(np.min(motion.self_clearance)),
+                min_self_clearance_along_motion=(
+                    float(np.min(own)) if own is not None and np.size(own) else None
+                ),
                 certified=motion.certified,
             )
         return out
