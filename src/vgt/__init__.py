@@ -9,6 +9,7 @@ The public API::
     res = vgt.plan(scene, target=(2433, -85, 100), method="paper")   # or "default"
     res = vgt.plan(scene, target, options=vgt.DefaultOptions(solver="slsqp"))
     traj = vgt.track(scene, path)      # path (k, 3) or (k, 6): the tip along a polyline
+    servo = vgt.servo(scene, rate_hz=500.0)   # real time: cmd = servo.step(tip), once per tick
     ws = vgt.workspace(scene, box=(1800, -500, -500, 2700, 500, 500), step=50, out="map")
     sw = vgt.sweep(scene, {"longeron": [450, 475]}, box=(...), samples=10000, out="sweep")
 """
@@ -16,7 +17,7 @@ The public API::
 from __future__ import annotations
 
 from ._version import __version__ as __version__
-from .api import fk, ik, plan, track
+from .api import fk, ik, plan, servo, track
 from .chain import ChainPose
 from .errors import (
     AssemblyError,
@@ -59,6 +60,7 @@ __all__ = [
     "load_scene",
     "paper_example",
     "plan",
+    "servo",
     "sweep",
     "track",
     "workspace",

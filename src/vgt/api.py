@@ -1,4 +1,4 @@
-"""Scene-level entry points: ``fk``, ``ik``, ``plan`` and ``track``."""
+"""Scene-level entry points: ``fk``, ``ik``, ``plan``, ``track`` and ``servo``."""
 
 from __future__ import annotations
 
@@ -15,11 +15,12 @@ from .errors import InputError
 from .scene import Scene
 
 if TYPE_CHECKING:
+    from .motion.servo import Servo, ServoOptions
     from .motion.trajectory import Trajectory
     from .planning.options import DefaultOptions, PaperOptions
     from .planning.result import PlanResult
 
-__all__ = ["fk", "ik", "plan", "track"]
+__all__ = ["fk", "ik", "plan", "servo", "track"]
 
 
 def _check_n(scene: Scene, arr: np.ndarray, name: str) -> None:
@@ -143,3 +144,46 @@ def track(scene: Scene, path: ArrayLike, **options: Any) -> Trajectory:
     from .motion.tracking import track as _track
 
     return _track(scene, path, **options)
+
+
+def servo(
+    scene: Scene,
+    start: ArrayLike | None = None,
+    rate_hz: float = 500.0,
+    options: ServoOptions | None = None,
+) -> Servo:
+    """A real-time servo: ``servo.step(tip, normal=None)`` gives the next command, once per tick.
+
+    Each tick solves one small QP in the actuator step (tip and normal
+    tracking, least squares with damping) within the stroke, the velocity
+    and acceleration limits of ``[motion]`` per tick, and velocity dampers
+    that keep every member clear of the obstacles
+    (:mod:`vgt.motion.servo`).
+
+    Parameters
+    ----------
+    scene : Scene
+    start : array_like, shape (n, 3), optional
+        Start actuator lengths (default ``[planner] start``, mid-stroke without it);
+        within the stroke and clear.
+    rate_hz : float
+        Ticks per second (> 0).
+    options : ServoOptions, optional
+        Gains and margins (:class:`vgt.motion.servo.ServoOptions`).
+
+    Returns
+    -------
+    Servo
+        ``.step(tip, normal=None)`` returns a ``ServoCommand``: ``.actuators``
+        (n, 3) and ``.status`` (``"tracking"``, ``"settled"``, ``"blocked"``
+        or ``"limit"``), with the commanded ``tip``, ``nodes``, ``tip_error``
+        and ``clearance``.
+
+    Raises
+    ------
+    InputError
+        A bad rate or start (naming it).
+    """
+    from .motion.servo import Servo as _Servo
+
+    return _Servo(scene, start, rate_hz, options)

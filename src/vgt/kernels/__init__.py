@@ -37,16 +37,20 @@ Modules:
 - ``vgt.kernels.riccati``: the long chains' QP: the lifted QP written as an
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
-  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``).
+  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.servo``: the real-time servo's tick: the data of its QP
+  (tip and normal tasks, bounds with the stroke's braking room, the
+  dampers' right-hand sides) and the command and its status after the solve
+  (used by ``vgt.motion.servo``).
 """
 
 try:
-    from . import check, distance, kinematics, paper, riccati
+    from . import check, distance, kinematics, paper, riccati, servo
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati) is not compiled: install the "
-        "package (pip install . or pip install -e .) or build it in place (python setup.py "
+        "vgt.kernels (kinematics, paper, distance, check, riccati, servo) is not compiled: install "
+        "the package (pip install . or pip install -e .) or build it in place (python setup.py "
         "build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati"]
+__all__ = ["check", "distance", "kinematics", "paper", "riccati", "servo"]

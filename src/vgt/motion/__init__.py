@@ -28,6 +28,9 @@ _LAZY = {
     "find_detour": "detour",
     "sample_path": "sampling",
     "StepWeights": "diff_ik",
+    "Servo": "servo",
+    "ServoCommand": "servo",
+    "ServoOptions": "servo",
 }
 
 
@@ -46,6 +49,9 @@ __all__ = [
     "MoveResult",
     "PathResult",
     "SegmentCertificate",
+    "Servo",
+    "ServoCommand",
+    "ServoOptions",
     "StepWeights",
     "StraightMove",
     "TrackOptions",

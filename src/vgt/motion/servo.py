@@ -1,0 +1,398 @@
+r"""A real-time servo: one small QP per tick from a streamed tip target to the next command.
+
+``Servo(scene, start, rate_hz)`` keeps the actuator lengths ``l`` (3n) and the
+last step ``dl_prev``. Each :meth:`Servo.step` takes a tip target (and
+optionally an end-plate normal) and solves one QP in the step ``dl``
+(length unit per tick, ``h = 1 / rate_hz``):
+
+.. math::
+    \min_{dl}\; \|J_p dl - \Delta p^*\|^2 + w_n \|J_n dl - \Delta n^*\|^2 + \lambda \|dl\|^2
+
+``J_p``, ``J_n`` the tip and normal Jacobians of the chain model the planner
+uses (:func:`vgt.planning.physical.compiled_model.chain_model`), ``lambda``
+a damping (``damping`` times the mean squared column norm of ``J_p``).
+The wanted tip step is the target's own step (feed-forward, the difference
+of consecutive targets, dropped when it is faster than the arm can go) plus
+a correction along the error ``e = p^* - p``: ``min(k |e|, sqrt(2 a |e|))``,
+a proportional gain ``k = gain h`` that turns into the braking curve of the
+tip's own acceleration ``a`` (half of ``amax h^2 |J_p^T \hat e|_1``) far
+from the target, so that the arm settles without overshoot.
+
+**Bounds** (per actuator, all simple bounds):
+
+- velocity ``|dl| <= vmax h``, acceleration ``|dl - dl_prev| <= amax h^2``
+  (``[motion]`` ``max_velocity``, ``max_acceleration``);
+- the stroke with braking room: ``dl <= S(hi - l)`` and ``dl >= -S(l - lo)``,
+  ``S(D)`` the largest step after which the actuator can still stop within
+  ``D`` by decelerating ``amax h^2`` per tick. If the last step met this
+  bound, ``dl_prev`` shrunk by one tick's deceleration meets it again, so the
+  bounds are never empty and a command never leaves the stroke.
+
+**Velocity dampers** (rows, in the style of Faverjon and Tournassoud, Kanoun,
+MoveIt Servo): for each pair ``i`` the model measures (every member x
+obstacle pair within the screening distance) with clearance ``d_i`` and its
+Jacobian row ``g_i``,
+
+.. math::
+    g_i^T dl \ge -\min\bigl(\xi (d_i - d_s),\; \sqrt{2 a_i (d_i - d_s)}\bigr),
+    \qquad a_i = \tfrac14\, amax\, h^2\, |g_i|_1,
+
+``d_s`` the required clearance (``[planner] clearance``) plus a small
+``buffer``: near ``d_s`` the approach slows exponentially (rate ``xi`` per
+tick), farther away it follows a braking curve that the acceleration bound
+can follow (a quarter of what it allows on that row alone). A pair enters
+the rows while its braking room is still larger than what its approach
+speed needs: the screen reaches ``2 J_1 s^2 / (amax h^2)`` beyond ``d_s``
+(times 1.25, plus one tick's travel), ``s`` the largest step possible this
+tick and ``J_1`` a bound on ``|g_i|_1`` (the sums of the tip Jacobian's
+column norms and of the frame rates' times the batten).
+
+The rows are a list of clearance sources (:meth:`Servo._clearance_rows`):
+the arm's self-clearance (issue 23, members of modules two or more apart)
+joins as one more source of ``(g_i, d_i)`` rows with the same damper, once
+the chain model measures those pairs.
+
+A QP that has no solution (dampers that the acceleration bound cannot follow
+all at once, as when several rows close at the same time) gives a braking
+step instead: every actuator slows by one tick's deceleration (the stroke,
+velocity and acceleration bounds hold), status ``"blocked"``.
+
+The formulas of a tick (the QP's data, the braking room, the dampers'
+right-hand sides, the clipped command and its status) are the Cython kernel
+``vgt.kernels.servo``; the QP is solved by DAQP, warm started from the last
+tick's multipliers (:mod:`vgt.motion.servo_qp`); the model's evaluation at
+the new command (tip, Jacobians, the screened pairs) is the planner's
+compiled chain model. One tick is these four compiled calls and their glue.
+
+**Status** of a command: ``"settled"`` (the tip within ``settle_tolerance``
+of a held target), ``"tracking"`` (the step makes its progress, or is only
+held back by the acceleration bound), ``"blocked"`` (a damper row holds the
+arm, or the target is out of reach where the arm is: the step makes no
+progress and no bound is the reason) or ``"limit"`` (an actuator's stroke
+holds it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._checks import check_array, check_number
+from ..errors import InputError
+from ..kernels import servo as ks
+from ..planning.physical.compiled_model import chain_model
+from ..scene import Scene
+from .servo_qp import solve_step_qp
+
+__all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
+
+#: The statuses of a command and their meaning.
+SERVO_STATUSES = {
+    "tracking": "the command moves the tip towards the target",
+    "settled": "the tip is within the settle tolerance of a held target",
+    "blocked": "a clearance damper, or a target out of reach, stops the progress",
+    "limit": "an actuator's stroke stops the progress",
+}
+
+
+@dataclass(frozen=True)
+class ServoOptions:
+    """Gains and margins of the servo (module docstring).
+
+    Attributes
+    ----------
+    gain : float
+        Proportional gain of the tip error (1/s).
+    normal_gain : float
+        Proportional gain of the normal error (1/s).
+    normal_weight : float
+        Weight of the normal task, in lengths: ``w_n = (normal_weight * batten)^2``.
+    damping : float
+        ``lambda`` relative to the mean squared column norm of the tip Jacobian.
+    xi : float
+        Rate of the dampers near the required clearance (fraction of the gap per tick).
+    buffer : float
+        Kept beyond the required clearance, times the batten (the second-order
+        terms the linear rows do not see).
+    settle_tolerance : float
+        A held target counts as reached within this distance (length unit).
+    """
+
+    gain: float = 100.0
+    normal_gain: float = 50.0
+    normal_weight: float = 1.0
+    damping: float = 1e-4
+    xi: float = 0.05
+    buffer: float = 1e-3
+    settle_tolerance: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("gain", "normal_gain", "normal_weight", "damping", "xi", "buffer",
+                     "settle_tolerance"):  # fmt: skip
+            value = check_number(getattr(self, name), name)
+            if value < 0 or (name in ("gain", "damping", "xi", "settle_tolerance") and value == 0):
+                raise InputError(name, value, "must be positive")
+        if self.xi > 1:
+            raise InputError("xi", self.xi, "must be at most 1 (a fraction of the gap per tick)")
+
+
+@dataclass(frozen=True)
+class ServoCommand:
+    """One servo command.
+
+    Attributes
+    ----------
+    actuators : array, shape (n, 3)
+        Commanded actuator lengths (length unit).
+    status : str
+        ``"tracking"``, ``"settled"``, ``"blocked"`` or ``"limit"`` (:data:`SERVO_STATUSES`).
+    t : float
+        Time of the command (s): ticks since the start over the rate.
+    tip : array, shape (3,)
+        Tip of the commanded configuration.
+    normal : array, shape (3,)
+        End-plate normal of the commanded configuration.
+    nodes : array, shape (n, 3)
+        Node positions of the commanded configuration.
+    tip_error : float
+        Distance of that tip to the target (length unit).
+    clearance : float
+        Smallest clearance (member surface to obstacle) among the pairs the
+        servo measured; ``inf`` when no pair is within the screening
+        distance (every pair is farther than that).
+    step : array, shape (n, 3)
+        The actuator change of this tick.
+    """
+
+    actuators: np.ndarray
+    status: str
+    t: float
+    tip: np.ndarray
+    normal: np.ndarray
+    nodes: np.ndarray
+    tip_error: float
+    clearance: float
+    step: np.ndarray
+
+
+def _vector3(value: ArrayLike, name: str) -> np.ndarray:
+    """A finite float (3,) vector, cheaply (this runs every tick)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise InputError(name, value, "expected 3 numbers") from err
+    if arr.shape != (3,):
+        raise InputError(name, f"array of shape {arr.shape}", "expected shape (3,)")
+    if not math.isfinite(arr[0] + arr[1] + arr[2]):
+        raise InputError(name, arr.tolist(), "every value must be finite")
+    return arr
+
+
+class Servo:
+    """The real-time servo of a scene (module docstring); :meth:`step` once per tick.
+
+    Parameters
+    ----------
+    scene : Scene
+    start : array, shape (n, 3), optional
+        Start actuator lengths; default ``scene.start_actuators`` (``[planner] start``).
+        Must be within the stroke and clear.
+    rate_hz : float
+        Ticks per second (> 0).
+    options : ServoOptions, optional
+
+    Raises
+    ------
+    InputError
+        A bad rate, a start of the wrong shape, non-finite, outside the stroke
+        or not clear.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        start: ArrayLike | None = None,
+        rate_hz: float = 500.0,
+        options: ServoOptions | None = None,
+    ) -> None:
+        rate = check_number(rate_hz, "rate_hz")
+        if rate <= 0:
+            raise InputError("rate_hz", rate, "must be positive")
+        n = scene.n_modules
+        q = scene.start_actuators if start is None else check_array(start, "start", (3,))
+        if q.shape != (n, 3):
+            raise InputError("start", f"array of shape {q.shape}", f"expected shape ({n}, 3)")
+        lo, hi = scene.module.stroke
+        if q.min() < lo or q.max() > hi:
+            raise InputError("start", q.tolist(), f"every actuator must be within [{lo}, {hi}]")
+        self.scene, self.n, self.rate_hz = scene, n, rate
+        self.options = opts = options or ServoOptions()
+        lim, g = scene.motion, scene.module
+        self.max_step = lim.max_velocity / rate
+        self.max_change = lim.max_acceleration / rate**2
+        self.required = scene.planner.clearance
+        #: The dampers' floor: the required clearance plus the buffer.
+        self.stop_at = self.required + opts.buffer * g.batten
+        par = np.zeros(ks.PAR_SIZE)
+        par[ks.PAR_GAIN] = min(1.0, opts.gain / rate)
+        par[ks.PAR_NORMAL_GAIN] = min(1.0, opts.normal_gain / rate)
+        par[ks.PAR_NORMAL_WEIGHT] = (opts.normal_weight * g.batten) ** 2
+        par[ks.PAR_DAMPING] = opts.damping
+        par[ks.PAR_XI] = opts.xi
+        par[ks.PAR_MAX_STEP] = self.max_step
+        par[ks.PAR_MAX_CHANGE] = self.max_change
+        par[ks.PAR_ROOM_FULL] = ks.braking_distance(self.max_step, self.max_change)
+        par[ks.PAR_LO], par[ks.PAR_HI] = lo, hi
+        par[ks.PAR_BATTEN] = g.batten
+        self._par = par
+        self.model = chain_model(scene)
+        m = 3 * n
+        self._l = np.array(q, dtype=float).ravel()
+        self._dl = np.zeros(m)
+        self._target: np.ndarray | None = None
+        self._ticks = 0
+        # work arrays of the kernels
+        self._hess = np.empty((m, m))
+        self._grad = np.empty(m)
+        self._want = np.empty(3)
+        self._room = np.empty(2 * m)
+        self._zero3 = np.zeros(3)
+        self._no_normal = np.zeros((3, m))
+        self._duals = np.zeros(m)  # the last tick's bound multipliers: DAQP's warm start
+        # the start's Jacobians bound the first screen
+        first = self.model.evaluate(self._l, self.stop_at, 0.0, derivatives=True)
+        self._screen = self._first_screen(first)
+        self._pt = self._evaluate(self._l)
+        if len(self._pt.clearance) and self._pt.clearance.min() < self.required:
+            raise InputError(
+                "start",
+                f"clearance {self._pt.clearance.min():.6g}",
+                f"the start must be clear (clearance >= {self.required:.6g})",
+            )
+
+    def _first_screen(self, pt) -> float:
+        """The screen of the first tick, from the start's Jacobians (``tick_finish``)."""
+        m = 3 * self.n
+        dl, l_new = np.zeros(m), np.empty(m)
+        _, screen = ks.tick_finish(
+            pt.tip_jacobian, pt.omega, self._zero3, dl, True, self._l, dl, np.zeros((0, m)),
+            np.zeros(m), np.zeros(m), np.full(2 * m, np.inf), self._par, dl, l_new,
+        )  # fmt: skip
+        return float(screen)
+
+    def _evaluate(self, x: np.ndarray):
+        """The model's point at ``x`` with derivatives, pairs measured within the screen."""
+        screen = self._screen if self.model.obstacles else 0.0
+        return self.model.evaluate(x, self.stop_at, screen, derivatives=True)
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def actuators(self) -> np.ndarray:
+        """The last command (the start before the first tick), shape (n, 3)."""
+        return self._l.reshape(self.n, 3).copy()
+
+    def _clearance_rows(self, pt) -> tuple[np.ndarray, np.ndarray]:
+        """Damper rows ``(g (r, 3n), gap (r,))``: ``g dl >= -rate(gap)``, ``gap = d - d_s``.
+
+        One source today, the member x obstacle pairs of the chain model;
+        the self-clearance pairs (issue 23) join here as more rows.
+        """
+        return pt.clearance_jacobian, pt.clearance - self.stop_at
+
+    # ------------------------------------------------------------------ one tick
+
+    def step(self, tip: ArrayLike, normal: ArrayLike | None = None) -> ServoCommand:
+        """The next command towards the tip target ``tip`` (and the normal ``normal``).
+
+        Parameters
+        ----------
+        tip : array_like, shape (3,)
+            Tip target, world frame (length unit).
+        normal : array_like, shape (3,), optional
+            End-plate normal target (any non-zero length; normalised).
+
+        Returns
+        -------
+        ServoCommand
+
+        Raises
+        ------
+        InputError
+            A target of the wrong shape or not finite, a zero normal.
+        """
+        target = _vector3(tip, "tip")
+        with_normal = normal is not None
+        goal_normal = self._zero3
+        if normal is not None:
+            goal_normal = _vector3(normal, "normal")
+            size = math.sqrt(float(goal_normal @ goal_normal))
+            if size == 0.0:
+                raise InputError("normal", goal_normal.tolist(), "must not be zero")
+            goal_normal = goal_normal / size
+        pt, prev = self._pt, self._target
+        held = prev is not None and bool((prev == target).all())
+        ff = self._zero3 if prev is None else target - prev
+        rows, gap = self._clearance_rows(pt)
+        m, r = 3 * self.n, len(gap)
+        lower, upper = np.empty(m + r), np.empty(m + r)
+        jn = pt.normal_jacobian if with_normal else self._no_normal
+        ks.tick_problem(
+            pt.tip_jacobian, pt.tip, target, ff, jn, pt.normal, goal_normal, with_normal,
+            self._l, self._dl, rows, gap, self._par, self._hess, self._grad, lower, upper,
+            self._want, self._room,
+        )  # fmt: skip
+        duals = np.concatenate([self._duals, np.zeros(r)]) if r else self._duals
+        solved, x, lam = solve_step_qp(self._hess, self._grad, lower, upper, rows, duals)
+        if solved:
+            self._duals = lam[:m].copy()
+        else:
+            self._duals[:] = 0.0
+        dl, l_new = np.empty(m), np.empty(m)
+        code, self._screen = ks.tick_finish(
+            pt.tip_jacobian, pt.omega, self._want, x, solved, self._l, self._dl, rows, lower,
+            upper, self._room, self._par, dl, l_new,
+        )  # fmt: skip
+        pt_new = self._evaluate(l_new)
+        e = target - pt_new.tip
+        tip_error = math.sqrt(float(e @ e))
+        if code == ks.TICK_BLOCKED:
+            status = "blocked"
+        elif tip_error <= self.options.settle_tolerance:
+            status = "settled" if held else "tracking"
+        else:
+            status = _STATUS[code]
+        self._l, self._dl, self._pt, self._target = l_new, dl, pt_new, target
+        self._ticks += 1
+        clear = float(pt_new.clearance.min()) if len(pt_new.clearance) else math.inf
+        return ServoCommand(
+            l_new.reshape(self.n, 3), status, self._ticks / self.rate_hz, pt_new.tip.copy(),
+            pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear, dl.reshape(self.n, 3),
+        )  # fmt: skip
+
+
+#: Status of each ``tick_finish`` code that is not settled.
+_STATUS = {
+    ks.TICK_TRACKING: "tracking",
+    ks.TICK_BLOCKED: "blocked",
+    ks.TICK_LIMIT: "limit",
+    ks.TICK_ACCELERATING: "tracking",
+    ks.TICK_NO_PROGRESS: "blocked",
+}
+
+
+def servo(
+    scene: Scene,
+    start: ArrayLike | None = None,
+    rate_hz: float = 500.0,
+    options: ServoOptions | None = None,
+) -> Servo:
+    """A real-time servo of ``scene``: :meth:`Servo.step` gives one command per tick.
+
+    See :class:`Servo` (and the module docstring) for the QP, its bounds and
+    the statuses.
+    """
+    return Servo(scene, start, rate_hz, options)
