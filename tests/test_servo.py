@@ -1,0 +1,269 @@
+"""The real-time servo, judged by the truss oracle and the tests' own distances.
+
+Every command of every stream is judged: the stroke exactly, the velocity and
+acceleration limits by first and second differences of consecutive commands
+(the arm at rest before the first), the clearance of every member by the
+tests' own brute-force segment distances (``physical_oracle``) on the
+commanded truss. A subset of commands (evenly spread, and the ones nearest an
+obstacle) is rebuilt from member lengths alone by the truss oracle, whose
+nodes must agree with the command's and whose own clearance and tip are
+judged too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.errors import InputError
+from vgt.kernels import servo as kernel
+from vgt.motion.clearance import member_segments
+from vgt.motion.servo import SERVO_STATUSES, ServoOptions
+from vgt.motion.servo_qp import solve_step_qp, solve_step_qp_dual
+
+from tests.support.physical_oracle import end_plate_normal, point_sdf, segment_sdf_bruteforce
+from tests.support.truss_oracle import solve_truss_chain
+
+RATE = 500.0
+
+
+def _scene(obstacles=(), velocity=40.0, acceleration=200.0):
+    """The paper's arm (clearance 5, member radius 10) with faster actuators than its default.
+
+    At the default 20 length units per second the arm cannot carry its tip at
+    350 per second around the test circle (it falls 100 behind: a limit of
+    the actuators, not of the servo); 40 per second can.
+    """
+    sc = vgt.paper_example()
+    planner = replace(sc.planner, clearance=5.0, member_radius=10.0)
+    motion = replace(sc.motion, max_velocity=velocity, max_acceleration=acceleration)
+    return replace(sc, obstacles=tuple(obstacles), planner=planner, motion=motion)
+
+
+def _tip0(scene) -> np.ndarray:
+    return vgt.fk(scene, scene.start_actuators).tip
+
+
+def _stream(servo, targets, normals=None) -> list:
+    normals = [None] * len(targets) if normals is None else normals
+    return [servo.step(p, nv) for p, nv in zip(targets, normals, strict=True)]
+
+
+def _own_clearance(scene, actuators: np.ndarray) -> np.ndarray:
+    """Least member-surface distance to any obstacle per command (k,), by brute force.
+
+    Members whose own lower bound (the distance of their midpoint less half
+    their length: signed distances are 1-Lipschitz) clears the required
+    clearance by 50 keep that bound; the others are measured.
+    """
+    if not scene.obstacles:
+        return np.full(len(actuators), np.inf)
+    segs = member_segments(scene, actuators)  # (k, m, 2, 3)
+    k, m = segs.shape[:2]
+    flat = segs.reshape(k * m, 2, 3)
+    rad = scene.planner.member_radius
+    floor = scene.planner.clearance + rad + 1e-3
+    mid = flat.mean(axis=1)
+    half = 0.5 * np.linalg.norm(flat[:, 1] - flat[:, 0], axis=1)
+    least = np.full(k * m, np.inf)
+    for ob in scene.obstacles:
+        bound = point_sdf(ob, mid) - half
+        near = np.flatnonzero(bound < floor + 50.0)
+        d = bound.copy()
+        d[near] = segment_sdf_bruteforce(ob, flat[near], floor)
+        least = np.minimum(least, d)
+    return least.reshape(k, m).min(axis=1) - rad
+
+
+def _judge(scene, start, cmds, rate=RATE, oracle=12):
+    """Stroke, rate limits, clearance of every command; the oracle on a subset."""
+    g, lim = scene.module, scene.motion
+    act = np.array([c.actuators for c in cmds])
+    assert act.min() >= g.actuator_min and act.max() <= g.actuator_max
+    lengths = np.concatenate([start[None], start[None], act])  # at rest before the start
+    vel = np.diff(lengths, axis=0)
+    acc = np.diff(vel, axis=0)
+    tol = 1e-9
+    assert np.abs(vel).max() <= lim.max_velocity / rate + tol
+    assert np.abs(acc).max() <= lim.max_acceleration / rate**2 + tol
+    clear = _own_clearance(scene, act)
+    assert clear.min() >= scene.planner.clearance - 1e-9, clear.min()
+    picks = np.linspace(0, len(cmds) - 1, oracle).round().astype(int)
+    if scene.obstacles:
+        picks = np.concatenate([picks, np.argsort(clear)[:oracle]])
+    for k in np.unique(picks):
+        sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act[k])
+        np.testing.assert_allclose(cmds[k].nodes, sol.nodes, atol=1e-6)
+        np.testing.assert_allclose(cmds[k].tip, sol.nodes[-1], atol=1e-6)
+        for ob in scene.obstacles:
+            d = segment_sdf_bruteforce(ob, sol.members().segments, np.inf).min()
+            assert d - scene.planner.member_radius >= scene.planner.clearance - 1e-9
+    return act, clear
+
+
+def _circle(scene, speed=350.0, radius=250.0, seconds=3.0, ramp=0.5):
+    """A circle through the start tip (plane y-z), the speed ramped up smoothly over ``ramp``."""
+    t = np.arange(1, int(seconds * RATE) + 1) / RATE
+    arc = np.where(
+        t < ramp, speed * (t**3 / ramp**2 - t**4 / (2 * ramp**3)), speed * (t - ramp / 2)
+    )
+    phi = arc / radius
+    ring = radius * np.column_stack([np.zeros_like(phi), np.sin(phi), np.cos(phi) - 1])
+    return t, _tip0(scene) + ring
+
+
+def test_streamed_target_at_350_per_second_lags_at_most_5():
+    scene = _scene()
+    t, targets = _circle(scene)
+    speed = np.linalg.norm(np.diff(targets, axis=0), axis=1) * RATE
+    assert speed.max() == pytest.approx(350.0, rel=1e-3)
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, targets)
+    _judge(scene, scene.start_actuators, cmds)
+    tips = np.array([c.tip for c in cmds])
+    lag = np.linalg.norm(tips - targets, axis=1)
+    assert lag.max() <= 5.0, lag.max()
+    assert {c.status for c in cmds} == {"tracking"}
+    np.testing.assert_allclose([c.tip_error for c in cmds], lag, atol=1e-9)
+    np.testing.assert_allclose([c.t for c in cmds], t, rtol=1e-12)
+
+
+def test_a_held_target_settles_within_0_1_and_stays():
+    scene = _scene(velocity=20.0, acceleration=40.0)  # the paper's default limits
+    goal = _tip0(scene) + np.array([-40.0, 150.0, -120.0])
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, [goal] * 2500)
+    _judge(scene, scene.start_actuators, cmds)
+    status = [c.status for c in cmds]
+    first = status.index("settled")
+    assert set(status[first:]) == {"settled"}
+    g = scene.module
+    for k in (first, len(cmds) - 1):
+        sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, cmds[k].actuators)
+        assert np.linalg.norm(sol.nodes[-1] - goal) <= 0.1
+    assert np.linalg.norm(cmds[-1].tip - goal) <= 1e-6  # it goes on converging
+    assert np.abs(cmds[-1].step).max() <= 1e-9  # and comes to rest
+
+
+def test_a_normal_target_is_met_with_the_tip():
+    scene = _scene()
+    g = scene.module
+    tip = _tip0(scene) + np.array([-20.0, 60.0, 40.0])
+    tilt = np.radians(8.0)
+    normal = np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, [tip] * 2000, [normal * 3.0] * 2000)  # any length: normalised
+    _judge(scene, scene.start_actuators, cmds)
+    sol = solve_truss_chain(g.batten, g.longeron, g.joint_offset, cmds[-1].actuators)
+    assert np.linalg.norm(sol.nodes[-1] - tip) <= 0.1
+    angle = np.degrees(np.arccos(np.clip(end_plate_normal(sol) @ normal, -1, 1)))
+    assert angle <= 0.05, angle
+    assert cmds[-1].status == "settled"
+
+
+def test_an_unreachable_target_stops_at_the_stroke_safely():
+    sphere = vgt.Sphere(np.array([2000.0, 330.0, 0.0]), 100.0)
+    scene = _scene([sphere], velocity=20.0, acceleration=40.0)
+    far = _tip0(scene) + np.array([900.0, 0.0, 0.0])  # beyond the fully stretched arm
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, [far] * 2500)
+    act, _ = _judge(scene, scene.start_actuators, cmds)
+    assert cmds[-1].status in ("blocked", "limit")
+    assert cmds[-1].status == "limit"  # every actuator at its short end: the stroke holds it
+    np.testing.assert_allclose(act[-1], scene.module.actuator_min, atol=1e-9)
+    assert np.abs(cmds[-1].step).max() <= 1e-12
+
+
+def test_a_target_behind_a_wall_is_blocked_and_the_arm_stays_clear():
+    wall = vgt.Box(np.array([2300.0, 360.0, 0.0]), np.array([600.0, 20.0, 600.0]))
+    scene = _scene([wall])
+    goal = _tip0(scene) + np.array([0.0, 500.0, 0.0])
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, [goal] * 1700)
+    _, clear = _judge(scene, scene.start_actuators, cmds)
+    assert cmds[-1].status == "blocked"
+    assert clear.min() <= scene.planner.clearance + 2.0  # it went up to the wall
+    assert np.linalg.norm(cmds[-1].tip - goal) > 200.0
+    assert np.abs(cmds[-1].step).max() <= 1e-6  # at rest against it
+
+
+def test_streaming_past_an_obstacle_keeps_its_clearance():
+    scene0 = _scene()
+    _, targets = _circle(scene0, seconds=2.0)
+    # a sphere just inside the circle's path near a quarter turn: the arm must give way
+    quarter = targets[np.argmin(np.abs(targets[:, 1] - targets[:, 1].max()))]
+    sphere = vgt.Sphere(quarter + np.array([-60.0, 0.0, -200.0]), 120.0)
+    scene = _scene([sphere])
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, targets)
+    _, clear = _judge(scene, scene.start_actuators, cmds)
+    assert clear.min() <= scene.planner.clearance + 5.0  # the dampers were needed
+    assert "blocked" in {c.status for c in cmds}
+
+
+def test_bad_input_raises_input_errors_naming_the_argument():
+    scene = _scene()
+    for rate in (0.0, -5.0, float("nan")):
+        with pytest.raises(InputError, match="rate_hz"):
+            vgt.servo(scene, rate_hz=rate)
+    with pytest.raises(InputError, match="start"):
+        vgt.servo(scene, start=np.full((2, 3), 550.0))
+    with pytest.raises(InputError, match="start"):
+        vgt.servo(scene, start=np.full((3, 3), 700.0))  # outside the stroke
+    with pytest.raises(InputError, match="start"):
+        vgt.servo(scene, start=np.full((3, 3), np.nan))
+    servo = vgt.servo(scene)
+    with pytest.raises(InputError, match="tip"):
+        servo.step([1.0, 2.0])
+    with pytest.raises(InputError, match="tip"):
+        servo.step([1.0, np.inf, 2.0])
+    with pytest.raises(InputError, match="normal"):
+        servo.step([2400.0, 0.0, 0.0], normal=[0.0, 0.0, 0.0])
+    with pytest.raises(InputError, match="gain"):
+        ServoOptions(gain=0.0)
+    # the paper's own scene: the straight mid-stroke arm crosses its sphere
+    with pytest.raises(InputError, match="clear"):
+        vgt.servo(vgt.paper_example())
+
+
+def test_statuses_are_documented():
+    assert set(SERVO_STATUSES) == {"tracking", "settled", "blocked", "limit"}
+
+
+@pytest.mark.parametrize("decel", [1.6e-4, 0.01, 0.37])
+def test_braking_step_by_simulation(decel):
+    rng = np.random.default_rng(3)
+    for room in np.concatenate([[0.0, decel, 3 * decel], rng.uniform(0, 200 * decel, 40)]):
+        s = kernel.braking_step(room, decel)
+
+        def covered(s0):  # the step s0, then one tick's deceleration each tick
+            steps = s0 - decel * np.arange(int(s0 / decel) + 2)
+            return steps[steps > 0].sum()
+
+        assert covered(s) <= room * (1 + 1e-12) + 1e-15
+        assert covered(s * (1 + 1e-9) + 1e-15) > room
+        assert kernel.braking_distance(s, decel) == pytest.approx(covered(s), rel=1e-9, abs=1e-15)
+
+
+def test_the_two_qp_solvers_agree_on_servo_like_problems():
+    rng = np.random.default_rng(7)
+    for m, r in ((9, 0), (18, 6), (30, 20)):
+        jac = rng.normal(size=(3, m))
+        hess = jac.T @ jac + 1e-3 * np.eye(m)
+        grad = jac.T @ rng.normal(size=3)
+        rows = rng.normal(size=(r, m))
+        lower = np.concatenate([-0.04 * np.ones(m), -np.abs(rng.normal(size=r)) * 0.01])
+        upper = np.concatenate([0.04 * np.ones(m), np.full(r, 1e30)])
+        ok1, x1, lam1 = solve_step_qp(hess, grad, lower, upper, rows, np.zeros(m + r))
+        ok2, x2, lam2 = solve_step_qp_dual(hess, grad, lower, upper, rows, np.zeros(m + r))
+        assert ok1 and ok2
+        np.testing.assert_allclose(x1, x2, atol=1e-8)
+        # KKT of the solution, from the multipliers of the dual active-set kernel
+        np.testing.assert_allclose(hess @ x2 - grad, lam2[:m] + rows.T @ lam2[m:], atol=1e-8)
+        # DAQP's warm start from those multipliers gives the same point
+        ok3, x3, _ = solve_step_qp(hess, grad, lower, upper, rows, lam1)
+        assert ok3
+        np.testing.assert_allclose(x3, x1, atol=1e-8)
