@@ -52,12 +52,13 @@ def _stream(servo, targets, normals=None) -> list:
     return [servo.step(p, nv) for p, nv in zip(targets, normals, strict=True)]
 
 
-def _own_clearance(scene, actuators: np.ndarray) -> np.ndarray:
+def _own_clearance(scene, actuators: np.ndarray, margin: float = 50.0) -> np.ndarray:
     """Least member-surface distance to any obstacle per command (k,), by brute force.
 
     Members whose own lower bound (the distance of their midpoint less half
     their length: signed distances are 1-Lipschitz) clears the required
-    clearance by 50 keep that bound; the others are measured.
+    clearance by ``margin`` keep that bound (a value below the truth, never
+    below the required clearance); the others are measured.
     """
     if not scene.obstacles:
         return np.full(len(actuators), np.inf)
@@ -71,7 +72,7 @@ def _own_clearance(scene, actuators: np.ndarray) -> np.ndarray:
     least = np.full(k * m, np.inf)
     for ob in scene.obstacles:
         bound = point_sdf(ob, mid) - half
-        near = np.flatnonzero(bound < floor + 50.0)
+        near = np.flatnonzero(bound < floor + margin)
         d = bound.copy()
         d[near] = segment_sdf_bruteforce(ob, flat[near], floor)
         least = np.minimum(least, d)

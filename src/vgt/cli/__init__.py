@@ -1,8 +1,8 @@
-"""Command line: ``vgt reproduce | plan | move | track | workspace | sweep | fk | ik``.
+"""Command line: ``vgt reproduce | plan | move | track | servo | workspace | sweep | fk | ik``.
 
 ``main(argv=None) -> int``. Each command lives in its own module (``fk``, ``ik``,
-``plan``, ``reproduce``, ``move``, ``track``, ``workspace``, ``sweep``) with ``add_parser(sub)``
-and ``run(args)``; the shared parts are in :mod:`vgt.cli.common`. Heavy imports
+``plan``, ``reproduce``, ``move``, ``track``, ``servo``, ``workspace``, ``sweep``) with
+``add_parser(sub)`` and ``run(args)``; the shared parts are in :mod:`vgt.cli.common`. Heavy imports
 happen inside the commands. Exit codes: 0 success; 1 solved but the goal was
 not met; 2 bad input (one line on stderr, no traceback).
 """
@@ -14,12 +14,12 @@ import sys
 from collections.abc import Sequence
 
 from ..errors import VGTError
-from . import fk, ik, move, plan, reproduce, sweep, track, workspace
+from . import fk, ik, move, plan, reproduce, servo, sweep, track, workspace
 from .common import EXIT_BAD_INPUT, EXIT_GOAL_NOT_MET, EXIT_OK, Parser, UsageError
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_GOAL_NOT_MET", "EXIT_OK", "build_parser", "main"]
 
-_COMMANDS = (reproduce, plan, move, track, workspace, sweep, fk, ik)
+_COMMANDS = (reproduce, plan, move, track, servo, workspace, sweep, fk, ik)
 _EXTRAS = {
     "matplotlib": "plot",
     "ruckig": "motion",

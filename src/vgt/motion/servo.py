@@ -161,8 +161,9 @@ class ServoCommand:
         Distance of that tip to the target (length unit).
     clearance : float
         Smallest clearance (member surface to obstacle) among the pairs the
-        servo measured; ``inf`` when no pair is within the screening
-        distance (every pair is farther than that).
+        servo measured: the least over every member x obstacle pair whenever
+        one is measured (the pairs left out are farther than the screening
+        distance, the measured ones nearer); ``inf`` when none is.
     step : array, shape (n, 3)
         The actuator change of this tick.
     """
