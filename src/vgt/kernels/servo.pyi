@@ -22,6 +22,8 @@ TICK_NO_PROGRESS: int
 
 def braking_step(room: float, decel: float) -> float: ...
 def braking_distance(step: float, decel: float) -> float: ...
+def rate_bound(jp: np.ndarray, omega: np.ndarray, batten: float) -> float: ...
+def screen_distance(speed: float, s: float, a: float, j1: float, xi: float) -> float: ...
 def tick_problem(
     jp: np.ndarray,
     tip: np.ndarray,
@@ -35,6 +37,7 @@ def tick_problem(
     dl_prev: np.ndarray,
     rows: np.ndarray,
     gap: np.ndarray,
+    loss: np.ndarray,
     par: np.ndarray,
     hess: np.ndarray,
     grad: np.ndarray,
@@ -42,7 +45,9 @@ def tick_problem(
     upper: np.ndarray,
     want: np.ndarray,
     room: np.ndarray,
-) -> None: ...
+    kept_rows: np.ndarray,
+    kept: np.ndarray,
+) -> int: ...
 def tick_finish(
     jp: np.ndarray,
     omega: np.ndarray,
@@ -58,4 +63,4 @@ def tick_finish(
     par: np.ndarray,
     dl: np.ndarray,
     l_new: np.ndarray,
-) -> tuple[int, float]: ...
+) -> tuple[int, float, float]: ...

@@ -33,6 +33,7 @@ The parameter vector ``par`` (``PAR_SIZE``):
 """
 
 from libc.math cimport INFINITY, fabs, floor, fmax, fmin, sqrt
+from libc.stdint cimport int64_t
 
 PAR_GAIN = 0
 PAR_NORMAL_GAIN = 1
@@ -91,13 +92,54 @@ def braking_distance(double step, double decel):
     return (k + 1.0) * step - decel * k * (k + 1.0) / 2.0
 
 
+def screen_distance(double speed, double s, double a, double j1, double xi):
+    """How far beyond the dampers' floor the next tick must measure pairs.
+
+    From farther, a pair's row is left out of the next QP anyway (see
+    :func:`tick_problem`), whatever its ``G = |g|_1 <= j1``. Its closing speed
+    is at most ``min(speed, G s)``, so it needs ``gap >= (min(speed, G s) + a
+    G) / xi`` and ``gap >= (min(speed, G s) + a G)^2 / (a G / 2)``: the
+    largest over ``G`` (the first increases with ``G``; the second up to ``G
+    = speed / s``, then it falls until ``G = speed / a`` and rises again), times
+    1.25, plus one tick's travel ``speed``.
+
+    Parameters
+    ----------
+    speed : float
+        The fastest point of the arm under the step taken (length unit per
+        tick): the largest joint speed, which bounds every member's points.
+    s : float
+        The largest ``|dl|`` of that step.
+    a : float
+        The acceleration bound per tick (``PAR_MAX_CHANGE``).
+    j1 : float
+        A bound on ``|g|_1`` (:func:`tick_finish`).
+    xi : float
+        ``PAR_XI``.
+    """
+    cdef double far, worst
+    far = (fmin(speed, j1 * s) + a * j1) / xi
+    if j1 * s <= speed:  # the closing speed is G s for every G
+        worst = 2.0 * j1 * (s + a) * (s + a) / a
+    else:  # G s up to G = speed / s, then speed
+        worst = fmax(2.0 * speed * (s + a) * (s + a) / (s * a),
+                     (speed + a * j1) * (speed + a * j1) / (0.5 * a * j1))
+    return 1.25 * fmax(far, worst) + speed
+
+
 def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::1] target,
                  const double[::1] ff, const double[:, ::1] jn, const double[::1] normal,
                  const double[::1] goal_normal, bint with_normal, const double[::1] l,
                  const double[::1] dl_prev, const double[:, ::1] rows, const double[::1] gap,
-                 const double[::1] par, double[:, ::1] hess, double[::1] grad,
-                 double[::1] lower, double[::1] upper, double[::1] want, double[::1] room):
-    """The QP of one tick: ``min 1/2 x^T hess x - grad^T x``, ``lower <= (x, rows x) <= upper``.
+                 const double[::1] loss, const double[::1] par, double[:, ::1] hess, double[::1] grad,
+                 double[::1] lower, double[::1] upper, double[::1] want, double[::1] room,
+                 double[:, ::1] kept_rows, int64_t[::1] kept):
+    """The QP of one tick: ``min 1/2 x^T hess x - grad^T x``, ``lower <= (x, R x) <= upper``.
+
+    ``R`` is the first ``count`` rows of ``kept_rows``: the damper rows that
+    can bind this tick. A row ``g`` with ``-g . dl_prev + a |g|_1 <= rate``
+    holds for every step within the acceleration bound (``|dl - dl_prev| <=
+    a``), so it is left out.
 
     Parameters
     ----------
@@ -115,6 +157,9 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         Actuator lengths now and the last step.
     rows, gap : arrays, shapes (r, m), (r,)
         The dampers' clearance Jacobian rows and their gaps ``d - d_s`` (length unit).
+    loss : array, shape (r,)
+        What each pair's clearance lost to the rows' linearisation on the
+        last step (``>= 0``; the second-order terms): the row asks that much more.
     par : array, shape (PAR_SIZE,)
         The parameters (module docstring).
     hess : array, shape (m, m)
@@ -123,20 +168,29 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         Output: ``J_p^T want + w_n J_n^T dn``.
     lower, upper : arrays, shape (m + r,)
         Outputs: the step's bounds (velocity, acceleration, stroke with braking
-        room), then the dampers' ``-rate(gap) <= rows x`` (upper ``1e30``).
+        room), then the kept dampers' ``-rate(gap) <= R x`` (upper ``1e30``).
     want : array, shape (3,)
         Output: the wanted tip step (feed-forward plus the braking-aware correction).
     room : array, shape (2 m,)
         Output: the braking-room bounds ``S(hi - l)``, then ``S(l - lo)``
         (``inf`` farther than ``PAR_ROOM_FULL``).
+    kept_rows : array, shape (r, m)
+        Output: the kept rows first.
+    kept : array of int64, shape (r,)
+        Output: their indices into ``rows`` first.
+
+    Returns
+    -------
+    count : int
+        The number of kept rows.
     """
-    cdef Py_ssize_t m = jp.shape[1], r = rows.shape[0], i, j, c
+    cdef Py_ssize_t m = jp.shape[1], r = rows.shape[0], i, j, c, count = 0
     cdef double gain = par[PAR_GAIN], a = par[PAR_MAX_CHANGE], vmax = par[PAR_MAX_STEP]
     cdef double lo = par[PAR_LO], hi = par[PAR_HI], full = par[PAR_ROOM_FULL]
     cdef double xi = par[PAR_XI], wn = par[PAR_NORMAL_WEIGHT]
     cdef double e0 = target[0] - tip[0], e1 = target[1] - tip[1], e2 = target[2] - tip[2]
     cdef double err = sqrt(e0 * e0 + e1 * e1 + e2 * e2), reach = 0.0, fast = 0.0, cols = 0.0
-    cdef double s, corr, brake, lam, up, dn, g, cap, rate
+    cdef double s, corr, brake, lam, up, dn, g, cap, rate, closing
     cdef double dn0 = 0.0, dn1 = 0.0, dn2 = 0.0
     for j in range(m):
         s = jp[0, j] * jp[0, j] + jp[1, j] * jp[1, j] + jp[2, j] * jp[2, j]
@@ -192,15 +246,45 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
             lower[i] = upper[i]
     for i in range(r):
         cap = 0.0
+        closing = 0.0
         for j in range(m):
             cap += fabs(rows[i, j])
-        cap *= 0.25 * a
+            closing -= rows[i, j] * dl_prev[j]
         if gap[i] > 0.0:
-            rate = fmin(xi * gap[i], sqrt(2.0 * cap * gap[i]))
+            rate = fmin(xi * gap[i], sqrt(2.0 * 0.25 * a * cap * gap[i]))
         else:
             rate = xi * gap[i]  # inside the buffer: pushed out
-        lower[m + i] = -rate
-        upper[m + i] = NO_BOUND
+        rate -= loss[i]
+        if closing + a * cap <= rate:  # holds for every step within the acceleration bound
+            continue
+        for j in range(m):
+            kept_rows[count, j] = rows[i, j]
+        kept[count] = i
+        lower[m + count] = -rate
+        upper[m + count] = NO_BOUND
+        count += 1
+    return count
+
+
+cdef double _rate_bound(const double[:, ::1] jp, const double[:, ::1] omega,
+                        double batten) nogil:
+    cdef Py_ssize_t i
+    cdef double j1 = 0.0
+    for i in range(jp.shape[1]):
+        j1 += sqrt(jp[0, i] * jp[0, i] + jp[1, i] * jp[1, i] + jp[2, i] * jp[2, i])
+        j1 += batten * sqrt(
+            omega[0, i] * omega[0, i] + omega[1, i] * omega[1, i] + omega[2, i] * omega[2, i]
+        )
+    return j1
+
+
+def rate_bound(const double[:, ::1] jp, const double[:, ::1] omega, double batten):
+    """``J_1``, a bound on ``|g|_1`` of every pair's clearance row (length per length).
+
+    The column norms of the tip Jacobian ``jp`` (3, m) plus ``batten`` times
+    those of the frame rates ``omega`` (3, m).
+    """
+    return _rate_bound(jp, omega, batten)
 
 
 def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const double[::1] want,
@@ -221,7 +305,7 @@ def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const doubl
         slows by one tick's deceleration.
     l, dl_prev : arrays, shape (m,)
     rows, lower, upper, room : arrays
-        As :func:`tick_problem` filled them.
+        As :func:`tick_problem` filled them (the kept rows).
     par : array, shape (PAR_SIZE,)
     dl, l_new : arrays, shape (m,)
         Outputs: the step, clipped into its bounds (the solver's rounding)
@@ -232,17 +316,17 @@ def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const doubl
     code : int
         ``TICK_*``: what held the step back (``TICK_TRACKING`` when the tip
         step is within half of ``want``).
-    screen : float
-        How far beyond the required clearance the next tick must measure
-        pairs: ``2.5 J_1 s^2 / a + J_1 s``, ``s`` the largest step possible
-        next tick, ``J_1`` the column norms of ``jp`` plus the batten times
-        those of ``omega``.
+    step : float
+        The largest ``|dl|``.
+    j1 : float
+        :func:`rate_bound` of ``jp`` and ``omega``.
     """
     cdef Py_ssize_t m = jp.shape[1], r = rows.shape[0], i, j
     cdef double a = par[PAR_MAX_CHANGE], vmax = par[PAR_MAX_STEP]
     cdef double lo = par[PAR_LO], hi = par[PAR_HI], tol = 1e-9 * (hi - lo)
     cdef double v, big = 0.0, j1 = 0.0, m0 = 0.0, m1 = 0.0, m2 = 0.0, size, miss, s
     cdef bint held_by_row = False, held_by_stroke = False, accelerating = False
+    j1 = _rate_bound(jp, omega, par[PAR_BATTEN])
     for i in range(m):
         if solved:
             v = x[i]
@@ -257,27 +341,21 @@ def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const doubl
         m0 += jp[0, i] * dl[i]
         m1 += jp[1, i] * dl[i]
         m2 += jp[2, i] * dl[i]
-        j1 += sqrt(jp[0, i] * jp[0, i] + jp[1, i] * jp[1, i] + jp[2, i] * jp[2, i])
-        j1 += par[PAR_BATTEN] * sqrt(
-            omega[0, i] * omega[0, i] + omega[1, i] * omega[1, i] + omega[2, i] * omega[2, i]
-        )
         if (dl[i] >= room[i] - tol and room[i] < vmax) or (
             dl[i] <= -room[m + i] + tol and room[m + i] < vmax
         ):
             held_by_stroke = True
         if fabs(dl[i] - dl_prev[i]) >= a - tol:
             accelerating = True
-    s = big + a
-    screen = 2.5 * j1 * s * s / a + j1 * s
     if not solved:
-        return TICK_BLOCKED, screen
+        return TICK_BLOCKED, big, j1
     size = sqrt(want[0] * want[0] + want[1] * want[1] + want[2] * want[2])
     m0 -= want[0]
     m1 -= want[1]
     m2 -= want[2]
     miss = sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     if size <= 1e-12 or miss <= 0.5 * size:
-        return TICK_TRACKING, screen
+        return TICK_TRACKING, big, j1
     for i in range(r):
         s = 0.0
         for j in range(m):
@@ -286,9 +364,9 @@ def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const doubl
             held_by_row = True
             break
     if held_by_row:
-        return TICK_BLOCKED, screen
+        return TICK_BLOCKED, big, j1
     if held_by_stroke:
-        return TICK_LIMIT, screen
+        return TICK_LIMIT, big, j1
     if accelerating:
-        return TICK_ACCELERATING, screen
-    return TICK_NO_PROGRESS, screen
+        return TICK_ACCELERATING, big, j1
+    return TICK_NO_PROGRESS, big, j1

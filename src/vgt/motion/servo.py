@@ -85,7 +85,7 @@ from ..errors import InputError
 from ..kernels import servo as ks
 from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
-from .servo_qp import solve_step_qp
+from .servo_qp import SOLVERS
 
 __all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
 
@@ -119,6 +119,10 @@ class ServoOptions:
         terms the linear rows do not see).
     settle_tolerance : float
         A held target counts as reached within this distance (length unit).
+    solver : str
+        The QP solver: ``"daqp"`` (DAQP, warm started; the default, the
+        faster) or ``"dual"`` (the planner's Goldfarb-Idnani kernel,
+        ``vgt.compiled.dual_qp``) (:mod:`vgt.motion.servo_qp`).
     """
 
     gain: float = 100.0
@@ -128,8 +132,11 @@ class ServoOptions:
     xi: float = 0.05
     buffer: float = 1e-3
     settle_tolerance: float = 0.1
+    solver: str = "daqp"
 
     def __post_init__(self) -> None:
+        if self.solver not in SOLVERS:
+            raise InputError("solver", self.solver, f"expected one of {sorted(SOLVERS)}")
         for name in ("gain", "normal_gain", "normal_weight", "damping", "xi", "buffer",
                      "settle_tolerance"):  # fmt: skip
             value = check_number(getattr(self, name), name)
@@ -249,6 +256,7 @@ class Servo:
         par[ks.PAR_LO], par[ks.PAR_HI] = lo, hi
         par[ks.PAR_BATTEN] = g.batten
         self._par = par
+        self._solve = SOLVERS[opts.solver]
         self.model = chain_model(scene)
         m = 3 * n
         self._l = np.array(q, dtype=float).ravel()
@@ -263,10 +271,14 @@ class Servo:
         self._zero3 = np.zeros(3)
         self._no_normal = np.zeros((3, m))
         self._duals = np.zeros(m)  # the last tick's bound multipliers: DAQP's warm start
-        # the start's Jacobians bound the first screen
+        # the first tick starts at rest: its screen from the start's Jacobians
         first = self.model.evaluate(self._l, self.stop_at, 0.0, derivatives=True)
-        self._screen = self._first_screen(first)
+        self._joints = np.arange(len(self.model.level), dtype=np.int64)  # every joint
+        self._step_size = 0.0
+        self._j1 = ks.rate_bound(first.tip_jacobian, first.omega, g.batten)
+        self._screen = ks.screen_distance(0.0, 0.0, self.max_change, self._j1, opts.xi)
         self._pt = self._evaluate(self._l)
+        self._loss = np.zeros(len(self._pt.pairs))
         if len(self._pt.clearance) and self._pt.clearance.min() < self.required:
             raise InputError(
                 "start",
@@ -274,19 +286,22 @@ class Servo:
                 f"the start must be clear (clearance >= {self.required:.6g})",
             )
 
-    def _first_screen(self, pt) -> float:
-        """The screen of the first tick, from the start's Jacobians (``tick_finish``)."""
-        m = 3 * self.n
-        dl, l_new = np.zeros(m), np.empty(m)
-        _, screen = ks.tick_finish(
-            pt.tip_jacobian, pt.omega, self._zero3, dl, True, self._l, dl, np.zeros((0, m)),
-            np.zeros(m), np.zeros(m), np.full(2 * m, np.inf), self._par, dl, l_new,
-        )  # fmt: skip
-        return float(screen)
+    def _evaluate(self, x: np.ndarray, dl: np.ndarray | None = None):
+        """The model's point at ``x`` (the last point plus ``dl``), pairs within the screen.
 
-    def _evaluate(self, x: np.ndarray):
-        """The model's point at ``x`` with derivatives, pairs measured within the screen."""
-        screen = self._screen if self.model.obstacles else 0.0
+        The screen (``vgt.kernels.servo.screen_distance``) takes the fastest
+        joint of the arm under ``dl`` (the joints' Jacobians at the last
+        point: every member's points move at most as fast as its ends).
+        """
+        screen = 0.0
+        if self.model.obstacles and dl is not None:
+            jac = self.model.point_jacobians(self._pt, self._joints)  # (J, 3, 3n)
+            speed = float(np.sqrt(((jac @ dl) ** 2).sum(axis=1)).max())
+            screen = ks.screen_distance(
+                speed, self._step_size, self.max_change, self._j1, self.options.xi
+            )
+        elif self.model.obstacles:
+            screen = self._screen
         return self.model.evaluate(x, self.stop_at, screen, derivatives=True)
 
     # ------------------------------------------------------------------ state
@@ -337,27 +352,20 @@ class Servo:
         pt, prev = self._pt, self._target
         held = prev is not None and bool((prev == target).all())
         ff = self._zero3 if prev is None else target - prev
-        rows, gap = self._clearance_rows(pt)
-        m, r = 3 * self.n, len(gap)
-        lower, upper = np.empty(m + r), np.empty(m + r)
         jn = pt.normal_jacobian if with_normal else self._no_normal
-        ks.tick_problem(
-            pt.tip_jacobian, pt.tip, target, ff, jn, pt.normal, goal_normal, with_normal,
-            self._l, self._dl, rows, gap, self._par, self._hess, self._grad, lower, upper,
-            self._want, self._room,
-        )  # fmt: skip
-        duals = np.concatenate([self._duals, np.zeros(r)]) if r else self._duals
-        solved, x, lam = solve_step_qp(self._hess, self._grad, lower, upper, rows, duals)
-        if solved:
-            self._duals = lam[:m].copy()
-        else:
-            self._duals[:] = 0.0
-        dl, l_new = np.empty(m), np.empty(m)
-        code, self._screen = ks.tick_finish(
-            pt.tip_jacobian, pt.omega, self._want, x, solved, self._l, self._dl, rows, lower,
-            upper, self._room, self._par, dl, l_new,
-        )  # fmt: skip
-        pt_new = self._evaluate(l_new)
+        rows, gap = self._clearance_rows(pt)
+        loss = self._loss
+        for _ in range(1 + CORRECTIONS):
+            code, dl, l_new = self._solve_tick(
+                pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss
+            )
+            pt_new = self._evaluate(l_new, dl)
+            seen = self._lost(pt, pt_new, dl)
+            if not len(pt_new.clearance) or pt_new.clearance.min() >= self.required:
+                break
+            # the linearisation let a pair below the required clearance: ask what it lost
+            loss = np.maximum(loss, seen[1])
+        self._loss = seen[0]
         e = target - pt_new.tip
         tip_error = math.sqrt(float(e @ e))
         if code == ks.TICK_BLOCKED:
@@ -374,6 +382,50 @@ class Servo:
             pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear, dl.reshape(self.n, 3),
         )  # fmt: skip
 
+    def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss):
+        """One tick's QP from ``pt`` and its step: ``tick_problem``, the solve, ``tick_finish``."""
+        m, r = 3 * self.n, len(gap)
+        lower, upper = np.empty(m + r), np.empty(m + r)
+        kept_rows, kept = np.empty((r, m)), np.empty(r, dtype=np.int64)
+        count = ks.tick_problem(
+            pt.tip_jacobian, pt.tip, target, ff, jn, pt.normal, goal_normal, with_normal,
+            self._l, self._dl, rows, gap, loss, self._par, self._hess, self._grad, lower, upper,
+            self._want, self._room, kept_rows, kept,
+        )  # fmt: skip
+        lower, upper, kept_rows = lower[: m + count], upper[: m + count], kept_rows[:count]
+        duals = np.concatenate([self._duals, np.zeros(count)]) if count else self._duals
+        solved, x, lam = self._solve(self._hess, self._grad, lower, upper, kept_rows, duals)
+        self._duals = lam[:m].copy() if solved else np.zeros(m)
+        dl, l_new = np.empty(m), np.empty(m)
+        code, self._step_size, self._j1 = ks.tick_finish(
+            pt.tip_jacobian, pt.omega, self._want, x, solved, self._l, self._dl, kept_rows,
+            lower, upper, self._room, self._par, dl, l_new,
+        )  # fmt: skip
+        return code, dl, l_new
+
+    def _lost(self, pt, pt_new, dl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """What the linear rows missed on this step, per pair: ``max(0, d + g dl - d_new)``.
+
+        Returns the loss by ``pt_new``'s pairs (the next tick's rows) and by
+        ``pt``'s (this tick's, for a correction); zero for a pair measured at
+        one point only.
+        """
+        new, old = np.zeros(len(pt_new.pairs)), np.zeros(len(pt.pairs))
+        if not len(new) or not len(old):
+            return new, old
+        width = self.model.n_members
+        k_old = pt.pairs[:, 0] * width + pt.pairs[:, 1]
+        k_new = pt_new.pairs[:, 0] * width + pt_new.pairs[:, 1]
+        _, i_old, i_new = np.intersect1d(k_old, k_new, assume_unique=True, return_indices=True)
+        predicted = pt.clearance[i_old] + pt.clearance_jacobian[i_old] @ dl
+        lost = np.maximum(predicted - pt_new.clearance[i_new], 0.0)
+        new[i_new] = lost
+        old[i_old] = lost
+        return new, old
+
+
+#: Re-solves of a tick whose command the linear rows let below the required clearance.
+CORRECTIONS = 2
 
 #: Status of each ``tick_finish`` code that is not settled.
 _STATUS = {

@@ -9,7 +9,8 @@ simple bounds and warm started from the last tick's multipliers.
 :func:`solve_step_qp_dual` is the same problem on the Goldfarb-Idnani kernel
 the structured planner uses (the bounds as rows, no warm start): the peer
 ``benchmarks/bench_servo.py`` times against it (DAQP is the faster, see
-there). Both are imported here only.
+there). Both are imported here only; :data:`SOLVERS` names them
+(``ServoOptions.solver``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 
 from ..compiled.dual_qp import SOLVED, solve_qp
 
-__all__ = ["solve_step_qp", "solve_step_qp_dual"]
+__all__ = ["SOLVERS", "solve_step_qp", "solve_step_qp_dual"]
 
 
 def solve_step_qp(
@@ -65,3 +66,7 @@ def solve_step_qp_dual(
     status, x, lagr = solve_qp(hess, grad, ct, b, 0)
     multipliers = np.concatenate([lagr[:m] - lagr[m : 2 * m], lagr[2 * m :]])
     return status == SOLVED, x, multipliers
+
+
+#: The solvers by the names of ``ServoOptions.solver``.
+SOLVERS = {"daqp": solve_step_qp, "dual": solve_step_qp_dual}

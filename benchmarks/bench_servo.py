@@ -1,0 +1,139 @@
+"""The real-time servo's step against the SLSQP rod yardstick, in one process.
+
+Run ``python -m benchmarks.bench_servo [--quick]`` from the repository root.
+
+For n = 3, 6, 10 and 30 modules of the paper's arm (actuators at 40 per s and
+200 per s^2, clearance 5, member radius 10) a target is streamed at 500 Hz
+around a circle through the start tip (plane y-z, radius 250, 350 per s,
+ramped up over 0.5 s); a sphere sits just inside the circle near its top (the
+dampers engage there) and a second one beside the middle of the arm. Every
+``servo.step`` is timed (``time.perf_counter``) with each QP solver of
+``ServoOptions.solver``: ``daqp`` (the default) and ``dual`` (the planner's
+Goldfarb-Idnani kernel). The first 20 ticks are warm-up (not timed).
+
+The yardstick (``shared/bench/yardstick.py``: scipy SLSQP on the paper's rod
+problem (17), 3 modules) is timed in the same process before and after, and
+the ratios are step / yardstick (the median of the two yardstick runs). The
+goals of issue 25: for 6 modules the median step <= 0.06 x the yardstick and
+the p99 <= 0.25 x. Also printed: the largest tip lag, the least clearance
+(the servo's own measure) and the most damper rows of a tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+import vgt
+from vgt.motion.servo import Servo, ServoOptions
+
+RATE = 500.0
+#: ``shared/bench/yardstick.py`` beside the repository (or beside a folder above it).
+YARDSTICK = next(
+    (
+        up / "shared" / "bench" / "yardstick.py"
+        for up in Path(__file__).resolve().parents[1:]
+        if (up / "shared" / "bench" / "yardstick.py").is_file()
+    ),
+    Path("shared/bench/yardstick.py"),
+)
+
+
+def load_yardstick(path: Path):
+    """The ``yardstick`` function of ``shared/bench/yardstick.py``."""
+    spec = importlib.util.spec_from_file_location("yardstick", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"no yardstick at {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.yardstick
+
+
+def scene_of(n: int):
+    """The benchmark scene of ``n`` modules and its stream of targets (k, 3)."""
+    base = vgt.paper_example()
+    planner = replace(base.planner, clearance=5.0, member_radius=10.0)
+    motion = replace(base.motion, max_velocity=40.0, max_acceleration=200.0)
+    free = replace(base, n_modules=n, paper=replace(base.paper, weights=0.01), obstacles=(),
+                   planner=planner, motion=motion)  # fmt: skip
+    pose = vgt.fk(free, free.start_actuators)
+    tip0 = pose.tip
+    t = np.arange(1, int(3.0 * RATE) + 1) / RATE
+    ramp, speed, radius = 0.5, 350.0, 250.0
+    arc = np.where(t < ramp, speed * (t**3 / ramp**2 - t**4 / (2 * ramp**3)),
+                   speed * (t - ramp / 2))  # fmt: skip
+    phi = arc / radius
+    targets = tip0 + radius * np.column_stack([0 * phi, np.sin(phi), np.cos(phi) - 1])
+    top = targets[np.argmax(targets[:, 1])]
+    middle = pose.nodes[n // 2 - 1] if n > 1 else pose.nodes[0]
+    spheres = (
+        vgt.Sphere(top + np.array([-60.0, 0.0, -200.0]), 120.0),
+        vgt.Sphere(middle + np.array([0.0, 0.0, 480.0]), 100.0),
+    )
+    return replace(free, obstacles=spheres), targets
+
+
+def run_servo(scene, targets, solver: str, warm: int = 20) -> dict:
+    """Time every step of one stream; the lag, clearance and rows seen."""
+    servo = Servo(scene, rate_hz=RATE, options=ServoOptions(solver=solver))
+    times, lag, clear, rows = [], 0.0, np.inf, 0
+    for k, p in enumerate(targets):
+        t0 = time.perf_counter()
+        cmd = servo.step(p)
+        dt = time.perf_counter() - t0
+        if k >= warm:
+            times.append(dt)
+        lag = max(lag, cmd.tip_error)
+        clear = min(clear, cmd.clearance)
+        rows = max(rows, len(servo._pt.pairs))
+    a = np.array(times)
+    return {
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "lag": lag,
+        "clear": clear,
+        "rows": rows,
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="n = 3 and 6 only, one stream each")
+    parser.add_argument("--yardstick", type=Path, default=YARDSTICK, help="yardstick.py")
+    args = parser.parse_args(argv)
+    yardstick = load_yardstick(args.yardstick)
+    sizes = (3, 6) if args.quick else (3, 6, 10, 30)
+    before = yardstick()
+    results = {}
+    for n in sizes:
+        scene, targets = scene_of(n)
+        for solver in ("daqp", "dual"):
+            results[n, solver] = run_servo(scene, targets, solver)
+    after = yardstick()
+    ys = statistics.median([before, after])
+    print(f"yardstick (SLSQP rod problem, 3 modules): {before * 1e3:.3f} ms before, "
+          f"{after * 1e3:.3f} ms after; ratios against {ys * 1e3:.3f} ms")  # fmt: skip
+    head = f"{'n':>3} {'solver':>6} {'median us':>10} {'p99 us':>9} {'med/ys':>7} {'p99/ys':>7}"
+    print(head + f" {'lag':>6} {'clear':>7} {'rows':>5}")
+    for (n, solver), r in results.items():
+        print(
+            f"{n:>3} {solver:>6} {r['median'] * 1e6:>10.1f} {r['p99'] * 1e6:>9.1f} "
+            f"{r['median'] / ys:>7.3f} {r['p99'] / ys:>7.3f} {r['lag']:>6.2f} "
+            f"{r['clear']:>7.2f} {r['rows']:>5d}"
+        )
+    six = results.get((6, "daqp"))
+    if six is not None:
+        ok = six["median"] <= 0.06 * ys and six["p99"] <= 0.25 * ys
+        print(
+            f"issue 25 bars, 6 modules (median <= 0.06x, p99 <= 0.25x): {'met' if ok else 'MISSED'}"
+        )
+
+
+if __name__ == "__main__":
+    main()
