@@ -24,6 +24,7 @@ from vgt.motion.clearance import member_segments
 from vgt.motion.servo import SERVO_STATUSES, ServoOptions
 from vgt.motion.servo_qp import solve_step_qp, solve_step_qp_dual
 
+from benchmarks.bench_servo import scene_of
 from tests.support.physical_oracle import end_plate_normal, point_sdf, segment_sdf_bruteforce
 from tests.support.truss_oracle import solve_truss_chain
 
@@ -268,3 +269,74 @@ def test_the_two_qp_solvers_agree_on_servo_like_problems():
         ok3, x3, _ = solve_step_qp(hess, grad, lower, upper, rows, lam1)
         assert ok3
         np.testing.assert_allclose(x3, x1, atol=1e-8)
+
+
+@pytest.mark.parametrize(
+    ("speed", "step", "j1"),
+    [(0.0, 0.0, 50.0), (0.7, 0.08, 80.0), (0.05, 0.08, 80.0), (3.0, 0.04, 40.0)],
+)
+def test_screen_distance_covers_every_pair_by_brute_force(speed, step, j1):
+    a, xi = 8e-4, 0.05
+    screen = kernel.screen_distance(speed, step, a, j1, xi)
+    big = np.geomspace(1e-6, j1, 4001)  # every |g|_1 up to the bound
+    closing = np.minimum(speed, big * step) + a * big
+    need = np.maximum(closing / xi, closing**2 / (0.5 * a * big))
+    assert screen >= need.max()
+    assert screen <= 1.25 * need.max() * 1.01 + speed + 1e-12  # the grid misses the kink
+
+
+def test_left_out_rows_hold_for_every_step_within_the_acceleration_bound():
+    rng = np.random.default_rng(11)
+    m, r = 9, 60
+    par = np.zeros(kernel.PAR_SIZE)
+    a = 8e-4
+    par[kernel.PAR_GAIN], par[kernel.PAR_DAMPING], par[kernel.PAR_XI] = 0.2, 1e-4, 0.05
+    par[kernel.PAR_MAX_STEP], par[kernel.PAR_MAX_CHANGE] = 0.08, a
+    par[kernel.PAR_ROOM_FULL] = kernel.braking_distance(0.08, a)
+    par[kernel.PAR_LO], par[kernel.PAR_HI], par[kernel.PAR_BATTEN] = 493.0, 665.0, 475.0
+    jp = rng.normal(size=(3, m))
+    rows = rng.normal(size=(r, m)) * 3
+    gap = rng.uniform(0.0, 30.0, r)
+    loss = rng.uniform(0.0, 0.01, r)
+    dl_prev = rng.uniform(-0.08, 0.08, m)
+    out = dict(
+        hess=np.empty((m, m)), grad=np.empty(m), lower=np.empty(m + r), upper=np.empty(m + r),
+        want=np.empty(3), room=np.empty(2 * m), kept_rows=np.empty((r, m)),
+        kept=np.empty(r, dtype=np.int64),
+    )  # fmt: skip
+    z3 = np.zeros(3)
+    count = kernel.tick_problem(
+        jp, z3, z3 + 1.0, z3, np.zeros((3, m)), z3, z3, False, np.full(m, 580.0), dl_prev,
+        rows, gap, loss, par, *out.values(),
+    )  # fmt: skip
+    assert 0 < count < r
+    dropped = np.setdiff1d(np.arange(r), out["kept"][:count])
+    # the allowed closing of a row, from its definition (module docstring of vgt.motion.servo)
+    cap = 0.25 * a * np.abs(rows).sum(axis=1)
+    rate = np.minimum(0.05 * gap, np.sqrt(2 * cap * gap)) - loss
+    np.testing.assert_allclose(-out["lower"][m : m + count], rate[out["kept"][:count]])
+    corners = dl_prev + a * rng.choice([-1.0, 1.0], size=(4000, m))  # steps at the box's corners
+    assert np.all(-(corners @ rows[dropped].T) <= rate[dropped] + 1e-12)
+
+
+def test_ten_modules_streamed_past_a_sphere_stay_clear():
+    base = _scene()
+    scene0 = replace(base, n_modules=10, paper=replace(base.paper, weights=0.01))
+    _, targets = _circle(scene0, seconds=1.6)
+    top = targets[np.argmax(targets[:, 1])]
+    sphere = vgt.Sphere(top + np.array([-60.0, 0.0, -200.0]), 120.0)
+    scene = replace(scene0, obstacles=(sphere,))
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, targets)
+    _, clear = _judge(scene, scene.start_actuators, cmds, oracle=6)
+    assert clear.min() <= scene.planner.clearance + 5.0  # the dampers were needed
+
+
+def test_thirty_modules_streamed_past_two_spheres_stay_clear():
+    # the long arm's rows lose most to their linearisation (second-order terms of its long
+    # levers): without carrying each pair's loss into its next row this stream sinks to 4.95
+    scene, targets = scene_of(30)
+    servo = vgt.servo(scene, rate_hz=RATE)
+    cmds = _stream(servo, targets)
+    _, clear = _judge(scene, scene.start_actuators, cmds, oracle=3)
+    assert clear.min() <= scene.planner.clearance + 5.0

@@ -40,12 +40,23 @@ Jacobian row ``g_i``,
 ``d_s`` the required clearance (``[planner] clearance``) plus a small
 ``buffer``: near ``d_s`` the approach slows exponentially (rate ``xi`` per
 tick), farther away it follows a braking curve that the acceleration bound
-can follow (a quarter of what it allows on that row alone). A pair enters
-the rows while its braking room is still larger than what its approach
-speed needs: the screen reaches ``2 J_1 s^2 / (amax h^2)`` beyond ``d_s``
-(times 1.25, plus one tick's travel), ``s`` the largest step possible this
-tick and ``J_1`` a bound on ``|g_i|_1`` (the sums of the tip Jacobian's
-column norms and of the frame rates' times the batten).
+can follow (a quarter of what it allows on that row alone), so that from
+one tick to the next the rows stay feasible. A row that every step within
+the acceleration bound meets (``-g_i^T dl_prev + amax h^2 |g_i|_1`` within
+its rate) is left out of the QP. The model measures only the pairs that can
+bind: the screen reaches as far as a pair whose row could bind next tick,
+from the fastest joint of the arm under the step just taken (every point of
+a member moves at most as fast as its ends) and ``J_1``, a bound on
+``|g_i|_1`` (the tip Jacobian's column norms plus the batten times the frame
+rates'): ``vgt.kernels.servo.screen_distance``.
+
+Each command is measured at once (the model's evaluation at it gives the
+next tick's Jacobians and pairs). What a pair's clearance lost to the rows'
+linearisation on a step (``d + g^T dl - d_new``, the second-order terms) is
+asked of its row on the next tick, so a steady slide along an obstacle does
+not sink below ``d_s``; a command that falls below the required clearance
+all the same is solved again with those losses asked at once (up to
+``CORRECTIONS`` times).
 
 The rows are a list of clearance sources (:meth:`Servo._clearance_rows`):
 the arm's self-clearance (issue 23, members of modules two or more apart)
