@@ -15,14 +15,19 @@ The yardstick (``shared/bench/yardstick.py``: scipy SLSQP on the paper's rod
 problem (17), 3 modules) is timed in the same process before and after, and
 the ratios are step / yardstick (the median of the two yardstick runs). The
 goals of issue 25: for 6 modules the median step <= 0.06 x the yardstick and
-the p99 <= 0.25 x. Also printed: the largest tip lag, the least clearance
-(the servo's own measure) and the most damper rows of a tick.
+the p99 <= 0.25 x. Each stream runs ``--repeats`` times: ``median`` and
+``p99`` are over every tick of every run, ``p99best`` the p99 of each tick's
+fastest run (the step's own tail, without preemptions by other jobs). Also
+printed: the largest tip error (the first sphere stops the tip: it falls
+behind there), the least clearance (the servo's own measure) and the most
+pairs a tick measured.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import statistics
 import time
 from dataclasses import replace
@@ -79,32 +84,44 @@ def scene_of(n: int):
     return replace(free, obstacles=spheres), targets
 
 
-def run_servo(scene, targets, solver: str, warm: int = 20) -> dict:
-    """Time every step of one stream; the lag, clearance and rows seen."""
-    servo = Servo(scene, rate_hz=RATE, options=ServoOptions(solver=solver))
-    times, lag, clear, rows = [], 0.0, np.inf, 0
-    for k, p in enumerate(targets):
-        t0 = time.perf_counter()
-        cmd = servo.step(p)
-        dt = time.perf_counter() - t0
-        if k >= warm:
-            times.append(dt)
-        lag = max(lag, cmd.tip_error)
-        clear = min(clear, cmd.clearance)
-        rows = max(rows, len(servo._pt.pairs))
-    a = np.array(times)
+def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict:
+    """Time every step of ``repeats`` runs of one stream; the errors, clearance and rows seen.
+
+    The servo is deterministic, so each run makes the same commands: the
+    per-tick minimum over the runs is the step's own time without the
+    preemptions by other jobs (on this shared machine a preempted tick takes
+    one scheduler slice, about 4 ms, longer).
+    """
+    runs = []
+    for _ in range(repeats):
+        servo = Servo(scene, rate_hz=RATE, options=ServoOptions(solver=solver))
+        times, err, clear, pairs = [], 0.0, np.inf, 0
+        for k, p in enumerate(targets):
+            t0 = time.perf_counter()
+            cmd = servo.step(p)
+            dt = time.perf_counter() - t0
+            if k >= warm:
+                times.append(dt)
+            err = max(err, cmd.tip_error)
+            clear = min(clear, cmd.clearance)
+            pairs = max(pairs, len(servo._pt.pairs))
+        runs.append(times)
+    a = np.array(runs)
+    best = a.min(axis=0)
     return {
         "median": float(np.median(a)),
         "p99": float(np.percentile(a, 99)),
-        "lag": lag,
+        "p99_best": float(np.percentile(best, 99)),
+        "err": err,
         "clear": clear,
-        "rows": rows,
+        "pairs": pairs,
     }
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="n = 3 and 6 only, one stream each")
+    parser.add_argument("--quick", action="store_true", help="n = 3 and 6 only, one run each")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each stream (default 3)")
     parser.add_argument("--yardstick", type=Path, default=YARDSTICK, help="yardstick.py")
     args = parser.parse_args(argv)
     yardstick = load_yardstick(args.yardstick)
@@ -114,25 +131,31 @@ def main(argv=None) -> None:
     for n in sizes:
         scene, targets = scene_of(n)
         for solver in ("daqp", "dual"):
-            results[n, solver] = run_servo(scene, targets, solver)
+            results[n, solver] = run_servo(
+                scene, targets, solver, 1 if args.quick else args.repeats
+            )
     after = yardstick()
     ys = statistics.median([before, after])
     print(f"yardstick (SLSQP rod problem, 3 modules): {before * 1e3:.3f} ms before, "
           f"{after * 1e3:.3f} ms after; ratios against {ys * 1e3:.3f} ms")  # fmt: skip
-    head = f"{'n':>3} {'solver':>6} {'median us':>10} {'p99 us':>9} {'med/ys':>7} {'p99/ys':>7}"
-    print(head + f" {'lag':>6} {'clear':>7} {'rows':>5}")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    head = f"{'n':>3} {'solver':>6} {'median us':>10} {'p99 us':>9} {'p99best':>8}"
+    print(
+        head + f" {'med/ys':>7} {'p99/ys':>7} {'best/ys':>7} {'err':>7} {'clear':>6} {'pairs':>5}"
+    )
     for (n, solver), r in results.items():
         print(
             f"{n:>3} {solver:>6} {r['median'] * 1e6:>10.1f} {r['p99'] * 1e6:>9.1f} "
-            f"{r['median'] / ys:>7.3f} {r['p99'] / ys:>7.3f} {r['lag']:>6.2f} "
-            f"{r['clear']:>7.2f} {r['rows']:>5d}"
+            f"{r['p99_best'] * 1e6:>8.1f} {r['median'] / ys:>7.3f} {r['p99'] / ys:>7.3f} "
+            f"{r['p99_best'] / ys:>7.3f} {r['err']:>7.2f} {r['clear']:>6.2f} {r['pairs']:>5d}"
         )
     six = results.get((6, "daqp"))
     if six is not None:
-        ok = six["median"] <= 0.06 * ys and six["p99"] <= 0.25 * ys
-        print(
-            f"issue 25 bars, 6 modules (median <= 0.06x, p99 <= 0.25x): {'met' if ok else 'MISSED'}"
-        )
+        med = "met" if six["median"] <= 0.06 * ys else "MISSED"
+        raw = "met" if six["p99"] <= 0.25 * ys else "MISSED"
+        best = "met" if six["p99_best"] <= 0.25 * ys else "MISSED"
+        print(f"issue 25 bars, 6 modules: median <= 0.06x {med}; p99 <= 0.25x {raw} "
+              f"(per-tick best of the runs: {best})")  # fmt: skip
 
 
 if __name__ == "__main__":
