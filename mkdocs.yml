@@ -28,6 +28,7 @@ nav:
       - Physical plans: tutorials/physical.md
       - Motion: tutorials/motion.md
       - Tracking a tip path: tutorials/tracking.md
+      - A real-time servo: tutorials/servo.md
       - Workspace maps: tutorials/workspace.md
       - The 3D viewer: tutorials/viewer.md
   - API reference:

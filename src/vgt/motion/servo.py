@@ -9,7 +9,7 @@ optionally an end-plate normal) and solves one QP in the step ``dl``
     \min_{dl}\; \|J_p dl - \Delta p^*\|^2 + w_n \|J_n dl - \Delta n^*\|^2 + \lambda \|dl\|^2
 
 ``J_p``, ``J_n`` the tip and normal Jacobians of the chain model the planner
-uses (:func:`vgt.planning.physical.compiled_model.chain_model`), ``lambda``
+uses (``vgt.planning.physical.compiled_model.chain_model``), ``lambda``
 a damping (``damping`` times the mean squared column norm of ``J_p``).
 The wanted tip step is the target's own step (feed-forward, the difference
 of consecutive targets, dropped when it is faster than the arm can go) plus
@@ -58,7 +58,7 @@ not sink below ``d_s``; a command that falls below the required clearance
 all the same is solved again with those losses asked at once (up to
 ``CORRECTIONS`` times).
 
-The rows are a list of clearance sources (:meth:`Servo._clearance_rows`):
+The rows are a list of clearance sources (``Servo._clearance_rows``):
 the arm's self-clearance (issue 23, members of modules two or more apart)
 joins as one more source of ``(g_i, d_i)`` rows with the same damper, once
 the chain model measures those pairs.
