@@ -340,3 +340,16 @@ def test_thirty_modules_streamed_past_two_spheres_stay_clear():
     cmds = _stream(servo, targets)
     _, clear = _judge(scene, scene.start_actuators, cmds, oracle=3)
     assert clear.min() <= scene.planner.clearance + 5.0
+
+
+def test_a_command_is_the_callers_to_keep():
+    scene = _scene()
+    servo = vgt.servo(scene, rate_hz=RATE)
+    goal = _tip0(scene) + np.array([0.0, 50.0, 0.0])
+    first = servo.step(goal)
+    kept = first.actuators.copy()
+    first.actuators[:] = 0.0  # the caller's array: the servo's state is not touched
+    first.step[:] = 1.0
+    second = servo.step(goal)
+    assert np.abs(second.actuators - kept).max() <= scene.motion.max_velocity / RATE + 1e-12
+    np.testing.assert_allclose(servo.actuators, second.actuators)

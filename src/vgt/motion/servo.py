@@ -389,8 +389,9 @@ class Servo:
         self._ticks += 1
         clear = float(pt_new.clearance.min()) if len(pt_new.clearance) else math.inf
         return ServoCommand(
-            l_new.reshape(self.n, 3), status, self._ticks / self.rate_hz, pt_new.tip.copy(),
-            pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear, dl.reshape(self.n, 3),
+            l_new.reshape(self.n, 3).copy(), status, self._ticks / self.rate_hz,
+            pt_new.tip.copy(), pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear,
+            dl.reshape(self.n, 3).copy(),
         )  # fmt: skip
 
     def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss):
