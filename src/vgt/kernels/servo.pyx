@@ -7,7 +7,10 @@ formulas, written once. :func:`tick_problem` fills the QP of one tick (Hessian,
 gradient, the bounds of the step and the dampers' right-hand sides, in the
 layout of DAQP: ``lower <= (x, rows x) <= upper``); :func:`tick_finish`
 takes the solver's step (or brakes when there was none), clips it into the
-bounds, writes the command and says what held it back. Imports nothing from
+bounds, writes the command and says what held it back; :func:`screen_distance`
+says how far the next tick must measure pairs, :func:`rate_bound` bounds a
+pair row's ``|g|_1``, :func:`braking_step` and :func:`braking_distance` are
+the stroke's braking room. Imports nothing from
 ``vgt``; inputs are C-contiguous float64 arrays, outputs arrays the caller
 allocated.
 
