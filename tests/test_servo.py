@@ -25,7 +25,12 @@ from vgt.motion.servo import SERVO_STATUSES, ServoOptions
 from vgt.motion.servo_qp import solve_step_qp, solve_step_qp_dual
 
 from benchmarks.bench_servo import scene_of
-from tests.support.physical_oracle import end_plate_normal, point_sdf, segment_sdf_bruteforce
+from tests.support.physical_oracle import (
+    end_plate_normal,
+    point_sdf,
+    random_case,
+    segment_sdf_bruteforce,
+)
 from tests.support.truss_oracle import solve_truss_chain
 
 RATE = 500.0
@@ -80,17 +85,22 @@ def _own_clearance(scene, actuators: np.ndarray, margin: float = 50.0) -> np.nda
     return least.reshape(k, m).min(axis=1) - rad
 
 
-def _judge(scene, start, cmds, rate=RATE, oracle=12):
+def _judge(scene, start, cmds, rate=RATE, oracle=12, allow_emergencies=False):
     """Stroke, rate limits, clearance of every command; the oracle on a subset."""
     g, lim = scene.module, scene.motion
     act = np.array([c.actuators for c in cmds])
     assert act.min() >= g.actuator_min and act.max() <= g.actuator_max
     lengths = np.concatenate([start[None], start[None], act])  # at rest before the start
     vel = np.diff(lengths, axis=0)
-    acc = np.diff(vel, axis=0)
+    acc = np.abs(np.diff(vel, axis=0)).reshape(len(cmds), -1).max(axis=1)
     tol = 1e-9
     assert np.abs(vel).max() <= lim.max_velocity / rate + tol
-    assert np.abs(acc).max() <= lim.max_acceleration / rate**2 + tol
+    # only an emergency step (the clearance first) may change a step by more, and says so
+    kept = np.array([c.acceleration_kept for c in cmds])
+    rounding = 1e-11 * (g.actuator_max - g.actuator_min)
+    np.testing.assert_array_equal(kept, acc <= lim.max_acceleration / rate**2 + rounding)
+    if not allow_emergencies:
+        assert kept.all()
     clear = _own_clearance(scene, act)
     assert clear.min() >= scene.planner.clearance - 1e-9, clear.min()
     picks = np.linspace(0, len(cmds) - 1, oracle).round().astype(int)
@@ -353,3 +363,29 @@ def test_a_command_is_the_callers_to_keep():
     second = servo.step(goal)
     assert np.abs(second.actuators - kept).max() <= scene.motion.max_velocity / RATE + 1e-12
     np.testing.assert_allclose(servo.actuators, second.actuators)
+
+
+def test_random_scenes_every_command_judged():
+    # seeded scenes with 1-5 obstacles of mixed shapes across the arm (physical_oracle's
+    # witness scenes); the servo starts at the witness (clear by 2) and is streamed towards the
+    # tip of another random configuration, then held there. Where the arm slides fast between
+    # obstacles whose gradients turn faster than its acceleration can follow (seed 4) the
+    # clearance comes first: emergency steps, flagged, a few percent of the commands
+    emergencies, total = 0, 0
+    for seed in range(6):
+        rng = np.random.default_rng(1000 + seed)
+        case = random_case(rng, n_modules=int(rng.integers(3, 7)))
+        scene = case.scene
+        g = scene.module
+        other = rng.uniform(g.actuator_min, g.actuator_max, (scene.n_modules, 3))
+        tip_a = vgt.fk(scene, case.witness).tip
+        tip_b = vgt.fk(scene, other).tip
+        s = np.linspace(0.0, 1.0, 500)[:, None]
+        targets = np.vstack([tip_a + s * (tip_b - tip_a), np.repeat(tip_b[None], 500, axis=0)])
+        servo = vgt.servo(scene, start=case.witness, rate_hz=RATE)
+        cmds = _stream(servo, targets)
+        _judge(scene, case.witness, cmds, oracle=4, allow_emergencies=True)
+        assert cmds[-1].status in SERVO_STATUSES
+        emergencies += sum(not c.acceleration_kept for c in cmds)
+        total += len(cmds)
+    assert emergencies <= 0.03 * total, emergencies

@@ -47,6 +47,7 @@ def tick_problem(
     room: np.ndarray,
     kept_rows: np.ndarray,
     kept: np.ndarray,
+    emergency: bool = False,
 ) -> int: ...
 def tick_finish(
     jp: np.ndarray,

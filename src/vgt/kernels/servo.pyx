@@ -136,7 +136,7 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
                  const double[::1] dl_prev, const double[:, ::1] rows, const double[::1] gap,
                  const double[::1] loss, const double[::1] par, double[:, ::1] hess, double[::1] grad,
                  double[::1] lower, double[::1] upper, double[::1] want, double[::1] room,
-                 double[:, ::1] kept_rows, int64_t[::1] kept):
+                 double[:, ::1] kept_rows, int64_t[::1] kept, bint emergency=False):
     """The QP of one tick: ``min 1/2 x^T hess x - grad^T x``, ``lower <= (x, R x) <= upper``.
 
     ``R`` is the first ``count`` rows of ``kept_rows``: the damper rows that
@@ -181,6 +181,11 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         Output: the kept rows first.
     kept : array of int64, shape (r,)
         Output: their indices into ``rows`` first.
+    emergency : bool
+        The problem for when the tick's QP has no solution: the step's bounds
+        without the acceleration bound (velocity and stroke with braking room
+        only), every row kept, and no row asking more than that its clearance
+        does not shrink (``lower <= 0``), so ``x = 0`` meets them all.
 
     Returns
     -------
@@ -243,8 +248,12 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         dn = l[i] - lo
         room[i] = _braking_step(up, a) if up < full else INFINITY
         room[m + i] = _braking_step(dn, a) if dn < full else INFINITY
-        upper[i] = fmin(fmin(vmax, dl_prev[i] + a), room[i])
-        lower[i] = fmax(fmax(-vmax, dl_prev[i] - a), -room[m + i])
+        if emergency:
+            upper[i] = fmin(vmax, room[i])
+            lower[i] = fmax(-vmax, -room[m + i])
+        else:
+            upper[i] = fmin(fmin(vmax, dl_prev[i] + a), room[i])
+            lower[i] = fmax(fmax(-vmax, dl_prev[i] - a), -room[m + i])
         if lower[i] > upper[i]:  # rounding only: the bounds are never empty
             lower[i] = upper[i]
     for i in range(r):
@@ -258,7 +267,9 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         else:
             rate = xi * gap[i]  # inside the buffer: pushed out
         rate -= loss[i]
-        if closing + a * cap <= rate:  # holds for every step within the acceleration bound
+        if emergency:
+            rate = fmax(rate, 0.0)
+        elif closing + a * cap <= rate:  # holds for every step within the acceleration bound
             continue
         for j in range(m):
             kept_rows[count, j] = rows[i, j]

@@ -64,9 +64,15 @@ joins as one more source of ``(g_i, d_i)`` rows with the same damper, once
 the chain model measures those pairs.
 
 A QP that has no solution (dampers that the acceleration bound cannot follow
-all at once, as when several rows close at the same time) gives a braking
-step instead: every actuator slows by one tick's deceleration (the stroke,
-velocity and acceleration bounds hold), status ``"blocked"``.
+all at once, as when the arm slides fast between obstacles whose gradients
+turn faster than its velocity can) gives an emergency step instead: the
+clearance comes first. Every measured row is kept, none asking more than
+that its clearance does not shrink, within the velocity bound and the stroke
+with its braking room but without the acceleration bound, and the step is
+the one nearest the last (the least ``|dl - dl_prev|``); ``dl = 0`` meets all
+of these, so there always is one. Such a command may change a step by more
+than ``amax h^2`` (``ServoCommand.acceleration_kept`` is False); status
+``"blocked"``.
 
 The formulas of a tick (the QP's data, the braking room, the dampers'
 right-hand sides, the clipped command and its status) are the Cython kernel
@@ -184,6 +190,10 @@ class ServoCommand:
         distance, the measured ones nearer); ``inf`` when none is.
     step : array, shape (n, 3)
         The actuator change of this tick.
+    acceleration_kept : bool
+        The step changed by at most ``max_acceleration / rate_hz^2`` from the
+        last one (up to rounding, 1e-11 of the stroke): False only for an
+        emergency step (module docstring).
     """
 
     actuators: np.ndarray
@@ -195,6 +205,7 @@ class ServoCommand:
     tip_error: float
     clearance: float
     step: np.ndarray
+    acceleration_kept: bool
 
 
 def _vector3(value: ArrayLike, name: str) -> np.ndarray:
@@ -267,6 +278,7 @@ class Servo:
         par[ks.PAR_LO], par[ks.PAR_HI] = lo, hi
         par[ks.PAR_BATTEN] = g.batten
         self._par = par
+        self._cap_goal = self.max_step  # the speed cap's goal (CAUTION after an emergency)
         self._solve = SOLVERS[opts.solver]
         self.model = chain_model(scene)
         m = 3 * n
@@ -282,6 +294,7 @@ class Servo:
         self._zero3 = np.zeros(3)
         self._no_normal = np.zeros((3, m))
         self._duals = np.zeros(m)  # the last tick's bound multipliers: DAQP's warm start
+        self._eye = np.eye(m)  # the emergency step's objective, |dl - dl_prev|^2
         # the first tick starts at rest: its screen from the start's Jacobians
         first = self.model.evaluate(self._l, self.stop_at, 0.0, derivatives=True)
         self._joints = np.arange(len(self.model.level), dtype=np.int64)  # every joint
@@ -377,6 +390,14 @@ class Servo:
             # the linearisation let a pair below the required clearance: ask what it lost
             loss = np.maximum(loss, seen[1])
         self._loss = seen[0]
+        rounding = 1e-11 * (self.scene.module.actuator_max - self.scene.module.actuator_min)
+        kept_rate = bool(np.abs(dl - self._dl).max() <= self.max_change + rounding)
+        # after an emergency the arm slows to CAUTION of its top speed, and speeds up again
+        # at its acceleration limit: the cap never asks more than one tick's deceleration
+        a = self.max_change
+        goal = CAUTION * self.max_step if not kept_rate else self._cap_goal + a
+        self._cap_goal = min(goal, self.max_step)
+        self._par[ks.PAR_MAX_STEP] = max(self._cap_goal, float(np.abs(dl).max()) - a)
         e = target - pt_new.tip
         tip_error = math.sqrt(float(e @ e))
         if code == ks.TICK_BLOCKED:
@@ -391,7 +412,7 @@ class Servo:
         return ServoCommand(
             l_new.reshape(self.n, 3).copy(), status, self._ticks / self.rate_hz,
             pt_new.tip.copy(), pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear,
-            dl.reshape(self.n, 3).copy(),
+            dl.reshape(self.n, 3).copy(), kept_rate,
         )  # fmt: skip
 
     def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss):
@@ -408,12 +429,25 @@ class Servo:
         duals = np.concatenate([self._duals, np.zeros(count)]) if count else self._duals
         solved, x, lam = self._solve(self._hess, self._grad, lower, upper, kept_rows, duals)
         self._duals = lam[:m].copy() if solved else np.zeros(m)
+        emergency = not solved and r > 0
+        if emergency:  # the rows and the acceleration bound conflict: the rows win
+            lower, upper = np.empty(m + r), np.empty(m + r)
+            kept_rows = np.empty((r, m))
+            count = ks.tick_problem(
+                pt.tip_jacobian, pt.tip, target, ff, jn, pt.normal, goal_normal, with_normal,
+                self._l, self._dl, rows, gap, loss, self._par, self._hess, self._grad, lower,
+                upper, self._want, self._room, kept_rows, kept, True,
+            )  # fmt: skip
+            # the least change of the step (0 meets every row and bound)
+            solved, x, _ = self._solve(
+                self._eye, self._dl, lower, upper, kept_rows, np.zeros(m + count)
+            )
         dl, l_new = np.empty(m), np.empty(m)
         code, self._step_size, self._j1 = ks.tick_finish(
             pt.tip_jacobian, pt.omega, self._want, x, solved, self._l, self._dl, kept_rows,
             lower, upper, self._room, self._par, dl, l_new,
         )  # fmt: skip
-        return code, dl, l_new
+        return (ks.TICK_BLOCKED if emergency else code), dl, l_new
 
     def _lost(self, pt, pt_new, dl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What the linear rows missed on this step, per pair: ``max(0, d + g dl - d_new)``.
@@ -435,6 +469,9 @@ class Servo:
         old[i_old] = lost
         return new, old
 
+
+#: After an emergency step the speed cap falls to this fraction of ``max_velocity / rate_hz``.
+CAUTION = 0.25
 
 #: Re-solves of a tick whose command the linear rows let below the required clearance.
 CORRECTIONS = 2
