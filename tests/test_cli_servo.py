@@ -51,6 +51,7 @@ def test_servo_streams_one_judged_command_per_line(monkeypatch, capsys):
     assert rows[0] == [*csv_columns(n), "tip_error", "status"]
     body = rows[1:]
     assert len(body) == len(targets)
+    assert {len(r) for r in body} == {len(rows[0])}  # a value for every column of the header
     assert {r[-1] for r in body} <= {"tracking", "settled", "blocked", "limit"}
     assert body[-1][-1] == "settled"
     table = np.array([r[:-1] for r in body], dtype=float)
