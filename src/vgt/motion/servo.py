@@ -72,7 +72,9 @@ with its braking room but without the acceleration bound, and the step is
 the one nearest the last (the least ``|dl - dl_prev|``); ``dl = 0`` meets all
 of these, so there always is one. Such a command may change a step by more
 than ``amax h^2`` (``ServoCommand.acceleration_kept`` is False); status
-``"blocked"``.
+``"blocked"``. After one the speed cap (the velocity bound) falls to
+``CAUTION`` of ``vmax h``, as fast as the acceleration bound allows, and
+recovers at that bound once the emergencies stop.
 
 The formulas of a tick (the QP's data, the braking room, the dampers'
 right-hand sides, the clipped command and its status) are the Cython kernel
