@@ -10,7 +10,7 @@ Run: ``python -m benchmarks.bench_statics [--yardstick PATH]``. Prints two table
   limit 0.92 times the largest force of the unconstrained plan, so that the
   least-motion plan overloads an actuator and a plan within the limit exists),
   median of 5 each, against the yardstick (scipy SLSQP on the paper's rod
-  problem, ``shared/bench/yardstick.py``) and the unconstrained plan, timed in
+  problem, :mod:`benchmarks.yardstick`) and the unconstrained plan, timed in
   the same process.
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 import vgt
 from vgt.loads import actuator_forces
 
-YARDSTICK = Path("/work/shared/bench/yardstick.py")
+YARDSTICK = Path(__file__).with_name("yardstick.py")
 
 
 def per_call(fn, number: int, repeat: int = 5) -> float:

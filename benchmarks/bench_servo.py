@@ -1,0 +1,155 @@
+"""The real-time servo's step against the SLSQP rod yardstick, in one process.
+
+Run ``python -m benchmarks.bench_servo [--quick]`` from the repository root.
+
+For n = 3, 6, 10 and 30 modules of the paper's arm (actuators at 40 per s and
+200 per s^2, clearance 5, member radius 10) a target is streamed at 500 Hz
+around a circle through the start tip (plane y-z, radius 250, 350 per s,
+ramped up over 0.5 s); a sphere sits just inside the circle near its top (the
+dampers engage there) and a second one beside the middle of the arm. Every
+``servo.step`` is timed (``time.perf_counter``) with each QP solver of
+``ServoOptions.solver``: ``daqp`` (the default) and ``dual`` (the planner's
+Goldfarb-Idnani kernel). The first 20 ticks are warm-up (not timed).
+
+The yardstick (:mod:`benchmarks.yardstick`: scipy SLSQP on the paper's rod
+problem (17), 3 modules) is timed in the same process before and after, and
+the ratios are step / yardstick (the median of the two yardstick runs). The
+goals of issue 25: for 6 modules the median step <= 0.06 x the yardstick and
+the p99 <= 0.25 x. Each stream runs ``--repeats`` times: ``median`` and
+``p99`` are over every tick of every run, ``p99best`` the p99 of each tick's
+fastest run (the step's own tail, without preemptions by other jobs). Also
+printed: the largest tip error (the first sphere stops the tip: it falls
+behind there), the least clearance (the servo's own measure) and the most
+pairs a tick measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+import vgt
+from vgt.motion.servo import Servo, ServoOptions
+
+RATE = 500.0
+#: The SLSQP rod yardstick (:mod:`benchmarks.yardstick`).
+YARDSTICK = Path(__file__).with_name("yardstick.py")
+
+
+def load_yardstick(path: Path):
+    """The ``yardstick`` function of a yardstick file (default :mod:`benchmarks.yardstick`)."""
+    spec = importlib.util.spec_from_file_location("yardstick", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"no yardstick at {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.yardstick
+
+
+def scene_of(n: int):
+    """The benchmark scene of ``n`` modules and its stream of targets (k, 3)."""
+    base = vgt.paper_example()
+    planner = replace(base.planner, clearance=5.0, member_radius=10.0)
+    motion = replace(base.motion, max_velocity=40.0, max_acceleration=200.0)
+    free = replace(base, n_modules=n, paper=replace(base.paper, weights=0.01), obstacles=(),
+                   planner=planner, motion=motion)  # fmt: skip
+    pose = vgt.fk(free, free.start_actuators)
+    tip0 = pose.tip
+    t = np.arange(1, int(3.0 * RATE) + 1) / RATE
+    ramp, speed, radius = 0.5, 350.0, 250.0
+    arc = np.where(t < ramp, speed * (t**3 / ramp**2 - t**4 / (2 * ramp**3)),
+                   speed * (t - ramp / 2))  # fmt: skip
+    phi = arc / radius
+    targets = tip0 + radius * np.column_stack([0 * phi, np.sin(phi), np.cos(phi) - 1])
+    top = targets[np.argmax(targets[:, 1])]
+    middle = pose.nodes[n // 2 - 1] if n > 1 else pose.nodes[0]
+    spheres = (
+        vgt.Sphere(top + np.array([-60.0, 0.0, -200.0]), 120.0),
+        vgt.Sphere(middle + np.array([0.0, 0.0, 480.0]), 100.0),
+    )
+    return replace(free, obstacles=spheres), targets
+
+
+def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict:
+    """Time every step of ``repeats`` runs of one stream; the errors, clearance and rows seen.
+
+    The servo is deterministic, so each run makes the same commands: the
+    per-tick minimum over the runs is the step's own time without the
+    preemptions by other jobs (on this shared machine a preempted tick takes
+    one scheduler slice, about 4 ms, longer).
+    """
+    runs = []
+    for _ in range(repeats):
+        servo = Servo(scene, rate_hz=RATE, options=ServoOptions(solver=solver))
+        times, err, clear, pairs = [], 0.0, np.inf, 0
+        for k, p in enumerate(targets):
+            t0 = time.perf_counter()
+            cmd = servo.step(p)
+            dt = time.perf_counter() - t0
+            if k >= warm:
+                times.append(dt)
+            err = max(err, cmd.tip_error)
+            clear = min(clear, cmd.clearance)
+            pairs = max(pairs, len(servo._pt.pairs))
+        runs.append(times)
+    a = np.array(runs)
+    best = a.min(axis=0)
+    return {
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "p99_best": float(np.percentile(best, 99)),
+        "err": err,
+        "clear": clear,
+        "pairs": pairs,
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="n = 3 and 6 only, one run each")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each stream (default 3)")
+    parser.add_argument("--yardstick", type=Path, default=YARDSTICK, help="yardstick.py")
+    args = parser.parse_args(argv)
+    yardstick = load_yardstick(args.yardstick)
+    sizes = (3, 6) if args.quick else (3, 6, 10, 30)
+    before = yardstick()
+    results = {}
+    for n in sizes:
+        scene, targets = scene_of(n)
+        for solver in ("daqp", "dual"):
+            results[n, solver] = run_servo(
+                scene, targets, solver, 1 if args.quick else args.repeats
+            )
+    after = yardstick()
+    ys = statistics.median([before, after])
+    print(f"yardstick (SLSQP rod problem, 3 modules): {before * 1e3:.3f} ms before, "
+          f"{after * 1e3:.3f} ms after; ratios against {ys * 1e3:.3f} ms")  # fmt: skip
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    head = f"{'n':>3} {'solver':>6} {'median us':>10} {'p99 us':>9} {'p99best':>8}"
+    print(
+        head + f" {'med/ys':>7} {'p99/ys':>7} {'best/ys':>7} {'err':>7} {'clear':>6} {'pairs':>5}"
+    )
+    for (n, solver), r in results.items():
+        print(
+            f"{n:>3} {solver:>6} {r['median'] * 1e6:>10.1f} {r['p99'] * 1e6:>9.1f} "
+            f"{r['p99_best'] * 1e6:>8.1f} {r['median'] / ys:>7.3f} {r['p99'] / ys:>7.3f} "
+            f"{r['p99_best'] / ys:>7.3f} {r['err']:>7.2f} {r['clear']:>6.2f} {r['pairs']:>5d}"
+        )
+    six = results.get((6, "daqp"))
+    if six is not None:
+        med = "met" if six["median"] <= 0.06 * ys else "MISSED"
+        raw = "met" if six["p99"] <= 0.25 * ys else "MISSED"
+        best = "met" if six["p99_best"] <= 0.25 * ys else "MISSED"
+        print(f"issue 25 bars, 6 modules: median <= 0.06x {med}; p99 <= 0.25x {raw} "
+              f"(per-tick best of the runs: {best})")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
