@@ -178,12 +178,13 @@ def test_iteration_limit_status():
 
 
 def test_qp_failure_status():
-    # A sphere about the base larger than rod_max: the linearised rod_max and
-    # sphere constraints on the one node contradict each other.
-    p = PaperProblem((100.0, 0, 0), 1, 740.0, 850.0, spheres=[((0, 0, 0), 900.0)])
-    res = solve_paper_sqp(p)
+    # The QP solver stopped after one iteration: neither the plain QP (infeasible
+    # here: the scene's X_0 has node 1 inside the sphere) nor the elastic one is solved.
+    p = PaperProblem.paper_example((2300.0, 100.0, 100.0), spheres=[((800.0, 0, 0), 120.0)])
+    x0 = [795.0, 0, 0, 1590.0, 0, 0, 2385.0, 0, 0]
+    res = solve_paper_sqp(p, x0=x0, qp_options={"iter_limit": 1})
     assert res.status == "qp_failure" and not res.success
-    assert "iteration 0" in res.message
+    assert "iteration 0" in res.message and "elastic subproblem" in res.message
 
 
 def test_line_search_failure_status():

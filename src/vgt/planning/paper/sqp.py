@@ -45,14 +45,37 @@ full step fails, solve the QP again with ``g(X_k)`` replaced by
 ``g(X_k + d_k) - H d_k`` and accept ``X_k + p`` if
 ``P(X_k + p) - P(X_k) <= eta P'(X_k; d_k)``; else backtrack along ``d_k``.
 
-When the QP of step 2 is infeasible (e.g. a node at a sphere's centre, where
-the linearised row reads ``0 >= r^2``), Han's elastic subproblem is solved
-instead: slack ``t_j >= 0`` on every violated linearisation, weighted by the
-merit's ``1/sigma``, so it always has a solution and its step descends the l1
-merit. It is used only then (counted as ``elastic_steps``), so every
-iteration with a feasible QP is the paper's; if the elastic solution still
-needs slack on a row whose gradient does not vanish, the linearisations
-contradict each other and the run stops with ``"qp_failure"`` as before.
+When the QP of step 2 is infeasible (a start node inside a sphere, whose
+linearised row cannot be met within the linearised rod rows; a node at a
+sphere's centre, where it reads ``0 >= r^2``), or, at an infeasible iterate,
+its multipliers exceed ``ELASTIC_MULTIPLIER_BOUND`` (a node near a sphere's
+centre: the tiny gradient asks for a huge step), Han's elastic step is taken
+instead (Han 1977; Fletcher, *Practical Methods of Optimization*, sec. 12.4,
+the Sl1QP; SNOPT's elastic mode, Gill, Murray and Saunders 2005, enters on
+the same two conditions): slack ``t_j >= 0`` on every linearised row, each
+costing the merit's penalty weight ``1/sigma`` per unit, so the QP always has
+a solution and its step descends the l1 merit ``P``, which then drives the
+violation down. The weight is raised as needed by step 4's own rule: the
+elastic multipliers of the rows left with slack equal the weight, so
+``||lambda_k||`` reaches it and the rule raises ``1/sigma`` while slack
+remains. (Raising it faster, tenfold until the step achieves a tenth of the
+feasibility step's decrease as in Byrd, Nocedal and Waltz's steering, was
+tried: from starts near a sphere's centre the large weights then stall the
+line search, Maratos-like, in more scenes.) Counted as ``elastic_steps``;
+every iteration at a feasible iterate, or with a feasible QP and moderate
+multipliers, is the paper's.
+
+The run ends ``"infeasible"`` (termination ``solver_failure``, verdict
+``infeasible``, as the structured solver's) only at a point of local
+infeasibility: the violation positive (``> eps2``) and stationary, i.e. the
+*feasibility step* (the elastic QP with weight ``ELASTIC_MAX_WEIGHT``,
+nearly a pure minimisation of the linearised violation) decreases the
+linearised violation by at most ``eps2`` or at a slope of at most
+``ELASTIC_STATIONARY`` times the largest constraint derivative, or does not
+move ``X`` (``||d||_1 <= eps1``); and no step along negative curvature of
+the violation lowers it. A saddle of the violation (e.g. a chain held on a
+sphere's axis by symmetry) is left along that curvature (counted as
+``elastic_escapes``). The message says so.
 
 Another departure, needed only if it happens: the rule of step 4 uses the current
 estimates ``lambda_k``, while descent of ``P`` along ``d_k`` is guaranteed by
@@ -77,15 +100,28 @@ from typing import Any
 
 import numpy as np
 import qpsolvers
+import scipy.linalg
 
 from ...errors import InputError
-from ..result import FEASIBILITY_TOL, PlanResult, Termination
+from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 from .problem import PaperProblem
 
 __all__ = ["solve_paper_sqp"]
 
 #: The QP solver of Algorithm 1 (a name in ``qpsolvers.available_solvers``).
 DEFAULT_QP_SOLVER = "daqp"
+
+#: At an infeasible iterate, QP multipliers above this bound (dimensionless) mean a
+#: nearly degenerate linearisation (a node near a sphere's centre: a tiny gradient
+#: asks for a huge step); the elastic step is taken instead, as in SNOPT.
+ELASTIC_MULTIPLIER_BOUND = 1e3
+#: Slack weight (dimensionless, per unit of violation in length unit squared) of the
+#: elastic mode's feasibility step, nearly a pure minimisation of the linearised violation.
+ELASTIC_MAX_WEIGHT = 1e8
+#: The violation is stationary where the feasibility step decreases the linearised
+#: violation by less than this fraction of ``max_j |dg_j/dX|`` per unit of its length
+#: ``||d||_1`` (a relative slope; ``eps2`` is an absolute floor of the decrease).
+ELASTIC_STATIONARY = 1e-6
 
 
 def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_low=False) -> float:
@@ -103,9 +139,13 @@ def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_l
     return v
 
 
+def _violation(g: np.ndarray) -> float:
+    """The l1 violation ``sum_j max(0, -g_j)`` of constraint values ``g`` (length unit squared)."""
+    return float(np.sum(np.maximum(0.0, -g)))
+
+
 def _merit(problem: PaperProblem, X: np.ndarray, inv_sigma: float) -> float:
-    g = problem.constraints(X)
-    return problem.objective(X) + inv_sigma * float(np.sum(np.maximum(0.0, -g)))
+    return problem.objective(X) + inv_sigma * _violation(problem.constraints(X))
 
 
 def _merit_derivative(gf: np.ndarray, g: np.ndarray, J: np.ndarray, d: np.ndarray, inv_sigma):
@@ -219,8 +259,10 @@ def solve_paper_sqp(
     -------
     PlanResult
         ``status`` is ``"converged"`` (stopping test met), ``"iteration_limit"``,
-        ``"qp_failure"`` (a QP subproblem had no solution; ``X`` is the last
-        iterate) or ``"line_search_failure"``. The paper's stopping test bounds
+        ``"qp_failure"`` (the QP solver failed on a QP subproblem; ``X`` is
+        the last iterate), ``"line_search_failure"`` or ``"infeasible"``
+        (termination ``solver_failure``, verdict ``infeasible``: ``X`` is a
+        point of local infeasibility, see the module docstring). The paper's stopping test bounds
         the *sum* of violations by ``eps2``, while ``success`` needs the largest
         one <= ``FEASIBILITY_TOL`` (1e-6); with the paper's ``eps2 = 1e-5`` a
         converged result can still have ``success`` False (its message says so).
@@ -230,7 +272,8 @@ def solve_paper_sqp(
         safeguard), ``max_hessian_shift``, ``penalty_updates``,
         ``penalty_fallbacks``, ``backtracks``, ``corrections`` (accepted
         second-order corrections), ``elastic_steps`` (steps from the elastic
-        subproblem), ``qp_solves`` and ``sigma``.
+        subproblem), ``elastic_escapes`` (steps along negative curvature of the
+        violation), ``qp_solves`` and ``sigma``.
 
     Raises
     ------
@@ -334,6 +377,7 @@ class _Run:
             "qp_solves": 0,
             "corrections": 0,
             "elastic_steps": 0,
+            "elastic_escapes": 0,
         }
     )
     hist: dict[str, list[Any]] = field(
@@ -360,11 +404,19 @@ def _iterate(problem: PaperProblem, run: _Run, opts: _Options) -> bool:
     if shift > 0:
         run.diag["hessian_shifts"] += 1
         run.diag["max_hessian_shift"] = max(run.diag["max_hessian_shift"], shift)
-    d, lam_star, err = _qp_step(run, opts, W, gf, g, J)
+    d, lam_star, err, escape = _qp_step(problem, run, opts, W, gf, g, J)
+    if d is None and run.status == "infeasible":
+        return False
     if d is None:
         return run.stop("qp_failure", f"QP subproblem at iteration {run.k} failed: {err}")
+    if escape:  # already a decrease of the violation: taken whole, multipliers kept
+        if run.k >= opts.max_iter:
+            return run.stop("iteration_limit")
+        run.X = X + d
+        run.k += 1
+        return True
     run.lam_qp = lam_star
-    viol = float(np.sum(np.maximum(0.0, -g)))
+    viol = _violation(g)
     step_norm = float(np.sum(np.abs(d)))
     if opts.record_history:
         for key, v in (("objective", f), ("violation", viol), ("step_norm", step_norm)):
@@ -434,72 +486,161 @@ def _line_search(problem, run, opts, d, W, gf, J, P0, slope):
     return alpha, None
 
 
-def _qp_step(run: _Run, opts: _Options, W, gf, g, J):
-    """Step 2: the QP subproblem; if it is infeasible, Han's elastic subproblem instead.
+def _qp_step(problem: PaperProblem, run: _Run, opts: _Options, W, gf, g, J):
+    """Step 2: the QP subproblem; if it is infeasible, Han's elastic step instead.
 
-    Returns ``(d, lam_star, error_message)``; ``d`` is None only if both fail.
+    Returns ``(d, lam_star, error_message, escape)``. ``d`` is None if the QP
+    solver failed, or at a point of local infeasibility (then ``run.status``
+    is already ``"infeasible"``). ``escape`` True: ``d`` is a step along
+    negative curvature of the violation (:func:`_escape_step`), to be taken
+    whole, and ``lam_star`` is None.
     """
     d, lam_star, err = _solve_qp(W, gf, -J, g, opts.qp_solver, opts.qp_options)
     run.diag["qp_solves"] += 1
+    if d is not None and (
+        float(np.max(lam_star, initial=0.0)) <= ELASTIC_MULTIPLIER_BOUND or not np.any(g < 0)
+    ):
+        return d, lam_star, "", False
     if d is not None:
-        return d, lam_star, ""
+        err = f"its multipliers exceed {ELASTIC_MULTIPLIER_BOUND:g} at an infeasible point"
     # The elastic weight is the penalty weight of the merit: step 4's rule, applied now.
     _update_penalty(run, opts, float(np.max(np.abs(run.lam), initial=0.0)), "penalty_updates")
-    d, lam_star, err_e = _solve_elastic_qp(W, gf, g, J, 1.0 / run.sigma, opts)
-    run.diag["qp_solves"] += 1
+    d, lam_star, err_e = _elastic_step(run, opts, W, gf, g, J)
+    if d is None and run.status == "stationary":
+        p = _escape_step(problem, run.X, g, J, opts)
+        if p is None:
+            run.stop("infeasible", run.message)
+            return None, None, "", False
+        run.status, run.message = "iteration_limit", ""
+        run.diag["elastic_escapes"] += 1
+        return p, None, "", True
     if d is None:
-        return None, None, f"{err}; the elastic subproblem: {err_e}"
+        return None, None, f"{err}; the elastic subproblem: {err_e}", False
     run.diag["elastic_steps"] += 1
-    return d, lam_star, ""
+    return d, lam_star, "", False
 
 
-def _solve_elastic_qp(W, gf, g, J, weight: float, opts: _Options):
-    r"""Han's elastic subproblem: slack ``t >= 0`` on every violated linearisation.
+def _escape_step(problem: PaperProblem, X, g, J, opts: _Options):
+    """A step from a stationary point of the violation ``v`` that lowers it, or None.
 
-    ``min 1/2 d^T W d + grad f^T d + weight * sum_{j in V} t_j`` s.t.
-    ``g_j + H_j d + t_j >= 0`` (``j in V = {j : g_j < 0}``), ``g_j + H_j d >= 0``
-    (the others), ``t >= 0``. ``d = 0``, ``t = -g_V`` is feasible, so it
-    always has a solution; with ``weight`` the merit's penalty weight ``1/sigma``
-    its step is a descent direction of the l1 merit (Han 1977; Fletcher,
-    *Practical Methods of Optimization*, sec. 12.4). The slacks get the
-    curvature ``hessian_floor`` (the QP solver needs a positive definite
-    matrix), which the slack's linear weight dominates for any real violation.
-
-    Used to step out of a degenerate linearisation: a violated row whose
-    gradient vanishes (a node at a sphere's centre: ``0 >= r^2``). If the
-    elastic solution still needs slack on a row whose gradient does not
-    vanish, the linearised constraints contradict each other wherever the
-    step goes, and the step is refused (``d`` None), as the plain QP's.
+    At a first-order stationary point of ``v = sum_j max(0, -g_j)`` that is
+    not a local minimiser (e.g. a chain on the axis through a sphere's
+    centre, kept there by symmetry), ``v`` decreases along negative curvature
+    of its smooth piece ``-sum_{g_j < 0} g_j - sum_{active} y_j g_j`` (``y``
+    the active rows' multipliers of the stationarity condition) in the null
+    space of the active rows' gradients. The step along the most negative
+    curvature ``ev`` starts at the length where the quadratic model reaches
+    0 (at most ``rod_max``) and is cut by ``rho``, both signs tried, until
+    ``v`` decreases by ``eta`` times the model's decrease. None: no such
+    curvature, or no decrease (a point of local infeasibility).
     """
-    viol = np.flatnonzero(g < 0)
-    nx, nv = len(gf), len(viol)
-    P = np.zeros((nx + nv, nx + nv))
+    viol = _violation(g)
+    violated = g < 0
+    active = (g >= 0) & (g <= 1e-6 * problem.rod_max**2)
+    Q = problem.constraint_hessians()
+    Hv = -np.sum(Q[violated], axis=0)
+    null = np.eye(len(X))
+    if np.any(active):
+        J_a = J[active]
+        y = np.linalg.lstsq(J_a.T, -np.sum(J[violated], axis=0), rcond=None)[0]
+        Hv -= np.tensordot(np.clip(y, 0.0, 1.0), Q[active], axes=1)
+        null = scipy.linalg.null_space(J_a)
+    if null.shape[1] == 0:
+        return None
+    ev, V = np.linalg.eigh(null.T @ Hv @ null)
+    if not ev[0] < -opts.hessian_floor:
+        return None
+    u = null @ V[:, 0]
+    step = min(float(np.sqrt(2.0 * viol / -ev[0])), problem.rod_max)
+    for _ in range(opts.max_backtracks + 1):
+        for p in (step * u, -step * u):
+            if _violation(problem.constraints(X + p)) <= viol + opts.eta * 0.5 * ev[0] * step**2:
+                return p
+        step *= opts.rho
+    return None
+
+
+def _linearised_violation(g: np.ndarray, J: np.ndarray, d: np.ndarray) -> float:
+    """``sum_j max(0, -(g_j + H_j d))``: the l1 violation of the linearised rows at ``d``."""
+    return _violation(g + J @ d)
+
+
+def _elastic_step(run: _Run, opts: _Options, W, gf, g, J):
+    """Han's elastic step at the merit's weight ``1/sigma``, or the stationarity verdict.
+
+    Returns ``(d, lam_star, error_message)``; ``d`` None with an empty message
+    when the violation is stationary (``run.status`` is then ``"stationary"``
+    with the message of a point of local infeasibility, for
+    :func:`_escape_step` to confirm).
+    """
+    viol = _violation(g)
+    weight = 1.0 / run.sigma
+    d, lam, err = _solve_elastic_qp(W, gf, g, J, weight, viol, opts)
+    run.diag["qp_solves"] += 1
+    if d is None or _linearised_violation(g, J, d) <= opts.eps2:
+        return d, lam, err
+    # Slack is left: compare with the feasibility step, the most the linearisation allows.
+    d_feas, _, err = _solve_elastic_qp(W, gf, g, J, ELASTIC_MAX_WEIGHT, viol, opts)
+    run.diag["qp_solves"] += 1
+    if d_feas is None:
+        return None, None, err
+    best = viol - _linearised_violation(g, J, d_feas)
+    length = float(np.sum(np.abs(d_feas)))
+    slope_scale = ELASTIC_STATIONARY * float(np.max(np.abs(J)))
+    if viol > opts.eps2 and (best <= max(opts.eps2, slope_scale * length) or length <= opts.eps1):
+        run.stop(
+            "stationary",
+            f"Point of local infeasibility at iteration {run.k}: the constraint violation "
+            f"(sum {viol:.6g}, largest {float(np.max(-g)):.6g} on row {int(np.argmin(g))}) is "
+            f"positive and stationary: no step of the linearised constraints decreases it "
+            f"(the feasibility step's decrease is {max(best, 0.0):.3g}), nor does a step "
+            "along its curvature. Problem (17) may have no feasible point; if it has one, "
+            "start elsewhere (x0).",
+        )
+        return None, None, ""
+    return d, lam, ""
+
+
+def _solve_elastic_qp(W, gf, g, J, weight: float, viol: float, opts: _Options):
+    r"""Han's elastic subproblem: a slack ``t_j >= 0`` on every linearised row.
+
+    ``min 1/2 d^T W d + grad f^T d + weight * sum_j t_j`` s.t.
+    ``g + H d + t >= 0``, ``t >= 0``. ``d = 0``, ``t = max(0, -g)`` is
+    feasible, so it always has a solution, and with ``weight`` the merit's
+    penalty weight ``1/sigma`` its step is a descent direction of the l1 merit
+    (Fletcher, *Practical Methods of Optimization*, sec. 12.4). The QP solver
+    needs a positive definite matrix, so the slacks get the curvature
+    ``1e-9 weight / max(viol, 1)``: it changes a slack's cost per unit by at
+    most ``1e-9`` of ``weight`` while the slack is below the current
+    violation ``viol`` (length unit squared).
+
+    Returns ``(d, lam, error_message)``, ``lam`` the multipliers of the rows
+    ``g + H d + t >= 0`` (each in ``[0, weight]``); ``d`` None on failure.
+    """
+    nx, m = len(gf), len(g)
+    P = np.zeros((nx + m, nx + m))
     P[:nx, :nx] = W
-    P[nx:, nx:] = opts.hessian_floor * np.eye(nv)
-    q = np.concatenate([gf, np.full(nv, weight)])
-    G = np.zeros((len(g) + nv, nx + nv))
-    G[: len(g), :nx] = -J
-    G[viol, nx + np.arange(nv)] = -1.0
-    G[len(g) :, nx:] = -np.eye(nv)
-    h = np.concatenate([g, np.zeros(nv)])
+    P[nx:, nx:] = (1e-9 * weight / max(viol, 1.0)) * np.eye(m)
+    q = np.concatenate([gf, np.full(m, weight)])
+    G = np.zeros((2 * m, nx + m))
+    G[:m, :nx] = -J
+    G[:m, nx:] = -np.eye(m)
+    G[m:, nx:] = -np.eye(m)
+    h = np.concatenate([g, np.zeros(m)])
     z, mult, err = _solve_qp(P, q, G, h, opts.qp_solver, opts.qp_options)
     if z is None:
         return None, None, err
-    slack = z[nx:]
-    live = np.abs(J[viol]).max(axis=1, initial=0.0) > 0  # rows whose linearisation can move
-    tol = 1e-9 * max(1.0, float(np.max(np.abs(g))))
-    if np.any(live & (slack > tol)):
-        j = int(viol[np.flatnonzero(live & (slack > tol))[0]])
-        return None, None, f"row {j} needs slack {slack[viol == j][0]:.3g} even there"
-    return z[:nx], mult[: len(g)], ""
+    return z[:nx], mult[:m], ""
 
 
 def _result(problem: PaperProblem, run: _Run, opts: _Options, solve_time: float) -> PlanResult:
     """The :class:`PlanResult` of a finished run."""
     run.diag["sigma"] = run.sigma
     X, k = run.X, run.k
+    infeasible = run.status == "infeasible"  # a point of local infeasibility
     result = PlanResult(
-        termination=Termination(run.status),
+        termination=Termination.SOLVER_FAILURE if infeasible else Termination(run.status),
+        verdict=Verdict.INFEASIBLE if infeasible else None,
         message=run.message,
         X=X,
         target=problem.target.copy(),
