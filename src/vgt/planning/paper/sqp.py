@@ -47,9 +47,12 @@ full step fails, solve the QP again with ``g(X_k)`` replaced by
 
 When the QP of step 2 is infeasible (a start node inside a sphere, whose
 linearised row cannot be met within the linearised rod rows; a node at a
-sphere's centre, where it reads ``0 >= r^2``), or, at an infeasible iterate,
-its multipliers exceed ``ELASTIC_MULTIPLIER_BOUND`` (a node near a sphere's
-centre: the tiny gradient asks for a huge step), Han's elastic step is taken
+sphere's centre, where it reads ``0 >= r^2``), or, at an iterate whose
+violation exceeds ``eps2``, its multipliers exceed both the merit's penalty
+weight ``1/sigma`` and ``ELASTIC_MULTIPLIER_BOUND`` (a node near a sphere's
+centre: the tiny gradient asks for a huge step, and such multipliers, kept
+in ``lambda_k`` while the line search cuts ``alpha``, spoil ``W_k`` for many
+iterations), Han's elastic step is taken
 instead (Han 1977; Fletcher, *Practical Methods of Optimization*, sec. 12.4,
 the Sl1QP; SNOPT's elastic mode, Gill, Murray and Saunders 2005, enters on
 the same two conditions): slack ``t_j >= 0`` on every linearised row, each
@@ -62,8 +65,11 @@ remains. (Raising it faster, tenfold until the step achieves a tenth of the
 feasibility step's decrease as in Byrd, Nocedal and Waltz's steering, was
 tried: from starts near a sphere's centre the large weights then stall the
 line search, Maratos-like, in more scenes.) Counted as ``elastic_steps``;
-every iteration at a feasible iterate, or with a feasible QP and moderate
-multipliers, is the paper's.
+every iteration at a feasible iterate (violation ``<= eps2``), or with a
+feasible QP whose multipliers are within ``max(1/sigma,
+ELASTIC_MULTIPLIER_BOUND)``, is the paper's. (With multipliers within the
+weight the elastic QP has the plain QP's solution, the l1 penalty being
+exact; the bound leaves moderate multipliers to step 4's rule.)
 
 The run ends ``"infeasible"`` (termination ``solver_failure``, verdict
 ``infeasible``, as the structured solver's) only at a point of local
@@ -111,10 +117,9 @@ __all__ = ["solve_paper_sqp"]
 #: The QP solver of Algorithm 1 (a name in ``qpsolvers.available_solvers``).
 DEFAULT_QP_SOLVER = "daqp"
 
-#: At an infeasible iterate, QP multipliers above this bound (dimensionless) mean a
-#: nearly degenerate linearisation (a node near a sphere's centre: a tiny gradient
-#: asks for a huge step); the elastic step is taken instead, as in SNOPT.
-ELASTIC_MULTIPLIER_BOUND = 1e3
+#: QP multipliers (dimensionless) up to this bound at an infeasible iterate are left to
+#: step 4's penalty rule; larger ones (beyond ``1/sigma`` too) send it to the elastic step.
+ELASTIC_MULTIPLIER_BOUND = 10.0
 #: Slack weight (dimensionless, per unit of violation in length unit squared) of the
 #: elastic mode's feasibility step, nearly a pure minimisation of the linearised violation.
 ELASTIC_MAX_WEIGHT = 1e8
@@ -498,11 +503,12 @@ def _qp_step(problem: PaperProblem, run: _Run, opts: _Options, W, gf, g, J):
     d, lam_star, err = _solve_qp(W, gf, -J, g, opts.qp_solver, opts.qp_options)
     run.diag["qp_solves"] += 1
     if d is not None and (
-        float(np.max(lam_star, initial=0.0)) <= ELASTIC_MULTIPLIER_BOUND or not np.any(g < 0)
+        float(np.max(lam_star, initial=0.0)) <= max(1.0 / run.sigma, ELASTIC_MULTIPLIER_BOUND)
+        or _violation(g) <= opts.eps2
     ):
         return d, lam_star, "", False
     if d is not None:
-        err = f"its multipliers exceed {ELASTIC_MULTIPLIER_BOUND:g} at an infeasible point"
+        err = f"its multipliers exceed the penalty weight {1.0 / run.sigma:.3g}"
     # The elastic weight is the penalty weight of the merit: step 4's rule, applied now.
     _update_penalty(run, opts, float(np.max(np.abs(run.lam), initial=0.0)), "penalty_updates")
     d, lam_star, err_e = _elastic_step(run, opts, W, gf, g, J)
