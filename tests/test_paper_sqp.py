@@ -289,11 +289,13 @@ def test_plan_result_status_success_and_json():
 
 def test_elastic_subproblem_when_a_start_node_is_at_a_sphere_centre():
     # Node 1 of the paper's X_0 = (800, 0, 0) is the sphere's centre: the
-    # linearised sphere row reads 0 >= r^2, so the plain QP is infeasible.
+    # linearised sphere row reads 0 >= r^2, so the plain QP is infeasible. The
+    # violation is stationary there (its local maximum): the elastic mode leaves it
+    # along its negative curvature.
     p = PaperProblem.paper_example((2300.0, 100.0, 100.0), spheres=[((800.0, 0, 0), 120.0)])
     res = solve_paper_sqp(p)
     assert res.success, res.message
-    assert res.diagnostics["elastic_steps"] >= 1
+    assert res.diagnostics["elastic_escapes"] >= 1
     assert res.objective == pytest.approx(17697.12, abs=0.01)
     rng = np.random.default_rng(5)
     starts = [p.closed_form_optimum() + rng.normal(scale=60.0, size=9) for _ in range(6)]

@@ -535,14 +535,18 @@ def _escape_step(problem: PaperProblem, X, g, J, opts: _Options):
     of its smooth piece ``-sum_{g_j < 0} g_j - sum_{active} y_j g_j`` (``y``
     the active rows' multipliers of the stationarity condition) in the null
     space of the active rows' gradients. The step along the most negative
-    curvature ``ev`` starts at the length where the quadratic model reaches
-    0 (at most ``rod_max``) and is cut by ``rho``, both signs tried, until
-    ``v`` decreases by ``eta`` times the model's decrease. None: no such
-    curvature, or no decrease (a point of local infeasibility).
+    curvature ``ev``, followed by the least-norm correction that gives the
+    active rows back their values to second order (the second-order
+    correction, as in the line search), starts at the length where the
+    quadratic model reaches 0 (at most ``rod_max``) and is cut by ``rho``,
+    both signs tried, until ``v`` decreases by ``eta`` times the model's
+    decrease. None: no such curvature, or no decrease (a point of local
+    infeasibility).
     """
     viol = _violation(g)
-    violated = g < 0
-    active = (g >= 0) & (g <= 1e-6 * problem.rod_max**2)
+    tol = 1e-6 * problem.rod_max**2  # rows this close to 0, of either sign, are active
+    violated = g < -tol
+    active = np.abs(g) <= tol
     Q = problem.constraint_hessians()
     Hv = -np.sum(Q[violated], axis=0)
     null = np.eye(len(X))
@@ -557,9 +561,12 @@ def _escape_step(problem: PaperProblem, X, g, J, opts: _Options):
     if not ev[0] < -opts.hessian_floor:
         return None
     u = null @ V[:, 0]
+    restore = np.linalg.pinv(J[active]) if np.any(active) else None
     step = min(float(np.sqrt(2.0 * viol / -ev[0])), problem.rod_max)
     for _ in range(opts.max_backtracks + 1):
         for p in (step * u, -step * u):
+            if restore is not None:  # back onto the active rows, to second order
+                p = p - restore @ (problem.constraints(X + p)[active] - g[active])
             if _violation(problem.constraints(X + p)) <= viol + opts.eta * 0.5 * ev[0] * step**2:
                 return p
         step *= opts.rho
