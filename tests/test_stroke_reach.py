@@ -1,0 +1,98 @@
+"""The certified stroke-limited reach (vgt.planning.physical.stroke_reach).
+
+Oracles: the compiled pose kernel (middle nodes, top centre) for the formulas, and
+the chain's forward kinematics (vgt.fk) for witnesses: chains with every actuator
+in the stroke, many within 1 of a stroke limit, whose tips must never be refused.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.errors import AssemblyError
+from vgt.module.pose import actuator_lengths, pose_from_angles
+from vgt.planning.physical import stroke_reach as sr
+from vgt.planning.physical.bounds import max_reach, reach_refusal
+
+
+def scenes():
+    paper = vgt.paper_example()
+    wide = dataclasses.replace(paper.module, actuator_min=430.0, actuator_max=700.0)
+    five = vgt.Scene(module=wide, n_modules=5)
+    return [paper, five]
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_formulas_match_the_pose_kernel(scene):
+    g = scene.module
+    theta = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(2000, 3))
+    F, lengths = sr._exact(g, theta)
+    pose = pose_from_angles(g, theta)
+    np.testing.assert_allclose(lengths, actuator_lengths(pose.middle), rtol=0, atol=1e-9)
+    c = pose.middle.mean(axis=1)
+    np.testing.assert_allclose(F, 9.0 * np.sum(c * c, axis=1) / g.N**2, rtol=1e-12, atol=1e-12)
+    finite = np.all(np.isfinite(pose.top), axis=1)
+    top = np.linalg.norm(pose.top[finite], axis=1)
+    assert np.all(top <= 2.0 * np.linalg.norm(c[finite], axis=1) + g.joint_offset + 1e-9)
+
+
+def stroke_chains(scene, rng, count):
+    """Actuator lengths (count, n, 3) in the stroke; about half of them within 1 of a limit."""
+    lo, hi = scene.module.actuator_min, scene.module.actuator_max
+    acts = rng.uniform(lo, hi, size=(count, scene.n_modules, 3))
+    edge = rng.random(acts.shape) < 0.5
+    near = np.where(
+        rng.random(acts.shape) < 0.5, lo + rng.random(acts.shape), hi - rng.random(acts.shape)
+    )
+    return np.where(edge, near, acts)
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_never_refuses_a_reachable_tip(scene):
+    rng = np.random.default_rng(1)
+    bound = sr.chain_stroke_reach(scene)
+    tips = []
+    for acts in stroke_chains(scene, rng, 400):
+        try:
+            tips.append(vgt.fk(scene, acts).tip)
+        except AssemblyError:
+            continue
+    # straight chains at either end of the stroke, the longest at actuator_min
+    for length in (scene.module.actuator_min, scene.module.actuator_max):
+        tips.append(vgt.fk(scene, np.full((scene.n_modules, 3), length)).tip)
+    assert len(tips) >= 300
+    for tip in tips:
+        assert np.linalg.norm(tip) <= bound
+        assert sr.stroke_reach_refusal(scene, tip) is None
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_nearly_tight_on_the_straight_chain(scene):
+    g = scene.module
+    bound, witness = sr.module_stroke_reach(g)
+    chain = vgt.fk(scene, np.full((scene.n_modules, 3), g.actuator_min))
+    straight = np.linalg.norm(chain.tip) / scene.n_modules  # straight: n equal top centres
+    assert witness <= bound and straight <= bound <= straight * (1 + 1e-5)
+
+
+def test_refuses_targets_the_member_bound_misses():
+    scene = vgt.paper_example()
+    bound = sr.chain_stroke_reach(scene)
+    assert bound < max_reach(scene) - 500.0  # about 2550 against n (2 l + s) = 3096
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        u = rng.normal(size=3)
+        target = rng.uniform(bound + 1.0, max_reach(scene)) * u / np.linalg.norm(u)
+        assert reach_refusal(scene, target) is None
+        message = sr.stroke_reach_refusal(scene, target)
+        assert message is not None and "stroke-limited reach" in message
+
+
+def test_cached_per_design():
+    g = vgt.paper_example().module
+    sr.module_stroke_reach(g)
+    hits = sr._module_bound.cache_info().hits
+    assert sr.module_stroke_reach(dataclasses.replace(g)) == sr.module_stroke_reach(g)
+    assert sr._module_bound.cache_info().hits == hits + 2
