@@ -96,3 +96,48 @@ def test_cached_per_design():
     hits = sr._module_bound.cache_info().hits
     assert sr.module_stroke_reach(dataclasses.replace(g)) == sr.module_stroke_reach(g)
     assert sr._module_bound.cache_info().hits == hits + 2
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_tilt_bounds_the_sampled_modules(scene):
+    g = scene.module
+    theta = np.random.default_rng(3).uniform(0.0, np.pi, size=(200000, 3))
+    pose = pose_from_angles(g, theta)
+    lengths = actuator_lengths(pose.middle)
+    ok = np.all((lengths >= g.actuator_min) & (lengths <= g.actuator_max), axis=1)
+    assert ok.sum() >= 100
+    angles = np.arccos(np.clip(pose.normal[ok, 0], -1, 1))
+    tilt = sr.module_tilt(g)
+    if angles.max() > np.pi / 2:  # a physical mode turns U away: no bound may be claimed
+        assert tilt is None
+    else:
+        assert tilt is not None and angles.max() <= tilt
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_support_never_refuses_a_reachable_tip(scene):
+    rng = np.random.default_rng(4)
+    checked = 0
+    for acts in stroke_chains(scene, rng, 300):
+        try:
+            pose = vgt.fk(scene, acts)
+        except AssemblyError:
+            continue
+        assert np.all((pose.angles > 0) & (pose.angles < np.pi))  # the physical modes
+        tip = pose.tip
+        assert np.linalg.norm(tip) <= sr.stroke_support(scene, tip)
+        for v in rng.normal(size=(3, 3)):
+            assert v @ tip / np.linalg.norm(v) <= sr.stroke_support(scene, v) + 1e-9
+        assert sr.stroke_reach_refusal(scene, tip) is None
+        checked += 1
+    assert checked >= 200
+
+
+def test_support_refuses_sideways_and_backwards_targets():
+    scene = vgt.paper_example()
+    for target in ((0.0, 2000.0, 0.0), (0.0, 0.0, -2000.0), (-500.0, 0.0, 0.0)):
+        target = np.array(target)
+        assert np.linalg.norm(target) < sr.chain_stroke_reach(scene)  # the radial bound misses
+        assert reach_refusal(scene, target) is None
+        message = sr.stroke_reach_refusal(scene, target)
+        assert message is not None and "in its direction" in message

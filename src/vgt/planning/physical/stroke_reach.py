@@ -26,10 +26,17 @@ sampling decides anything):
 The module bound ``R_1 = 2 (N / 3) sqrt(F_max) + s`` (``F_max`` the largest
 remaining bound, widened by ``1e-9`` for rounding) holds for every module
 whose actuators are in the stroke; the tip of ``n`` modules is within
-``n R_1`` of the base centre (triangle inequality along the top centres), the
-support function of the reachable tip set bounded in every direction by its
-largest value. The best point found is a witness: a module at ``R_1`` less
-``gap`` (relative) exists, so the bound is nearly tight.
+``n R_1`` of the base centre (triangle inequality along the top centres). The
+best point found is a witness: a module at ``R_1`` less ``gap`` (relative)
+exists, so the bound is nearly tight.
+
+Per direction (:func:`stroke_support`, the support function of the reachable
+tip set bounded above): the same branch and bound over the physical modes
+(face angles in ``[0, pi]``) bounds the angle ``gamma`` between ``U`` and the
+module's axis (:func:`module_tilt`, from interval bounds on ``w . n0 / |w|``,
+``w`` the middle plane's unnormalised normal, and on ``d``). Module ``i`` then
+moves the tip within ``(2 i - 1) gamma`` of the base axis, which bounds the
+reach sideways and backwards. Both are cached per design (``functools``).
 """
 
 from __future__ import annotations
@@ -42,11 +49,20 @@ import numpy as np
 from ...geometry import ModuleGeometry
 from ...scene import Scene
 
-__all__ = ["chain_stroke_reach", "module_stroke_reach", "stroke_reach_refusal"]
+__all__ = [
+    "chain_stroke_reach",
+    "module_stroke_reach",
+    "module_tilt",
+    "stroke_reach_refusal",
+    "stroke_support",
+]
 
 #: Relative gap of the branch and bound: the bound on ``|c|^2`` stops within this
 #: fraction of the best stroke-feasible point found.
 REACH_GAP = 1e-5
+#: Absolute tolerance of the branch and bound on ``U . n0`` (and, times the longeron, on ``d``).
+TILT_TOL = 1e-4
+_MAX_BOXES = 400_000  # a branch and bound stops (with a looser, still valid bound) past this
 _ROUNDING = 1e-9  # relative widening of the final bound, far above the rounding of F
 
 
@@ -122,40 +138,131 @@ def _exact(geom: ModuleGeometry, theta: np.ndarray):
     return F[1], np.sqrt(np.maximum(np.stack([l[1] for l in ls], axis=1), 0.0))
 
 
-@functools.lru_cache(maxsize=64)
-def _module_bound(l0: float, l: float, s: float, a_min: float, a_max: float, gap: float):
-    geom = ModuleGeometry(l0, l, s, a_min, a_max)
+def _div_positive(x, y):
+    """Interval ``x / y`` for an interval ``y`` with ``y[0] > 0``."""
+    q = np.stack([x[0] / y[0], x[0] / y[1], x[1] / y[0], x[1] / y[1]])
+    return q.min(axis=0), q.max(axis=0)
+
+
+def _plane_terms(geom: ModuleGeometry, lo: np.ndarray, hi: np.ndarray):
+    """Interval bounds on ``U . n0`` and ``d`` on boxes of face angles (K, 3).
+
+    ``U = w / |w|``, ``w = (G_2 - G_1) x (G_3 - G_1)`` and ``d = c . U`` (the
+    centroid ``c`` lies in the plane). Where ``|w|`` may vanish the bounds are
+    ``[-1, 1]`` and ``[-inf, inf]``.
+    """
+    C, S = [], []
+    for i in range(3):
+        c, s = _cos_sin_ranges(lo[:, i], hi[:, i])
+        C.append(c)
+        S.append(s)
+    M, e, N = geom.midpoints, geom.inward, geom.N
+    G = [
+        [_scale(S[i], N)] + [_add(_scale(C[i], N * e[i, k]), (M[i, k], M[i, k])) for k in (1, 2)]
+        for i in range(3)
+    ]
+    A = [_add(G[1][k], _scale(G[0][k], -1.0)) for k in range(3)]
+    B = [_add(G[2][k], _scale(G[0][k], -1.0)) for k in range(3)]
+    w = [
+        _add(
+            _mul(A[(k + 1) % 3], B[(k + 2) % 3]), _scale(_mul(A[(k + 2) % 3], B[(k + 1) % 3]), -1.0)
+        )
+        for k in range(3)
+    ]
+    norm_sq = _add(*(_sq(w[k]) for k in range(3)))
+    norm = (np.sqrt(norm_sq[0]), np.sqrt(norm_sq[1]))
+    centroid = [_scale(_add(G[0][k], G[1][k], G[2][k]), 1.0 / 3.0) for k in range(3)]
+    cw = _add(*(_mul(centroid[k], w[k]) for k in range(3)))
+    safe = norm[0] > 0
+    den = (np.where(safe, norm[0], 1.0), np.where(safe, norm[1], 1.0))
+    tilt, dist = _div_positive(w[0], den), _div_positive(cw, den)
+    tilt = (
+        np.where(safe, np.maximum(tilt[0], -1.0), -1.0),
+        np.where(safe, np.minimum(tilt[1], 1.0), 1.0),
+    )
+    dist = (np.where(safe, dist[0], -np.inf), np.where(safe, dist[1], np.inf))
+    return tilt, dist
+
+
+def _maximise(geom: ModuleGeometry, domain: tuple[float, float], upper, exact, tol):
+    """Interval branch and bound: ``(bound, best)`` of an objective over the stroke.
+
+    ``upper(lo, hi)`` bounds the objective above on boxes, ``exact(theta)``
+    evaluates it; ``bound >= objective`` at every configuration with face angles
+    in ``domain^3`` and every actuator in the stroke. It stops once ``bound <=
+    best + tol(best)``, ``best`` the value at a stroke-feasible point found, or
+    when more than ``_MAX_BOXES`` boxes remain (the bound is then looser, still valid).
+    """
+    a_min, a_max = geom.actuator_min, geom.actuator_max
     # the stroke widened by far more than rounding, so no box is dropped on a rounding error
     amin2, amax2 = a_min * a_min * (1.0 - _ROUNDING), a_max * a_max * (1.0 + _ROUNDING)
-    edges = np.linspace(-math.pi, math.pi, 17)
+    edges = np.linspace(domain[0], domain[1], 17)
     grid = np.stack(np.meshgrid(*(np.arange(16),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     lo, hi = edges[grid], edges[grid + 1]
-    best, witness = -math.inf, None
+    corners = np.stack(np.meshgrid(*([0.0, 1.0],) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    best = -math.inf
     while True:
-        F, ls = _terms(geom, lo, hi)
+        C, S = zip(*(_cos_sin_ranges(lo[:, i], hi[:, i]) for i in range(3)), strict=True)
         keep = np.ones(len(lo), dtype=bool)
-        for low, high in ls:
+        for k in range(3):
+            low, high = _length_sq(geom, k, C, S)
             keep &= (high >= amin2) & (low <= amax2)
         mid = 0.5 * (lo + hi)
-        f_mid, l_mid = _exact(geom, mid)
+        _, l_mid = _exact(geom, mid)
         ok = keep & np.all((l_mid >= a_min) & (l_mid <= a_max), axis=1)
         if np.any(ok):
-            j = int(np.argmax(np.where(ok, f_mid, -math.inf)))
-            if f_mid[j] > best:
-                best, witness = float(f_mid[j]), mid[j].copy()
-        keep &= F[1] > best
-        lo, hi, upper = lo[keep], hi[keep], F[1][keep]
+            best = max(best, float(np.max(exact(mid[ok]))))
+        up = upper(lo, hi)
+        keep &= up > best
+        lo, hi, up = lo[keep], hi[keep], up[keep]
         if len(lo) == 0:  # every box below the best point: it is the maximum
-            return best * (1.0 + _ROUNDING), best, witness
-        top = float(upper.max())
-        if top <= best * (1.0 + gap):
-            return top * (1.0 + _ROUNDING), best, witness
+            return best, best
+        top = float(up.max())
+        if top <= best + tol(best) or 8 * len(lo) > _MAX_BOXES:
+            return top, best
         # halve every angle of the boxes that can still hold a better point
         half = 0.5 * (hi - lo)
-        corners = np.stack(np.meshgrid(*([0.0, 1.0],) * 3, indexing="ij"), axis=-1)
-        corners = corners.reshape(-1, 3)
         lo = (lo[:, None, :] + corners[None, :, :] * half[:, None, :]).reshape(-1, 3)
         hi = lo + np.repeat(half, 8, axis=0)
+
+
+@functools.lru_cache(maxsize=64)
+def _module_bound(l0: float, l: float, s: float, a_min: float, a_max: float, gap: float):
+    """``(bound on F, best F)`` over every mode (face angles in ``[-pi, pi]``)."""
+    geom = ModuleGeometry(l0, l, s, a_min, a_max)
+    up, best = _maximise(
+        geom,
+        (-math.pi, math.pi),
+        lambda lo, hi: _terms(geom, lo, hi)[0][1],
+        lambda theta: _exact(geom, theta)[0],
+        lambda best: gap * max(best, 0.0),
+    )
+    return up * (1.0 + _ROUNDING), best
+
+
+@functools.lru_cache(maxsize=64)
+def _module_tilt(l0: float, l: float, s: float, a_min: float, a_max: float, tol: float):
+    """``(lower bound on U . n0, lower bound on d)`` over the physical modes."""
+    geom = ModuleGeometry(l0, l, s, a_min, a_max)
+
+    def exact_plane(theta):
+        return [np.asarray(v[0]) for v in _plane_terms(geom, theta, theta)]
+
+    neg_tilt = _maximise(
+        geom,
+        (0.0, math.pi),
+        lambda lo, hi: -_plane_terms(geom, lo, hi)[0][0],
+        lambda theta: -exact_plane(theta)[0],
+        lambda best: tol,
+    )[0]
+    neg_dist = _maximise(
+        geom,
+        (0.0, math.pi),
+        lambda lo, hi: -_plane_terms(geom, lo, hi)[1][0],
+        lambda theta: -exact_plane(theta)[1],
+        lambda best: tol * geom.longeron,
+    )[0]
+    return -neg_tilt - _ROUNDING, -neg_dist * (1.0 + _ROUNDING) - _ROUNDING * geom.longeron
 
 
 def module_stroke_reach(geom: ModuleGeometry, gap: float = REACH_GAP) -> tuple[float, float]:
@@ -170,13 +277,52 @@ def module_stroke_reach(geom: ModuleGeometry, gap: float = REACH_GAP) -> tuple[f
         ``2 |c| + s`` at a stroke-feasible configuration found: the bound is
         at most about ``gap`` (relative, on ``|c|^2``) above the best such value.
     """
-    F_up, F_best, _ = _module_bound(
+    F_up, F_best = _module_bound(
         geom.batten, geom.longeron, geom.joint_offset, geom.actuator_min, geom.actuator_max, gap
     )
     radius = geom.N / 3.0
     return 2.0 * radius * math.sqrt(F_up) + geom.joint_offset, (
         2.0 * radius * math.sqrt(F_best) + geom.joint_offset
     )
+
+
+def module_tilt(geom: ModuleGeometry, tol: float = TILT_TOL) -> float | None:
+    """A proved bound (rad, below ``pi / 2``) on the angle between a module's axis and ``U``.
+
+    Over the physical modes (every face angle in ``[0, pi]``: every middle node
+    above the base plane) with every actuator in the stroke; the top centre
+    ``Ot = (2 d + s) U`` then points within this angle of the axis ``n0``, and
+    the top's axis ``Q n0 = 2 (U . n0) U - n0`` within twice it. None when no
+    such bound is proved (``U . n0 > 0`` and ``2 d + s > 0`` on every box).
+    """
+    cos_lb, d_lb = _module_tilt(
+        geom.batten, geom.longeron, geom.joint_offset, geom.actuator_min, geom.actuator_max, tol
+    )
+    if not (cos_lb > 0.0 and 2.0 * d_lb + geom.joint_offset > 0.0):
+        return None
+    return math.acos(min(1.0, cos_lb))
+
+
+def stroke_support(scene: Scene, direction) -> float:
+    """A proved bound on ``direction . tip`` over the stroke's physical configurations.
+
+    Module ``i`` (1-based) moves the tip by ``Ot_i``, ``|Ot_i| <= R_1``
+    (:func:`module_stroke_reach`), along a direction within ``(2 i - 1) gamma``
+    of the base axis ``(1, 0, 0)`` (``gamma`` from :func:`module_tilt`: each
+    module turns the axis by at most ``2 gamma``, the angles adding up along
+    the chain). For a unit ``direction`` at angle ``phi`` from the base axis
+    this gives ``sum_i R_1 max(0, cos(max(0, phi - (2 i - 1) gamma)))``
+    (length unit); ``n R_1`` when :func:`module_tilt` proves no bound.
+    """
+    u = np.asarray(direction, dtype=float)
+    u = u / np.linalg.norm(u)
+    reach = module_stroke_reach(scene.module)[0]
+    gamma = module_tilt(scene.module)
+    if gamma is None:
+        return scene.n_modules * reach
+    phi = math.acos(min(1.0, max(-1.0, float(u[0]))))
+    cones = (2.0 * np.arange(1, scene.n_modules + 1) - 1.0) * gamma
+    return float(reach * np.sum(np.maximum(0.0, np.cos(np.maximum(0.0, phi - cones)))))
 
 
 def chain_stroke_reach(scene: Scene) -> float:
@@ -188,14 +334,31 @@ def chain_stroke_reach(scene: Scene) -> float:
 
 
 def stroke_reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
-    """Why ``target`` is beyond what the stroke lets the tip reach, or None if not proved."""
+    """Why ``target`` is beyond what the stroke lets the tip reach, or None if not proved.
+
+    Refused when ``|target|`` exceeds :func:`chain_stroke_reach` (any mode), or
+    ``target / |target|`` times ``|target|`` exceeds :func:`stroke_support` in
+    that direction (the physical modes).
+    """
     bound = chain_stroke_reach(scene)
     dist = float(np.linalg.norm(target))
-    if dist <= bound:
+    if dist > bound:
+        return (
+            f"|target| = {dist:.6g} exceeds the stroke-limited reach {bound:.6g} = "
+            f"{scene.n_modules} modules x {bound / scene.n_modules:.6g}, the largest top-centre "
+            "displacement of a module with its actuators in the stroke, proved by interval "
+            "branch and bound on the face angles (no search)."
+        )
+    if dist == 0.0:
         return None
+    support = stroke_support(scene, target)
+    if dist <= support * (1.0 + _ROUNDING):
+        return None
+    angle = math.degrees(math.acos(min(1.0, max(-1.0, float(target[0]) / dist))))
+    gamma = math.degrees(module_tilt(scene.module) or 0.0)  # not None: support < n R_1
     return (
-        f"|target| = {dist:.6g} exceeds the stroke-limited reach {bound:.6g} = "
-        f"{scene.n_modules} modules x {bound / scene.n_modules:.6g}, the largest top-centre "
-        "displacement of a module with its actuators in the stroke, proved by interval "
-        "branch and bound on the face angles (no search)."
+        f"|target| = {dist:.6g} exceeds the stroke-limited reach {support:.6g} in its "
+        f"direction ({angle:.4g} deg from the base axis): each module's top centre lies "
+        f"within {gamma:.4g} deg of its axis and turns the next by at most twice that, "
+        "proved by interval branch and bound on the face angles (no search)."
     )
