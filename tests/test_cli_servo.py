@@ -58,7 +58,7 @@ def test_servo_streams_one_judged_command_per_line(monkeypatch, capsys):
     np.testing.assert_allclose(table[:, 0], np.arange(1, len(body) + 1) / rate, rtol=1e-12)
     act = table[:, 1 : 1 + 3 * n].reshape(-1, n, 3)
     nodes = table[:, 1 + 3 * n : 1 + 6 * n].reshape(-1, n, 3)
-    clear, tip_error = table[:, -2], table[:, -1]
+    clear, self_clear, tip_error = table[:, -3], table[:, -2], table[:, -1]
     g, lim = scene.module, scene.motion
     assert act.min() >= g.actuator_min and act.max() <= g.actuator_max
     lengths = np.concatenate([scene.start_actuators[None]] * 2 + [act])
@@ -67,6 +67,7 @@ def test_servo_streams_one_judged_command_per_line(monkeypatch, capsys):
     assert np.abs(np.diff(vel, axis=0)).max() <= lim.max_acceleration / rate**2 + 1e-9
     np.testing.assert_allclose(tip_error, np.linalg.norm(nodes[:, -1] - targets, axis=1), atol=1e-9)
     assert tip_error[-1] <= 0.1
+    assert (self_clear >= scene.planner.required_self_clearance - 1e-9).all()
     assert _own_clearance(scene, act).min() >= scene.planner.clearance - 1e-9
     # every member of every 10th command measured: sampled within 1 of the least distance above
     # it, polished exactly near the required clearance
