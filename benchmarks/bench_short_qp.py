@@ -6,7 +6,7 @@ on the 3-6 module mixed scenes of :func:`benchmarks.bench_physical_speed.mixed_c
 (every call of :func:`vgt.compiled.sqp_terms.dense_step`), then each is solved,
 in the same process, by:
 
-- ``dual_qp``: :func:`vgt.compiled.dual_qp.solve_qp` (the planner's own, a numba kernel);
+- ``dual_qp``: :func:`vgt.kernels.dual_qp.solve_qp` (the planner's own, a Cython kernel);
 - ``daqp``: DAQP's ``daqp.solve`` (dual active set);
 - ``piqp``: PIQP's dense solver, as ``structured_sqp._piqp_step`` calls it;
 - ``proxqp``: ProxQP's dense ``proxsuite.proxqp.dense.solve`` (``eps_abs`` 1e-9);
@@ -16,7 +16,7 @@ those not installed are skipped. Time: the median of 7 calls per QP (the
 problem's set-up included), then the median and p90 over the QPs (us).
 Accuracy: against a reference per QP, the ``dual_qp`` or DAQP solution with the
 smaller KKT residual (both active-set methods; the residual relative to the
-data's scale, as ``tests/test_compiled_dual_qp._kkt``): the largest and p90
+data's scale, as ``tests/test_kernels_dual_qp._kkt``): the largest and p90
 ``max |x - x_ref|`` and the largest relative objective difference. A solver that
 does not report the QP solved counts in ``fail``.
 """
@@ -30,7 +30,8 @@ import time
 import numpy as np
 
 import vgt
-from vgt.compiled import dual_qp, sqp_terms
+from vgt.compiled import sqp_terms
+from vgt.kernels import dual_qp
 
 from benchmarks.bench_physical_speed import mixed_cases
 
@@ -135,7 +136,7 @@ def solve_clarabel(f):
 
 
 SOLVERS = {
-    "dual_qp": (solve_dual_qp, "numba"),
+    "dual_qp": (solve_dual_qp, "Cython"),
     "daqp": (solve_daqp, "daqp"),
     "piqp": (solve_piqp, "piqp"),
     "proxqp": (solve_proxqp, "proxsuite"),

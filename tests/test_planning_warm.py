@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
-from vgt.compiled import chain_point, dual_qp, polish, sqp_terms
+from vgt.compiled import chain_point, polish, sqp_terms
 from vgt.planning.warm import warm_up
 
 
 def test_warm_up_compiles_the_kernels_of_a_plan():
     assert warm_up() >= 0.0
-    kernels = {  # every kernel an SQP iteration on the compiled model calls from Python
+    # every numba kernel an SQP iteration on the compiled model calls from Python (the Cython
+    # ones, vgt.kernels.dual_qp.solve_qp among them, are compiled at install)
+    kernels = {
         "point_values": chain_point.point_values,
         "point_rates": chain_point.point_rates,
         "pose_values": chain_point.pose_values,
         "iteration_terms": sqp_terms.iteration_terms,
         "dense_step": sqp_terms.dense_step,
         "dense_qp": sqp_terms.dense_qp,  # where the dual active-set solve fails in dense_step
-        "solve_qp": dual_qp.solve_qp,  # the same solve, called from Python there
         "step_terms": sqp_terms.step_terms,
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,

@@ -37,16 +37,19 @@ Modules:
 - ``vgt.kernels.riccati``: the long chains' QP: the lifted QP written as an
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
-  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``).
+  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
+  method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``).
 """
 
 try:
-    from . import check, distance, kinematics, paper, riccati
+    from . import check, distance, dual_qp, kinematics, paper, riccati
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati) is not compiled: install the "
-        "package (pip install . or pip install -e .) or build it in place (python setup.py "
-        "build_ext --inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp) is not compiled: "
+        "install the package (pip install . or pip install -e .) or build it in place (python "
+        "setup.py build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati"]
+__all__ = ["check", "distance", "dual_qp", "kinematics", "paper", "riccati"]

@@ -62,7 +62,7 @@ def _compile_fallbacks(scene, target) -> None:
     :func:`~vgt.compiled.sqp_terms.elastic_qp`); where the dual active-set
     solve fails in :func:`~vgt.compiled.sqp_terms.dense_step`, the QP is
     assembled alone (:func:`~vgt.compiled.sqp_terms.dense_qp`), solved by
-    :func:`~vgt.compiled.dual_qp.solve_qp` called from Python, and the step's
+    :func:`~vgt.kernels.dual_qp.solve_qp` called from Python, and the step's
     terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
     The tip polish, where an actuator is on a bound, takes its held-actuator
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
@@ -73,7 +73,8 @@ def _compile_fallbacks(scene, target) -> None:
     """
     import numpy as np
 
-    from ..compiled import dual_qp, sqp_terms
+    from ..compiled import sqp_terms
+    from ..kernels import dual_qp
     from .physical.compiled_model import CompiledChainModel
     from .physical.structured_sqp import StructuredProblem, sqp_solve
 
@@ -91,8 +92,8 @@ def _compile_fallbacks(scene, target) -> None:
     j_eq, c_eq, j_in, c_in = np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1)
     lo, hi = sqp_terms.trust_box(y_mid, radius)
     sqp_terms.elastic_qp(h, grad, j_eq, c_eq, j_in, c_in, lo, hi, penalty, False)
-    qp = sqp_terms.dense_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
-    dual_qp.solve_qp(*qp, len(c_eq))
+    G, a, ct, b = sqp_terms.dense_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
+    dual_qp.solve_qp(G, a, ct, b, len(c_eq))
     d, lam = np.zeros(nv), np.zeros(1)
     sqp_terms.step_terms(grad, d, j_eq, lam, j_in, lam, c_eq, c_in, y_mid, 0.0)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)

@@ -16,7 +16,7 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    It is made positive definite (:func:`sqp_terms.convexify`: along the
    active rows, then by a multiple of the identity) until a Cholesky
    factorisation succeeds;
-3. a convex QP (a dual active-set method, :mod:`vgt.compiled.dual_qp`, for
+3. a convex QP (a dual active-set method, ``vgt.kernels.dual_qp``, for
    small problems, PIQP's dense solver otherwise) with the linearised tip equality,
    clearance rows made elastic by one slack variable (so the QP is always
    feasible; a violated row that the step cannot change, its Jacobian row
@@ -66,9 +66,10 @@ import numpy as np
 import piqp
 from scipy.linalg import lapack
 
-from ...compiled import dual_qp, lifted, sqp_terms
+from ...compiled import lifted, sqp_terms
 from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
+from ...kernels import dual_qp
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
@@ -110,7 +111,7 @@ LINE_SEARCH_TRIALS = (2, 4)
 LONG_LINE_SEARCH_ABOVE = 45
 
 #: Up to this many step variables the QP goes to the dual active-set kernel
-#: (:mod:`vgt.compiled.dual_qp`; PIQP where it fails), above to PIQP's dense solver.
+#: (``vgt.kernels.dual_qp``; PIQP where it fails), above to PIQP's dense solver.
 #: Measured per QP on the QPs of ``sphere_cases`` plans (median, the kernel vs PIQP, both
 #: called as ``_solve_elastic`` calls them): 30 variables 0.048 vs 0.16 ms, 60 0.36 vs
 #: 0.38 ms (PIQP failing on 7 of 60), 90 0.38 vs 0.71 ms (17 QPs). (quadprog, before:
@@ -646,9 +647,10 @@ def _dense_step(qp, m_eq: int, m_in: int):
     ``qp`` is :func:`sqp_terms.dense_qp`'s ``(G, a, C^T, b)``, ``m_eq`` and
     ``m_in`` the numbers of tip and inequality rows (the rows are the tip
     rows, the clearance rows, then the lower and upper variable bounds).
-    None where :func:`vgt.compiled.dual_qp.solve_qp` finds no solution.
+    None where :func:`vgt.kernels.dual_qp.solve_qp` finds no solution.
     """
-    status, x, lagr = dual_qp.solve_qp(*qp, m_eq)
+    G, a, ct, b = qp
+    status, x, lagr = dual_qp.solve_qp(G, a, ct, b, m_eq)
     if status != dual_qp.SOLVED:
         return None
     return x, -lagr[:m_eq], lagr[m_eq : m_eq + m_in]

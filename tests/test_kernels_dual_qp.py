@@ -1,6 +1,6 @@
 """The dual active-set QP kernel against closed forms, the KKT conditions and PIQP and DAQP.
 
-:func:`vgt.compiled.dual_qp.solve_qp` on random strictly convex QPs with
+:func:`vgt.kernels.dual_qp.solve_qp` on random strictly convex QPs with
 equalities and inequalities (the KKT conditions, which certify the unique
 optimum of a strictly convex QP, checked here with numpy; the solution and
 multipliers compared with DAQP's and PIQP's), on equality-only QPs (the
@@ -18,7 +18,8 @@ import piqp
 import pytest
 
 import vgt
-from vgt.compiled import dual_qp, sqp_terms
+from vgt.compiled import sqp_terms
+from vgt.kernels import dual_qp
 
 from benchmarks.bench_physical_speed import mixed_cases
 
@@ -166,6 +167,20 @@ def test_infeasible_and_not_convex():
     assert dual_qp.solve_qp(G, np.zeros(2), ct, np.array([1.0, -2.0]), 2)[0] == dual_qp.INFEASIBLE
     for bad in (-np.eye(2), np.diag([1.0, 0.0]), np.array([[1.0, 2.0], [2.0, 1.0]])):
         assert dual_qp.solve_qp(bad, np.ones(2), ct, np.zeros(2), 0)[0] == dual_qp.NOT_CONVEX
+
+
+def test_mismatched_shapes_raise_naming_the_argument():
+    G, a, ct, b = np.eye(3), np.ones(3), np.ones((2, 3)), np.zeros(2)
+    for args, name in (
+        ((np.ones((3, 2)), a, ct, b, 0), "G"),
+        ((G, np.ones(2), ct, b, 0), "a"),
+        ((G, a, np.ones((2, 4)), b, 0), "ct"),
+        ((G, a, ct, np.zeros(3), 0), "b"),
+        ((G, a, ct, b, 3), "meq"),
+        ((G, a, ct, b, -1), "meq"),
+    ):
+        with pytest.raises(ValueError, match=f"^{name}: "):
+            dual_qp.solve_qp(*args)
 
 
 def test_inputs_are_not_changed():
