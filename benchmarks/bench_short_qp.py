@@ -3,7 +3,7 @@
 Run ``python -m benchmarks.bench_short_qp [--count N]`` from the repository root.
 The QPs are captured from :func:`vgt.plan`
 on the 3-6 module mixed scenes of :func:`benchmarks.bench_physical_speed.mixed_cases`
-(every call of :func:`vgt.compiled.sqp_terms.dense_step`), then each is solved,
+(every call of ``vgt.kernels.sqp_terms.dense_step``), then each is solved,
 in the same process, by:
 
 - ``dual_qp``: :func:`vgt.kernels.dual_qp.solve_qp` (the planner's own, a Cython kernel);
@@ -30,8 +30,7 @@ import time
 import numpy as np
 
 import vgt
-from vgt.compiled import sqp_terms
-from vgt.kernels import dual_qp
+from vgt.kernels import dual_qp, sqp_terms
 
 from benchmarks.bench_physical_speed import mixed_cases
 

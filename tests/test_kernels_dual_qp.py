@@ -18,8 +18,7 @@ import piqp
 import pytest
 
 import vgt
-from vgt.compiled import sqp_terms
-from vgt.kernels import dual_qp
+from vgt.kernels import dual_qp, sqp_terms
 
 from benchmarks.bench_physical_speed import mixed_cases
 

@@ -1,7 +1,7 @@
 """Pieces of the structured SQP against independent references.
 
 The elastic QP step, solved by the dual active-set kernel
-(:mod:`vgt.compiled.dual_qp`) and PIQP called directly, is compared with the
+(``vgt.kernels.dual_qp``) and PIQP called directly, is compared with the
 same QP written out here from its docstring and solved through qpsolvers
 (DAQP, PIQP); the convexified Hessian with the documented sequence of
 candidates, judged by numpy's Cholesky; the blocked-target proof, which
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import qpsolvers
 
-from vgt.compiled import sqp_terms
+from vgt.kernels import sqp_terms
 from vgt.planning.physical.bounds import target_blocked
 from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _convexify, _qp
 from vgt.scene import PlannerOptions, Scene
@@ -272,7 +272,7 @@ def test_blocked_target_screen_agrees_with_every_obstacle_measured():
 
 
 def test_qp_step_falls_back_to_piqp_when_the_dual_method_fails(monkeypatch):
-    from vgt.compiled import dual_qp
+    from vgt.kernels import dual_qp
 
     def refuse(G, a, ct, b, meq):
         return dual_qp.INFEASIBLE, np.zeros(len(a)), np.zeros(len(b))

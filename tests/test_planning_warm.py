@@ -9,20 +9,15 @@ from vgt.planning.warm import warm_up
 def test_warm_up_compiles_the_kernels_of_a_plan():
     assert warm_up() >= 0.0
     # every numba kernel an SQP iteration on the compiled model calls from Python (the Cython
-    # ones, vgt.kernels.dual_qp.solve_qp among them, are compiled at install)
+    # ones, vgt.kernels.dual_qp and vgt.kernels.sqp_terms, are compiled at install)
     kernels = {
         "point_values": chain_point.point_values,
         "point_rates": chain_point.point_rates,
         "pose_values": chain_point.pose_values,
         "iteration_terms": sqp_terms.iteration_terms,
-        "dense_step": sqp_terms.dense_step,
-        "dense_qp": sqp_terms.dense_qp,  # where the dual active-set solve fails in dense_step
-        "step_terms": sqp_terms.step_terms,
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,
         "tip_correction": sqp_terms.tip_correction,
-        "trust_box": sqp_terms.trust_box,  # the long chains' QP, for PIQP
-        "elastic_qp": sqp_terms.elastic_qp,
         "polish_tip": polish.polish_tip,  # after an exact solve
     }
     missing = [name for name, k in kernels.items() if not k.signatures]

@@ -1,4 +1,4 @@
-"""The compiled SQP terms (vgt.compiled.sqp_terms) against the structured SQP's numpy reference.
+"""The compiled SQP terms (vgt.kernels.sqp_terms) against the structured SQP's numpy reference.
 
 Each kernel is compared on random, seeded configurations of random scenes
 (motion and rod objectives, no normal, a soft and a hard normal goal, both
@@ -15,7 +15,7 @@ import itertools
 import numpy as np
 import pytest
 
-from vgt.compiled import sqp_terms
+from vgt.kernels import sqp_terms
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.structured_sqp import (
     StructuredProblem,

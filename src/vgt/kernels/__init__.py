@@ -40,16 +40,21 @@ Modules:
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
 - ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
   method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
-  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``).
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
+  (linearisation, merit, KKT residual, convexification, the Lagrangian's
+  weights, the elastic QP and its dual active-set step, minimum-norm least
+  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
+  ``vgt.planning.physical.structured_sqp``).
 """
 
 try:
-    from . import check, distance, dual_qp, kinematics, paper, riccati
+    from . import check, distance, dual_qp, kinematics, paper, riccati, sqp_terms
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp) is not compiled: "
-        "install the package (pip install . or pip install -e .) or build it in place (python "
-        "setup.py build_ext --inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp, sqp_terms) is not "
+        "compiled: install the package (pip install . or pip install -e .) or build it in place "
+        "(python setup.py build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "dual_qp", "kinematics", "paper", "riccati"]
+__all__ = ["check", "distance", "dual_qp", "kinematics", "paper", "riccati", "sqp_terms"]

@@ -3,10 +3,10 @@
 # The functions that may fail raise (numpy.linalg.LinAlgError, as numba's lstsq), taking the GIL.
 from libc.stdint cimport int64_t
 
-# x (n,) := the minimum-norm least-squares solution of A z = b (LAPACK dgelsd, numpy's rcond),
+# x[:n] := the minimum-norm least-squares solution of A z = b (LAPACK dgelsd, numpy's rcond),
 # A (m, n) = a, or A = a^T with a (n, m) when transposed (no copy of a needed then); b (m,)
 cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[::1] b,
-                         double[::1] x) except -1 nogil
+                         double* x) except -1 nogil
 # the pairs whose weight counts (|w| > 1e-9 max |w|) into sel (>= r,); returns their count
 cdef Py_ssize_t _selected_pairs(const double[::1] weights, int64_t[::1] sel) noexcept nogil
 # ia, ib, obs (q,) int64, ga, gb (q, 3), w (q,) of the q = sel.shape[0] pairs sel

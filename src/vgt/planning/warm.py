@@ -58,12 +58,12 @@ def _compile_fallbacks(scene, target) -> None:
     :func:`~vgt.compiled.sqp_terms.tip_correction`) and the numpy forward
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
-    (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where the dual active-set
-    solve fails in :func:`~vgt.compiled.sqp_terms.dense_step`, the QP is
-    assembled alone (:func:`~vgt.compiled.sqp_terms.dense_qp`), solved by
-    :func:`~vgt.kernels.dual_qp.solve_qp` called from Python, and the step's
-    terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
+    (``vgt.kernels.sqp_terms.trust_box``,
+    ``vgt.kernels.sqp_terms.elastic_qp``); where the dual active-set
+    solve fails in ``vgt.kernels.sqp_terms.dense_step``, the QP is
+    assembled alone (``vgt.kernels.sqp_terms.dense_qp``), solved by
+    ``vgt.kernels.dual_qp.solve_qp`` called from Python, and the step's
+    terms are taken alone (``vgt.kernels.sqp_terms.step_terms``).
     The tip polish, where an actuator is on a bound, takes its held-actuator
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
@@ -73,8 +73,7 @@ def _compile_fallbacks(scene, target) -> None:
     """
     import numpy as np
 
-    from ..compiled import sqp_terms
-    from ..kernels import dual_qp
+    from ..kernels import dual_qp, sqp_terms
     from .physical.compiled_model import CompiledChainModel
     from .physical.structured_sqp import StructuredProblem, sqp_solve
 

@@ -37,11 +37,11 @@ from ...compiled.sqp_terms import (
     SEARCH_FAILED,
     SEARCH_FALLBACK,
     lagrangian_curvature,
-    merit_terms,
     trial_point,
 )
 from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...distance import pack_obstacles
+from ...kernels.sqp_terms import merit_terms
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint
@@ -321,7 +321,7 @@ def _read_only(a: np.ndarray) -> np.ndarray:
 
 
 def _merit(pt: ChainPoint, merit: tuple) -> tuple[float, float]:
-    """``(f, violation)`` of a point by ``vgt.compiled.sqp_terms.merit_terms`` (``merit``)."""
+    """``(f, violation)`` of a point by ``vgt.kernels.sqp_terms.merit_terms`` (``merit``)."""
     start, scales, k, opts, ng, goal, exact, hard = merit
     return merit_terms(pt.x, start, scales, pt.chords, k, opts, pt.tip, pt.normal, ng, goal,
                        pt.clearance, exact, hard)  # fmt: skip

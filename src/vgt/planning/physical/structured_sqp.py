@@ -12,7 +12,7 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    Hessian (identity for the motion term, block diagonal for the rod
    term), and the clearance pairs' curvature weighted by the previous QP's
    multipliers (none where that QP's elastic slack was active: those
-   multipliers are the slack's cost, :data:`vgt.compiled.sqp_terms.ELASTIC_ACTIVE`).
+   multipliers are the slack's cost, ``vgt.kernels.sqp_terms.ELASTIC_ACTIVE``).
    It is made positive definite (:func:`sqp_terms.convexify`: along the
    active rows, then by a multiple of the identity) until a Cholesky
    factorisation succeeds;
@@ -66,10 +66,11 @@ import numpy as np
 import piqp
 from scipy.linalg import lapack
 
-from ...compiled import lifted, sqp_terms
+from ...compiled import lifted
+from ...compiled import sqp_terms as fused_terms  # the fused kernels, numba until ported
 from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
-from ...kernels import dual_qp
+from ...kernels import dual_qp, sqp_terms
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
@@ -77,7 +78,7 @@ from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KK
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
 
-#: Cost per unit of each elastic slack (:data:`vgt.compiled.sqp_terms.ELASTIC_PENALTY`).
+#: Cost per unit of each elastic slack (``vgt.kernels.sqp_terms.ELASTIC_PENALTY``).
 ELASTIC_PENALTY = sqp_terms.ELASTIC_PENALTY
 
 #: Trust box on the step, in scaled actuators (largest, and first of an exact solve).
@@ -314,7 +315,7 @@ class StructuredProblem:
 
         With ``second`` (module second derivatives, or zeros) the objective's
         Hessian and the tip and normal weights of the Lagrangian's Hessian too.
-        One kernel call (:func:`vgt.compiled.sqp_terms.linearisation`); the
+        One kernel call (``vgt.kernels.sqp_terms.linearisation``); the
         numpy reference is :meth:`reference_linearise`.
         """
         hessian = second is not None
@@ -326,8 +327,8 @@ class StructuredProblem:
             self.normal_hard,
         )  # fmt: skip
         f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = got
-        h = h if hessian else None
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, h, mu_t, mu_n)
+        hess = h if hessian else None
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, hess, mu_t, mu_n)
 
     def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
         """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
@@ -340,7 +341,7 @@ class StructuredProblem:
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
         """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.merit_terms`); the numpy
+        One kernel call (``vgt.kernels.sqp_terms.merit_terms``); the numpy
         reference is :meth:`reference_merit`.
         """
         f, viol = self.merit_terms(pt, phase, goal)
@@ -395,7 +396,7 @@ class StructuredProblem:
         if not self.fused:
             jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
             return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
-        return sqp_terms.tip_correction(
+        return fused_terms.tip_correction(
             pt.kernel_values, self.model.kernel_model, goal, self.width, self.length
         )
 
@@ -441,7 +442,7 @@ class Linearisation:
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`~.problem.PhysicalProblem.kkt` with these multipliers.
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.kkt_residual`); the
+        One kernel call (``vgt.kernels.sqp_terms.kkt_residual``); the
         numpy reference is :meth:`reference_kkt`.
         """
         stat, primal, dual, comp, mu = sqp_terms.kkt_residual(
@@ -453,7 +454,7 @@ class Linearisation:
     def step(self, d, lam_eq, lam_in) -> tuple[KKTResidual, float, float, float]:
         """:meth:`kkt` with a QP's multipliers and its step's ``(max |d|, max |lambda|, g . d)``.
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.step_terms`).
+        One kernel call (``vgt.kernels.sqp_terms.step_terms``).
         """
         stat, primal, dual, comp, mu, size, lam_max, gd = sqp_terms.step_terms(
             self.g, d, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
@@ -631,8 +632,8 @@ def _solve_elastic(dense: bool, h, g, lin_rows, y, radius: float):
     j_eq, c_eq, j_in, c_in = lin_rows
     h = np.ascontiguousarray(h)
     if dense:
-        qp = sqp_terms.dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
-        return _dense_step(qp, len(c_eq), len(c_in))
+        dense_qp = sqp_terms.dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
+        return _dense_step(dense_qp, len(c_eq), len(c_in))
     lo, hi = sqp_terms.trust_box(y, radius)
     qp = sqp_terms.elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, False)
     try:
@@ -647,7 +648,7 @@ def _dense_step(qp, m_eq: int, m_in: int):
     ``qp`` is :func:`sqp_terms.dense_qp`'s ``(G, a, C^T, b)``, ``m_eq`` and
     ``m_in`` the numbers of tip and inequality rows (the rows are the tip
     rows, the clearance rows, then the lower and upper variable bounds).
-    None where :func:`vgt.kernels.dual_qp.solve_qp` finds no solution.
+    None where ``vgt.kernels.dual_qp.solve_qp`` finds no solution.
     """
     G, a, ct, b = qp
     status, x, lagr = dual_qp.solve_qp(G, a, ct, b, m_eq)
@@ -773,7 +774,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
         second = _no_second_cache(prob.n)
     if prob.lifted:
         return _lifted_iteration(prob, pt, goal, second, cached, lam_eq, last, first, exact)
-    got = sqp_terms.iteration_terms(
+    got = fused_terms.iteration_terms(
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
         prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
     )  # fmt: skip
@@ -793,7 +794,7 @@ def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cac
     lin_terms, coo, diag, rows, lam_eq_new, second, refreshed = lifted.lifted_iteration_terms(*args)
 
     def dense() -> np.ndarray:
-        _, hess, hrows, convexified = sqp_terms.iteration_terms(*args)[:4]
+        _, hess, hrows, convexified = fused_terms.iteration_terms(*args)[:4]
         return hess if convexified else _reference_convexify(hess, hrows)
 
     hess = lifted_qp.convexified(coo, diag, rows, prob.n, dense)

@@ -1,0 +1,159 @@
+"""Type stub of the compiled ``vgt.kernels.sqp_terms`` (sqp_terms.pyx documents each)."""
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+ELASTIC_PENALTY: float
+ELASTIC_ACTIVE: float
+UNCHANGEABLE_ROW: float
+
+def _numpy_sum(a: ArrayLike) -> float: ...
+def _violation(c_eq: ArrayLike, c_in: ArrayLike) -> float: ...
+def linearisation(
+    x: ArrayLike,
+    lower: ArrayLike,
+    start: ArrayLike,
+    scales: ArrayLike,
+    chords: ArrayLike,
+    chord_jac: ArrayLike,
+    d2top: ArrayLike,
+    k: ArrayLike,
+    opts: ArrayLike,
+    tip: ArrayLike,
+    tip_jac: ArrayLike,
+    normal: ArrayLike,
+    normal_jac: ArrayLike,
+    ng: ArrayLike,
+    goal: ArrayLike,
+    clearance: ArrayLike,
+    clear_jac: ArrayLike,
+    hessian: bool,
+    exact: bool,
+    hard: bool,
+) -> tuple[
+    float,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    float,
+]: ...
+def merit_terms(
+    x: ArrayLike,
+    start: ArrayLike,
+    scales: ArrayLike,
+    chords: ArrayLike,
+    k: ArrayLike,
+    opts: ArrayLike,
+    tip: ArrayLike,
+    normal: ArrayLike,
+    ng: ArrayLike,
+    goal: ArrayLike,
+    clearance: ArrayLike,
+    exact: bool,
+    hard: bool,
+) -> tuple[float, float]: ...
+def kkt_residual(
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    lam_eq: ArrayLike,
+    j_in: ArrayLike,
+    lam_in: ArrayLike,
+    c_eq: ArrayLike,
+    c_in: ArrayLike,
+    y: ArrayLike,
+    tol: float,
+) -> tuple[float, float, float, float, np.ndarray]: ...
+def step_summary(
+    g: ArrayLike, d: ArrayLike, lam_eq: ArrayLike, lam_in: ArrayLike
+) -> tuple[float, float, float]: ...
+def step_terms(
+    g: ArrayLike,
+    d: ArrayLike,
+    j_eq: ArrayLike,
+    lam_eq: ArrayLike,
+    j_in: ArrayLike,
+    lam_in: ArrayLike,
+    c_eq: ArrayLike,
+    c_in: ArrayLike,
+    y: ArrayLike,
+    tol: float,
+) -> tuple[float, float, float, float, np.ndarray, float, float, float]: ...
+def trust_box(y: ArrayLike, radius: float) -> tuple[np.ndarray, np.ndarray]: ...
+def active_rows(
+    j_eq: ArrayLike, j_in: ArrayLike, weights: ArrayLike, with_normal: bool
+) -> np.ndarray: ...
+def convexify(h: ArrayLike, rows: ArrayLike) -> np.ndarray: ...
+def pair_weights(prev_pairs: ArrayLike, lam_in: ArrayLike, pairs: ArrayLike) -> np.ndarray: ...
+def elastic_active(lam_in: ArrayLike) -> bool: ...
+def min_norm_lstsq(a: ArrayLike, b: ArrayLike) -> np.ndarray: ...
+def hessian_weights(
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    j_in: ArrayLike,
+    mu_t: ArrayLike,
+    mu_n: ArrayLike,
+    lam_eq: ArrayLike,
+    prev_pairs: ArrayLike,
+    lam_in: ArrayLike,
+    pairs: ArrayLike,
+    length: float,
+    hard: bool,
+    ng: ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+def elastic_qp(
+    h: ArrayLike,
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    c_eq: ArrayLike,
+    j_in: ArrayLike,
+    c_in: ArrayLike,
+    lo: ArrayLike,
+    hi: ArrayLike,
+    penalty: float,
+    with_rows: bool,
+) -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray
+]: ...
+def qp_row_values(j_in: ArrayLike, c_in: ArrayLike) -> np.ndarray: ...
+def dense_qp(
+    h: ArrayLike,
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    c_eq: ArrayLike,
+    j_in: ArrayLike,
+    c_in: ArrayLike,
+    y: ArrayLike,
+    radius: float,
+    penalty: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+def dense_step(
+    h: ArrayLike,
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    c_eq: ArrayLike,
+    j_in: ArrayLike,
+    c_in: ArrayLike,
+    y: ArrayLike,
+    radius: float,
+    penalty: float,
+    tol: float,
+) -> tuple[
+    bool,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    float,
+    float,
+    float,
+    float,
+    np.ndarray,
+    float,
+    float,
+    float,
+]: ...

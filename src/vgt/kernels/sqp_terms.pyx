@@ -1,0 +1,1194 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+r"""Compiled pieces of one iteration of the structured SQP (scaled units).
+
+Imports nothing from ``vgt`` (the bottom layer, below the core).
+
+The numpy reference is ``vgt.planning.physical.structured_sqp.StructuredProblem``
+(``objective``, ``constraints``, ``objective_value``, ``constraint_values``)
+and ``vgt.planning.physical.structured_sqp.Linearisation.reference_kkt``;
+the formulas and their units are documented there. Here each is one kernel
+call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
+
+- :func:`linearisation`: objective value, gradient and (optionally) Hessian,
+  the tip rows, the inequality rows and their scaled Jacobians;
+- :func:`merit_terms`: the objective value and the summed row violation of a
+  trial point (values only);
+- :func:`kkt_residual`: the KKT residual with given multipliers;
+- :func:`convexify`: the QP Hessian made positive definite (candidates
+  ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test
+  (LAPACK ``dpotrf``);
+- :func:`pair_weights`: the previous QP's multipliers matched to the pairs
+  measured now; :func:`elastic_active`: whether those multipliers are the
+  elastic slack's cost rather than the rows' own (:data:`ELASTIC_ACTIVE`);
+  :func:`hessian_weights`: the Lagrangian's weights of the QP Hessian;
+  :func:`min_norm_lstsq`: numpy's ``lstsq`` (LAPACK ``dgelsd``) in a kernel;
+- :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and for the
+  dual active-set method (``vgt.kernels.dual_qp``);
+  :func:`qp_row_values`: the inequality rows' values as the QP takes them;
+  :func:`dense_qp`: that QP in the trust box in the dual active-set form;
+- :func:`trust_box`, :func:`step_summary`, :func:`active_rows`: the small
+  vector bookkeeping around one QP step; :func:`step_terms`: the KKT
+  residual and the step summary; :func:`dense_step`: the QP, its dual
+  active-set solve and :func:`step_terms` in one call.
+
+Sums that the numpy reference takes with :func:`numpy.sum` are taken here in
+numpy's pairwise order (:func:`_numpy_sum`), so that both round alike. The
+arithmetic is that of the numba kernels ``vgt.compiled.sqp_terms`` it
+replaces, operation for operation (LAPACK and BLAS called as numba calls
+them, through ``scipy.linalg.cython_lapack`` / ``cython_blas``), so the
+results are the same to the bit.
+
+Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
+member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row). Inputs
+are converted to C-contiguous float64 (int64 for pairs and indices); their
+values are not checked.
+"""
+
+import numpy as np
+
+from libc.float cimport DBL_EPSILON
+from libc.math cimport fabs, isfinite
+from libc.stdint cimport int64_t
+from libc.stdlib cimport free, malloc
+from libc.string cimport memcpy
+from scipy.linalg.cython_blas cimport dgemm
+from scipy.linalg.cython_lapack cimport dgelsd, dpotrf
+
+from .dual_qp cimport _solve as _dual_solve
+
+__all__ = [
+    "ELASTIC_ACTIVE",
+    "ELASTIC_PENALTY",
+    "UNCHANGEABLE_ROW",
+    "active_rows",
+    "convexify",
+    "dense_qp",
+    "dense_step",
+    "elastic_active",
+    "elastic_qp",
+    "hessian_weights",
+    "kkt_residual",
+    "linearisation",
+    "merit_terms",
+    "min_norm_lstsq",
+    "pair_weights",
+    "qp_row_values",
+    "step_summary",
+    "step_terms",
+    "trust_box",
+]
+
+#: Cost per unit of each elastic slack of the SQP's QP (the tip rows' and the inequality
+#: rows' shared one): the QP's multipliers are at most about this.
+ELASTIC_PENALTY = 1e6
+
+#: Sum of a QP's inequality multipliers from which its shared slack counts as active. The
+#: slack's optimality makes the sum ``ELASTIC_PENALTY + s`` when the slack ``s`` is
+#: positive, and at most ``ELASTIC_PENALTY`` when it is zero; the rows' own multipliers
+#: are far smaller (scaled units: summed, at most 12 and in the median 3e-3 at the 199
+#: converged solves of 198 benchmark scenes, 3-10 module mixed and sphere ones and narrow
+#: passages).
+#: An active slack's multipliers measure its cost, not the rows: weighting the rows'
+#: curvature by them made the QP Hessian's eigenvalues 1e4 to 1e14 and its steps
+#: vanish (1e-8), so that 29 % of the exact solves from the start on 3-6 module mixed
+#: scenes failed; their curvature is then left out (:func:`hessian_weights`).
+ELASTIC_ACTIVE = 0.1 * ELASTIC_PENALTY
+
+#: The value a violated inequality row that the step cannot change (its Jacobian row all
+#: zero) takes in the QP: met, so inactive (:func:`qp_row_values`).
+UNCHANGEABLE_ROW = 1.0
+
+cdef double C_ELASTIC_ACTIVE = ELASTIC_ACTIVE
+cdef double C_UNCHANGEABLE_ROW = UNCHANGEABLE_ROW
+cdef double C_VAR_BOUND = 1e6  # the slacks' upper bound in the elastic QP
+
+
+# ---------------------------------------------------------------- conversions and helpers
+cdef inline object _f1(object a):
+    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+
+
+cdef inline object _f2(object a):
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+cdef inline object _i2(object a):
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+cdef inline double _max(double a, double b) noexcept nogil:
+    """Python's (and numba's) ``max(a, b)``: ``b`` if ``b > a``, else ``a``."""
+    return b if b > a else a
+
+
+cdef inline double _min(double a, double b) noexcept nogil:
+    """Python's (and numba's) ``min(a, b)``: ``b`` if ``b < a``, else ``a``."""
+    return b if b < a else a
+
+
+cdef double _amax_abs_p(const double* a, Py_ssize_t size) noexcept nogil:
+    """``max |a[:size]|`` with NaN propagated (as numpy's), 0 for an empty array."""
+    cdef double out = 0.0, v
+    cdef Py_ssize_t i
+    for i in range(size):
+        v = a[i]
+        if v != v:
+            return v
+        out = _max(out, fabs(v))
+    return out
+
+
+cdef inline double _amax_abs(const double[::1] a) noexcept nogil:
+    return _amax_abs_p(&a[0], a.shape[0]) if a.shape[0] else 0.0
+
+
+cdef void* _alloc(Py_ssize_t nbytes) except NULL nogil:
+    cdef void* p = malloc(nbytes if nbytes > 0 else 1)
+    if p == NULL:
+        with gil:
+            raise MemoryError("sqp_terms: workspace")
+    return p
+
+
+# ---------------------------------------------------------------- numpy's summation order
+cdef double _block_sum(const double* a, Py_ssize_t lo, Py_ssize_t count) noexcept nogil:
+    """The sum of ``a[lo : lo + count]`` (``count <= 128``) as numpy adds: 8 partial sums."""
+    cdef double res
+    cdef double r[8]
+    cdef Py_ssize_t i, j, q
+    if count < 8:
+        res = 0.0
+        for i in range(count):
+            res += a[lo + i]
+        return res
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < count - count % 8:
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for q in range(i, count):
+        res += a[lo + q]
+    return res
+
+
+cdef double _pairwise_sum(const double* a, Py_ssize_t size) noexcept nogil:
+    """``a[:size].sum()`` in numpy's order: blocks of up to 128, longer runs halved (pairwise).
+
+    The recursion is an explicit stack, as the numba kernel's (the same frames).
+    """
+    cdef Py_ssize_t f_lo[64]
+    cdef Py_ssize_t f_count[64]
+    cdef Py_ssize_t f_stage[64]
+    cdef double f_left[64]
+    cdef Py_ssize_t sp = 0, lo, count, half, stage
+    cdef double ret = 0.0
+    if size <= 128:
+        return _block_sum(a, 0, size)
+    f_lo[0] = 0
+    f_count[0] = size
+    f_stage[0] = 0
+    while sp >= 0:
+        lo = f_lo[sp]
+        count = f_count[sp]
+        if count <= 128:
+            ret = _block_sum(a, lo, count)
+            sp -= 1
+            continue
+        half = count // 2
+        half -= half % 8
+        stage = f_stage[sp]
+        f_stage[sp] += 1
+        if stage == 2:  # both halves summed
+            ret = f_left[sp] + ret
+            sp -= 1
+            continue
+        if stage == 1:  # the left half's sum is in ret
+            f_left[sp] = ret
+        sp += 1
+        f_lo[sp] = lo + (half if stage == 1 else 0)
+        f_count[sp] = count - half if stage == 1 else half
+        f_stage[sp] = 0
+    return ret
+
+
+def _numpy_sum(a):
+    """``a.sum()`` of a 1-D float64 array in numpy's order, so with numpy's rounding.
+
+    numpy sums pairwise: blocks of up to 128 (8 partial sums), longer runs
+    split in two (the first part a multiple of 8) and the halves' sums added.
+    """
+    cdef const double[::1] v = _f1(a)
+    if v.shape[0] == 0:
+        return 0.0
+    return _pairwise_sum(&v[0], v.shape[0])
+
+
+cdef double _violation_c(const double[::1] c_eq, const double[::1] c_in) except? -1.0 nogil:
+    """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
+    cdef Py_ssize_t m_eq = c_eq.shape[0], m_in = c_in.shape[0], e
+    cdef double* buf = <double*>_alloc((m_eq if m_eq > m_in else m_in) * sizeof(double))
+    cdef double v, sa, sb
+    for e in range(m_eq):
+        buf[e] = fabs(c_eq[e])
+    sa = _pairwise_sum(buf, m_eq)
+    for e in range(m_in):
+        v = -c_in[e]
+        buf[e] = v if (v > 0.0 or v != v) else 0.0
+    sb = _pairwise_sum(buf, m_in)
+    free(buf)
+    return sa + sb
+
+
+def _violation(c_eq, c_in):
+    """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
+    return _violation_c(_f1(c_eq), _f1(c_in))
+
+
+# ---------------------------------------------------------------- objective and rows
+cdef double _chord_value(const double[:, ::1] chords, const double[::1] k) noexcept nogil:
+    """``sum_i k_i |Ot_i|^2`` (length^2)."""
+    cdef double val = 0.0
+    cdef Py_ssize_t i
+    for i in range(chords.shape[0]):
+        val += k[i] * (chords[i, 0] * chords[i, 0] + chords[i, 1] * chords[i, 1]
+                       + chords[i, 2] * chords[i, 2])
+    return val
+
+
+cdef void _chord_hessian(const double[:, ::1] chords, const double[:, :, ::1] chord_jac,
+                         const double[:, :, :, ::1] d2top, const double[::1] k, double factor,
+                         double tie, double[:, ::1] h) noexcept nogil:
+    """``h = factor * (block-diagonal chord Hessian) + tie * h`` on the diagonal blocks."""
+    cdef double blk[3][3]
+    cdef double s, v
+    cdef Py_ssize_t i, a, b, c, row, col
+    for i in range(chords.shape[0]):
+        for a in range(3):
+            for b in range(3):
+                s = 0.0
+                for c in range(3):
+                    s += chord_jac[i, c, a] * chord_jac[i, c, b] + chords[i, c] * d2top[i, a, c, b]
+                blk[a][b] = 2.0 * k[i] * s
+        for a in range(3):
+            for b in range(3):
+                v = 0.5 * (blk[a][b] + blk[b][a])
+                row = 3 * i + a
+                col = 3 * i + b
+                h[row, col] = v * factor + tie * h[row, col]
+
+
+cdef double _secondary(const double[::1] x, const double[::1] start, double width, double length,
+                       const double[:, ::1] chords, const double[:, :, ::1] chord_jac,
+                       const double[:, :, :, ::1] d2top, const double[::1] k,
+                       const double[::1] opts, const double[::1] normal,
+                       const double[:, ::1] normal_jac, const double[::1] ng, double[::1] g,
+                       double[:, ::1] h, double[::1] mu_n, bint hessian) noexcept nogil:
+    """Secondary objective: value returned, gradient into ``g``, Hessian into ``h``, ``mu_n``.
+
+    ``opts``: (paper, normal weight, tie break). ``h`` is zeroed by the caller.
+    """
+    cdef bint paper = opts[0] > 0.5
+    cdef double nw = opts[1], tie = opts[2], f = 0.0, dx, lsq, s
+    cdef Py_ssize_t nv = x.shape[0], c, i, a, m
+    for c in range(nv):
+        dx = (x[c] - start[c]) / width
+        f += dx * dx
+        g[c] = dx
+    f *= 0.5
+    if hessian:
+        for c in range(nv):
+            h[c, c] = 1.0
+    if paper:
+        lsq = length * length
+        f = _chord_value(chords, k) / lsq + tie * f
+        for i in range(chords.shape[0]):
+            for a in range(3):
+                s = 0.0
+                for m in range(3):
+                    s += chords[i, m] * chord_jac[i, m, a]
+                g[3 * i + a] = 2.0 * k[i] * s * width / lsq + tie * g[3 * i + a]
+        if hessian:
+            _chord_hessian(chords, chord_jac, d2top, k, width * width / lsq, tie, h)
+    if nw > 0.0:
+        f += nw * (1.0 - (normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]))
+        for c in range(nv):
+            s = ng[0] * normal_jac[0, c] + ng[1] * normal_jac[1, c] + ng[2] * normal_jac[2, c]
+            g[c] = g[c] - nw * s * width
+        for i in range(3):
+            mu_n[i] = -nw * ng[i]
+    return f
+
+
+cdef double _reach_objective(double f, const double[::1] tip, const double[:, ::1] tip_jac,
+                             const double[::1] goal, double width, double length, double reg,
+                             double gn_beyond, double[::1] g, double[:, ::1] h,
+                             double[::1] mu_t, double[::1] mu_n, bint hessian) noexcept nogil:
+    """The reach phase's ``1/2 |r|^2 + reg * f``: value returned, ``g``, ``h``, ``mu_*`` updated."""
+    cdef Py_ssize_t nv = g.shape[0], c, i, a, b
+    cdef double r[3]
+    cdef double rr, sc, s
+    for i in range(3):
+        r[i] = (tip[i] - goal[i]) / length
+    rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    sc = width / length
+    for c in range(nv):
+        s = 0.0
+        for i in range(3):
+            s += tip_jac[i, c] * sc * r[i]
+        g[c] = s + reg * g[c]
+    if hessian:
+        for a in range(nv):
+            for b in range(nv):
+                s = 0.0
+                for i in range(3):
+                    s += (tip_jac[i, a] * sc) * (tip_jac[i, b] * sc)
+                h[a, b] = s + reg * h[a, b]
+    for i in range(3):
+        mu_t[i] = r[i] / length if rr <= gn_beyond * gn_beyond else 0.0
+        mu_n[i] = reg * mu_n[i]
+    return 0.5 * rr + reg * f
+
+
+cdef double _linearisation(const double[::1] x, const double[::1] lower,
+                           const double[::1] start, const double[::1] scales,
+                           const double[:, ::1] chords, const double[:, :, ::1] chord_jac,
+                           const double[:, :, :, ::1] d2top, const double[::1] k,
+                           const double[::1] opts, const double[::1] tip,
+                           const double[:, ::1] tip_jac, const double[::1] normal,
+                           const double[:, ::1] normal_jac, const double[::1] ng,
+                           const double[::1] goal, const double[::1] clearance,
+                           const double[:, ::1] clear_jac, bint hessian, bint exact, bint hard,
+                           double[::1] g, double[:, ::1] h, double[::1] c_eq,
+                           double[:, ::1] j_eq, double[::1] c_in, double[:, ::1] j_in,
+                           double[::1] y, double[::1] mu_t, double[::1] mu_n,
+                           double* violation) except? -1.0 nogil:
+    """:func:`linearisation` into the caller's arrays (``h``, ``mu_t``, ``mu_n`` zeroed;
+    ``c_eq, j_eq`` 3 rows when ``exact``, else 0; ``c_in, j_in`` ``r`` (+1 if ``hard``) rows);
+    returns ``f``, the violation into ``violation``."""
+    cdef double width = scales[0], length = scales[1], required = scales[2], cos = scales[3]
+    cdef Py_ssize_t nv = x.shape[0], m_eq = 3 if exact else 0, r = clearance.shape[0]
+    cdef Py_ssize_t i, c, e
+    cdef double f, sc, s
+    f = _secondary(x, start, width, length, chords, chord_jac, d2top, k, opts, normal,
+                   normal_jac, ng, g, h, mu_n, hessian)
+    if not exact:
+        f = _reach_objective(f, tip, tip_jac, goal, width, length, scales[5], scales[6],
+                             g, h, mu_t, mu_n, hessian)
+    sc = width / length
+    for i in range(m_eq):
+        c_eq[i] = (tip[i] - goal[i]) / length
+        for c in range(nv):
+            j_eq[i, c] = tip_jac[i, c] * sc
+    for e in range(r):
+        c_in[e] = (clearance[e] - required) / length
+        for c in range(nv):
+            j_in[e, c] = clear_jac[e, c] * sc
+    if hard:
+        c_in[r] = (normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]) - cos
+        for c in range(nv):
+            s = ng[0] * normal_jac[0, c] + ng[1] * normal_jac[1, c] + ng[2] * normal_jac[2, c]
+            j_in[r, c] = s * width
+    for c in range(nv):
+        y[c] = (x[c] - lower[c]) / width
+    violation[0] = _violation_c(c_eq, c_in)
+    return f
+
+
+def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, tip, tip_jac,
+                  normal, normal_jac, ng, goal, clearance, clear_jac, hessian, exact, hard):
+    """Objective, gradient, Hessian, tip and inequality rows at one point (scaled units).
+
+    ``x, lower, start`` (nv,) mm; ``chords`` (n, 3) and ``chord_jac`` (n, 3, 3),
+    ``d2top`` (n, 3, 3, 3) the modules' chords and their derivatives; ``k`` (n,)
+    the chord weights; ``tip`` (3,), ``tip_jac`` (3, nv); ``normal``, ``ng`` (3,),
+    ``normal_jac`` (3, nv); ``goal`` (3,); ``clearance`` (r,) and ``clear_jac`` (r, nv).
+    ``scales``: (width, batten L, required clearance, normal cos, tie break,
+    reach regularisation, Gauss-Newton-only distance); ``opts``: (paper,
+    normal weight, tie break). ``hessian`` False: ``h`` is (0, 0).
+
+    Returns ``f, g (nv,), h (nv, nv), c_eq (3 or 0,), j_eq (3 or 0, nv),
+    c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,), violation``
+    (``sum |c_eq| + sum max(-c_in, 0)``).
+    """
+    cdef const double[::1] vx = _f1(x)
+    cdef const double[::1] vclear = _f1(clearance)
+    cdef Py_ssize_t nv = vx.shape[0], m_eq = 3 if exact else 0
+    cdef Py_ssize_t m_in = vclear.shape[0] + (1 if hard else 0)
+    cdef double f, viol = 0.0
+    g = np.empty(nv)
+    h = np.zeros((nv, nv)) if hessian else np.zeros((0, 0))
+    c_eq = np.empty(m_eq)
+    j_eq = np.empty((m_eq, nv))
+    c_in = np.empty(m_in)
+    j_in = np.empty((m_in, nv))
+    y = np.empty(nv)
+    mu_t = np.zeros(3)
+    mu_n = np.zeros(3)
+    f = _linearisation(vx, _f1(lower), _f1(start), _f1(scales), _f2(chords), _f2(chord_jac),
+                       _f2(d2top), _f1(k), _f1(opts), _f1(tip), _f2(tip_jac), _f1(normal),
+                       _f2(normal_jac), _f1(ng), _f1(goal), vclear, _f2(clear_jac), hessian,
+                       exact, hard, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
+    return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol
+
+
+cdef double _merit_terms(const double[::1] x, const double[::1] start, const double[::1] scales,
+                         const double[:, ::1] chords, const double[::1] k,
+                         const double[::1] opts, const double[::1] tip,
+                         const double[::1] normal, const double[::1] ng,
+                         const double[::1] goal, const double[::1] clearance, bint exact,
+                         bint hard, double* violation) noexcept nogil:
+    """:func:`merit_terms`: ``f`` returned, the violation into ``violation``."""
+    cdef double width = scales[0], length = scales[1], required = scales[2], cos = scales[3]
+    cdef bint paper = opts[0] > 0.5
+    cdef double nw = opts[1], tie = opts[2], f = 0.0, dx, dot, viol = 0.0, rr = 0.0, ri
+    cdef Py_ssize_t c, i, e
+    for c in range(x.shape[0]):
+        dx = (x[c] - start[c]) / width
+        f += dx * dx
+    f *= 0.5
+    if paper:
+        f = _chord_value(chords, k) / (length * length) + tie * f
+    dot = normal[0] * ng[0] + normal[1] * ng[1] + normal[2] * ng[2]
+    if nw > 0.0:
+        f += nw * (1.0 - dot)
+    for i in range(3):
+        ri = (tip[i] - goal[i]) / length
+        rr += ri * ri
+        if exact:
+            viol += fabs(ri)
+    if not exact:
+        f = 0.5 * rr + scales[5] * f
+    for e in range(clearance.shape[0]):
+        viol += _max(-((clearance[e] - required) / length), 0.0)
+    if hard:
+        viol += _max(-(dot - cos), 0.0)
+    violation[0] = viol
+    return f
+
+
+def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, clearance, exact, hard):
+    """``(f, violation)`` of a trial point: the objective value and the summed row violation.
+
+    Arguments as :func:`linearisation` (values only).
+    """
+    cdef double viol = 0.0
+    cdef double f = _merit_terms(_f1(x), _f1(start), _f1(scales), _f2(chords), _f1(k), _f1(opts),
+                                 _f1(tip), _f1(normal), _f1(ng), _f1(goal), _f1(clearance),
+                                 exact, hard, &viol)
+    return f, viol
+
+
+# ---------------------------------------------------------------- KKT residual, step bookkeeping
+cdef int _kkt_residual(const double[::1] g, const double[:, ::1] j_eq, const double[::1] lam_eq,
+                       const double[:, ::1] j_in, const double[::1] lam_in,
+                       const double[::1] c_eq, const double[::1] c_in, const double[::1] y,
+                       double tol, double* out, double[::1] mu) except -1 nogil:
+    """:func:`kkt_residual`: ``out`` (4,) stationarity, primal, dual, complementarity; ``mu`` (nv,)."""
+    cdef Py_ssize_t nv = g.shape[0], i, c, e
+    cdef double* r = <double*>_alloc(2 * nv * sizeof(double))
+    cdef double* rin = r + nv
+    cdef double primal, dual = 0.0, comp = 0.0, lo_c, lo_l, stat = 0.0, yc, at
+    for c in range(nv):
+        r[c] = g[c]
+        rin[c] = 0.0
+    for i in range(j_eq.shape[0]):
+        for c in range(nv):
+            r[c] -= j_eq[i, c] * lam_eq[i]
+    for e in range(j_in.shape[0]):
+        for c in range(nv):
+            rin[c] += j_in[e, c] * lam_in[e]
+    for c in range(nv):
+        r[c] -= rin[c]
+    primal = _amax_abs(c_eq)
+    if c_in.shape[0]:
+        lo_c = c_in[0]
+        lo_l = lam_in[0]
+        for e in range(c_in.shape[0]):
+            lo_c = _min(lo_c, c_in[e])
+            lo_l = _min(lo_l, lam_in[e])
+            comp = _max(comp, fabs(lam_in[e] * c_in[e]))
+        primal = _max(primal, _max(-lo_c, 0.0))
+        dual = _max(-lo_l, 0.0)
+    for c in range(nv):
+        mu[c] = 0.0
+        yc = _min(_max(y[c], 0.0), 1.0)
+        if yc >= 1.0 - tol:
+            at = _max(-r[c], 0.0)
+            mu[c] = 0.0 - at
+            comp = _max(comp, at * (1.0 - yc))
+        elif yc <= tol:
+            at = _max(r[c], 0.0)
+            mu[c] = at
+            comp = _max(comp, at * yc)
+        stat = _max(stat, fabs(r[c] - mu[c]))
+    free(r)
+    out[0] = stat
+    out[1] = primal
+    out[2] = dual
+    out[3] = comp
+    return 0
+
+
+def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
+    """``(stationarity, primal, dual, complementarity, bound multipliers (nv,))``.
+
+    ``g, y`` (nv,); ``j_eq`` (m_eq, nv), ``lam_eq, c_eq`` (m_eq,); ``j_in``
+    (m_in, nv), ``lam_in, c_in`` (m_in,). The bound multipliers are recovered
+    at the active bounds of ``clip(y, 0, 1)`` (within ``tol``) from the sign
+    of the reduced gradient ``g - J^T lambda``.
+    """
+    cdef const double[::1] vg = _f1(g)
+    cdef double out[4]
+    mu = np.zeros(vg.shape[0])
+    _kkt_residual(vg, _f2(j_eq), _f1(lam_eq), _f2(j_in), _f1(lam_in), _f1(c_eq), _f1(c_in),
+                  _f1(y), tol, out, mu)
+    return out[0], out[1], out[2], out[3], mu
+
+
+cdef void _step_summary(const double[::1] g, const double[::1] d, const double[::1] lam_eq,
+                        const double[::1] lam_in, double* out) noexcept nogil:
+    """:func:`step_summary` into ``out`` (3,)."""
+    cdef double a = _amax_abs(lam_eq), b = _amax_abs(lam_in), lam, gd = 0.0
+    cdef Py_ssize_t c
+    lam = a if (a != a or a >= b) else b  # a NaN wins, as in numpy's max
+    if b != b:
+        lam = b
+    for c in range(d.shape[0]):
+        gd += g[c] * d[c]
+    out[0] = _amax_abs(d)
+    out[1] = lam
+    out[2] = gd
+
+
+def step_summary(g, d, lam_eq, lam_in):
+    """``(max |d|, max |lambda| (0 if none), g . d)`` of a step ``d`` (nv,) and its multipliers."""
+    cdef double out[3]
+    _step_summary(_f1(g), _f1(d), _f1(lam_eq), _f1(lam_in), out)
+    return out[0], out[1], out[2]
+
+
+cdef int _step_terms(const double[::1] g, const double[::1] d, const double[:, ::1] j_eq,
+                     const double[::1] lam_eq, const double[:, ::1] j_in,
+                     const double[::1] lam_in, const double[::1] c_eq, const double[::1] c_in,
+                     const double[::1] y, double tol, double* out, double[::1] mu) except -1 nogil:
+    """:func:`step_terms`: ``out`` (7,) the KKT residual's four and the summary's three; ``mu``."""
+    _kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol, out, mu)
+    _step_summary(g, d, lam_eq, lam_in, out + 4)
+    return 0
+
+
+def step_terms(g, d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
+    """:func:`kkt_residual` with the QP's multipliers, then :func:`step_summary` of its step ``d``.
+
+    Returns ``stationarity, primal, dual, complementarity, bound multipliers
+    (nv,), max |d|, max |lambda|, g . d``.
+    """
+    cdef const double[::1] vg = _f1(g)
+    cdef double out[7]
+    mu = np.zeros(vg.shape[0])
+    _step_terms(vg, _f1(d), _f2(j_eq), _f1(lam_eq), _f2(j_in), _f1(lam_in), _f1(c_eq),
+                _f1(c_in), _f1(y), tol, out, mu)
+    return out[0], out[1], out[2], out[3], mu, out[4], out[5], out[6]
+
+
+cdef void _trust_box(const double[::1] y, double radius, double[::1] lo,
+                     double[::1] hi) noexcept nogil:
+    cdef Py_ssize_t c
+    for c in range(y.shape[0]):
+        lo[c] = _max(-y[c], -radius)
+        hi[c] = _min(1.0 - y[c], radius)
+
+
+def trust_box(y, radius):
+    """Bounds ``lo = max(-y, -radius)``, ``hi = min(1 - y, radius)`` (nv,) of the step."""
+    cdef const double[::1] vy = _f1(y)
+    lo = np.empty(vy.shape[0])
+    hi = np.empty(vy.shape[0])
+    _trust_box(vy, radius, lo, hi)
+    return lo, hi
+
+
+cdef Py_ssize_t _active_count(const double[:, ::1] j_eq, const double[:, ::1] j_in,
+                              const double[::1] weights, bint with_normal) noexcept nogil:
+    """The number of rows of :func:`active_rows`."""
+    cdef Py_ssize_t e, m = j_eq.shape[0], m_in = j_in.shape[0]
+    for e in range(m_in):
+        if (e < weights.shape[0] and weights[e] < 0.0) or (with_normal and e == m_in - 1):
+            m += 1
+    return m
+
+
+cdef void _active_rows(const double[:, ::1] j_eq, const double[:, ::1] j_in,
+                       const double[::1] weights, bint with_normal,
+                       double[:, ::1] rows) noexcept nogil:
+    """:func:`active_rows` into ``rows`` (:func:`_active_count`, nv)."""
+    cdef Py_ssize_t nv = j_eq.shape[1], m_in = j_in.shape[0], q = 0, i, e, c
+    for i in range(j_eq.shape[0]):
+        for c in range(nv):
+            rows[q, c] = j_eq[i, c]
+        q += 1
+    for e in range(m_in):
+        if (e < weights.shape[0] and weights[e] < 0.0) or (with_normal and e == m_in - 1):
+            for c in range(nv):
+                rows[q, c] = j_in[e, c]
+            q += 1
+
+
+def active_rows(j_eq, j_in, weights, with_normal):
+    """The rows (m, nv) of the convexification: tip rows, pairs of negative weight, normal.
+
+    ``weights`` (r,) are the pairs' (``j_in``'s first ``r`` rows); ``with_normal``:
+    ``j_in``'s last row too.
+    """
+    cdef const double[:, ::1] veq = _f2(j_eq)
+    cdef const double[:, ::1] vin = _f2(j_in)
+    cdef const double[::1] vw = _f1(weights)
+    rows = np.empty((_active_count(veq, vin, vw, with_normal), veq.shape[1]))
+    _active_rows(veq, vin, vw, with_normal, rows)
+    return rows
+
+
+# ---------------------------------------------------------------- convexification
+cdef bint _factorises(const double[:, ::1] m, double* work) noexcept nogil:
+    """Whether LAPACK's Cholesky factorisation of ``m`` (nv, nv) succeeds (``work``: nv * nv).
+
+    As numba's ``np.linalg.cholesky``: ``dpotrf`` with ``U`` on the C-ordered
+    copy (the lower triangle of ``m``).
+    """
+    cdef int n = <int>m.shape[0], info = 0
+    cdef char uplo = b'U'
+    if n == 0:
+        return True
+    memcpy(work, &m[0, 0], n * n * sizeof(double))
+    dpotrf(&uplo, &n, work, &n, &info)
+    return info == 0
+
+
+cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
+                    double[:, ::1] cand) except -1 nogil:
+    """:func:`convexify` into ``cand`` (nv, nv)."""
+    cdef Py_ssize_t nv = h.shape[0], a, b, c, kk, j
+    cdef int inv = <int>nv, im = <int>rows.shape[0]
+    cdef double scale = 1.0, f, tau, one = 1.0, zero = 0.0
+    cdef char tn = b'n', tt = b't'
+    cdef double* work = <double*>_alloc((2 * nv * nv + nv) * sizeof(double))
+    cdef double* ata = work + nv * nv
+    cdef double* base = ata + nv * nv
+    for c in range(nv):
+        scale = _max(scale, fabs(h[c, c]))
+    for a in range(nv):
+        for b in range(nv):
+            cand[a, b] = h[a, b]
+    if _factorises(h, work):
+        free(work)
+        return 0
+    if rows.shape[0]:
+        # rows.T @ rows as numba's matmul calls BLAS: (n, t) on the row-major buffers
+        dgemm(&tn, &tt, &inv, &inv, &im, &one, <double*>&rows[0, 0], &inv,
+              <double*>&rows[0, 0], &inv, &zero, ata, &inv)
+        for kk in range(1, 7):
+            f = (10.0 ** (kk - 1)) * scale
+            for a in range(nv):
+                for b in range(nv):
+                    cand[a, b] = h[a, b] + f * ata[a * nv + b]
+            if _factorises(cand, work):
+                free(work)
+                return 0
+    for c in range(nv):
+        base[c] = cand[c, c]
+    tau = 1e-8 * scale
+    for j in range(20):
+        for c in range(nv):
+            cand[c, c] = base[c] + tau
+        if _factorises(cand, work):
+            free(work)
+            return 0
+        tau *= 10.0
+    for c in range(nv):
+        cand[c, c] = base[c] + tau
+    free(work)
+    return 0
+
+
+def convexify(h, rows):
+    """A positive definite QP Hessian from ``h`` (nv, nv) and the rows ``A`` (m, nv).
+
+    The first of ``h``, ``h + 10^(k-1) s A^T A`` (k = 1..6, ``s = max(1, max |diag h|)``)
+    that factorises; else the last of those plus ``tau I``, ``tau = 1e-8 s 10^j``
+    (j = 0..19, the first that factorises, or j = 20). A new array.
+    """
+    cdef const double[:, ::1] vh = _f2(h)
+    cdef const double[:, ::1] vr = _f2(rows)
+    out = np.empty((vh.shape[0], vh.shape[0]))
+    _convexify(vh, vr, out)
+    return out
+
+
+# ---------------------------------------------------------------- multipliers and weights
+cdef void _pair_weights(const int64_t[:, ::1] prev_pairs, const double[::1] lam_in,
+                        const int64_t[:, ::1] pairs, double[::1] out) noexcept nogil:
+    cdef Py_ssize_t r = pairs.shape[0], e, q
+    cdef Py_ssize_t m = prev_pairs.shape[0]
+    if lam_in.shape[0] < m:
+        m = lam_in.shape[0]
+    for e in range(r):
+        out[e] = 0.0
+        for q in range(m):
+            if prev_pairs[q, 0] == pairs[e, 0] and prev_pairs[q, 1] == pairs[e, 1]:
+                out[e] = -lam_in[q]
+                break
+
+
+def pair_weights(prev_pairs, lam_in, pairs):
+    """``-lambda`` of the previous QP's row for each pair of ``pairs`` (r, 2), zero if new.
+
+    ``prev_pairs`` (p, 2) are the ``(obstacle, member)`` pairs of ``lam_in``'s first
+    ``p`` rows (unique).
+    """
+    cdef const int64_t[:, ::1] vp = _i2(pairs).reshape(-1, 2)
+    out = np.zeros(vp.shape[0])
+    _pair_weights(_i2(prev_pairs).reshape(-1, 2), _f1(lam_in), vp, out)
+    return out
+
+
+cdef bint _elastic_active(const double[::1] lam_in) noexcept nogil:
+    cdef double total = 0.0
+    cdef Py_ssize_t e
+    for e in range(lam_in.shape[0]):
+        total += lam_in[e]
+    return total >= C_ELASTIC_ACTIVE
+
+
+def elastic_active(lam_in):
+    """Whether the inequality multipliers ``lam_in`` (m,) sum to :data:`ELASTIC_ACTIVE` or more."""
+    return _elastic_active(_f1(lam_in))
+
+
+cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[::1] b,
+                         double* x) except -1 nogil:
+    cdef int m = <int>(a.shape[1] if transposed else a.shape[0])
+    cdef int n = <int>(a.shape[0] if transposed else a.shape[1])
+    cdef int nrhs = 1, maxmn = m if m > n else n, minmn = m if m < n else n
+    cdef int rank = 0, info = 0, lwork = -1, iwork_size = 0, i, j
+    cdef double rcond = DBL_EPSILON * maxmn, query = 0.0
+    cdef double* acpy
+    cdef double* work
+    cdef int* iwork
+    if m == 0 or n == 0:
+        with gil:
+            raise np.linalg.LinAlgError("Arrays cannot be empty")
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if not isfinite(a[i, j]):
+                with gil:
+                    raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    for i in range(m):
+        if not isfinite(b[i]):
+            with gil:
+                raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
+    # A (m, n) column-major, b padded to max(m, n), the singular values: numba's lstsq's copies
+    acpy = <double*>_alloc((m * n + maxmn + minmn) * sizeof(double))
+    cdef double* bcpy = acpy + m * n
+    cdef double* s = bcpy + maxmn
+    if transposed:  # a (n, m) row-major is A column-major
+        memcpy(acpy, &a[0, 0], m * n * sizeof(double))
+    else:
+        for i in range(m):
+            for j in range(n):
+                acpy[i + j * m] = a[i, j]
+    for i in range(m):
+        bcpy[i] = b[i]
+    dgelsd(&m, &n, &nrhs, acpy, &m, bcpy, &maxmn, s, &rcond, &rank, &query, &lwork,
+           &iwork_size, &info)  # the workspace query, as numba makes it
+    lwork = <int>query
+    work = <double*>malloc((lwork if lwork > 0 else 1) * sizeof(double))
+    iwork = <int*>malloc((iwork_size if iwork_size > 0 else 1) * sizeof(int))
+    if work == NULL or iwork == NULL:
+        free(work)
+        free(iwork)
+        free(acpy)
+        with gil:
+            raise MemoryError("sqp_terms: workspace")
+    dgelsd(&m, &n, &nrhs, acpy, &m, bcpy, &maxmn, s, &rcond, &rank, work, &lwork, iwork, &info)
+    free(work)
+    free(iwork)
+    for i in range(n):
+        x[i] = bcpy[i]
+    free(acpy)
+    if info > 0:
+        with gil:
+            raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+    return 0
+
+
+def min_norm_lstsq(a, b):
+    """Minimum-norm least-squares solution (n,) of ``a z = b`` (LAPACK ``gelsd``, numpy's cutoff).
+
+    ``a`` (m, n), ``b`` (m,). Singular values below ``eps * max(a.shape)`` times
+    the largest are dropped, as :func:`numpy.linalg.lstsq` with ``rcond=None``.
+    Raises :class:`numpy.linalg.LinAlgError` for an empty or non-finite system.
+    """
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2:
+        raise ValueError(f"a: expected a 2-D array, got shape {arr.shape}")
+    cdef bint transposed = not arr.flags.c_contiguous and arr.flags.f_contiguous
+    cdef const double[:, ::1] va = np.ascontiguousarray(arr.T if transposed else arr)
+    cdef const double[::1] vb = _f1(b)
+    cdef Py_ssize_t m = arr.shape[0]
+    if vb.shape[0] != m:
+        raise ValueError(f"b: expected {m} values (a's rows), got {vb.shape[0]}")
+    x = np.empty(arr.shape[1])
+    cdef double[::1] vx = x
+    if vx.shape[0]:
+        _min_norm_lstsq(va, transposed, vb, &vx[0])
+    else:
+        _min_norm_lstsq(va, transposed, vb, NULL)
+    return x
+
+
+cdef int _tip_weights(const double[::1] mu_t, const double[::1] lam_eq,
+                      const double[:, ::1] j_eq, const double[::1] g, double length,
+                      double[::1] out) except -1 nogil:
+    """``mu_t - lambda_h / L`` into ``out`` (3,): the tip rows' weight in the Lagrangian's Hessian.
+
+    ``lambda_h`` is the QP's ``lam_eq``, or the least-squares estimate when
+    ``lam_eq`` exceeds 10 and ten times that estimate (a long step through a
+    near-singular tip Jacobian: see ``structured_sqp._lagrangian_hessian``).
+    """
+    cdef double lam_ls[3]
+    cdef double top, est
+    cdef bint use_ls = False
+    cdef Py_ssize_t i
+    for i in range(3):
+        out[i] = mu_t[i]
+    if lam_eq.shape[0] == 0:
+        return 0
+    top = _amax_abs(lam_eq)
+    if top > 10.0:
+        _min_norm_lstsq(j_eq, True, g, lam_ls)
+        est = _amax_abs_p(lam_ls, 3)
+        if top > 10.0 * (est if est > 1.0 else 1.0):  # Python's max(1.0, est)
+            use_ls = True
+    for i in range(3):
+        out[i] = mu_t[i] - (lam_ls[i] if use_ls else lam_eq[i]) / length
+    return 0
+
+
+cdef int _hessian_weights(const double[::1] g, const double[:, ::1] j_eq,
+                          const double[:, ::1] j_in, const double[::1] mu_t,
+                          const double[::1] mu_n, const double[::1] lam_eq,
+                          const int64_t[:, ::1] prev_pairs, const double[::1] lam_in,
+                          const int64_t[:, ::1] pairs, double length, bint hard,
+                          const double[::1] ng, double[::1] tip_w, double[::1] normal_w,
+                          double[::1] weights) except -1 nogil:
+    cdef Py_ssize_t m_in = j_in.shape[0], i, e
+    _tip_weights(mu_t, lam_eq, j_eq, g, length, tip_w)
+    for i in range(3):
+        normal_w[i] = mu_n[i]
+    if _elastic_active(lam_in):
+        for e in range(pairs.shape[0]):
+            weights[e] = 0.0
+        return 0
+    if hard and lam_in.shape[0] == m_in and m_in:
+        for i in range(3):
+            normal_w[i] = mu_n[i] - lam_in[m_in - 1] * ng[i]
+    _pair_weights(prev_pairs, lam_in, pairs, weights)
+    for e in range(pairs.shape[0]):
+        weights[e] = weights[e] / length
+    return 0
+
+
+def hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs, length, hard,
+                    ng):
+    """The Lagrangian's weights of the QP Hessian: ``tip_w, normal_w`` (3,), the pairs' (r,).
+
+    The tip rows ``mu_t - lambda_h / L`` (``lambda_h`` the QP's ``lam_eq``, or
+    the least-squares estimate where ``lam_eq`` exceeds 10 and ten times it),
+    the hard normal row ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has
+    the current row count), the pairs ``-lambda / L`` of the previous QP
+    (:func:`pair_weights`); neither the normal row's nor the pairs' multipliers
+    where the previous QP's inequality slack was active (:func:`elastic_active`).
+    """
+    cdef const int64_t[:, ::1] vp = _i2(pairs).reshape(-1, 2)
+    tip_w = np.empty(3)
+    normal_w = np.empty(3)
+    weights = np.empty(vp.shape[0])
+    _hessian_weights(_f1(g), _f2(j_eq), _f2(j_in), _f1(mu_t), _f1(mu_n), _f1(lam_eq),
+                     _i2(prev_pairs).reshape(-1, 2), _f1(lam_in), vp, length, hard, _f1(ng),
+                     tip_w, normal_w, weights)
+    return tip_w, normal_w, weights
+
+
+# ---------------------------------------------------------------- the pairs of the curvature
+cdef Py_ssize_t _selected_pairs(const double[::1] weights, int64_t[::1] sel) noexcept nogil:
+    cdef double scale = 0.0
+    cdef Py_ssize_t e, r = 0
+    for e in range(weights.shape[0]):
+        scale = _max(scale, fabs(weights[e]))
+    if scale > 0:
+        for e in range(weights.shape[0]):
+            if fabs(weights[e]) > 1e-9 * scale:
+                sel[r] = e
+                r += 1
+    return r
+
+
+cdef void _weighted_pairs(const int64_t[::1] sel, const double[::1] weights,
+                          const int64_t[:, ::1] pairs, const int64_t[:, ::1] members,
+                          const double[:, ::1] pair_ga, const double[:, ::1] pair_gb,
+                          int64_t[::1] ia, int64_t[::1] ib, int64_t[::1] obs,
+                          double[:, ::1] ga, double[:, ::1] gb, double[::1] w) noexcept nogil:
+    cdef Py_ssize_t q, e, i
+    for q in range(sel.shape[0]):
+        e = sel[q]
+        ia[q] = members[pairs[e, 1], 0]
+        ib[q] = members[pairs[e, 1], 1]
+        obs[q] = pairs[e, 0]
+        for i in range(3):
+            ga[q, i] = pair_ga[e, i]
+            gb[q, i] = pair_gb[e, i]
+        w[q] = weights[e]
+
+
+cdef void _fill_pair_terms(double[:, :, ::1] jacs, double[:, ::1] pts, int64_t[::1] levels,
+                           double[:, ::1] mus, Py_ssize_t t, const double[:, :, ::1] jab,
+                           const double[:, ::1] points, const int64_t[::1] ia,
+                           const int64_t[::1] ib, const double[:, ::1] ga,
+                           const double[:, ::1] gb, const double[::1] w,
+                           const int64_t[::1] level) noexcept nogil:
+    """Rows ``t ..`` of the term arrays of ``chain_terms``' weighted Hessian: one per pair end.
+
+    ``jab`` (2r, 3, 3n) are the end points' Jacobians, ``a`` ends first; an
+    end's weight is ``w_e`` times its distance gradient.
+    """
+    cdef Py_ssize_t r = ia.shape[0], q, e, i, c
+    cdef int64_t idx
+    for q in range(2 * r):
+        e = q % r
+        idx = ia[e] if q < r else ib[e]
+        for i in range(3):
+            for c in range(jab.shape[2]):
+                jacs[t + q, i, c] = jab[q, i, c]
+            pts[t + q, i] = points[idx, i]
+        levels[t + q] = level[idx]
+        for i in range(3):
+            mus[t + q, i] = w[e] * (ga[e, i] if q < r else gb[e, i])
+
+
+# ---------------------------------------------------------------- the elastic QP and its step
+cdef void _elastic_qp(const double[:, ::1] h, const double[::1] g, const double[:, ::1] j_eq,
+                      const double[::1] c_eq, const double[:, ::1] j_in,
+                      const double[::1] c_in, const double[::1] lo, const double[::1] hi,
+                      double penalty, bint with_rows, double[:, ::1] P, double[::1] q,
+                      double[::1] lb, double[::1] ub, double[:, ::1] A, double[:, ::1] G,
+                      double[:, ::1] ct, double[::1] cb) noexcept nogil:
+    """:func:`elastic_qp` into zeroed ``P, q, lb, A, G, ct, cb`` (any ``ub``)."""
+    cdef Py_ssize_t nv = g.shape[0], m_eq = c_eq.shape[0], m_in = c_in.shape[0]
+    cdef Py_ssize_t nt = P.shape[0], k = nv + (1 if m_in else 0), a, b, i, c, e, base
+    for a in range(nt):
+        ub[a] = C_VAR_BOUND
+    for a in range(nv):
+        for b in range(nv):
+            P[a, b] = h[a, b]
+        q[a] = g[a]
+        lb[a] = lo[a]
+        ub[a] = hi[a]
+    for a in range(nv, nt):
+        P[a, a] = 1.0
+        q[a] = penalty
+    for i in range(m_eq):
+        for c in range(nv):
+            A[i, c] = j_eq[i, c]
+        A[i, k + i] = 1.0
+        A[i, k + m_eq + i] = -1.0
+    for e in range(m_in):
+        for c in range(nv):
+            G[e, c] = -j_in[e, c]
+        G[e, nv] = -1.0
+    if with_rows:
+        for i in range(m_eq):
+            for c in range(nt):
+                ct[i, c] = -A[i, c]
+            cb[i] = c_eq[i]
+        for e in range(m_in):
+            for c in range(nt):
+                ct[m_eq + e, c] = -G[e, c]
+            cb[m_eq + e] = -c_in[e]
+        base = m_eq + m_in
+        for a in range(nt):
+            ct[base + a, a] = 1.0
+            cb[base + a] = lb[a]
+            ct[base + nt + a, a] = -1.0
+            cb[base + nt + a] = -ub[a]
+
+
+def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
+    """The elastic QP of the structured SQP's step in the solvers' forms.
+
+    Variables ``(d (nv,), s (1 if m_in else 0), p (m_eq,), q (m_eq,))``:
+    minimise ``1/2 d^T h d + g^T d + 1/2 |(s, p, q)|^2 + penalty * sum (s, p, q)``
+    with ``J_eq d + p - q = -c_eq``, ``J_in d + s >= -c_in``, ``lo <= d <= hi``,
+    ``0 <= s, p, q <= 1e6``.
+
+    Returns ``P (nt, nt), q, lb, ub (nt,), A (m_eq, nt), G (m_in, nt)`` (PIQP's
+    ``A x = -c_eq``, ``G x <= c_in``) and, with ``with_rows``, every
+    constraint as a row of ``C^T`` (m_eq + m_in + 2 nt, nt) and ``b`` (the form
+    of ``vgt.kernels.dual_qp.solve_qp``, ``C^T x >= b``, the equalities
+    first): the negated ``A`` and ``G`` rows, then the lower and upper
+    variable bounds; else those two are empty.
+    """
+    cdef const double[::1] vg = _f1(g)
+    cdef const double[::1] veq = _f1(c_eq)
+    cdef const double[::1] vin = _f1(c_in)
+    cdef Py_ssize_t nv = vg.shape[0], m_eq = veq.shape[0], m_in = vin.shape[0]
+    cdef Py_ssize_t nt = nv + (1 if m_in else 0) + 2 * m_eq
+    cdef Py_ssize_t rows = m_eq + m_in + 2 * nt if with_rows else 0
+    P = np.zeros((nt, nt))
+    q = np.zeros(nt)
+    lb = np.zeros(nt)
+    ub = np.empty(nt)
+    A = np.zeros((m_eq, nt))
+    G = np.zeros((m_in, nt))
+    ct = np.zeros((rows, nt))
+    cb = np.zeros(rows)
+    _elastic_qp(_f2(h), vg, _f2(j_eq), veq, _f2(j_in), vin, _f1(lo), _f1(hi), penalty,
+                with_rows, P, q, lb, ub, A, G, ct, cb)
+    return P, q, lb, ub, A, G, ct, cb
+
+
+cdef void _qp_row_values(const double[:, ::1] j_in, const double[::1] c_in,
+                         double[::1] out) noexcept nogil:
+    cdef Py_ssize_t e, c
+    cdef bint flat
+    for e in range(c_in.shape[0]):
+        out[e] = c_in[e]
+        if c_in[e] < 0.0:
+            flat = True
+            for c in range(j_in.shape[1]):
+                if j_in[e, c] != 0.0:
+                    flat = False
+                    break
+            if flat:
+                out[e] = C_UNCHANGEABLE_ROW
+
+
+def qp_row_values(j_in, c_in):
+    """``c_in`` (m,) as the QP takes it: a violated row whose ``j_in`` row is zero is met.
+
+    Such a row (a member through a thin slab's mid-plane, where the signed
+    distance is flat) does not depend on the step, and, sharing the one
+    elastic slack with every other row, it would set that slack's floor:
+    the rows violated by less would then cost the QP nothing, and the SQP
+    could not move them. It takes the value :data:`UNCHANGEABLE_ROW` instead
+    (the KKT residual and the merit keep its own value). A copy; ``c_in``
+    itself is not changed.
+    """
+    cdef const double[::1] vc = _f1(c_in)
+    out = np.empty(vc.shape[0])
+    _qp_row_values(_f2(j_in), vc, out)
+    return out
+
+
+cdef class _DenseQP:
+    """The arrays of one dense elastic QP (:func:`dense_qp`'s form), zeroed where needed."""
+    cdef object P, q, lb, ub, A, G, ct, cb, lo, hi
+    cdef Py_ssize_t nt
+
+
+cdef _DenseQP _dense_qp_arrays(const double[:, ::1] h, const double[::1] g,
+                               const double[:, ::1] j_eq, const double[::1] c_eq,
+                               const double[:, ::1] j_in, const double[::1] c_in,
+                               const double[::1] y, double radius, double penalty):
+    """:func:`dense_qp`'s ``P, q, C^T, b`` (and the rest of :func:`elastic_qp`) in new arrays."""
+    cdef Py_ssize_t nv = g.shape[0], m_eq = c_eq.shape[0], m_in = c_in.shape[0]
+    cdef _DenseQP qp = _DenseQP()
+    cdef Py_ssize_t nt = nv + (1 if m_in else 0) + 2 * m_eq, rows = m_eq + m_in + 2 * nt
+    qp.nt = nt
+    qp.lo = np.empty(nv)
+    qp.hi = np.empty(nv)
+    qp.P = np.zeros((nt, nt))
+    qp.q = np.zeros(nt)
+    qp.lb = np.zeros(nt)
+    qp.ub = np.empty(nt)
+    qp.A = np.zeros((m_eq, nt))
+    qp.G = np.zeros((m_in, nt))
+    qp.ct = np.zeros((rows, nt))
+    qp.cb = np.zeros(rows)
+    _trust_box(y, radius, qp.lo, qp.hi)
+    _elastic_qp(h, g, j_eq, c_eq, j_in, c_in, qp.lo, qp.hi, penalty, True, qp.P, qp.q, qp.lb,
+                qp.ub, qp.A, qp.G, qp.ct, qp.cb)
+    return qp
+
+
+def dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
+    """The elastic QP of :func:`elastic_qp` in the trust box as ``G, a, C^T, b``.
+
+    The box is :func:`trust_box` ``(y, radius)``. The form is that of
+    ``vgt.kernels.dual_qp.solve_qp``: minimise ``1/2 x^T G x - a^T x``
+    with ``C^T x >= b`` (the ``m_eq`` tip rows first, as equalities):
+    ``G = P`` (nt, nt), ``a = -q`` (nt,), ``C^T`` (m_eq + m_in + 2 nt, nt)
+    and ``b`` as :func:`elastic_qp` returns them.
+    """
+    cdef _DenseQP qp = _dense_qp_arrays(_f2(h), _f1(g), _f2(j_eq), _f1(c_eq), _f2(j_in),
+                                        _f1(c_in), _f1(y), radius, penalty)
+    return qp.P, -qp.q, qp.ct, qp.cb
+
+
+def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
+    """The QP step in one call: :func:`dense_qp`, its solve, :func:`step_terms`.
+
+    The QP takes the rows' values :func:`qp_row_values`, the KKT residual their own.
+
+    The solve is the dual active-set method of ``vgt.kernels.dual_qp`` (its
+    cdef core), ``tol`` the bound tolerance of :func:`kkt_residual`. The step
+    is the solution's first ``nv`` entries, the multipliers ``-lagrangian`` of
+    the tip rows and ``lagrangian`` of the inequality rows (as
+    ``structured_sqp._dense_step``).
+
+    Returns ``(solved, d (nv,), lam_eq, lam_in)`` and :func:`step_terms`'s
+    eight results for them; not ``solved`` (the rest then empty or zero)
+    where the solve failed or its solution is not finite.
+    """
+    cdef const double[:, ::1] vh = _f2(h)
+    cdef const double[::1] vg = _f1(g)
+    cdef const double[:, ::1] veq = _f2(j_eq)
+    cdef const double[::1] vceq = _f1(c_eq)
+    cdef const double[:, ::1] vin = _f2(j_in)
+    cdef const double[::1] vcin = _f1(c_in)
+    cdef const double[::1] vy = _f1(y)
+    cdef Py_ssize_t nv = vg.shape[0], m_eq = vceq.shape[0], m_in = vcin.shape[0], i
+    cdef double out[7]
+    c_qp = np.empty(m_in)
+    _qp_row_values(vin, vcin, c_qp)
+    cdef _DenseQP qp = _dense_qp_arrays(vh, vg, veq, vceq, vin, c_qp, vy, radius, penalty)
+    cdef double[::1] a = qp.q
+    for i in range(qp.nt):
+        a[i] = -a[i]
+    x = np.zeros(qp.nt)
+    lagr = np.zeros(qp.cb.shape[0])
+    cdef double[::1] vx = x
+    cdef double[::1] vl = lagr
+    cdef int status
+    cdef bint finite = True
+    cdef const double[:, ::1] vP = qp.P
+    cdef const double[:, ::1] vct = qp.ct
+    cdef const double[::1] vcb = qp.cb
+    with nogil:
+        status = _dual_solve(vP, a, vct, vcb, m_eq, vx, vl)
+    if status < 0:
+        raise MemoryError("dual_qp: workspace")
+    for i in range(qp.nt):
+        if not isfinite(vx[i]):
+            finite = False
+    if status != 0 or not finite:
+        empty = np.zeros(0)
+        return False, empty, empty, empty, 0.0, 0.0, 0.0, 0.0, empty, 0.0, 0.0, 0.0
+    d = x[:nv]
+    lam_eq = -lagr[:m_eq]
+    lam_in = lagr[m_eq : m_eq + m_in]
+    mu = np.zeros(nv)
+    _step_terms(vg, d, veq, lam_eq, vin, lam_in, vceq, vcin, vy, tol, out, mu)
+    return True, d, lam_eq, lam_in, out[0], out[1], out[2], out[3], mu, out[4], out[5], out[6]
