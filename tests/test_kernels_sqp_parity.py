@@ -2,8 +2,8 @@
 
 Temporary (the lead deletes it with ``vgt.compiled``). The arguments are
 captured from the planner's own calls while it plans seeded random scenes
-(``tests.support.physical_oracle.random_case``) of 3, 6 and 20 modules with
-spheres, capsules and boxes; each Cython kernel (``vgt.kernels.dual_qp``,
+of 3, 6 and 20 modules with spheres, capsules and boxes
+(``tests.support.sqp_capture``); each Cython kernel (``vgt.kernels.dual_qp``,
 ...) is then called on them beside its numba twin (``vgt.compiled.*``), and
 the results must agree bit for bit (the port keeps the order of the
 floating-point operations).
@@ -14,50 +14,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import vgt
 from vgt.compiled import dual_qp as nb_dual_qp
 from vgt.compiled import sqp_terms as nb_sqp_terms
 from vgt.kernels import dual_qp, sqp_terms
-from vgt.planning.physical import structured_sqp
 
-from tests.support.physical_oracle import random_case
+from tests.support.sqp_capture import capture, point_arguments
 
 SIZES = (3, 6, 20)
-KINDS = ("sphere", "capsule", "box")
-
-
-def _copy(v):
-    return np.array(v, copy=True) if isinstance(v, np.ndarray) else v
 
 
 @pytest.fixture(scope="module")
 def captured():
     """``{kernel name: [argument tuples]}`` of the planner's calls on the random scenes."""
-    names = ("dense_step", "iteration_terms")
-    # the module the planner calls each from: the Cython one, else the numba one not yet ported
-    modules = (structured_sqp.sqp_terms, getattr(structured_sqp, "fused_terms", None))
-    owner = {name: next(m for m in modules if hasattr(m, name)) for name in names}
-    seen: dict[str, list] = {name: [] for name in names}
-    originals = {name: getattr(owner[name], name) for name in names}
-
-    def recorder(name):
-        def record(*args):
-            seen[name].append(tuple(_copy(v) for v in args))
-            return originals[name](*args)
-
-        return record
-
-    try:
-        for name in names:
-            setattr(owner[name], name, recorder(name))
-        for n in SIZES:
-            for i, kind in enumerate(KINDS):
-                case = random_case(np.random.default_rng([n, i, 11]), n, kinds=(kind,))
-                vgt.plan(case.scene, case.target)
-    finally:
-        for name, fn in originals.items():
-            setattr(owner[name], name, fn)
-    return seen
+    return {name: [args for _, args in calls] for name, calls in capture(SIZES).items()}
 
 
 def _same(a, b, where: str) -> None:
@@ -103,40 +72,12 @@ def test_dense_step_terms_match_numba_on_the_qps_of_plans(captured):
             _same(sqp_terms.kkt_residual(*k_args), nb_sqp_terms.kkt_residual(*k_args), f"kkt {k}")
 
 
-def _point_terms(args):
-    """The numba iteration's own pieces at captured ``iteration_terms`` arguments.
-
-    Returns the arguments of ``linearisation`` (without its three flags), of
-    ``hessian_weights`` and of ``qp_hessian``, as ``iteration_terms`` passes them.
-    """
-    values, cache, refresh_tol, model, problem, goal, lam_eq, prev_pairs, lam_in = args[:9]
-    first, exact, hard = args[9:]
-    lin, lam_eq, cache, _, point = nb_sqp_terms.iteration_point(
-        values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
-    )
-    h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point
-    x, _, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
-    dtop, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, clear_jac = rates
-    _, members, _, kinds, params, _, _, level, local, fd_step = model
-    lower, start, scales, k, opts, ng, width_sq, _ = problem
-    g, j_eq, j_in = lin[1], lin[3], lin[5]
-    lin_args = (x, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal,
-                normal_jac, ng, goal, clearance, clear_jac)  # fmt: skip
-    weight_args = (g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs, scales[1], hard,
-                   ng)  # fmt: skip
-    hess_args = (h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq,
-                 hard, ng, 0, pairs, members, points, ga, gb, kinds, params, fd_step, tip,
-                 tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
-                 d2h, level, local, d2top, domega)  # fmt: skip
-    return lin_args, weight_args, hess_args, (exact, hard)
-
-
 def test_linearisation_and_weights_match_numba_on_the_points_of_plans(captured):
     calls = captured["iteration_terms"]
     assert len(calls) >= 30
     seen_pairs = 0
     for k, args in enumerate(calls):
-        lin_args, weight_args, hess_args, (exact, hard) = _point_terms(args)
+        lin_args, weight_args, hess_args, (exact, hard) = point_arguments(args)
         for hessian in (True, False):
             for ex in {exact, False}:
                 a = (*lin_args, hessian, ex, hard)

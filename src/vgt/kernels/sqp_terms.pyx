@@ -104,16 +104,52 @@ cdef double C_VAR_BOUND = 1e6  # the slacks' upper bound in the elastic QP
 
 
 # ---------------------------------------------------------------- conversions and helpers
-cdef inline object _f1(object a):
-    return np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+# The defs acquire their arguments' buffers directly (no copy, read-only arrays too); only an
+# argument that is not C-contiguous float64 (int64 for pairs) is converted first.
+cdef const double[::1] _v1(object a) except *:
+    cdef const double[::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
 
 
-cdef inline object _f2(object a):
-    return np.ascontiguousarray(a, dtype=np.float64)
+cdef const double[:, ::1] _v2(object a) except *:
+    cdef const double[:, ::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
 
 
-cdef inline object _i2(object a):
-    return np.ascontiguousarray(a, dtype=np.int64)
+cdef const double[:, :, ::1] _v3(object a) except *:
+    cdef const double[:, :, ::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
+
+
+cdef const double[:, :, :, ::1] _v4(object a) except *:
+    cdef const double[:, :, :, ::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
+
+
+cdef const int64_t[:, ::1] _pairs(object a) except *:
+    """Pairs (r, 2) int64 (an empty array of any shape is none)."""
+    cdef const int64_t[:, ::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.int64).reshape(-1, 2)
+    return v
 
 
 cdef inline double _max(double a, double b) noexcept nogil:
@@ -220,7 +256,7 @@ def _numpy_sum(a):
     numpy sums pairwise: blocks of up to 128 (8 partial sums), longer runs
     split in two (the first part a multiple of 8) and the halves' sums added.
     """
-    cdef const double[::1] v = _f1(a)
+    cdef const double[::1] v = _v1(a)
     if v.shape[0] == 0:
         return 0.0
     return _pairwise_sum(&v[0], v.shape[0])
@@ -244,7 +280,7 @@ cdef double _violation_c(const double[::1] c_eq, const double[::1] c_in) except?
 
 def _violation(c_eq, c_in):
     """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
-    return _violation_c(_f1(c_eq), _f1(c_in))
+    return _violation_c(_v1(c_eq), _v1(c_in))
 
 
 # ---------------------------------------------------------------- objective and rows
@@ -413,8 +449,8 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,), violation``
     (``sum |c_eq| + sum max(-c_in, 0)``).
     """
-    cdef const double[::1] vx = _f1(x)
-    cdef const double[::1] vclear = _f1(clearance)
+    cdef const double[::1] vx = _v1(x)
+    cdef const double[::1] vclear = _v1(clearance)
     cdef Py_ssize_t nv = vx.shape[0], m_eq = 3 if exact else 0
     cdef Py_ssize_t m_in = vclear.shape[0] + (1 if hard else 0)
     cdef double f, viol = 0.0
@@ -427,9 +463,9 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     y = np.empty(nv)
     mu_t = np.zeros(3)
     mu_n = np.zeros(3)
-    f = _linearisation(vx, _f1(lower), _f1(start), _f1(scales), _f2(chords), _f2(chord_jac),
-                       _f2(d2top), _f1(k), _f1(opts), _f1(tip), _f2(tip_jac), _f1(normal),
-                       _f2(normal_jac), _f1(ng), _f1(goal), vclear, _f2(clear_jac), hessian,
+    f = _linearisation(vx, _v1(lower), _v1(start), _v1(scales), _v2(chords), _v3(chord_jac),
+                       _v4(d2top), _v1(k), _v1(opts), _v1(tip), _v2(tip_jac), _v1(normal),
+                       _v2(normal_jac), _v1(ng), _v1(goal), vclear, _v2(clear_jac), hessian,
                        exact, hard, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
     return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol
 
@@ -475,8 +511,8 @@ def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, cleara
     Arguments as :func:`linearisation` (values only).
     """
     cdef double viol = 0.0
-    cdef double f = _merit_terms(_f1(x), _f1(start), _f1(scales), _f2(chords), _f1(k), _f1(opts),
-                                 _f1(tip), _f1(normal), _f1(ng), _f1(goal), _f1(clearance),
+    cdef double f = _merit_terms(_v1(x), _v1(start), _v1(scales), _v2(chords), _v1(k), _v1(opts),
+                                 _v1(tip), _v1(normal), _v1(ng), _v1(goal), _v1(clearance),
                                  exact, hard, &viol)
     return f, viol
 
@@ -540,11 +576,11 @@ def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
     at the active bounds of ``clip(y, 0, 1)`` (within ``tol``) from the sign
     of the reduced gradient ``g - J^T lambda``.
     """
-    cdef const double[::1] vg = _f1(g)
+    cdef const double[::1] vg = _v1(g)
     cdef double out[4]
     mu = np.zeros(vg.shape[0])
-    _kkt_residual(vg, _f2(j_eq), _f1(lam_eq), _f2(j_in), _f1(lam_in), _f1(c_eq), _f1(c_in),
-                  _f1(y), tol, out, mu)
+    _kkt_residual(vg, _v2(j_eq), _v1(lam_eq), _v2(j_in), _v1(lam_in), _v1(c_eq), _v1(c_in),
+                  _v1(y), tol, out, mu)
     return out[0], out[1], out[2], out[3], mu
 
 
@@ -566,7 +602,7 @@ cdef void _step_summary(const double[::1] g, const double[::1] d, const double[:
 def step_summary(g, d, lam_eq, lam_in):
     """``(max |d|, max |lambda| (0 if none), g . d)`` of a step ``d`` (nv,) and its multipliers."""
     cdef double out[3]
-    _step_summary(_f1(g), _f1(d), _f1(lam_eq), _f1(lam_in), out)
+    _step_summary(_v1(g), _v1(d), _v1(lam_eq), _v1(lam_in), out)
     return out[0], out[1], out[2]
 
 
@@ -586,11 +622,11 @@ def step_terms(g, d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
     Returns ``stationarity, primal, dual, complementarity, bound multipliers
     (nv,), max |d|, max |lambda|, g . d``.
     """
-    cdef const double[::1] vg = _f1(g)
+    cdef const double[::1] vg = _v1(g)
     cdef double out[7]
     mu = np.zeros(vg.shape[0])
-    _step_terms(vg, _f1(d), _f2(j_eq), _f1(lam_eq), _f2(j_in), _f1(lam_in), _f1(c_eq),
-                _f1(c_in), _f1(y), tol, out, mu)
+    _step_terms(vg, _v1(d), _v2(j_eq), _v1(lam_eq), _v2(j_in), _v1(lam_in), _v1(c_eq),
+                _v1(c_in), _v1(y), tol, out, mu)
     return out[0], out[1], out[2], out[3], mu, out[4], out[5], out[6]
 
 
@@ -604,7 +640,7 @@ cdef void _trust_box(const double[::1] y, double radius, double[::1] lo,
 
 def trust_box(y, radius):
     """Bounds ``lo = max(-y, -radius)``, ``hi = min(1 - y, radius)`` (nv,) of the step."""
-    cdef const double[::1] vy = _f1(y)
+    cdef const double[::1] vy = _v1(y)
     lo = np.empty(vy.shape[0])
     hi = np.empty(vy.shape[0])
     _trust_box(vy, radius, lo, hi)
@@ -643,9 +679,9 @@ def active_rows(j_eq, j_in, weights, with_normal):
     ``weights`` (r,) are the pairs' (``j_in``'s first ``r`` rows); ``with_normal``:
     ``j_in``'s last row too.
     """
-    cdef const double[:, ::1] veq = _f2(j_eq)
-    cdef const double[:, ::1] vin = _f2(j_in)
-    cdef const double[::1] vw = _f1(weights)
+    cdef const double[:, ::1] veq = _v2(j_eq)
+    cdef const double[:, ::1] vin = _v2(j_in)
+    cdef const double[::1] vw = _v1(weights)
     rows = np.empty((_active_count(veq, vin, vw, with_normal), veq.shape[1]))
     _active_rows(veq, vin, vw, with_normal, rows)
     return rows
@@ -720,8 +756,8 @@ def convexify(h, rows):
     that factorises; else the last of those plus ``tau I``, ``tau = 1e-8 s 10^j``
     (j = 0..19, the first that factorises, or j = 20). A new array.
     """
-    cdef const double[:, ::1] vh = _f2(h)
-    cdef const double[:, ::1] vr = _f2(rows)
+    cdef const double[:, ::1] vh = _v2(h)
+    cdef const double[:, ::1] vr = _v2(rows)
     out = np.empty((vh.shape[0], vh.shape[0]))
     _convexify(vh, vr, out)
     return out
@@ -748,9 +784,9 @@ def pair_weights(prev_pairs, lam_in, pairs):
     ``prev_pairs`` (p, 2) are the ``(obstacle, member)`` pairs of ``lam_in``'s first
     ``p`` rows (unique).
     """
-    cdef const int64_t[:, ::1] vp = _i2(pairs).reshape(-1, 2)
+    cdef const int64_t[:, ::1] vp = _pairs(pairs)
     out = np.zeros(vp.shape[0])
-    _pair_weights(_i2(prev_pairs).reshape(-1, 2), _f1(lam_in), vp, out)
+    _pair_weights(_pairs(prev_pairs), _v1(lam_in), vp, out)
     return out
 
 
@@ -764,7 +800,7 @@ cdef bint _elastic_active(const double[::1] lam_in) noexcept nogil:
 
 def elastic_active(lam_in):
     """Whether the inequality multipliers ``lam_in`` (m,) sum to :data:`ELASTIC_ACTIVE` or more."""
-    return _elastic_active(_f1(lam_in))
+    return _elastic_active(_v1(lam_in))
 
 
 cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[::1] b,
@@ -836,7 +872,7 @@ def min_norm_lstsq(a, b):
         raise ValueError(f"a: expected a 2-D array, got shape {arr.shape}")
     cdef bint transposed = not arr.flags.c_contiguous and arr.flags.f_contiguous
     cdef const double[:, ::1] va = np.ascontiguousarray(arr.T if transposed else arr)
-    cdef const double[::1] vb = _f1(b)
+    cdef const double[::1] vb = _v1(b)
     cdef Py_ssize_t m = arr.shape[0]
     if vb.shape[0] != m:
         raise ValueError(f"b: expected {m} values (a's rows), got {vb.shape[0]}")
@@ -912,12 +948,12 @@ def hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs
     (:func:`pair_weights`); neither the normal row's nor the pairs' multipliers
     where the previous QP's inequality slack was active (:func:`elastic_active`).
     """
-    cdef const int64_t[:, ::1] vp = _i2(pairs).reshape(-1, 2)
+    cdef const int64_t[:, ::1] vp = _pairs(pairs)
     tip_w = np.empty(3)
     normal_w = np.empty(3)
     weights = np.empty(vp.shape[0])
-    _hessian_weights(_f1(g), _f2(j_eq), _f2(j_in), _f1(mu_t), _f1(mu_n), _f1(lam_eq),
-                     _i2(prev_pairs).reshape(-1, 2), _f1(lam_in), vp, length, hard, _f1(ng),
+    _hessian_weights(_v1(g), _v2(j_eq), _v2(j_in), _v1(mu_t), _v1(mu_n), _v1(lam_eq),
+                     _pairs(prev_pairs), _v1(lam_in), vp, length, hard, _v1(ng),
                      tip_w, normal_w, weights)
     return tip_w, normal_w, weights
 
@@ -1040,9 +1076,9 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
     first): the negated ``A`` and ``G`` rows, then the lower and upper
     variable bounds; else those two are empty.
     """
-    cdef const double[::1] vg = _f1(g)
-    cdef const double[::1] veq = _f1(c_eq)
-    cdef const double[::1] vin = _f1(c_in)
+    cdef const double[::1] vg = _v1(g)
+    cdef const double[::1] veq = _v1(c_eq)
+    cdef const double[::1] vin = _v1(c_in)
     cdef Py_ssize_t nv = vg.shape[0], m_eq = veq.shape[0], m_in = vin.shape[0]
     cdef Py_ssize_t nt = nv + (1 if m_in else 0) + 2 * m_eq
     cdef Py_ssize_t rows = m_eq + m_in + 2 * nt if with_rows else 0
@@ -1054,7 +1090,7 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
     G = np.zeros((m_in, nt))
     ct = np.zeros((rows, nt))
     cb = np.zeros(rows)
-    _elastic_qp(_f2(h), vg, _f2(j_eq), veq, _f2(j_in), vin, _f1(lo), _f1(hi), penalty,
+    _elastic_qp(_v2(h), vg, _v2(j_eq), veq, _v2(j_in), vin, _v1(lo), _v1(hi), penalty,
                 with_rows, P, q, lb, ub, A, G, ct, cb)
     return P, q, lb, ub, A, G, ct, cb
 
@@ -1086,9 +1122,9 @@ def qp_row_values(j_in, c_in):
     (the KKT residual and the merit keep its own value). A copy; ``c_in``
     itself is not changed.
     """
-    cdef const double[::1] vc = _f1(c_in)
+    cdef const double[::1] vc = _v1(c_in)
     out = np.empty(vc.shape[0])
-    _qp_row_values(_f2(j_in), vc, out)
+    _qp_row_values(_v2(j_in), vc, out)
     return out
 
 
@@ -1132,8 +1168,8 @@ def dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
     ``G = P`` (nt, nt), ``a = -q`` (nt,), ``C^T`` (m_eq + m_in + 2 nt, nt)
     and ``b`` as :func:`elastic_qp` returns them.
     """
-    cdef _DenseQP qp = _dense_qp_arrays(_f2(h), _f1(g), _f2(j_eq), _f1(c_eq), _f2(j_in),
-                                        _f1(c_in), _f1(y), radius, penalty)
+    cdef _DenseQP qp = _dense_qp_arrays(_v2(h), _v1(g), _v2(j_eq), _v1(c_eq), _v2(j_in),
+                                        _v1(c_in), _v1(y), radius, penalty)
     return qp.P, -qp.q, qp.ct, qp.cb
 
 
@@ -1152,13 +1188,13 @@ def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     eight results for them; not ``solved`` (the rest then empty or zero)
     where the solve failed or its solution is not finite.
     """
-    cdef const double[:, ::1] vh = _f2(h)
-    cdef const double[::1] vg = _f1(g)
-    cdef const double[:, ::1] veq = _f2(j_eq)
-    cdef const double[::1] vceq = _f1(c_eq)
-    cdef const double[:, ::1] vin = _f2(j_in)
-    cdef const double[::1] vcin = _f1(c_in)
-    cdef const double[::1] vy = _f1(y)
+    cdef const double[:, ::1] vh = _v2(h)
+    cdef const double[::1] vg = _v1(g)
+    cdef const double[:, ::1] veq = _v2(j_eq)
+    cdef const double[::1] vceq = _v1(c_eq)
+    cdef const double[:, ::1] vin = _v2(j_in)
+    cdef const double[::1] vcin = _v1(c_in)
+    cdef const double[::1] vy = _v1(y)
     cdef Py_ssize_t nv = vg.shape[0], m_eq = vceq.shape[0], m_in = vcin.shape[0], i
     cdef double out[7]
     c_qp = np.empty(m_in)
