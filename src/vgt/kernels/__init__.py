@@ -37,16 +37,25 @@ Modules:
 - ``vgt.kernels.riccati``: the long chains' QP: the lifted QP written as an
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
-  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``).
+  (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.chain_terms``: the structured planner's chain terms: world
+  frame rates, tip, normal and joint Jacobians, clearance rows and the
+  weighted Hessian of tip, normal and point terms (its cdef core shared
+  through ``chain_terms.pxd``);
+- ``vgt.kernels.clearance``: the member x obstacle screen of a configuration
+  and the curvature of weighted clearances (on the cdef cores of
+  ``distance`` and ``chain_terms``; its own shared through ``clearance.pxd``)
+  (both used by ``vgt.planning.physical.compiled_model``).
 """
 
 try:
-    from . import check, distance, kinematics, paper, riccati
+    from . import chain_terms, check, clearance, distance, kinematics, paper, riccati
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati) is not compiled: install the "
+        "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance) is not "
+        "compiled: install the "
         "package (pip install . or pip install -e .) or build it in place (python setup.py "
         "build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati"]
+__all__ = ["chain_terms", "check", "clearance", "distance", "kinematics", "paper", "riccati"]

@@ -24,12 +24,6 @@ import numpy as np
 
 from ...chain import chain_fk
 from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
-from ...compiled.chain_terms import (
-    point_jacobians,
-    tip_normal_terms,
-    weighted_hessian,
-)
-from ...compiled.clearance import clearance_world
 from ...compiled.kinematics import geometry_params
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
@@ -42,6 +36,8 @@ from ...compiled.sqp_terms import (
 )
 from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...distance import pack_obstacles
+from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
+from ...kernels.clearance import clearance_world
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint

@@ -1,0 +1,84 @@
+"""The Cython chain kernels against the numba ones they replace, on real planning inputs.
+
+Temporary, until numba goes (the lead deletes it with ``vgt.compiled``): the
+points and polishes of plans of random scenes (3-40 modules, spheres, capsules
+and boxes; :mod:`tests.support.chain_capture`) are passed to both versions of
+each kernel, which must agree to the bit (same loops, same order of
+operations, the same BLAS calls for the small matrix products).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vgt.compiled import chain_terms as numba_terms
+from vgt.compiled import clearance as numba_clearance
+from vgt.kernels import chain_terms, clearance
+
+from tests.support.chain_capture import capture, point_inputs
+
+LENGTHS = (3, 6, 20, 40)
+
+
+@pytest.fixture(scope="module", params=LENGTHS)
+def captured(request):
+    n = request.param
+    cap = capture(n, range(2 if n < 40 else 1), per_plan=4)
+    assert cap.points
+    return cap
+
+
+def _same(got, want, name):
+    if isinstance(want, tuple):
+        assert isinstance(got, tuple) and len(got) == len(want), name
+        for g, w in zip(got, want, strict=True):
+            _same(g, w, name)
+        return
+    got, want = np.asarray(got), np.asarray(want)
+    assert got.dtype == want.dtype and got.shape == want.shape, name
+    assert np.array_equal(got, want, equal_nan=True), name
+
+
+PLAIN = {
+    "frame_rates": chain_terms,
+    "tip_normal_jacobians": chain_terms,
+    "pair_rows": chain_terms,
+    "point_jacobians": chain_terms,
+    "term_sums": chain_terms,
+    "weighted_hessian": chain_terms,
+    "screen_pairs": clearance,
+    "clearance_world": clearance,
+}
+NUMBA = {chain_terms: numba_terms, clearance: numba_clearance}
+
+
+def test_chain_terms_and_clearance_match_numba_bitwise(captured):
+    rng = np.random.default_rng(captured.n)
+    seen_pairs = 0
+    for model, values in captured.points:
+        inp = point_inputs(model, values, rng)
+        seen_pairs += len(inp["pair_hessian"])
+        for name, mod in PLAIN.items():
+            _same(getattr(mod, name)(*inp[name]), getattr(NUMBA[mod], name)(*inp[name]), name)
+        got = chain_terms.tip_normal_terms(*inp["tip_normal_terms"])
+        want = numba_terms.tip_normal_terms(*inp["tip_normal_terms"])
+        t = want[-1]
+        assert got[-1] == t
+        # rows from t on are left uninitialised by both
+        _same(tuple(a[:t] for a in got[:5]), tuple(a[:t] for a in want[:5]), "tip_normal_terms")
+        _same(got[2], want[2], "tip_normal_terms is_dir")
+        _same(got[3], want[3], "tip_normal_terms levels")
+        for args in inp["pair_hessian"]:
+            _same(clearance.pair_hessian(*args), numba_clearance.pair_hessian(*args), "pair")
+        for args in inp["own_block"]:
+            b1, b2 = np.full((3, 3), 7.0), np.full((3, 3), 7.0)
+            assert clearance.own_block(*args, b1) == numba_clearance.own_block(*args, b2)
+            _same(b1, b2, "own_block")
+        _, m_d2, q, mm = numba_terms.term_sums(*inp["term_sums"])
+        for j in range(captured.n):
+            b1, b2 = np.empty((3, 3)), np.empty((3, 3))
+            chain_terms.diagonal_block(j, *inp["diagonal_block"], m_d2, q, mm, b1)
+            numba_terms.diagonal_block(j, *inp["diagonal_block"], m_d2, q, mm, b2)
+            _same(b1, b2, "diagonal_block")
+    assert seen_pairs > 0  # the clearance curvature was exercised
