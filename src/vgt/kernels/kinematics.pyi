@@ -89,3 +89,35 @@ def chain_jacobian(
 def closure(p: np.ndarray, theta: np.ndarray, lengths: np.ndarray, out: np.ndarray) -> None: ...
 def closure_jacobian(p: np.ndarray, theta: np.ndarray, out: np.ndarray) -> None: ...
 def symmetric_angle(p: np.ndarray, length: np.ndarray, out: np.ndarray) -> None: ...
+def chain_state(
+    p: np.ndarray,
+    act: np.ndarray,
+    initial: np.ndarray,
+    symmetric: bool,
+    theta: np.ndarray,
+    nodes: np.ndarray,
+    rots: np.ndarray,
+    parent: np.ndarray,
+    points: np.ndarray,
+    residual: np.ndarray,
+    ok: np.ndarray,
+) -> int: ...
+def second(
+    p: np.ndarray,
+    lengths: np.ndarray,
+    theta: np.ndarray,
+    top: np.ndarray,
+    omega: np.ndarray,
+    middle: np.ndarray,
+    offset: np.ndarray,
+) -> int: ...
+def second_differenced(
+    p: np.ndarray,
+    lengths: np.ndarray,
+    theta: np.ndarray,
+    h: float,
+    top: np.ndarray,
+    omega: np.ndarray,
+    middle: np.ndarray,
+    offset: np.ndarray,
+) -> int: ...

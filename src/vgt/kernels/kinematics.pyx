@@ -240,8 +240,11 @@ cdef bint _continuation(const double* p, const double* lengths, double* theta) n
 
 
 cdef int _forward_angles(const double* p, const double* lengths, const double* theta0,
-                         bint symmetric, double* theta) noexcept nogil:
-    """Assembly-branch face angles into ``theta``; a ``FORWARD_*`` status (NaN unless 0)."""
+                         bint symmetric, bint continuation, double* theta) noexcept nogil:
+    """Assembly-branch face angles into ``theta``; a ``FORWARD_*`` status (NaN unless 0).
+
+    Without ``continuation`` only Newton from the start is tried (status 3 if it misses).
+    """
     cdef int status = _assembly_status(lengths)
     if status == 0:
         _start_angles(p, lengths, theta0, symmetric, theta)
@@ -250,7 +253,7 @@ cdef int _forward_angles(const double* p, const double* lengths, const double* t
         # continuation, which follows the branch itself
         if _newton(p, lengths, theta, 40) and _on_branch(theta, HALF_PI):
             return 0
-        if _continuation(p, lengths, theta):
+        if continuation and _continuation(p, lengths, theta):
             return 0
         status = 3
     theta[0] = NAN; theta[1] = NAN; theta[2] = NAN
@@ -378,21 +381,37 @@ cdef inline void _cross3(const double* x, const double* y, double* o) noexcept n
     o[2] = x[0] * y[1] - x[1] * y[0]
 
 
-cdef bint _module_derivatives(const double* p, const double* lengths, const double* theta,
-                              double* dth, double* du, double* dtop, double* omega, double* dg,
-                              double* dh) noexcept nogil:
+cdef struct ModuleFirst:
+    # one module's first-order intermediates, kept for its second derivatives
+    double cs[6]  # cos theta_m, then sin theta_m
+    double g[9]  # middle nodes G (node, coord)
+    double u[3]  # middle-plane normal U
+    double dd[3]  # d(G_1 . U) / dl_k
+    double dth[9]  # dtheta_m / dl_k (m, k)
+    double dw[9]  # dw / dl_k (coord, k)
+    double du[9]  # dU / dl_k (coord, k)
+    double part[6]  # dF_k/dtheta_k (k), then dF_k/dtheta_{k+1} (3 + k)
+    double wn  # |w|
+    double d  # G_1 . U
+
+
+cdef bint _module_first(const double* p, const double* lengths, const double* theta,
+                        ModuleFirst* w, double* dtop, double* omega, double* dg,
+                        double* dh) noexcept nogil:
     """First derivatives of one module's pose w.r.t. its actuators (last index: actuator k).
 
-    ``dth`` (m, k), ``du``, ``dtop``, ``omega`` (coord, k), ``dg``, ``dh``
-    (node, coord, k). False if the closure Jacobian or the middle plane is
-    degenerate (outputs partial).
+    ``dtop``, ``omega`` (coord, k), ``dg``, ``dh`` (node, coord, k); the
+    intermediates into ``w``. False if the closure Jacobian or the middle
+    plane is degenerate (outputs partial).
     """
     cdef double s = p[I_OFFSET]
-    cdef double cs[6]
-    cdef double g[9]
-    cdef double u[3]
-    cdef double dw[9]
-    cdef double part[6]
+    cdef double* cs = w.cs
+    cdef double* g = w.g
+    cdef double* u = w.u
+    cdef double* dth = w.dth
+    cdef double* dw = w.dw
+    cdef double* du = w.du
+    cdef double* part = w.part
     cdef double x[3]
     cdef double y[3]
     cdef double r1[3]
@@ -406,6 +425,7 @@ cdef bint _module_derivatives(const double* p, const double* lengths, const doub
     _trig(theta, cs)
     _middle_nodes(p, cs, g)
     wn = _middle_plane(g, u, &d)
+    w.wn = wn; w.d = d
     for k in range(3):
         j = (k + 1) % 3
         _closure_partials(p, cs[k], cs[3 + k], cs[j], cs[3 + j], &part[k], &part[3 + k])
@@ -444,6 +464,7 @@ cdef bint _module_derivatives(const double* p, const double* lengths, const doub
             acc += dg[3 * c + k] * u[c]
         for c in range(3):
             acc += g[c] * du[3 * c + k]
+        w.dd[k] = acc
         for c in range(3):
             dtop[3 * c + k] = 2.0 * u[c] * acc + (2.0 * d + s) * du[3 * c + k]
         duk[0] = du[k]; duk[1] = du[3 + k]; duk[2] = du[6 + k]
@@ -452,6 +473,198 @@ cdef bint _module_derivatives(const double* p, const double* lengths, const doub
             omega[3 * c + k] = 2.0 * om[c]
             for m in range(3):
                 dh[9 * m + 3 * c + k] = dg[9 * m + 3 * c + k] + s * du[3 * c + k]
+    return True
+
+
+cdef bint _module_derivatives(const double* p, const double* lengths, const double* theta,
+                              double* dth, double* du, double* dtop, double* omega, double* dg,
+                              double* dh) noexcept nogil:
+    """:func:`_module_first` with ``dtheta_m/dl_k`` (m, k) and ``dU/dl_k`` (coord, k) out."""
+    cdef ModuleFirst w
+    cdef bint ok = _module_first(p, lengths, theta, &w, dtop, omega, dg, dh)
+    cdef int k
+    if ok:
+        for k in range(9):
+            dth[k] = w.dth[k]; du[k] = w.du[k]
+    return ok
+
+
+# ---------------------------------------------------------------- pose second derivatives
+cdef inline void _closure_curvature(const double* p, double c, double s, double cj, double sj,
+                                    double* kk, double* kj, double* jj) noexcept nogil:
+    """Second partials ``F_k,kk``, ``F_k,kj``, ``F_k,jj`` of closure ``k`` (``j = k + 1``)."""
+    cdef double n = p[I_N], r = p[I_R]
+    cdef double a = 4 * n * n, b = -8 * n * n, e = -12 * n * r
+    cdef double cross = -a * c * cj - b * s * sj
+    kk[0] = cross - e * c
+    kj[0] = a * s * sj + b * c * cj
+    jj[0] = cross - e * cj
+
+
+cdef inline double _curvature_rhs(const ModuleFirst* w, const double* curv, int k, int a,
+                                  int b) noexcept nogil:
+    """``-F_k,thth[theta_a, theta_b] + 8 delta_ka delta_kb`` (``curv``: row r, equation k)."""
+    cdef int j = (k + 1) % 3
+    cdef double tka = w.dth[3 * k + a], tkb = w.dth[3 * k + b]
+    cdef double tja = w.dth[3 * j + a], tjb = w.dth[3 * j + b]
+    cdef double quad = (curv[k] * tka * tkb + curv[3 + k] * (tka * tjb + tja * tkb)
+                        + curv[6 + k] * tja * tjb)
+    return -quad + (8.0 if (k == a and k == b) else 0.0)
+
+
+cdef inline void _edge(const double* arr, int node, int stride, int offset,
+                       double* out) noexcept nogil:
+    """``arr[node] - arr[0]`` of a (node, coord) block with the given strides, as (3,)."""
+    cdef int c
+    for c in range(3):
+        out[c] = arr[node * 3 * stride + c * stride + offset] - arr[c * stride + offset]
+
+
+cdef bint _module_second(const double* p, const double* lengths, const double* theta,
+                         double* d2top, double* domega, double* d2g,
+                         double* d2h) noexcept nogil:
+    """Exact second derivatives of one module's pose w.r.t. its actuators (local frame).
+
+    ``d2top``, ``domega`` (a, coord, b): ``d^2 Ot / dl_a dl_b`` and
+    ``d omega_b / dl_a``; ``d2g``, ``d2h`` (a, node, coord, b). Differentiates
+    :func:`_module_first` once more (module docstring of ``vgt.compiled.kinematics``
+    gives the formulas). False if the module is degenerate (outputs partial).
+    """
+    cdef ModuleFirst w
+    cdef double first[18]
+    cdef double dg[27]
+    cdef double dh[27]
+    cdef double curv[9]
+    cdef double th[3]
+    cdef double d2u[3]
+    cdef double d2w[3]
+    cdef double e21[3]
+    cdef double e31[3]
+    cdef double x1[3]
+    cdef double x2[3]
+    cdef double t[3]
+    cdef double dua[3]
+    cdef double dub[3]
+    cdef double spin[3]
+    cdef double tilt[3]
+    cdef double s = p[I_OFFSET], nn = p[I_N], wn, d, d2d, along_a, along_b, mixed
+    cdef double c_, s_, rate, n0, e, bend, tangent
+    cdef int a, b, k, j, m, q, c
+    if not _module_first(p, lengths, theta, &w, first, &first[9], dg, dh):
+        return False
+    wn = w.wn; d = w.d
+    for k in range(3):
+        j = (k + 1) % 3
+        _closure_curvature(p, w.cs[k], w.cs[3 + k], w.cs[j], w.cs[3 + j], &curv[k],
+                           &curv[3 + k], &curv[6 + k])
+    for c in range(3):
+        e21[c] = w.g[3 + c] - w.g[c]; e31[c] = w.g[6 + c] - w.g[c]
+    for a in range(3):
+        for b in range(a, 3):  # symmetric in (a, b) but for the spin term of omega
+            # J theta_ab = rhs
+            if not _cyclic_solve(w.part[0], w.part[1], w.part[2], w.part[3], w.part[4],
+                                 w.part[5], _curvature_rhs(&w, curv, 0, a, b),
+                                 _curvature_rhs(&w, curv, 1, a, b),
+                                 _curvature_rhs(&w, curv, 2, a, b), th):
+                return False
+            for m in range(3):  # d^2 G_m
+                c_ = w.cs[m]; s_ = w.cs[3 + m]
+                rate = w.dth[3 * m + a] * w.dth[3 * m + b]
+                for q in range(3):
+                    n0 = 1.0 if q == 0 else 0.0
+                    e = p[I_INWARD + 3 * m + q]
+                    bend = nn * (-c_ * e - s_ * n0)
+                    tangent = nn * (-s_ * e + c_ * n0)
+                    d2g[27 * a + 9 * m + 3 * q + b] = bend * rate + tangent * th[m]
+            # d^2 w = e21_ab x e31 + e21_b x e31_a + e21_a x e31_b + e21 x e31_ab
+            _edge(&d2g[27 * a], 1, 3, b, x1)
+            _cross3(x1, e31, d2w)
+            _edge(dg, 1, 3, b, x1); _edge(dg, 2, 3, a, x2)
+            _cross3(x1, x2, t)
+            for c in range(3):
+                d2w[c] = d2w[c] + t[c]
+            _edge(dg, 1, 3, a, x1); _edge(dg, 2, 3, b, x2)
+            _cross3(x1, x2, t)
+            for c in range(3):
+                d2w[c] = d2w[c] + t[c]
+            _edge(&d2g[27 * a], 2, 3, b, x2)
+            _cross3(e21, x2, t)
+            for c in range(3):
+                d2w[c] = d2w[c] + t[c]
+            # d^2 U
+            along_a = w.dw[a] * w.u[0] + w.dw[3 + a] * w.u[1] + w.dw[6 + a] * w.u[2]
+            along_b = w.dw[b] * w.u[0] + w.dw[3 + b] * w.u[1] + w.dw[6 + b] * w.u[2]
+            for c in range(3):
+                dua[c] = w.du[3 * c + a]; dub[c] = w.du[3 * c + b]
+            mixed = w.dw[b] * dua[0] + w.dw[3 + b] * dua[1] + w.dw[6 + b] * dua[2]
+            mixed = mixed + w.u[0] * d2w[0]
+            mixed = mixed + w.u[1] * d2w[1]
+            mixed = mixed + w.u[2] * d2w[2]
+            for c in range(3):
+                d2u[c] = (d2w[c] - dua[c] * along_b - dub[c] * along_a - w.u[c] * mixed) / wn
+            d2d = 0.0  # d^2 (G_1 . U)
+            for c in range(3):
+                d2d += d2g[27 * a + 3 * c + b] * w.u[c] + dg[3 * c + b] * dua[c]
+                d2d += dg[3 * c + a] * dub[c] + w.g[c] * d2u[c]
+            _cross3(dua, dub, spin)
+            _cross3(w.u, d2u, tilt)
+            for c in range(3):
+                d2top[9 * a + 3 * c + b] = (2.0 * d2d * w.u[c] + 2.0 * w.dd[b] * dua[c]
+                                            + 2.0 * w.dd[a] * dub[c] + (2.0 * d + s) * d2u[c])
+                d2top[9 * b + 3 * c + a] = d2top[9 * a + 3 * c + b]
+                domega[9 * a + 3 * c + b] = 2.0 * spin[c] + 2.0 * tilt[c]
+                domega[9 * b + 3 * c + a] = -2.0 * spin[c] + 2.0 * tilt[c]
+                for m in range(3):
+                    d2g[27 * b + 9 * m + 3 * c + a] = d2g[27 * a + 9 * m + 3 * c + b]
+                    d2h[27 * a + 9 * m + 3 * c + b] = d2g[27 * a + 9 * m + 3 * c + b] + s * d2u[c]
+                    d2h[27 * b + 9 * m + 3 * c + a] = d2h[27 * a + 9 * m + 3 * c + b]
+    return True
+
+
+cdef bint _module_shifted_first(const double* p, const double* lengths, const double* theta,
+                                double h, int a, double* dtop, double* omega, double* dg,
+                                double* dh) noexcept nogil:
+    """:func:`_module_first` at ``lengths + h e_a``, Newton from ``theta``; False if unsolved."""
+    cdef double shifted[3]
+    cdef double angles[3]
+    cdef ModuleFirst w
+    cdef int k
+    for k in range(3):
+        shifted[k] = lengths[k] + h if k == a else lengths[k]
+        angles[k] = theta[k]
+    if (_assembly_status(shifted) != 0 or not _newton(p, shifted, angles, 40)
+            or not _on_branch(angles, HALF_PI)):
+        return False
+    return _module_first(p, shifted, angles, &w, dtop, omega, dg, dh)
+
+
+cdef bint _module_second_fd(const double* p, const double* lengths, const double* theta,
+                            double h, double* d2top, double* domega, double* d2g,
+                            double* d2h) noexcept nogil:
+    """Central differences (step ``h``) of the module Jacobians, layouts as :func:`_module_second`.
+
+    Each shifted module is re-solved by Newton (40 steps) from ``theta`` on
+    the assembly branch; False if one cannot be.
+    """
+    cdef double plus[72]  # dtop (9), omega (9), dg (27), dh (27)
+    cdef double minus[72]
+    cdef int a, c, b, m
+    for a in range(3):
+        if not _module_shifted_first(p, lengths, theta, h, a, plus, &plus[9], &plus[18],
+                                     &plus[45]):
+            return False
+        if not _module_shifted_first(p, lengths, theta, -h, a, minus, &minus[9], &minus[18],
+                                     &minus[45]):
+            return False
+        for c in range(3):
+            for b in range(3):
+                d2top[9 * a + 3 * c + b] = (plus[3 * c + b] - minus[3 * c + b]) / (2 * h)
+                domega[9 * a + 3 * c + b] = (plus[9 + 3 * c + b] - minus[9 + 3 * c + b]) / (2 * h)
+                for m in range(3):
+                    d2g[27 * a + 9 * m + 3 * c + b] = (
+                        plus[18 + 9 * m + 3 * c + b] - minus[18 + 9 * m + 3 * c + b]) / (2 * h)
+                    d2h[27 * a + 9 * m + 3 * c + b] = (
+                        plus[45 + 9 * m + 3 * c + b] - minus[45 + 9 * m + 3 * c + b]) / (2 * h)
     return True
 
 
@@ -538,7 +751,7 @@ def forward(const double[::1] p, const double[:, ::1] lengths, const double[:, :
         _check(name, got, b)
     with nogil:
         for i in range(b):
-            st = _forward_angles(&p[0], &lengths[i, 0], &initial[i, 0], symmetric,
+            st = _forward_angles(&p[0], &lengths[i, 0], &initial[i, 0], symmetric, True,
                                  &theta[i, 0])
             if st == 0 and not _pose(&p[0], &theta[i, 0], &top[i, 0], &rot[i, 0, 0],
                                      &middle[i, 0, 0], &normal[i, 0]):
@@ -762,6 +975,15 @@ cdef Py_ssize_t _chain_fk_one(const double* p, const double* act, const double* 
                               bint symmetric, Py_ssize_t n, double* theta, double* nodes,
                               double* rots, double* residual, unsigned char* status) noexcept nogil:
     """One chain of :func:`chain_fk` (row-major (n, 3) and (n, 3, 3) blocks); first bad module or -1."""
+    return _chain_fk_core(p, act, initial, symmetric, True, n, theta, nodes, rots, residual,
+                          status)
+
+
+cdef Py_ssize_t _chain_fk_core(const double* p, const double* act, const double* initial,
+                               bint symmetric, bint continuation, Py_ssize_t n, double* theta,
+                               double* nodes, double* rots, double* residual,
+                               unsigned char* status) noexcept nogil:
+    """:func:`_chain_fk_one`, with or without continuation; ``status`` may be NULL."""
     cdef Py_ssize_t i, first = -1
     cdef double top[3]
     cdef double q[9]
@@ -770,10 +992,12 @@ cdef Py_ssize_t _chain_fk_one(const double* p, const double* act, const double* 
     cdef double res = 0.0, err
     cdef int st
     for i in range(n):
-        st = _forward_angles(p, &act[3 * i], &initial[3 * i], symmetric, &theta[3 * i])
+        st = _forward_angles(p, &act[3 * i], &initial[3 * i], symmetric, continuation,
+                             &theta[3 * i])
         if st == 0 and not _pose(p, &theta[3 * i], top, q, g, u):
             st = 3
-        status[i] = st
+        if status != NULL:
+            status[i] = st
         if st != 0:
             if first < 0:
                 first = i
@@ -1046,3 +1270,197 @@ def symmetric_angle(const double[::1] p, const double[::1] length, double[::1] o
     with nogil:
         for i in range(b):
             out[i] = _symmetric_angle(&p[0], length[i])
+
+
+# ---------------------------------------------------------------- one configuration, for the planner
+cdef bint _chain_state_core(const double* p, const double* act, const double* theta0,
+                            bint symmetric, Py_ssize_t n, double* theta, double* nodes,
+                            double* rots, double* parent, double* points,
+                            double* residual) noexcept nogil:
+    """Forward kinematics by Newton from ``theta0`` (no continuation), then every joint.
+
+    Layouts in ``kinematics.pxd``. False (outputs NaN) if a module cannot be
+    assembled or its Newton misses the assembly branch.
+    """
+    if _chain_fk_core(p, act, theta0, symmetric, False, n, theta, nodes, rots, residual,
+                      NULL) >= 0:
+        _fill_nan(parent, 9 * n); _fill_nan(points, 3 * (9 * n + 3))
+        return False
+    _chain_joints_one(p, theta, nodes, rots, n, points, parent)
+    return True
+
+
+cdef bint _chain_derivatives_core(const double* p, const double* act, const double* theta,
+                                  Py_ssize_t n, double* dtop, double* omega, double* dg,
+                                  double* dh) noexcept nogil:
+    """:func:`_module_first` of every module; a degenerate module's outputs NaN (then False)."""
+    cdef ModuleFirst w
+    cdef Py_ssize_t i
+    cdef bint ok = True
+    for i in range(n):
+        if not _module_first(p, &act[3 * i], &theta[3 * i], &w, &dtop[9 * i], &omega[9 * i],
+                             &dg[27 * i], &dh[27 * i]):
+            ok = False
+            _fill_nan(&dtop[9 * i], 9); _fill_nan(&omega[9 * i], 9)
+            _fill_nan(&dg[27 * i], 27); _fill_nan(&dh[27 * i], 27)
+    return ok
+
+
+cdef bint _chain_second_core(const double* p, const double* act, const double* theta,
+                             Py_ssize_t n, double* d2top, double* domega, double* d2g,
+                             double* d2h) noexcept nogil:
+    """:func:`_module_second` of every module; a degenerate module's outputs NaN (then False)."""
+    cdef Py_ssize_t i
+    cdef bint ok = True
+    for i in range(n):
+        if not _module_second(p, &act[3 * i], &theta[3 * i], &d2top[27 * i], &domega[27 * i],
+                              &d2g[81 * i], &d2h[81 * i]):
+            ok = False
+            _fill_nan(&d2top[27 * i], 27); _fill_nan(&domega[27 * i], 27)
+            _fill_nan(&d2g[81 * i], 81); _fill_nan(&d2h[81 * i], 81)
+    return ok
+
+
+def chain_state(const double[::1] p, const double[:, :, ::1] act,
+                const double[:, :, ::1] initial, bint symmetric, double[:, :, ::1] theta,
+                double[:, :, ::1] nodes, double[:, :, :, ::1] rots, double[:, :, :, ::1] parent,
+                double[:, :, ::1] points, double[::1] residual, unsigned char[::1] ok):
+    """Forward kinematics by Newton alone (no continuation) and every joint of chains.
+
+    The planner's evaluation of a configuration near the previous one: each
+    module's Newton (40 steps, backtracking) from ``initial``, accepted only
+    on the assembly branch (every angle in ``(pi/2, pi)``); then the frames of
+    :func:`chain_fk` and the joints of :func:`chain_joints`.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    act : array, shape (b, n, 3)
+        Actuator lengths of each module, module 1 first.
+    initial : array, shape (b, n, 3)
+        Newton start angles (rad; non-finite entries start at ``arccos(-1/3)``),
+        not read if ``symmetric`` (pass ``act``).
+    symmetric : bool
+        Start each module from the symmetric module of its mean length.
+    theta, nodes : array, shape (b, n, 3)
+        Outputs: face angles (rad) and world top centres ``O_1 .. O_n``.
+    rots, parent : array, shape (b, n, 3, 3)
+        Outputs: world rotations ``R_1 .. R_n`` and ``R_0 = I .. R_{n-1}``.
+    points : array, shape (b, 9 n + 3, 3)
+        Output: every joint, in the order of :func:`chain_joints`.
+    residual : array, shape (b,)
+        Output: largest relative actuator-length error over the modules.
+    ok : array of uint8, shape (b,)
+        Output: 0 where a module cannot be assembled or its Newton misses the
+        branch (that chain's outputs NaN), else 1.
+
+    Returns
+    -------
+    int
+        Index of the first chain that failed, or -1.
+    """
+    cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, first = -1
+    _check_p(p)
+    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
+                      ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
+                      ("parent", parent.shape[0]), ("points", points.shape[0]),
+                      ("residual", residual.shape[0]), ("ok", ok.shape[0])):
+        _check(name, got, b)
+    for name, got in (("initial", initial.shape[1]), ("theta", theta.shape[1]),
+                      ("nodes", nodes.shape[1]), ("rots", rots.shape[1]),
+                      ("parent", parent.shape[1])):
+        _check(name + " (modules)", got, n)
+    _check("points (joints)", points.shape[1], 9 * n + 3)
+    with nogil:
+        for c in range(b):
+            ok[c] = _chain_state_core(&p[0], &act[c, 0, 0], &initial[c, 0, 0], symmetric, n,
+                                      &theta[c, 0, 0], &nodes[c, 0, 0], &rots[c, 0, 0, 0],
+                                      &parent[c, 0, 0, 0], &points[c, 0, 0], &residual[c])
+            if not ok[c] and first < 0:
+                first = c
+    return first
+
+
+def second(const double[::1] p, const double[:, ::1] lengths, const double[:, ::1] theta,
+           double[:, :, :, ::1] top, double[:, :, :, ::1] omega, double[:, :, :, :, ::1] middle,
+           double[:, :, :, :, ::1] offset):
+    """Exact second derivatives of modules' poses w.r.t. their actuators (local frames).
+
+    ``theta_{,ab}`` from ``dF/dtheta . theta_{,ab} = -(d^2F/dtheta^2)[theta_{,a},
+    theta_{,b}] + 8 delta_{ka} delta_{kb}``, then the first-derivative formulas
+    differentiated once more (``d^2 G``, ``d^2 w``, ``d^2 U``, ``d^2 Ot``,
+    ``d omega``, ``d^2 H = d^2 G + s d^2 U``).
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    lengths, theta : array, shape (b, 3)
+        Actuator lengths and the matching face angles (rad).
+    top, omega : array, shape (b, 3, 3, 3)
+        Outputs ``d^2 Ot / dl_a dl_b`` (length per length^2) and ``d omega_b /
+        dl_a`` (rad per length^2), indexed ``(row, a, coord, b)``.
+    middle, offset : array, shape (b, 3, 3, 3, 3)
+        Outputs ``d^2 G_m / dl_a dl_b`` and ``d^2 H_m / dl_a dl_b``,
+        ``(row, a, node, coord, b)``.
+
+    Returns
+    -------
+    int
+        Index of the first row whose closure Jacobian or middle plane is
+        degenerate (its outputs NaN), or -1.
+    """
+    cdef Py_ssize_t b = lengths.shape[0], i, first = -1
+    _check_p(p)
+    for name, got in (("theta", theta.shape[0]), ("top", top.shape[0]),
+                      ("omega", omega.shape[0]), ("middle", middle.shape[0]),
+                      ("offset", offset.shape[0])):
+        _check(name, got, b)
+    with nogil:
+        for i in range(b):
+            if not _chain_second_core(&p[0], &lengths[i, 0], &theta[i, 0], 1, &top[i, 0, 0, 0],
+                                      &omega[i, 0, 0, 0], &middle[i, 0, 0, 0, 0],
+                                      &offset[i, 0, 0, 0, 0]) and first < 0:
+                first = i
+    return first
+
+
+def second_differenced(const double[::1] p, const double[:, ::1] lengths,
+                       const double[:, ::1] theta, double h, double[:, :, :, ::1] top,
+                       double[:, :, :, ::1] omega, double[:, :, :, :, ::1] middle,
+                       double[:, :, :, :, ::1] offset):
+    """:func:`second` by central differences of :func:`derivatives` with step ``h``.
+
+    Each shifted module ``lengths +- h e_a`` is re-solved by Newton (40 steps)
+    from ``theta`` and accepted only on the assembly branch.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+    lengths, theta : array, shape (b, 3)
+    h : float
+        The step (length units, > 0).
+    top, omega, middle, offset
+        Outputs, as :func:`second`.
+
+    Returns
+    -------
+    int
+        Index of the first row with a shifted module that could not be
+        re-solved (the outputs of that row and later rows are not written), or -1.
+    """
+    cdef Py_ssize_t b = lengths.shape[0], i, first = -1
+    _check_p(p)
+    if not h > 0:
+        raise ValueError(f"h: expected a step > 0, got {h}")
+    for name, got in (("theta", theta.shape[0]), ("top", top.shape[0]),
+                      ("omega", omega.shape[0]), ("middle", middle.shape[0]),
+                      ("offset", offset.shape[0])):
+        _check(name, got, b)
+    with nogil:
+        for i in range(b):
+            if not _module_second_fd(&p[0], &lengths[i, 0], &theta[i, 0], h, &top[i, 0, 0, 0],
+                                     &omega[i, 0, 0, 0], &middle[i, 0, 0, 0, 0],
+                                     &offset[i, 0, 0, 0, 0]):
+                first = i
+                break
+    return first

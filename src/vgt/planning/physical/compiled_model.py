@@ -30,7 +30,6 @@ from ...compiled.chain_terms import (
     weighted_hessian,
 )
 from ...compiled.clearance import clearance_world
-from ...compiled.kinematics import geometry_params
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
 from ...compiled.sqp_terms import (
@@ -74,7 +73,7 @@ class CompiledChainModel(ChainModel):
         # int64, contiguous, shared by every model of this length (chain_structure)
         self._members, self._member_module = self.member_index, self.member_module
         self._level, self._local = self.level, self.local
-        self._p = geometry_params(self.geom).packed
+        self._p = self.geom.packed
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,
             self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,

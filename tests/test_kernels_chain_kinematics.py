@@ -1,4 +1,4 @@
-"""The compiled chain kinematics against the numpy reference.
+"""The compiled chain kinematics (vgt.planning.physical.chain_kernels) against numpy.
 
 Oracles: :func:`vgt.chain.chain_fk` + :func:`vgt.truss.world_joints` (frames,
 joints), :func:`vgt.module.forward_kinematics.newton` (the Newton verdict),
@@ -15,21 +15,11 @@ import pytest
 
 import vgt
 from vgt.chain import chain_fk
-from vgt.compiled.kinematics import (
-    P_INWARD,
-    P_MID,
-    P_N,
-    P_OFFSET,
-    P_R,
-    P_VERT,
-    chain_derivatives,
-    chain_second,
-    chain_state,
-    geometry_params,
-)
 from vgt.errors import AssemblyError
+from vgt.kernels.kinematics import P_INWARD, P_MID, P_N, P_OFFSET, P_R, P_VERT
 from vgt.module import forward, pose_derivatives, symmetric_angle
 from vgt.module.forward_kinematics import newton
+from vgt.planning.physical.chain_kernels import chain_derivatives, chain_second, chain_state
 from vgt.planning.physical.chain_model import FD_STEP, ChainModel
 from vgt.scene import Scene
 from vgt.truss import world_joints
@@ -76,11 +66,10 @@ def _assert_state_matches_numpy(geom, act, theta0):
 
 
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
-def test_geometry_params_pack_the_geometry(name):
+def test_the_packed_geometry_holds_its_constants(name):
     geom = GEOMETRIES[name]
-    params = geometry_params(geom)
-    assert params is geometry_params(geom)  # cached per geometry
-    packed = params.packed
+    packed = geom.packed
+    assert not packed.flags.writeable  # shared by every kernel call of this geometry
     assert packed[P_N] == geom.N and packed[P_R] == geom.r
     assert packed[P_OFFSET] == geom.joint_offset
     assert np.array_equal(packed[P_MID : P_MID + 9].reshape(3, 3), geom.midpoints)
