@@ -1,36 +1,38 @@
-"""Compiled chain kinematics (:mod:`vgt.compiled.kinematics`) against the numpy reference.
+"""The planner's chain kinematics (:mod:`vgt.planning.physical.chain_kernels`) per call.
 
-Run ``python -m benchmarks.bench_compiled_kinematics [--sizes 5,20,80] [--repeats 60]``.
+Run ``python -m benchmarks.bench_compiled_kinematics [--sizes 3,20,40] [--repeats 60]``.
 
 Prints
 
-- the cold compile time of every kernel (a fresh process with an empty
-  ``NUMBA_CACHE_DIR``), and the first call in a fresh process once the disk
-  cache is filled;
-- warm call times, median over interleaved repeats in one process, of
-  ``chain_state + chain_derivatives`` against ``chain_fk + world_joints +
+- the first calls in a fresh process: of the Cython kernels (compiled at
+  install), and of the numba copies they replace (``vgt.compiled.kinematics``,
+  from its filled disk cache; until numba goes);
+- warm call times, median over interleaved repeats in one process, at each
+  size: ``chain_state + chain_derivatives`` against ``chain_fk + world_joints +
   pose_derivatives`` (both started from the angles of a configuration 0.5 %
   of the stroke away, as the planner's model starts from its previous
-  iterate), and of ``chain_second``
-  (exact, and differenced with the planner's step) against
-  ``ChainModel.local_second``.
+  iterate), ``chain_second`` (exact, and differenced with the planner's step)
+  against ``ChainModel.local_second``, and the cores themselves on
+  preallocated outputs, Cython (``vgt.kernels.kinematics``) against numba.
+
+:func:`capture` records the configurations real plans evaluate (the parity
+test ``tests/test_kernels_chain_kinematics_parity.py`` reads them).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 import vgt
 from vgt.chain import chain_fk
-from vgt.compiled.kinematics import chain_derivatives, chain_second, chain_state
+from vgt.kernels import kinematics as _k
 from vgt.module import pose_derivatives
+from vgt.planning.physical.chain_kernels import chain_derivatives, chain_second, chain_state
 from vgt.planning.physical.chain_model import FD_STEP, ChainModel
 from vgt.scene import Scene
 from vgt.truss import world_joints
@@ -39,7 +41,7 @@ _FIRST_CALLS = """
 import time
 t0 = time.perf_counter()
 import numpy as np, vgt
-from vgt.compiled.kinematics import chain_derivatives, chain_second, chain_state
+from {module} import chain_derivatives, chain_second, chain_state
 t1 = time.perf_counter()
 geom = vgt.paper_example().module
 act = np.full((3, 3), 580.0)
@@ -50,16 +52,14 @@ t3 = time.perf_counter()
 chain_second(geom, act, st.theta)
 chain_second(geom, act, st.theta, 1e-3)
 t4 = time.perf_counter()
-print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f} {t4 - t3:.2f}")
+print(f"{{t1 - t0:.3f}} {{t2 - t1:.3f}} {{t3 - t2:.3f}} {{t4 - t3:.3f}}")
 """
 
 
-def first_calls(cache_dir: str) -> list[float]:
+def first_calls(module: str) -> list[float]:
     """Seconds: import, chain_state, chain_derivatives, chain_second (both) in a new process."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run(
-        [sys.executable, "-c", _FIRST_CALLS], env=env, capture_output=True, text=True, check=True
-    )
+    code = _FIRST_CALLS.format(module=module)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return [float(v) for v in out.stdout.split()]
 
 
@@ -69,6 +69,40 @@ BATCH = 10
 
 def _median_us(samples: list[float]) -> float:
     return 1e6 * float(np.median(samples))
+
+
+def _core_variants(p: np.ndarray, act: np.ndarray, theta: np.ndarray, solved: np.ndarray):
+    """The kinematics cores on preallocated outputs: Cython, and numba while it exists."""
+    n = act.shape[0]
+    th, nodes = np.empty((1, n, 3)), np.empty((1, n, 3))
+    rots, parent = np.empty((1, n, 3, 3)), np.empty((1, n, 3, 3))
+    points, res, ok = np.empty((1, 9 * n + 3, 3)), np.empty(1), np.empty(1, dtype=np.uint8)
+    first = [np.empty((n, 3, 3)) for _ in range(4)] + [np.empty((n, 3, 3, 3)) for _ in range(2)]
+    second = [np.empty((n, 3, 3, 3)) for _ in range(2)] + [
+        np.empty((n, 3, 3, 3, 3)) for _ in range(2)
+    ]
+    dth, du, dtop, omega, dg, dh = first
+    out = {
+        "cython _chain_state_core": lambda: _k.chain_state(
+            p, act[None], theta[None], False, th, nodes, rots, parent, points, res, ok
+        ),
+        "cython _chain_derivatives_core": lambda: _k.derivatives(
+            p, act, solved, dth, dg, dh, du, dtop, omega
+        ),
+        "cython _chain_second_core": lambda: _k.second(p, act, solved, *second),
+    }
+    try:
+        from vgt.compiled import kinematics as nb
+    except ImportError:  # numba gone
+        return out
+    out["numba _chain_state_core"] = lambda: nb._chain_state_core(
+        p, act, theta, False, th[0], nodes[0], rots[0], parent[0], points[0]
+    )
+    out["numba _chain_derivatives_core"] = lambda: nb._chain_derivatives_core(
+        p, act, solved, dtop, omega, dg, dh
+    )
+    out["numba _chain_second_core"] = lambda: nb._chain_second_core(p, act, solved, *second)
+    return out
 
 
 def warm_times(n: int, repeats: int) -> dict[str, float]:
@@ -97,6 +131,7 @@ def warm_times(n: int, repeats: int) -> dict[str, float]:
         "compiled second (exact)": lambda: chain_second(geom, act, solved),
         "compiled second (differenced)": lambda: chain_second(geom, act, solved, h),
     }
+    variants.update(_core_variants(geom.packed, act, theta, solved))
     samples: dict[str, list[float]] = {k: [] for k in variants}
     for fn in variants.values():
         fn()
@@ -109,25 +144,80 @@ def warm_times(n: int, repeats: int) -> dict[str, float]:
     return {k: _median_us(v) for k, v in samples.items()}
 
 
+def capture(sizes=(3, 6, 20, 40), per_size: int = 2, seed: int = 5) -> list[dict]:
+    """The chain configurations plans evaluate, on random scenes of every obstacle kind.
+
+    Plans of :func:`tests.support.physical_oracle.random_case` scenes of each
+    size (spheres, capsules and boxes), recording every iterate the structured
+    SQP linearises at: ``p`` the packed geometry, ``x`` (n, 3) its actuators,
+    ``theta`` its face angles and ``start`` the previous iterate's (the Newton
+    start of the model's next evaluation).
+    """
+    from vgt.compiled import lifted, sqp_terms
+
+    from tests.support.physical_oracle import random_case
+
+    seen: list[tuple] = []
+    originals = (sqp_terms.iteration_terms, lifted.lifted_iteration_terms)
+
+    def recording(fn):
+        def wrapped(*args):
+            values, model = args[0], args[3]
+            seen.append((model[0], values[0].copy(), values[1].copy()))
+            return fn(*args)
+
+        return wrapped
+
+    sqp_terms.iteration_terms = recording(originals[0])
+    lifted.lifted_iteration_terms = recording(originals[1])
+    rng = np.random.default_rng(seed)
+    out: list[dict] = []
+    try:
+        for n in sizes:
+            for _ in range(per_size):
+                case = random_case(rng, n_modules=n)
+                seen.clear()
+                vgt.plan(case.scene, case.target)
+                start = None
+                for p, x, theta in seen:
+                    act = x.reshape(-1, 3)
+                    prev = theta if start is None else start
+                    out.append({"p": p, "x": act, "theta": theta, "start": prev})
+                    start = theta
+    finally:
+        sqp_terms.iteration_terms, lifted.lifted_iteration_terms = originals
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", default="5,20,80")
+    parser.add_argument("--sizes", default="3,20,40")
     parser.add_argument("--repeats", type=int, default=60)
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as cache:
-        cold = first_calls(cache)
-        cached = first_calls(cache)
     labels = ("import", "chain_state", "chain_derivatives", "chain_second")
     print("first calls in a new process, s:", "  ".join(labels))
-    print("  cold (empty cache):  ", "  ".join(f"{v:.2f}" for v in cold))
-    print("  disk cache filled:   ", "  ".join(f"{v:.2f}" for v in cached))
+    for name, module in (
+        ("cython", "vgt.planning.physical.chain_kernels"),
+        ("numba (disk cache filled)", "vgt.compiled.kinematics"),
+    ):
+        try:
+            times = first_calls(module)
+        except subprocess.CalledProcessError:  # numba gone
+            continue
+        print(f"  {name:26s}", "  ".join(f"{v:.3f}" for v in times))
     for n in (int(v) for v in args.sizes.split(",")):
         times = warm_times(n, args.repeats)
         base = times["numpy fk+joints+derivatives"]
         print(f"n = {n}: median us per call ({args.repeats} interleaved samples of {BATCH} calls)")
         for name, us in times.items():
-            ref = base if "second" not in name else times["numpy local_second"]
-            print(f"  {name:32s} {us:10.1f}   x{ref / us:6.1f} vs numpy")
+            if name.startswith("numba"):
+                ratio = f"x{us / times['cython' + name[5:]]:6.2f} numba/cython"
+            elif name.startswith("cython"):
+                ratio = ""
+            else:
+                ref = base if "second" not in name else times["numpy local_second"]
+                ratio = f"x{ref / us:6.1f} vs numpy"
+            print(f"  {name:32s} {us:10.2f}   {ratio}")
 
 
 if __name__ == "__main__":

@@ -527,8 +527,8 @@ cdef bint _module_second(const double* p, const double* lengths, const double* t
 
     ``d2top``, ``domega`` (a, coord, b): ``d^2 Ot / dl_a dl_b`` and
     ``d omega_b / dl_a``; ``d2g``, ``d2h`` (a, node, coord, b). Differentiates
-    :func:`_module_first` once more (module docstring of ``vgt.compiled.kinematics``
-    gives the formulas). False if the module is degenerate (outputs partial).
+    :func:`_module_first` once more (:func:`second` lists the formulas).
+    False if the module is degenerate (outputs partial).
     """
     cdef ModuleFirst w
     cdef double first[18]
