@@ -4,7 +4,7 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 # -O2 and no -march=native: a wheel built here must run on other CPUs
-KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance"]
+KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance", "chain_point"]
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])
     for name in KERNELS

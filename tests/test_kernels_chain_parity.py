@@ -4,7 +4,11 @@ Temporary, until numba goes (the lead deletes it with ``vgt.compiled``): the
 points and polishes of plans of random scenes (3-40 modules, spheres, capsules
 and boxes; :mod:`tests.support.chain_capture`) are passed to both versions of
 each kernel, which must agree to the bit (same loops, same order of
-operations, the same BLAS calls for the small matrix products).
+operations, the same BLAS calls for the small matrix products). The one
+exception is the forward kinematics inside ``point_values``: the Cython cores
+of ``vgt.kernels.kinematics`` it chains agree with numba's copies to a few
+units in the last place (the same Newton verdicts and angles, frames and
+joints within 1e-14 of the chain's length).
 """
 
 from __future__ import annotations
@@ -12,9 +16,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vgt.compiled import chain_point as numba_point
 from vgt.compiled import chain_terms as numba_terms
 from vgt.compiled import clearance as numba_clearance
-from vgt.kernels import chain_terms, clearance
+from vgt.kernels import chain_point, chain_terms, clearance
 
 from tests.support.chain_capture import capture, point_inputs
 
@@ -82,3 +87,43 @@ def test_chain_terms_and_clearance_match_numba_bitwise(captured):
             numba_terms.diagonal_block(j, *inp["diagonal_block"], m_d2, q, mm, b2)
             _same(b1, b2, "diagonal_block")
     assert seen_pairs > 0  # the clearance curvature was exercised
+
+
+def _near(got: tuple, want: tuple, length: float) -> None:
+    """Values tuples equal up to the kinematics' last bits (module docstring)."""
+    _same(tuple(got[:2]), tuple(want[:2]), "x, theta")  # the same Newton iterates
+    _same(got[8], want[8], "pairs")
+    for i, (g, w) in enumerate(zip(got, want, strict=True)):
+        assert g.shape == w.shape and g.dtype == w.dtype, i
+        scale = 1.0 if i in (3, 7, 10, 11) else length  # unit vectors and gradients, or lengths
+        assert np.abs(g - w).max(initial=0.0) <= 1e-14 * scale, i
+
+
+def test_chain_point_matches_numba(captured):
+    n, previous = captured.n, None
+    for model, values in captured.points:
+        x, theta, nodes, parent, points = values[:5]
+        length = float(np.abs(points).max())
+        start = theta if previous is None else previous  # the previous point's angles
+        previous = theta
+        for symmetric in (False, True):
+            got = chain_point.point_values(x, start, symmetric, model, 50.0, 3.0)
+            want = numba_point.point_values(x, start, symmetric, model, 50.0, 3.0)
+            assert got[0] == want[0]
+            if want[0]:
+                assert abs(got[1] - want[1]) <= 1e-14
+                _near(got[2], want[2], length)
+        rots = np.concatenate((parent[1:], np.zeros((1, 3, 3))))
+        rots[-1, :, 0] = values[7]  # the last rotation's first column is the normal
+        args = (x, theta, nodes, rots, parent, points, model, 50.0, 3.0)
+        _same(chain_point.pose_values(*args), numba_point.pose_values(*args), "pose_values")
+        for name in ("point_rates", "tip_jacobian"):
+            got = getattr(chain_point, name)(values, model)
+            _same(got, getattr(numba_point, name)(values, model), name)
+        for name in ("packed_second", "point_second"):
+            got = getattr(chain_point, name)(model[0], x, theta)
+            _same(got, getattr(numba_point, name)(model[0], x, theta), name)
+        cache = numba_point.packed_second(model[0], x, theta)
+        views = chain_point.second_views(cache, n)
+        _same(views, numba_point.second_views(cache, n), "second_views")
+        assert all(np.shares_memory(v, cache) for v in views)

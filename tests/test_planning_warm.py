@@ -8,10 +8,11 @@ from vgt.planning.warm import warm_up
 
 def test_warm_up_compiles_the_kernels_of_a_plan():
     assert warm_up() >= 0.0
-    kernels = {  # every kernel an SQP iteration on the compiled model calls from Python
+    # every numba kernel an SQP iteration on the compiled model calls from Python (the Cython
+    # ones, vgt.kernels.chain_point's point_rates and pose_values among them, are compiled at
+    # install)
+    kernels = {
         "point_values": chain_point.point_values,
-        "point_rates": chain_point.point_rates,
-        "pose_values": chain_point.pose_values,
         "iteration_terms": sqp_terms.iteration_terms,
         "dense_step": sqp_terms.dense_step,
         "dense_qp": sqp_terms.dense_qp,  # where the dual active-set solve fails in dense_step

@@ -45,17 +45,30 @@ Modules:
 - ``vgt.kernels.clearance``: the member x obstacle screen of a configuration
   and the curvature of weighted clearances (on the cdef cores of
   ``distance`` and ``chain_terms``; its own shared through ``clearance.pxd``)
-  (both used by ``vgt.planning.physical.compiled_model``).
+  (both used by ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.chain_point``: the structured planner's passes over one
+  configuration (values, rates, second derivatives) as the tuples the SQP
+  kernels pass on, chaining the cores of ``kinematics``, ``chain_terms`` and
+  ``clearance`` (used by ``vgt.planning.physical.compiled_model``).
 """
 
 try:
-    from . import chain_terms, check, clearance, distance, kinematics, paper, riccati
+    from . import chain_point, chain_terms, check, clearance, distance, kinematics, paper, riccati
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance) is not "
-        "compiled: install the "
+        "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance, "
+        "chain_point) is not compiled: install the "
         "package (pip install . or pip install -e .) or build it in place (python setup.py "
         "build_ext --inplace); a C compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["chain_terms", "check", "clearance", "distance", "kinematics", "paper", "riccati"]
+__all__ = [
+    "chain_point",
+    "chain_terms",
+    "check",
+    "clearance",
+    "distance",
+    "kinematics",
+    "paper",
+    "riccati",
+]

@@ -1,7 +1,6 @@
 # The cdef core of chain_point.pyx that other kernels (sqp_terms, polish, lifted) call: one
 # definition each. They take the GIL and build the tuples of chain_point.pyx's docstring (values,
 # rates, model), with fresh arrays, exactly as the defs of the same names without "_" return them.
-from libc.stdint cimport int64_t
 
 # the values tuple of a solved pose (x (3n,), theta, nodes (n, 3), rots, parent (n, 3, 3),
 # points (J, 3) are put in the tuple as they are)

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import chain_fk
-from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
+from ...compiled.chain_point import point_values  # numba's, as the polish kernel's, until ported
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
 from ...compiled.sqp_terms import (
@@ -35,6 +35,7 @@ from ...compiled.sqp_terms import (
 )
 from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...distance import pack_obstacles
+from ...kernels.chain_point import point_rates, point_second, pose_values
 from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
 from ...kernels.clearance import clearance_world
 from ...scene import Scene
@@ -55,6 +56,8 @@ def chain_model(scene: Scene, obstacles=None) -> ChainModel:
 
 class CompiledChainModel(ChainModel):
     """:class:`ChainModel` on the kernels of :mod:`vgt.compiled` (module docstring)."""
+
+    kernel_model: tuple  # always set here
 
     def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
         """``packed``: :func:`~vgt.distance.pack_obstacles` of the obstacles, if known."""

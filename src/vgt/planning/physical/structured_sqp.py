@@ -67,8 +67,8 @@ import piqp
 from scipy.linalg import lapack
 
 from ...compiled import dual_qp, lifted, sqp_terms
-from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
+from ...kernels.chain_point import SECOND_SIZE
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model

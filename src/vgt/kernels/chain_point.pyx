@@ -1,0 +1,341 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+r"""The chain model's passes over one configuration: values, rates, second derivatives.
+
+Imports nothing from ``vgt`` (the bottom layer, below the core).
+
+Each is one kernel call of
+``vgt.planning.physical.compiled_model.CompiledChainModel`` (whose numpy
+reference is ``vgt.planning.physical.chain_model.ChainModel``):
+
+- :func:`point_values`: forward kinematics and every joint (the cores of
+  ``vgt.kernels.kinematics``), the modules' chords, and the member x obstacle
+  pairs within reach, measured (``vgt.kernels.clearance.screen_pairs``): all
+  a line-search trial needs (``ChainModel.evaluate(..., derivatives=False)``);
+  :func:`pose_values` is its second half, for a pose the numpy fallback solved;
+- :func:`point_rates`: every module's pose derivatives, the world frame
+  rates, the tip and normal Jacobians and the clearance rows
+  (``vgt.kernels.chain_terms``): what ``ChainModel.complete`` adds;
+  :func:`tip_jacobian` is its tip row alone;
+- :func:`point_second`: the modules' exact second derivatives
+  (``CompiledChainModel.local_second``); :func:`packed_second` the same in
+  one array (the structured SQP's cache of them, read by :func:`second_views`).
+
+The kernels only chain those cores, in the order the separate calls took, so
+they compute the same numbers (the numba kernels of ``vgt.compiled.chain_point``
+they replace chain the numba copies of the same cores).
+
+Three tuples carry a point and its model between the kernels (and the
+fused SQP kernels of ``sqp_terms``), in this order:
+
+- *values* (:data:`VALUES`): ``x (3n,), theta (n, 3), nodes (n, 3),
+  parent (n, 3, 3), points (J, 3), chords (n, 3), tip (3,), normal (3,),
+  pairs int64 (r, 2), clearance (r,), ga (r, 3), gb (r, 3)``;
+- *rates* (:data:`RATES`): ``dtop (n, 3, 3), omega_local (n, 3, 3),
+  dg (n, 3, 3, 3), dh (n, 3, 3, 3), w_pos (n, 3, 3), w_rot (n, 3, 3),
+  tip_jacobian (3, 3n), omega (3, 3n), normal_jacobian (3, 3n),
+  clearance_jacobian (r, 3n)``;
+- *model* (:data:`MODEL`): ``p (PARAM_SIZE,), members int64 (m, 2),
+  member_module int64 (m,), kinds int64 (k,), params (k, P), ob_centre (k, 3),
+  ob_radius (k,), level int64 (J,), local int64 (J,), fd_step``: the packed
+  geometry (``ModuleGeometry.packed``), the moving members, the packed
+  obstacles (``vgt.distance.pack_obstacles``) and their bounding spheres, the
+  joints' levels (``vgt.planning.physical.chain_model.chain_structure``), the
+  central-difference step of the obstacles' distance curvature (length).
+
+Shapes: ``n`` modules, ``J = 9 n + 3`` joints, ``m`` moving members, ``k``
+obstacles, ``r`` measured pairs; lengths in the geometry's unit. Arrays are
+C-contiguous float64 (int64 where said).
+"""
+
+import numpy as np
+
+from libc.math cimport INFINITY
+from libc.stdint cimport int64_t
+
+from .chain_terms cimport _frame_rates, _pair_rows, _tip_normal_jacobians
+from .clearance cimport _screen_pairs
+from .kinematics cimport _chain_derivatives_core, _chain_second_core, _chain_state_core
+
+#: Names of the values tuple's entries (the ChainPoint attributes they fill).
+VALUES = ("x", "angles", "nodes", "parent", "points", "chords", "tip", "normal", "pairs",
+          "clearance", "pair_ga", "pair_gb")
+#: Names of the rates tuple's entries (the ChainPoint attributes they fill).
+RATES = ("chord_jacobian", "local_omega", "dg", "dh", "w_pos", "w_rot", "tip_jacobian", "omega",
+         "normal_jacobian", "clearance_jacobian")
+#: Names of the model tuple's entries.
+MODEL = ("p", "members", "member_module", "kinds", "params", "ob_centre", "ob_radius", "level",
+         "local", "fd_step")
+
+#: Entries per module of a second-derivative cache (:func:`second_views`).
+SECOND_SIZE = 219
+
+
+# ------------------------------------------------------------------------- cdef cores
+cdef tuple _pose_values(object x, object theta, object nodes, object rots, object parent,
+                        object points, tuple model, double within, double rho):
+    members, member_module, kinds, params, ob_centre, ob_radius = model[1:7]
+    cdef const double[:, ::1] nd = nodes
+    cdef const double[:, :, ::1] rt = rots
+    cdef const double[:, :, ::1] pr = parent
+    cdef const double[:, ::1] pts = points
+    cdef const int64_t[:, ::1] mem = members
+    cdef const int64_t[::1] kd = kinds
+    cdef Py_ssize_t n = nd.shape[0], cap = kd.shape[0] * mem.shape[0], i, j, c, r
+    chords_a = np.empty((n, 3))
+    tip_a = np.empty(3)
+    normal_a = np.empty(3)
+    pairs_a = np.empty((cap, 2), dtype=np.int64)
+    dist_a = np.empty(cap)
+    ga_a = np.empty((cap, 3))
+    gb_a = np.empty((cap, 3))
+    cdef double[:, ::1] chords = chords_a
+    cdef double[::1] tip = tip_a
+    cdef double[::1] normal = normal_a
+    cdef double[::1] dist = dist_a
+    cdef double s
+    with nogil:
+        for c in range(3):
+            chords[0, c] = nd[0, c]
+        for i in range(1, n):
+            for c in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += pr[i, j, c] * (nd[i, j] - nd[i - 1, j])
+                chords[i, c] = s
+        for c in range(3):
+            tip[c] = nd[n - 1, c]
+            normal[c] = rt[n - 1, c, 0]
+    r = _screen_pairs(pts, mem, member_module, nd, kd, params, ob_centre, ob_radius, within,
+                      pairs_a, dist, ga_a, gb_a)
+    clearance_a = np.empty(r)
+    cdef double[::1] clear = clearance_a
+    for i in range(r):
+        clear[i] = dist[i] - rho
+    return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a, pairs_a[:r], clearance_a,
+            ga_a[:r], gb_a[:r])
+
+
+cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, tuple model,
+                         double within, double rho):
+    cdef const double[::1] p = model[0]
+    cdef const double[::1] xv = x
+    cdef Py_ssize_t n = xv.shape[0] // 3
+    theta_a = np.empty((n, 3))
+    nodes_a = np.empty((n, 3))
+    rots_a = np.empty((n, 3, 3))
+    parent_a = np.empty((n, 3, 3))
+    points_a = np.empty((9 * n + 3, 3))
+    cdef double[:, ::1] theta = theta_a
+    cdef double[:, ::1] nodes = nodes_a
+    cdef double[:, :, ::1] rots = rots_a
+    cdef double[:, :, ::1] parent = parent_a
+    cdef double[:, ::1] points = points_a
+    cdef double residual = 0.0
+    cdef bint ok
+    with nogil:
+        ok = _chain_state_core(&p[0], &xv[0], &theta0[0, 0], symmetric, n, &theta[0, 0],
+                               &nodes[0, 0], &rots[0, 0, 0], &parent[0, 0, 0], &points[0, 0],
+                               &residual)
+    # without a pose (not ok) the values are of NaN arrays and no pair is kept
+    values = _pose_values(x, theta_a, nodes_a, rots_a, parent_a, points_a, model,
+                          within if ok else -INFINITY, rho)
+    return ok, residual, values
+
+
+cdef tuple _member_ends(const int64_t[:, ::1] pairs, const int64_t[:, ::1] members):
+    """Joint indices (r,), (r,) of both ends of each pair's member."""
+    cdef Py_ssize_t r = pairs.shape[0], e
+    ia_a = np.empty(r, dtype=np.int64)
+    ib_a = np.empty(r, dtype=np.int64)
+    cdef int64_t[::1] ia = ia_a
+    cdef int64_t[::1] ib = ib_a
+    for e in range(r):
+        ia[e] = members[pairs[e, 1], 0]
+        ib[e] = members[pairs[e, 1], 1]
+    return ia_a, ib_a
+
+
+cdef tuple _derivatives(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
+    """``(dtop, om_loc, dg, dh, w_pos, w_rot)`` of a point (parent the last argument of the rates)."""
+    cdef Py_ssize_t n = theta.shape[0]
+    dtop_a = np.empty((n, 3, 3))
+    om_a = np.empty((n, 3, 3))
+    dg_a = np.empty((n, 3, 3, 3))
+    dh_a = np.empty((n, 3, 3, 3))
+    cdef double[:, :, ::1] dtop = dtop_a
+    cdef double[:, :, ::1] om = om_a
+    cdef double[:, :, :, ::1] dg = dg_a
+    cdef double[:, :, :, ::1] dh = dh_a
+    with nogil:
+        _chain_derivatives_core(&p[0], &x[0], &theta[0, 0], n, &dtop[0, 0, 0], &om[0, 0, 0],
+                                &dg[0, 0, 0, 0], &dh[0, 0, 0, 0])
+    return dtop_a, om_a, dg_a, dh_a
+
+
+cdef tuple _point_rates(tuple values, tuple model):
+    x, theta, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
+    p, members, _, _, _, _, _, level, local, _ = model
+    dtop_a, om_a, dg_a, dh_a = _derivatives(p, x, theta)
+    cdef const double[:, ::1] nd = nodes
+    cdef Py_ssize_t n = nd.shape[0]
+    w_pos_a = np.empty((n, 3, 3))
+    w_rot_a = np.empty((n, 3, 3))
+    jt_a = np.empty((3, 3 * n))
+    omega_a = np.empty((3, 3 * n))
+    jn_a = np.empty((3, 3 * n))
+    ia, ib = _member_ends(pairs, members)
+    rows_a = np.empty((ia.shape[0], 3 * n))
+    cdef const double[:, :, ::1] pr = parent
+    cdef double[:, :, ::1] w_pos = w_pos_a
+    cdef double[:, :, ::1] w_rot = w_rot_a
+    _frame_rates(pr, dtop_a, om_a, w_pos, w_rot)
+    _tip_normal_jacobians(w_pos, w_rot, nd, tip, normal, jt_a, omega_a, jn_a)
+    _pair_rows(points, ia, ga, ib, gb, nd, pr, w_pos, w_rot, dg_a, dh_a, level, local, rows_a)
+    return dtop_a, om_a, dg_a, dh_a, w_pos_a, w_rot_a, jt_a, omega_a, jn_a, rows_a
+
+
+cdef object _tip_jacobian(tuple values, tuple model):
+    x, theta, nodes, parent = values[:4]
+    tip, normal = values[6:8]
+    dtop_a, om_a, _, _ = _derivatives(model[0], x, theta)
+    cdef const double[:, ::1] nd = nodes
+    cdef Py_ssize_t n = nd.shape[0]
+    cdef double[:, :, ::1] w_pos = np.empty((n, 3, 3))
+    cdef double[:, :, ::1] w_rot = np.empty((n, 3, 3))
+    jt_a = np.empty((3, 3 * n))
+    _frame_rates(parent, dtop_a, om_a, w_pos, w_rot)
+    _tip_normal_jacobians(w_pos, w_rot, nd, tip, normal, jt_a, np.empty((3, 3 * n)),
+                          np.empty((3, 3 * n)))
+    return jt_a
+
+
+cdef tuple _second_views(object cache, Py_ssize_t n):
+    cdef Py_ssize_t o1 = 3 * n, o2 = 30 * n, o3 = 57 * n, o4 = 138 * n
+    return (cache[:o1], cache[o1:o2].reshape((n, 3, 3, 3)), cache[o2:o3].reshape((n, 3, 3, 3)),
+            cache[o3:o4].reshape((n, 3, 3, 3, 3)), cache[o4:o4 + 81 * n].reshape((n, 3, 3, 3, 3)))
+
+
+cdef object _packed_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
+    cdef Py_ssize_t n = theta.shape[0], i
+    cache_a = np.empty(SECOND_SIZE * n)
+    cdef double[::1] cache = cache_a
+    with nogil:
+        for i in range(3 * n):
+            cache[i] = x[i]
+        _chain_second_core(&p[0], &x[0], &theta[0, 0], n, &cache[3 * n], &cache[30 * n],
+                           &cache[57 * n], &cache[138 * n])
+    return cache_a
+
+
+cdef tuple _point_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
+    cdef Py_ssize_t n = theta.shape[0]
+    d2top_a = np.empty((n, 3, 3, 3))
+    domega_a = np.empty((n, 3, 3, 3))
+    d2g_a = np.empty((n, 3, 3, 3, 3))
+    d2h_a = np.empty((n, 3, 3, 3, 3))
+    cdef double[:, :, :, ::1] d2top = d2top_a
+    cdef double[:, :, :, ::1] domega = domega_a
+    cdef double[:, :, :, :, ::1] d2g = d2g_a
+    cdef double[:, :, :, :, ::1] d2h = d2h_a
+    with nogil:
+        _chain_second_core(&p[0], &x[0], &theta[0, 0], n, &d2top[0, 0, 0, 0],
+                           &domega[0, 0, 0, 0], &d2g[0, 0, 0, 0, 0], &d2h[0, 0, 0, 0, 0])
+    return d2top_a, domega_a, d2g_a, d2h_a
+
+
+# --------------------------------------------------------------------- def entry points
+def pose_values(x, theta, nodes, rots, parent, points, tuple model, double within, double rho):
+    """The values tuple (module docstring) of a solved pose.
+
+    Parameters
+    ----------
+    x : array, shape (3n,)
+        Actuator lengths.
+    theta, nodes, rots, parent, points : arrays (n, 3), (n, 3), (n, 3, 3), (n, 3, 3), (J, 3)
+        The pose (face angles, world tops ``O_1 .. O_n``, their rotations,
+        the base rotations ``R_0 .. R_{n-1}``, every joint); put in the
+        tuple as they are.
+    model : tuple
+        The model tuple (module docstring).
+    within : float
+        Pairs whose segment is farther than this from the obstacle are dropped.
+    rho : float
+        Member radius, subtracted from the distances.
+
+    Returns
+    -------
+    tuple
+        The values tuple. The chords are ``Ot_i`` in each module's base frame, the tip
+        ``O_n``, the normal ``R_n e_x``; the pairs ``(obstacle, member)`` with their
+        distance minus ``rho`` and its gradient w.r.t. the member's end points.
+    """
+    return _pose_values(x, theta, nodes, rots, parent, points, model, within, rho)
+
+
+def point_values(x, const double[:, ::1] theta0, bint symmetric, tuple model, double within,
+                 double rho):
+    """Forward kinematics from ``theta0``, then :func:`pose_values`, in one call.
+
+    Parameters
+    ----------
+    x : array, shape (3n,)
+        Actuator lengths.
+    theta0 : array, shape (n, 3)
+        Newton start angles (rad), ignored if ``symmetric`` (start from the
+        symmetric module of each module's mean length).
+    model, within, rho
+        As :func:`pose_values`.
+
+    Returns
+    -------
+    ok : bool
+        False if some module cannot be assembled or Newton misses the
+        assembly branch: the values are then meaningless (NaN; use the numpy
+        forward kinematics, then :func:`pose_values`).
+    residual : float
+        Largest relative actuator-length error over the modules.
+    values : tuple
+        The values tuple (module docstring).
+    """
+    return _point_values(x, theta0, symmetric, model, within, rho)
+
+
+def point_rates(tuple values, tuple model):
+    """The rates tuple (module docstring) of a point, in one call.
+
+    ``values`` and ``model`` are the point's values tuple and its model
+    tuple. The clearance rows are ``ga . d a / dx + gb . d b / dx`` of the
+    pairs' member end points ``a``, ``b``.
+    """
+    return _point_rates(values, model)
+
+
+def tip_jacobian(tuple values, tuple model):
+    """The tip Jacobian (3, 3n) of a point: the rates tuple's ``tip_jacobian`` alone."""
+    return _tip_jacobian(values, model)
+
+
+def second_views(cache, Py_ssize_t n):
+    """``(x_ref (3n,), d2top, domega (n, 3, 3, 3), d2g, d2h (n, 3, 3, 3, 3))``: views of a cache.
+
+    The cache is one float64 array of :data:`SECOND_SIZE` ``* n`` entries
+    (:func:`packed_second`), the actuators the second derivatives were taken
+    at, then the four arrays of :func:`point_second`.
+    """
+    return _second_views(cache, n)
+
+
+def packed_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
+    """:func:`point_second` at ``x`` as a cache (:func:`second_views`), ``x`` included."""
+    return _packed_second(p, x, theta)
+
+
+def point_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
+    """Exact module second derivatives ``(d2top, domega, d2g, d2h)`` at actuators ``x`` (3n,).
+
+    Shapes (n, 3, 3, 3), (n, 3, 3, 3), (n, 3, 3, 3, 3), (n, 3, 3, 3, 3)
+    (``d2top[j, a, coord, b] = d^2 Ot_j / dl_a dl_b``, in the module's
+    frame; NaN for a degenerate module); ``p`` the packed geometry,
+    ``theta`` (n, 3) the matching face angles.
+    """
+    return _point_second(p, x, theta)
