@@ -142,70 +142,74 @@ cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, 
     return ok, residual, values
 
 
-cdef tuple _member_ends(const int64_t[:, ::1] pairs, const int64_t[:, ::1] members):
-    """Joint indices (r,), (r,) of both ends of each pair's member."""
-    cdef Py_ssize_t r = pairs.shape[0], e
-    ia_a = np.empty(r, dtype=np.int64)
-    ib_a = np.empty(r, dtype=np.int64)
-    cdef int64_t[::1] ia = ia_a
-    cdef int64_t[::1] ib = ib_a
-    for e in range(r):
-        ia[e] = members[pairs[e, 1], 0]
-        ib[e] = members[pairs[e, 1], 1]
-    return ia_a, ib_a
-
-
-cdef tuple _derivatives(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
-    """``(dtop, om_loc, dg, dh, w_pos, w_rot)`` of a point (parent the last argument of the rates)."""
-    cdef Py_ssize_t n = theta.shape[0]
+cdef tuple _point_rates(tuple values, tuple model):
+    cdef const double[::1] x = values[0]
+    cdef const double[:, ::1] theta = values[1]
+    cdef const double[:, ::1] nodes = values[2]
+    cdef const double[:, :, ::1] parent = values[3]
+    cdef const double[:, ::1] points = values[4]
+    cdef const int64_t[:, ::1] pairs = values[8]
+    cdef const double[:, ::1] ga = values[10]
+    cdef const double[:, ::1] gb = values[11]
+    cdef const double[::1] p = model[0]
+    cdef const int64_t[:, ::1] members = model[1]
+    cdef Py_ssize_t n = nodes.shape[0], r = pairs.shape[0], e
     dtop_a = np.empty((n, 3, 3))
     om_a = np.empty((n, 3, 3))
     dg_a = np.empty((n, 3, 3, 3))
     dh_a = np.empty((n, 3, 3, 3))
-    cdef double[:, :, ::1] dtop = dtop_a
-    cdef double[:, :, ::1] om = om_a
-    cdef double[:, :, :, ::1] dg = dg_a
-    cdef double[:, :, :, ::1] dh = dh_a
-    with nogil:
-        _chain_derivatives_core(&p[0], &x[0], &theta[0, 0], n, &dtop[0, 0, 0], &om[0, 0, 0],
-                                &dg[0, 0, 0, 0], &dh[0, 0, 0, 0])
-    return dtop_a, om_a, dg_a, dh_a
-
-
-cdef tuple _point_rates(tuple values, tuple model):
-    x, theta, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
-    p, members, _, _, _, _, _, level, local, _ = model
-    dtop_a, om_a, dg_a, dh_a = _derivatives(p, x, theta)
-    cdef const double[:, ::1] nd = nodes
-    cdef Py_ssize_t n = nd.shape[0]
     w_pos_a = np.empty((n, 3, 3))
     w_rot_a = np.empty((n, 3, 3))
     jt_a = np.empty((3, 3 * n))
     omega_a = np.empty((3, 3 * n))
     jn_a = np.empty((3, 3 * n))
-    ia, ib = _member_ends(pairs, members)
-    rows_a = np.empty((ia.shape[0], 3 * n))
-    cdef const double[:, :, ::1] pr = parent
+    rows_a = np.empty((r, 3 * n))
+    ia_a = np.empty(r, dtype=np.int64)
+    ib_a = np.empty(r, dtype=np.int64)
+    cdef double[:, :, ::1] dtop = dtop_a
+    cdef double[:, :, ::1] om = om_a
+    cdef double[:, :, :, ::1] dg = dg_a
+    cdef double[:, :, :, ::1] dh = dh_a
     cdef double[:, :, ::1] w_pos = w_pos_a
     cdef double[:, :, ::1] w_rot = w_rot_a
-    _frame_rates(pr, dtop_a, om_a, w_pos, w_rot)
-    _tip_normal_jacobians(w_pos, w_rot, nd, tip, normal, jt_a, omega_a, jn_a)
-    _pair_rows(points, ia, ga, ib, gb, nd, pr, w_pos, w_rot, dg_a, dh_a, level, local, rows_a)
+    cdef int64_t[::1] ia = ia_a
+    cdef int64_t[::1] ib = ib_a
+    _tip_normal_jacobians_into(x, theta, nodes, parent, values[6], values[7], p, dtop, om, dg,
+                               dh, w_pos, w_rot, jt_a, omega_a, jn_a)
+    for e in range(r):  # the pairs' member end points
+        ia[e] = members[pairs[e, 1], 0]
+        ib[e] = members[pairs[e, 1], 1]
+    _pair_rows(points, ia, ga, ib, gb, nodes, parent, w_pos, w_rot, dg, dh, model[7], model[8],
+               rows_a)
     return dtop_a, om_a, dg_a, dh_a, w_pos_a, w_rot_a, jt_a, omega_a, jn_a, rows_a
 
 
+cdef int _tip_normal_jacobians_into(const double[::1] x, const double[:, ::1] theta,
+                                    const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                                    const double[::1] tip, const double[::1] normal,
+                                    const double[::1] p, double[:, :, ::1] dtop,
+                                    double[:, :, ::1] om, double[:, :, :, ::1] dg,
+                                    double[:, :, :, ::1] dh, double[:, :, ::1] w_pos,
+                                    double[:, :, ::1] w_rot, double[:, ::1] jt,
+                                    double[:, ::1] omega, double[:, ::1] jn) except -1:
+    """The modules' pose derivatives, the world frame rates, the tip and normal Jacobians."""
+    with nogil:
+        _chain_derivatives_core(&p[0], &x[0], &theta[0, 0], theta.shape[0], &dtop[0, 0, 0],
+                                &om[0, 0, 0], &dg[0, 0, 0, 0], &dh[0, 0, 0, 0])
+        _frame_rates(parent, dtop, om, w_pos, w_rot)
+        _tip_normal_jacobians(w_pos, w_rot, nodes, tip, normal, jt, omega, jn)
+    return 0
+
+
 cdef object _tip_jacobian(tuple values, tuple model):
-    x, theta, nodes, parent = values[:4]
-    tip, normal = values[6:8]
-    dtop_a, om_a, _, _ = _derivatives(model[0], x, theta)
-    cdef const double[:, ::1] nd = nodes
-    cdef Py_ssize_t n = nd.shape[0]
-    cdef double[:, :, ::1] w_pos = np.empty((n, 3, 3))
-    cdef double[:, :, ::1] w_rot = np.empty((n, 3, 3))
+    cdef const double[:, ::1] nodes = values[2]
+    cdef Py_ssize_t n = nodes.shape[0]
     jt_a = np.empty((3, 3 * n))
-    _frame_rates(parent, dtop_a, om_a, w_pos, w_rot)
-    _tip_normal_jacobians(w_pos, w_rot, nd, tip, normal, jt_a, np.empty((3, 3 * n)),
-                          np.empty((3, 3 * n)))
+    e = np.empty
+    _tip_normal_jacobians_into(values[0], values[1], nodes, values[3], values[6], values[7],
+                               model[0], e((n, 3, 3)), e((n, 3, 3)), e((n, 3, 3, 3)),
+                               e((n, 3, 3, 3)), e((n, 3, 3)), e((n, 3, 3)), jt_a, e((3, 3 * n)),
+                               e((3, 3 * n)))
     return jt_a
 
 

@@ -4,7 +4,7 @@
 from libc.stdint cimport int64_t
 
 # the member x obstacle pairs closer than within, into pairs (cap, 2), dist (cap,), ga, gb
-# (cap, 3), cap >= k m; returns their count r (rows r.. untouched); takes the GIL for scratch
+# (cap, 3), cap >= k m; returns their count r (rows r.. untouched); MemoryError if scratch fails
 cdef Py_ssize_t _screen_pairs(const double[:, ::1] points, const int64_t[:, ::1] member_index,
                               const int64_t[::1] member_module, const double[:, ::1] nodes,
                               const int64_t[::1] kinds, const double[:, ::1] params,

@@ -21,6 +21,7 @@ import numpy as np
 
 from libc.math cimport INFINITY, NAN, fabs, sqrt
 from libc.stdint cimport int64_t
+from libc.stdlib cimport free, malloc
 from scipy.linalg.cython_blas cimport dgemm, dgemv
 
 from .chain_terms cimport _point_jacobians
@@ -59,8 +60,8 @@ cdef inline void _mv(const double* a, bint a_f, int rows, int cols, const double
 # ---------------------------------------------------------------------------- screen
 cdef void _module_spheres(const double[:, ::1] points, const int64_t[:, ::1] member_index,
                           const int64_t[::1] member_module, const double[:, ::1] nodes,
-                          double[:, ::1] centre, double[::1] rad) noexcept nogil:
-    """Bounding sphere of each module's members: centres (n, 3), radii (n,).
+                          double* centre, double* rad) noexcept nogil:
+    """Bounding sphere of each module's members: centres (n, 3) row-major, radii (n,).
 
     The centre is the midpoint of the module's base and top centres, the
     radius the distance to the farthest end of its members (a segment lies in
@@ -72,7 +73,7 @@ cdef void _module_spheres(const double[:, ::1] points, const int64_t[:, ::1] mem
     for j in range(n):
         for i in range(3):
             below = nodes[j - 1, i] if j > 0 else 0.0
-            centre[j, i] = 0.5 * (below + nodes[j, i])
+            centre[3 * j + i] = 0.5 * (below + nodes[j, i])
         rad[j] = 0.0  # squared until the end
     for e in range(member_index.shape[0]):
         j = member_module[e]
@@ -80,7 +81,7 @@ cdef void _module_spheres(const double[:, ::1] points, const int64_t[:, ::1] mem
             p = member_index[e, end]
             s = 0.0
             for i in range(3):
-                d = points[p, i] - centre[j, i]
+                d = points[p, i] - centre[3 * j + i]
                 s += d * d
             if s > rad[j]:
                 rad[j] = s
@@ -89,17 +90,17 @@ cdef void _module_spheres(const double[:, ::1] points, const int64_t[:, ::1] mem
 
 
 cdef bint _near_modules(Py_ssize_t k, const double[:, ::1] ob_centre,
-                        const double[::1] ob_radius, const double[:, ::1] m_centre,
-                        const double[::1] m_rad, double within,
-                        unsigned char[::1] near) noexcept nogil:
+                        const double[::1] ob_radius, const double* m_centre,
+                        const double* m_rad, Py_ssize_t n, double within,
+                        unsigned char* near) noexcept nogil:
     """Modules whose bounding sphere comes within ``within`` of obstacle ``k``'s; any of them."""
     cdef bint any_near = False
     cdef Py_ssize_t j, i
     cdef double s, d
-    for j in range(m_centre.shape[0]):
+    for j in range(n):
         s = 0.0
         for i in range(3):
-            d = ob_centre[k, i] - m_centre[j, i]
+            d = ob_centre[k, i] - m_centre[3 * j + i]
             s += d * d
         near[j] = sqrt(s) - ob_radius[k] - m_rad[j] < within
         any_near = any_near or near[j]
@@ -116,19 +117,24 @@ cdef Py_ssize_t _screen_pairs(const double[:, ::1] points, const int64_t[:, ::1]
     cdef Py_ssize_t n = nodes.shape[0], r = 0, k, e, i, end
     if k_count == 0:
         return 0
-    cdef double[:, ::1] m_centre = np.empty((n, 3))
-    cdef double[::1] m_rad = np.empty(n)
-    cdef unsigned char[::1] near = np.zeros(n, dtype=np.uint8)
-    cdef double[::1] joint_d = np.empty(points.shape[0])
+    cdef Py_ssize_t n_joints = points.shape[0]
+    # scratch: module centres (n, 3), radii (n,), joint distances (J,), near flags (n,)
+    cdef double* work = <double*>malloc((4 * n + n_joints) * sizeof(double) + n)
+    if work == NULL:
+        raise MemoryError()
+    cdef double* m_centre = work
+    cdef double* m_rad = work + 3 * n
+    cdef double* joint_d = work + 4 * n
+    cdef unsigned char* near = <unsigned char*>(work + 4 * n + n_joints)
     cdef double g[3]
     cdef double t, d, length, dd
     cdef int64_t a, b, p
     with nogil:
         _module_spheres(points, member_index, member_module, nodes, m_centre, m_rad)
         for k in range(k_count):
-            if not _near_modules(k, ob_centre, ob_radius, m_centre, m_rad, within, near):
+            if not _near_modules(k, ob_centre, ob_radius, m_centre, m_rad, n, within, near):
                 continue
-            for i in range(joint_d.shape[0]):
+            for i in range(n_joints):
                 joint_d[i] = NAN  # not measured yet
             for e in range(m_count):
                 if not near[member_module[e]]:
@@ -155,6 +161,7 @@ cdef Py_ssize_t _screen_pairs(const double[:, ::1] points, const int64_t[:, ::1]
                     ga[r, i] = (1.0 - t) * g[i]
                     gb[r, i] = t * g[i]
                 r += 1
+    free(work)
     return r
 
 
