@@ -23,14 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import chain_fk
-from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
-from ...compiled.chain_terms import (
-    point_jacobians,
-    tip_normal_terms,
-    weighted_hessian,
-)
-from ...compiled.clearance import clearance_world
-from ...compiled.kinematics import geometry_params
+from ...compiled.chain_point import point_values  # numba's, as the polish kernel's, until ported
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
 from ...compiled.sqp_terms import (
@@ -41,6 +34,9 @@ from ...compiled.sqp_terms import (
 )
 from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...distance import pack_obstacles
+from ...kernels.chain_point import point_rates, point_second, pose_values
+from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
+from ...kernels.clearance import clearance_world
 from ...kernels.sqp_terms import merit_terms
 from ...scene import Scene
 from ...truss import world_joints
@@ -61,6 +57,8 @@ def chain_model(scene: Scene, obstacles=None) -> ChainModel:
 class CompiledChainModel(ChainModel):
     """:class:`ChainModel` on the kernels of :mod:`vgt.compiled` (module docstring)."""
 
+    kernel_model: tuple  # always set here
+
     def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
         """``packed``: :func:`~vgt.distance.pack_obstacles` of the obstacles, if known."""
         super().__init__(scene, obstacles)
@@ -74,7 +72,7 @@ class CompiledChainModel(ChainModel):
         # int64, contiguous, shared by every model of this length (chain_structure)
         self._members, self._member_module = self.member_index, self.member_module
         self._level, self._local = self.level, self.local
-        self._p = geometry_params(self.geom).packed
+        self._p = self.geom.packed
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,
             self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,

@@ -68,9 +68,9 @@ from scipy.linalg import lapack
 
 from ...compiled import lifted
 from ...compiled import sqp_terms as fused_terms  # the fused kernels, numba until ported
-from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
 from ...kernels import dual_qp, sqp_terms
+from ...kernels.chain_point import SECOND_SIZE
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
