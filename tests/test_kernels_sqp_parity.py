@@ -103,3 +103,72 @@ def test_linearisation_and_weights_match_numba_on_the_points_of_plans(captured):
         _same(sqp_terms.active_rows(*a_args), nb_sqp_terms.active_rows(*a_args), f"rows {k}")
         _same(sqp_terms.convexify(hess, rows), nb_sqp_terms.convexify(hess, rows), f"conv {k}")
     assert seen_pairs > 0
+
+
+def test_iteration_terms_match_numba_on_the_points_of_plans(captured):
+    for k, args in enumerate(captured["iteration_terms"]):
+        _same(sqp_terms.iteration_terms(*args), nb_sqp_terms.iteration_terms(*args), f"it {k}")
+        point_args = args[:7] + args[9:]
+        got = sqp_terms.iteration_point(*point_args)
+        _same(got, nb_sqp_terms.iteration_point(*point_args), f"iteration_point {k}")
+        _, _, hess_args, _ = point_arguments(args)
+        want = nb_sqp_terms.qp_hessian(*hess_args)
+        _same(sqp_terms.qp_hessian(*hess_args), want, f"qp_hessian, call {k}")
+        weights = nb_sqp_terms.hessian_weights(*point_arguments(args)[1])
+        curv_args = (*weights, *hess_args[14:])
+        want_c = nb_sqp_terms.lagrangian_curvature(*curv_args)
+        _same(sqp_terms.lagrangian_curvature(*curv_args), want_c, f"curvature, call {k}")
+
+
+def _close(a, b, where: str, rtol: float, worst: list) -> None:
+    """:func:`_same` within ``rtol`` of each array's (or scalar's) largest magnitude (at least 1).
+
+    Integers and booleans must be equal; ``worst[0]`` keeps the largest relative difference.
+    """
+    if isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b), where
+        for k, (u, v) in enumerate(zip(a, b, strict=True)):
+            _close(u, v, f"{where}[{k}]", rtol, worst)
+        return
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype.kind in "biu":
+        np.testing.assert_array_equal(a, b, err_msg=where)
+        return
+    assert a.shape == b.shape, where
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=where)
+    scale = max(1.0, float(np.nanmax(np.abs(b), initial=0.0)))
+    diff = float(np.nanmax(np.abs(a - b), initial=0.0)) / scale
+    worst[0] = max(worst[0], diff)
+    assert diff <= rtol, (where, diff)
+
+
+def test_line_search_matches_numba_on_the_steps_of_plans(captured):
+    """The same outcomes and trial counts; values within 1e-10 (not bitwise: below).
+
+    The trials' forward kinematics is ``vgt.kernels.chain_point``'s Newton,
+    within about 1e-14 of numba's (its own parity test), so the points differ
+    by that much (and the merit ``f + nu violation``, with ``nu`` up to 1e6,
+    by up to 4e-12 of its size); the merit of a point and the second-order
+    correction at a point are this module's arithmetic and equal numba's to
+    the bit.
+    """
+    calls = captured["line_search"]
+    assert len(calls) >= 30
+    outcomes = set()
+    worst = [0.0]
+    for k, args in enumerate(calls):
+        want = nb_sqp_terms.line_search(*args)
+        got = sqp_terms.line_search(*args)
+        _close(got, want, f"line_search, call {k}", 1e-10, worst)
+        outcomes.add(want[0])
+        y, d, _, bounds, theta0, symmetric, model, within, rho, merit = args
+        t_args = (y, d, 1.0, np.zeros(0), bounds, theta0, symmetric, model, within, rho, merit)
+        trial = sqp_terms.trial_point(*t_args)
+        _close(trial, nb_sqp_terms.trial_point(*t_args), f"trial_point, call {k}", 1e-10, worst)
+        if trial[0]:  # its merit, on its own values
+            _same(trial[3:], nb_sqp_terms._values_merit(trial[2], merit), f"merit of trial {k}")
+        values = want[3]
+        c_args = (values, model, merit[5], bounds[2], merit[1][1])
+        _same(sqp_terms.tip_correction(*c_args), nb_sqp_terms.tip_correction(*c_args), f"soc {k}")
+    assert nb_sqp_terms.SEARCH_ACCEPTED in outcomes
+    print(f"line search vs numba: largest relative difference {worst[0]:.1e}")

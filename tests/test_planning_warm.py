@@ -13,10 +13,8 @@ def test_warm_up_compiles_the_kernels_of_a_plan():
     # at install)
     kernels = {
         "point_values": chain_point.point_values,
-        "iteration_terms": sqp_terms.iteration_terms,
         "line_search": sqp_terms.line_search,
         "trial_point": sqp_terms.trial_point,
-        "tip_correction": sqp_terms.tip_correction,
         "polish_tip": polish.polish_tip,  # after an exact solve
     }
     missing = [name for name, k in kernels.items() if not k.signatures]

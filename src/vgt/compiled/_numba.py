@@ -63,7 +63,9 @@ def _announce_first_compile() -> None:
 
     def mark() -> None:
         terms = sys.modules.get("vgt.compiled.sqp_terms")
-        if terms is None or not terms.iteration_terms.signatures:
+        # line_search: a numba kernel every plan on the compiled model still calls (iteration_terms
+        # runs on vgt.kernels now)
+        if terms is None or not terms.line_search.signatures:
             return  # the plan's kernels were not compiled in this process
         try:
             marker.parent.mkdir(parents=True, exist_ok=True)

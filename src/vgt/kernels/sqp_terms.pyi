@@ -1,5 +1,7 @@
 """Type stub of the compiled ``vgt.kernels.sqp_terms`` (sqp_terms.pyx documents each)."""
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -157,3 +159,133 @@ def dense_step(
     float,
     float,
 ]: ...
+
+SEARCH_FAILED: int
+SEARCH_ACCEPTED: int
+SEARCH_FALLBACK: int
+
+def lagrangian_curvature(
+    mu_t: ArrayLike,
+    mu_n: ArrayLike,
+    weights: ArrayLike,
+    pairs: ArrayLike,
+    members: ArrayLike,
+    points: ArrayLike,
+    pair_ga: ArrayLike,
+    pair_gb: ArrayLike,
+    kinds: ArrayLike,
+    params: ArrayLike,
+    fd_step: float,
+    tip: ArrayLike,
+    tip_jac: ArrayLike,
+    normal: ArrayLike,
+    normal_jac: ArrayLike,
+    omega: ArrayLike,
+    nodes: ArrayLike,
+    parent: ArrayLike,
+    w_pos: ArrayLike,
+    w_rot: ArrayLike,
+    dg: ArrayLike,
+    dh: ArrayLike,
+    d2g: ArrayLike,
+    d2h: ArrayLike,
+    level: ArrayLike,
+    local: ArrayLike,
+    d2top: ArrayLike,
+    domega: ArrayLike,
+) -> np.ndarray: ...
+def qp_hessian(
+    h: ArrayLike,
+    g: ArrayLike,
+    j_eq: ArrayLike,
+    j_in: ArrayLike,
+    mu_t: ArrayLike,
+    mu_n: ArrayLike,
+    lam_eq: ArrayLike,
+    prev_pairs: ArrayLike,
+    lam_in: ArrayLike,
+    length: float,
+    width_sq: float,
+    hard: bool,
+    ng: ArrayLike,
+    max_convexify: int,
+    pairs: ArrayLike,
+    members: ArrayLike,
+    points: ArrayLike,
+    pair_ga: ArrayLike,
+    pair_gb: ArrayLike,
+    kinds: ArrayLike,
+    params: ArrayLike,
+    fd_step: float,
+    tip: ArrayLike,
+    tip_jac: ArrayLike,
+    normal: ArrayLike,
+    normal_jac: ArrayLike,
+    omega: ArrayLike,
+    nodes: ArrayLike,
+    parent: ArrayLike,
+    w_pos: ArrayLike,
+    w_rot: ArrayLike,
+    dg: ArrayLike,
+    dh: ArrayLike,
+    d2g: ArrayLike,
+    d2h: ArrayLike,
+    level: ArrayLike,
+    local: ArrayLike,
+    d2top: ArrayLike,
+    domega: ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, bool]: ...
+def iteration_point(
+    values: Any,
+    cache: np.ndarray,
+    refresh_tol: float,
+    model: Any,
+    problem: Any,
+    goal: ArrayLike,
+    lam_eq: np.ndarray,
+    first: bool,
+    exact: bool,
+    hard: bool,
+) -> tuple[tuple, np.ndarray, np.ndarray, bool, tuple]: ...
+def iteration_terms(
+    values: Any,
+    cache: np.ndarray,
+    refresh_tol: float,
+    model: Any,
+    problem: Any,
+    goal: ArrayLike,
+    lam_eq: np.ndarray,
+    prev_pairs: np.ndarray,
+    lam_in: np.ndarray,
+    first: bool,
+    exact: bool,
+    hard: bool,
+) -> tuple[tuple, np.ndarray, np.ndarray, bool, np.ndarray, np.ndarray, bool]: ...
+def trial_point(
+    y: ArrayLike,
+    d: ArrayLike,
+    alpha: float,
+    corr: ArrayLike,
+    bounds: Any,
+    theta0: np.ndarray,
+    symmetric: bool,
+    model: Any,
+    within: float,
+    rho: float,
+    merit: Any,
+) -> tuple[bool, float, tuple, float, float]: ...
+def tip_correction(
+    values: Any, model: Any, goal: ArrayLike, width: float, length: float
+) -> np.ndarray: ...
+def line_search(
+    y: ArrayLike,
+    d: ArrayLike,
+    search: Any,
+    bounds: Any,
+    theta0: np.ndarray,
+    symmetric: bool,
+    model: Any,
+    within: float,
+    rho: float,
+    merit: Any,
+) -> tuple[int, float, float, tuple, np.ndarray, int]: ...

@@ -26,17 +26,31 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   dual active-set method (``vgt.kernels.dual_qp``);
   :func:`qp_row_values`: the inequality rows' values as the QP takes them;
   :func:`dense_qp`: that QP in the trust box in the dual active-set form;
+- :func:`lagrangian_curvature`: the chain's part of the Lagrangian's Hessian
+  (tip, normal and weighted clearance pairs) in one call; :func:`qp_hessian`:
+  the QP Hessian from the point's terms and the previous QP's multipliers;
 - :func:`trust_box`, :func:`step_summary`, :func:`active_rows`: the small
   vector bookkeeping around one QP step; :func:`step_terms`: the KKT
   residual and the step summary; :func:`dense_step`: the QP, its dual
-  active-set solve and :func:`step_terms` in one call.
+  active-set solve and :func:`step_terms` in one call;
+- fused, one call per step of an iteration on the compiled chain model
+  (its tuples of arrays: ``vgt.kernels.chain_point``):
+  :func:`iteration_terms` (rates, second derivatives, :func:`linearisation`
+  and :func:`qp_hessian`; :func:`iteration_point` its first steps) and
+  :func:`line_search` (its trials: :func:`trial_point`, a trial's actuators,
+  chain values and merit terms, and :func:`tip_correction`, the
+  second-order correction's step). Their reference is the structured SQP's
+  step-by-step path (``structured_sqp._iteration``,
+  ``_stepwise_line_search``), which calls the kernels above one at a time.
 
 Sums that the numpy reference takes with :func:`numpy.sum` are taken here in
 numpy's pairwise order (:func:`_numpy_sum`), so that both round alike. The
 arithmetic is that of the numba kernels ``vgt.compiled.sqp_terms`` it
 replaces, operation for operation (LAPACK and BLAS called as numba calls
 them, through ``scipy.linalg.cython_lapack`` / ``cython_blas``), so the
-results are the same to the bit.
+results are the same to the bit on the same chain values (the trials'
+forward kinematics, ``vgt.kernels.chain_point``'s Newton, is within about
+1e-14 of numba's).
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row). Inputs
@@ -54,11 +68,23 @@ from libc.string cimport memcpy
 from scipy.linalg.cython_blas cimport dgemm
 from scipy.linalg.cython_lapack cimport dgelsd, dpotrf
 
+from .chain_point cimport (
+    _packed_second,
+    _point_rates,
+    _point_values,
+    _second_views,
+    _tip_jacobian,
+)
+from .chain_terms cimport _tip_normal_terms, _weighted_hessian
+from .clearance cimport _clearance_world
 from .dual_qp cimport _solve as _dual_solve
 
 __all__ = [
     "ELASTIC_ACTIVE",
     "ELASTIC_PENALTY",
+    "SEARCH_ACCEPTED",
+    "SEARCH_FAILED",
+    "SEARCH_FALLBACK",
     "UNCHANGEABLE_ROW",
     "active_rows",
     "convexify",
@@ -67,14 +93,21 @@ __all__ = [
     "elastic_active",
     "elastic_qp",
     "hessian_weights",
+    "iteration_point",
+    "iteration_terms",
     "kkt_residual",
+    "lagrangian_curvature",
+    "line_search",
     "linearisation",
     "merit_terms",
     "min_norm_lstsq",
     "pair_weights",
+    "qp_hessian",
     "qp_row_values",
     "step_summary",
     "step_terms",
+    "tip_correction",
+    "trial_point",
     "trust_box",
 ]
 
@@ -139,6 +172,24 @@ cdef const double[:, :, :, ::1] _v4(object a) except *:
         v = a
     except (ValueError, TypeError):
         v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
+
+
+cdef const double[:, :, :, :, ::1] _v5(object a) except *:
+    cdef const double[:, :, :, :, ::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.float64)
+    return v
+
+
+cdef const int64_t[::1] _vi1(object a) except *:
+    cdef const int64_t[::1] v
+    try:
+        v = a
+    except (ValueError, TypeError):
+        v = np.ascontiguousarray(a, dtype=np.int64)
     return v
 
 
@@ -1228,3 +1279,413 @@ def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     mu = np.zeros(nv)
     _step_terms(vg, d, veq, lam_eq, vin, lam_in, vceq, vcin, vy, tol, out, mu)
     return True, d, lam_eq, lam_in, out[0], out[1], out[2], out[3], mu, out[4], out[5], out[6]
+
+
+# ---------------------------------------------------------------- the chain's curvature (fused)
+cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
+                               const double[::1] weights, const int64_t[:, ::1] pairs,
+                               const int64_t[:, ::1] members, const double[:, ::1] points,
+                               const double[:, ::1] pair_ga, const double[:, ::1] pair_gb,
+                               const int64_t[::1] kinds, const double[:, ::1] params,
+                               double fd_step, const double[::1] tip,
+                               const double[:, ::1] tip_jac, const double[::1] normal,
+                               const double[:, ::1] normal_jac, const double[:, ::1] omega,
+                               const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                               const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                               const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                               const double[:, :, :, :, ::1] d2g,
+                               const double[:, :, :, :, ::1] d2h, const int64_t[::1] level,
+                               const int64_t[::1] local, const double[:, :, :, ::1] d2top,
+                               const double[:, :, :, ::1] domega,
+                               double[:, ::1] out) except -1:
+    """:func:`lagrangian_curvature` into ``out`` (3n, 3n)."""
+    cdef Py_ssize_t n = nodes.shape[0], n3 = 3 * n, r, count, t, a, b
+    sel_all = np.empty(weights.shape[0], dtype=np.int64)
+    r = _selected_pairs(weights, sel_all)
+    cdef bint with_tip = mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0
+    cdef bint with_normal = mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0
+    count = <Py_ssize_t>with_tip + <Py_ssize_t>with_normal + 2 * r
+    if count == 0:
+        for a in range(n3):
+            for b in range(n3):
+                out[a, b] = 0.0
+        return 0
+    ia = np.empty(r, dtype=np.int64)
+    ib = np.empty(r, dtype=np.int64)
+    obs = np.empty(r, dtype=np.int64)
+    ga = np.empty((r, 3))
+    gb = np.empty((r, 3))
+    w = np.empty(r)
+    _weighted_pairs(sel_all[:r], weights, pairs, members, pair_ga, pair_gb, ia, ib, obs, ga, gb, w)
+    jacs = np.empty((count, 3, n3))
+    pts = np.empty((count, 3))
+    is_dir = np.empty(count, dtype=np.uint8)
+    levels = np.empty(count, dtype=np.int64)
+    mus = np.empty((count, 3))
+    t = _tip_normal_terms(n, tip, tip_jac, mu_t, normal, normal_jac, mu_n, jacs, pts, is_dir,
+                          levels, mus)
+    world = np.zeros((n3, n3))
+    jab = np.zeros((2 * r, 3, n3))
+    if r:
+        _clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, fd_step, nodes, parent,
+                         w_pos, w_rot, dg, dh, d2g, d2h, level, local, world, jab)
+    _fill_pair_terms(jacs, pts, levels, mus, t, jab, points, ia, ib, ga, gb, w, level)
+    hess = np.empty((n3, n3))
+    _weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus, hess)
+    cdef const double[:, ::1] vh = hess
+    cdef const double[:, ::1] vw = world
+    for a in range(n3):
+        for b in range(n3):
+            out[a, b] = vh[a, b] + vw[a, b]
+    return 0
+
+
+def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, pair_gb, kinds,
+                         params, fd_step, tip, tip_jac, normal, normal_jac, omega, nodes, parent,
+                         w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top, domega):
+    """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_t . tip + mu_n . n_t + sum_e w_e d_e``.
+
+    The chain part (``vgt.kernels.chain_terms``' weighted Hessian with the
+    tip, the normal and both end points of each weighted pair) plus the world
+    part of the pairs (``vgt.kernels.clearance``' clearance curvature), as
+    ``CompiledChainModel.weighted_hessian(pt, mu_t, mu_n, second, extra) + world``
+    with ``extra, world = CompiledChainModel.clearance_terms(pt, weights)``.
+    ``mu_t, mu_n`` (3,) and ``weights`` (r,) the weights; ``pairs`` (r, 2) are
+    ``(obstacle, member)``, ``members`` (M, 2) the members' joint indices; the
+    rest are the point's arrays (the values, rates and model tuples' entries
+    and the second derivatives, as ``vgt.kernels.chain_point`` names them).
+    """
+    cdef const double[:, ::1] vnodes = _v2(nodes)
+    out = np.empty((3 * vnodes.shape[0], 3 * vnodes.shape[0]))
+    _lagrangian_curvature(_v1(mu_t), _v1(mu_n), _v1(weights), _pairs(pairs), _pairs(members),
+                          _v2(points), _v2(pair_ga), _v2(pair_gb), _vi1(kinds), _v2(params),
+                          fd_step, _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac),
+                          _v2(omega), vnodes, _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg),
+                          _v4(dh), _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
+                          _v4(domega), out)
+    return out
+
+
+cdef tuple _qp_hessian(tuple args):
+    """:func:`qp_hessian` on its argument tuple: ``(hessian, rows, convexified)``."""
+    (h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard, ng,
+     max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step, tip,
+     tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
+     local, d2top, domega) = args
+    cdef const double[:, ::1] vh = _v2(h)
+    cdef const double[:, ::1] veq = _v2(j_eq)
+    cdef const double[:, ::1] vin = _v2(j_in)
+    cdef const double[::1] vlam_in = _v1(lam_in)
+    cdef const int64_t[:, ::1] vpairs = _pairs(pairs)
+    cdef Py_ssize_t nv = vh.shape[0], a, b
+    cdef double wsq = width_sq
+    tip_w = np.empty(3)
+    normal_w = np.empty(3)
+    weights = np.empty(vpairs.shape[0])
+    _hessian_weights(_v1(g), veq, vin, _v1(mu_t), _v1(mu_n), _v1(lam_eq), _pairs(prev_pairs),
+                     vlam_in, vpairs, length, hard, _v1(ng), tip_w, normal_w, weights)
+    hc = np.empty((nv, nv))
+    _lagrangian_curvature(tip_w, normal_w, weights, vpairs, _pairs(members), _v2(points),
+                          _v2(pair_ga), _v2(pair_gb), _vi1(kinds), _v2(params), fd_step,
+                          _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac), _v2(omega),
+                          _v2(nodes), _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg), _v4(dh),
+                          _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
+                          _v4(domega), hc)
+    hess = np.empty((nv, nv))
+    cdef double[:, ::1] vhess = hess
+    cdef const double[:, ::1] vhc = hc
+    for a in range(nv):
+        for b in range(nv):
+            vhess[a, b] = vh[a, b] + vhc[a, b] * wsq
+    cdef Py_ssize_t m_in = vlam_in.shape[0]
+    cdef bint with_normal = hard and m_in > 0 and vlam_in[m_in - 1] > 0.0
+    cdef const double[::1] vw = weights
+    rows = np.empty((_active_count(veq, vin, vw, with_normal), nv))
+    _active_rows(veq, vin, vw, with_normal, rows)
+    if nv > max_convexify:
+        return hess, rows, False
+    out = np.empty((nv, nv))
+    _convexify(hess, rows, out)
+    return out, rows, True
+
+
+def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
+               ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
+               tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
+               d2h, level, local, d2top, domega):
+    """The QP's Hessian (nv, nv) of the structured SQP in one call.
+
+    ``h + width^2 * lagrangian_curvature(...)`` made positive definite
+    (:func:`convexify`), with the weights of :func:`hessian_weights`
+    (``_lagrangian_hessian`` of ``vgt.planning.physical.structured_sqp``, the
+    reference).
+
+    ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's :func:`linearisation`;
+    ``lam_eq``, ``prev_pairs`` (p, 2) and ``lam_in`` the previous QP's
+    multipliers and the pairs of its first rows; ``pairs`` .. ``domega`` the
+    point's arrays, as :func:`lagrangian_curvature` takes them.
+
+    Returns ``(hessian, rows, convexified)``: above ``max_convexify``
+    variables the Hessian is not convexified here (``convexified`` False)
+    and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
+    """
+    return _qp_hessian((h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
+                        width_sq, hard, ng, max_convexify, pairs, members, points, pair_ga,
+                        pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
+                        nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
+                        domega))
+
+
+# ---------------------------------------------------------------- an iteration (fused)
+cdef double _moved(const double[::1] x, const double[::1] x_ref) noexcept nogil:
+    """``max |x - x_ref|``, NaN propagated (as numpy's ``np.abs(x - x_ref).max()``)."""
+    cdef double out = 0.0, v
+    cdef Py_ssize_t c
+    for c in range(x.shape[0]):
+        v = fabs(x[c] - x_ref[c])
+        if v != v:
+            return v
+        out = _max(out, v)
+    return out
+
+
+cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tuple model,
+                            tuple problem, object goal, object lam_eq, bint first, bint exact,
+                            bint hard):
+    x, theta, nodes, _, _, chords, tip, normal, _, clearance, _, _ = values
+    rates = _point_rates(values, model)
+    dtop, _, _, _, _, _, tip_jac, _, normal_jac, clear_jac = rates
+    p = model[0]
+    lower, start, scales, k, opts, ng = problem[:6]
+    cdef const double[::1] vx = x
+    cdef Py_ssize_t n = vx.shape[0] // 3, nv = vx.shape[0]
+    cdef bint refreshed = False
+    if exact:
+        refreshed = cache.shape[0] == 0 or _moved(vx, _second_views(cache, n)[0]) > refresh_tol
+    if refreshed:
+        cache = _packed_second(p, vx, theta)
+    _, d2top, domega, d2g, d2h = _second_views(cache, n)
+    cdef const double[::1] vclear = clearance
+    cdef Py_ssize_t m_eq = 3 if exact else 0, m_in = vclear.shape[0] + (1 if hard else 0)
+    cdef double f, viol = 0.0
+    g = np.empty(nv)
+    h = np.zeros((nv, nv))
+    c_eq = np.empty(m_eq)
+    j_eq = np.empty((m_eq, nv))
+    c_in = np.empty(m_in)
+    j_in = np.empty((m_in, nv))
+    y = np.empty(nv)
+    mu_t = np.zeros(3)
+    mu_n = np.zeros(3)
+    f = _linearisation(vx, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac,
+                       normal, normal_jac, ng, goal, vclear, clear_jac, True, exact, hard, g, h,
+                       c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
+    cdef double[::1] vlam
+    if first and exact:
+        lam_eq = np.empty(3)
+        vlam = lam_eq
+        _min_norm_lstsq(j_eq, True, g, &vlam[0])
+    lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
+    return lin, lam_eq, cache, refreshed, (h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)
+
+
+def iteration_point(values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard):
+    """Steps 1-4 of :func:`iteration_terms`: the linearisation and what its Hessian needs.
+
+    Returns ``lin`` (as :func:`iteration_terms`), ``lam_eq``, the cache and
+    whether it is new, and ``(h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)``.
+    """
+    return _iteration_point(values, cache, refresh_tol, model, problem, goal, lam_eq, first,
+                            exact, hard)
+
+
+def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, prev_pairs, lam_in,
+                    first, exact, hard):
+    """One SQP iteration's terms before its QP, on the compiled chain model, in one call.
+
+    In order, as ``structured_sqp._iteration`` takes them step by step (the reference):
+
+    1. the point's rates (``vgt.kernels.chain_point.point_rates``);
+    2. the modules' exact second derivatives, unless the ``cache``
+       (``vgt.kernels.chain_point.second_views``) holds them for
+       actuators no farther than ``refresh_tol`` (max norm) from this
+       point's, or the phase is not ``exact`` (the cache then holds zeros);
+       an empty cache is none;
+    3. :func:`linearisation` with the objective's Hessian;
+    4. in the first iteration of an exact phase, the tip multipliers' least-squares
+       estimate ``lstsq(J_eq^T, g)`` replaces ``lam_eq``;
+    5. :func:`qp_hessian`.
+
+    ``values`` and ``model`` are the point's and its model's tuples
+    (``vgt.kernels.chain_point``); ``problem = (lower, start, scales, k,
+    opts, ng, width_sq, max_convexify)`` the constants of :func:`linearisation`
+    and :func:`qp_hessian`; ``lam_eq``, ``prev_pairs``, ``lam_in`` the previous
+    QP's multipliers.
+
+    Returns ``lin = (f, g, c_eq, j_eq, c_in, j_in, y, violation)``, then
+    ``hessian, rows, convexified`` (:func:`qp_hessian`), ``lam_eq``, the
+    cache of the second derivatives used and whether it is new.
+    """
+    lin, lam_eq, cache, refreshed, point = _iteration_point(
+        values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
+    )
+    h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point
+    g, j_eq, j_in = lin[1], lin[3], lin[5]
+    _, _, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
+    _, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, _ = rates
+    _, members, _, kinds, params, _, _, level, local, fd_step = model
+    scales, ng, width_sq, max_convexify = problem[2], problem[5], problem[6], problem[7]
+    hess, rows, convexified = _qp_hessian((
+        h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq, hard, ng,
+        max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
+        normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
+        d2top, domega,
+    ))
+    return lin, hess, rows, convexified, lam_eq, cache, refreshed
+
+
+# ---------------------------------------------------------------- the line search (fused)
+#: :func:`line_search` outcomes.
+SEARCH_FAILED = 0  # no trial accepted
+SEARCH_ACCEPTED = 1
+SEARCH_FALLBACK = 2  # a trial's Newton failed: the numpy forward kinematics must decide
+
+
+cdef tuple _values_merit(tuple values, tuple merit):
+    """:func:`merit_terms` of a values tuple, ``merit`` the rest of its arguments."""
+    start, scales, k, opts, ng, goal, exact, hard = merit
+    cdef double viol = 0.0
+    cdef double f = _merit_terms(values[0], start, scales, values[5], k, opts, values[6],
+                                 values[7], ng, goal, values[9], exact, hard, &viol)
+    return f, viol
+
+
+cdef tuple _trial_point(object y, object d, double alpha, object corr, tuple bounds,
+                        object theta0, bint symmetric, tuple model, double within, double rho,
+                        tuple merit):
+    cdef const double[::1] vy = _v1(y)
+    cdef const double[::1] vd = _v1(d)
+    cdef const double[::1] vc = _v1(corr)
+    cdef const double[::1] lower = _v1(bounds[0])
+    cdef const double[::1] upper = _v1(bounds[1])
+    cdef double width = bounds[2], yc
+    cdef Py_ssize_t nv = vy.shape[0], c
+    x = np.empty(nv)
+    cdef double[::1] vx = x
+    for c in range(nv):
+        yc = vy[c] + alpha * vd[c]
+        if vc.shape[0]:
+            yc = yc + vc[c]
+        vx[c] = _min(_max(lower[c] + width * yc, lower[c]), upper[c])
+    ok, residual, values = _point_values(x, _v2(theta0), symmetric, model, within, rho)
+    f, viol = np.nan, np.nan
+    if ok:
+        f, viol = _values_merit(values, merit)
+    return ok, residual, values, f, viol
+
+
+def trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho, merit):
+    """A line-search trial in one call: its actuators, its values, its merit terms.
+
+    ``x = clip(lower + width (y + alpha d [+ corr]), lower, upper)`` (``corr``
+    (nv,) or empty; ``bounds = (lower, upper, width)``), then
+    ``vgt.kernels.chain_point.point_values`` at ``x`` (arguments
+    ``theta0`` .. ``rho``), then :func:`merit_terms` of that point, whose
+    other arguments are ``merit = (start, scales, k, opts, ng, goal, exact, hard)``.
+
+    Returns ``ok, residual, values`` as ``point_values``, then ``f`` and the
+    violation (NaN when not ``ok``).
+    """
+    return _trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho, merit)
+
+
+cdef object _tip_correction(tuple values, tuple model, object goal, double width, double length):
+    cdef const double[::1] tip = values[6]
+    cdef const double[::1] vgoal = _v1(goal)
+    jac = _tip_jacobian(values, model)
+    cdef double[:, ::1] vj = jac
+    cdef double sc = width / length
+    cdef double res[3]
+    cdef Py_ssize_t i, c, nv = vj.shape[1]
+    for i in range(3):
+        for c in range(nv):
+            vj[i, c] = vj[i, c] * sc
+    for i in range(3):
+        res[i] = (tip[i] - vgoal[i]) / length
+    out = np.empty(nv)
+    cdef double[::1] vout = out
+    _min_norm_lstsq(vj, False, <double[:3]>res, &vout[0])
+    for c in range(nv):
+        vout[c] = -vout[c]
+    return out
+
+
+def tip_correction(values, model, goal, width, length):
+    """The minimum-norm step (nv,) that zeroes the linearised tip error at a point.
+
+    ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
+    the tip Jacobian of ``vgt.kernels.chain_point.tip_jacobian``: the
+    line search's second-order correction.
+    """
+    return _tip_correction(values, model, goal, width, length)
+
+
+def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, merit):
+    """The structured SQP's line search on the compiled chain model, in one call.
+
+    ``structured_sqp._stepwise_line_search`` (the reference, documented
+    there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
+    trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
+    second-order correction of the tip (:func:`tip_correction`). The accepted
+    point is not completed (:func:`iteration_terms` takes its rates).
+
+    ``search = (nu, phi0, slope, viol0, trials, floor)``: the penalty, the
+    current merit, its predicted slope, the current violation, the number of
+    trials and the violation every step may reach. ``bounds``, ``theta0``,
+    ``symmetric``, ``model``, ``within``, ``rho``, ``merit`` as :func:`trial_point`
+    (each trial's Newton starts from the previous trial's angles, as the
+    model's evaluations do).
+
+    Returns ``(outcome, alpha, phi, values, theta, evaluations)``:
+    :data:`SEARCH_ACCEPTED` with the step length, the merit and the accepted
+    point's values tuple; :data:`SEARCH_FAILED`; or
+    :data:`SEARCH_FALLBACK` when a trial's Newton failed (the caller
+    repeats the search through the numpy fallback). ``theta`` are the angles of
+    the last trial evaluated (the model's next Newton start), ``evaluations``
+    the number of trials evaluated.
+    """
+    cdef double nu = search[0], phi0 = search[1], slope = search[2], viol0 = search[3]
+    cdef long trials = search[4]
+    cdef double floor = search[5]
+    cdef bint exact = merit[6]
+    cdef double cap = _max(2.0 * viol0, floor), alpha = 1.0, phi, phi_s, f, viol
+    cdef long count = 0, k
+    no_corr = np.zeros(0)
+    values = None
+    for k in range(trials):
+        ok, _, values, f, viol = _trial_point(y, d, alpha, no_corr, bounds, theta0, symmetric,
+                                              model, within, rho, merit)
+        if not ok:
+            return SEARCH_FALLBACK, alpha, np.nan, values, theta0, count
+        count += 1
+        theta0 = values[1]
+        symmetric = False
+        phi = f + nu * viol
+        if not viol > cap and (
+            phi <= phi0 + 1e-4 * alpha * _min(slope, 0.0)
+            or (slope >= 0 and phi < phi0 - 1e-14 * fabs(phi0))
+        ):
+            return SEARCH_ACCEPTED, alpha, phi, values, theta0, count
+        if k == 0 and exact:
+            corr = _tip_correction(values, model, merit[5], bounds[2], merit[1][1])
+            ok, _, soc, f_s, viol_s = _trial_point(y, d, 1.0, corr, bounds, theta0, symmetric,
+                                                   model, within, rho, merit)
+            if not ok:
+                return SEARCH_FALLBACK, alpha, np.nan, soc, theta0, count
+            count += 1
+            theta0 = soc[1]
+            phi_s = f_s + nu * viol_s
+            if viol_s <= cap and phi_s <= phi0 + 1e-4 * _min(slope, 0.0):
+                return SEARCH_ACCEPTED, 1.0, phi_s, soc, theta0, count
+        alpha *= 0.5
+    return SEARCH_FAILED, alpha, np.nan, values, theta0, count

@@ -55,7 +55,7 @@ def _compile_fallbacks(scene, target) -> None:
 
     Where a trial's Newton misses the assembly branch, the structured SQP's
     line search runs step by step (:func:`~vgt.compiled.sqp_terms.trial_point`,
-    :func:`~vgt.compiled.sqp_terms.tip_correction`) and the numpy forward
+    ``vgt.kernels.sqp_terms.tip_correction``) and the numpy forward
     kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
     (``vgt.kernels.sqp_terms.trust_box``,

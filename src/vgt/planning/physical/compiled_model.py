@@ -26,18 +26,15 @@ from ...chain import chain_fk
 from ...compiled.chain_point import point_values  # numba's, as the polish kernel's, until ported
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
-from ...compiled.sqp_terms import (
-    SEARCH_FAILED,
-    SEARCH_FALLBACK,
-    lagrangian_curvature,
-    trial_point,
-)
+
+# numba's, as point_values (the trials' Newton must be the step-by-step evaluations'), until ported
+from ...compiled.sqp_terms import SEARCH_FAILED, SEARCH_FALLBACK, trial_point
 from ...compiled.sqp_terms import line_search as kernel_line_search
 from ...distance import pack_obstacles
 from ...kernels.chain_point import point_rates, point_second, pose_values
 from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
 from ...kernels.clearance import clearance_world
-from ...kernels.sqp_terms import merit_terms
+from ...kernels.sqp_terms import lagrangian_curvature, merit_terms
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint

@@ -67,7 +67,6 @@ import piqp
 from scipy.linalg import lapack
 
 from ...compiled import lifted
-from ...compiled import sqp_terms as fused_terms  # the fused kernels, numba until ported
 from ...errors import AssemblyError
 from ...kernels import dual_qp, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
@@ -390,13 +389,13 @@ class StructuredProblem:
         """The minimum-norm scaled step (3n,) that zeroes the linearised tip error at ``pt``.
 
         ``-lstsq(J_tip w / L, (tip - goal) / L)``; on the compiled model one
-        kernel call (:func:`vgt.compiled.sqp_terms.tip_correction`, which does
+        kernel call (``vgt.kernels.sqp_terms.tip_correction``, which does
         not complete ``pt``).
         """
         if not self.fused:
             jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
             return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
-        return fused_terms.tip_correction(
+        return sqp_terms.tip_correction(
             pt.kernel_values, self.model.kernel_model, goal, self.width, self.length
         )
 
@@ -774,7 +773,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
         second = _no_second_cache(prob.n)
     if prob.lifted:
         return _lifted_iteration(prob, pt, goal, second, cached, lam_eq, last, first, exact)
-    got = fused_terms.iteration_terms(
+    got = sqp_terms.iteration_terms(
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
         prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
     )  # fmt: skip
@@ -794,7 +793,7 @@ def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cac
     lin_terms, coo, diag, rows, lam_eq_new, second, refreshed = lifted.lifted_iteration_terms(*args)
 
     def dense() -> np.ndarray:
-        _, hess, hrows, convexified = fused_terms.iteration_terms(*args)[:4]
+        _, hess, hrows, convexified = sqp_terms.iteration_terms(*args)[:4]
         return hess if convexified else _reference_convexify(hess, hrows)
 
     hess = lifted_qp.convexified(coo, diag, rows, prob.n, dense)
