@@ -38,6 +38,14 @@ Modules:
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
+  method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
+  (linearisation, merit, KKT residual, convexification, the Lagrangian's
+  weights, the elastic QP and its dual active-set step, minimum-norm least
+  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
+  ``vgt.planning.physical.structured_sqp``);
 - ``vgt.kernels.chain_terms``: the structured planner's chain terms: world
   frame rates, tip, normal and joint Jacobians, clearance rows and the
   weighted Hessian of tip, normal and point terms (its cdef core shared
@@ -53,13 +61,23 @@ Modules:
 """
 
 try:
-    from . import chain_point, chain_terms, check, clearance, distance, kinematics, paper, riccati
+    from . import (
+        chain_point,
+        chain_terms,
+        check,
+        clearance,
+        distance,
+        dual_qp,
+        kinematics,
+        paper,
+        riccati,
+        sqp_terms,
+    )
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance, "
-        "chain_point) is not compiled: install the "
-        "package (pip install . or pip install -e .) or build it in place (python setup.py "
-        "build_ext --inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels is not compiled: install the package (pip install . or pip install -e .) "
+        "or build it in place (python setup.py build_ext --inplace); a C compiler and the "
+        "Python headers are needed"
     ) from err
 
 __all__ = [
@@ -68,7 +86,9 @@ __all__ = [
     "check",
     "clearance",
     "distance",
+    "dual_qp",
     "kinematics",
     "paper",
     "riccati",
+    "sqp_terms",
 ]
