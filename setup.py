@@ -5,7 +5,7 @@ from setuptools import Extension, setup
 
 # -O2 and no -march=native: a wheel built here must run on other CPUs
 KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "dual_qp", "sqp_terms",
-           "chain_terms", "clearance", "chain_point"]  # fmt: skip
+           "chain_terms", "clearance", "chain_point", "polish"]  # fmt: skip
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])
     for name in KERNELS

@@ -8,7 +8,9 @@ operations, the same BLAS calls for the small matrix products). The one
 exception is the forward kinematics inside ``point_values``: the Cython cores
 of ``vgt.kernels.kinematics`` it chains agree with numba's copies to a few
 units in the last place (the same Newton verdicts and angles, frames and
-joints within 1e-14 of the chain's length).
+joints within 1e-14 of the chain's length), and so the tip polish, whose
+evaluations are ``point_values``: on the same inputs it takes the same steps
+and lands within 1e-12 of the stroke of numba's.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ import pytest
 from vgt.compiled import chain_point as numba_point
 from vgt.compiled import chain_terms as numba_terms
 from vgt.compiled import clearance as numba_clearance
-from vgt.kernels import chain_point, chain_terms, clearance
+from vgt.compiled import polish as numba_polish
+from vgt.kernels import chain_point, chain_terms, clearance, polish
 
 from tests.support.chain_capture import capture, point_inputs
 
@@ -127,3 +130,20 @@ def test_chain_point_matches_numba(captured):
         views = chain_point.second_views(cache, n)
         _same(views, numba_point.second_views(cache, n), "second_views")
         assert all(np.shares_memory(v, cache) for v in views)
+
+
+def test_polish_matches_numba(captured):
+    assert captured.polishes
+    for values, model, target, bounds, tol, iters, theta0, symmetric, rho in captured.polishes:
+        got = polish.polish_tip(values, model, target, bounds, tol, iters, theta0, symmetric, rho)
+        want = numba_polish.polish_tip(
+            values, model, target, bounds, tol, iters, theta0, symmetric, rho
+        )
+        assert got[0] == want[0] and got[2:4] == want[2:4]  # outcome, steps, evaluations
+        width = bounds[2]
+        assert np.abs(got[1] - want[1]).max() <= 1e-12 * width
+        assert np.abs(got[4] - want[4]).max() <= 1e-12
+        # one step from the first point: no evaluation between, so to the bit
+        lower, upper, _, length = bounds
+        args = (values, model, target, lower, upper, width, length)
+        _same(polish.tip_step(*args), numba_polish.tip_step(*args), "tip_step")

@@ -57,7 +57,10 @@ Modules:
 - ``vgt.kernels.chain_point``: the structured planner's passes over one
   configuration (values, rates, second derivatives) as the tuples the SQP
   kernels pass on, chaining the cores of ``kinematics``, ``chain_terms`` and
-  ``clearance`` (used by ``vgt.planning.physical.compiled_model``).
+  ``clearance`` (used by ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.polish``: the tip polish after an exact solve (Gauss-Newton
+  on the tip, on ``chain_point`` and ``sqp_terms``' least squares) (used by
+  ``vgt.planning.physical.compiled_model``).
 """
 
 try:
@@ -70,6 +73,7 @@ try:
         dual_qp,
         kinematics,
         paper,
+        polish,
         riccati,
         sqp_terms,
     )
@@ -89,6 +93,7 @@ __all__ = [
     "dual_qp",
     "kinematics",
     "paper",
+    "polish",
     "riccati",
     "sqp_terms",
 ]

@@ -23,7 +23,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import chain_fk
-from ...compiled.chain_point import point_values  # numba's, as the polish kernel's, until ported
+
+# numba's point_values and polish, as the fused SQP kernels (numba) evaluate: the step-by-step
+# paths must share their kinematics to the bit (vgt.kernels' differs in the last bits) until
+# sqp_terms' fused kernels are ported; then vgt.kernels.chain_point / vgt.kernels.polish
+from ...compiled.chain_point import point_values
 from ...compiled.polish import POLISH_NEWTON_FAILED
 from ...compiled.polish import polish_tip as kernel_polish_tip
 from ...compiled.sqp_terms import (

@@ -14,8 +14,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from ...compiled.polish import POLISH_STEP_LIMIT
 from ...errors import AssemblyError
+from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .compiled_model import CompiledChainModel
