@@ -27,7 +27,8 @@ def test_the_first_compile_is_announced_once_on_stderr(tmp_path):
         first = _run("import vgt.compiled.kinematics", cache)
         assert first.returncode == 0, first.stderr
         assert first.stderr.strip().splitlines() == [FIRST_COMPILE_NOTICE]
-    # a plan compiles the SQP's kernels: announced, then marked, then silent
-    plan = "import vgt; vgt.plan(vgt.paper_example(), (2300.0, 100.0, 100.0))"
+    # the planners' warm-up (a plan, and the long chains' lifted terms, the numba kernels plans
+    # still call) compiles them: announced, then marked, then silent
+    plan = "from vgt.planning.warm import warm_up; warm_up()"
     assert FIRST_COMPILE_NOTICE in _run(plan, cache).stderr
     assert _run("import vgt.compiled.kinematics", cache).stderr == ""

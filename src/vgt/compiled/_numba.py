@@ -62,10 +62,10 @@ def _announce_first_compile() -> None:
     print(FIRST_COMPILE_NOTICE, file=sys.stderr, flush=True)
 
     def mark() -> None:
-        terms = sys.modules.get("vgt.compiled.sqp_terms")
-        # line_search: a numba kernel every plan on the compiled model still calls (iteration_terms
-        # runs on vgt.kernels now)
-        if terms is None or not terms.line_search.signatures:
+        terms = sys.modules.get("vgt.compiled.lifted")
+        # the long chains' lifted terms: the one numba kernel plans still call (the rest of an SQP
+        # iteration runs on vgt.kernels)
+        if terms is None or not terms.lifted_iteration_terms.signatures:
             return  # the plan's kernels were not compiled in this process
         try:
             marker.parent.mkdir(parents=True, exist_ok=True)

@@ -38,6 +38,14 @@ Modules:
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
+  method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
+  (linearisation, merit, KKT residual, convexification, the Lagrangian's
+  weights, the elastic QP and its dual active-set step, minimum-norm least
+  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
+  ``vgt.planning.physical.structured_sqp``);
 - ``vgt.kernels.chain_terms``: the structured planner's chain terms: world
   frame rates, tip, normal and joint Jacobians, clearance rows and the
   weighted Hessian of tip, normal and point terms (its cdef core shared
@@ -50,14 +58,9 @@ Modules:
   configuration (values, rates, second derivatives) as the tuples the SQP
   kernels pass on, chaining the cores of ``kinematics``, ``chain_terms`` and
   ``clearance`` (used by ``vgt.planning.physical.compiled_model``);
-- ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
-  method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
-  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
-- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
-  (linearisation, merit, KKT residual, convexification, the Lagrangian's
-  weights, the elastic QP and its dual active-set step, minimum-norm least
-  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
-  ``vgt.planning.physical.structured_sqp``).
+- ``vgt.kernels.polish``: the tip polish after an exact solve (Gauss-Newton
+  on the tip, on ``chain_point`` and ``sqp_terms``' least squares) (used by
+  ``vgt.planning.physical.compiled_model``).
 """
 
 try:
@@ -70,15 +73,15 @@ try:
         dual_qp,
         kinematics,
         paper,
+        polish,
         riccati,
         sqp_terms,
     )
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance, "
-        "chain_point, dual_qp, sqp_terms) is not compiled: install the package (pip install . "
-        "or pip install -e .) or build it in place (python setup.py build_ext --inplace); a C "
-        "compiler and the Python headers are needed"
+        "vgt.kernels is not compiled: install the package (pip install . or pip install -e .) "
+        "or build it in place (python setup.py build_ext --inplace); a C compiler and the "
+        "Python headers are needed"
     ) from err
 
 __all__ = [
@@ -90,6 +93,7 @@ __all__ = [
     "dual_qp",
     "kinematics",
     "paper",
+    "polish",
     "riccati",
     "sqp_terms",
 ]

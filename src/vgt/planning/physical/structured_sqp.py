@@ -30,8 +30,8 @@ multipliers (same measure as :meth:`~.problem.PhysicalProblem.kkt`) is below the
 tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 The terms of an iteration (linearisation, merit, KKT residual, the elastic
-QP's matrices, the convexification, the chain curvature) are numba kernels of
-:mod:`vgt.compiled.sqp_terms`, one call each; the numpy methods named
+QP's matrices, the convexification, the chain curvature) are compiled kernels of
+``vgt.kernels.sqp_terms``, one call each; the numpy methods named
 ``reference_*`` (and :meth:`StructuredProblem.objective` and
 :meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
 
@@ -764,7 +764,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
                      last, first: bool):  # fmt: skip
     """:func:`_iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
 
-    The cache is that kernel's (:func:`vgt.compiled.chain_point.second_views`), or None.
+    The cache is that kernel's (``vgt.kernels.chain_point.second_views``), or None.
     """
     exact = phase == "exact"
     if exact:
