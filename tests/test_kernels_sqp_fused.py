@@ -1,5 +1,7 @@
 """The structured SQP's fused kernels against its step-by-step path and the numpy model.
 
+The fused kernels are ``vgt.kernels.sqp_terms``' (``iteration_terms``,
+``dense_step``, ``line_search``, ``trial_point``, ``tip_correction``).
 On the compiled chain model :func:`sqp_solve` takes one kernel call per
 step of an iteration (``StructuredProblem.fused``); the step-by-step path
 (``fused = False``: the SQP's Python, the model's passes and the SQP term
