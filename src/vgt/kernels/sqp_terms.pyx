@@ -1300,7 +1300,8 @@ cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
                                double[:, ::1] out) except -1:
     """:func:`lagrangian_curvature` into ``out`` (3n, 3n)."""
     cdef Py_ssize_t n = nodes.shape[0], n3 = 3 * n, r, count, t, a, b
-    sel_all = np.empty(weights.shape[0], dtype=np.int64)
+    # the temporaries are held as typed views, so that passing them on acquires nothing
+    cdef int64_t[::1] sel_all = np.empty(weights.shape[0], dtype=np.int64)
     r = _selected_pairs(weights, sel_all)
     cdef bint with_tip = mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0
     cdef bint with_normal = mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0
@@ -1310,33 +1311,31 @@ cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
             for b in range(n3):
                 out[a, b] = 0.0
         return 0
-    ia = np.empty(r, dtype=np.int64)
-    ib = np.empty(r, dtype=np.int64)
-    obs = np.empty(r, dtype=np.int64)
-    ga = np.empty((r, 3))
-    gb = np.empty((r, 3))
-    w = np.empty(r)
+    cdef int64_t[::1] ia = np.empty(r, dtype=np.int64)
+    cdef int64_t[::1] ib = np.empty(r, dtype=np.int64)
+    cdef int64_t[::1] obs = np.empty(r, dtype=np.int64)
+    cdef double[:, ::1] ga = np.empty((r, 3))
+    cdef double[:, ::1] gb = np.empty((r, 3))
+    cdef double[::1] w = np.empty(r)
     _weighted_pairs(sel_all[:r], weights, pairs, members, pair_ga, pair_gb, ia, ib, obs, ga, gb, w)
-    jacs = np.empty((count, 3, n3))
-    pts = np.empty((count, 3))
-    is_dir = np.empty(count, dtype=np.uint8)
-    levels = np.empty(count, dtype=np.int64)
-    mus = np.empty((count, 3))
+    cdef double[:, :, ::1] jacs = np.empty((count, 3, n3))
+    cdef double[:, ::1] pts = np.empty((count, 3))
+    cdef unsigned char[::1] is_dir = np.empty(count, dtype=np.uint8)
+    cdef int64_t[::1] levels = np.empty(count, dtype=np.int64)
+    cdef double[:, ::1] mus = np.empty((count, 3))
     t = _tip_normal_terms(n, tip, tip_jac, mu_t, normal, normal_jac, mu_n, jacs, pts, is_dir,
                           levels, mus)
-    world = np.zeros((n3, n3))
-    jab = np.zeros((2 * r, 3, n3))
+    cdef double[:, ::1] world = np.zeros((n3, n3))
+    cdef double[:, :, ::1] jab = np.zeros((2 * r, 3, n3))
     if r:
         _clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, fd_step, nodes, parent,
                          w_pos, w_rot, dg, dh, d2g, d2h, level, local, world, jab)
     _fill_pair_terms(jacs, pts, levels, mus, t, jab, points, ia, ib, ga, gb, w, level)
-    hess = np.empty((n3, n3))
+    cdef double[:, ::1] hess = np.empty((n3, n3))
     _weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus, hess)
-    cdef const double[:, ::1] vh = hess
-    cdef const double[:, ::1] vw = world
     for a in range(n3):
         for b in range(n3):
-            out[a, b] = vh[a, b] + vw[a, b]
+            out[a, b] = hess[a, b] + world[a, b]
     return 0
 
 
