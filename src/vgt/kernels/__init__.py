@@ -40,16 +40,34 @@ Modules:
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
 - ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
   method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
-  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``).
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.chain_terms``: the structured planner's chain terms: world
+  frame rates, tip, normal and joint Jacobians, clearance rows and the
+  weighted Hessian of tip, normal and point terms (its cdef core shared
+  through ``chain_terms.pxd``);
+- ``vgt.kernels.clearance``: the member x obstacle screen of a configuration
+  and the curvature of weighted clearances (on the cdef cores of
+  ``distance`` and ``chain_terms``; its own shared through ``clearance.pxd``)
+  (both used by ``vgt.planning.physical.compiled_model``).
 """
 
 try:
-    from . import check, distance, dual_qp, kinematics, paper, riccati
+    from . import chain_terms, check, clearance, distance, dual_qp, kinematics, paper, riccati
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
-        "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp) is not compiled: "
-        "install the package (pip install . or pip install -e .) or build it in place (python "
-        "setup.py build_ext --inplace); a C compiler and the Python headers are needed"
+        "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp, chain_terms, "
+        "clearance) is not compiled: install the package (pip install . or pip install -e .) or "
+        "build it in place (python setup.py build_ext --inplace); a C compiler and the Python "
+        "headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "dual_qp", "kinematics", "paper", "riccati"]
+__all__ = [
+    "chain_terms",
+    "check",
+    "clearance",
+    "distance",
+    "dual_qp",
+    "kinematics",
+    "paper",
+    "riccati",
+]
