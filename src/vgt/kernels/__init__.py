@@ -17,9 +17,11 @@ Modules:
 
 - ``vgt.kernels.kinematics``: one module's closure equations, forward
   kinematics (Newton, continuation), closed-form inverse, pose and pose
-  derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
-  and world joints; each over a batch (wrapped by :mod:`vgt.module`,
-  :mod:`vgt.chain`, :mod:`vgt.truss`).
+  derivatives, exact pose second derivatives; a chain's forward kinematics,
+  frames from nodes, tip Jacobian and world joints; each over a batch (wrapped
+  by :mod:`vgt.module`, :mod:`vgt.chain`, :mod:`vgt.truss`, and for the
+  planner's one configuration by ``vgt.planning.physical.chain_kernels``; the
+  chain cores shared through ``kinematics.pxd``).
 - ``vgt.kernels.paper``: the paper method's problem (17): KKT certificate,
   equal-weight closed form (one target and a batch), single-contact closed
   forms, and the chain's inverse kinematics with its stroke margin (on the
