@@ -50,17 +50,32 @@ Modules:
 - ``vgt.kernels.clearance``: the member x obstacle screen of a configuration
   and the curvature of weighted clearances (on the cdef cores of
   ``distance`` and ``chain_terms``; its own shared through ``clearance.pxd``)
-  (both used by ``vgt.planning.physical.compiled_model``).
+  (both used by ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
+  (linearisation, merit, KKT residual, convexification, the Lagrangian's
+  weights, the elastic QP and its dual active-set step, minimum-norm least
+  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
+  ``vgt.planning.physical.structured_sqp``).
 """
 
 try:
-    from . import chain_terms, check, clearance, distance, dual_qp, kinematics, paper, riccati
+    from . import (
+        chain_terms,
+        check,
+        clearance,
+        distance,
+        dual_qp,
+        kinematics,
+        paper,
+        riccati,
+        sqp_terms,
+    )
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
         "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp, chain_terms, "
-        "clearance) is not compiled: install the package (pip install . or pip install -e .) or "
-        "build it in place (python setup.py build_ext --inplace); a C compiler and the Python "
-        "headers are needed"
+        "clearance, sqp_terms) is not compiled: install the package (pip install . or pip "
+        "install -e .) or build it in place (python setup.py build_ext --inplace); a C compiler "
+        "and the Python headers are needed"
     ) from err
 
 __all__ = [
@@ -72,4 +87,5 @@ __all__ = [
     "kinematics",
     "paper",
     "riccati",
+    "sqp_terms",
 ]
