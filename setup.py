@@ -5,7 +5,7 @@ from setuptools import Extension, setup
 
 # -O2 and no -march=native: a wheel built here must run on other CPUs
 KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "dual_qp", "chain_terms",
-           "clearance", "sqp_terms"]  # fmt: skip
+           "clearance", "sqp_terms", "lifted"]  # fmt: skip
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])
     for name in KERNELS

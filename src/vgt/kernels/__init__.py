@@ -55,7 +55,13 @@ Modules:
   (linearisation, merit, KKT residual, convexification, the Lagrangian's
   weights, the elastic QP and its dual active-set step, minimum-norm least
   squares; cdef cores shared through ``sqp_terms.pxd``) (used by
-  ``vgt.planning.physical.structured_sqp``).
+  ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.lifted``: the structured SQP's QP of long chains lifted to the
+  module frames: its Hessian's COO triplets and CSR rows
+  (``lifted_qp_terms``, ``lifted_iteration_terms``) and the banded matrices of
+  its convexification (``banded_matrix``) (on the cdef cores of
+  ``chain_terms``, ``clearance`` and ``sqp_terms``) (used by
+  ``vgt.planning.physical.lifted_qp``).
 """
 
 try:
@@ -66,6 +72,7 @@ try:
         distance,
         dual_qp,
         kinematics,
+        lifted,
         paper,
         riccati,
         sqp_terms,
@@ -73,7 +80,7 @@ try:
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
         "vgt.kernels (kinematics, paper, distance, check, riccati, dual_qp, chain_terms, "
-        "clearance, sqp_terms) is not compiled: install the package (pip install . or pip "
+        "clearance, sqp_terms, lifted) is not compiled: install the package (pip install . or pip "
         "install -e .) or build it in place (python setup.py build_ext --inplace); a C compiler "
         "and the Python headers are needed"
     ) from err
@@ -85,6 +92,7 @@ __all__ = [
     "distance",
     "dual_qp",
     "kinematics",
+    "lifted",
     "paper",
     "riccati",
     "sqp_terms",

@@ -1,6 +1,6 @@
 """The structured SQP's QP step for long chains, lifted to the module frames, by Riccati (O(n)).
 
-:mod:`vgt.compiled.lifted` derives the lifted QP: the actuator step ``d``
+``vgt.kernels.lifted`` derives the lifted QP: the actuator step ``d``
 plus each module boundary's first-order frame motion ``s_k`` as variables,
 linked stage by stage, every row and curvature term local to one stage. On
 the linking rows' null space it is the condensed QP of
@@ -33,8 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import lapack
 
-from ...compiled import lifted
-from ...kernels import riccati
+from ...kernels import lifted, riccati
 
 __all__ = [
     "ATTEMPTS",
@@ -62,7 +61,7 @@ class LiftedHessian:
 
     ``ab`` the Hessian in LAPACK's upper banded storage (without the linking
     rows' penalty of the definiteness test), ``eq``, ``ineq`` the CSR row
-    sets of :func:`vgt.compiled.lifted.lifted_qp_terms`, ``n`` modules,
+    sets of ``vgt.kernels.lifted.lifted_qp_terms``, ``n`` modules,
     ``shift`` the chosen candidate ``(f, tau)`` of :func:`convexified`.
     ``dense`` computes the condensed QP's convexified Hessian (3n, 3n) at the
     same point, for a QP that the Riccati interior point does not solve; it runs once.
