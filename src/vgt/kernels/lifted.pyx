@@ -225,14 +225,14 @@ cdef _hessian_blocks(const double[:, ::1] h, const double[:, ::1] tip_jac, doubl
     cdef int64_t[::1] sel = sel_arr
     r = _selected_pairs(weights, sel)
     ia_arr, ib_arr, obs_arr = (np.empty(r, dtype=np.int64) for _ in range(3))
+    cdef int64_t[::1] obs = obs_arr
     ga_arr, gb_arr, w_arr = np.empty((r, 3)), np.empty((r, 3)), np.empty(r)
     cdef int64_t[::1] ia = ia_arr
     cdef int64_t[::1] ib = ib_arr
     cdef double[:, ::1] ga = ga_arr
     cdef double[:, ::1] gb = gb_arr
     cdef double[::1] w = w_arr
-    _weighted_pairs(sel[:r], weights, pairs, members, pair_ga, pair_gb, ia, ib, obs_arr, ga, gb,
-                    w)
+    _weighted_pairs(sel[:r], weights, pairs, members, pair_ga, pair_gb, ia, ib, obs, ga, gb, w)
     count = 2 + 2 * r
     cdef double[:, :, ::1] jacs = np.empty((count, 3, nv))
     cdef double[:, ::1] pts = np.empty((count, 3))
@@ -278,11 +278,22 @@ cdef _hessian_blocks(const double[:, ::1] h, const double[:, ::1] tip_jac, doubl
     return dblk_arr, cross_arr, jab_arr, (ia_arr, ib_arr, obs_arr, ga_arr, gb_arr, w_arr)
 
 
-def lifted_qp_terms(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, double width,
-                    double length, bint hard, ng, bint exact, double fd_step, kinds, params,
-                    pairs, members, points, pair_ga, pair_gb, tip, tip_jac, normal, normal_jac,
-                    omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
-                    domega):
+def lifted_qp_terms(const double[:, ::1] h, const double[::1] g, const double[:, ::1] j_eq,
+                    const double[:, ::1] j_in, const double[::1] mu_t, const double[::1] mu_n,
+                    const double[::1] lam_eq, const int64_t[:, ::1] prev_pairs,
+                    const double[::1] lam_in, double width, double length, bint hard,
+                    const double[::1] ng, bint exact, double fd_step, const int64_t[::1] kinds,
+                    const double[:, ::1] params, const int64_t[:, ::1] pairs,
+                    const int64_t[:, ::1] members, const double[:, ::1] points,
+                    const double[:, ::1] pair_ga, const double[:, ::1] pair_gb,
+                    const double[::1] tip, const double[:, ::1] tip_jac, const double[::1] normal,
+                    const double[:, ::1] normal_jac, const double[:, ::1] omega,
+                    const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                    const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                    const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                    const double[:, :, :, :, ::1] d2g, const double[:, :, :, :, ::1] d2h,
+                    const int64_t[::1] level, const int64_t[::1] local,
+                    const double[:, :, :, ::1] d2top, const double[:, :, :, ::1] domega):
     """The lifted QP's Hessian and rows at one point, as ``sqp_terms.qp_hessian`` weighs them.
 
     ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's condensed linearisation
@@ -313,7 +324,8 @@ def lifted_qp_terms(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, do
     cdef const double[::1] tipv = tip
     cdef Py_ssize_t n = nds.shape[0], nv = 3 * n, r, cap, cnt = 0, j, e, c, i, k, ka, kb
     cdef int a, b
-    cdef double wsq = width * width, v, ji, jk, sc
+    cdef double wsq = width * width, v, sc
+    cdef double jv[6]
     cdef double h6[36]
     cdef double wh6[36]
     cdef double gram[9]
@@ -323,12 +335,14 @@ def lifted_qp_terms(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, do
     cdef int64_t hcols[9]
     cdef int64_t tcols[6]
     cdef double tcoef[3 * 6]
-    tip_w_arr, normal_w_arr = np.empty(3), np.empty(3)
-    weights_arr = np.empty(np.shape(pairs)[0])
+    cdef double[::1] tip_w = np.empty(3)
+    cdef double[::1] normal_w = np.empty(3)
+    weights_arr = np.empty(pairs.shape[0])
+    cdef double[::1] weights = weights_arr
     _hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs, length, hard,
-                     ng, tip_w_arr, normal_w_arr, weights_arr)
+                     ng, tip_w, normal_w, weights)
     dblk_arr, cross_arr, jab_arr, sel = _hessian_blocks(
-        h, tip_jac, width, length, exact, tip_w_arr, normal_w_arr, weights_arr, pairs, members,
+        h, tip_jac, width, length, exact, tip_w, normal_w, weights, pairs, members,
         points, pair_ga, pair_gb, tip, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg,
         dh, d2g, d2h, level, local, d2top, domega)
     cdef const double[:, :, ::1] dblk = dblk_arr
@@ -382,12 +396,12 @@ def lifted_qp_terms(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, do
             wh6[i] = w[e] * h6[i]
         cnt = _add_quadratic(cols, coef, 6, 18, wh6, ka + kb, pi, pj, pv, cnt)
         for c in range(nv):  # the condensed diagonal of this term
+            for i in range(3):
+                jv[i] = jab[e, i, c]; jv[3 + i] = jab[r + e, i, c]
             v = 0.0
             for i in range(6):
-                ji = jab[e, i, c] if i < 3 else jab[r + e, i - 3, c]
                 for k in range(6):
-                    jk = jab[e, k, c] if k < 3 else jab[r + e, k - 3, c]
-                    v += ji * h6[6 * i + k] * jk
+                    v += jv[i] * h6[6 * i + k] * jv[k]
             diag[c] += wsq * w[e] * v
     # the tip: a point carried by every module, on s_n
     _point_map(n, -1, 0, &tipv[0], nds, length, prt, dgv, dhv, 0.0, tcols, tcoef, 6, 0)
@@ -400,7 +414,7 @@ def lifted_qp_terms(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, do
             for i in range(3):
                 v = tjac[i, c] * sc
                 diag[c] += v * v
-    rows = _lifted_rows(n, nodes, w_pos, w_rot, width, length, exact, hard, weights_arr, lam_in,
+    rows = _lifted_rows(n, nodes, w_pos, w_rot, width, length, exact, hard, weights, lam_in,
                         normal, ng, pairs, members, points, pair_ga, pair_gb, level, local, parent,
                         dg, dh, tcols, tcoef)
     return (pi_arr[:cnt], pj_arr[:cnt], pv_arr[:cnt]), diag_arr, rows
