@@ -8,9 +8,10 @@ capsules, boxes) of 40 and 80 modules (:data:`SCENES`; the structured SQP lifts
 chains of ``LIFTED_MIN_MODULES`` = 40 modules or more); :func:`qp_arguments` turns one into
 the arguments of ``lifted_qp_terms`` at the point ``iteration_point`` completes.
 Prints, per size, the median microseconds per call over interleaved repeats
-of ``lifted_qp_terms`` and ``banded_matrix`` (the convexification's
-``P + rho A^T A``), Cython and numba (until numba goes), and the largest
-difference between the two.
+of ``lifted_iteration_terms`` (the whole iteration's terms: the point's rates,
+second derivatives, linearisation, then the lifted QP's), ``lifted_qp_terms``
+alone and ``banded_matrix`` (the convexification's ``P + rho A^T A``), Cython
+and numba (until numba goes), and the largest difference between the two.
 """
 
 from __future__ import annotations
@@ -38,25 +39,26 @@ SCENES = ((40, 15), (80, 9))
 
 
 def capture(scenes=SCENES) -> list[tuple]:
-    """The arguments of the numba ``lifted_iteration_terms`` in plans of ``(n, seed)`` scenes."""
-    from vgt.compiled import lifted as nb
+    """The arguments of the planner's ``lifted_iteration_terms`` in plans of ``(n, seed)``."""
+    from vgt.planning.physical import structured_sqp
 
     from tests.support.physical_oracle import random_case
 
     seen: list[tuple] = []
-    original = nb.lifted_iteration_terms
+    kernel = structured_sqp.lifted  # the module the planner calls
+    original = kernel.lifted_iteration_terms
 
     def recording(*args):
         seen.append(_copy(args))
         return original(*args)
 
-    nb.lifted_iteration_terms = recording
+    kernel.lifted_iteration_terms = recording
     try:
         for n, seed in scenes:
             case = random_case(np.random.default_rng(seed), n_modules=n)
             vgt.plan(case.scene, case.target)
     finally:
-        nb.lifted_iteration_terms = original
+        kernel.lifted_iteration_terms = original
     return seen
 
 
@@ -97,14 +99,21 @@ def max_difference(a, b) -> float:
     return worst
 
 
-def per_call(n: int, calls: list[tuple], repeats: int) -> dict[str, float]:
-    """Median microseconds per call of each variant over the captured calls (interleaved)."""
+def per_call(n: int, raw: list[tuple], calls: list[tuple], repeats: int) -> dict[str, float]:
+    """Median microseconds per call of each variant over the captured calls (interleaved).
+
+    ``raw`` the captured ``lifted_iteration_terms`` arguments, ``calls`` their
+    :func:`qp_arguments`.
+    """
     from vgt.compiled import lifted as nb
 
     mods = (("cython", cy), ("numba", nb))
     terms = [(9 * n, *nb.lifted_qp_terms(*q)[::2]) for q in calls]
     variants = {}
     for name, mod in mods:
+        variants[f"{name} lifted_iteration_terms"] = lambda m=mod: [
+            m.lifted_iteration_terms(*a) for a in raw
+        ]
         variants[f"{name} lifted_qp_terms"] = lambda m=mod: [m.lifted_qp_terms(*q) for q in calls]
         variants[f"{name} banded_matrix"] = lambda m=mod: [
             m.banded_matrix(nz, coo, rs[2], 1.0, 1e-3, rs[0], 6 * n, 1.0) for nz, coo, rs in terms
@@ -128,9 +137,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=30)
     args = parser.parse_args()
     for n, seed in SCENES:
-        calls = [qp_arguments(a, nb_sqp.iteration_point) for a in capture(((n, seed),))]
+        raw = capture(((n, seed),))
+        calls = [qp_arguments(a, nb_sqp.iteration_point) for a in raw]
         worst = max(max_difference(cy.lifted_qp_terms(*q), nb.lifted_qp_terms(*q)) for q in calls)
-        times = per_call(n, calls, args.repeats)
+        times = per_call(n, raw, calls, args.repeats)
         print(f"n = {n}: {len(calls)} captured iterations, max |cython - numba| = {worst:.3g}")
         for name, us in times.items():
             ratio = ""

@@ -1,9 +1,10 @@
 """The Cython lifted QP terms (vgt.kernels.lifted) against the numba ones, until numba goes.
 
 On the iterations of real plans of 40 and 80 modules (random scenes with
-spheres, capsules and boxes: ``benchmarks.bench_lifted_terms.capture``), at the
-point numba's ``iteration_point`` completes: ``lifted_qp_terms`` and
-``banded_matrix`` give the same arrays, bit for bit. Delete with ``vgt.compiled``.
+spheres, capsules and boxes: ``benchmarks.bench_lifted_terms.capture``):
+``lifted_iteration_terms``, and at the point numba's ``iteration_point``
+completes ``lifted_qp_terms`` and ``banded_matrix``, give the same arrays, bit
+for bit. Delete with ``vgt.compiled``.
 """
 
 from __future__ import annotations
@@ -19,10 +20,32 @@ from benchmarks.bench_lifted_terms import _flat, capture, qp_arguments
 
 
 @pytest.fixture(scope="module")
-def calls():
-    got = [qp_arguments(a, nb_sqp.iteration_point) for a in capture()]
+def raw():
+    return capture()
+
+
+@pytest.fixture(scope="module")
+def calls(raw):
+    got = [qp_arguments(a, nb_sqp.iteration_point) for a in raw]
     assert {q[27].shape[0] for q in got} == {40, 80}  # nodes (n, 3)
     return got
+
+
+def _arrays(value):
+    if isinstance(value, tuple):
+        return [a for v in value for a in _arrays(v)]
+    return [np.asarray(value)]
+
+
+def test_lifted_iteration_terms_match_numba_bit_for_bit(raw):
+    for args in raw[::4]:
+        got, want = (
+            _arrays(cy.lifted_iteration_terms(*args)),
+            _arrays(nb.lifted_iteration_terms(*args)),
+        )
+        assert len(got) == len(want)
+        for x, y in zip(got, want, strict=True):
+            assert x.shape == y.shape and np.array_equal(x, y)
 
 
 def test_lifted_qp_terms_match_numba_bit_for_bit(calls):

@@ -15,8 +15,7 @@ import piqp
 import pytest
 
 import vgt
-from vgt.compiled import lifted, sqp_terms
-from vgt.kernels import riccati
+from vgt.kernels import lifted, riccati, sqp_terms
 from vgt.planning.physical import lifted_qp
 from vgt.planning.physical import structured_sqp as Q
 from vgt.scene import Scene

@@ -85,9 +85,9 @@ try:
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
         "vgt.kernels (kinematics, paper, distance, check, riccati, chain_terms, clearance, "
-        "chain_point, dual_qp, sqp_terms, lifted) is not compiled: install the package (pip install . "
-        "or pip install -e .) or build it in place (python setup.py build_ext --inplace); a C "
-        "compiler and the Python headers are needed"
+        "chain_point, dual_qp, sqp_terms, lifted) is not compiled: install the package (pip "
+        "install . or pip install -e .) or build it in place (python setup.py build_ext "
+        "--inplace); a C compiler and the Python headers are needed"
     ) from err
 
 __all__ = [

@@ -51,9 +51,13 @@ from .chain_terms cimport (
     _tip_normal_terms,
 )
 from .clearance cimport _own_block, _pair_hessian
-from .sqp_terms cimport _fill_pair_terms, _hessian_weights, _selected_pairs, _weighted_pairs
-
-from . import sqp_terms as _sqp_terms
+from .sqp_terms cimport (
+    _fill_pair_terms,
+    _hessian_weights,
+    _iteration_point,
+    _selected_pairs,
+    _weighted_pairs,
+)
 
 #: Super-diagonals of the lifted QP's Hessian plus ``rho A^T A``: stage ``k``'s
 #: terms couple ``s_k`` (from ``9 k - 6``) with ``s_{k+1}`` (to ``9 k + 8``).
@@ -590,9 +594,11 @@ def lifted_iteration_terms(values, cache, double refresh_tol, model, problem, go
 
     Returns ``lin, coo, diag, (eq, ineq, convex), lam_eq, cache, refreshed``
     (:func:`lifted_qp_terms`; ``lin``, ``lam_eq`` and the cache as there), at
-    the point ``vgt.kernels.sqp_terms.iteration_point`` completes.
+    the point ``vgt.kernels.sqp_terms.iteration_point`` completes. ``values``,
+    ``model`` and ``problem`` are the tuples of ``vgt.kernels.chain_point`` and
+    ``sqp_terms``.
     """
-    lin, lam_eq, cache, refreshed, point = _sqp_terms.iteration_point(
+    lin, lam_eq, cache, refreshed, point = _iteration_point(
         values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
     )
     h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point

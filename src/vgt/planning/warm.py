@@ -67,8 +67,8 @@ def _compile_fallbacks(scene, target) -> None:
     The tip polish, where an actuator is on a bound, takes its held-actuator
     step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
-    modules or more take the lifted QP (:mod:`vgt.compiled.lifted`, numba,
-    then ``vgt.kernels.riccati``, Cython, compiled at install): two of its
+    modules or more take the lifted QP (``vgt.kernels.lifted``, then
+    ``vgt.kernels.riccati``, Cython, compiled at install): two of its
     iterations on this short chain.
     """
     import numpy as np

@@ -50,7 +50,7 @@ On chains of :data:`LIFTED_MIN_MODULES` modules or more (on the compiled
 model), the QP is the lifted one of :mod:`.lifted_qp` instead: the same QP
 over the actuator steps and the module frames' motions, solved by an
 interior point whose Newton systems a Riccati recursion solves, in time
-linear in the chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
+linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
 ``vgt.kernels.riccati``); a QP that it does not solve is solved condensed.
 """
@@ -66,9 +66,8 @@ import numpy as np
 import piqp
 from scipy.linalg import lapack
 
-from ...compiled import lifted
 from ...errors import AssemblyError
-from ...kernels import dual_qp, sqp_terms
+from ...kernels import dual_qp, lifted, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
 from . import lifted_qp
 from .chain_model import ChainPoint

@@ -1,6 +1,6 @@
-"""The lifted QP (vgt.compiled.lifted) reduces to the condensed one of the structured SQP.
+"""The lifted QP (vgt.kernels.lifted) reduces to the condensed one of the structured SQP.
 
-Oracle: the condensed kernels of :mod:`vgt.compiled.sqp_terms` (themselves tested
+Oracle: the condensed kernels of ``vgt.kernels.sqp_terms`` (themselves tested
 against the numpy ChainModel). On the linking rows' null space ``z = T d`` the
 lifted Hessian must equal the condensed (unconvexified) Hessian, and the
 lifted tip, inequality and convexification rows the condensed rows.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vgt.compiled import lifted, sqp_terms
+from vgt.kernels import lifted, sqp_terms
 from vgt.planning.physical import structured_sqp as Q
 
 from benchmarks.bench_physical_speed import mixed_cases, sphere_cases
