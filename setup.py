@@ -6,7 +6,7 @@ from setuptools import Extension, setup
 # -O2 and no -march=native: a wheel built here must run on other CPUs
 KERNELS = [
     "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
-    "chain_point", "dual_qp", "sqp_terms", "polish",
+    "chain_point", "dual_qp", "sqp_terms", "polish", "lifted",
 ]
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])

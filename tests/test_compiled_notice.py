@@ -27,8 +27,10 @@ def test_the_first_compile_is_announced_once_on_stderr(tmp_path):
         first = _run("import vgt.compiled.kinematics", cache)
         assert first.returncode == 0, first.stderr
         assert first.stderr.strip().splitlines() == [FIRST_COMPILE_NOTICE]
-    # the planners' warm-up (a plan, and the long chains' lifted terms, the numba kernels plans
-    # still call) compiles them: announced, then marked, then silent
-    plan = "from vgt.planning.warm import warm_up; warm_up()"
+    # a kernel's first call compiles it: announced, then marked, then silent
+    plan = (
+        "import numpy as np; from vgt.compiled import sqp_terms; "
+        "sqp_terms.trust_box(np.zeros(3), 0.1)"
+    )
     assert FIRST_COMPILE_NOTICE in _run(plan, cache).stderr
     assert _run("import vgt.compiled.kinematics", cache).stderr == ""

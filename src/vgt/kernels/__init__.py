@@ -17,9 +17,11 @@ Modules:
 
 - ``vgt.kernels.kinematics``: one module's closure equations, forward
   kinematics (Newton, continuation), closed-form inverse, pose and pose
-  derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
-  and world joints; each over a batch (wrapped by :mod:`vgt.module`,
-  :mod:`vgt.chain`, :mod:`vgt.truss`).
+  derivatives, exact pose second derivatives; a chain's forward kinematics,
+  frames from nodes, tip Jacobian and world joints; each over a batch (wrapped
+  by :mod:`vgt.module`, :mod:`vgt.chain`, :mod:`vgt.truss`, and for the
+  planner's one configuration by ``vgt.planning.physical.chain_kernels``; the
+  chain cores shared through ``kinematics.pxd``).
 - ``vgt.kernels.paper``: the paper method's problem (17): KKT certificate,
   equal-weight closed form (one target and a batch), single-contact closed
   forms, and the chain's inverse kinematics with its stroke margin (on the
@@ -60,7 +62,13 @@ Modules:
   ``clearance`` (used by ``vgt.planning.physical.compiled_model``);
 - ``vgt.kernels.polish``: the tip polish after an exact solve (Gauss-Newton
   on the tip, on ``chain_point`` and ``sqp_terms``' least squares) (used by
-  ``vgt.planning.physical.compiled_model``).
+  ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.lifted``: the structured SQP's QP of long chains lifted to the
+  module frames: its Hessian's COO triplets and CSR rows
+  (``lifted_qp_terms``, ``lifted_iteration_terms``) and the banded matrices of
+  its convexification (``banded_matrix``) (on the cdef cores of
+  ``chain_terms``, ``clearance`` and ``sqp_terms``) (used by
+  ``vgt.planning.physical.lifted_qp``).
 """
 
 try:
@@ -72,6 +80,7 @@ try:
         distance,
         dual_qp,
         kinematics,
+        lifted,
         paper,
         polish,
         riccati,
@@ -92,6 +101,7 @@ __all__ = [
     "distance",
     "dual_qp",
     "kinematics",
+    "lifted",
     "paper",
     "polish",
     "riccati",
