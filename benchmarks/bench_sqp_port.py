@@ -10,8 +10,8 @@ planned with both, interleaved (one case, then both), so both see the same
 machine load; every plan is timed once after a warm-up of both. Groups: the
 3-6 module mixed scenes and the 3-sphere scenes of 20 and 40 modules of
 ``bench_physical_speed``. Reported: median and p90 ms per plan, and the ratio
-of the medians numba / Cython. The long chains' lifted terms
-(``vgt.compiled.lifted``, n >= 40) are numba's in both columns.
+of the medians numba / Cython. The long chains' lifted terms (n >= 40) are
+the same in both columns (``structured_sqp.lifted``, not switched here).
 """
 
 from __future__ import annotations
