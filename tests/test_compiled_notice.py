@@ -27,7 +27,10 @@ def test_the_first_compile_is_announced_once_on_stderr(tmp_path):
         first = _run("import vgt.compiled.kinematics", cache)
         assert first.returncode == 0, first.stderr
         assert first.stderr.strip().splitlines() == [FIRST_COMPILE_NOTICE]
-    # a plan compiles the SQP's kernels: announced, then marked, then silent
-    plan = "import vgt; vgt.plan(vgt.paper_example(), (2300.0, 100.0, 100.0))"
+    # a kernel's first call compiles it: announced, then marked, then silent
+    plan = (
+        "import numpy as np; from vgt.compiled import sqp_terms; "
+        "sqp_terms.trust_box(np.zeros(3), 0.1)"
+    )
     assert FIRST_COMPILE_NOTICE in _run(plan, cache).stderr
     assert _run("import vgt.compiled.kinematics", cache).stderr == ""

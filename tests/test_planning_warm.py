@@ -1,28 +1,34 @@
-"""``vgt.planning.warm.warm_up`` leaves the planners' hot kernels compiled in the process."""
+"""``vgt.planning.warm.warm_up`` runs the planners' paths without numba.
+
+Every kernel a plan calls is Cython (``vgt.kernels``, compiled at install): the
+warm-up, which plans and then takes each fallback path once (the step-by-step
+line search, the QP assembled alone, the long chains' lifted QP), must not
+import numba at all. Run in a new process, so that no earlier test's import hides one.
+"""
 
 from __future__ import annotations
 
-from vgt.compiled import chain_point, dual_qp, polish, sqp_terms
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+_CODE = """
+import json, sys
 from vgt.planning.warm import warm_up
+seconds = warm_up()
+print(json.dumps({"seconds": seconds, "numba": "numba" in sys.modules,
+                  "compiled": sorted(m for m in sys.modules if m.startswith("vgt.compiled"))}))
+"""
 
 
-def test_warm_up_compiles_the_kernels_of_a_plan():
-    assert warm_up() >= 0.0
-    kernels = {  # every kernel an SQP iteration on the compiled model calls from Python
-        "point_values": chain_point.point_values,
-        "point_rates": chain_point.point_rates,
-        "pose_values": chain_point.pose_values,
-        "iteration_terms": sqp_terms.iteration_terms,
-        "dense_step": sqp_terms.dense_step,
-        "dense_qp": sqp_terms.dense_qp,  # where the dual active-set solve fails in dense_step
-        "solve_qp": dual_qp.solve_qp,  # the same solve, called from Python there
-        "step_terms": sqp_terms.step_terms,
-        "line_search": sqp_terms.line_search,
-        "trial_point": sqp_terms.trial_point,
-        "tip_correction": sqp_terms.tip_correction,
-        "trust_box": sqp_terms.trust_box,  # the long chains' QP, for PIQP
-        "elastic_qp": sqp_terms.elastic_qp,
-        "polish_tip": polish.polish_tip,  # after an exact solve
-    }
-    missing = [name for name, k in kernels.items() if not k.signatures]
-    assert not missing, missing
+def test_warm_up_plans_without_numba():
+    out = subprocess.run(
+        [sys.executable, "-c", _CODE], cwd=ROOT, capture_output=True, text=True, timeout=600,
+        check=True,
+    )  # fmt: skip
+    got = json.loads(out.stdout)
+    assert got["seconds"] > 0.0
+    assert not got["numba"] and got["compiled"] == [], got

@@ -1,9 +1,10 @@
-"""A target proved unreachable is answered before any compiled code (numba) loads.
+"""A target proved unreachable is answered before any numba code loads; a search loads none.
 
 Each case runs in a new Python process, so nothing an earlier test imported
 hides an import: the three proofs of the default planner (beyond the maximum
-reach, inside a solid, enclosed by obstacles), then, as a control, a plan that
-needs the search, which must load numba (else the check proves nothing).
+reach, inside a solid, enclosed by obstacles), then a plan that needs the
+search (its solves counted, so the check covers the planner's kernels): every
+kernel is Cython now (``vgt.kernels``), so it loads no numba either.
 """
 
 from __future__ import annotations
@@ -78,10 +79,10 @@ def test_a_proof_answers_before_numba_loads(case, words):
     assert not got["numba"] and got["compiled"] == []
 
 
-def test_a_plan_that_searches_does_load_numba():
+def test_a_plan_that_searches_loads_no_numba():
     got = _run("free")
     assert got["status"] == "converged" and got["n_solves"] > 0
-    assert got["numba"] and "vgt.compiled.sqp_terms" in got["compiled"]
+    assert not got["numba"] and got["compiled"] == []
 
 
 def test_cli_proof_reports_a_proved_answer_without_numba():

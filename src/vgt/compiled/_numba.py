@@ -1,11 +1,12 @@
 """The one numba configuration of the compiled kernels, and the notice of their first compile.
 
 numba compiles a kernel on its first call and caches it on disk. A machine's
-first physical plan therefore spends about a minute compiling, silently; so
+first use of these kernels therefore spends up to a minute compiling, silently
+(plans no longer call them: they run on ``vgt.kernels``); so
 the first import of this module on a machine (more exactly: while no marker of
 an earlier, finished run sits beside numba's cache) prints one line on stderr
 saying what is compiled and for about how long, and the marker is written when
-a process exits that has compiled (or loaded) the SQP's kernels. The marker is
+a process exits that has compiled (or loaded) any of the kernels. The marker is
 keyed by numba's version and the kernel sources' sizes and modification times,
 as numba's own cache is, so an upgrade or an edit announces its recompile too.
 """
@@ -62,9 +63,11 @@ def _announce_first_compile() -> None:
     print(FIRST_COMPILE_NOTICE, file=sys.stderr, flush=True)
 
     def mark() -> None:
-        terms = sys.modules.get("vgt.compiled.sqp_terms")
-        if terms is None or not terms.iteration_terms.signatures:
-            return  # the plan's kernels were not compiled in this process
+        # plans call none of these kernels now (they run on vgt.kernels): a process that
+        # compiled (or loaded) any of them marks the cache
+        modules = [m for name, m in list(sys.modules.items()) if name.startswith(__package__ + ".")]
+        if not any(getattr(obj, "signatures", None) for m in modules for obj in vars(m).values()):
+            return  # no kernel was compiled in this process
         try:
             marker.parent.mkdir(parents=True, exist_ok=True)
             marker.touch()

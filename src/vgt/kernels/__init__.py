@@ -17,9 +17,11 @@ Modules:
 
 - ``vgt.kernels.kinematics``: one module's closure equations, forward
   kinematics (Newton, continuation), closed-form inverse, pose and pose
-  derivatives; a chain's forward kinematics, frames from nodes, tip Jacobian
-  and world joints; each over a batch (wrapped by :mod:`vgt.module`,
-  :mod:`vgt.chain`, :mod:`vgt.truss`).
+  derivatives, exact pose second derivatives; a chain's forward kinematics,
+  frames from nodes, tip Jacobian and world joints; each over a batch (wrapped
+  by :mod:`vgt.module`, :mod:`vgt.chain`, :mod:`vgt.truss`, and for the
+  planner's one configuration by ``vgt.planning.physical.chain_kernels``; the
+  chain cores shared through ``kinematics.pxd``).
 - ``vgt.kernels.paper``: the paper method's problem (17): KKT certificate,
   equal-weight closed form (one target and a batch), single-contact closed
   forms, and the chain's inverse kinematics with its stroke margin (on the
@@ -38,6 +40,35 @@ Modules:
   optimal-control QP (``ocp_qp``, ``set_slack_costs``, ``ocp_solution``) and
   its Mehrotra interior point whose Newton systems a Riccati recursion solves
   (``solve_ocp``) (used by ``vgt.planning.physical.lifted_qp``);
+- ``vgt.kernels.dual_qp``: a dense strictly convex QP by the dual active-set
+  method of Goldfarb and Idnani (``solve_qp``; its cdef core shared through
+  ``dual_qp.pxd``) (used by ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.sqp_terms``: the structured SQP's terms of one iteration
+  (linearisation, merit, KKT residual, convexification, the Lagrangian's
+  weights, the elastic QP and its dual active-set step, minimum-norm least
+  squares; cdef cores shared through ``sqp_terms.pxd``) (used by
+  ``vgt.planning.physical.structured_sqp``);
+- ``vgt.kernels.chain_terms``: the structured planner's chain terms: world
+  frame rates, tip, normal and joint Jacobians, clearance rows and the
+  weighted Hessian of tip, normal and point terms (its cdef core shared
+  through ``chain_terms.pxd``);
+- ``vgt.kernels.clearance``: the member x obstacle screen of a configuration
+  and the curvature of weighted clearances (on the cdef cores of
+  ``distance`` and ``chain_terms``; its own shared through ``clearance.pxd``)
+  (both used by ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.chain_point``: the structured planner's passes over one
+  configuration (values, rates, second derivatives) as the tuples the SQP
+  kernels pass on, chaining the cores of ``kinematics``, ``chain_terms`` and
+  ``clearance`` (used by ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.polish``: the tip polish after an exact solve (Gauss-Newton
+  on the tip, on ``chain_point`` and ``sqp_terms``' least squares) (used by
+  ``vgt.planning.physical.compiled_model``);
+- ``vgt.kernels.lifted``: the structured SQP's QP of long chains lifted to the
+  module frames: its Hessian's COO triplets and CSR rows
+  (``lifted_qp_terms``, ``lifted_iteration_terms``) and the banded matrices of
+  its convexification (``banded_matrix``) (on the cdef cores of
+  ``chain_terms``, ``clearance`` and ``sqp_terms``) (used by
+  ``vgt.planning.physical.lifted_qp``);
 - ``vgt.kernels.self_clearance``: the arm against itself: member x member
   distances between modules two or more apart, with an exact bounding-ball
   screen (a sort and sweep over the modules), every pair within a threshold
@@ -49,10 +80,28 @@ Modules:
 """
 
 #: The compiled modules (setup.py's ``KERNELS``).
-MODULES = ("kinematics", "paper", "distance", "check", "riccati", "self_clearance", "servo")
+MODULES = (
+    "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
+    "chain_point", "dual_qp", "sqp_terms", "polish", "lifted", "self_clearance", "servo",
+)  # fmt: skip
 
 try:
-    from . import check, distance, kinematics, paper, riccati, self_clearance, servo
+    from . import (
+        chain_point,
+        chain_terms,
+        check,
+        clearance,
+        distance,
+        dual_qp,
+        kinematics,
+        lifted,
+        paper,
+        polish,
+        riccati,
+        self_clearance,
+        servo,
+        sqp_terms,
+    )
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
         f"vgt.kernels ({', '.join(MODULES)}) is not compiled: install the package (pip install . "
@@ -60,4 +109,20 @@ except ImportError as err:  # a checkout whose extensions were never built
         "compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati", "self_clearance", "servo"]
+__all__ = [
+    "MODULES",
+    "chain_point",
+    "chain_terms",
+    "check",
+    "clearance",
+    "distance",
+    "dual_qp",
+    "kinematics",
+    "lifted",
+    "paper",
+    "polish",
+    "riccati",
+    "self_clearance",
+    "servo",
+    "sqp_terms",
+]

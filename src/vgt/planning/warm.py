@@ -1,4 +1,4 @@
-"""Compile (or load from numba's disk cache) the kernels the planners use, up front.
+"""Take the planners' paths once, up front (their kernels are compiled at install).
 
 The top of the planning layer: it plans through ``vgt.planning.api.plan`` (what
 :func:`vgt.plan` calls) and calls the compiled kernels by their public names, and
@@ -14,15 +14,12 @@ __all__ = ["warm_up"]
 
 
 def warm_up() -> float:
-    """One small physical plan, so the physical planner's numba kernels are compiled.
+    """One small physical plan and each of its fallback paths once, before the timed work.
 
-    The paper method needs none: its kernels (``vgt.kernels``, Cython) are
-    compiled when the package is installed.
-
-    The first call on a machine compiles the kernels and writes numba's disk
-    cache (about two minutes on 2 cores); later calls, in any process, load
-    them from it (one or two seconds). Processes started afterwards (map workers)
-    then load instead of each compiling on its own.
+    Every planner kernel is Cython (``vgt.kernels``, compiled when the package
+    is installed), so nothing is compiled here: the call loads the modules and
+    QP solvers a plan's paths import, and touches each path once, so the first
+    timed plan (or a map worker's first plan) pays none of that.
 
     Returns
     -------
@@ -51,29 +48,29 @@ def warm_up() -> float:
 
 
 def _compile_fallbacks(scene, target) -> None:
-    """The kernels a plan calls only off its fast path, called once on ``scene``.
+    """The paths a plan takes only off its fast path, each once on ``scene``.
 
     Where a trial's Newton misses the assembly branch, the structured SQP's
-    line search runs step by step (:func:`~vgt.compiled.sqp_terms.trial_point`,
-    :func:`~vgt.compiled.sqp_terms.tip_correction`) and the numpy forward
-    kinematics solves the pose (:func:`~vgt.compiled.chain_point.pose_values`).
+    line search runs step by step (``vgt.kernels.sqp_terms.trial_point``,
+    ``vgt.kernels.sqp_terms.tip_correction``) and the numpy forward
+    kinematics solves the pose (``vgt.kernels.chain_point.pose_values``).
     Chains of more than ``SMALL_QP / 3`` modules assemble their QP for PIQP
-    (:func:`~vgt.compiled.sqp_terms.trust_box`,
-    :func:`~vgt.compiled.sqp_terms.elastic_qp`); where the dual active-set
-    solve fails in :func:`~vgt.compiled.sqp_terms.dense_step`, the QP is
-    assembled alone (:func:`~vgt.compiled.sqp_terms.dense_qp`), solved by
-    :func:`~vgt.compiled.dual_qp.solve_qp` called from Python, and the step's
-    terms are taken alone (:func:`~vgt.compiled.sqp_terms.step_terms`).
+    (``vgt.kernels.sqp_terms.trust_box``,
+    ``vgt.kernels.sqp_terms.elastic_qp``); where the dual active-set
+    solve fails in ``vgt.kernels.sqp_terms.dense_step``, the QP is
+    assembled alone (``vgt.kernels.sqp_terms.dense_qp``), solved by
+    ``vgt.kernels.dual_qp.solve_qp`` called from Python, and the step's
+    terms are taken alone (``vgt.kernels.sqp_terms.step_terms``).
     The tip polish, where an actuator is on a bound, takes its held-actuator
-    step (part of :func:`~vgt.compiled.polish.polish_tip`, compiled with it).
+    step (part of ``vgt.kernels.polish.polish_tip``).
     Chains of :data:`~vgt.planning.physical.structured_sqp.LIFTED_MIN_MODULES`
-    modules or more take the lifted QP (:mod:`vgt.compiled.lifted`, numba,
-    then ``vgt.kernels.riccati``, Cython, compiled at install): two of its
+    modules or more take the lifted QP (``vgt.kernels.lifted``, then
+    ``vgt.kernels.riccati``, Cython, compiled at install): two of its
     iterations on this short chain.
     """
     import numpy as np
 
-    from ..compiled import dual_qp, sqp_terms
+    from ..kernels import dual_qp, sqp_terms
     from .physical.compiled_model import CompiledChainModel
     from .physical.structured_sqp import StructuredProblem, sqp_solve
 
@@ -91,8 +88,8 @@ def _compile_fallbacks(scene, target) -> None:
     j_eq, c_eq, j_in, c_in = np.ones((1, nv)), np.zeros(1), np.ones((1, nv)), np.zeros(1)
     lo, hi = sqp_terms.trust_box(y_mid, radius)
     sqp_terms.elastic_qp(h, grad, j_eq, c_eq, j_in, c_in, lo, hi, penalty, False)
-    qp = sqp_terms.dense_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
-    dual_qp.solve_qp(*qp, len(c_eq))
+    G, a, ct, b = sqp_terms.dense_qp(h, grad, j_eq, c_eq, j_in, c_in, y_mid, radius, penalty)
+    dual_qp.solve_qp(G, a, ct, b, len(c_eq))
     d, lam = np.zeros(nv), np.zeros(1)
     sqp_terms.step_terms(grad, d, j_eq, lam, j_in, lam, c_eq, c_in, y_mid, 0.0)
     if isinstance(prob.model, CompiledChainModel):  # (every obstacle of the scene has a kernel)

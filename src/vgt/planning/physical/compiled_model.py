@@ -2,14 +2,14 @@
 
 :class:`CompiledChainModel` is a :class:`~vgt.planning.physical.chain_model.ChainModel`
 whose evaluation, derivatives, second derivatives and curvature terms run in the
-numba kernels of :mod:`vgt.compiled`: one kernel call where the numpy model makes
+compiled kernels of :mod:`vgt.kernels`: one kernel call where the numpy model makes
 tens of numpy calls. The numpy model stays the reference (the tests compare the
 two on random configurations) and the fallback: a configuration whose modules do
 not converge by Newton from the previous angles is evaluated by the numpy code
 (continuation, or the :class:`~vgt.errors.AssemblyError` naming the module).
 
 A point of this model carries its arrays also as the kernels' values tuple
-(``ChainPoint.kernel_values``, :mod:`vgt.compiled.chain_point`), and the model
+(``ChainPoint.kernel_values``, ``vgt.kernels.chain_point``), and the model
 its constants as the model tuple (:attr:`ChainModel.kernel_model`): the structured
 SQP's fused kernels take those, and :meth:`CompiledChainModel.evaluate_trial`
 and :meth:`CompiledChainModel.line_search` run a line search's trials in one call.
@@ -23,25 +23,20 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import chain_fk
-from ...compiled.chain_point import point_rates, point_second, point_values, pose_values
-from ...compiled.chain_terms import (
-    point_jacobians,
-    tip_normal_terms,
-    weighted_hessian,
-)
-from ...compiled.clearance import clearance_world
-from ...compiled.kinematics import geometry_params
-from ...compiled.polish import POLISH_NEWTON_FAILED
-from ...compiled.polish import polish_tip as kernel_polish_tip
-from ...compiled.sqp_terms import (
+from ...distance import pack_obstacles
+from ...kernels.chain_point import point_rates, point_second, point_values, pose_values
+from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
+from ...kernels.clearance import clearance_world
+from ...kernels.polish import POLISH_NEWTON_FAILED
+from ...kernels.polish import polish_tip as kernel_polish_tip
+from ...kernels.sqp_terms import (
     SEARCH_FAILED,
     SEARCH_FALLBACK,
     lagrangian_curvature,
     merit_terms,
     trial_point,
 )
-from ...compiled.sqp_terms import line_search as kernel_line_search
-from ...distance import pack_obstacles
+from ...kernels.sqp_terms import line_search as kernel_line_search
 from ...scene import Scene
 from ...truss import world_joints
 from .chain_model import ChainModel, ChainPoint
@@ -59,7 +54,9 @@ def chain_model(scene: Scene, obstacles=None) -> ChainModel:
 
 
 class CompiledChainModel(ChainModel):
-    """:class:`ChainModel` on the kernels of :mod:`vgt.compiled` (module docstring)."""
+    """:class:`ChainModel` on the kernels of :mod:`vgt.kernels` (module docstring)."""
+
+    kernel_model: tuple  # always set here
 
     def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
         """``packed``: :func:`~vgt.distance.pack_obstacles` of the obstacles, if known."""
@@ -74,7 +71,7 @@ class CompiledChainModel(ChainModel):
         # int64, contiguous, shared by every model of this length (chain_structure)
         self._members, self._member_module = self.member_index, self.member_module
         self._level, self._local = self.level, self.local
-        self._p = geometry_params(self.geom).packed
+        self._p = self.geom.packed
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,
             self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,
@@ -104,7 +101,7 @@ class CompiledChainModel(ChainModel):
     ) -> tuple[ChainPoint, float, float]:  # fmt: skip
         """A line-search trial: its values-only point, objective and violation, in one kernel call.
 
-        :func:`~vgt.compiled.sqp_terms.trial_point` at ``y + alpha d [+ corr]``
+        ``vgt.kernels.sqp_terms.trial_point`` at ``y + alpha d [+ corr]``
         (``step = (d, alpha, corr)``) mapped by ``bounds = (lower, upper,
         width)``, with the merit constants ``merit`` of that kernel; ``required``
         and ``slack`` as :meth:`evaluate`. The reference is
@@ -114,8 +111,9 @@ class CompiledChainModel(ChainModel):
         self.n_evaluations += 1
         within = required + self.rho + slack
         theta0, symmetric = self._newton_start(y)
+        d, alpha, corr = step
         ok, _, values, f, viol = trial_point(
-            y, *step, bounds, theta0, symmetric, self.kernel_model, within, self.rho, merit
+            y, d, alpha, corr, bounds, theta0, symmetric, self.kernel_model, within, self.rho, merit
         )
         pt = self._values_point(ok, values, within)
         if ok:
@@ -126,7 +124,7 @@ class CompiledChainModel(ChainModel):
         self, y: np.ndarray, d: np.ndarray, search: tuple, bounds: tuple, required: float,
         slack: float, merit: tuple,
     ) -> tuple[ChainPoint, float, float] | bool | None:  # fmt: skip
-        """The SQP's line search in one kernel call (``vgt.compiled.sqp_terms.line_search``).
+        """The SQP's line search in one kernel call (``vgt.kernels.sqp_terms.line_search``).
 
         ``search``, ``bounds`` and ``merit`` as that kernel takes them,
         ``required`` and ``slack`` as :meth:`evaluate`. Returns the accepted
@@ -153,7 +151,7 @@ class CompiledChainModel(ChainModel):
     ) -> tuple[np.ndarray, int, bool]:
         """Gauss-Newton on ``tip(x) = target`` from ``pt`` in one kernel call.
 
-        :func:`vgt.compiled.polish.polish_tip` with ``bounds = (lower, upper,
+        ``vgt.kernels.polish.polish_tip`` with ``bounds = (lower, upper,
         width, length)``; the evaluations are counted and their angles kept as
         :meth:`evaluate` keeps them. Returns ``(x, steps taken, newton failed)``:
         where the kernel's Newton failed at ``x`` the caller goes on from there
@@ -176,7 +174,7 @@ class CompiledChainModel(ChainModel):
         return self._angles, False
 
     def _values_point(self, ok: bool, values: tuple, within: float) -> ChainPoint:
-        """The values-only point of a values tuple (:mod:`vgt.compiled.chain_point`).
+        """The values-only point of a values tuple (``vgt.kernels.chain_point``).
 
         Where the kernel's Newton failed (not ``ok``), the numpy forward
         kinematics decides (continuation, or the :class:`~vgt.errors.AssemblyError`).
@@ -300,7 +298,7 @@ class CompiledChainModel(ChainModel):
         )  # fmt: skip
 
     def _curvature_arrays(self, pt: ChainPoint, second) -> tuple:
-        """The arguments of :func:`~vgt.compiled.sqp_terms.lagrangian_curvature` after its weights.
+        """The arguments of ``vgt.kernels.sqp_terms.lagrangian_curvature`` after its weights.
 
         ``second`` is ``(d2top, domega)`` of :meth:`local_second` (whose ``d2g``,
         ``d2h`` the point holds, or are taken now).
@@ -321,7 +319,7 @@ def _read_only(a: np.ndarray) -> np.ndarray:
 
 
 def _merit(pt: ChainPoint, merit: tuple) -> tuple[float, float]:
-    """``(f, violation)`` of a point by ``vgt.compiled.sqp_terms.merit_terms`` (``merit``)."""
+    """``(f, violation)`` of a point by ``vgt.kernels.sqp_terms.merit_terms`` (``merit``)."""
     start, scales, k, opts, ng, goal, exact, hard = merit
     return merit_terms(pt.x, start, scales, pt.chords, k, opts, pt.tip, pt.normal, ng, goal,
                        pt.clearance, exact, hard)  # fmt: skip

@@ -12,11 +12,11 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    Hessian (identity for the motion term, block diagonal for the rod
    term), and the clearance pairs' curvature weighted by the previous QP's
    multipliers (none where that QP's elastic slack was active: those
-   multipliers are the slack's cost, :data:`vgt.compiled.sqp_terms.ELASTIC_ACTIVE`).
+   multipliers are the slack's cost, ``vgt.kernels.sqp_terms.ELASTIC_ACTIVE``).
    It is made positive definite (:func:`sqp_terms.convexify`: along the
    active rows, then by a multiple of the identity) until a Cholesky
    factorisation succeeds;
-3. a convex QP (a dual active-set method, :mod:`vgt.compiled.dual_qp`, for
+3. a convex QP (a dual active-set method, ``vgt.kernels.dual_qp``, for
    small problems, PIQP's dense solver otherwise) with the linearised tip equality,
    clearance rows made elastic by one slack variable (so the QP is always
    feasible; a violated row that the step cannot change, its Jacobian row
@@ -30,8 +30,8 @@ multipliers (same measure as :meth:`~.problem.PhysicalProblem.kkt`) is below the
 tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 The terms of an iteration (linearisation, merit, KKT residual, the elastic
-QP's matrices, the convexification, the chain curvature) are numba kernels of
-:mod:`vgt.compiled.sqp_terms`, one call each; the numpy methods named
+QP's matrices, the convexification, the chain curvature) are compiled kernels of
+``vgt.kernels.sqp_terms``, one call each; the numpy methods named
 ``reference_*`` (and :meth:`StructuredProblem.objective` and
 :meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
 
@@ -50,7 +50,7 @@ On chains of :data:`LIFTED_MIN_MODULES` modules or more (on the compiled
 model), the QP is the lifted one of :mod:`.lifted_qp` instead: the same QP
 over the actuator steps and the module frames' motions, solved by an
 interior point whose Newton systems a Riccati recursion solves, in time
-linear in the chain's length (:func:`vgt.compiled.lifted.lifted_iteration_terms`,
+linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
 ``vgt.kernels.riccati``); a QP that it does not solve is solved condensed.
 """
@@ -66,9 +66,9 @@ import numpy as np
 import piqp
 from scipy.linalg import lapack
 
-from ...compiled import dual_qp, lifted, sqp_terms
-from ...compiled.chain_point import SECOND_SIZE
 from ...errors import AssemblyError
+from ...kernels import dual_qp, lifted, sqp_terms
+from ...kernels.chain_point import SECOND_SIZE
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import CompiledChainModel, chain_model
@@ -76,7 +76,7 @@ from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KK
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
 
-#: Cost per unit of each elastic slack (:data:`vgt.compiled.sqp_terms.ELASTIC_PENALTY`).
+#: Cost per unit of each elastic slack (``vgt.kernels.sqp_terms.ELASTIC_PENALTY``).
 ELASTIC_PENALTY = sqp_terms.ELASTIC_PENALTY
 
 #: Trust box on the step, in scaled actuators (largest, and first of an exact solve).
@@ -110,7 +110,7 @@ LINE_SEARCH_TRIALS = (2, 4)
 LONG_LINE_SEARCH_ABOVE = 45
 
 #: Up to this many step variables the QP goes to the dual active-set kernel
-#: (:mod:`vgt.compiled.dual_qp`; PIQP where it fails), above to PIQP's dense solver.
+#: (``vgt.kernels.dual_qp``; PIQP where it fails), above to PIQP's dense solver.
 #: Measured per QP on the QPs of ``sphere_cases`` plans (median, the kernel vs PIQP, both
 #: called as ``_solve_elastic`` calls them): 30 variables 0.048 vs 0.16 ms, 60 0.36 vs
 #: 0.38 ms (PIQP failing on 7 of 60), 90 0.38 vs 0.71 ms (17 QPs). (quadprog, before:
@@ -313,7 +313,7 @@ class StructuredProblem:
 
         With ``second`` (module second derivatives, or zeros) the objective's
         Hessian and the tip and normal weights of the Lagrangian's Hessian too.
-        One kernel call (:func:`vgt.compiled.sqp_terms.linearisation`); the
+        One kernel call (``vgt.kernels.sqp_terms.linearisation``); the
         numpy reference is :meth:`reference_linearise`.
         """
         hessian = second is not None
@@ -325,8 +325,8 @@ class StructuredProblem:
             self.normal_hard,
         )  # fmt: skip
         f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = got
-        h = h if hessian else None
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, h, mu_t, mu_n)
+        hess = h if hessian else None
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, hess, mu_t, mu_n)
 
     def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
         """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
@@ -339,7 +339,7 @@ class StructuredProblem:
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
         """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.merit_terms`); the numpy
+        One kernel call (``vgt.kernels.sqp_terms.merit_terms``); the numpy
         reference is :meth:`reference_merit`.
         """
         f, viol = self.merit_terms(pt, phase, goal)
@@ -388,7 +388,7 @@ class StructuredProblem:
         """The minimum-norm scaled step (3n,) that zeroes the linearised tip error at ``pt``.
 
         ``-lstsq(J_tip w / L, (tip - goal) / L)``; on the compiled model one
-        kernel call (:func:`vgt.compiled.sqp_terms.tip_correction`, which does
+        kernel call (``vgt.kernels.sqp_terms.tip_correction``, which does
         not complete ``pt``).
         """
         if not self.fused:
@@ -440,7 +440,7 @@ class Linearisation:
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`~.problem.PhysicalProblem.kkt` with these multipliers.
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.kkt_residual`); the
+        One kernel call (``vgt.kernels.sqp_terms.kkt_residual``); the
         numpy reference is :meth:`reference_kkt`.
         """
         stat, primal, dual, comp, mu = sqp_terms.kkt_residual(
@@ -452,7 +452,7 @@ class Linearisation:
     def step(self, d, lam_eq, lam_in) -> tuple[KKTResidual, float, float, float]:
         """:meth:`kkt` with a QP's multipliers and its step's ``(max |d|, max |lambda|, g . d)``.
 
-        One kernel call (:func:`vgt.compiled.sqp_terms.step_terms`).
+        One kernel call (``vgt.kernels.sqp_terms.step_terms``).
         """
         stat, primal, dual, comp, mu, size, lam_max, gd = sqp_terms.step_terms(
             self.g, d, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
@@ -630,8 +630,8 @@ def _solve_elastic(dense: bool, h, g, lin_rows, y, radius: float):
     j_eq, c_eq, j_in, c_in = lin_rows
     h = np.ascontiguousarray(h)
     if dense:
-        qp = sqp_terms.dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
-        return _dense_step(qp, len(c_eq), len(c_in))
+        dense_qp = sqp_terms.dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, ELASTIC_PENALTY)
+        return _dense_step(dense_qp, len(c_eq), len(c_in))
     lo, hi = sqp_terms.trust_box(y, radius)
     qp = sqp_terms.elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, ELASTIC_PENALTY, False)
     try:
@@ -646,9 +646,10 @@ def _dense_step(qp, m_eq: int, m_in: int):
     ``qp`` is :func:`sqp_terms.dense_qp`'s ``(G, a, C^T, b)``, ``m_eq`` and
     ``m_in`` the numbers of tip and inequality rows (the rows are the tip
     rows, the clearance rows, then the lower and upper variable bounds).
-    None where :func:`vgt.compiled.dual_qp.solve_qp` finds no solution.
+    None where ``vgt.kernels.dual_qp.solve_qp`` finds no solution.
     """
-    status, x, lagr = dual_qp.solve_qp(*qp, m_eq)
+    G, a, ct, b = qp
+    status, x, lagr = dual_qp.solve_qp(G, a, ct, b, m_eq)
     if status != dual_qp.SOLVED:
         return None
     return x, -lagr[:m_eq], lagr[m_eq : m_eq + m_in]
@@ -762,7 +763,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
                      last, first: bool):  # fmt: skip
     """:func:`_iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
 
-    The cache is that kernel's (:func:`vgt.compiled.chain_point.second_views`), or None.
+    The cache is that kernel's (``vgt.kernels.chain_point.second_views``), or None.
     """
     exact = phase == "exact"
     if exact:

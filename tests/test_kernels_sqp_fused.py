@@ -1,5 +1,7 @@
 """The structured SQP's fused kernels against its step-by-step path and the numpy model.
 
+The fused kernels are ``vgt.kernels.sqp_terms``' (``iteration_terms``,
+``dense_step``, ``line_search``, ``trial_point``, ``tip_correction``).
 On the compiled chain model :func:`sqp_solve` takes one kernel call per
 step of an iteration (``StructuredProblem.fused``); the step-by-step path
 (``fused = False``: the SQP's Python, the model's passes and the SQP term
@@ -20,9 +22,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vgt.compiled import sqp_terms
 from vgt.compiled.clearance import screen_pairs
 from vgt.distance import distances
+from vgt.kernels import sqp_terms
 from vgt.planning.physical import structured_sqp as sqp
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
