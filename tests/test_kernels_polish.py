@@ -1,4 +1,4 @@
-"""The compiled tip polish against the step-by-step one (``tip_step``: ``vgt.kernels.polish``).
+"""The compiled tip polish (``vgt.kernels.polish``) against the step-by-step one.
 
 The reference is ``structured_search._reference_polish_tip``: on the numpy
 :class:`ChainModel` it is numpy throughout (forward kinematics, Jacobian,
@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vgt.compiled.sqp_terms import tip_correction
 from vgt.kernels.polish import tip_step
+from vgt.kernels.sqp_terms import tip_correction
 from vgt.planning.physical import structured_search as structured
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
