@@ -48,8 +48,7 @@ cdef object _tip_step(tuple values, tuple model, const double[::1] target,
     cdef double[:, ::1] jac = jac_a
     cdef bint inside = True
     cdef double sc, g
-    cdef double res[3]
-    cdef double r[3]
+    cdef double[::1] r = np.empty(3)  # the right-hand side of either least-squares problem
     for i in range(nv):
         if not (x[i] > lower[i] and x[i] < upper[i]):
             inside = False
@@ -61,8 +60,8 @@ cdef object _tip_step(tuple values, tuple model, const double[::1] target,
             for c in range(nv):
                 jac[i, c] = jac[i, c] * sc
         for i in range(3):
-            res[i] = (tip[i] - target[i]) / length
-        _min_norm_lstsq(jac, False, <double[:3]>res, &dy[0])
+            r[i] = (tip[i] - target[i]) / length
+        _min_norm_lstsq(jac, False, r, &dy[0])
         for c in range(nv):
             dy[c] = -dy[c]
         return dy_a
@@ -87,7 +86,7 @@ cdef object _tip_step(tuple values, tuple model, const double[::1] target,
                 sub[i, k] = jac[i, c] * width
             k += 1
     cdef double[::1] z = np.empty(count)
-    _min_norm_lstsq(sub, False, <double[:3]>r, &z[0])
+    _min_norm_lstsq(sub, False, r, &z[0])
     k = 0
     for c in range(nv):
         if free[c]:
