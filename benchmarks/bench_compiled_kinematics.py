@@ -153,7 +153,8 @@ def capture(sizes=(3, 6, 20, 40), per_size: int = 2, seed: int = 5) -> list[dict
     ``theta`` its face angles and ``start`` the previous iterate's (the Newton
     start of the model's next evaluation).
     """
-    from vgt.compiled import lifted, sqp_terms
+    from vgt.compiled import lifted
+    from vgt.kernels import sqp_terms  # the short chains' iteration (structured_sqp calls it)
 
     from tests.support.physical_oracle import random_case
 
