@@ -20,9 +20,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vgt.compiled.clearance import screen_pairs
 from vgt.distance import distances
 from vgt.kernels import sqp_terms
+from vgt.kernels.clearance import screen_pairs
 from vgt.planning.physical import structured_sqp as sqp
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
