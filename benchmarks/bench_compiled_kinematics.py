@@ -153,11 +153,12 @@ def capture(sizes=(3, 6, 20, 40), per_size: int = 2, seed: int = 5) -> list[dict
     ``theta`` its face angles and ``start`` the previous iterate's (the Newton
     start of the model's next evaluation).
     """
-    from vgt.compiled import lifted, sqp_terms
+    from vgt.planning.physical import structured_sqp
 
     from tests.support.physical_oracle import random_case
 
     seen: list[tuple] = []
+    sqp_terms, lifted = structured_sqp.sqp_terms, structured_sqp.lifted  # the planner's kernels
     originals = (sqp_terms.iteration_terms, lifted.lifted_iteration_terms)
 
     def recording(fn):
