@@ -63,3 +63,12 @@ cdef int _weighted_hessian(const double[:, ::1] omega, const double[:, ::1] node
                            const double[:, ::1] pts, const unsigned char[::1] is_dir,
                            const int64_t[::1] levels, const double[:, ::1] mus,
                            double[:, ::1] hess) except -1
+
+# the defs' argument checks (ValueError naming the argument): joint indices in [0, count); the
+# shapes of a point's joints and module rates (n = nodes rows, J = 9 n + 3); returns n
+cdef int _check_indices(str name, const int64_t[::1] idx, Py_ssize_t count) except -1
+cdef Py_ssize_t _check_rates(const double[:, ::1] points, const double[:, ::1] nodes,
+                             const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
+                             const double[:, :, ::1] w_rot, const double[:, :, :, ::1] dg,
+                             const double[:, :, :, ::1] dh, const int64_t[::1] level,
+                             const int64_t[::1] local) except -1

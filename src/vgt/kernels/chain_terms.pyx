@@ -26,6 +26,8 @@ import numpy as np
 
 from libc.stdint cimport int64_t
 
+from .distance cimport _check_rows
+
 
 # ------------------------------------------------------------------------- cdef cores
 cdef void _frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
@@ -324,6 +326,43 @@ cdef int _weighted_hessian(const double[:, ::1] omega, const double[:, ::1] node
     return 0
 
 
+# ------------------------------------------------------------- checks of the defs' arguments
+cdef int _check_indices(str name, const int64_t[::1] idx, Py_ssize_t count) except -1:
+    cdef Py_ssize_t i
+    for i in range(idx.shape[0]):
+        if not 0 <= idx[i] < count:
+            raise ValueError(f"{name}: entry {i} = {idx[i]} is outside [0, {count})")
+    return 0
+
+
+cdef Py_ssize_t _check_rates(const double[:, ::1] points, const double[:, ::1] nodes,
+                             const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
+                             const double[:, :, ::1] w_rot, const double[:, :, :, ::1] dg,
+                             const double[:, :, :, ::1] dh, const int64_t[::1] level,
+                             const int64_t[::1] local) except -1:
+    cdef Py_ssize_t n = nodes.shape[0]
+    for name, got in (("parent", parent.shape[0]), ("w_pos", w_pos.shape[0]),
+                      ("w_rot", w_rot.shape[0]), ("dg", dg.shape[0]), ("dh", dh.shape[0])):
+        _check_rows(name + " (modules)", got, n)
+    for name, got in (("points", points.shape[0]), ("level", level.shape[0]),
+                      ("local", local.shape[0])):
+        _check_rows(name + " (joints)", got, 9 * n + 3)
+    return n
+
+
+cdef int _check_terms(const double[:, ::1] omega, const double[:, ::1] nodes,
+                      const double[:, :, ::1] jacs, const double[:, ::1] pts,
+                      const unsigned char[::1] is_dir, const int64_t[::1] levels,
+                      const double[:, ::1] mus) except -1:
+    cdef Py_ssize_t n3 = 3 * nodes.shape[0], count = jacs.shape[0]
+    _check_rows("omega (columns)", omega.shape[1], n3)
+    _check_rows("jacs (columns)", jacs.shape[2], n3)
+    for name, got in (("pts", pts.shape[0]), ("is_dir", is_dir.shape[0]),
+                      ("levels", levels.shape[0]), ("mus", mus.shape[0])):
+        _check_rows(name, got, count)
+    return 0
+
+
 # --------------------------------------------------------------------- def entry points
 def frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
                 const double[:, :, ::1] om_loc):
@@ -342,6 +381,8 @@ def frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
     w_pos, w_rot : arrays, shape (n, 3, 3)
     """
     cdef Py_ssize_t n = parent.shape[0]
+    _check_rows("dtop", dtop.shape[0], n)
+    _check_rows("om_loc", om_loc.shape[0], n)
     w_pos = np.empty((n, 3, 3))
     w_rot = np.empty((n, 3, 3))
     _frame_rates(parent, dtop, om_loc, w_pos, w_rot)
@@ -358,6 +399,10 @@ def tip_normal_jacobians(const double[:, :, ::1] w_pos, const double[:, :, ::1] 
     ``nodes`` (n, 3) the tops ``O_{j+1}``, ``tip``, ``normal`` (3,).
     """
     cdef Py_ssize_t n = nodes.shape[0]
+    _check_rows("w_pos", w_pos.shape[0], n)
+    _check_rows("w_rot", w_rot.shape[0], n)
+    _check_rows("tip", tip.shape[0], 3)
+    _check_rows("normal", normal.shape[0], 3)
     jt = np.empty((3, 3 * n))
     om = np.empty((3, 3 * n))
     jn = np.empty((3, 3 * n))
@@ -377,7 +422,12 @@ def pair_rows(const double[:, ::1] points, const int64_t[::1] ia, const double[:
     middle joints' rates in their module's frame; ``level``, ``local`` (J,)
     the joints' levels and own modules (module docstring).
     """
-    rows = np.empty((ia.shape[0], 3 * nodes.shape[0]))
+    cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
+    for name, got in (("ga", ga.shape[0]), ("ib", ib.shape[0]), ("gb", gb.shape[0])):
+        _check_rows(name, got, ia.shape[0])
+    _check_indices("ia", ia, points.shape[0])
+    _check_indices("ib", ib, points.shape[0])
+    rows = np.empty((ia.shape[0], 3 * n))
     _pair_rows(points, ia, ga, ib, gb, nodes, parent, w_pos, w_rot, dg, dh, level, local, rows)
     return rows
 
@@ -388,7 +438,9 @@ def point_jacobians(const double[:, ::1] points, const int64_t[::1] idx,
                     const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
                     const int64_t[::1] level, const int64_t[::1] local):
     """Full Jacobians (r, 3, 3n) of the joints ``idx`` (r,) (arguments as :func:`pair_rows`)."""
-    jac = np.empty((idx.shape[0], 3, 3 * nodes.shape[0]))
+    cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
+    _check_indices("idx", idx, points.shape[0])
+    jac = np.empty((idx.shape[0], 3, 3 * n))
     _point_jacobians(points, idx, nodes, parent, w_pos, w_rot, dg, dh, level, local, jac)
     return jac
 
@@ -401,11 +453,13 @@ def term_sums(const double[:, ::1] omega, const double[:, ::1] nodes,
     Over the terms of :func:`weighted_hessian` (its arguments).
     """
     cdef Py_ssize_t n = nodes.shape[0]
+    cdef const unsigned char[::1] flags = _flags(is_dir)
+    _check_terms(omega, nodes, jacs, pts, flags, levels, mus)
     c = np.empty((3, 3 * n))
     m_d2 = np.empty((n, 3))
     q = np.empty((n, 3))
     mm = np.empty((n, 3, 3))
-    _term_sums(omega, nodes, jacs, pts, _flags(is_dir), levels, mus, c, m_d2, q, mm)
+    _term_sums(omega, nodes, jacs, pts, flags, levels, mus, c, m_d2, q, mm)
     return c, m_d2, q, mm
 
 
@@ -424,6 +478,12 @@ def tip_normal_terms(Py_ssize_t count, Py_ssize_t n, const double[::1] tip,
     mus (count, 3), t
         Rows from ``t`` on of ``jacs``, ``pts``, ``mus`` are uninitialised.
     """
+    cdef Py_ssize_t need = ((mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0)
+                            + (mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0))
+    if count < need:
+        raise ValueError(f"count: expected >= {need} (the nonzero weights' terms), got {count}")
+    _check_rows("tip_jac (columns)", tip_jac.shape[1], 3 * n)
+    _check_rows("normal_jac (columns)", normal_jac.shape[1], 3 * n)
     jacs = np.empty((count, 3, 3 * n))
     pts = np.empty((count, 3))
     is_dir = np.empty(count, dtype=np.bool_)
@@ -444,6 +504,8 @@ def diagonal_block(Py_ssize_t j, const double[:, ::1] omega, const double[:, :, 
     """
     if out.shape[0] != 3 or out.shape[1] != 3:
         raise ValueError(f"out: expected shape (3, 3), got ({out.shape[0]}, {out.shape[1]})")
+    if not 0 <= j < parent.shape[0]:
+        raise ValueError(f"j: {j} is outside [0, {parent.shape[0]})")
     _diagonal_block(j, omega, parent, d2top, domega, m_d2, q, mm, &out[0, 0])
 
 
@@ -463,10 +525,14 @@ def weighted_hessian(const double[:, ::1] omega, const double[:, ::1] nodes,
     Same formula as ``ChainModel.weighted_hessian``; a point's own-module
     second derivatives (middle joints) are not included.
     """
-    cdef Py_ssize_t n3 = 3 * nodes.shape[0]
+    cdef Py_ssize_t n = nodes.shape[0], n3 = 3 * n
+    cdef const unsigned char[::1] flags = _flags(is_dir)
+    _check_terms(omega, nodes, jacs, pts, flags, levels, mus)
+    for name, got in (("parent", parent.shape[0]), ("d2top", d2top.shape[0]),
+                      ("domega", domega.shape[0])):
+        _check_rows(name + " (modules)", got, n)
     hess = np.empty((n3, n3))
-    _weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, _flags(is_dir), levels,
-                      mus, hess)
+    _weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, flags, levels, mus, hess)
     return hess
 
 

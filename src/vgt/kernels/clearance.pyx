@@ -24,8 +24,8 @@ from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 from scipy.linalg.cython_blas cimport dgemm, dgemv
 
-from .chain_terms cimport _point_jacobians
-from .distance cimport _point, _segment
+from .chain_terms cimport _check_indices, _check_rates, _point_jacobians
+from .distance cimport _check_packed, _check_rows, _point, _segment
 
 
 # ------------------------------------------------------- the products numba's @ makes
@@ -365,7 +365,19 @@ def screen_pairs(const double[:, ::1] points, const int64_t[:, ::1] member_index
     ga, gb : (r, 3)
         Its gradient w.r.t. the segment's two end points.
     """
-    cdef Py_ssize_t cap = kinds.shape[0] * member_index.shape[0]
+    cdef Py_ssize_t cap = kinds.shape[0] * member_index.shape[0], k = kinds.shape[0]
+    _check_packed(kinds, params)
+    _check_rows("ob_centre", ob_centre.shape[0], k)
+    _check_rows("ob_radius", ob_radius.shape[0], k)
+    _check_rows("member_index (columns)", member_index.shape[1], 2)
+    _check_rows("member_module", member_module.shape[0], member_index.shape[0])
+    cdef Py_ssize_t e, end
+    for e in range(member_index.shape[0]):
+        for end in range(2):
+            if not 0 <= member_index[e, end] < points.shape[0]:
+                raise ValueError(f"member_index: row {e} indexes outside the "
+                                 f"{points.shape[0]} points")
+    _check_indices("member_module", member_module, nodes.shape[0])
     pairs = np.empty((cap, 2), dtype=np.int64)
     dist = np.empty(cap)
     ga = np.empty((cap, 3))
@@ -384,6 +396,9 @@ def pair_hessian(const double[::1] a, const double[::1] b, const double[::1] ga,
     Hessian there central differences of step ``h`` (length); then the
     Hessian of the segment's minimum through it.
     """
+    for name, got in (("a", a.shape[0]), ("b", b.shape[0]), ("ga", ga.shape[0]),
+                      ("gb", gb.shape[0])):
+        _check_rows(name, got, 3)
     h6 = np.empty((6, 6))
     cdef double[:, ::1] out = h6
     _pair_hessian(&a[0], &b[0], &ga[0], &gb[0], kind, &params[0], h, &out[0, 0])
@@ -401,6 +416,11 @@ def own_block(int64_t idx, const double[::1] mu, Py_ssize_t n, const double[:, :
     """
     if blk.shape[0] != 3 or blk.shape[1] != 3:
         raise ValueError(f"blk: expected shape (3, 3), got ({blk.shape[0]}, {blk.shape[1]})")
+    _check_rows("mu", mu.shape[0], 3)
+    if not 0 <= idx < local.shape[0]:
+        raise ValueError(f"idx: {idx} is outside [0, {local.shape[0]})")
+    for name, got in (("parent", parent.shape[0]), ("d2g", d2g.shape[0]), ("d2h", d2h.shape[0])):
+        _check_rows(name + " (modules)", got, n)
     return _own_block(idx, &mu[0], n, parent, d2g, d2h, local, &blk[0, 0])
 
 
@@ -423,9 +443,19 @@ def clearance_world(const double[:, ::1] points, const int64_t[::1] ia, const in
     (pairs' ``a`` ends first), which the chain part of the curvature
     (:func:`vgt.kernels.chain_terms.weighted_hessian`) needs.
     """
-    cdef Py_ssize_t n3 = 3 * nodes.shape[0]
+    cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
+    cdef Py_ssize_t n3 = 3 * n, r = ia.shape[0]
+    _check_packed(kinds, params)
+    for name, got in (("ib", ib.shape[0]), ("obs", obs.shape[0]), ("ga", ga.shape[0]),
+                      ("gb", gb.shape[0]), ("w", w.shape[0])):
+        _check_rows(name, got, r)
+    _check_rows("d2g (modules)", d2g.shape[0], n)
+    _check_rows("d2h (modules)", d2h.shape[0], n)
+    _check_indices("ia", ia, points.shape[0])
+    _check_indices("ib", ib, points.shape[0])
+    _check_indices("obs", obs, kinds.shape[0])
     world = np.empty((n3, n3))
-    jab = np.empty((2 * ia.shape[0], 3, n3))
+    jab = np.empty((2 * r, 3, n3))
     _clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, h, nodes, parent, w_pos,
                      w_rot, dg, dh, d2g, d2h, level, local, world, jab)
     return world, jab
