@@ -13,7 +13,6 @@ prints the success rate and the time per plan.
 from __future__ import annotations
 
 import collections
-import time
 
 import numpy as np
 import pytest
@@ -61,8 +60,7 @@ def test_random_scenes_every_success_passes_the_oracle():
 
 @pytest.mark.slow
 def test_random_scenes_200():
-    t0 = time.perf_counter()
+    # speed is measured in benchmarks/bench_physical_speed.py, not asserted here
     rate, oracle_failures = _run(200, seed=2024)
     assert not oracle_failures, oracle_failures
     assert rate >= 0.95
-    assert time.perf_counter() - t0 < 170.0

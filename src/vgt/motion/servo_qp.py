@@ -18,7 +18,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
-from ..compiled.dual_qp import SOLVED, solve_qp
+from ..kernels.dual_qp import SOLVED, solve_qp
 
 __all__ = ["SOLVERS", "solve_step_qp", "solve_step_qp_dual"]
 

@@ -43,12 +43,10 @@ def module_second(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Every module's exact ``d^2 Ot / dl_a dl_b`` and ``d omega_b / dl_a``, (n, a, 3, b) each.
 
-    The one place this package takes the chain's second derivatives from
-    (``vgt.compiled.kinematics.chain_second`` today, ``vgt.kernels`` after the
-    port), imported on first use: a plan without a force limit, or a proved
-    one, loads no numba for it.
+    The one place this module takes the chain's second derivatives from
+    (:func:`vgt.planning.physical.chain_kernels.chain_second`, the Cython core).
     """
-    from ...compiled.kinematics import chain_second
+    from .chain_kernels import chain_second
 
     second = chain_second(geom, actuators, angles)
     if second is None:  # only with a finite-difference step, never asked for here
