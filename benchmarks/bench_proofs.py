@@ -1,8 +1,10 @@
 """The proofs of unreachability: a new process's answer, and their cost in every plan.
 
 1. ``solve_time_s`` of ``vgt plan --target ... --json`` in a new process for a
-   target of each proof (beyond the reach, inside the paper's sphere), and
-   whether numba was loaded: the proofs run before the search is imported.
+   target of each proof (beyond the reach, beyond the stroke-limited reach
+   radially and sideways, inside the paper's sphere), and whether numba was
+   loaded: the proofs run before the search is imported. The stroke-limited
+   reach is read from its disk cache (built by the first run if missing).
 2. In one process, the proofs' step of every plan
    (:func:`vgt.planning.physical.structured._proof`, numpy) on the benchmark's
    mixed scenes (3-6 modules, 1-3 obstacles), against its peer: the same
@@ -26,7 +28,12 @@ import numpy as np
 
 from benchmarks.bench_physical_speed import mixed_cases
 
-CLI_TARGETS = {"beyond the reach": ("9000", "0", "0"), "inside a solid": ("400", "400", "400")}
+CLI_TARGETS = {
+    "beyond the reach": ("9000", "0", "0"),
+    "beyond the stroke": ("2700", "0", "0"),
+    "sideways, beyond the stroke": ("0", "2000", "0"),
+    "inside a solid": ("400", "400", "400"),
+}
 
 _CLI = (
     "import sys; from vgt.cli import main; rc = main(sys.argv[1:]);"

@@ -1,14 +1,17 @@
 """A target proved unreachable is answered before any compiled code (numba) loads.
 
 Each case runs in a new Python process, so nothing an earlier test imported
-hides an import: the three proofs of the default planner (beyond the maximum
-reach, inside a solid, enclosed by obstacles), then, as a control, a plan that
-needs the search, which must load numba (else the check proves nothing).
+hides an import: the proofs of the default planner (beyond the maximum
+reach, beyond the stroke-limited reach, inside a solid, enclosed by obstacles),
+then, as a control, a plan that needs the search, which must load numba (else
+the check proves nothing). The stroke-limited reach is built once per design
+and read from its disk cache in a later process (never built again there).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -26,8 +29,19 @@ from tests.support.physical_oracle import cage_walls, random_rotation
 
 paper = vgt.paper_example()
 case = sys.argv[1]
+if sys.argv[2:] == ["cached"]:  # the bounds must come from the disk cache: no branch and bound
+    from vgt.planning.physical import stroke_reach
+
+    def _no_build(*args, **kwargs):
+        raise AssertionError("the stroke-limited reach was built again")
+
+    stroke_reach._maximise = _no_build
 if case == "beyond_reach":
     scene, target = paper, np.array([9000.0, 0.0, 0.0])
+elif case == "beyond_the_stroke":  # within n (2 l + s) = 3096, beyond the stroke's 2550
+    scene, target = paper, np.array([2700.0, 0.0, 0.0])
+elif case == "sideways":  # within 2550, beyond the stroke's reach in that direction
+    scene, target = paper, np.array([0.0, 2000.0, 0.0])
 elif case == "inside_a_solid":  # the paper's sphere: its centre is 300 deep, the plate's radius 274
     scene, target = paper, np.array([400.0, 400.0, 400.0])
 elif case == "enclosed":
@@ -46,15 +60,20 @@ print(json.dumps({
     "message": res.message,
     "n_solves": res.diagnostics["n_solves"],
     "numba": "numba" in sys.modules,
+    "solve_time_s": res.solve_time,
     "compiled": sorted(m for m in sys.modules if m.startswith("vgt.compiled")),
 }))
 """
 
 
-def _run(case: str) -> dict:
+def _run(case: str, *extra: str, cache_dir=None) -> dict:
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["VGT_CACHE_DIR"] = str(cache_dir)
     out = subprocess.run(
-        [sys.executable, "-c", _PLAN, case],
+        [sys.executable, "-c", _PLAN, case, *extra],
         cwd=ROOT,
+        env=env,
         capture_output=True,
         text=True,
         timeout=600,
@@ -76,6 +95,23 @@ def test_a_proof_answers_before_numba_loads(case, words):
     assert got["status"] == "unreachable" and got["n_solves"] == 0
     assert words in got["message"] and "proved" in got["message"]
     assert not got["numba"] and got["compiled"] == []
+
+
+@pytest.mark.parametrize(
+    ("case", "words"),
+    [
+        ("beyond_the_stroke", "exceeds the stroke-limited reach 2550"),
+        ("sideways", "in its direction"),
+    ],
+)
+def test_the_stroke_proof_is_built_once_then_read_from_disk(case, words, tmp_path):
+    first = _run(case, cache_dir=tmp_path)  # builds the bounds, stores them
+    assert first["status"] == "unreachable" and first["n_solves"] == 0
+    assert words in first["message"] and "proved by interval branch and bound" in first["message"]
+    assert list(tmp_path.glob("stroke_reach-*.json"))
+    again = _run(case, "cached", cache_dir=tmp_path)  # a new process: read, not built
+    assert again["message"] == first["message"] and again["n_solves"] == 0
+    assert not again["numba"] and again["compiled"] == []
 
 
 def test_a_plan_that_searches_does_load_numba():

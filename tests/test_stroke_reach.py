@@ -141,3 +141,62 @@ def test_support_refuses_sideways_and_backwards_targets():
         assert reach_refusal(scene, target) is None
         message = sr.stroke_reach_refusal(scene, target)
         assert message is not None and "in its direction" in message
+
+
+def edge_witness_scenes(rng, count):
+    """Scenes with obstacles every witness's truss clears, witnesses within 1 of a stroke limit.
+
+    ``(scene, witness actuators)``: the random scenes of the physical oracle
+    (``tests/support/physical_oracle.py``), their witness moved to within 1 of a
+    stroke limit on about half of its actuators, obstacles kept only when they
+    clear the moved witness's truss by the required clearance.
+    """
+    from tests.support.physical_oracle import _clear_of, oracle_segments, random_case
+
+    out = []
+    while len(out) < count:
+        case = random_case(rng, n_modules=int(rng.integers(3, 6)))
+        acts = stroke_chains(case.scene, rng, 1)[0]
+        try:
+            vgt.fk(case.scene, acts)
+        except AssemblyError:
+            continue
+        segs = oracle_segments(case.scene.module, acts)
+        opts = case.scene.planner
+        need = opts.clearance + opts.member_radius + 1e-3
+        kept = tuple(ob for ob in case.scene.obstacles if _clear_of(ob, segs, need))
+        out.append((dataclasses.replace(case.scene, obstacles=kept), acts))
+    return out
+
+
+def test_no_planner_proof_refuses_an_edge_witness():
+    # every proof the default planner runs before its search, on reachable targets
+    from vgt.planning.physical.structured import _proof
+
+    rng = np.random.default_rng(5)
+    for scene, acts in edge_witness_scenes(rng, 150):
+        tip = vgt.fk(scene, acts).tip
+        assert _proof(scene, tip) is None
+
+
+@pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])
+def test_the_planner_reaches_edge_witnesses(scene):
+    # no obstacles: the search itself is not on trial, only that nothing refuses the target
+    scene = dataclasses.replace(scene, obstacles=())
+    for acts in stroke_chains(scene, np.random.default_rng(6), 12):
+        try:
+            tip = vgt.fk(scene, acts).tip
+        except AssemblyError:
+            continue
+        res = vgt.plan(scene, tip)
+        assert res.success and res.diagnostics["planner"] != "proof", res.message
+
+
+def test_the_planner_refuses_what_the_member_bound_misses():
+    scene = vgt.paper_example()
+    targets = [(2700.0, 0.0, 0.0), (0.0, 2000.0, 0.0), (-500.0, 300.0, 0.0), (1500.0, 2000.0, 0)]
+    for target in map(np.array, targets):
+        assert reach_refusal(scene, target) is None
+        res = vgt.plan(scene, target)
+        assert res.status == "unreachable" and res.diagnostics["planner"] == "proof"
+        assert "stroke-limited reach" in res.message and res.diagnostics["n_solves"] == 0

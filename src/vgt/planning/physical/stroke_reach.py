@@ -36,20 +36,34 @@ tip set bounded above): the same branch and bound over the physical modes
 module's axis (:func:`module_tilt`, from interval bounds on ``w . n0 / |w|``,
 ``w`` the middle plane's unnormalised normal, and on ``d``). Module ``i`` then
 moves the tip within ``(2 i - 1) gamma`` of the base axis, which bounds the
-reach sideways and backwards. Both are cached per design (``functools``).
+reach sideways and backwards. Both are cached per design: in the process
+(``functools``) and on disk (:func:`cache_file`, a JSON file keyed by the design
+and by this module's source), so a new process reads the bounds instead of
+running the branch and bounds again (0.5-1.5 s).
+
+The stroke is widened by the from-scratch check's tolerance
+(:data:`~vgt.planning.physical.check.CHECK_TOL`, an actuator may be that far
+outside it), and a refusal leaves that tolerance on the tip too: a target the
+check would accept is never refused.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 
 from ...geometry import ModuleGeometry
 from ...scene import Scene
+from .check import CHECK_TOL
 
 __all__ = [
+    "cache_file",
     "chain_stroke_reach",
     "module_stroke_reach",
     "module_tilt",
@@ -189,13 +203,16 @@ def _maximise(geom: ModuleGeometry, domain: tuple[float, float], upper, exact, t
 
     ``upper(lo, hi)`` bounds the objective above on boxes, ``exact(theta)``
     evaluates it; ``bound >= objective`` at every configuration with face angles
-    in ``domain^3`` and every actuator in the stroke. It stops once ``bound <=
-    best + tol(best)``, ``best`` the value at a stroke-feasible point found, or
-    when more than ``_MAX_BOXES`` boxes remain (the bound is then looser, still valid).
+    in ``domain^3`` and every actuator in the stroke (widened by ``CHECK_TOL``).
+    It stops once ``bound <= best + tol(best)``, ``best`` the value at a
+    stroke-feasible point found, or when more than ``_MAX_BOXES`` boxes remain
+    (the bound is then looser, still valid).
     """
     a_min, a_max = geom.actuator_min, geom.actuator_max
-    # the stroke widened by far more than rounding, so no box is dropped on a rounding error
-    amin2, amax2 = a_min * a_min * (1.0 - _ROUNDING), a_max * a_max * (1.0 + _ROUNDING)
+    # the stroke widened by the check's tolerance and by far more than rounding, so no box
+    # the check could accept is dropped
+    lo_a, hi_a = max(a_min - CHECK_TOL, 0.0), a_max + CHECK_TOL
+    amin2, amax2 = lo_a * lo_a * (1.0 - _ROUNDING), hi_a * hi_a * (1.0 + _ROUNDING)
     edges = np.linspace(domain[0], domain[1], 17)
     grid = np.stack(np.meshgrid(*(np.arange(16),) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     lo, hi = edges[grid], edges[grid + 1]
@@ -226,18 +243,71 @@ def _maximise(geom: ModuleGeometry, domain: tuple[float, float], upper, exact, t
         hi = lo + np.repeat(half, 8, axis=0)
 
 
+def cache_file() -> Path:
+    """The JSON file of the bounds computed so far (one entry per design and quantity).
+
+    In ``$VGT_CACHE_DIR`` when it is set, else the user's cache folder
+    (``$XDG_CACHE_HOME/vgt`` or ``~/.cache/vgt``). Its name carries a hash of
+    this module's source, so an edit of the proof never reads an older bound.
+    """
+    base = os.environ.get("VGT_CACHE_DIR")
+    if base is None:
+        base = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vgt")
+    digest = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
+    return Path(base) / f"stroke_reach-{digest}.json"
+
+
+def _read_cache(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _on_disk(name: str, args: tuple, compute) -> tuple[float, float]:
+    """``compute()`` (two floats), read from :func:`cache_file` when stored there, else stored.
+
+    A missing, unreadable or read-only cache only costs the computation.
+    """
+    path = cache_file()
+    key = f"{name} {json.dumps([float(a) for a in args])}"
+    got = _read_cache(path).get(key)
+    if (
+        isinstance(got, list)
+        and len(got) == 2
+        and all(isinstance(v, float) and math.isfinite(v) for v in got)
+    ):
+        return got[0], got[1]
+    value = tuple(float(v) for v in compute())
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = _read_cache(path)  # another process may have added entries meanwhile
+        data[key] = list(value)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, path)  # atomic: a reader sees the old file or the new one
+    except OSError:
+        pass
+    return value[0], value[1]
+
+
 @functools.lru_cache(maxsize=64)
 def _module_bound(l0: float, l: float, s: float, a_min: float, a_max: float, gap: float):
     """``(bound on F, best F)`` over every mode (face angles in ``[-pi, pi]``)."""
     geom = ModuleGeometry(l0, l, s, a_min, a_max)
-    up, best = _maximise(
-        geom,
-        (-math.pi, math.pi),
-        lambda lo, hi: _terms(geom, lo, hi)[0][1],
-        lambda theta: _exact(geom, theta)[0],
-        lambda best: gap * max(best, 0.0),
-    )
-    return up * (1.0 + _ROUNDING), best
+
+    def compute():
+        up, best = _maximise(
+            geom,
+            (-math.pi, math.pi),
+            lambda lo, hi: _terms(geom, lo, hi)[0][1],
+            lambda theta: _exact(geom, theta)[0],
+            lambda best: gap * max(best, 0.0),
+        )
+        return up * (1.0 + _ROUNDING), best
+
+    return _on_disk("module_bound", (l0, l, s, a_min, a_max, gap), compute)
 
 
 @functools.lru_cache(maxsize=64)
@@ -248,21 +318,24 @@ def _module_tilt(l0: float, l: float, s: float, a_min: float, a_max: float, tol:
     def exact_plane(theta):
         return [np.asarray(v[0]) for v in _plane_terms(geom, theta, theta)]
 
-    neg_tilt = _maximise(
-        geom,
-        (0.0, math.pi),
-        lambda lo, hi: -_plane_terms(geom, lo, hi)[0][0],
-        lambda theta: -exact_plane(theta)[0],
-        lambda best: tol,
-    )[0]
-    neg_dist = _maximise(
-        geom,
-        (0.0, math.pi),
-        lambda lo, hi: -_plane_terms(geom, lo, hi)[1][0],
-        lambda theta: -exact_plane(theta)[1],
-        lambda best: tol * geom.longeron,
-    )[0]
-    return -neg_tilt - _ROUNDING, -neg_dist * (1.0 + _ROUNDING) - _ROUNDING * geom.longeron
+    def compute():
+        neg_tilt = _maximise(
+            geom,
+            (0.0, math.pi),
+            lambda lo, hi: -_plane_terms(geom, lo, hi)[0][0],
+            lambda theta: -exact_plane(theta)[0],
+            lambda best: tol,
+        )[0]
+        neg_dist = _maximise(
+            geom,
+            (0.0, math.pi),
+            lambda lo, hi: -_plane_terms(geom, lo, hi)[1][0],
+            lambda theta: -exact_plane(theta)[1],
+            lambda best: tol * geom.longeron,
+        )[0]
+        return -neg_tilt - _ROUNDING, -neg_dist * (1.0 + _ROUNDING) - _ROUNDING * geom.longeron
+
+    return _on_disk("module_tilt", (l0, l, s, a_min, a_max, tol), compute)
 
 
 def module_stroke_reach(geom: ModuleGeometry, gap: float = REACH_GAP) -> tuple[float, float]:
@@ -342,7 +415,7 @@ def stroke_reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
     """
     bound = chain_stroke_reach(scene)
     dist = float(np.linalg.norm(target))
-    if dist > bound:
+    if dist > bound + CHECK_TOL:  # the check accepts a tip CHECK_TOL from the target
         return (
             f"|target| = {dist:.6g} exceeds the stroke-limited reach {bound:.6g} = "
             f"{scene.n_modules} modules x {bound / scene.n_modules:.6g}, the largest top-centre "
@@ -352,7 +425,7 @@ def stroke_reach_refusal(scene: Scene, target: np.ndarray) -> str | None:
     if dist == 0.0:
         return None
     support = stroke_support(scene, target)
-    if dist <= support * (1.0 + _ROUNDING):
+    if dist <= support * (1.0 + _ROUNDING) + CHECK_TOL:
         return None
     angle = math.degrees(math.acos(min(1.0, max(-1.0, float(target[0]) / dist))))
     gamma = math.degrees(module_tilt(scene.module) or 0.0)  # not None: support < n R_1

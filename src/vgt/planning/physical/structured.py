@@ -11,7 +11,10 @@ member x obstacle pairs, one convex QP per iteration.
 Strategy:
 
 1. Proofs first, the message saying which: a target beyond the maximum reach
-   (:func:`~vgt.planning.physical.bounds.reach_refusal`); deeper inside an
+   (:func:`~vgt.planning.physical.bounds.reach_refusal`); beyond what the
+   stroke lets the tip reach, radially or in the target's direction
+   (:func:`~vgt.planning.physical.stroke_reach.stroke_reach_refusal`, a
+   certified bound built once per design and cached on disk); deeper inside an
    obstacle than the end plate allows
    (:func:`~vgt.planning.physical.bounds.target_blocked`); enclosed by
    obstacles the truss cannot pass
@@ -86,6 +89,7 @@ from .enclosure import enclosure_proof
 from .planner import SLSQPPlanner
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
+from .stroke_reach import stroke_reach_refusal
 
 __all__ = ["solve_default"]
 
@@ -204,6 +208,7 @@ def _proof(scene: Scene, target: np.ndarray) -> str | None:
     """
     return (
         reach_refusal(scene, target)
+        or stroke_reach_refusal(scene, target)
         or target_blocked(scene, target)
         or enclosure_proof(scene, target)
     )
