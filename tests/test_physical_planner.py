@@ -188,7 +188,16 @@ def test_mixed_obstacles_plan_passes_the_independent_check():
 
 
 def test_unreachable_target_reports_the_remaining_distance(scene):
-    res = plan_slsqp(scene, (3000.0, 0.0, 0.0))
+    # vgt.plan proves it beyond the stroke-limited reach before any search; the SLSQP
+    # planner's own search, run directly, reports how far its closest tip is
+    proved = plan_slsqp(scene, (3000.0, 0.0, 0.0))
+    assert proved.status == "unreachable" and "stroke-limited reach" in proved.message
+    from vgt.planning import DefaultOptions
+    from vgt.planning.physical.planner import SLSQPPlanner
+
+    res = SLSQPPlanner(
+        scene, np.array([3000.0, 0.0, 0.0]), DefaultOptions(solver="slsqp").slsqp
+    ).plan()
     assert res.status == "unreachable" and not res.success
     # the longest straight chain is 3 * 850 = 2550 long, so at least 450 remain
     assert res.tip_error >= 450.0 - 1e-6
@@ -315,6 +324,8 @@ def test_paper_targets_default_plans_are_physical(scene, target):
     if res.success:
         chk = independent_check(scene, target, res.actuators)
         assert chk.passes(scene), chk
+    elif res.diagnostics["planner"] == "proof":  # (2560, 0, 0): beyond the stroke's 2550.01
+        assert "stroke-limited reach" in res.message and res.tip_error > 1e-6
     else:
         assert res.tip_error > 1e-6 and f"{res.tip_error:.6g}" in res.message
         assert res.min_clearance >= -1e-6 and res.stroke_margin >= -1e-6
