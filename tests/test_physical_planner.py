@@ -439,8 +439,11 @@ def test_target_deep_inside_an_obstacle_is_proved_unreachable(scene):
     assert res.status == "unreachable" and not res.success
     assert "proved" in res.message
     assert res.tip_error > 1000.0
-    # 100 deep is less than the circumradius: a small obstacle between the battens is possible
-    assert target_blocked(scene, np.array([400.0, 400.0, 600.0])) is None
+    # 100 deep: every end plate centred there still meets the sphere (a batten passes within
+    # sqrt(200^2 + 137^2) = 242 < 300 of its centre; tests/test_plate_proofs.py checks this
+    # claim by brute force); 10 deep: the plate normal to the radius clears it
+    assert target_blocked(scene, np.array([400.0, 400.0, 600.0])) is not None
+    assert target_blocked(scene, np.array([400.0, 400.0, 690.0])) is None
 
 
 def test_single_blas_thread_limits_blas_and_restores_it():

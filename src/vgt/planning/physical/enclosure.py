@@ -18,6 +18,13 @@ meets the sphere of radius ``l0 / sqrt(3)`` about the target touches the
 box's boundary or holds a base vertex, no path exists: the target is
 unreachable, whatever the search would say.
 
+The same grid proves what a cage smaller than the end plate does: each batten
+is a path in ``F`` from a vertex, ``l0 / sqrt(3)`` from the tip, to its
+midpoint, at the inradius ``l0 / (2 sqrt(3))`` from it, so some component of
+free cells meets both spheres (widened by half a cell's diagonal and the
+check's tip tolerance). If none does, no end plate centred at the target
+clears the obstacles.
+
 Before the grid, two cheap tests end the attempt: fewer than two obstacles
 near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
@@ -134,8 +141,8 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     lo = np.min([e[0] for e in ext], axis=0)
     hi = np.max([e[1] for e in ext], axis=0)
     t = frame.T @ target
-    if np.any(t - plate <= lo) or np.any(t + plate >= hi):
-        return None
+    # the grid holds the end plate about the target too (its battens' test below)
+    lo, hi = np.minimum(lo, t - plate), np.maximum(hi, t + plate)
     size = float(np.max(hi - lo))
     h = max(min(_thickness(ob, need) for ob in near_obs) / 3.0, size / MAX_CELLS)
     cells = np.ceil((hi - lo) / h).astype(int) + 2  # one free layer each side
@@ -172,8 +179,10 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
         + (mids[1][None, :, None] - t[1]) ** 2
         + (mids[2][None, None, :] - t[2]) ** 2
     )
-    half_diag = 0.5 * np.sqrt(3.0) * h
+    half_diag = 0.5 * np.sqrt(3.0) * h + CHECK_SLACK  # the tip may be that far from the target
     seeds = (dist - half_diag <= plate) & (dist + half_diag >= plate) & ~blocked
+    # cells that a point at the plate's inradius (a batten midpoint) may lie in
+    middles = (dist - half_diag <= 0.5 * plate) & (dist + half_diag >= 0.5 * plate) & ~blocked
     where = "on the end plate's circle"
     ids = ", ".join(str(int(i)) for i in near)
     grid = f"{cells[0]}x{cells[1]}x{cells[2]} cells of {h:.3g}"
@@ -183,6 +192,14 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
             f"{plate:.6g} about it (flood fill of free space, {grid}; proved, not searched)."
         )
     inner = set(np.unique(labels[seeds]).tolist()) - {0}
+    if not inner & set(np.unique(labels[middles]).tolist()):
+        return (
+            f"obstacles {ids} cut every end plate centred at it: no free region holds both "
+            f"a vertex {where} of radius {plate:.6g} about it and a batten midpoint "
+            f"{0.5 * plate:.6g} from it, as each batten joins one to the other keeping "
+            f"{need + CHECK_SLACK:g} from them (flood fill of free space, {grid}; proved, not "
+            "searched)."
+        )
     edge = np.zeros_like(blocked)
     edge[[0, -1], :, :] = edge[:, [0, -1], :] = edge[:, :, [0, -1]] = True
     outer = set(np.unique(labels[edge]).tolist())

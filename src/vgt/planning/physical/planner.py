@@ -15,9 +15,9 @@ Strategy (each step only if the previous ones found no verified plan):
 
 - First, :func:`reach_refusal`: a target farther from the base than the
   proved maximum reach (:func:`~.bounds.max_reach`) is refused at once, no solve run.
-- Then ``target_blocked``: a target deeper inside an obstacle than the
-  end plate's circumradius (less clearance and member radius) is proved
-  unreachable; then only ``reach`` solves look for the closest tip.
+- Then ``target_blocked``: a target where the end plate meets an obstacle
+  in every orientation is proved unreachable; then only ``reach`` solves
+  look for the closest tip.
 
 0. Rod warm start (every obstacle a sphere, option ``warm_start``): the
    paper's rod problem (17) for the scene's stroke, spheres grown by the
