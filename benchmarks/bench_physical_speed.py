@@ -33,6 +33,12 @@ valid plan exists):
   ``bench_hard_scenes.py``); success there means refused, never converged;
 - ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a).
 
+``--only refusals``: verdicts on boxes of targets mostly out of reach (the
+paper's arm and sphere, n = 3 and 5) and on targets in closed cages smaller
+than the end plate: counts and median times of the reached, proved and
+searched answers, the p90 of refusals against the SLSQP rod yardstick
+(``benchmarks/yardstick.py``, timed in this process) and targets per second.
+
 Columns: success share, median and p90 time per plan (ms), median SQP
 iterations, median time per iteration (ms), the number of the structured planner's
 plans answered by its SLSQP fallback (``fallbk``) and by the exact solve from
@@ -45,6 +51,7 @@ oracle (``tests/support/physical_oracle.py``); ``false`` counts successes that f
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -319,6 +326,79 @@ def paper_path(repeats: int = 2000) -> str:
     )
 
 
+def refusal_box(n: int, count: int, seed: int = 0):
+    """The paper's arm (one sphere) with ``n`` modules, ``count`` targets mostly out of reach.
+
+    Uniform in the box ``[0.55, 0.9] x [-0.15, 0.15]^2`` times ``n (2 l + s)``:
+    about a third reachable, the rest beyond the stroke, inside or behind the sphere.
+    """
+    paper = vgt.paper_example()
+    weights = dataclasses.replace(paper.paper, weights=np.float64(0.01))
+    scene = paper if n == 3 else dataclasses.replace(paper, n_modules=n, paper=weights)
+    big = n * (2.0 * scene.module.longeron + scene.module.joint_offset)
+    lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
+    targets = np.random.default_rng([seed, n]).uniform(lo, hi, (count, 3))
+    return [(scene, t, False) for t in targets]
+
+
+def small_cages(count: int, seed: int = 3):
+    """Targets in closed cages of half side 100-250, below the end plate's circumradius 274."""
+    from tests.support.physical_oracle import cage_walls, random_rotation
+
+    rng = np.random.default_rng(seed)
+    base = vgt.paper_example().module
+    planner = vgt.scene.PlannerOptions(clearance=5.0, member_radius=5.0)
+    out = []
+    for _ in range(count):
+        n = int(rng.integers(3, 6))
+        act = rng.uniform(base.actuator_min + 20.0, base.actuator_max - 20.0, (n, 3))
+        target = vgt.chain.chain_fk(base, act).tip
+        walls = cage_walls(target, rng.uniform(100.0, 250.0), rng.uniform(20.0, 50.0),
+                           random_rotation(rng))  # fmt: skip
+        out.append((vgt.Scene(base, n, planner=planner, obstacles=tuple(walls)), target, True))
+    return out
+
+
+def refusals(quick: bool) -> None:
+    """Verdicts on boxes mostly out of reach and on small cages, against the yardstick."""
+    from benchmarks.yardstick import yardstick
+
+    count = 40 if quick else 150
+    groups = [(f"box n={n}, 1 sphere", refusal_box(n, count)) for n in (3, 5)]
+    groups.append(("cage < end plate", small_cages(6 if quick else 20)))
+    for cases in groups:
+        vgt.plan(cases[1][0][0], cases[1][0][1])
+    ys = yardstick()
+    print(f"yardstick (SLSQP rod problem, this process): {1e3 * ys:.2f} ms")
+    head = (
+        f"{'case':20s} {'n':>4s} {'reached':>8s} {'median':>8s} {'proved':>7s} {'median':>8s} "
+        f"{'searched':>8s} {'median':>8s} {'p90':>8s} {'refusal p90/yd':>15s} {'targets/s':>9s}"
+    )
+    print(head)
+    print("-" * len(head))
+    for label, cases in groups:
+        rows: dict[str, list[float]] = {"reached": [], "proof": [], "search": []}
+        for scene, target, _ in cases:
+            t0 = time.perf_counter()
+            res = vgt.plan(scene, target)
+            dt = time.perf_counter() - t0
+            key = "reached" if res.success else res.diagnostics["planner"]
+            rows["proof" if key == "proof" else key if key == "reached" else "search"].append(dt)
+        refused = np.array(rows["proof"] + rows["search"])
+        total = sum(sum(v) for v in rows.values())
+
+        def med(v):
+            return f"{1e3 * np.median(v):8.2f}" if v else f"{'':>8s}"
+
+        p90 = float(np.percentile(refused, 90)) if refused.size else float("nan")
+        print(
+            f"{label:20s} {len(cases):4d} {len(rows['reached']):8d} {med(rows['reached'])} "
+            f"{len(rows['proof']):7d} {med(rows['proof'])} {len(rows['search']):8d} "
+            f"{med(rows['search'])} {1e3 * p90:8.2f} {p90 / ys:14.1f}x {len(cases) / total:9.1f}"
+        )
+    print("times in ms per vgt.plan; refusal p90 over proved and searched refusals")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer cases, no n=80 reference")
@@ -326,6 +406,9 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help="run the groups whose label starts with this")
     args = ap.parse_args(argv)
     q = args.quick
+    if args.only == "refusals":
+        refusals(q)
+        return 0
     try:
         import casadi  # noqa: F401
 

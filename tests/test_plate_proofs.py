@@ -123,6 +123,15 @@ def test_a_cage_smaller_than_the_plate_is_proved(inner):
     assert res.status == "unreachable" and res.diagnostics["planner"] == "proof"
 
 
+@pytest.mark.parametrize("inner", [180.0, 230.0])
+def test_a_cage_whose_walls_the_plate_sticks_through_is_proved(inner):
+    # the plate's circle (274) reaches beyond the walls' outside along the axes, so a
+    # vertex can lie outside the cage: but then a batten crosses a wall to its midpoint
+    scene, target = caged(inner)
+    msg = enclosure_proof(scene, target)
+    assert msg is not None and "enclose every end plate" in msg and "proved" in msg
+
+
 def test_a_cage_the_plate_fits_is_not_cut():
     # inner half side 450: the plate fits inside, so only the enclosure (path) proof applies
     scene, target = caged(450.0)

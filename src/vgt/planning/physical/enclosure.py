@@ -23,7 +23,8 @@ is a path in ``F`` from a vertex, ``l0 / sqrt(3)`` from the tip, to its
 midpoint, at the inradius ``l0 / (2 sqrt(3))`` from it, so some component of
 free cells meets both spheres (widened by half a cell's diagonal and the
 check's tip tolerance). If none does, no end plate centred at the target
-clears the obstacles.
+clears the obstacles; if none that does touches the box's boundary or holds a
+base vertex, no such plate is joined to the base.
 
 Before the grid, two cheap tests end the attempt: fewer than two obstacles
 near the target (one convex obstacle encloses nothing), or a straight ray
@@ -192,7 +193,8 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
             f"{plate:.6g} about it (flood fill of free space, {grid}; proved, not searched)."
         )
     inner = set(np.unique(labels[seeds]).tolist()) - {0}
-    if not inner & set(np.unique(labels[middles]).tolist()):
+    halfway = set(np.unique(labels[middles]).tolist())
+    if not inner & halfway:
         return (
             f"obstacles {ids} cut every end plate centred at it: no free region holds both "
             f"a vertex {where} of radius {plate:.6g} about it and a batten midpoint "
@@ -208,8 +210,16 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     for row in idx:
         if np.all(row >= 0) and np.all(row < cells):
             outer.add(int(labels[tuple(row)]))
-    if inner & outer:
+    if inner & outer & halfway:
         return None
+    if inner & outer:  # a vertex may reach the base, but not with its battens free
+        return (
+            f"obstacles {ids} enclose every end plate centred at it that they do not cut: "
+            f"the free regions holding both a vertex {where} of radius {plate:.6g} about it "
+            f"and a batten midpoint {0.5 * plate:.6g} from it are not joined to the base "
+            f"keeping {need + CHECK_SLACK:g} from them (flood fill of free space, {grid}; "
+            "proved, not searched)."
+        )
     return (
         f"it is enclosed by obstacles {ids}: no path keeping {need + CHECK_SLACK:g} from "
         f"them joins the base to an end-plate vertex {where} of radius {plate:.6g} about it "

@@ -4,6 +4,17 @@ What :func:`~vgt.planning.physical.structured.solve_default` runs after its
 proofs found nothing (steps 3 to 5 of that module's strategy), imported on
 first use there: it loads the compiled model (numba), which a target proved
 unreachable never needs.
+
+The search has one budget, in solves: the exact solve from the start, then
+from each start (the rod warm start, the start, mid-stroke, ``n_starts - 2``
+seeded random ones) and from the obstacle homotopy a reach solve and, when it
+reaches, an exact one (a non-converged one continued once): at most
+``2 + 3 (n_starts + 2)`` solves of at most ``max_iter`` SQP iterations each
+(the default options: 19 solves of 40 iterations), and no new start after
+``time_limit``. When it is spent with a feasible configuration found, the answer
+is ``"unreachable"``, the closest feasible tip, "a local search, not a proof";
+the SLSQP planner (option ``reference``) answers only when no start gave a
+feasible configuration, or one passed the check without its solve converging.
 """
 
 from __future__ import annotations
@@ -195,13 +206,23 @@ def _run(run: _Run) -> PhysicalPlanResult | None:
         got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
         if got is not None:
             return got
-    if opts["reference"]:
+    if opts["reference"] and (run.unconverged is not None or not _feasible_reach(run)):
         return None  # SLSQP's answer if it succeeds, else run.unconverged's (search)
     if run.unconverged is not None:
         return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _feasible_reach(run: _Run) -> bool:
+    """Whether some reach solve ended at a configuration meeting every constraint.
+
+    Then the search's budget (module docstring) is spent and its answer
+    stands: the closest feasible tip, ``"unreachable"`` (not a proof). Only a
+    search that found no feasible configuration at all hands over to SLSQP.
+    """
+    return any(chk is not None and not chk.violations for _, _, chk in run.reaches)
 
 
 def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
