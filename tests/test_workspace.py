@@ -126,6 +126,20 @@ def test_default_map_agrees_with_single_plans_and_its_successes_pass_the_oracle(
             assert row["min_clearance"] == pytest.approx(one.min_clearance)
 
 
+def test_a_map_mostly_out_of_reach_names_its_proofs_as_single_plans_do(cluster):
+    scene = vgt.paper_example()
+    box = (1700.0, -900.0, -900.0, 3000.0, 900.0, 900.0)
+    res = workspace(scene, box, samples=24, scheduler=addr(cluster))
+    proofs = res.column("proof")
+    assert sum(bool(p) for p in proofs) >= 8  # many refused by a proof, no search
+    for row in res.table.to_pylist()[::2]:  # a sample of the rows, against single plans
+        one = vgt.plan(scene, [row["x"], row["y"], row["z"]])
+        assert row["status"] == one.status and row["success"] == one.success
+        assert row["proof"] == one.diagnostics.get("proof", "")
+        if row["proof"]:
+            assert one.diagnostics["planner"] == "proof" and row["status"] == "unreachable"
+
+
 def test_a_point_beyond_any_reach_is_never_reached(cluster):
     scene = vgt.paper_example()
     g = scene.module

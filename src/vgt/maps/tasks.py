@@ -5,13 +5,15 @@ once to every worker), the :class:`~vgt.maps.targets.TargetSet` and an
 index range, so a task ships a few numbers, not coordinates.
 
 Columns of a batch (one row per target): ``target_index, x, y, z, status,
-success, reached, tip_error, min_clearance, min_self_clearance, stroke_margin,
+proof, success, reached, tip_error, min_clearance, min_self_clearance, stroke_margin,
 tip_x, tip_y, tip_z, solve_time`` and the actuator lengths ``l<module>_<k>``
 (NaN where the plan has none; ``min_self_clearance`` is NaN for the paper's
-method, whose rod model has no members). ``success`` is the planner's verdict, exactly what
-:func:`vgt.plan` says for that target; ``reached`` is ``success`` and the tip
-within ``tip_tol`` of the target (the paper's rod model trades reach for
-short rods, so its successful plans may stop short of the target).
+method, whose rod model has no members; ``proof`` names the proof that refused
+the target, :data:`vgt.planning.physical.structured.PROOFS`, empty where none
+did). ``success`` is the planner's verdict, exactly what :func:`vgt.plan` says
+for that target; ``reached`` is ``success`` and the tip within ``tip_tol`` of
+the target (the paper's rod model trades reach for short rods, so its
+successful plans may stop short of the target).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ BASE_COLUMNS = (
         "y",
         "z",
         "status",
+        "proof",
         "success",
         "reached",
         "tip_error",
@@ -80,6 +83,7 @@ def _plan_paper(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> d
         "actuators": act,
         "min_clearance": _node_clearance(scene, res.nodes),
         "min_self_clearance": np.full(k, np.nan),  # the rod model has no members
+        "proof": np.full(k, ""),
         "stroke_margin": margin,
         "solve_time": np.full(k, res.solve_time / max(k, 1)),
     }
@@ -110,6 +114,7 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "min_self_clearance": np.full(k, np.nan),
         "stroke_margin": np.full(k, np.nan),
         "solve_time": np.zeros(k),
+        "proof": np.full(k, "", dtype=object),
     }
     for j, t in enumerate(targets):
         r = cast(PhysicalPlanResult, plan(scene, t, "default", **options))
@@ -121,7 +126,9 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         out["min_self_clearance"][j] = r.min_self_clearance
         out["stroke_margin"][j] = r.stroke_margin
         out["solve_time"][j] = r.solve_time
+        out["proof"][j] = r.diagnostics.get("proof", "")
     out["status"] = out["status"].astype(str)
+    out["proof"] = out["proof"].astype(str)
     return out
 
 
@@ -169,6 +176,7 @@ def plan_range(
         "y": pts[:, 1],
         "z": pts[:, 2],
         "status": res["status"],
+        "proof": np.asarray(res["proof"], dtype=str),
         "success": success,
         "reached": success & (tip_error <= tip_tol),
         "tip_error": tip_error,

@@ -133,7 +133,7 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     if start.shape != (scene.n_modules, 3):
         raise InputError("start", f"array of shape {start.shape}", "expected shape (n, 3)")
     start = np.clip(start, g.actuator_min, g.actuator_max)
-    proof = _proof(scene, target)
+    proof = _named_proof(scene, target)
     if proof is not None:
         return _proved(scene, target, start, proof, t0)
     res, kept = None, None
@@ -201,23 +201,38 @@ def _judge_forces(
     return None, (res.actuators, f"{over[0][len('force of ') :]} (|f| = {worst:.6g} > {limit:.6g})")
 
 
+#: The proofs of step 1, in the order they are tried: ``(name, proof)``; the name is
+#: ``diagnostics["proof"]`` of a result it answered (and a map's ``proof`` column).
+PROOFS = (
+    ("max_reach", reach_refusal),
+    ("stroke_reach", stroke_reach_refusal),
+    ("end_plate", target_blocked),
+    ("enclosure", enclosure_proof),
+)
+
+
 def _proof(scene: Scene, target: np.ndarray) -> str | None:
     """Why ``target`` is unreachable, proved without a search (step 1), or None.
 
     Numpy only: no compiled code is loaded before a proof answers.
     """
-    return (
-        reach_refusal(scene, target)
-        or stroke_reach_refusal(scene, target)
-        or target_blocked(scene, target)
-        or enclosure_proof(scene, target)
-    )
+    got = _named_proof(scene, target)
+    return None if got is None else got[1]
+
+
+def _named_proof(scene: Scene, target: np.ndarray) -> tuple[str, str] | None:
+    """``(name, why)`` of the first proof of :data:`PROOFS` that answers, or None."""
+    for name, proof in PROOFS:
+        why = proof(scene, target)
+        if why is not None:
+            return name, why
+    return None
 
 
 def _proved(
-    scene: Scene, target: np.ndarray, start: np.ndarray, proof: str, t0: float
+    scene: Scene, target: np.ndarray, start: np.ndarray, proof: tuple[str, str], t0: float
 ) -> PhysicalPlanResult:
-    """The start configuration, ``"unreachable"`` by ``proof``, no solve run.
+    """The start configuration, ``"unreachable"`` by ``proof`` (its name and why), no solve run.
 
     Checked from scratch
     (:func:`~vgt.planning.physical.check.check_configuration`), tip not counted.
@@ -231,6 +246,7 @@ def _proved(
     n_members = len(member_table(scene.n_modules, scene.module.joint_offset > 0).label)
     diagnostics = {
         "planner": "proof",
+        "proof": proof[0],
         "fallback": False,
         "strategy": "proof",
         "solver_status": 0,
@@ -245,7 +261,7 @@ def _proved(
     }
     return result_from_check(
         target,
-        f"The target is not reachable: {proof}",
+        f"The target is not reachable: {proof[1]}",
         chk,
         scene.n_modules,
         actuators=start,
