@@ -10,6 +10,10 @@ For each method, on the same targets:
 - ``workers=1`` and ``workers=2``: :func:`vgt.workspace` on an embedded
   LocalCluster (cluster start-up timed apart), batch size chosen by the engine.
 
+A third case maps the box ``[0.55, 0.9] x [-0.15, 0.15]^2`` times ``n (2 l + s)``
+of the paper's scene with the default planner: most of it out of reach (beyond
+the stroke, inside or behind the sphere), as a workspace map is.
+
 The per-task overhead is ``(workers * wall - loop time) / tasks``: what a task
 costs beyond the planning it does, and its share of the planning time. The
 estimate for a 10-million-target map uses the measured per-target cost of the
@@ -23,6 +27,8 @@ import argparse
 import os
 import tempfile
 import time
+
+import numpy as np
 
 import vgt
 from vgt import workspace
@@ -183,7 +189,18 @@ def main() -> None:
         "paper",
         args.repeat,
     )
+    big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
+    lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
+    far = bench(
+        "default planner, paper scene, a box mostly out of reach",
+        scene,
+        (*lo, *hi),
+        60 if args.quick else 300,
+        "default",
+        args.repeat,
+    )
     estimate("default planner", d)
+    estimate("default planner, mostly out of reach", far)
     estimate("paper batch solver", p)
 
 
