@@ -138,3 +138,15 @@ def test_a_cage_the_plate_fits_is_not_cut():
     assert not every_plate_meets(scene, target, count=200)
     msg = enclosure_proof(scene, target)
     assert msg is not None and "it is enclosed" in msg
+
+
+@pytest.mark.parametrize("family", ["a", "b", "c"])
+def test_no_proof_refuses_a_hard_scene_with_a_witness(family):
+    # narrow passages, targets behind obstacles, crowded scenes: each has a valid plan
+    from vgt.planning.physical.structured import _named_proof
+
+    from benchmarks.bench_hard_scenes import make_cases
+
+    for case in make_cases(family, 40, 0):
+        assert case.witness is not None
+        assert _named_proof(case.scene, case.target) is None
