@@ -403,3 +403,15 @@ def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves
     assert attempts[0] == "exact from start" and len(attempts) > 2
     assert res.diagnostics["strategy"] == "exact after reach from obstacle homotopy"
     assert independent_check(scene, target, res.actuators).passes(scene)
+
+
+def test_a_reach_end_at_the_target_whose_exact_solve_fails_still_gets_the_fallback():
+    # a narrow passage (bench_hard_scenes family a, seed 0, case 0) with a witness: the
+    # structured search's reach ends within reach_tol of the target but its exact solves
+    # fail the check, so the bounded search must not refuse it: the SLSQP planner plans it
+    from benchmarks.bench_hard_scenes import make_cases
+
+    case = make_cases("a", 1, 0)[0]
+    assert case.witness is not None
+    res = vgt.plan(case.scene, case.target)
+    assert res.success and res.diagnostics["planner"] == "slsqp", res.message

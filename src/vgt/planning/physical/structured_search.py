@@ -14,7 +14,9 @@ reaches, an exact one (a non-converged one continued once): at most
 ``time_limit``. When it is spent with a feasible configuration found, the answer
 is ``"unreachable"``, the closest feasible tip, "a local search, not a proof";
 the SLSQP planner (option ``reference``) answers only when no start gave a
-feasible configuration, or one passed the check without its solve converging.
+feasible configuration, a feasible reach end came within ``reach_tol`` of the
+target but its exact solve failed, or one passed the check without its solve
+converging.
 """
 
 from __future__ import annotations
@@ -206,13 +208,27 @@ def _run(run: _Run) -> PhysicalPlanResult | None:
         got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
         if got is not None:
             return got
-    if opts["reference"] and (run.unconverged is not None or not _feasible_reach(run)):
+    if opts["reference"] and (
+        run.unconverged is not None or not _feasible_reach(run) or _reached(run)
+    ):
         return None  # SLSQP's answer if it succeeds, else run.unconverged's (search)
     if run.unconverged is not None:
         return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _reached(run: _Run) -> bool:
+    """Whether some feasible reach end came within ``reach_tol`` of the target.
+
+    Its exact solve then failed the check: the target is all but reached, and the
+    SLSQP planner may finish it.
+    """
+    return any(
+        chk is not None and not chk.violations and chk.tip_error <= run.reach_tol
+        for _, _, chk in run.reaches
+    )
 
 
 def _feasible_reach(run: _Run) -> bool:
