@@ -20,7 +20,7 @@ from vgt.planning.physical.force_rows import force_jacobian
 from vgt.planning.physical.problem import PhysicalProblem
 
 from tests.support.check_oracle import check_reference
-from tests.support.truss_oracle import solve_truss_chain
+from tests.support.force_oracle import oracle_forces as _oracle_forces
 
 TARGET = (2433.0, -85.0, 100.0)
 LOAD = [0.0, 0.0, -2000.0]
@@ -28,25 +28,6 @@ LOAD = [0.0, 0.0, -2000.0]
 
 def _loaded(scene: vgt.Scene, force_max: float | None) -> vgt.Scene:
     return dataclasses.replace(scene, loads=vgt.Loads(tip_force=LOAD, actuator_force_max=force_max))
-
-
-def _oracle_forces(scene: vgt.Scene, act: np.ndarray, h: float = 1e-3) -> np.ndarray:
-    """``f = J^T w`` by virtual work on the truss oracle, (n, 3)."""
-    g = scene.module
-    wrench = scene.loads.wrench
-    out = np.empty(act.size)
-    for c in range(act.size):
-        step = np.zeros(act.size)
-        step[c] = h
-        p = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act + step.reshape(act.shape))
-        m = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act - step.reshape(act.shape))
-        turn = p.rotations[-1] @ m.rotations[-1].T
-        omega = 0.5 * np.array(
-            [turn[2, 1] - turn[1, 2], turn[0, 2] - turn[2, 0], turn[1, 0] - turn[0, 1]]
-        )
-        twist = np.concatenate([p.nodes[-1] - m.nodes[-1], omega]) / (2 * h)
-        out[c] = wrench @ twist
-    return out.reshape(act.shape)
 
 
 @pytest.mark.parametrize(("n", "s"), [(3, 82.0), (5, 82.0), (2, 0.0)])

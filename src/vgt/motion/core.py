@@ -15,6 +15,13 @@ from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import SegmentCertificate, check_actuators, sample_clearances, unclear
+from .force_check import (
+    ForceCheck,
+    certify_forces,
+    force_fields,
+    overloaded,
+    sample_force_margins,
+)
 from .path import PathResult, find_path
 from .sample_files import SampleFiles, csv_columns
 from .timing import StraightMove, time_optimal_duration
@@ -33,6 +40,9 @@ MOTION_STATUS_MESSAGES: dict[str, str] = {
     "goal_not_clear": "The goal configuration is not clear of the obstacles.",
     "no_clear_path": "No path passing the continuous clearance check was found.",
     "no_timing": "No timing of the smooth path within the limits was found.",
+    "start_overloaded": "The start configuration overloads an actuator under the load.",
+    "goal_overloaded": "The goal configuration overloads an actuator under the load.",
+    "force_violation": "The motion overloads an actuator under the load ([loads]).",
 }
 
 
@@ -71,12 +81,21 @@ class Motion(SampleFiles):
     required_clearance : float
         ``planner.clearance`` of the scene (length unit).
     success : bool
-        A motion was made and every edge passed the continuous check.
+        A motion was made, every edge passed the continuous check and, with a
+        force limit, every time of it keeps the limit.
     status : str
         One of :data:`MOTION_STATUS_MESSAGES`' keys (``"ok"`` for a success).
+    force_margin : array, shape (k,) or None
+        ``actuator_force_max - max |f|`` at the samples (force unit), with
+        ``[loads] actuator_force_max``; None without a force limit.
+    force_check : ForceCheck or None
+        The force limit judged at and between the samples
+        (:func:`vgt.motion.force_check.certify_forces`), with a force limit.
 
     A failed motion (``success`` False) has no samples (``t`` of length 0)
-    and its ``waypoints`` are only the start and the goal asked for.
+    and its ``waypoints`` are only the start and the goal asked for, except
+    one that overloads an actuator (``"force_violation"``): it keeps its
+    samples, and its message says which actuator, when and by how much.
     """
 
     t: np.ndarray
@@ -96,6 +115,8 @@ class Motion(SampleFiles):
     success: bool = True
     status: str = "ok"
     self_clearance: np.ndarray = field(default_factory=lambda: np.empty(0))
+    force_margin: np.ndarray | None = None
+    force_check: ForceCheck | None = None
 
     @classmethod
     def failure(
@@ -219,14 +240,14 @@ class Motion(SampleFiles):
 
     def columns(self) -> list[str]:
         """Column names of :meth:`table` (see :func:`csv_columns`)."""
-        return csv_columns(self.actuators.shape[1])
+        return csv_columns(self.waypoints.shape[1], self.force_margin is not None)
 
     def table(self) -> np.ndarray:
-        """The sampled motion as one row per sample, shape (k, 1 + 6n + 2)."""
+        """The sampled motion as one row per sample, shape (k, 1 + 6n + 2), + 1 with forces."""
         k, n = self.t.size, self.waypoints.shape[1]
         return np.column_stack(
             [self.t, self.actuators.reshape(k, 3 * n), self.nodes.reshape(k, 3 * n), self.clearance,
-             self.self_clearance_column(k)]
+             self.self_clearance_column(k), *self.force_margin_parts(k)]
         )  # fmt: skip
 
     def to_dict(self) -> dict:
@@ -263,6 +284,7 @@ class Motion(SampleFiles):
                 "intervals": [c.intervals for c in self.certificates],
                 "safety_factor": self.certificates[0].safety if self.certificates else None,
             },
+            **force_fields(self.force_margin, self.force_check),
         }
 
 
@@ -339,12 +361,16 @@ def plan_motion(
 
 
 def _unclear_end(scene: Scene, start: np.ndarray, goal: np.ndarray) -> Motion | None:
-    """A failed motion if the start or the goal is not clear, else None."""
+    """A failed motion if the start or the goal is not clear or overloads an actuator, else None."""
     for name, q in (("start", start), ("goal", goal)):
         why = unclear(scene, q)
         if why is not None:
             msg = f"the {name} configuration is not clear: {why}"
             return Motion.failure(scene, start, goal, f"{name}_not_clear", msg)
+        why = overloaded(scene, q)
+        if why is not None:
+            msg = f"the {name} configuration overloads an actuator: {why}"
+            return Motion.failure(scene, start, goal, f"{name}_overloaded", msg)
     return None
 
 
@@ -399,6 +425,13 @@ def _plan_and_sample(
     acc[[0, -1]] = 0.0
     nodes = chain_fk(scene.module, pos).nodes
     clear, own = sample_clearances(scene, pos)
+    forces = sample_force_margins(scene, pos)
+    check, ok, status, msg = None, True, "ok", path.message
+    if forces is not None:
+        check = certify_forces(scene, t, pos, vel, lambda ts: motion.at(ts)[:2], forces, lim)
+        if not check.certified:
+            ok, status = False, "force_violation"
+            msg = f"{msg}; but the motion overloads an actuator: {check.message}"
     bar.update(1)
     return replace(
         motion,
@@ -408,6 +441,11 @@ def _plan_and_sample(
         nodes=nodes,
         clearance=clear,
         self_clearance=own,
+        force_margin=forces,
+        force_check=check,
+        success=ok,
+        status=status,
+        message=msg,
     )
 
 
@@ -469,6 +507,9 @@ class MoveResult:
                 ),
                 certified=motion.certified,
             )
+        margins = getattr(motion, "force_margin", None)
+        if margins is not None and np.size(margins):
+            out["min_force_margin_along_motion"] = float(np.min(margins))
         return out
 
     def __iter__(self):

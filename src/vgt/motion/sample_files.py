@@ -21,17 +21,20 @@ from ..errors import InputError
 __all__ = ["SampleFiles", "csv_columns"]
 
 
-def csv_columns(n_modules: int) -> list[str]:
+def csv_columns(n_modules: int, force_margin: bool = False) -> list[str]:
     """Column names of the motion table (the documented CSV format).
 
     ``t``, then ``l<module>_<k>`` for every actuator (``l1_1, l1_2, l1_3, l2_1, ...``),
     then ``x<i>, y<i>, z<i>`` for every node, then ``clearance`` (to the obstacles)
-    and ``self_clearance`` (between members of modules two or more apart).
+    and ``self_clearance`` (between members of modules two or more apart), then,
+    with ``force_margin`` (a scene with ``[loads] actuator_force_max``),
+    ``force_margin`` (``actuator_force_max - max |f|``, force unit).
     """
     cols = ["t"]
     cols += [f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3)]
     cols += [f"{c}{i + 1}" for i in range(n_modules) for c in "xyz"]
-    return [*cols, "clearance", "self_clearance"]
+    cols += ["clearance", "self_clearance"]
+    return [*cols, "force_margin"] if force_margin else cols
 
 
 class SampleFiles(ABC):
@@ -53,6 +56,11 @@ class SampleFiles(ABC):
         """The samples' self-clearance (k,); NaN where a motion carries none."""
         own = getattr(self, "self_clearance", None)
         return np.full(k, np.nan) if own is None or np.size(own) != k else np.asarray(own)
+
+    def force_margin_parts(self, k: int) -> list[np.ndarray]:
+        """``[force_margin]`` (k,) of a result that carries one (a force limit), else ``[]``."""
+        own = getattr(self, "force_margin", None)
+        return [] if own is None else [np.asarray(own, dtype=float).reshape(k)]
 
     def write_csv(self, path: str | Path) -> None:
         """Write :meth:`table` with a header row (``inf`` clearance without obstacles)."""

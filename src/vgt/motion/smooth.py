@@ -31,6 +31,7 @@ from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import check_actuators, sample_clearances, unclear
 from .detour import find_detour
+from .force_check import certify_forces, overloaded, sample_force_margins
 from .path import PathResult, find_path
 from .path_timing import PathTiming, time_path
 from .spline import ActuatorSpline
@@ -230,12 +231,15 @@ def smooth_motion(
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
     try:
-        return _smooth(scene, start, goal, float(rate_hz), lim, sampling, path, path_options, t0)
+        made = _smooth(scene, start, goal, float(rate_hz), lim, sampling, path, path_options, t0)
     except _Failed as err:
         failed = _failure(scene, start, goal, lim, float(rate_hz), err.status, str(err))
         if raise_on_failure:
             raise PlanningError(str(err), result=failed) from None
         return failed
+    if raise_on_failure and not made.success:  # made, but it overloads an actuator
+        raise PlanningError(made.message, result=made)
+    return made
 
 
 class _Failed(Exception):
@@ -261,6 +265,10 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
         why = unclear(scene, q)
         if why is not None:
             raise _Failed(f"{name}_not_clear", f"the {name} configuration is not clear: {why}")
+        why = overloaded(scene, q)
+        if why is not None:
+            msg = f"the {name} configuration overloads an actuator: {why}"
+            raise _Failed(f"{name}_overloaded", msg)
     bound = time_optimal_duration(
         float(np.abs(goal - start).max()), lim.max_velocity, lim.max_acceleration, lim.max_jerk
     )
@@ -271,7 +279,8 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
         return Trajectory(True, "ok", "start equals goal", np.zeros(1), start[None], z, z, z,
                           nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0,
                           required_clearance=scene.planner.clearance,
-                          self_clearance=own)  # fmt: skip
+                          self_clearance=own,
+                          force_margin=sample_force_margins(scene, start[None]))  # fmt: skip
     fitted = None
     if path is None:
         path, fitted = _detour(scene, start, goal, lim, sampling, path_options, bound)
@@ -307,10 +316,18 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
     k_way = np.searchsorted(spline.knots, _waypoint_knots(spline, path.waypoints))
     marks = np.interp(spline.knots[k_way], s_dense, dense)
     pos, vel, acc, jerk = rates
-    return Trajectory(True, "ok", msg, t, pos, vel, acc, jerk, nodes, clear, lim, float(rate_hz),
+    forces = sample_force_margins(scene, pos)
+    check, ok, status = None, True, "ok"
+    if forces is not None:
+        check = certify_forces(scene, t, pos, vel, lambda ts: evaluator(ts)[:2], forces, lim)
+        if not check.certified:
+            ok, status = False, "force_violation"
+            msg = f"{msg}; but the motion overloads an actuator: {check.message}"
+    return Trajectory(ok, status, msg, t, pos, vel, acc, jerk, nodes, clear, lim, float(rate_hz),
                       "smooth", time_optimal_bound=bound,
                       required_clearance=scene.planner.clearance, marks=marks[:-1], info=info,
-                      evaluator=evaluator, self_clearance=own)  # fmt: skip
+                      evaluator=evaluator, self_clearance=own, force_margin=forces,
+                      force_check=check)  # fmt: skip
 
 
 def _waypoint_knots(spline: ActuatorSpline, waypoints: np.ndarray) -> np.ndarray:

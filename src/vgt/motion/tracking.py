@@ -44,6 +44,7 @@ from ..errors import InputError, PlanningError
 from ..scene import MotionLimits, Scene
 from .clearance import margin, sample_clearances
 from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
+from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
 from .smooth import sample_timed_spline, smooth_motion
 from .spline import ActuatorSpline
@@ -467,7 +468,16 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         info["failure"] = dict(failure, why=why)
     if margin(scene, rates[0]).min() < 0 and failure is None:  # a last guard, never expected
         status, msg = "blocked", "a sample of the trajectory is not clear"
+    forces = sample_force_margins(scene, rates[0])
+    check = None
+    if forces is not None:
+        ev = None if evaluator is None else (lambda ts: evaluator(ts)[:2])
+        check = certify_forces(scene, t, rates[0], rates[1], ev, forces, lim)
+        if not check.certified and status == "success":
+            status = "force_violation"
+            msg = f"{msg}; but the trajectory overloads an actuator: {check.message}"
     return Trajectory(failure is None and status == "success", status, msg, t, *rates, nodes,
                       clear, lim, float(rate_hz), "track", tp.vertices.copy(), tip_err,
                       required_clearance=scene.planner.clearance, info=info,
-                      evaluator=evaluator, self_clearance=own)  # fmt: skip
+                      evaluator=evaluator, self_clearance=own, force_margin=forces,
+                      force_check=check)  # fmt: skip

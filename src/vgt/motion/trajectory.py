@@ -10,6 +10,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import MotionLimits
+from .force_check import ForceCheck, force_fields
 from .sample_files import SampleFiles, csv_columns
 
 __all__ = ["Trajectory"]
@@ -63,6 +64,12 @@ class Trajectory(SampleFiles):
     self_clearance : array, shape (m,) or None
         Smallest surface distance between members of modules two or more apart
         at the samples (:func:`vgt.truss.self_clearance`).
+    force_margin : array, shape (m,) or None
+        ``actuator_force_max - max |f|`` at the samples (force unit), with
+        ``[loads] actuator_force_max``; None without a force limit.
+    force_check : ForceCheck or None
+        The force limit judged at and between the samples
+        (:func:`vgt.motion.force_check.certify_forces`), with a force limit.
     """
 
     success: bool
@@ -86,6 +93,8 @@ class Trajectory(SampleFiles):
     info: dict = field(default_factory=dict)
     evaluator: Evaluator | None = field(default=None, repr=False)
     self_clearance: np.ndarray | None = None
+    force_margin: np.ndarray | None = None
+    force_check: ForceCheck | None = None
 
     @property
     def duration(self) -> float:
@@ -134,7 +143,8 @@ class Trajectory(SampleFiles):
 
     def columns(self) -> list[str]:
         """Move's columns (:func:`~vgt.motion.core.csv_columns`), then ``tip_error`` for tracks."""
-        cols = csv_columns(self.actuators.shape[1]) if self.actuators.ndim == 3 else ["t"]
+        forces = self.force_margin is not None
+        cols = csv_columns(self.actuators.shape[1], forces) if self.actuators.ndim == 3 else ["t"]
         return [*cols, "tip_error"] if self.tip_error is not None else cols
 
     def table(self) -> np.ndarray:
@@ -143,6 +153,7 @@ class Trajectory(SampleFiles):
         parts = [self.t, self.actuators.reshape(m, -1), self.nodes.reshape(m, -1), self.clearance]
         if self.actuators.ndim == 3:
             parts.append(self.self_clearance_column(m))
+            parts += self.force_margin_parts(m)
         if self.tip_error is not None:
             parts.append(self.tip_error)
         return np.column_stack(parts)
@@ -173,6 +184,7 @@ class Trajectory(SampleFiles):
             ),
             "required_clearance": self.required_clearance,
         }
+        out.update(force_fields(self.force_margin, self.force_check))
         if self.path is not None:
             out["path"] = np.asarray(self.path).tolist()
         if self.tip_error is not None and self.t.size:
