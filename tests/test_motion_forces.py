@@ -134,8 +134,9 @@ def test_a_smooth_move_that_overloads_is_no_success():
 
 
 def test_a_track_that_overloads_is_no_success_and_says_when():
-    from tests.support.motion_scenes import bump
     from vgt.motion.tracking import track
+
+    from tests.support.motion_scenes import bump
 
     free = _scene(1.0e9)
     tip = vgt.fk(free, bump(free, np.linspace(0.0, 1.0, 41))).tip

@@ -7,8 +7,9 @@ one command on stdout (flushed at once, so a controller can pipe through it)
 as CSV with the columns of ``vgt move --out``: ``t``, ``l<module>_<k>`` for
 every actuator, ``x<i>, y<i>, z<i>`` for every node, ``clearance`` (the
 smallest member-surface distance to an obstacle, ``inf`` without one) and
-``self_clearance`` (between members of modules two or more apart), then
-``tip_error`` and ``status``; the header first. A bad line ends the run
+``self_clearance`` (between members of modules two or more apart), with
+``[loads] actuator_force_max`` ``force_margin`` (``actuator_force_max - max
+|f|``), then ``tip_error`` and ``status``; the header first. A bad line ends the run
 with exit code 2 and one line on stderr naming it (the commands before it
 were written).
 """
@@ -69,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene_arg(args)
     servo = Servo(scene, rate_hz=args.rate)
     out = csv.writer(sys.stdout, lineterminator="\n")
-    out.writerow([*csv_columns(scene.n_modules), "tip_error", "status"])
+    limited = scene.loads is not None and scene.loads.actuator_force_max is not None
+    out.writerow([*csv_columns(scene.n_modules, limited), "tip_error", "status"])
     sys.stdout.flush()
     number = 0
     while line := sys.stdin.readline():
@@ -86,7 +88,9 @@ def run(args: argparse.Namespace) -> int:
         if math.isinf(clear) and scene.obstacles:
             clear = float(clearance(scene, cmd.actuators))
         own = float(self_clearance(scene, cmd.actuators))
-        row = [cmd.t, *cmd.actuators.ravel(), *cmd.nodes.ravel(), clear, own, cmd.tip_error]
+        forces = [] if cmd.force_margin is None else [cmd.force_margin]
+        row = [cmd.t, *cmd.actuators.ravel(), *cmd.nodes.ravel(), clear, own, *forces]
+        row.append(cmd.tip_error)
         out.writerow([repr(float(v)) if math.isfinite(v) else "inf" for v in row] + [cmd.status])
         sys.stdout.flush()
     return 0

@@ -62,6 +62,11 @@ The rows are a list of clearance sources (``Servo._clearance_rows``):
 the arm's self-clearance (issue 23, members of modules two or more apart)
 joins as one more source of ``(g_i, d_i)`` rows with the same damper, once
 the chain model measures those pairs.
+With ``[loads] actuator_force_max`` the force-limit rows
+``|f + (df/dl) dl| <= f_max`` follow them, with the same damper in force
+units (``Servo._force_rows``, :mod:`vgt.motion.servo_forces`); a start that
+overloads an actuator is refused, and each command carries its
+``force_margin``.
 
 A QP that has no solution (dampers that the acceleration bound cannot follow
 all at once, as when the arm slides fast between obstacles whose gradients
@@ -104,6 +109,7 @@ from ..errors import InputError
 from ..kernels import servo as ks
 from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
+from .servo_forces import ForceRows
 from .servo_qp import SOLVERS
 
 __all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
@@ -112,7 +118,7 @@ __all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
 SERVO_STATUSES = {
     "tracking": "the command moves the tip towards the target",
     "settled": "the tip is within the settle tolerance of a held target",
-    "blocked": "a clearance damper, or a target out of reach, stops the progress",
+    "blocked": "a clearance or force-limit damper, or a target out of reach, stops the progress",
     "limit": "an actuator's stroke stops the progress",
 }
 
@@ -196,6 +202,10 @@ class ServoCommand:
         The step changed by at most ``max_acceleration / rate_hz^2`` from the
         last one (up to rounding, 1e-11 of the stroke): False only for an
         emergency step (module docstring).
+    force_margin : float or None
+        ``actuator_force_max - max |f|`` of the command under the scene's load
+        (force unit), with ``[loads] actuator_force_max``
+        (:mod:`vgt.motion.servo_forces`); None without a force limit.
     """
 
     actuators: np.ndarray
@@ -208,6 +218,7 @@ class ServoCommand:
     clearance: float
     step: np.ndarray
     acceleration_kept: bool
+    force_margin: float | None = None
 
 
 def _vector3(value: ArrayLike, name: str) -> np.ndarray:
@@ -311,6 +322,16 @@ class Servo:
                 f"clearance {self._pt.clearance.min():.6g}",
                 f"the start must be clear (clearance >= {self.required:.6g})",
             )
+        self._limit: ForceRows | None = None
+        self._force_loss = np.zeros(2 * m)
+        if scene.loads is not None and scene.loads.actuator_force_max is not None:
+            self._limit = ForceRows(scene, opts.buffer, self.max_change, opts.xi)
+            if not self._limit.kept(self._limit.forces(self._pt)):
+                raise InputError(
+                    "start",
+                    f"force margin {self._limit.margin(self._limit.forces(self._pt)):.6g}",
+                    "the start must keep every actuator within actuator_force_max",
+                )
 
     def _evaluate(self, x: np.ndarray, dl: np.ndarray | None = None):
         """The model's point at ``x`` (the last point plus ``dl``), pairs within the screen.
@@ -381,17 +402,31 @@ class Servo:
         jn = pt.normal_jacobian if with_normal else self._no_normal
         rows, gap = self._clearance_rows(pt)
         loss = self._loss
+        frows = self._force_rows(pt, screened=True)
+        if frows is not None:
+            rows, gap, loss = _stacked(rows, gap, loss, frows, self._force_loss)
         for _ in range(1 + CORRECTIONS):
             code, dl, l_new = self._solve_tick(
                 pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss
             )
             pt_new = self._evaluate(l_new, dl)
             seen = self._lost(pt, pt_new, dl)
-            if not len(pt_new.clearance) or pt_new.clearance.min() >= self.required:
+            forces_kept, force_lost = self._force_kept(pt_new, frows, dl)
+            if forces_kept and (
+                not len(pt_new.clearance) or pt_new.clearance.min() >= self.required
+            ):
                 break
-            # the linearisation let a pair below the required clearance: ask what it lost
-            loss = np.maximum(loss, seen[1])
+            if frows is None and not forces_kept:  # screened out, yet needed: form them now
+                frows = self._force_rows(pt, screened=False)
+                rows, gap, loss = _stacked(rows, gap, loss, frows, self._force_loss)
+                continue
+            # the linearisation let a pair below the required clearance (or an actuator
+            # beyond its force limit): ask what it lost
+            loss = np.maximum(
+                loss, seen[1] if frows is None else np.concatenate([seen[1], force_lost])
+            )
         self._loss = seen[0]
+        self._force_loss = force_lost
         rounding = 1e-11 * (self.scene.module.actuator_max - self.scene.module.actuator_min)
         kept_rate = bool(np.abs(dl - self._dl).max() <= self.max_change + rounding)
         # after an emergency the arm slows to CAUTION of its top speed, and speeds up again
@@ -415,7 +450,36 @@ class Servo:
             l_new.reshape(self.n, 3).copy(), status, self._ticks / self.rate_hz,
             pt_new.tip.copy(), pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear,
             dl.reshape(self.n, 3).copy(), kept_rate,
+            None if self._limit is None else self._limit.margin(self._limit.forces(pt_new)),
         )  # fmt: skip
+
+    def _force_rows(self, pt, screened: bool):
+        """The force-limit rows ``(g, gap)`` at ``pt`` (:mod:`vgt.motion.servo_forces`), or None.
+
+        None without a force limit, or (``screened``) when no row can bind this tick.
+        """
+        limit = self._limit
+        if limit is None:
+            return None
+        forces = limit.forces(pt)
+        if screened and not limit.needed(forces, float(np.abs(self._dl).max())):
+            return None
+        return limit.rows(forces, limit.jacobian(self._l, pt))
+
+    def _force_kept(self, pt_new, frows, dl: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Whether the command keeps the force limit, and what each force row lost on the step.
+
+        The loss ``max(0, gap + g dl - gap_new)`` (zeros without rows, as
+        :meth:`_lost` for the clearance rows).
+        """
+        limit = self._limit
+        if limit is None:
+            return True, self._force_loss
+        forces = limit.forces(pt_new)
+        if frows is None:
+            return limit.kept(forces), np.zeros(2 * 3 * self.n)
+        g, gap = frows
+        return limit.kept(forces), np.maximum(gap + g @ dl - limit.gaps(forces), 0.0)
 
     def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss):
         """One tick's QP from ``pt`` and its step: ``tick_problem``, the solve, ``tick_finish``."""
@@ -470,6 +534,12 @@ class Servo:
         new[i_new] = lost
         old[i_old] = lost
         return new, old
+
+
+def _stacked(rows, gap, loss, frows, force_loss):
+    """The clearance rows, then the force rows: ``(rows, gap, loss)``."""
+    g, fgap = frows
+    return np.vstack([rows, g]), np.concatenate([gap, fgap]), np.concatenate([loss, force_loss])
 
 
 #: After an emergency step the speed cap falls to this fraction of ``max_velocity / rate_hz``.
