@@ -52,6 +52,7 @@ __all__ = [
     "StaticsResult",
     "actuator_forces",
     "force_margin",
+    "load_response",
     "plate_forces",
     "statics",
 ]
@@ -160,18 +161,51 @@ def statics(
     """
     act, f_ext, m_ext = _inputs(scene, actuators, force, moment)
     wrench = np.concatenate([f_ext, m_ext])
-    geom, n, loads = scene.module, scene.n_modules, scene.loads
+    geom, n = scene.module, scene.n_modules
     pose = chain_fk(geom, act)
     jac = chain_jacobian(geom, act, pose)  # (..., 6, 3n)
     forces = transpose_forces(jac, wrench).reshape(act.shape)
     points, _ = world_joints(geom, pose)
     plate = plate_forces(points[..., 3 * n : 3 * n + 3, :], pose.nodes[..., -1, :], f_ext, m_ext)
     members, links = _member_forces(scene, points, plate)
-    compliance = deflection = None
-    if loads is not None and loads.actuator_stiffness is not None:
-        compliance = np.einsum("...ik,...jk->...ij", jac, jac) / loads.actuator_stiffness
-        deflection = compliance @ wrench
+    compliance, deflection = _compliance(scene, jac, wrench)
     return StaticsResult(forces, members, links, plate, wrench, compliance, deflection)
+
+
+def _compliance(
+    scene: Scene, jac: np.ndarray, wrench: np.ndarray
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``C = J K^-1 J^T`` (..., 6, 6) and the deflection ``C w`` (..., 6); None, None without k."""
+    loads = scene.loads
+    if loads is None or loads.actuator_stiffness is None:
+        return None, None
+    compliance = np.einsum("...ik,...jk->...ij", jac, jac) / loads.actuator_stiffness
+    return compliance, compliance @ wrench
+
+
+def load_response(scene: Scene, actuators: ArrayLike) -> tuple[np.ndarray, np.ndarray | None]:
+    """The actuator forces and the tip deflection of :func:`statics`, without the members.
+
+    Under the scene's ``[loads]`` (for maps: one chain Jacobian per
+    configuration, no joint equilibrium).
+
+    Parameters
+    ----------
+    scene : Scene
+    actuators : array, shape (..., n, 3)
+
+    Returns
+    -------
+    forces : array, shape (..., n, 3)
+        ``J^T w``, tension positive (force unit).
+    deflection : array, shape (..., 6) or None
+        ``J K^-1 J^T w``: tip displacement, then rotation vector; None without
+        ``actuator_stiffness``.
+    """
+    act, f_ext, m_ext = _inputs(scene, actuators, None, None)
+    wrench = np.concatenate([f_ext, m_ext])
+    jac = chain_jacobian(scene.module, act)
+    return transpose_forces(jac, wrench).reshape(act.shape), _compliance(scene, jac, wrench)[1]
 
 
 def transpose_forces(jac: np.ndarray, wrench: np.ndarray) -> np.ndarray:

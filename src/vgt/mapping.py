@@ -36,7 +36,9 @@ def workspace(
     pictures : bool
         With an ``out`` folder: also write ``slice_x.png``, ``slice_y.png``,
         ``slice_z.png``, ``reachable_3d.png`` (matplotlib, extra ``plot``) and
-        ``reachable.html`` (the 3D viewer), listed in ``summary.json``.
+        ``reachable.html`` (the 3D viewer), listed in ``summary.json``; for a
+        scene with ``[loads]`` also ``loads_x.png``, ``loads_y.png``,
+        ``loads_z.png`` (force margin and tip deflection per target).
     **options
         As for :func:`vgt.maps.api.workspace` (``out``, ``samples``, ``method``,
         ``workers``, ``scheduler``, ``resume``, ...).

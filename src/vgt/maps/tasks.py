@@ -8,10 +8,15 @@ Columns of a batch (one row per target): ``target_index, x, y, z, status,
 success, reached, tip_error, min_clearance, min_self_clearance, stroke_margin,
 tip_x, tip_y, tip_z, solve_time`` and the actuator lengths ``l<module>_<k>``
 (NaN where the plan has none; ``min_self_clearance`` is NaN for the paper's
-method, whose rod model has no members). ``success`` is the planner's verdict, exactly what
-:func:`vgt.plan` says for that target; ``reached`` is ``success`` and the tip
-within ``tip_tol`` of the target (the paper's rod model trades reach for
-short rods, so its successful plans may stop short of the target).
+method, whose rod model has no members). A scene with ``[loads]`` adds
+``force_margin`` (``actuator_force_max - max |f|`` of the planned
+configuration, NaN without a limit) and ``deflection`` (the tip's
+displacement ``|C w|`` under the load, length unit, NaN without
+``actuator_stiffness``) after ``stroke_margin`` (:func:`load_columns`).
+``success`` is the planner's verdict, exactly what :func:`vgt.plan` says
+for that target; ``reached`` is ``success`` and the tip within ``tip_tol``
+of the target (the paper's rod model trades reach for short rods, so its
+successful plans may stop short of the target).
 """
 
 from __future__ import annotations
@@ -24,7 +29,15 @@ import numpy as np
 from ..scene import Scene
 from .targets import TargetSet
 
-__all__ = ["METHODS", "column_names", "encode_part", "plan_part", "plan_range"]
+__all__ = [
+    "LOAD_COLUMNS",
+    "METHODS",
+    "column_names",
+    "encode_part",
+    "load_columns",
+    "plan_part",
+    "plan_range",
+]
 
 METHODS = ("default", "paper")
 
@@ -49,9 +62,49 @@ BASE_COLUMNS = (
 )  # fmt: skip
 
 
-def column_names(n_modules: int) -> list[str]:
-    """Every column of a batch table, in order."""
-    return [*BASE_COLUMNS, *(f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3))]
+#: The columns a scene with ``[loads]`` adds after ``stroke_margin``.
+LOAD_COLUMNS = ("force_margin", "deflection")
+
+
+def column_names(n_modules: int, loads: bool = False) -> list[str]:
+    """Every column of a batch table, in order (``loads``: with :data:`LOAD_COLUMNS`)."""
+    base = list(BASE_COLUMNS)
+    if loads:
+        at = base.index("stroke_margin") + 1
+        base[at:at] = LOAD_COLUMNS
+    return [*base, *(f"l{i + 1}_{k + 1}" for i in range(n_modules) for k in range(3))]
+
+
+def load_columns(scene: Scene, actuators: np.ndarray) -> dict[str, np.ndarray]:
+    """``force_margin`` and ``deflection`` of planned configurations (k, n, 3), each (k,).
+
+    NaN for a target without a configuration, without a force limit (the
+    margin) or without ``actuator_stiffness`` (the deflection).
+    """
+    from ..errors import AssemblyError
+    from ..loads import load_response
+
+    k = len(actuators)
+    out = {"force_margin": np.full(k, np.nan), "deflection": np.full(k, np.nan)}
+    loads = scene.loads
+    if loads is None:
+        return out
+    rows = np.flatnonzero(np.isfinite(actuators).all(axis=(1, 2)))
+    try:
+        parts = [(rows, *load_response(scene, actuators[rows]))] if rows.size else []
+    except AssemblyError:  # one that cannot be assembled: the others one at a time
+        parts = []
+        for j in rows:
+            try:
+                parts.append((np.array([j]), *load_response(scene, actuators[j : j + 1])))
+            except AssemblyError:
+                pass
+    for idx, forces, deflection in parts:
+        if loads.actuator_force_max is not None:
+            out["force_margin"][idx] = loads.actuator_force_max - np.abs(forces).max(axis=(1, 2))
+        if deflection is not None:
+            out["deflection"][idx] = np.linalg.norm(deflection[:, :3], axis=1)
+    return out
 
 
 def _paper_batch(scene: Scene, targets: np.ndarray, options: dict[str, Any]):
@@ -175,13 +228,15 @@ def plan_range(
         "min_clearance": np.asarray(res["min_clearance"], dtype=float),
         "min_self_clearance": np.asarray(res["min_self_clearance"], dtype=float),
         "stroke_margin": np.asarray(res["stroke_margin"], dtype=float),
+        **({} if scene.loads is None else load_columns(scene, res["actuators"])),
         "tip_x": res["tip"][:, 0],
         "tip_y": res["tip"][:, 1],
         "tip_z": res["tip"][:, 2],
         "solve_time": res["solve_time"],
     }
     act = res["actuators"].reshape(len(pts), -1)
-    for c, name in enumerate(column_names(scene.n_modules)[len(BASE_COLUMNS) :]):
+    names = column_names(scene.n_modules, scene.loads is not None)
+    for c, name in enumerate(names[-3 * scene.n_modules :]):
         cols[name] = act[:, c]
     return cols, time.perf_counter() - t0
 

@@ -17,8 +17,10 @@ from ..maps.view_data import MAX_VIEW_POINTS, view_index, view_labels
 
 __all__ = [
     "STATUS_COLORS",
+    "plot_load_slice",
     "plot_reachable_3d",
     "plot_slice",
+    "write_load_slices",
     "write_map_pictures",
     "write_reachable_3d",
     "write_reachable_html",
@@ -215,14 +217,88 @@ def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) 
     )
 
 
+def _value_panel(ax, uv, success, values, size: float, label: str, what: str) -> None:
+    """Successful plans coloured by ``values``; the other targets (and NaN values) light grey."""
+    import matplotlib.pyplot as plt
+
+    shown = success & np.isfinite(values)
+    ax.scatter(uv[~shown, 0], uv[~shown, 1], s=size, marker="s", color="#eeeeee")
+    if shown.any():
+        sc = ax.scatter(
+            uv[shown, 0], uv[shown, 1], s=size, marker="s", c=values[shown], cmap="viridis"
+        )
+        plt.colorbar(sc, ax=ax, label=label)
+        ax.set_title(f"{what} of successful plans")
+    else:
+        ax.set_title(f"{what} (none in this slice)")
+
+
+def plot_load_slice(res, axis: int = 2, axes=None):
+    """Draw the slice normal to ``axis``: force margin left, tip deflection right.
+
+    For a map of a scene with ``[loads]`` (its ``force_margin`` and
+    ``deflection`` columns, :func:`vgt.maps.tasks.load_columns`).
+
+    Parameters
+    ----------
+    res : WorkspaceResult
+    axis : int
+    axes : pair of matplotlib Axes, optional
+
+    Returns
+    -------
+    pair of matplotlib Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if axes is None:
+        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    mask = _slab(res, axis)
+    u, v = [a for a in range(3) if a != axis]
+    uv = res.points[mask][:, [u, v]]
+    success = res.column("success")[mask]
+    size = max(2.0, min(60.0, 12000.0 / max(len(uv), 1)))
+    margin = res.column("force_margin")[mask]
+    _value_panel(axes[0], uv, success, margin, size, "actuator_force_max - max |f|", "force margin")
+    deflection = res.column("deflection")[mask]
+    _value_panel(axes[1], uv, success, deflection, size, "|tip deflection|", "tip deflection")
+    names = "xyz"
+    for a in axes:
+        a.set_xlabel(names[u])
+        a.set_ylabel(names[v])
+        a.set_aspect("equal", adjustable="datalim")
+    axes[0].figure.suptitle(f"{res.method} map under the load, slice normal to {names[axis]}")
+    return axes
+
+
+def write_load_slices(res, folder) -> dict[str, Path]:
+    """Write ``loads_x.png``, ``loads_y.png``, ``loads_z.png`` (:func:`plot_load_slice`)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    out = {}
+    for axis, name in enumerate("xyz"):
+        axes = plot_load_slice(res, axis)
+        path = Path(folder) / f"loads_{name}.png"
+        axes[0].figure.savefig(path, dpi=90)
+        plt.close(axes[0].figure)
+        out[f"loads_{name}"] = path
+    return out
+
+
 def write_map_pictures(res, scene, folder) -> dict[str, Path]:
     """Write every picture of a map into ``folder``; return their paths by name.
 
     ``slice_x``, ``slice_y``, ``slice_z`` (:func:`write_slices`), ``reachable_3d``
     (:func:`write_reachable_3d`) and ``viewer`` (``reachable.html``,
-    :func:`write_reachable_html`).
+    :func:`write_reachable_html`); for a scene with ``[loads]`` also
+    ``loads_x``, ``loads_y``, ``loads_z`` (:func:`write_load_slices`).
     """
     out = write_slices(res, folder)
+    if "force_margin" in res.table.column_names:
+        out.update(write_load_slices(res, folder))
     out["reachable_3d"] = write_reachable_3d(res, scene, folder)
     out["viewer"] = write_reachable_html(res, scene, folder)
     return out
