@@ -11,7 +11,9 @@ Run: ``python -m benchmarks.bench_statics [--yardstick PATH]``. Prints two table
   least-motion plan overloads an actuator and a plan within the limit exists),
   median of 5 each, against the yardstick (scipy SLSQP on the paper's rod
   problem, :mod:`benchmarks.yardstick`) and the unconstrained plan, timed in
-  the same process.
+  the same process; ``cpu ratio`` is the ratio of the medians of this
+  process's CPU time (``time.process_time``: 9 plans, 15 yardstick solves),
+  which the other processes on a shared machine do not inflate.
 """
 
 from __future__ import annotations
@@ -41,12 +43,12 @@ def per_call(fn, number: int, repeat: int = 5) -> float:
     return best
 
 
-def median_time(fn, repeats: int = 5) -> float:
+def median_time(fn, repeats: int = 5, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return statistics.median(times)
 
 
@@ -81,7 +83,7 @@ def plan_rows(yardstick_path: Path) -> None:
     base = vgt.paper_example().module
     print(
         f"\n{'force-limited plan':22s} {'limited':>10s} {'free':>10s} {'yardstick':>10s} "
-        f"{'ratio':>7s}  status, planner"
+        f"{'ratio':>7s} {'cpu ratio':>9s}  status, planner"
     )
     for n in (3, 4, 5, 6):
         target = (790.0 * n, -120.0, 160.0)
@@ -94,9 +96,13 @@ def plan_rows(yardstick_path: Path) -> None:
         t_lim = median_time(lambda s=scene, t=target: vgt.plan(s, t))
         t_free = median_time(lambda s=free_scene, t=target: vgt.plan(s, t))
         t_yard = yard.yardstick(repeats=5) if yard is not None else float("nan")
+        # the same medians in CPU time of this process: the shared machine's load stays out
+        cpu = time.process_time
+        c_lim = median_time(lambda s=scene, t=target: vgt.plan(s, t), 9, cpu)
+        c_yard = median_time(yard.solve_once, 15, cpu) if yard is not None else float("nan")
         print(
             f"{f'n = {n}':22s} {t_lim * 1e3:7.1f} ms {t_free * 1e3:7.1f} ms "
-            f"{t_yard * 1e3:7.2f} ms {t_lim / t_yard:6.1f}x  {res.status}, "
+            f"{t_yard * 1e3:7.2f} ms {t_lim / t_yard:6.1f}x {c_lim / c_yard:8.1f}x  {res.status}, "
             f"{res.diagnostics.get('planner')} (force margin {res.force_margin:.3g})"
         )
 

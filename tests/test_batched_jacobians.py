@@ -111,3 +111,14 @@ def test_ik_step_linearisation_is_not_reused_across_scenes():
     b = ik_step(free, q, target, max_step=3.0)
     assert np.isfinite(a.margin) and b.margin == np.inf
     assert np.allclose(vgt.fk(free, q + b.dq).tip, target, atol=0.05)
+
+
+def test_without_the_joints_the_nodes_and_frames_rates_are_unchanged(rng):
+    geom = vgt.paper_example().module
+    act = rng.uniform(510.0, 640.0, (2, 4, 3))
+    full = truss_point_jacobians(geom, act)
+    lean = truss_point_jacobians(geom, act, joints=False)
+    assert lean.jacobian.shape == (2, 0, 3, 12)
+    np.testing.assert_array_equal(lean.node_jacobian, full.node_jacobian)
+    np.testing.assert_array_equal(lean.omega, full.omega)
+    np.testing.assert_array_equal(lean.points, full.points)

@@ -122,7 +122,11 @@ def joint_points(geom: ModuleGeometry, pose: ChainPose) -> np.ndarray:
 
 
 def truss_point_jacobians(
-    geom: ModuleGeometry, actuators: ArrayLike, pose: ChainPose | None = None
+    geom: ModuleGeometry,
+    actuators: ArrayLike,
+    pose: ChainPose | None = None,
+    *,
+    joints: bool = True,
 ) -> TrussPoints:
     """Every joint of the truss and its analytic Jacobian w.r.t. the actuators.
 
@@ -134,6 +138,10 @@ def truss_point_jacobians(
         axes ``...``); each configuration's result is the one it gets alone.
     pose : ChainPose, optional
         ``chain_fk(geom, actuators)`` if already computed (same batch axes).
+    joints : bool
+        False: leave out the joints' Jacobians (``jacobian`` has no rows,
+        shape (..., 0, 3, 3n)); the nodes' and the frames' rates are the same.
+        For callers that need no joint's motion (a plan without obstacles).
 
     Returns
     -------
@@ -149,12 +157,15 @@ def truss_point_jacobians(
     n = act.shape[-2]
     nodes = pose.nodes
     points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose)
-    jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < _levels(n)[:, None])
-    base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
-    for i in range(n):
-        cols = slice(3 * i, 3 * i + 3)
-        jac[..., base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[..., i, :, :, :]
-        jac[..., base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[..., i, :, :, :]
+    if joints:
+        jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < _levels(n)[:, None])
+        base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
+        for i in range(n):
+            cols = slice(3 * i, 3 * i + 3)
+            jac[..., base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[..., i, :, :, :]
+            jac[..., base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[..., i, :, :, :]
+    else:
+        jac = np.zeros((*points.shape[:-2], 0, 3, 3 * n))
 
     upto = np.arange(n)[None, :] <= np.arange(n)[:, None]  # node i moves with modules j <= i
     node_jac = _carried(w_pos, w_rot, nodes, nodes, upto)

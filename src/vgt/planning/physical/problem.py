@@ -261,7 +261,7 @@ class PhysicalProblem:
         geom = self.scene.module
         act = x.reshape(self.n, 3)
         pose = chain_fk(geom, act, initial=self._angles)
-        tp = truss_point_jacobians(geom, act, pose)
+        tp = truss_point_jacobians(geom, act, pose, joints=bool(self.obstacles))
         nodes = pose.nodes
         normal = pose.rotations[-1][:, 0]
         om = tp.omega[-1]  # (3, 3n)
