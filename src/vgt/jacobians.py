@@ -156,8 +156,8 @@ def truss_point_jacobians(
         pose = chain_fk(geom, act)
     n = act.shape[-2]
     nodes = pose.nodes
-    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose)
-    if joints:
+    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose, joints)
+    if wg is not None and wh is not None:
         jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < _levels(n)[:, None])
         base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
         for i in range(n):
@@ -181,18 +181,21 @@ def _levels(n: int) -> np.ndarray:
     )
 
 
-def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose):
+def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose, joints: bool = True):
     """Joints, and the world rates of every module's frame and of its own joints.
 
     Returns ``points`` (..., P, 3); ``w_pos``, ``w_rot`` (..., n, 3, 3), the
     velocity of ``O_j`` and the angular velocity of frame ``j`` per unit rate
     of actuator ``k`` (column k); ``wg``, ``wh`` (..., n, 3, 3, 3), the world
-    derivatives of module ``j``'s middle and top-half joints (node, coordinate, k).
+    derivatives of module ``j``'s middle and top-half joints (node, coordinate, k),
+    None without ``joints``.
     """
     points, parent = world_joints(geom, pose)
     der = pose_derivatives(geom, act, pose.angles)
     w_pos = np.einsum("...tij,...tjk->...tik", parent, der.top)
     w_rot = np.einsum("...tij,...tjk->...tik", parent, der.omega)
+    if not joints:
+        return points, w_pos, w_rot, None, None
     wg = np.einsum("...tij,...tmjk->...tmik", parent, der.middle)
     wh = np.einsum("...tij,...tmjk->...tmik", parent, der.offset)
     return points, w_pos, w_rot, wg, wh

@@ -97,14 +97,19 @@ def force_jacobian(
     out = np.where(blk[None, :] < blk[:, None], lower, 0.0)
     out += np.where(blk[None, :] > blk[:, None], upper, 0.0)
     parent = np.concatenate([np.eye(3)[None], pose.rotations[:-1]])
-    # the blocks of one module, vectors last: (module j, a, b, coord), world frame
-    w_d2 = np.einsum("jik,jakb->jabi", parent, d2top)
-    w_dom = np.einsum("jik,jakb->jabi", parent, domega)  # d omega_b / dl_a
-    ell = (pose.nodes[-1] - pose.nodes)[:, None, None, :]  # L = O_n - O_j
+    # the blocks of one module, F . d c + M . d omega, as triple products:
+    # F . (R d2Ot) = (R^T F) . d2Ot; F . (R dw_b x L) + M . R dw_b = (R^T (L x F + M)) . dw_b;
+    # F . (omega_b x (omega_a x L)) = (omega_a x L) . (F x omega_b)
+    ell = pose.nodes[-1] - pose.nodes  # L = O_n - O_j, (j, coord)
     own = om.T.reshape(n, 3, 3)  # omega_a of module j, (j, a, coord)
-    turn = cross3(own, ell[:, 0])  # omega_a x L, (j, a, coord)
-    dc = w_d2 + cross3(w_dom, ell) + cross3(own[:, None, :, :], turn[:, :, None, :])
-    blocks = np.einsum("jabi,i->jba", dc, force) + np.einsum("jabi,i->jba", w_dom, moment)
+    turn = cross3(own, ell[:, None, :])  # omega_a x L, (j, a, coord)
+    f_local = np.einsum("jik,i->jk", parent, force)
+    g_local = np.einsum("jik,ji->jk", parent, cross3(ell, force) + moment)
+    blocks = (
+        np.einsum("jakb,jk->jba", d2top, f_local)
+        + np.einsum("jakb,jk->jba", domega, g_local)
+        + np.einsum("jai,jbi->jba", turn, down.reshape(n, 3, 3))
+    )
     idx = np.arange(n)
     out.reshape(n, 3, n, 3)[idx, :, idx, :] = blocks
     return out
