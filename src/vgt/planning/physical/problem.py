@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...chain import ChainPose, chain_fk
+from ...chain import ChainPose, chain_fk, chain_jacobian
 from ...distance import distances
 from ...jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
 from ...loads import transpose_forces
@@ -143,7 +143,8 @@ class Evaluation:
     clearance_jacobian : array, shape (r, 3n)
     tops : array, shape (n, 3)
         Rod vectors ``O_i - O_{i-1}`` in world frame.
-    top_jacobian : array, shape (n, 3, 3n)
+    top_jacobian : array, shape (n, 3, 3n) or None
+        None where nothing needs it (no obstacles and not the paper's objective).
     angles : array, shape (n, 3)
     forces : array, shape (3n,) or None
         Actuator forces ``J^T w`` under the scene's load (with a force limit only).
@@ -165,7 +166,7 @@ class Evaluation:
     clearance: np.ndarray
     clearance_jacobian: np.ndarray
     tops: np.ndarray
-    top_jacobian: np.ndarray
+    top_jacobian: np.ndarray | None
     angles: np.ndarray
     forces: np.ndarray | None = None
     force_jacobian: np.ndarray | None = None
@@ -261,20 +262,26 @@ class PhysicalProblem:
         geom = self.scene.module
         act = x.reshape(self.n, 3)
         pose = chain_fk(geom, act, initial=self._angles)
-        tp = truss_point_jacobians(geom, act, pose, joints=bool(self.obstacles))
         nodes = pose.nodes
         normal = pose.rotations[-1][:, 0]
-        om = tp.omega[-1]  # (3, 3n)
-        normal_jac = cross_rows(om, normal[:, None])
-        prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
         tops = nodes - np.concatenate([np.zeros((1, 3)), nodes[:-1]])
-        top_jac = tp.node_jacobian - prev_jac
+        tp, top_jac = None, None
+        if self.obstacles or self.objective_kind == "paper":
+            tp = truss_point_jacobians(geom, act, pose, joints=bool(self.obstacles))
+            tip_jac, om = tp.node_jacobian[-1], tp.omega[-1]  # (3, 3n) each
+            prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
+            top_jac = tp.node_jacobian - prev_jac
+        else:  # no joint and no rod is asked for: the tip's twist alone
+            twist = chain_jacobian(geom, act, pose)
+            tip_jac, om = twist[:3], twist[3:]
+        normal_jac = cross_rows(om, normal[:, None])
         ia, ib = self.member_index[:, 0], self.member_index[:, 1]
         rho = self.scene.planner.member_radius
         if not self.obstacles:
             clear = np.zeros(0)
             cjac = np.zeros((0, 3 * self.n))
         elif self.pairs is None:
+            assert tp is not None
             d, ga, gb = distances(self.obstacles, tp.points[ia], tp.points[ib])
             clear = (d - rho).ravel()
             cjac = (
@@ -282,6 +289,7 @@ class PhysicalProblem:
                 + np.einsum("kec,ecx->kex", gb, tp.jacobian[ib])
             ).reshape(-1, 3 * self.n)
         else:
+            assert tp is not None
             parts, jparts = [], []
             for b, ob in enumerate(self.obstacles):
                 sel = np.flatnonzero(self.pairs[b])
@@ -297,12 +305,12 @@ class PhysicalProblem:
             cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
         forces = jac = None
         if self.force_max is not None:
-            jac = np.concatenate([tp.node_jacobian[-1], om])
+            jac = np.concatenate([tip_jac, om])
             forces = transpose_forces(jac, self.wrench)
         ev = Evaluation(
             x.copy(),
             nodes[-1].copy(),
-            tp.node_jacobian[-1],
+            tip_jac,
             normal,
             normal_jac,
             clear,
@@ -330,6 +338,7 @@ class PhysicalProblem:
         if self.objective_kind == "paper":
             k = self.weights[:, None]
             f_p = float(np.sum(k * ev.tops**2)) / self.length**2
+            assert ev.top_jacobian is not None  # evaluated with the paper's objective
             g_p = 2.0 * np.einsum("ic,icx->x", k * ev.tops, ev.top_jacobian) / self.length**2
             f, grad = f_p + PAPER_TIE_BREAK * f, g_p + PAPER_TIE_BREAK * grad
         if self.normal_weight > 0:
