@@ -12,8 +12,9 @@ Run: ``python -m benchmarks.bench_statics [--yardstick PATH]``. Prints two table
   median of 5 each, against the yardstick (scipy SLSQP on the paper's rod
   problem, :mod:`benchmarks.yardstick`) and the unconstrained plan, timed in
   the same process; ``cpu ratio`` is the ratio of the medians of this
-  process's CPU time (``time.process_time``: 9 plans, 15 yardstick solves),
-  which the other processes on a shared machine do not inflate.
+  process's CPU time over 15 interleaved plan / yardstick solve pairs
+  (:func:`cpu_medians`), which the other processes on a shared machine
+  inflate much less.
 """
 
 from __future__ import annotations
@@ -43,12 +44,12 @@ def per_call(fn, number: int, repeat: int = 5) -> float:
     return best
 
 
-def median_time(fn, repeats: int = 5, clock=time.perf_counter) -> float:
+def median_time(fn, repeats: int = 5) -> float:
     times = []
     for _ in range(repeats):
-        t0 = clock()
+        t0 = time.perf_counter()
         fn()
-        times.append(clock() - t0)
+        times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
 
@@ -69,6 +70,25 @@ def statics_rows() -> None:
                 f"{f'n = {n}, {label}':34s} {t_st * 1e6:8.1f} us {t_f * 1e6:8.1f} us "
                 f"{t_fk * 1e6:8.1f} us   ({t_st / t_fk:.1f}x fk)"
             )
+
+
+def cpu_medians(scene, target, yard, pairs: int = 15) -> tuple[float, float]:
+    """Medians of this process's CPU time of a plan and of a yardstick solve, interleaved.
+
+    ``time.process_time`` of ``pairs`` plan / ``yardstick.solve_once`` pairs:
+    the other processes of a shared machine inflate it much less than wall time.
+    """
+    if yard is None:
+        return float("nan"), float("nan")
+    plans, solves = [], []
+    for _ in range(pairs):
+        t0 = time.process_time()
+        vgt.plan(scene, target)
+        plans.append(time.process_time() - t0)
+        t0 = time.process_time()
+        yard.solve_once()
+        solves.append(time.process_time() - t0)
+    return statistics.median(plans), statistics.median(solves)
 
 
 def plan_rows(yardstick_path: Path) -> None:
@@ -96,10 +116,7 @@ def plan_rows(yardstick_path: Path) -> None:
         t_lim = median_time(lambda s=scene, t=target: vgt.plan(s, t))
         t_free = median_time(lambda s=free_scene, t=target: vgt.plan(s, t))
         t_yard = yard.yardstick(repeats=5) if yard is not None else float("nan")
-        # the same medians in CPU time of this process: the shared machine's load stays out
-        cpu = time.process_time
-        c_lim = median_time(lambda s=scene, t=target: vgt.plan(s, t), 9, cpu)
-        c_yard = median_time(yard.solve_once, 15, cpu) if yard is not None else float("nan")
+        c_lim, c_yard = cpu_medians(scene, target, yard)
         print(
             f"{f'n = {n}':22s} {t_lim * 1e3:7.1f} ms {t_free * 1e3:7.1f} ms "
             f"{t_yard * 1e3:7.2f} ms {t_lim / t_yard:6.1f}x {c_lim / c_yard:8.1f}x  {res.status}, "
