@@ -11,7 +11,10 @@ Run: ``python -m benchmarks.bench_statics [--yardstick PATH]``. Prints two table
   least-motion plan overloads an actuator and a plan within the limit exists),
   median of 5 each, against the yardstick (scipy SLSQP on the paper's rod
   problem, :mod:`benchmarks.yardstick`) and the unconstrained plan, timed in
-  the same process.
+  the same process; ``cpu ratio`` is the ratio of the medians of this
+  process's CPU time over 15 interleaved plan / yardstick solve pairs
+  (:func:`cpu_medians`), which the other processes on a shared machine
+  inflate much less.
 """
 
 from __future__ import annotations
@@ -69,6 +72,25 @@ def statics_rows() -> None:
             )
 
 
+def cpu_medians(scene, target, yard, pairs: int = 15) -> tuple[float, float]:
+    """Medians of this process's CPU time of a plan and of a yardstick solve, interleaved.
+
+    ``time.process_time`` of ``pairs`` plan / ``yardstick.solve_once`` pairs:
+    the other processes of a shared machine inflate it much less than wall time.
+    """
+    if yard is None:
+        return float("nan"), float("nan")
+    plans, solves = [], []
+    for _ in range(pairs):
+        t0 = time.process_time()
+        vgt.plan(scene, target)
+        plans.append(time.process_time() - t0)
+        t0 = time.process_time()
+        yard.solve_once()
+        solves.append(time.process_time() - t0)
+    return statistics.median(plans), statistics.median(solves)
+
+
 def plan_rows(yardstick_path: Path) -> None:
     yard = None
     if yardstick_path.is_file():
@@ -81,7 +103,7 @@ def plan_rows(yardstick_path: Path) -> None:
     base = vgt.paper_example().module
     print(
         f"\n{'force-limited plan':22s} {'limited':>10s} {'free':>10s} {'yardstick':>10s} "
-        f"{'ratio':>7s}  status, planner"
+        f"{'ratio':>7s} {'cpu ratio':>9s}  status, planner"
     )
     for n in (3, 4, 5, 6):
         target = (790.0 * n, -120.0, 160.0)
@@ -94,9 +116,10 @@ def plan_rows(yardstick_path: Path) -> None:
         t_lim = median_time(lambda s=scene, t=target: vgt.plan(s, t))
         t_free = median_time(lambda s=free_scene, t=target: vgt.plan(s, t))
         t_yard = yard.yardstick(repeats=5) if yard is not None else float("nan")
+        c_lim, c_yard = cpu_medians(scene, target, yard)
         print(
             f"{f'n = {n}':22s} {t_lim * 1e3:7.1f} ms {t_free * 1e3:7.1f} ms "
-            f"{t_yard * 1e3:7.2f} ms {t_lim / t_yard:6.1f}x  {res.status}, "
+            f"{t_yard * 1e3:7.2f} ms {t_lim / t_yard:6.1f}x {c_lim / c_yard:8.1f}x  {res.status}, "
             f"{res.diagnostics.get('planner')} (force margin {res.force_margin:.3g})"
         )
 
