@@ -45,7 +45,6 @@ nav:
       - vgt.jacobians: api/vgt.jacobians.md
       - vgt.distance: api/vgt.distance.md
       - vgt.planning: api/vgt.planning.md
-      - vgt.compiled: api/vgt.compiled.md
       - vgt.motion: api/vgt.motion.md
       - vgt.viz: api/vgt.viz.md
       - vgt.maps: api/vgt.maps.md

@@ -4,19 +4,17 @@ Run ``python -m benchmarks.bench_compiled_kinematics [--sizes 3,20,40] [--repeat
 
 Prints
 
-- the first calls in a fresh process: of the Cython kernels (compiled at
-  install), and of the numba copies they replace (``vgt.compiled.kinematics``,
-  from its filled disk cache; until numba goes);
+- the first calls in a fresh process of the Cython kernels (compiled at
+  install);
 - warm call times, median over interleaved repeats in one process, at each
   size: ``chain_state + chain_derivatives`` against ``chain_fk + world_joints +
   pose_derivatives`` (both started from the angles of a configuration 0.5 %
   of the stroke away, as the planner's model starts from its previous
   iterate), ``chain_second`` (exact, and differenced with the planner's step)
   against ``ChainModel.local_second``, and the cores themselves on
-  preallocated outputs, Cython (``vgt.kernels.kinematics``) against numba.
+  preallocated outputs (``vgt.kernels.kinematics``).
 
-:func:`capture` records the configurations real plans evaluate (the parity
-test ``tests/test_kernels_chain_kinematics_parity.py`` reads them).
+:func:`capture` records the configurations real plans evaluate.
 """
 
 from __future__ import annotations
@@ -72,7 +70,7 @@ def _median_us(samples: list[float]) -> float:
 
 
 def _core_variants(p: np.ndarray, act: np.ndarray, theta: np.ndarray, solved: np.ndarray):
-    """The kinematics cores on preallocated outputs: Cython, and numba while it exists."""
+    """The kinematics cores (Cython) on preallocated outputs."""
     n = act.shape[0]
     th, nodes = np.empty((1, n, 3)), np.empty((1, n, 3))
     rots, parent = np.empty((1, n, 3, 3)), np.empty((1, n, 3, 3))
@@ -91,17 +89,6 @@ def _core_variants(p: np.ndarray, act: np.ndarray, theta: np.ndarray, solved: np
         ),
         "cython _chain_second_core": lambda: _k.second(p, act, solved, *second),
     }
-    try:
-        from vgt.compiled import kinematics as nb
-    except ImportError:  # numba gone
-        return out
-    out["numba _chain_state_core"] = lambda: nb._chain_state_core(
-        p, act, theta, False, th[0], nodes[0], rots[0], parent[0], points[0]
-    )
-    out["numba _chain_derivatives_core"] = lambda: nb._chain_derivatives_core(
-        p, act, solved, dtop, omega, dg, dh
-    )
-    out["numba _chain_second_core"] = lambda: nb._chain_second_core(p, act, solved, *second)
     return out
 
 
@@ -197,23 +184,14 @@ def main() -> None:
     args = parser.parse_args()
     labels = ("import", "chain_state", "chain_derivatives", "chain_second")
     print("first calls in a new process, s:", "  ".join(labels))
-    for name, module in (
-        ("cython", "vgt.planning.physical.chain_kernels"),
-        ("numba (disk cache filled)", "vgt.compiled.kinematics"),
-    ):
-        try:
-            times = first_calls(module)
-        except subprocess.CalledProcessError:  # numba gone
-            continue
-        print(f"  {name:26s}", "  ".join(f"{v:.3f}" for v in times))
+    times = first_calls("vgt.planning.physical.chain_kernels")
+    print(f"  {'cython':26s}", "  ".join(f"{v:.3f}" for v in times))
     for n in (int(v) for v in args.sizes.split(",")):
         times = warm_times(n, args.repeats)
         base = times["numpy fk+joints+derivatives"]
         print(f"n = {n}: median us per call ({args.repeats} interleaved samples of {BATCH} calls)")
         for name, us in times.items():
-            if name.startswith("numba"):
-                ratio = f"x{us / times['cython' + name[5:]]:6.2f} numba/cython"
-            elif name.startswith("cython"):
+            if name.startswith("cython"):
                 ratio = ""
             else:
                 ref = base if "second" not in name else times["numpy local_second"]

@@ -1,12 +1,11 @@
-"""Per-call cost of the signed distances and of the physical check, against numba peers.
+"""Per-call cost of the signed distances and of the physical check.
 
 1. One from-scratch check (:func:`vgt.planning.physical.check.check_configuration`)
    of a 3- and a 20-module configuration among 3 obstacles (sphere, capsule,
    box), median per call.
 2. :func:`vgt.distance.point_distance` and :func:`vgt.distance.segment_distance`
-   on batches of 100,000 points and segments per shape kind, against the
-   numba kernels of :mod:`vgt.compiled.distance` (``point_distances``,
-   ``segment_distances``) on the same batch in the same process.
+   on batches of 100,000 points and segments per shape kind (their numba peers
+   went with numba: benchmarks/README.md keeps the last ratios measured).
 
 The script uses only names that exist before and after the move to the
 compiled core, so it measures either checkout:
@@ -22,7 +21,6 @@ from functools import partial
 import numpy as np
 
 import vgt
-from vgt.compiled.distance import obstacle_code, point_distances, segment_distances
 from vgt.distance import point_distance, segment_distance
 from vgt.obstacles import Box, Capsule, Sphere
 from vgt.planning.physical.check import check_configuration
@@ -32,7 +30,7 @@ BATCH = 100_000
 
 
 def _median_s(fun, repeats: int, inner: int = 1) -> float:
-    fun()  # warm (compiles numba on a first run)
+    fun()  # warm (imports, caches)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -68,24 +66,12 @@ def bench_distances() -> None:
         p = rng.normal(size=(BATCH, 3)) * 600.0 + np.array([1000.0, 0.0, 0.0])
         a = rng.normal(size=(BATCH, 3)) * 600.0 + np.array([1000.0, 0.0, 0.0])
         b = a + rng.normal(size=(BATCH, 3)) * 300.0
-        code = obstacle_code(ob)
-        assert code is not None
-        kind, par = code
         rows = {
-            "points": (
-                _median_s(partial(point_distance, ob, p), 7),
-                _median_s(partial(point_distances, kind, par, p), 7),
-            ),
-            "segments": (
-                _median_s(partial(segment_distance, ob, a, b), 7),
-                _median_s(partial(segment_distances, kind, par, a, b), 7),
-            ),
+            "points": _median_s(partial(point_distance, ob, p), 7),
+            "segments": _median_s(partial(segment_distance, ob, a, b), 7),
         }
-        for what, (ours, peer) in rows.items():
-            print(
-                f"{ob.kind:8s} {what:8s} x {BATCH}: vgt.distance {ours * 1e3:7.2f} ms, "
-                f"numba peer {peer * 1e3:7.2f} ms, ratio {ours / peer:5.2f}"
-            )
+        for what, ours in rows.items():
+            print(f"{ob.kind:8s} {what:8s} x {BATCH}: vgt.distance {ours * 1e3:7.2f} ms")
 
 
 if __name__ == "__main__":

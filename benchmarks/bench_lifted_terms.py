@@ -1,4 +1,4 @@
-"""The lifted QP's terms (``vgt.kernels.lifted``) per call, Cython against numba, on real plans.
+"""The lifted QP's terms (``vgt.kernels.lifted``) per call, on real plans.
 
 Run ``python -m benchmarks.bench_lifted_terms [--repeats 30]``.
 
@@ -10,8 +10,8 @@ the arguments of ``lifted_qp_terms`` at the point ``iteration_point`` completes.
 Prints, per size, the median microseconds per call over interleaved repeats
 of ``lifted_iteration_terms`` (the whole iteration's terms: the point's rates,
 second derivatives, linearisation, then the lifted QP's), ``lifted_qp_terms``
-alone and ``banded_matrix`` (the convexification's ``P + rho A^T A``), Cython
-and numba (until numba goes), and the largest difference between the two.
+alone and ``banded_matrix`` (the convexification's ``P + rho A^T A``) (the
+numba peers went with numba: benchmarks/README.md keeps the last ratios).
 """
 
 from __future__ import annotations
@@ -82,33 +82,14 @@ def qp_arguments(args: tuple, iteration_point) -> tuple:
     )  # fmt: skip
 
 
-def _flat(terms) -> list[np.ndarray]:
-    """Every array of a ``lifted_qp_terms`` result, in order."""
-    coo, diag, (eq, ineq, convex) = terms
-    return [*coo, diag, *eq, *ineq, *convex]
-
-
-def max_difference(a, b) -> float:
-    """Largest absolute difference of two ``lifted_qp_terms`` results (inf on a shape mismatch)."""
-    worst = 0.0
-    for x, y in zip(_flat(a), _flat(b), strict=True):
-        if x.shape != y.shape:
-            return float("inf")
-        if x.size:
-            worst = max(worst, float(np.abs(x.astype(float) - y.astype(float)).max()))
-    return worst
-
-
 def per_call(n: int, raw: list[tuple], calls: list[tuple], repeats: int) -> dict[str, float]:
     """Median microseconds per call of each variant over the captured calls (interleaved).
 
     ``raw`` the captured ``lifted_iteration_terms`` arguments, ``calls`` their
     :func:`qp_arguments`.
     """
-    from vgt.compiled import lifted as nb
-
-    mods = (("cython", cy), ("numba", nb))
-    terms = [(9 * n, *nb.lifted_qp_terms(*q)[::2]) for q in calls]
+    mods = (("cython", cy),)
+    terms = [(9 * n, *cy.lifted_qp_terms(*q)[::2]) for q in calls]
     variants = {}
     for name, mod in mods:
         variants[f"{name} lifted_iteration_terms"] = lambda m=mod: [
@@ -130,23 +111,18 @@ def per_call(n: int, raw: list[tuple], calls: list[tuple], repeats: int) -> dict
 
 
 def main() -> None:
-    from vgt.compiled import lifted as nb
-    from vgt.compiled import sqp_terms as nb_sqp
+    from vgt.kernels import sqp_terms
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30)
     args = parser.parse_args()
     for n, seed in SCENES:
         raw = capture(((n, seed),))
-        calls = [qp_arguments(a, nb_sqp.iteration_point) for a in raw]
-        worst = max(max_difference(cy.lifted_qp_terms(*q), nb.lifted_qp_terms(*q)) for q in calls)
+        calls = [qp_arguments(a, sqp_terms.iteration_point) for a in raw]
         times = per_call(n, raw, calls, args.repeats)
-        print(f"n = {n}: {len(calls)} captured iterations, max |cython - numba| = {worst:.3g}")
+        print(f"n = {n}: {len(calls)} captured iterations")
         for name, us in times.items():
-            ratio = ""
-            if name.startswith("cython"):
-                ratio = f"  numba/cython x{times['numba' + name[6:]] / us:5.2f}"
-            print(f"  {name:26s} {us:9.1f} us per call{ratio}")
+            print(f"  {name:26s} {us:9.1f} us per call")
 
 
 if __name__ == "__main__":

@@ -2,14 +2,14 @@
 
 1. ``solve_time_s`` of ``vgt plan --target ... --json`` in a new process for a
    target of each proof (beyond the reach, inside the paper's sphere), and
-   whether numba was loaded: the proofs run before the search is imported.
+   whether the search was imported: the proofs run before it is.
 2. In one process, the proofs' step of every plan
    (:func:`vgt.planning.physical.structured._proof`, numpy) on the benchmark's
    mixed scenes (3-6 modules, 1-3 obstacles), against its peer: the same
-   signed distances from the compiled kernels
-   (:func:`vgt.compiled.distance.point_distance_value` per obstacle for the
-   blocked-target test, :func:`vgt.compiled.distance.segment_distances` for
-   the enclosure's rays), and against the plan itself.
+   signed distances from the compiled core
+   (:func:`vgt.distance.point_distance` per obstacle for the blocked-target
+   test, :func:`vgt.distance.segment_distance` for the enclosure's rays), and
+   against the plan itself.
 
 Run: ``PYTHONPATH=src python -m benchmarks.bench_proofs``.
 """
@@ -30,13 +30,13 @@ CLI_TARGETS = {"beyond the reach": ("9000", "0", "0"), "inside a solid": ("400",
 
 _CLI = (
     "import sys; from vgt.cli import main; rc = main(sys.argv[1:]);"
-    "print('numba' in sys.modules, file=sys.stderr)"
+    "print('vgt.planning.physical.structured_search' in sys.modules, file=sys.stderr)"
 )
 
 
 def new_process(repeats: int = 5) -> None:
     for name, target in CLI_TARGETS.items():
-        times, numba = [], set()
+        times, search = [], set()
         for _ in range(repeats):
             out = subprocess.run(
                 [sys.executable, "-c", _CLI, "plan", "--target", *target, "--json"],
@@ -45,11 +45,11 @@ def new_process(repeats: int = 5) -> None:
                 check=False,
             )
             times.append(json.loads(out.stdout)["solve_time_s"])
-            numba.add(out.stderr.strip().splitlines()[-1])
+            search.add(out.stderr.strip().splitlines()[-1])
         print(
             f"new process, {name}: solve_time_s median {1e3 * statistics.median(times):.2f} ms "
             f"(min {1e3 * min(times):.2f}, max {1e3 * max(times):.2f}, {repeats} runs); "
-            f"numba loaded: {sorted(numba)}"
+            f"search imported: {sorted(search)}"
         )
 
 
@@ -65,23 +65,22 @@ def _best(f, repeats: int = 20) -> float:
 
 def in_process(count: int = 60) -> None:
     import vgt
-    from vgt.compiled.distance import pack_obstacles, point_distance_value, segment_distances
+    from vgt.distance import point_distance, segment_distance
     from vgt.planning.physical.enclosure import _RAYS
     from vgt.planning.physical.structured import _proof
 
     cases = mixed_cases(count)
     proof, peer, plan = [], [], []
     for scene, target, _ in cases:
-        kinds, params = pack_obstacles(scene.obstacles)
         start = np.ascontiguousarray(np.broadcast_to(target, _RAYS.shape))
         end = np.ascontiguousarray(target + 3.0 * scene.module.batten * _RAYS)
 
-        def compiled(kinds=kinds, params=params, target=target, start=start, end=end):
-            for k, p in zip(kinds, params, strict=True):
-                point_distance_value(int(k), p, target)
-            if len(kinds) >= 2:  # the enclosure's ray test runs only then (and only when near)
-                for k, p in zip(kinds, params, strict=True):
-                    segment_distances(int(k), p, start, end)
+        def compiled(obs=scene.obstacles, target=target, start=start, end=end):
+            for ob in obs:
+                point_distance(ob, target[None])
+            if len(obs) >= 2:  # the enclosure's ray test runs only then (and only when near)
+                for ob in obs:
+                    segment_distance(ob, start, end)
 
         compiled()  # compiled before timing
         proof.append(_best(lambda scene=scene, target=target: _proof(scene, target)))

@@ -1,8 +1,7 @@
 """The compiled kernels (vgt.kernels) against independent oracles.
 
 The oracles: the former numpy model (tests/support/module_oracle.py, with its
-own vectorised arithmetic and LAPACK's solve), central finite differences, and
-the numba kernels of vgt.compiled (written separately, being retired). The
+own vectorised arithmetic and LAPACK's solve), and central finite differences. The
 truss solved from member lengths alone (tests/support/truss_oracle.py) checks
 the same kernels through vgt.module and vgt.chain in test_module.py and
 test_chain.py.
@@ -247,27 +246,6 @@ def test_kernels_check_their_array_shapes(g):
         k.inverse(p, np.zeros((2, 3)), np.zeros((1, 3)), np.zeros((2, 3)), np.zeros(2, np.int64))
 
 
-def test_numba_kernels_agree_with_the_compiled_ones(g):
-    """The numba copies (vgt.compiled.kinematics, being retired) against vgt.kernels."""
-    from vgt.compiled.kinematics import _chain_derivatives_core, _chain_state_core
-
-    rng = np.random.default_rng(10)
-    for n in (1, 3, 20):
-        act = _lengths(rng, n, 0.0, 0.0)
-        theta, nodes = np.empty((n, 3)), np.empty((n, 3))
-        rots, parent, points = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((9 * n + 3, 3))
-        ok, _ = _chain_state_core(g.packed, act, act, True, theta, nodes, rots, parent, points)
-        assert ok
-        pose = mod.forward(g, act)
-        np.testing.assert_allclose(theta, pose.angles, rtol=0, atol=1e-14)
-        dtop, omega = np.empty((n, 3, 3)), np.empty((n, 3, 3))
-        dg, dh = np.empty((n, 3, 3, 3)), np.empty((n, 3, 3, 3))
-        assert _chain_derivatives_core(g.packed, act, theta, dtop, omega, dg, dh)
-        der = mod.pose_derivatives(g, act, theta)
-        for a, b in ((dtop, der.top), (omega, der.omega), (dg, der.middle), (dh, der.offset)):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.max(np.abs(b)))
-
-
 # ----------------------------------------------------------------------------- chains
 
 
@@ -350,24 +328,6 @@ def test_world_joints_match_the_chain_oracle(g, shape, n):
     assert points.shape == (*shape, 9 * n + 3, 3)
     np.testing.assert_allclose(points, want_points, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(parent, want_parent, rtol=0, atol=1e-15)
-
-
-def test_numba_chain_state_agrees_with_the_compiled_chain(g):
-    """The numba ``chain_state`` (being retired) against chain_fk + world_joints."""
-    from vgt.compiled.kinematics import chain_state
-
-    rng = np.random.default_rng(60)
-    for n in (1, 4, 25):
-        act = _lengths(rng, n, 0.0, 0.0)  # in the stroke: no continuation (numba has none)
-        state = chain_state(g, act)
-        assert state is not None
-        pose = vgt.chain.chain_fk(g, act)
-        points, parent = world_joints(g, pose)
-        np.testing.assert_allclose(state.theta, pose.angles, rtol=0, atol=1e-14)
-        np.testing.assert_allclose(state.nodes, pose.nodes, rtol=1e-13, atol=1e-10)
-        np.testing.assert_allclose(state.rotations, pose.rotations, rtol=0, atol=1e-13)
-        np.testing.assert_allclose(state.points, points, rtol=1e-13, atol=1e-10)
-        np.testing.assert_allclose(state.parent, parent, rtol=0, atol=1e-13)
 
 
 # ----------------------------------------------------------------------------- closure equations

@@ -1,9 +1,10 @@
-"""``vgt.planning.warm.warm_up`` runs the planners' paths without numba.
+"""``vgt.planning.warm.warm_up`` imports what a plan's paths import, up front.
 
-Every kernel a plan calls is Cython (``vgt.kernels``, compiled at install): the
-warm-up, which plans and then takes each fallback path once (the step-by-step
-line search, the QP assembled alone, the long chains' lifted QP), must not
-import numba at all. Run in a new process, so that no earlier test's import hides one.
+Nothing compiles on first use (every planner kernel is Cython, ``vgt.kernels``,
+compiled at install), but a new process's first plan still imports the search,
+SciPy's optimisers and the QP solvers (about 0.4 s here): the warm-up pays that
+before the timed work (the map engine runs it on every worker). Run in a new
+process, so that no earlier test's import hides one.
 """
 
 from __future__ import annotations
@@ -17,18 +18,19 @@ ROOT = Path(__file__).resolve().parents[1]
 
 _CODE = """
 import json, sys
+before = "vgt.planning.physical.structured_search" in sys.modules
 from vgt.planning.warm import warm_up
 seconds = warm_up()
-print(json.dumps({"seconds": seconds, "numba": "numba" in sys.modules,
-                  "compiled": sorted(m for m in sys.modules if m.startswith("vgt.compiled"))}))
+after = "vgt.planning.physical.structured_search" in sys.modules
+print(json.dumps({"seconds": seconds, "before": before, "after": after}))
 """
 
 
-def test_warm_up_plans_without_numba():
+def test_warm_up_imports_the_search():
     out = subprocess.run(
         [sys.executable, "-c", _CODE], cwd=ROOT, capture_output=True, text=True, timeout=600,
         check=True,
     )  # fmt: skip
     got = json.loads(out.stdout)
     assert got["seconds"] > 0.0
-    assert not got["numba"] and got["compiled"] == [], got
+    assert not got["before"] and got["after"], got

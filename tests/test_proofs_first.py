@@ -1,10 +1,11 @@
-"""A target proved unreachable is answered before any numba code loads; a search loads none.
+"""A target proved unreachable is answered before the search is imported.
 
 Each case runs in a new Python process, so nothing an earlier test imported
 hides an import: the three proofs of the default planner (beyond the maximum
-reach, inside a solid, enclosed by obstacles), then a plan that needs the
-search (its solves counted, so the check covers the planner's kernels): every
-kernel is Cython now (``vgt.kernels``), so it loads no numba either.
+reach, inside a solid, enclosed by obstacles) import neither the structured
+search nor its SQP (the compiled kernels, ``vgt.kernels``, load with ``vgt``
+in about a millisecond: nothing compiles on first use); as a control, a plan
+that needs the search (its solves counted) imports both.
 """
 
 from __future__ import annotations
@@ -42,12 +43,12 @@ elif case == "enclosed":
 else:  # a free target: the search runs
     scene, target = paper, np.array([2350.0, -126.0, -126.0])
 res = vgt.plan(scene, target)
+SEARCH = ("vgt.planning.physical.structured_search", "vgt.planning.physical.structured_sqp")
 print(json.dumps({
     "status": res.status,
     "message": res.message,
     "n_solves": res.diagnostics["n_solves"],
-    "numba": "numba" in sys.modules,
-    "compiled": sorted(m for m in sys.modules if m.startswith("vgt.compiled")),
+    "search": sorted(m for m in SEARCH if m in sys.modules),
 }))
 """
 
@@ -72,24 +73,25 @@ def _run(case: str) -> dict:
         ("enclosed", "it is enclosed by obstacles"),
     ],
 )
-def test_a_proof_answers_before_numba_loads(case, words):
+def test_a_proof_answers_before_the_search_loads(case, words):
     got = _run(case)
     assert got["status"] == "unreachable" and got["n_solves"] == 0
     assert words in got["message"] and "proved" in got["message"]
-    assert not got["numba"] and got["compiled"] == []
+    assert got["search"] == []
 
 
-def test_a_plan_that_searches_loads_no_numba():
+def test_a_plan_that_searches_loads_its_kernels():
     got = _run("free")
     assert got["status"] == "converged" and got["n_solves"] > 0
-    assert not got["numba"] and got["compiled"] == []
+    assert len(got["search"]) == 2, got
 
 
-def test_cli_proof_reports_a_proved_answer_without_numba():
+def test_cli_proof_reports_a_proved_answer_without_the_search():
     # `vgt plan --target 9000 0 0 --json`: the proof's answer on stdout, exit 1 (goal not met)
     code = (
         "import sys; from vgt.cli import main; rc = main(sys.argv[1:]);"
-        "print('numba' in sys.modules, file=sys.stderr); sys.exit(rc)"
+        "print('vgt.planning.physical.structured_search' in sys.modules, file=sys.stderr);"
+        "sys.exit(rc)"
     )
     args = ["plan", "--target", "9000", "0", "0", "--json"]
     out = subprocess.run(

@@ -33,8 +33,8 @@ def _resolve(obj: griffe.Object, name: str, pkg: griffe.Module) -> tuple[bool, s
 
     The path is None for an object the site does not render: a private one, or one
     without any docstring. A leading dot makes the name relative to the enclosing
-    modules only (``.lifted`` seen from a module of ``vgt.compiled`` is
-    ``vgt.compiled.lifted``).
+    modules only (``.riccati`` seen from a module of ``vgt.kernels`` is
+    ``vgt.kernels.riccati``).
     """
     scopes = []
     scope: griffe.Object | None = obj

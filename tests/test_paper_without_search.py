@@ -1,8 +1,8 @@
-"""The paper method runs on the Cython kernels alone: planning it never imports numba.
+"""The paper method plans without the physical planner's search: it never imports it.
 
 Each case runs in a new Python process, so nothing an earlier test imported
-hides an import. As a control, a default-method plan that searches does load
-numba (else the check would prove nothing).
+hides an import. As a control, a default-method plan that searches does import
+it (else the check would prove nothing).
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ else:
     kw = {"solver": "fast"} if case == "fast" else {}
     res = vgt.plan(paper, (2433.0, -85.0, 100.0), method="paper", **kw)
     status = f"{res.status} {res.verdict}"
-print(json.dumps({"status": status, "numba": "numba" in sys.modules}), file=sys.stderr)
+search = "vgt.planning.physical.structured_search" in sys.modules
+print(json.dumps({"status": status, "search": search}), file=sys.stderr)
 """
 
 
@@ -59,11 +60,11 @@ def _run(case: str, tmp_path: Path) -> dict:
         ("reproduce", "0"),
     ],
 )
-def test_the_paper_method_does_not_import_numba(case, status, tmp_path):
+def test_the_paper_method_does_not_import_the_search(case, status, tmp_path):
     got = _run(case, tmp_path)
-    assert got == {"status": status, "numba": False}
+    assert got == {"status": status, "search": False}
 
 
-def test_a_default_plan_that_searches_does_load_numba(tmp_path):
+def test_a_default_plan_that_searches_does_import_it(tmp_path):
     got = _run("default", tmp_path)
-    assert got["numba"] and got["status"] == "converged"
+    assert got["search"] and got["status"] == "converged"
