@@ -156,5 +156,5 @@ def test_a_plan_on_the_numpy_model_equals_the_plan_on_the_compiled_one():
     assert all(p.success and p.diagnostics["planner"] == "structured" for p in plans)
     # both converged (KKT residual below the tolerance) on models whose module second
     # derivatives differ (differences vs closed form): measured 4.5e-8 apart with the dual
-    # active-set QP (vgt.compiled.dual_qp), below 1e-8 with quadprog's
+    # active-set QP (vgt.kernels.dual_qp), below 1e-8 with quadprog's
     assert np.abs(plans[0].actuators - plans[1].actuators).max() < 1e-7

@@ -3,8 +3,7 @@
 The oracles: the former numpy implementation (tests/support/distance_oracle.py,
 vectorised, its box frame through BLAS) and central finite differences of the
 distances for the gradients. test_distance.py checks the same public functions
-against brute-force minimisation; test_compiled_distance.py checks the numba
-kernels against them.
+against brute-force minimisation.
 
 Ties: the kernels evaluate ``R^T x`` as a plain sum, the oracle through BLAS,
 so for a rotated box the box-frame coordinates can differ in the last bit, and

@@ -33,7 +33,7 @@ found exactly piece by piece between its breakpoints. No iteration.
 ``vgt.kernels.distance`` (loops over the batch in C); this module validates
 the arguments and packs the obstacles for them: :func:`obstacle_code` and
 :func:`pack_obstacles` give the integer kind and parameter vector the kernels
-(and the numba kernels of :mod:`vgt.compiled`) read. A shape class recognised
+read. A shape class recognised
 by its kernels (``point_kernel``, ``segment_kernel``, see
 :class:`vgt.obstacles.Obstacle`) takes the compiled path; any other shape with
 such kernels (structure-of-arrays functions) is served by its own.

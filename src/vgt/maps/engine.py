@@ -205,9 +205,8 @@ def load_kernels() -> float:
 def warm_up() -> bool:
     """Import the planners and load their kernels on a worker: the first task only plans.
 
-    Run :func:`vgt.planning.warm.warm_up` in the client first, so that the
-    kernels are in numba's disk cache and the workers load them instead of
-    each compiling them at once.
+    The kernels are compiled at install; what a worker's first plan would
+    pay is the imports of the search, SciPy's optimisers and the QP solvers.
     """
     load_kernels()
     from ..planning import plan_paper_batch

@@ -141,7 +141,7 @@ class ServoOptions:
     solver : str
         The QP solver: ``"daqp"`` (DAQP, warm started; the default, the
         faster) or ``"dual"`` (the planner's Goldfarb-Idnani kernel,
-        ``vgt.compiled.dual_qp``) (:mod:`vgt.motion.servo_qp`).
+        ``vgt.kernels.dual_qp``) (:mod:`vgt.motion.servo_qp`).
     """
 
     gain: float = 100.0

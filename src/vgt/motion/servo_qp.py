@@ -55,7 +55,7 @@ def solve_step_qp_dual(
     hess: np.ndarray, grad: np.ndarray, lower: np.ndarray, upper: np.ndarray,
     rows: np.ndarray, duals: np.ndarray,
 ) -> tuple[bool, np.ndarray, np.ndarray]:  # fmt: skip
-    """:func:`solve_step_qp` on ``vgt.compiled.dual_qp.solve_qp`` (``duals`` unused)."""
+    """:func:`solve_step_qp` on ``vgt.kernels.dual_qp.solve_qp`` (``duals`` unused)."""
     m = hess.shape[0]
     ct = np.zeros((2 * m + len(rows), m))
     idx = np.arange(m)

@@ -6,7 +6,7 @@
   end-plate batten would be inside it.
 
 Both are numpy only (no compiled code), so a plan they answer is answered
-before numba loads.
+before the search is imported.
 """
 
 from __future__ import annotations

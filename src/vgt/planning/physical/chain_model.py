@@ -127,7 +127,7 @@ class ChainPoint:
         numpy fallback solved the pose).
     kernel_values : tuple or None
         The compiled model's values tuple of these arrays
-        (:mod:`vgt.compiled.chain_point`); None on the numpy model.
+        (:mod:`vgt.kernels.chain_point`); None on the numpy model.
     """
 
     x: np.ndarray
@@ -197,11 +197,11 @@ class ChainModel:
         self.member_index, self.member_module, self.level, self.local = structure
         self.n_members = len(self.member_index)
         self.n_evaluations = 0
-        #: The obstacles as :func:`vgt.compiled.distance.pack_obstacles` packs them (the
+        #: The obstacles as :func:`vgt.distance.pack_obstacles` packs them (the
         #: compiled model), None for this numpy model.
         self.packed_obstacles: tuple[np.ndarray, np.ndarray] | None = None
         self._angles: np.ndarray | None = None
-        #: The model tuple of the compiled kernels (:mod:`vgt.compiled.chain_point`), None
+        #: The model tuple of the compiled kernels (:mod:`vgt.kernels.chain_point`), None
         #: for this numpy model: the SQP then takes its step-by-step path.
         self.kernel_model: tuple | None = None
 

@@ -12,7 +12,7 @@ reported ``"converged"`` only if this check passes to :data:`CHECK_TOL`. With
 ``actuator_force_max`` is a violation.
 
 One path serves the planner's check and the proofs' (the core is built at
-install, so a proved answer loads no numba); obstacles without a compiled
+install); obstacles without a compiled
 distance are measured by their own kernels
 (:func:`vgt.distance.member_clearances`) on the kernel's joints.
 """

@@ -24,7 +24,7 @@ from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
 
 Numpy only (:mod:`vgt.distance`, no compiled code), so a plan this proof
-answers is answered before numba loads.
+answers is answered before the search is imported.
 """
 
 from __future__ import annotations

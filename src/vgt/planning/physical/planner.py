@@ -166,7 +166,7 @@ def rod_warm_start(scene: Scene, target: np.ndarray) -> np.ndarray | None:
     explicit chain ik and are clipped into the stroke. Only the nodes are
     kept clear there, so the result is a start, not a plan.
     """
-    from ..paper.fast import solve_paper_fast  # numba: loaded when a plan first needs it
+    from ..paper.fast import solve_paper_fast  # imported when a plan first needs it
 
     spheres = [s for ob in scene.obstacles if (s := ob.as_sphere()) is not None]
     if len(spheres) < len(scene.obstacles):

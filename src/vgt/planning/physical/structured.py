@@ -18,11 +18,10 @@ Strategy:
    (:func:`~vgt.planning.physical.enclosure.enclosure_proof`). All
    ``"unreachable"``, the start configuration reported (checked by
    :func:`~vgt.planning.physical.check.check_configuration`), no solve. The
-   proofs and that check load no numba (numpy and the compiled core,
-   ``vgt.kernels``): the search below, in
+   proofs and that check run on numpy and the compiled core
+   (``vgt.kernels``): the search below, in
    :mod:`~vgt.planning.physical.structured_search`, is imported after them,
-   so a proved answer takes about a millisecond even in a new process, where
-   loading the compiled kernels (numba) alone takes 0.2-0.5 s.
+   so a proved answer takes about a millisecond even in a new process.
 2. ``solver="structured"`` (default): the structured SQP at every chain
    length (3 to 5 below); ``"slsqp"``: the SLSQP planner after the proofs.
 3. First ``exact`` (secondary objective, tip equality) straight from the
@@ -135,7 +134,7 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     res, kept = None, None
     overload: tuple[np.ndarray, str] | None = None
     if options.solver != "slsqp":
-        from .structured_search import search  # the compiled model: numba loads here
+        from .structured_search import search  # imported only when a plan searches
 
         # the structured SQP has no force rows (yet): it plans without the limit, and its
         # answer is judged with it, from scratch, here

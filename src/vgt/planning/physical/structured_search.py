@@ -2,8 +2,7 @@
 
 What :func:`~vgt.planning.physical.structured.solve_default` runs after its
 proofs found nothing (steps 3 to 5 of that module's strategy), imported on
-first use there: it loads the compiled model (numba), which a target proved
-unreachable never needs.
+first use there: a target proved unreachable never needs it.
 """
 
 from __future__ import annotations

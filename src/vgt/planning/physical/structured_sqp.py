@@ -182,7 +182,7 @@ class StructuredProblem:
         # the motion term's Hessian, shared (read-only: only ever an operand)
         self.identity = np.eye(3 * self.n)
         self.identity.flags.writeable = False
-        # the constants of the compiled terms (vgt.compiled.sqp_terms)
+        # the constants of the compiled terms (vgt.kernels.sqp_terms)
         self._k = np.ascontiguousarray(self.weights * np.ones(self.n))
         self._ng = np.zeros(3) if self.normal_goal is None else self.normal_goal.copy()
         self._opts = np.array([self.objective_kind == "paper", self.normal_weight, PAPER_TIE_BREAK])
