@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from vgt.distance import sphere_point, sphere_segment
+from vgt.errors import InputError
 from vgt.obstacles import Sphere
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel, chain_model
@@ -124,7 +125,7 @@ def test_a_configuration_newton_cannot_reach_is_left_to_the_numpy_path():
 class Blob(Sphere):
     """A sphere whose distances are its own functions (the same numbers), which no kernel mirrors.
 
-    Scenes of it take the numpy chain model.
+    The structured planner refuses scenes of it (no compiled distance).
     """
 
     @staticmethod
@@ -136,15 +137,17 @@ class Blob(Sphere):
         return sphere_segment(shape, a, b)
 
 
-def test_the_compiled_model_is_chosen_for_kernel_shapes_only():
+def test_a_shape_without_a_compiled_distance_is_an_input_error_naming_it():
     case, *_ = _pair(10, 3)
     assert isinstance(chain_model(case.scene), CompiledChainModel)
 
-    scene = Scene(case.scene.module, case.scene.n_modules, obstacles=(Blob([900, 0, 0], 50),))
-    assert type(chain_model(scene)) is ChainModel
+    obstacles = (Sphere([0, 0, -900], 50), Blob([900, 0, 0], 50))
+    scene = Scene(case.scene.module, case.scene.n_modules, obstacles=obstacles)
+    with pytest.raises(InputError, match=r"scene\.obstacles\[1\].*'Blob'"):
+        chain_model(scene)
 
 
-def test_a_plan_on_the_numpy_model_equals_the_plan_on_the_compiled_one():
+def test_slsqp_plans_a_shape_through_its_own_kernels_as_the_compiled_one():
     import vgt
 
     paper = vgt.paper_example()
@@ -152,9 +155,9 @@ def test_a_plan_on_the_numpy_model_equals_the_plan_on_the_compiled_one():
     plans = []
     for shape in (Blob, Sphere):
         scene = Scene(paper.module, paper.n_modules, obstacles=(shape(centre, 120.0),))
-        plans.append(vgt.plan(scene, target))
-    assert all(p.success and p.diagnostics["planner"] == "structured" for p in plans)
-    # both converged (KKT residual below the tolerance) on models whose module second
-    # derivatives differ (differences vs closed form): measured 4.5e-8 apart with the dual
-    # active-set QP (vgt.kernels.dual_qp), below 1e-8 with quadprog's
+        plans.append(vgt.plan(scene, target, solver="slsqp"))
+    with pytest.raises(InputError, match="Blob"):
+        vgt.plan(Scene(paper.module, paper.n_modules, obstacles=(Blob(centre, 120.0),)), target)
+    assert all(p.success and p.diagnostics["planner"] == "slsqp" for p in plans)
+    # the own kernels (numpy) and the compiled distances: the same plan to rounding
     assert np.abs(plans[0].actuators - plans[1].actuators).max() < 1e-7

@@ -14,8 +14,8 @@ its constants as the model tuple (:attr:`ChainModel.kernel_model`): the structur
 SQP's fused kernels take those, and :meth:`CompiledChainModel.evaluate_trial`
 and :meth:`CompiledChainModel.line_search` run a line search's trials in one call.
 
-:func:`chain_model` picks the compiled model when every obstacle of the scene
-has a kernel.
+:func:`chain_model` builds it; a scene with an obstacle that has no compiled
+distance gets an :class:`~vgt.errors.InputError` naming it.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ...chain import chain_fk
-from ...distance import pack_obstacles
+from ...distance import obstacle_code, pack_obstacles
+from ...errors import InputError
 from ...kernels.chain_point import point_rates, point_second, point_values, pose_values
 from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
 from ...kernels.clearance import clearance_world
@@ -44,12 +45,27 @@ from .chain_model import ChainModel, ChainPoint
 __all__ = ["CompiledChainModel", "chain_model"]
 
 
-def chain_model(scene: Scene, obstacles=None) -> ChainModel:
-    """The compiled model when every obstacle has a kernel, else the numpy one."""
+def chain_model(scene: Scene, obstacles=None) -> CompiledChainModel:
+    """The structured planner's chain model of ``scene`` (its obstacles, or ``obstacles``).
+
+    Raises
+    ------
+    InputError
+        Naming the first obstacle without a compiled distance (a shape class
+        with its own ``point_kernel``/``segment_kernel``): the structured
+        planner runs on the compiled kernels only (``solver="slsqp"`` measures
+        such a shape through its own kernels).
+    """
     obs = tuple(scene.obstacles if obstacles is None else obstacles)
     packed = pack_obstacles(obs)
     if packed is None:
-        return ChainModel(scene, obs)
+        j = next(j for j, ob in enumerate(obs) if obstacle_code(ob) is None)
+        raise InputError(
+            f"scene.obstacles[{j}]",
+            type(obs[j]).__name__,
+            "the structured planner has compiled distances for Sphere, Capsule and Box "
+            "only (a subclass with its own kernels has none); use solver='slsqp'",
+        )
     return CompiledChainModel(scene, obs, packed)
 
 
