@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +17,6 @@ from ...errors import AssemblyError
 from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
-from .compiled_model import CompiledChainModel
 from .planner import check_verdict, checked_message, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
@@ -298,8 +297,8 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
     if at is None or at.kernel_values is None or prob.model.kernel_model is None:
         return _reference_polish_tip(prob, x, iters, at)
     bounds = (prob.lower, prob.upper, prob.width, prob.length)
-    model = cast(CompiledChainModel, prob.model)
-    x, steps, failed = model.polish_tip(at, prob.target, bounds, POLISH_TOL * prob.length, iters)
+    tol = POLISH_TOL * prob.length
+    x, steps, failed = prob.model.polish_tip(at, prob.target, bounds, tol, iters)
     return _reference_polish_tip(prob, x, iters - steps) if failed else x
 
 

@@ -60,7 +60,7 @@ from __future__ import annotations
 import copy
 import functools
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import piqp
@@ -71,7 +71,7 @@ from ...kernels import dual_qp, lifted, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
 from . import lifted_qp
 from .chain_model import ChainPoint
-from .compiled_model import CompiledChainModel, chain_model
+from .compiled_model import chain_model
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -370,7 +370,7 @@ class StructuredProblem:
             step = y + alpha * d
             pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
             return pt, *self.merit_terms(pt, phase, goal)
-        return cast(CompiledChainModel, self.model).evaluate_trial(
+        return self.model.evaluate_trial(
             y, (d, alpha, corr), self.bounds, self.required, self.slack,
             self.merit_constants(phase, goal),
         )  # fmt: skip
