@@ -30,6 +30,7 @@ from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import StructuredProblem, sqp_solve
 
+from tests.support import structured_oracle as oracle
 from tests.support.physical_oracle import random_case
 
 NORMALS = {
@@ -204,7 +205,7 @@ def test_trial_and_tip_correction_are_the_step_by_step_ones(seed):
             b, fb, vb = stepwise.trial(y, d, 0.5, corr, phase, target)
             assert (fa, va) == (fb, vb)
             np.testing.assert_array_equal(a.x, b.x)
-            want = fused.reference_merit(b, phase, target, 1.0)
+            want = oracle.merit(fused, b, phase, target, 1.0)
             np.testing.assert_allclose([fa + va, va], want, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(
             fused.tip_correction(a, target),
@@ -244,7 +245,7 @@ def test_sums_round_as_numpys():
         a = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
         assert sqp_terms._numpy_sum(a) == a.sum()
         c_eq, c_in = rng.normal(size=3 if n % 2 else 0), a[: n // 3]
-        assert sqp_terms._violation(c_eq, c_in) == sqp.reference_violation(c_eq, c_in)
+        assert sqp_terms._violation(c_eq, c_in) == oracle.violation(c_eq, c_in)
 
 
 def test_problem_copies_keep_their_path():

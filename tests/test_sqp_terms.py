@@ -1,10 +1,11 @@
-"""The compiled SQP terms (vgt.kernels.sqp_terms) against the structured SQP's numpy reference.
+"""The compiled SQP terms (vgt.kernels.sqp_terms) against a numpy oracle.
 
 Each kernel is compared on random, seeded configurations of random scenes
 (motion and rod objectives, no normal, a soft and a hard normal goal, both
 phases, with and without Hessian, on and off the actuator bounds) with the
-numpy methods of :class:`StructuredProblem` and :class:`Linearisation` it
-replaces.
+numpy oracle of tests/support/structured_oracle.py (the convexification with
+``structured_sqp._reference_convexify``, the planner's own path above
+``COMPILED_CONVEXIFY`` variables).
 """
 
 from __future__ import annotations
@@ -19,12 +20,11 @@ from vgt.kernels import sqp_terms
 from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.structured_sqp import (
     StructuredProblem,
-    _keys,
     _no_second,
     _reference_convexify,
-    _reference_pair_weights,
 )
 
+from tests.support import structured_oracle as oracle
 from tests.support.physical_oracle import random_case
 
 VALUE = 1e-12  # relative tolerance of values
@@ -81,7 +81,7 @@ def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
             second = prob.model.local_second(pt) if phase == "exact" else _no_second(pt, prob.n)
             for sec in (second, None):
                 got = prob.linearise(pt, phase, goal, sec)
-                want = prob.reference_linearise(pt, phase, goal, sec)
+                want = oracle.linearise(prob, pt, phase, goal, sec)
                 _close(got.f, want.f, VALUE)
                 for name in ("c_eq", "c_in", "y"):
                     _close(getattr(got, name), getattr(want, name), VALUE)
@@ -89,7 +89,7 @@ def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
                     _close(getattr(got, name), getattr(want, name), DERIV)
             nu = float(rng.uniform(0.0, 1e3))
             got_m = prob.merit(pt, phase, goal, nu)
-            want_m = prob.reference_merit(pt, phase, goal, nu)
+            want_m = oracle.merit(prob, pt, phase, goal, nu)
             for a, b in zip(got_m, want_m, strict=True):
                 _close(a, b, VALUE)
 
@@ -103,7 +103,7 @@ def test_linearisation_of_the_numpy_models_points(seed):
         pt = _point(prob, rng)
         second = prob.model.local_second(pt)
         got = prob.linearise(pt, "exact", prob.target, second)
-        want = prob.reference_linearise(pt, "exact", prob.target, second)
+        want = oracle.linearise(prob, pt, "exact", prob.target, second)
         for name in ("f", "c_in", "y", "g", "j_eq", "j_in", "h"):
             _close(getattr(got, name), getattr(want, name), DERIV)
 
@@ -121,7 +121,7 @@ def test_kkt_residual_is_the_numpy_one(seed, normal):
                 lam_eq = rng.normal(scale=scale, size=m_eq)
                 lam_in = rng.normal(scale=scale, size=m_in)  # some negative: a dual residual
                 got = lin.kkt(lam_eq, lam_in)
-                want = lin.reference_kkt(lam_eq, lam_in)
+                want = oracle.kkt(lin, lam_eq, lam_in)
                 for name in ("stationarity", "primal", "dual", "complementarity"):
                     _close(getattr(got, name), getattr(want, name), VALUE)
                 _close(got.bound_multipliers, want.bound_multipliers, VALUE)
@@ -152,7 +152,7 @@ def test_pair_weights_are_the_numpy_ones():
     for prev, now in itertools.pairwise(pts):
         for lam in (np.zeros(len(prev.pairs)), rng.normal(size=len(prev.pairs) + 1)):
             got = sqp_terms.pair_weights(prev.pairs, lam, now.pairs)
-            want = _reference_pair_weights(prob, now, _keys(prob, prev), lam)
+            want = oracle.pair_weights(prob, now, oracle.pair_keys(prob, prev), lam)
             np.testing.assert_array_equal(got, want)
     # a pair seen before keeps its multiplier whatever the order of the rows
     rev = pts[3].pairs[::-1].copy()

@@ -31,9 +31,8 @@ tolerance, or, in ``"reach"``, when the tip is on the goal.
 
 The terms of an iteration (linearisation, merit, KKT residual, the elastic
 QP's matrices, the convexification, the chain curvature) are compiled kernels of
-``vgt.kernels.sqp_terms``, one call each; the numpy methods named
-``reference_*`` (and :meth:`StructuredProblem.objective` and
-:meth:`~StructuredProblem.constraints`) compute the same and are their test oracle.
+``vgt.kernels.sqp_terms``, one call each (their numpy oracle is in the tests,
+tests/support/structured_oracle.py).
 
 On the compiled chain model (:attr:`StructuredProblem.fused`) an iteration
 is three kernel calls: :func:`sqp_terms.iteration_terms` (the point's rates,
@@ -180,8 +179,6 @@ class StructuredProblem:
         #: The lifted QP's first slack cost per unit (:func:`lifted_qp.next_start`).
         self.lifted_start = lifted_qp.FIRST_PENALTY
         # the motion term's Hessian, shared (read-only: only ever an operand)
-        self.identity = np.eye(3 * self.n)
-        self.identity.flags.writeable = False
         # the constants of the compiled terms (vgt.kernels.sqp_terms)
         self._k = np.ascontiguousarray(self.weights * np.ones(self.n))
         self._ng = np.zeros(3) if self.normal_goal is None else self.normal_goal.copy()
@@ -227,83 +224,6 @@ class StructuredProblem:
 
     # ------------------------------------------------------------------ pieces (scaled)
 
-    def secondary(self, pt: ChainPoint, hessian: bool, second=None):
-        """Secondary objective, gradient and Hessian w.r.t. ``y`` (Hessian None if not asked)."""
-        w = self.width
-        dx = (pt.x - self.start) / w
-        f = 0.5 * float(dx @ dx)
-        g: Any = dx.copy()  # d/dy of 1/2 |dy|^2
-        h: Any = self.identity if hessian else None
-        mu_n: Any = np.zeros(3)
-        if self.objective_kind == "paper":
-            if hessian and second is None:
-                second = self.model.local_second(pt)
-            val, gx, hx = self.model.chord_terms(pt, self.weights, second)
-            lsq = self.length**2
-            f = val / lsq + PAPER_TIE_BREAK * f
-            g = gx * w / lsq + PAPER_TIE_BREAK * g
-            if hessian:
-                h = hx * w * w / lsq + PAPER_TIE_BREAK * h
-        if self.normal_goal is not None and self.normal_weight > 0:
-            f += self.normal_weight * (1.0 - float(pt.normal @ self.normal_goal))
-            g = g - self.normal_weight * (self.normal_goal @ pt.normal_jacobian) * w
-            mu_n = -self.normal_weight * self.normal_goal
-        return f, g, h, mu_n
-
-    def objective(self, pt: ChainPoint, phase: str, goal, hessian: bool, second=None):
-        """``f(y)``, gradient, Hessian (no constraint terms), tip weight, normal weight."""
-        f, g, h, mu_n = self.secondary(pt, hessian, second)
-        mu_t = np.zeros(3)
-        if phase == "reach":
-            w, L = self.width, self.length
-            r = (pt.tip - goal) / L
-            jt = pt.tip_jacobian * (w / L)
-            f = 0.5 * float(r @ r) + REACH_REGULARISATION * f
-            g = jt.T @ r + REACH_REGULARISATION * g
-            if hessian:
-                h = jt.T @ jt + REACH_REGULARISATION * h
-            # far from the goal the residual's curvature makes the Hessian indefinite
-            # and the shifted model takes tiny steps: plain Gauss-Newton there
-            mu_t = r / L if float(r @ r) <= GN_ONLY_BEYOND**2 else np.zeros(3)
-            mu_n = REACH_REGULARISATION * mu_n
-        return f, g, h, mu_t, mu_n
-
-    def objective_value(self, pt: ChainPoint, phase: str, goal) -> float:
-        """``f(y)`` alone, as :meth:`objective` computes it (no Jacobian needed)."""
-        dx = (pt.x - self.start) / self.width
-        f = 0.5 * float(dx @ dx)
-        if self.objective_kind == "paper":
-            val = self.model.chord_terms(pt, self.weights)[0]
-            f = val / self.length**2 + PAPER_TIE_BREAK * f
-        if self.normal_goal is not None and self.normal_weight > 0:
-            f += self.normal_weight * (1.0 - float(pt.normal @ self.normal_goal))
-        if phase == "reach":
-            r = (pt.tip - goal) / self.length
-            f = 0.5 * float(r @ r) + REACH_REGULARISATION * f
-        return f
-
-    def constraint_values(self, pt: ChainPoint, phase: str, goal):
-        """``c_eq`` (3 or 0,) and ``c_in`` (>= 0), scaled."""
-        L = self.length
-        c_eq = (pt.tip - goal) / L if phase == "exact" else np.zeros(0)
-        c_in = (pt.clearance - self.required) / L
-        if self.normal_hard:
-            c_in = np.append(c_in, pt.normal @ self.normal_goal - self.normal_cos)
-        return c_eq, c_in
-
-    def constraints(self, pt: ChainPoint, phase: str, goal):
-        """``c_eq`` (3 or 0,), ``J_eq``, ``c_in`` (>= 0), ``J_in`` (scaled)."""
-        w, L = self.width, self.length
-        c_eq, c_in = self.constraint_values(pt, phase, goal)
-        if phase == "exact":
-            j_eq = pt.tip_jacobian * (w / L)
-        else:
-            j_eq = np.zeros((0, 3 * self.n))
-        j_in = pt.clearance_jacobian * (w / L)
-        if self.normal_hard:
-            j_in = np.vstack([j_in, (self.normal_goal @ pt.normal_jacobian) * w])
-        return c_eq, j_eq, c_in, j_in
-
     def kkt(self, pt: ChainPoint, phase: str, goal, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as ``PhysicalProblem.kkt`` (unmeasured pairs: zero multipliers)."""
         return self.linearise(pt, phase, goal).kkt(lam_eq, lam_in)
@@ -313,8 +233,8 @@ class StructuredProblem:
 
         With ``second`` (module second derivatives, or zeros) the objective's
         Hessian and the tip and normal weights of the Lagrangian's Hessian too.
-        One kernel call (``vgt.kernels.sqp_terms.linearisation``); the
-        numpy reference is :meth:`reference_linearise`.
+        One kernel call (``vgt.kernels.sqp_terms.linearisation``; its numpy
+        oracle is in tests/support/structured_oracle.py).
         """
         hessian = second is not None
         d2top = second[0] if hessian else self._no_d2top
@@ -328,19 +248,10 @@ class StructuredProblem:
         hess = h if hessian else None
         return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, hess, mu_t, mu_n)
 
-    def reference_linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
-        """:meth:`linearise` by the numpy methods above (the compiled one's test oracle)."""
-        hessian = second is not None
-        f, g, h, mu_t, mu_n = self.objective(pt, phase, goal, hessian, second)
-        c_eq, j_eq, c_in, j_in = self.constraints(pt, phase, goal)
-        viol = reference_violation(c_eq, c_in)
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, self.to_y(pt.x), viol, h, mu_t, mu_n)
-
     def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
         """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
 
-        One kernel call (``vgt.kernels.sqp_terms.merit_terms``); the numpy
-        reference is :meth:`reference_merit`.
+        One kernel call (``vgt.kernels.sqp_terms.merit_terms``).
         """
         f, viol = self.merit_terms(pt, phase, goal)
         return f + nu * viol, viol
@@ -351,12 +262,6 @@ class StructuredProblem:
             pt.x, self.start, self._scales, pt.chords, self._k, self._opts, pt.tip, pt.normal,
             self._ng, goal, pt.clearance, phase == "exact", self.normal_hard,
         )  # fmt: skip
-
-    def reference_merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
-        """:meth:`merit` by :meth:`objective_value` and :meth:`constraint_values` (numpy)."""
-        f = self.objective_value(pt, phase, goal)
-        viol = reference_violation(*self.constraint_values(pt, phase, goal))
-        return f + nu * viol, viol
 
     def trial(self, y, d, alpha: float, corr, phase: str, goal) -> tuple[ChainPoint, float, float]:
         """A line-search trial at ``to_x(y + alpha d [+ corr])``: point (values only), f, violation.
@@ -399,11 +304,6 @@ class StructuredProblem:
         )
 
 
-def reference_violation(c_eq: np.ndarray, c_in: np.ndarray) -> float:
-    """Summed violation ``sum |c_eq| + sum max(-c_in, 0)`` of the rows (the l1 merit's penalty)."""
-    return float(np.abs(c_eq).sum()) + float(np.maximum(-c_in, 0.0).sum())
-
-
 @dataclass
 class Linearisation:
     """The SQP's view of one point (scaled units, :meth:`StructuredProblem.linearise`).
@@ -418,7 +318,7 @@ class Linearisation:
     y : array, shape (3n,)
         Scaled actuators.
     violation : float
-        Summed violation of the rows (the l1 merit's penalty term, :func:`reference_violation`).
+        Summed violation ``sum |c_eq| + sum max(-c_in, 0)`` of the rows (the l1 merit's penalty).
     h : array, shape (3n, 3n), or None
         Hessian of the objective (no constraint terms).
     mu_t, mu_n : arrays, shape (3,), or None
@@ -440,8 +340,7 @@ class Linearisation:
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`~.problem.PhysicalProblem.kkt` with these multipliers.
 
-        One kernel call (``vgt.kernels.sqp_terms.kkt_residual``); the
-        numpy reference is :meth:`reference_kkt`.
+        One kernel call (``vgt.kernels.sqp_terms.kkt_residual``).
         """
         stat, primal, dual, comp, mu = sqp_terms.kkt_residual(
             self.g, self.j_eq, lam_eq, self.j_in, lam_in, self.c_eq, self.c_in, self.y,
@@ -459,34 +358,6 @@ class Linearisation:
             BOUND_ACTIVE_TOL,
         )  # fmt: skip
         return KKTResidual(stat, primal, dual, comp, mu), size, lam_max, gd
-
-    def reference_kkt(self, lam_eq, lam_in) -> KKTResidual:
-        """:meth:`kkt` in numpy (the compiled one's test oracle).
-
-        The bound terms are evaluated at the active bounds only: elsewhere
-        they are exact zeros, so the result is the same to the last bit.
-        """
-        r = self.g - self.j_eq.T @ lam_eq - self.j_in.T @ lam_in
-        primal, dual, comp = self.primal, 0.0, 0.0
-        if self.c_in.size:  # max(0, -min) is max(max(-c, 0)), exactly
-            dual = _max0(-float(lam_in.min()))
-            comp = float(np.abs(lam_in * self.c_in).max())
-        y, lo, hi = self.bounds
-        mu = np.zeros_like(r)
-        if lo is None:  # no active bound: no bound multiplier
-            return KKTResidual(float(np.abs(r).max()), primal, dual, comp, mu)
-        terms = []  # mu_lo y at the lower bounds, -mu_up (1 - y) at the upper ones
-        if lo.size:
-            at = np.maximum(r[lo], 0.0)
-            mu[lo] = at
-            terms.append(at * y[lo])
-        if hi.size:
-            at = np.maximum(-r[hi], 0.0)
-            mu[hi] = 0.0 - at
-            terms.append(at * (1 - y[hi]))
-        stat = float(np.abs(r - mu).max())
-        comp = max(comp, float(np.max(np.concatenate(terms))))
-        return KKTResidual(stat, primal, dual, comp, mu)
 
     @functools.cached_property
     def primal(self) -> float:
@@ -958,28 +829,6 @@ def _no_second(pt: ChainPoint, n: int):
 def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Zero joint (n, 3, 3, 3, 3) and module (n, 3, 3, 3) second derivatives."""
     return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
-
-
-def _keys(prob: StructuredProblem, pt: ChainPoint) -> np.ndarray:
-    return pt.pairs[:, 0] * prob.model.n_members + pt.pairs[:, 1]
-
-
-def _reference_pair_weights(prob, pt: ChainPoint, keys: np.ndarray, lam_in: np.ndarray):
-    """``-lambda_e`` of the last QP for the pairs measured at ``pt`` (zero for new pairs).
-
-    ``keys`` (unique, any order; :func:`_keys`) name the pairs of ``lam_in``'s
-    first rows. The numpy reference of :func:`sqp_terms.pair_weights`.
-    """
-    out = np.zeros(len(pt.pairs))
-    lam = lam_in[: len(keys)]
-    if not keys.size or not np.any(lam):
-        return out
-    now = _keys(prob, pt)
-    order = np.argsort(keys)
-    at = order[np.minimum(np.searchsorted(keys, now, sorter=order), len(keys) - 1)]
-    same = keys[at] == now
-    out[same] = -lam[at[same]]
-    return out
 
 
 #: ``corr`` of a line-search trial without the second-order correction.
