@@ -112,7 +112,7 @@ def test_tip_step_inside_the_stroke_is_the_tip_correction_and_holds_bound_actuat
 
 
 def test_a_failed_kernel_newton_hands_over_to_the_step_by_step_polish(monkeypatch):
-    # the kernel stops where its Newton fails; the numpy forward kinematics goes on from there
+    # the kernel stops where its Newton fails; chain_fk (continuation) goes on from there
     prob, x, _ = next(_starts(4, 1))
     want = structured._reference_polish_tip(prob, x, at=_fresh(prob, x))
     seen = []

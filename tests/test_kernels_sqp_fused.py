@@ -284,6 +284,6 @@ def test_a_trial_newton_cannot_reach_goes_through_the_numpy_forward_kinematics()
     fused.model._angles, stepwise.model._angles = bad.copy(), bad.copy()
     a, fa, va = fused.trial(lin.y, d, 1.0, np.zeros(0), "exact", target)
     b, fb, vb = stepwise.trial(lin.y, d, 1.0, np.zeros(0), "exact", target)
-    assert a.pose is not None  # solved by the numpy forward kinematics
+    assert a.pose is not None  # solved by chain_fk (continuation)
     np.testing.assert_array_equal(a.pairs, b.pairs)
     np.testing.assert_allclose([fa, va], [fb, vb], rtol=1e-12, atol=1e-12)

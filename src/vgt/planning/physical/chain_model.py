@@ -123,8 +123,8 @@ class ChainPoint:
         False for a values-only point: its Jacobians are zeros (on the
         compiled model shared read-only ones) until :meth:`ChainModel.complete`.
     pose : ChainPose or None
-        The forward kinematics (the compiled model keeps it only where the
-        numpy fallback solved the pose).
+        The forward kinematics (the compiled model keeps it only where
+        :func:`~vgt.chain.chain_fk` solved the pose with continuation).
     kernel_values : tuple or None
         The compiled model's values tuple of these arrays
         (:mod:`vgt.kernels.chain_point`); None on the numpy model.

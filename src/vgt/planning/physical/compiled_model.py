@@ -1,12 +1,13 @@
-"""The structured planner's chain model on compiled kernels (same results as the numpy one).
+"""The structured planner's chain model on compiled kernels.
 
 :class:`CompiledChainModel` is a :class:`~vgt.planning.physical.chain_model.ChainModel`
 whose evaluation, derivatives, second derivatives and curvature terms run in the
 compiled kernels of :mod:`vgt.kernels`: one kernel call where the numpy model makes
-tens of numpy calls. The numpy model stays the reference (the tests compare the
-two on random configurations) and the fallback: a configuration whose modules do
-not converge by Newton from the previous angles is evaluated by the numpy code
-(continuation, or the :class:`~vgt.errors.AssemblyError` naming the module).
+tens of numpy calls. The numpy model is the tests' reference (they compare the
+two on random configurations), never a run-time path. A configuration whose
+modules do not converge by Newton from the previous angles has its pose solved
+by :func:`~vgt.chain.chain_fk` (the same compiled kinematics, with continuation,
+or the :class:`~vgt.errors.AssemblyError` naming the module).
 
 A point of this model carries its arrays also as the kernels' values tuple
 (``ChainPoint.kernel_values``, ``vgt.kernels.chain_point``), and the model
@@ -147,7 +148,7 @@ class CompiledChainModel(ChainModel):
         ``(point, alpha, merit)`` (a values-only point, as :meth:`evaluate`
         without derivatives), None if no trial was accepted, or False when a
         trial's Newton failed: the caller then runs the search step by step
-        (the numpy fallback decides that trial).
+        (:func:`~vgt.chain.chain_fk` decides that trial).
         """
         within = required + self.rho + slack
         theta0, symmetric = self._newton_start(y)
@@ -171,7 +172,7 @@ class CompiledChainModel(ChainModel):
         width, length)``; the evaluations are counted and their angles kept as
         :meth:`evaluate` keeps them. Returns ``(x, steps taken, newton failed)``:
         where the kernel's Newton failed at ``x`` the caller goes on from there
-        (:meth:`evaluate` then takes the numpy forward kinematics).
+        (:meth:`evaluate` then solves the pose with continuation).
         """
         theta0, symmetric = self._newton_start(pt.x)
         outcome, x, steps, evaluations, theta = kernel_polish_tip(
@@ -192,11 +193,11 @@ class CompiledChainModel(ChainModel):
     def _values_point(self, ok: bool, values: tuple, within: float) -> ChainPoint:
         """The values-only point of a values tuple (``vgt.kernels.chain_point``).
 
-        Where the kernel's Newton failed (not ``ok``), the numpy forward
-        kinematics decides (continuation, or the :class:`~vgt.errors.AssemblyError`).
+        Where the kernel's Newton failed (not ``ok``), :func:`~vgt.chain.chain_fk`
+        decides (continuation, or the :class:`~vgt.errors.AssemblyError`).
         """
         if not ok:
-            return self._numpy_values_point(values[0], within)
+            return self._continued_values_point(values[0], within)
         x, theta, nodes, parent, points, chords, tip, normal, pairs, clearance, ga, gb = values
         self._angles = theta
         z3, zb = self._zero_rows[:3], self._zero_blocks
@@ -206,18 +207,13 @@ class CompiledChainModel(ChainModel):
             kernel_values=values,
         )  # fmt: skip
 
-    def evaluate_numpy_pose(self, x: np.ndarray, required: float, slack: float) -> ChainPoint:
-        """:meth:`evaluate` without derivatives, the pose solved by the numpy forward kinematics.
+    def _continued_values_point(self, x: np.ndarray, within: float) -> ChainPoint:
+        """:meth:`_values_point`, the pose by :func:`~vgt.chain.chain_fk` (raises AssemblyError).
 
-        The path a configuration takes when the kernel's Newton misses the
-        assembly branch (continuation, or the :class:`~vgt.errors.AssemblyError`).
+        ``chain_fk`` runs the same compiled kinematics with continuation from
+        the last angles, where the values kernel's plain Newton missed the
+        assembly branch.
         """
-        self.n_evaluations += 1
-        x = np.array(x, dtype=float).ravel()
-        return self._numpy_values_point(x, required + self.rho + slack)
-
-    def _numpy_values_point(self, x: np.ndarray, within: float) -> ChainPoint:
-        """:meth:`_values_point` with the numpy forward kinematics (raises AssemblyError)."""
         g, n = self.geom, self.n
         pose = chain_fk(g, x.reshape(n, 3), initial=self._angles)
         points, parent = world_joints(g, pose)

@@ -840,7 +840,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
 
     On the compiled model one kernel call
     (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.line_search`),
-    unless a trial needs the numpy forward kinematics; else, and as its
+    unless a trial needs the pose solved with continuation; else, and as its
     reference, :func:`_stepwise_line_search`.
     """
     if prob.fused:
