@@ -21,8 +21,7 @@ reference is ``vgt.planning.physical.chain_model.ChainModel``):
   one array (the structured SQP's cache of them, read by :func:`second_views`).
 
 The kernels only chain those cores, in the order the separate calls took, so
-they compute the same numbers (the numba kernels of ``vgt.compiled.chain_point``
-they replace chain the numba copies of the same cores).
+they compute the same numbers as those calls.
 
 Three tuples carry a point and its model between the kernels (and the
 fused SQP kernels of ``sqp_terms``), in this order:

@@ -18,8 +18,7 @@ geometry's unit, angles in radians.
 The ``def`` functions take and return numpy arrays (C-contiguous float64,
 int64 indices, bool ``is_dir``; fresh outputs); the ``cdef`` cores declared
 in ``chain_terms.pxd`` write into buffers their caller (another kernel)
-owns. Same loops and order of operations as the numba kernels of
-``vgt.compiled.chain_terms`` they replace, so the same numbers to the bit.
+owns.
 """
 
 import numpy as np

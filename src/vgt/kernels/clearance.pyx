@@ -10,11 +10,8 @@ screen is exact). Obstacles are packed as ``vgt.kernels.distance`` takes them
 ones (``member_index`` int64 (m, 2) joint indices, ``member_module`` (m,)).
 Joints, levels and module rates as in ``vgt.kernels.chain_terms``.
 
-The distances are ``vgt.kernels.distance``'s cores. Same loops and order of
-operations as the numba kernels of ``vgt.compiled.clearance`` they replace;
-the small matrix products those took through numba's ``@`` are the same BLAS
-calls here (scipy's ``cython_blas``, as numba calls them), so the same
-numbers to the bit.
+The distances are ``vgt.kernels.distance``'s cores; the small matrix products
+are BLAS calls (scipy's ``cython_blas``), as numpy's ``@`` makes them.
 """
 
 import numpy as np
@@ -28,12 +25,12 @@ from .chain_terms cimport _check_indices, _check_rates, _point_jacobians
 from .distance cimport _check_packed, _check_rows, _point, _segment
 
 
-# ------------------------------------------------------- the products numba's @ makes
+# ------------------------------------------------------- the products, as numpy's @ makes them
 cdef inline void _mm(const double* x, bint x_f, int m, int k, const double* y, bint y_f, int n,
                      double* out) noexcept nogil:
     """``out (m, n) C = x (m, k) @ y (k, n)``; ``x_f``/``y_f``: the operand is F-ordered.
 
-    The one dgemm call numba makes for ``x @ y`` (m, n > 1) into a C array.
+    One dgemm call, as ``x @ y`` (m, n > 1) into a C array.
     """
     cdef char ta = c't' if y_f else c'n'
     cdef char tb = c't' if x_f else c'n'
@@ -46,7 +43,7 @@ cdef inline void _mm(const double* x, bint x_f, int m, int k, const double* y, b
 
 cdef inline void _mv(const double* a, bint a_f, int rows, int cols, const double* v,
                      double* out) noexcept nogil:
-    """``out (rows,) = a (rows, cols) @ v``, the dgemv call numba makes (F or C ``a``)."""
+    """``out (rows,) = a (rows, cols) @ v``, one dgemv call (F or C ``a``)."""
     cdef char tr
     cdef int m, n, lda, inc = 1
     cdef double one = 1.0, zero = 0.0

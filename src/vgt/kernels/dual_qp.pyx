@@ -28,9 +28,6 @@ is a combination of those already taken is skipped when it holds, and makes
 the problem infeasible when it does not. At the end the solution and the
 multipliers are recomputed from the final active set (two triangular
 solves), free of the rounding that the many steps added up.
-
-The arithmetic is that of the numba kernel ``vgt.compiled.dual_qp`` it
-replaces, operation for operation (the same iterates, bit for bit).
 """
 
 import numpy as np
@@ -117,7 +114,7 @@ def solve_qp(G, a, ct, b, meq):
 
 
 def solve(G, a, ct, b, meq):
-    """:func:`solve_qp` (the name of the numba kernels' entry; the same arguments and results)."""
+    """:func:`solve_qp` under a second name (the same arguments and results)."""
     return solve_qp(G, a, ct, b, meq)
 
 

@@ -15,9 +15,7 @@ the caller goes on from there with the numpy forward kinematics. The
 least-squares steps are ``vgt.kernels.sqp_terms``' minimum-norm solve (LAPACK
 ``dgelsd``).
 
-Shapes: ``n`` modules, ``3n`` actuators; lengths in the geometry's unit. The
-same steps, in the same order of operations, as the numba kernel of
-``vgt.compiled.polish`` it replaces.
+Shapes: ``n`` modules, ``3n`` actuators; lengths in the geometry's unit.
 """
 
 import numpy as np

@@ -30,7 +30,7 @@ Small dense per-stage blocks (10 x 10 in the planner's use: 6 frame motions
 and the shared slack, 3 actuators), written as loops over padded arrays.
 
 **The lifted QP as such a QP** (:func:`ocp_qp`, :func:`set_slack_costs`,
-:func:`ocp_solution`). The lifted QP of ``vgt.compiled.lifted`` has the
+:func:`ocp_solution`). The lifted QP of ``vgt.kernels.lifted`` has the
 variables ``z = (d_0, s_1, d_1, ..., d_{n-1}, s_n)``: each module's actuator
 step ``d_k`` (3) and each boundary's frame motion ``s_k`` (6), linked by
 ``s_{k+1} = A_k s_k + B_k d_k`` (its first ``6 n`` equality rows). Here
@@ -716,7 +716,7 @@ def solve_ocp(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask, bo
         centre = 0.0
         if mu_now > 0.0:
             ratio = mu_aff / mu_now
-            centre = ratio * (ratio * ratio)  # (numba's integer power: the same roundings)
+            centre = ratio * (ratio * ratio)  # (r**3 as r*(r*r): fixed roundings)
         # corrector: second-order term and centring, the same factorisation; the target no
         # lower than MU_FLOOR of the complementarity tolerance (below it the barrier's
         # weights only grow, until the factorisation loses its digits, while the
@@ -840,9 +840,9 @@ def ocp_qp(ab, eq, ineq, Py_ssize_t n, g, c_eq, c_in, lo, hi, double pen_eq, dou
     """The lifted elastic QP as :func:`solve_ocp`'s arguments, and the row order.
 
     ``ab`` the convexified lifted Hessian in LAPACK's upper banded storage
-    (``vgt.compiled.lifted.banded_matrix``, no linking-row penalty), ``eq``,
+    (``vgt.kernels.lifted.banded_matrix``, no linking-row penalty), ``eq``,
     ``ineq`` the CSR row sets ``(ptr, cols, vals)`` of
-    ``vgt.compiled.lifted.lifted_qp_terms``, ``n`` modules; ``g`` (3n,),
+    ``vgt.kernels.lifted.lifted_qp_terms``, ``n`` modules; ``g`` (3n,),
     ``c_eq`` (m_eq,), ``c_in`` (m_in,), the trust box ``lo, hi`` (3n,) and
     the slacks' costs per unit. Returns ``(args, row_of)``: ``args`` the
     tuple ``(dims, dyn, vec_b, cost, lin, rows, row_lo, row_hi, row_hi_mask,

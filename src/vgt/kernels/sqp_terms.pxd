@@ -1,6 +1,6 @@
 # The cdef core of sqp_terms.pyx that other kernels (lifted, polish) call: one definition each.
 # Shapes: n modules, nv = 3 n actuators, r pairs; outputs are caller-provided and overwritten.
-# The functions that may fail raise (numpy.linalg.LinAlgError, as numba's lstsq), taking the GIL.
+# The functions that may fail raise (numpy.linalg.LinAlgError, as numpy's lstsq), taking the GIL.
 from libc.stdint cimport int64_t
 
 # x[:n] := the minimum-norm least-squares solution of A z = b (LAPACK dgelsd, numpy's rcond),

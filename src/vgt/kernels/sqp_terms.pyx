@@ -3,10 +3,9 @@ r"""Compiled pieces of one iteration of the structured SQP (scaled units).
 
 Imports nothing from ``vgt`` (the bottom layer, below the core).
 
-The numpy reference is ``vgt.planning.physical.structured_sqp.StructuredProblem``
-(``objective``, ``constraints``, ``objective_value``, ``constraint_values``)
-and ``vgt.planning.physical.structured_sqp.Linearisation.reference_kkt``;
-the formulas and their units are documented there. Here each is one kernel
+The tests' numpy oracle is ``tests/support/structured_oracle.py``
+(``objective``, ``constraints``, ``objective_value``, ``constraint_values``,
+``kkt``); the formulas and their units are documented there. Here each is one kernel
 call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
 
 - :func:`linearisation`: objective value, gradient and (optionally) Hessian,
@@ -44,13 +43,8 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   ``_stepwise_line_search``), which calls the kernels above one at a time.
 
 Sums that the numpy reference takes with :func:`numpy.sum` are taken here in
-numpy's pairwise order (:func:`_numpy_sum`), so that both round alike. The
-arithmetic is that of the numba kernels ``vgt.compiled.sqp_terms`` it
-replaces, operation for operation (LAPACK and BLAS called as numba calls
-them, through ``scipy.linalg.cython_lapack`` / ``cython_blas``), so the
-results are the same to the bit on the same chain values (the trials'
-forward kinematics, ``vgt.kernels.chain_point``'s Newton, is within about
-1e-14 of numba's).
+numpy's pairwise order (:func:`_numpy_sum`), so that both round alike; LAPACK
+and BLAS are called through ``scipy.linalg.cython_lapack`` / ``cython_blas``.
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row). Inputs
@@ -204,12 +198,12 @@ cdef const int64_t[:, ::1] _pairs(object a) except *:
 
 
 cdef inline double _max(double a, double b) noexcept nogil:
-    """Python's (and numba's) ``max(a, b)``: ``b`` if ``b > a``, else ``a``."""
+    """Python's ``max(a, b)``: ``b`` if ``b > a``, else ``a``."""
     return b if b > a else a
 
 
 cdef inline double _min(double a, double b) noexcept nogil:
-    """Python's (and numba's) ``min(a, b)``: ``b`` if ``b < a``, else ``a``."""
+    """Python's ``min(a, b)``: ``b`` if ``b < a``, else ``a``."""
     return b if b < a else a
 
 
@@ -264,7 +258,7 @@ cdef double _block_sum(const double* a, Py_ssize_t lo, Py_ssize_t count) noexcep
 cdef double _pairwise_sum(const double* a, Py_ssize_t size) noexcept nogil:
     """``a[:size].sum()`` in numpy's order: blocks of up to 128, longer runs halved (pairwise).
 
-    The recursion is an explicit stack, as the numba kernel's (the same frames).
+    The recursion is an explicit stack (numpy's frames).
     """
     cdef Py_ssize_t f_lo[64]
     cdef Py_ssize_t f_count[64]
@@ -742,7 +736,7 @@ def active_rows(j_eq, j_in, weights, with_normal):
 cdef bint _factorises(const double[:, ::1] m, double* work) noexcept nogil:
     """Whether LAPACK's Cholesky factorisation of ``m`` (nv, nv) succeeds (``work``: nv * nv).
 
-    As numba's ``np.linalg.cholesky``: ``dpotrf`` with ``U`` on the C-ordered
+    As ``np.linalg.cholesky``: ``dpotrf`` with ``U`` on the C-ordered
     copy (the lower triangle of ``m``).
     """
     cdef int n = <int>m.shape[0], info = 0
@@ -773,7 +767,7 @@ cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
         free(work)
         return 0
     if rows.shape[0]:
-        # rows.T @ rows as numba's matmul calls BLAS: (n, t) on the row-major buffers
+        # rows.T @ rows as one BLAS call: (n, t) on the row-major buffers
         dgemm(&tn, &tt, &inv, &inv, &im, &one, <double*>&rows[0, 0], &inv,
               <double*>&rows[0, 0], &inv, &zero, ata, &inv)
         for kk in range(1, 7):
@@ -876,7 +870,7 @@ cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[:
         if not isfinite(b[i]):
             with gil:
                 raise np.linalg.LinAlgError("Array must not contain infs or NaNs.")
-    # A (m, n) column-major, b padded to max(m, n), the singular values: numba's lstsq's copies
+    # A (m, n) column-major, b padded to max(m, n), the singular values: lstsq's copies
     acpy = <double*>_alloc((m * n + maxmn + minmn) * sizeof(double))
     cdef double* bcpy = acpy + m * n
     cdef double* s = bcpy + maxmn
@@ -889,7 +883,7 @@ cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[:
     for i in range(m):
         bcpy[i] = b[i]
     dgelsd(&m, &n, &nrhs, acpy, &m, bcpy, &maxmn, s, &rcond, &rank, &query, &lwork,
-           &iwork_size, &info)  # the workspace query, as numba makes it
+           &iwork_size, &info)  # the workspace query
     lwork = <int>query
     work = <double*>malloc((lwork if lwork > 0 else 1) * sizeof(double))
     iwork = <int*>malloc((iwork_size if iwork_size > 0 else 1) * sizeof(int))
