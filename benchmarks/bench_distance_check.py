@@ -4,8 +4,8 @@
    of a 3- and a 20-module configuration among 3 obstacles (sphere, capsule,
    box), median per call.
 2. :func:`vgt.distance.point_distance` and :func:`vgt.distance.segment_distance`
-   on batches of 100,000 points and segments per shape kind (their numba peers
-   went with numba: benchmarks/README.md keeps the last ratios measured).
+   on batches of 100,000 points and segments per shape kind (the former JIT
+   peers' ratios are in benchmarks/README.md).
 
 The script uses only names that exist before and after the move to the
 compiled core, so it measures either checkout:

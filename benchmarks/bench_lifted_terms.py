@@ -10,8 +10,8 @@ the arguments of ``lifted_qp_terms`` at the point ``iteration_point`` completes.
 Prints, per size, the median microseconds per call over interleaved repeats
 of ``lifted_iteration_terms`` (the whole iteration's terms: the point's rates,
 second derivatives, linearisation, then the lifted QP's), ``lifted_qp_terms``
-alone and ``banded_matrix`` (the convexification's ``P + rho A^T A``) (the
-numba peers went with numba: benchmarks/README.md keeps the last ratios).
+alone and ``banded_matrix`` (the convexification's ``P + rho A^T A``) (the former
+JIT peers' ratios are in benchmarks/README.md).
 """
 
 from __future__ import annotations

@@ -286,7 +286,7 @@ def self_clearance(
     -------
     array, shape (...)
         Segment distance minus ``2 radius`` of the closest pair of members
-        (length unit), exact (:mod:`vgt.kernels.self_clearance`); ``inf`` for
+        (length unit), exact (``vgt.kernels.self_clearance``); ``inf`` for
         a single module.
     """
     members = truss_members(geom, actuators, pose)

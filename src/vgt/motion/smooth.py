@@ -93,7 +93,7 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
     nodes : array, shape (m, n, 3)
     clear : (array, array), shapes (m,)
         Obstacle clearance and self-clearance
-        (:func:`~vgt.motion.clearance.sample_clearances`).
+        (``vgt.motion.clearance.sample_clearances``).
     evaluator : callable
         ``times -> (pos, vel, acc, jerk)``.
     """

@@ -19,8 +19,8 @@ def warm_up() -> float:
     is installed), so nothing is compiled here: the plan imports the search,
     SciPy's optimisers and the QP solvers (about 0.1-0.3 s on a 2-core machine),
     so that the first timed plan (or a map worker's first plan) pays none of
-    that. (Touching the off-fast-path kernels too, as this did for numba, saved
-    nothing measurable once they were compiled at install.)
+    that. (Touching the off-fast-path kernels too saves nothing measurable:
+    they are compiled at install.)
 
     Returns
     -------

@@ -290,8 +290,9 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
 
     ``at``: the solver's evaluation at ``x`` (a :class:`~.chain_model.ChainPoint`), used for
     the first step instead of evaluating ``x`` again. On the compiled model
-    one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
-    to :func:`_reference_polish_tip` where its Newton fails;
+    one kernel call
+    (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.polish_tip`),
+    which hands over to :func:`_reference_polish_tip` where its Newton fails;
     :func:`_reference_polish_tip` is also its reference.
     """
     if at is None or at.kernel_values is None or prob.model.kernel_model is None:
