@@ -2,8 +2,7 @@
 
 What :func:`~vgt.planning.physical.structured.solve_default` runs after its
 proofs found nothing (steps 3 to 5 of that module's strategy), imported on
-first use there: it loads the compiled model (numba), which a target proved
-unreachable never needs.
+first use there: a target proved unreachable never needs it.
 
 The search has one budget, in solves: the exact solve from the start, then
 from each start (the rod warm start, the start, mid-stroke, ``n_starts - 2``
@@ -23,7 +22,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -31,7 +30,6 @@ from ...errors import AssemblyError
 from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
-from .compiled_model import CompiledChainModel
 from .planner import check_verdict, checked_message, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
@@ -329,15 +327,16 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
 
     ``at``: the solver's evaluation at ``x`` (a :class:`~.chain_model.ChainPoint`), used for
     the first step instead of evaluating ``x`` again. On the compiled model
-    one kernel call (:meth:`CompiledChainModel.polish_tip`), which hands over
-    to :func:`_reference_polish_tip` where its Newton fails;
+    one kernel call
+    (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.polish_tip`),
+    which hands over to :func:`_reference_polish_tip` where its Newton fails;
     :func:`_reference_polish_tip` is also its reference.
     """
     if at is None or at.kernel_values is None or prob.model.kernel_model is None:
         return _reference_polish_tip(prob, x, iters, at)
     bounds = (prob.lower, prob.upper, prob.width, prob.length)
-    model = cast(CompiledChainModel, prob.model)
-    x, steps, failed = model.polish_tip(at, prob.target, bounds, POLISH_TOL * prob.length, iters)
+    tol = POLISH_TOL * prob.length
+    x, steps, failed = prob.model.polish_tip(at, prob.target, bounds, tol, iters)
     return _reference_polish_tip(prob, x, iters - steps) if failed else x
 
 
