@@ -264,9 +264,11 @@ def test_blocked_target_screen_agrees_with_every_obstacle_measured():
                 target = centre + rng.normal(scale=spread, size=3)
                 want = _blocked_by_every_obstacle(scene, target)
                 got = target_blocked(scene, target)
-                assert (got is None) == (want is None)
-                if want is not None:
-                    assert f"inside obstacle {want} " in got
+                if want is not None:  # refused (the end-plate proof may name another obstacle)
+                    assert got is not None
+                    assert f"inside obstacle {want} " in got or "end plate" in got
+                else:  # only the end-plate proof (tests/test_plate_proofs.py) may add a refusal
+                    assert got is None or "end plate" in got
                 counts["free" if want is None else "blocked"] += 1
     assert min(counts.values()) > 50  # both answers exercised
 

@@ -42,8 +42,10 @@ def _slsqp_planner(scene, target):
 
 
 def test_starts_are_distinct_without_a_scene_start(scene):
-    # A target out of reach behind the base: every start is tried, none twice.
-    res = vgt.plan(scene, (-600.0, 0.0, 300.0), solver="slsqp", warm_start=False, homotopy_steps=0)
+    # A target out of reach behind the base (which the proofs refuse at once, so the SLSQP
+    # planner is run past them): every start is tried, none twice.
+    opts = DefaultOptions(solver="slsqp", warm_start=False, homotopy_steps=0).slsqp
+    res = SLSQPPlanner(scene, (-600.0, 0.0, 300.0), opts).plan()
     assert not res.success
     starts = [a for a in res.diagnostics["attempts"] if a.startswith("reach from")]
     assert "reach from start" in starts
@@ -128,9 +130,10 @@ def test_target_beyond_maximum_reach_is_refused_at_once(scene):
     assert "proved" in res.message and "local search" not in res.message
     assert res.termination == "not_solved" and res.verdict == "unreachable"
     assert elapsed < 5.0  # no search ran (a generous bound on a loaded machine)
-    # just inside the bound a search runs (the bound is not a refusal of everything)
-    near = vgt.plan(scene, (3000.0, 0.0, 0.0), solver="slsqp", n_starts=2, homotopy_steps=0)
-    assert near.diagnostics["n_solves"] > 0 and not near.success
+    # just inside the proved stroke-limited reach (2550) a search runs (the proofs do not
+    # refuse everything)
+    near = vgt.plan(scene, (2540.0, 0.0, 0.0), solver="slsqp", n_starts=2, homotopy_steps=0)
+    assert near.diagnostics["n_solves"] > 0
 
 
 @pytest.mark.parametrize("solver", ["sqp", "fast"])

@@ -10,12 +10,8 @@ seeded random ones) and from the obstacle homotopy a reach solve and, when it
 reaches, an exact one (a non-converged one continued once): at most
 ``2 + 3 (n_starts + 2)`` solves of at most ``max_iter`` SQP iterations each
 (the default options: 19 solves of 40 iterations), and no new start after
-``time_limit``. When it is spent with a feasible configuration found, the answer
-is ``"unreachable"``, the closest feasible tip, "a local search, not a proof";
-the SLSQP planner (option ``reference``) answers only when no start gave a
-feasible configuration, a feasible reach end came within ``reach_tol`` of the
-target but its exact solve failed, or one passed the check without its solve
-converging.
+``time_limit``. When it is spent, the SLSQP planner (option ``reference``) answers; without it, the
+closest feasible tip found, ``"unreachable"``, "a local search, not a proof".
 """
 
 from __future__ import annotations
@@ -206,37 +202,17 @@ def _run(run: _Run) -> PhysicalPlanResult | None:
         got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
         if got is not None:
             return got
-    if opts["reference"] and (
-        run.unconverged is not None or not _feasible_reach(run) or _reached(run)
-    ):
-        return None  # SLSQP's answer if it succeeds, else run.unconverged's (search)
+    if opts["reference"]:
+        # SLSQP's answer if it succeeds, else run.unconverged's (search). Answering
+        # "unreachable" here when a feasible reach end exists is faster, but refused a
+        # target behind a window that SLSQP's free-path start reaches
+        # (test_physical_passage): not until the structured search has that start.
+        return None
     if run.unconverged is not None:
         return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
-
-
-def _reached(run: _Run) -> bool:
-    """Whether some feasible reach end came within ``reach_tol`` of the target.
-
-    Its exact solve then failed the check: the target is all but reached, and the
-    SLSQP planner may finish it.
-    """
-    return any(
-        chk is not None and not chk.violations and chk.tip_error <= run.reach_tol
-        for _, _, chk in run.reaches
-    )
-
-
-def _feasible_reach(run: _Run) -> bool:
-    """Whether some reach solve ended at a configuration meeting every constraint.
-
-    Then the search's budget (module docstring) is spent and its answer
-    stands: the closest feasible tip, ``"unreachable"`` (not a proof). Only a
-    search that found no feasible configuration at all hands over to SLSQP.
-    """
-    return any(chk is not None and not chk.violations for _, _, chk in run.reaches)
 
 
 def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
