@@ -86,6 +86,8 @@ class PhysicalCheck:
         load (:func:`vgt.loads.actuator_forces`, ``J^T w``), tension positive.
     force_margin : float or None
         With ``[loads] actuator_force_max``: the least ``actuator_force_max - |f|``.
+    self_pair : (str, str) or None
+        Labels of the two members at ``min_self_clearance`` (None without self pairs).
     """
 
     actuators: np.ndarray
@@ -106,6 +108,7 @@ class PhysicalCheck:
     violations: list[tuple[str, float]]
     actuator_forces: np.ndarray | None = None
     force_margin: float | None = None
+    self_pair: tuple[str, str] | None = None
 
     @property
     def max_violation(self) -> float:
@@ -266,6 +269,11 @@ def check_state(
 _NO_OBSTACLES = (np.zeros(0, dtype=np.int64), np.zeros((0, PARAM_SIZE)))
 
 
+def _pair_labels(pair: tuple[int, int], labels: Sequence[str]) -> tuple[str, str] | None:
+    """The labels of a self pair's members (None for ``(-1, -1)``: no self pairs)."""
+    return None if pair[0] < 0 else (labels[pair[0]], labels[pair[1]])
+
+
 def _physical_check(
     scene: Scene,
     act: np.ndarray,
@@ -335,4 +343,5 @@ def _physical_check(
         violations,
         forces,
         margin,
+        _pair_labels(state.worst_self_pair, labels),
     )

@@ -239,6 +239,21 @@ def checked_message(chk: PhysicalCheck, unconverged: str | None) -> str:
     )
 
 
+def _held_by_itself(chk: PhysicalCheck, length: float) -> str:
+    """A sentence naming the self pair of a closest tip pressed against the arm itself, or ''.
+
+    Pressed: within ``NEAR_MISS * length`` of the required self-clearance.
+    """
+    gap = chk.min_self_clearance - chk.required_self_clearance
+    if chk.self_pair is None or not gap <= NEAR_MISS * length:
+        return ""
+    a, b = chk.self_pair
+    return (
+        f" There the arm is pressed against itself: {a} to {b} at self-clearance "
+        f"{chk.min_self_clearance:.6g} (required {chk.required_self_clearance:g})."
+    )
+
+
 def check_verdict(status: str, chk: PhysicalCheck | None) -> str:
     """``PlanResult.verdict``: what the from-scratch check says about the reported point."""
     if status == "converged":
@@ -557,6 +572,7 @@ class SLSQPPlanner:
                     f"{name} violated by {v:.3g}" for name, v in near.checked.violations
                 )
                 extra = f" The best configuration on the target ({near.strategy}) has {what}."
+            extra = _held_by_itself(closest.checked, problem.length) + extra
             return finish(
                 closest,
                 "unreachable",

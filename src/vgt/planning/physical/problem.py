@@ -14,7 +14,9 @@ simple bounds and reachability of each module is never a constraint. With
     d_{b,e}(x) - \rho \ge c,\quad n_t(x) \cdot n^* \ge \cos\alpha,\quad
     |f_i(x)| \le f_{\max},\quad l_{\min} \le x \le l_{\max}
 
-with ``rho`` the member radius, ``c`` the clearance, ``n^*`` the optional
+and, for the self pairs ``(a, b)`` (members of modules two or more apart,
+:mod:`vgt.kernels.self_clearance`), ``d_{ab}(x) - 2 rho \ge c_s``, with ``rho`` the
+member radius, ``c`` the clearance, ``c_s`` the self-clearance, ``n^*`` the optional
 normal goal and ``alpha`` its tolerance; ``f(x) = J^T w`` are the actuator
 forces under the scene's ``[loads]`` (rows only with ``actuator_force_max``,
 two per actuator, ``(f_max -+ f_i) / f_max >= 0``, their exact gradients by
@@ -33,8 +35,19 @@ order one. Evaluations are cached by ``x``: a solver that asks for the value
 and the Jacobian at one point pays one forward kinematics and one distance
 evaluation. Face angles of the last evaluation warm-start the next one.
 
-The base battens never move; they are left out of the rows the solver sees
-(they are still checked by the planner's verification).
+The base battens never move; they are left out of the member x obstacle rows the
+solver sees (they are still checked by the planner's verification), not out of the
+self rows (module 2 and beyond can meet them).
+
+Self rows. Only the self pairs within :data:`SELF_SLACK` times ``L`` of
+``c_s`` at a solve's start are rows (:meth:`PhysicalProblem.screen_self`): a
+straight or gently bent chain has none. They are measured by the kernel's
+screen (one call, pairs within ``c_s + 2 SELF_SLACK L``); a row's pair that
+has moved beyond that reads ``c_s + 2 SELF_SLACK L`` with a zero gradient
+(``min(d, reach)``: continuous, and the bound is inactive). Its gradient is the
+exact one of the segment distance (envelope theorem, the kernel's ``s, t, u``)
+through the end points' Jacobians. A pair the solve brings below ``c_s`` that is
+not a row joins the rows and the solve resumes (:func:`.solve.slsqp_solve`).
 
 KKT residual. :meth:`PhysicalProblem.kkt` measures a point and multipliers
 against the first-order conditions of the problem *as the solver sees it*
@@ -61,12 +74,20 @@ import numpy as np
 from ...chain import ChainPose, chain_fk
 from ...distance import distances
 from ...jacobians import cross_rows, joint_points, member_point_index, truss_point_jacobians
+from ...kernels import self_clearance as _self
 from ...loads import transpose_forces
 from ...scene import Scene
 from ...truss import member_table
 from .force_rows import force_jacobian
 
-__all__ = ["BOUND_ACTIVE_TOL", "PAPER_TIE_BREAK", "Evaluation", "KKTResidual", "PhysicalProblem"]
+__all__ = [
+    "BOUND_ACTIVE_TOL",
+    "PAPER_TIE_BREAK",
+    "SELF_SLACK",
+    "Evaluation",
+    "KKTResidual",
+    "PhysicalProblem",
+]
 
 #: Weight of the motion term added to the paper's objective: its minimisers are not
 #: isolated (rod lengths do not see how a module bends), which stalls SLSQP; this
@@ -80,6 +101,11 @@ BOUND_ACTIVE_TOL = 1e-9
 
 #: Weight of the secondary objective in the reach problem (picks one of its optima).
 REACH_REGULARISATION = 1e-6
+
+#: Self pairs closer to contact than this (times the batten) at a solve's start are
+#: its self rows (the structured planner's default ``screen_slack``); a pair the
+#: solve brings closer joins them and the solve resumes (:func:`.solve.slsqp_solve`).
+SELF_SLACK = 0.5
 
 
 @dataclass(frozen=True)
@@ -155,6 +181,10 @@ class Evaluation:
         The forward kinematics, kept for the force Jacobian.
     chain_jacobian : array, shape (6, 3n) or None
         The tip's twist per unit actuator rate, likewise.
+    self_clearance : array, shape (s,)
+        Surface distances ``d_ab - 2 rho`` of the self rows
+        (:attr:`PhysicalProblem.self_rows`), capped at ``PhysicalProblem.self_reach``.
+    self_jacobian : array, shape (s, 3n)
     """
 
     x: np.ndarray
@@ -171,6 +201,8 @@ class Evaluation:
     force_jacobian: np.ndarray | None = None
     pose: ChainPose | None = None
     chain_jacobian: np.ndarray | None = None
+    self_clearance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    self_jacobian: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 @dataclass
@@ -221,8 +253,17 @@ class PhysicalProblem:
         self.wrench = np.zeros(6) if loads is None else loads.wrench
         self.n_force_rows = 0 if self.force_max is None else 6 * self.n
         with_offset = g.joint_offset > 0
-        moving = member_table(self.n, with_offset).module >= 0
-        self.member_index = member_point_index(self.n, with_offset)[moving]
+        table = member_table(self.n, with_offset)
+        index = member_point_index(self.n, with_offset)
+        self.member_index = index[table.module >= 0]
+        self.required_self = opts.required_self_clearance + self.margin
+        #: Every member's end points and module (base battens ``-1``), for the self pairs.
+        self.self_ends = np.ascontiguousarray(index, dtype=np.int64)
+        self.self_module = np.ascontiguousarray(table.module, dtype=np.int64)
+        #: The self pairs ``a < b`` the solver sees, sorted (:meth:`screen_self`).
+        self.self_rows = np.zeros((0, 2), dtype=np.int64)
+        #: Surface distance beyond which a self row reads as this constant (length unit).
+        self.self_reach = self.required_self + 2.0 * SELF_SLACK * g.batten
         self.obstacles = tuple(sc.obstacles)
         self.pairs: np.ndarray | None = None
         self._cache: Evaluation | None = None
@@ -295,6 +336,7 @@ class PhysicalProblem:
                 )
             clear = np.concatenate(parts) if parts else np.zeros(0)
             cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
+        s_clear, s_jac = self._self_terms(tp.points, tp.jacobian)
         forces = jac = None
         if self.force_max is not None:
             jac = np.concatenate([tp.node_jacobian[-1], om])
@@ -314,10 +356,41 @@ class PhysicalProblem:
             None,
             pose if jac is not None else None,
             jac,
+            s_clear,
+            s_jac,
         )
         self._cache = ev
         self._angles = pose.angles
         return ev
+
+    def _self_terms(self, points: np.ndarray, jacobian: np.ndarray):
+        """Values (s,) and Jacobian (s, 3n) of the self rows at joints ``points`` (P, 3)."""
+        r, n3 = len(self.self_rows), 3 * self.n
+        value, jac = np.full(r, self.self_reach), np.zeros((r, n3))
+        if not r:
+            return value, jac
+        pairs, d, st, u = _self.self_pairs(
+            np.ascontiguousarray(points), self.self_ends, self.self_module,
+            self.scene.planner.member_radius, self.self_reach,
+        )  # fmt: skip
+        if not len(pairs):
+            return value, jac
+        m = len(self.self_module)
+        keys = self.self_rows[:, 0] * m + self.self_rows[:, 1]
+        found = pairs[:, 0] * m + pairs[:, 1]
+        pos = np.minimum(np.searchsorted(keys, found), r - 1)
+        hit = keys[pos] == found
+        k, pos = np.flatnonzero(hit), pos[hit]
+        value[pos] = d[k]
+        s, t, uk = st[k, 0, None], st[k, 1, None], u[k]
+        ea, eb = self.self_ends[pairs[k, 0]], self.self_ends[pairs[k, 1]]
+        jac[pos] = (
+            np.einsum("rc,rcx->rx", (1.0 - s) * uk, jacobian[ea[:, 0]])
+            + np.einsum("rc,rcx->rx", s * uk, jacobian[ea[:, 1]])
+            - np.einsum("rc,rcx->rx", (1.0 - t) * uk, jacobian[eb[:, 0]])
+            - np.einsum("rc,rcx->rx", t * uk, jacobian[eb[:, 1]])
+        )
+        return value, jac
 
     # ------------------------------------------------------------------ objectives (of y)
 
@@ -378,13 +451,16 @@ class PhysicalProblem:
         return self.evaluate(self.to_x(y)).tip_jacobian * (self.width / self.length)
 
     def inequality(self, y) -> np.ndarray:
-        """Clearance rows ``(d - rho - c - margin) / L``, the hard normal row, the force rows.
+        """Clearance rows ``(d - rho - c - margin) / L``, the self rows, the normal, the forces.
 
-        All ``>= 0``; the force rows are ``(f_max - f) / f_max`` then
-        ``(f_max + f) / f_max`` (3n each).
+        All ``>= 0``; the self rows are ``(d_ab - 2 rho - c_s - margin) / L``; the
+        force rows are ``(f_max - f) / f_max`` then ``(f_max + f) / f_max`` (3n each).
         """
         ev = self.evaluate(self.to_x(y))
-        rows = [(ev.clearance - self.required) / self.length]
+        rows = [
+            (ev.clearance - self.required) / self.length,
+            (ev.self_clearance - self.required_self) / self.length,
+        ]
         if self.normal_hard:
             rows.append(np.array([ev.normal @ self.normal_goal - self.normal_cos]))
         if self.force_max is not None and ev.forces is not None:
@@ -395,7 +471,10 @@ class PhysicalProblem:
     def inequality_jac(self, y) -> np.ndarray:
         """Jacobian of :meth:`inequality` w.r.t. ``y``, shape (rows, 3n)."""
         ev = self.evaluate(self.to_x(y))
-        rows = [ev.clearance_jacobian * (self.width / self.length)]
+        rows = [
+            ev.clearance_jacobian * (self.width / self.length),
+            ev.self_jacobian.reshape(-1, 3 * self.n) * (self.width / self.length),
+        ]
         if self.normal_hard:
             rows.append((self.normal_goal @ ev.normal_jacobian)[None, :] * self.width)
         if self.force_max is not None and ev.chain_jacobian is not None and ev.pose is not None:
@@ -411,13 +490,13 @@ class PhysicalProblem:
 
     @property
     def n_inequalities(self) -> int:
-        """Number of inequality rows the solver sees (screened-in pairs, normal, forces)."""
+        """Number of inequality rows the solver sees (screened-in pairs, self, normal, forces)."""
         n_pairs = (
             len(self.obstacles) * len(self.member_index)
             if self.pairs is None
             else int(np.count_nonzero(self.pairs))
         )
-        return n_pairs + int(self.normal_hard) + self.n_force_rows
+        return n_pairs + len(self.self_rows) + int(self.normal_hard) + self.n_force_rows
 
     # ------------------------------------------------------------------ screening
 
@@ -447,7 +526,57 @@ class PhysicalProblem:
             self.pairs = None
         else:
             self.pairs = self.all_clearances(x) - self.required < distance
-        return self.n_inequalities - int(self.normal_hard) - self.n_force_rows
+        return self.n_inequalities - len(self.self_rows) - int(self.normal_hard) - self.n_force_rows
+
+    def _self_within(self, x: np.ndarray, within: float) -> np.ndarray:
+        """The self pairs ``a < b`` within surface distance ``within`` at ``x``, shape (r, 2)."""
+        x = np.asarray(x, dtype=float).ravel()
+        pose = chain_fk(self.scene.module, x.reshape(self.n, 3), initial=self._angles)
+        pts = np.ascontiguousarray(joint_points(self.scene.module, pose))
+        rho = self.scene.planner.member_radius
+        return _self.self_pairs(pts, self.self_ends, self.self_module, rho, within)[0]
+
+    def screen_self(self, x: np.ndarray | None, extra: np.ndarray | None = None) -> int:
+        """Set the self rows: the pairs within ``c_s + SELF_SLACK L`` at ``x``, plus ``extra``.
+
+        ``x = None`` clears them. Returns their count.
+        """
+        self._cache = None
+        if x is None:
+            self.self_rows = np.zeros((0, 2), dtype=np.int64)
+            return 0
+        near = self._self_within(x, self.required_self + SELF_SLACK * self.length)
+        rows = near if extra is None else np.concatenate([near, extra.reshape(-1, 2)])
+        self.self_rows = np.unique(rows.astype(np.int64), axis=0).reshape(-1, 2)
+        return len(self.self_rows)
+
+    def self_short(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """Largest violation (length unit) of the self pairs that are not rows, and those pairs.
+
+        Returns
+        -------
+        violation : float
+            ``max(0, c_s + margin - d_ab + 2 rho)`` over the pairs below it (0 if none).
+        pairs : array of int64, shape (r, 2)
+            The self pairs closer than ``c_s + margin`` that are not rows.
+        """
+        x = np.asarray(x, dtype=float).ravel()
+        pose = chain_fk(self.scene.module, x.reshape(self.n, 3), initial=self._angles)
+        pts = np.ascontiguousarray(joint_points(self.scene.module, pose))
+        rho = self.scene.planner.member_radius
+        pairs, d, _, _ = _self.self_pairs(
+            pts, self.self_ends, self.self_module, rho, self.required_self
+        )
+        if not len(pairs):
+            return 0.0, pairs
+        m = len(self.self_module)
+        listed = np.isin(
+            pairs[:, 0] * m + pairs[:, 1], self.self_rows[:, 0] * m + self.self_rows[:, 1]
+        )
+        short = ~listed & (d < self.required_self)
+        if not short.any():
+            return 0.0, pairs[:0]
+        return float((self.required_self - d[short]).max()), pairs[short]
 
     def screened_out_violation(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """Largest violation (length unit) of the pairs screened out, and the violated ones.
@@ -473,14 +602,14 @@ class PhysicalProblem:
 
         Returns
         -------
-        array, shape (k * m_free + normal + force rows,)
-            Zero for the screened-out pairs; the normal's and the force rows'
-            multipliers follow as the solver saw them.
+        array, shape (k * m_free + self rows + normal + force rows,)
+            Zero for the screened-out pairs; the self rows', the normal's and
+            the force rows' multipliers follow as the solver saw them.
         """
         lam = np.asarray(ineq_multipliers, dtype=float)
         if self.pairs is None:
             return lam.copy()
-        rest = int(self.normal_hard) + self.n_force_rows
+        rest = len(self.self_rows) + int(self.normal_hard) + self.n_force_rows
         out = np.zeros(self.pairs.size + rest)
         n_seen = int(np.count_nonzero(self.pairs))
         out[: self.pairs.size][self.pairs.ravel()] = lam[:n_seen]
@@ -535,6 +664,7 @@ class PhysicalProblem:
             comp = float(np.abs(lam * c).max())
         if self.pairs is not None:  # the pairs the solver did not see have zero multipliers
             primal = max(primal, self.screened_out_violation(self.to_x(y))[0] / self.length)
+        primal = max(primal, self.self_short(self.to_x(y))[0] / self.length)
         at_lo, at_hi = y <= BOUND_ACTIVE_TOL, y >= 1.0 - BOUND_ACTIVE_TOL
         mu = np.where(at_lo, np.maximum(r, 0.0), 0.0) - np.where(at_hi, np.maximum(-r, 0.0), 0.0)
         stat = float(np.abs(r - mu).max())

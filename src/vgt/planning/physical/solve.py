@@ -22,6 +22,11 @@ __all__ = ["SCREEN_ROUNDS", "polish_tip", "single_blas_thread", "slsqp_solve"]
 #: before the solve is repeated with every pair.
 SCREEN_ROUNDS = 3
 
+#: Re-solves allowed in all for pairs (obstacle or self) that end violated unseen;
+#: the self rows only grow, so a solve that still ends through itself stops here
+#: and the from-scratch check refuses it.
+MAX_ROUNDS = 2 * SCREEN_ROUNDS
+
 
 def _slsqp_once(problem: PhysicalProblem, x0, phase: str, opts):
     """One scipy SLSQP run on the rows the problem currently sees."""
@@ -52,7 +57,10 @@ def slsqp_solve(problem: PhysicalProblem, x0, phase: str, opts, target=None):
     at the end every pair is re-evaluated and, if a screened-out pair is
     violated, it joins the set (with every pair now within the screen
     distance) and the solve resumes from there, at most
-    :data:`SCREEN_ROUNDS` times before the screen is dropped.
+    :data:`SCREEN_ROUNDS` times before the screen is dropped. The self rows
+    likewise (:meth:`PhysicalProblem.screen_self`): the pairs near contact at
+    ``x0``, then those a solve ended below ``self_clearance`` with, with the
+    pairs near contact there (at most :data:`MAX_ROUNDS` re-solves in all).
 
     Returns
     -------
@@ -74,17 +82,23 @@ def slsqp_solve(problem: PhysicalProblem, x0, phase: str, opts, target=None):
             move = float(np.linalg.norm(problem.evaluate(x).tip - problem.target))
             distance = opts["screen"] * problem.length + move
             problem.screen(x, distance)
+        problem.screen_self(x)
         nit, rounds = 0, 0
         while True:
             res = _slsqp_once(problem, x, phase, opts)
             nit += int(res.nit)
             x = problem.to_x(res.x)
-            if problem.pairs is None:
-                break
-            viol, short = problem.screened_out_violation(x)
-            if viol == 0.0:
+            viol, short = 0.0, None
+            if problem.pairs is not None:
+                viol, short = problem.screened_out_violation(x)
+            self_viol, self_short = problem.self_short(x)
+            if (viol == 0.0 and self_viol == 0.0) or rounds >= MAX_ROUNDS:
                 break
             rounds += 1
+            if self_viol > 0.0:
+                problem.screen_self(x, np.concatenate([problem.self_rows, self_short]))
+            if viol == 0.0 or short is None or problem.pairs is None:
+                continue
             if rounds >= SCREEN_ROUNDS:
                 problem.screen(x, np.inf)
             else:
@@ -106,6 +120,7 @@ def slsqp_solve(problem: PhysicalProblem, x0, phase: str, opts, target=None):
         problem.target = saved
         if problem.pairs is not None:
             problem.screen(x0, np.inf)
+        problem.screen_self(None)
 
 
 def polish_tip(problem: PhysicalProblem, x: np.ndarray, iters: int = 6) -> np.ndarray:
