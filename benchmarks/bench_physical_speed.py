@@ -31,7 +31,16 @@ valid plan exists):
 - ``n=N 3 spheres`` for N in 5, 10, 20, 40, 80, 160 (no SLSQP reference at 160);
 - ``caged``: the target inside a closed box of six slabs (family d of
   ``bench_hard_scenes.py``); success there means refused, never converged;
-- ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a).
+- ``narrow``: the narrow passages of ``bench_hard_scenes.py`` (family a);
+- ``curled 15-21``: no obstacles, 15-21 modules, members of radius 5 and
+  ``self_clearance`` 20, the target the tip of a witness curled back beside
+  itself (every module bent by the same share of its stroke, the bend direction
+  turning slowly: a helix), the witness clear of itself by 20 but by less than
+  a batten (:func:`curled_cases`), planned from the straight start.
+
+The yardstick (:mod:`benchmarks.yardstick`, the SLSQP rod problem the issues'
+speed bars are stated against) is timed in this process before the groups and
+after them; ``x yard`` is a planner's median over the mean of the two.
 
 Columns: success share, median and p90 time per plan (ms), median SQP
 iterations, median time per iteration (ms), the number of the structured planner's
@@ -89,6 +98,35 @@ def hard_cases(family: str, count: int, kind: str | None = None, seed: int = 7):
     cases = make_cases(family, 4 * count if kind else count, seed)
     picked = [c for c in cases if kind is None or c.kind == kind][:count]
     return [(c.scene, c.target, c.witness is None) for c in picked]
+
+
+def _helix(scene, bend: float, turn: float) -> np.ndarray:
+    """Every module bent by ``bend`` of its half stroke, the bend turning ``turn`` rad a module."""
+    g = scene.module
+    mid, half = 0.5 * (g.actuator_min + g.actuator_max), 0.5 * (g.actuator_max - g.actuator_min)
+    phi = turn * np.arange(scene.n_modules)[:, None] + 2 * np.pi * np.arange(3)[None, :] / 3
+    return mid + bend * half * np.cos(phi)
+
+
+def curled_cases(count: int, seed: int = 23):
+    """15-21 modules curled beside themselves: witnesses clear of themselves by 20 to L + 20."""
+    from dataclasses import replace
+
+    from vgt.truss import self_clearance
+
+    rng = np.random.default_rng(seed)
+    base = vgt.paper_example()
+    paper = replace(base.paper, weights=float(base.paper.weights[0]))
+    planner = replace(base.planner, member_radius=5.0, self_clearance=20.0)
+    out = []
+    while len(out) < count:
+        n = int(rng.integers(15, 22))
+        scene = replace(base, n_modules=n, paper=paper, obstacles=(), planner=planner)
+        act = _helix(scene, rng.uniform(0.8, 1.0), rng.uniform(0.0, 0.04))
+        own = float(self_clearance(scene.module, act, 5.0))
+        if 20.0 < own < scene.module.batten + 20.0:
+            out.append((scene, vgt.fk(scene, act).tip, False))
+    return out
 
 
 # ----------------------------------------------------------------------------- IPOPT
@@ -341,6 +379,7 @@ def main(argv=None) -> int:
         groups.append((f"n={n} 3 spheres", lambda n=n, c=count: sphere_cases(n, c), n <= 40))
     groups.append(("caged", lambda: hard_cases("d", 3 if q else 6, "caged"), True))
     groups.append(("narrow", lambda: hard_cases("a", 10 if q else 30), True))
+    groups.append(("curled 15-21", lambda: curled_cases(6 if q else 20), True))
     # warm-up (imports, kernel compilation or cache loading, first QP solver loads)
     # outside the timings; warm_up also compiles the long chains' lifted QP path
     warm_up()
@@ -349,9 +388,14 @@ def main(argv=None) -> int:
         _plan_slsqp(scene, target)
     for scene, target, _ in hard_cases("d", 1, "caged"):
         vgt.plan(scene, target)
+    from benchmarks.yardstick import yardstick
+
+    yard_before = 1e3 * yardstick()
+    results = []
     head = (
         f"{'case':18s} {'planner':10s} {'n':>3s} {'success':>8s} {'median':>9s} {'p90':>9s} "
         f"{'iters':>6s} {'ms/iter':>8s} {'false':>5s} {'fallbk':>6s} {'direct':>6s} {'ratio':>7s}"
+        f" {'x yard':>7s}"
     )
     print(head)
     print("-" * len(head))
@@ -367,7 +411,9 @@ def main(argv=None) -> int:
             planners.append("condensed")
         if have_ipopt and 0 < n_mod <= 40:
             planners.append("ipopt")
-        rows = run(planners, cases)
+        results.append((label, run(planners, cases)))
+    yard = 0.5 * (yard_before + 1e3 * yardstick())
+    for label, rows in results:
         base = rows["auto"]["median"]
         for p, r in rows.items():
             ratio = "" if p == "auto" else f"{r['median'] / base:6.1f}x"
@@ -375,8 +421,9 @@ def main(argv=None) -> int:
                 f"{label:18s} {p:10s} {r['count']:3d} {r['rate']:8.1%} {r['median']:9.1f} "
                 f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
                 f"{r['fallback'] if p == 'auto' else '':>6} "
-                f"{r['direct'] if p == 'auto' else '':>6} {ratio:>7s}"
+                f"{r['direct'] if p == 'auto' else '':>6} {ratio:>7s} {r['median'] / yard:6.1f}x"
             )
+    print(f"yardstick (benchmarks/yardstick.py) {yard:.2f} ms, mean of before and after")
     if "paper".startswith(args.only) or not args.only:
         print(paper_path())
     print(
