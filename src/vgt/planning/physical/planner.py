@@ -124,6 +124,7 @@ class _Attempt:
     multipliers: np.ndarray | None = None
     kkt: KKTResidual | None = None
     screen_rounds: int = 0
+    self_rows: int = 0
 
     @property
     def ok(self) -> bool:
@@ -402,8 +403,9 @@ class SLSQPPlanner:
         mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
         rounds = int(getattr(res, "screen_rounds", 0))
         return _Attempt(
-            strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds
-        )
+            strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds,
+            int(getattr(res, "self_rows", 0)),
+        )  # fmt: skip
 
     def reach_then_exact(self, name: str, x0) -> _Attempt | None:
         """``reach`` from ``x0``; if it gets to the target, ``exact`` from there."""
@@ -627,6 +629,7 @@ class SLSQPPlanner:
             "n_constraints": problem.n_inequalities + 3,
             "phase": best.phase,
             "screen_rounds": sum(a.screen_rounds for a in attempts + reaches),
+            "self_rows": best.self_rows,
             "kkt": None if best.kkt is None else best.kkt.as_dict(),
         }
         kkt_residual = np.nan if best.kkt is None else best.kkt.residual

@@ -68,7 +68,8 @@ def slsqp_solve(problem: PhysicalProblem, x0, phase: str, opts, target=None):
         End point (tip-polished for ``"exact"``).
     res : OptimizeResult
         scipy's result of the last run (``nit`` summed over the runs);
-        ``multipliers`` scattered to one per pair (:meth:`PhysicalProblem.full_multipliers`).
+        ``multipliers`` scattered to one per pair (:meth:`PhysicalProblem.full_multipliers`);
+        ``self_rows`` the number of self rows of the last run.
     kkt : KKTResidual or None
         Of the end point for the whole problem (every pair).
     """
@@ -109,6 +110,7 @@ def slsqp_solve(problem: PhysicalProblem, x0, phase: str, opts, target=None):
             x = polish_tip(problem, x)
         res.nit = nit
         res.screen_rounds = rounds
+        res.self_rows = len(problem.self_rows)
         mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
         n_eq = 3 if phase == "exact" else 0
         kkt = None
