@@ -124,6 +124,7 @@ class _Attempt:
     multipliers: np.ndarray | None = None
     kkt: KKTResidual | None = None
     screen_rounds: int = 0
+    self_rows: int = 0
 
     @property
     def ok(self) -> bool:
@@ -236,6 +237,21 @@ def checked_message(chk: PhysicalCheck, unconverged: str | None) -> str:
     return (
         f"The solver stopped before its stopping test ({unconverged}): the configuration "
         f"passes every check ({facts[:-1]}) but is not certified optimal."
+    )
+
+
+def _held_by_itself(chk: PhysicalCheck, length: float) -> str:
+    """A sentence naming the self pair of a closest tip pressed against the arm itself, or ''.
+
+    Pressed: within ``NEAR_MISS * length`` of the required self-clearance.
+    """
+    gap = chk.min_self_clearance - chk.required_self_clearance
+    if chk.self_pair is None or not gap <= NEAR_MISS * length:
+        return ""
+    a, b = chk.self_pair
+    return (
+        f" There the arm is pressed against itself: {a} to {b} at self-clearance "
+        f"{chk.min_self_clearance:.6g} (required {chk.required_self_clearance:g})."
     )
 
 
@@ -387,8 +403,9 @@ class SLSQPPlanner:
         mult = np.asarray(getattr(res, "multipliers", np.zeros(0)), dtype=float)
         rounds = int(getattr(res, "screen_rounds", 0))
         return _Attempt(
-            strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds
-        )
+            strategy, x, chk, int(res.status), msg, int(res.nit), f, phase, mult, kkt, rounds,
+            int(getattr(res, "self_rows", 0)),
+        )  # fmt: skip
 
     def reach_then_exact(self, name: str, x0) -> _Attempt | None:
         """``reach`` from ``x0``; if it gets to the target, ``exact`` from there."""
@@ -557,6 +574,7 @@ class SLSQPPlanner:
                     f"{name} violated by {v:.3g}" for name, v in near.checked.violations
                 )
                 extra = f" The best configuration on the target ({near.strategy}) has {what}."
+            extra = _held_by_itself(closest.checked, problem.length) + extra
             return finish(
                 closest,
                 "unreachable",
@@ -611,6 +629,7 @@ class SLSQPPlanner:
             "n_constraints": problem.n_inequalities + 3,
             "phase": best.phase,
             "screen_rounds": sum(a.screen_rounds for a in attempts + reaches),
+            "self_rows": best.self_rows,
             "kkt": None if best.kkt is None else best.kkt.as_dict(),
         }
         kkt_residual = np.nan if best.kkt is None else best.kkt.residual
