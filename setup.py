@@ -4,7 +4,7 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 # -O2 and no -march=native: a wheel built here must run on other CPUs
-KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "self_clearance", "servo"]
+KERNELS = ["kinematics", "paper", "distance", "check", "riccati", "self_clearance", "servo", "motion"]
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])
     for name in KERNELS

@@ -23,7 +23,6 @@ _COMMANDS = (reproduce, plan, move, track, servo, workspace, sweep, statics, fk,
 _EXTRAS = {
     "matplotlib": "plot",
     "ruckig": "motion",
-    "toppra": "motion",
     "ompl": "motion",
     "tqdm": "progress",
     "dask": "workspace",

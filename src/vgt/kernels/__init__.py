@@ -45,14 +45,20 @@ Modules:
 - ``vgt.kernels.servo``: the real-time servo's tick: the data of its QP
   (tip and normal tasks, bounds with the stroke's braking room, the
   dampers' right-hand sides) and the command and its status after the solve
-  (used by ``vgt.motion.servo``).
+  (used by ``vgt.motion.servo``);
+- ``vgt.kernels.motion``: motion planning's time-optimal path
+  parameterisation (TOPP-RA: controllable sets by exact Fourier-Motzkin
+  projection of each stage's polygon, then the greedy forward pass) (used by
+  ``vgt.motion.path_timing``).
 """
 
 #: The compiled modules (setup.py's ``KERNELS``).
-MODULES = ("kinematics", "paper", "distance", "check", "riccati", "self_clearance", "servo")
+MODULES = (
+    "kinematics", "paper", "distance", "check", "riccati", "self_clearance", "servo", "motion",
+)  # fmt: skip
 
 try:
-    from . import check, distance, kinematics, paper, riccati, self_clearance, servo
+    from . import check, distance, kinematics, motion, paper, riccati, self_clearance, servo
 except ImportError as err:  # a checkout whose extensions were never built
     raise ImportError(
         f"vgt.kernels ({', '.join(MODULES)}) is not compiled: install the package (pip install . "
@@ -60,4 +66,6 @@ except ImportError as err:  # a checkout whose extensions were never built
         "compiler and the Python headers are needed"
     ) from err
 
-__all__ = ["check", "distance", "kinematics", "paper", "riccati", "self_clearance", "servo"]
+__all__ = [
+    "check", "distance", "kinematics", "motion", "paper", "riccati", "self_clearance", "servo",
+]  # fmt: skip

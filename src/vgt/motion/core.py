@@ -13,6 +13,7 @@ import numpy as np
 from .._progress import progress_bar
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
+from ..planning.physical.solve import single_blas_thread
 from ..scene import MotionLimits, Scene
 from .clearance import SegmentCertificate, check_actuators, sample_clearances, unclear
 from .path import PathResult, find_path
@@ -330,7 +331,8 @@ def plan_motion(
     lim = scene.motion if limits is None else limits
     bar = progress_bar(3, progress)
     try:
-        motion = _plan_and_sample(scene, start, goal, rate, lim, bar, path_options)
+        with single_blas_thread():  # SLSQP's tiny dense algebra: threads only add waiting
+            motion = _plan_and_sample(scene, start, goal, rate, lim, bar, path_options)
     finally:
         bar.close()
     if raise_on_failure and not motion.success:

@@ -23,6 +23,7 @@ previous one).
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 from dataclasses import dataclass, field
 
@@ -174,6 +175,7 @@ def find_detour(
     maxiter: int = 100,
     score=None,
     screen: float = 0.3,
+    stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal`` of least max-norm length (local optimum).
 
@@ -199,6 +201,9 @@ def find_detour(
     score : callable, optional
         ``score(waypoints) -> float`` ranks the certified candidates (smaller
         is better; ``inf`` rejects one); default their max-norm length.
+    stage : callable, optional
+        ``stage(name)`` returns a context manager that times a stage; the
+        edge certificates are timed as ``"certify"``.
 
     Returns
     -------
@@ -206,7 +211,9 @@ def find_detour(
         ``method`` is ``"straight"`` or ``"waypoints"`` on success.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    cert = certify_segment(scene, start, goal)
+    timed = stage if stage is not None else (lambda name: contextlib.nullcontext())
+    with timed("certify"):
+        cert = certify_segment(scene, start, goal)
     straight = np.stack([start, goal])
     if cert.certified:
         return PathResult(straight, [cert], True, "straight", "the straight move is clear")
@@ -231,7 +238,8 @@ def find_detour(
                 continue
             wp = mid + half * z
             wp[0], wp[-1] = start, goal
-            certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
+            with timed("certify"):
+                certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
             if not all(c.certified for c in certs):
                 history.append(f"K={k}: an edge is not certified")
                 continue

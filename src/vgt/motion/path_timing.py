@@ -3,8 +3,9 @@ r"""Time-optimal timing along a fixed path, with bounded jerk.
 Given a path ``q(s)`` (C2, bounded third derivative), the timing ``s(t)`` is
 built in two steps.
 
-1. **TOPP-RA** (the ``toppra`` package, reachability analysis with its
-   Seidel LP solver) finds the time-optimal ``s(t)`` under the per-actuator
+1. **TOPP-RA** (reachability analysis, the compiled
+   ``vgt.kernels.motion.reachability_profile``; the ``toppra`` package is its
+   test oracle) finds the time-optimal ``s(t)`` under the per-actuator
    velocity and acceleration limits, with rest at both ends. Its path
    acceleration ``s''`` is piecewise constant, so its jerk is unbounded.
 2. **Bounded-jerk smoothing.** The path velocity is replaced by its moving
@@ -42,6 +43,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from ..errors import PlanningError
+from ..kernels import motion as kmotion
 
 __all__ = ["PathTiming", "time_path"]
 
@@ -107,48 +109,22 @@ class PathTiming:
 def _toppra_profile(path: PathFn, length: float, vlim, amax, grid: np.ndarray):
     """TOPP-RA's time-optimal path velocities ``s'`` at ``grid``, rest to rest.
 
-    ``vlim`` (grid size, d) are velocity limits varying along the path
-    (interpolated between grid points), ``amax`` (d,) the acceleration limits.
+    ``vlim`` (grid size, d) are velocity limits varying along the path, ``amax``
+    (d,) the acceleration limits. The reachability analysis is the compiled
+    ``vgt.kernels.motion.reachability_profile`` (interpolated acceleration
+    rows, as the ``toppra`` package's default; the tests compare the two).
     """
-    import toppra  # optional extra "motion"
-    import toppra.algorithm
-    import toppra.constraint
-
-    class _Path(toppra.interpolator.AbstractGeometricPath):
-        def __call__(self, uu, order=0):  # unit parameter u = s / length: better conditioned
-            return path(length * np.atleast_1d(uu), order) * length**order
-
-        @property
-        def dof(self):
-            return vlim.shape[1]
-
-        @property
-        def path_interval(self):
-            return np.array([0.0, 1.0])
-
-    unit = grid / length
-    bounds = np.stack([-vlim, vlim], axis=-1)  # (grid size, d, 2)
-
-    def vel(u):
-        j = int(np.searchsorted(unit, u))
-        if j < unit.size and unit[j] == u:  # toppra asks at the grid points: np.interp's value
-            return bounds[j]
-        v = np.array([np.interp(u, unit, vlim[:, k]) for k in range(vlim.shape[1])])
-        return np.column_stack([-v, v])
-
-    cons = [
-        toppra.constraint.JointVelocityConstraintVarying(vel),
-        toppra.constraint.JointAccelerationConstraint(np.column_stack([-amax, amax])),
-    ]
-    inst = toppra.algorithm.TOPPRA(
-        cons, _Path(), gridpoints=unit, parametrizer="ParametrizeConstAccel"
-    )
-    inst.compute_parameterization(0.0, 0.0)
-    sd = inst.problem_data.sd_vec
-    sd = None if sd is None else sd * length
-    if sd is None or not np.all(np.isfinite(sd)):
+    q1 = np.ascontiguousarray(path(grid, 1), dtype=float)
+    q2 = np.ascontiguousarray(path(grid, 2), dtype=float)
+    sd = np.empty(grid.size)
+    sets = np.empty((grid.size, 2))
+    status = kmotion.reachability_profile(
+        np.ascontiguousarray(grid, dtype=float), q1, q2,
+        np.ascontiguousarray(vlim, dtype=float), np.ascontiguousarray(amax, dtype=float), sd, sets,
+    )  # fmt: skip
+    if status != kmotion.PROFILE_OK or not np.all(np.isfinite(sd)):
         raise PlanningError("TOPP-RA found no parameterisation of the path within the limits")
-    return np.maximum(sd, 0.0)
+    return sd
 
 
 def _build(grid: np.ndarray, sd: np.ndarray, tau: float) -> tuple[PPoly, float]:
@@ -280,7 +256,7 @@ def time_path(
         sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
         r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax)
         peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
-        if max(peaks) <= target:
+        if max(peaks) <= target * (1.0 + 1e-9):  # rounding: a rescaled limit lands on target
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
         _lower_locally(vscale, grid, r, target, aim)
         scale_a *= min(1.0, aim * target / peaks[1])

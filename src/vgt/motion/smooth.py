@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from dataclasses import replace
@@ -28,6 +29,7 @@ import numpy as np
 
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
+from ..planning.physical.solve import single_blas_thread
 from ..scene import MotionLimits, Scene
 from .clearance import check_actuators, sample_clearances, unclear
 from .detour import find_detour
@@ -125,18 +127,43 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
     )  # fmt: skip
 
 
-def _fit_and_time(scene: Scene, waypoints, lim: MotionLimits):
+#: The stages of a smooth motion whose wall times ``info["stage_times_s"]`` reports.
+STAGES = ("search", "certify", "fit", "timing", "samples")
+
+
+class _Clock:
+    """Wall time spent in each of :data:`STAGES` (s); ``search`` is the rest of the path search."""
+
+    def __init__(self) -> None:
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+
+    @contextlib.contextmanager
+    def stage(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - t0
+
+
+def _fit_and_time(scene: Scene, waypoints, lim: MotionLimits, clock: _Clock | None = None):
     """(spline, certificate, history, timing or None) of a certified polyline."""
-    spline, cert, history = fit_clear_spline(scene, waypoints)
+    clock = clock or _Clock()
+    with clock.stage("fit"):
+        spline, cert, history = fit_clear_spline(scene, waypoints)
     if spline is None:
         return None, None, history, None
     try:
-        return spline, cert, history, _time_spline(spline, lim)
+        with clock.stage("timing"):
+            return spline, cert, history, _time_spline(spline, lim)
     except PlanningError as err:
         return spline, cert, [*history, str(err)], None
 
 
-def _detour(scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict, bound):
+def _detour(
+    scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict, bound,
+    clock: _Clock,
+):  # fmt: skip
     """The certified polyline whose smooth timing is shortest, and its fitted curve.
 
     Candidates: the exact-Jacobian waypoint optimisation (its own candidates
@@ -151,11 +178,11 @@ def _detour(scene: Scene, start, goal, lim: MotionLimits, sampling: bool, option
     def score(wp) -> float:
         key = np.asarray(wp).tobytes()
         if key not in fitted:
-            fitted[key] = _fit_and_time(scene, wp, lim)
+            fitted[key] = _fit_and_time(scene, wp, lim, clock)
         timing = fitted[key][3]
         return math.inf if timing is None else timing.duration
 
-    exact = find_detour(scene, start, goal, score=score, **options)
+    exact = find_detour(scene, start, goal, score=score, stage=clock.stage, **options)
     if exact.method == "straight":
         return exact, None
     found = [exact] if exact.success else []
@@ -213,8 +240,10 @@ def smooth_motion(
     Trajectory
         ``method="smooth"``, ``status`` ``"ok"`` on success (the statuses of
         :data:`~vgt.motion.core.MOTION_STATUS_MESSAGES`); ``info`` has the path
-        method, the certificate, the TOPP-RA and smoothing numbers and the
-        planning time.
+        method, the certificate, the TOPP-RA and smoothing numbers, the
+        planning time and ``stage_times_s``: the wall time of each of
+        :data:`STAGES` (the waypoint search, the edge certificates, the C2
+        fits with their curve certificates, the timings, the samples).
 
     Raises
     ------
@@ -230,7 +259,10 @@ def smooth_motion(
         raise InputError("rate_hz", rate_hz, "must be a finite number > 0")
     lim = scene.motion if limits is None else limits
     try:
-        return _smooth(scene, start, goal, float(rate_hz), lim, sampling, path, path_options, t0)
+        with single_blas_thread():  # SLSQP's tiny dense algebra: threads only add waiting
+            return _smooth(
+                scene, start, goal, float(rate_hz), lim, sampling, path, path_options, t0
+            )
     except _Failed as err:
         failed = _failure(scene, start, goal, lim, float(rate_hz), err.status, str(err))
         if raise_on_failure:
@@ -272,18 +304,24 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
                           nodes, c, lim, rate_hz, "smooth", time_optimal_bound=0.0,
                           required_clearance=scene.planner.clearance,
                           self_clearance=own)  # fmt: skip
-    fitted = None
+    fitted, clock = None, _Clock()
     if path is None:
-        path, fitted = _detour(scene, start, goal, lim, sampling, path_options, bound)
+        t_path = time.perf_counter()
+        path, fitted = _detour(scene, start, goal, lim, sampling, path_options, bound, clock)
+        t_path = time.perf_counter() - t_path
+        clock.seconds["search"] += t_path - sum(clock.seconds.values())
     if not path.success:
         raise _Failed("no_clear_path", path.message)
-    spline, cert, history, timing = fitted or _fit_and_time(scene, path.waypoints, lim)
+    spline, cert, history, timing = fitted or _fit_and_time(scene, path.waypoints, lim, clock)
     if spline is None:
         why = "no C2 curve near the detour passes the checks: " + "; ".join(history)
         raise _Failed("no_clear_path", why)
     if timing is None:
         raise _Failed("no_timing", history[-1])
-    t, rates, nodes, (clear, own), evaluator = sample_timed_spline(scene, spline, timing, rate_hz)
+    with clock.stage("samples"):
+        t, rates, nodes, (clear, own), evaluator = sample_timed_spline(
+            scene, spline, timing, rate_hz
+        )
     info = {
         "path_method": path.method,
         "waypoints": path.waypoints.tolist(),
@@ -299,6 +337,7 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
         "jerk_window_s": timing.tau,
         "peak_ratio": list(timing.peak_ratio),
         "planning_time_s": time.perf_counter() - t0,
+        "stage_times_s": dict(clock.seconds),
         "history": [*path.history, *history],
     }
     msg = f"{path.message}; a C2 curve through it, TOPP-RA timed with bounded jerk, no stop"

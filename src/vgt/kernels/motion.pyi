@@ -1,0 +1,18 @@
+"""Type stub of the compiled ``vgt.kernels.motion`` (motion.pyx documents it)."""
+
+import numpy as np
+
+PROFILE_OK: int
+PROFILE_EMPTY_SET: int
+PROFILE_START: int
+PROFILE_FORWARD: int
+
+def reachability_profile(
+    grid: np.ndarray,
+    q1: np.ndarray,
+    q2: np.ndarray,
+    vlim: np.ndarray,
+    amax: np.ndarray,
+    sd: np.ndarray,
+    sets: np.ndarray,
+) -> int: ...

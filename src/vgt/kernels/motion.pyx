@@ -1,0 +1,224 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+r"""Motion planning kernels: time-optimal path parameterisation by reachability analysis.
+
+*TOPP-RA* (Pham & Pham, "A new approach to time-optimal path parameterization
+based on reachability analysis", IEEE T-RO 34(3), 2018). A path ``q(s)`` with
+derivatives ``q'(s)``, ``q''(s)`` known at grid points ``s_0 < ... < s_N`` is
+timed with the variables ``x_i = s'^2`` at ``s_i`` and ``u_i = s''`` on
+``[s_i, s_{i+1}]`` (constant), so ``x_{i+1} = x_i + 2 Delta_i u_i``. Stage
+``i`` has the constraints
+
+- velocity: ``0 <= x_i <= min_j (v_ij / |q'_j(s_i)|)^2``;
+- acceleration, *interpolated* (the first-order scheme of the paper and the
+  ``toppra`` package's default for joint accelerations): at both ends of the
+  stage, ``|q'_j(s_i) u + q''_j(s_i) x_i| <= a_j`` and
+  ``|q'_j(s_{i+1}) u + q''_j(s_{i+1}) (x_i + 2 Delta_i u)| <= a_j``.
+
+The controllable sets ``K_i`` (the ``x_i`` from which the rest of the path can
+be timed to stop at ``s_N``) are computed backwards from ``K_N = {0}``: ``K_i``
+is the projection on ``x`` of the stage's polygon in ``(u, x)`` with
+``x + 2 Delta_i u`` in ``K_{i+1}``. The projection is exact by Fourier-Motzkin
+elimination of ``u`` (each pair of an upper and a lower bound of ``u`` gives
+one bound of ``x``; rows free of ``u`` bound ``x`` directly). The forward pass
+from ``x_0 = 0`` takes at each stage the largest ``u`` that keeps the stage's
+rows and ``x_{i+1}`` in ``K_{i+1}``: the time-optimal profile.
+"""
+
+import numpy as np
+
+from libc.math cimport INFINITY, fabs, sqrt
+from libc.stdlib cimport free, malloc
+
+cdef enum:
+    _OK = 0
+    _EMPTY_SET = 1
+    _START = 2
+    _FORWARD = 3
+
+#: Status codes of :func:`reachability_profile`.
+PROFILE_OK = _OK
+PROFILE_EMPTY_SET = _EMPTY_SET  # a controllable set is empty: no timing within the limits
+PROFILE_START = _START  # the start (rest) is not controllable
+PROFILE_FORWARD = _FORWARD  # the forward pass found no admissible step (numerical)
+
+cdef double _TINY = 1e-12  # |coefficient of u| below this times the row's scale: a row free of u
+
+
+cdef Py_ssize_t _stage_rows(const double[::1] grid, const double[:, ::1] q1,
+                            const double[:, ::1] q2, const double[::1] amax,
+                            const double[:, ::1] vlim, Py_ssize_t i, double klo, double khi,
+                            double* c, double* d, double* e) noexcept nogil:
+    """Rows ``c u + d x <= e`` of stage ``i`` with ``x + 2 Delta u`` in ``[klo, khi]``."""
+    cdef Py_ssize_t j, r = 0, dof = q1.shape[1]
+    cdef double delta = grid[i + 1] - grid[i], xmax = INFINITY, v, cu, dx
+    for j in range(dof):
+        if amax[j] < INFINITY:
+            cu = q1[i, j]
+            dx = q2[i, j]
+            c[r] = cu
+            d[r] = dx
+            e[r] = amax[j]
+            c[r + 1] = -cu
+            d[r + 1] = -dx
+            e[r + 1] = amax[j]
+            cu = q1[i + 1, j] + 2.0 * delta * q2[i + 1, j]
+            dx = q2[i + 1, j]
+            c[r + 2] = cu
+            d[r + 2] = dx
+            e[r + 2] = amax[j]
+            c[r + 3] = -cu
+            d[r + 3] = -dx
+            e[r + 3] = amax[j]
+            r += 4
+        if fabs(q1[i, j]) > 0.0:
+            v = vlim[i, j] / fabs(q1[i, j])
+            if v * v < xmax:
+                xmax = v * v
+    c[r] = 0.0
+    d[r] = -1.0
+    e[r] = 0.0
+    r += 1
+    if xmax < INFINITY:
+        c[r] = 0.0
+        d[r] = 1.0
+        e[r] = xmax
+        r += 1
+    c[r] = 2.0 * delta
+    d[r] = 1.0
+    e[r] = khi
+    c[r + 1] = -2.0 * delta
+    d[r + 1] = -1.0
+    e[r + 1] = -klo
+    return r + 2
+
+
+cdef void _project(Py_ssize_t rows, const double* c, const double* d, const double* e,
+                   double* lo, double* hi) noexcept nogil:
+    """The interval ``[lo, hi]`` of ``x`` for which some ``u`` meets every row (Fourier-Motzkin)."""
+    cdef Py_ssize_t p, m
+    cdef double scale, a, b, cp, cm
+    lo[0] = -INFINITY
+    hi[0] = INFINITY
+    for p in range(rows):
+        scale = fabs(c[p]) + fabs(d[p])
+        if fabs(c[p]) <= _TINY * scale:  # free of u: d x <= e
+            if d[p] > 0.0:
+                hi[0] = e[p] / d[p] if e[p] / d[p] < hi[0] else hi[0]
+            elif d[p] < 0.0:
+                lo[0] = e[p] / d[p] if e[p] / d[p] > lo[0] else lo[0]
+            elif e[p] < 0.0:
+                lo[0] = INFINITY
+            continue
+        if c[p] < 0.0:
+            continue
+        cp = c[p]
+        for m in range(rows):
+            scale = fabs(c[m]) + fabs(d[m])
+            if c[m] >= -_TINY * scale:
+                continue
+            cm = c[m]
+            # u <= (e_p - d_p x) / c_p and u >= (e_m - d_m x) / c_m
+            a = d[p] / cp - d[m] / cm
+            b = e[p] / cp - e[m] / cm
+            if a > 0.0:
+                hi[0] = b / a if b / a < hi[0] else hi[0]
+            elif a < 0.0:
+                lo[0] = b / a if b / a > lo[0] else lo[0]
+            elif b < 0.0:
+                lo[0] = INFINITY
+
+
+cdef double _largest_u(Py_ssize_t rows, const double* c, const double* d, const double* e,
+                       double x, double* least) noexcept nogil:
+    """The largest ``u`` the rows allow at ``x`` (``least`` gets the smallest)."""
+    cdef Py_ssize_t r
+    cdef double top = INFINITY, bottom = -INFINITY, scale, v
+    for r in range(rows):
+        scale = fabs(c[r]) + fabs(d[r])
+        if fabs(c[r]) <= _TINY * scale:
+            continue
+        v = (e[r] - d[r] * x) / c[r]
+        if c[r] > 0.0:
+            top = v if v < top else top
+        else:
+            bottom = v if v > bottom else bottom
+    least[0] = bottom
+    return top
+
+
+def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
+                         const double[:, ::1] q2, const double[:, ::1] vlim,
+                         const double[::1] amax, double[::1] sd, double[:, ::1] sets):
+    """The time-optimal rest-to-rest path velocity ``s'`` at the grid points (TOPP-RA).
+
+    Parameters
+    ----------
+    grid : array, shape (N + 1,)
+        Increasing path parameters ``s_i``.
+    q1, q2 : array, shape (N + 1, d)
+        ``q'(s_i)`` and ``q''(s_i)`` (coordinate per unit ``s``, per unit ``s^2``).
+    vlim : array, shape (N + 1, d)
+        Velocity limit of each coordinate at each grid point (``inf``: none).
+    amax : array, shape (d,)
+        Acceleration limits (``inf``: none).
+    sd : array, shape (N + 1,)
+        Output: ``s'`` at the grid points (``s'_0 = s'_N = 0``).
+    sets : array, shape (N + 1, 2)
+        Output: the controllable sets ``K_i`` of ``s'^2`` (lower, upper).
+
+    Returns
+    -------
+    int
+        ``PROFILE_OK``; ``PROFILE_EMPTY_SET`` (no timing within the limits),
+        ``PROFILE_START`` or ``PROFILE_FORWARD``: ``sd`` is then undefined.
+    """
+    cdef Py_ssize_t n = grid.shape[0] - 1, dof = q1.shape[1], i, rows
+    cdef Py_ssize_t size = 4 * dof + 6
+    cdef double lo, hi, x, u, least, tol, delta
+    cdef int status = _OK
+    if (q1.shape[0] != n + 1 or q2.shape[0] != n + 1 or vlim.shape[0] != n + 1
+            or q2.shape[1] != dof or vlim.shape[1] != dof or amax.shape[0] != dof
+            or sd.shape[0] != n + 1 or sets.shape[0] != n + 1 or sets.shape[1] != 2 or n < 1):
+        raise ValueError("reachability_profile: inconsistent shapes")
+    cdef double* c = <double*>malloc(3 * size * sizeof(double))
+    if c == NULL:
+        raise MemoryError()
+    cdef double* d = c + size
+    cdef double* e = c + 2 * size
+    try:
+        with nogil:
+            sets[n, 0] = 0.0
+            sets[n, 1] = 0.0
+            for i in range(n - 1, -1, -1):
+                rows = _stage_rows(grid, q1, q2, amax, vlim, i, sets[i + 1, 0], sets[i + 1, 1],
+                                   c, d, e)
+                _project(rows, c, d, e, &lo, &hi)
+                lo = 0.0 if lo < 0.0 else lo
+                tol = 1e-12 * (1.0 + fabs(hi))
+                if lo > hi + tol:
+                    status = _EMPTY_SET
+                    break
+                sets[i, 0] = lo
+                sets[i, 1] = hi if hi > lo else lo
+            if status == _OK and sets[0, 0] > 1e-12 * (1.0 + sets[0, 1]):
+                status = _START
+            x = 0.0
+            sd[0] = 0.0
+            if status == _OK:
+                for i in range(n):
+                    delta = grid[i + 1] - grid[i]
+                    rows = _stage_rows(grid, q1, q2, amax, vlim, i, sets[i + 1, 0],
+                                       sets[i + 1, 1], c, d, e)
+                    u = _largest_u(rows, c, d, e, x, &least)
+                    tol = 1e-9 * (1.0 + fabs(u) + fabs(least))
+                    if not (u >= least - tol) or u == INFINITY:
+                        status = _FORWARD
+                        break
+                    x = x + 2.0 * delta * u
+                    # rounding: keep x in the controllable set it was aimed at
+                    x = sets[i + 1, 1] if x > sets[i + 1, 1] else x
+                    x = sets[i + 1, 0] if x < sets[i + 1, 0] else x
+                    sd[i + 1] = sqrt(x)
+    finally:
+        free(c)
+    return status
