@@ -12,8 +12,10 @@ problem is smooth:
     m_o(q(\text{sample})) \ge b,\; |z| \le 1 - \epsilon,
 
 ``m_o`` the per-obstacle margin at ``samples`` points on every edge and at the
-waypoints, with its exact gradient (``vgt.motion.margin_jacobian``) at the
-samples within ``screen`` of binding (constant rows elsewhere); the
+waypoints, capped at ``screen`` (the same feasible set), measured with its
+exact gradient by the compiled chain model
+(``vgt.planning.physical.compiled_model``) on the member x obstacle pairs
+within the screen (zero rows where the cap holds); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
 line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
 whose edges pass the continuous check is a candidate, and the shortest wins
@@ -30,9 +32,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
+from ..planning.physical.chain_model import ChainModel
+from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
 from .clearance import certify_segment, clearance
-from .margin_jacobian import margins_and_gradients
 from .path import PathResult
 
 __all__ = ["find_detour"]
@@ -53,7 +56,12 @@ class _Problem:
     mid: float
     half: float
     screen: float = np.inf
-    _last: tuple = field(default=(b"", None), repr=False)  # (x bytes, margins there)
+    model: ChainModel | None = field(default=None, repr=False)
+    _last: tuple = field(default=(None, None), repr=False)  # (x bytes, margins there)
+
+    def __post_init__(self) -> None:
+        if self.model is None:
+            self.model = chain_model(self.scene)
 
     @property
     def dim(self) -> int:
@@ -95,35 +103,58 @@ class _Problem:
         off[k * dim :] += -self.z1.ravel()  # edge K: z1 - z_K
         return np.concatenate([off, -off])
 
-    def margins(self, x, with_grad: bool):
-        p, _ = self.split(x)
+    def sample_weights(self) -> list[tuple[int, float]]:
+        """``(edge, t)`` of every constrained sample: ``samples`` per edge, then the waypoints."""
         ts = np.arange(1, self.samples + 1) / (self.samples + 1)
-        # samples on every edge (weights on the edge's two ends), plus the waypoints
-        ends = [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
-        z = np.stack([(1 - t) * p[i] + t * p[i + 1] for i, t in ends])
-        q = self.mid + self.half * z
+        return [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
+
+    def margins(self, x, with_grad: bool):
+        """Capped margins less the buffer at the samples, and their Jacobian if asked.
+
+        Per sample and obstacle ``min(m_o, screen) - buffer``: the same feasible
+        set as ``m_o >= buffer`` (the screen is larger than the buffer), with a
+        zero gradient where the cap holds. The compiled chain model measures
+        only the member x obstacle pairs within the screen, with their exact
+        Jacobians (``vgt.planning.physical.compiled_model``).
+        """
         key = x.tobytes()
-        if self._last[0] != key:  # SLSQP asks for the values and the Jacobian at one point
-            self._last = (key, margins_and_gradients_value(self.scene, q))
-        m = self._last[1].copy()
-        if not with_grad:
-            return m - self.buffer, None
-        g = np.zeros((*m.shape, q[0].size))
-        near = np.flatnonzero(m.min(axis=1) < self.screen)  # far samples: constant rows
-        if near.size:
-            m[near], g[near] = margins_and_gradients(self.scene, q[near])
-        jac = np.zeros((len(ends), m.shape[1], self.k * self.dim + self.k + 1))
-        for row, (i, t) in enumerate(ends):
-            for node, w in ((i, 1 - t), (i + 1, t)):
-                if 1 <= node <= self.k and w != 0:
-                    cols = slice((node - 1) * self.dim, node * self.dim)
-                    jac[row, :, cols] += w * self.half * g[row]
-        return (m - self.buffer).ravel(), jac.reshape(-1, jac.shape[-1])
-
-
-def margins_and_gradients_value(scene: Scene, q: np.ndarray) -> np.ndarray:
-    """Per-obstacle margins only, shape (k, n_obstacles)."""
-    return (clearance(scene, q, per_obstacle=True) - scene.planner.clearance).T
+        if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
+            return self._last[1]  # SLSQP asks for the values and the Jacobian at one point
+        p, _ = self.split(x)
+        ends = self.sample_weights()
+        edge = np.array([i for i, _ in ends])
+        w = np.array([t for _, t in ends])[:, None, None]
+        q = self.mid + self.half * ((1 - w) * p[edge] + w * p[edge + 1])
+        n_obs, need, cap = len(self.scene.obstacles), self.scene.planner.clearance, self.screen
+        m = np.full((len(ends), n_obs), cap)
+        g = np.zeros((len(ends), n_obs, self.dim)) if with_grad else None
+        model = self.model
+        assert model is not None  # __post_init__
+        for row, qj in enumerate(q):
+            pt = model.evaluate(qj.ravel(), need, cap, derivatives=with_grad)
+            if not len(pt.pairs):
+                continue
+            c = pt.clearance - need
+            for o in range(n_obs):
+                mine = np.flatnonzero(pt.pairs[:, 0] == o)
+                if mine.size:
+                    best = mine[np.argmin(c[mine])]
+                    if c[best] < m[row, o]:
+                        m[row, o] = c[best]
+                        if g is not None:
+                            g[row, o] = pt.clearance_jacobian[best]
+        values = (m - self.buffer).ravel()
+        out: tuple[np.ndarray, np.ndarray | None] = (values, None)
+        if g is not None:
+            jac = np.zeros((len(ends), n_obs, self.k * self.dim + self.k + 1))
+            for row, (i, t) in enumerate(ends):
+                for node, wt in ((i, 1 - t), (i + 1, t)):
+                    if 1 <= node <= self.k and wt != 0:
+                        cols = slice((node - 1) * self.dim, node * self.dim)
+                        jac[row, :, cols] += wt * self.half * g[row]
+            out = (values, jac.reshape(-1, jac.shape[-1]))
+        self._last = (key, out)
+        return out
 
 
 def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
@@ -133,17 +164,12 @@ def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
     r0 = np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)
     x0 = np.concatenate([guess.ravel(), r0])
     a, off = prob.linear(), prob.linear_offset()
-    cache: dict[bytes, np.ndarray] = {}
 
     def cons(x):
         return prob.margins(x, False)[0]
 
     def cons_jac(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = prob.margins(x, True)[1]
-        return cache[key]
+        return prob.margins(x, True)[1]
 
     bounds = [(-1 + eps, 1 - eps)] * (prob.k * prob.dim) + [(0.0, 2.0)] * (prob.k + 1)
     try:
