@@ -3,20 +3,27 @@
 Run ``python -m benchmarks.bench_motion`` from the repository root (``--quick``: fewer
 detour scenes, tracking for 3 and 10 modules only). Needs the ``motion`` extra.
 
-*Detours.* Each scene puts one sphere on the straight move from mid-stroke to
-a bent goal of the paper's arm (clearance 5, member radius 10). Three planners,
-in this process, from the same start and goal:
+*Detours.* The paper's arm with one sphere on the straight move from
+mid-stroke to a bent goal (clearance 5, member radius 10; the tests' scenes),
+and chains of n = 3..6 paper modules from mid-stroke to modules 1-2 bent, with
+1-3 obstacles (a sphere, a capsule, a box: :data:`CHAIN_OBSTACLES`) on the
+straight move (a case whose start or goal is not clear, or whose straight
+move is, is left out). Two planners, in this process, from the same start
+and goal:
 
-- ``stops``: :func:`vgt.motion.plan_motion` (waypoints by SLSQP on
-  finite-difference Jacobians, Ruckig per edge, at rest at every waypoint);
-- ``smooth``: :func:`vgt.motion.smooth_motion` (waypoints by SLSQP with exact
-  Jacobians, ranked by smooth duration; a C2 curve; TOPP-RA and bounded jerk);
-- ``ompl``: RRT-Connect with the continuous check as motion validator, OMPL's
-  shortcutting, then the same C2 curve and timing as ``smooth``.
+- ``smooth``: :func:`vgt.motion.smooth_motion` (waypoints by SLSQP with the
+  compiled chain model's exact Jacobians, ranked by smooth duration; a C2
+  curve; the compiled TOPP-RA and bounded jerk), with its stage times
+  (``info["stage_times_s"]``: waypoint search, edge certificates, C2 fits
+  with their curve certificates, timings, samples);
+- ``ompl``: RRT-Connect with the continuous check as motion validator (the
+  same validator as the certificates), OMPL's shortcutting, then the same C2
+  curve and timing.
 
 ``ratio`` = duration / the straight move's time-optimal bound (1-DOF, jerk
-limited, the actuator with the longest move); ``plan s`` = wall time of the
-whole planning call.
+limited, the actuator with the longest move); ``plan ms`` = wall time of the
+whole call; ``x yard`` = that over the SLSQP rod yardstick
+(:mod:`benchmarks.yardstick`, timed in this process; issue 25's bar is 20).
 
 *Tracking.* For n = 3, 10, 30 modules, the tip path is traced by a known
 smooth actuator curve (seeded, no obstacles), 41 vertices; ``s/m`` = planning
@@ -29,15 +36,19 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 
 import numpy as np
 
 import vgt
 import vgt.scene
-from vgt.motion import plan_motion, smooth_motion, track
+from vgt.motion import certify_segment, smooth_motion, track
+from vgt.motion.clearance import unclear
 from vgt.motion.sampling import sample_path
+from vgt.motion.smooth import STAGES
 from vgt.motion.tip_path import TipPath
 
+from benchmarks.yardstick import yardstick
 from tests.support.motion_scenes import GOAL, detour_scene
 
 OFFSETS = {
@@ -46,6 +57,36 @@ OFFSETS = {
     "side +y": ((0.0, 120, 0), 60.0),
     "above +z": ((0.0, 0, 120), 60.0),
 }
+
+#: Obstacles of the chain cases: (kind, node counted from the tip, offset from that node's
+#: position half way along the straight move).
+CHAIN_OBSTACLES = (
+    ("sphere", 1, (0.0, -120.0, 0.0)),
+    ("capsule", 2, (0.0, 0.0, 120.0)),
+    ("box", 2, (0.0, 0.0, -120.0)),
+)
+
+
+def chain_case(n: int, count: int):
+    """``n`` paper modules (clearance 5, member radius 10), mid-stroke to modules 1-2 bent,
+    the first ``count`` of :data:`CHAIN_OBSTACLES` on the straight move: (scene, start, goal)."""
+    base = chain_scene(n)
+    sc = replace(base, planner=replace(base.planner, clearance=5.0, member_radius=10.0))
+    start = sc.start_actuators
+    goal = np.full((n, 3), 579.1)
+    goal[:2] = [520.0, 640.0, 640.0]
+    mid = vgt.fk(sc, 0.5 * (start + goal)).nodes
+    obstacles = []
+    for kind, back, offset in CHAIN_OBSTACLES[:count]:
+        c = mid[n - back] + np.asarray(offset)
+        up = np.array([0.0, 0.0, 60.0])
+        if kind == "sphere":
+            obstacles.append(vgt.Sphere(c, 60.0))
+        elif kind == "capsule":
+            obstacles.append(vgt.Capsule(c - up, c + up, 40.0))
+        else:
+            obstacles.append(vgt.Box(c, [50.0, 50.0, 50.0]))
+    return replace(sc, obstacles=tuple(obstacles)), start, goal
 
 
 def _timed(fun):
@@ -57,35 +98,54 @@ def _timed(fun):
     return out, time.perf_counter() - t0, ""
 
 
-def detours(names) -> None:
-    print("Detours (paper arm, one sphere on the straight move; v 20, a 40, j 200)")
+def _cases(quick: bool):
+    """(name, scene, start, goal) of the detour table."""
+    out = []
+    for name in list(OFFSETS)[: 2 if quick else None]:
+        sc = detour_scene(*OFFSETS[name])
+        out.append((f"paper {name}", sc, sc.start_actuators, GOAL))
+    for n in (3, 5) if quick else (3, 4, 5, 6):
+        for count in (1, 2, 3):
+            sc, a, b = chain_case(n, count)
+            if unclear(sc, a) or unclear(sc, b) or certify_segment(sc, a, b).certified:
+                continue  # an obstacle on the start or goal, or no detour needed
+            out.append((f"n={n} {count} obst.", sc, a, b))
+    return out
+
+
+def detours(quick: bool, yard: float) -> None:
     print(
-        f"{'scene':14s} {'bound s':>8s} | "
-        + " | ".join(f"{p:>19s}" for p in ("stops", "smooth", "ompl"))
+        "Detours: smooth_motion (SLSQP waypoints, C2 curve, TOPP-RA, bounded jerk) and OMPL\n"
+        "RRT-Connect with the same validator (the continuous check), shortcut, then the same\n"
+        f"curve and timing; yardstick {yard * 1e3:.2f} ms; stage times in ms"
     )
-    print(f"{'':14s} {'':>8s} | " + " | ".join(f"{'ratio':>8s} {'plan s':>10s}" for _ in range(3)))
+    head = ("ratio", "plan ms", "x yard", "search", "certify", "fit", "timing", "samples")
+    print(f"{'case':22s} " + " ".join(f"{h:>8s}" for h in head) + " | ompl: ratio  plan ms  x yard")
     notes = []
-    for name in names:
-        scene = detour_scene(*OFFSETS[name])
-        start = scene.start_actuators
-        stops, t_stops, _ = _timed(lambda sc=scene, q=start: plan_motion(sc, q, GOAL, rate_hz=50))
-        smooth, t_smooth, _ = _timed(
-            lambda sc=scene, q=start: smooth_motion(sc, q, GOAL, sampling=False)
+    for name, scene, start, goal in _cases(quick):
+        smooth, t_smooth, why = _timed(
+            lambda sc=scene, a=start, b=goal: smooth_motion(sc, a, b, sampling=False)
         )
 
-        def ompl(scene=scene, start=start):
-            path = sample_path(scene, start, GOAL, time_limit=10.0)
-            return smooth_motion(scene, start, GOAL, path=path)
+        def ompl(scene=scene, start=start, goal=goal):
+            path = sample_path(scene, start, goal, time_limit=10.0)
+            return smooth_motion(scene, start, goal, path=path)
 
-        rrt, t_rrt, why = _timed(ompl)
-        bound = (smooth or rrt).time_optimal_bound if (smooth or rrt) else float("nan")
-        cells = []
-        for res, t in ((stops, t_stops), (smooth, t_smooth), (rrt, t_rrt)):
-            ratio = f"{res.duration / bound:8.3f}" if res is not None else f"{'failed':>8s}"
-            cells.append(f"{ratio} {t:10.2f}")
-        print(f"{name:14s} {bound:8.3f} | " + " | ".join(cells))
+        rrt, t_rrt, why_rrt = _timed(ompl)
+        if smooth is not None:
+            st = smooth.info["stage_times_s"]
+            cells = [f"{smooth.duration / smooth.time_optimal_bound:8.3f}",
+                     f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}",
+                     *(f"{st[k] * 1e3:8.1f}" for k in STAGES)]  # fmt: skip
+        else:
+            cells = [f"{'failed':>8s}", f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}"]
+            cells += [f"{'':>8s}"] * len(STAGES)
+            notes.append(f"  {name}, smooth: {why[:150]}")
+        ratio = f"{rrt.duration / rrt.time_optimal_bound:11.3f}" if rrt else f"{'failed':>11s}"
+        tail = f"{ratio} {t_rrt * 1e3:8.1f} {t_rrt / yard:7.1f}"
         if rrt is None:
-            notes.append(f"  {name}, ompl: {why[:150]}")
+            notes.append(f"  {name}, ompl: {why_rrt[:150]}")
+        print(f"{name:22s} " + " ".join(cells) + " |" + tail)
     print("\n".join(notes))
 
 
@@ -163,9 +223,14 @@ def qp_solvers(sizes) -> None:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--detours-only", action="store_true")
     args = parser.parse_args(argv)
-    names = list(OFFSETS)[:2] if args.quick else list(OFFSETS)
-    detours(names)
+    warm, a, b = chain_case(3, 1)  # imports, numba caches: not timed
+    smooth_motion(warm, a, b, sampling=False, raise_on_failure=False)
+    yard = yardstick()
+    detours(args.quick, yard)
+    if args.detours_only:
+        return
     tracking((3, 10) if args.quick else (3, 10, 30))
     qp_solvers((3, 10) if args.quick else (3, 10, 30))
 

@@ -148,6 +148,25 @@ def test_margin_gradients_match_finite_differences(scene, rng):
         assert np.allclose(g[0, 0], fd, atol=1e-5 * max(1.0, np.abs(fd).max()))
 
 
+def test_capped_margins_equal_the_numpy_margins_below_the_cap(scene, rng):
+    """The compiled chain model's capped margins against the numpy reference (and the cap)."""
+    from vgt.motion.margin_jacobian import capped_margins
+    from vgt.planning.physical.compiled_model import chain_model
+
+    q = bump(scene, rng.uniform(0.0, 1.0, 40)) + rng.normal(0, 3, (40, 3, 3))
+    ref_m, ref_g = margins_and_gradients(scene, q)
+    cap = 40.0
+    m, g = capped_margins(chain_model(scene), q, scene.planner.clearance, cap, True)
+    below = ref_m < cap - 1e-6
+    assert below.any() and (~below).any()
+    np.testing.assert_allclose(m[below], ref_m[below], atol=1e-9)
+    np.testing.assert_allclose(g[below], ref_g[below], atol=1e-7)
+    assert np.all(m[~below] >= cap - 1e-6) and np.all(m <= cap)
+    values, none = capped_margins(chain_model(scene), q, scene.planner.clearance, cap, False)
+    assert none is None
+    np.testing.assert_array_equal(values, m)
+
+
 def test_rrt_connect_fallback_is_certified_and_smoothed(scene):
     import ompl  # noqa: F401  (the test extra has it: a missing OMPL fails, not skips)
 

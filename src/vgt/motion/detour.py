@@ -17,8 +17,10 @@ exact gradient by the compiled chain model
 (``vgt.planning.physical.compiled_model``) on the member x obstacle pairs
 within the screen (zero rows where the cap holds); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
-line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
-whose edges pass the continuous check is a candidate, and the shortest wins
+line and seeded perturbations, for ``K = 1 .. max_waypoints``; a solution
+whose edges are clear at the samples but fail the continuous check is solved
+again from itself with more samples (:data:`DENSER`); every solution whose
+edges pass the continuous check is a candidate, and the shortest wins
 (the search stops at the first ``K`` whose candidate is no better than the
 previous one).
 """
@@ -26,6 +28,7 @@ previous one).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 
@@ -36,11 +39,16 @@ from ..planning.physical.chain_model import ChainModel
 from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
 from .clearance import certify_segment, clearance
+from .margin_jacobian import capped_margins
 from .path import PathResult
 
 __all__ = ["find_detour"]
 
 _MU = 1e-3
+
+#: A solution clear at its samples whose edges are not certified is solved again from
+#: itself with these many times the samples (a warm start), before the next guess.
+DENSER = (3,)
 
 
 @dataclass
@@ -111,11 +119,9 @@ class _Problem:
     def margins(self, x, with_grad: bool):
         """Capped margins less the buffer at the samples, and their Jacobian if asked.
 
-        Per sample and obstacle ``min(m_o, screen) - buffer``: the same feasible
-        set as ``m_o >= buffer`` (the screen is larger than the buffer), with a
-        zero gradient where the cap holds. The compiled chain model measures
-        only the member x obstacle pairs within the screen, with their exact
-        Jacobians (``vgt.planning.physical.compiled_model``).
+        Per sample and obstacle ``min(m_o, screen) - buffer``
+        (:func:`~vgt.motion.margin_jacobian.capped_margins`): the same feasible
+        set as ``m_o >= buffer`` (the screen is larger than the buffer).
         """
         key = x.tobytes()
         if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
@@ -125,24 +131,8 @@ class _Problem:
         edge = np.array([i for i, _ in ends])
         w = np.array([t for _, t in ends])[:, None, None]
         q = self.mid + self.half * ((1 - w) * p[edge] + w * p[edge + 1])
-        n_obs, need, cap = len(self.scene.obstacles), self.scene.planner.clearance, self.screen
-        m = np.full((len(ends), n_obs), cap)
-        g = np.zeros((len(ends), n_obs, self.dim)) if with_grad else None
-        model = self.model
-        assert model is not None  # __post_init__
-        for row, qj in enumerate(q):
-            pt = model.evaluate(qj.ravel(), need, cap, derivatives=with_grad)
-            if not len(pt.pairs):
-                continue
-            c = pt.clearance - need
-            for o in range(n_obs):
-                mine = np.flatnonzero(pt.pairs[:, 0] == o)
-                if mine.size:
-                    best = mine[np.argmin(c[mine])]
-                    if c[best] < m[row, o]:
-                        m[row, o] = c[best]
-                        if g is not None:
-                            g[row, o] = pt.clearance_jacobian[best]
+        n_obs = len(self.scene.obstacles)
+        m, g = capped_margins(self.model, q, self.scene.planner.clearance, self.screen, with_grad)
         values = (m - self.buffer).ravel()
         out: tuple[np.ndarray, np.ndarray | None] = (values, None)
         if g is not None:
@@ -262,12 +252,22 @@ def find_detour(
             if z is None:
                 history.append(f"K={k}: {why}")
                 continue
-            wp = mid + half * z
-            wp[0], wp[-1] = start, goal
-            with timed("certify"):
-                certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
-            if not all(c.certified for c in certs):
-                history.append(f"K={k}: an edge is not certified")
+            for dense in (1, *DENSER):
+                if dense > 1:  # clear at the samples, not between: more samples, warm started
+                    finer = dataclasses.replace(prob, samples=dense * samples, _last=(None, None))
+                    attempts += 1
+                    z, why = _solve(finer, z[1:-1], maxiter)
+                    if z is None:
+                        history.append(f"K={k}, {dense}x samples: {why}")
+                        break
+                wp = mid + half * z
+                wp[0], wp[-1] = start, goal
+                with timed("certify"):
+                    certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
+                if all(c.certified for c in certs):
+                    break
+                history.append(f"K={k}, {dense}x samples: an edge is not certified")
+            if z is None or not all(c.certified for c in certs):
                 continue
             length = float(np.abs(np.diff(wp, axis=0)).reshape(k + 1, -1).max(axis=1).sum())
             length = length if score is None else float(score(wp))

@@ -12,7 +12,9 @@ analytic joint Jacobians ``J_a, J_b`` (:func:`vgt.jacobians.truss_point_jacobian
 exact wherever the closest member is unique (a one-sided derivative where two tie).
 The configurations are evaluated in batches (one call of the batched
 :func:`~vgt.jacobians.truss_point_jacobians` and of the distances per batch),
-each with the numbers it gets alone.
+each with the numbers it gets alone. :func:`capped_margins` is the planners'
+version on the compiled chain model (only the pairs within a cap measured);
+this numpy one is its reference in the tests.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from ..distance import distances
 from ..jacobians import member_point_index, truss_point_jacobians
 from ..scene import Scene
 
-__all__ = ["margins_and_gradients"]
+__all__ = ["capped_margins", "margins_and_gradients"]
 
 _BATCH_ELEMENTS = 2_000_000  # floats of joint Jacobians held at once
 
@@ -77,3 +79,58 @@ def margins_and_gradients(scene: Scene, configs) -> tuple[np.ndarray, np.ndarray
         )
         out_g[sl] = grad.transpose(1, 0, 2)
     return out_m, out_g
+
+
+def capped_margins(
+    model, configs: np.ndarray, need: float, cap: float, with_grad: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """``min(m_o(q), cap)`` at several configurations, and its gradient, by the chain model.
+
+    The compiled chain model (``vgt.planning.physical.compiled_model.chain_model``)
+    measures only the member x obstacle pairs within ``cap`` of the required
+    clearance ``need``, with their exact Jacobians: where no pair of an
+    obstacle is that near, its capped margin is ``cap`` and its gradient zero.
+    A constraint ``min(m_o, cap) >= b`` has the feasible set of
+    ``m_o >= b`` for any ``b < cap``.
+
+    Parameters
+    ----------
+    model : ChainModel
+        Of the scene (its obstacles).
+    configs : array, shape (k, n, 3)
+        Actuator lengths (length unit).
+    need : float
+        The required clearance (``planner.clearance``).
+    cap : float
+        The cap (length unit, > 0).
+    with_grad : bool
+        Also the gradients.
+
+    Returns
+    -------
+    margin : array, shape (k, n_obstacles)
+    gradient : array, shape (k, n_obstacles, 3 n), or None without ``with_grad``
+
+    Raises
+    ------
+    AssemblyError
+        A configuration that does not assemble.
+    """
+    q = np.asarray(configs, dtype=float)
+    n_obs = len(model.obstacles)
+    m = np.full((len(q), n_obs), float(cap))
+    g = np.zeros((len(q), n_obs, q[0].size)) if with_grad else None
+    for row, qj in enumerate(q):
+        pt = model.evaluate(qj.ravel(), need, cap, derivatives=with_grad)
+        if not len(pt.pairs):
+            continue
+        c = pt.clearance - need
+        for o in range(n_obs):
+            mine = np.flatnonzero(pt.pairs[:, 0] == o)
+            if mine.size:
+                best = mine[np.argmin(c[mine])]
+                if c[best] < m[row, o]:
+                    m[row, o] = c[best]
+                    if g is not None:
+                        g[row, o] = pt.clearance_jacobian[best]
+    return m, g

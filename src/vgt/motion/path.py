@@ -10,7 +10,9 @@ continuous check fails, waypoints are found by trajectory optimisation
     \quad \text{s.t.} \quad m_o(q(\text{sample}_j)) \ge b \;\; \forall j, o,
     \qquad |z| \le 1 - \epsilon,
 
-with ``m_o`` the margin to obstacle ``o`` (:mod:`vgt.motion.clearance`) at
+with ``m_o`` the margin to obstacle ``o`` (:mod:`vgt.motion.clearance`),
+capped at ``0.3 batten`` (the same feasible set; exact gradients from the
+compiled chain model, :func:`~vgt.motion.margin_jacobian.capped_margins`), at
 ``samples`` points along each edge and ``b`` a small buffer so that the
 continuous check, which is stricter than the samples, can succeed. Each edge's
 duration is set by its largest actuator move (the max-norm); the 8-norm is a
@@ -29,12 +31,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize
 
+from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
 from .clearance import SegmentCertificate, certify_segment, clearance
+from .margin_jacobian import capped_margins
 
 __all__ = ["PathResult", "find_path"]
 
 _P = 8  # edge length in the p-norm: close to the max-norm that sets each edge's duration
+_CAP = 0.3  # margins are capped at this times the batten (the same feasible set)
 
 
 @dataclass(frozen=True)
@@ -171,6 +176,9 @@ class _Detour:
         m_ends = float(min(clearance(scene, start), clearance(scene, goal))) - need
         b = 0.01 * geom.batten if buffer is None else float(buffer)
         self.b = min(b, 0.5 * m_ends)
+        self.cap = max(_CAP * geom.batten, 2.0 * self.b)  # margins beyond: constant rows
+        self.model = chain_model(scene)
+        self._last: tuple = (None, None)
 
     def polyline(self, x, k):
         """``z0``, the ``k`` waypoints of ``x``, ``z1``: shape (k + 2, n, 3)."""
@@ -190,18 +198,46 @@ class _Detour:
         gd = 2.0 * safe ** (2 - _P) * np.abs(d) ** (_P - 1) * np.sign(d)  # d f / d d_i
         return (gd[:-1] - gd[1:]).ravel()
 
-    def constraint(self, x, k):
-        """Margins less the buffer at the edge samples and the waypoints (>= 0 is clear)."""
+    def _samples(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Edge and weight of every constrained sample: ``samples`` per edge, then the waypoints."""
+        s = self.ts.size
+        edge = np.concatenate([np.repeat(np.arange(k + 1), s), np.arange(k)])
+        return edge, np.concatenate([np.tile(self.ts, k + 1), np.ones(k)])
+
+    def _margins(self, x, k, with_grad: bool):
+        key = (x.tobytes(), k)
+        if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
+            return self._last[1]  # SLSQP asks for the values and the Jacobian at one point
         p = self.polyline(x, k)
-        # samples on every edge, plus the waypoints themselves
-        pts = p[:-1, None] + self.ts[None, :, None, None] * np.diff(p, axis=0)[:, None]
-        pts = np.concatenate([pts.reshape(-1, *self.shape), p[1:-1]])
-        q = self.mid + self.half * pts
+        edge, w = self._samples(k)
+        w3 = w[:, None, None]
+        q = self.mid + self.half * ((1 - w3) * p[edge] + w3 * p[edge + 1])
+        out = capped_margins(self.model, q, self.scene.planner.clearance, self.cap, with_grad)
+        self._last = (key, out)
+        return out
+
+    def constraint(self, x, k):
+        """Capped margins less the buffer at the edge samples and the waypoints (>= 0: clear)."""
         try:
-            m = clearance(self.scene, q, per_obstacle=True) - self.scene.planner.clearance
+            m, _ = self._margins(x, k, False)
         except ValueError:  # not assembled: strongly infeasible
-            return np.full(len(self.scene.obstacles) * len(q), -1e3)
+            return np.full(len(self.scene.obstacles) * (len(self.ts) * (k + 1) + k), -1e3)
         return (m - self.b).ravel()
+
+    def constraint_jac(self, x, k):
+        """The exact Jacobian of :meth:`constraint` (zero rows where the cap holds)."""
+        n_obs, dim = len(self.scene.obstacles), self.start.size
+        edge, w = self._samples(k)
+        jac = np.zeros((edge.size, n_obs, k * dim))
+        try:
+            _, g = self._margins(x, k, True)
+        except ValueError:
+            return jac.reshape(-1, k * dim)
+        for row, (i, t) in enumerate(zip(edge, w, strict=True)):
+            for node, wt in ((i, 1 - t), (i + 1, t)):
+                if 1 <= node <= k and wt != 0:
+                    jac[row, :, (node - 1) * dim : node * dim] += wt * self.half * g[row]
+        return jac.reshape(-1, k * dim)
 
     def solve(self, k: int, guess: np.ndarray, maxiter: int):
         """SLSQP from ``guess``: (waypoints (k + 2, n, 3), message), or (None, message)."""
@@ -213,7 +249,9 @@ class _Detour:
             jac=self.objective_grad,
             method="SLSQP",
             bounds=[(-1 + eps, 1 - eps)] * (k * self.start.size),
-            constraints=[{"type": "ineq", "fun": self.constraint, "args": (k,)}],
+            constraints=[
+                {"type": "ineq", "fun": self.constraint, "jac": self.constraint_jac, "args": (k,)}
+            ],
             options={"maxiter": maxiter, "ftol": 1e-9},
         )
         x = np.clip(res.x, -1 + eps, 1 - eps)
