@@ -18,11 +18,13 @@ import numpy as np
 import pytest
 
 import vgt
+from vgt.chain import chain_fk
 from vgt.errors import InputError
 from vgt.kernels import servo as kernel
 from vgt.motion.clearance import member_segments
 from vgt.motion.servo import SERVO_STATUSES, ServoOptions
 from vgt.motion.servo_qp import solve_step_qp, solve_step_qp_dual
+from vgt.truss import member_table, world_joints
 
 from benchmarks.bench_servo import scene_of
 from tests.support.physical_oracle import (
@@ -31,6 +33,7 @@ from tests.support.physical_oracle import (
     random_case,
     segment_sdf_bruteforce,
 )
+from tests.support.self_oracle import self_minimum
 from tests.support.truss_oracle import solve_truss_chain
 
 RATE = 500.0
@@ -214,6 +217,61 @@ def test_streaming_past_an_obstacle_keeps_its_clearance():
     _, clear = _judge(scene, scene.start_actuators, cmds)
     assert clear.min() <= scene.planner.clearance + 5.0  # the dampers were needed
     assert "blocked" in {c.status for c in cmds}
+
+
+def _curled_scene(n: int = 16):
+    """``n`` paper modules, member radius 5, clearance 2, no obstacle, faster actuators."""
+    base = vgt.paper_example()
+    return replace(
+        base, n_modules=n, obstacles=(),
+        paper=replace(base.paper, weights=float(base.paper.weights[0])),
+        planner=replace(base.planner, member_radius=5.0, clearance=2.0),
+        motion=replace(base.motion, max_velocity=40.0, max_acceleration=200.0),
+    )  # fmt: skip
+
+
+def _curl(scene, bend: float) -> np.ndarray:
+    """Every module bent alike: the chain curls back towards its base."""
+    g = scene.module
+    mid, half = 0.5 * (g.actuator_min + g.actuator_max), 0.5 * (g.actuator_max - g.actuator_min)
+    return np.tile([mid + bend * half, mid - bend * half, mid - bend * half], (scene.n_modules, 1))
+
+
+def _oracle_self_clearance(scene, act: np.ndarray, truss: bool = False) -> float:
+    """The least self pair surface distance by the tests' own pair distances.
+
+    The joints are the library's (``truss=False``) or the truss oracle's,
+    rebuilt from member lengths alone.
+    """
+    g, rad = scene.module, scene.planner.member_radius
+    if truss:
+        members = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members()
+        module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+        points = members.segments.reshape(-1, 3)
+        return self_minimum(points, np.arange(len(points)).reshape(-1, 2), module, rad)[0]
+    table = member_table(scene.n_modules, g.joint_offset > 0)
+    points = world_joints(g, chain_fk(g, act))[0]
+    return self_minimum(points, table.ends, table.module, rad)[0]
+
+
+def test_a_chain_curling_into_its_base_keeps_its_self_clearance():
+    """Sixteen modules curled back to their base, the tip pulled through it: every command
+    keeps the self-clearance (the tests' pair distances), and the arm is held, blocked."""
+    sc = _curled_scene(16)
+    start = _curl(sc, 0.8)
+    need = sc.planner.required_self_clearance
+    assert _oracle_self_clearance(sc, start) > 600.0
+    tip0 = vgt.fk(sc, start).tip
+    targets = tip0 + np.linspace(0.0, 1.0, 400)[:, None] * (np.zeros(3) - tip0)  # 500 per s
+    targets = np.vstack([targets, np.repeat(targets[-1:], 200, axis=0)])
+    cmds = _stream(vgt.servo(sc, start=start, rate_hz=RATE), targets)
+    _judge(sc, start, cmds, oracle=6)
+    own = np.array([_oracle_self_clearance(sc, c.actuators) for c in cmds])
+    assert own.min() >= need - 1e-9, own.min()
+    for k in np.argsort(own)[:3]:  # the nearest commands, rebuilt from member lengths alone
+        assert _oracle_self_clearance(sc, cmds[k].actuators, truss=True) >= need - 1e-9
+    assert own.min() < need + 5.0  # the arm came down onto itself: the dampers held it
+    assert cmds[-1].status == "blocked" and cmds[-1].tip_error > 1.0
 
 
 def test_bad_input_raises_input_errors_naming_the_argument():

@@ -58,10 +58,13 @@ not sink below ``d_s``; a command that falls below the required clearance
 all the same is solved again with those losses asked at once (up to
 ``CORRECTIONS`` times).
 
-The rows are a list of clearance sources (``Servo._clearance_rows``):
-the arm's self-clearance (issue 23, members of modules two or more apart)
-joins as one more source of ``(g_i, d_i)`` rows with the same damper, once
-the chain model measures those pairs.
+The rows come from two clearance sources (``Servo._clearance_rows``): the
+member x obstacle pairs, and the arm against itself, the member x member
+pairs of modules two or more apart (``vgt.kernels.self_clearance.self_pairs``,
+the base battens counting as module 0) within twice the screen of
+``[planner] self_clearance`` plus the buffer, with the same damper. A self
+pair's row is its unit vector times the difference of the Jacobians of its
+two closest points, each interpolated between its member's end joints.
 
 A QP that has no solution (dampers that the acceleration bound cannot follow
 all at once, as when the arm slides fast between obstacles whose gradients
@@ -101,9 +104,11 @@ from numpy.typing import ArrayLike
 
 from .._checks import check_array, check_number
 from ..errors import InputError
+from ..kernels import self_clearance as kself
 from ..kernels import servo as ks
 from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
+from ..truss import member_table
 from .servo_qp import SOLVERS
 
 __all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
@@ -268,6 +273,14 @@ class Servo:
         self.required = scene.planner.clearance
         #: The dampers' floor: the required clearance plus the buffer.
         self.stop_at = self.required + opts.buffer * g.batten
+        self.required_self = scene.planner.required_self_clearance
+        #: The self dampers' floor: the required self-clearance plus the buffer.
+        self.self_stop_at = self.required_self + opts.buffer * g.batten
+        table = member_table(n, g.joint_offset > 0)  # every member, base battens module -1
+        self._self_ends = np.ascontiguousarray(table.ends, dtype=np.int64)
+        self._self_module = np.ascontiguousarray(table.module, dtype=np.int64)
+        self._radius = float(scene.planner.member_radius)
+        self._has_self = n >= 2  # the base plate and module 2 are two apart
         par = np.zeros(ks.PAR_SIZE)
         par[ks.PAR_GAIN] = min(1.0, opts.gain / rate)
         par[ks.PAR_NORMAL_GAIN] = min(1.0, opts.normal_gain / rate)
@@ -304,12 +317,20 @@ class Servo:
         self._j1 = ks.rate_bound(first.tip_jacobian, first.omega, g.batten)
         self._screen = ks.screen_distance(0.0, 0.0, self.max_change, self._j1, opts.xi)
         self._pt = self._evaluate(self._l)
+        self._pt_screen = self._last_screen  # the screen self._pt was measured with
         self._loss = np.zeros(len(self._pt.pairs))
         if len(self._pt.clearance) and self._pt.clearance.min() < self.required:
             raise InputError(
                 "start",
                 f"clearance {self._pt.clearance.min():.6g}",
                 f"the start must be clear (clearance >= {self.required:.6g})",
+            )
+        own = self._self_minimum(self._pt)
+        if own < self.required_self:
+            raise InputError(
+                "start",
+                f"self-clearance {own:.6g}",
+                f"the start must be clear of itself (self-clearance >= {self.required_self:.6g})",
             )
 
     def _evaluate(self, x: np.ndarray, dl: np.ndarray | None = None):
@@ -320,14 +341,15 @@ class Servo:
         point: every member's points move at most as fast as its ends).
         """
         screen = 0.0
-        if self.model.obstacles and dl is not None:
+        if (self.model.obstacles or self._has_self) and dl is not None:
             jac = self.model.point_jacobians(self._pt, self._joints)  # (J, 3, 3n)
             speed = float(np.sqrt(((jac @ dl) ** 2).sum(axis=1)).max())
             screen = ks.screen_distance(
                 speed, self._step_size, self.max_change, self._j1, self.options.xi
             )
-        elif self.model.obstacles:
+        elif self.model.obstacles or self._has_self:
             screen = self._screen
+        self._last_screen = screen
         return self.model.evaluate(x, self.stop_at, screen, derivatives=True)
 
     # ------------------------------------------------------------------ state
@@ -340,10 +362,58 @@ class Servo:
     def _clearance_rows(self, pt) -> tuple[np.ndarray, np.ndarray]:
         """Damper rows ``(g (r, 3n), gap (r,))``: ``g dl >= -rate(gap)``, ``gap = d - d_s``.
 
-        One source today, the member x obstacle pairs of the chain model;
-        the self-clearance pairs (issue 23) join here as more rows.
+        Two sources: the member x obstacle pairs of the chain model, then the
+        self pairs (:meth:`_self_rows`), whose ``d_s`` is the required
+        self-clearance plus the buffer.
         """
-        return pt.clearance_jacobian, pt.clearance - self.stop_at
+        rows, gap = pt.clearance_jacobian, pt.clearance - self.stop_at
+        own_rows, own_gap = self._self_rows(pt)
+        if not len(own_gap):
+            return rows, gap
+        return np.vstack([rows, own_rows]), np.concatenate([gap, own_gap])
+
+    def _self_pairs(self, pt, within: float):
+        """``vgt.kernels.self_clearance.self_pairs`` at ``pt``: pairs within ``within``."""
+        return kself.self_pairs(pt.points, self._self_ends, self._self_module, self._radius, within)
+
+    def _self_minimum(self, pt) -> float:
+        """The least self-clearance at ``pt`` (``inf`` for a single module)."""
+        if not self._has_self:
+            return math.inf
+        return float(
+            kself.self_minimum(pt.points, self._self_ends, self._self_module, self._radius)[0]
+        )
+
+    def _self_rows(self, pt) -> tuple[np.ndarray, np.ndarray]:
+        """Damper rows of the self pairs of ``pt`` (the last command's point) near the floor.
+
+        Pairs within twice the screen of the self floor are measured.
+
+        A pair's distance ``d`` between its closest points ``P_a(s)`` and
+        ``P_b(t)`` (unit vector ``u`` from ``P_b`` to ``P_a``) changes at
+        ``u^T (J_a(s) - J_b(t)) dl``, ``J_a(s) = (1 - s) J_a0 + s J_a1`` from
+        the Jacobians of the member end joints (the envelope theorem: the
+        closest points' own motion along the segments does not count). Both
+        members move, so a pair closes at most twice as fast as a member
+        approaches a fixed obstacle: twice the screen.
+        """
+        m = 3 * self.n
+        if not self._has_self:
+            return np.empty((0, m)), np.empty(0)
+        within = self.self_stop_at + 2.0 * self._pt_screen
+        pairs, dist, st, unit = self._self_pairs(pt, within)
+        if not len(dist):
+            return np.empty((0, m)), np.empty(0)
+        ends = self._self_ends
+        ja0, ja1 = ends[pairs[:, 0], 0], ends[pairs[:, 0], 1]
+        jb0, jb1 = ends[pairs[:, 1], 0], ends[pairs[:, 1], 1]
+        joints = np.unique(np.concatenate([ja0, ja1, jb0, jb1]))
+        jac = self.model.point_jacobians(pt, joints)  # (u, 3, 3n)
+        at = np.searchsorted(joints, [ja0, ja1, jb0, jb1])
+        s, t = st[:, :1, None], st[:, 1:, None]
+        diff = (1 - s) * jac[at[0]] + s * jac[at[1]] - (1 - t) * jac[at[2]] - t * jac[at[3]]
+        rows = np.einsum("rx,rxj->rj", unit, diff)
+        return rows, dist - self.self_stop_at
 
     # ------------------------------------------------------------------ one tick
 
@@ -381,10 +451,12 @@ class Servo:
         jn = pt.normal_jacobian if with_normal else self._no_normal
         rows, gap = self._clearance_rows(pt)
         loss = self._loss
+        own = np.zeros(len(gap) - len(loss))  # the self rows ask no loss
         for _ in range(1 + CORRECTIONS):
             code, dl, l_new = self._solve_tick(
-                pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss
-            )
+                pt, target, ff, jn, goal_normal, with_normal, rows, gap,
+                np.concatenate([loss, own]) if len(own) else loss,
+            )  # fmt: skip
             pt_new = self._evaluate(l_new, dl)
             seen = self._lost(pt, pt_new, dl)
             if not len(pt_new.clearance) or pt_new.clearance.min() >= self.required:
@@ -409,6 +481,7 @@ class Servo:
         else:
             status = _STATUS[code]
         self._l, self._dl, self._pt, self._target = l_new, dl, pt_new, target
+        self._pt_screen = self._last_screen
         self._ticks += 1
         clear = float(pt_new.clearance.min()) if len(pt_new.clearance) else math.inf
         return ServoCommand(
