@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import vgt
+from vgt.errors import AssemblyError
 from vgt.motion import margin
 from vgt.motion.clearance import certify_segment
 from vgt.motion.margin_jacobian import margins_and_gradients
@@ -162,9 +163,15 @@ def test_capped_margins_equal_the_numpy_margins_below_the_cap(scene, rng):
     np.testing.assert_allclose(m[below], ref_m[below], atol=1e-9)
     np.testing.assert_allclose(g[below], ref_g[below], atol=1e-7)
     assert np.all(m[~below] >= cap - 1e-6) and np.all(m <= cap)
+    # values alone: the batched kernel, the same numbers
     values, none = capped_margins(chain_model(scene), q, scene.planner.clearance, cap, False)
     assert none is None
-    np.testing.assert_array_equal(values, m)
+    np.testing.assert_allclose(values, m, atol=1e-9)
+    bad = q[:3].copy()
+    bad[1, 1] = [5.0, 5.0, 900.0]  # module 2 does not assemble
+    for grad in (False, True):
+        with pytest.raises(AssemblyError):
+            capped_margins(chain_model(scene), bad, scene.planner.clearance, cap, grad)
 
 
 def test_rrt_connect_fallback_is_certified_and_smoothed(scene):

@@ -16,3 +16,14 @@ def reachability_profile(
     sd: np.ndarray,
     sets: np.ndarray,
 ) -> int: ...
+def capped_sample_margins(
+    p: np.ndarray,
+    act: np.ndarray,
+    ends: np.ndarray,
+    kinds: np.ndarray,
+    params: np.ndarray,
+    radius: float,
+    need: float,
+    cap: float,
+    out: np.ndarray,
+) -> tuple[int, int]: ...

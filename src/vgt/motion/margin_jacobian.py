@@ -23,7 +23,9 @@ import numpy as np
 
 from ..chain import ChainPose, chain_fk
 from ..distance import distances
+from ..errors import AssemblyError
 from ..jacobians import member_point_index, truss_point_jacobians
+from ..kernels import motion as kmotion
 from ..scene import Scene
 
 __all__ = ["capped_margins", "margins_and_gradients"]
@@ -90,6 +92,9 @@ def capped_margins(
     measures only the member x obstacle pairs within ``cap`` of the required
     clearance ``need``, with their exact Jacobians: where no pair of an
     obstacle is that near, its capped margin is ``cap`` and its gradient zero.
+    Values alone come from one call of
+    ``vgt.kernels.motion.capped_sample_margins`` for every configuration (the
+    same moving members, the same obstacles).
     A constraint ``min(m_o, cap) >= b`` has the feasible set of
     ``m_o >= b`` for any ``b < cap``.
 
@@ -118,6 +123,18 @@ def capped_margins(
     """
     q = np.asarray(configs, dtype=float)
     n_obs = len(model.obstacles)
+    packed = getattr(model, "packed_obstacles", None)  # the compiled model's
+    if not with_grad and packed is not None and n_obs:
+        # values only (a line search's trials): every sample in one kernel call
+        out = np.empty((len(q), n_obs))
+        kinds, params = packed
+        bad, module = kmotion.capped_sample_margins(
+            model.geom.packed, np.ascontiguousarray(q), model.member_index, kinds, params,
+            model.rho, float(need), float(cap), out,
+        )  # fmt: skip
+        if bad >= 0:
+            raise AssemblyError(module, q[bad, module].tolist(), "no assembly of the module")
+        return out, None
     m = np.full((len(q), n_obs), float(cap))
     g = np.zeros((len(q), n_obs, q[0].size)) if with_grad else None
     for row, qj in enumerate(q):
