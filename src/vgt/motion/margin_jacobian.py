@@ -92,9 +92,10 @@ def capped_margins(
     measures only the member x obstacle pairs within ``cap`` of the required
     clearance ``need``, with their exact Jacobians: where no pair of an
     obstacle is that near, its capped margin is ``cap`` and its gradient zero.
-    Values alone come from one call of
-    ``vgt.kernels.motion.capped_sample_margins`` for every configuration (the
-    same moving members, the same obstacles).
+    The values come from one call of ``vgt.kernels.motion.capped_sample_margins``
+    for every configuration (the same moving members, the same obstacles); the
+    model is evaluated, for the gradients, only at the configurations with a
+    value below the cap (the others' gradients are zero).
     A constraint ``min(m_o, cap) >= b`` has the feasible set of
     ``m_o >= b`` for any ``b < cap``.
 
@@ -124,21 +125,23 @@ def capped_margins(
     q = np.asarray(configs, dtype=float)
     n_obs = len(model.obstacles)
     packed = getattr(model, "packed_obstacles", None)  # the compiled model's
-    if not with_grad and packed is not None and n_obs:
-        # values only (a line search's trials): every sample in one kernel call
-        out = np.empty((len(q), n_obs))
+    rows = np.arange(len(q))
+    m = np.full((len(q), n_obs), float(cap))
+    if packed is not None and n_obs:
+        # the values of every sample in one kernel call; Jacobians only where below the cap
         kinds, params = packed
         bad, module = kmotion.capped_sample_margins(
             model.geom.packed, np.ascontiguousarray(q), model.member_index, kinds, params,
-            model.rho, float(need), float(cap), out,
+            model.rho, float(need), float(cap), m,
         )  # fmt: skip
         if bad >= 0:
             raise AssemblyError(module, q[bad, module].tolist(), "no assembly of the module")
-        return out, None
-    m = np.full((len(q), n_obs), float(cap))
+        if not with_grad:
+            return m, None
+        rows = np.flatnonzero((m < cap).any(axis=1))
     g = np.zeros((len(q), n_obs, q[0].size)) if with_grad else None
-    for row, qj in enumerate(q):
-        pt = model.evaluate(qj.ravel(), need, cap, derivatives=with_grad)
+    for row in rows:
+        pt = model.evaluate(q[row].ravel(), need, cap, derivatives=with_grad)
         if not len(pt.pairs):
             continue
         c = pt.clearance - need
@@ -146,7 +149,7 @@ def capped_margins(
             mine = np.flatnonzero(pt.pairs[:, 0] == o)
             if mine.size:
                 best = mine[np.argmin(c[mine])]
-                if c[best] < m[row, o]:
+                if c[best] < cap:  # the model's value, with its gradient
                     m[row, o] = c[best]
                     if g is not None:
                         g[row, o] = pt.clearance_jacobian[best]
