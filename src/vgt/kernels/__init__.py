@@ -48,8 +48,10 @@ Modules:
   (used by ``vgt.motion.servo``);
 - ``vgt.kernels.motion``: motion planning's time-optimal path
   parameterisation (TOPP-RA: controllable sets by exact Fourier-Motzkin
-  projection of each stage's polygon, then the greedy forward pass) (used by
-  ``vgt.motion.path_timing``).
+  projection of each stage's polygon, then the greedy forward pass) and the
+  detour planners' capped margins of many configurations in one call (on
+  the cdef cores of ``kinematics`` and ``distance``) (used by
+  ``vgt.motion.path_timing`` and ``vgt.motion.margin_jacobian``).
 """
 
 #: The compiled modules (setup.py's ``KERNELS``).
