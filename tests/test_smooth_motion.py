@@ -73,6 +73,15 @@ def test_no_interior_stop_and_near_the_bound(traj):
     assert traj.duration <= 1.15 * bound, traj.duration / bound
 
 
+def test_stage_times_are_reported(traj):
+    from vgt.motion.smooth import STAGES
+
+    st = traj.info["stage_times_s"]
+    assert set(st) == set(STAGES)
+    assert all(v >= 0.0 for v in st.values()) and st["search"] > 0.0 and st["timing"] > 0.0
+    assert sum(st.values()) <= traj.info["planning_time_s"] + 1e-6
+
+
 def test_limits_held_by_finite_differences(traj):
     lim = traj.limits
     for dt, k, limit in ((1e-3, 1, lim.max_velocity), (2e-3, 2, lim.max_acceleration),
