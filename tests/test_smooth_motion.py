@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import vgt
+from vgt.errors import AssemblyError
 from vgt.motion import margin
 from vgt.motion.clearance import certify_segment
 from vgt.motion.margin_jacobian import margins_and_gradients
@@ -70,6 +71,15 @@ def test_no_interior_stop_and_near_the_bound(traj):
     bound = time_optimal_duration(dist, lim.max_velocity, lim.max_acceleration, lim.max_jerk)
     assert traj.time_optimal_bound == pytest.approx(bound)
     assert traj.duration <= 1.15 * bound, traj.duration / bound
+
+
+def test_stage_times_are_reported(traj):
+    from vgt.motion.smooth import STAGES
+
+    st = traj.info["stage_times_s"]
+    assert set(st) == set(STAGES)
+    assert all(v >= 0.0 for v in st.values()) and st["search"] > 0.0 and st["timing"] > 0.0
+    assert sum(st.values()) <= traj.info["planning_time_s"] + 1e-6
 
 
 def test_limits_held_by_finite_differences(traj):
@@ -146,6 +156,31 @@ def test_margin_gradients_match_finite_differences(scene, rng):
             dn = margin(scene, (q.ravel() - e).reshape(3, 3))
             fd[j] = (up - dn) / (2 * h)
         assert np.allclose(g[0, 0], fd, atol=1e-5 * max(1.0, np.abs(fd).max()))
+
+
+def test_capped_margins_equal_the_numpy_margins_below_the_cap(scene, rng):
+    """The compiled chain model's capped margins against the numpy reference (and the cap)."""
+    from vgt.motion.margin_jacobian import capped_margins
+    from vgt.planning.physical.compiled_model import chain_model
+
+    q = bump(scene, rng.uniform(0.0, 1.0, 40)) + rng.normal(0, 3, (40, 3, 3))
+    ref_m, ref_g = margins_and_gradients(scene, q)
+    cap = 40.0
+    m, g = capped_margins(chain_model(scene), q, scene.planner.clearance, cap, True)
+    below = ref_m < cap - 1e-6
+    assert below.any() and (~below).any()
+    np.testing.assert_allclose(m[below], ref_m[below], atol=1e-9)
+    np.testing.assert_allclose(g[below], ref_g[below], atol=1e-7)
+    assert np.all(m[~below] >= cap - 1e-6) and np.all(m <= cap)
+    # values alone: the batched kernel, the same numbers
+    values, none = capped_margins(chain_model(scene), q, scene.planner.clearance, cap, False)
+    assert none is None
+    np.testing.assert_allclose(values, m, atol=1e-9)
+    bad = q[:3].copy()
+    bad[1, 1] = [5.0, 5.0, 900.0]  # module 2 does not assemble
+    for grad in (False, True):
+        with pytest.raises(AssemblyError):
+            capped_margins(chain_model(scene), bad, scene.planner.clearance, cap, grad)
 
 
 def test_rrt_connect_fallback_is_certified_and_smoothed(scene):

@@ -76,13 +76,20 @@ Modules:
 - ``vgt.kernels.servo``: the real-time servo's tick: the data of its QP
   (tip and normal tasks, bounds with the stroke's braking room, the
   dampers' right-hand sides) and the command and its status after the solve
-  (used by ``vgt.motion.servo``).
+  (used by ``vgt.motion.servo``);
+- ``vgt.kernels.motion``: motion planning's time-optimal path
+  parameterisation (TOPP-RA: controllable sets by exact Fourier-Motzkin
+  projection of each stage's polygon, then the greedy forward pass) and the
+  detour planners' capped margins of many configurations in one call (on
+  the cdef cores of ``kinematics`` and ``distance``) (used by
+  ``vgt.motion.path_timing`` and ``vgt.motion.margin_jacobian``).
 """
 
 #: The compiled modules (setup.py's ``KERNELS``).
 MODULES = (
     "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
     "chain_point", "dual_qp", "sqp_terms", "polish", "lifted", "self_clearance", "servo",
+    "motion",
 )  # fmt: skip
 
 try:
@@ -95,6 +102,7 @@ try:
         dual_qp,
         kinematics,
         lifted,
+        motion,
         paper,
         polish,
         riccati,
@@ -119,6 +127,7 @@ __all__ = [
     "dual_qp",
     "kinematics",
     "lifted",
+    "motion",
     "paper",
     "polish",
     "riccati",

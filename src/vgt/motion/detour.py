@@ -12,31 +12,43 @@ problem is smooth:
     m_o(q(\text{sample})) \ge b,\; |z| \le 1 - \epsilon,
 
 ``m_o`` the per-obstacle margin at ``samples`` points on every edge and at the
-waypoints, with its exact gradient (``vgt.motion.margin_jacobian``) at the
-samples within ``screen`` of binding (constant rows elsewhere); the
+waypoints, capped at ``screen`` (the same feasible set), measured with its
+exact gradient by the compiled chain model
+(``vgt.planning.physical.compiled_model``) on the member x obstacle pairs
+within the screen (zero rows where the cap holds); the
 small ``mu`` spreads the waypoints. SLSQP (scipy) solves it from the straight
-line and seeded perturbations, for ``K = 1 .. max_waypoints``; every solution
-whose edges pass the continuous check is a candidate, and the shortest wins
+line and seeded perturbations, for ``K = 1 .. max_waypoints``; a solution
+whose edges are clear at the samples but fail the continuous check is solved
+again from itself with more samples (:data:`DENSER`); every solution whose
+edges pass the continuous check is a candidate, and the shortest wins
 (the search stops at the first ``K`` whose candidate is no better than the
 previous one).
 """
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
 
+from ..planning.physical.chain_model import ChainModel
+from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
 from .clearance import certify_segment, clearance
-from .margin_jacobian import margins_and_gradients
+from .margin_jacobian import capped_margins
 from .path import PathResult
 
 __all__ = ["find_detour"]
 
 _MU = 1e-3
+
+#: A solution clear at its samples whose edges are not certified is solved again from
+#: itself with these many times the samples (a warm start), before the next guess.
+DENSER = (3,)
 
 
 @dataclass
@@ -52,7 +64,12 @@ class _Problem:
     mid: float
     half: float
     screen: float = np.inf
-    _last: tuple = field(default=(b"", None), repr=False)  # (x bytes, margins there)
+    model: ChainModel | None = field(default=None, repr=False)
+    _last: tuple = field(default=(None, None), repr=False)  # (x bytes, margins there)
+
+    def __post_init__(self) -> None:
+        if self.model is None:
+            self.model = chain_model(self.scene)
 
     @property
     def dim(self) -> int:
@@ -94,35 +111,40 @@ class _Problem:
         off[k * dim :] += -self.z1.ravel()  # edge K: z1 - z_K
         return np.concatenate([off, -off])
 
-    def margins(self, x, with_grad: bool):
-        p, _ = self.split(x)
+    def sample_weights(self) -> list[tuple[int, float]]:
+        """``(edge, t)`` of every constrained sample: ``samples`` per edge, then the waypoints."""
         ts = np.arange(1, self.samples + 1) / (self.samples + 1)
-        # samples on every edge (weights on the edge's two ends), plus the waypoints
-        ends = [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
-        z = np.stack([(1 - t) * p[i] + t * p[i + 1] for i, t in ends])
-        q = self.mid + self.half * z
+        return [(i, t) for i in range(self.k + 1) for t in ts] + [(i, 1.0) for i in range(self.k)]
+
+    def margins(self, x, with_grad: bool):
+        """Capped margins less the buffer at the samples, and their Jacobian if asked.
+
+        Per sample and obstacle ``min(m_o, screen) - buffer``
+        (:func:`~vgt.motion.margin_jacobian.capped_margins`): the same feasible
+        set as ``m_o >= buffer`` (the screen is larger than the buffer).
+        """
         key = x.tobytes()
-        if self._last[0] != key:  # SLSQP asks for the values and the Jacobian at one point
-            self._last = (key, margins_and_gradients_value(self.scene, q))
-        m = self._last[1].copy()
-        if not with_grad:
-            return m - self.buffer, None
-        g = np.zeros((*m.shape, q[0].size))
-        near = np.flatnonzero(m.min(axis=1) < self.screen)  # far samples: constant rows
-        if near.size:
-            m[near], g[near] = margins_and_gradients(self.scene, q[near])
-        jac = np.zeros((len(ends), m.shape[1], self.k * self.dim + self.k + 1))
-        for row, (i, t) in enumerate(ends):
-            for node, w in ((i, 1 - t), (i + 1, t)):
-                if 1 <= node <= self.k and w != 0:
-                    cols = slice((node - 1) * self.dim, node * self.dim)
-                    jac[row, :, cols] += w * self.half * g[row]
-        return (m - self.buffer).ravel(), jac.reshape(-1, jac.shape[-1])
-
-
-def margins_and_gradients_value(scene: Scene, q: np.ndarray) -> np.ndarray:
-    """Per-obstacle margins only, shape (k, n_obstacles)."""
-    return (clearance(scene, q, per_obstacle=True) - scene.planner.clearance).T
+        if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
+            return self._last[1]  # SLSQP asks for the values and the Jacobian at one point
+        p, _ = self.split(x)
+        ends = self.sample_weights()
+        edge = np.array([i for i, _ in ends])
+        w = np.array([t for _, t in ends])[:, None, None]
+        q = self.mid + self.half * ((1 - w) * p[edge] + w * p[edge + 1])
+        n_obs = len(self.scene.obstacles)
+        m, g = capped_margins(self.model, q, self.scene.planner.clearance, self.screen, with_grad)
+        values = (m - self.buffer).ravel()
+        out: tuple[np.ndarray, np.ndarray | None] = (values, None)
+        if g is not None:
+            jac = np.zeros((len(ends), n_obs, self.k * self.dim + self.k + 1))
+            for row, (i, t) in enumerate(ends):
+                for node, wt in ((i, 1 - t), (i + 1, t)):
+                    if 1 <= node <= self.k and wt != 0:
+                        cols = slice((node - 1) * self.dim, node * self.dim)
+                        jac[row, :, cols] += wt * self.half * g[row]
+            out = (values, jac.reshape(-1, jac.shape[-1]))
+        self._last = (key, out)
+        return out
 
 
 def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
@@ -132,17 +154,12 @@ def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
     r0 = np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)
     x0 = np.concatenate([guess.ravel(), r0])
     a, off = prob.linear(), prob.linear_offset()
-    cache: dict[bytes, np.ndarray] = {}
 
     def cons(x):
         return prob.margins(x, False)[0]
 
     def cons_jac(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = prob.margins(x, True)[1]
-        return cache[key]
+        return prob.margins(x, True)[1]
 
     bounds = [(-1 + eps, 1 - eps)] * (prob.k * prob.dim) + [(0.0, 2.0)] * (prob.k + 1)
     try:
@@ -174,6 +191,7 @@ def find_detour(
     maxiter: int = 100,
     score=None,
     screen: float = 0.3,
+    stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal`` of least max-norm length (local optimum).
 
@@ -199,6 +217,9 @@ def find_detour(
     score : callable, optional
         ``score(waypoints) -> float`` ranks the certified candidates (smaller
         is better; ``inf`` rejects one); default their max-norm length.
+    stage : callable, optional
+        ``stage(name)`` returns a context manager that times a stage; the
+        edge certificates are timed as ``"certify"``.
 
     Returns
     -------
@@ -206,7 +227,9 @@ def find_detour(
         ``method`` is ``"straight"`` or ``"waypoints"`` on success.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    cert = certify_segment(scene, start, goal)
+    timed = stage if stage is not None else (lambda name: contextlib.nullcontext())
+    with timed("certify"):
+        cert = certify_segment(scene, start, goal)
     straight = np.stack([start, goal])
     if cert.certified:
         return PathResult(straight, [cert], True, "straight", "the straight move is clear")
@@ -229,11 +252,22 @@ def find_detour(
             if z is None:
                 history.append(f"K={k}: {why}")
                 continue
-            wp = mid + half * z
-            wp[0], wp[-1] = start, goal
-            certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
-            if not all(c.certified for c in certs):
-                history.append(f"K={k}: an edge is not certified")
+            for dense in (1, *DENSER):
+                if dense > 1:  # clear at the samples, not between: more samples, warm started
+                    finer = dataclasses.replace(prob, samples=dense * samples, _last=(None, None))
+                    attempts += 1
+                    z, why = _solve(finer, z[1:-1], maxiter)
+                    if z is None:
+                        history.append(f"K={k}, {dense}x samples: {why}")
+                        break
+                wp = mid + half * z
+                wp[0], wp[-1] = start, goal
+                with timed("certify"):
+                    certs = [certify_segment(scene, a, b) for a, b in itertools.pairwise(wp)]
+                if all(c.certified for c in certs):
+                    break
+                history.append(f"K={k}, {dense}x samples: an edge is not certified")
+            if z is None or not all(c.certified for c in certs):
                 continue
             length = float(np.abs(np.diff(wp, axis=0)).reshape(k + 1, -1).max(axis=1).sum())
             length = length if score is None else float(score(wp))
