@@ -307,8 +307,9 @@ class PhysicalProblem:
         normal = pose.rotations[-1][:, 0]
         tops = nodes - np.concatenate([np.zeros((1, 3)), nodes[:-1]])
         tp, top_jac = None, None
-        if self.obstacles or self.objective_kind == "paper":
-            tp = truss_point_jacobians(geom, act, pose, joints=bool(self.obstacles))
+        joints = bool(self.obstacles) or len(self.self_rows) > 0  # pairs need the joints
+        if joints or self.objective_kind == "paper":
+            tp = truss_point_jacobians(geom, act, pose, joints=joints)
             tip_jac, om = tp.node_jacobian[-1], tp.omega[-1]  # (3, 3n) each
             prev_jac = np.concatenate([np.zeros((1, 3, 3 * self.n)), tp.node_jacobian[:-1]])
             top_jac = tp.node_jacobian - prev_jac
@@ -344,7 +345,11 @@ class PhysicalProblem:
                 )
             clear = np.concatenate(parts) if parts else np.zeros(0)
             cjac = np.concatenate(jparts) if jparts else np.zeros((0, 3 * self.n))
-        s_clear, s_jac = self._self_terms(tp.points, tp.jacobian)
+        if len(self.self_rows):
+            assert tp is not None
+            s_clear, s_jac = self._self_terms(tp.points, tp.jacobian)
+        else:
+            s_clear, s_jac = np.zeros(0), np.zeros((0, 3 * self.n))
         forces = jac = None
         if self.force_max is not None:
             jac = np.concatenate([tip_jac, om])
