@@ -9,7 +9,7 @@ proof, success, reached, tip_error, min_clearance, min_self_clearance, stroke_ma
 tip_x, tip_y, tip_z, solve_time`` and the actuator lengths ``l<module>_<k>``
 (NaN where the plan has none; ``min_self_clearance`` is NaN for the paper's
 method, whose rod model has no members; ``proof`` names the proof that refused
-the target, :data:`vgt.planning.physical.structured.PROOFS`, empty where none
+the target, ``vgt.planning.physical.structured.PROOFS``, empty where none
 did). A scene with ``[loads]`` adds ``force_margin`` (``actuator_force_max -
 max |f|`` of the planned configuration, NaN without a limit) and ``deflection``
 (the tip's displacement ``|C w|`` under the load, length unit, NaN without

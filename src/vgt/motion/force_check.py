@@ -13,7 +13,7 @@ the plans' check).
 
 *Between samples.* The forces are smooth in the actuators: along a timed
 motion ``q(t)``, ``df_i/dt = sum_j (df_i/dl_j) dq_j/dt``, with the exact force
-Jacobian ``df/dl`` (:func:`vgt.planning.physical.force_rows.force_jacobian`).
+Jacobian ``df/dl`` (``vgt.planning.physical.force_rows.force_jacobian``).
 An actuator's rate changes no faster than the acceleration limit ``a`` and
 never exceeds the velocity limit ``v`` of the motion (``MotionLimits``), so
 within ``Delta`` (the longest interval between samples) of a time ``t``,
@@ -33,14 +33,14 @@ least
     \tfrac12 \left(m_f(t_a) + m_f(t_b) - \text{safety} \max(r(t_a), r(t_b)) (t_b - t_a)\right),
 
 under the same documented assumption as the clearance certificate
-(:mod:`vgt.motion.clearance`), here for the force Jacobian alone: its row
+(``vgt.motion.clearance``), here for the force Jacobian alone: its row
 sums inside an interval are at most ``safety`` (1.5) times the larger at its
 ends, and an interval whose end rates differ by more than 1.25 is halved.
 Intervals whose bound is below the tolerance are halved too (the motion's
 continuous form is evaluated at the midpoints) until every one is proved, a
 time where an actuator is overloaded is found, or an interval is shorter than
 ``1e-9`` of the duration (undecided: not a success either). The bisection is
-:func:`vgt.motion.clearance.refine_certificate`'s.
+``vgt.motion.clearance.refine_certificate``'s.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ r"""The servo's force-limit rows: ``|f + (df/dl) dl| <= actuator_force_max`` as 
 With ``[loads] actuator_force_max`` (``f_max``) every servo command keeps each
 actuator's force ``f = J^T w`` within the limit. Per actuator ``i``, with
 ``F_i = df_i/dl`` (the exact force Jacobian's row,
-:func:`vgt.planning.physical.force_rows.force_jacobian`), the linearised limit
+``vgt.planning.physical.force_rows.force_jacobian``), the linearised limit
 is two one-sided rows
 
 .. math::

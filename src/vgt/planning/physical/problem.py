@@ -184,7 +184,7 @@ class Evaluation:
         The tip's twist per unit actuator rate, likewise.
     self_clearance : array, shape (s,)
         Surface distances ``d_ab - 2 rho`` of the self rows
-        (:attr:`PhysicalProblem.self_rows`), capped at ``PhysicalProblem.self_reach``.
+        (``PhysicalProblem.self_rows``), capped at ``PhysicalProblem.self_reach``.
     self_jacobian : array, shape (s, 3n)
     """
 
