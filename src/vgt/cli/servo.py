@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     """Servo every target of stdin; one CSV row per command on stdout."""
     from ..errors import InputError
     from ..motion import csv_columns
-    from ..motion.clearance import clearance, self_clearance
+    from ..motion.clearance import sample_clearances
     from ..motion.servo import Servo
 
     if not args.rate > 0:
@@ -85,9 +85,9 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"stdin line {number}: {err}") from err
         # the measured pairs hold the least clearance whenever one is measured
         clear = cmd.clearance
+        measured, own = (float(v) for v in sample_clearances(scene, cmd.actuators))
         if math.isinf(clear) and scene.obstacles:
-            clear = float(clearance(scene, cmd.actuators))
-        own = float(self_clearance(scene, cmd.actuators))
+            clear = measured
         forces = [] if cmd.force_margin is None else [cmd.force_margin]
         row = [cmd.t, *cmd.actuators.ravel(), *cmd.nodes.ravel(), clear, own, *forces]
         row.append(cmd.tip_error)

@@ -57,7 +57,6 @@ from ..errors import InputError
 from ..module import stroke_margin as module_stroke_margin
 from ..scene import Scene
 from ..truss import member_table, members_self_clearance, truss_members
-from ..truss import self_clearance as truss_self_clearance
 
 __all__ = [
     "SegmentCertificate",
@@ -65,7 +64,7 @@ __all__ = [
     "clearance",
     "margin",
     "sample_clearances",
-    "self_clearance",
+    "segment_clearances",
     "stroke_margin",
     "unclear",
 ]
@@ -78,15 +77,25 @@ def member_segments(scene: Scene, actuators: np.ndarray) -> np.ndarray:
     return truss_members(scene.module, pose=chain_fk(scene.module, actuators)).segments
 
 
+def segment_clearances(scene: Scene, segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(clearance, self_clearance)`` from member segments (..., m, 2, 3), each of shape (...).
+
+    ``clearance`` as :func:`clearance` (``inf`` without obstacles),
+    ``self_clearance`` by :func:`vgt.truss.members_self_clearance` (``inf`` for
+    a single module).
+    """
+    if scene.obstacles:
+        clear = distance_table(scene, segments).min(axis=(0, -1))
+    else:
+        clear = np.full(segments.shape[:-3], np.inf)
+    module = member_table(scene.n_modules, scene.module.joint_offset > 0).module
+    return clear, members_self_clearance(segments, module, scene.planner.member_radius)
+
+
 def segment_margins(scene: Scene, segments: np.ndarray) -> np.ndarray:
     """:func:`margin` of configurations from their member segments (k, m, 2, 3), shape (k,)."""
-    if scene.obstacles:
-        m = distance_table(scene, segments).min(axis=(0, -1)) - scene.planner.clearance
-    else:
-        m = np.full(segments.shape[0], np.inf)
-    module = member_table(scene.n_modules, scene.module.joint_offset > 0).module
-    own = members_self_clearance(segments, module, scene.planner.member_radius)
-    return _combined(scene, m, own)
+    clear, own = segment_clearances(scene, segments)
+    return _combined(scene, clear - scene.planner.clearance, own)
 
 
 def distance_table(scene: Scene, segments: np.ndarray) -> np.ndarray:
@@ -120,20 +129,13 @@ def clearance(scene: Scene, actuators, *, per_obstacle: bool = False) -> np.ndar
     return d if per_obstacle else d.min(axis=0)
 
 
-def self_clearance(scene: Scene, actuators) -> np.ndarray:
-    """Least surface distance between members of modules two or more apart, shape (...).
+def sample_clearances(scene: Scene, actuators) -> tuple[np.ndarray, np.ndarray]:
+    """``(clearance, self_clearance)`` of configurations (..., n, 3), each of shape (...).
 
-    :func:`vgt.truss.self_clearance` with the scene's member radius (``inf``
-    for a single module).
+    One forward kinematics for both (:func:`segment_clearances`).
     """
     act = np.asarray(actuators, dtype=float)
-    return truss_self_clearance(scene.module, act, scene.planner.member_radius)
-
-
-def sample_clearances(scene: Scene, actuators) -> tuple[np.ndarray, np.ndarray]:
-    """``(clearance, self_clearance)`` of configurations (..., n, 3), each of shape (...)."""
-    act = np.asarray(actuators, dtype=float)
-    return np.asarray(clearance(scene, act), dtype=float), self_clearance(scene, act)
+    return segment_clearances(scene, member_segments(scene, act))
 
 
 def _combined(scene: Scene, obstacle_margin, self_clear) -> np.ndarray:
