@@ -40,7 +40,7 @@ from .spline import ActuatorSpline
 from .timing import time_optimal_duration
 from .trajectory import Trajectory
 
-__all__ = ["fit_clear_spline", "sample_timed_spline", "smooth_motion"]
+__all__ = ["fit_clear_spline", "sample_timed_spline", "smooth_motion", "timed_spline_evaluator"]
 
 
 def _densify(waypoints: np.ndarray) -> np.ndarray:
@@ -85,6 +85,21 @@ def fit_clear_spline(scene: Scene, waypoints, *, refinements: int = 5, **certify
     return None, None, history
 
 
+def timed_spline_evaluator(spline: ActuatorSpline, timing: PathTiming):
+    """The continuous form of a timed spline: ``times -> (pos, vel, acc, jerk)``, each (k, n, 3)."""
+
+    def evaluator(times):
+        s, sd, sdd, sddd = timing.at(times)
+        q1, q2, q3 = spline(s, 1), spline(s, 2), spline(s, 3)
+        sd, sdd, sddd = (x[:, None, None] for x in (sd, sdd, sddd))
+        vel = q1 * sd
+        acc = q2 * sd**2 + q1 * sdd
+        jerk = q3 * sd**3 + 3.0 * q2 * sd * sdd + q1 * sddd
+        return spline(s), vel, acc, jerk
+
+    return evaluator
+
+
 def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming, rate_hz: float):
     """Samples every ``1 / rate_hz`` s and at the end, and the continuous evaluator.
 
@@ -98,18 +113,9 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
         Obstacle clearance and self-clearance
         (``vgt.motion.clearance.sample_clearances``).
     evaluator : callable
-        ``times -> (pos, vel, acc, jerk)``.
+        :func:`timed_spline_evaluator`.
     """
-
-    def evaluator(times):
-        s, sd, sdd, sddd = timing.at(times)
-        q1, q2, q3 = spline(s, 1), spline(s, 2), spline(s, 3)
-        sd, sdd, sddd = (x[:, None, None] for x in (sd, sdd, sddd))
-        vel = q1 * sd
-        acc = q2 * sd**2 + q1 * sdd
-        jerk = q3 * sd**3 + 3.0 * q2 * sd * sdd + q1 * sddd
-        return spline(s), vel, acc, jerk
-
+    evaluator = timed_spline_evaluator(spline, timing)
     t = np.arange(0.0, timing.duration, 1.0 / rate_hz)
     if t.size == 0 or t[-1] < timing.duration:
         t = np.append(t, timing.duration)

@@ -46,7 +46,7 @@ from .clearance import margin, sample_clearances
 from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
 from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
-from .smooth import sample_timed_spline, smooth_motion
+from .smooth import smooth_motion, timed_spline_evaluator
 from .spline import ActuatorSpline
 from .tip_path import TipPath
 from .trajectory import Evaluator, Trajectory
@@ -406,7 +406,7 @@ def _status(failure: dict | None) -> tuple[str, str]:
     return status, REASONS.get(why, why)
 
 
-def _timed_pieces(scene, pieces, lim, opts, rate_hz):
+def _timed_pieces(scene, pieces, lim, opts):
     """(spline, timing, evaluator) of each piece; stops at the first that cannot be timed."""
     parts: list[tuple[ActuatorSpline, PathTiming, Evaluator]] = []
     for spline, knots in pieces:
@@ -415,13 +415,13 @@ def _timed_pieces(scene, pieces, lim, opts, rate_hz):
         except PlanningError as err:
             fail = {"arc_length": float(knots[0]), "reason": "timing", "detail": str(err)}
             return parts, fail
-        parts.append((spline, timing, sample_timed_spline(scene, spline, timing, rate_hz)[4]))
+        parts.append((spline, timing, timed_spline_evaluator(spline, timing)))
     return parts, None
 
 
 def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Trajectory:
     """Time, sample and judge the trajectory; the part that worked on a failure."""
-    parts, fail_t = _timed_pieces(scene, pieces, lim, opts, rate_hz)
+    parts, fail_t = _timed_pieces(scene, pieces, lim, opts)
     failure = failure or fail_t
     knots = [k for _, k in pieces[: len(parts)]]
     if not parts and approach is None:
