@@ -73,19 +73,13 @@ def run(args: argparse.Namespace) -> int:
 def _write_plots(folder: str, scene, motion, target) -> None:
     from pathlib import Path
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..viz.plots import plot_motion_summary, save_snapshot
+    from ..viz.plots import plot_motion_summary, pyplot, save_figure, save_snapshot
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     save_snapshot(out / "goal.png", scene, motion.goal, target=target, tip_path=motion.tip)
-    axes = plot_motion_summary(motion)
-    axes[0].figure.savefig(out / "motion.png", dpi=110)
-    plt.close(axes[0].figure)
+    pyplot()
+    save_figure(plot_motion_summary(motion)[0].figure, out / "motion.png", dpi=110)
 
 
 def _report(args: argparse.Namespace, out: dict) -> None:

@@ -9,18 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import plot_configuration
+from .plots import plot_configuration, pyplot, save_figure
 
 __all__ = ["write_paper_figures"]
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
@@ -37,7 +28,7 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
     list of Path
         The files written.
     """
-    plt = _pyplot()
+    plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -54,10 +45,7 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
         ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
-        path = out / f"figure{fig_no}_{name}.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, out / f"figure{fig_no}_{name}.png", dpi=120))
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
     nz = rep.targets != 0
@@ -79,10 +67,7 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
         a.grid(alpha=0.3)
     fig.suptitle("Errors of the planned tip against the targets")
     fig.tight_layout()
-    path = out / "errors.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, out / "errors.png", dpi=120))
 
     j = len(rep.results) - 2  # target 9, (2433, -128, 59)
     res = rep.results[j]
@@ -93,8 +78,5 @@ def write_paper_figures(rep, out_dir: str | Path) -> list[Path]:
         ax.set_title(
             f"Planned arm for target {j + 1}, S_t = {tuple(int(v) for v in rep.targets[j])}"
         )
-        path = out / "arm_3d.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        written.append(path)
+        written.append(save_figure(fig, out / "arm_3d.png", dpi=120))
     return written

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..maps.view_data import MAX_VIEW_POINTS, view_index, view_labels
+from .plots import plot_configuration, pyplot, save_figure
 
 __all__ = [
     "STATUS_COLORS",
@@ -65,17 +66,11 @@ def plot_slice(res, axis: int = 2, axes=None):
     -------
     pair of matplotlib Axes
     """
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
-    mask = _slab(res, axis)
-    u, v = [a for a in range(3) if a != axis]
+    axes, mask, (u, v), size = _slice_frame(res, axis, axes)
     pts = res.points[mask]
     reached = res.column("reached")[mask]
     label = np.where(reached, "reached", res.column("status")[mask]).astype(object)
     label[(label == "converged")] = "converged, tip short"  # the paper's k trades reach
-    size = max(2.0, min(60.0, 12000.0 / max(len(pts), 1)))
     ax = axes[0]
     for name in sorted(set(label.tolist())):
         sel = label == name
@@ -97,31 +92,44 @@ def plot_slice(res, axis: int = 2, axes=None):
         res.column("min_clearance")[mask],
         size,
     )
-    names = "xyz"
     lo, hi = res.targets.lower[axis], res.targets.upper[axis]
     if res.targets.kind == "grid":
-        where = f"{names[axis]} = {pts[0, axis]:.6g}" if len(pts) else "empty"
+        where = f"{'xyz'[axis]} = {pts[0, axis]:.6g}" if len(pts) else "empty"
     else:
-        where = f"|{names[axis]} - {0.5 * (lo + hi):.6g}| <= {0.05 * (hi - lo):.6g}"
+        where = f"|{'xyz'[axis]} - {0.5 * (lo + hi):.6g}| <= {0.05 * (hi - lo):.6g}"
+    return _finish_slice(axes, u, v, f"{res.method} map, slice {where}")
+
+
+def _slice_frame(res, axis: int, axes):
+    """The two panels (new if None), the slice's mask, its in-plane axes and the marker size."""
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
+    mask = _slab(res, axis)
+    size = max(2.0, min(60.0, 12000.0 / max(int(mask.sum()), 1)))
+    return axes, mask, [a for a in range(3) if a != axis], size
+
+
+def _finish_slice(axes, u: int, v: int, title: str):
+    """Label both panels' axes, make them equal, and give the figure its title."""
     for a in axes:
-        a.set_xlabel(names[u])
-        a.set_ylabel(names[v])
+        a.set_xlabel("xyz"[u])
+        a.set_ylabel("xyz"[v])
         a.set_aspect("equal", adjustable="datalim")
-    axes[0].figure.suptitle(f"{res.method} map, slice {where}")
+    axes[0].figure.suptitle(title)
     return axes
 
 
 def _clearance_panel(ax, uv: np.ndarray, success: np.ndarray, clear: np.ndarray, size: float):
     """Successful plans coloured by their clearance; the other targets in light grey."""
-    import matplotlib.pyplot as plt
-
     ax.scatter(uv[~success, 0], uv[~success, 1], s=size, marker="s", color="#eeeeee")
     shown = success & np.isfinite(clear)
     if shown.any():
         sc = ax.scatter(
             uv[shown, 0], uv[shown, 1], s=size, marker="s", c=clear[shown], cmap="viridis"
         )
-        plt.colorbar(sc, ax=ax, label="min clearance of the plan")
+        ax.figure.colorbar(sc, ax=ax, label="min clearance of the plan")
         ax.set_title("clearance of successful plans")
     elif success.any():
         ax.scatter(uv[success, 0], uv[success, 1], s=size, marker="s", color="#2e9e4f")
@@ -132,19 +140,18 @@ def _clearance_panel(ax, uv: np.ndarray, success: np.ndarray, clear: np.ndarray,
 
 def write_slices(res, folder) -> dict[str, Path]:
     """Write ``slice_x.png``, ``slice_y.png`` and ``slice_z.png``; return their paths."""
-    import matplotlib
+    return _write_three(res, folder, plot_slice, "slice")
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
 
-    out = {}
-    for axis, name in enumerate("xyz"):
-        axes = plot_slice(res, axis)
-        path = Path(folder) / f"slice_{name}.png"
-        axes[0].figure.savefig(path, dpi=90)
-        plt.close(axes[0].figure)
-        out[f"slice_{name}"] = path
-    return out
+def _write_three(res, folder, plot, stem: str) -> dict[str, Path]:
+    """``plot(res, axis)`` for the three axes, written to ``folder/<stem>_<axis>.png``."""
+    pyplot()
+    return {
+        f"{stem}_{name}": save_figure(
+            plot(res, axis)[0].figure, Path(folder) / f"{stem}_{name}.png"
+        )
+        for axis, name in enumerate("xyz")
+    }
 
 
 def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
@@ -154,8 +161,6 @@ def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
     -------
     mpl_toolkits.mplot3d.Axes3D
     """
-    from .plots import plot_configuration
-
     ax = plot_configuration(scene, ax=ax)
     reached = np.flatnonzero(res.column("reached"))
     if reached.size:
@@ -180,16 +185,8 @@ def plot_reachable_3d(res, scene, ax=None, max_points: int = 20_000):
 
 def write_reachable_3d(res, scene, folder) -> Path:
     """Write ``reachable_3d.png`` (:func:`plot_reachable_3d`); return its path."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    ax = plot_reachable_3d(res, scene)
-    path = Path(folder) / "reachable_3d.png"
-    ax.figure.savefig(path, dpi=90)
-    plt.close(ax.figure)
-    return path
+    pyplot()
+    return save_figure(plot_reachable_3d(res, scene).figure, Path(folder) / "reachable_3d.png")
 
 
 def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) -> Path:
@@ -219,15 +216,13 @@ def write_reachable_html(res, scene, folder, max_points: int = MAX_VIEW_POINTS) 
 
 def _value_panel(ax, uv, success, values, size: float, label: str, what: str) -> None:
     """Successful plans coloured by ``values``; the other targets (and NaN values) light grey."""
-    import matplotlib.pyplot as plt
-
     shown = success & np.isfinite(values)
     ax.scatter(uv[~shown, 0], uv[~shown, 1], s=size, marker="s", color="#eeeeee")
     if shown.any():
         sc = ax.scatter(
             uv[shown, 0], uv[shown, 1], s=size, marker="s", c=values[shown], cmap="viridis"
         )
-        plt.colorbar(sc, ax=ax, label=label)
+        ax.figure.colorbar(sc, ax=ax, label=label)
         ax.set_title(f"{what} of successful plans")
     else:
         ax.set_title(f"{what} (none in this slice)")
@@ -249,43 +244,21 @@ def plot_load_slice(res, axis: int = 2, axes=None):
     -------
     pair of matplotlib Axes
     """
-    import matplotlib.pyplot as plt
-
-    if axes is None:
-        _, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
-    mask = _slab(res, axis)
-    u, v = [a for a in range(3) if a != axis]
+    axes, mask, (u, v), size = _slice_frame(res, axis, axes)
     uv = res.points[mask][:, [u, v]]
     success = res.column("success")[mask]
-    size = max(2.0, min(60.0, 12000.0 / max(len(uv), 1)))
     margin = res.column("force_margin")[mask]
     _value_panel(axes[0], uv, success, margin, size, "actuator_force_max - max |f|", "force margin")
     deflection = res.column("deflection")[mask]
     _value_panel(axes[1], uv, success, deflection, size, "|tip deflection|", "tip deflection")
-    names = "xyz"
-    for a in axes:
-        a.set_xlabel(names[u])
-        a.set_ylabel(names[v])
-        a.set_aspect("equal", adjustable="datalim")
-    axes[0].figure.suptitle(f"{res.method} map under the load, slice normal to {names[axis]}")
-    return axes
+    return _finish_slice(
+        axes, u, v, f"{res.method} map under the load, slice normal to {'xyz'[axis]}"
+    )
 
 
 def write_load_slices(res, folder) -> dict[str, Path]:
     """Write ``loads_x.png``, ``loads_y.png``, ``loads_z.png`` (:func:`plot_load_slice`)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    out = {}
-    for axis, name in enumerate("xyz"):
-        axes = plot_load_slice(res, axis)
-        path = Path(folder) / f"loads_{name}.png"
-        axes[0].figure.savefig(path, dpi=90)
-        plt.close(axes[0].figure)
-        out[f"loads_{name}"] = path
-    return out
+    return _write_three(res, folder, plot_load_slice, "loads")
 
 
 def write_map_pictures(res, scene, folder) -> dict[str, Path]:

@@ -6,6 +6,8 @@ matplotlib is imported inside the functions; every function takes ``ax=None``
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..chain import chain_fk
@@ -19,8 +21,27 @@ __all__ = [
     "plot_configuration",
     "plot_motion_summary",
     "plot_velocities",
+    "pyplot",
+    "save_figure",
     "save_snapshot",
 ]
+
+
+def pyplot():
+    """``matplotlib.pyplot``, on the off-screen Agg backend unless a backend is already in use."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path, dpi: int = 90) -> Path:
+    """Write ``fig`` as a PNG to ``path``, close it, and return the path."""
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return Path(path)
 
 
 def _axes(ax, projection=None):

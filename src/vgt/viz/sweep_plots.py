@@ -65,16 +65,10 @@ def plot_metric(res, metric: str, axes=None):
 
 def write_sweep_plots(res, folder) -> dict[str, Path]:
     """Write ``sweep_volume.png``, ``sweep_clearance.png``, ``sweep_stroke_margin.png``."""
-    import matplotlib
+    from .plots import pyplot, save_figure
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    out = {}
-    for metric in METRICS:
-        axes = plot_metric(res, metric)
-        path = Path(folder) / f"sweep_{metric}.png"
-        axes[0].figure.savefig(path, dpi=90)
-        plt.close(axes[0].figure)
-        out[f"sweep_{metric}"] = path
-    return out
+    pyplot()
+    return {
+        f"sweep_{m}": save_figure(plot_metric(res, m)[0].figure, Path(folder) / f"sweep_{m}.png")
+        for m in METRICS
+    }
