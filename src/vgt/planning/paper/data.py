@@ -12,47 +12,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...paper_data import (
-    BEST_N1000,
-    OBSTACLE_CASES,
-    PAPER_EA,
-    PAPER_ER,
-    PAPER_LAMBDA0,
-    PAPER_MEAN_TIME_S,
-    PAPER_OUTPUTS,
-    PAPER_PARAMETERS,
-    PAPER_ROD_MAX,
-    PAPER_ROD_MIN,
-    PAPER_SPHERE,
-    PAPER_TARGETS,
-    PAPER_WEIGHT,
-    PAPER_X0,
-    paper_x0,
-    relative_and_absolute_error,
-)
+from ...paper_data import *  # noqa: F403  (the documented old home of every name)
+from ...paper_data import PAPER_ROD_MAX, PAPER_ROD_MIN, PAPER_WEIGHT, paper_x0
+from ...paper_data import __all__ as _DATA
 
 if TYPE_CHECKING:
     from .problem import PaperProblem
 
-__all__ = [
-    "BEST_N1000",
-    "OBSTACLE_CASES",
-    "PAPER_EA",
-    "PAPER_ER",
-    "PAPER_LAMBDA0",
-    "PAPER_MEAN_TIME_S",
-    "PAPER_OUTPUTS",
-    "PAPER_PARAMETERS",
-    "PAPER_ROD_MAX",
-    "PAPER_ROD_MIN",
-    "PAPER_SPHERE",
-    "PAPER_TARGETS",
-    "PAPER_WEIGHT",
-    "PAPER_X0",
-    "paper_x0",
-    "relative_and_absolute_error",
-    "scaling_problem",
-]
+__all__ = [*_DATA, "scaling_problem"]
 
 
 def scaling_problem(n: int) -> PaperProblem:
