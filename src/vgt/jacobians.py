@@ -1,15 +1,9 @@
 r"""Analytic Jacobians of every truss joint w.r.t. the ``3n`` actuator lengths.
 
-The joints of a chain configuration (world frame) are, in this order,
-
-- the vertices ``T_{t,a} = O_t + R_t V_a`` of triangles ``t = 0..n`` (triangle 0
-  is the base, triangle ``t`` the top of module ``t``), ``3 (n + 1)`` points;
-- the middle nodes ``G_{i,j} = O_{i-1} + R_{i-1} G_j(theta_i)`` of module ``i``,
-  ``3 n`` points;
-- the top-half joints ``H_{i,j} = G_{i,j} + s R_{i-1} U_i``, ``3 n`` points.
-
-(:func:`vgt.truss.world_joints`). Every member of :func:`vgt.truss.truss_members`
-joins two of them (:attr:`vgt.truss.MemberTable.ends`).
+The joints are those of :func:`vgt.truss.world_joints`, in its order (the
+triangles' vertices ``T``, the middle nodes ``G``, the top-half joints ``H``;
+see :mod:`vgt.truss`); every member of :func:`vgt.truss.truss_members` joins
+two of them (:attr:`vgt.truss.MemberTable.ends`).
 
 Derivatives. Actuator ``k`` of module ``j`` changes ``Ot_j`` and ``Q_j``: in the
 world, frame ``j`` translates by ``v_j = R_{j-1} dOt_j/dl`` and turns by

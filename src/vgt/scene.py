@@ -220,7 +220,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         if value is not None:
             planner[f.name] = np.asarray(value).tolist() if f.name in ("start", "normal") else value
     out: dict[str, Any] = {
-        "module": {key: float(getattr(scene.module, attr)) for key, attr in _MODULE_KEYS.items()},
+        "module": {key: float(getattr(scene.module, key)) for key in _MODULE_KEYS},
         "chain": {"modules": int(scene.n_modules)},
         "paper": {
             "rod_min": float(scene.paper.rod_min),
@@ -273,13 +273,7 @@ def paper_example() -> Scene:
 # ----------------------------------------------------------------------------- reading
 
 _SECTIONS = {"module", "chain", "paper", "planner", "motion", "obstacles", "loads"}
-_MODULE_KEYS = {
-    "batten": "batten",
-    "longeron": "longeron",
-    "joint_offset": "joint_offset",
-    "actuator_min": "actuator_min",
-    "actuator_max": "actuator_max",
-}
+_MODULE_KEYS = ("batten", "longeron", "joint_offset", "actuator_min", "actuator_max")
 
 
 def load_scene(path: str | Path) -> Scene:
@@ -362,10 +356,7 @@ def _number(value: Any, key: str, *, positive: bool = False, nonneg: bool = Fals
 
 def _module(sec: Mapping[str, Any]) -> ModuleGeometry:
     _unknown(sec, set(_MODULE_KEYS), "module.")
-    values = {
-        attr: _number(_require(sec, key, "module."), f"module.{key}")
-        for key, attr in _MODULE_KEYS.items()
-    }
+    values = {key: _number(_require(sec, key, "module."), f"module.{key}") for key in _MODULE_KEYS}
     try:
         return ModuleGeometry(**values)
     except GeometryError as err:
