@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import numbers
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -51,3 +53,49 @@ def check_number(value, name: str, error: type[InputError] = InputError) -> floa
     if not np.isfinite(v):
         raise error(name, value, "must be finite")
     return v
+
+
+def check_real(
+    value: Any,
+    name: str,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    strict: bool = False,
+    finite: bool = False,
+) -> float:
+    """Return an option's ``value`` as a float ``>= low`` (``> low`` if ``strict``) and ``< high``.
+
+    A real number only (not a bool, not a string); NaN is refused, and so is
+    infinity when ``finite``.
+
+    Raises
+    ------
+    InputError
+        Naming ``name`` and the value.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(name, value, "expected a real number")
+    v = float(value)
+    if math.isnan(v) or (finite and math.isinf(v)):
+        raise InputError(name, value, "expected a finite real number" if finite else "not NaN")
+    if v < low or (strict and v == low) or not v < high:
+        lo = f"{'>' if strict else '>='} {low:g}"
+        raise InputError(
+            name, value, f"expected a number {lo}" + (f" and < {high:g}" if high < math.inf else "")
+        )
+    return v
+
+
+def check_integer(value: Any, name: str, low: int) -> int:
+    """Return an option's ``value``, an integer ``>= low`` (not a bool), or raise InputError."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise InputError(name, value, f"expected an integer >= {low}")
+    return int(value)
+
+
+def check_flag(value: Any, name: str) -> bool:
+    """Return an option's ``value``, True or False, or raise InputError."""
+    if not isinstance(value, bool):
+        raise InputError(name, value, "expected True or False")
+    return value

@@ -26,29 +26,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .._checks import check_flag, check_integer, check_real
 from ..errors import InputError
 from .result import FEASIBILITY_TOL
 
 __all__ = ["DefaultOptions", "PaperOptions", "method_options"]
-
-
-def _integer(name: str, value: Any, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
-        raise InputError(name, value, f"expected an integer >= {low}")
-
-
-def _number(name: str, value: Any, low: float = -math.inf, *, strict: bool = False) -> None:
-    """A real number >= ``low`` (> ``low`` if ``strict``); NaN is refused, inf allowed."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(name, value, "expected a real number")
-    v = float(value)
-    if math.isnan(v) or v < low or (strict and v == low):
-        raise InputError(name, value, f"expected a number {'>' if strict else '>='} {low:g}")
-
-
-def _flag(name: str, value: Any) -> None:
-    if not isinstance(value, bool):
-        raise InputError(name, value, "expected True or False")
 
 
 def _finite_tuple(name: str, value: Any, ndim: int) -> tuple:
@@ -212,24 +194,21 @@ class DefaultOptions(_Options):
         self._check_solver_fields()
         for name in ("max_iter", "n_starts"):
             if getattr(self, name) is not None:
-                _integer(name, getattr(self, name), 1)
-        _integer("seed", self.seed, 0)
+                check_integer(getattr(self, name), name, 1)
+        check_integer(self.seed, "seed", 0)
         if self.homotopy_steps is not None:
-            _integer("homotopy_steps", self.homotopy_steps, 0)
+            check_integer(self.homotopy_steps, "homotopy_steps", 0)
         if self.margin is not None:
-            _number("margin", self.margin)
-            if not math.isfinite(self.margin):
-                raise InputError("margin", self.margin, "expected a finite number")
-        if self.reach_tol is not None:
-            _number("reach_tol", self.reach_tol, 0.0, strict=True)
+            check_real(self.margin, "margin", finite=True)
+        for name in ("reach_tol", "ftol"):
+            if getattr(self, name) is not None:
+                check_real(getattr(self, name), name, 0.0, strict=True)
         for name in ("time_limit", "kkt_tol", "screen_slack", "screen"):
             if getattr(self, name) is not None:
-                _number(name, getattr(self, name), 0.0)
-        if self.ftol is not None:
-            _number("ftol", self.ftol, 0.0, strict=True)
+                check_real(getattr(self, name), name, 0.0)
         for name in ("warm_start", "reference", "free_path"):
             if getattr(self, name) is not None:
-                _flag(name, getattr(self, name))
+                check_flag(getattr(self, name), name)
         if self.start is not None:
             object.__setattr__(self, "start", _finite_tuple("start", self.start, 2))
 
@@ -369,7 +348,7 @@ qp_solver, qp_options, second_order_correction, record_history : optional
         if self.lambda0 is not None:
             lam = self.lambda0
             if isinstance(lam, numbers.Real):
-                _number("lambda0", lam, 0.0)
+                check_real(lam, "lambda0", 0.0)
                 object.__setattr__(self, "lambda0", float(lam))
             else:
                 arr = np.asarray(_finite_tuple("lambda0", lam, 1))
@@ -383,14 +362,14 @@ qp_solver, qp_options, second_order_correction, record_history : optional
             from .paper.sqp import _Options as SQPOptions
 
             SQPOptions.checked(**kw)
-            _flag("second_order_correction", kw["second_order_correction"])
-            _flag("record_history", kw["record_history"])
+            check_flag(kw["second_order_correction"], "second_order_correction")
+            check_flag(kw["record_history"], "record_history")
         else:
             from .paper.fast import _check_options
 
             _check_options(kw["kkt_tol"], kw["max_iter"], kw["sides"])
-            _flag("use_closed_form", kw["use_closed_form"])
-            _flag("use_single_contact", kw["use_single_contact"])
+            check_flag(kw["use_closed_form"], "use_closed_form")
+            check_flag(kw["use_single_contact"], "use_single_contact")
 
     @cached_property
     def solver_kwargs(self) -> dict[str, Any]:

@@ -50,12 +50,12 @@ too (``PaperProblem.closed_form_optimum`` and :func:`rod_multipliers`).
 from __future__ import annotations
 
 import math
-import numbers
 import time
 from typing import Any
 
 import numpy as np
 
+from ..._checks import check_integer, check_real
 from ...errors import InputError, PlanningError
 from ...kernels.paper import (
     best_single_contact,
@@ -241,11 +241,9 @@ def _check_options(kkt_tol, max_iter, sides):
     if type(kkt_tol) is float and type(max_iter) is int and type(sides) is int:  # fast path
         if kkt_tol > 0 and max_iter >= 1 and sides >= 1:
             return
-    if isinstance(kkt_tol, bool) or not isinstance(kkt_tol, numbers.Real) or not float(kkt_tol) > 0:
-        raise InputError("kkt_tol", kkt_tol, "expected a real number > 0")
-    for name, val in (("max_iter", max_iter), ("sides", sides)):
-        if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
-            raise InputError(name, val, "expected an integer >= 1")
+    check_real(kkt_tol, "kkt_tol", 0.0, strict=True)
+    check_integer(max_iter, "max_iter", 1)
+    check_integer(sides, "sides", 1)
 
 
 def solve_paper_fast(
@@ -394,12 +392,8 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
     if cf is None or not bends:
         starts.append(problem.x0.reshape(n, 3))
     best = None
-    total_it = 0
-    n_cert = 0
-    n_reg = 0
-    tried = 0
+    total_it = n_cert = n_reg = 0
     for st in starts:
-        tried += 1
         out = interior_point(model, st / L0, max_iter=max_iter)
         total_it += out.iterations
         n_reg += out.regularised
@@ -412,8 +406,7 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
         key = (not ok, parts["primal_infeasibility"] > FEASIBILITY_TOL, f)
         if best is None or key < best[0]:
             best = (key, X, lam, parts, f)
-    if best is None:  # no start at all
-        raise PlanningError("the interior-point method was given no start")
+    assert best is not None  # starts always holds the base chain or its bends
     _, X, lam, parts, f = best
     if _certified(problem, parts, kkt_tol):
         status = "converged"
@@ -421,6 +414,7 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
         status = "infeasible"
     else:
         status = "iteration_limit"
+    tried = len(starts)
     return _result(
         problem, status, X, lam, parts, f, total_it, t0, "interior_point", tried, n_cert, n_reg
     )

@@ -40,30 +40,18 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 from scipy.optimize import nnls
 
-from ..._checks import check_array
+from ..._checks import check_array, check_integer, check_real
 from ...errors import InputError, PlanningError
 from ...paper_data import PAPER_PARAMETERS, PAPER_WEIGHT
 from .closed_form import rod_lengths
 
 __all__ = ["PaperProblem"]
-
-
-def _positive_float(value: Any, name: str, allow_zero: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(name, value, "expected a real number")
-    v = float(value)
-    if not np.isfinite(v):
-        raise InputError(name, value, "must be finite")
-    if v < 0 or (v == 0 and not allow_zero):
-        raise InputError(name, value, "must be >= 0" if allow_zero else "must be > 0")
-    return v
 
 
 def _exact_shape(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -147,13 +135,9 @@ class PaperProblem:
         lambda0: Any = 0.0,
     ) -> None:
         self.target = _exact_shape(target, "target", (3,))
-        if isinstance(n_modules, bool) or not isinstance(n_modules, numbers.Integral):
-            raise InputError("n_modules", n_modules, "expected an integer")
-        if n_modules < 1:
-            raise InputError("n_modules", n_modules, "must be >= 1")
-        self.n = int(n_modules)
-        self.rod_min = _positive_float(rod_min, "rod_min")
-        self.rod_max = _positive_float(rod_max, "rod_max")
+        self.n = check_integer(n_modules, "n_modules", 1)
+        self.rod_min = check_real(rod_min, "rod_min", 0.0, strict=True, finite=True)
+        self.rod_max = check_real(rod_max, "rod_max", 0.0, strict=True, finite=True)
         if not self.rod_min < self.rod_max:
             raise InputError("rod_max", rod_max, f"must be > rod_min = {self.rod_min}")
         self.weights = _scalar_or_vector(weights, "weights", self.n)
@@ -168,7 +152,7 @@ class PaperProblem:
                 except (TypeError, ValueError) as err:
                     raise InputError(f"spheres[{b}]", sphere, "expected (center, radius)") from err
             centers.append(_exact_shape(center, f"spheres[{b}].center", (3,)))
-            radii.append(_positive_float(radius, f"spheres[{b}].radius"))
+            radii.append(check_real(radius, f"spheres[{b}].radius", 0.0, strict=True, finite=True))
         self.sphere_centers = np.reshape(np.array(centers, dtype=float), (len(centers), 3))
         self.sphere_radii = np.array(radii, dtype=float)
 

@@ -98,7 +98,6 @@ defaults are kept. ``W`` and the multipliers are dimensionless.
 
 from __future__ import annotations
 
-import numbers
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -108,6 +107,7 @@ import numpy as np
 import qpsolvers
 import scipy.linalg
 
+from ..._checks import check_integer, check_real
 from ...errors import InputError
 from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 from .problem import PaperProblem
@@ -127,21 +127,6 @@ ELASTIC_MAX_WEIGHT = 1e8
 #: violation by less than this fraction of ``max_j |dg_j/dX|`` per unit of its length
 #: ``||d||_1`` (a relative slope; ``eps2`` is an absolute floor of the decrease).
 ELASTIC_STATIONARY = 1e-6
-
-
-def _option(value: Any, name: str, low: float, high: float = np.inf, *, closed_low=False) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, numbers.Real)
-        or not np.isfinite(float(value))
-    ):
-        raise InputError(name, value, "expected a finite real number")
-    v = float(value)
-    ok_low = v >= low if closed_low else v > low
-    if not (ok_low and v < high):
-        lo = "[" if closed_low else "("
-        raise InputError(name, value, f"must lie in {lo}{low}, {high})")
-    return v
 
 
 def _violation(g: np.ndarray) -> float:
@@ -344,15 +329,13 @@ class _Options:
             ("delta", 0.0, np.inf, False),
             ("hessian_floor", 0.0, np.inf, False),
         ):
-            kw[name] = _option(kw[name], name, low, high, closed_low=closed)
+            kw[name] = check_real(kw[name], name, low, high, strict=not closed, finite=True)
         if kw["hessian_safeguard"] not in ("abs_eig", "shift"):
             raise InputError(
                 "hessian_safeguard", kw["hessian_safeguard"], 'expected "abs_eig" or "shift"'
             )
         for name in ("max_iter", "max_backtracks"):
-            val = kw[name]
-            if isinstance(val, bool) or not isinstance(val, numbers.Integral) or val < 1:
-                raise InputError(name, val, "expected an integer >= 1")
+            check_integer(kw[name], name, 1)
         if kw["qp_solver"] not in qpsolvers.available_solvers:
             raise InputError(
                 "qp_solver", kw["qp_solver"], f"expected one of {qpsolvers.available_solvers}"
