@@ -22,13 +22,17 @@ __all__ = [
     "add_numbers_command",
     "add_scene_options",
     "emit",
+    "emit_fields",
     "exit_code",
     "finite_float",
     "fmt_rows",
     "fmt_vec",
     "load_scene_arg",
     "map_arguments",
+    "motion_file",
+    "positive_float",
     "print_json",
+    "read_rows",
     "triples",
 ]
 
@@ -67,6 +71,32 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"every value must be finite, got {text}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """Argument type: a finite number > 0 (a rate, a tolerance, a speed)."""
+    value = finite_float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def motion_file(text: str) -> str:
+    """Argument type: the samples' output file, ``.csv`` or ``.json``."""
+    if not text.endswith((".csv", ".json")):
+        raise argparse.ArgumentTypeError(f"expected a .csv or .json file, got {text}")
+    return text
+
+
+def read_rows(path: str, option: str) -> list[list[str]]:
+    """The non-blank rows of a CSV file; UsageError naming ``option`` if it cannot be read."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            return [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except OSError as err:
+        raise UsageError(f"{option}: cannot read {path} ({err.strerror})") from err
 
 
 def triples(values: Sequence[float], name: str) -> list[list[float]]:
@@ -110,6 +140,17 @@ def emit(obj: Any, as_json: bool, text: str) -> None:
         print_json(obj)
     else:
         print(text)
+
+
+def emit_fields(out: dict[str, Any], as_json: bool, keys: Sequence[str]) -> None:
+    """Print ``out`` as JSON when ``as_json``, else its ``keys`` that it has, one per line."""
+    if as_json:
+        print_json(out)
+        return
+    width = max(len(key) for key in keys)
+    for key in keys:
+        if key in out:
+            print(f"{key:{width}s}: {out[key]}")
 
 
 def exit_code(success: bool) -> int:

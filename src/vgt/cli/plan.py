@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 
 import numpy as np
@@ -16,6 +15,7 @@ from .common import (
     fmt_vec,
     load_scene_arg,
     print_json,
+    read_rows,
 )
 
 __all__ = ["SOLVERS", "add_parser", "read_targets", "run"]
@@ -123,13 +123,8 @@ def read_targets(path: str) -> np.ndarray:
         For a file that cannot be read, a row that is not three finite numbers,
         or a file with no targets.
     """
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
-    except OSError as err:
-        raise UsageError(f"--targets: cannot read {path} ({err.strerror})") from err
     out = []
-    for line, row in enumerate(rows, start=1):
+    for line, row in enumerate(read_rows(path, "--targets"), start=1):
         try:
             vals = [float(c) for c in row]
         except ValueError as err:

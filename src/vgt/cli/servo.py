@@ -21,7 +21,7 @@ import csv
 import math
 import sys
 
-from .common import UsageError, finite_float, load_scene_arg
+from .common import UsageError, load_scene_arg, positive_float
 
 __all__ = ["add_parser", "run"]
 
@@ -38,7 +38,7 @@ def add_parser(sub) -> None:
         "--config", metavar="FILE", help="scene file (TOML); default: the paper's example"
     )
     p.add_argument(
-        "--rate", type=finite_float, default=500.0, metavar="HZ", help="ticks per second (Hz)"
+        "--rate", type=positive_float, default=500.0, metavar="HZ", help="ticks per second (Hz)"
     )
     p.set_defaults(func=run)
 
@@ -65,8 +65,6 @@ def run(args: argparse.Namespace) -> int:
     from ..motion.clearance import sample_clearances
     from ..motion.servo import Servo
 
-    if not args.rate > 0:
-        raise UsageError(f"--rate: must be a positive number, got {args.rate}")
     scene = load_scene_arg(args)
     servo = Servo(scene, rate_hz=args.rate)
     out = csv.writer(sys.stdout, lineterminator="\n")

@@ -10,7 +10,6 @@ the part that worked in ``--out``), 2 for bad input.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 
 import numpy as np
@@ -18,10 +17,12 @@ import numpy as np
 from .common import (
     UsageError,
     add_scene_options,
+    emit_fields,
     exit_code,
-    finite_float,
     load_scene_arg,
-    print_json,
+    motion_file,
+    positive_float,
+    read_rows,
 )
 
 __all__ = ["add_parser", "read_path", "run", "summary"]
@@ -34,22 +35,24 @@ def add_parser(sub) -> None:
     p = sub.add_parser("track", help="move the tip along a polyline (CSV: x,y,z[,nx,ny,nz])")
     p.add_argument("--path", metavar="FILE.csv", required=True, help="the polyline's vertices")
     p.add_argument(
-        "--rate", type=finite_float, default=50.0, metavar="HZ", help="sampling rate (Hz)"
+        "--rate", type=positive_float, default=50.0, metavar="HZ", help="sampling rate (Hz)"
     )
     p.add_argument(
         "--tolerance",
-        type=finite_float,
+        type=positive_float,
         default=0.1,
         metavar="D",
         help="largest distance of the tip from the path (length unit; default 0.1)",
     )
     p.add_argument(
         "--speed",
-        type=finite_float,
+        type=positive_float,
         metavar="V",
         help="tip speed along the path (length unit per s); default as fast as the limits allow",
     )
-    p.add_argument("--out", metavar="FILE", help="write the samples (.csv or .json)")
+    p.add_argument(
+        "--out", type=motion_file, metavar="FILE", help="write the samples (.csv, .json)"
+    )
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer playing the trajectory")
     add_scene_options(p)
     p.set_defaults(func=run)
@@ -64,8 +67,7 @@ def read_path(filename: str) -> np.ndarray:
         A header other than ``x,y,z`` or ``x,y,z,nx,ny,nz``, a row of the
         wrong length, or a value that is not a finite number (named by row).
     """
-    with open(filename, newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    rows = read_rows(filename, "--path")
     if not rows:
         raise UsageError(f"--path: {filename} is empty")
     header = [c.strip().lower() for c in rows[0]]
@@ -93,13 +95,6 @@ def run(args: argparse.Namespace) -> int:
     """Track the path; write CSV/JSON and the viewer; print the summary."""
     from ..motion.tracking import track
 
-    for name, value in (("--rate", args.rate), ("--tolerance", args.tolerance)):
-        if not value > 0:
-            raise UsageError(f"{name}: must be a positive number, got {value}")
-    if args.speed is not None and not args.speed > 0:
-        raise UsageError(f"--speed: must be a positive number, got {args.speed}")
-    if args.out and not args.out.endswith((".csv", ".json")):
-        raise UsageError(f"--out: expected a .csv or .json file, got {args.out}")
     path = read_path(args.path)
     scene = load_scene_arg(args)
     traj = track(scene, path, tolerance=args.tolerance, speed=args.speed, rate_hz=args.rate)
@@ -109,13 +104,8 @@ def run(args: argparse.Namespace) -> int:
         from ..viz.viewer import write_viewer_html
 
         write_viewer_html(args.html, scene, traj, target=path[-1, :3])
-    out = summary(traj)
-    if args.json:
-        print_json(out)
-    else:
-        for key in ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance",
-                    "min_self_clearance"):  # fmt: skip
-            print(f"{key:18s}: {out[key]}")
+    fields = ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance")
+    emit_fields(summary(traj), args.json, (*fields, "min_self_clearance"))
     return exit_code(traj.success)
 
 
