@@ -22,14 +22,12 @@ __all__ = [
     "add_numbers_command",
     "add_scene_options",
     "emit",
-    "emit_fields",
     "exit_code",
     "finite_float",
     "fmt_rows",
     "fmt_vec",
     "load_scene_arg",
     "map_arguments",
-    "motion_file",
     "positive_float",
     "print_json",
     "read_rows",
@@ -79,13 +77,6 @@ def positive_float(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
-
-
-def motion_file(text: str) -> str:
-    """Argument type: the samples' output file, ``.csv`` or ``.json``."""
-    if not text.endswith((".csv", ".json")):
-        raise argparse.ArgumentTypeError(f"expected a .csv or .json file, got {text}")
-    return text
 
 
 def read_rows(path: str, option: str) -> list[list[str]]:
@@ -140,17 +131,6 @@ def emit(obj: Any, as_json: bool, text: str) -> None:
         print_json(obj)
     else:
         print(text)
-
-
-def emit_fields(out: dict[str, Any], as_json: bool, keys: Sequence[str]) -> None:
-    """Print ``out`` as JSON when ``as_json``, else its ``keys`` that it has, one per line."""
-    if as_json:
-        print_json(out)
-        return
-    width = max(len(key) for key in keys)
-    for key in keys:
-        if key in out:
-            print(f"{key:{width}s}: {out[key]}")
 
 
 def exit_code(success: bool) -> int:

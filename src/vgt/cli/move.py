@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 
 from .common import (
+    UsageError,
     add_scene_options,
-    emit_fields,
     exit_code,
     finite_float,
     load_scene_arg,
-    motion_file,
     positive_float,
+    print_json,
 )
 
 __all__ = ["add_parser", "run"]
@@ -37,9 +37,7 @@ def add_parser(sub) -> None:
         help="smooth: a C2 path timed with TOPP-RA and bounded jerk, no stop (default); "
         "stops: Ruckig per edge, at rest at every waypoint",
     )
-    p.add_argument(
-        "--out", type=motion_file, metavar="FILE", help="write the samples (.csv, .json)"
-    )
+    p.add_argument("--out", metavar="FILE", help="write the samples (.csv or .json)")
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer playing the motion")
     p.add_argument(
         "--plots", metavar="DIR", help="write PNGs: the goal configuration and the motion over time"
@@ -52,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
     """Plan with the default planner, then the motion; write CSV/JSON, the viewer, the plots."""
     from ..motion import move
 
+    if args.out and not args.out.endswith((".csv", ".json")):
+        raise UsageError(f"--out: expected a .csv or .json file, got {args.out}")
     scene = load_scene_arg(args)
     result = move(scene, args.target, rate_hz=args.rate, timing=args.timing, progress=not args.json)
     motion = result.motion
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         if args.plots:
             _write_plots(args.plots, scene, motion, result.plan.target)
     out = result.to_json_dict()
-    emit_fields(out, args.json, _FIELDS)
+    _report(args, out)
     return exit_code(out["success"])
 
 
@@ -81,14 +81,19 @@ def _write_plots(folder: str, scene, motion, target) -> None:
     save_figure(plot_motion_summary(motion)[0].figure, out / "motion.png", dpi=110)
 
 
-#: The fields of the text report, in order (JSON has them all).
-_FIELDS = (
-    "status",
-    "message",
-    "duration_s",
-    "time_optimal_bound_s",
-    "samples",
-    "min_clearance_along_motion",
-    "min_self_clearance_along_motion",
-    "certified",
-)
+def _report(args: argparse.Namespace, out: dict) -> None:
+    if args.json:
+        print_json(out)
+        return
+    for key in (
+        "status",
+        "message",
+        "duration_s",
+        "time_optimal_bound_s",
+        "samples",
+        "min_clearance_along_motion",
+        "min_self_clearance_along_motion",
+        "certified",
+    ):
+        if key in out:
+            print(f"{key:28s}: {out[key]}")

@@ -17,11 +17,10 @@ import numpy as np
 from .common import (
     UsageError,
     add_scene_options,
-    emit_fields,
     exit_code,
     load_scene_arg,
-    motion_file,
     positive_float,
+    print_json,
     read_rows,
 )
 
@@ -50,9 +49,7 @@ def add_parser(sub) -> None:
         metavar="V",
         help="tip speed along the path (length unit per s); default as fast as the limits allow",
     )
-    p.add_argument(
-        "--out", type=motion_file, metavar="FILE", help="write the samples (.csv, .json)"
-    )
+    p.add_argument("--out", metavar="FILE", help="write the samples (.csv or .json)")
     p.add_argument("--html", metavar="FILE", help="write a 3D viewer playing the trajectory")
     add_scene_options(p)
     p.set_defaults(func=run)
@@ -95,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
     """Track the path; write CSV/JSON and the viewer; print the summary."""
     from ..motion.tracking import track
 
+    if args.out and not args.out.endswith((".csv", ".json")):
+        raise UsageError(f"--out: expected a .csv or .json file, got {args.out}")
     path = read_path(args.path)
     scene = load_scene_arg(args)
     traj = track(scene, path, tolerance=args.tolerance, speed=args.speed, rate_hz=args.rate)
@@ -104,8 +103,13 @@ def run(args: argparse.Namespace) -> int:
         from ..viz.viewer import write_viewer_html
 
         write_viewer_html(args.html, scene, traj, target=path[-1, :3])
-    fields = ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance")
-    emit_fields(summary(traj), args.json, (*fields, "min_self_clearance"))
+    out = summary(traj)
+    if args.json:
+        print_json(out)
+    else:
+        for key in ("status", "message", "duration_s", "samples", "max_tip_error", "min_clearance",
+                    "min_self_clearance"):  # fmt: skip
+            print(f"{key:18s}: {out[key]}")
     return exit_code(traj.success)
 
 
