@@ -18,33 +18,10 @@ property, never stored):
 
 Both are :class:`enum.StrEnum`, so ``res.termination == "converged"`` holds
 and JSON has plain strings. ``status`` is the verdict when the check failed,
-else the termination:
-
-=======================  ===========================  ====================================
-``status``               from                         meaning
-=======================  ===========================  ====================================
-``converged``            termination, verdict ``ok``  The solver's stopping test was met
-                         (or None)                    and the answer passed the checks.
-``iteration_limit``      termination                  The iteration limit came first.
-``qp_failure``           termination                  A QP subproblem had no solution.
-``line_search_failure``  termination                  No step decreased the merit function.
-``solver_failure``       termination                  The solver stopped short of its
-                                                      stopping test (the message says why).
-``not_solved``           termination                  No solve ran (a proof answered).
-``infeasible``           verdict                      A constraint of the method is violated.
-``stroke_violation``     verdict                      An actuator is outside its stroke.
-``force_violation``      verdict                      An actuator carries more than
-                                                      ``[loads] actuator_force_max``.
-``unreachable``          verdict                      The target, or a planned node, cannot
-                                                      be reached.
-=======================  ===========================  ====================================
-
-``converged`` means the same in both methods: the solver converged *and* its
-answer passed the method's checks. A configuration of the default method
-that passes every check but whose solve stopped at its iteration limit is
-``iteration_limit`` (verdict ``ok``: usable, not certified optimal).
-``success`` is true only when ``status == "converged"`` and
-``max_violation <= FEASIBILITY_TOL``.
+else the termination; the one table of the statuses and what each means is
+``docs/conventions.md`` (*Results, statuses and errors*), and
+:data:`STATUS_MESSAGES` holds the same sentences. ``success`` is true only when
+``status == "converged"`` and ``max_violation <= FEASIBILITY_TOL``.
 """
 
 from __future__ import annotations
@@ -93,7 +70,7 @@ class Verdict(enum.StrEnum):
     UNREACHABLE = "unreachable"
 
 
-#: Every status a plan can have (the module docstring's table), with its default message.
+#: Every status a plan can have (the table of docs/conventions.md), with its default message.
 STATUS_MESSAGES: dict[str, str] = {
     "converged": "The solver's stopping test was met and the answer passed the checks.",
     "iteration_limit": "The iteration limit was reached before the stopping test was met.",
@@ -128,7 +105,7 @@ VERDICTS: dict[str, str] = {
 
 
 def plan_status(termination: Termination, verdict: Verdict | None) -> str:
-    """The one-word status of a plan: a failed verdict, else the termination (module docstring)."""
+    """The one-word status of a plan: a failed verdict, else the termination."""
     if verdict is not None and verdict is not Verdict.OK:
         return verdict.value
     return termination.value
