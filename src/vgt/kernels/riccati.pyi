@@ -2,6 +2,22 @@
 
 import numpy as np
 
+#: solve_ocp's first twelve arguments, as ocp_qp returns them.
+_OCPArgs = tuple[
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+    np.ndarray,
+]
+
 STEP_TO_BOUNDARY: float
 MU_FLOOR: float
 T_MAX: float
@@ -44,38 +60,9 @@ def ocp_qp(
     hi: np.ndarray,
     pen_eq: float,
     pen_in: float,
-) -> tuple[
-    tuple[
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-    ],
-    np.ndarray,
-]: ...
+) -> tuple[_OCPArgs, np.ndarray]: ...
 def set_slack_costs(
-    args: tuple[
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-        np.ndarray,
-    ],
+    args: _OCPArgs,
     pen_eq: float,
     pen_in: float,
 ) -> None: ...
