@@ -63,6 +63,7 @@ def check_real(
     *,
     strict: bool = False,
     finite: bool = False,
+    error: type[InputError] = InputError,
 ) -> float:
     """Return an option's ``value`` as a float ``>= low`` (``> low`` if ``strict``) and ``< high``.
 
@@ -72,18 +73,16 @@ def check_real(
     Raises
     ------
     InputError
-        Naming ``name`` and the value.
+        (or the subclass ``error``) naming ``name`` and the value.
     """
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(name, value, "expected a real number")
+        raise error(name, value, "expected a real number")
     v = float(value)
     if math.isnan(v) or (finite and math.isinf(v)):
-        raise InputError(name, value, "expected a finite real number" if finite else "not NaN")
+        raise error(name, value, "expected a finite real number" if finite else "not a number")
     if v < low or (strict and v == low) or not v < high:
-        lo = f"{'>' if strict else '>='} {low:g}"
-        raise InputError(
-            name, value, f"expected a number {lo}" + (f" and < {high:g}" if high < math.inf else "")
-        )
+        below = f" and < {high:g}" if high < math.inf else ""
+        raise error(name, value, f"expected a number {'>' if strict else '>='} {low:g}{below}")
     return v
 
 

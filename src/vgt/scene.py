@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ._checks import check_real
 from ._values import ValueObject
 from .errors import GeometryError, InputError, SceneError
 from .geometry import ModuleGeometry
@@ -342,16 +343,8 @@ def _require(table: Mapping[str, Any], key: str, prefix: str) -> Any:
 
 
 def _number(value: Any, key: str, *, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise SceneError(key, value, "expected a number")
-    v = float(value)
-    if not math.isfinite(v):
-        raise SceneError(key, value, "must be finite")
-    if positive and v <= 0:
-        raise SceneError(key, value, "must be > 0")
-    if nonneg and v < 0:
-        raise SceneError(key, value, "must be >= 0")
-    return v
+    low = 0.0 if positive or nonneg else -math.inf
+    return check_real(value, key, low, strict=positive, finite=True, error=SceneError)
 
 
 def _module(sec: Mapping[str, Any]) -> ModuleGeometry:
