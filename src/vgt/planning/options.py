@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._checks import check_flag, check_integer, check_real
+from .._checks import check_array, check_flag, check_integer, check_real
 from ..errors import InputError
 from .result import FEASIBILITY_TOL
 
@@ -35,15 +35,10 @@ __all__ = ["DefaultOptions", "PaperOptions", "method_options"]
 
 def _finite_tuple(name: str, value: Any, ndim: int) -> tuple:
     """``value`` as nested tuples of floats (hashable, immutable), after checking it is finite."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(name, value, "expected an array of numbers") from None
+    arr = check_array(value, name)
     if arr.ndim != ndim or (ndim == 2 and arr.shape[1] != 3) or arr.size == 0:
         shape = "(n, 3)" if ndim == 2 else "(k,)"
         raise InputError(name, f"array of shape {arr.shape}", f"expected shape {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(name, arr.tolist(), "expected finite numbers")
     return tuple(map(tuple, arr.tolist())) if ndim == 2 else tuple(arr.tolist())
 
 
