@@ -67,7 +67,9 @@ def _doc_comments(obj: griffe.Object, seen: set[str]) -> None:
     if obj.path in seen:
         return
     seen.add(obj.path)
-    if obj.is_attribute and obj.docstring is None and obj.lineno is not None:
+    # (an attribute of a type stub only, such as an alias, has no source lines of its own)
+    collected = obj.filepath in obj.lines_collection  # type: ignore[operator]
+    if obj.is_attribute and obj.docstring is None and obj.lineno is not None and collected:
         lines = obj.lines_collection[obj.filepath]  # type: ignore[index]
         first = obj.lineno - 1  # index of the line above the attribute
         while first > 0 and lines[first - 1].strip().startswith("#:"):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-#: solve_ocp's first twelve arguments, as ocp_qp returns them.
+# solve_ocp's first twelve arguments, as ocp_qp returns them
 _OCPArgs = tuple[
     np.ndarray,
     np.ndarray,
