@@ -7,7 +7,7 @@ from setuptools import Extension, setup
 KERNELS = [
     "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
     "chain_point", "dual_qp", "sqp_terms", "polish", "lifted", "self_clearance", "servo",
-    "motion",
+    "motion", "detour",
 ]  # fmt: skip
 extensions = [
     Extension(f"vgt.kernels.{name}", [f"src/vgt/kernels/{name}.pyx"], extra_compile_args=["-O2"])

@@ -82,14 +82,19 @@ Modules:
   projection of each stage's polygon, then the greedy forward pass) and the
   detour planners' capped margins of many configurations in one call (on
   the cdef cores of ``kinematics`` and ``distance``) (used by
-  ``vgt.motion.path_timing`` and ``vgt.motion.margin_jacobian``).
+  ``vgt.motion.path_timing`` and ``vgt.motion.margin_jacobian``);
+- ``vgt.kernels.detour``: the detour search: a configuration's margin to the
+  obstacles and to itself, the continuous certificate of a straight move in
+  actuator space, and RRT-Connect with shortcuts and pulls on them (on the
+  cdef cores of ``kinematics``, ``distance`` and ``self_clearance``) (used by
+  ``vgt.motion.detour``).
 """
 
 #: The compiled modules (setup.py's ``KERNELS``).
 MODULES = (
     "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
     "chain_point", "dual_qp", "sqp_terms", "polish", "lifted", "self_clearance", "servo",
-    "motion",
+    "motion", "detour",
 )  # fmt: skip
 
 try:
@@ -98,6 +103,7 @@ try:
         chain_terms,
         check,
         clearance,
+        detour,
         distance,
         dual_qp,
         kinematics,
@@ -123,6 +129,7 @@ __all__ = [
     "chain_terms",
     "check",
     "clearance",
+    "detour",
     "distance",
     "dual_qp",
     "kinematics",

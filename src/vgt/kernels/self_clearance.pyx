@@ -387,6 +387,30 @@ def self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
         free(f.unit)
 
 
+cdef double _self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                         const int64_t[::1] member_module, double radius, double limit,
+                         Py_ssize_t* best) except? -2.0:
+    """The core of :func:`self_minimum` (inputs already checked): the least surface distance
+    if it is below ``limit`` (else ``limit``; ``+inf``: always), its members into
+    ``best[0] < best[1]`` (``-1``: none below ``limit``). A finite ``limit`` starts the
+    threshold there, so the screen skips more; what is below it is found exactly."""
+    cdef Groups g
+    cdef Py_ssize_t slot
+    cdef double within = limit
+    best[0] = best[1] = -1
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    try:
+        _groups(points, ends, member_module, &g)
+        for slot in range(g.count - 2):  # an upper bound first: modules two apart
+            within = _module_pair(points, ends, &g, slot, slot + 2, radius, within, NULL, best)
+        _sort(&g)
+        return _sweep(points, ends, &g, radius, within, NULL, best)
+    finally:
+        _free(&g)
+
+
 def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
                  const int64_t[::1] member_module, double radius):
     """The least surface distance over every self pair, exactly.
@@ -406,21 +430,8 @@ def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
         The least surface distance (``+inf`` without self pairs) and its
         members ``a < b`` (``-1, -1`` without self pairs).
     """
-    cdef Groups g
     cdef Py_ssize_t best[2]
-    cdef Py_ssize_t slot
-    cdef double within = INFINITY
+    cdef double within
     _check_inputs(points, ends, member_module)
-    best[0] = best[1] = -1
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
-    try:
-        _groups(points, ends, member_module, &g)
-        for slot in range(g.count - 2):  # an upper bound first: modules two apart
-            within = _module_pair(points, ends, &g, slot, slot + 2, radius, within, NULL, best)
-        _sort(&g)
-        within = _sweep(points, ends, &g, radius, within, NULL, best)
-        return within, best[0], best[1]
-    finally:
-        _free(&g)
+    within = _self_minimum(points, ends, member_module, radius, INFINITY, best)
+    return within, best[0], best[1]

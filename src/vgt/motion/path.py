@@ -59,7 +59,12 @@ class PathResult:
     message : str
         What was tried and what was found.
     attempts : int
-        SLSQP runs made (0 for the straight move).
+        Searches made: SLSQP runs here, compiled searches in
+        :func:`~vgt.motion.detour.find_detour` (0 for the straight move).
+    history : list of str
+        What each search found.
+    stage_times_s : dict
+        Wall time of the search's stages (s), where the search reports them.
     """
 
     waypoints: np.ndarray
@@ -69,6 +74,7 @@ class PathResult:
     message: str
     attempts: int = 0
     history: list[str] = field(default_factory=list)
+    stage_times_s: dict[str, float] = field(default_factory=dict)
 
 
 def _certify_all(scene: Scene, waypoints: np.ndarray, **opts) -> list[SegmentCertificate]:

@@ -1,12 +1,10 @@
 """Smooth point-to-point motion: a C2 path through the detour, timed time-optimally along it.
 
 1. **Path.** The straight move if it passes the continuous check, else the
-   detour polyline whose smooth timing (steps 2 and 3) is shortest among the
-   waypoint optimisation's (:func:`~vgt.motion.detour.find_detour`, exact
-   Jacobians) and the stop-at-waypoint planner's
-   (:func:`~vgt.motion.path.find_path`; asked only when the first's is over
-   1.15 times the bound); if neither finds one, RRT-Connect
-   (:func:`~vgt.motion.sampling.sample_path`).
+   detour polyline of the compiled search (:func:`~vgt.motion.detour.find_detour`:
+   RRT-Connect, shortcuts, pulls; another seed while the smooth timing of
+   steps 2 and 3 is over 1.15 times the bound, the shortest kept); if it
+   finds none, OMPL's RRT-Connect (:func:`~vgt.motion.sampling.sample_path`).
 2. **C2 curve.** A cubic spline through the polyline's vertices
    (``vgt.motion.spline.ActuatorSpline``). It is accepted when its exact
    stroke extremes are inside the stroke and it passes the continuous
@@ -32,9 +30,9 @@ from ..errors import InputError, PlanningError
 from ..planning.physical.solve import single_blas_thread
 from ..scene import MotionLimits, Scene
 from .clearance import check_actuators, sample_clearances, unclear
-from .detour import find_detour
+from .detour import KERNEL_STAGES, find_detour
 from .force_check import certify_forces, overloaded, sample_force_margins
-from .path import PathResult, find_path
+from .path import PathResult
 from .path_timing import PathTiming, time_path
 from .spline import ActuatorSpline
 from .timing import time_optimal_duration
@@ -134,8 +132,10 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
     )  # fmt: skip
 
 
-#: The stages of a smooth motion whose wall times ``info["stage_times_s"]`` reports.
-STAGES = ("search", "certify", "fit", "timing", "samples")
+#: The stages of a smooth motion whose wall times ``info["stage_times_s"]`` reports: the rest
+#: of the path search, the compiled search's (:data:`~vgt.motion.detour.KERNEL_STAGES`), the
+#: edge certificates, the C2 fits with their curve certificates, the timings, the samples.
+STAGES = ("search", *KERNEL_STAGES, "certify", "fit", "timing", "samples")
 
 
 class _Clock:
@@ -173,14 +173,12 @@ def _detour(
 ):  # fmt: skip
     """The certified polyline whose smooth timing is shortest, and its fitted curve.
 
-    Candidates: the exact-Jacobian waypoint optimisation (its own candidates
-    ranked by smooth duration), the stop-at-waypoint planner's detour
-    (:func:`~vgt.motion.path.find_path`), and, when neither finds one and
-    ``sampling`` is on, RRT-Connect. The second is only tried when the first
-    takes more than 1.15 times ``bound`` (s). Returns ``(PathResult, fitted or None)``.
+    The compiled search (:func:`~vgt.motion.detour.find_detour`) ranks its
+    detours by the duration of their fitted, timed curves and tries another
+    seed while the best is over 1.15 times ``bound`` (s); when it finds none
+    and ``sampling`` is on, OMPL's RRT-Connect. Returns ``(PathResult, fitted or None)``.
     """
     fitted: dict = {}
-    good_enough = 1.15 * bound
 
     def score(wp) -> float:
         key = np.asarray(wp).tobytes()
@@ -189,22 +187,22 @@ def _detour(
         timing = fitted[key][3]
         return math.inf if timing is None else timing.duration
 
-    exact = find_detour(scene, start, goal, score=score, stage=clock.stage, **options)
-    if exact.method == "straight":
-        return exact, None
-    found = [exact] if exact.success else []
-    if not found or score(exact.waypoints) > good_enough:
-        found += [p for p in (find_path(scene, start, goal),) if p.success]
-    if not found and sampling:
+    found = find_detour(
+        scene, start, goal, score=score, good_enough=1.15 * bound, stage=clock.stage, **options
+    )
+    for name, value in found.stage_times_s.items():
+        clock.seconds[name] += value
+    if found.method == "straight" or found.success:
+        return found, fitted.get(found.waypoints.tobytes())
+    if sampling:
         from .sampling import sample_path
 
-        found = [p for p in (sample_path(scene, start, goal),) if p.success]
-    if not found:
-        return exact, None
-    best = min(found, key=lambda p: score(p.waypoints))
-    tried = ", ".join(f"{p.method} {score(p.waypoints):.4g} s" for p in found)
-    best = replace(best, history=[*exact.history, f"smooth durations: {tried}"])
-    return best, fitted.get(best.waypoints.tobytes())
+        rrt = sample_path(scene, start, goal)
+        if rrt.success:
+            score(rrt.waypoints)
+            rrt = replace(rrt, history=[*found.history, *rrt.history])
+            return rrt, fitted.get(rrt.waypoints.tobytes())
+    return found, None
 
 
 def smooth_motion(

@@ -1,0 +1,177 @@
+"""The compiled detour search (vgt.kernels.detour), judged by independent oracles.
+
+Margins against the truss oracle (members from lengths alone), the brute-force
+signed distances and the numpy self-distance oracle; the edge certificate
+against a dense sampling by those oracles (where it says clear, nothing
+violates) and against the numpy certificate of ``vgt.motion.clearance``
+(the same bound: the same breakpoints); an edge through an obstacle is
+refused; the search's paths are certified and judged densely by the oracles.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import vgt
+from vgt.kernels import detour as kdetour
+from vgt.motion.clearance import certify_segment
+from vgt.motion.detour import compiled_checker, edge_certificate, find_detour
+
+from benchmarks.bench_motion import chain_case
+from tests.support.motion_scenes import GOAL, detour_scene
+from tests.support.physical_oracle import segment_sdf_bruteforce
+from tests.support.self_oracle import self_minimum
+from tests.support.truss_oracle import solve_truss_chain
+
+
+def oracle_margin(scene, act) -> float:
+    """``min(m, (sigma - need_self) / 2)`` from the oracle truss and oracle distances."""
+    g, plan = scene.module, scene.planner
+    members = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members()
+    seg = members.segments
+    m = np.inf
+    for ob in scene.obstacles:
+        m = min(m, float(segment_sdf_bruteforce(ob, seg).min()) - plan.member_radius)
+    m -= plan.clearance
+    module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+    points = seg.reshape(-1, 3)
+    ends = np.arange(points.shape[0]).reshape(-1, 2)
+    own = self_minimum(points, ends, module, plan.member_radius)[0]
+    return min(m, 0.5 * (own - plan.required_self_clearance))
+
+
+@pytest.fixture(scope="module")
+def chain3():
+    return chain_case(3, 3)
+
+
+@pytest.fixture(scope="module")
+def chain5():
+    return chain_case(5, 2)
+
+
+def test_margins_equal_the_oracles(chain3, chain5):
+    rng = np.random.default_rng(4)
+    for scene, start, goal in (chain3, chain5):
+        checker = compiled_checker(scene)
+        s = rng.uniform(0, 1, 6)
+        q = start + s[:, None, None] * (goal - start) + rng.uniform(-25, 25, (6, *start.shape))
+        got = checker.margins(np.ascontiguousarray(q))
+        want = [oracle_margin(scene, x) for x in q]
+        np.testing.assert_allclose(got, want, atol=1e-6)
+    assert (got < 0).any() or (np.asarray(want) >= 0).all()  # signs agree, both ways
+
+
+def test_self_margin_of_a_curled_arm_equals_the_oracle():
+    base = vgt.paper_example()
+    paper = replace(base.paper, weights=float(base.paper.weights[0]))
+    sc = replace(base, n_modules=5, paper=paper, obstacles=(),
+                 planner=replace(base.planner, member_radius=5.0, clearance=2.0))  # fmt: skip
+    g = sc.module
+    mid, half = 0.5 * (g.actuator_min + g.actuator_max), 0.5 * (g.actuator_max - g.actuator_min)
+    act = np.tile([mid + 0.9 * half, mid - 0.9 * half, mid - 0.9 * half], (5, 1))
+    got = compiled_checker(sc).margins(act[None])[0]
+    assert np.isfinite(got)
+    assert got == pytest.approx(oracle_margin(sc, act), abs=1e-7)
+
+
+def test_certificate_has_the_breakpoints_of_the_numpy_certificate(chain3):
+    scene, start, goal = chain3
+    checker = compiled_checker(scene)
+    rng = np.random.default_rng(1)
+    for _ in range(4):
+        w = 0.5 * (start + goal) + rng.uniform(-40, 40, start.shape)
+        for a, b in ((start, w), (w, goal)):
+            got = edge_certificate(checker, a, b)
+            want = certify_segment(scene, a, b)
+            assert got.reason == want.reason
+            if want.certified:
+                np.testing.assert_allclose(got.s, want.s, rtol=0, atol=0)
+                np.testing.assert_allclose(got.sample_margin, want.sample_margin, atol=1e-9)
+                np.testing.assert_allclose(got.speed, want.speed, rtol=1e-9)
+                np.testing.assert_allclose(got.lower_bound, want.lower_bound, atol=1e-9)
+
+
+def test_certified_edges_are_clear_on_dense_oracle_samples():
+    scene = detour_scene()
+    checker = compiled_checker(scene)
+    start = scene.start_actuators
+    result = find_detour(scene, start, GOAL)
+    assert result.success and result.method == "waypoints"
+    for (a, b), cert in zip(itertools.pairwise(result.waypoints), result.certificates, strict=True):
+        assert cert.certified and cert.min_lower_bound >= 0
+        again = edge_certificate(checker, a, b)
+        assert again.certified
+        for s in np.linspace(0.0, 1.0, 41):
+            assert oracle_margin(scene, a + s * (b - a)) >= -1e-9
+        # and each certified interval's lower bound holds between its breakpoints
+        s_mid = 0.5 * (cert.s[:-1] + cert.s[1:])
+        m_mid = checker.margins(np.ascontiguousarray(a + s_mid[:, None, None] * (b - a)))
+        assert np.all(m_mid >= cert.lower_bound - 1e-9)
+
+
+def test_an_edge_through_an_obstacle_is_refused():
+    scene = detour_scene((0.0, -120.0, 0.0))
+    checker = compiled_checker(scene)
+    start = scene.start_actuators
+    dense = [oracle_margin(scene, start + x * (GOAL - start)) for x in np.linspace(0, 1, 21)]
+    assert min(dense) < 0  # the straight move collides (oracle)
+    cert = edge_certificate(checker, start, GOAL)
+    assert not cert.certified and cert.reason == "collision"
+    code = checker.certify(start, GOAL, 0.0, 1.5)[0]
+    assert kdetour.REASONS[code] == "collision"
+    # an edge grazing within the buffer is refused with it, accepted without
+    clear = find_detour(scene, start, GOAL).waypoints
+    a, b = clear[0], clear[1]
+    low = edge_certificate(checker, a, b).min_lower_bound
+    assert kdetour.REASONS[checker.certify(a, b, 0.0)[0]] == "certified"
+    margins = checker.margins(np.ascontiguousarray(np.stack([a, b])))
+    assert kdetour.REASONS[checker.certify(a, b, float(margins.min()) + 1.0)[0]] == "collision"
+    assert low >= 0
+    # an end outside the stroke
+    lo, _ = scene.module.stroke
+    bad = start.copy()
+    bad[0, 0] = lo - 1.0
+    assert edge_certificate(checker, bad, GOAL).reason == "stroke"
+
+
+def test_search_is_deterministic_and_keeps_its_cone(chain5):
+    scene, start, goal = chain5
+    checker = compiled_checker(scene)
+    a, b = np.ascontiguousarray(start), np.ascontiguousarray(goal)
+    first = checker.plan(a, b, 7, step=40.0, buffer=2.0, factors=(3.0,), max_nodes=2000)
+    again = checker.plan(a, b, 7, step=40.0, buffer=2.0, factors=(3.0,), max_nodes=2000)
+    assert first[0] == kdetour.PLAN_FOUND
+    np.testing.assert_array_equal(first[1], again[1])
+    wp = first[1]
+    np.testing.assert_array_equal(wp[0], start)
+    np.testing.assert_array_equal(wp[-1], goal)
+    length = np.abs(np.diff(wp, axis=0)).reshape(len(wp) - 1, -1).max(axis=1).sum()
+    assert length <= 3.0 * np.abs(goal - start).max() * (1 + 1e-9)
+    lo, hi = scene.module.stroke
+    assert wp.min() >= lo and wp.max() <= hi
+    for p, q in itertools.pairwise(wp):
+        assert checker.certify(np.ascontiguousarray(p), np.ascontiguousarray(q), 2.0)[0] == 0
+        for s in np.linspace(0.0, 1.0, 9):
+            assert oracle_margin(scene, p + s * (q - p)) >= 2.0 - 1e-6
+
+
+def test_bad_input_raises_naming_the_argument(chain3):
+    scene, start, goal = chain3
+    checker = compiled_checker(scene)
+    with pytest.raises(ValueError, match="act"):
+        checker.margins(np.zeros((2, 4, 3)))
+    with pytest.raises(ValueError, match="step"):
+        checker.plan(start, goal, step=0.0)
+    with pytest.raises(ValueError, match="buffer"):
+        checker.plan(start, goal, buffer=-1.0)
+    with pytest.raises(ValueError, match="qa, qb"):
+        checker.certify(start[:2], goal)
+    from tests.test_compiled_model import Blob  # a shape with its own distances only
+
+    with pytest.raises(vgt.InputError, match=r"scene\.obstacles\[0\].*Blob"):
+        compiled_checker(replace(scene, obstacles=(Blob(np.zeros(3), 1.0),)))
