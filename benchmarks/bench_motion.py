@@ -11,14 +11,16 @@ straight move (a case whose start or goal is not clear, or whose straight
 move is, is left out). Two planners, in this process, from the same start
 and goal:
 
-- ``smooth``: :func:`vgt.motion.smooth_motion` (waypoints by SLSQP with the
-  compiled chain model's exact Jacobians, ranked by smooth duration; a C2
-  curve; the compiled TOPP-RA and bounded jerk), with its stage times
-  (``info["stage_times_s"]``: waypoint search, edge certificates, C2 fits
-  with their curve certificates, timings, samples);
-- ``ompl``: RRT-Connect with the continuous check as motion validator (the
-  same validator as the certificates), OMPL's shortcutting, then the same C2
-  curve and timing.
+- ``smooth``: :func:`vgt.motion.smooth_motion` (the compiled search of
+  :mod:`vgt.kernels.detour`: RRT-Connect, shortcuts, pulls, over three
+  seeds, the shortest in the max-norm; a C2 curve; the compiled TOPP-RA and
+  bounded jerk), with its stage times (``info["stage_times_s"]``: the rest of
+  the path search, the kernel's RRT-Connect, shortcuts and pulls, the final
+  edge certificates, C2 fits with their curve certificates, timings,
+  samples);
+- ``ompl``: OMPL's RRT-Connect with the same compiled validator (the
+  kernel's margin and continuous check), OMPL's shortcutting, then the same
+  C2 curve and timing.
 
 ``ratio`` = duration / the straight move's time-optimal bound (1-DOF, jerk
 limited, the actuator with the longest move); ``plan ms`` = wall time of the
@@ -115,13 +117,13 @@ def _cases(quick: bool):
 
 def detours(quick: bool, yard: float) -> None:
     print(
-        "Detours: smooth_motion (SLSQP waypoints, C2 curve, TOPP-RA, bounded jerk) and OMPL\n"
-        "RRT-Connect with the same validator (the continuous check), shortcut, then the same\n"
-        f"curve and timing; yardstick {yard * 1e3:.2f} ms; stage times in ms"
+        "Detours: smooth_motion (compiled RRT-Connect, shortcuts, pulls; C2 curve, TOPP-RA,\n"
+        "bounded jerk) and OMPL RRT-Connect with the same compiled validator, shortcut, then\n"
+        f"the same curve and timing; yardstick {yard * 1e3:.2f} ms; stage times in ms"
     )
-    head = ("ratio", "plan ms", "x yard", "search", "certify", "fit", "timing", "samples")
+    head = ("ratio", "plan ms", "x yard", *STAGES)
     print(f"{'case':22s} " + " ".join(f"{h:>8s}" for h in head) + " | ompl: ratio  plan ms  x yard")
-    notes = []
+    notes, chain, chain_ompl = [], [], []
     for name, scene, start, goal in _cases(quick):
         smooth, t_smooth, why = _timed(
             lambda sc=scene, a=start, b=goal: smooth_motion(sc, a, b, sampling=False)
@@ -146,6 +148,14 @@ def detours(quick: bool, yard: float) -> None:
         if rrt is None:
             notes.append(f"  {name}, ompl: {why_rrt[:150]}")
         print(f"{name:22s} " + " ".join(cells) + " |" + tail)
+        if name.startswith("n="):
+            chain.append(t_smooth / yard)
+            chain_ompl.append(t_rrt / yard)
+    if chain:
+        print(
+            f"chain cases (n = 3-6, 1-3 obstacles): median x yard {np.median(chain):.1f} "
+            f"(ompl {np.median(chain_ompl):.1f}), max {max(chain):.1f} (ompl {max(chain_ompl):.1f})"
+        )
     print("\n".join(notes))
 
 

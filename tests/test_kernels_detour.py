@@ -18,7 +18,7 @@ import pytest
 
 import vgt
 from vgt.kernels import detour as kdetour
-from vgt.motion.clearance import certify_segment
+from vgt.motion.clearance import certify_segment, sample_clearances
 from vgt.motion.detour import compiled_checker, edge_certificate, find_detour
 
 from benchmarks.bench_motion import chain_case
@@ -63,6 +63,11 @@ def test_margins_equal_the_oracles(chain3, chain5):
         got = checker.margins(np.ascontiguousarray(q))
         want = [oracle_margin(scene, x) for x in q]
         np.testing.assert_allclose(got, want, atol=1e-6)
+        # the two clearances alone: the numbers of the numpy measurement, to the last bit
+        clear, own = checker.clearances(np.ascontiguousarray(q))
+        np_clear, np_own = sample_clearances(scene, q)
+        np.testing.assert_array_equal(clear, np_clear)
+        np.testing.assert_array_equal(own, np_own)
     assert (got < 0).any() or (np.asarray(want) >= 0).all()  # signs agree, both ways
 
 

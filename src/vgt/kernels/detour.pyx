@@ -259,20 +259,17 @@ cdef class Checker:
                           &self.rots[0, 0, 0], self.n, &out[0, 0], &self.parent[0, 0, 0])
         return True
 
-    cdef double _point_margin(self, double cap) except? -2e300:
-        """``min(margin, cap)`` of the joints in ``self.points``, exactly (``cap = inf``: the
-        margin).
+    cdef double _obstacle_clearance(self, double below) noexcept:
+        """The least member x obstacle clearance (distance less the radius) of the joints in
+        ``self.points`` if it is below ``below``, else ``below`` (``+inf`` without obstacles).
 
-        A member x obstacle pair is measured only if the distance of the
-        member's ball (centre its midpoint) to the obstacle's bounding ball is
-        below the least clearance met so far (a lower bound: the signed
-        distance to a set is at least that to a ball holding it); the arm
-        against itself only below the self-clearance that would set the margin.
+        A pair is measured only if the distance of the member's ball (centre
+        its midpoint) to the obstacle's bounding ball, less the radius, is
+        below the least clearance met so far: a lower bound, since the signed
+        distance to a set is at least that to a ball holding it.
         """
-        cdef double best = cap + self.need, mo = cap, ms = INFINITY, d, half, gap, t, x, limit
-        cdef double c[3]
+        cdef double best = below, d, half, gap, t, x
         cdef double g[3]
-        cdef Py_ssize_t pair[2]
         cdef Py_ssize_t o, e, k
         cdef const double* a
         cdef const double* b
@@ -292,12 +289,27 @@ cdef class Checker:
                 d = _segment(self.kinds[o], &self.params[o, 0], a, b, g, &t) - self.radius
                 if d < best or d != d:
                     best = d
+        return best
+
+    cdef double _own_clearance(self, double below) except? -2e300:
+        """The least self-clearance of the joints in ``self.points`` if below ``below``, else
+        ``below`` (``+inf`` for one module)."""
+        cdef Py_ssize_t pair[2]
+        if not self.has_self:
+            return INFINITY
+        return _self_minimum(self.points, self.ends, self.module, self.radius, below, pair)
+
+    cdef double _point_margin(self, double cap) except? -2e300:
+        """``min(margin, cap)`` of the joints in ``self.points``, exactly (``cap = inf``: the
+        margin); the arm against itself is measured only below the self-clearance that would
+        set the margin."""
+        cdef double mo = cap, ms = INFINITY, limit
         if self.kinds.shape[0] > 0:
-            mo = best - self.need if best - self.need < cap else cap
+            mo = self._obstacle_clearance(cap + self.need) - self.need
+            mo = mo if mo < cap else cap
         if self.has_self:
             limit = 2.0 * mo + self.need_self if isfinite(mo) else INFINITY
-            ms = 0.5 * (_self_minimum(self.points, self.ends, self.module, self.radius, limit,
-                                      pair) - self.need_self)
+            ms = 0.5 * (self._own_clearance(limit) - self.need_self)
         return mo if mo < ms else ms
 
     cdef int _margin(self, const double* act, double cap, double* m) except -1:
@@ -447,6 +459,29 @@ cdef class Checker:
         for c in range(act.shape[0]):
             o[c] = np.nan if self._margin(&act[c, 0, 0], INFINITY, &m) else m
         return out
+
+    def clearances(self, const double[:, :, ::1] act):
+        """Obstacle clearance and self-clearance of each configuration (k, n, 3), exactly.
+
+        As ``vgt.motion.clearance.sample_clearances``: the least member
+        surface distance to any obstacle (``inf`` without obstacles) and
+        between members of modules two or more apart (``inf`` for one
+        module). Returns two arrays of shape (k,); NaN where one does not assemble.
+        """
+        cdef Py_ssize_t c
+        if act.shape[1] != self.n or act.shape[2] != 3:
+            raise ValueError(f"act: expected shape (k, {self.n}, 3)")
+        clear, own = np.empty(act.shape[0]), np.empty(act.shape[0])
+        cdef double[::1] oc = clear
+        cdef double[::1] os = own
+        for c in range(act.shape[0]):
+            self.evaluations += 1
+            if not self._joints(&act[c, 0, 0], self.points):
+                oc[c] = os[c] = np.nan
+                continue
+            oc[c] = self._obstacle_clearance(INFINITY)
+            os[c] = self._own_clearance(INFINITY)
+        return clear, own
 
     def certify(self, const double[:, ::1] qa, const double[:, ::1] qb, double buffer=0.0,
                 double safety=1.5, double speed_ratio=1.25, Py_ssize_t initial=8,
@@ -822,68 +857,16 @@ cdef class Checker:
                     for half in range(4):
                         for j in range(dim):
                             trial[j] = w[j] + alpha * (target[j] - w[j])
+                        alpha *= 0.5
                         edges.count += 2
                         if self._clear(a, trial, opts) and self._clear(trial, b, opts):
                             memcpy(w, trial, dim * sizeof(double))
                             moved = True
                             break
-                        alpha *= 0.5
                 if not moved:
                     break
         finally:
             free(target)
-        return 0
-
-    cdef int _line_pull(self, Path* path, Py_ssize_t sweeps, const double* opts,
-                        Path* edges) except -1:
-        """Pull each vertex, whole and then one module at a time, towards the straight move's
-        point at the vertex's fraction of the path's max-norm length, by halving steps; a move
-        is kept when it shortens the two edges (max-norm) and both are certified."""
-        cdef Py_ssize_t sweep, i, j, g, half, lo_j, hi_j, dim = self.dim, last = path.count - 1
-        cdef double total, arc, t, alpha, before
-        cdef double* a
-        cdef double* b
-        cdef double* w
-        cdef double* trial = <double*>malloc(dim * sizeof(double))
-        cdef const double* q0 = path.q
-        cdef const double* q1 = &path.q[last * dim]
-        cdef bint moved
-        if trial == NULL:
-            raise MemoryError()
-        try:
-            for sweep in range(sweeps):
-                moved = False
-                for i in range(1, path.count - 1):
-                    total = 0.0
-                    for j in range(path.count - 1):
-                        total += _maxnorm(&path.q[j * dim], &path.q[(j + 1) * dim], dim)
-                    arc = 0.0
-                    for j in range(i):
-                        arc += _maxnorm(&path.q[j * dim], &path.q[(j + 1) * dim], dim)
-                    t = arc / total if total > 0 else 0.5
-                    a, w, b = &path.q[(i - 1) * dim], &path.q[i * dim], &path.q[(i + 1) * dim]
-                    for g in range(-1, self.n):  # -1: every actuator; then module g's three
-                        lo_j = 0 if g < 0 else 3 * g
-                        hi_j = dim if g < 0 else 3 * g + 3
-                        before = _maxnorm(a, w, dim) + _maxnorm(w, b, dim)
-                        alpha = 1.0
-                        for half in range(4):
-                            memcpy(trial, w, dim * sizeof(double))
-                            for j in range(lo_j, hi_j):
-                                trial[j] = w[j] + alpha * (q0[j] + t * (q1[j] - q0[j]) - w[j])
-                            alpha *= 0.5
-                            if _maxnorm(a, trial, dim) + _maxnorm(trial, b, dim) >= before * (
-                                    1.0 - 1e-9):
-                                continue
-                            edges.count += 2
-                            if self._clear(a, trial, opts) and self._clear(trial, b, opts):
-                                memcpy(w, trial, dim * sizeof(double))
-                                moved = True
-                                break
-                if not moved:
-                    break
-        finally:
-            free(trial)
         return 0
 
     def plan(self, const double[:, ::1] start, const double[:, ::1] goal, uint64_t seed=0, *,
@@ -1009,7 +992,6 @@ cdef class Checker:
                     self._remove_vertices(&path, opts, &edges)
                 t2 = _now()
                 if status == PLAN_FOUND and path.count > 2:
-                    self._line_pull(&path, sweeps, opts, &edges)
                     self._pull(&path, sweeps, opts, &edges)
                     self._remove_vertices(&path, opts, &edges)
                 t3 = _now()

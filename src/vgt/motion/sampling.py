@@ -1,13 +1,15 @@
 """Sampling-based detours: OMPL's RRT-Connect in actuator space, then shortcutting.
 
-Used where the waypoint optimisation (:func:`~vgt.motion.detour.find_detour`)
+Used where the compiled search (:func:`~vgt.motion.detour.find_detour`)
 finds nothing. The state space is the box of strokes (``3 n`` lengths); a
-state is valid when its margin is ``>= 0``
-(:func:`~vgt.motion.clearance.margin`), and a motion between two states is
-valid when its straight move passes the continuous check
-(:func:`~vgt.motion.clearance.certify_segment`): OMPL's planner and its path
-simplifier (shortcutting, vertex reduction) both use that validator, so every
-edge they return is certified. The C2 smoothing of the resulting polyline is
+state is valid when its margin is ``>= 0``, and a motion between two states is
+valid when its straight move passes the continuous check: by default the
+compiled ones of :mod:`vgt.kernels.detour` (the same numbers as
+:func:`~vgt.motion.clearance.margin` and
+:func:`~vgt.motion.clearance.certify_segment`, which ``validator="numpy"``
+uses). OMPL's planner and its path simplifier (shortcutting, vertex
+reduction) both use that validator, so every edge they return is certified.
+The C2 smoothing of the resulting polyline is
 :func:`~vgt.motion.smooth.fit_clear_spline`.
 
 Needs the optional extra ``motion`` (``ompl``).
@@ -20,8 +22,10 @@ import time
 
 import numpy as np
 
+from ..errors import InputError
 from ..scene import Scene
 from .clearance import certify_segment, margin
+from .detour import compiled_checker, edge_certificate
 from .path import PathResult
 
 __all__ = ["sample_path"]
@@ -49,6 +53,7 @@ def sample_path(
     time_limit: float = 10.0,
     seed: int = 0,
     simplify: bool = True,
+    validator: str = "compiled",
 ) -> PathResult:
     """A certified polyline from ``start`` to ``goal`` found by RRT-Connect.
 
@@ -64,6 +69,10 @@ def sample_path(
         calls continue its stream.
     simplify : bool
         Shortcut and reduce the path with OMPL's simplifier (same validator).
+    validator : {"compiled", "numpy"}
+        The state and motion checks: :mod:`vgt.kernels.detour`'s, or
+        :func:`~vgt.motion.clearance.margin` and
+        :func:`~vgt.motion.clearance.certify_segment`.
 
     Returns
     -------
@@ -74,6 +83,8 @@ def sample_path(
     import ompl.geometric as og
     import ompl.util as ou
 
+    if validator not in ("compiled", "numpy"):
+        raise InputError("validator", validator, 'expected "compiled" or "numpy"')
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
     if not _SEEDED:
         ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects 0
@@ -86,15 +97,28 @@ def sample_path(
     def config(state) -> np.ndarray:
         return np.asarray(state[0:dim], dtype=float).reshape(shape)
 
-    def valid(state) -> bool:
-        try:
-            return bool(margin(scene, config(state)) >= 0)
-        except ValueError:  # does not assemble
-            return False
+    if validator == "compiled":
+        checker = compiled_checker(scene)
+
+        def valid(state) -> bool:
+            return bool(checker.margins(config(state)[None])[0] >= 0)  # NaN: no assembly
+
+        def clear(qa, qb) -> bool:
+            return bool(edge_certificate(checker, qa, qb).certified)
+    else:
+
+        def valid(state) -> bool:
+            try:
+                return bool(margin(scene, config(state)) >= 0)
+            except ValueError:  # does not assemble
+                return False
+
+        def clear(qa, qb) -> bool:
+            return bool(certify_segment(scene, qa, qb).certified)
 
     class _Certified(ob.MotionValidator):
         def checkMotion(self, s1, s2, *rest):
-            return bool(certify_segment(scene, config(s1), config(s2)).certified)
+            return clear(config(s1), config(s2))
 
     si.setStateValidityChecker(valid)
     validator = _Certified(si)
@@ -120,7 +144,10 @@ def sample_path(
     wp[0], wp[-1] = start, goal
     keep = np.concatenate([[True], np.abs(np.diff(wp, axis=0)).reshape(len(wp) - 1, -1).max(1) > 0])
     wp = wp[keep]
-    certs = [certify_segment(scene, p, q) for p, q in itertools.pairwise(wp)]
+    certs = [
+        edge_certificate(checker, p, q) if validator == "compiled" else certify_segment(scene, p, q)
+        for p, q in itertools.pairwise(wp)
+    ]
     ok = all(c.certified for c in certs)
     msg = (
         f"RRT-Connect path over {len(wp) - 2} waypoint(s) in {time.perf_counter() - t0:.2f} s"

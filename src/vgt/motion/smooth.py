@@ -2,9 +2,10 @@
 
 1. **Path.** The straight move if it passes the continuous check, else the
    detour polyline of the compiled search (:func:`~vgt.motion.detour.find_detour`:
-   RRT-Connect, shortcuts, pulls; another seed while the smooth timing of
-   steps 2 and 3 is over 1.15 times the bound, the shortest kept); if it
-   finds none, OMPL's RRT-Connect (:func:`~vgt.motion.sampling.sample_path`).
+   RRT-Connect, shortcuts, pulls, over a few seeds; the shortest in the
+   max-norm that steps 2 and 3 fit and time; a short SLSQP polish from it if
+   it takes more than 1.15 times the bound, the faster kept); if it finds
+   none, OMPL's RRT-Connect (:func:`~vgt.motion.sampling.sample_path`).
 2. **C2 curve.** A cubic spline through the polyline's vertices
    (``vgt.motion.spline.ActuatorSpline``). It is accepted when its exact
    stroke extremes are inside the stroke and it passes the continuous
@@ -30,7 +31,7 @@ from ..errors import InputError, PlanningError
 from ..planning.physical.solve import single_blas_thread
 from ..scene import MotionLimits, Scene
 from .clearance import check_actuators, sample_clearances, unclear
-from .detour import KERNEL_STAGES, find_detour
+from .detour import KERNEL_STAGES, compiled_checker, find_detour
 from .force_check import certify_forces, overloaded, sample_force_margins
 from .path import PathResult
 from .path_timing import PathTiming, time_path
@@ -109,7 +110,8 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
     nodes : array, shape (m, n, 3)
     clear : (array, array), shapes (m,)
         Obstacle clearance and self-clearance
-        (``vgt.motion.clearance.sample_clearances``).
+        (``vgt.motion.clearance.sample_clearances``'s numbers, by the compiled
+        ``vgt.kernels.detour`` where every obstacle has a compiled distance).
     evaluator : callable
         :func:`timed_spline_evaluator`.
     """
@@ -120,7 +122,10 @@ def sample_timed_spline(scene: Scene, spline: ActuatorSpline, timing: PathTiming
     rates = evaluator(t)
     rates[0][0], rates[0][-1] = spline.configs[0], spline.configs[-1]  # exact ends
     nodes = chain_fk(scene.module, rates[0]).nodes
-    clear = sample_clearances(scene, rates[0])
+    try:  # the compiled clearances (the same numbers), where every obstacle has one
+        clear = compiled_checker(scene).clearances(np.ascontiguousarray(rates[0]))
+    except InputError:
+        clear = sample_clearances(scene, rates[0])
     return t, rates, nodes, clear, evaluator
 
 
@@ -134,8 +139,9 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
 
 #: The stages of a smooth motion whose wall times ``info["stage_times_s"]`` reports: the rest
 #: of the path search, the compiled search's (:data:`~vgt.motion.detour.KERNEL_STAGES`), the
-#: edge certificates, the C2 fits with their curve certificates, the timings, the samples.
-STAGES = ("search", *KERNEL_STAGES, "certify", "fit", "timing", "samples")
+#: SLSQP polish, the edge certificates, the C2 fits with their curve certificates, the
+#: timings, the samples.
+STAGES = ("search", *KERNEL_STAGES, "polish", "certify", "fit", "timing", "samples")
 
 
 class _Clock:
@@ -173,10 +179,11 @@ def _detour(
 ):  # fmt: skip
     """The certified polyline whose smooth timing is shortest, and its fitted curve.
 
-    The compiled search (:func:`~vgt.motion.detour.find_detour`) ranks its
-    detours by the duration of their fitted, timed curves and tries another
-    seed while the best is over 1.15 times ``bound`` (s); when it finds none
-    and ``sampling`` is on, OMPL's RRT-Connect. Returns ``(PathResult, fitted or None)``.
+    The compiled search (:func:`~vgt.motion.detour.find_detour`: its seeds'
+    detours, shortest in the max-norm first, fitted and timed until one times;
+    polished by SLSQP if it takes more than 1.15 times ``bound`` (s), the
+    faster kept); when it finds none and ``sampling`` is on, OMPL's
+    RRT-Connect. Returns ``(PathResult, fitted or None)``.
     """
     fitted: dict = {}
 
