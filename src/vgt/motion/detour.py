@@ -127,7 +127,7 @@ def find_detour(
     buffer: float | None = None,
     score: Callable[[np.ndarray], float] | None = None,
     good_enough: float = np.inf,
-    polish: int = 20,
+    polish: int = 10,
     stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal``: the straight move if it is clear, else a detour.
