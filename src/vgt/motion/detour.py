@@ -3,7 +3,7 @@ r"""Detours for a motion that does not stop: a compiled search, certified edge b
 A motion that never stops cruises along its path, so its duration is about
 the path's length in the max-norm of actuator space divided by the velocity
 limit. The detour is a polyline ``start, w_1, ..., w_K, goal`` found by the
-compiled search of :mod:`vgt.kernels.detour` (:meth:`~vgt.kernels.detour.Checker.plan`):
+compiled search of ``vgt.kernels.detour`` (``vgt.kernels.detour.Checker.plan``):
 
 1. **RRT-Connect** in the box of strokes (seeded: deterministic for a seed),
    every tree edge certified by the continuous check of
@@ -62,7 +62,7 @@ _MU = 1e-3  # the polish's weight of the squared edge lengths (spreads the waypo
 
 
 def compiled_checker(scene: Scene) -> kdetour.Checker:
-    """The compiled margins, edge certificates and search of ``scene`` (:mod:`vgt.kernels.detour`).
+    """The compiled margins, edge certificates and search of ``scene`` (``vgt.kernels.detour``).
 
     Raises
     ------
@@ -145,7 +145,7 @@ def find_detour(
         Largest RRT-Connect edge, Euclidean in actuator space (length unit);
         default a quarter of the stroke.
     factors : sequence of float
-        The search's cones (:meth:`vgt.kernels.detour.Checker.plan`): the
+        The search's cones (``vgt.kernels.detour.Checker.plan``): the
         detour's max-norm length is first sought within the first times the
         straight move's, ...; ``inf`` for no bound.
     max_nodes : int

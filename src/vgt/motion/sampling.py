@@ -4,7 +4,7 @@ Used where the compiled search (:func:`~vgt.motion.detour.find_detour`)
 finds nothing. The state space is the box of strokes (``3 n`` lengths); a
 state is valid when its margin is ``>= 0``, and a motion between two states is
 valid when its straight move passes the continuous check: by default the
-compiled ones of :mod:`vgt.kernels.detour` (the same numbers as
+compiled ones of ``vgt.kernels.detour`` (the same numbers as
 :func:`~vgt.motion.clearance.margin` and
 :func:`~vgt.motion.clearance.certify_segment`, which ``validator="numpy"``
 uses). OMPL's planner and its path simplifier (shortcutting, vertex
@@ -70,7 +70,7 @@ def sample_path(
     simplify : bool
         Shortcut and reduce the path with OMPL's simplifier (same validator).
     validator : {"compiled", "numpy"}
-        The state and motion checks: :mod:`vgt.kernels.detour`'s, or
+        The state and motion checks: ``vgt.kernels.detour``'s, or
         :func:`~vgt.motion.clearance.margin` and
         :func:`~vgt.motion.clearance.certify_segment`.
 
