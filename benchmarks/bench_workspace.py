@@ -1,6 +1,7 @@
 """Workspace maps on Dask: targets per second against workers, per-task overhead, scaling.
 
-Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets).
+Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets,
+``--only far`` for the box mostly out of reach alone).
 For each method, on the same targets:
 
 - ``loop``: the planner called in this process, one target after another
@@ -174,34 +175,47 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeat", type=int, default=2, help="best of this many timed runs")
+    ap.add_argument(
+        "--only",
+        choices=("default", "paper", "far"),
+        default=None,
+        help="one case: the default planner's box, the paper's batch solver, or the box "
+        "mostly out of reach",
+    )
     args = ap.parse_args()
     scene = vgt.paper_example()
-    n_default = 8 if args.quick else 48
-    box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
-    d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
-    rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
-    n_paper = 100_000 if args.quick else 400_000
-    p = bench(
-        "paper batch solver, rod scene",
-        rod,
-        (2500, -510, -510, 2600, 510, 510),
-        n_paper,
-        "paper",
-        args.repeat,
-    )
-    big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
-    lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
-    far = bench(
-        "default planner, paper scene, a box mostly out of reach",
-        scene,
-        (*lo, *hi),
-        60 if args.quick else 300,
-        "default",
-        args.repeat,
-    )
-    estimate("default planner", d)
-    estimate("default planner, mostly out of reach", far)
-    estimate("paper batch solver", p)
+    runs = []
+    if args.only in (None, "default"):
+        n_default = 8 if args.quick else 48
+        box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
+        d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
+        runs.append(("default planner", d))
+    if args.only in (None, "paper"):
+        rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
+        n_paper = 100_000 if args.quick else 400_000
+        p = bench(
+            "paper batch solver, rod scene",
+            rod,
+            (2500, -510, -510, 2600, 510, 510),
+            n_paper,
+            "paper",
+            args.repeat,
+        )
+        runs.append(("paper batch solver", p))
+    if args.only in (None, "far"):
+        big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
+        lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
+        far = bench(
+            "default planner, paper scene, a box mostly out of reach",
+            scene,
+            (*lo, *hi),
+            60 if args.quick else 300,
+            "default",
+            args.repeat,
+        )
+        runs.append(("default planner, mostly out of reach", far))
+    for label, res in runs:
+        estimate(label, res)
 
 
 if __name__ == "__main__":

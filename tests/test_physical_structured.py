@@ -405,13 +405,38 @@ def test_a_chain_on_the_wrong_side_of_an_obstacle_is_planned_by_the_reach_solves
     assert independent_check(scene, target, res.actuators).passes(scene)
 
 
-def test_a_reach_end_at_the_target_whose_exact_solve_fails_still_gets_the_fallback():
+def test_a_narrow_passage_with_a_witness_is_not_refused_by_the_bounded_search():
     # a narrow passage (bench_hard_scenes family a, seed 0, case 0) with a witness: the
-    # structured search's reach ends within reach_tol of the target but its exact solves
-    # fail the check, so the bounded search must not refuse it: the SLSQP planner plans it
+    # structured search's reach ends within reach_tol of the target from a random start but
+    # its exact solve fails the check, and the other starts stay stuck on the walls. The
+    # bounded search must not refuse it: its free-path start plans it (SLSQP, the fallback
+    # for a reach end at the target, planned it before the search had that start)
     from benchmarks.bench_hard_scenes import make_cases
 
     case = make_cases("a", 1, 0)[0]
     assert case.witness is not None
     res = vgt.plan(case.scene, case.target)
-    assert res.success and res.diagnostics["planner"] == "slsqp", res.message
+    assert res.success, res.message
+    assert independent_check(case.scene, case.target, res.actuators).passes(case.scene)
+
+
+def test_a_searched_refusal_is_bounded_and_agrees_with_the_slsqp_planner():
+    # targets of the refusal benchmark's box (n = 3, one sphere) that no proof refuses:
+    # the structured search answers "unreachable" itself ("not a proof") within its one
+    # budget of solves, and the SLSQP planner from its own starts finds no plan either
+    from benchmarks.bench_physical_speed import refusal_box
+
+    opts = DefaultOptions()
+    budget = 2 + 3 * (opts.structured["n_starts"] + 3)
+    searched = 0
+    for scene, target, _ in refusal_box(3, 40):
+        res = vgt.plan(scene, target)
+        if res.success or res.diagnostics["planner"] == "proof":
+            continue
+        searched += 1
+        assert res.status == "unreachable" and res.diagnostics["planner"] == "structured"
+        assert "not a proof" in res.message
+        assert 0 < res.diagnostics["n_solves"] <= budget
+        if searched <= 3:
+            assert not vgt.plan(scene, target, solver="slsqp").success
+    assert searched >= 10

@@ -62,7 +62,7 @@ def test_a_bad_field_is_an_input_error_naming_it(cls, field, value):
     [
         (DefaultOptions, "structured", "ftol", 1e-9, "slsqp"),
         (DefaultOptions, "structured", "homotopy_steps", 2, "slsqp"),
-        (DefaultOptions, "structured", "free_path", False, "slsqp"),
+        (DefaultOptions, "structured", "screen", 1.0, "slsqp"),
         (DefaultOptions, "slsqp", "reference", False, "structured"),
         (DefaultOptions, "slsqp", "screen_slack", 0.1, "structured"),
         (PaperOptions, "fast", "lambda0", 1.0, "sqp"),

@@ -141,8 +141,12 @@ class DefaultOptions(_Options):
         from contact are not measured by the solver (0.5); the final check
         measures all.
     reference : bool, optional
-        *structured*: run the SLSQP planner when the structured search finds
-        neither a plan nor a proof (True).
+        *structured*: run the SLSQP planner when the structured search ends
+        without a plan and with no feasible configuration, with a feasible
+        reach end at the target whose exact solve failed, or with a checked
+        configuration whose solve did not converge (True); a search that only
+        found feasible configurations short of the target answers
+        ``"unreachable"`` itself (a local search, not a proof).
     homotopy_steps : int >= 0, optional
         *slsqp*: steps of the obstacle and target homotopies (5; 0: none).
     ftol : float > 0, optional
@@ -151,7 +155,10 @@ class DefaultOptions(_Options):
         *slsqp*: give SLSQP only the pairs closer to contact than ``screen *
         batten`` (``inf``, default: every pair).
     free_path : bool, optional
-        *slsqp*: the free-path start (True).
+        The free-path start (True): the chain laid along a path of free
+        space to the target (``vgt.planning.physical.passage``). SLSQP tries
+        it after its other starts; the structured search after its other
+        starts when a reach solve ended against an obstacle.
 
     Raises
     ------
@@ -167,6 +174,7 @@ class DefaultOptions(_Options):
             "kkt_tol": 1e-7,
             "screen_slack": 0.5,
             "reference": True,
+            "free_path": True,
         },
         "slsqp": {
             "max_iter": 200,

@@ -50,13 +50,22 @@ Strategy:
    should no start give a converged plan. Then one more start, the obstacle
    homotopy: reach solves with the obstacles grown from nothing
    (:data:`~.structured_search.HOMOTOPY_SCALES`), each from where the last ended, so the truss is
-   pushed around them instead of starting inside one.
+   pushed around them instead of starting inside one (skipped when the
+   obstacle-free solve ends short of the target). Last, when a reach solve
+   ended stuck on an obstacle, the chain laid along a free path
+   (:func:`~vgt.planning.physical.passage.threaded_start`, option
+   ``free_path``, the SLSQP planner's start), which threads a window the
+   other starts cross a wall beside.
 4. Three feasible reach solves, not pressed against an obstacle, that end
-   equally far from the target say ``"unreachable"`` (a local search, not a
-   proof; the message says so).
-5. Otherwise (option ``reference``, on by default) the SLSQP planner runs with
-   its own strategies, and its answer is returned (checked the same way),
-   unless it is not a success and a checked configuration was kept in 3;
+   equally far from the target say ``"unreachable"``; so does a search whose
+   budget (:mod:`~vgt.planning.physical.structured_search`) is spent with a
+   feasible configuration found and none at the target (a local search, not
+   a proof; the message says so).
+5. Otherwise (option ``reference``, on by default: no start gave a feasible
+   configuration, a feasible reach end at the target failed its exact solve,
+   or a checked configuration's solve did not converge) the SLSQP planner
+   runs with its own strategies, and its answer is returned (checked the same
+   way), unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and
    ``diagnostics["fallback"]`` whether this was a fallback.
 6. With ``[loads] actuator_force_max`` in the scene: the structured SQP has

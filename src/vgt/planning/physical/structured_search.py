@@ -6,12 +6,19 @@ first use there: a target proved unreachable never needs it.
 
 The search has one budget, in solves: the exact solve from the start, then
 from each start (the rod warm start, the start, mid-stroke, ``n_starts - 2``
-seeded random ones) and from the obstacle homotopy a reach solve and, when it
-reaches, an exact one (a non-converged one continued once): at most
-``2 + 3 (n_starts + 2)`` solves of at most ``max_iter`` SQP iterations each
-(the default options: 19 solves of 40 iterations), and no new start after
-``time_limit``. When it is spent, the SLSQP planner (option ``reference``) answers; without it, the
-closest feasible tip found, ``"unreachable"``, "a local search, not a proof".
+seeded random ones), from the obstacle homotopy and, when a reach solve
+ended stuck on an obstacle (:func:`_free_path_wanted`), from the chain laid along a free path
+(:func:`~vgt.planning.physical.passage.threaded_start`, option
+``free_path``, the SLSQP planner's start of the same name) a reach solve
+and, when it reaches, an exact one (a non-converged one continued once): at
+most ``2 + 3 (n_starts + 3)`` solves of at most ``max_iter`` SQP iterations
+each (the default options: 23 solves of 40 iterations), and no new start
+after ``time_limit``. When it is spent with a feasible configuration found
+and none at the target, the answer is ``"unreachable"``, the closest feasible
+tip, "a local search, not a proof". The SLSQP planner (option ``reference``)
+answers only when no start gave a feasible configuration, a feasible reach
+end came within ``reach_tol`` of the target but its exact solve failed, or one
+passed the check without its solve converging.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from ...errors import AssemblyError
 from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
+from .passage import threaded_start
 from .planner import check_verdict, checked_message, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
@@ -202,17 +210,64 @@ def _run(run: _Run) -> PhysicalPlanResult | None:
         got = _attempt(run, "obstacle homotopy", _homotopy_start(run))
         if got is not None:
             return got
-    if opts["reference"]:
-        # SLSQP's answer if it succeeds, else run.unconverged's (search). Answering
-        # "unreachable" here when a feasible reach end exists is faster, but refused a
-        # target behind a window that SLSQP's free-path start reaches
-        # (test_physical_passage): not until the structured search has that start.
-        return None
+    if _free_path_wanted(run):
+        x0 = threaded_start(scene, target)
+        got = _attempt(run, "free path", None if x0 is None else x0.ravel())
+        if got is not None:
+            return got
+    if opts["reference"] and (
+        run.unconverged is not None or not _feasible_reach(run) or _reached(run)
+    ):
+        return None  # SLSQP's answer if it succeeds, else run.unconverged's (search)
     if run.unconverged is not None:
         return _unconverged(run, run.unconverged)
     if run.reaches:
         return _unreachable(run, searched=True)
     raise AssemblyError(0, prob.start, "no start could be evaluated")
+
+
+def _free_path_wanted(run: _Run) -> bool:
+    """Whether the free-path start is tried: a reach solve ended stuck on an obstacle.
+
+    A start that crosses a wall beside a hole stays stuck in the wall (the
+    clearance has no gradient towards the hole), and one pressed against a
+    flat face is held there (the tip's pull along the face points at the
+    target's foot, not at the hole): some reach end inside an obstacle, or
+    pressed against one when an obstacle is not a sphere. The chain laid along
+    a free path threads the hole. Against a sphere the clearance's gradient
+    slides the chain around its surface, and reach ends clear of every
+    obstacle were stopped by the stroke, which no start changes: the free
+    path (a grid search of 50 ms and more) is skipped there.
+    """
+    if not (run.opts["free_path"] and run.scene.obstacles):
+        return False
+    if time.perf_counter() - run.t0 > run.opts["time_limit"]:
+        return False
+    flat = len(run.scene.spheres) < len(run.scene.obstacles)
+    tol = run.reach_tol
+    return any(
+        any(name == "clearance" for name, _ in chk.violations)
+        or (flat and chk.min_clearance <= chk.required_clearance + tol)
+        for _, _, chk in run.reaches
+    )
+
+
+def _reached(run: _Run) -> bool:
+    """Whether some feasible reach end came within ``reach_tol`` of the target.
+
+    Its exact solve then failed the check: the target is all but reached, and the
+    SLSQP planner may finish it.
+    """
+    return any(not chk.violations and chk.tip_error <= run.reach_tol for _, _, chk in run.reaches)
+
+
+def _feasible_reach(run: _Run) -> bool:
+    """Whether some reach solve ended at a configuration meeting every constraint.
+
+    Then the search's budget (module docstring) is spent and its answer
+    stands: the closest feasible tip, ``"unreachable"`` (not a proof).
+    """
+    return any(not chk.violations for _, _, chk in run.reaches)
 
 
 def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
@@ -256,7 +311,10 @@ def _homotopy_start(run: _Run) -> np.ndarray | None:
     Each solve starts where the smaller obstacles' solve ended, so the truss
     is pushed around them as they grow instead of starting inside one, where
     a clearance has no useful gradient. Returns the last end point (a start
-    for the full problem), or None if a configuration could not be assembled.
+    for the full problem), or None if a configuration could not be assembled
+    or the first solve, without obstacles, ends short of the target (then
+    the obstacles are not what stops the search, as in the SLSQP planner's
+    obstacle homotopy).
     """
     prob, x = run.prob, run.prob.start
     for scale in HOMOTOPY_SCALES:
@@ -269,6 +327,8 @@ def _homotopy_start(run: _Run) -> np.ndarray | None:
         except AssemblyError:
             return None
         run.iterations += r.iterations
+        if scale == 0.0 and float(np.linalg.norm(r.point.tip - run.target)) > run.reach_tol:
+            return None
         x = r.x
     return x
 
