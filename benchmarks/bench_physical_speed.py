@@ -406,22 +406,28 @@ def refusals(quick: bool) -> None:
     groups.append(("cage < end plate", small_cages(6 if quick else 20)))
     for cases in groups:
         vgt.plan(cases[1][0][0], cases[1][0][1])
-    ys = yardstick()
-    print(f"yardstick (SLSQP rod problem, this process): {1e3 * ys:.2f} ms")
     head = (
         f"{'case':20s} {'n':>4s} {'reached':>8s} {'median':>8s} {'proved':>7s} {'median':>8s} "
-        f"{'searched':>8s} {'median':>8s} {'p90':>8s} {'refusal p90/yd':>15s} {'targets/s':>9s}"
+        f"{'searched':>8s} {'median':>8s} {'p90':>8s} {'yardstick':>9s} {'refusal p90/yd':>15s} "
+        f"{'targets/s':>9s}"
     )
     print(head)
     print("-" * len(head))
     for label, cases in groups:
         rows: dict[str, list[float]] = {"reached": [], "proof": [], "search": []}
-        for scene, target, _ in cases:
+        # the yardstick timed between every 25 plans (5 solves each), its median over the
+        # group: the machine's load moves within a group
+        yard: list[float] = []
+        for k, (scene, target, _) in enumerate(cases):
+            if k % 25 == 0:
+                yard.append(yardstick(5))
             t0 = time.perf_counter()
             res = vgt.plan(scene, target)
             dt = time.perf_counter() - t0
             key = "reached" if res.success else res.diagnostics["planner"]
             rows["proof" if key == "proof" else key if key == "reached" else "search"].append(dt)
+        yard.append(yardstick(5))
+        ys = float(np.median(yard))
         refused = np.array(rows["proof"] + rows["search"])
         total = sum(sum(v) for v in rows.values())
 
@@ -432,9 +438,13 @@ def refusals(quick: bool) -> None:
         print(
             f"{label:20s} {len(cases):4d} {len(rows['reached']):8d} {med(rows['reached'])} "
             f"{len(rows['proof']):7d} {med(rows['proof'])} {len(rows['search']):8d} "
-            f"{med(rows['search'])} {1e3 * p90:8.2f} {p90 / ys:14.1f}x {len(cases) / total:9.1f}"
+            f"{med(rows['search'])} {1e3 * p90:8.2f} {1e3 * ys:9.2f} {p90 / ys:14.1f}x "
+            f"{len(cases) / total:9.1f}"
         )
-    print("times in ms per vgt.plan; refusal p90 over proved and searched refusals")
+    print(
+        "times in ms per vgt.plan; refusal p90 over proved and searched refusals; yardstick: "
+        "the SLSQP rod problem timed in this process between the group's plans (median)"
+    )
 
 
 def main(argv=None) -> int:
