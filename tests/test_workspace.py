@@ -140,6 +140,31 @@ def test_a_map_mostly_out_of_reach_names_its_proofs_as_single_plans_do(cluster):
             assert one.diagnostics["planner"] == "proof" and row["status"] == "unreachable"
 
 
+def test_a_map_of_searched_refusals_gives_each_row_the_status_of_a_single_plan(cluster):
+    # the refusal benchmark's box (n = 3, one sphere): reached targets, proved refusals and
+    # refusals by the bounded search ("not a proof"); every row against a single vgt.plan,
+    # and every success against the truss oracle
+    from benchmarks.bench_physical_speed import refusal_box
+
+    scene = refusal_box(3, 1)[0][0]
+    big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
+    lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
+    res = workspace(scene, (*lo, *hi), samples=30, seed=4, scheduler=addr(cluster))
+    kinds = set()
+    for row in res.table.to_pylist():
+        t = np.array([row["x"], row["y"], row["z"]])
+        one = vgt.plan(scene, t)
+        assert row["status"] == one.status and row["success"] == one.success
+        assert row["proof"] == one.diagnostics.get("proof", "")
+        kinds.add("reached" if one.success else one.diagnostics["planner"])
+        if row["success"]:
+            act = np.array([[row[f"l{i}_{k}"] for k in (1, 2, 3)] for i in (1, 2, 3)])
+            assert independent_check(scene, t, act).passes(scene)
+        elif one.diagnostics["planner"] == "structured":
+            assert "not a proof" in one.message
+    assert {"reached", "proof", "structured"} <= kinds
+
+
 def test_a_point_beyond_any_reach_is_never_reached(cluster):
     scene = vgt.paper_example()
     g = scene.module

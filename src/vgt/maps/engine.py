@@ -1,8 +1,9 @@
 """Running a map's batches on Dask (distributed): the cluster, batch sizing, the results.
 
 - :func:`dask_client` opens an embedded ``LocalCluster`` of ``workers``
-  single-threaded worker processes on 127.0.0.1 (dashboard off, only critical logs),
-  or connects to the existing scheduler at ``scheduler``.
+  single-threaded worker processes on 127.0.0.1 (dashboard off, only critical logs,
+  no statistical profiler: ``QUIET_WORKERS``), or connects to the existing
+  scheduler at ``scheduler``.
 - :func:`run_batches` scatters the scene to every worker once
   (``broadcast=True``), runs a pilot batch per worker, sizes the remaining
   batches from the measured planning time per target and the measured
@@ -63,6 +64,16 @@ IN_FLIGHT = 4
 
 #: Targets per pilot task (one per worker) by method.
 PILOT = {"default": 2, "paper": 2048}
+
+#: Dask settings of the embedded cluster's scheduler and workers. A worker's
+#: statistical profiler samples the planning thread's stack every 10 ms and its
+#: event loop ticks every 20 ms, each taking the GIL from the plan: 0.20 s of
+#: other threads' CPU time per 0.87 s of planning in a worker (23 %), 0.03 s
+#: (4 %) with these (benchmarks/README.md, "the worker against the loop").
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+}
 
 
 @dataclass
@@ -149,16 +160,18 @@ def dask_client(
             client.close()
         return
     n = _workers(workers)
+    import dask
     from distributed import LocalCluster
 
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        silence_logs=logging.CRITICAL,
-    )
+    with dask.config.set(QUIET_WORKERS):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,
+        )
     try:
         with Client(cluster) as client:
             yield client, describe_cluster(client, "local")
