@@ -15,6 +15,11 @@ A third case maps the box ``[0.55, 0.9] x [-0.15, 0.15]^2`` times ``n (2 l + s)`
 of the paper's scene with the default planner: most of it out of reach (beyond
 the stroke, inside or behind the sphere), as a workspace map is.
 
+Each case times the SLSQP rod yardstick (``benchmarks/yardstick.py``) before and
+after the loop and after each cluster run; ``per yd`` is targets planned per
+yardstick (the median of those timings), wall time everything included but the
+cluster's start-up (issue 24's bars: 0.5 on one core, 1 on 2 workers).
+
 The per-task overhead is ``(workers * wall - loop time) / tasks``: what a task
 costs beyond the planning it does, and its share of the planning time. The
 estimate for a 10-million-target map uses the measured per-target cost of the
@@ -89,11 +94,22 @@ def on_cluster(scene, box, n, method, workers, repeat) -> dict:
 
 
 def bench(label, scene, box, n, method, repeat) -> dict:
+    from benchmarks.yardstick import yardstick
+
     targets = make_targets(box, samples=n, seed=1)
+    yard = [yardstick()]
     loop = min(loop_time(scene, targets, method) for _ in range(repeat))
-    runs = {w: on_cluster(scene, box, n, method, w, repeat) for w in (1, 2)}
+    yard.append(yardstick())
+    runs = {}
+    for w in (1, 2):
+        runs[w] = on_cluster(scene, box, n, method, w, repeat)
+        yard.append(yardstick())
+    ys = float(np.median(yard))  # the SLSQP rod yardstick, timed between the runs here
     print(f"\n{label}: {n} targets, method {method!r}")
-    print(f"  loop in this process: {loop:.3f} s, {n / loop:.1f} targets/s")
+    print(
+        f"  loop in this process: {loop:.3f} s, {n / loop:.1f} targets/s, "
+        f"{ys * n / loop:.2f} targets per yardstick ({1e3 * ys:.2f} ms, median of 4 timings)"
+    )
     head = (
         "workers",
         "tasks",
@@ -107,6 +123,7 @@ def bench(label, scene, box, n, method, repeat) -> dict:
         "overhead",
         "empty task",
         "setup s",
+        "per yd",
     )
     print("  " + "".join(f"{h:>11}" for h in head))
     print(
@@ -126,6 +143,7 @@ def bench(label, scene, box, n, method, repeat) -> dict:
                 "% of plan",
                 "ms",
                 "",
+                "targets",
             )
         )
     )
@@ -145,13 +163,14 @@ def bench(label, scene, box, n, method, repeat) -> dict:
             f"{100 * idle / r['plan']:.1f}",
             f"{1e3 * r['empty_task']:.1f}",
             f"{r['setup']:.2f}",
+            f"{ys * n / r['wall']:.2f}",
         )
         print("  " + "".join(f"{v:>11}" for v in row))
     starts = ", ".join(f"{r['startup']:.1f} s" for r in runs.values())
     print(
         f"  (cluster start-up {starts}; encode: Parquet on the worker; other: dispatch, transfer)"
     )
-    return {"loop": loop, "runs": runs, "n": n}
+    return {"loop": loop, "runs": runs, "n": n, "yardstick": ys}
 
 
 def estimate(label, res) -> None:
