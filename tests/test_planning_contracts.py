@@ -51,9 +51,9 @@ def test_starts_are_distinct_without_a_scene_start(scene):
     assert "reach from start" in starts
     assert "reach from mid-stroke" not in starts  # the scene's start is mid-stroke
     planner = _slsqp_planner(scene, (2300.0, 0.0, 0.0))
-    from vgt.planning.physical.planner import _distinct_starts
+    from vgt.planning.physical.planner import distinct_starts
 
-    xs = [x for _, x in _distinct_starts(planner.problem, planner.opts, planner.rng)]
+    xs = [x for _, x in distinct_starts(planner.problem, planner.opts, planner.rng)]
     gaps = [np.abs(a - b).max() for i, a in enumerate(xs) for b in xs[i + 1 :]]
     assert min(gaps) > 1.0
 
@@ -63,9 +63,9 @@ def test_mid_stroke_start_kept_when_the_scene_start_differs(scene):
     start = np.full((3, 3), g.actuator_min + 0.2 * (g.actuator_max - g.actuator_min))
     other = replace(scene, planner=replace(scene.planner, start=start))
     planner = _slsqp_planner(other, (2300.0, 0.0, 0.0))
-    from vgt.planning.physical.planner import _distinct_starts
+    from vgt.planning.physical.planner import distinct_starts
 
-    names = [name for name, _ in _distinct_starts(planner.problem, planner.opts, planner.rng)]
+    names = [name for name, _ in distinct_starts(planner.problem, planner.opts, planner.rng)]
     assert names[:2] == ["start", "mid-stroke"]
 
 

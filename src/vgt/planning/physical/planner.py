@@ -271,8 +271,13 @@ def check_verdict(status: str, chk: PhysicalCheck | None) -> str:
     return "infeasible"
 
 
-def _distinct_starts(problem: PhysicalProblem, opts, rng):
-    """The starts of strategies 1 and 3: the start, mid-stroke (unless the same), random."""
+def distinct_starts(problem: Any, opts, rng):
+    """The starts of strategies 1 and 3: the start, mid-stroke (unless the same), random.
+
+    ``problem``: a :class:`PhysicalProblem` or the structured search's
+    ``StructuredProblem`` (its ``start``, ``lower``, ``upper``, ``width``, ``n``),
+    whose starts these are too.
+    """
     n3 = 3 * problem.n
     start = problem.start.ravel()
     yield "start", start
@@ -354,7 +359,7 @@ class SLSQPPlanner:
             proof = target_blocked(self.scene, self.target)
             if proof is not None:
                 return self.closest_to_blocked(proof)
-            starts = _distinct_starts(self.problem, self.opts, self.rng)
+            starts = distinct_starts(self.problem, self.opts, self.rng)
             for strategy in (
                 self.from_seeds,
                 self.rod_warm_start,
@@ -537,7 +542,7 @@ class SLSQPPlanner:
 
     def closest_to_blocked(self, proof: str) -> PhysicalPlanResult:
         """A target proved blocked by ``target_blocked``: only look for the closest tip."""
-        for name, x0 in _distinct_starts(self.problem, self.opts, self.rng):
+        for name, x0 in distinct_starts(self.problem, self.opts, self.rng):
             self.reaches.append(self.attempt(x0, "reach", f"reach from {name}"))
         ok = [r for r in self.reaches if r.check is not None and not r.check.violations]
         if not ok:

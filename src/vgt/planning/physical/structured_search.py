@@ -5,8 +5,8 @@ proofs found nothing (steps 3 to 5 of that module's strategy), imported on
 first use there: a target proved unreachable never needs it.
 
 The search has one budget, in solves: the exact solve from the start, then
-from each start (the rod warm start, the start, mid-stroke, ``n_starts - 2``
-seeded random ones), from the obstacle homotopy and, when a reach solve
+from each start (the rod warm start, the start, mid-stroke unless it is the
+start, ``n_starts - 2`` seeded random ones), from the obstacle homotopy and, when a reach solve
 ended stuck on an obstacle (:func:`_free_path_wanted`), from the chain laid along a free path
 (:func:`~vgt.planning.physical.passage.threaded_start`, option
 ``free_path``, the SLSQP planner's start of the same name) a reach solve
@@ -34,7 +34,7 @@ from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .passage import threaded_start
-from .planner import check_verdict, checked_message, rod_warm_start
+from .planner import check_verdict, checked_message, distinct_starts, rod_warm_start
 from .result import PhysicalPlanResult, result_from_check
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
 
@@ -184,13 +184,14 @@ def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
 
 
 def _starts(prob: StructuredProblem, scene, target, opts):
+    """The rod warm start, then the SLSQP planner's starts (:func:`.planner.distinct_starts`).
+
+    The start, mid-stroke unless it is the start (its reach solve would repeat
+    the start's, and count twice towards three agreeing ends), seeded random ones.
+    """
     if opts["warm_start"] and (x0 := rod_warm_start(scene, target)) is not None:
         yield "rod warm start", x0
-    yield "start", prob.start
-    yield "mid-stroke", 0.5 * (prob.lower + prob.upper)
-    rng = np.random.default_rng(opts["seed"])
-    for _ in range(max(0, opts["n_starts"] - 2)):
-        yield "random", prob.lower + prob.width * rng.uniform(0.05, 0.95, 3 * prob.n)
+    yield from distinct_starts(prob, opts, np.random.default_rng(opts["seed"]))
 
 
 def _run(run: _Run) -> PhysicalPlanResult | None:
