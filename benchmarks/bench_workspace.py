@@ -1,6 +1,7 @@
 """Workspace maps on Dask: targets per second against workers, per-task overhead, scaling.
 
-Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets).
+Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets,
+``--only far`` for the box mostly out of reach alone).
 For each method, on the same targets:
 
 - ``loop``: the planner called in this process, one target after another
@@ -13,6 +14,11 @@ For each method, on the same targets:
 A third case maps the box ``[0.55, 0.9] x [-0.15, 0.15]^2`` times ``n (2 l + s)``
 of the paper's scene with the default planner: most of it out of reach (beyond
 the stroke, inside or behind the sphere), as a workspace map is.
+
+Each case times the SLSQP rod yardstick (``benchmarks/yardstick.py``) before and
+after the loop and after each cluster run; ``per yd`` is targets planned per
+yardstick (the median of those timings), wall time everything included but the
+cluster's start-up (issue 24's bars: 0.5 on one core, 1 on 2 workers).
 
 The per-task overhead is ``(workers * wall - loop time) / tasks``: what a task
 costs beyond the planning it does, and its share of the planning time. The
@@ -88,11 +94,22 @@ def on_cluster(scene, box, n, method, workers, repeat) -> dict:
 
 
 def bench(label, scene, box, n, method, repeat) -> dict:
+    from benchmarks.yardstick import yardstick
+
     targets = make_targets(box, samples=n, seed=1)
+    yard = [yardstick()]
     loop = min(loop_time(scene, targets, method) for _ in range(repeat))
-    runs = {w: on_cluster(scene, box, n, method, w, repeat) for w in (1, 2)}
+    yard.append(yardstick())
+    runs = {}
+    for w in (1, 2):
+        runs[w] = on_cluster(scene, box, n, method, w, repeat)
+        yard.append(yardstick())
+    ys = float(np.median(yard))  # the SLSQP rod yardstick, timed between the runs here
     print(f"\n{label}: {n} targets, method {method!r}")
-    print(f"  loop in this process: {loop:.3f} s, {n / loop:.1f} targets/s")
+    print(
+        f"  loop in this process: {loop:.3f} s, {n / loop:.1f} targets/s, "
+        f"{ys * n / loop:.2f} targets per yardstick ({1e3 * ys:.2f} ms, median of 4 timings)"
+    )
     head = (
         "workers",
         "tasks",
@@ -106,6 +123,7 @@ def bench(label, scene, box, n, method, repeat) -> dict:
         "overhead",
         "empty task",
         "setup s",
+        "per yd",
     )
     print("  " + "".join(f"{h:>11}" for h in head))
     print(
@@ -125,6 +143,7 @@ def bench(label, scene, box, n, method, repeat) -> dict:
                 "% of plan",
                 "ms",
                 "",
+                "targets",
             )
         )
     )
@@ -144,13 +163,14 @@ def bench(label, scene, box, n, method, repeat) -> dict:
             f"{100 * idle / r['plan']:.1f}",
             f"{1e3 * r['empty_task']:.1f}",
             f"{r['setup']:.2f}",
+            f"{ys * n / r['wall']:.2f}",
         )
         print("  " + "".join(f"{v:>11}" for v in row))
     starts = ", ".join(f"{r['startup']:.1f} s" for r in runs.values())
     print(
         f"  (cluster start-up {starts}; encode: Parquet on the worker; other: dispatch, transfer)"
     )
-    return {"loop": loop, "runs": runs, "n": n}
+    return {"loop": loop, "runs": runs, "n": n, "yardstick": ys}
 
 
 def estimate(label, res) -> None:
@@ -174,34 +194,47 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeat", type=int, default=2, help="best of this many timed runs")
+    ap.add_argument(
+        "--only",
+        choices=("default", "paper", "far"),
+        default=None,
+        help="one case: the default planner's box, the paper's batch solver, or the box "
+        "mostly out of reach",
+    )
     args = ap.parse_args()
     scene = vgt.paper_example()
-    n_default = 8 if args.quick else 48
-    box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
-    d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
-    rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
-    n_paper = 100_000 if args.quick else 400_000
-    p = bench(
-        "paper batch solver, rod scene",
-        rod,
-        (2500, -510, -510, 2600, 510, 510),
-        n_paper,
-        "paper",
-        args.repeat,
-    )
-    big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
-    lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
-    far = bench(
-        "default planner, paper scene, a box mostly out of reach",
-        scene,
-        (*lo, *hi),
-        60 if args.quick else 300,
-        "default",
-        args.repeat,
-    )
-    estimate("default planner", d)
-    estimate("default planner, mostly out of reach", far)
-    estimate("paper batch solver", p)
+    runs = []
+    if args.only in (None, "default"):
+        n_default = 8 if args.quick else 48
+        box = (1800.0, -500.0, -500.0, 2700.0, 500.0, 500.0)
+        d = bench("default planner, paper scene", scene, box, n_default, "default", args.repeat)
+        runs.append(("default planner", d))
+    if args.only in (None, "paper"):
+        rod = Scene(ModuleGeometry(475.0, 475.0, 82.0, 300.0, 800.0), 3, PaperModel(weights=1e-12))
+        n_paper = 100_000 if args.quick else 400_000
+        p = bench(
+            "paper batch solver, rod scene",
+            rod,
+            (2500, -510, -510, 2600, 510, 510),
+            n_paper,
+            "paper",
+            args.repeat,
+        )
+        runs.append(("paper batch solver", p))
+    if args.only in (None, "far"):
+        big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
+        lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
+        far = bench(
+            "default planner, paper scene, a box mostly out of reach",
+            scene,
+            (*lo, *hi),
+            60 if args.quick else 300,
+            "default",
+            args.repeat,
+        )
+        runs.append(("default planner, mostly out of reach", far))
+    for label, res in runs:
+        estimate(label, res)
 
 
 if __name__ == "__main__":
