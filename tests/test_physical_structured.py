@@ -56,10 +56,11 @@ def test_first_derivatives_match_the_problem_built_on_truss_jacobians(seed, mode
     k = len(case.scene.obstacles)
     full = ev.clearance.reshape(k, -1)
     fjac = ev.clearance_jacobian.reshape(k, full.shape[1], -1)
-    assert len(pt.pairs) == full.size
-    sel = (pt.pairs[:, 0], pt.pairs[:, 1])
-    assert np.allclose(pt.clearance, full[sel], atol=1e-9)
-    assert np.allclose(pt.clearance_jacobian, fjac[sel], atol=1e-9)
+    obs = pt.pairs[:, 0] >= 0  # the obstacle pairs (the compiled model's self pairs follow)
+    assert obs.sum() == full.size
+    sel = (pt.pairs[obs, 0], pt.pairs[obs, 1])
+    assert np.allclose(pt.clearance[obs], full[sel], atol=1e-9)
+    assert np.allclose(pt.clearance_jacobian[obs], fjac[sel], atol=1e-9)
 
 
 @MODELS
@@ -105,16 +106,18 @@ def test_tip_and_normal_hessian_match_finite_differences(seed, model_cls):
 def test_clearance_hessian_matches_finite_differences(seed, model_cls):
     _, model, x, rng = _config(seed, model_cls=model_cls)
     pt = model.evaluate(x, 0.0, 1e12)
-    w = np.zeros(len(pt.pairs))
-    pick = rng.choice(len(pt.pairs), 6, replace=False)
+    r = int(np.sum(pt.pairs[:, 0] >= 0))  # the obstacle pairs (the compiled model's self follow)
+    w = np.zeros(r)
+    pick = rng.choice(r, 6, replace=False)
     w[pick] = rng.normal(size=6)
-    extra, world = model.clearance_terms(pt, w)
+    extra, world = model.clearance_terms(pt, np.concatenate([w, np.zeros(len(pt.pairs) - r)]))
     hess = model.weighted_hessian(pt, np.zeros(3), np.zeros(3), extra=extra) + world
-    keys = pt.pairs[:, 0] * model.n_members + pt.pairs[:, 1]
+    keys = pt.pairs[:r, 0] * model.n_members + pt.pairs[:r, 1]
 
     def grad(z):
         q = model.evaluate(z, 0.0, 1e12)
-        pos = np.searchsorted(q.pairs[:, 0] * model.n_members + q.pairs[:, 1], keys)
+        pairs = q.pairs[q.pairs[:, 0] >= 0]
+        pos = np.searchsorted(pairs[:, 0] * model.n_members + pairs[:, 1], keys)
         return w @ q.clearance_jacobian[pos]
 
     ref = _fd_hessian(grad, x)

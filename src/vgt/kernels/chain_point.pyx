@@ -35,11 +35,23 @@ fused SQP kernels of ``sqp_terms``), in this order:
   clearance_jacobian (r, 3n)``;
 - *model* (:data:`MODEL`): ``p (PARAM_SIZE,), members int64 (m, 2),
   member_module int64 (m,), kinds int64 (k,), params (k, P), ob_centre (k, 3),
-  ob_radius (k,), level int64 (J,), local int64 (J,), fd_step``: the packed
+  ob_radius (k,), level int64 (J,), local int64 (J,), fd_step, selves``: the packed
   geometry (``ModuleGeometry.packed``), the moving members, the packed
   obstacles (``vgt.distance.pack_obstacles``) and their bounding spheres, the
   joints' levels (``vgt.planning.physical.chain_model.chain_structure``), the
-  central-difference step of the obstacles' distance curvature (length).
+  central-difference step of the distances' curvature (length), and
+  ``selves = (ends int64 (M, 2), module int64 (M,), shift)``, every member's
+  joints and module (base battens ``-1``) and ``required_self - required``
+  (length), or None (no self pairs; a tuple of ten entries means the same).
+
+Self pairs (``vgt.kernels.self_clearance``: members of modules two or more
+apart) follow the obstacle pairs in the values tuple, screened at the same
+reach from their own requirement (surface distance within
+``within - rho + shift``), as rows ``(-1 - a, b)`` (members ``a < b`` of
+``ends``), value ``d_ab - 2 rho - shift`` (so that ``value - required`` is
+``d_ab - 2 rho - required_self``), ``ga = u`` and ``gb = (s, t, 0)`` (the
+kernel's closest-point parameters and unit vector); their rows in the rates
+are ``(1-s) u``, ``s u`` on ``a``'s ends, ``-(1-t) u``, ``-t u`` on ``b``'s.
 
 Shapes: ``n`` modules, ``J = 9 n + 3`` joints, ``m`` moving members, ``k``
 obstacles, ``r`` measured pairs; lengths in the geometry's unit. Arrays are
@@ -51,8 +63,9 @@ import numpy as np
 from libc.math cimport INFINITY
 from libc.stdint cimport int64_t
 
-from .chain_terms cimport _frame_rates, _pair_rows, _tip_normal_jacobians
+from .chain_terms cimport _add_point_row, _frame_rates, _pair_rows, _tip_normal_jacobians
 from .clearance cimport _screen_pairs
+from .self_clearance cimport _self_pairs
 from .kinematics cimport _chain_derivatives_core, _chain_second_core, _chain_state_core
 
 #: Names of the values tuple's entries (the ChainPoint attributes they fill).
@@ -63,7 +76,7 @@ RATES = ("chord_jacobian", "local_omega", "dg", "dh", "w_pos", "w_rot", "tip_jac
          "normal_jacobian", "clearance_jacobian")
 #: Names of the model tuple's entries.
 MODEL = ("p", "members", "member_module", "kinds", "params", "ob_centre", "ob_radius", "level",
-         "local", "fd_step")
+         "local", "fd_step", "selves")
 
 #: Entries per module of a second-derivative cache (:func:`second_views`).
 SECOND_SIZE = 219
@@ -110,8 +123,28 @@ cdef tuple _pose_values(object x, object theta, object nodes, object rots, objec
     cdef double[::1] clear = clearance_a
     for i in range(r):
         clear[i] = dist[i] - rho
-    return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a, pairs_a[:r], clearance_a,
-            ga_a[:r], gb_a[:r])
+    selves = model[10] if len(model) > 10 else None
+    if selves is None or within == -INFINITY:
+        return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a, pairs_a[:r],
+                clearance_a, ga_a[:r], gb_a[:r])
+    # the self pairs within the same reach of their own requirement, after the obstacles'
+    # (module docstring): within = required + rho + slack, their surface threshold is
+    # required_self + slack = within - rho + shift
+    ends, module, shift = selves
+    spairs, sdist, st, unit = _self_pairs(pts, ends, module, rho, within - rho + shift)
+    cdef Py_ssize_t q = sdist.shape[0]
+    if q == 0:
+        return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a, pairs_a[:r],
+                clearance_a, ga_a[:r], gb_a[:r])
+    key = np.empty((q, 2), dtype=np.int64)
+    key[:, 0] = -1 - spairs[:, 0]
+    key[:, 1] = spairs[:, 1]
+    sga = unit
+    sgb = np.zeros((q, 3))
+    sgb[:, :2] = st
+    return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a,
+            np.concatenate((pairs_a[:r], key)), np.concatenate((clearance_a, sdist - shift)),
+            np.concatenate((ga_a[:r], sga)), np.concatenate((gb_a[:r], sgb)))
 
 
 cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, tuple model,
@@ -175,12 +208,50 @@ cdef tuple _point_rates(tuple values, tuple model):
     cdef int64_t[::1] ib = ib_a
     _tip_normal_jacobians_into(x, theta, nodes, parent, values[6], values[7], p, dtop, om, dg,
                                dh, w_pos, w_rot, jt_a, omega_a, jn_a)
-    for e in range(r):  # the pairs' member end points
+    cdef Py_ssize_t ro = r
+    while ro > 0 and pairs[ro - 1, 0] < 0:  # the self pairs come last
+        ro -= 1
+    for e in range(ro):  # the obstacle pairs' member end points
         ia[e] = members[pairs[e, 1], 0]
         ib[e] = members[pairs[e, 1], 1]
-    _pair_rows(points, ia, ga, ib, gb, nodes, parent, w_pos, w_rot, dg, dh, model[7], model[8],
-               rows_a)
+    _pair_rows(points, ia[:ro], ga[:ro], ib[:ro], gb[:ro], nodes, parent, w_pos, w_rot, dg, dh,
+               model[7], model[8], rows_a[:ro])
+    if ro < r:
+        _self_rows(points, pairs[ro:], ga[ro:], gb[ro:], model[10][0], nodes, parent, w_pos,
+                   w_rot, dg, dh, model[7], model[8], rows_a[ro:])
     return dtop_a, om_a, dg_a, dh_a, w_pos_a, w_rot_a, jt_a, omega_a, jn_a, rows_a
+
+
+cdef void _self_rows(const double[:, ::1] points, const int64_t[:, ::1] pairs,
+                     const double[:, ::1] unit, const double[:, ::1] st,
+                     const int64_t[:, ::1] ends, const double[:, ::1] nodes,
+                     const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
+                     const double[:, :, ::1] w_rot, const double[:, :, :, ::1] dg,
+                     const double[:, :, :, ::1] dh, const int64_t[::1] level,
+                     const int64_t[::1] local, double[:, ::1] rows) noexcept nogil:
+    """The self pairs' rows: ``(1-s) u``, ``s u`` on a's ends, ``-(1-t) u``, ``-t u`` on b's.
+
+    ``pairs`` ``(-1 - a, b)``, ``unit`` their ``u``, ``st`` their ``(s, t, 0)`` (the
+    values tuple's ``pairs``, ``ga``, ``gb`` of a self pair); ``ends`` every member's joints.
+    """
+    cdef Py_ssize_t q, c, k, side
+    cdef int64_t member, joint
+    cdef double w[3]
+    cdef double f
+    for q in range(rows.shape[0]):
+        for c in range(rows.shape[1]):
+            rows[q, c] = 0.0
+        for side in range(2):
+            member = -1 - pairs[q, 0] if side == 0 else pairs[q, 1]
+            for k in range(2):  # the member's two end joints
+                f = st[q, side] if k == 1 else 1.0 - st[q, side]
+                if side == 1:
+                    f = -f
+                for c in range(3):
+                    w[c] = f * unit[q, c]
+                joint = ends[member, k]
+                _add_point_row(&rows[q, 0], &points[joint, 0], w, joint, nodes, parent, w_pos,
+                               w_rot, dg, dh, level, local)
 
 
 cdef int _tip_normal_jacobians_into(const double[::1] x, const double[:, ::1] theta,

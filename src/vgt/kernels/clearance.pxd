@@ -31,3 +31,15 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
                           const double[:, :, :, :, ::1] d2h, const int64_t[::1] level,
                           const int64_t[::1] local, double[:, ::1] world,
                           double[:, :, ::1] jab) except -1
+# world += (3n, 3n) and jab (2r, 3, 3n) of the self pairs as half-pairs: the r = 2 s half-pairs
+# (ia, ib, ga, gb (r, 3), w (r,)) are every pair's member a (first s), then its member b, each
+# with its two ends and their gradients ((1-s) u, s u; -(1-t) u, -t u) and the pair's weight;
+# the 12 x 12 segment-distance Hessian by central differences of step h
+cdef int _self_world(const double[:, ::1] points, const int64_t[::1] ia, const int64_t[::1] ib,
+                     const double[:, ::1] ga, const double[:, ::1] gb, const double[::1] w,
+                     double h, const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                     const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                     const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                     const double[:, :, :, :, ::1] d2g, const double[:, :, :, :, ::1] d2h,
+                     const int64_t[::1] level, const int64_t[::1] local, double[:, ::1] world,
+                     double[:, :, ::1] jab) except -1

@@ -23,6 +23,7 @@ from scipy.linalg.cython_blas cimport dgemm, dgemv
 
 from .chain_terms cimport _check_indices, _check_rates, _point_jacobians
 from .distance cimport _check_packed, _check_rows, _point, _segment
+from .self_clearance cimport _segments
 
 
 # ------------------------------------------------------- the products, as numpy's @ makes them
@@ -283,11 +284,8 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
     cdef double[:, ::1] jz = np.empty((6, n3))
     cdef double[:, ::1] hz = np.empty((6, n3))
     cdef double[:, ::1] term = np.empty((n3, n3))
-    cdef double mu[3]
-    cdef double blk[9]
     cdef double h6[36]
-    cdef const double* grad
-    cdef int64_t m, o
+    cdef int64_t o
     cdef double we
     with nogil:
         for q in range(r):
@@ -297,16 +295,7 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
         for i in range(n3):
             for j in range(n3):
                 world[i, j] = 0.0
-        for q in range(2 * r):
-            e = q % r
-            grad = &ga[e, 0] if q < r else &gb[e, 0]
-            for i in range(3):
-                mu[i] = w[e] * grad[i]
-            m = _own_block(idx[q], mu, n, parent, d2g, d2h, local, blk)
-            if m >= 0:
-                for a in range(3):
-                    for b in range(3):
-                        world[3 * m + a, 3 * m + b] += blk[3 * a + b]
+        _own_blocks(idx, ga, gb, w, parent, d2g, d2h, local, world)
         for e in range(r):
             o = obs[e]
             _pair_hessian(&points[ia[e], 0], &points[ib[e], 0], &ga[e, 0], &gb[e, 0], kinds[o],
@@ -318,6 +307,107 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
             # world += w_e (jz^T @ (h6 @ jz)), jz^T the F-ordered view of jz
             _mm(h6, False, 6, 6, &jz[0, 0], False, <int>n3, &hz[0, 0])
             _mm(&jz[0, 0], True, <int>n3, 6, &hz[0, 0], False, <int>n3, &term[0, 0])
+            we = w[e]
+            for i in range(n3):
+                for j in range(n3):
+                    world[i, j] = world[i, j] + we * term[i, j]
+    return 0
+
+
+cdef void _own_blocks(const int64_t[::1] idx, const double[:, ::1] ga, const double[:, ::1] gb,
+                      const double[::1] w, const double[:, :, ::1] parent,
+                      const double[:, :, :, :, ::1] d2g, const double[:, :, :, :, ::1] d2h,
+                      const int64_t[::1] local, double[:, ::1] world) noexcept nogil:
+    """``world +=`` each end point's own-module second derivatives weighted by ``w_e g``.
+
+    The end points ``idx`` (2r,) are the pairs' ``a`` ends, then their ``b`` ends.
+    """
+    cdef Py_ssize_t n = parent.shape[0], r = w.shape[0], q, e, i, a, b
+    cdef double mu[3]
+    cdef double blk[9]
+    cdef const double* grad
+    cdef int64_t m
+    for q in range(2 * r):
+        e = q % r
+        grad = &ga[e, 0] if q < r else &gb[e, 0]
+        for i in range(3):
+            mu[i] = w[e] * grad[i]
+        m = _own_block(idx[q], mu, n, parent, d2g, d2h, local, blk)
+        if m >= 0:
+            for a in range(3):
+                for b in range(3):
+                    world[3 * m + a, 3 * m + b] += blk[3 * a + b]
+
+
+cdef void _self_hessian(const double* a0, const double* a1, const double* b0, const double* b1,
+                        double h, double* h12) noexcept nogil:
+    """Hessian (12, 12) of a segment distance w.r.t. ``a0, a1, b0, b1``: central differences.
+
+    Of its exact gradient ``((1-s) u, s u, -(1-t) u, -t u)``
+    (``vgt.kernels.self_clearance``), step ``h`` (length), symmetrised.
+    """
+    cdef double p[12]
+    cdef double gp[12]
+    cdef double gm[12]
+    cdef double st[2]
+    cdef double u[3]
+    cdef int i, j, side
+    for i in range(3):
+        p[i] = a0[i]
+        p[3 + i] = a1[i]
+        p[6 + i] = b0[i]
+        p[9 + i] = b1[i]
+    cdef double* g
+    for j in range(12):
+        for side in range(2):
+            p[j] += h if side == 0 else -2.0 * h
+            _segments(&p[0], &p[3], &p[6], &p[9], st, u)
+            g = &gp[0] if side == 0 else &gm[0]
+            for i in range(3):
+                g[i] = (1.0 - st[0]) * u[i]
+                g[3 + i] = st[0] * u[i]
+                g[6 + i] = -(1.0 - st[1]) * u[i]
+                g[9 + i] = -st[1] * u[i]
+        p[j] += h
+        for i in range(12):
+            h12[12 * i + j] = (gp[i] - gm[i]) / (2.0 * h)
+    for i in range(12):
+        for j in range(i):
+            h12[12 * i + j] = h12[12 * j + i] = 0.5 * (h12[12 * i + j] + h12[12 * j + i])
+
+
+cdef int _self_world(const double[:, ::1] points, const int64_t[::1] ia, const int64_t[::1] ib,
+                     const double[:, ::1] ga, const double[:, ::1] gb, const double[::1] w,
+                     double h, const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                     const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                     const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                     const double[:, :, :, :, ::1] d2g, const double[:, :, :, :, ::1] d2h,
+                     const int64_t[::1] level, const int64_t[::1] local, double[:, ::1] world,
+                     double[:, :, ::1] jab) except -1:
+    cdef Py_ssize_t n3 = 3 * nodes.shape[0], r = ia.shape[0], s = r // 2, q, e, i, j
+    cdef int64_t[::1] idx = np.empty(2 * r, dtype=np.int64)
+    cdef double[:, ::1] jz = np.empty((12, n3))
+    cdef double[:, ::1] hz = np.empty((12, n3))
+    cdef double[:, ::1] term = np.empty((n3, n3))
+    cdef double h12[144]
+    cdef double we
+    cdef Py_ssize_t rows[4]
+    with nogil:
+        for q in range(r):
+            idx[q] = ia[q]
+            idx[r + q] = ib[q]
+        _point_jacobians(points, idx, nodes, parent, w_pos, w_rot, dg, dh, level, local, jab)
+        _own_blocks(idx, ga, gb, w, parent, d2g, d2h, local, world)
+        for e in range(s):  # the self pair e: member a is half-pair e, member b half-pair s + e
+            rows[0], rows[1], rows[2], rows[3] = e, r + e, s + e, r + s + e
+            _self_hessian(&points[idx[rows[0]], 0], &points[idx[rows[1]], 0],
+                          &points[idx[rows[2]], 0], &points[idx[rows[3]], 0], h, h12)
+            for q in range(4):
+                for i in range(3):
+                    for j in range(n3):
+                        jz[3 * q + i, j] = jab[rows[q], i, j]
+            _mm(h12, False, 12, 12, &jz[0, 0], False, <int>n3, &hz[0, 0])
+            _mm(&jz[0, 0], True, <int>n3, 12, &hz[0, 0], False, <int>n3, &term[0, 0])
             we = w[e]
             for i in range(n3):
                 for j in range(n3):

@@ -596,8 +596,12 @@ def lifted_iteration_terms(values, cache, double refresh_tol, model, problem, go
     (:func:`lifted_qp_terms`; ``lin``, ``lam_eq`` and the cache as there), at
     the point ``vgt.kernels.sqp_terms.iteration_point`` completes. ``values``,
     ``model`` and ``problem`` are the tuples of ``vgt.kernels.chain_point`` and
-    ``sqp_terms``.
+    ``sqp_terms``. A point with self pairs is refused (ValueError): a self row couples
+    two distant stages, so its QP is the condensed one (``sqp_terms.iteration_terms``).
     """
+    cdef const int64_t[:, ::1] vp = values[8]
+    if vp.shape[0] and vp[vp.shape[0] - 1, 0] < 0:
+        raise ValueError("values: a point with self pairs has no lifted QP (use the condensed one)")
     lin, lam_eq, cache, refreshed, point = _iteration_point(
         values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
     )
@@ -605,7 +609,7 @@ def lifted_iteration_terms(values, cache, double refresh_tol, model, problem, go
     g, j_eq, j_in = lin[1], lin[3], lin[5]
     _, _, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
     _, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, _ = rates
-    _, members, _, kinds, params, _, _, level, local, fd_step = model
+    _, members, _, kinds, params, _, _, level, local, fd_step = model[:10]
     scales, ng = problem[2], problem[5]
     coo, diag, rows = lifted_qp_terms(
         h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[0], scales[1],

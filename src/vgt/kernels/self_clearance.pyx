@@ -323,6 +323,42 @@ cdef double _sweep(const double[:, ::1] points, const int64_t[:, ::1] ends, Grou
     return within
 
 
+cdef tuple _self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                       const int64_t[::1] member_module, double radius, double within):
+    cdef Groups g
+    cdef Found f
+    cdef Py_ssize_t best[2]
+    cdef Py_ssize_t r, k
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    f.count = f.size = 0
+    f.pair = NULL
+    f.value = f.unit = NULL
+    try:
+        _groups(points, ends, member_module, &g)
+        _sort(&g)
+        _sweep(points, ends, &g, radius, within, &f, best)
+        r = f.count
+        pairs, distance = np.empty((r, 2), dtype=np.int64), np.empty(r)
+        st, unit = np.empty((r, 2)), np.empty((r, 3))
+        for k in range(r):
+            pairs[k, 0] = f.pair[2 * k]
+            pairs[k, 1] = f.pair[2 * k + 1]
+            distance[k] = f.value[3 * k]
+            st[k, 0] = f.value[3 * k + 1]
+            st[k, 1] = f.value[3 * k + 2]
+            unit[k, 0] = f.unit[3 * k]
+            unit[k, 1] = f.unit[3 * k + 1]
+            unit[k, 2] = f.unit[3 * k + 2]
+        return pairs, distance, st, unit
+    finally:
+        _free(&g)
+        free(f.pair)
+        free(f.value)
+        free(f.unit)
+
+
 def self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
                const int64_t[::1] member_module, double radius, double within):
     """Every self pair whose surface distance is at most ``within``.
@@ -352,39 +388,8 @@ def self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
         Unit vector from the closest point on ``b`` to that on ``a``: the
         distance's gradient with respect to ``a``'s closest point.
     """
-    cdef Groups g
-    cdef Found f
-    cdef Py_ssize_t best[2]
-    cdef Py_ssize_t r, k
     _check_inputs(points, ends, member_module)
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
-    f.count = f.size = 0
-    f.pair = NULL
-    f.value = f.unit = NULL
-    try:
-        _groups(points, ends, member_module, &g)
-        _sort(&g)
-        _sweep(points, ends, &g, radius, within, &f, best)
-        r = f.count
-        pairs, distance = np.empty((r, 2), dtype=np.int64), np.empty(r)
-        st, unit = np.empty((r, 2)), np.empty((r, 3))
-        for k in range(r):
-            pairs[k, 0] = f.pair[2 * k]
-            pairs[k, 1] = f.pair[2 * k + 1]
-            distance[k] = f.value[3 * k]
-            st[k, 0] = f.value[3 * k + 1]
-            st[k, 1] = f.value[3 * k + 2]
-            unit[k, 0] = f.unit[3 * k]
-            unit[k, 1] = f.unit[3 * k + 1]
-            unit[k, 2] = f.unit[3 * k + 2]
-        return pairs, distance, st, unit
-    finally:
-        _free(&g)
-        free(f.pair)
-        free(f.value)
-        free(f.unit)
+    return _self_pairs(points, ends, member_module, radius, within)
 
 
 def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,

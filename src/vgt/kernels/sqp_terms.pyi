@@ -193,6 +193,7 @@ def lagrangian_curvature(
     local: ArrayLike,
     d2top: ArrayLike,
     domega: ArrayLike,
+    ends: ArrayLike | None = None,
 ) -> np.ndarray: ...
 def qp_hessian(
     h: ArrayLike,
@@ -234,6 +235,7 @@ def qp_hessian(
     local: ArrayLike,
     d2top: ArrayLike,
     domega: ArrayLike,
+    ends: ArrayLike | None = None,
 ) -> tuple[np.ndarray, np.ndarray, bool]: ...
 def iteration_point(
     values: Any,

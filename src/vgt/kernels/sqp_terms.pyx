@@ -70,7 +70,7 @@ from .chain_point cimport (
     _tip_jacobian,
 )
 from .chain_terms cimport _tip_normal_terms, _weighted_hessian
-from .clearance cimport _clearance_world
+from .clearance cimport _clearance_world, _self_world
 from .dual_qp cimport _solve as _dual_solve
 
 __all__ = [
@@ -1291,15 +1291,21 @@ cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
                                const double[:, :, :, :, ::1] d2h, const int64_t[::1] level,
                                const int64_t[::1] local, const double[:, :, :, ::1] d2top,
                                const double[:, :, :, ::1] domega,
-                               double[:, ::1] out) except -1:
+                               const int64_t[:, ::1] ends, double[:, ::1] out) except -1:
     """:func:`lagrangian_curvature` into ``out`` (3n, 3n)."""
-    cdef Py_ssize_t n = nodes.shape[0], n3 = 3 * n, r, count, t, a, b
+    cdef Py_ssize_t n = nodes.shape[0], n3 = 3 * n, r, count, t, a, b, rs = 0, q, e
     # the temporaries are held as typed views, so that passing them on acquires nothing
     cdef int64_t[::1] sel_all = np.empty(weights.shape[0], dtype=np.int64)
     r = _selected_pairs(weights, sel_all)
+    # the self pairs (first entry < 0, after the obstacles' in ``pairs``) among them
+    while rs < r and pairs[sel_all[r - 1 - rs], 0] < 0:
+        rs += 1
+    r -= rs
+    if rs and ends.shape[0] == 0:
+        raise ValueError("ends: the self pairs' members are needed (got none)")
     cdef bint with_tip = mu_t[0] != 0.0 or mu_t[1] != 0.0 or mu_t[2] != 0.0
     cdef bint with_normal = mu_n[0] != 0.0 or mu_n[1] != 0.0 or mu_n[2] != 0.0
-    count = <Py_ssize_t>with_tip + <Py_ssize_t>with_normal + 2 * r
+    count = <Py_ssize_t>with_tip + <Py_ssize_t>with_normal + 2 * r + 4 * rs
     if count == 0:
         for a in range(n3):
             for b in range(n3):
@@ -1325,6 +1331,34 @@ cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
         _clearance_world(points, ia, ib, obs, ga, gb, w, kinds, params, fd_step, nodes, parent,
                          w_pos, w_rot, dg, dh, d2g, d2h, level, local, world, jab)
     _fill_pair_terms(jacs, pts, levels, mus, t, jab, points, ia, ib, ga, gb, w, level)
+    # each self pair as two half-pairs (member a's ends, member b's), weighted by its
+    # distance's gradient at those ends: their chain terms as the obstacle pairs' ends, and
+    # the segment distance's own curvature (vgt.kernels.clearance)
+    cdef int64_t[::1] ha = np.empty(2 * rs, dtype=np.int64)
+    cdef int64_t[::1] hb = np.empty(2 * rs, dtype=np.int64)
+    cdef double[:, ::1] hga = np.empty((2 * rs, 3))
+    cdef double[:, ::1] hgb = np.empty((2 * rs, 3))
+    cdef double[::1] hw = np.empty(2 * rs)
+    cdef double[:, :, ::1] hjab = np.zeros((4 * rs, 3, n3))
+    cdef double f0, f1
+    cdef int64_t mem
+    if rs:
+        for q in range(rs):
+            e = sel_all[r + q]
+            for a in range(2):  # half-pair q: member a; rs + q: member b
+                mem = -1 - pairs[e, 0] if a == 0 else pairs[e, 1]
+                ha[a * rs + q] = ends[mem, 0]
+                hb[a * rs + q] = ends[mem, 1]
+                f1 = pair_gb[e, a]  # s or t
+                f0 = 1.0 - f1
+                for b in range(3):
+                    hga[a * rs + q, b] = (f0 if a == 0 else -f0) * pair_ga[e, b]
+                    hgb[a * rs + q, b] = (f1 if a == 0 else -f1) * pair_ga[e, b]
+                hw[a * rs + q] = weights[e]
+        _self_world(points, ha, hb, hga, hgb, hw, fd_step, nodes, parent, w_pos, w_rot, dg, dh,
+                    d2g, d2h, level, local, world, hjab)
+        _fill_pair_terms(jacs, pts, levels, mus, t + 2 * r, hjab, points, ha, hb, hga, hgb, hw,
+                         level)
     cdef double[:, ::1] hess = np.empty((n3, n3))
     _weighted_hessian(omega, nodes, parent, d2top, domega, jacs, pts, is_dir, levels, mus, hess)
     for a in range(n3):
@@ -1335,7 +1369,7 @@ cdef int _lagrangian_curvature(const double[::1] mu_t, const double[::1] mu_n,
 
 def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, pair_gb, kinds,
                          params, fd_step, tip, tip_jac, normal, normal_jac, omega, nodes, parent,
-                         w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top, domega):
+                         w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top, domega, ends=None):
     """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_t . tip + mu_n . n_t + sum_e w_e d_e``.
 
     The chain part (``vgt.kernels.chain_terms``' weighted Hessian with the
@@ -1355,8 +1389,17 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
                           fd_step, _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac),
                           _v2(omega), vnodes, _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg),
                           _v4(dh), _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
-                          _v4(domega), out)
+                          _v4(domega), _ends(ends), out)
     return out
+
+
+#: No members' ends (a model without self pairs).
+_NO_ENDS = np.zeros((0, 2), dtype=np.int64)
+
+
+cdef const int64_t[:, ::1] _ends(object ends) except *:
+    """The members' ends (M, 2) of the self pairs, int64 (none: an empty table)."""
+    return _NO_ENDS if ends is None else _pairs(ends)
 
 
 cdef tuple _qp_hessian(tuple args):
@@ -1364,7 +1407,7 @@ cdef tuple _qp_hessian(tuple args):
     (h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard, ng,
      max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step, tip,
      tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
-     local, d2top, domega) = args
+     local, d2top, domega, ends) = args
     cdef const double[:, ::1] vh = _v2(h)
     cdef const double[:, ::1] veq = _v2(j_eq)
     cdef const double[:, ::1] vin = _v2(j_in)
@@ -1383,7 +1426,7 @@ cdef tuple _qp_hessian(tuple args):
                           _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac), _v2(omega),
                           _v2(nodes), _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg), _v4(dh),
                           _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
-                          _v4(domega), hc)
+                          _v4(domega), _ends(ends), hc)
     hess = np.empty((nv, nv))
     cdef double[:, ::1] vhess = hess
     cdef const double[:, ::1] vhc = hc
@@ -1405,7 +1448,7 @@ cdef tuple _qp_hessian(tuple args):
 def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
                ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
                tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
-               d2h, level, local, d2top, domega):
+               d2h, level, local, d2top, domega, ends=None):
     """The QP's Hessian (nv, nv) of the structured SQP in one call.
 
     ``h + width^2 * lagrangian_curvature(...)`` made positive definite
@@ -1426,7 +1469,7 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
                         width_sq, hard, ng, max_convexify, pairs, members, points, pair_ga,
                         pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
                         nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
-                        domega))
+                        domega, ends))
 
 
 # ---------------------------------------------------------------- an iteration (fused)
@@ -1526,13 +1569,13 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
     g, j_eq, j_in = lin[1], lin[3], lin[5]
     _, _, nodes, parent, points, _, tip, normal, pairs, _, ga, gb = values
     _, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, _ = rates
-    _, members, _, kinds, params, _, _, level, local, fd_step = model
+    _, members, _, kinds, params, _, _, level, local, fd_step = model[:10]
     scales, ng, width_sq, max_convexify = problem[2], problem[5], problem[6], problem[7]
     hess, rows, convexified = _qp_hessian((
         h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq, hard, ng,
         max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
         normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
-        d2top, domega,
+        d2top, domega, None if len(model) < 11 or model[10] is None else model[10][0],
     ))
     return lin, hess, rows, convexified, lam_eq, cache, refreshed
 

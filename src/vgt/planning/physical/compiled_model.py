@@ -21,6 +21,8 @@ distance gets an :class:`~vgt.errors.InputError` naming it.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ...chain import chain_fk
@@ -40,7 +42,7 @@ from ...kernels.sqp_terms import (
 )
 from ...kernels.sqp_terms import line_search as kernel_line_search
 from ...scene import Scene
-from ...truss import world_joints
+from ...truss import member_table, world_joints
 from .chain_model import ChainModel, ChainPoint
 
 __all__ = ["CompiledChainModel", "chain_model"]
@@ -92,6 +94,7 @@ class CompiledChainModel(ChainModel):
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,
             self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,
+            self_terms(scene),
         )  # fmt: skip
         # shared read-only zeros: the Jacobians of a values-only point
         n3 = 3 * self.n
@@ -277,10 +280,15 @@ class CompiledChainModel(ChainModel):
         )
 
     def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):
-        """As :meth:`ChainModel.clearance_terms`."""
+        """As :meth:`ChainModel.clearance_terms`, over the obstacle pairs.
+
+        The self pairs' curvature (weights on rows whose first entry is
+        negative) is only in :meth:`lagrangian_curvature`.
+        """
         n3 = 3 * self.n
         scale = float(np.abs(weights).max(initial=0.0))
         sel = np.flatnonzero(np.abs(weights) > 1e-9 * scale) if scale > 0 else np.zeros(0, int)
+        sel = sel[pt.pairs[sel, 0] >= 0]
         if not sel.size:
             return None, np.zeros((n3, n3))
         if pt.d2g is None:
@@ -322,7 +330,33 @@ class CompiledChainModel(ChainModel):
             1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
             pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h,
             self._level, self._local, second[0], second[1],
+            None if self.kernel_model[10] is None else self.kernel_model[10][0],
         )  # fmt: skip
+
+
+def self_terms(scene: Scene) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The model tuple's self entry: every member's joints (m, 2), its module (m,), the shift.
+
+    Members and modules as :func:`~vgt.truss.member_table` lists them (base battens
+    ``-1``); the shift is ``required_self_clearance - clearance`` (length unit), by
+    which a self pair's value sits below its surface distance, so that its row
+    ``value - required`` reads ``d_ab - 2 rho - required_self`` (the margin in both).
+    None for a single module (no members two modules apart).
+    """
+    n = scene.n_modules
+    if n < 2:
+        return None
+    ends, module = _every_member(n, bool(scene.module.joint_offset > 0))
+    opts = scene.planner
+    return ends, module, float(opts.required_self_clearance - opts.clearance)
+
+
+@functools.lru_cache(maxsize=64)
+def _every_member(n: int, with_offset: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Every member's joints (m, 2) and module (m,), int64, shared (never written)."""
+    table = member_table(n, with_offset)
+    c = np.ascontiguousarray
+    return c(table.ends, dtype=np.int64), c(table.module, dtype=np.int64)
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:

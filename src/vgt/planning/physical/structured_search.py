@@ -402,7 +402,8 @@ def _multipliers(run: _Run, r: SQPResult, phase: str) -> np.ndarray:
         out[:3] = r.lam_eq
     pairs = r.point.pairs
     if r.lam_in.size == len(pairs) + int(prob.normal_hard) and len(pairs):
-        out[n_eq + pairs[:, 0] * m + pairs[:, 1]] = r.lam_in[: len(pairs)]
+        obs = pairs[:, 0] >= 0  # the self pairs' rows (first entry < 0) have no slot here
+        out[n_eq + pairs[obs, 0] * m + pairs[obs, 1]] = r.lam_in[: len(pairs)][obs]
     if prob.normal_hard and r.lam_in.size:
         out[-1] = r.lam_in[-1]
     return out
@@ -442,6 +443,7 @@ def _result(
         "phase": phase,
         "screen_rounds": 0,
         "kkt": None if r.kkt is None else r.kkt.as_dict(),
+        "self_rows": int(np.sum(r.point.pairs[:, 0] < 0)),  # at the answer (first entry < 0)
     }
     x = r.x.reshape(scene.n_modules, 3)
     fields: dict[str, Any] = {

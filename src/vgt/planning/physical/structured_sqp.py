@@ -641,16 +641,47 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
         second = _NO_CACHE if cached is None else cached
     else:
         second = _no_second_cache(prob.n)
-    if prob.lifted:
+    with_self = bool(len(pt.pairs) and pt.pairs[-1, 0] < 0)  # self pairs come last
+    # a self row couples two distant stages, which the lifted QP's stage-wise rows do not
+    # hold: an iteration with self rows takes the condensed dense QP
+    if prob.lifted and not with_self:
         return _lifted_iteration(prob, pt, goal, second, cached, lam_eq, last, first, exact)
+    problem = prob._kernel_problem
+    if with_self:  # convexified here (_clipped_convexify), not by the kernel
+        problem = (*problem[:7], 0)
     got = sqp_terms.iteration_terms(
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
-        prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
+        problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
     )  # fmt: skip
     lin_terms, hess, rows, convexified, lam_eq, second, refreshed = got
-    if not convexified:
+    if with_self:
+        hess = _clipped_convexify(hess)
+    elif not convexified:
         hess = _reference_convexify(hess, rows)
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
+
+
+#: Least eigenvalue of an iteration's QP Hessian with self rows, times its largest diagonal
+#: entry (at least 1) (:func:`_clipped_convexify`).
+SELF_EIGEN_FLOOR = 1e-6
+
+
+def _clipped_convexify(h: np.ndarray) -> np.ndarray:
+    """The QP Hessian of an iteration with self rows: ``h`` with its eigenvalues clipped.
+
+    ``V max(w, SELF_EIGEN_FLOOR s) V^T`` (``s = max(1, max |diag h|)``). The
+    self pairs' curvature (``-lambda`` times the segment distance's Hessian
+    through both members' chains) makes the reduced Hessian indefinite far
+    from a solution; :func:`_reference_convexify`'s augmentation along the
+    active rows (tens of near-parallel self rows) then reaches ``10^5 s`` and a
+    shift on top, and the QP's steps shrink to a fraction of a millimetre.
+    Clipping keeps the positive curvature and drops the negative: measured on
+    the curled benchmark scenes and the issue-23 case, 1 of 7 plans fell back to
+    SLSQP against 4 of 7 with the augmentation.
+    """
+    w, v = np.linalg.eigh(h)
+    scale = max(1.0, float(np.abs(np.diag(h)).max()))
+    return (v * np.maximum(w, SELF_EIGEN_FLOOR * scale)) @ v.T
 
 
 def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cached, lam_eq, last,
