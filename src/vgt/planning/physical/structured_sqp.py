@@ -679,6 +679,8 @@ def _clipped_convexify(h: np.ndarray) -> np.ndarray:
     the curled benchmark scenes and the issue-23 case, 1 of 7 plans fell back to
     SLSQP against 4 of 7 with the augmentation.
     """
+    if _positive_definite(h):
+        return h
     w, v = np.linalg.eigh(h)
     scale = max(1.0, float(np.abs(np.diag(h)).max()))
     return (v * np.maximum(w, SELF_EIGEN_FLOOR * scale)) @ v.T
