@@ -99,7 +99,7 @@ def test_the_issue_case_tip_near_its_own_base(solver):
     assert np.linalg.norm(target) < 0.2 * sc.module.batten
     res = vgt.plan(sc, target, options=DefaultOptions(solver=solver))
     _assert_clear_plan(sc, target, res)
-    assert res.diagnostics["planner"] == "slsqp" and res.diagnostics["self_rows"] > 0
+    assert res.diagnostics["planner"] == solver and res.diagnostics["self_rows"] > 0
 
 
 @pytest.mark.parametrize(

@@ -72,10 +72,13 @@ def test_self_rows_are_the_oracle_distances_less_the_requirement():
     oracle_keys = [tuple(sorted((int(same[-1 - a]), int(same[b])))) for a, b in keys]
     want = np.array([lookup[k] for k in oracle_keys]) - 2 * sc.planner.member_radius - need
     np.testing.assert_allclose(rows, want, atol=1e-6)
-    # the screen: every pair within the slack of its requirement, and none farther
+    # the screen: no row farther than the slack from its requirement, and every pair within
+    # it a row, or measuring what a row measures (members meeting at a joint: one row each)
     assert want.max() <= prob.slack + 1e-9
-    near = {k for k, d in lookup.items() if d - 2 * sc.planner.member_radius - need < prob.slack}
-    assert near <= set(oracle_keys)
+    gaps = np.array([d - 2 * sc.planner.member_radius - need for d in lookup.values()])
+    for gap in gaps[gaps < prob.slack - 1e-6]:
+        assert np.abs(want - gap).min() < 1e-6
+    assert len(set(oracle_keys)) == len(keys)
 
 
 def test_self_row_gradients_match_central_differences():
@@ -158,3 +161,23 @@ def test_curled_targets_are_planned_by_the_structured_sqp_itself(n, bend, turn):
     _assert_clear_plan(sc, target, res)
     assert res.diagnostics["planner"] == "structured"
     assert not res.diagnostics.get("fallback", False)
+
+
+def test_members_meeting_at_a_joint_give_one_row():
+    """Pairs whose closest points are the same joints (or joint and member) are one row."""
+    sc, prob = _problem(16, 30.0)
+    act = _curled(sc, 0.87)
+    pt = prob.evaluate(act.ravel())
+    sel = pt.pairs[:, 0] < 0
+    rows = np.column_stack([pt.clearance[sel], pt.clearance_jacobian[sel]])
+    gaps = np.abs(rows[:, None, :] - rows[None, :, :]).max(axis=-1)
+    np.fill_diagonal(gaps, np.inf)
+    assert gaps.min() > 1e-9
+    # the oracle measures such pairs several times (the test is not vacuous)
+    g = sc.module
+    members = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members()
+    module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+    seg = members.segments.reshape(-1, 3)
+    _, dist = self_pair_distances(seg, np.arange(len(seg)).reshape(-1, 2), module)
+    near = np.sort(dist[dist - 2 * sc.planner.member_radius - 30.0 < prob.slack])
+    assert np.any(np.diff(near) < 1e-9)

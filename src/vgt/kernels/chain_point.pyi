@@ -6,6 +6,7 @@ VALUES: tuple[str, ...]
 RATES: tuple[str, ...]
 MODEL: tuple[str, ...]
 SECOND_SIZE: int
+SELF_CLAMPED: float
 
 def pose_values(
     x: np.ndarray,

@@ -78,6 +78,9 @@ RATES = ("chord_jacobian", "local_omega", "dg", "dh", "w_pos", "w_rot", "tip_jac
 MODEL = ("p", "members", "member_module", "kinds", "params", "ob_centre", "ob_radius", "level",
          "local", "fd_step", "selves")
 
+#: A self pair's closest-point parameter this close to 0 or 1 is at that end joint.
+SELF_CLAMPED = 1e-9
+
 #: Entries per module of a second-derivative cache (:func:`second_views`).
 SECOND_SIZE = 219
 
@@ -132,6 +135,9 @@ cdef tuple _pose_values(object x, object theta, object nodes, object rots, objec
     # required_self + slack = within - rho + shift
     ends, module, shift = selves
     spairs, sdist, st, unit = _self_pairs(pts, ends, module, rho, within - rho + shift)
+    keep = _distinct_self(spairs, st, ends)
+    if keep is not None:
+        spairs, sdist, st, unit = spairs[keep], sdist[keep], st[keep], unit[keep]
     cdef Py_ssize_t q = sdist.shape[0]
     if q == 0:
         return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a, pairs_a[:r],
@@ -145,6 +151,38 @@ cdef tuple _pose_values(object x, object theta, object nodes, object rots, objec
     return (x, theta, nodes, parent, points, chords_a, tip_a, normal_a,
             np.concatenate((pairs_a[:r], key)), np.concatenate((clearance_a, sdist - shift)),
             np.concatenate((ga_a[:r], sga)), np.concatenate((gb_a[:r], sgb)))
+
+
+cdef object _distinct_self(const int64_t[:, ::1] pairs, const double[:, ::1] st,
+                           const int64_t[:, ::1] ends):
+    """The self pairs (members ``a < b``, rows of ``ends``) to keep (indices), or None for all.
+
+    A side whose closest point is an end joint (its parameter within
+    :data:`SELF_CLAMPED` of 0 or 1: the closest-point formulas round there)
+    measures from that joint, as every other member meeting there does: two
+    pairs with the same joint or member on each side have identical rows (values
+    and gradients), which leave the QP degenerate. The first of each is kept.
+    """
+    cdef Py_ssize_t q = pairs.shape[0], e, side
+    cdef double u
+    seen = set()
+    keep = []
+    cdef bint dropped = False
+    for e in range(q):
+        sides = []
+        for side in range(2):
+            u = st[e, side]
+            if u <= SELF_CLAMPED or u >= 1.0 - SELF_CLAMPED:  # the joint (a non-negative key)
+                sides.append(int(ends[pairs[e, side], 0 if u <= SELF_CLAMPED else 1]))
+            else:  # the member (as a negative key)
+                sides.append(-1 - int(pairs[e, side]))
+        key = (sides[0], sides[1]) if sides[0] < sides[1] else (sides[1], sides[0])
+        if key in seen:
+            dropped = True
+            continue
+        seen.add(key)
+        keep.append(e)
+    return np.array(keep, dtype=np.intp) if dropped else None
 
 
 cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, tuple model,

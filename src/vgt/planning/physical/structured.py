@@ -6,7 +6,8 @@ kept as the reference and as ``solver="slsqp"``). The structured solver is
 :func:`~vgt.planning.physical.structured_sqp.sqp_solve`: exact tip, normal and
 clearance Hessians, O(n) derivatives from the chain's structure
 (:mod:`~vgt.planning.physical.chain_model`), bounding-sphere screening of the
-member x obstacle pairs, one convex QP per iteration.
+member x obstacle pairs and of the self pairs (the arm against itself,
+``self_clearance``), one convex QP per iteration.
 
 Strategy:
 

@@ -5,7 +5,12 @@ rows in units of the batten ``L`` (as :class:`~.problem.PhysicalProblem` scales 
 so the multipliers and the KKT residual mean the same). Each iteration:
 
 1. evaluate the chain (:class:`~.chain_model.ChainModel`): tip,
-   normal, and the member x obstacle pairs a bounding-sphere screen keeps;
+   normal, the member x obstacle pairs a bounding-sphere screen keeps, and
+   (compiled model) the self pairs, members of modules two or more apart
+   within ``required_self + slack`` of contact (``vgt.kernels.self_clearance``'s
+   screen: none for a straight or gently bent chain), rows
+   ``d_ab - 2 rho - required_self >= 0`` after the obstacle rows, keyed
+   ``(-1 - a, b)`` (``vgt.kernels.chain_point``);
 2. the Hessian of the Lagrangian, exact in the tip and normal terms
    (``"exact"``: ``-lambda_eq . tip''``; ``"reach"``: Gauss-Newton
    ``J^T J`` plus the residual times ``tip''``), the objective's own exact
@@ -52,6 +57,13 @@ interior point whose Newton systems a Riccati recursion solves, in time
 linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
 ``vgt.kernels.riccati``); a QP that it does not solve is solved condensed.
+An iteration with self rows is condensed too (a self row couples two distant
+stages), and its QP Hessian is convexified by :func:`_clipped_convexify`.
+
+The self rows' curvature is exact as the obstacle rows' is: both members' end
+points through the chain's second derivatives, and the segment distance's own
+Hessian (central differences of its exact gradient), weighted by the previous
+QP's multipliers (``vgt.kernels.sqp_terms.lagrangian_curvature``).
 """
 
 from __future__ import annotations
@@ -675,9 +687,10 @@ def _clipped_convexify(h: np.ndarray) -> np.ndarray:
     from a solution; :func:`_reference_convexify`'s augmentation along the
     active rows (tens of near-parallel self rows) then reaches ``10^5 s`` and a
     shift on top, and the QP's steps shrink to a fraction of a millimetre.
-    Clipping keeps the positive curvature and drops the negative: measured on
-    the curled benchmark scenes and the issue-23 case, 1 of 7 plans fell back to
-    SLSQP against 4 of 7 with the augmentation.
+    Clipping keeps the positive curvature and drops the negative (a Hessian
+    that factorises is kept as it is): measured on six curled benchmark scenes
+    (``curled_cases(6)`` of benchmarks/bench_physical_speed.py) and the issue-23
+    case, 2 of 7 plans fell back to SLSQP, against 4 of 7 with the augmentation.
     """
     if _positive_definite(h):
         return h
