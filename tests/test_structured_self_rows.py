@@ -25,7 +25,9 @@ from tests.test_self_rows import _assert_clear_plan, _helix, _oracle_tip
 def _problem(n: int, self_clearance: float) -> tuple[vgt.Scene, StructuredProblem]:
     sc = _scene(n, member_radius=5.0, self_clearance=self_clearance)
     L = sc.module.batten
-    return sc, StructuredProblem(sc, np.zeros(3), sc.start_actuators, 1e-6 * L, 0.5 * L)
+    prob = StructuredProblem(sc, np.zeros(3), sc.start_actuators, 1e-6 * L, 0.5 * L)
+    prob.model.enable_self_rows()  # the planner's runs turn them on when an answer needs them
+    return sc, prob
 
 
 def _self_keys(pt) -> list[tuple[int, int]]:
@@ -59,7 +61,7 @@ def test_self_rows_are_the_oracle_distances_less_the_requirement():
                                       module)  # fmt: skip
     lookup = {(int(a), int(b)): d for (a, b), d in zip(pairs, dist, strict=True)}
     # the library's members by their end points (either way round) among the oracle's
-    ends = prob.model.kernel_model[10][0]
+    ends = prob.model.self_entry[0]
     pts = pt.points[ends]
     gap = np.minimum(
         np.linalg.norm(pts[:, None] - seg[None], axis=-1).sum(-1),
@@ -145,22 +147,27 @@ def test_a_long_chain_with_self_rows_takes_the_condensed_qp():
 
 
 @pytest.mark.parametrize(
-    "n, bend, turn", [(21, 0.85, 0.01), (21, 0.95, 0.02)]
+    "n, shape, bend, turn, need",
+    [(16, "curl", 0.87, 0.0, 30.0), (21, "helix", 0.85, 0.01, 20.0)],
 )  # fmt: skip
-def test_curled_targets_are_planned_by_the_structured_sqp_itself(n, bend, turn):
-    """Helical witnesses (clear of themselves by 20, by less than a batten), no fallback.
+def test_curled_targets_are_planned_by_the_structured_sqp_itself(n, shape, bend, turn, need):
+    """Witnesses clear of themselves by less than a batten: the structured SQP answers.
 
-    (Planar curls, every module bent the same way, still end in the SLSQP
-    fallback: tests/test_self_rows.py.)
+    The 16-module curl is the issue's case, whose least-motion plan passes
+    through itself (its self rows are on at the answer); other planar curls
+    still end in the SLSQP fallback (the structured exact solve stalls there,
+    self rows or not).
     """
-    sc = _scene(n, member_radius=5.0, self_clearance=20.0)
-    witness = _helix(sc, bend, turn)
-    assert 20.0 < _oracle_self_minimum(sc, witness) < sc.module.batten + 20.0
+    sc = _scene(n, member_radius=5.0, self_clearance=need)
+    witness = _curled(sc, bend) if shape == "curl" else _helix(sc, bend, turn)
+    assert need < _oracle_self_minimum(sc, witness) < sc.module.batten + need
     target = _oracle_tip(sc, witness)
     res = vgt.plan(sc, target, options=DefaultOptions(reference=False))
     _assert_clear_plan(sc, target, res)
     assert res.diagnostics["planner"] == "structured"
     assert not res.diagnostics.get("fallback", False)
+    if shape == "curl":
+        assert res.diagnostics["self_rows"] > 0
 
 
 def test_members_meeting_at_a_joint_give_one_row():
@@ -181,3 +188,20 @@ def test_members_meeting_at_a_joint_give_one_row():
     _, dist = self_pair_distances(seg, np.arange(len(seg)).reshape(-1, 2), module)
     near = np.sort(dist[dist - 2 * sc.planner.member_radius - 30.0 < prob.slack])
     assert np.any(np.diff(near) < 1e-9)
+
+
+def test_self_rows_are_taken_only_when_an_answer_passes_through_itself():
+    """A target whose least-motion plan is clear of itself is planned without self rows."""
+    sc = _scene(16, member_radius=5.0, self_clearance=30.0)
+    mild = _oracle_tip(sc, _curled(sc, 0.3))
+    res = vgt.plan(sc, mild, options=DefaultOptions(reference=False))
+    _assert_clear_plan(sc, mild, res)
+    assert res.diagnostics["planner"] == "structured" and res.diagnostics["self_rows"] == 0
+    _, prob = _problem(16, 30.0)
+    fresh = StructuredProblem(sc, mild, sc.start_actuators, prob.required - sc.planner.clearance,
+                              prob.slack)  # fmt: skip
+    assert not fresh.model.self_rows
+    curled = fresh.evaluate(_curled(sc, 0.87).ravel())
+    assert not np.any(curled.pairs[:, 0] < 0)  # not measured until turned on
+    fresh.model.enable_self_rows()
+    assert np.any(fresh.evaluate(_curled(sc, 0.87).ravel()).pairs[:, 0] < 0)

@@ -91,15 +91,30 @@ class CompiledChainModel(ChainModel):
         self._members, self._member_module = self.member_index, self.member_module
         self._level, self._local = self.level, self.local
         self._p = self.geom.packed
+        #: The model tuple's self entry (:func:`self_terms`), in :attr:`kernel_model` once
+        #: :meth:`enable_self_rows` is called (None: a chain without self pairs).
+        self.self_entry = self_terms(scene)
+        #: Whether the points of this model have self pairs (:meth:`enable_self_rows`).
+        self.self_rows = False
         self.kernel_model = (
             self._p, self._members, self._member_module, self._kinds, self._params,
             self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,
-            self_terms(scene),
+            None,
         )  # fmt: skip
         # shared read-only zeros: the Jacobians of a values-only point
         n3 = 3 * self.n
         self._zero_rows = _read_only(np.zeros((max(3, len(self._kinds) * self.n_members), n3)))
         self._zero_blocks = _read_only(np.zeros((self.n, 3, 3)))
+
+    def enable_self_rows(self) -> None:
+        """Measure the self pairs at every later evaluation (``vgt.kernels.chain_point``).
+
+        They follow the obstacle pairs of each point, as rows of their own
+        requirement (:func:`self_terms`). Nothing changes for a single module.
+        """
+        if self.self_entry is not None:
+            self.kernel_model = (*self.kernel_model[:10], self.self_entry)
+            self.self_rows = True
 
     # ------------------------------------------------------------------ evaluation
 

@@ -80,6 +80,7 @@ from scipy.linalg import lapack
 from ...errors import AssemblyError
 from ...kernels import dual_qp, lifted, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
+from ...kernels.self_clearance import self_minimum
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import chain_model
@@ -212,9 +213,14 @@ class StructuredProblem:
         self.bounds = (self.lower, self.upper, self.width)
 
     def with_obstacles(self, obstacles) -> StructuredProblem:
-        """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
+        """The same problem with other obstacles (e.g. scaled ones), sharing everything else.
+
+        Its model has self rows if this one's has.
+        """
         other = copy.copy(self)
         other.model = chain_model(self.scene, obstacles)
+        if self.model.self_rows:
+            other.model.enable_self_rows()
         other.fused = self.fused and other.model.kernel_model is not None
         return other
 
@@ -576,7 +582,41 @@ def sqp_solve(
     run fails once the trust box must shrink below it to accept a step.
     ``trust``: the first trust box (scaled units; default :data:`TRUST` for
     reach, :data:`EXACT_TRUST` for exact).
+
+    Self rows are taken lazily, as the SLSQP planner takes its own: a problem
+    starts without them, and a run whose answer passes closer to itself than
+    ``self_clearance`` turns them on for the problem (for every later run of
+    it, :meth:`~.compiled_model.CompiledChainModel.enable_self_rows`) and runs
+    again from that answer, with the iterations it has left (measured on the
+    20 curled benchmark scenes: 4 SLSQP fallbacks, p90 0.5 s; again from ``x0``:
+    6 fallbacks, p90 1.7 s, as many as with no self rows). A target whose
+    least-motion plan is clear of itself pays for one measurement of the
+    answer (``vgt.kernels.self_clearance.self_minimum``).
     """
+    r = _sqp_run(prob, x0, phase, goal, max_iter, kkt_tol, tip_tol, min_radius, trust)
+    model = prob.model
+    if model.self_rows or not model.self_entry or not _passes_through_itself(prob, r.point):
+        return r
+    model.enable_self_rows()
+    left = max(1, max_iter - r.iterations)
+    again = _sqp_run(prob, r.x, phase, goal, left, kkt_tol, tip_tol, min_radius, trust)
+    again.iterations += r.iterations
+    return again
+
+
+def _passes_through_itself(prob: StructuredProblem, pt: ChainPoint) -> bool:
+    """Whether ``pt``'s members come closer to each other than ``self_clearance``."""
+    entry = prob.model.self_entry
+    assert entry is not None  # sqp_solve asks only then
+    ends, module, _ = entry
+    gap = self_minimum(pt.points, ends, module, prob.model.rho)[0]
+    return bool(gap < prob.scene.planner.required_self_clearance)
+
+
+def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter: int,
+             kkt_tol: float, tip_tol: float, min_radius: float,
+             trust: float | None) -> SQPResult:  # fmt: skip
+    """:func:`sqp_solve` with the problem's rows as they are."""
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
     x = prob.to_x(prob.to_y(x0))
