@@ -204,6 +204,10 @@ class ChainModel:
         #: The model tuple of the compiled kernels (:mod:`vgt.kernels.chain_point`), None
         #: for this numpy model: the SQP then takes its step-by-step path.
         self.kernel_model: tuple | None = None
+        #: The self pairs' model entry and whether they are measured: the compiled
+        #: model's (``CompiledChainModel.enable_self_rows``); this numpy model has none.
+        self.self_entry: tuple[np.ndarray, np.ndarray, float] | None = None
+        self.self_rows = False
 
     # ------------------------------------------------------------------ evaluation
 
