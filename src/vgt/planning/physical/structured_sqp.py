@@ -5,7 +5,12 @@ rows in units of the batten ``L`` (as :class:`~.problem.PhysicalProblem` scales 
 so the multipliers and the KKT residual mean the same). Each iteration:
 
 1. evaluate the chain (:class:`~.chain_model.ChainModel`): tip,
-   normal, and the member x obstacle pairs a bounding-sphere screen keeps;
+   normal, the member x obstacle pairs a bounding-sphere screen keeps, and
+   (compiled model) the self pairs, members of modules two or more apart
+   within ``required_self + slack`` of contact (``vgt.kernels.self_clearance``'s
+   screen: none for a straight or gently bent chain), rows
+   ``d_ab - 2 rho - required_self >= 0`` after the obstacle rows, keyed
+   ``(-1 - a, b)`` (``vgt.kernels.chain_point``);
 2. the Hessian of the Lagrangian, exact in the tip and normal terms
    (``"exact"``: ``-lambda_eq . tip''``; ``"reach"``: Gauss-Newton
    ``J^T J`` plus the residual times ``tip''``), the objective's own exact
@@ -52,6 +57,13 @@ interior point whose Newton systems a Riccati recursion solves, in time
 linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
 ``vgt.kernels.riccati``); a QP that it does not solve is solved condensed.
+An iteration with self rows is condensed too (a self row couples two distant
+stages), and its QP Hessian is convexified by :func:`_clipped_convexify`.
+
+The self rows' curvature is exact as the obstacle rows' is: both members' end
+points through the chain's second derivatives, and the segment distance's own
+Hessian (central differences of its exact gradient), weighted by the previous
+QP's multipliers (``vgt.kernels.sqp_terms.lagrangian_curvature``).
 """
 
 from __future__ import annotations
@@ -68,6 +80,7 @@ from scipy.linalg import lapack
 from ...errors import AssemblyError
 from ...kernels import dual_qp, lifted, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
+from ...kernels.self_clearance import self_minimum
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import chain_model
@@ -200,9 +213,14 @@ class StructuredProblem:
         self.bounds = (self.lower, self.upper, self.width)
 
     def with_obstacles(self, obstacles) -> StructuredProblem:
-        """The same problem with other obstacles (e.g. scaled ones), sharing everything else."""
+        """The same problem with other obstacles (e.g. scaled ones), sharing everything else.
+
+        Its model has self rows if this one's has.
+        """
         other = copy.copy(self)
         other.model = chain_model(self.scene, obstacles)
+        if self.model.self_rows:
+            other.model.enable_self_rows()
         other.fused = self.fused and other.model.kernel_model is not None
         return other
 
@@ -564,7 +582,41 @@ def sqp_solve(
     run fails once the trust box must shrink below it to accept a step.
     ``trust``: the first trust box (scaled units; default :data:`TRUST` for
     reach, :data:`EXACT_TRUST` for exact).
+
+    Self rows are taken lazily, as the SLSQP planner takes its own: a problem
+    starts without them, and a run whose answer passes closer to itself than
+    ``self_clearance`` turns them on for the problem (for every later run of
+    it, :meth:`~.compiled_model.CompiledChainModel.enable_self_rows`) and runs
+    again from that answer, with the iterations it has left (measured on the
+    20 curled benchmark scenes: 4 SLSQP fallbacks, p90 0.5 s; again from ``x0``:
+    6 fallbacks, p90 1.7 s, as many as with no self rows). A target whose
+    least-motion plan is clear of itself pays for one measurement of the
+    answer (``vgt.kernels.self_clearance.self_minimum``).
     """
+    r = _sqp_run(prob, x0, phase, goal, max_iter, kkt_tol, tip_tol, min_radius, trust)
+    model = prob.model
+    if model.self_rows or not model.self_entry or not _passes_through_itself(prob, r.point):
+        return r
+    model.enable_self_rows()
+    left = max(1, max_iter - r.iterations)
+    again = _sqp_run(prob, r.x, phase, goal, left, kkt_tol, tip_tol, min_radius, trust)
+    again.iterations += r.iterations
+    return again
+
+
+def _passes_through_itself(prob: StructuredProblem, pt: ChainPoint) -> bool:
+    """Whether ``pt``'s members come closer to each other than ``self_clearance``."""
+    entry = prob.model.self_entry
+    assert entry is not None  # sqp_solve asks only then
+    ends, module, _ = entry
+    gap = self_minimum(pt.points, ends, module, prob.model.rho)[0]
+    return bool(gap < prob.scene.planner.required_self_clearance)
+
+
+def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter: int,
+             kkt_tol: float, tip_tol: float, min_radius: float,
+             trust: float | None) -> SQPResult:  # fmt: skip
+    """:func:`sqp_solve` with the problem's rows as they are."""
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
     x = prob.to_x(prob.to_y(x0))
@@ -641,16 +693,50 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
         second = _NO_CACHE if cached is None else cached
     else:
         second = _no_second_cache(prob.n)
-    if prob.lifted:
+    with_self = bool(len(pt.pairs) and pt.pairs[-1, 0] < 0)  # self pairs come last
+    # a self row couples two distant stages, which the lifted QP's stage-wise rows do not
+    # hold: an iteration with self rows takes the condensed dense QP
+    if prob.lifted and not with_self:
         return _lifted_iteration(prob, pt, goal, second, cached, lam_eq, last, first, exact)
+    problem = prob._kernel_problem
+    if with_self:  # convexified here (_clipped_convexify), not by the kernel
+        problem = (*problem[:7], 0)
     got = sqp_terms.iteration_terms(
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
-        prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
+        problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
     )  # fmt: skip
     lin_terms, hess, rows, convexified, lam_eq, second, refreshed = got
-    if not convexified:
+    if with_self:
+        hess = _clipped_convexify(hess)
+    elif not convexified:
         hess = _reference_convexify(hess, rows)
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
+
+
+#: Least eigenvalue of an iteration's QP Hessian with self rows, times its largest diagonal
+#: entry (at least 1) (:func:`_clipped_convexify`).
+SELF_EIGEN_FLOOR = 1e-6
+
+
+def _clipped_convexify(h: np.ndarray) -> np.ndarray:
+    """The QP Hessian of an iteration with self rows: ``h`` with its eigenvalues clipped.
+
+    ``V max(w, SELF_EIGEN_FLOOR s) V^T`` (``s = max(1, max |diag h|)``). The
+    self pairs' curvature (``-lambda`` times the segment distance's Hessian
+    through both members' chains) makes the reduced Hessian indefinite far
+    from a solution; :func:`_reference_convexify`'s augmentation along the
+    active rows (tens of near-parallel self rows) then reaches ``10^5 s`` and a
+    shift on top, and the QP's steps shrink to a fraction of a millimetre.
+    Clipping keeps the positive curvature and drops the negative (a Hessian
+    that factorises is kept as it is): measured on six curled benchmark scenes
+    (``curled_cases(6)`` of benchmarks/bench_physical_speed.py) and the issue-23
+    case, 2 of 7 plans fell back to SLSQP, against 4 of 7 with the augmentation.
+    """
+    if _positive_definite(h):
+        return h
+    w, v = np.linalg.eigh(h)
+    scale = max(1.0, float(np.abs(np.diag(h)).max()))
+    return (v * np.maximum(w, SELF_EIGEN_FLOOR * scale)) @ v.T
 
 
 def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cached, lam_eq, last,
