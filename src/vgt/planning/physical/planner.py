@@ -240,7 +240,7 @@ def checked_message(chk: PhysicalCheck, unconverged: str | None) -> str:
     )
 
 
-def _held_by_itself(chk: PhysicalCheck, length: float) -> str:
+def held_by_itself(chk: PhysicalCheck, length: float) -> str:
     """A sentence naming the self pair of a closest tip pressed against the arm itself, or ''.
 
     Pressed: within ``NEAR_MISS * length`` of the required self-clearance.
@@ -579,7 +579,7 @@ class SLSQPPlanner:
                     f"{name} violated by {v:.3g}" for name, v in near.checked.violations
                 )
                 extra = f" The best configuration on the target ({near.strategy}) has {what}."
-            extra = _held_by_itself(closest.checked, problem.length) + extra
+            extra = held_by_itself(closest.checked, problem.length) + extra
             return finish(
                 closest,
                 "unreachable",

@@ -34,7 +34,13 @@ from ...kernels.polish import POLISH_STEP_LIMIT
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .passage import threaded_start
-from .planner import check_verdict, checked_message, distinct_starts, rod_warm_start
+from .planner import (
+    check_verdict,
+    checked_message,
+    distinct_starts,
+    held_by_itself,
+    rod_warm_start,
+)
 from .result import PhysicalPlanResult, result_from_check
 from .structured_sqp import EXACT_TRUST, SQPResult, StructuredProblem, sqp_solve
 
@@ -217,7 +223,10 @@ def _run(run: _Run) -> PhysicalPlanResult | None:
         if got is not None:
             return got
     if opts["reference"] and (
-        run.unconverged is not None or not _feasible_reach(run) or _reached(run)
+        run.unconverged is not None
+        or not _feasible_reach(run)
+        or _reached(run)
+        or _took_self_rows(run)
     ):
         return None  # SLSQP's answer if it succeeds, else run.unconverged's (search)
     if run.unconverged is not None:
@@ -262,6 +271,16 @@ def _reached(run: _Run) -> bool:
     return any(not chk.violations and chk.tip_error <= run.reach_tol for _, _, chk in run.reaches)
 
 
+def _took_self_rows(run: _Run) -> bool:
+    """Whether the search took self rows (the arm came near itself).
+
+    Reach ends held by the arm itself may sit at a local optimum of the contact, as
+    ends pressed against an obstacle may: they neither agree on a refusal nor end
+    the bounded search, and the SLSQP planner (the self rows' reference) answers.
+    """
+    return bool(run.prob.model.self_rows)
+
+
 def _feasible_reach(run: _Run) -> bool:
     """Whether some reach solve ended at a configuration meeting every constraint.
 
@@ -280,7 +299,8 @@ def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
         return None
     r, chk = got
     if chk is None or chk.violations or chk.tip_error > run.reach_tol:
-        return _unreachable(run) if _agree_unreachable(run.reaches, run.reach_tol) else None
+        agree = not _took_self_rows(run) and _agree_unreachable(run.reaches, run.reach_tol)
+        return _unreachable(run) if agree else None
     return _verified(run, run.exact(name, r.x), name, "reach")
 
 
@@ -491,6 +511,8 @@ def _result(
             chk = None
     if status == "converged":
         message = checked_message(chk, None if r.converged else r.message)
+    elif status == "unreachable" and chk is not None:
+        message += held_by_itself(chk, prob.length)
     strategy = f"reach from {name}" if phase == "reach" else _exact_label(name, after)
     diagnostics = {
         "planner": "structured",
