@@ -187,37 +187,30 @@ def tracking(sizes) -> None:
         print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s}")
 
 
-def qp_solvers(sizes) -> None:
-    """One differential-IK step's time per qpsolvers backend, and its agreement with the default."""
-    import qpsolvers
+def ik_steps(sizes, yard: float) -> None:
+    """Tracking's differential-IK step (``Servo.step_from``, the servo's compiled tick): us."""
+    import statistics
 
-    from vgt.motion import diff_ik
-    from vgt.motion.diff_ik import ik_step
+    from vgt.motion.servo import Servo, ServoOptions
 
-    wanted = (diff_ik.DEFAULT_SOLVER, "piqp", "proxqp", "clarabel", "osqp")
-    solvers = [s for s in wanted if s in qpsolvers.available_solvers]
-    print(
-        "\nDifferential-IK step QP (one step, 5 mm tip move): ms per step "
-        f"(max |dq - {diff_ik.DEFAULT_SOLVER}|)"
-    )
-    print(f"{'n':>4s} " + " ".join(f"{x:>20s}" for x in solvers))
+    print("\nTracking's step (Servo.step_from, 5 mm tip move, from rest): median us of 50")
+    print(f"{'n':>4s} {'us':>10s} {'x yard':>10s}")
     for n in sizes:
         scene = chain_scene(n)
         q = curve_family(n, [0.5])[0]
         target = vgt.fk(scene, q).tip + np.array([4.0, 3.0, 0.0])
-        ref = ik_step(scene, q, target, max_step=3.0).dq
-        cells = []
-        for solver in solvers:
-            ik_step(scene, q, target, max_step=3.0, solver=solver)
-            elapsed = 0.0
-            for _ in range(20):
-                diff_ik._CACHE.clear()  # time the Jacobians too, not the reused linearisation
-                t0 = time.perf_counter()
-                dq = ik_step(scene, q, target, max_step=3.0, solver=solver).dq
-                elapsed += time.perf_counter() - t0
-            ms = elapsed / 20 * 1e3
-            cells.append(f"{ms:8.2f} ({np.abs(dq - ref).max():8.1e})")
-        print(f"{n:4d} " + " ".join(f"{c:>20s}" for c in cells))
+        lo, hi = scene.module.stroke
+        step = 0.02 * (hi - lo)
+        limits = vgt.scene.MotionLimits(step, 2.0 * step, scene.motion.max_jerk)
+        servo = Servo(replace(scene, motion=limits), q, 1.0, ServoOptions(xi=0.5))
+        within = 0.15 * scene.module.batten
+        times = []
+        for _ in range(50):
+            t0 = time.perf_counter()
+            servo.step_from(q, target, None, within)
+            times.append(time.perf_counter() - t0)
+        us = statistics.median(times) * 1e6
+        print(f"{n:4d} {us:10.1f} {us * 1e-6 / yard:10.4f}")
 
 
 def main(argv=None) -> None:
@@ -232,7 +225,7 @@ def main(argv=None) -> None:
     if args.detours_only:
         return
     tracking((3, 10) if args.quick else (3, 10, 30))
-    qp_solvers((3, 10) if args.quick else (3, 10, 30))
+    ik_steps((3, 10) if args.quick else (3, 10, 30), yard)
 
 
 if __name__ == "__main__":

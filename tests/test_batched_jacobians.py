@@ -12,11 +12,9 @@ from vgt.chain import chain_fk
 from vgt.errors import InputError
 from vgt.jacobians import joint_jacobians, truss_point_jacobians
 from vgt.motion import margin_jacobian
-from vgt.motion.diff_ik import ik_step
 from vgt.motion.margin_jacobian import margins_and_gradients
 from vgt.truss import world_joints
 
-from tests.support.motion_scenes import detour_scene
 from tests.support.numerics import central_diff
 from tests.support.physical_oracle import oracle_segments, segment_sdf_bruteforce
 
@@ -100,17 +98,6 @@ def test_joint_jacobians_are_rows_of_the_full_ones(geom, rng, n):
     assert np.abs(fd - some.jacobian).max() <= 1e-7 * np.abs(full.jacobian).max()
     with pytest.raises(InputError, match="joints"):
         joint_jacobians(geom, q, [9 * n + 3])
-
-
-def test_ik_step_linearisation_is_not_reused_across_scenes():
-    near = detour_scene()
-    free = replace(near, obstacles=())
-    q = near.start_actuators
-    target = vgt.fk(free, q).tip + np.array([3.0, 0.0, 0.0])
-    a = ik_step(near, q, target, max_step=3.0)
-    b = ik_step(free, q, target, max_step=3.0)
-    assert np.isfinite(a.margin) and b.margin == np.inf
-    assert np.allclose(vgt.fk(free, q + b.dq).tip, target, atol=0.05)
 
 
 def test_without_the_joints_the_nodes_and_frames_rates_are_unchanged(rng):

@@ -447,3 +447,33 @@ def test_random_scenes_every_command_judged():
         emergencies += sum(not c.acceleration_kept for c in cmds)
         total += len(cmds)
     assert emergencies <= 0.03 * total, emergencies
+
+
+def test_step_from_is_a_differential_ik_step_with_the_scene_pairs():
+    """``Servo.step_from`` (tracking's step): with a screen that reaches the sphere its margin
+    is the oracle's clearance over the required one, without the sphere none; from rest the
+    step lands on a target 3 away (the truss oracle's tip), within the velocity bound, and a
+    second step from there gets closer still."""
+    from tests.support.motion_scenes import detour_scene
+
+    near = detour_scene()
+    free = replace(near, obstacles=())
+    q = near.start_actuators
+    g = free.module
+    target = vgt.fk(free, q).tip + np.array([3.0, 0.0, 0.0])
+    steps = []
+    for sc in (near, free):
+        servo = vgt.servo(sc, start=q, rate_hz=1.0)
+        steps.append(servo.step_from(q, target, None, 5.0 * g.batten))
+    a, b = steps
+    rad = near.planner.member_radius
+    segs = solve_truss_chain(g.batten, g.longeron, g.joint_offset, q).members().segments
+    oracle = float(segment_sdf_bruteforce(near.obstacles[0], segs, 1e9).min()) - rad
+    assert a.margin == pytest.approx(oracle - near.planner.clearance, abs=1e-6)
+    assert b.margin == np.inf
+    assert np.abs(b.dq).max() <= free.motion.max_velocity + 1e-9
+    tip1 = solve_truss_chain(g.batten, g.longeron, g.joint_offset, q + b.dq).nodes[-1]
+    assert np.linalg.norm(tip1 - target) < 0.05
+    again = servo.step_from(q + b.dq, target, None, 0.15 * g.batten)
+    tip2 = solve_truss_chain(g.batten, g.longeron, g.joint_offset, q + b.dq + again.dq).nodes[-1]
+    assert np.linalg.norm(tip2 - target) < 0.1 * np.linalg.norm(tip1 - target)

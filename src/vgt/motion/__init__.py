@@ -27,10 +27,10 @@ _LAZY = {
     "Trajectory": "trajectory",
     "find_detour": "detour",
     "sample_path": "sampling",
-    "StepWeights": "diff_ik",
     "Servo": "servo",
     "ServoCommand": "servo",
     "ServoOptions": "servo",
+    "ServoStep": "servo",
 }
 
 
@@ -52,7 +52,7 @@ __all__ = [
     "Servo",
     "ServoCommand",
     "ServoOptions",
-    "StepWeights",
+    "ServoStep",
     "StraightMove",
     "TrackOptions",
     "Trajectory",

@@ -117,7 +117,7 @@ from ..truss import member_table
 from .servo_forces import ForceRows
 from .servo_qp import SOLVERS
 
-__all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "servo"]
+__all__ = ["SERVO_STATUSES", "Servo", "ServoCommand", "ServoOptions", "ServoStep", "servo"]
 
 #: The statuses of a command and their meaning.
 SERVO_STATUSES = {
@@ -224,6 +224,35 @@ class ServoCommand:
     step: np.ndarray
     acceleration_kept: bool
     force_margin: float | None = None
+
+
+@dataclass(frozen=True)
+class ServoStep:
+    """A differential-IK step of :meth:`Servo.step_from`.
+
+    Attributes
+    ----------
+    dq : array, shape (n, 3)
+        The step (length unit).
+    tip, normal : arrays, shape (3,)
+        Tip and end-plate normal of the configuration the step starts from.
+    margin : float
+        Its least member x obstacle clearance over the required clearance
+        among the measured pairs (``inf`` when none is measured).
+    self_margin : float
+        Its least self-clearance over the required self-clearance among the
+        measured self pairs (``inf`` when none is: every pair is farther than
+        the screen).
+    code : int
+        ``vgt.kernels.servo.TICK_*``: what held the step back.
+    """
+
+    dq: np.ndarray
+    tip: np.ndarray
+    normal: np.ndarray
+    margin: float
+    self_margin: float
+    code: int
 
 
 def _vector3(value: ArrayLike, name: str) -> np.ndarray:
@@ -525,6 +554,48 @@ class Servo:
             pt_new.tip.copy(), pt_new.normal.copy(), pt_new.nodes.copy(), tip_error, clear,
             dl.reshape(self.n, 3).copy(), kept_rate,
             None if self._limit is None else self._limit.margin(self._limit.forces(pt_new)),
+        )  # fmt: skip
+
+    def step_from(
+        self, actuators: np.ndarray, tip: np.ndarray, normal: np.ndarray | None, within: float
+    ) -> ServoStep:
+        """One tick's QP from ``actuators`` at rest, the pairs within ``within`` as its rows.
+
+        The differential-IK step of :func:`vgt.track` (its march along the path):
+        the servo's model evaluates ``actuators``, the clearance rows are the
+        member x obstacle pairs within ``within`` of the dampers' floor and the
+        self pairs within twice that (as :meth:`_clearance_rows`), and the tick's QP
+        (``vgt.kernels.servo.tick_problem``, the solve, ``tick_finish``) gives
+        the step, with the last step zero and no loss asked. The servo's state
+        becomes that of the configuration at rest; no correction is solved (the
+        caller measures where the step lands, by the next call) and no force row
+        is formed. ``tip`` and ``normal`` are taken as given (the caller checks
+        them).
+
+        Returns
+        -------
+        ServoStep
+            The measured configuration and the step from it.
+        """
+        x = np.array(actuators, dtype=float).ravel()
+        pt = self.model.evaluate(x, self.stop_at, within, derivatives=True)
+        self._l, self._dl, self._pt, self._pt_screen = x, np.zeros(x.size), pt, within
+        self._duals = np.zeros(x.size)
+        own_rows, own_gap = self._self_rows(pt)  # as _clearance_rows, the self gaps kept apart
+        rows, gap = pt.clearance_jacobian, pt.clearance - self.stop_at
+        if len(own_gap):
+            rows, gap = np.vstack([rows, own_rows]), np.concatenate([gap, own_gap])
+        with_normal = normal is not None
+        jn = pt.normal_jacobian if with_normal else self._no_normal
+        goal = self._zero3 if normal is None else normal
+        code, dl, _ = self._solve_tick(
+            pt, tip, self._zero3, jn, goal, with_normal, rows, gap, np.zeros(len(gap))
+        )
+        clear = float(pt.clearance.min()) if len(pt.clearance) else math.inf
+        own = float(own_gap.min()) + self.self_stop_at if len(own_gap) else math.inf
+        return ServoStep(
+            dl.reshape(self.n, 3), pt.tip.copy(), pt.normal.copy(), clear - self.required,
+            own - self.required_self, int(code),
         )  # fmt: skip
 
     def _force_rows(self, pt, screened: bool):

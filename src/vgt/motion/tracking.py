@@ -5,11 +5,16 @@ r"""Tip-path tracking: the tip along a polyline, the rest of the truss clear.
 1. **Geometry: differential IK along the arc length.** From a configuration
    whose tip is on the first vertex, the arc length ``sigma`` advances in
    steps of at most ``step`` (every vertex is a step end). At each step the
-   target is the path point at the new ``sigma`` (and its normal), and QP
-   steps (:func:`~vgt.motion.diff_ik.ik_step`: tip task, stroke and step
-   bounds, velocity dampers on the member-obstacle margins, mid-stroke, least
-   motion and clearance as secondary goals) are repeated from there until the
-   tip is within ``tolerance / 20`` of it. Each step aims at the path itself,
+   target is the path point at the new ``sigma`` (and its normal), and
+   differential-IK steps are repeated from there until the tip is within
+   ``tolerance / 20`` of it. Each step is the real-time servo's tick
+   (:meth:`vgt.motion.servo.Servo.step_from`: the compiled chain model's
+   tip, Jacobians and near pairs, the kernel ``vgt.kernels.servo``'s QP data
+   and command, the QP on DAQP) from the configuration at rest, with the
+   step bound ``max_step`` as its velocity bound, an acceleration bound that
+   never binds, the stroke, and its velocity dampers on the member x obstacle
+   and self pairs within ``influence`` of their floors (``damper``: the
+   fraction of a gap a step may close). Each step aims at the path itself,
    not at the previous tip plus a displacement, so errors are re-projected
    onto the path and never accumulate.
 2. **A C2 curve through the IK configurations**
@@ -34,18 +39,19 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
+from ..kernels import servo as ks
 from ..scene import MotionLimits, Scene
 from .clearance import margin, sample_clearances
-from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
 from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
+from .servo import Servo, ServoOptions
 from .smooth import smooth_motion, timed_spline_evaluator
 from .spline import ActuatorSpline
 from .tip_path import TipPath
@@ -87,9 +93,11 @@ class TrackOptions:
         The arm stops at every vertex where the path turns by more than this
         (degrees): a C2 curve cannot turn a sharp corner within a small
         tolerance; between such corners it never stops.
-    solver : str
-        ``qpsolvers`` solver (``diff_ik.DEFAULT_SOLVER``, DAQP, by default).
-    weights : StepWeights
+    influence : float
+        The steps' dampers act on the pairs within this fraction of the batten
+        of their floors (the required clearance and self-clearance).
+    damper : float
+        The fraction of a pair's gap one step may close (the servo's ``xi``, in (0, 1]).
     """
 
     tolerance: float = 0.1
@@ -99,8 +107,8 @@ class TrackOptions:
     corrections: int = 12
     refinements: int = 6
     corner_deg: float = 10.0
-    solver: str = DEFAULT_SOLVER
-    weights: StepWeights = field(default_factory=StepWeights)
+    influence: float = 0.15
+    damper: float = 0.5
 
 
 @dataclass
@@ -110,25 +118,52 @@ class _March:
     failure: dict | None = None
 
 
-def _converge(scene, tp: TipPath, q, sigma, opts: TrackOptions, max_dq) -> tuple:
-    """QP steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
+#: The march's reason for each ``vgt.kernels.servo.TICK_*`` code of a step that does not land.
+_HELD = {
+    ks.TICK_TRACKING: "",
+    ks.TICK_BLOCKED: "obstacle",
+    ks.TICK_LIMIT: "stroke",
+    ks.TICK_ACCELERATING: "step",
+    ks.TICK_NO_PROGRESS: "step",
+}
+
+
+def _stepper(scene: Scene, q: np.ndarray, opts: TrackOptions, max_dq: float) -> Servo:
+    """The servo whose ticks are the march's steps (module docstring), at ``q``.
+
+    One tick per second: ``max_velocity`` is the step bound ``max_dq``, and
+    ``max_acceleration`` twice it, so that no step from rest meets it. The
+    force limit is not a row of the steps: the trajectory's force certificate
+    judges it (``status`` ``"force_violation"``). Raises InputError where ``q``
+    is not clear.
+    """
+    from dataclasses import replace
+
+    lim = MotionLimits(max_dq, 2.0 * max_dq, scene.motion.max_jerk)
+    sc = replace(scene, motion=lim, loads=None)
+    return Servo(sc, q, rate_hz=1.0, options=ServoOptions(xi=opts.damper))
+
+
+def _converge(servo: Servo, tp: TipPath, q, sigma, opts: TrackOptions) -> tuple:
+    """Steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
     target = tp.point(sigma)[0]
     normals = tp.normal(sigma)
     normal = None if normals is None else normals[0]
+    within = opts.influence * servo.scene.module.batten
     active = ""
-    for it in range(opts.corrections):
-        st = ik_step(scene, q, target, normal, max_step=max_dq, weights=opts.weights,
-                     solver=opts.solver, secondary=it == 0)  # fmt: skip
+    for _ in range(opts.corrections):
+        st = servo.step_from(q, target, normal, within)
         err = np.linalg.norm(st.tip - target)
         n_err = 0.0 if normal is None else np.linalg.norm(st.normal - normal)
         if err <= opts.tolerance / 20 and n_err <= 1e-3:
-            return (q, None) if st.margin >= 0 else (q, "collision")
-        active = "obstacle" if "obstacle" in (active, st.active) else st.active
+            return (q, None) if min(st.margin, st.self_margin) >= 0 else (q, "collision")
+        held = _HELD[st.code]
+        active = "obstacle" if "obstacle" in (active, held) else held
         q = q + st.dq
     return q, active
 
 
-def _march(scene, tp: TipPath, q0, opts: TrackOptions, step, max_dq) -> _March:
+def _march(servo: Servo, tp: TipPath, q0, opts: TrackOptions, step) -> _March:
     """Differential IK along the arc length, vertex ends included."""
     pieces = np.maximum(1, np.ceil(np.diff(tp.arc) / step)).astype(int)
     ends = zip(tp.arc[:-1], tp.arc[1:], pieces, strict=True)
@@ -139,7 +174,7 @@ def _march(scene, tp: TipPath, q0, opts: TrackOptions, step, max_dq) -> _March:
     q = q0
     for sigma in grid:
         try:
-            q_new, why = _converge(scene, tp, q, sigma, opts, max_dq)
+            q_new, why = _converge(servo, tp, q, sigma, opts)
         except (PlanningError, ValueError) as err:  # QP infeasible, or not assembled
             q_new, why = q, f"step QP failed: {err}"
         if why is not None:
@@ -173,7 +208,9 @@ def _bad_pieces(scene, tp: TipPath, spline: ActuatorSpline, tol: float) -> dict:
     return bad
 
 
-def _refine(scene, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOptions, max_dq):
+def _refine(
+    scene: Scene, servo: Servo, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOptions
+):
     """A curve through IK configurations ``qs`` at arc lengths ``sig``, refined where it fails.
 
     Returns (spline or None, arc lengths of its knots, failure or None); on a
@@ -189,7 +226,7 @@ def _refine(scene, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOpti
         for i in sorted(bad):
             mid = 0.5 * (sig[i] + sig[i + 1])
             guess = spline(0.5 * (spline.knots[i] + spline.knots[i + 1]))[0]
-            q_mid, why = _converge(scene, tp, guess, mid, opts, max_dq)
+            q_mid, why = _converge(servo, tp, guess, mid, opts)
             if why is not None:
                 bad = {i: why}
                 break
@@ -283,14 +320,18 @@ def _geometry(scene, tp: TipPath, q_start, opts: TrackOptions):
     step = opts.step or 0.05 * scene.module.batten
     lo, hi = scene.module.stroke
     max_dq = opts.max_step or 0.02 * (hi - lo)
-    march = _march(scene, tp, q_start, opts, step, max_dq)
+    try:
+        servo = _stepper(scene, q_start, opts, max_dq)
+    except InputError as err:  # the start is not clear (of an obstacle or of itself)
+        return [], {"arc_length": 0.0, "reason": "collision", "detail": str(err)}
+    march = _march(servo, tp, q_start, opts, step)
     sig, qs = np.array(march.sigma), np.array(march.configs)
     if len(qs) < 2:
         return [], march.failure
     ends = [0, *_corners(tp, sig, opts.corner_deg), len(sig) - 1]
     pieces = []
     for a, b in itertools.pairwise(ends):
-        spline, knots, failure = _refine(scene, tp, sig[a : b + 1], qs[a : b + 1], opts, max_dq)
+        spline, knots, failure = _refine(scene, servo, tp, sig[a : b + 1], qs[a : b + 1], opts)
         if spline is not None:
             pieces.append((spline, knots))
         if failure is not None:
