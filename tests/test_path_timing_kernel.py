@@ -50,10 +50,10 @@ def _toppra(path, length, grid, vmax, amax):
     return inst.problem_data.sd_vec
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_profile_equals_toppra_on_a_spline(seed):
+@pytest.mark.parametrize(("seed", "modules"), [(0, 3), (1, 3), (2, 3), (3, 30)])
+def test_profile_equals_toppra_on_a_spline(seed, modules):
     rng = np.random.default_rng(seed)
-    configs = 580 + rng.normal(0, 30, (6, 3, 3))
+    configs = 580 + rng.normal(0, 30, (6, modules, 3))
     sp = ActuatorSpline(configs)
     grid = np.unique(np.concatenate([np.linspace(0, sp.length, 301), sp.knots]))
     d = sp.dof

@@ -17,9 +17,15 @@ timed with the variables ``x_i = s'^2`` at ``s_i`` and ``u_i = s''`` on
 The controllable sets ``K_i`` (the ``x_i`` from which the rest of the path can
 be timed to stop at ``s_N``) are computed backwards from ``K_N = {0}``: ``K_i``
 is the projection on ``x`` of the stage's polygon in ``(u, x)`` with
-``x + 2 Delta_i u`` in ``K_{i+1}``. The projection is exact by Fourier-Motzkin
-elimination of ``u`` (each pair of an upper and a lower bound of ``u`` gives
-one bound of ``x``; rows free of ``u`` bound ``x`` directly). The forward pass
+``x + 2 Delta_i u`` in ``K_{i+1}``. The projection's two ends are the two
+linear programmes ``max x`` and ``min x`` over that polygon, each solved
+exactly by Seidel's randomised incremental algorithm in the plane (expected
+time linear in the rows; the rows in one fixed pseudo-random order, inside a
+box that holds the polygon: ``0 <= x <= x_max`` and the ``u`` those and
+``K_{i+1}`` allow). Where the velocity rows give no ``x_max`` the projection
+is Fourier-Motzkin elimination of ``u`` instead (each pair of an upper and a
+lower bound of ``u`` gives one bound of ``x``; rows free of ``u`` bound ``x``
+directly; quadratic in the rows). The forward pass
 from ``x_0 = 0`` takes at each stage the largest ``u`` that keeps the stage's
 rows and ``x_{i+1}`` in ``K_{i+1}``: the time-optimal profile.
 
@@ -33,7 +39,7 @@ sampled constraints in one call.
 
 import numpy as np
 
-from libc.math cimport INFINITY, fabs, sqrt
+from libc.math cimport INFINITY, fabs, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
@@ -103,6 +109,15 @@ cdef Py_ssize_t _stage_rows(const double[::1] grid, const double[:, ::1] q1,
     return r + 2
 
 
+cdef double _stage_xmax(const double* c, const double* d, const double* e,
+                        Py_ssize_t rows) noexcept nogil:
+    """The velocity bound ``x <= x_max`` of :func:`_stage_rows`'s rows (``inf`` without one)."""
+    # _stage_rows writes x >= 0, then x <= x_max if finite, then the two K rows, last
+    if rows >= 4 and c[rows - 3] == 0.0 and d[rows - 3] == 1.0:
+        return e[rows - 3]
+    return INFINITY
+
+
 cdef void _project(Py_ssize_t rows, const double* c, const double* d, const double* e,
                    double* lo, double* hi) noexcept nogil:
     """The interval ``[lo, hi]`` of ``x`` for which some ``u`` meets every row (Fourier-Motzkin)."""
@@ -137,6 +152,98 @@ cdef void _project(Py_ssize_t rows, const double* c, const double* d, const doub
                 lo[0] = b / a if b / a > lo[0] else lo[0]
             elif b < 0.0:
                 lo[0] = INFINITY
+
+
+cdef bint _seidel_max(Py_ssize_t rows, const double* c, const double* d, const double* e,
+                      const Py_ssize_t* order, Py_ssize_t size, double sign, double ubox,
+                      double xbox, double* best) noexcept nogil:
+    """``max sign x`` over ``c u + d x <= e`` within ``|u| <= ubox``, ``|x| <= xbox`` (Seidel).
+
+    The rows must be scaled to unit ``(c, d)``. ``order`` is a permutation of
+    ``0 .. size - 1`` (entries ``>= rows`` are skipped). Returns False where
+    the rows are infeasible; ``best`` gets the optimal ``x``.
+    """
+    cdef Py_ssize_t k, j, p, q
+    cdef double vu = 0.0, vx = sign * xbox, pu, px, du, dx, lo, hi, a, b, t, tol
+    for k in range(size):
+        p = order[k]
+        if p >= rows:
+            continue
+        tol = 1e-12 * (1.0 + fabs(e[p]))
+        if c[p] * vu + d[p] * vx <= e[p] + tol:
+            continue
+        # the optimum is on the line c u + d x = e: p0 + t (du, dx)
+        pu = e[p] * c[p]
+        px = e[p] * d[p]
+        du = -d[p]
+        dx = c[p]
+        lo = -INFINITY
+        hi = INFINITY
+        # the box: |pu + t du| <= ubox, |px + t dx| <= xbox
+        if fabs(du) > 1e-15:
+            a = (ubox - pu) / du
+            b = (-ubox - pu) / du
+            lo = fmax(lo, a if a < b else b)
+            hi = fmin(hi, a if a > b else b)
+        elif fabs(pu) > ubox:
+            return False
+        if fabs(dx) > 1e-15:
+            a = (xbox - px) / dx
+            b = (-xbox - px) / dx
+            lo = fmax(lo, a if a < b else b)
+            hi = fmin(hi, a if a > b else b)
+        elif fabs(px) > xbox:
+            return False
+        for j in range(k):
+            q = order[j]
+            if q >= rows:
+                continue
+            a = c[q] * du + d[q] * dx
+            b = e[q] - c[q] * pu - d[q] * px
+            if fabs(a) <= 1e-13:  # parallel: the whole line is in or out of it
+                if b < -1e-12 * (1.0 + fabs(e[q])):
+                    return False
+                continue
+            t = b / a
+            if a > 0.0:
+                hi = t if t < hi else hi
+            else:
+                lo = t if t > lo else lo
+        if lo > hi:
+            if lo - hi > 1e-12 * (1.0 + fabs(lo) + fabs(hi)):
+                return False
+            hi = lo
+        if sign * dx > 0.0:
+            t = hi
+        elif sign * dx < 0.0:
+            t = lo
+        else:
+            t = lo
+        vu = pu + t * du
+        vx = px + t * dx
+    best[0] = vx
+    return True
+
+
+cdef bint _project_seidel(Py_ssize_t rows, double* c, double* d, double* e,
+                          const Py_ssize_t* order, Py_ssize_t size, double ubox, double xbox,
+                          double* lo, double* hi) noexcept nogil:
+    """:func:`_project` by two planar LPs (:func:`_seidel_max`); the rows are scaled in place."""
+    cdef Py_ssize_t p
+    cdef double norm
+    for p in range(rows):
+        norm = sqrt(c[p] * c[p] + d[p] * d[p])
+        if norm > 0.0:
+            c[p] /= norm
+            d[p] /= norm
+            e[p] /= norm
+        elif e[p] < 0.0:
+            return False
+    if not _seidel_max(rows, c, d, e, order, size, 1.0, ubox, xbox, hi):
+        return False
+    if not _seidel_max(rows, c, d, e, order, size, -1.0, ubox, xbox, lo):
+        return False
+    return True
 
 
 cdef double _largest_u(Py_ssize_t rows, const double* c, const double* d, const double* e,
@@ -196,6 +303,21 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
         raise MemoryError()
     cdef double* d = c + size
     cdef double* e = c + 2 * size
+    cdef Py_ssize_t* order = <Py_ssize_t*>malloc(size * sizeof(Py_ssize_t))
+    cdef Py_ssize_t swap, k
+    cdef unsigned long long seed = 88172645463325252ULL
+    cdef double xmax, ubox
+    if order == NULL:
+        free(c)
+        raise MemoryError()
+    for k in range(size):  # a fixed pseudo-random order of the rows (Fisher-Yates, xorshift)
+        order[k] = k
+    for k in range(size - 1, 0, -1):
+        seed ^= seed << 13
+        seed ^= seed >> 7
+        seed ^= seed << 17
+        swap = <Py_ssize_t>(seed % <unsigned long long>(k + 1))
+        order[k], order[swap] = order[swap], order[k]
     try:
         with nogil:
             sets[n, 0] = 0.0
@@ -203,7 +325,17 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
             for i in range(n - 1, -1, -1):
                 rows = _stage_rows(grid, q1, q2, amax, vlim, i, sets[i + 1, 0], sets[i + 1, 1],
                                    c, d, e)
-                _project(rows, c, d, e, &lo, &hi)
+                xmax = _stage_xmax(c, d, e, rows)
+                if xmax < INFINITY:
+                    delta = grid[i + 1] - grid[i]
+                    ubox = 2.0 * fmax(fabs(sets[i + 1, 0] - xmax), fabs(sets[i + 1, 1])) / (
+                        2.0 * delta) + 1.0
+                    if not _project_seidel(rows, c, d, e, order, size, ubox, 2.0 * xmax + 1.0,
+                                           &lo, &hi):
+                        status = _EMPTY_SET
+                        break
+                else:
+                    _project(rows, c, d, e, &lo, &hi)
                 lo = 0.0 if lo < 0.0 else lo
                 tol = 1e-12 * (1.0 + fabs(hi))
                 if lo > hi + tol:
@@ -232,6 +364,7 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
                     sd[i + 1] = sqrt(x)
     finally:
         free(c)
+        free(order)
     return status
 
 
