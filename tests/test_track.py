@@ -265,3 +265,64 @@ def test_sharp_corner_is_turned_at_rest(free_scene):
     assert np.linalg.norm(vgt.fk(free_scene, pos[0]).tip - corner) <= 0.1
     assert np.abs(vel[0]).max() < 1e-9
     assert np.abs(vel[1]).max() > 1.0 and np.abs(vel[2]).max() > 1.0
+
+
+def _curled(n: int, bends) -> tuple:
+    """``n`` paper modules curled alike (every module bent by ``bend``), the scene starting on
+    the first: (scene with member radius 5, clearance 2, no obstacle; configurations)."""
+    base = vgt.paper_example()
+    g = base.module
+    mid, half = 0.5 * (g.actuator_min + g.actuator_max), 0.5 * (g.actuator_max - g.actuator_min)
+    configs = np.array([np.tile([mid + b * half, mid - b * half, mid - b * half], (n, 1))
+                        for b in bends])  # fmt: skip
+    scene = replace(
+        base, n_modules=n, obstacles=(),
+        paper=replace(base.paper, weights=float(base.paper.weights[0])),
+        planner=replace(base.planner, member_radius=5.0, clearance=2.0, start=configs[0]),
+    )  # fmt: skip
+    return scene, configs
+
+
+def _own(scene, act, truss=False) -> float:
+    """Least self pair surface distance (tests/support/self_oracle), on the library's joints or
+    (``truss``) on the truss oracle's, rebuilt from member lengths alone."""
+    from vgt.chain import chain_fk
+    from vgt.truss import member_table, world_joints
+
+    from tests.support.self_oracle import self_minimum
+
+    g, rad = scene.module, scene.planner.member_radius
+    if truss:
+        members = solve(scene, act).members()
+        module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+        points = members.segments.reshape(-1, 3)
+        return self_minimum(points, np.arange(len(points)).reshape(-1, 2), module, rad)[0]
+    table = member_table(scene.n_modules, g.joint_offset > 0)
+    return self_minimum(world_joints(g, chain_fk(g, act))[0], table.ends, table.module, rad)[0]
+
+
+@pytest.mark.parametrize("last_bend", [0.47, 0.4745])
+def test_thirty_modules_curled_past_their_own_base_stay_clear_of_themselves(last_bend):
+    """Thirty modules curled into a loop, the tip led along the loop's tips to its own base
+    (to within about 270, and at 0.4745 to 13 of it, where the loop meets itself): every
+    sample keeps the self-clearance by the tests' own pair distances (the nearest also on the
+    truss oracle's members), and the tip follows the path; the second path is tracked or ends
+    in an honest failure, never in a sample that passes through the arm."""
+    sc, configs = _curled(30, np.linspace(0.44, last_bend, 9))
+    path = vgt.fk(sc, configs).tip
+    traj = track(sc, path, rate_hz=10)
+    need = sc.planner.required_self_clearance
+    own = np.array([_own(sc, q) for q in traj.actuators])
+    assert own.min() >= need - 1e-9, own.min()
+    for k in np.argsort(own)[:2]:
+        assert _own(sc, traj.actuators[k], truss=True) >= need - 1e-9
+    np.testing.assert_allclose(traj.self_clearance, own, rtol=1e-9, atol=1e-9)
+    if last_bend == 0.47:
+        assert traj.success, traj.message
+        judge(sc, traj, path, 0.1)
+        tips = vgt.fk(sc, traj.actuators).tip
+        assert np.linalg.norm(tips, axis=1).min() < 300.0  # it passed near its own base
+        check_limits(traj)
+    else:
+        assert traj.success or traj.status in ("blocked", "unreachable", "tolerance")
+        judge(sc, traj, path, 0.1)

@@ -61,7 +61,7 @@ __all__ = ["TrackOptions", "track"]
 
 REASONS = {
     "stroke": "an actuator is at the end of its stroke (the path leaves the reach)",
-    "obstacle": "an obstacle blocks the arm (the clearance dampers hold it back)",
+    "obstacle": "an obstacle or the arm itself blocks the arm (the clearance dampers hold it back)",
     "step": "the step does not converge (the path is too sharp for the arm here)",
     "": "the tip does not converge to the path",
     "collision": "the curve between IK configurations is not clear",
