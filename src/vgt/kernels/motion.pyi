@@ -16,6 +16,18 @@ def reachability_profile(
     sd: np.ndarray,
     sets: np.ndarray,
 ) -> int: ...
+def rate_ratios(
+    q1: np.ndarray,
+    q2: np.ndarray,
+    q3: np.ndarray,
+    sd: np.ndarray,
+    sdd: np.ndarray,
+    sddd: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    jmax: np.ndarray,
+    out: np.ndarray,
+) -> None: ...
 def capped_sample_margins(
     p: np.ndarray,
     act: np.ndarray,

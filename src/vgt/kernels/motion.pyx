@@ -201,7 +201,9 @@ cdef bint _seidel_max(Py_ssize_t rows, const double* c, const double* d, const d
             a = c[q] * du + d[q] * dx
             b = e[q] - c[q] * pu - d[q] * px
             if fabs(a) <= 1e-13:  # parallel: the whole line is in or out of it
-                if b < -1e-12 * (1.0 + fabs(e[q])):
+                # out of a row facing the other way: the two exclude each other; out of one
+                # facing the same way only by rounding (the optimum met it, and broke row p)
+                if c[q] * c[p] + d[q] * d[p] < 0.0 and b < -1e-12 * (1.0 + fabs(e[q])):
                     return False
                 continue
             t = b / a
@@ -366,6 +368,60 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
         free(c)
         free(order)
     return status
+
+
+def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:, ::1] q3,
+                const double[::1] sd, const double[::1] sdd, const double[::1] sddd,
+                const double[::1] vmax, const double[::1] amax, const double[::1] jmax,
+                double[:, ::1] out):
+    """Per sample, the largest actuator rate over its limit along a timed path.
+
+    With ``q1, q2, q3`` the path's derivatives at the samples and ``sd, sdd,
+    sddd`` the timing's first three, the rates are ``q1 sd``, ``q2 sd^2 + q1
+    sdd`` and ``q3 sd^3 + 3 q2 sd sdd + q1 sddd`` (its first two terms: the
+    bends' jerk, which no smoothing window reduces).
+
+    Parameters
+    ----------
+    q1, q2, q3 : arrays, shape (k, d)
+    sd, sdd, sddd : arrays, shape (k,)
+    vmax, amax, jmax : arrays, shape (d,)
+        Limits (``inf``: none).
+    out : array, shape (k, 4)
+        Output: per sample the largest ``|rate| / limit`` over the
+        coordinates, of the velocity, the acceleration, the jerk and the
+        bends' jerk.
+    """
+    cdef Py_ssize_t k = q1.shape[0], d = q1.shape[1], i, j
+    cdef double v, a, jr, b, s1, s2, s3, bend, x
+    if (q2.shape[0] != k or q3.shape[0] != k or q2.shape[1] != d or q3.shape[1] != d
+            or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
+            or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
+            or out.shape[0] != k or out.shape[1] != 4):
+        raise ValueError("rate_ratios: inconsistent shapes")
+    with nogil:
+        for i in range(k):
+            s1 = sd[i]
+            s2 = sdd[i]
+            s3 = sddd[i]
+            v = 0.0
+            a = 0.0
+            jr = 0.0
+            b = 0.0
+            for j in range(d):
+                x = fabs(q1[i, j] * s1) / vmax[j]
+                v = x if x > v else v
+                x = fabs(q2[i, j] * s1 * s1 + q1[i, j] * s2) / amax[j]
+                a = x if x > a else a
+                bend = q3[i, j] * s1 * s1 * s1 + 3.0 * q2[i, j] * s1 * s2
+                x = fabs(bend + q1[i, j] * s3) / jmax[j]
+                jr = x if x > jr else jr
+                x = fabs(bend) / jmax[j]
+                b = x if x > b else b
+            out[i, 0] = v
+            out[i, 1] = a
+            out[i, 2] = jr
+            out[i, 3] = b
 
 
 def capped_sample_margins(const double[::1] p, const double[:, :, ::1] act,

@@ -62,6 +62,7 @@ __all__ = [
     "SegmentCertificate",
     "certify_segment",
     "clearance",
+    "combined_margin",
     "margin",
     "sample_clearances",
     "segment_clearances",
@@ -95,7 +96,7 @@ def segment_clearances(scene: Scene, segments: np.ndarray) -> tuple[np.ndarray, 
 def segment_margins(scene: Scene, segments: np.ndarray) -> np.ndarray:
     """:func:`margin` of configurations from their member segments (k, m, 2, 3), shape (k,)."""
     clear, own = segment_clearances(scene, segments)
-    return _combined(scene, clear - scene.planner.clearance, own)
+    return combined_margin(scene, clear - scene.planner.clearance, own)
 
 
 def distance_table(scene: Scene, segments: np.ndarray) -> np.ndarray:
@@ -138,8 +139,8 @@ def sample_clearances(scene: Scene, actuators) -> tuple[np.ndarray, np.ndarray]:
     return segment_clearances(scene, member_segments(scene, act))
 
 
-def _combined(scene: Scene, obstacle_margin, self_clear) -> np.ndarray:
-    """``min(m, m_s / 2)`` of the module docstring."""
+def combined_margin(scene: Scene, obstacle_margin, self_clear) -> np.ndarray:
+    """``min(m, m_s / 2)`` of the module docstring, from ``m`` and the self-clearance."""
     need = scene.planner.required_self_clearance
     return np.minimum(obstacle_margin, 0.5 * (np.asarray(self_clear) - need))
 
@@ -162,7 +163,7 @@ def margin(scene: Scene, actuators) -> np.ndarray:
     obstacle and from the members of modules two or more apart.
     """
     clear, own = sample_clearances(scene, actuators)
-    return _combined(scene, clear - scene.planner.clearance, own)
+    return combined_margin(scene, clear - scene.planner.clearance, own)
 
 
 def stroke_margin(scene: Scene, actuators) -> np.ndarray:

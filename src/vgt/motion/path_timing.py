@@ -81,6 +81,7 @@ class PathTiming:
     _sd: PPoly
     _s: PPoly
     _ss: PPoly
+    _acc: PPoly  # the derivative of _sd
 
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``s``, ``s'``, ``s''``, ``s'''`` at times ``t`` (clipped to ``[0, T]``), each (k,)."""
@@ -89,7 +90,7 @@ class PathTiming:
         s = self._position(t)
         sd = (self._s(t) - self._s(t - tau)) / tau
         sdd = (self._sd(t) - self._sd(t - tau)) / tau
-        acc = self._sd.derivative()
+        acc = self._acc
         sddd = (acc(t) - acc(t - tau)) / tau
         return s, sd, sdd, sddd
 
@@ -144,8 +145,9 @@ def _timing(grid, sd, tau, length, scale=(1.0, 1.0), peaks=(0.0, 0.0, 0.0)) -> P
     sd_poly, total = _build(grid, sd, tau)
     s_poly = sd_poly.antiderivative()
     return PathTiming(
-        total + tau, tau, length, total, scale, peaks, sd_poly, s_poly, s_poly.antiderivative()
-    )
+        total + tau, tau, length, total, scale, peaks, sd_poly, s_poly, s_poly.antiderivative(),
+        sd_poly.derivative(),
+    )  # fmt: skip
 
 
 def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
@@ -159,17 +161,17 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
     """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
-    out = {key: np.empty(t.size) for key in ("v", "a", "j", "bends")}
+    out = {}
+    ratios = np.empty((t.size, 4))
+    c = np.ascontiguousarray
+    vlim, alim, jlim = (c(x, dtype=float) for x in (vmax, amax, jmax))
     for lo in range(0, t.size, _CHUNK):  # chunks of samples: the (k, d) temporaries stay small
         sl = slice(lo, lo + _CHUNK)
         s, sd, sdd, sddd = timing.at(t[sl])
-        q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
-        sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-        bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
-        out["v"][sl] = (np.abs(q1 * sd) / vmax).max(axis=1)
-        out["a"][sl] = (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1)
-        out["j"][sl] = (np.abs(bends + q1 * sddd) / jmax).max(axis=1)
-        out["bends"][sl] = (np.abs(bends) / jmax).max(axis=1)
+        q1, q2, q3 = (c(path(s, k), dtype=float) for k in (1, 2, 3))
+        kmotion.rate_ratios(q1, q2, q3, c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios[sl])
+    for k, key in enumerate(("v", "a", "j", "bends")):
+        out[key] = ratios[:, k]
     out["lo"] = timing.position(t - timing.tau)
     out["hi"] = timing.position(t + timing.tau)
     return out

@@ -48,7 +48,8 @@ from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..kernels import servo as ks
 from ..scene import MotionLimits, Scene
-from .clearance import margin, sample_clearances
+from ..truss import truss_members
+from .clearance import combined_margin, segment_clearances
 from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
 from .servo import Servo, ServoOptions
@@ -479,8 +480,9 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         rates = evaluator(t)
         rates[0][-1] = parts[-1][0].configs[-1]
         rates[0][0] = scene.start_actuators
-    nodes = chain_fk(scene.module, rates[0]).nodes
-    clear, own = sample_clearances(scene, rates[0])
+    pose = chain_fk(scene.module, rates[0])  # one forward kinematics for the nodes and members
+    nodes = pose.nodes
+    clear, own = segment_clearances(scene, truss_members(scene.module, pose=pose).segments)
     tip_err, _ = tp.closest(nodes[:, -1])
     n_knots = sum(len(k) for k in knots)
     if failure is None and evaluator is not None:  # judge the tracked part densely
@@ -507,7 +509,8 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
     }
     if failure is not None:
         info["failure"] = dict(failure, why=why)
-    if margin(scene, rates[0]).min() < 0 and failure is None:  # a last guard, never expected
+    least = combined_margin(scene, clear - scene.planner.clearance, own)
+    if least.min() < 0 and failure is None:  # a last guard, never expected
         status, msg = "blocked", "a sample of the trajectory is not clear"
     forces = sample_force_margins(scene, rates[0])
     check = None
