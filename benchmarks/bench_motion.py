@@ -168,9 +168,10 @@ def chain_scene(n: int):
     })  # fmt: skip
 
 
-def tracking(sizes) -> None:
+def tracking(sizes, yard: float) -> None:
     print("\nTracking (no obstacles; path traced by a smooth actuator curve, 41 vertices)")
-    cols = ("path m", "plan s", "s/m", "worst dev", "duration s", "status")
+    stages = ("approach", "geometry", "timing", "samples")
+    cols = ("path m", "plan s", "x yard", "s/m", "worst dev", "duration s", "status", *stages)
     print(f"{'n':>4s} " + " ".join(f"{c:>10s}" for c in cols))
     for n in sizes:
         scene = chain_scene(n)
@@ -183,8 +184,10 @@ def tracking(sizes) -> None:
         tips = vgt.fk(scene, traj.at(t)[0]).tip
         dev = tp.closest(tips)[0].max()
         metres = tp.length / 1000.0
-        nums = (metres, dt, dt / metres, dev, traj.duration)
-        print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s}")
+        nums = (metres, dt, dt / yard, dt / metres, dev, traj.duration)
+        st = traj.info["stage_times_s"]
+        print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s} "
+              + " ".join(f"{st[k]:10.3f}" for k in stages))  # fmt: skip
 
 
 def ik_steps(sizes, yard: float) -> None:
@@ -217,14 +220,16 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--detours-only", action="store_true")
+    parser.add_argument("--tracking-only", action="store_true")
     args = parser.parse_args(argv)
     warm, a, b = chain_case(3, 1)  # imports, numba caches: not timed
     smooth_motion(warm, a, b, sampling=False, raise_on_failure=False)
     yard = yardstick()
-    detours(args.quick, yard)
+    if not args.tracking_only:
+        detours(args.quick, yard)
     if args.detours_only:
         return
-    tracking((3, 10) if args.quick else (3, 10, 30))
+    tracking((3, 10) if args.quick else (3, 10, 30), yard)
     ik_steps((3, 10) if args.quick else (3, 10, 30), yard)
 
 

@@ -104,3 +104,28 @@ def test_a_sharp_bend_caps_the_speed_by_its_centripetal_term():
     assert 0.0 < sd.max() <= 2e-3
     with pytest.raises(ValueError):
         kmotion.reachability_profile(grid, q1[:5], q2, vlim, np.array([1.0]), sd, sets)
+
+
+def test_rate_ratios_equal_numpy_on_scipy_derivatives():
+    """The dense check's two kernels against the rates in numpy from scipy's derivatives: the
+    generic one on given derivatives, the cubic one evaluating the spline's pieces itself
+    (samples on the breaks and beyond the ends included: clipped, as the spline clips)."""
+    rng = np.random.default_rng(3)
+    sp = ActuatorSpline(580 + rng.normal(0, 30, (7, 4, 3)))
+    s = np.sort(np.concatenate([rng.uniform(-1.0, sp.length + 1.0, 500), sp.knots]))
+    sd, sdd, sddd = rng.uniform(0, 2, s.size), rng.normal(0, 3, s.size), rng.normal(0, 9, s.size)
+    vmax, amax, jmax = (rng.uniform(5, 50, sp.dof) for _ in range(3))
+    q1, q2, q3 = (sp.flat(s, k) for k in (1, 2, 3))
+    bends = q3 * sd[:, None] ** 3 + 3 * q2 * (sd * sdd)[:, None]
+    want = np.column_stack([
+        (np.abs(q1 * sd[:, None]) / vmax).max(1),
+        (np.abs(q2 * sd[:, None] ** 2 + q1 * sdd[:, None]) / amax).max(1),
+        (np.abs(bends + q1 * sddd[:, None]) / jmax).max(1),
+        (np.abs(bends) / jmax).max(1),
+    ])  # fmt: skip
+    generic, cubic = np.empty((s.size, 4)), np.empty((s.size, 4))
+    kmotion.rate_ratios(q1, q2, q3, sd, sdd, sddd, vmax, amax, jmax, generic)
+    breaks, coeffs = sp.pieces
+    kmotion.cubic_rate_ratios(breaks, coeffs, s, sd, sdd, sddd, vmax, amax, jmax, cubic)
+    np.testing.assert_allclose(generic, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(cubic, want, rtol=1e-9, atol=1e-9)

@@ -28,6 +28,18 @@ def rate_ratios(
     jmax: np.ndarray,
     out: np.ndarray,
 ) -> None: ...
+def cubic_rate_ratios(
+    breaks: np.ndarray,
+    coeffs: np.ndarray,
+    s: np.ndarray,
+    sd: np.ndarray,
+    sdd: np.ndarray,
+    sddd: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    jmax: np.ndarray,
+    out: np.ndarray,
+) -> None: ...
 def capped_sample_margins(
     p: np.ndarray,
     act: np.ndarray,

@@ -370,6 +370,20 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
     return status
 
 
+cdef inline void _ratios(double q1, double q2, double q3, double s1, double s2, double s3,
+                         double vmax, double amax, double jmax, double* acc) noexcept nogil:
+    """Raise ``acc`` (4,) to one coordinate's ``|rate| / limit`` (:func:`rate_ratios`)."""
+    cdef double x, bend = q3 * s1 * s1 * s1 + 3.0 * q2 * s1 * s2
+    x = fabs(q1 * s1) / vmax
+    acc[0] = x if x > acc[0] else acc[0]
+    x = fabs(q2 * s1 * s1 + q1 * s2) / amax
+    acc[1] = x if x > acc[1] else acc[1]
+    x = fabs(bend + q1 * s3) / jmax
+    acc[2] = x if x > acc[2] else acc[2]
+    x = fabs(bend) / jmax
+    acc[3] = x if x > acc[3] else acc[3]
+
+
 def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:, ::1] q3,
                 const double[::1] sd, const double[::1] sdd, const double[::1] sddd,
                 const double[::1] vmax, const double[::1] amax, const double[::1] jmax,
@@ -393,7 +407,7 @@ def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:
         bends' jerk.
     """
     cdef Py_ssize_t k = q1.shape[0], d = q1.shape[1], i, j
-    cdef double v, a, jr, b, s1, s2, s3, bend, x
+    cdef double acc[4]
     if (q2.shape[0] != k or q3.shape[0] != k or q2.shape[1] != d or q3.shape[1] != d
             or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
             or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
@@ -401,27 +415,65 @@ def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:
         raise ValueError("rate_ratios: inconsistent shapes")
     with nogil:
         for i in range(k):
-            s1 = sd[i]
-            s2 = sdd[i]
-            s3 = sddd[i]
-            v = 0.0
-            a = 0.0
-            jr = 0.0
-            b = 0.0
+            acc[0] = acc[1] = acc[2] = acc[3] = 0.0
             for j in range(d):
-                x = fabs(q1[i, j] * s1) / vmax[j]
-                v = x if x > v else v
-                x = fabs(q2[i, j] * s1 * s1 + q1[i, j] * s2) / amax[j]
-                a = x if x > a else a
-                bend = q3[i, j] * s1 * s1 * s1 + 3.0 * q2[i, j] * s1 * s2
-                x = fabs(bend + q1[i, j] * s3) / jmax[j]
-                jr = x if x > jr else jr
-                x = fabs(bend) / jmax[j]
-                b = x if x > b else b
-            out[i, 0] = v
-            out[i, 1] = a
-            out[i, 2] = jr
-            out[i, 3] = b
+                _ratios(q1[i, j], q2[i, j], q3[i, j], sd[i], sdd[i], sddd[i], vmax[j], amax[j],
+                        jmax[j], acc)
+            out[i, 0] = acc[0]
+            out[i, 1] = acc[1]
+            out[i, 2] = acc[2]
+            out[i, 3] = acc[3]
+
+
+def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
+                      const double[::1] s, const double[::1] sd, const double[::1] sdd,
+                      const double[::1] sddd, const double[::1] vmax, const double[::1] amax,
+                      const double[::1] jmax, double[:, ::1] out):
+    """:func:`rate_ratios` of a piecewise cubic path, its derivatives evaluated here.
+
+    Parameters
+    ----------
+    breaks : array, shape (K + 1,)
+        Increasing breakpoints of the path.
+    coeffs : array, shape (4, K, d)
+        The pieces in ``scipy.interpolate.PPoly``'s layout: on piece ``p``,
+        ``q(s) = sum_m coeffs[m, p] (s - breaks[p])^(3 - m)``.
+    s : array, shape (k,)
+        Path parameters of the samples (clipped to the breaks).
+    sd, sdd, sddd, vmax, amax, jmax, out
+        As :func:`rate_ratios`.
+    """
+    cdef Py_ssize_t k = s.shape[0], npiece = coeffs.shape[1], d = coeffs.shape[2], i, j, lo, hi, mid
+    cdef double x, h, c0, c1, c2
+    cdef double acc[4]
+    if (coeffs.shape[0] != 4 or breaks.shape[0] != npiece + 1 or npiece < 1
+            or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
+            or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
+            or out.shape[0] != k or out.shape[1] != 4):
+        raise ValueError("cubic_rate_ratios: inconsistent shapes")
+    with nogil:
+        for i in range(k):
+            x = fmin(fmax(s[i], breaks[0]), breaks[npiece])
+            lo = 0
+            hi = npiece - 1
+            while lo < hi:  # the last piece whose start is at most x
+                mid = (lo + hi + 1) // 2
+                if breaks[mid] <= x:
+                    lo = mid
+                else:
+                    hi = mid - 1
+            h = x - breaks[lo]
+            acc[0] = acc[1] = acc[2] = acc[3] = 0.0
+            for j in range(d):
+                c0 = coeffs[0, lo, j]
+                c1 = coeffs[1, lo, j]
+                c2 = coeffs[2, lo, j]
+                _ratios((3.0 * c0 * h + 2.0 * c1) * h + c2, 6.0 * c0 * h + 2.0 * c1, 6.0 * c0,
+                        sd[i], sdd[i], sddd[i], vmax[j], amax[j], jmax[j], acc)
+            out[i, 0] = acc[0]
+            out[i, 1] = acc[1]
+            out[i, 2] = acc[2]
+            out[i, 3] = acc[3]
 
 
 def capped_sample_margins(const double[::1] p, const double[:, :, ::1] act,

@@ -150,14 +150,15 @@ def _timing(grid, sd, tau, length, scale=(1.0, 1.0), peaks=(0.0, 0.0, 0.0)) -> P
     )  # fmt: skip
 
 
-def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
+def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax, pieces=None) -> dict:
     """Per-sample ``|rate| / limit`` on a dense time grid (>= 4000 samples, <= 1 ms apart).
 
     Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
     ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
     which a wider window does not reduce; ``lo`` and ``hi``, the path
     parameters ``tau`` before and after each sample, the stretch on which a
-    change of the velocity limit acts on that sample.
+    change of the velocity limit acts on that sample. ``pieces``: the path as
+    a piecewise cubic (:func:`time_path`), evaluated in the kernel.
     """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
@@ -165,7 +166,13 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
     ratios = np.empty((t.size, 4))
     c = np.ascontiguousarray
     vlim, alim, jlim = (c(x, dtype=float) for x in (vmax, amax, jmax))
-    for lo in range(0, t.size, _CHUNK):  # chunks of samples: the (k, d) temporaries stay small
+    if pieces is not None:  # a piecewise cubic: its derivatives in the kernel too
+        s, sd, sdd, sddd = timing.at(t)
+        breaks, coeffs = (c(x, dtype=float) for x in pieces)
+        kmotion.cubic_rate_ratios(
+            breaks, coeffs, c(s), c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios
+        )
+    for lo in range(0, t.size if pieces is None else 0, _CHUNK):  # chunks: (k, d) stay small
         sl = slice(lo, lo + _CHUNK)
         s, sd, sdd, sddd = timing.at(t[sl])
         q1, q2, q3 = (c(path(s, k), dtype=float) for k in (1, 2, 3))
@@ -211,6 +218,7 @@ def time_path(
     jmax,
     *,
     knots=None,
+    pieces=None,
     grid_points: int = 400,
     target: float = 0.999,
     max_rounds: int = 24,
@@ -229,6 +237,10 @@ def time_path(
         Limits per coordinate (per s, s^2, s^3); ``inf`` for none.
     knots : array, optional
         Parameters where the path's third derivative jumps; added to the grid.
+    pieces : (array (K + 1,), array (4, K, d)), optional
+        The same path as a piecewise cubic, breakpoints and coefficients in
+        ``scipy.interpolate.PPoly``'s layout: the dense check then evaluates
+        its derivatives in the kernel (``vgt.kernels.motion.cubic_rate_ratios``).
     grid_points : int
         TOPP-RA grid size.
     target : float
@@ -256,7 +268,7 @@ def time_path(
     for round_ in range(max_rounds):
         aim = 1.0 if round_ == 0 else 0.998  # later: a little below, the averaging moves it
         sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
-        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax)
+        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax, pieces)
         peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
         if max(peaks) <= target * (1.0 + 1e-9):  # rounding: a rescaled limit lands on target
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)

@@ -69,6 +69,14 @@ class ActuatorSpline:
         """As :meth:`__call__`, flattened to shape (k, 3n)."""
         return self(s, order).reshape(np.size(s), -1)
 
+    @property
+    def pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cubic pieces of :meth:`flat`: breakpoints (K + 1,), coefficients (4, K, 3n).
+
+        In ``scipy.interpolate.PPoly``'s layout (highest power first).
+        """
+        return self._spline.x, self._spline.c
+
     def piece_extremes(self) -> tuple[np.ndarray, np.ndarray]:
         """Exact smallest and largest length of every actuator on every piece.
 

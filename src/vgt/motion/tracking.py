@@ -260,7 +260,9 @@ def _time(scene, spline: ActuatorSpline, lim: MotionLimits, speed) -> PathTiming
     d = spline.dof
     v, a, j = (np.full(d, x) for x in (lim.max_velocity, lim.max_acceleration, lim.max_jerk))
     if speed is None:
-        return time_path(spline.flat, spline.length, v, a, j, knots=spline.knots)
+        return time_path(
+            spline.flat, spline.length, v, a, j, knots=spline.knots, pieces=spline.pieces
+        )
     ends = zip(spline.knots[:-1], spline.knots[1:], strict=True)
     s = np.unique(np.concatenate([np.linspace(k0, k1, 33) for k0, k1 in ends]))
     tips = chain_fk(scene.module, spline(s)).nodes[:, -1]
@@ -411,6 +413,9 @@ def track(
         it (``info["track_start_s"]`` is when the tracking begins). On a
         failure ``success`` is False, ``status`` says why, and ``info["failure"]``
         holds ``arc_length`` and ``reason``; the samples are the part that worked.
+        ``info["stage_times_s"]``: seconds of the approach move, the geometry
+        (the march and the curve's refinement), the timing and the samples
+        with their checks.
 
     Raises
     ------
@@ -428,10 +433,12 @@ def track(
     lim = scene.motion if limits is None else limits
     q0 = scene.start_actuators
     approach, q_start, failure = _approach(scene, q0, tp, opts, rate_hz)
+    stages = {"approach": time.perf_counter() - t0}
     pieces: list = []
     if failure is None:
         pieces, failure = _geometry(scene, tp, q_start, opts)
-    return _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0)
+    stages["geometry"] = time.perf_counter() - t0 - stages["approach"]
+    return _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, (t0, stages))
 
 
 def _status(failure: dict | None) -> tuple[str, str]:
@@ -461,9 +468,15 @@ def _timed_pieces(scene, pieces, lim, opts):
     return parts, None
 
 
-def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Trajectory:
-    """Time, sample and judge the trajectory; the part that worked on a failure."""
+def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, clock) -> Trajectory:
+    """Time, sample and judge the trajectory; the part that worked on a failure.
+
+    ``clock``: the start time and the stage times so far (``info["stage_times_s"]``).
+    """
+    t0, stages = clock
+    t1 = time.perf_counter()
     parts, fail_t = _timed_pieces(scene, pieces, lim, opts)
+    stages["timing"] = time.perf_counter() - t1
     failure = failure or fail_t
     knots = [k for _, k in pieces[: len(parts)]]
     if not parts and approach is None:
@@ -506,6 +519,7 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         "corner_stop_times_s": list(t_a + np.cumsum([p[1].duration for p in parts])[:-1]),
         "ik_configurations": n_knots,
         "planning_time_s": time.perf_counter() - t0,
+        "stage_times_s": dict(stages, samples=time.perf_counter() - t1 - stages["timing"]),
     }
     if failure is not None:
         info["failure"] = dict(failure, why=why)
