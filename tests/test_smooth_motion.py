@@ -144,6 +144,20 @@ def test_spline_extremes_are_exact(rng):
     assert np.allclose(sp(sp.knots), configs)
 
 
+def test_spline_piece_extremes_are_exact_on_every_piece(rng):
+    """Per piece against dense samples, on a bent curve and on one whose actuators move on a
+    straight line (the pieces degenerate to lines: no root of a quadratic to take)."""
+    bent = 580 + rng.normal(0, 30, (7, 3, 3))
+    line = 560 + np.linspace(0.0, 1.0, 5)[:, None, None] * rng.normal(0, 30, (1, 3, 3))
+    for configs in (bent, line):
+        sp = ActuatorSpline(configs)
+        lo, hi = sp.piece_extremes()
+        for i, (a, b) in enumerate(zip(sp.knots[:-1], sp.knots[1:], strict=True)):
+            dense = sp.flat(np.linspace(a, b, 20_001))
+            assert np.allclose(lo[i], dense.min(axis=0), atol=1e-6)
+            assert np.allclose(hi[i], dense.max(axis=0), atol=1e-6)
+
+
 def test_margin_gradients_match_finite_differences(scene, rng):
     for _ in range(3):
         q = bump(scene, [rng.uniform(0.2, 0.8)])[0] + rng.normal(0, 3, (3, 3))

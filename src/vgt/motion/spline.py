@@ -14,7 +14,7 @@ exactly, not on samples.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly
+from scipy.interpolate import CubicSpline
 
 from ..scene import Scene
 from .clearance import SegmentCertificate
@@ -89,17 +89,17 @@ class ActuatorSpline:
         flat = self.configs.reshape(len(self.configs), -1)
         lo = np.minimum(flat[:-1], flat[1:])
         hi = np.maximum(flat[:-1], flat[1:])
-        sp = self._spline
-        for k in range(self.dof):
-            roots = PPoly(sp.c[:, :, k], sp.x).derivative().roots(extrapolate=False)
-            roots = roots[np.isfinite(roots)]
-            if roots.size:
-                piece = np.clip(
-                    np.searchsorted(self.knots, roots, side="right") - 1, 0, len(lo) - 1
-                )
-                vals = sp(roots)[:, k]
-                np.minimum.at(lo[:, k], piece, vals)
-                np.maximum.at(hi[:, k], piece, vals)
+        c0, c1, c2, c3 = self._spline.c  # each (K, 3n): q = ((c0 h + c1) h + c2) h + c3
+        width = np.diff(self.knots)[:, None]
+        a, b = 3.0 * c0, 2.0 * c1  # q' = a h^2 + b h + c2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            disc = b * b - 4.0 * a * c2
+            half = -0.5 * (b + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b))
+            for h in (half / a, c2 / half):  # both roots, without cancellation
+                ok = (disc >= 0.0) & np.isfinite(h) & (h > 0.0) & (h < width)
+                val = np.where(ok, ((c0 * h + c1) * h + c2) * h + c3, np.nan)
+                lo = np.fmin(lo, val)
+                hi = np.fmax(hi, val)
         return lo, hi
 
     def extremes(self) -> tuple[np.ndarray, np.ndarray]:
