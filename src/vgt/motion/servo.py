@@ -245,6 +245,9 @@ class ServoStep:
         the screen).
     code : int
         ``vgt.kernels.servo.TICK_*``: what held the step back.
+    settled : bool
+        The tip (and normal) were within the asked tolerances: no QP was
+        solved and ``dq`` is zero.
     """
 
     dq: np.ndarray
@@ -253,6 +256,7 @@ class ServoStep:
     margin: float
     self_margin: float
     code: int
+    settled: bool = False
 
 
 def _vector3(value: ArrayLike, name: str) -> np.ndarray:
@@ -557,8 +561,9 @@ class Servo:
         )  # fmt: skip
 
     def step_from(
-        self, actuators: np.ndarray, tip: np.ndarray, normal: np.ndarray | None, within: float
-    ) -> ServoStep:
+        self, actuators: np.ndarray, tip: np.ndarray, normal: np.ndarray | None, within: float,
+        settle: tuple[float, float] = (0.0, 0.0),
+    ) -> ServoStep:  # fmt: skip
         """One tick's QP from ``actuators`` at rest, the pairs within ``within`` as its rows.
 
         The differential-IK step of :func:`vgt.track` (its march along the path):
@@ -570,7 +575,9 @@ class Servo:
         becomes that of the configuration at rest; no correction is solved (the
         caller measures where the step lands, by the next call) and no force row
         is formed. ``tip`` and ``normal`` are taken as given (the caller checks
-        them).
+        them). Where the configuration's tip is within ``settle[0]`` of ``tip``
+        (and its normal within ``settle[1]`` of ``normal``, if given) no QP is
+        solved: the step is zero, ``settled`` True.
 
         Returns
         -------
@@ -586,16 +593,22 @@ class Servo:
         if len(own_gap):
             rows, gap = np.vstack([rows, own_rows]), np.concatenate([gap, own_gap])
         with_normal = normal is not None
-        jn = pt.normal_jacobian if with_normal else self._no_normal
-        goal = self._zero3 if normal is None else normal
-        code, dl, _ = self._solve_tick(
-            pt, tip, self._zero3, jn, goal, with_normal, rows, gap, np.zeros(len(gap))
+        settled = bool(np.linalg.norm(pt.tip - tip) <= settle[0]) and (
+            normal is None or bool(np.linalg.norm(pt.normal - normal) <= settle[1])
         )
+        if settled:
+            code, dl = ks.TICK_TRACKING, np.zeros(x.size)
+        else:
+            jn = pt.normal_jacobian if with_normal else self._no_normal
+            goal = self._zero3 if normal is None else normal
+            code, dl, _ = self._solve_tick(
+                pt, tip, self._zero3, jn, goal, with_normal, rows, gap, np.zeros(len(gap))
+            )
         clear = float(pt.clearance.min()) if len(pt.clearance) else math.inf
         own = float(own_gap.min()) + self.self_stop_at if len(own_gap) else math.inf
         return ServoStep(
             dl.reshape(self.n, 3), pt.tip.copy(), pt.normal.copy(), clear - self.required,
-            own - self.required_self, int(code),
+            own - self.required_self, int(code), settled,
         )  # fmt: skip
 
     def _force_rows(self, pt, screened: bool):

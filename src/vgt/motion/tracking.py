@@ -152,11 +152,10 @@ def _converge(servo: Servo, tp: TipPath, q, sigma, opts: TrackOptions) -> tuple:
     normal = None if normals is None else normals[0]
     within = opts.influence * servo.scene.module.batten
     active = ""
+    settle = (opts.tolerance / 20, 1e-3)
     for _ in range(opts.corrections):
-        st = servo.step_from(q, target, normal, within)
-        err = np.linalg.norm(st.tip - target)
-        n_err = 0.0 if normal is None else np.linalg.norm(st.normal - normal)
-        if err <= opts.tolerance / 20 and n_err <= 1e-3:
+        st = servo.step_from(q, target, normal, within, settle)
+        if st.settled:
             return (q, None) if min(st.margin, st.self_margin) >= 0 else (q, "collision")
         held = _HELD[st.code]
         active = "obstacle" if "obstacle" in (active, held) else held
