@@ -132,3 +132,21 @@ def test_a_goal_through_itself_is_refused_with_the_reason():
         plan_motion(sc, sc.start_actuators, goal, rate_hz=5.0)
     motion = err.value.result
     assert not motion.success and motion.status == "goal_not_clear"
+
+
+def test_truss_self_clearance_of_a_batch_equals_the_oracle_on_every_configuration():
+    """``vgt.truss.self_clearance`` on a (2, 3) batch of 5-module configurations (from the
+    joints) against the tests' own pair distances on the truss oracle's members."""
+    from vgt.truss import self_clearance
+
+    g = vgt.paper_example().module
+    rng = np.random.default_rng(11)
+    act = rng.uniform(g.actuator_min + 2, g.actuator_max - 2, (2, 3, 5, 3))
+    got = self_clearance(g, act, radius=4.0)
+    assert got.shape == (2, 3)
+    for idx in np.ndindex(2, 3):
+        members = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act[idx]).members()
+        module = np.where([k == "bottom_batten" for k in members.kinds], -1, members.modules)
+        points = members.segments.reshape(-1, 3)
+        want = self_minimum(points, np.arange(len(points)).reshape(-1, 2), module, 4.0)[0]
+        assert got[idx] == pytest.approx(want, abs=1e-7)

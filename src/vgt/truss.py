@@ -289,8 +289,18 @@ def self_clearance(
         (length unit), exact (``vgt.kernels.self_clearance``); ``inf`` for
         a single module.
     """
-    members = truss_members(geom, actuators, pose)
-    return members_self_clearance(members.segments, members.module, radius)
+    if pose is None:
+        if actuators is None:
+            raise InputError("actuators", None, "needed unless pose is given")
+        pose = chain_fk(geom, actuators)
+    table = member_table(pose.nodes.shape[-2], geom.joint_offset > 0)
+    points, _ = world_joints(geom, pose)  # the members' ends by index: no segment copies
+    pts = np.ascontiguousarray(points, dtype=float)
+    ends = np.ascontiguousarray(table.ends, dtype=np.int64)
+    mods = np.ascontiguousarray(table.module, dtype=np.int64)
+    flat = pts.reshape(-1, *pts.shape[-2:])
+    out = np.array([_self.self_minimum(p, ends, mods, float(radius))[0] for p in flat])
+    return out.reshape(pts.shape[:-2])
 
 
 def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: float) -> np.ndarray:

@@ -48,7 +48,7 @@ from ..chain import chain_fk
 from ..errors import InputError, PlanningError
 from ..kernels import servo as ks
 from ..scene import MotionLimits, Scene
-from ..truss import truss_members
+from ..truss import self_clearance, truss_members
 from .clearance import combined_margin, segment_clearances
 from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
@@ -494,7 +494,11 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, clock) -> 
         rates[0][0] = scene.start_actuators
     pose = chain_fk(scene.module, rates[0])  # one forward kinematics for the nodes and members
     nodes = pose.nodes
-    clear, own = segment_clearances(scene, truss_members(scene.module, pose=pose).segments)
+    if scene.obstacles:
+        clear, own = segment_clearances(scene, truss_members(scene.module, pose=pose).segments)
+    else:  # the self-clearance alone, from the joints (no member segments to build)
+        clear = np.full(len(rates[0]), np.inf)
+        own = self_clearance(scene.module, radius=scene.planner.member_radius, pose=pose)
     tip_err, _ = tp.closest(nodes[:, -1])
     n_knots = sum(len(k) for k in knots)
     if failure is None and evaluator is not None:  # judge the tracked part densely
