@@ -29,6 +29,11 @@ directly; quadratic in the rows). The forward pass
 from ``x_0 = 0`` takes at each stage the largest ``u`` that keeps the stage's
 rows and ``x_{i+1}`` in ``K_{i+1}``: the time-optimal profile.
 
+*The dense rate check* of a timed path (:func:`rate_ratios`, and
+:func:`cubic_rate_ratios` for a piecewise cubic path, whose derivatives it
+evaluates itself): per sample, the largest velocity, acceleration and jerk
+over their limits, in one pass over the coordinates.
+
 *Capped margins of many configurations* (:func:`capped_sample_margins`): per
 configuration the chain's forward kinematics from the cold start, its
 joints, the signed distance of every given member to every obstacle (the
@@ -371,17 +376,34 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
 
 
 cdef inline void _ratios(double q1, double q2, double q3, double s1, double s2, double s3,
-                         double vmax, double amax, double jmax, double* acc) noexcept nogil:
-    """Raise ``acc`` (4,) to one coordinate's ``|rate| / limit`` (:func:`rate_ratios`)."""
+                         const double* inv, double* acc) noexcept nogil:
+    """Raise ``acc`` (4,) to one coordinate's ``|rate| / limit`` (:func:`rate_ratios`).
+
+    ``inv``: that coordinate's ``1 / vmax, 1 / amax, 1 / jmax``.
+    """
     cdef double x, bend = q3 * s1 * s1 * s1 + 3.0 * q2 * s1 * s2
-    x = fabs(q1 * s1) / vmax
+    x = fabs(q1 * s1) * inv[0]
     acc[0] = x if x > acc[0] else acc[0]
-    x = fabs(q2 * s1 * s1 + q1 * s2) / amax
+    x = fabs(q2 * s1 * s1 + q1 * s2) * inv[1]
     acc[1] = x if x > acc[1] else acc[1]
-    x = fabs(bend + q1 * s3) / jmax
+    x = fabs(bend + q1 * s3) * inv[2]
     acc[2] = x if x > acc[2] else acc[2]
-    x = fabs(bend) / jmax
+    x = fabs(bend) * inv[2]
     acc[3] = x if x > acc[3] else acc[3]
+
+
+cdef double* _inverse_limits(const double[::1] vmax, const double[::1] amax,
+                             const double[::1] jmax) except NULL:
+    """``1 / limit`` of each coordinate, (d, 3) row-major, for :func:`_ratios` (free it)."""
+    cdef Py_ssize_t d = vmax.shape[0], j
+    cdef double* inv = <double*>malloc(3 * (d if d > 0 else 1) * sizeof(double))
+    if inv == NULL:
+        raise MemoryError()
+    for j in range(d):
+        inv[3 * j] = 1.0 / vmax[j]
+        inv[3 * j + 1] = 1.0 / amax[j]
+        inv[3 * j + 2] = 1.0 / jmax[j]
+    return inv
 
 
 def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:, ::1] q3,
@@ -408,21 +430,23 @@ def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:
     """
     cdef Py_ssize_t k = q1.shape[0], d = q1.shape[1], i, j
     cdef double acc[4]
+    cdef double* inv
     if (q2.shape[0] != k or q3.shape[0] != k or q2.shape[1] != d or q3.shape[1] != d
             or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
             or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
             or out.shape[0] != k or out.shape[1] != 4):
         raise ValueError("rate_ratios: inconsistent shapes")
+    inv = _inverse_limits(vmax, amax, jmax)
     with nogil:
         for i in range(k):
             acc[0] = acc[1] = acc[2] = acc[3] = 0.0
             for j in range(d):
-                _ratios(q1[i, j], q2[i, j], q3[i, j], sd[i], sdd[i], sddd[i], vmax[j], amax[j],
-                        jmax[j], acc)
+                _ratios(q1[i, j], q2[i, j], q3[i, j], sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
             out[i, 0] = acc[0]
             out[i, 1] = acc[1]
             out[i, 2] = acc[2]
             out[i, 3] = acc[3]
+    free(inv)
 
 
 def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
@@ -446,11 +470,13 @@ def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
     cdef Py_ssize_t k = s.shape[0], npiece = coeffs.shape[1], d = coeffs.shape[2], i, j, lo, hi, mid
     cdef double x, h, c0, c1, c2
     cdef double acc[4]
+    cdef double* inv
     if (coeffs.shape[0] != 4 or breaks.shape[0] != npiece + 1 or npiece < 1
             or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
             or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
             or out.shape[0] != k or out.shape[1] != 4):
         raise ValueError("cubic_rate_ratios: inconsistent shapes")
+    inv = _inverse_limits(vmax, amax, jmax)
     with nogil:
         for i in range(k):
             x = fmin(fmax(s[i], breaks[0]), breaks[npiece])
@@ -469,11 +495,12 @@ def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
                 c1 = coeffs[1, lo, j]
                 c2 = coeffs[2, lo, j]
                 _ratios((3.0 * c0 * h + 2.0 * c1) * h + c2, 6.0 * c0 * h + 2.0 * c1, 6.0 * c0,
-                        sd[i], sdd[i], sddd[i], vmax[j], amax[j], jmax[j], acc)
+                        sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
             out[i, 0] = acc[0]
             out[i, 1] = acc[1]
             out[i, 2] = acc[2]
             out[i, 3] = acc[3]
+    free(inv)
 
 
 def capped_sample_margins(const double[::1] p, const double[:, :, ::1] act,
