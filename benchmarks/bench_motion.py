@@ -178,9 +178,10 @@ def chain_scene(n: int):
     })  # fmt: skip
 
 
-def tracking(sizes) -> None:
+def tracking(sizes, yard: float) -> None:
     print("\nTracking (no obstacles; path traced by a smooth actuator curve, 41 vertices)")
-    cols = ("path m", "plan s", "s/m", "worst dev", "duration s", "status")
+    stages = ("approach", "geometry", "timing", "samples")
+    cols = ("path m", "plan s", "x yard", "s/m", "worst dev", "duration s", "status", *stages)
     print(f"{'n':>4s} " + " ".join(f"{c:>10s}" for c in cols))
     for n in sizes:
         scene = chain_scene(n)
@@ -193,56 +194,53 @@ def tracking(sizes) -> None:
         tips = vgt.fk(scene, traj.at(t)[0]).tip
         dev = tp.closest(tips)[0].max()
         metres = tp.length / 1000.0
-        nums = (metres, dt, dt / metres, dev, traj.duration)
-        print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s}")
+        nums = (metres, dt, dt / yard, dt / metres, dev, traj.duration)
+        st = traj.info["stage_times_s"]
+        print(f"{n:4d} " + " ".join(f"{x:10.4g}" for x in nums) + f" {traj.status:>10s} "
+              + " ".join(f"{st[k]:10.3f}" for k in stages))  # fmt: skip
 
 
-def qp_solvers(sizes) -> None:
-    """One differential-IK step's time per qpsolvers backend, and its agreement with the default."""
-    import qpsolvers
+def ik_steps(sizes, yard: float) -> None:
+    """Tracking's differential-IK step (``Servo.step_from``, the servo's compiled tick): us."""
+    import statistics
 
-    from vgt.motion import diff_ik
-    from vgt.motion.diff_ik import ik_step
+    from vgt.motion.servo import Servo, ServoOptions
 
-    wanted = (diff_ik.DEFAULT_SOLVER, "piqp", "proxqp", "clarabel", "osqp")
-    solvers = [s for s in wanted if s in qpsolvers.available_solvers]
-    print(
-        "\nDifferential-IK step QP (one step, 5 mm tip move): ms per step "
-        f"(max |dq - {diff_ik.DEFAULT_SOLVER}|)"
-    )
-    print(f"{'n':>4s} " + " ".join(f"{x:>20s}" for x in solvers))
+    print("\nTracking's step (Servo.step_from, 5 mm tip move, from rest): median us of 50")
+    print(f"{'n':>4s} {'us':>10s} {'x yard':>10s}")
     for n in sizes:
         scene = chain_scene(n)
         q = curve_family(n, [0.5])[0]
         target = vgt.fk(scene, q).tip + np.array([4.0, 3.0, 0.0])
-        ref = ik_step(scene, q, target, max_step=3.0).dq
-        cells = []
-        for solver in solvers:
-            ik_step(scene, q, target, max_step=3.0, solver=solver)
-            elapsed = 0.0
-            for _ in range(20):
-                diff_ik._CACHE.clear()  # time the Jacobians too, not the reused linearisation
-                t0 = time.perf_counter()
-                dq = ik_step(scene, q, target, max_step=3.0, solver=solver).dq
-                elapsed += time.perf_counter() - t0
-            ms = elapsed / 20 * 1e3
-            cells.append(f"{ms:8.2f} ({np.abs(dq - ref).max():8.1e})")
-        print(f"{n:4d} " + " ".join(f"{c:>20s}" for c in cells))
+        lo, hi = scene.module.stroke
+        step = 0.02 * (hi - lo)
+        limits = vgt.scene.MotionLimits(step, 2.0 * step, scene.motion.max_jerk)
+        servo = Servo(replace(scene, motion=limits), q, 1.0, ServoOptions(xi=0.5))
+        within = 0.15 * scene.module.batten
+        times = []
+        for _ in range(50):
+            t0 = time.perf_counter()
+            servo.step_from(q, target, None, within)
+            times.append(time.perf_counter() - t0)
+        us = statistics.median(times) * 1e6
+        print(f"{n:4d} {us:10.1f} {us * 1e-6 / yard:10.4f}")
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--detours-only", action="store_true")
+    parser.add_argument("--tracking-only", action="store_true")
     args = parser.parse_args(argv)
     warm, a, b = chain_case(3, 1)  # imports, numba caches: not timed
     smooth_motion(warm, a, b, sampling=False, raise_on_failure=False)
     yard = yardstick()
-    detours(args.quick, yard)
+    if not args.tracking_only:
+        detours(args.quick, yard)
     if args.detours_only:
         return
-    tracking((3, 10) if args.quick else (3, 10, 30))
-    qp_solvers((3, 10) if args.quick else (3, 10, 30))
+    tracking((3, 10) if args.quick else (3, 10, 30), yard)
+    ik_steps((3, 10) if args.quick else (3, 10, 30), yard)
 
 
 if __name__ == "__main__":

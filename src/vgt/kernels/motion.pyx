@@ -17,11 +17,22 @@ timed with the variables ``x_i = s'^2`` at ``s_i`` and ``u_i = s''`` on
 The controllable sets ``K_i`` (the ``x_i`` from which the rest of the path can
 be timed to stop at ``s_N``) are computed backwards from ``K_N = {0}``: ``K_i``
 is the projection on ``x`` of the stage's polygon in ``(u, x)`` with
-``x + 2 Delta_i u`` in ``K_{i+1}``. The projection is exact by Fourier-Motzkin
-elimination of ``u`` (each pair of an upper and a lower bound of ``u`` gives
-one bound of ``x``; rows free of ``u`` bound ``x`` directly). The forward pass
+``x + 2 Delta_i u`` in ``K_{i+1}``. The projection's two ends are the two
+linear programmes ``max x`` and ``min x`` over that polygon, each solved
+exactly by Seidel's randomised incremental algorithm in the plane (expected
+time linear in the rows; the rows in one fixed pseudo-random order, inside a
+box that holds the polygon: ``0 <= x <= x_max`` and the ``u`` those and
+``K_{i+1}`` allow). Where the velocity rows give no ``x_max`` the projection
+is Fourier-Motzkin elimination of ``u`` instead (each pair of an upper and a
+lower bound of ``u`` gives one bound of ``x``; rows free of ``u`` bound ``x``
+directly; quadratic in the rows). The forward pass
 from ``x_0 = 0`` takes at each stage the largest ``u`` that keeps the stage's
 rows and ``x_{i+1}`` in ``K_{i+1}``: the time-optimal profile.
+
+*The dense rate check* of a timed path (:func:`rate_ratios`, and
+:func:`cubic_rate_ratios` for a piecewise cubic path, whose derivatives it
+evaluates itself): per sample, the largest velocity, acceleration and jerk
+over their limits, in one pass over the coordinates.
 
 *Capped margins of many configurations* (:func:`capped_sample_margins`): per
 configuration the chain's forward kinematics from the cold start, its
@@ -33,7 +44,7 @@ sampled constraints in one call.
 
 import numpy as np
 
-from libc.math cimport INFINITY, fabs, sqrt
+from libc.math cimport INFINITY, fabs, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
@@ -103,6 +114,15 @@ cdef Py_ssize_t _stage_rows(const double[::1] grid, const double[:, ::1] q1,
     return r + 2
 
 
+cdef double _stage_xmax(const double* c, const double* d, const double* e,
+                        Py_ssize_t rows) noexcept nogil:
+    """The velocity bound ``x <= x_max`` of :func:`_stage_rows`'s rows (``inf`` without one)."""
+    # _stage_rows writes x >= 0, then x <= x_max if finite, then the two K rows, last
+    if rows >= 4 and c[rows - 3] == 0.0 and d[rows - 3] == 1.0:
+        return e[rows - 3]
+    return INFINITY
+
+
 cdef void _project(Py_ssize_t rows, const double* c, const double* d, const double* e,
                    double* lo, double* hi) noexcept nogil:
     """The interval ``[lo, hi]`` of ``x`` for which some ``u`` meets every row (Fourier-Motzkin)."""
@@ -137,6 +157,100 @@ cdef void _project(Py_ssize_t rows, const double* c, const double* d, const doub
                 lo[0] = b / a if b / a > lo[0] else lo[0]
             elif b < 0.0:
                 lo[0] = INFINITY
+
+
+cdef bint _seidel_max(Py_ssize_t rows, const double* c, const double* d, const double* e,
+                      const Py_ssize_t* order, Py_ssize_t size, double sign, double ubox,
+                      double xbox, double* best) noexcept nogil:
+    """``max sign x`` over ``c u + d x <= e`` within ``|u| <= ubox``, ``|x| <= xbox`` (Seidel).
+
+    The rows must be scaled to unit ``(c, d)``. ``order`` is a permutation of
+    ``0 .. size - 1`` (entries ``>= rows`` are skipped). Returns False where
+    the rows are infeasible; ``best`` gets the optimal ``x``.
+    """
+    cdef Py_ssize_t k, j, p, q
+    cdef double vu = 0.0, vx = sign * xbox, pu, px, du, dx, lo, hi, a, b, t, tol
+    for k in range(size):
+        p = order[k]
+        if p >= rows:
+            continue
+        tol = 1e-12 * (1.0 + fabs(e[p]))
+        if c[p] * vu + d[p] * vx <= e[p] + tol:
+            continue
+        # the optimum is on the line c u + d x = e: p0 + t (du, dx)
+        pu = e[p] * c[p]
+        px = e[p] * d[p]
+        du = -d[p]
+        dx = c[p]
+        lo = -INFINITY
+        hi = INFINITY
+        # the box: |pu + t du| <= ubox, |px + t dx| <= xbox
+        if fabs(du) > 1e-15:
+            a = (ubox - pu) / du
+            b = (-ubox - pu) / du
+            lo = fmax(lo, a if a < b else b)
+            hi = fmin(hi, a if a > b else b)
+        elif fabs(pu) > ubox:
+            return False
+        if fabs(dx) > 1e-15:
+            a = (xbox - px) / dx
+            b = (-xbox - px) / dx
+            lo = fmax(lo, a if a < b else b)
+            hi = fmin(hi, a if a > b else b)
+        elif fabs(px) > xbox:
+            return False
+        for j in range(k):
+            q = order[j]
+            if q >= rows:
+                continue
+            a = c[q] * du + d[q] * dx
+            b = e[q] - c[q] * pu - d[q] * px
+            if fabs(a) <= 1e-13:  # parallel: the whole line is in or out of it
+                # out of a row facing the other way: the two exclude each other; out of one
+                # facing the same way only by rounding (the optimum met it, and broke row p)
+                if c[q] * c[p] + d[q] * d[p] < 0.0 and b < -1e-12 * (1.0 + fabs(e[q])):
+                    return False
+                continue
+            t = b / a
+            if a > 0.0:
+                hi = t if t < hi else hi
+            else:
+                lo = t if t > lo else lo
+        if lo > hi:
+            if lo - hi > 1e-12 * (1.0 + fabs(lo) + fabs(hi)):
+                return False
+            hi = lo
+        if sign * dx > 0.0:
+            t = hi
+        elif sign * dx < 0.0:
+            t = lo
+        else:
+            t = lo
+        vu = pu + t * du
+        vx = px + t * dx
+    best[0] = vx
+    return True
+
+
+cdef bint _project_seidel(Py_ssize_t rows, double* c, double* d, double* e,
+                          const Py_ssize_t* order, Py_ssize_t size, double ubox, double xbox,
+                          double* lo, double* hi) noexcept nogil:
+    """:func:`_project` by two planar LPs (:func:`_seidel_max`); the rows are scaled in place."""
+    cdef Py_ssize_t p
+    cdef double norm
+    for p in range(rows):
+        norm = sqrt(c[p] * c[p] + d[p] * d[p])
+        if norm > 0.0:
+            c[p] /= norm
+            d[p] /= norm
+            e[p] /= norm
+        elif e[p] < 0.0:
+            return False
+    if not _seidel_max(rows, c, d, e, order, size, 1.0, ubox, xbox, hi):
+        return False
+    if not _seidel_max(rows, c, d, e, order, size, -1.0, ubox, xbox, lo):
+        return False
+    return True
 
 
 cdef double _largest_u(Py_ssize_t rows, const double* c, const double* d, const double* e,
@@ -196,6 +310,21 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
         raise MemoryError()
     cdef double* d = c + size
     cdef double* e = c + 2 * size
+    cdef Py_ssize_t* order = <Py_ssize_t*>malloc(size * sizeof(Py_ssize_t))
+    cdef Py_ssize_t swap, k
+    cdef unsigned long long seed = 88172645463325252ULL
+    cdef double xmax, ubox
+    if order == NULL:
+        free(c)
+        raise MemoryError()
+    for k in range(size):  # a fixed pseudo-random order of the rows (Fisher-Yates, xorshift)
+        order[k] = k
+    for k in range(size - 1, 0, -1):
+        seed ^= seed << 13
+        seed ^= seed >> 7
+        seed ^= seed << 17
+        swap = <Py_ssize_t>(seed % <unsigned long long>(k + 1))
+        order[k], order[swap] = order[swap], order[k]
     try:
         with nogil:
             sets[n, 0] = 0.0
@@ -203,7 +332,17 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
             for i in range(n - 1, -1, -1):
                 rows = _stage_rows(grid, q1, q2, amax, vlim, i, sets[i + 1, 0], sets[i + 1, 1],
                                    c, d, e)
-                _project(rows, c, d, e, &lo, &hi)
+                xmax = _stage_xmax(c, d, e, rows)
+                if xmax < INFINITY:
+                    delta = grid[i + 1] - grid[i]
+                    ubox = 2.0 * fmax(fabs(sets[i + 1, 0] - xmax), fabs(sets[i + 1, 1])) / (
+                        2.0 * delta) + 1.0
+                    if not _project_seidel(rows, c, d, e, order, size, ubox, 2.0 * xmax + 1.0,
+                                           &lo, &hi):
+                        status = _EMPTY_SET
+                        break
+                else:
+                    _project(rows, c, d, e, &lo, &hi)
                 lo = 0.0 if lo < 0.0 else lo
                 tol = 1e-12 * (1.0 + fabs(hi))
                 if lo > hi + tol:
@@ -232,7 +371,136 @@ def reachability_profile(const double[::1] grid, const double[:, ::1] q1,
                     sd[i + 1] = sqrt(x)
     finally:
         free(c)
+        free(order)
     return status
+
+
+cdef inline void _ratios(double q1, double q2, double q3, double s1, double s2, double s3,
+                         const double* inv, double* acc) noexcept nogil:
+    """Raise ``acc`` (4,) to one coordinate's ``|rate| / limit`` (:func:`rate_ratios`).
+
+    ``inv``: that coordinate's ``1 / vmax, 1 / amax, 1 / jmax``.
+    """
+    cdef double x, bend = q3 * s1 * s1 * s1 + 3.0 * q2 * s1 * s2
+    x = fabs(q1 * s1) * inv[0]
+    acc[0] = x if x > acc[0] else acc[0]
+    x = fabs(q2 * s1 * s1 + q1 * s2) * inv[1]
+    acc[1] = x if x > acc[1] else acc[1]
+    x = fabs(bend + q1 * s3) * inv[2]
+    acc[2] = x if x > acc[2] else acc[2]
+    x = fabs(bend) * inv[2]
+    acc[3] = x if x > acc[3] else acc[3]
+
+
+cdef double* _inverse_limits(const double[::1] vmax, const double[::1] amax,
+                             const double[::1] jmax) except NULL:
+    """``1 / limit`` of each coordinate, (d, 3) row-major, for :func:`_ratios` (free it)."""
+    cdef Py_ssize_t d = vmax.shape[0], j
+    cdef double* inv = <double*>malloc(3 * (d if d > 0 else 1) * sizeof(double))
+    if inv == NULL:
+        raise MemoryError()
+    for j in range(d):
+        inv[3 * j] = 1.0 / vmax[j]
+        inv[3 * j + 1] = 1.0 / amax[j]
+        inv[3 * j + 2] = 1.0 / jmax[j]
+    return inv
+
+
+def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:, ::1] q3,
+                const double[::1] sd, const double[::1] sdd, const double[::1] sddd,
+                const double[::1] vmax, const double[::1] amax, const double[::1] jmax,
+                double[:, ::1] out):
+    """Per sample, the largest actuator rate over its limit along a timed path.
+
+    With ``q1, q2, q3`` the path's derivatives at the samples and ``sd, sdd,
+    sddd`` the timing's first three, the rates are ``q1 sd``, ``q2 sd^2 + q1
+    sdd`` and ``q3 sd^3 + 3 q2 sd sdd + q1 sddd`` (its first two terms: the
+    bends' jerk, which no smoothing window reduces).
+
+    Parameters
+    ----------
+    q1, q2, q3 : arrays, shape (k, d)
+    sd, sdd, sddd : arrays, shape (k,)
+    vmax, amax, jmax : arrays, shape (d,)
+        Limits (``inf``: none).
+    out : array, shape (k, 4)
+        Output: per sample the largest ``|rate| / limit`` over the
+        coordinates, of the velocity, the acceleration, the jerk and the
+        bends' jerk.
+    """
+    cdef Py_ssize_t k = q1.shape[0], d = q1.shape[1], i, j
+    cdef double acc[4]
+    cdef double* inv
+    if (q2.shape[0] != k or q3.shape[0] != k or q2.shape[1] != d or q3.shape[1] != d
+            or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
+            or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
+            or out.shape[0] != k or out.shape[1] != 4):
+        raise ValueError("rate_ratios: inconsistent shapes")
+    inv = _inverse_limits(vmax, amax, jmax)
+    with nogil:
+        for i in range(k):
+            acc[0] = acc[1] = acc[2] = acc[3] = 0.0
+            for j in range(d):
+                _ratios(q1[i, j], q2[i, j], q3[i, j], sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
+            out[i, 0] = acc[0]
+            out[i, 1] = acc[1]
+            out[i, 2] = acc[2]
+            out[i, 3] = acc[3]
+    free(inv)
+
+
+def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
+                      const double[::1] s, const double[::1] sd, const double[::1] sdd,
+                      const double[::1] sddd, const double[::1] vmax, const double[::1] amax,
+                      const double[::1] jmax, double[:, ::1] out):
+    """:func:`rate_ratios` of a piecewise cubic path, its derivatives evaluated here.
+
+    Parameters
+    ----------
+    breaks : array, shape (K + 1,)
+        Increasing breakpoints of the path.
+    coeffs : array, shape (4, K, d)
+        The pieces in ``scipy.interpolate.PPoly``'s layout: on piece ``p``,
+        ``q(s) = sum_m coeffs[m, p] (s - breaks[p])^(3 - m)``.
+    s : array, shape (k,)
+        Path parameters of the samples (clipped to the breaks).
+    sd, sdd, sddd, vmax, amax, jmax, out
+        As :func:`rate_ratios`.
+    """
+    cdef Py_ssize_t k = s.shape[0], npiece = coeffs.shape[1], d = coeffs.shape[2], i, j, lo, hi, mid
+    cdef double x, h, c0, c1, c2
+    cdef double acc[4]
+    cdef double* inv
+    if (coeffs.shape[0] != 4 or breaks.shape[0] != npiece + 1 or npiece < 1
+            or sd.shape[0] != k or sdd.shape[0] != k or sddd.shape[0] != k
+            or vmax.shape[0] != d or amax.shape[0] != d or jmax.shape[0] != d
+            or out.shape[0] != k or out.shape[1] != 4):
+        raise ValueError("cubic_rate_ratios: inconsistent shapes")
+    inv = _inverse_limits(vmax, amax, jmax)
+    with nogil:
+        for i in range(k):
+            x = fmin(fmax(s[i], breaks[0]), breaks[npiece])
+            lo = 0
+            hi = npiece - 1
+            while lo < hi:  # the last piece whose start is at most x
+                mid = (lo + hi + 1) // 2
+                if breaks[mid] <= x:
+                    lo = mid
+                else:
+                    hi = mid - 1
+            h = x - breaks[lo]
+            acc[0] = acc[1] = acc[2] = acc[3] = 0.0
+            for j in range(d):
+                c0 = coeffs[0, lo, j]
+                c1 = coeffs[1, lo, j]
+                c2 = coeffs[2, lo, j]
+                _ratios((3.0 * c0 * h + 2.0 * c1) * h + c2, 6.0 * c0 * h + 2.0 * c1, 6.0 * c0,
+                        sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
+            out[i, 0] = acc[0]
+            out[i, 1] = acc[1]
+            out[i, 2] = acc[2]
+            out[i, 3] = acc[3]
+    free(inv)
 
 
 def capped_sample_margins(const double[::1] p, const double[:, :, ::1] act,

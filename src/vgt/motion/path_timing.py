@@ -81,6 +81,7 @@ class PathTiming:
     _sd: PPoly
     _s: PPoly
     _ss: PPoly
+    _acc: PPoly  # the derivative of _sd
 
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``s``, ``s'``, ``s''``, ``s'''`` at times ``t`` (clipped to ``[0, T]``), each (k,)."""
@@ -89,7 +90,7 @@ class PathTiming:
         s = self._position(t)
         sd = (self._s(t) - self._s(t - tau)) / tau
         sdd = (self._sd(t) - self._sd(t - tau)) / tau
-        acc = self._sd.derivative()
+        acc = self._acc
         sddd = (acc(t) - acc(t - tau)) / tau
         return s, sd, sdd, sddd
 
@@ -144,32 +145,40 @@ def _timing(grid, sd, tau, length, scale=(1.0, 1.0), peaks=(0.0, 0.0, 0.0)) -> P
     sd_poly, total = _build(grid, sd, tau)
     s_poly = sd_poly.antiderivative()
     return PathTiming(
-        total + tau, tau, length, total, scale, peaks, sd_poly, s_poly, s_poly.antiderivative()
-    )
+        total + tau, tau, length, total, scale, peaks, sd_poly, s_poly, s_poly.antiderivative(),
+        sd_poly.derivative(),
+    )  # fmt: skip
 
 
-def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax) -> dict:
+def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax, pieces=None) -> dict:
     """Per-sample ``|rate| / limit`` on a dense time grid (>= 4000 samples, <= 1 ms apart).
 
     Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
     ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
     which a wider window does not reduce; ``lo`` and ``hi``, the path
     parameters ``tau`` before and after each sample, the stretch on which a
-    change of the velocity limit acts on that sample.
+    change of the velocity limit acts on that sample. ``pieces``: the path as
+    a piecewise cubic (:func:`time_path`), evaluated in the kernel.
     """
     n = max(4000, int(np.ceil(timing.duration / 1e-3)))
     t = np.linspace(0.0, timing.duration, n + 1)
-    out = {key: np.empty(t.size) for key in ("v", "a", "j", "bends")}
-    for lo in range(0, t.size, _CHUNK):  # chunks of samples: the (k, d) temporaries stay small
+    out = {}
+    ratios = np.empty((t.size, 4))
+    c = np.ascontiguousarray
+    vlim, alim, jlim = (c(x, dtype=float) for x in (vmax, amax, jmax))
+    if pieces is not None:  # a piecewise cubic: its derivatives in the kernel too
+        s, sd, sdd, sddd = timing.at(t)
+        breaks, coeffs = (c(x, dtype=float) for x in pieces)
+        kmotion.cubic_rate_ratios(
+            breaks, coeffs, c(s), c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios
+        )
+    for lo in range(0, t.size if pieces is None else 0, _CHUNK):  # chunks: (k, d) stay small
         sl = slice(lo, lo + _CHUNK)
         s, sd, sdd, sddd = timing.at(t[sl])
-        q1, q2, q3 = path(s, 1), path(s, 2), path(s, 3)
-        sd, sdd, sddd = sd[:, None], sdd[:, None], sddd[:, None]
-        bends = q3 * sd**3 + 3.0 * q2 * sd * sdd
-        out["v"][sl] = (np.abs(q1 * sd) / vmax).max(axis=1)
-        out["a"][sl] = (np.abs(q2 * sd**2 + q1 * sdd) / amax).max(axis=1)
-        out["j"][sl] = (np.abs(bends + q1 * sddd) / jmax).max(axis=1)
-        out["bends"][sl] = (np.abs(bends) / jmax).max(axis=1)
+        q1, q2, q3 = (c(path(s, k), dtype=float) for k in (1, 2, 3))
+        kmotion.rate_ratios(q1, q2, q3, c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios[sl])
+    for k, key in enumerate(("v", "a", "j", "bends")):
+        out[key] = ratios[:, k]
     out["lo"] = timing.position(t - timing.tau)
     out["hi"] = timing.position(t + timing.tau)
     return out
@@ -209,6 +218,7 @@ def time_path(
     jmax,
     *,
     knots=None,
+    pieces=None,
     grid_points: int = 400,
     target: float = 0.999,
     max_rounds: int = 24,
@@ -227,6 +237,10 @@ def time_path(
         Limits per coordinate (per s, s^2, s^3); ``inf`` for none.
     knots : array, optional
         Parameters where the path's third derivative jumps; added to the grid.
+    pieces : (array (K + 1,), array (4, K, d)), optional
+        The same path as a piecewise cubic, breakpoints and coefficients in
+        ``scipy.interpolate.PPoly``'s layout: the dense check then evaluates
+        its derivatives in the kernel (``vgt.kernels.motion.cubic_rate_ratios``).
     grid_points : int
         TOPP-RA grid size.
     target : float
@@ -254,7 +268,7 @@ def time_path(
     for round_ in range(max_rounds):
         aim = 1.0 if round_ == 0 else 0.998  # later: a little below, the averaging moves it
         sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
-        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax)
+        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax, pieces)
         peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
         if max(peaks) <= target * (1.0 + 1e-9):  # rounding: a rescaled limit lands on target
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)

@@ -5,11 +5,16 @@ r"""Tip-path tracking: the tip along a polyline, the rest of the truss clear.
 1. **Geometry: differential IK along the arc length.** From a configuration
    whose tip is on the first vertex, the arc length ``sigma`` advances in
    steps of at most ``step`` (every vertex is a step end). At each step the
-   target is the path point at the new ``sigma`` (and its normal), and QP
-   steps (:func:`~vgt.motion.diff_ik.ik_step`: tip task, stroke and step
-   bounds, velocity dampers on the member-obstacle margins, mid-stroke, least
-   motion and clearance as secondary goals) are repeated from there until the
-   tip is within ``tolerance / 20`` of it. Each step aims at the path itself,
+   target is the path point at the new ``sigma`` (and its normal), and
+   differential-IK steps are repeated from there until the tip is within
+   ``tolerance / 20`` of it. Each step is the real-time servo's tick
+   (:meth:`vgt.motion.servo.Servo.step_from`: the compiled chain model's
+   tip, Jacobians and near pairs, the kernel ``vgt.kernels.servo``'s QP data
+   and command, the QP on DAQP) from the configuration at rest, with the
+   step bound ``max_step`` as its velocity bound, an acceleration bound that
+   never binds, the stroke, and its velocity dampers on the member x obstacle
+   and self pairs within ``influence`` of their floors (``damper``: the
+   fraction of a gap a step may close). Each step aims at the path itself,
    not at the previous tip plus a displacement, so errors are re-projected
    onto the path and never accumulate.
 2. **A C2 curve through the IK configurations**
@@ -34,18 +39,20 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..chain import chain_fk
 from ..errors import InputError, PlanningError
+from ..kernels import servo as ks
 from ..scene import MotionLimits, Scene
-from .clearance import margin, sample_clearances
-from .diff_ik import DEFAULT_SOLVER, StepWeights, ik_step
+from ..truss import self_clearance, truss_members
+from .clearance import combined_margin, segment_clearances
 from .force_check import certify_forces, sample_force_margins
 from .path_timing import PathTiming, time_path
+from .servo import Servo, ServoOptions
 from .smooth import smooth_motion, timed_spline_evaluator
 from .spline import ActuatorSpline
 from .tip_path import TipPath
@@ -55,7 +62,7 @@ __all__ = ["TrackOptions", "track"]
 
 REASONS = {
     "stroke": "an actuator is at the end of its stroke (the path leaves the reach)",
-    "obstacle": "an obstacle blocks the arm (the clearance dampers hold it back)",
+    "obstacle": "an obstacle or the arm itself blocks the arm (the clearance dampers hold it back)",
     "step": "the step does not converge (the path is too sharp for the arm here)",
     "": "the tip does not converge to the path",
     "collision": "the curve between IK configurations is not clear",
@@ -87,9 +94,11 @@ class TrackOptions:
         The arm stops at every vertex where the path turns by more than this
         (degrees): a C2 curve cannot turn a sharp corner within a small
         tolerance; between such corners it never stops.
-    solver : str
-        ``qpsolvers`` solver (``diff_ik.DEFAULT_SOLVER``, DAQP, by default).
-    weights : StepWeights
+    influence : float
+        The steps' dampers act on the pairs within this fraction of the batten
+        of their floors (the required clearance and self-clearance).
+    damper : float
+        The fraction of a pair's gap one step may close (the servo's ``xi``, in (0, 1]).
     """
 
     tolerance: float = 0.1
@@ -99,8 +108,8 @@ class TrackOptions:
     corrections: int = 12
     refinements: int = 6
     corner_deg: float = 10.0
-    solver: str = DEFAULT_SOLVER
-    weights: StepWeights = field(default_factory=StepWeights)
+    influence: float = 0.15
+    damper: float = 0.5
 
 
 @dataclass
@@ -110,25 +119,51 @@ class _March:
     failure: dict | None = None
 
 
-def _converge(scene, tp: TipPath, q, sigma, opts: TrackOptions, max_dq) -> tuple:
-    """QP steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
+#: The march's reason for each ``vgt.kernels.servo.TICK_*`` code of a step that does not land.
+_HELD = {
+    ks.TICK_TRACKING: "",
+    ks.TICK_BLOCKED: "obstacle",
+    ks.TICK_LIMIT: "stroke",
+    ks.TICK_ACCELERATING: "step",
+    ks.TICK_NO_PROGRESS: "step",
+}
+
+
+def _stepper(scene: Scene, q: np.ndarray, opts: TrackOptions, max_dq: float) -> Servo:
+    """The servo whose ticks are the march's steps (module docstring), at ``q``.
+
+    One tick per second: ``max_velocity`` is the step bound ``max_dq``, and
+    ``max_acceleration`` twice it, so that no step from rest meets it. The
+    force limit is not a row of the steps: the trajectory's force certificate
+    judges it (``status`` ``"force_violation"``). Raises InputError where ``q``
+    is not clear.
+    """
+    from dataclasses import replace
+
+    lim = MotionLimits(max_dq, 2.0 * max_dq, scene.motion.max_jerk)
+    sc = replace(scene, motion=lim, loads=None)
+    return Servo(sc, q, rate_hz=1.0, options=ServoOptions(xi=opts.damper))
+
+
+def _converge(servo: Servo, tp: TipPath, q, sigma, opts: TrackOptions) -> tuple:
+    """Steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
     target = tp.point(sigma)[0]
     normals = tp.normal(sigma)
     normal = None if normals is None else normals[0]
+    within = opts.influence * servo.scene.module.batten
     active = ""
-    for it in range(opts.corrections):
-        st = ik_step(scene, q, target, normal, max_step=max_dq, weights=opts.weights,
-                     solver=opts.solver, secondary=it == 0)  # fmt: skip
-        err = np.linalg.norm(st.tip - target)
-        n_err = 0.0 if normal is None else np.linalg.norm(st.normal - normal)
-        if err <= opts.tolerance / 20 and n_err <= 1e-3:
-            return (q, None) if st.margin >= 0 else (q, "collision")
-        active = "obstacle" if "obstacle" in (active, st.active) else st.active
+    settle = (opts.tolerance / 20, 1e-3)
+    for _ in range(opts.corrections):
+        st = servo.step_from(q, target, normal, within, settle)
+        if st.settled:
+            return (q, None) if min(st.margin, st.self_margin) >= 0 else (q, "collision")
+        held = _HELD[st.code]
+        active = "obstacle" if "obstacle" in (active, held) else held
         q = q + st.dq
     return q, active
 
 
-def _march(scene, tp: TipPath, q0, opts: TrackOptions, step, max_dq) -> _March:
+def _march(servo: Servo, tp: TipPath, q0, opts: TrackOptions, step) -> _March:
     """Differential IK along the arc length, vertex ends included."""
     pieces = np.maximum(1, np.ceil(np.diff(tp.arc) / step)).astype(int)
     ends = zip(tp.arc[:-1], tp.arc[1:], pieces, strict=True)
@@ -139,7 +174,7 @@ def _march(scene, tp: TipPath, q0, opts: TrackOptions, step, max_dq) -> _March:
     q = q0
     for sigma in grid:
         try:
-            q_new, why = _converge(scene, tp, q, sigma, opts, max_dq)
+            q_new, why = _converge(servo, tp, q, sigma, opts)
         except (PlanningError, ValueError) as err:  # QP infeasible, or not assembled
             q_new, why = q, f"step QP failed: {err}"
         if why is not None:
@@ -173,7 +208,9 @@ def _bad_pieces(scene, tp: TipPath, spline: ActuatorSpline, tol: float) -> dict:
     return bad
 
 
-def _refine(scene, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOptions, max_dq):
+def _refine(
+    scene: Scene, servo: Servo, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOptions
+):
     """A curve through IK configurations ``qs`` at arc lengths ``sig``, refined where it fails.
 
     Returns (spline or None, arc lengths of its knots, failure or None); on a
@@ -189,7 +226,7 @@ def _refine(scene, tp: TipPath, sig: np.ndarray, qs: np.ndarray, opts: TrackOpti
         for i in sorted(bad):
             mid = 0.5 * (sig[i] + sig[i + 1])
             guess = spline(0.5 * (spline.knots[i] + spline.knots[i + 1]))[0]
-            q_mid, why = _converge(scene, tp, guess, mid, opts, max_dq)
+            q_mid, why = _converge(servo, tp, guess, mid, opts)
             if why is not None:
                 bad = {i: why}
                 break
@@ -222,7 +259,9 @@ def _time(scene, spline: ActuatorSpline, lim: MotionLimits, speed) -> PathTiming
     d = spline.dof
     v, a, j = (np.full(d, x) for x in (lim.max_velocity, lim.max_acceleration, lim.max_jerk))
     if speed is None:
-        return time_path(spline.flat, spline.length, v, a, j, knots=spline.knots)
+        return time_path(
+            spline.flat, spline.length, v, a, j, knots=spline.knots, pieces=spline.pieces
+        )
     ends = zip(spline.knots[:-1], spline.knots[1:], strict=True)
     s = np.unique(np.concatenate([np.linspace(k0, k1, 33) for k0, k1 in ends]))
     tips = chain_fk(scene.module, spline(s)).nodes[:, -1]
@@ -283,14 +322,18 @@ def _geometry(scene, tp: TipPath, q_start, opts: TrackOptions):
     step = opts.step or 0.05 * scene.module.batten
     lo, hi = scene.module.stroke
     max_dq = opts.max_step or 0.02 * (hi - lo)
-    march = _march(scene, tp, q_start, opts, step, max_dq)
+    try:
+        servo = _stepper(scene, q_start, opts, max_dq)
+    except InputError as err:  # the start is not clear (of an obstacle or of itself)
+        return [], {"arc_length": 0.0, "reason": "collision", "detail": str(err)}
+    march = _march(servo, tp, q_start, opts, step)
     sig, qs = np.array(march.sigma), np.array(march.configs)
     if len(qs) < 2:
         return [], march.failure
     ends = [0, *_corners(tp, sig, opts.corner_deg), len(sig) - 1]
     pieces = []
     for a, b in itertools.pairwise(ends):
-        spline, knots, failure = _refine(scene, tp, sig[a : b + 1], qs[a : b + 1], opts, max_dq)
+        spline, knots, failure = _refine(scene, servo, tp, sig[a : b + 1], qs[a : b + 1], opts)
         if spline is not None:
             pieces.append((spline, knots))
         if failure is not None:
@@ -369,6 +412,9 @@ def track(
         it (``info["track_start_s"]`` is when the tracking begins). On a
         failure ``success`` is False, ``status`` says why, and ``info["failure"]``
         holds ``arc_length`` and ``reason``; the samples are the part that worked.
+        ``info["stage_times_s"]``: seconds of the approach move, the geometry
+        (the march and the curve's refinement), the timing and the samples
+        with their checks.
 
     Raises
     ------
@@ -386,10 +432,12 @@ def track(
     lim = scene.motion if limits is None else limits
     q0 = scene.start_actuators
     approach, q_start, failure = _approach(scene, q0, tp, opts, rate_hz)
+    stages = {"approach": time.perf_counter() - t0}
     pieces: list = []
     if failure is None:
         pieces, failure = _geometry(scene, tp, q_start, opts)
-    return _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0)
+    stages["geometry"] = time.perf_counter() - t0 - stages["approach"]
+    return _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, (t0, stages))
 
 
 def _status(failure: dict | None) -> tuple[str, str]:
@@ -419,9 +467,15 @@ def _timed_pieces(scene, pieces, lim, opts):
     return parts, None
 
 
-def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Trajectory:
-    """Time, sample and judge the trajectory; the part that worked on a failure."""
+def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, clock) -> Trajectory:
+    """Time, sample and judge the trajectory; the part that worked on a failure.
+
+    ``clock``: the start time and the stage times so far (``info["stage_times_s"]``).
+    """
+    t0, stages = clock
+    t1 = time.perf_counter()
     parts, fail_t = _timed_pieces(scene, pieces, lim, opts)
+    stages["timing"] = time.perf_counter() - t1
     failure = failure or fail_t
     knots = [k for _, k in pieces[: len(parts)]]
     if not parts and approach is None:
@@ -438,8 +492,13 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         rates = evaluator(t)
         rates[0][-1] = parts[-1][0].configs[-1]
         rates[0][0] = scene.start_actuators
-    nodes = chain_fk(scene.module, rates[0]).nodes
-    clear, own = sample_clearances(scene, rates[0])
+    pose = chain_fk(scene.module, rates[0])  # one forward kinematics for the nodes and members
+    nodes = pose.nodes
+    if scene.obstacles:
+        clear, own = segment_clearances(scene, truss_members(scene.module, pose=pose).segments)
+    else:  # the self-clearance alone, from the joints (no member segments to build)
+        clear = np.full(len(rates[0]), np.inf)
+        own = self_clearance(scene.module, radius=scene.planner.member_radius, pose=pose)
     tip_err, _ = tp.closest(nodes[:, -1])
     n_knots = sum(len(k) for k in knots)
     if failure is None and evaluator is not None:  # judge the tracked part densely
@@ -463,10 +522,12 @@ def _result(scene, tp, approach, pieces, failure, lim, opts, rate_hz, t0) -> Tra
         "corner_stop_times_s": list(t_a + np.cumsum([p[1].duration for p in parts])[:-1]),
         "ik_configurations": n_knots,
         "planning_time_s": time.perf_counter() - t0,
+        "stage_times_s": dict(stages, samples=time.perf_counter() - t1 - stages["timing"]),
     }
     if failure is not None:
         info["failure"] = dict(failure, why=why)
-    if margin(scene, rates[0]).min() < 0 and failure is None:  # a last guard, never expected
+    least = combined_margin(scene, clear - scene.planner.clearance, own)
+    if least.min() < 0 and failure is None:  # a last guard, never expected
         status, msg = "blocked", "a sample of the trajectory is not clear"
     forces = sample_force_margins(scene, rates[0])
     check = None
