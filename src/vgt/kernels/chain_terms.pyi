@@ -5,9 +5,6 @@ import numpy as np
 def frame_rates(
     parent: np.ndarray, dtop: np.ndarray, om_loc: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]: ...
-def tip_normal_jacobians(
-    w_pos: np.ndarray, w_rot: np.ndarray, nodes: np.ndarray, tip: np.ndarray, normal: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 def pair_rows(
     points: np.ndarray,
     ia: np.ndarray,
@@ -54,17 +51,6 @@ def tip_normal_terms(
     normal_jac: np.ndarray,
     mu_n: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]: ...
-def diagonal_block(
-    j: int,
-    omega: np.ndarray,
-    parent: np.ndarray,
-    d2top: np.ndarray,
-    domega: np.ndarray,
-    m_d2: np.ndarray,
-    q: np.ndarray,
-    mm: np.ndarray,
-    out: np.ndarray,
-) -> None: ...
 def weighted_hessian(
     omega: np.ndarray,
     nodes: np.ndarray,

@@ -388,27 +388,6 @@ def frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
     return w_pos, w_rot
 
 
-def tip_normal_jacobians(const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
-                         const double[:, ::1] nodes, const double[::1] tip,
-                         const double[::1] normal):
-    """``(tip_jacobian, omega, normal_jacobian)``, each (3, 3n).
-
-    ``d tip / d l_jk = v_jk + omega_jk x (tip - O_{j+1})``, ``d n / d l_jk =
-    omega_jk x n``; ``w_pos``, ``w_rot`` (n, 3, 3) of :func:`frame_rates`,
-    ``nodes`` (n, 3) the tops ``O_{j+1}``, ``tip``, ``normal`` (3,).
-    """
-    cdef Py_ssize_t n = nodes.shape[0]
-    _check_rows("w_pos", w_pos.shape[0], n)
-    _check_rows("w_rot", w_rot.shape[0], n)
-    _check_rows("tip", tip.shape[0], 3)
-    _check_rows("normal", normal.shape[0], 3)
-    jt = np.empty((3, 3 * n))
-    om = np.empty((3, 3 * n))
-    jn = np.empty((3, 3 * n))
-    _tip_normal_jacobians(w_pos, w_rot, nodes, tip, normal, jt, om, jn)
-    return jt, om, jn
-
-
 def pair_rows(const double[:, ::1] points, const int64_t[::1] ia, const double[:, ::1] ga,
               const int64_t[::1] ib, const double[:, ::1] gb, const double[:, ::1] nodes,
               const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
@@ -491,21 +470,6 @@ def tip_normal_terms(Py_ssize_t count, Py_ssize_t n, const double[::1] tip,
     t = _tip_normal_terms(n, tip, tip_jac, mu_t, normal, normal_jac, mu_n, jacs, pts,
                           is_dir.view(np.uint8), levels, mus)
     return jacs, pts, is_dir, levels, mus, t
-
-
-def diagonal_block(Py_ssize_t j, const double[:, ::1] omega, const double[:, :, ::1] parent,
-                   const double[:, :, :, ::1] d2top, const double[:, :, :, ::1] domega,
-                   const double[:, ::1] m_d2, const double[:, ::1] q,
-                   const double[:, :, ::1] mm, double[:, ::1] out):
-    """Module ``j``'s own block (3, 3) of :func:`weighted_hessian`, into ``out`` (not symmetrised).
-
-    ``m_d2``, ``q``, ``mm`` are :func:`term_sums`' per-module sums.
-    """
-    if out.shape[0] != 3 or out.shape[1] != 3:
-        raise ValueError(f"out: expected shape (3, 3), got ({out.shape[0]}, {out.shape[1]})")
-    if not 0 <= j < parent.shape[0]:
-        raise ValueError(f"j: {j} is outside [0, {parent.shape[0]})")
-    _diagonal_block(j, omega, parent, d2top, domega, m_d2, q, mm, &out[0, 0])
 
 
 def weighted_hessian(const double[:, ::1] omega, const double[:, ::1] nodes,

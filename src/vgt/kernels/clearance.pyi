@@ -13,25 +13,6 @@ def screen_pairs(
     ob_radius: np.ndarray,
     within: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
-def pair_hessian(
-    a: np.ndarray,
-    b: np.ndarray,
-    ga: np.ndarray,
-    gb: np.ndarray,
-    kind: int,
-    params: np.ndarray,
-    h: float,
-) -> np.ndarray: ...
-def own_block(
-    idx: int,
-    mu: np.ndarray,
-    n: int,
-    parent: np.ndarray,
-    d2g: np.ndarray,
-    d2h: np.ndarray,
-    local: np.ndarray,
-    blk: np.ndarray,
-) -> int: ...
 def clearance_world(
     points: np.ndarray,
     ia: np.ndarray,

@@ -474,43 +474,6 @@ def screen_pairs(const double[:, ::1] points, const int64_t[:, ::1] member_index
     return pairs[:r], dist[:r], ga[:r], gb[:r]
 
 
-def pair_hessian(const double[::1] a, const double[::1] b, const double[::1] ga,
-                 const double[::1] gb, int64_t kind, const double[::1] params, double h):
-    """Hessian (6, 6) of a member's distance w.r.t. its end points ``a``, ``b`` (3,) each.
-
-    ``ga``, ``gb`` are the distance's gradients at the ends; the closest point
-    ``c = a + t (b - a)`` takes ``t`` from their norms, the point distance's
-    Hessian there central differences of step ``h`` (length); then the
-    Hessian of the segment's minimum through it.
-    """
-    for name, got in (("a", a.shape[0]), ("b", b.shape[0]), ("ga", ga.shape[0]),
-                      ("gb", gb.shape[0])):
-        _check_rows(name, got, 3)
-    h6 = np.empty((6, 6))
-    cdef double[:, ::1] out = h6
-    _pair_hessian(&a[0], &b[0], &ga[0], &gb[0], kind, &params[0], h, &out[0, 0])
-    return h6
-
-
-def own_block(int64_t idx, const double[::1] mu, Py_ssize_t n, const double[:, :, ::1] parent,
-              const double[:, :, :, :, ::1] d2g, const double[:, :, :, :, ::1] d2h,
-              const int64_t[::1] local, double[:, ::1] blk):
-    """``mu . d^2 p / dl_m^2`` (3, 3, symmetrised) of joint ``idx`` into ``blk``; returns ``m``.
-
-    ``m`` is the joint's own module (-1, ``blk`` untouched: a frame vertex has
-    none); ``d2g``, ``d2h`` (n, 3, 3, 3, 3) the middle joints' second
-    derivatives in their module's frame.
-    """
-    if blk.shape[0] != 3 or blk.shape[1] != 3:
-        raise ValueError(f"blk: expected shape (3, 3), got ({blk.shape[0]}, {blk.shape[1]})")
-    _check_rows("mu", mu.shape[0], 3)
-    if not 0 <= idx < local.shape[0]:
-        raise ValueError(f"idx: {idx} is outside [0, {local.shape[0]})")
-    for name, got in (("parent", parent.shape[0]), ("d2g", d2g.shape[0]), ("d2h", d2h.shape[0])):
-        _check_rows(name + " (modules)", got, n)
-    return _own_block(idx, &mu[0], n, parent, d2g, d2h, local, &blk[0, 0])
-
-
 def clearance_world(const double[:, ::1] points, const int64_t[::1] ia, const int64_t[::1] ib,
                     const int64_t[::1] obs, const double[:, ::1] ga, const double[:, ::1] gb,
                     const double[::1] w, const int64_t[::1] kinds, const double[:, ::1] params,

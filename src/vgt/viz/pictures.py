@@ -83,7 +83,8 @@ def plot_slice(res, axis: int = 2, axes=None):
             color=color,
             label=f"{name} ({int(sel.sum())})",
         )
-    ax.legend(fontsize=7, loc="best")
+    if label.size:  # a slice with no targets has nothing to label
+        ax.legend(fontsize=7, loc="best")
     ax.set_title("status")
     _clearance_panel(
         axes[1],
