@@ -87,8 +87,10 @@ def test_where_the_least_motion_plan_overloads_the_plan_finds_one_within_the_lim
     scene = _loaded(vgt.paper_example(), limit)
     res = vgt.plan(scene, TARGET)
     assert res.success, res.message
-    assert res.message.startswith("The structured plan overloads")
-    assert res.diagnostics["force_fallback"] is True
+    # the structured SQP's own force rows found it (no SLSQP fallback), on the limit
+    assert res.diagnostics["planner"] == "structured"
+    assert res.diagnostics["force_fallback"] is False
+    assert res.diagnostics["force_rows_active"] is True
     # re-checked from scratch: the oracle's kinematics and distances, the oracle's forces
     chk = check_reference(scene, TARGET, res.actuators)
     assert chk is not None and not [v for v in chk.violations if not v[0].startswith("force")]
@@ -104,7 +106,6 @@ def test_a_limit_no_configuration_meets_is_never_a_success():
     scene = _loaded(vgt.paper_example(), 2000.0)
     res = vgt.plan(scene, TARGET)
     assert not res.success
-    assert res.message.startswith("The structured plan overloads")
     if res.status == "force_violation":
         assert "force of" in res.message
     forces = _oracle_forces(scene, res.actuators)

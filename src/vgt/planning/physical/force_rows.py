@@ -35,7 +35,7 @@ from ...chain import ChainPose
 from ...geometry import ModuleGeometry
 from ...module import cross3
 
-__all__ = ["force_jacobian", "module_second"]
+__all__ = ["force_jacobian", "force_jacobian_at", "module_second"]
 
 
 def module_second(
@@ -83,9 +83,45 @@ def force_jacobian(
         Row ``3 j + b``: the force of actuator ``b`` of module ``j``; column
         ``3 i + a``: the actuator it is differentiated by (force per length).
     """
+    parent = np.concatenate([np.eye(3)[None], pose.rotations[:-1]])
+    return force_jacobian_at(
+        geom, actuators, pose.angles, parent, pose.nodes, tip_jacobian, tip_omega, wrench
+    )
+
+
+def force_jacobian_at(
+    geom: ModuleGeometry,
+    actuators: np.ndarray,
+    angles: np.ndarray,
+    parent: np.ndarray,
+    nodes: np.ndarray,
+    tip_jacobian: np.ndarray,
+    tip_omega: np.ndarray,
+    wrench: np.ndarray,
+) -> np.ndarray:
+    """:func:`force_jacobian` from the pose's parts (as a chain point holds them).
+
+    Parameters
+    ----------
+    geom : ModuleGeometry
+    actuators : array, shape (n, 3)
+    angles : array, shape (n, 3)
+        The modules' face angles (rad).
+    parent : array, shape (n, 3, 3)
+        World rotations of the modules' base frames ``R_0 = I, R_1 .. R_{n-1}``.
+    nodes : array, shape (n, 3)
+        World top centres ``O_1 .. O_n``.
+    tip_jacobian, tip_omega, wrench
+        As :func:`force_jacobian`.
+
+    Returns
+    -------
+    array, shape (3n, 3n)
+        As :func:`force_jacobian`.
+    """
     n = actuators.shape[0]
     force, moment = wrench[:3], wrench[3:]
-    d2top, domega = module_second(geom, actuators, pose.angles)  # local frames
+    d2top, domega = module_second(geom, actuators, angles)  # local frames
     col, om = tip_jacobian, tip_omega
     up = cross3(col.T, force) + cross3(om.T, moment)  # (3n, 3): c x F + omega x M
     down = cross3(force, om.T)  # (3n, 3): F x omega
@@ -94,11 +130,10 @@ def force_jacobian(
     upper = down @ col  # [jb, ia] = c_ia . (F x omega_jb)
     out = np.where(blk[None, :] < blk[:, None], lower, 0.0)
     out += np.where(blk[None, :] > blk[:, None], upper, 0.0)
-    parent = np.concatenate([np.eye(3)[None], pose.rotations[:-1]])
     # the blocks of one module, F . d c + M . d omega, as triple products:
     # F . (R d2Ot) = (R^T F) . d2Ot; F . (R dw_b x L) + M . R dw_b = (R^T (L x F + M)) . dw_b;
     # F . (omega_b x (omega_a x L)) = (omega_a x L) . (F x omega_b)
-    ell = pose.nodes[-1] - pose.nodes  # L = O_n - O_j, (j, coord)
+    ell = nodes[-1] - nodes  # L = O_n - O_j, (j, coord)
     own = om.T.reshape(n, 3, 3)  # omega_a of module j, (j, a, coord)
     turn = cross3(own, ell[:, None, :])  # omega_a x L, (j, a, coord)
     f_local = np.einsum("jik,i->jk", parent, force)

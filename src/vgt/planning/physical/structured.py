@@ -69,21 +69,26 @@ Strategy:
    way), unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and
    ``diagnostics["fallback"]`` whether this was a fallback.
-6. With ``[loads] actuator_force_max`` in the scene: the structured SQP has
-   no force rows yet, so it plans without the limit and its answer is then
-   checked with it, from scratch. An answer that overloads an actuator is
-   not returned: the SLSQP planner, whose problem has the hard rows
-   ``|f_i| <= actuator_force_max`` with exact gradients
-   (:mod:`~vgt.planning.physical.force_rows`), solves from it first, then
-   from its own starts (whatever ``reference`` says); the result's message
-   begins "The structured plan overloads ..." and
-   ``diagnostics["force_fallback"]`` is True.
+6. With ``[loads] actuator_force_max`` in the scene the structured SQP has
+   the force rows ``|f_i| <= actuator_force_max`` with exact gradients
+   (:class:`~vgt.planning.physical.structured_sqp.StructuredProblem`,
+   :mod:`~vgt.planning.physical.force_rows`), and its answer's check from
+   scratch includes the limit; ``diagnostics["force_rows"]`` is True and
+   ``diagnostics["force_rows_active"]`` says whether the answer is on the
+   limit (its least force margin within ``FORCE_ACTIVE`` of
+   ``actuator_force_max``). Its answer is judged against the limit once more
+   here, from scratch: one that still overloads an actuator (a structured
+   search whose best configuration, not a success, is over the limit) is
+   not returned; the SLSQP planner, whose problem has the same rows, solves
+   from it first, then from its own starts (whatever ``reference`` says); the
+   result's message begins "The structured plan overloads ..." and
+   ``diagnostics["force_fallback"]`` is True. That is the last resort: the
+   other fallbacks of 5 are the structured search's as without a limit.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 
@@ -150,13 +155,14 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     if options.solver != "slsqp":
         from .structured_search import search  # imported only when a plan searches
 
-        # the structured SQP has no force rows (yet): it plans without the limit, and its
-        # answer is judged with it, from scratch, here
         with single_blas_thread():
-            res, kept = search(_without_force_limit(scene), target, start, opts, t0)
+            res, kept = search(scene, target, start, opts, t0)
         if _force_limited(scene):
             res, overload = _judge_forces(scene, target, res)
             kept = _judge_forces(scene, target, kept)[0]
+            for got in (res, kept):
+                if got is not None:
+                    _force_diagnostics(scene, got, fallback=False)
     if res is None:
         rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
@@ -165,6 +171,8 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
         res.diagnostics["planner"] = "slsqp"
         res.diagnostics["fallback"] = options.solver != "slsqp"
         res.diagnostics["force_fallback"] = overload is not None
+        if _force_limited(scene):
+            _force_diagnostics(scene, res, fallback=overload is not None)
         if overload is not None:
             res.message = (
                 f"The structured plan overloads {overload[1]}, so the SLSQP planner with "
@@ -181,12 +189,19 @@ def _force_limited(scene: Scene) -> bool:
     return scene.loads is not None and scene.loads.actuator_force_max is not None
 
 
-def _without_force_limit(scene: Scene) -> Scene:
-    """``scene`` without ``[loads] actuator_force_max`` (itself when it has none)."""
-    if not _force_limited(scene):
-        return scene
-    assert scene.loads is not None
-    return replace(scene, loads=replace(scene.loads, actuator_force_max=None))
+#: A force-limited answer is on its limit (``diagnostics["force_rows_active"]``) when its
+#: least force margin is at most this share of ``actuator_force_max``.
+FORCE_ACTIVE = 1e-6
+
+
+def _force_diagnostics(scene: Scene, res: PhysicalPlanResult, fallback: bool) -> None:
+    """``force_rows``, ``force_rows_active`` and ``force_fallback`` of a force-limited answer."""
+    assert scene.loads is not None and scene.loads.actuator_force_max is not None
+    limit = scene.loads.actuator_force_max
+    margin = res.force_margin
+    res.diagnostics["force_rows"] = True
+    res.diagnostics["force_rows_active"] = margin is not None and margin <= FORCE_ACTIVE * limit
+    res.diagnostics["force_fallback"] = fallback
 
 
 def _judge_forces(

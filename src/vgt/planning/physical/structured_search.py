@@ -31,6 +31,7 @@ import numpy as np
 
 from ...errors import AssemblyError
 from ...kernels.polish import POLISH_STEP_LIMIT
+from ...loads import FORCE_TOL
 from ...scene import Scene
 from .check import CHECK_TOL, PhysicalCheck, check_configuration
 from .passage import threaded_start
@@ -149,15 +150,24 @@ class _Run:
                 self.prob, x0, "exact", max_iter=iters, kkt_tol=self.opts["kkt_tol"], **direct
             )
             x = _polish_tip(self.prob, e.x, at=e.point)
-            chk = check_configuration(
-                self.scene, self.target, x, packed=self.prob.model.packed_obstacles
-            )
+            packed = self.prob.model.packed_obstacles
+            chk = check_configuration(self.scene, self.target, x, packed=packed)
+            if self.prob.forced and _overloads(chk):
+                # the tip polish has no force rows: where it pushed an actuator over its
+                # limit, the exact solve's own answer is checked instead
+                x = e.x
+                chk = check_configuration(self.scene, self.target, x, packed=packed)
         except AssemblyError:
             return None
         self.iterations += e.iterations
         self.attempts.append(_exact_label(name, after))
         e.x = x
         return e, chk
+
+
+def _overloads(chk: PhysicalCheck) -> bool:
+    """Whether the check found an actuator over its force limit."""
+    return any(name.startswith("force of ") for name, _ in chk.violations)
 
 
 @dataclass
@@ -185,6 +195,10 @@ def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
     cos = float(pt.normal @ prob.normal_goal) if prob.normal_hard else 1.0
     if cos < prob.normal_cos - CHECK_TOL:
         violations.append(("end-plate normal", prob.normal_cos - cos))
+    if prob.force_max is not None:  # an overloaded reach end is not a feasible one
+        over = float(np.abs(prob.forces(pt)).max()) - prob.force_max
+        if over > FORCE_TOL * prob.force_max:
+            violations.append(("actuator force", over))
     err = float(np.linalg.norm(pt.tip - target))
     return _ReachEnd(pt.tip, err, clear, float(opts.clearance), violations)
 
@@ -461,10 +475,11 @@ def _unreachable(run: _Run, searched: bool = False) -> PhysicalPlanResult:
     name, r, chk = _closest(run) or run.reaches[-1]
     tip = ", ".join(f"{v:.6g}" for v in chk.tip) if chk is not None else "none"
     err = chk.tip_error if chk is not None else float("nan")
+    limits = "" if run.prob.force_max is None else " and the actuator force limit"
     msg = (
-        f"The target is not reachable within the stroke and clearance: the closest reachable "
-        f"tip found ({tip}) is {err:.6g} from it (best of {len(run.reaches)} starts; a local "
-        f"search, not a proof)."
+        f"The target is not reachable within the stroke and clearance{limits}: the closest "
+        f"reachable tip found ({tip}) is {err:.6g} from it (best of {len(run.reaches)} "
+        "starts; a local search, not a proof)."
     )
     status = "unreachable" if chk is not None and not chk.violations else "infeasible"
     if status == "infeasible" and chk is not None:

@@ -81,9 +81,11 @@ from ...errors import AssemblyError
 from ...kernels import dual_qp, lifted, sqp_terms
 from ...kernels.chain_point import SECOND_SIZE
 from ...kernels.self_clearance import self_minimum
+from ...loads import transpose_forces
 from . import lifted_qp
 from .chain_model import ChainPoint
 from .compiled_model import chain_model
+from .force_rows import force_jacobian_at
 from .problem import BOUND_ACTIVE_TOL, PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 
 __all__ = ["SQPResult", "StructuredProblem", "sqp_solve"]
@@ -145,6 +147,11 @@ LIFTED_MIN_MODULES = 40
 #: 120 267-385 vs 96-526 us).
 COMPILED_CONVEXIFY = 60
 
+#: With a force limit, an actuator gets its force row (the side of its force's sign) once
+#: ``|f|`` is at least this share of ``actuator_force_max`` (the other side is then at least
+#: ``1 + FORCE_SCREEN`` from its bound); every actuator's overload counts in the merit.
+FORCE_SCREEN = 0.5
+
 
 class StructuredProblem:
     """The physical problem of one scene and target, in the SQP's terms.
@@ -189,6 +196,14 @@ class StructuredProblem:
         #: Whether the fused path's QP is the lifted one (:mod:`.lifted_qp`): chains of at
         #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model.
         self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES
+        loads = scene.loads
+        #: ``actuator_force_max`` of the scene's ``[loads]``, or None (no force rows).
+        self.force_max = None if loads is None else loads.actuator_force_max
+        #: Whether the problem has the force rows ``|f_i| <= force_max`` (module docstring).
+        self.forced = self.force_max is not None
+        self.wrench = np.zeros(6) if loads is None else np.asarray(loads.wrench, dtype=float)
+        if self.forced:  # a force row couples every module's actuators: the dense QP
+            self.lifted = False
         #: The lifted QP's first slack cost per unit (:func:`lifted_qp.next_start`).
         self.lifted_start = lifted_qp.FIRST_PENALTY
         # the motion term's Hessian, shared (read-only: only ever an operand)
@@ -292,11 +307,53 @@ class StructuredProblem:
         if not self.fused:
             step = y + alpha * d
             pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
-            return pt, *self.merit_terms(pt, phase, goal)
-        return self.model.evaluate_trial(
-            y, (d, alpha, corr), self.bounds, self.required, self.slack,
-            self.merit_constants(phase, goal),
+            f, viol = self.merit_terms(pt, phase, goal)
+        else:
+            pt, f, viol = self.model.evaluate_trial(
+                y, (d, alpha, corr), self.bounds, self.required, self.slack,
+                self.merit_constants(phase, goal),
+            )  # fmt: skip
+        if self.forced:
+            viol += self.force_violation(self.forces(pt))
+        return pt, f, viol
+
+    def forces(self, pt: ChainPoint) -> np.ndarray:
+        """Actuator forces ``J^T w`` at ``pt`` (force unit), shape (3n,); completes ``pt``.
+
+        :func:`vgt.loads.transpose_forces` of the point's tip Jacobian and angular rates.
+        """
+        pt = self.model.complete(pt)
+        return transpose_forces(np.concatenate([pt.tip_jacobian, pt.omega]), self.wrench)
+
+    def force_violation(self, forces: np.ndarray) -> float:
+        """Summed overload ``sum max(|f_i| / force_max - 1, 0)`` (the force rows' l1 violation)."""
+        assert self.force_max is not None
+        return float(np.maximum(np.abs(forces) / self.force_max - 1.0, 0.0).sum())
+
+    def force_rows(self, pt: ChainPoint) -> tuple[np.ndarray, np.ndarray, float]:
+        """The screened force rows at ``pt``: values (r,), Jacobian (r, 3n) in ``y``, violation.
+
+        Row ``1 - s f_i / force_max >= 0`` (``s`` the sign of ``f_i``) for each
+        actuator with ``|f_i| >= FORCE_SCREEN force_max``, scaled as
+        :meth:`~.problem.PhysicalProblem.inequality` scales them; its gradient
+        is ``-s (df_i/dx) w / force_max`` with ``df/dx`` the exact
+        :func:`~.force_rows.force_jacobian_at`. The violation is
+        :meth:`force_violation` over every actuator.
+        """
+        assert self.force_max is not None
+        pt = self.model.complete(pt)
+        share = self.forces(pt) / self.force_max
+        viol = float(np.maximum(np.abs(share) - 1.0, 0.0).sum())
+        keep = np.flatnonzero(np.abs(share) >= FORCE_SCREEN)
+        if not keep.size:
+            return np.zeros(0), np.zeros((0, 3 * self.n)), viol
+        sign = np.sign(share[keep])
+        jac = force_jacobian_at(
+            self.scene.module, pt.x.reshape(self.n, 3), pt.angles, pt.parent, pt.nodes,
+            pt.tip_jacobian, pt.omega, self.wrench,
         )  # fmt: skip
+        rows = jac[keep] * (-sign * (self.width / self.force_max))[:, None]
+        return 1.0 - sign * share[keep], rows, viol
 
     def merit_constants(self, phase: str, goal) -> tuple:
         """The constants of :func:`sqp_terms.merit_terms` after the point's arrays, in its order.
@@ -354,6 +411,15 @@ class Linearisation:
     h: Any = None
     mu_t: Any = None
     mu_n: Any = None
+    #: Force rows at the end of ``c_in`` (:meth:`StructuredProblem.force_rows`).
+    n_force: int = 0
+
+    def with_force_rows(self, c: np.ndarray, j: np.ndarray, violation: float) -> None:
+        """Append force rows ``c >= 0`` (Jacobian ``j``) and add their violation."""
+        self.c_in = np.concatenate([self.c_in, c])
+        self.j_in = np.ascontiguousarray(np.vstack([self.j_in, j]))
+        self.violation += violation
+        self.n_force = len(c)
 
     def kkt(self, lam_eq, lam_in) -> KKTResidual:
         """KKT residual as :meth:`~.problem.PhysicalProblem.kkt` with these multipliers.
@@ -604,6 +670,22 @@ def sqp_solve(
     return again
 
 
+def _without_force_multipliers(lam_in: np.ndarray, n_force: int) -> np.ndarray:
+    """A QP's inequality multipliers without its last ``n_force`` (the force rows').
+
+    The Lagrangian's Hessian leaves the force rows' curvature out (it needs
+    the chain's third derivatives), and :class:`SQPResult` holds the
+    multipliers of the pairs and the normal row. Where the elastic slack was
+    active (the multipliers sum to :data:`sqp_terms.ELASTIC_ACTIVE` or more:
+    the slack's cost, not the rows') zeros, as the Hessian takes them then.
+    """
+    if not n_force:
+        return lam_in
+    if float(np.sum(lam_in)) >= sqp_terms.ELASTIC_ACTIVE:
+        return np.zeros(len(lam_in) - n_force)
+    return lam_in[: len(lam_in) - n_force]
+
+
 def _passes_through_itself(prob: StructuredProblem, pt: ChainPoint) -> bool:
     """Whether ``pt``'s members come closer to each other than ``self_clearance``."""
     entry = prob.model.self_entry
@@ -633,6 +715,8 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
         lin, hess, lam_eq, cached = _iteration(
             prob, pt, phase, goal, cached, lam_eq, (lam_pairs, lam_in), it == 0
         )
+        if prob.forced:
+            lin.with_force_rows(*prob.force_rows(pt))
         if phase == "reach" and tip_tol > 0:
             if np.linalg.norm(pt.tip - goal) <= tip_tol and not np.any(lin.c_in < 0):
                 lam_in = np.zeros(len(lin.c_in))
@@ -645,6 +729,7 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
             message = step
             break
         new, lam_eq, lam_in, nu, radius, kkt, phi = step
+        lam_in = _without_force_multipliers(lam_in, lin.n_force)
         lam_pairs = pt.pairs
         if phi is None:
             return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, True, it, "KKT residual met")
@@ -929,7 +1014,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     unless a trial needs the pose solved with continuation; else, and as its
     reference, :func:`_stepwise_line_search`.
     """
-    if prob.fused:
+    if prob.fused and not prob.forced:  # the fused kernel's trials have no forces
         trials = LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]
         search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR)
         found = prob.model.line_search(
