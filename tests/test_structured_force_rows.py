@@ -113,3 +113,24 @@ def test_a_limit_that_moves_the_target_out_of_reach_is_unreachable_within_it():
     assert "actuator force limit" in res.message
     limit = scene.loads.actuator_force_max
     assert np.abs(oracle_forces(scene, res.actuators)).max() <= limit * (1 + 1e-6)
+
+
+def test_the_step_by_step_path_on_the_numpy_model_keeps_the_limit_too():
+    from vgt.planning.physical.chain_model import ChainModel
+    from vgt.planning.physical.structured_sqp import sqp_solve
+
+    scene, target, free = _chain_scene(4)
+    limit = scene.loads.actuator_force_max
+    ends = []
+    for fused in (True, False):
+        prob = StructuredProblem(scene, np.array(target), scene.start_actuators, 1e-6, 50.0)
+        if not fused:
+            prob.model, prob.fused = ChainModel(scene), False
+        assert prob.forced and not prob.lifted
+        r = sqp_solve(prob, free.actuators.ravel(), "exact", kkt_tol=1e-9)
+        assert r.converged, r.message
+        ends.append(r.x)
+        forces = oracle_forces(scene, r.x.reshape(-1, 3))
+        assert np.abs(forces).max() <= limit * (1 + 1e-6)
+        np.testing.assert_allclose(r.point.tip, target, atol=1e-6)
+    np.testing.assert_allclose(ends[0], ends[1], atol=1e-6)

@@ -86,12 +86,11 @@ class DefaultOptions(_Options):
         last resort (``reference``). ``"slsqp"``: the proofs, then the SLSQP
         planner (``vgt.planning.physical.planner``). ``"auto"``, the old
         default's name, is accepted and stored as ``"structured"``. With
-        ``[loads] actuator_force_max`` in the scene only the SLSQP planner
-        has the force-limit rows (the structured SQP's come later): a
-        structured plan that overloads an actuator is handed to the SLSQP
-        planner, seeded with it, whatever ``reference`` says; the message
-        begins "The structured plan overloads ..." and
-        ``diagnostics["force_fallback"]`` is True.
+        ``[loads] actuator_force_max`` in the scene both planners have the
+        force-limit rows; a structured answer that still overloads an
+        actuator is handed to the SLSQP planner, seeded with it, whatever
+        ``reference`` says; the message begins "The structured plan
+        overloads ..." and ``diagnostics["force_fallback"]`` is True.
     max_iter : int >= 1, optional
         Iterations per solve (default 40 SQP iterations; SLSQP 200). Also
         the SLSQP fallback's when given.

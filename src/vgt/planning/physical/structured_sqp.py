@@ -60,6 +60,22 @@ linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 An iteration with self rows is condensed too (a self row couples two distant
 stages), and its QP Hessian is convexified by :func:`_clipped_convexify`.
 
+With ``[loads] actuator_force_max`` in the scene (:attr:`StructuredProblem.forced`) the
+rows ``1 - s_i f_i / f_max >= 0`` follow the others, ``f = J^T w`` the actuator
+forces under the load and ``s_i`` the sign of ``f_i``, for the actuators with
+``|f_i| >= FORCE_SCREEN f_max`` (:meth:`StructuredProblem.force_rows`; their
+exact gradients by :func:`~.force_rows.force_jacobian_at`, the chain's exact
+second derivatives). Their violation, over every actuator, is in the merit
+and the KKT residual, and every line-search trial's
+(:meth:`StructuredProblem.trial`: the step-by-step line search, not the fused
+kernel, whose trials have no forces). Their multipliers are left out of the
+Lagrangian's Hessian (the rows' own curvature needs the chain's third
+derivatives, which the core does not give): along an active force row the
+SQP then converges without the exact Hessian's rate, and it took 6-8
+iterations on the benchmark's force-limited plans (benchmarks/bench_statics.py).
+A force row couples every module's actuators, so a force-limited problem
+takes the dense QP at every chain length.
+
 The self rows' curvature is exact as the obstacle rows' is: both members' end
 points through the chain's second derivatives, and the segment distance's own
 Hessian (central differences of its exact gradient), weighted by the previous
