@@ -73,7 +73,21 @@ def _chain_scene(n: int):
     return _with_limit(scene, 0.92 * float(np.abs(free.actuator_forces).max())), target, free
 
 
+def _normal_scene():
+    """4 modules, a moment besides the force, a hard end-plate normal row beside the force rows."""
+    target = (3160.0, -120.0, 160.0)
+    loads = vgt.Loads(tip_force=LOAD, tip_moment=[0.0, 3.0e5, 0.0])
+    scene = vgt.Scene(vgt.paper_example().module, 4, loads=loads)
+    planner = dataclasses.replace(
+        scene.planner, normal=(1.0, 0.0, 0.0), normal_weight=0.0, normal_tolerance_deg=20.0
+    )
+    scene = dataclasses.replace(scene, planner=planner)
+    free = vgt.plan(scene, target)
+    return _with_limit(scene, 0.9 * float(np.abs(free.actuator_forces).max())), target, free
+
+
 CASES = {
+    "4 modules, moment, hard normal": _normal_scene,
     "paper 0.92": lambda: _paper_scene(0.92),
     "paper 0.85": lambda: _paper_scene(0.85),
     **{f"{n} modules": (lambda n=n: _chain_scene(n)) for n in (3, 4, 5, 6)},
