@@ -18,6 +18,7 @@ from vgt.kernels import self_clearance as sk
 from vgt.truss import member_table, world_joints
 
 from tests.support.self_oracle import segment_distances
+from tests.support.self_oracle import self_minimum as oracle_minimum
 from tests.support.truss_oracle import solve_truss_chain
 
 
@@ -184,3 +185,45 @@ def test_no_self_pairs_and_bad_input():
     bad[0, 0] = points.shape[0]
     with pytest.raises(ValueError, match="ends: row 0"):
         sk.self_pairs(points, bad, module, 0.0, 1.0)
+
+
+def test_batched_minima_along_a_motion_match_the_oracle():
+    """``self_minima`` warm-starts each sample from the previous closest pair: the values
+    and pairs are still the least of every self pair (the oracle measures them all), also
+    where the closest pair changes (the curl grows, reverses, and jumps to random bends)."""
+    geom = vgt.paper_example().module
+    rng = np.random.default_rng(3)
+    lo, hi = geom.actuator_min, geom.actuator_max
+    bends = [
+        _curled(12, geom, b)
+        for b in np.concatenate([np.linspace(0, 0.97, 25), np.linspace(0.97, 0.3, 10)])
+    ]
+    bends += [rng.uniform(lo, hi, (12, 3)) for _ in range(10)]
+    stack = [_library_points(geom, a) for a in bends]
+    _, ends, module = stack[0]
+    points = np.ascontiguousarray(np.stack([p for p, _, _ in stack]))
+    radius = 5.0
+    dist, pairs = sk.self_minima(points, ends, module, radius)
+    assert dist.shape == (len(bends),) and pairs.shape == (len(bends), 2)
+    changes = 0
+    for i, p in enumerate(points):
+        want, _ = oracle_minimum(p, ends, module, radius)
+        assert dist[i] == pytest.approx(want, abs=1e-7)
+        assert dist[i] == sk.self_minimum(p, ends, module, radius)[0]
+        a, b = pairs[i]
+        assert a < b and abs(module[a] - module[b]) >= 2
+        got = _oracle_distance(p[ends[a, 0]], p[ends[a, 1]], p[ends[b, 0]], p[ends[b, 1]])
+        assert got - 2 * radius == pytest.approx(dist[i], abs=1e-7)
+        changes += i > 0 and tuple(pairs[i]) != tuple(pairs[i - 1])
+    assert changes >= 3  # the warm start was wrong often enough to be tested
+
+
+def test_batched_minima_without_self_pairs():
+    geom = vgt.paper_example().module
+    points, ends, module = _library_points(geom, _curled(1, geom, 0.5))
+    dist, pairs = sk.self_minima(np.stack([points, points]), ends, module, 1.0)
+    assert np.isinf(dist).all() and (pairs == -1).all()
+    dist, pairs = sk.self_minima(np.empty((0, *points.shape)), ends, module, 1.0)
+    assert dist.shape == (0,) and pairs.shape == (0, 2)
+    with pytest.raises(ValueError, match="member_module"):
+        sk.self_minima(points[None], ends, module[:-1], 0.0)

@@ -298,8 +298,7 @@ def self_clearance(
     pts = np.ascontiguousarray(points, dtype=float)
     ends = np.ascontiguousarray(table.ends, dtype=np.int64)
     mods = np.ascontiguousarray(table.module, dtype=np.int64)
-    flat = pts.reshape(-1, *pts.shape[-2:])
-    out = np.array([_self.self_minimum(p, ends, mods, float(radius))[0] for p in flat])
+    out, _ = _self.self_minima(pts.reshape(-1, *pts.shape[-2:]), ends, mods, float(radius))
     return out.reshape(pts.shape[:-2])
 
 
@@ -309,6 +308,5 @@ def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: flo
     batch, m = seg.shape[:-3], seg.shape[-3]
     ends = np.arange(2 * m, dtype=np.int64).reshape(m, 2)
     mods = np.ascontiguousarray(module, dtype=np.int64)
-    flat = seg.reshape(-1, 2 * m, 3)
-    out = np.array([_self.self_minimum(p, ends, mods, float(radius))[0] for p in flat])
+    out, _ = _self.self_minima(seg.reshape(-1, 2 * m, 3), ends, mods, float(radius))
     return out.reshape(batch)

@@ -12,3 +12,6 @@ def self_pairs(
 def self_minimum(
     points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float
 ) -> tuple[float, int, int]: ...
+def self_minima(
+    points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float
+) -> tuple[np.ndarray, np.ndarray]: ...

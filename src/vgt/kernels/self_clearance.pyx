@@ -235,6 +235,19 @@ cdef inline double _ball_gap(const double* x, const double* y) noexcept nogil:
     return sqrt(d) - x[3] - y[3]
 
 
+cdef inline bint _balls_apart(const double* x, const double* y, double gap) noexcept nogil:
+    """Whether the balls x, y (centre, radius) are more than ``gap`` apart: ``_ball_gap``
+    without its square root."""
+    cdef double d = 0.0, dx, reach = x[3] + y[3] + gap
+    cdef int k
+    if reach < 0.0:
+        return True
+    for k in range(3):
+        dx = x[k] - y[k]
+        d += dx * dx
+    return d > reach * reach
+
+
 cdef struct Found:
     Py_ssize_t count
     Py_ssize_t size
@@ -283,7 +296,7 @@ cdef double _module_pair(const double[:, ::1] points, const int64_t[:, ::1] ends
         a = g.member[qa]
         for qb in range(g.start[gj], g.start[gj + 1]):
             b = g.member[qb]
-            if _ball_gap(&g.mball[4 * a], &g.mball[4 * b]) - 2.0 * radius > within:
+            if _balls_apart(&g.mball[4 * a], &g.mball[4 * b], 2.0 * radius + within):
                 continue
             v = _segments(&points[ends[a, 0], 0], &points[ends[a, 1], 0],
                           &points[ends[b, 0], 0], &points[ends[b, 1], 0], st, u) - 2.0 * radius
@@ -304,8 +317,9 @@ cdef double _module_pair(const double[:, ::1] points, const int64_t[:, ::1] ends
 
 cdef double _sweep(const double[:, ::1] points, const int64_t[:, ::1] ends, Groups* g,
                    double radius, double within, Found* found,
-                   Py_ssize_t* best_pair) except? -2.0:
-    """Every pair of groups two or more modules apart whose balls come within ``within``."""
+                   Py_ssize_t* best_pair, Py_ssize_t nearest) except? -2.0:
+    """Every pair of groups ``nearest`` (at least two) or more modules apart whose balls come
+    within ``within``."""
     cdef Py_ssize_t oi, oj, gi, gj
     cdef double reach
     for oi in range(g.count):
@@ -315,7 +329,7 @@ cdef double _sweep(const double[:, ::1] points, const int64_t[:, ::1] ends, Grou
             reach = g.ball[4 * gi] + g.ball[4 * gi + 3] + 2.0 * radius + within
             if g.ball[4 * gj] - g.ball[4 * gj + 3] > reach:
                 break  # the rest start farther along x
-            if abs(g.module[gi] - g.module[gj]) < 2:
+            if abs(g.module[gi] - g.module[gj]) < nearest:
                 continue
             if _ball_gap(&g.ball[4 * gi], &g.ball[4 * gj]) - 2.0 * radius > within:
                 continue
@@ -338,7 +352,7 @@ cdef tuple _self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
     try:
         _groups(points, ends, member_module, &g)
         _sort(&g)
-        _sweep(points, ends, &g, radius, within, &f, best)
+        _sweep(points, ends, &g, radius, within, &f, best, 2)
         r = f.count
         pairs, distance = np.empty((r, 2), dtype=np.int64), np.empty(r)
         st, unit = np.empty((r, 2)), np.empty((r, 3))
@@ -408,10 +422,12 @@ cdef double _self_minimum(const double[:, ::1] points, const int64_t[:, ::1] end
     g.ball = g.mball = NULL
     try:
         _groups(points, ends, member_module, &g)
-        for slot in range(g.count - 2):  # an upper bound first: modules two apart
+        # modules two apart first, whole: an upper bound for the sweep, which then skips
+        # them (a member pair screened out here was farther than a threshold that only shrank)
+        for slot in range(g.count - 2):
             within = _module_pair(points, ends, &g, slot, slot + 2, radius, within, NULL, best)
         _sort(&g)
-        return _sweep(points, ends, &g, radius, within, NULL, best)
+        return _sweep(points, ends, &g, radius, within, NULL, best, 3)
     finally:
         _free(&g)
 
@@ -440,3 +456,59 @@ def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
     _check_inputs(points, ends, member_module)
     within = _self_minimum(points, ends, member_module, radius, INFINITY, best)
     return within, best[0], best[1]
+
+
+def self_minima(const double[:, :, ::1] points, const int64_t[:, ::1] ends,
+                const int64_t[::1] member_module, double radius):
+    """:func:`self_minimum` of each of a batch of configurations, in one call.
+
+    Each configuration's threshold starts at the distance of the previous
+    configuration's closest pair (measured again here, so an upper bound of
+    this one's least distance): along a sampled motion the closest pair
+    changes rarely, so the screen skips nearly every pair that is not it.
+    What is below that bound is found exactly, as in :func:`self_minimum`;
+    the least distance returned is the same.
+
+    Parameters
+    ----------
+    points : array, shape (b, J, 3)
+        World joints of each configuration.
+    ends, member_module, radius
+        As :func:`self_pairs` (the same members in every configuration).
+
+    Returns
+    -------
+    distance : array, shape (b,)
+        The least surface distance of each configuration (``+inf`` without self pairs).
+    pairs : array of int64, shape (b, 2)
+        Its members ``a < b`` (``-1, -1`` without self pairs).
+    """
+    cdef Py_ssize_t nb = points.shape[0], i
+    cdef Py_ssize_t best[2]
+    cdef Py_ssize_t prev[2]
+    cdef double st[2]
+    cdef double u[3]
+    cdef double limit, v
+    distance = np.empty(nb)
+    pairs = np.empty((nb, 2), dtype=np.int64)
+    cdef double[::1] dist_v = distance
+    cdef int64_t[:, ::1] pair_v = pairs
+    prev[0] = prev[1] = -1
+    if nb > 0:
+        _check_inputs(points[0], ends, member_module)  # every configuration has J joints
+    for i in range(nb):
+        limit = INFINITY
+        if prev[0] >= 0:
+            limit = _segments(&points[i, ends[prev[0], 0], 0], &points[i, ends[prev[0], 1], 0],
+                              &points[i, ends[prev[1], 0], 0], &points[i, ends[prev[1], 1], 0],
+                              st, u) - 2.0 * radius
+            if not limit == limit:  # NaN joints: no bound (the cold search decides)
+                limit = INFINITY
+        v = _self_minimum(points[i], ends, member_module, radius, limit, best)
+        if best[0] < 0 and prev[0] >= 0:  # nothing below the bound: the previous pair is it
+            best[0], best[1] = prev[0], prev[1]
+        dist_v[i] = v
+        pair_v[i, 0] = best[0]
+        pair_v[i, 1] = best[1]
+        prev[0], prev[1] = best[0], best[1]
+    return distance, pairs
