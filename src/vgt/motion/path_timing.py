@@ -27,7 +27,10 @@ and ``q''' s'^3 + 3 q'' s' s'' + q' s'''`` a little above the limits where the
 path bends, so the result is checked on a dense time grid (at least 4000
 samples, step at most 1 ms) and, while any rate exceeds ``target`` times its
 limit, the limits given to TOPP-RA are lowered and ``tau`` is widened by the
-measured excess. The velocity limit is lowered *locally*, on the stretch of
+measured excess. While the limits are being adjusted the check's step is
+4 ms (the adjustments need the shape of the excess, not its last sample); a
+timing that passes there is checked again at 1 ms, and only that check
+passes it. The velocity limit is lowered *locally*, on the stretch of
 path that each offending sample's window covers, so one sharp bend slows the
 arm there and nowhere else; where the jerk comes from the path's bends
 (``q''' s'^3 + 3 q'' s' s''``, which no window reduces) it is lowered by the
@@ -50,6 +53,13 @@ __all__ = ["PathTiming", "time_path"]
 PathFn = Callable[[np.ndarray, int], np.ndarray]  # (s (k,), order) -> (k, d)
 
 _CHUNK = 4096  # samples per block of the dense rate check
+_DENSE = 1e-3  # s: the spacing of the check that passes a timing
+_COARSE = 4e-3  # s: the spacing of the check while the limits are being adjusted
+
+
+def _samples(duration: float, spacing: float) -> int:
+    """Intervals of the check grid of a timing: at least 4000, at most ``spacing`` long."""
+    return max(4000, int(np.ceil(duration / spacing)))
 
 
 @dataclass(frozen=True)
@@ -150,8 +160,10 @@ def _timing(grid, sd, tau, length, scale=(1.0, 1.0), peaks=(0.0, 0.0, 0.0)) -> P
     )  # fmt: skip
 
 
-def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax, pieces=None) -> dict:
-    """Per-sample ``|rate| / limit`` on a dense time grid (>= 4000 samples, <= 1 ms apart).
+def _rates(
+    path: PathFn, timing: PathTiming, vmax, amax, jmax, pieces=None, spacing: float = _DENSE
+) -> dict:
+    """Per-sample ``|rate| / limit`` on a time grid (>= 4000 samples, <= ``spacing`` apart).
 
     Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
     ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
@@ -160,7 +172,7 @@ def _rates(path: PathFn, timing: PathTiming, vmax, amax, jmax, pieces=None) -> d
     change of the velocity limit acts on that sample. ``pieces``: the path as
     a piecewise cubic (:func:`time_path`), evaluated in the kernel.
     """
-    n = max(4000, int(np.ceil(timing.duration / 1e-3)))
+    n = _samples(timing.duration, spacing)
     t = np.linspace(0.0, timing.duration, n + 1)
     out = {}
     ratios = np.empty((t.size, 4))
@@ -265,12 +277,21 @@ def time_path(
     finite = np.isfinite(amax) & np.isfinite(jmax)
     tau = float((amax[finite] / jmax[finite]).max()) if finite.any() else 1e-3
     vscale, scale_a = np.ones(grid.size), 1.0
+    spacing = _COARSE  # until a round passes: then the dense check decides
     for round_ in range(max_rounds):
         aim = 1.0 if round_ == 0 else 0.998  # later: a little below, the averaging moves it
         sd = _toppra_profile(path, length, vscale[:, None] * vmax, scale_a * amax, grid)
-        r = _rates(path, _timing(grid, sd, tau, length), vmax, amax, jmax, pieces)
+        timing = _timing(grid, sd, tau, length)
+        r = _rates(path, timing, vmax, amax, jmax, pieces, spacing)
         peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
-        if max(peaks) <= target * (1.0 + 1e-9):  # rounding: a rescaled limit lands on target
+        passed = max(peaks) <= target * (1.0 + 1e-9)  # rounding: a rescaled limit lands on it
+        dense = _samples(timing.duration, spacing) >= _samples(timing.duration, _DENSE)
+        if passed and not dense:  # the coarse grid passes it: check it densely
+            spacing = _DENSE
+            r = _rates(path, timing, vmax, amax, jmax, pieces, spacing)
+            peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
+            passed = max(peaks) <= target * (1.0 + 1e-9)
+        if passed:
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
         _lower_locally(vscale, grid, r, target, aim)
         scale_a *= min(1.0, aim * target / peaks[1])

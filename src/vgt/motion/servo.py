@@ -362,6 +362,7 @@ class Servo:
         self._screen = ks.screen_distance(0.0, 0.0, self.max_change, self._j1, opts.xi)
         self._pt = self._evaluate(self._l)
         self._pt_screen = self._last_screen  # the screen self._pt was measured with
+        self._last_from: tuple | None = None  # step_from's last (x, within, point)
         self._loss = np.zeros(len(self._pt.pairs))
         if len(self._pt.clearance) and self._pt.clearance.min() < self.required:
             raise InputError(
@@ -585,8 +586,13 @@ class Servo:
             The measured configuration and the step from it.
         """
         x = np.array(actuators, dtype=float).ravel()
-        pt = self.model.evaluate(x, self.stop_at, within, derivatives=True)
-        self._l, self._dl, self._pt, self._pt_screen = x, np.zeros(x.size), pt, within
+        last = self._last_from
+        if last is not None and last[1] == within and np.array_equal(last[0], x):
+            pt = last[2]  # the march's next arc length starts where the last one settled
+        else:
+            pt = self.model.evaluate(x, self.stop_at, within, derivatives=True)
+            self._last_from = (x, within, pt)
+        self._l, self._dl, self._pt, self._pt_screen = x.copy(), np.zeros(x.size), pt, within
         self._duals = np.zeros(x.size)
         own_rows, own_gap = self._self_rows(pt)  # as _clearance_rows, the self gaps kept apart
         rows, gap = pt.clearance_jacobian, pt.clearance - self.stop_at
