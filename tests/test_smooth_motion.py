@@ -144,6 +144,18 @@ def test_spline_extremes_are_exact(rng):
     assert np.allclose(sp(sp.knots), configs)
 
 
+def test_spline_max_rate_is_the_exact_largest_slope(rng):
+    """``max_rate`` over 1.1 against finite differences of the configurations on a dense
+    grid (not the spline's own derivative), on a bent curve and on a straight one."""
+    bent = 580 + rng.normal(0, 30, (7, 3, 3))
+    line = 560 + np.linspace(0.0, 1.0, 5)[:, None, None] * rng.normal(0, 30, (1, 3, 3))
+    for configs in (bent, line):
+        sp = ActuatorSpline(configs)
+        s = np.linspace(0.0, sp.length, 400_001)
+        slope = np.abs(np.diff(sp.flat(s), axis=0) / np.diff(s)[:, None]).max()
+        assert sp.max_rate() / 1.1 == pytest.approx(slope, rel=1e-6)
+
+
 def test_spline_piece_extremes_are_exact_on_every_piece(rng):
     """Per piece against dense samples, on a bent curve and on one whose actuators move on a
     straight line (the pieces degenerate to lines: no root of a quadratic to take)."""

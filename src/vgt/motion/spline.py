@@ -118,9 +118,20 @@ class ActuatorSpline:
         return float(self.piece_stroke_margin(scene).min())
 
     def max_rate(self) -> float:
-        """Largest ``|dq/ds|`` of any actuator (dense samples plus 10 %), for a difference step."""
-        s = np.linspace(0.0, self.length, 64 * len(self.knots))
-        return 1.1 * float(np.abs(self.flat(s, 1)).max())
+        """Largest ``|dq/ds|`` of any actuator plus 10 %, for a difference step.
+
+        Exact: on each piece ``q'`` is a quadratic, so ``|q'|`` is largest at
+        an end of the piece or at the quadratic's vertex inside it.
+        """
+        c0, c1, c2, _ = self._spline.c  # q' = a h^2 + b h + c2 on [0, width]
+        a, b = 3.0 * c0, 2.0 * c1
+        width = np.diff(self.knots)[:, None]
+        top = np.maximum(np.abs(c2), np.abs((a * width + b) * width + c2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            h = -0.5 * b / a
+            inside = np.isfinite(h) & (h > 0.0) & (h < width)
+            top = np.where(inside, np.maximum(top, np.abs((a * h + b) * h + c2)), top)
+        return 1.1 * float(top.max())
 
     def certify(self, scene: Scene, **options) -> SegmentCertificate:
         """Continuous clearance check of the whole path (:func:`certify_curve`)."""

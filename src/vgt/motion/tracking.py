@@ -145,26 +145,69 @@ def _stepper(scene: Scene, q: np.ndarray, opts: TrackOptions, max_dq: float) -> 
     return Servo(sc, q, rate_hz=1.0, options=ServoOptions(xi=opts.damper))
 
 
-def _converge(servo: Servo, tp: TipPath, q, sigma, opts: TrackOptions) -> tuple:
-    """Steps towards the path point at ``sigma``; (q, None) or (q, reason)."""
+def _converge(
+    servo: Servo, tp: TipPath, q, sigma, opts: TrackOptions, tries=None, free: float = 0.0
+) -> tuple:
+    """Steps towards the path point at ``sigma``; (q, None) or (q, reason).
+
+    At most ``tries`` QP steps (default ``opts.corrections``); the configuration
+    reached must be clear by ``free`` (reason ``"collision"`` otherwise).
+    """
     target = tp.point(sigma)[0]
     normals = tp.normal(sigma)
     normal = None if normals is None else normals[0]
     within = opts.influence * servo.scene.module.batten
     active = ""
     settle = (opts.tolerance / 20, 1e-3)
-    for _ in range(opts.corrections):
+    for _ in range(opts.corrections if tries is None else tries):
         st = servo.step_from(q, target, normal, within, settle)
         if st.settled:
-            return (q, None) if min(st.margin, st.self_margin) >= 0 else (q, "collision")
+            return (q, None) if min(st.margin, st.self_margin) >= free else (q, "collision")
         held = _HELD[st.code]
         active = "obstacle" if "obstacle" in (active, held) else held
         q = q + st.dq
     return q, active
 
 
+#: QP steps from the secant prediction before the march falls back to the last configuration.
+_PREDICTED_TRIES = 4
+#: The fraction of the last step the prediction repeats. The whole step would carry its
+#: motion in the arm's redundant directions on from step to step (the QP from the prediction
+#: keeps what it does not need to change), a longer actuator path; half of it decays.
+_CARRY = 0.5
+
+
+def _predicted(servo: Servo, tp: TipPath, out: _March, sigma: float) -> np.ndarray | None:
+    """A damped secant prediction of the configuration at ``sigma``, or None.
+
+    The march's last step, scaled to ``sigma`` and by ``_CARRY``, from the
+    last configuration. The steps then start nearer the path's configuration, and one QP step
+    usually lands within the tolerance. None before two configurations,
+    where a vertex of the path lies between the last two arc lengths and
+    ``sigma`` (the prediction would carry the last segment's direction past
+    it), or where the prediction leaves the stroke by less than a step's bound.
+    """
+    if len(out.sigma) < 2:
+        return None
+    q1, q0 = out.configs[-1], out.configs[-2]
+    s1, s0 = out.sigma[-1], out.sigma[-2]
+    if np.any((tp.arc > s0) & (tp.arc < sigma)):  # a vertex: the last step's direction ends
+        return None
+    guess = q1 + _CARRY * (q1 - q0) * ((sigma - s1) / (s1 - s0))
+    lo, hi = servo.scene.module.stroke
+    room = servo.scene.motion.max_velocity  # the step bound (one tick per second)
+    return guess if guess.min() >= lo + room and guess.max() <= hi - room else None
+
+
 def _march(servo: Servo, tp: TipPath, q0, opts: TrackOptions, step) -> _March:
-    """Differential IK along the arc length, vertex ends included."""
+    """Differential IK along the arc length, vertex ends included.
+
+    Each arc length's steps start from the secant prediction (:func:`_predicted`);
+    where they do not land from there, or land with an obstacle or the arm itself
+    within the dampers' reach (``influence``), from the last configuration, as
+    without it: near a pair the steps are those of the last configuration, and
+    every failure is theirs.
+    """
     pieces = np.maximum(1, np.ceil(np.diff(tp.arc) / step)).astype(int)
     ends = zip(tp.arc[:-1], tp.arc[1:], pieces, strict=True)
     grid = np.concatenate(
@@ -172,7 +215,19 @@ def _march(servo: Servo, tp: TipPath, q0, opts: TrackOptions, step) -> _March:
     )
     out = _March([], [])
     q = q0
+    free = opts.influence * servo.scene.module.batten  # no damper acts beyond it
     for sigma in grid:
+        guess = _predicted(servo, tp, out, float(sigma))
+        if guess is not None:
+            try:
+                q_new, why = _converge(servo, tp, guess, sigma, opts, _PREDICTED_TRIES, free)
+                if why is None:
+                    q = q_new
+                    out.sigma.append(float(sigma))
+                    out.configs.append(q.copy())
+                    continue
+            except (PlanningError, ValueError):
+                pass  # the steps from the last configuration decide
         try:
             q_new, why = _converge(servo, tp, q, sigma, opts)
         except (PlanningError, ValueError) as err:  # QP infeasible, or not assembled
