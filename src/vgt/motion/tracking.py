@@ -16,7 +16,10 @@ r"""Tip-path tracking: the tip along a polyline, the rest of the truss clear.
    and self pairs within ``influence`` of their floors (``damper``: the
    fraction of a gap a step may close). Each step aims at the path itself,
    not at the previous tip plus a displacement, so errors are re-projected
-   onto the path and never accumulate.
+   onto the path and never accumulate. On a straight stretch the steps start
+   from half the last step repeated (a damped secant prediction), and keep
+   what they reach only where no damper is within reach; otherwise, and
+   wherever they do not land, the steps start from the last configuration.
 2. **A C2 curve through the IK configurations**
    (``vgt.motion.spline.ActuatorSpline``); its tip is checked between
    the knots, and where it strays more than ``tolerance / 2`` from the path
