@@ -136,6 +136,36 @@ cdef struct Path:
     double* q       # (count, dim)
 
 
+cdef bint _pick_interval(const Path* path, uint64_t* rng, double* u, double* v,
+                         Py_ssize_t* iu, Py_ssize_t* iv) noexcept nogil:
+    """Two random points of the path, in order: edge ``iu`` at fraction ``u``, edge ``iv``
+    at ``v`` (``iv = count - 1``: the last vertex); False when both fall on one edge or the
+    first on the last vertex (no shortcut between them)."""
+    cdef double a = _uniform(rng) * (path.count - 1)
+    cdef double b = _uniform(rng) * (path.count - 1)
+    if a > b:
+        a, b = b, a
+    iu[0] = <Py_ssize_t>a
+    iv[0] = <Py_ssize_t>b
+    if iu[0] == iv[0] or iu[0] >= path.count - 1:
+        return False
+    u[0] = a - iu[0]
+    v[0] = b - iv[0]
+    return True
+
+
+cdef void _edge_point(const Path* path, Py_ssize_t i, double frac, Py_ssize_t dim,
+                      double* out) noexcept nogil:
+    """The point (dim,) at ``frac`` along the path's edge ``i`` (its last vertex for
+    ``i = count - 1``) into ``out``."""
+    cdef Py_ssize_t j
+    for j in range(dim):
+        if i < path.count - 1:
+            out[j] = path.q[i * dim + j] + frac * (path.q[(i + 1) * dim + j] - path.q[i * dim + j])
+        else:
+            out[j] = path.q[i * dim + j]
+
+
 cdef int _path_reserve(Path* p, Py_ssize_t count, Py_ssize_t dim) except -1:
     if count > p.size:
         p.size = 2 * count + 16
@@ -690,23 +720,10 @@ cdef class Checker:
             for it in range(tries):
                 if path.count < 3:
                     break
-                u = _uniform(rng) * (path.count - 1)
-                v = _uniform(rng) * (path.count - 1)
-                if u > v:
-                    u, v = v, u
-                iu, iv = <Py_ssize_t>u, <Py_ssize_t>v
-                if iu == iv or iu >= path.count - 1:
+                if not _pick_interval(path, rng, &u, &v, &iu, &iv):
                     continue
-                u -= iu
-                v -= iv
-                for j in range(dim):
-                    pu[j] = path.q[iu * dim + j] + u * (path.q[(iu + 1) * dim + j]
-                                                        - path.q[iu * dim + j])
-                    if iv < path.count - 1:
-                        pv[j] = path.q[iv * dim + j] + v * (path.q[(iv + 1) * dim + j]
-                                                            - path.q[iv * dim + j])
-                    else:
-                        pv[j] = path.q[iv * dim + j]
+                _edge_point(path, iu, u, dim, pu)
+                _edge_point(path, iv, v, dim, pv)
                 before = _maxnorm(pu, &path.q[(iu + 1) * dim], dim)
                 for k in range(iu + 1, iv):
                     before += _maxnorm(&path.q[k * dim], &path.q[(k + 1) * dim], dim)
@@ -747,26 +764,15 @@ cdef class Checker:
         for it in range(tries):
             if path.count < 3:
                 break
-            u = _uniform(rng) * (path.count - 1)
-            v = _uniform(rng) * (path.count - 1)
-            if u > v:
-                u, v = v, u
-            iu, iv = <Py_ssize_t>u, <Py_ssize_t>v
-            if iu == iv or iu >= path.count - 1:
+            if not _pick_interval(path, rng, &u, &v, &iu, &iv):
                 continue
-            u -= iu
-            v -= iv
             c = <Py_ssize_t>(_next(rng) % <uint64_t>(dim + self.n))
             first, width = (c, 1) if c < dim else (3 * (c - dim), 3)
             inner = iv - iu  # vertices iu + 1 .. iv, between pu and pv
             _path_reserve(work, inner + 2, dim)
             sub = work.q
-            for j in range(dim):
-                sub[j] = path.q[iu * dim + j] + u * (path.q[(iu + 1) * dim + j]
-                                                     - path.q[iu * dim + j])
-                sub[(inner + 1) * dim + j] = (
-                    path.q[iv * dim + j] + v * (path.q[(iv + 1) * dim + j] - path.q[iv * dim + j])
-                    if iv < path.count - 1 else path.q[iv * dim + j])
+            _edge_point(path, iu, u, dim, sub)
+            _edge_point(path, iv, v, dim, &sub[(inner + 1) * dim])
             memcpy(&sub[dim], &path.q[(iu + 1) * dim], inner * dim * sizeof(double))
             before = 0.0
             for k in range(inner + 1):
