@@ -13,12 +13,19 @@
    test, :func:`vgt.distance.segment_distance` for the enclosure's rays), and
    against the plan itself.
 
-Run: ``PYTHONPATH=src python -m benchmarks.bench_proofs``.
+3. Wall time of whole CLI runs in new processes (``vgt plan --target 9000 0 0``, ``vgt
+   plan --target 2433 -85 100``, ``import vgt``) against ``python -c "import numpy,
+   scipy.optimize"`` (issue 22's bar: a CLI plan within 2x of it), interleaved run by run;
+   ``--before SRC`` adds the same runs of another checkout's ``src`` (e.g. main's).
+
+Run: ``PYTHONPATH=src python -m benchmarks.bench_proofs [--wall-only] [--before SRC]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -105,6 +112,43 @@ def in_process(count: int = 60) -> None:
     )
 
 
+WALL = {
+    "python -c 'import numpy, scipy.optimize'": ["-c", "import numpy, scipy.optimize"],
+    "python -c 'import vgt'": ["-c", "import vgt"],
+    "vgt plan --target 9000 0 0": ["-m", "vgt", "plan", "--target", "9000", "0", "0"],
+    "vgt plan --target 2433 -85 100": ["-m", "vgt", "plan", "--target", "2433", "-85", "100"],
+}
+
+
+def wall(sources: dict[str, str], repeats: int = 5) -> None:
+    """Median wall time of each command of :data:`WALL` per ``sources`` (label -> src dir)."""
+    runs: dict[tuple[str, str], list[float]] = {}
+    for _ in range(repeats):
+        for label, src in sources.items():
+            env = dict(os.environ, PYTHONPATH=src)
+            for name, argv in WALL.items():
+                if name.startswith("python -c 'import numpy") and label != next(iter(sources)):
+                    continue  # the same command whatever the source
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, *argv], env=env, capture_output=True, check=False)
+                runs.setdefault((label, name), []).append(time.perf_counter() - t0)
+    base = statistics.median(runs[(next(iter(sources)), next(iter(WALL)))])
+    for (label, name), times in runs.items():
+        med = statistics.median(times)
+        print(
+            f"wall, {label:6s} {name:36s} median {1e3 * med:6.0f} ms ({med / base:.2f}x "
+            f"numpy+scipy.optimize; runs {', '.join(f'{1e3 * t:.0f}' for t in times)})"
+        )
+
+
 if __name__ == "__main__":
-    new_process()
-    in_process()
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--wall-only", action="store_true")
+    parser.add_argument("--before", metavar="SRC", help="another checkout's src, timed alike")
+    args = parser.parse_args()
+    here = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+    sources = {"after": here} if args.before is None else {"after": here, "before": args.before}
+    wall(sources)
+    if not args.wall_only:
+        new_process()
+        in_process()

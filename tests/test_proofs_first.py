@@ -3,11 +3,13 @@
 Each case runs in a new Python process, so nothing an earlier test imported
 hides an import: the proofs of the default planner (beyond the maximum
 reach, beyond the stroke-limited reach, inside a solid, enclosed by obstacles)
-import neither the structured search nor its SQP (the compiled kernels,
-``vgt.kernels``, load with ``vgt`` in about a millisecond: nothing compiles on
-first use); as a control, a plan that needs the search (its solves counted)
-imports both. The stroke-limited reach is built once per design and read from
-its disk cache in a later process (never built again there).
+import neither the structured search nor its SQP; as a control, a plan that
+needs the search (its solves counted) imports both. The stroke-limited reach is
+built once per design and read from its disk cache in a later process (never
+built again there). ``import vgt`` loads no compiled kernel (``vgt.kernels``,
+each loaded on first use) and no solver, and a proof answers before any kernel
+loads but the obstacles' distances (and within 5 ms, the best of five new
+processes on this shared machine, for the reach and end-plate proofs).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,3 +141,116 @@ def test_cli_proof_reports_a_proved_answer_without_the_search():
     assert data["status"] == "unreachable" and data["success"] is False
     assert data["solve_time_s"] >= 0.0
     assert out.stderr.strip().splitlines()[-1] == "False"
+
+
+# A new process that records which compiled kernels and solvers are loaded when the proof
+# answers (a spy on the planner's proof step) and the plan's solve_time. The scene is read
+# from examples/paper.toml, whose stroke is written out: vgt.paper_example() derives the
+# stroke from the rods by the chain's inverse kinematics, which loads that kernel.
+_AT_PROOF = """
+import json, sys
+import numpy as np
+import vgt
+from vgt.planning.physical import structured
+from vgt.scene import PaperModel, PlannerOptions, Scene
+
+WATCH = ("scipy.optimize", "scipy.linalg")
+seen = {}
+proof = structured._named_proof
+
+def spy(scene, target):
+    got = proof(scene, target)
+    seen["loaded"] = sorted(m for m in sys.modules if m.startswith("vgt.kernels.")
+                            or m in WATCH and m not in seen["before"])
+    return got
+
+structured._named_proof = spy
+paper = vgt.load_scene("examples/paper.toml")
+case, target = sys.argv[1], np.array(json.loads(sys.argv[2]))
+scene = paper
+if case == "enclosed":
+    from tests.support.physical_oracle import cage_walls, random_rotation  # loads scipy
+
+    walls = cage_walls(target, 450.0, 30.0, random_rotation(np.random.default_rng(1)))
+    planner = PlannerOptions(clearance=5.0, member_radius=5.0)
+    scene = Scene(paper.module, 4, paper=PaperModel(weights=np.float64(0.01)), planner=planner,
+                  obstacles=tuple(walls))
+assert not any(m.startswith("vgt.kernels.") for m in sys.modules)
+seen["before"] = sorted(m for m in WATCH if m in sys.modules)
+res = vgt.plan(scene, target)
+print(json.dumps({"status": res.status, "proof": res.diagnostics.get("proof"),
+                  "solve_time_s": res.solve_time, "at_proof": seen["loaded"]}))
+"""
+
+
+def _python(code: str, *args: str) -> str:
+    """The stdout of ``python -c code args`` in a new process, at the repository's root."""
+    out = subprocess.run(
+        [sys.executable, "-c", code, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=True,
+    )
+    return out.stdout
+
+
+def _enclosed_target() -> list[float]:
+    import vgt
+
+    base = vgt.paper_example().module
+    act = np.full((4, 3), 0.5 * (base.actuator_min + base.actuator_max))
+    return vgt.chain.chain_fk(base, act).tip.tolist()
+
+
+@pytest.mark.parametrize(
+    ("case", "proof", "loaded", "bar"),
+    [
+        ("beyond_reach", "max_reach", [], 5e-3),
+        # the end plate's and the enclosure's proofs measure the obstacles' signed distances,
+        # whose closed forms are written once, in the compiled core
+        ("inside_a_solid", "end_plate", ["vgt.kernels.distance"], 5e-3),
+        # the flood fill itself takes about 10 ms, and imports scipy.ndimage (its labelling)
+        ("enclosed", "enclosure", ["vgt.kernels.distance"], None),
+    ],
+)
+def test_a_proof_answers_before_the_kernels_load(case, proof, loaded, bar):
+    target = {"beyond_reach": [9000.0, 0.0, 0.0], "inside_a_solid": [400.0, 400.0, 400.0]}
+    where = target.get(case) or _enclosed_target()
+    runs = []
+    for _ in range(5):  # the best of five new processes: the machine is shared
+        got = json.loads(_python(_AT_PROOF, case, json.dumps(where)))
+        assert got["status"] == "unreachable" and got["proof"] == proof
+        assert got["at_proof"] == loaded  # no solver, no other kernel, before the proof answered
+        runs.append(got["solve_time_s"])
+        if bar is None or got["solve_time_s"] < bar:
+            break
+    # the whole answer, the start configuration's check from scratch (and its kernels) included
+    assert bar is None or min(runs) < bar, runs
+
+
+def test_import_vgt_loads_no_kernel_and_no_solver():
+    code = (
+        "import sys, json, vgt; from vgt import plan, Scene, fk, ik, servo, statics, track;"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('vgt.kernels.',"
+        " 'scipy.optimize', 'scipy.linalg', 'vgt.planning.physical', 'vgt.motion', 'vgt.maps',"
+        " 'vgt.viz', 'dask')))))"
+    )
+    assert json.loads(_python(code)) == []
+
+
+def test_a_kernel_loads_on_first_use_and_each_name_stays_importable():
+    code = (
+        "import sys, vgt, vgt.kernels as k; assert 'vgt.kernels.paper' not in sys.modules;"
+        "from vgt.kernels import paper; assert k.paper is paper and k.MODULES[1] == 'paper';"
+        "assert all(getattr(k, m).__name__ == 'vgt.kernels.' + m for m in k.MODULES);"
+        "from vgt.distance import PARAM_SIZE, SPHERE; from vgt.module.equations import REL_TOL;"
+        "assert PARAM_SIZE == k.distance.PARAM_SIZE and SPHERE == k.distance.SPHERE;"
+        "assert REL_TOL == k.kinematics.REL_TOL; print('ok')"
+    )
+    assert _python(code).strip() == "ok"
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        import vgt.kernels
+
+        _ = vgt.kernels.nope

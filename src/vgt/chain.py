@@ -27,7 +27,6 @@ from . import module as mod
 from ._checks import check_array
 from .errors import InputError, UnreachableError
 from .geometry import ModuleGeometry
-from .kernels import kinematics as _k
 from .module.forward_kinematics import assembly_error
 
 __all__ = ["ChainPose", "chain_fk", "chain_ik", "chain_jacobian", "rotations_from_nodes"]
@@ -87,6 +86,8 @@ def chain_fk(
     AssemblyError
         Naming the first module whose lengths cannot be assembled.
     """
+    from .kernels import kinematics as _k
+
     act = _check_chain_array(actuators, "actuators")
     batch, n = act.shape[:-2], act.shape[-2]
     flat = _flat_chains(act)
@@ -125,6 +126,8 @@ def _flat_chains(arr: np.ndarray) -> np.ndarray:
 
 def _frames(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local top centres (..., n, 3) and world rotations (..., n, 3, 3) from nodes."""
+    from .kernels import kinematics as _k
+
     flat = _flat_chains(nodes)
     b, n = flat.shape[:2]
     tops, rots = np.empty((b, n, 3)), np.empty((b, n, 3, 3))
@@ -164,6 +167,8 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
     UnreachableError
         Naming the first module whose top centre is not reachable, and why.
     """
+    from .kernels import kinematics as _k
+
     nodes = _check_chain_array(nodes, "nodes")
     n = nodes.shape[-2]
     tops, _ = _frames(nodes)
@@ -197,6 +202,8 @@ def chain_jacobian(
         Rows 0-2: tip velocity; rows 3-5: tip angular velocity, both in the
         world frame; column ``3 i + k`` is actuator ``k`` of module ``i``.
     """
+    from .kernels import kinematics as _k
+
     act = _check_chain_array(actuators, "actuators")
     if pose is None:
         pose = chain_fk(geom, act)

@@ -42,14 +42,16 @@ such kernels (structure-of-arrays functions) is served by its own.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ._checks import check_array
 from .errors import InputError
-from .kernels import distance as _kernels
+
+if TYPE_CHECKING:
+    from .kernels.distance import BOX, CAPSULE, PARAM_SIZE, SPHERE
 
 __all__ = [
     "BOX",
@@ -64,14 +66,20 @@ __all__ = [
     "segment_distance",
 ]
 
-#: Kind of a sphere (parameters: centre, radius).
-SPHERE: int = _kernels.SPHERE
-#: Kind of a capsule (parameters: a, b, radius).
-CAPSULE: int = _kernels.CAPSULE
-#: Kind of a box (parameters: centre, half extents, row-major rotation).
-BOX: int = _kernels.BOX
-#: Length of a row of :func:`pack_obstacles` (the box's; shorter vectors are zero-padded).
-PARAM_SIZE: int = _kernels.PARAM_SIZE
+#: The kernel's constants this module re-exports (PEP 562, read when asked for): the kinds
+#: ``SPHERE`` (parameters: centre, radius), ``CAPSULE`` (a, b, radius) and ``BOX`` (centre,
+#: half extents, row-major rotation), and ``PARAM_SIZE``, the length of a row of
+#: :func:`pack_obstacles` (the box's; shorter vectors are zero-padded).
+_KERNEL_CONSTANTS = ("SPHERE", "CAPSULE", "BOX", "PARAM_SIZE")
+
+
+def __getattr__(name: str) -> int:
+    """``SPHERE``, ``CAPSULE``, ``BOX``, ``PARAM_SIZE`` from ``vgt.kernels.distance``."""
+    if name in _KERNEL_CONSTANTS:
+        from .kernels import distance as _kernels
+
+        return int(getattr(_kernels, name))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --------------------------------------------------------------------------- public API
@@ -100,6 +108,8 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
         If ``points`` is not a finite array of shape (..., 3), or ``obstacle``
         is not a known shape.
     """
+    from .kernels import distance as _kernels
+
     p = check_array(points, "points", (3,))
     shape = p.shape[:-1]
     rows = np.ascontiguousarray(p.reshape(-1, 3))
@@ -141,6 +151,8 @@ def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray
         If ``a`` or ``b`` is not a finite array of shape (..., 3), they do not
         broadcast, or ``obstacle`` is not a known shape.
     """
+    from .kernels import distance as _kernels
+
     A, B, shape = _check_segments(a, b)
     code = _code_values(obstacle)
     if code is None:
@@ -173,6 +185,8 @@ def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.nda
     InputError
         As :func:`segment_distance`, for any obstacle.
     """
+    from .kernels import distance as _kernels
+
     A, B, shape = _check_segments(a, b)
     obstacles = list(obstacles)
     k, m = len(obstacles), A.shape[0]
@@ -237,6 +251,8 @@ def member_clearances(
         If ``points`` is not a finite (p, 3) array, ``ends`` not (m, 2)
         indices into it, or an obstacle is not a known shape.
     """
+    from .kernels import distance as _kernels
+
     pts = np.ascontiguousarray(check_array(points, "points", (3,)))
     if pts.ndim != 2:
         raise InputError("points", f"array of shape {pts.shape}", "expected shape (p, 3)")
@@ -305,6 +321,8 @@ def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray]
         ``kinds`` int64 (k,); ``params`` float64 (k, :data:`PARAM_SIZE`), row
         ``j`` the parameters of ``obstacles[j]`` (:func:`obstacle_code`) zero-padded.
     """
+    from .kernels.distance import PARAM_SIZE
+
     kinds, rows = [], []
     for ob in obstacles:
         code = _code_values(ob)
@@ -336,8 +354,10 @@ def _code_values(ob: object) -> tuple[int, list[float]] | None:
     entry = _CODES.get((getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None)))
     if entry is None:
         return None
+    from .kernels import distance as _kernels
+
     kind, pack = entry
-    return kind, pack(ob)
+    return getattr(_kernels, kind), pack(ob)
 
 
 # ------------------------------------------------- the shape classes' kernels (3, m) arrays
@@ -347,59 +367,63 @@ def _code_values(ob: object) -> tuple[int, list[float]] | None:
 # kernels is measured by its own.
 
 
-def _point_columns(kind: int, params: list[float], P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _point_columns(kind: str, params: list[float], P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from .kernels import distance as _kernels
+
     rows = np.ascontiguousarray(np.asarray(P, dtype=np.float64).T)
     dist, grad = np.empty(rows.shape[0]), np.empty(rows.shape)
-    _kernels.point_distances(kind, np.array(params), rows, dist, grad)
+    _kernels.point_distances(getattr(_kernels, kind), np.array(params), rows, dist, grad)
     return dist, grad.T
 
 
 def _segment_columns(
-    kind: int, params: list[float], A: np.ndarray, B: np.ndarray
+    kind: str, params: list[float], A: np.ndarray, B: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from .kernels import distance as _kernels
+
     a = np.ascontiguousarray(np.asarray(A, dtype=np.float64).T)
     b = np.ascontiguousarray(np.asarray(B, dtype=np.float64).T)
     dist, grad, t = np.empty(a.shape[0]), np.empty(a.shape), np.empty(a.shape[0])
-    _kernels.segment_minimisers(kind, np.array(params), a, b, dist, grad, t)
+    _kernels.segment_minimisers(getattr(_kernels, kind), np.array(params), a, b, dist, grad, t)
     return dist, grad.T, t
 
 
 def sphere_point(sph, P):
     """Sphere kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    return _point_columns(SPHERE, _sphere_params(sph), P)
+    return _point_columns("SPHERE", _sphere_params(sph), P)
 
 
 def sphere_segment(sph, A, B):
     """Sphere kernel: segments ``A``-``B`` (3, m) -> distance, gradient, parameter ``t*``."""
-    return _segment_columns(SPHERE, _sphere_params(sph), A, B)
+    return _segment_columns("SPHERE", _sphere_params(sph), A, B)
 
 
 def capsule_point(cap, P):
     """Capsule kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    return _point_columns(CAPSULE, _capsule_params(cap), P)
+    return _point_columns("CAPSULE", _capsule_params(cap), P)
 
 
 def capsule_segment(cap, A, B):
     """Capsule kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
-    return _segment_columns(CAPSULE, _capsule_params(cap), A, B)
+    return _segment_columns("CAPSULE", _capsule_params(cap), A, B)
 
 
 def box_point(box, P):
     """Box kernel: points ``P`` (3, m) -> distance (m,), unit gradient (3, m)."""
-    return _point_columns(BOX, _box_params(box), P)
+    return _point_columns("BOX", _box_params(box), P)
 
 
 def box_segment(box, A, B):
     """Box kernel: segments ``A``-``B`` (3, m) -> distance, gradient, ``t*``."""
-    return _segment_columns(BOX, _box_params(box), A, B)
+    return _segment_columns("BOX", _box_params(box), A, B)
 
 
 # keyed by the kernels a shape class uses, so that a class takes the compiled path
 # only if its behaviour is exactly the one compiled
-_CODES: dict[tuple[Any, Any], tuple[int, Callable[[Any], list[float]]]] = {
-    (sphere_point, sphere_segment): (SPHERE, _sphere_params),
-    (capsule_point, capsule_segment): (CAPSULE, _capsule_params),
-    (box_point, box_segment): (BOX, _box_params),
+_CODES: dict[tuple[Any, Any], tuple[str, Callable[[Any], list[float]]]] = {
+    (sphere_point, sphere_segment): ("SPHERE", _sphere_params),
+    (capsule_point, capsule_segment): ("CAPSULE", _capsule_params),
+    (box_point, box_segment): ("BOX", _box_params),
 }
 
 

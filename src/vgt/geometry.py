@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from ._checks import check_number
 from .errors import GeometryError
-from .kernels import kinematics as _k
 
 __all__ = ["N0", "ModuleGeometry"]
 
@@ -49,7 +49,8 @@ class ModuleGeometry:
         ``M_i``, ``e_i`` and ``V_i`` (row ``i``), read-only.
     packed : array, shape (vgt.kernels.kinematics.PARAM_SIZE,)
         Every constant the compiled kernels read, at the offsets ``P_*`` of
-        ``vgt.kernels.kinematics`` (read-only).
+        ``vgt.kernels.kinematics`` (read-only; built on first use, which loads
+        that kernel).
 
     Raises
     ------
@@ -69,7 +70,6 @@ class ModuleGeometry:
     midpoints: np.ndarray = field(init=False, repr=False, compare=False)
     inward: np.ndarray = field(init=False, repr=False, compare=False)
     vertices: np.ndarray = field(init=False, repr=False, compare=False)
-    packed: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("batten", "longeron", "joint_offset", "actuator_min", "actuator_max"):
@@ -104,15 +104,21 @@ class ModuleGeometry:
         object.__setattr__(self, "midpoints", mid)
         object.__setattr__(self, "inward", inward)
         object.__setattr__(self, "vertices", verts)
+
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """The kernels' parameter vector (see the class's attributes), built once."""
+        from .kernels import kinematics as _k
+
         packed = np.empty(_k.PARAM_SIZE)
-        packed[_k.P_N], packed[_k.P_R] = self.N, r
-        packed[_k.P_BATTEN], packed[_k.P_LONGERON] = l0, l
+        packed[_k.P_N], packed[_k.P_R] = self.N, self.r
+        packed[_k.P_BATTEN], packed[_k.P_LONGERON] = self.batten, self.longeron
         packed[_k.P_OFFSET] = self.joint_offset
-        packed[_k.P_MID : _k.P_MID + 9] = mid.ravel()
-        packed[_k.P_INWARD : _k.P_INWARD + 9] = inward.ravel()
-        packed[_k.P_VERT : _k.P_VERT + 9] = verts.ravel()
+        packed[_k.P_MID : _k.P_MID + 9] = self.midpoints.ravel()
+        packed[_k.P_INWARD : _k.P_INWARD + 9] = self.inward.ravel()
+        packed[_k.P_VERT : _k.P_VERT + 9] = self.vertices.ravel()
         packed.setflags(write=False)
-        object.__setattr__(self, "packed", packed)
+        return packed
 
     @property
     def stroke(self) -> tuple[float, float]:

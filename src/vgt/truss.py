@@ -32,8 +32,6 @@ from . import module as mod
 from .chain import ChainPose, chain_fk
 from .errors import InputError
 from .geometry import ModuleGeometry
-from .kernels import kinematics as _k
-from .kernels import self_clearance as _self
 
 __all__ = [
     "MEMBER_KINDS",
@@ -191,6 +189,8 @@ def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.
     parent : array, shape (..., n, 3, 3)
         ``R_0 .. R_{n-1}``: the bottom frame of each module.
     """
+    from .kernels import kinematics as _k
+
     batch, n = pose.nodes.shape[:-2], pose.nodes.shape[-2]
     b = int(np.prod(batch, dtype=np.int64))
 
@@ -289,6 +289,8 @@ def self_clearance(
         (length unit), exact (``vgt.kernels.self_clearance``); ``inf`` for
         a single module.
     """
+    from .kernels import self_clearance as _self
+
     if pose is None:
         if actuators is None:
             raise InputError("actuators", None, "needed unless pose is given")
@@ -304,6 +306,8 @@ def self_clearance(
 
 def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: float) -> np.ndarray:
     """:func:`self_clearance` of member segments (..., m, 2, 3) of modules ``module`` (m,)."""
+    from .kernels import self_clearance as _self
+
     seg = np.ascontiguousarray(segments, dtype=float)
     batch, m = seg.shape[:-3], seg.shape[-3]
     ends = np.arange(2 * m, dtype=np.int64).reshape(m, 2)

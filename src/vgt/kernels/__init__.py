@@ -90,6 +90,10 @@ Modules:
   ``vgt.motion.detour``).
 """
 
+import importlib
+from types import ModuleType
+from typing import TYPE_CHECKING
+
 #: The compiled modules (setup.py's ``KERNELS``).
 MODULES = (
     "kinematics", "paper", "distance", "check", "riccati", "chain_terms", "clearance",
@@ -97,7 +101,7 @@ MODULES = (
     "motion", "detour",
 )  # fmt: skip
 
-try:
+if TYPE_CHECKING:
     from . import (
         chain_point,
         chain_terms,
@@ -116,12 +120,30 @@ try:
         servo,
         sqp_terms,
     )
-except ImportError as err:  # a checkout whose extensions were never built
-    raise ImportError(
-        f"vgt.kernels ({', '.join(MODULES)}) is not compiled: install the package (pip install . "
-        "or pip install -e .) or build it in place (python setup.py build_ext --inplace); a C "
-        "compiler and the Python headers are needed"
-    ) from err
+
+
+def __getattr__(name: str) -> ModuleType:
+    """Import the extension module ``name`` on first access (PEP 562).
+
+    ``import vgt`` loads no kernel: each loads when first used (a proof
+    answers before any does), and the ones on scipy's BLAS (``clearance``,
+    ``sqp_terms`` and those on them) bring scipy.linalg with them only then.
+    """
+    if name not in MODULES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    try:
+        return importlib.import_module(f"{__name__}.{name}")
+    except ImportError as err:  # a checkout whose extensions were never built
+        raise ImportError(
+            f"vgt.kernels.{name} is not compiled: install the package (pip install . or pip "
+            "install -e .) or build it in place (python setup.py build_ext --inplace); a C "
+            "compiler and the Python headers are needed"
+        ) from err
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(MODULES))
+
 
 __all__ = [
     "MODULES",

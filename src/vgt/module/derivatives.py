@@ -24,7 +24,6 @@ from numpy.typing import ArrayLike
 
 from .._checks import check_array
 from ..geometry import ModuleGeometry
-from ..kernels import kinematics as _k
 from .forward_kinematics import forward
 
 __all__ = ["PoseDerivatives", "jacobian", "pose_derivatives"]
@@ -77,6 +76,8 @@ def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike)
     PoseDerivatives
         NaN for a module whose closure Jacobian or middle plane is degenerate.
     """
+    from ..kernels import kinematics as _k
+
     lengths = np.asarray(lengths, dtype=np.float64)
     theta = np.asarray(theta, dtype=np.float64)
     batch = np.broadcast_shapes(lengths.shape, theta.shape)[:-1]

@@ -15,13 +15,16 @@ also solve them (forward, inverse, derivatives).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import AssemblyError
 from ..geometry import ModuleGeometry
-from ..kernels import kinematics as _k
-from ..kernels.kinematics import REL_TOL
+
+if TYPE_CHECKING:
+    from ..kernels.kinematics import REL_TOL
 
 __all__ = [
     "REL_TOL",
@@ -30,6 +33,15 @@ __all__ = [
     "closure_jacobian",
     "symmetric_angle",
 ]
+
+
+def __getattr__(name: str) -> float:
+    """``REL_TOL``, the kernel's relative tolerance of Newton, read when asked for (PEP 562)."""
+    if name == "REL_TOL":
+        from ..kernels.kinematics import REL_TOL
+
+        return REL_TOL
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _rows(arr: ArrayLike, shape: tuple[int, ...]) -> np.ndarray:
@@ -43,6 +55,8 @@ def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.nd
 
     ``theta`` and ``lengths`` broadcast against each other.
     """
+    from ..kernels import kinematics as _k
+
     shape = np.broadcast_shapes(np.shape(theta), np.shape(lengths))
     th, lens = _rows(theta, shape), _rows(lengths, shape)
     out = np.empty(th.shape)
@@ -52,6 +66,8 @@ def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.nd
 
 def closure_jacobian(geom: ModuleGeometry, theta: ArrayLike) -> np.ndarray:
     """``dF_k / dtheta_m`` (..., 3, 3) for angles (..., 3) in rad (cyclic bidiagonal)."""
+    from ..kernels import kinematics as _k
+
     shape = np.shape(theta)
     th = _rows(theta, shape)
     out = np.empty((th.shape[0], 3, 3))
@@ -66,6 +82,8 @@ def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
     ``K = 8 l^2 - l0^2 - 4 length^2`` on the branch ``theta > 90 deg``; NaN
     where there is none. ``length`` has any shape; the result has the same.
     """
+    from ..kernels import kinematics as _k
+
     arr = np.asarray(length, dtype=np.float64)
     out = np.empty(arr.size)
     _k.symmetric_angle(geom.packed, np.ascontiguousarray(arr).reshape(-1), out)

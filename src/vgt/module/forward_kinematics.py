@@ -15,16 +15,20 @@ from numpy.typing import ArrayLike
 from .._checks import check_array
 from ..errors import AssemblyError, InputError
 from ..geometry import ModuleGeometry
-from ..kernels import kinematics as _k
 from .pose import ModulePose
 
 __all__ = ["assembly_error", "forward", "forward_angles", "newton"]
 
-_REASONS = {
-    _k.FORWARD_NOT_POSITIVE: "every actuator length must be > 0",
-    _k.FORWARD_TRIANGLE: "they violate the triangle inequality",
-    _k.FORWARD_NO_BRANCH: "the closure equations have no solution on the assembly branch",
-}
+
+def _reasons() -> dict[int, str]:
+    """The kernel's ``FORWARD_*`` failure codes and what they mean."""
+    from ..kernels import kinematics as _k
+
+    return {
+        _k.FORWARD_NOT_POSITIVE: "every actuator length must be > 0",
+        _k.FORWARD_TRIANGLE: "they violate the triangle inequality",
+        _k.FORWARD_NO_BRANCH: "the closure equations have no solution on the assembly branch",
+    }
 
 
 def assembly_error(status: np.ndarray, lengths: np.ndarray, module: int) -> AssemblyError:
@@ -46,9 +50,10 @@ def assembly_error(status: np.ndarray, lengths: np.ndarray, module: int) -> Asse
         breaks the triangle inequality, else the first with no solution.
     """
     flat = status.reshape(-1)
-    worst = next(code for code in sorted(_REASONS) if np.any(flat == code))
+    reasons = _reasons()
+    worst = next(code for code in sorted(reasons) if np.any(flat == code))
     row = int(np.argmax(flat == worst))
-    return AssemblyError(module, lengths.reshape(-1, 3)[row], _REASONS[worst])
+    return AssemblyError(module, lengths.reshape(-1, 3)[row], reasons[worst])
 
 
 def newton(
@@ -73,6 +78,8 @@ def newton(
     ok : array of bool, shape (b,)
         Entries whose relative residual ``|F_k| / (4 l_k^2)`` reached the tolerance.
     """
+    from ..kernels import kinematics as _k
+
     lengths = np.ascontiguousarray(lengths, dtype=np.float64).reshape(-1, 3)
     out = np.array(theta, dtype=np.float64, order="C").reshape(-1, 3)
     if out.shape != lengths.shape:
@@ -90,6 +97,8 @@ def _solve(
     The outputs ``theta, top, rotation, middle, normal, residual`` have the
     batch shape of ``lengths``.
     """
+    from ..kernels import kinematics as _k
+
     batch = lengths.shape[:-1]
     flat = np.ascontiguousarray(lengths).reshape(-1, 3)
     b = flat.shape[0]
@@ -146,6 +155,8 @@ def forward_angles(
         inequality).
     ok : array of bool, shape (...)
     """
+    from ..kernels import kinematics as _k
+
     lengths = np.asarray(lengths, dtype=np.float64)
     _, status, outs = _solve(geom, lengths, initial)
     return outs[0], status == _k.FORWARD_OK

@@ -14,13 +14,14 @@ from numpy.typing import ArrayLike
 from .._checks import check_array
 from ..errors import UnreachableError
 from ..geometry import ModuleGeometry
-from ..kernels import kinematics as _k
 
 __all__ = ["inverse", "inverse_angles", "unreachable_reason"]
 
 
 def _solve(geom: ModuleGeometry, top: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel on ``top`` (..., 3): ``(first unreachable row, lengths, theta, code)``."""
+    from ..kernels import kinematics as _k
+
     batch = top.shape[:-1]
     flat = np.ascontiguousarray(top).reshape(-1, 3)
     b = flat.shape[0]

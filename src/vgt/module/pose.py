@@ -19,7 +19,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..geometry import ModuleGeometry
-from ..kernels import kinematics as _k
 
 __all__ = [
     "MIRROR",
@@ -147,6 +146,8 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
     A degenerate middle plane (the three middle nodes on a line) gives a NaN frame.
     """
+    from ..kernels import kinematics as _k
+
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]
     flat = np.ascontiguousarray(theta).reshape(-1, 3)
@@ -166,6 +167,8 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
 def length_residual(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.ndarray:
     """Largest relative actuator-length error of face angles ``theta`` (..., 3), shape (...)."""
+    from ..kernels import kinematics as _k
+
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]
     flat = np.ascontiguousarray(theta).reshape(-1, 3)

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from ..errors import AssemblyError, InputError, UnreachableError
-from ..kernels.paper import chain_ik_stroke
 from ..loads import FORCE_TOL, actuator_forces, force_margin
 from ..module import stroke_margin
 from ..module.inverse_kinematics import unreachable_reason
@@ -120,6 +119,8 @@ def _actuators_and_worst_margin(geom, nodes: np.ndarray):
     UnreachableError
         Naming the first module whose top centre is not reachable.
     """
+    from ..kernels.paper import chain_ik_stroke
+
     act = np.empty((nodes.shape[0], 3))
     code, module, tx, ty, tz, worst, i, k = chain_ik_stroke(
         geom.packed,

@@ -44,7 +44,6 @@ from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-from scipy.optimize import nnls
 
 from ..._checks import check_array, check_integer, check_real
 from ...errors import InputError, PlanningError
@@ -387,6 +386,8 @@ class PaperProblem:
         by non-negative least squares; the others get 0. Use it to check that
         a point that did not come with multipliers is a KKT point.
         """
+        from scipy.optimize import nnls
+
         tol = 1e-9 * self.rod_max**2 if active_tol is None else float(active_tol)
         g = self.constraints(X)
         active = np.abs(g) <= tol

@@ -28,10 +28,8 @@ import numpy as np
 from ... import module as mod
 from ..._check_state import CheckState
 from ...chain import chain_fk
-from ...distance import PARAM_SIZE, member_clearances, pack_obstacles
+from ...distance import member_clearances, pack_obstacles
 from ...errors import AssemblyError, InputError
-from ...kernels import check as _kernel
-from ...kernels import self_clearance as _self
 from ...loads import FORCE_TOL, actuator_forces, force_margin
 from ...module import stroke_margin
 from ...scene import Scene
@@ -204,6 +202,10 @@ def check_state(
     InputError
         As :func:`check_configuration`.
     """
+    from ...kernels import check as _kernel
+    from ...kernels import self_clearance as _self
+    from ...kernels.distance import PARAM_SIZE
+
     geom = scene.module
     goal = np.asarray(target, dtype=float)
     if goal.shape != (3,):
@@ -214,7 +216,10 @@ def check_state(
         chain_fk(geom, act)  # raises the InputError naming the value
     if packed is None:
         packed = pack_obstacles(scene.obstacles)
-    kinds, params = _NO_OBSTACLES if packed is None else packed
+    if packed is None:  # a shape without compiled kernels: measured below by its own
+        kinds, params = np.zeros(0, dtype=np.int64), np.zeros((0, PARAM_SIZE))
+    else:
+        kinds, params = packed
     table = member_table(n, geom.joint_offset > 0)
     ends = table.ends
     k, m = kinds.shape[0], ends.shape[0]
@@ -264,9 +269,6 @@ def check_state(
         float(self_min),
         (int(self_a), int(self_b)),
     )
-
-
-_NO_OBSTACLES = (np.zeros(0, dtype=np.int64), np.zeros((0, PARAM_SIZE)))
 
 
 def _pair_labels(pair: tuple[int, int], labels: Sequence[str]) -> tuple[str, str] | None:

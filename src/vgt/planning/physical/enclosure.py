@@ -31,14 +31,14 @@ near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
 
-Numpy only (:mod:`vgt.distance`, no compiled code), so a plan this proof
-answers is answered before the search is imported.
+On numpy, the obstacles' distances (:mod:`vgt.distance`, the one compiled
+kernel loaded) and ``scipy.ndimage``'s labelling (imported when a grid is
+needed), so a plan this proof answers is answered before the search is imported.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from ...distance import point_distance, segment_distance
 from ...obstacles import Box, Capsule, Sphere
@@ -138,6 +138,8 @@ def _free_ray(near_obs, centre, radius, target: np.ndarray, far_end: np.ndarray,
 
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     """The grid part of :func:`enclosure_proof`."""
+    from scipy import ndimage
+
     ext = [_frame_extent(ob, frame, max(need, 0.0)) for ob in near_obs]
     lo = np.min([e[0] for e in ext], axis=0)
     hi = np.max([e[1] for e in ext], axis=0)

@@ -12,7 +12,6 @@ import contextlib
 import functools
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .problem import PhysicalProblem
 
@@ -30,6 +29,8 @@ MAX_ROUNDS = 2 * SCREEN_ROUNDS
 
 def _slsqp_once(problem: PhysicalProblem, x0, phase: str, opts):
     """One scipy SLSQP run on the rows the problem currently sees."""
+    from scipy.optimize import minimize
+
     cons = []
     if problem.n_inequalities:
         cons.append({"type": "ineq", "fun": problem.inequality, "jac": problem.inequality_jac})

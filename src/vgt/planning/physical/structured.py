@@ -22,8 +22,9 @@ Strategy:
    (:func:`~vgt.planning.physical.enclosure.enclosure_proof`). All
    ``"unreachable"``, the start configuration reported (checked by
    :func:`~vgt.planning.physical.check.check_configuration`), no solve. The
-   proofs and that check run on numpy and the compiled core
-   (``vgt.kernels``): the search below, in
+   proofs run before any kernel (``vgt.kernels``) or solver is imported, but
+   for the obstacles' distances (``vgt.kernels.distance``) of the last two;
+   the check loads the few kernels it needs, and the search below, in
    :mod:`~vgt.planning.physical.structured_search`, is imported after them,
    so a proved answer takes about a millisecond even in a new process.
 2. ``solver="structured"`` (default): the structured SQP at every chain
@@ -98,11 +99,8 @@ from ...scene import Scene
 from ...truss import member_table
 from ..options import DefaultOptions
 from .bounds import reach_refusal, target_blocked
-from .check import check_configuration
 from .enclosure import enclosure_proof
-from .planner import SLSQPPlanner
 from .result import PhysicalPlanResult, result_from_check
-from .solve import single_blas_thread
 from .stroke_reach import stroke_reach_refusal
 
 __all__ = ["solve_default"]
@@ -153,7 +151,9 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     res, kept = None, None
     overload: tuple[np.ndarray, str] | None = None
     if options.solver != "slsqp":
-        from .structured_search import search  # imported only when a plan searches
+        # imported only when a plan searches (after the proofs: they load no kernel)
+        from .solve import single_blas_thread
+        from .structured_search import search
 
         with single_blas_thread():
             res, kept = search(scene, target, start, opts, t0)
@@ -164,6 +164,8 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
                 if got is not None:
                     _force_diagnostics(scene, got, fallback=False)
     if res is None:
+        from .planner import SLSQPPlanner
+
         rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
         seeds = () if overload is None else (("the overloaded structured plan", overload[0]),)
@@ -213,6 +215,8 @@ def _judge_forces(
     overloaded, ``(None, (actuators, which))`` when one is (``which`` names
     the worst actuator and its force).
     """
+    from .check import check_configuration
+
     if res is None or res.actuators is None or not np.all(np.isfinite(res.actuators)):
         return res, None
     chk = check_configuration(scene, target, res.actuators, check_tip=False)
@@ -238,7 +242,8 @@ PROOFS = (
 def _proof(scene: Scene, target: np.ndarray) -> str | None:
     """Why ``target`` is unreachable, proved without a search (step 1), or None.
 
-    Numpy only: no compiled code is loaded before a proof answers.
+    No kernel (``vgt.kernels``) and no solver is imported before a proof answers, except
+    the obstacles' distances (``vgt.kernels.distance``) for ``end_plate`` and ``enclosure``.
     """
     got = _named_proof(scene, target)
     return None if got is None else got[1]
@@ -261,6 +266,8 @@ def _proved(
     Checked from scratch
     (:func:`~vgt.planning.physical.check.check_configuration`), tip not counted.
     """
+    from .check import check_configuration
+
     try:
         chk = check_configuration(scene, target, start, check_tip=False)
     except AssemblyError as err:
