@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from . import module as mod
 from ._checks import check_array
 from .errors import InputError, UnreachableError
@@ -86,7 +87,7 @@ def chain_fk(
     AssemblyError
         Naming the first module whose lengths cannot be assembled.
     """
-    from .kernels import kinematics as _k
+    _k = kernels.kinematics
 
     act = _check_chain_array(actuators, "actuators")
     batch, n = act.shape[:-2], act.shape[-2]
@@ -126,7 +127,7 @@ def _flat_chains(arr: np.ndarray) -> np.ndarray:
 
 def _frames(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local top centres (..., n, 3) and world rotations (..., n, 3, 3) from nodes."""
-    from .kernels import kinematics as _k
+    _k = kernels.kinematics
 
     flat = _flat_chains(nodes)
     b, n = flat.shape[:2]
@@ -167,7 +168,7 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
     UnreachableError
         Naming the first module whose top centre is not reachable, and why.
     """
-    from .kernels import kinematics as _k
+    _k = kernels.kinematics
 
     nodes = _check_chain_array(nodes, "nodes")
     n = nodes.shape[-2]
@@ -202,7 +203,7 @@ def chain_jacobian(
         Rows 0-2: tip velocity; rows 3-5: tip angular velocity, both in the
         world frame; column ``3 i + k`` is actuator ``k`` of module ``i``.
     """
-    from .kernels import kinematics as _k
+    _k = kernels.kinematics
 
     act = _check_chain_array(actuators, "actuators")
     if pose is None:

@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from ._checks import check_array
 from .errors import InputError
 
@@ -76,9 +77,7 @@ _KERNEL_CONSTANTS = ("SPHERE", "CAPSULE", "BOX", "PARAM_SIZE")
 def __getattr__(name: str) -> int:
     """``SPHERE``, ``CAPSULE``, ``BOX``, ``PARAM_SIZE`` from ``vgt.kernels.distance``."""
     if name in _KERNEL_CONSTANTS:
-        from .kernels import distance as _kernels
-
-        return int(getattr(_kernels, name))
+        return int(getattr(kernels.distance, name))
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -108,7 +107,7 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
         If ``points`` is not a finite array of shape (..., 3), or ``obstacle``
         is not a known shape.
     """
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     p = check_array(points, "points", (3,))
     shape = p.shape[:-1]
@@ -151,7 +150,7 @@ def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray
         If ``a`` or ``b`` is not a finite array of shape (..., 3), they do not
         broadcast, or ``obstacle`` is not a known shape.
     """
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     A, B, shape = _check_segments(a, b)
     code = _code_values(obstacle)
@@ -185,7 +184,7 @@ def distances(obstacles: Sequence, a, b) -> tuple[np.ndarray, np.ndarray, np.nda
     InputError
         As :func:`segment_distance`, for any obstacle.
     """
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     A, B, shape = _check_segments(a, b)
     obstacles = list(obstacles)
@@ -251,7 +250,7 @@ def member_clearances(
         If ``points`` is not a finite (p, 3) array, ``ends`` not (m, 2)
         indices into it, or an obstacle is not a known shape.
     """
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     pts = np.ascontiguousarray(check_array(points, "points", (3,)))
     if pts.ndim != 2:
@@ -321,7 +320,7 @@ def pack_obstacles(obstacles: Sequence[object]) -> tuple[np.ndarray, np.ndarray]
         ``kinds`` int64 (k,); ``params`` float64 (k, :data:`PARAM_SIZE`), row
         ``j`` the parameters of ``obstacles[j]`` (:func:`obstacle_code`) zero-padded.
     """
-    from .kernels.distance import PARAM_SIZE
+    PARAM_SIZE = kernels.distance.PARAM_SIZE
 
     kinds, rows = [], []
     for ob in obstacles:
@@ -354,7 +353,7 @@ def _code_values(ob: object) -> tuple[int, list[float]] | None:
     entry = _CODES.get((getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None)))
     if entry is None:
         return None
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     kind, pack = entry
     return getattr(_kernels, kind), pack(ob)
@@ -368,7 +367,7 @@ def _code_values(ob: object) -> tuple[int, list[float]] | None:
 
 
 def _point_columns(kind: str, params: list[float], P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     rows = np.ascontiguousarray(np.asarray(P, dtype=np.float64).T)
     dist, grad = np.empty(rows.shape[0]), np.empty(rows.shape)
@@ -379,7 +378,7 @@ def _point_columns(kind: str, params: list[float], P: np.ndarray) -> tuple[np.nd
 def _segment_columns(
     kind: str, params: list[float], A: np.ndarray, B: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    from .kernels import distance as _kernels
+    _kernels = kernels.distance
 
     a = np.ascontiguousarray(np.asarray(A, dtype=np.float64).T)
     b = np.ascontiguousarray(np.asarray(B, dtype=np.float64).T)

@@ -15,6 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
+from . import kernels
 from ._checks import check_number
 from .errors import GeometryError
 
@@ -108,7 +109,7 @@ class ModuleGeometry:
     @cached_property
     def packed(self) -> np.ndarray:
         """The kernels' parameter vector (see the class's attributes), built once."""
-        from .kernels import kinematics as _k
+        _k = kernels.kinematics
 
         packed = np.empty(_k.PARAM_SIZE)
         packed[_k.P_N], packed[_k.P_R] = self.N, self.r

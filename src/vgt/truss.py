@@ -28,6 +28,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from . import module as mod
 from .chain import ChainPose, chain_fk
 from .errors import InputError
@@ -189,7 +190,7 @@ def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.
     parent : array, shape (..., n, 3, 3)
         ``R_0 .. R_{n-1}``: the bottom frame of each module.
     """
-    from .kernels import kinematics as _k
+    _k = kernels.kinematics
 
     batch, n = pose.nodes.shape[:-2], pose.nodes.shape[-2]
     b = int(np.prod(batch, dtype=np.int64))
@@ -289,7 +290,7 @@ def self_clearance(
         (length unit), exact (``vgt.kernels.self_clearance``); ``inf`` for
         a single module.
     """
-    from .kernels import self_clearance as _self
+    _self = kernels.self_clearance
 
     if pose is None:
         if actuators is None:
@@ -306,7 +307,7 @@ def self_clearance(
 
 def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: float) -> np.ndarray:
     """:func:`self_clearance` of member segments (..., m, 2, 3) of modules ``module`` (m,)."""
-    from .kernels import self_clearance as _self
+    _self = kernels.self_clearance
 
     seg = np.ascontiguousarray(segments, dtype=float)
     batch, m = seg.shape[:-3], seg.shape[-3]

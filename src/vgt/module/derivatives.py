@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from .._checks import check_array
 from ..geometry import ModuleGeometry
 from .forward_kinematics import forward
@@ -76,7 +77,7 @@ def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike)
     PoseDerivatives
         NaN for a module whose closure Jacobian or middle plane is degenerate.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     lengths = np.asarray(lengths, dtype=np.float64)
     theta = np.asarray(theta, dtype=np.float64)

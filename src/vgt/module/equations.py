@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from ..errors import AssemblyError
 from ..geometry import ModuleGeometry
 
@@ -38,9 +39,7 @@ __all__ = [
 def __getattr__(name: str) -> float:
     """``REL_TOL``, the kernel's relative tolerance of Newton, read when asked for (PEP 562)."""
     if name == "REL_TOL":
-        from ..kernels.kinematics import REL_TOL
-
-        return REL_TOL
+        return kernels.kinematics.REL_TOL
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -55,7 +54,7 @@ def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.nd
 
     ``theta`` and ``lengths`` broadcast against each other.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     shape = np.broadcast_shapes(np.shape(theta), np.shape(lengths))
     th, lens = _rows(theta, shape), _rows(lengths, shape)
@@ -66,7 +65,7 @@ def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.nd
 
 def closure_jacobian(geom: ModuleGeometry, theta: ArrayLike) -> np.ndarray:
     """``dF_k / dtheta_m`` (..., 3, 3) for angles (..., 3) in rad (cyclic bidiagonal)."""
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     shape = np.shape(theta)
     th = _rows(theta, shape)
@@ -82,7 +81,7 @@ def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
     ``K = 8 l^2 - l0^2 - 4 length^2`` on the branch ``theta > 90 deg``; NaN
     where there is none. ``length`` has any shape; the result has the same.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     arr = np.asarray(length, dtype=np.float64)
     out = np.empty(arr.size)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from .._checks import check_array
 from ..errors import AssemblyError, InputError
 from ..geometry import ModuleGeometry
@@ -22,7 +23,7 @@ __all__ = ["assembly_error", "forward", "forward_angles", "newton"]
 
 def _reasons() -> dict[int, str]:
     """The kernel's ``FORWARD_*`` failure codes and what they mean."""
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     return {
         _k.FORWARD_NOT_POSITIVE: "every actuator length must be > 0",
@@ -78,7 +79,7 @@ def newton(
     ok : array of bool, shape (b,)
         Entries whose relative residual ``|F_k| / (4 l_k^2)`` reached the tolerance.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     lengths = np.ascontiguousarray(lengths, dtype=np.float64).reshape(-1, 3)
     out = np.array(theta, dtype=np.float64, order="C").reshape(-1, 3)
@@ -97,7 +98,7 @@ def _solve(
     The outputs ``theta, top, rotation, middle, normal, residual`` have the
     batch shape of ``lengths``.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     batch = lengths.shape[:-1]
     flat = np.ascontiguousarray(lengths).reshape(-1, 3)
@@ -155,7 +156,7 @@ def forward_angles(
         inequality).
     ok : array of bool, shape (...)
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     lengths = np.asarray(lengths, dtype=np.float64)
     _, status, outs = _solve(geom, lengths, initial)

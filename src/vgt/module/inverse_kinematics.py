@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from .._checks import check_array
 from ..errors import UnreachableError
 from ..geometry import ModuleGeometry
@@ -20,7 +21,7 @@ __all__ = ["inverse", "inverse_angles", "unreachable_reason"]
 
 def _solve(geom: ModuleGeometry, top: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel on ``top`` (..., 3): ``(first unreachable row, lengths, theta, code)``."""
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     batch = top.shape[:-1]
     flat = np.ascontiguousarray(top).reshape(-1, 3)

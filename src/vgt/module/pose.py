@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import kernels
 from ..geometry import ModuleGeometry
 
 __all__ = [
@@ -146,7 +147,7 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
     A degenerate middle plane (the three middle nodes on a line) gives a NaN frame.
     """
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]
@@ -167,7 +168,7 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
 def length_residual(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.ndarray:
     """Largest relative actuator-length error of face angles ``theta`` (..., 3), shape (...)."""
-    from ..kernels import kinematics as _k
+    _k = kernels.kinematics
 
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]

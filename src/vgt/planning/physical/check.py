@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ... import kernels
 from ... import module as mod
 from ..._check_state import CheckState
 from ...chain import chain_fk
@@ -202,9 +203,9 @@ def check_state(
     InputError
         As :func:`check_configuration`.
     """
-    from ...kernels import check as _kernel
-    from ...kernels import self_clearance as _self
-    from ...kernels.distance import PARAM_SIZE
+    _kernel = kernels.check
+    _self = kernels.self_clearance
+    PARAM_SIZE = kernels.distance.PARAM_SIZE
 
     geom = scene.module
     goal = np.asarray(target, dtype=float)
