@@ -15,7 +15,7 @@ from vgt.obstacles import Sphere
 from vgt.planning import PaperProblem, plan_paper_batch, solve_paper_sqp
 from vgt.planning.paper import data as pd
 from vgt.planning.paper.data import OBSTACLE_CASES, scaling_problem
-from vgt.planning.paper.fast import closed_form_point, kkt_parts, solve_paper_fast
+from vgt.planning.paper.fast import closed_form_point, solve_paper_fast
 
 from tests.support.paper_oracle import slsqp_best
 
@@ -129,7 +129,19 @@ def test_folded_chain_when_target_is_closer_than_n_rod_min():
     np.testing.assert_allclose(r.tip, p.target, atol=1e-9)
 
 
-def test_kkt_parts_equals_problem_kkt_components():
+def _dense_f_g(p, X):
+    """Problem (17)'s f and g written out from its definition (an oracle for the tests)."""
+    nodes = X.reshape(p.n, 3)
+    rods = nodes - np.vstack([np.zeros(3), nodes[:-1]])
+    ls2 = (rods**2).sum(axis=1)
+    f = ((p.target - nodes[-1]) ** 2).sum() + (p.weights * ls2).sum()
+    rows = [p.rod_max**2 - ls2[-1], ls2[0] - p.rod_min**2, *(ls2[1:] - ls2[:-1])]
+    for c, r in zip(p.sphere_centers, p.sphere_radii, strict=True):
+        rows += list(((nodes - c) ** 2).sum(axis=1) - r**2)
+    return f, np.array(rows)
+
+
+def test_kkt_components_against_the_definition_and_central_differences():
     rng = np.random.default_rng(7)
     for n in (1, 2, 5):
         p = PaperProblem(
@@ -137,9 +149,26 @@ def test_kkt_parts_equals_problem_kkt_components():
         )
         X = rng.normal(scale=500.0, size=3 * n)
         lam = rng.uniform(-0.1, 1.0, p.m)
-        ours, theirs = kkt_parts(p, X, lam), p.kkt_components(X, lam)
-        for key, val in theirs.items():
-            assert ours[key] == pytest.approx(val, rel=1e-9, abs=1e-6)
+        f, g = _dense_f_g(p, X)
+        # L = f - lam g is quadratic: central differences are exact but for rounding
+        step = np.eye(3 * n)
+        lag = [
+            (_dense_f_g(p, X + e)[0] - lam @ _dense_f_g(p, X + e)[1])
+            - (_dense_f_g(p, X - e)[0] - lam @ _dense_f_g(p, X - e)[1])
+            for e in step
+        ]
+        want = {
+            "stationarity": np.max(np.abs(np.array(lag) / 2.0)),
+            "complementarity": np.max(np.abs(lam * g)),
+            "dual_infeasibility": max(0.0, -lam.min()),
+            "primal_infeasibility": max(0.0, -g.min()),
+        }
+        got = p.kkt_components(X, lam)
+        for key, val in want.items():
+            assert got[key] == pytest.approx(val, rel=1e-8, abs=1e-6), key
+        parts, obj = p.kkt_certificate(X.reshape(n, 3).copy(), lam)
+        assert parts == got and obj == pytest.approx(f, rel=1e-12)
+        np.testing.assert_allclose(p.constraints(X), g, rtol=1e-12, atol=1e-9)
 
 
 def test_scaling_case_iterations_do_not_grow_with_n():

@@ -12,9 +12,9 @@ of one plan in one compiled call each:
   with its explicit multipliers and its KKT certificate;
 - :func:`batch_closed_form_certificate`: the same for many targets, the loop
   in C (``vgt.planning.paper.batch.solve_paper_batch``);
-- :func:`kkt_certificate`: the KKT parts and objective of any point
-  (``vgt.planning.paper.fast.kkt_parts``; the dense definition is
-  ``PaperProblem.kkt_components``);
+- :func:`kkt_certificate`: the KKT parts and objective of any point, the
+  one place they are computed (``PaperProblem.kkt_components`` and
+  ``PaperProblem.kkt_certificate`` call it);
 - :func:`single_contact_candidates`: the single-contact closed forms (one
   node on one sphere, free rods in closed form, pooled rods by Newton on a
   4-unknown Lagrange system); :func:`best_single_contact` the certified best;

@@ -34,11 +34,11 @@ certified when ``stationarity <= kkt_tol L0``, ``complementarity <=
 kkt_tol L0^2``, ``dual_infeasibility <= kkt_tol`` (the parts of
 :meth:`PaperProblem.kkt_components`) and ``max_violation <=
 FEASIBILITY_TOL``. ``kkt_residual`` in the result is exactly
-:meth:`PaperProblem.kkt_residual` (unscaled), computed here in O(n) without
-the dense Jacobian. Status ``"converged"`` only when the certificate holds;
-otherwise the best point found is returned with ``"infeasible"`` (a
-violated constraint: termination ``solver_failure``, verdict ``infeasible``)
-or ``"iteration_limit"``.
+:meth:`PaperProblem.kkt_residual` (unscaled), in O(n)
+(:meth:`PaperProblem.kkt_certificate`, the compiled certificate). Status
+``"converged"`` only when the certificate holds; otherwise the best point
+found is returned with ``"infeasible"`` (a violated constraint: termination
+``solver_failure``, verdict ``infeasible``) or ``"iteration_limit"``.
 
 **Compiled.** Steps 1 (equal weights) and 2 and every certificate run as
 compiled kernels (``vgt.kernels.paper``, Cython: one call each, as numpy's
@@ -61,65 +61,15 @@ from ...kernels.paper import (
     best_single_contact,
     closed_form_certificate,
     equal_weight_closed_form,
-    kkt_certificate,
 )
 from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 from .ipm import BandedPaperModel, interior_point
-from .problem import PaperProblem
+from .problem import PaperProblem, kkt_parts
 
-__all__ = ["kkt_parts", "model_arrays", "solve_paper_fast"]
+__all__ = ["model_arrays", "solve_paper_fast"]
 
 
 # ------------------------------------------------------------------ certificate
-def kkt_parts(problem: PaperProblem, X: np.ndarray, lam: np.ndarray) -> dict[str, float]:
-    """O(n) twin of :meth:`PaperProblem.kkt_components` (same definitions, same units).
-
-    Computed by the compiled kernel ``vgt.kernels.paper.kkt_certificate``.
-
-    Parameters
-    ----------
-    problem : PaperProblem
-    X : ndarray, shape (3n,)
-        Node positions (length unit).
-    lam : ndarray, shape (m,)
-        Multipliers of ``g >= 0`` (dimensionless), in the problem's row order.
-
-    Returns
-    -------
-    dict
-        ``stationarity`` (length unit), ``complementarity`` and
-        ``primal_infeasibility`` (length unit squared), ``dual_infeasibility``.
-
-    Raises
-    ------
-    InputError
-        If ``lam`` has the wrong shape (ValueError if ``X`` has not ``3n`` values).
-    """
-    x = np.ascontiguousarray(np.asarray(X, dtype=float).reshape(problem.n, 3))
-    lam = np.ascontiguousarray(problem._check_lam(lam))  # the kernel does not check bounds
-    return _kernel_certificate(problem, x, lam)[0]
-
-
-def _kernel_certificate(problem: PaperProblem, x: np.ndarray, lam: np.ndarray):
-    """KKT parts (dict) and objective at nodes ``x`` (n, 3) with ``lam`` (m,), both contiguous."""
-    st, comp, dual, primal, f = kkt_certificate(
-        x,
-        lam,
-        problem.target,
-        *model_arrays(problem),
-    )
-    return _parts(st, comp, dual, primal), f
-
-
-def _parts(st: float, comp: float, dual: float, primal: float) -> dict[str, float]:
-    return {
-        "stationarity": st,
-        "complementarity": comp,
-        "dual_infeasibility": dual,
-        "primal_infeasibility": primal,
-    }
-
-
 def _certified(problem: PaperProblem, parts: dict[str, float], kkt_tol: float) -> bool:
     L0 = problem.rod_max
     return (
@@ -342,12 +292,12 @@ def _certified_closed_form(problem: PaperProblem):
         lam,
     )
     if applies:
-        return x.reshape(-1), lam, _parts(st, comp, dual, primal), f
+        return x.reshape(-1), lam, kkt_parts(st, comp, dual, primal), f
     cf = closed_form_point(problem)
     if cf is None:
         return None
     X, lam = cf
-    parts, f = _kernel_certificate(problem, X.reshape(problem.n, 3), lam)
+    parts, f = problem.kkt_certificate(X.reshape(problem.n, 3), lam)
     return X, lam, parts, f
 
 
@@ -368,7 +318,7 @@ def _best_single_contact(problem: PaperProblem, kkt_tol: float):
         x,
         lam,
     )
-    return (x.reshape(-1), lam, _parts(st, comp, dual, primal), f) if found else None
+    return (x.reshape(-1), lam, kkt_parts(st, comp, dual, primal), f) if found else None
 
 
 def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
@@ -400,7 +350,7 @@ def _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0):
         x = np.ascontiguousarray(out.x * L0)
         X = x.ravel()
         lam = np.ascontiguousarray(out.z, dtype=float)
-        parts, f = _kernel_certificate(problem, x, lam)
+        parts, f = problem.kkt_certificate(x, lam)
         ok = _certified(problem, parts, kkt_tol)
         n_cert += ok
         key = (not ok, parts["primal_infeasibility"] > FEASIBILITY_TOL, f)

@@ -31,7 +31,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
 __all__ = ["BandedPaperModel", "IPMOutcome", "interior_point"]
 
@@ -55,17 +54,25 @@ class BandedPaperModel:
         Sphere radii (length unit).
     """
 
-    def __init__(self, n, weights, rod_min, rod_max, target, centers, radii):
+    def __init__(self, n, weights, rod_min, rod_max, target, centers, radii, scale=None):
         self.n = n
-        self.L0 = float(rod_max)
+        self.L0 = float(rod_max if scale is None else scale)
         self.k = np.asarray(weights, float)
         self.lmin2 = (rod_min / self.L0) ** 2
+        self.lmax2 = (rod_max / self.L0) ** 2  # 1.0 exactly in the IPM's units
         self.S = np.asarray(target, float) / self.L0
         self.centers = np.asarray(centers, float).reshape(-1, 3) / self.L0
         self.r2 = (np.asarray(radii, float) / self.L0) ** 2
         self.nb = len(self.r2)
         self.m = n + 1 + n * self.nb
-        self._band_index()
+        self._bw = 0  # the band's layout, set up by the first factor (_band_index)
+
+    def retargeted(self, target):
+        """A copy with another target (length unit), everything else shared."""
+        other = object.__new__(type(self))
+        other.__dict__.update(self.__dict__)
+        other.S = np.asarray(target, float) / self.L0
+        return other
 
     # ------------------------------------------------------------ structure
     def _band_index(self):
@@ -97,24 +104,37 @@ class BandedPaperModel:
 
     def values(self, x):
         """Return ``(f, g, D, E)`` at nodes ``x``, shape (n, 3) (scaled units)."""
+        D, ls2, E = self.terms(x)
+        return self.objective(x, ls2), self.constraints(ls2, E), D, E
+
+    def terms(self, x):
+        """Rods ``D`` (n, 3), their squared lengths ``ls2`` (n,), ``E = O_i - c_b`` (nb, n, 3)."""
         D = self.rods(x)
-        ls2 = np.einsum("ij,ij->i", D, D)
+        return D, np.einsum("ij,ij->i", D, D), x[None, :, :] - self.centers[:, None, :]
+
+    def objective(self, x, ls2):
+        """``f = |S - O_n|^2 + sum_i k_i ls_i^2`` from nodes ``x`` and ``ls2``."""
+        res = self.S - x[-1]
+        return float(res @ res + self.k @ ls2)
+
+    def constraints(self, ls2, E):
+        """``g``, shape (m,): the rod rows, then one block of ``n`` rows per sphere."""
         g = np.empty(self.m)
         n = self.n
-        g[0] = 1.0 - ls2[-1]
+        g[0] = self.lmax2 - ls2[-1]
         g[1] = ls2[0] - self.lmin2
         g[2 : n + 1] = ls2[1:] - ls2[:-1]
-        E = x[None, :, :] - self.centers[:, None, :]
         if self.nb:
             g[n + 1 :] = (np.einsum("bij,bij->bi", E, E) - self.r2[:, None]).ravel()
-        res = self.S - x[-1]
-        f = float(res @ res + self.k @ ls2)
-        return f, g, D, E
+        return g
 
     def rod_coefficients(self, z):
-        """``c = C^T z_rod``, shape (n,): the multipliers' weight on each ``ls_i^2``."""
+        """``c = C^T z_rod``, shape (n, ...): the multipliers' weight on each ``ls_i^2``.
+
+        ``z`` has shape (m,) or (m, k) (k multiplier vectors, one per column).
+        """
         n = self.n
-        c = np.zeros(n)
+        c = np.zeros((n, *np.shape(z)[1:]))
         c[-1] -= z[0]
         c[0] += z[1]
         zo = z[2 : n + 1]
@@ -123,14 +143,14 @@ class BandedPaperModel:
         return c
 
     def lagrangian_gradient(self, x, z, D, E):
-        """``grad f - J^T z``, shape (n, 3)."""
+        """``grad f - J^T z``, shape (n, 3); ``z=None``: ``grad f``."""
         n = self.n
-        w = self.k - self.rod_coefficients(z)
+        w = self.k if z is None else self.k - self.rod_coefficients(z)
         G = 2.0 * w[:, None] * D
         out = G.copy()
         out[:-1] -= G[1:]
         out[-1] += 2.0 * (x[-1] - self.S)
-        if self.nb:
+        if self.nb and z is not None:
             zb = z[n + 1 :].reshape(self.nb, n)
             out -= 2.0 * np.einsum("bi,bij->ij", zb, E)
         return out
@@ -149,19 +169,44 @@ class BandedPaperModel:
         return out
 
     def jac_t_dot(self, D, E, v):
-        """``J^T v``, shape (n, 3), for ``v``, shape (m,)."""
+        """``J^T v``, shape (n, 3), for ``v``, shape (m,); (n, 3, k) for ``v`` (m, k)."""
         n = self.n
         c = self.rod_coefficients(v)
-        G = 2.0 * c[:, None] * D
+        if v.ndim == 1:
+            G = 2.0 * c[:, None] * D
+        else:
+            G = 2.0 * c[:, None, :] * D[:, :, None]
         out = G.copy()
         out[:-1] -= G[1:]
         if self.nb:
-            out += 2.0 * np.einsum("bi,bij->ij", v[n + 1 :].reshape(self.nb, n), E)
+            vb = v[n + 1 :].reshape(self.nb, n, *v.shape[1:])
+            out += 2.0 * np.einsum("bi,bij->ij" if v.ndim == 1 else "bik,bij->ijk", vb, E)
         return out
+
+    def jacobian(self, D, E):
+        """The dense Jacobian ``dg/dx``, shape (m, 3n): :meth:`jac_t_dot` of every row."""
+        return self.jac_t_dot(D, E, np.eye(self.m)).reshape(3 * self.n, self.m).T
+
+    def hessian_tridiagonal(self, z):
+        """``(w, d)``: the Lagrangian Hessian is ``2 (M kron I_3)``, ``M`` tridiagonal.
+
+        ``M = e_n e_n^T + A^T diag(w) A - diag(mu)`` with ``w = k - C^T z_rod``
+        and ``mu`` the sum of the sphere multipliers of each node: its diagonal
+        is ``d`` (n,), its off-diagonal ``-w[1:]``. ``z=None``: the Hessian of ``f``.
+        """
+        w = self.k if z is None else self.k - self.rod_coefficients(z)
+        d = w.copy()
+        d[:-1] += w[1:]
+        d[-1] += 1.0
+        if self.nb and z is not None:
+            d -= z[self.n + 1 :].reshape(self.nb, self.n).sum(axis=0)
+        return w, d
 
     # --------------------------------------------------------------- Newton
     def factor(self, z, D, E, sig, delta):
         """Banded Cholesky factor of ``W(z) + J^T diag(sig) J + delta I``, or None."""
+        if not self._bw:
+            self._band_index()
         n = self.n
         # Rod rows as three-node stencils on padded nodes 0..n+1 (0 = origin, n+1 = none).
         Hd = np.zeros((n + 2, 3, 3))
@@ -190,14 +235,9 @@ class BandedPaperModel:
         H1 = H1[2 : n + 1]
         H2 = H2[3 : n + 1]
         # Lagrangian Hessian 2 (M kron I3), M = e_n e_n^T + A^T diag(w) A - diag(mu).
-        w = self.k - self.rod_coefficients(z)
-        mdiag = w.copy()
-        mdiag[:-1] += w[1:]
-        mdiag[-1] += 1.0
+        w, mdiag = self.hessian_tridiagonal(z)
         if self.nb:
-            zb = z[n + 1 :].reshape(self.nb, n)
             sb = sig[n + 1 :].reshape(self.nb, n)
-            mdiag -= zb.sum(axis=0)
             Hd += 4.0 * np.einsum("bi,bia,bic->iac", sb, E, E)
         mdiag = 2.0 * mdiag + delta
         idx = np.arange(3)
@@ -209,6 +249,8 @@ class BandedPaperModel:
             vals.append(H1.reshape(-1))
         if n > 2:
             vals.append(H2.reshape(-1))
+        from scipy.linalg import LinAlgError, cholesky_banded  # the interior point's only
+
         ab = np.zeros((9, 3 * n))
         ab.flat[self._flat] = np.concatenate(vals)
         try:
@@ -235,6 +277,8 @@ class BandedPaperModel:
 
     def solve(self, F, rhs):
         """Solve with a factor from :meth:`factor`; ``rhs`` shape (n, 3)."""
+        from scipy.linalg import cho_solve_banded
+
         return cho_solve_banded((F, True), rhs.ravel(), check_finite=False).reshape(self.n, 3)
 
 

@@ -45,12 +45,24 @@ from typing import Any
 
 import numpy as np
 
+from ... import kernels
 from ..._checks import check_array, check_integer, check_real
 from ...errors import InputError, PlanningError
 from ...paper_data import PAPER_PARAMETERS, PAPER_WEIGHT
 from .closed_form import rod_lengths
+from .ipm import BandedPaperModel
 
 __all__ = ["PaperProblem"]
+
+
+def kkt_parts(st: float, comp: float, dual: float, primal: float) -> dict[str, float]:
+    """The dict of :meth:`PaperProblem.kkt_components` from its four parts."""
+    return {
+        "stationarity": st,
+        "complementarity": comp,
+        "dual_infeasibility": dual,
+        "primal_infeasibility": primal,
+    }
 
 
 def _exact_shape(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -119,8 +131,7 @@ class PaperProblem:
     lambda0: np.ndarray
     _A: np.ndarray
     _C: np.ndarray
-    _c0: np.ndarray
-    _en: np.ndarray
+    _model: BandedPaperModel
 
     def __init__(
         self,
@@ -166,11 +177,17 @@ class PaperProblem:
         C[2 + i, i + 1] = 1.0
         C[2 + i, i] = -1.0
         self._C = C
-        self._c0 = np.zeros(n + 1)
-        self._c0[0] = self.rod_max**2
-        self._c0[1] = -(self.rod_min**2)
-        self._en = np.zeros(n)
-        self._en[-1] = 1.0
+        # the functions of (17), written once (the interior point's, here in the caller's unit)
+        self._model = BandedPaperModel(
+            n,
+            self.weights,
+            self.rod_min,
+            self.rod_max,
+            self.target,
+            self.sphere_centers,
+            self.sphere_radii,
+            scale=1.0,
+        )
         self.x0, self.lambda0 = self.start(x0, lambda0)
 
     def retargeted(self, target: np.ndarray) -> PaperProblem:
@@ -183,6 +200,7 @@ class PaperProblem:
         other = object.__new__(type(self))
         other.__dict__.update(self.__dict__)  # copy.copy, without its generic protocol's cost
         other.target = np.array(target, dtype=float)
+        other._model = self._model.retargeted(other.target)
         return other
 
     def start(self, x0: Any = None, lambda0: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -252,59 +270,41 @@ class PaperProblem:
             raise InputError("X", f"array of shape {X.shape}", f"expected shape ({3 * self.n},)")
         return X.reshape(self.n, 3)
 
-    def _rods(self, X: Any) -> tuple[np.ndarray, np.ndarray]:
-        nodes = self.nodes(X)
-        D = np.diff(np.vstack([np.zeros((1, 3)), nodes]), axis=0)
-        return nodes, D
-
     # -------------------------------------------------------------- objective
     def objective(self, X: Any) -> float:
         """Objective ``f(X) = |S_t - O_n|^2 + sum_i k_i ls_i^2`` (length unit squared)."""
-        nodes, D = self._rods(X)
-        r = self.target - nodes[-1]
-        return float(r @ r + self.weights @ np.einsum("ij,ij->i", D, D))
+        x = self.nodes(X)
+        _, ls2, _ = self._model.terms(x)
+        return self._model.objective(x, ls2)
 
     def gradient(self, X: Any) -> np.ndarray:
         """Gradient of ``f``, shape (3n,): ``2 k_j D_j - 2 k_{j+1} D_{j+1} (+ 2 (O_n - S_t))``."""
-        nodes, D = self._rods(X)
-        G = 2.0 * self.weights[:, None] * D
-        grad = G.copy()
-        grad[:-1] -= G[1:]
-        grad[-1] += 2.0 * (nodes[-1] - self.target)
-        return grad.ravel()
+        x = self.nodes(X)
+        return self._model.lagrangian_gradient(x, None, self._model.rods(x), None).ravel()
 
     def _kron3(self, M: np.ndarray) -> np.ndarray:
         return np.kron(M, np.eye(3))
 
     def hessian(self, X: Any = None) -> np.ndarray:
         """Hessian of ``f``, shape (3n, 3n), constant: ``2 (e_n e_n^T + A^T K A) kron I_3``."""
-        A = self._A
-        M = np.outer(self._en, self._en) + A.T @ (self.weights[:, None] * A)
+        return self._tridiagonal_hessian(None)
+
+    def _tridiagonal_hessian(self, lam: np.ndarray | None) -> np.ndarray:
+        """``2 (M kron I_3)``, ``M`` the model's tridiagonal (``hessian_tridiagonal``)."""
+        w, d = self._model.hessian_tridiagonal(lam)
+        M = np.diag(d) - np.diag(w[1:], 1) - np.diag(w[1:], -1)
         return 2.0 * self._kron3(M)
 
     # ------------------------------------------------------------ constraints
     def constraints(self, X: Any) -> np.ndarray:
         """Constraint values ``g(X)``, shape (m,), feasible where all are >= 0."""
-        nodes, D = self._rods(X)
-        ls2 = np.einsum("ij,ij->i", D, D)
-        g_rod = self._C @ ls2 + self._c0
-        E = nodes[None, :, :] - self.sphere_centers[:, None, :]
-        g_obs = np.einsum("bij,bij->bi", E, E) - self.sphere_radii[:, None] ** 2
-        return np.concatenate([g_rod, g_obs.ravel()])
+        _, ls2, E = self._model.terms(self.nodes(X))
+        return self._model.constraints(ls2, E)
 
     def jacobian(self, X: Any) -> np.ndarray:
         """Constraint Jacobian ``H = dg/dX``, shape (m, 3n)."""
-        nodes, D = self._rods(X)
-        n = self.n
-        idx = np.arange(n)
-        J_ls2 = np.zeros((n, n, 3))
-        J_ls2[idx, idx] = 2.0 * D
-        J_ls2[idx[1:], idx[:-1]] = -2.0 * D[1:]
-        J_rod = self._C @ J_ls2.reshape(n, 3 * n)
-        E = nodes[None, :, :] - self.sphere_centers[:, None, :]
-        J_obs = np.zeros((self.n_spheres, n, n, 3))
-        J_obs[:, idx, idx] = 2.0 * E
-        return np.vstack([J_rod, J_obs.reshape(self.n_spheres * n, 3 * n)])
+        D, _, E = self._model.terms(self.nodes(X))
+        return self._model.jacobian(D, E)
 
     def constraint_hessians(self, X: Any = None) -> np.ndarray:
         """Hessians of every ``g_j``, shape (m, 3n, 3n), constant in ``X``."""
@@ -329,7 +329,9 @@ class PaperProblem:
     def lagrangian_gradient(self, X: Any, lam: Any) -> np.ndarray:
         """Gradient of ``L = f - lam^T g`` in ``X``, shape (3n,)."""
         lam = self._check_lam(lam)
-        return self.gradient(X) - self.jacobian(X).T @ lam
+        x = self.nodes(X)
+        D, _, E = self._model.terms(x)
+        return self._model.lagrangian_gradient(x, lam, D, E).ravel()
 
     def lagrangian_hessian(self, X: Any, lam: Any) -> np.ndarray:
         """Hessian ``W = Hess f - sum_j lam_j Hess g_j``, shape (3n, 3n) (eq. 26).
@@ -337,12 +339,7 @@ class PaperProblem:
         All functions are quadratic, so ``W`` depends on ``lam`` only; ``X`` is
         accepted for the usual signature.
         """
-        lam = self._check_lam(lam)
-        n, A = self.n, self._A
-        w = self.weights - self._C.T @ lam[: n + 1]
-        mu = lam[n + 1 :].reshape(self.n_spheres, n).sum(axis=0)
-        M = np.outer(self._en, self._en) + A.T @ (w[:, None] * A) - np.diag(mu)
-        return 2.0 * self._kron3(M)
+        return self._tridiagonal_hessian(self._check_lam(lam))
 
     # ----------------------------------------------------------- optimality
     def max_violation(self, X: Any) -> float:
@@ -360,14 +357,27 @@ class PaperProblem:
             ``dual_infeasibility = max(0, -min_j lam_j)``,
             ``primal_infeasibility = max(0, -min_j g_j)`` (length unit squared).
         """
-        lam = self._check_lam(lam)
-        g = self.constraints(X)
-        return {
-            "stationarity": float(np.max(np.abs(self.lagrangian_gradient(X, lam)))),
-            "complementarity": float(np.max(np.abs(lam * g))),
-            "dual_infeasibility": float(max(0.0, -np.min(lam))),
-            "primal_infeasibility": float(max(0.0, -np.min(g))),
-        }
+        lam = np.ascontiguousarray(self._check_lam(lam))  # the kernel does not check bounds
+        return self.kkt_certificate(np.ascontiguousarray(self.nodes(X)), lam)[0]
+
+    def kkt_certificate(self, x: np.ndarray, lam: np.ndarray) -> tuple[dict[str, float], float]:
+        """:meth:`kkt_components` and ``f`` at nodes ``x`` (n, 3) with ``lam`` (m,), unchecked.
+
+        One O(n) pass of the compiled certificate
+        (``vgt.kernels.paper.kkt_certificate``, the one place the parts are
+        computed); ``x`` and ``lam`` must be C-contiguous float64 of those shapes.
+        """
+        st, comp, dual, primal, f = kernels.paper.kkt_certificate(
+            x,
+            lam,
+            self.target,
+            self.weights,
+            self.rod_min,
+            self.rod_max,
+            self.sphere_centers,
+            self.sphere_radii,
+        )
+        return kkt_parts(st, comp, dual, primal), f
 
     def kkt_residual(self, X: Any, lam: Any) -> float:
         """KKT residual: the largest of the four :meth:`kkt_components`.
