@@ -187,19 +187,26 @@ class BandedPaperModel:
         """The dense Jacobian ``dg/dx``, shape (m, 3n): :meth:`jac_t_dot` of every row."""
         return self.jac_t_dot(D, E, np.eye(self.m)).reshape(3 * self.n, self.m).T
 
-    def hessian_tridiagonal(self, z):
+    def hessian_tridiagonal(self, z, objective=True):
         """``(w, d)``: the Lagrangian Hessian is ``2 (M kron I_3)``, ``M`` tridiagonal.
 
         ``M = e_n e_n^T + A^T diag(w) A - diag(mu)`` with ``w = k - C^T z_rod``
         and ``mu`` the sum of the sphere multipliers of each node: its diagonal
-        is ``d`` (n,), its off-diagonal ``-w[1:]``. ``z=None``: the Hessian of ``f``.
+        is ``d`` (n,), its off-diagonal ``-w[1:]``. ``z=None``: the Hessian of
+        ``f``; ``objective=False``: that of ``-z^T g`` alone (``w = -C^T z_rod``,
+        no ``e_n e_n^T``). ``z`` (m, k) gives ``w`` and ``d`` (n, k), one per column.
         """
-        w = self.k if z is None else self.k - self.rod_coefficients(z)
+        if z is None:
+            w = self.k
+        else:
+            c = self.rod_coefficients(z)
+            w = self.k - c if objective else -c
         d = w.copy()
         d[:-1] += w[1:]
-        d[-1] += 1.0
+        if objective:
+            d[-1] += 1.0
         if self.nb and z is not None:
-            d -= z[self.n + 1 :].reshape(self.nb, self.n).sum(axis=0)
+            d -= z[self.n + 1 :].reshape(self.nb, self.n, *np.shape(z)[1:]).sum(axis=0)
         return w, d
 
     # --------------------------------------------------------------- Newton

@@ -129,8 +129,6 @@ class PaperProblem:
     sphere_radii: np.ndarray
     x0: np.ndarray
     lambda0: np.ndarray
-    _A: np.ndarray
-    _C: np.ndarray
     _model: BandedPaperModel
 
     def __init__(
@@ -166,17 +164,7 @@ class PaperProblem:
         self.sphere_centers = np.reshape(np.array(centers, dtype=float), (len(centers), 3))
         self.sphere_radii = np.array(radii, dtype=float)
 
-        # Constant structure: difference matrix A (D = A O) and the rod rows'
-        # coefficients C on ls^2 (g_rod = C ls^2 + c0).
         n = self.n
-        self._A = np.eye(n) - np.eye(n, k=-1)
-        C = np.zeros((n + 1, n))
-        C[0, n - 1] = -1.0
-        C[1, 0] = 1.0
-        i = np.arange(n - 1)
-        C[2 + i, i + 1] = 1.0
-        C[2 + i, i] = -1.0
-        self._C = C
         # the functions of (17), written once (the interior point's, here in the caller's unit)
         self._model = BandedPaperModel(
             n,
@@ -308,15 +296,13 @@ class PaperProblem:
 
     def constraint_hessians(self, X: Any = None) -> np.ndarray:
         """Hessians of every ``g_j``, shape (m, 3n, 3n), constant in ``X``."""
-        n, A = self.n, self._A
-        rod_basis = np.einsum("ia,ib->iab", A, A)  # Hess(ls_i^2) / 2 = a_i a_i^T
-        Q_rod = np.einsum("ji,iab->jab", self._C, rod_basis)
-        Q_obs = np.zeros((self.n_spheres, n, n, n))
+        w, d = self._model.hessian_tridiagonal(-np.eye(self.m), objective=False)
+        n, eye = self.n, np.eye(3)
+        M = np.zeros((self.m, n, n))
         idx = np.arange(n)
-        Q_obs[:, idx, idx, idx] = 1.0
-        Q = np.concatenate([Q_rod, Q_obs.reshape(-1, n, n)])
-        eye = np.eye(3)
-        return 2.0 * (Q[:, :, None, :, None] * eye[None, None, :, None, :]).reshape(
+        M[:, idx, idx] = d.T
+        M[:, idx[1:], idx[:-1]] = M[:, idx[:-1], idx[1:]] = -w[1:].T
+        return 2.0 * (M[:, :, None, :, None] * eye[None, None, :, None, :]).reshape(
             self.m, 3 * n, 3 * n
         )
 
