@@ -270,18 +270,24 @@ class PaperProblem:
         x = self.nodes(X)
         return self._model.lagrangian_gradient(x, None, self._model.rods(x), None).ravel()
 
-    def _kron3(self, M: np.ndarray) -> np.ndarray:
-        return np.kron(M, np.eye(3))
-
     def hessian(self, X: Any = None) -> np.ndarray:
         """Hessian of ``f``, shape (3n, 3n), constant: ``2 (e_n e_n^T + A^T K A) kron I_3``."""
-        return self._tridiagonal_hessian(None)
+        return self._hessians(*self._model.hessian_tridiagonal(None))
 
-    def _tridiagonal_hessian(self, lam: np.ndarray | None) -> np.ndarray:
-        """``2 (M kron I_3)``, ``M`` the model's tridiagonal (``hessian_tridiagonal``)."""
-        w, d = self._model.hessian_tridiagonal(lam)
-        M = np.diag(d) - np.diag(w[1:], 1) - np.diag(w[1:], -1)
-        return 2.0 * self._kron3(M)
+    def _hessians(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``2 (M kron I_3)``, shape (..., 3n, 3n), for the tridiagonal ``M`` of ``(w, d)``.
+
+        ``d`` (n, ...) its diagonal, ``-w[1:]`` its off-diagonal
+        (:meth:`~vgt.planning.paper.ipm.BandedPaperModel.hessian_tridiagonal`).
+        """
+        n = self.n
+        d, w = np.moveaxis(d, 0, -1), np.moveaxis(w, 0, -1)
+        M = np.zeros((*d.shape[:-1], n, n))
+        idx = np.arange(n)
+        M[..., idx, idx] = d
+        M[..., idx[1:], idx[:-1]] = M[..., idx[:-1], idx[1:]] = -w[..., 1:]
+        W = M[..., :, None, :, None] * np.eye(3)[:, None, :]
+        return 2.0 * W.reshape(*d.shape[:-1], 3 * n, 3 * n)
 
     # ------------------------------------------------------------ constraints
     def constraints(self, X: Any) -> np.ndarray:
@@ -296,15 +302,7 @@ class PaperProblem:
 
     def constraint_hessians(self, X: Any = None) -> np.ndarray:
         """Hessians of every ``g_j``, shape (m, 3n, 3n), constant in ``X``."""
-        w, d = self._model.hessian_tridiagonal(-np.eye(self.m), objective=False)
-        n, eye = self.n, np.eye(3)
-        M = np.zeros((self.m, n, n))
-        idx = np.arange(n)
-        M[:, idx, idx] = d.T
-        M[:, idx[1:], idx[:-1]] = M[:, idx[:-1], idx[1:]] = -w[1:].T
-        return 2.0 * (M[:, :, None, :, None] * eye[None, None, :, None, :]).reshape(
-            self.m, 3 * n, 3 * n
-        )
+        return self._hessians(*self._model.hessian_tridiagonal(-np.eye(self.m), objective=False))
 
     def _check_lam(self, lam: Any) -> np.ndarray:
         lam = np.asarray(lam, dtype=float)
@@ -325,7 +323,7 @@ class PaperProblem:
         All functions are quadratic, so ``W`` depends on ``lam`` only; ``X`` is
         accepted for the usual signature.
         """
-        return self._tridiagonal_hessian(self._check_lam(lam))
+        return self._hessians(*self._model.hessian_tridiagonal(self._check_lam(lam)))
 
     # ----------------------------------------------------------- optimality
     def max_violation(self, X: Any) -> float:
