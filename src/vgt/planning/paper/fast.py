@@ -136,9 +136,7 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     except PlanningError:
         return None
     x = X.reshape(n, 3)
-    D = x.copy()
-    D[1:] -= x[:-1]
-    lam[: n + 1], _ = rod_multipliers(k, D, (S - x[-1])[None, :])
+    lam[: n + 1], _ = rod_multipliers(k, BandedPaperModel.rods(x), (S - x[-1])[None, :])
     return X, lam
 
 

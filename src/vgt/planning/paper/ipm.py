@@ -96,7 +96,8 @@ class BandedPaperModel:
         self._bw = 8 if n > 2 else (5 if n > 1 else 2)
 
     # ------------------------------------------------------------ functions
-    def rods(self, x):
+    @staticmethod
+    def rods(x):
         """Rod vectors ``D``, shape (n, 3), of nodes ``x``, shape (n, 3)."""
         D = x.copy()
         D[1:] -= x[:-1]
