@@ -26,7 +26,7 @@ from ...kernels.paper import batch_closed_form_certificate
 from ...scene import Scene
 from .._options import check_keyword_options
 from ..result import FEASIBILITY_TOL
-from .fast import model_arrays, solve_paper_fast
+from .fast import solve_paper_fast
 from .problem import PaperProblem
 
 __all__ = ["BatchResult", "plan_paper_batch", "solve_paper_batch"]
@@ -204,7 +204,7 @@ def _kernel_closed_form(
     """
     batch_closed_form_certificate(
         np.ascontiguousarray(targets),
-        *model_arrays(problem),
+        *problem.kernel_arrays,
         kkt_tol,
         FEASIBILITY_TOL,
         out.x,

@@ -66,7 +66,7 @@ from ..result import FEASIBILITY_TOL, PlanResult, Termination, Verdict
 from .ipm import BandedPaperModel, interior_point
 from .problem import PaperProblem, kkt_parts
 
-__all__ = ["model_arrays", "solve_paper_fast"]
+__all__ = ["solve_paper_fast"]
 
 
 # ------------------------------------------------------------------ certificate
@@ -263,17 +263,6 @@ def solve_paper_fast(
     return _local_solve(problem, cf, kkt_tol, max_iter, sides, x0, t0)
 
 
-def model_arrays(problem: PaperProblem) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
-    """``(weights, rod_min, rod_max, sphere_centers, sphere_radii)``: the kernels' view of (17)."""
-    return (
-        problem.weights,
-        problem.rod_min,
-        problem.rod_max,
-        problem.sphere_centers,
-        problem.sphere_radii,
-    )
-
-
 def _certified_closed_form(problem: PaperProblem):
     """:func:`closed_form_point` with its KKT parts and objective: ``(X, lam, parts, f)`` or None.
 
@@ -285,7 +274,7 @@ def _certified_closed_form(problem: PaperProblem):
     lam = np.empty(problem.m)
     applies, st, comp, dual, primal, f = closed_form_certificate(
         problem.target,
-        *model_arrays(problem),
+        *problem.kernel_arrays,
         x,
         lam,
     )
@@ -310,7 +299,7 @@ def _best_single_contact(problem: PaperProblem, kkt_tol: float):
     lam = np.empty(problem.m)
     found, st, comp, dual, primal, f = best_single_contact(
         problem.target,
-        *model_arrays(problem),
+        *problem.kernel_arrays,
         kkt_tol,
         FEASIBILITY_TOL,
         x,

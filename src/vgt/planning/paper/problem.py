@@ -233,6 +233,11 @@ class PaperProblem:
         return cls(target, **params)
 
     @property
+    def kernel_arrays(self) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
+        """``(weights, rod_min, rod_max, sphere_centers, sphere_radii)``: the kernels' view."""
+        return self.weights, self.rod_min, self.rod_max, self.sphere_centers, self.sphere_radii
+
+    @property
     def n_spheres(self) -> int:
         """Number of spherical obstacles."""
         return len(self.sphere_radii)
@@ -352,14 +357,7 @@ class PaperProblem:
         computed); ``x`` and ``lam`` must be C-contiguous float64 of those shapes.
         """
         st, comp, dual, primal, f = kernels.paper.kkt_certificate(
-            x,
-            lam,
-            self.target,
-            self.weights,
-            self.rod_min,
-            self.rod_max,
-            self.sphere_centers,
-            self.sphere_radii,
+            x, lam, self.target, *self.kernel_arrays
         )
         return kkt_parts(st, comp, dual, primal), f
 
