@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import kernels
 from ..errors import AssemblyError, InputError, UnreachableError
 from ..loads import FORCE_TOL, actuator_forces, force_margin
 from ..module import stroke_margin
@@ -119,10 +120,8 @@ def _actuators_and_worst_margin(geom, nodes: np.ndarray):
     UnreachableError
         Naming the first module whose top centre is not reachable.
     """
-    from ..kernels.paper import chain_ik_stroke
-
     act = np.empty((nodes.shape[0], 3))
-    code, module, tx, ty, tz, worst, i, k = chain_ik_stroke(
+    code, module, tx, ty, tz, worst, i, k = kernels.paper.chain_ik_stroke(
         geom.packed,
         np.ascontiguousarray(nodes, dtype=float),
         geom.actuator_min,

@@ -67,13 +67,6 @@ class BandedPaperModel:
         self.m = n + 1 + n * self.nb
         self._bw = 0  # the band's layout, set up by the first factor (_band_index)
 
-    def retargeted(self, target):
-        """A copy with another target (length unit), everything else shared."""
-        other = object.__new__(type(self))
-        other.__dict__.update(self.__dict__)
-        other.S = np.asarray(target, float) / self.L0
-        return other
-
     # ------------------------------------------------------------ structure
     def _band_index(self):
         """Flat indices of the lower band storage (9, 3n) for the block arrays."""

@@ -39,6 +39,7 @@ in that unit squared, so the multipliers and all Hessians are dimensionless.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable
 from typing import Any
@@ -129,7 +130,6 @@ class PaperProblem:
     sphere_radii: np.ndarray
     x0: np.ndarray
     lambda0: np.ndarray
-    _model: BandedPaperModel
 
     def __init__(
         self,
@@ -164,18 +164,6 @@ class PaperProblem:
         self.sphere_centers = np.reshape(np.array(centers, dtype=float), (len(centers), 3))
         self.sphere_radii = np.array(radii, dtype=float)
 
-        n = self.n
-        # the functions of (17), written once (the interior point's, here in the caller's unit)
-        self._model = BandedPaperModel(
-            n,
-            self.weights,
-            self.rod_min,
-            self.rod_max,
-            self.target,
-            self.sphere_centers,
-            self.sphere_radii,
-            scale=1.0,
-        )
         self.x0, self.lambda0 = self.start(x0, lambda0)
 
     def retargeted(self, target: np.ndarray) -> PaperProblem:
@@ -188,7 +176,7 @@ class PaperProblem:
         other = object.__new__(type(self))
         other.__dict__.update(self.__dict__)  # copy.copy, without its generic protocol's cost
         other.target = np.array(target, dtype=float)
-        other._model = self._model.retargeted(other.target)
+        other.__dict__.pop("_model", None)  # built again for the new target when needed
         return other
 
     def start(self, x0: Any = None, lambda0: Any = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -231,6 +219,20 @@ class PaperProblem:
         """
         params = {**PAPER_PARAMETERS, **overrides}
         return cls(target, **params)
+
+    @functools.cached_property
+    def _model(self) -> BandedPaperModel:
+        """The functions of (17), written once: the interior point's, in the caller's unit."""
+        return BandedPaperModel(
+            self.n,
+            self.weights,
+            self.rod_min,
+            self.rod_max,
+            self.target,
+            self.sphere_centers,
+            self.sphere_radii,
+            scale=1.0,
+        )
 
     @property
     def kernel_arrays(self) -> tuple[np.ndarray, float, float, np.ndarray, np.ndarray]:
