@@ -87,8 +87,6 @@ def chain_fk(
     AssemblyError
         Naming the first module whose lengths cannot be assembled.
     """
-    _k = kernels.kinematics
-
     act = _check_chain_array(actuators, "actuators")
     batch, n = act.shape[:-2], act.shape[-2]
     flat = _flat_chains(act)
@@ -105,7 +103,7 @@ def chain_fk(
     theta, nodes = np.empty((b, n, 3)), np.empty((b, n, 3))
     rots, residual = np.empty((b, n, 3, 3)), np.empty(b)
     status = np.empty((b, n), dtype=np.uint8)
-    first = _k.chain_fk(
+    first = kernels.kinematics.chain_fk(
         geom.packed, flat, start, initial is None, theta, nodes, rots, residual, status
     )
     if first >= 0:
@@ -127,12 +125,10 @@ def _flat_chains(arr: np.ndarray) -> np.ndarray:
 
 def _frames(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local top centres (..., n, 3) and world rotations (..., n, 3, 3) from nodes."""
-    _k = kernels.kinematics
-
     flat = _flat_chains(nodes)
     b, n = flat.shape[:2]
     tops, rots = np.empty((b, n, 3)), np.empty((b, n, 3, 3))
-    _k.chain_frames(flat, tops, rots)
+    kernels.kinematics.chain_frames(flat, tops, rots)
     return tops.reshape(nodes.shape), rots.reshape(*nodes.shape, 3)
 
 
@@ -168,15 +164,13 @@ def chain_ik(geom: ModuleGeometry, nodes: ArrayLike) -> np.ndarray:
     UnreachableError
         Naming the first module whose top centre is not reachable, and why.
     """
-    _k = kernels.kinematics
-
     nodes = _check_chain_array(nodes, "nodes")
     n = nodes.shape[-2]
     tops, _ = _frames(nodes)
     flat = tops.reshape(-1, 3)
     lengths, theta = np.empty(flat.shape), np.empty(flat.shape)
     code = np.empty(flat.shape[0], dtype=np.int64)
-    if _k.inverse(geom.packed, flat, lengths, theta, code) >= 0:
+    if kernels.kinematics.inverse(geom.packed, flat, lengths, theta, code) >= 0:
         per_chain = code.reshape(-1, n)
         module = int(np.argmax(np.any(per_chain != 0, axis=0)))
         row = int(np.argmax(per_chain[:, module] != 0))
@@ -203,8 +197,6 @@ def chain_jacobian(
         Rows 0-2: tip velocity; rows 3-5: tip angular velocity, both in the
         world frame; column ``3 i + k`` is actuator ``k`` of module ``i``.
     """
-    _k = kernels.kinematics
-
     act = _check_chain_array(actuators, "actuators")
     if pose is None:
         pose = chain_fk(geom, act)
@@ -213,7 +205,7 @@ def chain_jacobian(
     flat = _flat_chains(np.broadcast_to(act, shape))
     b = flat.shape[0]
     jac = np.empty((b, 6, 3 * n))
-    _k.chain_jacobian(
+    kernels.kinematics.chain_jacobian(
         geom.packed,
         flat,
         _flat_chains(pose.angles),

@@ -107,8 +107,6 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
         If ``points`` is not a finite array of shape (..., 3), or ``obstacle``
         is not a known shape.
     """
-    _kernels = kernels.distance
-
     p = check_array(points, "points", (3,))
     shape = p.shape[:-1]
     rows = np.ascontiguousarray(p.reshape(-1, 3))
@@ -117,7 +115,7 @@ def point_distance(obstacle, points) -> tuple[np.ndarray, np.ndarray]:
         dist, grad = _kernel(obstacle, "point_kernel")(obstacle, np.ascontiguousarray(rows.T))
         return dist.reshape(shape), grad.T.reshape(*shape, 3)
     dist, grad = np.empty(rows.shape[0]), np.empty(rows.shape)
-    _kernels.point_distances(code[0], np.array(code[1]), rows, dist, grad)
+    kernels.distance.point_distances(code[0], np.array(code[1]), rows, dist, grad)
     return dist.reshape(shape), grad.reshape(*shape, 3)
 
 
@@ -150,15 +148,13 @@ def segment_distance(obstacle, a, b) -> tuple[np.ndarray, np.ndarray, np.ndarray
         If ``a`` or ``b`` is not a finite array of shape (..., 3), they do not
         broadcast, or ``obstacle`` is not a known shape.
     """
-    _kernels = kernels.distance
-
     A, B, shape = _check_segments(a, b)
     code = _code_values(obstacle)
     if code is None:
         dist, ga, gb = _own_segment_distance(obstacle, A, B)
     else:
         dist, ga, gb = np.empty(A.shape[0]), np.empty(A.shape), np.empty(A.shape)
-        _kernels.segment_distances(code[0], np.array(code[1]), A, B, dist, ga, gb)
+        kernels.distance.segment_distances(code[0], np.array(code[1]), A, B, dist, ga, gb)
     return dist.reshape(shape), ga.reshape(*shape, 3), gb.reshape(*shape, 3)
 
 
@@ -353,10 +349,8 @@ def _code_values(ob: object) -> tuple[int, list[float]] | None:
     entry = _CODES.get((getattr(cls, "point_kernel", None), getattr(cls, "segment_kernel", None)))
     if entry is None:
         return None
-    _kernels = kernels.distance
-
     kind, pack = entry
-    return getattr(_kernels, kind), pack(ob)
+    return getattr(kernels.distance, kind), pack(ob)
 
 
 # ------------------------------------------------- the shape classes' kernels (3, m) arrays
@@ -379,7 +373,6 @@ def _segment_columns(
     kind: str, params: list[float], A: np.ndarray, B: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     _kernels = kernels.distance
-
     a = np.ascontiguousarray(np.asarray(A, dtype=np.float64).T)
     b = np.ascontiguousarray(np.asarray(B, dtype=np.float64).T)
     dist, grad, t = np.empty(a.shape[0]), np.empty(a.shape), np.empty(a.shape[0])

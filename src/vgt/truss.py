@@ -190,8 +190,6 @@ def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.
     parent : array, shape (..., n, 3, 3)
         ``R_0 .. R_{n-1}``: the bottom frame of each module.
     """
-    _k = kernels.kinematics
-
     batch, n = pose.nodes.shape[:-2], pose.nodes.shape[-2]
     b = int(np.prod(batch, dtype=np.int64))
 
@@ -199,7 +197,7 @@ def world_joints(geom: ModuleGeometry, pose: ChainPose) -> tuple[np.ndarray, np.
         return np.ascontiguousarray(arr, dtype=np.float64).reshape(b, n, *tail)
 
     points, parent = np.empty((b, joint_count(n), 3)), np.empty((b, n, 3, 3))
-    _k.chain_joints(
+    kernels.kinematics.chain_joints(
         geom.packed,
         flat(pose.angles, 3),
         flat(pose.nodes, 3),
@@ -290,8 +288,6 @@ def self_clearance(
         (length unit), exact (``vgt.kernels.self_clearance``); ``inf`` for
         a single module.
     """
-    _self = kernels.self_clearance
-
     if pose is None:
         if actuators is None:
             raise InputError("actuators", None, "needed unless pose is given")
@@ -301,17 +297,19 @@ def self_clearance(
     pts = np.ascontiguousarray(points, dtype=float)
     ends = np.ascontiguousarray(table.ends, dtype=np.int64)
     mods = np.ascontiguousarray(table.module, dtype=np.int64)
-    out, _ = _self.self_minima(pts.reshape(-1, *pts.shape[-2:]), ends, mods, float(radius))
+    out, _ = kernels.self_clearance.self_minima(
+        pts.reshape(-1, *pts.shape[-2:]), ends, mods, float(radius)
+    )
     return out.reshape(pts.shape[:-2])
 
 
 def members_self_clearance(segments: np.ndarray, module: np.ndarray, radius: float) -> np.ndarray:
     """:func:`self_clearance` of member segments (..., m, 2, 3) of modules ``module`` (m,)."""
-    _self = kernels.self_clearance
-
     seg = np.ascontiguousarray(segments, dtype=float)
     batch, m = seg.shape[:-3], seg.shape[-3]
     ends = np.arange(2 * m, dtype=np.int64).reshape(m, 2)
     mods = np.ascontiguousarray(module, dtype=np.int64)
-    out, _ = _self.self_minima(seg.reshape(-1, 2 * m, 3), ends, mods, float(radius))
+    out, _ = kernels.self_clearance.self_minima(
+        seg.reshape(-1, 2 * m, 3), ends, mods, float(radius)
+    )
     return out.reshape(batch)

@@ -77,8 +77,6 @@ def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike)
     PoseDerivatives
         NaN for a module whose closure Jacobian or middle plane is degenerate.
     """
-    _k = kernels.kinematics
-
     lengths = np.asarray(lengths, dtype=np.float64)
     theta = np.asarray(theta, dtype=np.float64)
     batch = np.broadcast_shapes(lengths.shape, theta.shape)[:-1]
@@ -87,7 +85,7 @@ def pose_derivatives(geom: ModuleGeometry, lengths: ArrayLike, theta: ArrayLike)
     b = lens.shape[0]
     dth, du, dtop, omega = (np.empty((b, 3, 3)) for _ in range(4))
     dg, dh = np.empty((b, 3, 3, 3)), np.empty((b, 3, 3, 3))
-    _k.derivatives(geom.packed, lens, angles, dth, dg, dh, du, dtop, omega)
+    kernels.kinematics.derivatives(geom.packed, lens, angles, dth, dg, dh, du, dtop, omega)
     m2, m3 = (*batch, 3, 3), (*batch, 3, 3, 3)
     return PoseDerivatives(
         dth.reshape(m2),

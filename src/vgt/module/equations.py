@@ -54,23 +54,19 @@ def closure(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.nd
 
     ``theta`` and ``lengths`` broadcast against each other.
     """
-    _k = kernels.kinematics
-
     shape = np.broadcast_shapes(np.shape(theta), np.shape(lengths))
     th, lens = _rows(theta, shape), _rows(lengths, shape)
     out = np.empty(th.shape)
-    _k.closure(geom.packed, th, lens, out)
+    kernels.kinematics.closure(geom.packed, th, lens, out)
     return out.reshape(shape)
 
 
 def closure_jacobian(geom: ModuleGeometry, theta: ArrayLike) -> np.ndarray:
     """``dF_k / dtheta_m`` (..., 3, 3) for angles (..., 3) in rad (cyclic bidiagonal)."""
-    _k = kernels.kinematics
-
     shape = np.shape(theta)
     th = _rows(theta, shape)
     out = np.empty((th.shape[0], 3, 3))
-    _k.closure_jacobian(geom.packed, th, out)
+    kernels.kinematics.closure_jacobian(geom.packed, th, out)
     return out.reshape(*shape, 3)
 
 
@@ -81,11 +77,9 @@ def symmetric_angle(geom: ModuleGeometry, length: ArrayLike) -> np.ndarray:
     ``K = 8 l^2 - l0^2 - 4 length^2`` on the branch ``theta > 90 deg``; NaN
     where there is none. ``length`` has any shape; the result has the same.
     """
-    _k = kernels.kinematics
-
     arr = np.asarray(length, dtype=np.float64)
     out = np.empty(arr.size)
-    _k.symmetric_angle(geom.packed, np.ascontiguousarray(arr).reshape(-1), out)
+    kernels.kinematics.symmetric_angle(geom.packed, np.ascontiguousarray(arr).reshape(-1), out)
     return out.reshape(arr.shape)
 
 

@@ -79,14 +79,12 @@ def newton(
     ok : array of bool, shape (b,)
         Entries whose relative residual ``|F_k| / (4 l_k^2)`` reached the tolerance.
     """
-    _k = kernels.kinematics
-
     lengths = np.ascontiguousarray(lengths, dtype=np.float64).reshape(-1, 3)
     out = np.array(theta, dtype=np.float64, order="C").reshape(-1, 3)
     if out.shape != lengths.shape:
         raise InputError("theta", f"array of shape {out.shape}", f"expected {lengths.shape}")
     ok = np.empty(out.shape[0], dtype=np.uint8)
-    _k.newton(geom.packed, lengths, out, int(iters), ok)
+    kernels.kinematics.newton(geom.packed, lengths, out, int(iters), ok)
     return out, ok.view(bool)
 
 
@@ -98,8 +96,6 @@ def _solve(
     The outputs ``theta, top, rotation, middle, normal, residual`` have the
     batch shape of ``lengths``.
     """
-    _k = kernels.kinematics
-
     batch = lengths.shape[:-1]
     flat = np.ascontiguousarray(lengths).reshape(-1, 3)
     b = flat.shape[0]
@@ -117,7 +113,7 @@ def _solve(
     rot, middle = np.empty((b, 3, 3)), np.empty((b, 3, 3))
     residual = np.empty(b)
     status = np.empty(b, dtype=np.uint8)
-    first = _k.forward(
+    first = kernels.kinematics.forward(
         geom.packed, flat, start, initial is None, theta, top, rot, middle, normal, residual, status
     )
     outs = (
@@ -156,11 +152,9 @@ def forward_angles(
         inequality).
     ok : array of bool, shape (...)
     """
-    _k = kernels.kinematics
-
     lengths = np.asarray(lengths, dtype=np.float64)
     _, status, outs = _solve(geom, lengths, initial)
-    return outs[0], status == _k.FORWARD_OK
+    return outs[0], status == kernels.kinematics.FORWARD_OK
 
 
 def forward(

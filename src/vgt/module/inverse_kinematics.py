@@ -21,14 +21,12 @@ __all__ = ["inverse", "inverse_angles", "unreachable_reason"]
 
 def _solve(geom: ModuleGeometry, top: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The kernel on ``top`` (..., 3): ``(first unreachable row, lengths, theta, code)``."""
-    _k = kernels.kinematics
-
     batch = top.shape[:-1]
     flat = np.ascontiguousarray(top).reshape(-1, 3)
     b = flat.shape[0]
     lengths, theta = np.empty((b, 3)), np.empty((b, 3))
     code = np.empty(b, dtype=np.int64)
-    first = _k.inverse(geom.packed, flat, lengths, theta, code)
+    first = kernels.kinematics.inverse(geom.packed, flat, lengths, theta, code)
     return first, lengths.reshape(*batch, 3), theta.reshape(*batch, 3), code.reshape(batch)
 
 

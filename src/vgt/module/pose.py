@@ -147,15 +147,13 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
     A degenerate middle plane (the three middle nodes on a line) gives a NaN frame.
     """
-    _k = kernels.kinematics
-
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]
     flat = np.ascontiguousarray(theta).reshape(-1, 3)
     b = flat.shape[0]
     top, normal = np.empty((b, 3)), np.empty((b, 3))
     rot, middle = np.empty((b, 3, 3)), np.empty((b, 3, 3))
-    _k.pose(geom.packed, flat, top, rot, middle, normal)
+    kernels.kinematics.pose(geom.packed, flat, top, rot, middle, normal)
     return ModulePose(
         top.reshape(*batch, 3),
         rot.reshape(*batch, 3, 3),
@@ -168,14 +166,12 @@ def pose_from_angles(geom: ModuleGeometry, theta: ArrayLike) -> ModulePose:
 
 def length_residual(geom: ModuleGeometry, theta: ArrayLike, lengths: ArrayLike) -> np.ndarray:
     """Largest relative actuator-length error of face angles ``theta`` (..., 3), shape (...)."""
-    _k = kernels.kinematics
-
     theta = np.asarray(theta, dtype=np.float64)
     batch = theta.shape[:-1]
     flat = np.ascontiguousarray(theta).reshape(-1, 3)
     lens = np.ascontiguousarray(np.broadcast_to(lengths, theta.shape), dtype=np.float64)
     out = np.empty(flat.shape[0])
-    _k.length_residual(geom.packed, flat, lens.reshape(-1, 3), out)
+    kernels.kinematics.length_residual(geom.packed, flat, lens.reshape(-1, 3), out)
     return out.reshape(batch)
 
 

@@ -203,8 +203,6 @@ def check_state(
     InputError
         As :func:`check_configuration`.
     """
-    _kernel = kernels.check
-    _self = kernels.self_clearance
     PARAM_SIZE = kernels.distance.PARAM_SIZE
 
     geom = scene.module
@@ -233,7 +231,7 @@ def check_state(
     points, status = np.empty((9 * n + 3, 3)), np.empty(n, dtype=np.uint8)
     clear, per_member, per_obstacle = np.empty((k, m)), np.empty(m), np.empty(k)
     radius = scene.planner.member_radius
-    first, residual, smallest, worst = _kernel.check_state(
+    first, residual, smallest, worst = kernels.check.check_state(
         geom.packed, act, ends, kinds, params, radius,
         theta, nodes, rots, points, parent, status, clear, per_member, per_obstacle,
     )  # fmt: skip
@@ -250,7 +248,9 @@ def check_state(
         clear, per_member, per_obstacle, smallest, worst = member_clearances(
             scene.obstacles, points, ends, radius
         )
-    self_min, self_a, self_b = _self.self_minimum(points, ends, table.module, radius)
+    self_min, self_a, self_b = kernels.self_clearance.self_minimum(
+        points, ends, table.module, radius
+    )
     margin = stroke_margin(geom, act)
     worst_actuator = int(np.argmin(margin))
     tip = nodes[-1]
