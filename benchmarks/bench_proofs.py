@@ -6,7 +6,7 @@
    was imported: the proofs run before it is. The stroke-limited
    reach is read from its disk cache (built by the first run if missing).
 2. In one process, the proofs' step of every plan
-   (:func:`vgt.planning.physical.structured._proof`, numpy) on the benchmark's
+   (:func:`vgt.planning.physical.structured._proof`) on the benchmark's
    mixed scenes (3-6 modules, 1-3 obstacles), against its peer: the same
    signed distances from the compiled core
    (:func:`vgt.distance.point_distance` per obstacle for the blocked-target
@@ -105,7 +105,7 @@ def in_process(count: int = 60) -> None:
     proof_us, peer_us = 1e6 * np.array(proof), 1e6 * np.array(peer)
     ratio = np.array(proof) / np.array(plan)
     print(
-        f"in process, {count} mixed scenes: proofs (numpy) median {np.median(proof_us):.1f} us, "
+        f"in process, {count} mixed scenes: proofs median {np.median(proof_us):.1f} us, "
         f"p90 {np.percentile(proof_us, 90):.1f} us; compiled distances (peer, an upper bound "
         f"of the rays' share) median {np.median(peer_us):.1f} us; proofs / whole plan: median "
         f"{100 * np.median(ratio):.2f} %, max {100 * ratio.max():.2f} %"
