@@ -1672,12 +1672,15 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     ``structured_sqp._stepwise_line_search`` (the reference, documented
     there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
     trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
-    second-order correction of the tip (:func:`tip_correction`). The accepted
-    point is not completed (:func:`iteration_terms` takes its rates).
+    second-order correction of the tip (:func:`tip_correction`), repeated from
+    the corrected point up to ``soc_steps`` times while each correction at
+    least halves the violation and the violation alone refuses the step. The
+    accepted point is not completed (:func:`iteration_terms` takes its rates).
 
-    ``search = (nu, phi0, slope, viol0, trials, floor)``: the penalty, the
-    current merit, its predicted slope, the current violation, the number of
-    trials and the violation every step may reach. ``bounds``, ``theta0``,
+    ``search = (nu, phi0, slope, viol0, trials, floor[, soc_steps])``: the
+    penalty, the current merit, its predicted slope, the current violation,
+    the number of trials, the violation every step may reach and the number
+    of tip corrections (default 1). ``bounds``, ``theta0``,
     ``symmetric``, ``model``, ``within``, ``rho``, ``merit`` as :func:`trial_point`
     (each trial's Newton starts from the previous trial's angles, as the
     model's evaluations do).
@@ -1693,6 +1696,8 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     cdef double nu = search[0], phi0 = search[1], slope = search[2], viol0 = search[3]
     cdef long trials = search[4]
     cdef double floor = search[5]
+    cdef long soc_steps = search[6] if len(search) > 6 else 1, s
+    cdef double viol_last
     cdef bint exact = merit[6]
     cdef double cap = _max(2.0 * viol0, floor), alpha = 1.0, phi, phi_s, f, viol
     cdef long count = 0, k
@@ -1713,15 +1718,24 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
         ):
             return SEARCH_ACCEPTED, alpha, phi, values, theta0, count
         if k == 0 and exact:
-            corr = _tip_correction(values, model, merit[5], bounds[2], merit[1][1])
-            ok, _, soc, f_s, viol_s = _trial_point(y, d, 1.0, corr, bounds, theta0, symmetric,
-                                                   model, within, rho, merit)
-            if not ok:
-                return SEARCH_FALLBACK, alpha, np.nan, soc, theta0, count
-            count += 1
-            theta0 = soc[1]
-            phi_s = f_s + nu * viol_s
-            if viol_s <= cap and phi_s <= phi0 + 1e-4 * _min(slope, 0.0):
-                return SEARCH_ACCEPTED, 1.0, phi_s, soc, theta0, count
+            soc = values
+            viol_last = viol
+            for s in range(soc_steps):
+                step = _tip_correction(soc, model, merit[5], bounds[2], merit[1][1])
+                corr = step if s == 0 else corr + step
+                ok, _, soc, f_s, viol_s = _trial_point(y, d, 1.0, corr, bounds, theta0,
+                                                       symmetric, model, within, rho, merit)
+                if not ok:
+                    return SEARCH_FALLBACK, alpha, np.nan, soc, theta0, count
+                count += 1
+                theta0 = soc[1]
+                phi_s = f_s + nu * viol_s
+                if viol_s <= cap and phi_s <= phi0 + 1e-4 * _min(slope, 0.0):
+                    return SEARCH_ACCEPTED, 1.0, phi_s, soc, theta0, count
+                # one more correction only while the last one at least halved the violation
+                # and the tip's violation is what refused the step
+                if not (viol_s > cap and viol_s <= 0.5 * viol_last):
+                    break
+                viol_last = viol_s
         alpha *= 0.5
     return SEARCH_FAILED, alpha, np.nan, values, theta0, count

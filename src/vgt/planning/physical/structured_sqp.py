@@ -1018,6 +1018,15 @@ def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
 
 
+#: Second-order corrections of the tip of one line search at most (each from the last
+#: corrected point, while each at least halves the violation and the violation alone
+#: refuses the step): Newton on the tip equality from the full step's trial. With one, an
+#: exact solve on a long chain crawls: the full step of a trust box of 0.05 (scaled
+#: actuators) on 20 curled modules leaves a tip error of about 0.15 L, one correction
+#: 7e-4 L, above :data:`VIOLATION_FLOOR`, so the box halves and doubles forever; two
+#: bring it to about 1e-7 L (benchmarks/README.md, the curled section).
+SOC_STEPS = 3
+
 #: ``corr`` of a line-search trial without the second-order correction.
 _NO_CORRECTION = np.zeros(0)
 
@@ -1032,7 +1041,7 @@ def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     """
     if prob.fused and not prob.forced:  # the fused kernel's trials have no forces
         trials = LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]
-        search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR)
+        search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR, SOC_STEPS)
         found = prob.model.line_search(
             y, d, search, prob.bounds, prob.required, prob.slack, prob.merit_constants(phase, goal)
         )
@@ -1064,16 +1073,38 @@ def _stepwise_line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
         ):
             return prob.model.complete(trial), alpha, phi
         if k == 0 and phase == "exact":  # second-order correction of the tip equality
-            corr = prob.tip_correction(trial, goal)
-            try:
-                soc, f_s, viol_s = prob.trial(y, d, 1.0, corr, phase, goal)
-            except AssemblyError:
-                soc = None
-            if soc is not None:
-                phi_s = f_s + nu * viol_s
-                if viol_s <= max(2.0 * viol0, VIOLATION_FLOOR) and phi_s <= phi0 + 1e-4 * min(
-                    slope, 0.0
-                ):
-                    return prob.model.complete(soc), 1.0, phi_s
+            found = _corrected(prob, trial, viol, (y, d, phase, goal), (nu, phi0, slope, viol0))
+            if found is not None:
+                return found
         alpha *= 0.5
+    return None
+
+
+def _corrected(prob, trial, viol, step, merit):
+    """The full step's trial corrected onto the tip equality: ``(point, 1.0, merit)`` or None.
+
+    Up to :data:`SOC_STEPS` minimum-norm tip corrections
+    (:meth:`StructuredProblem.tip_correction`), each from the last corrected
+    point and added to the correction before it; accepted on the same test
+    as any trial (violation at most ``max(2 viol0, VIOLATION_FLOOR)``,
+    Armijo on the merit). ``step = (y, d, phase, goal)``, ``merit = (nu,
+    phi0, slope, viol0)``.
+    """
+    y, d, phase, goal = step
+    nu, phi0, slope, viol0 = merit
+    cap = max(2.0 * viol0, VIOLATION_FLOOR)
+    soc, last, corr = trial, viol, None
+    for _ in range(SOC_STEPS):
+        delta = prob.tip_correction(soc, goal)
+        corr = delta if corr is None else corr + delta
+        try:
+            soc, f_s, viol_s = prob.trial(y, d, 1.0, corr, phase, goal)
+        except AssemblyError:
+            return None
+        phi_s = f_s + nu * viol_s
+        if viol_s <= cap and phi_s <= phi0 + 1e-4 * min(slope, 0.0):
+            return prob.model.complete(soc), 1.0, phi_s
+        if not (viol_s > cap and viol_s <= 0.5 * last):
+            return None
+        last = viol_s
     return None
