@@ -36,7 +36,7 @@ N_SCENES = 16
 ARRAYS = ("actuators", "nodes", "tip", "actuator_margin", "member_clearance")
 ARRAYS += ("obstacle_clearance", "normal")
 LENGTHS = ("tip_error", "stroke_margin", "min_clearance", "required_clearance")
-LENGTHS += ("min_self_clearance", "required_self_clearance")
+LENGTHS += ("min_self_clearance", "required_self_clearance", "min_adjacent_clearance")
 
 
 @pytest.fixture(scope="module")

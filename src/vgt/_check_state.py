@@ -50,6 +50,12 @@ class CheckState(NamedTuple):
         (``+inf`` with fewer than three modules' worth of members).
     worst_self_pair : (int, int)
         Its two members (``-1, -1`` without such pairs).
+    min_adjacent_clearance : float
+        Smallest surface distance between members of adjacent modules that
+        share no joint (``vgt.kernels.self_clearance.self_minimum`` with
+        ``gap=1``; ``+inf`` without such pairs).
+    worst_adjacent_pair : (int, int)
+        Its two members (``-1, -1`` without such pairs).
     """
 
     nodes: np.ndarray
@@ -66,3 +72,5 @@ class CheckState(NamedTuple):
     residual: float
     min_self_clearance: float
     worst_self_pair: tuple[int, int]
+    min_adjacent_clearance: float = float("inf")
+    worst_adjacent_pair: tuple[int, int] = (-1, -1)

@@ -62,6 +62,7 @@ def check_state(scene: Scene, target, actuators) -> CheckState | None:
         worst_pair,
         float(np.max(residual)),
         *self_oracle.self_minimum(points, ends, table.module, scene.planner.member_radius),
+        *self_oracle.self_minimum(points, ends, table.module, scene.planner.member_radius, 1),
     )
 
 

@@ -1,5 +1,7 @@
 """The arm against itself in numpy: every member pair of modules two or more apart, no screen.
 
+(With ``gap=1`` instead the members of adjacent modules that share no joint.)
+
 An oracle of :mod:`vgt.kernels.self_clearance`, written another way: a pair's
 distance is the least of the interior critical point of ``|a(s) - b(t)|^2``
 (where the 2x2 normal equations' solution lies in the unit square) and the
@@ -44,19 +46,29 @@ def segment_distances(a0, a1, b0, b1) -> np.ndarray:
     return np.where(inside, np.minimum(best, gap), best)
 
 
-def self_pair_distances(points, ends, module) -> tuple[np.ndarray, np.ndarray]:
-    """Every member pair ``a < b`` with ``|module[a] - module[b]| >= 2`` and its distance."""
-    module = np.asarray(module)
+def self_pair_distances(points, ends, module, gap: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Every member pair ``a < b`` with ``|module[a] - module[b]| >= 2`` and its distance.
+
+    ``gap`` 1: instead the pairs of adjacent modules whose members share no joint.
+    """
+    module, ends = np.asarray(module), np.asarray(ends)
     a, b = np.triu_indices(len(module), 1)
-    keep = np.abs(module[a] - module[b]) >= 2
+    apart = np.abs(module[a] - module[b])
+    shared = (ends[a][:, :, None] == ends[b][:, None, :]).any(axis=(1, 2))
+    keep = (apart >= 2) if gap == 2 else ((apart == 1) & ~shared)
     a, b = a[keep], b[keep]
     seg = np.asarray(points, dtype=float)[np.asarray(ends)]
     return np.stack([a, b], axis=1), segment_distances(seg[a, 0], seg[a, 1], seg[b, 0], seg[b, 1])
 
 
-def self_minimum(points, ends, module, radius: float) -> tuple[float, tuple[int, int]]:
-    """Least surface distance over the self pairs and its members (``inf, (-1, -1)`` if none)."""
-    pairs, dist = self_pair_distances(points, ends, module)
+def self_minimum(
+    points, ends, module, radius: float, gap: int = 2
+) -> tuple[float, tuple[int, int]]:
+    """Least surface distance over the self pairs and its members (``inf, (-1, -1)`` if none).
+
+    ``gap`` as :func:`self_pair_distances`.
+    """
+    pairs, dist = self_pair_distances(points, ends, module, gap)
     if dist.size == 0:
         return float("inf"), (-1, -1)
     i = int(np.argmin(dist))

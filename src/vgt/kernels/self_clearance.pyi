@@ -10,7 +10,7 @@ def self_pairs(
     within: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 def self_minimum(
-    points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float
+    points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float, gap: int = 2
 ) -> tuple[float, int, int]: ...
 def self_minima(
     points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float

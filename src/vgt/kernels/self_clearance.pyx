@@ -1,6 +1,9 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
 r"""The arm against itself: member x member distances between modules two or more apart.
 
+:func:`self_minimum` with ``gap=1`` measures adjacent modules' members that share
+no joint instead (the check from scratch judges those too).
+
 Members are segments of radius ``radius`` between joints (rows of ``ends``
 into ``points``); each belongs to a module (``member_module``: ``-1`` for
 the base battens, ``0 .. n-1`` for module ``1 .. n``, whose top battens it
@@ -279,14 +282,21 @@ cdef int _push(Found* f, Py_ssize_t a, Py_ssize_t b, double value, const double*
     return 0
 
 
+cdef inline bint _share_joint(const int64_t[:, ::1] ends, Py_ssize_t a, Py_ssize_t b) noexcept:
+    return (ends[a, 0] == ends[b, 0] or ends[a, 0] == ends[b, 1] or ends[a, 1] == ends[b, 0]
+            or ends[a, 1] == ends[b, 1])
+
+
 cdef double _module_pair(const double[:, ::1] points, const int64_t[:, ::1] ends,
                          const Groups* g, Py_ssize_t gi, Py_ssize_t gj, double radius,
-                         double within, Found* found, Py_ssize_t* best_pair) except? -2.0:
+                         double within, Found* found, Py_ssize_t* best_pair,
+                         bint skip_shared=False) except? -2.0:
     """Measure the member pairs of groups ``gi``, ``gj`` whose balls come within ``within``.
 
     With ``found`` NULL, ``within`` shrinks to the least surface distance met
     (returned, with its members in ``best_pair``); otherwise every pair within
-    ``within`` is pushed and ``within`` is returned unchanged.
+    ``within`` is pushed and ``within`` is returned unchanged. ``skip_shared``:
+    pairs whose members share a joint are not measured (adjacent modules).
     """
     cdef Py_ssize_t qa, qb, a, b
     cdef double st[2]
@@ -296,6 +306,8 @@ cdef double _module_pair(const double[:, ::1] points, const int64_t[:, ::1] ends
         a = g.member[qa]
         for qb in range(g.start[gj], g.start[gj + 1]):
             b = g.member[qb]
+            if skip_shared and _share_joint(ends, a, b):
+                continue
             if _balls_apart(&g.mball[4 * a], &g.mball[4 * b], 2.0 * radius + within):
                 continue
             v = _segments(&points[ends[a, 0], 0], &points[ends[a, 1], 0],
@@ -413,6 +425,14 @@ cdef double _self_minimum(const double[:, ::1] points, const int64_t[:, ::1] end
     if it is below ``limit`` (else ``limit``; ``+inf``: always), its members into
     ``best[0] < best[1]`` (``-1``: none below ``limit``). A finite ``limit`` starts the
     threshold there, so the screen skips more; what is below it is found exactly."""
+    return _least(points, ends, member_module, radius, limit, best, 2)
+
+
+cdef double _least(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                   const int64_t[::1] member_module, double radius, double limit,
+                   Py_ssize_t* best, Py_ssize_t gap) except? -2.0:
+    """:func:`_self_minimum` (``gap`` 2), or over the pairs of adjacent modules (``gap`` 1)
+    whose members share no joint."""
     cdef Groups g
     cdef Py_ssize_t slot
     cdef double within = limit
@@ -422,6 +442,11 @@ cdef double _self_minimum(const double[:, ::1] points, const int64_t[:, ::1] end
     g.ball = g.mball = NULL
     try:
         _groups(points, ends, member_module, &g)
+        if gap == 1:  # adjacent modules, whole: there are n of them, and no sweep is needed
+            for slot in range(g.count - 1):
+                within = _module_pair(points, ends, &g, slot, slot + 1, radius, within, NULL,
+                                      best, True)
+            return within
         # modules two apart first, whole: an upper bound for the sweep, which then skips
         # them (a member pair screened out here was farther than a threshold that only shrank)
         for slot in range(g.count - 2):
@@ -433,7 +458,7 @@ cdef double _self_minimum(const double[:, ::1] points, const int64_t[:, ::1] end
 
 
 def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
-                 const int64_t[::1] member_module, double radius):
+                 const int64_t[::1] member_module, double radius, long gap=2):
     """The least surface distance over every self pair, exactly.
 
     The threshold starts at the least distance between modules exactly two
@@ -444,17 +469,24 @@ def self_minimum(const double[:, ::1] points, const int64_t[:, ::1] ends,
     ----------
     points, ends, member_module, radius
         As :func:`self_pairs`.
+    gap : int
+        The module gap of the pairs: 2 (default) the self pairs, members of
+        modules two or more apart; 1 the members of adjacent modules that
+        share no joint (adjacent modules share a plate, and members meeting at
+        one of its joints touch by construction), every such pair measured.
 
     Returns
     -------
     (float, int, int)
-        The least surface distance (``+inf`` without self pairs) and its
-        members ``a < b`` (``-1, -1`` without self pairs).
+        The least surface distance (``+inf`` without such pairs) and its
+        members ``a < b`` (``-1, -1`` without such pairs).
     """
     cdef Py_ssize_t best[2]
     cdef double within
+    if gap != 1 and gap != 2:
+        raise ValueError(f"gap: expected 1 or 2, got {gap}")
     _check_inputs(points, ends, member_module)
-    within = _self_minimum(points, ends, member_module, radius, INFINITY, best)
+    within = _least(points, ends, member_module, radius, INFINITY, best, gap)
     return within, best[0], best[1]
 
 

@@ -88,6 +88,13 @@ class PhysicalCheck:
         With ``[loads] actuator_force_max``: the least ``actuator_force_max - |f|``.
     self_pair : (str, str) or None
         Labels of the two members at ``min_self_clearance`` (None without self pairs).
+    min_adjacent_clearance : float
+        Smallest surface distance between members of adjacent modules that
+        share no joint (``+inf`` without such pairs), judged against
+        ``required_clearance`` (the violation "adjacent-module clearance of
+        ..."; docs/conventions.md, *Adjacent modules*).
+    adjacent_pair : (str, str) or None
+        Labels of the two members at ``min_adjacent_clearance``.
     """
 
     actuators: np.ndarray
@@ -109,6 +116,8 @@ class PhysicalCheck:
     actuator_forces: np.ndarray | None = None
     force_margin: float | None = None
     self_pair: tuple[str, str] | None = None
+    min_adjacent_clearance: float = float("inf")
+    adjacent_pair: tuple[str, str] | None = None
 
     @property
     def max_violation(self) -> float:
@@ -117,6 +126,7 @@ class PhysicalCheck:
             self.tip_error,
             self.required_clearance - self.min_clearance,
             self.required_self_clearance - self.min_self_clearance,
+            self.required_clearance - self.min_adjacent_clearance,
             -self.stroke_margin,
             0.0,
         ]
@@ -245,6 +255,7 @@ def check_state(
             scene.obstacles, points, ends, radius
         )
     self_min, self_a, self_b = _self.self_minimum(points, ends, table.module, radius)
+    near_min, near_a, near_b = _self.self_minimum(points, ends, table.module, radius, gap=1)
     margin = stroke_margin(geom, act)
     worst_actuator = int(np.argmin(margin))
     tip = nodes[-1]
@@ -263,6 +274,8 @@ def check_state(
         float(residual),
         float(self_min),
         (int(self_a), int(self_b)),
+        float(near_min),
+        (int(near_a), int(near_b)),
     )
 
 
@@ -307,6 +320,16 @@ def _physical_check(
                 float(need_self - state.min_self_clearance),
             )
         )
+    # adjacent modules' members that share no joint: ``self_clearance`` is for modules two
+    # or more apart (INTERFACE.md), so these keep the scene's ``clearance``
+    if state.min_adjacent_clearance < opts.clearance - tol:
+        a, b = state.worst_adjacent_pair
+        violations.append(
+            (
+                f"adjacent-module clearance of {labels[a]} to {labels[b]}",
+                float(opts.clearance - state.min_adjacent_clearance),
+            )
+        )
     nerr = np.nan
     if opts.normal is not None:
         cosang = float(np.clip(state.normal @ np.asarray(opts.normal, float), -1.0, 1.0))
@@ -344,4 +367,6 @@ def _physical_check(
         forces,
         margin,
         _pair_labels(state.worst_self_pair, labels),
+        state.min_adjacent_clearance,
+        _pair_labels(state.worst_adjacent_pair, labels),
     )
