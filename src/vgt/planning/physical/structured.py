@@ -57,14 +57,15 @@ Strategy:
    (:func:`~vgt.planning.physical.passage.threaded_start`, option
    ``free_path``, the SLSQP planner's start), which threads a window the
    other starts cross a wall beside.
-4. Three feasible reach solves, not pressed against an obstacle, that end
-   equally far from the target say ``"unreachable"``; so does a search whose
+4. Three feasible reach solves, pressed against neither an obstacle nor the
+   arm itself, that end equally far from the target say ``"unreachable"``; so does a search whose
    budget (:mod:`~vgt.planning.physical.structured_search`) is spent with a
    feasible configuration found and none at the target (a local search, not
    a proof; the message says so).
 5. Otherwise (option ``reference``, on by default: no start gave a feasible
    configuration, a feasible reach end at the target failed its exact solve,
-   or a checked configuration's solve did not converge) the SLSQP planner
+   the search took self rows (the arm came near itself), or a checked
+   configuration's solve did not converge) the SLSQP planner
    runs with its own strategies, and its answer is returned (checked the same
    way), unless it is not a success and a checked configuration was kept in 3;
    ``diagnostics["planner"]`` says which planner answered and

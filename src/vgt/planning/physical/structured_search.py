@@ -17,8 +17,12 @@ after ``time_limit``. When it is spent with a feasible configuration found
 and none at the target, the answer is ``"unreachable"``, the closest feasible
 tip, "a local search, not a proof". The SLSQP planner (option ``reference``)
 answers only when no start gave a feasible configuration, a feasible reach
-end came within ``reach_tol`` of the target but its exact solve failed, or one
-passed the check without its solve converging.
+end came within ``reach_tol`` of the target but its exact solve failed, the
+search took self rows (:func:`_took_self_rows`), or one passed the check
+without its solve converging. Three agreeing ends end the search before its
+budget; ends pressed against an obstacle or the arm itself (within
+``reach_tol`` of the clearance or of ``self_clearance``) never count towards
+that agreement.
 """
 
 from __future__ import annotations
@@ -183,15 +187,39 @@ class _ReachEnd:
     min_clearance: float
     required_clearance: float
     violations: list
+    #: Least surface distance of the measured self pairs (``+inf`` without any), and
+    #: ``self_clearance``; the obstacle pairs alone are in ``min_clearance``.
+    min_self_clearance: float = np.inf
+    required_self_clearance: float = np.inf
+
+    def pressed(self, tol: float) -> bool:
+        """Whether the end is pressed against an obstacle (within ``tol`` of the clearance)."""
+        return self.min_clearance <= self.required_clearance + tol
+
+    def held_by_itself(self, tol: float) -> bool:
+        """Whether the end is pressed against the arm itself (within ``tol``)."""
+        return self.min_self_clearance <= self.required_self_clearance + tol
 
 
 def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
+    """The reach end's tip, its clearances (obstacle and self pairs apart) and violations.
+
+    A self pair's row value sits ``required_self_clearance - clearance`` below
+    its surface distance (``vgt.kernels.chain_point``): added back here.
+    """
     pt = r.point
     opts = prob.scene.planner
-    clear = float(pt.clearance.min()) if pt.clearance.size else np.inf
+    own = pt.pairs[:, 0] < 0 if len(pt.pairs) else np.zeros(0, dtype=bool)
+    obstacle, selves = pt.clearance[~own], pt.clearance[own]
+    clear = float(obstacle.min()) if obstacle.size else np.inf
+    need_self = float(opts.required_self_clearance)
+    shift = need_self - float(opts.clearance)
+    own_clear = float(selves.min()) + shift if selves.size else np.inf
     violations = []
     if clear < opts.clearance - CHECK_TOL:
         violations.append(("clearance", opts.clearance - clear))
+    if own_clear < need_self - CHECK_TOL:
+        violations.append(("self-clearance", need_self - own_clear))
     cos = float(pt.normal @ prob.normal_goal) if prob.normal_hard else 1.0
     if cos < prob.normal_cos - CHECK_TOL:
         violations.append(("end-plate normal", prob.normal_cos - cos))
@@ -200,7 +228,7 @@ def _reach_summary(prob: StructuredProblem, r: SQPResult, target) -> _ReachEnd:
         if over > FORCE_TOL * prob.force_max:
             violations.append(("actuator force", over))
     err = float(np.linalg.norm(pt.tip - target))
-    return _ReachEnd(pt.tip, err, clear, float(opts.clearance), violations)
+    return _ReachEnd(pt.tip, err, clear, float(opts.clearance), violations, own_clear, need_self)
 
 
 def _starts(prob: StructuredProblem, scene, target, opts):
@@ -270,8 +298,7 @@ def _free_path_wanted(run: _Run) -> bool:
     flat = len(run.scene.spheres) < len(run.scene.obstacles)
     tol = run.reach_tol
     return any(
-        any(name == "clearance" for name, _ in chk.violations)
-        or (flat and chk.min_clearance <= chk.required_clearance + tol)
+        any(name == "clearance" for name, _ in chk.violations) or (flat and chk.pressed(tol))
         for _, _, chk in run.reaches
     )
 
@@ -288,9 +315,13 @@ def _reached(run: _Run) -> bool:
 def _took_self_rows(run: _Run) -> bool:
     """Whether the search took self rows (the arm came near itself).
 
-    Reach ends held by the arm itself may sit at a local optimum of the contact, as
-    ends pressed against an obstacle may: they neither agree on a refusal nor end
-    the bounded search, and the SLSQP planner (the self rows' reference) answers.
+    Where the bounded search ends without a plan and without agreeing ends, the
+    SLSQP planner (the self rows' reference) answers then: a reach end that came
+    near the arm may have stalled short of a contact it slides along (measured:
+    the 16-module target of tests/test_self_rows.py with ``self_clearance`` 400,
+    reach ends 728 from the target, unpressed, where SLSQP's closest tip is 342).
+    Ends pressed against the arm are left out of the agreement itself
+    (:func:`_agree_unreachable`).
     """
     return bool(run.prob.model.self_rows)
 
@@ -313,7 +344,7 @@ def _attempt(run: _Run, name: str, x0) -> PhysicalPlanResult | None:
         return None
     r, chk = got
     if chk is None or chk.violations or chk.tip_error > run.reach_tol:
-        agree = not _took_self_rows(run) and _agree_unreachable(run.reaches, run.reach_tol)
+        agree = _agree_unreachable(run.reaches, run.reach_tol)
         return _unreachable(run) if agree else None
     return _verified(run, run.exact(name, r.x), name, "reach")
 
@@ -453,13 +484,18 @@ def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.n
 
 
 def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
-    """Three feasible reach ends, not pressed against an obstacle, equally far away."""
+    """Three feasible reach ends, pressed against neither an obstacle nor the arm, equally far.
+
+    Pressed: within ``reach_tol`` of the clearance or of the self-clearance
+    (:meth:`_ReachEnd.pressed`, :meth:`_ReachEnd.held_by_itself`).
+    """
     dist = sorted(
         chk.tip_error
         for _, _, chk in reaches
         if chk is not None
         and not chk.violations
-        and not (chk.min_clearance <= chk.required_clearance + reach_tol)
+        and not chk.pressed(reach_tol)
+        and not chk.held_by_itself(reach_tol)
     )
     if len(dist) < count or dist[0] <= reach_tol:
         return False
