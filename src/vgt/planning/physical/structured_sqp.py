@@ -28,7 +28,8 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    zero, is taken as met: :func:`sqp_terms.qp_row_values`), and the stroke
    intersected with a trust box;
 4. an l1 merit line search, with a second-order correction of the tip
-   (minimum-norm) before backtracking.
+   (minimum-norm, repeated from the corrected point up to :data:`SOC_STEPS`
+   times while each correction halves the violation) before backtracking.
 
 It stops when the KKT residual of the current point with the QP's
 multipliers (same measure as :meth:`~.problem.PhysicalProblem.kkt`) is below the
