@@ -54,7 +54,9 @@ plans answered by its SLSQP fallback (``fallbk``) and by the exact solve from
 the start configuration alone (``direct``), and ``ratio`` = that planner's median
 / the default (``auto``) median. Every success of every planner is re-checked by the truss
 oracle (``tests/support/physical_oracle.py``); ``false`` counts successes that fail it
-(and, for ``caged``, any success at all).
+(and, for ``caged``, any success at all). For ``curled``, a line gives the least
+adjacent-module clearance of ``auto``'s plans (``PhysicalCheck.min_adjacent_clearance``:
+pairs the planners have no rows for).
 """
 
 from __future__ import annotations
@@ -285,7 +287,8 @@ def run(planners: list[str], cases) -> dict[str, dict]:
     ratios hold even when other jobs share the cores.
     """
     rec = {
-        p: {"t": [], "it": [], "ok": 0, "false": 0, "fallback": 0, "direct": 0} for p in planners
+        p: {"t": [], "it": [], "ok": 0, "false": 0, "fallback": 0, "direct": 0, "adjacent": []}
+        for p in planners
     }
     for scene, target, impossible in cases:
         for p in planners:
@@ -301,6 +304,8 @@ def run(planners: list[str], cases) -> dict[str, dict]:
             elif success:
                 r["ok"] += 1
                 r["false"] += not independent_check(scene, target, x).passes(scene)
+                chk = check_configuration(scene, target, x, check_tip=False)
+                r["adjacent"].append(chk.min_adjacent_clearance)
     out = {}
     for p, r in rec.items():
         t, it = np.array(r["t"]), np.array(r["it"], dtype=float)
@@ -314,6 +319,7 @@ def run(planners: list[str], cases) -> dict[str, dict]:
             "false": r["false"],
             "fallback": r["fallback"],
             "direct": r["direct"],
+            "adjacent": min(r["adjacent"], default=float("inf")),
         }
     return out
 
@@ -515,6 +521,12 @@ def main(argv=None) -> int:
                 f"{r['p90']:9.1f} {r['iters']:6.0f} {r['per_iter']:8.2f} {r['false']:5d} "
                 f"{r['fallback'] if p == 'auto' else '':>6} "
                 f"{r['direct'] if p == 'auto' else '':>6} {ratio:>7s} {r['median'] / yard:6.1f}x"
+            )
+    for label, rows in results:
+        if label.startswith("curled"):  # the planners have no rows for adjacent modules
+            print(
+                f"{label}: least adjacent-module clearance of auto's plans "
+                f"{rows['auto']['adjacent']:.1f} (the check's, required: the clearance)"
             )
     print(f"yardstick (benchmarks/yardstick.py) {yard:.2f} ms, mean of before and after")
     if "paper".startswith(args.only) or not args.only:
