@@ -19,7 +19,12 @@ import pytest
 import vgt
 from vgt.kernels import detour as kdetour
 from vgt.motion.clearance import certify_segment, sample_clearances
-from vgt.motion.detour import compiled_checker, edge_certificate, find_detour
+from vgt.motion.detour import (
+    compiled_checker,
+    edge_certificate,
+    find_detour,
+    optimise_waypoints,
+)
 
 from benchmarks.bench_motion import chain_case
 from tests.support.motion_scenes import GOAL, detour_scene
@@ -180,3 +185,48 @@ def test_bad_input_raises_naming_the_argument(chain3):
 
     with pytest.raises(vgt.InputError, match=r"scene\.obstacles\[0\].*Blob"):
         compiled_checker(replace(scene, obstacles=(Blob(np.zeros(3), 1.0),)))
+
+
+def _max_norm_length(wp) -> float:
+    return float(np.abs(np.diff(wp, axis=0)).reshape(len(wp) - 1, -1).max(axis=1).sum())
+
+
+@pytest.mark.parametrize("n, count", [(6, 1), (5, 2)])
+def test_waypoint_optimisation_shortens_and_stays_clear_by_the_oracle(n, count):
+    """From a seed's certified detour: shorter, not below the triangle inequality's bound,
+    ends kept, in the stroke, and clear on dense oracle samples of every edge."""
+    scene, start, goal = chain_case(n, count)
+    checker = compiled_checker(scene)
+    found = find_detour(scene, start, goal, polish=0, tries=1)
+    assert found.success and found.method == "waypoints"
+    before = _max_norm_length(found.waypoints)
+    out = optimise_waypoints(scene, checker, found.waypoints, 0.01 * scene.module.batten)
+    wp = out.waypoints
+    straight = float(np.abs(goal - start).max())  # no polyline is shorter (triangle inequality)
+    after = _max_norm_length(wp)
+    assert after == pytest.approx(out.length, rel=1e-12)
+    assert straight * (1 - 1e-9) <= after < 0.95 * before
+    np.testing.assert_array_equal(wp[0], start)
+    np.testing.assert_array_equal(wp[-1], goal)
+    lo, hi = scene.module.stroke
+    assert wp.min() >= lo and wp.max() <= hi
+    assert len(out.certificates) == len(wp) - 1
+    for a, b in itertools.pairwise(wp):
+        for s in np.linspace(0.0, 1.0, 61):
+            assert oracle_margin(scene, a + s * (b - a)) >= -1e-9
+
+
+def test_waypoint_optimisation_reaches_the_straight_length_where_the_path_allows():
+    """n = 6, one sphere: a detour no longer (max-norm) than the straight move exists (a
+    non-dominant actuator steers around); the optimisation ends within 1 % of that bound."""
+    scene, start, goal = chain_case(6, 1)
+    checker = compiled_checker(scene)
+    found = find_detour(scene, start, goal, polish=0, tries=1)
+    out = optimise_waypoints(scene, checker, found.waypoints, 0.01 * scene.module.batten)
+    assert out.length <= 1.01 * float(np.abs(goal - start).max())
+
+
+def test_waypoint_optimisation_refuses_a_polyline_without_waypoints(chain3):
+    scene, start, goal = chain3
+    with pytest.raises(vgt.errors.InputError, match="waypoints"):
+        optimise_waypoints(scene, compiled_checker(scene), np.stack([start, goal]), 1.0)

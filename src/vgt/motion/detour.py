@@ -21,14 +21,20 @@ compiled search of ``vgt.kernels.detour`` (``vgt.kernels.detour.Checker.plan``):
 Every edge of the result is then certified again with no buffer and the
 defaults of :func:`~vgt.motion.clearance.certify_segment` (the compiled
 certificate gives its breakpoints, margins and speeds); a polyline with an
-edge that fails is not a result. ``tries`` seeds are searched; their detours
-are scored shortest (max-norm length) first, with ``score`` (the smooth
-planner's duration of the fitted, timed curve), until one scores finite.
-If it is not good enough, a short SLSQP waypoint optimisation (``polish`` iterations,
-started from the best, not from many starts) minimises the max-norm length
-under the margins sampled along the edges (exact Jacobians from the
-compiled chain model); its result is kept only if every edge is certified
-and it scores better.
+edge that fails is not a result. ``tries`` seeds are searched.
+
+4. **Waypoint optimisation** (:func:`optimise_waypoints`), when the shortest
+   detour's max-norm length is over ``good_enough`` times the straight
+   move's: a few rounds of SLSQP from it (not from many starts) minimise the
+   max-norm length under the margins sampled along the edges (exact
+   Jacobians from the compiled chain model); each round's answer is a step,
+   taken as far as every new edge is certified without a buffer.
+
+The candidates (the optimised polyline first, then the seeds' detours,
+shortest first) are scored with ``score`` (the smooth planner's duration of
+the fitted, timed curve) until one scores finite; if its score is over
+``accept``, the next is scored too and the better kept. In the usual case
+only the chosen polyline is fitted and timed.
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ import numpy as np
 import scipy.optimize
 
 from ..distance import pack_obstacles
-from ..errors import InputError
+from ..errors import AssemblyError, InputError
 from ..kernels import detour as kdetour
 from ..kernels.distance import PARAM_SIZE
 from ..planning.physical.chain_model import ChainModel, obstacle_bounding_spheres
@@ -53,7 +59,14 @@ from .clearance import SegmentCertificate, certify_segment, clearance
 from .margin_jacobian import capped_margins
 from .path import PathResult
 
-__all__ = ["KERNEL_STAGES", "compiled_checker", "edge_certificate", "find_detour"]
+__all__ = [
+    "KERNEL_STAGES",
+    "OptimisedWaypoints",
+    "compiled_checker",
+    "edge_certificate",
+    "find_detour",
+    "optimise_waypoints",
+]
 
 #: The stages of the compiled search whose wall times :func:`find_detour` reports.
 KERNEL_STAGES = ("rrt", "shortcut", "pull")
@@ -126,8 +139,9 @@ def find_detour(
     screen: float = 0.3,
     buffer: float | None = None,
     score: Callable[[np.ndarray], float] | None = None,
-    good_enough: float = np.inf,
-    polish: int = 10,
+    good_enough: float = 1.05,
+    accept: float = np.inf,
+    polish: int = 15,
     stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal``: the straight move if it is clear, else a detour.
@@ -168,15 +182,21 @@ def find_detour(
         the ``tries`` seeds are scored shortest (max-norm) first, until one
         scores finite.
     good_enough : float
-        A score over which the polish is tried.
+        When the shortest detour's max-norm length is over ``good_enough``
+        times the straight move's, the waypoint optimisation runs from it
+        before any scoring; otherwise it runs from the best scored detour
+        when that scores over ``accept`` (then two polylines are timed).
+    accept : float
+        A score at which the first candidate that scores is taken; over it,
+        the next candidate is scored too and the better of the two kept.
     polish : int
-        With ``score``, when the best is over ``good_enough``: SLSQP
-        iterations of a waypoint optimisation started from it (the max-norm
-        length under the sampled margins, exact Jacobians); its result is kept
-        when every edge is certified and it scores better (0: none).
+        SLSQP iterations per round of the waypoint optimisation
+        (:func:`optimise_waypoints`; 0: none); its certified polyline, when
+        shorter, is scored first.
     stage : callable, optional
         ``stage(name)`` returns a context manager that times a stage; the
-        edge certificates are timed as ``"certify"``, the polish as ``"polish"``.
+        edge certificates are timed as ``"certify"``, the waypoint
+        optimisation (with its own certificates) as ``"polish"``.
 
     Returns
     -------
@@ -229,31 +249,50 @@ def find_detour(
         if not all(c.certified for c in certs):
             history.append(f"seed {int(seed) + k}: an edge fails the check without the buffer")
             continue
-        length = float(np.abs(np.diff(wp, axis=0)).reshape(len(wp) - 1, -1).max(axis=1).sum())
+        length = _max_norm_length(wp)
         history.append(
             f"seed {int(seed) + k}: {len(wp) - 2} waypoint(s) from {info['rrt_vertices']} "
             f"(RRT-Connect, {info['nodes']} nodes, {info['edges']} edge checks), max-norm "
             f"length {length:.4g}"
         )
         found.append((length, int(seed) + k, wp, certs))
-    # the shortest first: scored (with ``score``, a fit and a timing each) until one is good
-    for length, k, wp, certs in sorted(found, key=lambda f: (f[0], f[1])):
+    # the waypoint optimisation from the shortest, when it is longer than ``good_enough``
+    # straight moves; the candidates are then scored (``score``: a fit and a timing each)
+    # shortest first until one scores finite: the chosen path is timed once
+    found.sort(key=lambda f: (f[0], f[1]))
+    reach = float(np.abs(goal - start).max())
+
+    def optimised(length, k, wp):
+        """The waypoint optimisation's certified polyline from ``wp``, or None if no shorter."""
+        with timed("polish"):
+            opt = optimise_waypoints(scene, checker, wp, max(float(buffer), 0.0), maxiter=polish)
+        history.extend(opt.history)
+        return (opt.length, k, opt.waypoints, opt.certificates) if opt.length < length else None
+
+    polish = int(polish)
+    tried = polish <= 0 or not found
+    if not tried and found[0][0] > good_enough * reach:
+        tried, better = True, optimised(*found[0][:3])
+        if better is not None:
+            found.insert(0, better)
+    scored = 0
+    for length, k, wp, certs in found:
         value = length if score is None else float(score(wp))
-        history.append(f"seed {k}: score {value:.4g}")
-        if np.isfinite(value) and (best is None or value < best[0]):
+        history.append(f"seed {k}: max-norm length {length:.4g}, score {value:.4g}")
+        if not np.isfinite(value):
+            continue
+        scored += 1
+        if best is None or value < best[0]:
             best = (value, wp, certs)
-        if best is not None:  # the shortest that scores: the polish may improve it
+        if best[0] <= accept or scored >= 2:
             break
-    if best is not None and score is not None and best[0] > good_enough and polish > 0:
-        with timed("polish"):  # a short SLSQP from the best, kept if certified and better
-            wp = _polish(scene, best[1], max(float(buffer), 0.0), int(polish))
-        if wp is not None:
-            with timed("certify"):
-                certs = [edge_certificate(checker, a, b) for a, b in itertools.pairwise(wp)]
-            value = float(score(wp)) if all(c.certified for c in certs) else np.inf
-            history.append(f"SLSQP polish ({int(polish)} iterations): score {value:.4g}")
-            if value < best[0]:
-                best = (value, wp, certs)
+    if best is not None and best[0] > accept and not tried:  # short, but slow: optimise it
+        k = next(f[1] for f in found if f[2] is best[1])
+        better = optimised(_max_norm_length(best[1]), k, best[1])
+        value = np.inf if better is None else float(score(better[2])) if score else better[0]
+        history.append(f"optimised: score {value:.4g}")
+        if better is not None and value < best[0]:
+            best = (value, better[2], better[3])
     if best is None:
         with timed("certify"):
             cert = certify_segment(scene, start, goal)  # every breakpoint of the failure
@@ -342,6 +381,9 @@ class _Problem:
         key = x.tobytes()
         if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
             return self._last[1]  # SLSQP asks for the values and the Jacobian at one point
+        # SLSQP mostly asks the Jacobian at the point whose values it asked: both at once
+        # cost less than the values twice (the Jacobians reuse the values' kernel call)
+        with_grad = True
         p, _ = self.split(x)
         ends = self.sample_weights()
         edge = np.array([i for i, _ in ends])
@@ -364,7 +406,12 @@ class _Problem:
 
 
 def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
-    """One SLSQP run; returns the waypoints (normalised) or None if infeasible."""
+    """One SLSQP run from ``guess`` (normalised waypoints, (K, n, 3)).
+
+    Returns ``(z, feasible, converged)``: the waypoints (normalised, with the
+    ends; None when a trial point does not assemble), whether every sampled
+    margin holds, and SLSQP's own success.
+    """
     eps = 1e-3
     d0 = np.diff(np.concatenate([prob.z0[None], guess, prob.z1[None]]), axis=0)
     r0 = np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)
@@ -387,33 +434,152 @@ def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
             ],
             options={"maxiter": maxiter, "ftol": 1e-9},
         )  # fmt: skip
-    except ValueError:  # a trial point that does not assemble
-        return None, "assembly"
-    x = np.clip(res.x, [b[0] for b in bounds], [b[1] for b in bounds])
-    if cons(x).min() < -1e-9:
-        return None, f"SLSQP {res.message} (infeasible)"
-    return prob.split(x)[0], None
+        x = np.clip(res.x, [b[0] for b in bounds], [b[1] for b in bounds])
+        feasible = bool(cons(x).min() >= -1e-9)
+    except (ValueError, AssemblyError):  # a trial point that does not assemble
+        return None, False, False
+    return prob.split(x)[0], feasible, bool(res.success)
 
 
-def _polish(scene: Scene, waypoints: np.ndarray, buffer: float, maxiter: int, samples: int = 12):
-    r"""SLSQP from a certified polyline: waypoints (K + 2, n, 3) of least max-norm length, or None.
+def _max_norm_length(waypoints: np.ndarray) -> float:
+    """The polyline's length in the max-norm of actuator space (length unit)."""
+    steps = np.abs(np.diff(waypoints, axis=0)).reshape(len(waypoints) - 1, -1)
+    return float(steps.max(axis=1).sum())
 
-    In stroke-normalised coordinates ``z``,
-    :math:`\min \sum_i r_i + \mu \sum_i \|z_{i+1} - z_i\|^2` with
-    ``-r_i <= (z_{i+1} - z_i)_j <= r_i`` and the
-    margins, capped at ``0.3 batten`` with their exact Jacobians from the
-    compiled chain model, at least ``buffer`` at ``samples`` points of every
-    edge and at the waypoints.
+
+@dataclass
+class OptimisedWaypoints:
+    """The result of :func:`optimise_waypoints`.
+
+    Attributes
+    ----------
+    waypoints : array, shape (K + 2, n, 3)
+        The certified polyline (the given one when nothing better was certified).
+    certificates : list of SegmentCertificate, length K + 1
+        Every edge's certificate without a buffer (empty for the given polyline).
+    length : float
+        Its max-norm length (length unit).
+    rounds : int
+        SLSQP runs made.
+    history : list of str
+        What each round gave.
     """
+
+    waypoints: np.ndarray
+    certificates: list[SegmentCertificate]
+    length: float
+    rounds: int
+    history: list[str]
+
+
+def optimise_waypoints(
+    scene: Scene,
+    checker: kdetour.Checker,
+    waypoints,
+    buffer: float,
+    *,
+    maxiter: int = 15,
+    rounds: int = 3,
+    samples: int = 12,
+    steps=(1.0, 0.5),
+) -> OptimisedWaypoints:
+    r"""The waypoints of a certified polyline moved to shorten it, every edge certified.
+
+    Each round runs SLSQP (``maxiter`` iterations) on
+
+    .. math::
+        \min \sum_i r_i + \mu \sum_i \|z_{i+1} - z_i\|^2, \quad
+        -r_i \le (z_{i+1} - z_i)_j \le r_i, \quad m_o(q_s) \ge b,
+
+    in stroke-normalised coordinates ``z`` (``|z| <= 1``: the stroke), the
+    margins ``m_o`` capped at ``0.3 batten`` with exact Jacobians from the
+    compiled chain model, at ``samples`` points of every edge and at the
+    waypoints, ``b = buffer``; started from the current polyline (not from
+    many starts). Its answer ``w*`` is a step: the polyline
+    ``w + t (w* - w)`` is taken for the first ``t`` of ``steps`` that
+    shortens it with every edge certified by the compiled continuous check
+    with no buffer (the defaults of
+    :func:`~vgt.motion.clearance.certify_segment`). A round whose full step
+    fails doubles the samples of the next; the rounds stop when a full step of a
+    converged SLSQP is taken, when SLSQP's answer is no shorter, when the
+    length drops by under 0.1 % or reaches the straight move's (no polyline
+    is shorter), or after ``rounds``.
+
+    Parameters
+    ----------
+    scene : Scene
+    checker : vgt.kernels.detour.Checker
+        The scene's (:func:`compiled_checker`).
+    waypoints : array, shape (K + 2, n, 3)
+        A polyline whose edges are certified (length unit).
+    buffer : float
+        Margin kept at the samples (length unit, >= 0).
+    maxiter : int
+        SLSQP iterations per round.
+    rounds : int
+        Largest number of SLSQP runs.
+    samples : int
+        Sampled points per edge in the first round.
+    steps : sequence of float
+        The step fractions tried in turn, in (0, 1].
+
+    Returns
+    -------
+    OptimisedWaypoints
+    """
+    wp = np.array(waypoints, dtype=float)
+    if wp.ndim != 3 or len(wp) < 3:
+        raise InputError("waypoints", np.shape(waypoints), "expected shape (K + 2, n, 3), K >= 1")
     lo, hi = scene.module.stroke
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    start, goal = waypoints[0], waypoints[-1]
-    k = len(waypoints) - 2
-    prob = _Problem(scene, (start - mid) / half, (goal - mid) / half, k, samples, buffer, mid,
-                    half, 0.3 * scene.module.batten)  # fmt: skip
-    z, _ = _solve(prob, (waypoints[1:-1] - mid) / half, maxiter)
-    if z is None:
-        return None
-    wp = mid + half * z
-    wp[0], wp[-1] = start, goal
-    return wp
+    k = len(wp) - 2
+    length, history, runs = _max_norm_length(wp), [], 0
+    bound = float(np.abs(wp[-1] - wp[0]).max())  # no polyline is shorter (the triangle inequality)
+    certs: list[SegmentCertificate] = []
+    model = chain_model(scene)
+    for _ in range(max(int(rounds), 0)):
+        runs += 1
+        prob = _Problem(scene, (wp[0] - mid) / half, (wp[-1] - mid) / half, k, samples,
+                        buffer, mid, half, 0.3 * scene.module.batten, model)  # fmt: skip
+        z, feasible, converged = _solve(prob, (wp[1:-1] - mid) / half, int(maxiter))
+        if z is None:
+            history.append(f"waypoint optimisation round {runs}: a trial does not assemble")
+            break
+        target = mid + half * z
+        target[0], target[-1] = wp[0], wp[-1]
+        taken, failed = None, []
+        for t in steps:
+            trial = wp + float(t) * (target - wp)
+            trial[0], trial[-1] = wp[0], wp[-1]
+            trial_length = _max_norm_length(trial)
+            if trial_length >= length * (1 - 1e-12):
+                break  # a shorter step is no shorter (the length is convex in the step)
+            trial_certs = []
+            for a, b in itertools.pairwise(trial):  # up to the first edge that fails
+                trial_certs.append(edge_certificate(checker, a, b))
+                if not trial_certs[-1].certified:
+                    failed.append(f"step {t:.3g}: edge {len(trial_certs) - 1} "
+                                  f"{trial_certs[-1].reason}")  # fmt: skip
+                    break
+            else:
+                taken = (float(t), trial, trial_length, trial_certs)
+                break
+        history.append(
+            f"waypoint optimisation round {runs} ({samples} samples an edge, SLSQP "
+            f"{'converged' if converged else 'stopped'}, {'feasible' if feasible else 'infeasible'}"
+            f"): " + "; ".join(failed) + ("; " if failed else "")
+            + ("no certified shorter step" if taken is None else
+               f"step {taken[0]:.3g}, max-norm length {length:.4g} -> {taken[2]:.4g}")
+        )  # fmt: skip
+        if taken is None and not failed:  # SLSQP's answer is no shorter: a local optimum
+            break
+        if taken is None or taken[0] < 1.0:
+            samples *= 2  # the samples missed a dip between them: more, from the step taken
+        if taken is None:
+            continue
+        t, wp, new_length, certs = taken
+        gain = (length - new_length) / length
+        length = new_length
+        if (t == 1.0 and converged) or gain < 1e-3 or length <= bound * (1 + 1e-9):
+            break
+    return OptimisedWaypoints(wp, certs, length, runs, history)

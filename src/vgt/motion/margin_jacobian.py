@@ -140,17 +140,25 @@ def capped_margins(
             return m, None
         rows = np.flatnonzero((m < cap).any(axis=1))
     g = np.zeros((len(q), n_obs, q[0].size)) if with_grad else None
+    at, obstacle, value, grads = [], [], [], []
     for row in rows:
         pt = model.evaluate(q[row].ravel(), need, cap, derivatives=with_grad)
-        if not len(pt.pairs):
-            continue
-        c = pt.clearance - need
-        for o in range(n_obs):
-            mine = np.flatnonzero(pt.pairs[:, 0] == o)
-            if mine.size:
-                best = mine[np.argmin(c[mine])]
-                if c[best] < cap:  # the model's value, with its gradient
-                    m[row, o] = c[best]
-                    if g is not None:
-                        g[row, o] = pt.clearance_jacobian[best]
+        if len(pt.pairs):
+            at.append(np.full(len(pt.pairs), row))
+            obstacle.append(pt.pairs[:, 0])
+            value.append(pt.clearance - need)
+            if g is not None:
+                grads.append(pt.clearance_jacobian)
+    if not at:
+        return m, g
+    # per configuration and obstacle, its closest pair (the first after sorting), if below cap
+    at_c, ob_c, c = np.concatenate(at), np.concatenate(obstacle), np.concatenate(value)
+    order = np.lexsort((c, ob_c, at_c))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = (at_c[order][1:] != at_c[order][:-1]) | (ob_c[order][1:] != ob_c[order][:-1])
+    best = order[first]
+    best = best[c[best] < cap]
+    m[at_c[best], ob_c[best]] = c[best]
+    if g is not None:
+        g[at_c[best], ob_c[best]] = np.concatenate(grads)[best]
     return m, g

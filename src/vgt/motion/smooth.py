@@ -2,10 +2,10 @@
 
 1. **Path.** The straight move if it passes the continuous check, else the
    detour polyline of the compiled search (:func:`~vgt.motion.detour.find_detour`:
-   RRT-Connect, shortcuts, pulls, over a few seeds; the shortest in the
-   max-norm that steps 2 and 3 fit and time; a short SLSQP polish from it if
-   it takes more than 1.15 times the bound, the faster kept); if it finds
-   none, OMPL's RRT-Connect (:func:`~vgt.motion.sampling.sample_path`).
+   RRT-Connect, shortcuts, pulls, over a few seeds; a waypoint optimisation
+   from the shortest in the max-norm; the shortest certified polyline that
+   steps 2 and 3 fit and time, usually the first); if it finds none, OMPL's
+   RRT-Connect (:func:`~vgt.motion.sampling.sample_path`).
 2. **C2 curve.** A cubic spline through the polyline's vertices
    (``vgt.motion.spline.ActuatorSpline``). It is accepted when its exact
    stroke extremes are inside the stroke and it passes the continuous
@@ -139,8 +139,8 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
 
 #: The stages of a smooth motion whose wall times ``info["stage_times_s"]`` reports: the rest
 #: of the path search, the compiled search's (:data:`~vgt.motion.detour.KERNEL_STAGES`), the
-#: SLSQP polish, the edge certificates, the C2 fits with their curve certificates, the
-#: timings, the samples.
+#: waypoint optimisation (``polish``, with its own edge certificates), the edge certificates,
+#: the C2 fits with their curve certificates, the timings, the samples.
 STAGES = ("search", *KERNEL_STAGES, "polish", "certify", "fit", "timing", "samples")
 
 
@@ -177,12 +177,12 @@ def _detour(
     scene: Scene, start, goal, lim: MotionLimits, sampling: bool, options: dict, bound,
     clock: _Clock,
 ):  # fmt: skip
-    """The certified polyline whose smooth timing is shortest, and its fitted curve.
+    """The shortest certified polyline that can be fitted and timed, and its fitted curve.
 
     The compiled search (:func:`~vgt.motion.detour.find_detour`: its seeds'
-    detours, shortest in the max-norm first, fitted and timed until one times;
-    polished by SLSQP if it takes more than 1.15 times ``bound`` (s), the
-    faster kept); when it finds none and ``sampling`` is on, OMPL's
+    detours and the waypoint optimisation's, shortest in the max-norm first,
+    fitted and timed until one times; the next one too when it takes over
+    1.15 times ``bound`` (s), the faster kept); when it finds none and ``sampling`` is on, OMPL's
     RRT-Connect. Returns ``(PathResult, fitted or None)``.
     """
     fitted: dict = {}
@@ -195,7 +195,7 @@ def _detour(
         return math.inf if timing is None else timing.duration
 
     found = find_detour(
-        scene, start, goal, score=score, good_enough=1.15 * bound, stage=clock.stage, **options
+        scene, start, goal, score=score, accept=1.15 * bound, stage=clock.stage, **options
     )
     for name, value in found.stage_times_s.items():
         clock.seconds[name] += value
