@@ -25,7 +25,8 @@ and goal:
 ``ratio`` = duration / the straight move's time-optimal bound (1-DOF, jerk
 limited, the actuator with the longest move); ``plan ms`` = wall time of the
 whole call; ``x yard`` = that over the SLSQP rod yardstick
-(:mod:`benchmarks.yardstick`, timed in this process; issue 25's bar is 20).
+(:mod:`benchmarks.yardstick`, timed in this process just before each case,
+median of 5 solves: ``yard ms``; issue 25's bar is 20).
 
 *Tracking.* For n = 3, 10, 30 modules, the tip path is traced by a known
 smooth actuator curve (seeded, no obstacles), 41 vertices; ``s/m`` = planning
@@ -117,14 +118,17 @@ def _cases(quick: bool):
 
 def detours(quick: bool, yard: float) -> None:
     print(
-        "Detours: smooth_motion (compiled RRT-Connect, shortcuts, pulls; C2 curve, TOPP-RA,\n"
-        "bounded jerk) and OMPL RRT-Connect with the same compiled validator, shortcut, then\n"
-        f"the same curve and timing; yardstick {yard * 1e3:.2f} ms; stage times in ms"
+        "Detours: smooth_motion (compiled RRT-Connect, shortcuts, pulls, waypoint optimisation;\n"
+        "C2 curve, TOPP-RA, bounded jerk) and OMPL RRT-Connect with the same compiled validator,\n"
+        f"shortcut, then the same curve and timing; yardstick {yard * 1e3:.2f} ms at the start,\n"
+        "timed again (5 solves) before each case for its x yard; stage times in ms"
     )
-    head = ("ratio", "plan ms", "x yard", *STAGES)
+    head = ("ratio", "plan ms", "x yard", "yard ms", *STAGES)
     print(f"{'case':22s} " + " ".join(f"{h:>8s}" for h in head) + " | ompl: ratio  plan ms  x yard")
     notes, chain, chain_ompl = [], [], []
+    ratios = []
     for name, scene, start, goal in _cases(quick):
+        yard = yardstick(5)  # beside each case: the load on the machine moves
         smooth, t_smooth, why = _timed(
             lambda sc=scene, a=start, b=goal: smooth_motion(sc, a, b, sampling=False)
         )
@@ -137,10 +141,11 @@ def detours(quick: bool, yard: float) -> None:
         if smooth is not None:
             st = smooth.info["stage_times_s"]
             cells = [f"{smooth.duration / smooth.time_optimal_bound:8.3f}",
-                     f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}",
+                     f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}", f"{yard * 1e3:8.2f}",
                      *(f"{st[k] * 1e3:8.1f}" for k in STAGES)]  # fmt: skip
         else:
-            cells = [f"{'failed':>8s}", f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}"]
+            cells = [f"{'failed':>8s}", f"{t_smooth * 1e3:8.1f}", f"{t_smooth / yard:8.1f}",
+                     f"{yard * 1e3:8.2f}"]  # fmt: skip
             cells += [f"{'':>8s}"] * len(STAGES)
             notes.append(f"  {name}, smooth: {why[:150]}")
         ratio = f"{rrt.duration / rrt.time_optimal_bound:11.3f}" if rrt else f"{'failed':>11s}"
@@ -151,10 +156,18 @@ def detours(quick: bool, yard: float) -> None:
         if name.startswith("n="):
             chain.append(t_smooth / yard)
             chain_ompl.append(t_rrt / yard)
+            if smooth is not None:
+                ratios.append(smooth.duration / smooth.time_optimal_bound)
     if chain:
         print(
             f"chain cases (n = 3-6, 1-3 obstacles): median x yard {np.median(chain):.1f} "
             f"(ompl {np.median(chain_ompl):.1f}), max {max(chain):.1f} (ompl {max(chain_ompl):.1f})"
+        )
+    if ratios:
+        within = sum(r <= 1.15 for r in ratios)
+        print(
+            f"chain cases: median ratio {np.median(ratios):.3f}, max {max(ratios):.3f}, "
+            f"{within} of {len(ratios)} within 1.15"
         )
     print("\n".join(notes))
 

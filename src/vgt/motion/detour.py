@@ -141,6 +141,7 @@ def find_detour(
     score: Callable[[np.ndarray], float] | None = None,
     good_enough: float = 1.05,
     accept: float = np.inf,
+    per_length: float = 0.0,
     polish: int = 15,
     stage=None,
 ) -> PathResult:
@@ -189,6 +190,10 @@ def find_detour(
     accept : float
         A score at which the first candidate that scores is taken; over it,
         the next candidate is scored too and the better of the two kept.
+    per_length : float
+        A lower bound of a polyline's score per unit of its max-norm length
+        (``1 / max_velocity`` for a duration, s per length unit): a candidate
+        whose bound is no better than the best score is not scored.
     polish : int
         SLSQP iterations per round of the waypoint optimisation
         (:func:`optimise_waypoints`; 0: none); its certified polyline, when
@@ -277,6 +282,9 @@ def find_detour(
             found.insert(0, better)
     scored = 0
     for length, k, wp, certs in found:
+        if best is not None and length * per_length >= best[0]:
+            history.append(f"seed {k}: max-norm length {length:.4g}, no faster (its bound)")
+            break  # the rest are longer still
         value = length if score is None else float(score(wp))
         history.append(f"seed {k}: max-norm length {length:.4g}, score {value:.4g}")
         if not np.isfinite(value):
@@ -480,7 +488,7 @@ def optimise_waypoints(
     *,
     maxiter: int = 15,
     rounds: int = 3,
-    samples: int = 12,
+    samples: int = 8,
     steps=(1.0, 0.5),
 ) -> OptimisedWaypoints:
     r"""The waypoints of a certified polyline moved to shorten it, every edge certified.

@@ -194,9 +194,12 @@ def _detour(
         timing = fitted[key][3]
         return math.inf if timing is None else timing.duration
 
+    # a spline through a polyline's vertices is no shorter in the max-norm, and no motion
+    # along it is faster than its length at the top speed: the bound of an unscored candidate
     found = find_detour(
-        scene, start, goal, score=score, accept=1.15 * bound, stage=clock.stage, **options
-    )
+        scene, start, goal, score=score, accept=1.15 * bound, per_length=1.0 / lim.max_velocity,
+        stage=clock.stage, **options,
+    )  # fmt: skip
     for name, value in found.stage_times_s.items():
         clock.seconds[name] += value
     if found.method == "straight" or found.success:
