@@ -268,11 +268,11 @@ def find_detour(
     reach = float(np.abs(goal - start).max())
 
     def optimised(length, k, wp):
-        """The waypoint optimisation's certified polyline from ``wp``, or None if no shorter."""
+        """The waypoint optimisation's certified polyline from ``wp``, or None if unchanged."""
         with timed("polish"):
             opt = optimise_waypoints(scene, checker, wp, max(float(buffer), 0.0), maxiter=polish)
         history.extend(opt.history)
-        return (opt.length, k, opt.waypoints, opt.certificates) if opt.length < length else None
+        return (opt.length, k, opt.waypoints, opt.certificates) if opt.certificates else None
 
     polish = int(polish)
     tried = polish <= 0 or not found
@@ -328,6 +328,7 @@ class _Problem:
     half: float
     screen: float = np.inf
     model: ChainModel | None = field(default=None, repr=False)
+    smooth: float = 0.0
     _last: tuple = field(default=(None, None), repr=False)  # (x bytes, margins there)
 
     def __post_init__(self) -> None:
@@ -342,15 +343,32 @@ class _Problem:
         z = x[: self.k * self.dim].reshape(self.k, *self.z0.shape)
         return np.concatenate([self.z0[None], z, self.z1[None]]), x[self.k * self.dim :]
 
+    def _terms(self, p) -> float:
+        """The objective less its edge lengths: ``mu |d|^2 + smooth |c|^2`` of points ``p``."""
+        d = np.diff(p, axis=0).reshape(self.k + 1, -1)
+        c = np.diff(d, axis=0)
+        return float(_MU * (d * d).sum() + self.smooth * (c * c).sum())
+
     def objective(self, x):
         p, r = self.split(x)
-        d = np.diff(p, axis=0).reshape(self.k + 1, -1)
-        return float(r.sum() + _MU * (d * d).sum())
+        return float(r.sum()) + self._terms(p)
+
+    def cost(self, p) -> float:
+        """The objective at points ``p`` (normalised, with the ends), ``r`` their max-norms."""
+        return float(np.abs(np.diff(p, axis=0)).reshape(self.k + 1, -1).max(axis=1).sum()) + (
+            self._terms(p)
+        )
 
     def objective_grad(self, x):
         p, _ = self.split(x)
         d = np.diff(p, axis=0).reshape(self.k + 1, -1)
         gz = 2 * _MU * (d[:-1] - d[1:])
+        c = np.diff(d, axis=0)  # c_i = p_{i+2} - 2 p_{i+1} + p_i, i = 0..k-1
+        gp = np.zeros((self.k + 2, c.shape[1]))
+        gp[2:] += c
+        gp[1:-1] -= 2 * c
+        gp[:-2] += c
+        gz = gz + 2 * self.smooth * gp[1:-1]
         return np.concatenate([gz.ravel(), np.ones(self.k + 1)])
 
     def linear(self):
@@ -489,29 +507,34 @@ def optimise_waypoints(
     maxiter: int = 15,
     rounds: int = 3,
     samples: int = 8,
+    smooth: float = 0.3,
+    densify: bool = True,
     steps=(1.0, 0.5),
 ) -> OptimisedWaypoints:
-    r"""The waypoints of a certified polyline moved to shorten it, every edge certified.
+    r"""The waypoints of a certified polyline moved to a shorter, smoother one, edges certified.
 
     Each round runs SLSQP (``maxiter`` iterations) on
 
     .. math::
-        \min \sum_i r_i + \mu \sum_i \|z_{i+1} - z_i\|^2, \quad
-        -r_i \le (z_{i+1} - z_i)_j \le r_i, \quad m_o(q_s) \ge b,
+        \min \sum_i r_i + \mu \sum_i \|d_i\|^2 + s \sum_i \|d_{i+1} - d_i\|^2, \quad
+        -r_i \le (d_i)_j \le r_i, \quad m_o(q_s) \ge b,
 
-    in stroke-normalised coordinates ``z`` (``|z| <= 1``: the stroke), the
-    margins ``m_o`` capped at ``0.3 batten`` with exact Jacobians from the
-    compiled chain model, at ``samples`` points of every edge and at the
-    waypoints, ``b = buffer``; started from the current polyline (not from
-    many starts). Its answer ``w*`` is a step: the polyline
-    ``w + t (w* - w)`` is taken for the first ``t`` of ``steps`` that
-    shortens it with every edge certified by the compiled continuous check
-    with no buffer (the defaults of
-    :func:`~vgt.motion.clearance.certify_segment`). A round whose full step
-    fails doubles the samples of the next; the rounds stop when a full step of a
-    converged SLSQP is taken, when SLSQP's answer is no shorter, when the
-    length drops by under 0.1 % or reaches the straight move's (no polyline
-    is shorter), or after ``rounds``.
+    ``d_i = z_{i+1} - z_i``, in stroke-normalised coordinates ``z`` (``|z| <=
+    1``: the stroke): the max-norm length (the cruise time), a small spread
+    ``mu`` and ``s = smooth`` on the turns (a motion that never stops slows
+    down at each corner); the margins ``m_o`` capped at ``0.3 batten`` with
+    exact Jacobians from the compiled chain model, at ``samples`` points of
+    every edge and at the waypoints, ``b = buffer``. It starts from the given
+    polyline (with ``densify``, each edge split at its midpoint first: the
+    same certified segments, more freedom to turn), not from many starts. Its
+    answer ``w*`` is a step: the polyline ``w + t (w* - w)`` is taken for the
+    first ``t`` of ``steps`` that lowers that objective with every edge
+    certified by the compiled continuous check with no buffer (the defaults
+    of :func:`~vgt.motion.clearance.certify_segment`). A round whose full
+    step fails doubles the samples of the next; the rounds stop when a full
+    step of a converged SLSQP is taken, when SLSQP's answer is no lower,
+    when the objective drops by under 0.1 % or the length reaches the
+    straight move's (no polyline is shorter), or after ``rounds``.
 
     Parameters
     ----------
@@ -528,27 +551,41 @@ def optimise_waypoints(
         Largest number of SLSQP runs.
     samples : int
         Sampled points per edge in the first round.
+    smooth : float
+        ``s``, the weight of the turns (>= 0).
+    densify : bool
+        Split every edge at its midpoint before the first round.
     steps : sequence of float
         The step fractions tried in turn, in (0, 1].
 
     Returns
     -------
     OptimisedWaypoints
+        The given polyline, no certificates, when no step was taken.
     """
-    wp = np.array(waypoints, dtype=float)
-    if wp.ndim != 3 or len(wp) < 3:
+    given = np.array(waypoints, dtype=float)
+    if given.ndim != 3 or len(given) < 3:
         raise InputError("waypoints", np.shape(waypoints), "expected shape (K + 2, n, 3), K >= 1")
+    if not (np.isfinite(smooth) and smooth >= 0):
+        raise InputError("smooth", smooth, "must be a finite number >= 0")
+    wp = given
+    if densify:
+        wp = np.empty((2 * len(given) - 1, *given.shape[1:]))
+        wp[0::2], wp[1::2] = given, 0.5 * (given[:-1] + given[1:])
     lo, hi = scene.module.stroke
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     k = len(wp) - 2
-    length, history, runs = _max_norm_length(wp), [], 0
+    history, runs = [], 0
     bound = float(np.abs(wp[-1] - wp[0]).max())  # no polyline is shorter (the triangle inequality)
     certs: list[SegmentCertificate] = []
     model = chain_model(scene)
+    z0, z1 = (wp[0] - mid) / half, (wp[-1] - mid) / half
+    cost = _Problem(scene, z0, z1, k, samples, buffer, mid, half, model=model, smooth=smooth).cost
+    value = cost((wp - mid) / half)
     for _ in range(max(int(rounds), 0)):
         runs += 1
-        prob = _Problem(scene, (wp[0] - mid) / half, (wp[-1] - mid) / half, k, samples,
-                        buffer, mid, half, 0.3 * scene.module.batten, model)  # fmt: skip
+        prob = _Problem(scene, z0, z1, k, samples, buffer, mid, half, 0.3 * scene.module.batten,
+                        model, smooth)  # fmt: skip
         z, feasible, converged = _solve(prob, (wp[1:-1] - mid) / half, int(maxiter))
         if z is None:
             history.append(f"waypoint optimisation round {runs}: a trial does not assemble")
@@ -559,9 +596,9 @@ def optimise_waypoints(
         for t in steps:
             trial = wp + float(t) * (target - wp)
             trial[0], trial[-1] = wp[0], wp[-1]
-            trial_length = _max_norm_length(trial)
-            if trial_length >= length * (1 - 1e-12):
-                break  # a shorter step is no shorter (the length is convex in the step)
+            trial_value = cost((trial - mid) / half)
+            if trial_value >= value * (1 - 1e-12):
+                break  # a shorter step is no lower (the objective is convex in the step)
             trial_certs = []
             for a, b in itertools.pairwise(trial):  # up to the first edge that fails
                 trial_certs.append(edge_certificate(checker, a, b))
@@ -570,24 +607,27 @@ def optimise_waypoints(
                                   f"{trial_certs[-1].reason}")  # fmt: skip
                     break
             else:
-                taken = (float(t), trial, trial_length, trial_certs)
+                taken = (float(t), trial, trial_value, trial_certs)
                 break
         history.append(
-            f"waypoint optimisation round {runs} ({samples} samples an edge, SLSQP "
-            f"{'converged' if converged else 'stopped'}, {'feasible' if feasible else 'infeasible'}"
-            f"): " + "; ".join(failed) + ("; " if failed else "")
-            + ("no certified shorter step" if taken is None else
-               f"step {taken[0]:.3g}, max-norm length {length:.4g} -> {taken[2]:.4g}")
+            f"waypoint optimisation round {runs} ({k} waypoints, {samples} samples an edge, "
+            f"SLSQP {'converged' if converged else 'stopped'}, "
+            f"{'feasible' if feasible else 'infeasible'}): " + "; ".join(failed)
+            + ("; " if failed else "") + ("no certified lower step" if taken is None else
+               f"step {taken[0]:.3g}, max-norm length {_max_norm_length(wp):.4g} -> "
+               f"{_max_norm_length(taken[1]):.4g}")
         )  # fmt: skip
-        if taken is None and not failed:  # SLSQP's answer is no shorter: a local optimum
+        if taken is None and not failed:  # SLSQP's answer is no lower: a local optimum
             break
         if taken is None or taken[0] < 1.0:
             samples *= 2  # the samples missed a dip between them: more, from the step taken
         if taken is None:
             continue
-        t, wp, new_length, certs = taken
-        gain = (length - new_length) / length
-        length = new_length
-        if (t == 1.0 and converged) or gain < 1e-3 or length <= bound * (1 + 1e-9):
+        t, wp, new_value, certs = taken
+        gain = (value - new_value) / value
+        value = new_value
+        if (t == 1.0 and converged) or gain < 1e-3 or _max_norm_length(wp) <= bound * (1 + 1e-9):
             break
-    return OptimisedWaypoints(wp, certs, length, runs, history)
+    if not certs:
+        return OptimisedWaypoints(given, [], _max_norm_length(given), runs, history)
+    return OptimisedWaypoints(wp, certs, _max_norm_length(wp), runs, history)
