@@ -142,7 +142,7 @@ def find_detour(
     good_enough: float = 1.05,
     accept: float = np.inf,
     per_length: float = 0.0,
-    polish: int = 15,
+    polish: int = 10,
     stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal``: the straight move if it is clear, else a detour.
@@ -504,8 +504,8 @@ def optimise_waypoints(
     waypoints,
     buffer: float,
     *,
-    maxiter: int = 15,
-    rounds: int = 3,
+    maxiter: int = 10,
+    rounds: int = 2,
     samples: int = 8,
     smooth: float = 0.3,
     densify: bool = True,

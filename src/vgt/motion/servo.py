@@ -84,6 +84,20 @@ than ``amax h^2`` (``ServoCommand.acceleration_kept`` is False); status
 ``CAUTION`` of ``vmax h``, as fast as the acceleration bound allows, and
 recovers at that bound once the emergencies stop.
 
+When they happen (measured in ``tests/test_servo.py``'s random scenes: one of
+six, 92 of its 1000 ticks, at most 6.25 ``amax h^2``): the arm slides at
+0.6-1.0 ``vmax`` with two or more pairs at the dampers' floor (gaps under
+``1e-4``), each row asking at least its linearisation loss (``2e-6`` to
+``2.4e-4`` a tick: the curvature of the clearance along the motion, growing
+with the speed squared) while the rows turn. No step within one tick's
+acceleration keeps them all, and braking earlier would need that curvature
+ahead of the contact (the rows are first order; it shows only at the
+contact), with 0.45 s of braking from full speed. Relaxing the rows within
+the acceleration bound instead (their whole gap to the required clearance,
+or a braking curve on the full acceleration) left 4-9 emergencies there
+but of 60-140 ``amax h^2``: the arm then meets the floor faster. So the
+clearance keeps its precedence, and such a tick is flagged.
+
 The formulas of a tick (the QP's data, the braking room, the dampers'
 right-hand sides, the clipped command and its status) are the Cython kernel
 ``vgt.kernels.servo``; the QP is solved by DAQP, warm started from the last
