@@ -509,6 +509,7 @@ def optimise_waypoints(
     samples: int = 8,
     smooth: float = 0.3,
     densify: bool = True,
+    screen: float = 0.3,
     steps=(1.0, 0.5),
 ) -> OptimisedWaypoints:
     r"""The waypoints of a certified polyline moved to a shorter, smoother one, edges certified.
@@ -522,7 +523,7 @@ def optimise_waypoints(
     ``d_i = z_{i+1} - z_i``, in stroke-normalised coordinates ``z`` (``|z| <=
     1``: the stroke): the max-norm length (the cruise time), a small spread
     ``mu`` and ``s = smooth`` on the turns (a motion that never stops slows
-    down at each corner); the margins ``m_o`` capped at ``0.3 batten`` with
+    down at each corner); the margins ``m_o`` capped at ``screen`` battens with
     exact Jacobians from the compiled chain model, at ``samples`` points of
     every edge and at the waypoints, ``b = buffer``. It starts from the given
     polyline (with ``densify``, each edge split at its midpoint first: the
@@ -555,6 +556,9 @@ def optimise_waypoints(
         ``s``, the weight of the turns (>= 0).
     densify : bool
         Split every edge at its midpoint before the first round.
+    screen : float
+        The margins are capped at ``screen * batten`` (> the buffer: the same
+        feasible set; pairs farther are not measured).
     steps : sequence of float
         The step fractions tried in turn, in (0, 1].
 
@@ -584,7 +588,7 @@ def optimise_waypoints(
     value = cost((wp - mid) / half)
     for _ in range(max(int(rounds), 0)):
         runs += 1
-        prob = _Problem(scene, z0, z1, k, samples, buffer, mid, half, 0.3 * scene.module.batten,
+        prob = _Problem(scene, z0, z1, k, samples, buffer, mid, half, screen * scene.module.batten,
                         model, smooth)  # fmt: skip
         z, feasible, converged = _solve(prob, (wp[1:-1] - mid) / half, int(maxiter))
         if z is None:

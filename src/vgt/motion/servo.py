@@ -86,10 +86,10 @@ recovers at that bound once the emergencies stop.
 
 When they happen (measured in ``tests/test_servo.py``'s random scenes: one of
 six, 92 of its 1000 ticks, at most 6.25 ``amax h^2``): the arm slides at
-0.6-1.0 ``vmax`` with two or more pairs at the dampers' floor (gaps under
-``1e-4``), each row asking at least its linearisation loss (``2e-6`` to
-``2.4e-4`` a tick: the curvature of the clearance along the motion, growing
-with the speed squared) while the rows turn. No step within one tick's
+0.6-1.0 ``vmax`` with two pairs at the dampers' floor (gaps within
+``1.2e-4`` of it), each row asking its linearisation loss (up to ``2.4e-4``
+a tick: the curvature of the clearance along the motion, growing with the
+speed squared) while the rows turn. No step within one tick's
 acceleration keeps them all, and braking earlier would need that curvature
 ahead of the contact (the rows are first order; it shows only at the
 contact), with 0.45 s of braking from full speed. Relaxing the rows within
