@@ -230,3 +230,32 @@ def test_waypoint_optimisation_refuses_a_polyline_without_waypoints(chain3):
     scene, start, goal = chain3
     with pytest.raises(vgt.errors.InputError, match="waypoints"):
         optimise_waypoints(scene, compiled_checker(scene), np.stack([start, goal]), 1.0)
+
+
+def test_waypoint_problem_margin_jacobian_equals_central_differences():
+    from vgt.motion.detour import _Problem
+
+    scene, start, goal = chain_case(5, 3)
+    wp = find_detour(scene, start, goal, polish=0, tries=1).waypoints
+    lo, hi = scene.module.stroke
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    k = len(wp) - 2
+    prob = _Problem(scene, (start - mid) / half, (goal - mid) / half, k, 6, 1.0, mid, half,
+                    0.3 * scene.module.batten, smooth=0.3)  # fmt: skip
+    x = np.concatenate([((wp[1:-1] - mid) / half).ravel(), np.ones(k + 1)])
+    jac = prob.margins(x, True)[1]
+    h, fd = 1e-6, np.zeros_like(jac)
+    for j in range(x.size):
+        e = np.zeros_like(x)
+        e[j] = h
+        prob._last = (None, None)
+        up = prob.margins(x + e, False)[0]
+        prob._last = (None, None)
+        fd[:, j] = (up - prob.margins(x - e, False)[0]) / (2 * h)
+    assert np.abs(jac).max() > 1.0
+    np.testing.assert_allclose(jac, fd, atol=1e-5 * np.abs(jac).max())
+    # and the objective's gradient, the turns included
+    g = prob.objective_grad(x)
+    obj = prob.objective
+    fd_obj = [(obj(x + h * u) - obj(x - h * u)) / (2 * h) for u in np.eye(x.size)]
+    np.testing.assert_allclose(g, fd_obj, atol=1e-6)

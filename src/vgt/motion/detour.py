@@ -407,9 +407,6 @@ class _Problem:
         key = x.tobytes()
         if self._last[0] == key and (self._last[1][1] is not None or not with_grad):
             return self._last[1]  # SLSQP asks for the values and the Jacobian at one point
-        # SLSQP mostly asks the Jacobian at the point whose values it asked: both at once
-        # cost less than the values twice (the Jacobians reuse the values' kernel call)
-        with_grad = True
         p, _ = self.split(x)
         ends = self.sample_weights()
         edge = np.array([i for i, _ in ends])
@@ -420,12 +417,14 @@ class _Problem:
         values = (m - self.buffer).ravel()
         out: tuple[np.ndarray, np.ndarray | None] = (values, None)
         if g is not None:
-            jac = np.zeros((len(ends), n_obs, self.k * self.dim + self.k + 1))
-            for row, (i, t) in enumerate(ends):
-                for node, wt in ((i, 1 - t), (i + 1, t)):
-                    if 1 <= node <= self.k and wt != 0:
-                        cols = slice((node - 1) * self.dim, node * self.dim)
-                        jac[row, :, cols] += wt * self.half * g[row]
+            # each sample moves with its edge's two ends (weights 1 - t and t), if waypoints
+            jz = np.zeros((len(ends), n_obs, self.k + 2, self.dim))
+            rows = np.arange(len(ends))
+            w = w[:, 0, 0]
+            jz[rows, :, edge] += ((1 - w) * self.half)[:, None, None] * g
+            jz[rows, :, edge + 1] += (w * self.half)[:, None, None] * g
+            free = jz[:, :, 1:-1].reshape(len(ends), n_obs, -1)  # the waypoints', then no r
+            jac = np.concatenate([free, np.zeros((len(ends), n_obs, self.k + 1))], axis=2)
             out = (values, jac.reshape(-1, jac.shape[-1]))
         self._last = (key, out)
         return out
