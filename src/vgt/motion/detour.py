@@ -71,7 +71,7 @@ __all__ = [
 #: The stages of the compiled search whose wall times :func:`find_detour` reports.
 KERNEL_STAGES = ("rrt", "shortcut", "pull")
 
-_MU = 1e-3  # the polish's weight of the squared edge lengths (spreads the waypoints)
+_MU = 1e-3  # the waypoint optimisation's weight of the squared edge lengths (spreads the waypoints)
 
 
 def compiled_checker(scene: Scene) -> kdetour.Checker:
