@@ -1,4 +1,4 @@
-"""``vgt statics``: the JSON keys of INTERFACE.md, the scene's [loads], bad input exit 2."""
+"""``vgt statics``: its JSON keys (docs/loads.md), the scene's [loads], bad input exit 2."""
 
 from __future__ import annotations
 

@@ -326,7 +326,7 @@ def _physical_check(
             )
         )
     # adjacent modules' members that share no joint: ``self_clearance`` is for modules two
-    # or more apart (INTERFACE.md), so these keep the scene's ``clearance``
+    # or more apart (docs/conventions.md), so these keep the scene's ``clearance``
     if state.min_adjacent_clearance < opts.clearance - tol:
         a, b = state.worst_adjacent_pair
         violations.append(
