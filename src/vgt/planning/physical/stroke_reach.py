@@ -38,7 +38,7 @@ module's axis (:func:`module_tilt`, from interval bounds on ``w . n0 / |w|``,
 moves the tip within ``(2 i - 1) gamma`` of the base axis, which bounds the
 reach sideways and backwards. Both are cached per design: in the process
 (``functools``) and on disk (:func:`cache_file`, a JSON file keyed by the design
-and by this module's source), so a new process reads the bounds instead of
+and by the proofs' sources), so a new process reads the bounds instead of
 running the branch and bounds again (0.5-1.5 s).
 
 The stroke is widened by the from-scratch check's tolerance
@@ -198,14 +198,24 @@ def _plane_terms(geom: ModuleGeometry, lo: np.ndarray, hi: np.ndarray):
     return tilt, dist
 
 
-def _maximise(geom: ModuleGeometry, domain: tuple[float, float], upper, exact, tol):
+def _maximise(
+    geom: ModuleGeometry,
+    domain: tuple[float, float],
+    upper,
+    exact,
+    tol,
+    lengths_sq=None,
+    max_boxes: int = _MAX_BOXES,
+):
     """Interval branch and bound: ``(bound, best)`` of an objective over the stroke.
 
     ``upper(lo, hi)`` bounds the objective above on boxes, ``exact(theta)``
     evaluates it; ``bound >= objective`` at every configuration with face angles
     in ``domain^3`` and every actuator in the stroke (widened by ``CHECK_TOL``).
+    ``lengths_sq(lo, hi)``, when given, encloses the three ``l_k^2`` on boxes
+    (a list of ``(lo, hi)``) instead of :func:`_length_sq`.
     It stops once ``bound <= best + tol(best)``, ``best`` the value at a
-    stroke-feasible point found, or when more than ``_MAX_BOXES`` boxes remain
+    stroke-feasible point found, or when more than ``max_boxes`` boxes remain
     (the bound is then looser, still valid).
     """
     a_min, a_max = geom.actuator_min, geom.actuator_max
@@ -219,23 +229,27 @@ def _maximise(geom: ModuleGeometry, domain: tuple[float, float], upper, exact, t
     corners = np.stack(np.meshgrid(*([0.0, 1.0],) * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     best = -math.inf
     while True:
-        C, S = zip(*(_cos_sin_ranges(lo[:, i], hi[:, i]) for i in range(3)), strict=True)
+        if lengths_sq is None:
+            C, S = zip(*(_cos_sin_ranges(lo[:, i], hi[:, i]) for i in range(3)), strict=True)
+            squares = [_length_sq(geom, k, C, S) for k in range(3)]
+        else:
+            squares = lengths_sq(lo, hi)
         keep = np.ones(len(lo), dtype=bool)
-        for k in range(3):
-            low, high = _length_sq(geom, k, C, S)
+        for low, high in squares:
             keep &= (high >= amin2) & (low <= amax2)
         mid = 0.5 * (lo + hi)
         _, l_mid = _exact(geom, mid)
         ok = keep & np.all((l_mid >= a_min) & (l_mid <= a_max), axis=1)
         if np.any(ok):
             best = max(best, float(np.max(exact(mid[ok]))))
-        up = upper(lo, hi)
+        up = np.full(len(lo), -math.inf)
+        up[keep] = upper(lo[keep], hi[keep])  # only the boxes still in the stroke
         keep &= up > best
         lo, hi, up = lo[keep], hi[keep], up[keep]
         if len(lo) == 0:  # every box below the best point: it is the maximum
             return best, best
         top = float(up.max())
-        if top <= best + tol(best) or 8 * len(lo) > _MAX_BOXES:
+        if top <= best + tol(best) or 8 * len(lo) > max_boxes:
             return top, best
         # halve every angle of the boxes that can still hold a better point
         half = 0.5 * (hi - lo)
@@ -248,12 +262,15 @@ def cache_file() -> Path:
 
     In ``$VGT_CACHE_DIR`` when it is set, else the user's cache folder
     (``$XDG_CACHE_HOME/vgt`` or ``~/.cache/vgt``). Its name carries a hash of
-    this module's source, so an edit of the proof never reads an older bound.
+    this module's source and of :mod:`~vgt.planning.physical.stroke_hole`'s (which
+    stores its bounds here too), so an edit of a proof never reads an older bound.
     """
     base = os.environ.get("VGT_CACHE_DIR")
     if base is None:
         base = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vgt")
-    digest = hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
+    here = Path(__file__)
+    sources = (here, here.with_name("stroke_hole.py"))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
     return Path(base) / f"stroke_reach-{digest}.json"
 
 

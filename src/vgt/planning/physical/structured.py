@@ -17,7 +17,10 @@ Strategy:
    (:func:`~vgt.planning.physical.stroke_reach.stroke_reach_refusal`, a
    certified bound built once per design and cached on disk); deeper inside an
    obstacle than the end plate allows
-   (:func:`~vgt.planning.physical.bounds.target_blocked`); enclosed by
+   (:func:`~vgt.planning.physical.bounds.target_blocked`); closer to the base
+   than any stroke-limited tip
+   (:func:`~vgt.planning.physical.stroke_hole.stroke_hole_refusal`, cached
+   like the stroke-limited reach); enclosed by
    obstacles the truss cannot pass
    (:func:`~vgt.planning.physical.enclosure.enclosure_proof`). All
    ``"unreachable"``, the start configuration reported (checked by
@@ -103,6 +106,7 @@ from .enclosure import enclosure_proof
 from .planner import SLSQPPlanner
 from .result import PhysicalPlanResult, result_from_check
 from .solve import single_blas_thread
+from .stroke_hole import stroke_hole_refusal
 from .stroke_reach import stroke_reach_refusal
 
 __all__ = ["solve_default"]
@@ -231,6 +235,7 @@ PROOFS = (
     ("max_reach", reach_refusal),
     ("stroke_reach", stroke_reach_refusal),
     ("end_plate", target_blocked),
+    ("stroke_hole", stroke_hole_refusal),
     ("enclosure", enclosure_proof),
 )
 
