@@ -427,12 +427,13 @@ def test_a_searched_refusal_is_bounded_and_agrees_with_the_slsqp_planner():
     # targets of the refusal benchmark's box (n = 3, one sphere) that no proof refuses:
     # the structured search answers "unreachable" itself ("not a proof") within its one
     # budget of solves, and the SLSQP planner from its own starts finds no plan either
+    # (150 targets: the stroke-limited hole proves most of the box's refusals)
     from benchmarks.bench_physical_speed import refusal_box
 
     opts = DefaultOptions()
     budget = 2 + 3 * (opts.structured["n_starts"] + 3)
     searched = 0
-    for scene, target, _ in refusal_box(3, 40):
+    for scene, target, _ in refusal_box(3, 150):
         res = vgt.plan(scene, target)
         if res.success or res.diagnostics["planner"] == "proof":
             continue

@@ -61,7 +61,9 @@ Strategy:
    ``free_path``, the SLSQP planner's start), which threads a window the
    other starts cross a wall beside.
 4. Three feasible reach solves, not pressed against an obstacle, that end
-   equally far from the target say ``"unreachable"``; so does a search whose
+   equally far from the target say ``"unreachable"`` (at least
+   :data:`~.structured_search.AGREE_FAR` ``reach_tol`` from it: two such, or three
+   pressed against an obstacle or not); so does a search whose
    budget (:mod:`~vgt.planning.physical.structured_search`) is spent with a
    feasible configuration found and none at the target (a local search, not
    a proof; the message says so).

@@ -15,7 +15,10 @@ most ``2 + 3 (n_starts + 3)`` solves of at most ``max_iter`` SQP iterations
 each (the default options: 23 solves of 40 iterations), and no new start
 after ``time_limit``. When it is spent with a feasible configuration found
 and none at the target, the answer is ``"unreachable"``, the closest feasible
-tip, "a local search, not a proof". The SLSQP planner (option ``reference``)
+tip, "a local search, not a proof"; it usually comes sooner, when feasible
+reach ends agree on their distance to the target: three not pressed against
+an obstacle or, at least :data:`AGREE_FAR` ``reach_tol`` from it, two such or
+three pressed or not (:func:`_agree_unreachable`). The SLSQP planner (option ``reference``)
 answers only when no start gave a feasible configuration, a feasible reach
 end came within ``reach_tol`` of the target but its exact solve failed, or one
 passed the check without its solve converging.
@@ -63,6 +66,13 @@ DIRECT_MAX_ITER = 20
 
 #: Tip error (battens) at which the tip polish after an exact solve stops.
 POLISH_TOL = 1e-11
+
+#: Reach ends at least this many ``reach_tol`` from the target agree on a refusal
+#: sooner (:func:`_agree_unreachable`): two not pressed against an obstacle, or three
+#: pressed or not, that end equally far (to 1e-6 relative). On every measured box
+#: the later starts reached nothing these refused (benchmarks/README.md, "Cheaper
+#: searched refusals").
+AGREE_FAR = 100.0
 
 
 def search(
@@ -453,15 +463,28 @@ def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.n
 
 
 def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
-    """Three feasible reach ends, not pressed against an obstacle, equally far away."""
-    dist = sorted(
-        chk.tip_error
-        for _, _, chk in reaches
-        if chk is not None
-        and not chk.violations
-        and not (chk.min_clearance <= chk.required_clearance + reach_tol)
+    """Feasible reach ends equally far away: ``count`` not pressed against an obstacle.
+
+    When the closest feasible end is :data:`AGREE_FAR` ``reach_tol`` or farther
+    from the target, two ends not pressed against an obstacle suffice, and so
+    do ``count`` ends pressed or not.
+    """
+    feasible = [c for _, _, c in reaches if c is not None and not c.violations]
+    free = sorted(
+        c.tip_error for c in feasible if not (c.min_clearance <= c.required_clearance + reach_tol)
     )
-    if len(dist) < count or dist[0] <= reach_tol:
+    every = sorted(c.tip_error for c in feasible)
+    if not every or every[0] <= reach_tol:
+        return False
+    far = every[0] >= AGREE_FAR * reach_tol
+    return _equal_ends(free, min(count, 2) if far else count, reach_tol) or (
+        far and _equal_ends(every, count, reach_tol)
+    )
+
+
+def _equal_ends(dist: list[float], count: int, reach_tol: float) -> bool:
+    """Whether the ``count`` smallest of the sorted distances ``dist`` agree (1e-6 relative)."""
+    if len(dist) < count:
         return False
     return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
 
