@@ -2,9 +2,10 @@
 
 1. ``solve_time_s`` of ``vgt plan --target ... --json`` in a new process for a
    target of each proof (beyond the reach, beyond the stroke-limited reach
-   radially and sideways, inside the paper's sphere), and whether the search
-   was imported: the proofs run before it is. The stroke-limited
-   reach is read from its disk cache (built by the first run if missing).
+   radially and sideways, inside the paper's sphere, inside the stroke-limited
+   hole), and whether the search was imported: the proofs run before it is.
+   The stroke-limited reach and hole are read from their disk cache (built by
+   the first run if missing).
 2. In one process, the proofs' step of every plan
    (:func:`vgt.planning.physical.structured._proof`, numpy) on the benchmark's
    mixed scenes (3-6 modules, 1-3 obstacles), against its peer: the same
@@ -33,6 +34,7 @@ CLI_TARGETS = {
     "beyond the stroke": ("2700", "0", "0"),
     "sideways, beyond the stroke": ("0", "2000", "0"),
     "inside a solid": ("400", "400", "400"),
+    "inside the stroke-limited hole": ("1900", "100", "50"),
 }
 
 _CLI = (

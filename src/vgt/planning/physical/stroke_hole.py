@@ -266,6 +266,13 @@ def hole_module_bounds(
 
 @functools.lru_cache(maxsize=256)
 def _hole(geom: ModuleGeometry, n: int) -> float:
+    """The hole's radius for ``n`` modules of design ``geom`` (length unit; 0: none proved)."""
+    args = (geom.batten, geom.longeron, geom.joint_offset, geom.actuator_min, geom.actuator_max)
+    return _on_disk("hole", (*args, n, HOLE_STEP), lambda: (_hole_programme(geom, n), 0.0))[0]
+
+
+def _hole_programme(geom: ModuleGeometry, n: int) -> float:
+    """The dynamic programme of the module docstring over the modules' tilts."""
     gamma, r_min, pairs = hole_module_bounds(geom)
     reach = module_stroke_reach(geom)[0]
     if not (gamma < math.pi / 2 and r_min > 0.0):
@@ -280,24 +287,20 @@ def _hole(geom: ModuleGeometry, n: int) -> float:
     r_lo, up = r_lo[ok], np.arange(1, bins + 1)[ok]  # up: the bin's upper end, in steps
     if len(up) == 0:
         return 0.0
+    # angles in steps, from the reference direction; from pi on every module costs -reach
+    # whatever comes next, so the angle is held at pi (``cap``)
     cap = math.ceil(math.pi / step)
-    top = cap + 2 * bins * n + 2
-    a = np.arange(top + 1)
-
-    def cost(angle, r):  # r_i cos(theta_i) bounded below, theta_i = angle steps (capped at pi)
-        c = np.cos(np.minimum(angle, cap) * step)
-        return np.where(c >= 0.0, r * c, reach * c)
-
+    a = np.arange(cap + 1)
+    c = np.cos(np.minimum(a[None, :] + up[:, None], cap) * step)
+    cost = np.where(c >= 0.0, r_lo[:, None] * c, reach * c)  # (bins, angles): r_i cos(theta_i)
+    after = np.minimum(a[None, :] + 2 * up[:, None], cap)  # the angle the next module starts at
     # V[m][a]: the least sum over m modules beyond a reference direction a steps away
-    V = [np.zeros(top + 1)]
+    V = [np.zeros(cap + 1)]
     for _ in range(n):
-        prev, best = V[-1], np.full(top + 1, np.inf)
-        for u, r in zip(up, r_lo, strict=True):
-            best = np.minimum(best, cost(a + u, r) + prev[np.minimum(a + 2 * u, top)])
-        V.append(best)
+        V.append(np.min(cost + V[-1][after], axis=0))
     bounds = [V[k - 1][0] + V[n - k + 1][0] for k in range(1, n + 2)]  # m = a_k
     for k in range(1, n + 1):  # m = b_k
-        bounds.append(min(r + V[k - 1][u] + V[n - k][u] for u, r in zip(up, r_lo, strict=True)))
+        bounds.append(float(np.min(r_lo + V[k - 1][up] + V[n - k][up])))
     return max(0.0, float(max(bounds)) * (1.0 - _ROUNDING))
 
 

@@ -268,10 +268,14 @@ def cache_file() -> Path:
     base = os.environ.get("VGT_CACHE_DIR")
     if base is None:
         base = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vgt")
+    return Path(base) / f"stroke_reach-{_source_digest()}.json"
+
+
+@functools.lru_cache(maxsize=1)
+def _source_digest() -> str:
     here = Path(__file__)
     sources = (here, here.with_name("stroke_hole.py"))
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
-    return Path(base) / f"stroke_reach-{digest}.json"
+    return hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
 
 
 def _read_cache(path: Path) -> dict:
