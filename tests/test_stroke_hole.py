@@ -104,10 +104,18 @@ def test_module_facts_bound_sampled_modules():
 
 def paper_scenes():
     g = vgt.paper_example().module
-    return [vgt.paper_example()] + [vgt.Scene(module=g, n_modules=n) for n in (4, 5)]
+    other = dataclasses.replace(g, joint_offset=0.0, actuator_min=500.0, actuator_max=640.0)
+    return (
+        [vgt.paper_example()]
+        + [vgt.Scene(module=g, n_modules=n) for n in (4, 5)]
+        + [vgt.Scene(module=other, n_modules=3)]
+    )
 
 
-@pytest.mark.parametrize("scene", paper_scenes(), ids=["paper", "n 4", "n 5"])
+IDS = ["paper", "n 4", "n 5", "no offset, stroke 500-640"]
+
+
+@pytest.mark.parametrize("scene", paper_scenes(), ids=IDS)
 def test_never_refuses_a_reachable_tip(scene):
     rng = np.random.default_rng(3)
     hole = sh.stroke_hole(scene)
@@ -151,3 +159,29 @@ def test_the_planner_refuses_targets_in_the_hole():
     # just outside the hole (the straight chain at actuator_max): planned, not refused
     tip = vgt.fk(scene, np.full((3, 3), scene.module.actuator_max)).tip
     assert sh.stroke_hole_refusal(scene, tip) is None
+
+
+@pytest.mark.parametrize("scene", paper_scenes()[::3], ids=IDS[::3])
+def test_the_hole_is_nearly_the_least_tip_distance_a_local_search_finds(scene):
+    # scipy's L-BFGS-B on |tip| over the stroke box, from seeded starts: an independent
+    # upper bound on the least |tip|, which the proved hole may not exceed, and should
+    # nearly reach
+    from scipy.optimize import minimize
+
+    g, n = scene.module, scene.n_modules
+
+    def dist(x):
+        try:
+            return float(np.linalg.norm(vgt.fk(scene, x.reshape(n, 3)).tip))
+        except AssemblyError:
+            return 1e9
+
+    rng = np.random.default_rng(7)
+    bounds = [(g.actuator_min, g.actuator_max)] * (3 * n)
+    found = min(
+        minimize(dist, rng.uniform(g.actuator_min, g.actuator_max, 3 * n), bounds=bounds).fun
+        for _ in range(8)
+    )
+    hole = sh.stroke_hole(scene)
+    assert hole <= found
+    assert found - hole <= 0.01 * found
