@@ -1,7 +1,8 @@
 """Workspace maps on Dask: targets per second against workers, per-task overhead, scaling.
 
 Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets,
-``--only far`` for the box mostly out of reach alone).
+``--only far`` for the box mostly out of reach alone, ``--far-samples`` for its
+number of targets).
 For each method, on the same targets:
 
 - ``loop``: the planner called in this process, one target after another
@@ -201,6 +202,12 @@ def main() -> None:
         help="one case: the default planner's box, the paper's batch solver, or the box "
         "mostly out of reach",
     )
+    ap.add_argument(
+        "--far-samples",
+        type=int,
+        default=None,
+        help="targets of the box mostly out of reach (default 300, 60 with --quick)",
+    )
     args = ap.parse_args()
     scene = vgt.paper_example()
     runs = []
@@ -228,7 +235,7 @@ def main() -> None:
             "default planner, paper scene, a box mostly out of reach",
             scene,
             (*lo, *hi),
-            60 if args.quick else 300,
+            args.far_samples or (60 if args.quick else 300),
             "default",
             args.repeat,
         )
