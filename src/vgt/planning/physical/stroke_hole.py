@@ -183,8 +183,9 @@ def _bound(geom: ModuleGeometry, objective, tol: float) -> tuple[float, float]:
     """``(bound, best)`` of ``objective(tilt, dist)`` (duals to a dual) over the physical modes.
 
     :func:`~vgt.planning.physical.stroke_reach._maximise` with the mean-value
-    enclosures of the objective and of the actuator lengths; ``-inf`` where
-    ``|w|`` may vanish is never claimed: such a box keeps an infinite bound.
+    enclosures of the objective and of the actuator lengths. A box where ``|w|``
+    may vanish keeps an infinite bound: it is halved, never dropped for its
+    objective.
     """
 
     def parts(lo, hi):
@@ -316,7 +317,7 @@ def stroke_hole(scene: Scene) -> float:
 def stroke_hole_refusal(scene: Scene, target: np.ndarray) -> str | None:
     """Why ``target`` is closer to the base than any stroke-limited tip, or None if not proved."""
     dist = float(np.linalg.norm(target))
-    if dist >= _witness_floor(scene):
+    if dist >= _witness_floor(scene.module, scene.n_modules):
         return None  # a straight chain's tip is that close: no hole bound can exceed it
     hole = stroke_hole(scene)
     if dist >= hole - CHECK_TOL:
@@ -329,24 +330,17 @@ def stroke_hole_refusal(scene: Scene, target: np.ndarray) -> str | None:
     )
 
 
-def _witness_floor(scene: Scene) -> float:
+@functools.lru_cache(maxsize=256)
+def _witness_floor(geom: ModuleGeometry, n: int) -> float:
     """``|tip|`` of the straight chain with every actuator at ``actuator_max`` (n times r there).
 
     An upper bound on the hole (a tip there exists), known without a branch and
-    bound: targets beyond it never trigger the hole's computation.
+    bound: targets beyond it never trigger the hole's computation. NaN (every
+    target computes the hole) where that chain does not assemble.
     """
-    g = scene.module
-    key = (g, scene.n_modules)
-    got = _FLOOR.get(key)
-    if got is None:
-        theta = _symmetric_theta(g, g.actuator_max)
-        _, d, _, _ = _module_duals(g, theta, theta)
-        got = scene.n_modules * float(2.0 * d.v[1][0] + g.joint_offset)
-        _FLOOR[key] = got
-    return got
-
-
-_FLOOR: dict = {}
+    theta = _symmetric_theta(geom, geom.actuator_max)
+    _, d, _, _ = _module_duals(geom, theta, theta)
+    return n * float(2.0 * d.v[1][0] + geom.joint_offset)
 
 
 def _symmetric_theta(geom: ModuleGeometry, length: float) -> np.ndarray:
