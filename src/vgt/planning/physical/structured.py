@@ -17,7 +17,10 @@ Strategy:
    (:func:`~vgt.planning.physical.stroke_reach.stroke_reach_refusal`, a
    certified bound built once per design and cached on disk); deeper inside an
    obstacle than the end plate allows
-   (:func:`~vgt.planning.physical.bounds.target_blocked`); enclosed by
+   (:func:`~vgt.planning.physical.bounds.target_blocked`); closer to the base
+   than any stroke-limited tip
+   (:func:`~vgt.planning.physical.stroke_hole.stroke_hole_refusal`, cached
+   like the stroke-limited reach); enclosed by
    obstacles the truss cannot pass
    (:func:`~vgt.planning.physical.enclosure.enclosure_proof`). All
    ``"unreachable"``, the start configuration reported (checked by
@@ -59,7 +62,9 @@ Strategy:
    ``free_path``, the SLSQP planner's start), which threads a window the
    other starts cross a wall beside.
 4. Three feasible reach solves, pressed against neither an obstacle nor the
-   arm itself, that end equally far from the target say ``"unreachable"``; so does a search whose
+   arm itself, that end equally far from the target say ``"unreachable"`` (at
+   least :data:`~.structured_search.AGREE_FAR` ``reach_tol`` from it: two such,
+   or three pressed against an obstacle or not, never the arm); so does a search whose
    budget (:mod:`~vgt.planning.physical.structured_search`) is spent with a
    feasible configuration found and none at the target (a local search, not
    a proof; the message says so).
@@ -102,6 +107,7 @@ from ..options import DefaultOptions
 from .bounds import reach_refusal, target_blocked
 from .enclosure import enclosure_proof
 from .result import PhysicalPlanResult, result_from_check
+from .stroke_hole import stroke_hole_refusal
 from .stroke_reach import stroke_reach_refusal
 
 __all__ = ["solve_default"]
@@ -236,6 +242,7 @@ PROOFS = (
     ("max_reach", reach_refusal),
     ("stroke_reach", stroke_reach_refusal),
     ("end_plate", target_blocked),
+    ("stroke_hole", stroke_hole_refusal),
     ("enclosure", enclosure_proof),
 )
 

@@ -15,14 +15,16 @@ most ``2 + 3 (n_starts + 3)`` solves of at most ``max_iter`` SQP iterations
 each (the default options: 23 solves of 40 iterations), and no new start
 after ``time_limit``. When it is spent with a feasible configuration found
 and none at the target, the answer is ``"unreachable"``, the closest feasible
-tip, "a local search, not a proof". The SLSQP planner (option ``reference``)
-answers only when no start gave a feasible configuration, a feasible reach
-end came within ``reach_tol`` of the target but its exact solve failed, the
-search took self rows (:func:`_took_self_rows`), or one passed the check
-without its solve converging. Three agreeing ends end the search before its
-budget; ends pressed against an obstacle or the arm itself (within
-``reach_tol`` of the clearance or of ``self_clearance``) never count towards
-that agreement.
+tip, "a local search, not a proof"; it usually comes sooner, when feasible
+reach ends agree on their distance to the target (:func:`_agree_unreachable`):
+three pressed against neither an obstacle nor the arm itself (within
+``reach_tol`` of the clearance or of ``self_clearance``) or, at least
+:data:`AGREE_FAR` ``reach_tol`` from it, two such or three pressed against an
+obstacle or not; an end pressed against the arm itself never counts. The SLSQP
+planner (option ``reference``) answers only when no start gave a feasible
+configuration, a feasible reach end came within ``reach_tol`` of the target but
+its exact solve failed, the search took self rows (:func:`_took_self_rows`), or
+one passed the check without its solve converging.
 """
 
 from __future__ import annotations
@@ -67,6 +69,13 @@ DIRECT_MAX_ITER = 20
 
 #: Tip error (battens) at which the tip polish after an exact solve stops.
 POLISH_TOL = 1e-11
+
+#: Reach ends at least this many ``reach_tol`` from the target agree on a refusal
+#: sooner (:func:`_agree_unreachable`): two not pressed against an obstacle, or three
+#: pressed or not, that end equally far (to 1e-6 relative). On every measured box
+#: the later starts reached nothing these refused (benchmarks/README.md, "Cheaper
+#: searched refusals").
+AGREE_FAR = 100.0
 
 
 def search(
@@ -484,20 +493,33 @@ def _tip_step(prob: StructuredProblem, pt, x: np.ndarray, r: np.ndarray) -> np.n
 
 
 def _agree_unreachable(reaches, reach_tol: float, count: int = 3) -> bool:
-    """Three feasible reach ends, pressed against neither an obstacle nor the arm, equally far.
+    """Feasible reach ends equally far away, pressed against neither an obstacle nor the arm.
 
     Pressed: within ``reach_tol`` of the clearance or of the self-clearance
-    (:meth:`_ReachEnd.pressed`, :meth:`_ReachEnd.held_by_itself`).
+    (:meth:`_ReachEnd.pressed`, :meth:`_ReachEnd.held_by_itself`). Ends pressed
+    against the arm itself never count. When the closest such end is
+    :data:`AGREE_FAR` ``reach_tol`` or farther from the target, two ends not
+    pressed against an obstacle suffice, and so do ``count`` ends pressed
+    against an obstacle or not.
     """
-    dist = sorted(
-        chk.tip_error
-        for _, _, chk in reaches
-        if chk is not None
-        and not chk.violations
-        and not chk.pressed(reach_tol)
-        and not chk.held_by_itself(reach_tol)
+    feasible = [
+        c
+        for _, _, c in reaches
+        if c is not None and not c.violations and not c.held_by_itself(reach_tol)
+    ]
+    free = sorted(c.tip_error for c in feasible if not c.pressed(reach_tol))
+    every = sorted(c.tip_error for c in feasible)
+    if not every or every[0] <= reach_tol:
+        return False
+    far = every[0] >= AGREE_FAR * reach_tol
+    return _equal_ends(free, min(count, 2) if far else count, reach_tol) or (
+        far and _equal_ends(every, count, reach_tol)
     )
-    if len(dist) < count or dist[0] <= reach_tol:
+
+
+def _equal_ends(dist: list[float], count: int, reach_tol: float) -> bool:
+    """Whether the ``count`` smallest of the sorted distances ``dist`` agree (1e-6 relative)."""
+    if len(dist) < count:
         return False
     return dist[count - 1] - dist[0] <= max(reach_tol, 1e-6 * dist[0])
 
