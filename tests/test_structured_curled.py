@@ -80,7 +80,13 @@ def test_only_ends_pressed_against_the_arm_itself_leave_the_agreement():
     assert search._agree_unreachable(far, tol)
     # near the arm (self rows taken) but not pressed on it: still agreeing
     assert search._agree_unreachable([*far[:2], _end(700.0, own=20.0 + 2 * tol)], tol)
-    # pressed against the arm itself, or against an obstacle: not counted
-    assert not search._agree_unreachable([*far[:2], _end(700.0, own=20.0 + 0.5 * tol)], tol)
-    assert not search._agree_unreachable([*far[:2], _end(700.0, clear=5.0 + 0.5 * tol)], tol)
+    # pressed against the arm itself: never counted; against an obstacle: counted only this
+    # far (AGREE_FAR reach_tol or more) from the target
+    held = _end(700.0, own=20.0 + 0.5 * tol)
+    assert not search._agree_unreachable([far[0], held, held], tol)
+    assert not search._agree_unreachable([held] * 3, tol)
+    assert search._agree_unreachable([*far[:2], _end(700.0, clear=5.0 + 0.5 * tol)], tol)
+    near = 0.5 * search.AGREE_FAR * tol
+    assert search._agree_unreachable([_end(near)] * 3, tol)
+    assert not search._agree_unreachable([*[_end(near)] * 2, _end(near, clear=5.0)], tol)
     assert search._agree_unreachable([*far, _end(700.0, own=20.0)], tol)

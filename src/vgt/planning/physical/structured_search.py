@@ -197,9 +197,9 @@ class _ReachEnd:
     required_clearance: float
     violations: list
     #: Least surface distance of the measured self pairs (``+inf`` without any), and
-    #: ``self_clearance``; the obstacle pairs alone are in ``min_clearance``.
+    #: ``self_clearance`` (0: none required); the obstacle pairs alone are in ``min_clearance``.
     min_self_clearance: float = np.inf
-    required_self_clearance: float = np.inf
+    required_self_clearance: float = 0.0
 
     def pressed(self, tol: float) -> bool:
         """Whether the end is pressed against an obstacle (within ``tol`` of the clearance)."""
