@@ -54,6 +54,7 @@ import hashlib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -286,6 +287,9 @@ def _read_cache(path: Path) -> dict:
     return data if isinstance(data, dict) else {}
 
 
+_ANNOUNCED: set[Path] = set()
+
+
 def _on_disk(name: str, args: tuple, compute) -> tuple[float, float]:
     """``compute()`` (two floats), read from :func:`cache_file` when stored there, else stored.
 
@@ -300,6 +304,13 @@ def _on_disk(name: str, args: tuple, compute) -> tuple[float, float]:
         and all(isinstance(v, float) and math.isfinite(v) for v in got)
     ):
         return got[0], got[1]
+    # the one slow step a design meets on first use: say so once, as a compile on first use would
+    if path not in _ANNOUNCED:
+        _ANNOUNCED.add(path)
+        print(
+            f"vgt: proving this design's stroke bounds once (a few seconds; cached in {path})",
+            file=sys.stderr,
+        )
     value = tuple(float(v) for v in compute())
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
