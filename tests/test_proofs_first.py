@@ -211,8 +211,10 @@ def _enclosed_target() -> list[float]:
         # the end plate's and the enclosure's proofs measure the obstacles' signed distances,
         # whose closed forms are written once, in the compiled core
         ("inside_a_solid", "end_plate", ["vgt.kernels.distance"], 5e-3),
-        # the flood fill itself takes about 10 ms, and imports scipy.ndimage (its labelling)
-        ("enclosed", "enclosure", ["vgt.kernels.distance"], None),
+        # the flood fill itself takes about 10 ms, and imports scipy.ndimage (its labelling);
+        # the stroke hole's proof before it, for a target this close to the base, measures the
+        # straight chain at full stroke (the symmetric face angle, in the kinematics kernel)
+        ("enclosed", "enclosure", ["vgt.kernels.distance", "vgt.kernels.kinematics"], None),
     ],
 )
 def test_a_proof_answers_before_the_kernels_load(case, proof, loaded, bar):
