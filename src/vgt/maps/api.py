@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import InputError
 from ..scene import Scene
 from .engine import EngineStats, dask_client, run_batches
+from .forward import ForwardMap, forward_covered, forward_map
 from .store import RunStore, canonical
 from .targets import TargetSet, make_targets
 from .tasks import METHODS, plan_range
@@ -48,6 +49,8 @@ class WorkspaceResult:
         The Dask cluster it ran on (kind, scheduler, workers, threads, dask).
     stats : EngineStats
         Tasks, batch size, planning and wall time of this run.
+    forward : ForwardMap or None
+        With ``reuse``: the forward map whose witnesses were the warm starts.
     folder : Path or None
         Where it was written (None for an in-memory map).
     files : dict of str to Path
@@ -64,6 +67,7 @@ class WorkspaceResult:
     resumed: int
     cluster: dict[str, Any]
     stats: EngineStats
+    forward: ForwardMap | None = None
     folder: Path | None = None
     files: dict[str, Path] = field(default_factory=dict)
 
@@ -104,8 +108,27 @@ class WorkspaceResult:
             "method": self.method,
             "targets": self.targets.to_dict(),
             "run": self.stats.to_dict(),
+            **({} if self.forward is None else {"reuse": self.reuse_summary()}),
             "files": {k: str(v) for k, v in self.files.items()},
         }
+
+    def reuse_summary(self) -> dict[str, Any]:
+        """With ``reuse``: the forward map's counts and times, and the rows per ``start``.
+
+        ``starts`` counts the rows by the start that answered
+        (:data:`vgt.maps.tasks.START_LABELS`; ``"none"`` for no witness near).
+        ``forward_cells_reached`` counts reached targets in a cell with a
+        forward-map witness.
+        """
+        if self.forward is None:
+            raise InputError("reuse", False, "the map was planned without reuse")
+        starts = self.column("start")
+        labels, counts = np.unique(np.where(starts == "", "none", starts), return_counts=True)
+        out: dict[str, Any] = dict(self.forward.to_dict())
+        out["starts"] = {str(k): int(c) for k, c in zip(labels, counts, strict=True)}
+        out["forward_cells_reached"] = int(forward_covered(self.forward, self.points)
+                                           [self.column("reached")].sum())  # fmt: skip
+        return out
 
     def write_summary(self) -> Path:
         """Write ``DIR/summary.json`` (:meth:`summary`), e.g. again after files were added.
@@ -136,6 +159,24 @@ def _check(scene: Scene, method: str, tip_tol) -> float:
     return float(tol)
 
 
+#: Configurations of a map's forward map with ``reuse`` (about 11 us each on the
+#: paper's scene, benchmarks/README.md).
+FORWARD_SAMPLES = 20_000
+
+
+def _check_reuse(reuse, forward_samples, method: str) -> None:
+    if not isinstance(reuse, bool):
+        raise InputError("reuse", reuse, "expected True or False")
+    if (
+        isinstance(forward_samples, bool)
+        or not isinstance(forward_samples, int | np.integer)
+        or forward_samples < 0
+    ):
+        raise InputError("forward_samples", forward_samples, "expected an integer >= 0")
+    if reuse and method != "default":
+        raise InputError("reuse", reuse, f'warm starts are for method "default", not "{method}"')
+
+
 def workspace(
     scene: Scene,
     box,
@@ -155,6 +196,8 @@ def workspace(
     progress: bool = True,
     client=None,
     connect_timeout: float = 10.0,
+    reuse: bool = False,
+    forward_samples: int = FORWARD_SAMPLES,
 ) -> WorkspaceResult:
     """Plan every target of a grid or of uniform samples in ``box``; map what is reached.
 
@@ -197,6 +240,24 @@ def workspace(
         Use this client (``workers`` and ``scheduler`` are then ignored).
     connect_timeout : float
         Seconds to wait for ``scheduler`` (s).
+    reuse : bool
+        Reuse what was found (method "default" only): first a forward map
+        (:func:`vgt.maps.forward.forward_map`, ``forward_samples``
+        configurations, seeded by ``seed``) gives clear witness
+        configurations in the box's cells; then each target that the single
+        :func:`vgt.plan` refuses without a proof, and with a witness within
+        :data:`~vgt.maps.tasks.REUSE_RADIUS` battens (the forward map's, or a
+        target reached earlier in the same task), is planned once more from
+        it (``start``); that plan is the row if it succeeds, the single plan
+        otherwise. **With reuse a row may reach
+        a target that** :func:`vgt.plan` **alone refuses** (a bounded local
+        search, "not a proof"); it never fails where the single plan
+        succeeds, and every success passed the check from scratch. The
+        ``start`` column and ``summary.json``'s ``reuse`` say which rows a
+        warm start answered. Default False: every row is what a single
+        :func:`vgt.plan` says.
+    forward_samples : int
+        Configurations of the forward map with ``reuse`` (0: neighbours only).
 
     Returns
     -------
@@ -205,7 +266,8 @@ def workspace(
     Raises
     ------
     InputError
-        Bad box, step, samples, method, options, workers or scheduler.
+        Bad box, step, samples, method, options, workers, scheduler, reuse or
+        forward_samples (reuse with method "paper").
     RunMismatchError
         ``out`` holds a run of another scene or options, or a run and no ``resume``.
     """
@@ -216,6 +278,7 @@ def workspace(
         isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1
     ):
         raise InputError("batch_size", batch_size, "expected an integer >= 1")
+    _check_reuse(reuse, forward_samples, method)
     plan_range(scene, targets, 0, 1, method, opts, tol)  # bad options fail here, not on a worker
     request = {
         "scene": canonical(scene.to_dict()),  # the scene-file form: stable, readable
@@ -224,7 +287,11 @@ def workspace(
         "targets": canonical(targets.to_dict()),
         "tip_tol": canonical(tol),
     }
-    job = _Job(scene, targets, method, opts, tol, batch_size, progress)
+    forward = None
+    if reuse:
+        request["reuse"] = {"forward_samples": int(forward_samples)}
+        forward = forward_map(scene, targets, int(forward_samples), targets.seed)
+    job = _Job(scene, targets, method, opts, tol, batch_size, progress, forward)
     connect = {
         "client": client,
         "workers": workers,
@@ -254,6 +321,7 @@ class _Job:
     tip_tol: float
     batch: int | None
     progress: bool
+    forward: ForwardMap | None = None
 
 
 @contextlib.contextmanager
@@ -289,6 +357,7 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
                 batch=job.batch,
                 progress=job.progress,
                 stats=stats,
+                reuse=job.forward,
             )
     table = store.read_all()
     import pyarrow as pa
@@ -311,6 +380,7 @@ def _run(job: _Job, store: RunStore, resume: bool, connect: dict[str, Any]) -> W
         resumed=resumed,
         cluster=stats.cluster,
         stats=stats,
+        forward=job.forward,
         folder=store.folder,
     )
 

@@ -287,6 +287,7 @@ def run_batches(
     batch: int | None = None,
     progress: bool = True,
     stats: EngineStats | None = None,
+    reuse: Any = None,
 ) -> EngineStats:
     """Plan every pending target on the cluster, writing each batch as it finishes.
 
@@ -306,6 +307,8 @@ def run_batches(
         Show a tqdm bar (after 1 s).
     stats : EngineStats, optional
         Filled and returned.
+    reuse : ForwardMap, optional
+        Warm starts, as for :func:`vgt.maps.tasks.plan_range` (scattered once).
     """
     stats = stats or EngineStats()
     t0 = time.perf_counter()
@@ -313,6 +316,7 @@ def run_batches(
     load_kernels()  # compiled once here, then loaded by every worker from the disk cache
     client.run(warm_up)
     scene_f = client.scatter(scene, broadcast=True, hash=False)
+    reuse_f = None if reuse is None else client.scatter(reuse, broadcast=True, hash=False)
     bar = progress_bar(int(pending.sum()), progress, desc="workspace", unit="target")
 
     def run(ranges: Iterator[tuple[int, int]]) -> None:
@@ -333,6 +337,7 @@ def run_batches(
                     method,
                     options,
                     tip_tol,
+                    reuse_f,
                     retries=RETRIES,
                     pure=False,
                 )

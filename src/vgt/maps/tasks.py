@@ -14,10 +14,13 @@ did). A scene with ``[loads]`` adds ``force_margin`` (``actuator_force_max -
 max |f|`` of the planned configuration, NaN without a limit) and ``deflection``
 (the tip's displacement ``|C w|`` under the load, length unit, NaN without
 ``actuator_stiffness``) after ``stroke_margin`` (:func:`load_columns`).
-``success`` is the planner's verdict, exactly what :func:`vgt.plan` says for
-that target; ``reached`` is ``success`` and the tip within ``tip_tol`` of the
-target (the paper's rod model trades reach for short rods, so its
-successful plans may stop short of the target).
+With ``reuse`` (:func:`plan_range`) a ``start`` column follows ``proof``
+(:data:`START_LABELS`). ``success`` is the planner's verdict, exactly what
+:func:`vgt.plan` says for that target (with ``reuse``: what it says when the
+warm start of the row's ``start`` is its first start, see :func:`plan_range`);
+``reached`` is ``success`` and the tip within ``tip_tol`` of the target (the
+paper's rod model trades reach for short rods, so its successful plans may
+stop short of the target).
 """
 
 from __future__ import annotations
@@ -28,11 +31,14 @@ from typing import Any, cast
 import numpy as np
 
 from ..scene import Scene
+from .forward import ForwardMap
 from .targets import TargetSet
 
 __all__ = [
     "LOAD_COLUMNS",
     "METHODS",
+    "REUSE_RADIUS",
+    "START_LABELS",
     "column_names",
     "encode_part",
     "load_columns",
@@ -67,10 +73,27 @@ BASE_COLUMNS = (
 #: The columns a scene with ``[loads]`` adds after ``stroke_margin``.
 LOAD_COLUMNS = ("force_margin", "deflection")
 
+#: Values of the ``start`` column of a map with ``reuse``: the row is the plan started
+#: from a forward-map witness (``"forward"``) or from an earlier reached target of the
+#: same task (``"neighbour"``), after the single plan refused it; ``"single"``: that warm
+#: plan did not succeed either and the row is the single :func:`vgt.plan`'s refusal;
+#: ``""``: no warm start was tried (the single plan succeeded, a proof refused, or no
+#: witness was near), the row is the single plan's.
+START_LABELS = ("forward", "neighbour", "single", "")
 
-def column_names(n_modules: int, loads: bool = False) -> list[str]:
-    """Every column of a batch table, in order (``loads``: with :data:`LOAD_COLUMNS`)."""
+#: A warm start is tried only from a witness whose tip is at most this many battens
+#: from the target (farther, the row is the single plan's).
+REUSE_RADIUS = 0.5
+
+
+def column_names(n_modules: int, loads: bool = False, reuse: bool = False) -> list[str]:
+    """Every column of a batch table, in order.
+
+    ``loads``: with :data:`LOAD_COLUMNS`; ``reuse``: with ``start`` after ``proof``.
+    """
     base = list(BASE_COLUMNS)
+    if reuse:
+        base.insert(base.index("proof") + 1, "start")
     if loads:
         at = base.index("stroke_margin") + 1
         base[at:at] = LOAD_COLUMNS
@@ -149,15 +172,61 @@ def _node_clearance(scene: Scene, nodes: np.ndarray) -> np.ndarray:
     return np.min(d, axis=0)
 
 
-def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) -> dict[str, Any]:
+class _Witnesses:
+    """Configurations with a known clear tip: the forward map's, then the task's reached rows."""
+
+    def __init__(self, forward: ForwardMap, n: int) -> None:
+        self.tips = [np.asarray(forward.tips, dtype=float).reshape(-1, 3)]
+        self.actuators = [np.asarray(forward.actuators, dtype=float).reshape(-1, n, 3)]
+        self.kinds = [np.zeros(len(self.tips[0]), dtype=bool)]  # False: forward, True: neighbour
+        self._cat: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def add(self, tip: np.ndarray, actuators: np.ndarray) -> None:
+        """A reached target's tip (3,) and configuration (n, 3)."""
+        self.tips.append(np.asarray(tip, dtype=float).reshape(1, 3))
+        self.actuators.append(np.asarray(actuators, dtype=float)[None])
+        self.kinds.append(np.ones(1, dtype=bool))
+        self._cat = None
+
+    def nearest(self, target: np.ndarray, radius: float) -> tuple[np.ndarray, str] | None:
+        """The configuration whose tip is nearest ``target`` and its label, if within ``radius``."""
+        if self._cat is None:
+            self._cat = (
+                np.concatenate(self.tips),
+                np.concatenate(self.actuators),
+                np.concatenate(self.kinds),
+            )
+        tips, acts, kinds = self._cat
+        if not len(tips):
+            return None
+        d = np.einsum("ij,ij->i", tips - target, tips - target)
+        j = int(np.argmin(d))
+        if not d[j] <= radius * radius:
+            return None
+        return acts[j], ("neighbour" if kinds[j] else "forward")
+
+
+def _plan_default(
+    scene: Scene,
+    targets: np.ndarray,
+    options: dict[str, Any],
+    reuse: ForwardMap | None = None,
+) -> dict[str, Any]:
     """The default planner, target after target (each a nonlinear program).
 
-    Each row is what :func:`vgt.plan` returns for that target and ``options``.
+    Without ``reuse`` each row is what :func:`vgt.plan` returns for that
+    target and ``options``. With it, a target that the single plan refuses
+    without a proof and that has a witness within :data:`REUSE_RADIUS`
+    battens (the forward map's, or a target reached earlier in this call) is
+    planned again with that configuration as the ``start``: that plan is the
+    row if it succeeds, the single plan otherwise. ``solve_time`` is both plans'.
     """
     from ..planning.api import plan
     from ..planning.physical.result import PhysicalPlanResult
 
     k, n = len(targets), scene.n_modules
+    pool = None if reuse is None else _Witnesses(reuse, n)
+    radius = REUSE_RADIUS * scene.module.batten
     out = {
         "status": np.empty(k, dtype=object),
         "tip": np.full((k, 3), np.nan),
@@ -167,9 +236,25 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         "stroke_margin": np.full(k, np.nan),
         "solve_time": np.zeros(k),
         "proof": np.full(k, "", dtype=object),
+        "start": np.full(k, "", dtype=object),
     }
     for j, t in enumerate(targets):
         r = cast(PhysicalPlanResult, plan(scene, t, "default", **options))
+        spent = r.solve_time
+        # a search's refusal is "not a proof": a start near a clear witness may still reach
+        got = None
+        if pool is not None and not r.success and not r.diagnostics.get("proof"):
+            got = pool.nearest(t, radius)
+        if got is not None:
+            warm = cast(
+                PhysicalPlanResult, plan(scene, t, "default", **{**options, "start": got[0]})
+            )
+            spent += warm.solve_time
+            out["start"][j] = "single"
+            if warm.success:
+                r, out["start"][j] = warm, got[1]
+        if pool is not None and r.success and r.actuators is not None:
+            pool.add(r.tip, r.actuators)
         out["status"][j] = r.status
         out["tip"][j] = r.tip
         if r.actuators is not None:
@@ -177,10 +262,11 @@ def _plan_default(scene: Scene, targets: np.ndarray, options: dict[str, Any]) ->
         out["min_clearance"][j] = r.min_clearance
         out["min_self_clearance"][j] = r.min_self_clearance
         out["stroke_margin"][j] = r.stroke_margin
-        out["solve_time"][j] = r.solve_time
+        out["solve_time"][j] = spent
         out["proof"][j] = r.diagnostics.get("proof", "")
     out["status"] = out["status"].astype(str)
     out["proof"] = out["proof"].astype(str)
+    out["start"] = out["start"].astype(str)
     return out
 
 
@@ -192,6 +278,7 @@ def plan_range(
     method: str,
     options: dict[str, Any],
     tip_tol: float,
+    reuse: ForwardMap | None = None,
 ) -> tuple[dict[str, np.ndarray], float]:
     """Plan targets ``start .. stop - 1`` of ``targets``.
 
@@ -206,6 +293,21 @@ def plan_range(
         Planner options (as for :func:`vgt.plan`, or the paper's batch solver).
     tip_tol : float
         Largest tip error of a reached target (length unit).
+    reuse : ForwardMap, optional
+        Warm starts (method "default" only). Each target is planned by
+        :func:`vgt.plan` as without it; a target that plan does not reach,
+        refused without a proof, and with a witness within
+        :data:`REUSE_RADIUS` battens (from this forward map, or a target
+        reached earlier in this range, in index order) is planned once more
+        with that witness as ``start`` (which is also the centre of the
+        plan's least-motion objective). That plan is the row if it succeeds;
+        otherwise the single plan is. So a row never fails where the single
+        plan succeeds (a single plan's success is the row itself), every
+        success passed the check from scratch, and a row may succeed where
+        the single plan, a bounded local search, says ``"unreachable"``.
+        Which rows reach beyond the single plan can depend on how the
+        targets are cut into ranges. The ``start`` column says which start
+        answered (:data:`START_LABELS`).
 
     Returns
     -------
@@ -219,7 +321,7 @@ def plan_range(
     if method == "paper":
         res = _plan_paper(scene, pts, options)
     else:
-        res = _plan_default(scene, pts, options)
+        res = _plan_default(scene, pts, options, reuse)
     success = res["status"] == "converged"
     tip_error = np.linalg.norm(res["tip"] - pts, axis=1)
     cols: dict[str, np.ndarray] = {
@@ -229,6 +331,7 @@ def plan_range(
         "z": pts[:, 2],
         "status": res["status"],
         "proof": np.asarray(res["proof"], dtype=str),
+        **({} if reuse is None else {"start": np.asarray(res["start"], dtype=str)}),
         "success": success,
         "reached": success & (tip_error <= tip_tol),
         "tip_error": tip_error,
@@ -242,7 +345,7 @@ def plan_range(
         "solve_time": res["solve_time"],
     }
     act = res["actuators"].reshape(len(pts), -1)
-    names = column_names(scene.n_modules, scene.loads is not None)
+    names = column_names(scene.n_modules, scene.loads is not None, reuse is not None)
     for c, name in enumerate(names[-3 * scene.n_modules :]):
         cols[name] = act[:, c]
     return cols, time.perf_counter() - t0
@@ -276,9 +379,10 @@ def plan_part(
     method: str,
     options: dict[str, Any],
     tip_tol: float,
+    reuse: ForwardMap | None = None,
 ) -> tuple[bytes, float, float]:
     """:func:`plan_range` as Parquet bytes (:func:`encode_part`), planning and encoding time (s)."""
-    cols, seconds = plan_range(scene, targets, start, stop, method, options, tip_tol)
+    cols, seconds = plan_range(scene, targets, start, stop, method, options, tip_tol, reuse)
     t0 = time.perf_counter()
     data = encode_part(cols)
     return data, seconds, time.perf_counter() - t0
