@@ -102,11 +102,36 @@ def test_workspace_command_writes_the_map_and_prints_its_summary(address, rod, t
             [*BOX, "--samples", "5", "--scheduler", "tcp://127.0.0.1:9", "--timeout", "2"],
             "scheduler",
         ),
+        ([*BOX, "--samples", "5", "--reuse", "--method", "paper"], "reuse"),
+        ([*BOX, "--samples", "5", "--reuse", "--forward-samples", "-3"], "forward_samples"),
+        ([*BOX, "--samples", "5", "--forward-samples", "100"], "--reuse"),
     ],
 )
 def test_workspace_bad_input_is_one_line_exit_2(extra, fragment, tmp_path, capsys):
     assert main(["workspace", *extra, "--out", str(tmp_path / "o")]) == 2
     assert fragment in one_error_line(capsys)
+
+
+def test_workspace_reuse_flag_writes_the_start_column_and_the_reuse_summary(
+    address, tmp_path, capsys
+):
+    out = tmp_path / "map"
+    args = ["workspace", "--box", "2300", "-250", "-250", "2550", "250", "250",
+            "--samples", "4", "--reuse", "--forward-samples", "2000", "--out", str(out),
+            "--scheduler", address, "--quiet", "--no-pictures"]  # fmt: skip
+    assert main([*args, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    reuse = summary["reuse"]
+    assert reuse["n_samples"] == 2000 and reuse["n_cells"] >= 1
+    assert sum(reuse["starts"].values()) == summary["n_targets"] == 4
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "points.parquet")
+    assert "start" in table.column_names
+    assert main([*args[:-2], "--no-pictures"]) == 2  # a finished run and no --resume
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 0
+    assert "reuse    : forward map" in capsys.readouterr().out
 
 
 def test_sweep_command(address, rod, tmp_path, capsys):

@@ -165,6 +165,32 @@ def test_a_map_of_searched_refusals_gives_each_row_the_status_of_a_single_plan(c
     assert {"reached", "proof", "structured"} <= kinds
 
 
+def test_a_map_with_reuse_never_loses_a_single_plans_success(cluster, tmp_path):
+    # a short iteration budget makes some single plans refuse reachable targets ("not a
+    # proof"); warm starts may reach them, and never lose what a single plan reaches
+    scene = vgt.paper_example()
+    box = (2300.0, -250.0, -250.0, 2550.0, 250.0, 250.0)
+    opts = {"max_iter": 4}
+    res = workspace(scene, box, samples=24, seed=1, scheduler=addr(cluster), reuse=True,
+                    forward_samples=4000, options=opts, out=tmp_path, pictures=False)  # fmt: skip
+    assert res.forward is not None and res.forward.n_cells >= 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["reuse"]["n_cells"] == res.forward.n_cells
+    assert sum(summary["reuse"]["starts"].values()) == 24
+    for row in res.table.to_pylist():
+        t = np.array([row["x"], row["y"], row["z"]])
+        one = vgt.plan(scene, t, **opts)
+        if one.success:
+            assert row["success"] and row["start"] == ""
+        elif row["start"] in ("forward", "neighbour"):
+            assert row["success"]
+        else:
+            assert row["status"] == one.status and not row["success"]
+        if row["success"]:
+            act = np.array([[row[f"l{i}_{k}"] for k in (1, 2, 3)] for i in (1, 2, 3)])
+            assert independent_check(scene, t, act).passes(scene)
+
+
 def test_a_point_beyond_any_reach_is_never_reached(cluster):
     scene = vgt.paper_example()
     g = scene.module

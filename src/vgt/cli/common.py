@@ -183,6 +183,19 @@ def add_map_options(p: argparse.ArgumentParser) -> None:
         help="seconds to wait for --scheduler (default 10)",
     )
     p.add_argument("--resume", action="store_true", help="continue the folder's interrupted run")
+    p.add_argument(
+        "--reuse",
+        action="store_true",
+        help="warm starts: a target a single plan refuses without a proof is planned once more "
+        "from the nearest forward-map witness or reached neighbour (rows may then reach more "
+        "than vgt plan alone)",
+    )
+    p.add_argument(
+        "--forward-samples",
+        type=int,
+        metavar="N",
+        help="configurations of the forward map with --reuse (default 20000; 0: neighbours only)",
+    )
     p.add_argument("--yes", action="store_true", help="allow more than a million targets")
     p.add_argument(
         "--batch-size", type=int, metavar="N", help="targets per task (default: measured)"
@@ -205,7 +218,11 @@ def map_arguments(args: argparse.Namespace) -> dict:
         raise UsageError(f"--step: expected 1 or 3 numbers, got {len(args.step)}")
     if args.timeout <= 0:
         raise UsageError(f"--timeout: must be > 0, got {args.timeout}")
+    if args.forward_samples is not None and not args.reuse:
+        raise UsageError("--forward-samples: only with --reuse")
+    extra = {} if args.forward_samples is None else {"forward_samples": args.forward_samples}
     return {
+        **extra,
         "box": args.box,
         "step": None if args.step is None else (args.step[0] if len(args.step) == 1 else args.step),
         "samples": args.samples,
@@ -216,6 +233,7 @@ def map_arguments(args: argparse.Namespace) -> dict:
         "scheduler": args.scheduler,
         "connect_timeout": args.timeout,
         "resume": args.resume,
+        "reuse": args.reuse,
         "confirm": args.yes,
         "batch_size": args.batch_size,
         "tip_tol": args.tip_tol,

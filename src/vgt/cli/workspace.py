@@ -43,6 +43,13 @@ def _text(summary: dict) -> str:
         f"cluster  : {cl.get('kind', 'none')} {cl.get('scheduler', '')} "
         f"({cl.get('workers', 0)} workers)",
     ]
+    if "reuse" in summary:
+        r = summary["reuse"]
+        starts = ", ".join(f"{k} {n}" for k, n in r["starts"].items())
+        lines.append(
+            f"reuse    : forward map {r['n_cells']} cells from {r['n_samples']} samples "
+            f"({r['seconds']:.2f} s); rows by start: {starts}"
+        )
     lines += [f"wrote    : {p}" for p in summary["files"].values()]
     return "\n".join(lines)
 
