@@ -2,7 +2,8 @@
 
 Run ``python benchmarks/bench_workspace.py`` (``--quick`` for fewer targets,
 ``--only far`` for the box mostly out of reach alone, ``--far-samples`` for its
-number of targets).
+number of targets, ``--only near`` for a box mostly in reach, ``--reuse`` to
+time and count the warm starts of ``workspace(..., reuse=True)`` too).
 For each method, on the same targets:
 
 - ``loop``: the planner called in this process, one target after another
@@ -41,6 +42,7 @@ import vgt
 from vgt import workspace
 from vgt.geometry import ModuleGeometry
 from vgt.maps.engine import dask_client
+from vgt.maps.forward import forward_covered, forward_map
 from vgt.maps.targets import make_targets
 from vgt.maps.tasks import plan_range
 from vgt.scene import PaperModel, Scene
@@ -58,7 +60,82 @@ def loop_time(scene, targets, method) -> float:
     return time.perf_counter() - t0
 
 
-def on_cluster(scene, box, n, method, workers, repeat) -> dict:
+def reuse_loop(scene, targets, forward_samples) -> dict:
+    """Single plans and reuse, in this process: times, rows, what differs."""
+    tol = 1e-6 * scene.module.batten
+    t0 = time.perf_counter()
+    single, _ = plan_range(scene, targets, 0, len(targets), "default", {}, tol)
+    t_single = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fm = forward_map(scene, targets, forward_samples, targets.seed)
+    t_forward = time.perf_counter() - t0
+    rows, _ = plan_range(scene, targets, 0, len(targets), "default", {}, tol, fm)
+    t_reuse = time.perf_counter() - t0
+    covered = forward_covered(fm, targets.coords(0, len(targets)))
+    return {
+        "single": t_single,
+        "reuse": t_reuse,
+        "forward": t_forward,
+        "fm": fm,
+        "reached_single": int(single["reached"].sum()),
+        "reached_reuse": int(rows["reached"].sum()),
+        "gained": int((rows["success"] & ~single["success"]).sum()),
+        "lost": int((single["success"] & ~rows["success"]).sum()),
+        "status_differs": int((rows["status"] != single["status"]).sum()),
+        "warm_tried": int(np.isin(rows["start"], ("forward", "neighbour", "single")).sum()),
+        "covered": int((covered & single["reached"]).sum()),
+    }
+
+
+def bench_reuse(label, scene, box, n, repeat, forward_samples) -> None:
+    """Targets per yardstick with and without reuse, in this process and on 1 and 2 workers."""
+    from benchmarks.yardstick import yardstick
+
+    targets = make_targets(box, samples=n, seed=1)
+    yard = [yardstick()]
+    loops = [reuse_loop(scene, targets, forward_samples) for _ in range(repeat)]
+    yard.append(yardstick())
+    lp = {k: min(r[k] for r in loops) if k in ("single", "reuse", "forward") else loops[0][k]
+          for k in loops[0]}  # fmt: skip
+    walls = {}
+    for w in (1, 2):
+        for reuse in (False, True):
+            walls[w, reuse] = on_cluster(
+                scene, box, n, "default", w, repeat, reuse=reuse, forward_samples=forward_samples
+            )["wall"]
+            yard.append(yardstick())
+    ys = float(np.median(yard))
+    fm = lp["fm"]
+    print(f"\n{label}: {n} targets, reuse (forward map of {forward_samples} samples)")
+    print(
+        f"  yardstick {1e3 * ys:.2f} ms (median of {len(yard)}); forward map "
+        f"{lp['forward']:.3f} s ({1e6 * lp['forward'] / max(forward_samples, 1):.1f} us/sample), "
+        f"{fm.n_screened} clear, {fm.n_in_box} in the box, {fm.n_cells} cells of "
+        f"{int(np.prod(fm.shape))} certified ({fm.n_checked} checks from scratch)"
+    )
+    print(
+        f"  reached: single {lp['reached_single']}, reuse {lp['reached_reuse']} "
+        f"(gained {lp['gained']}, lost {lp['lost']}, status differs {lp['status_differs']}; "
+        f"warm plans tried {lp['warm_tried']}); reached targets in a forward-certified cell: "
+        f"{lp['covered']} of {lp['reached_single']}"
+    )
+    head = ("", "loop s", "loop /yd", "1 wk /yd", "2 wk /yd", "ms/reached")
+    print("  " + "".join(f"{h:>11}" for h in head))
+    for name, key, reuse in (("single", "single", False), ("reuse", "reuse", True)):
+        reached = lp["reached_reuse" if reuse else "reached_single"]
+        row = (
+            name,
+            f"{lp[key]:.3f}",
+            f"{ys * n / lp[key]:.2f}",
+            f"{ys * n / walls[1, reuse]:.2f}",
+            f"{ys * n / walls[2, reuse]:.2f}",
+            f"{1e3 * lp[key] / max(reached, 1):.2f}",
+        )
+        print("  " + "".join(f"{v:>11}" for v in row))
+    print("  (/yd: targets per yardstick, wall time; reuse's loop includes its forward map)")
+
+
+def on_cluster(scene, box, n, method, workers, repeat, **reuse) -> dict:
     t0 = time.perf_counter()
     with dask_client(workers) as (client, _):
         client.wait_for_workers(workers)
@@ -78,13 +155,14 @@ def on_cluster(scene, box, n, method, workers, repeat) -> dict:
                     client=client,
                     progress=False,
                     pictures=False,
+                    **reuse,
                 )
-            if k:
-                runs.append(res.stats)
-    st = min(runs, key=lambda s: s.wall_seconds - s.setup_seconds)
+            if k:  # a forward map (reuse) is computed before the run: its time counts too
+                runs.append((res.stats, 0.0 if res.forward is None else res.forward.seconds))
+    st, fwd = min(runs, key=lambda r: r[0].wall_seconds - r[0].setup_seconds + r[1])
     return {
         "startup": startup,
-        "wall": st.wall_seconds - st.setup_seconds,
+        "wall": st.wall_seconds - st.setup_seconds + fwd,
         "setup": st.setup_seconds,
         "tasks": st.n_tasks,
         "batch": st.batch_size,
@@ -197,11 +275,17 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=2, help="best of this many timed runs")
     ap.add_argument(
         "--only",
-        choices=("default", "paper", "far"),
+        choices=("default", "paper", "far", "near"),
         default=None,
-        help="one case: the default planner's box, the paper's batch solver, or the box "
-        "mostly out of reach",
+        help="one case: the default planner's box, the paper's batch solver, the box "
+        "mostly out of reach, or the box mostly in reach",
     )
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="with far / near: also maps with reuse=True (warm starts, a forward map)",
+    )
+    ap.add_argument("--forward-samples", type=int, default=20_000)
     ap.add_argument(
         "--far-samples",
         type=int,
@@ -240,6 +324,24 @@ def main() -> None:
             args.repeat,
         )
         runs.append(("default planner, mostly out of reach", far))
+        if args.reuse:
+            bench_reuse(
+                "default planner, paper scene, a box mostly out of reach",
+                scene,
+                (*lo, *hi),
+                args.far_samples or (60 if args.quick else 300),
+                args.repeat,
+                args.forward_samples,
+            )
+    if args.only in (None, "near"):
+        near = (2300.0, -250.0, -250.0, 2550.0, 250.0, 250.0)  # about 88 % reached
+        n_near = 40 if args.quick else 200
+        res = bench("default planner, paper scene, a box mostly in reach", scene, near,
+                    n_near, "default", args.repeat)  # fmt: skip
+        runs.append(("default planner, mostly in reach", res))
+        if args.reuse:
+            bench_reuse("default planner, paper scene, a box mostly in reach", scene, near,
+                        n_near, args.repeat, args.forward_samples)  # fmt: skip
     for label, res in runs:
         estimate(label, res)
 
