@@ -292,6 +292,12 @@ def main() -> None:
         default=None,
         help="targets of the box mostly out of reach (default 300, 60 with --quick)",
     )
+    ap.add_argument(
+        "--modules",
+        type=int,
+        default=3,
+        help="modules of the far group's arm (the refusal benchmark's scene; default 3)",
+    )
     args = ap.parse_args()
     scene = vgt.paper_example()
     runs = []
@@ -313,10 +319,13 @@ def main() -> None:
         )
         runs.append(("paper batch solver", p))
     if args.only in (None, "far"):
-        big = 3 * (2.0 * scene.module.longeron + scene.module.joint_offset)
+        from benchmarks.bench_physical_speed import refusal_box
+
+        scene = refusal_box(args.modules, 1)[0][0]  # the paper's arm, n modules
+        big = args.modules * (2.0 * scene.module.longeron + scene.module.joint_offset)
         lo, hi = big * np.array([0.55, -0.15, -0.15]), big * np.array([0.9, 0.15, 0.15])
         far = bench(
-            "default planner, paper scene, a box mostly out of reach",
+            f"default planner, paper scene (n = {args.modules}), a box mostly out of reach",
             scene,
             (*lo, *hi),
             args.far_samples or (60 if args.quick else 300),
@@ -326,7 +335,7 @@ def main() -> None:
         runs.append(("default planner, mostly out of reach", far))
         if args.reuse:
             bench_reuse(
-                "default planner, paper scene, a box mostly out of reach",
+                f"default planner, paper scene (n = {args.modules}), a box mostly out of reach",
                 scene,
                 (*lo, *hi),
                 args.far_samples or (60 if args.quick else 300),
@@ -334,6 +343,7 @@ def main() -> None:
                 args.forward_samples,
             )
     if args.only in (None, "near"):
+        scene = vgt.paper_example()
         near = (2300.0, -250.0, -250.0, 2550.0, 250.0, 250.0)  # about 88 % reached
         n_near = 40 if args.quick else 200
         res = bench("default planner, paper scene, a box mostly in reach", scene, near,

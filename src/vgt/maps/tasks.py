@@ -206,6 +206,19 @@ class _Witnesses:
         return acts[j], ("neighbour" if kinds[j] else "forward")
 
 
+def _warm(options: dict[str, Any], start: np.ndarray) -> dict[str, Any]:
+    """The options of a warm plan: ``start`` the witness; the structured search alone.
+
+    The single plan it follows already ran the SLSQP planner where its search
+    hands over (option ``reference``); the warm plan adds the start only, so it
+    does not run SLSQP again unless ``options`` ask for ``reference`` or SLSQP.
+    """
+    out = {**options, "start": start}
+    if out.get("solver", "structured") in ("structured", "auto") and "reference" not in out:
+        out["reference"] = False
+    return out
+
+
 def _plan_default(
     scene: Scene,
     targets: np.ndarray,
@@ -246,9 +259,7 @@ def _plan_default(
         if pool is not None and not r.success and not r.diagnostics.get("proof"):
             got = pool.nearest(t, radius)
         if got is not None:
-            warm = cast(
-                PhysicalPlanResult, plan(scene, t, "default", **{**options, "start": got[0]})
-            )
+            warm = cast(PhysicalPlanResult, plan(scene, t, "default", **_warm(options, got[0])))
             spent += warm.solve_time
             out["start"][j] = "single"
             if warm.success:
@@ -300,7 +311,9 @@ def plan_range(
         :data:`REUSE_RADIUS` battens (from this forward map, or a target
         reached earlier in this range, in index order) is planned once more
         with that witness as ``start`` (which is also the centre of the
-        plan's least-motion objective). That plan is the row if it succeeds;
+        plan's least-motion objective; without the SLSQP fallback, which the
+        single plan ran, unless ``options`` set ``reference`` or
+        ``solver="slsqp"``). That plan is the row if it succeeds;
         otherwise the single plan is. So a row never fails where the single
         plan succeeds (a single plan's success is the row itself), every
         success passed the check from scratch, and a row may succeed where
