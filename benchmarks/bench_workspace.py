@@ -60,16 +60,16 @@ def loop_time(scene, targets, method) -> float:
     return time.perf_counter() - t0
 
 
-def reuse_loop(scene, targets, forward_samples) -> dict:
+def reuse_loop(scene, targets, forward_samples, options) -> dict:
     """Single plans and reuse, in this process: times, rows, what differs."""
     tol = 1e-6 * scene.module.batten
     t0 = time.perf_counter()
-    single, _ = plan_range(scene, targets, 0, len(targets), "default", {}, tol)
+    single, _ = plan_range(scene, targets, 0, len(targets), "default", options, tol)
     t_single = time.perf_counter() - t0
     t0 = time.perf_counter()
     fm = forward_map(scene, targets, forward_samples, targets.seed)
     t_forward = time.perf_counter() - t0
-    rows, _ = plan_range(scene, targets, 0, len(targets), "default", {}, tol, fm)
+    rows, _ = plan_range(scene, targets, 0, len(targets), "default", options, tol, fm)
     t_reuse = time.perf_counter() - t0
     covered = forward_covered(fm, targets.coords(0, len(targets)))
     return {
@@ -87,13 +87,14 @@ def reuse_loop(scene, targets, forward_samples) -> dict:
     }
 
 
-def bench_reuse(label, scene, box, n, repeat, forward_samples) -> None:
+def bench_reuse(label, scene, box, n, repeat, forward_samples, options=None) -> None:
     """Targets per yardstick with and without reuse, in this process and on 1 and 2 workers."""
     from benchmarks.yardstick import yardstick
 
     targets = make_targets(box, samples=n, seed=1)
     yard = [yardstick()]
-    loops = [reuse_loop(scene, targets, forward_samples) for _ in range(repeat)]
+    options = dict(options or {})
+    loops = [reuse_loop(scene, targets, forward_samples, options) for _ in range(repeat)]
     yard.append(yardstick())
     lp = {k: min(r[k] for r in loops) if k in ("single", "reuse", "forward") else loops[0][k]
           for k in loops[0]}  # fmt: skip
@@ -101,12 +102,16 @@ def bench_reuse(label, scene, box, n, repeat, forward_samples) -> None:
     for w in (1, 2):
         for reuse in (False, True):
             walls[w, reuse] = on_cluster(
-                scene, box, n, "default", w, repeat, reuse=reuse, forward_samples=forward_samples
-            )["wall"]
+                scene, box, n, "default", w, repeat, reuse=reuse,
+                forward_samples=forward_samples, options=options,
+            )["wall"]  # fmt: skip
             yard.append(yardstick())
     ys = float(np.median(yard))
     fm = lp["fm"]
-    print(f"\n{label}: {n} targets, reuse (forward map of {forward_samples} samples)")
+    print(
+        f"\n{label}: {n} targets, reuse (forward map of {forward_samples} samples), "
+        f"planner options {options}"
+    )
     print(
         f"  yardstick {1e3 * ys:.2f} ms (median of {len(yard)}); forward map "
         f"{lp['forward']:.3f} s ({1e6 * lp['forward'] / max(forward_samples, 1):.1f} us/sample), "
@@ -287,6 +292,13 @@ def main() -> None:
     )
     ap.add_argument("--forward-samples", type=int, default=20_000)
     ap.add_argument(
+        "--max-iter",
+        type=int,
+        default=None,
+        help="with --reuse: the planner's max_iter in the reuse comparison (a cut budget "
+        "makes single plans refuse reachable targets, which warm starts may reach)",
+    )
+    ap.add_argument(
         "--far-samples",
         type=int,
         default=None,
@@ -341,6 +353,7 @@ def main() -> None:
                 args.far_samples or (60 if args.quick else 300),
                 args.repeat,
                 args.forward_samples,
+                {} if args.max_iter is None else {"max_iter": args.max_iter},
             )
     if args.only in (None, "near"):
         scene = vgt.paper_example()
@@ -351,7 +364,8 @@ def main() -> None:
         runs.append(("default planner, mostly in reach", res))
         if args.reuse:
             bench_reuse("default planner, paper scene, a box mostly in reach", scene, near,
-                        n_near, args.repeat, args.forward_samples)  # fmt: skip
+                        n_near, args.repeat, args.forward_samples,
+                        {} if args.max_iter is None else {"max_iter": args.max_iter})  # fmt: skip
     for label, res in runs:
         estimate(label, res)
 
