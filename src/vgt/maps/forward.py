@@ -10,7 +10,7 @@ forward kinematics and every member against every obstacle, less the scene's
 less ``self_clearance``). The tips of those that pass and lie in the box are
 binned on cells of the map's grid (``step``). In each cell the sample with the
 largest margin is then checked from scratch
-(:func:`~vgt.planning.physical.check.check_configuration`, the planner's own
+(``vgt.planning.physical.check.check_configuration``, the planner's own
 check, tip not counted; the next one if it fails, up to
 :data:`CHECK_PER_CELL`): a cell with a configuration that passes holds a
 reachable tip, with that configuration as its certificate, the **witness**.
