@@ -3,17 +3,20 @@
 Capability maps run the kinematics forwards: sample configurations, keep the
 clear ones, and bin their tips. Here the samples are uniform in the actuator
 box (``[actuator_min, actuator_max]`` for each of the ``3 n`` actuators,
-``numpy.random.default_rng(seed)``). Each sample is screened in two batch
+``numpy.random.default_rng([seed, 24])``). Each sample is screened in two batch
 calls of the compiled core: ``vgt.kernels.motion.capped_sample_margins`` (the
 forward kinematics and every member against every obstacle, less the scene's
 ``clearance``) and :func:`vgt.truss.self_clearance` (the arm against itself,
 less ``self_clearance``). The tips of those that pass and lie in the box are
-binned on cells of the map's grid (``step``). In each cell the sample with the
+binned on cells of the map's grid (for sample targets, about one cell per
+target: :func:`binning_shape`). In each cell the sample with the
 largest margin is then checked from scratch
 (``vgt.planning.physical.check.check_configuration``, the planner's own
 check, tip not counted; the next one if it fails, up to
 :data:`CHECK_PER_CELL`): a cell with a configuration that passes holds a
 reachable tip, with that configuration as its certificate, the **witness**.
+Obstacles without a compiled distance are not screened: every sample then goes
+to the check from scratch.
 
 A witness certifies its own tip, not the cell's centre (a map's target): a
 map uses witnesses as warm starts (:func:`vgt.maps.workspace` with
