@@ -259,3 +259,63 @@ def test_waypoint_problem_margin_jacobian_equals_central_differences():
     obj = prob.objective
     fd_obj = [(obj(x + h * u) - obj(x - h * u)) / (2 * h) for u in np.eye(x.size)]
     np.testing.assert_allclose(g, fd_obj, atol=1e-6)
+
+
+def oracle_obstacle_margins(scene, act) -> np.ndarray:
+    """Per obstacle ``min d - r - need`` of the oracle truss (members from lengths alone)."""
+    g, plan = scene.module, scene.planner
+    seg = solve_truss_chain(g.batten, g.longeron, g.joint_offset, act).members().segments
+    return np.array([float(segment_sdf_bruteforce(ob, seg).min()) for ob in scene.obstacles]) - (
+        plan.member_radius + plan.clearance
+    )
+
+
+def test_batched_margin_jacobians_equal_the_oracle_differences_and_the_model():
+    """``capped_margin_jacobians``: the values of the oracle below the cap (the cap above),
+    the gradients by central differences of the numpy margins, and the per-sample chain
+    model's rows (the former Python Jacobian, one model call a sample)."""
+    from vgt.motion.margin_jacobian import margins_and_gradients
+    from vgt.planning.physical.compiled_model import chain_model
+
+    scene, start, goal = chain_case(5, 3)
+    model = chain_model(scene)
+    need, cap = scene.planner.clearance, 0.3 * scene.module.batten
+    rng = np.random.default_rng(11)
+    s = rng.uniform(0, 1, 12)
+    q = start + s[:, None, None] * (goal - start) + rng.uniform(-20, 20, (12, *start.shape))
+    n_obs = len(scene.obstacles)
+    m, g = np.empty((12, n_obs)), np.empty((12, n_obs, q[0].size))
+    failed = kdetour.capped_margin_jacobians(
+        model.kernel_model, np.ascontiguousarray(q.reshape(12, -1)), need, model.rho, cap, m, g
+    )
+    assert failed.size == 0
+    below = m < cap
+    assert below.sum() >= 6 and (~below).any()
+    for c, x in enumerate(q):
+        want = oracle_obstacle_margins(scene, x)
+        np.testing.assert_allclose(m[c][below[c]], want[below[c]], atol=1e-6)
+        assert np.all(want[~below[c]] >= cap - 1e-6)
+        np.testing.assert_array_equal(g[c][~below[c]], 0.0)
+        # the chain model's rows at this sample: each obstacle's closest pair
+        pt = model.evaluate(x.ravel(), need, cap)
+        for o in np.flatnonzero(below[c]):
+            rows = np.flatnonzero(pt.pairs[:, 0] == o)
+            e = rows[np.argmin(pt.clearance[rows])]
+            np.testing.assert_allclose(g[c, o], pt.clearance_jacobian[e], atol=1e-10)
+            # central differences of the numpy margins (chain_fk, numpy distances)
+            h, du = 1e-5, np.eye(x.size)
+            up = margins_and_gradients(scene, x + h * du.reshape(-1, *x.shape))[0]
+            dn = margins_and_gradients(scene, x - h * du.reshape(-1, *x.shape))[0]
+            fd = (up[:, o] - dn[:, o]) / (2 * h)
+            np.testing.assert_allclose(g[c, o], fd, atol=1e-5 * max(1.0, np.abs(fd).max()))
+    # values alone: the same numbers, no gradient written
+    m2 = np.empty_like(m)
+    kdetour.capped_margin_jacobians(
+        model.kernel_model, np.ascontiguousarray(q.reshape(12, -1)), need, model.rho, cap, m2, None
+    )
+    np.testing.assert_array_equal(m2, m)
+    with pytest.raises(ValueError, match="out"):
+        kdetour.capped_margin_jacobians(
+            model.kernel_model, np.ascontiguousarray(q.reshape(12, -1)), need, model.rho, cap,
+            np.empty((3, n_obs)), None,
+        )  # fmt: skip

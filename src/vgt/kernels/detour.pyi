@@ -66,3 +66,13 @@ class Checker:
         max_evaluations: int = 20_000,
         cap: float = ...,
     ) -> tuple[int, np.ndarray, dict]: ...
+
+def capped_margin_jacobians(
+    model: tuple,
+    act: np.ndarray,
+    need: float,
+    rho: float,
+    cap: float,
+    out: np.ndarray,
+    grad: np.ndarray | None,
+) -> np.ndarray: ...

@@ -32,6 +32,14 @@ removal, and a few sweeps that pull each vertex towards the closest point
 that adds nothing to the max-norm length of its two edges (the duration of a
 motion that does not stop is about that length over the velocity limit),
 by halving steps, each move kept only with both new edges certified.
+
+*Capped margins with their Jacobians, batched* (:func:`capped_margin_jacobians`):
+per configuration the chain model's values pass (``vgt.kernels.chain_point``,
+its cdef core: forward kinematics from the symmetric start, the member x
+obstacle pairs screened within the cap) and, where a pair is within it, its
+rates pass (the pairs' exact Jacobian rows); per obstacle the closest pair's
+value and row: the waypoint optimisation's constraints at all its samples in
+one call.
 """
 
 import numpy as np
@@ -42,6 +50,7 @@ from libc.stdlib cimport free, malloc, realloc
 from libc.string cimport memcpy, memmove
 from posix.time cimport CLOCK_MONOTONIC, clock_gettime, timespec
 
+from .chain_point cimport _point_rates, _point_values
 from .distance cimport _check_packed, _check_rows, _segment
 from .kinematics cimport _chain_fk_one, _chain_joints_one, _check_p
 from .self_clearance cimport _self_minimum
@@ -1030,3 +1039,86 @@ cdef class Checker:
             free(tb.s)
             free(path.q)
             free(work.q)
+
+
+def capped_margin_jacobians(tuple model, const double[:, ::1] act, double need, double rho,
+                            double cap, double[:, ::1] out, grad):
+    """Per configuration and obstacle ``min(m_o, cap)`` and its gradient, by the chain model.
+
+    ``m_o`` is the least clearance of the members to obstacle ``o`` less
+    ``need``; only the pairs within ``cap`` of ``need`` are measured (the
+    model's screen), the others leave ``cap`` and a zero gradient. The
+    gradient is the closest pair's exact row (``d m_o / d act``; a one-sided
+    derivative where two pairs tie).
+
+    Parameters
+    ----------
+    model : tuple
+        The chain model tuple (``vgt.kernels.chain_point``); its self entry is
+        not used.
+    act : array, shape (k, 3 n)
+        Actuator lengths of ``k`` configurations (length unit).
+    need : float
+        The required clearance (length unit).
+    rho : float
+        The members' radius (length unit).
+    cap : float
+        The cap (length unit, > 0).
+    out : array, shape (k, b)
+        Output: the capped margins (``b`` obstacles of the model).
+    grad : array, shape (k, b, 3 n), or None
+        Output (overwritten): their gradients (dimensionless); None: values only.
+
+    Returns
+    -------
+    array of int64
+        The configurations whose Newton from the symmetric start failed (their
+        rows of ``out`` and ``grad`` are left at ``cap`` and zero): the caller
+        decides them (continuation).
+    """
+    cdef Py_ssize_t k = act.shape[0], d = act.shape[1], b, c, e, o, r
+    cdef double within = need + rho + cap, v
+    cdef const int64_t[:, ::1] pairs
+    cdef const double[::1] clear
+    cdef const double[:, ::1] rows
+    cdef double[:, :, ::1] g
+    cdef bint with_grad = grad is not None
+    kinds = model[3]
+    b = len(kinds)
+    if out.shape[0] != k or out.shape[1] != b:
+        raise ValueError(f"out: expected shape ({k}, {b})")
+    if d % 3 or d == 0:
+        raise ValueError("act: expected shape (k, 3 n), n >= 1")
+    if with_grad:
+        g = grad
+        if g.shape[0] != k or g.shape[1] != b or g.shape[2] != d:
+            raise ValueError(f"grad: expected shape ({k}, {b}, {d})")
+        g[:, :, :] = 0.0
+    out[:, :] = cap
+    no_self = model[:10] + (None,)
+    x_a = np.asarray(act)
+    theta0 = np.empty((d // 3, 3))
+    failed = []
+    for c in range(k):
+        ok, _, values = _point_values(x_a[c], theta0, True, no_self, within, rho)
+        if not ok:
+            failed.append(c)
+            continue
+        pairs = values[8]
+        clear = values[9]
+        r = pairs.shape[0]
+        if r == 0:
+            continue
+        best = [-1] * b
+        for e in range(r):
+            o = pairs[e, 0]
+            v = clear[e] - need
+            if v < out[c, o]:
+                out[c, o] = v
+                best[o] = e
+        if with_grad:
+            rows = _point_rates(values, no_self)[9]
+            for o in range(b):
+                if best[o] >= 0:
+                    g[c, o, :] = rows[best[o]]
+    return np.array(failed, dtype=np.int64)

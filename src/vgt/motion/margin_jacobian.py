@@ -23,9 +23,8 @@ import numpy as np
 
 from ..chain import ChainPose, chain_fk
 from ..distance import distances
-from ..errors import AssemblyError
 from ..jacobians import member_point_index, truss_point_jacobians
-from ..kernels import motion as kmotion
+from ..kernels import detour as kdetour
 from ..scene import Scene
 
 __all__ = ["capped_margins", "margins_and_gradients"]
@@ -92,10 +91,11 @@ def capped_margins(
     measures only the member x obstacle pairs within ``cap`` of the required
     clearance ``need``, with their exact Jacobians: where no pair of an
     obstacle is that near, its capped margin is ``cap`` and its gradient zero.
-    The values come from one call of ``vgt.kernels.motion.capped_sample_margins``
-    for every configuration (the same moving members, the same obstacles); the
-    model is evaluated, for the gradients, only at the configurations with a
-    value below the cap (the others' gradients are zero).
+    The values and the gradients of every configuration come from one call of
+    ``vgt.kernels.detour.capped_margin_jacobians`` (the model's values pass
+    per configuration, its rates pass only where a pair is within the cap);
+    the model itself is evaluated only where that kernel's Newton from the
+    symmetric start failed (it continues, or raises).
     A constraint ``min(m_o, cap) >= b`` has the feasible set of
     ``m_o >= b`` for any ``b < cap``.
 
@@ -124,31 +124,27 @@ def capped_margins(
     """
     q = np.asarray(configs, dtype=float)
     n_obs = len(model.obstacles)
-    packed = getattr(model, "packed_obstacles", None)  # the compiled model's
-    rows = np.arange(len(q))
+    kernel_model = getattr(model, "kernel_model", None)  # the compiled model's
     m = np.full((len(q), n_obs), float(cap))
-    if packed is not None and n_obs:
-        # the values of every sample in one kernel call; Jacobians only where below the cap
-        kinds, params = packed
-        bad, module = kmotion.capped_sample_margins(
-            model.geom.packed, np.ascontiguousarray(q), model.member_index, kinds, params,
-            model.rho, float(need), float(cap), m,
-        )  # fmt: skip
-        if bad >= 0:
-            raise AssemblyError(module, q[bad, module].tolist(), "no assembly of the module")
-        if not with_grad:
-            return m, None
-        rows = np.flatnonzero((m < cap).any(axis=1))
     g = np.zeros((len(q), n_obs, q[0].size)) if with_grad else None
+    rows = np.arange(len(q))
+    if kernel_model is not None and n_obs:
+        # every sample's values and Jacobian rows in one kernel call; the model (continuation)
+        # only where Newton from the symmetric start failed
+        rows = kdetour.capped_margin_jacobians(
+            kernel_model, np.ascontiguousarray(q.reshape(len(q), -1)), float(need),
+            float(model.rho), float(cap), m, g,
+        )  # fmt: skip
     at, obstacle, value, grads = [], [], [], []
     for row in rows:
         pt = model.evaluate(q[row].ravel(), need, cap, derivatives=with_grad)
-        if len(pt.pairs):
-            at.append(np.full(len(pt.pairs), row))
-            obstacle.append(pt.pairs[:, 0])
-            value.append(pt.clearance - need)
+        keep = pt.pairs[:, 0] >= 0 if len(pt.pairs) else np.zeros(0, dtype=bool)
+        if keep.any():
+            at.append(np.full(int(keep.sum()), row))
+            obstacle.append(pt.pairs[keep, 0])
+            value.append(pt.clearance[keep] - need)
             if g is not None:
-                grads.append(pt.clearance_jacobian)
+                grads.append(pt.clearance_jacobian[keep])
     if not at:
         return m, g
     # per configuration and obstacle, its closest pair (the first after sorting), if below cap
