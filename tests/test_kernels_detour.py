@@ -319,3 +319,32 @@ def test_batched_margin_jacobians_equal_the_oracle_differences_and_the_model():
             model.kernel_model, np.ascontiguousarray(q.reshape(12, -1)), need, model.rho, cap,
             np.empty((3, n_obs)), None,
         )  # fmt: skip
+
+
+@pytest.mark.parametrize("n, count", [(4, 1), (3, 1)])
+def test_daqp_sqp_reaches_the_slsqp_objective(n, count):
+    """The waypoint optimisation's SQP on DAQP against scipy's SLSQP from the same detour:
+    an objective (length, spread, turns) within 1 % of SLSQP's, clear by the oracle."""
+    from vgt.motion.detour import _Problem
+
+    scene, start, goal = chain_case(n, count)
+    checker = compiled_checker(scene)
+    found = find_detour(scene, start, goal, polish=0, tries=1)
+    lo, hi = scene.module.stroke
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    values = {}
+    for solver in ("slsqp", "daqp"):
+        out = optimise_waypoints(
+            scene, checker, found.waypoints, 0.01 * scene.module.batten, solver=solver
+        )
+        wp = out.waypoints
+        assert len(out.certificates) == len(wp) - 1
+        prob = _Problem(scene, (start - mid) / half, (goal - mid) / half, len(wp) - 2, 8, 0.0,
+                        mid, half, smooth=0.3)  # fmt: skip
+        values[solver] = prob.cost((wp - mid) / half)
+        for a, b in itertools.pairwise(wp):
+            for s in np.linspace(0.0, 1.0, 31):
+                assert oracle_margin(scene, a + s * (b - a)) >= -1e-9
+    assert values["daqp"] <= 1.01 * values["slsqp"]
+    with pytest.raises(vgt.errors.InputError, match="solver"):
+        optimise_waypoints(scene, checker, found.waypoints, 1.0, solver="cobyla")

@@ -25,9 +25,10 @@ edge that fails is not a result. ``tries`` seeds are searched.
 
 4. **Waypoint optimisation** (:func:`optimise_waypoints`), when the shortest
    detour's max-norm length is over ``good_enough`` times the straight
-   move's: a few rounds of SLSQP from it (not from many starts) minimise the
-   max-norm length under the margins sampled along the edges (exact
-   Jacobians from the compiled chain model); each round's answer is a step,
+   move's: a few rounds of a small SQP on DAQP from it (not from many
+   starts) minimise the max-norm length under the margins sampled along the
+   edges (exact Jacobians from the compiled chain model, all samples in one
+   kernel call); each round's answer is a step,
    taken as far as every new edge is certified without a buffer.
 
 The candidates (the optimised polyline first, then the seeds' detours,
@@ -44,6 +45,7 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import scipy.optimize
 
@@ -143,6 +145,7 @@ def find_detour(
     accept: float = np.inf,
     per_length: float = 0.0,
     polish: int = 10,
+    solver: str = "daqp",
     stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal``: the straight move if it is clear, else a detour.
@@ -195,9 +198,11 @@ def find_detour(
         (``1 / max_velocity`` for a duration, s per length unit): a candidate
         whose bound is no better than the best score is not scored.
     polish : int
-        SLSQP iterations per round of the waypoint optimisation
+        Iterations per round of the waypoint optimisation
         (:func:`optimise_waypoints`; 0: none); its certified polyline, when
         shorter, is scored first.
+    solver : {"daqp", "slsqp"}
+        The waypoint optimisation's solver (:func:`optimise_waypoints`).
     stage : callable, optional
         ``stage(name)`` returns a context manager that times a stage; the
         edge certificates are timed as ``"certify"``, the waypoint
@@ -270,7 +275,9 @@ def find_detour(
     def optimised(length, k, wp):
         """The waypoint optimisation's certified polyline from ``wp``, or None if unchanged."""
         with timed("polish"):
-            opt = optimise_waypoints(scene, checker, wp, max(float(buffer), 0.0), maxiter=polish)
+            opt = optimise_waypoints(
+                scene, checker, wp, max(float(buffer), 0.0), maxiter=polish, solver=solver
+            )
         history.extend(opt.history)
         return (opt.length, k, opt.waypoints, opt.certificates) if opt.certificates else None
 
@@ -466,6 +473,97 @@ def _solve(prob: _Problem, guess: np.ndarray, maxiter: int):
     return prob.split(x)[0], feasible, bool(res.success)
 
 
+def _quadratic_hessian(prob: _Problem) -> np.ndarray:
+    """The objective's Hessian in the waypoints (constant: ``mu |d|^2 + s |c|^2`` of them)."""
+    k = prob.k
+    free = np.eye(k + 2)[:, 1:-1]  # the points from the waypoints (the ends are fixed)
+    d = np.diff(free, axis=0)  # edges, (k + 1, k)
+    c = np.diff(d, axis=0)  # turns, (k, k)
+    return np.kron(2 * _MU * d.T @ d + 2 * prob.smooth * c.T @ c, np.eye(prob.dim))
+
+
+def _solve_daqp(prob: _Problem, guess: np.ndarray, maxiter: int, trust: float = 0.25):
+    """A small SQP from ``guess`` (normalised waypoints, (K, n, 3)) on DAQP, as :func:`_solve`.
+
+    Each iteration a QP in the steps of the waypoints and the edges' max-norms
+    ``r``: the objective's exact model (linear in ``r``, quadratic in the
+    waypoints: :func:`_quadratic_hessian`; ``r`` a small proximal weight), the
+    linear rows of ``r`` exactly, the sampled margins below their cap
+    linearised, the stroke's bounds and a trust box of ``trust`` (normalised)
+    on the waypoints' steps. A step is accepted when it lowers the merit
+    ``objective + worst violation / (10 buffer)`` (a step may leave a sampled
+    margin short; the next QP's rows correct it); otherwise the box is halved.
+    It stops after ``maxiter`` QPs, at a step under 1e-6 (converged), or when
+    the box falls under 1e-4. An answer short of half the buffer at a sample
+    gives way to the last iterate that kept them all (the edges are certified
+    after, in any case).
+    """
+    eps = 1e-3
+    d0 = np.diff(np.concatenate([prob.z0[None], guess, prob.z1[None]]), axis=0)
+    x = np.concatenate([guess.ravel(), np.abs(d0).reshape(prob.k + 1, -1).max(axis=1)])
+    nz = prob.k * prob.dim
+    a, off = prob.linear(), prob.linear_offset()
+    hess = np.zeros((x.size, x.size))
+    hess[:nz, :nz] = _quadratic_hessian(prob)
+    hess[nz:, nz:] = 1e-6 * np.eye(prob.k + 1)  # r enters linearly: a proximal weight
+    hess[:nz, :nz] += 1e-8 * np.eye(nz)
+    lower = np.concatenate([np.full(nz, -1 + eps), np.zeros(prob.k + 1)])
+    upper = np.concatenate([np.full(nz, 1 - eps), np.full(prob.k + 1, 2.0)])
+    try:
+        m, jac = prob.margins(x, True)
+    except AssemblyError:
+        return None, False, False
+    viol, value, converged = max(0.0, -float(m.min())), prob.objective(x), False
+    weight = 1.0 / (10.0 * max(prob.buffer, 1e-6))  # the merit's price of a violation
+    feasible_x = x if viol <= 1e-9 else None
+    for _ in range(max(int(maxiter), 0)):
+        live = np.flatnonzero(np.any(jac != 0.0, axis=1))  # rows at the cap have no gradient
+        rows = np.concatenate([a, jac[live]])
+        box = np.concatenate([np.full(nz, trust), np.full(prob.k + 1, np.inf)])
+        lo = np.maximum(lower - x, -box)
+        hi = np.minimum(upper - x, box)
+        r_lo = np.concatenate([-(a @ x + off), -m[live]])
+        dx, _, flag, _ = daqp.solve(
+            hess, prob.objective_grad(x), rows, np.concatenate([hi, np.full(len(rows), 1e30)]),
+            np.concatenate([lo, r_lo]),
+        )  # fmt: skip
+        if flag < 1:  # no step within the box keeps the linearised rows
+            trust *= 0.5
+            if trust < 1e-4:
+                break
+            continue
+        dx = np.asarray(dx)
+        trial = x + dx
+        try:
+            m_t, jac_t = prob.margins(trial, True)
+        except AssemblyError:
+            trust *= 0.5
+            continue
+        viol_t, value_t = max(0.0, -float(m_t.min())), prob.objective(trial)
+        if value_t + weight * viol_t < value + weight * viol:  # the L-inf merit drops
+            x, m, jac, viol, value = trial, m_t, jac_t, viol_t, value_t
+            if viol <= 1e-9:
+                feasible_x = x
+            if np.abs(dx[:nz]).max() < 1e-6:
+                converged = True
+                break
+            if np.abs(dx[:nz]).max() >= 0.99 * trust:
+                trust = min(2 * trust, 0.5)
+        else:
+            trust *= 0.5
+            if trust < 1e-4:
+                converged = viol <= 1e-9
+                break
+    if viol > 0.5 * prob.buffer and feasible_x is not None:
+        x, viol = feasible_x, 0.0  # the last iterate that kept every sampled margin
+    x = np.clip(x, lower, upper)
+    return prob.split(x)[0], viol <= 1e-9, converged
+
+
+#: The waypoint optimisation's round solvers (``optimise_waypoints(solver=...)``).
+_SOLVERS = {"daqp": _solve_daqp, "slsqp": _solve}
+
+
 def _max_norm_length(waypoints: np.ndarray) -> float:
     """The polyline's length in the max-norm of actuator space (length unit)."""
     steps = np.abs(np.diff(waypoints, axis=0)).reshape(len(waypoints) - 1, -1)
@@ -485,7 +583,7 @@ class OptimisedWaypoints:
     length : float
         Its max-norm length (length unit).
     rounds : int
-        SLSQP runs made.
+        Solver runs made.
     history : list of str
         What each round gave.
     """
@@ -510,10 +608,11 @@ def optimise_waypoints(
     densify: bool = True,
     screen: float = 0.3,
     steps=(1.0, 0.5),
+    solver: str = "daqp",
 ) -> OptimisedWaypoints:
     r"""The waypoints of a certified polyline moved to a shorter, smoother one, edges certified.
 
-    Each round runs SLSQP (``maxiter`` iterations) on
+    Each round runs ``solver`` (``maxiter`` iterations: DAQP's SQP by default) on
 
     .. math::
         \min \sum_i r_i + \mu \sum_i \|d_i\|^2 + s \sum_i \|d_{i+1} - d_i\|^2, \quad
@@ -532,7 +631,7 @@ def optimise_waypoints(
     certified by the compiled continuous check with no buffer (the defaults
     of :func:`~vgt.motion.clearance.certify_segment`). A round whose full
     step fails doubles the samples of the next; the rounds stop when a full
-    step of a converged SLSQP is taken, when SLSQP's answer is no lower,
+    step of a converged run is taken, when the solver's answer is no lower,
     when the objective drops by under 0.1 % or the length reaches the
     straight move's (no polyline is shorter), or after ``rounds``.
 
@@ -546,9 +645,9 @@ def optimise_waypoints(
     buffer : float
         Margin kept at the samples (length unit, >= 0).
     maxiter : int
-        SLSQP iterations per round.
+        Iterations (QPs) per round.
     rounds : int
-        Largest number of SLSQP runs.
+        Largest number of solver runs.
     samples : int
         Sampled points per edge in the first round.
     smooth : float
@@ -560,6 +659,11 @@ def optimise_waypoints(
         feasible set; pairs farther are not measured).
     steps : sequence of float
         The step fractions tried in turn, in (0, 1].
+    solver : {"daqp", "slsqp"}
+        Each round's optimiser: a small SQP whose QPs DAQP solves
+        (:func:`_solve_daqp`: the objective's exact quadratic model, the
+        sampled margins below the cap linearised, a trust box; ``maxiter`` QPs),
+        or scipy's SLSQP (``maxiter`` iterations).
 
     Returns
     -------
@@ -571,6 +675,8 @@ def optimise_waypoints(
         raise InputError("waypoints", np.shape(waypoints), "expected shape (K + 2, n, 3), K >= 1")
     if not (np.isfinite(smooth) and smooth >= 0):
         raise InputError("smooth", smooth, "must be a finite number >= 0")
+    if solver not in _SOLVERS:
+        raise InputError("solver", solver, f"expected one of {sorted(_SOLVERS)}")
     wp = given
     if densify:
         wp = np.empty((2 * len(given) - 1, *given.shape[1:]))
@@ -589,7 +695,7 @@ def optimise_waypoints(
         runs += 1
         prob = _Problem(scene, z0, z1, k, samples, buffer, mid, half, screen * scene.module.batten,
                         model, smooth)  # fmt: skip
-        z, feasible, converged = _solve(prob, (wp[1:-1] - mid) / half, int(maxiter))
+        z, feasible, converged = _SOLVERS[solver](prob, (wp[1:-1] - mid) / half, int(maxiter))
         if z is None:
             history.append(f"waypoint optimisation round {runs}: a trial does not assemble")
             break
@@ -614,13 +720,13 @@ def optimise_waypoints(
                 break
         history.append(
             f"waypoint optimisation round {runs} ({k} waypoints, {samples} samples an edge, "
-            f"SLSQP {'converged' if converged else 'stopped'}, "
+            f"{solver} {'converged' if converged else 'stopped'}, "
             f"{'feasible' if feasible else 'infeasible'}): " + "; ".join(failed)
             + ("; " if failed else "") + ("no certified lower step" if taken is None else
                f"step {taken[0]:.3g}, max-norm length {_max_norm_length(wp):.4g} -> "
                f"{_max_norm_length(taken[1]):.4g}")
         )  # fmt: skip
-        if taken is None and not failed:  # SLSQP's answer is no lower: a local optimum
+        if taken is None and not failed:  # the answer is no lower: a local optimum
             break
         if taken is None or taken[0] < 1.0:
             samples *= 2  # the samples missed a dip between them: more, from the step taken
