@@ -134,6 +134,7 @@ def _time_spline(spline: ActuatorSpline, lim: MotionLimits) -> PathTiming:
     return time_path(
         spline.flat, spline.length, np.full(d, lim.max_velocity),
         np.full(d, lim.max_acceleration), np.full(d, lim.max_jerk), knots=spline.knots,
+        pieces=spline.pieces,
     )  # fmt: skip
 
 
