@@ -34,12 +34,13 @@ motion that does not stop is about that length over the velocity limit),
 by halving steps, each move kept only with both new edges certified.
 
 *Capped margins with their Jacobians, batched* (:func:`capped_margin_jacobians`):
-per configuration the chain model's values pass (``vgt.kernels.chain_point``,
-its cdef core: forward kinematics from the symmetric start, the member x
-obstacle pairs screened within the cap) and, where a pair is within it, its
-rates pass (the pairs' exact Jacobian rows); per obstacle the closest pair's
-value and row: the waypoint optimisation's constraints at all its samples in
-one call.
+per configuration the chain model's passes on the cdef cores (as
+``vgt.kernels.chain_point``'s values and rates: the chain state from the
+symmetric start, the member x obstacle pairs screened within the cap by
+``clearance``, and, where a pair is within it, the modules' derivatives, the
+frame rates and the pairs' exact Jacobian rows of ``chain_terms``), in
+scratch arrays allocated once; per obstacle the closest pair's value and
+row: the waypoint optimisation's constraints at all its samples in one call.
 """
 
 import numpy as np
@@ -50,9 +51,16 @@ from libc.stdlib cimport free, malloc, realloc
 from libc.string cimport memcpy, memmove
 from posix.time cimport CLOCK_MONOTONIC, clock_gettime, timespec
 
-from .chain_point cimport _point_rates, _point_values
+from .chain_terms cimport _frame_rates, _pair_rows
+from .clearance cimport _screen_pairs
 from .distance cimport _check_packed, _check_rows, _segment
-from .kinematics cimport _chain_fk_one, _chain_joints_one, _check_p
+from .kinematics cimport (
+    _chain_derivatives_core,
+    _chain_fk_one,
+    _chain_joints_one,
+    _chain_state_core,
+    _check_p,
+)
 from .self_clearance cimport _self_minimum
 
 #: Reasons of :meth:`Checker.certify` (as ``SegmentCertificate.reason``).
@@ -1076,15 +1084,20 @@ def capped_margin_jacobians(tuple model, const double[:, ::1] act, double need, 
         rows of ``out`` and ``grad`` are left at ``cap`` and zero): the caller
         decides them (continuation).
     """
-    cdef Py_ssize_t k = act.shape[0], d = act.shape[1], b, c, e, o, r
-    cdef double within = need + rho + cap, v
-    cdef const int64_t[:, ::1] pairs
-    cdef const double[::1] clear
-    cdef const double[:, ::1] rows
+    cdef Py_ssize_t k = act.shape[0], d = act.shape[1], n = d // 3, b, c, e, o, r, nb, cap_rows, v_i
+    cdef double within = need + rho + cap, v, residual = 0.0
+    cdef bint with_grad = grad is not None, ok
+    cdef const double[::1] p = model[0]
+    cdef const int64_t[:, ::1] members = model[1]
+    cdef const int64_t[::1] member_module = model[2]
+    cdef const int64_t[::1] kinds = model[3]
+    cdef const double[:, ::1] params = model[4]
+    cdef const double[:, ::1] ob_centre = model[5]
+    cdef const double[::1] ob_radius = model[6]
+    cdef const int64_t[::1] level = model[7]
+    cdef const int64_t[::1] local = model[8]
     cdef double[:, :, ::1] g
-    cdef bint with_grad = grad is not None
-    kinds = model[3]
-    b = len(kinds)
+    b = kinds.shape[0]
     if out.shape[0] != k or out.shape[1] != b:
         raise ValueError(f"out: expected shape ({k}, {b})")
     if d % 3 or d == 0:
@@ -1095,30 +1108,72 @@ def capped_margin_jacobians(tuple model, const double[:, ::1] act, double need, 
             raise ValueError(f"grad: expected shape ({k}, {b}, {d})")
         g[:, :, :] = 0.0
     out[:, :] = cap
-    no_self = model[:10] + (None,)
-    x_a = np.asarray(act)
-    theta0 = np.empty((d // 3, 3))
+    cap_rows = b * members.shape[0]
+    # scratch, once for every configuration (the shapes of chain_point's values and rates)
+    cdef double[:, ::1] theta = np.empty((n, 3))
+    cdef double[:, ::1] theta0 = np.zeros((n, 3))  # unused: the symmetric start
+    cdef double[:, ::1] nodes = np.empty((n, 3))
+    cdef double[:, :, ::1] rots = np.empty((n, 3, 3))
+    cdef double[:, :, ::1] parent = np.empty((n, 3, 3))
+    cdef double[:, ::1] points = np.empty((9 * n + 3, 3))
+    cdef int64_t[:, ::1] pairs = np.empty((cap_rows, 2), dtype=np.int64)
+    cdef double[::1] dist = np.empty(cap_rows)
+    cdef double[:, ::1] ga = np.empty((cap_rows, 3))
+    cdef double[:, ::1] gb = np.empty((cap_rows, 3))
+    cdef double[:, :, ::1] dtop = np.empty((n, 3, 3))
+    cdef double[:, :, ::1] om = np.empty((n, 3, 3))
+    cdef double[:, :, :, ::1] dg = np.empty((n, 3, 3, 3))
+    cdef double[:, :, :, ::1] dh = np.empty((n, 3, 3, 3))
+    cdef double[:, :, ::1] w_pos = np.empty((n, 3, 3))
+    cdef double[:, :, ::1] w_rot = np.empty((n, 3, 3))
+    cdef int64_t[::1] best = np.empty(b, dtype=np.int64)
+    cdef int64_t[::1] ia = np.empty(b, dtype=np.int64)
+    cdef int64_t[::1] ib = np.empty(b, dtype=np.int64)
+    cdef int64_t[::1] which = np.empty(b, dtype=np.int64)
+    cdef double[:, ::1] sga = np.empty((b, 3))
+    cdef double[:, ::1] sgb = np.empty((b, 3))
+    cdef double[:, ::1] rows = np.empty((b, d))
     failed = []
     for c in range(k):
-        ok, _, values = _point_values(x_a[c], theta0, True, no_self, within, rho)
+        with nogil:
+            ok = _chain_state_core(&p[0], &act[c, 0], &theta0[0, 0], True, n, &theta[0, 0],
+                                   &nodes[0, 0], &rots[0, 0, 0], &parent[0, 0, 0],
+                                   &points[0, 0], &residual)
         if not ok:
             failed.append(c)
             continue
-        pairs = values[8]
-        clear = values[9]
-        r = pairs.shape[0]
+        r = _screen_pairs(points, members, member_module, nodes, kinds, params, ob_centre,
+                          ob_radius, within, pairs, dist, ga, gb)
         if r == 0:
             continue
-        best = [-1] * b
-        for e in range(r):
-            o = pairs[e, 0]
-            v = clear[e] - need
-            if v < out[c, o]:
-                out[c, o] = v
-                best[o] = e
-        if with_grad:
-            rows = _point_rates(values, no_self)[9]
+        with nogil:
             for o in range(b):
-                if best[o] >= 0:
-                    g[c, o, :] = rows[best[o]]
+                best[o] = -1
+            for e in range(r):
+                o = pairs[e, 0]
+                v = dist[e] - rho - need
+                if v < out[c, o]:
+                    out[c, o] = v
+                    best[o] = e
+            if with_grad:
+                nb = 0
+                for o in range(b):
+                    e = best[o]
+                    if e >= 0:
+                        which[nb] = o
+                        ia[nb] = members[pairs[e, 1], 0]
+                        ib[nb] = members[pairs[e, 1], 1]
+                        for v_i in range(3):
+                            sga[nb, v_i] = ga[e, v_i]
+                            sgb[nb, v_i] = gb[e, v_i]
+                        nb += 1
+                if nb > 0:
+                    _chain_derivatives_core(&p[0], &act[c, 0], &theta[0, 0], n, &dtop[0, 0, 0],
+                                            &om[0, 0, 0], &dg[0, 0, 0, 0], &dh[0, 0, 0, 0])
+                    _frame_rates(parent, dtop, om, w_pos, w_rot)
+                    _pair_rows(points, ia[:nb], sga[:nb], ib[:nb], sgb[:nb], nodes, parent,
+                               w_pos, w_rot, dg, dh, level, local, rows[:nb])
+                    for e in range(nb):
+                        for v_i in range(d):
+                            g[c, which[e], v_i] = rows[e, v_i]
     return np.array(failed, dtype=np.int64)
