@@ -146,6 +146,7 @@ def find_detour(
     per_length: float = 0.0,
     polish: int = 10,
     solver: str = "daqp",
+    lazy: bool = True,
     stage=None,
 ) -> PathResult:
     """A certified polyline ``start -> goal``: the straight move if it is clear, else a detour.
@@ -203,6 +204,11 @@ def find_detour(
         shorter, is scored first.
     solver : {"daqp", "slsqp"}
         The waypoint optimisation's solver (:func:`optimise_waypoints`).
+    lazy : bool
+        With a ``score``: the first seed is searched alone, its detour
+        optimised when over ``good_enough`` and scored; when that scores
+        within ``accept`` it is the result (one search); otherwise the other
+        seeds are searched and every candidate competes as above.
     stage : callable, optional
         ``stage(name)`` returns a context manager that times a stage; the
         edge certificates are timed as ``"certify"``, the waypoint
@@ -239,7 +245,10 @@ def find_detour(
     history, best, attempts = [f"straight move: {cert.reason}"], None, 0
     seconds = dict.fromkeys(KERNEL_STAGES, 0.0)
     found = []  # (max-norm length, seed, waypoints, certificates)
-    for k in range(max(1, int(tries))):
+
+    def search(k: int) -> None:
+        """Seed ``seed + k``'s detour, certified without the buffer, into ``found``."""
+        nonlocal attempts
         attempts += 1
         status, wp, info = checker.plan(
             np.ascontiguousarray(start), np.ascontiguousarray(goal), int(seed) + k,
@@ -253,12 +262,12 @@ def find_detour(
             why = "an end has less margin than the buffer" if status == kdetour.PLAN_BAD_END else (
                 f"RRT-Connect met no connection in {info['nodes']} nodes")  # fmt: skip
             history.append(f"seed {int(seed) + k}: {why}")
-            continue
+            return
         with timed("certify"):
             certs = [edge_certificate(checker, a, b) for a, b in itertools.pairwise(wp)]
         if not all(c.certified for c in certs):
             history.append(f"seed {int(seed) + k}: an edge fails the check without the buffer")
-            continue
+            return
         length = _max_norm_length(wp)
         history.append(
             f"seed {int(seed) + k}: {len(wp) - 2} waypoint(s) from {info['rrt_vertices']} "
@@ -266,10 +275,7 @@ def find_detour(
             f"length {length:.4g}"
         )
         found.append((length, int(seed) + k, wp, certs))
-    # the waypoint optimisation from the shortest, when it is longer than ``good_enough``
-    # straight moves; the candidates are then scored (``score``: a fit and a timing each)
-    # shortest first until one scores finite: the chosen path is timed once
-    found.sort(key=lambda f: (f[0], f[1]))
+
     reach = float(np.abs(goal - start).max())
 
     def optimised(length, k, wp):
@@ -282,11 +288,38 @@ def find_detour(
         return (opt.length, k, opt.waypoints, opt.certificates) if opt.certificates else None
 
     polish = int(polish)
-    tried = polish <= 0 or not found
-    if not tried and found[0][0] > good_enough * reach:
-        tried, better = True, optimised(*found[0][:3])
+    search(0)
+    done = None  # the seed detour the lazy first step already optimised (or scored)
+    if lazy and found and score is not None and int(tries) > 1:
+        # the first seed alone: its detour (optimised when long) taken if it scores within
+        # ``accept``; otherwise the other seeds are searched and every candidate competes
+        done = cand = found[0]
+        if polish > 0 and cand[0] > good_enough * reach:
+            better = optimised(*cand[:3])
+            if better is not None:
+                cand = better
+        value = float(score(cand[2]))
+        history.append(f"seed {cand[1]} first: max-norm length {cand[0]:.4g}, score {value:.4g}")
+        if value <= accept:
+            wp, certs = cand[2], cand[3]
+            msg = (
+                f"the straight move collides; a detour over {len(wp) - 2} waypoint(s) (score "
+                f"{value:.4g}) passes the continuous check ({attempts} compiled search)"
+            )
+            return PathResult(wp, certs, True, "waypoints", msg, attempts, history, seconds)
+    for k in range(1, max(1, int(tries))):
+        search(k)
+    seeds = sorted(found, key=lambda f: (f[0], f[1]))  # the searches' own detours
+    found = list(seeds) if done is None or cand is done else [cand, *seeds]
+    # the waypoint optimisation from the shortest seed detour, when it is longer than
+    # ``good_enough`` straight moves (and not optimised already); the candidates are then
+    # scored (``score``: a fit and a timing each) shortest first until one scores finite
+    tried = polish <= 0 or not seeds or seeds[0] is done
+    if not tried and seeds[0][0] > good_enough * reach:
+        tried, better = True, optimised(*seeds[0][:3])
         if better is not None:
-            found.insert(0, better)
+            found.append(better)
+    found.sort(key=lambda f: (f[0], f[1]))
     scored = 0
     for length, k, wp, certs in found:
         if best is not None and length * per_length >= best[0]:
