@@ -80,14 +80,14 @@ Modules:
 - ``vgt.kernels.motion``: motion planning's time-optimal path
   parameterisation (TOPP-RA: controllable sets by exact Fourier-Motzkin
   projection of each stage's polygon, then the greedy forward pass) and the
-  detour planners' capped margins of many configurations in one call (on
-  the cdef cores of ``kinematics`` and ``distance``) (used by
-  ``vgt.motion.path_timing`` and ``vgt.motion.margin_jacobian``);
+  dense rate check of a timed path (used by ``vgt.motion.path_timing``);
 - ``vgt.kernels.detour``: the detour search: a configuration's margin to the
   obstacles and to itself, the continuous certificate of a straight move in
-  actuator space, and RRT-Connect with shortcuts and pulls on them (on the
-  cdef cores of ``kinematics``, ``distance`` and ``self_clearance``) (used by
-  ``vgt.motion.detour``).
+  actuator space, RRT-Connect with shortcuts and pulls on them, and the
+  capped margins with their Jacobians at many configurations (on the cdef
+  cores of ``kinematics``, ``distance``, ``self_clearance``, ``clearance``
+  and ``chain_terms``) (used by ``vgt.motion.detour`` and
+  ``vgt.motion.margin_jacobian``).
 """
 
 import importlib
