@@ -308,3 +308,47 @@ def test_qp_step_is_none_when_piqp_does_not_report_solved(monkeypatch):
     assert _qp(*args) is not None
     monkeypatch.setattr(piqp, "DenseSolver", CappedSolver)
     assert _qp(*args) is None
+
+
+@pytest.mark.parametrize("n_bound", [1, 4, 9])
+def test_convexify_keeps_the_step_off_the_bounds(n_bound):
+    """Curvature negative only along variables on a bound: no identity shift, the same step.
+
+    ``h`` is definite on the null space of the tip rows and the bound variables'
+    unit rows, not on the tip rows' alone. The equality QP with the bound
+    variables held (``A d = -c``, ``d_B = 0``) has the same solution with the
+    convexified Hessian as with ``h`` itself, solved here on ``h`` by a null-space
+    basis (scipy) - the step an identity shift would damp.
+    """
+    from scipy.linalg import null_space
+
+    rng = np.random.default_rng(n_bound)
+    n = 15
+    for _ in range(20):
+        rows = rng.normal(size=(3, n))
+        y = rng.uniform(0.1, 0.9, size=n)
+        bound = rng.choice(n, size=n_bound, replace=False)
+        y[bound] = rng.choice([0.0, 1.0], size=n_bound)
+        e = np.zeros((n_bound, n))
+        e[np.arange(n_bound), bound] = 1.0
+        held = np.vstack([rows, e])
+        z = null_space(held)
+        a = rng.normal(size=(n, n))
+        h = a @ a.T / n + 0.1 * np.eye(n) - 50.0 * (e.T @ e)  # negative along the bounds
+        assert np.linalg.eigvalsh(z.T @ h @ z).min() > 0
+        assert np.linalg.eigvalsh(null_space(rows).T @ h @ null_space(rows)).min() < 0
+        out = _convexify(h, rows, y)
+        assert _factorises(out)
+        g, c = rng.normal(size=n), np.concatenate([rng.normal(size=3), np.zeros(n_bound)])
+        # the held QP's solution on h: d = d0 + Z w, d0 the least-norm particular solution
+        d0 = np.linalg.lstsq(held, -c, rcond=None)[0]
+        w = np.linalg.solve(z.T @ h @ z, -z.T @ (g + h @ d0))
+        want = d0 + z @ w
+        kkt = np.block([[out, held.T], [held, np.zeros((len(held), len(held)))]])
+        got = np.linalg.solve(kkt, np.concatenate([-g, -c]))[:n]
+        np.testing.assert_allclose(got, want, atol=1e-8 * max(1.0, np.abs(want).max()))
+        # without the bound information the Hessian takes an identity shift (another step)
+        shifted = _convexify(h, rows)
+        kkt[:n, :n] = shifted
+        other = np.linalg.solve(kkt, np.concatenate([-g, -c]))[:n]
+        assert np.abs(other - want).max() > 1e-6 * max(1.0, np.abs(want).max())

@@ -145,6 +145,27 @@ def test_convexify_is_the_numpy_one(nv):
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
 
 
+@pytest.mark.parametrize("nv", [12, 30, 60])
+def test_convexify_with_bounds_is_the_numpy_one(nv):
+    """The kernel's bound candidates (``at_bound``) against the numpy reference's."""
+    rng = np.random.default_rng(nv + 1)
+    seen = 0
+    for _ in range(30):
+        rows = rng.normal(size=(int(rng.integers(0, 5)), nv))
+        y = rng.uniform(0.0, 1.0, size=nv)
+        on = rng.choice(nv, size=int(rng.integers(0, nv // 2)), replace=False)
+        y[on] = rng.choice([0.0, 1.0], size=len(on))
+        mask = sqp_terms.at_bound(y)
+        np.testing.assert_array_equal(mask, np.isin(np.arange(nv), on).astype(float))
+        a = rng.normal(size=(nv, nv))
+        h = a @ a.T / nv + 0.1 * np.eye(nv) - 10.0 ** rng.uniform(-1.0, 2.0) * np.diag(mask)
+        got = sqp_terms.convexify(h, np.ascontiguousarray(rows), mask)
+        want = _reference_convexify(h, rows, y)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-13 * np.abs(want).max())
+        seen += bool(len(on)) and not np.allclose(np.diag(want - h), np.diag(want - h)[0])
+    assert seen > 5  # the bound candidates were taken
+
+
 def test_pair_weights_are_the_numpy_ones():
     prob, rng = _problem(7, "motion", "none")
     pts = [_point(prob, rng) for _ in range(12)]

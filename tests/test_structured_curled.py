@@ -40,6 +40,26 @@ def test_curled_helices_are_planned_by_the_exact_solve_from_the_start(n, bend, t
     assert res.diagnostics["strategy"] in ("exact from start", "exact continued from start")
 
 
+@pytest.mark.parametrize("n, bend", [(15, 0.89), (16, 0.85)])
+def test_curls_at_the_stroke_limits_are_planned_without_the_fallback(n, bend):
+    """Plane curls: the answer has about half its actuators at a stroke limit.
+
+    Before the bound variables' rows in the convexification the exact phase's
+    Hessian took an identity shift there (indefinite only along the bound
+    variables), converged linearly, stalled, and SLSQP answered.
+    """
+    sc = _scene(n, member_radius=5.0, self_clearance=20.0)
+    witness = _curled(sc, bend)
+    target = _oracle_tip(sc, witness)
+    res = vgt.plan(sc, target)
+    _assert_clear_plan(sc, target, res)
+    assert res.diagnostics["planner"] == "structured" and not res.diagnostics.get("fallback")
+    g = sc.module
+    act = np.asarray(res.actuators)
+    at_limit = np.isclose(act, g.actuator_min) | np.isclose(act, g.actuator_max)
+    assert at_limit.sum() >= n  # the case the rows are for
+
+
 def _reach_end(prob: StructuredProblem, act: np.ndarray, target: np.ndarray):
     r = SimpleNamespace(point=prob.evaluate(act.ravel()))
     return search._reach_summary(prob, r, target)  # type: ignore[arg-type]

@@ -14,7 +14,8 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   trial point (values only);
 - :func:`kkt_residual`: the KKT residual with given multipliers;
 - :func:`convexify`: the QP Hessian made positive definite (candidates
-  ``h``, ``h + 10^k s A^T A``, then ``+ tau I``) with a Cholesky test
+  ``h``, ``h + 10^k s A^T A``, the same with the unit rows of the variables
+  on a bound (:func:`at_bound`) added to ``A``, then ``+ tau I``) with a Cholesky test
   (LAPACK ``dpotrf``);
 - :func:`pair_weights`: the previous QP's multipliers matched to the pairs
   measured now; :func:`elastic_active`: whether those multipliers are the
@@ -58,7 +59,7 @@ from libc.float cimport DBL_EPSILON
 from libc.math cimport fabs, isfinite
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
-from libc.string cimport memcpy
+from libc.string cimport memcpy, memset
 from scipy.linalg.cython_blas cimport dgemm
 from scipy.linalg.cython_lapack cimport dgelsd, dpotrf
 
@@ -74,6 +75,7 @@ from .clearance cimport _clearance_world, _self_world
 from .dual_qp cimport _solve as _dual_solve
 
 __all__ = [
+    "BOUND_TOL",
     "ELASTIC_ACTIVE",
     "ELASTIC_PENALTY",
     "SEARCH_ACCEPTED",
@@ -81,6 +83,7 @@ __all__ = [
     "SEARCH_FALLBACK",
     "UNCHANGEABLE_ROW",
     "active_rows",
+    "at_bound",
     "convexify",
     "dense_qp",
     "dense_step",
@@ -748,11 +751,38 @@ cdef bint _factorises(const double[:, ::1] m, double* work) noexcept nogil:
     return info == 0
 
 
+#: Scaled distance from a bound below which :func:`convexify` counts a variable on it
+#: (``vgt.planning.physical.problem.BOUND_ACTIVE_TOL``: the iterates are clipped into the box).
+BOUND_TOL = 1e-9
+cdef double _BOUND_TOL = 1e-9
+
+
+cdef Py_ssize_t _at_bound(const double[::1] y, double[::1] out) noexcept nogil:
+    """``out[i] = 1`` where ``y[i]`` is on a bound of ``[0, 1]`` (:data:`BOUND_TOL`), else 0.
+
+    Returns how many are.
+    """
+    cdef Py_ssize_t i, count = 0
+    for i in range(y.shape[0]):
+        out[i] = 1.0 if (y[i] <= _BOUND_TOL or y[i] >= 1.0 - _BOUND_TOL) else 0.0
+        count += <Py_ssize_t>out[i]
+    return count
+
+
+def at_bound(y):
+    """The variables on a bound of the scaled box (nv,): 1.0 there, else 0.0 (:func:`convexify`)."""
+    cdef const double[::1] vy = _v1(y)
+    out = np.empty(vy.shape[0])
+    _at_bound(vy, out)
+    return out
+
+
 cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
-                    double[:, ::1] cand) except -1 nogil:
-    """:func:`convexify` into ``cand`` (nv, nv)."""
+                    const double[::1] bound, double[:, ::1] cand) except -1 nogil:
+    """:func:`convexify` into ``cand`` (nv, nv); ``bound`` (nv,) or empty."""
     cdef Py_ssize_t nv = h.shape[0], a, b, c, kk, j
     cdef int inv = <int>nv, im = <int>rows.shape[0]
+    cdef bint bounds = False
     cdef double scale = 1.0, f, tau, one = 1.0, zero = 0.0
     cdef char tn = b'n', tt = b't'
     cdef double* work = <double*>_alloc((2 * nv * nv + nv) * sizeof(double))
@@ -770,6 +800,22 @@ cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
         # rows.T @ rows as one BLAS call: (n, t) on the row-major buffers
         dgemm(&tn, &tt, &inv, &inv, &im, &one, <double*>&rows[0, 0], &inv,
               <double*>&rows[0, 0], &inv, &zero, ata, &inv)
+    else:
+        memset(ata, 0, nv * nv * sizeof(double))
+    if rows.shape[0]:
+        for kk in range(1, 7):
+            f = (10.0 ** (kk - 1)) * scale
+            for a in range(nv):
+                for b in range(nv):
+                    cand[a, b] = h[a, b] + f * ata[a * nv + b]
+            if _factorises(cand, work):
+                free(work)
+                return 0
+    for c in range(bound.shape[0]):
+        if bound[c] != 0.0:
+            bounds = True
+            ata[c * nv + c] += 1.0  # the unit row of a variable on its bound
+    if bounds:
         for kk in range(1, 7):
             f = (10.0 ** (kk - 1)) * scale
             for a in range(nv):
@@ -794,17 +840,25 @@ cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
     return 0
 
 
-def convexify(h, rows):
+def convexify(h, rows, bound=None):
     """A positive definite QP Hessian from ``h`` (nv, nv) and the rows ``A`` (m, nv).
 
-    The first of ``h``, ``h + 10^(k-1) s A^T A`` (k = 1..6, ``s = max(1, max |diag h|)``)
-    that factorises; else the last of those plus ``tau I``, ``tau = 1e-8 s 10^j``
+    The first of ``h``, ``h + 10^(k-1) s A^T A`` (k = 1..6, ``s = max(1, max |diag h|)``),
+    then, where ``bound`` (nv,), :func:`at_bound`) marks variables on a bound,
+    ``h + 10^(k-1) s (A^T A + E^T E)`` (k = 1..6, ``E`` their unit rows), that
+    factorises; else the last of those plus ``tau I``, ``tau = 1e-8 s 10^j``
     (j = 0..19, the first that factorises, or j = 20). A new array.
+
+    The unit rows keep the QP's step where the Hessian is definite on the
+    variables off their bounds but not on the tip rows' whole null space (a
+    curled chain with half its actuators at a stroke limit): ``tau I`` there
+    damps every step, and the exact phase converges linearly.
     """
     cdef const double[:, ::1] vh = _v2(h)
     cdef const double[:, ::1] vr = _v2(rows)
+    cdef const double[::1] vb = _NO_BOUND if bound is None else _v1(bound)
     out = np.empty((vh.shape[0], vh.shape[0]))
-    _convexify(vh, vr, out)
+    _convexify(vh, vr, vb, out)
     return out
 
 
@@ -1395,6 +1449,7 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
 
 #: No members' ends (a model without self pairs).
 _NO_ENDS = np.zeros((0, 2), dtype=np.int64)
+_NO_BOUND = np.zeros(0)
 
 
 cdef const int64_t[:, ::1] _ends(object ends) except *:
@@ -1407,7 +1462,7 @@ cdef tuple _qp_hessian(tuple args):
     (h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard, ng,
      max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step, tip,
      tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
-     local, d2top, domega, ends) = args
+     local, d2top, domega, ends, y) = args
     cdef const double[:, ::1] vh = _v2(h)
     cdef const double[:, ::1] veq = _v2(j_eq)
     cdef const double[:, ::1] vin = _v2(j_in)
@@ -1441,14 +1496,19 @@ cdef tuple _qp_hessian(tuple args):
     if nv > max_convexify:
         return hess, rows, False
     out = np.empty((nv, nv))
-    _convexify(hess, rows, out)
+    if y is None:
+        _convexify(hess, rows, _NO_BOUND, out)
+    else:
+        bound = np.empty(nv)
+        _at_bound(_v1(y), bound)
+        _convexify(hess, rows, bound, out)
     return out, rows, True
 
 
 def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
                ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
                tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
-               d2h, level, local, d2top, domega, ends=None):
+               d2h, level, local, d2top, domega, ends=None, y=None):
     """The QP's Hessian (nv, nv) of the structured SQP in one call.
 
     ``h + width^2 * lagrangian_curvature(...)`` made positive definite
@@ -1459,7 +1519,8 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
     ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's :func:`linearisation`;
     ``lam_eq``, ``prev_pairs`` (p, 2) and ``lam_in`` the previous QP's
     multipliers and the pairs of its first rows; ``pairs`` .. ``domega`` the
-    point's arrays, as :func:`lagrangian_curvature` takes them.
+    point's arrays, as :func:`lagrangian_curvature` takes them; ``y`` (nv,)
+    the scaled point, whose variables on a bound :func:`convexify` takes.
 
     Returns ``(hessian, rows, convexified)``: above ``max_convexify``
     variables the Hessian is not convexified here (``convexified`` False)
@@ -1469,7 +1530,7 @@ def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
                         width_sq, hard, ng, max_convexify, pairs, members, points, pair_ga,
                         pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
                         nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
-                        domega, ends))
+                        domega, ends, y))
 
 
 # ---------------------------------------------------------------- an iteration (fused)
@@ -1576,6 +1637,7 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
         max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
         normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
         d2top, domega, None if len(model) < 11 or model[10] is None else model[10][0],
+        lin[6],
     ))
     return lin, hess, rows, convexified, lam_eq, cache, refreshed
 

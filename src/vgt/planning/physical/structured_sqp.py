@@ -19,7 +19,8 @@ so the multipliers and the KKT residual mean the same). Each iteration:
    multipliers (none where that QP's elastic slack was active: those
    multipliers are the slack's cost, ``vgt.kernels.sqp_terms.ELASTIC_ACTIVE``).
    It is made positive definite (:func:`sqp_terms.convexify`: along the
-   active rows, then by a multiple of the identity) until a Cholesky
+   active rows, then along those and the variables on a bound, then by a
+   multiple of the identity) until a Cholesky
    factorisation succeeds;
 3. a convex QP (a dual active-set method, ``vgt.kernels.dual_qp``, for
    small problems, PIQP's dense solver otherwise) with the linearised tip equality,
@@ -123,9 +124,24 @@ VIOLATION_FLOOR = 1e-4
 #: Module second derivatives are reused while no actuator moved more than this (stroke units).
 SECOND_REUSE = 0.02
 
-#: Iterations without halving the best feasible iterate's KKT residual after which a
-#: solve stops (and returns that iterate).
+#: Iterations without progress, once some iterate is feasible (:data:`FEASIBLE`), after
+#: which a solve stops: neither halving the best feasible iterate's KKT residual nor
+#: lowering the least objective of the nearly feasible ones (:data:`NEARLY_FEASIBLE`) by
+#: :data:`STALL_PROGRESS` (relative). It then returns the nearly feasible iterate of the
+#: least objective (the search polishes its tip and checks it); a solve with no feasible
+#: iterate returns its last.
 STALL = 6
+
+#: Relative decrease of the best nearly feasible objective that counts as progress.
+#: Measured: an exact phase on a curled 18-module target (tests/test_self_rows.py) cut
+#: its objective from 2.280 to 2.115 in 6 iterations whose violations were 1e-8 to 3e-5
+#: (none feasible to :data:`FEASIBLE`): counting them as stalled, it returned its first
+#: point and the search went on to a random start (57 iterations, against 22).
+STALL_PROGRESS = 1e-6
+
+#: Largest violation (units of the batten) of a nearly feasible iterate: one whose tip
+#: the search's polish moves onto the target (``structured_search._polish_tip``).
+NEARLY_FEASIBLE = 1e-6
 
 #: Largest scaled violation of a feasible iterate.
 FEASIBLE = 1e-9
@@ -525,7 +541,7 @@ def _positive_definite(m: np.ndarray) -> bool:
     return int(lapack.dpotrf(m, lower=1, clean=0)[1]) == 0
 
 
-def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def _convexify(h: np.ndarray, rows: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
     """:func:`_reference_convexify`, in one kernel call up to :data:`COMPILED_CONVEXIFY` variables.
 
     The Cholesky test of the kernel (:func:`sqp_terms.convexify`) is its own
@@ -534,27 +550,45 @@ def _convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
     the Python around it.
     """
     if len(h) > COMPILED_CONVEXIFY:
-        return _reference_convexify(h, rows)
+        return _reference_convexify(h, rows, y)
     return sqp_terms.convexify(
-        np.ascontiguousarray(h, dtype=float), np.ascontiguousarray(rows, dtype=float)
+        np.ascontiguousarray(h, dtype=float),
+        np.ascontiguousarray(rows, dtype=float),
+        None if y is None else sqp_terms.at_bound(np.ascontiguousarray(y, dtype=float)),
     )
 
 
-def _reference_convexify(h: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def _reference_convexify(
+    h: np.ndarray, rows: np.ndarray, y: np.ndarray | None = None
+) -> np.ndarray:
     """A positive definite QP Hessian from the Lagrangian's ``h``.
 
     First ``h + rho A^T A`` with ``A`` the tip rows and the active
     inequality rows (``rho`` in 0, 1, 10, ... times the scale): on the
     equality rows this leaves the QP's solution unchanged, and it makes the
     Hessian positive definite when its reduced part is (Finsler's lemma).
+    Then, with ``y`` (the scaled point) given, the same with the unit rows of
+    the variables on a bound (:func:`sqp_terms.at_bound`) added to ``A``: the
+    reduced Hessian on the variables off their bounds is what a step there
+    sees. Measured on the 15-module curl of tests/test_self_rows.py (23 of 45
+    actuators at a stroke limit): without them ``+ tau I`` (``tau`` about 12)
+    damped every step, and the exact phase converged linearly (KKT residual
+    times 0.93 per iteration, stalled after 37); with them it converges in 3.
     Only if that fails, ``+ tau I``.
     """
     scale = max(1.0, float(np.abs(np.diag(h)).max()))
     if _positive_definite(h):
         return h
     cand = h
+    ata = rows.T @ rows if len(rows) else np.zeros_like(h)
     if len(rows):
-        ata = rows.T @ rows
+        for k in range(1, 7):
+            cand = h + (10.0 ** (k - 1)) * scale * ata
+            if _positive_definite(cand):
+                return cand
+    bound = np.zeros(0) if y is None else sqp_terms.at_bound(np.ascontiguousarray(y, dtype=float))
+    if np.any(bound):
+        ata = ata + np.diag(bound)
         for k in range(1, 7):
             cand = h + (10.0 ** (k - 1)) * scale * ata
             if _positive_definite(cand):
@@ -726,6 +760,8 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
     lam_pairs = np.zeros((0, 2), dtype=np.int64)  # the pairs of lam_in's rows
     radius = trust if trust is not None else TRUST if phase == "reach" else EXACT_TRUST
     best, since = None, 0  # (kkt, point, multipliers) of the best feasible iterate
+    kept = None  # (objective, kkt, point, multipliers) of the best nearly feasible iterate
+    low = np.inf  # its objective when progress was last counted
     complete = prob.model.complete  # iterates may hold values only: results get their Jacobians
     cached = None  # the module second derivatives of the last pass that took them
     for it in range(max_iter):
@@ -750,16 +786,23 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
         lam_pairs = pt.pairs
         if phi is None:
             return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, True, it, "KKT residual met")
+        progress = False
+        if kkt.primal <= NEARLY_FEASIBLE and (kept is None or lin.f < kept[0]):
+            kept = (lin.f, kkt, pt, lam_eq, lam_in)
+            if low == np.inf or lin.f < low - STALL_PROGRESS * max(1.0, abs(low)):
+                low, progress = lin.f, True
         if kkt.primal <= FEASIBLE and (best is None or kkt.residual < 0.5 * best[0].residual):
-            best, since = (kkt, pt, lam_eq, lam_in), 0
+            best, progress = (kkt, pt, lam_eq, lam_in), True
+        if progress:
+            since = 0
         elif best is not None:
             since += 1
             if since >= STALL:
-                message = f"stalled: no better certificate in {STALL} iterations"
+                message = f"stalled: no progress in {STALL} iterations"
                 break
         pt = new
-    if best is not None:  # the feasible point with the best certificate
-        kkt, pt, lam_eq, lam_in = best
+    if best is not None and kept is not None:  # the nearly feasible iterate of least objective
+        kkt, pt, lam_eq, lam_in = kept[1:]
     lam_in = lam_in if len(lam_in) == len(pt.clearance) + prob.normal_hard else np.zeros(0)
     return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, False, it + 1, message)
 
@@ -811,7 +854,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
     if with_self:
         hess = _clipped_convexify(hess)
     elif not convexified:
-        hess = _reference_convexify(hess, rows)
+        hess = _reference_convexify(hess, rows, lin_terms[6])
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
 
 
@@ -852,7 +895,7 @@ def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cac
 
     def dense() -> np.ndarray:
         _, hess, hrows, convexified = sqp_terms.iteration_terms(*args)[:4]
-        return hess if convexified else _reference_convexify(hess, hrows)
+        return hess if convexified else _reference_convexify(hess, hrows, lin_terms[6])
 
     hess = lifted_qp.convexified(coo, diag, rows, prob.n, dense)
     return Linearisation(*lin_terms), hess, lam_eq_new, second if refreshed else cached
@@ -904,7 +947,8 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
         weights = np.zeros(len(pt.pairs))
     hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
     with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
-    return _convexify(lin.h + hc, sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal))
+    rows = sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal)
+    return _convexify(lin.h + hc, rows, lin.y)
 
 
 def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
