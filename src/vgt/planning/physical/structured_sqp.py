@@ -139,8 +139,9 @@ STALL = 6
 #: point and the search went on to a random start (57 iterations, against 22).
 STALL_PROGRESS = 1e-6
 
-#: Largest violation (units of the batten) of a nearly feasible iterate: one whose tip
-#: the search's polish moves onto the target (``structured_search._polish_tip``).
+#: Largest tip error (units of the batten) of a nearly feasible iterate, whose inequality
+#: rows are met to :data:`FEASIBLE`: the search's polish moves its tip onto the target
+#: (``structured_search._polish_tip``).
 NEARLY_FEASIBLE = 1e-6
 
 #: Largest scaled violation of a feasible iterate.
@@ -787,7 +788,8 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
         if phi is None:
             return SQPResult(pt.x, complete(pt), lam_eq, lam_in, kkt, True, it, "KKT residual met")
         progress = False
-        if kkt.primal <= NEARLY_FEASIBLE and (kept is None or lin.f < kept[0]):
+        near = kkt.primal <= NEARLY_FEASIBLE and not np.any(lin.c_in < -FEASIBLE)
+        if near and (kept is None or lin.f < kept[0]):
             kept = (lin.f, kkt, pt, lam_eq, lam_in)
             if low == np.inf or lin.f < low - STALL_PROGRESS * max(1.0, abs(low)):
                 low, progress = lin.f, True
