@@ -80,7 +80,9 @@ Modules:
 - ``vgt.kernels.motion``: motion planning's time-optimal path
   parameterisation (TOPP-RA: controllable sets by exact Fourier-Motzkin
   projection of each stage's polygon, then the greedy forward pass) and the
-  dense rate check of a timed path (used by ``vgt.motion.path_timing``);
+  dense rate check of a timed path (used by ``vgt.motion.path_timing``), and the
+  capped margins of many configurations in one call (used by
+  ``vgt.maps.forward``'s batch screen);
 - ``vgt.kernels.detour``: the detour search: a configuration's margin to the
   obstacles and to itself, the continuous certificate of a straight move in
   actuator space, RRT-Connect with shortcuts and pulls on them, and the

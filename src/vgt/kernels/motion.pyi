@@ -40,3 +40,14 @@ def cubic_rate_ratios(
     jmax: np.ndarray,
     out: np.ndarray,
 ) -> None: ...
+def capped_sample_margins(
+    p: np.ndarray,
+    act: np.ndarray,
+    ends: np.ndarray,
+    kinds: np.ndarray,
+    params: np.ndarray,
+    radius: float,
+    need: float,
+    cap: float,
+    out: np.ndarray,
+) -> tuple[int, int]: ...

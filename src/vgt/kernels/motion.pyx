@@ -33,6 +33,13 @@ rows and ``x_{i+1}`` in ``K_{i+1}``: the time-optimal profile.
 :func:`cubic_rate_ratios` for a piecewise cubic path, whose derivatives it
 evaluates itself): per sample, the largest velocity, acceleration and jerk
 over their limits, in one pass over the coordinates.
+
+*Capped margins of many configurations* (:func:`capped_sample_margins`): per
+configuration the chain's forward kinematics from the cold start, its
+joints, the signed distance of every given member to every obstacle (the
+cdef cores of ``kinematics`` and ``distance``), and per obstacle
+``min(min_e d - radius - need, cap)``: the values of the detour planners'
+sampled constraints in one call.
 """
 
 import numpy as np
@@ -41,6 +48,8 @@ from libc.math cimport INFINITY, fabs, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
+from .distance cimport _check_packed, _minima, _pair_clearances
+from .kinematics cimport _chain_fk_one, _chain_joints_one, _check_p
 
 cdef enum:
     _OK = 0
@@ -492,3 +501,75 @@ def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
             out[i, 2] = acc[2]
             out[i, 3] = acc[3]
     free(inv)
+
+
+def capped_sample_margins(const double[::1] p, const double[:, :, ::1] act,
+                          const int64_t[:, ::1] ends, const int64_t[::1] kinds,
+                          const double[:, ::1] params, double radius, double need, double cap,
+                          double[:, ::1] out):
+    """Per configuration and obstacle, ``min(least member clearance - need, cap)``.
+
+    Parameters
+    ----------
+    p : array, shape (PARAM_SIZE,)
+        The packed geometry (``vgt.kernels.kinematics``).
+    act : array, shape (k, n, 3)
+        Actuator lengths of ``k`` configurations.
+    ends : array of int64, shape (m, 2)
+        The members measured: rows into the ``9 n + 3`` joints.
+    kinds, params : arrays, shapes (b,) int64 and (b, PARAM_SIZE) float64
+        The packed obstacles (``vgt.kernels.distance``).
+    radius : float
+        The members' radius (length unit).
+    need : float
+        The required clearance, subtracted (length unit).
+    cap : float
+        The cap of every value (length unit).
+    out : array, shape (k, b)
+        Output.
+
+    Returns
+    -------
+    (int, int)
+        ``(-1, -1)``, or the first configuration that cannot be assembled and
+        its first such module (``out`` is then filled only before it).
+    """
+    cdef Py_ssize_t k = act.shape[0], n = act.shape[1], b = kinds.shape[0]
+    cdef Py_ssize_t m = ends.shape[0], npt, c, e, o, first = -1
+    cdef double residual, best
+    _check_p(p)
+    _check_packed(kinds, params)
+    if act.shape[2] != 3 or n < 1:
+        raise ValueError("act: expected shape (k, n, 3) with n >= 1")
+    if out.shape[0] != k or out.shape[1] != b:
+        raise ValueError(f"out: expected shape ({k}, {b})")
+    npt = 9 * n + 3
+    if ends.shape[1] != 2:
+        raise ValueError(f"ends: expected 2 columns, got {ends.shape[1]}")
+    for e in range(m):
+        if not (0 <= ends[e, 0] < npt and 0 <= ends[e, 1] < npt):
+            raise ValueError(f"ends: row {e} indexes outside the {npt} joints")
+    cdef double[:, ::1] theta = np.empty((n, 3))
+    cdef double[:, ::1] nodes = np.empty((n, 3))
+    cdef double[:, :, ::1] rots = np.empty((n, 3, 3))
+    cdef double[:, ::1] points = np.empty((npt, 3))
+    cdef double[:, :, ::1] parent = np.empty((n, 3, 3))
+    cdef unsigned char[::1] status = np.empty(n, dtype=np.uint8)
+    cdef double[:, ::1] clear = np.empty((b, m))
+    cdef double[::1] per_member = np.empty(m)
+    cdef double[::1] per_obstacle = np.empty(b)
+    with nogil:
+        for c in range(k):
+            first = _chain_fk_one(&p[0], &act[c, 0, 0], &act[c, 0, 0], True, n, &theta[0, 0],
+                                  &nodes[0, 0], &rots[0, 0, 0], &residual, &status[0])
+            if first >= 0:
+                break
+            _chain_joints_one(&p[0], &theta[0, 0], &nodes[0, 0], &rots[0, 0, 0], n,
+                              &points[0, 0], &parent[0, 0, 0])
+            _pair_clearances(points, ends, kinds, params, radius, clear)
+            best = _minima(clear, per_member, per_obstacle)[0]
+            for o in range(b):
+                out[c, o] = per_obstacle[o] - need if per_obstacle[o] - need < cap else cap
+    if first >= 0:
+        return c, first
+    return -1, -1
