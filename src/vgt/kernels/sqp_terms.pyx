@@ -1637,7 +1637,7 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
         max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
         normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
         d2top, domega, None if len(model) < 11 or model[10] is None else model[10][0],
-        lin[6],
+        lin[6] if exact else None,  # the bound rows in an exact phase only (its docstring)
     ))
     return lin, hess, rows, convexified, lam_eq, cache, refreshed
 

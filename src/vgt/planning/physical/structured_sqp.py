@@ -575,7 +575,10 @@ def _reference_convexify(
     actuators at a stroke limit): without them ``+ tau I`` (``tau`` about 12)
     damped every step, and the exact phase converged linearly (KKT residual
     times 0.93 per iteration, stalled after 37); with them it converges in 3.
-    Only if that fails, ``+ tau I``.
+    Only if that fails, ``+ tau I``. The bound rows are taken in an exact phase
+    only: a variable on a bound that its step would leave is damped by them,
+    and a reach run so damped (tests/test_kernels_sqp_fused.py, seed 14) ended
+    on "no acceptable step" with a KKT residual of 1.8e-5 instead of converging.
     """
     scale = max(1.0, float(np.abs(np.diag(h)).max()))
     if _positive_definite(h):
@@ -826,7 +829,8 @@ def _iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached
     lin = prob.linearise(pt, phase, goal, second)
     if first and phase == "exact":  # first-order estimate of the tip multipliers: least squares
         lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
-    return lin, _lagrangian_hessian(prob, pt, lin, second, lam_eq, last), lam_eq, cached
+    hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, last, phase == "exact")
+    return lin, hess, lam_eq, cached
 
 
 def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq,
@@ -856,7 +860,7 @@ def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, 
     if with_self:
         hess = _clipped_convexify(hess)
     elif not convexified:
-        hess = _reference_convexify(hess, rows, lin_terms[6])
+        hess = _reference_convexify(hess, rows, lin_terms[6] if exact else None)
     return Linearisation(*lin_terms), hess, lam_eq, second if refreshed else cached
 
 
@@ -897,7 +901,11 @@ def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cac
 
     def dense() -> np.ndarray:
         _, hess, hrows, convexified = sqp_terms.iteration_terms(*args)[:4]
-        return hess if convexified else _reference_convexify(hess, hrows, lin_terms[6])
+        return (
+            hess
+            if convexified
+            else _reference_convexify(hess, hrows, lin_terms[6] if exact else None)
+        )
 
     hess = lifted_qp.convexified(coo, diag, rows, prob.n, dense)
     return Linearisation(*lin_terms), hess, lam_eq_new, second if refreshed else cached
@@ -918,11 +926,14 @@ def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
     return cached[1], cached
 
 
-def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last):
+def _lagrangian_hessian(
+    prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last, bounds: bool = True
+):
     """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
 
     ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
-    whose clearance multipliers weight the pairs' curvature. Term by term
+    whose clearance multipliers weight the pairs' curvature; ``bounds``: the
+    convexification takes the variables on a bound (an exact phase). Term by term
     (the model's curvature, then the SQP's kernels): the reference of
     :func:`sqp_terms.qp_hessian`.
     """
@@ -950,7 +961,7 @@ def _lagrangian_hessian(prob, pt: ChainPoint, lin: Linearisation, second, lam_eq
     hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
     with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
     rows = sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal)
-    return _convexify(lin.h + hc, rows, lin.y)
+    return _convexify(lin.h + hc, rows, lin.y if bounds else None)
 
 
 def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
