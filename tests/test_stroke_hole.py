@@ -18,16 +18,15 @@ from vgt.module.pose import actuator_lengths, pose_from_angles
 from vgt.planning.physical import stroke_hole as sh
 from vgt.planning.physical.stroke_reach import stroke_reach_refusal
 
+from tests.support import numerics
+
 
 def stroke_chains(scene, rng, count):
     """Actuator lengths (count, n, 3) in the stroke; about 60 % of them within 1 of a limit."""
-    lo, hi = scene.module.actuator_min, scene.module.actuator_max
-    acts = rng.uniform(lo, hi, size=(count, scene.n_modules, 3))
-    edge = rng.random(acts.shape) < 0.6
-    near = np.where(
-        rng.random(acts.shape) < 0.5, lo + rng.random(acts.shape), hi - rng.random(acts.shape)
+    m = scene.module
+    return numerics.stroke_chains(
+        m.actuator_min, m.actuator_max, (count, scene.n_modules, 3), rng, 0.6
     )
-    return np.where(edge, near, acts)
 
 
 def in_stroke_angles(geom, rng, count):

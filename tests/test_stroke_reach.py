@@ -16,6 +16,8 @@ from vgt.module.pose import actuator_lengths, pose_from_angles
 from vgt.planning.physical import stroke_reach as sr
 from vgt.planning.physical.bounds import max_reach, reach_refusal
 
+from tests.support import numerics
+
 
 def scenes():
     paper = vgt.paper_example()
@@ -40,13 +42,10 @@ def test_formulas_match_the_pose_kernel(scene):
 
 def stroke_chains(scene, rng, count):
     """Actuator lengths (count, n, 3) in the stroke; about half of them within 1 of a limit."""
-    lo, hi = scene.module.actuator_min, scene.module.actuator_max
-    acts = rng.uniform(lo, hi, size=(count, scene.n_modules, 3))
-    edge = rng.random(acts.shape) < 0.5
-    near = np.where(
-        rng.random(acts.shape) < 0.5, lo + rng.random(acts.shape), hi - rng.random(acts.shape)
+    m = scene.module
+    return numerics.stroke_chains(
+        m.actuator_min, m.actuator_max, (count, scene.n_modules, 3), rng, 0.5
     )
-    return np.where(edge, near, acts)
 
 
 @pytest.mark.parametrize("scene", scenes(), ids=["paper", "wide stroke, n 5"])

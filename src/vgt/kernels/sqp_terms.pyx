@@ -777,13 +777,31 @@ def at_bound(y):
     return out
 
 
+cdef bint _augmented(const double[:, ::1] h, const double* ata, double scale,
+                     double[:, ::1] cand, double* work) noexcept nogil:
+    """Whether ``cand = h + rho ata`` factorises for some ``rho`` in 1, 10, ... 1e5 times ``scale``.
+
+    ``ata`` (nv, nv) row-major; ``cand`` holds the last candidate tried.
+    """
+    cdef Py_ssize_t nv = h.shape[0], a, b, kk
+    cdef double f
+    for kk in range(1, 7):
+        f = (10.0 ** (kk - 1)) * scale
+        for a in range(nv):
+            for b in range(nv):
+                cand[a, b] = h[a, b] + f * ata[a * nv + b]
+        if _factorises(cand, work):
+            return True
+    return False
+
+
 cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
                     const double[::1] bound, double[:, ::1] cand) except -1 nogil:
     """:func:`convexify` into ``cand`` (nv, nv); ``bound`` (nv,) or empty."""
-    cdef Py_ssize_t nv = h.shape[0], a, b, c, kk, j
+    cdef Py_ssize_t nv = h.shape[0], a, b, c, j
     cdef int inv = <int>nv, im = <int>rows.shape[0]
     cdef bint bounds = False
-    cdef double scale = 1.0, f, tau, one = 1.0, zero = 0.0
+    cdef double scale = 1.0, tau, one = 1.0, zero = 0.0
     cdef char tn = b'n', tt = b't'
     cdef double* work = <double*>_alloc((2 * nv * nv + nv) * sizeof(double))
     cdef double* ata = work + nv * nv
@@ -802,28 +820,16 @@ cdef int _convexify(const double[:, ::1] h, const double[:, ::1] rows,
               <double*>&rows[0, 0], &inv, &zero, ata, &inv)
     else:
         memset(ata, 0, nv * nv * sizeof(double))
-    if rows.shape[0]:
-        for kk in range(1, 7):
-            f = (10.0 ** (kk - 1)) * scale
-            for a in range(nv):
-                for b in range(nv):
-                    cand[a, b] = h[a, b] + f * ata[a * nv + b]
-            if _factorises(cand, work):
-                free(work)
-                return 0
+    if rows.shape[0] and _augmented(h, ata, scale, cand, work):
+        free(work)
+        return 0
     for c in range(bound.shape[0]):
         if bound[c] != 0.0:
             bounds = True
             ata[c * nv + c] += 1.0  # the unit row of a variable on its bound
-    if bounds:
-        for kk in range(1, 7):
-            f = (10.0 ** (kk - 1)) * scale
-            for a in range(nv):
-                for b in range(nv):
-                    cand[a, b] = h[a, b] + f * ata[a * nv + b]
-            if _factorises(cand, work):
-                free(work)
-                return 0
+    if bounds and _augmented(h, ata, scale, cand, work):
+        free(work)
+        return 0
     for c in range(nv):
         base[c] = cand[c, c]
     tau = 1e-8 * scale
