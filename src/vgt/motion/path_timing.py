@@ -167,9 +167,7 @@ def _rates(
 
     Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
     ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
-    which a wider window does not reduce; ``lo`` and ``hi``, the path
-    parameters ``tau`` before and after each sample, the stretch on which a
-    change of the velocity limit acts on that sample. ``pieces``: the path as
+    which a wider window does not reduce; ``t``, the sample times. ``pieces``: the path as
     a piecewise cubic (:func:`time_path`), evaluated in the kernel.
     """
     n = _samples(timing.duration, spacing)
@@ -191,18 +189,21 @@ def _rates(
         kmotion.rate_ratios(q1, q2, q3, c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios[sl])
     for k, key in enumerate(("v", "a", "j", "bends")):
         out[key] = ratios[:, k]
-    out["lo"] = timing.position(t - timing.tau)
-    out["hi"] = timing.position(t + timing.tau)
+    out["t"] = t
     return out
 
 
-def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, aim: float) -> None:
+def _lower_locally(
+    scale: np.ndarray, grid: np.ndarray, r: dict, timing: PathTiming, target: float, aim: float
+) -> None:
     """Lower the velocity limit's factor near every sample that needs it (in place).
 
     A sample whose velocity is over ``target`` needs ``aim target / ratio``; one
     whose bends' jerk is over half of ``target`` needs the cube root of
     ``0.5 target / ratio`` (that jerk grows as ``s'^3``). The factor applies
-    to the grid points in the sample's ``[lo, hi]``.
+    to the grid points in the sample's ``[lo, hi]``: the path parameters
+    ``tau`` before and after it, the stretch on which a change of the
+    velocity limit acts on that sample (evaluated at those samples only).
     """
     need = np.ones_like(r["v"])
     over = r["v"] > target
@@ -212,8 +213,9 @@ def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, 
     idx = np.flatnonzero(need < 1.0)
     if idx.size == 0:
         return
-    first = np.maximum(np.searchsorted(grid, r["lo"][idx]) - 1, 0)
-    stop = np.minimum(np.searchsorted(grid, r["hi"][idx]) + 1, grid.size)
+    t = r["t"][idx]
+    first = np.maximum(np.searchsorted(grid, timing.position(t - timing.tau)) - 1, 0)
+    stop = np.minimum(np.searchsorted(grid, timing.position(t + timing.tau)) + 1, grid.size)
     count = np.maximum(stop - first, 0)
     owner = np.repeat(np.arange(idx.size), count)  # sample of each covered grid entry
     at = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
@@ -293,7 +295,7 @@ def time_path(
             passed = max(peaks) <= target * (1.0 + 1e-9)
         if passed:
             return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
-        _lower_locally(vscale, grid, r, target, aim)
+        _lower_locally(vscale, grid, r, timing, target, aim)
         scale_a *= min(1.0, aim * target / peaks[1])
         over = r["j"] > target  # the window's own jerk, at least j - bends: widen it
         if over.any():
