@@ -28,7 +28,8 @@ path bends, so the result is checked on a dense time grid (at least 4000
 samples, step at most 1 ms) and, while any rate exceeds ``target`` times its
 limit, the limits given to TOPP-RA are lowered and ``tau`` is widened by the
 measured excess. While the limits are being adjusted the check's step is
-4 ms (the adjustments need the shape of the excess, not its last sample); a
+4 ms, at least 1000 samples (the adjustments need the shape of the excess,
+not its last sample); a
 timing that passes there is checked again at 1 ms, and only that check
 passes it. The velocity limit is lowered *locally*, on the stretch of
 path that each offending sample's window covers, so one sharp bend slows the
@@ -58,8 +59,11 @@ _COARSE = 4e-3  # s: the spacing of the check while the limits are being adjuste
 
 
 def _samples(duration: float, spacing: float) -> int:
-    """Intervals of the check grid of a timing: at least 4000, at most ``spacing`` long."""
-    return max(4000, int(np.ceil(duration / spacing)))
+    """Intervals of the check grid of a timing, each at most ``spacing`` long.
+
+    At least 4000 for the check that passes a timing (``_DENSE``), 1000 for the coarse one.
+    """
+    return max(4000 if spacing <= _DENSE else 1000, int(np.ceil(duration / spacing)))
 
 
 @dataclass(frozen=True)
