@@ -76,6 +76,42 @@ def test_margins_equal_the_oracles(chain3, chain5):
     assert (got < 0).any() or (np.asarray(want) >= 0).all()  # signs agree, both ways
 
 
+def test_margin_speeds_equal_the_oracles(chain3, chain5):
+    rng = np.random.default_rng(9)
+    for scene, start, goal in (chain3, chain5):
+        checker = compiled_checker(scene)
+        g = scene.module
+        s = rng.uniform(0, 1, 5)
+        q = start + s[:, None, None] * (goal - start) + rng.uniform(-25, 25, (5, *start.shape))
+        dq = rng.uniform(-1, 1, q.shape)
+        width = rng.uniform(1e-3, 2e-3, 5)
+        hi, lo = q + 0.5 * width[:, None, None] * dq, q - 0.5 * width[:, None, None] * dq
+        c = np.ascontiguousarray
+        m, v = checker.margin_speeds(c(q), c(hi), c(lo), width)
+        np.testing.assert_allclose(m, [oracle_margin(scene, x) for x in q], atol=1e-6)
+        for k in range(5):
+            a = solve_truss_chain(g.batten, g.longeron, g.joint_offset, hi[k]).members().segments
+            b = solve_truss_chain(g.batten, g.longeron, g.joint_offset, lo[k]).members().segments
+            want = np.linalg.norm((a - b) / width[k], axis=-1).max()
+            assert v[k] == pytest.approx(want, rel=1e-6)
+    with pytest.raises(ValueError, match="width"):
+        checker.margin_speeds(c(q), c(hi), c(lo), width[:2])
+
+
+def test_curve_certificate_on_the_checker_equals_the_numpy_one(chain3):
+    from vgt.motion.spline import ActuatorSpline
+
+    scene, start, goal = chain3
+    found = find_detour(scene, start, goal)
+    spline = ActuatorSpline(found.waypoints)
+    got = spline.certify(scene, checker=compiled_checker(scene))
+    want = spline.certify(scene)
+    assert got.reason == want.reason
+    np.testing.assert_allclose(got.s, want.s, rtol=0, atol=0)
+    np.testing.assert_allclose(got.sample_margin, want.sample_margin, atol=1e-9)
+    np.testing.assert_allclose(got.speed, want.speed, rtol=1e-9)
+
+
 def test_self_margin_of_a_curled_arm_equals_the_oracle():
     base = vgt.paper_example()
     paper = replace(base.paper, weights=float(base.paper.weights[0]))

@@ -371,8 +371,7 @@ cdef class Checker:
                      double* m, double* v) except -1:
         """``min(margin, cap)`` and the largest end-point speed at ``qa + s dq``; 1 if it does
         not assemble."""
-        cdef Py_ssize_t j, e, k, idx
-        cdef double d, x, best = 0.0
+        cdef Py_ssize_t j
         for j in range(self.dim):
             self.q[j] = qa[j] + s * dq[j]
         if self._margin(&self.q[0], cap, m):
@@ -389,16 +388,23 @@ cdef class Checker:
             self.q[j] = qa[j] + (s - h) * dq[j]
         if not self._joints(&self.q[0], self.lo_pts):
             return 1
+        v[0] = self._end_speed(2.0 * h)
+        return 0
+
+    cdef double _end_speed(self, double width) noexcept:
+        """The largest member end-point speed ``|hi - lo| / width`` of the joints in
+        ``self.hi_pts`` and ``self.lo_pts``, ``width`` apart in the path parameter."""
+        cdef Py_ssize_t e, k, j, idx
+        cdef double d, x, best = 0.0
         for e in range(self.ends.shape[0]):
             for k in range(2):
                 idx = self.ends[e, k]
                 d = 0.0
                 for j in range(3):
-                    x = (self.hi_pts[idx, j] - self.lo_pts[idx, j]) / (2.0 * h)
+                    x = (self.hi_pts[idx, j] - self.lo_pts[idx, j]) / width
                     d += x * x
                 best = d if d > best else best
-        v[0] = sqrt(best)
-        return 0
+        return sqrt(best)
 
     cdef bint _in_stroke(self, const double* q) noexcept:
         cdef Py_ssize_t j
@@ -506,6 +512,46 @@ cdef class Checker:
         for c in range(act.shape[0]):
             o[c] = np.nan if self._margin(&act[c, 0, 0], INFINITY, &m) else m
         return out
+
+    def margin_speeds(self, const double[:, :, ::1] act, const double[:, :, ::1] hi,
+                      const double[:, :, ::1] lo, const double[::1] width):
+        """Margins and largest member end-point speeds along a path, as :meth:`certify`'s.
+
+        Parameters
+        ----------
+        act : array, shape (k, n, 3)
+            Configurations (length unit) whose margins are measured.
+        hi, lo : array, shape (k, n, 3)
+            Configurations a little after and before each of ``act`` on the path.
+        width : array, shape (k,)
+            Their path-parameter distance (> 0).
+
+        Returns
+        -------
+        (array, array), shapes (k,)
+            The margin of each configuration (NaN where one does not assemble)
+            and ``max |P(hi) - P(lo)| / width`` over the member end points ``P``
+            (NaN where ``hi`` or ``lo`` does not assemble).
+        """
+        cdef Py_ssize_t c, k = act.shape[0]
+        cdef double m
+        for name, arr in (("act", act), ("hi", hi), ("lo", lo)):
+            if arr.shape[0] != k or arr.shape[1] != self.n or arr.shape[2] != 3:
+                raise ValueError(f"{name}: expected shape ({k}, {self.n}, 3)")
+        if width.shape[0] != k:
+            raise ValueError(f"width: expected {k} entries, got {width.shape[0]}")
+        margin, speed = np.empty(k), np.empty(k)
+        cdef double[::1] om = margin
+        cdef double[::1] ov = speed
+        for c in range(k):
+            om[c] = np.nan if self._margin(&act[c, 0, 0], INFINITY, &m) else m
+            self.speed_evaluations += 2
+            if (self._joints(&hi[c, 0, 0], self.hi_pts)
+                    and self._joints(&lo[c, 0, 0], self.lo_pts)):
+                ov[c] = self._end_speed(width[c])
+            else:
+                ov[c] = np.nan
+        return margin, speed
 
     def clearances(self, const double[:, :, ::1] act):
         """Obstacle clearance and self-clearance of each configuration (k, n, 3), exactly.

@@ -32,15 +32,21 @@ __all__ = ["certify_curve"]
 _FD_STEP = 1e-3  # actuator-space step (length unit) of the end-point speed differences
 
 
-def _evaluate(scene: Scene, curve: Callable, s: np.ndarray, h: float, s_end: float):
+def _evaluate(scene: Scene, curve: Callable, s: np.ndarray, h: float, s_end: float, checker=None):
     """Margin and largest member end-point speed ``|dP/ds|`` at parameters ``s`` (k,)."""
     lo = np.clip(s - h, 0.0, s_end)
     hi = np.clip(s + h, 0.0, s_end)
-    seg = member_segments(scene, curve(np.concatenate([s, hi, lo])))
     k = s.size
+    q = curve(np.concatenate([s, hi, lo]))
+    width = np.where(hi - lo > 0, hi - lo, 1.0)
+    if checker is not None:  # the compiled margins and speeds: the same numbers
+        c = np.ascontiguousarray
+        m, speed = checker.margin_speeds(c(q[:k]), c(q[k : 2 * k]), c(q[2 * k :]), width)
+        if not (np.isnan(m).any() or np.isnan(speed).any()):
+            return m, speed  # else one does not assemble: the model below raises, naming it
+    seg = member_segments(scene, q)
     m = segment_margins(scene, seg[:k])
-    width = np.where(hi - lo > 0, hi - lo, 1.0)[:, None, None, None]
-    vel = (seg[k : 2 * k] - seg[2 * k :]) / width
+    vel = (seg[k : 2 * k] - seg[2 * k :]) / width[:, None, None, None]
     speed = np.sqrt((vel * vel).sum(axis=-1)).max(axis=(-2, -1))
     return m, speed
 
@@ -56,6 +62,7 @@ def certify_curve(
     initial: int = 32,
     min_step: float = 1e-7,
     max_evaluations: int = 200_000,
+    checker=None,
 ) -> SegmentCertificate:
     """Check continuously that every configuration ``curve(s)``, ``0 <= s <= s_end``, is clear.
 
@@ -71,6 +78,10 @@ def certify_curve(
         used to size the difference step.
     safety, speed_ratio, initial, min_step, max_evaluations
         As :func:`vgt.motion.clearance.certify_segment` (``min_step`` relative to ``s_end``).
+    checker : vgt.kernels.detour.Checker, optional
+        The scene's compiled checker (:func:`vgt.motion.detour.compiled_checker`):
+        the margins and speeds are then its ``margin_speeds`` (the same
+        numbers, compiled); default the numpy chain model's.
 
     Returns
     -------
@@ -87,11 +98,11 @@ def certify_curve(
             True, "certified", s, inf, inf[:-1], np.zeros(s.size), safety, s.size
         )
     try:
-        m, v = _evaluate(scene, curve, s, h, s_end)
+        m, v = _evaluate(scene, curve, s, h, s_end, checker)
     except ValueError:  # AssemblyError is a ValueError
         return SegmentCertificate(False, "assembly", empty, empty, empty, empty, safety, 0)
     return refine_certificate(
-        lambda pts: _evaluate(scene, curve, pts, h, s_end),
+        lambda pts: _evaluate(scene, curve, pts, h, s_end, checker),
         s,
         m,
         v,

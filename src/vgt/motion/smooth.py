@@ -61,7 +61,9 @@ def fit_clear_spline(scene: Scene, waypoints, *, refinements: int = 5, **certify
     refinements : int
         Times the polyline may be densified (edge midpoints) before giving up.
     **certify_options
-        Passed to ``vgt.motion.curve_check.certify_curve``.
+        Passed to ``vgt.motion.curve_check.certify_curve`` (its ``checker``
+        by default the scene's :func:`~vgt.motion.detour.compiled_checker`
+        where every obstacle has a compiled distance).
 
     Returns
     -------
@@ -70,6 +72,11 @@ def fit_clear_spline(scene: Scene, waypoints, *, refinements: int = 5, **certify
     """
     wp = np.asarray(waypoints, dtype=float)
     history = []
+    if "checker" not in certify_options:
+        try:  # the compiled margins and speeds, where every obstacle has a compiled distance
+            certify_options["checker"] = compiled_checker(scene)
+        except InputError:
+            pass
     for _ in range(refinements + 1):
         spline = ActuatorSpline(wp)
         sm = spline.stroke_margin(scene)
