@@ -41,7 +41,7 @@ cube root of the excess. What is returned has passed that check.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -297,8 +297,8 @@ def time_path(
             r = _rates(path, timing, vmax, amax, jmax, pieces, spacing)
             peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
             passed = max(peaks) <= target * (1.0 + 1e-9)
-        if passed:
-            return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
+        if passed:  # the timing built above, with its scale and peaks
+            return replace(timing, scale=(float(vscale.min()), scale_a), peak_ratio=peaks)
         _lower_locally(vscale, grid, r, timing, target, aim)
         scale_a *= min(1.0, aim * target / peaks[1])
         over = r["j"] > target  # the window's own jerk, at least j - bends: widen it

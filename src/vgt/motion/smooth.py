@@ -373,7 +373,7 @@ def _smooth(scene, start, goal, rate_hz, lim, sampling, path, path_options, t0) 
     }
     msg = f"{path.message}; a C2 curve through it, TOPP-RA timed with bounded jerk, no stop"
     dense = np.linspace(0.0, timing.duration, 4001)
-    s_dense = timing.at(dense)[0]
+    s_dense = timing.position(dense)
     k_way = np.searchsorted(spline.knots, _waypoint_knots(spline, path.waypoints))
     marks = np.interp(spline.knots[k_way], s_dense, dense)
     pos, vel, acc, jerk = rates
