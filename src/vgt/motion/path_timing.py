@@ -28,7 +28,8 @@ path bends, so the result is checked on a dense time grid (at least 4000
 samples, step at most 1 ms) and, while any rate exceeds ``target`` times its
 limit, the limits given to TOPP-RA are lowered and ``tau`` is widened by the
 measured excess. While the limits are being adjusted the check's step is
-4 ms (the adjustments need the shape of the excess, not its last sample); a
+4 ms, at least 1000 samples (the adjustments need the shape of the excess,
+not its last sample); a
 timing that passes there is checked again at 1 ms, and only that check
 passes it. The velocity limit is lowered *locally*, on the stretch of
 path that each offending sample's window covers, so one sharp bend slows the
@@ -40,7 +41,7 @@ cube root of the excess. What is returned has passed that check.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -58,8 +59,11 @@ _COARSE = 4e-3  # s: the spacing of the check while the limits are being adjuste
 
 
 def _samples(duration: float, spacing: float) -> int:
-    """Intervals of the check grid of a timing: at least 4000, at most ``spacing`` long."""
-    return max(4000, int(np.ceil(duration / spacing)))
+    """Intervals of the check grid of a timing, each at most ``spacing`` long.
+
+    At least 4000 for the check that passes a timing (``_DENSE``), 1000 for the coarse one.
+    """
+    return max(4000 if spacing <= _DENSE else 1000, int(np.ceil(duration / spacing)))
 
 
 @dataclass(frozen=True)
@@ -167,9 +171,7 @@ def _rates(
 
     Keys ``v``, ``a``, ``j`` (largest over the coordinates at each sample);
     ``bends``, the jerk of the path's bends alone, ``q''' s'^3 + 3 q'' s' s''``,
-    which a wider window does not reduce; ``lo`` and ``hi``, the path
-    parameters ``tau`` before and after each sample, the stretch on which a
-    change of the velocity limit acts on that sample. ``pieces``: the path as
+    which a wider window does not reduce; ``t``, the sample times. ``pieces``: the path as
     a piecewise cubic (:func:`time_path`), evaluated in the kernel.
     """
     n = _samples(timing.duration, spacing)
@@ -191,18 +193,21 @@ def _rates(
         kmotion.rate_ratios(q1, q2, q3, c(sd), c(sdd), c(sddd), vlim, alim, jlim, ratios[sl])
     for k, key in enumerate(("v", "a", "j", "bends")):
         out[key] = ratios[:, k]
-    out["lo"] = timing.position(t - timing.tau)
-    out["hi"] = timing.position(t + timing.tau)
+    out["t"] = t
     return out
 
 
-def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, aim: float) -> None:
+def _lower_locally(
+    scale: np.ndarray, grid: np.ndarray, r: dict, timing: PathTiming, target: float, aim: float
+) -> None:
     """Lower the velocity limit's factor near every sample that needs it (in place).
 
     A sample whose velocity is over ``target`` needs ``aim target / ratio``; one
     whose bends' jerk is over half of ``target`` needs the cube root of
     ``0.5 target / ratio`` (that jerk grows as ``s'^3``). The factor applies
-    to the grid points in the sample's ``[lo, hi]``.
+    to the grid points in the sample's ``[lo, hi]``: the path parameters
+    ``tau`` before and after it, the stretch on which a change of the
+    velocity limit acts on that sample (evaluated at those samples only).
     """
     need = np.ones_like(r["v"])
     over = r["v"] > target
@@ -212,8 +217,9 @@ def _lower_locally(scale: np.ndarray, grid: np.ndarray, r: dict, target: float, 
     idx = np.flatnonzero(need < 1.0)
     if idx.size == 0:
         return
-    first = np.maximum(np.searchsorted(grid, r["lo"][idx]) - 1, 0)
-    stop = np.minimum(np.searchsorted(grid, r["hi"][idx]) + 1, grid.size)
+    t = r["t"][idx]
+    first = np.maximum(np.searchsorted(grid, timing.position(t - timing.tau)) - 1, 0)
+    stop = np.minimum(np.searchsorted(grid, timing.position(t + timing.tau)) + 1, grid.size)
     count = np.maximum(stop - first, 0)
     owner = np.repeat(np.arange(idx.size), count)  # sample of each covered grid entry
     at = first[owner] + np.arange(owner.size) - np.repeat(np.cumsum(count) - count, count)
@@ -291,9 +297,9 @@ def time_path(
             r = _rates(path, timing, vmax, amax, jmax, pieces, spacing)
             peaks = (float(r["v"].max()), float(r["a"].max()), float(r["j"].max()))
             passed = max(peaks) <= target * (1.0 + 1e-9)
-        if passed:
-            return _timing(grid, sd, tau, length, (float(vscale.min()), scale_a), peaks)
-        _lower_locally(vscale, grid, r, target, aim)
+        if passed:  # the timing built above, with its scale and peaks
+            return replace(timing, scale=(float(vscale.min()), scale_a), peak_ratio=peaks)
+        _lower_locally(vscale, grid, r, timing, target, aim)
         scale_a *= min(1.0, aim * target / peaks[1])
         over = r["j"] > target  # the window's own jerk, at least j - bends: widen it
         if over.any():
