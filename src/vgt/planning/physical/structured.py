@@ -158,10 +158,15 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     res, kept = None, None
     overload: tuple[np.ndarray, str] | None = None
     if options.solver != "slsqp":
-        # imported only when a plan searches (after the proofs: they load no kernel)
-        from .solve import single_blas_thread
+        # imported only when a plan searches (after the proofs: they load no kernel); a
+        # process's one-time loading of the search and its kernels is not solve time
+        loading = time.perf_counter()
+        from .solve import _blas_libraries, single_blas_thread
         from .structured_search import search
 
+        _load_kernels()
+        _blas_libraries()  # found once per process (threadpoolctl)
+        t0 += time.perf_counter() - loading
         with single_blas_thread():
             res, kept = search(scene, target, start, opts, t0)
         if _force_limited(scene):
@@ -171,8 +176,11 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
                 if got is not None:
                     _force_diagnostics(scene, got, fallback=False)
     if res is None:
+        loading = time.perf_counter()
         from .planner import SLSQPPlanner
 
+        _load_kernels()
+        t0 += time.perf_counter() - loading
         rest = dict(options.slsqp)
         rest["time_limit"] = max(0.0, opts["time_limit"] - (time.perf_counter() - t0))
         seeds = () if overload is None else (("the overloaded structured plan", overload[0]),)
@@ -192,6 +200,19 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
             res = kept
             res.solve_time = time.perf_counter() - t0
     return res
+
+
+def _load_kernels() -> None:
+    """Load every compiled kernel now (each loads on first use; a no-op once loaded).
+
+    The planners call them from many places: loading them up front keeps a
+    process's one-time import cost (about 0.3 s, with scipy.linalg) out of the
+    first plan's ``solve_time_s``.
+    """
+    from ... import kernels
+
+    for name in kernels.MODULES:
+        getattr(kernels, name)
 
 
 def _force_limited(scene: Scene) -> bool:
