@@ -224,16 +224,7 @@ def find_detour(
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     timed = stage if stage is not None else (lambda name: contextlib.nullcontext())
     straight = np.stack([start, goal])
-    try:
-        checker = compiled_checker(scene)
-    except InputError:  # an obstacle without a compiled distance: only the straight move
-        with timed("certify"):
-            cert = certify_segment(scene, start, goal)
-        if cert.certified:
-            return PathResult(straight, [cert], True, "straight", "the straight move is clear")
-        raise
-    with timed("certify"):
-        cert = edge_certificate(checker, start, goal)
+    checker, cert = _straight_move(scene, start, goal, timed)
     if cert.certified:
         return PathResult(straight, [cert], True, "straight", "the straight move is clear")
     geom = scene.module
@@ -242,7 +233,7 @@ def find_detour(
         buffer = min(0.01 * geom.batten, 0.5 * (m_ends - scene.planner.clearance))
     lo, hi = geom.stroke
     step = 0.25 * (hi - lo) if step is None else float(step)
-    history, best, attempts = [f"straight move: {cert.reason}"], None, 0
+    history, attempts = [f"straight move: {cert.reason}"], 0
     seconds = dict.fromkeys(KERNEL_STAGES, 0.0)
     found = []  # (max-norm length, seed, waypoints, certificates)
 
@@ -301,12 +292,7 @@ def find_detour(
         value = float(score(cand[2]))
         history.append(f"seed {cand[1]} first: max-norm length {cand[0]:.4g}, score {value:.4g}")
         if value <= accept:
-            wp, certs = cand[2], cand[3]
-            msg = (
-                f"the straight move collides; a detour over {len(wp) - 2} waypoint(s) (score "
-                f"{value:.4g}) passes the continuous check ({attempts} compiled search)"
-            )
-            return PathResult(wp, certs, True, "waypoints", msg, attempts, history, seconds)
+            return _found(cand[2], cand[3], value, attempts, history, seconds)
     for k in range(1, max(1, int(tries))):
         search(k)
     seeds = sorted(found, key=lambda f: (f[0], f[1]))  # the searches' own detours
@@ -320,20 +306,7 @@ def find_detour(
         if better is not None:
             found.append(better)
     found.sort(key=lambda f: (f[0], f[1]))
-    scored = 0
-    for length, k, wp, certs in found:
-        if best is not None and length * per_length >= best[0]:
-            history.append(f"seed {k}: max-norm length {length:.4g}, no faster (its bound)")
-            break  # the rest are longer still
-        value = length if score is None else float(score(wp))
-        history.append(f"seed {k}: max-norm length {length:.4g}, score {value:.4g}")
-        if not np.isfinite(value):
-            continue
-        scored += 1
-        if best is None or value < best[0]:
-            best = (value, wp, certs)
-        if best[0] <= accept or scored >= 2:
-            break
+    best = _pick(found, score, per_length, accept, history)
     if best is not None and best[0] > accept and not tried:  # short, but slow: optimise it
         k = next(f[1] for f in found if f[2] is best[1])
         better = optimised(_max_norm_length(best[1]), k, best[1])
@@ -347,11 +320,61 @@ def find_detour(
         msg = f"no clear detour found: {attempts} compiled searches (RRT-Connect, shortcuts)"
         return PathResult(straight, [cert], False, "none", msg, attempts, history, seconds)
     value, wp, certs = best
+    return _found(wp, certs, value, attempts, history, seconds)
+
+
+def _straight_move(scene: Scene, start: np.ndarray, goal: np.ndarray, timed):
+    """``(compiled checker, certificate of the straight move start -> goal)``.
+
+    Raises the checker's :class:`InputError` (an obstacle without a compiled
+    distance) unless the straight move is clear, when the checker is None.
+    """
+    try:
+        checker = compiled_checker(scene)
+    except InputError:  # an obstacle without a compiled distance: only the straight move
+        with timed("certify"):
+            cert = certify_segment(scene, start, goal)
+        if cert.certified:
+            return None, cert
+        raise
+    with timed("certify"):
+        return checker, edge_certificate(checker, start, goal)
+
+
+def _found(wp, certs, value: float, attempts: int, history, seconds) -> PathResult:
+    """The successful :class:`PathResult` of the certified detour ``wp`` that scored ``value``."""
+    searches = "search" if attempts == 1 else "searches"
     msg = (
         f"the straight move collides; a detour over {len(wp) - 2} waypoint(s) (score "
-        f"{value:.4g}) passes the continuous check ({attempts} compiled searches)"
+        f"{value:.4g}) passes the continuous check ({attempts} compiled {searches})"
     )
     return PathResult(wp, certs, True, "waypoints", msg, attempts, history, seconds)
+
+
+def _pick(found, score, per_length: float, accept: float, history) -> tuple | None:
+    """The best ``(score, waypoints, certificates)`` of the candidates ``found``, or None.
+
+    ``found`` holds ``(max-norm length, seed, waypoints, certificates)``,
+    shortest first; each is scored (:func:`find_detour`'s ``score``, default
+    its length) until one scores within ``accept`` or two have scored, and a
+    candidate whose bound (``length * per_length``) cannot beat the best ends
+    the scan (the rest are longer still).
+    """
+    best, scored = None, 0
+    for length, k, wp, certs in found:
+        if best is not None and length * per_length >= best[0]:
+            history.append(f"seed {k}: max-norm length {length:.4g}, no faster (its bound)")
+            break
+        value = length if score is None else float(score(wp))
+        history.append(f"seed {k}: max-norm length {length:.4g}, score {value:.4g}")
+        if not np.isfinite(value):
+            continue
+        scored += 1
+        if best is None or value < best[0]:
+            best = (value, wp, certs)
+        if best[0] <= accept or scored >= 2:
+            break
+    return best
 
 
 @dataclass
