@@ -135,8 +135,8 @@ def find_detour(
     step: float | None = None,
     factors=(np.inf,),
     max_nodes: int = 1000,
-    shortcuts: int = 30,
-    partials: int = 20,
+    shortcuts: int | None = None,
+    partials: int | None = None,
     sweeps: int = 4,
     screen: float = 0.3,
     buffer: float | None = None,
@@ -169,10 +169,14 @@ def find_detour(
         straight move's, ...; ``inf`` for no bound.
     max_nodes : int
         Nodes of both trees together before a search gives up a cone.
-    shortcuts : int
-        Random shortcut tries per search.
-    partials : int
-        Random partial shortcut tries per search (one actuator or module).
+    shortcuts : int, optional
+        Random shortcut tries per search; default 30 when ``polish`` is 0,
+        else none: the waypoint optimisation shortens the polyline better
+        (on the ten chain detours of ``benchmarks/bench_motion.py`` the same
+        durations, and a third less planning time, without them).
+    partials : int, optional
+        Random partial shortcut tries per search (one actuator or module);
+        default 20 when ``polish`` is 0, else none.
     sweeps : int
         Largest number of pull sweeps per search.
     screen : float
@@ -233,6 +237,9 @@ def find_detour(
         buffer = min(0.01 * geom.batten, 0.5 * (m_ends - scene.planner.clearance))
     lo, hi = geom.stroke
     step = 0.25 * (hi - lo) if step is None else float(step)
+    polish = int(polish)
+    shortcuts = (30 if polish <= 0 else 0) if shortcuts is None else int(shortcuts)
+    partials = (20 if polish <= 0 else 0) if partials is None else int(partials)
     history, attempts = [f"straight move: {cert.reason}"], 0
     seconds = dict.fromkeys(KERNEL_STAGES, 0.0)
     found = []  # (max-norm length, seed, waypoints, certificates)
@@ -278,7 +285,6 @@ def find_detour(
         history.extend(opt.history)
         return (opt.length, k, opt.waypoints, opt.certificates) if opt.certificates else None
 
-    polish = int(polish)
     search(0)
     done = None  # the seed detour the lazy first step already optimised (or scored)
     if lazy and found and score is not None and int(tries) > 1:
