@@ -388,7 +388,8 @@ def test_daqp_sqp_reaches_the_slsqp_objective(n, count):
 
 def test_lazy_search_stops_at_the_first_seed_that_scores_within_accept():
     """``lazy``: one search when the first seed's (optimised) detour scores within
-    ``accept``, every seed otherwise; the result is certified and clear by the oracle."""
+    ``accept``, otherwise searches until ``enough`` detours are found (or ``tries``
+    searches); the result is certified and clear by the oracle."""
     scene, start, goal = chain_case(6, 1)
     reach = float(np.abs(goal - start).max())
     calls = []
@@ -401,10 +402,12 @@ def test_lazy_search_stops_at_the_first_seed_that_scores_within_accept():
     assert quick.success and quick.attempts == 1 and len(calls) == 1
     assert _max_norm_length(quick.waypoints) <= 1.2 * reach
     full = find_detour(scene, start, goal, score=score, accept=0.5 * reach)  # never within
-    assert full.success and full.attempts == 3
+    assert full.success and full.attempts == 2  # enough = 2 detours found
+    every = find_detour(scene, start, goal, score=score, accept=0.5 * reach, enough=3)
+    assert every.success and every.attempts == 3
     eager = find_detour(scene, start, goal, score=score, accept=1.2 * reach, lazy=False)
-    assert eager.success and eager.attempts == 3
-    for res in (quick, full, eager):
+    assert eager.success and eager.attempts == 2
+    for res in (quick, full, every, eager):
         assert all(c.certified for c in res.certificates)
         for a, b in itertools.pairwise(res.waypoints):
             for s in np.linspace(0.0, 1.0, 21):

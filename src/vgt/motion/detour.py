@@ -21,7 +21,8 @@ compiled search of ``vgt.kernels.detour`` (``vgt.kernels.detour.Checker.plan``):
 Every edge of the result is then certified again with no buffer and the
 defaults of :func:`~vgt.motion.clearance.certify_segment` (the compiled
 certificate gives its breakpoints, margins and speeds); a polyline with an
-edge that fails is not a result. ``tries`` seeds are searched.
+edge that fails is not a result. Up to ``tries`` seeds are searched, until
+``enough`` of them find a detour.
 
 4. **Waypoint optimisation** (:func:`optimise_waypoints`), when the shortest
    detour's max-norm length is over ``good_enough`` times the straight
@@ -132,6 +133,7 @@ def find_detour(
     *,
     seed: int = 0,
     tries: int = 3,
+    enough: int = 2,
     step: float | None = None,
     factors=(np.inf,),
     max_nodes: int = 1000,
@@ -160,6 +162,10 @@ def find_detour(
         Seed of the first search; later tries take ``seed + 1``, ...
     tries : int
         Largest number of searches (each with its own seed).
+    enough : int
+        The searches stop once this many detours are found (a search may
+        find none). On the ten chain detours of ``benchmarks/bench_motion.py``
+        a third seed's detour never won over the first two.
     step : float, optional
         Largest RRT-Connect edge, Euclidean in actuator space (length unit);
         default a quarter of the stroke.
@@ -300,6 +306,8 @@ def find_detour(
         if value <= accept:
             return _found(cand[2], cand[3], value, attempts, history, seconds)
     for k in range(1, max(1, int(tries))):
+        if len(found) >= max(int(enough), 1):
+            break
         search(k)
     seeds = sorted(found, key=lambda f: (f[0], f[1]))  # the searches' own detours
     found = list(seeds) if done is None or cand is done else [cand, *seeds]
