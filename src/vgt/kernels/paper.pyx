@@ -12,9 +12,14 @@ of one plan in one compiled call each:
   with its explicit multipliers and its KKT certificate;
 - :func:`batch_closed_form_certificate`: the same for many targets, the loop
   in C (``vgt.planning.paper.batch.solve_paper_batch``);
+- :class:`Problem17`: problem (17) itself, the one run-time copy of its
+  formulas -- objective, constraints, Jacobian (products and dense),
+  Lagrangian gradient and tridiagonal Hessians, and the interior point's
+  banded Newton matrix with its LAPACK Cholesky (``PaperProblem`` and
+  ``vgt.planning.paper.ipm.BandedPaperModel`` call it);
 - :func:`kkt_certificate`: the KKT parts and objective of any point, the
-  one place they are computed (``PaperProblem.kkt_components`` and
-  ``PaperProblem.kkt_certificate`` call it);
+  one place they are computed, on the same cdef cores (``PaperProblem.kkt_components``
+  and ``PaperProblem.kkt_certificate`` call it);
 - :func:`single_contact_candidates`: the single-contact closed forms (one
   node on one sphere, free rods in closed form, pooled rods by Newton on a
   4-unknown Lagrange system); :func:`best_single_contact` the certified best;
@@ -47,6 +52,7 @@ Formulas (``D_i = O_i - O_{i-1}``, ``O_0 = 0``, ``r = S_t - O_n``):
 
 from libc.math cimport INFINITY, NAN, cos, fabs, sin, sqrt
 from libc.stdlib cimport free, malloc
+from scipy.linalg.cython_lapack cimport dpbtrf, dpbtrs
 
 from .kinematics cimport _check_p, _frame_step, _inverse_cs, _lengths_from_cs
 
@@ -120,50 +126,110 @@ cdef inline double _rod_force(const double* x, const double* lam, const double* 
     return dx * dx + dy * dy + dz * dz
 
 
-cdef void _kkt(const Model* M, const double* x, const double* lam, const double* t,
-               double* out) noexcept nogil:
-    """``out[0:5]`` = stationarity, complementarity, dual and primal infeasibility, ``f(x)``."""
-    cdef int n = M.n, m = M.n + 1 + M.n * M.nb, i, b, row
+cdef double _objective(const Model* M, const double* x, const double* t) noexcept nogil:
+    """``f = |S_t - O_n|^2 + sum_i k_i ls_i^2``."""
+    cdef int n = M.n, i
     cdef double rx = t[0] - x[3 * n - 3], ry = t[1] - x[3 * n - 2], rz = t[2] - x[3 * n - 1]
-    cdef double gmin = M.rod_max * M.rod_max - _rod_sq(x, n - 1)
-    cdef double comp = fabs(lam[0] * gmin), stat = 0.0, wls2 = 0.0, ls2_prev = 0.0
-    cdef double g, sx, sy, sz, ex, ey, ez, mult, ls2, nxt
+    cdef double wls2 = 0.0
+    for i in range(n):
+        wls2 += M.w[i] * _rod_sq(x, i)
+    return rx * rx + ry * ry + rz * rz + wls2
+
+
+cdef inline double _sphere_row(const Model* M, const double* x, int b, int i,
+                               double* e) noexcept nogil:
+    """``e = O_i - c_b`` into ``e`` (3,); returns the row's value ``|e|^2 - R_b^2``."""
+    e[0] = x[3 * i] - M.c[3 * b]
+    e[1] = x[3 * i + 1] - M.c[3 * b + 1]
+    e[2] = x[3 * i + 2] - M.c[3 * b + 2]
+    return e[0] * e[0] + e[1] * e[1] + e[2] * e[2] - M.R[b] * M.R[b]
+
+
+cdef void _constraints(const Model* M, const double* x, double* g) noexcept nogil:
+    """``g`` (m,) at nodes ``x``: the rod rows, then one block of ``n`` rows per sphere."""
+    cdef int n = M.n, i, b
+    cdef double ls2, prev = 0.0
+    cdef double e[3]
+    g[0] = M.rod_max * M.rod_max - _rod_sq(x, n - 1)
+    for i in range(n):
+        ls2 = _rod_sq(x, i)
+        g[1 + i] = ls2 - M.rod_min * M.rod_min if i == 0 else ls2 - prev
+        prev = ls2
+    for b in range(M.nb):
+        for i in range(n):
+            g[n + 1 + b * n + i] = _sphere_row(M, x, b, i, e)
+
+
+cdef void _lagrangian_gradient(const Model* M, const double* x, const double* lam,
+                               const double* t, double* out) noexcept nogil:
+    """``grad f - J^T lam`` (n, 3) at nodes ``x``: node ``i`` gets ``G_i - G_{i+1}``, the sphere
+    terms ``- 2 lam_{b,i} (O_i - c_b)`` and, at the last node, ``- 2 (S_t - O_n)``."""
+    cdef int n = M.n, i, b
+    cdef double sx, sy, sz, mult
     cdef double gr[3]
     cdef double gn[3]
-    ls2 = _rod_force(x, lam, M.w, n, 0, gr)
+    cdef double e[3]
+    _rod_force(x, lam, M.w, n, 0, gr)
     for i in range(n):
-        g = ls2 - M.rod_min * M.rod_min if i == 0 else ls2 - ls2_prev
-        gmin = g if g < gmin else gmin
-        comp = _nanmax(comp, fabs(lam[1 + i] * g))
-        wls2 += M.w[i] * ls2
-        ls2_prev = ls2
         sx = gr[0]; sy = gr[1]; sz = gr[2]
         if i < n - 1:
-            nxt = _rod_force(x, lam, M.w, n, i + 1, gn)
+            _rod_force(x, lam, M.w, n, i + 1, gn)
             sx -= gn[0]; sy -= gn[1]; sz -= gn[2]
             gr[0] = gn[0]; gr[1] = gn[1]; gr[2] = gn[2]
-            ls2 = nxt
         else:
-            sx -= 2.0 * rx; sy -= 2.0 * ry; sz -= 2.0 * rz
+            sx -= 2.0 * (t[0] - x[3 * n - 3])
+            sy -= 2.0 * (t[1] - x[3 * n - 2])
+            sz -= 2.0 * (t[2] - x[3 * n - 1])
         for b in range(M.nb):
-            row = n + 1 + b * n + i
-            ex = x[3 * i] - M.c[3 * b]
-            ey = x[3 * i + 1] - M.c[3 * b + 1]
-            ez = x[3 * i + 2] - M.c[3 * b + 2]
-            g = ex * ex + ey * ey + ez * ez - M.R[b] * M.R[b]
-            gmin = g if g < gmin else gmin
-            comp = _nanmax(comp, fabs(lam[row] * g))
-            mult = 2.0 * lam[row]
-            sx -= mult * ex; sy -= mult * ey; sz -= mult * ez
-        stat = _nanmax(_nanmax(_nanmax(stat, fabs(sx)), fabs(sy)), fabs(sz))
-    cdef double lmin = lam[0]
-    for i in range(1, m):
-        lmin = lam[i] if lam[i] < lmin else lmin
+            _sphere_row(M, x, b, i, e)
+            mult = 2.0 * lam[n + 1 + b * n + i]
+            sx -= mult * e[0]; sy -= mult * e[1]; sz -= mult * e[2]
+        out[3 * i] = sx; out[3 * i + 1] = sy; out[3 * i + 2] = sz
+
+
+cdef inline int _kkt_work(const Model* M) noexcept nogil:
+    """Length of :func:`_kkt`'s work array: ``m + 3 n`` doubles."""
+    return 4 * M.n + 1 + M.n * M.nb
+
+
+cdef enum:
+    STACK_WORK = 64  # a work array of this many doubles fits on the stack (n = 3: 16)
+
+
+cdef double* _work_array(const Model* M, double* stack) except NULL:
+    """``stack`` if :func:`_kkt`'s work fits in ``STACK_WORK`` doubles, else a malloc (free it)."""
+    if _kkt_work(M) <= STACK_WORK:
+        return stack
+    cdef double* work = <double*>malloc(_kkt_work(M) * sizeof(double))
+    if work == NULL:
+        raise MemoryError()
+    return work
+
+
+cdef void _kkt(const Model* M, const double* x, const double* lam, const double* t,
+               double* work, double* out) noexcept nogil:
+    """``out[0:5]`` = stationarity, complementarity, dual and primal infeasibility, ``f(x)``.
+
+    ``work`` holds :func:`_kkt_work` doubles: ``g`` (:func:`_constraints`), then the
+    Lagrangian gradient (:func:`_lagrangian_gradient`), of which these are the norms.
+    """
+    cdef int n = M.n, m = M.n + 1 + M.n * M.nb, j
+    cdef double* g = work
+    cdef double* st = work + m
+    _constraints(M, x, g)
+    _lagrangian_gradient(M, x, lam, t, st)
+    cdef double gmin = g[0], comp = fabs(lam[0] * g[0]), stat = 0.0, lmin = lam[0]
+    for j in range(1, m):
+        gmin = g[j] if g[j] < gmin else gmin
+        comp = _nanmax(comp, fabs(lam[j] * g[j]))
+        lmin = lam[j] if lam[j] < lmin else lmin
+    for j in range(3 * n):
+        stat = _nanmax(stat, fabs(st[j]))
     out[0] = stat
     out[1] = comp
     out[2] = -lmin if lmin < 0 else 0.0
     out[3] = -gmin if gmin < 0 else 0.0
-    out[4] = rx * rx + ry * ry + rz * rz + wls2
+    out[4] = _objective(M, x, t)
 
 
 cdef inline double _nanmax(double a, double b) noexcept nogil:
@@ -204,11 +270,384 @@ def kkt_certificate(const double[:, ::1] x, const double[::1] lam, const double[
     """
     cdef Model M
     cdef double out[5]
+    cdef double stack[STACK_WORK]
     _model(&M, weights, rod_min, rod_max, centers, radii)
     _check_point(&M, x, lam, target)
+    cdef double* work = _work_array(&M, stack)
     with nogil:
-        _kkt(&M, &x[0, 0], &lam[0], &target[0], out)
+        _kkt(&M, &x[0, 0], &lam[0], &target[0], work, out)
+    if work != stack:
+        free(work)
     return out[0], out[1], out[2], out[3], out[4]
+
+
+# ---------------------------------------------------------------- problem (17), held
+cdef class Problem17:
+    """Problem (17)'s data, held for the solvers' repeated evaluations (one copy, owned).
+
+    The functions of (17) and their derivatives on the cdef cores above, the ones
+    the certificate uses (:func:`_constraints`, :func:`_lagrangian_gradient`,
+    :func:`_objective`): ``vgt.planning.paper.ipm.BandedPaperModel`` (the interior
+    point, in scaled units) and ``PaperProblem`` (Algorithm 1, the caller's unit)
+    call them. Outputs are allocated by the caller; shapes are checked
+    (``ValueError``). ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
+
+    Parameters
+    ----------
+    target : array, shape (3,)
+    weights : array, shape (n,)
+    rod_min, rod_max : float
+        Rod length bounds (length unit).
+    centers : array, shape (nb, 3)
+    radii : array, shape (nb,)
+    """
+
+    cdef Model M
+    cdef double t[3]
+    cdef double* buf  # weights (n), centres (3 nb), radii (nb), zeros (m), blocks (27 n)
+    cdef double* zeros
+    cdef double* blocks
+    cdef readonly int n, nb, m, kd
+
+    def __cinit__(self, const double[::1] target, const double[::1] weights, double rod_min,
+                  double rod_max, const double[:, ::1] centers, const double[::1] radii):
+        cdef Model src
+        cdef int i
+        _model(&src, weights, rod_min, rod_max, centers, radii)
+        _check("target", target.shape[0], 3)
+        self.n, self.nb = src.n, src.nb
+        self.m = src.n + 1 + src.n * src.nb
+        self.kd = 8 if src.n > 2 else (5 if src.n > 1 else 2)
+        self.buf = <double*>malloc((self.n + 4 * self.nb + self.m + 27 * self.n) * sizeof(double))
+        if self.buf == NULL:
+            raise MemoryError()
+        cdef double* w = self.buf
+        cdef double* c = w + self.n
+        cdef double* R = c + 3 * self.nb
+        self.zeros = R + self.nb
+        self.blocks = self.zeros + self.m
+        for i in range(self.n):
+            w[i] = src.w[i]
+        for i in range(3 * self.nb):
+            c[i] = src.c[i]
+        for i in range(self.nb):
+            R[i] = src.R[i]
+        for i in range(self.m):
+            self.zeros[i] = 0.0
+        self.M = src
+        self.M.w, self.M.c, self.M.R = w, c, R
+        for i in range(3):
+            self.t[i] = target[i]
+
+    def __dealloc__(self):
+        free(self.buf)
+
+    cdef int _x(self, const double[:, ::1] x, str name="x") except -1:
+        _check(name + " (nodes)", x.shape[0], self.n)
+        _check(name + " (columns)", x.shape[1], 3)
+        return 0
+
+    def objective(self, const double[:, ::1] x):
+        """``f(x)`` at nodes ``x`` (n, 3) (length unit squared)."""
+        self._x(x)
+        return _objective(&self.M, &x[0, 0], self.t)
+
+    def constraints(self, const double[:, ::1] x, double[::1] g):
+        """``g(x)`` into ``g`` (m,), feasible where every row is >= 0."""
+        self._x(x)
+        _check("g (rows)", g.shape[0], self.m)
+        _constraints(&self.M, &x[0, 0], &g[0])
+
+    def lagrangian_gradient(self, const double[:, ::1] x, const double[::1] lam,
+                            double[:, ::1] out):
+        """``grad f - J^T lam`` into ``out`` (n, 3); ``lam`` (m,), or None for ``grad f``."""
+        self._x(x)
+        self._x(out, "out")
+        cdef const double* z = self.zeros
+        if lam is not None:
+            _check("lam (rows)", lam.shape[0], self.m)
+            z = &lam[0]
+        _lagrangian_gradient(&self.M, &x[0, 0], z, self.t, &out[0, 0])
+
+    def jac_dot(self, const double[:, ::1] x, const double[:, ::1] dx, double[::1] out):
+        """``J dx`` into ``out`` (m,), for a step ``dx`` (n, 3) at nodes ``x``."""
+        self._x(x)
+        self._x(dx, "dx")
+        _check("out (rows)", out.shape[0], self.m)
+        _jac_dot(&self.M, &x[0, 0], &dx[0, 0], &out[0])
+
+    def jac_t_dot(self, const double[:, ::1] x, const double[::1] v, double[:, ::1] out):
+        """``J^T v`` into ``out`` (n, 3), for ``v`` (m,) at nodes ``x``."""
+        self._x(x)
+        self._x(out, "out")
+        _check("v (rows)", v.shape[0], self.m)
+        _jac_t_dot(&self.M, &x[0, 0], &v[0], &out[0, 0])
+
+    def jacobian(self, const double[:, ::1] x, double[:, ::1] out):
+        """The dense Jacobian ``dg/dx`` into ``out`` (m, 3n)."""
+        self._x(x)
+        _check("out (rows)", out.shape[0], self.m)
+        _check("out (columns)", out.shape[1], 3 * self.n)
+        _jacobian(&self.M, &x[0, 0], &out[0, 0])
+
+    def tridiagonal(self, const double[:, ::1] lam, bint objective, double[:, ::1] w,
+                    double[:, ::1] d):
+        """The Hessians as ``2 (M kron I_3)``, ``M`` tridiagonal, for ``K`` multiplier vectors.
+
+        ``M = e_n e_n^T + A^T diag(w) A - diag(mu)``, ``w = k - C^T lam_rod`` and
+        ``mu`` the sum of each node's sphere multipliers: its diagonal ``d``, its
+        off-diagonal ``-w[1:]``. ``objective=False``: the Hessian of ``-lam^T g``
+        alone (``w = -C^T lam_rod``, no ``e_n e_n^T``).
+
+        Parameters
+        ----------
+        lam : array, shape (K, m)
+        objective : bool
+        w, d : array, shape (K, n)
+            Output.
+        """
+        cdef Py_ssize_t q, K = lam.shape[0]
+        _check("lam (columns)", lam.shape[1], self.m)
+        for name, arr in (("w", w), ("d", d)):
+            _check(name + " (rows)", arr.shape[0], K)
+            _check(name + " (columns)", arr.shape[1], self.n)
+        for q in range(K):
+            _tridiagonal(&self.M, &lam[q, 0], objective, &w[q, 0], &d[q, 0])
+
+    def newton_factor(self, const double[:, ::1] x, const double[::1] lam,
+                      const double[::1] sig, double delta, double[:, ::1] F):
+        """Banded Cholesky of ``W(lam) + J^T diag(sig) J + delta I`` (3n x 3n) into ``F``.
+
+        The interior point's condensed Newton matrix: ``W`` the Lagrangian's
+        Hessian, ``J`` the Jacobian at ``x``. A symmetric band matrix of
+        half-bandwidth ``kd`` (8 for n > 2), factored by LAPACK's ``dpbtrf``
+        (lower), ``F`` (3n, kd + 1) its band storage (LAPACK's, column-major).
+
+        Returns
+        -------
+        bool
+            False if the matrix is not positive definite (``F`` is then undefined).
+        """
+        self._x(x)
+        _check("lam (rows)", lam.shape[0], self.m)
+        _check("sig (rows)", sig.shape[0], self.m)
+        _check("F (rows)", F.shape[0], 3 * self.n)
+        _check("F (columns)", F.shape[1], self.kd + 1)
+        cdef int N = 3 * self.n, kd = self.kd, ldab = self.kd + 1, info = 0
+        cdef char uplo = b"L"
+        _newton_band(&self.M, &x[0, 0], &lam[0], &sig[0], delta, self.blocks, kd, &F[0, 0])
+        dpbtrf(&uplo, &N, &kd, &F[0, 0], &ldab, &info)
+        return info == 0
+
+    def newton_solve(self, const double[:, ::1] F, double[:, ::1] rhs):
+        """Solve with a factor of :meth:`newton_factor`, in place on ``rhs`` (n, 3)."""
+        self._x(rhs, "rhs")
+        _check("F (rows)", F.shape[0], 3 * self.n)
+        _check("F (columns)", F.shape[1], self.kd + 1)
+        cdef int N = 3 * self.n, kd = self.kd, ldab = self.kd + 1, one = 1, info = 0
+        cdef char uplo = b"L"
+        dpbtrs(&uplo, &N, &kd, &one, <double*>&F[0, 0], &ldab, &rhs[0, 0], &N, &info)
+
+
+cdef void _jac_dot(const Model* M, const double* x, const double* dx, double* out) noexcept nogil:
+    """``J dx`` (m,): ``dl_i = 2 D_i . dD_i`` through the rod rows, ``2 (O_i - c_b) . dO_i``."""
+    cdef int n = M.n, i, b, a
+    cdef double dl, prev = 0.0, dd
+    cdef double e[3]
+    for i in range(n):
+        dl = 0.0
+        for a in range(3):
+            dd = dx[3 * i + a] - (dx[3 * i + a - 3] if i > 0 else 0.0)
+            dl += (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0)) * dd
+        dl = 2.0 * dl
+        if i == 0:
+            out[1] = dl
+        else:
+            out[1 + i] = dl - prev
+        prev = dl
+    out[0] = -prev
+    for b in range(M.nb):
+        for i in range(n):
+            _sphere_row(M, x, b, i, e)
+            out[n + 1 + b * n + i] = 2.0 * (e[0] * dx[3 * i] + e[1] * dx[3 * i + 1]
+                                            + e[2] * dx[3 * i + 2])
+
+
+cdef void _jac_t_dot(const Model* M, const double* x, const double* v, double* out) noexcept nogil:
+    """``J^T v`` (n, 3): :func:`_lagrangian_gradient`'s constraint part with ``lam = v``.
+
+    ``J^T v = grad f - (grad f - J^T v)`` would cancel; written directly: node ``i``
+    gets ``H_i - H_{i+1} + 2 sum_b v_{b,i} (O_i - c_b)``, ``H_i = 2 c_i D_i``, ``c = C^T v_rod``.
+    """
+    cdef int n = M.n, i, b, a
+    cdef double c, cn = 0.0, mult
+    cdef double e[3]
+    for i in range(n):
+        c = _rod_weight(v, n, i)
+        if i < n - 1:
+            cn = _rod_weight(v, n, i + 1)
+        for a in range(3):
+            out[3 * i + a] = 2.0 * c * (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0))
+            if i < n - 1:
+                out[3 * i + a] -= 2.0 * cn * (x[3 * i + a + 3] - x[3 * i + a])
+        for b in range(M.nb):
+            _sphere_row(M, x, b, i, e)
+            mult = 2.0 * v[n + 1 + b * n + i]
+            for a in range(3):
+                out[3 * i + a] += mult * e[a]
+
+
+cdef inline double _rod_weight(const double* v, int n, int i) noexcept nogil:
+    """``c_i = (C^T v_rod)_i``, the rod rows' weight on ``ls_i^2``: ``-dnu_i`` of :func:`_rod_force`."""
+    return -(v[2 + i] - v[1 + i]) if i < n - 1 else -(v[0] - v[n])
+
+
+cdef void _jacobian(const Model* M, const double* x, double* J) noexcept nogil:
+    """The dense Jacobian (m, 3n), row-major: each row's entries ``+-2 D`` and ``2 (O_i - c_b)``."""
+    cdef int n = M.n, N = 3 * M.n, m = M.n + 1 + M.n * M.nb, i, b, a
+    cdef double d, dp
+    cdef double e[3]
+    for i in range(m * N):
+        J[i] = 0.0
+    for a in range(3):  # row 0, rod_max: -ls_n^2
+        d = x[3 * n - 3 + a] - (x[3 * n - 6 + a] if n > 1 else 0.0)
+        J[3 * n - 3 + a] = -2.0 * d
+        if n > 1:
+            J[3 * n - 6 + a] = 2.0 * d
+    for i in range(n):  # row 1 + i: ls_1^2 (i = 0), ls_{i+1}^2 - ls_i^2
+        for a in range(3):
+            d = x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0)
+            J[(1 + i) * N + 3 * i + a] = 2.0 * d
+            if i > 0:
+                dp = x[3 * i + a - 3] - (x[3 * i + a - 6] if i > 1 else 0.0)
+                J[(1 + i) * N + 3 * i - 3 + a] = -2.0 * dp - 2.0 * d
+                if i > 1:
+                    J[(1 + i) * N + 3 * i - 6 + a] = 2.0 * dp
+    for b in range(M.nb):
+        for i in range(n):
+            _sphere_row(M, x, b, i, e)
+            for a in range(3):
+                J[(n + 1 + b * n + i) * N + 3 * i + a] = 2.0 * e[a]
+
+
+cdef void _tridiagonal(const Model* M, const double* lam, bint objective, double* w,
+                       double* d) noexcept nogil:
+    """``w`` (n,) and ``d`` (n,) of :meth:`Problem17.tridiagonal` for one multiplier vector."""
+    cdef int n = M.n, i, b
+    cdef double mu
+    for i in range(n):
+        w[i] = (M.w[i] if objective else 0.0) - _rod_weight(lam, n, i)
+    for i in range(n):
+        d[i] = w[i] + w[i + 1] if i < n - 1 else w[i]
+    if objective:
+        d[n - 1] += 1.0
+    for i in range(n):
+        if M.nb:
+            mu = lam[n + 1 + i]
+            for b in range(1, M.nb):
+                mu += lam[n + 1 + b * n + i]
+            d[i] -= mu
+
+
+cdef inline void _order_row(const double* x, int i, double* v) noexcept nogil:
+    """Gradient blocks (3 x 3,) of ordering row ``2 + i`` at nodes ``i - 1``, ``i``, ``i + 1``."""
+    cdef int a
+    for a in range(3):
+        v[a] = 2.0 * (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0))
+        v[6 + a] = 2.0 * (x[3 * i + 3 + a] - x[3 * i + a])
+        v[3 + a] = -(v[a] + v[6 + a])
+
+
+cdef void _newton_band(const Model* M, const double* x, const double* lam, const double* sig,
+                       double delta, double* blocks, int kd, double* F) noexcept nogil:
+    """``W(lam) + J^T diag(sig) J + delta I`` into the lower band storage ``F`` (3n, kd + 1).
+
+    ``J^T diag(sig) J`` row by row: a rod row touches at most three consecutive
+    nodes (its gradient blocks ``v``), an obstacle row one node, so the sum is
+    block-pentadiagonal with 3x3 blocks, collected in ``blocks``: the diagonal
+    ``Hd`` (n, 3, 3), then the blocks ``(p, p-1)`` and ``(p, p-2)``.
+    """
+    cdef int n = M.n, N = 3 * M.n, i, p, a, c, b, r, col, kind
+    cdef double* Hd = blocks
+    cdef double* H1 = blocks + 9 * n
+    cdef double* H2 = blocks + 18 * n
+    cdef double v[9]  # gradient blocks of one rod row at nodes p - 2, p - 1, p
+    cdef double s, mu
+    cdef double e[3]
+    for i in range(27 * n):
+        blocks[i] = 0.0
+    # ordering rows 2 + i (i = 0..n-2): v0 = 2 D_i at node i - 1, v1 at node i, v2 = 2 D_{i+1}
+    # at node i + 1; one pass per block kind, so that each block sums its rows in row order
+    for kind in range(6):
+        for i in range(n - 1):
+            if (kind == 0 or kind == 3 or kind == 5) and i == 0:
+                continue  # node -1 is the base
+            _order_row(x, i, v)
+            s = sig[2 + i]
+            for a in range(3):
+                for c in range(3):
+                    if kind == 0:
+                        Hd[9 * (i - 1) + 3 * a + c] += s * (v[a] * v[c])
+                    elif kind == 1:
+                        Hd[9 * i + 3 * a + c] += s * (v[3 + a] * v[3 + c])
+                    elif kind == 2:
+                        Hd[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[6 + c])
+                    elif kind == 3:
+                        H1[9 * i + 3 * a + c] += s * (v[3 + a] * v[c])
+                    elif kind == 4:
+                        H1[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[3 + c])
+                    else:
+                        H2[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[c])
+    # row 0 (rod_max, rod n) and row 1 (rod_min, rod 1)
+    for a in range(3):
+        v[a] = 2.0 * (x[3 * n - 3 + a] - (x[3 * n - 6 + a] if n > 1 else 0.0))
+        v[3 + a] = 2.0 * x[a]
+    for a in range(3):
+        for c in range(3):
+            Hd[9 * (n - 1) + 3 * a + c] += sig[0] * (v[a] * v[c])
+            if n > 1:
+                Hd[9 * (n - 2) + 3 * a + c] += sig[0] * (v[a] * v[c])
+                H1[9 * (n - 1) + 3 * a + c] -= sig[0] * (v[a] * v[c])
+            Hd[3 * a + c] += sig[1] * (v[3 + a] * v[3 + c])
+    # obstacle rows: 4 sig (O_i - c_b)(O_i - c_b)^T on node i
+    for i in range(n):
+        for b in range(M.nb):
+            _sphere_row(M, x, b, i, e)
+            s = 4.0 * sig[n + 1 + b * n + i]
+            for a in range(3):
+                for c in range(3):
+                    Hd[9 * i + 3 * a + c] += s * (e[a] * e[c])
+    # the Lagrangian's Hessian 2 (M kron I_3) and delta on the diagonal
+    cdef double* w = v
+    cdef double* dg = v + 3
+    for i in range(n):
+        w[0] = M.w[i] - _rod_weight(lam, n, i)
+        dg[0] = w[0]
+        if i < n - 1:
+            dg[0] += M.w[i + 1] - _rod_weight(lam, n, i + 1)
+        else:
+            dg[0] += 1.0
+        for b in range(M.nb):
+            dg[0] -= lam[n + 1 + b * n + i]
+        for a in range(3):
+            Hd[9 * i + 4 * a] += 2.0 * dg[0] + delta
+            if i > 0:
+                H1[9 * i + 4 * a] -= 2.0 * w[0]
+    # scatter into LAPACK's lower band storage: A[r, col] at F[col, r - col]
+    for i in range(N * (kd + 1)):
+        F[i] = 0.0
+    for p in range(n):
+        for a in range(3):
+            r = 3 * p + a
+            for c in range(3):
+                if c <= a:
+                    F[(3 * p + c) * (kd + 1) + a - c] = Hd[9 * p + 3 * a + c]
+                if p > 0:
+                    col = 3 * (p - 1) + c
+                    F[col * (kd + 1) + r - col] = H1[9 * p + 3 * a + c]
+                if p > 1:
+                    col = 3 * (p - 2) + c
+                    F[col * (kd + 1) + r - col] = H2[9 * p + 3 * a + c]
 
 
 # ---------------------------------------------------------------- closed form
@@ -341,13 +780,17 @@ def closed_form_certificate(const double[::1] target, const double[::1] weights,
     """
     cdef Model M
     cdef double out[5]
+    cdef double stack[STACK_WORK]
     cdef bint ok
     _model(&M, weights, rod_min, rod_max, centers, radii)
     _check_point(&M, x, lam, target)
+    cdef double* work = _work_array(&M, stack)
     with nogil:
         ok = _equal_weight(&M, &target[0], &x[0, 0], &lam[0])
         if ok:
-            _kkt(&M, &x[0, 0], &lam[0], &target[0], out)
+            _kkt(&M, &x[0, 0], &lam[0], &target[0], work, out)
+    if work != stack:
+        free(work)
     if not ok:
         return False, NAN, NAN, NAN, NAN, NAN
     return True, out[0], out[1], out[2], out[3], out[4]
@@ -396,18 +839,22 @@ def batch_closed_form_certificate(const double[:, ::1] targets, const double[::1
     _check("lam (rows)", lam.shape[1], M.n + 1 + M.n * M.nb)
     if K == 0:
         return 0
+    cdef double stack[STACK_WORK]
+    cdef double* work = _work_array(&M, stack)
     with nogil:
         for q in range(K):
             ok[q] = 0
             if not _equal_weight(&M, &targets[q, 0], &x[q, 0, 0], &lam[q, 0]):
                 continue
-            _kkt(&M, &x[q, 0, 0], &lam[q, 0], &targets[q, 0], out)
+            _kkt(&M, &x[q, 0, 0], &lam[q, 0], &targets[q, 0], work, out)
             if _is_certified(out, kkt_tol, rod_max, feas_tol):
                 ok[q] = 1
                 count += 1
             f[q] = out[4]
             kkt[q] = _nanmax(_nanmax(_nanmax(out[0], out[1]), out[2]), out[3])
             viol[q] = out[3]
+    if work != stack:
+        free(work)
     return count
 
 
@@ -787,10 +1234,11 @@ def best_single_contact(const double[::1] target, const double[::1] weights, dou
     best[0] = NAN; best[1] = NAN; best[2] = NAN; best[3] = NAN; best[4] = NAN
     if M.nb == 0:
         return False, NAN, NAN, NAN, NAN, NAN
-    cdef double* x = <double*>malloc((3 * M.n + m) * sizeof(double))
+    cdef double* x = <double*>malloc((3 * M.n + m + _kkt_work(&M)) * sizeof(double))
     if x == NULL:
         raise MemoryError()
     cdef double* lam = x + 3 * M.n
+    cdef double* work = lam + m
     cdef double* xb = &x_best[0, 0]
     with nogil:
         L = _straight_length(&M, &target[0])
@@ -798,7 +1246,7 @@ def best_single_contact(const double[::1] target, const double[::1] weights, dou
             for j0 in range(M.n):
                 if not _candidate(&M, &target[0], L, b, j0, x, lam):
                     continue
-                _kkt(&M, x, lam, &target[0], out)
+                _kkt(&M, x, lam, &target[0], work, out)
                 if _is_certified(out, kkt_tol, rod_max, feas_tol) and (
                         not found or out[4] < best[4]):
                     found = True

@@ -136,7 +136,8 @@ def closed_form_point(problem: PaperProblem) -> tuple[np.ndarray, np.ndarray] | 
     except PlanningError:
         return None
     x = X.reshape(n, 3)
-    lam[: n + 1], _ = rod_multipliers(k, BandedPaperModel.rods(x), (S - x[-1])[None, :])
+    rods = np.diff(x, axis=0, prepend=np.zeros((1, 3)))
+    lam[: n + 1], _ = rod_multipliers(k, rods, (S - x[-1])[None, :])
     return X, lam
 
 

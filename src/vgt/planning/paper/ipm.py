@@ -15,8 +15,9 @@ Structure used (node ``i`` is ``O_i``, rod ``i`` is ``D_i = O_i - O_{i-1}``):
 
 Hence the condensed Newton matrix ``W + J^T diag(z/s) J + delta I`` is a
 symmetric band matrix of half-bandwidth 8 in the ``3n`` node coordinates,
-factored by LAPACK's banded Cholesky (:func:`scipy.linalg.cholesky_banded`)
-in O(n). A failed factorisation (the matrix is not positive definite, the
+assembled and factored by LAPACK's banded Cholesky (``dpbtrf``) in O(n) by the
+compiled kernel (``vgt.kernels.paper.Problem17``, which holds every formula of
+(17)). A failed factorisation (the matrix is not positive definite, the
 problem being non-convex) raises ``delta`` (inertia correction, as in IPOPT).
 The iteration is Mehrotra's predictor-corrector with the fraction-to-the-
 boundary rule; the degenerate ordering rows (active with zero multipliers at
@@ -32,11 +33,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...kernels.paper import Problem17
+
 __all__ = ["BandedPaperModel", "IPMOutcome", "interior_point"]
 
 
 class BandedPaperModel:
-    """Problem (17) in scaled units with O(n) function, derivative and Newton routines.
+    """Problem (17) in scaled units: the compiled model's functions, derivatives and Newton solve.
+
+    Every formula is the compiled kernel's (``vgt.kernels.paper.Problem17``, the
+    cdef cores the KKT certificate uses too); this class scales the data and
+    allocates the outputs.
 
     Parameters
     ----------
@@ -52,235 +59,105 @@ class BandedPaperModel:
         Sphere centres (length unit).
     radii : ndarray, shape (nb,)
         Sphere radii (length unit).
+    scale : float, optional
+        The length unit ``L0`` of the model (default ``rod_max``; 1 keeps the caller's unit).
     """
 
     def __init__(self, n, weights, rod_min, rod_max, target, centers, radii, scale=None):
         self.n = n
         self.L0 = float(rod_max if scale is None else scale)
-        self.k = np.asarray(weights, float)
-        self.lmin2 = (rod_min / self.L0) ** 2
-        self.lmax2 = (rod_max / self.L0) ** 2  # 1.0 exactly in the IPM's units
-        self.S = np.asarray(target, float) / self.L0
-        self.centers = np.asarray(centers, float).reshape(-1, 3) / self.L0
-        self.r2 = (np.asarray(radii, float) / self.L0) ** 2
-        self.nb = len(self.r2)
-        self.m = n + 1 + n * self.nb
-        self._bw = 0  # the band's layout, set up by the first factor (_band_index)
-
-    # ------------------------------------------------------------ structure
-    def _band_index(self):
-        """Flat indices of the lower band storage (9, 3n) for the block arrays."""
-        n, N = self.n, 3 * self.n
-        a, b = (m.ravel() for m in np.meshgrid(np.arange(3), np.arange(3), indexing="ij"))
-        low = a >= b
-        self._sel0 = np.flatnonzero(low)
-        p = np.arange(n)[:, None]
-        r0, c0 = 3 * p + a[low], 3 * p + b[low]
-        parts = [(r0 - c0) * N + c0]
-        if n > 1:
-            p1 = np.arange(1, n)[:, None]
-            r1, c1 = 3 * p1 + a, 3 * (p1 - 1) + b
-            parts.append((r1 - c1) * N + c1)
-        if n > 2:
-            p2 = np.arange(2, n)[:, None]
-            r2, c2 = 3 * p2 + a, 3 * (p2 - 2) + b
-            parts.append((r2 - c2) * N + c2)
-        self._flat = np.concatenate([q.ravel() for q in parts])
-        self._bw = 8 if n > 2 else (5 if n > 1 else 2)
+        L0 = self.L0
+        centers = np.ascontiguousarray(np.asarray(centers, float).reshape(-1, 3) / L0)
+        self.kernel = Problem17(
+            np.ascontiguousarray(np.asarray(target, float) / L0),
+            np.ascontiguousarray(weights, dtype=float),
+            rod_min / L0,
+            rod_max / L0,
+            centers,
+            np.ascontiguousarray(np.asarray(radii, float) / L0),
+        )
+        self.nb = self.kernel.nb
+        self.m = self.kernel.m
 
     # ------------------------------------------------------------ functions
-    @staticmethod
-    def rods(x):
-        """Rod vectors ``D``, shape (n, 3), of nodes ``x``, shape (n, 3)."""
-        D = x.copy()
-        D[1:] -= x[:-1]
-        return D
+    def objective(self, x):
+        """``f = |S - O_n|^2 + sum_i k_i ls_i^2`` at nodes ``x``, shape (n, 3)."""
+        return self.kernel.objective(x)
 
-    def values(self, x):
-        """Return ``(f, g, D, E)`` at nodes ``x``, shape (n, 3) (scaled units)."""
-        D, ls2, E = self.terms(x)
-        return self.objective(x, ls2), self.constraints(ls2, E), D, E
-
-    def terms(self, x):
-        """Rods ``D`` (n, 3), their squared lengths ``ls2`` (n,), ``E = O_i - c_b`` (nb, n, 3)."""
-        D = self.rods(x)
-        return D, np.einsum("ij,ij->i", D, D), x[None, :, :] - self.centers[:, None, :]
-
-    def objective(self, x, ls2):
-        """``f = |S - O_n|^2 + sum_i k_i ls_i^2`` from nodes ``x`` and ``ls2``."""
-        res = self.S - x[-1]
-        return float(res @ res + self.k @ ls2)
-
-    def constraints(self, ls2, E):
+    def constraints(self, x):
         """``g``, shape (m,): the rod rows, then one block of ``n`` rows per sphere."""
         g = np.empty(self.m)
-        n = self.n
-        g[0] = self.lmax2 - ls2[-1]
-        g[1] = ls2[0] - self.lmin2
-        g[2 : n + 1] = ls2[1:] - ls2[:-1]
-        if self.nb:
-            g[n + 1 :] = (np.einsum("bij,bij->bi", E, E) - self.r2[:, None]).ravel()
+        self.kernel.constraints(x, g)
         return g
 
-    def rod_coefficients(self, z):
-        """``c = C^T z_rod``, shape (n, ...): the multipliers' weight on each ``ls_i^2``.
-
-        ``z`` has shape (m,) or (m, k) (k multiplier vectors, one per column).
-        """
-        n = self.n
-        c = np.zeros((n, *np.shape(z)[1:]))
-        c[-1] -= z[0]
-        c[0] += z[1]
-        zo = z[2 : n + 1]
-        c[1:] += zo
-        c[:-1] -= zo
-        return c
-
-    def lagrangian_gradient(self, x, z, D, E):
+    def lagrangian_gradient(self, x, z):
         """``grad f - J^T z``, shape (n, 3); ``z=None``: ``grad f``."""
-        n = self.n
-        w = self.k if z is None else self.k - self.rod_coefficients(z)
-        G = 2.0 * w[:, None] * D
-        out = G.copy()
-        out[:-1] -= G[1:]
-        out[-1] += 2.0 * (x[-1] - self.S)
-        if self.nb and z is not None:
-            zb = z[n + 1 :].reshape(self.nb, n)
-            out -= 2.0 * np.einsum("bi,bij->ij", zb, E)
+        out = np.empty((self.n, 3))
+        self.kernel.lagrangian_gradient(x, z, out)
         return out
 
-    def jac_dot(self, D, E, dx):
+    def jac_dot(self, x, dx):
         """``J dx``, shape (m,), for a step ``dx``, shape (n, 3)."""
-        n = self.n
-        dD = self.rods(dx)
-        dl = 2.0 * np.einsum("ij,ij->i", D, dD)
         out = np.empty(self.m)
-        out[0] = -dl[-1]
-        out[1] = dl[0]
-        out[2 : n + 1] = dl[1:] - dl[:-1]
-        if self.nb:
-            out[n + 1 :] = 2.0 * np.einsum("bij,ij->bi", E, dx).ravel()
+        self.kernel.jac_dot(x, dx, out)
         return out
 
-    def jac_t_dot(self, D, E, v):
-        """``J^T v``, shape (n, 3), for ``v``, shape (m,); (n, 3, k) for ``v`` (m, k)."""
-        n = self.n
-        c = self.rod_coefficients(v)
-        if v.ndim == 1:
-            G = 2.0 * c[:, None] * D
-        else:
-            G = 2.0 * c[:, None, :] * D[:, :, None]
-        out = G.copy()
-        out[:-1] -= G[1:]
-        if self.nb:
-            vb = v[n + 1 :].reshape(self.nb, n, *v.shape[1:])
-            out += 2.0 * np.einsum("bi,bij->ij" if v.ndim == 1 else "bik,bij->ijk", vb, E)
+    def jac_t_dot(self, x, v):
+        """``J^T v``, shape (n, 3), for ``v``, shape (m,)."""
+        out = np.empty((self.n, 3))
+        self.kernel.jac_t_dot(x, v, out)
         return out
 
-    def jacobian(self, D, E):
-        """The dense Jacobian ``dg/dx``, shape (m, 3n): :meth:`jac_t_dot` of every row."""
-        return self.jac_t_dot(D, E, np.eye(self.m)).reshape(3 * self.n, self.m).T
+    def jacobian(self, x):
+        """The dense Jacobian ``dg/dx``, shape (m, 3n)."""
+        out = np.empty((self.m, 3 * self.n))
+        self.kernel.jacobian(x, out)
+        return out
 
     def hessian_tridiagonal(self, z, objective=True):
         """``(w, d)``: the Lagrangian Hessian is ``2 (M kron I_3)``, ``M`` tridiagonal.
 
         ``M = e_n e_n^T + A^T diag(w) A - diag(mu)`` with ``w = k - C^T z_rod``
         and ``mu`` the sum of the sphere multipliers of each node: its diagonal
-        is ``d`` (n,), its off-diagonal ``-w[1:]``. ``z=None``: the Hessian of
-        ``f``; ``objective=False``: that of ``-z^T g`` alone (``w = -C^T z_rod``,
-        no ``e_n e_n^T``). ``z`` (m, k) gives ``w`` and ``d`` (n, k), one per column.
+        is ``d``, its off-diagonal ``-w[1:]``. ``z=None``: the Hessian of ``f``;
+        ``objective=False``: that of ``-z^T g`` alone. ``z`` shape (m,) gives
+        ``w`` and ``d`` shape (n,); ``z`` (k, m) gives (k, n), one row per vector.
         """
-        if z is None:
-            w = self.k
-        else:
-            c = self.rod_coefficients(z)
-            w = self.k - c if objective else -c
-        d = w.copy()
-        d[:-1] += w[1:]
-        if objective:
-            d[-1] += 1.0
-        if self.nb and z is not None:
-            d -= z[self.n + 1 :].reshape(self.nb, self.n, *np.shape(z)[1:]).sum(axis=0)
-        return w, d
+        zz = np.zeros(self.m) if z is None else np.asarray(z, dtype=float)
+        batch = np.ascontiguousarray(zz.reshape(-1, self.m))
+        w = np.empty((len(batch), self.n))
+        d = np.empty((len(batch), self.n))
+        self.kernel.tridiagonal(batch, objective, w, d)
+        return (w[0], d[0]) if zz.ndim == 1 else (w, d)
 
     # --------------------------------------------------------------- Newton
-    def factor(self, z, D, E, sig, delta):
+    def factor(self, x, z, sig, delta):
         """Banded Cholesky factor of ``W(z) + J^T diag(sig) J + delta I``, or None."""
-        if not self._bw:
-            self._band_index()
-        n = self.n
-        # Rod rows as three-node stencils on padded nodes 0..n+1 (0 = origin, n+1 = none).
-        Hd = np.zeros((n + 2, 3, 3))
-        H1 = np.zeros((n + 2, 3, 3))  # block (p, p-1)
-        H2 = np.zeros((n + 2, 3, 3))  # block (p, p-2)
-        if n > 1:
-            so = sig[2 : n + 1, None, None]
-            v0, v2 = 2.0 * D[:-1], 2.0 * D[1:]  # nodes i-1 and i+1 of ordering row i
-            v1 = -(v0 + v2)
-            o00 = np.einsum("ia,ib->iab", v0, v0)
-            o11 = np.einsum("ia,ib->iab", v1, v1)
-            o22 = np.einsum("ia,ib->iab", v2, v2)
-            Hd[0 : n - 1] += so * o00
-            Hd[1:n] += so * o11
-            Hd[2 : n + 1] += so * o22
-            H1[1:n] += so * np.einsum("ia,ib->iab", v1, v0)
-            H1[2 : n + 1] += so * np.einsum("ia,ib->iab", v2, v1)
-            H2[2 : n + 1] += so * np.einsum("ia,ib->iab", v2, v0)
-        dn, d1 = 2.0 * D[-1], 2.0 * D[0]
-        onn = np.outer(dn, dn)
-        Hd[n] += sig[0] * onn
-        Hd[n - 1] += sig[0] * onn
-        H1[n] -= sig[0] * onn
-        Hd[1] += sig[1] * np.outer(d1, d1)
-        Hd = Hd[1 : n + 1]
-        H1 = H1[2 : n + 1]
-        H2 = H2[3 : n + 1]
-        # Lagrangian Hessian 2 (M kron I3), M = e_n e_n^T + A^T diag(w) A - diag(mu).
-        w, mdiag = self.hessian_tridiagonal(z)
-        if self.nb:
-            sb = sig[n + 1 :].reshape(self.nb, n)
-            Hd += 4.0 * np.einsum("bi,bia,bic->iac", sb, E, E)
-        mdiag = 2.0 * mdiag + delta
-        idx = np.arange(3)
-        Hd[:, idx, idx] += mdiag[:, None]
-        if n > 1:
-            H1[:, idx, idx] -= 2.0 * w[1:, None]
-        vals = [Hd.reshape(n, 9)[:, self._sel0].ravel()]
-        if n > 1:
-            vals.append(H1.reshape(-1))
-        if n > 2:
-            vals.append(H2.reshape(-1))
-        from scipy.linalg import LinAlgError, cholesky_banded  # the interior point's only
+        F = np.empty((3 * self.n, self.kernel.kd + 1))
+        return F if self.kernel.newton_factor(x, z, sig, delta, F) else None
 
-        ab = np.zeros((9, 3 * n))
-        ab.flat[self._flat] = np.concatenate(vals)
-        try:
-            return cholesky_banded(ab[: self._bw + 1], lower=True, check_finite=False)
-        except LinAlgError:
-            return None
-
-    def factor_regularised(self, z, D, E, sig, delta_last):
+    def factor_regularised(self, x, z, sig, delta_last):
         """Factor with the smallest working ``delta`` (inertia correction).
 
         Returns ``(factor, delta)``; ``factor`` is None if even a large
         ``delta`` fails.
         """
-        F = self.factor(z, D, E, sig, 0.0)
+        F = self.factor(x, z, sig, 0.0)
         if F is not None:
             return F, 0.0
         delta = 1e-4 if delta_last == 0.0 else max(1e-8, delta_last / 3.0)
         while delta < 1e8:
-            F = self.factor(z, D, E, sig, delta)
+            F = self.factor(x, z, sig, delta)
             if F is not None:
                 return F, delta
             delta *= 8.0 if delta_last == 0.0 else 4.0
         return None, delta
 
     def solve(self, F, rhs):
-        """Solve with a factor from :meth:`factor`; ``rhs`` shape (n, 3)."""
-        from scipy.linalg import cho_solve_banded
-
-        return cho_solve_banded((F, True), rhs.ravel(), check_finite=False).reshape(self.n, 3)
+        """Solve with a factor from :meth:`factor`; ``rhs`` shape (n, 3), returns a new array."""
+        out = np.array(rhs, dtype=float, order="C")
+        self.kernel.newton_solve(F, out)
+        return out
 
 
 @dataclass
@@ -295,11 +172,11 @@ class IPMOutcome:
     regularised: int
 
 
-def _direction(model, F, D, E, s, z, sig, rd, rp, rc):
+def _direction(model, F, x, s, z, sig, rd, rp, rc):
     """Newton direction ``(dx, ds, dz)`` of the condensed system for the target ``rc``."""
-    rhs = -rd - model.jac_t_dot(D, E, sig * rp - rc / s)
+    rhs = -rd - model.jac_t_dot(x, sig * rp - rc / s)
     dx = model.solve(F, rhs)
-    dz = -sig * (model.jac_dot(D, E, dx) + rp) + rc / s
+    dz = -sig * (model.jac_dot(x, dx) + rp) + rc / s
     ds = (rc - s * dz) / z
     return dx, ds, dz
 
@@ -339,9 +216,9 @@ def interior_point(
     -------
     IPMOutcome
     """
-    x = x0.copy()
+    x = np.array(x0, dtype=float, order="C")
     m = model.m
-    _, g, D, E = model.values(x)
+    g = model.constraints(x)
     s = np.maximum(g, 1e-2)
     z = np.full(m, 1e-2) / s * 0.1
     delta = 0.0
@@ -349,7 +226,7 @@ def interior_point(
     converged = False
     it = 0
     for it in range(1, max_iter + 1):
-        rd = model.lagrangian_gradient(x, z, D, E)
+        rd = model.lagrangian_gradient(x, z)
         rp = g - s
         mu = float(s @ z) / m
         if max(np.max(np.abs(rd)), np.max(np.abs(rp))) <= tol and mu <= tol:
@@ -357,24 +234,24 @@ def interior_point(
             it -= 1
             break
         sig = z / s
-        F, delta = model.factor_regularised(z, D, E, sig, delta)
+        F, delta = model.factor_regularised(x, z, sig, delta)
         if F is None:
             break
         if delta > 0:
             n_reg += 1
 
         # Predictor (affine scaling), then corrector with Mehrotra's centring.
-        dx, ds, dz = _direction(model, F, D, E, s, z, sig, rd, rp, -s * z)
+        dx, ds, dz = _direction(model, F, x, s, z, sig, rd, rp, -s * z)
         ap, ad = _step_to_boundary(s, ds, 1.0), _step_to_boundary(z, dz, 1.0)
         mu_aff = float((s + ap * ds) @ (z + ad * dz)) / m
         cen = min(1.0, (mu_aff / mu) ** 3) if mu > 0 else 0.0
-        dx, ds, dz = _direction(model, F, D, E, s, z, sig, rd, rp, cen * mu - s * z - ds * dz)
+        dx, ds, dz = _direction(model, F, x, s, z, sig, rd, rp, cen * mu - s * z - ds * dz)
         tau = min(max(0.99, 1.0 - 10.0 * mu), 1.0 - 1e-9)
         ap, ad = _step_to_boundary(s, ds, tau), _step_to_boundary(z, dz, tau)
         x = x + ap * dx
         s = s + ap * ds
         z = z + ad * dz
-        _, g, D, E = model.values(x)
+        g = model.constraints(x)
     polished = False
     if polish:
         xp, zp = _polish(model, x, z, s)
@@ -399,16 +276,16 @@ def _polish(model, x, z, s, rho=1e7, steps=3, rounds=4):
         sig = np.where(active, rho, 0.0)
         za = np.where(active, z, 0.0)
         for _ in range(steps):
-            _, g, D, E = model.values(x)
-            rd = model.lagrangian_gradient(x, za, D, E)
+            g = model.constraints(x)
+            rd = model.lagrangian_gradient(x, za)
             ga = np.where(active, g, 0.0)
-            F = model.factor(za, D, E, sig, 0.0)
+            F = model.factor(x, za, sig, 0.0)
             if F is None:
                 return None, None
-            dx = model.solve(F, -rd - model.jac_t_dot(D, E, sig * ga))
-            za = za - np.where(active, rho * (model.jac_dot(D, E, dx) + ga), 0.0)
+            dx = model.solve(F, -rd - model.jac_t_dot(x, sig * ga))
+            za = za - np.where(active, rho * (model.jac_dot(x, dx) + ga), 0.0)
             x = x + dx
-        _, g, _, _ = model.values(x)
+        g = model.constraints(x)
         violated = (g < -1e-13) & ~active
         negative = active & (za < -1e-9)
         if not violated.any() and not negative.any():

@@ -222,7 +222,7 @@ class PaperProblem:
 
     @functools.cached_property
     def _model(self) -> BandedPaperModel:
-        """The functions of (17), written once: the interior point's, in the caller's unit."""
+        """The functions of (17), written once in the compiled kernel, in the caller's unit."""
         return BandedPaperModel(
             self.n,
             self.weights,
@@ -265,17 +265,18 @@ class PaperProblem:
             raise InputError("X", f"array of shape {X.shape}", f"expected shape ({3 * self.n},)")
         return X.reshape(self.n, 3)
 
+    def _nodes_c(self, X: Any) -> np.ndarray:
+        """:meth:`nodes` as the kernels take them: C-contiguous float64, shape (n, 3)."""
+        return np.ascontiguousarray(self.nodes(X))
+
     # -------------------------------------------------------------- objective
     def objective(self, X: Any) -> float:
         """Objective ``f(X) = |S_t - O_n|^2 + sum_i k_i ls_i^2`` (length unit squared)."""
-        x = self.nodes(X)
-        _, ls2, _ = self._model.terms(x)
-        return self._model.objective(x, ls2)
+        return self._model.objective(self._nodes_c(X))
 
     def gradient(self, X: Any) -> np.ndarray:
         """Gradient of ``f``, shape (3n,): ``2 k_j D_j - 2 k_{j+1} D_{j+1} (+ 2 (O_n - S_t))``."""
-        x = self.nodes(X)
-        return self._model.lagrangian_gradient(x, None, self._model.rods(x), None).ravel()
+        return self._model.lagrangian_gradient(self._nodes_c(X), None).ravel()
 
     def hessian(self, X: Any = None) -> np.ndarray:
         """Hessian of ``f``, shape (3n, 3n), constant: ``2 (e_n e_n^T + A^T K A) kron I_3``."""
@@ -284,11 +285,10 @@ class PaperProblem:
     def _hessians(self, w: np.ndarray, d: np.ndarray) -> np.ndarray:
         """``2 (M kron I_3)``, shape (..., 3n, 3n), for the tridiagonal ``M`` of ``(w, d)``.
 
-        ``d`` (n, ...) its diagonal, ``-w[1:]`` its off-diagonal
+        ``d`` (..., n) its diagonal, ``-w[..., 1:]`` its off-diagonal
         (:meth:`~vgt.planning.paper.ipm.BandedPaperModel.hessian_tridiagonal`).
         """
         n = self.n
-        d, w = np.moveaxis(d, 0, -1), np.moveaxis(w, 0, -1)
         M = np.zeros((*d.shape[:-1], n, n))
         idx = np.arange(n)
         M[..., idx, idx] = d
@@ -299,13 +299,11 @@ class PaperProblem:
     # ------------------------------------------------------------ constraints
     def constraints(self, X: Any) -> np.ndarray:
         """Constraint values ``g(X)``, shape (m,), feasible where all are >= 0."""
-        _, ls2, E = self._model.terms(self.nodes(X))
-        return self._model.constraints(ls2, E)
+        return self._model.constraints(self._nodes_c(X))
 
     def jacobian(self, X: Any) -> np.ndarray:
         """Constraint Jacobian ``H = dg/dX``, shape (m, 3n)."""
-        D, _, E = self._model.terms(self.nodes(X))
-        return self._model.jacobian(D, E)
+        return self._model.jacobian(self._nodes_c(X))
 
     def constraint_hessians(self, X: Any = None) -> np.ndarray:
         """Hessians of every ``g_j``, shape (m, 3n, 3n), constant in ``X``."""
@@ -319,10 +317,8 @@ class PaperProblem:
 
     def lagrangian_gradient(self, X: Any, lam: Any) -> np.ndarray:
         """Gradient of ``L = f - lam^T g`` in ``X``, shape (3n,)."""
-        lam = self._check_lam(lam)
-        x = self.nodes(X)
-        D, _, E = self._model.terms(x)
-        return self._model.lagrangian_gradient(x, lam, D, E).ravel()
+        lam = np.ascontiguousarray(self._check_lam(lam))
+        return self._model.lagrangian_gradient(self._nodes_c(X), lam).ravel()
 
     def lagrangian_hessian(self, X: Any, lam: Any) -> np.ndarray:
         """Hessian ``W = Hess f - sum_j lam_j Hess g_j``, shape (3n, 3n) (eq. 26).
