@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...kernels.paper import Problem17
+from ... import kernels  # loads vgt.kernels.paper on first use (the proofs run before it)
 
 __all__ = ["BandedPaperModel", "IPMOutcome", "interior_point"]
 
@@ -68,7 +68,7 @@ class BandedPaperModel:
         self.L0 = float(rod_max if scale is None else scale)
         L0 = self.L0
         centers = np.ascontiguousarray(np.asarray(centers, float).reshape(-1, 3) / L0)
-        self.kernel = Problem17(
+        self.kernel = kernels.paper.Problem17(
             np.ascontiguousarray(np.asarray(target, float) / L0),
             np.ascontiguousarray(weights, dtype=float),
             rod_min / L0,
