@@ -105,25 +105,33 @@ cdef int _check_point(const Model* M, const double[:, ::1] x, const double[::1] 
     return 0
 
 
-# ---------------------------------------------------------------- certificate
+# ---------------------------------------------------------------- problem (17)
+cdef inline void _rod(const double* x, int i, double* d) noexcept nogil:
+    """``D_i = O_i - O_{i-1}`` into ``d`` (3,) (0-based ``i``, ``O_{-1}`` the base)."""
+    d[0] = x[3 * i]; d[1] = x[3 * i + 1]; d[2] = x[3 * i + 2]
+    if i > 0:
+        d[0] -= x[3 * i - 3]; d[1] -= x[3 * i - 2]; d[2] -= x[3 * i - 1]
+
+
 cdef inline double _rod_sq(const double* x, int i) noexcept nogil:
-    """``ls_i^2 = |O_i - O_{i-1}|^2`` (0-based ``i``, ``O_{-1}`` the base)."""
-    cdef double dx = x[3 * i], dy = x[3 * i + 1], dz = x[3 * i + 2]
-    if i > 0:
-        dx -= x[3 * i - 3]; dy -= x[3 * i - 2]; dz -= x[3 * i - 1]
-    return dx * dx + dy * dy + dz * dz
+    """``ls_i^2 = |D_i|^2``."""
+    cdef double d[3]
+    _rod(x, i, d)
+    return d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
 
 
-cdef inline double _rod_force(const double* x, const double* lam, const double* w, int n, int i,
-                              double* g) noexcept nogil:
-    """``G_i = 2 (k_i + dnu_i) D_i`` of rod ``i`` (0-based) into ``g`` (3,); returns ``ls_i^2``."""
-    cdef double dx = x[3 * i], dy = x[3 * i + 1], dz = x[3 * i + 2]
-    if i > 0:
-        dx -= x[3 * i - 3]; dy -= x[3 * i - 2]; dz -= x[3 * i - 1]
-    cdef double dnu = lam[2 + i] - lam[1 + i] if i < n - 1 else lam[0] - lam[n]
-    cdef double s = 2.0 * (w[i] + dnu)
-    g[0] = s * dx; g[1] = s * dy; g[2] = s * dz
-    return dx * dx + dy * dy + dz * dz
+cdef inline double _rod_multiplier(const double* lam, int n, int i) noexcept nogil:
+    """``dnu_i = -(C^T lam_rod)_i``: the rod rows' multipliers on ``ls_i^2`` (0-based ``i``)."""
+    return lam[2 + i] - lam[1 + i] if i < n - 1 else lam[0] - lam[n]
+
+
+cdef inline void _rod_force(const double* x, const double* lam, const double* w, int n, int i,
+                            double* g) noexcept nogil:
+    """``G_i = 2 (k_i + dnu_i) D_i`` of rod ``i`` into ``g`` (3,); ``w`` NULL: ``k_i = 0``."""
+    cdef double d[3]
+    _rod(x, i, d)
+    cdef double s = 2.0 * ((w[i] if w != NULL else 0.0) + _rod_multiplier(lam, n, i))
+    g[0] = s * d[0]; g[1] = s * d[1]; g[2] = s * d[2]
 
 
 cdef double _objective(const Model* M, const double* x, const double* t) noexcept nogil:
@@ -161,22 +169,26 @@ cdef void _constraints(const Model* M, const double* x, double* g) noexcept nogi
 
 
 cdef void _lagrangian_gradient(const Model* M, const double* x, const double* lam,
-                               const double* t, double* out) noexcept nogil:
-    """``grad f - J^T lam`` (n, 3) at nodes ``x``: node ``i`` gets ``G_i - G_{i+1}``, the sphere
-    terms ``- 2 lam_{b,i} (O_i - c_b)`` and, at the last node, ``- 2 (S_t - O_n)``."""
+                               const double* t, bint objective, double* out) noexcept nogil:
+    """``grad f - J^T lam`` (n, 3) at nodes ``x``; ``objective=False``: ``-J^T lam``.
+
+    Node ``i`` gets ``G_i - G_{i+1}``, the sphere terms ``- 2 lam_{b,i} (O_i - c_b)``
+    and, at the last node, ``- 2 (S_t - O_n)`` (with the objective).
+    """
     cdef int n = M.n, i, b
     cdef double sx, sy, sz, mult
     cdef double gr[3]
     cdef double gn[3]
     cdef double e[3]
-    _rod_force(x, lam, M.w, n, 0, gr)
+    cdef const double* w = M.w if objective else NULL
+    _rod_force(x, lam, w, n, 0, gr)
     for i in range(n):
         sx = gr[0]; sy = gr[1]; sz = gr[2]
         if i < n - 1:
-            _rod_force(x, lam, M.w, n, i + 1, gn)
+            _rod_force(x, lam, w, n, i + 1, gn)
             sx -= gn[0]; sy -= gn[1]; sz -= gn[2]
             gr[0] = gn[0]; gr[1] = gn[1]; gr[2] = gn[2]
-        else:
+        elif objective:
             sx -= 2.0 * (t[0] - x[3 * n - 3])
             sy -= 2.0 * (t[1] - x[3 * n - 2])
             sz -= 2.0 * (t[2] - x[3 * n - 1])
@@ -217,7 +229,7 @@ cdef void _kkt(const Model* M, const double* x, const double* lam, const double*
     cdef double* g = work
     cdef double* st = work + m
     _constraints(M, x, g)
-    _lagrangian_gradient(M, x, lam, t, st)
+    _lagrangian_gradient(M, x, lam, t, True, st)
     cdef double gmin = g[0], comp = fabs(lam[0] * g[0]), stat = 0.0, lmin = lam[0]
     for j in range(1, m):
         gmin = g[j] if g[j] < gmin else gmin
@@ -304,8 +316,9 @@ cdef class Problem17:
 
     cdef Model M
     cdef double t[3]
-    cdef double* buf  # weights (n), centres (3 nb), radii (nb), zeros (m), blocks (27 n)
+    cdef double* buf  # weights (n), centres (3 nb), radii (nb), zeros and unit (m each), blocks (29 n)
     cdef double* zeros
+    cdef double* unit  # zeros (m) but for the row the dense Jacobian is writing
     cdef double* blocks
     cdef readonly int n, nb, m, kd
 
@@ -318,14 +331,15 @@ cdef class Problem17:
         self.n, self.nb = src.n, src.nb
         self.m = src.n + 1 + src.n * src.nb
         self.kd = 8 if src.n > 2 else (5 if src.n > 1 else 2)
-        self.buf = <double*>malloc((self.n + 4 * self.nb + self.m + 27 * self.n) * sizeof(double))
+        self.buf = <double*>malloc((30 * self.n + 4 * self.nb + 2 * self.m) * sizeof(double))
         if self.buf == NULL:
             raise MemoryError()
         cdef double* w = self.buf
         cdef double* c = w + self.n
         cdef double* R = c + 3 * self.nb
         self.zeros = R + self.nb
-        self.blocks = self.zeros + self.m
+        self.unit = self.zeros + self.m
+        self.blocks = self.unit + self.m
         for i in range(self.n):
             w[i] = src.w[i]
         for i in range(3 * self.nb):
@@ -334,6 +348,7 @@ cdef class Problem17:
             R[i] = src.R[i]
         for i in range(self.m):
             self.zeros[i] = 0.0
+            self.unit[i] = 0.0
         self.M = src
         self.M.w, self.M.c, self.M.R = w, c, R
         for i in range(3):
@@ -367,7 +382,7 @@ cdef class Problem17:
         if lam is not None:
             _check("lam (rows)", lam.shape[0], self.m)
             z = &lam[0]
-        _lagrangian_gradient(&self.M, &x[0, 0], z, self.t, &out[0, 0])
+        _lagrangian_gradient(&self.M, &x[0, 0], z, self.t, True, &out[0, 0])
 
     def jac_dot(self, const double[:, ::1] x, const double[:, ::1] dx, double[::1] out):
         """``J dx`` into ``out`` (m,), for a step ``dx`` (n, 3) at nodes ``x``."""
@@ -384,11 +399,15 @@ cdef class Problem17:
         _jac_t_dot(&self.M, &x[0, 0], &v[0], &out[0, 0])
 
     def jacobian(self, const double[:, ::1] x, double[:, ::1] out):
-        """The dense Jacobian ``dg/dx`` into ``out`` (m, 3n)."""
+        """The dense Jacobian ``dg/dx`` into ``out`` (m, 3n): ``J^T e_j``, row by row."""
         self._x(x)
         _check("out (rows)", out.shape[0], self.m)
         _check("out (columns)", out.shape[1], 3 * self.n)
-        _jacobian(&self.M, &x[0, 0], &out[0, 0])
+        cdef int j
+        for j in range(self.m):
+            self.unit[j] = 1.0
+            _jac_t_dot(&self.M, &x[0, 0], self.unit, &out[j, 0])
+            self.unit[j] = 0.0
 
     def tridiagonal(self, const double[:, ::1] lam, bint objective, double[:, ::1] w,
                     double[:, ::1] d):
@@ -451,19 +470,16 @@ cdef class Problem17:
 
 cdef void _jac_dot(const Model* M, const double* x, const double* dx, double* out) noexcept nogil:
     """``J dx`` (m,): ``dl_i = 2 D_i . dD_i`` through the rod rows, ``2 (O_i - c_b) . dO_i``."""
-    cdef int n = M.n, i, b, a
-    cdef double dl, prev = 0.0, dd
+    cdef int n = M.n, i, b
+    cdef double dl, prev = 0.0
+    cdef double d[3]
+    cdef double dd[3]
     cdef double e[3]
     for i in range(n):
-        dl = 0.0
-        for a in range(3):
-            dd = dx[3 * i + a] - (dx[3 * i + a - 3] if i > 0 else 0.0)
-            dl += (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0)) * dd
-        dl = 2.0 * dl
-        if i == 0:
-            out[1] = dl
-        else:
-            out[1 + i] = dl - prev
+        _rod(x, i, d)
+        _rod(dx, i, dd)
+        dl = 2.0 * (d[0] * dd[0] + d[1] * dd[1] + d[2] * dd[2])
+        out[1 + i] = dl if i == 0 else dl - prev
         prev = dl
     out[0] = -prev
     for b in range(M.nb):
@@ -474,60 +490,11 @@ cdef void _jac_dot(const Model* M, const double* x, const double* dx, double* ou
 
 
 cdef void _jac_t_dot(const Model* M, const double* x, const double* v, double* out) noexcept nogil:
-    """``J^T v`` (n, 3): :func:`_lagrangian_gradient`'s constraint part with ``lam = v``.
-
-    ``J^T v = grad f - (grad f - J^T v)`` would cancel; written directly: node ``i``
-    gets ``H_i - H_{i+1} + 2 sum_b v_{b,i} (O_i - c_b)``, ``H_i = 2 c_i D_i``, ``c = C^T v_rod``.
-    """
-    cdef int n = M.n, i, b, a
-    cdef double c, cn = 0.0, mult
-    cdef double e[3]
-    for i in range(n):
-        c = _rod_weight(v, n, i)
-        if i < n - 1:
-            cn = _rod_weight(v, n, i + 1)
-        for a in range(3):
-            out[3 * i + a] = 2.0 * c * (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0))
-            if i < n - 1:
-                out[3 * i + a] -= 2.0 * cn * (x[3 * i + a + 3] - x[3 * i + a])
-        for b in range(M.nb):
-            _sphere_row(M, x, b, i, e)
-            mult = 2.0 * v[n + 1 + b * n + i]
-            for a in range(3):
-                out[3 * i + a] += mult * e[a]
-
-
-cdef inline double _rod_weight(const double* v, int n, int i) noexcept nogil:
-    """``c_i = (C^T v_rod)_i``, the rod rows' weight on ``ls_i^2``: ``-dnu_i`` of :func:`_rod_force`."""
-    return -(v[2 + i] - v[1 + i]) if i < n - 1 else -(v[0] - v[n])
-
-
-cdef void _jacobian(const Model* M, const double* x, double* J) noexcept nogil:
-    """The dense Jacobian (m, 3n), row-major: each row's entries ``+-2 D`` and ``2 (O_i - c_b)``."""
-    cdef int n = M.n, N = 3 * M.n, m = M.n + 1 + M.n * M.nb, i, b, a
-    cdef double d, dp
-    cdef double e[3]
-    for i in range(m * N):
-        J[i] = 0.0
-    for a in range(3):  # row 0, rod_max: -ls_n^2
-        d = x[3 * n - 3 + a] - (x[3 * n - 6 + a] if n > 1 else 0.0)
-        J[3 * n - 3 + a] = -2.0 * d
-        if n > 1:
-            J[3 * n - 6 + a] = 2.0 * d
-    for i in range(n):  # row 1 + i: ls_1^2 (i = 0), ls_{i+1}^2 - ls_i^2
-        for a in range(3):
-            d = x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0)
-            J[(1 + i) * N + 3 * i + a] = 2.0 * d
-            if i > 0:
-                dp = x[3 * i + a - 3] - (x[3 * i + a - 6] if i > 1 else 0.0)
-                J[(1 + i) * N + 3 * i - 3 + a] = -2.0 * dp - 2.0 * d
-                if i > 1:
-                    J[(1 + i) * N + 3 * i - 6 + a] = 2.0 * dp
-    for b in range(M.nb):
-        for i in range(n):
-            _sphere_row(M, x, b, i, e)
-            for a in range(3):
-                J[(n + 1 + b * n + i) * N + 3 * i + a] = 2.0 * e[a]
+    """``J^T v`` (n, 3): minus :func:`_lagrangian_gradient` without the objective."""
+    _lagrangian_gradient(M, x, v, NULL, False, out)
+    cdef int i
+    for i in range(3 * M.n):
+        out[i] = -out[i]
 
 
 cdef void _tridiagonal(const Model* M, const double* lam, bint objective, double* w,
@@ -536,7 +503,7 @@ cdef void _tridiagonal(const Model* M, const double* lam, bint objective, double
     cdef int n = M.n, i, b
     cdef double mu
     for i in range(n):
-        w[i] = (M.w[i] if objective else 0.0) - _rod_weight(lam, n, i)
+        w[i] = (M.w[i] if objective else 0.0) + _rod_multiplier(lam, n, i)
     for i in range(n):
         d[i] = w[i] + w[i + 1] if i < n - 1 else w[i]
     if objective:
@@ -549,92 +516,67 @@ cdef void _tridiagonal(const Model* M, const double* lam, bint objective, double
             d[i] -= mu
 
 
-cdef inline void _order_row(const double* x, int i, double* v) noexcept nogil:
-    """Gradient blocks (3 x 3,) of ordering row ``2 + i`` at nodes ``i - 1``, ``i``, ``i + 1``."""
-    cdef int a
-    for a in range(3):
-        v[a] = 2.0 * (x[3 * i + a] - (x[3 * i + a - 3] if i > 0 else 0.0))
-        v[6 + a] = 2.0 * (x[3 * i + 3 + a] - x[3 * i + a])
-        v[3 + a] = -(v[a] + v[6 + a])
-
-
 cdef void _newton_band(const Model* M, const double* x, const double* lam, const double* sig,
                        double delta, double* blocks, int kd, double* F) noexcept nogil:
     """``W(lam) + J^T diag(sig) J + delta I`` into the lower band storage ``F`` (3n, kd + 1).
 
     ``J^T diag(sig) J`` row by row: a rod row touches at most three consecutive
-    nodes (its gradient blocks ``v``), an obstacle row one node, so the sum is
-    block-pentadiagonal with 3x3 blocks, collected in ``blocks``: the diagonal
-    ``Hd`` (n, 3, 3), then the blocks ``(p, p-1)`` and ``(p, p-2)``.
+    nodes (its gradient blocks ``v``, the ``2 D`` of :func:`_jac_dot`), an obstacle
+    row one node, so the sum is block-pentadiagonal with 3x3 blocks, collected in
+    ``blocks`` (29 n): the diagonal blocks (n, 3, 3), the blocks ``(p, p-1)`` and
+    ``(p, p-2)``, then ``W``'s tridiagonal (:func:`_tridiagonal`).
     """
-    cdef int n = M.n, N = 3 * M.n, i, p, a, c, b, r, col, kind
+    cdef int n = M.n, N = 3 * M.n, i, p, a, c, b, r, col
     cdef double* Hd = blocks
     cdef double* H1 = blocks + 9 * n
     cdef double* H2 = blocks + 18 * n
-    cdef double v[9]  # gradient blocks of one rod row at nodes p - 2, p - 1, p
-    cdef double s, mu
-    cdef double e[3]
+    cdef double* w = blocks + 27 * n
+    cdef double* dg = blocks + 28 * n
+    cdef double v[9]  # gradient blocks of one rod row at nodes i - 1, i, i + 1
+    cdef double s
     for i in range(27 * n):
         blocks[i] = 0.0
-    # ordering rows 2 + i (i = 0..n-2): v0 = 2 D_i at node i - 1, v1 at node i, v2 = 2 D_{i+1}
-    # at node i + 1; one pass per block kind, so that each block sums its rows in row order
-    for kind in range(6):
-        for i in range(n - 1):
-            if (kind == 0 or kind == 3 or kind == 5) and i == 0:
-                continue  # node -1 is the base
-            _order_row(x, i, v)
-            s = sig[2 + i]
-            for a in range(3):
-                for c in range(3):
-                    if kind == 0:
-                        Hd[9 * (i - 1) + 3 * a + c] += s * (v[a] * v[c])
-                    elif kind == 1:
-                        Hd[9 * i + 3 * a + c] += s * (v[3 + a] * v[3 + c])
-                    elif kind == 2:
-                        Hd[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[6 + c])
-                    elif kind == 3:
-                        H1[9 * i + 3 * a + c] += s * (v[3 + a] * v[c])
-                    elif kind == 4:
-                        H1[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[3 + c])
-                    else:
-                        H2[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[c])
-    # row 0 (rod_max, rod n) and row 1 (rod_min, rod 1)
-    for a in range(3):
-        v[a] = 2.0 * (x[3 * n - 3 + a] - (x[3 * n - 6 + a] if n > 1 else 0.0))
-        v[3 + a] = 2.0 * x[a]
+    for i in range(n - 1):  # ordering row 2 + i: v0 = 2 D_i, v1 = -(v0 + v2), v2 = 2 D_{i+1}
+        _rod(x, i, v)
+        _rod(x, i + 1, v + 6)
+        for a in range(3):
+            v[a] *= 2.0
+            v[6 + a] *= 2.0
+            v[3 + a] = -(v[a] + v[6 + a])
+        s = sig[2 + i]
+        for a in range(3):
+            for c in range(3):
+                Hd[9 * i + 3 * a + c] += s * (v[3 + a] * v[3 + c])
+                Hd[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[6 + c])
+                H1[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[3 + c])
+                if i > 0:
+                    Hd[9 * (i - 1) + 3 * a + c] += s * (v[a] * v[c])
+                    H1[9 * i + 3 * a + c] += s * (v[3 + a] * v[c])
+                    H2[9 * (i + 1) + 3 * a + c] += s * (v[6 + a] * v[c])
+    _rod(x, n - 1, v)  # row 0 (rod_max): -2 D_n at node n - 1, +2 D_n at node n - 2
+    _rod(x, 0, v + 3)  # row 1 (rod_min): 2 D_1 at node 0
     for a in range(3):
         for c in range(3):
-            Hd[9 * (n - 1) + 3 * a + c] += sig[0] * (v[a] * v[c])
+            s = 4.0 * (v[a] * v[c])
+            Hd[9 * (n - 1) + 3 * a + c] += sig[0] * s
             if n > 1:
-                Hd[9 * (n - 2) + 3 * a + c] += sig[0] * (v[a] * v[c])
-                H1[9 * (n - 1) + 3 * a + c] -= sig[0] * (v[a] * v[c])
-            Hd[3 * a + c] += sig[1] * (v[3 + a] * v[3 + c])
-    # obstacle rows: 4 sig (O_i - c_b)(O_i - c_b)^T on node i
-    for i in range(n):
+                Hd[9 * (n - 2) + 3 * a + c] += sig[0] * s
+                H1[9 * (n - 1) + 3 * a + c] -= sig[0] * s
+            Hd[3 * a + c] += sig[1] * (4.0 * (v[3 + a] * v[3 + c]))
+    for i in range(n):  # obstacle rows: 4 sig (O_i - c_b)(O_i - c_b)^T on node i
         for b in range(M.nb):
-            _sphere_row(M, x, b, i, e)
+            _sphere_row(M, x, b, i, v)
             s = 4.0 * sig[n + 1 + b * n + i]
             for a in range(3):
                 for c in range(3):
-                    Hd[9 * i + 3 * a + c] += s * (e[a] * e[c])
-    # the Lagrangian's Hessian 2 (M kron I_3) and delta on the diagonal
-    cdef double* w = v
-    cdef double* dg = v + 3
+                    Hd[9 * i + 3 * a + c] += s * (v[a] * v[c])
+    _tridiagonal(M, lam, True, w, dg)  # W = 2 (M kron I_3), and delta, on the diagonals
     for i in range(n):
-        w[0] = M.w[i] - _rod_weight(lam, n, i)
-        dg[0] = w[0]
-        if i < n - 1:
-            dg[0] += M.w[i + 1] - _rod_weight(lam, n, i + 1)
-        else:
-            dg[0] += 1.0
-        for b in range(M.nb):
-            dg[0] -= lam[n + 1 + b * n + i]
         for a in range(3):
-            Hd[9 * i + 4 * a] += 2.0 * dg[0] + delta
+            Hd[9 * i + 4 * a] += 2.0 * dg[i] + delta
             if i > 0:
-                H1[9 * i + 4 * a] -= 2.0 * w[0]
-    # scatter into LAPACK's lower band storage: A[r, col] at F[col, r - col]
-    for i in range(N * (kd + 1)):
+                H1[9 * i + 4 * a] -= 2.0 * w[i]
+    for i in range(N * (kd + 1)):  # LAPACK's lower band storage: A[r, col] at F[col, r - col]
         F[i] = 0.0
     for p in range(n):
         for a in range(3):
