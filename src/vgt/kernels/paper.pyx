@@ -298,8 +298,8 @@ cdef class Problem17:
     """Problem (17)'s data, held for the solvers' repeated evaluations (one copy, owned).
 
     The functions of (17) and their derivatives on the cdef cores above, the ones
-    the certificate uses (:func:`_constraints`, :func:`_lagrangian_gradient`,
-    :func:`_objective`): ``vgt.planning.paper.ipm.BandedPaperModel`` (the interior
+    the certificate uses (``_constraints``, ``_lagrangian_gradient``,
+    ``_objective``): ``vgt.planning.paper.ipm.BandedPaperModel`` (the interior
     point, in scaled units) and ``PaperProblem`` (Algorithm 1, the caller's unit)
     call them. Outputs are allocated by the caller; shapes are checked
     (``ValueError``). ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
