@@ -301,8 +301,8 @@ cdef class Problem17:
     the certificate uses (``_constraints``, ``_lagrangian_gradient``,
     ``_objective``): ``vgt.planning.paper.ipm.BandedPaperModel`` (the interior
     point, in scaled units) and ``PaperProblem`` (Algorithm 1, the caller's unit)
-    call them. Outputs are allocated by the caller; shapes are checked
-    (``ValueError``). ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
+    call them. It keeps (does not copy) ``weights``, ``centers`` and ``radii``.
+    Outputs are allocated by the caller; shapes are checked (``ValueError``). ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
 
     Parameters
     ----------
@@ -316,41 +316,29 @@ cdef class Problem17:
 
     cdef Model M
     cdef double t[3]
-    cdef double* buf  # weights (n), centres (3 nb), radii (nb), zeros and unit (m each), blocks (29 n)
+    cdef const double[::1] _w, _R  # the arrays M points into: shared with the caller, not copied
+    cdef const double[:, ::1] _c
+    cdef double* buf  # zeros and unit (m each), blocks (29 n)
     cdef double* zeros
-    cdef double* unit  # zeros (m) but for the row the dense Jacobian is writing
+    cdef double* unit  # zeros but for the row the dense Jacobian is writing
     cdef double* blocks
     cdef readonly int n, nb, m, kd
 
     def __cinit__(self, const double[::1] target, const double[::1] weights, double rod_min,
                   double rod_max, const double[:, ::1] centers, const double[::1] radii):
-        cdef Model src
         cdef int i
-        _model(&src, weights, rod_min, rod_max, centers, radii)
+        _model(&self.M, weights, rod_min, rod_max, centers, radii)
         _check("target", target.shape[0], 3)
-        self.n, self.nb = src.n, src.nb
-        self.m = src.n + 1 + src.n * src.nb
-        self.kd = 8 if src.n > 2 else (5 if src.n > 1 else 2)
-        self.buf = <double*>malloc((30 * self.n + 4 * self.nb + 2 * self.m) * sizeof(double))
+        self._w, self._c, self._R = weights, centers, radii
+        self.n, self.nb = self.M.n, self.M.nb
+        self.m = self.n + 1 + self.n * self.nb
+        self.kd = 8 if self.n > 2 else (5 if self.n > 1 else 2)
+        self.buf = <double*>malloc((2 * self.m + 29 * self.n) * sizeof(double))
         if self.buf == NULL:
             raise MemoryError()
-        cdef double* w = self.buf
-        cdef double* c = w + self.n
-        cdef double* R = c + 3 * self.nb
-        self.zeros = R + self.nb
-        self.unit = self.zeros + self.m
-        self.blocks = self.unit + self.m
-        for i in range(self.n):
-            w[i] = src.w[i]
-        for i in range(3 * self.nb):
-            c[i] = src.c[i]
-        for i in range(self.nb):
-            R[i] = src.R[i]
-        for i in range(self.m):
-            self.zeros[i] = 0.0
-            self.unit[i] = 0.0
-        self.M = src
-        self.M.w, self.M.c, self.M.R = w, c, R
+        self.zeros, self.unit, self.blocks = self.buf, self.buf + self.m, self.buf + 2 * self.m
+        for i in range(2 * self.m):
+            self.buf[i] = 0.0
         for i in range(3):
             self.t[i] = target[i]
 
