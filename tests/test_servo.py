@@ -88,7 +88,7 @@ def _own_clearance(scene, actuators: np.ndarray, margin: float = 50.0) -> np.nda
     return least.reshape(k, m).min(axis=1) - rad
 
 
-def _judge(scene, start, cmds, rate=RATE, oracle=12, allow_emergencies=False):
+def _judge(scene, start, cmds, rate=RATE, oracle=12):
     """Stroke, rate limits, clearance of every command; the oracle on a subset."""
     g, lim = scene.module, scene.motion
     act = np.array([c.actuators for c in cmds])
@@ -98,12 +98,12 @@ def _judge(scene, start, cmds, rate=RATE, oracle=12, allow_emergencies=False):
     acc = np.abs(np.diff(vel, axis=0)).reshape(len(cmds), -1).max(axis=1)
     tol = 1e-9
     assert np.abs(vel).max() <= lim.max_velocity / rate + tol
-    # only an emergency step (the clearance first) may change a step by more, and says so
+    # only an emergency step (the clearance first) may change a step by more, and says so;
+    # none of these streams needs one
     kept = np.array([c.acceleration_kept for c in cmds])
     rounding = 1e-11 * (g.actuator_max - g.actuator_min)
     np.testing.assert_array_equal(kept, acc <= lim.max_acceleration / rate**2 + rounding)
-    if not allow_emergencies:
-        assert kept.all()
+    assert kept.all(), np.flatnonzero(~kept)
     clear = _own_clearance(scene, act)
     assert clear.min() >= scene.planner.clearance - 1e-9, clear.min()
     picks = np.linspace(0, len(cmds) - 1, oracle).round().astype(int)
@@ -339,6 +339,14 @@ def test_the_two_qp_solvers_agree_on_servo_like_problems():
         np.testing.assert_allclose(x3, x1, atol=1e-8)
 
 
+def _share(speed: float, a: float, xi: float) -> float:
+    """``rho(S)`` of the dampers, as the module docstring of vgt.motion.servo defines it."""
+    knee = a * (1 / xi - 0.5)
+    if speed <= knee:
+        return xi
+    return 1.0 / ((speed + a) / (2 * a) + knee**2 / (2 * a * speed))
+
+
 @pytest.mark.parametrize(
     ("speed", "step", "j1"),
     [(0.0, 0.0, 50.0), (0.7, 0.08, 80.0), (0.05, 0.08, 80.0), (3.0, 0.04, 40.0)],
@@ -348,7 +356,7 @@ def test_screen_distance_covers_every_pair_by_brute_force(speed, step, j1):
     screen = kernel.screen_distance(speed, step, a, j1, xi)
     big = np.geomspace(1e-6, j1, 4001)  # every |g|_1 up to the bound
     closing = np.minimum(speed, big * step) + a * big
-    need = np.maximum(closing / xi, closing**2 / (0.5 * a * big))
+    need = closing / _share(step + a, a, xi)  # at the next QP's step bound, at most step + a
     assert screen >= need.max()
     assert screen <= 1.25 * need.max() * 1.01 + speed + 1e-12  # the grid misses the kink
 
@@ -380,8 +388,7 @@ def test_left_out_rows_hold_for_every_step_within_the_acceleration_bound():
     assert 0 < count < r
     dropped = np.setdiff1d(np.arange(r), out["kept"][:count])
     # the allowed closing of a row, from its definition (module docstring of vgt.motion.servo)
-    cap = 0.25 * a * np.abs(rows).sum(axis=1)
-    rate = np.minimum(0.05 * gap, np.sqrt(2 * cap * gap)) - loss
+    rate = _share(min(0.08, np.abs(dl_prev).max() + a), a, 0.05) * gap - loss
     np.testing.assert_allclose(-out["lower"][m : m + count], rate[out["kept"][:count]])
     corners = dl_prev + a * rng.choice([-1.0, 1.0], size=(4000, m))  # steps at the box's corners
     assert np.all(-(corners @ rows[dropped].T) <= rate[dropped] + 1e-12)
@@ -426,10 +433,9 @@ def test_a_command_is_the_callers_to_keep():
 def test_random_scenes_every_command_judged():
     # seeded scenes with 1-5 obstacles of mixed shapes across the arm (physical_oracle's
     # witness scenes); the servo starts at the witness (clear by 2) and is streamed towards the
-    # tip of another random configuration, then held there. Where the arm slides fast between
-    # obstacles whose gradients turn faster than its acceleration can follow (seed 4) the
-    # clearance comes first: emergency steps, flagged, a few percent of the commands
-    emergencies, total = 0, 0
+    # tip of another random configuration, then held there. Seed 4 slides fast between
+    # obstacles whose rows turn as it goes (92 emergency steps of 1000 before the dampers'
+    # braking share): every command keeps the acceleration limit
     for seed in range(6):
         rng = np.random.default_rng(1000 + seed)
         case = random_case(rng, n_modules=int(rng.integers(3, 7)))
@@ -442,11 +448,79 @@ def test_random_scenes_every_command_judged():
         targets = np.vstack([tip_a + s * (tip_b - tip_a), np.repeat(tip_b[None], 500, axis=0)])
         servo = vgt.servo(scene, start=case.witness, rate_hz=RATE)
         cmds = _stream(servo, targets)
-        _judge(scene, case.witness, cmds, oracle=4, allow_emergencies=True)
+        _judge(scene, case.witness, cmds, oracle=4)
         assert cmds[-1].status in SERVO_STATUSES
-        emergencies += sum(not c.acceleration_kept for c in cmds)
-        total += len(cmds)
-    assert emergencies <= 0.03 * total, emergencies
+
+
+def test_a_fast_slide_into_a_corner_keeps_the_acceleration_limit():
+    """The end plate pressed against a wall and slid at top speed into a second one across
+    its way, at the paper's limits (20 per s, 40 per s^2: 250 ticks to stop): the dampers
+    brake the whole arm in time, every command's second difference within the acceleration
+    limit (the old per-row braking curves needed an emergency step of 39 times it here)."""
+    scene0 = _scene(velocity=20.0, acceleration=40.0)
+    tip0 = _tip0(scene0)
+    ang = 5.87
+    u = np.array([0.0, np.cos(ang), np.sin(ang)])  # the slide
+    w = np.cross([1.0, 0.0, 0.0], u)
+    x = np.array([1.0, 0.0, 0.0])
+    wall = vgt.Box(tip0 + 152.0 * x, np.array([100.0, 2000.0, 2000.0]), np.eye(3))
+    across = vgt.Box(tip0 + 872.0 * u - 300.0 * x, np.array([500.0, 1500.0, 600.0]),
+                     np.column_stack([u, w, x]))  # fmt: skip
+    scene = replace(scene0, obstacles=(wall, across))
+    d = u + 0.16 * x - 0.085 * w  # into the wall, along it, into the corner
+    d /= np.linalg.norm(d)
+    t = np.arange(1, 1201) / RATE
+    targets = tip0 + (370.0 * np.minimum(t, 1.5))[:, None] * d
+    cmds = _stream(vgt.servo(scene, rate_hz=RATE), targets)
+    _, clear = _judge(scene, scene.start_actuators, cmds, oracle=6)
+    vmax = scene.motion.max_velocity / RATE
+    fast = np.array([np.abs(c.step).max() >= 0.95 * vmax for c in cmds])
+    assert (fast & (clear <= scene.planner.clearance + 1.0)).any()  # at top speed on the wall
+    assert clear.min() <= scene.planner.clearance + 0.6  # at the dampers' floor
+    assert "blocked" in {c.status for c in cmds}  # the dampers held it back
+
+
+@pytest.mark.parametrize("xi", [0.05, 0.5])
+def test_the_braking_share_is_kept_by_braking_the_whole_arm(xi):
+    """A row met at the dampers' share of its gap is met again on the next tick by the whole
+    arm braking at the acceleration limit (every actuator scaled by 1 - a / s), by simulation
+    of one row to rest from a braking tick's step on which the row binds."""
+    a, m = 1.6e-4, 6
+    rng = np.random.default_rng(5)
+    par = np.zeros(kernel.PAR_SIZE)
+    par[kernel.PAR_GAIN], par[kernel.PAR_DAMPING], par[kernel.PAR_XI] = 0.2, 1e-4, xi
+    par[kernel.PAR_MAX_STEP], par[kernel.PAR_MAX_CHANGE] = 0.04, a
+    par[kernel.PAR_ROOM_FULL] = kernel.braking_distance(0.04, a)
+    par[kernel.PAR_LO], par[kernel.PAR_HI], par[kernel.PAR_BATTEN] = 0.0, 1e9, 475.0
+    z3 = np.zeros(3)
+
+    def rate(step, g, gap, pace):  # the row's allowed closing, from the kernel
+        out = [np.empty((m, m)), np.empty(m), np.empty(m + 1), np.empty(m + 1), np.empty(3),
+               np.empty(2 * m), np.empty((1, m)), np.empty(1, dtype=np.int64)]  # fmt: skip
+        count = kernel.tick_problem(
+            np.eye(3, m), z3, z3, z3, np.zeros((3, m)), z3, z3, False, np.full(m, 5e8), step,
+            g[None], np.array([gap]), np.zeros(1), par, *out, False, pace,
+        )  # fmt: skip
+        return -out[2][m] if count else np.inf, out[2][:m], out[3][:m]
+
+    for _ in range(20):
+        prev = rng.uniform(-1.0, 1.0, m) * rng.uniform(0.05, 1.0) * 0.04
+        g = rng.normal(size=m)
+        g *= -np.sign(g @ prev)  # the row closes under the last step
+        step = prev * (1.0 - a / np.abs(prev).max())  # a braking tick's step
+        # the gap at which the row binds on it (the share at that tick's step bound)
+        gap = -(g @ step) / kernel.braking_share(np.abs(step).max(), a, xi)
+        allowed, _, _ = rate(prev, g, gap, -1)
+        assert -(g @ step) == pytest.approx(allowed, rel=1e-9)
+        while np.abs(step).max() > 0:
+            gap -= -(g @ step)  # the row's own first-order world
+            s = np.abs(step).max()
+            brake = step * max(0.0, 1.0 - a / s)
+            allowed, lo, hi = rate(step, g, gap, -1)
+            assert np.all(brake >= lo - 1e-15) and np.all(brake <= hi + 1e-15)
+            assert -(g @ brake) <= allowed * (1 + 1e-9) + 1e-15
+            step = brake
+        assert gap >= -1e-12
 
 
 def test_step_from_is_a_differential_ik_step_with_the_scene_pairs():

@@ -10,7 +10,7 @@ takes the solver's step (or brakes when there was none), clips it into the
 bounds, writes the command and says what held it back; :func:`screen_distance`
 says how far the next tick must measure pairs, :func:`rate_bound` bounds a
 pair row's ``|g|_1``, :func:`braking_step` and :func:`braking_distance` are
-the stroke's braking room. Imports nothing from
+the stroke's braking room, :func:`braking_share` the dampers' rate. Imports nothing from
 ``vgt``; inputs are C-contiguous float64 arrays, outputs arrays the caller
 allocated.
 
@@ -77,6 +77,29 @@ cdef inline double _braking_step(double room, double a) nogil:
     return k * a + (d - a * k * (k + 1.0) / 2.0) / (k + 1.0)
 
 
+cdef inline double _braking_share(double speed, double a, double xi) nogil:
+    """``rho(S)``: the fraction of its gap a row may close per tick under the step bound ``S``.
+
+    ``xi`` up to ``S = s* = a (1 / xi - 1 / 2)``, beyond it ``1 / u(S)``,
+    ``u(S) = (S + a) / (2 a) + s*^2 / (2 a S)`` (continuous at ``s*``, where ``u`` has its
+    least value ``1 / xi``). ``u(s) >= (1 - a / s) u(s - a) + 1`` for every ``s`` (``u`` itself
+    turns it into an equality, and ``xi`` meets it up to ``s = a / xi > s*``): a row met at a
+    step ``dl`` of ``|dl|_inf = s`` is met again on the next tick by the whole arm braking at
+    the acceleration limit (``dl (1 - a / s)``), whose step bound is ``s - a``. For large
+    ``S``, ``rho`` is nearly ``2 a / (S + a)``: the closing from which that braking stops within
+    the gap.
+    """
+    cdef double knee = a * (1.0 / xi - 0.5)
+    if speed <= knee:
+        return xi
+    return 1.0 / ((speed + a) / (2.0 * a) + knee * knee / (2.0 * a * speed))
+
+
+def braking_share(double speed, double a, double xi):
+    """``rho(S)`` of :func:`tick_problem`'s dampers (the fraction of a gap closed per tick)."""
+    return _braking_share(speed, a, xi)
+
+
 def braking_step(double room, double decel):
     """``S(D)``: the largest step after which an actuator stops within ``room`` (>= 0).
 
@@ -100,11 +123,9 @@ def screen_distance(double speed, double s, double a, double j1, double xi):
 
     From farther, a pair's row is left out of the next QP anyway (see
     :func:`tick_problem`), whatever its ``G = |g|_1 <= j1``. Its closing speed
-    is at most ``min(speed, G s)``, so it needs ``gap >= (min(speed, G s) + a
-    G) / xi`` and ``gap >= (min(speed, G s) + a G)^2 / (a G / 2)``: the
-    largest over ``G`` (the first increases with ``G``; the second up to ``G
-    = speed / s``, then it falls until ``G = speed / a`` and rises again), times
-    1.25, plus one tick's travel ``speed``.
+    is at most ``min(speed, G s)`` and the next QP's step bound at most ``s + a``, so it
+    needs ``gap >= (min(speed, G s) + a G) / rho(s + a)`` (:func:`braking_share`, at most
+    ``xi``): largest at ``G = j1``; times 1.25, plus one tick's travel ``speed``.
 
     Parameters
     ----------
@@ -120,14 +141,7 @@ def screen_distance(double speed, double s, double a, double j1, double xi):
     xi : float
         ``PAR_XI``.
     """
-    cdef double far, worst
-    far = (fmin(speed, j1 * s) + a * j1) / xi
-    if j1 * s <= speed:  # the closing speed is G s for every G
-        worst = 2.0 * j1 * (s + a) * (s + a) / a
-    else:  # G s up to G = speed / s, then speed
-        worst = fmax(2.0 * speed * (s + a) * (s + a) / (s * a),
-                     (speed + a * j1) * (speed + a * j1) / (0.5 * a * j1))
-    return 1.25 * fmax(far, worst) + speed
+    return 1.25 * (fmin(speed, j1 * s) + a * j1) / _braking_share(s + a, a, xi) + speed
 
 
 def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::1] target,
@@ -136,13 +150,17 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
                  const double[::1] dl_prev, const double[:, ::1] rows, const double[::1] gap,
                  const double[::1] loss, const double[::1] par, double[:, ::1] hess, double[::1] grad,
                  double[::1] lower, double[::1] upper, double[::1] want, double[::1] room,
-                 double[:, ::1] kept_rows, int64_t[::1] kept, bint emergency=False):
+                 double[:, ::1] kept_rows, int64_t[::1] kept, bint emergency=False,
+                 int pace=1):
     """The QP of one tick: ``min 1/2 x^T hess x - grad^T x``, ``lower <= (x, R x) <= upper``.
 
     ``R`` is the first ``count`` rows of ``kept_rows``: the damper rows that
     can bind this tick. A row ``g`` with ``-g . dl_prev + a |g|_1 <= rate``
     holds for every step within the acceleration bound (``|dl - dl_prev| <=
-    a``), so it is left out.
+    a``), so it is left out. A row's rate is ``rho(S) gap - loss`` (``gap > 0``,
+    :func:`braking_share`), ``S = min(vmax, |dl_prev|_inf + pace a)`` the step bound of
+    this QP (every ``|dl|`` is within it); inside the buffer (``gap <= 0``) ``xi gap -
+    loss`` (pushed out) or, for ``pace < 1``, ``-loss`` (no deeper).
 
     Parameters
     ----------
@@ -186,6 +204,11 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
         without the acceleration bound (velocity and stroke with braking room
         only), every row kept, and no row asking more than that its clearance
         does not shrink (``lower <= 0``), so ``x = 0`` meets them all.
+    pace : int
+        ``1``: the step may speed up by one tick's acceleration (the tick's QP);
+        ``0``: no actuator faster than the fastest of ``dl_prev``; ``-1``: every one
+        at least one tick's deceleration slower than it (the arm braking as a whole, which
+        keeps the rows of the tick before: :func:`braking_share`).
 
     Returns
     -------
@@ -198,8 +221,14 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
     cdef double xi = par[PAR_XI], wn = par[PAR_NORMAL_WEIGHT]
     cdef double e0 = target[0] - tip[0], e1 = target[1] - tip[1], e2 = target[2] - tip[2]
     cdef double err = sqrt(e0 * e0 + e1 * e1 + e2 * e2), reach = 0.0, fast = 0.0, cols = 0.0
-    cdef double s, corr, brake, lam, up, dn, g, cap, rate, closing
+    cdef double s, corr, brake, lam, up, dn, g, cap, rate, closing, fastest = 0.0, bound, share
     cdef double dn0 = 0.0, dn1 = 0.0, dn2 = 0.0
+    for j in range(m):
+        fastest = fmax(fastest, fabs(dl_prev[j]))
+    # the largest |dl| this QP allows: the speed cap, one tick's acceleration above the last
+    # step, or (braking) one tick's deceleration below it
+    bound = fmin(vmax, fmax(fastest + pace * a, 0.0))
+    share = _braking_share(bound, a, xi)
     for j in range(m):
         s = jp[0, j] * jp[0, j] + jp[1, j] * jp[1, j] + jp[2, j] * jp[2, j]
         cols += s
@@ -252,8 +281,8 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
             upper[i] = fmin(vmax, room[i])
             lower[i] = fmax(-vmax, -room[m + i])
         else:
-            upper[i] = fmin(fmin(vmax, dl_prev[i] + a), room[i])
-            lower[i] = fmax(fmax(-vmax, dl_prev[i] - a), -room[m + i])
+            upper[i] = fmin(fmin(bound, dl_prev[i] + a), room[i])
+            lower[i] = fmax(fmax(-bound, dl_prev[i] - a), -room[m + i])
         if lower[i] > upper[i]:  # rounding only: the bounds are never empty
             lower[i] = upper[i]
     for i in range(r):
@@ -263,7 +292,9 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
             cap += fabs(rows[i, j])
             closing -= rows[i, j] * dl_prev[j]
         if gap[i] > 0.0:
-            rate = fmin(xi * gap[i], sqrt(2.0 * 0.25 * a * cap * gap[i]))
+            rate = share * gap[i]
+        elif pace < 1:
+            rate = 0.0  # inside the buffer, holding or braking: no deeper
         else:
             rate = xi * gap[i]  # inside the buffer: pushed out
         rate -= loss[i]

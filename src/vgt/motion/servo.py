@@ -34,27 +34,38 @@ obstacle pair within the screening distance) with clearance ``d_i`` and its
 Jacobian row ``g_i``,
 
 .. math::
-    g_i^T dl \ge -\min\bigl(\xi (d_i - d_s),\; \sqrt{2 a_i (d_i - d_s)}\bigr),
-    \qquad a_i = \tfrac14\, amax\, h^2\, |g_i|_1,
+    g_i^T dl \ge -\rho(S)\,(d_i - d_s), \qquad
+    \rho(S) = \min\Bigl(\xi,\ \Bigl(\frac{S + a}{2a} + \frac{s_*^2}{2 a S}\Bigr)^{-1}\Bigr),
 
-``d_s`` the required clearance (``[planner] clearance``) plus a small
-``buffer``: near ``d_s`` the approach slows exponentially (rate ``xi`` per
-tick), farther away it follows a braking curve that the acceleration bound
-can follow (a quarter of what it allows on that row alone), so that from
-one tick to the next the rows stay feasible. A row that every step within
-the acceleration bound meets (``-g_i^T dl_prev + amax h^2 |g_i|_1`` within
-its rate) is left out of the QP. The model measures only the pairs that can
-bind: the screen reaches as far as a pair whose row could bind next tick,
-from the fastest joint of the arm under the step just taken (every point of
-a member moves at most as fast as its ends) and ``J_1``, a bound on
-``|g_i|_1`` (the tip Jacobian's column norms plus the batten times the frame
-rates'): ``vgt.kernels.servo.screen_distance``.
+``a = amax h^2``, ``S`` the QP's bound on ``|dl|_inf`` (``|dl_prev|_inf + a``
+within the speed cap), ``s_* = a (1 / xi - 1/2)`` and ``d_s`` the required
+clearance (``[planner] clearance``) plus a small ``buffer``
+(``vgt.kernels.servo.braking_share``). Near ``d_s`` or at low speed the
+approach slows exponentially (rate ``xi`` per tick); at speed ``rho`` is
+nearly ``2 a / (S + a)``: the closing from which the whole arm, braking at its
+acceleration limit (every actuator's step scaled by ``1 - a / s``), stops the
+pair within its gap. ``rho`` is the largest rate with ``rho(s) (1 - a / s +
+rho(s - a)) <= rho(s - a)``: a row met at a step of ``|dl|_inf = s`` is met
+again on the next tick by that braking step, so one braking step keeps every
+row of the tick before at once (to first order). A row that every step within
+the acceleration bound meets (``-g_i^T dl_prev + a |g_i|_1`` within its rate)
+is left out of the QP. The model measures only the pairs that can bind: the
+screen reaches as far as a pair whose row could bind next tick, from the
+fastest joint of the arm under the step just taken (every point of a member
+moves at most as fast as its ends) and ``J_1``, a bound on ``|g_i|_1`` (the
+tip Jacobian's column norms plus the batten times the frame rates'):
+``vgt.kernels.servo.screen_distance``.
 
 Each command is measured at once (the model's evaluation at it gives the
 next tick's Jacobians and pairs). What a pair's clearance lost to the rows'
 linearisation on a step (``d + g^T dl - d_new``, the second-order terms) is
-asked of its row on the next tick, so a steady slide along an obstacle does
-not sink below ``d_s``; a command that falls below the required clearance
+asked of its row on the next tick, ``LOSS_TIMES`` times the ticks the arm
+takes to brake (at least once: while it brakes, its rows go on turning), up
+to ``LOSS_CAP`` of ``a |g|_1`` (a larger ask, as at a kink of the distance
+where a new closest point takes over, would be a jump that no step within the
+acceleration bound can follow: the buffer takes it), so a steady slide along
+an obstacle does not sink below ``d_s``; a command that falls below the
+required clearance
 all the same is solved again with those losses asked at once (up to
 ``CORRECTIONS`` times).
 
@@ -71,10 +82,13 @@ units (``Servo._force_rows``, :mod:`vgt.motion.servo_forces`); a start that
 overloads an actuator is refused, and each command carries its
 ``force_margin``.
 
-A QP that has no solution (dampers that the acceleration bound cannot follow
-all at once, as when the arm slides fast between obstacles whose gradients
-turn faster than its velocity can) gives an emergency step instead: the
-clearance comes first. Every measured row is kept, none asking more than
+A tick whose QP has no solution (the second-order terms of rows that turn
+as the arm goes, beyond what the braking share leaves) is solved again
+holding the speed (``pace`` 0: no actuator faster than the fastest last
+step), then braking (``pace`` -1: every actuator one tick's deceleration
+below that, where the step that keeps the rows of the tick before lies);
+status ``"blocked"``. Only if that has no solution either comes an emergency
+step: the clearance first. Every measured row is kept, none asking more than
 that its clearance does not shrink, within the velocity bound and the stroke
 with its braking room but without the acceleration bound, and the step is
 the one nearest the last (the least ``|dl - dl_prev|``); ``dl = 0`` meets all
@@ -84,19 +98,13 @@ than ``amax h^2`` (``ServoCommand.acceleration_kept`` is False); status
 ``CAUTION`` of ``vmax h``, as fast as the acceleration bound allows, and
 recovers at that bound once the emergencies stop.
 
-When they happen (measured in ``tests/test_servo.py``'s random scenes: one of
-six, 92 of its 1000 ticks, at most 6.25 ``amax h^2``): the arm slides at
-0.6-1.0 ``vmax`` with two pairs at the dampers' floor (gaps within
-``1.2e-4`` of it), each row asking its linearisation loss (up to ``2.4e-4``
-a tick: the curvature of the clearance along the motion, growing with the
-speed squared) while the rows turn. No step within one tick's
-acceleration keeps them all, and braking earlier would need that curvature
-ahead of the contact (the rows are first order; it shows only at the
-contact), with 0.45 s of braking from full speed. Relaxing the rows within
-the acceleration bound instead (their whole gap to the required clearance,
-or a braking curve on the full acceleration) left 4-9 emergencies there
-but of 60-140 ``amax h^2``: the arm then meets the floor faster. So the
-clearance keeps its precedence, and such a tick is flagged.
+Measured (``tests/test_servo.py``: six seeded random scenes and a fast slide
+into a corner at the paper's limits; ``benchmarks/README.md``): no emergency
+step. With the per-row braking curves before (``sqrt(2 a |g|_1 gap / 4)``,
+each row a quarter of the acceleration for itself) one random scene needed 92
+in 1000 ticks (up to 6.25 ``amax h^2``) and the corner one (39 ``amax h^2``):
+rows braking at once asked more than the acceleration box gives them
+together.
 
 The formulas of a tick (the QP's data, the braking room, the dampers'
 right-hand sides, the clipped command and its status) are the Cython kernel
@@ -519,7 +527,13 @@ class Servo:
         ff = self._zero3 if prev is None else target - prev
         jn = pt.normal_jacobian if with_normal else self._no_normal
         rows, gap = self._clearance_rows(pt)
-        loss = self._loss
+        # each pair asks its last loss again (LOSS_TIMES, LOSS_CAP): a larger ask (a kink of
+        # the distance, a new closest point) would be a jump no step within the acceleration
+        # bound follows; the buffer takes the rest
+        a = self.max_change
+        times = max(1.0, LOSS_TIMES * (float(np.abs(self._dl).max()) + a) / a)
+        cap = LOSS_CAP * a * np.abs(rows[: len(self._loss)]).sum(axis=1)
+        loss = np.minimum(times * self._loss, cap)
         own = np.zeros(len(gap) - len(loss))  # the self rows ask no loss
         frows = self._force_rows(pt, screened=True)
         force_loss = self._force_loss
@@ -529,7 +543,7 @@ class Servo:
             if frows is not None:
                 all_rows, all_gap, all_loss = _stacked(rows, gap, all_loss, frows, force_loss)
             code, dl, l_new = self._solve_tick(
-                pt, target, ff, jn, goal_normal, with_normal, all_rows, all_gap, all_loss
+                pt, target, ff, jn, goal_normal, with_normal, all_rows, all_gap, all_loss, True
             )
             pt_new = self._evaluate(l_new, dl)
             seen = self._lost(pt, pt_new, dl)
@@ -659,8 +673,14 @@ class Servo:
         g, gap = frows
         return limit.kept(forces), np.maximum(gap + g @ dl - limit.gaps(forces), 0.0)
 
-    def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss):
-        """One tick's QP from ``pt`` and its step: ``tick_problem``, the solve, ``tick_finish``."""
+    def _solve_tick(self, pt, target, ff, jn, goal_normal, with_normal, rows, gap, loss,
+                    pace: bool = False):  # fmt: skip
+        """One tick's QP from ``pt`` and its step: ``tick_problem``, the solve, ``tick_finish``.
+
+        With ``pace``, a QP without a solution is solved again holding the speed (the
+        step bound the fastest actuator's last ``|dl|``), then slowing down (one tick's
+        deceleration below it), before the emergency step (module docstring).
+        """
         m, r = 3 * self.n, len(gap)
         lower, upper = np.empty(m + r), np.empty(m + r)
         kept_rows, kept = np.empty((r, m)), np.empty(r, dtype=np.int64)
@@ -672,6 +692,21 @@ class Servo:
         lower, upper, kept_rows = lower[: m + count], upper[: m + count], kept_rows[:count]
         duals = np.concatenate([self._duals, np.zeros(count)]) if count else self._duals
         solved, x, lam = self._solve(self._hess, self._grad, lower, upper, kept_rows, duals)
+        braked = not solved and r > 0 and pace
+        for stage in (0, -1) if braked else ():  # hold the speed, then slow down
+            lower, upper = np.empty(m + r), np.empty(m + r)
+            kept_rows = np.empty((r, m))
+            count = ks.tick_problem(
+                pt.tip_jacobian, pt.tip, target, ff, jn, pt.normal, goal_normal, with_normal,
+                self._l, self._dl, rows, gap, loss, self._par, self._hess, self._grad, lower,
+                upper, self._want, self._room, kept_rows, kept, False, stage,
+            )  # fmt: skip
+            lower, upper, kept_rows = lower[: m + count], upper[: m + count], kept_rows[:count]
+            solved, x, lam = self._solve(
+                self._hess, self._grad, lower, upper, kept_rows, np.zeros(m + count)
+            )
+            if solved:
+                break
         self._duals = lam[:m].copy() if solved else np.zeros(m)
         emergency = not solved and r > 0
         if emergency:  # the rows and the acceleration bound conflict: the rows win
@@ -691,7 +726,7 @@ class Servo:
             pt.tip_jacobian, pt.omega, self._want, x, solved, self._l, self._dl, kept_rows,
             lower, upper, self._room, self._par, dl, l_new,
         )  # fmt: skip
-        return (ks.TICK_BLOCKED if emergency else code), dl, l_new
+        return (ks.TICK_BLOCKED if emergency or braked else code), dl, l_new
 
     def _lost(self, pt, pt_new, dl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """What the linear rows missed on this step, per pair: ``max(0, d + g dl - d_new)``.
@@ -720,6 +755,11 @@ def _stacked(rows, gap, loss, frows, force_loss):
     return np.vstack([rows, g]), np.concatenate([gap, fgap]), np.concatenate([loss, force_loss])
 
 
+#: A pair's last linearisation loss is asked again this many times the ticks the arm takes to
+#: brake (``|dl|_inf / amax h^2``; at least once): while it brakes its rows keep turning
+LOSS_TIMES = 0.2
+#: ... and up to this fraction of ``amax h^2 |g|_1``, what its row can change in a tick
+LOSS_CAP = 0.1
 #: After an emergency step the speed cap falls to this fraction of ``max_velocity / rate_hz``.
 CAUTION = 0.25
 
