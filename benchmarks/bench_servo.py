@@ -1,6 +1,11 @@
 """The real-time servo's step against the SLSQP rod yardstick, in one process.
 
-Run ``python -m benchmarks.bench_servo [--quick]`` from the repository root.
+Run ``python -m benchmarks.bench_servo [--quick] [--limits]`` from the repository root.
+
+``--limits``: the six seeded random streams of ``tests/test_servo.py`` and its
+fast slide into a corner (:func:`corner_scene`): emergency steps, the largest
+change of a step over the acceleration limit (second differences of the
+commands), the least clearance over the required one, and the step times.
 
 For n = 3, 6, 10 and 30 modules of the paper's arm (actuators at 40 per s and
 200 per s^2, clearance 5, member radius 10) a target is streamed at 500 Hz
@@ -77,6 +82,76 @@ def scene_of(n: int):
     return replace(free, obstacles=spheres), targets
 
 
+def corner_scene():
+    """A fast slide into a corner at the paper's limits (20 per s, 40 per s^2) and its targets.
+
+    The paper's arm (clearance 5, member radius 10); a wall 52 in front of the
+    end plate, a second box across the slide 372 along it; the target goes
+    along the wall, into it and into the corner at 370 per s for 1.5 s, then
+    holds (1200 ticks at 500 Hz).
+    """
+    base = vgt.paper_example()
+    planner = replace(base.planner, clearance=5.0, member_radius=10.0)
+    motion = replace(base.motion, max_velocity=20.0, max_acceleration=40.0)
+    scene0 = replace(base, obstacles=(), planner=planner, motion=motion)
+    tip0 = vgt.fk(scene0, scene0.start_actuators).tip
+    x = np.array([1.0, 0.0, 0.0])
+    u = np.array([0.0, np.cos(5.87), np.sin(5.87)])  # the slide
+    w = np.cross(x, u)
+    wall = vgt.Box(tip0 + 152.0 * x, np.array([100.0, 2000.0, 2000.0]), np.eye(3))
+    across = vgt.Box(tip0 + 872.0 * u - 300.0 * x, np.array([500.0, 1500.0, 600.0]),
+                     np.column_stack([u, w, x]))  # fmt: skip
+    d = u + 0.16 * x - 0.085 * w  # into the wall, along it, into the corner
+    d /= np.linalg.norm(d)
+    t = np.arange(1, 1201) / RATE
+    targets = tip0 + (370.0 * np.minimum(t, 1.5))[:, None] * d
+    return replace(scene0, obstacles=(wall, across)), targets
+
+
+def random_streams():
+    """``tests/test_servo.py``'s six seeded random scenes: (name, scene, start, targets)."""
+    from tests.support.physical_oracle import random_case
+
+    out = []
+    for seed in range(6):
+        rng = np.random.default_rng(1000 + seed)
+        case = random_case(rng, n_modules=int(rng.integers(3, 7)))
+        g = case.scene.module
+        other = rng.uniform(g.actuator_min, g.actuator_max, (case.scene.n_modules, 3))
+        tip_a = vgt.fk(case.scene, case.witness).tip
+        tip_b = vgt.fk(case.scene, other).tip
+        s = np.linspace(0.0, 1.0, 500)[:, None]
+        targets = np.vstack([tip_a + s * (tip_b - tip_a), np.repeat(tip_b[None], 500, axis=0)])
+        out.append((f"random {seed}", case.scene, case.witness, targets))
+    return out
+
+
+def limits_table(yardstick) -> None:
+    """Emergency steps, the largest step change / ``amax h^2`` (by differences of the
+    commands), the least clearance over the required one and the step times (median,
+    p99 / yardstick) of the six random streams and the corner slide."""
+    scene, targets = corner_scene()
+    streams = [*random_streams(), ("corner", scene, scene.start_actuators, targets)]
+    ys = yardstick()
+    print(f"yardstick {ys * 1e3:.3f} ms; load average {os.getloadavg()[0]:.2f}")
+    print(f"{'stream':>9} {'n':>2} {'emerg':>5} {'max dd/a':>8} {'clear-req':>9} "
+          f"{'med/ys':>7} {'p99/ys':>7}")  # fmt: skip
+    for name, sc, start, tg in streams:
+        servo = Servo(sc, start=start, rate_hz=RATE)
+        times, cmds = [], []
+        for p in tg:
+            t0 = time.perf_counter()
+            cmds.append(servo.step(p))
+            times.append(time.perf_counter() - t0)
+        act = np.array([c.actuators for c in cmds])
+        lengths = np.concatenate([start[None], start[None], act])
+        change = np.abs(np.diff(lengths, 2, axis=0)).max() / (sc.motion.max_acceleration / RATE**2)
+        emerg = sum(not c.acceleration_kept for c in cmds)
+        clear = min(c.clearance for c in cmds) - sc.planner.clearance
+        print(f"{name:>9} {sc.n_modules:>2} {emerg:>5} {change:>8.2f} {clear:>9.3f} "
+              f"{np.median(times) / ys:>7.3f} {np.percentile(times, 99) / ys:>7.3f}")  # fmt: skip
+
+
 def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict:
     """Time every step of ``repeats`` runs of one stream; the errors, clearance and rows seen.
 
@@ -116,8 +191,12 @@ def main(argv=None) -> None:
     parser.add_argument("--quick", action="store_true", help="n = 3 and 6 only, one run each")
     parser.add_argument("--repeats", type=int, default=3, help="runs of each stream (default 3)")
     parser.add_argument("--yardstick", type=Path, default=YARDSTICK, help="yardstick.py")
+    parser.add_argument("--limits", action="store_true", help="the emergency steps' table")
     args = parser.parse_args(argv)
     yardstick = load_yardstick(args.yardstick)
+    if args.limits:
+        limits_table(yardstick)
+        return
     sizes = (3, 6) if args.quick else (3, 6, 10, 30)
     before = yardstick()
     results = {}

@@ -26,7 +26,7 @@ from vgt.motion.servo import SERVO_STATUSES, ServoOptions
 from vgt.motion.servo_qp import solve_step_qp, solve_step_qp_dual
 from vgt.truss import member_table, world_joints
 
-from benchmarks.bench_servo import scene_of
+from benchmarks.bench_servo import corner_scene, scene_of
 from tests.support.physical_oracle import (
     end_plate_normal,
     point_sdf,
@@ -456,21 +456,8 @@ def test_a_fast_slide_into_a_corner_keeps_the_acceleration_limit():
     """The end plate pressed against a wall and slid at top speed into a second one across
     its way, at the paper's limits (20 per s, 40 per s^2: 250 ticks to stop): the dampers
     brake the whole arm in time, every command's second difference within the acceleration
-    limit (the old per-row braking curves needed an emergency step of 39 times it here)."""
-    scene0 = _scene(velocity=20.0, acceleration=40.0)
-    tip0 = _tip0(scene0)
-    ang = 5.87
-    u = np.array([0.0, np.cos(ang), np.sin(ang)])  # the slide
-    w = np.cross([1.0, 0.0, 0.0], u)
-    x = np.array([1.0, 0.0, 0.0])
-    wall = vgt.Box(tip0 + 152.0 * x, np.array([100.0, 2000.0, 2000.0]), np.eye(3))
-    across = vgt.Box(tip0 + 872.0 * u - 300.0 * x, np.array([500.0, 1500.0, 600.0]),
-                     np.column_stack([u, w, x]))  # fmt: skip
-    scene = replace(scene0, obstacles=(wall, across))
-    d = u + 0.16 * x - 0.085 * w  # into the wall, along it, into the corner
-    d /= np.linalg.norm(d)
-    t = np.arange(1, 1201) / RATE
-    targets = tip0 + (370.0 * np.minimum(t, 1.5))[:, None] * d
+    limit (the per-row braking curves before needed an emergency step of 20 times it here)."""
+    scene, targets = corner_scene()  # benchmarks/bench_servo.py
     cmds = _stream(vgt.servo(scene, rate_hz=RATE), targets)
     _, clear = _judge(scene, scene.start_actuators, cmds, oracle=6)
     vmax = scene.motion.max_velocity / RATE

@@ -102,7 +102,7 @@ Measured (``tests/test_servo.py``: six seeded random scenes and a fast slide
 into a corner at the paper's limits; ``benchmarks/README.md``): no emergency
 step. With the per-row braking curves before (``sqrt(2 a |g|_1 gap / 4)``,
 each row a quarter of the acceleration for itself) one random scene needed 92
-in 1000 ticks (up to 6.25 ``amax h^2``) and the corner one (39 ``amax h^2``):
+in 1000 ticks (up to 6.25 ``amax h^2``) and the corner one (20 ``amax h^2``):
 rows braking at once asked more than the acceleration box gives them
 together.
 
