@@ -154,7 +154,7 @@ import vgt
 from vgt.planning.physical import structured
 from vgt.scene import PaperModel, PlannerOptions, Scene
 
-WATCH = ("scipy.optimize", "scipy.linalg")
+WATCH = ("scipy.optimize", "scipy.linalg", "scipy.ndimage")
 seen = {}
 proof = structured._named_proof
 
@@ -211,10 +211,10 @@ def _enclosed_target() -> list[float]:
         # the end plate's and the enclosure's proofs measure the obstacles' signed distances,
         # whose closed forms are written once, in the compiled core
         ("inside_a_solid", "end_plate", ["vgt.kernels.distance"], 5e-3),
-        # the flood fill itself takes about 10 ms, and imports scipy.ndimage (its labelling);
-        # the stroke hole's proof before it, for a target this close to the base, measures the
-        # straight chain at full stroke (the symmetric face angle, in the kinematics kernel)
-        ("enclosed", "enclosure", ["vgt.kernels.distance", "vgt.kernels.kinematics"], None),
+        # the flood fill on numpy alone (no scipy.ndimage); the stroke hole's proof before it,
+        # for a target this close to the base, reads the straight chain's reach from its disk
+        # cache (measured, the symmetric face angle loads the kinematics kernel)
+        ("enclosed", "enclosure", ["vgt.kernels.distance"], None),
     ],
 )
 def test_a_proof_answers_before_the_kernels_load(case, proof, loaded, bar):

@@ -31,16 +31,18 @@ near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
 
-On numpy, the obstacles' distances (:mod:`vgt.distance`, the one compiled
-kernel loaded) and ``scipy.ndimage``'s labelling (imported when a grid is
-needed), so a plan this proof answers is answered before the search is imported.
+On numpy, with the obstacles' distances (:mod:`vgt.distance`, the one compiled
+kernel loaded): the grid's free cells are packed 64 to a word along one axis and
+each region is grown from its cells a layer of neighbours at a time (shifts and
+ors of the words), so a plan this proof answers is answered before the search,
+or SciPy, is imported.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ...distance import point_distance, segment_distance
+from ...distance import distances, point_distance
 from ...obstacles import Box, Capsule, Sphere
 from ...scene import Scene
 from .chain_model import obstacle_bounding_spheres
@@ -49,6 +51,9 @@ __all__ = ["enclosure_proof"]
 
 #: Largest number of cells along one axis of the proof's grid.
 MAX_CELLS = 128
+
+#: The words of the weakest verdict (the end plates that fit are enclosed, not every one).
+ENCLOSE_EVERY = "enclose every end plate"
 
 #: Tolerance of the from-scratch check (a member may be this much short of ``need``).
 CHECK_SLACK = 2e-6
@@ -103,11 +108,9 @@ def enclosure_proof(scene: Scene, target: np.ndarray) -> str | None:
     if _free_ray(near_obs, centre[near], radius[near], target, far_end, need):
         return None  # a straight ray to far away is free
     boxes = [ob for ob in near_obs if isinstance(ob, Box)]
-    frame = (
-        min(boxes, key=lambda b: float(point_distance(b, target)[0])).rotation
-        if boxes
-        else np.eye(3)
-    )
+    frame = np.eye(3) if not boxes else boxes[0].rotation
+    if any(not np.array_equal(b.rotation, frame) for b in boxes[1:]):  # else any is the nearest
+        frame = min(boxes, key=lambda b: float(point_distance(b, target)[0])).rotation
     return _flood(scene, target, near, near_obs, frame, need, plate)
 
 
@@ -117,29 +120,30 @@ def _free_ray(near_obs, centre, radius, target: np.ndarray, far_end: np.ndarray,
     An obstacle lies in its bounding sphere (``centre`` (k, 3), ``radius``
     (k,)), so its signed distance to a segment is at least the sphere's: a
     segment that clears the sphere by ``need`` clears the obstacle. The exact
-    distance (:func:`vgt.distance.segment_distance`) is measured only for the
-    other (ray, obstacle) pairs, of rays not yet blocked; the answer is the
-    one of measuring every pair.
+    distances (:func:`vgt.distance.distances`, one call) are measured only for
+    the obstacles whose sphere some ray does not clear, and count only for
+    those pairs; the answer is the one of measuring every pair.
     """
     ray = far_end - target
     rel = centre - target
     s = np.clip((rel @ ray.T) / np.einsum("ij,ij->i", ray, ray), 0.0, 1.0)  # (k, r)
     gap = np.linalg.norm(rel[:, None, :] - s[..., None] * ray, axis=-1) - radius[:, None]
-    free = np.ones(len(far_end), dtype=bool)
-    for b, ob in enumerate(near_obs):
-        rays = np.flatnonzero(free & ~(gap[b] >= need))
-        if rays.size:
-            d = segment_distance(ob, np.broadcast_to(target, (rays.size, 3)), far_end[rays])[0]
-            free[rays[~(d >= need)]] = False
-            if not free.any():
-                return False
-    return bool(free.any())
+    unsure = ~(gap >= need)  # (k, r): the pairs whose sphere does not clear the ray
+    rows = np.flatnonzero(unsure.any(axis=1))
+    if rows.size == 0 or not unsure.any(axis=0).all():
+        return True  # some ray clears every bounding sphere
+    d = distances([near_obs[b] for b in rows], np.broadcast_to(target, far_end.shape), far_end)[0]
+    return bool(np.any(np.all((d >= need) | ~unsure[rows], axis=0)))
 
 
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
-    """The grid part of :func:`enclosure_proof`."""
-    from scipy import ndimage
+    """The grid part of :func:`enclosure_proof`.
 
+    Twice on the same grid when needed: first with the boxes aligned with it
+    blocking the cells of their :func:`_slabs` (no distance measured), then,
+    if that proves nothing or only the weakest verdict, with every obstacle's
+    corners measured (which blocks those cells and more).
+    """
     ext = [_frame_extent(ob, frame, max(need, 0.0)) for ob in near_obs]
     lo = np.min([e[0] for e in ext], axis=0)
     hi = np.max([e[1] for e in ext], axis=0)
@@ -150,80 +154,225 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     h = max(min(_thickness(ob, need) for ob in near_obs) / 3.0, size / MAX_CELLS)
     cells = np.ceil((hi - lo) / h).astype(int) + 2  # one free layer each side
     lo = lo - h
-    axes = [lo[i] + h * np.arange(cells[i] + 1) for i in range(3)]
-    blocked = np.zeros(tuple(cells), dtype=bool)
-    for ob, (elo, ehi) in zip(near_obs, ext, strict=True):
-        sl = [
-            slice(
-                max(0, int(np.floor((elo[i] - lo[i]) / h))),
-                min(cells[i] + 1, int(np.ceil((ehi[i] - lo[i]) / h)) + 1),
-            )
-            for i in range(3)
-        ]
-        q = np.stack(np.meshgrid(*(axes[i][sl[i]] for i in range(3)), indexing="ij"), -1)
-        if min(q.shape[:3]) < 2:
-            continue
-        inside = point_distance(ob, q @ frame.T)[0] < need
-        corner = inside[:-1, :-1, :-1].copy()
-        for di in (0, 1):
-            for dj in (0, 1):
-                for dk in (0, 1):
-                    corner &= inside[
-                        di : inside.shape[0] - 1 + di,
-                        dj : inside.shape[1] - 1 + dj,
-                        dk : inside.shape[2] - 1 + dk,
-                    ]
-        cs = tuple(slice(s.start, s.start + corner.shape[i]) for i, s in enumerate(sl))
-        blocked[cs] |= corner
-    labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3, 3), dtype=int))
-    mids = [lo[i] + h * (np.arange(cells[i]) + 0.5) for i in range(3)]
-    dist = np.sqrt(
-        (mids[0][:, None, None] - t[0]) ** 2
-        + (mids[1][None, :, None] - t[1]) ** 2
-        + (mids[2][None, None, :] - t[2]) ** 2
-    )
     half_diag = 0.5 * np.sqrt(3.0) * h + CHECK_SLACK  # the tip may be that far from the target
-    seeds = (dist - half_diag <= plate) & (dist + half_diag >= plate) & ~blocked
-    # cells that a point at the plate's inradius (a batten midpoint) may lie in
-    middles = (dist - half_diag <= 0.5 * plate) & (dist + half_diag >= 0.5 * plate) & ~blocked
+    # cells that an end-plate vertex (the plate's radius from the target) and a batten
+    # midpoint (half that) may lie in, and the grid's boundary layer and base vertices' cells
+    vertex, middle = _rings(lo, h, cells, t, (plate, 0.5 * plate), half_diag)
+    outer = np.zeros(tuple(cells), dtype=bool)
+    outer[[0, -1]] = outer[:, [0, -1]] = outer[:, :, [0, -1]] = True
+    idx = np.floor((scene.module.vertices @ frame - lo) / h).astype(int)  # frame coordinates
+    for row in idx[np.all((idx >= 0) & (idx < cells), axis=1)].tolist():
+        outer[tuple(row)] = True
+    rings = (_pack(vertex), _pack(middle), _pack(outer))
+    words = (
+        ", ".join(str(int(i)) for i in near),
+        f"{cells[0]}x{cells[1]}x{cells[2]} cells of {h:.3g}",
+        need + CHECK_SLACK,
+        plate,
+    )
+    reach = np.maximum(np.abs(lo), np.abs(lo + h * cells))  # the grid's |coordinates| at most
+    covered, slabs = _slabs(near_obs, frame, need, reach)
+    answer = None
+    if any(covered):
+        answer = _verdict(
+            _blocked(near_obs, ext, frame, need, lo, h, cells, covered, slabs), rings, words
+        )
+    if answer is None or ENCLOSE_EVERY in answer:
+        none = [False] * len(near_obs)
+        blocked = _blocked(near_obs, ext, frame, need, lo, h, cells, none, slabs[:0])
+        answer = _verdict(blocked, rings, words) or answer
+    return answer
+
+
+def _verdict(blocked: np.ndarray, rings, words) -> str | None:
+    """The proof's answer for the ``blocked`` cells.
+
+    ``rings`` are the end plate's and the base's cells (packed, :func:`_pack`),
+    ``words`` the message's obstacles, grid, clearance and plate radius.
+    """
+    vertex, middle, outer = rings
+    ids, grid, keep, plate = words
     where = "on the end plate's circle"
-    ids = ", ".join(str(int(i)) for i in near)
-    grid = f"{cells[0]}x{cells[1]}x{cells[2]} cells of {h:.3g}"
+    free = _pack(~blocked)
+    seeds, middles = vertex & free, middle & free
     if not seeds.any():
         return (
             f"obstacles {ids} leave no room for an end-plate vertex {where} of radius "
             f"{plate:.6g} about it (flood fill of free space, {grid}; proved, not searched)."
         )
-    inner = set(np.unique(labels[seeds]).tolist()) - {0}
-    halfway = set(np.unique(labels[middles]).tolist())
-    if not inner & halfway:
+    inner = _fill(seeds, free)  # every free region holding a vertex's cell
+    if not (inner & middles).any():
         return (
             f"obstacles {ids} cut every end plate centred at it: no free region holds both "
             f"a vertex {where} of radius {plate:.6g} about it and a batten midpoint "
             f"{0.5 * plate:.6g} from it, as each batten joins one to the other keeping "
-            f"{need + CHECK_SLACK:g} from them (flood fill of free space, {grid}; proved, not "
-            "searched)."
+            f"{keep:g} from them (flood fill of free space, {grid}; proved, not searched)."
         )
-    edge = np.zeros_like(blocked)
-    edge[[0, -1], :, :] = edge[:, [0, -1], :] = edge[:, :, [0, -1]] = True
-    outer = set(np.unique(labels[edge]).tolist())
-    base = frame.T @ scene.module.vertices.T  # (3, 3): base vertices, frame coordinates
-    idx = np.floor((base.T - lo) / h).astype(int)
-    for row in idx:
-        if np.all(row >= 0) and np.all(row < cells):
-            outer.add(int(labels[tuple(row)]))
-    if inner & outer & halfway:
-        return None
-    if inner & outer:  # a vertex may reach the base, but not with its battens free
+    joined = outer & inner
+    if joined.any():
+        # the regions of ``inner`` joined to the base: does one of them hold a midpoint's cell?
+        if (_fill(joined, inner, stop=middles) & middles).any():
+            return None
         return (
-            f"obstacles {ids} enclose every end plate centred at it that they do not cut: "
+            f"obstacles {ids} {ENCLOSE_EVERY} centred at it that they do not cut: "
             f"the free regions holding both a vertex {where} of radius {plate:.6g} about it "
             f"and a batten midpoint {0.5 * plate:.6g} from it are not joined to the base "
-            f"keeping {need + CHECK_SLACK:g} from them (flood fill of free space, {grid}; "
-            "proved, not searched)."
+            f"keeping {keep:g} from them (flood fill of free space, {grid}; proved, not "
+            "searched)."
         )
     return (
-        f"it is enclosed by obstacles {ids}: no path keeping {need + CHECK_SLACK:g} from "
+        f"it is enclosed by obstacles {ids}: no path keeping {keep:g} from "
         f"them joins the base to an end-plate vertex {where} of radius {plate:.6g} about it "
         f"(flood fill of free space, {grid}; proved, not searched)."
     )
+
+
+def _blocked(near_obs, ext, frame, need, lo, h, cells, covered, slabs) -> np.ndarray:
+    """Cells (bool, ``cells``) that hold no point ``need`` or farther from one obstacle.
+
+    Those whose eight corners are closer than ``need`` to an obstacle (module
+    docstring), or, for the ``covered`` obstacles, those inside one of their
+    ``slabs`` (``(a, b)``, :func:`_slabs`).
+    """
+    blocked = np.zeros(tuple(cells), dtype=bool)
+    if len(slabs[0]) if slabs else 0:  # the cells between the corners at or past a and b
+        a, b = slabs
+        first = np.maximum(0, np.ceil((a - lo) / h + _INDEX_SLACK).astype(int)).tolist()
+        stop = np.minimum(cells, np.floor((b - lo) / h - _INDEX_SLACK).astype(int)).tolist()
+        for f, e in zip(first, stop, strict=True):
+            blocked[f[0] : e[0], f[1] : e[1], f[2] : e[2]] = True
+    for ob, (elo, ehi), done in zip(near_obs, ext, covered, strict=True):
+        if done:
+            continue
+        first = np.maximum(0, np.floor((elo - lo) / h).astype(int))
+        stop = np.minimum(cells + 1, np.ceil((ehi - lo) / h).astype(int) + 1)
+        if np.any(stop - first < 2):
+            continue
+        # the corners in the obstacle's extent, world coordinates (frame @ grid coordinates)
+        x, y, z = (lo[i] + h * np.arange(first[i], stop[i]) for i in range(3))
+        q = (
+            x[:, None, None, None] * frame[:, 0]
+            + y[None, :, None, None] * frame[:, 1]
+            + z[None, None, :, None] * frame[:, 2]
+        )
+        inside = point_distance(ob, q)[0] < need
+        corner = inside[1:] & inside[:-1]  # all eight corners inside, one axis at a time
+        corner = corner[:, 1:] & corner[:, :-1]
+        corner = corner[:, :, 1:] & corner[:, :, :-1]
+        blocked[tuple(slice(first[i], stop[i] - 1) for i in range(3))] |= corner
+    return blocked
+
+
+#: Cell indices of a slab are rounded inwards by this much (of a cell) more.
+_INDEX_SLACK = 1e-9
+
+#: Largest deviation of a box's axes from the grid's (entries of ``frame.T @ rotation`` from
+#: a signed permutation) for :func:`_slabs`.
+_ALIGNED = 1e-6
+
+_EYE = np.eye(3)
+
+
+def _slabs(near_obs, frame, need, reach) -> tuple[list[bool], tuple[np.ndarray, np.ndarray]]:
+    """Which obstacles are boxes aligned with the grid, and boxes ``(a, b)`` closer than ``need``.
+
+    A box is aligned when its axes are the grid's to :data:`_ALIGNED`; ``a``,
+    ``b`` (m, 3) are the low and high corners (frame coordinates) of boxes of
+    points closer than ``need`` to one of them. Grid point ``q`` (world ``frame
+    @ q``) has box coordinates ``u = M.T q - rotation.T center``, ``M =
+    frame.T rotation``; with ``P`` the signed permutation nearest ``M``, ``|u -
+    (P.T q - rotation.T center)| <= eps sum |q|`` (``eps`` the largest entry of
+    ``M - P``, ``|q| <= reach`` (3,) over the grid), so the box holds the
+    grid-aligned box of the same half extents less that margin (and 1e-12 of
+    the grid's size, for rounding). A point of the box lengthened along one of
+    its axes by ``need`` lies within ``need`` of the box (its projection on
+    the box is there, along that axis): with ``need > 0`` each of the three
+    lengthened boxes (less the margin once more) is closer than ``need``; with
+    ``need <= 0`` the box shortened by ``|need|`` on every axis (and the
+    margin) is deeper than ``|need|``.
+    """
+    covered = [False] * len(near_obs)
+    which = [i for i, ob in enumerate(near_obs) if isinstance(ob, Box)]
+    empty = (np.zeros((0, 3)), np.zeros((0, 3)))
+    if not which:
+        return covered, empty
+    rot = np.array([near_obs[i].rotation for i in which])  # (k, 3, 3)
+    m = frame.T @ rot
+    p = np.round(m)
+    ap = np.abs(p)
+    eps = np.max(np.abs(m - p), axis=(1, 2))
+    aligned = (eps <= _ALIGNED) & np.all(ap.sum(axis=1) == 1, axis=1)
+    aligned &= np.all(ap.sum(axis=2) == 1, axis=1)
+    if not aligned.any():
+        return covered, empty
+    rot, p, ap, eps = rot[aligned], p[aligned], ap[aligned], eps[aligned]
+    boxes = [near_obs[i] for i in np.array(which)[aligned]]
+    margin = (eps * float(reach.sum()) + 1e-12 * float(reach.max()))[:, None, None]
+    inner = np.einsum("kji,kj->ki", rot, np.array([b.center for b in boxes]))  # rotation.T c
+    centre = np.einsum("kij,kj->ki", p, inner)[:, None, :]  # (k, 1, 3), frame coordinates
+    half = np.einsum("kij,kj->ki", ap, np.array([b.half_extents for b in boxes]))[:, None, :]
+    grown = half - margin + (need - margin) * (_EYE if need > 0.0 else np.ones((1, 3)))
+    keep = np.all(grown > 0.0, axis=2)  # (k, 3 or 1)
+    for i in np.array(which)[aligned].tolist():
+        covered[i] = True
+    centre = np.broadcast_to(centre, grown.shape)
+    return covered, (centre[keep] - grown[keep], centre[keep] + grown[keep])
+
+
+def _rings(lo, h, cells, t, radii, slack) -> list[np.ndarray]:
+    """Cells near spheres about ``t`` (grid coordinates).
+
+    Per radius ``r`` of ``radii``, the cells (bool, ``cells``) whose centre is
+    within ``slack`` of the sphere of radius ``r``.
+    """
+    r = max(radii)
+    first = np.maximum(0, np.floor((t - r - slack - lo) / h).astype(int))
+    stop = np.maximum(first, np.minimum(cells, np.ceil((t + r + slack - lo) / h).astype(int) + 1))
+    mid = [lo[i] + h * (np.arange(first[i], stop[i]) + 0.5) - t[i] for i in range(3)]
+    dist = np.sqrt(
+        mid[0][:, None, None] ** 2 + mid[1][None, :, None] ** 2 + mid[2][None, None, :] ** 2
+    )
+    box = tuple(slice(first[i], stop[i]) for i in range(3))
+    out = []
+    for radius in radii:
+        ring = np.zeros(tuple(cells), dtype=bool)
+        ring[box] = np.abs(dist - radius) <= slack
+        out.append(ring)
+    return out
+
+
+def _pack(cells: np.ndarray) -> np.ndarray:
+    """Cells (bool, (nx, ny, nz)) as bits along the last axis: (nx, ny, words) little uint64."""
+    nz = cells.shape[2]
+    width = -(-nz // 64) * 64
+    padded = np.zeros((*cells.shape[:2], width), dtype=bool)
+    padded[:, :, :nz] = cells
+    return np.packbits(padded, axis=2, bitorder="little").view("<u8")
+
+
+def _fill(start: np.ndarray, free: np.ndarray, stop: np.ndarray | None = None) -> np.ndarray:
+    """The cells of ``free`` 26-connected to ``start`` inside ``free`` (packed, :func:`_pack`).
+
+    Grown one layer of neighbours at a time until nothing changes, or until it
+    meets ``stop`` (then only part of the answer, but meeting ``stop``).
+    """
+    one, top = np.uint64(1), np.uint64(63)
+    words = free.shape[2] > 1
+    reached = start & free
+    while True:
+        grown = reached << one  # the neighbours along the last axis
+        grown |= reached >> one
+        grown |= reached
+        if words:  # the carries between words
+            grown[:, :, 1:] |= reached[:, :, :-1] >> top
+            grown[:, :, :-1] |= reached[:, :, 1:] << top
+        # then along the other two: in place, each row or's in its neighbour's (already or'ed
+        # with its own other neighbour's) value: the three rows' or
+        grown[:, 1:] |= grown[:, :-1]
+        grown[:, :-1] |= grown[:, 1:]
+        grown[1:] |= grown[:-1]
+        grown[:-1] |= grown[1:]
+        grown &= free
+        if np.array_equal(grown, reached) or (stop is not None and (grown & stop).any()):
+            return grown
+        reached = grown

@@ -336,11 +336,18 @@ def _witness_floor(geom: ModuleGeometry, n: int) -> float:
 
     An upper bound on the hole (a tip there exists), known without a branch and
     bound: targets beyond it never trigger the hole's computation. NaN (every
-    target computes the hole) where that chain does not assemble.
+    target computes the hole) where that chain does not assemble. Cached on disk
+    with the bounds: measured, it loads the kinematics kernel and takes about
+    2 ms, most of a proof's time in a new process.
     """
-    theta = _symmetric_theta(geom, geom.actuator_max)
-    _, d, _, _ = _module_duals(geom, theta, theta)
-    return n * float(2.0 * d.v[1][0] + geom.joint_offset)
+
+    def compute():
+        theta = _symmetric_theta(geom, geom.actuator_max)
+        _, d, _, _ = _module_duals(geom, theta, theta)
+        return n * float(2.0 * d.v[1][0] + geom.joint_offset), 0.0
+
+    args = (geom.batten, geom.longeron, geom.joint_offset, geom.actuator_min, geom.actuator_max)
+    return _on_disk("hole_witness", (*args, n), compute)[0]
 
 
 def _symmetric_theta(geom: ModuleGeometry, length: float) -> np.ndarray:
