@@ -5,21 +5,26 @@
    radially and sideways, inside the paper's sphere, inside the stroke-limited
    hole), and whether the search was imported: the proofs run before it is.
    The stroke-limited reach and hole are read from their disk cache (built by
-   the first run if missing).
+   the first run if missing). Then ``vgt.plan`` of a caged target
+   (``tests/test_proofs_first.py``'s ``enclosed``: the enclosure proof's flood
+   fill), the scene passed as its dictionary, and what was loaded when it
+   answered (compiled kernels, ``scipy.ndimage``).
 2. In one process, the proofs' step of every plan
    (:func:`vgt.planning.physical.structured._proof`) on the benchmark's
    mixed scenes (3-6 modules, 1-3 obstacles), against its peer: the same
    signed distances from the compiled core
    (:func:`vgt.distance.point_distance` per obstacle for the blocked-target
-   test, :func:`vgt.distance.segment_distance` for the enclosure's rays), and
+   test, :func:`vgt.distance.distances` for the enclosure's rays), and
    against the plan itself.
 
 3. Wall time of whole CLI runs in new processes (``vgt plan --target 9000 0 0``, ``vgt
-   plan --target 2433 -85 100``, ``import vgt``) against ``python -c "import numpy,
-   scipy.optimize"`` (issue 22's bar: a CLI plan within 2x of it), interleaved run by run;
-   ``--before SRC`` adds the same runs of another checkout's ``src`` (e.g. main's).
+   plan --target 2433 -85 100``, ``import vgt``, the caged target's plan) against
+   ``python -c "import numpy, scipy.optimize"`` (issue 22's bar: a CLI plan within 2x of
+   it), interleaved run by run, with the caged plan's ``solve_time_s``; ``--before SRC``
+   adds the same runs of another checkout's ``src`` (e.g. main's).
 
-Run: ``PYTHONPATH=src python -m benchmarks.bench_proofs [--wall-only] [--before SRC]``.
+Run: ``PYTHONPATH=src python -m benchmarks.bench_proofs [--wall-only] [--before SRC]``
+(from the repository's root: the caged scene is built by ``tests/support``).
 """
 
 from __future__ import annotations
@@ -50,6 +55,50 @@ _CLI = (
 )
 
 
+# A new process planning the caged target: the scene as its dictionary (argv 1), the target
+# (argv 2); it prints the plan's solve_time_s, its proof and what was loaded when it answered.
+_CAGED = """
+import json, sys
+import vgt
+from vgt.planning.physical import structured
+from vgt.scene import scene_from_dict
+
+seen = {}
+proof = structured._named_proof
+
+def spy(scene, target):
+    got = proof(scene, target)
+    seen["loaded"] = sorted(m for m in sys.modules if m.startswith("vgt.kernels.")
+                            or m == "scipy.ndimage")
+    return got
+
+structured._named_proof = spy
+scene = scene_from_dict(json.loads(sys.argv[1]))
+res = vgt.plan(scene, json.loads(sys.argv[2]))
+print(json.dumps({"status": res.status, "proof": res.diagnostics.get("proof"),
+                  "solve_time_s": res.solve_time, "loaded": seen["loaded"]}))
+"""
+
+
+def caged_case() -> list[str]:
+    """``argv`` of ``python`` planning ``tests/test_proofs_first.py``'s caged target."""
+    import vgt
+    from vgt.scene import PaperModel, PlannerOptions, Scene
+
+    from tests.support.physical_oracle import cage_walls, random_rotation
+
+    paper = vgt.load_scene("examples/paper.toml")  # its stroke written out (no kernel)
+    base = paper.module
+    act = np.full((4, 3), 0.5 * (base.actuator_min + base.actuator_max))
+    target = vgt.chain.chain_fk(base, act).tip
+    walls = cage_walls(target, 450.0, 30.0, random_rotation(np.random.default_rng(1)))
+    planner = PlannerOptions(clearance=5.0, member_radius=5.0)
+    scene = Scene(
+        base, 4, paper=PaperModel(weights=np.float64(0.01)), planner=planner, obstacles=tuple(walls)
+    )
+    return ["-c", _CAGED, json.dumps(scene.to_dict()), json.dumps(target.tolist())]
+
+
 def new_process(repeats: int = 5) -> None:
     for name, target in CLI_TARGETS.items():
         times, search = [], set()
@@ -67,6 +116,18 @@ def new_process(repeats: int = 5) -> None:
             f"(min {1e3 * min(times):.2f}, max {1e3 * max(times):.2f}, {repeats} runs); "
             f"search imported: {sorted(search)}"
         )
+    argv = caged_case()
+    runs = [
+        json.loads(subprocess.run([sys.executable, *argv], capture_output=True, text=True).stdout)
+        for _ in range(repeats)
+    ]
+    times = [r["solve_time_s"] for r in runs]
+    print(
+        f"new process, caged target ({runs[0]['proof']}): solve_time_s median "
+        f"{1e3 * statistics.median(times):.2f} ms (min {1e3 * min(times):.2f}, max "
+        f"{1e3 * max(times):.2f}, {repeats} runs); loaded when it answered: "
+        f"{sorted({m for r in runs for m in r['loaded']})}"
+    )
 
 
 def _best(f, repeats: int = 20) -> float:
@@ -81,7 +142,7 @@ def _best(f, repeats: int = 20) -> float:
 
 def in_process(count: int = 60) -> None:
     import vgt
-    from vgt.distance import point_distance, segment_distance
+    from vgt.distance import distances, point_distance
     from vgt.planning.physical.enclosure import _RAYS
     from vgt.planning.physical.structured import _proof
 
@@ -95,8 +156,7 @@ def in_process(count: int = 60) -> None:
             for ob in obs:
                 point_distance(ob, target[None])
             if len(obs) >= 2:  # the enclosure's ray test runs only then (and only when near)
-                for ob in obs:
-                    segment_distance(ob, start, end)
+                distances(obs, start, end)
 
         compiled()  # compiled before timing
         proof.append(_best(lambda scene=scene, target=target: _proof(scene, target)))
@@ -123,23 +183,38 @@ WALL = {
 
 
 def wall(sources: dict[str, str], repeats: int = 5) -> None:
-    """Median wall time of each command of :data:`WALL` per ``sources`` (label -> src dir)."""
+    """Median wall time of each command of :data:`WALL` per ``sources`` (label -> src dir).
+
+    With the caged target's plan (:func:`caged_case`) too, and its ``solve_time_s``.
+    """
+    commands = dict(WALL, **{"caged target (enclosure proof)": caged_case()})
     runs: dict[tuple[str, str], list[float]] = {}
+    solve: dict[str, list[float]] = {}
     for _ in range(repeats):
         for label, src in sources.items():
             env = dict(os.environ, PYTHONPATH=src)
-            for name, argv in WALL.items():
+            for name, argv in commands.items():
                 if name.startswith("python -c 'import numpy") and label != next(iter(sources)):
                     continue  # the same command whatever the source
                 t0 = time.perf_counter()
-                subprocess.run([sys.executable, *argv], env=env, capture_output=True, check=False)
+                out = subprocess.run(
+                    [sys.executable, *argv], env=env, capture_output=True, text=True, check=False
+                )
                 runs.setdefault((label, name), []).append(time.perf_counter() - t0)
+                if name.startswith("caged"):
+                    solve.setdefault(label, []).append(json.loads(out.stdout)["solve_time_s"])
     base = statistics.median(runs[(next(iter(sources)), next(iter(WALL)))])
     for (label, name), times in runs.items():
         med = statistics.median(times)
         print(
             f"wall, {label:6s} {name:36s} median {1e3 * med:6.0f} ms ({med / base:.2f}x "
             f"numpy+scipy.optimize; runs {', '.join(f'{1e3 * t:.0f}' for t in times)})"
+        )
+    for label, times in solve.items():
+        med = statistics.median(times)
+        print(
+            f"caged target, {label:6s} solve_time_s median {1e3 * med:.2f} ms ({med / base:.4f}x "
+            f"numpy+scipy.optimize's wall time; runs {', '.join(f'{1e3 * t:.2f}' for t in times)})"
         )
 
 

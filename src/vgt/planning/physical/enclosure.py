@@ -31,11 +31,20 @@ near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
 
+Blocked cells, twice if needed. First no distance is measured for a box
+whose axes are the grid's: a box lengthened along one of its axes by
+``need`` lies within ``need`` of it, so the cells inside one of those three
+slabs are blocked (index arithmetic, :func:`_slabs`); the other obstacles'
+corners are measured. If that proves nothing, or only that the plates the
+obstacles do not cut are enclosed, every obstacle's corners are measured
+(which blocks those cells and more, so it proves at least as much). Every
+blocked cell is a true one either way: any proof found is sound.
+
 On numpy, with the obstacles' distances (:mod:`vgt.distance`, the one compiled
-kernel loaded): the grid's free cells are packed 64 to a word along one axis and
-each region is grown from its cells a layer of neighbours at a time (shifts and
-ors of the words), so a plan this proof answers is answered before the search,
-or SciPy, is imported.
+kernel loaded): the free cells are packed 64 to a word along one axis, and a
+region is grown from its cells a layer of neighbours at a time by shifts and
+ors of the words (:func:`_fill`), so a plan this proof answers is answered
+before the search, or SciPy, is imported.
 """
 
 from __future__ import annotations
@@ -126,7 +135,7 @@ def _free_ray(near_obs, centre, radius, target: np.ndarray, far_end: np.ndarray,
     """
     ray = far_end - target
     rel = centre - target
-    s = np.clip((rel @ ray.T) / np.einsum("ij,ij->i", ray, ray), 0.0, 1.0)  # (k, r)
+    s = np.clip((rel @ ray.T) / (ray * ray).sum(axis=1), 0.0, 1.0)  # (k, r)
     gap = np.linalg.norm(rel[:, None, :] - s[..., None] * ray, axis=-1) - radius[:, None]
     unsure = ~(gap >= need)  # (k, r): the pairs whose sphere does not clear the ray
     rows = np.flatnonzero(unsure.any(axis=1))
@@ -163,7 +172,7 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     idx = np.floor((scene.module.vertices @ frame - lo) / h).astype(int)  # frame coordinates
     for row in idx[np.all((idx >= 0) & (idx < cells), axis=1)].tolist():
         outer[tuple(row)] = True
-    rings = (_pack(vertex), _pack(middle), _pack(outer))
+    rings = tuple(_pack(np.stack([vertex, middle, outer])))
     words = (
         ", ".join(str(int(i)) for i in near),
         f"{cells[0]}x{cells[1]}x{cells[2]} cells of {h:.3g}",
@@ -308,9 +317,9 @@ def _slabs(near_obs, frame, need, reach) -> tuple[list[bool], tuple[np.ndarray, 
     rot, p, ap, eps = rot[aligned], p[aligned], ap[aligned], eps[aligned]
     boxes = [near_obs[i] for i in np.array(which)[aligned]]
     margin = (eps * float(reach.sum()) + 1e-12 * float(reach.max()))[:, None, None]
-    inner = np.einsum("kji,kj->ki", rot, np.array([b.center for b in boxes]))  # rotation.T c
-    centre = np.einsum("kij,kj->ki", p, inner)[:, None, :]  # (k, 1, 3), frame coordinates
-    half = np.einsum("kij,kj->ki", ap, np.array([b.half_extents for b in boxes]))[:, None, :]
+    inner = rot.transpose(0, 2, 1) @ np.array([b.center for b in boxes])[:, :, None]
+    centre = (p @ inner).transpose(0, 2, 1)  # (k, 1, 3): rotation.T c in frame coordinates
+    half = (ap @ np.array([b.half_extents for b in boxes])[:, :, None]).transpose(0, 2, 1)
     grown = half - margin + (need - margin) * (_EYE if need > 0.0 else np.ones((1, 3)))
     keep = np.all(grown > 0.0, axis=2)  # (k, 3 or 1)
     for i in np.array(which)[aligned].tolist():
@@ -342,12 +351,16 @@ def _rings(lo, h, cells, t, radii, slack) -> list[np.ndarray]:
 
 
 def _pack(cells: np.ndarray) -> np.ndarray:
-    """Cells (bool, (nx, ny, nz)) as bits along the last axis: (nx, ny, words) little uint64."""
-    nz = cells.shape[2]
+    """Cells (bool, (..., nx, ny, nz)) as bits along the last axis.
+
+    Returns (..., nx, ny, words) little-endian uint64, cell ``k`` of a row in bit
+    ``k % 64`` of word ``k // 64``.
+    """
+    nz = cells.shape[-1]
     width = -(-nz // 64) * 64
-    padded = np.zeros((*cells.shape[:2], width), dtype=bool)
-    padded[:, :, :nz] = cells
-    return np.packbits(padded, axis=2, bitorder="little").view("<u8")
+    padded = np.zeros((*cells.shape[:-1], width), dtype=bool)
+    padded[..., :nz] = cells
+    return np.packbits(padded, axis=-1, bitorder="little").view("<u8")
 
 
 def _fill(start: np.ndarray, free: np.ndarray, stop: np.ndarray | None = None) -> np.ndarray:
