@@ -180,15 +180,12 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
         plate,
     )
     reach = np.maximum(np.abs(lo), np.abs(lo + h * cells))  # the grid's |coordinates| at most
-    covered, slabs = _slabs(near_obs, frame, need, reach)
+    slabs = _slabs(near_obs, frame, need, reach)
     answer = None
-    if any(covered):
-        answer = _verdict(
-            _blocked(near_obs, ext, frame, need, lo, h, cells, covered, slabs), rings, words
-        )
+    if any(slabs[0]):
+        answer = _verdict(_blocked(near_obs, ext, frame, need, lo, h, cells, slabs), rings, words)
     if answer is None or ENCLOSE_EVERY in answer:
-        none = [False] * len(near_obs)
-        blocked = _blocked(near_obs, ext, frame, need, lo, h, cells, none, slabs[:0])
+        blocked = _blocked(near_obs, ext, frame, need, lo, h, cells, None)
         answer = _verdict(blocked, rings, words) or answer
     return answer
 
@@ -236,16 +233,16 @@ def _verdict(blocked: np.ndarray, rings, words) -> str | None:
     )
 
 
-def _blocked(near_obs, ext, frame, need, lo, h, cells, covered, slabs) -> np.ndarray:
+def _blocked(near_obs, ext, frame, need, lo, h, cells, slabs) -> np.ndarray:
     """Cells (bool, ``cells``) that hold no point ``need`` or farther from one obstacle.
 
     Those whose eight corners are closer than ``need`` to an obstacle (module
-    docstring), or, for the ``covered`` obstacles, those inside one of their
-    ``slabs`` (``(a, b)``, :func:`_slabs`).
+    docstring), or, with ``slabs = (covered, (a, b))`` (:func:`_slabs`), for
+    the ``covered`` obstacles those inside one of the boxes ``a``-``b``.
     """
     blocked = np.zeros(tuple(cells), dtype=bool)
-    if len(slabs[0]) if slabs else 0:  # the cells between the corners at or past a and b
-        a, b = slabs
+    covered, (a, b) = slabs or ([False] * len(near_obs), ((), ()))
+    if len(a):  # the cells between the corners at or past a and b
         first = np.maximum(0, np.ceil((a - lo) / h + _INDEX_SLACK).astype(int)).tolist()
         stop = np.minimum(cells, np.floor((b - lo) / h - _INDEX_SLACK).astype(int)).tolist()
         for f, e in zip(first, stop, strict=True):
