@@ -30,6 +30,7 @@ path does: the grid decides), the walls tilted a little off the grid's frame
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy import ndimage
 
 import vgt
@@ -208,3 +209,20 @@ def test_the_verdict_agrees_with_a_brute_force_lattice(monkeypatch):
         seen["open, past the ray test"] += is_open and bool(grids)
         seen["closed"] += closed
     assert min(seen.values()) >= 2, seen  # both verdicts exercised, the grid's too
+
+
+@pytest.mark.parametrize("shape", [(7, 9, 5), (12, 10, 64), (9, 11, 100), (6, 7, 130)])
+def test_the_packed_fill_is_the_labelling_of_the_regions_it_starts_in(shape):
+    # one word a row and several (the carries between words): the cells 26-connected to the
+    # start cells through free cells, as scipy.ndimage.label's components holding them
+    rng = np.random.default_rng(list(shape))
+    for density in (0.45, 0.6, 0.75):
+        free = rng.uniform(size=shape) < density
+        start = np.zeros(shape, dtype=bool)
+        start[tuple(rng.integers(0, shape, size=(3, 3)).T)] = True
+        labels, _ = ndimage.label(free, structure=np.ones((3, 3, 3), dtype=int))
+        want = np.isin(labels, np.setdiff1d(np.unique(labels[start & free]), [0])) & free
+        got = enclosure._fill(enclosure._pack(start), enclosure._pack(free))
+        bits = np.unpackbits(got.view(np.uint8), axis=-1, bitorder="little")[..., : shape[2]]
+        np.testing.assert_array_equal(bits.astype(bool), want)
+        assert want.sum() > start.sum() or not (start & free).any()  # it grew
