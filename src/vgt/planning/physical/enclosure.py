@@ -31,14 +31,16 @@ near the target (one convex obstacle encloses nothing), or a straight ray
 from the target that clears every obstacle by ``need`` (free space then
 reaches far away).
 
-Blocked cells, twice if needed. First no distance is measured for a box
-whose axes are the grid's: a box lengthened along one of its axes by
-``need`` lies within ``need`` of it, so the cells inside one of those three
-slabs are blocked (index arithmetic, :func:`_slabs`); the other obstacles'
-corners are measured. If that proves nothing, or only that the plates the
-obstacles do not cut are enclosed, every obstacle's corners are measured
-(which blocks those cells and more, so it proves at least as much). Every
-blocked cell is a true one either way: any proof found is sound.
+Two grids if needed. First, where some boxes' axes are the grid's, cells of
+``1 / 2.2`` (:data:`COARSE`) of the thinnest obstacle, and no distance measured
+for those boxes: a box lengthened along one of its axes by ``need`` lies
+within ``need`` of it, so the cells inside one of those three slabs are
+blocked (index arithmetic, :func:`_slabs`); the other obstacles' corners are
+measured. If that proves nothing, or only that the plates the obstacles do
+not cut are enclosed, the grid of cells of a third of the thinnest obstacle
+with every obstacle's corners measured (the proof as it was before the first
+grid). Every blocked cell is a true one on either grid: any proof found is
+sound.
 
 On numpy, with the obstacles' distances (:mod:`vgt.distance`, the one compiled
 kernel loaded): the free cells are packed 64 to a word along one axis, and a
@@ -148,10 +150,11 @@ def _free_ray(near_obs, centre, radius, target: np.ndarray, far_end: np.ndarray,
 def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     """The grid part of :func:`enclosure_proof`.
 
-    Twice on the same grid when needed: first with the boxes aligned with it
-    blocking the cells of their :func:`_slabs` (no distance measured), then,
-    if that proves nothing or only the weakest verdict, with every obstacle's
-    corners measured (which blocks those cells and more).
+    Twice when needed: first, where some boxes are aligned with the grid, on
+    cells of :data:`COARSE` of the thinnest obstacle with those boxes blocking
+    the cells of their :func:`_slabs` (no distance measured); then, if that
+    proves nothing or only the weakest verdict, on cells of a third of it with
+    every obstacle's corners measured.
     """
     ext = [_frame_extent(ob, frame, max(need, 0.0)) for ob in near_obs]
     lo = np.min([e[0] for e in ext], axis=0)
@@ -160,34 +163,50 @@ def _flood(scene, target, near, near_obs, frame, need, plate) -> str | None:
     # the grid holds the end plate about the target too (its battens' test below)
     lo, hi = np.minimum(lo, t - plate), np.maximum(hi, t + plate)
     size = float(np.max(hi - lo))
-    h = max(min(_thickness(ob, need) for ob in near_obs) / 3.0, size / MAX_CELLS)
-    cells = np.ceil((hi - lo) / h).astype(int) + 2  # one free layer each side
-    lo = lo - h
+    thin = min(_thickness(ob, need) for ob in near_obs)
+    answer = None
+    for share, measured in ((COARSE, False), (3.0, True)):
+        h = max(thin / share, size / MAX_CELLS)
+        cells = np.ceil((hi - lo) / h).astype(int) + 2  # one free layer each side
+        low = lo - h
+        reach = np.maximum(np.abs(low), np.abs(low + h * cells))  # |coordinates| at most
+        slabs = None if measured else _slabs(near_obs, frame, need, reach)
+        if slabs is not None and not any(slabs[0]):
+            continue
+        rings, words = _grid(scene, near, frame, need, plate, t, low, h, cells)
+        blocked = _blocked(near_obs, ext, frame, need, low, h, cells, slabs)
+        answer = _verdict(blocked, rings, words) or answer
+        if answer is not None and ENCLOSE_EVERY not in answer:
+            break
+    return answer
+
+
+#: Cells across the thinnest near obstacle on the first grid (a box's slab is ``2 need``
+#: thicker than it, so at least one layer of cells lies inside each).
+COARSE = 2.2
+
+
+def _grid(scene, near, frame, need, plate, t, lo, h, cells):
+    """The packed cells of the end plate and the base (for :func:`_verdict`), and its words.
+
+    The cells that an end-plate vertex (the plate's radius from the target
+    ``t``) and a batten midpoint (half that) may lie in, and the grid's
+    boundary layer and the base vertices' cells.
+    """
     half_diag = 0.5 * np.sqrt(3.0) * h + CHECK_SLACK  # the tip may be that far from the target
-    # cells that an end-plate vertex (the plate's radius from the target) and a batten
-    # midpoint (half that) may lie in, and the grid's boundary layer and base vertices' cells
     vertex, middle = _rings(lo, h, cells, t, (plate, 0.5 * plate), half_diag)
     outer = np.zeros(tuple(cells), dtype=bool)
     outer[[0, -1]] = outer[:, [0, -1]] = outer[:, :, [0, -1]] = True
     idx = np.floor((scene.module.vertices @ frame - lo) / h).astype(int)  # frame coordinates
     for row in idx[np.all((idx >= 0) & (idx < cells), axis=1)].tolist():
         outer[tuple(row)] = True
-    rings = tuple(_pack(np.stack([vertex, middle, outer])))
     words = (
         ", ".join(str(int(i)) for i in near),
         f"{cells[0]}x{cells[1]}x{cells[2]} cells of {h:.3g}",
         need + CHECK_SLACK,
         plate,
     )
-    reach = np.maximum(np.abs(lo), np.abs(lo + h * cells))  # the grid's |coordinates| at most
-    slabs = _slabs(near_obs, frame, need, reach)
-    answer = None
-    if any(slabs[0]):
-        answer = _verdict(_blocked(near_obs, ext, frame, need, lo, h, cells, slabs), rings, words)
-    if answer is None or ENCLOSE_EVERY in answer:
-        blocked = _blocked(near_obs, ext, frame, need, lo, h, cells, None)
-        answer = _verdict(blocked, rings, words) or answer
-    return answer
+    return tuple(_pack(np.stack([vertex, middle, outer]))), words
 
 
 def _verdict(blocked: np.ndarray, rings, words) -> str | None:
