@@ -224,6 +224,9 @@ def test_a_proof_answers_before_the_kernels_load(case, proof, loaded):
     worker a new process's first calls take 2-3 times as long."""
     target = {"beyond_reach": [9000.0, 0.0, 0.0], "inside_a_solid": [400.0, 400.0, 400.0]}
     where = target.get(case) or _enclosed_target()
+    # a design's first use computes its stroke bounds once (on the kernels) into the disk
+    # cache: on a fresh machine that is this process; the second reads them
+    _python(_AT_PROOF, case, json.dumps(where))
     got = json.loads(_python(_AT_PROOF, case, json.dumps(where)))
     assert got["status"] == "unreachable" and got["proof"] == proof
     assert got["at_proof"] == loaded  # no solver, no other kernel, before the proof answered

@@ -279,12 +279,22 @@ def _source_digest() -> str:
     return hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
 
 
+_READ: dict[Path, tuple[tuple[int, int], dict]] = {}  # path -> ((mtime_ns, size), entries)
+
+
 def _read_cache(path: Path) -> dict:
+    """The cache's entries (a copy), parsed again only when the file has changed."""
     try:
+        st = path.stat()
+        stamp = (st.st_mtime_ns, st.st_size)
+        if path in _READ and _READ[path][0] == stamp:
+            return dict(_READ[path][1])
         data = json.loads(path.read_text())
     except (OSError, ValueError):
         return {}
-    return data if isinstance(data, dict) else {}
+    data = data if isinstance(data, dict) else {}
+    _READ[path] = (stamp, data)
+    return dict(data)
 
 
 _ANNOUNCED: set[Path] = set()
