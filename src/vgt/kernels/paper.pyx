@@ -302,7 +302,8 @@ cdef class Problem17:
     ``_objective``): ``vgt.planning.paper.ipm.BandedPaperModel`` (the interior
     point, in scaled units) and ``PaperProblem`` (Algorithm 1, the caller's unit)
     call them. It keeps (does not copy) ``weights``, ``centers`` and ``radii``.
-    Outputs are allocated by the caller; shapes are checked (``ValueError``). ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
+    Outputs are allocated by the caller; shapes are checked (``ValueError``).
+    ``m = n + 1 + n nb`` rows in ``PaperProblem``'s order.
 
     Parameters
     ----------
