@@ -237,15 +237,10 @@ def find_detour(
     checker, cert = _straight_move(scene, start, goal, timed)
     if cert.certified:
         return PathResult(straight, [cert], True, "straight", "the straight move is clear")
-    geom = scene.module
-    if buffer is None:
-        m_ends = float(min(clearance(scene, start), clearance(scene, goal)))
-        buffer = min(0.01 * geom.batten, 0.5 * (m_ends - scene.planner.clearance))
-    lo, hi = geom.stroke
-    step = 0.25 * (hi - lo) if step is None else float(step)
-    polish = int(polish)
-    shortcuts = (30 if polish <= 0 else 0) if shortcuts is None else int(shortcuts)
-    partials = (20 if polish <= 0 else 0) if partials is None else int(partials)
+    geom, polish = scene.module, int(polish)
+    buffer, step, shortcuts, partials = _search_settings(
+        scene, start, goal, buffer, step, shortcuts, partials, polish
+    )
     history, attempts = [f"straight move: {cert.reason}"], 0
     seconds = dict.fromkeys(KERNEL_STAGES, 0.0)
     found = []  # (max-norm length, seed, waypoints, certificates)
@@ -257,7 +252,7 @@ def find_detour(
         status, wp, info = checker.plan(
             np.ascontiguousarray(start), np.ascontiguousarray(goal), int(seed) + k,
             step=step, factors=tuple(float(f) for f in factors), max_nodes=int(max_nodes),
-            buffer=max(float(buffer), 0.0), shortcuts=int(shortcuts), partials=int(partials),
+            buffer=max(float(buffer), 0.0), shortcuts=shortcuts, partials=partials,
             sweeps=int(sweeps), cap=float(screen) * geom.batten,
         )  # fmt: skip
         for name in KERNEL_STAGES:
@@ -335,6 +330,23 @@ def find_detour(
         return PathResult(straight, [cert], False, "none", msg, attempts, history, seconds)
     value, wp, certs = best
     return _found(wp, certs, value, attempts, history, seconds)
+
+
+def _search_settings(scene: Scene, start, goal, buffer, step, shortcuts, partials, polish: int):
+    """:func:`find_detour`'s ``(buffer, step, shortcuts, partials)``, defaults filled in.
+
+    The buffer: ``0.01`` batten, at most half the ends' clearance margins; the
+    step: a quarter of the stroke; the random (partial) shortcuts: 30 (20)
+    without the waypoint optimisation, none with it.
+    """
+    if buffer is None:
+        m_ends = float(min(clearance(scene, start), clearance(scene, goal)))
+        buffer = min(0.01 * scene.module.batten, 0.5 * (m_ends - scene.planner.clearance))
+    lo, hi = scene.module.stroke
+    step = 0.25 * (hi - lo) if step is None else float(step)
+    shortcuts = (30 if polish <= 0 else 0) if shortcuts is None else int(shortcuts)
+    partials = (20 if polish <= 0 else 0) if partials is None else int(partials)
+    return buffer, step, shortcuts, partials
 
 
 def _straight_move(scene: Scene, start: np.ndarray, goal: np.ndarray, timed):
