@@ -36,7 +36,18 @@ from ...module import stroke_margin
 from ...scene import Scene
 from ...truss import member_table
 
-__all__ = ["CHECK_TOL", "RESIDUAL_TOL", "PhysicalCheck", "check_configuration", "check_state"]
+__all__ = [
+    "CHECK_TOL",
+    "KERNELS",
+    "RESIDUAL_TOL",
+    "PhysicalCheck",
+    "check_configuration",
+    "check_state",
+]
+
+#: The compiled kernels (``vgt.kernels``) a check calls: a caller that times its work loads
+#: them first (a process's one-time cost, about a millisecond).
+KERNELS = ("distance", "check", "self_clearance")
 
 #: Tolerance (length unit; dimensionless for the normal's cosine) of the final check.
 CHECK_TOL = 1e-6

@@ -27,9 +27,11 @@ Strategy:
    :func:`~vgt.planning.physical.check.check_configuration`), no solve. The
    proofs run before any kernel (``vgt.kernels``) or solver is imported, but
    for the obstacles' distances (``vgt.kernels.distance``) of the last two;
-   the check loads the few kernels it needs, and the search below, in
+   the check loads the few kernels it needs (a process's one-time loading,
+   left out of ``solve_time_s`` as a search's is), and the search below, in
    :mod:`~vgt.planning.physical.structured_search`, is imported after them,
-   so a proved answer takes about a millisecond even in a new process.
+   so a proved answer takes 1-4 ms even in a new process (the enclosure's
+   flood fill the most).
 2. ``solver="structured"`` (default): the structured SQP at every chain
    length (3 to 5 below); ``"slsqp"``: the SLSQP planner after the proofs.
 3. First ``exact`` (secondary objective, tip equality) straight from the
@@ -202,16 +204,16 @@ def solve_default(scene: Scene, target, options: DefaultOptions) -> PhysicalPlan
     return res
 
 
-def _load_kernels() -> None:
-    """Load every compiled kernel now (each loads on first use; a no-op once loaded).
+def _load_kernels(names: tuple[str, ...] | None = None) -> None:
+    """Load the compiled kernels ``names`` now (all by default; a no-op once loaded).
 
-    The planners call them from many places: loading them up front keeps a
-    process's one-time import cost (about 0.3 s, with scipy.linalg) out of the
-    first plan's ``solve_time_s``.
+    Each loads on first use: loading them up front keeps a process's one-time
+    import cost (about 0.3 s for all, with scipy.linalg) out of the first plan's
+    ``solve_time_s``.
     """
     from ... import kernels
 
-    for name in kernels.MODULES:
+    for name in kernels.MODULES if names is None else names:
         getattr(kernels, name)
 
 
@@ -295,8 +297,11 @@ def _proved(
     Checked from scratch
     (:func:`~vgt.planning.physical.check.check_configuration`), tip not counted.
     """
-    from .check import check_configuration
+    loading = time.perf_counter()  # the check's one-time loading (as a search's, not solve time)
+    from .check import KERNELS, check_configuration
 
+    _load_kernels(KERNELS)
+    t0 += time.perf_counter() - loading
     try:
         chk = check_configuration(scene, target, start, check_tip=False)
     except AssemblyError as err:
