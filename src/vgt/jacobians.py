@@ -17,15 +17,21 @@ therefore moves by
 and a joint of module ``j`` itself moves by ``R_{j-1}`` times its local
 derivative (``dG_m/dl``, ``dH_m/dl`` of :func:`vgt.module.pose_derivatives`).
 Joints of module ``i`` do not depend on the actuators of the modules after ``i``.
+
+*Implementation.* Both sums are the compiled core's (``vgt.kernels.chain_terms``:
+``frame_rates`` for ``v_j`` and ``omega_j``, ``point_jacobians`` for the points),
+one call per configuration; this module assembles their arrays.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import kernels
 from ._checks import check_array
 from .chain import ChainPose, chain_fk
 from .errors import InputError
@@ -148,51 +154,16 @@ def truss_point_jacobians(
         raise InputError("actuators", f"array of shape {act.shape}", "expected shape (..., n, 3)")
     if pose is None:
         pose = chain_fk(geom, act)
-    n = act.shape[-2]
-    nodes = pose.nodes
-    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose, joints)
-    if wg is not None and wh is not None:
-        jac = _carried(w_pos, w_rot, points, nodes, np.arange(n)[None, :] < _levels(n)[:, None])
-        base_g, base_h = 3 * (n + 1), 3 * (n + 1) + 3 * n
-        for i in range(n):
-            cols = slice(3 * i, 3 * i + 3)
-            jac[..., base_g + 3 * i : base_g + 3 * i + 3, :, cols] += wg[..., i, :, :, :]
-            jac[..., base_h + 3 * i : base_h + 3 * i + 3, :, cols] += wh[..., i, :, :, :]
-    else:
-        jac = np.zeros((*points.shape[:-2], 0, 3, 3 * n))
-
-    upto = np.arange(n)[None, :] <= np.arange(n)[:, None]  # node i moves with modules j <= i
-    node_jac = _carried(w_pos, w_rot, nodes, nodes, upto)
-    omega = np.moveaxis(w_rot[..., None, :, :, :] * upto[:, :, None, None], -3, -2)
-    omega = omega.reshape(*omega.shape[:-2], 3 * n)
-    return TrussPoints(points, jac, node_jac, omega, pose)
-
-
-def _levels(n: int) -> np.ndarray:
-    """Level of every joint (the modules ``j < level`` carry it rigidly), shape (9 n + 3,)."""
-    return np.concatenate(
-        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    batch, n = act.shape[:-2], act.shape[-2]
+    rows = np.arange(9 * n + 3 if joints else 0, dtype=np.int64)
+    parts = [
+        (one[0], _point_jacobians(one, rows), _node_jacobians(one), _frame_omega(one[4]))
+        for one in _frame_rates(geom, act, pose)
+    ]
+    points, jac, node_jac, omega = (
+        np.stack(a).reshape(*batch, *a[0].shape) for a in zip(*parts, strict=True)
     )
-
-
-def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose, joints: bool = True):
-    """Joints, and the world rates of every module's frame and of its own joints.
-
-    Returns ``points`` (..., P, 3); ``w_pos``, ``w_rot`` (..., n, 3, 3), the
-    velocity of ``O_j`` and the angular velocity of frame ``j`` per unit rate
-    of actuator ``k`` (column k); ``wg``, ``wh`` (..., n, 3, 3, 3), the world
-    derivatives of module ``j``'s middle and top-half joints (node, coordinate, k),
-    None without ``joints``.
-    """
-    points, parent = world_joints(geom, pose)
-    der = pose_derivatives(geom, act, pose.angles)
-    w_pos = np.einsum("...tij,...tjk->...tik", parent, der.top)
-    w_rot = np.einsum("...tij,...tjk->...tik", parent, der.omega)
-    if not joints:
-        return points, w_pos, w_rot, None, None
-    wg = np.einsum("...tij,...tmjk->...tmik", parent, der.middle)
-    wh = np.einsum("...tij,...tmjk->...tmik", parent, der.offset)
-    return points, w_pos, w_rot, wg, wh
+    return TrussPoints(points, jac, node_jac, omega, pose)
 
 
 @dataclass(frozen=True)
@@ -251,45 +222,94 @@ def joint_jacobians(
     if pose is None:
         pose = chain_fk(geom, act)
     n = act.shape[0]
-    rows = np.asarray(joints, dtype=int).reshape(-1)
+    rows = np.asarray(joints, dtype=np.int64).reshape(-1)
     if rows.size and (rows.min() < 0 or rows.max() >= 9 * n + 3):
         raise InputError("joints", rows.tolist(), f"indices must be in 0..{9 * n + 2}")
-    points, w_pos, w_rot, wg, wh = _frame_rates(geom, act, pose)
-    mask = np.arange(n)[None, :] < _levels(n)[rows, None]
-    jac = _carried(w_pos, w_rot, points[rows], pose.nodes, mask)
-    for base, own in ((3 * (n + 1), wg), (3 * (n + 1) + 3 * n, wh)):
-        for r in np.flatnonzero((rows >= base) & (rows < base + 3 * n)):
-            i, m = divmod(int(rows[r]) - base, 3)
-            jac[r, :, 3 * i : 3 * i + 3] += own[i, m]
-    last = np.ones((1, n), dtype=bool)  # the tip moves with every module
-    tip_jac = _carried(w_pos, w_rot, pose.nodes[-1:], pose.nodes, last)[0]
-    tip_omega = np.moveaxis(w_rot[None] * last[:, :, None, None], -3, -2).reshape(3, 3 * n)
-    return JointJacobians(points, rows, jac, tip_jac, tip_omega, pose)
+    one = _frame_rates(geom, act, pose)[0]
+    tip_jac = _node_jacobians(one)[-1]
+    return JointJacobians(
+        one[0], rows, _point_jacobians(one, rows), tip_jac, _frame_omega(one[4])[-1], pose
+    )
 
 
-def _carried(
-    w_pos: np.ndarray, w_rot: np.ndarray, points: np.ndarray, nodes: np.ndarray, mask: np.ndarray
-) -> np.ndarray:
-    """Jacobian of points carried rigidly by the module frames, ``v_j + omega_j x (p - O_j)``.
+#: One configuration's arrays, as the kernels take them (C-contiguous float64): joints
+#: (P, 3), nodes (n, 3), parent, w_pos, w_rot (n, 3, 3), dg, dh (n, 3, 3, 3).
+_Rates = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
-    Parameters
-    ----------
-    w_pos, w_rot : array, shape (..., n, 3, 3)
-        World velocity of ``O_j`` and angular velocity of frame ``j`` per unit
-        rate of its actuator ``k`` (column k).
-    points : array, shape (..., P, 3)
-    nodes : array, shape (..., n, 3)
-        ``O_1 .. O_n``.
-    mask : array of bool, shape (P, n)
-        Whether point ``p`` is carried by module ``j``.
 
-    Returns
-    -------
-    array, shape (..., P, 3, 3 n)
-        Column ``3 j + k``: actuator ``k`` of module ``j``.
+def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose) -> list[_Rates]:
+    """Each configuration's joints and the world rates of its frames (batch flattened).
+
+    ``w_pos``, ``w_rot``: the velocity of ``O_j`` and the angular velocity of
+    frame ``j`` per unit rate of its actuator ``k`` (column k); ``dg``, ``dh``: the
+    module's own derivatives of its middle and top-half joints (in its base frame).
     """
-    lever = points[..., :, None, :] - nodes[..., None, :, :]  # (..., P, n, 3)
-    rigid = w_pos[..., None, :, :, :] + cross_rows(w_rot[..., None, :, :, :], lever[..., None])
-    rigid *= mask[:, :, None, None]
-    rigid = np.moveaxis(rigid, -3, -2)  # (..., P, 3, n, 3)
-    return rigid.reshape(*rigid.shape[:-2], 3 * nodes.shape[-2])
+    points, parent = world_joints(geom, pose)
+    der = pose_derivatives(geom, act, pose.angles)
+    n = act.shape[-2]
+
+    def flat(a: np.ndarray, *tail: int) -> np.ndarray:
+        return np.ascontiguousarray(
+            np.broadcast_to(a, (*act.shape[:-2], *tail)), dtype=float
+        ).reshape(-1, *tail)
+
+    pts, nodes, par = flat(points, 9 * n + 3, 3), flat(pose.nodes, n, 3), flat(parent, n, 3, 3)
+    top, om = flat(der.top, n, 3, 3), flat(der.omega, n, 3, 3)
+    dg, dh = flat(der.middle, n, 3, 3, 3), flat(der.offset, n, 3, 3, 3)
+    out = []
+    for i in range(pts.shape[0]):
+        w_pos, w_rot = kernels.chain_terms.frame_rates(par[i], top[i], om[i])
+        out.append((pts[i], nodes[i], par[i], w_pos, w_rot, dg[i], dh[i]))
+    return out
+
+
+@lru_cache(maxsize=64)
+def _structure(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``level`` and ``local`` of every joint (``vgt.kernels.chain_terms``), then the nodes'.
+
+    A joint is carried rigidly by the modules ``j < level`` and moved through
+    its face angles by module ``local`` (-1: none); node ``O_i`` (0-based ``i``)
+    by the modules ``j <= i`` and no face angle. The nodes' arrays are padded to
+    the joints' count (the kernel's shapes); only their first ``n`` entries are read.
+    """
+    level = np.concatenate(
+        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    )
+    local = np.concatenate(
+        [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
+    )
+    node_level = np.zeros(9 * n + 3, dtype=np.int64)
+    node_level[:n] = np.arange(1, n + 1)
+    no_local = np.full(9 * n + 3, -1, dtype=np.int64)
+    return level.astype(np.int64), local.astype(np.int64), node_level, no_local
+
+
+def _point_jacobians(one: _Rates, rows: np.ndarray) -> np.ndarray:
+    """Jacobians (r, 3, 3n) of the joints ``rows`` (r,) of one configuration."""
+    points, nodes, parent, w_pos, w_rot, dg, dh = one
+    level, local = _structure(nodes.shape[0])[:2]
+    return kernels.chain_terms.point_jacobians(
+        points, rows, nodes, parent, w_pos, w_rot, dg, dh, level, local
+    )
+
+
+def _node_jacobians(one: _Rates) -> np.ndarray:
+    """Jacobians (n, 3, 3n) of the nodes ``O_1..O_n`` of one configuration."""
+    points, nodes, parent, w_pos, w_rot, dg, dh = one
+    n = nodes.shape[0]
+    node_level, no_local = _structure(n)[2:]
+    padded = np.zeros_like(points)
+    padded[:n] = nodes
+    rows = np.arange(n, dtype=np.int64)
+    return kernels.chain_terms.point_jacobians(
+        padded, rows, nodes, parent, w_pos, w_rot, dg, dh, node_level, no_local
+    )
+
+
+def _frame_omega(w_rot: np.ndarray) -> np.ndarray:
+    """Angular velocity (n, 3, 3n) of the top frames: frame ``i`` turns with modules ``j <= i``."""
+    n = w_rot.shape[0]
+    omega = np.zeros((n, 3, 3 * n))
+    for j in range(n):
+        omega[j:, :, 3 * j : 3 * j + 3] = w_rot[j]
+    return omega
