@@ -11,7 +11,8 @@ Prints
   pose_derivatives`` (both started from the angles of a configuration 0.5 %
   of the stroke away, as the planner's model starts from its previous
   iterate), ``chain_second`` (exact, and differenced with the planner's step)
-  against ``ChainModel.local_second``, and the cores themselves on
+  against the tests' numpy ``ChainModel.local_second``
+  (tests/support/chain_model_oracle.py), and the cores themselves on
   preallocated outputs (``vgt.kernels.kinematics``).
 
 :func:`capture` records the configurations real plans evaluate.
@@ -31,9 +32,10 @@ from vgt.chain import chain_fk
 from vgt.kernels import kinematics as _k
 from vgt.module import pose_derivatives
 from vgt.planning.physical.chain_kernels import chain_derivatives, chain_second, chain_state
-from vgt.planning.physical.chain_model import FD_STEP, ChainModel
 from vgt.scene import Scene
 from vgt.truss import world_joints
+
+from tests.support.chain_model_oracle import FD_STEP, ChainModel
 
 _FIRST_CALLS = """
 import time

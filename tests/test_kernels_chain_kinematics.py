@@ -20,9 +20,10 @@ from vgt.kernels.kinematics import P_INWARD, P_MID, P_N, P_OFFSET, P_R, P_VERT
 from vgt.module import forward, pose_derivatives, symmetric_angle
 from vgt.module.forward_kinematics import newton
 from vgt.planning.physical.chain_kernels import chain_derivatives, chain_second, chain_state
-from vgt.planning.physical.chain_model import FD_STEP, ChainModel
 from vgt.scene import Scene
 from vgt.truss import world_joints
+
+from tests.support.chain_model_oracle import FD_STEP, ChainModel
 
 GEOMETRIES = {
     "paper": vgt.paper_example().module,

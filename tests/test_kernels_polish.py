@@ -18,10 +18,10 @@ import pytest
 from vgt.kernels.polish import tip_step
 from vgt.kernels.sqp_terms import tip_correction
 from vgt.planning.physical import structured_search as structured
-from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import StructuredProblem
 
+from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
 
 

@@ -26,11 +26,11 @@ from vgt.distance import distances
 from vgt.kernels import sqp_terms
 from vgt.kernels.clearance import screen_pairs
 from vgt.planning.physical import structured_sqp as sqp
-from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import StructuredProblem, sqp_solve
 
 from tests.support import structured_oracle as oracle
+from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
 
 NORMALS = {

@@ -16,13 +16,13 @@ import vgt
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import DefaultOptions
 from vgt.planning.paper.data import PAPER_TARGETS
-from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.enclosure import _flood, enclosure_proof
 from vgt.planning.physical.problem import PhysicalProblem
 from vgt.planning.result import STATUS_MESSAGES
 from vgt.scene import PaperModel, PlannerOptions, Scene
 
+from tests.support.chain_model_oracle import ChainModel, chord_terms
 from tests.support.physical_oracle import (
     cage_walls,
     independent_check,
@@ -129,8 +129,8 @@ def test_rod_objective_hessian_matches_finite_differences(model_cls):
     case, model, x, _ = _config(9, model_cls=model_cls)
     k = np.linspace(0.5, 2.0, case.scene.n_modules)
     pt = model.evaluate(x, 0.0, -np.inf)
-    _, _, hess = model.chord_terms(pt, k, model.local_second(pt))
-    ref = _fd_hessian(lambda z: model.chord_terms(model.evaluate(z, 0.0, -np.inf), k)[1], x)
+    _, _, hess = chord_terms(pt, k, model.local_second(pt))
+    ref = _fd_hessian(lambda z: chord_terms(model.evaluate(z, 0.0, -np.inf), k)[1], x)
     assert np.abs(hess - ref).max() <= 1e-6 * np.abs(ref).max()
 
 

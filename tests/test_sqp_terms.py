@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from vgt.kernels import sqp_terms
-from vgt.planning.physical.chain_model import ChainModel
 from vgt.planning.physical.structured_sqp import (
     StructuredProblem,
     _no_second,
@@ -25,6 +24,7 @@ from vgt.planning.physical.structured_sqp import (
 )
 
 from tests.support import structured_oracle as oracle
+from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
 
 VALUE = 1e-12  # relative tolerance of values

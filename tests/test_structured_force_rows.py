@@ -130,8 +130,9 @@ def test_a_limit_that_moves_the_target_out_of_reach_is_unreachable_within_it():
 
 
 def test_the_step_by_step_path_on_the_numpy_model_keeps_the_limit_too():
-    from vgt.planning.physical.chain_model import ChainModel
     from vgt.planning.physical.structured_sqp import sqp_solve
+
+    from tests.support.chain_model_oracle import ChainModel
 
     scene, target, free = _chain_scene(4)
     limit = scene.loads.actuator_force_max

@@ -17,6 +17,8 @@ import numpy as np
 from vgt.planning.physical.problem import PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
 from vgt.planning.physical.structured_sqp import GN_ONLY_BEYOND, Linearisation
 
+from tests.support.chain_model_oracle import chord_terms
+
 
 def violation(c_eq: np.ndarray, c_in: np.ndarray) -> float:
     """Summed violation ``sum |c_eq| + sum max(-c_in, 0)`` of the rows (the l1 merit's penalty)."""
@@ -34,7 +36,7 @@ def secondary(prob, pt, hessian: bool, second=None):
     if prob.objective_kind == "paper":
         if hessian and second is None:
             second = prob.model.local_second(pt)
-        val, gx, hx = prob.model.chord_terms(pt, prob.weights, second)
+        val, gx, hx = chord_terms(pt, prob.weights, second)
         lsq = prob.length**2
         f = val / lsq + PAPER_TIE_BREAK * f
         g = gx * w / lsq + PAPER_TIE_BREAK * g
@@ -69,7 +71,7 @@ def objective_value(prob, pt, phase: str, goal) -> float:
     dx = (pt.x - prob.start) / prob.width
     f = 0.5 * float(dx @ dx)
     if prob.objective_kind == "paper":
-        val = prob.model.chord_terms(pt, prob.weights)[0]
+        val = chord_terms(pt, prob.weights)[0]
         f = val / prob.length**2 + PAPER_TIE_BREAK * f
     if prob.normal_goal is not None and prob.normal_weight > 0:
         f += prob.normal_weight * (1.0 - float(pt.normal @ prob.normal_goal))

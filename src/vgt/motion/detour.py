@@ -54,7 +54,8 @@ from ..distance import pack_obstacles
 from ..errors import AssemblyError, InputError
 from ..kernels import detour as kdetour
 from ..kernels.distance import PARAM_SIZE
-from ..planning.physical.chain_model import ChainModel, obstacle_bounding_spheres
+from ..planning.physical.chain_model import obstacle_bounding_spheres
+from ..planning.physical.compiled_model import CompiledChainModel as ChainModel
 from ..planning.physical.compiled_model import chain_model
 from ..scene import Scene
 from ..truss import member_table

@@ -3,7 +3,7 @@
 - :mod:`.problem` -- :class:`~.problem.PhysicalProblem`, posed in actuator space;
 - :mod:`.structured` -- :func:`~.structured.solve_default`, what ``vgt.plan(scene, target)``
   runs: the proofs, then the structured SQP (:mod:`.structured_sqp` on the
-  O(n) chain model :mod:`.chain_model`) or, with ``solver="slsqp"``, the
+  O(n) chain model :mod:`.compiled_model`) or, with ``solver="slsqp"``, the
   SLSQP planner;
 - :mod:`.planner` -- :class:`~.planner.SLSQPPlanner`, the SLSQP planner (one method
   per strategy);

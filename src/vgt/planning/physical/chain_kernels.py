@@ -10,8 +10,9 @@ configuration ``(n, 3)`` at a time:
   :class:`~vgt.errors.AssemblyError`);
 - :func:`chain_derivatives`: :func:`vgt.module.pose_derivatives` of every module;
 - :func:`chain_second`: the module second derivatives of
-  ``vgt.planning.physical.chain_model.ChainModel.local_second`` (exact, or by
-  the same central differences).
+  :meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.local_second`
+  (exact, or by the central differences of the tests' numpy oracle,
+  tests/support/chain_model_oracle.py).
 
 The exact second derivatives differentiate the first-order formulas of
 ``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
@@ -176,8 +177,9 @@ def chain_second(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Every module's second pose derivatives w.r.t. its actuators, local frames, compiled.
 
-    The quantities of ``vgt.planning.physical.chain_model.ChainModel.local_second``
-    (its return values and the ``d2g``, ``d2h`` it stores), in its axis layout.
+    The quantities of
+    :meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.local_second` (its
+    return values and the ``d2g``, ``d2h`` it stores), in its axis layout.
 
     Parameters
     ----------

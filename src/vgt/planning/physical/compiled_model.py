@@ -1,19 +1,20 @@
 """The structured planner's chain model on compiled kernels.
 
-:class:`CompiledChainModel` is a :class:`~vgt.planning.physical.chain_model.ChainModel`
-whose evaluation, derivatives, second derivatives and curvature terms run in the
-compiled kernels of :mod:`vgt.kernels`: one kernel call where the numpy model makes
-tens of numpy calls. The numpy model is the tests' reference (they compare the
-two on random configurations), never a run-time path. A configuration whose
-modules do not converge by Newton from the previous angles has its pose solved
-by :func:`~vgt.chain.chain_fk` (the same compiled kinematics, with continuation,
-or the :class:`~vgt.errors.AssemblyError` naming the module).
+:class:`CompiledChainModel` evaluates a scene's chain at a configuration:
+values, derivatives, second derivatives and curvature terms, each in one call of
+the compiled kernels of :mod:`vgt.kernels`. Its numpy oracle is in the tests
+(tests/support/chain_model_oracle.py, whose docstring derives the formulas); they
+compare the two on random configurations. A configuration whose modules do not
+converge by Newton from the previous angles has its pose solved by
+:func:`~vgt.chain.chain_fk` (the same compiled kinematics, with continuation, or
+the :class:`~vgt.errors.AssemblyError` naming the module).
 
 A point of this model carries its arrays also as the kernels' values tuple
 (``ChainPoint.kernel_values``, ``vgt.kernels.chain_point``), and the model
-its constants as the model tuple (:attr:`ChainModel.kernel_model`): the structured
-SQP's fused kernels take those, and :meth:`CompiledChainModel.evaluate_trial`
-and :meth:`CompiledChainModel.line_search` run a line search's trials in one call.
+its constants as the model tuple (:attr:`CompiledChainModel.kernel_model`): the
+structured SQP's fused kernels take those, and
+:meth:`CompiledChainModel.evaluate_trial` and :meth:`CompiledChainModel.line_search`
+run a line search's trials in one call.
 
 :func:`chain_model` builds it; a scene with an obstacle that has no compiled
 distance gets an :class:`~vgt.errors.InputError` naming it.
@@ -43,7 +44,7 @@ from ...kernels.sqp_terms import (
 from ...kernels.sqp_terms import line_search as kernel_line_search
 from ...scene import Scene
 from ...truss import member_table, world_joints
-from .chain_model import ChainModel, ChainPoint
+from .chain_model import ChainPoint, chain_structure, obstacle_bounding_spheres
 
 __all__ = ["CompiledChainModel", "chain_model"]
 
@@ -72,33 +73,55 @@ def chain_model(scene: Scene, obstacles=None) -> CompiledChainModel:
     return CompiledChainModel(scene, obs, packed)
 
 
-class CompiledChainModel(ChainModel):
-    """:class:`ChainModel` on the kernels of :mod:`vgt.kernels` (module docstring)."""
+class CompiledChainModel:
+    """O(n) evaluation of a scene's chain on the kernels of :mod:`vgt.kernels` (module docstring).
 
-    kernel_model: tuple  # always set here
+    Parameters
+    ----------
+    scene : Scene
+    obstacles : sequence, optional
+        Obstacles to measure (default the scene's).
+    packed : tuple, optional
+        :func:`~vgt.distance.pack_obstacles` of the obstacles, if known.
+
+    Raises
+    ------
+    ValueError
+        If an obstacle has no compiled distance (:func:`chain_model` names it).
+    """
 
     def __init__(self, scene: Scene, obstacles=None, packed=None) -> None:
-        """``packed``: :func:`~vgt.distance.pack_obstacles` of the obstacles, if known."""
-        super().__init__(scene, obstacles)
+        self.scene = scene
+        self.geom = scene.module
+        self.n = scene.n_modules
+        self.rho = scene.planner.member_radius
+        self.obstacles = tuple(scene.obstacles if obstacles is None else obstacles)
         packed = pack_obstacles(self.obstacles) if packed is None else packed
         if packed is None:
             raise ValueError("an obstacle of this scene has no compiled distance")
+        #: The obstacles as :func:`~vgt.distance.pack_obstacles` packs them.
+        self.packed_obstacles: tuple[np.ndarray, np.ndarray] = packed
         self._kinds, self._params = packed
-        self.packed_obstacles = packed
-        self._ob_centre = np.ascontiguousarray(self.ob_centre, dtype=float)
-        self._ob_radius = np.ascontiguousarray(self.ob_radius, dtype=float)
-        # int64, contiguous, shared by every model of this length (chain_structure)
-        self._members, self._member_module = self.member_index, self.member_module
-        self._level, self._local = self.level, self.local
+        centre, radius = obstacle_bounding_spheres(self.obstacles)
+        self.ob_centre = np.ascontiguousarray(centre, dtype=float)
+        self.ob_radius = np.ascontiguousarray(radius, dtype=float)
+        # int64, contiguous, shared by every model of this length (never written)
+        structure = chain_structure(self.n, bool(self.geom.joint_offset > 0))
+        self.member_index, self.member_module, self.level, self.local = structure
+        self.n_members = len(self.member_index)
+        #: Chain evaluations so far (every trial of a fused line search counts).
+        self.n_evaluations = 0
+        self._angles: np.ndarray | None = None  # the last point's: Newton's next start
         self._p = self.geom.packed
         #: The model tuple's self entry (:func:`self_terms`), in :attr:`kernel_model` once
         #: :meth:`enable_self_rows` is called (None: a chain without self pairs).
         self.self_entry = self_terms(scene)
         #: Whether the points of this model have self pairs (:meth:`enable_self_rows`).
         self.self_rows = False
-        self.kernel_model = (
-            self._p, self._members, self._member_module, self._kinds, self._params,
-            self._ob_centre, self._ob_radius, self._level, self._local, 1e-4 * self.geom.batten,
+        #: The model tuple of the kernels (:mod:`vgt.kernels.chain_point`).
+        self.kernel_model: tuple = (
+            self._p, self.member_index, self.member_module, self._kinds, self._params,
+            self.ob_centre, self.ob_radius, self.level, self.local, 1e-4 * self.geom.batten,
             None,
         )  # fmt: skip
         # shared read-only zeros: the Jacobians of a values-only point
@@ -121,7 +144,19 @@ class CompiledChainModel(ChainModel):
     def evaluate(
         self, x: np.ndarray, required: float, slack: float, derivatives: bool = True
     ) -> ChainPoint:
-        """As :meth:`ChainModel.evaluate`: one kernel call (two with ``derivatives``)."""
+        """Everything at ``x``; pairs within ``required + slack`` of contact are measured.
+
+        One kernel call (two with ``derivatives``). With ``derivatives=False``
+        only the values (tip, normal, chords, the measured pairs and their
+        clearances) are computed and every Jacobian is zero until
+        :meth:`complete` fills them in (a line search's trial points need only
+        the merit).
+
+        Raises
+        ------
+        AssemblyError
+            If the actuators cannot be assembled.
+        """
         self.n_evaluations += 1
         x = np.array(x, dtype=float).ravel()
         within = required + self.rho + slack
@@ -245,7 +280,10 @@ class CompiledChainModel(ChainModel):
         return pt
 
     def complete(self, pt: ChainPoint) -> ChainPoint:
-        """As :meth:`ChainModel.complete`, in one kernel call (:func:`point_rates`)."""
+        """Fill in the Jacobians of a values-only point, in one kernel call (:func:`point_rates`).
+
+        A no-op if they are already there.
+        """
         if pt.complete:
             return pt
         (pt.chord_jacobian, pt.local_omega, pt.dg, pt.dh, pt.w_pos, pt.w_rot, pt.tip_jacobian,
@@ -256,19 +294,25 @@ class CompiledChainModel(ChainModel):
         return pt
 
     def point_jacobians(self, pt: ChainPoint, idx: np.ndarray) -> np.ndarray:
-        """As :meth:`ChainModel.point_jacobians`."""
+        """Full Jacobians (r, 3, 3n) of the joints ``idx`` (r,) at ``pt`` (a completed point)."""
         idx = np.ascontiguousarray(idx, dtype=np.int64)
         return point_jacobians(
             pt.points, idx, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh,
-            self._level, self._local,
+            self.level, self.local,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ second derivatives
 
     def local_second(self, pt: ChainPoint) -> tuple[np.ndarray, np.ndarray]:
-        """As :meth:`ChainModel.local_second`, but exact (differentiated analytically).
+        """``d^2 Ot_i / dl_a dl_b`` and ``d omega^loc_b / dl_a`` of every module (local frames).
 
-        They agree to the central differences' own error (about 1e-10 relative).
+        Exact (differentiated analytically); the joints' own (``d2g``, ``d2h``)
+        are kept on ``pt``. The tests' numpy oracle takes central differences of
+        the analytic module Jacobian: they agree to its error (about 1e-10 relative).
+
+        Returns
+        -------
+        d2top, domega : array, shape (n, a, 3, b)
         """
         d2top, domega, pt.d2g, pt.d2h = point_second(self._p, pt.x, pt.angles)
         return d2top, domega
@@ -276,7 +320,14 @@ class CompiledChainModel(ChainModel):
     def weighted_hessian(
         self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=None
     ) -> np.ndarray:
-        """As :meth:`ChainModel.weighted_hessian`."""
+        """Hessian w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum mu_r . p_r``, (3n, 3n).
+
+        ``second``: :meth:`local_second` (taken now if None); ``extra`` is None
+        or ``(jacobians (R, 3, 3n), points (R, 3), levels (R,), mu (R, 3))`` for
+        joints ``p_r`` carried by the modules below their level (their own
+        module's part is :meth:`clearance_terms`' world part). One kernel call
+        (``vgt.kernels.chain_terms.weighted_hessian``).
+        """
         n = self.n
         with_tip, with_normal = bool(np.any(mu_tip)), bool(np.any(mu_normal))
         m_extra = 0 if extra is None else len(extra[1])
@@ -295,10 +346,15 @@ class CompiledChainModel(ChainModel):
         )
 
     def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):
-        """As :meth:`ChainModel.clearance_terms`, over the obstacle pairs.
+        """Curvature of ``sum_e w_e d_e`` over the measured obstacle pairs, as Hessian parts.
 
-        The self pairs' curvature (weights on rows whose first entry is
-        negative) is only in :meth:`lagrangian_curvature`.
+        Returns ``(extra, world)``: ``extra`` the chain terms of
+        :meth:`weighted_hessian` (both end points of each pair with ``w_e``
+        times their distance gradient; None without weights), ``world`` (3n, 3n)
+        the distances' own curvature and the joints' own modules' second
+        derivatives (``vgt.kernels.clearance.clearance_world``). The self pairs'
+        curvature (weights on rows whose first entry is negative) is only in
+        :meth:`lagrangian_curvature`.
         """
         n3 = 3 * self.n
         scale = float(np.abs(weights).max(initial=0.0))
@@ -309,24 +365,29 @@ class CompiledChainModel(ChainModel):
         if pt.d2g is None:
             self.local_second(pt)
         e = pt.pairs[sel, 1]
-        ia = np.ascontiguousarray(self._members[e, 0])
-        ib = np.ascontiguousarray(self._members[e, 1])
+        ia = np.ascontiguousarray(self.member_index[e, 0])
+        ib = np.ascontiguousarray(self.member_index[e, 1])
         ga = np.ascontiguousarray(pt.pair_ga[sel])
         gb = np.ascontiguousarray(pt.pair_gb[sel])
         w = np.ascontiguousarray(weights[sel], dtype=float)
         world, jab = clearance_world(
             pt.points, ia, ib, np.ascontiguousarray(pt.pairs[sel, 0]), ga, gb, w,
             self._kinds, self._params, 1e-4 * self.geom.batten, pt.nodes, pt.parent,
-            pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h, self._level, self._local,
+            pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h, self.level, self.local,
         )  # fmt: skip
         idx = np.concatenate([ia, ib])
         mus = np.concatenate([w[:, None] * ga, w[:, None] * gb])
-        return (jab, pt.points[idx], self._level[idx], mus), world
+        return (jab, pt.points[idx], self.level[idx], mus), world
 
     def lagrangian_curvature(
         self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
     ) -> np.ndarray:
-        """As :meth:`ChainModel.lagrangian_curvature`, in one kernel call."""
+        """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
+
+        ``weights`` (r,) over the measured pairs, self pairs included; one kernel
+        call (``vgt.kernels.sqp_terms.lagrangian_curvature``): :meth:`weighted_hessian`
+        with the terms of :meth:`clearance_terms`, plus the self pairs'.
+        """
         return lagrangian_curvature(
             np.asarray(mu_tip, float), np.asarray(mu_normal, float),
             np.ascontiguousarray(weights, dtype=float), *self._curvature_arrays(pt, second),
@@ -341,10 +402,10 @@ class CompiledChainModel(ChainModel):
         if pt.d2g is None:
             self.local_second(pt)
         return (
-            pt.pairs, self._members, pt.points, pt.pair_ga, pt.pair_gb, self._kinds, self._params,
-            1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
-            pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h,
-            self._level, self._local, second[0], second[1],
+            pt.pairs, self.member_index, pt.points, pt.pair_ga, pt.pair_gb, self._kinds,
+            self._params, 1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal,
+            pt.normal_jacobian, pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg,
+            pt.dh, pt.d2g, pt.d2h, self.level, self.local, second[0], second[1],
             None if self.kernel_model[10] is None else self.kernel_model[10][0],
         )  # fmt: skip
 

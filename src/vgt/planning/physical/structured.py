@@ -5,7 +5,7 @@ Same problem, statuses, messages and guarantees as
 kept as the reference and as ``solver="slsqp"``). The structured solver is
 :func:`~vgt.planning.physical.structured_sqp.sqp_solve`: exact tip, normal and
 clearance Hessians, O(n) derivatives from the chain's structure
-(:mod:`~vgt.planning.physical.chain_model`), bounding-sphere screening of the
+(:mod:`~vgt.planning.physical.compiled_model`), bounding-sphere screening of the
 member x obstacle pairs and of the self pairs (the arm against itself,
 ``self_clearance``), one convex QP per iteration.
 

@@ -4,7 +4,7 @@ Variables: the scaled actuators ``y = (x - l_min) / w`` in ``[0, 1]^{3n}``;
 rows in units of the batten ``L`` (as :class:`~.problem.PhysicalProblem` scales them,
 so the multipliers and the KKT residual mean the same). Each iteration:
 
-1. evaluate the chain (:class:`~.chain_model.ChainModel`): tip,
+1. evaluate the chain (:class:`~.compiled_model.CompiledChainModel`): tip,
    normal, the member x obstacle pairs a bounding-sphere screen keeps, and
    (compiled model) the self pairs, members of modules two or more apart
    within ``required_self + slack`` of contact (``vgt.kernels.self_clearance``'s
