@@ -23,6 +23,7 @@ from vgt.planning.physical.structured_sqp import StructuredProblem
 
 from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
+from tests.support.stepwise_sqp import StepwiseProblem
 
 
 def _starts(seed: int, count: int):
@@ -79,8 +80,7 @@ def test_kernel_polish_matches_the_numpy_model_polish():
     worst = 0.0
     for prob, x, _ in _starts(2, 40):
         got = structured._polish_tip(prob, x, at=_fresh(prob, x))
-        ref = StructuredProblem(prob.scene, prob.target, prob.start, 0.0, 0.0)
-        ref.model, ref.fused = ChainModel(prob.scene), False
+        ref = StepwiseProblem(prob.scene, prob.target, prob.start, 0.0, 0.0, numpy_model=True)
         want = structured._polish_tip(ref, x, at=_fresh(ref, x))  # numpy throughout
         worst = max(worst, float(np.abs(got - want).max()) / prob.width)
     assert worst <= 1e-9

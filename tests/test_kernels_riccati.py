@@ -18,6 +18,7 @@ import vgt
 from vgt.kernels import lifted, riccati, sqp_terms
 from vgt.planning.physical import lifted_qp
 from vgt.planning.physical import structured_sqp as Q
+from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.scene import Scene
 
 from benchmarks.bench_physical_speed import mixed_cases, sphere_cases
@@ -337,7 +338,7 @@ def test_chains_from_lifted_min_modules_take_the_lifted_qp(n):
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max)
     prob = Q.StructuredProblem(scene, np.zeros(3), start, 1e-6 * g.batten, 0.5 * g.batten)
-    assert prob.fused  # the compiled model: no optional package decides the path
+    assert isinstance(prob.model, CompiledChainModel)  # no optional package decides the path
     assert prob.lifted == (n >= Q.LIFTED_MIN_MODULES)
 
 

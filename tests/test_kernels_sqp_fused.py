@@ -2,10 +2,10 @@
 
 The fused kernels are ``vgt.kernels.sqp_terms``' (``iteration_terms``,
 ``dense_step``, ``line_search``, ``trial_point``, ``tip_correction``).
-On the compiled chain model :func:`sqp_solve` takes one kernel call per
-step of an iteration (``StructuredProblem.fused``); the step-by-step path
-(``fused = False``: the SQP's Python, the model's passes and the SQP term
-kernels called one at a time, as on the numpy model) is their reference.
+:func:`sqp_solve` takes one kernel call per step of an iteration; the
+step-by-step path (tests/support/stepwise_sqp.py's ``StepwiseProblem``: the
+SQP's Python, the model's passes and the SQP term kernels called one at a
+time, as on the numpy model) is their reference.
 Here the two are compared whole (iterates, multipliers, messages, iteration
 and evaluation counts) and kernel by kernel on random seeded points, steps
 and multipliers; the whole solve is also compared with the numpy
@@ -30,8 +30,8 @@ from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import StructuredProblem, sqp_solve
 
 from tests.support import structured_oracle as oracle
-from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
+from tests.support.stepwise_sqp import StepwiseProblem
 
 NORMALS = {
     "none": {},
@@ -49,14 +49,16 @@ def _scene(seed: int, n: int | None = None, objective: str = "motion", normal: s
 
 
 def _problem(scene, target, fused: bool = True, numpy_model: bool = False):
-    """The SQP's problem as ``structured.py`` poses it (start clipped into the stroke)."""
+    """The SQP's problem as ``structured.py`` poses it (start clipped into the stroke).
+
+    Not ``fused`` or on the ``numpy_model``: the step-by-step one (``StepwiseProblem``).
+    """
     g = scene.module
     start = np.clip(scene.start_actuators, g.actuator_min, g.actuator_max)
-    prob = StructuredProblem(scene, target, start, 1e-6 * g.batten, 0.5 * g.batten)
-    if numpy_model:
-        prob.model = ChainModel(scene)
-    prob.fused = fused and not numpy_model
-    return prob
+    args = (scene, target, start, 1e-6 * g.batten, 0.5 * g.batten)
+    if fused and not numpy_model:
+        return StructuredProblem(*args)
+    return StepwiseProblem(*args, numpy_model=numpy_model)
 
 
 def _runs(prob: StructuredProblem):
@@ -80,7 +82,7 @@ SOLVE_CASES = [(s, None, "motion", "none") for s in range(8)] + [
 def test_fused_solves_are_the_step_by_step_ones(seed, n, objective, normal):
     scene, target, _ = _scene(seed, n, objective, normal)
     fused, stepwise = _problem(scene, target), _problem(scene, target, fused=False)
-    assert isinstance(fused.model, CompiledChainModel) and fused.fused
+    assert isinstance(fused.model, CompiledChainModel) and type(fused) is StructuredProblem
     for a, b in zip(_runs(fused), _runs(stepwise), strict=True):
         assert (a.iterations, a.message, a.converged) == (b.iterations, b.message, b.converged)
         for name in ("x", "lam_eq", "lam_in"):
@@ -145,12 +147,8 @@ def test_iteration_terms_are_the_step_by_step_ones(seed, objective, normal):
             first = bool(trial % 2)
             cache_f = cache_s = None
             for _ in range(2):  # without, then with the cache of the second derivatives
-                got = sqp._iteration(
-                    fused, pt, phase, goal, cache_f, lam_eq, (pairs, lam_in), first
-                )
-                want = sqp._iteration(
-                    stepwise, pt, phase, goal, cache_s, lam_eq, (pairs, lam_in), first
-                )
+                got = fused.iteration(pt, phase, goal, cache_f, lam_eq, (pairs, lam_in), first)
+                want = stepwise.iteration(pt, phase, goal, cache_s, lam_eq, (pairs, lam_in), first)
                 (lin_f, hess_f, lam_f, cache_f), (lin_s, hess_s, lam_s, cache_s) = got, want
                 for name in ("f", "g", "c_eq", "j_eq", "c_in", "j_in", "y", "violation"):
                     np.testing.assert_array_equal(getattr(lin_f, name), getattr(lin_s, name), name)
@@ -251,9 +249,9 @@ def test_sums_round_as_numpys():
 def test_problem_copies_keep_their_path():
     scene, target, _ = _scene(80)
     prob = _problem(scene, target, fused=False)
-    assert not prob.with_obstacles(scene.obstacles[:1]).fused
-    assert _problem(scene, target).with_obstacles(scene.obstacles[:1]).fused
-    assert copy.copy(prob).fused is False
+    assert type(prob.with_obstacles(scene.obstacles[:1])) is StepwiseProblem
+    assert type(_problem(scene, target).with_obstacles(scene.obstacles[:1])) is StructuredProblem
+    assert type(copy.copy(prob)) is StepwiseProblem
 
 
 def test_a_trial_newton_cannot_reach_goes_through_the_numpy_forward_kinematics():

@@ -17,10 +17,11 @@ import qpsolvers
 
 from vgt.kernels import sqp_terms
 from vgt.planning.physical.bounds import target_blocked
-from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _convexify, _qp
+from vgt.planning.physical.structured_sqp import ELASTIC_PENALTY, SMALL_QP, _qp
 from vgt.scene import PlannerOptions, Scene
 
 from tests.support.physical_oracle import point_sdf, random_rotation
+from tests.support.stepwise_sqp import convexify
 
 
 def _random_qp(rng, nv: int, m_eq: int, m_in: int):
@@ -196,7 +197,7 @@ def test_convexify_returns_the_first_candidate_that_factorises(n_rows):
     for _ in range(60):
         rows = rng.normal(size=(n_rows, n)) * 10.0 ** rng.uniform(-3.0, 0.0)
         h = _indefinite(rng, n, rows)
-        out = _convexify(h, rows)
+        out = convexify(h, rows)
         assert _factorises(out)
         cands, scale = _candidates(h, rows)
         ok = [k for k, c in enumerate(cands) if _factorises(c)]
@@ -337,7 +338,7 @@ def test_convexify_keeps_the_step_off_the_bounds(n_bound):
         h = a @ a.T / n + 0.1 * np.eye(n) - 50.0 * (e.T @ e)  # negative along the bounds
         assert np.linalg.eigvalsh(z.T @ h @ z).min() > 0
         assert np.linalg.eigvalsh(null_space(rows).T @ h @ null_space(rows)).min() < 0
-        out = _convexify(h, rows, y)
+        out = convexify(h, rows, y)
         assert _factorises(out)
         g, c = rng.normal(size=n), np.concatenate([rng.normal(size=3), np.zeros(n_bound)])
         # the held QP's solution on h: d = d0 + Z w, d0 the least-norm particular solution
@@ -348,7 +349,7 @@ def test_convexify_keeps_the_step_off_the_bounds(n_bound):
         got = np.linalg.solve(kkt, np.concatenate([-g, -c]))[:n]
         np.testing.assert_allclose(got, want, atol=1e-8 * max(1.0, np.abs(want).max()))
         # without the bound information the Hessian takes an identity shift (another step)
-        shifted = _convexify(h, rows)
+        shifted = convexify(h, rows)
         kkt[:n, :n] = shifted
         other = np.linalg.solve(kkt, np.concatenate([-g, -c]))[:n]
         assert np.abs(other - want).max() > 1e-6 * max(1.0, np.abs(want).max())

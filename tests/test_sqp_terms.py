@@ -17,15 +17,12 @@ import numpy as np
 import pytest
 
 from vgt.kernels import sqp_terms
-from vgt.planning.physical.structured_sqp import (
-    StructuredProblem,
-    _no_second,
-    _reference_convexify,
-)
+from vgt.planning.physical.structured_sqp import StructuredProblem, _reference_convexify
 
 from tests.support import structured_oracle as oracle
 from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
+from tests.support.stepwise_sqp import no_second
 
 VALUE = 1e-12  # relative tolerance of values
 DERIV = 1e-9  # relative tolerance of derivatives
@@ -78,7 +75,7 @@ def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
         pt = _point(prob, rng)
         goal = prob.target + rng.normal(scale=rng.choice([1.0, 300.0]), size=3)
         for phase in ("exact", "reach"):
-            second = prob.model.local_second(pt) if phase == "exact" else _no_second(pt, prob.n)
+            second = prob.model.local_second(pt) if phase == "exact" else no_second(pt, prob.n)
             for sec in (second, None):
                 got = prob.linearise(pt, phase, goal, sec)
                 want = oracle.linearise(prob, pt, phase, goal, sec)

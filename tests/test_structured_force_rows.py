@@ -132,15 +132,14 @@ def test_a_limit_that_moves_the_target_out_of_reach_is_unreachable_within_it():
 def test_the_step_by_step_path_on_the_numpy_model_keeps_the_limit_too():
     from vgt.planning.physical.structured_sqp import sqp_solve
 
-    from tests.support.chain_model_oracle import ChainModel
+    from tests.support.stepwise_sqp import StepwiseProblem
 
     scene, target, free = _chain_scene(4)
     limit = scene.loads.actuator_force_max
     ends = []
     for fused in (True, False):
-        prob = StructuredProblem(scene, np.array(target), scene.start_actuators, 1e-6, 50.0)
-        if not fused:
-            prob.model, prob.fused = ChainModel(scene), False
+        args = (scene, np.array(target), scene.start_actuators, 1e-6, 50.0)
+        prob = StructuredProblem(*args) if fused else StepwiseProblem(*args, numpy_model=True)
         assert prob.forced and not prob.lifted
         r = sqp_solve(prob, free.actuators.ravel(), "exact", kkt_tol=1e-9)
         assert r.converged, r.message

@@ -139,8 +139,8 @@ def test_a_long_chain_with_self_rows_takes_the_condensed_qp():
     pt = prob.evaluate(_curled(sc, 0.9).ravel())
     assert np.any(pt.pairs[:, 0] < 0)
     lam_in = np.zeros(len(pt.pairs))
-    _, hess, _, _ = structured_sqp._fused_iteration(
-        prob, pt, "reach", pt.tip + 1.0, None, np.zeros(3), (pt.pairs, lam_in), True
+    _, hess, _, _ = prob.iteration(
+        pt, "reach", pt.tip + 1.0, None, np.zeros(3), (pt.pairs, lam_in), True
     )
     assert isinstance(hess, np.ndarray) and hess.shape == (pt.x.size, pt.x.size)
     assert np.linalg.eigvalsh(hess).min() > 0

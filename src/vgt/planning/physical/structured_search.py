@@ -437,13 +437,13 @@ def _polish_tip(prob: StructuredProblem, x: np.ndarray, iters: int = 6, at=None)
     """Gauss-Newton on ``tip(x) = S_t``: minimum-norm steps in scaled actuators, in the stroke.
 
     ``at``: the solver's evaluation at ``x`` (a :class:`~.chain_model.ChainPoint`), used for
-    the first step instead of evaluating ``x`` again. On the compiled model
-    one kernel call
+    the first step instead of evaluating ``x`` again. One kernel call
     (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.polish_tip`),
     which hands over to :func:`_reference_polish_tip` where its Newton fails;
-    :func:`_reference_polish_tip` is also its reference.
+    :func:`_reference_polish_tip` is also its reference (and the path of a point
+    of the tests' numpy model, which has no kernel values).
     """
-    if at is None or at.kernel_values is None or prob.model.kernel_model is None:
+    if at is None or at.kernel_values is None:
         return _reference_polish_tip(prob, x, iters, at)
     bounds = (prob.lower, prob.upper, prob.width, prob.length)
     tol = POLISH_TOL * prob.length

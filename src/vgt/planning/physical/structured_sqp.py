@@ -41,20 +41,23 @@ QP's matrices, the convexification, the chain curvature) are compiled kernels of
 ``vgt.kernels.sqp_terms``, one call each (their numpy oracle is in the tests,
 tests/support/structured_oracle.py).
 
-On the compiled chain model (:attr:`StructuredProblem.fused`) an iteration
-is three kernel calls: :func:`sqp_terms.iteration_terms` (the point's rates,
+An iteration is three kernel calls: :func:`sqp_terms.iteration_terms` (the point's rates,
 the module second derivatives, the linearisation, the QP Hessian),
 :func:`sqp_terms.dense_step` (the QP, its dual active-set solve, KKT
 residual, step summary; where that solve fails, or above :data:`SMALL_QP`
 variables, :func:`sqp_terms.dense_qp` or PIQP's matrices, the solver's call
 and :func:`sqp_terms.step_terms`) and
-:func:`sqp_terms.line_search` (trials, second-order correction). The
-step-by-step path below (the numpy model's) is their reference: both give
-the same iterates to the last bit.
+:func:`sqp_terms.line_search` (trials, second-order correction). Their
+reference is the same SQP with the model's passes and the SQP term kernels
+called one at a time (tests/support/stepwise_sqp.py, a
+:class:`StructuredProblem` whose :meth:`~StructuredProblem.iteration`,
+:meth:`~StructuredProblem.qp_step`, :meth:`~StructuredProblem.line_search`,
+:meth:`~StructuredProblem.trial` and :meth:`~StructuredProblem.tip_correction`
+take that path): both give the same iterates to the last bit.
 
-On chains of :data:`LIFTED_MIN_MODULES` modules or more (on the compiled
-model), the QP is the lifted one of :mod:`.lifted_qp` instead: the same QP
-over the actuator steps and the module frames' motions, solved by an
+On chains of :data:`LIFTED_MIN_MODULES` modules or more, the QP is the lifted
+one of :mod:`.lifted_qp` instead: the same QP over the actuator steps and the
+module frames' motions, solved by an
 interior point whose Newton systems a Riccati recursion solves, in time
 linear in the chain's length (``vgt.kernels.lifted.lifted_iteration_terms``,
 :func:`.lifted_qp.convexified`, :func:`.lifted_qp.solve_elastic`,
@@ -223,13 +226,9 @@ class StructuredProblem:
         self.normal_cos = float(np.cos(np.radians(opts.normal_tolerance_deg)))
         self.kkt_tol = 0.0  # set by each run
         self.model = chain_model(scene)
-        #: Whether :func:`sqp_solve` takes the fused kernels of the compiled model (one call
-        #: per step of an iteration); False: the step-by-step path (the numpy model's, and
-        #: the fused kernels' reference).
-        self.fused = self.model.kernel_model is not None
-        #: Whether the fused path's QP is the lifted one (:mod:`.lifted_qp`): chains of at
-        #: least :data:`LIFTED_MIN_MODULES` modules on the compiled model.
-        self.lifted = self.fused and self.n >= LIFTED_MIN_MODULES
+        #: Whether the QP is the lifted one (:mod:`.lifted_qp`): chains of at least
+        #: :data:`LIFTED_MIN_MODULES` modules.
+        self.lifted = self.n >= LIFTED_MIN_MODULES
         loads = scene.loads
         #: ``actuator_force_max`` of the scene's ``[loads]``, or None (no force rows).
         self.force_max = None if loads is None else loads.actuator_force_max
@@ -270,7 +269,6 @@ class StructuredProblem:
         other.model = chain_model(self.scene, obstacles)
         if self.model.self_rows:
             other.model.enable_self_rows()
-        other.fused = self.fused and other.model.kernel_model is not None
         return other
 
     def to_y(self, x):
@@ -285,7 +283,7 @@ class StructuredProblem:
     def evaluate(self, x, derivatives: bool = True) -> ChainPoint:
         """The chain at ``x`` with the pairs within ``required + slack`` measured.
 
-        ``derivatives=False``: values only (``ChainModel.evaluate``), for the merit.
+        ``derivatives=False``: values only (``CompiledChainModel.evaluate``), for the merit.
         """
         return self.model.evaluate(x, self.required, self.slack, derivatives)
 
@@ -333,20 +331,15 @@ class StructuredProblem:
     def trial(self, y, d, alpha: float, corr, phase: str, goal) -> tuple[ChainPoint, float, float]:
         """A line-search trial at ``to_x(y + alpha d [+ corr])``: point (values only), f, violation.
 
-        As :meth:`evaluate` without derivatives and :meth:`merit`; on the
-        compiled model one kernel call
-        (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.evaluate_trial`).
-        ``corr`` (3n,) or empty. Raises AssemblyError where the chain does not assemble.
+        As :meth:`evaluate` without derivatives and :meth:`merit`, in one kernel call
+        (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.evaluate_trial`),
+        plus the force rows' violation. ``corr`` (3n,) or empty. Raises AssemblyError
+        where the chain does not assemble.
         """
-        if not self.fused:
-            step = y + alpha * d
-            pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
-            f, viol = self.merit_terms(pt, phase, goal)
-        else:
-            pt, f, viol = self.model.evaluate_trial(
-                y, (d, alpha, corr), self.bounds, self.required, self.slack,
-                self.merit_constants(phase, goal),
-            )  # fmt: skip
+        pt, f, viol = self.model.evaluate_trial(
+            y, (d, alpha, corr), self.bounds, self.required, self.slack,
+            self.merit_constants(phase, goal),
+        )  # fmt: skip
         if self.forced:
             viol += self.force_violation(self.forces(pt))
         return pt, f, viol
@@ -401,16 +394,38 @@ class StructuredProblem:
     def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
         """The minimum-norm scaled step (3n,) that zeroes the linearised tip error at ``pt``.
 
-        ``-lstsq(J_tip w / L, (tip - goal) / L)``; on the compiled model one
-        kernel call (``vgt.kernels.sqp_terms.tip_correction``, which does
-        not complete ``pt``).
+        ``-lstsq(J_tip w / L, (tip - goal) / L)``, in one kernel call
+        (``vgt.kernels.sqp_terms.tip_correction``, which does not complete ``pt``).
         """
-        if not self.fused:
-            jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
-            return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
         return sqp_terms.tip_correction(
             pt.kernel_values, self.model.kernel_model, goal, self.width, self.length
         )
+
+    # ------------------------------------------------------------------ one iteration
+
+    def iteration(self, pt: ChainPoint, phase: str, goal, cached, lam_eq, last, first: bool):
+        """The terms of one iteration before its QP: ``(lin, QP Hessian, lam_eq, cache)``.
+
+        :func:`_iteration`: the point's rates, the module second derivatives
+        (``cached``: the cache of the last iteration that took them), the
+        linearisation, in the first iteration of an exact phase the
+        least-squares tip multipliers (replacing ``lam_eq``), and the QP's
+        Hessian (``last``: the previous QP's pairs and inequality multipliers).
+        """
+        return _iteration(self, pt, phase, goal, cached, lam_eq, last, first)
+
+    def qp_step(self, lin: Linearisation, hess, radius: float):
+        """The QP step in the trust box ``radius`` and its KKT terms, or None (:func:`_qp_step`)."""
+        return _qp_step(self, lin, hess, radius)
+
+    def line_search(self, pt: ChainPoint, y, d, phase: str, goal, nu: float, phi0: float,
+                    slope: float, viol0: float):  # fmt: skip
+        """Armijo on the l1 merit along ``d`` from ``y``: ``(point, alpha, merit)`` or None.
+
+        :func:`_line_search` (``phi0``, ``slope``, ``viol0``: the merit, its
+        predicted slope and the violation at ``y``; ``nu`` the penalty).
+        """
+        return _line_search(self, pt, y, d, phase, goal, nu, phi0, slope, viol0)
 
 
 @dataclass
@@ -540,23 +555,6 @@ def _positive_definite(m: np.ndarray) -> bool:
     factor itself is not needed).
     """
     return int(lapack.dpotrf(m, lower=1, clean=0)[1]) == 0
-
-
-def _convexify(h: np.ndarray, rows: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
-    """:func:`_reference_convexify`, in one kernel call up to :data:`COMPILED_CONVEXIFY` variables.
-
-    The Cholesky test of the kernel (:func:`sqp_terms.convexify`) is its own
-    loop (LAPACK's criterion: a pivot that is not positive fails), without
-    LAPACK's blocking: above that size LAPACK's factorisation costs less than
-    the Python around it.
-    """
-    if len(h) > COMPILED_CONVEXIFY:
-        return _reference_convexify(h, rows, y)
-    return sqp_terms.convexify(
-        np.ascontiguousarray(h, dtype=float),
-        np.ascontiguousarray(rows, dtype=float),
-        None if y is None else sqp_terms.at_bound(np.ascontiguousarray(y, dtype=float)),
-    )
 
 
 def _reference_convexify(
@@ -757,7 +755,7 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
     goal = prob.target if goal is None else np.asarray(goal, float)
     prob.kkt_tol = kkt_tol
     x = prob.to_x(prob.to_y(x0))
-    pt = prob.evaluate(x, derivatives=not prob.fused)  # fused: the rates are taken in-kernel
+    pt = prob.evaluate(x, derivatives=False)  # the rates are taken in the iteration's kernel
     n_eq = 3 if phase == "exact" else 0
     lam_eq, lam_in = np.zeros(n_eq), np.zeros(0)
     nu, message, kkt = 1.0, "iteration limit", None
@@ -769,8 +767,8 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
     complete = prob.model.complete  # iterates may hold values only: results get their Jacobians
     cached = None  # the module second derivatives of the last pass that took them
     for it in range(max_iter):
-        lin, hess, lam_eq, cached = _iteration(
-            prob, pt, phase, goal, cached, lam_eq, (lam_pairs, lam_in), it == 0
+        lin, hess, lam_eq, cached = prob.iteration(
+            pt, phase, goal, cached, lam_eq, (lam_pairs, lam_in), it == 0
         )
         if prob.forced:
             lin.with_force_rows(*prob.force_rows(pt))
@@ -814,30 +812,11 @@ def _sqp_run(prob: StructuredProblem, x0: np.ndarray, phase: str, goal, max_iter
 
 def _iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq, last,
                first: bool):  # fmt: skip
-    """The terms of one iteration before its QP: ``(lin, QP Hessian, lam_eq, cache)``.
-
-    The module second derivatives (:func:`_module_second`, whose cache
-    ``cached`` is passed on), the linearisation, in the first iteration of
-    an exact phase the least-squares tip multipliers (replacing ``lam_eq``),
-    and the QP's Hessian (:func:`_lagrangian_hessian`, with ``last`` the
-    previous QP's pairs and inequality multipliers). On the compiled model
-    one kernel call (:func:`_fused_iteration`).
-    """
-    if prob.fused:
-        return _fused_iteration(prob, pt, phase, goal, cached, lam_eq, last, first)
-    second, cached = _module_second(prob, pt, phase, cached)
-    lin = prob.linearise(pt, phase, goal, second)
-    if first and phase == "exact":  # first-order estimate of the tip multipliers: least squares
-        lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
-    hess = _lagrangian_hessian(prob, pt, lin, second, lam_eq, last, phase == "exact")
-    return lin, hess, lam_eq, cached
-
-
-def _fused_iteration(prob: StructuredProblem, pt: ChainPoint, phase: str, goal, cached, lam_eq,
-                     last, first: bool):  # fmt: skip
-    """:func:`_iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
+    """:meth:`StructuredProblem.iteration` in one kernel call (:func:`sqp_terms.iteration_terms`).
 
     The cache is that kernel's (``vgt.kernels.chain_point.second_views``), or None.
+    On chains of :data:`LIFTED_MIN_MODULES` modules or more, without self rows,
+    :func:`_lifted_iteration`.
     """
     exact = phase == "exact"
     if exact:
@@ -892,7 +871,7 @@ def _clipped_convexify(h: np.ndarray) -> np.ndarray:
 
 def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cached, lam_eq, last,
                       first: bool, exact: bool):  # fmt: skip
-    """:func:`_fused_iteration` with the lifted QP's Hessian (:class:`lifted_qp.LiftedHessian`)."""
+    """:func:`_iteration` with the lifted QP's Hessian (:class:`lifted_qp.LiftedHessian`)."""
     args = (
         pt.kernel_values, second, SECOND_REUSE * prob.width, prob.model.kernel_model,
         prob._kernel_problem, goal, lam_eq, last[0], last[1], first, exact, prob.normal_hard,
@@ -911,66 +890,13 @@ def _lifted_iteration(prob: StructuredProblem, pt: ChainPoint, goal, second, cac
     return Linearisation(*lin_terms), hess, lam_eq_new, second if refreshed else cached
 
 
-def _module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
-    """Module second derivatives at ``pt`` and the updated cache ``(x, second, d2g, d2h)``.
-
-    ``reach``: zeros (its Hessian is Gauss-Newton-like). ``exact``: finite
-    differences, reused while no actuator moved more than :data:`SECOND_REUSE`.
-    """
-    if phase != "exact":
-        return _no_second(pt, prob.n), cached
-    if cached is None or np.abs(pt.x - cached[0]).max() > SECOND_REUSE * prob.width:
-        second = prob.model.local_second(pt)
-        return second, (pt.x.copy(), second, pt.d2g, pt.d2h)
-    pt.d2g, pt.d2h = cached[2], cached[3]
-    return cached[1], cached
-
-
-def _lagrangian_hessian(
-    prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last, bounds: bool = True
-):
-    """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
-
-    ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
-    whose clearance multipliers weight the pairs' curvature; ``bounds``: the
-    convexification takes the variables on a bound (an exact phase). Term by term
-    (the model's curvature, then the SQP's kernels): the reference of
-    :func:`sqp_terms.qp_hessian`.
-    """
-    lam_pairs, lam_in = last
-    mu_t, mu_n = lin.mu_t, lin.mu_n
-    if len(lam_eq):
-        # a QP multiplier far above the least-squares estimate at this point comes
-        # from a long step through a near-singular tip Jacobian: its curvature term
-        # would feed back into larger multipliers, so the estimate is used instead
-        # (never below 10: the estimate is only needed above)
-        lam_h = lam_eq
-        top = float(np.abs(lam_eq).max())
-        if top > 10.0:
-            lam_ls = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
-            if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
-                lam_h = lam_ls
-        mu_t = mu_t - lam_h / prob.length
-    # an active slack's multipliers are its cost, not the rows' (sqp_terms.ELASTIC_ACTIVE)
-    elastic = float(np.sum(lam_in)) >= sqp_terms.ELASTIC_ACTIVE
-    if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in) and not elastic:
-        mu_n = mu_n - lam_in[-1] * prob.normal_goal
-    weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
-    if elastic:
-        weights = np.zeros(len(pt.pairs))
-    hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
-    with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
-    rows = sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal)
-    return _convexify(lin.h + hc, rows, lin.y if bounds else None)
-
-
 def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
     """The QP step (:func:`_qp`) and its :meth:`Linearisation.step` terms, or None.
 
-    Returns ``(d, lam_eq, lam_in, kkt, max |d|, max |lambda|, g . d)``. On
-    the compiled model, up to :data:`SMALL_QP` variables, one kernel call
-    (:func:`sqp_terms.dense_step`: the same step to the last bit as the
-    step-by-step route); where its solve fails there, and elsewhere,
+    Returns ``(d, lam_eq, lam_in, kkt, max |d|, max |lambda|, g . d)``. Up
+    to :data:`SMALL_QP` variables one kernel call (:func:`sqp_terms.dense_step`:
+    the same step to the last bit as :func:`_qp` then :meth:`Linearisation.step`,
+    tests/support/stepwise_sqp.py); where its solve fails there, and elsewhere,
     :func:`_qp` then :meth:`Linearisation.step`. A lifted Hessian
     (:class:`lifted_qp.LiftedHessian`, long chains) goes to the Riccati
     interior point; where
@@ -990,7 +916,7 @@ def _qp_step(prob: StructuredProblem, lin: Linearisation, hess, radius: float):
             return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
         hess = hess.condensed()
     rows = (lin.j_eq, lin.c_eq, lin.j_in, lin.c_in)
-    if prob.fused and len(lin.g) <= SMALL_QP:
+    if len(lin.g) <= SMALL_QP:
         got = sqp_terms.dense_step(
             np.ascontiguousarray(hess),
             lin.g,
@@ -1022,7 +948,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu, min
     y = lin.y
     viol0 = lin.violation
     while radius >= min_radius:
-        step = _qp_step(prob, lin, hess, radius)
+        step = prob.qp_step(lin, hess, radius)
         if step is None:
             radius *= 0.25
             continue
@@ -1040,7 +966,7 @@ def _trust_step(prob, pt, lin: Linearisation, phase, goal, hess, radius, nu, min
         # linearised violation after the step): stricter, and measured better, with 16-20 %
         # fewer iterations on the mixed and 5-module benchmark scenes and the same successes
         slope = gd - nu * viol0
-        found = _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0)
+        found = prob.line_search(pt, y, d, phase, goal, nu, phi0, slope, viol0)
         if found is None:
             radius = 0.25 * min(radius, size)
             continue
@@ -1056,24 +982,12 @@ _NO_CACHE = np.zeros(0)
 
 @functools.lru_cache(maxsize=8)
 def _no_second_cache(n: int) -> np.ndarray:
-    """:func:`_no_second`'s zeros as a cache of :func:`sqp_terms.iteration_terms`."""
-    return np.zeros(SECOND_SIZE * n)
+    """Zero module second derivatives as a cache of :func:`sqp_terms.iteration_terms`.
 
-
-def _no_second(pt: ChainPoint, n: int):
-    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian.
-
-    The zeros are shared by every point of a chain of ``n`` modules (only ever read).
+    The reach phase's (its Hessian is Gauss-Newton-like), shared by every point of a
+    chain of ``n`` modules (only ever read).
     """
-    joint, z = _zeros_of(n)
-    pt.d2g = pt.d2h = joint
-    return z, z
-
-
-@functools.lru_cache(maxsize=8)
-def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Zero joint (n, 3, 3, 3, 3) and module (n, 3, 3, 3) second derivatives."""
-    return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
+    return np.zeros(SECOND_SIZE * n)
 
 
 #: Second-order corrections of the tip of one line search at most (each from the last
@@ -1092,12 +1006,12 @@ _NO_CORRECTION = np.zeros(0)
 def _line_search(prob, pt, y, d, phase, goal, nu, phi0, slope, viol0):
     """Armijo on the l1 merit: ``(accepted point, alpha, merit)`` or None.
 
-    On the compiled model one kernel call
+    One kernel call
     (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.line_search`),
-    unless a trial needs the pose solved with continuation; else, and as its
-    reference, :func:`_stepwise_line_search`.
+    unless a trial needs the pose solved with continuation or the problem has
+    force rows; then, and as its reference, :func:`_stepwise_line_search`.
     """
-    if prob.fused and not prob.forced:  # the fused kernel's trials have no forces
+    if not prob.forced:  # the fused kernel's trials have no forces
         trials = LINE_SEARCH_TRIALS[len(d) > LONG_LINE_SEARCH_ABOVE]
         search = (nu, phi0, slope, viol0, trials, VIOLATION_FLOOR, SOC_STEPS)
         found = prob.model.line_search(

@@ -1,0 +1,172 @@
+"""The structured SQP step by step: the reference of its fused kernels, for the tests.
+
+:class:`StepwiseProblem` is a :class:`~vgt.planning.physical.structured_sqp.StructuredProblem`
+whose :func:`~vgt.planning.physical.structured_sqp.sqp_solve` takes the step-by-step
+path: the model's passes (``evaluate``, ``complete``, ``local_second``,
+``lagrangian_curvature``) and the SQP term kernels (``linearisation``,
+``convexify``, ``merit_terms``, ...) called one at a time from Python, where the
+planner calls ``vgt.kernels.sqp_terms.iteration_terms``, ``dense_step``,
+``line_search``, ``trial_point`` and ``tip_correction``. On the compiled model
+both give the same iterates to the last bit (tests/test_kernels_sqp_fused.py);
+on the tests' numpy model (``numpy_model=True``,
+tests/support/chain_model_oracle.py) they agree to its tolerances. Not a
+run-time path.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from vgt.kernels import sqp_terms
+from vgt.planning.physical import structured_sqp as sqp
+from vgt.planning.physical.chain_model import ChainPoint
+from vgt.planning.physical.structured_sqp import (
+    COMPILED_CONVEXIFY,
+    SECOND_REUSE,
+    Linearisation,
+    StructuredProblem,
+)
+
+from tests.support.chain_model_oracle import ChainModel
+
+
+class StepwiseProblem(StructuredProblem):
+    """A structured problem whose SQP runs step by step (module docstring).
+
+    Parameters
+    ----------
+    *args
+        As :class:`~vgt.planning.physical.structured_sqp.StructuredProblem`.
+    numpy_model : bool
+        Evaluate the chain with the tests' numpy :class:`ChainModel` instead of
+        the compiled model.
+    """
+
+    def __init__(self, *args, numpy_model: bool = False) -> None:
+        super().__init__(*args)
+        if numpy_model:
+            self.model = ChainModel(self.scene)
+        self.lifted = False  # the step-by-step path condenses every QP
+
+    def iteration(self, pt: ChainPoint, phase: str, goal, cached, lam_eq, last, first: bool):
+        """``_iteration`` term by term: second derivatives, linearisation, Hessian."""
+        pt = self.model.complete(pt)  # in place: the iterate gets its Jacobians
+        second, cached = module_second(self, pt, phase, cached)
+        lin = self.linearise(pt, phase, goal, second)
+        if first and phase == "exact":  # first-order estimate of the tip multipliers
+            lam_eq = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
+        hess = lagrangian_hessian(self, pt, lin, second, lam_eq, last, phase == "exact")
+        return lin, hess, lam_eq, cached
+
+    def qp_step(self, lin: Linearisation, hess, radius: float):
+        """``_qp_step`` without ``dense_step``: ``_qp`` then :meth:`Linearisation.step`."""
+        c_in = sqp_terms.qp_row_values(lin.j_in, lin.c_in)
+        step = sqp._qp(hess, lin.g, lin.j_eq, lin.c_eq, lin.j_in, c_in, lin.y, radius)
+        if step is None:
+            return None
+        d, lam_eq, lam_in = step
+        return d, lam_eq, lam_in, *lin.step(d, lam_eq, lam_in)
+
+    def line_search(self, pt, y, d, phase, goal, nu, phi0, slope, viol0):
+        """``_stepwise_line_search`` (its trials by :meth:`trial`)."""
+        return sqp._stepwise_line_search(self, pt, y, d, phase, goal, nu, phi0, slope, viol0)
+
+    def trial(self, y, d, alpha: float, corr, phase: str, goal):
+        """The trial point by ``evaluate`` (values only), then ``merit_terms``."""
+        step = y + alpha * d
+        pt = self.evaluate(self.to_x(step + corr if len(corr) else step), derivatives=False)
+        f, viol = self.merit_terms(pt, phase, goal)
+        if self.forced:
+            viol += self.force_violation(self.forces(pt))
+        return pt, f, viol
+
+    def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
+        """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian."""
+        jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
+        return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
+
+
+def module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
+    """Module second derivatives at ``pt`` and the updated cache ``(x, second, d2g, d2h)``.
+
+    ``reach``: zeros (its Hessian is Gauss-Newton-like). ``exact``: the model's
+    ``local_second``, reused while no actuator moved more than ``SECOND_REUSE``.
+    """
+    if phase != "exact":
+        return no_second(pt, prob.n), cached
+    if cached is None or np.abs(pt.x - cached[0]).max() > SECOND_REUSE * prob.width:
+        second = prob.model.local_second(pt)
+        return second, (pt.x.copy(), second, pt.d2g, pt.d2h)
+    pt.d2g, pt.d2h = cached[2], cached[3]
+    return cached[1], cached
+
+
+def lagrangian_hessian(
+    prob, pt: ChainPoint, lin: Linearisation, second, lam_eq, last, bounds: bool = True
+):
+    """The QP's Hessian (3n, 3n) at ``pt``: Lagrangian, made positive definite.
+
+    ``last`` is ``(pairs (p, 2), inequality multipliers)`` of the previous QP,
+    whose clearance multipliers weight the pairs' curvature; ``bounds``: the
+    convexification takes the variables on a bound (an exact phase). Term by term
+    (the model's curvature, then the SQP's kernels): the reference of
+    ``sqp_terms.qp_hessian``.
+    """
+    lam_pairs, lam_in = last
+    mu_t, mu_n = lin.mu_t, lin.mu_n
+    if len(lam_eq):
+        # a QP multiplier far above the least-squares estimate at this point comes
+        # from a long step through a near-singular tip Jacobian: its curvature term
+        # would feed back into larger multipliers, so the estimate is used instead
+        # (never below 10: the estimate is only needed above)
+        lam_h = lam_eq
+        top = float(np.abs(lam_eq).max())
+        if top > 10.0:
+            lam_ls = sqp_terms.min_norm_lstsq(lin.j_eq.T, lin.g)
+            if top > 10.0 * max(1.0, float(np.abs(lam_ls).max())):
+                lam_h = lam_ls
+        mu_t = mu_t - lam_h / prob.length
+    # an active slack's multipliers are its cost, not the rows' (sqp_terms.ELASTIC_ACTIVE)
+    elastic = float(np.sum(lam_in)) >= sqp_terms.ELASTIC_ACTIVE
+    if prob.normal_hard and len(lam_in) == len(lin.c_in) and len(lin.c_in) and not elastic:
+        mu_n = mu_n - lam_in[-1] * prob.normal_goal
+    weights = sqp_terms.pair_weights(lam_pairs, lam_in, pt.pairs) / prob.length
+    if elastic:
+        weights = np.zeros(len(pt.pairs))
+    hc = prob.model.lagrangian_curvature(pt, mu_t, mu_n, second, weights) * prob.width**2
+    with_normal = bool(prob.normal_hard and len(lam_in) and lam_in[-1] > 0)
+    rows = sqp_terms.active_rows(lin.j_eq, lin.j_in, weights, with_normal)
+    return convexify(lin.h + hc, rows, lin.y if bounds else None)
+
+
+def convexify(h: np.ndarray, rows: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+    """``structured_sqp._reference_convexify``, by the kernel up to ``COMPILED_CONVEXIFY``.
+
+    The kernel (``sqp_terms.convexify``) up to that many variables, as the
+    fused iteration convexifies; above, the numpy reference.
+    """
+    if len(h) > COMPILED_CONVEXIFY:
+        return sqp._reference_convexify(h, rows, y)
+    return sqp_terms.convexify(
+        np.ascontiguousarray(h, dtype=float),
+        np.ascontiguousarray(rows, dtype=float),
+        None if y is None else sqp_terms.at_bound(np.ascontiguousarray(y, dtype=float)),
+    )
+
+
+def no_second(pt: ChainPoint, n: int):
+    """Zero module-local second derivatives: the reach phase's Gauss-Newton-like Hessian.
+
+    The zeros are shared by every point of a chain of ``n`` modules (only ever read).
+    """
+    joint, z = _zeros_of(n)
+    pt.d2g = pt.d2h = joint
+    return z, z
+
+
+@functools.lru_cache(maxsize=8)
+def _zeros_of(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Zero joint (n, 3, 3, 3, 3) and module (n, 3, 3, 3) second derivatives."""
+    return np.zeros((n, 3, 3, 3, 3)), np.zeros((n, 3, 3, 3))
