@@ -1,8 +1,10 @@
 """The compiled chain model against the numpy one, term by term, on random configurations.
 
-The numpy :class:`ChainModel` is itself tested against finite differences and
-the independent truss Jacobians (``test_physical_structured.py``); here every
-quantity the structured SQP reads from the compiled model must equal it.
+The numpy :class:`ChainModel` (tests/support/chain_model_oracle.py) is itself
+tested against finite differences and the independent truss Jacobians
+(``test_physical_structured.py``); here every quantity the structured SQP reads
+from the compiled model must equal it (its curvature terms one kernel call each:
+``SteppedChainModel``, tests/support/stepwise_sqp.py).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from vgt.scene import Scene
 
 from tests.support.chain_model_oracle import ChainModel, chord_terms
 from tests.support.physical_oracle import random_case
+from tests.support.stepwise_sqp import SteppedChainModel
 
 POINT_FIELDS = (
     "nodes",
@@ -45,7 +48,7 @@ def _pair(seed: int, n: int):
     g = case.scene.module
     x0 = rng.uniform(g.actuator_min + 5, g.actuator_max - 5, 3 * n)
     x = np.clip(x0 + rng.normal(scale=10.0, size=3 * n), g.actuator_min, g.actuator_max)
-    fast, ref = CompiledChainModel(case.scene), ChainModel(case.scene)
+    fast, ref = SteppedChainModel(case.scene), ChainModel(case.scene)
     for model in (fast, ref):  # a previous point: the compiled model's Newton warm start
         model.evaluate(x0, 0.0, 1e12)
     return case, fast, ref, x, rng

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from vgt.kernels import chain_terms, clearance
-from vgt.planning.physical.compiled_model import CompiledChainModel
 
 from tests.support.physical_oracle import random_case
+from tests.support.stepwise_sqp import SteppedChainModel
 
 
 @pytest.fixture(scope="module")
 def point():
     case = random_case(np.random.default_rng(3), n_modules=4)
-    model = CompiledChainModel(case.scene)
+    model = SteppedChainModel(case.scene)
     pt = model.evaluate(case.witness.ravel(), 0.0, 1e12)
     return model, pt
 

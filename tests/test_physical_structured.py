@@ -16,7 +16,6 @@ import vgt
 from vgt.errors import AssemblyError, InputError
 from vgt.planning import DefaultOptions
 from vgt.planning.paper.data import PAPER_TARGETS
-from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.enclosure import _flood, enclosure_proof
 from vgt.planning.physical.problem import PhysicalProblem
 from vgt.planning.result import STATUS_MESSAGES
@@ -29,11 +28,12 @@ from tests.support.physical_oracle import (
     random_case,
     random_rotation,
 )
+from tests.support.stepwise_sqp import SteppedChainModel
 
 H = 1e-4  # finite-difference step (mm of actuator)
 
 
-MODELS = pytest.mark.parametrize("model_cls", [ChainModel, CompiledChainModel])
+MODELS = pytest.mark.parametrize("model_cls", [ChainModel, SteppedChainModel])
 
 
 def _config(seed: int, n: int = 4, kinds=("sphere", "capsule", "box"), model_cls=ChainModel):

@@ -17,6 +17,7 @@ from vgt.planning.physical import structured_sqp
 from vgt.planning.physical.structured_sqp import StructuredProblem
 
 from tests.support.self_oracle import self_pair_distances
+from tests.support.stepwise_sqp import SteppedChainModel
 from tests.support.truss_oracle import solve_truss_chain
 from tests.test_self_clearance import _curled, _oracle_self_minimum, _scene
 from tests.test_self_rows import _assert_clear_plan, _helix, _oracle_tip
@@ -26,6 +27,7 @@ def _problem(n: int, self_clearance: float) -> tuple[vgt.Scene, StructuredProble
     sc = _scene(n, member_radius=5.0, self_clearance=self_clearance)
     L = sc.module.batten
     prob = StructuredProblem(sc, np.zeros(3), sc.start_actuators, 1e-6 * L, 0.5 * L)
+    prob.model = SteppedChainModel(sc)  # with its curvature terms one kernel call each
     prob.model.enable_self_rows()  # the planner's runs turn them on when an answer needs them
     return sc, prob
 
@@ -127,7 +129,7 @@ def test_the_kernel_needs_the_members_of_self_pairs():
     model = prob.model
     pt = prob.evaluate(_curled(sc, 0.87).ravel())
     second = model.local_second(pt)
-    args = list(model._curvature_arrays(pt, second))
+    args = list(model.curvature_arrays(pt, second))
     args[-1] = None  # no members' ends
     with pytest.raises(ValueError, match="ends"):
         sqp_terms.lagrangian_curvature(np.zeros(3), np.zeros(3), np.ones(len(pt.pairs)), *args)

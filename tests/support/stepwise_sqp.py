@@ -2,15 +2,23 @@
 
 :class:`StepwiseProblem` is a :class:`~vgt.planning.physical.structured_sqp.StructuredProblem`
 whose :func:`~vgt.planning.physical.structured_sqp.sqp_solve` takes the step-by-step
-path: the model's passes (``evaluate``, ``complete``, ``local_second``,
-``lagrangian_curvature``) and the SQP term kernels (``linearisation``,
-``convexify``, ``merit_terms``, ...) called one at a time from Python, where the
+path: the model's passes (``evaluate``, ``complete``, and the second
+derivatives and curvature of :class:`SteppedChainModel`) and the SQP term
+kernels (``linearisation``, ``convexify``, ``merit_terms``, ...) called one at a
+time from Python, where the
 planner calls ``vgt.kernels.sqp_terms.iteration_terms``, ``dense_step``,
 ``line_search``, ``trial_point`` and ``tip_correction``. On the compiled model
 both give the same iterates to the last bit (tests/test_kernels_sqp_fused.py);
 on the tests' numpy model (``numpy_model=True``,
 tests/support/chain_model_oracle.py) they agree to its tolerances. Not a
 run-time path.
+
+:class:`SteppedChainModel` is the compiled chain model with the terms that the
+fused iteration (``vgt.kernels.sqp_terms.iteration_terms``) takes inside its
+kernel, each as one kernel call of its own: the module second derivatives, the
+weighted tip and normal Hessian, the clearance pairs' curvature, and their sum,
+the chain's part of the Lagrangian's Hessian. The tests compare them with the
+numpy oracle (tests/support/chain_model_oracle.py) and with finite differences.
 """
 
 from __future__ import annotations
@@ -20,8 +28,12 @@ import functools
 import numpy as np
 
 from vgt.kernels import sqp_terms
+from vgt.kernels.chain_point import point_second
+from vgt.kernels.chain_terms import tip_normal_terms, weighted_hessian
+from vgt.kernels.clearance import clearance_world
 from vgt.planning.physical import structured_sqp as sqp
 from vgt.planning.physical.chain_model import ChainPoint
+from vgt.planning.physical.compiled_model import CompiledChainModel
 from vgt.planning.physical.structured_sqp import (
     COMPILED_CONVEXIFY,
     SECOND_REUSE,
@@ -30,6 +42,118 @@ from vgt.planning.physical.structured_sqp import (
 )
 
 from tests.support.chain_model_oracle import ChainModel
+
+
+class SteppedChainModel(CompiledChainModel):
+    """The compiled chain model with its curvature terms one kernel call each (module docstring)."""
+
+    def local_second(self, pt: ChainPoint) -> tuple[np.ndarray, np.ndarray]:
+        """``d^2 Ot_i / dl_a dl_b`` and ``d omega^loc_b / dl_a`` of every module (local frames).
+
+        Exact (differentiated analytically); the joints' own (``d2g``, ``d2h``)
+        are kept on ``pt``. The tests' numpy oracle takes central differences of
+        the analytic module Jacobian: they agree to its error (about 1e-10 relative).
+
+        Returns
+        -------
+        d2top, domega : array, shape (n, a, 3, b)
+        """
+        d2top, domega, pt.d2g, pt.d2h = point_second(self.geom.packed, pt.x, pt.angles)
+        return d2top, domega
+
+    def weighted_hessian(
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=None
+    ) -> np.ndarray:
+        """Hessian w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum mu_r . p_r``, (3n, 3n).
+
+        ``second``: :meth:`local_second` (taken now if None); ``extra`` is None
+        or ``(jacobians (R, 3, 3n), points (R, 3), levels (R,), mu (R, 3))`` for
+        joints ``p_r`` carried by the modules below their level (their own
+        module's part is :meth:`clearance_terms`' world part). One kernel call
+        (``vgt.kernels.chain_terms.weighted_hessian``).
+        """
+        n = self.n
+        with_tip, with_normal = bool(np.any(mu_tip)), bool(np.any(mu_normal))
+        m_extra = 0 if extra is None else len(extra[1])
+        count = with_tip + with_normal + m_extra
+        if not count:
+            return np.zeros((3 * n, 3 * n))
+        jacs, pts, is_dir, levels, mus, t = tip_normal_terms(
+            count, n, pt.tip, pt.tip_jacobian, np.asarray(mu_tip, float),
+            pt.normal, pt.normal_jacobian, np.asarray(mu_normal, float),
+        )  # fmt: skip
+        if extra is not None:
+            jacs[t:], pts[t:], levels[t:], mus[t:] = extra
+        d2top, domega = self.local_second(pt) if second is None else second
+        return weighted_hessian(
+            pt.omega, pt.nodes, pt.parent, d2top, domega, jacs, pts, is_dir, levels, mus
+        )
+
+    def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):
+        """Curvature of ``sum_e w_e d_e`` over the measured obstacle pairs, as Hessian parts.
+
+        Returns ``(extra, world)``: ``extra`` the chain terms of
+        :meth:`weighted_hessian` (both end points of each pair with ``w_e``
+        times their distance gradient; None without weights), ``world`` (3n, 3n)
+        the distances' own curvature and the joints' own modules' second
+        derivatives (``vgt.kernels.clearance.clearance_world``). The self pairs'
+        curvature (weights on rows whose first entry is negative) is only in
+        :meth:`lagrangian_curvature`.
+        """
+        n3 = 3 * self.n
+        scale = float(np.abs(weights).max(initial=0.0))
+        sel = np.flatnonzero(np.abs(weights) > 1e-9 * scale) if scale > 0 else np.zeros(0, int)
+        sel = sel[pt.pairs[sel, 0] >= 0]
+        if not sel.size:
+            return None, np.zeros((n3, n3))
+        if pt.d2g is None:
+            self.local_second(pt)
+        e = pt.pairs[sel, 1]
+        ia = np.ascontiguousarray(self.member_index[e, 0])
+        ib = np.ascontiguousarray(self.member_index[e, 1])
+        ga = np.ascontiguousarray(pt.pair_ga[sel])
+        gb = np.ascontiguousarray(pt.pair_gb[sel])
+        w = np.ascontiguousarray(weights[sel], dtype=float)
+        kinds, params = self.packed_obstacles
+        world, jab = clearance_world(
+            pt.points, ia, ib, np.ascontiguousarray(pt.pairs[sel, 0]), ga, gb, w, kinds, params,
+            1e-4 * self.geom.batten, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh,
+            pt.d2g, pt.d2h, self.level, self.local,
+        )  # fmt: skip
+        idx = np.concatenate([ia, ib])
+        mus = np.concatenate([w[:, None] * ga, w[:, None] * gb])
+        return (jab, pt.points[idx], self.level[idx], mus), world
+
+    def lagrangian_curvature(
+        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
+    ) -> np.ndarray:
+        """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
+
+        ``weights`` (r,) over the measured pairs, self pairs included; one kernel
+        call (``vgt.kernels.sqp_terms.lagrangian_curvature``): :meth:`weighted_hessian`
+        with the terms of :meth:`clearance_terms`, plus the self pairs'.
+        """
+        return sqp_terms.lagrangian_curvature(
+            np.asarray(mu_tip, float), np.asarray(mu_normal, float),
+            np.ascontiguousarray(weights, dtype=float), *self.curvature_arrays(pt, second),
+        )  # fmt: skip
+
+    def curvature_arrays(self, pt: ChainPoint, second) -> tuple:
+        """The arguments of ``vgt.kernels.sqp_terms.lagrangian_curvature`` after its weights.
+
+        ``second`` is ``(d2top, domega)`` of :meth:`local_second` (whose ``d2g``,
+        ``d2h`` the point holds, or are taken now).
+        """
+        if pt.d2g is None:
+            self.local_second(pt)
+        kinds, params = self.packed_obstacles
+        return (
+            pt.pairs, self.member_index, pt.points, pt.pair_ga, pt.pair_gb, kinds, params,
+            1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
+            pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h,
+            self.level, self.local, second[0], second[1],
+            None if self.kernel_model[10] is None else self.kernel_model[10][0],
+        )  # fmt: skip
 
 
 class StepwiseProblem(StructuredProblem):
@@ -41,14 +165,21 @@ class StepwiseProblem(StructuredProblem):
         As :class:`~vgt.planning.physical.structured_sqp.StructuredProblem`.
     numpy_model : bool
         Evaluate the chain with the tests' numpy :class:`ChainModel` instead of
-        the compiled model.
+        the compiled one (:class:`SteppedChainModel`).
     """
 
     def __init__(self, *args, numpy_model: bool = False) -> None:
         super().__init__(*args)
-        if numpy_model:
-            self.model = ChainModel(self.scene)
+        self.model = ChainModel(self.scene) if numpy_model else SteppedChainModel(self.scene)
         self.lifted = False  # the step-by-step path condenses every QP
+
+    def with_obstacles(self, obstacles) -> StepwiseProblem:
+        """As the planner's, on a :class:`SteppedChainModel` of those obstacles."""
+        other = super().with_obstacles(obstacles)
+        other.model = SteppedChainModel(self.scene, obstacles)
+        if self.model.self_rows:
+            other.model.enable_self_rows()
+        return other
 
     def iteration(self, pt: ChainPoint, phase: str, goal, cached, lam_eq, last, first: bool):
         """``_iteration`` term by term: second derivatives, linearisation, Hessian."""

@@ -9,10 +9,10 @@ configuration ``(n, 3)`` at a time:
   to :func:`~vgt.chain.chain_fk` (continuation, or the
   :class:`~vgt.errors.AssemblyError`);
 - :func:`chain_derivatives`: :func:`vgt.module.pose_derivatives` of every module;
-- :func:`chain_second`: the module second derivatives of
-  :meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.local_second`
-  (exact, or by the central differences of the tests' numpy oracle,
-  tests/support/chain_model_oracle.py).
+- :func:`chain_second`: the module second derivatives that the structured
+  SQP's iteration takes (``vgt.kernels.chain_point.point_second``), exact, or by
+  the central differences of the tests' numpy ``ChainModel.local_second``
+  (tests/support/chain_model_oracle.py).
 
 The exact second derivatives differentiate the first-order formulas of
 ``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
@@ -177,9 +177,9 @@ def chain_second(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """Every module's second pose derivatives w.r.t. its actuators, local frames, compiled.
 
-    The quantities of
-    :meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.local_second` (its
-    return values and the ``d2g``, ``d2h`` it stores), in its axis layout.
+    The quantities of ``vgt.kernels.chain_point.point_second`` (the tests' numpy
+    ``ChainModel.local_second``: its return values and the ``d2g``, ``d2h`` it
+    stores), in its axis layout.
 
     Parameters
     ----------

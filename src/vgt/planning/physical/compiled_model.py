@@ -1,10 +1,13 @@
 """The structured planner's chain model on compiled kernels.
 
-:class:`CompiledChainModel` evaluates a scene's chain at a configuration:
-values, derivatives, second derivatives and curvature terms, each in one call of
-the compiled kernels of :mod:`vgt.kernels`. Its numpy oracle is in the tests
+:class:`CompiledChainModel` evaluates a scene's chain at a configuration (values,
+then the Jacobians), runs a line search's trials and the tip polish, each in one
+call of the compiled kernels of :mod:`vgt.kernels`; the second derivatives and the
+curvature terms are taken inside the structured SQP's fused iteration
+(``vgt.kernels.sqp_terms.iteration_terms``). Its numpy oracle is in the tests
 (tests/support/chain_model_oracle.py, whose docstring derives the formulas); they
-compare the two on random configurations. A configuration whose modules do not
+compare the two on random configurations, the curvature terms one kernel call
+each (tests/support/stepwise_sqp.py). A configuration whose modules do not
 converge by Newton from the previous angles has its pose solved by
 :func:`~vgt.chain.chain_fk` (the same compiled kinematics, with continuation, or
 the :class:`~vgt.errors.AssemblyError` naming the module).
@@ -29,15 +32,13 @@ import numpy as np
 from ...chain import chain_fk
 from ...distance import obstacle_code, pack_obstacles
 from ...errors import InputError
-from ...kernels.chain_point import point_rates, point_second, point_values, pose_values
-from ...kernels.chain_terms import point_jacobians, tip_normal_terms, weighted_hessian
-from ...kernels.clearance import clearance_world
+from ...kernels.chain_point import point_rates, point_values, pose_values
+from ...kernels.chain_terms import point_jacobians
 from ...kernels.polish import POLISH_NEWTON_FAILED
 from ...kernels.polish import polish_tip as kernel_polish_tip
 from ...kernels.sqp_terms import (
     SEARCH_FAILED,
     SEARCH_FALLBACK,
-    lagrangian_curvature,
     merit_terms,
     trial_point,
 )
@@ -299,114 +300,6 @@ class CompiledChainModel:
         return point_jacobians(
             pt.points, idx, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh,
             self.level, self.local,
-        )  # fmt: skip
-
-    # ------------------------------------------------------------------ second derivatives
-
-    def local_second(self, pt: ChainPoint) -> tuple[np.ndarray, np.ndarray]:
-        """``d^2 Ot_i / dl_a dl_b`` and ``d omega^loc_b / dl_a`` of every module (local frames).
-
-        Exact (differentiated analytically); the joints' own (``d2g``, ``d2h``)
-        are kept on ``pt``. The tests' numpy oracle takes central differences of
-        the analytic module Jacobian: they agree to its error (about 1e-10 relative).
-
-        Returns
-        -------
-        d2top, domega : array, shape (n, a, 3, b)
-        """
-        d2top, domega, pt.d2g, pt.d2h = point_second(self._p, pt.x, pt.angles)
-        return d2top, domega
-
-    def weighted_hessian(
-        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second=None, extra=None
-    ) -> np.ndarray:
-        """Hessian w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum mu_r . p_r``, (3n, 3n).
-
-        ``second``: :meth:`local_second` (taken now if None); ``extra`` is None
-        or ``(jacobians (R, 3, 3n), points (R, 3), levels (R,), mu (R, 3))`` for
-        joints ``p_r`` carried by the modules below their level (their own
-        module's part is :meth:`clearance_terms`' world part). One kernel call
-        (``vgt.kernels.chain_terms.weighted_hessian``).
-        """
-        n = self.n
-        with_tip, with_normal = bool(np.any(mu_tip)), bool(np.any(mu_normal))
-        m_extra = 0 if extra is None else len(extra[1])
-        count = with_tip + with_normal + m_extra
-        if not count:
-            return np.zeros((3 * n, 3 * n))
-        jacs, pts, is_dir, levels, mus, t = tip_normal_terms(
-            count, n, pt.tip, pt.tip_jacobian, np.asarray(mu_tip, float),
-            pt.normal, pt.normal_jacobian, np.asarray(mu_normal, float),
-        )  # fmt: skip
-        if extra is not None:
-            jacs[t:], pts[t:], levels[t:], mus[t:] = extra
-        d2top, domega = self.local_second(pt) if second is None else second
-        return weighted_hessian(
-            pt.omega, pt.nodes, pt.parent, d2top, domega, jacs, pts, is_dir, levels, mus
-        )
-
-    def clearance_terms(self, pt: ChainPoint, weights: np.ndarray):
-        """Curvature of ``sum_e w_e d_e`` over the measured obstacle pairs, as Hessian parts.
-
-        Returns ``(extra, world)``: ``extra`` the chain terms of
-        :meth:`weighted_hessian` (both end points of each pair with ``w_e``
-        times their distance gradient; None without weights), ``world`` (3n, 3n)
-        the distances' own curvature and the joints' own modules' second
-        derivatives (``vgt.kernels.clearance.clearance_world``). The self pairs'
-        curvature (weights on rows whose first entry is negative) is only in
-        :meth:`lagrangian_curvature`.
-        """
-        n3 = 3 * self.n
-        scale = float(np.abs(weights).max(initial=0.0))
-        sel = np.flatnonzero(np.abs(weights) > 1e-9 * scale) if scale > 0 else np.zeros(0, int)
-        sel = sel[pt.pairs[sel, 0] >= 0]
-        if not sel.size:
-            return None, np.zeros((n3, n3))
-        if pt.d2g is None:
-            self.local_second(pt)
-        e = pt.pairs[sel, 1]
-        ia = np.ascontiguousarray(self.member_index[e, 0])
-        ib = np.ascontiguousarray(self.member_index[e, 1])
-        ga = np.ascontiguousarray(pt.pair_ga[sel])
-        gb = np.ascontiguousarray(pt.pair_gb[sel])
-        w = np.ascontiguousarray(weights[sel], dtype=float)
-        world, jab = clearance_world(
-            pt.points, ia, ib, np.ascontiguousarray(pt.pairs[sel, 0]), ga, gb, w,
-            self._kinds, self._params, 1e-4 * self.geom.batten, pt.nodes, pt.parent,
-            pt.w_pos, pt.w_rot, pt.dg, pt.dh, pt.d2g, pt.d2h, self.level, self.local,
-        )  # fmt: skip
-        idx = np.concatenate([ia, ib])
-        mus = np.concatenate([w[:, None] * ga, w[:, None] * gb])
-        return (jab, pt.points[idx], self.level[idx], mus), world
-
-    def lagrangian_curvature(
-        self, pt: ChainPoint, mu_tip: np.ndarray, mu_normal: np.ndarray, second, weights
-    ) -> np.ndarray:
-        """Hessian (3n, 3n) w.r.t. ``x`` of ``mu_tip . tip + mu_normal . n_t + sum_e w_e d_e``.
-
-        ``weights`` (r,) over the measured pairs, self pairs included; one kernel
-        call (``vgt.kernels.sqp_terms.lagrangian_curvature``): :meth:`weighted_hessian`
-        with the terms of :meth:`clearance_terms`, plus the self pairs'.
-        """
-        return lagrangian_curvature(
-            np.asarray(mu_tip, float), np.asarray(mu_normal, float),
-            np.ascontiguousarray(weights, dtype=float), *self._curvature_arrays(pt, second),
-        )  # fmt: skip
-
-    def _curvature_arrays(self, pt: ChainPoint, second) -> tuple:
-        """The arguments of ``vgt.kernels.sqp_terms.lagrangian_curvature`` after its weights.
-
-        ``second`` is ``(d2top, domega)`` of :meth:`local_second` (whose ``d2g``,
-        ``d2h`` the point holds, or are taken now).
-        """
-        if pt.d2g is None:
-            self.local_second(pt)
-        return (
-            pt.pairs, self.member_index, pt.points, pt.pair_ga, pt.pair_gb, self._kinds,
-            self._params, 1e-4 * self.geom.batten, pt.tip, pt.tip_jacobian, pt.normal,
-            pt.normal_jacobian, pt.omega, pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg,
-            pt.dh, pt.d2g, pt.d2h, self.level, self.local, second[0], second[1],
-            None if self.kernel_model[10] is None else self.kernel_model[10][0],
         )  # fmt: skip
 
 
