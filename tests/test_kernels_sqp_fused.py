@@ -170,7 +170,7 @@ def test_line_search_kernel_is_the_step_by_step_one(seed):
         stepwise.model._angles = fused.model._angles.copy()  # the same Newton start
         counts = fused.model.n_evaluations, stepwise.model.n_evaluations
         phase = str(rng.choice(["exact", "reach"]))
-        lin = fused.linearise(pt, phase, target)
+        lin = stepwise.linearise(pt, phase, target)
         d = rng.normal(scale=rng.choice([1e-3, 0.02, 0.2]), size=len(lin.y))
         nu = float(rng.uniform(1.0, 1e3))
         phi0 = lin.f + nu * lin.violation
@@ -259,7 +259,7 @@ def test_a_trial_newton_cannot_reach_goes_through_the_numpy_forward_kinematics()
     scene, target, rng = _scene(90, n=4)
     fused, stepwise = _problem(scene, target), _problem(scene, target, fused=False)
     pt = _random_point(fused, rng)
-    lin = fused.linearise(pt, "exact", target)
+    lin = stepwise.linearise(pt, "exact", target)
     d = rng.normal(scale=0.05, size=len(lin.y))
     phi0 = lin.f + 10.0 * lin.violation
     bad = np.full((fused.n, 3), 3.1)  # a Newton start off the assembly branch's basin

@@ -22,7 +22,7 @@ from vgt.planning.physical.structured_sqp import StructuredProblem, _reference_c
 from tests.support import structured_oracle as oracle
 from tests.support.chain_model_oracle import ChainModel
 from tests.support.physical_oracle import random_case
-from tests.support.stepwise_sqp import SteppedChainModel, no_second
+from tests.support.stepwise_sqp import StepwiseProblem, no_second
 
 VALUE = 1e-12  # relative tolerance of values
 DERIV = 1e-9  # relative tolerance of derivatives
@@ -43,8 +43,7 @@ def _problem(seed: int, objective: str, normal: str):
     g = scene.module
     start = rng.uniform(g.actuator_min, g.actuator_max, 3 * scene.n_modules)
     margin = float(rng.choice([0.0, 1e-3]))
-    prob = StructuredProblem(scene, case.target, start, margin, 0.5 * g.batten)
-    prob.model = SteppedChainModel(scene)  # with its second derivatives (local_second)
+    prob = StepwiseProblem(scene, case.target, start, margin, 0.5 * g.batten)
     return prob, rng
 
 

@@ -181,6 +181,31 @@ class StepwiseProblem(StructuredProblem):
             other.model.enable_self_rows()
         return other
 
+    def linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
+        """Objective, its gradient, the rows and their Jacobians at ``pt`` (scaled).
+
+        With ``second`` (module second derivatives, or zeros) the objective's
+        Hessian and the tip and normal weights of the Lagrangian's Hessian too.
+        One kernel call (``vgt.kernels.sqp_terms.linearisation``, the first part
+        of ``iteration_terms``; its numpy oracle is tests/support/structured_oracle.py).
+        """
+        hessian = second is not None
+        d2top = second[0] if hessian else np.zeros((self.n, 3, 3, 3))
+        got = sqp_terms.linearisation(
+            pt.x, self.lower, self.start, self._scales, pt.chords, pt.chord_jacobian, d2top,
+            self._k, self._opts, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
+            self._ng, goal, pt.clearance, pt.clearance_jacobian, hessian, phase == "exact",
+            self.normal_hard,
+        )  # fmt: skip
+        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = got
+        hess = h if hessian else None
+        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, hess, mu_t, mu_n)
+
+    def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
+        """l1 merit ``f + nu * violation`` and the violation (``merit_terms``)."""
+        f, viol = self.merit_terms(pt, phase, goal)
+        return f + nu * viol, viol
+
     def iteration(self, pt: ChainPoint, phase: str, goal, cached, lam_eq, last, first: bool):
         """``_iteration`` term by term: second derivatives, linearisation, Hessian."""
         pt = self.model.complete(pt)  # in place: the iterate gets its Jacobians

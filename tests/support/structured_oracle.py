@@ -14,7 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from vgt.planning.physical.problem import PAPER_TIE_BREAK, REACH_REGULARISATION, KKTResidual
+from vgt.planning.physical.problem import (
+    BOUND_ACTIVE_TOL,
+    PAPER_TIE_BREAK,
+    REACH_REGULARISATION,
+    KKTResidual,
+)
 from vgt.planning.physical.structured_sqp import GN_ONLY_BEYOND, Linearisation
 
 from tests.support.chain_model_oracle import chord_terms
@@ -106,7 +111,7 @@ def constraints(prob, pt, phase: str, goal):
 
 
 def linearise(prob, pt, phase: str, goal, second=None) -> Linearisation:
-    """``StructuredProblem.linearise`` by the numpy functions above."""
+    """``StepwiseProblem.linearise`` (tests/support/stepwise_sqp.py) by the functions above."""
     hessian = second is not None
     f, g, h, mu_t, mu_n = objective(prob, pt, phase, goal, hessian, second)
     c_eq, j_eq, c_in, j_in = constraints(prob, pt, phase, goal)
@@ -115,7 +120,7 @@ def linearise(prob, pt, phase: str, goal, second=None) -> Linearisation:
 
 
 def merit(prob, pt, phase: str, goal, nu: float) -> tuple[float, float]:
-    """``StructuredProblem.merit`` by :func:`objective_value` and :func:`constraint_values`."""
+    """``StepwiseProblem.merit`` by :func:`objective_value` and :func:`constraint_values`."""
     f = objective_value(prob, pt, phase, goal)
     viol = violation(*constraint_values(prob, pt, phase, goal))
     return f + nu * viol, viol
@@ -128,11 +133,11 @@ def kkt(lin: Linearisation, lam_eq, lam_in) -> KKTResidual:
     are exact zeros, so the result is the same to the last bit.
     """
     r = lin.g - lin.j_eq.T @ lam_eq - lin.j_in.T @ lam_in
-    primal, dual, comp = lin.primal, 0.0, 0.0
+    primal, dual, comp = _primal(lin), 0.0, 0.0
     if lin.c_in.size:  # max(0, -min) is max(max(-c, 0)), exactly
         dual = _max0(-float(lam_in.min()))
         comp = float(np.abs(lam_in * lin.c_in).max())
-    y, lo, hi = lin.bounds
+    y, lo, hi = _bounds(lin)
     mu = np.zeros_like(r)
     if lo is None:  # no active bound: no bound multiplier
         return KKTResidual(float(np.abs(r).max()), primal, dual, comp, mu)
@@ -148,6 +153,27 @@ def kkt(lin: Linearisation, lam_eq, lam_in) -> KKTResidual:
     stat = float(np.abs(r - mu).max())
     comp = max(comp, float(np.max(np.concatenate(terms))))
     return KKTResidual(stat, primal, dual, comp, mu)
+
+
+def _primal(lin: Linearisation) -> float:
+    """Largest violation of the rows (the KKT residual's primal part)."""
+    primal = float(np.abs(lin.c_eq).max()) if lin.c_eq.size else 0.0
+    if lin.c_in.size:
+        primal = max(primal, _max0(-float(lin.c_in.min())))
+    return primal
+
+
+def _bounds(lin: Linearisation):
+    """``y`` clipped into ``[0, 1]``, the indices of its active lower and upper bounds.
+
+    Both index arrays None when no bound is active.
+    """
+    y = np.clip(lin.y, 0.0, 1.0)
+    lo = np.flatnonzero(y <= BOUND_ACTIVE_TOL)
+    hi = np.flatnonzero(y >= 1.0 - BOUND_ACTIVE_TOL)
+    if not (lo.size or hi.size):
+        return y, None, None
+    return y, lo, hi
 
 
 def _max0(v: float) -> float:

@@ -244,7 +244,6 @@ class StructuredProblem:
         self._k = np.ascontiguousarray(self.weights * np.ones(self.n))
         self._ng = np.zeros(3) if self.normal_goal is None else self.normal_goal.copy()
         self._opts = np.array([self.objective_kind == "paper", self.normal_weight, PAPER_TIE_BREAK])
-        self._no_d2top = np.zeros((self.n, 3, 3, 3))
         self._set_scales()
 
     def _set_scales(self) -> None:
@@ -289,40 +288,11 @@ class StructuredProblem:
 
     # ------------------------------------------------------------------ pieces (scaled)
 
-    def kkt(self, pt: ChainPoint, phase: str, goal, lam_eq, lam_in) -> KKTResidual:
-        """KKT residual as ``PhysicalProblem.kkt`` (unmeasured pairs: zero multipliers)."""
-        return self.linearise(pt, phase, goal).kkt(lam_eq, lam_in)
-
-    def linearise(self, pt: ChainPoint, phase: str, goal, second=None) -> Linearisation:
-        """Objective, its gradient, the rows and their Jacobians at ``pt`` (scaled).
-
-        With ``second`` (module second derivatives, or zeros) the objective's
-        Hessian and the tip and normal weights of the Lagrangian's Hessian too.
-        One kernel call (``vgt.kernels.sqp_terms.linearisation``; its numpy
-        oracle is in tests/support/structured_oracle.py).
-        """
-        hessian = second is not None
-        d2top = second[0] if hessian else self._no_d2top
-        got = sqp_terms.linearisation(
-            pt.x, self.lower, self.start, self._scales, pt.chords, pt.chord_jacobian, d2top,
-            self._k, self._opts, pt.tip, pt.tip_jacobian, pt.normal, pt.normal_jacobian,
-            self._ng, goal, pt.clearance, pt.clearance_jacobian, hessian, phase == "exact",
-            self.normal_hard,
-        )  # fmt: skip
-        f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = got
-        hess = h if hessian else None
-        return Linearisation(f, g, c_eq, j_eq, c_in, j_in, y, viol, hess, mu_t, mu_n)
-
-    def merit(self, pt: ChainPoint, phase: str, goal, nu: float) -> tuple[float, float]:
-        """l1 merit ``f + nu * violation`` and the violation (values only: no Jacobian needed).
-
-        One kernel call (``vgt.kernels.sqp_terms.merit_terms``).
-        """
-        f, viol = self.merit_terms(pt, phase, goal)
-        return f + nu * viol, viol
-
     def merit_terms(self, pt: ChainPoint, phase: str, goal) -> tuple[float, float]:
-        """``(f, violation)`` of :meth:`merit` (one kernel call, :func:`sqp_terms.merit_terms`)."""
+        """The objective and the summed row violation at ``pt`` (values only, no Jacobian).
+
+        One kernel call (:func:`sqp_terms.merit_terms`); the l1 merit is ``f + nu violation``.
+        """
         return sqp_terms.merit_terms(
             pt.x, self.start, self._scales, pt.chords, self._k, self._opts, pt.tip, pt.normal,
             self._ng, goal, pt.clearance, phase == "exact", self.normal_hard,
@@ -331,7 +301,7 @@ class StructuredProblem:
     def trial(self, y, d, alpha: float, corr, phase: str, goal) -> tuple[ChainPoint, float, float]:
         """A line-search trial at ``to_x(y + alpha d [+ corr])``: point (values only), f, violation.
 
-        As :meth:`evaluate` without derivatives and :meth:`merit`, in one kernel call
+        As :meth:`evaluate` without derivatives and :meth:`merit_terms`, in one kernel call
         (:meth:`~vgt.planning.physical.compiled_model.CompiledChainModel.evaluate_trial`),
         plus the force rows' violation. ``corr`` (3n,) or empty. Raises AssemblyError
         where the chain does not assemble.
@@ -430,7 +400,7 @@ class StructuredProblem:
 
 @dataclass
 class Linearisation:
-    """The SQP's view of one point (scaled units, :meth:`StructuredProblem.linearise`).
+    """The SQP's view of one point (scaled units, ``vgt.kernels.sqp_terms.linearisation``).
 
     Attributes
     ----------
@@ -491,32 +461,6 @@ class Linearisation:
             BOUND_ACTIVE_TOL,
         )  # fmt: skip
         return KKTResidual(stat, primal, dual, comp, mu), size, lam_max, gd
-
-    @functools.cached_property
-    def primal(self) -> float:
-        """Largest violation of the rows (the KKT residual's primal part)."""
-        primal = float(np.abs(self.c_eq).max()) if self.c_eq.size else 0.0
-        if self.c_in.size:
-            primal = max(primal, _max0(-float(self.c_in.min())))
-        return primal
-
-    @functools.cached_property
-    def bounds(self):
-        """``y`` clipped into ``[0, 1]``, the indices of its active lower and upper bounds.
-
-        Both index arrays None when no bound is active.
-        """
-        y = np.clip(self.y, 0.0, 1.0)
-        lo = np.flatnonzero(y <= BOUND_ACTIVE_TOL)
-        hi = np.flatnonzero(y >= 1.0 - BOUND_ACTIVE_TOL)
-        if not (lo.size or hi.size):
-            return y, None, None
-        return y, lo, hi
-
-
-def _max0(v: float) -> float:
-    """``np.maximum(v, 0.0)`` for a float, NaN and signed zeros included, without numpy's cost."""
-    return v if (v > 0.0 or v != v) else 0.0
 
 
 @dataclass
