@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 
 from vgt.distance import distances
-from vgt.kernels import sqp_terms
 from vgt.kernels.clearance import screen_pairs
 from vgt.planning.physical import structured_sqp as sqp
 from vgt.planning.physical.chain_model import ChainModel
@@ -237,15 +236,6 @@ def test_screen_keeps_exactly_the_pairs_within_reach(seed):
             np.testing.assert_allclose(got[3], gb[k, e], rtol=1e-9, atol=1e-9)
             kinds += len(keep) > 0
     assert kinds > 5  # pairs were kept, not only dropped
-
-
-def test_sums_round_as_numpys():
-    rng = np.random.default_rng(70)
-    for n in [*range(0, 300), 511, 1024, 4097]:
-        a = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
-        assert sqp_terms._numpy_sum(a) == a.sum()
-        c_eq, c_in = rng.normal(size=3 if n % 2 else 0), a[: n // 3]
-        assert sqp_terms._violation(c_eq, c_in) == oracle.violation(c_eq, c_in)
 
 
 def test_problem_copies_keep_their_path():

@@ -83,7 +83,7 @@ def test_linearisation_and_merit_are_the_numpy_ones(seed, objective, normal):
                 got = prob.linearise(pt, phase, goal, sec)
                 want = oracle.linearise(prob, pt, phase, goal, sec)
                 _close(got.f, want.f, VALUE)
-                for name in ("c_eq", "c_in", "y"):
+                for name in ("c_eq", "c_in", "y", "violation"):
                     _close(getattr(got, name), getattr(want, name), VALUE)
                 for name in ("g", "j_eq", "j_in", "h", "mu_t", "mu_n"):
                     _close(getattr(got, name), getattr(want, name), DERIV)

@@ -17,8 +17,8 @@ reference is ``vgt.planning.physical.chain_model.ChainModel``):
   (``vgt.kernels.chain_terms``): what ``ChainModel.complete`` adds;
   :func:`tip_jacobian` is its tip row alone;
 - :func:`point_second`: the modules' exact second derivatives
-  (``CompiledChainModel.local_second``); :func:`packed_second` the same in
-  one array (the structured SQP's cache of them, read by :func:`second_views`).
+  (``CompiledChainModel.local_second``), as views of one array (the structured
+  SQP's cache of them, read by :func:`second_views`).
 
 The kernels only chain those cores, in the order the separate calls took, so
 they compute the same numbers as those calls.
@@ -339,22 +339,6 @@ cdef object _packed_second(const double[::1] p, const double[::1] x, const doubl
     return cache_a
 
 
-cdef tuple _point_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
-    cdef Py_ssize_t n = theta.shape[0]
-    d2top_a = np.empty((n, 3, 3, 3))
-    domega_a = np.empty((n, 3, 3, 3))
-    d2g_a = np.empty((n, 3, 3, 3, 3))
-    d2h_a = np.empty((n, 3, 3, 3, 3))
-    cdef double[:, :, :, ::1] d2top = d2top_a
-    cdef double[:, :, :, ::1] domega = domega_a
-    cdef double[:, :, :, :, ::1] d2g = d2g_a
-    cdef double[:, :, :, :, ::1] d2h = d2h_a
-    with nogil:
-        _chain_second_core(&p[0], &x[0], &theta[0, 0], n, &d2top[0, 0, 0, 0],
-                           &domega[0, 0, 0, 0], &d2g[0, 0, 0, 0, 0], &d2h[0, 0, 0, 0, 0])
-    return d2top_a, domega_a, d2g_a, d2h_a
-
-
 # --------------------------------------------------------------------- def entry points
 def pose_values(x, theta, nodes, rots, parent, points, tuple model, double within, double rho):
     """The values tuple (module docstring) of a solved pose.
@@ -431,15 +415,10 @@ def second_views(cache, Py_ssize_t n):
     """``(x_ref (3n,), d2top, domega (n, 3, 3, 3), d2g, d2h (n, 3, 3, 3, 3))``: views of a cache.
 
     The cache is one float64 array of :data:`SECOND_SIZE` ``* n`` entries
-    (:func:`packed_second`), the actuators the second derivatives were taken
-    at, then the four arrays of :func:`point_second`.
+    (``sqp_terms.iteration_terms`` fills it), the actuators the second
+    derivatives were taken at, then the four arrays of :func:`point_second`.
     """
     return _second_views(cache, n)
-
-
-def packed_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
-    """:func:`point_second` at ``x`` as a cache (:func:`second_views`), ``x`` included."""
-    return _packed_second(p, x, theta)
 
 
 def point_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
@@ -448,6 +427,6 @@ def point_second(const double[::1] p, const double[::1] x, const double[:, ::1] 
     Shapes (n, 3, 3, 3), (n, 3, 3, 3), (n, 3, 3, 3, 3), (n, 3, 3, 3, 3)
     (``d2top[j, a, coord, b] = d^2 Ot_j / dl_a dl_b``, in the module's
     frame; NaN for a degenerate module); ``p`` the packed geometry,
-    ``theta`` (n, 3) the matching face angles.
+    ``theta`` (n, 3) the matching face angles. Views of one array (:func:`second_views`).
     """
-    return _point_second(p, x, theta)
+    return _second_views(_packed_second(p, x, theta), theta.shape[0])[1:]

@@ -2,24 +2,6 @@
 
 import numpy as np
 
-def frame_rates(
-    parent: np.ndarray, dtop: np.ndarray, om_loc: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]: ...
-def pair_rows(
-    points: np.ndarray,
-    ia: np.ndarray,
-    ga: np.ndarray,
-    ib: np.ndarray,
-    gb: np.ndarray,
-    nodes: np.ndarray,
-    parent: np.ndarray,
-    w_pos: np.ndarray,
-    w_rot: np.ndarray,
-    dg: np.ndarray,
-    dh: np.ndarray,
-    level: np.ndarray,
-    local: np.ndarray,
-) -> np.ndarray: ...
 def point_jacobians(
     points: np.ndarray,
     idx: np.ndarray,
@@ -32,15 +14,6 @@ def point_jacobians(
     level: np.ndarray,
     local: np.ndarray,
 ) -> np.ndarray: ...
-def term_sums(
-    omega: np.ndarray,
-    nodes: np.ndarray,
-    jacs: np.ndarray,
-    pts: np.ndarray,
-    is_dir: np.ndarray,
-    levels: np.ndarray,
-    mus: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 def tip_normal_terms(
     count: int,
     n: int,

@@ -363,82 +363,24 @@ cdef int _check_terms(const double[:, ::1] omega, const double[:, ::1] nodes,
 
 
 # --------------------------------------------------------------------- def entry points
-def frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
-                const double[:, :, ::1] om_loc):
-    """World rates ``w_pos = R_j dOt_j``, ``w_rot = R_j omega_j``.
-
-    Parameters
-    ----------
-    parent : array, shape (n, 3, 3)
-        Each module's base frame rotation ``R_j`` (world).
-    dtop, om_loc : arrays, shape (n, 3, 3)
-        Each module's top-centre rate and angular velocity per unit actuator
-        rate (column ``k``: actuator ``k``), in its base frame.
-
-    Returns
-    -------
-    w_pos, w_rot : arrays, shape (n, 3, 3)
-    """
-    cdef Py_ssize_t n = parent.shape[0]
-    _check_rows("dtop", dtop.shape[0], n)
-    _check_rows("om_loc", om_loc.shape[0], n)
-    w_pos = np.empty((n, 3, 3))
-    w_rot = np.empty((n, 3, 3))
-    _frame_rates(parent, dtop, om_loc, w_pos, w_rot)
-    return w_pos, w_rot
-
-
-def pair_rows(const double[:, ::1] points, const int64_t[::1] ia, const double[:, ::1] ga,
-              const int64_t[::1] ib, const double[:, ::1] gb, const double[:, ::1] nodes,
-              const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
-              const double[:, :, ::1] w_rot, const double[:, :, :, ::1] dg,
-              const double[:, :, :, ::1] dh, const int64_t[::1] level, const int64_t[::1] local):
-    """Clearance Jacobian rows (r, 3n): ``ga_r . d p_ia / dx + gb_r . d p_ib / dx``.
-
-    ``points`` (J, 3) the joints, ``ia``, ``ib`` (r,) joint indices, ``ga``,
-    ``gb`` (r, 3) the gradients at them; ``dg``, ``dh`` (n, 3, 3, 3) the
-    middle joints' rates in their module's frame; ``level``, ``local`` (J,)
-    the joints' levels and own modules (module docstring).
-    """
-    cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
-    for name, got in (("ga", ga.shape[0]), ("ib", ib.shape[0]), ("gb", gb.shape[0])):
-        _check_rows(name, got, ia.shape[0])
-    _check_indices("ia", ia, points.shape[0])
-    _check_indices("ib", ib, points.shape[0])
-    rows = np.empty((ia.shape[0], 3 * n))
-    _pair_rows(points, ia, ga, ib, gb, nodes, parent, w_pos, w_rot, dg, dh, level, local, rows)
-    return rows
-
-
 def point_jacobians(const double[:, ::1] points, const int64_t[::1] idx,
                     const double[:, ::1] nodes, const double[:, :, ::1] parent,
                     const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
                     const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
                     const int64_t[::1] level, const int64_t[::1] local):
-    """Full Jacobians (r, 3, 3n) of the joints ``idx`` (r,) (arguments as :func:`pair_rows`)."""
+    """Full Jacobians (r, 3, 3n) of the joints ``idx`` (r,).
+
+    ``points`` (J, 3) the joints, ``nodes`` (n, 3) the modules' base centres,
+    ``parent``, ``w_pos``, ``w_rot`` (n, 3, 3) the modules' base rotations and
+    world rates, ``dg``, ``dh`` (n, 3, 3, 3) the middle joints' rates in their
+    module's frame; ``level``, ``local`` (J,) the joints' levels and own
+    modules (module docstring).
+    """
     cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
     _check_indices("idx", idx, points.shape[0])
     jac = np.empty((idx.shape[0], 3, 3 * n))
     _point_jacobians(points, idx, nodes, parent, w_pos, w_rot, dg, dh, level, local, jac)
     return jac
-
-
-def term_sums(const double[:, ::1] omega, const double[:, ::1] nodes,
-              const double[:, :, ::1] jacs, const double[:, ::1] pts, is_dir,
-              const int64_t[::1] levels, const double[:, ::1] mus):
-    """``c`` (3, 3n) and the per-module sums ``m_d2``, ``q`` (n, 3) and ``mm`` (n, 3, 3).
-
-    Over the terms of :func:`weighted_hessian` (its arguments).
-    """
-    cdef Py_ssize_t n = nodes.shape[0]
-    cdef const unsigned char[::1] flags = _flags(is_dir)
-    _check_terms(omega, nodes, jacs, pts, flags, levels, mus)
-    c = np.empty((3, 3 * n))
-    m_d2 = np.empty((n, 3))
-    q = np.empty((n, 3))
-    mm = np.empty((n, 3, 3))
-    _term_sums(omega, nodes, jacs, pts, flags, levels, mus, c, m_d2, q, mm)
-    return c, m_d2, q, mm
 
 
 def tip_normal_terms(Py_ssize_t count, Py_ssize_t n, const double[::1] tip,

@@ -18,9 +18,7 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   on a bound (:func:`at_bound`) added to ``A``, then ``+ tau I``) with a Cholesky test
   (LAPACK ``dpotrf``);
 - :func:`pair_weights`: the previous QP's multipliers matched to the pairs
-  measured now; :func:`elastic_active`: whether those multipliers are the
-  elastic slack's cost rather than the rows' own (:data:`ELASTIC_ACTIVE`);
-  :func:`hessian_weights`: the Lagrangian's weights of the QP Hessian;
+  measured now; :func:`hessian_weights`: the Lagrangian's weights of the QP Hessian;
   :func:`min_norm_lstsq`: numpy's ``lstsq`` (LAPACK ``dgelsd``) in a kernel;
 - :func:`elastic_qp`: the matrices of the elastic QP step, for PIQP and for the
   dual active-set method (``vgt.kernels.dual_qp``);
@@ -43,9 +41,7 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   step-by-step path (``structured_sqp._iteration``,
   ``_stepwise_line_search``), which calls the kernels above one at a time.
 
-Sums that the numpy reference takes with :func:`numpy.sum` are taken here in
-numpy's pairwise order (:func:`_numpy_sum`), so that both round alike; LAPACK
-and BLAS are called through ``scipy.linalg.cython_lapack`` / ``cython_blas``.
+LAPACK and BLAS are called through ``scipy.linalg.cython_lapack`` / ``cython_blas``.
 
 Shapes: ``n`` modules, ``nv = 3 n`` scaled actuators ``y``, ``r`` measured
 member x obstacle pairs, ``m_in = r`` (+1 with a hard normal row). Inputs
@@ -87,7 +83,6 @@ __all__ = [
     "convexify",
     "dense_qp",
     "dense_step",
-    "elastic_active",
     "elastic_qp",
     "hessian_weights",
     "iteration_point",
@@ -134,60 +129,19 @@ cdef double C_VAR_BOUND = 1e6  # the slacks' upper bound in the elastic QP
 
 
 # ---------------------------------------------------------------- conversions and helpers
-# The defs acquire their arguments' buffers directly (no copy, read-only arrays too); only an
-# argument that is not C-contiguous float64 (int64 for pairs) is converted first.
-cdef const double[::1] _v1(object a) except *:
-    cdef const double[::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.float64)
-    return v
+_ascontiguous = np.ascontiguousarray
+_FLOAT64 = np.float64
+_INT64 = np.int64
 
 
-cdef const double[:, ::1] _v2(object a) except *:
-    cdef const double[:, ::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.float64)
-    return v
+cdef inline object _f64(object a):
+    """``a`` as a C-contiguous float64 array: ``a`` itself (no copy) when it is one."""
+    return _ascontiguous(a, _FLOAT64)
 
 
-cdef const double[:, :, ::1] _v3(object a) except *:
-    cdef const double[:, :, ::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.float64)
-    return v
-
-
-cdef const double[:, :, :, ::1] _v4(object a) except *:
-    cdef const double[:, :, :, ::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.float64)
-    return v
-
-
-cdef const double[:, :, :, :, ::1] _v5(object a) except *:
-    cdef const double[:, :, :, :, ::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.float64)
-    return v
-
-
-cdef const int64_t[::1] _vi1(object a) except *:
-    cdef const int64_t[::1] v
-    try:
-        v = a
-    except (ValueError, TypeError):
-        v = np.ascontiguousarray(a, dtype=np.int64)
-    return v
+cdef inline object _i64(object a):
+    """``a`` as a C-contiguous int64 array: ``a`` itself (no copy) when it is one."""
+    return _ascontiguous(a, _INT64)
 
 
 cdef const int64_t[:, ::1] _pairs(object a) except *:
@@ -234,101 +188,15 @@ cdef void* _alloc(Py_ssize_t nbytes) except NULL nogil:
     return p
 
 
-# ---------------------------------------------------------------- numpy's summation order
-cdef double _block_sum(const double* a, Py_ssize_t lo, Py_ssize_t count) noexcept nogil:
-    """The sum of ``a[lo : lo + count]`` (``count <= 128``) as numpy adds: 8 partial sums."""
-    cdef double res
-    cdef double r[8]
-    cdef Py_ssize_t i, j, q
-    if count < 8:
-        res = 0.0
-        for i in range(count):
-            res += a[lo + i]
-        return res
-    for j in range(8):
-        r[j] = a[lo + j]
-    i = 8
-    while i < count - count % 8:
-        for j in range(8):
-            r[j] += a[lo + i + j]
-        i += 8
-    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    for q in range(i, count):
-        res += a[lo + q]
-    return res
-
-
-cdef double _pairwise_sum(const double* a, Py_ssize_t size) noexcept nogil:
-    """``a[:size].sum()`` in numpy's order: blocks of up to 128, longer runs halved (pairwise).
-
-    The recursion is an explicit stack (numpy's frames).
-    """
-    cdef Py_ssize_t f_lo[64]
-    cdef Py_ssize_t f_count[64]
-    cdef Py_ssize_t f_stage[64]
-    cdef double f_left[64]
-    cdef Py_ssize_t sp = 0, lo, count, half, stage
-    cdef double ret = 0.0
-    if size <= 128:
-        return _block_sum(a, 0, size)
-    f_lo[0] = 0
-    f_count[0] = size
-    f_stage[0] = 0
-    while sp >= 0:
-        lo = f_lo[sp]
-        count = f_count[sp]
-        if count <= 128:
-            ret = _block_sum(a, lo, count)
-            sp -= 1
-            continue
-        half = count // 2
-        half -= half % 8
-        stage = f_stage[sp]
-        f_stage[sp] += 1
-        if stage == 2:  # both halves summed
-            ret = f_left[sp] + ret
-            sp -= 1
-            continue
-        if stage == 1:  # the left half's sum is in ret
-            f_left[sp] = ret
-        sp += 1
-        f_lo[sp] = lo + (half if stage == 1 else 0)
-        f_count[sp] = count - half if stage == 1 else half
-        f_stage[sp] = 0
-    return ret
-
-
-def _numpy_sum(a):
-    """``a.sum()`` of a 1-D float64 array in numpy's order, so with numpy's rounding.
-
-    numpy sums pairwise: blocks of up to 128 (8 partial sums), longer runs
-    split in two (the first part a multiple of 8) and the halves' sums added.
-    """
-    cdef const double[::1] v = _v1(a)
-    if v.shape[0] == 0:
-        return 0.0
-    return _pairwise_sum(&v[0], v.shape[0])
-
-
-cdef double _violation_c(const double[::1] c_eq, const double[::1] c_in) except? -1.0 nogil:
-    """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
-    cdef Py_ssize_t m_eq = c_eq.shape[0], m_in = c_in.shape[0], e
-    cdef double* buf = <double*>_alloc((m_eq if m_eq > m_in else m_in) * sizeof(double))
-    cdef double v, sa, sb
-    for e in range(m_eq):
-        buf[e] = fabs(c_eq[e])
-    sa = _pairwise_sum(buf, m_eq)
-    for e in range(m_in):
-        v = -c_in[e]
-        buf[e] = v if (v > 0.0 or v != v) else 0.0
-    sb = _pairwise_sum(buf, m_in)
-    free(buf)
-    return sa + sb
-
-
-def _violation(c_eq, c_in):
-    """``sum |c_eq| + sum max(-c_in, 0)``, summed as numpy sums (the l1 merit's penalty term)."""
-    return _violation_c(_v1(c_eq), _v1(c_in))
+cdef double _violation_c(const double[::1] c_eq, const double[::1] c_in) noexcept nogil:
+    """``sum |c_eq| + sum max(-c_in, 0)``, NaN propagated (the l1 merit's penalty term)."""
+    cdef double viol = 0.0
+    cdef Py_ssize_t e
+    for e in range(c_eq.shape[0]):
+        viol += fabs(c_eq[e])
+    for e in range(c_in.shape[0]):
+        viol += _max(-c_in[e], 0.0)
+    return viol
 
 
 # ---------------------------------------------------------------- objective and rows
@@ -497,8 +365,8 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,), violation``
     (``sum |c_eq| + sum max(-c_in, 0)``).
     """
-    cdef const double[::1] vx = _v1(x)
-    cdef const double[::1] vclear = _v1(clearance)
+    cdef const double[::1] vx = _f64(x)
+    cdef const double[::1] vclear = _f64(clearance)
     cdef Py_ssize_t nv = vx.shape[0], m_eq = 3 if exact else 0
     cdef Py_ssize_t m_in = vclear.shape[0] + (1 if hard else 0)
     cdef double f, viol = 0.0
@@ -511,9 +379,9 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     y = np.empty(nv)
     mu_t = np.zeros(3)
     mu_n = np.zeros(3)
-    f = _linearisation(vx, _v1(lower), _v1(start), _v1(scales), _v2(chords), _v3(chord_jac),
-                       _v4(d2top), _v1(k), _v1(opts), _v1(tip), _v2(tip_jac), _v1(normal),
-                       _v2(normal_jac), _v1(ng), _v1(goal), vclear, _v2(clear_jac), hessian,
+    f = _linearisation(vx, _f64(lower), _f64(start), _f64(scales), _f64(chords), _f64(chord_jac),
+                       _f64(d2top), _f64(k), _f64(opts), _f64(tip), _f64(tip_jac), _f64(normal),
+                       _f64(normal_jac), _f64(ng), _f64(goal), vclear, _f64(clear_jac), hessian,
                        exact, hard, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
     return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol
 
@@ -559,8 +427,8 @@ def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, cleara
     Arguments as :func:`linearisation` (values only).
     """
     cdef double viol = 0.0
-    cdef double f = _merit_terms(_v1(x), _v1(start), _v1(scales), _v2(chords), _v1(k), _v1(opts),
-                                 _v1(tip), _v1(normal), _v1(ng), _v1(goal), _v1(clearance),
+    cdef double f = _merit_terms(_f64(x), _f64(start), _f64(scales), _f64(chords), _f64(k), _f64(opts),
+                                 _f64(tip), _f64(normal), _f64(ng), _f64(goal), _f64(clearance),
                                  exact, hard, &viol)
     return f, viol
 
@@ -624,11 +492,11 @@ def kkt_residual(g, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
     at the active bounds of ``clip(y, 0, 1)`` (within ``tol``) from the sign
     of the reduced gradient ``g - J^T lambda``.
     """
-    cdef const double[::1] vg = _v1(g)
+    cdef const double[::1] vg = _f64(g)
     cdef double out[4]
     mu = np.zeros(vg.shape[0])
-    _kkt_residual(vg, _v2(j_eq), _v1(lam_eq), _v2(j_in), _v1(lam_in), _v1(c_eq), _v1(c_in),
-                  _v1(y), tol, out, mu)
+    _kkt_residual(vg, _f64(j_eq), _f64(lam_eq), _f64(j_in), _f64(lam_in), _f64(c_eq), _f64(c_in),
+                  _f64(y), tol, out, mu)
     return out[0], out[1], out[2], out[3], mu
 
 
@@ -650,7 +518,7 @@ cdef void _step_summary(const double[::1] g, const double[::1] d, const double[:
 def step_summary(g, d, lam_eq, lam_in):
     """``(max |d|, max |lambda| (0 if none), g . d)`` of a step ``d`` (nv,) and its multipliers."""
     cdef double out[3]
-    _step_summary(_v1(g), _v1(d), _v1(lam_eq), _v1(lam_in), out)
+    _step_summary(_f64(g), _f64(d), _f64(lam_eq), _f64(lam_in), out)
     return out[0], out[1], out[2]
 
 
@@ -670,11 +538,11 @@ def step_terms(g, d, j_eq, lam_eq, j_in, lam_in, c_eq, c_in, y, tol):
     Returns ``stationarity, primal, dual, complementarity, bound multipliers
     (nv,), max |d|, max |lambda|, g . d``.
     """
-    cdef const double[::1] vg = _v1(g)
+    cdef const double[::1] vg = _f64(g)
     cdef double out[7]
     mu = np.zeros(vg.shape[0])
-    _step_terms(vg, _v1(d), _v2(j_eq), _v1(lam_eq), _v2(j_in), _v1(lam_in), _v1(c_eq),
-                _v1(c_in), _v1(y), tol, out, mu)
+    _step_terms(vg, _f64(d), _f64(j_eq), _f64(lam_eq), _f64(j_in), _f64(lam_in), _f64(c_eq),
+                _f64(c_in), _f64(y), tol, out, mu)
     return out[0], out[1], out[2], out[3], mu, out[4], out[5], out[6]
 
 
@@ -688,7 +556,7 @@ cdef void _trust_box(const double[::1] y, double radius, double[::1] lo,
 
 def trust_box(y, radius):
     """Bounds ``lo = max(-y, -radius)``, ``hi = min(1 - y, radius)`` (nv,) of the step."""
-    cdef const double[::1] vy = _v1(y)
+    cdef const double[::1] vy = _f64(y)
     lo = np.empty(vy.shape[0])
     hi = np.empty(vy.shape[0])
     _trust_box(vy, radius, lo, hi)
@@ -727,9 +595,9 @@ def active_rows(j_eq, j_in, weights, with_normal):
     ``weights`` (r,) are the pairs' (``j_in``'s first ``r`` rows); ``with_normal``:
     ``j_in``'s last row too.
     """
-    cdef const double[:, ::1] veq = _v2(j_eq)
-    cdef const double[:, ::1] vin = _v2(j_in)
-    cdef const double[::1] vw = _v1(weights)
+    cdef const double[:, ::1] veq = _f64(j_eq)
+    cdef const double[:, ::1] vin = _f64(j_in)
+    cdef const double[::1] vw = _f64(weights)
     rows = np.empty((_active_count(veq, vin, vw, with_normal), veq.shape[1]))
     _active_rows(veq, vin, vw, with_normal, rows)
     return rows
@@ -771,7 +639,7 @@ cdef Py_ssize_t _at_bound(const double[::1] y, double[::1] out) noexcept nogil:
 
 def at_bound(y):
     """The variables on a bound of the scaled box (nv,): 1.0 there, else 0.0 (:func:`convexify`)."""
-    cdef const double[::1] vy = _v1(y)
+    cdef const double[::1] vy = _f64(y)
     out = np.empty(vy.shape[0])
     _at_bound(vy, out)
     return out
@@ -860,9 +728,9 @@ def convexify(h, rows, bound=None):
     curled chain with half its actuators at a stroke limit): ``tau I`` there
     damps every step, and the exact phase converges linearly.
     """
-    cdef const double[:, ::1] vh = _v2(h)
-    cdef const double[:, ::1] vr = _v2(rows)
-    cdef const double[::1] vb = _NO_BOUND if bound is None else _v1(bound)
+    cdef const double[:, ::1] vh = _f64(h)
+    cdef const double[:, ::1] vr = _f64(rows)
+    cdef const double[::1] vb = _NO_BOUND if bound is None else _f64(bound)
     out = np.empty((vh.shape[0], vh.shape[0]))
     _convexify(vh, vr, vb, out)
     return out
@@ -891,7 +759,7 @@ def pair_weights(prev_pairs, lam_in, pairs):
     """
     cdef const int64_t[:, ::1] vp = _pairs(pairs)
     out = np.zeros(vp.shape[0])
-    _pair_weights(_pairs(prev_pairs), _v1(lam_in), vp, out)
+    _pair_weights(_pairs(prev_pairs), _f64(lam_in), vp, out)
     return out
 
 
@@ -901,11 +769,6 @@ cdef bint _elastic_active(const double[::1] lam_in) noexcept nogil:
     for e in range(lam_in.shape[0]):
         total += lam_in[e]
     return total >= C_ELASTIC_ACTIVE
-
-
-def elastic_active(lam_in):
-    """Whether the inequality multipliers ``lam_in`` (m,) sum to :data:`ELASTIC_ACTIVE` or more."""
-    return _elastic_active(_v1(lam_in))
 
 
 cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[::1] b,
@@ -977,7 +840,7 @@ def min_norm_lstsq(a, b):
         raise ValueError(f"a: expected a 2-D array, got shape {arr.shape}")
     cdef bint transposed = not arr.flags.c_contiguous and arr.flags.f_contiguous
     cdef const double[:, ::1] va = np.ascontiguousarray(arr.T if transposed else arr)
-    cdef const double[::1] vb = _v1(b)
+    cdef const double[::1] vb = _f64(b)
     cdef Py_ssize_t m = arr.shape[0]
     if vb.shape[0] != m:
         raise ValueError(f"b: expected {m} values (a's rows), got {vb.shape[0]}")
@@ -1051,14 +914,15 @@ def hessian_weights(g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, pairs
     the hard normal row ``mu_n - lambda_normal n_goal`` (when ``lam_in`` has
     the current row count), the pairs ``-lambda / L`` of the previous QP
     (:func:`pair_weights`); neither the normal row's nor the pairs' multipliers
-    where the previous QP's inequality slack was active (:func:`elastic_active`).
+    where the previous QP's inequality slack was active (they sum to :data:`ELASTIC_ACTIVE`
+    or more).
     """
     cdef const int64_t[:, ::1] vp = _pairs(pairs)
     tip_w = np.empty(3)
     normal_w = np.empty(3)
     weights = np.empty(vp.shape[0])
-    _hessian_weights(_v1(g), _v2(j_eq), _v2(j_in), _v1(mu_t), _v1(mu_n), _v1(lam_eq),
-                     _pairs(prev_pairs), _v1(lam_in), vp, length, hard, _v1(ng),
+    _hessian_weights(_f64(g), _f64(j_eq), _f64(j_in), _f64(mu_t), _f64(mu_n), _f64(lam_eq),
+                     _pairs(prev_pairs), _f64(lam_in), vp, length, hard, _f64(ng),
                      tip_w, normal_w, weights)
     return tip_w, normal_w, weights
 
@@ -1181,9 +1045,9 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
     first): the negated ``A`` and ``G`` rows, then the lower and upper
     variable bounds; else those two are empty.
     """
-    cdef const double[::1] vg = _v1(g)
-    cdef const double[::1] veq = _v1(c_eq)
-    cdef const double[::1] vin = _v1(c_in)
+    cdef const double[::1] vg = _f64(g)
+    cdef const double[::1] veq = _f64(c_eq)
+    cdef const double[::1] vin = _f64(c_in)
     cdef Py_ssize_t nv = vg.shape[0], m_eq = veq.shape[0], m_in = vin.shape[0]
     cdef Py_ssize_t nt = nv + (1 if m_in else 0) + 2 * m_eq
     cdef Py_ssize_t rows = m_eq + m_in + 2 * nt if with_rows else 0
@@ -1195,7 +1059,7 @@ def elastic_qp(h, g, j_eq, c_eq, j_in, c_in, lo, hi, penalty, with_rows):
     G = np.zeros((m_in, nt))
     ct = np.zeros((rows, nt))
     cb = np.zeros(rows)
-    _elastic_qp(_v2(h), vg, _v2(j_eq), veq, _v2(j_in), vin, _v1(lo), _v1(hi), penalty,
+    _elastic_qp(_f64(h), vg, _f64(j_eq), veq, _f64(j_in), vin, _f64(lo), _f64(hi), penalty,
                 with_rows, P, q, lb, ub, A, G, ct, cb)
     return P, q, lb, ub, A, G, ct, cb
 
@@ -1227,9 +1091,9 @@ def qp_row_values(j_in, c_in):
     (the KKT residual and the merit keep its own value). A copy; ``c_in``
     itself is not changed.
     """
-    cdef const double[::1] vc = _v1(c_in)
+    cdef const double[::1] vc = _f64(c_in)
     out = np.empty(vc.shape[0])
-    _qp_row_values(_v2(j_in), vc, out)
+    _qp_row_values(_f64(j_in), vc, out)
     return out
 
 
@@ -1273,8 +1137,8 @@ def dense_qp(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty):
     ``G = P`` (nt, nt), ``a = -q`` (nt,), ``C^T`` (m_eq + m_in + 2 nt, nt)
     and ``b`` as :func:`elastic_qp` returns them.
     """
-    cdef _DenseQP qp = _dense_qp_arrays(_v2(h), _v1(g), _v2(j_eq), _v1(c_eq), _v2(j_in),
-                                        _v1(c_in), _v1(y), radius, penalty)
+    cdef _DenseQP qp = _dense_qp_arrays(_f64(h), _f64(g), _f64(j_eq), _f64(c_eq), _f64(j_in),
+                                        _f64(c_in), _f64(y), radius, penalty)
     return qp.P, -qp.q, qp.ct, qp.cb
 
 
@@ -1293,13 +1157,13 @@ def dense_step(h, g, j_eq, c_eq, j_in, c_in, y, radius, penalty, tol):
     eight results for them; not ``solved`` (the rest then empty or zero)
     where the solve failed or its solution is not finite.
     """
-    cdef const double[:, ::1] vh = _v2(h)
-    cdef const double[::1] vg = _v1(g)
-    cdef const double[:, ::1] veq = _v2(j_eq)
-    cdef const double[::1] vceq = _v1(c_eq)
-    cdef const double[:, ::1] vin = _v2(j_in)
-    cdef const double[::1] vcin = _v1(c_in)
-    cdef const double[::1] vy = _v1(y)
+    cdef const double[:, ::1] vh = _f64(h)
+    cdef const double[::1] vg = _f64(g)
+    cdef const double[:, ::1] veq = _f64(j_eq)
+    cdef const double[::1] vceq = _f64(c_eq)
+    cdef const double[:, ::1] vin = _f64(j_in)
+    cdef const double[::1] vcin = _f64(c_in)
+    cdef const double[::1] vy = _f64(y)
     cdef Py_ssize_t nv = vg.shape[0], m_eq = vceq.shape[0], m_in = vcin.shape[0], i
     cdef double out[7]
     c_qp = np.empty(m_in)
@@ -1442,14 +1306,14 @@ def lagrangian_curvature(mu_t, mu_n, weights, pairs, members, points, pair_ga, p
     rest are the point's arrays (the values, rates and model tuples' entries
     and the second derivatives, as ``vgt.kernels.chain_point`` names them).
     """
-    cdef const double[:, ::1] vnodes = _v2(nodes)
+    cdef const double[:, ::1] vnodes = _f64(nodes)
     out = np.empty((3 * vnodes.shape[0], 3 * vnodes.shape[0]))
-    _lagrangian_curvature(_v1(mu_t), _v1(mu_n), _v1(weights), _pairs(pairs), _pairs(members),
-                          _v2(points), _v2(pair_ga), _v2(pair_gb), _vi1(kinds), _v2(params),
-                          fd_step, _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac),
-                          _v2(omega), vnodes, _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg),
-                          _v4(dh), _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
-                          _v4(domega), _ends(ends), out)
+    _lagrangian_curvature(_f64(mu_t), _f64(mu_n), _f64(weights), _pairs(pairs), _pairs(members),
+                          _f64(points), _f64(pair_ga), _f64(pair_gb), _i64(kinds), _f64(params),
+                          fd_step, _f64(tip), _f64(tip_jac), _f64(normal), _f64(normal_jac),
+                          _f64(omega), vnodes, _f64(parent), _f64(w_pos), _f64(w_rot), _f64(dg),
+                          _f64(dh), _f64(d2g), _f64(d2h), _i64(level), _i64(local), _f64(d2top),
+                          _f64(domega), _ends(ends), out)
     return out
 
 
@@ -1469,25 +1333,25 @@ cdef tuple _qp_hessian(tuple args):
      max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step, tip,
      tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
      local, d2top, domega, ends, y) = args
-    cdef const double[:, ::1] vh = _v2(h)
-    cdef const double[:, ::1] veq = _v2(j_eq)
-    cdef const double[:, ::1] vin = _v2(j_in)
-    cdef const double[::1] vlam_in = _v1(lam_in)
+    cdef const double[:, ::1] vh = _f64(h)
+    cdef const double[:, ::1] veq = _f64(j_eq)
+    cdef const double[:, ::1] vin = _f64(j_in)
+    cdef const double[::1] vlam_in = _f64(lam_in)
     cdef const int64_t[:, ::1] vpairs = _pairs(pairs)
     cdef Py_ssize_t nv = vh.shape[0], a, b
     cdef double wsq = width_sq
     tip_w = np.empty(3)
     normal_w = np.empty(3)
     weights = np.empty(vpairs.shape[0])
-    _hessian_weights(_v1(g), veq, vin, _v1(mu_t), _v1(mu_n), _v1(lam_eq), _pairs(prev_pairs),
-                     vlam_in, vpairs, length, hard, _v1(ng), tip_w, normal_w, weights)
+    _hessian_weights(_f64(g), veq, vin, _f64(mu_t), _f64(mu_n), _f64(lam_eq), _pairs(prev_pairs),
+                     vlam_in, vpairs, length, hard, _f64(ng), tip_w, normal_w, weights)
     hc = np.empty((nv, nv))
-    _lagrangian_curvature(tip_w, normal_w, weights, vpairs, _pairs(members), _v2(points),
-                          _v2(pair_ga), _v2(pair_gb), _vi1(kinds), _v2(params), fd_step,
-                          _v1(tip), _v2(tip_jac), _v1(normal), _v2(normal_jac), _v2(omega),
-                          _v2(nodes), _v3(parent), _v3(w_pos), _v3(w_rot), _v4(dg), _v4(dh),
-                          _v5(d2g), _v5(d2h), _vi1(level), _vi1(local), _v4(d2top),
-                          _v4(domega), _ends(ends), hc)
+    _lagrangian_curvature(tip_w, normal_w, weights, vpairs, _pairs(members), _f64(points),
+                          _f64(pair_ga), _f64(pair_gb), _i64(kinds), _f64(params), fd_step,
+                          _f64(tip), _f64(tip_jac), _f64(normal), _f64(normal_jac), _f64(omega),
+                          _f64(nodes), _f64(parent), _f64(w_pos), _f64(w_rot), _f64(dg), _f64(dh),
+                          _f64(d2g), _f64(d2h), _i64(level), _i64(local), _f64(d2top),
+                          _f64(domega), _ends(ends), hc)
     hess = np.empty((nv, nv))
     cdef double[:, ::1] vhess = hess
     cdef const double[:, ::1] vhc = hc
@@ -1506,7 +1370,7 @@ cdef tuple _qp_hessian(tuple args):
         _convexify(hess, rows, _NO_BOUND, out)
     else:
         bound = np.empty(nv)
-        _at_bound(_v1(y), bound)
+        _at_bound(_f64(y), bound)
         _convexify(hess, rows, bound, out)
     return out, rows, True
 
@@ -1667,11 +1531,11 @@ cdef tuple _values_merit(tuple values, tuple merit):
 cdef tuple _trial_point(object y, object d, double alpha, object corr, tuple bounds,
                         object theta0, bint symmetric, tuple model, double within, double rho,
                         tuple merit):
-    cdef const double[::1] vy = _v1(y)
-    cdef const double[::1] vd = _v1(d)
-    cdef const double[::1] vc = _v1(corr)
-    cdef const double[::1] lower = _v1(bounds[0])
-    cdef const double[::1] upper = _v1(bounds[1])
+    cdef const double[::1] vy = _f64(y)
+    cdef const double[::1] vd = _f64(d)
+    cdef const double[::1] vc = _f64(corr)
+    cdef const double[::1] lower = _f64(bounds[0])
+    cdef const double[::1] upper = _f64(bounds[1])
     cdef double width = bounds[2], yc
     cdef Py_ssize_t nv = vy.shape[0], c
     x = np.empty(nv)
@@ -1681,7 +1545,7 @@ cdef tuple _trial_point(object y, object d, double alpha, object corr, tuple bou
         if vc.shape[0]:
             yc = yc + vc[c]
         vx[c] = _min(_max(lower[c] + width * yc, lower[c]), upper[c])
-    ok, residual, values = _point_values(x, _v2(theta0), symmetric, model, within, rho)
+    ok, residual, values = _point_values(x, _f64(theta0), symmetric, model, within, rho)
     f, viol = np.nan, np.nan
     if ok:
         f, viol = _values_merit(values, merit)
@@ -1705,7 +1569,7 @@ def trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho
 
 cdef object _tip_correction(tuple values, tuple model, object goal, double width, double length):
     cdef const double[::1] tip = values[6]
-    cdef const double[::1] vgoal = _v1(goal)
+    cdef const double[::1] vgoal = _f64(goal)
     jac = _tip_jacobian(values, model)
     cdef double[:, ::1] vj = jac
     cdef double sc = width / length
