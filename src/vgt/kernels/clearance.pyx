@@ -269,6 +269,21 @@ cdef int64_t _own_block(int64_t idx, const double* mu, Py_ssize_t n,
     return m
 
 
+cdef void _add_sandwich(const double* hk, int k, double[:, ::1] jz, double[:, ::1] hz,
+                        double[:, ::1] term, double we, double[:, ::1] world) noexcept nogil:
+    """``world += we (jz^T @ (hk @ jz))``, ``hk`` (k, k), ``jz`` (k, n3), ``world`` (n3, n3).
+
+    ``hz`` (k, n3) and ``term`` (n3, n3) are scratch; ``jz^T`` is the F-ordered view of ``jz``.
+    """
+    cdef int n3 = <int>world.shape[0]
+    cdef Py_ssize_t i, j
+    _mm(hk, False, k, k, &jz[0, 0], False, n3, &hz[0, 0])
+    _mm(&jz[0, 0], True, n3, k, &hz[0, 0], False, n3, &term[0, 0])
+    for i in range(n3):
+        for j in range(n3):
+            world[i, j] = world[i, j] + we * term[i, j]
+
+
 cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
                           const int64_t[::1] ib, const int64_t[::1] obs, const double[:, ::1] ga,
                           const double[:, ::1] gb, const double[::1] w, const int64_t[::1] kinds,
@@ -286,7 +301,6 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
     cdef double[:, ::1] term = np.empty((n3, n3))
     cdef double h6[36]
     cdef int64_t o
-    cdef double we
     with nogil:
         for q in range(r):
             idx[q] = ia[q]
@@ -304,13 +318,7 @@ cdef int _clearance_world(const double[:, ::1] points, const int64_t[::1] ia,
                 for j in range(n3):
                     jz[i, j] = jab[e, i, j]
                     jz[3 + i, j] = jab[r + e, i, j]
-            # world += w_e (jz^T @ (h6 @ jz)), jz^T the F-ordered view of jz
-            _mm(h6, False, 6, 6, &jz[0, 0], False, <int>n3, &hz[0, 0])
-            _mm(&jz[0, 0], True, <int>n3, 6, &hz[0, 0], False, <int>n3, &term[0, 0])
-            we = w[e]
-            for i in range(n3):
-                for j in range(n3):
-                    world[i, j] = world[i, j] + we * term[i, j]
+            _add_sandwich(h6, 6, jz, hz, term, w[e], world)
     return 0
 
 
@@ -390,7 +398,6 @@ cdef int _self_world(const double[:, ::1] points, const int64_t[::1] ia, const i
     cdef double[:, ::1] hz = np.empty((12, n3))
     cdef double[:, ::1] term = np.empty((n3, n3))
     cdef double h12[144]
-    cdef double we
     cdef Py_ssize_t rows[4]
     with nogil:
         for q in range(r):
@@ -406,12 +413,7 @@ cdef int _self_world(const double[:, ::1] points, const int64_t[::1] ia, const i
                 for i in range(3):
                     for j in range(n3):
                         jz[3 * q + i, j] = jab[rows[q], i, j]
-            _mm(h12, False, 12, 12, &jz[0, 0], False, <int>n3, &hz[0, 0])
-            _mm(&jz[0, 0], True, <int>n3, 12, &hz[0, 0], False, <int>n3, &term[0, 0])
-            we = w[e]
-            for i in range(n3):
-                for j in range(n3):
-                    world[i, j] = world[i, j] + we * term[i, j]
+            _add_sandwich(h12, 12, jz, hz, term, w[e], world)
     return 0
 
 

@@ -922,6 +922,21 @@ cdef double ORIGIN[3]
 ORIGIN[:] = [0.0, 0.0, 0.0]
 
 
+cdef int _check_chain_outputs(const double[:, :, ::1] act, const double[:, :, ::1] initial,
+                              double[:, :, ::1] theta, double[:, :, ::1] nodes,
+                              double[:, :, :, ::1] rots, double[::1] residual) except -1:
+    """The shapes (b, n, ...) of a chain batch's forward kinematics arrays, as ``act``'s."""
+    cdef Py_ssize_t b = act.shape[0], n = act.shape[1]
+    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
+                      ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
+                      ("residual", residual.shape[0])):
+        _check(name, got, b)
+    for name, got in (("initial", initial.shape[1]), ("theta", theta.shape[1]),
+                      ("nodes", nodes.shape[1]), ("rots", rots.shape[1])):
+        _check(name + " (modules)", got, n)
+    return 0
+
+
 def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :, ::1] initial,
              bint symmetric, double[:, :, ::1] theta, double[:, :, ::1] nodes,
              double[:, :, :, ::1] rots, double[::1] residual, unsigned char[:, ::1] status):
@@ -953,14 +968,9 @@ def chain_fk(const double[::1] p, const double[:, :, ::1] act, const double[:, :
     """
     cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, bad, first = -1
     _check_p(p)
-    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
-                      ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
-                      ("residual", residual.shape[0]), ("status", status.shape[0])):
-        _check(name, got, b)
-    for name, got in (("initial", initial.shape[1]), ("theta", theta.shape[1]),
-                      ("nodes", nodes.shape[1]), ("rots", rots.shape[1]),
-                      ("status", status.shape[1])):
-        _check(name + " (modules)", got, n)
+    _check_chain_outputs(act, initial, theta, nodes, rots, residual)
+    _check("status", status.shape[0], b)
+    _check("status (modules)", status.shape[1], n)
     with nogil:
         for c in range(b):
             bad = _chain_fk_one(&p[0], &act[c, 0, 0], &initial[c, 0, 0], symmetric, n,
@@ -1361,15 +1371,11 @@ def chain_state(const double[::1] p, const double[:, :, ::1] act,
     """
     cdef Py_ssize_t b = act.shape[0], n = act.shape[1], c, first = -1
     _check_p(p)
-    for name, got in (("initial", initial.shape[0]), ("theta", theta.shape[0]),
-                      ("nodes", nodes.shape[0]), ("rots", rots.shape[0]),
-                      ("parent", parent.shape[0]), ("points", points.shape[0]),
-                      ("residual", residual.shape[0]), ("ok", ok.shape[0])):
+    _check_chain_outputs(act, initial, theta, nodes, rots, residual)
+    for name, got in (("parent", parent.shape[0]), ("points", points.shape[0]),
+                      ("ok", ok.shape[0])):
         _check(name, got, b)
-    for name, got in (("initial", initial.shape[1]), ("theta", theta.shape[1]),
-                      ("nodes", nodes.shape[1]), ("rots", rots.shape[1]),
-                      ("parent", parent.shape[1])):
-        _check(name + " (modules)", got, n)
+    _check("parent (modules)", parent.shape[1], n)
     _check("points (joints)", points.shape[1], 9 * n + 3)
     with nogil:
         for c in range(b):

@@ -365,10 +365,23 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     c_in (m_in,), j_in (m_in, nv), y (nv,), mu_t (3,), mu_n (3,), violation``
     (``sum |c_eq| + sum max(-c_in, 0)``).
     """
-    cdef const double[::1] vx = _f64(x)
-    cdef const double[::1] vclear = _f64(clearance)
-    cdef Py_ssize_t nv = vx.shape[0], m_eq = 3 if exact else 0
-    cdef Py_ssize_t m_in = vclear.shape[0] + (1 if hard else 0)
+    return _linearise(_f64(x), _f64(lower), _f64(start), _f64(scales), _f64(chords),
+                      _f64(chord_jac), _f64(d2top), _f64(k), _f64(opts), _f64(tip), _f64(tip_jac),
+                      _f64(normal), _f64(normal_jac), _f64(ng), _f64(goal), _f64(clearance),
+                      _f64(clear_jac), hessian, exact, hard)
+
+
+cdef tuple _linearise(const double[::1] x, const double[::1] lower, const double[::1] start,
+                      const double[::1] scales, const double[:, ::1] chords,
+                      const double[:, :, ::1] chord_jac, const double[:, :, :, ::1] d2top,
+                      const double[::1] k, const double[::1] opts, const double[::1] tip,
+                      const double[:, ::1] tip_jac, const double[::1] normal,
+                      const double[:, ::1] normal_jac, const double[::1] ng,
+                      const double[::1] goal, const double[::1] clearance,
+                      const double[:, ::1] clear_jac, bint hessian, bint exact, bint hard):
+    """:func:`linearisation`'s results, in fresh arrays."""
+    cdef Py_ssize_t nv = x.shape[0], m_eq = 3 if exact else 0
+    cdef Py_ssize_t m_in = clearance.shape[0] + (1 if hard else 0)
     cdef double f, viol = 0.0
     g = np.empty(nv)
     h = np.zeros((nv, nv)) if hessian else np.zeros((0, 0))
@@ -379,10 +392,9 @@ def linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, ti
     y = np.empty(nv)
     mu_t = np.zeros(3)
     mu_n = np.zeros(3)
-    f = _linearisation(vx, _f64(lower), _f64(start), _f64(scales), _f64(chords), _f64(chord_jac),
-                       _f64(d2top), _f64(k), _f64(opts), _f64(tip), _f64(tip_jac), _f64(normal),
-                       _f64(normal_jac), _f64(ng), _f64(goal), vclear, _f64(clear_jac), hessian,
-                       exact, hard, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
+    f = _linearisation(x, lower, start, scales, chords, chord_jac, d2top, k, opts, tip, tip_jac,
+                       normal, normal_jac, ng, goal, clearance, clear_jac, hessian, exact, hard,
+                       g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
     return f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol
 
 
@@ -427,9 +439,9 @@ def merit_terms(x, start, scales, chords, k, opts, tip, normal, ng, goal, cleara
     Arguments as :func:`linearisation` (values only).
     """
     cdef double viol = 0.0
-    cdef double f = _merit_terms(_f64(x), _f64(start), _f64(scales), _f64(chords), _f64(k), _f64(opts),
-                                 _f64(tip), _f64(normal), _f64(ng), _f64(goal), _f64(clearance),
-                                 exact, hard, &viol)
+    cdef double f = _merit_terms(_f64(x), _f64(start), _f64(scales), _f64(chords), _f64(k),
+                                 _f64(opts), _f64(tip), _f64(normal), _f64(ng), _f64(goal),
+                                 _f64(clearance), exact, hard, &viol)
     return f, viol
 
 
@@ -1425,28 +1437,17 @@ cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tupl
     p = model[0]
     lower, start, scales, k, opts, ng = problem[:6]
     cdef const double[::1] vx = x
-    cdef Py_ssize_t n = vx.shape[0] // 3, nv = vx.shape[0]
+    cdef Py_ssize_t n = vx.shape[0] // 3
     cdef bint refreshed = False
     if exact:
         refreshed = cache.shape[0] == 0 or _moved(vx, _second_views(cache, n)[0]) > refresh_tol
     if refreshed:
         cache = _packed_second(p, vx, theta)
     _, d2top, domega, d2g, d2h = _second_views(cache, n)
-    cdef const double[::1] vclear = clearance
-    cdef Py_ssize_t m_eq = 3 if exact else 0, m_in = vclear.shape[0] + (1 if hard else 0)
-    cdef double f, viol = 0.0
-    g = np.empty(nv)
-    h = np.zeros((nv, nv))
-    c_eq = np.empty(m_eq)
-    j_eq = np.empty((m_eq, nv))
-    c_in = np.empty(m_in)
-    j_in = np.empty((m_in, nv))
-    y = np.empty(nv)
-    mu_t = np.zeros(3)
-    mu_n = np.zeros(3)
-    f = _linearisation(vx, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac,
-                       normal, normal_jac, ng, goal, vclear, clear_jac, True, exact, hard, g, h,
-                       c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, &viol)
+    f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = _linearise(
+        vx, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
+        ng, goal, clearance, clear_jac, True, exact, hard
+    )
     cdef double[::1] vlam
     if first and exact:
         lam_eq = np.empty(3)
@@ -1528,9 +1529,20 @@ cdef tuple _values_merit(tuple values, tuple merit):
     return f, viol
 
 
-cdef tuple _trial_point(object y, object d, double alpha, object corr, tuple bounds,
+cpdef tuple trial_point(object y, object d, double alpha, object corr, tuple bounds,
                         object theta0, bint symmetric, tuple model, double within, double rho,
                         tuple merit):
+    """A line-search trial in one call: its actuators, its values, its merit terms.
+
+    ``x = clip(lower + width (y + alpha d [+ corr]), lower, upper)`` (``corr``
+    (nv,) or empty; ``bounds = (lower, upper, width)``), then
+    ``vgt.kernels.chain_point.point_values`` at ``x`` (arguments
+    ``theta0`` .. ``rho``), then :func:`merit_terms` of that point, whose
+    other arguments are ``merit = (start, scales, k, opts, ng, goal, exact, hard)``.
+
+    Returns ``ok, residual, values`` as ``point_values``, then ``f`` and the
+    violation (NaN when not ``ok``).
+    """
     cdef const double[::1] vy = _f64(y)
     cdef const double[::1] vd = _f64(d)
     cdef const double[::1] vc = _f64(corr)
@@ -1552,22 +1564,13 @@ cdef tuple _trial_point(object y, object d, double alpha, object corr, tuple bou
     return ok, residual, values, f, viol
 
 
-def trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho, merit):
-    """A line-search trial in one call: its actuators, its values, its merit terms.
+cpdef object tip_correction(tuple values, tuple model, object goal, double width, double length):
+    """The minimum-norm step (nv,) that zeroes the linearised tip error at a point.
 
-    ``x = clip(lower + width (y + alpha d [+ corr]), lower, upper)`` (``corr``
-    (nv,) or empty; ``bounds = (lower, upper, width)``), then
-    ``vgt.kernels.chain_point.point_values`` at ``x`` (arguments
-    ``theta0`` .. ``rho``), then :func:`merit_terms` of that point, whose
-    other arguments are ``merit = (start, scales, k, opts, ng, goal, exact, hard)``.
-
-    Returns ``ok, residual, values`` as ``point_values``, then ``f`` and the
-    violation (NaN when not ``ok``).
+    ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
+    the tip Jacobian of ``vgt.kernels.chain_point.tip_jacobian``: the
+    line search's second-order correction.
     """
-    return _trial_point(y, d, alpha, corr, bounds, theta0, symmetric, model, within, rho, merit)
-
-
-cdef object _tip_correction(tuple values, tuple model, object goal, double width, double length):
     cdef const double[::1] tip = values[6]
     cdef const double[::1] vgoal = _f64(goal)
     jac = _tip_jacobian(values, model)
@@ -1586,16 +1589,6 @@ cdef object _tip_correction(tuple values, tuple model, object goal, double width
     for c in range(nv):
         vout[c] = -vout[c]
     return out
-
-
-def tip_correction(values, model, goal, width, length):
-    """The minimum-norm step (nv,) that zeroes the linearised tip error at a point.
-
-    ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
-    the tip Jacobian of ``vgt.kernels.chain_point.tip_jacobian``: the
-    line search's second-order correction.
-    """
-    return _tip_correction(values, model, goal, width, length)
 
 
 def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, merit):
@@ -1636,7 +1629,7 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     no_corr = np.zeros(0)
     values = None
     for k in range(trials):
-        ok, _, values, f, viol = _trial_point(y, d, alpha, no_corr, bounds, theta0, symmetric,
+        ok, _, values, f, viol = trial_point(y, d, alpha, no_corr, bounds, theta0, symmetric,
                                               model, within, rho, merit)
         if not ok:
             return SEARCH_FALLBACK, alpha, np.nan, values, theta0, count
@@ -1653,9 +1646,9 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
             soc = values
             viol_last = viol
             for s in range(soc_steps):
-                step = _tip_correction(soc, model, merit[5], bounds[2], merit[1][1])
+                step = tip_correction(soc, model, merit[5], bounds[2], merit[1][1])
                 corr = step if s == 0 else corr + step
-                ok, _, soc, f_s, viol_s = _trial_point(y, d, 1.0, corr, bounds, theta0,
+                ok, _, soc, f_s, viol_s = trial_point(y, d, 1.0, corr, bounds, theta0,
                                                        symmetric, model, within, rho, merit)
                 if not ok:
                     return SEARCH_FALLBACK, alpha, np.nan, soc, theta0, count
