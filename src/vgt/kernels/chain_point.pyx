@@ -85,9 +85,33 @@ SELF_CLAMPED = 1e-9
 SECOND_SIZE = 219
 
 
-# ------------------------------------------------------------------------- cdef cores
-cdef tuple _pose_values(object x, object theta, object nodes, object rots, object parent,
+# ------------------------------------------------------------ the passes (cpdef: C calls too)
+cpdef tuple pose_values(object x, object theta, object nodes, object rots, object parent,
                         object points, tuple model, double within, double rho):
+    """The values tuple (module docstring) of a solved pose.
+
+    Parameters
+    ----------
+    x : array, shape (3n,)
+        Actuator lengths.
+    theta, nodes, rots, parent, points : arrays (n, 3), (n, 3), (n, 3, 3), (n, 3, 3), (J, 3)
+        The pose (face angles, world tops ``O_1 .. O_n``, their rotations,
+        the base rotations ``R_0 .. R_{n-1}``, every joint); put in the
+        tuple as they are.
+    model : tuple
+        The model tuple (module docstring).
+    within : float
+        Pairs whose segment is farther than this from the obstacle are dropped.
+    rho : float
+        Member radius, subtracted from the distances.
+
+    Returns
+    -------
+    tuple
+        The values tuple. The chords are ``Ot_i`` in each module's base frame, the tip
+        ``O_n``, the normal ``R_n e_x``; the pairs ``(obstacle, member)`` with their
+        distance minus ``rho`` and its gradient w.r.t. the member's end points.
+    """
     members, member_module, kinds, params, ob_centre, ob_radius = model[1:7]
     cdef const double[:, ::1] nd = nodes
     cdef const double[:, :, ::1] rt = rots
@@ -185,8 +209,31 @@ cdef object _distinct_self(const int64_t[:, ::1] pairs, const double[:, ::1] st,
     return np.array(keep, dtype=np.intp) if dropped else None
 
 
-cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, tuple model,
+cpdef tuple point_values(object x, const double[:, ::1] theta0, bint symmetric, tuple model,
                          double within, double rho):
+    """Forward kinematics from ``theta0``, then :func:`pose_values`, in one call.
+
+    Parameters
+    ----------
+    x : array, shape (3n,)
+        Actuator lengths.
+    theta0 : array, shape (n, 3)
+        Newton start angles (rad), ignored if ``symmetric`` (start from the
+        symmetric module of each module's mean length).
+    model, within, rho
+        As :func:`pose_values`.
+
+    Returns
+    -------
+    ok : bool
+        False if some module cannot be assembled or Newton misses the
+        assembly branch: the values are then meaningless (NaN; use the numpy
+        forward kinematics, then :func:`pose_values`).
+    residual : float
+        Largest relative actuator-length error over the modules.
+    values : tuple
+        The values tuple (module docstring).
+    """
     cdef const double[::1] p = model[0]
     cdef const double[::1] xv = x
     cdef Py_ssize_t n = xv.shape[0] // 3
@@ -207,12 +254,18 @@ cdef tuple _point_values(object x, const double[:, ::1] theta0, bint symmetric, 
                                &nodes[0, 0], &rots[0, 0, 0], &parent[0, 0, 0], &points[0, 0],
                                &residual)
     # without a pose (not ok) the values are of NaN arrays and no pair is kept
-    values = _pose_values(x, theta_a, nodes_a, rots_a, parent_a, points_a, model,
+    values = pose_values(x, theta_a, nodes_a, rots_a, parent_a, points_a, model,
                           within if ok else -INFINITY, rho)
     return ok, residual, values
 
 
-cdef tuple _point_rates(tuple values, tuple model):
+cpdef tuple point_rates(tuple values, tuple model):
+    """The rates tuple (module docstring) of a point, in one call.
+
+    ``values`` and ``model`` are the point's values tuple and its model
+    tuple. The clearance rows are ``ga . d a / dx + gb . d b / dx`` of the
+    pairs' member end points ``a``, ``b``.
+    """
     cdef const double[::1] x = values[0]
     cdef const double[:, ::1] theta = values[1]
     cdef const double[:, ::1] nodes = values[2]
@@ -309,7 +362,8 @@ cdef int _tip_normal_jacobians_into(const double[::1] x, const double[:, ::1] th
     return 0
 
 
-cdef object _tip_jacobian(tuple values, tuple model):
+cpdef object tip_jacobian(tuple values, tuple model):
+    """The tip Jacobian (3, 3n) of a point: the rates tuple's ``tip_jacobian`` alone."""
     cdef const double[:, ::1] nodes = values[2]
     cdef Py_ssize_t n = nodes.shape[0]
     jt_a = np.empty((3, 3 * n))
@@ -321,7 +375,13 @@ cdef object _tip_jacobian(tuple values, tuple model):
     return jt_a
 
 
-cdef tuple _second_views(object cache, Py_ssize_t n):
+cpdef tuple second_views(object cache, Py_ssize_t n):
+    """``(x_ref (3n,), d2top, domega (n, 3, 3, 3), d2g, d2h (n, 3, 3, 3, 3))``: views of a cache.
+
+    The cache is one float64 array of :data:`SECOND_SIZE` ``* n`` entries
+    (``sqp_terms.iteration_terms`` fills it), the actuators the second
+    derivatives were taken at, then the four arrays of :func:`point_second`.
+    """
     cdef Py_ssize_t o1 = 3 * n, o2 = 30 * n, o3 = 57 * n, o4 = 138 * n
     return (cache[:o1], cache[o1:o2].reshape((n, 3, 3, 3)), cache[o2:o3].reshape((n, 3, 3, 3)),
             cache[o3:o4].reshape((n, 3, 3, 3, 3)), cache[o4:o4 + 81 * n].reshape((n, 3, 3, 3, 3)))
@@ -339,88 +399,6 @@ cdef object _packed_second(const double[::1] p, const double[::1] x, const doubl
     return cache_a
 
 
-# --------------------------------------------------------------------- def entry points
-def pose_values(x, theta, nodes, rots, parent, points, tuple model, double within, double rho):
-    """The values tuple (module docstring) of a solved pose.
-
-    Parameters
-    ----------
-    x : array, shape (3n,)
-        Actuator lengths.
-    theta, nodes, rots, parent, points : arrays (n, 3), (n, 3), (n, 3, 3), (n, 3, 3), (J, 3)
-        The pose (face angles, world tops ``O_1 .. O_n``, their rotations,
-        the base rotations ``R_0 .. R_{n-1}``, every joint); put in the
-        tuple as they are.
-    model : tuple
-        The model tuple (module docstring).
-    within : float
-        Pairs whose segment is farther than this from the obstacle are dropped.
-    rho : float
-        Member radius, subtracted from the distances.
-
-    Returns
-    -------
-    tuple
-        The values tuple. The chords are ``Ot_i`` in each module's base frame, the tip
-        ``O_n``, the normal ``R_n e_x``; the pairs ``(obstacle, member)`` with their
-        distance minus ``rho`` and its gradient w.r.t. the member's end points.
-    """
-    return _pose_values(x, theta, nodes, rots, parent, points, model, within, rho)
-
-
-def point_values(x, const double[:, ::1] theta0, bint symmetric, tuple model, double within,
-                 double rho):
-    """Forward kinematics from ``theta0``, then :func:`pose_values`, in one call.
-
-    Parameters
-    ----------
-    x : array, shape (3n,)
-        Actuator lengths.
-    theta0 : array, shape (n, 3)
-        Newton start angles (rad), ignored if ``symmetric`` (start from the
-        symmetric module of each module's mean length).
-    model, within, rho
-        As :func:`pose_values`.
-
-    Returns
-    -------
-    ok : bool
-        False if some module cannot be assembled or Newton misses the
-        assembly branch: the values are then meaningless (NaN; use the numpy
-        forward kinematics, then :func:`pose_values`).
-    residual : float
-        Largest relative actuator-length error over the modules.
-    values : tuple
-        The values tuple (module docstring).
-    """
-    return _point_values(x, theta0, symmetric, model, within, rho)
-
-
-def point_rates(tuple values, tuple model):
-    """The rates tuple (module docstring) of a point, in one call.
-
-    ``values`` and ``model`` are the point's values tuple and its model
-    tuple. The clearance rows are ``ga . d a / dx + gb . d b / dx`` of the
-    pairs' member end points ``a``, ``b``.
-    """
-    return _point_rates(values, model)
-
-
-def tip_jacobian(tuple values, tuple model):
-    """The tip Jacobian (3, 3n) of a point: the rates tuple's ``tip_jacobian`` alone."""
-    return _tip_jacobian(values, model)
-
-
-def second_views(cache, Py_ssize_t n):
-    """``(x_ref (3n,), d2top, domega (n, 3, 3, 3), d2g, d2h (n, 3, 3, 3, 3))``: views of a cache.
-
-    The cache is one float64 array of :data:`SECOND_SIZE` ``* n`` entries
-    (``sqp_terms.iteration_terms`` fills it), the actuators the second
-    derivatives were taken at, then the four arrays of :func:`point_second`.
-    """
-    return _second_views(cache, n)
-
-
 def point_second(const double[::1] p, const double[::1] x, const double[:, ::1] theta):
     """Exact module second derivatives ``(d2top, domega, d2g, d2h)`` at actuators ``x`` (3n,).
 
@@ -429,4 +407,4 @@ def point_second(const double[::1] p, const double[::1] x, const double[:, ::1] 
     frame; NaN for a degenerate module); ``p`` the packed geometry,
     ``theta`` (n, 3) the matching face angles. Views of one array (:func:`second_views`).
     """
-    return _second_views(_packed_second(p, x, theta), theta.shape[0])[1:]
+    return second_views(_packed_second(p, x, theta), theta.shape[0])[1:]

@@ -54,9 +54,9 @@ from .clearance cimport _own_block, _pair_hessian
 from .sqp_terms cimport (
     _fill_pair_terms,
     _hessian_weights,
-    _iteration_point,
     _selected_pairs,
     _weighted_pairs,
+    iteration_point,
 )
 
 #: Super-diagonals of the lifted QP's Hessian plus ``rho A^T A``: stage ``k``'s
@@ -602,7 +602,7 @@ def lifted_iteration_terms(values, cache, double refresh_tol, model, problem, go
     cdef const int64_t[:, ::1] vp = values[8]
     if vp.shape[0] and vp[vp.shape[0] - 1, 0] < 0:
         raise ValueError("values: a point with self pairs has no lifted QP (use the condensed one)")
-    lin, lam_eq, cache, refreshed, point = _iteration_point(
+    lin, lam_eq, cache, refreshed, point = iteration_point(
         values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
     )
     h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point

@@ -22,7 +22,7 @@ import numpy as np
 
 from libc.math cimport INFINITY, fabs, sqrt
 
-from .chain_point cimport _point_values, _tip_jacobian
+from .chain_point cimport point_values, tip_jacobian
 from .sqp_terms cimport _min_norm_lstsq
 
 #: :func:`polish_tip` outcomes.
@@ -42,7 +42,7 @@ cdef object _tip_step(tuple values, tuple model, const double[::1] target,
     cdef const double[::1] x = values[0]
     cdef const double[::1] tip = values[6]
     cdef Py_ssize_t nv = x.shape[0], i, c, k
-    jac_a = _tip_jacobian(values, model)
+    jac_a = tip_jacobian(values, model)
     cdef double[:, ::1] jac = jac_a
     cdef bint inside = True
     cdef double sc, g
@@ -162,7 +162,7 @@ def polish_tip(tuple values, tuple model, const double[::1] target, tuple bounds
     cdef double r0, r1, r2, big, s
     for k in range(iters):
         if k > 0:
-            ok, _, v = _point_values(x_a, theta, symmetric and evaluations == 0, model,
+            ok, _, v = point_values(x_a, theta, symmetric and evaluations == 0, model,
                                      -INFINITY, rho)
             if not ok:
                 return POLISH_NEWTON_FAILED, x_a, k, evaluations, theta

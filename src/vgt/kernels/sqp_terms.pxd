@@ -31,9 +31,9 @@ cdef int _hessian_weights(const double[::1] g, const double[:, ::1] j_eq,
                           const double[::1] ng, double[::1] tip_w, double[::1] normal_w,
                           double[::1] weights) except -1 nogil
 
-# the linearisation at a point and what its Hessian needs (the def iteration_point's results:
+# the linearisation at a point and what its Hessian needs (iteration_point's results:
 # (lin, lam_eq, cache, refreshed, (h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)), fresh arrays)
 # on chain_point.pxd's tuples
-cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tuple model,
+cpdef tuple iteration_point(tuple values, object cache, double refresh_tol, tuple model,
                             tuple problem, object goal, object lam_eq, bint first, bint exact,
                             bint hard)

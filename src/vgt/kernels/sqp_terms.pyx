@@ -61,10 +61,10 @@ from scipy.linalg.cython_lapack cimport dgelsd, dpotrf
 
 from .chain_point cimport (
     _packed_second,
-    _point_rates,
-    _point_values,
-    _second_views,
-    _tip_jacobian,
+    point_rates,
+    point_values,
+    second_views,
+    tip_jacobian,
 )
 from .chain_terms cimport _tip_normal_terms, _weighted_hessian
 from .clearance cimport _clearance_world, _self_world
@@ -1339,12 +1339,28 @@ cdef const int64_t[:, ::1] _ends(object ends) except *:
     return _NO_ENDS if ends is None else _pairs(ends)
 
 
-cdef tuple _qp_hessian(tuple args):
-    """:func:`qp_hessian` on its argument tuple: ``(hessian, rows, convexified)``."""
-    (h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard, ng,
-     max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step, tip,
-     tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level,
-     local, d2top, domega, ends, y) = args
+cpdef tuple qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
+                       width_sq, hard, ng, max_convexify, pairs, members, points, pair_ga,
+                       pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
+                       nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top, domega,
+                       ends=None, y=None):
+    """The QP's Hessian (nv, nv) of the structured SQP in one call.
+
+    ``h + width^2 * lagrangian_curvature(...)`` made positive definite
+    (:func:`convexify`), with the weights of :func:`hessian_weights`
+    (``_lagrangian_hessian`` of ``vgt.planning.physical.structured_sqp``, the
+    reference).
+
+    ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's :func:`linearisation`;
+    ``lam_eq``, ``prev_pairs`` (p, 2) and ``lam_in`` the previous QP's
+    multipliers and the pairs of its first rows; ``pairs`` .. ``domega`` the
+    point's arrays, as :func:`lagrangian_curvature` takes them; ``y`` (nv,)
+    the scaled point, whose variables on a bound :func:`convexify` takes.
+
+    Returns ``(hessian, rows, convexified)``: above ``max_convexify``
+    variables the Hessian is not convexified here (``convexified`` False)
+    and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
+    """
     cdef const double[:, ::1] vh = _f64(h)
     cdef const double[:, ::1] veq = _f64(j_eq)
     cdef const double[:, ::1] vin = _f64(j_in)
@@ -1387,32 +1403,6 @@ cdef tuple _qp_hessian(tuple args):
     return out, rows, True
 
 
-def qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length, width_sq, hard,
-               ng, max_convexify, pairs, members, points, pair_ga, pair_gb, kinds, params, fd_step,
-               tip, tip_jac, normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g,
-               d2h, level, local, d2top, domega, ends=None, y=None):
-    """The QP's Hessian (nv, nv) of the structured SQP in one call.
-
-    ``h + width^2 * lagrangian_curvature(...)`` made positive definite
-    (:func:`convexify`), with the weights of :func:`hessian_weights`
-    (``_lagrangian_hessian`` of ``vgt.planning.physical.structured_sqp``, the
-    reference).
-
-    ``h, g, j_eq, j_in, mu_t, mu_n`` are the point's :func:`linearisation`;
-    ``lam_eq``, ``prev_pairs`` (p, 2) and ``lam_in`` the previous QP's
-    multipliers and the pairs of its first rows; ``pairs`` .. ``domega`` the
-    point's arrays, as :func:`lagrangian_curvature` takes them; ``y`` (nv,)
-    the scaled point, whose variables on a bound :func:`convexify` takes.
-
-    Returns ``(hessian, rows, convexified)``: above ``max_convexify``
-    variables the Hessian is not convexified here (``convexified`` False)
-    and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
-    """
-    return _qp_hessian((h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, length,
-                        width_sq, hard, ng, max_convexify, pairs, members, points, pair_ga,
-                        pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
-                        nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
-                        domega, ends, y))
 
 
 # ---------------------------------------------------------------- an iteration (fused)
@@ -1428,11 +1418,16 @@ cdef double _moved(const double[::1] x, const double[::1] x_ref) noexcept nogil:
     return out
 
 
-cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tuple model,
+cpdef tuple iteration_point(tuple values, object cache, double refresh_tol, tuple model,
                             tuple problem, object goal, object lam_eq, bint first, bint exact,
                             bint hard):
+    """Steps 1-4 of :func:`iteration_terms`: the linearisation and what its Hessian needs.
+
+    Returns ``lin`` (as :func:`iteration_terms`), ``lam_eq``, the cache and
+    whether it is new, and ``(h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)``.
+    """
     x, theta, nodes, _, _, chords, tip, normal, _, clearance, _, _ = values
-    rates = _point_rates(values, model)
+    rates = point_rates(values, model)
     dtop, _, _, _, _, _, tip_jac, _, normal_jac, clear_jac = rates
     p = model[0]
     lower, start, scales, k, opts, ng = problem[:6]
@@ -1440,10 +1435,10 @@ cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tupl
     cdef Py_ssize_t n = vx.shape[0] // 3
     cdef bint refreshed = False
     if exact:
-        refreshed = cache.shape[0] == 0 or _moved(vx, _second_views(cache, n)[0]) > refresh_tol
+        refreshed = cache.shape[0] == 0 or _moved(vx, second_views(cache, n)[0]) > refresh_tol
     if refreshed:
         cache = _packed_second(p, vx, theta)
-    _, d2top, domega, d2g, d2h = _second_views(cache, n)
+    _, d2top, domega, d2g, d2h = second_views(cache, n)
     f, g, h, c_eq, j_eq, c_in, j_in, y, mu_t, mu_n, viol = _linearise(
         vx, lower, start, scales, chords, dtop, d2top, k, opts, tip, tip_jac, normal, normal_jac,
         ng, goal, clearance, clear_jac, True, exact, hard
@@ -1455,16 +1450,6 @@ cdef tuple _iteration_point(tuple values, object cache, double refresh_tol, tupl
         _min_norm_lstsq(j_eq, True, g, &vlam[0])
     lin = (f, g, c_eq, j_eq, c_in, j_in, y, viol)
     return lin, lam_eq, cache, refreshed, (h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)
-
-
-def iteration_point(values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard):
-    """Steps 1-4 of :func:`iteration_terms`: the linearisation and what its Hessian needs.
-
-    Returns ``lin`` (as :func:`iteration_terms`), ``lam_eq``, the cache and
-    whether it is new, and ``(h, mu_t, mu_n, d2top, domega, d2g, d2h, rates)``.
-    """
-    return _iteration_point(values, cache, refresh_tol, model, problem, goal, lam_eq, first,
-                            exact, hard)
 
 
 def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, prev_pairs, lam_in,
@@ -1494,7 +1479,7 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
     ``hessian, rows, convexified`` (:func:`qp_hessian`), ``lam_eq``, the
     cache of the second derivatives used and whether it is new.
     """
-    lin, lam_eq, cache, refreshed, point = _iteration_point(
+    lin, lam_eq, cache, refreshed, point = iteration_point(
         values, cache, refresh_tol, model, problem, goal, lam_eq, first, exact, hard
     )
     h, mu_t, mu_n, d2top, domega, d2g, d2h, rates = point
@@ -1503,13 +1488,13 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
     _, _, dg, dh, w_pos, w_rot, tip_jac, omega, normal_jac, _ = rates
     _, members, _, kinds, params, _, _, level, local, fd_step = model[:10]
     scales, ng, width_sq, max_convexify = problem[2], problem[5], problem[6], problem[7]
-    hess, rows, convexified = _qp_hessian((
+    hess, rows, convexified = qp_hessian(
         h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in, scales[1], width_sq, hard, ng,
         max_convexify, pairs, members, points, ga, gb, kinds, params, fd_step, tip, tip_jac,
         normal, normal_jac, omega, nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local,
         d2top, domega, None if len(model) < 11 or model[10] is None else model[10][0],
         lin[6] if exact else None,  # the bound rows in an exact phase only (its docstring)
-    ))
+    )
     return lin, hess, rows, convexified, lam_eq, cache, refreshed
 
 
@@ -1557,7 +1542,7 @@ cpdef tuple trial_point(object y, object d, double alpha, object corr, tuple bou
         if vc.shape[0]:
             yc = yc + vc[c]
         vx[c] = _min(_max(lower[c] + width * yc, lower[c]), upper[c])
-    ok, residual, values = _point_values(x, _f64(theta0), symmetric, model, within, rho)
+    ok, residual, values = point_values(x, _f64(theta0), symmetric, model, within, rho)
     f, viol = np.nan, np.nan
     if ok:
         f, viol = _values_merit(values, merit)
@@ -1573,7 +1558,7 @@ cpdef object tip_correction(tuple values, tuple model, object goal, double width
     """
     cdef const double[::1] tip = values[6]
     cdef const double[::1] vgoal = _f64(goal)
-    jac = _tip_jacobian(values, model)
+    jac = tip_jacobian(values, model)
     cdef double[:, ::1] vj = jac
     cdef double sc = width / length
     cdef double res[3]
