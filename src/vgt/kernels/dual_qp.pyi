@@ -11,6 +11,3 @@ ITERATION_LIMIT: int
 def solve_qp(
     G: ArrayLike, a: ArrayLike, ct: ArrayLike, b: ArrayLike, meq: int
 ) -> tuple[int, np.ndarray, np.ndarray]: ...
-def solve(
-    G: ArrayLike, a: ArrayLike, ct: ArrayLike, b: ArrayLike, meq: int
-) -> tuple[int, np.ndarray, np.ndarray]: ...

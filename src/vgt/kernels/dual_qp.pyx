@@ -36,7 +36,7 @@ from libc.math cimport INFINITY, fabs, hypot, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc
 
-__all__ = ["INFEASIBLE", "ITERATION_LIMIT", "NOT_CONVEX", "SOLVED", "solve", "solve_qp"]
+__all__ = ["INFEASIBLE", "ITERATION_LIMIT", "NOT_CONVEX", "SOLVED", "solve_qp"]
 
 #: Status of :func:`solve_qp`: solved.
 SOLVED = QP_SOLVED
@@ -111,11 +111,6 @@ def solve_qp(G, a, ct, b, meq):
     if status < 0:
         raise MemoryError("dual_qp: workspace")
     return status, x, lagr
-
-
-def solve(G, a, ct, b, meq):
-    """:func:`solve_qp` under a second name (the same arguments and results)."""
-    return solve_qp(G, a, ct, b, meq)
 
 
 cdef inline void _rotate_columns(double* J, Py_ssize_t n, Py_ssize_t i, Py_ssize_t k, double c,

@@ -35,10 +35,20 @@ POLISH_STEP_LIMIT = 0.05
 cdef double _STEP_LIMIT = POLISH_STEP_LIMIT
 
 
-cdef object _tip_step(tuple values, tuple model, const double[::1] target,
+cpdef object tip_step(tuple values, tuple model, const double[::1] target,
                       const double[::1] lower, const double[::1] upper, double width,
                       double length):
-    """:func:`tip_step`: the scaled step (3n,), a fresh array."""
+    """The minimum-norm scaled step (3n,) on the tip error ``r = target - tip`` at a point.
+
+    ``values`` is the point's values tuple and ``model`` its model tuple
+    (``vgt.kernels.chain_point``), ``target`` (3,), ``lower``, ``upper`` (3n,)
+    the stroke, ``width`` its width and ``length`` the length scale of the
+    step. With every actuator strictly inside the stroke: ``-lstsq(J w / L,
+    (tip - target) / L)`` (the line search's second-order correction,
+    ``sqp_terms.tip_correction``, to the last bit); else the actuators at a
+    bound whose step ``J^T r`` points out of the stroke are held (step 0) and
+    the others take ``lstsq(J[:, free] w, r)``.
+    """
     cdef const double[::1] x = values[0]
     cdef const double[::1] tip = values[6]
     cdef Py_ssize_t nv = x.shape[0], i, c, k
@@ -91,22 +101,6 @@ cdef object _tip_step(tuple values, tuple model, const double[::1] target,
             dy[c] = z[k]
             k += 1
     return dy_a
-
-
-def tip_step(tuple values, tuple model, const double[::1] target, const double[::1] lower,
-             const double[::1] upper, double width, double length):
-    """The minimum-norm scaled step (3n,) on the tip error ``r = target - tip`` at a point.
-
-    ``values`` is the point's values tuple and ``model`` its model tuple
-    (``vgt.kernels.chain_point``), ``target`` (3,), ``lower``, ``upper`` (3n,)
-    the stroke, ``width`` its width and ``length`` the length scale of the
-    step. With every actuator strictly inside the stroke: ``-lstsq(J w / L,
-    (tip - target) / L)`` (the line search's second-order correction,
-    ``sqp_terms.tip_correction``, to the last bit); else the actuators at a
-    bound whose step ``J^T r`` points out of the stroke are held (step 0) and
-    the others take ``lstsq(J[:, free] w, r)``.
-    """
-    return _tip_step(values, model, target, lower, upper, width, length)
 
 
 def polish_tip(tuple values, tuple model, const double[::1] target, tuple bounds, double tol,
@@ -174,7 +168,7 @@ def polish_tip(tuple values, tuple model, const double[::1] target, tuple bounds
         r2 = target[2] - tip[2]
         if sqrt(r0 * r0 + r1 * r1 + r2 * r2) <= tol:
             return POLISH_DONE, x_a, k, evaluations, theta
-        step = _tip_step(v, model, target, lower, upper, width, length)
+        step = tip_step(v, model, target, lower, upper, width, length)
         big = 0.0
         for i in range(nv):
             step[i] = width * step[i]

@@ -311,8 +311,13 @@ def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::
     return count
 
 
-cdef double _rate_bound(const double[:, ::1] jp, const double[:, ::1] omega,
+cpdef double rate_bound(const double[:, ::1] jp, const double[:, ::1] omega,
                         double batten) nogil:
+    """``J_1``, a bound on ``|g|_1`` of every pair's clearance row (length per length).
+
+    The column norms of the tip Jacobian ``jp`` (3, m) plus ``batten`` times
+    those of the frame rates ``omega`` (3, m).
+    """
     cdef Py_ssize_t i
     cdef double j1 = 0.0
     for i in range(jp.shape[1]):
@@ -321,15 +326,6 @@ cdef double _rate_bound(const double[:, ::1] jp, const double[:, ::1] omega,
             omega[0, i] * omega[0, i] + omega[1, i] * omega[1, i] + omega[2, i] * omega[2, i]
         )
     return j1
-
-
-def rate_bound(const double[:, ::1] jp, const double[:, ::1] omega, double batten):
-    """``J_1``, a bound on ``|g|_1`` of every pair's clearance row (length per length).
-
-    The column norms of the tip Jacobian ``jp`` (3, m) plus ``batten`` times
-    those of the frame rates ``omega`` (3, m).
-    """
-    return _rate_bound(jp, omega, batten)
 
 
 def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const double[::1] want,
@@ -371,7 +367,7 @@ def tick_finish(const double[:, ::1] jp, const double[:, ::1] omega, const doubl
     cdef double lo = par[PAR_LO], hi = par[PAR_HI], tol = 1e-9 * (hi - lo)
     cdef double v, big = 0.0, j1 = 0.0, m0 = 0.0, m1 = 0.0, m2 = 0.0, size, miss, s
     cdef bint held_by_row = False, held_by_stroke = False, accelerating = False
-    j1 = _rate_bound(jp, omega, par[PAR_BATTEN])
+    j1 = rate_bound(jp, omega, par[PAR_BATTEN])
     for i in range(m):
         if solved:
             v = x[i]
