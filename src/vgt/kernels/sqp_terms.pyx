@@ -1360,10 +1360,14 @@ cpdef tuple qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in,
     Returns ``(hessian, rows, convexified)``: above ``max_convexify``
     variables the Hessian is not convexified here (``convexified`` False)
     and ``rows`` are those the caller's convexification needs (:func:`active_rows`).
+
+    The point's arrays are taken as the kernels return them (C-contiguous float64, int64
+    indices: ``ValueError`` otherwise, no copy); the multipliers, pairs, ``ng`` and ``y``
+    are converted.
     """
-    cdef const double[:, ::1] vh = _f64(h)
-    cdef const double[:, ::1] veq = _f64(j_eq)
-    cdef const double[:, ::1] vin = _f64(j_in)
+    cdef const double[:, ::1] vh = h
+    cdef const double[:, ::1] veq = j_eq
+    cdef const double[:, ::1] vin = j_in
     cdef const double[::1] vlam_in = _f64(lam_in)
     cdef const int64_t[:, ::1] vpairs = _pairs(pairs)
     cdef Py_ssize_t nv = vh.shape[0], a, b
@@ -1371,15 +1375,13 @@ cpdef tuple qp_hessian(h, g, j_eq, j_in, mu_t, mu_n, lam_eq, prev_pairs, lam_in,
     tip_w = np.empty(3)
     normal_w = np.empty(3)
     weights = np.empty(vpairs.shape[0])
-    _hessian_weights(_f64(g), veq, vin, _f64(mu_t), _f64(mu_n), _f64(lam_eq), _pairs(prev_pairs),
-                     vlam_in, vpairs, length, hard, _f64(ng), tip_w, normal_w, weights)
+    _hessian_weights(g, veq, vin, mu_t, mu_n, _f64(lam_eq), _pairs(prev_pairs), vlam_in, vpairs,
+                     length, hard, _f64(ng), tip_w, normal_w, weights)
     hc = np.empty((nv, nv))
-    _lagrangian_curvature(tip_w, normal_w, weights, vpairs, _pairs(members), _f64(points),
-                          _f64(pair_ga), _f64(pair_gb), _i64(kinds), _f64(params), fd_step,
-                          _f64(tip), _f64(tip_jac), _f64(normal), _f64(normal_jac), _f64(omega),
-                          _f64(nodes), _f64(parent), _f64(w_pos), _f64(w_rot), _f64(dg), _f64(dh),
-                          _f64(d2g), _f64(d2h), _i64(level), _i64(local), _f64(d2top),
-                          _f64(domega), _ends(ends), hc)
+    _lagrangian_curvature(tip_w, normal_w, weights, vpairs, _pairs(members), points, pair_ga,
+                          pair_gb, kinds, params, fd_step, tip, tip_jac, normal, normal_jac, omega,
+                          nodes, parent, w_pos, w_rot, dg, dh, d2g, d2h, level, local, d2top,
+                          domega, _ends(ends), hc)
     hess = np.empty((nv, nv))
     cdef double[:, ::1] vhess = hess
     cdef const double[:, ::1] vhc = hc
