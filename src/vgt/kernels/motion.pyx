@@ -442,10 +442,8 @@ def rate_ratios(const double[:, ::1] q1, const double[:, ::1] q2, const double[:
             acc[0] = acc[1] = acc[2] = acc[3] = 0.0
             for j in range(d):
                 _ratios(q1[i, j], q2[i, j], q3[i, j], sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
-            out[i, 0] = acc[0]
-            out[i, 1] = acc[1]
-            out[i, 2] = acc[2]
-            out[i, 3] = acc[3]
+            for j in range(4):
+                out[i, j] = acc[j]
     free(inv)
 
 
@@ -496,10 +494,8 @@ def cubic_rate_ratios(const double[::1] breaks, const double[:, :, ::1] coeffs,
                 c2 = coeffs[2, lo, j]
                 _ratios((3.0 * c0 * h + 2.0 * c1) * h + c2, 6.0 * c0 * h + 2.0 * c1, 6.0 * c0,
                         sd[i], sdd[i], sddd[i], inv + 3 * j, acc)
-            out[i, 0] = acc[0]
-            out[i, 1] = acc[1]
-            out[i, 2] = acc[2]
-            out[i, 3] = acc[3]
+            for j in range(4):
+                out[i, j] = acc[j]
     free(inv)
 
 
