@@ -5,7 +5,7 @@ Imports nothing from ``vgt`` (the bottom layer, below the core).
 
 Each is one kernel call of
 ``vgt.planning.physical.compiled_model.CompiledChainModel`` (whose numpy
-reference is ``vgt.planning.physical.chain_model.ChainModel``):
+reference is the tests' ``ChainModel``, tests/support/chain_model_oracle.py):
 
 - :func:`point_values`: forward kinematics and every joint (the cores of
   ``vgt.kernels.kinematics``), the modules' chords, and the member x obstacle

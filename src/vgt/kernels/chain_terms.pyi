@@ -2,6 +2,9 @@
 
 import numpy as np
 
+def frame_rates(
+    parent: np.ndarray, dtop: np.ndarray, om_loc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]: ...
 def point_jacobians(
     points: np.ndarray,
     idx: np.ndarray,

@@ -3,8 +3,8 @@ r"""Chain terms of the structured planner: Jacobian rows and weighted Hessians.
 
 Imports nothing from ``vgt`` (the bottom layer, below the core).
 
-The numpy reference is ``vgt.planning.physical.chain_model.ChainModel``
-(its docstring derives every formula). Joint indices follow
+The numpy reference is the tests' ``ChainModel`` (tests/support/chain_model_oracle.py,
+whose docstring derives every formula). Joint indices follow
 ``vgt.truss.world_joints``: ``3 (n + 1)`` frame vertices, then the ``3 n``
 middle joints ``G``, then the ``3 n`` top-half joints ``H``. Each joint has a
 *level* (modules ``j < level`` carry it rigidly) and a *local* module (-1:
@@ -363,6 +363,31 @@ cdef int _check_terms(const double[:, ::1] omega, const double[:, ::1] nodes,
 
 
 # --------------------------------------------------------------------- def entry points
+def frame_rates(const double[:, :, ::1] parent, const double[:, :, ::1] dtop,
+                const double[:, :, ::1] om_loc):
+    """World rates ``w_pos = R_j dOt_j``, ``w_rot = R_j omega_j`` (what ``vgt.jacobians`` reads).
+
+    Parameters
+    ----------
+    parent : array, shape (n, 3, 3)
+        Each module's base frame rotation ``R_j`` (world).
+    dtop, om_loc : arrays, shape (n, 3, 3)
+        Each module's top-centre rate and angular velocity per unit actuator
+        rate (column ``k``: actuator ``k``), in its base frame.
+
+    Returns
+    -------
+    w_pos, w_rot : arrays, shape (n, 3, 3)
+    """
+    cdef Py_ssize_t n = parent.shape[0]
+    _check_rows("dtop", dtop.shape[0], n)
+    _check_rows("om_loc", om_loc.shape[0], n)
+    w_pos = np.empty((n, 3, 3))
+    w_rot = np.empty((n, 3, 3))
+    _frame_rates(parent, dtop, om_loc, w_pos, w_rot)
+    return w_pos, w_rot
+
+
 def point_jacobians(const double[:, ::1] points, const int64_t[::1] idx,
                     const double[:, ::1] nodes, const double[:, :, ::1] parent,
                     const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,

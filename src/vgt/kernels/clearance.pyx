@@ -3,9 +3,9 @@ r"""Member x obstacle clearances: the screen, and the curvature of weighted clea
 
 Imports nothing from ``vgt`` (the bottom layer, below the core).
 
-The numpy reference is ``ChainModel._clearance`` and ``ChainModel.clearance_terms``
-(``vgt.planning.physical.chain_model``, whose docstring states why the
-screen is exact). Obstacles are packed as ``vgt.kernels.distance`` takes them
+The numpy reference is the tests' ``ChainModel._clearance`` and
+``ChainModel.clearance_terms`` (tests/support/chain_model_oracle.py, whose
+docstring states why the screen is exact). Obstacles are packed as ``vgt.kernels.distance`` takes them
 (``kinds`` int64 (k,), ``params`` (k, PARAM_SIZE)); members are the moving
 ones (``member_index`` int64 (m, 2) joint indices, ``member_module`` (m,)).
 Joints, levels and module rates as in ``vgt.kernels.chain_terms``.
@@ -192,7 +192,7 @@ cdef void _segment_hessian(const double* kmat, double t, const double* s, const 
                            double* h6) noexcept nogil:
     """Hessian (6 x 6) w.r.t. the end points of ``min_t phi(a + t (b - a))``.
 
-    The numpy twin is ``chain_model._segment_hessian``.
+    The numpy twin is the tests' ``_segment_hessian`` (tests/support/chain_model_oracle.py).
     """
     cdef double wts[18]  # (3, 6), C order
     cdef double tk[18]  # wts^T @ kmat, (6, 3)

@@ -38,8 +38,8 @@ call on the arrays of a ``vgt.planning.physical.chain_model.ChainPoint``:
   :func:`line_search` (its trials: :func:`trial_point`, a trial's actuators,
   chain values and merit terms, and :func:`tip_correction`, the
   second-order correction's step). Their reference is the structured SQP's
-  step-by-step path (``structured_sqp._iteration``,
-  ``_stepwise_line_search``), which calls the kernels above one at a time.
+  step-by-step path (the tests' ``StepwiseProblem``, tests/support/stepwise_sqp.py,
+  and ``structured_sqp._stepwise_line_search``), which calls the kernels above one at a time.
 
 LAPACK and BLAS are called through ``scipy.linalg.cython_lapack`` / ``cython_blas``.
 
@@ -1458,7 +1458,8 @@ def iteration_terms(values, cache, refresh_tol, model, problem, goal, lam_eq, pr
                     first, exact, hard):
     """One SQP iteration's terms before its QP, on the compiled chain model, in one call.
 
-    In order, as ``structured_sqp._iteration`` takes them step by step (the reference):
+    In order, as the tests' step-by-step iteration takes them (the reference,
+    tests/support/stepwise_sqp.py):
 
     1. the point's rates (``vgt.kernels.chain_point.point_rates``);
     2. the modules' exact second derivatives, unless the ``cache``
