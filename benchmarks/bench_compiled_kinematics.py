@@ -10,8 +10,7 @@ Prints
   size: ``chain_state + chain_derivatives`` against ``chain_fk + world_joints +
   pose_derivatives`` (both started from the angles of a configuration 0.5 %
   of the stroke away, as the planner's model starts from its previous
-  iterate), ``chain_second`` (exact, and differenced with the planner's step)
-  against the tests' numpy ``ChainModel.local_second``
+  iterate), ``chain_second`` (exact) against the tests' numpy ``ChainModel.local_second``
   (tests/support/chain_model_oracle.py), and the cores themselves on
   preallocated outputs (``vgt.kernels.kinematics``).
 
@@ -35,7 +34,7 @@ from vgt.planning.physical.chain_kernels import chain_derivatives, chain_second,
 from vgt.scene import Scene
 from vgt.truss import world_joints
 
-from tests.support.chain_model_oracle import FD_STEP, ChainModel
+from tests.support.chain_model_oracle import ChainModel
 
 _FIRST_CALLS = """
 import time
@@ -50,14 +49,13 @@ t2 = time.perf_counter()
 chain_derivatives(geom, act, st.theta)
 t3 = time.perf_counter()
 chain_second(geom, act, st.theta)
-chain_second(geom, act, st.theta, 1e-3)
 t4 = time.perf_counter()
 print(f"{{t1 - t0:.3f}} {{t2 - t1:.3f}} {{t3 - t2:.3f}} {{t4 - t3:.3f}}")
 """
 
 
 def first_calls(module: str) -> list[float]:
-    """Seconds: import, chain_state, chain_derivatives, chain_second (both) in a new process."""
+    """Seconds: import, chain_state, chain_derivatives, chain_second in a new process."""
     code = _FIRST_CALLS.format(module=module)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return [float(v) for v in out.stdout.split()]
@@ -105,7 +103,6 @@ def warm_times(n: int, repeats: int) -> dict[str, float]:
     solved = chain_fk(geom, act).angles  # second derivatives are taken at a solved point
     model = ChainModel(Scene(geom, n))
     pt = model.evaluate(act.ravel(), 0.0, 0.0)
-    h = FD_STEP * (geom.actuator_max - geom.actuator_min)
     variants = {
         "numpy fk+joints+derivatives": lambda: (
             world_joints(geom, pose := chain_fk(geom, act, initial=theta)),
@@ -118,7 +115,6 @@ def warm_times(n: int, repeats: int) -> dict[str, float]:
         ),
         "numpy local_second": lambda: model.local_second(pt),
         "compiled second (exact)": lambda: chain_second(geom, act, solved),
-        "compiled second (differenced)": lambda: chain_second(geom, act, solved, h),
     }
     variants.update(_core_variants(geom.packed, act, theta, solved))
     samples: dict[str, list[float]] = {k: [] for k in variants}

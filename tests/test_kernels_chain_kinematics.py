@@ -260,27 +260,12 @@ def _local_second(geom, act):
 @pytest.mark.parametrize("name", sorted(GEOMETRIES))
 @pytest.mark.parametrize("n", SIZES)
 def test_second_derivatives_match_local_second(name, n):
-    """Exact and differenced (same step) both agree with local_second to its accuracy."""
+    """The exact derivatives agree with local_second's central differences to their accuracy."""
     geom = GEOMETRIES[name]
     rng = np.random.default_rng(500 + n)
     h = FD_STEP * (geom.actuator_max - geom.actuator_min)
     for _ in range(2):
         act = _random_act(geom, n, rng, margin=2 * h)
         theta, want = _local_second(geom, act)
-        exact = chain_second(geom, act, theta)
-        differenced = chain_second(geom, act, theta, h)
-        assert exact is not None and differenced is not None
-        for e, d, w in zip(exact, differenced, want, strict=True):
+        for e, w in zip(chain_second(geom, act, theta), want, strict=True):
             _assert_close(e, w, 2e-9)
-            _assert_close(d, w, 2e-9)
-
-
-def test_differenced_second_derivatives_return_none_where_a_shift_cannot_be_solved(geom):
-    act = np.array([[580.0, 580.0, 580.0], [500.0, 600.0, 560.0]])
-    theta = chain_fk(geom, act).angles
-    assert chain_second(geom, act, theta, 1.0) is not None
-    assert chain_second(geom, act, theta, 560.0) is None  # 500 - 560 < 0
-    with pytest.raises(AssemblyError):  # what local_second meets there
-        forward(geom, act - [560.0, 0.0, 0.0], theta)
-    with pytest.raises(ValueError, match="h"):
-        chain_second(geom, act, theta, 0.0)

@@ -111,13 +111,3 @@ def second(
     middle: np.ndarray,
     offset: np.ndarray,
 ) -> int: ...
-def second_differenced(
-    p: np.ndarray,
-    lengths: np.ndarray,
-    theta: np.ndarray,
-    h: float,
-    top: np.ndarray,
-    omega: np.ndarray,
-    middle: np.ndarray,
-    offset: np.ndarray,
-) -> int: ...

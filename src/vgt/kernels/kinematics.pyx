@@ -621,53 +621,6 @@ cdef bint _module_second(const double* p, const double* lengths, const double* t
     return True
 
 
-cdef bint _module_shifted_first(const double* p, const double* lengths, const double* theta,
-                                double h, int a, double* dtop, double* omega, double* dg,
-                                double* dh) noexcept nogil:
-    """:func:`_module_first` at ``lengths + h e_a``, Newton from ``theta``; False if unsolved."""
-    cdef double shifted[3]
-    cdef double angles[3]
-    cdef ModuleFirst w
-    cdef int k
-    for k in range(3):
-        shifted[k] = lengths[k] + h if k == a else lengths[k]
-        angles[k] = theta[k]
-    if (_assembly_status(shifted) != 0 or not _newton(p, shifted, angles, 40)
-            or not _on_branch(angles, HALF_PI)):
-        return False
-    return _module_first(p, shifted, angles, &w, dtop, omega, dg, dh)
-
-
-cdef bint _module_second_fd(const double* p, const double* lengths, const double* theta,
-                            double h, double* d2top, double* domega, double* d2g,
-                            double* d2h) noexcept nogil:
-    """Central differences (step ``h``) of the module Jacobians, layouts as :func:`_module_second`.
-
-    Each shifted module is re-solved by Newton (40 steps) from ``theta`` on
-    the assembly branch; False if one cannot be.
-    """
-    cdef double plus[72]  # dtop (9), omega (9), dg (27), dh (27)
-    cdef double minus[72]
-    cdef int a, c, b, m
-    for a in range(3):
-        if not _module_shifted_first(p, lengths, theta, h, a, plus, &plus[9], &plus[18],
-                                     &plus[45]):
-            return False
-        if not _module_shifted_first(p, lengths, theta, -h, a, minus, &minus[9], &minus[18],
-                                     &minus[45]):
-            return False
-        for c in range(3):
-            for b in range(3):
-                d2top[9 * a + 3 * c + b] = (plus[3 * c + b] - minus[3 * c + b]) / (2 * h)
-                domega[9 * a + 3 * c + b] = (plus[9 + 3 * c + b] - minus[9 + 3 * c + b]) / (2 * h)
-                for m in range(3):
-                    d2g[27 * a + 9 * m + 3 * c + b] = (
-                        plus[18 + 9 * m + 3 * c + b] - minus[18 + 9 * m + 3 * c + b]) / (2 * h)
-                    d2h[27 * a + 9 * m + 3 * c + b] = (
-                        plus[45 + 9 * m + 3 * c + b] - minus[45 + 9 * m + 3 * c + b]) / (2 * h)
-    return True
-
-
 cdef inline void _fill_nan(double* x, int count) noexcept nogil:
     cdef int k
     for k in range(count):
@@ -1427,46 +1380,4 @@ def second(const double[::1] p, const double[:, ::1] lengths, const double[:, ::
                                       &omega[i, 0, 0, 0], &middle[i, 0, 0, 0, 0],
                                       &offset[i, 0, 0, 0, 0]) and first < 0:
                 first = i
-    return first
-
-
-def second_differenced(const double[::1] p, const double[:, ::1] lengths,
-                       const double[:, ::1] theta, double h, double[:, :, :, ::1] top,
-                       double[:, :, :, ::1] omega, double[:, :, :, :, ::1] middle,
-                       double[:, :, :, :, ::1] offset):
-    """:func:`second` by central differences of :func:`derivatives` with step ``h``.
-
-    Each shifted module ``lengths +- h e_a`` is re-solved by Newton (40 steps)
-    from ``theta`` and accepted only on the assembly branch.
-
-    Parameters
-    ----------
-    p : array, shape (PARAM_SIZE,)
-    lengths, theta : array, shape (b, 3)
-    h : float
-        The step (length units, > 0).
-    top, omega, middle, offset
-        Outputs, as :func:`second`.
-
-    Returns
-    -------
-    int
-        Index of the first row with a shifted module that could not be
-        re-solved (the outputs of that row and later rows are not written), or -1.
-    """
-    cdef Py_ssize_t b = lengths.shape[0], i, first = -1
-    _check_p(p)
-    if not h > 0:
-        raise ValueError(f"h: expected a step > 0, got {h}")
-    for name, got in (("theta", theta.shape[0]), ("top", top.shape[0]),
-                      ("omega", omega.shape[0]), ("middle", middle.shape[0]),
-                      ("offset", offset.shape[0])):
-        _check(name, got, b)
-    with nogil:
-        for i in range(b):
-            if not _module_second_fd(&p[0], &lengths[i, 0], &theta[i, 0], h, &top[i, 0, 0, 0],
-                                     &omega[i, 0, 0, 0], &middle[i, 0, 0, 0, 0],
-                                     &offset[i, 0, 0, 0, 0]):
-                first = i
-                break
     return first

@@ -10,9 +10,9 @@ configuration ``(n, 3)`` at a time:
   :class:`~vgt.errors.AssemblyError`);
 - :func:`chain_derivatives`: :func:`vgt.module.pose_derivatives` of every module;
 - :func:`chain_second`: the module second derivatives that the structured
-  SQP's iteration takes (``vgt.kernels.chain_point.point_second``), exact, or by
-  the central differences of the tests' numpy ``ChainModel.local_second``
-  (tests/support/chain_model_oracle.py).
+  SQP's iteration takes (``vgt.kernels.chain_point.point_second``), exact (the
+  tests' numpy ``ChainModel.local_second``, tests/support/chain_model_oracle.py,
+  takes them by central differences).
 
 The exact second derivatives differentiate the first-order formulas of
 ``vgt.module.derivatives`` once more (``,a`` is ``d / dl_a``, the
@@ -173,23 +173,19 @@ def chain_derivatives(
 
 
 def chain_second(
-    geom: ModuleGeometry, act: ArrayLike, theta: ArrayLike, h: float | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Every module's second pose derivatives w.r.t. its actuators, local frames, compiled.
+    geom: ModuleGeometry, act: ArrayLike, theta: ArrayLike
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every module's exact second pose derivatives w.r.t. its actuators, local frames, compiled.
 
     The quantities of ``vgt.kernels.chain_point.point_second`` (the tests' numpy
-    ``ChainModel.local_second``: its return values and the ``d2g``, ``d2h`` it
-    stores), in its axis layout.
+    ``ChainModel.local_second`` takes them by central differences: its return
+    values and the ``d2g``, ``d2h`` it stores), in its axis layout.
 
     Parameters
     ----------
     geom : ModuleGeometry
     act, theta : array, shape (n, 3)
         Actuator lengths and the matching face angles (rad).
-    h : float, optional
-        None (default): exact derivatives. A step ``h > 0`` (length units):
-        central differences of the analytic module Jacobians, each shifted
-        module re-solved by Newton from ``theta``, as ``local_second``.
 
     Returns
     -------
@@ -197,27 +193,17 @@ def chain_second(
         ``d^2 Ot_i / dl_a dl_b`` and ``d omega_b / dl_a``, indexed ``(i, a, coord, b)``.
     d2g, d2h : array, shape (n, 3, 3, 3, 3)
         ``d^2 G_m / dl_a dl_b`` and ``d^2 H_m / dl_a dl_b``, ``(i, a, node, coord, b)``.
-    None
-        With ``h``, if a shifted module cannot be re-solved on the assembly
-        branch (use ``local_second`` then). Exact derivatives are NaN for a
-        degenerate module instead.
+        NaN for a module whose closure Jacobian or middle plane is degenerate.
 
     Raises
     ------
     InputError
-        For arrays of the wrong shape, or a step ``h`` that is not > 0.
+        For arrays of the wrong shape.
     """
-    if h is not None and not h > 0:
-        raise InputError("h", h, "expected a step > 0 or None")
     lengths = _chain_array(act, "act")
     angles = _matching_angles(theta, lengths, "theta")
     n = lengths.shape[0]
     d2top, domega = np.empty((n, 3, 3, 3)), np.empty((n, 3, 3, 3))
     d2g, d2h = np.empty((n, 3, 3, 3, 3)), np.empty((n, 3, 3, 3, 3))
-    if h is None:
-        _k.second(geom.packed, lengths, angles, d2top, domega, d2g, d2h)
-    elif (
-        _k.second_differenced(geom.packed, lengths, angles, float(h), d2top, domega, d2g, d2h) >= 0
-    ):
-        return None
+    _k.second(geom.packed, lengths, angles, d2top, domega, d2g, d2h)
     return d2top, domega, d2g, d2h

@@ -48,10 +48,8 @@ def module_second(
     """
     from .chain_kernels import chain_second
 
-    second = chain_second(geom, actuators, angles)
-    if second is None:  # only with a finite-difference step, never asked for here
-        raise RuntimeError("chain_second gave no exact second derivatives")
-    return second[0], second[1]
+    d2top, domega, _, _ = chain_second(geom, actuators, angles)
+    return d2top, domega
 
 
 def force_jacobian(
