@@ -11,10 +11,10 @@ import vgt
 from vgt.chain import chain_fk
 from vgt.errors import InputError
 from vgt.jacobians import joint_jacobians, truss_point_jacobians
-from vgt.motion import margin_jacobian
-from vgt.motion.margin_jacobian import margins_and_gradients
 from vgt.truss import world_joints
 
+from tests.support import margin_oracle
+from tests.support.margin_oracle import margins_and_gradients
 from tests.support.numerics import central_diff
 from tests.support.physical_oracle import oracle_segments, segment_sdf_bruteforce
 
@@ -79,7 +79,7 @@ def test_batched_margins_match_the_truss_oracle(rng, monkeypatch):
         assert np.allclose(m[i], _oracle_margins(scene, qi), atol=1e-6)
         fd = central_diff(lambda x: _oracle_margins(scene, x.reshape(-1, 3)), qi.ravel(), 1e-4)
         assert np.allclose(g[i], fd, atol=1e-5 * max(1.0, np.abs(fd).max()))
-    monkeypatch.setattr(margin_jacobian, "_BATCH_ELEMENTS", 1)  # one configuration per chunk
+    monkeypatch.setattr(margin_oracle, "_BATCH_ELEMENTS", 1)  # one configuration per chunk
     m1, g1 = margins_and_gradients(scene, q)
     assert np.array_equal(m1, m) and np.array_equal(g1, g)
 

@@ -310,8 +310,9 @@ def test_batched_margin_jacobians_equal_the_oracle_differences_and_the_model():
     """``capped_margin_jacobians``: the values of the oracle below the cap (the cap above),
     the gradients by central differences of the numpy margins, and the per-sample chain
     model's rows (the former Python Jacobian, one model call a sample)."""
-    from vgt.motion.margin_jacobian import margins_and_gradients
     from vgt.planning.physical.compiled_model import chain_model
+
+    from tests.support.margin_oracle import margins_and_gradients
 
     scene, start, goal = chain_case(5, 3)
     model = chain_model(scene)

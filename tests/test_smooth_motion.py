@@ -16,13 +16,13 @@ import vgt
 from vgt.errors import AssemblyError
 from vgt.motion import margin
 from vgt.motion.clearance import certify_segment
-from vgt.motion.margin_jacobian import margins_and_gradients
 from vgt.motion.path_timing import time_path
 from vgt.motion.smooth import smooth_motion
 from vgt.motion.spline import ActuatorSpline
 from vgt.motion.timing import time_optimal_duration
 from vgt.truss import truss_members
 
+from tests.support.margin_oracle import margins_and_gradients
 from tests.support.motion_scenes import GOAL, bump, detour_scene
 from tests.support.physical_oracle import segment_sdf_bruteforce
 from tests.support.truss_oracle import solve_truss_chain
