@@ -37,7 +37,7 @@ from .chain import ChainPose, chain_fk
 from .errors import InputError
 from .geometry import ModuleGeometry
 from .module import cross3, pose_derivatives
-from .truss import member_table, world_joints
+from .truss import joint_levels, member_table, world_joints
 
 __all__ = [
     "JointJacobians",
@@ -264,30 +264,23 @@ def _frame_rates(geom: ModuleGeometry, act: np.ndarray, pose: ChainPose) -> list
 
 
 @lru_cache(maxsize=64)
-def _structure(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``level`` and ``local`` of every joint (``vgt.kernels.chain_terms``), then the nodes'.
+def _node_levels(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``level`` and ``local`` of the nodes, as :func:`vgt.truss.joint_levels` of the joints.
 
-    A joint is carried rigidly by the modules ``j < level`` and moved through
-    its face angles by module ``local`` (-1: none); node ``O_i`` (0-based ``i``)
-    by the modules ``j <= i`` and no face angle. The nodes' arrays are padded to
-    the joints' count (the kernel's shapes); only their first ``n`` entries are read.
+    Node ``O_i`` (0-based ``i``) is carried by the modules ``j <= i``, through no face
+    angle. Padded to the joints' count (the kernel's shapes): only the first ``n`` are read.
     """
-    level = np.concatenate(
-        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    local = np.concatenate(
-        [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    node_level = np.zeros(9 * n + 3, dtype=np.int64)
-    node_level[:n] = np.arange(1, n + 1)
-    no_local = np.full(9 * n + 3, -1, dtype=np.int64)
-    return level.astype(np.int64), local.astype(np.int64), node_level, no_local
+    level = np.zeros(9 * n + 3, dtype=np.int64)
+    level[:n] = np.arange(1, n + 1)
+    local = np.full(9 * n + 3, -1, dtype=np.int64)
+    level.flags.writeable = local.flags.writeable = False
+    return level, local
 
 
 def _point_jacobians(one: _Rates, rows: np.ndarray) -> np.ndarray:
     """Jacobians (r, 3, 3n) of the joints ``rows`` (r,) of one configuration."""
     points, nodes, parent, w_pos, w_rot, dg, dh = one
-    level, local = _structure(nodes.shape[0])[:2]
+    level, local = joint_levels(nodes.shape[0])
     return kernels.chain_terms.point_jacobians(
         points, rows, nodes, parent, w_pos, w_rot, dg, dh, level, local
     )
@@ -297,7 +290,7 @@ def _node_jacobians(one: _Rates) -> np.ndarray:
     """Jacobians (n, 3, 3n) of the nodes ``O_1..O_n`` of one configuration."""
     points, nodes, parent, w_pos, w_rot, dg, dh = one
     n = nodes.shape[0]
-    node_level, no_local = _structure(n)[2:]
+    node_level, no_local = _node_levels(n)
     padded = np.zeros_like(points)
     padded[:n] = nodes
     rows = np.arange(n, dtype=np.int64)

@@ -39,6 +39,7 @@ __all__ = [
     "MemberTable",
     "Members",
     "joint_count",
+    "joint_levels",
     "member_table",
     "members_self_clearance",
     "self_clearance",
@@ -91,6 +92,21 @@ class MemberTable:
 def joint_count(n: int) -> int:
     """Number of joints ``9 n + 3`` of an ``n``-module chain."""
     return 9 * n + 3
+
+
+@lru_cache(maxsize=64)
+def joint_levels(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """How the modules move each joint of :func:`world_joints` (cached, read-only).
+
+    Returns ``(level, local)``, int64 of shape (9 n + 3,): modules ``j < level``
+    carry the joint rigidly, and module ``local`` (-1: none) moves it through its
+    own face angles (the middle joints ``G`` and ``H`` of that module).
+    """
+    own = np.repeat(np.arange(n), 3)
+    level = np.concatenate([np.repeat(np.arange(n + 1), 3), own, own]).astype(np.int64)
+    local = np.concatenate([np.full(3 * (n + 1), -1), own, own]).astype(np.int64)
+    level.flags.writeable = local.flags.writeable = False
+    return level, local
 
 
 def _vertex(t: int, a: int) -> int:

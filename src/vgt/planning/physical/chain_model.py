@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ...obstacles import Box, Capsule, Sphere
-from ...truss import member_table
+from ...truss import joint_levels, member_table
 
 __all__ = ["ChainPoint", "chain_structure", "obstacle_bounding_spheres"]
 
@@ -46,9 +46,8 @@ def chain_structure(n: int, with_offset: bool) -> tuple[np.ndarray, ...]:
 
     Returns ``(member_index (m, 2), member_module (m,), level (9n+3,), local
     (9n+3,))``, all int64 and C-contiguous: the moving members' joint indices
-    and modules (:func:`vgt.truss.member_table`), and per joint ``level``
-    (modules ``j < level`` carry the joint rigidly) and ``local`` (the module
-    whose own actuators move it through its face angles, -1: none). Cached:
+    and modules (:func:`vgt.truss.member_table`), and per joint ``level`` and ``local``
+    (:func:`vgt.truss.joint_levels`). Cached:
     the same for every scene of that length, and a model is built per plan.
     """
     table = member_table(n, with_offset)
@@ -56,13 +55,7 @@ def chain_structure(n: int, with_offset: bool) -> tuple[np.ndarray, ...]:
     c = np.ascontiguousarray
     member_index = c(np.asarray(table.ends)[moving], dtype=np.int64)
     member_module = c(np.asarray(table.module)[moving], dtype=np.int64)
-    level = np.concatenate(
-        [np.repeat(np.arange(n + 1), 3), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    local = np.concatenate(
-        [np.full(3 * (n + 1), -1), np.repeat(np.arange(n), 3), np.repeat(np.arange(n), 3)]
-    )
-    return member_index, member_module, level.astype(np.int64), local.astype(np.int64)
+    return member_index, member_module, *joint_levels(n)
 
 
 @dataclass
