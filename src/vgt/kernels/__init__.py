@@ -72,7 +72,9 @@ Modules:
 - ``vgt.kernels.self_clearance``: the arm against itself: member x member
   distances between modules two or more apart, with an exact bounding-ball
   screen (a sort and sweep over the modules), every pair within a threshold
-  and the exact least one (used by ``vgt.planning.physical.check``);
+  and the exact least one (used by ``vgt.planning.physical.check``), and the
+  servo's screened self rows (``screened_rows``, ``pair_reach``: each pair of
+  modules screened by a bound from the sub-chain between them);
 - ``vgt.kernels.servo``: the real-time servo's tick: the data of its QP
   (tip and normal tasks, bounds with the stroke's braking room, the
   dampers' right-hand sides) and the command and its status after the solve

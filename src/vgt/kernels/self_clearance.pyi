@@ -15,3 +15,33 @@ def self_minimum(
 def self_minima(
     points: np.ndarray, ends: np.ndarray, member_module: np.ndarray, radius: float
 ) -> tuple[np.ndarray, np.ndarray]: ...
+def pair_reach(
+    points: np.ndarray,
+    ends: np.ndarray,
+    member_module: np.ndarray,
+    weights: np.ndarray,
+    nodes: np.ndarray,
+    parent: np.ndarray,
+    w_pos: np.ndarray,
+    w_rot: np.ndarray,
+    dg: np.ndarray,
+    dh: np.ndarray,
+    level: np.ndarray,
+    local: np.ndarray,
+) -> np.ndarray: ...
+def screened_rows(
+    points: np.ndarray,
+    ends: np.ndarray,
+    member_module: np.ndarray,
+    radius: float,
+    floor: float,
+    weights: np.ndarray,
+    nodes: np.ndarray,
+    parent: np.ndarray,
+    w_pos: np.ndarray,
+    w_rot: np.ndarray,
+    dg: np.ndarray,
+    dh: np.ndarray,
+    level: np.ndarray,
+    local: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...

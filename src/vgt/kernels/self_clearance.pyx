@@ -20,6 +20,14 @@ half its length. Modules are swept in the order of their balls' lowest ``x``
 apart), and member pairs are measured only between modules whose balls come
 within the threshold, and only where the members' own balls do.
 
+The real-time servo's screen is :func:`screened_rows`: a pair of modules ``i``,
+``j`` is measured only within a floor plus :func:`pair_reach`'s ``W(i, j)``, a
+bound on how fast the pair's distance can change under a step of given
+per-actuator sizes, from the lever arms of the modules ``i`` to ``j`` alone (a
+distance does not change with the rigid motion the modules below both give
+the pair); it returns the pairs' rows too (``vgt.kernels.chain_terms``' joint
+rows, weighted by the envelope theorem below).
+
 Closest points of two segments as in Ericson, *Real-Time Collision Detection*
 (2005), 5.1.9. The gradient of the distance ``d`` with respect to the four end
 points follows from the envelope theorem: with ``u`` the unit vector from
@@ -30,9 +38,11 @@ the closest point on ``b`` to that on ``a`` and ``s, t`` their parameters,
 
 import numpy as np
 
-from libc.math cimport INFINITY, sqrt
+from libc.math cimport INFINITY, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc, qsort, realloc
+
+from .chain_terms cimport _add_point_row, _check_rates, _local_rate
 
 
 cdef inline double _clamp01(double x) noexcept nogil:
@@ -544,3 +554,315 @@ def self_minima(const double[:, :, ::1] points, const int64_t[:, ::1] ends,
         pair_v[i, 1] = best[1]
         prev[0], prev[1] = best[0], best[1]
     return distance, pairs
+
+
+# ------------------------------------------------------------------ the servo's screened rows
+cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                const int64_t[::1] member_module, const double[::1] weights,
+                const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                const int64_t[::1] level, const int64_t[::1] local, const Groups* g,
+                double* reach) except -1:
+    r"""``W(i, j)`` of :func:`pair_reach` for every two groups into ``reach`` (count x count).
+
+    ``W(i, j)`` bounds ``sum_c w_c |g_c|``, ``g = u^T (dP_a/dl - dP_b/dl)`` the
+    distance's row of every member pair (a in module ``i``, b in module ``j >= i + 2``;
+    ``-1`` the base battens), from the modules ``i .. j`` only:
+
+    *Rigid motions do not change a distance.* For any rigid velocity field
+    ``R(p) = v + w x p``, ``u^T (R(P_a) - R(P_b)) = u^T (w x (P_a - P_b)) = 0``
+    (``P_a - P_b`` is along ``u``), so ``|g_c| <= |dP_a/dl_c - R(P_a)| + |dP_b/dl_c -
+    R(P_b)|`` for any ``R`` chosen per column. Let ``T_kc(p) = w_pos[k, :, c] +
+    w_rot[k, :, c] x (p - nodes[k])``, the motion of module ``k``'s top frame (its
+    rigid rate: ``|T_kc(p)| <= |w_pos_kc| + |w_rot_kc| |p - nodes[k]|``). A joint of
+    level ``> k`` moves with column ``c`` of module ``k`` by ``T_kc``, a joint of
+    module ``k``'s own middle (local ``k``) by its local rate ``parent[k] dg`` (or
+    ``dh``), any other joint not at all; a closest point moves as the affine
+    combination of its member's end joints.
+
+    - ``k < i``: both members are carried by ``k``: ``R = T_kc`` leaves 0.
+    - ``i < k < j``: ``a`` does not move, ``b`` moves by ``T_kc``: ``R = 0`` leaves
+      ``|T_kc(P_b)|``, ``R = T_kc`` leaves ``|T_kc(P_a)|``; the lesser lever arm,
+      ``|w_pos_kc| + |w_rot_kc| min(rho_k(i), rho_k(j))`` with ``rho_k(X)`` the
+      distance from ``nodes[k]`` to the far side of group ``X``'s bounding ball.
+    - ``k = i`` (``a``'s module): ``b`` moves by ``T_ic``: ``R = T_ic`` leaves
+      ``alpha_ic``, the most a joint of module ``i`` moves relative to its top
+      (``loc_ic + |w_pos_ic| + |w_rot_ic| own_i``: ``loc`` the largest local rate,
+      ``own`` the farthest joint of level ``<= i`` from ``nodes[i]``; the top joints
+      add nothing); ``R = 0`` leaves ``beta_ic + |w_pos_ic| + |w_rot_ic| rho_i(j)``,
+      ``beta_ic = max(loc_ic, |w_pos_ic| + |w_rot_ic| top_i)`` the most a joint of
+      module ``i`` moves (``top`` the farthest top joint). The lesser of the two.
+    - ``k = j`` (``b``'s module): ``a`` does not move: ``R = 0`` leaves ``beta_jc``,
+      ``R = T_jc`` leaves ``alpha_jc + |w_pos_jc| + |w_rot_jc| rho_j(i)``; the lesser.
+    - ``k > j``: neither member moves.
+
+    ``W(i, j)`` is the sum over those columns of ``w_c`` times the bound; 0 for groups
+    less than two apart. Exact first-order bounds at this configuration (no horizon).
+    """
+    cdef Py_ssize_t n = nodes.shape[0], count = g.count, k, c, e, q, slot, gi, gj, i, j
+    cdef int64_t p
+    cdef double wl[9]
+    cdef double lever, dx, s, wsum, lo
+    cdef double* vn = <double*>malloc((3 * n + 1) * sizeof(double))
+    cdef double* wn = <double*>malloc((3 * n + 1) * sizeof(double))
+    cdef double* alpha = <double*>malloc((3 * n + 1) * sizeof(double))
+    cdef double* beta = <double*>malloc((3 * n + 1) * sizeof(double))
+    cdef double* rho = <double*>malloc((n * count + 1) * sizeof(double))
+    cdef double own, top
+    cdef double loc[3]
+    if vn == NULL or wn == NULL or alpha == NULL or beta == NULL or rho == NULL:
+        free(vn)
+        free(wn)
+        free(alpha)
+        free(beta)
+        free(rho)
+        raise MemoryError()
+    try:
+        for k in range(n):
+            own = 0.0
+            top = 0.0
+            for c in range(3):
+                loc[c] = 0.0
+                vn[3 * k + c] = sqrt(w_pos[k, 0, c] * w_pos[k, 0, c] + w_pos[k, 1, c]
+                                     * w_pos[k, 1, c] + w_pos[k, 2, c] * w_pos[k, 2, c])
+                wn[3 * k + c] = sqrt(w_rot[k, 0, c] * w_rot[k, 0, c] + w_rot[k, 1, c]
+                                     * w_rot[k, 1, c] + w_rot[k, 2, c] * w_rot[k, 2, c])
+            slot = k + 1
+            for q in range(g.start[slot], g.start[slot + 1]):
+                e = g.member[q]
+                for i in range(2):
+                    p = ends[e, i]
+                    lever = 0.0
+                    for c in range(3):
+                        dx = points[p, c] - nodes[k, c]
+                        lever += dx * dx
+                    lever = sqrt(lever)
+                    if level[p] > k:
+                        top = fmax(top, lever)
+                        continue
+                    own = fmax(own, lever)
+                    if local[p] == k:
+                        _local_rate(p, k, n, parent, dg, dh, wl)
+                        for c in range(3):
+                            loc[c] = fmax(loc[c], sqrt(wl[c] * wl[c] + wl[3 + c] * wl[3 + c]
+                                                       + wl[6 + c] * wl[6 + c]))
+            for c in range(3):
+                alpha[3 * k + c] = loc[c] + vn[3 * k + c] + wn[3 * k + c] * own
+                beta[3 * k + c] = fmax(loc[c], vn[3 * k + c] + wn[3 * k + c] * top)
+            for slot in range(count):
+                s = 0.0
+                for c in range(3):
+                    dx = g.ball[4 * slot + c] - nodes[k, c]
+                    s += dx * dx
+                rho[k * count + slot] = sqrt(s) + g.ball[4 * slot + 3]
+        for gi in range(count):
+            reach[gi * count + gi] = 0.0
+            for gj in range(gi + 1, count):
+                i = g.module[gi]
+                j = g.module[gj]
+                wsum = 0.0
+                if j - i >= 2:
+                    if i >= 0:
+                        for c in range(3):
+                            wsum += weights[3 * i + c] * fmin(
+                                alpha[3 * i + c], beta[3 * i + c] + vn[3 * i + c]
+                                + wn[3 * i + c] * rho[i * count + gj])
+                    for k in range(i + 1, j):
+                        lo = fmin(rho[k * count + gi], rho[k * count + gj])
+                        for c in range(3):
+                            wsum += weights[3 * k + c] * (vn[3 * k + c] + wn[3 * k + c] * lo)
+                    for c in range(3):
+                        wsum += weights[3 * j + c] * fmin(
+                            beta[3 * j + c], alpha[3 * j + c] + vn[3 * j + c]
+                            + wn[3 * j + c] * rho[j * count + gi])
+                reach[gi * count + gj] = wsum
+                reach[gj * count + gi] = wsum
+    finally:
+        free(vn)
+        free(wn)
+        free(alpha)
+        free(beta)
+        free(rho)
+    return 0
+
+
+cdef int _check_reach_inputs(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                             const int64_t[::1] member_module, const double[::1] weights,
+                             const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                             const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                             const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                             const int64_t[::1] level, const int64_t[::1] local) except -1:
+    cdef Py_ssize_t n = _check_rates(points, nodes, parent, w_pos, w_rot, dg, dh, level, local)
+    cdef Py_ssize_t e
+    _check_inputs(points, ends, member_module)
+    if weights.shape[0] != 3 * n:
+        raise ValueError(f"weights: expected {3 * n} entries, got {weights.shape[0]}")
+    for e in range(member_module.shape[0]):
+        if member_module[e] >= n:
+            raise ValueError(f"member_module: entry {e} is {member_module[e]}, "
+                             f"expected < {n} (the modules)")
+    for e in range(3 * n):
+        if not weights[e] >= 0.0:
+            raise ValueError(f"weights: entry {e} is {weights[e]}, expected >= 0")
+    return 0
+
+
+def pair_reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
+               const int64_t[::1] member_module, const double[::1] weights,
+               const double[:, ::1] nodes, const double[:, :, ::1] parent,
+               const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+               const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+               const int64_t[::1] level, const int64_t[::1] local):
+    r"""``W(i, j) >= sum_c weights_c |g_c|`` for the row ``g`` (3n,) of every self pair.
+
+    ``g`` is the distance's rate ``u^T (dP_a/dl - dP_b/dl)`` of a member ``a`` of
+    module ``i`` and ``b`` of module ``j`` (``|i - j| >= 2``, ``-1`` the base battens):
+    only the columns of the modules from ``i`` to ``j`` count (a distance does not
+    change with the motion of the modules below both), each at the lever arm of that
+    sub-chain (``_reach`` derives it). With ``weights = |dl| + a`` it bounds
+    ``-g . dl + a |g|_1``: the servo leaves such a pair out of its QP wherever its
+    rate ``rho gap`` is at least ``W`` (``vgt.kernels.servo.tick_problem``).
+
+    Parameters
+    ----------
+    points : array, shape (J, 3)
+        World joints (``vgt.truss.world_joints``; ``J = 9 n + 3``).
+    ends, member_module : arrays of int64, shapes (m, 2), (m,)
+        As :func:`self_pairs` (modules ``-1 .. n - 1``).
+    weights : array, shape (3 n,)
+        A weight per actuator (>= 0; length unit per tick for a rate).
+    nodes, parent, w_pos, w_rot, dg, dh, level, local
+        The point's module frames and rates, as ``vgt.kernels.chain_terms.point_jacobians``.
+
+    Returns
+    -------
+    reach : array, shape (n + 1, n + 1)
+        ``W`` by group (row and column ``k + 1`` for module ``k``, 0 the base battens);
+        symmetric, 0 for groups less than two apart. Units of ``weights`` times length
+        per length.
+    """
+    cdef Groups g
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    _check_reach_inputs(points, ends, member_module, weights, nodes, parent, w_pos, w_rot,
+                        dg, dh, level, local)
+    cdef double[:, ::1] out_v
+    try:
+        _groups(points, ends, member_module, &g)
+        out = np.empty((g.count, g.count))
+        out_v = out
+        _reach(points, ends, member_module, weights, nodes, parent, w_pos, w_rot, dg, dh,
+               level, local, &g, &out_v[0, 0])
+        return out
+    finally:
+        _free(&g)
+
+
+def screened_rows(const double[:, ::1] points, const int64_t[:, ::1] ends,
+                  const int64_t[::1] member_module, double radius, double floor,
+                  const double[::1] weights, const double[:, ::1] nodes,
+                  const double[:, :, ::1] parent, const double[:, :, ::1] w_pos,
+                  const double[:, :, ::1] w_rot, const double[:, :, :, ::1] dg,
+                  const double[:, :, :, ::1] dh, const int64_t[::1] level,
+                  const int64_t[::1] local):
+    r"""The self pairs within ``floor + W(i, j)`` (:func:`pair_reach`) and their rows.
+
+    The servo's screen: a pair of modules ``i``, ``j`` is measured where its surface
+    distance is at most ``floor + W(i, j)``; with ``weights = 0`` every pair within
+    ``floor`` (:func:`self_pairs`' ``within``). Groups are taken in the order of their
+    modules (base battens first), members in their order within a module.
+
+    Parameters
+    ----------
+    points, ends, member_module, weights, nodes, parent, w_pos, w_rot, dg, dh, level, local
+        As :func:`pair_reach`.
+    radius : float
+        The members' radius (length unit).
+    floor : float
+        The surface distance measured at least (length unit).
+
+    Returns
+    -------
+    pairs : array of int64, shape (r, 2)
+        Members ``a < b`` of each pair.
+    distance : array, shape (r,)
+        Surface distance.
+    rows : array, shape (r, 3 n)
+        The rate of each distance: ``u^T ((1 - s) J_a0 + s J_a1 - (1 - t) J_b0 - t J_b1)``
+        with the closest points' parameters ``s, t``, ``u`` the unit vector from ``b``'s
+        to ``a``'s and ``J`` the end joints' Jacobians (the envelope theorem).
+    """
+    cdef Groups g
+    cdef Found f
+    cdef Py_ssize_t best[2]
+    cdef Py_ssize_t gi, gj, k, r, count, n
+    cdef double within
+    cdef double* reach = NULL
+    _check_reach_inputs(points, ends, member_module, weights, nodes, parent, w_pos, w_rot,
+                        dg, dh, level, local)
+    n = nodes.shape[0]
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+    f.count = f.size = 0
+    f.pair = NULL
+    f.value = f.unit = NULL
+    try:
+        _groups(points, ends, member_module, &g)
+        count = g.count
+        reach = <double*>malloc((count * count + 1) * sizeof(double))
+        if reach == NULL:
+            raise MemoryError()
+        _reach(points, ends, member_module, weights, nodes, parent, w_pos, w_rot, dg, dh,
+               level, local, &g, reach)
+        for gi in range(count):
+            for gj in range(gi + 2, count):
+                within = floor + reach[gi * count + gj]
+                if _ball_gap(&g.ball[4 * gi], &g.ball[4 * gj]) - 2.0 * radius > within:
+                    continue
+                _module_pair(points, ends, &g, gi, gj, radius, within, &f, best)
+        r = f.count
+        pairs, distance = np.empty((r, 2), dtype=np.int64), np.empty(r)
+        rows = np.zeros((r, 3 * n))
+        for k in range(r):
+            pairs[k, 0] = f.pair[2 * k]
+            pairs[k, 1] = f.pair[2 * k + 1]
+            distance[k] = f.value[3 * k]
+        _fill_rows(points, ends, &f, nodes, parent, w_pos, w_rot, dg, dh, level, local, rows)
+        return pairs, distance, rows
+    finally:
+        _free(&g)
+        free(reach)
+        free(f.pair)
+        free(f.value)
+        free(f.unit)
+
+
+cdef void _fill_rows(const double[:, ::1] points, const int64_t[:, ::1] ends, const Found* f,
+                     const double[:, ::1] nodes, const double[:, :, ::1] parent,
+                     const double[:, :, ::1] w_pos, const double[:, :, ::1] w_rot,
+                     const double[:, :, :, ::1] dg, const double[:, :, :, ::1] dh,
+                     const int64_t[::1] level, const int64_t[::1] local,
+                     double[:, ::1] rows) noexcept:
+    """Each found pair's row (the end joints' rows weighted by the envelope theorem)."""
+    cdef Py_ssize_t k, c, e, side
+    cdef int64_t joint
+    cdef double grad[3]
+    cdef double share
+    for k in range(f.count):
+        for side in range(2):
+            e = f.pair[2 * k + side]
+            for c in range(2):
+                joint = ends[e, c]
+                # a's end 0, 1: (1 - s) u, s u; b's: -(1 - t) u, -t u
+                share = f.value[3 * k + 1 + side]
+                share = (1.0 - share) if c == 0 else share
+                if side == 1:
+                    share = -share
+                grad[0] = share * f.unit[3 * k]
+                grad[1] = share * f.unit[3 * k + 1]
+                grad[2] = share * f.unit[3 * k + 2]
+                _add_point_row(&rows[k, 0], &points[joint, 0], grad, joint, nodes, parent,
+                               w_pos, w_rot, dg, dh, level, local)

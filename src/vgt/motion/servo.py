@@ -71,11 +71,19 @@ all the same is solved again with those losses asked at once (up to
 
 The rows come from two clearance sources (``Servo._clearance_rows``): the
 member x obstacle pairs, and the arm against itself, the member x member
-pairs of modules two or more apart (``vgt.kernels.self_clearance.self_pairs``,
-the base battens counting as module 0) within twice the screen of
-``[planner] self_clearance`` plus the buffer, with the same damper. A self
+pairs of modules two or more apart (the base battens counting as module 0),
+with the same damper above ``[planner] self_clearance`` plus the buffer. A self
 pair's row is its unit vector times the difference of the Jacobians of its
-two closest points, each interpolated between its member's end joints.
+two closest points, each interpolated between its member's end joints. Its
+screen is its own (``vgt.kernels.self_clearance.screened_rows``): a self
+pair's distance does not change with the modules below both its members, so
+the pair of modules ``i``, ``j`` is measured only within ``W(i, j) / rho`` of
+the floor, ``W`` a bound on ``sum_c w_c |g_c|`` from the lever arms of the
+modules ``i`` to ``j`` alone (``vgt.kernels.self_clearance.pair_reach``) with
+``w_c = max(|dl_prev_c| + a, v)``. Farther, its row holds for every step
+within the acceleration bound and for every step within the speed cap ``v``
+(the emergency step's bound): the commands are those of a servo that
+measured every self pair (``Servo._self_rows``).
 With ``[loads] actuator_force_max`` the force-limit rows
 ``|f + (df/dl) dl| <= f_max`` follow them, with the same damper in force
 units (``Servo._force_rows``, :mod:`vgt.motion.servo_forces`); a start that
@@ -314,6 +322,10 @@ class Servo:
         or not clear.
     """
 
+    #: Measure only the self pairs whose rows can bind (:meth:`_self_rows`); False: every
+    #: self pair, each tick (the tests compare the two).
+    _screen_self_pairs: bool = True
+
     def __init__(
         self,
         scene: Scene,
@@ -347,6 +359,7 @@ class Servo:
         self._self_module = np.ascontiguousarray(table.module, dtype=np.int64)
         self._radius = float(scene.planner.member_radius)
         self._has_self = n >= 2  # the base plate and module 2 are two apart
+        self._no_weights = np.zeros(3 * n)
         par = np.zeros(ks.PAR_SIZE)
         par[ks.PAR_GAIN] = min(1.0, opts.gain / rate)
         par[ks.PAR_NORMAL_GAIN] = min(1.0, opts.normal_gain / rate)
@@ -383,7 +396,6 @@ class Servo:
         self._j1 = ks.rate_bound(first.tip_jacobian, first.omega, g.batten)
         self._screen = ks.screen_distance(0.0, 0.0, self.max_change, self._j1, opts.xi)
         self._pt = self._evaluate(self._l)
-        self._pt_screen = self._last_screen  # the screen self._pt was measured with
         self._last_from: tuple | None = None  # step_from's last (x, within, point)
         self._loss = np.zeros(len(self._pt.pairs))
         if len(self._pt.clearance) and self._pt.clearance.min() < self.required:
@@ -449,10 +461,6 @@ class Servo:
             return rows, gap
         return np.vstack([rows, own_rows]), np.concatenate([gap, own_gap])
 
-    def _self_pairs(self, pt, within: float):
-        """``vgt.kernels.self_clearance.self_pairs`` at ``pt``: pairs within ``within``."""
-        return kself.self_pairs(pt.points, self._self_ends, self._self_module, self._radius, within)
-
     def _self_minimum(self, pt) -> float:
         """The least self-clearance at ``pt`` (``inf`` for a single module)."""
         if not self._has_self:
@@ -461,35 +469,45 @@ class Servo:
             kself.self_minimum(pt.points, self._self_ends, self._self_module, self._radius)[0]
         )
 
-    def _self_rows(self, pt) -> tuple[np.ndarray, np.ndarray]:
+    def _self_rows(self, pt, within: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Damper rows of the self pairs of ``pt`` (the last command's point) near the floor.
 
-        Pairs within twice the screen of the self floor are measured.
+        A tick (``within`` None) measures the pairs whose rows can bind in its QP
+        (``vgt.kernels.self_clearance.screened_rows``): the pair of modules ``i``, ``j``
+        whose gap is at most ``W(i, j) / rho(S)``, ``W`` the bound of
+        ``vgt.kernels.self_clearance.pair_reach`` on ``sum_c w_c |g_c|`` with
+        ``w_c = max(|dl_prev_c| + a, v)`` (``v`` the speed cap, ``rho(S)`` the tick's
+        braking share, ``vgt.kernels.servo.braking_share``). Farther, its row holds for
+        every step within the acceleration bound (``-g . dl_prev + a |g|_1 <= W <= rho
+        gap``: ``tick_problem`` leaves it out, at every pace) and for every step within the
+        speed cap (the emergency step's bound), so the commands are those of a servo that
+        measured every pair. With ``within`` (:meth:`step_from`) the pairs within twice
+        ``within`` of the self floor are measured instead.
 
         A pair's distance ``d`` between its closest points ``P_a(s)`` and
         ``P_b(t)`` (unit vector ``u`` from ``P_b`` to ``P_a``) changes at
         ``u^T (J_a(s) - J_b(t)) dl``, ``J_a(s) = (1 - s) J_a0 + s J_a1`` from
         the Jacobians of the member end joints (the envelope theorem: the
-        closest points' own motion along the segments does not count). Both
-        members move, so a pair closes at most twice as fast as a member
-        approaches a fixed obstacle: twice the screen.
+        closest points' own motion along the segments does not count).
         """
         m = 3 * self.n
         if not self._has_self:
             return np.empty((0, m)), np.empty(0)
-        within = self.self_stop_at + 2.0 * self._pt_screen
-        pairs, dist, st, unit = self._self_pairs(pt, within)
-        if not len(dist):
-            return np.empty((0, m)), np.empty(0)
-        ends = self._self_ends
-        ja0, ja1 = ends[pairs[:, 0], 0], ends[pairs[:, 0], 1]
-        jb0, jb1 = ends[pairs[:, 1], 0], ends[pairs[:, 1], 1]
-        joints = np.unique(np.concatenate([ja0, ja1, jb0, jb1]))
-        jac = self.model.point_jacobians(pt, joints)  # (u, 3, 3n)
-        at = np.searchsorted(joints, [ja0, ja1, jb0, jb1])
-        s, t = st[:, :1, None], st[:, 1:, None]
-        diff = (1 - s) * jac[at[0]] + s * jac[at[1]] - (1 - t) * jac[at[2]] - t * jac[at[3]]
-        rows = np.einsum("rx,rxj->rj", unit, diff)
+        if within is not None:
+            weights, floor = self._no_weights, self.self_stop_at + 2.0 * within
+        elif not self._screen_self_pairs:  # every pair (the tests' reference)
+            weights, floor = self._no_weights, math.inf
+        else:
+            a, cap = self.max_change, float(self._par[ks.PAR_MAX_STEP])
+            share = ks.braking_share(min(cap, float(np.abs(self._dl).max()) + a), a,
+                                     self.options.xi)  # fmt: skip
+            weights = np.maximum(np.abs(self._dl) + a, cap) / share
+            floor = self.self_stop_at
+        _, dist, rows = kself.screened_rows(
+            pt.points, self._self_ends, self._self_module, self._radius, floor, weights,
+            pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, self.model.level,
+            self.model.local,
+        )  # fmt: skip
         return rows, dist - self.self_stop_at
 
     # ------------------------------------------------------------------ one tick
@@ -579,7 +597,6 @@ class Servo:
         else:
             status = _STATUS[code]
         self._l, self._dl, self._pt, self._target = l_new, dl, pt_new, target
-        self._pt_screen = self._last_screen
         self._ticks += 1
         clear = float(pt_new.clearance.min()) if len(pt_new.clearance) else math.inf
         return ServoCommand(
@@ -620,9 +637,9 @@ class Servo:
         else:
             pt = self.model.evaluate(x, self.stop_at, within, derivatives=True)
             self._last_from = (x, within, pt)
-        self._l, self._dl, self._pt, self._pt_screen = x.copy(), np.zeros(x.size), pt, within
+        self._l, self._dl, self._pt = x.copy(), np.zeros(x.size), pt
         self._duals = np.zeros(x.size)
-        own_rows, own_gap = self._self_rows(pt)  # as _clearance_rows, the self gaps kept apart
+        own_rows, own_gap = self._self_rows(pt, within)  # as _clearance_rows, gaps kept apart
         rows, gap = pt.clearance_jacobian, pt.clearance - self.stop_at
         if len(own_gap):
             rows, gap = np.vstack([rows, own_rows]), np.concatenate([gap, own_gap])
