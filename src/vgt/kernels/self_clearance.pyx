@@ -42,7 +42,7 @@ from libc.math cimport INFINITY, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
 from libc.stdlib cimport free, malloc, qsort, realloc
 
-from .chain_terms cimport _add_point_row, _check_rates, _local_rate
+from .chain_terms cimport _add_point_row, _check_rates
 
 
 cdef inline double _clamp01(double x) noexcept nogil:
@@ -602,21 +602,25 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
     """
     cdef Py_ssize_t n = nodes.shape[0], count = g.count, k, c, e, q, slot, gi, gj, i, j
     cdef int64_t p
-    cdef double wl[9]
-    cdef double lever, dx, s, wsum, lo
+    cdef double lever, dx, s, wsum
     cdef double* vn = <double*>malloc((3 * n + 1) * sizeof(double))
     cdef double* wn = <double*>malloc((3 * n + 1) * sizeof(double))
     cdef double* alpha = <double*>malloc((3 * n + 1) * sizeof(double))
     cdef double* beta = <double*>malloc((3 * n + 1) * sizeof(double))
     cdef double* rho = <double*>malloc((n * count + 1) * sizeof(double))
+    cdef double* vsum = <double*>malloc((n + 1) * sizeof(double))
+    cdef double* osum = <double*>malloc((n + 1) * sizeof(double))
     cdef double own, top
     cdef double loc[3]
-    if vn == NULL or wn == NULL or alpha == NULL or beta == NULL or rho == NULL:
+    if (vn == NULL or wn == NULL or alpha == NULL or beta == NULL or rho == NULL
+            or vsum == NULL or osum == NULL):
         free(vn)
         free(wn)
         free(alpha)
         free(beta)
         free(rho)
+        free(vsum)
+        free(osum)
         raise MemoryError()
     try:
         for k in range(n):
@@ -628,6 +632,12 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
                                      * w_pos[k, 1, c] + w_pos[k, 2, c] * w_pos[k, 2, c])
                 wn[3 * k + c] = sqrt(w_rot[k, 0, c] * w_rot[k, 0, c] + w_rot[k, 1, c]
                                      * w_rot[k, 1, c] + w_rot[k, 2, c] * w_rot[k, 2, c])
+                # the local rates: world parent[k] dg (dh), rotations keep their norms
+                for i in range(3):
+                    loc[c] = fmax(loc[c], sqrt(dg[k, i, 0, c] * dg[k, i, 0, c] + dg[k, i, 1, c]
+                                               * dg[k, i, 1, c] + dg[k, i, 2, c] * dg[k, i, 2, c]))
+                    loc[c] = fmax(loc[c], sqrt(dh[k, i, 0, c] * dh[k, i, 0, c] + dh[k, i, 1, c]
+                                               * dh[k, i, 1, c] + dh[k, i, 2, c] * dh[k, i, 2, c]))
             slot = k + 1
             for q in range(g.start[slot], g.start[slot + 1]):
                 e = g.member[q]
@@ -640,16 +650,15 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
                     lever = sqrt(lever)
                     if level[p] > k:
                         top = fmax(top, lever)
-                        continue
-                    own = fmax(own, lever)
-                    if local[p] == k:
-                        _local_rate(p, k, n, parent, dg, dh, wl)
-                        for c in range(3):
-                            loc[c] = fmax(loc[c], sqrt(wl[c] * wl[c] + wl[3 + c] * wl[3 + c]
-                                                       + wl[6 + c] * wl[6 + c]))
+                    else:
+                        own = fmax(own, lever)
+            vsum[k] = 0.0
+            osum[k] = 0.0
             for c in range(3):
                 alpha[3 * k + c] = loc[c] + vn[3 * k + c] + wn[3 * k + c] * own
                 beta[3 * k + c] = fmax(loc[c], vn[3 * k + c] + wn[3 * k + c] * top)
+                vsum[k] += weights[3 * k + c] * vn[3 * k + c]
+                osum[k] += weights[3 * k + c] * wn[3 * k + c]
             for slot in range(count):
                 s = 0.0
                 for c in range(3):
@@ -669,9 +678,7 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
                                 alpha[3 * i + c], beta[3 * i + c] + vn[3 * i + c]
                                 + wn[3 * i + c] * rho[i * count + gj])
                     for k in range(i + 1, j):
-                        lo = fmin(rho[k * count + gi], rho[k * count + gj])
-                        for c in range(3):
-                            wsum += weights[3 * k + c] * (vn[3 * k + c] + wn[3 * k + c] * lo)
+                        wsum += vsum[k] + osum[k] * fmin(rho[k * count + gi], rho[k * count + gj])
                     for c in range(3):
                         wsum += weights[3 * j + c] * fmin(
                             beta[3 * j + c], alpha[3 * j + c] + vn[3 * j + c]
@@ -684,6 +691,8 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
         free(alpha)
         free(beta)
         free(rho)
+        free(vsum)
+        free(osum)
     return 0
 
 
