@@ -1,6 +1,7 @@
 """The real-time servo's step against the SLSQP rod yardstick, in one process.
 
-Run ``python -m benchmarks.bench_servo [--quick] [--limits]`` from the repository root.
+Run ``python -m benchmarks.bench_servo [--quick] [--limits] [--sizes N ...]`` from the
+repository root.
 
 ``--limits``: the six seeded random streams of ``tests/test_servo.py`` and its
 fast slide into a corner (:func:`corner_scene`): emergency steps, the largest
@@ -24,8 +25,9 @@ the p99 <= 0.25 x. Each stream runs ``--repeats`` times: ``median`` and
 ``p99`` are over every tick of every run, ``p99best`` the p99 of each tick's
 fastest run (the step's own tail, without preemptions by other jobs). Also
 printed: the largest tip error (the first sphere stops the tip: it falls
-behind there), the least clearance (the servo's own measure) and the most
-pairs a tick measured.
+behind there), the least clearance (the servo's own measure), the most
+member x obstacle pairs a tick measured and the most self pairs (``self``,
+counted outside the timer).
 """
 
 from __future__ import annotations
@@ -152,8 +154,13 @@ def limits_table(yardstick) -> None:
               f"{np.median(times) / ys:>7.3f} {np.percentile(times, 99) / ys:>7.3f}")  # fmt: skip
 
 
-def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict:
+def run_servo(
+    scene, targets, solver: str, repeats: int, warm: int = 20, self_pairs: bool = True
+) -> dict:
     """Time every step of ``repeats`` runs of one stream; the errors, clearance and rows seen.
+
+    ``self_pairs``: also count the self pairs each tick measures (``Servo._self_rows``,
+    called again after the timed step).
 
     The servo is deterministic, so each run makes the same commands: the
     per-tick minimum over the runs is the step's own time without the
@@ -163,7 +170,7 @@ def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict
     runs = []
     for _ in range(repeats):
         servo = Servo(scene, rate_hz=RATE, options=ServoOptions(solver=solver))
-        times, err, clear, pairs = [], 0.0, np.inf, 0
+        times, err, clear, pairs, own = [], 0.0, np.inf, 0, 0
         for k, p in enumerate(targets):
             t0 = time.perf_counter()
             cmd = servo.step(p)
@@ -173,6 +180,8 @@ def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict
             err = max(err, cmd.tip_error)
             clear = min(clear, cmd.clearance)
             pairs = max(pairs, len(servo._pt.pairs))
+            if self_pairs:  # what the next tick measures, counted outside the timer
+                own = max(own, len(servo._self_rows(servo._pt)[1]))
         runs.append(times)
     a = np.array(runs)
     best = a.min(axis=0)
@@ -183,6 +192,7 @@ def run_servo(scene, targets, solver: str, repeats: int, warm: int = 20) -> dict
         "err": err,
         "clear": clear,
         "pairs": pairs,
+        "self": own,
     }
 
 
@@ -192,12 +202,13 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=3, help="runs of each stream (default 3)")
     parser.add_argument("--yardstick", type=Path, default=YARDSTICK, help="yardstick.py")
     parser.add_argument("--limits", action="store_true", help="the emergency steps' table")
+    parser.add_argument("--sizes", type=int, nargs="+", help="chain lengths (3 6 10 30)")
     args = parser.parse_args(argv)
     yardstick = load_yardstick(args.yardstick)
     if args.limits:
         limits_table(yardstick)
         return
-    sizes = (3, 6) if args.quick else (3, 6, 10, 30)
+    sizes = args.sizes or ((3, 6) if args.quick else (3, 6, 10, 30))
     before = yardstick()
     results = {}
     for n in sizes:
@@ -214,12 +225,14 @@ def main(argv=None) -> None:
     head = f"{'n':>3} {'solver':>6} {'median us':>10} {'p99 us':>9} {'p99best':>8}"
     print(
         head + f" {'med/ys':>7} {'p99/ys':>7} {'best/ys':>7} {'err':>7} {'clear':>6} {'pairs':>5}"
+        f" {'self':>5}"
     )
     for (n, solver), r in results.items():
         print(
             f"{n:>3} {solver:>6} {r['median'] * 1e6:>10.1f} {r['p99'] * 1e6:>9.1f} "
             f"{r['p99_best'] * 1e6:>8.1f} {r['median'] / ys:>7.3f} {r['p99'] / ys:>7.3f} "
             f"{r['p99_best'] / ys:>7.3f} {r['err']:>7.2f} {r['clear']:>6.2f} {r['pairs']:>5d}"
+            f" {r['self']:>5d}"
         )
     six = results.get((6, "daqp"))
     if six is not None:

@@ -249,3 +249,39 @@ def test_a_curled_20_module_servo_screened_gives_the_commands_of_every_pair_meas
     assert own.min() < need + 5.0  # the arm came down onto itself: the dampers held it
     assert few.max() > 0  # the screen measured the pairs near contact
     assert few.max() < 0.01 * all_pairs[0]
+
+
+def test_a_row_beyond_the_screen_weights_never_binds():
+    """Rows whose gap is at least ``sum_c w_c |g_c|`` (``servo.screen_weights``) are left out
+    by ``tick_problem`` at every pace, and every step of the emergency's box (the speed cap,
+    its corners sampled) keeps them; a row at the floor is kept."""
+    from vgt.kernels import servo as kernel
+
+    rng = np.random.default_rng(5)
+    m, r, a, cap = 12, 80, 8e-4, 0.08
+    par = np.zeros(kernel.PAR_SIZE)
+    par[kernel.PAR_GAIN], par[kernel.PAR_DAMPING], par[kernel.PAR_XI] = 0.2, 1e-4, 0.05
+    par[kernel.PAR_MAX_STEP], par[kernel.PAR_MAX_CHANGE] = cap, a
+    par[kernel.PAR_ROOM_FULL] = kernel.braking_distance(cap, a)
+    par[kernel.PAR_LO], par[kernel.PAR_HI], par[kernel.PAR_BATTEN] = 493.0, 665.0, 475.0
+    z3 = np.zeros(3)
+    for scale in (0.0, 0.01, 1.0):  # at rest, slow, up to full speed
+        dl_prev = rng.uniform(-cap, cap, m) * scale
+        w = np.empty(m)
+        kernel.screen_weights(dl_prev, par, w)
+        rows = rng.normal(size=(r, m)) * rng.uniform(0.1, 5.0, (r, 1))
+        gap = (np.abs(rows) @ w) * rng.uniform(1.0, 3.0, r)  # at or beyond the screen
+        gap[:5] = 0.0  # ... but these at the floor
+        for pace in (1, 0, -1):
+            out = [np.empty((m, m)), np.empty(m), np.empty(m + r), np.empty(m + r), np.empty(3),
+                   np.empty(2 * m), np.empty((r, m)), np.empty(r, dtype=np.int64)]  # fmt: skip
+            count = kernel.tick_problem(
+                np.ones((3, m)), z3, z3 + 1.0, z3, np.zeros((3, m)), z3, z3, False,
+                np.full(m, 580.0), dl_prev, rows, gap, np.zeros(r), par, *out, False, pace,
+            )  # fmt: skip
+            assert set(out[7][:count].tolist()) <= set(range(5))
+            if pace == 1:
+                assert count > 0
+        share = kernel.braking_share(min(cap, np.abs(dl_prev).max() + a), a, 0.05)
+        box = cap * rng.choice([-1.0, 1.0], size=(4000, m))
+        assert np.all(-(box @ rows[5:].T) <= share * gap[5:] + 1e-12)

@@ -3,7 +3,7 @@ r"""The real-time servo's tick, compiled: its QP's data before the solve, the co
 
 ``vgt.motion.servo`` documents the method (the tip and normal tasks, the
 bounds with braking room, the velocity dampers, the statuses); these are its
-formulas, written once. :func:`tick_problem` fills the QP of one tick (Hessian,
+formulas, written once (:func:`screen_weights`: the self pairs' screen). :func:`tick_problem` fills the QP of one tick (Hessian,
 gradient, the bounds of the step and the dampers' right-hand sides, in the
 layout of DAQP: ``lower <= (x, rows x) <= upper``); :func:`tick_finish`
 takes the solver's step (or brakes when there was none), clips it into the
@@ -142,6 +142,36 @@ def screen_distance(double speed, double s, double a, double j1, double xi):
         ``PAR_XI``.
     """
     return 1.25 * (fmin(speed, j1 * s) + a * j1) / _braking_share(s + a, a, xi) + speed
+
+
+def screen_weights(const double[::1] dl_prev, const double[::1] par, double[::1] weights):
+    """The self pairs' screen weights of the next tick: ``w_c = max(|dl_c| + a, v) / rho(S)``.
+
+    ``v = PAR_MAX_STEP`` (the speed cap), ``a = PAR_MAX_CHANGE``, ``S = min(v, |dl|_inf + a)``
+    the tick's step bound (:func:`tick_problem` at pace 1) and ``rho`` :func:`braking_share`.
+    A pair whose row ``g`` has ``sum_c w_c |g_c| <= gap`` is left out of the tick's QP at
+    every pace (``-g . dl_prev + a |g|_1 <= sum_c (|dl_c| + a) |g_c| <= rho(S) gap``, and
+    ``rho`` only grows as the pace lowers ``S``) and is kept by every step within the speed
+    cap, the emergency step's bound (``-g . dl <= v |g|_1 <= rho(S) gap``): measuring it
+    changes no command (``vgt.kernels.self_clearance.pair_reach`` bounds that sum).
+
+    Parameters
+    ----------
+    dl_prev : array, shape (m,)
+        The last step.
+    par : array, shape (PAR_SIZE,)
+    weights : array, shape (m,)
+        Output (per length unit of gap, so that ``W / gap`` compares with 1).
+    """
+    cdef Py_ssize_t m = dl_prev.shape[0], j
+    cdef double a = par[PAR_MAX_CHANGE], cap = par[PAR_MAX_STEP], fastest = 0.0, inv
+    if weights.shape[0] != m:
+        raise ValueError(f"weights: expected {m} entries, got {weights.shape[0]}")
+    for j in range(m):
+        fastest = fmax(fastest, fabs(dl_prev[j]))
+    inv = 1.0 / _braking_share(fmin(cap, fastest + a), a, par[PAR_XI])
+    for j in range(m):
+        weights[j] = fmax(fabs(dl_prev[j]) + a, cap) * inv
 
 
 def tick_problem(const double[:, ::1] jp, const double[::1] tip, const double[::1] target,

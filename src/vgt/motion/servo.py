@@ -360,6 +360,7 @@ class Servo:
         self._radius = float(scene.planner.member_radius)
         self._has_self = n >= 2  # the base plate and module 2 are two apart
         self._no_weights = np.zeros(3 * n)
+        self._self_weights = np.empty(3 * n)  # the screen's (vgt.kernels.servo.screen_weights)
         par = np.zeros(ks.PAR_SIZE)
         par[ks.PAR_GAIN] = min(1.0, opts.gain / rate)
         par[ks.PAR_NORMAL_GAIN] = min(1.0, opts.normal_gain / rate)
@@ -474,14 +475,14 @@ class Servo:
 
         A tick (``within`` None) measures the pairs whose rows can bind in its QP
         (``vgt.kernels.self_clearance.screened_rows``): the pair of modules ``i``, ``j``
-        whose gap is at most ``W(i, j) / rho(S)``, ``W`` the bound of
-        ``vgt.kernels.self_clearance.pair_reach`` on ``sum_c w_c |g_c|`` with
-        ``w_c = max(|dl_prev_c| + a, v)`` (``v`` the speed cap, ``rho(S)`` the tick's
-        braking share, ``vgt.kernels.servo.braking_share``). Farther, its row holds for
-        every step within the acceleration bound (``-g . dl_prev + a |g|_1 <= W <= rho
-        gap``: ``tick_problem`` leaves it out, at every pace) and for every step within the
-        speed cap (the emergency step's bound), so the commands are those of a servo that
-        measured every pair. With ``within`` (:meth:`step_from`) the pairs within twice
+        whose gap is at most ``W(i, j)``, the bound of
+        ``vgt.kernels.self_clearance.pair_reach`` on ``sum_c w_c |g_c|`` with the
+        weights ``w_c = max(|dl_prev_c| + a, v) / rho(S)`` of
+        ``vgt.kernels.servo.screen_weights`` (``v`` the speed cap, ``rho(S)`` the tick's
+        braking share). Farther, its row holds for every step within the acceleration
+        bound (``tick_problem`` leaves it out, at every pace) and for every step within
+        the speed cap (the emergency step's bound), so the commands are those of a servo
+        that measured every pair. With ``within`` (:meth:`step_from`) the pairs within twice
         ``within`` of the self floor are measured instead.
 
         A pair's distance ``d`` between its closest points ``P_a(s)`` and
@@ -498,11 +499,8 @@ class Servo:
         elif not self._screen_self_pairs:  # every pair (the tests' reference)
             weights, floor = self._no_weights, math.inf
         else:
-            a, cap = self.max_change, float(self._par[ks.PAR_MAX_STEP])
-            share = ks.braking_share(min(cap, float(np.abs(self._dl).max()) + a), a,
-                                     self.options.xi)  # fmt: skip
-            weights = np.maximum(np.abs(self._dl) + a, cap) / share
-            floor = self.self_stop_at
+            weights, floor = self._self_weights, self.self_stop_at
+            ks.screen_weights(self._dl, self._par, weights)
         _, dist, rows = kself.screened_rows(
             pt.points, self._self_ends, self._self_module, self._radius, floor, weights,
             pt.nodes, pt.parent, pt.w_pos, pt.w_rot, pt.dg, pt.dh, self.model.level,
