@@ -285,3 +285,48 @@ def test_a_row_beyond_the_screen_weights_never_binds():
         share = kernel.braking_share(min(cap, np.abs(dl_prev).max() + a), a, 0.05)
         box = cap * rng.choice([-1.0, 1.0], size=(4000, m))
         assert np.all(-(box @ rows[5:].T) <= share * gap[5:] + 1e-12)
+
+
+@pytest.mark.parametrize("m", [60, 90])
+def test_the_qp_on_the_warm_starts_bounds_is_the_whole_qps_minimiser(m):
+    """``solve_step_qp`` from a warm start with many bounds active (its free-variable solve,
+    checked by the KKT signs): the minimiser of the Goldfarb-Idnani kernel on the whole
+    problem, with multipliers that satisfy the KKT conditions, from the exact active set, a
+    perturbed one (signs flipped, bounds dropped and added) and a wrong one."""
+    from vgt.motion import servo_qp
+
+    rng = np.random.default_rng(m)
+    took = 0
+    for _ in range(12):
+        r = int(rng.integers(0, 8))
+        jac = rng.normal(size=(6, m))
+        hess = jac.T @ jac + 1e-4 * np.eye(m)
+        grad = jac.T @ rng.normal(size=6) * 5.0
+        centre = rng.uniform(-0.04, 0.04, m)
+        rows = rng.normal(size=(r, m))
+        # rows the box's centre meets by a little (they may bind)
+        lower = np.concatenate([centre - 8e-4, rows @ centre - np.abs(rng.normal(size=r)) * 2e-3])
+        upper = np.concatenate([centre + 8e-4, np.full(r, 1e30)])
+        ok0, x0, _ = servo_qp.solve_step_qp_dual(hess, grad, lower, upper, rows, np.zeros(m + r))
+        assert ok0
+        exact = np.where(
+            np.isclose(x0, upper[:m]), 1.0, np.where(np.isclose(x0, lower[:m]), -1.0, 0)
+        )
+        flipped = exact.copy()
+        pick = rng.choice(m, 6, replace=False)
+        flipped[pick[:3]] *= -1.0
+        flipped[pick[3:]] = rng.choice([-1.0, 0.0, 1.0], 3)
+        for start in (exact, flipped, -exact):
+            duals = np.concatenate([start, np.zeros(r)])
+            took += servo_qp._on_guessed_bounds(hess, grad, lower, upper, rows, duals) is not None
+            ok, x, lam = servo_qp.solve_step_qp(hess, grad, lower, upper, rows, duals)
+            assert ok
+            np.testing.assert_allclose(x, x0, atol=1e-9)
+            assert np.all(x >= lower[:m] - 1e-9) and np.all(x <= upper[:m] + 1e-9)  # DAQP tol
+            assert np.all(rows @ x >= lower[m:] - 1e-9)
+            # KKT: stationarity, and each multiplier's sign on its bound
+            np.testing.assert_allclose(hess @ x - grad + lam[:m] + rows.T @ lam[m:], 0, atol=1e-8)
+            assert np.all(lam[:m][x < upper[:m] - 1e-9] <= 1e-9)
+            assert np.all(lam[:m][x > lower[:m] + 1e-9] >= -1e-9)
+            assert np.all(lam[m:] <= 1e-9)
+    assert took >= 12  # the free-variable solve answered the exact starts at least

@@ -6,6 +6,18 @@ The problem: minimise ``1/2 x^T H x - g^T x`` subject to ``lower <= x <= upper``
 the solver the servo uses: DAQP (Arnström, Bemporad, Axehill, a dual
 active-set method; its public Python API, ``daqp.solve``), the bounds as its
 simple bounds and warm started from the last tick's multipliers.
+
+When the arm is driven hard most actuators sit on a bound (about 87 of 90 at
+30 modules), and a dual active-set method adds them one by one (0.4 ms at 90
+variables even from the exact active set). So :func:`solve_step_qp` first
+takes the warm start's bounds as fixed and lets DAQP solve the small problem
+in the free variables alone (with the rows); the answer is the whole
+problem's minimiser if the fixed bounds' multipliers, ``-(H x - g + R^T
+lambda_R)``, have their signs (the KKT conditions of a convex QP; ``H`` is
+positive definite, so that minimiser is unique). Where one has not, it is
+freed (and a free variable on its bound fixed), up to ``GUESSES`` times;
+otherwise the whole problem is solved, warm started as before (and at once
+when fewer than ``GUESS_FROM`` bounds are active in the warm start).
 :func:`solve_step_qp_dual` is the same problem on the Goldfarb-Idnani kernel
 the structured planner uses (the bounds as rows, no warm start): the peer
 ``benchmarks/bench_servo.py`` times against it (DAQP is the faster, see
@@ -47,8 +59,64 @@ def solve_step_qp(
     x : array, shape (m,)
     multipliers : array, shape (m + r,)
     """
+    guess = _on_guessed_bounds(hess, grad, lower, upper, rows, duals)
+    if guess is not None:
+        x, lam = guess
+        return True, x, lam
     x, _, flag, info = daqp.solve(hess, -grad, rows, upper, lower, dual_start=duals)
     return flag >= 1, np.asarray(x), np.asarray(info["lam"])
+
+
+#: Active sets :func:`solve_step_qp` tries from its warm start before the whole problem ...
+GUESSES = 3
+#: ... when the warm start has at least this many bounds active (fewer: DAQP is as fast).
+GUESS_FROM = 24
+#: A fixed bound's multiplier of the wrong sign beyond this (relative to ``|g|_inf``) frees it.
+SIGN_TOL = 1e-12
+
+
+def _on_guessed_bounds(
+    hess, grad, lower, upper, rows, duals
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(x, multipliers)`` of the QP with the warm start's active bounds, or None (see above).
+
+    Multipliers in DAQP's convention: ``H x - g + lambda + R^T lambda_R = 0``, positive on
+    an upper bound, negative on a lower one.
+    """
+    m, r = hess.shape[0], len(rows)
+    at_upper, at_lower = duals[:m] > 0, duals[:m] < 0
+    if np.count_nonzero(at_upper) + np.count_nonzero(at_lower) < GUESS_FROM:
+        return None
+    tol = SIGN_TOL * (1.0 + float(np.abs(grad).max()))
+    for _ in range(GUESSES):
+        fixed = at_upper | at_lower
+        free = np.flatnonzero(~fixed)
+        x = np.where(at_upper, upper[:m], np.where(at_lower, lower[:m], 0.0))
+        if not len(free):
+            return None  # nothing to solve for: DAQP judges the rows
+        shift = hess[:, fixed] @ x[fixed]
+        sub_rows = np.ascontiguousarray(rows[:, free])
+        sub_lower = np.concatenate([lower[free], lower[m:] - rows[:, fixed] @ x[fixed]])
+        sub_upper = np.concatenate([upper[free], upper[m:]])
+        xs, _, flag, info = daqp.solve(
+            np.ascontiguousarray(hess[np.ix_(free, free)]), shift[free] - grad[free], sub_rows,
+            sub_upper, sub_lower,
+        )  # fmt: skip
+        if flag < 1:
+            return None
+        x[free] = xs
+        lam_sub = np.asarray(info["lam"])
+        lam = np.zeros(m + r)
+        lam[free], lam[m:] = lam_sub[: len(free)], lam_sub[len(free) :]
+        lam[:m][fixed] = -(hess[fixed] @ x - grad[fixed] + rows[:, fixed].T @ lam[m:])
+        wrong_up, wrong_lo = at_upper & (lam[:m] < -tol), at_lower & (lam[:m] > tol)
+        if not (wrong_up.any() or wrong_lo.any()):
+            return x, lam
+        at_upper &= ~wrong_up
+        at_lower &= ~wrong_lo
+        at_upper[free[lam[free] > 0]] = True
+        at_lower[free[lam[free] < 0]] = True
+    return None
 
 
 def solve_step_qp_dual(
