@@ -15,9 +15,13 @@ in the free variables alone (with the rows); the answer is the whole
 problem's minimiser if the fixed bounds' multipliers, ``-(H x - g + R^T
 lambda_R)``, have their signs (the KKT conditions of a convex QP; ``H`` is
 positive definite, so that minimiser is unique). Where one has not, it is
-freed (and a free variable on its bound fixed), up to ``GUESSES`` times;
-otherwise the whole problem is solved, warm started as before (and at once
-when fewer than ``GUESS_FROM`` bounds are active in the warm start).
+freed (and a free variable on its bound fixed; where the rows cannot be met
+with the bounds fixed, the ``2 r`` fixed variables the rows weigh most are
+freed), up to ``GUESSES`` times;
+otherwise the whole problem is solved, warm started as before. A warm start
+with fewer than ``GUESS_FROM`` active bounds is replaced by the bounds that
+the unconstrained minimiser crosses; with fewer of those too, and for fewer
+than ``GUESS_FROM`` variables, the whole problem is solved at once.
 :func:`solve_step_qp_dual` is the same problem on the Goldfarb-Idnani kernel
 the structured planner uses (the bounds as rows, no warm start): the peer
 ``benchmarks/bench_servo.py`` times against it (DAQP is the faster, see
@@ -68,7 +72,7 @@ def solve_step_qp(
 
 
 #: Active sets :func:`solve_step_qp` tries from its warm start before the whole problem ...
-GUESSES = 3
+GUESSES = 8
 #: ... when the warm start has at least this many bounds active (fewer: DAQP is as fast).
 GUESS_FROM = 24
 #: A fixed bound's multiplier of the wrong sign beyond this (relative to ``|g|_inf``) frees it.
@@ -84,9 +88,16 @@ def _on_guessed_bounds(
     an upper bound, negative on a lower one.
     """
     m, r = hess.shape[0], len(rows)
+    if m < GUESS_FROM:
+        return None
     at_upper, at_lower = duals[:m] > 0, duals[:m] < 0
     if np.count_nonzero(at_upper) + np.count_nonzero(at_lower) < GUESS_FROM:
-        return None
+        # few active in the warm start (the arm speeding up): the bounds the unconstrained
+        # minimiser crosses instead
+        free_x = np.linalg.solve(hess, grad)
+        at_upper, at_lower = free_x > upper[:m], free_x < lower[:m]
+        if np.count_nonzero(at_upper) + np.count_nonzero(at_lower) < GUESS_FROM:
+            return None
     tol = SIGN_TOL * (1.0 + float(np.abs(grad).max()))
     for _ in range(GUESSES):
         fixed = at_upper | at_lower
@@ -102,8 +113,14 @@ def _on_guessed_bounds(
             np.ascontiguousarray(hess[np.ix_(free, free)]), shift[free] - grad[free], sub_rows,
             sub_upper, sub_lower,
         )  # fmt: skip
-        if flag < 1:
-            return None
+        if flag < 1:  # the rows need some fixed variables: free those they weigh most
+            if not r:
+                return None
+            weigh = np.where(fixed, np.abs(rows).max(axis=0), -1.0)
+            count = min(2 * r, int(np.count_nonzero(fixed)))
+            loose = np.argsort(weigh)[len(weigh) - count :]
+            at_upper[loose] = at_lower[loose] = False
+            continue
         x[free] = xs
         lam_sub = np.asarray(info["lam"])
         lam = np.zeros(m + r)
