@@ -117,8 +117,9 @@ together.
 The formulas of a tick (the QP's data, the braking room, the dampers'
 right-hand sides, the clipped command and its status) are the Cython kernel
 ``vgt.kernels.servo``; the QP is solved by DAQP, warm started from the last
-tick's multipliers (:mod:`vgt.motion.servo_qp`); the model's evaluation at
-the new command (tip, Jacobians, the screened pairs) is the planner's
+tick's multipliers (with many bounds active, on the free variables of that
+active set first, kept where the KKT conditions hold: :mod:`vgt.motion.servo_qp`);
+the model's evaluation at the new command (tip, Jacobians, the screened pairs) is the planner's
 compiled chain model. One tick is these four compiled calls and their glue.
 
 **Status** of a command: ``"settled"`` (the tip within ``settle_tolerance``
