@@ -204,12 +204,13 @@ def test_trial_and_tip_correction_are_the_step_by_step_ones(seed):
             np.testing.assert_array_equal(a.x, b.x)
             want = oracle.merit(fused, b, phase, target, 1.0)
             np.testing.assert_allclose([fa + va, va], want, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(
-            fused.tip_correction(a, target),
-            stepwise.tip_correction(b, target),
-            rtol=1e-12,
-            atol=1e-15,
-        )
+        for hold in (False, True):  # with the actuators on a bound held, and without
+            np.testing.assert_allclose(
+                fused.tip_correction(a, target, hold),
+                stepwise.tip_correction(b, target, hold),
+                rtol=1e-12,
+                atol=1e-15,
+            )
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -238,10 +238,21 @@ class StepwiseProblem(StructuredProblem):
             viol += self.force_violation(self.forces(pt))
         return pt, f, viol
 
-    def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
-        """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian."""
+    def tip_correction(self, pt: ChainPoint, goal, hold: bool = False) -> np.ndarray:
+        """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian.
+
+        ``hold``: over the columns of the actuators off the stroke's bounds only (the
+        others 0), as the planner's (:meth:`StructuredProblem.tip_correction`).
+        """
         jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
-        return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
+        rhs = (pt.tip - goal) / self.length
+        free = (pt.x > self.lower) & (pt.x < self.upper) if hold else np.ones(len(pt.x), bool)
+        out = np.zeros(len(pt.x))
+        if free.all():
+            return -sqp_terms.min_norm_lstsq(jac, rhs)
+        if free.any():
+            out[free] = -sqp_terms.min_norm_lstsq(np.ascontiguousarray(jac[:, free]), rhs)
+        return out
 
 
 def module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):

@@ -23,7 +23,7 @@ import numpy as np
 from libc.math cimport INFINITY, fabs, sqrt
 
 from .chain_point cimport point_values, tip_jacobian
-from .sqp_terms cimport _min_norm_lstsq
+from .sqp_terms cimport _free_lstsq, _min_norm_lstsq
 
 #: :func:`polish_tip` outcomes.
 POLISH_DONE = 0  # tolerance met, a step too long, or every iteration taken
@@ -51,7 +51,7 @@ cpdef object tip_step(tuple values, tuple model, const double[::1] target,
     """
     cdef const double[::1] x = values[0]
     cdef const double[::1] tip = values[6]
-    cdef Py_ssize_t nv = x.shape[0], i, c, k
+    cdef Py_ssize_t nv = x.shape[0], i, c
     jac_a = tip_jacobian(values, model)
     cdef double[:, ::1] jac = jac_a
     cdef bint inside = True
@@ -86,20 +86,7 @@ cpdef object tip_step(tuple values, tuple model, const double[::1] target,
         count += not held
     if count == 0:
         return dy_a
-    cdef double[:, ::1] sub = np.empty((3, count))
-    k = 0
-    for c in range(nv):
-        if free[c]:
-            for i in range(3):
-                sub[i, k] = jac[i, c] * width
-            k += 1
-    cdef double[::1] z = np.empty(count)
-    _min_norm_lstsq(sub, False, r, &z[0])
-    k = 0
-    for c in range(nv):
-        if free[c]:
-            dy[c] = z[k]
-            k += 1
+    _free_lstsq(jac, free, count, width, r, dy)
     return dy_a
 
 

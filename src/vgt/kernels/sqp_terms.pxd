@@ -7,6 +7,10 @@ from libc.stdint cimport int64_t
 # A (m, n) = a, or A = a^T with a (n, m) when transposed (no copy of a needed then); b (m,)
 cdef int _min_norm_lstsq(const double[:, ::1] a, bint transposed, const double[::1] b,
                          double* x) except -1 nogil
+# out[free] := the minimum-norm least-squares solution of (scale jac[:, free]) z = rhs, out 0
+# elsewhere; jac (3, nv), free (nv,) with count (>= 1) nonzero entries, rhs (3,), out (nv,)
+cdef int _free_lstsq(double[:, ::1] jac, const unsigned char[::1] free, Py_ssize_t count,
+                     double scale, double[::1] rhs, double[::1] out) except -1
 # the pairs whose weight counts (|w| > 1e-9 max |w|) into sel (>= r,); returns their count
 cdef Py_ssize_t _selected_pairs(const double[::1] weights, int64_t[::1] sel) noexcept nogil
 # ia, ib, obs (q,) int64, ga, gb (q, 3), w (q,) of the q = sel.shape[0] pairs sel

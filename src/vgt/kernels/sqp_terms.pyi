@@ -277,7 +277,7 @@ def trial_point(
     merit: Any,
 ) -> tuple[bool, float, tuple, float, float]: ...
 def tip_correction(
-    values: Any, model: Any, goal: ArrayLike, width: float, length: float
+    values: Any, model: Any, goal: ArrayLike, width: float, length: float, bounds: Any = None
 ) -> np.ndarray: ...
 def line_search(
     y: ArrayLike,

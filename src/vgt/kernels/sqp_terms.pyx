@@ -1552,28 +1552,72 @@ cpdef tuple trial_point(object y, object d, double alpha, object corr, tuple bou
     return ok, residual, values, f, viol
 
 
-cpdef object tip_correction(tuple values, tuple model, object goal, double width, double length):
+cdef int _free_lstsq(double[:, ::1] jac, const unsigned char[::1] free, Py_ssize_t count,
+                     double scale, double[::1] rhs, double[::1] out) except -1:
+    """``out[free] := lstsq(scale J[:, free], rhs)`` (minimum norm), ``out`` 0 elsewhere.
+
+    ``jac`` (3, nv) the tip Jacobian, ``free`` (nv,) which columns take part,
+    ``count`` how many do (at least one), ``rhs`` (3,), ``out`` (nv,).
+    """
+    cdef Py_ssize_t nv = jac.shape[1], i, c, k = 0
+    cdef double[:, ::1] sub = np.empty((3, count))
+    cdef double[::1] z = np.empty(count)
+    for c in range(nv):
+        out[c] = 0.0
+        if free[c]:
+            for i in range(3):
+                sub[i, k] = jac[i, c] * scale
+            k += 1
+    _min_norm_lstsq(sub, False, rhs, &z[0])
+    k = 0
+    for c in range(nv):
+        if free[c]:
+            out[c] = z[k]
+            k += 1
+    return 0
+
+
+cpdef object tip_correction(tuple values, tuple model, object goal, double width, double length,
+                            object bounds=None):
     """The minimum-norm step (nv,) that zeroes the linearised tip error at a point.
 
     ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
     the tip Jacobian of ``vgt.kernels.chain_point.tip_jacobian``: the
-    line search's second-order correction.
+    line search's second-order correction. With ``bounds = (lower, upper)``
+    (nv,) the actuators of the point on a stroke bound are held (step 0) and
+    the others take the least squares on their columns (with none on a bound,
+    the same step to the last bit): the correction stays on the bounds the
+    QP step reached. Where every actuator is on a bound, zeros.
     """
     cdef const double[::1] tip = values[6]
     cdef const double[::1] vgoal = _f64(goal)
+    cdef const double[::1] x = values[0]
     jac = tip_jacobian(values, model)
     cdef double[:, ::1] vj = jac
     cdef double sc = width / length
-    cdef double res[3]
-    cdef Py_ssize_t i, c, nv = vj.shape[1]
-    for i in range(3):
+    cdef double[::1] res = np.empty(3)
+    cdef Py_ssize_t i, c, nv = vj.shape[1], count = nv
+    cdef const double[::1] lower
+    cdef const double[::1] upper
+    free_a = np.ones(nv, dtype=np.uint8)
+    cdef unsigned char[::1] free = free_a
+    if bounds is not None:
+        lower, upper = _f64(bounds[0]), _f64(bounds[1])
         for c in range(nv):
-            vj[i, c] = vj[i, c] * sc
+            if x[c] <= lower[c] or x[c] >= upper[c]:
+                free[c] = 0
+                count -= 1
     for i in range(3):
         res[i] = (tip[i] - vgoal[i]) / length
-    out = np.empty(nv)
+    out = np.zeros(nv)
     cdef double[::1] vout = out
-    _min_norm_lstsq(vj, False, <double[:3]>res, &vout[0])
+    if count == nv:
+        for i in range(3):
+            for c in range(nv):
+                vj[i, c] = vj[i, c] * sc
+        _min_norm_lstsq(vj, False, res, &vout[0])
+    elif count > 0:
+        _free_lstsq(vj, free, count, sc, res, vout)
     for c in range(nv):
         vout[c] = -vout[c]
     return out
@@ -1585,7 +1629,8 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     ``structured_sqp._stepwise_line_search`` (the reference, documented
     there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
     trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
-    second-order correction of the tip (:func:`tip_correction`), repeated from
+    second-order correction of the tip (:func:`tip_correction`, the actuators
+    the trial has on a stroke bound held), repeated from
     the corrected point up to ``soc_steps`` times while each correction at
     least halves the violation and the violation alone refuses the step. The
     accepted point is not completed (:func:`iteration_terms` takes its rates).
@@ -1634,7 +1679,7 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
             soc = values
             viol_last = viol
             for s in range(soc_steps):
-                step = tip_correction(soc, model, merit[5], bounds[2], merit[1][1])
+                step = tip_correction(soc, model, merit[5], bounds[2], merit[1][1], bounds)
                 corr = step if s == 0 else corr + step
                 ok, _, soc, f_s, viol_s = trial_point(y, d, 1.0, corr, bounds, theta0,
                                                        symmetric, model, within, rho, merit)

@@ -361,14 +361,18 @@ class StructuredProblem:
         return (self.start, self._scales, self._k, self._opts, self._ng, goal, phase == "exact",
                 self.normal_hard)  # fmt: skip
 
-    def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
+    def tip_correction(self, pt: ChainPoint, goal, hold: bool = False) -> np.ndarray:
         """The minimum-norm scaled step (3n,) that zeroes the linearised tip error at ``pt``.
 
         ``-lstsq(J_tip w / L, (tip - goal) / L)``, in one kernel call
         (``vgt.kernels.sqp_terms.tip_correction``, which does not complete ``pt``).
+        ``hold``: the actuators ``pt`` has on a stroke bound keep their length (step 0)
+        and the others take the least squares on their columns (the line search's
+        second-order correction, :func:`_corrected`).
         """
+        bounds = (self.lower, self.upper) if hold else None
         return sqp_terms.tip_correction(
-            pt.kernel_values, self.model.kernel_model, goal, self.width, self.length
+            pt.kernel_values, self.model.kernel_model, goal, self.width, self.length, bounds
         )
 
     # ------------------------------------------------------------------ one iteration
@@ -940,7 +944,13 @@ def _no_second_cache(n: int) -> np.ndarray:
 #: exact solve on a long chain crawls: the full step of a trust box of 0.05 (scaled
 #: actuators) on 20 curled modules leaves a tip error of about 0.15 L, one correction
 #: 7e-4 L, above :data:`VIOLATION_FLOOR`, so the box halves and doubles forever; two
-#: bring it to about 1e-7 L (benchmarks/README.md, the curled section).
+#: bring it to about 1e-7 L (benchmarks/README.md, the curled section). A correction holds
+#: the actuators its trial has on a stroke bound (clipped there by the step), so that it
+#: stays on the bounds the QP step reached: a minimum-norm one over every actuator moved
+#: them off by about 1e-7 of the stroke, so an optimum with many actuators on a bound (the
+#: paper's objective near full extension) never had them on it for the KKT test
+#: (``BOUND_ACTIVE_TOL``), and its iterates alternated between on and off
+#: (benchmarks/README.md, "Near full extension").
 SOC_STEPS = 3
 
 #: ``corr`` of a line-search trial without the second-order correction.
@@ -1001,7 +1011,8 @@ def _corrected(prob, trial, viol, step, merit):
 
     Up to :data:`SOC_STEPS` minimum-norm tip corrections
     (:meth:`StructuredProblem.tip_correction`), each from the last corrected
-    point and added to the correction before it; accepted on the same test
+    point and added to the correction before it, the actuators the corrected point
+    has on a stroke bound held (:data:`SOC_STEPS` says why); accepted on the same test
     as any trial (violation at most ``max(2 viol0, VIOLATION_FLOOR)``,
     Armijo on the merit). ``step = (y, d, phase, goal)``, ``merit = (nu,
     phi0, slope, viol0)``.
@@ -1011,7 +1022,7 @@ def _corrected(prob, trial, viol, step, merit):
     cap = max(2.0 * viol0, VIOLATION_FLOOR)
     soc, last, corr = trial, viol, None
     for _ in range(SOC_STEPS):
-        delta = prob.tip_correction(soc, goal)
+        delta = prob.tip_correction(soc, goal, hold=True)
         corr = delta if corr is None else corr + delta
         try:
             soc, f_s, viol_s = prob.trial(y, d, 1.0, corr, phase, goal)
