@@ -358,17 +358,8 @@ def test_an_active_elastic_slack_does_not_stall_the_exact_solve_from_the_start()
         res = vgt.plan(scene, target)
         assert res.success, (k, res.message)
         # the exact solve from the start, continued from its end where it stopped
-        # unconverged (a converged plan needs its KKT test met). Passage 20: since the line
-        # search's tip correction holds the actuators on a bound (early iterates there have
-        # 12 of 21 on one), its exact solve from the start ends unconverged, and the
-        # obstacle homotopy plans it, to the same objective (1e-10 relative), in 6 solves
-        # (benchmarks/README.md, "Near full extension")
-        attempts = res.diagnostics["attempts"]
-        if k == 20:
-            assert attempts[0] == "exact from start", (k, res.diagnostics)
-            assert attempts[-1] == "exact after reach from obstacle homotopy", (k, attempts)
-        else:
-            assert attempts in (DIRECT, DIRECT[:1]), (k, res.diagnostics)
+        # unconverged (a converged plan needs its KKT test met)
+        assert res.diagnostics["attempts"] in (DIRECT, DIRECT[:1]), (k, res.diagnostics)
         assert independent_check(scene, target, res.actuators).passes(scene)
 
 
@@ -396,10 +387,10 @@ def test_a_member_through_a_slab_does_not_hide_the_other_violated_rows():
         assert res.success and res.diagnostics["planner"] == "structured", (k, res.diagnostics)
         # the exact solve from the start, continued from its end where it stopped
         # unconverged (a converged plan needs its KKT test met). Passage 20: since the line
-        # search's tip correction holds the actuators on a bound (early iterates there have
-        # 12 of 21 on one), its exact solve from the start ends unconverged, and the
-        # obstacle homotopy plans it, to the same objective (1e-10 relative), in 6 solves
-        # (benchmarks/README.md, "Near full extension")
+        # search's tip correction holds the actuators on a bound that it pushes against it,
+        # its exact solve from the start ends unconverged, and the obstacle homotopy plans
+        # it, to the same objective (2e-9 relative), in 6 solves (benchmarks/README.md,
+        # "Near full extension")
         attempts = res.diagnostics["attempts"]
         if k == 20:
             assert attempts[0] == "exact from start", (k, res.diagnostics)

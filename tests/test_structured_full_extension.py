@@ -3,9 +3,9 @@
 Under the paper's objective (module heights) a target at 97-99.5 % of the straight
 chain's reach has its optimum with most actuators on the stroke's upper bound, so the
 structured SQP's iterates must land on the bound and stay there. Its line search's
-second-order tip correction holds the actuators its trial has on a bound
-(``vgt.kernels.sqp_terms.tip_correction`` with ``bounds``); a minimum-norm correction
-over every actuator moved them off by about 1e-7 of the stroke, and the solve stalled
+second-order tip correction holds the actuators on a bound that it pushes against that
+bound (``vgt.kernels.sqp_terms.tip_correction`` with ``bounds``), which the trial's clip
+would hold anyway; with a minimum-norm correction over every actuator the solve stalled
 short of the KKT test (issue 25's stalled n = 40 case, benchmarks/README.md "Near full
 extension"). The correction is checked against numpy's least squares on the free
 columns; the plan against the oracle's check and SLSQP on the same scene.
@@ -39,25 +39,29 @@ def _points(seed: int, count: int):
         yield prob, prob.evaluate(prob.to_x(y)), on_bound
 
 
-def test_the_held_tip_correction_is_least_squares_on_the_actuators_off_the_bounds():
+def test_the_held_tip_correction_is_least_squares_off_the_actuators_it_pushes_out():
     held = 0
     for prob, pt, on_bound in _points(3, 24):
         args = (pt.kernel_values, prob.model.kernel_model, prob.target, prob.width, prob.length)
         got = tip_correction(*args, (prob.lower, prob.upper))
-        if not on_bound.any():  # nothing to hold: the unbounded correction, to the last bit
-            np.testing.assert_array_equal(got, tip_correction(*args))
-            continue
         jac = prob.model.complete(pt).tip_jacobian * (prob.width / prob.length)
         rhs = (pt.tip - prob.target) / prob.length
-        free = ~on_bound
+        full = -np.linalg.lstsq(jac, rhs, rcond=None)[0]
+        at_upper = on_bound & (pt.x >= prob.upper)
+        pushed = on_bound & np.where(at_upper, full > 0.0, full < 0.0)
+        if not pushed.any():  # nothing to hold: the unbounded correction, to the last bit
+            np.testing.assert_array_equal(got, tip_correction(*args))
+            np.testing.assert_allclose(got, full, rtol=0.0, atol=1e-12 * np.abs(full).max())
+            continue
+        free = ~pushed
         want = np.zeros_like(got)
         want[free] = -np.linalg.lstsq(jac[:, free], rhs, rcond=None)[0]
-        assert np.all(got[on_bound] == 0.0)
+        assert np.all(got[pushed] == 0.0)
         np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12 * np.abs(want).max())
         if free.sum() >= 3:  # it zeroes the linearised tip error with the free columns alone
             np.testing.assert_allclose(jac @ got, -rhs, atol=1e-10 * np.abs(rhs).max())
         held += 1
-    assert held >= 12
+    assert held >= 8
 
 
 def test_a_target_near_full_extension_is_certified_by_the_structured_planner():

@@ -241,16 +241,21 @@ class StepwiseProblem(StructuredProblem):
     def tip_correction(self, pt: ChainPoint, goal, hold: bool = False) -> np.ndarray:
         """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian.
 
-        ``hold``: over the columns of the actuators off the stroke's bounds only (the
-        others 0), as the planner's (:meth:`StructuredProblem.tip_correction`).
+        ``hold``: the actuators on a stroke bound that this step pushes against it are
+        held (0) and the others take the least squares on their columns, as the
+        planner's (:meth:`StructuredProblem.tip_correction`).
         """
         jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
         rhs = (pt.tip - goal) / self.length
-        free = (pt.x > self.lower) & (pt.x < self.upper) if hold else np.ones(len(pt.x), bool)
+        full = -sqp_terms.min_norm_lstsq(jac, rhs)
+        if not hold:
+            return full
+        pushed = ((pt.x <= self.lower) & (full < 0.0)) | ((pt.x >= self.upper) & (full > 0.0))
         out = np.zeros(len(pt.x))
-        if free.all():
-            return -sqp_terms.min_norm_lstsq(jac, rhs)
-        if free.any():
+        if not pushed.any():
+            return full
+        if not pushed.all():
+            free = ~pushed
             out[free] = -sqp_terms.min_norm_lstsq(np.ascontiguousarray(jac[:, free]), rhs)
         return out
 

@@ -1584,10 +1584,11 @@ cpdef object tip_correction(tuple values, tuple model, object goal, double width
     ``-lstsq(J_tip w / L, (tip - goal) / L)`` (:func:`min_norm_lstsq`), with
     the tip Jacobian of ``vgt.kernels.chain_point.tip_jacobian``: the
     line search's second-order correction. With ``bounds = (lower, upper)``
-    (nv,) the actuators of the point on a stroke bound are held (step 0) and
-    the others take the least squares on their columns (with none on a bound,
-    the same step to the last bit): the correction stays on the bounds the
-    QP step reached. Where every actuator is on a bound, zeros.
+    (nv,), the actuators of the point on a stroke bound that this step pushes
+    against that bound (the clip of the trial would hold them there) are held
+    (step 0) and the others take the least squares on their columns: the
+    correction the clip leaves is then the least-squares one. With none
+    pushed so, the full step to the last bit; with every actuator held, zeros.
     """
     cdef const double[::1] tip = values[6]
     cdef const double[::1] vgoal = _f64(goal)
@@ -1599,25 +1600,29 @@ cpdef object tip_correction(tuple values, tuple model, object goal, double width
     cdef Py_ssize_t i, c, nv = vj.shape[1], count = nv
     cdef const double[::1] lower
     cdef const double[::1] upper
-    free_a = np.ones(nv, dtype=np.uint8)
-    cdef unsigned char[::1] free = free_a
-    if bounds is not None:
-        lower, upper = _f64(bounds[0]), _f64(bounds[1])
-        for c in range(nv):
-            if x[c] <= lower[c] or x[c] >= upper[c]:
-                free[c] = 0
-                count -= 1
     for i in range(3):
         res[i] = (tip[i] - vgoal[i]) / length
+        for c in range(nv):
+            vj[i, c] = vj[i, c] * sc
     out = np.zeros(nv)
     cdef double[::1] vout = out
+    _min_norm_lstsq(vj, False, res, &vout[0])
+    for c in range(nv):
+        vout[c] = -vout[c]
+    if bounds is None:
+        return out
+    free_a = np.ones(nv, dtype=np.uint8)
+    cdef unsigned char[::1] free = free_a
+    lower, upper = _f64(bounds[0]), _f64(bounds[1])
+    for c in range(nv):
+        if (x[c] <= lower[c] and vout[c] < 0.0) or (x[c] >= upper[c] and vout[c] > 0.0):
+            free[c] = 0
+            count -= 1
     if count == nv:
-        for i in range(3):
-            for c in range(nv):
-                vj[i, c] = vj[i, c] * sc
-        _min_norm_lstsq(vj, False, res, &vout[0])
-    elif count > 0:
-        _free_lstsq(vj, free, count, sc, res, vout)
+        return out
+    if count == 0:
+        return np.zeros(nv)
+    _free_lstsq(vj, free, count, 1.0, res, vout)
     for c in range(nv):
         vout[c] = -vout[c]
     return out
@@ -1630,7 +1635,7 @@ def line_search(y, d, search, bounds, theta0, symmetric, model, within, rho, mer
     there) step for step: Armijo on the l1 merit ``f + nu * violation`` over
     trials ``alpha = 1, 1/2, ...``; after the first, in an exact phase, the
     second-order correction of the tip (:func:`tip_correction`, the actuators
-    the trial has on a stroke bound held), repeated from
+    it pushes against a stroke bound they are on held), repeated from
     the corrected point up to ``soc_steps`` times while each correction at
     least halves the violation and the violation alone refuses the step. The
     accepted point is not completed (:func:`iteration_terms` takes its rates).

@@ -366,9 +366,9 @@ class StructuredProblem:
 
         ``-lstsq(J_tip w / L, (tip - goal) / L)``, in one kernel call
         (``vgt.kernels.sqp_terms.tip_correction``, which does not complete ``pt``).
-        ``hold``: the actuators ``pt`` has on a stroke bound keep their length (step 0)
-        and the others take the least squares on their columns (the line search's
-        second-order correction, :func:`_corrected`).
+        ``hold``: the actuators ``pt`` has on a stroke bound that this step pushes against
+        that bound keep their length (step 0) and the others take the least squares on
+        their columns (the line search's second-order correction, :func:`_corrected`).
         """
         bounds = (self.lower, self.upper) if hold else None
         return sqp_terms.tip_correction(
@@ -945,12 +945,13 @@ def _no_second_cache(n: int) -> np.ndarray:
 #: actuators) on 20 curled modules leaves a tip error of about 0.15 L, one correction
 #: 7e-4 L, above :data:`VIOLATION_FLOOR`, so the box halves and doubles forever; two
 #: bring it to about 1e-7 L (benchmarks/README.md, the curled section). A correction holds
-#: the actuators its trial has on a stroke bound (clipped there by the step), so that it
-#: stays on the bounds the QP step reached: a minimum-norm one over every actuator moved
-#: them off by about 1e-7 of the stroke, so an optimum with many actuators on a bound (the
-#: paper's objective near full extension) never had them on it for the KKT test
-#: (``BOUND_ACTIVE_TOL``), and its iterates alternated between on and off
-#: (benchmarks/README.md, "Near full extension").
+#: the actuators on a stroke bound that it pushes against that bound (the trial's clip
+#: would hold them there anyway), and the others take the least squares on their columns,
+#: so that the clipped correction is still a least-squares one: the clip took its share
+#: out of a minimum-norm one over every actuator, and near an optimum with many actuators
+#: on a bound (the paper's objective near full extension) the solves stalled
+#: (benchmarks/README.md, "Near full extension"). Holding every actuator on a bound,
+#: pushed out or not, also planned those but sent plan_hashes' rand13 to a failure.
 SOC_STEPS = 3
 
 #: ``corr`` of a line-search trial without the second-order correction.
@@ -1011,8 +1012,8 @@ def _corrected(prob, trial, viol, step, merit):
 
     Up to :data:`SOC_STEPS` minimum-norm tip corrections
     (:meth:`StructuredProblem.tip_correction`), each from the last corrected
-    point and added to the correction before it, the actuators the corrected point
-    has on a stroke bound held (:data:`SOC_STEPS` says why); accepted on the same test
+    point and added to the correction before it, the actuators on a stroke bound that
+    it pushes against that bound held (:data:`SOC_STEPS` says why); accepted on the same test
     as any trial (violation at most ``max(2 viol0, VIOLATION_FLOOR)``,
     Armijo on the merit). ``step = (y, d, phase, goal)``, ``merit = (nu,
     phi0, slope, viol0)``.
