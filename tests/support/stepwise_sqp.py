@@ -238,10 +238,26 @@ class StepwiseProblem(StructuredProblem):
             viol += self.force_violation(self.forces(pt))
         return pt, f, viol
 
-    def tip_correction(self, pt: ChainPoint, goal) -> np.ndarray:
-        """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian."""
+    def tip_correction(self, pt: ChainPoint, goal, hold: bool = False) -> np.ndarray:
+        """``-lstsq(J_tip w / L, (tip - goal) / L)`` from the completed point's tip Jacobian.
+
+        ``hold``: the actuators on a stroke bound that this step pushes against it are
+        held (0) and the others take the least squares on their columns, as the
+        planner's (:meth:`StructuredProblem.tip_correction`).
+        """
         jac = self.model.complete(pt).tip_jacobian * (self.width / self.length)
-        return -sqp_terms.min_norm_lstsq(jac, (pt.tip - goal) / self.length)
+        rhs = (pt.tip - goal) / self.length
+        full = -sqp_terms.min_norm_lstsq(jac, rhs)
+        if not hold:
+            return full
+        pushed = ((pt.x <= self.lower) & (full < 0.0)) | ((pt.x >= self.upper) & (full > 0.0))
+        out = np.zeros(len(pt.x))
+        if not pushed.any():
+            return full
+        if not pushed.all():
+            free = ~pushed
+            out[free] = -sqp_terms.min_norm_lstsq(np.ascontiguousarray(jac[:, free]), rhs)
+        return out
 
 
 def module_second(prob: StructuredProblem, pt: ChainPoint, phase: str, cached):
