@@ -217,6 +217,13 @@ cdef int _groups(const double[:, ::1] points, const int64_t[:, ::1] ends,
     return 0
 
 
+cdef inline void _no_groups(Groups* g) noexcept nogil:
+    # every buffer NULL, so that _free may run whether or not _groups got to allocate
+    g.start = g.member = g.order = NULL
+    g.module = NULL
+    g.ball = g.mball = NULL
+
+
 cdef void _free(Groups* g) noexcept:
     free(g.start)
     free(g.member)
@@ -267,6 +274,18 @@ cdef struct Found:
     int64_t* pair    # (size, 2) members
     double* value    # (size, 3): surface distance, s, t
     double* unit     # (size, 3)
+
+
+cdef inline void _no_pairs(Found* f) noexcept nogil:
+    f.count = f.size = 0
+    f.pair = NULL
+    f.value = f.unit = NULL
+
+
+cdef void _free_pairs(Found* f) noexcept:
+    free(f.pair)
+    free(f.value)
+    free(f.unit)
 
 
 cdef int _push(Found* f, Py_ssize_t a, Py_ssize_t b, double value, const double* st,
@@ -365,12 +384,8 @@ cdef tuple _self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
     cdef Found f
     cdef Py_ssize_t best[2]
     cdef Py_ssize_t r, k
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
-    f.count = f.size = 0
-    f.pair = NULL
-    f.value = f.unit = NULL
+    _no_groups(&g)
+    _no_pairs(&f)
     try:
         _groups(points, ends, member_module, &g)
         _sort(&g)
@@ -390,9 +405,7 @@ cdef tuple _self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
         return pairs, distance, st, unit
     finally:
         _free(&g)
-        free(f.pair)
-        free(f.value)
-        free(f.unit)
+        _free_pairs(&f)
 
 
 def self_pairs(const double[:, ::1] points, const int64_t[:, ::1] ends,
@@ -447,9 +460,7 @@ cdef double _least(const double[:, ::1] points, const int64_t[:, ::1] ends,
     cdef Py_ssize_t slot
     cdef double within = limit
     best[0] = best[1] = -1
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
+    _no_groups(&g)
     try:
         _groups(points, ends, member_module, &g)
         if gap == 1:  # adjacent modules, whole: there are n of them, and no sweep is needed
@@ -752,9 +763,7 @@ def pair_reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
         per length.
     """
     cdef Groups g
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
+    _no_groups(&g)
     _check_reach_inputs(points, ends, member_module, weights, nodes, parent, w_pos, w_rot,
                         dg, dh, level, local)
     cdef double[:, ::1] out_v
@@ -812,12 +821,8 @@ def screened_rows(const double[:, ::1] points, const int64_t[:, ::1] ends,
     _check_reach_inputs(points, ends, member_module, weights, nodes, parent, w_pos, w_rot,
                         dg, dh, level, local)
     n = nodes.shape[0]
-    g.start = g.member = g.order = NULL
-    g.module = NULL
-    g.ball = g.mball = NULL
-    f.count = f.size = 0
-    f.pair = NULL
-    f.value = f.unit = NULL
+    _no_groups(&g)
+    _no_pairs(&f)
     try:
         _groups(points, ends, member_module, &g)
         count = g.count
@@ -844,9 +849,7 @@ def screened_rows(const double[:, ::1] points, const int64_t[:, ::1] ends,
     finally:
         _free(&g)
         free(reach)
-        free(f.pair)
-        free(f.value)
-        free(f.unit)
+        _free_pairs(&f)
 
 
 cdef void _fill_rows(const double[:, ::1] points, const int64_t[:, ::1] ends, const Found* f,
