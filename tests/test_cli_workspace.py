@@ -34,6 +34,7 @@ def address():
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # its HTTP routes too
         silence_logs=logging.CRITICAL,
     ) as cl:
         yield cl.scheduler_address

@@ -54,6 +54,7 @@ def cluster():
         processes=True,
         host="127.0.0.1",
         dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # its HTTP routes too
         silence_logs=logging.CRITICAL,
     )
     client = Client(cl)
@@ -398,3 +399,27 @@ def test_plan_many_runs_on_the_engine_and_matches_single_plans(cluster):
         plan_many(scene, targets, workers=0)
     with pytest.raises(InputError, match="targets"):
         plan_many(scene, [1.0, 2.0, 3.0])
+
+
+def test_the_embedded_cluster_takes_a_free_port_when_8787_is_held():
+    """A second map on the machine (8787 held by another) starts with no port warning."""
+    import socket
+    import warnings
+
+    from vgt.maps.engine import dask_client
+
+    held = socket.socket()
+    try:
+        held.bind(("127.0.0.1", 8787))
+        held.listen()
+    except OSError:
+        pass  # already held by someone else: the condition under test holds anyway
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            with dask_client(workers=1) as (client, info):
+                address = client.scheduler.address
+                assert address.startswith("tcp://127.0.0.1:"), info
+                assert client.submit(sum, [1, 2]).result() == 3
+    finally:
+        held.close()

@@ -48,6 +48,7 @@ def client():
 
     cl = LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None,
+        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # its HTTP routes too
         silence_logs=logging.CRITICAL,
     )  # fmt: skip
     cli = Client(cl)

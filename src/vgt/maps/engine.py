@@ -170,6 +170,9 @@ def dask_client(
             processes=True,
             host="127.0.0.1",
             dashboard_address=None,
+            # the scheduler's HTTP routes (health, metrics) bind 8787 unless told otherwise,
+            # and a second map on the machine would then warn: any free loopback port
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.CRITICAL,
         )
     try:
