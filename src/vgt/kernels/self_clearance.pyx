@@ -40,7 +40,7 @@ import numpy as np
 
 from libc.math cimport INFINITY, fmax, fmin, sqrt
 from libc.stdint cimport int64_t
-from libc.stdlib cimport free, malloc, qsort, realloc
+from libc.stdlib cimport calloc, free, malloc, qsort, realloc
 
 from .chain_terms cimport _add_point_row, _check_rates
 
@@ -826,11 +826,14 @@ def screened_rows(const double[:, ::1] points, const int64_t[:, ::1] ends,
     try:
         _groups(points, ends, member_module, &g)
         count = g.count
-        reach = <double*>malloc((count * count + 1) * sizeof(double))
+        reach = <double*>calloc(count * count + 1, sizeof(double))
         if reach == NULL:
             raise MemoryError()
-        _reach(points, ends, member_module, weights, nodes, parent, w_pos, w_rot, dg, dh,
-               level, local, &g, reach)
+        for k in range(weights.shape[0]):
+            if weights[k] != 0.0:  # all zero (a fixed floor, as tracking's step): W = 0
+                _reach(points, ends, member_module, weights, nodes, parent, w_pos, w_rot, dg,
+                       dh, level, local, &g, reach)
+                break
         for gi in range(count):
             for gj in range(gi + 2, count):
                 within = floor + reach[gi * count + gj]

@@ -20,8 +20,9 @@ with the bounds fixed, the ``2 r`` fixed variables the rows weigh most are
 freed), up to ``GUESSES`` times;
 otherwise the whole problem is solved, warm started as before. A warm start
 with fewer than ``GUESS_FROM`` active bounds is replaced by the bounds that
-the unconstrained minimiser crosses; with fewer of those too, and for fewer
-than ``GUESS_FROM`` variables, the whole problem is solved at once.
+the unconstrained minimiser crosses; with fewer of those too, with no warm
+start at all (zero multipliers), and for fewer than ``GUESS_FROM``
+variables, the whole problem is solved at once.
 :func:`solve_step_qp_dual` is the same problem on the Goldfarb-Idnani kernel
 the structured planner uses (the bounds as rows, no warm start): the peer
 ``benchmarks/bench_servo.py`` times against it (DAQP is the faster, see
@@ -88,7 +89,10 @@ def _on_guessed_bounds(
     an upper bound, negative on a lower one.
     """
     m, r = hess.shape[0], len(rows)
-    if m < GUESS_FROM:
+    if m < GUESS_FROM or not duals[:m].any():
+        # no warm start (tracking's step, or a tick after a failed solve): the unconstrained
+        # minimiser's crossings seldom are the active set there, and 8 failed guesses cost
+        # more than DAQP from scratch (95 us at 30 modules)
         return None
     at_upper, at_lower = duals[:m] > 0, duals[:m] < 0
     if np.count_nonzero(at_upper) + np.count_nonzero(at_lower) < GUESS_FROM:
