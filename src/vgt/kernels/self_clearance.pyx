@@ -568,6 +568,12 @@ def self_minima(const double[:, :, ::1] points, const int64_t[:, ::1] ends,
 
 
 # ------------------------------------------------------------------ the servo's screened rows
+
+
+cdef inline double _norm3(double x, double y, double z) noexcept nogil:
+    return sqrt(x * x + y * y + z * z)
+
+
 cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
                 const int64_t[::1] member_module, const double[::1] weights,
                 const double[:, ::1] nodes, const double[:, :, ::1] parent,
@@ -639,16 +645,12 @@ cdef int _reach(const double[:, ::1] points, const int64_t[:, ::1] ends,
             top = 0.0
             for c in range(3):
                 loc[c] = 0.0
-                vn[3 * k + c] = sqrt(w_pos[k, 0, c] * w_pos[k, 0, c] + w_pos[k, 1, c]
-                                     * w_pos[k, 1, c] + w_pos[k, 2, c] * w_pos[k, 2, c])
-                wn[3 * k + c] = sqrt(w_rot[k, 0, c] * w_rot[k, 0, c] + w_rot[k, 1, c]
-                                     * w_rot[k, 1, c] + w_rot[k, 2, c] * w_rot[k, 2, c])
+                vn[3 * k + c] = _norm3(w_pos[k, 0, c], w_pos[k, 1, c], w_pos[k, 2, c])
+                wn[3 * k + c] = _norm3(w_rot[k, 0, c], w_rot[k, 1, c], w_rot[k, 2, c])
                 # the local rates: world parent[k] dg (dh), rotations keep their norms
                 for i in range(3):
-                    loc[c] = fmax(loc[c], sqrt(dg[k, i, 0, c] * dg[k, i, 0, c] + dg[k, i, 1, c]
-                                               * dg[k, i, 1, c] + dg[k, i, 2, c] * dg[k, i, 2, c]))
-                    loc[c] = fmax(loc[c], sqrt(dh[k, i, 0, c] * dh[k, i, 0, c] + dh[k, i, 1, c]
-                                               * dh[k, i, 1, c] + dh[k, i, 2, c] * dh[k, i, 2, c]))
+                    loc[c] = fmax(loc[c], _norm3(dg[k, i, 0, c], dg[k, i, 1, c], dg[k, i, 2, c]))
+                    loc[c] = fmax(loc[c], _norm3(dh[k, i, 0, c], dh[k, i, 1, c], dh[k, i, 2, c]))
             slot = k + 1
             for q in range(g.start[slot], g.start[slot + 1]):
                 e = g.member[q]

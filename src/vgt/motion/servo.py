@@ -429,18 +429,19 @@ class Servo:
 
         The screen (``vgt.kernels.servo.screen_distance``) takes the fastest
         joint of the arm under ``dl`` (the joints' Jacobians at the last
-        point: every member's points move at most as fast as its ends).
+        point: every member's points move at most as fast as its ends). It
+        bounds the member x obstacle pairs only (0 without obstacles): the
+        self pairs have their own screen (:meth:`_self_rows`).
         """
         screen = 0.0
-        if (self.model.obstacles or self._has_self) and dl is not None:
+        if self.model.obstacles and dl is not None:
             jac = self.model.point_jacobians(self._pt, self._joints)  # (J, 3, 3n)
             speed = float(np.sqrt(((jac @ dl) ** 2).sum(axis=1)).max())
             screen = ks.screen_distance(
                 speed, self._step_size, self.max_change, self._j1, self.options.xi
             )
-        elif self.model.obstacles or self._has_self:
+        elif self.model.obstacles:
             screen = self._screen
-        self._last_screen = screen
         return self.model.evaluate(x, self.stop_at, screen, derivatives=True)
 
     # ------------------------------------------------------------------ state
